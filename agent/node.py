@@ -4,9 +4,9 @@
 [--seed S] [--report FILE.json] [--zenoh-config FILE.json5] [--config-file FILE.toml]
 [--topology all|radius:R|knn:K|corridor|aggregate] [--aggregator-id rsu]``
 
-The flags are the fields of :class:`infrastructure.process_config.AgentConfig`; every setting
+The flags are the fields of :class:`runtime.process_config.AgentConfig`; every setting
 may also come from ``KV2X_<FIELD>`` (``KV2X_VEHICLE``, ``KV2X_CONNECT``, ...) or a TOML/JSON5
-file (``[agent]`` table), flags first (see :mod:`infrastructure.process_config`). Connecting
+file (``[agent]`` table), flags first (see :mod:`runtime.process_config`). Connecting
 over plain ``tcp/`` without a certificate is logged as a warning (insecure).
 
 ``--zenoh-config`` starts the session config from a zenoh client config file (e.g. the
@@ -16,7 +16,7 @@ router). Scouting stays off. See :func:`session_config`.
 
 Per plant step ``k`` the agent
 
-1. takes the plant's :class:`~agent.wire.StateMsg` for its vehicle (``kv2x/<net>/state/<id>``);
+1. takes the plant's :class:`~wire.StateMsg` for its vehicle (``kv2x/<net>/state/<id>``);
    it carries ``active_ids``, the vehicles of step ``k`` whose agents are alive,
 2. selects its phase (eq. grDef on entering a segment) and publishes it as the phase *at* step
    ``k`` (``PhaseMsg.step = k``, stamp ``t_k``, with its last plan and its position),
@@ -26,11 +26,11 @@ Per plant step ``k`` the agent
 4. forms the mean field ``(r, Psi)`` over the own phase and the peers the topology selects
    (``--topology all|radius:R|knn:K|corridor``), in the plant's vehicle order, applies the
    spacing reset (eq. resetting) against every peer ahead on its segment, and runs
-   :meth:`agent.controller.KuramotoController.step` for its vehicle (a batch of one, plus the
+   :meth:`core.controller.KuramotoController.step` for its vehicle (a batch of one, plus the
    leader as a second row seeded with the leader's broadcast phase and plan, and the leader's
    acceleration from the state, so that the tracker predicts the leader as the in-process
    controller does),
-5. publishes its :class:`~agent.wire.CmdMsg` for the step.
+5. publishes its :class:`~wire.CmdMsg` for the step.
 
 ``--topology aggregate`` (roadside aggregation, :mod:`infrastructure.aggregator`): the agent
 subscribes to ``aggregate/*`` (one message per intersection and step, whatever the number of
@@ -47,7 +47,7 @@ the lockstep waits; the agent logs the loss and the reconnection (zenoh retries 
 every 0.25-1 s and re-declares subscribers and tokens) and counts them in its report; it
 exits on a vanished plant token only after ``plant_grace_s`` with the router connected.
 
-Zenoh callbacks only enqueue (:class:`agent.zenoh_io.PeerPhaseInbox`); this loop owns its
+Zenoh callbacks only enqueue (:class:`runtime.zenoh_io.PeerPhaseInbox`); this loop owns its
 thread. The agent exits when its vehicle leaves the network, when the plant's liveliness token
 disappears, or on SIGINT/SIGTERM, and writes a JSON report of its message counters.
 
@@ -74,29 +74,28 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agent import phase as ph
-from agent import wire
-from agent.controller import CoordinationParams, KuramotoController
-from agent.process import Absence, Subcommand, stop_on_signals, write_json_atomic
-from agent.topology import ALL_TO_ALL, local_order_parameter, mean_field_from_sums
-from agent.tracker import TrackerParams
-from agent.tracker import TrackerPath as CorePath
-from infrastructure.design import Design, design
-from infrastructure.process_config import (
+import wire
+from core import phase as ph
+from core.controller import CoordinationParams, KuramotoController
+from core.design import Design, design
+from core.scenario import PAPER, Scenario
+from core.topology import ALL_TO_ALL, local_order_parameter, mean_field_from_sums
+from core.tracker import TrackerParams
+from core.tracker import TrackerPath as CorePath
+from runtime.process import Absence, Subcommand, stop_on_signals, write_json_atomic
+from runtime.process_config import (
     AgentConfig,
     ConfigError,
-    ProcessConfig,
     SettingError,
     add_config_arguments,
     load_config,
 )
-from infrastructure.scenario import PAPER, Scenario
 
 __all__ = [
-    "AgentOptions", "AgentRun", "PeerSelection", "build_parser",
-    "load_zenoh_config", "main", "options",
-    "register", "run_agent", "session_config", "warn_if_plaintext", "zenoh_config_loads",
+    "AgentOptions", "AgentRun", "PeerSelection", "build_parser", "main", "options",
+    "register", "run_agent",
 ]
+from runtime.session import session_config, warn_if_plaintext, zenoh_config_loads
 
 LOG = logging.getLogger("kv2x.agent")
 FloatArray = NDArray[np.float64]
@@ -157,7 +156,7 @@ class AgentOptions:
 
     @classmethod
     def from_config(cls, cfg: AgentConfig) -> AgentOptions:
-        """The options of a resolved :class:`~infrastructure.process_config.AgentConfig`."""
+        """The options of a resolved :class:`~runtime.process_config.AgentConfig`."""
         return cls(
             vehicle_id=cfg.vehicle,
             connect=cfg.connect,
@@ -172,31 +171,6 @@ class AgentOptions:
             report=None if cfg.report is None else str(cfg.report),
             log_level=cfg.log_level,
         )
-
-
-def load_zenoh_config(path: str | None, flag: str = "--zenoh-config") -> Any:
-    """``zenoh.Config.from_file(path)`` (None for None); a ValueError naming ``flag`` and the
-    path if the file is missing or not a valid zenoh config."""
-    if path is None:
-        return None
-    import zenoh
-
-    try:
-        return zenoh.Config.from_file(str(path))
-    except (zenoh.ZError, OSError) as exc:
-        raise ValueError(f"{flag} {str(path)!r}: {exc}") from exc
-
-
-def session_config(connect: Sequence[str], zenoh_config: str | None = None) -> Any:
-    """The client session config of a kv2x process (agent, plant, SPaT).
-
-    Without ``zenoh_config``: :func:`agent.zenoh_io.make_config` with ``connect``. With it: the
-    file is the base (TLS certificates, ACL identity, ...), ``connect`` (if not empty) replaces
-    its connect endpoints, the mode is ``client`` and multicast/gossip scouting are off.
-    """
-    from agent.zenoh_io import make_config
-
-    return make_config("client", connect=list(connect), base=load_zenoh_config(zenoh_config))
 
 
 def _tracker_params(scenario: Scenario) -> TrackerParams:
@@ -802,7 +776,7 @@ def run_agent(opts: AgentOptions, stop: threading.Event) -> dict[str, Any]:
     """Run the agent until its vehicle leaves, the plant disappears or ``stop`` is set."""
     import zenoh
 
-    from agent.zenoh_io import LinkImpairment, ZenohNode
+    from runtime.zenoh_io import LinkImpairment, ZenohNode
 
     agent = AgentRun(opts)
     net, vid = opts.network, agent.vid
@@ -979,16 +953,6 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_config_arguments(p, AgentConfig)  # the flags are AgentConfig's fields
 
 
-def zenoh_config_loads(cfg: ProcessConfig) -> None:
-    """Config check of the client processes: the ``zenoh_config`` file loads as a zenoh config
-    and gives a session config with the ``connect`` endpoints (SettingError otherwise)."""
-    if cfg.zenoh_config is not None:
-        try:
-            session_config(cfg.connect, str(cfg.zenoh_config))
-        except ValueError as exc:
-            raise SettingError("zenoh_config", str(exc)) from None
-
-
 def _topology(cfg: AgentConfig) -> None:
     try:
         PeerSelection.parse(cfg.topology)
@@ -998,32 +962,10 @@ def _topology(cfg: AgentConfig) -> None:
 
 def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> AgentOptions:
     """Resolve the agent's settings (flags > ``KV2X_*`` > file > defaults, see
-    :mod:`infrastructure.process_config`) into :class:`AgentOptions`; ConfigError naming a bad
+    :mod:`runtime.process_config`) into :class:`AgentOptions`; ConfigError naming a bad
     one."""
     cfg = load_config(AgentConfig, cli=args, env=env, checks=(_topology, zenoh_config_loads))
     return AgentOptions.from_config(cfg)
-
-
-def warn_if_plaintext(role: str, connect: Sequence[str], zenoh_config: str | None) -> bool:
-    """Log a warning (and return True) if the client's links are plain TCP, without TLS: the
-    ``connect`` endpoints, or the zenoh config file's when ``connect`` is empty."""
-    endpoints = list(connect)
-    if not endpoints and zenoh_config is not None:
-        import json
-
-        import zenoh
-
-        try:
-            raw = json.loads(load_zenoh_config(zenoh_config).get_json("connect/endpoints"))
-            endpoints = [str(e) for e in raw] if isinstance(raw, list) else []
-        except (ValueError, TypeError, zenoh.ZError):
-            endpoints = []
-    plain = [e for e in endpoints if not e.startswith(("tls/", "quic/"))]
-    if plain:
-        LOG.warning("%s: INSECURE: connecting over %s without TLS (no certificate); use "
-                    "--zenoh-config with the identity's config of kv2x pki init and tls/ "
-                    "endpoints", role, ", ".join(plain))
-    return bool(plain)
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -4,7 +4,7 @@ Starts ``python -m infrastructure.router`` as a separate process on 127.0.0.1 (s
 for each mode -- ``tcp`` (no security), ``mtls`` (TLS with client certificates) and
 ``mtls+acl`` (plus the fleet's access control) -- connects ``--clients`` vehicle sessions (each
 its own certificate from a throw-away ``kv2x pki init``), and per round every vehicle publishes
-one :class:`agent.wire.PhaseMsg` on its own key with the phase QoS while every vehicle
+one :class:`wire.PhaseMsg` on its own key with the phase QoS while every vehicle
 subscribes to ``phase/**`` (all-to-all, as the agents do). One-way latency = arrival
 (``time.time_ns`` in the callback, which only stores) minus the message's ``stamp_ns``.
 Usage::
@@ -27,10 +27,10 @@ from typing import Any
 
 import zenoh
 
-from agent import wire
-from agent.zenoh_io import declare_phase_publisher
+import wire
 from infrastructure import acl, pki
 from kv2x.up import free_port
+from runtime.zenoh_io import declare_phase_publisher
 
 NET = "bench"
 ROOT = Path(__file__).resolve().parents[1]

@@ -16,7 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from infrastructure.scenario import PAPER
+from core.scenario import PAPER
 from simulator_bridge.simulate import run, summarize
 from simulator_bridge.sumo_export import export_scenario, sumo_binary
 from simulator_bridge.sumo_run import run_sumo, summarize_sumo

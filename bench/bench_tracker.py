@@ -24,8 +24,8 @@ from collections.abc import Sequence  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from agent.dynamics import triple_integrator_step  # noqa: E402
-from agent.tracker import (  # noqa: E402
+from core.dynamics import triple_integrator_step  # noqa: E402
+from core.tracker import (  # noqa: E402
     BatchTracker,
     TrackerParams,
     TrackerPath,
@@ -33,7 +33,7 @@ from agent.tracker import (  # noqa: E402
     solve_min_jerk,
     time_grid,
 )
-from agent.tracker_qp import QpStructure, VehicleQP  # noqa: E402
+from core.tracker_qp import QpStructure, VehicleQP  # noqa: E402
 
 V_D = 10.0
 

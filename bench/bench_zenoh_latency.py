@@ -1,8 +1,8 @@
 """Loopback latency of phase beacons through a router, using the project's own adapter layer.
 
 Runs an in-process router and two client sessions on 127.0.0.1 (scouting off). Client A
-publishes a :class:`agent.wire.PhaseMsg` with the phase QoS; client B's control thread drains
-its :class:`agent.zenoh_io.PeerPhaseInbox`, decodes through a :class:`agent.wire.ReceiveFilter`
+publishes a :class:`wire.PhaseMsg` with the phase QoS; client B's control thread drains
+its :class:`runtime.zenoh_io.PeerPhaseInbox`, decodes through a :class:`wire.ReceiveFilter`
 and echoes on another key; A does the same. Reports round-trip percentiles and the cost of
 encode/decode. Usage::
 
@@ -18,9 +18,9 @@ import threading
 import time
 from collections.abc import Sequence
 
-from agent import wire
-from agent.zenoh_io import ZenohNode, make_config
+import wire
 from infrastructure.router import run_router
+from runtime.zenoh_io import ZenohNode, make_config
 
 NET = "bench"
 TIMEOUT_S = 5.0

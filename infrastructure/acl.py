@@ -39,8 +39,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Literal
 
-from agent.process import Subcommand
 from infrastructure.pki import Fleet, Identity, PkiError, Role, load_fleet, make_fleet
+from runtime.process import Subcommand
 
 __all__ = [
     "DEFAULT_PORT",

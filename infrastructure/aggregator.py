@@ -15,15 +15,15 @@ alive), and per plant step ``k``
    after it first saw a state of step ``k`` (then the step is published with ``complete=False``
    and counted as a deadline miss),
 2. sums ``cos theta``, ``sin theta`` and the count per intersection the vehicles approach
-   (:func:`agent.topology.phase_sums`, in the plant's vehicle order; vehicles on an exit segment
+   (:func:`core.topology.phase_sums`, in the plant's vehicle order; vehicles on an exit segment
    form the ``exit`` group),
-3. publishes one :class:`~agent.wire.AggregateMsg` per intersection and ``exit`` on
+3. publishes one :class:`~wire.AggregateMsg` per intersection and ``exit`` on
    ``kv2x/<net>/aggregate/<I>`` (``step = k``, stamp ``t_k``), also for an intersection with no
    vehicle, so an agent knows the step is complete when it holds every intersection's message.
 
-An agent adds the sums of every intersection (:func:`agent.topology.mean_field_from_sums`): the
+An agent adds the sums of every intersection (:func:`core.topology.mean_field_from_sums`): the
 network mean field of the paper from a number of messages that depends on the road network, not
-on the number of vehicles. Phases are screened by :class:`agent.wire.ReceiveFilter` (malformed,
+on the number of vehicles. Phases are screened by :class:`wire.ReceiveFilter` (malformed,
 spoofed, stale, replayed ones are counted and dropped); a phase of a step already published is
 counted as ``late``. The node declares the liveliness token ``alive/rsu/<id>`` after its
 subscribers, exits when the plant's token disappears or on SIGINT/SIGTERM, and writes a JSON
@@ -46,10 +46,10 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from agent import wire
-from agent.process import Absence, Subcommand, stop_on_signals, write_json_atomic
-from agent.topology import phase_sums
-from infrastructure.process_config import (
+import wire
+from core.topology import phase_sums
+from runtime.process import Absence, Subcommand, stop_on_signals, write_json_atomic
+from runtime.process_config import (
     AggregatorConfig,
     ConfigError,
     add_config_arguments,
@@ -211,10 +211,10 @@ def run_aggregator(opts: AggregatorOptions, stop: threading.Event) -> dict[str, 
     """Run until the plant's token disappears (after it was seen) or ``stop`` is set."""
     import zenoh
 
-    from agent.node import session_config
-    from agent.zenoh_io import ZenohNode
-    from infrastructure.design import design
-    from infrastructure.scenario import PAPER
+    from core.design import design
+    from core.scenario import PAPER
+    from runtime.session import session_config
+    from runtime.zenoh_io import ZenohNode
 
     net = opts.network
     ids = [*(i.id for i in design(PAPER).network.intersections), EXIT_ID]
@@ -319,7 +319,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from agent.node import warn_if_plaintext, zenoh_config_loads
+    from runtime.session import warn_if_plaintext, zenoh_config_loads
 
     try:
         cfg = load_config(

@@ -37,7 +37,7 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from agent.process import Subcommand
+from runtime.process import Subcommand
 
 __all__ = [
     "FLEET_FILE",
@@ -122,7 +122,7 @@ def vehicle_name(vehicle_id: str) -> str:
 
 def make_fleet(n_vehicles: int, network: str = "kv2x") -> Fleet:
     """The identities of a fleet of ``n_vehicles`` (ids ``"0".."N-1"``) plus rsu, plant, spat."""
-    from agent.wire import validate_id
+    from wire import validate_id
 
     if n_vehicles < 0:
         raise ValueError(f"--fleet {n_vehicles}: need >= 0 vehicles")
@@ -138,7 +138,7 @@ def make_fleet(n_vehicles: int, network: str = "kv2x") -> Fleet:
 
 def _validate(fleet: Fleet) -> None:
     """Ids become key-expression chunks of ACL rules: a ``*`` would grant every vehicle's keys."""
-    from agent.wire import validate_id
+    from wire import validate_id
 
     validate_id(fleet.network, "network id")
     names = [i.name for i in fleet.identities]

@@ -6,7 +6,7 @@ multicast scouting off unless ``--multicast-scouting`` (these flags override the
 logs ``router listening on ...`` and runs until SIGINT/SIGTERM, then closes the session and
 returns 0. A bad setting or config file returns 2; a session that cannot open, 1.
 
-The flags are the fields of :class:`infrastructure.process_config.RouterConfig`; each may also
+The flags are the fields of :class:`runtime.process_config.RouterConfig`; each may also
 come from ``KV2X_ROUTER_<FIELD>`` (``KV2X_ROUTER_LISTEN``, ``KV2X_ROUTER_INSECURE``, ...) or
 the ``[router]`` table of a TOML/JSON5 ``--config-file``, flags first. ``--config`` (alias
 ``--zenoh-config``) is zenoh's own JSON5 config, passed through.
@@ -31,15 +31,15 @@ from typing import Any
 
 import zenoh
 
-from agent.process import stop_on_signals
-from agent.zenoh_io import make_config
-from infrastructure.process_config import (
+from runtime.process import stop_on_signals
+from runtime.process_config import (
     DEFAULT_LISTEN,
     ConfigError,
     RouterConfig,
     add_config_arguments,
     load_config,
 )
+from runtime.zenoh_io import make_config
 
 __all__ = [
     "DEFAULT_LISTEN", "build_parser", "listen_endpoints", "main", "run_router", "security_of",

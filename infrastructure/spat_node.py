@@ -3,24 +3,24 @@
 ``kv2x spat --connect tcp/HOST:PORT --network NAME [--rate-hz 10] [--feed-timeout-ms 500]
 [--clock wall|sim] [--scenario paper] [--report FILE.json] [--zenoh-config FILE.json5]``
 
-The flags are the fields of :class:`infrastructure.process_config.SpatConfig`; each may also
+The flags are the fields of :class:`runtime.process_config.SpatConfig`; each may also
 come from ``KV2X_<FIELD>`` (``KV2X_CONNECT``, ``KV2X_CLOCK``, ...) or a TOML/JSON5 file
-(``--config-file``, ``[spat]`` table), flags first (:mod:`infrastructure.process_config`).
+(``--config-file``, ``[spat]`` table), flags first (:mod:`runtime.process_config`).
 
 ``--zenoh-config`` starts the session config from a zenoh client config file (e.g. the
 ``spat.json5`` of ``kv2x pki init``: the broadcaster's certificate for mutual TLS);
-``--connect``, if given, replaces its endpoints (:func:`agent.node.session_config`).
+``--connect``, if given, replaces its endpoints (:func:`runtime.session.session_config`).
 
 The roadside unit that shows the Kuramoto schedule to human drivers. It
 
-1. subscribes to every agent's :class:`~agent.wire.PhaseMsg` (``kv2x/<net>/phase/**``) through a
-   :class:`~agent.zenoh_io.PeerPhaseInbox` (the callback only stores bytes) and screens them with
-   a :class:`~agent.wire.ReceiveFilter` (malformed, spoofed, stale, ... are counted and dropped),
+1. subscribes to every agent's :class:`~wire.PhaseMsg` (``kv2x/<net>/phase/**``) through a
+   :class:`~runtime.zenoh_io.PeerPhaseInbox` (the callback only stores bytes) and screens them with
+   a :class:`~wire.ReceiveFilter` (malformed, spoofed, stale, ... are counted and dropped),
 2. at ``--rate-hz`` forms the network order parameter ``r exp(i Psi)`` over the latest phase of
    every vehicle, each moved to now by ``omega * (now - stamp)`` (latency compensation),
-3. derives the SPaT of every intersection with :func:`infrastructure.spat.build_spat` from the
-   per-intersection :class:`~infrastructure.spat.IntersectionSignalSpec` built by
-   :func:`signal_specs`, checks it with :func:`~infrastructure.spat.assert_no_conflicting_greens`
+3. derives the SPaT of every intersection with :func:`core.spat.build_spat` from the
+   per-intersection :class:`~core.spat.IntersectionSignalSpec` built by
+   :func:`signal_specs`, checks it with :func:`~core.spat.assert_no_conflicting_greens`
    (a message that fails is *refused*, counted, and replaced by the failsafe) and publishes one
    :class:`SpatWireMsg` per intersection on ``kv2x/<net>/spat/<intersection>``; every
    published payload is decoded again and re-checked by a :class:`SpatAudit` (counts per
@@ -31,7 +31,7 @@ The roadside unit that shows the Kuramoto schedule to human drivers. It
 
 Failsafe: when no valid phase arrived for more than ``--feed-timeout-ms`` or the coherence ``r``
 is below the timing's ``min_coherence``, every intersection broadcasts the flashing-red
-:func:`~infrastructure.spat.failsafe_spat` (``failureFlash`` + ``failureMode`` status bits)
+:func:`~core.spat.failsafe_spat` (``failureFlash`` + ``failureMode`` status bits)
 until the feed returns; both transitions are logged (WARNING on loss, INFO on recovery) and the
 intersection's ``revision`` is bumped.
 
@@ -48,7 +48,7 @@ Shutdown: SIGINT/SIGTERM set a :class:`threading.Event`; the loop waits on it wi
 in the period (never sleeps), then undeclares everything, closes the session and returns 0.
 
 Wire model: :class:`SpatWireMsg` (one intersection per message). :func:`register_wire_model`
-binds it to the ``spat`` kind of the :mod:`agent.wire` registry (idempotent, no import-time side
+binds it to the ``spat`` kind of the :mod:`wire` registry (idempotent, no import-time side
 effect), after which ``wire.decode`` and ``wire.ReceiveFilter`` accept SPaT payloads; a
 subscriber process calls it once, :func:`run_spat` calls it in the broadcaster.
 """
@@ -66,27 +66,17 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import Field, ValidationError
 
-from agent import wire
-from agent.phase import order_parameter
-from agent.process import Subcommand, stop_on_signals, write_json_atomic
-from infrastructure.design import Design, design
-from infrastructure.process_config import (
-    ConfigError,
-    SettingError,
-    SpatConfig,
-    add_config_arguments,
-    load_config,
-)
-from infrastructure.scenario import Scenario
-from infrastructure.spat import (
+import wire
+from core.design import design
+from core.phase import order_parameter
+from core.spat import (
     FAILSAFE_STATUS,
     FLASHING_RED,
     ConflictFinding,
     ConflictingGreensError,
     IntersectionSignalSpec,
-    SignalGroupSpec,
     SpatMessage,
     SpatTimingParams,
     assert_no_conflicting_greens,
@@ -96,12 +86,20 @@ from infrastructure.spat import (
     failsafe_spat,
     next_revision,
 )
+from core.spat_plan import SpatNodeConfig, signal_specs, timing_params
+from runtime.process import Subcommand, stop_on_signals, write_json_atomic
+from runtime.process_config import (
+    ConfigError,
+    SettingError,
+    SpatConfig,
+    add_config_arguments,
+    load_config,
+)
 
 __all__ = [
     "FeedClock",
     "SpatAudit",
     "SpatBroadcaster",
-    "SpatNodeConfig",
     "SpatOptions",
     "SpatWireMsg",
     "build_parser",
@@ -109,92 +107,9 @@ __all__ = [
     "register",
     "register_wire_model",
     "run_spat",
-    "signal_specs",
-    "timing_params",
 ]
 
 LOG = logging.getLogger("kv2x.spat")
-
-GROUP_H = 1
-"""Signal group id of every intersection's horizontal approach."""
-GROUP_V = 2
-"""Signal group id of every intersection's vertical approach."""
-
-
-# --------------------------------------------------------------------------------------------
-# Configuration and pure helpers
-# --------------------------------------------------------------------------------------------
-
-
-class SpatNodeConfig(BaseModel):
-    """Signal timing choices of the broadcaster (the geometry comes from the design)."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    amber_s: float = Field(default=0.1, gt=0.0, le=10.0, description="Amber duration [s]")
-    min_green_s: float = Field(default=0.1, ge=0.0, le=60.0, description="Minimum green [s]")
-    locked_coherence: float = Field(
-        default=0.99, gt=0.0, le=1.0, description="r at/above which end times are exact"
-    )
-    min_coherence: float = Field(
-        default=0.5, ge=0.0, lt=1.0, description="r below which the failsafe is broadcast"
-    )
-    uncertainty_sigmas: float = Field(default=2.0, ge=0.0, le=10.0)
-    region: int | None = Field(default=None, ge=0, le=65535, description="J2735 region id")
-
-
-def timing_params(dsg: Design, scenario: Scenario, cfg: SpatNodeConfig) -> SpatTimingParams:
-    """Network-wide SPaT timing of a design: omega, lambda, v_d, S and the vehicle body of the
-    scenario, amber/green/coherence thresholds of ``cfg``."""
-    return SpatTimingParams(
-        omega_rad_s=dsg.omega_rad_s,
-        wavelength_m=dsg.wavelength_m,
-        speed_mps=dsg.speed_mps,
-        safety_distance_m=scenario.design.safety_distance_m,
-        vehicle_length_m=scenario.vehicle.length_m,
-        vehicle_width_m=scenario.vehicle.width_m,
-        amber_s=cfg.amber_s,
-        min_green_s=cfg.min_green_s,
-        locked_coherence=cfg.locked_coherence,
-        min_coherence=cfg.min_coherence,
-        uncertainty_sigmas=cfg.uncertainty_sigmas,
-    )
-
-
-def signal_specs(dsg: Design, *, region: int | None = None) -> tuple[IntersectionSignalSpec, ...]:
-    """One :class:`IntersectionSignalSpec` per intersection of the design, in network order.
-
-    Group :data:`GROUP_H` is the horizontal approach (``approach_h``), :data:`GROUP_V` the
-    vertical one; each has the design's service phase (:meth:`Design.service_phase_rad`), the
-    stop-line-to-C distance ``box / 2`` and conflicts with the other. The J2735 intersection id
-    is the intersection's index + 1 (0 is reserved in the standard's examples)."""
-    net = dsg.network
-    out = []
-    for inter in net.intersections:
-        half_box_m = inter.box_m / 2.0
-        groups = tuple(
-            SignalGroupSpec(
-                signal_group_id=gid,
-                approach=net.segments[seg].id,
-                service_phase_rad=dsg.service_phase_rad(seg),
-                stop_line_to_conflict_m=half_box_m,
-                conflicting_groups=(other,),
-            )
-            for gid, seg, other in (
-                (GROUP_H, inter.approach_h, GROUP_V),
-                (GROUP_V, inter.approach_v, GROUP_H),
-            )
-        )
-        out.append(
-            IntersectionSignalSpec(
-                intersection_id=inter.id,
-                j2735_id=inter.index + 1,
-                region=region,
-                signal_groups=groups,
-            )
-        )
-    return tuple(out)
-
 
 # --------------------------------------------------------------------------------------------
 # Wire model
@@ -470,8 +385,8 @@ class SpatAudit:
     ``all_red_flash`` (failsafe status bits and every signal group's current event
     flashing red) and ``conflicting_green_messages``: messages in which two groups that conflict
     in ``specs`` (the design's conflict relation, :func:`signal_specs`) are announced in a
-    proceed state (:data:`~infrastructure.spat.PROCEED_STATES`) over a common interval, now or
-    in a future event (:func:`~infrastructure.spat.conflicting_green_pairs`). The broadcaster
+    proceed state (:data:`~core.spat.PROCEED_STATES`) over a common interval, now or
+    in a future event (:func:`~core.spat.conflicting_green_pairs`). The broadcaster
     refuses such a message before publishing it, so this count must stay 0; the first finding
     is kept for the report. A payload that does not decode is counted in ``undecodable``."""
 
@@ -564,7 +479,7 @@ class SpatOptions:
 
     @classmethod
     def from_config(cls, cfg: SpatConfig) -> SpatOptions:
-        """The options of a resolved :class:`~infrastructure.process_config.SpatConfig`."""
+        """The options of a resolved :class:`~runtime.process_config.SpatConfig`."""
         return cls(
             connect=cfg.connect,
             network=cfg.network,
@@ -628,9 +543,9 @@ def run_spat(
     """Run the broadcaster until ``stop`` is set; return its counters."""
     import zenoh
 
-    from agent.node import session_config
-    from agent.zenoh_io import ZenohNode
-    from infrastructure.scenario import load_scenario
+    from core.scenario import load_scenario
+    from runtime.session import session_config
+    from runtime.zenoh_io import ZenohNode
 
     register_wire_model()
     scenario = load_scenario(opts.scenario)
@@ -750,18 +665,18 @@ def _node_config(cfg: SpatConfig) -> SpatNodeConfig:
 
 def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> SpatOptions:
     """Resolve the broadcaster's settings (flags > ``KV2X_*`` > file > defaults, see
-    :mod:`infrastructure.process_config`) into :class:`SpatOptions`; ConfigError naming a bad
+    :mod:`runtime.process_config`) into :class:`SpatOptions`; ConfigError naming a bad
     one."""
-    from agent.node import zenoh_config_loads
+    from runtime.session import zenoh_config_loads
 
     cfg = load_config(SpatConfig, cli=args, env=env, checks=(_node_config, zenoh_config_loads))
     return SpatOptions.from_config(cfg)
 
 
 def _run(args: argparse.Namespace) -> int:
-    from agent.node import warn_if_plaintext
-    from infrastructure.design import DesignError
-    from infrastructure.scenario import ScenarioError, load_scenario
+    from core.design import DesignError
+    from core.scenario import ScenarioError, load_scenario
+    from runtime.session import warn_if_plaintext
 
     try:
         opts = options(args, os.environ)

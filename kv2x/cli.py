@@ -14,8 +14,8 @@ from collections.abc import Callable, Sequence
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
-    from infrastructure.design import DesignError, design, design_report
-    from infrastructure.scenario import ScenarioError, load_scenario
+    from core.design import DesignError, design, design_report
+    from core.scenario import ScenarioError, load_scenario
 
     try:
         dsg = design(load_scenario(args.scenario))
@@ -87,15 +87,15 @@ def _register_extra(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 _EXTRA_COMMANDS: list[str] = [
-    "simulator_bridge.cli_simulate",
+    "kv2x.cli_simulate",
     "agent.node",
     "simulator_bridge.plant_node",
     "kv2x.up",
     "infrastructure.spat_node",
-    "simulator_bridge.cli_sumo",
+    "kv2x.cli_sumo",
     "infrastructure.pki",
     "infrastructure.acl",
-    "infrastructure.cli_spat_export",
+    "kv2x.cli_spat_export",
     "infrastructure.aggregator",
 ]
 

@@ -54,7 +54,7 @@ from pathlib import Path
 from types import FrameType
 from typing import IO, Any
 
-from agent.process import Subcommand
+from runtime.process import Subcommand
 
 __all__ = [
     "SECURITY_INSECURE", "SECURITY_MTLS_ACL", "UpError", "UpResult", "free_port", "main",

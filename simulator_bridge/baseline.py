@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from infrastructure.network import Axis, Network
+from core.network import Axis, Network
 from simulator_bridge.gipps import GippsParams, gipps_speed, must_stop_for_amber, stop_line_speed
 from simulator_bridge.lights import FixedTimePlan, green_wave_offsets, signal_state
 from simulator_bridge.plant import Observation

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from infrastructure.network import Network
-from infrastructure.scenario import DemandSpec
+from core.network import Network
+from core.scenario import DemandSpec
 
 
 @dataclass(frozen=True)

@@ -16,8 +16,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from agent.dynamics import triple_integrator_step
-from infrastructure.network import MovementKind, Network
+from core.dynamics import triple_integrator_step
+from core.network import MovementKind, Network
 from simulator_bridge.demand import Demand
 
 FloatArray = NDArray[np.float64]

@@ -3,13 +3,13 @@
 ``kv2x plant --connect tcp/HOST:PORT --network NAME --vehicles N [--summary FILE.json]
 [--deadline-ms D] [--startup-timeout-s T] [--zenoh-config FILE.json5] [--wait-spat]``
 
-The flags are the fields of :class:`infrastructure.process_config.PlantConfig`; each may also
+The flags are the fields of :class:`runtime.process_config.PlantConfig`; each may also
 come from ``KV2X_<FIELD>`` (``KV2X_VEHICLES``, ``KV2X_CONNECT``, ...) or a TOML/JSON5 file
-(``--config-file``, ``[plant]`` table), flags first (:mod:`infrastructure.process_config`).
+(``--config-file``, ``[plant]`` table), flags first (:mod:`runtime.process_config`).
 
 ``--zenoh-config`` starts the session config from a zenoh client config file (e.g. the
 ``plant.json5`` of ``kv2x pki init``: the plant's certificate for mutual TLS); ``--connect``, if
-given, replaces its endpoints (:func:`agent.node.session_config`).
+given, replaces its endpoints (:func:`runtime.session.session_config`).
 
 The node owns the scenario (the paper's, with a demand cut to the first ``N`` vehicles, ids
 ``"0"..."N-1"``). It waits until ``N`` agents are alive (liveliness ``alive/agent/*``; with
@@ -17,10 +17,10 @@ The node owns the scenario (the paper's, with a demand cut to the first ``N`` ve
 before its token, so it hears the feed from step 0) and every state publisher has a subscriber,
 then per step ``k``:
 
-1. publishes a :class:`~agent.wire.StateMsg` for every active vehicle on ``state/<vehicle>``
+1. publishes a :class:`~wire.StateMsg` for every active vehicle on ``state/<vehicle>``
    (and a last one with ``left_network=True`` for vehicles that left in step ``k-1``),
 2. waits (on a condition, no sleeps) until it holds every active vehicle's
-   :class:`~agent.wire.CmdMsg` with ``step == k`` or the deadline passes (vehicles whose agent's
+   :class:`~wire.CmdMsg` with ``step == k`` or the deadline passes (vehicles whose agent's
    liveliness token is gone are not waited for); a missing command is a *missed deadline* and
    the vehicle's previous command is held. With ``--clock realtime`` step ``k`` starts at
    ``k / rate`` on the wall clock (``--rate-hz``, default ``1 / dt``) and the wait ends at the
@@ -47,19 +47,19 @@ from typing import Any
 
 import numpy as np
 
-from agent import wire
-from agent.phase import order_parameter
-from agent.process import Subcommand, stop_on_signals, write_json_atomic
-from infrastructure.design import design
-from infrastructure.network import Network
-from infrastructure.process_config import (
+import wire
+from core.design import design
+from core.network import Network
+from core.phase import order_parameter
+from core.scenario import PAPER, Scenario
+from runtime.process import Subcommand, stop_on_signals, write_json_atomic
+from runtime.process_config import (
     ConfigError,
     PlantConfig,
     SettingError,
     add_config_arguments,
     load_config,
 )
-from infrastructure.scenario import PAPER, Scenario
 from simulator_bridge.demand import Demand, generate_demand
 from simulator_bridge.fuel import (
     SMALL_CAR_1L2_GASOLINE_LINE,
@@ -145,7 +145,7 @@ class PlantOptions:
 
     @classmethod
     def from_config(cls, cfg: PlantConfig) -> PlantOptions:
-        """The options of a resolved :class:`~infrastructure.process_config.PlantConfig`."""
+        """The options of a resolved :class:`~runtime.process_config.PlantConfig`."""
         return cls(
             connect=cfg.connect, n_vehicles=cfg.vehicles, network=cfg.network,
             deadline_s=cfg.deadline_ms / 1000.0, startup_timeout_s=cfg.startup_timeout_s,
@@ -215,8 +215,8 @@ def run_plant(opts: PlantOptions, stop: threading.Event) -> dict[str, Any]:
     """Run the lockstep loop; return the summary (``summarize`` keys plus ``lockstep``)."""
     import zenoh
 
-    from agent.node import session_config
-    from agent.zenoh_io import ZenohNode
+    from runtime.session import session_config
+    from runtime.zenoh_io import ZenohNode
 
     t_wall0 = time.perf_counter()
     scenario, dem = small_scenario(opts.n_vehicles, opts.drain_s)
@@ -560,7 +560,7 @@ def _rate_needs_realtime(cfg: PlantConfig) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from agent.node import warn_if_plaintext, zenoh_config_loads
+    from runtime.session import warn_if_plaintext, zenoh_config_loads
 
     try:
         cfg = load_config(

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from infrastructure.network import MovementKind, Network
+from core.network import MovementKind, Network
 from simulator_bridge.plant import Observation
 
 

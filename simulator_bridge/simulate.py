@@ -1,7 +1,7 @@
 """In-process simulation of a scenario under one controller: the project's main job.
 
 :func:`run` drives the bundled :class:`~simulator_bridge.plant.GridPlant` with either the
-Kuramoto controller (:class:`agent.controller.KuramotoController`, all vehicles of a step in one
+Kuramoto controller (:class:`core.controller.KuramotoController`, all vehicles of a step in one
 batched call) or the human-driver baseline, runs the safety monitors on every step, and returns
 per-vehicle metrics (delay, fuel, energy losses) plus the recorded trajectories.
 """
@@ -16,11 +16,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from agent.controller import CoordinationParams, KuramotoController
-from agent.phase import order_parameter
-from agent.tracker import TrackerParams, TrackerPath
-from infrastructure.design import Design, design
-from infrastructure.scenario import Scenario
+from core.controller import CoordinationParams, KuramotoController
+from core.design import Design, design
+from core.phase import order_parameter
+from core.scenario import Scenario
+from core.tracker import TrackerParams, TrackerPath
 from simulator_bridge.baseline import BaselineController
 from simulator_bridge.demand import Demand, generate_demand
 from simulator_bridge.fuel import (
@@ -45,7 +45,7 @@ class TrajectoryRecorder:
     Used by every plant's run loop (the bundled grid here, SUMO in
     :mod:`simulator_bridge.sumo_run`), so the plots and files read the same columns: ``t_s``,
     ``vehicle``, ``segment``, ``s_m`` (signed position from the segment's stop line [m]),
-    ``x_m``/``y_m`` (network plane [m], :meth:`~infrastructure.network.Network.xy`),
+    ``x_m``/``y_m`` (network plane [m], :meth:`~core.network.Network.xy`),
     ``speed_mps`` and ``accel_mps2``."""
 
     def __init__(self) -> None:

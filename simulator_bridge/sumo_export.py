@@ -1,6 +1,6 @@
 """Export a designed scenario to SUMO: plain XML network, demand, fixed-time programs, config.
 
-Mapping of our grid (:mod:`infrastructure.network`) onto SUMO
+Mapping of our grid (:mod:`core.network`) onto SUMO
 --------------------------------------------------------------
 * Every intersection is a ``traffic_light`` node at the box centre with a custom square
   ``shape`` of side ``box_length_m``, so netconvert cuts the edges at the box edges, i.e. at our
@@ -38,9 +38,9 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from infrastructure.design import Design, design
-from infrastructure.network import HEADINGS, Axis, MovementKind, Network, SegmentKind
-from infrastructure.scenario import Scenario
+from core.design import Design, design
+from core.network import HEADINGS, Axis, MovementKind, Network, SegmentKind
+from core.scenario import Scenario
 from simulator_bridge.baseline import arterial_offsets
 from simulator_bridge.demand import Demand, generate_demand
 from simulator_bridge.gipps import GIPPS_1981

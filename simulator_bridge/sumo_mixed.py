@@ -2,10 +2,10 @@
 
 ``kv2x sumo run --controller mixed --penetration 0,0.25,0.5,0.75,1`` runs, for every
 penetration ``P``, the same demand with a seeded share ``P`` of its vehicles driven by the
-batched :class:`agent.controller.KuramotoController` (through :class:`SumoPlant`, as in the
+batched :class:`core.controller.KuramotoController` (through :class:`SumoPlant`, as in the
 ``kuramoto`` run) and the rest left to SUMO's Krauss drivers, who obey traffic lights whose
 state is set *every step* from the SPaT schedule of the mean phase
-(:func:`infrastructure.spat.derive_windows` of :func:`infrastructure.spat_node.signal_specs`).
+(:func:`core.spat.derive_windows` of :func:`core.spat_plan.signal_specs`).
 
 Choices
 -------
@@ -25,7 +25,7 @@ Choices
   taken from its position, as a vehicle entering; its command discarded; forgotten right after),
   so the agent's tracker keeps its headway behind it (the human predicted at constant
   acceleration, having no plan) and the spacing reset keeps the agent off the human's beacon.
-* **Lights.** Group states come as :class:`~infrastructure.spat.MovementPhaseState` string enums;
+* **Lights.** Group states come as :class:`~core.spat.MovementPhaseState` string enums;
   SUMO's ``rugGyYoO`` letters are built here only (:data:`SUMO_LETTER`), one per SUMO link index
   from the approach axis of the link. Every state set is checked for two conflicting approaches
   both in a proceed letter and read back from SUMO. Agents ignore the lights (speedMode 0): they
@@ -52,13 +52,13 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
-from agent import phase as ph
-from agent.controller import CoordinationParams, KuramotoController
-from agent.phase import order_parameter
-from infrastructure.design import Design
-from infrastructure.network import Axis
-from infrastructure.scenario import Scenario
-from infrastructure.spat import (
+from core import phase as ph
+from core.controller import CoordinationParams, KuramotoController
+from core.design import Design
+from core.network import Axis
+from core.phase import order_parameter
+from core.scenario import Scenario
+from core.spat import (
     AMBER,
     GREEN,
     RED,
@@ -69,7 +69,7 @@ from infrastructure.spat import (
     derive_windows,
     state_codes,
 )
-from infrastructure.spat_node import GROUP_H, GROUP_V, SpatNodeConfig, signal_specs, timing_params
+from core.spat_plan import GROUP_H, GROUP_V, SpatNodeConfig, signal_specs, timing_params
 from simulator_bridge.demand import Demand
 from simulator_bridge.fuel import (
     SMALL_CAR_1L2_GASOLINE_LINE,

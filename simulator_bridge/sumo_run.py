@@ -3,7 +3,7 @@
 :class:`SumoPlant` satisfies :class:`simulator_bridge.plant.Plant`: :meth:`SumoPlant.observe`
 maps SUMO's vehicles onto our segments and stop-line frame (a vehicle on a box's internal lane
 belongs to its next segment at ``s = -(L_next + box path) + progress``, the continuity
-convention of :mod:`infrastructure.network`), finds leaders with the bundled plant's own rule
+convention of :mod:`core.network`), finds leaders with the bundled plant's own rule
 (a :class:`GridPlant` holding SUMO's state is asked for its observation), and
 :meth:`SumoPlant.apply` advances SUMO one step.
 
@@ -11,7 +11,7 @@ Two controllers:
 
 * ``baseline``: SUMO's own Krauss drivers under the exported fixed-time programs (green-wave
   offsets of :func:`simulator_bridge.baseline.arterial_offsets`); ``apply()`` with no command.
-* ``kuramoto``: the batched :class:`agent.controller.KuramotoController` drives every vehicle
+* ``kuramoto``: the batched :class:`core.controller.KuramotoController` drives every vehicle
   through one bridge. Lights are switched ``off``; each tick the commanded jerk is integrated
   (triple integrator) to the speed at the end of the step, applied with
   ``vehicle.setSpeed`` under ``speedMode 0`` (SUMO's safe-speed, acceleration bounds and
@@ -39,12 +39,12 @@ from types import ModuleType
 import numpy as np
 from numpy.typing import NDArray
 
-from agent.controller import CoordinationParams, KuramotoController
-from agent.phase import order_parameter
-from agent.tracker import TrackerPath
-from infrastructure.design import Design, design
-from infrastructure.network import Network
-from infrastructure.scenario import Scenario
+from core.controller import CoordinationParams, KuramotoController
+from core.design import Design, design
+from core.network import Network
+from core.phase import order_parameter
+from core.scenario import Scenario
+from core.tracker import TrackerPath
 from simulator_bridge.demand import Demand, generate_demand
 from simulator_bridge.fuel import (
     SMALL_CAR_1L2_GASOLINE_LINE,

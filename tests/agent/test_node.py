@@ -14,10 +14,10 @@ from typing import Any
 
 import pytest
 
-from agent import wire
+import wire
 from agent.node import AgentOptions, AgentRun
-from infrastructure.design import design
-from infrastructure.scenario import PAPER
+from core.design import design
+from core.scenario import PAPER
 from tests.helpers import pid_alive
 
 NET = "kvtest"
@@ -79,8 +79,8 @@ def test_agent_step_without_network() -> None:
 @pytest.mark.network
 @pytest.mark.slow
 def test_up_twelve_agents_lockstep_with_faults(tmp_path: Path) -> None:
-    from agent.zenoh_io import ZenohNode, make_config
     from kv2x.up import run_up
+    from runtime.zenoh_io import ZenohNode, make_config
 
     injected: dict[str, Any] = {}
 

@@ -14,7 +14,7 @@ from typing import Any
 
 import pytest
 
-from agent import wire
+import wire
 from tests.helpers import pid_alive
 
 NET = "kvfault"
@@ -37,8 +37,8 @@ def test_killed_agent_is_dropped_and_its_vehicle_held_safely(tmp_path: Path) -> 
     field in that step), holds its last command for 3 steps, then brakes it to a stop before its
     next stop line (leader rule on top) and tows it once stopped; the others finish without a
     collision."""
-    from agent.zenoh_io import ZenohNode, make_config
     from kv2x.up import run_up
+    from runtime.zenoh_io import ZenohNode, make_config
 
     pids: dict[str, int] = {}
     killed: dict[str, Any] = {}

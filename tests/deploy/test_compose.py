@@ -5,7 +5,7 @@ No Docker engine is needed: ``compose.yaml`` is JSON-compatible YAML (parsed wit
 its ``#`` comment lines; also with PyYAML when installed). Every service's settings are resolved
 as the process resolves them: its command parsed by the process's own argparse parser, its
 ``environment`` (``KV2X_*``, each a field of the role's config model) and the model's defaults
-(``infrastructure.process_config.load_config``); the topology checks compare resolved configs.
+(``runtime.process_config.load_config``); the topology checks compare resolved configs.
 """
 
 from __future__ import annotations
@@ -23,10 +23,10 @@ from typing import Any
 
 import pytest
 
-from infrastructure import process_config as pc
 from infrastructure.router import DEFAULT_LISTEN
 from infrastructure.router import build_parser as router_parser
 from kv2x.cli import build_parser
+from runtime import process_config as pc
 from tests.helpers import capture_up_children
 
 ROOT = Path(__file__).resolve().parents[2]

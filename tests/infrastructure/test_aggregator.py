@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from agent import wire
+import wire
 from agent.node import AgentOptions, AgentRun
-from agent.topology import ALL_TO_ALL, local_order_parameter, mean_field_from_sums
+from core.topology import ALL_TO_ALL, local_order_parameter, mean_field_from_sums
 from infrastructure.aggregator import AggregatorCore, main
 from tests.helpers import pid_alive
 
@@ -118,8 +118,8 @@ def _agent_with(topology: str) -> AgentRun:
 def test_agent_mean_field_from_aggregates_equals_all_to_all() -> None:
     """The same step computed by an all-to-all agent (peers' phases) and an aggregate agent
     (the aggregator's sums over the same phases, own phase included) gives the same command."""
-    from infrastructure.design import design
-    from infrastructure.scenario import PAPER
+    from core.design import design
+    from core.scenario import PAPER
 
     net = design(PAPER).network
     seg = net.segments[net.entries[0]]
@@ -203,8 +203,8 @@ def test_cli_rejects_bad_input(argv: list[str], needle: str, capsys: Any) -> Non
 @pytest.mark.network
 @pytest.mark.slow
 def test_up_aggregate_reproduces_all_to_all_in_process(tmp_path: Path) -> None:
-    from agent.zenoh_io import ZenohNode, make_config
     from kv2x.up import run_up
+    from runtime.zenoh_io import ZenohNode, make_config
     from simulator_bridge.plant_node import small_scenario
     from simulator_bridge.simulate import run
 
@@ -286,8 +286,8 @@ def test_up_aggregate_survives_a_killed_aggregator(tmp_path: Path) -> None:
     without a collision."""
     import signal
 
-    from agent.zenoh_io import ZenohNode, make_config
     from kv2x.up import run_up
+    from runtime.zenoh_io import ZenohNode, make_config
 
     pids: dict[str, int] = {}
     info: dict[str, Any] = {}

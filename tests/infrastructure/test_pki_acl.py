@@ -20,7 +20,7 @@ from typing import Any
 
 import pytest
 
-from agent import wire
+import wire
 from infrastructure import acl, pki
 
 NET = "kvsec"
@@ -272,7 +272,7 @@ def test_acl_denies_a_vehicle_publishing_on_another_vehicles_key(
 ) -> None:
     import zenoh
 
-    from agent.zenoh_io import wait_matching
+    from runtime.zenoh_io import wait_matching
 
     def declare_phase_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
         # Reliable puts (BLOCK): this test is about access control, not about congestion drops.
@@ -374,7 +374,7 @@ def test_usrpwd_dev_mode(pki_dir: Path, tmp_path: Path) -> None:
         v0.declare_subscriber(wire.phase_subscription(NET), got)
         own = v1.declare_publisher(wire.phase_key(NET, "I11", "1"))
         spoof = v1.declare_publisher(wire.phase_key(NET, "I11", "2"))
-        from agent.zenoh_io import wait_matching
+        from runtime.zenoh_io import wait_matching
 
         assert wait_matching(own, TIMEOUT_S)
         spoof.put(b"x")

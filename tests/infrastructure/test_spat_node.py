@@ -25,11 +25,11 @@ from typing import IO, Any
 import numpy as np
 import pytest
 
-from agent import wire
-from infrastructure import spat_node as sn
-from infrastructure.design import design
-from infrastructure.scenario import PAPER
-from infrastructure.spat import (
+import wire
+from core import spat_plan as sp
+from core.design import design
+from core.scenario import PAPER
+from core.spat import (
     FAILSAFE_STATUS,
     FLASHING_RED,
     GREEN,
@@ -45,6 +45,7 @@ from infrastructure.spat import (
     derive_windows,
     state_codes,
 )
+from infrastructure import spat_node as sn
 
 REPO = Path(__file__).resolve().parents[2]
 NET = "spatnet"
@@ -66,8 +67,8 @@ sn.register_wire_model(SPAT_REGISTRY)
 
 def _dsg_specs_timing() -> tuple[Any, Any, Any]:
     dsg = design(PAPER)
-    specs = sn.signal_specs(dsg)
-    return dsg, specs, sn.timing_params(dsg, PAPER, sn.SpatNodeConfig())
+    specs = sp.signal_specs(dsg)
+    return dsg, specs, sp.timing_params(dsg, PAPER, sp.SpatNodeConfig())
 
 
 # --------------------------------------------------------------------------------------------
@@ -81,14 +82,14 @@ def test_specs_from_paper_design_conflict_and_windows_never_overlap() -> None:
     assert [s.intersection_id for s in specs] == [i.id for i in net.intersections]
     psi = np.linspace(0.0, 4.0 * math.pi, 20_001)
     for spec, inter in zip(specs, net.intersections, strict=True):
-        h, v = spec.group(sn.GROUP_H), spec.group(sn.GROUP_V)
-        assert h.conflicting_groups == (sn.GROUP_V,) and v.conflicting_groups == (sn.GROUP_H,)
+        h, v = spec.group(sp.GROUP_H), spec.group(sp.GROUP_V)
+        assert h.conflicting_groups == (sp.GROUP_V,) and v.conflicting_groups == (sp.GROUP_H,)
         assert h.approach == net.segments[inter.approach_h].id
         assert v.approach == net.segments[inter.approach_v].id
         assert h.service_phase_rad == pytest.approx(dsg.service_phase_rad(inter.approach_h))
         assert h.stop_line_to_conflict_m == pytest.approx(inter.box_m / 2.0)
         windows = {w.signal_group_id: w for w in derive_windows(spec, timing)}
-        wh, wv = windows[sn.GROUP_H], windows[sn.GROUP_V]
+        wh, wv = windows[sp.GROUP_H], windows[sp.GROUP_V]
         assert not (wh.always_green or wv.always_green)
         both = (state_codes(wh, psi) < STATE_CODE_RED) & (state_codes(wv, psi) < STATE_CODE_RED)
         assert not both.any()
@@ -217,7 +218,7 @@ def test_audit_counts_published_payloads_and_catches_conflicting_greens() -> Non
     spec = specs[0]
     forged = bc.tick(NOW_NS)[0].model_copy(update={"spat": _both_green(spec), "failsafe": False})
     found = audit.record(wire.spat_key(NET, spec.intersection_id), wire.encode(forged))
-    assert [(f.signal_group_a, f.signal_group_b) for f in found] == [(sn.GROUP_H, sn.GROUP_V)]
+    assert [(f.signal_group_a, f.signal_group_b) for f in found] == [(sp.GROUP_H, sp.GROUP_V)]
     rep = audit.report()
     assert rep["conflicting_green_messages"] == 1
     assert rep["per_intersection"][spec.intersection_id]["conflicting_green_messages"] == 1
@@ -465,7 +466,7 @@ def _check_no_conflicts(rx: list[Received]) -> None:
 
 @pytest.fixture
 def session_factory(router_endpoint: str) -> Iterator[Callable[[], Any]]:
-    from agent.zenoh_io import ZenohNode, make_config
+    from runtime.zenoh_io import ZenohNode, make_config
 
     nodes: list[Any] = []
 

@@ -18,11 +18,12 @@ from typing import Any
 
 import pytest
 
-from agent import wire
+import wire
+from core import spat_plan as sp
+from core.design import design
+from core.scenario import PAPER
+from core.spat import TIME_MARK_UNKNOWN, MovementPhaseState
 from infrastructure import spat_node as sn
-from infrastructure.design import design
-from infrastructure.scenario import PAPER
-from infrastructure.spat import TIME_MARK_UNKNOWN, MovementPhaseState
 from tests.helpers import capture_up_children, pid_alive
 
 NET = "kvupspat"
@@ -127,8 +128,8 @@ class _Recorder:
 @pytest.mark.network
 @pytest.mark.slow
 def test_up_spat_never_greens_two_conflicting_movements(tmp_path: Path) -> None:
-    from agent.zenoh_io import ZenohNode, make_config
     from kv2x.up import run_up, spat_problem
+    from runtime.zenoh_io import ZenohNode, make_config
 
     rec = _Recorder()
     nodes: list[Any] = []
@@ -201,7 +202,7 @@ def test_up_spat_never_greens_two_conflicting_movements(tmp_path: Path) -> None:
 def _normal_messages() -> list[sn.SpatWireMsg]:
     dsg = design(PAPER)
     bc = sn.SpatBroadcaster(
-        sn.signal_specs(dsg), sn.timing_params(dsg, PAPER, sn.SpatNodeConfig()),
+        sp.signal_specs(dsg), sp.timing_params(dsg, PAPER, sp.SpatNodeConfig()),
         feed_timeout_ns=500_000_000,
     )
     now_ns = 1_700_000_000 * 10**9

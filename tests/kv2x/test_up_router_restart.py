@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 
-from agent import wire
+import wire
 from tests.helpers import pid_alive
 
 NET = "kvrestart"
@@ -26,8 +26,8 @@ KILL_AT_STEP = 150
 @pytest.mark.network
 @pytest.mark.slow
 def test_router_restart_mid_run_agents_reconnect_and_resynchronise(tmp_path: Path) -> None:
-    from agent.zenoh_io import ZenohNode, make_config
     from kv2x.up import run_up
+    from runtime.zenoh_io import ZenohNode, make_config
 
     pids: dict[str, int] = {}
     killed = threading.Event()

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from agent import wire
+import wire
 from kv2x.up import free_port
 
 NET = "kvplantspat"
@@ -49,8 +49,8 @@ def _wait_listening(port: int, proc: subprocess.Popen[bytes], timeout_s: float =
 
 @pytest.mark.network
 def test_plant_with_wait_spat_times_out_without_a_broadcaster(tmp_path: Path) -> None:
-    from agent.zenoh_io import ZenohNode, make_config
-    from infrastructure.process_config import PlantConfig, load_config
+    from runtime.process_config import PlantConfig, load_config
+    from runtime.zenoh_io import ZenohNode, make_config
     from simulator_bridge.plant_node import build_parser
 
     def resolved(argv: list[str]) -> bool:

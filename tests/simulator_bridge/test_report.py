@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from infrastructure.scenario import PAPER, Scenario
+from core.scenario import PAPER, Scenario
 from simulator_bridge.report import junction_window, write_plots, write_report_md
 from simulator_bridge.simulate import CONTROLLERS, RunResult, run, summarize
 

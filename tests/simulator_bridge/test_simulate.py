@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from infrastructure.design import DesignError
-from infrastructure.scenario import PAPER, Scenario, scenario_from_mapping
+from core.design import DesignError
+from core.scenario import PAPER, Scenario, scenario_from_mapping
 from kv2x.cli import main
 from simulator_bridge.demand import generate_demand
 from simulator_bridge.simulate import coherence_after_transient, run, summarize
@@ -60,7 +60,7 @@ def test_demand_replayed_for_both_controllers() -> None:
 
 
 def test_demand_statistics() -> None:
-    from infrastructure.network import build_grid
+    from core.network import build_grid
 
     net = build_grid(PAPER.grid)
     dem = generate_demand(net, PAPER.demand)
@@ -160,7 +160,7 @@ def test_baseline_light_demand_is_safe() -> None:
 def test_merge_progress_closed_form() -> None:
     import math
 
-    from infrastructure.network import build_grid
+    from core.network import build_grid
     from simulator_bridge.plant import merge_progress_m
 
     net = build_grid(PAPER.grid)

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from infrastructure.design import design
-from infrastructure.scenario import Scenario, scenario_from_mapping
-from simulator_bridge import cli_sumo
+from core.design import design
+from core.scenario import Scenario, scenario_from_mapping
+from kv2x import cli_sumo
 from simulator_bridge.demand import generate_demand
 from simulator_bridge.lights import signal_state
 from simulator_bridge.sumo_export import export_scenario, read_net, sumo_binary

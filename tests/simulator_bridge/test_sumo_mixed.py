@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from infrastructure.design import design
-from infrastructure.scenario import load_scenario
-from simulator_bridge import cli_sumo
+from core.design import design
+from core.scenario import load_scenario
+from kv2x import cli_sumo
 from simulator_bridge.sumo_mixed import (
     MIXED_SCENARIO_FILE,
     SUMO_PROCEED,

@@ -37,7 +37,7 @@ from typing import Any, Final, Literal, NamedTuple, Protocol
 
 import zenoh
 
-from agent import wire
+import wire
 
 __all__ = [
     "InboxItem",
@@ -359,7 +359,7 @@ def declare_phase_publisher(session: zenoh.Session, key_expr: str) -> zenoh.Publ
 
 
 class MessagePublisher:
-    """A publisher that sends :func:`agent.wire.encode` of messages."""
+    """A publisher that sends :func:`wire.encode` of messages."""
 
     def __init__(self, publisher: zenoh.Publisher, key_expr: str) -> None:
         self.key_expr = key_expr
@@ -424,7 +424,7 @@ def _matching_now(publisher: zenoh.Publisher) -> bool:
 
 
 def declare_presence(session: zenoh.Session, key_expr: str) -> zenoh.LivelinessToken:
-    """Liveliness token (e.g. :func:`agent.wire.alive_key`); it vanishes with the session."""
+    """Liveliness token (e.g. :func:`wire.alive_key`); it vanishes with the session."""
     return session.liveliness().declare_token(key_expr)
 
 

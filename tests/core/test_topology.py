@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from agent.topology import ALL_TO_ALL, local_order_parameter, mean_field_from_sums, phase_sums
+from core.topology import ALL_TO_ALL, local_order_parameter, mean_field_from_sums, phase_sums
 
 SUM_ATOL = 1e-12
 """Summation order differs (per group, then over groups): rounding at ~1e-16 per term."""

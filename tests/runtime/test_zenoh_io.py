@@ -19,8 +19,9 @@ from typing import IO, Any
 
 import pytest
 
-from agent import wire
-from agent.zenoh_io import (
+import wire
+from infrastructure import router
+from runtime.zenoh_io import (
     LinkImpairment,
     PeerPhaseInbox,
     PresenceTracker,
@@ -28,7 +29,6 @@ from agent.zenoh_io import (
     make_config,
     validate_endpoint,
 )
-from infrastructure import router
 
 REPO = Path(__file__).resolve().parents[2]
 TIMEOUT_S = 15.0
@@ -348,7 +348,7 @@ def test_liveliness_token_vanishes_when_process_killed(
     child_code = textwrap.dedent(
         f"""
         import sys
-        from agent.zenoh_io import ZenohNode, make_config
+        from runtime.zenoh_io import ZenohNode, make_config
         with ZenohNode(make_config("client", connect=[{router_proc.endpoint!r}])) as node:
             node.token({key!r})
             print("token declared", flush=True)

@@ -58,8 +58,8 @@ def test_bad_zenoh_config_exits_2_naming_flag_and_path(
 def test_session_config_starts_from_the_file_and_connect_replaces_endpoints(
     tmp_path: Path,
 ) -> None:
-    from agent.node import session_config
     from infrastructure import pki
+    from runtime.session import session_config
 
     pki.init_pki(tmp_path, 2, network=NET)
     path = str(tmp_path / "vehicle-1.json5")

@@ -1,4 +1,4 @@
-"""Tests of the minimum-jerk arrival tracker (agent.tracker, agent.tracker_qp)."""
+"""Tests of the minimum-jerk arrival tracker (core.tracker, core.tracker_qp)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from agent.dynamics import triple_integrator_step
-from agent.tracker import (
+from core.dynamics import triple_integrator_step
+from core.tracker import (
     BatchTracker,
     TrackerParams,
     TrackerPath,
@@ -22,7 +22,7 @@ from agent.tracker import (
     time_grid,
     validate_inputs,
 )
-from agent.tracker_qp import QpStructure, VehicleQP, inverse_gramian
+from core.tracker_qp import QpStructure, VehicleQP, inverse_gramian
 
 # Named tolerances.
 BC_ATOL = 1e-9  # boundary conditions of the analytic solution
@@ -469,7 +469,7 @@ def test_leader_nan_row_means_no_leader() -> None:
 
 def test_fallback_rollout_is_fallback_jerk_applied_step_by_step() -> None:
     """The sliced roll-out equals the definition: fallback_jerk on each rolled state."""
-    from agent.tracker import _fallback_rollout, fallback_jerk
+    from core.tracker import _fallback_rollout, fallback_jerk
 
     rng = np.random.default_rng(7)
     n, p = 40, P

@@ -1,10 +1,10 @@
-"""agent.process: the presence tracker used by the agent and the aggregator."""
+"""runtime.process: the presence tracker used by the agent and the aggregator."""
 
 from __future__ import annotations
 
 import pytest
 
-from agent import process
+from runtime import process
 
 
 def test_absence_counts_only_after_seen_and_while_counting(

@@ -35,8 +35,8 @@ def wrap_2pi(x: ArrayLike) -> FloatArray:
     x = np.asarray(x, dtype=np.float64)
     # floor-based: ~5x faster than np.mod; rounding can leave the result one ulp outside.
     out = x - TWO_PI * np.floor(x / TWO_PI)
-    out = np.where(out >= TWO_PI, out - TWO_PI, out)
-    return np.where(out < 0.0, out + TWO_PI, out)
+    out = np.where(out < 0.0, out + TWO_PI, out)  # a tiny negative x: x / 2pi underflows to -0
+    return np.where(out >= TWO_PI, out - TWO_PI, out)
 
 
 def wrap_pi(x: ArrayLike) -> FloatArray:

@@ -23,16 +23,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _cmd(args: argparse.Namespace) -> int:
-    from infrastructure.design import DesignError, design
-    from infrastructure.scenario import ScenarioError, load_scenario
+    from core.design import DesignError, design
+    from core.scenario import ScenarioError, load_scenario
+    from core.spat_plan import GROUP_H, GROUP_V, SpatNodeConfig, signal_specs, timing_params
     from infrastructure.spat_export import timetable_csv, tl_logic_xml
-    from infrastructure.spat_node import (
-        GROUP_H,
-        GROUP_V,
-        SpatNodeConfig,
-        signal_specs,
-        timing_params,
-    )
 
     if not 1 <= args.cycles <= 1000:
         print(

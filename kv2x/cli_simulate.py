@@ -36,8 +36,8 @@ def _progress(label: str) -> object:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from infrastructure.design import DesignError
-    from infrastructure.scenario import ScenarioError, load_scenario
+    from core.design import DesignError
+    from core.scenario import ScenarioError, load_scenario
     from simulator_bridge.report import reductions, write_trajectories_csv
     from simulator_bridge.simulate import run, summarize
 

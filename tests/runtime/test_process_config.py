@@ -1,4 +1,4 @@
-"""Process configuration: one frozen model per process (``infrastructure.process_config``), fed
+"""Process configuration: one frozen model per process (``runtime.process_config``), fed
 by flags > ``KV2X_*`` variables > a TOML/JSON5 file > defaults, adopted by ``kv2x agent``,
 ``kv2x plant``, ``kv2x spat`` and ``kv2x router``; the router's insecure mode.
 
@@ -17,8 +17,9 @@ from typing import Any
 import pytest
 
 from agent import node as agent_node
-from infrastructure import process_config as pc
 from infrastructure import router, spat_node
+from runtime import process_config as pc
+from runtime import session
 from simulator_bridge import plant_node
 
 EP = "tcp/127.0.0.1:7447"
@@ -248,8 +249,8 @@ def test_router_refuses_plain_tcp_without_insecure(
 def test_router_security_of_configs(tmp_path: Path) -> None:
     import zenoh
 
-    from agent.zenoh_io import make_config
     from infrastructure import acl, pki
+    from runtime.zenoh_io import make_config
 
     fleet = pki.init_pki(tmp_path / "p", 1, zenoh_configs=False)
     secure = acl.router_config(fleet, tmp_path / "p", listen=["tls/127.0.0.1:7447"])
@@ -270,13 +271,13 @@ def test_router_security_of_configs(tmp_path: Path) -> None:
 
 def test_clients_warn_on_plain_tcp(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
     caplog.set_level(logging.WARNING, logger="kv2x.agent")
-    assert agent_node.warn_if_plaintext("agent", [EP], None) is True
+    assert session.warn_if_plaintext("agent", [EP], None) is True
     assert any("INSECURE" in r.getMessage() and EP in r.getMessage() for r in caplog.records)
     caplog.clear()
-    assert agent_node.warn_if_plaintext("agent", ["tls/127.0.0.1:7447"], None) is False
+    assert session.warn_if_plaintext("agent", ["tls/127.0.0.1:7447"], None) is False
     f = tmp_path / "c.json5"
     f.write_text('{"mode": "client", "connect": {"endpoints": ["tcp/r:7447"]}}')
-    assert agent_node.warn_if_plaintext("plant", [], str(f)) is True
+    assert session.warn_if_plaintext("plant", [], str(f)) is True
     assert [r.getMessage().split(":")[0] for r in caplog.records] == ["plant"]
 
 

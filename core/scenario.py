@@ -15,7 +15,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from agent.tracker import TrackerParams
+from core.tracker_params import TrackerParams
 
 
 class ScenarioError(ValueError):

@@ -70,7 +70,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _load(args: argparse.Namespace, cmd: str) -> tuple[object, object] | None:
-    from infrastructure.scenario import ScenarioError, load_scenario
+    from core.scenario import ScenarioError, load_scenario
     from simulator_bridge.sumo_export import SumoExportConfig
 
     name = args.scenario
@@ -125,7 +125,7 @@ def _home(args: argparse.Namespace) -> str | None:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from infrastructure.design import DesignError
+    from core.design import DesignError
     from simulator_bridge.sumo_export import SumoError, export_scenario
 
     loaded = _load(args, "export")
@@ -154,7 +154,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from infrastructure.design import DesignError
+    from core.design import DesignError
     from simulator_bridge.report import (
         reductions,
         write_plots,
@@ -259,7 +259,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _run_mixed(args: argparse.Namespace, scenario: object, cfg: object) -> int:
     """The penetration sweep: ``summary.json`` with ``runs.mixed_<P>`` and ``penetration.png``."""
-    from infrastructure.design import DesignError
+    from core.design import DesignError
     from simulator_bridge.sumo_export import SumoError
     from simulator_bridge.sumo_mixed import (
         DEFAULT_PENETRATIONS,

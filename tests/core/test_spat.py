@@ -13,7 +13,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from infrastructure.spat import (
+from core.spat import (
     AMBER,
     FLASHING_RED,
     GREEN,

@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from agent import phase as ph
-from agent import topology as topo
+from core import phase as ph
+from core import topology as topo
 
 ATOL = 1e-9
 finite = st.floats(-1e4, 1e4, allow_nan=False, allow_infinity=False)

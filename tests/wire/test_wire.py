@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from agent import wire
-from agent.wire import (
+import wire
+from wire import (
     AggregateMsg,
     CmdMsg,
     DropReason,

@@ -23,13 +23,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from agent import phase as ph
-from agent.topology import ALL_TO_ALL, Topology
-from agent.topology import mean_field as topology_mean_field
-from agent.tracker import BatchTracker, TrackerParams, TrackerPath, predict_leader_constant_accel
+from core import phase as ph
+from core.topology import ALL_TO_ALL, Topology
+from core.topology import mean_field as topology_mean_field
+from core.tracker import BatchTracker, TrackerParams, TrackerPath, predict_leader_constant_accel
 
 if TYPE_CHECKING:
-    from infrastructure.design import Design
+    from core.design import Design
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

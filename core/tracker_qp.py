@@ -2,7 +2,7 @@
 
 One OSQP solver per vehicle, built once with a fixed sparsity pattern and then only updated
 (``update(q=, l=, u=, Px=)`` and ``warm_start(x=)``) each control tick, following the lifecycle of
-osqp-python's ``examples/update_vectors.py``. This module is used by :mod:`agent.tracker`; it does
+osqp-python's ``examples/update_vectors.py``. This module is used by :mod:`core.tracker`; it does
 no I/O and imports numpy/scipy/osqp only.
 
 Decision vector (``H`` = horizon steps, ``dt`` = control step)::
@@ -18,7 +18,7 @@ Cost (exact for a zero-order-hold jerk)::
 Constraints (rows of ``A``):
 
 * dynamics ``x_{k+1} = A_d x_k + B_d u_k`` with the exact ZOH matrices of
-  :func:`agent.dynamics.discrete_matrices` (3H equality rows, ``x_0`` enters ``l = u`` only);
+  :func:`core.dynamics.discrete_matrices` (3H equality rows, ``x_0`` enters ``l = u`` only);
 * state box on every ``x_k`` (3H rows): ``s_k <= s_leader_k - S`` (headway), ``v`` and ``a`` bounds;
   at the arrival step ``k_T`` the box collapses to the terminal condition ``l = u = r`` (hard mode);
 * jerk box on every ``u_k`` (H rows).
@@ -52,10 +52,10 @@ import osqp
 import scipy.sparse as spa
 from numpy.typing import NDArray
 
-from agent.dynamics import discrete_matrices
+from core.dynamics import discrete_matrices
 
 if TYPE_CHECKING:
-    from agent.tracker import TrackerParams
+    from core.tracker_params import TrackerParams
 
 FloatArray = NDArray[np.float64]
 

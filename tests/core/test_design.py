@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from infrastructure.design import DesignError, design, design_report
-from infrastructure.network import MovementKind, build_grid
-from infrastructure.scenario import (
+from core.design import DesignError, design, design_report
+from core.network import MovementKind, build_grid
+from core.scenario import (
     PAPER,
     DesignSpec,
     GridSpec,

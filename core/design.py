@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agent.phase import TWO_PI, wrap_2pi, wrap_pi
-from infrastructure.network import Axis, MovementKind, Network, build_grid
-from infrastructure.scenario import Scenario
+from core.network import Axis, MovementKind, Network, build_grid
+from core.phase import TWO_PI, wrap_2pi, wrap_pi
+from core.scenario import Scenario
 
 
 class DesignError(ValueError):

@@ -1,0 +1,2 @@
+"""Process runtime: lifecycle, one config model per process, the Zenoh adapter and the
+session helpers."""
