@@ -52,6 +52,8 @@ class Plant(Protocol):
     """What every plant (bundled grid, Zenoh plant node, SUMO bridge) offers a controller."""
 
     dt_s: float
+    t_s: float
+    """Simulated time of the current state [s]."""
 
     def observe(self) -> Observation:
         """Current state of the active vehicles."""

@@ -20,15 +20,22 @@ from core.controller import CoordinationParams, KuramotoController
 from core.design import Design, design
 from core.phase import order_parameter
 from core.scenario import Scenario
-from core.tracker import TrackerParams, TrackerPath
+from core.tracker import TrackerParams
 from simulator_bridge.baseline import BaselineController
 from simulator_bridge.demand import Demand, generate_demand
+from simulator_bridge.episode import (
+    Command,
+    Control,
+    EnergyLosses,
+    Episode,
+    TrajectoryRecorder,
+    grid_entry_wait_s,
+)
 from simulator_bridge.fuel import (
     SMALL_CAR_1L2_GASOLINE_LINE,
     SMALL_HATCHBACK_1L2,
     FuelModel,
     VehicleBodyParams,
-    step_fuel_and_losses,
 )
 from simulator_bridge.gipps import GIPPS_1981
 from simulator_bridge.lights import FixedTimePlan
@@ -37,52 +44,20 @@ from simulator_bridge.safety import SafetyMonitor, SafetyReport
 
 FloatArray = NDArray[np.float64]
 CONTROLLERS = ("kuramoto", "baseline")
-
-
-class TrajectoryRecorder:
-    """Collects the observed vehicles of every step into a run's ``trajectories`` arrays.
-
-    Used by every plant's run loop (the bundled grid here, SUMO in
-    :mod:`simulator_bridge.sumo_run`), so the plots and files read the same columns: ``t_s``,
-    ``vehicle``, ``segment``, ``s_m`` (signed position from the segment's stop line [m]),
-    ``x_m``/``y_m`` (network plane [m], :meth:`~core.network.Network.xy`),
-    ``speed_mps`` and ``accel_mps2``."""
-
-    def __init__(self) -> None:
-        self._rec: dict[str, list[np.ndarray]] = {
-            k: [] for k in ("t_s", "vehicle", "seg", "move", "s_m", "v", "a")
-        }
-
-    def add(self, obs: Observation) -> None:
-        """Record one step's observation (nothing if no vehicle is active)."""
-        n = obs.ids.size
-        if not n:
-            return
-        rec = self._rec
-        rec["t_s"].append(np.full(n, obs.t_s))
-        rec["vehicle"].append(obs.ids)
-        rec["seg"].append(obs.seg)
-        rec["move"].append(obs.move)
-        rec["s_m"].append(obs.s_m)
-        rec["v"].append(obs.v_mps)
-        rec["a"].append(obs.a_mps2)
-
-    def arrays(self, dsg: Design) -> dict[str, np.ndarray]:
-        """The recorded columns (empty dict if nothing was recorded)."""
-        if not self._rec["t_s"]:
-            return {}
-        cat = {k: np.concatenate(v) for k, v in self._rec.items()}
-        xy = dsg.network.xy(cat["seg"], cat["s_m"], cat["move"])
-        return {
-            "t_s": cat["t_s"],
-            "vehicle": cat["vehicle"],
-            "segment": cat["seg"],
-            "s_m": cat["s_m"],
-            "x_m": xy[:, 0],
-            "y_m": xy[:, 1],
-            "speed_mps": cat["v"],
-            "accel_mps2": cat["a"],
-        }
+__all__ = [
+    "CONTROLLERS",
+    "RunResult",
+    "TrajectoryRecorder",
+    "baseline_controller",
+    "coherence_after_transient",
+    "episode_result",
+    "grid_plant",
+    "kuramoto_control",
+    "make_tracker_params",
+    "run",
+    "safety_monitor",
+    "summarize",
+]
 
 
 @dataclass
@@ -161,129 +136,141 @@ def run(
     net = dsg.network
     dem = demand if demand is not None else generate_demand(net, scenario.demand)
     dt = scenario.sim.dt_s
-    plant = GridPlant(
-        net,
-        dem,
-        dt_s=dt,
-        speed_mps=dsg.speed_mps,
-        entry_clearance_m=scenario.demand.entry_clearance_m,
-        headway_m=scenario.design.safety_distance_m,
-        vehicle_width_m=scenario.vehicle.width_m,
+    plant = grid_plant(scenario, dsg, dem)
+    t_end = scenario.demand.duration_s + scenario.sim.drain_s
+    ep = Episode(
+        plant,
+        safety_monitor(scenario, dsg),
+        EnergyLosses(dem.n, dt, body, fuel_model),
+        n_steps=int(math.ceil(t_end / dt)),
+        record=record,
+        queue_lengths=lambda: sum(plant.queue_lengths().values()),
     )
-    veh = scenario.vehicle
-    monitor = SafetyMonitor(net, veh.length_m, veh.width_m, scenario.design.safety_distance_m)
-    n_v = dem.n
-    fuel = np.zeros(n_v)
-    brake = np.zeros(n_v)
-    drag = np.zeros(n_v)
-    roll = np.zeros(n_v)
-    kur: KuramotoController | None = None
-    base: BaselineController | None = None
     if controller == "kuramoto":
         kur = KuramotoController(
             CoordinationParams.from_design(dsg, dt),
             make_tracker_params(scenario),
             dsg.offsets_rad,
         )
+        ep.run(kuramoto_control(kur), forget=kur.forget, progress=progress, t_end_s=t_end)
     else:
-        b = scenario.baseline
-        plan = FixedTimePlan(
-            cycle_s=b.cycle_s,
-            green_s=b.green_s,
-            amber_s=b.amber_s,
-            all_red_s=b.all_red_s,
-            offset_s=0.0,
-        )
-        gipps = GIPPS_1981.model_copy(update={"vehicle_length_m": veh.length_m})
-        base = BaselineController(net, gipps, plan, dsg.speed_mps, veh.width_m, dt)
-    t_end = scenario.demand.duration_s + scenario.sim.drain_s
-    n_steps_max = int(math.ceil(t_end / dt))
-    coherence = np.full((n_steps_max + 1, 2), np.nan)
-    queue = np.zeros((n_steps_max + 1, 2))
-    paths = np.zeros(len(TrackerPath), dtype=np.int64)
-    rec = TrajectoryRecorder() if record else None
-    active_prev: set[int] = set()
-    step = 0
-    vehicle_steps = 0
-    while step < n_steps_max and not (plant.finished and step > 0):
-        obs = plant.observe()
-        n = obs.ids.size
-        vehicle_steps += n
-        if n:
-            state = np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2])
-            if kur is not None:
-                out = kur.step(
-                    obs.ids,
-                    obs.seg,
-                    state,
-                    obs.entered,
-                    obs.leader,
-                    obs.leader_s_m,
-                    obs.leader_same_segment,
-                )
-                jerk = out.jerk_mps3
-                paths += np.bincount(out.path, minlength=paths.size)
-                coherence[step] = (obs.t_s, order_parameter(out.theta_rad)[0])
-            else:
-                assert base is not None
-                acc = base.step(obs)
-            sf = step_fuel_and_losses(obs.v_mps, obs.a_mps2, dt, body, fuel_model)
-            fuel[obs.ids] += sf.fuel_g
-            brake[obs.ids] += sf.brake_j
-            drag[obs.ids] += sf.drag_j
-            roll[obs.ids] += sf.rolling_j
-            if rec is not None:
-                rec.add(obs)
-        monitor.check(obs)
-        queue[step] = (obs.t_s, sum(plant.queue_lengths().values()))
-        if n:
-            if kur is not None:
-                plant.apply(jerk_mps3=jerk)
-            else:
-                plant.apply(accel_mps2=acc)
-        else:
-            plant.apply(jerk_mps3=np.zeros(0))
-        now_active = set(plant.observe().ids.tolist())
-        for vid in active_prev - now_active:
-            if kur is not None:
-                kur.forget(vid)
-            if base is not None:
-                base.forget(vid)
-        active_prev = now_active
-        step += 1
-        if progress is not None and step % 50 == 0:
-            progress(plant.t_s, t_end)
-    safety = monitor.finish(plant.t_s)
-    # Idle fuel while waiting in an entry queue (engine on, vehicle stopped).
-    idle_gps = float(np.asarray(fuel_model.fuel_rate_gps(np.zeros(1)))[0])
-    admitted = np.isfinite(plant.t_admit)
-    wait = np.where(admitted, plant.t_admit - dem.arrival_s, plant.t_s - dem.arrival_s)
-    wait = np.clip(np.where(dem.arrival_s <= plant.t_s, wait, 0.0), 0.0, None)
-    fuel += idle_gps * wait
-    trajectories = rec.arrays(dsg) if rec is not None else {}
-    names = [p.name.lower() for p in TrackerPath]
-    path_counts = {name: int(c) for name, c in zip(names, paths, strict=True)} if kur else {}
-    return RunResult(
+        base = baseline_controller(scenario, dsg)
+
+        def drive(obs: Observation, step: int) -> Command:
+            if not obs.ids.size:
+                return Command(jerk_mps3=np.zeros(0))
+            return Command(accel_mps2=base.step(obs))
+
+        ep.run(drive, forget=base.forget, progress=progress, t_end_s=t_end)
+    return episode_result(
+        ep,
         controller=controller,
         scenario=scenario,
         design=dsg,
         demand=dem,
-        safety=safety,
-        arrival_s=dem.arrival_s,
         exit_s=plant.t_exit.copy(),
         admit_s=plant.t_admit.copy(),
-        route_length_m=dem.route_length_m,
-        fuel_g=fuel,
-        brake_j=brake,
-        drag_j=drag,
-        rolling_j=roll,
-        coherence=coherence[:step],
-        queue=queue[:step],
+        idle_wait_s=grid_entry_wait_s(plant, dem.arrival_s),
+        path_counts=ep.path_counts() if controller == "kuramoto" else {},
+        t0_wall=t0,
+    )
+
+
+def grid_plant(scenario: Scenario, dsg: Design, dem: Demand) -> GridPlant:
+    """The bundled plant of ``scenario`` (designed as ``dsg``) on the demand ``dem``."""
+    return GridPlant(
+        dsg.network,
+        dem,
+        dt_s=scenario.sim.dt_s,
+        speed_mps=dsg.speed_mps,
+        entry_clearance_m=scenario.demand.entry_clearance_m,
+        headway_m=scenario.design.safety_distance_m,
+        vehicle_width_m=scenario.vehicle.width_m,
+    )
+
+
+def safety_monitor(scenario: Scenario, dsg: Design) -> SafetyMonitor:
+    """The safety monitor of ``scenario``'s vehicles and safety distance on ``dsg``."""
+    veh = scenario.vehicle
+    return SafetyMonitor(dsg.network, veh.length_m, veh.width_m, scenario.design.safety_distance_m)
+
+
+def baseline_controller(scenario: Scenario, dsg: Design) -> BaselineController:
+    """The human-driver baseline of ``scenario`` (Gipps drivers under fixed-time lights)."""
+    b = scenario.baseline
+    plan = FixedTimePlan(
+        cycle_s=b.cycle_s,
+        green_s=b.green_s,
+        amber_s=b.amber_s,
+        all_red_s=b.all_red_s,
+        offset_s=0.0,
+    )
+    veh = scenario.vehicle
+    gipps = GIPPS_1981.model_copy(update={"vehicle_length_m": veh.length_m})
+    return BaselineController(
+        dsg.network, gipps, plan, dsg.speed_mps, veh.width_m, scenario.sim.dt_s
+    )
+
+
+def kuramoto_control(kur: KuramotoController) -> Control:
+    """The episode callback of the batched Kuramoto controller driving every observed vehicle
+    (jerk commands, the order parameter and the tracker paths of the step)."""
+
+    def control(obs: Observation, step: int) -> Command:
+        if not obs.ids.size:
+            return Command(jerk_mps3=np.zeros(0))
+        out = kur.step(
+            obs.ids,
+            obs.seg,
+            np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2]),
+            obs.entered,
+            obs.leader,
+            obs.leader_s_m,
+            obs.leader_same_segment,
+        )
+        r = float(order_parameter(out.theta_rad)[0])
+        return Command(jerk_mps3=out.jerk_mps3, r=r, path=out.path)
+
+    return control
+
+
+def episode_result(
+    ep: Episode,
+    *,
+    controller: str,
+    scenario: Scenario,
+    design: Design,
+    demand: Demand,
+    exit_s: FloatArray,
+    admit_s: FloatArray,
+    idle_wait_s: FloatArray,
+    path_counts: dict[str, int],
+    t0_wall: float,
+) -> RunResult:
+    """The :class:`RunResult` of a finished episode: the safety report, the accumulated fuel
+    plus idle fuel for ``idle_wait_s`` [s] per vehicle, and the per-step records."""
+    losses = ep.losses
+    return RunResult(
+        controller=controller,
+        scenario=scenario,
+        design=design,
+        demand=demand,
+        safety=ep.monitor.finish(ep.plant.t_s),
+        arrival_s=demand.arrival_s,
+        exit_s=exit_s,
+        admit_s=admit_s,
+        route_length_m=demand.route_length_m,
+        fuel_g=losses.fuel_g + losses.idle_fuel_g(idle_wait_s),
+        brake_j=losses.brake_j,
+        drag_j=losses.drag_j,
+        rolling_j=losses.rolling_j,
+        coherence=ep.coherence[: ep.step],
+        queue=ep.queue[: ep.step],
         path_counts=path_counts,
-        trajectories=trajectories,
-        wall_s=time.perf_counter() - t0,
-        steps=step,
-        vehicle_steps=vehicle_steps,
+        trajectories=ep.trajectories(design),
+        wall_s=time.perf_counter() - t0_wall,
+        steps=ep.step,
+        vehicle_steps=ep.vehicle_steps,
     )
 
 

@@ -71,12 +71,14 @@ from core.spat import (
 )
 from core.spat_plan import GROUP_H, GROUP_V, SpatNodeConfig, signal_specs, timing_params
 from simulator_bridge.demand import Demand
+from simulator_bridge.episode import Command
 from simulator_bridge.fuel import (
     SMALL_CAR_1L2_GASOLINE_LINE,
     SMALL_HATCHBACK_1L2,
     FuelModel,
     VehicleBodyParams,
 )
+from simulator_bridge.plant import Observation
 from simulator_bridge.simulate import RunResult, make_tracker_params
 from simulator_bridge.sumo_export import SumoError, SumoExportConfig
 from simulator_bridge.sumo_run import (
@@ -302,13 +304,12 @@ def run_mixed(
         kur = KuramotoController(coord, tracker, dsg.offsets_rad)
         omega, lam, offsets = coord.omega_rad_s, coord.wavelength_m, dsg.offsets_rad
         w = mixed.pacemaker_weight
-        active_prev: set[int] = set()
         psi_prev: float | None = None
         max_jump = 0.0
         behind_human = 0
-        while ss.step < ss.n_steps and not plant.finished:
-            obs = plant.observe()
-            ss.record(obs)
+
+        def control(obs: Observation, step: int) -> Command:
+            nonlocal psi_prev, max_jump, behind_human
             n = obs.ids.size
             rows_a = np.flatnonzero(agent[obs.ids]) if n else np.zeros(0, dtype=np.int64)
             na = rows_a.size
@@ -327,51 +328,45 @@ def run_mixed(
                 max_jump = max(max_jump, jump)
             psi_prev = psi
             lights.apply(mod, obs.t_s, psi)
-            jerk = None
-            if na:
-                lead = obs.leader[rows_a]
-                has = lead >= 0
-                hum = lead[has][~agent[obs.ids[lead[has]]]]
-                rows_h = np.unique(hum)
-                behind_human += int(hum.size)
-                batch = np.concatenate([rows_a, rows_h])
-                nb = batch.size
-                pos = np.full(n, -1, dtype=np.int64)
-                pos[batch] = np.arange(nb)
-                leader_b = np.full(nb, -1, dtype=np.int64)
-                leader_b[:na] = np.where(has, pos[np.where(has, lead, 0)], -1)
-                leader_s_b = np.full(nb, np.inf)
-                leader_s_b[:na] = obs.leader_s_m[rows_a]
-                same_b = np.zeros(nb, dtype=bool)
-                same_b[:na] = obs.leader_same_segment[rows_a]
-                entered_b = np.ones(nb, dtype=bool)
-                entered_b[:na] = obs.entered[rows_a]
-                state = np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2])[batch]
-                ids_b = obs.ids[batch]
-                res = kur.step(
-                    ids_b,
-                    obs.seg[batch],
-                    state,
-                    entered_b,
-                    leader_b,
-                    leader_s_b,
-                    same_b,
-                    mean_field=(np.full(nb, r), np.full(nb, psi)),
-                )
-                for h in ids_b[na:].tolist():
-                    kur.forget(h)  # a human has no phase and no plan beyond this tick
-                jerk = np.full(n, np.nan)
-                jerk[rows_a] = res.jerk_mps3[:na]
-                ss.paths += np.bincount(res.path[:na], minlength=ss.paths.size)
-                ss.coherence[ss.step] = (obs.t_s, order_parameter(res.theta_rad[:na])[0])
-            plant.apply(jerk_mps3=jerk)
-            now = set(plant.observe().ids.tolist())
-            for vid in active_prev - now:
-                kur.forget(vid)
-            active_prev = now
-            ss.step += 1
-            if progress is not None and ss.step % 50 == 0:
-                progress(plant.t_s, ss.t_end_s)
+            if not na:
+                return Command()
+            lead = obs.leader[rows_a]
+            has = lead >= 0
+            hum = lead[has][~agent[obs.ids[lead[has]]]]
+            rows_h = np.unique(hum)
+            behind_human += int(hum.size)
+            batch = np.concatenate([rows_a, rows_h])
+            nb = batch.size
+            pos = np.full(n, -1, dtype=np.int64)
+            pos[batch] = np.arange(nb)
+            leader_b = np.full(nb, -1, dtype=np.int64)
+            leader_b[:na] = np.where(has, pos[np.where(has, lead, 0)], -1)
+            leader_s_b = np.full(nb, np.inf)
+            leader_s_b[:na] = obs.leader_s_m[rows_a]
+            same_b = np.zeros(nb, dtype=bool)
+            same_b[:na] = obs.leader_same_segment[rows_a]
+            entered_b = np.ones(nb, dtype=bool)
+            entered_b[:na] = obs.entered[rows_a]
+            state = np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2])[batch]
+            ids_b = obs.ids[batch]
+            res = kur.step(
+                ids_b,
+                obs.seg[batch],
+                state,
+                entered_b,
+                leader_b,
+                leader_s_b,
+                same_b,
+                mean_field=(np.full(nb, r), np.full(nb, psi)),
+            )
+            for h in ids_b[na:].tolist():
+                kur.forget(h)  # a human has no phase and no plan beyond this tick
+            jerk = np.full(n, np.nan)
+            jerk[rows_a] = res.jerk_mps3[:na]
+            r_agents = float(order_parameter(res.theta_rad[:na])[0])
+            return Command(jerk_mps3=jerk, r=r_agents, path=res.path[:na])
+
+        ss.episode.run(control, forget=kur.forget, progress=progress, t_end_s=ss.t_end_s)
         conf_pairs = set(ss.monitor._conf_pairs)  # the monitor keeps every pair it counted
         coll_pairs = set(ss.monitor._coll_pairs)
     except BaseException:

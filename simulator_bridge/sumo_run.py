@@ -42,23 +42,23 @@ from numpy.typing import NDArray
 from core.controller import CoordinationParams, KuramotoController
 from core.design import Design, design
 from core.network import Network
-from core.phase import order_parameter
 from core.scenario import Scenario
-from core.tracker import TrackerPath
 from simulator_bridge.demand import Demand, generate_demand
+from simulator_bridge.episode import Command, EnergyLosses, Episode
 from simulator_bridge.fuel import (
     SMALL_CAR_1L2_GASOLINE_LINE,
     SMALL_HATCHBACK_1L2,
     FuelModel,
     VehicleBodyParams,
-    step_fuel_and_losses,
 )
 from simulator_bridge.plant import GridPlant, Observation
 from simulator_bridge.safety import SafetyMonitor
 from simulator_bridge.simulate import (
     RunResult,
-    TrajectoryRecorder,
+    episode_result,
+    kuramoto_control,
     make_tracker_params,
+    safety_monitor,
     summarize,
 )
 from simulator_bridge.sumo_export import (
@@ -360,10 +360,10 @@ def _parse_tripinfo(path: Path, n: int) -> tuple[FloatArray, FloatArray, FloatAr
 
 @dataclass
 class SumoSession:
-    """A started SUMO run: the export, the backend, the plant and the run's accumulators.
+    """A started SUMO run: the export, the backend, the plant and the run's :class:`Episode`.
 
-    :func:`start_session` builds it, a control loop steps it (:meth:`record` once per
-    observation), :func:`finish_session` closes SUMO and assembles the :class:`SumoRunResult`.
+    :func:`start_session` builds it, :meth:`Episode.run` steps it, :func:`finish_session`
+    closes SUMO and assembles the :class:`SumoRunResult`.
     """
 
     scenario: Scenario
@@ -373,39 +373,15 @@ class SumoSession:
     export: SumoExport
     backend: ModuleType
     plant: SumoPlant
-    monitor: SafetyMonitor
     tripinfo: Path
     t_end_s: float
-    n_steps: int
-    body: VehicleBodyParams
-    fuel_model: FuelModel
+    episode: Episode
     t0_wall: float
-    fuel: FloatArray
-    brake: FloatArray
-    drag: FloatArray
-    roll: FloatArray
-    coherence: FloatArray
-    paths: IntArray
-    step: int = 0
-    vehicle_steps: int = 0
-    trajectories: TrajectoryRecorder | None = None
-    """Records SUMO's observed vehicles for the plots (``record=True`` of :func:`start_session`)."""
 
-    def record(self, obs: Observation) -> None:
-        """Fuel, energy losses, safety monitors and (if on) trajectories of one observation."""
-        n = obs.ids.size
-        self.vehicle_steps += n
-        if self.trajectories is not None:
-            self.trajectories.add(obs)
-        if n:
-            sf = step_fuel_and_losses(
-                obs.v_mps, obs.a_mps2, self.plant.dt_s, self.body, self.fuel_model
-            )
-            self.fuel[obs.ids] += sf.fuel_g
-            self.brake[obs.ids] += sf.brake_j
-            self.drag[obs.ids] += sf.drag_j
-            self.roll[obs.ids] += sf.rolling_j
-            self.monitor.check(obs)
+    @property
+    def monitor(self) -> SafetyMonitor:
+        """The run's safety monitor."""
+        return self.episode.monitor
 
 
 def start_session(
@@ -470,8 +446,13 @@ def start_session(
     except BaseException:
         mod.close()
         raise
-    veh = scenario.vehicle
-    n_steps = int(math.ceil(t_end / dt))
+    episode = Episode(
+        plant,
+        safety_monitor(scenario, dsg),
+        EnergyLosses(dem.n, dt, body, fuel_model),
+        n_steps=int(math.ceil(t_end / dt)),
+        record=record,
+    )
     return SumoSession(
         scenario=scenario,
         controller=controller,
@@ -480,20 +461,10 @@ def start_session(
         export=exp,
         backend=mod,
         plant=plant,
-        monitor=SafetyMonitor(net, veh.length_m, veh.width_m, scenario.design.safety_distance_m),
         tripinfo=tripinfo,
         t_end_s=t_end,
-        n_steps=n_steps,
-        body=body,
-        fuel_model=fuel_model,
+        episode=episode,
         t0_wall=t0,
-        fuel=np.zeros(dem.n),
-        brake=np.zeros(dem.n),
-        drag=np.zeros(dem.n),
-        roll=np.zeros(dem.n),
-        coherence=np.full((n_steps + 1, 2), np.nan),
-        paths=np.zeros(len(TrackerPath), dtype=np.int64),
-        trajectories=TrajectoryRecorder() if record else None,
     )
 
 
@@ -511,14 +482,12 @@ def raise_speed_limits(mod: ModuleType, v_max_mps: float, *, vehicle_type: bool)
 def finish_session(session: SumoSession, *, with_paths: bool) -> SumoRunResult:
     """Close SUMO, read its tripinfo and assemble the run's :class:`SumoRunResult`."""
     ss = session
-    plant, dem, fuel_model = ss.plant, ss.demand, ss.fuel_model
-    safety = ss.monitor.finish(plant.t_s)
+    plant, dem = ss.plant, ss.demand
     backend_name = ss.backend.__name__
     ss.backend.close()
     arrival, sumo_fuel, sumo_len, depart_delay = _parse_tripinfo(ss.tripinfo, dem.n)
     exit_s = np.where(np.isfinite(arrival), arrival, plant.exit_s)
     # Idle fuel while waiting for insertion (our entry queue), as the bundled simulation does.
-    idle_gps = float(np.asarray(fuel_model.fuel_rate_gps(np.zeros(1)))[0])
     admit = np.where(np.isfinite(plant.depart_s), plant.depart_s, math.nan)
     wait = np.where(
         np.isfinite(depart_delay),
@@ -527,31 +496,18 @@ def finish_session(session: SumoSession, *, with_paths: bool) -> SumoRunResult:
             np.isfinite(admit), admit - dem.arrival_s, np.clip(plant.t_s - dem.arrival_s, 0, None)
         ),
     )
-    fuel = ss.fuel + idle_gps * np.clip(wait, 0.0, None)
-    names = [p.name.lower() for p in TrackerPath]
-    result = RunResult(
+    wait = np.clip(wait, 0.0, None)
+    result = episode_result(
+        ss.episode,
         controller=ss.controller,
         scenario=ss.scenario,
         design=ss.design,
         demand=dem,
-        safety=safety,
-        arrival_s=dem.arrival_s,
         exit_s=exit_s,
-        admit_s=dem.arrival_s + np.clip(wait, 0.0, None),
-        route_length_m=dem.route_length_m,
-        fuel_g=fuel,
-        brake_j=ss.brake,
-        drag_j=ss.drag,
-        rolling_j=ss.roll,
-        coherence=ss.coherence[: ss.step],
-        queue=np.zeros((0, 2)),
-        path_counts=(
-            {k: int(c) for k, c in zip(names, ss.paths, strict=True)} if with_paths else {}
-        ),
-        trajectories=ss.trajectories.arrays(ss.design) if ss.trajectories is not None else {},
-        wall_s=time.perf_counter() - ss.t0_wall,
-        steps=ss.step,
-        vehicle_steps=ss.vehicle_steps,
+        admit_s=dem.arrival_s + wait,
+        idle_wait_s=wait,
+        path_counts=ss.episode.path_counts() if with_paths else {},
+        t0_wall=ss.t0_wall,
     )
     return SumoRunResult(
         result=result,
@@ -612,34 +568,11 @@ def run_sumo(
                 make_tracker_params(scenario),
                 dsg.offsets_rad,
             )
-        active_prev: set[int] = set()
-        while ss.step < ss.n_steps and not plant.finished:
-            obs = plant.observe()
-            ss.record(obs)
-            jerk = None
-            if obs.ids.size and kur is not None:
-                state = np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2])
-                res = kur.step(
-                    obs.ids,
-                    obs.seg,
-                    state,
-                    obs.entered,
-                    obs.leader,
-                    obs.leader_s_m,
-                    obs.leader_same_segment,
-                )
-                jerk = res.jerk_mps3
-                ss.paths += np.bincount(res.path, minlength=ss.paths.size)
-                ss.coherence[ss.step] = (obs.t_s, order_parameter(res.theta_rad)[0])
-            plant.apply(jerk_mps3=jerk)
-            now = set(plant.observe().ids.tolist())
-            if kur is not None:
-                for vid in active_prev - now:
-                    kur.forget(vid)
-            active_prev = now
-            ss.step += 1
-            if progress is not None and ss.step % 50 == 0:
-                progress(plant.t_s, ss.t_end_s)
+            ss.episode.run(
+                kuramoto_control(kur), forget=kur.forget, progress=progress, t_end_s=ss.t_end_s
+            )
+        else:  # SUMO's own drivers: no commands
+            ss.episode.run(lambda obs, step: Command(), progress=progress, t_end_s=ss.t_end_s)
     except BaseException:
         mod.close()
         raise
