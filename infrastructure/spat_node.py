@@ -47,10 +47,10 @@ direction.
 Shutdown: SIGINT/SIGTERM set a :class:`threading.Event`; the loop waits on it with the time left
 in the period (never sleeps), then undeclares everything, closes the session and returns 0.
 
-Wire model: :class:`SpatWireMsg` (one intersection per message). :func:`register_wire_model`
-binds it to the ``spat`` kind of the :mod:`wire` registry (idempotent, no import-time side
-effect), after which ``wire.decode`` and ``wire.ReceiveFilter`` accept SPaT payloads; a
-subscriber process calls it once, :func:`run_spat` calls it in the broadcaster.
+Wire model: :class:`wire.SpatWireMsg` (one intersection per message), bound to the ``spat``
+kind of :data:`wire.REGISTRY` when :mod:`wire` is imported, so ``wire.decode`` and
+``wire.ReceiveFilter`` accept SPaT payloads in any process; :func:`register_wire_model` binds it
+in a private registry.
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from pydantic import Field, ValidationError
+from pydantic import ValidationError
 
 import wire
 from core.design import design
@@ -77,7 +77,6 @@ from core.spat import (
     ConflictFinding,
     ConflictingGreensError,
     IntersectionSignalSpec,
-    SpatMessage,
     SpatTimingParams,
     assert_no_conflicting_greens,
     build_spat,
@@ -116,28 +115,14 @@ LOG = logging.getLogger("kv2x.spat")
 # --------------------------------------------------------------------------------------------
 
 
-class SpatWireMsg(wire.MessageHeader):
-    """SPaT of one intersection on ``kv2x/<net>/spat/<intersection>``.
-
-    ``spat`` holds exactly that intersection (J2735-style :class:`SpatMessage`); the other
-    fields are diagnostics of the mean field it was derived from."""
-
-    intersection_id: wire.Id
-    failsafe: bool
-    """True when ``spat`` is the flashing-red failsafe."""
-    coherence_r: float = Field(allow_inf_nan=False, ge=0.0, le=1.0)
-    """Network coherence r used (0 when no phase is valid)."""
-    mean_phase_rad: wire.PhaseRad
-    """Network mean phase Psi at ``stamp_ns``, wrapped to [0, 2pi) [rad]."""
-    n_phases: int = Field(ge=0, le=1_000_000)
-    """Vehicles whose phases formed the mean field."""
-    spat: SpatMessage
+SpatWireMsg = wire.SpatWireMsg
+"""The wire model of the broadcaster (defined in :mod:`wire.spat_msg`, registered at import)."""
 
 
 def register_wire_model(registry: wire.Registry = wire.REGISTRY) -> wire.KeyBinding:
     """Bind :class:`SpatWireMsg` to the ``spat`` key kind (intersection chunk bound to
-    ``intersection_id``); idempotent. A SPaT subscriber calls it once before decoding;
-    :func:`run_spat` calls it for the broadcaster's own process."""
+    ``intersection_id``) in ``registry``; idempotent. :data:`wire.REGISTRY` holds the binding
+    from import on; a private :class:`wire.Registry` (tests) gets it here."""
     return registry.register(
         wire.KeyKind.SPAT,
         SpatWireMsg,
@@ -547,7 +532,6 @@ def run_spat(
     from runtime.session import session_config
     from runtime.zenoh_io import ZenohNode
 
-    register_wire_model()
     scenario = load_scenario(opts.scenario)
     dsg = design(scenario)
     specs = signal_specs(dsg, region=opts.config.region)

@@ -1,33 +1,150 @@
-"""The wire format of kuramoto-v2x: key expressions, message models, encode/decode, receive
-filter and latency compensation (pydantic and the standard library only; no zenoh import)."""
+"""The wire format of kuramoto-v2x: key expressions, message models, encode/decode, receive filter.
 
-from wire.protocol import *  # noqa: F403
-from wire.protocol import (  # noqa: F401  (names used as ``wire.X`` outside ``__all__``)
+Pure package (pydantic, numpy and ``core`` only; no zenoh import), so the agent core, the
+in-process simulator and the tests can use it where zenoh is absent. Modules: :mod:`wire.units`
+(bounds, ids, angles), one per message family (:mod:`wire.phase_msg`, :mod:`wire.lockstep_msgs`,
+:mod:`wire.aggregate_msg`, :mod:`wire.spat_msg`) over :mod:`wire.header`, :mod:`wire.keys`,
+:mod:`wire.errors`, :mod:`wire.codec` (registry, encode, decode), :mod:`wire.receive` (receive
+filter) and :mod:`wire.latency` (latency compensation). ``import wire`` then ``wire.X``.
+
+Key expressions
+---------------
+All keys live under ``kv2x/<network>/``. ``<network>``, ``<intersection>``, ``<vehicle>``,
+``<role>`` and ``<id>`` are *ids*: 1..64 characters, none of ``/ * $ # ?`` nor whitespace
+(see :func:`validate_id`).
+
+=================================================  =========  ================  =============  =====
+Key expression                                     Kind       Payload model     Direction      Bound
+=================================================  =========  ================  =============  =====
+``kv2x/<network>/phase/<intersection>/<vehicle>``  phase      ``PhaseMsg``      agent->all     S V I
+``kv2x/<network>/state/<vehicle>``                 state      ``StateMsg``      plant->agent   V
+``kv2x/<network>/cmd/<vehicle>``                   cmd        ``CmdMsg``        agent->plant   S V
+``kv2x/<network>/spat/<intersection>``             spat       ``SpatWireMsg``   SPaT->all      I
+``kv2x/<network>/aggregate/<intersection>``        aggregate  ``AggregateMsg``  roadside->all  I
+``kv2x/<network>/design``                          design     (design owner)    queryable      --
+``kv2x/<network>/alive/<role>/<id>``               alive      none (token)      liveliness     --
+=================================================  =========  ================  =============  =====
+
+Bound: S = ``sender_id`` must equal the vehicle id of the key; V = ``vehicle_id`` must equal it;
+I = ``intersection_id`` must equal the intersection of the key. A mismatch is
+:attr:`DropReason.SPOOFED`. The registry (:data:`REGISTRY`) is complete at import: every model
+above is bound when ``wire`` is imported; the design key has no model yet (its payloads decode
+as UNKNOWN_KEY until one is bound with :func:`register`).
+
+The intersection level of phase keys lets a topology become a subscription:
+``kv2x/<net>/phase/I11/*`` (corridor/local: peers approaching I11), ``kv2x/<net>/phase/**``
+(all-to-all); see :func:`phase_subscription`.
+
+Streams and sequence numbers
+----------------------------
+A *stream* is ``(kind, sender_id, subject)`` where the subject is the vehicle (phase, state, cmd)
+or intersection (aggregate, spat) of the key. A sender numbers each stream's messages ``seq`` =
+0, 1, 2, ... and stamps them with its clock ``stamp_ns`` [ns since the Unix epoch]. A vehicle's
+phase stream keeps counting when its phase key moves to the next intersection.
+
+Angles: every ``*_rad`` phase field is wrapped to ``[0, 2pi)`` on construction and decode.
+Units are in the field names (``_m``, ``_mps``, ``_mps2``, ``_mps3``, ``_s``, ``_ns``, ``_rad``).
+"""
+
+from wire.aggregate_msg import AggregateMsg
+from wire.codec import REGISTRY, KeyBinding, Registry, decode, encode, key_for, register
+from wire.errors import DropReason, WireError
+from wire.header import Message, MessageHeader
+from wire.keys import (
+    ALIVE_ROLES,
+    KeyKind,
+    ParsedKey,
+    aggregate_key,
+    aggregate_subscription,
+    alive_key,
+    alive_subscription,
+    cmd_key,
+    design_key,
+    parse_key,
+    phase_key,
+    phase_subscription,
+    spat_key,
+    state_key,
+)
+from wire.latency import advance_phase, advance_phases
+from wire.lockstep_msgs import CmdMsg, StateMsg, TrackerPath
+from wire.phase_msg import PhaseMsg
+from wire.receive import ReceiveFilter
+from wire.spat_msg import SpatWireMsg
+from wire.units import (
     MAX_ABS_ACCEL_MPS2,
     MAX_ABS_JERK_MPS3,
     MAX_ABS_OMEGA_RAD_S,
     MAX_ABS_S_M,
+    MAX_ACTIVE_IDS,
     MAX_GAP_M,
+    MAX_ID_LEN,
     MAX_INT64,
+    MAX_PAYLOAD_BYTES,
+    MAX_PLAN_LEN,
     MAX_SPEED_MPS,
     PREFIX,
-    REGISTRY,
+    SCHEMA_VERSION,
+    TWO_PI,
     Id,
+    InvalidIdError,
     PhaseRad,
+    validate_id,
+    wrap_phase,
 )
-from wire.protocol import __all__ as _protocol_all
 
 __all__ = [
-    *_protocol_all,
+    "ALIVE_ROLES",
     "MAX_ABS_ACCEL_MPS2",
     "MAX_ABS_JERK_MPS3",
     "MAX_ABS_OMEGA_RAD_S",
     "MAX_ABS_S_M",
+    "MAX_ACTIVE_IDS",
     "MAX_GAP_M",
+    "MAX_ID_LEN",
     "MAX_INT64",
+    "MAX_PAYLOAD_BYTES",
+    "MAX_PLAN_LEN",
     "MAX_SPEED_MPS",
     "PREFIX",
     "REGISTRY",
+    "SCHEMA_VERSION",
+    "TWO_PI",
+    "AggregateMsg",
+    "CmdMsg",
+    "DropReason",
     "Id",
+    "InvalidIdError",
+    "KeyBinding",
+    "KeyKind",
+    "Message",
+    "MessageHeader",
+    "ParsedKey",
+    "PhaseMsg",
     "PhaseRad",
+    "ReceiveFilter",
+    "Registry",
+    "SpatWireMsg",
+    "StateMsg",
+    "TrackerPath",
+    "WireError",
+    "advance_phase",
+    "advance_phases",
+    "aggregate_key",
+    "aggregate_subscription",
+    "alive_key",
+    "alive_subscription",
+    "cmd_key",
+    "decode",
+    "design_key",
+    "encode",
+    "key_for",
+    "parse_key",
+    "phase_key",
+    "phase_subscription",
+    "register",
+    "spat_key",
+    "state_key",
+    "validate_id",
+    "wrap_phase",
 ]

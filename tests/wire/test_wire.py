@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 from typing import Any
 
 import numpy as np
@@ -263,8 +265,27 @@ def test_state_sender_is_free_but_vehicle_bound() -> None:
     assert reason_of(wire.state_key(NET, "v2"), wire.encode(msg)).reason is DropReason.SPOOFED
 
 
-def test_spat_and_design_unregistered_until_registered() -> None:
-    assert reason_of(wire.spat_key(NET, "I1"), b"{}").reason is DropReason.UNKNOWN_KEY
+def test_spat_registered_at_import_design_unregistered() -> None:
+    """A process that imports only ``wire`` (not the broadcaster) decodes SPaT."""
+    code = (
+        "import sys, wire\n"
+        "from core.design import design\n"
+        "from core.scenario import PAPER\n"
+        "from core.spat import failsafe_spat\n"
+        "from core.spat_plan import signal_specs\n"
+        "spec = signal_specs(design(PAPER))[0]\n"
+        "msg = wire.SpatWireMsg(sender_id='spat0', seq=0, stamp_ns=1, failsafe=True,\n"
+        "    intersection_id=spec.intersection_id, coherence_r=0.0, mean_phase_rad=0.0,\n"
+        "    n_phases=0, spat=failsafe_spat([spec], 1.0, 0))\n"
+        "key = wire.spat_key('net', spec.intersection_id)\n"
+        "assert wire.decode(key, wire.encode(msg)) == msg\n"
+        "assert wire.key_for('net', msg) == key\n"
+        "assert not any(m.startswith('infrastructure') for m in sys.modules), 'imported'\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert reason_of(wire.spat_key(NET, "I1"), b"{}").reason is DropReason.MALFORMED
+    assert reason_of(wire.design_key(NET), b"{}").reason is DropReason.UNKNOWN_KEY
     assert reason_of(wire.alive_key(NET, "agent", "v1"), b"").reason is DropReason.UNKNOWN_KEY
 
 
