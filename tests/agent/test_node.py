@@ -18,7 +18,7 @@ import wire
 from agent.node import AgentOptions, AgentRun
 from core.design import design
 from core.scenario import PAPER
-from tests.helpers import pid_alive
+from tests.conftest import pid_alive
 
 NET = "kvtest"
 N_AGENTS = 12

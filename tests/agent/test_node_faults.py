@@ -15,7 +15,7 @@ from typing import Any
 import pytest
 
 import wire
-from tests.helpers import pid_alive
+from tests.conftest import pid_alive
 
 NET = "kvfault"
 N_AGENTS = 12

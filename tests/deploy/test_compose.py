@@ -27,7 +27,7 @@ from infrastructure.router import DEFAULT_LISTEN
 from infrastructure.router import build_parser as router_parser
 from kv2x.cli import build_parser
 from runtime import process_config as pc
-from tests.helpers import capture_up_children
+from tests.conftest import capture_up_children
 
 ROOT = Path(__file__).resolve().parents[2]
 DEPLOY = ROOT / "deploy"

@@ -19,7 +19,7 @@ import wire
 from agent.node import AgentOptions, AgentRun
 from core.topology import ALL_TO_ALL, local_order_parameter, mean_field_from_sums
 from infrastructure.aggregator import AggregatorCore, main
-from tests.helpers import pid_alive
+from tests.conftest import pid_alive
 
 NET = "kvagg"
 IDS = ("I00", "I01", "exit")

@@ -22,6 +22,7 @@ import pytest
 
 import wire
 from infrastructure import acl, pki
+from tests.conftest import free_port
 
 NET = "kvsec"
 FLEET = 3
@@ -223,12 +224,6 @@ class RouterProc:
             self._reader.join(timeout=5.0)
 
 
-def _free_port() -> int:
-    from kv2x.up import free_port
-
-    return free_port()
-
-
 def _client(conf: dict[str, Any]) -> Any:
     import zenoh
 
@@ -238,7 +233,7 @@ def _client(conf: dict[str, Any]) -> Any:
 @pytest.fixture(scope="module")
 def tls_router(pki_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[RouterProc]:
     fleet = pki.load_fleet(pki_dir)
-    endpoint = f"tls/127.0.0.1:{_free_port()}"
+    endpoint = f"tls/127.0.0.1:{free_port()}"
     conf = acl.router_config(fleet, pki_dir, listen=[endpoint])
     router = RouterProc(conf, tmp_path_factory.mktemp("router") / "router.json5", endpoint)
     yield router
@@ -349,7 +344,7 @@ def test_usrpwd_dev_mode(pki_dir: Path, tmp_path: Path) -> None:
     import zenoh
 
     fleet = pki.load_fleet(pki_dir)
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     users = acl.write_usrpwd_dev(fleet, tmp_path, listen=[endpoint])
     conf = json.loads((tmp_path / "router.json5").read_text().split("\n", 1)[1])
     # passwords over plain TCP: the router runs only with --insecure, and says so

@@ -12,15 +12,13 @@ from __future__ import annotations
 import json
 import math
 import signal
-import socket
 import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 import pytest
@@ -46,10 +44,9 @@ from core.spat import (
     state_codes,
 )
 from infrastructure import spat_node as sn
+from tests.conftest import TIMEOUT_S, LineWatcher, RouterProc, spawn_module, stop_process
 
-REPO = Path(__file__).resolve().parents[2]
 NET = "spatnet"
-TIMEOUT_S = 15.0
 RATE_HZ = 10.0
 FEED_TIMEOUT_MS = 300.0
 N_FAKE = 4
@@ -262,80 +259,9 @@ def test_cli_rejects_bad_arguments(capsys: pytest.CaptureFixture[str]) -> None:
 # --------------------------------------------------------------------------------------------
 
 
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-class LineWatcher:
-    """Reads a child's stream on a thread; lets a test wait for a line containing a marker."""
-
-    def __init__(self, stream: IO[str]) -> None:
-        self.lines: list[str] = []
-        self._cond = threading.Condition()
-        self._thread = threading.Thread(target=self._pump, args=(stream,), daemon=True)
-        self._thread.start()
-
-    def _pump(self, stream: IO[str]) -> None:
-        for line in stream:
-            with self._cond:
-                self.lines.append(line)
-                self._cond.notify_all()
-        with self._cond:
-            self.lines.append("<EOF>")
-            self._cond.notify_all()
-
-    def wait_for(self, marker: str, timeout_s: float = TIMEOUT_S) -> bool:
-        def seen() -> bool:
-            return any(marker in ln for ln in self.lines)
-
-        with self._cond:
-            self._cond.wait_for(lambda: seen() or "<EOF>" in self.lines, timeout=timeout_s)
-            return seen()
-
-    def text(self) -> str:
-        with self._cond:
-            return "".join(self.lines)
-
-    def join(self) -> None:
-        self._thread.join(timeout=TIMEOUT_S)
-
-
-def stop_process(proc: subprocess.Popen[str], sig: int = signal.SIGTERM) -> int:
-    if proc.poll() is None:
-        proc.send_signal(sig)
-        try:
-            return proc.wait(timeout=TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            return proc.wait(timeout=TIMEOUT_S)
-    return proc.returncode
-
-
-def _spawn(args: list[str]) -> tuple[subprocess.Popen[str], LineWatcher]:
-    proc = subprocess.Popen(
-        [sys.executable, "-m", *args],
-        cwd=REPO,
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    assert proc.stderr is not None
-    return proc, LineWatcher(proc.stderr)
-
-
 @pytest.fixture(scope="module")
-def router_endpoint() -> Iterator[str]:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    proc, log = _spawn(["infrastructure.router", "--listen", endpoint, "--insecure"])
-    try:
-        assert log.wait_for("router listening on"), log.text()
-        yield endpoint
-    finally:
-        stop_process(proc)
-        log.join()
+def router_endpoint(module_router: RouterProc) -> str:
+    return module_router.endpoint
 
 
 @dataclass
@@ -426,7 +352,7 @@ class FakeVehicles:
 def _start_spat(
     endpoint: str, report: Path, *extra: str
 ) -> tuple[subprocess.Popen[str], LineWatcher]:
-    return _spawn(
+    return spawn_module(
         [
             "infrastructure.spat_node",
             "--connect",

@@ -16,7 +16,7 @@ from typing import Any
 
 import pytest
 
-from tests.helpers import capture_up_children, pid_alive
+from tests.conftest import capture_up_children, pid_alive
 
 pytest.importorskip("cryptography")
 

@@ -24,7 +24,7 @@ from core.design import design
 from core.scenario import PAPER
 from core.spat import TIME_MARK_UNKNOWN, MovementPhaseState
 from infrastructure import spat_node as sn
-from tests.helpers import capture_up_children, pid_alive
+from tests.conftest import capture_up_children, pid_alive
 
 NET = "kvupspat"
 N_AGENTS = 12

@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from tests.helpers import pid_alive
+from tests.conftest import pid_alive
 
 NET = "kvclock"
 N_AGENTS = 12

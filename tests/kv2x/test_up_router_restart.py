@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 
 import wire
-from tests.helpers import pid_alive
+from tests.conftest import pid_alive
 
 NET = "kvrestart"
 N_AGENTS = 12

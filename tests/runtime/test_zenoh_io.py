@@ -7,7 +7,6 @@ conditions with timeouts, never fixed sleeps.
 from __future__ import annotations
 
 import signal
-import socket
 import subprocess
 import sys
 import textwrap
@@ -15,7 +14,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import pytest
 
@@ -29,85 +28,15 @@ from runtime.zenoh_io import (
     make_config,
     validate_endpoint,
 )
+from tests.conftest import REPO, TIMEOUT_S, LineWatcher, RouterProc, free_port, stop_process
 
-REPO = Path(__file__).resolve().parents[2]
-TIMEOUT_S = 15.0
 NET = "net"
 MAX_AGE_NS = 2_000_000_000
 
 
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-class LineWatcher:
-    """Reads a child's stream on a thread; lets a test wait for a line containing a marker."""
-
-    def __init__(self, stream: IO[str]) -> None:
-        self.lines: list[str] = []
-        self._cond = threading.Condition()
-        self._thread = threading.Thread(target=self._pump, args=(stream,), daemon=True)
-        self._thread.start()
-
-    def _pump(self, stream: IO[str]) -> None:
-        for line in stream:
-            with self._cond:
-                self.lines.append(line)
-                self._cond.notify_all()
-        with self._cond:
-            self.lines.append("<EOF>")
-            self._cond.notify_all()
-
-    def wait_for(self, marker: str, timeout_s: float = TIMEOUT_S) -> bool:
-        with self._cond:
-            return self._cond.wait_for(
-                lambda: any(marker in ln for ln in self.lines) or "<EOF>" in self.lines,
-                timeout=timeout_s,
-            ) and any(marker in ln for ln in self.lines)
-
-    def join(self) -> None:
-        self._thread.join(timeout=TIMEOUT_S)
-
-
-def stop_process(proc: subprocess.Popen[str], sig: int = signal.SIGTERM) -> int:
-    if proc.poll() is None:
-        proc.send_signal(sig)
-        try:
-            return proc.wait(timeout=TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            return proc.wait(timeout=TIMEOUT_S)
-    return proc.returncode
-
-
-class RouterProc:
-    def __init__(self, proc: subprocess.Popen[str], endpoint: str, log: LineWatcher) -> None:
-        self.proc = proc
-        self.endpoint = endpoint
-        self.log = log
-
-
 @pytest.fixture
-def router_proc() -> Iterator[RouterProc]:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "infrastructure.router", "--listen", endpoint, "--insecure"],
-        cwd=REPO,
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    assert proc.stderr is not None
-    log = LineWatcher(proc.stderr)
-    try:
-        assert log.wait_for("router listening on"), "".join(log.lines)
-        yield RouterProc(proc, endpoint, log)
-    finally:
-        stop_process(proc)
-        log.join()
+def router_proc(router: RouterProc) -> RouterProc:
+    return router
 
 
 @pytest.fixture

@@ -1,54 +1,30 @@
 """Plant node start-up: ``--wait-spat`` holds the lockstep until a SPaT broadcaster is alive.
 
-A router child on 127.0.0.1 (port from binding port 0, multicast scouting off), a fake agent's
+A router child on 127.0.0.1 (the ``router`` fixture of tests/conftest.py), a fake agent's
 liveliness token from the test session, and the plant as a child process; every child is
-stopped in a ``finally``, waits are on process exits and socket probes with timeouts.
+stopped in a ``finally``, waits are on process exits and log lines with timeouts.
 """
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
-import threading
-import time
 from pathlib import Path
 
 import pytest
 
 import wire
-from kv2x.up import free_port
+from tests.conftest import RouterProc, stop_process
 
 NET = "kvplantspat"
 STARTUP_TIMEOUT_S = 2.0
 EXIT_TIMEOUT_S = 60.0
 
 
-def _stop(proc: subprocess.Popen[bytes]) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=10.0)
-
-
-def _wait_listening(port: int, proc: subprocess.Popen[bytes], timeout_s: float = 30.0) -> None:
-    pause = threading.Event()  # never set: a timed wait between probes
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        assert proc.poll() is None, "router exited"
-        try:
-            with socket.create_connection(("127.0.0.1", port), timeout=0.2):
-                return
-        except OSError:
-            pause.wait(0.05)
-    raise AssertionError(f"router not listening on {port}")
-
-
 @pytest.mark.network
-def test_plant_with_wait_spat_times_out_without_a_broadcaster(tmp_path: Path) -> None:
+def test_plant_with_wait_spat_times_out_without_a_broadcaster(
+    tmp_path: Path, router: RouterProc
+) -> None:
     from runtime.process_config import PlantConfig, load_config
     from runtime.zenoh_io import ZenohNode, make_config
     from simulator_bridge.plant_node import build_parser
@@ -58,16 +34,9 @@ def test_plant_with_wait_spat_times_out_without_a_broadcaster(tmp_path: Path) ->
 
     assert resolved(["--connect", "tcp/127.0.0.1:1"]) is False
     assert resolved(["--connect", "tcp/127.0.0.1:1", "--wait-spat"]) is True
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
+    endpoint = router.endpoint
     procs: list[subprocess.Popen[bytes]] = []
     try:
-        router = subprocess.Popen(
-            [sys.executable, "-m", "infrastructure.router", "--listen", endpoint, "--insecure"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
-        )
-        procs.append(router)
-        _wait_listening(port, router)
         with ZenohNode(make_config("client", connect=[endpoint])) as node:
             node.token(wire.alive_key(NET, "agent", "0"))  # the one agent the plant waits for
             log = tmp_path / "plant.log"
@@ -86,5 +55,5 @@ def test_plant_with_wait_spat_times_out_without_a_broadcaster(tmp_path: Path) ->
         assert "agents alive" not in text  # it got past the agents and waited for the SPaT
     finally:
         for proc in reversed(procs):
-            _stop(proc)
+            stop_process(proc)
     assert all(p.poll() is not None for p in procs)

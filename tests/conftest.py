@@ -1,0 +1,202 @@
+"""Fixtures and helpers shared by the tests: free ports, a router child, a line watcher on a
+child's stream, process liveness, and the children ``kv2x up`` would start.
+
+Fixtures: ``router`` (an insecure ``infrastructure.router`` on a free loopback port, stopped
+after the test), ``module_router`` (the same, once per module), ``port`` (a free port).
+Helpers (``from tests.conftest import ...``): :func:`free_port`, :class:`LineWatcher`,
+:func:`spawn_module`, :func:`stop_process`, :class:`RouterProc`, :func:`pid_alive`,
+:func:`capture_up_children`.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+TIMEOUT_S = 15.0
+"""How long a helper waits for a child (start, a log line, an exit) [s]."""
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago (bound to port 0, then released)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class LineWatcher:
+    """Reads a child's stream on a thread; lets a test wait for a line containing a marker."""
+
+    def __init__(self, stream: IO[str]) -> None:
+        self.lines: list[str] = []
+        self._cond = threading.Condition()
+        self._thread = threading.Thread(target=self._pump, args=(stream,), daemon=True)
+        self._thread.start()
+
+    def _pump(self, stream: IO[str]) -> None:
+        for line in stream:
+            with self._cond:
+                self.lines.append(line)
+                self._cond.notify_all()
+        with self._cond:
+            self.lines.append("<EOF>")
+            self._cond.notify_all()
+
+    def wait_for(self, marker: str, timeout_s: float = TIMEOUT_S) -> bool:
+        """True once a line contains ``marker``; False at EOF or after ``timeout_s``."""
+
+        def seen() -> bool:
+            return any(marker in ln for ln in self.lines)
+
+        with self._cond:
+            self._cond.wait_for(lambda: seen() or "<EOF>" in self.lines, timeout=timeout_s)
+            return seen()
+
+    def text(self) -> str:
+        """Everything read so far."""
+        with self._cond:
+            return "".join(self.lines)
+
+    def join(self) -> None:
+        """Wait for the reader thread (the stream closed)."""
+        self._thread.join(timeout=TIMEOUT_S)
+
+
+def stop_process(proc: subprocess.Popen[Any], sig: int = signal.SIGTERM) -> int:
+    """Send ``sig`` (if still running), wait, kill after :data:`TIMEOUT_S`; the exit code."""
+    if proc.poll() is None:
+        proc.send_signal(sig)
+        try:
+            return proc.wait(timeout=TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            return proc.wait(timeout=TIMEOUT_S)
+    return int(proc.returncode)
+
+
+def spawn_module(args: list[str]) -> tuple[subprocess.Popen[str], LineWatcher]:
+    """``python -m <args>`` from the repository root, stderr watched (stdout discarded)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", *args],
+        cwd=REPO,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stderr is not None
+    return proc, LineWatcher(proc.stderr)
+
+
+class RouterProc:
+    """An insecure router child on ``endpoint`` (``tcp/127.0.0.1:<free port>``)."""
+
+    def __init__(self) -> None:
+        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        self.proc, self.log = spawn_module(
+            ["infrastructure.router", "--listen", self.endpoint, "--insecure"]
+        )
+        if not self.log.wait_for("router listening on"):
+            self.stop()
+            raise AssertionError(f"router did not start: {self.log.text()}")
+
+    def stop(self) -> int:
+        """Stop the router and its log reader; the exit code."""
+        rc = stop_process(self.proc)
+        self.log.join()
+        return rc
+
+
+@pytest.fixture
+def router() -> Iterator[RouterProc]:
+    """A router for one test."""
+    r = RouterProc()
+    try:
+        yield r
+    finally:
+        r.stop()
+
+
+@pytest.fixture(scope="module")
+def module_router() -> Iterator[RouterProc]:
+    """A router shared by the tests of one module."""
+    r = RouterProc()
+    try:
+        yield r
+    finally:
+        r.stop()
+
+
+@pytest.fixture
+def port() -> int:
+    """A free loopback port."""
+    return free_port()
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether a process with this pid exists (signal 0 probes without touching it)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class CapturedStart(Exception):
+    """Raised from ``on_started`` to end a captured ``run_up`` (carries the router endpoint)."""
+
+
+def capture_up_children(
+    monkeypatch: pytest.MonkeyPatch, n_vehicles: int, out_dir: Path, **kw: Any
+) -> tuple[str, int, list[list[str]]]:
+    """Run :func:`kv2x.up.run_up` with ``subprocess.Popen`` replaced: nothing is started.
+
+    A real socket listens where the router would (the readiness probe connects to it), and
+    ``on_started`` ends the run. Returns the router endpoint, its port and the argv of every
+    child in start order. ``kw`` goes to ``run_up`` (``port`` is picked here unless given).
+    """
+    import kv2x.up as up
+
+    spawned: list[list[str]] = []
+
+    class FakeProc:
+        pid = 0
+        returncode = 0
+
+        def __init__(self, argv: list[str], **_: Any) -> None:
+            spawned.append(list(argv))
+
+        def poll(self) -> int | None:
+            return None  # "running"
+
+        def wait(self, timeout: float | None = None) -> int:
+            return 0
+
+        def terminate(self) -> None:
+            pass
+
+        kill = terminate
+
+    def stop(endpoint: str) -> None:
+        raise CapturedStart(endpoint)
+
+    monkeypatch.setattr(up.subprocess, "Popen", FakeProc)
+    with socket.socket() as listener:
+        listener.bind(("127.0.0.1", kw.pop("port", 0)))
+        listener.listen(1)
+        port = listener.getsockname()[1]
+        with pytest.raises(CapturedStart) as info:
+            up.run_up(n_vehicles, out_dir, port=port, on_started=stop, **kw)
+    return str(info.value), port, spawned
