@@ -34,6 +34,7 @@ import subprocess
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -116,7 +117,7 @@ def sumo_home(explicit: str | Path | None = None) -> Path:
         home = Path(explicit)
     else:
         try:
-            import sumo  # type: ignore[import-not-found]
+            import sumo
         except ImportError as err:
             raise SumoError(
                 "SUMO not found: install the 'eclipse-sumo' package (pip install eclipse-sumo) "
@@ -409,7 +410,7 @@ def length_report(net: Network, net_file: Path, extension_m: float) -> dict[str,
     for lane_id, nxt in _internal_chain(net_file).items():
         if lane_id in lanes:
             lanes[lane_id]["next"] = nxt
-    segs = []
+    segs: list[dict[str, Any]] = []
     for seg in net.segments:
         lane = lanes.get(f"{seg.id}_0")
         if lane is None:
@@ -427,7 +428,7 @@ def length_report(net: Network, net_file: Path, extension_m: float) -> dict[str,
     conns = info["connections"]
     assert isinstance(conns, list)
     by_pair = {(c["from"], c["to"]): c for c in conns}
-    moves = []
+    moves: list[dict[str, Any]] = []
     link_axes: dict[str, dict[int, int]] = {}
     for m in net.movements:
         a, b = net.segments[m.from_segment], net.segments[m.to_segment]
@@ -562,13 +563,13 @@ def export_scenario(
     geometric = length_report(net, net_file, ext)
     # Force lane lengths where the geometry differs from the model by more than the tolerance.
     seg_force = {
-        str(s["segment"]): float(s["model_m"])  # type: ignore[arg-type]
-        for s in geometric["segments"]  # type: ignore[attr-defined]
+        str(s["segment"]): float(s["model_m"])
+        for s in cast("list[dict[str, Any]]", geometric["segments"])
         if abs(float(s["diff_m"])) > cfg.length_tolerance_m
     }
     mv_force = {
         m_idx: net.movements[m_idx].length_m
-        for m_idx, m in enumerate(geometric["movements"])  # type: ignore[arg-type]
+        for m_idx, m in enumerate(cast("list[dict[str, Any]]", geometric["movements"]))
         if abs(float(m["diff_m"])) > cfg.length_tolerance_m
     }
     final = geometric

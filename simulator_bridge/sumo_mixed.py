@@ -47,6 +47,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -292,9 +293,10 @@ def run_mixed(
     mod, plant, dsg = ss.backend, ss.plant, ss.design
     dt = scenario.sim.dt_s
     agent = choose_agents(ss.demand.n, mixed.penetration, mixed.seed)
-    link_axes = ss.export.report["tls"]["link_axes"]  # type: ignore[index]
+    tls = cast("dict[str, Any]", ss.export.report["tls"])
+    link_axes = cast("dict[str, list[int]]", tls["link_axes"])
     try:
-        lights = SpatLights(dsg, scenario, link_axes, mixed)  # type: ignore[arg-type]
+        lights = SpatLights(dsg, scenario, link_axes, mixed)
         tracker = make_tracker_params(scenario)
         plant.external_control = True
         plant.controlled = agent

@@ -35,6 +35,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -239,10 +240,10 @@ class SumoPlant:
                 mv = int(moves[i, h])
                 s[k] = pos - self._edge_len[sg]
             seg[k], hop[k], move[k] = sg, h, mv
-        if not keep.all():
-            ids, seg, hop, move, s, v, a = (x[keep] for x in (ids, seg, hop, move, s, v, a))
-        order = np.argsort(ids, kind="stable")
-        ids, seg, hop, move, s, v, a = (x[order] for x in (ids, seg, hop, move, s, v, a))
+        order = np.flatnonzero(keep)
+        order = order[np.argsort(ids[order], kind="stable")]
+        ids, seg, hop, move = ids[order], seg[order], hop[order], move[order]
+        s, v, a = s[order], v[order], a[order]
         if self.external_control:
             # Our triple-integrator acceleration state (SUMO reports the mean of the last step);
             # SUMO's own for vehicles SUMO drives.
@@ -440,7 +441,7 @@ def start_session(
             dem,
             exp.net_file,
             dt,
-            float(exp.report["entry_extension_m"]),
+            float(cast(float, exp.report["entry_extension_m"])),
             scenario.vehicle.width_m,
         )
     except BaseException:
