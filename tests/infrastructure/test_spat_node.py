@@ -43,6 +43,7 @@ from core.spat import (
     derive_windows,
     state_codes,
 )
+from infrastructure import spat_broadcast
 from infrastructure import spat_node as sn
 from tests.conftest import TIMEOUT_S, LineWatcher, RouterProc, spawn_module, stop_process
 
@@ -180,7 +181,7 @@ def test_broadcaster_refuses_conflicting_greens(monkeypatch: pytest.MonkeyPatch)
     def both_green(specs_: Any, *args: Any, **kw: Any) -> SpatMessage:
         return _both_green(specs_[0])
 
-    monkeypatch.setattr(sn, "build_spat", both_green)
+    monkeypatch.setattr(spat_broadcast, "build_spat", both_green)
     bc.take_phases(_items([_phase("0", 0, NOW_NS, 1.0)]), NOW_NS)
     out = bc.tick(NOW_NS)
     assert bc.counts["refused"] == len(specs)
