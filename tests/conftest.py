@@ -24,7 +24,9 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 15.0
-"""How long a helper waits for a child (start, a log line, an exit) [s]."""
+"""How long a helper waits for a child (a log line, an exit) [s]."""
+START_TIMEOUT_S = 60.0
+"""How long a child may take to start (a loaded machine imports zenoh slowly) [s]."""
 
 
 def free_port() -> int:
@@ -106,9 +108,10 @@ class RouterProc:
         self.proc, self.log = spawn_module(
             ["infrastructure.router", "--listen", self.endpoint, "--insecure"]
         )
-        if not self.log.wait_for("router listening on"):
+        if not self.log.wait_for("router listening on", START_TIMEOUT_S):
+            rc = self.proc.poll()
             self.stop()
-            raise AssertionError(f"router did not start: {self.log.text()}")
+            raise AssertionError(f"router did not start (exit code {rc}): {self.log.text()}")
 
     def stop(self) -> int:
         """Stop the router and its log reader; the exit code."""

@@ -9,6 +9,7 @@ timeouts, never fixed sleeps.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import signal
@@ -414,19 +415,48 @@ def _wait_spat_alive(node: Any) -> None:
     assert presence.wait_until(lambda keys: len(keys) >= 1, timeout_s=TIMEOUT_S)
 
 
+@dataclass
+class SpatRun:
+    """A broadcaster child, a session with a SPaT listener, and fake vehicles publishing."""
+
+    proc: subprocess.Popen[str]
+    log: LineWatcher
+    node: Any = None
+    listener: Any = None
+    fake: Any = None
+    rc: int | None = None
+
+
+@contextlib.contextmanager
+def spat_with_vehicles(
+    router_endpoint: str, session_factory: Callable[[], Any], report: Path,
+    stop_signal: int = signal.SIGTERM,
+) -> Iterator[SpatRun]:
+    """Start the broadcaster and :data:`N_FAKE` fake vehicles; stop both on exit (``rc``)."""
+    proc, log = _start_spat(router_endpoint, report)
+    run = SpatRun(proc, log)
+    try:
+        run.node = session_factory()
+        run.listener = SpatListener(run.node.session)
+        _wait_spat_alive(run.node)
+        run.fake = FakeVehicles(run.node, N_FAKE)
+        run.fake.start()
+        yield run
+    finally:
+        if run.fake is not None:
+            run.fake.halt()
+        run.rc = stop_process(proc, stop_signal)
+        log.join()
+
+
 @pytest.mark.network
 def test_spat_broadcast_decodes_no_conflicts_and_late_join(
     router_endpoint: str, session_factory: Callable[[], Any], tmp_path: Path
 ) -> None:
     report = tmp_path / "spat.json"
-    proc, log = _start_spat(router_endpoint, report)
-    fake: FakeVehicles | None = None
-    try:
-        node = session_factory()
-        listener = SpatListener(node.session)
-        _wait_spat_alive(node)
-        fake = FakeVehicles(node, N_FAKE)
-        fake.start()
+    sigint = signal.SIGINT
+    with spat_with_vehicles(router_endpoint, session_factory, report, sigint) as run:
+        listener, log = run.listener, run.log
         n_each = 10
         assert listener.wait(_all_normal(n_each)), log.text()
         rx = listener.decoded()
@@ -458,12 +488,7 @@ def test_spat_broadcast_decodes_no_conflicts_and_late_join(
         assert all(got[i].seq >= seen_seq[i] and not got[i].failsafe for i in got)
         one = list(late.session.get(wire.spat_key(NET, "I11"), timeout=5.0))
         assert len(one) == 1 and one[0].ok is not None
-    finally:
-        if fake is not None:
-            fake.halt()
-        rc = stop_process(proc, signal.SIGINT)
-        log.join()
-    assert rc == 0, log.text()
+    assert run.rc == 0, run.log.text()
     rep = json.loads(report.read_text())
     assert rep["counts"]["refused"] == 0 and rep["counts"]["normal"] > 0
     assert rep["phase_rx"]["accepted"] > 0 and rep["queries"] >= 2
@@ -479,16 +504,10 @@ def test_spat_feed_loss_failsafe_and_recovery(
     router_endpoint: str, session_factory: Callable[[], Any], tmp_path: Path
 ) -> None:
     report = tmp_path / "spat.json"
-    proc, log = _start_spat(router_endpoint, report)
-    fake: FakeVehicles | None = None
-    try:
-        node = session_factory()
-        listener = SpatListener(node.session)
-        _wait_spat_alive(node)
-        fake = FakeVehicles(node, N_FAKE)
-        fake.start()
+    with spat_with_vehicles(router_endpoint, session_factory, report) as run:
+        node, listener, log = run.node, run.listener, run.log
         assert listener.wait(_all_normal(3)), log.text()
-        last_ns = fake.halt()
+        last_ns = run.fake.halt()
         ids = {i.id for i in design(PAPER).network.intersections}
         first_fs: dict[str, int] = {}
 
@@ -509,17 +528,12 @@ def test_spat_feed_loss_failsafe_and_recovery(
         assert delay_s < LOSS_BOUND_S
         assert log.wait_for("phase feed lost"), log.text()
         # the feed returns -> normal SPaT again
-        fake = FakeVehicles(node, N_FAKE, seq0=fake.seq)
-        fake.start()
+        run.fake = FakeVehicles(node, N_FAKE, seq0=run.fake.seq)
+        run.fake.start()
         assert listener.wait(_all_normal(2, after_ns=time.time_ns())), log.text()
         assert log.wait_for("phase feed recovered")
         _check_no_conflicts(listener.decoded())
-    finally:
-        if fake is not None:
-            fake.halt()
-        rc = stop_process(proc)
-        log.join()
-    assert rc == 0, log.text()
+    assert run.rc == 0, run.log.text()
     rep = json.loads(report.read_text())
     assert rep["counts"]["feed_lost"] >= 1 and rep["counts"]["feed_recovered"] >= 2
 
@@ -529,14 +543,8 @@ def test_spat_drops_malformed_spoofed_and_stale_and_keeps_running(
     router_endpoint: str, session_factory: Callable[[], Any], tmp_path: Path
 ) -> None:
     report = tmp_path / "spat.json"
-    proc, log = _start_spat(router_endpoint, report)
-    fake: FakeVehicles | None = None
-    try:
-        node = session_factory()
-        listener = SpatListener(node.session)
-        _wait_spat_alive(node)
-        fake = FakeVehicles(node, N_FAKE)
-        fake.start()
+    with spat_with_vehicles(router_endpoint, session_factory, report) as run:
+        node, listener, log = run.node, run.listener, run.log
         assert listener.wait(_all_normal(2)), log.text()
         import zenoh
 
@@ -559,12 +567,7 @@ def test_spat_drops_malformed_spoofed_and_stale_and_keeps_running(
         assert listener.wait(_all_normal(3, after_ns=injected_ns)), log.text()
         after = [r for r in listener.decoded() if r.msg.stamp_ns > injected_ns]
         assert all(r.msg.coherence_r > 0.99 and r.msg.n_phases == N_FAKE for r in after)
-        assert proc.poll() is None
-    finally:
-        if fake is not None:
-            fake.halt()
-        rc = stop_process(proc)
-        log.join()
-    assert rc == 0, log.text()
+        assert run.proc.poll() is None
+    assert run.rc == 0, run.log.text()
     rx = json.loads(report.read_text())["phase_rx"]
     assert rx["malformed"] >= 1 and rx["spoofed"] >= 1 and rx["stale"] >= 1, rx
