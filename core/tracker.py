@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from core.dynamics import StateIndex, triple_integrator_step
 from core.tracker_params import COMFORT_TRACKER_PARAMS, TrackerParams
-from core.tracker_qp import QpSolution, QpStructure, VehicleQP
+from core.tracker_qp import QpSolution, QpSolverPool, QpStructure, VehicleQP
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -491,15 +491,17 @@ class TrackerBatchResult:
 class BatchTracker:
     """Minimum-jerk arrival tracker for a batch of vehicles (a batch of one is a batch).
 
-    Keeps one :class:`core.tracker_qp.VehicleQP` (one OSQP object) per vehicle id, created the
-    first time that vehicle needs the QP and reused (updated and warm-started) afterwards;
-    :meth:`forget` drops it when the vehicle leaves.
+    Keeps one :class:`core.tracker_qp.VehicleQP` (its QP data and warm-start memory) per vehicle
+    id, created the first time that vehicle needs the QP and reused afterwards; :meth:`forget`
+    drops it when the vehicle leaves. The OSQP objects are shared by all vehicles
+    (:class:`core.tracker_qp.QpSolverPool`, one per cost matrix) and only see vector updates.
     """
 
     def __init__(self, params: TrackerParams) -> None:
         """Precompute the shared QP structure and the prediction grid for ``params``."""
         self.params = params
         self._structure = QpStructure.build(params.horizon_steps, params.dt_s)
+        self._pool = QpSolverPool(self._structure, params)
         self._t_state, self._t_jerk = time_grid(params)
         self._basis = plan_basis(self._t_state, self._t_jerk)
         self._qp: dict[int, VehicleQP] = {}
@@ -634,7 +636,7 @@ class BatchTracker:
         """Hard terminal first, relaxed if that fails (or first if it failed last tick)."""
         qp = self._qp.get(vid)
         if qp is None:
-            qp = VehicleQP(self._structure, self.params)
+            qp = VehicleQP(self._structure, self.params, self._pool)
             self._qp[vid] = qp
         if lead is not None and not np.any(np.isfinite(lead)):
             lead = None

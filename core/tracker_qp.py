@@ -1,9 +1,10 @@
 """Discretised, constrained minimum-jerk problem (eqs. optimalControlProblem, ineqConstraints).
 
-One OSQP solver per vehicle, built once with a fixed sparsity pattern and then only updated
-(``update(q=, l=, u=, Px=)`` and ``warm_start(x=)``) each control tick, following the lifecycle of
-osqp-python's ``examples/update_vectors.py``. This module is used by :mod:`core.tracker`; it does
-no I/O and imports numpy/scipy/osqp only.
+OSQP solvers shared by all vehicles, one per value of the cost matrix ``P`` (:class:`QpSolverPool`),
+each built once with a fixed sparsity pattern and then only updated (``update(q=, l=, u=)``, never
+a matrix, and ``warm_start(x=, y=)`` from the vehicle's own last solution) each control tick,
+following the lifecycle of osqp-python's ``examples/update_vectors.py``. This module is used by
+:mod:`core.tracker`; it does no I/O and imports numpy/scipy/osqp only.
 
 Decision vector (``H`` = horizon steps, ``dt`` = control step)::
 
@@ -36,12 +37,13 @@ Horizon handling:
   (up to the ZOH discretisation): it tracks the plan's state at the horizon end softly, with the
   curvature of the true problem. ``T_r`` is floored at ``tail_min_s`` to keep the weights bounded
   when ``T`` is just above the horizon, and the curvature (not the centre) is evaluated at ``T_r``
-  rounded on a geometric grid of ratio ``1 + tail_curvature_step`` so that ``P`` changes, and OSQP
-  refactors, only every few ticks.
+  rounded on a geometric grid of ratio ``1 + tail_curvature_step`` so that ``P`` takes one value
+  per grid point (one pooled solver each).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -85,6 +87,19 @@ def inverse_gramian(t_s: float) -> FloatArray:
 def free_response_matrix(t_s: float) -> FloatArray:
     """State transition ``Phi(t)`` of the triple integrator under zero jerk."""
     return np.array([[1.0, t_s, t_s**2 / 2.0], [0.0, 1.0, t_s], [0.0, 0.0, 1.0]])
+
+
+@functools.lru_cache(maxsize=512)
+def _tail_curvature_cached(t_s: float) -> FloatArray:
+    phi = free_response_matrix(t_s)
+    out = phi.T @ inverse_gramian(t_s) @ phi
+    out.setflags(write=False)
+    return out
+
+
+def _tail_curvature(t_s: float) -> FloatArray:
+    """Tail cost curvature ``Phi(T)' G(T)^-1 Phi(T)`` (3, 3) over the remaining time ``t_s``."""
+    return _tail_curvature_cached(float(t_s))
 
 
 @dataclass(frozen=True)
@@ -195,48 +210,28 @@ class QpSolution:
     solve_time_s: float
 
 
-class VehicleQP:
-    """The constrained minimum-jerk QP of one vehicle: one OSQP object, set up once, updated after.
+#: OSQP's infinity: bounds beyond it are treated as absent (``osqp.constant("OSQP_INFTY")``).
+OSQP_INFTY = 1e30
 
-    Warm start: the previous tick's accepted solution shifted by one step (primal and dual), which
-    is the standard receding-horizon warm start; on the first solve, or after a rejected one, the
-    analytic plan sampled on the grid (``warm_z``) is used, as the paper proposes.
+
+class _OsqpHandle:
+    """One OSQP object with a fixed ``P`` and ``A``: only vectors, warm starts and the iteration
+    cap change after setup.
+
+    The calls go to osqp-python's native solver object when it exposes one (``OSQP._solver``,
+    osqp >= 1.0): its public ``solve`` builds a namespace of every info field on each call, which
+    costs more than the native solve of these small problems. The public API is used otherwise.
     """
 
-    def __init__(self, structure: QpStructure, params: TrackerParams) -> None:
-        """Set up OSQP once with the fixed sparsity of ``structure``; data changes per tick."""
-        self._st = structure
-        self._p = params
-        h = structure.horizon_steps
-        self._h = h
-        self._nx = 3 * h
-        self._t_grid = structure.dt_s * np.arange(1, h + 1)
-        self._l = np.zeros(structure.n_con)
-        self._u = np.zeros(structure.n_con)
-        self._l[3 * h : 6 * h] = -np.inf
-        self._u[3 * h : 6 * h] = np.inf
-        self._l[6 * h :] = params.jerk_min_mps3
-        self._u[6 * h :] = params.jerk_max_mps3
-        self._px = structure.p_template.data.copy()
-        self._px_applied = self._px.copy()
-        self._tail_pos = structure.p_tail_pos[np.triu_indices(3)]
-        self._triu = np.triu_indices(3)
-        self._relax_w = np.array(
-            [params.relaxed_weight_s, params.relaxed_weight_v, params.relaxed_weight_a]
-        )
-        self._q = np.zeros(structure.n_var)
-        self._last_z: FloatArray | None = None
-        self._last_y: FloatArray | None = None
-        self._last_tick = -10
-        self._max_iter = params.qp_max_iter_cold
-        self.last_iterations = 0
-        self._solver = osqp.OSQP()
-        self._solver.setup(
-            structure.p_template,
-            self._q,
+    def __init__(self, p_matrix: spa.csc_matrix, structure: QpStructure, params: TrackerParams):
+        n_con = structure.n_con
+        self.solver = osqp.OSQP()
+        self.solver.setup(
+            p_matrix,
+            np.zeros(structure.n_var),
             structure.a_matrix,
-            self._l,
-            self._u,
+            np.full(n_con, -OSQP_INFTY),
+            np.full(n_con, OSQP_INFTY),
             verbose=False,
             eps_abs=params.qp_eps_abs,
             eps_rel=params.qp_eps_rel,
@@ -247,6 +242,119 @@ class VehicleQP:
             rho=params.qp_rho,
             check_termination=params.qp_check_termination,
         )
+        self.max_iter = params.qp_max_iter_cold
+        native = getattr(self.solver, "_solver", None)
+        self._native = native if hasattr(native, "update_data_vec") else None
+
+    def set_max_iter(self, cap: int) -> None:
+        if cap != self.max_iter:
+            self.solver.update_settings(max_iter=cap)
+            self.max_iter = cap
+
+    def solve(
+        self, q: FloatArray, l_vec: FloatArray, u_vec: FloatArray, x: FloatArray, y: FloatArray
+    ) -> tuple[int, int, FloatArray, FloatArray]:
+        """Set the vectors (bounds within ``+-OSQP_INFTY``) and the warm start, then solve.
+
+        Returns the status, the iteration count and copies of the primal and dual solutions.
+        """
+        nat = self._native
+        if nat is None:
+            self.solver.update(q=q, l=l_vec, u=u_vec)
+            self.solver.warm_start(x=x, y=y)
+            res = self.solver.solve(raise_error=False)
+            info = res.info
+            return int(info.status_val), int(info.iter), np.array(res.x), np.array(res.y)
+        nat.update_data_vec(q=q, l=l_vec, u=u_vec)
+        nat.warm_start(x, y)
+        nat.solve()
+        info = nat.info
+        sol = nat.solution
+        return int(info.status_val), int(info.iter), np.array(sol.x), np.array(sol.y)
+
+
+class QpSolverPool:
+    """OSQP objects shared by every vehicle, one per cost matrix ``P`` (vectors-only updates).
+
+    ``P`` takes few values: the hard terminal condition enters only the bounds (one ``P``), the
+    relaxed terminal penalty sits on the arrival step ``k_T`` (one ``P`` per ``k_T <= H``), and the
+    tail cost of ``T > horizon`` is evaluated on a geometric grid of remaining times (one ``P`` per
+    grid point). Each is set up (and its KKT matrix factorised) the first time it is needed, and
+    from then on each solve only updates ``q, l, u`` and warm-starts from the vehicle's own last
+    solution, so no solve refactors for a change of ``P``. (OSQP still refactors when its adaptive
+    ``rho`` moves.)
+    """
+
+    def __init__(self, structure: QpStructure, params: TrackerParams) -> None:
+        """An empty pool for ``structure`` and the OSQP settings of ``params``."""
+        self._st = structure
+        self._p = params
+        self._handles: dict[tuple[int, int], _OsqpHandle] = {}
+
+    def __len__(self) -> int:
+        """Number of OSQP objects set up so far."""
+        return len(self._handles)
+
+    def get(self, key: tuple[int, int], px: FloatArray) -> _OsqpHandle:
+        """The solver for ``key`` (``px`` is its ``P`` data, used only on first set-up)."""
+        h = self._handles.get(key)
+        if h is None:
+            pm = self._st.p_template.copy()
+            pm.data = px.copy()
+            h = _OsqpHandle(pm, self._st, self._p)
+            self._handles[key] = h
+        return h
+
+
+#: Pool keys: (kind, index). Kind 0 hard terminal (index 0), 1 relaxed at k_T, 2 tail grid point.
+_KEY_HARD, _KEY_RELAXED, _KEY_TAIL = 0, 1, 2
+
+
+class VehicleQP:
+    """The constrained minimum-jerk QP of one vehicle: its data and warm-start memory.
+
+    The OSQP objects come from a :class:`QpSolverPool` (the tracker shares one among all its
+    vehicles; without one the vehicle gets a private pool). Each solve only updates the vectors
+    ``q, l, u`` of the pool's solver for this problem's ``P``.
+
+    Warm start: the previous tick's accepted solution shifted by one step (primal and dual), which
+    is the standard receding-horizon warm start; on the first solve, or after a rejected one, the
+    analytic plan sampled on the grid (``warm_z``) is used, as the paper proposes.
+    """
+
+    def __init__(
+        self, structure: QpStructure, params: TrackerParams, pool: QpSolverPool | None = None
+    ) -> None:
+        """Per-vehicle data for the fixed sparsity of ``structure``; solvers from ``pool``."""
+        self._st = structure
+        self._p = params
+        self._pool = pool if pool is not None else QpSolverPool(structure, params)
+        h = structure.horizon_steps
+        self._h = h
+        self._nx = 3 * h
+        self._t_grid = structure.dt_s * np.arange(1, h + 1)
+        self._l = np.zeros(structure.n_con)
+        self._u = np.zeros(structure.n_con)
+        self._l[6 * h :] = params.jerk_min_mps3
+        self._u[6 * h :] = params.jerk_max_mps3
+        # Constant parts of the state box (tightened bounds), written into l/u per solve.
+        self._box_l0 = np.empty((h, 3))
+        self._box_u0 = np.empty((h, 3))
+        self._box_l0[:, 0] = -OSQP_INFTY
+        self._box_l0[:, 2] = params.a_min_mps2 + params.margin_a_mps2
+        self._box_u0[:, 2] = params.a_max_mps2 - params.margin_a_mps2
+        self._px = structure.p_template.data.copy()
+        self._tail_pos = structure.p_tail_pos[np.triu_indices(3)]
+        self._triu = np.triu_indices(3)
+        self._relax_w = np.array(
+            [params.relaxed_weight_s, params.relaxed_weight_v, params.relaxed_weight_a]
+        )
+        self._q = np.zeros(structure.n_var)
+        self._y0 = np.zeros(structure.n_con)
+        self._last_z: FloatArray | None = None
+        self._last_y: FloatArray | None = None
+        self._last_tick = -10
+        self.last_iterations = 0
         self.n_solves = 0
 
     def _previous_solution(self, tick: int) -> tuple[FloatArray, FloatArray] | None:
@@ -266,9 +374,12 @@ class VehicleQP:
         zs[nx:-1] = z[nx + 1 :]
         zs[-1] = 0.0
         ys = np.empty_like(y)
-        for lo, hi, w in ((0, nx, 3), (nx, 2 * nx, 3), (2 * nx, 2 * nx + h, 1)):
-            ys[lo : hi - w] = y[lo + w : hi]
-            ys[hi - w : hi] = 0.0
+        ys[: nx - 3] = y[3:nx]
+        ys[nx + 0 : 2 * nx - 3] = y[nx + 3 : 2 * nx]
+        ys[2 * nx : 2 * nx + h - 1] = y[2 * nx + 1 :]
+        ys[nx - 3 : nx] = 0.0
+        ys[2 * nx - 3 : 2 * nx] = 0.0
+        ys[-1] = 0.0
         return zs, ys
 
     def solve(
@@ -295,7 +406,7 @@ class VehicleQP:
         t0 = time.perf_counter()
         st, p = self._st, self._p
         h, dt, nx = self._h, st.dt_s, self._nx
-        l_vec, u_vec, q, px = self._l, self._u, self._q, self._px
+        l_vec, u_vec, q = self._l, self._u, self._q
 
         # Dynamics: x_1 - B u_0 = A x_0.
         ax0 = st.a_d @ x0
@@ -305,24 +416,22 @@ class VehicleQP:
         # State box with tightened bounds (the QP keeps a small margin from the true limits).
         box_l = l_vec[nx : 2 * nx].reshape(h, 3)
         box_u = u_vec[nx : 2 * nx].reshape(h, 3)
-        box_l[:, 0] = -np.inf
-        box_l[:, 1] = min(p.v_min_mps + p.margin_v_mps, v_d_mps)
-        box_u[:, 1] = max(p.v_max_mps - p.margin_v_mps, v_d_mps)
-        box_l[:, 2] = p.a_min_mps2 + p.margin_a_mps2
-        box_u[:, 2] = p.a_max_mps2 - p.margin_a_mps2
+        self._box_l0[:, 1] = min(p.v_min_mps + p.margin_v_mps, v_d_mps)
+        self._box_u0[:, 1] = max(p.v_max_mps - p.margin_v_mps, v_d_mps)
         if leader_s_m is None:
-            box_u[:, 0] = np.inf
+            self._box_u0[:, 0] = OSQP_INFTY
         else:
             ub_s = leader_s_m - (p.headway_m + p.margin_headway_m)
-            ub_s[np.isnan(ub_s)] = np.inf
+            ub_s[np.isnan(ub_s)] = OSQP_INFTY
             if not p.check_headway_after_arrival:
-                ub_s[self._t_grid > time_to_go_s + 1e-9] = np.inf
-            box_u[:, 0] = ub_s
+                ub_s[self._t_grid > time_to_go_s + 1e-9] = OSQP_INFTY
+            self._box_u0[:, 0] = np.minimum(ub_s, OSQP_INFTY)
+        box_l[:] = self._box_l0
+        box_u[:] = self._box_u0
 
-        px[st.p_diag_pos] = 0.0
-        px[self._tail_pos] = 0.0
         q[:] = 0.0
         k_t = -1
+        q_tail: FloatArray | None = None
         target = np.zeros(3)
         horizon_s = h * dt
         if time_to_go_s <= horizon_s + 1e-9:
@@ -331,53 +440,51 @@ class VehicleQP:
             target[1] = v_d_mps
             lo = 3 * (k_t - 1)
             if relaxed:
-                px[st.p_diag_pos[lo : lo + 3]] = self._relax_w
+                key = (_KEY_RELAXED, k_t)
                 q[lo : lo + 3] = -self._relax_w * target
             else:
+                key = (_KEY_HARD, 0)
                 l_vec[nx + lo : nx + lo + 3] = target
                 u_vec[nx + lo : nx + lo + 3] = target
         else:
             # Tail cost 1/2 (x_H - xi)' Q (x_H - xi): xi = Phi^-1 (0, v_d, 0) = (-v_d T_r, v_d, 0)
             # exactly; Q = Phi' G^-1 Phi at T_r rounded on a geometric grid, so that P (and the
-            # KKT factorisation) changes only every few ticks instead of every tick.
+            # KKT factorisation) takes one value per grid point, each with its own pooled solver.
             t_r = max(time_to_go_s - horizon_s, p.tail_min_s)
             t_q = t_r
+            grid_i = 0
             if p.tail_curvature_step > 0.0:
                 g = math.log1p(p.tail_curvature_step)
-                t_q = max(math.exp(round(math.log(t_r) / g) * g), p.tail_min_s)
-            phi = free_response_matrix(t_q)
-            q_tail = phi.T @ inverse_gramian(t_q) @ phi
-            px[self._tail_pos] = q_tail[self._triu]
+                grid_i = round(math.log(t_r) / g)
+                t_q = max(math.exp(grid_i * g), p.tail_min_s)
+            else:
+                grid_i = int(np.float64(t_r).view(np.int64))  # exact curvature: one P per T_r
+            q_tail = _tail_curvature(t_q)
+            key = (_KEY_TAIL, grid_i)
             xi = np.array([-v_d_mps * t_r, v_d_mps, 0.0])
             q[nx - 3 : nx] = -(q_tail @ xi)
 
         jerk = np.full(h, np.nan)
         states = np.full((h, 3), np.nan)
         status = SOLVER_EXCEPTION_STATUS
-        solver = self._solver
+        z = y = None
         try:
-            if np.array_equal(px, self._px_applied):
-                solver.update(q=q, l=l_vec, u=u_vec)
-            else:  # new cost curvature: same sparsity, OSQP refactors the KKT matrix
-                solver.update(q=q, l=l_vec, u=u_vec, Px=px)
-                self._px_applied[:] = px
+            handle = self._pool.get(key, self._p_data(key, k_t, q_tail))
             previous = self._previous_solution(tick)
             cap = p.qp_max_iter if previous is not None else p.qp_max_iter_cold
             if max_iter is not None:
                 cap = min(cap, max_iter)
-            if cap != self._max_iter:
-                solver.update_settings(max_iter=cap)
-                self._max_iter = cap
+            handle.set_max_iter(cap)
             if previous is not None:
-                solver.warm_start(x=previous[0], y=previous[1])
+                wx, wy = previous
             elif warm_z is not None and np.all(np.isfinite(warm_z)):
-                solver.warm_start(x=warm_z, y=np.zeros(st.n_con))
-            res = solver.solve(raise_error=False)
-            status = int(res.info.status_val)
-            self.last_iterations = int(res.info.iter)
+                wx, wy = warm_z, self._y0
+            else:
+                wx, wy = np.zeros(st.n_var), self._y0
+            status, iters, z, y = handle.solve(q, l_vec, u_vec, wx, wy)
+            self.last_iterations = iters
             self.n_solves += 1
             if status == _SOLVED or status == _SOLVED_INACCURATE:
-                z = np.array(res.x, dtype=np.float64)
                 jerk = np.clip(z[nx:], p.jerk_min_mps3, p.jerk_max_mps3)
                 states = st.rollout(x0, jerk)
         except Exception:  # noqa: BLE001 - the control loop must never see a solver exception
@@ -388,7 +495,7 @@ class VehicleQP:
         )
         if accepted:
             self._last_z = z
-            self._last_y = np.array(res.y, dtype=np.float64)
+            self._last_y = y
             self._last_tick = tick
         term_err = states[k_t - 1] - target if k_t > 0 else np.zeros(3)
         return QpSolution(
@@ -399,6 +506,18 @@ class VehicleQP:
             terminal_error=term_err,
             solve_time_s=time.perf_counter() - t0,
         )
+
+    def _p_data(self, key: tuple[int, int], k_t: int, q_tail: FloatArray | None) -> FloatArray:
+        """``P`` data of a pool key: jerk cost, plus the relaxed penalty at ``k_T`` or the tail."""
+        px = self._px
+        px[self._st.p_diag_pos] = 0.0
+        px[self._tail_pos] = 0.0
+        if key[0] == _KEY_RELAXED:
+            lo = 3 * (k_t - 1)
+            px[self._st.p_diag_pos[lo : lo + 3]] = self._relax_w
+        elif key[0] == _KEY_TAIL and q_tail is not None:
+            px[self._tail_pos] = q_tail[self._triu]
+        return px
 
     def _post_check(
         self,
