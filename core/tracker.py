@@ -430,6 +430,35 @@ def _fallback_rollout(
 ) -> tuple[FloatArray, FloatArray]:
     """Jerk now (N,) and predicted states (N, H, 3) of the fallback law rolled out over H.
 
+    One compiled loop over all fallback vehicles and steps (:mod:`agent.tracker_fallback`) when
+    numba is installed, else :func:`fallback_rollout_numpy`; the two agree to rounding.
+    """
+    from agent import tracker_fallback as tf  # numba is imported only once a vehicle falls back
+
+    if not tf.AVAILABLE:
+        return fallback_rollout_numpy(state, v_d_mps, leader_s_m, params)
+    p = params
+    prm = tf.law_params(
+        v_d_mps,
+        p.dt_s,
+        p.headway_m,
+        p.fallback_time_gap_s,
+        p.fallback_gain_v_per_s,
+        p.fallback_gain_a_per_s,
+        p.a_min_mps2,
+        p.a_max_mps2,
+        p.jerk_min_mps3,
+        p.jerk_max_mps3,
+        p.v_min_mps,
+    )
+    return tf.fallback_rollout_compiled(state, leader_s_m, prm, p.horizon_steps)
+
+
+def fallback_rollout_numpy(
+    state: FloatArray, v_d_mps: float, leader_s_m: FloatArray | None, params: TrackerParams
+) -> tuple[FloatArray, FloatArray]:
+    """Reference roll-out of the fallback law with numpy (one batch of array calls per step).
+
     The same as calling :func:`fallback_jerk` at every step of the roll-out with the leader's
     remaining prediction, with the leader's positions and speeds sliced once for all steps.
     """
@@ -690,6 +719,7 @@ __all__: Sequence[str] = (
     "check_plan_constraints",
     "classify_inputs",
     "fallback_jerk",
+    "fallback_rollout_numpy",
     "plan_basis",
     "predict_leader_constant_accel",
     "sample_plan",
