@@ -430,10 +430,10 @@ def _fallback_rollout(
 ) -> tuple[FloatArray, FloatArray]:
     """Jerk now (N,) and predicted states (N, H, 3) of the fallback law rolled out over H.
 
-    One compiled loop over all fallback vehicles and steps (:mod:`agent.tracker_fallback`) when
+    One compiled loop over all fallback vehicles and steps (:mod:`core.tracker_fallback`) when
     numba is installed, else :func:`fallback_rollout_numpy`; the two agree to rounding.
     """
-    from agent import tracker_fallback as tf  # numba is imported only once a vehicle falls back
+    from core import tracker_fallback as tf  # numba is imported only once a vehicle falls back
 
     if not tf.AVAILABLE:
         return fallback_rollout_numpy(state, v_d_mps, leader_s_m, params)

@@ -1,12 +1,12 @@
-"""The compiled fallback roll-out (agent.tracker_fallback) against the numpy reference."""
+"""The compiled fallback roll-out (core.tracker_fallback) against the numpy reference."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from agent import tracker_fallback as tf
-from agent.tracker import TrackerParams, _fallback_rollout, fallback_rollout_numpy
+from core import tracker_fallback as tf
+from core.tracker import TrackerParams, _fallback_rollout, fallback_rollout_numpy
 
 V_D = 10.0
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from agent.tracker import TrackerParams, plan_basis, sample_plan, solve_min_jerk, time_grid
-from agent.tracker_qp import QpSolverPool, QpStructure, VehicleQP
+from core.tracker import TrackerParams, plan_basis, sample_plan, solve_min_jerk, time_grid
+from core.tracker_qp import QpSolverPool, QpStructure, VehicleQP
 
 V_D = 10.0
 #: Agreement of two OSQP runs at eps_abs = eps_rel = 1e-4 that differ only in the rho the solver
