@@ -67,6 +67,9 @@ def main() -> None:
     med1000, _ = timeit(lambda: coordination_step(*ref_args), 2000)
     print(f"reference: numpy order parameter of 1000 phases {ref * 1e6:.1f} us (issue: ~16 us); "
           f"1000 all-to-all step = {med1000 / ref:.1f}x reference (target 100/16 = 6.2x)")
+    ok = med1000 < 100e-6 or med1000 <= 4.0 * ref
+    print(f"issue-12 target, 1000 all-to-all: {med1000 * 1e6:.1f} us < 100 us, or "
+          f"{med1000 / ref:.2f}x <= 4x the reference: {'met' if ok else 'MISSED'}")
     # Onboard agent: own phase plus 40 peers' phases -> mean field, then its own step (N = 1).
     peers = rng.uniform(-math.pi, math.pi, 40)
     own = np.array([-3.0])

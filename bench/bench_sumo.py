@@ -1,16 +1,20 @@
 """Benchmark the SUMO bridge against the bundled simulation on one scenario.
 
 Run: ``.venv/bin/python bench/bench_sumo.py [--controller baseline|kuramoto|both]
-[--duration S] [--out DIR]``. For each controller it times the bundled in-process run
+[--duration S] [--out DIR] [--no-bridge]``. For each controller it times the bundled in-process run
 (:func:`simulator_bridge.simulate.run`) and the SUMO run (:func:`simulator_bridge.sumo_run.
 run_sumo`: export + netconvert + libsumo loop with our observation, fuel and safety monitors),
 and prints wall time, vehicle-steps per second, delay, fuel and safety counts side by side.
-Also times plain SUMO (``sumo -c``, no Python in the loop) for the baseline as the floor.
+Also times plain SUMO (``sumo -c``, no Python in the loop) on the same demand as the floor, and
+prints the issue-12 ratios measured in this run: bundled Kuramoto / plain SUMO (target <= 3.0,
+stretch 1.0) and bundled baseline / plain SUMO (target <= 1.0), in wall time and in CPU time
+(user + system of the run: the host is shared, CPU time is the steadier of the two).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import tempfile
 import time
@@ -40,6 +44,9 @@ def main() -> None:
     ap.add_argument("--controller", choices=["baseline", "kuramoto", "both"], default="baseline")
     ap.add_argument("--duration", type=float, default=None, help="demand duration [s]")
     ap.add_argument("--out", default=None, help="output directory (default: a temp dir)")
+    ap.add_argument(
+        "--no-bridge", action="store_true", help="skip the libsumo bridge runs (ratios only)"
+    )
     args = ap.parse_args()
     scenario = PAPER
     if args.duration is not None:
@@ -49,22 +56,45 @@ def main() -> None:
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="bench_sumo_"))
     controllers = ["baseline", "kuramoto"] if args.controller == "both" else [args.controller]
     rows: dict[str, dict[str, object]] = {}
+    cpu: dict[str, float] = {}
     for c in controllers:
+        c0 = time.process_time()
         rows[f"bundled {c}"] = summarize(run(scenario, c, record=False))
-        rows[f"sumo {c}"] = summarize_sumo(run_sumo(scenario, c, out / c))
+        cpu[c] = time.process_time() - c0
+        if not args.no_bridge:
+            rows[f"sumo {c}"] = summarize_sumo(run_sumo(scenario, c, out / c))
     exp = export_scenario(scenario, out / "plain")
     t0 = time.perf_counter()
-    subprocess.run(
-        [str(sumo_binary("sumo")), "-c", str(exp.config_file), "--no-step-log", "true"],
-        check=True,
-        capture_output=True,
-    )
+    with open(os.devnull, "wb") as devnull:
+        proc = subprocess.Popen(
+            [str(sumo_binary("sumo")), "-c", str(exp.config_file), "--no-step-log", "true"],
+            stdout=devnull,
+            stderr=devnull,
+        )
+        _, status, ru = os.wait4(proc.pid, 0)  # reap it here: its rusage is the plain run's own
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError(f"plain sumo failed with status {status}")
     plain_s = time.perf_counter() - t0
+    plain_cpu_s = ru.ru_utime + ru.ru_stime
     names = list(rows)
     print(f"{'':<22}" + "".join(f"{n:>18}" for n in names))
     for k in KEYS:
         print(f"{k:<22}" + "".join(f"{str(rows[n].get(k)):>18}" for n in names))
-    print(f"plain 'sumo -c' baseline (no Python loop): {plain_s:.2f} s; files in {out}")
+    print(
+        f"plain 'sumo -c' (no Python loop): wall {plain_s:.2f} s, CPU {plain_cpu_s:.2f} s; "
+        f"files in {out}"
+    )
+    targets = {"kuramoto": (3.0, 1.0), "baseline": (1.0, None)}
+    for c in controllers:
+        wall = float(rows[f"bundled {c}"]["wall_s"])  # type: ignore[arg-type]
+        goal, stretch = targets[c]
+        r_wall, r_cpu = wall / plain_s, cpu[c] / max(plain_cpu_s, 1e-9)
+        verdict = "met" if r_cpu <= goal else "MISSED"
+        extra = f", stretch {stretch}" if stretch is not None else ""
+        print(
+            f"ratio bundled {c} / plain SUMO: wall {r_wall:.2f}, CPU {r_cpu:.2f} "
+            f"(target <= {goal}{extra}: {verdict} on CPU)"
+        )
 
 
 if __name__ == "__main__":

@@ -5,7 +5,11 @@ Prints, per vehicle per control step:
 * the analytic path batched over 1, 100 and 1000 vehicles (target < 1 us/vehicle at 1000);
 * the QP path for a 5 s horizon at 0.1 s (50 steps): cold (new OSQP object: setup + first solve)
   and warm (receding-horizon closed loop, solver updated and warm-started every tick), median
-  and p99 (targets: warm median < 200 us, p99 < 1 ms).
+  and p99 (targets: warm median < 200 us, p99 < 1 ms);
+* a batched QP-path step: one ``BatchTracker.step`` of 100 vehicles that all need the QP,
+  closed loop, time per QP-path vehicle (issue 12 target: at most 50 us).
+
+The last lines print each issue-12 target with the value measured in this run, met or missed.
 
 BLAS is pinned to one thread unless ``OPENBLAS_NUM_THREADS`` is set: the batch matmul is tiny
 (N x 6 times 6 x 200) and a multi-threaded BLAS only adds hand-off cost, badly so on a loaded host.
@@ -77,7 +81,34 @@ def bench_qp_cold(params: TrackerParams, repeats: int) -> None:
     _print_stats("QP cold (1st solve only)   ", solve_only)
 
 
-def bench_qp_warm(params: TrackerParams, episodes: int) -> None:
+def bench_qp_batch(params: TrackerParams, n: int, ticks: int) -> float:
+    """Closed loop of ``n`` speed-cap-bound vehicles in one batch: median time per QP-path
+    vehicle of the ticks where at least 90 % of the batch took the QP path [s]."""
+    rng = np.random.default_rng(3)
+    t_go0 = rng.uniform(8.0, 9.0, n)
+    x = np.column_stack([-110.0 + rng.uniform(-2, 2, n), np.full(n, 10.0), np.zeros(n)])
+    ids = np.arange(n)
+    bt = BatchTracker(params)
+    per: list[float] = []
+    for k in range(ticks):
+        t0 = time.perf_counter()
+        res = bt.step(ids, x, t_go0 - k * params.dt_s, V_D)
+        dt = time.perf_counter() - t0
+        on_qp = int(np.isin(res.path, (TrackerPath.QP, TrackerPath.RELAXED)).sum())
+        if k > 0 and on_qp >= 0.9 * n:
+            per.append(dt / on_qp)
+        x = triple_integrator_step(x, res.jerk_mps3, params.dt_s)
+    if not per:
+        print(f"QP batch N={n}: no tick had 90 % of the batch on the QP path")
+        return float("nan")
+    med = float(np.median(per))
+    print(f"QP batch  N={n:5d}: median {med * 1e6:8.1f} us per QP-path vehicle "
+          f"(p99 {np.percentile(per, 99) * 1e6:.1f} us, {len(per)} ticks, "
+          f"{bt.n_pooled_solvers} pooled OSQP objects for {bt.n_solvers} vehicles)")
+    return med
+
+
+def bench_qp_warm(params: TrackerParams, episodes: int) -> tuple[float, float]:
     """Closed loop: a speed-cap-bound vehicle and a vehicle behind a slower leader, re-planned every
     tick; statistics over the QP ticks after the first one of each episode."""
     warm: list[float] = []
@@ -109,6 +140,7 @@ def bench_qp_warm(params: TrackerParams, episodes: int) -> None:
           f"RELAXED {counts[2]}, FALLBACK {counts[3]}")
     _print_stats("QP first solve of episode  ", np.asarray(first))
     _print_stats("QP warm (receding horizon) ", np.asarray(warm))
+    return float(np.median(warm)), float(np.percentile(warm, 99))
 
 
 def _print_stats(label: str, t_s: np.ndarray) -> None:
@@ -130,7 +162,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     for n in (1, 100, 1000):
         bench_analytic(params, n, args.repeats, rng)
     bench_qp_cold(params, max(20, args.repeats // 5))
-    bench_qp_warm(params, args.episodes)
+    med, p99 = bench_qp_warm(params, args.episodes)
+    batch = bench_qp_batch(params, 100, 40)
+
+    def verdict(ok: bool) -> str:
+        return "met" if ok else "MISSED"
+
+    print(f"target batched QP-path step, 100 vehicles: {batch * 1e6:.1f} us/vehicle <= 50 us: "
+          f"{verdict(batch <= 50e-6)}")
+    print(f"target single-vehicle warm median: {med * 1e6:.1f} us < 200 us: "
+          f"{verdict(med < 200e-6)}")
+    print(f"target single-vehicle warm p99: {p99 * 1e6:.1f} us < 1000 us: {verdict(p99 < 1e-3)}")
     return 0
 
 

@@ -539,8 +539,13 @@ class BatchTracker:
 
     @property
     def n_solvers(self) -> int:
-        """Number of live per-vehicle QP solvers."""
+        """Number of live per-vehicle QP states (data and warm start of each vehicle)."""
         return len(self._qp)
+
+    @property
+    def n_pooled_solvers(self) -> int:
+        """Number of OSQP objects set up in the shared pool (one per cost matrix used)."""
+        return len(self._pool)
 
     def forget(self, vehicle_id: int) -> None:
         """Drop the solver and memory of a vehicle that left (no error if unknown)."""
