@@ -101,7 +101,9 @@ class KuramotoController:
 
     def phases(self, ids: IntArray) -> FloatArray:
         """Current phases (segment frame) of known vehicles, NaN for unknown ones."""
-        return np.array([self._theta.get(int(i), np.nan) for i in ids], dtype=np.float64)
+        ids = np.asarray(ids, dtype=np.int64).reshape(-1)
+        get = self._theta.get
+        return np.fromiter((get(i, np.nan) for i in ids.tolist()), np.float64, count=ids.size)
 
     def set_phase(self, vehicle_id: int, theta_rad: float) -> None:
         """Seed a vehicle's phase (segment frame), e.g. a leader known only from its messages."""
@@ -134,7 +136,8 @@ class KuramotoController:
         rows = np.flatnonzero(has)
         lead_rows = leader[rows]
         lead_ids = ids[lead_rows]
-        plans = [self._plan.get(int(j)) for j in lead_ids]
+        get = self._plan.get
+        plans = [get(j) for j in lead_ids.tolist()]
         with_plan = np.array([pl is not None for pl in plans], dtype=bool)
         if with_plan.any():
             pl = np.stack([plans[k] for k in np.flatnonzero(with_plan)])  # type: ignore[misc]
@@ -193,12 +196,10 @@ class KuramotoController:
         # 5.-6. tracker, with the leader predicted by its own last plan.
         lead_pred = self._predict_leaders(ids, state, leader, leader_s_m)
         res = self.tracker.step(ids, state, t_go, p.speed_mps, lead_pred)
-        for i, traj in zip(ids.tolist(), res.trajectory[:, :, 0], strict=True):
-            self._plan[i] = traj
+        self._plan.update(zip(ids.tolist(), res.trajectory[:, :, 0], strict=True))
         # 7. Kuramoto update.
         theta = co.theta_rad
-        for i, th in zip(ids.tolist(), theta.tolist(), strict=True):
-            self._theta[i] = th
+        self._theta.update(zip(ids.tolist(), theta.tolist(), strict=True))
         # 8. command.
         return ControlOutput(
             jerk_mps3=res.jerk_mps3,

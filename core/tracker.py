@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from core.dynamics import StateIndex, triple_integrator_step
+from core.tracker_dense import DenseQpCache, DenseVehicleQP
 from core.tracker_params import COMFORT_TRACKER_PARAMS, TrackerParams
 from core.tracker_qp import QpSolution, QpSolverPool, QpStructure, VehicleQP
 
@@ -531,6 +532,7 @@ class BatchTracker:
         self.params = params
         self._structure = QpStructure.build(params.horizon_steps, params.dt_s)
         self._pool = QpSolverPool(self._structure, params)
+        self._dense = DenseQpCache(self._structure, params) if params.qp_solver == "daqp" else None
         self._t_state, self._t_jerk = time_grid(params)
         self._basis = plan_basis(self._t_state, self._t_jerk)
         self._qp: dict[int, VehicleQP] = {}
@@ -670,7 +672,10 @@ class BatchTracker:
         """Hard terminal first, relaxed if that fails (or first if it failed last tick)."""
         qp = self._qp.get(vid)
         if qp is None:
-            qp = VehicleQP(self._structure, self.params, self._pool)
+            if self.params.qp_solver == "daqp":
+                qp = DenseVehicleQP(self._structure, self.params, self._pool, self._dense)
+            else:
+                qp = VehicleQP(self._structure, self.params, self._pool)
             self._qp[vid] = qp
         if lead is not None and not np.any(np.isfinite(lead)):
             lead = None

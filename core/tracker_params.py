@@ -3,6 +3,8 @@ them without importing the solver)."""
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 __all__ = ["COMFORT_TRACKER_PARAMS", "TrackerParams"]
@@ -80,6 +82,13 @@ class TrackerParams(BaseModel):
         description=(
             "OSQP iteration cap of a hard-terminal attempt that the relaxed problem can replace "
             "(one needing more is, in practice, nearly infeasible; the relaxed solve takes over)"
+        ),
+    )
+    qp_solver: Literal["osqp", "daqp"] = Field(
+        default="osqp",
+        description=(
+            "QP backend: 'osqp' (sparse ADMM, pooled solvers, vectors-only updates) or 'daqp' "
+            "(condensed jerk-only problem, dual active set: exact, several times faster)"
         ),
     )
     qp_polish: bool = Field(default=False, description="OSQP solution polishing")

@@ -97,7 +97,7 @@ def _tail_curvature_cached(t_s: float) -> FloatArray:
     return out
 
 
-def _tail_curvature(t_s: float) -> FloatArray:
+def tail_curvature(t_s: float) -> FloatArray:
     """Tail cost curvature ``Phi(T)' G(T)^-1 Phi(T)`` (3, 3) over the remaining time ``t_s``."""
     return _tail_curvature_cached(float(t_s))
 
@@ -459,7 +459,7 @@ class VehicleQP:
                 t_q = max(math.exp(grid_i * g), p.tail_min_s)
             else:
                 grid_i = int(np.float64(t_r).view(np.int64))  # exact curvature: one P per T_r
-            q_tail = _tail_curvature(t_q)
+            q_tail = tail_curvature(t_q)
             key = (_KEY_TAIL, grid_i)
             xi = np.array([-v_d_mps * t_r, v_d_mps, 0.0])
             q[nx - 3 : nx] = -(q_tail @ xi)

@@ -69,6 +69,15 @@ class Plant(Protocol):
         ...
 
 
+def _shift_left(a: IntArray, fill: int) -> IntArray:
+    """``a[1:]`` followed by ``fill`` (the value of the position after each one)."""
+    out = np.empty_like(a)
+    if a.size:
+        out[:-1] = a[1:]
+        out[-1] = fill
+    return out
+
+
 def merge_progress_m(net: Network, vehicle_width_m: float) -> FloatArray:
     """Per movement, the box progress [m] from which a vehicle occupies its new lane.
 
@@ -154,10 +163,10 @@ class GridPlant:
         pos = np.arange(m)
         big = np.iinfo(np.int64).max
         # Next vehicle ahead (any) and next on-lane vehicle ahead, in sorted positions.
-        nxt_any = np.r_[pos[1:], big] if m else pos
+        nxt_any = _shift_left(pos, big)
         cand = np.where(on_lane[order], pos, big)
         nxt_on_incl = np.minimum.accumulate(cand[::-1])[::-1] if m else cand
-        nxt_on = np.r_[nxt_on_incl[1:], big] if m else cand
+        nxt_on = _shift_left(nxt_on_incl, big)
 
         def same_seg_at(p: NDArray[np.int64], q: NDArray[np.int64]) -> NDArray[np.bool_]:
             ok = q < m
@@ -201,7 +210,10 @@ class GridPlant:
             self.hop[idx] + 1 < self.demand.routes.shape[1], self.demand.routes[idx, hop_next], -1
         )
         if m:
-            first = np.flatnonzero(np.r_[True, seg_o[1:] != seg_o[:-1]])
+            starts = np.empty(m, dtype=bool)
+            starts[0] = True
+            np.not_equal(seg_o[1:], seg_o[:-1], out=starts[1:])
+            first = np.flatnonzero(starts)
             n_seg = len(self.net.segments)
             rear_any = np.full(n_seg, big, dtype=np.int64)
             rear_on = np.full(n_seg, big, dtype=np.int64)
@@ -290,9 +302,13 @@ class GridPlant:
                 u = np.asarray(jerk_mps3, dtype=np.float64)
                 if u.shape != (idx.size,):
                     raise ValueError(f"jerk_mps3 has shape {u.shape}, expected ({idx.size},)")
-                x = triple_integrator_step(x, np.nan_to_num(u), dt)
+                if not np.isfinite(u).all():
+                    u = np.nan_to_num(u)
+                x = triple_integrator_step(x, u, dt)
             elif accel_mps2 is not None:
-                acc = np.nan_to_num(np.asarray(accel_mps2, dtype=np.float64))
+                acc = np.asarray(accel_mps2, dtype=np.float64)
+                if not np.isfinite(acc).all():
+                    acc = np.nan_to_num(acc)
                 if acc.shape != (idx.size,):
                     raise ValueError(f"accel_mps2 has shape {acc.shape}, expected ({idx.size},)")
                 x = x.copy()

@@ -6,36 +6,13 @@ import numpy as np
 
 from core.tracker import TrackerParams, plan_basis, sample_plan, solve_min_jerk, time_grid
 from core.tracker_qp import QpSolverPool, QpStructure, VehicleQP
+from tests.core.qp_problems import V_D, qp_problems
 
-V_D = 10.0
 #: Agreement of two OSQP runs at eps_abs = eps_rel = 1e-4 that differ only in the rho the solver
 #: adapted on earlier problems: first jerk [m/s^3] and planned positions over the horizon [m]
 #: (largest seen: 0.011 m/s^3 and 0.075 m, the latter on the cruise after a relaxed arrival).
 JERK_ATOL = 2e-2
 S_ATOL = 0.15
-
-
-def _problems(p: TrackerParams, n: int) -> list[tuple[np.ndarray, float, np.ndarray | None, bool]]:
-    """Bound-active problems of all three kinds: hard terminal, relaxed terminal, tail cost."""
-    rng = np.random.default_rng(11)
-    h = p.horizon_steps
-    out = []
-    for k in range(n):
-        kind = k % 3
-        if kind == 0:  # speed cap binds: arrive early from far away (hard terminal)
-            t_go = rng.uniform(3.0, 5.0)
-            x0 = np.array([-(V_D + 3.5) * t_go, V_D + rng.uniform(-1, 1), 0.0])
-            out.append((x0, t_go, None, False))
-        elif kind == 1:  # slot out of reach: relaxed terminal condition
-            t_go = rng.uniform(1.0, 4.5)
-            x0 = np.array([-V_D * t_go - rng.uniform(8, 15), V_D, 0.0])
-            out.append((x0, t_go, None, True))
-        else:  # T beyond the horizon behind a slower leader (tail cost, headway binds)
-            t_go = rng.uniform(6.0, 12.0)
-            x0 = np.array([-V_D * t_go, V_D, 0.0])
-            lead = x0[0] + rng.uniform(12, 20) + 7.0 * p.dt_s * np.arange(1, h + 1)
-            out.append((x0, t_go, lead, False))
-    return out
 
 
 def test_pooled_solvers_match_fresh_osqp_objects() -> None:
@@ -47,7 +24,7 @@ def test_pooled_solvers_match_fresh_osqp_objects() -> None:
     ts, tj = time_grid(p)
     basis = plan_basis(ts, tj)
     pool = QpSolverPool(st, p)
-    probs = _problems(p, 30)
+    probs = qp_problems(p, 30)
     shared = [VehicleQP(st, p, pool) for _ in probs]
     private = [VehicleQP(st, p) for _ in probs]  # one OSQP object per vehicle and P, as before
     n_ok = 0
