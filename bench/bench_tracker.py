@@ -154,6 +154,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=300, help="repetitions per measurement")
     parser.add_argument("--episodes", type=int, default=10, help="closed-loop QP episodes")
+    parser.add_argument(
+        "--solvers", nargs="+", default=["osqp", "daqp"], choices=["osqp", "daqp"],
+        help="QP backends to time (TrackerParams.qp_solver)",
+    )
     args = parser.parse_args(argv)
     params = TrackerParams()
     rng = np.random.default_rng(0)
@@ -162,17 +166,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     for n in (1, 100, 1000):
         bench_analytic(params, n, args.repeats, rng)
     bench_qp_cold(params, max(20, args.repeats // 5))
-    med, p99 = bench_qp_warm(params, args.episodes)
-    batch = bench_qp_batch(params, 100, 40)
 
     def verdict(ok: bool) -> str:
         return "met" if ok else "MISSED"
 
-    print(f"target batched QP-path step, 100 vehicles: {batch * 1e6:.1f} us/vehicle <= 50 us: "
-          f"{verdict(batch <= 50e-6)}")
-    print(f"target single-vehicle warm median: {med * 1e6:.1f} us < 200 us: "
-          f"{verdict(med < 200e-6)}")
-    print(f"target single-vehicle warm p99: {p99 * 1e6:.1f} us < 1000 us: {verdict(p99 < 1e-3)}")
+    for solver in args.solvers:
+        p_s = params.model_copy(update={"qp_solver": solver})
+        print(f"--- QP backend {solver}")
+        med, p99 = bench_qp_warm(p_s, args.episodes)
+        batch = bench_qp_batch(p_s, 100, 40)
+        print(f"[{solver}] target batched QP-path step, 100 vehicles: {batch * 1e6:.1f} us/vehicle"
+              f" <= 50 us: {verdict(batch <= 50e-6)}")
+        print(f"[{solver}] target single-vehicle warm median: {med * 1e6:.1f} us < 200 us: "
+              f"{verdict(med < 200e-6)}")
+        print(f"[{solver}] target single-vehicle warm p99: {p99 * 1e6:.1f} us < 1000 us: "
+              f"{verdict(p99 < 1e-3)}")
     return 0
 
 

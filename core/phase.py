@@ -272,6 +272,33 @@ def _apply_reset(
         order = np.argsort(grp * w + (s_max - s))
     else:  # non-finite positions: the exact two-key sort
         order = np.lexsort((-s, grp))
+    if n >= COMPILED_RESET_MIN_N:
+        from core import phase_kernel  # numba is imported only for large batches
+
+        if phase_kernel.AVAILABLE:
+            idx, allowed_c = phase_kernel.reset_targets(order, grp, k)
+            if idx.size:
+                ref_idx = ref if ref.ndim == 0 else ref[idx]
+                theta[idx] = ref_idx + TWO_PI * (allowed_c + 1) - math.pi - epsilon_rad
+            return idx
+    return _reset_numpy(theta, ref, grp, k, order, epsilon_rad)
+
+
+#: From this batch size on, the reset's cumulative minimum runs as one compiled loop
+#: (:mod:`core.phase_kernel`); below it numpy's per-call cost is small and numba is not imported.
+COMPILED_RESET_MIN_N = 16
+
+
+def _reset_numpy(
+    theta: FloatArray,
+    ref: FloatArray,
+    grp: IntArray,
+    k: IntArray,
+    order: IntArray,
+    epsilon_rad: float,
+) -> IntArray:
+    """The cumulative minimum of :func:`_apply_reset` as numpy array passes (reference form)."""
+    n = theta.size
     g_sorted = grp[order]
     k_sorted = k[order]
     pos = np.arange(n)
