@@ -66,6 +66,7 @@ class DenseQpCache:
         self._a: dict[int, FloatArray] = {}
         self._hess: dict[tuple[int, int], FloatArray] = {}
         self.models: dict[tuple[int, int], object] = {}
+        self.caps: dict[tuple[int, int], int] = {}
         self.dt_eye = structure.dt_s * np.eye(h)
         self.relax_w = np.array(
             [params.relaxed_weight_s, params.relaxed_weight_v, params.relaxed_weight_a]
@@ -157,8 +158,9 @@ class DenseVehicleQP(VehicleQP):
         tick: int = 0,
         max_iter: int | None = None,
     ) -> QpSolution:
-        """Same contract as :meth:`core.tracker_qp.VehicleQP.solve` (``warm_z`` and ``max_iter``
-        are not needed by the active-set solver and ignored)."""
+        """Same contract as :meth:`core.tracker_qp.VehicleQP.solve`. ``warm_z`` is not needed (the
+        warm start is the active set of the vehicle's last plan); the iteration caps
+        (``qp_max_iter*``, ``max_iter``) count active-set iterations."""
         t0 = time.perf_counter()
         p, c = self._p, self._cache
         h, dt = self._h, self._st.dt_s
@@ -231,6 +233,13 @@ class DenseVehicleQP(VehicleQP):
                 model.setup(hess, f, a_mat, bu.copy(), bl.copy(), sense.copy())
                 c.models[key] = model
             warm = self._warm_sense(tick, a_mat, bu, bl, sense)
+            # the tracker's iteration caps, counted in active-set iterations here
+            cap = p.qp_max_iter if warm is not None else p.qp_max_iter_cold
+            if max_iter is not None:
+                cap = min(cap, max_iter)
+            if c.caps.get(key) != cap:
+                model.settings = {"iter_limit": cap}
+                c.caps[key] = cap
             if warm is not None:
                 model.update(f=f, bupper=bu, blower=bl, sense=warm)
                 u, _, flag, info = model.solve()

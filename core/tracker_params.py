@@ -85,7 +85,7 @@ class TrackerParams(BaseModel):
         ),
     )
     qp_solver: Literal["osqp", "daqp"] = Field(
-        default="osqp",
+        default="daqp",
         description=(
             "QP backend: 'osqp' (sparse ADMM, pooled solvers, vectors-only updates) or 'daqp' "
             "(condensed jerk-only problem, dual active set: exact, several times faster)"
