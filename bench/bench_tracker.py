@@ -82,11 +82,12 @@ def bench_qp_cold(params: TrackerParams, repeats: int) -> None:
 
 
 def bench_qp_batch(params: TrackerParams, n: int, ticks: int) -> float:
-    """Closed loop of ``n`` speed-cap-bound vehicles in one batch: median time per QP-path
-    vehicle of the ticks where at least 90 % of the batch took the QP path [s]."""
+    """Closed loop of ``n`` vehicles in one batch whose slots are out of reach (each needs the
+    relaxed QP every tick): median time per QP-path vehicle of the ticks where at least 90 % of
+    the batch took a QP path [s]."""
     rng = np.random.default_rng(3)
-    t_go0 = rng.uniform(8.0, 9.0, n)
-    x = np.column_stack([-110.0 + rng.uniform(-2, 2, n), np.full(n, 10.0), np.zeros(n)])
+    t_go0 = rng.uniform(2.5, 4.5, n)
+    x = np.column_stack([-V_D * t_go0 - rng.uniform(8, 15, n), np.full(n, V_D), np.zeros(n)])
     ids = np.arange(n)
     bt = BatchTracker(params)
     per: list[float] = []
@@ -174,7 +175,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         p_s = params.model_copy(update={"qp_solver": solver})
         print(f"--- QP backend {solver}")
         med, p99 = bench_qp_warm(p_s, args.episodes)
-        batch = bench_qp_batch(p_s, 100, 40)
+        batch = bench_qp_batch(p_s, 100, 20)
         print(f"[{solver}] target batched QP-path step, 100 vehicles: {batch * 1e6:.1f} us/vehicle"
               f" <= 50 us: {verdict(batch <= 50e-6)}")
         print(f"[{solver}] target single-vehicle warm median: {med * 1e6:.1f} us < 200 us: "
