@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 try:  # numba is a declared dependency; without it the numpy form is used
     import numba as _numba
 except ImportError:  # pragma: no cover - exercised only where numba is absent
-    _numba = None
+    _numba = None  # type: ignore[assignment]
 
 #: Whether the compiled loop can be used.
 AVAILABLE = _numba is not None

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -65,7 +65,7 @@ class DenseQpCache:
         self.phi_rows = np.vstack([self.phi[:, 0, :], self.phi[:, 1, :], self.phi[:, 2, :]])
         self._a: dict[int, FloatArray] = {}
         self._hess: dict[tuple[int, int], FloatArray] = {}
-        self.models: dict[tuple[int, int], object] = {}
+        self.models: dict[tuple[int, int], Any] = {}  # daqp.Model per Hessian and arrival step
         self.caps: dict[tuple[int, int], int] = {}
         self.dt_eye = structure.dt_s * np.eye(h)
         self.relax_w = np.array(
@@ -117,7 +117,12 @@ class DenseVehicleQP(VehicleQP):
         self._last_u: FloatArray | None = None
 
     def _warm_sense(
-        self, tick: int, a_mat: FloatArray, bu: FloatArray, bl: FloatArray, sense: FloatArray
+        self,
+        tick: int,
+        a_mat: FloatArray,
+        bu: FloatArray,
+        bl: FloatArray,
+        sense: NDArray[np.int32],
     ) -> NDArray[np.int32] | None:
         """Constraint types with the constraints active at the vehicle's last plan (shifted one
         step) marked active: DAQP's warm start, a few iterations instead of dozens."""

@@ -26,7 +26,7 @@ FloatArray = NDArray[np.float64]
 try:  # numba is a declared dependency; without it the tracker uses the numpy roll-out
     import numba as _numba
 except ImportError:  # pragma: no cover - exercised only where numba is absent
-    _numba = None
+    _numba = None  # type: ignore[assignment]
 
 #: Whether the compiled roll-out can be used.
 AVAILABLE = _numba is not None
