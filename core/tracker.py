@@ -35,8 +35,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from core.dynamics import StateIndex, triple_integrator_step
+from core.tracker_dense import DenseQpCache, DenseVehicleQP
 from core.tracker_params import COMFORT_TRACKER_PARAMS, TrackerParams
-from core.tracker_qp import QpSolution, QpStructure, VehicleQP
+from core.tracker_qp import QpSolution, QpSolverPool, QpStructure, VehicleQP
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -430,6 +431,35 @@ def _fallback_rollout(
 ) -> tuple[FloatArray, FloatArray]:
     """Jerk now (N,) and predicted states (N, H, 3) of the fallback law rolled out over H.
 
+    One compiled loop over all fallback vehicles and steps (:mod:`core.tracker_fallback`) when
+    numba is installed, else :func:`fallback_rollout_numpy`; the two agree to rounding.
+    """
+    from core import tracker_fallback as tf  # numba is imported only once a vehicle falls back
+
+    if not tf.AVAILABLE:
+        return fallback_rollout_numpy(state, v_d_mps, leader_s_m, params)
+    p = params
+    prm = tf.law_params(
+        v_d_mps,
+        p.dt_s,
+        p.headway_m,
+        p.fallback_time_gap_s,
+        p.fallback_gain_v_per_s,
+        p.fallback_gain_a_per_s,
+        p.a_min_mps2,
+        p.a_max_mps2,
+        p.jerk_min_mps3,
+        p.jerk_max_mps3,
+        p.v_min_mps,
+    )
+    return tf.fallback_rollout_compiled(state, leader_s_m, prm, p.horizon_steps)
+
+
+def fallback_rollout_numpy(
+    state: FloatArray, v_d_mps: float, leader_s_m: FloatArray | None, params: TrackerParams
+) -> tuple[FloatArray, FloatArray]:
+    """Reference roll-out of the fallback law with numpy (one batch of array calls per step).
+
     The same as calling :func:`fallback_jerk` at every step of the roll-out with the leader's
     remaining prediction, with the leader's positions and speeds sliced once for all steps.
     """
@@ -491,15 +521,18 @@ class TrackerBatchResult:
 class BatchTracker:
     """Minimum-jerk arrival tracker for a batch of vehicles (a batch of one is a batch).
 
-    Keeps one :class:`core.tracker_qp.VehicleQP` (one OSQP object) per vehicle id, created the
-    first time that vehicle needs the QP and reused (updated and warm-started) afterwards;
-    :meth:`forget` drops it when the vehicle leaves.
+    Keeps one :class:`core.tracker_qp.VehicleQP` (its QP data and warm-start memory) per vehicle
+    id, created the first time that vehicle needs the QP and reused afterwards; :meth:`forget`
+    drops it when the vehicle leaves. The OSQP objects are shared by all vehicles
+    (:class:`core.tracker_qp.QpSolverPool`, one per cost matrix) and only see vector updates.
     """
 
     def __init__(self, params: TrackerParams) -> None:
         """Precompute the shared QP structure and the prediction grid for ``params``."""
         self.params = params
         self._structure = QpStructure.build(params.horizon_steps, params.dt_s)
+        self._pool = QpSolverPool(self._structure, params)
+        self._dense = DenseQpCache(self._structure, params) if params.qp_solver == "daqp" else None
         self._t_state, self._t_jerk = time_grid(params)
         self._basis = plan_basis(self._t_state, self._t_jerk)
         self._qp: dict[int, VehicleQP] = {}
@@ -508,8 +541,13 @@ class BatchTracker:
 
     @property
     def n_solvers(self) -> int:
-        """Number of live per-vehicle QP solvers."""
+        """Number of live per-vehicle QP states (data and warm start of each vehicle)."""
         return len(self._qp)
+
+    @property
+    def n_pooled_solvers(self) -> int:
+        """Number of OSQP objects set up in the shared pool (one per cost matrix used)."""
+        return len(self._pool)
 
     def forget(self, vehicle_id: int) -> None:
         """Drop the solver and memory of a vehicle that left (no error if unknown)."""
@@ -634,7 +672,10 @@ class BatchTracker:
         """Hard terminal first, relaxed if that fails (or first if it failed last tick)."""
         qp = self._qp.get(vid)
         if qp is None:
-            qp = VehicleQP(self._structure, self.params)
+            if self.params.qp_solver == "daqp":
+                qp = DenseVehicleQP(self._structure, self.params, self._pool, self._dense)
+            else:
+                qp = VehicleQP(self._structure, self.params, self._pool)
             self._qp[vid] = qp
         if lead is not None and not np.any(np.isfinite(lead)):
             lead = None
@@ -688,6 +729,7 @@ __all__: Sequence[str] = (
     "check_plan_constraints",
     "classify_inputs",
     "fallback_jerk",
+    "fallback_rollout_numpy",
     "plan_basis",
     "predict_leader_constant_accel",
     "sample_plan",
