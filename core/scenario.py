@@ -7,6 +7,7 @@ The paper's scenario (Section IV) is the preset :data:`PAPER`.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import tomllib
@@ -233,3 +234,19 @@ def load_scenario(name_or_path: str) -> Scenario:
     if not isinstance(data, dict):
         raise ScenarioError(f"scenario file {path} must hold a table/object at the top level")
     return scenario_from_mapping(data, str(path))
+
+
+def scenario_json(scenario: Scenario) -> str:
+    """Canonical JSON of ``scenario``: every field (defaults included), keys sorted, no
+    whitespace; equal scenarios give equal text, and :func:`scenario_from_mapping` of its
+    ``json.loads`` gives ``scenario`` back."""
+    return json.dumps(
+        scenario.model_dump(mode="json"), sort_keys=True, separators=(",", ":"),
+        allow_nan=False,
+    )
+
+
+def scenario_sha256(scenario: Scenario) -> str:
+    """Content hash of ``scenario``: hex sha256 of :func:`scenario_json` (what the plant
+    publishes on the design key and every process compares before its first step)."""
+    return hashlib.sha256(scenario_json(scenario).encode("utf-8")).hexdigest()

@@ -39,6 +39,7 @@ metavar and help). This module imports pydantic and the standard library only.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import re
 import sys
@@ -50,7 +51,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    TypeAdapter,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+)
 
 __all__ = [
     "DEFAULT_LISTEN",
@@ -66,9 +75,13 @@ __all__ = [
     "SettingError",
     "SpatConfig",
     "add_config_arguments",
+    "changed_fields",
+    "config_argv",
+    "config_env",
     "env_var",
     "flag_of",
     "load_config",
+    "prefixed_values",
     "read_config_file",
     "resolve_or_exit",
 ]
@@ -80,6 +93,15 @@ DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 """The router's listen endpoint without ``--listen`` and without a zenoh config file."""
 
 LogLevel = Literal["DEBUG", "INFO", "WARNING", "ERROR"]
+
+_STRICT = ConfigDict(
+    frozen=True, extra="forbid", use_attribute_docstrings=True, strict=True,
+    coerce_numbers_to_str=True,
+)
+"""Strict models: a string or a boolean where a number is expected is refused (text sources,
+flags and variables, are parsed into the field's type first, see :func:`_from_text`); the
+text-like fields (ids, paths, endpoint lists) are ``strict=False`` so that a file may write
+``vehicle = 7`` and code may pass a ``str`` for a ``Path``."""
 
 _ENDPOINT = re.compile(r"^[a-z0-9-]+/[^?#\s]+:[0-9]{1,5}([?#].*)?$")
 _ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
@@ -145,19 +167,20 @@ _Connect = Annotated[
 class ProcessConfig(BaseModel):
     """Settings every Zenoh client process (agent, plant, spat) has."""
 
-    model_config = ConfigDict(
-        frozen=True, extra="forbid", use_attribute_docstrings=True, coerce_numbers_to_str=True
-    )
+    model_config = _STRICT
     shares_top_level: ClassVar[bool] = True
     """Takes the config file's top-level keys (client processes)."""
 
-    zenoh_config: _ZenohConfig = None
+    zenoh_config: _ZenohConfig = Field(None, strict=False)
     """A zenoh JSON5 config (TLS certificates, auth) the session starts from."""
-    connect: _Connect = Field((), validate_default=True)
+    connect: _Connect = Field((), validate_default=True, strict=False)
     """Router endpoint(s); at least one unless ``zenoh_config`` has its own."""
-    network: str = "kv2x"
+    network: str = Field("kv2x", strict=False)
     """Network id of the keys (``kv2x/<network>/...``)."""
     log_level: LogLevel = "WARNING"
+    scenario: str = Field("paper", strict=False)
+    """'paper' or a scenario file (.toml/.json, see core.scenario.load_scenario); every process
+    of a run must hold the same one (the plant publishes its hash on the design key)."""
 
     @field_validator("connect")
     @classmethod
@@ -178,7 +201,7 @@ class ProcessConfig(BaseModel):
 class AgentConfig(ProcessConfig):
     """``kv2x agent``."""
 
-    vehicle: str
+    vehicle: str = Field(strict=False)
     """Vehicle id (the plant's ids are ``0..N-1``)."""
     latency_ms: float = Field(0.0, ge=0.0, allow_inf_nan=False)
     """Injected receive latency on peer phases [ms]."""
@@ -188,13 +211,33 @@ class AgentConfig(ProcessConfig):
     """Seed of the injected loss."""
     barrier_ms: float = Field(300.0, ge=0.0, allow_inf_nan=False)
     """Lockstep barrier timeout [ms] (0: no barrier)."""
-    topology: str = "all"
+    topology: str = Field("all", strict=False)
     """Peers of the mean field: all, radius:R, knn:K, corridor or aggregate (the roadside
     aggregator's per-intersection sums, see kv2x aggregate)."""
-    aggregator_id: str = "rsu"
-    """--topology aggregate: id of the roadside aggregator."""
-    report: Annotated[Path | None, Cli(metavar="FILE.json")] = None
+    aggregator_id: str = Field("rsu", strict=False)
+    """--topology aggregate: id of the roadside aggregator (aggregates of others are counted
+    as foreign and dropped)."""
+    report: Annotated[Path | None, Cli(metavar="FILE.json")] = Field(None, strict=False)
     """Write the message counters here."""
+    peer_timeout_s: float = Field(0.35, gt=0.0, allow_inf_nan=False)
+    """A peer whose latest phase is older than this plus latency_ms (simulation time) is not
+    counted: it left the network or its phases are lost [s]."""
+    idle_timeout_s: float = Field(0.25, gt=0.0, allow_inf_nan=False)
+    """Wake-up period while no state arrives (to check stop and the plant's presence) [s]."""
+    plant_grace_s: float = Field(3.0, ge=0.0, allow_inf_nan=False)
+    """The plant's liveliness token must stay away this long (router connected) before the
+    agent concludes the run is over [s] (after a router restart it comes back a moment after
+    the agent's own reconnection)."""
+    aggregator_wait_s: float = Field(30.0, ge=0.0, allow_inf_nan=False)
+    """--topology aggregate: wait this long for the aggregator's token before declaring the
+    agent's own (so that the aggregator hears step 0) [s]."""
+    design_timeout_s: float = Field(10.0, gt=0.0, allow_inf_nan=False)
+    """Wait this long for the plant's design (queryable) before the first step [s]."""
+
+    @property
+    def barrier_timeout_s(self) -> float:
+        """``barrier_ms`` in seconds (0: no barrier)."""
+        return self.barrier_ms / 1000.0
 
     @field_validator("vehicle")
     @classmethod
@@ -211,14 +254,19 @@ class PlantConfig(ProcessConfig):
     """``kv2x plant``."""
 
     vehicles: int = Field(12, ge=1)
-    """Number of vehicles (ids 0..N-1); the plant waits for that many agents."""
+    """Vehicle cap: the first N arrivals of the scenario's seeded demand (ids 0..N-1; the
+    demand is generated over a longer horizon if it has fewer); the plant waits for that many
+    agents."""
+    drain_s: float = Field(200.0, ge=0.0, allow_inf_nan=False)
+    """Simulated time after the last arrival before the run stops anyway [s] (replaces the
+    scenario's sim.drain_s)."""
     deadline_ms: float = Field(500.0, gt=0.0, allow_inf_nan=False)
     """Lockstep deadline per step [ms]."""
     startup_timeout_s: float = Field(60.0, gt=0.0, allow_inf_nan=False)
     """Wait for the agents at most this long [s]."""
-    summary: Annotated[Path | None, Cli(metavar="FILE.json")] = None
+    summary: Annotated[Path | None, Cli(metavar="FILE.json")] = Field(None, strict=False)
     """Write the run summary here."""
-    trajectories: Annotated[Path | None, Cli(metavar="FILE.npz")] = None
+    trajectories: Annotated[Path | None, Cli(metavar="FILE.npz")] = Field(None, strict=False)
     """Write the per-step vehicle states here."""
     pace_hz: float = Field(0.0, ge=0.0, allow_inf_nan=False)
     """Start steps no faster than this [Hz, wall clock]; 0: pure lockstep."""
@@ -231,6 +279,17 @@ class PlantConfig(ProcessConfig):
     wall clock at rate_hz, a command later than the step period is a missed deadline."""
     rate_hz: float = Field(0.0, ge=0.0, le=1000.0, allow_inf_nan=False)
     """clock realtime: steps per second (0: 1/dt, i.e. 10)."""
+    router_outage_s: float = Field(120.0, gt=0.0, allow_inf_nan=False)
+    """Without a router the lockstep pauses before the next step and resumes when the router
+    and the agents alive before are back; an outage longer than this ends the run [s]."""
+    reconnect_wait_s: float = Field(20.0, gt=0.0, allow_inf_nan=False)
+    """After a router outage, wait at most this long for the agents to re-declare their
+    tokens and state subscriptions [s]."""
+
+    @property
+    def deadline_s(self) -> float:
+        """``deadline_ms`` in seconds."""
+        return self.deadline_ms / 1000.0
 
 
 class SpatConfig(ProcessConfig):
@@ -245,16 +304,16 @@ class SpatConfig(ProcessConfig):
     """Accept phases stamped up to this far in the future [ms]."""
     clock: Literal["wall", "sim"] = "wall"
     """wall: Unix-epoch stamps; sim: stamps are simulation time (kv2x up)."""
-    node_id: Annotated[str, Cli(flags=("--id", "--node-id"))] = "spat"
+    node_id: Annotated[str, Cli(flags=("--id", "--node-id"))] = Field("spat", strict=False)
     """Sender / liveliness id."""
-    scenario: str = "paper"
-    """'paper' or a .toml/.json scenario."""
     amber_s: float | None = None
     """Amber duration [s] (default: SpatNodeConfig's)."""
     min_coherence: float | None = None
     """r below which the failsafe is broadcast (default: SpatNodeConfig's)."""
-    report: Annotated[Path | None, Cli(metavar="FILE.json")] = None
+    report: Annotated[Path | None, Cli(metavar="FILE.json")] = Field(None, strict=False)
     """Write the counters here on exit."""
+    design_timeout_s: float = Field(10.0, gt=0.0, allow_inf_nan=False)
+    """Wait this long for the plant's design (queryable) once the run's phases arrive [s]."""
 
     @field_validator("node_id")
     @classmethod
@@ -265,13 +324,25 @@ class SpatConfig(ProcessConfig):
 class AggregatorConfig(ProcessConfig):
     """``kv2x aggregate`` (the roadside aggregator; file table ``[aggregator]``)."""
 
-    node_id: Annotated[str, Cli(flags=("--id", "--node-id"))] = "rsu"
+    node_id: Annotated[str, Cli(flags=("--id", "--node-id"))] = Field("rsu", strict=False)
     """Aggregator id: the sender of the aggregates."""
     deadline_ms: float = Field(200.0, gt=0.0, le=60_000.0, allow_inf_nan=False)
     """Wait per step for the active vehicles' phases [ms]; keep it below the agents'
     barrier_ms."""
-    report: Annotated[Path | None, Cli(metavar="FILE.json")] = None
+    report: Annotated[Path | None, Cli(metavar="FILE.json")] = Field(None, strict=False)
     """Write the counters here."""
+    idle_timeout_s: float = Field(0.25, gt=0.0, allow_inf_nan=False)
+    """Wake-up period while nothing arrives (to check stop and the plant's presence) [s]."""
+    plant_grace_s: float = Field(3.0, ge=0.0, allow_inf_nan=False)
+    """The plant's token must stay away this long while the router is connected before the
+    aggregator exits [s]."""
+    design_timeout_s: float = Field(10.0, gt=0.0, allow_inf_nan=False)
+    """Wait this long for the plant's design (queryable) before the first step [s]."""
+
+    @property
+    def deadline_s(self) -> float:
+        """``deadline_ms`` in seconds."""
+        return self.deadline_ms / 1000.0
 
     @field_validator("node_id")
     @classmethod
@@ -282,7 +353,7 @@ class AggregatorConfig(ProcessConfig):
 class RouterConfig(BaseModel):
     """``kv2x router``."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid", use_attribute_docstrings=True)
+    model_config = _STRICT
     shares_top_level: ClassVar[bool] = False
     env_prefix: ClassVar[str] = "KV2X_ROUTER_"
     """``KV2X_ROUTER_LISTEN``, ``KV2X_ROUTER_INSECURE``, ...: not the clients' variables."""
@@ -292,12 +363,12 @@ class RouterConfig(BaseModel):
         Cli(flags=("--config", "--zenoh-config"), metavar="FILE.json5",
             help="zenoh router config (e.g. router.json5 of kv2x pki init: mTLS + ACL); the"
             " other settings override it"),
-    ] = None
+    ] = Field(None, strict=False)
     listen: Annotated[tuple[str, ...], Cli(metavar="ENDPOINT")] = Field(
-        (), validate_default=True
+        (), validate_default=True, strict=False
     )
     """Endpoint(s) to listen on (default tcp/127.0.0.1:7447, or the zenoh config's)."""
-    connect: Annotated[tuple[str, ...], Cli(metavar="ENDPOINT")] = ()
+    connect: Annotated[tuple[str, ...], Cli(metavar="ENDPOINT")] = Field((), strict=False)
     """Other router(s) to connect to."""
     multicast_scouting: bool = False
     """Multicast scouting (off by default)."""
@@ -407,6 +478,25 @@ def _env_value(model: type[BaseModel], name: str, raw: str) -> Any:
     return raw
 
 
+@functools.cache
+def _text_adapter(annotation: Any) -> TypeAdapter[Any]:
+    return TypeAdapter(annotation)
+
+
+def _from_text(model: type[BaseModel], name: str, raw: Any, source: str) -> Any:
+    """A flag's or variable's text parsed into the field's type (text has no types: ``"5"``
+    for a number is how a number is written there); the strict model then validates it.
+    Text-like fields (``strict=False``) and values that are no text pass unchanged."""
+    info = model.model_fields[name]
+    if info.strict is False or not isinstance(raw, str):
+        return raw
+    try:
+        return _text_adapter(info.annotation).validate_python(raw)
+    except ValidationError as exc:
+        msg = str(exc.errors()[0]["msg"]).removeprefix("Value error, ")
+        raise ConfigError(name, source, f"{msg} (got {raw!r})") from None
+
+
 def _cli_values(cli: Mapping[str, Any] | argparse.Namespace | None) -> dict[str, Any]:
     if cli is None:
         return {}
@@ -502,12 +592,14 @@ def load_config(
     for name in fields:
         var = env_var(model, name)
         if var in env:
-            values[name] = _env_value(model, name, env[var])
             sources[name] = f"env {var}={env[var]!r}"
+            values[name] = _from_text(model, name, _env_value(model, name, env[var]),
+                                      sources[name])
     for name, value in flags.items():
         if name in fields:
-            values[name] = tuple(value) if isinstance(value, list) else value
             sources[name] = f"flag {flag_of(model, name)}={value!r}"
+            value = tuple(value) if isinstance(value, list) else value
+            values[name] = _from_text(model, name, value, sources[name])
     try:
         cfg = model.model_validate(values)
     except ValidationError as exc:
@@ -543,28 +635,51 @@ def resolve_or_exit(
         raise SystemExit(2) from None
 
 
-def add_config_arguments(parser: argparse.ArgumentParser, model: type[BaseModel]) -> None:
+def add_config_arguments(
+    parser: argparse.ArgumentParser | argparse._ArgumentGroup,
+    model: type[BaseModel],
+    *,
+    prefix: str = "",
+    exclude: Sequence[str] = (),
+    config_file: bool = True,
+) -> None:
     """Add one flag per field of ``model`` (``--latency-ms`` for ``latency_ms``, or the field's
     :class:`Cli` flags), all defaulting to ``None`` so that unset flags do not hide variables
-    and file values; plus ``--config-file``. Sequence fields are repeatable flags; booleans
-    ``--x/--no-x``. Help: the field's docstring, its variable and default."""
-    parser.add_argument(
-        f"--{FILE_FIELD.replace('_', '-')}",
-        dest=FILE_FIELD,
-        default=None,
-        metavar="FILE",
-        help=f"TOML or JSON5 settings (or {ENV_PREFIX}{FILE_FIELD.upper()}); flags and "
-        f"{ENV_PREFIX}* variables override it",
-    )
+    and file values; plus ``--config-file`` (unless ``config_file`` is false). Sequence fields
+    are repeatable flags; booleans ``--x/--no-x``. Help: the field's docstring, its variable
+    and default.
+
+    ``prefix`` (e.g. ``"spat-"``) is put before every flag name (``--spat-rate-hz``) and its
+    ``_`` form before every dest (``spat_rate_hz``): how ``kv2x up`` offers its children's
+    settings (:func:`prefixed_values` reads them back); ``exclude``: fields left out.
+    """
+    if config_file:
+        parser.add_argument(
+            f"--{FILE_FIELD.replace('_', '-')}",
+            dest=FILE_FIELD,
+            default=None,
+            metavar="FILE",
+            help=f"TOML or JSON5 settings (or {ENV_PREFIX}{FILE_FIELD.upper()}); flags and "
+            f"{ENV_PREFIX}* variables override it",
+        )
+    dest_prefix = prefix.replace("-", "_")
     for name, info in model.model_fields.items():
+        if name in exclude:
+            continue
         meta = _cli_meta(model, name)
         flags = meta.flags or (f"--{name.replace('_', '-')}",)
-        env = env_var(model, name)
-        default = "required" if info.is_required() else f"default {info.default!r}"
-        about = meta.help or " ".join((info.description or "").split())
-        helptext = f"{about} (or {env}; {default})".lstrip()
+        if prefix:
+            flags = tuple(f"--{prefix}{f.removeprefix('--')}" for f in flags)
+            about = meta.help or " ".join((info.description or "").split())
+            default = "required" if info.is_required() else f"default {info.default!r}"
+            helptext = f"{about} ({default})".lstrip()
+        else:
+            env = env_var(model, name)
+            default = "required" if info.is_required() else f"default {info.default!r}"
+            about = meta.help or " ".join((info.description or "").split())
+            helptext = f"{about} (or {env}; {default})".lstrip()
         ann = info.annotation
-        kw: dict[str, Any] = {"dest": name, "default": None, "help": helptext}
+        kw: dict[str, Any] = {"dest": dest_prefix + name, "default": None, "help": helptext}
         if _is_sequence_field(ann):
             parser.add_argument(*flags, action="append", metavar=meta.metavar, **kw)
         elif _is_bool_field(ann):
@@ -572,3 +687,76 @@ def add_config_arguments(parser: argparse.ArgumentParser, model: type[BaseModel]
         else:
             choices = typing.get_args(ann) if typing.get_origin(ann) is Literal else None
             parser.add_argument(*flags, metavar=meta.metavar, choices=choices, **kw)
+
+
+def prefixed_values(
+    args: argparse.Namespace | Mapping[str, Any], model: type[BaseModel], prefix: str
+) -> dict[str, Any]:
+    """The flags of ``model`` added with ``prefix`` (:func:`add_config_arguments`) that were
+    given, by field name (text parsed as :func:`load_config` parses flags)."""
+    items = vars(args) if isinstance(args, argparse.Namespace) else dict(args)
+    dest_prefix = prefix.replace("-", "_")
+    out: dict[str, Any] = {}
+    for name in model.model_fields:
+        value = items.get(dest_prefix + name)
+        if value is not None:
+            value = tuple(value) if isinstance(value, list) else value
+            source = f"flag --{prefix}{flag_of(model, name).removeprefix('--')}={value!r}"
+            out[name] = _from_text(model, name, value, source)
+    return out
+
+
+def _text_of(value: Any) -> str:
+    return str(value)  # floats: the shortest repr that reads back exactly
+
+
+def changed_fields(cfg: BaseModel, exclude: Sequence[str] = ()) -> dict[str, Any]:
+    """The fields of ``cfg`` whose value is not the model's default (required ones always)."""
+    out = {}
+    for name, info in type(cfg).model_fields.items():
+        if name in exclude:
+            continue
+        value = getattr(cfg, name)
+        if info.is_required() or value != info.get_default(call_default_factory=True):
+            out[name] = value
+    return out
+
+
+def config_argv(cfg: BaseModel, exclude: Sequence[str] = ()) -> list[str]:
+    """The command line that makes the process resolve ``cfg`` (with no ``KV2X_*`` variable
+    and no config file): one flag per field that differs from its default, as generated by
+    :func:`add_config_arguments` (repeated for sequences, ``--x``/``--no-x`` for booleans).
+    A field set to None over a non-None default has no flag: ValueError."""
+    model = type(cfg)
+    argv: list[str] = []
+    for name, value in changed_fields(cfg, exclude).items():
+        flag = flag_of(model, name)
+        if value is None:
+            raise ValueError(f"{model.__name__}.{name}=None has no flag (default is not None)")
+        if isinstance(value, bool):
+            argv.append(flag if value else f"--no-{flag.removeprefix('--')}")
+        elif isinstance(value, tuple):
+            for item in value:
+                argv += [flag, _text_of(item)]
+        else:
+            argv += [flag, _text_of(value)]
+    return argv
+
+
+def config_env(cfg: BaseModel, exclude: Sequence[str] = ()) -> dict[str, str]:
+    """The ``KV2X_*`` variables that make the process resolve ``cfg`` (no flags, no file):
+    one per field that differs from its default (sequences comma-separated, booleans
+    ``true``/``false``)."""
+    model = type(cfg)
+    env: dict[str, str] = {}
+    for name, value in changed_fields(cfg, exclude).items():
+        if value is None:
+            raise ValueError(f"{model.__name__}.{name}=None has no variable (default is not None)")
+        if isinstance(value, bool):
+            text = "true" if value else "false"
+        elif isinstance(value, tuple):
+            text = ",".join(_text_of(v) for v in value)
+        else:
+            text = _text_of(value)
+        env[env_var(model, name)] = text
+    return env

@@ -17,8 +17,12 @@ from wire.protocol import (  # noqa: F401  (names used as ``wire.X`` outside ``_
 )
 from wire.protocol import __all__ as _protocol_all
 
+from wire.design import MAX_DESIGN_BYTES, DesignMsg  # noqa: E402  (registers the design key)
+
 __all__ = [
     *_protocol_all,
+    "MAX_DESIGN_BYTES",
+    "DesignMsg",
     "MAX_ABS_ACCEL_MPS2",
     "MAX_ABS_JERK_MPS3",
     "MAX_ABS_OMEGA_RAD_S",

@@ -1,0 +1,443 @@
+"""One vehicle's control step over received messages (:class:`AgentRun`); no zenoh.
+
+Per plant step ``k``: :meth:`AgentRun.begin_step` selects the phase (eq. grDef on entering a
+segment) and returns the phase *at* step ``k`` to publish; once the peers' phases of the step
+are in (:meth:`AgentRun.take_phases`, :meth:`AgentRun.barrier_complete`),
+:meth:`AgentRun.finish_step` forms the mean field over the peers the topology selects (or the
+roadside aggregates), applies the spacing reset (eq. resetting) against every peer ahead on
+its segment and runs :meth:`core.controller.KuramotoController.step` for its vehicle (a batch
+of one, plus the leader as a second row seeded with the leader's broadcast phase and plan, and
+the leader's acceleration from the state, so that the tracker predicts the leader as the
+in-process controller does). The peer store and selection are :mod:`agent.peers`, the
+aggregate mode :mod:`agent.aggregate`, the latency series :mod:`agent.metrics`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+import wire
+from agent.aggregate import AggregateView
+from agent.metrics import Samples
+from agent.peers import PeerSelection, PeerStore, next_intersection_id, peer_phase
+from core import phase as ph
+from core.controller import CoordinationParams, KuramotoController
+from core.design import design
+from core.scenario import PAPER, Scenario
+from core.topology import ALL_TO_ALL, local_order_parameter
+from core.tracker import TrackerParams
+from core.tracker import TrackerPath as CorePath
+from runtime.process_config import AgentConfig
+
+__all__ = ["GHOST", "SELF", "AgentRun", "tracker_params"]
+
+LOG = logging.getLogger("kv2x.agent")
+
+SELF = 0
+"""Controller-local id of the agent's own vehicle."""
+GHOST = 1
+"""Controller-local id of the leader row (forgotten after every step)."""
+
+_PATH_TO_WIRE = {
+    int(CorePath.ANALYTIC): wire.TrackerPath.QUINTIC,
+    int(CorePath.QP): wire.TrackerPath.QP,
+    int(CorePath.RELAXED): wire.TrackerPath.QP,
+    int(CorePath.FALLBACK): wire.TrackerPath.FALLBACK,
+}
+
+
+def tracker_params(scenario: Scenario) -> TrackerParams:
+    """The scenario's tracker settings with the design's safety distance and control step
+    (as the in-process simulator builds them)."""
+    data = scenario.tracker.model_dump()
+    data["headway_m"] = scenario.design.safety_distance_m
+    data["dt_s"] = scenario.sim.dt_s
+    return TrackerParams.model_validate(data)
+
+
+class AgentRun:
+    """The control loop's state (one vehicle); usable without zenoh.
+
+    Per step: :meth:`begin_step` (phase selection, the phase to publish), then, once the peers'
+    phases of the step are in (:meth:`take_phases`, :meth:`barrier_complete`),
+    :meth:`finish_step` (mean field, spacing reset, tracker, command). :meth:`on_state` does
+    both with the phases at hand.
+    """
+
+    def __init__(self, cfg: AgentConfig, scenario: Scenario = PAPER) -> None:
+        self.cfg = cfg
+        self.vid = wire.validate_id(cfg.vehicle, "vehicle id")
+        self.scenario = scenario
+        self.dsg = design(scenario)
+        self.seg_index = {s.id: s.index for s in self.dsg.network.segments}
+        self.dt_s = scenario.sim.dt_s
+        self.dt_ns = round(self.dt_s * 1e9)
+        self.selection = PeerSelection.parse(cfg.topology)
+        self.ctrl = KuramotoController(
+            CoordinationParams.from_design(self.dsg, self.dt_s),
+            tracker_params(scenario),
+            self.dsg.offsets_rad,
+        )
+        age_ns = round((cfg.peer_timeout_s + cfg.latency_ms / 1000.0) * 1e9)
+        # A peer may run one step ahead when this agent missed the plant's deadline.
+        self.phase_filter = wire.ReceiveFilter(max_age_ns=age_ns, max_skew_ns=2 * self.dt_ns)
+        # The plant's clock is authoritative for states: only seq order is screened.
+        self.state_filter = wire.ReceiveFilter(
+            max_age_ns=wire.MAX_INT64 // 2, max_skew_ns=wire.MAX_INT64 // 2
+        )
+        self.store = PeerStore(self.vid, age_ns, 2 * self.dt_ns)
+        self.peers = self.store.peers
+        """Latest accepted phase per peer (the store's)."""
+        self.peer_steps = self.store.steps
+        """The last few lockstep phases per peer, by step (the store's)."""
+        self.aggregate = self.selection.kind == "aggregate"
+        self.agg = AggregateView(self.dsg, cfg.aggregator_id)
+        """Roadside aggregates (``--topology aggregate``)."""
+        self.phase_seq = 0
+        self.cmd_seq = 0
+        self.steps = 0
+        self.step_errors = 0
+        self.resets = 0
+        self.paths: dict[str, int] = {p.value: 0 for p in wire.TrackerPath}
+        self.last_jerk = 0.0
+        self.last_step = -1
+        self.left = False
+        self.control_s = 0.0
+        self.omega_rad_s = self.ctrl.params.omega_rad_s
+        self.barrier_misses = 0
+        self.barrier_waits = 0
+        self.peer_age_steps: dict[str, int] = {}
+        """How old (in steps of simulation time) the peer phases used in mean fields were."""
+        self.peer_last_step: dict[str, int] = {}
+        """Last step at which each peer's phase entered this agent's mean field."""
+        self.r_sum = 0.0
+        self.peers_used_sum = 0
+        self.latency_ns = Samples()
+        """Phase publish (sender wall clock) to this control loop taking it [ns]."""
+        self.loop_ns = Samples()
+        """State taken to command published, barrier wait included [ns]."""
+        self.router_losses = 0
+        """Times the link to the router was lost (lockstep paused: no states arrive)."""
+        self.reconnects = 0
+        self.outage_s = 0.0
+        """Wall time without a router [s]."""
+        self._own: wire.PhaseMsg | None = None
+        self._theta0 = math.nan
+
+    @property
+    def agg_ids(self) -> tuple[str, ...]:
+        """Intersections (and the exit) with one aggregate per step."""
+        return self.agg.ids
+
+    # ------------------------------------------------------------------ inputs
+    def take_phases(
+        self, items: Sequence[tuple[str, bytes]], now_ns: int, rx_wall_ns: int | None = None
+    ) -> None:
+        """Screen drained peer phases (and aggregates); keep them in the store.
+
+        ``rx_wall_ns`` (wall clock of the drain) records the publish-to-loop latency of phases
+        that carry ``wall_ns``.
+        """
+        for key, payload in items:
+            msg = self.phase_filter.accept(key, payload, now_ns)
+            if isinstance(msg, wire.AggregateMsg):
+                self.agg.take(msg, rx_wall_ns)
+                continue
+            if not isinstance(msg, wire.PhaseMsg) or msg.vehicle_id == self.vid:
+                continue
+            if rx_wall_ns is not None and msg.wall_ns is not None:
+                self.latency_ns.add(rx_wall_ns - msg.wall_ns)
+            self.store.take(msg)
+
+    def local_intersections(self, segment_id: str | None) -> frozenset[str]:
+        """``--topology aggregate``: the phase keys to subscribe to
+        (:meth:`agent.aggregate.AggregateView.local_intersections`)."""
+        return self.agg.local_intersections(segment_id)
+
+    def take_state(self, key: str, payload: bytes) -> wire.StateMsg | None:
+        """Screen one drained state payload; None if dropped or not this vehicle's."""
+        msg = self.state_filter.accept(key, payload, 0)
+        if not isinstance(msg, wire.StateMsg) or msg.vehicle_id != self.vid:
+            return None
+        return msg
+
+    def barrier_missing(self, st: wire.StateMsg) -> list[str]:
+        """Peers of ``st.active_ids`` whose phase for ``st.step`` (or later) is not in yet
+        (``--topology aggregate``: :meth:`agent.aggregate.AggregateView.missing`)."""
+        if st.active_ids is None:
+            return []
+        if self.aggregate:
+            return self.agg.missing(st, self._own, self.store)
+        return self.store.missing(st.active_ids, st.step)
+
+    def barrier_complete(self, st: wire.StateMsg) -> bool:
+        """True when every peer of ``st.active_ids`` sent its phase for ``st.step`` (or later)."""
+        return not self.barrier_missing(st)
+
+    # ------------------------------------------------------------------ control
+    def _gather(
+        self, st: wire.StateMsg, own: wire.PhaseMsg, now_ns: int
+    ) -> tuple[list[float], list[tuple[float, float]]]:
+        """Mean-field phases (own first position as in the plant's order) and the
+        (theta, s) of every peer on the own segment (for the spacing reset)."""
+        if st.active_ids is not None:
+            order = [v for v in st.active_ids if v == self.vid or v in self.peers]
+            if self.vid not in order:
+                order.append(self.vid)
+        else:
+            order = [self.vid, *sorted(self.peers)]
+        msgs: dict[str, wire.PhaseMsg] = {}
+        for pid in order:
+            if pid == self.vid:
+                continue
+            m = self.store.for_step(pid, st.step, now_ns)
+            if m is None:
+                self.peers.pop(pid, None)
+                continue
+            msgs[pid] = m
+        chosen = self.selection.select(own, list(msgs.values()))
+        phases: list[float] = []
+        same_seg: list[tuple[float, float]] = []
+        for pid in order:
+            if pid == self.vid:
+                phases.append(self._theta0)
+                continue
+            m = msgs.get(pid)
+            if m is None:
+                continue
+            exact = m.step == st.step
+            if m.phase_unwrapped_rad is not None:
+                th = m.phase_unwrapped_rad if exact else peer_phase(m, now_ns, True)
+            else:
+                th = peer_phase(m, now_ns)
+            if m.segment_id == st.segment_id and m.phase_unwrapped_rad is not None:
+                same_seg.append((th, m.s_m))
+            if pid not in chosen:
+                continue
+            age = round((now_ns - m.stamp_ns) / self.dt_ns) if self.dt_ns else 0
+            self.peer_age_steps[str(age)] = self.peer_age_steps.get(str(age), 0) + 1
+            self.peer_last_step[pid] = st.step
+            phases.append(th)
+        return phases, same_seg
+
+    def mean_field(self, own_theta: float, now_ns: int) -> tuple[float, float]:
+        """Order parameter over the own phase and the latest peers' phases moved to ``now_ns``
+        (no barrier, every peer)."""
+        phases = [own_theta]
+        for pid in sorted(self.peers):
+            p = self.peers[pid]
+            if not self.store.fresh(p, now_ns):
+                del self.peers[pid]
+                continue
+            phases.append(peer_phase(p, now_ns))
+        return ph.order_parameter(np.asarray(phases))
+
+    def begin_step(self, st: wire.StateMsg) -> wire.PhaseMsg:
+        """Phase selection for the state's step; the phase *at* this step, to publish."""
+        dsg = self.dsg
+        seg = self.seg_index[st.segment_id]
+        off = float(dsg.offsets_rad[seg])
+        theta0 = float(self.ctrl.phases(np.array([SELF]))[0])
+        if st.entered_segment or math.isnan(theta0):
+            theta0 = float(ph.position_to_phase(np.array([st.s_m]), off, dsg.wavelength_m)[0])
+        self._theta0 = theta0
+        plan = self.ctrl.plan_of(SELF)
+        has_xy = st.x_m is not None and st.y_m is not None
+        msg = wire.PhaseMsg(
+            sender_id=self.vid,
+            seq=self.phase_seq,
+            stamp_ns=round(st.t_s * 1e9),
+            vehicle_id=self.vid,
+            intersection_id=next_intersection_id(dsg, seg),
+            segment_id=st.segment_id,
+            phase_rad=theta0,
+            phase_unwrapped_rad=theta0,
+            omega_rad_s=float(
+                np.clip(self.omega_rad_s, -wire.MAX_ABS_OMEGA_RAD_S, wire.MAX_ABS_OMEGA_RAD_S)
+            ),
+            speed_mps=st.speed_mps,
+            s_m=st.s_m,
+            step=st.step,
+            plan_s_m=None if plan is None else tuple(
+                float(x) for x in np.clip(plan, -wire.MAX_ABS_S_M, wire.MAX_ABS_S_M)
+            ),
+            wall_ns=time.time_ns(),
+            x_m=st.x_m if has_xy else None,
+            y_m=st.y_m if has_xy else None,
+        )
+        self.phase_seq += 1
+        self._own = msg
+        return msg
+
+    def finish_step(self, st: wire.StateMsg) -> wire.CmdMsg:
+        """Mean field, spacing reset, tracker and command for the step begun last.
+
+        Never raises: a failure in the computation holds the previous command (``HOLD``).
+        """
+        t0 = time.perf_counter()
+        now_ns = round(st.t_s * 1e9)
+        self.steps += 1
+        self.last_step = st.step
+        try:
+            jerk, path = self._control(st, now_ns)
+        except Exception:  # the control loop must never die on one step
+            self.step_errors += 1
+            LOG.exception("agent %s: control step %d failed; holding command", self.vid, st.step)
+            jerk, path = self.last_jerk, wire.TrackerPath.HOLD
+        self.paths[path.value] += 1
+        self.last_jerk = jerk
+        cmd = wire.CmdMsg(
+            sender_id=self.vid,
+            seq=self.cmd_seq,
+            stamp_ns=now_ns,
+            vehicle_id=self.vid,
+            step=st.step,
+            jerk_mps3=jerk,
+            tracker=path,
+        )
+        self.cmd_seq += 1
+        self.control_s += time.perf_counter() - t0
+        return cmd
+
+    def on_state(self, st: wire.StateMsg) -> tuple[wire.PhaseMsg | None, wire.CmdMsg]:
+        """One whole control step with the peer phases at hand; the phase and command to
+        publish."""
+        phase_msg = self.begin_step(st)
+        return phase_msg, self.finish_step(st)
+
+    def _control(self, st: wire.StateMsg, now_ns: int) -> tuple[float, wire.TrackerPath]:
+        dsg = self.dsg
+        p = self.ctrl.params
+        own = self._own
+        assert own is not None and own.step == st.step, "finish_step without begin_step"
+        seg = self.seg_index[st.segment_id]
+        theta0 = self._theta0
+        phases, same_seg = self._gather(st, own, now_ns)
+        if self.aggregate:
+            agg = self.agg.mean_field(st.step)
+            if agg is None:
+                # no aggregate of this step: coupling off, the phase advances at omega_n
+                self.agg.misses += 1
+                r, psi = 0.0, theta0
+            else:
+                r, psi = agg
+                self.peers_used_sum += self.agg.vehicles(st.step) - 1
+        else:
+            r_a, psi_a = local_order_parameter(np.asarray(phases), ALL_TO_ALL)
+            r, psi = float(r_a[0]), float(psi_a[0])
+            self.peers_used_sum += len(phases) - 1
+        self.r_sum += r
+        # 3. spacing reset against every vehicle ahead on the segment (as the batch does)
+        theta = theta0
+        if same_seg:
+            th_all = np.asarray([theta0] + [t for t, _ in same_seg])
+            s_all = np.asarray([st.s_m] + [s for _, s in same_seg])
+            th_r, reset = ph.spacing_reset(
+                th_all, np.full(th_all.size, psi), np.zeros(th_all.size, dtype=np.int64), s_all,
+                p.reset_epsilon_rad,
+            )
+            theta = float(th_r[0])
+            if bool(reset[0]):
+                self.resets += 1
+        self.ctrl.set_phase(SELF, theta)
+
+        ids = [SELF]
+        segs = [seg]
+        rows = [(st.s_m, st.speed_mps, st.accel_mps2)]
+        leader = [-1]
+        leader_s = [math.inf]
+        same = [False]
+        if st.leader_id is not None and st.leader_gap_m is not None:
+            if st.leader_s_m is not None:
+                lead_s = st.leader_s_m
+            else:
+                lead_s = st.s_m + st.leader_gap_m + self.scenario.vehicle.length_m
+            lp = self.store.for_step(st.leader_id, st.step, now_ns)
+            lead_v = st.leader_speed_mps
+            if lead_v is None:
+                lead_v = lp.speed_mps if lp is not None else st.speed_mps
+            lead_a = st.leader_accel_mps2 if st.leader_accel_mps2 is not None else 0.0
+            on_seg = (
+                st.leader_same_segment if st.leader_same_segment is not None
+                else lp is not None and lp.segment_id == st.segment_id
+            )
+            seeded = (
+                on_seg and lp is not None and lp.step == st.step
+                and lp.phase_unwrapped_rad is not None
+            )
+            ids.append(GHOST)
+            # The ghost row takes part in the controller's spacing reset only with its true
+            # phase; the reset against all vehicles ahead was done above.
+            segs.append(seg if seeded else (seg + 1) % len(dsg.network.segments))
+            rows.append((lead_s, lead_v, lead_a))
+            leader[0] = 1
+            leader_s[0] = lead_s
+            same[0] = bool(on_seg)
+            leader.append(-1)
+            leader_s.append(math.inf)
+            same.append(False)
+            if seeded and lp is not None and lp.phase_unwrapped_rad is not None:
+                self.ctrl.set_phase(GHOST, lp.phase_unwrapped_rad)
+            if lp is not None and lp.plan_s_m is not None and lp.step == st.step:
+                self.ctrl.seed_plan(GHOST, lp.plan_s_m)
+        n = len(ids)
+        try:
+            out = self.ctrl.step(
+                np.asarray(ids, dtype=np.int64),
+                np.asarray(segs, dtype=np.int64),
+                np.asarray(rows, dtype=np.float64),
+                np.zeros(n, dtype=bool),  # phase selected in begin_step
+                np.asarray(leader, dtype=np.int64),
+                np.asarray(leader_s, dtype=np.float64),
+                np.asarray(same, dtype=bool),
+                mean_field=(np.full(n, r), np.full(n, psi)),
+            )
+        finally:
+            if n > 1:
+                self.ctrl.forget(GHOST)
+        theta1 = float(out.theta_rad[0])
+        jerk = float(np.clip(np.nan_to_num(out.jerk_mps3[0]), -wire.MAX_ABS_JERK_MPS3,
+                             wire.MAX_ABS_JERK_MPS3))
+        path = _PATH_TO_WIRE.get(int(out.path[0]), wire.TrackerPath.FALLBACK)
+        self.omega_rad_s = (theta1 - theta0) / self.dt_s
+        return jerk, path
+
+    def report(self) -> dict[str, Any]:
+        """Counters for the run summary."""
+        return {
+            "vehicle_id": self.vid,
+            "topology": str(self.selection),
+            "steps": self.steps,
+            "last_step": self.last_step,
+            "left_network": self.left,
+            "phases_sent": self.phase_seq,
+            "cmds_sent": self.cmd_seq,
+            "step_errors": self.step_errors,
+            "spacing_resets": self.resets,
+            "tracker_paths": dict(self.paths),
+            "control_s": round(self.control_s, 4),
+            "barrier_waits": self.barrier_waits,
+            "barrier_misses": self.barrier_misses,
+            "r_used_mean": round(self.r_sum / self.steps, 6) if self.steps else None,
+            "peers_used_mean": round(self.peers_used_sum / self.steps, 3) if self.steps else None,
+            "peer_last_step": dict(sorted(self.peer_last_step.items())),
+            "aggregate_misses": self.agg.misses,
+            "aggregate_incomplete": self.agg.incomplete,
+            "foreign_aggregates": self.agg.foreign,
+            "aggregator_losses": self.agg.losses,
+            "router_losses": self.router_losses,
+            "reconnects": self.reconnects,
+            "outage_s": round(self.outage_s, 3),
+            "peer_phase_age_steps": dict(sorted(self.peer_age_steps.items())),
+            "phase_latency_ms": self.latency_ns.quantiles_ms(),
+            "aggregate_latency_ms": self.agg.latency.quantiles_ms(),
+            "loop_latency_ms": self.loop_ns.quantiles_ms(),
+            "phase_rx": self.phase_filter.summary(),
+            "state_rx": self.state_filter.summary(),
+        }
