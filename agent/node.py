@@ -82,8 +82,8 @@ from typing import Any
 import wire
 from agent.control import AgentRun
 from agent.peers import EXIT_ID, PeerSelection
-from core.scenario import Scenario, ScenarioError, load_scenario
-from runtime.design_check import DesignMismatch, check_design, fetch_design
+from core.scenario import Scenario, load_scenario
+from runtime.design_check import DesignMismatch, check_design, fetch_design, scenario_loads
 from runtime.process import Absence, Subcommand, stop_on_signals, write_json_atomic
 from runtime.process_config import (
     AgentConfig,
@@ -125,7 +125,7 @@ def run_agent(
     inbox_counts: dict[str, Any] = {}
     exit_reason = "stopped"
     pause = threading.Event()  # never set: bounded waits for impaired (delayed) phases
-    with ZenohNode(session_config(cfg.connect, _path(cfg.zenoh_config))) as node:
+    with ZenohNode(session_config(cfg.connect, cfg.zenoh_config)) as node:
         state_box = node.inbox(wire.state_key(net, vid))
         local: frozenset[str] = frozenset()
         if agent.aggregate:
@@ -300,23 +300,11 @@ def _topology(cfg: AgentConfig) -> None:
         raise SettingError("topology", str(exc)) from None
 
 
-def _scenario_loads(cfg: AgentConfig) -> None:
-    scenario_of(cfg)
-
-
-def scenario_of(cfg: AgentConfig) -> Scenario:
-    """The scenario of ``cfg`` (``paper`` or a file); SettingError naming ``scenario``."""
-    try:
-        return load_scenario(cfg.scenario)
-    except (ScenarioError, OSError) as exc:
-        raise SettingError("scenario", str(exc)) from None
-
-
 def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> AgentConfig:
     """Resolve the agent's settings (flags > ``KV2X_*`` > file > defaults, see
     :mod:`runtime.process_config`); ConfigError naming a bad one."""
     return load_config(
-        AgentConfig, cli=args, env=env, checks=(_topology, _scenario_loads, zenoh_config_loads)
+        AgentConfig, cli=args, env=env, checks=(_topology, scenario_loads, zenoh_config_loads)
     )
 
 
@@ -329,7 +317,7 @@ def _run(args: argparse.Namespace) -> int:
     logging.basicConfig(
         level=cfg.log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s"
     )
-    warn_if_plaintext("agent", cfg.connect, _path(cfg.zenoh_config))
+    warn_if_plaintext("agent", cfg.connect, cfg.zenoh_config)
     try:
         with stop_on_signals() as stop:
             rep = run_agent(cfg, stop)
@@ -339,10 +327,6 @@ def _run(args: argparse.Namespace) -> int:
     if cfg.report is not None:
         write_json_atomic(cfg.report, rep)
     return 0
-
-
-def _path(p: os.PathLike[str] | None) -> str | None:
-    return None if p is None else os.fspath(p)
 
 
 COMMAND = Subcommand(

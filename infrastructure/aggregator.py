@@ -44,7 +44,6 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
 
 import wire
 from core.topology import phase_sums
@@ -57,7 +56,7 @@ from runtime.process_config import (
 )
 
 __all__ = [
-    "AggregatorCore", "AggregatorOptions", "build_parser", "main", "register", "run_aggregator",
+    "AggregatorCore", "build_parser", "main", "register", "run_aggregator",
 ]
 
 LOG = logging.getLogger("kv2x.aggregate")
@@ -71,27 +70,6 @@ ALIVE_ROLE = "rsu"
 
 _MAX_STEPS_BUFFERED = 8
 _MAX_SAMPLES = 200_000
-
-
-class AggregatorOptions(BaseModel):
-    """Settings of the roadside aggregator process."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    connect: tuple[str, ...]
-    network: str = "kv2x"
-    aggregator_id: str = "rsu"
-    deadline_s: float = Field(default=0.2, gt=0.0, le=60.0)
-    """Wait at most this long for a step's phases [s, wall clock], from the first state of the
-    step seen; keep it below the agents' barrier timeout."""
-    idle_timeout_s: float = Field(default=0.25, gt=0.0)
-    """Wake-up period while nothing arrives (to check stop and the plant's presence) [s]."""
-    dt_s: float = Field(default=0.1, gt=0.0)
-    """Plant step [s]: phases may be stamped up to two steps ahead of the latest state."""
-    plant_grace_s: float = Field(default=3.0, ge=0.0)
-    """The plant's token must stay away this long while the router is connected before the
-    aggregator exits [s] (after a router restart it comes back a moment later)."""
-    zenoh_config: str | None = None
 
 
 class AggregatorCore:
@@ -207,19 +185,26 @@ def _quantiles_ms(samples_ns: Sequence[int]) -> dict[str, float | int]:
             "p99": round(float(np.percentile(a, 99)), 4), "max": round(float(a.max()), 4)}
 
 
-def run_aggregator(opts: AggregatorOptions, stop: threading.Event) -> dict[str, Any]:
-    """Run until the plant's token disappears (after it was seen) or ``stop`` is set."""
+def run_aggregator(opts: AggregatorConfig, stop: threading.Event) -> dict[str, Any]:
+    """Run until the plant's token disappears (after it was seen) or ``stop`` is set.
+
+    The intersections and the step come from ``opts.scenario``; on the first state (the plant
+    is up) the aggregator fetches the plant's design and raises
+    :class:`runtime.design_check.DesignMismatch` unless it has the own scenario's hash."""
     import zenoh
 
     from core.design import design
-    from core.scenario import PAPER
+    from core.scenario import load_scenario
+    from runtime.design_check import check_design, fetch_design
     from runtime.session import session_config
     from runtime.zenoh_io import ZenohNode
 
     net = opts.network
-    ids = [*(i.id for i in design(PAPER).network.intersections), EXIT_ID]
-    core = AggregatorCore(ids, opts.aggregator_id)
-    dt_ns = round(opts.dt_s * 1e9)
+    scenario = load_scenario(opts.scenario)
+    ids = [*(i.id for i in design(scenario).network.intersections), EXIT_ID]
+    core = AggregatorCore(ids, opts.node_id)
+    dt_ns = round(scenario.sim.dt_s * 1e9)
+    checked = False
     phase_filter = wire.ReceiveFilter(max_age_ns=round(1e9), max_skew_ns=2 * dt_ns)
     state_filter = wire.ReceiveFilter(
         max_age_ns=wire.MAX_INT64 // 2, max_skew_ns=wire.MAX_INT64 // 2
@@ -239,9 +224,9 @@ def run_aggregator(opts: AggregatorOptions, stop: threading.Event) -> dict[str, 
             )
             for i in ids
         }
-        node.token(wire.alive_key(net, ALIVE_ROLE, opts.aggregator_id))
+        node.token(wire.alive_key(net, ALIVE_ROLE, opts.node_id))
         LOG.info("aggregator %s: aggregating %d intersections of network %s",
-                 opts.aggregator_id, len(ids), net)
+                 opts.node_id, len(ids), net)
         plant_presence = Absence(opts.plant_grace_s)
         lost_at: float | None = None
         outage = {"router_losses": 0, "reconnects": 0}
@@ -259,6 +244,11 @@ def run_aggregator(opts: AggregatorOptions, stop: threading.Event) -> dict[str, 
                     kind = item.key_expr.split("/")[2] if item.key_expr.count("/") >= 2 else ""
                     if kind == wire.KeyKind.STATE.value:
                         st = state_filter.accept(item.key_expr, item.payload, 0)
+                        if isinstance(st, wire.StateMsg) and not checked:
+                            check_design(f"aggregator {opts.node_id}", scenario, opts.scenario,
+                                         fetch_design(node.session, net,
+                                                      opts.design_timeout_s, stop), net)
+                            checked = True
                         if isinstance(st, wire.StateMsg):
                             now_ns = max(now_ns, round(st.t_s * 1e9))
                             core.take_state(st)
@@ -301,7 +291,7 @@ def run_aggregator(opts: AggregatorOptions, stop: threading.Event) -> dict[str, 
                 plant_presence.seen = True
         inbox = dict(box.counts)
     return {
-        "aggregator_id": opts.aggregator_id,
+        "aggregator_id": opts.node_id,
         "intersections": ids,
         **core.counts,
         "last_step": core.last_published,
@@ -319,11 +309,13 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from runtime.design_check import DesignMismatch, scenario_loads
     from runtime.session import warn_if_plaintext, zenoh_config_loads
 
     try:
         cfg = load_config(
-            AggregatorConfig, cli=args, env=os.environ, checks=(zenoh_config_loads,)
+            AggregatorConfig, cli=args, env=os.environ,
+            checks=(zenoh_config_loads, scenario_loads),
         )
     except ConfigError as exc:
         print(f"kv2x aggregate: error: {exc}", file=sys.stderr)
@@ -331,16 +323,13 @@ def _run(args: argparse.Namespace) -> int:
     logging.basicConfig(
         level=cfg.log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s"
     )
-    opts = AggregatorOptions(
-        connect=cfg.connect,
-        network=cfg.network,
-        aggregator_id=cfg.node_id,
-        deadline_s=cfg.deadline_ms / 1000.0,
-        zenoh_config=None if cfg.zenoh_config is None else str(cfg.zenoh_config),
-    )
-    warn_if_plaintext("aggregator", opts.connect, opts.zenoh_config)
-    with stop_on_signals() as stop:
-        rep = run_aggregator(opts, stop)
+    warn_if_plaintext("aggregator", cfg.connect, cfg.zenoh_config)
+    try:
+        with stop_on_signals() as stop:
+            rep = run_aggregator(cfg, stop)
+    except DesignMismatch as exc:
+        print(f"kv2x aggregate: error: {exc}", file=sys.stderr)
+        return 2
     if cfg.report is not None:
         write_json_atomic(cfg.report, rep)
     return 0

@@ -100,7 +100,6 @@ __all__ = [
     "FeedClock",
     "SpatAudit",
     "SpatBroadcaster",
-    "SpatOptions",
     "SpatWireMsg",
     "build_parser",
     "main",
@@ -458,44 +457,6 @@ class SpatAudit:
 # --------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class SpatOptions:
-    """Settings of one broadcaster process."""
-
-    connect: tuple[str, ...]
-    network: str = "kv2x"
-    rate_hz: float = 10.0
-    feed_timeout_ms: float = 500.0
-    max_skew_ms: float = 50.0
-    clock: Literal["wall", "sim"] = "wall"
-    node_id: str = "spat"
-    scenario: str = "paper"
-    config: SpatNodeConfig = SpatNodeConfig()
-    zenoh_config: str | None = None
-    """Zenoh client config file the session config starts from (certificates for mTLS)."""
-    report: str | None = None
-    """Write the counters here on exit."""
-    log_level: str = "INFO"
-
-    @classmethod
-    def from_config(cls, cfg: SpatConfig) -> SpatOptions:
-        """The options of a resolved :class:`~runtime.process_config.SpatConfig`."""
-        return cls(
-            connect=cfg.connect,
-            network=cfg.network,
-            rate_hz=cfg.rate_hz,
-            feed_timeout_ms=cfg.feed_timeout_ms,
-            max_skew_ms=cfg.max_skew_ms,
-            clock=cfg.clock,
-            node_id=cfg.node_id,
-            scenario=cfg.scenario,
-            config=_node_config(cfg),
-            zenoh_config=None if cfg.zenoh_config is None else str(cfg.zenoh_config),
-            report=None if cfg.report is None else str(cfg.report),
-            log_level=cfg.log_level,
-        )
-
-
 class _LatestStore:
     """Latest encoded message per spat key, shared with the query responder."""
 
@@ -535,23 +496,31 @@ def _serve_queries(queries: queue.Queue[Any], store: _LatestStore, counts: dict[
 
 
 def run_spat(
-    opts: SpatOptions,
+    opts: SpatConfig,
     stop: threading.Event,
     *,
     on_ready: Callable[[], None] | None = None,
 ) -> dict[str, Any]:
-    """Run the broadcaster until ``stop`` is set; return its counters."""
+    """Run the broadcaster until ``stop`` is set; return its counters.
+
+    Once a plant is alive it fetches the plant's design (served before the plant's token) and
+    raises :class:`runtime.design_check.DesignMismatch` unless it has the own scenario's hash
+    (the plant waits for the broadcaster before its step 0; without a plant, e.g. a feed of
+    phases from elsewhere, there is no design to check)."""
     import zenoh
 
     from core.scenario import load_scenario
+    from runtime.design_check import check_design, fetch_design
     from runtime.session import session_config
     from runtime.zenoh_io import ZenohNode
 
     register_wire_model()
     scenario = load_scenario(opts.scenario)
     dsg = design(scenario)
-    specs = signal_specs(dsg, region=opts.config.region)
-    timing = timing_params(dsg, scenario, opts.config)
+    node_cfg = _node_config(opts)
+    specs = signal_specs(dsg, region=node_cfg.region)
+    timing = timing_params(dsg, scenario, node_cfg)
+    checked = False
     bc = SpatBroadcaster(
         specs,
         timing,
@@ -573,6 +542,7 @@ def run_spat(
     )
     with ZenohNode(session_config(opts.connect, opts.zenoh_config)) as node:
         inbox = node.inbox(wire.phase_subscription(net))
+        plants = node.presence(wire.alive_subscription(net, "plant"))
         pubs = {
             s.intersection_id: node.publisher(
                 wire.spat_key(net, s.intersection_id),
@@ -598,6 +568,11 @@ def run_spat(
                 on_ready()
             next_tick = time.monotonic()
             while not stop.is_set():
+                if not checked and plants.alive_ids("plant"):  # its design is served first
+                    check_design(f"spat {opts.node_id}", scenario, opts.scenario,
+                                 fetch_design(node.session, net, opts.design_timeout_s, stop),
+                                 net)
+                    checked = True
                 items = [(i.key_expr, i.payload) for i in inbox.drain()]
                 if opts.clock == "sim":
                     _observe_stamps(clock, items)
@@ -663,14 +638,16 @@ def _node_config(cfg: SpatConfig) -> SpatNodeConfig:
         raise SettingError(str(err["loc"][0]), f"{err['msg']} (got {err['input']!r})") from None
 
 
-def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> SpatOptions:
+def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> SpatConfig:
     """Resolve the broadcaster's settings (flags > ``KV2X_*`` > file > defaults, see
-    :mod:`runtime.process_config`) into :class:`SpatOptions`; ConfigError naming a bad
-    one."""
+    :mod:`runtime.process_config`); ConfigError naming a bad one (the broadcaster's timing
+    choices are checked by :func:`_node_config`)."""
+    from runtime.design_check import scenario_loads
     from runtime.session import zenoh_config_loads
 
-    cfg = load_config(SpatConfig, cli=args, env=env, checks=(_node_config, zenoh_config_loads))
-    return SpatOptions.from_config(cfg)
+    return load_config(
+        SpatConfig, cli=args, env=env, checks=(_node_config, scenario_loads, zenoh_config_loads)
+    )
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -689,7 +666,7 @@ def _run(args: argparse.Namespace) -> int:
     try:
         scenario = load_scenario(opts.scenario)
         dsg = design(scenario)
-        timing = timing_params(dsg, scenario, opts.config)  # fail early on an unusable timing
+        timing = timing_params(dsg, scenario, _node_config(opts))  # fail early: unusable timing
         for spec in signal_specs(dsg):
             derive_windows(spec, timing)
     except (ValueError, ScenarioError, DesignError) as exc:
@@ -699,12 +676,17 @@ def _run(args: argparse.Namespace) -> int:
     warn_if_plaintext("spat", opts.connect, opts.zenoh_config)
     import zenoh
 
+    from runtime.design_check import DesignMismatch
+
     try:
         with stop_on_signals() as stop:
             rep = run_spat(opts, stop)
     except zenoh.ZError as exc:
         LOG.error("spat broadcaster could not open a session on %s: %s", opts.connect, exc)
         return 1
+    except DesignMismatch as exc:
+        print(f"kv2x spat: error: {exc}", file=sys.stderr)
+        return 2
     if opts.report is not None:
         write_json_atomic(opts.report, rep)
     return 0

@@ -18,9 +18,27 @@ import time
 from typing import Any
 
 import wire
-from core.scenario import Scenario, scenario_json, scenario_sha256
+from core.scenario import Scenario, ScenarioError, load_scenario, scenario_json, scenario_sha256
+from runtime.process_config import ProcessConfig, SettingError
 
-__all__ = ["DesignMismatch", "check_design", "design_msg", "fetch_design", "serve_design"]
+__all__ = [
+    "DesignMismatch", "check_design", "design_msg", "fetch_design", "scenario_loads",
+    "scenario_of", "serve_design",
+]
+
+
+def scenario_of(cfg: ProcessConfig) -> Scenario:
+    """The scenario of a process config (``paper`` or a file); SettingError naming
+    ``scenario`` if it does not load."""
+    try:
+        return load_scenario(cfg.scenario)
+    except (ScenarioError, OSError) as exc:
+        raise SettingError("scenario", str(exc)) from None
+
+
+def scenario_loads(cfg: ProcessConfig) -> None:
+    """Config check (``load_config(..., checks=...)``): the scenario loads."""
+    scenario_of(cfg)
 
 
 class DesignMismatch(RuntimeError):

@@ -55,6 +55,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    Strict,
     TypeAdapter,
     ValidationError,
     ValidationInfo,
@@ -279,6 +280,8 @@ class PlantConfig(ProcessConfig):
     wall clock at rate_hz, a command later than the step period is a missed deadline."""
     rate_hz: float = Field(0.0, ge=0.0, le=1000.0, allow_inf_nan=False)
     """clock realtime: steps per second (0: 1/dt, i.e. 10)."""
+    plant_id: str = Field("plant", strict=False)
+    """Sender / liveliness id of the plant."""
     router_outage_s: float = Field(120.0, gt=0.0, allow_inf_nan=False)
     """Without a router the lockstep pauses before the next step and resumes when the router
     and the agents alive before are back; an outage longer than this ends the run [s]."""
@@ -488,7 +491,8 @@ def _from_text(model: type[BaseModel], name: str, raw: Any, source: str) -> Any:
     for a number is how a number is written there); the strict model then validates it.
     Text-like fields (``strict=False``) and values that are no text pass unchanged."""
     info = model.model_fields[name]
-    if info.strict is False or not isinstance(raw, str):
+    lax = any(isinstance(m, Strict) and not m.strict for m in info.metadata)
+    if lax or not isinstance(raw, str):
         return raw
     try:
         return _text_adapter(info.annotation).validate_python(raw)

@@ -5,6 +5,7 @@ the client settings, and the plain-TCP warning."""
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Sequence
 from typing import Any
 
@@ -15,7 +16,7 @@ LOG = logging.getLogger("kv2x.session")
 __all__ = ["load_zenoh_config", "session_config", "warn_if_plaintext", "zenoh_config_loads"]
 
 
-def load_zenoh_config(path: str | None, flag: str = "--zenoh-config") -> Any:
+def load_zenoh_config(path: str | os.PathLike[str] | None, flag: str = "--zenoh-config") -> Any:
     """``zenoh.Config.from_file(path)`` (None for None); a ValueError naming ``flag`` and the
     path if the file is missing or not a valid zenoh config."""
     if path is None:
@@ -29,7 +30,9 @@ def load_zenoh_config(path: str | None, flag: str = "--zenoh-config") -> Any:
 
 
 
-def session_config(connect: Sequence[str], zenoh_config: str | None = None) -> Any:
+def session_config(
+    connect: Sequence[str], zenoh_config: str | os.PathLike[str] | None = None
+) -> Any:
     """The client session config of a kv2x process (agent, plant, SPaT).
 
     Without ``zenoh_config``: :func:`runtime.zenoh_io.make_config` with ``connect``. With it: the
@@ -53,7 +56,9 @@ def zenoh_config_loads(cfg: ProcessConfig) -> None:
 
 
 
-def warn_if_plaintext(role: str, connect: Sequence[str], zenoh_config: str | None) -> bool:
+def warn_if_plaintext(
+    role: str, connect: Sequence[str], zenoh_config: str | os.PathLike[str] | None
+) -> bool:
     """Log a warning (and return True) if the client's links are plain TCP, without TLS: the
     ``connect`` endpoints, or the zenoh config file's when ``connect`` is empty."""
     endpoints = list(connect)

@@ -11,11 +11,13 @@ come from ``KV2X_<FIELD>`` (``KV2X_VEHICLES``, ``KV2X_CONNECT``, ...) or a TOML/
 ``plant.json5`` of ``kv2x pki init``: the plant's certificate for mutual TLS); ``--connect``, if
 given, replaces its endpoints (:func:`runtime.session.session_config`).
 
-The node owns the scenario (the paper's, with a demand cut to the first ``N`` vehicles, ids
-``"0"..."N-1"``). It waits until ``N`` agents are alive (liveliness ``alive/agent/*``; with
-``--wait-spat`` also a SPaT broadcaster, ``alive/spat/*``, which declares its phase subscription
-before its token, so it hears the feed from step 0) and every state publisher has a subscriber,
-then per step ``k``:
+The node owns the scenario (``--scenario paper|FILE``, with its demand cut to the first ``N``
+vehicles, ids ``"0"..."N-1"``, and ``--drain-s``: :func:`small_scenario`) and serves it on the
+``design`` queryable with its content hash, which every other process checks before its first
+step (:mod:`runtime.design_check`). It waits until ``N`` agents are alive (liveliness
+``alive/agent/*``; with ``--wait-spat`` also a SPaT broadcaster, ``alive/spat/*``, which
+declares its phase subscription before its token, so it hears the feed from step 0) and every
+state publisher has a subscriber, then per step ``k``:
 
 1. publishes a :class:`~wire.StateMsg` for every active vehicle on ``state/<vehicle>``
    (and a last one with ``left_network=True`` for vehicles that left in step ``k-1``),
@@ -41,8 +43,8 @@ import os
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
+from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -51,7 +53,7 @@ import wire
 from core.design import design
 from core.network import Network
 from core.phase import order_parameter
-from core.scenario import PAPER, Scenario
+from core.scenario import PAPER, Scenario, load_scenario
 from runtime.process import Subcommand, stop_on_signals, write_json_atomic
 from runtime.process_config import (
     ConfigError,
@@ -71,7 +73,7 @@ from simulator_bridge.safety import SafetyMonitor
 from simulator_bridge.simulate import RunResult, TrajectoryRecorder, summarize
 
 __all__ = [
-    "OrphanPolicy", "PlantOptions", "build_parser", "main", "register", "run_plant",
+    "OrphanPolicy", "build_parser", "main", "register", "run_plant",
     "small_scenario",
 ]
 
@@ -104,65 +106,19 @@ class OrphanPolicy:
     tow_after_s: float = 1.0
 
 
-@dataclass(frozen=True)
-class PlantOptions:
-    """Settings of the plant node."""
-
-    connect: tuple[str, ...]
-    n_vehicles: int
-    network: str = "kv2x"
-    deadline_s: float = 0.5
-    """Wait for a step's commands at most this long [s, wall clock]."""
-    startup_timeout_s: float = 60.0
-    """Wait for the agents at most this long [s]."""
-    drain_s: float = 200.0
-    """Simulated time after the last arrival before the run stops anyway [s]."""
-    plant_id: str = "plant"
-    pace_hz: float = 0.0
-    clock: str = "lockstep"
-    """``lockstep`` (wait for the commands up to ``deadline_s``) or ``realtime`` (steps on the
-    wall clock at ``rate_hz``; the wait for commands ends with the step period)."""
-    rate_hz: float = 0.0
-    """Realtime step rate [Hz]; 0: ``1 / dt`` (the plant's own time scale)."""
-    """Start the steps no faster than this rate [Hz, wall clock]; 0: as fast as the agents
-    answer (pure lockstep)."""
-    max_steps: int | None = None
-    """Stop after this many steps (benchmarks); None: run until every vehicle left."""
-    trajectories: Path | None = None
-    """Write the per-step vehicle states here (``.npz`` with the keys of
-    ``RunResult.trajectories`` of :func:`simulator_bridge.simulate.run`)."""
-    orphan: OrphanPolicy = field(default_factory=OrphanPolicy)
-    router_outage_s: float = 120.0
-    """Without a router (the session lost its link) the lockstep pauses before the next step
-    and resumes when the router is back and the agents alive before have re-declared their
-    tokens and state subscriptions (at most ``reconnect_wait_s``); an outage longer than this
-    ends the run [s]."""
-    reconnect_wait_s: float = 20.0
-    zenoh_config: str | None = None
-    """Zenoh client config file the session config starts from (certificates for mTLS)."""
-    wait_spat: bool = False
-    """Also wait (``startup_timeout_s``) for a SPaT broadcaster's liveliness before step 0."""
-
-    @classmethod
-    def from_config(cls, cfg: PlantConfig) -> PlantOptions:
-        """The options of a resolved :class:`~runtime.process_config.PlantConfig`."""
-        return cls(
-            connect=cfg.connect, n_vehicles=cfg.vehicles, network=cfg.network,
-            deadline_s=cfg.deadline_ms / 1000.0, startup_timeout_s=cfg.startup_timeout_s,
-            pace_hz=cfg.pace_hz, max_steps=cfg.max_steps, trajectories=cfg.trajectories,
-            zenoh_config=None if cfg.zenoh_config is None else str(cfg.zenoh_config),
-            wait_spat=cfg.wait_spat, clock=cfg.clock, rate_hz=cfg.rate_hz,
-        )
-
-
-def small_scenario(n_vehicles: int, drain_s: float = 200.0) -> tuple[Scenario, Demand]:
-    """The paper scenario with its seeded demand cut to the first ``n_vehicles`` arrivals."""
+def small_scenario(
+    n_vehicles: int, drain_s: float = 200.0, scenario: Scenario = PAPER
+) -> tuple[Scenario, Demand]:
+    """``scenario`` (default the paper's) with its seeded demand cut to the first
+    ``n_vehicles`` arrivals (generated over a longer horizon if it has fewer), its drain set
+    to ``drain_s`` and its metrics counting every vehicle: what ``kv2x plant --vehicles N
+    --drain-s D --scenario S`` runs."""
     if n_vehicles < 1:
         raise ValueError(f"n_vehicles={n_vehicles} must be >= 1")
-    net = design(PAPER).network
+    net = design(scenario).network
     duration = 1.0
     while True:
-        dem = generate_demand(net, PAPER.demand.model_copy(update={"duration_s": duration}))
+        dem = generate_demand(net, scenario.demand.model_copy(update={"duration_s": duration}))
         if dem.n >= n_vehicles or duration > 86_000:
             break
         duration *= 1.3
@@ -171,14 +127,14 @@ def small_scenario(n_vehicles: int, drain_s: float = 200.0) -> tuple[Scenario, D
         dem.arrival_s[:n], dem.entry[:n], dem.routes[:n], dem.route_moves[:n],
         dem.route_length_m[:n],
     )
-    scenario = PAPER.model_copy(
+    capped = scenario.model_copy(
         update={
-            "demand": PAPER.demand.model_copy(update={"duration_s": duration}),
-            "sim": PAPER.sim.model_copy(update={"drain_s": drain_s}),
-            "metrics": PAPER.metrics.model_copy(update={"first_vehicle": 1, "last_vehicle": n}),
+            "demand": scenario.demand.model_copy(update={"duration_s": duration}),
+            "sim": scenario.sim.model_copy(update={"drain_s": drain_s}),
+            "metrics": scenario.metrics.model_copy(update={"first_vehicle": 1, "last_vehicle": n}),
         }
     )
-    return scenario, dem
+    return capped, dem
 
 
 def _clip(x: float, lim: float, lo: float | None = None) -> float:
@@ -211,15 +167,24 @@ def _orphan_jerk(
     return float(np.clip((target - a) / dt_s, -pol.jerk_mps3, pol.jerk_mps3))
 
 
-def run_plant(opts: PlantOptions, stop: threading.Event) -> dict[str, Any]:
-    """Run the lockstep loop; return the summary (``summarize`` keys plus ``lockstep``)."""
+def run_plant(
+    opts: PlantConfig, stop: threading.Event, *, orphan: OrphanPolicy | None = None,
+    scenario: Scenario | None = None,
+) -> dict[str, Any]:
+    """Run the lockstep loop; return the summary (``summarize`` keys plus ``lockstep``).
+
+    ``scenario`` (default: ``opts.scenario`` loaded) is capped to ``opts.vehicles`` and
+    ``opts.drain_s`` (:func:`small_scenario`); the plant serves it on the design key
+    (:mod:`runtime.design_check`) from before its token until the end."""
     import zenoh
 
+    from runtime.design_check import design_msg, serve_design
     from runtime.session import session_config
     from runtime.zenoh_io import ZenohNode
 
     t_wall0 = time.perf_counter()
-    scenario, dem = small_scenario(opts.n_vehicles, opts.drain_s)
+    base = load_scenario(opts.scenario) if scenario is None else scenario
+    scenario, dem = small_scenario(opts.vehicles, opts.drain_s, base)
     dsg = design(scenario)
     net = dsg.network
     dt = scenario.sim.dt_s
@@ -231,7 +196,7 @@ def run_plant(opts: PlantOptions, stop: threading.Event) -> dict[str, Any]:
         headway_m=headway, vehicle_width_m=veh.width_m,
     )
     monitor = SafetyMonitor(net, veh.length_m, veh.width_m, headway)
-    pol = opts.orphan
+    pol = OrphanPolicy() if orphan is None else orphan
     n_v = dem.n
     vids = [str(i) for i in range(n_v)]
     fuel, brake, drag, roll = (np.zeros(n_v) for _ in range(4))
@@ -279,6 +244,8 @@ def run_plant(opts: PlantOptions, stop: threading.Event) -> dict[str, Any]:
             )
             for v in vids
         }
+        design_q = serve_design(node.session, opts.network, design_msg(  # noqa: F841 (kept)
+            base, vehicles=opts.vehicles, drain_s=opts.drain_s, sender_id=opts.plant_id))
         node.token(wire.alive_key(opts.network, "plant", opts.plant_id))
         deadline0 = time.monotonic() + opts.startup_timeout_s
         if not agents.wait_until(
@@ -559,24 +526,33 @@ def _rate_needs_realtime(cfg: PlantConfig) -> None:
         raise SettingError("rate_hz", f"a rate needs clock 'realtime', not {cfg.clock!r}")
 
 
+def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> PlantConfig:
+    """Resolve the plant's settings (flags > ``KV2X_*`` > file > defaults, see
+    :mod:`runtime.process_config`); ConfigError naming a bad one."""
+    from runtime.design_check import scenario_loads
+    from runtime.session import zenoh_config_loads
+
+    return load_config(
+        PlantConfig, cli=args, env=env,
+        checks=(zenoh_config_loads, _rate_needs_realtime, scenario_loads),
+    )
+
+
 def _run(args: argparse.Namespace) -> int:
-    from runtime.session import warn_if_plaintext, zenoh_config_loads
+    from runtime.session import warn_if_plaintext
 
     try:
-        cfg = load_config(
-            PlantConfig, cli=args, env=os.environ, checks=(zenoh_config_loads, _rate_needs_realtime)
-        )
+        cfg = options(args, os.environ)
     except ConfigError as exc:
         print(f"kv2x plant: error: {exc}", file=sys.stderr)
         return 2
     logging.basicConfig(
         level=cfg.log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s"
     )
-    opts = PlantOptions.from_config(cfg)
-    warn_if_plaintext("plant", opts.connect, opts.zenoh_config)
+    warn_if_plaintext("plant", cfg.connect, cfg.zenoh_config)
     try:
         with stop_on_signals() as stop:
-            summary = run_plant(opts, stop)
+            summary = run_plant(cfg, stop)
     except TimeoutError as exc:
         LOG.error("plant: %s", exc)
         return 1

@@ -1,6 +1,7 @@
 """The wire format of kuramoto-v2x: key expressions, message models, encode/decode, receive
 filter and latency compensation (pydantic and the standard library only; no zenoh import)."""
 
+from wire.design import MAX_DESIGN_BYTES, DesignMsg  # noqa: E402  (registers the design key)
 from wire.protocol import *  # noqa: F403
 from wire.protocol import (  # noqa: F401  (names used as ``wire.X`` outside ``__all__``)
     MAX_ABS_ACCEL_MPS2,
@@ -16,8 +17,6 @@ from wire.protocol import (  # noqa: F401  (names used as ``wire.X`` outside ``_
     PhaseRad,
 )
 from wire.protocol import __all__ as _protocol_all
-
-from wire.design import MAX_DESIGN_BYTES, DesignMsg  # noqa: E402  (registers the design key)
 
 __all__ = [
     *_protocol_all,

@@ -15,7 +15,8 @@ from typing import Any
 import pytest
 
 import wire
-from agent.node import AgentOptions, AgentRun
+from agent.node import AgentRun
+from runtime.process_config import AgentConfig
 from core.design import design
 from core.scenario import PAPER
 from tests.helpers import pid_alive
@@ -39,7 +40,7 @@ def _state(step: int, **kw: Any) -> wire.StateMsg:
 
 
 def test_agent_step_without_network() -> None:
-    agent = AgentRun(AgentOptions(vehicle_id="0", connect=()))
+    agent = AgentRun(AgentConfig(vehicle="0", connect=("tcp/127.0.0.1:7447",)))
     st = _state(0)
     assert agent.take_state(wire.state_key(NET, "0"), b"{not json") is None
     assert agent.state_filter.counts["malformed"] == 1

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 import wire
-from agent.node import AgentOptions, AgentRun
+from agent.node import AgentRun
+from runtime.process_config import AgentConfig
 from core.topology import ALL_TO_ALL, local_order_parameter, mean_field_from_sums
 from infrastructure.aggregator import AggregatorCore, main
 from tests.helpers import pid_alive
@@ -112,7 +113,7 @@ def test_hostile_aggregates_are_counted_and_dropped() -> None:
 
 
 def _agent_with(topology: str) -> AgentRun:
-    return AgentRun(AgentOptions(vehicle_id="0", connect=(), topology=topology))
+    return AgentRun(AgentConfig(vehicle="0", connect=("tcp/127.0.0.1:7447",), topology=topology))
 
 
 def test_agent_mean_field_from_aggregates_equals_all_to_all() -> None:

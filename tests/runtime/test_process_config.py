@@ -210,25 +210,81 @@ def test_unknown_file_key_is_rejected(
     assert "setting 'speeed'" in err and str(f) in err and "unknown" in err
 
 
-def test_options_are_built_from_the_resolved_models(tmp_path: Path) -> None:
+def test_processes_use_the_resolved_models(tmp_path: Path) -> None:
     args = agent_node.build_parser().parse_args(
         ["--connect", EP, "--barrier-ms", "0", "--report", "r.json"])
-    opts = agent_node.options(args, {"KV2X_VEHICLE": "4", "KV2X_TOPOLOGY": "knn:3"})
-    assert (opts.vehicle_id, opts.barrier_timeout_s, opts.topology) == ("4", 0.0, "knn:3")
-    assert opts.report == "r.json" and opts.connect == (EP,)
+    cfg = agent_node.options(args, {"KV2X_VEHICLE": "4", "KV2X_TOPOLOGY": "knn:3"})
+    assert isinstance(cfg, pc.AgentConfig)
+    assert (cfg.vehicle, cfg.barrier_timeout_s, cfg.topology) == ("4", 0.0, "knn:3")
+    assert cfg.report == Path("r.json") and cfg.connect == (EP,)
     with pytest.raises(pc.ConfigError, match=r"'topology' \(env KV2X_TOPOLOGY='ring'\)"):
         agent_node.options(args, {"KV2X_VEHICLE": "4", "KV2X_TOPOLOGY": "ring"})
-    cfg = pc.load_config(pc.PlantConfig, cli=plant_node.build_parser().parse_args(
-        ["--connect", EP, "--vehicles", "3", "--max-steps", "9", "--trajectories", "t.npz"]))
-    popts = plant_node.PlantOptions.from_config(cfg)
-    assert (popts.n_vehicles, popts.max_steps, popts.trajectories) == (3, 9, Path("t.npz"))
+    with pytest.raises(pc.ConfigError, match=r"'scenario' \(env KV2X_SCENARIO='nope.toml'\)"):
+        agent_node.options(args, {"KV2X_VEHICLE": "4", "KV2X_SCENARIO": "nope.toml"})
+    pcfg = plant_node.options(plant_node.build_parser().parse_args(
+        ["--connect", EP, "--vehicles", "3", "--max-steps", "9", "--trajectories", "t.npz",
+         "--drain-s", "50"]), {})
+    assert (pcfg.vehicles, pcfg.max_steps, pcfg.trajectories, pcfg.drain_s) == (
+        3, 9, Path("t.npz"), 50.0)
+    assert pcfg.deadline_s == pcfg.deadline_ms / 1000.0
     sargs = spat_node.build_parser().parse_args(["--connect", EP, "--id", "rsu-1",
                                                  "--amber-s", "0.5", "--clock", "sim"])
-    sopts = spat_node.options(sargs, {"KV2X_MIN_COHERENCE": "0.3"})
-    assert (sopts.node_id, sopts.clock, sopts.config.amber_s, sopts.config.min_coherence) == (
+    scfg = spat_node.options(sargs, {"KV2X_MIN_COHERENCE": "0.3"})
+    timing = spat_node._node_config(scfg)
+    assert (scfg.node_id, scfg.clock, timing.amber_s, timing.min_coherence) == (
         "rsu-1", "sim", 0.5, 0.3)
     with pytest.raises(pc.ConfigError, match=r"'min_coherence' \(env KV2X_MIN_COHERENCE='2'\)"):
         spat_node.options(sargs, {"KV2X_MIN_COHERENCE": "2"})
+
+
+@pytest.mark.parametrize(
+    ("model", "values", "setting"),
+    [
+        (pc.AgentConfig, {"vehicle": "0", "connect": [EP], "latency_ms": "5"}, "latency_ms"),
+        (pc.AgentConfig, {"vehicle": "0", "connect": [EP], "seed": True}, "seed"),
+        (pc.AgentConfig, {"vehicle": "0", "connect": [EP], "loss": False}, "loss"),
+        (pc.PlantConfig, {"connect": [EP], "vehicles": "12"}, "vehicles"),
+        (pc.PlantConfig, {"connect": [EP], "vehicles": 12.0}, "vehicles"),
+        (pc.PlantConfig, {"connect": [EP], "wait_spat": 1}, "wait_spat"),
+        (pc.SpatConfig, {"connect": [EP], "rate_hz": "10"}, "rate_hz"),
+        (pc.RouterConfig, {"insecure": "yes"}, "insecure"),
+    ],
+)
+def test_models_are_strict(
+    tmp_path: Path, model: type[pc.BaseModel], values: dict[str, Any], setting: str
+) -> None:
+    """A string or a boolean where a number (or a boolean) is expected is refused, in code and
+    in a typed file; the text of a flag or variable is parsed first."""
+    with pytest.raises(pc.ValidationError):
+        model.model_validate(values)
+    section = {v: k for k, v in pc.MODELS.items()}[model]
+    f = _write(tmp_path, section, {k: v for k, v in values.items() if k == setting})
+    env = {"KV2X_VEHICLE": "0", "KV2X_CONNECT": EP}
+    with pytest.raises(pc.ConfigError) as info:
+        pc.load_config(model, env=env, file=f)
+    assert info.value.setting == setting and "file " in info.value.source
+
+
+def test_config_argv_and_env_round_trip() -> None:
+    """The generated command line and variables resolve to the same model (what kv2x up and
+    the compose file use for the children)."""
+    import argparse
+
+    cfg = pc.AgentConfig(vehicle="3", connect=(EP, "tcp/127.0.0.1:7448"), latency_ms=2.5,
+                         seed=7, topology="knn:2", report=Path("r.json"), scenario="x.toml")
+    argv = pc.config_argv(cfg)
+    assert "--network" not in argv and "--loss" not in argv  # defaults are left out
+    p = argparse.ArgumentParser()
+    pc.add_config_arguments(p, pc.AgentConfig)
+    assert pc.load_config(pc.AgentConfig, cli=p.parse_args(argv)) == cfg
+    assert pc.load_config(pc.AgentConfig, env=pc.config_env(cfg)) == cfg
+    plant = pc.PlantConfig(connect=(EP,), wait_spat=True, max_steps=5, deadline_ms=0.1 + 0.2)
+    pp = argparse.ArgumentParser()
+    pc.add_config_arguments(pp, pc.PlantConfig)
+    assert pc.load_config(pc.PlantConfig, cli=pp.parse_args(pc.config_argv(plant))) == plant
+    assert pc.load_config(pc.PlantConfig, env=pc.config_env(plant)) == plant
+    router = pc.RouterConfig(listen=(EP,), insecure=True, multicast_scouting=False)
+    assert pc.config_argv(router) == ["--listen", EP, "--insecure"]
 
 
 # --------------------------------------------------------------------------------------------
