@@ -54,11 +54,25 @@ from pathlib import Path
 from types import FrameType
 from typing import IO, Any
 
+from pydantic import BaseModel
+
+from kv2x.up_config import UpConfig, add_up_arguments, up_config
 from runtime.process import Subcommand
+from runtime.process_config import (
+    AgentConfig,
+    AggregatorConfig,
+    ConfigError,
+    PlantConfig,
+    ProcessConfig,
+    RouterConfig,
+    SettingError,
+    SpatConfig,
+    config_argv,
+)
 
 __all__ = [
-    "SECURITY_INSECURE", "SECURITY_MTLS_ACL", "UpError", "UpResult", "free_port", "main",
-    "register", "run_up", "spat_problem",
+    "SECURITY_INSECURE", "SECURITY_MTLS_ACL", "UpConfig", "UpError", "UpResult", "check_up",
+    "child_argv", "child_configs", "free_port", "main", "register", "run_up", "spat_problem",
 ]
 
 LOG = logging.getLogger("kv2x.up")
@@ -135,216 +149,181 @@ def _stop_children(children: Sequence[_Child], timeout_s: float = 5.0) -> None:
         c.log.close()
 
 
+def child_configs(
+    cfg: UpConfig, endpoint: str, out: Path,
+    identity: Callable[[str], Path | None] = lambda name: None,
+) -> dict[str, ProcessConfig | RouterConfig]:
+    """The config model of every child of a run, by child name (``router``, ``spat``,
+    ``aggregator``, ``agent-<i>``, ``plant``, in start order): the child's settings of
+    ``cfg`` plus what ``kv2x up`` wires (endpoint, network, scenario, ids, report paths,
+    ``identity(name)``: the zenoh config of a client identity with ``--secure``).
+
+    ``--clock realtime`` caps the agents' barrier at half the step period and the
+    aggregator's wait at a third of it."""
+    agent = cfg.settings("agent")
+    aggregator = cfg.settings("aggregator")
+    plant = cfg.settings("plant")
+    if plant["clock"] == "realtime":
+        period_ms = 1000.0 / (plant["rate_hz"] or 10.0)
+        agent["barrier_ms"] = min(agent["barrier_ms"], 0.5 * period_ms)
+        aggregator["deadline_ms"] = min(aggregator["deadline_ms"], period_ms / 3.0)
+    common = {"connect": (endpoint,), "network": cfg.network, "scenario": cfg.scenario}
+    router_conf = identity("router")
+    out_cfgs: dict[str, ProcessConfig | RouterConfig] = {
+        "router": RouterConfig(
+            listen=(endpoint,), zenoh_config=router_conf, insecure=router_conf is None,
+            log_level="WARNING",
+        ),
+    }
+    if cfg.spat:
+        out_cfgs["spat"] = SpatConfig(
+            **cfg.settings("spat"), **common, clock="sim", report=out / "spat.json",
+            zenoh_config=identity("spat"),
+        )
+    if agent["topology"] == "aggregate":  # the aggregator runs as the roadside unit (rsu)
+        out_cfgs["aggregator"] = AggregatorConfig(
+            **aggregator, **common, report=out / "aggregator.json",
+            zenoh_config=identity("rsu"),
+        )
+    for i in range(cfg.vehicles):
+        out_cfgs[f"agent-{i}"] = AgentConfig(
+            **{**agent, "seed": agent["seed"] + i}, **common, vehicle=str(i),
+            aggregator_id=aggregator["node_id"], report=out / "agents" / f"{i}.json",
+            zenoh_config=identity(f"vehicle-{i}"),
+        )
+    out_cfgs["plant"] = PlantConfig(
+        **plant, **common, vehicles=cfg.vehicles, summary=out / "plant.json",
+        trajectories=out / "trajectories.npz" if cfg.trajectories else None,
+        wait_spat=cfg.spat, zenoh_config=identity("plant"),
+    )
+    return out_cfgs
+
+
+_MODULE = {
+    RouterConfig: "infrastructure.router",
+    SpatConfig: "infrastructure.spat_node",
+    AggregatorConfig: "infrastructure.aggregator",
+    AgentConfig: "agent.node",
+    PlantConfig: "simulator_bridge.plant_node",
+}
+"""The module (``python -m``) of each child's config model."""
+_ROLE = {RouterConfig: "router", SpatConfig: "spat", AggregatorConfig: "roadside",
+         AgentConfig: "agent", PlantConfig: "plant"}
+
+
+def child_argv(cfg: BaseModel) -> list[str]:
+    """``-m <module> <flags>`` of a child: its module and its model's command line
+    (:func:`runtime.process_config.config_argv`)."""
+    return [_MODULE[type(cfg)], *config_argv(cfg)]
+
+
 def run_up(
-    n_vehicles: int = 12,
-    out_dir: str | Path = "kv2x-up",
+    config: UpConfig | int = 12,
+    out_dir: str | Path | None = None,
     *,
-    latency_ms: float = 0.0,
-    loss: float = 0.0,
-    seed: int = 0,
-    network: str = "kv2x",
-    port: int | None = None,
-    deadline_ms: float = 500.0,
-    timeout_s: float = 300.0,
     python: str = sys.executable,
     on_started: Callable[[str], None] | None = None,
-    barrier_ms: float = 300.0,
-    topology: str = "all",
-    pace_hz: float = 0.0,
-    max_steps: int | None = None,
-    trajectories: bool = True,
     on_children: Callable[[dict[str, int]], None] | None = None,
     allow_agent_failures: bool = False,
-    secure: bool = False,
-    spat: bool = True,
-    aggregator_deadline_ms: float = 200.0,
-    clock: str = "lockstep",
-    rate_hz: float = 0.0,
-    restart_router: bool = True,
     allow_roadside_failure: bool = False,
+    **settings: Any,
 ) -> UpResult:
-    """Run the whole system once; return the merged summary (also in ``out_dir/summary.json``).
+    """Run the whole system once; return the merged summary (also in ``out/summary.json``).
+
+    ``config``: the :class:`~kv2x.up_config.UpConfig`, or the number of vehicles with the
+    other settings as keywords (``out_dir`` and the flat names of
+    :meth:`~kv2x.up_config.UpConfig.from_flat`: ``latency_ms``, ``barrier_ms``, ``topology``,
+    ``deadline_ms``, ``max_steps``, ``aggregator_deadline_ms``, ``scenario``, ...).
 
     ``on_children(pids by name)`` is called once every process is spawned and
     ``on_started(endpoint)`` after it (tests inject traffic or kill an agent). Raises
     :class:`UpError` if a child fails (an agent only unless ``allow_agent_failures``) or the run
-    exceeds ``timeout_s``; every child is stopped in any case. ``barrier_ms``, ``topology`` go to
-    the agents (see ``kv2x agent``), ``pace_hz``, ``max_steps`` to the plant; with
-    ``trajectories`` the plant writes ``out_dir/trajectories.npz``. ``secure``: mutual TLS and
-    the fleet's ACL with a fresh PKI in ``out_dir/pki`` (see the module docstring). ``spat``:
-    run the SPaT broadcaster (its report in ``out_dir/spat.json`` and ``summary["spat"]``).
-    ``topology="aggregate"`` starts the roadside aggregator too (``aggregator_deadline_ms``:
-    its per-step wait for the phases; keep it below ``barrier_ms``). With ``restart_router``
-    a router that exits during the run is started again on the same endpoint (the clients
-    reconnect, the plant pauses the lockstep meanwhile); ``summary["up"]["router_restarts"]``
-    counts it. ``allow_roadside_failure``: an aggregator that exits does not fail the run (the
-    aggregate agents run open loop without it).
+    exceeds ``timeout_s``; every child is stopped in any case. With ``restart_router`` a router
+    that exits during the run is started again on the same endpoint (the clients reconnect,
+    the plant pauses the lockstep meanwhile); ``summary["up"]["router_restarts"]`` counts it.
+    ``allow_roadside_failure``: an aggregator that exits does not fail the run (the aggregate
+    agents run open loop without it).
     """
-    aggregate = topology == "aggregate"
-    if clock not in ("lockstep", "realtime"):
-        raise UpError(f"clock {clock!r} is not lockstep or realtime")
-    if clock == "realtime":
-        period_ms = 1000.0 / (rate_hz or 10.0)
-        barrier_ms = min(barrier_ms, 0.5 * period_ms)
-        aggregator_deadline_ms = min(aggregator_deadline_ms, period_ms / 3.0)
-    out = Path(out_dir)
+    if isinstance(config, UpConfig):
+        if out_dir is not None or settings:
+            raise TypeError("run_up(UpConfig) takes no out_dir or settings keywords")
+        cfg = config
+    else:
+        flat = {"vehicles": config, **settings}
+        if out_dir is not None:
+            flat["out"] = out_dir
+        try:
+            cfg = UpConfig.from_flat(**flat)
+        except ValueError as exc:  # ValidationError included
+            raise UpError(f"bad settings: {exc}") from None
+    out = Path(cfg.out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     (out / "agents").mkdir(parents=True, exist_ok=True)
     host = "127.0.0.1"
-    port = free_port(host) if port is None else port
-    endpoint = f"{'tls' if secure else 'tcp'}/{host}:{port}"
-    security = SECURITY_MTLS_ACL if secure else SECURITY_INSECURE
-    router_args: list[str] = ["--insecure"]  # plain TCP on loopback: explicit (and logged)
-    plant_args: list[str] = []
-    spat_args: list[str] = []
-    aggregator_args: list[str] = []
+    port = free_port(host) if cfg.port is None else cfg.port
+    endpoint = f"{'tls' if cfg.secure else 'tcp'}/{host}:{port}"
+    security = SECURITY_MTLS_ACL if cfg.secure else SECURITY_INSECURE
+    aggregate = cfg.agent.topology == "aggregate"  # type: ignore[attr-defined]
 
-    def agent_args(i: int) -> list[str]:
-        return []
+    def identity(name: str) -> Path | None:
+        return None
 
-    if secure:
+    if cfg.secure:
         pki_dir = (out / "pki").resolve()
-        router_conf, client_conf = _make_pki(pki_dir, n_vehicles, network, endpoint,
+        router_conf, client_conf = _make_pki(pki_dir, cfg.vehicles, cfg.network, endpoint,
                                              rsu_client=aggregate)
-        router_args = ["--config", str(router_conf)]
-        plant_args = ["--zenoh-config", str(client_conf("plant"))]
-        spat_args = ["--zenoh-config", str(client_conf("spat"))]
-        if aggregate:  # the aggregator runs as the roadside unit (rsu identity)
-            aggregator_args = ["--zenoh-config", str(client_conf("rsu"))]
 
-        def agent_args(i: int) -> list[str]:
-            return ["--zenoh-config", str(client_conf(f"vehicle-{i}"))]
+        def identity(name: str) -> Path | None:
+            return router_conf if name == "router" else client_conf(name)
 
         LOG.info("kv2x up: security: %s (PKI in %s, router %s)", security, pki_dir, endpoint)
     else:
         LOG.info("kv2x up: security: %s; router %s (use --secure for mTLS + ACL)", security,
                  endpoint)
+    configs = child_configs(cfg, endpoint, out, identity)
     children: list[_Child] = []
     t0 = time.perf_counter()
 
-    def spawn(role: str, name: str, args: list[str]) -> _Child:
+    def spawn(name: str, child: BaseModel) -> _Child:
         log = open(out / "logs" / f"{name}.log", "wb")  # closed in _stop_children
         proc = subprocess.Popen(
-            [python, "-m", *args], stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            env=child_env(os.environ),
+            [python, "-m", *child_argv(child)], stdout=log, stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL, env=child_env(os.environ),
         )
-        child = _Child(role, name, proc, log)
-        children.append(child)
-        return child
+        c = _Child(_ROLE[type(child)], name, proc, log)
+        children.append(c)
+        return c
 
     plant_summary = out / "plant.json"
     spat_report = out / "spat.json"
     spat_report.unlink(missing_ok=True)  # never report an earlier run's broadcaster
-    router_cmd = ["infrastructure.router", "--listen", endpoint, *router_args,
-                  "--log-level", "WARNING"]
     router_restarts = 0
     try:
-        router = spawn("router", "router", router_cmd)
+        router = spawn("router", configs["router"])
         _wait_listening(host, port, router.proc, 30.0)
-        if spat:
-            spawn(
-                "spat",
-                "spat",
-                [
-                    "infrastructure.spat_node",
-                    "--connect",
-                    endpoint,
-                    "--network",
-                    network,
-                    "--clock",
-                    "sim",
-                    "--report",
-                    str(spat_report),
-                    *spat_args,
-                ],
-            )
-        if aggregate:
-            # before the agents: an aggregate-topology agent waits for the aggregator's token
-            spawn(
-                "roadside",
-                "aggregator",
-                [
-                    "infrastructure.aggregator",
-                    "--connect",
-                    endpoint,
-                    "--network",
-                    network,
-                    "--deadline-ms",
-                    str(aggregator_deadline_ms),
-                    "--report",
-                    str(out / "aggregator.json"),
-                    *aggregator_args,
-                ],
-            )
-        for i in range(n_vehicles):
-            spawn(
-                "agent",
-                f"agent-{i}",
-                [
-                    "agent.node",
-                    "--vehicle",
-                    str(i),
-                    "--connect",
-                    endpoint,
-                    "--network",
-                    network,
-                    "--latency-ms",
-                    str(latency_ms),
-                    "--loss",
-                    str(loss),
-                    "--seed",
-                    str(seed + i),
-                    "--report",
-                    str(out / "agents" / f"{i}.json"),
-                    "--barrier-ms",
-                    str(barrier_ms),
-                    "--topology",
-                    topology,
-                    *agent_args(i),
-                ],
-            )
-        plant = spawn(
-            "plant",
-            "plant",
-            [
-                "simulator_bridge.plant_node",
-                "--connect",
-                endpoint,
-                "--network",
-                network,
-                "--vehicles",
-                str(n_vehicles),
-                "--deadline-ms",
-                str(deadline_ms),
-                "--summary",
-                str(plant_summary),
-                "--pace-hz",
-                str(pace_hz),
-                "--clock",
-                clock,
-                *(["--rate-hz", str(rate_hz)] if clock == "realtime" else []),
-                *(["--max-steps", str(max_steps)] if max_steps is not None else []),
-                *(["--trajectories", str(out / "trajectories.npz")] if trajectories else []),
-                *(["--wait-spat"] if spat else []),
-                *plant_args,
-            ],
-        )
+        # the SPaT broadcaster and the aggregator before the agents (an aggregate-topology
+        # agent waits for the aggregator's token), the plant last
+        plant: _Child | None = None
+        for name, child in configs.items():
+            if name != "router":
+                plant = spawn(name, child)
+        assert plant is not None and plant.role == "plant"
         if on_children is not None:
             on_children({c.name: c.proc.pid for c in children})
         if on_started is not None:
             on_started(endpoint)
-        end = time.monotonic() + timeout_s
+        end = time.monotonic() + cfg.timeout_s
         while True:
             try:
                 plant.proc.wait(timeout=0.5)
                 break
             except subprocess.TimeoutExpired:
                 pass
-            if restart_router and router.proc.poll() is not None:
+            if cfg.restart_router and router.proc.poll() is not None:
                 router_restarts += 1
                 LOG.warning("kv2x up: router (pid %d) exited with code %s; starting it again on"
                             " %s", router.proc.pid, router.proc.returncode, endpoint)
-                router = spawn("router", f"router-{router_restarts}", router_cmd)
+                router = spawn(f"router-{router_restarts}", configs["router"])
                 _wait_listening(host, port, router.proc, 30.0)
                 continue
             failed = [
@@ -352,7 +331,7 @@ def run_up(
                 if c.proc.poll() not in (None, 0)
                 and not (allow_agent_failures and c.role == "agent")
                 and not (allow_roadside_failure and c.role == "roadside")
-                and not (restart_router and c.role == "router" and c is not router)
+                and not (cfg.restart_router and c.role == "router" and c is not router)
             ]
             if failed:
                 c = failed[0]
@@ -361,7 +340,7 @@ def run_up(
                     f"; see {out / 'logs' / (c.name + '.log')}"
                 )
             if time.monotonic() > end:
-                raise UpError(f"run did not finish within {timeout_s} s")
+                raise UpError(f"run did not finish within {cfg.timeout_s} s")
         if plant.proc.returncode != 0:
             raise UpError(
                 f"plant exited with code {plant.proc.returncode}; see {out / 'logs' / 'plant.log'}"
@@ -380,7 +359,7 @@ def run_up(
     summary: dict[str, Any] = json.loads(plant_summary.read_text(encoding="utf-8"))
     agents: dict[str, Any] = {}
     totals: dict[str, int] = {}
-    for i in range(n_vehicles):
+    for i in range(cfg.vehicles):
         path = out / "agents" / f"{i}.json"
         rep = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
         agents[str(i)] = rep
@@ -395,7 +374,8 @@ def run_up(
     summary["phase_rx_total"] = totals
     summary["missed_deadlines"] = summary["lockstep"]["missed_deadlines"]
     summary["missed_deadline_fraction"] = summary["lockstep"].get("missed_deadline_fraction")
-    summary["topology"] = topology
+    agent0 = configs.get("agent-0")
+    summary["topology"] = cfg.agent.topology  # type: ignore[attr-defined]
     agg_path = out / "aggregator.json"
     if aggregate:
         summary["aggregator"] = (
@@ -407,24 +387,28 @@ def run_up(
     summary["agent_r_used_mean"] = round(sum(r_used) / len(r_used), 6) if r_used else None
     summary["spat"] = (
         json.loads(spat_report.read_text(encoding="utf-8"))
-        if spat and spat_report.is_file() else None
+        if cfg.spat and spat_report.is_file() else None
     )
+    agg_cfg = configs.get("aggregator")
     summary["up"] = {
-        "vehicles": n_vehicles,
+        "vehicles": cfg.vehicles,
         "endpoint": endpoint,
         "security": security,
-        "secure": secure,
-        "latency_ms": latency_ms,
-        "loss": loss,
-        "barrier_ms": barrier_ms,
-        "topology": topology,
-        "clock": clock,
-        "rate_hz": rate_hz,
+        "secure": cfg.secure,
+        "scenario": cfg.scenario,
+        "latency_ms": cfg.agent.latency_ms,  # type: ignore[attr-defined]
+        "loss": cfg.agent.loss,  # type: ignore[attr-defined]
+        "barrier_ms": agent0.barrier_ms if isinstance(agent0, AgentConfig) else None,
+        "topology": cfg.agent.topology,  # type: ignore[attr-defined]
+        "clock": cfg.plant.clock,  # type: ignore[attr-defined]
+        "rate_hz": cfg.plant.rate_hz,  # type: ignore[attr-defined]
         "router_restarts": router_restarts,
-        "aggregator_deadline_ms": aggregator_deadline_ms if aggregate else None,
+        "aggregator_deadline_ms": (
+            agg_cfg.deadline_ms if isinstance(agg_cfg, AggregatorConfig) else None
+        ),
         "wall_s": round(wall_s, 3),
         "agent_reports": sum(r is not None for r in agents.values()),
-        "spat": spat,
+        "spat": cfg.spat,
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
     return UpResult(summary, [c.proc.pid for c in children], out)
@@ -460,36 +444,31 @@ def _make_pki(
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--vehicles", type=int, default=12, help="vehicles = agent processes")
-    p.add_argument("--out", default="kv2x-up", help="output directory (default kv2x-up)")
-    p.add_argument("--latency-ms", type=float, default=0.0, help="injected phase latency [ms]")
-    p.add_argument("--loss", type=float, default=0.0, help="injected phase loss probability")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--network", default="kv2x")
-    p.add_argument("--port", type=int, default=None, help="router port (default: a free one)")
-    p.add_argument("--deadline-ms", type=float, default=500.0)
-    p.add_argument("--timeout-s", type=float, default=300.0)
-    p.add_argument("--barrier-ms", type=float, default=300.0,
-                   help="agents' lockstep barrier timeout [ms] (0: off)")
-    p.add_argument("--topology", default="all",
-                   help="mean-field peers: all, radius:R, knn:K, corridor or aggregate (roadside"
-                   " aggregator, started too) (default all)")
-    p.add_argument("--pace-hz", type=float, default=0.0,
-                   help="plant steps no faster than this [Hz] (default 0: lockstep)")
-    p.add_argument("--clock", choices=["lockstep", "realtime"], default="lockstep",
-                   help="plant clock: lockstep (deterministic) or realtime (wall clock at"
-                   " --rate-hz; late commands are missed deadlines) (default lockstep)")
-    p.add_argument("--rate-hz", type=float, default=0.0,
-                   help="--clock realtime: steps per second (default 0: 1/dt = 10)")
-    p.add_argument("--aggregator-deadline-ms", type=float, default=200.0,
-                   help="--topology aggregate: the aggregator's wait per step [ms]")
-    p.add_argument("--max-steps", type=int, default=None)
-    p.add_argument("--secure", action="store_true",
-                   help="mutual TLS + the fleet's ACL with a fresh PKI in OUT/pki "
-                   "(default: plain TCP on loopback)")
-    p.add_argument("--no-spat", dest="spat", action="store_false",
-                   help="do not run the SPaT broadcaster (default: run it, report in "
-                   "OUT/spat.json and summary.json 'spat')")
+    add_up_arguments(p)  # UpConfig's fields and the children's settings
+
+
+def check_up(cfg: UpConfig) -> None:
+    """The checks the children make on their settings (topology, scenario, rate), made on
+    ``cfg`` before any child starts; ConfigError naming the ``kv2x up`` flag."""
+    from agent.node import _topology
+    from runtime.design_check import scenario_loads
+    from simulator_bridge.plant_node import _rate_needs_realtime
+
+    configs = child_configs(cfg, "tcp/127.0.0.1:1", Path(cfg.out))
+    plant = configs["plant"]
+    agent = configs.get("agent-0")
+    checks: list[tuple[str, Callable[[], None]]] = [
+        ("", lambda: scenario_loads(plant)),  # type: ignore[arg-type]
+        ("", lambda: _rate_needs_realtime(plant)),  # type: ignore[arg-type]
+        ("", lambda: _topology(agent)),  # type: ignore[arg-type]
+    ]
+    for prefix, check in checks:
+        try:
+            check()
+        except SettingError as exc:
+            flag = f"--{prefix}{exc.setting.replace('_', '-')}"
+            value = getattr(plant if exc.setting != "topology" else agent, exc.setting, None)
+            raise ConfigError(exc.setting, f"flag {flag}={value!r}", str(exc)) from None
 
 
 def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
@@ -497,26 +476,11 @@ def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from agent.node import PeerSelection
-
     try:
-        PeerSelection.parse(args.topology)
-    except ValueError as exc:
+        cfg = up_config(args)
+        check_up(cfg)
+    except ConfigError as exc:
         print(f"kv2x up: error: {exc}", file=sys.stderr)
-        return 2
-    bad = None
-    if not 0.0 <= args.rate_hz <= 1000.0 or (args.rate_hz and args.clock != "realtime"):
-        bad = f"--rate-hz {args.rate_hz}: need 0 <= value <= 1000, and only with --clock realtime"
-    elif not 0.0 < args.aggregator_deadline_ms <= 60_000.0:
-        bad = f"--aggregator-deadline-ms {args.aggregator_deadline_ms}: need 0 < value <= 60000"
-    if bad is not None:
-        print(f"kv2x up: error: {bad}", file=sys.stderr)
-        return 2
-    if args.vehicles < 1 or args.latency_ms < 0 or not 0.0 <= args.loss <= 1.0:
-        print(
-            "kv2x up: error: need --vehicles >= 1, --latency-ms >= 0, 0 <= --loss <= 1",
-            file=sys.stderr,
-        )
         return 2
     if not logging.getLogger().handlers:
         logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
@@ -526,26 +490,7 @@ def _run(args: argparse.Namespace) -> int:
         # SIGTERM stops the run like Ctrl-C: the finally of run_up stops every child
         previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        res = run_up(
-            args.vehicles,
-            args.out,
-            latency_ms=args.latency_ms,
-            loss=args.loss,
-            seed=args.seed,
-            network=args.network,
-            port=args.port,
-            deadline_ms=args.deadline_ms,
-            timeout_s=args.timeout_s,
-            barrier_ms=args.barrier_ms,
-            topology=args.topology,
-            pace_hz=args.pace_hz,
-            max_steps=args.max_steps,
-            secure=args.secure,
-            spat=args.spat,
-            aggregator_deadline_ms=args.aggregator_deadline_ms,
-            clock=args.clock,
-            rate_hz=args.rate_hz,
-        )
+        res = run_up(cfg)
     except UpError as exc:
         print(f"kv2x up: {exc}", file=sys.stderr)
         return 1
@@ -562,7 +507,7 @@ def _run(args: argparse.Namespace) -> int:
         f"{s['missed_deadlines']}, security {s['up']['security']}, {s['up']['wall_s']} s; "
         f"summary in {res.out_dir}/summary.json"
     )
-    if not args.spat:
+    if not cfg.spat:
         return 0
     problem = spat_problem(s["spat"])
     if problem is not None:

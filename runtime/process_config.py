@@ -646,6 +646,7 @@ def add_config_arguments(
     prefix: str = "",
     exclude: Sequence[str] = (),
     config_file: bool = True,
+    env_help: bool = True,
 ) -> None:
     """Add one flag per field of ``model`` (``--latency-ms`` for ``latency_ms``, or the field's
     :class:`Cli` flags), all defaulting to ``None`` so that unset flags do not hide variables
@@ -655,7 +656,8 @@ def add_config_arguments(
 
     ``prefix`` (e.g. ``"spat-"``) is put before every flag name (``--spat-rate-hz``) and its
     ``_`` form before every dest (``spat_rate_hz``): how ``kv2x up`` offers its children's
-    settings (:func:`prefixed_values` reads them back); ``exclude``: fields left out.
+    settings (:func:`prefixed_values` reads them back); ``exclude``: fields left out;
+    ``env_help``: name the field's variable in the help (not for prefixed flags).
     """
     if config_file:
         parser.add_argument(
@@ -674,14 +676,10 @@ def add_config_arguments(
         flags = meta.flags or (f"--{name.replace('_', '-')}",)
         if prefix:
             flags = tuple(f"--{prefix}{f.removeprefix('--')}" for f in flags)
-            about = meta.help or " ".join((info.description or "").split())
-            default = "required" if info.is_required() else f"default {info.default!r}"
-            helptext = f"{about} ({default})".lstrip()
-        else:
-            env = env_var(model, name)
-            default = "required" if info.is_required() else f"default {info.default!r}"
-            about = meta.help or " ".join((info.description or "").split())
-            helptext = f"{about} (or {env}; {default})".lstrip()
+        default = "required" if info.is_required() else f"default {info.default!r}"
+        about = meta.help or " ".join((info.description or "").split())
+        where = f"or {env_var(model, name)}; " if env_help and not prefix else ""
+        helptext = f"{about} ({where}{default})".lstrip()
         ann = info.annotation
         kw: dict[str, Any] = {"dest": dest_prefix + name, "default": None, "help": helptext}
         if _is_sequence_field(ann):

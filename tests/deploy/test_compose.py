@@ -357,7 +357,7 @@ def _up_commands(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> list[list[s
     """The argv ``kv2x up`` gives its children, captured without starting any process."""
     import kv2x.up as up
 
-    defaults = up.build_parser().parse_args([])
+    defaults = up.up_config(up.build_parser().parse_args([]))
     _, _, spawned = capture_up_children(
         monkeypatch, defaults.vehicles, tmp_path / "up", network=defaults.network
     )

@@ -153,13 +153,13 @@ def test_agent_mean_field_from_aggregates_equals_all_to_all() -> None:
         [(wire.aggregate_key(NET, m.intersection_id), wire.encode(m)) for m in aggs]
         + [(wire.aggregate_key(NET, foreign.intersection_id), wire.encode(foreign))], 0
     )
-    assert a_agg.foreign_aggregates == 1
+    assert a_agg.agg.foreign == 1
     assert a_agg.barrier_missing(st) == [f"phase/{inter} (1 of 2)"]
     a_agg.take_phases(items[:1], 0)
     assert a_agg.barrier_complete(st)
     cmd_all = a_all.finish_step(st)
     cmd_agg = a_agg.finish_step(st)
-    assert a_agg.aggregate_misses == 0 and a_agg.step_errors == 0
+    assert a_agg.agg.misses == 0 and a_agg.step_errors == 0
     assert a_agg.r_sum == pytest.approx(a_all.r_sum, abs=1e-12)
     assert cmd_agg.jerk_mps3 == pytest.approx(cmd_all.jerk_mps3, abs=1e-9)
     # no aggregate for the next step: coupling off (open loop), counted
@@ -167,7 +167,7 @@ def test_agent_mean_field_from_aggregates_equals_all_to_all() -> None:
                                 "entered_network": False, "entered_segment": False})
     a_agg.begin_step(st1)
     a_agg.finish_step(st1)
-    assert a_agg.aggregate_misses == 1
+    assert a_agg.agg.misses == 1
 
 
 def test_local_subscriptions_depend_on_the_road_graph_only() -> None:

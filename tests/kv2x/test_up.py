@@ -264,7 +264,7 @@ def _captured_argv(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, **kw: Any) -
 def test_up_starts_spat_on_the_router_with_sim_clock_unless_no_spat(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from kv2x.up import build_parser
+    from kv2x.up import build_parser, up_config
 
     argv = _captured_argv(tmp_path, monkeypatch)
     modules = [a[2] for a in argv]
@@ -283,8 +283,8 @@ def test_up_starts_spat_on_the_router_with_sim_clock_unless_no_spat(
     off = _captured_argv(tmp_path, monkeypatch, spat=False)
     assert "infrastructure.spat_node" not in [a[2] for a in off] and len(off) == 4
     assert "--wait-spat" not in off[-1]
-    assert build_parser().parse_args([]).spat is True
-    assert build_parser().parse_args(["--no-spat"]).spat is False
+    assert up_config(build_parser().parse_args([])).spat is True
+    assert up_config(build_parser().parse_args(["--no-spat"])).spat is False
 
 
 def _report(conflicting: int, undecodable: int = 0) -> dict[str, Any]:

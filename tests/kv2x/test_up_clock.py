@@ -21,15 +21,16 @@ N_AGENTS = 12
     ("argv", "plant_needle", "up_needle"),
     [
         (["--clock", "realtime", "--rate-hz", "-1"], "greater than or equal to 0",
-         "--rate-hz -1.0"),
+         "(flag --rate-hz=-1.0)"),
         (["--clock", "realtime", "--rate-hz", "5000"], "less than or equal to 1000",
-         "--rate-hz 5000.0"),
-        (["--rate-hz", "10"], "needs clock 'realtime'", "only with --clock realtime"),
+         "(flag --rate-hz=5000.0)"),
+        (["--rate-hz", "10"], "needs clock 'realtime'", "(flag --rate-hz=10.0)"),
     ],
 )
 def test_plant_and_up_reject_bad_clock_flags(
     argv: list[str], plant_needle: str, up_needle: str, capsys: Any
 ) -> None:
+    """kv2x up validates with the plant's model and checks: the same message, its flag."""
     from kv2x.up import main as up_main
     from simulator_bridge.plant_node import main as plant_main
 
@@ -37,7 +38,8 @@ def test_plant_and_up_reject_bad_clock_flags(
     err = capsys.readouterr().err
     assert "setting 'rate_hz'" in err and plant_needle in err
     assert up_main(["--out", "unused", *argv]) == 2
-    assert up_needle in capsys.readouterr().err
+    up_err = capsys.readouterr().err
+    assert "setting 'rate_hz'" in up_err and plant_needle in up_err and up_needle in up_err
 
 
 def test_clock_choice_is_checked(capsys: Any) -> None:

@@ -1,0 +1,206 @@
+"""``kv2x up``'s settings: one :class:`UpConfig`, its own fields plus the children's.
+
+The children's settings are not declared again: :data:`CHILDREN` names, per child, its config
+model (:mod:`runtime.process_config`), the prefix of its flags on ``kv2x up`` (``--latency-ms``
+for the agents' and ``--deadline-ms`` for the plant's, ``--spat-rate-hz``,
+``--aggregator-deadline-ms``) and the fields ``kv2x up`` wires itself (endpoint, network,
+scenario, ids, report paths, identities). :func:`settings_model` derives a model of the other
+fields from the child's model (same types, limits, defaults and docstrings), so a field added
+to ``AgentConfig`` is at once a flag of ``kv2x up``, a key of :meth:`UpConfig.from_flat`, and
+reaches the agents' command lines (:func:`runtime.process_config.config_argv`) and the compose
+file (:mod:`kv2x.compose`).
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, Field, ValidationError, create_model, field_validator
+
+from runtime.process_config import (
+    AgentConfig,
+    AggregatorConfig,
+    ConfigError,
+    PlantConfig,
+    ProcessConfig,
+    SpatConfig,
+    _check_id,
+    add_config_arguments,
+    prefixed_values,
+)
+
+__all__ = ["CHILDREN", "Child", "UpConfig", "add_up_arguments", "settings_model", "up_config"]
+
+
+@dataclass(frozen=True)
+class Child:
+    """How ``kv2x up`` offers one child's settings."""
+
+    model: type[ProcessConfig]
+    prefix: str
+    """Flag prefix on ``kv2x up`` (``""``: the child's own flag names)."""
+    wired: tuple[str, ...]
+    """Fields ``kv2x up`` sets itself (not offered as flags)."""
+
+
+_WIRED = ("connect", "zenoh_config", "network", "scenario", "log_level", "report")
+CHILDREN: dict[str, Child] = {
+    "agent": Child(AgentConfig, "", (*_WIRED, "vehicle", "aggregator_id")),
+    "plant": Child(PlantConfig, "", (*_WIRED, "vehicles", "summary", "trajectories",
+                                     "wait_spat")),
+    "spat": Child(SpatConfig, "spat-", (*_WIRED, "clock")),
+    "aggregator": Child(AggregatorConfig, "aggregator-", _WIRED),
+}
+"""The children whose settings ``kv2x up`` passes on (the router's are all wired)."""
+
+
+def settings_model(name: str, child: Child) -> type[BaseModel]:
+    """A strict frozen model of ``child``'s fields that ``kv2x up`` does not wire, with the
+    child's annotations and field infos (types, limits, defaults, docstrings)."""
+    fields: dict[str, Any] = {
+        n: (info.annotation, info)
+        for n, info in child.model.model_fields.items() if n not in child.wired
+    }
+    return create_model(  # type: ignore[call-overload,no-any-return]
+        f"{child.model.__name__.removesuffix('Config')}Settings",
+        __config__=child.model.model_config,
+        __doc__=f"The settings of {child.model.__name__} that kv2x up passes to its {name}.",
+        **fields,
+    )
+
+
+SETTINGS: dict[str, type[BaseModel]] = {k: settings_model(k, c) for k, c in CHILDREN.items()}
+AgentSettings = SETTINGS["agent"]
+PlantSettings = SETTINGS["plant"]
+SpatSettings = SETTINGS["spat"]
+AggregatorSettings = SETTINGS["aggregator"]
+
+
+class UpConfig(BaseModel):
+    """``kv2x up``: its own settings and its children's (:data:`CHILDREN`)."""
+
+    model_config = ProcessConfig.model_config
+
+    vehicles: int = Field(12, ge=1, le=512)
+    """Vehicles = agent processes (the plant's cap on the scenario's demand)."""
+    out: Path = Field(Path("kv2x-up"), strict=False)
+    """Output directory (summary.json, logs/, agents/, pki/)."""
+    port: int | None = Field(None, ge=1, le=65535)
+    """Router port (default: a free one)."""
+    timeout_s: float = Field(300.0, gt=0.0, allow_inf_nan=False)
+    """Stop every child and fail if the run takes longer [s, wall clock]."""
+    secure: bool = False
+    """Mutual TLS + the fleet's ACL with a fresh PKI in OUT/pki (default: plain TCP on
+    loopback)."""
+    spat: bool = True
+    """Run the SPaT broadcaster (report in OUT/spat.json and summary.json 'spat')."""
+    trajectories: bool = True
+    """The plant writes OUT/trajectories.npz."""
+    restart_router: bool = True
+    """Start a router that exits during the run again on the same endpoint."""
+    network: str = Field("kv2x", strict=False)
+    """Network id of every child."""
+    scenario: str = Field("paper", strict=False)
+    """'paper' or a scenario file (.toml/.json): every child runs it (the plant capped to
+    --vehicles and --drain-s)."""
+    agent: AgentSettings = Field(default_factory=AgentSettings)  # type: ignore[valid-type]
+    plant: PlantSettings = Field(default_factory=PlantSettings)  # type: ignore[valid-type]
+    spat_node: SpatSettings = Field(  # type: ignore[valid-type]
+        default_factory=SpatSettings, alias="spat_settings"
+    )
+    aggregator: AggregatorSettings = Field(  # type: ignore[valid-type]
+        default_factory=AggregatorSettings
+    )
+
+    @field_validator("network")
+    @classmethod
+    def _network(cls, v: str) -> str:
+        return _check_id(v, "network id")
+
+    def settings(self, child: str) -> dict[str, Any]:
+        """The settings of ``child`` (a key of :data:`CHILDREN`) as field values."""
+        part = self.spat_node if child == "spat" else getattr(self, child)
+        return dict(part)
+
+    @classmethod
+    def from_flat(cls, **values: Any) -> UpConfig:
+        """From flat keyword names, the flags' dest names: own fields (``vehicles``, ``out``,
+        ...) and the children's with their prefix (``latency_ms`` of the agents,
+        ``deadline_ms`` of the plant, ``spat_rate_hz``, ``aggregator_deadline_ms``);
+        ValueError naming an unknown one."""
+        nested = _nest(values)
+        return cls.model_validate(nested)
+
+
+_OWN = tuple(n for n in UpConfig.model_fields if n not in ("agent", "plant", "spat_node",
+                                                            "aggregator"))
+
+
+def _dest(child: str, name: str) -> str:
+    return CHILDREN[child].prefix.replace("-", "_") + name
+
+
+_FLAT: dict[str, tuple[str, str]] = {}
+"""Flat dest name -> (child, field)."""
+for _child, _model in SETTINGS.items():
+    for _name in _model.model_fields:
+        _key = _dest(_child, _name)
+        if _key in _FLAT or _key in _OWN:
+            raise RuntimeError(f"kv2x up: flag {_key!r} of {_child} is not unique; give the "
+                               "child a prefix in CHILDREN")
+        _FLAT[_key] = (_child, _name)
+
+
+def _nest(values: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in values.items():
+        if key in _OWN:
+            out[key] = value
+        elif key in _FLAT:
+            child, name = _FLAT[key]
+            out.setdefault("spat_settings" if child == "spat" else child, {})[name] = value
+        else:
+            raise ValueError(f"kv2x up has no setting {key!r}")
+    return out
+
+
+def add_up_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags of ``kv2x up``: :class:`UpConfig`'s own fields, then each child's settings
+    (with its prefix), all generated from the models."""
+    own = create_model(  # the own fields only, to generate their flags
+        "UpOwn", __config__=UpConfig.model_config,
+        **{n: (UpConfig.model_fields[n].annotation, UpConfig.model_fields[n]) for n in _OWN},
+    )
+    add_config_arguments(p, own, config_file=False, env_help=False)
+    for name, child in CHILDREN.items():
+        group = p.add_argument_group(f"{name} settings ({child.model.__name__})")
+        add_config_arguments(group, SETTINGS[name], prefix=child.prefix, config_file=False)
+
+
+def up_config(args: argparse.Namespace) -> UpConfig:
+    """The :class:`UpConfig` of parsed ``kv2x up`` flags; ConfigError naming a bad one."""
+    flat: dict[str, Any] = {}
+    for n in _OWN:
+        value = vars(args).get(n)
+        if value is not None:
+            flat[n] = value
+    for name, child in CHILDREN.items():
+        for field, value in prefixed_values(args, SETTINGS[name], child.prefix).items():
+            flat[_dest(name, field)] = value
+    own_text = prefixed_values(args, UpConfig, "")
+    flat.update({k: v for k, v in own_text.items() if k in _OWN})
+    try:
+        return UpConfig.from_flat(**flat)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = [str(x) for x in err["loc"]]
+        child = {"spat_settings": "spat"}.get(loc[0], loc[0])
+        key = _dest(child, loc[1]) if child in CHILDREN and len(loc) > 1 else loc[0]
+        flag = "--" + key.replace("_", "-")
+        msg = str(err["msg"]).removeprefix("Value error, ")
+        got = f" (got {flat[key]!r})" if key in flat else ""
+        raise ConfigError(key, f"flag {flag}" if key in flat else "default", msg + got) from None
