@@ -182,17 +182,15 @@ def add_up_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def up_config(args: argparse.Namespace) -> UpConfig:
-    """The :class:`UpConfig` of parsed ``kv2x up`` flags; ConfigError naming a bad one."""
+    """The :class:`UpConfig` of parsed ``kv2x up`` flags; ConfigError naming a bad one (its
+    flag and value, as the children's resolver does)."""
+    raw = {k: v for k, v in vars(args).items() if v is not None}
     flat: dict[str, Any] = {}
-    for n in _OWN:
-        value = vars(args).get(n)
-        if value is not None:
-            flat[n] = value
+    own = prefixed_values({n: raw[n] for n in _OWN if n in raw}, UpConfig, "")
+    flat.update(own)
     for name, child in CHILDREN.items():
-        for field, value in prefixed_values(args, SETTINGS[name], child.prefix).items():
+        for field, value in prefixed_values(raw, SETTINGS[name], child.prefix).items():
             flat[_dest(name, field)] = value
-    own_text = prefixed_values(args, UpConfig, "")
-    flat.update({k: v for k, v in own_text.items() if k in _OWN})
     try:
         return UpConfig.from_flat(**flat)
     except ValidationError as exc:
@@ -200,7 +198,8 @@ def up_config(args: argparse.Namespace) -> UpConfig:
         loc = [str(x) for x in err["loc"]]
         child = {"spat_settings": "spat"}.get(loc[0], loc[0])
         key = _dest(child, loc[1]) if child in CHILDREN and len(loc) > 1 else loc[0]
-        flag = "--" + key.replace("_", "-")
         msg = str(err["msg"]).removeprefix("Value error, ")
-        got = f" (got {flat[key]!r})" if key in flat else ""
-        raise ConfigError(key, f"flag {flag}" if key in flat else "default", msg + got) from None
+        if key not in raw:
+            raise ConfigError(key, "default", msg) from None
+        source = f"flag --{key.replace('_', '-')}={raw[key]!r}"
+        raise ConfigError(key, source, f"{msg} (got {err['input']!r})") from None

@@ -1,0 +1,188 @@
+"""The scenario reaches every process: ``kv2x up --scenario FILE`` on a non-paper grid equals
+the in-process run of the same scenario and vehicle cap, every child gets the scenario from
+its own model, and a process whose scenario is not the plant's refuses to run.
+
+The network tests run on 127.0.0.1 with ports picked by binding port 0, multicast scouting
+off; every process they start is stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import wire
+from core.scenario import PAPER, load_scenario, scenario_from_mapping, scenario_json
+from core.scenario import scenario_sha256 as sha
+from runtime.design_check import DesignMismatch, check_design, design_msg
+from tests.helpers import capture_up_children, pid_alive
+
+NET = "kvupscen"
+N_AGENTS = 8
+RUN_TIMEOUT_S = 150.0
+POSITION_ATOL_M = 1e-6
+"""Lockstep vs in-process positions (the paper test's tolerance, tests/agent/test_node.py)."""
+GRID = {
+    "name": "grid-2x3-k0.6",
+    "grid": {"rows": 2, "cols": 3},
+    "design": {"coupling_rad_s": 0.6},
+    "demand": {"rate_veh_h": 900.0, "right_turn_share": 0.3, "seed": 7},
+}
+"""Not the paper: a 2x3 grid, another demand (rate, turn share, seed) and coupling K."""
+
+
+@pytest.fixture
+def grid_file(tmp_path: Path) -> Path:
+    path = tmp_path / "grid.json"
+    path.write_text(json.dumps(GRID), encoding="utf-8")
+    return path
+
+
+# --------------------------------------------------------------------------------------------
+# hash and check (no network)
+# --------------------------------------------------------------------------------------------
+
+
+def test_scenario_hash_is_of_the_content() -> None:
+    same = scenario_from_mapping(json.loads(scenario_json(PAPER)))
+    assert same == PAPER and sha(same) == sha(PAPER)
+    assert len(sha(PAPER)) == 64 and int(sha(PAPER), 16) >= 0
+    other_k = PAPER.model_copy(update={"design": PAPER.design.model_copy(
+        update={"coupling_rad_s": 0.6})})
+    assert sha(other_k) != sha(PAPER)
+    assert sha(scenario_from_mapping(GRID)) not in (sha(PAPER), sha(other_k))
+
+
+def test_design_message_round_trip_and_check() -> None:
+    grid = scenario_from_mapping(GRID)
+    msg = design_msg(grid, vehicles=5, drain_s=50.0, stamp_ns=1)
+    key = wire.design_key(NET)
+    back = wire.decode(key, wire.encode(msg), max_bytes=wire.MAX_DESIGN_BYTES)
+    assert back == msg and scenario_from_mapping(json.loads(back.scenario_json)) == grid
+    check_design("agent 0", grid, "grid.json", back, NET)  # same scenario: no error
+    with pytest.raises(DesignMismatch) as info:
+        check_design("agent 0", PAPER, "paper", back, NET)
+    text = str(info.value)
+    assert "\n" not in text and "'paper'" in text and "'grid-2x3-k0.6'" in text
+    assert sha(PAPER)[:12] in text and msg.scenario_sha256[:12] in text
+    with pytest.raises(DesignMismatch, match="no design on kv2x/kvupscen/design"):
+        check_design("agent 0", grid, "grid.json", None, NET)
+
+
+def test_up_passes_the_scenario_to_every_child(
+    grid_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from agent.node import build_parser as agent_parser
+    from infrastructure.aggregator import build_parser as agg_parser
+    from infrastructure.spat_node import build_parser as spat_parser
+    from runtime import process_config as pc
+    from simulator_bridge.plant_node import build_parser as plant_parser
+
+    parsers = {"agent.node": (agent_parser, pc.AgentConfig),
+               "simulator_bridge.plant_node": (plant_parser, pc.PlantConfig),
+               "infrastructure.spat_node": (spat_parser, pc.SpatConfig),
+               "infrastructure.aggregator": (agg_parser, pc.AggregatorConfig)}
+    _, _, spawned = capture_up_children(
+        monkeypatch, 3, tmp_path / "up", network=NET, scenario=str(grid_file),
+        topology="aggregate", drain_s=50.0, latency_ms=1.5, spat_rate_hz=5.0,
+    )
+    seen = set()
+    for argv in spawned[1:]:
+        parser, model = parsers[argv[2]]
+        cfg = pc.load_config(model, cli=parser().parse_args(argv[3:]))
+        assert cfg.scenario == str(grid_file), argv
+        seen.add(argv[2])
+        if isinstance(cfg, pc.AgentConfig):
+            assert cfg.latency_ms == 1.5 and cfg.topology == "aggregate"
+        if isinstance(cfg, pc.PlantConfig):
+            assert cfg.drain_s == 50.0 and cfg.vehicles == 3
+        if isinstance(cfg, pc.SpatConfig):
+            assert cfg.rate_hz == 5.0
+    assert seen == set(parsers)
+
+
+# --------------------------------------------------------------------------------------------
+# over Zenoh
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.network
+@pytest.mark.slow
+def test_up_on_a_non_paper_grid_equals_the_in_process_run(grid_file: Path, tmp_path: Path) -> None:
+    from kv2x.up import run_up
+    from simulator_bridge.plant_node import small_scenario
+    from simulator_bridge.simulate import run
+
+    res = run_up(N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S,
+                 scenario=str(grid_file))
+    s = res.summary
+    assert s["up"]["scenario"] == str(grid_file)
+    assert s["barrier_misses"] == 0 and s["missed_deadlines"] == 0
+    assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
+    assert s["vehicles_finished"] == N_AGENTS
+    scenario, dem = small_scenario(N_AGENTS, 200.0, load_scenario(str(grid_file)))
+    assert (scenario.grid.rows, scenario.grid.cols) == (2, 3)
+    ref = run(scenario, "kuramoto", demand=dem).trajectories
+    got = np.load(tmp_path / "run" / "trajectories.npz")
+    assert got["t_s"].shape == ref["t_s"].shape
+    np.testing.assert_array_equal(got["vehicle"], ref["vehicle"])
+    np.testing.assert_array_equal(got["segment"], ref["segment"])
+    np.testing.assert_array_equal(got["t_s"], ref["t_s"])
+    for key in ("s_m", "x_m", "y_m"):
+        np.testing.assert_allclose(got[key], ref[key], rtol=0, atol=POSITION_ATOL_M, err_msg=key)
+    np.testing.assert_allclose(got["speed_mps"], ref["speed_mps"], rtol=0, atol=1e-6)
+    # the paper design differs from this one: the check is not vacuous
+    paper = small_scenario(N_AGENTS)[0]
+    assert sha(paper) != sha(scenario)
+    assert [p for p in res.pids if pid_alive(p)] == []
+
+
+def _spawn(args: list[str], log: Path) -> subprocess.Popen[bytes]:
+    return subprocess.Popen(
+        [sys.executable, "-m", *args], stdout=log.open("wb"), stderr=subprocess.STDOUT,
+        stdin=subprocess.DEVNULL,
+        env={k: v for k, v in __import__("os").environ.items() if not k.startswith("KV2X_")},
+    )
+
+
+@pytest.mark.network
+def test_agent_refuses_a_plant_with_another_scenario(grid_file: Path, tmp_path: Path) -> None:
+    from kv2x.up import _wait_listening, free_port
+
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    procs: list[subprocess.Popen[bytes]] = []
+    try:
+        router = _spawn(["infrastructure.router", "--listen", ep, "--insecure"],
+                        tmp_path / "router.log")
+        procs.append(router)
+        _wait_listening("127.0.0.1", port, router, 30.0)
+        agent = _spawn(["agent.node", "--vehicle", "0", "--connect", ep, "--network", NET],
+                       tmp_path / "agent.log")  # paper
+        procs.append(agent)
+        plant = _spawn(["simulator_bridge.plant_node", "--connect", ep, "--network", NET,
+                        "--vehicles", "1", "--scenario", str(grid_file), "--max-steps", "30"],
+                       tmp_path / "plant.log")
+        procs.append(plant)
+        assert agent.wait(timeout=60.0) == 2
+        lines = [ln for ln in (tmp_path / "agent.log").read_text().splitlines()
+                 if "error:" in ln]
+        assert len(lines) == 1, lines
+        assert "not the plant's 'grid-2x3-k0.6'" in lines[0] and "'paper'" in lines[0]
+        assert plant.wait(timeout=60.0) in (0, 1)  # it ran its steps without the agent
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=10.0)
+    assert [p.pid for p in procs if pid_alive(p.pid)] == []
