@@ -91,6 +91,7 @@ _EXTRA_COMMANDS: list[str] = [
     "agent.node",
     "simulator_bridge.plant_node",
     "kv2x.up",
+    "kv2x.compose",
     "infrastructure.spat_node",
     "kv2x.cli_sumo",
     "infrastructure.pki",

@@ -79,6 +79,7 @@ __all__ = [
     "changed_fields",
     "config_argv",
     "config_env",
+    "env_text",
     "env_var",
     "flag_of",
     "load_config",
@@ -754,11 +755,14 @@ def config_env(cfg: BaseModel, exclude: Sequence[str] = ()) -> dict[str, str]:
     for name, value in changed_fields(cfg, exclude).items():
         if value is None:
             raise ValueError(f"{model.__name__}.{name}=None has no variable (default is not None)")
-        if isinstance(value, bool):
-            text = "true" if value else "false"
-        elif isinstance(value, tuple):
-            text = ",".join(_text_of(v) for v in value)
-        else:
-            text = _text_of(value)
-        env[env_var(model, name)] = text
+        env[env_var(model, name)] = env_text(value)
     return env
+
+
+def env_text(value: Any) -> str:
+    """How a setting's value is written in its ``KV2X_*`` variable."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, tuple):
+        return ",".join(_text_of(v) for v in value)
+    return _text_of(value)
