@@ -293,7 +293,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_config_arguments(p, AgentConfig)  # the flags are AgentConfig's fields
 
 
-def _topology(cfg: AgentConfig) -> None:
+def check_topology(cfg: AgentConfig) -> None:
+    """Config check: ``topology`` parses (:meth:`PeerSelection.parse`); SettingError."""
     try:
         PeerSelection.parse(cfg.topology)
     except ValueError as exc:
@@ -304,7 +305,7 @@ def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> AgentCon
     """Resolve the agent's settings (flags > ``KV2X_*`` > file > defaults, see
     :mod:`runtime.process_config`); ConfigError naming a bad one."""
     return load_config(
-        AgentConfig, cli=args, env=env, checks=(_topology, scenario_loads, zenoh_config_loads)
+        AgentConfig, cli=args, env=env, checks=(check_topology, scenario_loads, zenoh_config_loads)
     )
 
 

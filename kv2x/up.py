@@ -1,9 +1,18 @@
 """``kv2x up``: router, SPaT broadcaster, plant node and one agent process per vehicle, lockstep,
 on loopback.
 
-``kv2x up [--vehicles N] [--out DIR] [--latency-ms L] [--loss P] [--port P] [--barrier-ms B]
-[--topology all|radius:R|knn:K|corridor|aggregate] [--clock lockstep|realtime] [--rate-hz F]
-[--pace-hz F] [--max-steps K] [--secure] [--no-spat]``
+``kv2x up [--vehicles N] [--out DIR] [--scenario paper|FILE] [--latency-ms L] [--loss P]
+[--port P] [--barrier-ms B] [--topology all|radius:R|knn:K|corridor|aggregate]
+[--clock lockstep|realtime] [--rate-hz F] [--pace-hz F] [--max-steps K] [--drain-s D]
+[--secure] [--no-spat] [--spat-rate-hz F] [--aggregator-deadline-ms D] ...``
+
+The settings are one :class:`~kv2x.up_config.UpConfig` (``kv2x up --help``): its own fields
+and every child's fields that ``kv2x up`` does not wire, derived from the child's config model
+(flags under the child's own names, or prefixed ``--spat-`` / ``--aggregator-``). Each child's
+command line is generated from its model (:func:`child_configs`, :func:`child_argv`), so a new
+field of a process model reaches ``kv2x up`` and the process without code of its own.
+``--scenario`` reaches every child; the plant caps it to ``--vehicles`` and ``--drain-s`` and
+serves it with its hash, which the others check before their first step.
 
 ``--clock realtime`` runs the plant on the wall clock (``kv2x plant --clock realtime``) and
 caps the agents' barrier at half the step period and the aggregator's wait at a third of it,
@@ -448,26 +457,23 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def check_up(cfg: UpConfig) -> None:
-    """The checks the children make on their settings (topology, scenario, rate), made on
+    """The checks the children make on their settings (scenario, rate, topology), made on
     ``cfg`` before any child starts; ConfigError naming the ``kv2x up`` flag."""
-    from agent.node import _topology
+    from agent.node import check_topology
     from runtime.design_check import scenario_loads
-    from simulator_bridge.plant_node import _rate_needs_realtime
+    from simulator_bridge.plant_node import check_rate
 
     configs = child_configs(cfg, "tcp/127.0.0.1:1", Path(cfg.out))
-    plant = configs["plant"]
-    agent = configs.get("agent-0")
-    checks: list[tuple[str, Callable[[], None]]] = [
-        ("", lambda: scenario_loads(plant)),  # type: ignore[arg-type]
-        ("", lambda: _rate_needs_realtime(plant)),  # type: ignore[arg-type]
-        ("", lambda: _topology(agent)),  # type: ignore[arg-type]
+    checks: list[tuple[Callable[[Any], None], BaseModel]] = [
+        (scenario_loads, configs["plant"]), (check_rate, configs["plant"]),
+        (check_topology, configs["agent-0"]),
     ]
-    for prefix, check in checks:
+    for check, child in checks:
         try:
-            check()
+            check(child)
         except SettingError as exc:
-            flag = f"--{prefix}{exc.setting.replace('_', '-')}"
-            value = getattr(plant if exc.setting != "topology" else agent, exc.setting, None)
+            value = getattr(child, exc.setting, None)
+            flag = f"--{exc.setting.replace('_', '-')}"
             raise ConfigError(exc.setting, f"flag {flag}={value!r}", str(exc)) from None
 
 

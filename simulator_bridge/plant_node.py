@@ -521,7 +521,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_config_arguments(p, PlantConfig)  # the flags are PlantConfig's fields
 
 
-def _rate_needs_realtime(cfg: PlantConfig) -> None:
+def check_rate(cfg: PlantConfig) -> None:
+    """Config check: a ``rate_hz`` only with ``clock = realtime``; SettingError."""
     if cfg.rate_hz and cfg.clock != "realtime":
         raise SettingError("rate_hz", f"a rate needs clock 'realtime', not {cfg.clock!r}")
 
@@ -534,7 +535,7 @@ def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> PlantCon
 
     return load_config(
         PlantConfig, cli=args, env=env,
-        checks=(zenoh_config_loads, _rate_needs_realtime, scenario_loads),
+        checks=(zenoh_config_loads, check_rate, scenario_loads),
     )
 
 
