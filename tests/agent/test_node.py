@@ -16,9 +16,9 @@ import pytest
 
 import wire
 from agent.node import AgentRun
-from runtime.process_config import AgentConfig
 from core.design import design
 from core.scenario import PAPER
+from runtime.process_config import AgentConfig
 from tests.helpers import pid_alive
 
 NET = "kvtest"

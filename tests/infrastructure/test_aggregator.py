@@ -17,9 +17,9 @@ import pytest
 
 import wire
 from agent.node import AgentRun
-from runtime.process_config import AgentConfig
 from core.topology import ALL_TO_ALL, local_order_parameter, mean_field_from_sums
 from infrastructure.aggregator import AggregatorCore, main
+from runtime.process_config import AgentConfig
 from tests.helpers import pid_alive
 
 NET = "kvagg"
