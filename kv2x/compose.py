@@ -97,8 +97,9 @@ def compose_document(cfg: UpConfig | None = None) -> dict[str, Any]:
         cfg = UpConfig.from_flat(trajectories=False, startup_timeout_s=120.0)
     children = child_configs(cfg, f"tcp/{ROUTER_HOST}:{PORT}", Path("/data"))
     services: dict[str, Any] = {}
-    router = RouterConfig(zenoh_config=Path(ROUTER_CONF), listen=(f"tcp/0.0.0.0:{PORT}",),
-                          insecure=True)
+    router = RouterConfig.model_validate(
+        {"zenoh_config": ROUTER_CONF, "listen": (f"tcp/0.0.0.0:{PORT}",), "insecure": True}
+    )
     base = {"image": "kv2x:latest", "networks": ["kv2x"], "init": True}
     services["router"] = {
         **base,
@@ -140,7 +141,7 @@ def compose_document(cfg: UpConfig | None = None) -> dict[str, Any]:
 
 def render_compose(cfg: UpConfig | None = None) -> str:
     """The text of ``deploy/compose.yaml``: the header comment and the YAML document."""
-    import yaml  # type: ignore[import-untyped]
+    import yaml
 
     class _Plain(yaml.SafeDumper):
         def ignore_aliases(self, data: Any) -> bool:

@@ -176,35 +176,37 @@ def child_configs(
         period_ms = 1000.0 / (plant["rate_hz"] or 10.0)
         agent["barrier_ms"] = min(agent["barrier_ms"], 0.5 * period_ms)
         aggregator["deadline_ms"] = min(aggregator["deadline_ms"], period_ms / 3.0)
-    common = {"connect": (endpoint,), "network": cfg.network, "scenario": cfg.scenario}
+    common: dict[str, Any] = {
+        "connect": (endpoint,), "network": cfg.network, "scenario": cfg.scenario,
+    }
     router_conf = identity("router")
     out_cfgs: dict[str, ProcessConfig | RouterConfig] = {
-        "router": RouterConfig(
-            listen=(endpoint,), zenoh_config=router_conf, insecure=router_conf is None,
-            log_level="WARNING",
-        ),
+        "router": RouterConfig.model_validate({
+            "listen": (endpoint,), "zenoh_config": router_conf,
+            "insecure": router_conf is None, "log_level": "WARNING",
+        }),
     }
     if cfg.spat:
-        out_cfgs["spat"] = SpatConfig(
-            **cfg.settings("spat"), **common, clock="sim", report=out / "spat.json",
-            zenoh_config=identity("spat"),
-        )
+        out_cfgs["spat"] = SpatConfig.model_validate({
+            **cfg.settings("spat"), **common, "clock": "sim", "report": out / "spat.json",
+            "zenoh_config": identity("spat"),
+        })
     if agent["topology"] == "aggregate":  # the aggregator runs as the roadside unit (rsu)
-        out_cfgs["aggregator"] = AggregatorConfig(
-            **aggregator, **common, report=out / "aggregator.json",
-            zenoh_config=identity("rsu"),
-        )
+        out_cfgs["aggregator"] = AggregatorConfig.model_validate({
+            **aggregator, **common, "report": out / "aggregator.json",
+            "zenoh_config": identity("rsu"),
+        })
     for i in range(cfg.vehicles):
-        out_cfgs[f"agent-{i}"] = AgentConfig(
-            **{**agent, "seed": agent["seed"] + i}, **common, vehicle=str(i),
-            aggregator_id=aggregator["node_id"], report=out / "agents" / f"{i}.json",
-            zenoh_config=identity(f"vehicle-{i}"),
-        )
-    out_cfgs["plant"] = PlantConfig(
-        **plant, **common, vehicles=cfg.vehicles, summary=out / "plant.json",
-        trajectories=out / "trajectories.npz" if cfg.trajectories else None,
-        wait_spat=cfg.spat, zenoh_config=identity("plant"),
-    )
+        out_cfgs[f"agent-{i}"] = AgentConfig.model_validate({
+            **agent, **common, "seed": agent["seed"] + i, "vehicle": str(i),
+            "aggregator_id": aggregator["node_id"], "report": out / "agents" / f"{i}.json",
+            "zenoh_config": identity(f"vehicle-{i}"),
+        })
+    out_cfgs["plant"] = PlantConfig.model_validate({
+        **plant, **common, "vehicles": cfg.vehicles, "summary": out / "plant.json",
+        "trajectories": out / "trajectories.npz" if cfg.trajectories else None,
+        "wait_spat": cfg.spat, "zenoh_config": identity("plant"),
+    })
     return out_cfgs
 
 

@@ -65,7 +65,7 @@ def settings_model(name: str, child: Child) -> type[BaseModel]:
         n: (info.annotation, info)
         for n, info in child.model.model_fields.items() if n not in child.wired
     }
-    return create_model(  # type: ignore[call-overload,no-any-return]
+    return create_model(
         f"{child.model.__name__.removesuffix('Config')}Settings",
         __config__=child.model.model_config,
         __doc__=f"The settings of {child.model.__name__} that kv2x up passes to its {name}.",
@@ -146,13 +146,13 @@ def _dest(child: str, name: str) -> str:
 
 _FLAT: dict[str, tuple[str, str]] = {}
 """Flat dest name -> (child, field)."""
-for _child, _model in SETTINGS.items():
+for _part, _model in SETTINGS.items():
     for _name in _model.model_fields:
-        _key = _dest(_child, _name)
+        _key = _dest(_part, _name)
         if _key in _FLAT or _key in _OWN:
-            raise RuntimeError(f"kv2x up: flag {_key!r} of {_child} is not unique; give the "
+            raise RuntimeError(f"kv2x up: flag {_key!r} of {_part} is not unique; give the "
                                "child a prefix in CHILDREN")
-        _FLAT[_key] = (_child, _name)
+        _FLAT[_key] = (_part, _name)
 
 
 def _nest(values: Mapping[str, Any]) -> dict[str, Any]:
@@ -171,7 +171,7 @@ def _nest(values: Mapping[str, Any]) -> dict[str, Any]:
 def add_up_arguments(p: argparse.ArgumentParser) -> None:
     """The flags of ``kv2x up``: :class:`UpConfig`'s own fields, then each child's settings
     (with its prefix), all generated from the models."""
-    own = create_model(  # the own fields only, to generate their flags
+    own = create_model(  # type: ignore[call-overload]  # the own fields, for their flags
         "UpOwn", __config__=UpConfig.model_config,
         **{n: (UpConfig.model_fields[n].annotation, UpConfig.model_fields[n]) for n in _OWN},
     )
@@ -196,8 +196,8 @@ def up_config(args: argparse.Namespace) -> UpConfig:
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = [str(x) for x in err["loc"]]
-        child = {"spat_settings": "spat"}.get(loc[0], loc[0])
-        key = _dest(child, loc[1]) if child in CHILDREN and len(loc) > 1 else loc[0]
+        part = {"spat_settings": "spat"}.get(loc[0], loc[0])
+        key = _dest(part, loc[1]) if part in CHILDREN and len(loc) > 1 else loc[0]
         msg = str(err["msg"]).removeprefix("Value error, ")
         if key not in raw:
             raise ConfigError(key, "default", msg) from None

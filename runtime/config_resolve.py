@@ -160,7 +160,7 @@ def _from_text(model: type[BaseModel], name: str, raw: Any, source: str) -> Any:
     if lax or not isinstance(raw, str):
         return raw
     try:
-        return _text_adapter(info.annotation).validate_python(raw)
+        return _text_adapter(info.annotation).validate_python(raw)  # type: ignore[arg-type]
     except ValidationError as exc:
         msg = str(exc.errors()[0]["msg"]).removeprefix("Value error, ")
         raise ConfigError(name, source, f"{msg} (got {raw!r})") from None

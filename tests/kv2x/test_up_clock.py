@@ -21,9 +21,9 @@ N_AGENTS = 12
     ("argv", "plant_needle", "up_needle"),
     [
         (["--clock", "realtime", "--rate-hz", "-1"], "greater than or equal to 0",
-         "(flag --rate-hz=-1.0)"),
+         "(flag --rate-hz='-1')"),
         (["--clock", "realtime", "--rate-hz", "5000"], "less than or equal to 1000",
-         "(flag --rate-hz=5000.0)"),
+         "(flag --rate-hz='5000')"),
         (["--rate-hz", "10"], "needs clock 'realtime'", "(flag --rate-hz=10.0)"),
     ],
 )
