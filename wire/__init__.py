@@ -21,15 +21,15 @@ Key expression                                     Kind       Payload model     
 ``kv2x/<network>/cmd/<vehicle>``                   cmd        ``CmdMsg``        agent->plant   S V
 ``kv2x/<network>/spat/<intersection>``             spat       ``SpatWireMsg``   SPaT->all      I
 ``kv2x/<network>/aggregate/<intersection>``        aggregate  ``AggregateMsg``  roadside->all  I
-``kv2x/<network>/design``                          design     (design owner)    queryable      --
+``kv2x/<network>/design``                          design     ``DesignMsg``     plant (query)  --
 ``kv2x/<network>/alive/<role>/<id>``               alive      none (token)      liveliness     --
 =================================================  =========  ================  =============  =====
 
 Bound: S = ``sender_id`` must equal the vehicle id of the key; V = ``vehicle_id`` must equal it;
 I = ``intersection_id`` must equal the intersection of the key. A mismatch is
 :attr:`DropReason.SPOOFED`. The registry (:data:`REGISTRY`) is complete at import: every model
-above is bound when ``wire`` is imported; the design key has no model yet (its payloads decode
-as UNKNOWN_KEY until one is bound with :func:`register`).
+above is bound when ``wire`` is imported, the design key's :class:`DesignMsg` (the plant's
+scenario and its hash) included.
 
 The intersection level of phase keys lets a topology become a subscription:
 ``kv2x/<net>/phase/I11/*`` (corridor/local: peers approaching I11), ``kv2x/<net>/phase/**``
@@ -48,6 +48,7 @@ Units are in the field names (``_m``, ``_mps``, ``_mps2``, ``_mps3``, ``_s``, ``
 
 from wire.aggregate_msg import AggregateMsg
 from wire.codec import REGISTRY, KeyBinding, Registry, decode, encode, key_for, register
+from wire.design import MAX_DESIGN_BYTES, DesignMsg
 from wire.errors import DropReason, WireError
 from wire.header import Message, MessageHeader
 from wire.keys import (
@@ -100,6 +101,7 @@ __all__ = [
     "MAX_ABS_OMEGA_RAD_S",
     "MAX_ABS_S_M",
     "MAX_ACTIVE_IDS",
+    "MAX_DESIGN_BYTES",
     "MAX_GAP_M",
     "MAX_ID_LEN",
     "MAX_INT64",
@@ -112,6 +114,7 @@ __all__ = [
     "TWO_PI",
     "AggregateMsg",
     "CmdMsg",
+    "DesignMsg",
     "DropReason",
     "Id",
     "InvalidIdError",

@@ -16,9 +16,10 @@ import numpy as np
 import pytest
 
 import wire
-from agent.node import AgentOptions, AgentRun
+from agent.node import AgentRun
 from core.topology import ALL_TO_ALL, local_order_parameter, mean_field_from_sums
 from infrastructure.aggregator import AggregatorCore, main
+from runtime.process_config import AgentConfig
 from tests.conftest import pid_alive
 
 NET = "kvagg"
@@ -112,7 +113,7 @@ def test_hostile_aggregates_are_counted_and_dropped() -> None:
 
 
 def _agent_with(topology: str) -> AgentRun:
-    return AgentRun(AgentOptions(vehicle_id="0", connect=(), topology=topology))
+    return AgentRun(AgentConfig(vehicle="0", connect=("tcp/127.0.0.1:7447",), topology=topology))
 
 
 def test_agent_mean_field_from_aggregates_equals_all_to_all() -> None:
@@ -152,13 +153,13 @@ def test_agent_mean_field_from_aggregates_equals_all_to_all() -> None:
         [(wire.aggregate_key(NET, m.intersection_id), wire.encode(m)) for m in aggs]
         + [(wire.aggregate_key(NET, foreign.intersection_id), wire.encode(foreign))], 0
     )
-    assert a_agg.foreign_aggregates == 1
+    assert a_agg.agg.foreign == 1
     assert a_agg.barrier_missing(st) == [f"phase/{inter} (1 of 2)"]
     a_agg.take_phases(items[:1], 0)
     assert a_agg.barrier_complete(st)
     cmd_all = a_all.finish_step(st)
     cmd_agg = a_agg.finish_step(st)
-    assert a_agg.aggregate_misses == 0 and a_agg.step_errors == 0
+    assert a_agg.agg.misses == 0 and a_agg.step_errors == 0
     assert a_agg.r_sum == pytest.approx(a_all.r_sum, abs=1e-12)
     assert cmd_agg.jerk_mps3 == pytest.approx(cmd_all.jerk_mps3, abs=1e-9)
     # no aggregate for the next step: coupling off (open loop), counted
@@ -166,7 +167,7 @@ def test_agent_mean_field_from_aggregates_equals_all_to_all() -> None:
                                 "entered_network": False, "entered_segment": False})
     a_agg.begin_step(st1)
     a_agg.finish_step(st1)
-    assert a_agg.aggregate_misses == 1
+    assert a_agg.agg.misses == 1
 
 
 def test_local_subscriptions_depend_on_the_road_graph_only() -> None:
