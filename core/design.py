@@ -19,8 +19,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from core.network import Axis, MovementKind, Network, build_grid
+from core.operating_point import (
+    OperatingPoint,
+    OperatingPointError,
+    candidate_wavelengths,
+    choose_operating_point,
+)
 from core.phase import TWO_PI, wrap_2pi, wrap_pi
-from core.scenario import Scenario
+from core.scenario import DesignSpec, Scenario
 
 
 class DesignError(ValueError):
@@ -65,6 +71,7 @@ class Design:
     max_segment_demand_veh_h: float
     coupling_rad_s: float  # resolved K (omega_n when the scenario leaves it null)
     reset_epsilon_rad: float
+    target_gap_s: float | None = None  # G when lambda and v_d were chosen for it
 
     @property
     def max_servicing_residual_rad(self) -> float:
@@ -196,11 +203,8 @@ def max_segment_demand(net: Network, rate_veh_h: float, right_share: float) -> n
     return total
 
 
-def design(scenario: Scenario) -> Design:
-    """Build, design and validate the scenario's network; raise :class:`DesignError` if unsafe."""
-    d = scenario.design
-    net = build_grid(scenario.grid)
-    lam, v = d.wavelength_m, d.speed_mps
+def _offsets(net: Network, d: DesignSpec, lam: float) -> tuple[np.ndarray, list[Residual]]:
+    """The scenario's offsets (fixed per axis, or solved on a spanning tree) and residuals."""
     cons = constraints(net, lam)
     if d.horizontal_offset_rad is not None and d.vertical_offset_rad is not None:
         offsets = np.where(
@@ -210,7 +214,65 @@ def design(scenario: Scenario) -> Design:
     else:
         anchor = d.horizontal_offset_rad if d.horizontal_offset_rad is not None else 0.0
         offsets = solve_offsets(net, cons, anchor)
-    res = residuals(net, cons, offsets, lam)
+    return offsets, residuals(net, cons, offsets, lam)
+
+
+def mapping_origin_spacing_m(net: Network) -> float:
+    """Distance between consecutive mapping origins along a road (segment + box) [m]: every
+    admissible wavelength divides it (continuity with whole waves per segment)."""
+    for m in net.movements:
+        if m.kind == MovementKind.STRAIGHT:
+            return float(net.segments[m.to_segment].length_m + m.length_m)
+    return float(max(s.length_m for s in net.segments))
+
+
+def operating_point(scenario: Scenario, net: Network | None = None) -> OperatingPoint:
+    """Choose ``lambda`` and ``v_d`` for ``scenario.design.target_gap_s`` (Section III search
+    over the wavelengths ``spacing/n`` that satisfy servicing and continuity)."""
+    d = scenario.design
+    if d.target_gap_s is None:
+        raise DesignError("design.target_gap_s is null: the scenario fixes lambda and v_d")
+    net = net if net is not None else build_grid(scenario.grid)
+    seg_flow = max_segment_demand(net, scenario.demand.rate_veh_h, scenario.demand.right_turn_share)
+    lams = candidate_wavelengths(
+        mapping_origin_spacing_m(net), 2.0 * d.safety_distance_m, 1000.0
+    )
+
+    def admissible(lam: float) -> bool:
+        _, res = _offsets(net, d, lam)
+        return all(abs(r.residual_rad) <= d.tolerance_rad for r in res)
+
+    try:
+        return choose_operating_point(
+            lams,
+            safety_distance_m=d.safety_distance_m,
+            speed_limit_mps=scenario.speed_limit_mps,
+            target_gap_s=d.target_gap_s,
+            demand_veh_h=float(seg_flow.max()),
+            capacity_margin=d.capacity_margin,
+            admissible=admissible,
+        )
+    except OperatingPointError as err:
+        raise DesignError(f"design.target_gap_s = {d.target_gap_s}: {err}") from None
+
+
+def design(scenario: Scenario) -> Design:
+    """Build, design and validate the scenario's network; raise :class:`DesignError` if unsafe.
+
+    With ``design.target_gap_s`` set, ``lambda`` and ``v_d`` come from :func:`operating_point`
+    instead of ``design.wavelength_m`` / ``design.speed_mps``.
+    """
+    d = scenario.design
+    net = build_grid(scenario.grid)
+    lam, v = d.wavelength_m, d.speed_mps
+    if d.target_gap_s is not None:
+        op = operating_point(scenario, net)
+        lam, v = op.wavelength_m, op.speed_mps
+    if v > scenario.speed_limit_mps + 1e-9:
+        raise DesignError(
+            f"design speed v_d = {v} m/s must be <= speed_limit_mps = {scenario.speed_limit_mps}"
+        )
+    offsets, res = _offsets(net, d, lam)
     bad = [r for r in res if abs(r.residual_rad) > d.tolerance_rad]
     if bad:
         worst = max(bad, key=lambda r: abs(r.residual_rad))
@@ -261,6 +323,7 @@ def design(scenario: Scenario) -> Design:
         max_segment_demand_veh_h=max_flow,
         coupling_rad_s=d.coupling_rad_s if d.coupling_rad_s is not None else TWO_PI * v / lam,
         reset_epsilon_rad=d.reset_epsilon_rad,
+        target_gap_s=d.target_gap_s,
     )
 
 
@@ -283,6 +346,7 @@ def design_report(dsg: Design) -> dict[str, object]:
         "max_continuity_residual_rad": dsg.max_continuity_residual_rad,
         "capacity_veh_h": dsg.capacity_veh_h,
         "safety_gap_s": dsg.safety_gap_s,
+        "target_gap_s": dsg.target_gap_s,
         "max_segment_demand_veh_h": dsg.max_segment_demand_veh_h,
         "residuals": [r.__dict__ for r in dsg.residuals],
     }

@@ -94,6 +94,27 @@ class DesignSpec(_Frozen):
     tolerance_rad: float = Field(
         default=1e-9, gt=0, le=1.0, description="Constraint residual tolerance"
     )
+    target_gap_s: float | None = Field(
+        default=None,
+        gt=0,
+        le=10,
+        description=(
+            "Designed safety gap G [s]; null = use wavelength_m and speed_mps as given. When set, "
+            "the design chooses lambda and v_d: the fastest v_d <= speed_limit_mps with "
+            "(lambda/2 - S)/v_d >= G and 3600 v_d/lambda >= capacity_margin x the busiest "
+            "segment's demand, over the wavelengths that satisfy the servicing/continuity "
+            "constraints (infrastructure.operating_point)"
+        ),
+    )
+    capacity_margin: float = Field(
+        default=1.1,
+        ge=1.0,
+        le=5.0,
+        description=(
+            "Required ratio capacity / busiest segment demand when target_gap_s chooses the "
+            "operating point (1.1 = 10 % reserve for Poisson bunching)"
+        ),
+    )
 
 
 class VehicleSpec(_Frozen):
@@ -177,6 +198,15 @@ class Scenario(_Frozen):
 
     schema_version: Literal[1] = 1
     name: str = Field(default="paper", min_length=1, max_length=100)
+    speed_limit_mps: float = Field(
+        default=13.89,
+        gt=0,
+        le=40,
+        description=(
+            "Road speed limit [m/s] (13.89 = 50 km/h): the free-flow reference of the delay "
+            "metric, the human drivers' desired speed and the tracker's v_max"
+        ),
+    )
     grid: GridSpec = GridSpec()
     design: DesignSpec = DesignSpec()
     vehicle: VehicleSpec = VehicleSpec()
@@ -186,10 +216,39 @@ class Scenario(_Frozen):
     tracker: TrackerParams = TrackerParams()
     baseline: BaselineSpec = BaselineSpec()
 
+    @model_validator(mode="after")
+    def _design_speed(self) -> Scenario:
+        if self.design.speed_mps > self.speed_limit_mps:
+            raise ValueError(
+                f"design.speed_mps={self.design.speed_mps} must be <= "
+                f"speed_limit_mps={self.speed_limit_mps}"
+            )
+        return self
+
 
 #: The paper's scenario: 3x3 grid, 24 one-way segments, lambda = 20 m, offsets 0 / pi,
-#: 750 veh/h per entry, 20 % right turns, 600 s.
+#: 750 veh/h per entry, 20 % right turns, 600 s. Its design gap is small:
+#: g = (lambda/2 - S)/v_d = (10 - 6)/10 = 0.4 s (2 m bumper to bumper in a crossing).
 PAPER = Scenario()
+
+#: The same network and demand designed for a safety gap G = 1.0 s (a post-encroachment time
+#: under about 1 s is a serious conflict in practice): lambda and v_d are chosen by
+#: :func:`infrastructure.operating_point.choose_operating_point`.
+PAPER_SAFE = Scenario(name="paper-safe", design=DesignSpec(target_gap_s=1.0))
+
+#: Presets accepted wherever a scenario is named (``--scenario``).
+PRESETS: dict[str, Scenario] = {"paper": PAPER, "paper-safe": PAPER_SAFE}
+
+
+def with_target_gap(
+    scenario: Scenario, target_gap_s: float, capacity_margin: float | None = None
+) -> Scenario:
+    """``scenario`` with ``design.target_gap_s`` (and optionally the margin) set, validated."""
+    data = scenario.model_dump()
+    data["design"]["target_gap_s"] = target_gap_s
+    if capacity_margin is not None:
+        data["design"]["capacity_margin"] = capacity_margin
+    return scenario_from_mapping(data, "--target-gap-s")
 
 
 def _format_validation_error(err: ValidationError, source: str) -> str:
@@ -214,12 +273,14 @@ def scenario_from_mapping(data: dict[str, Any], source: str = "<mapping>") -> Sc
 
 
 def load_scenario(name_or_path: str) -> Scenario:
-    """Load ``paper`` (the preset) or a ``.toml`` / ``.json`` scenario file."""
-    if name_or_path == "paper":
-        return PAPER
+    """Load a preset (``paper``, ``paper-safe``) or a ``.toml`` / ``.json`` scenario file."""
+    if name_or_path in PRESETS:
+        return PRESETS[name_or_path]
     path = Path(name_or_path)
     if not path.is_file():
-        raise ScenarioError(f"scenario file not found: {name_or_path!r} (or use 'paper')")
+        raise ScenarioError(
+            f"scenario file not found: {name_or_path!r} (or use a preset: {', '.join(PRESETS)})"
+        )
     text = path.read_text(encoding="utf-8")
     try:
         if path.suffix.lower() == ".toml":

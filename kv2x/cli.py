@@ -14,15 +14,26 @@ from collections.abc import Callable, Sequence
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
-    from core.design import DesignError, design, design_report
-    from core.scenario import ScenarioError, load_scenario
+    from core.design import DesignError, design, design_report, operating_point
+    from core.scenario import ScenarioError, load_scenario, with_target_gap
 
     try:
-        dsg = design(load_scenario(args.scenario))
+        scenario = load_scenario(args.scenario)
+        if args.target_gap_s is not None:
+            scenario = with_target_gap(scenario, args.target_gap_s, args.capacity_margin)
+        dsg = design(scenario)
+        op = operating_point(scenario) if scenario.design.target_gap_s is not None else None
     except (ScenarioError, DesignError, ValueError) as err:
         print(f"kv2x design: {err}", file=sys.stderr)
         return 2
     report = design_report(dsg)
+    if op is not None:
+        report["operating_point"] = {
+            "target_gap_s": op.target_gap_s,
+            "capacity_margin": op.capacity_margin,
+            "busiest_segment_demand_veh_h": op.demand_veh_h,
+            "candidates": [c.__dict__ for c in op.candidates],
+        }
     if args.json:
         json.dump(report, sys.stdout, indent=2)
         sys.stdout.write("\n")
@@ -49,6 +60,22 @@ def _cmd_design(args: argparse.Namespace) -> int:
         f"(max expected segment demand {dsg.max_segment_demand_veh_h:.0f} veh/h)"
     )
     print(f"safety gap g           {dsg.safety_gap_s:.3f} s")
+    if op is not None:
+        print(
+            f"operating point for G = {op.target_gap_s:g} s, capacity >= {op.capacity_margin:g} x "
+            f"{op.demand_veh_h:.0f} veh/h, v_d <= speed limit {scenario.speed_limit_mps:g} m/s:"
+        )
+        for c in op.candidates:
+            mark = "*" if c.wavelength_m == dsg.wavelength_m else " "
+            print(
+                f" {mark} lambda {c.wavelength_m:7.3f} m  v_d {c.speed_mps:6.2f} m/s  "
+                f"q {c.capacity_veh_h:6.0f} veh/h  g {c.gap_s:5.2f} s  {c.reason}"
+            )
+    elif dsg.safety_gap_s < 1.0:
+        print(
+            f"note: g = {dsg.safety_gap_s:.2f} s is below the ~1 s post-encroachment time that "
+            "practice treats as a serious conflict; try --target-gap-s 1.0 (preset paper-safe)"
+        )
     return 0
 
 
@@ -61,8 +88,21 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("design", help="design and validate a network (offsets, capacity, gap)")
-    p.add_argument("--scenario", default="paper", help="'paper' or a .toml/.json scenario file")
+    p.add_argument("--scenario", default="paper", help="'paper', 'paper-safe' or a .toml/.json scenario file")
     p.add_argument("--json", action="store_true", help="print the design as JSON")
+    p.add_argument(
+        "--target-gap-s",
+        type=float,
+        default=None,
+        metavar="G",
+        help="choose lambda and v_d for a safety gap >= G [s] (overrides design.target_gap_s)",
+    )
+    p.add_argument(
+        "--capacity-margin",
+        type=float,
+        default=None,
+        help="required capacity / busiest segment demand with --target-gap-s (default: scenario)",
+    )
     p.set_defaults(func=_cmd_design)
 
     p = sub.add_parser("router", help="the roadside Zenoh router", add_help=False)

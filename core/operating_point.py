@@ -1,0 +1,136 @@
+"""Designed operating point (paper Section III): choose ``lambda`` and ``v_d`` for a target gap.
+
+The paper's trade-off between speed, wavelength, flow and gap is two closed forms:
+
+* capacity of one road ``q = 3600 v_d / lambda`` [veh/h] (one vehicle per wave),
+* safety gap at a crossing ``g = (lambda/2 - S) / v_d`` [s] (half a wave per approach, less the
+  occupied portion ``S``).
+
+:func:`choose_operating_point` searches the wavelengths the network admits (those for which the
+servicing and continuity constraints hold; for the paper grid with 0/pi offsets the 100 m between
+mapping origins must be a multiple of ``lambda``, i.e. ``lambda = 100/n``) and picks, among the
+pairs with ``g >= G`` and ``q >= margin x`` the busiest segment's expected demand, the fastest
+``v_d <= speed limit``; for a wavelength the fastest admissible speed is
+``min(speed limit, (lambda/2 - S)/G)``. Ties in ``v_d`` go to the smaller wavelength (the larger
+capacity). No admissible pair raises :class:`OperatingPointError` with the numbers.
+Pure functions, no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+
+class OperatingPointError(ValueError):
+    """No wavelength / speed pair meets the target gap and the demand."""
+
+
+def capacity_veh_h(speed_mps: float, wavelength_m: float) -> float:
+    """Capacity of one road, one vehicle per wave: ``q = 3600 v_d / lambda`` [veh/h]."""
+    return 3600.0 * speed_mps / wavelength_m
+
+
+def safety_gap_s(wavelength_m: float, safety_distance_m: float, speed_mps: float) -> float:
+    """Design gap at a crossing ``g = (lambda/2 - S) / v_d`` [s]."""
+    return (wavelength_m / 2.0 - safety_distance_m) / speed_mps
+
+
+def max_speed_for_gap(wavelength_m: float, safety_distance_m: float, gap_s: float) -> float:
+    """Largest ``v_d`` with ``g >= gap_s``: ``(lambda/2 - S) / G`` [m/s] (<= 0: none)."""
+    return (wavelength_m / 2.0 - safety_distance_m) / gap_s
+
+
+def candidate_wavelengths(
+    base_length_m: float, min_m: float, max_m: float, *, max_divisor: int = 200
+) -> list[float]:
+    """Wavelengths ``base/n`` (n = 1, 2, ...) inside ``[min_m, max_m]``, longest first."""
+    out = []
+    for n in range(1, max_divisor + 1):
+        lam = base_length_m / n
+        if lam < min_m - 1e-12:
+            break
+        if lam <= max_m + 1e-12:
+            out.append(lam)
+    return out
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One wavelength of the search with its fastest admissible speed and why it was kept/left."""
+
+    wavelength_m: float
+    speed_mps: float
+    capacity_veh_h: float
+    gap_s: float
+    ok: bool
+    reason: str
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """The chosen design and the table of every wavelength considered."""
+
+    wavelength_m: float
+    speed_mps: float
+    capacity_veh_h: float
+    gap_s: float
+    target_gap_s: float
+    demand_veh_h: float
+    capacity_margin: float
+    candidates: tuple[Candidate, ...]
+
+
+def choose_operating_point(
+    wavelengths_m: Sequence[float],
+    *,
+    safety_distance_m: float,
+    speed_limit_mps: float,
+    target_gap_s: float,
+    demand_veh_h: float,
+    capacity_margin: float,
+    admissible: Callable[[float], bool] | None = None,
+) -> OperatingPoint:
+    """The fastest ``v_d <= speed_limit_mps`` over ``wavelengths_m`` with ``g >= target_gap_s``
+    and ``q >= capacity_margin * demand_veh_h``; ``admissible(lambda)`` filters wavelengths that
+    break a network constraint. Raises :class:`OperatingPointError` listing every candidate."""
+    if target_gap_s <= 0:
+        raise OperatingPointError(f"target gap G must be > 0 s, got {target_gap_s}")
+    need = capacity_margin * demand_veh_h
+    cands: list[Candidate] = []
+    for lam in wavelengths_m:
+        v = min(speed_limit_mps, max_speed_for_gap(lam, safety_distance_m, target_gap_s))
+        if v <= 0:
+            cands.append(Candidate(lam, 0.0, 0.0, -math.inf, False, "lambda/2 <= S"))
+            continue
+        q, g = capacity_veh_h(v, lam), safety_gap_s(lam, safety_distance_m, v)
+        if admissible is not None and not admissible(lam):
+            cands.append(Candidate(lam, v, q, g, False, "breaks servicing/continuity"))
+        elif q < need - 1e-9:
+            cands.append(Candidate(lam, v, q, g, False, f"capacity {q:.0f} < {need:.0f} veh/h"))
+        else:
+            cands.append(Candidate(lam, v, q, g, True, "ok"))
+    ok = [c for c in cands if c.ok]
+    if not ok:
+        rows = "; ".join(
+            f"lambda={c.wavelength_m:.3g} m: v_d={c.speed_mps:.2f} m/s, q={c.capacity_veh_h:.0f}"
+            f" veh/h, g={c.gap_s:.2f} s ({c.reason})"
+            for c in cands[:8]
+        )
+        raise OperatingPointError(
+            f"no operating point with gap >= {target_gap_s} s and capacity >= {capacity_margin} x "
+            f"{demand_veh_h:.0f} = {need:.0f} veh/h at speed limit {speed_limit_mps} m/s and "
+            f"S = {safety_distance_m} m; candidates: {rows or 'none'}"
+        )
+    best = max(ok, key=lambda c: (round(c.speed_mps, 9), -c.wavelength_m))
+    return OperatingPoint(
+        wavelength_m=best.wavelength_m,
+        speed_mps=best.speed_mps,
+        capacity_veh_h=best.capacity_veh_h,
+        gap_s=best.gap_s,
+        target_gap_s=target_gap_s,
+        demand_veh_h=demand_veh_h,
+        capacity_margin=capacity_margin,
+        candidates=tuple(cands),
+    )
