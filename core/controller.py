@@ -49,11 +49,19 @@ class CoordinationParams:
     #: uses the beacon, not the phase, so a larger margin changes no schedule, only how fast the
     #: reset phase locks.
     reset_epsilon_rad: float = ph.RESET_EPSILON_RAD
+    #: Slot check before the stop line (:func:`slot_miss_mask`): a vehicle whose plan misses its
+    #: slot by more than these tolerances while it can still stop is held for the next wave.
+    slot_check: bool = True
+    slot_tolerance_s: float = 0.1
+    slot_tolerance_mps: float = 0.5
 
     @classmethod
     def from_design(cls, dsg: Design, dt_s: float) -> CoordinationParams:
         """The coordination parameters of a validated network design."""
-        return cls(dsg.wavelength_m, dsg.speed_mps, dsg.coupling_rad_s, dt_s, dsg.reset_epsilon_rad)
+        return cls(
+            dsg.wavelength_m, dsg.speed_mps, dsg.coupling_rad_s, dt_s, dsg.reset_epsilon_rad,
+            slot_tolerance_s=dt_s,
+        )
 
     @property
     def omega_rad_s(self) -> float:
@@ -73,6 +81,37 @@ class ControlOutput:
     psi_rad: FloatArray  # mean phase each vehicle used, (-pi, pi]
     reset: NDArray[np.bool_]
     solve_time_s: FloatArray
+    #: Vehicles held this tick for a later wave (phase pushed back by 2 pi), see slot_miss_mask.
+    slot_miss: NDArray[np.bool_] | None = None
+
+
+def slot_miss_mask(
+    state: FloatArray,
+    time_to_go_s: FloatArray,
+    path: IntArray,
+    terminal_error: FloatArray,
+    *,
+    speed_mps: float,
+    horizon_s: float,
+    tolerance_s: float,
+    tolerance_mps: float,
+    brake_mps2: float,
+) -> NDArray[np.bool_]:
+    """Vehicles whose plan cannot reach the slot and that can still stop before the stop line.
+
+    A plan misses its slot when the tracker had to relax the terminal condition (path RELAXED,
+    only possible with ``T <= horizon``) and the planned arrival is off by more than
+    ``tolerance_s`` of travel at ``v_d`` (``|s(T)| > v_d tolerance_s``) or ``tolerance_mps`` of
+    speed. It can still be held if it is before the stop line and its braking distance at
+    ``brake_mps2`` ends there: ``s + v^2 / (2 b) < 0``. Past that point it is committed.
+    """
+    s, v = state[:, 0], state[:, 1]
+    err = np.nan_to_num(terminal_error, nan=0.0)
+    off = (path == int(TrackerPath.RELAXED)) & (
+        (np.abs(err[:, 0]) > speed_mps * tolerance_s) | (np.abs(err[:, 1]) > tolerance_mps)
+    )
+    can_stop = (s < 0.0) & (s + v * v / (2.0 * brake_mps2) < 0.0)
+    return off & can_stop & (time_to_go_s <= horizon_s + 1e-9)
 
 
 class KuramotoController:
@@ -197,6 +236,21 @@ class KuramotoController:
             self._plan[i] = traj
         # 7. Kuramoto update.
         theta = co.theta_rad
+        miss = np.zeros(n, dtype=bool)
+        if p.slot_check:
+            # Slot check before the stop line: a vehicle that cannot make its slot waits for the
+            # next wave (its phase one cycle back); the tracker replans towards it next tick.
+            miss = slot_miss_mask(
+                state, t_go, res.path, res.terminal_error,
+                speed_mps=p.speed_mps,
+                horizon_s=self.tracker_params.horizon_s,
+                tolerance_s=p.slot_tolerance_s,
+                tolerance_mps=p.slot_tolerance_mps,
+                brake_mps2=-self.tracker_params.a_min_mps2,
+            )
+            if miss.any():
+                theta = theta.copy()
+                theta[miss] -= ph.TWO_PI
         for i, th in zip(ids.tolist(), theta.tolist(), strict=True):
             self._theta[i] = th
         # 8. command.
@@ -209,7 +263,14 @@ class KuramotoController:
             psi_rad=np.broadcast_to(np.asarray(psi, dtype=np.float64), (n,)).copy(),
             reset=reset,
             solve_time_s=res.solve_time_s,
+            slot_miss=miss,
         )
 
 
-__all__ = ["ControlOutput", "CoordinationParams", "KuramotoController", "TrackerPath"]
+__all__ = [
+    "ControlOutput",
+    "CoordinationParams",
+    "KuramotoController",
+    "TrackerPath",
+    "slot_miss_mask",
+]

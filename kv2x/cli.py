@@ -88,7 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("design", help="design and validate a network (offsets, capacity, gap)")
-    p.add_argument("--scenario", default="paper", help="'paper', 'paper-safe' or a .toml/.json scenario file")
+    p.add_argument(
+        "--scenario", default="paper", help="'paper', 'paper-safe' or a .toml/.json scenario file"
+    )
     p.add_argument("--json", action="store_true", help="print the design as JSON")
     p.add_argument(
         "--target-gap-s",
@@ -128,6 +130,7 @@ def _register_extra(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 _EXTRA_COMMANDS: list[str] = [
     "kv2x.cli_simulate",
+    "kv2x.cli_sweep",
     "agent.node",
     "simulator_bridge.plant_node",
     "kv2x.up",

@@ -1,4 +1,4 @@
-"""``kv2x simulate``: the paper scenario in-process, both controllers, results on disk."""
+"""``kv2x simulate``: a scenario in-process, every controller, results on disk."""
 
 from __future__ import annotations
 
@@ -11,12 +11,26 @@ from pathlib import Path
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``simulate`` subcommand."""
     p = sub.add_parser(
-        "simulate", help="run a scenario in-process (default: the paper, both controllers)"
+        "simulate", help="run a scenario in-process (default: the paper, every controller)"
     )
-    p.add_argument("--scenario", default="paper", help="'paper' or a .toml/.json scenario file")
-    p.add_argument("--controller", choices=["kuramoto", "baseline", "both"], default="both")
+    p.add_argument(
+        "--scenario",
+        default="paper",
+        help="a preset ('paper', 'paper-safe') or a .toml/.json scenario file",
+    )
+    p.add_argument(
+        "--controller",
+        default="all",
+        help="kuramoto, a baseline (see simulator_bridge.simulate.CONTROLLERS) or all "
+        "('both' is accepted for all)",
+    )
     p.add_argument("--seed", type=int, default=None, help="demand seed (overrides the scenario)")
-    p.add_argument("--seeds", type=int, default=1, help="run this many seeds (seed, seed+1, ...)")
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=1,
+        help="run this many seeds (seed, seed+1, ...): mean and 95 %% t-interval in the summary",
+    )
     p.add_argument("--out", default="out", help="output directory")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.set_defaults(func=_cmd_simulate)
@@ -38,8 +52,9 @@ def _progress(label: str) -> object:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from core.design import DesignError
     from core.scenario import ScenarioError, load_scenario
+    from simulator_bridge.compare import best_baseline, reductions_vs
     from simulator_bridge.report import reductions, write_trajectories_csv
-    from simulator_bridge.simulate import run, summarize
+    from simulator_bridge.simulate import CONTROLLERS, run, summarize
 
     if args.seeds < 1:
         print(f"kv2x simulate: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)
@@ -56,7 +71,17 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         scenario = scenario.model_copy(
             update={"demand": scenario.demand.model_copy(update={"seed": args.seed})}
         )
-    controllers = ["kuramoto", "baseline"] if args.controller == "both" else [args.controller]
+    if args.controller in ("all", "both"):
+        controllers = list(CONTROLLERS)
+    elif args.controller in CONTROLLERS:
+        controllers = [args.controller]
+    else:
+        print(
+            f"kv2x simulate: --controller must be one of {', '.join(CONTROLLERS)} or all, "
+            f"got {args.controller!r}",
+            file=sys.stderr,
+        )
+        return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = {}
@@ -72,13 +97,20 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     except DesignError as err:
         print(f"kv2x simulate: {err}", file=sys.stderr)
         return 2
+    dsg = next(iter(results.values())).design
+    best = best_baseline(runs)  # type: ignore[arg-type]
     summary: dict[str, object] = {
         "schema_version": 1,
         "scenario": json.loads(scenario.model_dump_json()),
+        "design": _design_block(dsg),
         "runs": runs,
+        "best_baseline": best,
+        "baselines": [c for c in controllers if c != "kuramoto"],
     }
-    if len(controllers) == 2:
+    if "kuramoto" in runs and "baseline" in runs:
         summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
+    if "kuramoto" in runs and best is not None:
+        summary["reduction_vs_best"] = reductions_vs(runs, best)  # type: ignore[arg-type]
     if args.seeds > 1:
         summary["seeds"] = _seed_spread(scenario, controllers, args.seeds, runs)
     summary["notes"] = [
@@ -87,9 +119,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "Baseline: original Gipps (1981) model; the paper used Aimsun's modified Gipps. "
         "It is checked against SUMO's Krauss baseline on the same demand "
         "(`kv2x sumo run --compare`).",
-        "The paper does not give v_d, S, K or the vehicle; ours are in the scenario. At "
-        "v_d = 10 m/s and 750 veh/h per entry the Kuramoto vehicles rarely wait, so the delay "
-        "reduction is larger than the paper's, and the fuel reduction depends on the fuel map.",
+        "The paper does not give v_d, S, K or the vehicle; ours are in the scenario. Delay is "
+        f"measured against the road's speed limit ({scenario.speed_limit_mps} m/s) for every "
+        "controller, not against the Kuramoto design speed v_d: a vehicle phase-locked at v_d "
+        "has zero delay against v_d by construction.",
+        "reduction = 1 - kuramoto/baseline (the `baseline` run); reduction_vs_best = 1 - "
+        "kuramoto/best_baseline, the non-Kuramoto run with the lowest mean delay.",
     ]
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     plots = []
@@ -100,47 +135,93 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from simulator_bridge.report import write_report_md
 
     write_report_md(summary, out, plots)
-    _print_table(runs, summary.get("reduction"))
+    _print_table(runs, summary.get("reduction_vs_best"), best)
+    seeds_block = summary.get("seeds")
+    if isinstance(seeds_block, dict) and "reduction_vs_best" in seeds_block:
+        for name, blk in seeds_block["reduction_vs_best"].items():
+            print(
+                f"{name} reduction vs {seeds_block['best_baseline']} over seeds "
+                f"{seeds_block['seeds']}: mean {100 * blk['mean']:.1f} %, 95 % CI +/- "
+                f"{100 * (blk['ci95'] or 0):.1f} %"
+            )
     print(f"results in {out}/ (summary.json, report.md, trajectories, plots)")
     return 0
+
+
+def _design_block(dsg: object) -> dict[str, object]:
+    """``summary['design']``: the operating point actually simulated."""
+    return {
+        "wavelength_m": round(dsg.wavelength_m, 6),  # type: ignore[attr-defined]
+        "speed_mps": round(dsg.speed_mps, 6),  # type: ignore[attr-defined]
+        "capacity_veh_h": round(dsg.capacity_veh_h, 3),  # type: ignore[attr-defined]
+        "safety_gap_s": round(dsg.safety_gap_s, 6),  # type: ignore[attr-defined]
+        "target_gap_s": dsg.target_gap_s,  # type: ignore[attr-defined]
+        "max_segment_demand_veh_h": round(dsg.max_segment_demand_veh_h, 3),  # type: ignore[attr-defined]
+    }
+
+
+#: per-seed metrics of every run in ``summary['seeds']``
+SEED_METRICS = (
+    "fuel_g_mean",
+    "delay_s_per_km_mean",
+    "stops_mean",
+    "collisions",
+    "conflicts",
+    "headway_violations",
+    "min_conflict_gap_s",
+    "pet_s_p01",
+)
 
 
 def _seed_spread(
     scenario: object, controllers: list[str], n: int, first: dict[str, object]
 ) -> dict[str, object]:
-    """Mean and spread over seeds ``seed .. seed + n - 1``; ``first`` holds the base seed's runs."""
+    """Mean and 95 % t-interval over seeds ``seed .. seed + n - 1`` of every run's metrics and
+    of the paired per-seed reductions against the best baseline (lowest mean delay over the
+    seeds); ``first`` holds the base seed's runs."""
     import numpy as np
 
+    from simulator_bridge.compare import best_baseline, ci_block, reduction
     from simulator_bridge.simulate import run, summarize
 
     base_seed = scenario.demand.seed  # type: ignore[attr-defined]
-    out: dict[str, object] = {"seeds": list(range(base_seed, base_seed + n))}
+    seeds = list(range(base_seed, base_seed + n))
+    per_seed: list[dict[str, object]] = [first]
+    for k in range(1, n):
+        sc = scenario.model_copy(  # type: ignore[attr-defined]
+            update={"demand": scenario.demand.model_copy(update={"seed": seeds[k]})}  # type: ignore[attr-defined]
+        )
+        per_seed.append({c: summarize(run(sc, c, record=False)) for c in controllers})
+
+    def series(c: str, key: str) -> list[float]:
+        vals = []
+        for runs in per_seed:
+            v = runs[c].get(key)  # type: ignore[union-attr]
+            vals.append(float(v) if v is not None else float("nan"))
+        return vals
+
+    out: dict[str, object] = {"seeds": seeds}
     for c in controllers:
-        vals: dict[str, list[float]] = {
-            "fuel_g_mean": [],
-            "delay_s_per_km_mean": [],
-            "collisions": [],
-        }
-        for k in range(n):
-            if k == 0:
-                s = first[c]
-                assert isinstance(s, dict)
-            else:
-                sc = scenario.model_copy(  # type: ignore[attr-defined]
-                    update={"demand": scenario.demand.model_copy(update={"seed": base_seed + k})}  # type: ignore[attr-defined]
-                )
-                s = summarize(run(sc, c, record=False))
-            for key in vals:
-                v = s.get(key)
-                vals[key].append(float(v) if v is not None else float("nan"))  # type: ignore[arg-type]
-        out[c] = {
-            key: {"mean": float(np.nanmean(v)), "std": float(np.nanstd(v)), "values": v}
-            for key, v in vals.items()
-        }
+        out[c] = {key: ci_block(series(c, key)) for key in SEED_METRICS}
+    means = {
+        c: {"delay_s_per_km_mean": float(np.nanmean(series(c, "delay_s_per_km_mean")))}
+        for c in controllers
+    }
+    best = best_baseline(means)
+    if "kuramoto" in controllers and best is not None:
+        out["best_baseline"] = best
+        red: dict[str, object] = {}
+        for name, key in (("fuel", "fuel_g_mean"), ("delay", "delay_s_per_km_mean")):
+            vals = [
+                reduction(k, b)
+                for k, b in zip(series("kuramoto", key), series(best, key), strict=True)
+            ]
+            red[name] = ci_block([v if v is not None else float("nan") for v in vals])
+        out["reduction_vs_best"] = red
     return out
 
 
-def _print_table(runs: dict[str, object], reduction: object) -> None:
+def _print_table(runs: dict[str, object], reduction: object, best: str | None = None) -> None:
     keys = [
         ("vehicles_counted", "vehicles counted"),
         ("fuel_g_mean", "fuel [g] mean"),
@@ -150,6 +231,9 @@ def _print_table(runs: dict[str, object], reduction: object) -> None:
         ("headway_violations", "headway violations"),
         ("conflicts", "conflicts"),
         ("min_conflict_gap_s", "min conflict gap [s]"),
+        ("pet_s_p01", "PET 1% quantile [s]"),
+        ("stops_mean", "stops per vehicle"),
+        ("slot_misses", "slot misses"),
         ("wall_s", "wall [s]"),
     ]
     names = list(runs)
@@ -163,7 +247,7 @@ def _print_table(runs: dict[str, object], reduction: object) -> None:
         print(f"{label:<22}" + "".join(row))
     if isinstance(reduction, dict) and reduction:
         print(
-            "reduction (1 - kuramoto/baseline): "
+            f"reduction (1 - kuramoto/{best}, the best baseline): "
             + ", ".join(f"{k} {100 * v:.1f}%" for k, v in reduction.items())
             + "   (paper: fuel 48%, delay 57%)"
         )

@@ -10,8 +10,11 @@
   "occupied portion of the wave" of paper Section III. (The whole 10 m box cannot be exclusive at
   lambda = 20 m: half a wave is 10 m, less than box plus body length.) Right turns merge into the
   crossing road and are checked as same-path pairs on the segment they merge into.
-* **Minimum conflict gap**: the smallest time between one vehicle leaving a conflict zone and a
-  vehicle of the crossing movement entering it.
+* **Minimum conflict gap** and **post-encroachment time (PET)**: for every vehicle entering a
+  conflict zone after a vehicle of the crossing movement left it, the time between the one leaving
+  and the other entering (:func:`post_encroachment_times`, one value per consecutive crossing
+  pair); the minimum is ``min_conflict_gap_s`` (= ``pet_s_min``), the 1 % quantile ``pet_s_p01``.
+  Occupancy is sampled once per step, so a measured gap is exact to one step ``dt``.
 
 Each violating pair is counted once (when it starts); the minimum distances are kept too.
 """
@@ -37,6 +40,8 @@ class SafetyReport:
     min_front_gap_m: float = math.inf
     min_conflict_gap_s: float = math.inf
     events: list[dict[str, object]] = field(default_factory=list)
+    #: Post-encroachment times [s] of every consecutive crossing pair (negative: overlap).
+    pet_s: list[float] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, object]:
         """JSON-ready summary (infinities as null)."""
@@ -50,6 +55,9 @@ class SafetyReport:
             "conflicts": self.conflicts,
             "min_front_gap_m": fin(self.min_front_gap_m),
             "min_conflict_gap_s": fin(self.min_conflict_gap_s),
+            "pet_s_min": fin(min(self.pet_s, default=math.inf)),
+            "pet_s_p01": fin(float(np.quantile(self.pet_s, 0.01)) if self.pet_s else math.inf),
+            "pet_pairs": len(self.pet_s),
             "first_events": self.events[:20],
         }
 
@@ -157,17 +165,31 @@ class SafetyMonitor:
         for _vid, (i_id, ax, t_in) in self._occ.items():
             self._intervals.append((i_id, ax, t_in, t_end_s))
         self._occ.clear()
-        best = math.inf
-        by_inter: dict[int, list[tuple[float, float, int]]] = {}
-        for i_id, ax, t_in, t_out in self._intervals:
-            by_inter.setdefault(i_id, []).append((t_in, t_out, ax))
-        for ivs in by_inter.values():
-            ivs.sort()
-            last_out = {0: -math.inf, 1: -math.inf}
-            for t_in, t_out, ax in ivs:
-                other = 1 - ax
-                if math.isfinite(last_out[other]):
-                    best = min(best, t_in - last_out[other])
-                last_out[ax] = max(last_out[ax], t_out)
+        pet = post_encroachment_times(self._intervals)
+        self.report.pet_s = pet
+        best = min(pet, default=math.inf)
         self.report.min_conflict_gap_s = best
         return self.report
+
+
+def post_encroachment_times(intervals: list[tuple[int, int, float, float]]) -> list[float]:
+    """PET [s] per consecutive crossing pair from occupancy intervals
+    ``(intersection, axis, t_in_s, t_out_s)`` of conflict zones.
+
+    For each interval, in order of entry per intersection, the PET is its ``t_in`` minus the
+    latest ``t_out`` of an earlier-entering interval of the other axis (negative when the two
+    overlapped); intervals with no crossing predecessor give none.
+    """
+    by_inter: dict[int, list[tuple[float, float, int]]] = {}
+    for i_id, ax, t_in, t_out in intervals:
+        by_inter.setdefault(i_id, []).append((t_in, t_out, ax))
+    out: list[float] = []
+    for ivs in by_inter.values():
+        ivs.sort()
+        last_out = {0: -math.inf, 1: -math.inf}
+        for t_in, t_out, ax in ivs:
+            other = 1 - ax
+            if math.isfinite(last_out[other]):
+                out.append(t_in - last_out[other])
+            last_out[ax] = max(last_out[ax], t_out)
+    return out

@@ -32,6 +32,7 @@ from simulator_bridge.fuel import (
 )
 from simulator_bridge.gipps import GIPPS_1981
 from simulator_bridge.lights import FixedTimePlan
+from simulator_bridge.metrics import STOP_SPEED_MPS, StopAndHopAccumulator, delay_by_approach
 from simulator_bridge.plant import GridPlant, Observation
 from simulator_bridge.safety import SafetyMonitor, SafetyReport
 
@@ -109,6 +110,11 @@ class RunResult:
     wall_s: float
     steps: int
     vehicle_steps: int
+    stops: NDArray[np.int64] | None = None  # per vehicle (simulator_bridge.metrics)
+    stopped_s: FloatArray | None = None
+    hop_time_s: FloatArray | None = None  # (V, hops): time on each route hop [s]
+    slot_misses: int = 0  # Kuramoto vehicles held before the stop line for a later wave
+    slot_miss_vehicles: int = 0
     extra: dict[str, object] = field(default_factory=dict)
 
     @property
@@ -129,16 +135,24 @@ class RunResult:
         return self.exit_s - self.arrival_s
 
     @property
+    def delay_reference_speed_mps(self) -> float:
+        """Free-flow speed of the delay metric: the road's speed limit [m/s], for every
+        controller (not the Kuramoto design speed v_d, which is a design choice)."""
+        return self.scenario.speed_limit_mps
+
+    @property
     def delay_s_per_km(self) -> FloatArray:
-        """(travel time - free-flow time at v_d) / distance [s/km]."""
-        free = self.route_length_m / self.design.speed_mps
+        """(travel time - free-flow time at the speed limit) / distance [s/km]."""
+        free = self.route_length_m / self.delay_reference_speed_mps
         return (self.travel_time_s - free) / (self.route_length_m / 1000.0)
 
 
 def make_tracker_params(scenario: Scenario) -> TrackerParams:
-    """The scenario's tracker settings with the design's safety distance and control step."""
+    """The scenario's tracker settings with the design's safety distance, the control step and
+    ``v_max`` = the road's speed limit."""
     data = scenario.tracker.model_dump()
     data["headway_m"] = scenario.design.safety_distance_m
+    data["v_max_mps"] = scenario.speed_limit_mps
     data["dt_s"] = scenario.sim.dt_s
     return TrackerParams.model_validate(data)
 
@@ -202,6 +216,9 @@ def run(
     queue = np.zeros((n_steps_max + 1, 2))
     paths = np.zeros(len(TrackerPath), dtype=np.int64)
     rec = TrajectoryRecorder() if record else None
+    acc_stops = StopAndHopAccumulator(n_v, dem.routes.shape[1], dt)
+    slot_misses = 0
+    missed: set[int] = set()
     active_prev: set[int] = set()
     step = 0
     vehicle_steps = 0
@@ -223,6 +240,9 @@ def run(
                 )
                 jerk = out.jerk_mps3
                 paths += np.bincount(out.path, minlength=paths.size)
+                if out.slot_miss is not None and out.slot_miss.any():
+                    slot_misses += int(out.slot_miss.sum())
+                    missed.update(obs.ids[out.slot_miss].tolist())
                 coherence[step] = (obs.t_s, order_parameter(out.theta_rad)[0])
             else:
                 assert base is not None
@@ -232,6 +252,7 @@ def run(
             brake[obs.ids] += sf.brake_j
             drag[obs.ids] += sf.drag_j
             roll[obs.ids] += sf.rolling_j
+            acc_stops.add(obs.ids, obs.v_mps, plant.hop[obs.ids])
             if rec is not None:
                 rec.add(obs)
         monitor.check(obs)
@@ -284,6 +305,11 @@ def run(
         wall_s=time.perf_counter() - t0,
         steps=step,
         vehicle_steps=vehicle_steps,
+        stops=acc_stops.stops,
+        stopped_s=acc_stops.stopped_s,
+        hop_time_s=acc_stops.hop_time_s,
+        slot_misses=slot_misses,
+        slot_miss_vehicles=len(missed),
     )
 
 
@@ -322,6 +348,10 @@ def summarize(res: RunResult) -> dict[str, object]:
         ),
         "travel_time_s_mean": mean(res.travel_time_s),
         "entry_wait_s_mean": mean(res.admit_s - res.arrival_s),
+        "delay_reference_speed_mps": res.delay_reference_speed_mps,
+        "stop_speed_mps": STOP_SPEED_MPS,
+        "stops_mean": mean(res.stops.astype(np.float64)) if res.stops is not None else None,
+        "stopped_time_s_mean": mean(res.stopped_s) if res.stopped_s is not None else None,
         "energy_loss_kj_mean": {
             "brake": mean(res.brake_j / 1000.0),
             "drag": mean(res.drag_j / 1000.0),
@@ -339,5 +369,17 @@ def summarize(res: RunResult) -> dict[str, object]:
         "vehicle_steps": res.vehicle_steps,
         "vehicle_steps_per_s": round(res.vehicle_steps / max(res.wall_s, 1e-9), 1),
     }
+    if res.controller == "kuramoto":
+        out["slot_misses"] = res.slot_misses
+        out["slot_miss_vehicles"] = res.slot_miss_vehicles
+    if res.hop_time_s is not None and counted.any():
+        out["delay_by"] = delay_by_approach(
+            res.design.network,
+            res.demand.routes,
+            res.demand.route_moves,
+            res.hop_time_s,
+            res.delay_reference_speed_mps,
+            counted,
+        )
     out.update(res.safety.as_dict())
     return out

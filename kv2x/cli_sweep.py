@@ -1,0 +1,108 @@
+"""``kv2x sweep``: demand levels x seeds x controllers, in parallel, resumable, with 95 % CIs."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``sweep`` subcommand."""
+    p = sub.add_parser(
+        "sweep",
+        help="demand sweep: demand levels x seeds x controllers (parallel, resumable, 95 % CI)",
+    )
+    p.add_argument(
+        "--scenario", default="paper", help="a preset ('paper', 'paper-safe') or a scenario file"
+    )
+    p.add_argument(
+        "--demands",
+        type=float,
+        nargs="+",
+        default=[250.0, 500.0, 750.0, 1000.0],
+        metavar="VEH_H",
+        help="demand levels per entry [veh/h] (default: 250 500 750 1000)",
+    )
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=5,
+        help="evaluation seeds 1..K (default 5; never a calibration seed, which is seed + 1000)",
+    )
+    p.add_argument(
+        "--controllers",
+        nargs="+",
+        default=None,
+        help="controllers to run (default: all of simulator_bridge.simulate.CONTROLLERS)",
+    )
+    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--out", default="out/sweep", help="output directory (resumes if it exists)")
+    p.set_defaults(func=_cmd_sweep)
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from core.scenario import ScenarioError, load_scenario
+    from simulator_bridge.simulate import CONTROLLERS
+    from simulator_bridge.sweep import (
+        pending,
+        plot_reductions,
+        reduction_table,
+        run_sweep,
+        tasks,
+        write_csv,
+    )
+
+    if args.seeds < 2:
+        print(f"kv2x sweep: --seeds must be >= 2 for a CI, got {args.seeds}", file=sys.stderr)
+        return 2
+    if args.jobs is not None and args.jobs < 1:
+        print(f"kv2x sweep: --jobs must be >= 1, got {args.jobs}", file=sys.stderr)
+        return 2
+    bad = [d for d in args.demands if not 0 < d <= 10000]
+    if bad:
+        print(f"kv2x sweep: --demands must be in (0, 10000] veh/h, got {bad}", file=sys.stderr)
+        return 2
+    controllers = args.controllers or list(CONTROLLERS)
+    unknown = [c for c in controllers if c not in CONTROLLERS]
+    if unknown:
+        print(
+            f"kv2x sweep: unknown controller(s) {unknown}; known: {', '.join(CONTROLLERS)}",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        scenario = load_scenario(args.scenario)
+    except ScenarioError as err:
+        print(f"kv2x sweep: {err}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    all_tasks = tasks(args.scenario, args.demands, range(1, args.seeds + 1), controllers)
+    todo = pending(all_tasks, out)
+    print(
+        f"sweep {scenario.name}: {len(all_tasks)} runs, {len(all_tasks) - len(todo)} done, "
+        f"{len(todo)} to run"
+    )
+    with tqdm(total=len(todo), unit="run", disable=not todo) as bar:
+        rows = run_sweep(all_tasks, out, jobs=args.jobs, progress=bar.update)
+    csv_path = write_csv(rows, out / "sweep_runs.csv")
+    table = reduction_table(rows)
+    (out / "sweep_reductions.json").write_text(json.dumps(table, indent=2) + "\n")
+    fig = plot_reductions(table, out / "sweep_reduction.png", f"{scenario.name}: Kuramoto")
+    for e in table:
+        if "fuel" in e:
+            f, d = e["fuel"], e["delay"]
+            print(
+                f"{e['rate_veh_h']:>7g} veh/h vs {e['best_baseline']:<9} fuel "
+                f"{100 * f['mean']:+6.1f} % +/- {100 * (f['ci95'] or 0):4.1f}   delay "
+                f"{100 * d['mean']:+6.1f} % +/- {100 * (d['ci95'] or 0):4.1f}   "
+                f"(n = {f['n']}, Kuramoto min gap {e['kuramoto_min_conflict_gap_s']} s)"
+            )
+        else:
+            print(f"{e['rate_veh_h']:>7g} veh/h: {e.get('note')}")
+    print(f"table {csv_path}, reductions {out / 'sweep_reductions.json'}, figure {fig}")
+    return 0

@@ -1,0 +1,81 @@
+"""Comparing controllers fairly: the best baseline, reductions against it, confidence intervals.
+
+* :func:`best_baseline`: of the non-Kuramoto runs, the one with the lowest mean delay (the
+  strongest human-driver comparison, not a chosen straw man).
+* :func:`reduction` ``= 1 - kuramoto / reference`` of a metric's means.
+* :func:`mean_ci95`: the mean and the half width of its 95 % confidence interval from Student's
+  t distribution over independent seeds, ``t_{0.975, n-1} s / sqrt(n)`` (``s`` the sample
+  standard deviation, ``ddof = 1``); ``None`` for the half width with fewer than two values.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+#: summary key of each compared metric
+METRICS: dict[str, str] = {"fuel": "fuel_g_mean", "delay": "delay_s_per_km_mean"}
+
+
+def best_baseline(runs: Mapping[str, Mapping[str, Any]]) -> str | None:
+    """Name of the non-Kuramoto run with the lowest ``delay_s_per_km_mean`` (None if none)."""
+    cands = [
+        (float(r["delay_s_per_km_mean"]), name)
+        for name, r in runs.items()
+        if name != "kuramoto" and r.get("delay_s_per_km_mean") is not None
+    ]
+    return min(cands)[1] if cands else None
+
+
+def reduction(kuramoto: float | None, reference: float | None) -> float | None:
+    """``1 - kuramoto / reference`` (None if either is missing or the reference is 0)."""
+    if kuramoto is None or reference is None or reference == 0:
+        return None
+    return 1.0 - float(kuramoto) / float(reference)
+
+
+def reductions_vs(runs: Mapping[str, Mapping[str, Any]], reference: str | None) -> dict[str, float]:
+    """Fuel and delay reduction of ``runs['kuramoto']`` against ``runs[reference]`` (rounded)."""
+    k = runs.get("kuramoto")
+    ref = runs.get(reference) if reference is not None else None
+    out: dict[str, float] = {}
+    if k is None or ref is None:
+        return out
+    for name, key in METRICS.items():
+        red = reduction(k.get(key), ref.get(key))
+        if red is not None:
+            out[name] = round(red, 4)
+    return out
+
+
+def mean_ci95(values: Sequence[float]) -> tuple[float, float | None]:
+    """Mean of the finite ``values`` and the half width of its 95 % t confidence interval."""
+    arr = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=np.float64)
+    if arr.size == 0:
+        return math.nan, None
+    mean = float(arr.mean())
+    if arr.size < 2:
+        return mean, None
+    half = float(stats.t.ppf(0.975, arr.size - 1) * arr.std(ddof=1) / math.sqrt(arr.size))
+    return mean, half
+
+
+def ci_block(values: Sequence[float], digits: int = 4) -> dict[str, object]:
+    """``{"mean", "ci95", "lo", "hi", "n", "values"}`` of a per-seed sample (JSON-ready)."""
+    mean, half = mean_ci95(values)
+
+    def rnd(x: float | None) -> float | None:
+        return None if x is None or not math.isfinite(x) else round(x, digits)
+
+    return {
+        "mean": rnd(mean),
+        "ci95": rnd(half),
+        "lo": rnd(mean - half) if half is not None else None,
+        "hi": rnd(mean + half) if half is not None else None,
+        "n": int(sum(1 for v in values if v is not None and math.isfinite(v))),
+        "values": [rnd(v) for v in values],
+    }
