@@ -65,14 +65,18 @@ def mean_ci95(values: Sequence[float]) -> tuple[float, float | None]:
 
 
 def ci_block(values: Sequence[float], digits: int = 4) -> dict[str, object]:
-    """``{"mean", "ci95", "lo", "hi", "n", "values"}`` of a per-seed sample (JSON-ready)."""
+    """``{"mean", "std", "ci95", "lo", "hi", "n", "values"}`` of a per-seed sample (JSON-ready;
+    ``std`` is the sample standard deviation, ddof = 1)."""
     mean, half = mean_ci95(values)
+    finite = [v for v in values if v is not None and math.isfinite(v)]
+    std = float(np.std(finite, ddof=1)) if len(finite) > 1 else 0.0
 
     def rnd(x: float | None) -> float | None:
         return None if x is None or not math.isfinite(x) else round(x, digits)
 
     return {
         "mean": rnd(mean),
+        "std": rnd(std),
         "ci95": rnd(half),
         "lo": rnd(mean - half) if half is not None else None,
         "hi": rnd(mean + half) if half is not None else None,
