@@ -103,7 +103,7 @@ class DesignSpec(_Frozen):
             "the design chooses lambda and v_d: the fastest v_d <= speed_limit_mps with "
             "(lambda/2 - S)/v_d >= G and 3600 v_d/lambda >= capacity_margin x the busiest "
             "segment's demand, over the wavelengths that satisfy the servicing/continuity "
-            "constraints (infrastructure.operating_point)"
+            "constraints (core.operating_point)"
         ),
     )
     capacity_margin: float = Field(
@@ -233,7 +233,7 @@ PAPER = Scenario()
 
 #: The same network and demand designed for a safety gap G = 1.0 s (a post-encroachment time
 #: under about 1 s is a serious conflict in practice): lambda and v_d are chosen by
-#: :func:`infrastructure.operating_point.choose_operating_point`.
+#: :func:`core.operating_point.choose_operating_point`.
 PAPER_SAFE = Scenario(name="paper-safe", design=DesignSpec(target_gap_s=1.0))
 
 #: Presets accepted wherever a scenario is named (``--scenario``).

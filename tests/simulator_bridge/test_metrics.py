@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from infrastructure.network import build_grid
-from infrastructure.scenario import PAPER
+from core.network import build_grid
+from core.scenario import PAPER
 from simulator_bridge.demand import generate_demand
 from simulator_bridge.metrics import (
     STOP_SPEED_MPS,

@@ -6,9 +6,9 @@ import math
 
 import pytest
 
-from infrastructure.design import DesignError, design, mapping_origin_spacing_m, operating_point
-from infrastructure.network import build_grid
-from infrastructure.operating_point import (
+from core.design import DesignError, design, mapping_origin_spacing_m, operating_point
+from core.network import build_grid
+from core.operating_point import (
     OperatingPointError,
     candidate_wavelengths,
     capacity_veh_h,
@@ -16,7 +16,7 @@ from infrastructure.operating_point import (
     max_speed_for_gap,
     safety_gap_s,
 )
-from infrastructure.scenario import (
+from core.scenario import (
     PAPER,
     PAPER_SAFE,
     ScenarioError,

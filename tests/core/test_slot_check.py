@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from agent.controller import slot_miss_mask
-from agent.tracker import TrackerPath
+from core.controller import slot_miss_mask
+from core.tracker import TrackerPath
 
 KW = {
     "speed_mps": 10.0,
