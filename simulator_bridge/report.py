@@ -379,6 +379,9 @@ def write_plots(results: dict[str, RunResult], out_dir: Path) -> list[Path]:
     add(plot_energy_losses(ordered, out_dir / "energy_losses.png"))
     if kur is not None:
         add(plot_coherence(kur, out_dir / "coherence.png"))
+    from simulator_bridge.report_fair import write_fair_plots
+
+    written += write_fair_plots(results, out_dir)
     return written
 
 
@@ -594,6 +597,9 @@ def write_report_md(summary: dict[str, Any], out_dir: Path, plots: list[Path]) -
         lines += [f"| {m} | {v} | {mu} | {sd} |" for m, v, mu, sd in seed_rows if m != "seeds"]
     else:
         lines.append("_Single seed: no seed spread in this summary._")
+    from simulator_bridge.report_fair import fair_section
+
+    lines += ["", *fair_section(summary)]
     lines += ["", "## Notes", ""]
     notes = summary.get("notes") or []
     if isinstance(notes, str):

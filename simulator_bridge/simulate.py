@@ -342,6 +342,7 @@ def summarize(res: RunResult) -> dict[str, object]:
         "vehicles_in_window": n_counted_window,
         "counted_unfinished": int((res.counted & ~res.finished).sum()),
         "fuel_g_mean": mean(res.fuel_g),
+        "fuel_g_std": round(float(res.fuel_g[counted].std()), 4) if counted.any() else None,
         "delay_s_per_km_mean": mean(res.delay_s_per_km),
         "delay_s_per_km_std": (
             round(float(res.delay_s_per_km[counted].std()), 4) if counted.any() else None

@@ -1,0 +1,36 @@
+"""The designed gap is guaranteed: every Kuramoto run's measured minimum conflict-point gap is at
+least the design gap g less one step of time resolution (occupancy is sampled once per dt)."""
+
+from __future__ import annotations
+
+import pytest
+
+from core.scenario import PAPER, PAPER_SAFE, Scenario
+from simulator_bridge.simulate import run, summarize
+
+
+def _short(sc: Scenario) -> Scenario:
+    return sc.model_copy(
+        update={
+            "demand": sc.demand.model_copy(update={"duration_s": 150.0}),
+            "sim": sc.sim.model_copy(update={"drain_s": 120.0}),
+            "metrics": sc.metrics.model_copy(update={"first_vehicle": 20, "last_vehicle": 150}),
+        }
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", [PAPER, PAPER_SAFE], ids=["paper", "paper-safe"])
+def test_kuramoto_gap_at_least_design_gap_less_one_step(preset: Scenario) -> None:
+    res = run(_short(preset), "kuramoto", record=False)
+    s = summarize(res)
+    g, dt = res.design.safety_gap_s, preset.sim.dt_s
+    assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
+    assert s["min_conflict_gap_s"] is not None
+    assert s["min_conflict_gap_s"] >= g - dt - 1e-9, (s["min_conflict_gap_s"], g)
+    assert s["pet_s_min"] == s["min_conflict_gap_s"]
+    assert s["pet_s_p01"] >= s["pet_s_min"]
+    assert s["delay_reference_speed_mps"] == preset.speed_limit_mps
+    assert s["slot_misses"] >= 0
+    if preset is PAPER_SAFE:
+        assert g >= 1.0 - 1e-9
