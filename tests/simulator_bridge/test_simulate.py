@@ -115,6 +115,28 @@ def test_cli_simulate_writes_outputs(tmp_path: Path, capsys: pytest.CaptureFixtu
         assert set(r["energy_loss_kj_mean"]) == {"brake", "drag", "rolling"}
         assert (out / f"trajectories_{c}.csv.gz").stat().st_size > 100
     assert set(summary["reduction"]) == {"fuel", "delay"}
+    # issue 10: speed-limit reference, best baseline, design gap, stops, PET, slot misses.
+    limit = summary["scenario"]["speed_limit_mps"]
+    assert limit == 13.89
+    for c, r in summary["runs"].items():
+        assert r["delay_reference_speed_mps"] == limit
+        for key in ("stops_mean", "stopped_time_s_mean", "pet_s_min", "pet_s_p01", "delay_by"):
+            assert key in r, (c, key)
+        assert set(r["delay_by"]) == {"approach", "movement"}
+    assert summary["runs"]["kuramoto"]["slot_misses"] >= 0
+    assert summary["best_baseline"] in summary["baselines"]
+    best = summary["runs"][summary["best_baseline"]]
+    assert all(
+        best["delay_s_per_km_mean"] <= summary["runs"][b]["delay_s_per_km_mean"]
+        for b in summary["baselines"]
+    )
+    red = summary["reduction_vs_best"]
+    k = summary["runs"]["kuramoto"]
+    assert red["delay"] == pytest.approx(
+        1 - k["delay_s_per_km_mean"] / best["delay_s_per_km_mean"], abs=1e-4
+    )
+    assert summary["design"]["safety_gap_s"] == pytest.approx(0.4)
+    assert "Why these numbers differ" in (out / "report.md").read_text()
     assert (out / "report.md").exists()
     assert "vehicles counted" in capsys.readouterr().out
 
