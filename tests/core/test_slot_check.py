@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from core.controller import slot_miss_mask
 from core.tracker import TrackerPath
@@ -35,3 +36,45 @@ def test_slot_miss_cases() -> None:
     )
     got = slot_miss_mask(state, t_go, path, err, **KW)
     assert got.tolist() == [True, False, False, False, True, False]
+
+
+def _relaxed_result(n: int, h: int, miss_m: float):  # type: ignore[no-untyped-def]
+    from core.tracker import TrackerBatchResult
+
+    return TrackerBatchResult(
+        vehicle_ids=np.arange(n),
+        jerk_mps3=np.zeros(n),
+        path=np.full(n, int(TrackerPath.RELAXED)),
+        solver_status=np.ones(n, dtype=np.int64),
+        solve_time_s=np.zeros(n),
+        trajectory=np.zeros((n, h, 3)),
+        terminal_error=np.tile([miss_m, 0.0, 0.0], (n, 1)),
+    )
+
+
+def test_controller_holds_a_missing_vehicle_for_the_next_wave() -> None:
+    from dataclasses import replace
+
+    from core.controller import CoordinationParams, KuramotoController
+    from core.tracker import TrackerParams
+
+    tp = TrackerParams()
+    base = CoordinationParams(20.0, 10.0, 2 * np.pi / 2.0, 0.1)
+    args = (
+        np.array([0]),
+        np.array([0]),
+        np.array([[-40.0, 10.0, 0.0]]),
+        np.array([True]),
+        np.array([-1]),
+        np.array([np.inf]),
+        np.array([False]),
+    )
+    thetas = {}
+    for check in (False, True):
+        ctl = KuramotoController(replace(base, slot_check=check), tp, np.zeros(1))
+        ctl.tracker.step = lambda *a, **k: _relaxed_result(1, tp.horizon_steps, -3.0)  # type: ignore[method-assign]
+        out = ctl.step(*args)
+        thetas[check] = float(out.theta_rad[0])
+        assert out.slot_miss is not None and bool(out.slot_miss[0]) is check
+    # held: phase one whole cycle back, so T grows by 2 pi / omega_n = lambda / v_d = 2 s
+    assert thetas[True] == pytest.approx(thetas[False] - 2 * np.pi)
