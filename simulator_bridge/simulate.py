@@ -39,6 +39,7 @@ from simulator_bridge.fuel import (
 )
 from simulator_bridge.gipps import GIPPS_1981
 from simulator_bridge.lights import FixedTimePlan
+from simulator_bridge.metrics import STOP_SPEED_MPS, StopAndHopAccumulator, delay_by_approach
 from simulator_bridge.plant import GridPlant, Observation
 from simulator_bridge.safety import SafetyMonitor, SafetyReport
 
@@ -84,6 +85,11 @@ class RunResult:
     wall_s: float
     steps: int
     vehicle_steps: int
+    stops: NDArray[np.int64] | None = None  # per vehicle (simulator_bridge.metrics)
+    stopped_s: FloatArray | None = None
+    hop_time_s: FloatArray | None = None  # (V, hops): time on each route hop [s]
+    slot_misses: int = 0  # Kuramoto vehicles held before the stop line for a later wave
+    slot_miss_vehicles: int = 0
     extra: dict[str, object] = field(default_factory=dict)
 
     @property
@@ -104,16 +110,24 @@ class RunResult:
         return self.exit_s - self.arrival_s
 
     @property
+    def delay_reference_speed_mps(self) -> float:
+        """Free-flow speed of the delay metric: the road's speed limit [m/s], for every
+        controller (not the Kuramoto design speed v_d, which is a design choice)."""
+        return self.scenario.speed_limit_mps
+
+    @property
     def delay_s_per_km(self) -> FloatArray:
-        """(travel time - free-flow time at v_d) / distance [s/km]."""
-        free = self.route_length_m / self.design.speed_mps
+        """(travel time - free-flow time at the speed limit) / distance [s/km]."""
+        free = self.route_length_m / self.delay_reference_speed_mps
         return (self.travel_time_s - free) / (self.route_length_m / 1000.0)
 
 
 def make_tracker_params(scenario: Scenario) -> TrackerParams:
-    """The scenario's tracker settings with the design's safety distance and control step."""
+    """The scenario's tracker settings with the design's safety distance, the control step and
+    ``v_max`` = the road's speed limit."""
     data = scenario.tracker.model_dump()
     data["headway_m"] = scenario.design.safety_distance_m
+    data["v_max_mps"] = scenario.speed_limit_mps
     data["dt_s"] = scenario.sim.dt_s
     return TrackerParams.model_validate(data)
 
@@ -146,13 +160,25 @@ def run(
         record=record,
         queue_lengths=lambda: sum(plant.queue_lengths().values()),
     )
+    stops = StopAndHopAccumulator(dem.n, dem.routes.shape[1], dt)
+    slots = SlotTally()
+
+    def counted(control: Control) -> Control:
+        def wrapped(obs: Observation, step: int) -> Command:
+            if obs.ids.size:
+                stops.add(obs.ids, obs.v_mps, plant.hop[obs.ids])
+            return control(obs, step)
+
+        return wrapped
+
     if controller == "kuramoto":
         kur = KuramotoController(
             CoordinationParams.from_design(dsg, dt),
             make_tracker_params(scenario),
             dsg.offsets_rad,
         )
-        ep.run(kuramoto_control(kur), forget=kur.forget, progress=progress, t_end_s=t_end)
+        ctrl = counted(kuramoto_control(kur, slots))
+        ep.run(ctrl, forget=kur.forget, progress=progress, t_end_s=t_end)
     else:
         base = baseline_controller(scenario, dsg)
 
@@ -161,8 +187,8 @@ def run(
                 return Command(jerk_mps3=np.zeros(0))
             return Command(accel_mps2=base.step(obs))
 
-        ep.run(drive, forget=base.forget, progress=progress, t_end_s=t_end)
-    return episode_result(
+        ep.run(counted(drive), forget=base.forget, progress=progress, t_end_s=t_end)
+    res = episode_result(
         ep,
         controller=controller,
         scenario=scenario,
@@ -174,6 +200,12 @@ def run(
         path_counts=ep.path_counts() if controller == "kuramoto" else {},
         t0_wall=t0,
     )
+    res.stops = stops.stops
+    res.stopped_s = stops.stopped_s
+    res.hop_time_s = stops.hop_time_s
+    res.slot_misses = slots.misses
+    res.slot_miss_vehicles = len(slots.vehicles)
+    return res
 
 
 def grid_plant(scenario: Scenario, dsg: Design, dem: Demand) -> GridPlant:
@@ -212,9 +244,25 @@ def baseline_controller(scenario: Scenario, dsg: Design) -> BaselineController:
     )
 
 
-def kuramoto_control(kur: KuramotoController) -> Control:
+class SlotTally:
+    """Counts the Kuramoto controller's slot misses (vehicles held before the stop line for a
+    later wave, :func:`core.controller.slot_miss_mask`): vehicle-steps and distinct vehicles."""
+
+    def __init__(self) -> None:
+        self.misses = 0
+        self.vehicles: set[int] = set()
+
+    def add(self, ids: NDArray[np.int64], miss: NDArray[np.bool_] | None) -> None:
+        """Count the vehicles ``ids[miss]`` of one step."""
+        if miss is not None and miss.any():
+            self.misses += int(miss.sum())
+            self.vehicles.update(ids[miss].tolist())
+
+
+def kuramoto_control(kur: KuramotoController, slots: SlotTally | None = None) -> Control:
     """The episode callback of the batched Kuramoto controller driving every observed vehicle
-    (jerk commands, the order parameter and the tracker paths of the step)."""
+    (jerk commands, the order parameter and the tracker paths of the step; slot misses into
+    ``slots`` if given)."""
 
     def control(obs: Observation, step: int) -> Command:
         if not obs.ids.size:
@@ -228,6 +276,8 @@ def kuramoto_control(kur: KuramotoController) -> Control:
             obs.leader_s_m,
             obs.leader_same_segment,
         )
+        if slots is not None:
+            slots.add(obs.ids, out.slot_miss)
         r = float(order_parameter(out.theta_rad)[0])
         return Command(jerk_mps3=out.jerk_mps3, r=r, path=out.path)
 
@@ -303,12 +353,17 @@ def summarize(res: RunResult) -> dict[str, object]:
         "vehicles_in_window": n_counted_window,
         "counted_unfinished": int((res.counted & ~res.finished).sum()),
         "fuel_g_mean": mean(res.fuel_g),
+        "fuel_g_std": round(float(res.fuel_g[counted].std()), 4) if counted.any() else None,
         "delay_s_per_km_mean": mean(res.delay_s_per_km),
         "delay_s_per_km_std": (
             round(float(res.delay_s_per_km[counted].std()), 4) if counted.any() else None
         ),
         "travel_time_s_mean": mean(res.travel_time_s),
         "entry_wait_s_mean": mean(res.admit_s - res.arrival_s),
+        "delay_reference_speed_mps": res.delay_reference_speed_mps,
+        "stop_speed_mps": STOP_SPEED_MPS,
+        "stops_mean": mean(res.stops.astype(np.float64)) if res.stops is not None else None,
+        "stopped_time_s_mean": mean(res.stopped_s) if res.stopped_s is not None else None,
         "energy_loss_kj_mean": {
             "brake": mean(res.brake_j / 1000.0),
             "drag": mean(res.drag_j / 1000.0),
@@ -326,5 +381,17 @@ def summarize(res: RunResult) -> dict[str, object]:
         "vehicle_steps": res.vehicle_steps,
         "vehicle_steps_per_s": round(res.vehicle_steps / max(res.wall_s, 1e-9), 1),
     }
+    if res.controller == "kuramoto":
+        out["slot_misses"] = res.slot_misses
+        out["slot_miss_vehicles"] = res.slot_miss_vehicles
+    if res.hop_time_s is not None and counted.any():
+        out["delay_by"] = delay_by_approach(
+            res.design.network,
+            res.demand.routes,
+            res.demand.route_moves,
+            res.hop_time_s,
+            res.delay_reference_speed_mps,
+            counted,
+        )
     out.update(res.safety.as_dict())
     return out
