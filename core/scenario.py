@@ -155,12 +155,68 @@ class MetricsSpec(_Frozen):
 
 
 class BaselineSpec(_Frozen):
-    """Fixed-time lights of the human-driver baseline (paper Section IV.B)."""
+    """Signalised human-driver baselines: the fixed-time plan and its design inputs.
 
-    cycle_s: float = Field(default=60.0, gt=0, le=600, description="Cycle [s]")
-    green_s: float = Field(default=25.0, gt=0, le=300, description="Green per flow [s]")
+    ``plan = "webster"`` (default): cycle and splits from Webster's method for the scenario's
+    demand, offsets searched on a calibration seed (:mod:`simulator_bridge.signal_plan`).
+    ``plan = "paper"``: the paper's plan (``cycle_s``, ``green_s`` for both flows, offsets for a
+    green wave along the horizontal roads only). ``amber_s``/``all_red_s`` serve both plans and
+    the actuated controller.
+    """
+
+    plan: Literal["webster", "paper"] = Field(
+        default="webster",
+        description="webster: Webster cycle/splits + optimised offsets; paper: the paper's plan",
+    )
+    cycle_s: float = Field(default=60.0, gt=0, le=600, description="Paper plan: cycle [s]")
+    green_s: float = Field(default=25.0, gt=0, le=300, description="Paper plan: green per flow [s]")
     amber_s: float = Field(default=3.0, ge=0, le=20, description="Amber after each green [s]")
     all_red_s: float = Field(default=2.0, ge=0, le=60, description="All-red after each amber [s]")
+    saturation_flow_veh_h: float = Field(
+        default=1800.0,
+        gt=0,
+        le=3600,
+        description="Webster: saturation flow per lane [veh/h of green] (single-lane approaches)",
+    )
+    lost_time_per_phase_s: float = Field(
+        default=4.0,
+        ge=0,
+        le=30,
+        description=(
+            "Webster: lost time per phase [s] (start-up + clearance loss; effective green = "
+            "green + amber + all-red - lost time)"
+        ),
+    )
+    min_cycle_s: float = Field(default=40.0, gt=0, le=600, description="Webster: shortest cycle")
+    max_cycle_s: float = Field(
+        default=120.0, gt=0, le=600, description="Webster: longest cycle (C0 is capped here)"
+    )
+    min_green_s: float = Field(
+        default=7.0, gt=0, le=120, description="Webster: shortest green of a phase [s]"
+    )
+    offset_step_s: float = Field(
+        default=0.0,
+        ge=0,
+        le=60,
+        description="Offset search: grid step [s]; 0 = cycle / 12",
+    )
+    offset_sweeps: int = Field(
+        default=2, ge=0, le=10, description="Offset search: coordinate-descent sweeps (0 = none)"
+    )
+    calibration_seed: int = Field(
+        default=1_000_003,
+        ge=0,
+        description=(
+            "Demand seed of the offset search; never an evaluation seed (a run with "
+            "demand.seed equal to it is refused)"
+        ),
+    )
+    calibration_duration_s: float = Field(
+        default=600.0,
+        gt=0,
+        le=86400,
+        description="Offset search: demand duration of each calibration run [s]",
+    )
 
     @model_validator(mode="after")
     def _cycle(self) -> BaselineSpec:
@@ -168,6 +224,37 @@ class BaselineSpec(_Frozen):
         if abs(total - self.cycle_s) > 1e-9:
             raise ValueError(
                 f"cycle_s={self.cycle_s} must equal 2*(green_s+amber_s+all_red_s)={total}"
+            )
+        if self.max_cycle_s < self.min_cycle_s:
+            raise ValueError(
+                f"max_cycle_s={self.max_cycle_s} must be >= min_cycle_s={self.min_cycle_s}"
+            )
+        return self
+
+
+class ActuatedSpec(_Frozen):
+    """Vehicle-actuated two-phase lights (gap-out / max-out), bundled plant and SUMO.
+
+    One detector per approach ``detector_distance_m`` upstream of the stop line. After
+    ``min_green_s`` a green ends when no vehicle has crossed the detector for ``passage_s``
+    (gap-out) or at ``max_green_s`` (max-out); then amber + all-red (``baseline.amber_s``,
+    ``baseline.all_red_s``) and the other approach's green.
+    """
+
+    detector_distance_m: float = Field(
+        default=30.0, gt=0, le=500, description="Detector distance upstream of the stop line [m]"
+    )
+    passage_s: float = Field(
+        default=3.0, gt=0, le=20, description="Passage (gap-out) time, SUMO max-gap [s]"
+    )
+    min_green_s: float = Field(default=7.0, gt=0, le=120, description="Minimum green [s]")
+    max_green_s: float = Field(default=45.0, gt=0, le=300, description="Maximum green [s]")
+
+    @model_validator(mode="after")
+    def _greens(self) -> ActuatedSpec:
+        if self.max_green_s < self.min_green_s:
+            raise ValueError(
+                f"max_green_s={self.max_green_s} must be >= min_green_s={self.min_green_s}"
             )
         return self
 
@@ -177,6 +264,15 @@ class Scenario(_Frozen):
 
     schema_version: Literal[1] = 1
     name: str = Field(default="paper", min_length=1, max_length=100)
+    speed_limit_mps: float = Field(
+        default=13.89,
+        gt=0,
+        le=40,
+        description=(
+            "Road speed limit [m/s] (13.89 = 50 km/h): the free-flow reference of the delay "
+            "metric, the human drivers' desired speed and the tracker's v_max"
+        ),
+    )
     grid: GridSpec = GridSpec()
     design: DesignSpec = DesignSpec()
     vehicle: VehicleSpec = VehicleSpec()
@@ -185,6 +281,7 @@ class Scenario(_Frozen):
     metrics: MetricsSpec = MetricsSpec()
     tracker: TrackerParams = TrackerParams()
     baseline: BaselineSpec = BaselineSpec()
+    actuated: ActuatedSpec = ActuatedSpec()
 
 
 #: The paper's scenario: 3x3 grid, 24 one-way segments, lambda = 20 m, offsets 0 / pi,

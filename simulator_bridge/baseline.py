@@ -1,4 +1,4 @@
-"""Human-driver baseline: Gipps car following under fixed-time lights (paper Section IV.B).
+"""Human-driver baselines: Gipps car following under signals (paper Section IV.B).
 
 Each step a driver's target speed is Gipps' speed (:func:`simulator_bridge.gipps.gipps_speed`)
 towards the vehicle ahead, or towards a stationary virtual leader at the stop line when the light
@@ -6,19 +6,26 @@ of its approach is red, or amber and the driver cannot clear it
 (:func:`simulator_bridge.gipps.must_stop_for_amber`). The Gipps update is formulated over one
 reaction time ``tau``; at the plant step ``dt < tau`` the driver applies the acceleration
 ``(v_target - v) / tau`` (clipped to Gipps' own ``[b_n, a_n]`` envelope), recomputed every step.
-Light offsets give a green wave along each horizontal arterial in its direction of travel
-(offset = distance from the arterial's first stop line / v_d, modulo the cycle); vertical flows
-get the complementary half cycle.
+Every driver has its own desired speed ``V_n`` (the speed limit times a per-driver factor,
+:func:`simulator_bridge.gipps.driver_speed_factors`).
+
+The lights are a :class:`Lights` object: fixed-time plans
+(:class:`simulator_bridge.signal_plan.FixedTimeLights`: Webster-timed with searched offsets, or
+the paper's plan with a green wave along the horizontal roads, :func:`arterial_offsets`) or
+vehicle-actuated lights (:class:`simulator_bridge.actuated.ActuatedLights`), which read the
+observation every step through :meth:`Lights.update`.
 """
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from core.network import Axis, Network
 from simulator_bridge.gipps import GippsParams, gipps_speed, must_stop_for_amber, stop_line_speed
-from simulator_bridge.lights import FixedTimePlan, green_wave_offsets, signal_state
+from simulator_bridge.lights import FixedTimePlan, green_wave_offsets
 from simulator_bridge.plant import Observation
 
 FloatArray = NDArray[np.float64]
@@ -29,10 +36,19 @@ STOP_MARGIN_M = 0.5
 QUEUE_SPEED_MPS = 2.0
 #: A leader decelerating harder than this [m/s^2] is treated as stopping (do-not-block-the-box).
 BRAKING_MPS2 = -0.5
+#: Share of the time to the crossing green a driver going on amber plans to need (safety margin).
+AMBER_CLEAR_MARGIN = 0.85
 
 
 def arterial_offsets(net: Network, plan: FixedTimePlan, speed_mps: float) -> FloatArray:
     """Per-intersection offsets [s]: green wave along every horizontal road's direction."""
+    return horizontal_wave_offsets(net, plan.cycle_s, speed_mps, plan.offset_s)
+
+
+def horizontal_wave_offsets(
+    net: Network, cycle_s: float, speed_mps: float, reference_offset_s: float = 0.0
+) -> FloatArray:
+    """Offsets [s] of a green wave at ``speed_mps`` along every horizontal road's direction."""
     offsets = np.zeros(len(net.intersections))
     for road in sorted({s.road for s in net.segments if s.axis == Axis.HORIZONTAL}):
         segs = [s for s in net.segments if s.road == road and s.downstream >= 0]
@@ -41,42 +57,64 @@ def arterial_offsets(net: Network, plan: FixedTimePlan, speed_mps: float) -> Flo
         for a, b in zip(segs[:-1], segs[1:], strict=True):
             box = net.intersections[a.downstream].box_m
             dist.append(dist[-1] + box + b.length_m)
-        offs = green_wave_offsets(np.array(dist), speed_mps, plan.cycle_s, plan.offset_s)
+        offs = green_wave_offsets(np.array(dist), speed_mps, cycle_s, reference_offset_s)
         for s, o in zip(segs, offs, strict=True):
             offsets[s.downstream] = o
     return offsets
 
 
+class Lights(Protocol):
+    """Signal heads of every (intersection, axis), as the drivers see them."""
+
+    def update(self, obs: Observation) -> None:
+        """Advance the controller to ``obs.t_s`` with the vehicles it can detect (no-op if fixed)."""
+        ...
+
+    def timing(self, t_s: float) -> tuple[NDArray[np.str_], FloatArray, FloatArray]:
+        """``(I, 2)`` states, time left in them [s], time until the crossing approach's green [s]
+        (for an approach in amber or in its own all-red; 0 otherwise)."""
+        ...
+
+
 class BaselineController:
-    """Gipps drivers obeying fixed-time lights; outputs accelerations for the plant."""
+    """Gipps drivers obeying signals; outputs accelerations for the plant."""
 
     def __init__(
         self,
         net: Network,
         gipps: GippsParams,
-        plan: FixedTimePlan,
-        speed_mps: float,
+        lights: Lights,
+        desired_speed_mps: ArrayLike,
         width_m: float = 1.8,
         dt_s: float = 0.1,
     ) -> None:
+        """``desired_speed_mps``: ``V_n`` [m/s] per demand vehicle (entry order), or a scalar."""
         self.net = net
         self.dt_s = dt_s
         self.width_m = width_m
         self._box_m = np.array([i.box_m for i in net.intersections])
-        self.gipps = gipps.with_desired_speed(speed_mps)
-        self.plan = plan
-        self.offsets_s = arterial_offsets(net, plan, speed_mps)
+        v_des = np.atleast_1d(np.asarray(desired_speed_mps, dtype=np.float64))
+        if np.any(v_des <= 0):
+            raise ValueError("desired_speed_mps must be > 0")
+        self._v_des = v_des
+        self.gipps = gipps.with_desired_speed(float(v_des.max()))
+        self.lights = lights
         self._down = np.array([s.downstream for s in net.segments], dtype=np.int64)
-        # Amber stop-or-go decisions, latched per vehicle and intersection (Gipps module note).
-        self._amber: dict[int, tuple[int, bool]] = {}
+        # Amber stop-or-go decisions, latched per vehicle for one amber event: (intersection,
+        # stop?, last time the vehicle saw this amber or drove on into its all-red [s]). A
+        # vehicle that has not seen the light amber in the previous step meets a new event.
+        self._amber: dict[int, tuple[int, bool, float]] = {}
+
+    def desired_speed(self, ids: NDArray[np.int64]) -> FloatArray:
+        """``V_n`` [m/s] of the given vehicles."""
+        if self._v_des.size == 1:
+            return np.full(ids.size, self._v_des[0])
+        return self._v_des[ids]
 
     def light_states(self, t_s: float) -> tuple[NDArray[np.str_], FloatArray]:
         """States and remaining times per (intersection, axis) as (I, 2) arrays."""
-        n_i = len(self.net.intersections)
-        app = np.tile(np.array([0, 1]), (n_i, 1))
-        off = np.repeat(self.offsets_s[:, None], 2, axis=1)
-        st = signal_state(t_s, self.plan, app, off)
-        return st.state, st.remaining_s
+        st, rem, _ = self.lights.timing(t_s)
+        return st, rem
 
     def _next_move(
         self, ids: NDArray[np.int64], next_seg: NDArray[np.int64], seg: NDArray[np.int64]
@@ -85,6 +123,10 @@ class BaselineController:
         straight = self.net.next_straight[seg] == next_seg
         return np.where(straight, self.net.move_straight[seg], self.net.move_right[seg])
 
+    def _new_event(self, latched: tuple[int, bool, float] | None, inter: int, t_s: float) -> bool:
+        """True unless ``latched`` is this intersection's amber seen in the previous step."""
+        return latched is None or latched[0] != inter or t_s - latched[2] > 1.5 * self.dt_s
+
     def forget(self, vehicle_id: int) -> None:
         """Drop a vehicle that left the network."""
         self._amber.pop(int(vehicle_id), None)
@@ -92,30 +134,32 @@ class BaselineController:
     def step(self, obs: Observation) -> FloatArray:
         """Acceleration command [m/s^2] per observed vehicle."""
         g = self.gipps
+        self.lights.update(obs)
         v = obs.v_mps
         n = v.size
         if n == 0:
             return np.zeros(0)
+        v_des = self.desired_speed(obs.ids)
         gap = np.full(n, np.inf)
         v_lead = np.zeros(n)
         has = obs.leader >= 0
         gap[has] = obs.leader_s_m[has] - obs.s_m[has] - g.vehicle_length_m
         v_lead[has] = v[obs.leader[has]]
-        target = gipps_speed(v, gap, v_lead, g)
+        target = gipps_speed(v, gap, v_lead, g, v_des)
         # Lights: vehicles before their stop line (on the road part of an approach segment).
         down = self._down[obs.seg]
         on_road = (down >= 0) & (obs.s_m >= -self.net.length_m[obs.seg])
         if on_road.any():
-            states, remaining = self.light_states(obs.t_s)
+            states, _, crossing = self.lights.timing(obs.t_s)
             rows = np.flatnonzero(on_road)
             axis = self.net.axis[obs.seg[rows]]
             st = states[down[rows], axis]
-            rem = remaining[down[rows], axis]
+            cross = crossing[down[rows], axis]
             dist = -obs.s_m[rows]
             stop = st == "red"
             amber = st == "amber"
             if amber.any():
-                # Stop-or-go at amber (Gipps module rule, latched per vehicle and intersection):
+                # Stop-or-go at amber (Gipps module rule, latched per vehicle and amber event):
                 # stop when a comfortable stop at the line is possible, unless the vehicle can
                 # clear the crossing conflict zone (box centre + half a width + a body length
                 # past the line) before the crossing flow's green (remaining amber + all-red).
@@ -123,30 +167,42 @@ class BaselineController:
                 clear_m = box / 2.0 + self.width_m / 2.0 + g.vehicle_length_m
                 d_a, v_a = dist[amber], v[rows][amber]
                 can_stop = must_stop_for_amber(d_a, v_a, np.zeros_like(d_a), g)
-                can_clear = d_a + clear_m <= v_a * (rem[amber] + self.plan.all_red_s)
+                # Clearing is judged at the speed the driver can hold: its own, or its leader's
+                # when that is slower, and with AMBER_CLEAR_MARGIN of the time to spare.
+                lead_rows = obs.leader[rows][amber]
+                v_hold = np.where(lead_rows >= 0, np.minimum(v_a, v[np.maximum(lead_rows, 0)]), v_a)
+                can_clear = d_a + clear_m <= v_hold * cross[amber] * AMBER_CLEAR_MARGIN
                 fresh = can_stop & ~can_clear
                 a_rows = np.flatnonzero(amber)
+                t_now = obs.t_s
                 for k, r_local in enumerate(a_rows):
                     vid = int(obs.ids[rows[r_local]])
                     inter = int(down[rows[r_local]])
                     latched = self._amber.get(vid)
-                    if latched is None or latched[0] != inter:
-                        self._amber[vid] = (inter, bool(fresh[k]))
-                    stop[r_local] = self._amber[vid][1]
+                    if self._new_event(latched, inter, t_now):
+                        decision = bool(fresh[k])
+                    else:
+                        assert latched is not None
+                        decision = latched[1]
+                    self._amber[vid] = (inter, decision, t_now)
+                    stop[r_local] = decision
             red = np.flatnonzero(st == "red")
             if red.size:
                 # A driver who decided to go on amber keeps going into the all-red, but only
                 # while it can still clear the conflict zone before the crossing green.
-                red_s = self.plan.cycle_s - self.plan.green_s - self.plan.amber_s
-                all_red_left = rem[red] - (red_s - self.plan.all_red_s)
+                all_red_left = cross[red]
                 clear_m = self._box_m[down[rows][red]] / 2.0 + self.width_m / 2.0
                 clear_m = clear_m + g.vehicle_length_m
                 can_clear = dist[red] + clear_m <= v[rows][red] * np.maximum(all_red_left, 0.0)
                 for k, r_local in enumerate(red):
-                    latched = self._amber.get(int(obs.ids[rows[r_local]]))
-                    went = latched is not None and latched[0] == int(down[rows[r_local]])
-                    if went and not latched[1] and can_clear[k]:  # type: ignore[index]
+                    vid = int(obs.ids[rows[r_local]])
+                    inter = int(down[rows[r_local]])
+                    latched = self._amber.get(vid)
+                    if self._new_event(latched, inter, obs.t_s) or latched is None:
+                        continue
+                    if not latched[1] and can_clear[k]:
                         stop[r_local] = False
+                        self._amber[vid] = (inter, False, obs.t_s)
             # Do not block the box: a driver does not pass the stop line while the next segment
             # will have no room for its whole body beyond the box, judged from where the leader
             # there would stop braking at the driver's estimate of its deceleration.
@@ -165,7 +221,9 @@ class BaselineController:
                 stop[np.flatnonzero(front)[blocked]] = True
             if stop.any():
                 r2 = rows[stop]
-                target[r2] = np.minimum(target[r2], stop_line_speed(v[r2], dist[stop], g))
+                target[r2] = np.minimum(
+                    target[r2], stop_line_speed(v[r2], dist[stop], g, v_des[r2])
+                )
         acc = np.clip((target - v) / g.reaction_time_s, g.max_braking_mps2, g.max_accel_mps2)
         if on_road.any() and stop.any():
             # A driver stopping for the light never creeps over the line: over this step the

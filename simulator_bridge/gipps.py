@@ -21,7 +21,17 @@ follower's ``min_gap_m``). The model is safe when positions advance with the tra
 interval equals ``tau``, and the leader never brakes harder than ``b_hat``.
 
 Everything is vectorised over vehicles: ``v``, ``gap_m`` and ``v_leader`` broadcast together
-(shape ``(N,)``). Parameters are scalars shared by the batch.
+(shape ``(N,)``). Parameters are scalars shared by the batch, except the desired speed ``V_n``,
+which may be given per vehicle (``desired_speed_mps``): a population of drivers at the road's
+speed limit times a per-driver factor (:func:`driver_speed_factors`).
+
+Per-driver speed factors: ``V_n = speed_limit * f_n`` with ``f_n ~ N(1, 0.1^2)`` clipped to
+``[0.8, 1.2]``. SUMO's default vehicle-type ``speedFactor`` distribution is ``normc(1, 0.1, 0.2,
+2)`` (mean 1, deviation 0.1; SUMO docs, "Definition of Vehicles, Vehicle Types, and Routes",
+speed distributions); Aimsun draws its "speed acceptance" per driver the same way. The tighter
+clip [0.8, 1.2] keeps every driver within 20 % of the limit. The factors are drawn from the
+demand seed on their own stream (:data:`SPEED_FACTOR_STREAM`), so arrivals and routes, drawn
+from the plain seed, are unchanged.
 """
 
 from __future__ import annotations
@@ -35,6 +45,10 @@ BoolArray = NDArray[np.bool_]
 
 __all__ = [
     "GIPPS_1981",
+    "SPEED_FACTOR_CLIP",
+    "SPEED_FACTOR_SD",
+    "SPEED_FACTOR_STREAM",
+    "driver_speed_factors",
     "GippsParams",
     "advance_position_m",
     "free_flow_speed_mps",
@@ -107,18 +121,44 @@ and Clearance Intervals").
 """
 
 
+#: Standard deviation of the per-driver speed factor (SUMO's default speedDev).
+SPEED_FACTOR_SD = 0.1
+#: The speed factor is clipped to this range.
+SPEED_FACTOR_CLIP = (0.8, 1.2)
+#: Spawn key of the speed-factor stream of the demand seed (arrivals/routes use the plain seed).
+SPEED_FACTOR_STREAM = 0x5F
+
+
+def driver_speed_factors(seed: int, n: int) -> FloatArray:
+    """Per-driver speed factors ``f_n ~ N(1, 0.1^2)`` clipped to [0.8, 1.2], shape ``(n,)``.
+
+    Drawn from ``SeedSequence(seed, spawn_key=(SPEED_FACTOR_STREAM,))``: the same demand seed
+    gives the same factors, independent of the arrival and route draws. Vehicle ``k`` (entry
+    order) gets ``f[k]``; the first ``n`` factors do not depend on ``n``.
+    """
+    if n < 0:
+        raise ValueError(f"n must be >= 0, got {n}")
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(SPEED_FACTOR_STREAM,)))
+    lo, hi = SPEED_FACTOR_CLIP
+    return np.clip(rng.normal(1.0, SPEED_FACTOR_SD, size=n), lo, hi)
+
+
 def _as_float(x: ArrayLike) -> FloatArray:
     return np.asarray(x, dtype=np.float64)
 
 
-def free_flow_speed_mps(speed_mps: ArrayLike, params: GippsParams) -> FloatArray:
+def free_flow_speed_mps(
+    speed_mps: ArrayLike, params: GippsParams, desired_speed_mps: ArrayLike | None = None
+) -> FloatArray:
     """Gipps' free-flow (acceleration) term ``v + 2.5 a tau (1 - v/V) sqrt(0.025 + v/V)``.
 
     Speeds in [m/s]; negative speeds are treated as 0. Monotone and never exceeding ``V_n``
-    for ``2.5 a_n tau < V_n`` (true for any realistic driver).
+    for ``2.5 a_n tau < V_n`` (true for any realistic driver). ``desired_speed_mps``: per-vehicle
+    ``V_n`` [m/s] (broadcast with ``speed_mps``) instead of ``params.desired_speed_mps``.
     """
     v = np.maximum(_as_float(speed_mps), 0.0)
-    ratio = v / params.desired_speed_mps
+    v_des = params.desired_speed_mps if desired_speed_mps is None else _as_float(desired_speed_mps)
+    ratio = v / v_des
     return v + 2.5 * params.max_accel_mps2 * params.reaction_time_s * (1.0 - ratio) * np.sqrt(
         0.025 + ratio
     )
@@ -157,20 +197,25 @@ def gipps_speed(
     gap_m: ArrayLike,
     leader_speed_mps: ArrayLike,
     params: GippsParams,
+    desired_speed_mps: ArrayLike | None = None,
 ) -> FloatArray:
     """Speed after one reaction time ``tau`` [m/s]: ``max(0, min(free-flow, safe))``.
 
     ``speed_mps`` [m/s] own speeds, ``gap_m`` [m] bumper-to-bumper gaps to the leaders
     (``np.inf`` for no leader), ``leader_speed_mps`` [m/s] leader speeds (ignored, may be NaN,
-    where there is no leader). All broadcast together, typically shape ``(N,)``.
+    where there is no leader), ``desired_speed_mps`` [m/s] optional per-vehicle ``V_n``. All
+    broadcast together, typically shape ``(N,)``.
     """
-    free = free_flow_speed_mps(speed_mps, params)
+    free = free_flow_speed_mps(speed_mps, params, desired_speed_mps)
     safe = safe_speed_mps(speed_mps, gap_m, leader_speed_mps, params)
     return np.maximum(np.minimum(free, safe), 0.0)
 
 
 def stop_line_speed(
-    speed_mps: ArrayLike, distance_to_stop_m: ArrayLike, params: GippsParams
+    speed_mps: ArrayLike,
+    distance_to_stop_m: ArrayLike,
+    params: GippsParams,
+    desired_speed_mps: ArrayLike | None = None,
 ) -> FloatArray:
     """Speed after ``tau`` [m/s] for a driver stopping at a stop line (red, or amber-stop).
 
@@ -179,10 +224,11 @@ def stop_line_speed(
     (``distance_to_stop_m`` [m], front bumper to line, >= 0 before it) instead of
     ``min_gap_m`` short of it. Combine with a real leader by ``np.minimum`` with
     :func:`gipps_speed`; pass ``np.inf`` where the light does not stop the vehicle.
+    ``desired_speed_mps``: optional per-vehicle ``V_n`` [m/s].
     """
     d = _as_float(distance_to_stop_m)
     zero = np.zeros_like(d)
-    return gipps_speed(speed_mps, d + params.min_gap_m, zero, params)
+    return gipps_speed(speed_mps, d + params.min_gap_m, zero, params, desired_speed_mps)
 
 
 def advance_position_m(

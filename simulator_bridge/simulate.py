@@ -30,13 +30,11 @@ from simulator_bridge.fuel import (
     VehicleBodyParams,
     step_fuel_and_losses,
 )
-from simulator_bridge.gipps import GIPPS_1981
-from simulator_bridge.lights import FixedTimePlan
 from simulator_bridge.plant import GridPlant, Observation
 from simulator_bridge.safety import SafetyMonitor, SafetyReport
 
 FloatArray = NDArray[np.float64]
-CONTROLLERS = ("kuramoto", "baseline")
+CONTROLLERS = ("kuramoto", "baseline", "actuated")
 
 
 class TrajectoryRecorder:
@@ -152,8 +150,14 @@ def run(
     fuel_model: FuelModel = SMALL_CAR_1L2_GASOLINE_LINE,
     record: bool = True,
     progress: Callable[[float, float], None] | None = None,
+    plan: object | None = None,
+    plan_cache_dir: str | None = None,
 ) -> RunResult:
-    """Simulate ``scenario`` under ``controller`` ('kuramoto' or 'baseline')."""
+    """Simulate ``scenario`` under ``controller`` ('kuramoto', 'baseline' or 'actuated').
+
+    ``plan``: a :class:`simulator_bridge.signal_plan.SignalPlan` for ``baseline`` used as is
+    (the offset tuning's candidates); else the scenario's plan from the cache in
+    ``plan_cache_dir`` (:func:`simulator_bridge.tune_baseline.baseline_signal_plan`)."""
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
     t0 = time.perf_counter()
@@ -186,16 +190,11 @@ def run(
             dsg.offsets_rad,
         )
     else:
-        b = scenario.baseline
-        plan = FixedTimePlan(
-            cycle_s=b.cycle_s,
-            green_s=b.green_s,
-            amber_s=b.amber_s,
-            all_red_s=b.all_red_s,
-            offset_s=0.0,
+        from simulator_bridge.human_drivers import human_controller
+
+        base, human_extra = human_controller(
+            scenario, controller, dsg, dem, plan=plan, plan_cache_dir=plan_cache_dir  # type: ignore[arg-type]
         )
-        gipps = GIPPS_1981.model_copy(update={"vehicle_length_m": veh.length_m})
-        base = BaselineController(net, gipps, plan, dsg.speed_mps, veh.width_m, dt)
     t_end = scenario.demand.duration_s + scenario.sim.drain_s
     n_steps_max = int(math.ceil(t_end / dt))
     coherence = np.full((n_steps_max + 1, 2), np.nan)
@@ -284,6 +283,7 @@ def run(
         wall_s=time.perf_counter() - t0,
         steps=step,
         vehicle_steps=vehicle_steps,
+        extra=human_extra() if base is not None else {},
     )
 
 
@@ -340,4 +340,7 @@ def summarize(res: RunResult) -> dict[str, object]:
         "vehicle_steps_per_s": round(res.vehicle_steps / max(res.wall_s, 1e-9), 1),
     }
     out.update(res.safety.as_dict())
+    for key in ("signal_plan", "degree_of_saturation"):
+        if key in res.extra:
+            out[key] = res.extra[key]
     return out
