@@ -67,7 +67,7 @@ class Lights(Protocol):
     """Signal heads of every (intersection, axis), as the drivers see them."""
 
     def update(self, obs: Observation) -> None:
-        """Advance the controller to ``obs.t_s`` with the vehicles it can detect (no-op if fixed)."""
+        """Advance the controller to ``obs.t_s`` with what it detects (no-op if fixed)."""
         ...
 
     def timing(self, t_s: float) -> tuple[NDArray[np.str_], FloatArray, FloatArray]:
