@@ -1,4 +1,4 @@
-"""``kv2x simulate``: the paper scenario in-process, both controllers, results on disk."""
+"""``kv2x simulate``: a scenario in-process (Kuramoto and both baselines), results on disk."""
 
 from __future__ import annotations
 
@@ -11,15 +11,55 @@ from pathlib import Path
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``simulate`` subcommand."""
     p = sub.add_parser(
-        "simulate", help="run a scenario in-process (default: the paper, both controllers)"
+        "simulate",
+        help="run a scenario in-process (default: the paper; kuramoto, baseline, actuated)",
     )
     p.add_argument("--scenario", default="paper", help="'paper' or a .toml/.json scenario file")
-    p.add_argument("--controller", choices=["kuramoto", "baseline", "both"], default="both")
+    p.add_argument(
+        "--controller",
+        choices=["kuramoto", "baseline", "actuated", "both", "all"],
+        default="all",
+        help="all (default): kuramoto, baseline, actuated; both: kuramoto, baseline",
+    )
+    p.add_argument(
+        "--plan-cache",
+        default=None,
+        help="directory of cached baseline signal plans (default ~/.cache/kv2x/signal_plans)",
+    )
     p.add_argument("--seed", type=int, default=None, help="demand seed (overrides the scenario)")
     p.add_argument("--seeds", type=int, default=1, help="run this many seeds (seed, seed+1, ...)")
     p.add_argument("--out", default="out", help="output directory")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.set_defaults(func=_cmd_simulate)
+    t = sub.add_parser(
+        "tune-baseline",
+        help="compute (or show the cached) fixed-time baseline plan: Webster + tuned offsets",
+    )
+    t.add_argument("--scenario", default="paper", help="'paper' or a .toml/.json scenario file")
+    t.add_argument("--plan-cache", default=None, help="plan cache directory")
+    t.add_argument("--out", default=None, help="also write the plan to this JSON file")
+    t.set_defaults(func=_cmd_tune)
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from infrastructure.design import DesignError
+    from infrastructure.scenario import ScenarioError, load_scenario
+    from simulator_bridge.tune_baseline import baseline_signal_plan, plan_key
+
+    try:
+        scenario = load_scenario(args.scenario)
+        plan = baseline_signal_plan(
+            scenario, args.plan_cache, progress=lambda m: print(m, file=sys.stderr)
+        )
+    except (ScenarioError, DesignError, ValueError) as err:
+        print(f"kv2x tune-baseline: {err}", file=sys.stderr)
+        return 2
+    text = json.dumps(plan.as_dict(), indent=2)
+    if args.out:
+        Path(args.out).write_text(plan.model_dump_json(indent=2) + "\n", encoding="utf-8")
+    print(text)
+    print(f"plan key {plan_key(scenario)}", file=sys.stderr)
+    return 0
 
 
 def _progress(label: str) -> object:
@@ -56,20 +96,28 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         scenario = scenario.model_copy(
             update={"demand": scenario.demand.model_copy(update={"seed": args.seed})}
         )
-    controllers = ["kuramoto", "baseline"] if args.controller == "both" else [args.controller]
+    controllers = {
+        "both": ["kuramoto", "baseline"],
+        "all": ["kuramoto", "baseline", "actuated"],
+    }.get(args.controller, [args.controller])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = {}
     runs: dict[str, object] = {}
     try:
         for c in controllers:
-            res = run(scenario, c, progress=_progress(c))  # type: ignore[arg-type]
+            res = run(
+                scenario,  # type: ignore[arg-type]
+                c,
+                progress=_progress(c),  # type: ignore[arg-type]
+                plan_cache_dir=args.plan_cache,
+            )
             if sys.stderr.isatty():
                 sys.stderr.write("\n")
             results[c] = res
             runs[c] = summarize(res)
             write_trajectories_csv(out / f"trajectories_{c}.csv.gz", res.trajectories)
-    except DesignError as err:
+    except (DesignError, ValueError) as err:
         print(f"kv2x simulate: {err}", file=sys.stderr)
         return 2
     summary: dict[str, object] = {
@@ -77,16 +125,19 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "scenario": json.loads(scenario.model_dump_json()),
         "runs": runs,
     }
-    if len(controllers) == 2:
+    if "kuramoto" in controllers and "baseline" in controllers:
         summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
     if args.seeds > 1:
         summary["seeds"] = _seed_spread(scenario, controllers, args.seeds, runs)
     summary["notes"] = [
         "Fuel from a Willans-type optimal-line model of a 1.2 l gasoline engine "
         "(simulator_bridge/fuel.py); the paper's own fuel map is not public.",
-        "Baseline: original Gipps (1981) model; the paper used Aimsun's modified Gipps. "
-        "It is checked against SUMO's Krauss baseline on the same demand "
-        "(`kv2x sumo run --compare`).",
+        "Baselines: original Gipps (1981) drivers (the paper used Aimsun's modified Gipps) "
+        "at the speed limit times a per-driver factor N(1, 0.1) clipped to [0.8, 1.2]. "
+        "baseline = fixed time, Webster cycle and splits, offsets searched on a calibration "
+        "seed (runs.baseline.signal_plan); actuated = gap-out/max-out lights "
+        "(runs.actuated.signal_plan). Both are checked against SUMO on the same plan and "
+        "demand (`kv2x sumo run --controller all --compare`).",
         "The paper does not give v_d, S, K or the vehicle; ours are in the scenario. At "
         "v_d = 10 m/s and 750 veh/h per entry the Kuramoto vehicles rarely wait, so the delay "
         "reduction is larger than the paper's, and the fuel reduction depends on the fuel map.",

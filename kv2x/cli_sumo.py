@@ -46,7 +46,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     r = ssub.add_parser("run", help="run SUMO under a controller; write summary.json")
     common(r)
     r.add_argument(
-        "--controller", choices=["baseline", "kuramoto", "both", "mixed"], default="baseline"
+        "--controller",
+        choices=["baseline", "actuated", "kuramoto", "both", "all", "mixed"],
+        default="baseline",
+        help="both: baseline + kuramoto; all: baseline, actuated, kuramoto",
     )
     r.add_argument(
         "--penetration",
@@ -171,7 +174,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     scenario, cfg = loaded
     if args.controller == "mixed":
         return _run_mixed(args, scenario, cfg)
-    controllers = ["baseline", "kuramoto"] if args.controller == "both" else [args.controller]
+    controllers = {
+        "both": ["baseline", "kuramoto"],
+        "all": ["baseline", "actuated", "kuramoto"],
+    }.get(args.controller, [args.controller])
     out = Path(args.out)
     runs: dict[str, object] = {}
     results: dict[str, RunResult] = {}
@@ -199,7 +205,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "sumo_config": json.loads(cfg.model_dump_json()),  # type: ignore[attr-defined]
         "runs": runs,
     }
-    if len(controllers) == 2:
+    if "kuramoto" in controllers and "baseline" in controllers:
         summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
     if args.compare:
         from simulator_bridge.simulate import run, summarize
@@ -220,9 +226,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 )
             }
         summary["bundled"] = bundled
+        summary["compare"] = compare_delays(runs, bundled)  # type: ignore[arg-type]
     summary["notes"] = [
-        "SUMO Krauss drivers (sigma, tau in sumo_config) under the exported fixed-time programs "
-        "with the bundled baseline's green-wave offsets; lengths forced to the model's.",
+        "SUMO Krauss drivers (sigma, tau in sumo_config; per-vehicle speedFactor = the bundled "
+        "drivers' factor) under the exported programs: baseline = the bundled baseline's plan "
+        "(cycle, greens, offsets), actuated = SUMO's actuated tlLogic with the bundled "
+        "parameters; lengths forced to the model's.",
         "fuel_g_mean: our fuel model on SUMO's per-step speed/acceleration (+ idle fuel during "
         "insertion delay); sumo_fuel_g_mean: SUMO's HBEFA fuel (emissions device).",
         "collisions: SUMO's own detection (physical overlap, junctions checked); "
@@ -253,8 +262,56 @@ def _cmd_run(args: argparse.Namespace) -> int:
             "reduction (1 - kuramoto/baseline): "
             + ", ".join(f"{k} {100 * v:.1f}%" for k, v in summary["reduction"].items())  # type: ignore[attr-defined]
         )
+    failed = []
+    for c, chk in summary.get("compare", {}).items():  # type: ignore[attr-defined]
+        verdict = "ok" if chk["within_tolerance"] else "FAILED"
+        print(
+            f"compare {c}: SUMO delay {chk['sumo_delay_s_per_km']} vs bundled "
+            f"{chk['bundled_delay_s_per_km']} s/km, relative difference "
+            f"{chk['relative_difference']} (limit {chk['tolerance']}): {verdict}"
+        )
+        if not chk["within_tolerance"]:
+            failed.append(c)
     print(f"results in {out}/ (summary.json, report.md, trajectories, {len(plots)} plots)")
+    if failed:
+        print(
+            f"kv2x sumo run: bundled and SUMO mean delay differ by more than "
+            f"{COMPARE_TOLERANCE:.0%} for {', '.join(failed)}",
+            file=sys.stderr,
+        )
+        return 3
     return 0
+
+
+#: ``--compare``: a bundled human-driver baseline agrees with SUMO's when their mean delays
+#: differ by at most this share of SUMO's.
+COMPARE_TOLERANCE = 0.25
+#: Controllers whose bundled run is checked against SUMO's (same plan, same demand).
+COMPARED_CONTROLLERS = ("baseline", "actuated")
+
+
+def compare_delays(
+    runs: dict[str, dict[str, object]], bundled: dict[str, dict[str, object]]
+) -> dict[str, dict[str, object]]:
+    """Per checked controller: both mean delays, ``|bundled - sumo| / sumo`` and the verdict."""
+    out: dict[str, dict[str, object]] = {}
+    for c in COMPARED_CONTROLLERS:
+        if c not in runs or c not in bundled:
+            continue
+        s = runs[c].get("delay_s_per_km_mean")
+        b = bundled[c].get("delay_s_per_km_mean")
+        if not isinstance(s, (int, float)) or not isinstance(b, (int, float)) or s == 0:
+            rel = None
+        else:
+            rel = round(abs(float(b) - float(s)) / abs(float(s)), 4)
+        out[c] = {
+            "sumo_delay_s_per_km": s,
+            "bundled_delay_s_per_km": b,
+            "relative_difference": rel,
+            "tolerance": COMPARE_TOLERANCE,
+            "within_tolerance": rel is not None and rel <= COMPARE_TOLERANCE,
+        }
+    return out
 
 
 def _run_mixed(args: argparse.Namespace, scenario: object, cfg: object) -> int:

@@ -16,10 +16,18 @@ Mapping of our grid (:mod:`core.network`) onto SUMO
   by more than :attr:`SumoExportConfig.length_tolerance_m`.
 * Demand: one ``<vehicle>`` per demand entry, id = entry-order index, ``depart`` = our arrival
   time, route = our segment sequence. SUMO's insertion backlog plays our entry queue.
-* Fixed-time programs: :func:`baseline_tl_logics` writes one static ``tlLogic`` per
-  intersection (``programID="baseline"``) with the bundled baseline's plan and green-wave
-  offsets (:func:`simulator_bridge.baseline.arterial_offsets`), in an additional file loaded by
-  the ``.sumocfg`` (the last loaded program of a tls is the active one).
+* Drivers: Krauss with the Gipps driver's acceleration, braking and reaction time; every
+  vehicle carries its own ``speedFactor`` (the bundled drivers' factor,
+  :func:`simulator_bridge.gipps.driver_speed_factors`) and the edges' speed is the scenario's
+  ``speed_limit_mps``, so SUMO's desired speed ``speedFactor * limit`` equals the bundled
+  ``V_n``.
+* Programs: :func:`baseline_tl_logics` writes one static ``tlLogic`` per intersection
+  (``programID="baseline"``) with the bundled baseline's plan
+  (:func:`simulator_bridge.tune_baseline.baseline_signal_plan`: the same cycle, greens and
+  offsets), and :func:`actuated_tl_logics` one ``type="actuated"`` program
+  (``programID="actuated"``) with the bundled actuated controller's parameters; both are in
+  additional files loaded by the ``.sumocfg`` (the last loaded program, ``baseline``, is the
+  active one; a run of ``actuated`` switches to it through TraCI).
 
 SUMO binaries are found through the ``sumo`` Python package (``eclipse-sumo`` on PyPI) or an
 explicit ``sumo_home`` passed by the caller; no path is hard-coded and no environment variable
@@ -41,13 +49,14 @@ from pydantic import BaseModel, ConfigDict, Field
 from core.design import Design, design
 from core.network import HEADINGS, Axis, MovementKind, Network, SegmentKind
 from core.scenario import Scenario
-from simulator_bridge.baseline import arterial_offsets
 from simulator_bridge.demand import Demand, generate_demand
-from simulator_bridge.gipps import GIPPS_1981
-from simulator_bridge.lights import FixedTimePlan
+from simulator_bridge.gipps import GIPPS_1981, driver_speed_factors
+from simulator_bridge.signal_plan import SignalPlan
+from simulator_bridge.tune_baseline import baseline_signal_plan
 
 NET_PREFIX = "kv2x"
 BASELINE_PROGRAM = "baseline"
+ACTUATED_PROGRAM = "actuated"
 VTYPE_ID = "kv2x_car"
 
 
@@ -61,8 +70,11 @@ class SumoExportConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     lane_width_m: float = Field(default=3.2, gt=0, le=10, description="SUMO lane width [m]")
-    edge_speed_mps: float = Field(
-        default=13.89, gt=0, le=60, description="Edge speed limit [m/s] (50 km/h)"
+    edge_speed_mps: float | None = Field(
+        default=None,
+        gt=0,
+        le=60,
+        description="Edge speed limit [m/s]; null = the scenario's speed_limit_mps",
     )
     sigma: float = Field(default=0.5, ge=0, le=1, description="Krauss driver imperfection [-]")
     tau_s: float = Field(
@@ -204,9 +216,11 @@ def edges_xml(
     extension_m: float,
     cfg: SumoExportConfig,
     forced_length_m: dict[str, float] | None = None,
+    speed_limit_mps: float = 13.89,
 ) -> ET.Element:
-    """``<edges>``: one single-lane one-way edge per segment."""
+    """``<edges>``: one single-lane one-way edge per segment, speed = the limit [m/s]."""
     root = ET.Element("edges")
+    speed = cfg.edge_speed_mps if cfg.edge_speed_mps is not None else speed_limit_mps
     for seg in net.segments:
         frm = (
             fringe_node_id(seg.id, "start")
@@ -223,7 +237,7 @@ def edges_xml(
             "from": frm,
             "to": to,
             "numLanes": "1",
-            "speed": _fmt(cfg.edge_speed_mps),
+            "speed": _fmt(speed),
             "width": _fmt(cfg.lane_width_m),
             "spreadType": "center",
             "priority": "2" if seg.axis == Axis.HORIZONTAL else "1",
@@ -251,9 +265,14 @@ def connections_xml(net: Network, forced_length_m: dict[int, float] | None = Non
 
 
 def routes_xml(net: Network, dem: Demand, scenario: Scenario, cfg: SumoExportConfig) -> ET.Element:
-    """``<routes>``: one vehicle type (Krauss) and our demand, departures and routes unchanged."""
+    """``<routes>``: one vehicle type (Krauss) and our demand, departures and routes unchanged.
+
+    Every vehicle's ``speedFactor`` is its bundled driver's factor; the type's ``maxSpeed`` only
+    caps far above the largest desired speed."""
     root = ET.Element("routes")
     veh = scenario.vehicle
+    factors = driver_speed_factors(scenario.demand.seed, dem.n)
+    max_speed = max(scenario.speed_limit_mps * 1.5, scenario.design.speed_mps)
     ET.SubElement(
         root,
         "vType",
@@ -268,7 +287,7 @@ def routes_xml(net: Network, dem: Demand, scenario: Scenario, cfg: SumoExportCon
             "decel": _fmt(cfg.decel_mps2),
             "sigma": _fmt(cfg.sigma),
             "tau": _fmt(cfg.tau_s),
-            "maxSpeed": _fmt(scenario.design.speed_mps),
+            "maxSpeed": _fmt(max_speed),
             "speedFactor": "1",
             "speedDev": "0",
             "emissionClass": cfg.emission_class,
@@ -287,40 +306,42 @@ def routes_xml(net: Network, dem: Demand, scenario: Scenario, cfg: SumoExportCon
                 "departPos": "base",
                 "departSpeed": "max",
                 "arrivalPos": "max",
+                "speedFactor": f"{factors[v]:.6f}",
             },
         )
         ET.SubElement(el, "route", {"edges": " ".join(route)})
     return root
 
 
-def baseline_plan(scenario: Scenario) -> FixedTimePlan:
-    """The scenario's fixed-time plan (offset 0: per-intersection offsets come separately)."""
-    b = scenario.baseline
-    return FixedTimePlan(
-        cycle_s=b.cycle_s, green_s=b.green_s, amber_s=b.amber_s, all_red_s=b.all_red_s, offset_s=0
-    )
+def baseline_plan(scenario: Scenario, plan_cache_dir: str | Path | None = None) -> SignalPlan:
+    """The bundled fixed-time baseline's plan (cycle, greens, offsets per intersection)."""
+    return baseline_signal_plan(scenario, plan_cache_dir)
+
+
+def _axes_state(axes: list[int]) -> object:
+    def state(h: str, v: str) -> str:
+        return "".join(h if a == int(Axis.HORIZONTAL) else v for a in axes)
+
+    return state
 
 
 def baseline_tl_logics(
-    dsg: Design, plan: FixedTimePlan, link_axes: dict[str, list[int]]
+    dsg: Design, plan: SignalPlan, link_axes: dict[str, list[int]]
 ) -> ET.Element:
     """``<additional>`` with one static program per intersection.
 
     ``link_axes[tls_id][i]`` is the axis (0 horizontal, 1 vertical) of the approach that SUMO link
-    index ``i`` leaves from. Horizontal links are green in ``[0, g)`` of the local cycle, amber
-    in ``[g, g + amber)``, vertical ones half a cycle later (:func:`simulator_bridge.lights.
-    signal_state`); ``offset`` = the time the horizontal green starts, which is SUMO's meaning of
-    a static program's offset (phase 0 starts at ``offset + k cycle``).
+    index ``i`` leaves from. Horizontal links are green in ``[0, G_h)`` of the local cycle, amber
+    in ``[G_h, G_h + amber)``, all-red, then the vertical ones
+    (:func:`simulator_bridge.signal_plan.plan_signal_timing`); ``offset`` = the time the
+    horizontal green starts, which is SUMO's meaning of a static program's offset (phase 0
+    starts at ``offset + k cycle``).
     """
-    offsets = arterial_offsets(dsg.network, plan, dsg.speed_mps)
     root = ET.Element("additional")
-    g, y, ar = plan.green_s, plan.amber_s, plan.all_red_s
+    y, ar = plan.amber_s, plan.all_red_s
     for inter in dsg.network.intersections:
-        axes = link_axes[inter.id]
-
-        def state(h: str, v: str, axes: list[int] = axes) -> str:
-            return "".join(h if a == int(Axis.HORIZONTAL) else v for a in axes)
-
+        state = _axes_state(link_axes[inter.id])
+        k = inter.index
         tl = ET.SubElement(
             root,
             "tlLogic",
@@ -328,20 +349,66 @@ def baseline_tl_logics(
                 "id": inter.id,
                 "type": "static",
                 "programID": BASELINE_PROGRAM,
-                "offset": _fmt(float(offsets[inter.index]) % plan.cycle_s),
+                "offset": _fmt(float(plan.offsets_s[k]) % plan.cycle_s),
             },
         )
         phases = [
-            (g, state("G", "r")),
-            (y, state("y", "r")),
-            (ar, state("r", "r")),
-            (g, state("r", "G")),
-            (y, state("r", "y")),
-            (ar, state("r", "r")),
+            (plan.green_h_s[k], state("G", "r")),  # type: ignore[operator]
+            (y, state("y", "r")),  # type: ignore[operator]
+            (ar, state("r", "r")),  # type: ignore[operator]
+            (plan.green_v_s[k], state("r", "G")),  # type: ignore[operator]
+            (y, state("r", "y")),  # type: ignore[operator]
+            (ar, state("r", "r")),  # type: ignore[operator]
         ]
         for dur, st in phases:
             if dur > 0:
                 ET.SubElement(tl, "phase", {"duration": _fmt(dur), "state": st})
+    return root
+
+
+def actuated_tl_logics(
+    dsg: Design, scenario: Scenario, link_axes: dict[str, list[int]]
+) -> ET.Element:
+    """``<additional>`` with SUMO's gap-based ``actuated`` program per intersection.
+
+    Parameters of :mod:`simulator_bridge.actuated`: green phases ``minDur = min_green_s``,
+    ``maxDur = max_green_s``; ``max-gap = passage_s``; SUMO places its detectors
+    ``detector-gap`` seconds of travel at the lane speed upstream of the stop line, so
+    ``detector-gap = detector_distance_m / speed_limit`` puts them at our distance. Amber and
+    all-red phases are fixed. Offset 0: both start with the horizontal green at t = 0.
+    """
+    a, b = scenario.actuated, scenario.baseline
+    root = ET.Element("additional")
+    gap_s = a.detector_distance_m / scenario.speed_limit_mps
+    for inter in dsg.network.intersections:
+        state = _axes_state(link_axes[inter.id])
+        tl = ET.SubElement(
+            root,
+            "tlLogic",
+            {"id": inter.id, "type": "actuated", "programID": ACTUATED_PROGRAM, "offset": "0"},
+        )
+        for key, val in (
+            ("max-gap", _fmt(a.passage_s)),
+            ("detector-gap", f"{gap_s:.6f}"),
+            ("show-detectors", "false"),
+            ("file", "NULL"),
+        ):
+            ET.SubElement(tl, "param", {"key": key, "value": val})
+        green = {
+            "duration": _fmt(a.min_green_s),
+            "minDur": _fmt(a.min_green_s),
+            "maxDur": _fmt(a.max_green_s),
+        }
+        for h, v, attrs in (
+            ("G", "r", green),
+            ("y", "r", {"duration": _fmt(b.amber_s)}),
+            ("r", "r", {"duration": _fmt(b.all_red_s)}),
+            ("r", "G", green),
+            ("r", "y", {"duration": _fmt(b.amber_s)}),
+            ("r", "r", {"duration": _fmt(b.all_red_s)}),
+        ):
+            if float(attrs["duration"]) > 0:
+                ET.SubElement(tl, "phase", {**attrs, "state": state(h, v)})  # type: ignore[operator]
     return root
 
 
@@ -546,6 +613,7 @@ def export_scenario(
     cfg: SumoExportConfig | None = None,
     demand: Demand | None = None,
     sumo_home_dir: str | Path | None = None,
+    plan_cache_dir: str | Path | None = None,
 ) -> SumoExport:
     """Write the SUMO files of ``scenario`` to ``out_dir`` and build the net with netconvert."""
     cfg = cfg or SumoExportConfig()
@@ -556,7 +624,8 @@ def export_scenario(
     dem = demand if demand is not None else generate_demand(net, scenario.demand)
     ext = entry_extension_m(scenario)
     _write(out / f"{NET_PREFIX}.nod.xml", nodes_xml(net, ext))
-    _write(out / f"{NET_PREFIX}.edg.xml", edges_xml(net, ext, cfg))
+    v_lim = scenario.speed_limit_mps
+    _write(out / f"{NET_PREFIX}.edg.xml", edges_xml(net, ext, cfg, None, v_lim))
     _write(out / f"{NET_PREFIX}.con.xml", connections_xml(net))
     net_file = run_netconvert(out, sumo_home_dir)
     geometric = length_report(net, net_file, ext)
@@ -573,21 +642,22 @@ def export_scenario(
     }
     final = geometric
     if seg_force or mv_force:
-        _write(out / f"{NET_PREFIX}.edg.xml", edges_xml(net, ext, cfg, seg_force))
+        _write(out / f"{NET_PREFIX}.edg.xml", edges_xml(net, ext, cfg, seg_force, v_lim))
         _write(out / f"{NET_PREFIX}.con.xml", connections_xml(net, mv_force))
         net_file = run_netconvert(out, sumo_home_dir)
         final = length_report(net, net_file, ext)
     link_axes = final["link_axes"]
     assert isinstance(link_axes, dict)
-    plan = baseline_plan(scenario)
+    plan = baseline_plan(scenario, plan_cache_dir)
     tls_file = out / f"{NET_PREFIX}_{BASELINE_PROGRAM}.tls.xml"
+    act_file = out / f"{NET_PREFIX}_{ACTUATED_PROGRAM}.tls.xml"
+    _write(act_file, actuated_tl_logics(dsg, scenario, link_axes))
     _write(tls_file, baseline_tl_logics(dsg, plan, link_axes))
     routes_file = out / f"{NET_PREFIX}.rou.xml"
     _write(routes_file, routes_xml(net, dem, scenario, cfg))
     end_s = scenario.demand.duration_s + scenario.sim.drain_s
     config_file = out / f"{NET_PREFIX}.sumocfg"
-    _write(config_file, sumocfg_xml(scenario, cfg, [tls_file.name], end_s))
-    offsets = arterial_offsets(net, plan, dsg.speed_mps)
+    _write(config_file, sumocfg_xml(scenario, cfg, [act_file.name, tls_file.name], end_s))
     report: dict[str, object] = {
         "schema_version": 1,
         "scenario": scenario.name,
@@ -617,8 +687,12 @@ def export_scenario(
         },
         "tls": {
             "program": BASELINE_PROGRAM,
+            "programs": [BASELINE_PROGRAM, ACTUATED_PROGRAM],
             "plan": json.loads(plan.model_dump_json()),
-            "offsets_s": {i.id: round(float(offsets[i.index]), 4) for i in net.intersections},
+            "offsets_s": {
+                i.id: round(float(plan.offsets_s[i.index]), 4) for i in net.intersections
+            },
+            "actuated": json.loads(scenario.actuated.model_dump_json()),
             "link_axes": link_axes,
         },
         "route_length_m": {
@@ -640,7 +714,9 @@ def export_scenario(
 
 
 __all__ = [
+    "ACTUATED_PROGRAM",
     "BASELINE_PROGRAM",
+    "actuated_tl_logics",
     "MovementKind",
     "SumoError",
     "SumoExport",

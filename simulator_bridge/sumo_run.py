@@ -9,8 +9,11 @@ convention of :mod:`core.network`), finds leaders with the bundled plant's own r
 
 Two controllers:
 
-* ``baseline``: SUMO's own Krauss drivers under the exported fixed-time programs (green-wave
-  offsets of :func:`simulator_bridge.baseline.arterial_offsets`); ``apply()`` with no command.
+* ``baseline``: SUMO's own Krauss drivers under the exported fixed-time programs (the bundled
+  baseline's plan, :func:`simulator_bridge.tune_baseline.baseline_signal_plan`); ``apply()``
+  with no command.
+* ``actuated``: the same drivers under SUMO's own ``actuated`` programs with the bundled
+  actuated controller's parameters (:func:`simulator_bridge.sumo_export.actuated_tl_logics`).
 * ``kuramoto``: the batched :class:`core.controller.KuramotoController` drives every vehicle
   through one bridge. Lights are switched ``off``; each tick the commanded jerk is integrated
   (triple integrator) to the speed at the end of the step, applied with
@@ -62,6 +65,7 @@ from simulator_bridge.simulate import (
     summarize,
 )
 from simulator_bridge.sumo_export import (
+    ACTUATED_PROGRAM,
     VTYPE_ID,
     SumoError,
     SumoExport,
@@ -73,7 +77,7 @@ from simulator_bridge.sumo_export import (
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-SUMO_CONTROLLERS = ("baseline", "kuramoto")
+SUMO_CONTROLLERS = ("baseline", "actuated", "kuramoto")
 #: speedMode for externally driven vehicles: every SUMO check off (bits 0-5 cleared).
 KURAMOTO_SPEED_MODE = 0
 
@@ -420,6 +424,7 @@ def start_session(
     body: VehicleBodyParams = SMALL_HATCHBACK_1L2,
     fuel_model: FuelModel = SMALL_CAR_1L2_GASOLINE_LINE,
     record: bool = False,
+    plan_cache_dir: str | Path | None = None,
 ) -> SumoSession:
     """Export ``scenario`` to ``out_dir``, start SUMO on it and wrap it in a :class:`SumoPlant`.
 
@@ -432,7 +437,14 @@ def start_session(
     net = dsg.network
     dem = demand if demand is not None else generate_demand(net, scenario.demand)
     out = Path(out_dir)
-    exp = export_scenario(scenario, out, cfg=cfg, demand=dem, sumo_home_dir=sumo_home_dir)
+    exp = export_scenario(
+        scenario,
+        out,
+        cfg=cfg,
+        demand=dem,
+        sumo_home_dir=sumo_home_dir,
+        plan_cache_dir=plan_cache_dir,
+    )
     mod = load_backend(backend)
     dt = scenario.sim.dt_s
     t_end = scenario.demand.duration_s + scenario.sim.drain_s
@@ -578,6 +590,7 @@ def run_sumo(
     fuel_model: FuelModel = SMALL_CAR_1L2_GASOLINE_LINE,
     progress: Callable[[float, float], None] | None = None,
     record: bool = False,
+    plan_cache_dir: str | Path | None = None,
 ) -> SumoRunResult:
     """Export ``scenario`` to ``out_dir`` and run it in SUMO under ``controller``.
 
@@ -598,10 +611,14 @@ def run_sumo(
         body=body,
         fuel_model=fuel_model,
         record=record,
+        plan_cache_dir=plan_cache_dir,
     )
     mod, plant, dsg, dt = ss.backend, ss.plant, ss.design, scenario.sim.dt_s
     try:
         kur: KuramotoController | None = None
+        if controller == "actuated":
+            for tls in mod.trafficlight.getIDList():
+                mod.trafficlight.setProgram(tls, ACTUATED_PROGRAM)
         if controller == "kuramoto":
             plant.external_control = True
             for tls in mod.trafficlight.getIDList():
