@@ -31,7 +31,7 @@ from simulator_bridge.plant import Observation
 FloatArray = NDArray[np.float64]
 
 #: Distance [m] a stopped driver keeps between the front bumper and the stop line.
-STOP_MARGIN_M = 0.5
+STOP_MARGIN_M = 1.0
 #: Below this speed [m/s] the vehicle ahead counts as a standing queue (do-not-block-the-box).
 QUEUE_SPEED_MPS = 2.0
 #: A leader decelerating harder than this [m/s^2] is treated as stopping (do-not-block-the-box).
