@@ -1,4 +1,4 @@
-"""The human-driver baselines in the bundled plant: safe, plan written, calibration seed kept apart."""
+"""Human-driver baselines in the bundled plant: safe, plan written, calibration seed apart."""
 
 from __future__ import annotations
 
