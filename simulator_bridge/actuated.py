@@ -36,8 +36,8 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
-from infrastructure.network import Network
-from infrastructure.scenario import Scenario
+from core.network import Network
+from core.scenario import Scenario
 from simulator_bridge.lights import SignalState
 from simulator_bridge.plant import Observation
 

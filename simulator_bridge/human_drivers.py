@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from infrastructure.design import Design
-from infrastructure.scenario import Scenario
+from core.design import Design
+from core.scenario import Scenario
 from simulator_bridge.actuated import ActuatedLights, ActuatedTiming
 from simulator_bridge.baseline import BaselineController
 from simulator_bridge.demand import Demand

@@ -35,8 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from infrastructure.network import Network
-from infrastructure.scenario import BaselineSpec, DemandSpec
+from core.network import Network
+from core.scenario import BaselineSpec, DemandSpec
 from simulator_bridge.signal_plan import SignalPlan
 
 FloatArray = NDArray[np.float64]

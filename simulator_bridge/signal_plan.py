@@ -42,8 +42,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from infrastructure.network import Network
-from infrastructure.scenario import BaselineSpec, DemandSpec
+from core.network import Network
+from core.scenario import BaselineSpec, DemandSpec
 from simulator_bridge.lights import SignalState
 
 FloatArray = NDArray[np.float64]

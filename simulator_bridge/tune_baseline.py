@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from infrastructure.design import design
-from infrastructure.scenario import Scenario
+from core.design import design
+from core.scenario import Scenario
 from simulator_bridge.baseline import horizontal_wave_offsets
 from simulator_bridge.offset_search import FlowProfileModel, search_offsets
 from simulator_bridge.signal_plan import SignalPlan, paper_plan, webster_plan

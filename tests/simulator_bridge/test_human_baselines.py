@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from infrastructure.scenario import PAPER, Scenario, scenario_from_mapping
+from core.scenario import PAPER, Scenario, scenario_from_mapping
 from kv2x.cli import main
 from simulator_bridge.gipps import SPEED_FACTOR_CLIP, driver_speed_factors
 from simulator_bridge.human_drivers import desired_speeds_mps

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from infrastructure.design import design
-from infrastructure.scenario import PAPER, BaselineSpec, DemandSpec, scenario_from_mapping
+from core.design import design
+from core.scenario import PAPER, BaselineSpec, DemandSpec, scenario_from_mapping
 from simulator_bridge.offset_search import FlowProfileModel, search_offsets
 from simulator_bridge.signal_plan import (
     WebsterError,
