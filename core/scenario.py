@@ -211,11 +211,14 @@ class BaselineSpec(_Frozen):
             "demand.seed equal to it is refused)"
         ),
     )
-    calibration_duration_s: float = Field(
-        default=600.0,
+    calibration_duration_s: float | None = Field(
+        default=None,
         gt=0,
         le=86400,
-        description="Offset search: demand duration of each calibration run [s]",
+        description=(
+            "Offset search: demand duration of each calibration run [s]; null = the "
+            "scenario's demand.duration_s"
+        ),
     )
 
     @model_validator(mode="after")

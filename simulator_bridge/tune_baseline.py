@@ -94,9 +94,8 @@ def plan_key(scenario: Scenario) -> str:
 def calibration_scenario(scenario: Scenario) -> Scenario:
     """The scenario on the calibration seed and the calibration duration."""
     b = scenario.baseline
-    dem = scenario.demand.model_copy(
-        update={"seed": b.calibration_seed, "duration_s": b.calibration_duration_s}
-    )
+    duration = b.calibration_duration_s or scenario.demand.duration_s
+    dem = scenario.demand.model_copy(update={"seed": b.calibration_seed, "duration_s": duration})
     return scenario.model_copy(update={"demand": dem})
 
 
@@ -165,7 +164,7 @@ def tune_signal_plan(
         ),
         plan_key=plan_key(scenario),
         calibration_seed=spec.calibration_seed,
-        calibration_duration_s=spec.calibration_duration_s,
+        calibration_duration_s=cal.demand.duration_s,
         objective="mean delay of the counted vehicles against the speed limit [s/km]",
         objective_value=round(best_val, 4),
         candidates=results,

@@ -24,7 +24,7 @@ def short(**extra: object) -> Scenario:
         "demand": {"rate_veh_h": 600, "duration_s": 90, "seed": 4},
         "sim": {"drain_s": 150},
         "metrics": {"first_vehicle": 1, "last_vehicle": 60},
-        "baseline": {"calibration_duration_s": 90, "offset_sweeps": 1},
+        "baseline": {"offset_sweeps": 1},
     }
     data.update(extra)
     return scenario_from_mapping(data)

@@ -97,7 +97,7 @@ def test_cli_simulate_writes_outputs(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert main(["simulate", "--scenario", str(scen), "--out", str(out), "--no-plots"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["schema_version"] == 1
-    for c in ("kuramoto", "baseline"):
+    for c in ("kuramoto", "baseline", "actuated"):
         r = summary["runs"][c]
         for key in (
             "vehicles_counted",
@@ -142,9 +142,10 @@ def test_paper_scenario_kuramoto_is_safe() -> None:
 
 
 @pytest.mark.slow
-def test_paper_scenario_baseline_is_safe() -> None:
-    """Human drivers under the fixed-time lights never collide or block a crossing."""
-    s = summarize(run(PAPER, "baseline", record=False))
+@pytest.mark.parametrize("controller", ["baseline", "actuated"])
+def test_paper_scenario_baseline_is_safe(controller: str) -> None:
+    """Human drivers under the Webster plan / actuated lights never collide or block a crossing."""
+    s = summarize(run(PAPER, controller, record=False))
     assert s["collisions"] == 0, s["first_events"]
     assert s["headway_violations"] == 0, s["first_events"]
     assert s["conflicts"] == 0, s["first_events"]

@@ -17,7 +17,6 @@ from core.design import design
 from core.scenario import Scenario, scenario_from_mapping
 from kv2x import cli_sumo
 from simulator_bridge.demand import generate_demand
-from simulator_bridge.lights import signal_state
 from simulator_bridge.sumo_export import export_scenario, read_net, sumo_binary
 from simulator_bridge.sumo_run import run_sumo, summarize_sumo
 
@@ -99,16 +98,16 @@ def test_routes_replay_our_demand(exported) -> None:  # type: ignore[no-untyped-
 
 
 def test_tls_programs_match_baseline_plan(exported) -> None:  # type: ignore[no-untyped-def]
-    """SUMO's signal states equal ours at sample times away from switching instants."""
+    """SUMO's signal states equal the bundled plan's at sample times away from switching."""
     import libsumo
 
-    sc = short_scenario()
+    from simulator_bridge.signal_plan import SignalPlan, plan_signal_timing
+
     rep = exported.report["tls"]
     axes = rep["link_axes"]
-    offsets = rep["offsets_s"]
-    from simulator_bridge.sumo_export import baseline_plan
-
-    plan = baseline_plan(sc)
+    plan = SignalPlan.model_validate(rep["plan"])
+    assert plan.method.startswith("Webster")
+    index = {name: k for k, name in enumerate(plan.intersections)}
     letter = {"green": "G", "amber": "y", "red": "r"}
     libsumo.start(["sumo", "-c", str(exported.config_file), "--no-warnings", "true"])
     try:
@@ -118,17 +117,107 @@ def test_tls_programs_match_baseline_plan(exported) -> None:  # type: ignore[no-
             t = libsumo.simulation.getTime()
             if k % 7:
                 continue
+            # The state after a step is the one vehicles used during it, [t - dt, t).
+            st_all, rem_all, _ = plan_signal_timing(t - 0.05, plan)
             for tls, ax in axes.items():
                 st = libsumo.trafficlight.getRedYellowGreenState(tls)
-                tl = signal_state(t - 0.05, plan, np.array(ax), offsets[tls])
-                # The state after a step is the one vehicles used during it, [t - dt, t).
-                if np.any(tl.remaining_s < 0.2):
+                i = index[tls]
+                if np.any(rem_all[i] < 0.2):
                     continue
-                assert st == "".join(letter[s] for s in tl.state), (tls, t)
+                assert st == "".join(letter[st_all[i, a]] for a in ax), (tls, t)
                 checked += 1
     finally:
         libsumo.close()
     assert checked > 1000
+
+
+def test_actuated_programs_are_exported(exported) -> None:  # type: ignore[no-untyped-def]
+    sc = short_scenario()
+    root = ET.parse(exported.out_dir / "kv2x_actuated.tls.xml").getroot()
+    logics = root.findall("tlLogic")
+    assert len(logics) == 9 and all(tl.get("type") == "actuated" for tl in logics)
+    params = {p.get("key"): p.get("value") for p in logics[0].findall("param")}
+    assert float(params["max-gap"]) == sc.actuated.passage_s
+    assert float(params["detector-gap"]) * sc.speed_limit_mps == pytest.approx(
+        sc.actuated.detector_distance_m, abs=1e-4
+    )
+    greens = [ph for ph in logics[0].findall("phase") if "G" in ph.get("state", "")]
+    assert [float(ph.get("minDur", "nan")) for ph in greens] == [sc.actuated.min_green_s] * 2
+    assert [float(ph.get("maxDur", "nan")) for ph in greens] == [sc.actuated.max_green_s] * 2
+    # Every vehicle carries the bundled driver's speed factor.
+    from simulator_bridge.gipps import driver_speed_factors
+
+    vehs = ET.parse(exported.routes_file).getroot().findall("vehicle")
+    f = driver_speed_factors(sc.demand.seed, len(vehs))
+    got = np.array([float(v.get("speedFactor", "nan")) for v in vehs])
+    np.testing.assert_allclose(got, f, atol=1e-6)
+
+
+def test_compare_bundled_baselines_with_sumo(tmp_path: Path) -> None:
+    """``--compare``: bundled baseline and actuated mean delays within 25 % of SUMO's."""
+    from kv2x.cli import main
+
+    scen = tmp_path / "s.json"
+    scen.write_text(
+        json.dumps(
+            {
+                "demand": {"rate_veh_h": 600, "duration_s": 240, "seed": 5},
+                "sim": {"drain_s": 200},
+                "metrics": {"first_vehicle": 20, "last_vehicle": 220},
+            }
+        )
+    )
+    out = tmp_path / "cmp"
+    code = main(
+        [
+            "sumo",
+            "run",
+            "--controller",
+            "baseline",
+            "--scenario",
+            str(scen),
+            "--compare",
+            "--no-plots",
+            "--out",
+            str(out),
+        ]
+    )
+    summary = json.loads((out / "summary.json").read_text())
+    cmp = summary["compare"]
+    assert set(cmp) == {"baseline"}
+    assert cmp["baseline"]["within_tolerance"], cmp
+    assert code == 0
+    code = main(
+        [
+            "sumo",
+            "run",
+            "--controller",
+            "actuated",
+            "--scenario",
+            str(scen),
+            "--compare",
+            "--no-plots",
+            "--out",
+            str(out),
+        ]
+    )
+    cmp = json.loads((out / "summary.json").read_text())["compare"]
+    assert cmp["actuated"]["within_tolerance"], cmp
+    assert code == 0
+
+
+def test_compare_verdict_closed_form() -> None:
+    from kv2x.cli_sumo import compare_delays
+
+    runs = {"baseline": {"delay_s_per_km_mean": 100.0}, "actuated": {"delay_s_per_km_mean": 80.0}}
+    bundled = {
+        "baseline": {"delay_s_per_km_mean": 124.0},
+        "actuated": {"delay_s_per_km_mean": 101.0},
+    }
+    c = compare_delays(runs, bundled)  # type: ignore[arg-type]
+    assert c["baseline"]["relative_difference"] == 0.24 and c["baseline"]["within_tolerance"]
+    assert c["actuated"]["relative_difference"] == 0.2625
+    assert not c["actuated"]["within_tolerance"]
 
 
 def test_short_baseline_run_is_safe(tmp_path: Path) -> None:
@@ -204,8 +293,12 @@ def test_cli_run_both_writes_what_simulate_writes_from_sumo_trajectories(tmp_pat
     )
     sim_out, sumo_out = tmp_path / "simulate", tmp_path / "sumo"
     assert main(["simulate", "--scenario", str(scen), "--out", str(sim_out)]) == 0
-    assert main(["sumo", "run", "--controller", "both", "--scenario", str(scen),
-                 "--out", str(sumo_out)]) == 0
+    assert (
+        main(
+            ["sumo", "run", "--controller", "both", "--scenario", str(scen), "--out", str(sumo_out)]
+        )
+        == 0
+    )
     sim = json.loads((sim_out / "summary.json").read_text())
     sumo = json.loads((sumo_out / "summary.json").read_text())
     assert set(sim) <= set(sumo)
@@ -215,8 +308,12 @@ def test_cli_run_both_writes_what_simulate_writes_from_sumo_trajectories(tmp_pat
         assert sumo["runs"][c]["collisions"] == 0 and sumo["runs"][c]["teleports"] == 0
     pngs = {p.name for p in sim_out.glob("*.png")}
     assert pngs == {
-        "junction_kuramoto.png", "junction_baseline.png", "state_trajectory.png",
-        "fuel_vs_delay.png", "energy_losses.png", "coherence.png",
+        "junction_kuramoto.png",
+        "junction_baseline.png",
+        "state_trajectory.png",
+        "fuel_vs_delay.png",
+        "energy_losses.png",
+        "coherence.png",
     }
     assert {p.name for p in sumo_out.glob("*.png")} == pngs
     assert all((sumo_out / n).stat().st_size > 1000 for n in pngs)
@@ -242,7 +339,21 @@ def test_cli_run_no_plots(tmp_path: Path) -> None:
     from kv2x.cli import main
 
     out = tmp_path / "np"
-    assert main(["sumo", "run", "--controller", "baseline", "--duration", "20", "--no-plots",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "sumo",
+                "run",
+                "--controller",
+                "baseline",
+                "--duration",
+                "20",
+                "--no-plots",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert list(out.glob("*.png")) == []
     assert (out / "report.md").is_file() and (out / "trajectories_baseline.csv.gz").is_file()
