@@ -313,9 +313,11 @@ def routes_xml(net: Network, dem: Demand, scenario: Scenario, cfg: SumoExportCon
     return root
 
 
-def baseline_plan(scenario: Scenario, plan_cache_dir: str | Path | None = None) -> SignalPlan:
+def baseline_plan(
+    scenario: Scenario, plan_cache_dir: str | Path | None = None, *, tune: bool = True
+) -> SignalPlan:
     """The bundled fixed-time baseline's plan (cycle, greens, offsets per intersection)."""
-    return baseline_signal_plan(scenario, plan_cache_dir)
+    return baseline_signal_plan(scenario, plan_cache_dir, tune=tune)
 
 
 def _axes_state(axes: list[int]) -> object:
@@ -614,8 +616,11 @@ def export_scenario(
     demand: Demand | None = None,
     sumo_home_dir: str | Path | None = None,
     plan_cache_dir: str | Path | None = None,
+    tune_baseline: bool = True,
 ) -> SumoExport:
-    """Write the SUMO files of ``scenario`` to ``out_dir`` and build the net with netconvert."""
+    """Write the SUMO files of ``scenario`` to ``out_dir`` and build the net with netconvert.
+
+    ``tune_baseline=False``: a missing baseline plan is not tuned (its program is not run)."""
     cfg = cfg or SumoExportConfig()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -648,7 +653,7 @@ def export_scenario(
         final = length_report(net, net_file, ext)
     link_axes = final["link_axes"]
     assert isinstance(link_axes, dict)
-    plan = baseline_plan(scenario, plan_cache_dir)
+    plan = baseline_plan(scenario, plan_cache_dir, tune=tune_baseline)
     tls_file = out / f"{NET_PREFIX}_{BASELINE_PROGRAM}.tls.xml"
     act_file = out / f"{NET_PREFIX}_{ACTUATED_PROGRAM}.tls.xml"
     _write(act_file, actuated_tl_logics(dsg, scenario, link_axes))

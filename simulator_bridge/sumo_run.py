@@ -444,6 +444,7 @@ def start_session(
         demand=dem,
         sumo_home_dir=sumo_home_dir,
         plan_cache_dir=plan_cache_dir,
+        tune_baseline=controller == "baseline",
     )
     mod = load_backend(backend)
     dt = scenario.sim.dt_s

@@ -181,8 +181,13 @@ def baseline_signal_plan(
     scenario: Scenario,
     plan_cache_dir: str | Path | None = None,
     progress: Callable[[str], None] | None = None,
+    *,
+    tune: bool = True,
 ) -> SignalPlan:
-    """The fixed-time baseline's plan of ``scenario`` (module note: paper, cached or tuned)."""
+    """The fixed-time baseline's plan of ``scenario`` (module note: paper, cached or tuned).
+
+    ``tune=False``: without a cached plan return Webster's timing with all offsets 0 (not
+    cached; for exports whose fixed-time program is not run, e.g. SUMO's Kuramoto runs)."""
     spec = scenario.baseline
     if spec.plan == "paper":
         net = design(scenario).network
@@ -193,6 +198,11 @@ def baseline_signal_plan(
         return _MEMO[key]
     cache = Path(plan_cache_dir) if plan_cache_dir else Path.home() / ".cache/kv2x/signal_plans"
     plan = _read(cache / f"{key}.json") or _read(BUNDLED_PLAN_DIR / f"{key}.json")
+    if plan is None and not tune:
+        net = design(scenario).network
+        return webster_plan(net, scenario.demand, spec).with_offsets(
+            np.zeros(len(net.intersections)), method="Webster cycle and splits; offsets not tuned"
+        )
     if plan is None:
         plan = tune_signal_plan(scenario, progress)
         cache.mkdir(parents=True, exist_ok=True)
