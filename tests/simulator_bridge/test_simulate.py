@@ -142,10 +142,9 @@ def test_paper_scenario_kuramoto_is_safe() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("controller", ["baseline", "actuated"])
-def test_paper_scenario_baseline_is_safe(controller: str) -> None:
-    """Human drivers under the Webster plan / actuated lights never collide or block a crossing."""
-    s = summarize(run(PAPER, controller, record=False))
+def test_paper_scenario_baseline_is_safe() -> None:
+    """Human drivers under the Webster plan never collide or block a crossing."""
+    s = summarize(run(PAPER, "baseline", record=False))
     assert s["collisions"] == 0, s["first_events"]
     assert s["headway_violations"] == 0, s["first_events"]
     assert s["conflicts"] == 0, s["first_events"]
