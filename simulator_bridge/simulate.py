@@ -44,7 +44,7 @@ from simulator_bridge.plant import GridPlant, Observation
 from simulator_bridge.safety import SafetyMonitor, SafetyReport
 
 FloatArray = NDArray[np.float64]
-CONTROLLERS = ("kuramoto", "baseline")
+CONTROLLERS = ("kuramoto", "baseline", "actuated")
 __all__ = [
     "CONTROLLERS",
     "RunResult",
@@ -141,8 +141,14 @@ def run(
     fuel_model: FuelModel = SMALL_CAR_1L2_GASOLINE_LINE,
     record: bool = True,
     progress: Callable[[float, float], None] | None = None,
+    plan: object | None = None,
+    plan_cache_dir: str | None = None,
 ) -> RunResult:
-    """Simulate ``scenario`` under ``controller`` ('kuramoto' or 'baseline')."""
+    """Simulate ``scenario`` under ``controller`` ('kuramoto', 'baseline' or 'actuated').
+
+    ``plan``: a :class:`simulator_bridge.signal_plan.SignalPlan` for ``baseline`` used as is
+    (the offset tuning's candidates); else the scenario's plan from the cache in
+    ``plan_cache_dir`` (:func:`simulator_bridge.tune_baseline.baseline_signal_plan`)."""
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
     t0 = time.perf_counter()
@@ -162,6 +168,7 @@ def run(
     )
     stops = StopAndHopAccumulator(dem.n, dem.routes.shape[1], dt)
     slots = SlotTally()
+    extra: dict[str, object] = {}
 
     def counted(control: Control) -> Control:
         def wrapped(obs: Observation, step: int) -> Command:
@@ -180,7 +187,11 @@ def run(
         ctrl = counted(kuramoto_control(kur, slots))
         ep.run(ctrl, forget=kur.forget, progress=progress, t_end_s=t_end)
     else:
-        base = baseline_controller(scenario, dsg)
+        from simulator_bridge.human_drivers import human_controller
+
+        base, human_extra = human_controller(
+            scenario, controller, dsg, dem, plan=plan, plan_cache_dir=plan_cache_dir  # type: ignore[arg-type]
+        )
 
         def drive(obs: Observation, step: int) -> Command:
             if not obs.ids.size:
@@ -188,6 +199,7 @@ def run(
             return Command(accel_mps2=base.step(obs))
 
         ep.run(counted(drive), forget=base.forget, progress=progress, t_end_s=t_end)
+        extra = human_extra()
     res = episode_result(
         ep,
         controller=controller,
@@ -205,6 +217,7 @@ def run(
     res.hop_time_s = stops.hop_time_s
     res.slot_misses = slots.misses
     res.slot_miss_vehicles = len(slots.vehicles)
+    res.extra = extra
     return res
 
 
@@ -228,7 +241,9 @@ def safety_monitor(scenario: Scenario, dsg: Design) -> SafetyMonitor:
 
 
 def baseline_controller(scenario: Scenario, dsg: Design) -> BaselineController:
-    """The human-driver baseline of ``scenario`` (Gipps drivers under fixed-time lights)."""
+    """The paper's human-driver baseline of ``scenario`` (Gipps drivers at ``v_d`` under the
+    scenario's untuned fixed-time lights): kept for the direct controller tests; ``run`` builds
+    the tuned baselines with :func:`simulator_bridge.human_drivers.human_controller`."""
     b = scenario.baseline
     plan = FixedTimePlan(
         cycle_s=b.cycle_s,
@@ -394,4 +409,7 @@ def summarize(res: RunResult) -> dict[str, object]:
             counted,
         )
     out.update(res.safety.as_dict())
+    for key in ("signal_plan", "degree_of_saturation"):
+        if key in res.extra:
+            out[key] = res.extra[key]
     return out
