@@ -37,8 +37,6 @@ from simulator_bridge.fuel import (
     FuelModel,
     VehicleBodyParams,
 )
-from simulator_bridge.gipps import GIPPS_1981
-from simulator_bridge.lights import FixedTimePlan
 from simulator_bridge.metrics import STOP_SPEED_MPS, StopAndHopAccumulator, delay_by_approach
 from simulator_bridge.plant import GridPlant, Observation
 from simulator_bridge.safety import SafetyMonitor, SafetyReport
@@ -240,23 +238,16 @@ def safety_monitor(scenario: Scenario, dsg: Design) -> SafetyMonitor:
     return SafetyMonitor(dsg.network, veh.length_m, veh.width_m, scenario.design.safety_distance_m)
 
 
-def baseline_controller(scenario: Scenario, dsg: Design) -> BaselineController:
-    """The paper's human-driver baseline of ``scenario`` (Gipps drivers at ``v_d`` under the
-    scenario's untuned fixed-time lights): kept for the direct controller tests; ``run`` builds
-    the tuned baselines with :func:`simulator_bridge.human_drivers.human_controller`."""
-    b = scenario.baseline
-    plan = FixedTimePlan(
-        cycle_s=b.cycle_s,
-        green_s=b.green_s,
-        amber_s=b.amber_s,
-        all_red_s=b.all_red_s,
-        offset_s=0.0,
+def baseline_controller(scenario: Scenario, dsg: Design, dem: Demand) -> BaselineController:
+    """The paper's own baseline of ``scenario``: its human drivers (speed limit times each
+    driver's factor) under the paper's untuned 60 s fixed-time plan (``baseline.plan =
+    "paper"``), for the direct controller tests; ``run`` builds the tuned baselines."""
+    from simulator_bridge.human_drivers import human_controller
+
+    paper = scenario.model_copy(
+        update={"baseline": scenario.baseline.model_copy(update={"plan": "paper"})}
     )
-    veh = scenario.vehicle
-    gipps = GIPPS_1981.model_copy(update={"vehicle_length_m": veh.length_m})
-    return BaselineController(
-        dsg.network, gipps, plan, dsg.speed_mps, veh.width_m, scenario.sim.dt_s
-    )
+    return human_controller(paper, "baseline", dsg, dem)[0]
 
 
 class SlotTally:

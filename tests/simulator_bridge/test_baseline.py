@@ -1,6 +1,6 @@
 """The human-driver baseline (Gipps drivers under fixed-time lights) on a lone vehicle: it never
 enters an intersection on red, never passes its stop line while stopped for a light, never
-exceeds the design speed, and reaches the exit."""
+exceeds its own desired speed (the speed limit times its driver factor), and reaches the exit."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from core.design import design
 from core.scenario import PAPER
 from simulator_bridge.baseline import STOP_MARGIN_M
 from simulator_bridge.demand import Demand, generate_demand
+from simulator_bridge.human_drivers import desired_speeds_mps
 from simulator_bridge.simulate import baseline_controller, grid_plant
 
 DSG = design(PAPER)
@@ -27,7 +28,8 @@ def drive_alone(shift_s: float) -> int:
     """Drive the lone vehicle to the exit, checking every step; the steps it stood at a line."""
     dem = first_vehicle(shift_s)
     plant = grid_plant(PAPER, DSG, dem)
-    base = baseline_controller(PAPER, DSG)
+    base = baseline_controller(PAPER, DSG, dem)
+    v_max = float(desired_speeds_mps(PAPER, dem.n)[0])
     crossings = stops = 0
     for _ in range(20_000):
         if plant.finished:
@@ -37,7 +39,7 @@ def drive_alone(shift_s: float) -> int:
             plant.apply(jerk_mps3=np.zeros(0))
             continue
         seg, s, v = int(obs.seg[0]), float(obs.s_m[0]), float(obs.v_mps[0])
-        assert v <= DSG.speed_mps + 1e-9
+        assert v <= v_max + 1e-9
         on_road = NET.segments[seg].downstream >= 0 and s >= -float(NET.length_m[seg])
         states, _ = base.light_states(obs.t_s)
         light = states[NET.segments[seg].downstream, int(NET.axis[seg])] if on_road else None
