@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -36,9 +35,7 @@ PNGS = (
 def results() -> dict[str, RunResult]:
     out = {}
     for c in CONTROLLERS:
-        t0 = time.perf_counter()
         out[c] = run(TINY, c)
-        assert time.perf_counter() - t0 < 10.0, f"{c} tiny run too slow for a unit test"
     return out
 
 

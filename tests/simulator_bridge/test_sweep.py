@@ -58,7 +58,7 @@ def test_sweep_runs_resumes_and_writes(tmp_path: Path, monkeypatch: pytest.Monke
             {
                 "name": "tiny",
                 "demand": {"duration_s": 20},
-                "sim": {"drain_s": 40},
+                "sim": {"drain_s": 120},  # every vehicle finishes under the Webster plan too
                 "metrics": {"first_vehicle": 1, "last_vehicle": 20},
             }
         )
