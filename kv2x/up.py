@@ -65,18 +65,14 @@ from typing import IO, Any
 
 from pydantic import BaseModel
 
+from kv2x.up_children import ROLE, child_argv, child_configs
 from kv2x.up_config import UpConfig, add_up_arguments, up_config
 from runtime.process import Subcommand
 from runtime.process_config import (
     AgentConfig,
     AggregatorConfig,
     ConfigError,
-    PlantConfig,
-    ProcessConfig,
-    RouterConfig,
     SettingError,
-    SpatConfig,
-    config_argv,
 )
 
 __all__ = [
@@ -158,76 +154,6 @@ def _stop_children(children: Sequence[_Child], timeout_s: float = 5.0) -> None:
         c.log.close()
 
 
-def child_configs(
-    cfg: UpConfig, endpoint: str, out: Path,
-    identity: Callable[[str], Path | None] = lambda name: None,
-) -> dict[str, ProcessConfig | RouterConfig]:
-    """The config model of every child of a run, by child name (``router``, ``spat``,
-    ``aggregator``, ``agent-<i>``, ``plant``, in start order): the child's settings of
-    ``cfg`` plus what ``kv2x up`` wires (endpoint, network, scenario, ids, report paths,
-    ``identity(name)``: the zenoh config of a client identity with ``--secure``).
-
-    ``--clock realtime`` caps the agents' barrier at half the step period and the
-    aggregator's wait at a third of it."""
-    agent = cfg.settings("agent")
-    aggregator = cfg.settings("aggregator")
-    plant = cfg.settings("plant")
-    if plant["clock"] == "realtime":
-        period_ms = 1000.0 / (plant["rate_hz"] or 10.0)
-        agent["barrier_ms"] = min(agent["barrier_ms"], 0.5 * period_ms)
-        aggregator["deadline_ms"] = min(aggregator["deadline_ms"], period_ms / 3.0)
-    common: dict[str, Any] = {
-        "connect": (endpoint,), "network": cfg.network, "scenario": cfg.scenario,
-    }
-    router_conf = identity("router")
-    out_cfgs: dict[str, ProcessConfig | RouterConfig] = {
-        "router": RouterConfig.model_validate({
-            "listen": (endpoint,), "zenoh_config": router_conf,
-            "insecure": router_conf is None, "log_level": "WARNING",
-        }),
-    }
-    if cfg.spat:
-        out_cfgs["spat"] = SpatConfig.model_validate({
-            **cfg.settings("spat"), **common, "clock": "sim", "report": out / "spat.json",
-            "zenoh_config": identity("spat"),
-        })
-    if agent["topology"] == "aggregate":  # the aggregator runs as the roadside unit (rsu)
-        out_cfgs["aggregator"] = AggregatorConfig.model_validate({
-            **aggregator, **common, "report": out / "aggregator.json",
-            "zenoh_config": identity("rsu"),
-        })
-    for i in range(cfg.vehicles):
-        out_cfgs[f"agent-{i}"] = AgentConfig.model_validate({
-            **agent, **common, "seed": agent["seed"] + i, "vehicle": str(i),
-            "aggregator_id": aggregator["node_id"], "report": out / "agents" / f"{i}.json",
-            "zenoh_config": identity(f"vehicle-{i}"),
-        })
-    out_cfgs["plant"] = PlantConfig.model_validate({
-        **plant, **common, "vehicles": cfg.vehicles, "summary": out / "plant.json",
-        "trajectories": out / "trajectories.npz" if cfg.trajectories else None,
-        "wait_spat": cfg.spat, "zenoh_config": identity("plant"),
-    })
-    return out_cfgs
-
-
-_MODULE = {
-    RouterConfig: "infrastructure.router",
-    SpatConfig: "infrastructure.spat_node",
-    AggregatorConfig: "infrastructure.aggregator",
-    AgentConfig: "agent.node",
-    PlantConfig: "simulator_bridge.plant_node",
-}
-"""The module (``python -m``) of each child's config model."""
-_ROLE = {RouterConfig: "router", SpatConfig: "spat", AggregatorConfig: "roadside",
-         AgentConfig: "agent", PlantConfig: "plant"}
-
-
-def child_argv(cfg: BaseModel) -> list[str]:
-    """``-m <module> <flags>`` of a child: its module and its model's command line
-    (:func:`runtime.process_config.config_argv`)."""
-    return [_MODULE[type(cfg)], *config_argv(cfg)]
-
-
 def run_up(
     config: UpConfig | int = 12,
     out_dir: str | Path | None = None,
@@ -301,7 +227,7 @@ def run_up(
             [python, "-m", *child_argv(child)], stdout=log, stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL, env=child_env(os.environ),
         )
-        c = _Child(_ROLE[type(child)], name, proc, log)
+        c = _Child(ROLE[type(child)], name, proc, log)
         children.append(c)
         return c
 
