@@ -10,9 +10,9 @@ The control step itself (no zenoh) is :class:`agent.control.AgentRun`, with its 
 aggregation) and :mod:`agent.metrics`; this module is the loop over Zenoh and the CLI.
 
 Scenario: ``--scenario`` (default ``paper``) gives the network, design and controller; before
-its first step (on the first state, so the plant is up) the agent fetches the plant's design
-from the ``design`` queryable and refuses to run (exit 2, one line) unless its hash is the own
-scenario's (:mod:`runtime.design_check`).
+its first step (once the plant's token is seen, at the latest on the first state) the agent
+fetches the plant's design from the ``design`` queryable and refuses to run (exit 2, one line)
+unless its hash is the own scenario's (:mod:`runtime.design_check`).
 
 The flags are the fields of :class:`runtime.process_config.AgentConfig`; every setting
 may also come from ``KV2X_<FIELD>`` (``KV2X_VEHICLE``, ``KV2X_CONNECT``, ...) or a TOML/JSON5
@@ -217,6 +217,11 @@ def run_agent(
                 LOG.warning("agent %s: reconnected to the router after %.2f s", vid, gone)
             return up
 
+        def check() -> None:
+            """The plant's design must carry the own scenario's hash (DesignMismatch)."""
+            check_design(f"agent {vid}", scenario, cfg.scenario,
+                         fetch_design(node.session, net, cfg.design_timeout_s, stop), net)
+
         def take(now_ns: int) -> None:
             drained = phase_box.drain()
             if drained:
@@ -228,6 +233,11 @@ def run_agent(
             if not state_box.wait_for_arrival(cfg.idle_timeout_s):
                 if not router_ok():
                     continue
+                if not checked and plant.alive_ids("plant"):
+                    # the plant serves its design before its token: check it while the plant
+                    # waits for the other agents, not in step 0's deadline
+                    check()
+                    checked = True
                 if plant_presence.update(bool(plant.alive_ids("plant"))):
                     exit_reason = "plant_gone"
                     break
@@ -239,8 +249,7 @@ def run_agent(
             if st is None:
                 continue
             if not checked:  # the plant is up (it sent a state): its design must be ours
-                check_design(f"agent {vid}", scenario, cfg.scenario,
-                             fetch_design(node.session, net, cfg.design_timeout_s, stop), net)
+                check()
                 checked = True
             t_loop = time.perf_counter_ns()
             plant_presence.seen = True
