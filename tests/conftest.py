@@ -119,25 +119,25 @@ class RouterProc:
         self.log.join()
         return rc
 
+    def __enter__(self) -> RouterProc:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
 
 @pytest.fixture
 def router() -> Iterator[RouterProc]:
     """A router for one test."""
-    r = RouterProc()
-    try:
+    with RouterProc() as r:
         yield r
-    finally:
-        r.stop()
 
 
 @pytest.fixture(scope="module")
 def module_router() -> Iterator[RouterProc]:
     """A router shared by the tests of one module."""
-    r = RouterProc()
-    try:
+    with RouterProc() as r:
         yield r
-    finally:
-        r.stop()
 
 
 @pytest.fixture

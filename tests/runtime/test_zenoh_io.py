@@ -28,7 +28,15 @@ from runtime.zenoh_io import (
     make_config,
     validate_endpoint,
 )
-from tests.conftest import REPO, TIMEOUT_S, LineWatcher, RouterProc, free_port, stop_process
+from tests.conftest import (
+    REPO,
+    TIMEOUT_S,
+    LineWatcher,
+    RouterProc,
+    free_port,
+    spawn_module,
+    stop_process,
+)
 
 NET = "net"
 MAX_AGE_NS = 2_000_000_000
@@ -390,17 +398,7 @@ def test_router_process_with_config_file(tmp_path: Path) -> None:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     conf_file = tmp_path / "router.json5"
     conf_file.write_text(f'{{ mode: "router", listen: {{ endpoints: ["{endpoint}"] }} }}\n')
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "infrastructure.router", "--config", str(conf_file),
-         "--insecure"],
-        cwd=REPO,
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    assert proc.stderr is not None
-    log = LineWatcher(proc.stderr)
+    proc, log = spawn_module(["infrastructure.router", "--config", str(conf_file), "--insecure"])
     try:
         assert log.wait_for(f"router listening on {endpoint}"), "".join(log.lines)
         with ZenohNode(make_config("client", connect=[endpoint])) as node:
