@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import cast
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -117,7 +118,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     try:
         for c in controllers:
             res = run(
-                scenario,  # type: ignore[arg-type]
+                scenario,
                 c,
                 progress=_progress(c),  # type: ignore[arg-type]
                 plan_cache_dir=args.plan_cache,
@@ -232,8 +233,8 @@ def _seed_spread(
     def series(c: str, key: str) -> list[float]:
         vals = []
         for runs in per_seed:
-            v = runs[c].get(key)  # type: ignore[union-attr]
-            vals.append(float(v) if v is not None else float("nan"))
+            v = cast("dict[str, object]", runs[c]).get(key)
+            vals.append(float(cast(float, v)) if v is not None else float("nan"))
         return vals
 
     out: dict[str, object] = {"seeds": seeds}

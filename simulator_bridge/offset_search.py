@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -150,7 +151,8 @@ class FlowProfileModel:
             contrib = share[None, :, None] * np.take_along_axis(
                 dep[:, frm, :], np.broadcast_to(src_idx, (b, *src_idx.shape)), 2
             )
-            np.add.at(arr, (slice(None), to), contrib)
+            rows: Any = (slice(None), to)  # numpy stubs do not type a slice in the index
+            np.add.at(arr, rows, contrib)
             delay = np.zeros(b)
             new_dep = np.empty_like(dep)
             for k in range(c):

@@ -194,8 +194,9 @@ def plot_tradeoff(
     for lam in wavelengths_m:
         if lam / 2 <= safety_distance_m:
             continue
-        a1.plot(v, capacity_veh_h(v, lam), lw=1.0, label=f"lambda {lam:.1f} m")
-        a2.plot(v, safety_gap_s(lam, safety_distance_m, v), lw=1.0)
+        v_any: Any = v  # the formulas are elementwise: an array of speeds gives an array
+        a1.plot(v, capacity_veh_h(v_any, lam), lw=1.0, label=f"lambda {lam:.1f} m")
+        a2.plot(v, safety_gap_s(lam, safety_distance_m, v_any), lw=1.0)
     lam_c, v_c = chosen
     a1.plot([v_c], [capacity_veh_h(v_c, lam_c)], "k*", ms=12, label="design")
     a2.plot([v_c], [safety_gap_s(lam_c, safety_distance_m, v_c)], "k*", ms=12)

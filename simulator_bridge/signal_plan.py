@@ -152,7 +152,7 @@ def segment_flows_veh_h(net: Network, demand: DemandSpec) -> FloatArray:
             p[st, s] += 1.0
     q_entry = np.zeros(n)
     q_entry[net.entries] = demand.rate_veh_h
-    return np.linalg.solve(np.eye(n) - p, q_entry)
+    return np.asarray(np.linalg.solve(np.eye(n) - p, q_entry), dtype=np.float64)
 
 
 def approach_flows_veh_h(net: Network, demand: DemandSpec) -> FloatArray:
