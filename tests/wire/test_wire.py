@@ -265,7 +265,7 @@ def test_state_sender_is_free_but_vehicle_bound() -> None:
     assert reason_of(wire.state_key(NET, "v2"), wire.encode(msg)).reason is DropReason.SPOOFED
 
 
-def test_spat_registered_at_import_design_unregistered() -> None:
+def test_spat_and_design_registered_at_import() -> None:
     """A process that imports only ``wire`` (not the broadcaster) decodes SPaT."""
     code = (
         "import sys, wire\n"
@@ -285,7 +285,7 @@ def test_spat_registered_at_import_design_unregistered() -> None:
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert reason_of(wire.spat_key(NET, "I1"), b"{}").reason is DropReason.MALFORMED
-    assert reason_of(wire.design_key(NET), b"{}").reason is DropReason.UNKNOWN_KEY
+    assert reason_of(wire.design_key(NET), b"{}").reason is DropReason.MALFORMED
     assert reason_of(wire.alive_key(NET, "agent", "v1"), b"").reason is DropReason.UNKNOWN_KEY
 
 
