@@ -30,8 +30,9 @@ WHY_DIFFERENT = (
     "Kuramoto is compared with the best (lowest-delay) of the baselines that exist in this "
     "build. A Kuramoto vehicle still cruises at v_d < speed limit, so it now carries a delay of "
     "(1/v_d - 1/v_limit) per km even when it never waits, and a safe design (gap >= 1 s) needs "
-    "a longer wavelength, which lowers v_d or the capacity: the delay gain shrinks, most at low "
-    "demand where lights cost little; fuel gains come mostly from not stopping and remain."
+    "a longer wavelength, which lowers v_d or the capacity: the delay gain is expected to "
+    "shrink, most at low demand where lights cost little; the fuel gain comes mostly from not "
+    "stopping. The tables above are what this run measured."
 )
 
 
