@@ -231,10 +231,12 @@ def test_short_baseline_run_is_safe(tmp_path: Path) -> None:
     assert s["vehicles_counted"] == 40
     assert s["delay_s_per_km_mean"] is not None and s["delay_s_per_km_mean"] > 0
     assert s["sumo_fuel_g_mean"] is not None and s["sumo_fuel_g_mean"] > 0
-    # Travel time is at least the free-flow time of the route at v_d.
+    # Travel time is at least the free-flow time of the route at the fastest desired speed.
+    from simulator_bridge.gipps import SPEED_FACTOR_CLIP
+
     r = res.result
     fin = r.finished
-    free = r.route_length_m[fin] / r.design.speed_mps
+    free = r.route_length_m[fin] / (r.scenario.speed_limit_mps * SPEED_FACTOR_CLIP[1])
     assert np.all(r.travel_time_s[fin] >= free - 0.5)
 
 
