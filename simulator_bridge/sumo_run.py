@@ -619,7 +619,29 @@ def summarize_sumo(run: SumoRunResult) -> dict[str, object]:
     out["sumo_collision_events"] = run.collision_events[:20]
     out["plant"] = "sumo"
     out["backend"] = run.backend
+    if res.controller in ("baseline", "actuated"):
+        out.update(_signal_blocks(run))
     return out
+
+
+def _signal_blocks(run: SumoRunResult) -> dict[str, object]:
+    """``signal_plan`` / ``degree_of_saturation`` of a SUMO baseline run (the exported plan)."""
+    from simulator_bridge.signal_plan import SignalPlan, approach_flows_veh_h, degree_of_saturation
+
+    res = run.result
+    tls = run.export.report["tls"]
+    assert isinstance(tls, dict)
+    if res.controller == "baseline":
+        plan = SignalPlan.model_validate(tls["plan"])
+        flows = approach_flows_veh_h(res.design.network, res.scenario.demand)
+        return {
+            "signal_plan": plan.as_dict(),
+            "degree_of_saturation": degree_of_saturation(plan, flows, res.scenario.baseline),
+        }
+    return {
+        "signal_plan": {"method": "SUMO actuated tlLogic", **tls["actuated"]},  # type: ignore[dict-item]
+        "degree_of_saturation": None,
+    }
 
 
 __all__ = [

@@ -152,7 +152,7 @@ def tune_signal_plan(
             "safety": {k: res.safety.as_dict().get(k) for k in ("collisions", "conflicts")},
             **({"search": log} if log else {}),
         }
-        if val < best_val:
+        if val < best_val or not best_label:
             best_label, best_val = label, val
     off = candidates[best_label][0]
     return base.with_offsets(
