@@ -147,7 +147,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     for n in args.sizes:
         rows: dict[str, dict[str, float]] = {}
         if not args.no_sumo:
-            rows["sumo"] = sumo(n, args.duration, work)
+            try:
+                rows["sumo"] = sumo(n, args.duration, work)
+            except RuntimeError as exc:  # e.g. SUMO refusing the exported network
+                print(f"{n:>3}x{n:<2} sumo      failed: {str(exc).splitlines()[0][-160:]}")
         for c in args.controllers:
             rows[c] = ours(c, n, args.duration)
         ref = rows.get("sumo")
