@@ -639,7 +639,7 @@ def _signal_blocks(run: SumoRunResult) -> dict[str, object]:
             "degree_of_saturation": degree_of_saturation(plan, flows, res.scenario.baseline),
         }
     return {
-        "signal_plan": {"method": "SUMO actuated tlLogic", **tls["actuated"]},  # type: ignore[dict-item]
+        "signal_plan": {"method": "SUMO actuated tlLogic", **tls["actuated"]},
         "degree_of_saturation": None,
     }
 
