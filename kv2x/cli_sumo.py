@@ -159,7 +159,6 @@ def _cmd_export(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from core.design import DesignError
     from simulator_bridge.report import (
-        reductions,
         write_plots,
         write_report_md,
         write_trajectories_csv,
@@ -205,8 +204,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "sumo_config": json.loads(cfg.model_dump_json()),  # type: ignore[attr-defined]
         "runs": runs,
     }
-    if "kuramoto" in controllers and "baseline" in controllers:
-        summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
+    _add_comparison(summary, runs, results, controllers)
     if args.compare:
         from simulator_bridge.simulate import run, summarize
 
@@ -396,3 +394,27 @@ def _run_mixed(args: argparse.Namespace, scenario: object, cfg: object) -> int:
             print(f"{cls + ' ' + k[:10]:<22}" + "".join(f"{str(v):>14}" for v in vals))
     print(f"results in {out}/summary.json, plot {png}")
     return 0
+
+
+def _add_comparison(
+    summary: dict[str, object],
+    runs: dict[str, object],
+    results: dict[str, object],
+    controllers: list[str],
+) -> None:
+    """The comparison keys of ``kv2x simulate``'s summary for SUMO runs: ``design``,
+    ``best_baseline``, ``baselines``, ``reduction`` (vs ``baseline``) and
+    ``reduction_vs_best``."""
+    from kv2x.cli_simulate import _design_block
+    from simulator_bridge.compare import best_baseline, reductions_vs
+    from simulator_bridge.report import reductions
+
+    if results:
+        summary["design"] = _design_block(next(iter(results.values())).design)  # type: ignore[attr-defined]
+    best = best_baseline(runs)  # type: ignore[arg-type]
+    summary["best_baseline"] = best
+    summary["baselines"] = [c for c in controllers if c != "kuramoto"]
+    if "kuramoto" in runs and "baseline" in runs:
+        summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
+    if "kuramoto" in runs and best is not None:
+        summary["reduction_vs_best"] = reductions_vs(runs, best)  # type: ignore[arg-type]
