@@ -16,6 +16,7 @@ import argparse
 import json
 import os
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 
 
@@ -399,7 +400,7 @@ def _run_mixed(args: argparse.Namespace, scenario: object, cfg: object) -> int:
 def _add_comparison(
     summary: dict[str, object],
     runs: dict[str, object],
-    results: dict[str, object],
+    results: Mapping[str, object],
     controllers: list[str],
 ) -> None:
     """The comparison keys of ``kv2x simulate``'s summary for SUMO runs: ``design``,
