@@ -29,7 +29,7 @@ from agent.peers import PeerSelection, PeerStore, next_intersection_id, peer_pha
 from core import phase as ph
 from core.controller import CoordinationParams, KuramotoController
 from core.design import design
-from core.scenario import PAPER, Scenario
+from core.scenario import PAPER, Scenario, scenario_tracker_params
 from core.topology import ALL_TO_ALL, local_order_parameter
 from core.tracker import TrackerParams
 from core.tracker import TrackerPath as CorePath
@@ -53,12 +53,11 @@ _PATH_TO_WIRE = {
 
 
 def tracker_params(scenario: Scenario) -> TrackerParams:
-    """The scenario's tracker settings with the design's safety distance and control step
-    (as the in-process simulator builds them)."""
-    data = scenario.tracker.model_dump()
-    data["headway_m"] = scenario.design.safety_distance_m
-    data["dt_s"] = scenario.sim.dt_s
-    return TrackerParams.model_validate(data)
+    """The scenario's tracker settings, exactly as the in-process simulator builds them
+    (:func:`core.scenario.scenario_tracker_params`), with the numba roll-out off: one agent's
+    batch is one or two vehicles, where compiling or loading the kernel costs a second and
+    ~100 MiB per process for nothing."""
+    return scenario_tracker_params(scenario).model_copy(update={"compiled_kernels": False})
 
 
 class AgentRun:

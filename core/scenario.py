@@ -402,3 +402,14 @@ def scenario_sha256(scenario: Scenario) -> str:
     """Content hash of ``scenario``: hex sha256 of :func:`scenario_json` (what the plant
     publishes on the design key and every process compares before its first step)."""
     return hashlib.sha256(scenario_json(scenario).encode("utf-8")).hexdigest()
+
+
+def scenario_tracker_params(scenario: Scenario) -> TrackerParams:
+    """The tracker settings a scenario runs with, in-process and in every agent process alike:
+    the scenario's ``tracker`` block with the design's safety distance as headway, the plant's
+    control step and ``v_max`` = the road's speed limit."""
+    data = scenario.tracker.model_dump()
+    data["headway_m"] = scenario.design.safety_distance_m
+    data["v_max_mps"] = scenario.speed_limit_mps
+    data["dt_s"] = scenario.sim.dt_s
+    return TrackerParams.model_validate(data)

@@ -434,6 +434,8 @@ def _fallback_rollout(
     One compiled loop over all fallback vehicles and steps (:mod:`core.tracker_fallback`) when
     numba is installed, else :func:`fallback_rollout_numpy`; the two agree to rounding.
     """
+    if not params.compiled_kernels:
+        return fallback_rollout_numpy(state, v_d_mps, leader_s_m, params)
     from core import tracker_fallback as tf  # numba is imported only once a vehicle falls back
 
     if not tf.AVAILABLE:

@@ -84,6 +84,13 @@ class TrackerParams(BaseModel):
             "(one needing more is, in practice, nearly infeasible; the relaxed solve takes over)"
         ),
     )
+    compiled_kernels: bool = Field(
+        default=True,
+        description=(
+            "Use the numba-compiled fallback roll-out (core.tracker_fallback) when numba is "
+            "installed; false: the numpy roll-out (same law, equal to rounding; no numba import)"
+        ),
+    )
     qp_solver: Literal["osqp", "daqp"] = Field(
         default="daqp",
         description=(

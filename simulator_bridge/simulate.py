@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from core.controller import CoordinationParams, KuramotoController
 from core.design import Design, design
 from core.phase import order_parameter
-from core.scenario import Scenario
+from core.scenario import Scenario, scenario_tracker_params
 from core.tracker import TrackerParams
 from simulator_bridge.baseline import BaselineController
 from simulator_bridge.demand import Demand, generate_demand
@@ -121,13 +121,8 @@ class RunResult:
 
 
 def make_tracker_params(scenario: Scenario) -> TrackerParams:
-    """The scenario's tracker settings with the design's safety distance, the control step and
-    ``v_max`` = the road's speed limit."""
-    data = scenario.tracker.model_dump()
-    data["headway_m"] = scenario.design.safety_distance_m
-    data["v_max_mps"] = scenario.speed_limit_mps
-    data["dt_s"] = scenario.sim.dt_s
-    return TrackerParams.model_validate(data)
+    """The scenario's tracker settings (:func:`core.scenario.scenario_tracker_params`)."""
+    return scenario_tracker_params(scenario)
 
 
 def run(
