@@ -128,6 +128,8 @@ class KuramotoController:
         self.tracker = BatchTracker(tracker)
         self.offsets_rad = np.asarray(offsets_rad, dtype=np.float64)
         self._theta: dict[int, float] = {}
+        #: vehicle -> segment on which it was last held for a later wave (slot check)
+        self._held: dict[int, int] = {}
         # Last applied plan of each vehicle: predicted positions at t + k dt, k = 1..H, in the
         # vehicle's own frame at planning time (used to predict it as somebody's leader).
         self._plan: dict[int, FloatArray] = {}
@@ -135,6 +137,7 @@ class KuramotoController:
     def forget(self, vehicle_id: int) -> None:
         """Drop a vehicle that left the network."""
         self._theta.pop(int(vehicle_id), None)
+        self._held.pop(int(vehicle_id), None)
         self._plan.pop(int(vehicle_id), None)
         self.tracker.forget(int(vehicle_id))
 
@@ -250,6 +253,17 @@ class KuramotoController:
                 tolerance_mps=p.slot_tolerance_mps,
                 brake_mps2=-self.tracker_params.a_min_mps2,
             )
+            if miss.any():
+                # At most one hold per vehicle and segment: a vehicle already held on this
+                # approach keeps its (later) slot and is left to the tracker; pushing it back
+                # again every tick cascades through its followers into a growing queue.
+                held = self._held
+                seg_l = seg.tolist()
+                for j in np.flatnonzero(miss).tolist():
+                    if held.get(int(ids[j])) == seg_l[j]:
+                        miss[j] = False
+                    else:
+                        held[int(ids[j])] = seg_l[j]
             if miss.any():
                 theta = theta.copy()
                 theta[miss] -= ph.TWO_PI
