@@ -86,6 +86,10 @@ def _own_rules(ident: Identity, p: str) -> list[dict[str, Any]]:
     elif ident.role is Role.PLANT:
         puts = [f"{p}/state/*"]
         subs = [f"{p}/cmd/*", f"{p}/phase/**"]
+        # the plant serves the run's design (scenario + hash) that every process checks
+        rules.append(_rule(f"{n}:queryable", ["declare_queryable", "reply"], ["ingress"],
+                           [f"{p}/design"]))
+        rules.append(_rule(f"{n}:queries", ["query"], ["egress"], [f"{p}/design"]))
     elif ident.role is Role.SPAT:
         puts = [f"{p}/spat/*"]
         subs = [f"{p}/phase/**", f"{p}/aggregate/**"]

@@ -62,7 +62,8 @@ def _plan_text(run: Mapping[str, Any]) -> str:
 def fair_section(summary: Mapping[str, Any]) -> list[str]:
     """Markdown lines of the fair-comparison section."""
     runs: Mapping[str, Any] = summary.get("runs") or {}
-    scen = summary.get("scenario") or {}
+    scen = summary.get("scenario")
+    scen = scen if isinstance(scen, Mapping) else {}
     dsg = summary.get("design") or {}
     best = summary.get("best_baseline")
     lines = ["## Fair comparison (speed-limit reference, best baseline)", ""]

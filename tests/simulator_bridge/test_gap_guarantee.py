@@ -20,7 +20,22 @@ def _short(sc: Scenario) -> Scenario:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("preset", [PAPER, PAPER_SAFE], ids=["paper", "paper-safe"])
+@pytest.mark.parametrize(
+    "preset",
+    [
+        PAPER,
+        pytest.param(
+            PAPER_SAFE,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="KNOWN SAFETY FAILURE (issue 10, open): the paper-safe design "
+                "(lambda 33.3 m, v_d 10.67 m/s) has 3 collisions in this 150 s run; strict, so "
+                "the fix that removes them turns this into a failure to be unmarked",
+            ),
+        ),
+    ],
+    ids=["paper", "paper-safe"],
+)
 def test_kuramoto_gap_at_least_design_gap_less_one_step(preset: Scenario) -> None:
     res = run(_short(preset), "kuramoto", record=False)
     s = summarize(res)

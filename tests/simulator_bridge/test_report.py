@@ -24,6 +24,7 @@ TINY: Scenario = PAPER.model_copy(
 PNGS = (
     "junction_kuramoto.png",
     "junction_baseline.png",
+    "junction_actuated.png",
     "state_trajectory.png",
     "fuel_vs_delay.png",
     "energy_losses.png",
@@ -56,7 +57,8 @@ def test_report_module_import_is_cheap() -> None:
 
 def test_write_plots_and_report(results: dict[str, RunResult], tmp_path: Path) -> None:
     plots = write_plots(results, tmp_path)
-    assert sorted(p.name for p in plots) == sorted(PNGS)
+    # the paper's figures, plus the fair-comparison figures of report_fair
+    assert set(PNGS) <= {p.name for p in plots}
     for name in PNGS:
         p = tmp_path / name
         assert p.is_file() and p.stat().st_size > 1000, name
@@ -108,7 +110,8 @@ def test_report_uses_given_reduction_and_seeds(
 def test_absent_controller_is_skipped(results: dict[str, RunResult], tmp_path: Path) -> None:
     plots = write_plots({"baseline": results["baseline"]}, tmp_path)
     names = {p.name for p in plots}
-    assert names == {"junction_baseline.png", "fuel_vs_delay.png", "energy_losses.png"}
+    assert {"junction_baseline.png", "fuel_vs_delay.png", "energy_losses.png"} <= names
+    assert not names & {"junction_kuramoto.png", "state_trajectory.png", "coherence.png"}
     only_base = {"baseline": summarize(results["baseline"])}
     md = write_report_md(
         {"schema_version": 1, "scenario": "tiny", "runs": only_base},

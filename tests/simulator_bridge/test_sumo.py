@@ -294,7 +294,9 @@ def test_cli_run_both_writes_what_simulate_writes_from_sumo_trajectories(tmp_pat
         )
     )
     sim_out, sumo_out = tmp_path / "simulate", tmp_path / "sumo"
-    assert main(["simulate", "--scenario", str(scen), "--out", str(sim_out)]) == 0
+    assert main(
+        ["simulate", "--controller", "both", "--scenario", str(scen), "--out", str(sim_out)]
+    ) == 0
     assert (
         main(
             ["sumo", "run", "--controller", "both", "--scenario", str(scen), "--out", str(sumo_out)]
@@ -306,18 +308,20 @@ def test_cli_run_both_writes_what_simulate_writes_from_sumo_trajectories(tmp_pat
     assert set(sim) <= set(sumo)
     assert sumo["plant"] == "sumo" and set(sumo["reduction"]) == {"fuel", "delay"}
     for c in ("baseline", "kuramoto"):
-        assert set(sim["runs"][c]) <= set(sumo["runs"][c]), c
+        # delay per approach/movement needs the bundled plant's per-hop times (not in SUMO runs)
+        assert set(sim["runs"][c]) - {"delay_by"} <= set(sumo["runs"][c]), c
         assert sumo["runs"][c]["collisions"] == 0 and sumo["runs"][c]["teleports"] == 0
-    pngs = {p.name for p in sim_out.glob("*.png")}
-    assert pngs == {
+    pngs = {
+
         "junction_kuramoto.png",
         "junction_baseline.png",
         "state_trajectory.png",
         "fuel_vs_delay.png",
         "energy_losses.png",
         "coherence.png",
-    }
-    assert {p.name for p in sumo_out.glob("*.png")} == pngs
+    }  # the paper's figures; both runs may add the fair-comparison figures
+    assert pngs <= {p.name for p in sim_out.glob("*.png")}
+    assert pngs <= {p.name for p in sumo_out.glob("*.png")}
     assert all((sumo_out / n).stat().st_size > 1000 for n in pngs)
     report = (sumo_out / "report.md").read_text()
     assert "plant: sumo" in report
