@@ -141,6 +141,16 @@ class KuramotoController:
         self._plan.pop(int(vehicle_id), None)
         self.tracker.forget(int(vehicle_id))
 
+    def defer(self, vehicle_id: int, segment: int) -> bool:
+        """Move a vehicle held before its stop line to the next wave (phase one cycle back), at
+        most once per segment (as the slot check); True if its phase moved."""
+        vid = int(vehicle_id)
+        if self._held.get(vid) == int(segment) or vid not in self._theta:
+            return False
+        self._held[vid] = int(segment)
+        self._theta[vid] -= ph.TWO_PI
+        return True
+
     def phases(self, ids: IntArray) -> FloatArray:
         """Current phases (segment frame) of known vehicles, NaN for unknown ones."""
         ids = np.asarray(ids, dtype=np.int64).reshape(-1)

@@ -284,6 +284,44 @@ class ActuatedSpec(_Frozen):
         return self
 
 
+class SupervisorSpec(_Frozen):
+    """The Kuramoto vehicles' safety supervisor (:mod:`core.supervisor`): box admission with the
+    design gap and the car-following stopping invariant, with these braking limits."""
+
+    enabled: bool = Field(default=True, description="Run the supervisor after the tracker")
+    emergency_decel_mps2: float = Field(
+        default=6.0, gt=0, le=12, description="Emergency deceleration [m/s^2]"
+    )
+    emergency_jerk_mps3: float = Field(
+        default=10.0, gt=0, le=100, description="Jerk of an emergency brake application [m/s^3]"
+    )
+    comfort_decel_mps2: float = Field(
+        default=3.0, gt=0, le=12, description="Deceleration of a comfortable hold [m/s^2]"
+    )
+    comfort_jerk_mps3: float = Field(
+        default=3.0, gt=0, le=100, description="Jerk of a comfortable hold [m/s^3]"
+    )
+    gap_s: float | None = Field(
+        default=None, ge=0, le=10,
+        description=(
+            "Gap kept between occupancies of a crossing point [s] (None: the design gap less "
+            "one control step, the resolution at which the monitor measures it)"
+        ),
+    )
+    hold_margin_m: float = Field(
+        default=0.5, ge=0, le=10, description="A held vehicle stops this far before the line [m]"
+    )
+
+    @model_validator(mode="after")
+    def _decels(self) -> SupervisorSpec:
+        if self.comfort_decel_mps2 > self.emergency_decel_mps2:
+            raise ValueError(
+                f"comfort_decel_mps2={self.comfort_decel_mps2} must be <= "
+                f"emergency_decel_mps2={self.emergency_decel_mps2}"
+            )
+        return self
+
+
 class Scenario(_Frozen):
     """A whole scenario: network, design, vehicles, demand, stepping and metrics."""
 
@@ -307,6 +345,7 @@ class Scenario(_Frozen):
     tracker: TrackerParams = TrackerParams()
     baseline: BaselineSpec = BaselineSpec()
     actuated: ActuatedSpec = ActuatedSpec()
+    supervisor: SupervisorSpec = SupervisorSpec()
 
     @model_validator(mode="after")
     def _design_speed(self) -> Scenario:

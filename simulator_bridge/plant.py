@@ -17,7 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.dynamics import triple_integrator_step
-from core.network import MovementKind, Network
+from core.network import Network
+from core.supervisor import merge_progress_m
 from simulator_bridge.demand import Demand
 
 FloatArray = NDArray[np.float64]
@@ -77,22 +78,6 @@ def _shift_left(a: IntArray, fill: int) -> IntArray:
     if a.size:
         out[:-1] = a[1:]
         out[-1] = fill
-    return out
-
-
-def merge_progress_m(net: Network, vehicle_width_m: float) -> FloatArray:
-    """Per movement, the box progress [m] from which a vehicle occupies its new lane.
-
-    Straight movements: 0. A right turn is a quarter circle of radius ``R`` ending on the new
-    lane's centreline; its lateral distance to that centreline is ``R (1 - sin alpha)``, and two
-    bodies of width ``W`` overlap laterally below ``W``, i.e. from ``alpha = asin(1 - W/R)``.
-    """
-    out = np.zeros(len(net.movements))
-    for mv in net.movements:
-        if mv.kind == MovementKind.RIGHT:
-            r = mv.length_m / (math.pi / 2.0)
-            alpha = math.asin(max(0.0, 1.0 - vehicle_width_m / r))
-            out[mv.index] = r * alpha
     return out
 
 

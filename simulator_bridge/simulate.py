@@ -20,6 +20,7 @@ from core.controller import CoordinationParams, KuramotoController
 from core.design import Design, design
 from core.phase import order_parameter
 from core.scenario import Scenario, scenario_tracker_params
+from core.supervisor import Supervisor, SupervisorParams
 from core.tracker import TrackerParams
 from simulator_bridge.baseline import BaselineController
 from simulator_bridge.demand import Demand, generate_demand
@@ -177,8 +178,17 @@ def run(
             make_tracker_params(scenario),
             dsg.offsets_rad,
         )
-        ctrl = counted(kuramoto_control(kur, slots))
-        ep.run(ctrl, forget=kur.forget, progress=progress, t_end_s=t_end)
+        sup = scenario_supervisor(scenario, dsg)
+        ctrl = counted(kuramoto_control(kur, slots, sup))
+
+        def forget(vid: int) -> None:
+            kur.forget(vid)
+            if sup is not None:
+                sup.forget(vid)
+
+        ep.run(ctrl, forget=forget, progress=progress, t_end_s=t_end)
+        if sup is not None:
+            extra["supervisor"] = sup.report.as_dict()
     else:
         from simulator_bridge.human_drivers import human_controller
 
@@ -227,6 +237,24 @@ def grid_plant(scenario: Scenario, dsg: Design, dem: Demand) -> GridPlant:
     )
 
 
+def scenario_supervisor(scenario: Scenario, dsg: Design) -> Supervisor | None:
+    """The safety supervisor of ``scenario`` on ``dsg`` (None when the scenario turns it off)."""
+    spec = scenario.supervisor
+    if not spec.enabled:
+        return None
+    params = SupervisorParams(
+        emergency_decel_mps2=spec.emergency_decel_mps2,
+        emergency_jerk_mps3=spec.emergency_jerk_mps3,
+        comfort_decel_mps2=spec.comfort_decel_mps2,
+        comfort_jerk_mps3=spec.comfort_jerk_mps3,
+        headway_m=scenario.design.safety_distance_m,
+        gap_s=max(0.0, dsg.safety_gap_s - scenario.sim.dt_s) if spec.gap_s is None else spec.gap_s,
+        hold_margin_m=spec.hold_margin_m,
+    )
+    veh = scenario.vehicle
+    return Supervisor(dsg.network, params, veh.length_m, veh.width_m)
+
+
 def safety_monitor(scenario: Scenario, dsg: Design) -> SafetyMonitor:
     """The safety monitor of ``scenario``'s vehicles and safety distance on ``dsg``."""
     veh = scenario.vehicle
@@ -260,18 +288,24 @@ class SlotTally:
             self.vehicles.update(ids[miss].tolist())
 
 
-def kuramoto_control(kur: KuramotoController, slots: SlotTally | None = None) -> Control:
+def kuramoto_control(
+    kur: KuramotoController,
+    slots: SlotTally | None = None,
+    supervisor: Supervisor | None = None,
+) -> Control:
     """The episode callback of the batched Kuramoto controller driving every observed vehicle
     (jerk commands, the order parameter and the tracker paths of the step; slot misses into
-    ``slots`` if given)."""
+    ``slots`` if given). With a ``supervisor`` (:mod:`core.supervisor`) the tracker's jerk passes
+    its box admission and car-following rule; a held vehicle moves to the next wave."""
 
     def control(obs: Observation, step: int) -> Command:
         if not obs.ids.size:
             return Command(jerk_mps3=np.zeros(0))
+        state = np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2])
         out = kur.step(
             obs.ids,
             obs.seg,
-            np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2]),
+            state,
             obs.entered,
             obs.leader,
             obs.leader_s_m,
@@ -279,8 +313,18 @@ def kuramoto_control(kur: KuramotoController, slots: SlotTally | None = None) ->
         )
         if slots is not None:
             slots.add(obs.ids, out.slot_miss)
+        jerk = out.jerk_mps3
+        if supervisor is not None:
+            plan_of = kur.plan_of
+            plans = [plan_of(i) for i in obs.ids.tolist()]
+            jerk, held = supervisor.step(
+                obs.t_s, kur.params.dt_s, obs.ids, obs.seg, obs.move, obs.next_seg, state,
+                obs.leader, obs.leader_s_m, plans, jerk,
+            )
+            for j in np.flatnonzero(held).tolist():
+                kur.defer(int(obs.ids[j]), int(obs.seg[j]))
         r = float(order_parameter(out.theta_rad)[0])
-        return Command(jerk_mps3=out.jerk_mps3, r=r, path=out.path)
+        return Command(jerk_mps3=jerk, r=r, path=out.path)
 
     return control
 

@@ -183,7 +183,7 @@ def test_merge_progress_closed_form() -> None:
     import math
 
     from core.network import build_grid
-    from simulator_bridge.plant import merge_progress_m
+    from core.supervisor import merge_progress_m
 
     net = build_grid(PAPER.grid)
     m = merge_progress_m(net, 1.8)

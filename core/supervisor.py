@@ -1,0 +1,635 @@
+"""Safety supervisor: the layer between the Kuramoto tracker and the actuator that makes the
+safety margins a guarantee instead of a hope (pure numpy, no I/O).
+
+The tracker plans for comfort and for the slot; it brakes at most ``a_min`` and may miss. Two
+rules sit after it, each with a proof sketch in its docstring:
+
+* **Car following** (:func:`filter_jerk`): every vehicle keeps the *stopping invariant* towards
+  the obstacle ahead of it, ``s + D(v, a) <= X``: if the leader (or a held stop line) started an
+  emergency stop now, the vehicle could stop behind it with the headway ``S`` to spare. ``D`` is
+  the distance of a jerk-limited emergency stop (:func:`stop_distance_m`), the leader's stop point
+  ``X = s_l + D(v_l, a_l) - S`` is the least position its front can ever reach (no vehicle brakes
+  harder than the emergency profile). The commanded jerk is the largest one, at most the tracker's,
+  that keeps the invariant after one step; the emergency jerk always does (following the profile
+  leaves the stop point unchanged, and the leader's stop point can only move forward). This is the
+  responsibility-sensitive-safety distance with equal braking capability on both vehicles.
+* **Box admission** (:class:`BoxGate`): before the last point at which a vehicle can still stop
+  comfortably before its stop line, it asks for its passage through every conflict point of the
+  box (the crossing point of two straight flows; the merge point of a right turn into the crossing
+  road). Its occupancy interval, predicted from its own plan, must keep at least the design gap
+  ``g`` to the intervals of the vehicles already admitted at that point, and its leader's stop
+  point must lie beyond the box (a vehicle never waits inside a box: no spill-back). Otherwise it is
+  held: a virtual obstacle at the stop line, enforced by the car-following rule, and the Kuramoto
+  layer moves it to a later wave. Admission is first come (earliest predicted entry), once per
+  vehicle and box.
+
+What is guaranteed and what is not: the car-following invariant holds for any leader behaviour
+within the emergency profile (proved above; the bundled plant has no other disturbance). Box
+admission is exact for the vehicles' plans; an admitted vehicle that is slowed afterwards (by its
+leader) can shift its interval, which the admission's design gap absorbs. The monitors
+(:mod:`simulator_bridge.safety`) measure what happened either way.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from core.network import MovementKind, Network
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class SupervisorParams:
+    """Limits of the supervisor (positive magnitudes)."""
+
+    #: Emergency braking: deceleration [m/s^2] and the jerk that reaches it [m/s^3].
+    emergency_decel_mps2: float = 6.0
+    emergency_jerk_mps3: float = 10.0
+    #: Comfortable braking used to decide admission while a stop is still comfortable.
+    comfort_decel_mps2: float = 3.0
+    comfort_jerk_mps3: float = 3.0
+    #: Front-to-front distance kept to a stopped obstacle [m] (the safety distance S).
+    headway_m: float = 6.0
+    #: Design gap between occupancies of one conflict point [s].
+    gap_s: float = 0.4
+    #: Kept on top of the headway by the car-following rule (numerical margin) [m].
+    headway_margin_m: float = 0.05
+    #: Where a held vehicle's front stops: this far before the stop line [m].
+    hold_margin_m: float = 0.5
+    #: Ask for admission this many control steps before a comfortable stop becomes impossible.
+    admission_lead_steps: int = 3
+
+    def __post_init__(self) -> None:
+        for name in (
+            "emergency_decel_mps2", "emergency_jerk_mps3", "comfort_decel_mps2",
+            "comfort_jerk_mps3", "headway_m",
+        ):
+            val = getattr(self, name)
+            if not (math.isfinite(val) and val > 0):
+                raise ValueError(f"SupervisorParams.{name} must be finite and > 0, got {val!r}")
+        if not (math.isfinite(self.gap_s) and self.gap_s >= 0):
+            raise ValueError(f"SupervisorParams.gap_s must be finite and >= 0, got {self.gap_s!r}")
+        if self.comfort_decel_mps2 > self.emergency_decel_mps2:
+            raise ValueError(
+                f"SupervisorParams.comfort_decel_mps2 ({self.comfort_decel_mps2}) must not exceed "
+                f"emergency_decel_mps2 ({self.emergency_decel_mps2})"
+            )
+
+
+# ---------------------------------------------------------------------------------------------
+# Stopping distance and the car-following rule
+# ---------------------------------------------------------------------------------------------
+
+
+def stop_distance_m(v: FloatArray, a: FloatArray, decel: float, jerk: float) -> FloatArray:
+    """Distance [m] of a jerk-limited stop from ``(v, a)``: jerk ``-jerk`` until the acceleration
+    is ``-decel``, then ``-decel`` until ``v = 0`` (a stopped vehicle stays stopped).
+
+    Closed form: phase 1 lasts ``t1 = (a + decel) / jerk`` (0 if ``a <= -decel``); if the speed
+    reaches 0 within it, at ``t* = (a + sqrt(a^2 + 2 jerk v)) / jerk``, the distance is
+    ``v t* + a t*^2 / 2 - jerk t*^3 / 6``; else it adds ``v1^2 / (2 decel)`` to phase 1's.
+    """
+    v = np.maximum(np.asarray(v, dtype=np.float64), 0.0)
+    a = np.asarray(a, dtype=np.float64)
+    a0 = np.maximum(a, -decel)
+    t1 = (a0 + decel) / jerk
+    v1 = v + a0 * t1 - 0.5 * jerk * t1 * t1
+    d1 = v * t1 + 0.5 * a0 * t1 * t1 - jerk * t1**3 / 6.0
+    full = d1 + np.maximum(v1, 0.0) ** 2 / (2.0 * decel)
+    ts = (a0 + np.sqrt(np.maximum(a0 * a0 + 2.0 * jerk * v, 0.0))) / jerk
+    d_early = v * ts + 0.5 * a0 * ts * ts - jerk * ts**3 / 6.0
+    return np.where(v1 > 0.0, full, np.maximum(d_early, 0.0))
+
+
+def _step(s: FloatArray, v: FloatArray, a: FloatArray, u: FloatArray, dt: float) -> tuple[
+    FloatArray, FloatArray, FloatArray
+]:
+    return (
+        s + v * dt + 0.5 * a * dt * dt + u * dt**3 / 6.0,
+        np.maximum(v + a * dt + 0.5 * u * dt * dt, 0.0),
+        a + u * dt,
+    )
+
+
+def filter_jerk(
+    state: FloatArray,
+    jerk_mps3: FloatArray,
+    obstacle_m: FloatArray,
+    dt_s: float,
+    params: SupervisorParams,
+    iterations: int = 30,
+) -> tuple[FloatArray, BoolArray]:
+    """The largest jerk ``<= jerk_mps3`` keeping ``s' + D(v', a') <= obstacle_m`` one step on.
+
+    ``state`` (N, 3) ``(s, v, a)``; ``obstacle_m`` (N,) the stop point ahead in each vehicle's
+    frame (``+inf``: none). The emergency jerk is the floor: a vehicle already past its invariant
+    brakes as hard as it can. Returns the jerk and a mask of the vehicles whose jerk changed.
+    """
+    s, v, a = state[:, 0], state[:, 1], state[:, 2]
+    u = np.asarray(jerk_mps3, dtype=np.float64).copy()
+    x = np.asarray(obstacle_m, dtype=np.float64)
+    dec, jk = params.emergency_decel_mps2, params.emergency_jerk_mps3
+
+    def margin(rows: IntArray, uu: FloatArray) -> FloatArray:
+        s1, v1, a1 = _step(s[rows], v[rows], a[rows], uu, dt_s)
+        return x[rows] - (s1 + stop_distance_m(v1, a1, dec, jk))
+
+    cand = np.flatnonzero(np.isfinite(x))
+    changed = np.zeros(u.size, dtype=bool)
+    if cand.size == 0:
+        return u, changed
+    bad = cand[margin(cand, u[cand]) < 0.0]
+    if bad.size == 0:
+        return u, changed
+    # The emergency jerk, not driving the acceleration below -decel within the step.
+    floor = np.maximum(-jk, np.minimum(0.0, (-dec - a[bad]) / dt_s))
+    lo = floor.copy()
+    hi = u[bad].copy()
+    lo = np.minimum(lo, hi)
+    ok_lo = margin(bad, lo) >= 0.0
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        good = margin(bad, mid) >= 0.0
+        lo = np.where(good, mid, lo)
+        hi = np.where(good, hi, mid)
+    u[bad] = np.where(ok_lo, lo, floor)
+    changed[bad] = True
+    return u, changed
+
+
+# ---------------------------------------------------------------------------------------------
+# Conflict points of a box and admission
+# ---------------------------------------------------------------------------------------------
+
+
+def merge_progress_m(net: Network, vehicle_width_m: float) -> FloatArray:
+    """Per movement, the box progress [m] from which a vehicle occupies its new lane.
+
+    Straight movements: 0. A right turn is a quarter circle of radius ``R`` ending on the new
+    lane's centreline; its lateral distance to that centreline is ``R (1 - sin alpha)``, and two
+    bodies of width ``W`` overlap laterally below ``W``, i.e. from ``alpha = asin(1 - W/R)``.
+    """
+    out = np.zeros(len(net.movements))
+    for mv in net.movements:
+        if mv.kind == MovementKind.RIGHT:
+            r = mv.length_m / (math.pi / 2.0)
+            alpha = math.asin(max(0.0, 1.0 - vehicle_width_m / r))
+            out[mv.index] = r * alpha
+    return out
+
+
+@dataclass(frozen=True)
+class ConflictZone:
+    """One movement's stretch through one conflict point: its front is in the zone while its box
+    progress (distance past the stop line) is in ``[enter_m, leave_m]``."""
+
+    point: int
+    enter_m: float
+    leave_m: float
+    #: True for a crossing point (kept apart by the design gap), False for a merge point (kept
+    #: apart by the headway: the zone is the headway ``S`` long, and occupancies may touch).
+    crossing: bool = True
+
+
+def conflict_zones(
+    net: Network, length_m: float, width_m: float, headway_m: float
+) -> list[list[ConflictZone]]:
+    """Per movement, its conflict zones.
+
+    * Crossing point of the two straight movements of a box (point ``2 i``): ``C -/+ W/2`` around
+      the collision point, plus the body length (as :mod:`simulator_bridge.safety`).
+    * Merge point of a right turn into the crossing road's exit (point ``2 i + 1``), where the
+      turn's body reaches the new lane (:func:`merge_progress_m`); for the straight movement into
+      that exit the same lane position, ``len_straight - len_turn`` further on (both paths end on
+      the exit lane). Zones run from the merge point for the headway ``S``; admission checks the
+      car-following invariant of the pair when the second one merges (:meth:`BoxGate.step`).
+    """
+    merge = merge_progress_m(net, width_m)
+    out: list[list[ConflictZone]] = [[] for _ in net.movements]
+    for inter in net.intersections:
+        straight = [net.movements[m] for m in inter.movements
+                    if net.movements[m].kind == MovementKind.STRAIGHT]
+        rights = [net.movements[m] for m in inter.movements
+                  if net.movements[m].kind == MovementKind.RIGHT]
+        for mv in straight:
+            c = mv.to_conflict_m
+            out[mv.index].append(
+                ConflictZone(2 * inter.index, c - width_m / 2.0, c + width_m / 2.0 + length_m)
+            )
+        for rt in rights:
+            m0 = float(merge[rt.index])
+            out[rt.index].append(ConflictZone(2 * inter.index + 1, m0, m0 + headway_m, False))
+            for mv in straight:
+                if mv.to_segment == rt.to_segment:
+                    # The same lane position: after the merge both run on the exit lane, the
+                    # turn ``len_straight - len_turn`` ahead of where its progress says.
+                    start = m0 + (mv.length_m - rt.length_m)
+                    out[mv.index].append(
+                        ConflictZone(2 * inter.index + 1, start, start + headway_m, False)
+                    )
+    return out
+
+
+def movement_between(net: Network, seg: IntArray, nxt: IntArray) -> IntArray:
+    """Movement index from segment ``seg`` into ``nxt`` (-1 if none or ``nxt < 0``)."""
+    seg = np.asarray(seg, dtype=np.int64)
+    nxt = np.asarray(nxt, dtype=np.int64)
+    out = np.full(seg.size, -1, dtype=np.int64)
+    ok = nxt >= 0
+    st = ok & (net.next_straight[seg] == nxt)
+    out[st] = net.move_straight[seg[st]]
+    rt = ok & ~st & (net.next_right[seg] == nxt)
+    out[rt] = net.move_right[seg[rt]]
+    return out
+
+
+def occupancy_interval(
+    plan_m: FloatArray, now_m: float, enter_m: float, leave_m: float, dt_s: float
+) -> tuple[float, float]:
+    """Times [s from now] at which a front following ``plan_m`` (positions at ``t + k dt``,
+    ``k = 1..H``, in box progress) enters and leaves ``[enter_m, leave_m]``; beyond the plan it
+    continues at the plan's last speed (``inf`` if it has stopped)."""
+    if now_m >= leave_m:
+        return (-math.inf, -math.inf)
+    h = plan_m.size
+
+    def first_reach(x: float) -> float:
+        if now_m >= x:
+            return 0.0
+        k = int(np.searchsorted(np.maximum.accumulate(plan_m), x))
+        if k < h:
+            return (k + 1) * dt_s
+        v_end = (plan_m[-1] - plan_m[-2]) / dt_s if h >= 2 else 0.0
+        if v_end <= 1e-3:
+            return math.inf
+        return h * dt_s + (x - plan_m[-1]) / v_end
+
+    return (first_reach(enter_m), first_reach(leave_m))
+
+
+@dataclass(frozen=True)
+class Passage:
+    """A vehicle's predicted passage through its box: occupancy intervals per conflict point
+    (absolute times) and its planned box progress ``prog_m[k]`` at ``t_s + k dt_s``."""
+
+    move: int
+    intervals: dict[int, tuple[float, float]]
+    t_s: float
+    dt_s: float
+    prog_m: FloatArray
+    #: Admission order (earlier admitted: smaller; -1 not admitted).
+    order: int = -1
+
+    def at(self, t: float) -> tuple[float, float]:
+        """Predicted box progress [m] and speed [m/s] at time ``t`` (held at the plan's last
+        speed beyond it)."""
+        x = self.prog_m
+        k = (t - self.t_s) / self.dt_s
+        n = x.size
+        v_end = (x[-1] - x[-2]) / self.dt_s if n >= 2 else 0.0
+        if k >= n - 1:
+            return float(x[-1] + v_end * (k - (n - 1)) * self.dt_s), float(max(v_end, 0.0))
+        k = max(k, 0.0)
+        i = int(k)
+        f = k - i
+        v = (x[i + 1] - x[i]) / self.dt_s
+        return float(x[i] + f * (x[i + 1] - x[i])), float(max(v, 0.0))
+
+
+@dataclass
+class GateReport:
+    """Counters of the supervisor over a run."""
+
+    holds: int = 0  # vehicle-steps held before a stop line
+    held_vehicles: set[int] = field(default_factory=set)
+    spillback_holds: int = 0  # holds because the exit had no room
+    interventions: int = 0  # vehicle-steps whose jerk the car-following rule lowered
+    forced_admissions: int = 0  # vehicles admitted although in conflict (could not stop)
+    revoked: int = 0  # admissions withdrawn (the passage no longer fitted; it could still stop)
+
+    def as_dict(self) -> dict[str, int]:
+        """JSON-ready counters."""
+        return {
+            "holds": self.holds,
+            "held_vehicles": len(self.held_vehicles),
+            "spillback_holds": self.spillback_holds,
+            "interventions": self.interventions,
+            "forced_admissions": self.forced_admissions,
+            "revoked": self.revoked,
+        }
+
+
+class BoxGate:
+    """Admission of vehicles into boxes (first come, predicted intervals, design gap)."""
+
+    def __init__(self, net: Network, params: SupervisorParams, length_m: float, width_m: float):
+        self.net = net
+        self.params = params
+        self.length_m = length_m
+        self.zones = conflict_zones(net, length_m, width_m, params.headway_m)
+        self._crossing = {z.point: z.crossing for zs in self.zones for z in zs}
+        self._merge_at = {(z.point, m): z.enter_m for m, zs in enumerate(self.zones) for z in zs}
+        #: vehicle -> its admitted passage
+        self.admitted: dict[int, Passage] = {}
+        self._order = 0
+        self.report = GateReport()
+
+    def forget(self, vehicle_id: int) -> None:
+        """Drop a vehicle that left the network."""
+        self.admitted.pop(int(vehicle_id), None)
+
+    def _passage(
+        self,
+        move: int,
+        plan: FloatArray | None,
+        prog: float,
+        v: float,
+        t_s: float,
+        dt: float,
+        order: int = -1,
+    ) -> Passage:
+        if plan is None:
+            plan = prog + v * dt * np.arange(1, 51)
+        iv: dict[int, tuple[float, float]] = {}
+        for z in self.zones[move]:
+            t_in, t_out = occupancy_interval(plan, prog, z.enter_m, z.leave_m, dt)
+            iv[z.point] = (t_s + t_in, t_s + t_out)
+        return Passage(move, iv, t_s, dt, np.concatenate([[prog], plan]), order)
+
+    def _conflicts(
+        self,
+        vid: int,
+        cand: Passage,
+        y_of: Callable[[int, int], float | None],
+        row_of: dict[int, int],
+        d_em: FloatArray,
+    ) -> bool:
+        """Whether ``cand`` (vehicle ``vid``) conflicts with a passage admitted before it.
+
+        Crossing points: the occupancy intervals keep the design gap. Merge points: whichever of
+        the two is admitted later goes second: it must already satisfy the car-following
+        invariant towards the other along the shared lane (then the car-following rule keeps it
+        there through the merge, see :meth:`step`)."""
+        gap = self.params.gap_s
+        s_hw = self.params.headway_m + self.params.headway_margin_m
+        j = row_of.get(vid)
+        for other, pas in self.admitted.items():
+            if other == vid or pas.move == cand.move:
+                continue
+            if cand.order >= 0 and pas.order > cand.order:
+                continue  # admitted after it: they yield to it
+            for pt, (a0, a1) in cand.intervals.items():
+                b = pas.intervals.get(pt)
+                if b is None:
+                    continue
+                b0, b1 = b
+                if b1 == -math.inf or a1 == -math.inf:  # one has left that point
+                    continue
+                if self._crossing[pt]:
+                    if a0 < b1 + gap and b0 < a1 + gap:
+                        return True
+                    continue
+                k = row_of.get(other)
+                if j is None or k is None:
+                    continue
+                yj, yk = y_of(j, pt), y_of(k, pt)
+                if yj is None or yk is None or not (math.isfinite(yj) and math.isfinite(yk)):
+                    continue
+                # The candidate goes second: it must already keep the invariant behind it.
+                if yj + float(d_em[j]) + s_hw > yk + float(d_em[k]):
+                    return True
+        return False
+
+    def step(
+        self,
+        t_s: float,
+        dt_s: float,
+        ids: IntArray,
+        seg: IntArray,
+        move: IntArray,
+        next_seg: IntArray,
+        state: FloatArray,
+        leader: IntArray,
+        leader_s_m: FloatArray,
+        plans: list[FloatArray | None],
+    ) -> GateStep:
+        """Admit or hold the vehicles approaching boxes.
+
+        ``plans[j]``: vehicle ``j``'s planned positions (own frame) at ``t + k dt`` or None.
+        Vehicles inside a box are admitted implicitly (their passages are refreshed from their
+        plans, so later requests see where they really are). An admitted vehicle that can still
+        stop is checked again every step against the vehicles admitted before it, and held if
+        its passage no longer fits (the others were slowed). Returns the held mask and the
+        merge pairs whose follower must keep the car-following invariant to its leader-to-be.
+        """
+        p = self.params
+        net = self.net
+        n = ids.size
+        held = np.zeros(n, dtype=bool)
+        if n == 0:
+            return GateStep(held, np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
+        s, v, a = state[:, 0], state[:, 1], state[:, 2]
+        length = net.length_m[seg]
+        in_box = (move >= 0) & (s < -length)
+        approach = (~in_box) & (next_seg >= 0)
+        nxt_move = movement_between(net, seg, next_seg)
+        # Box progress and movement of every vehicle near a box: approaching (frame of its
+        # approach), or past its stop line (frame of the segment it entered by ``move``).
+        row_of = {int(i): j for j, i in enumerate(ids.tolist())}
+        cur_move = np.where(move >= 0, move, -1)
+        prog_past = s + length + net.move_length_m[np.maximum(cur_move, 0)]
+        d_em = stop_distance_m(v, a, p.emergency_decel_mps2, p.emergency_jerk_mps3)
+        d_comf = stop_distance_m(v, a, p.comfort_decel_mps2, p.comfort_jerk_mps3)
+        # Refresh the passages of the vehicles inside a box (forced: they cannot stop).
+        for j in np.flatnonzero(in_box).tolist():
+            m = int(move[j])
+            off = float(length[j] + net.move_length_m[m])
+            pl = plans[j]
+            old = self.admitted.get(int(ids[j]))
+            self.admitted[int(ids[j])] = self._passage(
+                m, None if pl is None else pl + off, float(s[j]) + off, float(v[j]), t_s, dt_s,
+                order=old.order if old is not None and old.move == m else self._next_order(),
+            )
+        # Requests: approaching vehicles about to lose a comfortable stop before the line.
+        x_hold = -p.hold_margin_m
+        reach = s + d_comf + v * (p.admission_lead_steps * dt_s)
+        asking = approach & (nxt_move >= 0) & (reach >= x_hold)
+        reqs: list[tuple[float, int, int, Passage]] = []
+        for j in np.flatnonzero(asking).tolist():
+            vid = int(ids[j])
+            m = int(nxt_move[j])
+            got = self.admitted.get(vid)
+            keep = got is not None and got.move == m
+            pas = self._passage(
+                m, plans[j], float(s[j]), float(v[j]), t_s, dt_s,
+                order=got.order if keep and got is not None else -1,
+            )
+            first = min((t0 for t0, _ in pas.intervals.values()), default=math.inf)
+            reqs.append((-1.0 if keep else first, j, m, pas))
+        # Admitted ones first (in admission order), then new requests by predicted entry.
+        reqs.sort(key=lambda r: (r[3].order < 0, r[3].order if r[3].order >= 0 else r[0]))
+        box_out = self.length_m
+
+        def y_of(j: int, pt: int) -> float | None:
+            """Position of row ``j`` along the shared lane of merge point ``pt`` (0 = merge)."""
+            inter = pt // 2
+            mn = int(nxt_move[j])
+            if approach[j] and mn >= 0 and net.movements[mn].intersection == inter:
+                return float(s[j]) - self._merge_at.get((pt, mn), math.nan)
+            m = int(cur_move[j])
+            if m >= 0 and net.movements[m].intersection == inter:
+                return float(prog_past[j]) - self._merge_at.get((pt, m), math.nan)
+            return None
+
+        for _key, j, m, pas in reqs:
+            vid = int(ids[j])
+            was = pas.order >= 0
+            room_ok = True
+            lj = int(leader[j])
+            if lj >= 0 and int(seg[lj]) == int(seg[j]) and not in_box[lj]:
+                # Its leader is before the same stop line: the leader asked for room itself.
+                got_l = self.admitted.get(int(ids[lj]))
+                room_ok = got_l is not None and got_l.move == int(nxt_move[lj])
+            elif lj >= 0:
+                stop_l = float(leader_s_m[j]) + float(d_comf[lj]) - p.headway_m
+                room_ok = stop_l >= float(net.move_length_m[m]) + box_out
+            ok = room_ok and not self._conflicts(vid, pas, y_of, row_of, d_em)
+            can_stop = float(s[j] + d_em[j]) <= x_hold
+            if ok or not can_stop:
+                if not ok and not was:
+                    self.report.forced_admissions += 1
+                self.admitted[vid] = pas if was else Passage(
+                    pas.move, pas.intervals, pas.t_s, pas.dt_s, pas.prog_m, self._next_order()
+                )
+            else:
+                if was:
+                    self.report.revoked += 1
+                self.admitted.pop(vid, None)
+                held[j] = True
+                self.report.holds += 1
+                self.report.held_vehicles.add(vid)
+                if not room_ok:
+                    self.report.spillback_holds += 1
+        # Merge pairs: the later of two admitted vehicles of one merge point keeps the
+        # car-following invariant to the earlier one until the plant has them in one lane.
+        fol: list[int] = []
+        led: list[int] = []
+        pos: list[float] = []
+        for pt, members in self._merge_members().items():
+            rows = [(pas.order, row_of[vid], pas.move) for vid, pas in members if vid in row_of]
+            rows.sort()
+            for (_o1, r1, m1), (_o2, r2, m2) in zip(rows, rows[1:], strict=False):
+                if m1 == m2 or int(leader[r2]) == r1:
+                    continue
+                y1, y2 = y_of(r1, pt), y_of(r2, pt)
+                if y1 is None or y2 is None or not (math.isfinite(y1) and math.isfinite(y2)):
+                    continue
+                fol.append(r2)
+                led.append(r1)
+                pos.append(float(s[r2]) + (y1 - y2))
+        return GateStep(
+            held, np.asarray(fol, np.int64), np.asarray(led, np.int64), np.asarray(pos)
+        )
+
+    def _next_order(self) -> int:
+        self._order += 1
+        return self._order
+
+    def _merge_members(self) -> dict[int, list[tuple[int, Passage]]]:
+        out: dict[int, list[tuple[int, Passage]]] = {}
+        for vid, pas in self.admitted.items():
+            for pt, (_t0, t1) in pas.intervals.items():
+                if not self._crossing[pt] and t1 != -math.inf:
+                    out.setdefault(pt, []).append((vid, pas))
+        return out
+
+
+@dataclass(frozen=True)
+class GateStep:
+    """One step of :meth:`BoxGate.step`: held rows, and merge pairs (follower row, leader row,
+    the leader's front in the follower's frame [m])."""
+
+    held: BoolArray
+    merge_follower: IntArray
+    merge_leader: IntArray
+    merge_leader_s_m: FloatArray
+
+
+class Supervisor:
+    """Box admission plus the car-following rule for one batch of vehicles per step."""
+
+    def __init__(self, net: Network, params: SupervisorParams, length_m: float, width_m: float):
+        self.params = params
+        self.gate = BoxGate(net, params, length_m, width_m)
+
+    @property
+    def report(self) -> GateReport:
+        """The run's counters."""
+        return self.gate.report
+
+    def forget(self, vehicle_id: int) -> None:
+        """Drop a vehicle that left the network."""
+        self.gate.forget(vehicle_id)
+
+    def step(
+        self,
+        t_s: float,
+        dt_s: float,
+        ids: IntArray,
+        seg: IntArray,
+        move: IntArray,
+        next_seg: IntArray,
+        state: FloatArray,
+        leader: IntArray,
+        leader_s_m: FloatArray,
+        plans: list[FloatArray | None],
+        jerk_mps3: FloatArray,
+    ) -> tuple[FloatArray, BoolArray]:
+        """The supervised jerk and the held mask of one step (see the module docstring)."""
+        p = self.params
+        gs = self.gate.step(
+            t_s, dt_s, ids, seg, move, next_seg, state, leader, leader_s_m, plans
+        )
+        held = gs.held
+        obstacle = np.full(ids.size, math.inf)
+        has = leader >= 0
+        if has.any():
+            lr = leader[has]
+            d_l = stop_distance_m(
+                state[lr, 1], state[lr, 2], p.emergency_decel_mps2, p.emergency_jerk_mps3
+            )
+            obstacle[has] = leader_s_m[has] + d_l - p.headway_m - p.headway_margin_m
+        if gs.merge_follower.size:
+            fr, lr = gs.merge_follower, gs.merge_leader
+            d_l = stop_distance_m(
+                state[lr, 1], state[lr, 2], p.emergency_decel_mps2, p.emergency_jerk_mps3
+            )
+            x_m = gs.merge_leader_s_m + d_l - p.headway_m - p.headway_margin_m
+            np.minimum.at(obstacle, fr, x_m)
+        obstacle[held] = np.minimum(obstacle[held], -p.hold_margin_m)
+        jerk, changed = filter_jerk(state, jerk_mps3, obstacle, dt_s, p)
+        self.gate.report.interventions += int(changed.sum())
+        return jerk, held
+
+
+__all__ = [
+    "BoxGate",
+    "Supervisor",
+    "ConflictZone",
+    "GateReport",
+    "SupervisorParams",
+    "conflict_zones",
+    "filter_jerk",
+    "merge_progress_m",
+    "movement_between",
+    "occupancy_interval",
+    "stop_distance_m",
+]
