@@ -64,6 +64,8 @@ class SupervisorParams:
     headway_margin_m: float = 0.05
     #: Where a held vehicle's front stops: this far before the stop line [m].
     hold_margin_m: float = 0.5
+    #: A leader past the stop line moving at least this fast is not a queue [m/s].
+    room_speed_mps: float = 3.0
     #: Ask for admission this many control steps before a comfortable stop becomes impossible.
     admission_lead_steps: int = 3
 
@@ -126,23 +128,32 @@ def filter_jerk(
     dt_s: float,
     params: SupervisorParams,
     iterations: int = 30,
+    position_limit_m: FloatArray | None = None,
 ) -> tuple[FloatArray, BoolArray]:
-    """The largest jerk ``<= jerk_mps3`` keeping ``s' + D(v', a') <= obstacle_m`` one step on.
+    """The largest jerk ``<= jerk_mps3`` keeping ``s' + D(v', a') <= obstacle_m`` (and
+    ``s' <= position_limit_m`` if given) one step on.
 
     ``state`` (N, 3) ``(s, v, a)``; ``obstacle_m`` (N,) the stop point ahead in each vehicle's
-    frame (``+inf``: none). The emergency jerk is the floor: a vehicle already past its invariant
-    brakes as hard as it can. Returns the jerk and a mask of the vehicles whose jerk changed.
+    frame (``+inf``: none); ``position_limit_m`` the position its front must not pass during the
+    step (the leader's least position after it, less the headway). The emergency jerk is the
+    floor: a vehicle already past its invariant brakes as hard as it can. Returns the jerk and a
+    mask of the vehicles whose jerk changed.
     """
     s, v, a = state[:, 0], state[:, 1], state[:, 2]
     u = np.asarray(jerk_mps3, dtype=np.float64).copy()
     x = np.asarray(obstacle_m, dtype=np.float64)
     dec, jk = params.emergency_decel_mps2, params.emergency_jerk_mps3
 
+    lim = (
+        np.full(u.size, math.inf) if position_limit_m is None
+        else np.asarray(position_limit_m, dtype=np.float64)
+    )
+
     def margin(rows: IntArray, uu: FloatArray) -> FloatArray:
         s1, v1, a1 = _step(s[rows], v[rows], a[rows], uu, dt_s)
-        return x[rows] - (s1 + stop_distance_m(v1, a1, dec, jk))
+        return np.minimum(x[rows] - (s1 + stop_distance_m(v1, a1, dec, jk)), lim[rows] - s1)
 
-    cand = np.flatnonzero(np.isfinite(x))
+    cand = np.flatnonzero(np.isfinite(x) | np.isfinite(lim))
     changed = np.zeros(u.size, dtype=bool)
     if cand.size == 0:
         return u, changed
@@ -336,6 +347,13 @@ class BoxGate:
         self.length_m = length_m
         self.zones = conflict_zones(net, length_m, width_m, params.headway_m)
         self._crossing = {z.point: z.crossing for zs in self.zones for z in zs}
+        # Box progress a front must pass for the body to have cleared the movement's conflict
+        # points (crossing zones; a turn: the box exit plus a body length).
+        self._clear_m = [
+            max([z.leave_m for z in zs if z.crossing]
+                or [float(net.move_length_m[m]) + length_m])
+            for m, zs in enumerate(self.zones)
+        ]
         self._merge_at = {(z.point, m): z.enter_m for m, zs in enumerate(self.zones) for z in zs}
         #: vehicle -> its admitted passage
         self.admitted: dict[int, Passage] = {}
@@ -404,7 +422,7 @@ class BoxGate:
                 if yj is None or yk is None or not (math.isfinite(yj) and math.isfinite(yk)):
                     continue
                 # The candidate goes second: it must already keep the invariant behind it.
-                if yj + float(d_em[j]) + s_hw > yk + float(d_em[k]):
+                if yj + float(d_em[j]) + s_hw > yk + float(d_em[k]) or yj + s_hw > yk:
                     return True
         return False
 
@@ -476,7 +494,6 @@ class BoxGate:
             reqs.append((-1.0 if keep else first, j, m, pas))
         # Admitted ones first (in admission order), then new requests by predicted entry.
         reqs.sort(key=lambda r: (r[3].order < 0, r[3].order if r[3].order >= 0 else r[0]))
-        box_out = self.length_m
 
         def y_of(j: int, pt: int) -> float | None:
             """Position of row ``j`` along the shared lane of merge point ``pt`` (0 = merge)."""
@@ -499,10 +516,19 @@ class BoxGate:
                 got_l = self.admitted.get(int(ids[lj]))
                 room_ok = got_l is not None and got_l.move == int(nxt_move[lj])
             elif lj >= 0:
-                stop_l = float(leader_s_m[j]) + float(d_comf[lj]) - p.headway_m
-                room_ok = stop_l >= float(net.move_length_m[m]) + box_out
+                # Room: the leader lets it clear its conflict zones. While it could still stop
+                # later, a leader moving on (not a queue) or already beyond is enough; at its
+                # last chance to stop, the leader's emergency stop point must be beyond.
+                clear = self._clear_m[m]
+                room_l = float(leader_s_m[j]) - p.headway_m
+                if float(s[j] + d_em[j] + 2.0 * v[j] * dt_s) > 0.0:
+                    room_ok = room_l + float(d_em[lj]) >= clear
+                else:
+                    room_ok = room_l >= clear or float(v[lj]) >= p.room_speed_mps
             ok = room_ok and not self._conflicts(vid, pas, y_of, row_of, d_em)
-            can_stop = float(s[j] + d_em[j]) <= x_hold
+            # (to the stop line itself: a vehicle already held keeps its invariant to x_hold only
+            # up to rounding)
+            can_stop = float(s[j] + d_em[j]) <= 0.0
             if ok or not can_stop:
                 if not ok and not was:
                     self.report.forced_admissions += 1
@@ -600,22 +626,34 @@ class Supervisor:
         )
         held = gs.held
         obstacle = np.full(ids.size, math.inf)
+        limit = np.full(ids.size, math.inf)
+        s_hw = p.headway_m + p.headway_margin_m
+
+        def least_next(lr: IntArray, lead_s: FloatArray) -> FloatArray:
+            """A leader's least position after one step (braking with the emergency jerk)."""
+            s1, _v1, _a1 = _step(
+                lead_s, state[lr, 1], state[lr, 2],
+                np.full(lr.size, -p.emergency_jerk_mps3), dt_s,
+            )
+            return np.maximum(s1, lead_s)  # a stopped vehicle does not roll back
+
         has = leader >= 0
         if has.any():
             lr = leader[has]
             d_l = stop_distance_m(
                 state[lr, 1], state[lr, 2], p.emergency_decel_mps2, p.emergency_jerk_mps3
             )
-            obstacle[has] = leader_s_m[has] + d_l - p.headway_m - p.headway_margin_m
+            obstacle[has] = leader_s_m[has] + d_l - s_hw
+            limit[has] = least_next(lr, leader_s_m[has]) - s_hw
         if gs.merge_follower.size:
             fr, lr = gs.merge_follower, gs.merge_leader
             d_l = stop_distance_m(
                 state[lr, 1], state[lr, 2], p.emergency_decel_mps2, p.emergency_jerk_mps3
             )
-            x_m = gs.merge_leader_s_m + d_l - p.headway_m - p.headway_margin_m
-            np.minimum.at(obstacle, fr, x_m)
+            np.minimum.at(obstacle, fr, gs.merge_leader_s_m + d_l - s_hw)
+            np.minimum.at(limit, fr, least_next(lr, gs.merge_leader_s_m) - s_hw)
         obstacle[held] = np.minimum(obstacle[held], -p.hold_margin_m)
-        jerk, changed = filter_jerk(state, jerk_mps3, obstacle, dt_s, p)
+        jerk, changed = filter_jerk(state, jerk_mps3, obstacle, dt_s, p, position_limit_m=limit)
         self.gate.report.interventions += int(changed.sum())
         return jerk, held
 
