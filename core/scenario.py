@@ -289,6 +289,10 @@ class SupervisorSpec(_Frozen):
     design gap and the car-following stopping invariant, with these braking limits."""
 
     enabled: bool = Field(default=True, description="Run the supervisor after the tracker")
+    box_admission: bool = Field(
+        default=True,
+        description="Also admit vehicles into boxes (False: the car-following rule only)",
+    )
     emergency_decel_mps2: float = Field(
         default=6.0, gt=0, le=12, description="Emergency deceleration [m/s^2]"
     )

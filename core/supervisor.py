@@ -66,6 +66,10 @@ class SupervisorParams:
     hold_margin_m: float = 0.5
     #: A leader past the stop line moving at least this fast is not a queue [m/s].
     room_speed_mps: float = 3.0
+    #: Merging vehicles follow each other projected onto the exit lane from this far [m].
+    merge_window_m: float = 40.0
+    #: Run box admission (False: the car-following rule only).
+    admission: bool = True
     #: Ask for admission this many control steps before a comfortable stop becomes impossible.
     admission_lead_steps: int = 3
 
@@ -589,11 +593,64 @@ class GateStep:
     merge_leader_s_m: FloatArray
 
 
+def merge_projection(
+    net: Network,
+    merge_at: dict[tuple[int, int], float],
+    seg: IntArray,
+    move: IntArray,
+    next_seg: IntArray,
+    s_m: FloatArray,
+    leader: IntArray,
+    window_m: float,
+    past_m: float,
+) -> tuple[IntArray, IntArray, FloatArray]:
+    """Virtual leaders across a merge: the vehicles of a right turn and of the straight movement
+    into the same exit are projected onto the exit lane (``y``: distance past the merge point,
+    :func:`conflict_zones`); each one within ``[-window_m, past_m]`` follows the vehicle just
+    ahead of it in ``y`` when that one comes by the other movement (the same movement is the
+    plant's own leader). Returns follower rows, leader rows and the leader's front in the
+    follower's frame, so that the car-following rule holds through the merge."""
+    length = net.length_m[seg]
+    in_box = (move >= 0) & (s_m < -length)
+    nxt = movement_between(net, seg, next_seg)
+    groups: dict[int, list[tuple[float, int, int]]] = {}
+    for j in range(seg.size):
+        if not in_box[j] and nxt[j] >= 0:
+            m, prog = int(nxt[j]), float(s_m[j])
+        elif move[j] >= 0:
+            m = int(move[j])
+            prog = float(s_m[j] + length[j] + net.move_length_m[m])
+        else:
+            continue
+        inter = net.movements[m].intersection
+        for pt in (2 * inter + 1,):
+            at = merge_at.get((pt, m))
+            if at is None:
+                continue
+            y = prog - at
+            if -window_m <= y <= past_m:
+                groups.setdefault(pt, []).append((y, j, m))
+    fol: list[int] = []
+    led: list[int] = []
+    pos: list[float] = []
+    for members in groups.values():
+        members.sort(reverse=True)
+        for (y1, r1, m1), (y2, r2, m2) in zip(members, members[1:], strict=False):
+            if m1 == m2 or int(leader[r2]) == r1:
+                continue
+            fol.append(r2)
+            led.append(r1)
+            pos.append(float(s_m[r2]) + (y1 - y2))
+    return np.asarray(fol, np.int64), np.asarray(led, np.int64), np.asarray(pos, np.float64)
+
+
 class Supervisor:
     """Box admission plus the car-following rule for one batch of vehicles per step."""
 
     def __init__(self, net: Network, params: SupervisorParams, length_m: float, width_m: float):
         self.params = params
+        self.net = net
+        self.length_m = length_m
         self.gate = BoxGate(net, params, length_m, width_m)
 
     @property
@@ -621,9 +678,13 @@ class Supervisor:
     ) -> tuple[FloatArray, BoolArray]:
         """The supervised jerk and the held mask of one step (see the module docstring)."""
         p = self.params
-        gs = self.gate.step(
-            t_s, dt_s, ids, seg, move, next_seg, state, leader, leader_s_m, plans
-        )
+        if p.admission:
+            gs = self.gate.step(
+                t_s, dt_s, ids, seg, move, next_seg, state, leader, leader_s_m, plans
+            )
+        else:
+            z = np.zeros(0, np.int64)
+            gs = GateStep(np.zeros(ids.size, dtype=bool), z, z, np.zeros(0))
         held = gs.held
         obstacle = np.full(ids.size, math.inf)
         limit = np.full(ids.size, math.inf)
@@ -645,6 +706,17 @@ class Supervisor:
             )
             obstacle[has] = leader_s_m[has] + d_l - s_hw
             limit[has] = least_next(lr, leader_s_m[has]) - s_hw
+        fr_p, lr_p, pos_p = merge_projection(
+            self.net, self.gate._merge_at, seg, move, next_seg, state[:, 0], leader,
+            p.merge_window_m, p.headway_m + self.length_m,
+        )
+        if fr_p.size:
+            gs = GateStep(
+                gs.held,
+                np.concatenate([gs.merge_follower, fr_p]),
+                np.concatenate([gs.merge_leader, lr_p]),
+                np.concatenate([gs.merge_leader_s_m, pos_p]),
+            )
         if gs.merge_follower.size:
             fr, lr = gs.merge_follower, gs.merge_leader
             d_l = stop_distance_m(
@@ -667,6 +739,7 @@ __all__ = [
     "conflict_zones",
     "filter_jerk",
     "merge_progress_m",
+    "merge_projection",
     "movement_between",
     "occupancy_interval",
     "stop_distance_m",

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
-from typing import cast
+from typing import Any, cast
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -39,6 +40,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="run this many seeds (seed, seed+1, ...): mean and 95 %% t-interval in the summary",
     )
     p.add_argument("--out", default="out", help="output directory")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        help="controller/seed runs in parallel processes (default: the number of cores)",
+    )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.set_defaults(func=_cmd_simulate)
     t = sub.add_parser(
@@ -107,6 +114,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         scenario = scenario.model_copy(
             update={"demand": scenario.demand.model_copy(update={"seed": args.seed})}
         )
+    jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
+    if jobs < 1:
+        print(f"kv2x simulate: --jobs must be >= 1, got {jobs}", file=sys.stderr)
+        return 2
     controllers = {
         "both": ["kuramoto", "baseline"],
         "all": list(CONTROLLERS),
@@ -116,15 +127,24 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     results = {}
     runs: dict[str, object] = {}
     try:
-        for c in controllers:
-            res = run(
-                scenario,
-                c,
-                progress=_progress(c),  # type: ignore[arg-type]
-                plan_cache_dir=args.plan_cache,
+        if jobs > 1 and len(controllers) > 1:
+            done = run_parallel(
+                [(scenario, c, True, args.plan_cache) for c in controllers], jobs
             )
-            if sys.stderr.isatty():
-                sys.stderr.write("\n")
+            for c, res in zip(controllers, done, strict=True):
+                sys.stderr.write(f"  {c}: done in {res.wall_s:.1f} s\n")
+        else:
+            done = []
+            for c in controllers:
+                done.append(run(
+                    scenario,
+                    c,
+                    progress=_progress(c),  # type: ignore[arg-type]
+                    plan_cache_dir=args.plan_cache,
+                ))
+                if sys.stderr.isatty():
+                    sys.stderr.write("\n")
+        for c, res in zip(controllers, done, strict=True):
             results[c] = res
             runs[c] = summarize(res)
             write_trajectories_csv(out / f"trajectories_{c}.csv.gz", res.trajectories)
@@ -146,7 +166,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if "kuramoto" in runs and best is not None:
         summary["reduction_vs_best"] = reductions_vs(runs, best)  # type: ignore[arg-type]
     if args.seeds > 1:
-        summary["seeds"] = _seed_spread(scenario, controllers, args.seeds, runs)
+        summary["seeds"] = _seed_spread(scenario, controllers, args.seeds, runs, jobs)
     summary["notes"] = [
         "Fuel from a Willans-type optimal-line model of a 1.2 l gasoline engine "
         "(simulator_bridge/fuel.py); the paper's own fuel map is not public.",
@@ -210,8 +230,24 @@ SEED_METRICS = (
 )
 
 
+def _run_cell(cell: tuple[object, str, bool, str | None]) -> object:
+    from simulator_bridge.simulate import run
+
+    sc, c, record, cache = cell
+    return run(sc, c, record=record, plan_cache_dir=cache)  # type: ignore[arg-type]
+
+
+def run_parallel(cells: list[tuple[object, str, bool, str | None]], jobs: int) -> list[Any]:
+    """Run ``(scenario, controller, record, plan_cache)`` cells in up to ``jobs`` processes,
+    results in input order (each run is independent and deterministic given its seed)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=min(jobs, len(cells))) as pool:
+        return list(pool.map(_run_cell, cells))
+
+
 def _seed_spread(
-    scenario: object, controllers: list[str], n: int, first: dict[str, object]
+    scenario: object, controllers: list[str], n: int, first: dict[str, object], jobs: int = 1
 ) -> dict[str, object]:
     """Mean and 95 % t-interval over seeds ``seed .. seed + n - 1`` of every run's metrics and
     of the paired per-seed reductions against the best baseline (lowest mean delay over the
@@ -224,11 +260,19 @@ def _seed_spread(
     base_seed = scenario.demand.seed  # type: ignore[attr-defined]
     seeds = list(range(base_seed, base_seed + n))
     per_seed: list[dict[str, object]] = [first]
+    cells = []
     for k in range(1, n):
         sc = scenario.model_copy(  # type: ignore[attr-defined]
             update={"demand": scenario.demand.model_copy(update={"seed": seeds[k]})}  # type: ignore[attr-defined]
         )
-        per_seed.append({c: summarize(run(sc, c, record=False)) for c in controllers})
+        cells += [(sc, c, False, None) for c in controllers]
+    if jobs > 1:
+        results = run_parallel(cells, jobs)
+    else:
+        results = [run(sc, c, record=False) for sc, c, _rec, _cache in cells]
+    it = iter(results)
+    for _k in range(1, n):
+        per_seed.append({c: summarize(next(it)) for c in controllers})
 
     def series(c: str, key: str) -> list[float]:
         vals = []

@@ -250,6 +250,7 @@ def scenario_supervisor(scenario: Scenario, dsg: Design) -> Supervisor | None:
         headway_m=scenario.design.safety_distance_m,
         gap_s=max(0.0, dsg.safety_gap_s - scenario.sim.dt_s) if spec.gap_s is None else spec.gap_s,
         hold_margin_m=spec.hold_margin_m,
+        admission=spec.box_admission,
     )
     veh = scenario.vehicle
     return Supervisor(dsg.network, params, veh.length_m, veh.width_m)
@@ -439,7 +440,7 @@ def summarize(res: RunResult) -> dict[str, object]:
             counted,
         )
     out.update(res.safety.as_dict())
-    for key in ("signal_plan", "degree_of_saturation"):
+    for key in ("signal_plan", "degree_of_saturation", "supervisor"):
         if key in res.extra:
             out[key] = res.extra[key]
     return out
