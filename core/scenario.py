@@ -290,8 +290,11 @@ class SupervisorSpec(_Frozen):
 
     enabled: bool = Field(default=True, description="Run the supervisor after the tracker")
     box_admission: bool = Field(
-        default=True,
-        description="Also admit vehicles into boxes (False: the car-following rule only)",
+        default=False,
+        description=(
+            "Also admit vehicles into boxes by predicted occupancy (experimental: off by "
+            "default, it congests the paper grid, see core/supervisor.py)"
+        ),
     )
     emergency_decel_mps2: float = Field(
         default=6.0, gt=0, le=12, description="Emergency deceleration [m/s^2]"
@@ -304,6 +307,10 @@ class SupervisorSpec(_Frozen):
     )
     comfort_jerk_mps3: float = Field(
         default=3.0, gt=0, le=100, description="Jerk of a comfortable hold [m/s^3]"
+    )
+    merge_projection: bool = Field(
+        default=False,
+        description="Project merging vehicles onto the exit lane (experimental, off by default)",
     )
     gap_s: float | None = Field(
         default=None, ge=0, le=10,

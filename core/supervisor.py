@@ -1,8 +1,8 @@
 """Safety supervisor: the layer between the Kuramoto tracker and the actuator that makes the
 safety margins a guarantee instead of a hope (pure numpy, no I/O).
 
-The tracker plans for comfort and for the slot; it brakes at most ``a_min`` and may miss. Two
-rules sit after it, each with a proof sketch in its docstring:
+The tracker plans for comfort and for the slot; it brakes at most ``a_min`` and may miss. These
+rules sit after it:
 
 * **Car following** (:func:`filter_jerk`): every vehicle keeps the *stopping invariant* towards
   the obstacle ahead of it, ``s + D(v, a) <= X``: if the leader (or a held stop line) started an
@@ -23,11 +23,20 @@ rules sit after it, each with a proof sketch in its docstring:
   layer moves it to a later wave. Admission is first come (earliest predicted entry), once per
   vehicle and box.
 
+* **Merges** (:func:`merge_projection`, optional, off by default): a right turn and the
+  straight movement into the same exit are projected onto the exit lane before they meet, and
+  the one behind follows the one ahead by the car-following rule. Without it a turning vehicle
+  already sees the exit lane's last vehicle as its leader (the plant reports it), but a straight
+  vehicle meets a turner ahead only when the turner's body reaches its lane.
+
 What is guaranteed and what is not: the car-following invariant holds for any leader behaviour
-within the emergency profile (proved above; the bundled plant has no other disturbance). Box
-admission is exact for the vehicles' plans; an admitted vehicle that is slowed afterwards (by its
-leader) can shift its interval, which the admission's design gap absorbs. The monitors
-(:mod:`simulator_bridge.safety`) measure what happened either way.
+within the emergency profile (proved above; the bundled plant has no other disturbance), so no
+two vehicles of one lane (or of a merge) come closer than the headway. Crossing conflicts are
+prevented by the Kuramoto design (servicing) and the slot check, not by this module, unless box
+admission is switched on (``SupervisorSpec.box_admission``); admission is exact for the vehicles'
+plans, an admitted vehicle slowed afterwards shifts its interval, and on the paper grid it
+congested the network (holds cascade: 308 s/km instead of 30 over 600 s), so it is off by
+default and experimental. The monitors (:mod:`simulator_bridge.safety`) measure every run.
 """
 
 from __future__ import annotations
@@ -66,7 +75,10 @@ class SupervisorParams:
     hold_margin_m: float = 0.5
     #: A leader past the stop line moving at least this fast is not a queue [m/s].
     room_speed_mps: float = 3.0
-    #: Merging vehicles follow each other projected onto the exit lane from this far [m].
+    #: Merging vehicles follow each other projected onto the exit lane from this far [m]
+    #: (``merge_projection``; off by default: on the paper grids the extra braking disturbed the
+    #: slots enough to cause crossing conflicts, 6 and 15 over 600 s).
+    merge_projection: bool = False
     merge_window_m: float = 40.0
     #: Run box admission (False: the car-following rule only).
     admission: bool = True
@@ -379,7 +391,7 @@ class BoxGate:
         order: int = -1,
     ) -> Passage:
         if plan is None:
-            plan = prog + v * dt * np.arange(1, 51)
+            plan = np.asarray(prog + v * dt * np.arange(1, 51), dtype=np.float64)
         iv: dict[int, tuple[float, float]] = {}
         for z in self.zones[move]:
             t_in, t_out = occupancy_interval(plan, prog, z.enter_m, z.leave_m, dt)
@@ -706,10 +718,13 @@ class Supervisor:
             )
             obstacle[has] = leader_s_m[has] + d_l - s_hw
             limit[has] = least_next(lr, leader_s_m[has]) - s_hw
-        fr_p, lr_p, pos_p = merge_projection(
-            self.net, self.gate._merge_at, seg, move, next_seg, state[:, 0], leader,
-            p.merge_window_m, p.headway_m + self.length_m,
-        )
+        if p.merge_projection:
+            fr_p, lr_p, pos_p = merge_projection(
+                self.net, self.gate._merge_at, seg, move, next_seg, state[:, 0], leader,
+                p.merge_window_m, p.headway_m + self.length_m,
+            )
+        else:
+            fr_p = np.zeros(0, np.int64)
         if fr_p.size:
             gs = GateStep(
                 gs.held,

@@ -6,6 +6,7 @@ import argparse
 import json
 import os
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, cast
 
@@ -237,7 +238,9 @@ def _run_cell(cell: tuple[object, str, bool, str | None]) -> object:
     return run(sc, c, record=record, plan_cache_dir=cache)  # type: ignore[arg-type]
 
 
-def run_parallel(cells: list[tuple[object, str, bool, str | None]], jobs: int) -> list[Any]:
+def run_parallel(
+    cells: Sequence[tuple[object, str, bool, str | None]], jobs: int
+) -> list[Any]:
     """Run ``(scenario, controller, record, plan_cache)`` cells in up to ``jobs`` processes,
     results in input order (each run is independent and deterministic given its seed)."""
     from concurrent.futures import ProcessPoolExecutor

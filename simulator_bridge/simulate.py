@@ -251,6 +251,7 @@ def scenario_supervisor(scenario: Scenario, dsg: Design) -> Supervisor | None:
         gap_s=max(0.0, dsg.safety_gap_s - scenario.sim.dt_s) if spec.gap_s is None else spec.gap_s,
         hold_margin_m=spec.hold_margin_m,
         admission=spec.box_admission,
+        merge_projection=spec.merge_projection,
     )
     veh = scenario.vehicle
     return Supervisor(dsg.network, params, veh.length_m, veh.width_m)
