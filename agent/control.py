@@ -44,6 +44,9 @@ SELF = 0
 GHOST = 1
 """Controller-local id of the leader row (forgotten after every step)."""
 
+STATE_TTL_NS = 1_000_000_000
+"""A state stream with nothing accepted for this long (agent's monotonic clock) re-syncs [ns]."""
+
 _PATH_TO_WIRE = {
     int(CorePath.ANALYTIC): wire.TrackerPath.QUINTIC,
     int(CorePath.QP): wire.TrackerPath.QP,
@@ -86,10 +89,9 @@ class AgentRun:
         age_ns = round((cfg.peer_timeout_s + cfg.latency_ms / 1000.0) * 1e9)
         # A peer may run one step ahead when this agent missed the plant's deadline.
         self.phase_filter = wire.ReceiveFilter(max_age_ns=age_ns, max_skew_ns=2 * self.dt_ns)
-        # The plant's clock is authoritative for states: only seq order is screened.
-        self.state_filter = wire.ReceiveFilter(
-            max_age_ns=wire.MAX_INT64 // 2, max_skew_ns=wire.MAX_INT64 // 2
-        )
+        # The plant's clock (simulation time) is authoritative for states: only seq order is
+        # screened; a stream silent for STATE_TTL_NS of this process's clock re-syncs.
+        self.state_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=STATE_TTL_NS)
         self.store = PeerStore(self.vid, age_ns, 2 * self.dt_ns)
         self.peers = self.store.peers
         """Latest accepted phase per peer (the store's)."""
@@ -98,6 +100,8 @@ class AgentRun:
         self.aggregate = self.selection.kind == "aggregate"
         self.agg = AggregateView(self.dsg, cfg.aggregator_id)
         """Roadside aggregates (``--topology aggregate``)."""
+        self.epoch = wire.new_epoch()
+        """This process's session id, on every message it sends."""
         self.phase_seq = 0
         self.cmd_seq = 0
         self.steps = 0
@@ -159,9 +163,10 @@ class AgentRun:
         (:meth:`agent.aggregate.AggregateView.local_intersections`)."""
         return self.agg.local_intersections(segment_id)
 
-    def take_state(self, key: str, payload: bytes) -> wire.StateMsg | None:
-        """Screen one drained state payload; None if dropped or not this vehicle's."""
-        msg = self.state_filter.accept(key, payload, 0)
+    def take_state(self, key: str, payload: bytes, rx_ns: int) -> wire.StateMsg | None:
+        """Screen one drained state payload (``rx_ns``: this process's monotonic clock [ns]);
+        None if dropped or not this vehicle's."""
+        msg = self.state_filter.accept(key, payload, rx_ns)
         if not isinstance(msg, wire.StateMsg) or msg.vehicle_id != self.vid:
             return None
         return msg
@@ -250,6 +255,7 @@ class AgentRun:
         has_xy = st.x_m is not None and st.y_m is not None
         msg = wire.PhaseMsg(
             sender_id=self.vid,
+            epoch=self.epoch,
             seq=self.phase_seq,
             stamp_ns=round(st.t_s * 1e9),
             vehicle_id=self.vid,
@@ -293,6 +299,7 @@ class AgentRun:
         self.last_jerk = jerk
         cmd = wire.CmdMsg(
             sender_id=self.vid,
+            epoch=self.epoch,
             seq=self.cmd_seq,
             stamp_ns=now_ns,
             vehicle_id=self.vid,
@@ -439,4 +446,8 @@ class AgentRun:
             "loop_latency_ms": self.loop_ns.quantiles_ms(),
             "phase_rx": self.phase_filter.summary(),
             "state_rx": self.state_filter.summary(),
+            "rx_drops_by_stream": {
+                "phase": self.phase_filter.stream_drops(),
+                "state": self.state_filter.stream_drops(),
+            },
         }

@@ -245,7 +245,7 @@ def run_agent(
             router_ok()
             st: wire.StateMsg | None = None
             for item in state_box.drain():
-                st = agent.take_state(item.key_expr, item.payload) or st
+                st = agent.take_state(item.key_expr, item.payload, time.monotonic_ns()) or st
             if st is None:
                 continue
             if not checked:  # the plant is up (it sent a state): its design must be ours

@@ -32,9 +32,13 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
+_EPOCH = wire.new_epoch()
+
+
 def _phase(sender: str, seq: int) -> wire.PhaseMsg:
     return wire.PhaseMsg(
         sender_id=sender,
+        epoch=_EPOCH,
         seq=seq,
         stamp_ns=time.time_ns(),
         vehicle_id=sender,

@@ -93,6 +93,7 @@ class AggregatorCore:
         """Buffered lockstep phases by step and vehicle."""
         self.last_published = -1
         self.seq = dict.fromkeys(self.ids, 0)
+        self.epoch = wire.new_epoch()
         self.counts: dict[str, int] = dict.fromkeys(
             ("steps_published", "steps_incomplete", "phases_used", "late_phases",
              "phases_without_step", "unknown_intersection", "phases_ahead_dropped"), 0
@@ -156,7 +157,7 @@ class AggregatorCore:
             cnt = int(n[k])
             r = min(1.0, float(np.hypot(c[k], s[k])) / cnt) if cnt else 0.0
             out.append(wire.AggregateMsg(
-                sender_id=self.sender_id, seq=self.seq[inter], stamp_ns=t_ns,
+                sender_id=self.sender_id, epoch=self.epoch, seq=self.seq[inter], stamp_ns=t_ns,
                 intersection_id=inter, r=r,
                 psi_rad=float(np.arctan2(s[k], c[k])) if cnt else 0.0,
                 n_vehicles=cnt,
@@ -206,9 +207,8 @@ def run_aggregator(opts: AggregatorConfig, stop: threading.Event) -> dict[str, A
     dt_ns = round(scenario.sim.dt_s * 1e9)
     checked = False
     phase_filter = wire.ReceiveFilter(max_age_ns=round(1e9), max_skew_ns=2 * dt_ns)
-    state_filter = wire.ReceiveFilter(
-        max_age_ns=wire.MAX_INT64 // 2, max_skew_ns=wire.MAX_INT64 // 2
-    )
+    # States carry the plant's simulation time: seq order only, re-synced after 1 s of silence.
+    state_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=1_000_000_000)
     publish_ns: list[int] = []
     exit_reason = "stopped"
     with ZenohNode(session_config(opts.connect, opts.zenoh_config)) as node:
@@ -243,7 +243,7 @@ def run_aggregator(opts: AggregatorConfig, stop: threading.Event) -> dict[str, A
                 for item in box.drain():
                     kind = item.key_expr.split("/")[2] if item.key_expr.count("/") >= 2 else ""
                     if kind == wire.KeyKind.STATE.value:
-                        st = state_filter.accept(item.key_expr, item.payload, 0)
+                        st = state_filter.accept(item.key_expr, item.payload, time.monotonic_ns())
                         if isinstance(st, wire.StateMsg) and not checked:
                             check_design(f"aggregator {opts.node_id}", scenario, opts.scenario,
                                          fetch_design(node.session, net,
@@ -298,6 +298,9 @@ def run_aggregator(opts: AggregatorConfig, stop: threading.Event) -> dict[str, A
         "state_to_publish_ms": _quantiles_ms(publish_ns),
         "phase_rx": phase_filter.summary(),
         "state_rx": state_filter.summary(),
+        "rx_drops_by_stream": {
+            "phase": phase_filter.stream_drops(), "state": state_filter.stream_drops(),
+        },
         "inbox": inbox,
         **outage,
         "exit_reason": exit_reason,

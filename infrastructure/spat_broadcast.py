@@ -110,6 +110,7 @@ class SpatBroadcaster:
         self.failsafe_reason = "no phase received yet"
         self.revision = {s.intersection_id: 0 for s in self.specs}
         self.seq = {s.intersection_id: 0 for s in self.specs}
+        self.epoch = wire.new_epoch()
         self.counts: dict[str, int] = dict.fromkeys(
             ("ticks", "normal", "failsafe", "refused", "errors", "feed_lost", "feed_recovered"), 0
         )
@@ -229,6 +230,7 @@ class SpatBroadcaster:
             out.append(
                 SpatWireMsg(
                     sender_id=self.sender_id,
+                    epoch=self.epoch,
                     seq=self.seq[iid],
                     stamp_ns=now_ns,
                     intersection_id=iid,
@@ -251,6 +253,7 @@ class SpatBroadcaster:
         return {
             "counts": dict(self.counts),
             "phase_rx": self.filter.summary(),
+            "rx_drops_by_stream": {"phase": self.filter.stream_drops()},
             "failsafe": self.failsafe,
             "failsafe_reason": self.failsafe_reason if self.failsafe else None,
             "vehicles": len(self.phases),

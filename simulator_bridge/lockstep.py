@@ -99,11 +99,18 @@ class StateOutbox:
         self.plant_id = plant_id
         self.veh_length_m = veh_length_m
         self.seq = 0
+        """States sent (all vehicles)."""
+        self.epoch = wire.new_epoch()
+        self._seq: dict[str, int] = {}
+        """Next seq per vehicle: each ``state/<vehicle>`` stream counts 0, 1, 2, ..."""
         self._seen: set[int] = set()
         self._last: dict[int, tuple[int, float, float]] = {}
 
     def _msg(self, **kw: Any) -> wire.StateMsg:
-        msg = wire.StateMsg(sender_id=self.plant_id, seq=self.seq, **kw)
+        vid = kw["vehicle_id"]
+        seq = self._seq.get(vid, 0)
+        msg = wire.StateMsg(sender_id=self.plant_id, epoch=self.epoch, seq=seq, **kw)
+        self._seq[vid] = seq + 1
         self.seq += 1
         return msg
 

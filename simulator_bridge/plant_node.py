@@ -277,6 +277,11 @@ class _Lockstep:
             "cmd_wait_s_total": round(self.gate.wait_s_total, 3),
             "states_sent": self.outbox.seq,
             "cmd_rx": self.gate.filter.summary(),
+            "phase_rx": self.phase_filter.summary(),
+            "rx_drops_by_stream": {
+                "cmd": self.gate.filter.stream_drops(),
+                "phase": self.phase_filter.stream_drops(),
+            },
             "cmd_inbox": cmd_inbox,
             "stopped_early": self.stop.is_set(),
         }

@@ -37,10 +37,13 @@ The intersection level of phase keys lets a topology become a subscription:
 
 Streams and sequence numbers
 ----------------------------
-A *stream* is ``(kind, sender_id, subject)`` where the subject is the vehicle (phase, state, cmd)
-or intersection (aggregate, spat) of the key. A sender numbers each stream's messages ``seq`` =
-0, 1, 2, ... and stamps them with its clock ``stamp_ns`` [ns since the Unix epoch]. A vehicle's
-phase stream keeps counting when its phase key moves to the next intersection.
+A *stream* is ``(kind, sender_id, subject, epoch)`` where the subject is the vehicle (phase,
+state, cmd) or intersection (aggregate, spat) of the key and the epoch is the sender's session id
+(:func:`new_epoch`, drawn once per process start). A sender numbers each stream's messages
+``seq`` = 0, 1, 2, ... and stamps them with its clock ``stamp_ns`` [ns since the Unix epoch]. A
+vehicle's phase stream keeps counting when its phase key moves to the next intersection. The
+receive filter accepts a ``seq`` at most ``seq_window`` ahead of the stream's last accepted one
+(FAR_AHEAD otherwise, never adopted), and re-syncs a stream on a new epoch or after it expired.
 
 Angles: every ``*_rad`` phase field is wrapped to ``[0, 2pi)`` on construction and decode.
 Units are in the field names (``_m``, ``_mps``, ``_mps2``, ``_mps3``, ``_s``, ``_ns``, ``_rad``).
@@ -50,7 +53,7 @@ from wire.aggregate_msg import AggregateMsg
 from wire.codec import REGISTRY, KeyBinding, Registry, decode, encode, key_for, register
 from wire.design import MAX_DESIGN_BYTES, DesignMsg
 from wire.errors import DropReason, WireError
-from wire.header import Message, MessageHeader
+from wire.header import Message, MessageHeader, new_epoch
 from wire.keys import (
     ALIVE_ROLES,
     KeyKind,
@@ -70,7 +73,7 @@ from wire.keys import (
 from wire.latency import advance_phase, advance_phases
 from wire.lockstep_msgs import CmdMsg, StateMsg, TrackerPath
 from wire.phase_msg import PhaseMsg
-from wire.receive import ReceiveFilter
+from wire.receive import DEFAULT_SEQ_WINDOW, ReceiveFilter
 from wire.spat_msg import SpatWireMsg
 from wire.units import (
     MAX_ABS_ACCEL_MPS2,
@@ -96,6 +99,7 @@ from wire.units import (
 
 __all__ = [
     "ALIVE_ROLES",
+    "DEFAULT_SEQ_WINDOW",
     "MAX_ABS_ACCEL_MPS2",
     "MAX_ABS_JERK_MPS3",
     "MAX_ABS_OMEGA_RAD_S",
@@ -142,6 +146,7 @@ __all__ = [
     "design_key",
     "encode",
     "key_for",
+    "new_epoch",
     "parse_key",
     "phase_key",
     "phase_subscription",

@@ -27,6 +27,9 @@ class DropReason(StrEnum):
     """Same seq as the last accepted message of the stream."""
     OUT_OF_ORDER = "out_of_order"
     """seq lower than the last accepted message of the stream."""
+    FAR_AHEAD = "far_ahead"
+    """seq more than the filter's window ahead of the last accepted message of the stream
+    (never adopted: one forged message cannot capture a stream)."""
 
 
 class WireError(Exception):

@@ -9,8 +9,9 @@ from typing import Annotated, Final
 
 from pydantic import AfterValidator, Field
 
-SCHEMA_VERSION: Final = 1
-"""Current wire schema version; messages carrying another version are UNKNOWN_VERSION."""
+SCHEMA_VERSION: Final = 2
+"""Current wire schema version; messages carrying another version are UNKNOWN_VERSION
+(2: the header carries the sender's ``epoch``)."""
 
 PREFIX: Final = "kv2x"
 MAX_ID_LEN: Final = 64
@@ -80,6 +81,7 @@ def wrap_phase(phase_rad: float) -> float:
 
 Id = Annotated[str, AfterValidator(_id_field)]
 Seq = Annotated[int, Field(ge=0, le=MAX_INT64)]
+Epoch = Annotated[int, Field(ge=0, le=MAX_INT64)]
 StampNs = Annotated[int, Field(ge=0, le=MAX_INT64)]
 PhaseRad = Annotated[
     float,

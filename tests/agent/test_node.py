@@ -30,7 +30,7 @@ def _state(step: int, **kw: Any) -> wire.StateMsg:
     net = design(PAPER).network
     seg = net.segments[net.entries[0]]
     base: dict[str, Any] = {
-        "sender_id": "plant", "seq": step, "stamp_ns": round(step * 0.1 * 1e9),
+        "sender_id": "plant", "epoch": 1, "seq": step, "stamp_ns": round(step * 0.1 * 1e9),
         "vehicle_id": "0", "step": step, "t_s": step * 0.1, "segment_id": seg.id,
         "s_m": -seg.length_m + 10.0 * step * 0.1, "speed_mps": 10.0, "accel_mps2": 0.0,
         "entered_network": step == 0, "entered_segment": step == 0,
@@ -48,7 +48,7 @@ def test_agent_step_without_network() -> None:
     assert got == st
     # a peer phase, a malformed one and a spoofed one
     peer = wire.PhaseMsg(
-        sender_id="1", seq=0, stamp_ns=st.stamp_ns, vehicle_id="1", intersection_id="x",
+        sender_id="1", epoch=1, seq=0, stamp_ns=st.stamp_ns, vehicle_id="1", intersection_id="x",
         segment_id=st.segment_id, phase_rad=1.0, omega_rad_s=3.14, speed_mps=10.0, s_m=-150.0,
     )
     spoof = peer.model_copy(update={"vehicle_id": "2"})
@@ -103,7 +103,7 @@ def test_up_twelve_agents_lockstep_with_faults(tmp_path: Path) -> None:
                 assert pub.wait_matching(10.0)
             malformed.put(b'{"schema_version": 1, "sender_id": ')
             spoofed.publish(wire.PhaseMsg(
-                sender_id="3", seq=0, stamp_ns=0, vehicle_id="4", intersection_id="I99",
+                sender_id="3", epoch=1, seq=0, stamp_ns=0, vehicle_id="4", intersection_id="I99",
                 segment_id="S", phase_rad=0.0, omega_rad_s=0.0, speed_mps=0.0, s_m=0.0,
             ))
             bad_cmd.put(b"not json at all")

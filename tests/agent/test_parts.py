@@ -31,7 +31,7 @@ def _phase(vid: str, *, step: int | None = 0, stamp_ns: int = 0, theta: float = 
            omega: float = 0.5, seg: str = "H0-1", inter: str = "I01",
            xy: tuple[float, float] | None = None) -> wire.PhaseMsg:
     return wire.PhaseMsg(
-        sender_id=vid, seq=0, stamp_ns=stamp_ns, vehicle_id=vid, intersection_id=inter,
+        sender_id=vid, epoch=1, seq=0, stamp_ns=stamp_ns, vehicle_id=vid, intersection_id=inter,
         segment_id=seg, phase_rad=theta % (2 * math.pi), phase_unwrapped_rad=theta,
         omega_rad_s=omega, speed_mps=10.0, s_m=-50.0, step=step,
         x_m=None if xy is None else xy[0], y_m=None if xy is None else xy[1],
@@ -90,12 +90,12 @@ def test_aggregate_view_mean_field_is_the_all_to_all_one() -> None:
     assert view.mean_field(5) is None
     for inter, th in zip(view.ids, groups, strict=True):
         view.take(wire.AggregateMsg(
-            sender_id="rsu", seq=0, stamp_ns=0, intersection_id=inter, r=0.0, psi_rad=0.0,
+            sender_id="rsu", epoch=1, seq=0, stamp_ns=0, intersection_id=inter, r=0.0, psi_rad=0.0,
             n_vehicles=len(th), window_start_ns=0, window_end_ns=0,
             sum_cos=float(np.cos(th).sum()), sum_sin=float(np.sin(th).sum()), step=5,
         ))
     view.take(wire.AggregateMsg(
-        sender_id="evil", seq=0, stamp_ns=0, intersection_id=view.ids[0], r=0.0, psi_rad=0.0,
+        sender_id="evil", epoch=1, seq=0, stamp_ns=0, intersection_id=view.ids[0], r=0.0, psi_rad=0.0,
         n_vehicles=0, window_start_ns=0, window_end_ns=0, step=5,
     ))
     assert view.foreign == 1 and view.vehicles(5) == theta.size

@@ -34,7 +34,7 @@ intersection and then over intersections, a different order than the simulator's
 
 def _phase(vid: str, step: int, inter: str, theta: float) -> wire.PhaseMsg:
     return wire.PhaseMsg(
-        sender_id=vid, seq=step, stamp_ns=step * 100_000_000, vehicle_id=vid,
+        sender_id=vid, epoch=1, seq=step, stamp_ns=step * 100_000_000, vehicle_id=vid,
         intersection_id=inter, segment_id="S", phase_rad=theta, omega_rad_s=1.0,
         speed_mps=10.0, s_m=-50.0, step=step,
     )
@@ -42,7 +42,7 @@ def _phase(vid: str, step: int, inter: str, theta: float) -> wire.PhaseMsg:
 
 def _state(step: int, active: tuple[str, ...], vid: str = "a") -> wire.StateMsg:
     return wire.StateMsg(
-        sender_id="plant", seq=step, stamp_ns=step * 100_000_000, vehicle_id=vid, step=step,
+        sender_id="plant", epoch=1, seq=step, stamp_ns=step * 100_000_000, vehicle_id=vid, step=step,
         t_s=step * 0.1, segment_id="S", s_m=-50.0, speed_mps=10.0, accel_mps2=0.0,
         active_ids=active,
     )
@@ -126,7 +126,7 @@ def test_agent_mean_field_from_aggregates_equals_all_to_all() -> None:
     seg = net.segments[net.entries[0]]
     inter = net.intersections[seg.downstream].id
     st = wire.StateMsg(
-        sender_id="plant", seq=0, stamp_ns=0, vehicle_id="0", step=0, t_s=0.0,
+        sender_id="plant", epoch=1, seq=0, stamp_ns=0, vehicle_id="0", step=0, t_s=0.0,
         segment_id=seg.id, s_m=-seg.length_m + 5.0, speed_mps=10.0, accel_mps2=0.0,
         entered_network=True, entered_segment=True, active_ids=("0", "1", "2", "3"),
     )

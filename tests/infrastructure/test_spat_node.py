@@ -101,7 +101,7 @@ def test_specs_from_paper_design_conflict_and_windows_never_overlap() -> None:
 
 def _phase(vid: str, seq: int, stamp_ns: int, phase_rad: float, **kw: Any) -> wire.PhaseMsg:
     fields: dict[str, Any] = dict(
-        sender_id=vid,
+        sender_id=vid, epoch=1,
         seq=seq,
         stamp_ns=stamp_ns,
         vehicle_id=vid,

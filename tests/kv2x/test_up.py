@@ -207,7 +207,7 @@ def _normal_messages() -> list[sn.SpatWireMsg]:
     )
     now_ns = 1_700_000_000 * 10**9
     phase = wire.PhaseMsg(
-        sender_id="0", seq=0, stamp_ns=now_ns, vehicle_id="0", intersection_id="I00",
+        sender_id="0", epoch=1, seq=0, stamp_ns=now_ns, vehicle_id="0", intersection_id="I00",
         segment_id="H0-0", phase_rad=0.3, omega_rad_s=dsg.omega_rad_s, speed_mps=10.0, s_m=-50.0,
     )
     key = wire.phase_key(NET, "I00", "0")

@@ -65,7 +65,7 @@ def make_client(router_proc: RouterProc) -> Iterator[Callable[[], ZenohNode]]:
 
 def phase(seq: int, *, stamp_ns: int | None = None, **kw: Any) -> wire.PhaseMsg:
     fields: dict[str, Any] = dict(
-        sender_id="v1", seq=seq, stamp_ns=time.time_ns() if stamp_ns is None else stamp_ns,
+        sender_id="v1", epoch=1, seq=seq, stamp_ns=time.time_ns() if stamp_ns is None else stamp_ns,
         vehicle_id="v1", intersection_id="I11", segment_id="S3", phase_rad=1.25,
         omega_rad_s=0.6, speed_mps=11.0, s_m=-35.0,
     )  # fmt: skip

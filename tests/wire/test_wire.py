@@ -38,7 +38,7 @@ PHASE_ATOL = 1e-9  # rad
 
 def phase_msg(**kw: object) -> PhaseMsg:
     base: dict[str, object] = dict(
-        sender_id="v1",
+        sender_id="v1", epoch=1,
         seq=0,
         stamp_ns=NOW,
         vehicle_id="v1",
@@ -156,7 +156,7 @@ def test_unwrapped_phase_must_match_wrapped() -> None:
 
 def test_state_leader_consistency() -> None:
     base = dict(
-        sender_id="plant", seq=0, stamp_ns=NOW, vehicle_id="v1", step=3, t_s=0.3,
+        sender_id="plant", epoch=1, seq=0, stamp_ns=NOW, vehicle_id="v1", step=3, t_s=0.3,
         segment_id="S1", s_m=-100.0, speed_mps=10.0, accel_mps2=0.0,
     )  # fmt: skip
     StateMsg(**base, leader_id="v0", leader_gap_m=12.0)  # type: ignore[arg-type]
@@ -167,7 +167,7 @@ def test_state_leader_consistency() -> None:
 
 
 def test_aggregate_window_and_empty() -> None:
-    base = dict(sender_id="rsu", seq=0, stamp_ns=NOW, intersection_id="I1", psi_rad=0.0)
+    base = dict(sender_id="rsu", epoch=1, seq=0, stamp_ns=NOW, intersection_id="I1", psi_rad=0.0)
     AggregateMsg(**base, r=0.0, n_vehicles=0, window_start_ns=1, window_end_ns=2)  # type: ignore[arg-type]
     with pytest.raises(ValidationError, match="window_start_ns"):
         AggregateMsg(**base, r=0.5, n_vehicles=2, window_start_ns=3, window_end_ns=2)  # type: ignore[arg-type]
@@ -219,9 +219,9 @@ def test_oversized_checked_before_parsing() -> None:
 
 
 def test_unknown_version() -> None:
-    err = reason_of(PHASE_KEY, raw_phase(schema_version=2, future_field=1))
+    err = reason_of(PHASE_KEY, raw_phase(schema_version=9, future_field=1))
     assert err.reason is DropReason.UNKNOWN_VERSION
-    assert "schema_version=2" in err.detail
+    assert "schema_version=9" in err.detail
 
 
 @pytest.mark.parametrize(
@@ -258,7 +258,7 @@ def test_spoofed_sender_and_ids() -> None:
 
 def test_state_sender_is_free_but_vehicle_bound() -> None:
     msg = StateMsg(
-        sender_id="plant0", seq=0, stamp_ns=NOW, vehicle_id="v1", step=0, t_s=0.0,
+        sender_id="plant0", epoch=1, seq=0, stamp_ns=NOW, vehicle_id="v1", step=0, t_s=0.0,
         segment_id="S1", s_m=-50.0, speed_mps=10.0, accel_mps2=0.0,
     )  # fmt: skip
     assert wire.decode(wire.state_key(NET, "v1"), wire.encode(msg)) == msg
@@ -274,7 +274,7 @@ def test_spat_and_design_registered_at_import() -> None:
         "from core.spat import failsafe_spat\n"
         "from core.spat_plan import signal_specs\n"
         "spec = signal_specs(design(PAPER))[0]\n"
-        "msg = wire.SpatWireMsg(sender_id='spat0', seq=0, stamp_ns=1, failsafe=True,\n"
+        "msg = wire.SpatWireMsg(sender_id='spat0', epoch=1, seq=0, stamp_ns=1, failsafe=True,\n"
         "    intersection_id=spec.intersection_id, coherence_r=0.0, mean_phase_rad=0.0,\n"
         "    n_phases=0, spat=failsafe_spat([spec], 1.0, 0))\n"
         "key = wire.spat_key('net', spec.intersection_id)\n"
@@ -298,7 +298,7 @@ def test_register_custom_model_in_own_registry() -> None:
     reg.register(
         "spat", SpatMsg, fields={"intersection": "intersection_id"}, subject="intersection"
     )
-    msg = SpatMsg(sender_id="spat0", seq=0, stamp_ns=NOW, intersection_id="I1", state="ns")
+    msg = SpatMsg(sender_id="spat0", epoch=1, seq=0, stamp_ns=NOW, intersection_id="I1", state="ns")
     key = wire.spat_key(NET, "I1")
     assert wire.decode(key, wire.encode(msg), registry=reg) == msg
     with pytest.raises(WireError):
@@ -384,6 +384,7 @@ def test_filter_counts_decode_reasons() -> None:
         "stale": 0,
         "duplicate": 0,
         "out_of_order": 0,
+        "far_ahead": 0,
     }
 
 
@@ -441,7 +442,7 @@ def phase_msgs(draw: st.DrawFn) -> PhaseMsg:
     phase = draw(st.floats(-1e6, 1e6, allow_nan=False))
     unwrapped = draw(st.one_of(st.none(), st.just(phase)))
     return PhaseMsg(
-        sender_id=vid,
+        sender_id=vid, epoch=1,
         seq=draw(seqs),
         stamp_ns=draw(stamps),
         vehicle_id=vid,
@@ -461,7 +462,7 @@ def state_msgs(draw: st.DrawFn) -> StateMsg:
     leader = draw(st.one_of(st.none(), ids.filter(lambda x: x != vid)))
     entered_net = draw(st.booleans())
     return StateMsg(
-        sender_id=draw(ids),
+        sender_id=draw(ids), epoch=1,
         seq=draw(seqs),
         stamp_ns=draw(stamps),
         vehicle_id=vid,
@@ -484,7 +485,7 @@ def state_msgs(draw: st.DrawFn) -> StateMsg:
 def cmd_msgs(draw: st.DrawFn) -> CmdMsg:
     vid = draw(ids)
     return CmdMsg(
-        sender_id=vid,
+        sender_id=vid, epoch=1,
         seq=draw(seqs),
         stamp_ns=draw(stamps),
         vehicle_id=vid,
@@ -499,7 +500,7 @@ def aggregate_msgs(draw: st.DrawFn) -> AggregateMsg:
     n = draw(st.integers(0, 1000))
     start = draw(stamps)
     return AggregateMsg(
-        sender_id=draw(ids),
+        sender_id=draw(ids), epoch=1,
         seq=draw(seqs),
         stamp_ns=draw(stamps),
         intersection_id=draw(ids),
