@@ -24,7 +24,9 @@ class ScenarioError(ValueError):
 
 
 class _Frozen(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    # strict: a string or a boolean where a number is expected is refused (no coercion of
+    # "20" or true); an int is still a valid float.
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
 
 
 class GridSpec(_Frozen):
@@ -387,7 +389,8 @@ def with_target_gap(
 
 
 def _format_validation_error(err: ValidationError, source: str) -> str:
-    lines = [f"invalid scenario {source}:"]
+    """One line: every bad field with its value, the rule and the limit."""
+    lines = []
     for e in err.errors():
         loc = ".".join(str(p) for p in e["loc"]) or "<root>"
         value = e.get("input")
@@ -395,8 +398,9 @@ def _format_validation_error(err: ValidationError, source: str) -> str:
         ctx = e.get("ctx") or {}
         limit = ", ".join(f"{k}={v}" for k, v in ctx.items() if k != "error")
         extra = f" (limit: {limit})" if limit else ""
-        lines.append(f"  {loc} = {value!r}: {msg}{extra}")
-    return "\n".join(lines)
+        shown = repr(value)
+        lines.append(f"{loc} = {shown[:60] + '...' if len(shown) > 60 else shown}: {msg}{extra}")
+    return f"invalid scenario {source}: " + "; ".join(lines)
 
 
 def scenario_from_mapping(data: dict[str, Any], source: str = "<mapping>") -> Scenario:
@@ -412,11 +416,20 @@ def load_scenario(name_or_path: str) -> Scenario:
     if name_or_path in PRESETS:
         return PRESETS[name_or_path]
     path = Path(name_or_path)
+    if path.exists() and not path.is_file():
+        raise ScenarioError(f"scenario file {name_or_path!r} is not a regular file")
     if not path.is_file():
         raise ScenarioError(
             f"scenario file not found: {name_or_path!r} (or use a preset: {', '.join(PRESETS)})"
         )
-    text = path.read_text(encoding="utf-8")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as err:
+        raise ScenarioError(
+            f"scenario file {path} is not UTF-8 text (byte {err.start}: {err.reason})"
+        ) from None
+    except OSError as err:
+        raise ScenarioError(f"cannot read scenario file {path}: {err.strerror or err}") from None
     try:
         if path.suffix.lower() == ".toml":
             data = tomllib.loads(text)

@@ -51,8 +51,8 @@ def design_msg(
 ) -> wire.DesignMsg:
     """The design message of a plant running ``scenario`` (before its cap and drain)."""
     return wire.DesignMsg(
-        sender_id=sender_id, seq=0,
-        epoch=wire.new_epoch() if epoch is None else epoch, stamp_ns=time.time_ns() if stamp_ns is None else stamp_ns,
+        sender_id=sender_id, seq=0, epoch=wire.new_epoch() if epoch is None else epoch,
+        stamp_ns=time.time_ns() if stamp_ns is None else stamp_ns,
         scenario_sha256=scenario_sha256(scenario), scenario_name=scenario.name,
         scenario_json=scenario_json(scenario), vehicles=vehicles, drain_s=drain_s,
     )

@@ -66,6 +66,7 @@ from runtime.config_resolve import (
     read_config_file,
     resolve_or_exit,
 )
+from runtime.endpoints import validate_endpoint
 
 __all__ = [
     "DEFAULT_LISTEN", "ENV_PREFIX", "FILE_FIELD", "MODELS", "AgentConfig", "AggregatorConfig",
@@ -90,14 +91,12 @@ flags and variables, are parsed into the field's type first, see
 are ``strict=False`` so that a file may write ``vehicle = 7`` and code may pass a ``str`` for a
 ``Path``."""
 
-_ENDPOINT = re.compile(r"^[a-z0-9-]+/[^?#\s]+:[0-9]{1,5}([?#].*)?$")
 _ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 
 
 def _check_endpoints(values: tuple[str, ...]) -> tuple[str, ...]:
     for v in values:
-        if not _ENDPOINT.match(v) or not 0 <= int(v.rsplit(":", 1)[1].split("?")[0]) <= 65535:
-            raise ValueError(f"endpoint {v!r} is not <protocol>/<host>:<port> (port <= 65535)")
+        validate_endpoint(v)  # ValueError naming the endpoint, the protocol or the port
     return values
 
 

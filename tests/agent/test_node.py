@@ -9,6 +9,7 @@ no child process survives.
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 from typing import Any
 
@@ -42,9 +43,9 @@ def _state(step: int, **kw: Any) -> wire.StateMsg:
 def test_agent_step_without_network() -> None:
     agent = AgentRun(AgentConfig(vehicle="0", connect=("tcp/127.0.0.1:7447",)))
     st = _state(0)
-    assert agent.take_state(wire.state_key(NET, "0"), b"{not json") is None
+    assert agent.take_state(wire.state_key(NET, "0"), b"{not json", 0) is None
     assert agent.state_filter.counts["malformed"] == 1
-    got = agent.take_state(wire.state_key(NET, "0"), wire.encode(st))
+    got = agent.take_state(wire.state_key(NET, "0"), wire.encode(st), 0)
     assert got == st
     # a peer phase, a malformed one and a spoofed one
     peer = wire.PhaseMsg(
@@ -107,6 +108,24 @@ def test_up_twelve_agents_lockstep_with_faults(tmp_path: Path) -> None:
                 segment_id="S", phase_rad=0.0, omega_rad_s=0.0, speed_mps=0.0, s_m=0.0,
             ))
             bad_cmd.put(b"not json at all")
+            # Forgeries with the genuine epoch and a seq far ahead (issue 13): copy the next
+            # genuine state of vehicle 3 and phase of vehicle 5, publish them at seq + 10^12.
+            for key, vid in ((wire.state_key(NET, "3"), "3"),
+                             (f"kv2x/{NET}/phase/*/5", "5")):
+                box = node.inbox(key)
+                deadline = time.monotonic() + 30.0
+                genuine = []
+                while not genuine and time.monotonic() < deadline:
+                    if box.wait_for_arrival(1.0):
+                        genuine = box.drain()
+                assert genuine, f"no genuine message on {key}"
+                item = genuine[-1]
+                msg = wire.decode(item.key_expr, item.payload)
+                forged = msg.model_copy(update={"seq": msg.seq + 10**12})
+                pub = node.publisher(item.key_expr)
+                assert pub.wait_matching(10.0)
+                pub.publish(forged)
+                injected[vid] = msg.seq
 
     res = run_up(
         N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, on_started=inject
@@ -127,6 +146,19 @@ def test_up_twelve_agents_lockstep_with_faults(tmp_path: Path) -> None:
         assert rep["phase_rx"]["malformed"] >= 1, vid
         assert rep["phase_rx"]["spoofed"] >= 1, vid
         assert rep["phase_rx"]["accepted"] > 0, vid
+    # the forged far-ahead state of vehicle 3 and phase of vehicle 5 were dropped, never
+    # adopted: vehicle 3 kept its state stream, the peers kept vehicle 5's phase stream
+    assert "3" in injected and "5" in injected
+    rep3 = s["agents"]["3"]
+    assert rep3["state_rx"]["far_ahead"] == 1 and rep3["state_rx"]["out_of_order"] == 0
+    assert rep3["rx_drops_by_stream"]["state"]["state/3"]["far_ahead"] == 1
+    assert rep3["step_errors"] == 0 and rep3["steps"] > 0
+    peers_dropped = sum(
+        rep["rx_drops_by_stream"]["phase"].get("phase/5", {}).get("far_ahead", 0)
+        for vid, rep in s["agents"].items() if vid != "5"
+    )
+    assert peers_dropped >= 1
+    assert all(rep["phase_rx"]["out_of_order"] == 0 for rep in s["agents"].values())
     assert s["lockstep"]["cmd_rx"]["malformed"] >= 1
     assert s["lockstep"]["cmd_rx"]["accepted"] >= s["vehicle_steps"] - s["missed_deadlines"]
     survivors = [pid for pid in res.pids if pid_alive(pid)]

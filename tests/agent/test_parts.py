@@ -95,7 +95,8 @@ def test_aggregate_view_mean_field_is_the_all_to_all_one() -> None:
             sum_cos=float(np.cos(th).sum()), sum_sin=float(np.sin(th).sum()), step=5,
         ))
     view.take(wire.AggregateMsg(
-        sender_id="evil", epoch=1, seq=0, stamp_ns=0, intersection_id=view.ids[0], r=0.0, psi_rad=0.0,
+        sender_id="evil", epoch=1, seq=0, stamp_ns=0, intersection_id=view.ids[0], r=0.0,
+        psi_rad=0.0,
         n_vehicles=0, window_start_ns=0, window_end_ns=0, step=5,
     ))
     assert view.foreign == 1 and view.vehicles(5) == theta.size

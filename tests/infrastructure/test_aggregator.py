@@ -42,7 +42,8 @@ def _phase(vid: str, step: int, inter: str, theta: float) -> wire.PhaseMsg:
 
 def _state(step: int, active: tuple[str, ...], vid: str = "a") -> wire.StateMsg:
     return wire.StateMsg(
-        sender_id="plant", epoch=1, seq=step, stamp_ns=step * 100_000_000, vehicle_id=vid, step=step,
+        sender_id="plant", epoch=1, seq=step, stamp_ns=step * 100_000_000, vehicle_id=vid,
+        step=step,
         t_s=step * 0.1, segment_id="S", s_m=-50.0, speed_mps=10.0, accel_mps2=0.0,
         active_ids=active,
     )
