@@ -391,7 +391,8 @@ def check_up(cfg: UpConfig) -> None:
     from runtime.design_check import scenario_loads
     from simulator_bridge.plant_node import check_rate
 
-    configs = child_configs(cfg, "tcp/127.0.0.1:1", Path(cfg.out))
+    out = Path(cfg.out)
+    configs = child_configs(cfg, "tcp/127.0.0.1:1", out)
     checks: list[tuple[Callable[[Any], None], BaseModel]] = [
         (scenario_loads, configs["plant"]), (check_rate, configs["plant"]),
         (check_topology, configs["agent-0"]),
@@ -403,6 +404,16 @@ def check_up(cfg: UpConfig) -> None:
             value = getattr(child, exc.setting, None)
             flag = f"--{exc.setting.replace('_', '-')}"
             raise ConfigError(exc.setting, f"flag {flag}={value!r}", str(exc)) from None
+    try:  # the output directory must be writable before anything starts
+        (out / "logs").mkdir(parents=True, exist_ok=True)
+        probe = out / ".kv2x-up-write-check"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(
+            "out", f"flag --out={str(out)!r}",
+            f"cannot create or write the output directory: {exc.strerror or exc}",
+        ) from None
 
 
 def _raise_interrupt(signum: int, frame: FrameType | None) -> None:

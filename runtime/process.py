@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -51,6 +52,27 @@ def write_json_atomic(path: str | Path, data: Any) -> None:
     tmp.replace(out)
 
 
+class InputError(Exception):
+    """A bad input found once the settings resolved (e.g. no router at ``--connect``): the
+    subcommand prints ``kv2x <name>: error: <message>`` (one line, no traceback) and exits 2.
+
+    ``setting`` names the flag or field concerned."""
+
+    def __init__(self, setting: str, message: str) -> None:
+        self.setting = setting
+        super().__init__(message)
+
+
+class SessionOpenError(InputError):
+    """No Zenoh session could be opened (router unreachable, refused TLS, ...)."""
+
+
+def one_line(text: str, limit: int = 300) -> str:
+    """``text`` on one line (whitespace runs folded), cut at ``limit`` characters."""
+    flat = " ".join(str(text).split())
+    return flat if len(flat) <= limit else flat[: limit - 3] + "..."
+
+
 @dataclass(frozen=True)
 class Subcommand:
     """A ``kv2x <name>`` subcommand whose module also runs as ``python -m <module>``.
@@ -77,11 +99,19 @@ class Subcommand:
         """Add ``kv2x <name>`` to the CLI."""
         p = sub.add_parser(self.name, help=self.help, description=self.description)
         self.add_arguments(p)
-        p.set_defaults(func=self.run)
+        p.set_defaults(func=self.guarded_run)
+
+    def guarded_run(self, args: argparse.Namespace) -> int:
+        """:attr:`run`, with an :class:`InputError` turned into one line on stderr and exit 2."""
+        try:
+            return self.run(args)
+        except InputError as exc:
+            print(f"kv2x {self.name}: error: {one_line(str(exc))}", file=sys.stderr)
+            return 2
 
     def main(self, argv: Sequence[str] | None = None) -> int:
         """Entry point of ``python -m <module>``: parse ``argv`` and run."""
-        return self.run(self.build_parser().parse_args(argv))
+        return self.guarded_run(self.build_parser().parse_args(argv))
 
 
 class Absence:

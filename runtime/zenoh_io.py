@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import json
 import random
+import re
 import threading
 import time
 from collections import deque
@@ -38,6 +39,7 @@ import zenoh
 
 import wire
 from runtime.endpoints import validate_endpoint
+from runtime.process import SessionOpenError
 
 __all__ = [
     "InboxItem",
@@ -483,6 +485,20 @@ class PresenceTracker:
 # --------------------------------------------------------------------------------------------
 
 
+_RUST_LOCATION = re.compile(r"\s+at \S+\.rs:\d+\.?\s*$")
+
+
+def _session_error(conf: zenoh.Config, exc: Exception) -> str:
+    """One line for a failed ``zenoh.open``: the endpoints tried and zenoh's reason (without
+    its source location)."""
+    try:
+        endpoints = ", ".join(json.loads(conf.get_json("connect/endpoints"))) or "none"
+    except Exception:  # the message must not fail over an odd config
+        endpoints = "?"
+    reason = _RUST_LOCATION.sub("", str(exc)).strip()
+    return f"setting 'connect' (--connect {endpoints}): cannot open a Zenoh session: {reason}"
+
+
 class ZenohNode:
     """Owns a session and everything declared through it; closes all in reverse order.
 
@@ -490,7 +506,10 @@ class ZenohNode:
     """
 
     def __init__(self, conf: zenoh.Config) -> None:
-        self.session: zenoh.Session = zenoh.open(conf)
+        try:
+            self.session: zenoh.Session = zenoh.open(conf)
+        except zenoh.ZError as exc:
+            raise SessionOpenError("connect", _session_error(conf, exc)) from None
         self._owned: list[Any] = []
         self._closed = False
 
