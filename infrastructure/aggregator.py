@@ -347,4 +347,6 @@ build_parser, register, main = COMMAND.build_parser, COMMAND.register, COMMAND.m
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from runtime.process import exit_now
+
+    exit_now(main())

@@ -48,7 +48,6 @@ listening on ``tls/127.0.0.1:<port>`` and every client with its own identity's c
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import signal
@@ -67,10 +66,9 @@ from pydantic import BaseModel
 
 from kv2x.up_children import ROLE, child_argv, child_configs
 from kv2x.up_config import UpConfig, add_up_arguments, up_config
-from runtime.process import Subcommand
+from kv2x.up_summary import build_summary
+from runtime.process import Subcommand, write_json_atomic
 from runtime.process_config import (
-    AgentConfig,
-    AggregatorConfig,
     ConfigError,
     SettingError,
 )
@@ -86,7 +84,37 @@ SECURITY_INSECURE = "insecure (plain TCP)"
 
 
 class UpError(RuntimeError):
-    """The run could not complete (a child failed, or a timeout)."""
+    """The run could not complete (a child failed, or a timeout). ``result``: the partial
+    summary written (None if the run stopped before its children started)."""
+
+    result: UpResult | None = None
+
+
+class UpInterrupted(UpError):
+    """The run was stopped by a signal (``signum``); the children were stopped and a summary
+    with ``"complete": false`` written."""
+
+    def __init__(self, reason: str, signum: int) -> None:
+        super().__init__(f"stopped by {reason}")
+        self.signum = signum
+
+
+class _Signalled(KeyboardInterrupt):
+    """SIGINT/SIGTERM while ``kv2x up`` runs (raised once by its handler)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"signal {signum}")
+        self.signum = signum
+
+
+STOP_GRACE_S = 0.9
+"""After a signal, how long the children get to stop and write their reports before SIGKILL
+[s] (``kv2x up`` exits within 2 s of SIGTERM/SIGINT)."""
+
+
+def _signal_name(exc: BaseException) -> str:
+    signum = getattr(exc, "signum", signal.SIGINT)
+    return signal.Signals(signum).name
 
 
 @dataclass
@@ -134,22 +162,33 @@ def _wait_listening(host: str, port: int, proc: subprocess.Popen[bytes], timeout
     raise UpError(f"router not listening on {host}:{port} after {timeout_s} s")
 
 
-def _stop_children(children: Sequence[_Child], timeout_s: float = 5.0) -> None:
-    """SIGTERM every live child (router last), wait, then SIGKILL the stragglers."""
+def _stop_children(
+    children: Sequence[_Child], timeout_s: float = 5.0, *, together: bool = False
+) -> None:
+    """SIGTERM every live child (router last, unless ``together``: all at once, as after a
+    signal, when ``kv2x up`` must exit fast), wait up to ``timeout_s`` (half of it for the
+    router), then SIGKILL the stragglers."""
     order = [c for c in children if c.role != "router"] + [
         c for c in children if c.role == "router"
     ]
-    for group in (order[:-1], order[-1:]) if order and order[-1].role == "router" else (order,):
+    split = not together and order and order[-1].role == "router"
+    groups = (order[:-1], order[-1:]) if split else (order,)
+    for i, group in enumerate(groups):
         for c in group:
             if c.proc.poll() is None:
                 c.proc.terminate()
-        end = time.monotonic() + timeout_s
+        # the router (last group) only has to close its sockets
+        end = time.monotonic() + (timeout_s if i == 0 else timeout_s / 2)
         for c in group:
             try:
-                c.proc.wait(timeout=max(0.05, end - time.monotonic()))
+                c.proc.wait(timeout=max(0.01, end - time.monotonic()))
             except subprocess.TimeoutExpired:
-                c.proc.kill()
-                c.proc.wait(timeout=timeout_s)
+                pass
+        stragglers = [c for c in group if c.proc.poll() is None]
+        for c in stragglers:
+            c.proc.kill()
+        for c in stragglers:
+            c.proc.wait(timeout=timeout_s)
     for c in children:
         c.log.close()
 
@@ -231,10 +270,13 @@ def run_up(
         children.append(c)
         return c
 
-    plant_summary = out / "plant.json"
-    spat_report = out / "spat.json"
-    spat_report.unlink(missing_ok=True)  # never report an earlier run's broadcaster
+    # never report an earlier run's children
+    for stale in (out / "plant.json", out / "spat.json", out / "aggregator.json",
+                  out / "summary.json", *(out / "agents").glob("*.json")):
+        stale.unlink(missing_ok=True)
     router_restarts = 0
+    stop_reason: str | None = None
+    failure: UpError | None = None
     try:
         router = spawn("router", configs["router"])
         _wait_listening(host, port, router.proc, 30.0)
@@ -290,65 +332,31 @@ def run_up(
                     c.proc.wait(timeout=max(0.05, grace - time.monotonic()))
                 except subprocess.TimeoutExpired:
                     pass
+    except KeyboardInterrupt as exc:
+        stop_reason = _signal_name(exc)
+        LOG.warning("kv2x up: %s: stopping every child", stop_reason)
+        failure = UpInterrupted(stop_reason, getattr(exc, "signum", signal.SIGINT))
+    except UpError as exc:
+        stop_reason = str(exc)
+        failure = exc
     finally:
-        _stop_children(children)
-    wall_s = time.perf_counter() - t0
-    summary: dict[str, Any] = json.loads(plant_summary.read_text(encoding="utf-8"))
-    agents: dict[str, Any] = {}
-    totals: dict[str, int] = {}
-    for i in range(cfg.vehicles):
-        path = out / "agents" / f"{i}.json"
-        rep = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
-        agents[str(i)] = rep
-        if rep:
-            for k, v in rep["phase_rx"].items():
-                totals[k] = totals.get(k, 0) + int(v)
-    summary["processes"] = [
-        {"pid": c.proc.pid, "role": c.role, "name": c.name, "returncode": c.proc.returncode}
-        for c in children
-    ]
-    summary["agents"] = agents
-    summary["phase_rx_total"] = totals
-    summary["missed_deadlines"] = summary["lockstep"]["missed_deadlines"]
-    summary["missed_deadline_fraction"] = summary["lockstep"].get("missed_deadline_fraction")
-    agent0 = configs.get("agent-0")
-    summary["topology"] = cfg.agent.topology  # type: ignore[attr-defined]
-    agg_path = out / "aggregator.json"
-    if aggregate:
-        summary["aggregator"] = (
-            json.loads(agg_path.read_text(encoding="utf-8")) if agg_path.is_file() else None
-        )
-    reps = [r for r in agents.values() if r]
-    summary["barrier_misses"] = sum(int(r.get("barrier_misses", 0)) for r in reps)
-    r_used = [r["r_used_mean"] for r in reps if r.get("r_used_mean") is not None]
-    summary["agent_r_used_mean"] = round(sum(r_used) / len(r_used), 6) if r_used else None
-    summary["spat"] = (
-        json.loads(spat_report.read_text(encoding="utf-8"))
-        if cfg.spat and spat_report.is_file() else None
+        # after a signal the children get STOP_GRACE_S to write their reports, then SIGKILL
+        _stop_children(children, STOP_GRACE_S if stop_reason else 5.0,
+                       together=failure is not None and isinstance(failure, UpInterrupted))
+    summary = build_summary(
+        cfg, out, processes=[
+            {"pid": c.proc.pid, "role": c.role, "name": c.name, "returncode": c.proc.returncode}
+            for c in children
+        ],
+        configs=configs, endpoint=endpoint, security=security, router_restarts=router_restarts,
+        wall_s=time.perf_counter() - t0, stop_reason=stop_reason,
     )
-    agg_cfg = configs.get("aggregator")
-    summary["up"] = {
-        "vehicles": cfg.vehicles,
-        "endpoint": endpoint,
-        "security": security,
-        "secure": cfg.secure,
-        "scenario": cfg.scenario,
-        "latency_ms": cfg.agent.latency_ms,  # type: ignore[attr-defined]
-        "loss": cfg.agent.loss,  # type: ignore[attr-defined]
-        "barrier_ms": agent0.barrier_ms if isinstance(agent0, AgentConfig) else None,
-        "topology": cfg.agent.topology,  # type: ignore[attr-defined]
-        "clock": cfg.plant.clock,  # type: ignore[attr-defined]
-        "rate_hz": cfg.plant.rate_hz,  # type: ignore[attr-defined]
-        "router_restarts": router_restarts,
-        "aggregator_deadline_ms": (
-            agg_cfg.deadline_ms if isinstance(agg_cfg, AggregatorConfig) else None
-        ),
-        "wall_s": round(wall_s, 3),
-        "agent_reports": sum(r is not None for r in agents.values()),
-        "spat": cfg.spat,
-    }
-    (out / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
-    return UpResult(summary, [c.proc.pid for c in children], out)
+    write_json_atomic(out / "summary.json", summary)
+    result = UpResult(summary, [c.proc.pid for c in children], out)
+    if failure is not None:
+        failure.result = result
+        raise failure
+    return result
 
 
 def _make_pki(
@@ -416,8 +424,17 @@ def check_up(cfg: UpConfig) -> None:
         ) from None
 
 
-def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
+def _interrupt_once() -> Callable[[int, FrameType | None], None]:
+    """A SIGINT/SIGTERM handler raising :class:`_Signalled` at the first signal only (a second
+    one must not break the stopping of the children)."""
+    seen: list[int] = []
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        if not seen:
+            seen.append(signum)
+            raise _Signalled(signum)
+
+    return handler
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -430,21 +447,25 @@ def _run(args: argparse.Namespace) -> int:
     if not logging.getLogger().handlers:
         logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
     LOG.setLevel(logging.INFO)
-    previous = None
+    previous: dict[int, Any] = {}
     if threading.current_thread() is threading.main_thread():
-        # SIGTERM stops the run like Ctrl-C: the finally of run_up stops every child
-        previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+        # SIGTERM and SIGINT stop the run: run_up stops every child and writes the summary
+        handler = _interrupt_once()
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            previous[signum] = signal.signal(signum, handler)
     try:
         res = run_up(cfg)
+    except UpInterrupted as exc:
+        print(f"kv2x up: {exc}; children stopped; partial summary in {cfg.out}/summary.json",
+              file=sys.stderr)
+        return 128 + exc.signum
     except UpError as exc:
-        print(f"kv2x up: {exc}", file=sys.stderr)
+        where = f"; partial summary in {cfg.out}/summary.json" if exc.result else ""
+        print(f"kv2x up: {exc}{where}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("kv2x up: interrupted; children stopped", file=sys.stderr)
-        return 130
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
     s = res.summary
     print(
         f"kv2x up: {s['vehicles_finished']}/{s['vehicles_total']} vehicles finished, "

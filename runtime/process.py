@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
+import os
 import signal
 import sys
 import threading
@@ -17,7 +19,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import Any, NoReturn
 
 
 @contextmanager
@@ -41,6 +43,23 @@ def stop_on_signals() -> Iterator[threading.Event]:
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+
+
+def exit_now(code: int) -> NoReturn:
+    """End a process that has finished its work (sessions closed, reports written): flush the
+    standard streams and the logging handlers, then ``os._exit(code)``.
+
+    Skips the interpreter's teardown of numpy/scipy/numba/OSQP, which costs 0.2-0.6 s of CPU
+    per process (measured on the 2-core CI machine; seven children tearing down at once took
+    over 1 s), so that ``kv2x up`` can stop every child within its 2 s bound. Used only in the
+    ``python -m`` entry points of the processes ``kv2x up`` starts."""
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 def write_json_atomic(path: str | Path, data: Any) -> None:

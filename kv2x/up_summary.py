@@ -1,0 +1,108 @@
+"""``kv2x up``'s ``summary.json``: the plant's summary merged with every child's report, for a
+complete run and for one that stopped early (a signal, a failed child, a timeout).
+
+A stopped run still gets a summary: ``"complete": false``, ``"stop_reason"`` (e.g.
+``"SIGTERM"``), the processes that ran with their exit codes and whichever reports the children
+wrote before they were stopped (the plant writes its summary when it is stopped, so the metrics
+cover the steps run).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from kv2x.up_config import UpConfig
+from runtime.process_config import AgentConfig, AggregatorConfig
+
+__all__ = ["EXIT_CODES", "build_summary", "read_json"]
+
+EXIT_CODES: Mapping[int, str] = {
+    0: "the run completed (summary.json complete)",
+    1: "the run failed: a child failed, the run timed out, or the SPaT audit found a problem "
+       "(summary.json with complete=false when the children had started)",
+    2: "bad input: a flag, variable, file or endpoint (one line on stderr; nothing started)",
+    130: "stopped by SIGINT (Ctrl-C): children stopped, summary.json with complete=false",
+    143: "stopped by SIGTERM: children stopped, summary.json with complete=false",
+}
+"""``kv2x up``'s exit codes (also in the README)."""
+
+
+def read_json(path: Path) -> Any:
+    """The JSON document at ``path``, or None if it is missing or unreadable (a child stopped
+    while writing it)."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def build_summary(
+    cfg: UpConfig,
+    out: Path,
+    *,
+    processes: Sequence[Mapping[str, Any]],
+    configs: Mapping[str, Any],
+    endpoint: str,
+    security: str,
+    router_restarts: int,
+    wall_s: float,
+    stop_reason: str | None,
+    agent_restarts: Mapping[str, int] | None = None,
+) -> dict[str, Any]:
+    """The run's summary from the reports in ``out`` (``plant.json``, ``agents/<i>.json``,
+    ``spat.json``, ``aggregator.json``); ``stop_reason`` None: the run completed."""
+    plant = read_json(out / "plant.json")
+    summary: dict[str, Any] = plant if isinstance(plant, dict) else {}
+    summary["complete"] = stop_reason is None and bool(summary)
+    summary["stop_reason"] = stop_reason if stop_reason else (
+        None if summary["complete"] else "the plant wrote no summary"
+    )
+    agents: dict[str, Any] = {}
+    totals: dict[str, int] = {}
+    for i in range(cfg.vehicles):
+        rep = read_json(out / "agents" / f"{i}.json")
+        agents[str(i)] = rep if isinstance(rep, dict) else None
+        for k, v in (agents[str(i)] or {}).get("phase_rx", {}).items():
+            totals[k] = totals.get(k, 0) + int(v)
+    summary["processes"] = [dict(p) for p in processes]
+    summary["agents"] = agents
+    summary["phase_rx_total"] = totals
+    lock = summary.get("lockstep") or {}
+    summary["missed_deadlines"] = lock.get("missed_deadlines")
+    summary["missed_deadline_fraction"] = lock.get("missed_deadline_fraction")
+    agent0 = configs.get("agent-0")
+    topology = cfg.agent.topology  # type: ignore[attr-defined]
+    summary["topology"] = topology
+    if topology == "aggregate":
+        summary["aggregator"] = read_json(out / "aggregator.json")
+    reps = [r for r in agents.values() if r]
+    summary["barrier_misses"] = sum(int(r.get("barrier_misses", 0)) for r in reps)
+    r_used = [r["r_used_mean"] for r in reps if r.get("r_used_mean") is not None]
+    summary["agent_r_used_mean"] = round(sum(r_used) / len(r_used), 6) if r_used else None
+    summary["spat"] = read_json(out / "spat.json") if cfg.spat else None
+    agg_cfg = configs.get("aggregator")
+    summary["up"] = {
+        "vehicles": cfg.vehicles,
+        "endpoint": endpoint,
+        "security": security,
+        "secure": cfg.secure,
+        "scenario": cfg.scenario,
+        "latency_ms": cfg.agent.latency_ms,  # type: ignore[attr-defined]
+        "loss": cfg.agent.loss,  # type: ignore[attr-defined]
+        "barrier_ms": agent0.barrier_ms if isinstance(agent0, AgentConfig) else None,
+        "topology": topology,
+        "clock": cfg.plant.clock,  # type: ignore[attr-defined]
+        "rate_hz": cfg.plant.rate_hz,  # type: ignore[attr-defined]
+        "router_restarts": router_restarts,
+        "agent_restarts": dict(agent_restarts or {}),
+        "aggregator_deadline_ms": (
+            agg_cfg.deadline_ms if isinstance(agg_cfg, AggregatorConfig) else None
+        ),
+        "wall_s": round(wall_s, 3),
+        "agent_reports": sum(r is not None for r in agents.values()),
+        "spat": cfg.spat,
+    }
+    return summary
