@@ -1,11 +1,6 @@
 """``kv2x up``: router, SPaT broadcaster, plant node and one agent process per vehicle, lockstep,
 on loopback.
 
-``kv2x up [--vehicles N] [--out DIR] [--scenario paper|FILE] [--latency-ms L] [--loss P]
-[--port P] [--barrier-ms B] [--topology all|radius:R|knn:K|corridor|aggregate]
-[--clock lockstep|realtime] [--rate-hz F] [--pace-hz F] [--max-steps K] [--drain-s D]
-[--secure] [--no-spat] [--spat-rate-hz F] [--aggregator-deadline-ms D] ...``
-
 The settings are one :class:`~kv2x.up_config.UpConfig` (``kv2x up --help``): its own fields
 and every child's fields that ``kv2x up`` does not wire, derived from the child's config model
 (flags under the child's own names, or prefixed ``--spat-`` / ``--aggregator-``). Each child's
@@ -64,7 +59,7 @@ from typing import IO, Any
 
 from pydantic import BaseModel
 
-from kv2x.up_children import ROLE, child_argv, child_configs
+from kv2x.up_children import ROLE, PkiSetupError, child_argv, child_configs, make_pki
 from kv2x.up_config import UpConfig, add_up_arguments, up_config
 from kv2x.up_summary import build_summary
 from runtime.process import Subcommand, write_json_atomic
@@ -213,10 +208,14 @@ def run_up(
 
     ``on_children(pids by name)`` is called once every process is spawned and
     ``on_started(endpoint)`` after it (tests inject traffic or kill an agent). Raises
-    :class:`UpError` if a child fails (an agent only unless ``allow_agent_failures``) or the run
-    exceeds ``timeout_s``; every child is stopped in any case. With ``restart_router`` a router
-    that exits during the run is started again on the same endpoint (the clients reconnect,
-    the plant pauses the lockstep meanwhile); ``summary["up"]["router_restarts"]`` counts it.
+    :class:`UpError` if a child fails (an agent only with ``fail_on_agent_exit`` and not
+    ``allow_agent_failures``) or the run exceeds ``timeout_s``; every child is stopped in any
+    case, and ``summary.json`` is written (``"complete": false`` on a failure). With
+    ``restart_agents`` an agent that exits with an error is started again (at most
+    ``max_agent_restarts`` times per vehicle; ``summary["up"]["agent_restarts"]``) and its
+    vehicle rejoins the lockstep unless the plant towed it meanwhile. With ``restart_router``
+    a router that exits during the run is started again on the same endpoint (the clients
+    reconnect, the plant pauses the lockstep meanwhile; ``summary["up"]["router_restarts"]``).
     ``allow_roadside_failure``: an aggregator that exits does not fail the run (the aggregate
     agents run open loop without it).
     """
@@ -246,8 +245,11 @@ def run_up(
 
     if cfg.secure:
         pki_dir = (out / "pki").resolve()
-        router_conf, client_conf = _make_pki(pki_dir, cfg.vehicles, cfg.network, endpoint,
-                                             rsu_client=aggregate)
+        try:
+            router_conf, client_conf = make_pki(pki_dir, cfg.vehicles, cfg.network, endpoint,
+                                                rsu_client=aggregate)
+        except PkiSetupError as exc:
+            raise UpError(str(exc)) from exc
 
         def identity(name: str) -> Path | None:
             return router_conf if name == "router" else client_conf(name)
@@ -275,6 +277,7 @@ def run_up(
                   out / "summary.json", *(out / "agents").glob("*.json")):
         stale.unlink(missing_ok=True)
     router_restarts = 0
+    agent_restarts = {n: 0 for n in configs if n.startswith("agent-")}
     stop_reason: str | None = None
     failure: UpError | None = None
     try:
@@ -287,6 +290,7 @@ def run_up(
             if name != "router":
                 plant = spawn(name, child)
         assert plant is not None and plant.role == "plant"
+        agents_now = {c.name: c for c in children if c.role == "agent"}  # latest per vehicle
         if on_children is not None:
             on_children({c.name: c.proc.pid for c in children})
         if on_started is not None:
@@ -308,7 +312,8 @@ def run_up(
             failed = [
                 c for c in children
                 if c.proc.poll() not in (None, 0)
-                and not (allow_agent_failures and c.role == "agent")
+                and not (c.role == "agent" and (allow_agent_failures
+                                                or not cfg.fail_on_agent_exit))
                 and not (allow_roadside_failure and c.role == "roadside")
                 and not (cfg.restart_router and c.role == "router" and c is not router)
             ]
@@ -318,6 +323,15 @@ def run_up(
                     f"{c.name} (pid {c.proc.pid}) exited with code {c.proc.returncode}"
                     f"; see {out / 'logs' / (c.name + '.log')}"
                 )
+            if cfg.restart_agents and not cfg.fail_on_agent_exit:
+                for name, c in list(agents_now.items()):
+                    if c.proc.poll() in (None, 0) or agent_restarts[name] >= cfg.max_agent_restarts:
+                        continue
+                    agent_restarts[name] += 1
+                    LOG.warning("kv2x up: %s (pid %d) exited with code %s; starting it again"
+                                " (restart %d)", c.name, c.proc.pid, c.proc.returncode,
+                                agent_restarts[name])
+                    agents_now[name] = spawn(f"{name}-r{agent_restarts[name]}", configs[name])
             if time.monotonic() > end:
                 raise UpError(f"run did not finish within {cfg.timeout_s} s")
         if plant.proc.returncode != 0:
@@ -350,6 +364,7 @@ def run_up(
         ],
         configs=configs, endpoint=endpoint, security=security, router_restarts=router_restarts,
         wall_s=time.perf_counter() - t0, stop_reason=stop_reason,
+        agent_restarts={n: k for n, k in agent_restarts.items() if k},
     )
     write_json_atomic(out / "summary.json", summary)
     result = UpResult(summary, [c.proc.pid for c in children], out)
@@ -357,35 +372,6 @@ def run_up(
         failure.result = result
         raise failure
     return result
-
-
-def _make_pki(
-    pki_dir: Path, n_vehicles: int, network: str, endpoint: str, rsu_client: bool = False
-) -> tuple[Path, Callable[[str], Path]]:
-    """A fresh PKI for the fleet in ``pki_dir``: the router's config (mTLS + ACL, listening on
-    ``endpoint`` only) and the path of each identity's client config (connecting to it)."""
-    from infrastructure.acl import client_config, dump_json5, router_config
-    from infrastructure.pki import PkiError, init_pki
-
-    try:
-        fleet = init_pki(pki_dir, n_vehicles, network=network, force=True, zenoh_configs=False)
-        router = pki_dir / "router.json5"
-        router.write_text(
-            dump_json5(router_config(fleet, pki_dir, listen=[endpoint]),
-                       "kv2x up --secure: router (mTLS + ACL), loopback"),
-            encoding="utf-8",
-        )
-        for ident in fleet.identities:
-            if ident.name == "rsu" and not rsu_client:
-                continue
-            (pki_dir / f"{ident.name}.json5").write_text(
-                dump_json5(client_config(fleet, ident.name, pki_dir, connect=[endpoint]),
-                           f"kv2x up --secure: {ident.name} (mTLS)"),
-                encoding="utf-8",
-            )
-    except (PkiError, OSError, ValueError) as exc:
-        raise UpError(f"cannot create the PKI in {pki_dir}: {exc}") from exc
-    return router, lambda name: pki_dir / f"{name}.json5"
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
@@ -473,6 +459,10 @@ def _run(args: argparse.Namespace) -> int:
         f"{s['missed_deadlines']}, security {s['up']['security']}, {s['up']['wall_s']} s; "
         f"summary in {res.out_dir}/summary.json"
     )
+    if s["collisions"] or s["conflicts"]:
+        print(f"kv2x up: safety violation: collisions {s['collisions']}, conflicts "
+              f"{s['conflicts']} (limit 0)", file=sys.stderr)
+        return 1
     if not cfg.spat:
         return 0
     problem = spat_problem(s["spat"])

@@ -22,7 +22,11 @@ from runtime.process_config import (
     config_argv,
 )
 
-__all__ = ["ROLE", "child_argv", "child_configs"]
+__all__ = ["ROLE", "PkiSetupError", "child_argv", "child_configs", "make_pki"]
+
+
+class PkiSetupError(RuntimeError):
+    """The fleet's PKI for ``kv2x up --secure`` could not be made."""
 
 
 def child_configs(
@@ -93,3 +97,32 @@ def child_argv(cfg: BaseModel) -> list[str]:
     """``-m <module> <flags>`` of a child: its module and its model's command line
     (:func:`runtime.process_config.config_argv`)."""
     return [_MODULE[type(cfg)], *config_argv(cfg)]
+
+
+def make_pki(
+    pki_dir: Path, n_vehicles: int, network: str, endpoint: str, rsu_client: bool = False
+) -> tuple[Path, Callable[[str], Path]]:
+    """A fresh PKI for the fleet in ``pki_dir``: the router's config (mTLS + ACL, listening on
+    ``endpoint`` only) and the path of each identity's client config (connecting to it)."""
+    from infrastructure.acl import client_config, dump_json5, router_config
+    from infrastructure.pki import PkiError, init_pki
+
+    try:
+        fleet = init_pki(pki_dir, n_vehicles, network=network, force=True, zenoh_configs=False)
+        router = pki_dir / "router.json5"
+        router.write_text(
+            dump_json5(router_config(fleet, pki_dir, listen=[endpoint]),
+                       "kv2x up --secure: router (mTLS + ACL), loopback"),
+            encoding="utf-8",
+        )
+        for ident in fleet.identities:
+            if ident.name == "rsu" and not rsu_client:
+                continue
+            (pki_dir / f"{ident.name}.json5").write_text(
+                dump_json5(client_config(fleet, ident.name, pki_dir, connect=[endpoint]),
+                           f"kv2x up --secure: {ident.name} (mTLS)"),
+                encoding="utf-8",
+            )
+    except (PkiError, OSError, ValueError) as exc:
+        raise PkiSetupError(f"cannot create the PKI in {pki_dir}: {exc}") from exc
+    return router, lambda name: pki_dir / f"{name}.json5"

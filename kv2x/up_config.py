@@ -102,6 +102,14 @@ class UpConfig(BaseModel):
     """The plant writes OUT/trajectories.npz."""
     restart_router: bool = True
     """Start a router that exits during the run again on the same endpoint."""
+    restart_agents: bool = True
+    """Start an agent that exits with an error during the run again (its vehicle rejoins if the
+    plant has not towed it yet, see --orphan-tow-after-s)."""
+    max_agent_restarts: int = Field(3, ge=0, le=100)
+    """Restarts per vehicle at most; an agent that keeps failing leaves its vehicle to the
+    plant (orphaned, stopped, towed)."""
+    fail_on_agent_exit: bool = False
+    """An agent that exits with an error fails the run (exit 1) instead of being restarted."""
     network: str = Field("kv2x", strict=False)
     """Network id of every child."""
     scenario: str = Field("paper", strict=False)

@@ -21,8 +21,9 @@ __all__ = ["EXIT_CODES", "build_summary", "read_json"]
 
 EXIT_CODES: Mapping[int, str] = {
     0: "the run completed (summary.json complete)",
-    1: "the run failed: a child failed, the run timed out, or the SPaT audit found a problem "
-       "(summary.json with complete=false when the children had started)",
+    1: "a safety violation (collisions or conflicts), a failed run (the plant, router or SPaT "
+       "broadcaster failed, an agent with --fail-on-agent-exit, a timeout) or a SPaT audit "
+       "problem (summary.json with complete=false when the run did not complete)",
     2: "bad input: a flag, variable, file or endpoint (one line on stderr; nothing started)",
     130: "stopped by SIGINT (Ctrl-C): children stopped, summary.json with complete=false",
     143: "stopped by SIGTERM: children stopped, summary.json with complete=false",

@@ -243,6 +243,9 @@ class PlantConfig(ProcessConfig):
     reconnect_wait_s: float = Field(20.0, gt=0.0, allow_inf_nan=False)
     """After a router outage, wait at most this long for the agents to re-declare their
     tokens and state subscriptions [s]."""
+    orphan_tow_after_s: float = Field(1.0, gt=0.0, le=3600.0, allow_inf_nan=False)
+    """A vehicle whose agent is gone, stopped by the plant for this long, is towed (removed);
+    until then a restarted agent takes it back [s, simulation time]."""
 
     @property
     def deadline_s(self) -> float:

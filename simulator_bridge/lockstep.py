@@ -31,7 +31,8 @@ LOG = logging.getLogger("kv2x.plant")
 @dataclass(frozen=True)
 class OrphanPolicy:
     """What the plant does with a vehicle whose agent is gone (liveliness token withdrawn, or
-    ``after_misses`` missed deadlines in a row): the vehicle is *orphaned* for good.
+    ``after_misses`` missed deadlines in a row): the vehicle is *orphaned*, until its agent is
+    alive again (a liveliness orphan whose agent was restarted, :meth:`Orphans.rejoin`).
 
     1. For ``hold_steps`` steps its last command is held (the agent may only be slow).
     2. Then the plant drives it: jerk-limited (``jerk_mps3``) braking at ``brake_mps2`` to a stop
@@ -216,24 +217,36 @@ class Orphans:
         self._stopped_since: dict[int, float] = {}
 
     def mark(self, obs: Observation, alive: frozenset[str], step: int) -> None:
-        """Orphan the observed vehicles whose agent is not alive or missed too many deadlines."""
+        """Orphan the observed vehicles whose agent is not alive or missed too many deadlines;
+        give a vehicle orphaned for its liveliness back to its agent once the agent is alive
+        again (a restarted agent; :meth:`rejoin`)."""
         for i in obs.ids.tolist():
+            vid = self.vids[i]
             if i in self.step_of:
+                if self.report[vid]["reason"] == "liveliness" and vid in alive:
+                    self.rejoin(i, step)
                 continue
             why = None
-            if self.vids[i] not in alive:
+            if vid not in alive:
                 why = "liveliness"
             elif self.misses_in_row[i] >= self.pol.after_misses:
                 why = "missed_deadlines"
             if why is not None:
                 self.step_of[i] = step
-                self.report[self.vids[i]] = {
-                    "orphaned_step": step,
-                    "orphaned_t_s": obs.t_s,
-                    "reason": why,
-                    "towed_step": None,
-                }
-                LOG.warning("plant: vehicle %s orphaned at step %d (%s)", self.vids[i], step, why)
+                rep = self.report.setdefault(vid, {"orphanings": 0, "rejoined_steps": []})
+                rep.update(orphaned_step=step, orphaned_t_s=obs.t_s, reason=why, towed_step=None)
+                rep["orphanings"] += 1
+                LOG.warning("plant: vehicle %s orphaned at step %d (%s)", vid, step, why)
+
+    def rejoin(self, i: int, step: int) -> None:
+        """Vehicle ``i``'s agent is back: it is in the barrier again from ``step`` on and the
+        plant stops driving it (its agent starts from the vehicle's state of that step)."""
+        del self.step_of[i]
+        self.misses_in_row[i] = 0
+        self._stopped_since.pop(i, None)
+        self.report[self.vids[i]]["rejoined_steps"].append(step)
+        LOG.warning("plant: vehicle %s rejoined at step %d (its agent is back)", self.vids[i],
+                    step)
 
     def count_misses(self, need: Mapping[str, int], got: Mapping[str, object]) -> None:
         """Missed deadlines in a row per vehicle (reset by an answer)."""

@@ -36,6 +36,20 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+def free_port_in(lo: int, hi: int, start: int | None = None) -> int:
+    """A TCP port of ``lo..hi`` on 127.0.0.1 that was free a moment ago (tests that must stay
+    in a given port range; ``start``: first port tried)."""
+    first = lo if start is None else start
+    for port in [*range(first, hi + 1), *range(lo, first)]:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return port
+    raise RuntimeError(f"no free port in {lo}..{hi}")
+
+
 class LineWatcher:
     """Reads a child's stream on a thread; lets a test wait for a line containing a marker."""
 

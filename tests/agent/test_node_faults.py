@@ -15,7 +15,7 @@ from typing import Any
 import pytest
 
 import wire
-from tests.conftest import pid_alive
+from tests.conftest import free_port_in, pid_alive
 
 NET = "kvfault"
 N_AGENTS = 12
@@ -64,7 +64,7 @@ def test_killed_agent_is_dropped_and_its_vehicle_held_safely(tmp_path: Path) -> 
 
     res = run_up(
         N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, trajectories=False,
-        on_children=remember, on_started=kill_mid_run, allow_agent_failures=True,
+        on_children=remember, on_started=kill_mid_run, restart_agents=False,
     )
     s = res.summary
     orphan = s["orphans"][VICTIM]
@@ -83,6 +83,58 @@ def test_killed_agent_is_dropped_and_its_vehicle_held_safely(tmp_path: Path) -> 
         assert rep["peer_last_step"].get(VICTIM, -1) < orphan["orphaned_step"], vid
     victim = next(p for p in s["processes"] if p["name"] == f"agent-{VICTIM}")
     assert victim["returncode"] == -signal.SIGKILL
+    assert s["complete"] is True and s["up"]["agent_restarts"] == {}
+    assert [p for p in res.pids if pid_alive(p)] == []
+
+
+def _kill_at(net: str, vid: str, step: int, pids: dict[str, int], killed: dict[str, Any],
+             endpoint: str) -> None:
+    """SIGKILL vehicle ``vid``'s agent once the plant sent its state of ``step``."""
+    from runtime.zenoh_io import ZenohNode, make_config
+
+    with ZenohNode(make_config("client", connect=[endpoint])) as node:
+        states = node.inbox(wire.state_key(net, vid))
+        seen = -1
+        while seen < step:
+            assert states.wait_for_arrival(60.0), "no state for the victim"
+            for item in states.drain():
+                msg = wire.decode(item.key_expr, item.payload)
+                if isinstance(msg, wire.StateMsg):
+                    seen = max(seen, msg.step)
+        os.kill(pids[f"agent-{vid}"], signal.SIGKILL)
+        killed["step"] = seen
+
+
+def test_killed_agent_is_restarted_and_its_vehicle_rejoins(tmp_path: Path) -> None:
+    """Issue 13: SIGKILL of one agent mid-run; kv2x up starts it again, the plant gives the
+    vehicle back to it (it was orphaned, not towed), and the run completes with every vehicle
+    finished, no collision and no conflict."""
+    from kv2x.up import run_up
+
+    n, net = 4, "kvrejoin"
+    pids: dict[str, int] = {}
+    killed: dict[str, Any] = {}
+    res = run_up(
+        n, tmp_path / "run", network=net, timeout_s=RUN_TIMEOUT_S, trajectories=False,
+        port=free_port_in(27000, 27999, start=27411), orphan_tow_after_s=60.0,
+        on_children=pids.update,
+        on_started=lambda ep: _kill_at(net, VICTIM, 40, pids, killed, ep),
+    )
+    s = res.summary
+    assert s["complete"] is True and s["stop_reason"] is None
+    assert s["up"]["agent_restarts"] == {f"agent-{VICTIM}": 1}
+    orphan = s["orphans"][VICTIM]
+    assert orphan["reason"] == "liveliness" and orphan["orphaned_step"] >= killed["step"]
+    assert len(orphan["rejoined_steps"]) == 1 and orphan["towed_step"] is None
+    assert orphan["rejoined_steps"][0] > orphan["orphaned_step"]
+    assert s["collisions"] == 0 and s["conflicts"] == 0
+    assert s["vehicles_finished"] == n
+    by_name = {p["name"]: p["returncode"] for p in s["processes"]}
+    assert by_name[f"agent-{VICTIM}"] == -signal.SIGKILL
+    assert by_name[f"agent-{VICTIM}-r1"] == 0
+    rep = s["agents"][VICTIM]  # the restarted agent's report
+    assert rep["exit_reason"] == "left_network" and rep["step_errors"] == 0
+    assert rep["steps"] > 0
     assert [p for p in res.pids if pid_alive(p)] == []
 
 

@@ -16,24 +16,13 @@ from pathlib import Path
 import pytest
 
 import wire
-from tests.conftest import pid_alive
+from tests.conftest import free_port_in, pid_alive
 
 NET = "kvstop"
 STOP_BOUND_S = 2.0
 """SIGTERM to exit of ``kv2x up`` [s] (issue 13)."""
 
 
-
-
-def _port_in_range(lo: int = 27000, hi: int = 27999) -> int:
-    for port in range(lo + 311, hi + 1):
-        with socket.socket() as s:
-            try:
-                s.bind(("127.0.0.1", port))
-            except OSError:
-                continue
-            return port
-    raise RuntimeError(f"no free port in {lo}..{hi}")
 
 
 def _wait_listening(port: int, proc: subprocess.Popen[str], timeout_s: float) -> None:
@@ -68,7 +57,7 @@ def _wait_for_step(endpoint: str, vid: str, step: int, timeout_s: float) -> int:
 
 @pytest.mark.network
 def test_sigterm_stops_everything_within_2s_with_partial_summary(tmp_path: Path) -> None:
-    port = _port_in_range()
+    port = free_port_in(27000, 27999, start=27311)
     out = tmp_path / "run"
     proc = subprocess.Popen(
         [sys.executable, "-m", "kv2x.cli", "up", "--vehicles", "4", "--out", str(out),
