@@ -59,8 +59,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from infrastructure.design import DesignError
-    from infrastructure.scenario import ScenarioError, load_scenario
+    from core.design import DesignError
+    from core.scenario import ScenarioError, load_scenario
     from simulator_bridge.tune_baseline import baseline_signal_plan, plan_key
 
     try:

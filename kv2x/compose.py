@@ -21,7 +21,7 @@ from typing import Any
 
 from kv2x.up import child_configs
 from kv2x.up_config import UpConfig
-from runtime.process import Subcommand
+from runtime.process import InputError, Subcommand
 from runtime.process_config import (
     AgentConfig,
     PlantConfig,
@@ -169,12 +169,19 @@ def _run(args: argparse.Namespace) -> int:
                              startup_timeout_s=120.0)
     text = render_compose(cfg)
     if args.check:
-        same = args.out.is_file() and args.out.read_text(encoding="utf-8") == text
+        try:
+            same = args.out.is_file() and args.out.read_text(encoding="utf-8") == text
+        except (OSError, UnicodeDecodeError):
+            same = False
         if not same:
             print(f"kv2x compose: {args.out} is not the generated file; run kv2x compose",
                   file=sys.stderr)
         return 0 if same else 1
-    args.out.write_text(text, encoding="utf-8")
+    try:
+        args.out.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise InputError("out", f"--out {str(args.out)!r}: cannot write the file: "
+                         f"{exc.strerror or exc}") from None
     print(f"kv2x compose: wrote {args.out}")
     return 0
 

@@ -59,6 +59,9 @@ CASES: list[tuple[str, tuple[str, ...]]] = [
     ("up --timeout-s 0 --out {never}", ("--timeout-s", "0", "greater than 0")),
     ("up --vehicles abc --out {never}", ("--vehicles", "abc", "integer")),
     ("up --scenario {boolrows} --out {never}", ("scenario", "grid.rows", "True")),
+    ("compose --out /dev/null/x", ("--out", "/dev/null/x", "Not a directory")),
+    ("tune-baseline --scenario {nonutf8}", ("nonutf8.json", "not UTF-8")),
+    ("router --listen foo/1.2.3.4:7447", ("--listen", "foo/1.2.3.4:7447", "foo")),
 ]
 
 
