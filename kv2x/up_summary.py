@@ -40,6 +40,24 @@ def read_json(path: Path) -> Any:
         return None
 
 
+def _drops_by_process(
+    summary: Mapping[str, Any], agents: Mapping[str, Any]
+) -> dict[str, Any]:
+    """Every process's receive drops per stream and cause (only processes with drops): the
+    plant's (``lockstep``), the agents', the SPaT broadcaster's and the aggregator's."""
+    reports: dict[str, Any] = {"plant": (summary.get("lockstep") or {})}
+    reports.update({f"agent-{vid}": rep for vid, rep in agents.items() if rep})
+    for name in ("spat", "aggregator"):
+        if isinstance(summary.get(name), dict):
+            reports[name] = summary[name]
+    out = {}
+    for name, rep in reports.items():
+        drops = {fam: d for fam, d in (rep.get("rx_drops_by_stream") or {}).items() if d}
+        if drops:
+            out[name] = drops
+    return out
+
+
 def build_summary(
     cfg: UpConfig,
     out: Path,
@@ -84,6 +102,7 @@ def build_summary(
     r_used = [r["r_used_mean"] for r in reps if r.get("r_used_mean") is not None]
     summary["agent_r_used_mean"] = round(sum(r_used) / len(r_used), 6) if r_used else None
     summary["spat"] = read_json(out / "spat.json") if cfg.spat else None
+    summary["rx_drops_by_stream"] = _drops_by_process(summary, agents)
     agg_cfg = configs.get("aggregator")
     summary["up"] = {
         "vehicles": cfg.vehicles,

@@ -152,6 +152,9 @@ def test_up_twelve_agents_lockstep_with_faults(tmp_path: Path) -> None:
     rep3 = s["agents"]["3"]
     assert rep3["state_rx"]["far_ahead"] == 1 and rep3["state_rx"]["out_of_order"] == 0
     assert rep3["rx_drops_by_stream"]["state"]["state/3"]["far_ahead"] == 1
+    drops = s["rx_drops_by_stream"]  # every process's drops, per stream and cause
+    assert drops["agent-3"]["state"]["state/3"] == {"far_ahead": 1}
+    assert drops["plant"]["cmd"]["cmd/intruder"] == {"malformed": 1}
     assert rep3["step_errors"] == 0 and rep3["steps"] > 0
     peers_dropped = sum(
         rep["rx_drops_by_stream"]["phase"].get("phase/5", {}).get("far_ahead", 0)
