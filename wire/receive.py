@@ -26,6 +26,8 @@ class _StreamState:
     stamp_ns: int
     rx_ns: int
     """Receiver clock (``now_ns`` of :meth:`ReceiveFilter.accept`) at the last acceptance."""
+    confirmed: bool = False
+    """A message within the window followed the stream's first one (see :meth:`_accept`)."""
 
 
 class ReceiveFilter:
@@ -43,7 +45,10 @@ class ReceiveFilter:
       genuine stream look out of order.
 
     The first message of a stream is accepted whatever its ``seq`` (a late joiner, or a
-    restarted sender: its new epoch is a new stream). A stream *expires* when nothing was
+    restarted sender: its new epoch is a new stream), but only provisionally: until a message
+    within the window follows it, a message with a lower ``seq`` replaces it (re-sync, counted
+    in :attr:`resyncs`), so a forged far-ahead message that beats the genuine stream to a new
+    receiver is dropped from the stream by the next genuine one. A stream *expires* when nothing was
     accepted on it for ``stream_ttl_ns`` of receiver time (``now_ns``), or when its last
     accepted message is stale; the next message re-syncs it. So even a forged message within
     the window silences the genuine stream for at most ``stream_ttl_ns``.
@@ -95,6 +100,8 @@ class ReceiveFilter:
         self._by_stream: dict[str, Counter[str]] = {}
         self.last_drop: WireError | None = None
         """The last drop, for logs (reason and detail)."""
+        self.resyncs = 0
+        """Streams whose provisional first message was replaced by a lower ``seq``."""
 
     @property
     def total(self) -> int:
@@ -147,7 +154,10 @@ class ReceiveFilter:
         state = self._streams.get(stream)
         if state is not None and self._expired(state, now_ns):
             state = None  # re-sync: nothing accepted for a while
-        if state is not None:
+        confirmed = False
+        if state is not None and msg.seq < state.seq and not state.confirmed:
+            self.resyncs += 1  # the provisional first message was an outlier
+        elif state is not None:
             if msg.seq == state.seq:
                 raise WireError(DropReason.DUPLICATE, f"field seq={msg.seq} already accepted")
             if msg.seq < state.seq:
@@ -161,9 +171,10 @@ class ReceiveFilter:
                     f"field seq={msg.seq} is {msg.seq - state.seq} ahead of last accepted seq "
                     f"{state.seq}, limit {self.seq_window}",
                 )
+            confirmed = True
         if stream not in self._streams and len(self._streams) >= self.max_streams:
             self.prune(now_ns)
-        self._streams[stream] = _StreamState(msg.seq, msg.stamp_ns, now_ns)
+        self._streams[stream] = _StreamState(msg.seq, msg.stamp_ns, now_ns, confirmed)
         self.counts[self.ACCEPTED] += 1
         return msg
 

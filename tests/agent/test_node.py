@@ -20,7 +20,7 @@ from agent.node import AgentRun
 from core.design import design
 from core.scenario import PAPER
 from runtime.process_config import AgentConfig
-from tests.conftest import pid_alive
+from tests.conftest import free_port_in, pid_alive
 
 NET = "kvtest"
 N_AGENTS = 12
@@ -128,7 +128,8 @@ def test_up_twelve_agents_lockstep_with_faults(tmp_path: Path) -> None:
                 injected[vid] = msg.seq
 
     res = run_up(
-        N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, on_started=inject
+        N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, on_started=inject,
+        port=free_port_in(27000, 27999, start=27511),
     )
     s = res.summary
     assert injected.get("ready") is True

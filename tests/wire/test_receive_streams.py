@@ -57,6 +57,20 @@ def test_far_ahead_is_dropped_counted_and_never_adopted() -> None:
     assert f.stream_drops() == {"phase/v1": {"far_ahead": 1}}
 
 
+def test_forged_first_message_is_only_provisional() -> None:
+    """A forged far-ahead message that reaches a receiver before the genuine stream does is
+    accepted (nothing to compare it with) but replaced by the first genuine one."""
+    f = phase_filter()
+    assert f.accept(KEY, phase(10**12), NOW) is not None
+    assert f.accept(KEY, phase(3), NOW) is not None  # re-sync to the genuine stream
+    assert f.resyncs == 1
+    assert f.accept(KEY, phase(4), NOW) is not None  # confirmed from here on
+    assert f.accept(KEY, phase(2), NOW) is None
+    assert f.counts["out_of_order"] == 1
+    assert f.accept(KEY, phase(10**12 + 1), NOW) is None
+    assert f.counts["far_ahead"] == 1 and f.resyncs == 1
+
+
 def test_window_boundary() -> None:
     f = phase_filter()
     assert f.accept(KEY, phase(0), NOW) is not None
@@ -122,7 +136,7 @@ def test_bad_limits_refused() -> None:
 @settings(max_examples=150, deadline=None)
 @given(
     gaps=st.lists(st.integers(min_value=1, max_value=WINDOW), min_size=1, max_size=40),
-    at=st.integers(min_value=1, max_value=40),
+    at=st.integers(min_value=0, max_value=40),
     ahead=st.integers(min_value=WINDOW + 1, max_value=wire.MAX_INT64 // 2),
     epoch=st.sampled_from([7, 8]),
 )
@@ -130,8 +144,9 @@ def test_one_forged_far_ahead_message_changes_nothing(
     gaps: list[int], at: int, ahead: int, epoch: int
 ) -> None:
     """Genuine seqs with gaps up to the window (losses), one forged message with a seq far
-    ahead of the last genuine one, on the genuine epoch or another: the genuine messages
-    accepted are exactly those accepted without the forgery."""
+    ahead of the last genuine one (or before the first: it reaches the receiver first), on the
+    genuine epoch or another: the genuine messages accepted are exactly those accepted without
+    the forgery."""
     seqs = [sum(gaps[: i + 1]) for i in range(len(gaps))]
 
     def run(forge: bool) -> list[int]:
@@ -139,7 +154,7 @@ def test_one_forged_far_ahead_message_changes_nothing(
         got = []
         for i, seq in enumerate(seqs):
             if forge and i == at:
-                last = seqs[i - 1]
+                last = seqs[i - 1] if i else 0
                 f.accept(KEY, phase(min(last + ahead, wire.MAX_INT64), epoch=epoch), NOW)
             msg = f.accept(KEY, phase(seq), NOW)
             if msg is not None:

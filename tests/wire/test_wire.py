@@ -330,6 +330,7 @@ def test_filter_accepts_and_counts() -> None:
 
 def test_filter_duplicate_out_of_order_stale() -> None:
     f = make_filter()
+    assert f.accept(PHASE_KEY, phase_payload(seq=4), NOW) is not None
     assert f.accept(PHASE_KEY, phase_payload(seq=5), NOW) is not None
     assert f.accept(PHASE_KEY, phase_payload(seq=5), NOW) is None
     assert f.counts["duplicate"] == 1
@@ -589,11 +590,16 @@ def test_accept_never_raises_and_counters_add_up(
 
 
 @given(st.lists(st.tuples(st.integers(0, 20), st.integers(-MAX_AGE, MAX_AGE)), max_size=30))
-def test_accepted_seqs_strictly_increase(events: list[tuple[int, int]]) -> None:
+def test_accepted_seqs_increase_after_the_first(events: list[tuple[int, int]]) -> None:
     f = make_filter()
     accepted: list[int] = []
     for seq, offset in events:
         msg = f.accept(PHASE_KEY, phase_payload(seq=seq, stamp_ns=NOW + offset), NOW)
         if msg is not None:
             accepted.append(msg.seq)
-    assert accepted == sorted(set(accepted))
+    # increasing, except that a stream's provisional first message (or the one that replaced
+    # it) gives way to a lower seq (ReceiveFilter: a forged first message cannot hold a stream)
+    for i in range(1, len(accepted)):
+        assert accepted[i] != accepted[i - 1]
+        if accepted[i] < accepted[i - 1]:
+            assert i == 1 or accepted[i - 1] < accepted[i - 2], accepted
