@@ -245,7 +245,7 @@ def run_agent(
             router_ok()
             st: wire.StateMsg | None = None
             for item in state_box.drain():
-                st = agent.take_state(item.key_expr, item.payload) or st
+                st = agent.take_state(item.key_expr, item.payload, time.monotonic_ns()) or st
             if st is None:
                 continue
             if not checked:  # the plant is up (it sent a state): its design must be ours
@@ -348,4 +348,6 @@ build_parser, register, main = COMMAND.build_parser, COMMAND.register, COMMAND.m
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from runtime.process import exit_now
+
+    exit_now(main())

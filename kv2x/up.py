@@ -1,11 +1,6 @@
 """``kv2x up``: router, SPaT broadcaster, plant node and one agent process per vehicle, lockstep,
 on loopback.
 
-``kv2x up [--vehicles N] [--out DIR] [--scenario paper|FILE] [--latency-ms L] [--loss P]
-[--port P] [--barrier-ms B] [--topology all|radius:R|knn:K|corridor|aggregate]
-[--clock lockstep|realtime] [--rate-hz F] [--pace-hz F] [--max-steps K] [--drain-s D]
-[--secure] [--no-spat] [--spat-rate-hz F] [--aggregator-deadline-ms D] ...``
-
 The settings are one :class:`~kv2x.up_config.UpConfig` (``kv2x up --help``): its own fields
 and every child's fields that ``kv2x up`` does not wire, derived from the child's config model
 (flags under the child's own names, or prefixed ``--spat-`` / ``--aggregator-``). Each child's
@@ -48,7 +43,6 @@ listening on ``tls/127.0.0.1:<port>`` and every client with its own identity's c
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import signal
@@ -65,12 +59,11 @@ from typing import IO, Any
 
 from pydantic import BaseModel
 
-from kv2x.up_children import ROLE, child_argv, child_configs
+from kv2x.up_children import ROLE, PkiSetupError, child_argv, child_configs, make_pki
 from kv2x.up_config import UpConfig, add_up_arguments, up_config
-from runtime.process import Subcommand
+from kv2x.up_summary import build_summary
+from runtime.process import Subcommand, write_json_atomic
 from runtime.process_config import (
-    AgentConfig,
-    AggregatorConfig,
     ConfigError,
     SettingError,
 )
@@ -86,7 +79,37 @@ SECURITY_INSECURE = "insecure (plain TCP)"
 
 
 class UpError(RuntimeError):
-    """The run could not complete (a child failed, or a timeout)."""
+    """The run could not complete (a child failed, or a timeout). ``result``: the partial
+    summary written (None if the run stopped before its children started)."""
+
+    result: UpResult | None = None
+
+
+class UpInterrupted(UpError):
+    """The run was stopped by a signal (``signum``); the children were stopped and a summary
+    with ``"complete": false`` written."""
+
+    def __init__(self, reason: str, signum: int) -> None:
+        super().__init__(f"stopped by {reason}")
+        self.signum = signum
+
+
+class _Signalled(KeyboardInterrupt):
+    """SIGINT/SIGTERM while ``kv2x up`` runs (raised once by its handler)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"signal {signum}")
+        self.signum = signum
+
+
+STOP_GRACE_S = 0.9
+"""After a signal, how long the children get to stop and write their reports before SIGKILL
+[s] (``kv2x up`` exits within 2 s of SIGTERM/SIGINT)."""
+
+
+def _signal_name(exc: BaseException) -> str:
+    signum = getattr(exc, "signum", signal.SIGINT)
+    return signal.Signals(signum).name
 
 
 @dataclass
@@ -134,22 +157,33 @@ def _wait_listening(host: str, port: int, proc: subprocess.Popen[bytes], timeout
     raise UpError(f"router not listening on {host}:{port} after {timeout_s} s")
 
 
-def _stop_children(children: Sequence[_Child], timeout_s: float = 5.0) -> None:
-    """SIGTERM every live child (router last), wait, then SIGKILL the stragglers."""
+def _stop_children(
+    children: Sequence[_Child], timeout_s: float = 5.0, *, together: bool = False
+) -> None:
+    """SIGTERM every live child (router last, unless ``together``: all at once, as after a
+    signal, when ``kv2x up`` must exit fast), wait up to ``timeout_s`` (half of it for the
+    router), then SIGKILL the stragglers."""
     order = [c for c in children if c.role != "router"] + [
         c for c in children if c.role == "router"
     ]
-    for group in (order[:-1], order[-1:]) if order and order[-1].role == "router" else (order,):
+    split = not together and order and order[-1].role == "router"
+    groups = (order[:-1], order[-1:]) if split else (order,)
+    for i, group in enumerate(groups):
         for c in group:
             if c.proc.poll() is None:
                 c.proc.terminate()
-        end = time.monotonic() + timeout_s
+        # the router (last group) only has to close its sockets
+        end = time.monotonic() + (timeout_s if i == 0 else timeout_s / 2)
         for c in group:
             try:
-                c.proc.wait(timeout=max(0.05, end - time.monotonic()))
+                c.proc.wait(timeout=max(0.01, end - time.monotonic()))
             except subprocess.TimeoutExpired:
-                c.proc.kill()
-                c.proc.wait(timeout=timeout_s)
+                pass
+        stragglers = [c for c in group if c.proc.poll() is None]
+        for c in stragglers:
+            c.proc.kill()
+        for c in stragglers:
+            c.proc.wait(timeout=timeout_s)
     for c in children:
         c.log.close()
 
@@ -174,10 +208,14 @@ def run_up(
 
     ``on_children(pids by name)`` is called once every process is spawned and
     ``on_started(endpoint)`` after it (tests inject traffic or kill an agent). Raises
-    :class:`UpError` if a child fails (an agent only unless ``allow_agent_failures``) or the run
-    exceeds ``timeout_s``; every child is stopped in any case. With ``restart_router`` a router
-    that exits during the run is started again on the same endpoint (the clients reconnect,
-    the plant pauses the lockstep meanwhile); ``summary["up"]["router_restarts"]`` counts it.
+    :class:`UpError` if a child fails (an agent only with ``fail_on_agent_exit`` and not
+    ``allow_agent_failures``) or the run exceeds ``timeout_s``; every child is stopped in any
+    case, and ``summary.json`` is written (``"complete": false`` on a failure). With
+    ``restart_agents`` an agent that exits with an error is started again (at most
+    ``max_agent_restarts`` times per vehicle; ``summary["up"]["agent_restarts"]``) and its
+    vehicle rejoins the lockstep unless the plant towed it meanwhile. With ``restart_router``
+    a router that exits during the run is started again on the same endpoint (the clients
+    reconnect, the plant pauses the lockstep meanwhile; ``summary["up"]["router_restarts"]``).
     ``allow_roadside_failure``: an aggregator that exits does not fail the run (the aggregate
     agents run open loop without it).
     """
@@ -207,8 +245,11 @@ def run_up(
 
     if cfg.secure:
         pki_dir = (out / "pki").resolve()
-        router_conf, client_conf = _make_pki(pki_dir, cfg.vehicles, cfg.network, endpoint,
-                                             rsu_client=aggregate)
+        try:
+            router_conf, client_conf = make_pki(pki_dir, cfg.vehicles, cfg.network, endpoint,
+                                                rsu_client=aggregate)
+        except PkiSetupError as exc:
+            raise UpError(str(exc)) from exc
 
         def identity(name: str) -> Path | None:
             return router_conf if name == "router" else client_conf(name)
@@ -231,10 +272,14 @@ def run_up(
         children.append(c)
         return c
 
-    plant_summary = out / "plant.json"
-    spat_report = out / "spat.json"
-    spat_report.unlink(missing_ok=True)  # never report an earlier run's broadcaster
+    # never report an earlier run's children
+    for stale in (out / "plant.json", out / "spat.json", out / "aggregator.json",
+                  out / "summary.json", *(out / "agents").glob("*.json")):
+        stale.unlink(missing_ok=True)
     router_restarts = 0
+    agent_restarts = {n: 0 for n in configs if n.startswith("agent-")}
+    stop_reason: str | None = None
+    failure: UpError | None = None
     try:
         router = spawn("router", configs["router"])
         _wait_listening(host, port, router.proc, 30.0)
@@ -245,6 +290,7 @@ def run_up(
             if name != "router":
                 plant = spawn(name, child)
         assert plant is not None and plant.role == "plant"
+        agents_now = {c.name: c for c in children if c.role == "agent"}  # latest per vehicle
         if on_children is not None:
             on_children({c.name: c.proc.pid for c in children})
         if on_started is not None:
@@ -266,7 +312,8 @@ def run_up(
             failed = [
                 c for c in children
                 if c.proc.poll() not in (None, 0)
-                and not (allow_agent_failures and c.role == "agent")
+                and not (c.role == "agent" and (allow_agent_failures
+                                                or not cfg.fail_on_agent_exit))
                 and not (allow_roadside_failure and c.role == "roadside")
                 and not (cfg.restart_router and c.role == "router" and c is not router)
             ]
@@ -276,6 +323,15 @@ def run_up(
                     f"{c.name} (pid {c.proc.pid}) exited with code {c.proc.returncode}"
                     f"; see {out / 'logs' / (c.name + '.log')}"
                 )
+            if cfg.restart_agents and not cfg.fail_on_agent_exit:
+                for name, c in list(agents_now.items()):
+                    if c.proc.poll() in (None, 0) or agent_restarts[name] >= cfg.max_agent_restarts:
+                        continue
+                    agent_restarts[name] += 1
+                    LOG.warning("kv2x up: %s (pid %d) exited with code %s; starting it again"
+                                " (restart %d)", c.name, c.proc.pid, c.proc.returncode,
+                                agent_restarts[name])
+                    agents_now[name] = spawn(f"{name}-r{agent_restarts[name]}", configs[name])
             if time.monotonic() > end:
                 raise UpError(f"run did not finish within {cfg.timeout_s} s")
         if plant.proc.returncode != 0:
@@ -290,94 +346,32 @@ def run_up(
                     c.proc.wait(timeout=max(0.05, grace - time.monotonic()))
                 except subprocess.TimeoutExpired:
                     pass
+    except KeyboardInterrupt as exc:
+        stop_reason = _signal_name(exc)
+        LOG.warning("kv2x up: %s: stopping every child", stop_reason)
+        failure = UpInterrupted(stop_reason, getattr(exc, "signum", signal.SIGINT))
+    except UpError as exc:
+        stop_reason = str(exc)
+        failure = exc
     finally:
-        _stop_children(children)
-    wall_s = time.perf_counter() - t0
-    summary: dict[str, Any] = json.loads(plant_summary.read_text(encoding="utf-8"))
-    agents: dict[str, Any] = {}
-    totals: dict[str, int] = {}
-    for i in range(cfg.vehicles):
-        path = out / "agents" / f"{i}.json"
-        rep = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
-        agents[str(i)] = rep
-        if rep:
-            for k, v in rep["phase_rx"].items():
-                totals[k] = totals.get(k, 0) + int(v)
-    summary["processes"] = [
-        {"pid": c.proc.pid, "role": c.role, "name": c.name, "returncode": c.proc.returncode}
-        for c in children
-    ]
-    summary["agents"] = agents
-    summary["phase_rx_total"] = totals
-    summary["missed_deadlines"] = summary["lockstep"]["missed_deadlines"]
-    summary["missed_deadline_fraction"] = summary["lockstep"].get("missed_deadline_fraction")
-    agent0 = configs.get("agent-0")
-    summary["topology"] = cfg.agent.topology  # type: ignore[attr-defined]
-    agg_path = out / "aggregator.json"
-    if aggregate:
-        summary["aggregator"] = (
-            json.loads(agg_path.read_text(encoding="utf-8")) if agg_path.is_file() else None
-        )
-    reps = [r for r in agents.values() if r]
-    summary["barrier_misses"] = sum(int(r.get("barrier_misses", 0)) for r in reps)
-    r_used = [r["r_used_mean"] for r in reps if r.get("r_used_mean") is not None]
-    summary["agent_r_used_mean"] = round(sum(r_used) / len(r_used), 6) if r_used else None
-    summary["spat"] = (
-        json.loads(spat_report.read_text(encoding="utf-8"))
-        if cfg.spat and spat_report.is_file() else None
+        # after a signal the children get STOP_GRACE_S to write their reports, then SIGKILL
+        _stop_children(children, STOP_GRACE_S if stop_reason else 5.0,
+                       together=failure is not None and isinstance(failure, UpInterrupted))
+    summary = build_summary(
+        cfg, out, processes=[
+            {"pid": c.proc.pid, "role": c.role, "name": c.name, "returncode": c.proc.returncode}
+            for c in children
+        ],
+        configs=configs, endpoint=endpoint, security=security, router_restarts=router_restarts,
+        wall_s=time.perf_counter() - t0, stop_reason=stop_reason,
+        agent_restarts={n: k for n, k in agent_restarts.items() if k},
     )
-    agg_cfg = configs.get("aggregator")
-    summary["up"] = {
-        "vehicles": cfg.vehicles,
-        "endpoint": endpoint,
-        "security": security,
-        "secure": cfg.secure,
-        "scenario": cfg.scenario,
-        "latency_ms": cfg.agent.latency_ms,  # type: ignore[attr-defined]
-        "loss": cfg.agent.loss,  # type: ignore[attr-defined]
-        "barrier_ms": agent0.barrier_ms if isinstance(agent0, AgentConfig) else None,
-        "topology": cfg.agent.topology,  # type: ignore[attr-defined]
-        "clock": cfg.plant.clock,  # type: ignore[attr-defined]
-        "rate_hz": cfg.plant.rate_hz,  # type: ignore[attr-defined]
-        "router_restarts": router_restarts,
-        "aggregator_deadline_ms": (
-            agg_cfg.deadline_ms if isinstance(agg_cfg, AggregatorConfig) else None
-        ),
-        "wall_s": round(wall_s, 3),
-        "agent_reports": sum(r is not None for r in agents.values()),
-        "spat": cfg.spat,
-    }
-    (out / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
-    return UpResult(summary, [c.proc.pid for c in children], out)
-
-
-def _make_pki(
-    pki_dir: Path, n_vehicles: int, network: str, endpoint: str, rsu_client: bool = False
-) -> tuple[Path, Callable[[str], Path]]:
-    """A fresh PKI for the fleet in ``pki_dir``: the router's config (mTLS + ACL, listening on
-    ``endpoint`` only) and the path of each identity's client config (connecting to it)."""
-    from infrastructure.acl import client_config, dump_json5, router_config
-    from infrastructure.pki import PkiError, init_pki
-
-    try:
-        fleet = init_pki(pki_dir, n_vehicles, network=network, force=True, zenoh_configs=False)
-        router = pki_dir / "router.json5"
-        router.write_text(
-            dump_json5(router_config(fleet, pki_dir, listen=[endpoint]),
-                       "kv2x up --secure: router (mTLS + ACL), loopback"),
-            encoding="utf-8",
-        )
-        for ident in fleet.identities:
-            if ident.name == "rsu" and not rsu_client:
-                continue
-            (pki_dir / f"{ident.name}.json5").write_text(
-                dump_json5(client_config(fleet, ident.name, pki_dir, connect=[endpoint]),
-                           f"kv2x up --secure: {ident.name} (mTLS)"),
-                encoding="utf-8",
-            )
-    except (PkiError, OSError, ValueError) as exc:
-        raise UpError(f"cannot create the PKI in {pki_dir}: {exc}") from exc
-    return router, lambda name: pki_dir / f"{name}.json5"
+    write_json_atomic(out / "summary.json", summary)
+    result = UpResult(summary, [c.proc.pid for c in children], out)
+    if failure is not None:
+        failure.result = result
+        raise failure
+    return result
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
@@ -391,7 +385,8 @@ def check_up(cfg: UpConfig) -> None:
     from runtime.design_check import scenario_loads
     from simulator_bridge.plant_node import check_rate
 
-    configs = child_configs(cfg, "tcp/127.0.0.1:1", Path(cfg.out))
+    out = Path(cfg.out)
+    configs = child_configs(cfg, "tcp/127.0.0.1:1", out)
     checks: list[tuple[Callable[[Any], None], BaseModel]] = [
         (scenario_loads, configs["plant"]), (check_rate, configs["plant"]),
         (check_topology, configs["agent-0"]),
@@ -403,10 +398,29 @@ def check_up(cfg: UpConfig) -> None:
             value = getattr(child, exc.setting, None)
             flag = f"--{exc.setting.replace('_', '-')}"
             raise ConfigError(exc.setting, f"flag {flag}={value!r}", str(exc)) from None
+    try:  # the output directory must be writable before anything starts
+        (out / "logs").mkdir(parents=True, exist_ok=True)
+        probe = out / ".kv2x-up-write-check"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(
+            "out", f"flag --out={str(out)!r}",
+            f"cannot create or write the output directory: {exc.strerror or exc}",
+        ) from None
 
 
-def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
+def _interrupt_once() -> Callable[[int, FrameType | None], None]:
+    """A SIGINT/SIGTERM handler raising :class:`_Signalled` at the first signal only (a second
+    one must not break the stopping of the children)."""
+    seen: list[int] = []
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        if not seen:
+            seen.append(signum)
+            raise _Signalled(signum)
+
+    return handler
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -419,21 +433,25 @@ def _run(args: argparse.Namespace) -> int:
     if not logging.getLogger().handlers:
         logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
     LOG.setLevel(logging.INFO)
-    previous = None
+    previous: dict[int, Any] = {}
     if threading.current_thread() is threading.main_thread():
-        # SIGTERM stops the run like Ctrl-C: the finally of run_up stops every child
-        previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+        # SIGTERM and SIGINT stop the run: run_up stops every child and writes the summary
+        handler = _interrupt_once()
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            previous[signum] = signal.signal(signum, handler)
     try:
         res = run_up(cfg)
+    except UpInterrupted as exc:
+        print(f"kv2x up: {exc}; children stopped; partial summary in {cfg.out}/summary.json",
+              file=sys.stderr)
+        return 128 + exc.signum
     except UpError as exc:
-        print(f"kv2x up: {exc}", file=sys.stderr)
+        where = f"; partial summary in {cfg.out}/summary.json" if exc.result else ""
+        print(f"kv2x up: {exc}{where}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("kv2x up: interrupted; children stopped", file=sys.stderr)
-        return 130
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
     s = res.summary
     print(
         f"kv2x up: {s['vehicles_finished']}/{s['vehicles_total']} vehicles finished, "
@@ -441,6 +459,10 @@ def _run(args: argparse.Namespace) -> int:
         f"{s['missed_deadlines']}, security {s['up']['security']}, {s['up']['wall_s']} s; "
         f"summary in {res.out_dir}/summary.json"
     )
+    if s["collisions"] or s["conflicts"]:
+        print(f"kv2x up: safety violation: collisions {s['collisions']}, conflicts "
+              f"{s['conflicts']} (limit 0)", file=sys.stderr)
+        return 1
     if not cfg.spat:
         return 0
     problem = spat_problem(s["spat"])

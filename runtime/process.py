@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
+import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -16,7 +19,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import Any, NoReturn
 
 
 @contextmanager
@@ -42,6 +45,23 @@ def stop_on_signals() -> Iterator[threading.Event]:
             signal.signal(signum, handler)
 
 
+def exit_now(code: int) -> NoReturn:
+    """End a process that has finished its work (sessions closed, reports written): flush the
+    standard streams and the logging handlers, then ``os._exit(code)``.
+
+    Skips the interpreter's teardown of numpy/scipy/numba/OSQP, which costs 0.2-0.6 s of CPU
+    per process (measured on the 2-core CI machine; seven children tearing down at once took
+    over 1 s), so that ``kv2x up`` can stop every child within its 2 s bound. Used only in the
+    ``python -m`` entry points of the processes ``kv2x up`` starts."""
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
+
+
 def write_json_atomic(path: str | Path, data: Any) -> None:
     """Write ``data`` as JSON to ``path`` through a temporary file and a rename."""
     out = Path(path)
@@ -49,6 +69,27 @@ def write_json_atomic(path: str | Path, data: Any) -> None:
     tmp = out.with_suffix(out.suffix + ".tmp")
     tmp.write_text(json.dumps(data, indent=1), encoding="utf-8")
     tmp.replace(out)
+
+
+class InputError(Exception):
+    """A bad input found once the settings resolved (e.g. no router at ``--connect``): the
+    subcommand prints ``kv2x <name>: error: <message>`` (one line, no traceback) and exits 2.
+
+    ``setting`` names the flag or field concerned."""
+
+    def __init__(self, setting: str, message: str) -> None:
+        self.setting = setting
+        super().__init__(message)
+
+
+class SessionOpenError(InputError):
+    """No Zenoh session could be opened (router unreachable, refused TLS, ...)."""
+
+
+def one_line(text: str, limit: int = 300) -> str:
+    """``text`` on one line (whitespace runs folded), cut at ``limit`` characters."""
+    flat = " ".join(str(text).split())
+    return flat if len(flat) <= limit else flat[: limit - 3] + "..."
 
 
 @dataclass(frozen=True)
@@ -77,11 +118,19 @@ class Subcommand:
         """Add ``kv2x <name>`` to the CLI."""
         p = sub.add_parser(self.name, help=self.help, description=self.description)
         self.add_arguments(p)
-        p.set_defaults(func=self.run)
+        p.set_defaults(func=self.guarded_run)
+
+    def guarded_run(self, args: argparse.Namespace) -> int:
+        """:attr:`run`, with an :class:`InputError` turned into one line on stderr and exit 2."""
+        try:
+            return self.run(args)
+        except InputError as exc:
+            print(f"kv2x {self.name}: error: {one_line(str(exc))}", file=sys.stderr)
+            return 2
 
     def main(self, argv: Sequence[str] | None = None) -> int:
         """Entry point of ``python -m <module>``: parse ``argv`` and run."""
-        return self.run(self.build_parser().parse_args(argv))
+        return self.guarded_run(self.build_parser().parse_args(argv))
 
 
 class Absence:

@@ -38,6 +38,8 @@ from typing import Any, Final, Literal, NamedTuple, Protocol
 import zenoh
 
 import wire
+from runtime.endpoints import validate_endpoint
+from runtime.process import SessionOpenError
 
 __all__ = [
     "InboxItem",
@@ -57,39 +59,6 @@ __all__ = [
 
 Mode = Literal["peer", "client", "router"]
 _MODES: frozenset[str] = frozenset({"peer", "client", "router"})
-
-_ENDPOINT = re.compile(r"^(?P<proto>[a-z0-9-]+)/(?P<addr>[^?#]+)(?P<rest>[?#].*)?$")
-_HOST_PORT = re.compile(r"^(?P<host>\[[0-9a-fA-F:.]+\]|[A-Za-z0-9.-]+):(?P<port>[0-9]{1,5})$")
-_IP_PROTOCOLS = frozenset({"tcp", "udp", "tls", "quic", "ws"})
-_OTHER_PROTOCOLS = frozenset({"unixsock-stream", "unixpipe", "serial", "vsock"})
-
-
-def validate_endpoint(endpoint: str) -> str:
-    """Return ``endpoint`` if it looks like ``<proto>/<host>:<port>``; else raise ValueError.
-
-    Zenoh itself only checks the ``<proto>/<address>`` shape at config time and fails later,
-    so ports and protocols are checked here to give an early, clear error.
-    """
-    m = _ENDPOINT.match(endpoint) if isinstance(endpoint, str) else None
-    if m is None:
-        raise ValueError(
-            f"endpoint {endpoint!r} is not of the form <protocol>/<address>, "
-            "e.g. tcp/127.0.0.1:7447"
-        )
-    proto, addr = m.group("proto"), m.group("addr")
-    if proto in _OTHER_PROTOCOLS:
-        return endpoint
-    if proto not in _IP_PROTOCOLS:
-        known = ", ".join(sorted(_IP_PROTOCOLS | _OTHER_PROTOCOLS))
-        raise ValueError(f"endpoint {endpoint!r}: unknown protocol {proto!r} (known: {known})")
-    hp = _HOST_PORT.match(addr)
-    if hp is None:
-        raise ValueError(f"endpoint {endpoint!r}: address {addr!r} is not <host>:<port>")
-    port = int(hp.group("port"))
-    if not 0 <= port <= 65535:
-        raise ValueError(f"endpoint {endpoint!r}: port {port} is outside 0..65535")
-    return endpoint
-
 
 RECONNECT_RETRY: Final = {
     "period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2,
@@ -516,6 +485,20 @@ class PresenceTracker:
 # --------------------------------------------------------------------------------------------
 
 
+_RUST_LOCATION = re.compile(r"\s+at \S+\.rs:\d+\.?\s*$")
+
+
+def _session_error(conf: zenoh.Config, exc: Exception) -> str:
+    """One line for a failed ``zenoh.open``: the endpoints tried and zenoh's reason (without
+    its source location)."""
+    try:
+        endpoints = ", ".join(json.loads(conf.get_json("connect/endpoints"))) or "none"
+    except Exception:  # the message must not fail over an odd config
+        endpoints = "?"
+    reason = _RUST_LOCATION.sub("", str(exc)).strip()
+    return f"setting 'connect' (--connect {endpoints}): cannot open a Zenoh session: {reason}"
+
+
 class ZenohNode:
     """Owns a session and everything declared through it; closes all in reverse order.
 
@@ -523,7 +506,10 @@ class ZenohNode:
     """
 
     def __init__(self, conf: zenoh.Config) -> None:
-        self.session: zenoh.Session = zenoh.open(conf)
+        try:
+            self.session: zenoh.Session = zenoh.open(conf)
+        except zenoh.ZError as exc:
+            raise SessionOpenError("connect", _session_error(conf, exc)) from None
         self._owned: list[Any] = []
         self._closed = False
 

@@ -277,6 +277,11 @@ class _Lockstep:
             "cmd_wait_s_total": round(self.gate.wait_s_total, 3),
             "states_sent": self.outbox.seq,
             "cmd_rx": self.gate.filter.summary(),
+            "phase_rx": self.phase_filter.summary(),
+            "rx_drops_by_stream": {
+                "cmd": self.gate.filter.stream_drops(),
+                "phase": self.phase_filter.stream_drops(),
+            },
             "cmd_inbox": cmd_inbox,
             "stopped_early": self.stop.is_set(),
         }
@@ -304,7 +309,7 @@ def run_plant(
     dt = scenario.sim.dt_s
     plant = grid_plant(scenario, dsg, dem)
     vids = [str(i) for i in range(dem.n)]
-    pol = OrphanPolicy() if orphan is None else orphan
+    pol = OrphanPolicy(tow_after_s=opts.orphan_tow_after_s) if orphan is None else orphan
     t_end = scenario.demand.duration_s + scenario.sim.drain_s
     n_steps_max = int(math.ceil(t_end / dt))
     if opts.max_steps is not None:
@@ -413,4 +418,6 @@ build_parser, register, main = COMMAND.build_parser, COMMAND.register, COMMAND.m
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from runtime.process import exit_now
+
+    exit_now(main())
