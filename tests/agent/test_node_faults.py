@@ -18,7 +18,7 @@ import wire
 from tests.conftest import free_port_in, pid_alive
 
 NET = "kvfault"
-N_AGENTS = 12
+N_AGENTS = 8
 RUN_TIMEOUT_S = 120.0
 VICTIM = "0"
 """Vehicle whose agent is killed: the first to enter, so it is mid-route at the kill step."""

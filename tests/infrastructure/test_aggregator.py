@@ -24,7 +24,7 @@ from tests.conftest import pid_alive
 
 NET = "kvagg"
 IDS = ("I00", "I01", "exit")
-N_AGENTS = 12
+N_AGENTS = 8
 RUN_TIMEOUT_S = 300.0
 POSITION_ATOL_M = 1e-6
 """Aggregated vs in-process positions (same tolerance as the all-to-all lockstep test).

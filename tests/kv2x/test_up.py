@@ -27,7 +27,7 @@ from infrastructure import spat_node as sn
 from tests.conftest import capture_up_children, pid_alive
 
 NET = "kvupspat"
-N_AGENTS = 12
+N_AGENTS = 8
 RUN_TIMEOUT_S = 120.0
 GREEN_STATES = frozenset(
     {

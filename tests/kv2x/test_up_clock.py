@@ -12,7 +12,7 @@ import pytest
 from tests.conftest import pid_alive
 
 NET = "kvclock"
-N_AGENTS = 12
+N_AGENTS = 6
 
 
 

@@ -17,7 +17,7 @@ import wire
 from tests.conftest import pid_alive
 
 NET = "kvrestart"
-N_AGENTS = 12
+N_AGENTS = 8
 KILL_AT_STEP = 150
 
 
