@@ -308,8 +308,9 @@ def test_cli_run_both_writes_what_simulate_writes_from_sumo_trajectories(tmp_pat
     assert set(sim) <= set(sumo)
     assert sumo["plant"] == "sumo" and set(sumo["reduction"]) == {"fuel", "delay"}
     for c in ("baseline", "kuramoto"):
-        # delay per approach/movement needs the bundled plant's per-hop times (not in SUMO runs)
-        assert set(sim["runs"][c]) - {"delay_by"} <= set(sumo["runs"][c]), c
+        # delay per approach/movement needs the bundled plant's per-hop times (not in SUMO runs);
+        # the safety supervisor's counters exist only where it runs (the bundled plant)
+        assert set(sim["runs"][c]) - {"delay_by", "supervisor"} <= set(sumo["runs"][c]), c
         assert sumo["runs"][c]["collisions"] == 0 and sumo["runs"][c]["teleports"] == 0
     pngs = {
 
