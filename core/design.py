@@ -18,6 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.design_opt import (
+    DesignOptError,
+    OffsetDesign,
+    WavelengthBand,
+    optimise_offsets,
+    phase_constraints,
+    wavelength_band,
+)
 from core.network import Axis, MovementKind, Network, build_grid
 from core.operating_point import (
     OperatingPoint,
@@ -72,6 +80,39 @@ class Design:
     coupling_rad_s: float  # resolved K (omega_n when the scenario leaves it null)
     reset_epsilon_rad: float
     target_gap_s: float | None = None  # G when lambda and v_d were chosen for it
+    #: Per-segment wavelengths lambda_p [m] (design.optimise); None = wavelength_m everywhere.
+    segment_wavelengths_m: np.ndarray | None = None
+    #: "fixed" (the scenario's per-axis offsets), "tree" (spanning tree), "milp" (design_opt)
+    method: str = "fixed"
+    band: WavelengthBand | None = None  # admissible wavelengths of the MILP
+    safety_distance_m: float = 0.0  # S [m], for the per-segment gaps
+    segment_demand_veh_h: np.ndarray | None = None  # expected flow of every segment [veh/h]
+
+    @property
+    def wavelengths_m(self) -> np.ndarray:
+        """Wavelength of every segment [m]."""
+        if self.segment_wavelengths_m is None:
+            return np.full(len(self.network.segments), self.wavelength_m)
+        return self.segment_wavelengths_m
+
+    @property
+    def uniform_wavelength(self) -> bool:
+        """Every segment has the nominal wavelength ``wavelength_m``."""
+        return self.segment_wavelengths_m is None or bool(
+            np.all(self.segment_wavelengths_m == self.wavelength_m)
+        )
+
+    @property
+    def speeds_mps(self) -> np.ndarray:
+        """Desired speed of every segment ``v_p = omega_n lambda_p / 2 pi`` [m/s]."""
+        if self.uniform_wavelength:
+            return np.full(len(self.network.segments), self.speed_mps)
+        return self.omega_rad_s * self.wavelengths_m / TWO_PI
+
+    @property
+    def segment_gaps_s(self) -> np.ndarray:
+        """Safety gap of every segment ``(lambda_p/2 - S)/v_p`` [s]."""
+        return (self.wavelengths_m / 2.0 - self.safety_distance_m) / self.speeds_mps
 
     @property
     def max_servicing_residual_rad(self) -> float:
@@ -89,9 +130,8 @@ class Design:
         """Mean-phase value (wrapped) at which vehicles of an approach pass the collision point."""
         net = self.network
         inter = net.intersections[net.segments[segment].downstream]
-        return float(
-            (self.offsets_rad[segment] + TWO_PI * (inter.box_m / 2.0) / self.wavelength_m) % TWO_PI
-        )
+        lam = float(self.wavelengths_m[segment])
+        return float((self.offsets_rad[segment] + TWO_PI * (inter.box_m / 2.0) / lam) % TWO_PI)
 
 
 def constraints(net: Network, wavelength_m: float) -> list[Constraint]:
@@ -239,6 +279,16 @@ def operating_point(scenario: Scenario, net: Network | None = None) -> Operating
     )
 
     def admissible(lam: float) -> bool:
+        if d.optimise:
+            assert d.target_gap_s is not None
+            v = min(scenario.speed_limit_mps, (lam / 2.0 - d.safety_distance_m) / d.target_gap_s)
+            if v <= 0.0:
+                return False
+            try:
+                od = _milp(net, scenario, lam, v)[0]
+            except DesignOptError:
+                return False
+            return od.worst_residual_rad <= d.tolerance_rad
         _, res = _offsets(net, d, lam)
         return all(abs(r.residual_rad) <= d.tolerance_rad for r in res)
 
@@ -272,22 +322,22 @@ def design(scenario: Scenario) -> Design:
         raise DesignError(
             f"design speed v_d = {v} m/s must be <= speed_limit_mps = {scenario.speed_limit_mps}"
         )
-    offsets, res = _offsets(net, d, lam)
+    lams: np.ndarray | None = None
+    band: WavelengthBand | None = None
+    method = "fixed" if d.horizontal_offset_rad is not None and d.vertical_offset_rad is not None \
+        else "tree"
+    if d.optimise:
+        try:
+            od, band = _milp(net, scenario, lam, v)
+        except DesignOptError as err:
+            raise DesignError(f"design.optimise: {err}") from None
+        offsets, lams, method = od.offsets_rad, od.wavelengths_m, "milp"
+        res = milp_residuals(net, od)
+    else:
+        offsets, res = _offsets(net, d, lam)
     bad = [r for r in res if abs(r.residual_rad) > d.tolerance_rad]
     if bad:
-        worst = max(bad, key=lambda r: abs(r.residual_rad))
-        lines = [
-            f"network design violates {len(bad)} constraint(s) "
-            f"(tolerance {d.tolerance_rad:g} rad); "
-            f"worst: {worst.kind} at {worst.intersection} between segments {worst.seg_a} and "
-            f"{worst.seg_b}: residual {worst.residual_rad:+.6f} rad = {worst.residual_m:+.4f} m",
-        ]
-        for r in bad[:20]:
-            lines.append(
-                f"  {r.kind} {r.intersection} {r.seg_a}->{r.seg_b}: "
-                f"{r.residual_rad:+.6f} rad ({r.residual_m:+.4f} m)"
-            )
-        raise DesignError("\n".join(lines))
+        raise DesignError(_violation_message(bad, d.tolerance_rad, band, d.optimise))
     occupied = scenario.vehicle.length_m + scenario.vehicle.width_m
     if d.safety_distance_m < occupied:
         raise DesignError(
@@ -296,6 +346,8 @@ def design(scenario: Scenario) -> Design:
         )
     capacity = 3600.0 * v / lam
     gap = (lam / 2.0 - d.safety_distance_m) / v
+    if lams is not None:  # v_p = omega lambda_p / 2 pi: the smallest segment gap counts
+        gap = min(gap, float(np.min((lams / 2.0 - d.safety_distance_m) * lam / (v * lams))))
     if gap <= 0.0:
         raise DesignError(
             f"safety gap g = (lambda/2 - S)/v_d = ({lam}/2 - {d.safety_distance_m})/{v} "
@@ -324,7 +376,78 @@ def design(scenario: Scenario) -> Design:
         coupling_rad_s=d.coupling_rad_s if d.coupling_rad_s is not None else TWO_PI * v / lam,
         reset_epsilon_rad=d.reset_epsilon_rad,
         target_gap_s=d.target_gap_s,
+        segment_wavelengths_m=lams,
+        method=method,
+        band=band,
+        safety_distance_m=d.safety_distance_m,
+        segment_demand_veh_h=seg_flow,
     )
+
+
+def _milp(
+    net: Network, scenario: Scenario, lam: float, v: float
+) -> tuple[OffsetDesign, WavelengthBand]:
+    """The MILP design around the nominal ``lam``, ``v`` (band from Section III)."""
+    d = scenario.design
+    omega = TWO_PI * v / lam
+    gap = d.target_gap_s if d.target_gap_s is not None else (lam / 2.0 - d.safety_distance_m) / v
+    band = wavelength_band(
+        nominal_m=lam,
+        omega_rad_s=omega,
+        safety_distance_m=d.safety_distance_m,
+        speed_limit_mps=scenario.speed_limit_mps,
+        gap_s=gap * (1.0 - 1e-12),
+        band_ratio=d.wavelength_band_ratio,
+    )
+    anchor = d.horizontal_offset_rad if d.horizontal_offset_rad is not None else 0.0
+    return optimise_offsets(net, band, anchor_rad=anchor), band
+
+
+def milp_residuals(net: Network, od: OffsetDesign) -> list[Residual]:
+    """The residuals of an :class:`OffsetDesign`, in rad and in m (on ``seg_b``'s wavelength:
+    the downstream segment of a continuity, the vertical approach of a servicing)."""
+    out = []
+    for c, r in zip(phase_constraints(net), od.residuals_rad, strict=True):
+        out.append(
+            Residual(
+                c.kind,
+                c.intersection,
+                net.segments[c.seg_a].id,
+                net.segments[c.seg_b].id,
+                float(r),
+                float(r) * float(od.wavelengths_m[c.seg_b]) / TWO_PI,
+            )
+        )
+    return out
+
+
+def _violation_message(
+    bad: list[Residual], tol: float, band: WavelengthBand | None, optimised: bool
+) -> str:
+    worst = max(bad, key=lambda r: abs(r.residual_rad))
+    how = (
+        f"no offsets and wavelengths in [{band.min_m:.6g}, {band.max_m:.6g}] m "
+        f"(lower bound: {band.min_reason}; upper: {band.max_reason}) satisfy every constraint; "
+        "the design with the smallest worst residual still "
+        if optimised and band is not None
+        else "network design "
+    )
+    lines = [
+        f"{how}violates {len(bad)} constraint(s) (tolerance {tol:g} rad); "
+        f"worst: {worst.kind} at {worst.intersection} between segments {worst.seg_a} and "
+        f"{worst.seg_b}: residual {worst.residual_rad:+.6f} rad = {worst.residual_m:+.4f} m",
+    ]
+    for r in sorted(bad, key=lambda r: -abs(r.residual_rad))[:20]:
+        lines.append(
+            f"  {r.kind} {r.intersection} {r.seg_a}->{r.seg_b}: "
+            f"{r.residual_rad:+.6f} rad ({r.residual_m:+.4f} m)"
+        )
+    if not optimised:
+        lines.append(
+            "  (design.optimise = true chooses offsets and per-segment wavelengths by "
+            "optimisation)"
+        )
+    return "\n".join(lines)
 
 
 def design_report(dsg: Design) -> dict[str, object]:
@@ -333,8 +456,23 @@ def design_report(dsg: Design) -> dict[str, object]:
     desc = net.describe()
     segs = desc["segments"]
     assert isinstance(segs, list)
-    for seg, off in zip(segs, dsg.offsets_rad, strict=True):
+    demand = (
+        dsg.segment_demand_veh_h
+        if dsg.segment_demand_veh_h is not None
+        else np.full(len(segs), np.nan)
+    )
+    per_seg = zip(
+        segs, dsg.offsets_rad, dsg.wavelengths_m, dsg.speeds_mps, dsg.segment_gaps_s, demand,
+        strict=True,
+    )
+    for seg, off, lam, v, gap, q in per_seg:
         seg["offset_rad"] = float(off)
+        seg["wavelength_m"] = float(lam)
+        seg["speed_mps"] = float(v)
+        seg["capacity_veh_h"] = 3600.0 * float(v) / float(lam)
+        seg["gap_s"] = float(gap)
+        seg["demand_veh_h"] = float(q)
+    band = dsg.band
     return {
         "intersections": desc["intersections"],
         "segments": segs,
@@ -349,4 +487,7 @@ def design_report(dsg: Design) -> dict[str, object]:
         "target_gap_s": dsg.target_gap_s,
         "max_segment_demand_veh_h": dsg.max_segment_demand_veh_h,
         "residuals": [r.__dict__ for r in dsg.residuals],
+        "design_method": dsg.method,
+        "segment_wavelengths_m": [float(x) for x in dsg.wavelengths_m],
+        "wavelength_band_m": None if band is None else [band.min_m, band.max_m],
     }

@@ -109,6 +109,25 @@ class DesignSpec(_Frozen):
             "constraints (core.operating_point)"
         ),
     )
+    optimise: bool = Field(
+        default=False,
+        description=(
+            "true = choose the offsets and per-segment wavelengths by the mixed-integer program "
+            "of core.design_opt (servicing and continuity exact where the network allows, else "
+            "the smallest worst residual); the per-axis offsets are then not used, except "
+            "horizontal_offset_rad (null = 0) as the offset of the first segment"
+        ),
+    )
+    wavelength_band_ratio: float = Field(
+        default=0.25,
+        ge=0.0,
+        lt=1.0,
+        description=(
+            "With optimise: a segment's wavelength may differ from wavelength_m by at most this "
+            "ratio (its desired speed v_p = omega_n lambda_p / 2 pi changes with it), within the "
+            "speed limit and with a gap of at least target_gap_s (null: the nominal design's gap)"
+        ),
+    )
     capacity_margin: float = Field(
         default=1.1,
         ge=1.0,
