@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from core import phase as ph
+from core.segment_speeds import track_by_speed
 from core.topology import ALL_TO_ALL, Topology
 from core.topology import mean_field as topology_mean_field
 from core.tracker import BatchTracker, TrackerParams, TrackerPath, predict_leader_constant_accel
@@ -54,6 +55,9 @@ class CoordinationParams:
     slot_check: bool = True
     slot_tolerance_s: float = 0.1
     slot_tolerance_mps: float = 0.5
+    #: Wavelength lambda_p of every segment [m] (a design_opt design); None = wavelength_m on
+    #: every segment. The segment's desired speed is then v_p = omega_n lambda_p / 2 pi.
+    segment_wavelengths_m: tuple[float, ...] | None = None
 
     @classmethod
     def from_design(cls, dsg: Design, dt_s: float) -> CoordinationParams:
@@ -61,6 +65,9 @@ class CoordinationParams:
         return cls(
             dsg.wavelength_m, dsg.speed_mps, dsg.coupling_rad_s, dt_s, dsg.reset_epsilon_rad,
             slot_tolerance_s=dt_s,
+            segment_wavelengths_m=None
+            if dsg.uniform_wavelength
+            else tuple(float(x) for x in dsg.wavelengths_m),
         )
 
     @property
@@ -91,7 +98,7 @@ def slot_miss_mask(
     path: IntArray,
     terminal_error: FloatArray,
     *,
-    speed_mps: float,
+    speed_mps: float | FloatArray,
     horizon_s: float,
     tolerance_s: float,
     tolerance_mps: float,
@@ -127,6 +134,12 @@ class KuramotoController:
         self.tracker_params = tracker
         self.tracker = BatchTracker(tracker)
         self.offsets_rad = np.asarray(offsets_rad, dtype=np.float64)
+        lam_p = params.segment_wavelengths_m
+        self._lam_p: FloatArray | None = None
+        self._v_p: FloatArray | None = None
+        if lam_p is not None:
+            self._lam_p = np.asarray(lam_p, dtype=np.float64)
+            self._v_p = params.omega_rad_s * self._lam_p / ph.TWO_PI
         self._theta: dict[int, float] = {}
         #: vehicle -> segment on which it was last held for a later wave (slot check)
         self._held: dict[int, int] = {}
@@ -232,7 +245,8 @@ class KuramotoController:
         theta = self.phases(ids)
         new = entered | np.isnan(theta)
         # 1. phase selection on entering a segment.
-        theta = np.where(new, ph.position_to_phase(s, off, p.wavelength_m), theta)
+        lam = p.wavelength_m if self._lam_p is None else self._lam_p[seg]
+        theta = np.where(new, ph.position_to_phase(s, off, lam), theta)
         # 2. order parameter.
         if mean_field is None:
             r, psi = topology_mean_field(theta, topology)
@@ -247,7 +261,13 @@ class KuramotoController:
         reset, t_go = co.reset, co.time_to_go_s
         # 5.-6. tracker, with the leader predicted by its own last plan.
         lead_pred = self._predict_leaders(ids, state, leader, leader_s_m)
-        res = self.tracker.step(ids, state, t_go, p.speed_mps, lead_pred)
+        if self._v_p is None:
+            v_d: float | FloatArray = p.speed_mps
+            res = self.tracker.step(ids, state, t_go, p.speed_mps, lead_pred)
+        else:
+            v_seg = self._v_p[seg]
+            v_d = v_seg
+            res = track_by_speed(self.tracker, ids, state, t_go, v_seg, lead_pred)
         self._plan.update(zip(ids.tolist(), res.trajectory[:, :, 0], strict=True))
         # 7. Kuramoto update.
         theta = co.theta_rad
@@ -257,7 +277,7 @@ class KuramotoController:
             # next wave (its phase one cycle back); the tracker replans towards it next tick.
             miss = slot_miss_mask(
                 state, t_go, res.path, res.terminal_error,
-                speed_mps=p.speed_mps,
+                speed_mps=v_d,
                 horizon_s=self.tracker_params.horizon_s,
                 tolerance_s=p.slot_tolerance_s,
                 tolerance_mps=p.slot_tolerance_mps,

@@ -141,7 +141,8 @@ def wavelength_band(
     hi, hi_why = nominal_m * (1.0 + band_ratio), lo_why
     lam_speed = TWO_PI * speed_limit_mps / omega_rad_s
     if lam_speed < hi:
-        hi, hi_why = lam_speed, f"v_p = omega lambda_p / 2 pi <= speed_limit_mps = {speed_limit_mps}"
+        hi = lam_speed
+        hi_why = f"v_p = omega lambda_p / 2 pi <= speed_limit_mps = {speed_limit_mps}"
     denom = 0.5 - gap_s * omega_rad_s / TWO_PI
     lam_gap = safety_distance_m / denom if denom > 0 else math.inf
     if lam_gap > lo:
