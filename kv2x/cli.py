@@ -43,15 +43,31 @@ def _cmd_design(args: argparse.Namespace) -> int:
         f"network: {len(net.intersections)} intersections, {len(net.segments)} segments, "
         f"{len(net.movements)} movements"
     )
-    print(f"{'segment':<8} {'kind':<6} {'head':<4} {'length_m':>9} {'offset_rad':>10}  from -> to")
-    for seg, off in zip(net.segments, dsg.offsets_rad, strict=True):
+    print(
+        f"{'segment':<8} {'kind':<6} {'head':<4} {'length_m':>9} {'offset_rad':>10} "
+        f"{'lambda_m':>9} {'v_mps':>6} {'gap_s':>6}  from -> to"
+    )
+    per_seg = zip(
+        net.segments, dsg.offsets_rad, dsg.wavelengths_m, dsg.speeds_mps, dsg.segment_gaps_s,
+        strict=True,
+    )
+    for seg, off, lam, v, gap in per_seg:
         up = net.intersections[seg.upstream].id if seg.upstream >= 0 else "-"
         dn = net.intersections[seg.downstream].id if seg.downstream >= 0 else "-"
         print(
             f"{seg.id:<8} {seg.kind.name.lower():<6} {seg.heading:<4} {seg.length_m:>9.2f} "
-            f"{off:>10.4f}  {up} -> {dn}"
+            f"{off:>10.4f} {lam:>9.4f} {v:>6.3f} {gap:>6.3f}  {up} -> {dn}"
         )
-    print(f"wavelength lambda      {dsg.wavelength_m:g} m")
+    print(f"design method          {dsg.method}")
+    if dsg.band is not None:
+        b = dsg.band
+        print(
+            f"wavelength band        [{b.min_m:.4g}, {b.max_m:.4g}] m "
+            f"(lower: {b.min_reason}; upper: {b.max_reason})"
+        )
+    print(f"wavelength lambda      {dsg.wavelength_m:g} m" + (
+        "" if dsg.uniform_wavelength else " nominal; per segment: see lambda_m"
+    ))
     print(f"desired speed v_d      {dsg.speed_mps:g} m/s (omega_n = {dsg.omega_rad_s:.4f} rad/s)")
     print(f"max servicing residual {dsg.max_servicing_residual_rad:.3e} rad")
     print(f"max continuity resid.  {dsg.max_continuity_residual_rad:.3e} rad")

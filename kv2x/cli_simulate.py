@@ -215,6 +215,11 @@ def _design_block(dsg: object) -> dict[str, object]:
         "safety_gap_s": round(dsg.safety_gap_s, 6),  # type: ignore[attr-defined]
         "target_gap_s": dsg.target_gap_s,  # type: ignore[attr-defined]
         "max_segment_demand_veh_h": round(dsg.max_segment_demand_veh_h, 3),  # type: ignore[attr-defined]
+        "design_method": dsg.method,  # type: ignore[attr-defined]
+        # per-segment lambda_p (design.optimise), None when every segment has wavelength_m
+        "segment_wavelengths_m": None
+        if dsg.uniform_wavelength  # type: ignore[attr-defined]
+        else [round(float(x), 6) for x in dsg.wavelengths_m],  # type: ignore[attr-defined]
     }
 
 
