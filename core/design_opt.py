@@ -15,13 +15,14 @@ linear in the offsets and in the wavenumbers ``1 / lambda_p`` once a whole numbe
 Written with ``kappa_p = lambda_0 / lambda_p`` (``lambda_0``: the nominal wavelength) the
 residual ``r_c`` of every constraint is affine in ``(phi, kappa, n)``. :func:`optimise_offsets`
 solves two MILPs with :func:`scipy.optimize.milp` (HiGHS): first the smallest worst residual
-``t = max_c |r_c|``, then, with ``t`` held, the smallest total wavelength change
-``sum_p |kappa_p - 1|`` (a segment keeps ``lambda_0`` unless the network needs otherwise: a
-change of ``lambda_p`` is a change of desired speed, paper Section II.B). A feasible solution is
-then polished: wavenumbers within ``1e-9`` of nominal snap to it, the rest are corrected to the
-exact solution of the constraint equations with the integers held, and the offsets are laid out
-along a spanning tree (exact on the tree edges). The band of admissible wavelengths comes from
-Section III (:func:`wavelength_band`). Pure numpy/scipy, no I/O.
+``t = max_c |r_c|``, then, with ``t`` held, the smallest ``sum_c |r_c| + w sum_p |kappa_p -
+1|`` (constraints off the binding cycles are met exactly, and a segment keeps ``lambda_0``
+unless the network needs otherwise: a change of ``lambda_p`` is a change of desired speed,
+paper Section II.B). A feasible solution is then polished: wavenumbers within ``1e-9`` of
+nominal snap to it, the rest are corrected to the exact solution of the constraint equations
+with the integers held, and the offsets are laid out along a spanning tree (exact on the tree
+edges). The band of admissible wavelengths comes from Section III (:func:`wavelength_band`).
+Pure numpy/scipy, no I/O.
 """
 
 from __future__ import annotations
@@ -39,6 +40,9 @@ from core.phase import TWO_PI, FloatArray, wrap_2pi, wrap_pi
 
 #: Wavenumbers this close (relative) to nominal are set to nominal exactly after the MILP.
 SNAP_REL = 1e-9
+#: Stage 2 weight of the wavelength change against the sum of |residuals| [rad]: with the
+#: worst residual held, residuals off the binding cycles go to zero first.
+DEVIATION_WEIGHT = 1e-2
 #: A MILP worst residual below this [rad] counts as exactly solvable and is polished.
 POLISH_BELOW_RAD = 1e-5
 
@@ -171,9 +175,10 @@ class OffsetDesign:
 def _milp_matrices(
     cons: list[PhaseConstraint], n_seg: int, lam0: float
 ) -> tuple[coo_matrix, FloatArray, FloatArray]:
-    """Rows ``expr_c - t <= sep_c`` and ``expr_c + t >= sep_c`` with
+    """Rows ``|expr_c - sep_c| <= t`` and ``|expr_c - sep_c| <= e_c`` with
     ``expr_c = phi_b - phi_a - (2 pi / lam0)(d_a kappa_a + d_b kappa_b) - 2 pi n_c`` and the
-    deviation rows ``d_p >= |kappa_p - 1|``. Variables: phi (N), kappa (N), n (M), t, d (N)."""
+    deviation rows ``d_p >= |kappa_p - 1|``. Variables: phi (N), kappa (N), n (M), t, d (N),
+    e (M)."""
     m = len(cons)
     it = 2 * n_seg + m
     rows: list[int] = []
@@ -182,8 +187,9 @@ def _milp_matrices(
     lo: list[float] = []
     hi: list[float] = []
     k = TWO_PI / lam0
+    e0 = it + 1 + n_seg
     for ci, c in enumerate(cons):
-        for sign in (-1.0, 1.0):
+        for bound_col, sign in ((it, -1.0), (it, 1.0), (e0 + ci, -1.0), (e0 + ci, 1.0)):
             r = len(lo)
             terms = [
                 (c.seg_b, 1.0),
@@ -191,7 +197,7 @@ def _milp_matrices(
                 (n_seg + c.seg_a, -k * c.dist_a_m),
                 (n_seg + c.seg_b, -k * c.dist_b_m),
                 (2 * n_seg + ci, -TWO_PI),
-                (it, sign),
+                (bound_col, sign),
             ]
             for col, v in terms:
                 if v != 0.0:
@@ -212,7 +218,7 @@ def _milp_matrices(
             vals += [1.0, sign]
             lo.append(sign)
             hi.append(math.inf)
-    a = coo_matrix((vals, (rows, cols)), shape=(len(lo), it + 1 + n_seg))
+    a = coo_matrix((vals, (rows, cols)), shape=(len(lo), e0 + m))
     return a, np.array(lo), np.array(hi)
 
 
@@ -298,11 +304,16 @@ def optimise_offsets(
     lam0 = band.nominal_m
     kap_lo, kap_hi = lam0 / band.max_m, lam0 / band.min_m
     nb = _turn_bounds(cons, lam0, kap_hi)
-    nvar = 3 * n_seg + m + 1
+    nvar = 3 * n_seg + 2 * m + 1
     it = 2 * n_seg + m
-    lb = np.concatenate([np.zeros(n_seg), np.full(n_seg, kap_lo), -nb, [0.0], np.zeros(n_seg)])
+    lb = np.concatenate(
+        [np.zeros(n_seg), np.full(n_seg, kap_lo), -nb, [0.0], np.zeros(n_seg), np.zeros(m)]
+    )
     ub = np.concatenate(
-        [np.full(n_seg, TWO_PI), np.full(n_seg, kap_hi), nb, [math.pi], np.full(n_seg, 10.0)]
+        [
+            np.full(n_seg, TWO_PI), np.full(n_seg, kap_hi), nb, [math.pi], np.full(n_seg, 10.0),
+            np.full(m, math.pi),
+        ]
     )
     anchor = float(wrap_2pi(anchor_rad))
     if n_seg:
@@ -321,7 +332,8 @@ def optimise_offsets(
     ub2 = ub.copy()
     ub2[it] = max(t_star * (1.0 + 1e-9), t_star + 1e-7)
     c2 = np.zeros(nvar)
-    c2[it + 1 :] = 1.0
+    c2[it + 1 : it + 1 + n_seg] = DEVIATION_WEIGHT
+    c2[it + 1 + n_seg :] = 1.0
     s2 = milp(c2, integrality=integrality, bounds=Bounds(lb, ub2), constraints=rows, options=opts)
     x = s2.x if s2.x is not None else s1.x
     status = str(s2.message if s2.x is not None else s1.message)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import math
+from pathlib import Path
 
 import pytest
 
@@ -49,3 +51,48 @@ def test_design_target_gap_json_and_refusal(capsys: pytest.CaptureFixture[str]) 
 def test_design_paper_notes_small_gap(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["design"]) == 0
     assert "below the ~1 s post-encroachment time" in capsys.readouterr().out
+
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "simulator_bridge" / "scenarios"
+
+
+def test_design_grid_120m_is_exact_with_one_wavelength(capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 14: the paper grid with 120 m links (6.5 waves between boxes) is designed."""
+    assert main(["design", "--scenario", str(SCENARIOS / "grid-120m.toml"), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["max_servicing_residual_rad"] <= 1e-6
+    assert rep["max_continuity_residual_rad"] <= 1e-6
+    assert rep["design_method"] == "milp" and rep["wavelength_m"] == 20.0
+    assert rep["segment_wavelengths_m"] == [20.0] * 24
+    assert all(abs(r["residual_rad"]) <= 1e-6 for r in rep["residuals"])
+    for seg in rep["segments"]:
+        assert seg["capacity_veh_h"] == 1800.0 and seg["gap_s"] == pytest.approx(0.4)
+        assert 0.0 <= seg["offset_rad"] < 2 * math.pi
+
+
+def test_design_irregular_grid_per_segment_wavelengths(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["design", "--scenario", str(SCENARIOS / "grid-irregular.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "design method          milp" in out and "per segment: see lambda_m" in out
+    assert main(["design", "--scenario", str(SCENARIOS / "grid-irregular.toml"), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    lams = rep["segment_wavelengths_m"]
+    assert len(set(lams)) > 1 and min(lams) >= 20.0 and max(lams) <= 25.0
+    assert rep["max_continuity_residual_rad"] <= 1e-6
+    assert rep["max_servicing_residual_rad"] <= 1e-6
+    assert rep["safety_gap_s"] >= 0.4 - 1e-9
+
+
+def test_design_infeasible_names_the_constraint(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    p = tmp_path / "tight.toml"
+    p.write_text(
+        '[grid]\nrows = 2\ncols = 2\nlink_length_m = 120.0\n'
+        'link_length_overrides_m = { "H0-1" = 125.0 }\n'
+        "[design]\noptimise = true\nwavelength_band_ratio = 0.0\n"
+    )
+    assert main(["design", "--scenario", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("kv2x design: no offsets and wavelengths in [20, 20] m")
+    assert "worst: " in err and " between segments " in err
