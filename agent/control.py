@@ -249,7 +249,8 @@ class AgentRun:
         off = float(dsg.offsets_rad[seg])
         theta0 = float(self.ctrl.phases(np.array([SELF]))[0])
         if st.entered_segment or math.isnan(theta0):
-            theta0 = float(ph.position_to_phase(np.array([st.s_m]), off, dsg.wavelength_m)[0])
+            lam = float(dsg.wavelengths_m[seg])  # lambda_p (== wavelength_m unless design.optimise)
+            theta0 = float(ph.position_to_phase(np.array([st.s_m]), off, lam)[0])
         self._theta0 = theta0
         plan = self.ctrl.plan_of(SELF)
         has_xy = st.x_m is not None and st.y_m is not None

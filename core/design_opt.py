@@ -338,9 +338,10 @@ def optimise_offsets(
     x = s2.x if s2.x is not None else s1.x
     status = str(s2.message if s2.x is not None else s1.message)
     if t_star <= POLISH_BELOW_RAD:
-        kappa = np.clip(_polish_kappa(cons, x, n_seg, lam0), kap_lo, kap_hi)
-        lams = lam0 / kappa
-        lams[kappa == 1.0] = lam0
+        kappa = _polish_kappa(cons, x, n_seg, lam0)
+        nominal = kappa == 1.0  # snapped: exactly lambda_0 (even if rounding put the band edge
+        kappa = np.where(nominal, 1.0, np.clip(kappa, kap_lo, kap_hi))  # an ulp inside it)
+        lams = np.where(nominal, lam0, lam0 / kappa)
         offsets = _tree_offsets(n_seg, cons, lams, anchor)
         offsets[TWO_PI - offsets < 1e-12] = 0.0  # 2 pi - ulp: the same offset as 0
     else:

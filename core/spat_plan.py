@@ -38,7 +38,14 @@ class SpatNodeConfig(BaseModel):
 
 def timing_params(dsg: Design, scenario: Scenario, cfg: SpatNodeConfig) -> SpatTimingParams:
     """Network-wide SPaT timing of a design: omega, lambda, v_d, S and the vehicle body of the
-    scenario, amber/green/coherence thresholds of ``cfg``."""
+    scenario, amber/green/coherence thresholds of ``cfg``. A design with per-segment
+    wavelengths (``design.optimise``) is refused: the SPaT windows assume one wavelength."""
+    if not dsg.uniform_wavelength:
+        lams = sorted({round(float(x), 6) for x in dsg.wavelengths_m})
+        raise ValueError(
+            f"SPaT timing needs one wavelength; the design has per-segment wavelengths {lams} m "
+            "(design.optimise); not supported yet"
+        )
     return SpatTimingParams(
         omega_rad_s=dsg.omega_rad_s,
         wavelength_m=dsg.wavelength_m,
