@@ -21,9 +21,11 @@ import numpy as np
 from core.design_opt import (
     DesignOptError,
     OffsetDesign,
+    Residual,
     WavelengthBand,
+    milp_residuals,
     optimise_offsets,
-    phase_constraints,
+    unphased_movements,
     wavelength_band,
 )
 from core.network import Axis, MovementKind, Network, build_grid
@@ -50,18 +52,6 @@ class Constraint:
     seg_a: int
     seg_b: int
     value_rad: float
-
-
-@dataclass(frozen=True)
-class Residual:
-    """Residual of one constraint for a given set of offsets."""
-
-    kind: str
-    intersection: str
-    seg_a: str
-    seg_b: str
-    residual_rad: float
-    residual_m: float
 
 
 @dataclass(frozen=True)
@@ -403,24 +393,6 @@ def _milp(
     return optimise_offsets(net, band, anchor_rad=anchor), band
 
 
-def milp_residuals(net: Network, od: OffsetDesign) -> list[Residual]:
-    """The residuals of an :class:`OffsetDesign`, in rad and in m (on ``seg_b``'s wavelength:
-    the downstream segment of a continuity, the vertical approach of a servicing)."""
-    out = []
-    for c, r in zip(phase_constraints(net), od.residuals_rad, strict=True):
-        out.append(
-            Residual(
-                c.kind,
-                c.intersection,
-                net.segments[c.seg_a].id,
-                net.segments[c.seg_b].id,
-                float(r),
-                float(r) * float(od.wavelengths_m[c.seg_b]) / TWO_PI,
-            )
-        )
-    return out
-
-
 def _violation_message(
     bad: list[Residual], tol: float, band: WavelengthBand | None, optimised: bool
 ) -> str:
@@ -487,6 +459,7 @@ def design_report(dsg: Design) -> dict[str, object]:
         "target_gap_s": dsg.target_gap_s,
         "max_segment_demand_veh_h": dsg.max_segment_demand_veh_h,
         "residuals": [r.__dict__ for r in dsg.residuals],
+        "movements_without_phase_constraint": unphased_movements(net),
         "design_method": dsg.method,
         "segment_wavelengths_m": [float(x) for x in dsg.wavelengths_m],
         "wavelength_band_m": None if band is None else [band.min_m, band.max_m],

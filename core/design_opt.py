@@ -116,6 +116,18 @@ def constraint_residuals(
 
 
 @dataclass(frozen=True)
+class Residual:
+    """Residual of one constraint for a given set of offsets."""
+
+    kind: str
+    intersection: str
+    seg_a: str
+    seg_b: str
+    residual_rad: float
+    residual_m: float
+
+
+@dataclass(frozen=True)
 class WavelengthBand:
     """Admissible wavelengths ``[min_m, max_m]`` around ``nominal_m`` and what bounds them."""
 
@@ -354,13 +366,61 @@ def optimise_offsets(
     return OffsetDesign(offsets, lams, res, turns, worst, status)
 
 
+def milp_residuals(net: Network, od: OffsetDesign) -> list[Residual]:
+    """The residuals of an :class:`OffsetDesign`, in rad and in m (on ``seg_b``'s wavelength:
+    the downstream segment of a continuity, the vertical approach of a servicing)."""
+    out = []
+    for c, r in zip(phase_constraints(net), od.residuals_rad, strict=True):
+        out.append(
+            Residual(
+                c.kind,
+                c.intersection,
+                net.segments[c.seg_a].id,
+                net.segments[c.seg_b].id,
+                float(r),
+                float(r) * float(od.wavelengths_m[c.seg_b]) / TWO_PI,
+            )
+        )
+    return out
+
+
+#: How a movement without its own phase constraint is served (paper Section II.B).
+RIGHT_TURN_FALLBACK = (
+    "no continuity (its exit is pi out of phase with its approach): it crosses in its "
+    "approach's servicing slot, takes the phase of its position on the exit (eq. grDef) and is "
+    "spaced there by the spacing reset (eq. resetting) and the tracker's headway"
+)
+
+
+def unphased_movements(net: Network) -> list[dict[str, str]]:
+    """Movements no servicing/continuity constraint covers (the right turns), with their
+    fallback."""
+    out = []
+    for m in net.movements:
+        if m.kind == MovementKind.STRAIGHT:
+            continue
+        out.append(
+            {
+                "intersection": net.intersections[m.intersection].id,
+                "kind": m.kind.name.lower(),
+                "from": net.segments[m.from_segment].id,
+                "to": net.segments[m.to_segment].id,
+                "fallback": RIGHT_TURN_FALLBACK,
+            }
+        )
+    return out
+
+
 __all__ = [
     "DesignOptError",
     "OffsetDesign",
     "PhaseConstraint",
+    "Residual",
     "WavelengthBand",
     "constraint_residuals",
+    "milp_residuals",
     "optimise_offsets",
     "phase_constraints",
+    "unphased_movements",
     "wavelength_band",
 ]

@@ -58,6 +58,12 @@ def _cmd_design(args: argparse.Namespace) -> int:
             f"{seg.id:<8} {seg.kind.name.lower():<6} {seg.heading:<4} {seg.length_m:>9.2f} "
             f"{off:>10.4f} {lam:>9.4f} {v:>6.3f} {gap:>6.3f}  {up} -> {dn}"
         )
+    turns = [m for m in net.movements if m.kind.name == "RIGHT"]
+    if turns:
+        print(
+            f"right turns            {len(turns)} without a phase constraint; fallback: "
+            "crossed in the approach's slot, spaced on the exit by the spacing reset and headway"
+        )
     print(f"design method          {dsg.method}")
     if dsg.band is not None:
         b = dsg.band

@@ -65,6 +65,9 @@ def test_design_grid_120m_is_exact_with_one_wavelength(capsys: pytest.CaptureFix
     assert rep["design_method"] == "milp" and rep["wavelength_m"] == 20.0
     assert rep["segment_wavelengths_m"] == [20.0] * 24
     assert all(abs(r["residual_rad"]) <= 1e-6 for r in rep["residuals"])
+    turns = rep["movements_without_phase_constraint"]
+    assert len(turns) == 9 and {t["kind"] for t in turns} == {"right"}
+    assert all("spacing reset" in t["fallback"] for t in turns)
     for seg in rep["segments"]:
         assert seg["capacity_veh_h"] == 1800.0 and seg["gap_s"] == pytest.approx(0.4)
         assert 0.0 <= seg["offset_rad"] < 2 * math.pi
