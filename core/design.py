@@ -274,6 +274,10 @@ def operating_point(scenario: Scenario, net: Network | None = None) -> Operating
             v = min(scenario.speed_limit_mps, (lam / 2.0 - d.safety_distance_m) / d.target_gap_s)
             if v <= 0.0:
                 return False
+            cons = constraints(net, lam)  # one wavelength on a spanning tree: no MILP needed
+            tree = residuals(net, cons, solve_offsets(net, cons, 0.0), lam)
+            if all(abs(r.residual_rad) <= d.tolerance_rad for r in tree):
+                return True
             try:
                 od = _milp(net, scenario, lam, v)[0]
             except DesignOptError:

@@ -150,3 +150,13 @@ def test_empty_band_names_the_bound() -> None:
         speed_limit_mps=11.0, gap_s=0.4, band_ratio=0.25,
     )
     assert tight.max_m == pytest.approx(22.0) and "speed_limit_mps = 11.0" in tight.max_reason
+
+
+def test_target_gap_with_optimise_chooses_the_operating_point() -> None:
+    """120 m links, G = 1 s: 130/3 m is the shortest 130/n wavelength at the speed limit with
+    gap >= 1 s ((130/6 - 6)/13.89 = 1.128 s) and capacity 3600 x 13.89 / (130/3) >= 1.1 x 930."""
+    dsg = design(scenario({"link_length_m": 120.0}, target_gap_s=1.0))
+    assert dsg.wavelength_m == pytest.approx(130.0 / 3.0) and dsg.speed_mps == 13.89
+    assert dsg.safety_gap_s == pytest.approx((130.0 / 6.0 - 6.0) / 13.89)
+    assert dsg.max_servicing_residual_rad <= EXACT_RAD
+    assert dsg.max_continuity_residual_rad <= EXACT_RAD
