@@ -309,8 +309,9 @@ def optimise_offsets(
     time_limit_s: float = 20.0,
 ) -> OffsetDesign:
     """Offsets and per-segment wavelengths minimising the worst residual, then (worst held) the
-    sum of residuals and the wavelength change (see the module docstring). Raises :class:`DesignOptError` if HiGHS finds no
-    solution at all (it always should: ``t <= pi`` is feasible)."""
+    sum of residuals and the wavelength change (see the module docstring). Raises
+    :class:`DesignOptError` if HiGHS finds no solution at all (it always should: ``t <= pi`` is
+    feasible)."""
     cons = phase_constraints(net)
     n_seg, m = len(net.segments), len(cons)
     lam0 = band.nominal_m
