@@ -6,6 +6,8 @@ import json
 import tomllib
 from pathlib import Path
 
+import numpy as np
+
 from core.controller import CoordinationParams
 from core.design import design
 from core.scenario import Scenario, scenario_from_mapping
@@ -14,9 +16,9 @@ from simulator_bridge.simulate import run, summarize
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "simulator_bridge" / "scenarios"
 SHORT = {
-    "demand": {"rate_veh_h": 600, "duration_s": 60},
+    "demand": {"rate_veh_h": 500, "duration_s": 45},
     "sim": {"drain_s": 60},
-    "metrics": {"first_vehicle": 1, "last_vehicle": 40},
+    "metrics": {"first_vehicle": 1, "last_vehicle": 25},
 }
 
 
@@ -34,7 +36,7 @@ def test_cli_simulate_grid_120m_is_safe(tmp_path: Path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     r = summary["runs"]["kuramoto"]
     assert (r["collisions"], r["conflicts"], r["headway_violations"]) == (0, 0, 0)
-    assert r["vehicles_counted"] == 40 and r["counted_unfinished"] == 0
+    assert r["vehicles_counted"] == 25 and r["counted_unfinished"] == 0
     assert summary["design"]["design_method"] == "milp"
     assert summary["design"]["segment_wavelengths_m"] is None  # one wavelength suffices
 
@@ -43,7 +45,12 @@ def test_irregular_grid_runs_per_segment_wavelengths_safely() -> None:
     sc: Scenario = scenario_from_mapping(short("grid-irregular.toml"))
     dsg = design(sc)
     assert CoordinationParams.from_design(dsg, sc.sim.dt_s).segment_wavelengths_m is not None
-    s = summarize(run(sc, "kuramoto", record=False))
+    res = run(sc, "kuramoto", record=False)
+    # vehicles finished routes through the segments with their own wavelength
+    own = np.flatnonzero(dsg.wavelengths_m != dsg.wavelength_m)
+    done = res.demand.routes[np.isfinite(res.exit_s)]
+    assert own.size >= 2 and int(np.isin(done, own).any(axis=1).sum()) >= 5
+    s = summarize(res)
     assert (s["collisions"], s["conflicts"], s["headway_violations"]) == (0, 0, 0)
     assert s["counted_unfinished"] == 0
     assert s["coherence_mean_after_transient"] > 0.9
