@@ -29,8 +29,10 @@ def _short(sc: Scenario) -> Scenario:
             marks=pytest.mark.xfail(
                 strict=True,
                 reason="KNOWN SAFETY FAILURE (issue 10, open): the paper-safe design "
-                "(lambda 33.3 m, v_d 10.67 m/s) has 3 collisions in this 150 s run; strict, so "
-                "the fix that removes them turns this into a failure to be unmarked",
+                "(lambda 33.3 m, v_d 10.67 m/s) has 7 conflicts in this 150 s run (a vehicle "
+                "stopped inside a box by a queue on its exit; 0 collisions and 0 headway "
+                "violations since the supervisor's car-following rule, 3 collisions before); "
+                "strict, so the fix that removes them turns this into a failure to be unmarked",
             ),
         ),
     ],
