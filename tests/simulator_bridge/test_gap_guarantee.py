@@ -3,10 +3,12 @@ least the design gap g less one step of time resolution (occupancy is sampled on
 
 from __future__ import annotations
 
+import functools
+
 import pytest
 
-from core.scenario import PAPER, PAPER_SAFE, Scenario
-from simulator_bridge.simulate import run, summarize
+from core.scenario import PAPER, PAPER_SAFE, PRESETS, Scenario
+from simulator_bridge.simulate import RunResult, run, summarize
 
 
 def _short(sc: Scenario) -> Scenario:
@@ -17,6 +19,25 @@ def _short(sc: Scenario) -> Scenario:
             "metrics": sc.metrics.model_copy(update={"first_vehicle": 20, "last_vehicle": 150}),
         }
     )
+
+
+@functools.cache
+def _run(name: str) -> tuple[RunResult, dict[str, object]]:
+    """One 150 s Kuramoto run per preset, shared by the tests below."""
+    res = run(_short(PRESETS[name]), "kuramoto", record=False)
+    return res, summarize(res)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", [PAPER, PAPER_SAFE], ids=["paper", "paper-safe"])
+def test_kuramoto_never_collides_or_violates_headway(preset: Scenario) -> None:
+    """The supervisor's car-following rule (core/supervisor.py) holds on both presets."""
+    _res, s = _run(preset.name)
+    assert s["collisions"] == 0 and s["headway_violations"] == 0
+    assert s["min_front_gap_m"] is not None
+    assert s["min_front_gap_m"] >= preset.design.safety_distance_m - 1e-9
+    sup = s["supervisor"]
+    assert isinstance(sup, dict) and sup["interventions"] > 0
 
 
 @pytest.mark.slow
@@ -39,8 +60,7 @@ def _short(sc: Scenario) -> Scenario:
     ids=["paper", "paper-safe"],
 )
 def test_kuramoto_gap_at_least_design_gap_less_one_step(preset: Scenario) -> None:
-    res = run(_short(preset), "kuramoto", record=False)
-    s = summarize(res)
+    res, s = _run(preset.name)
     g, dt = res.design.safety_gap_s, preset.sim.dt_s
     assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
     assert s["min_conflict_gap_s"] is not None
