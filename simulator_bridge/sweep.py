@@ -77,6 +77,7 @@ def run_task(task: Task, out_dir: str) -> dict[str, Any]:
     """Simulate one task and write its JSON row (worker process entry point)."""
     from core.design import DesignError, design
     from core.scenario import load_scenario
+    from simulator_bridge.signal_plan import WebsterError
     from simulator_bridge.simulate import run, summarize
 
     base = load_scenario(task.scenario)
@@ -105,6 +106,10 @@ def run_task(task: Task, out_dir: str) -> dict[str, Any]:
         row.update({k: summ.get(k) for k in ROW_METRICS})
     except DesignError as err:
         row.update(status="infeasible", reason=str(err).splitlines()[0][:300])
+    except WebsterError as err:
+        # Oversaturated for fixed-time lights (flow ratios sum to Y >= 1): no Webster plan
+        # exists, so this controller has no run at this demand (recorded, not a crash).
+        row.update(status="infeasible", reason=f"{task.controller}: {err}"[:300])
     path = Path(out_dir) / "runs" / f"{task.key}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".json.tmp")

@@ -88,3 +88,14 @@ def test_sweep_bad_arguments(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["sweep", "--controllers", "nope"]) == 2
     assert "nope" in capsys.readouterr().err
     assert main(["sweep", "--demands", "-5"]) == 2
+
+
+def test_oversaturated_fixed_time_baseline_is_recorded_not_a_crash(tmp_path: Path) -> None:
+    """At a demand where the flow ratios sum to Y >= 1 no Webster plan exists: the sweep keeps
+    going and records the cell as infeasible with the reason."""
+    row = sweep.run_task(Task("paper", 1000.0, 1, "baseline"), str(tmp_path))
+    assert row["status"] == "infeasible"
+    assert "baseline" in row["reason"] and "Y=" in row["reason"]
+    saved = json.loads((tmp_path / "runs" / f"{Task('paper', 1000.0, 1, 'baseline').key}.json")
+                       .read_text())
+    assert saved == row
