@@ -13,7 +13,6 @@ which names the intersection / segments of the worst violation.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +24,7 @@ from core.design_opt import (
     WavelengthBand,
     milp_residuals,
     optimise_offsets,
+    tree_offsets,
     unphased_movements,
     wavelength_band,
 )
@@ -182,24 +182,9 @@ def residuals(
 
 def solve_offsets(net: Network, cons: list[Constraint], anchor_rad: float) -> np.ndarray:
     """Offsets satisfying the constraints along a BFS spanning tree from segment 0."""
-    n = len(net.segments)
-    adj: list[list[tuple[int, float]]] = [[] for _ in range(n)]
-    for c in cons:
-        adj[c.seg_a].append((c.seg_b, c.value_rad))
-        adj[c.seg_b].append((c.seg_a, -c.value_rad))
-    phi = np.full(n, np.nan)
-    for root in range(n):
-        if not np.isnan(phi[root]):
-            continue
-        phi[root] = anchor_rad
-        queue = deque([root])
-        while queue:
-            a = queue.popleft()
-            for b, val in adj[a]:
-                if np.isnan(phi[b]):
-                    phi[b] = phi[a] + val
-                    queue.append(b)
-    return wrap_2pi(phi)
+    return tree_offsets(
+        len(net.segments), [(c.seg_a, c.seg_b, c.value_rad) for c in cons], anchor_rad
+    )
 
 
 def max_segment_demand(net: Network, rate_veh_h: float, right_share: float) -> np.ndarray:

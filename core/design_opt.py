@@ -245,15 +245,13 @@ def _turn_bounds(cons: list[PhaseConstraint], lam0: float, kappa_max: float) -> 
     return np.ceil(reach / TWO_PI) + 1.0
 
 
-def _tree_offsets(
-    n_seg: int, cons: list[PhaseConstraint], lams: FloatArray, anchor_rad: float
-) -> FloatArray:
-    """Offsets exact on a BFS spanning tree from segment 0 (every component anchored)."""
+def tree_offsets(n_seg: int, edges: list[tuple[int, int, float]], anchor_rad: float) -> FloatArray:
+    """Offsets exact on a BFS spanning tree of the constraint graph: each edge ``(a, b, d)``
+    asks ``phi_b - phi_a = d`` (mod 2 pi); every component is anchored at ``anchor_rad``."""
     adj: list[list[tuple[int, float]]] = [[] for _ in range(n_seg)]
-    for c in cons:
-        val = c.value_rad(lams)
-        adj[c.seg_a].append((c.seg_b, val))
-        adj[c.seg_b].append((c.seg_a, -val))
+    for a, b, val in edges:
+        adj[a].append((b, val))
+        adj[b].append((a, -val))
     phi = np.full(n_seg, np.nan)
     for root in range(n_seg):
         if not np.isnan(phi[root]):
@@ -267,6 +265,13 @@ def _tree_offsets(
                     phi[b] = phi[a] + val
                     queue.append(b)
     return wrap_2pi(phi)
+
+
+def _tree_offsets(
+    n_seg: int, cons: list[PhaseConstraint], lams: FloatArray, anchor_rad: float
+) -> FloatArray:
+    """Offsets exact on a BFS spanning tree from segment 0 (every component anchored)."""
+    return tree_offsets(n_seg, [(c.seg_a, c.seg_b, c.value_rad(lams)) for c in cons], anchor_rad)
 
 
 def _polish_kappa(
