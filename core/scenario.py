@@ -333,6 +333,14 @@ class SupervisorSpec(_Frozen):
         default=False,
         description="Project merging vehicles onto the exit lane (experimental, off by default)",
     )
+    entry_metering: bool = Field(
+        default=True,
+        description=(
+            "Admit a vehicle into the coordinated network only when a wave crest passes its "
+            "entry point (core.entry_meter): one vehicle per wave from the start, the excess "
+            "waits outside, its wait counted as delay and idle fuel"
+        ),
+    )
     gap_s: float | None = Field(
         default=None, ge=0, le=10,
         description=(

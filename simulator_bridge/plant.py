@@ -10,6 +10,7 @@ that reach the end of their exit segment.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -123,6 +124,9 @@ class GridPlant:
         self._obs: Observation | None = None
         self._merge_m = merge_progress_m(net, vehicle_width_m)
         self.queue_samples: list[tuple[float, int]] = []
+        #: ``entry_gate(entry_segment, t_s)``: the controller's consent to admit the head of an
+        #: entry queue now (e.g. :class:`core.entry_meter.EntryMeter.open`); None = always.
+        self.entry_gate: Callable[[int, float], bool] | None = None
         self._admit()
 
     # ------------------------------------------------------------------ protocol
@@ -359,6 +363,9 @@ class GridPlant:
         queued = 0
         for e, q in self._queues.items():
             if not q:
+                continue
+            if self.entry_gate is not None and not self.entry_gate(e, self.t_s):
+                queued += len(q)
                 continue
             on = act[self.seg[act] == e]
             start = -float(self.net.length_m[e])

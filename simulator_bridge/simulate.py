@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from core.controller import CoordinationParams, KuramotoController
 from core.design import Design, design
+from core.entry_meter import EntryMeter, entry_meter
 from core.phase import order_parameter
 from core.scenario import Scenario, scenario_tracker_params
 from core.supervisor import Supervisor, SupervisorParams
@@ -179,7 +180,9 @@ def run(
             dsg.offsets_rad,
         )
         sup = scenario_supervisor(scenario, dsg)
-        ctrl = counted(kuramoto_control(kur, slots, sup))
+        meter = scenario_entry_meter(scenario, dsg)
+        plant.entry_gate = None if meter is None else meter.open
+        ctrl = counted(kuramoto_control(kur, slots, sup, meter))
 
         def forget(vid: int) -> None:
             kur.forget(vid)
@@ -189,6 +192,8 @@ def run(
         ep.run(ctrl, forget=forget, progress=progress, t_end_s=t_end)
         if sup is not None:
             extra["supervisor"] = sup.report.as_dict()
+        if meter is not None:
+            extra["entry_meter"] = {"closed_entry_steps": meter.closed_entry_steps}
     else:
         from simulator_bridge.human_drivers import human_controller
 
@@ -257,6 +262,18 @@ def scenario_supervisor(scenario: Scenario, dsg: Design) -> Supervisor | None:
     return Supervisor(dsg.network, params, veh.length_m, veh.width_m)
 
 
+def scenario_entry_meter(scenario: Scenario, dsg: Design) -> EntryMeter | None:
+    """The Kuramoto run's entry meter (:mod:`core.entry_meter`), None when the scenario turns it
+    off (``supervisor.entry_metering``)."""
+    if not scenario.supervisor.entry_metering:
+        return None
+    net = dsg.network
+    return entry_meter(
+        dsg.offsets_rad, dsg.wavelengths_m, net.length_m, list(net.entries), dsg.omega_rad_s,
+        scenario.sim.dt_s,
+    )
+
+
 def safety_monitor(scenario: Scenario, dsg: Design) -> SafetyMonitor:
     """The safety monitor of ``scenario``'s vehicles and safety distance on ``dsg``."""
     veh = scenario.vehicle
@@ -294,11 +311,13 @@ def kuramoto_control(
     kur: KuramotoController,
     slots: SlotTally | None = None,
     supervisor: Supervisor | None = None,
+    meter: EntryMeter | None = None,
 ) -> Control:
     """The episode callback of the batched Kuramoto controller driving every observed vehicle
     (jerk commands, the order parameter and the tracker paths of the step; slot misses into
     ``slots`` if given). With a ``supervisor`` (:mod:`core.supervisor`) the tracker's jerk passes
-    its box admission and car-following rule; a held vehicle moves to the next wave."""
+    its box admission and car-following rule; a held vehicle moves to the next wave. A
+    ``meter`` (:mod:`core.entry_meter`) is told the step's mean phase."""
 
     def control(obs: Observation, step: int) -> Command:
         if not obs.ids.size:
@@ -325,8 +344,10 @@ def kuramoto_control(
             )
             for j in np.flatnonzero(held).tolist():
                 kur.defer(int(obs.ids[j]), int(obs.seg[j]))
-        r = float(order_parameter(out.theta_rad)[0])
-        return Command(jerk_mps3=jerk, r=r, path=out.path)
+        r, psi = order_parameter(out.theta_rad)
+        if meter is not None:  # the phases after the update are those of the next step
+            meter.observe(obs.t_s + kur.params.dt_s, float(psi))
+        return Command(jerk_mps3=jerk, r=float(r), path=out.path)
 
     return control
 

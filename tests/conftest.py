@@ -217,3 +217,11 @@ def capture_up_children(
         with pytest.raises(CapturedStart) as info:
             up.run_up(n_vehicles, out_dir, port=port, on_started=stop, **kw)
     return str(info.value), port, spawned
+
+
+GENEROUS_WAITS: dict[str, float] = {
+    "barrier_ms": 5000.0, "aggregator_deadline_ms": 4000.0, "deadline_ms": 8000.0
+}
+"""Waits of the runs that must match the in-process run step for step: lockstep is
+deterministic whatever the timing as long as no barrier, aggregator or plant deadline expires,
+and CI shares 2 cores with everything else (a 2 s barrier expired once there)."""

@@ -20,7 +20,7 @@ from agent.node import AgentRun
 from core.design import design
 from core.scenario import PAPER
 from runtime.process_config import AgentConfig
-from tests.conftest import free_port_in, pid_alive
+from tests.conftest import GENEROUS_WAITS, free_port_in, pid_alive
 
 NET = "kvtest"
 N_AGENTS = 12
@@ -185,7 +185,9 @@ def test_up_reproduces_in_process_simulator(tmp_path: Path) -> None:
     from simulator_bridge.plant_node import small_scenario
     from simulator_bridge.simulate import run
 
-    res = run_up(N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S)
+    res = run_up(
+        N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, **GENEROUS_WAITS
+    )
     s = res.summary
     assert s["barrier_misses"] == 0 and s["missed_deadlines"] == 0
     scenario, dem = small_scenario(N_AGENTS)

@@ -20,7 +20,7 @@ from agent.node import AgentRun
 from core.topology import ALL_TO_ALL, local_order_parameter, mean_field_from_sums
 from infrastructure.aggregator import AggregatorCore, main
 from runtime.process_config import AgentConfig
-from tests.conftest import pid_alive
+from tests.conftest import GENEROUS_WAITS, pid_alive
 
 NET = "kvagg"
 IDS = ("I00", "I01", "exit")
@@ -244,7 +244,7 @@ def test_up_aggregate_reproduces_all_to_all_in_process(tmp_path: Path) -> None:
     # aggregator or plant deadline expires (2 cores shared with other test runs here)
     res = run_up(
         N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, topology="aggregate",
-        on_started=inject, barrier_ms=2000.0, aggregator_deadline_ms=1500.0, deadline_ms=3000.0,
+        on_started=inject, **GENEROUS_WAITS,
     )
     s = res.summary
     assert injected.get("ready") is True and done.is_set()
@@ -343,8 +343,7 @@ def test_up_secure_aggregate_runs_over_mtls_and_acl(tmp_path: Path) -> None:
     n = 6
     res = run_up(
         n, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, topology="aggregate",
-        secure=True, trajectories=False, barrier_ms=2000.0, aggregator_deadline_ms=1500.0,
-        deadline_ms=3000.0,
+        secure=True, trajectories=False, **GENEROUS_WAITS,
     )
     s = res.summary
     assert s["up"]["security"] == SECURITY_MTLS_ACL

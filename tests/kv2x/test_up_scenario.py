@@ -20,7 +20,7 @@ import wire
 from core.scenario import PAPER, load_scenario, scenario_from_mapping, scenario_json
 from core.scenario import scenario_sha256 as sha
 from runtime.design_check import DesignMismatch, check_design, design_msg
-from tests.conftest import capture_up_children, pid_alive
+from tests.conftest import GENEROUS_WAITS, capture_up_children, pid_alive
 
 NET = "kvupscen"
 N_AGENTS = 8
@@ -119,7 +119,7 @@ def test_up_on_a_non_paper_grid_equals_the_in_process_run(grid_file: Path, tmp_p
     from simulator_bridge.simulate import run
 
     res = run_up(N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S,
-                 scenario=str(grid_file))
+                 scenario=str(grid_file), **GENEROUS_WAITS)
     s = res.summary
     assert s["up"]["scenario"] == str(grid_file)
     assert s["barrier_misses"] == 0 and s["missed_deadlines"] == 0

@@ -41,6 +41,35 @@ def test_kuramoto_light_demand_is_safe_and_coherent(kuramoto_light) -> None:  # 
     assert s["coherence_mean_after_transient"] > 0.9
 
 
+def admission_phase_error_s(res) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Per vehicle admitted at an entry after its first (once the clock runs), how far [s] its
+    admission is from a whole number of wave periods after that first one."""
+    period = res.design.wavelength_m / res.design.speed_mps
+    t = res.admit_s
+    out = []
+    for e in np.unique(res.demand.entry):
+        te = np.sort(t[(res.demand.entry == e) & np.isfinite(t) & (t > 5.0)])
+        x = (te[1:] - te[0]) / period
+        out.append(np.abs(x - np.round(x)) * period)
+    return np.concatenate(out)
+
+
+def test_entry_meter_admits_vehicles_on_the_crests_only(kuramoto_light) -> None:  # type: ignore[no-untyped-def]
+    # Psi turns at omega_n (identical oscillators) up to the entering vehicles' phase picks
+    err = admission_phase_error_s(kuramoto_light)
+    assert err.size > 20
+    assert float(np.max(err)) <= 2.5 * kuramoto_light.scenario.sim.dt_s
+    assert kuramoto_light.extra["entry_meter"]["closed_entry_steps"] > 0
+    # without the meter the plant admits on arrival: off the crests
+    sc = light_scenario()
+    off = sc.model_copy(
+        update={"supervisor": sc.supervisor.model_copy(update={"entry_metering": False})}
+    )
+    free = run(off, "kuramoto", record=False)
+    assert "entry_meter" not in free.extra
+    assert float(np.max(admission_phase_error_s(free))) > 0.5
+
+
 def test_same_seed_same_result(kuramoto_light) -> None:  # type: ignore[no-untyped-def]
     again = run(light_scenario(), "kuramoto")
     for key in ("t_s", "vehicle", "s_m", "speed_mps"):
