@@ -12,6 +12,14 @@ A vehicle at position ``s`` of segment ``p`` is on a crest when its phase
 ``phi_p + 2 pi s / lambda_p`` equals the mean phase ``Psi`` modulo ``2 pi``. ``Psi`` turns at the
 natural frequency ``omega_n`` (identical oscillators), so between two controller steps it is
 predicted as ``Psi(t0) + omega_n (t - t0)``.
+
+Measured (``supervisor.entry_metering = true``, ``kv2x simulate --seeds 5``, seeds 1-5): on
+``paper-safe`` the entry roads no longer carry crawling platoons, but the network still congests
+at the merges of right turns into occupied waves: collisions 0/2/1/1/3, conflicts 2/13/6/1/29
+per seed (without the meter 0/0/0/0/3 and 2/8/5/9/12); on ``paper`` no change in safety (0/0/0,
+minimum conflict gap 0.18 s on average either way) and delay 32.2 s/km instead of 29.8. It is
+therefore off by default, and applied only in-process (the plant node of ``kv2x up`` admits on
+arrival, as without it).
 """
 
 from __future__ import annotations

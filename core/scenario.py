@@ -334,11 +334,12 @@ class SupervisorSpec(_Frozen):
         description="Project merging vehicles onto the exit lane (experimental, off by default)",
     )
     entry_metering: bool = Field(
-        default=True,
+        default=False,
         description=(
             "Admit a vehicle into the coordinated network only when a wave crest passes its "
             "entry point (core.entry_meter): one vehicle per wave from the start, the excess "
-            "waits outside, its wait counted as delay and idle fuel"
+            "waits outside, its wait counted as delay and idle fuel (experimental, in-process "
+            "only: off by default, it did not make paper-safe safe, see core/entry_meter.py)"
         ),
     )
     gap_s: float | None = Field(

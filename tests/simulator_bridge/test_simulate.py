@@ -55,19 +55,21 @@ def admission_phase_error_s(res) -> np.ndarray:  # type: ignore[no-untyped-def]
 
 
 def test_entry_meter_admits_vehicles_on_the_crests_only(kuramoto_light) -> None:  # type: ignore[no-untyped-def]
-    # Psi turns at omega_n (identical oscillators) up to the entering vehicles' phase picks
-    err = admission_phase_error_s(kuramoto_light)
-    assert err.size > 20
-    assert float(np.max(err)) <= 2.5 * kuramoto_light.scenario.sim.dt_s
-    assert kuramoto_light.extra["entry_meter"]["closed_entry_steps"] > 0
-    # without the meter the plant admits on arrival: off the crests
     sc = light_scenario()
-    off = sc.model_copy(
-        update={"supervisor": sc.supervisor.model_copy(update={"entry_metering": False})}
+    on = sc.model_copy(
+        update={"supervisor": sc.supervisor.model_copy(update={"entry_metering": True})}
     )
-    free = run(off, "kuramoto", record=False)
-    assert "entry_meter" not in free.extra
-    assert float(np.max(admission_phase_error_s(free))) > 0.5
+    metered = run(on, "kuramoto", record=False)
+    # Psi turns at omega_n (identical oscillators) up to the entering vehicles' phase picks
+    err = admission_phase_error_s(metered)
+    assert err.size > 20
+    assert float(np.max(err)) <= 2.5 * sc.sim.dt_s
+    assert metered.extra["entry_meter"]["closed_entry_steps"] > 0
+    s = summarize(metered)
+    assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
+    # without the meter (the default) the plant admits on arrival: off the crests
+    assert "entry_meter" not in kuramoto_light.extra
+    assert float(np.max(admission_phase_error_s(kuramoto_light))) > 0.5
 
 
 def test_same_seed_same_result(kuramoto_light) -> None:  # type: ignore[no-untyped-def]
