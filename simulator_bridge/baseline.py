@@ -34,6 +34,14 @@ FloatArray = NDArray[np.float64]
 STOP_MARGIN_M = 1.0
 #: Below this speed [m/s] the vehicle ahead counts as a standing queue (do-not-block-the-box).
 QUEUE_SPEED_MPS = 2.0
+#: How far past the line a driver braking at ``b_n`` for a stop may come to rest [m]; a stop
+#: that would end further past it is not attempted.
+OVERSHOOT_M = 0.5
+#: The hardest a driver brakes for a stop at the line [m/s^2] (an emergency stop on dry
+#: asphalt, as the supervisor's emergency deceleration; Gipps' own b_n = -3.4 is the most severe
+#: braking the driver *wishes* to use, and a follower expects b_hat = -3.2, so a stop this hard
+#: can bring its follower a little under the headway, never into a collision in our runs).
+EMERGENCY_BRAKING_MPS2 = -6.0
 #: A leader decelerating harder than this [m/s^2] is treated as stopping (do-not-block-the-box).
 BRAKING_MPS2 = -0.5
 #: Share of the time to the crossing green a driver going on amber plans to need (safety margin).
@@ -219,6 +227,11 @@ class BaselineController:
                 slowing = (v_l < QUEUE_SPEED_MPS) | (obs.a_mps2[obs.leader[fr]] < BRAKING_MPS2)
                 blocked = (room < g.vehicle_length_m + g.min_gap_m) & slowing
                 stop[np.flatnonzero(front)[blocked]] = True
+            # A stop the driver can no longer make even braking as in an emergency (the light
+            # turned red after a "go", or the box filled up within its braking distance) is not
+            # made: the driver goes on and follows its leader instead of braking beyond any
+            # physical limit (formerly up to v/dt, 50+ m/s^2, which the follower could not match).
+            stop &= v[rows] ** 2 <= 2.0 * -EMERGENCY_BRAKING_MPS2 * (dist + OVERSHOOT_M)
             if stop.any():
                 r2 = rows[stop]
                 target[r2] = np.minimum(
@@ -232,5 +245,8 @@ class BaselineController:
             dt = self.dt_s
             d = dist[stop] - STOP_MARGIN_M
             a_hold = 2.0 * (d - v[r2] * dt) / (dt * dt)
-            acc[r2] = np.minimum(acc[r2], np.maximum(a_hold, -v[r2] / dt))
+            # (never harder than an emergency stop, EMERGENCY_BRAKING_MPS2)
+            acc[r2] = np.minimum(
+                acc[r2], np.maximum(a_hold, np.maximum(-v[r2] / dt, EMERGENCY_BRAKING_MPS2))
+            )
         return acc

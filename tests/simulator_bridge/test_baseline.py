@@ -8,9 +8,10 @@ import numpy as np
 
 from core.design import design
 from core.scenario import PAPER
-from simulator_bridge.baseline import STOP_MARGIN_M
+from simulator_bridge.baseline import EMERGENCY_BRAKING_MPS2, STOP_MARGIN_M
 from simulator_bridge.demand import Demand, generate_demand
 from simulator_bridge.human_drivers import desired_speeds_mps
+from simulator_bridge.plant import Observation
 from simulator_bridge.simulate import baseline_controller, grid_plant
 
 DSG = design(PAPER)
@@ -61,3 +62,39 @@ def test_lone_driver_obeys_the_lights_and_the_speed() -> None:
     cycle = PAPER.baseline.cycle_s
     stops = [drive_alone(k * cycle / 4) for k in range(4)]
     assert max(stops) > 0  # a quarter-cycle shift meets a red light: the stop is checked
+
+
+def _red_time_s(base, seg: int) -> float:  # type: ignore[no-untyped-def]
+    """A time at which the light at the end of ``seg`` is red (searched over one cycle)."""
+    down, axis = NET.segments[seg].downstream, int(NET.axis[seg])
+    for t in np.arange(0.0, 2 * PAPER.baseline.cycle_s, 0.1):
+        if base.light_states(float(t))[0][down, axis] == "red":
+            return float(t)
+    raise AssertionError("no red in two cycles")
+
+
+def _alone_at(t_s: float, seg: int, s_m: float, v_mps: float) -> Observation:
+    one = np.array([0])
+    return Observation(
+        t_s=t_s, ids=one, seg=np.array([seg]), move=np.array([-1]), s_m=np.array([s_m]),
+        v_mps=np.array([v_mps]), a_mps2=np.zeros(1), entered=np.zeros(1, bool),
+        leader=np.array([-1]), leader_s_m=np.array([np.inf]),
+        leader_same_segment=np.zeros(1, bool), next_seg=np.array([NET.next_straight[seg]]),
+    )
+
+
+def test_a_red_the_driver_cannot_stop_for_is_run_not_braked_for_beyond_any_limit() -> None:
+    # formerly the stop-line rule braked up to v/dt (here 100 m/s^2) and the follower, expecting
+    # at most b_hat, ran into the vehicle: a collision of the bundled baseline
+    dem = first_vehicle(0.0)
+    base = baseline_controller(PAPER, DSG, dem)
+    seg = int(dem.routes[0][0])
+    t = _red_time_s(base, seg)
+    # 10 m/s, 3 m before the line: an emergency stop needs 100 / 12 = 8.3 m
+    acc = float(base.step(_alone_at(t, seg, -3.0, 10.0))[0])
+    assert acc >= EMERGENCY_BRAKING_MPS2 - 1e-9
+    assert acc > -1.0  # it goes on: no braking for a stop it cannot make
+    # 20 m before the line the stop is possible and made, within the emergency limit
+    base2 = baseline_controller(PAPER, DSG, dem)
+    acc2 = float(base2.step(_alone_at(t, seg, -20.0, 10.0))[0])
+    assert EMERGENCY_BRAKING_MPS2 - 1e-9 <= acc2 < -1.0
