@@ -462,7 +462,7 @@ def summarize(res: RunResult) -> dict[str, object]:
             counted,
         )
     out.update(res.safety.as_dict())
-    for key in ("signal_plan", "degree_of_saturation", "supervisor"):
+    for key in ("signal_plan", "degree_of_saturation", "supervisor", "entry_meter"):
         if key in res.extra:
             out[key] = res.extra[key]
     return out
