@@ -73,7 +73,6 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-import sys
 import threading
 import time
 from collections.abc import Mapping
@@ -83,16 +82,16 @@ import wire
 from agent.control import AgentRun
 from agent.peers import EXIT_ID, PeerSelection
 from core.scenario import Scenario, load_scenario
-from runtime.design_check import DesignMismatch, check_design, fetch_design, scenario_loads
-from runtime.process import Absence, Subcommand, stop_on_signals, write_json_atomic
+from runtime.design_check import check_design, fetch_design, scenario_loads
+from runtime.node_main import run_node
+from runtime.process import Absence, Subcommand
 from runtime.process_config import (
     AgentConfig,
-    ConfigError,
     SettingError,
     add_config_arguments,
     load_config,
 )
-from runtime.session import session_config, warn_if_plaintext, zenoh_config_loads
+from runtime.session import session_config, zenoh_config_loads
 
 __all__ = [
     "AgentRun", "PeerSelection", "build_parser", "main", "options", "register", "run_agent",
@@ -319,24 +318,10 @@ def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> AgentCon
 
 
 def _run(args: argparse.Namespace) -> int:
-    try:
-        cfg = options(args, os.environ)
-    except ConfigError as exc:
-        print(f"kv2x agent: error: {exc}", file=sys.stderr)
-        return 2
-    logging.basicConfig(
-        level=cfg.log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s"
+    return run_node(
+        "agent", "agent", lambda: options(args, os.environ), run_agent,
+        report_path=lambda cfg: cfg.report,
     )
-    warn_if_plaintext("agent", cfg.connect, cfg.zenoh_config)
-    try:
-        with stop_on_signals() as stop:
-            rep = run_agent(cfg, stop)
-    except DesignMismatch as exc:
-        print(f"kv2x agent: error: {exc}", file=sys.stderr)
-        return 2
-    if cfg.report is not None:
-        write_json_atomic(cfg.report, rep)
-    return 0
 
 
 COMMAND = Subcommand(

@@ -37,7 +37,6 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-import sys
 import threading
 import time
 from collections.abc import Sequence
@@ -47,10 +46,9 @@ import numpy as np
 
 import wire
 from core.topology import phase_sums
-from runtime.process import Absence, Subcommand, stop_on_signals, write_json_atomic
+from runtime.process import Absence, Subcommand
 from runtime.process_config import (
     AggregatorConfig,
-    ConfigError,
     add_config_arguments,
     load_config,
 )
@@ -312,30 +310,19 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from runtime.design_check import DesignMismatch, scenario_loads
-    from runtime.session import warn_if_plaintext, zenoh_config_loads
+    from runtime.design_check import scenario_loads
+    from runtime.node_main import run_node
+    from runtime.session import zenoh_config_loads
 
-    try:
-        cfg = load_config(
+    def load() -> AggregatorConfig:
+        return load_config(
             AggregatorConfig, cli=args, env=os.environ,
             checks=(zenoh_config_loads, scenario_loads),
         )
-    except ConfigError as exc:
-        print(f"kv2x aggregate: error: {exc}", file=sys.stderr)
-        return 2
-    logging.basicConfig(
-        level=cfg.log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s"
+
+    return run_node(
+        "aggregate", "aggregator", load, run_aggregator, report_path=lambda cfg: cfg.report
     )
-    warn_if_plaintext("aggregator", cfg.connect, cfg.zenoh_config)
-    try:
-        with stop_on_signals() as stop:
-            rep = run_aggregator(cfg, stop)
-    except DesignMismatch as exc:
-        print(f"kv2x aggregate: error: {exc}", file=sys.stderr)
-        return 2
-    if cfg.report is not None:
-        write_json_atomic(cfg.report, rep)
-    return 0
 
 
 COMMAND = Subcommand(

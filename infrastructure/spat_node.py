@@ -59,7 +59,6 @@ import argparse
 import logging
 import os
 import queue
-import sys
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -75,7 +74,7 @@ from core.spat import (
 from core.spat_plan import SpatNodeConfig, signal_specs, timing_params
 from infrastructure.spat_audit import SpatAudit
 from infrastructure.spat_broadcast import FeedClock, SpatBroadcaster
-from runtime.process import Subcommand, stop_on_signals, write_json_atomic
+from runtime.process import Subcommand
 from runtime.process_config import (
     ConfigError,
     SettingError,
@@ -318,45 +317,28 @@ def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> SpatConf
 
 
 def _run(args: argparse.Namespace) -> int:
-    from core.design import DesignError
-    from core.scenario import ScenarioError, load_scenario
-    from runtime.session import warn_if_plaintext
-
-    try:
-        opts = options(args, os.environ)
-    except ConfigError as exc:
-        print(f"kv2x spat: error: {exc}", file=sys.stderr)
-        return 2
-    logging.basicConfig(
-        level=opts.log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s"
-    )
-    try:
-        scenario = load_scenario(opts.scenario)
-        dsg = design(scenario)
-        timing = timing_params(dsg, scenario, _node_config(opts))  # fail early: unusable timing
-        for spec in signal_specs(dsg):
-            derive_windows(spec, timing)
-    except (ValueError, ScenarioError, DesignError) as exc:
-        print(f"kv2x spat: error: scenario {opts.scenario!r}: {exc}",
-              file=sys.stderr)
-        return 2
-    warn_if_plaintext("spat", opts.connect, opts.zenoh_config)
     import zenoh
 
-    from runtime.design_check import DesignMismatch
+    from core.design import DesignError
+    from core.scenario import ScenarioError, load_scenario
+    from runtime.node_main import run_node
 
-    try:
-        with stop_on_signals() as stop:
-            rep = run_spat(opts, stop)
-    except zenoh.ZError as exc:
-        LOG.error("spat broadcaster could not open a session on %s: %s", opts.connect, exc)
-        return 1
-    except DesignMismatch as exc:
-        print(f"kv2x spat: error: {exc}", file=sys.stderr)
-        return 2
-    if opts.report is not None:
-        write_json_atomic(opts.report, rep)
-    return 0
+    def load() -> SpatConfig:
+        opts = options(args, os.environ)
+        try:  # fail early: a scenario whose signal timing is unusable
+            scenario = load_scenario(opts.scenario)
+            dsg = design(scenario)
+            timing = timing_params(dsg, scenario, _node_config(opts))
+            for spec in signal_specs(dsg):
+                derive_windows(spec, timing)
+        except (ValueError, ScenarioError, DesignError) as exc:
+            raise ConfigError("scenario", repr(opts.scenario), str(exc)) from None
+        return opts
+
+    return run_node(
+        "spat", "spat", load, run_spat, report_path=lambda opts: opts.report,
+        fatal=(zenoh.ZError,),
+    )
 
 
 COMMAND = Subcommand(

@@ -40,7 +40,6 @@ import argparse
 import logging
 import math
 import os
-import sys
 import threading
 import time
 from collections.abc import Mapping
@@ -52,9 +51,8 @@ import wire
 from core.design import design
 from core.phase import order_parameter
 from core.scenario import PAPER, Scenario, load_scenario
-from runtime.process import Subcommand, stop_on_signals, write_json_atomic
+from runtime.process import Subcommand
 from runtime.process_config import (
-    ConfigError,
     PlantConfig,
     SettingError,
     add_config_arguments,
@@ -387,26 +385,13 @@ def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> PlantCon
 
 
 def _run(args: argparse.Namespace) -> int:
-    from runtime.session import warn_if_plaintext
+    from runtime.node_main import run_node
 
-    try:
-        cfg = options(args, os.environ)
-    except ConfigError as exc:
-        print(f"kv2x plant: error: {exc}", file=sys.stderr)
-        return 2
-    logging.basicConfig(
-        level=cfg.log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s"
+    return run_node(
+        "plant", "plant", lambda: options(args, os.environ), run_plant,
+        report_path=lambda cfg: cfg.summary, fatal=(TimeoutError,),
+        exit_code=lambda summary: 1 if summary["lockstep"]["stopped_early"] else 0,
     )
-    warn_if_plaintext("plant", cfg.connect, cfg.zenoh_config)
-    try:
-        with stop_on_signals() as stop:
-            summary = run_plant(cfg, stop)
-    except TimeoutError as exc:
-        LOG.error("plant: %s", exc)
-        return 1
-    if cfg.summary is not None:
-        write_json_atomic(cfg.summary, summary)
-    return 0 if not summary["lockstep"]["stopped_early"] else 1
 
 
 COMMAND = Subcommand(
