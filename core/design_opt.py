@@ -32,7 +32,6 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import coo_matrix
 
 from core.network import MovementKind, Network
@@ -338,6 +337,9 @@ def optimise_offsets(
         lb[0] = ub[0] = anchor
     integrality = np.zeros(nvar)
     integrality[2 * n_seg : 2 * n_seg + m] = 1
+    # scipy.optimize costs half a second of import: only a design that optimises loads it
+    from scipy.optimize import Bounds, LinearConstraint, milp
+
     a, lo, hi = _milp_matrices(cons, n_seg, lam0)
     rows = LinearConstraint(a.tocsr(), lo, hi)
     opts = {"time_limit": time_limit_s, "mip_rel_gap": 1e-9, "presolve": True}
