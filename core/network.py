@@ -293,6 +293,9 @@ def build_grid(spec: GridSpec) -> Network:
     right turn (from the road whose right-hand side is the other road's direction); alternating
     directions give every road both turning-in and turning-out flows, like a Manhattan grid.
     """
+    # Intersection ids "I<row><col>", the digits padded to the widest index so that ids stay
+    # unique on grids over 10 x 10 ("I0111" and "I1101", not "I111" twice); "I00".."I99" below.
+    width = len(str(max(spec.rows, spec.cols) - 1))
     pitch = spec.link_length_m + spec.box_length_m
     half = spec.box_length_m / 2.0
 
@@ -396,7 +399,7 @@ def build_grid(spec: GridSpec) -> Network:
             intersections.append(
                 Intersection(
                     i_idx,
-                    f"I{r}{c}",
+                    f"I{r:0{width}d}{c:0{width}d}",
                     r,
                     c,
                     center(r, c),
