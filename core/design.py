@@ -279,6 +279,7 @@ def operating_point(scenario: Scenario, net: Network | None = None) -> Operating
             target_gap_s=d.target_gap_s,
             demand_veh_h=float(seg_flow.max()),
             capacity_margin=d.capacity_margin,
+            speed_headroom_ratio=d.speed_headroom_ratio,
             admissible=admissible,
         )
     except OperatingPointError as err:

@@ -10,9 +10,16 @@ The paper's trade-off between speed, wavelength, flow and gap is two closed form
 servicing and continuity constraints hold; for the paper grid with 0/pi offsets the 100 m between
 mapping origins must be a multiple of ``lambda``, i.e. ``lambda = 100/n``) and picks, among the
 pairs with ``g >= G`` and ``q >= margin x`` the busiest segment's expected demand, the fastest
-``v_d <= speed limit``; for a wavelength the fastest admissible speed is
-``min(speed limit, (lambda/2 - S)/G)``. Ties in ``v_d`` go to the smaller wavelength (the larger
-capacity). No admissible pair raises :class:`OperatingPointError` with the numbers.
+``v_d <= speed limit / (1 + headroom)``; for a wavelength the fastest admissible speed is
+``min(speed limit / (1 + headroom), (lambda/2 - S)/G)``. Speeds within :data:`SPEED_TIE_RATIO`
+of the fastest are ties, won by the larger capacity. No admissible pair raises
+:class:`OperatingPointError` with the numbers.
+
+The headroom keeps the tracker's ``v_max`` (the speed limit) above ``v_d``: a vehicle behind its
+slot must be able to catch up. Without it (``v_d`` = the speed limit) ``paper-safe``'s own
+design at 250 and 500 veh/h per entry (lambda = 50 m, v_d = 13.89 m/s) had conflicts on every
+seed and gridlocked at 500 veh/h (220-470 s/km; ``kv2x sweep --scenario paper-safe --demands
+250 500 750 --seeds 5``).
 Pure functions, no I/O.
 """
 
@@ -21,6 +28,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+
+#: Design speeds this close to the fastest admissible one (relative) count as ties, and the tie
+#: goes to the larger capacity: 1 % of v_d is about 1 % of a vehicle's travel time, while the
+#: capacity can differ by a third. With 30 % headroom ``paper-safe`` at 500 veh/h per entry had the
+#: choice of lambda = 50 m at 10.685 m/s (q = 769 veh/h, 81 % of it used by the busiest segment)
+#: and lambda = 33.3 m at 10.667 m/s (q = 1152, 54 %); over seeds 1-5 the first had conflicts on
+#: every seed and congested three (124-246 s/km), the second none and 24-25 s/km.
+SPEED_TIE_RATIO = 0.01
 
 
 class OperatingPointError(ValueError):
@@ -90,17 +105,24 @@ def choose_operating_point(
     target_gap_s: float,
     demand_veh_h: float,
     capacity_margin: float,
+    speed_headroom_ratio: float = 0.0,
     admissible: Callable[[float], bool] | None = None,
 ) -> OperatingPoint:
-    """The fastest ``v_d <= speed_limit_mps`` over ``wavelengths_m`` with ``g >= target_gap_s``
-    and ``q >= capacity_margin * demand_veh_h``; ``admissible(lambda)`` filters wavelengths that
-    break a network constraint. Raises :class:`OperatingPointError` listing every candidate."""
+    """The fastest ``v_d <= speed_limit_mps / (1 + speed_headroom_ratio)`` over ``wavelengths_m``
+    with ``g >= target_gap_s`` and ``q >= capacity_margin * demand_veh_h``; ``admissible(lambda)``
+    filters wavelengths that break a network constraint. Raises :class:`OperatingPointError`
+    listing every candidate."""
     if target_gap_s <= 0:
         raise OperatingPointError(f"target gap G must be > 0 s, got {target_gap_s}")
+    if not (math.isfinite(speed_headroom_ratio) and speed_headroom_ratio >= 0):
+        raise OperatingPointError(
+            f"speed_headroom_ratio must be finite and >= 0, got {speed_headroom_ratio}"
+        )
     need = capacity_margin * demand_veh_h
+    v_top = speed_limit_mps / (1.0 + speed_headroom_ratio)
     cands: list[Candidate] = []
     for lam in wavelengths_m:
-        v = min(speed_limit_mps, max_speed_for_gap(lam, safety_distance_m, target_gap_s))
+        v = min(v_top, max_speed_for_gap(lam, safety_distance_m, target_gap_s))
         if v <= 0:
             cands.append(Candidate(lam, 0.0, 0.0, -math.inf, False, "lambda/2 <= S"))
             continue
@@ -120,10 +142,14 @@ def choose_operating_point(
         )
         raise OperatingPointError(
             f"no operating point with gap >= {target_gap_s} s and capacity >= {capacity_margin} x "
-            f"{demand_veh_h:.0f} = {need:.0f} veh/h at speed limit {speed_limit_mps} m/s and "
+            f"{demand_veh_h:.0f} = {need:.0f} veh/h at v_d <= {v_top:.2f} m/s (speed limit "
+            f"{speed_limit_mps} m/s / (1 + headroom {speed_headroom_ratio})) and "
             f"S = {safety_distance_m} m; candidates: {rows or 'none'}"
         )
-    best = max(ok, key=lambda c: (round(c.speed_mps, 9), -c.wavelength_m))
+    # Speeds within SPEED_TIE_RATIO of the fastest are ties, won by the larger capacity.
+    v_best = max(c.speed_mps for c in ok)
+    near = [c for c in ok if c.speed_mps >= v_best * (1.0 - SPEED_TIE_RATIO) - 1e-9]
+    best = max(near, key=lambda c: (round(c.capacity_veh_h, 6), -c.wavelength_m))
     return OperatingPoint(
         wavelength_m=best.wavelength_m,
         speed_mps=best.speed_mps,

@@ -137,6 +137,16 @@ class DesignSpec(_Frozen):
             "operating point (1.1 = 10 % reserve for Poisson bunching)"
         ),
     )
+    speed_headroom_ratio: float = Field(
+        default=0.3,
+        ge=0.0,
+        le=2.0,
+        description=(
+            "When target_gap_s chooses the operating point: v_d <= speed_limit_mps / (1 + this), "
+            "so the tracker (v_max = the speed limit) can still catch up a vehicle behind its "
+            "slot (0.3: 30 %; the paper's own v_d = 10 m/s at 50 km/h has 39 %)"
+        ),
+    )
 
 
 class VehicleSpec(_Frozen):

@@ -85,7 +85,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
     if op is not None:
         print(
             f"operating point for G = {op.target_gap_s:g} s, capacity >= {op.capacity_margin:g} x "
-            f"{op.demand_veh_h:.0f} veh/h, v_d <= speed limit {scenario.speed_limit_mps:g} m/s:"
+            f"{op.demand_veh_h:.0f} veh/h, v_d <= speed limit {scenario.speed_limit_mps:g} m/s"
+            f" / (1 + headroom {scenario.design.speed_headroom_ratio:g}):"
         )
         for c in op.candidates:
             mark = "*" if c.wavelength_m == dsg.wavelength_m else " "

@@ -80,6 +80,28 @@ def test_light_demand_takes_the_speed_limit() -> None:
     assert op.wavelength_m == pytest.approx(50.0)
 
 
+def test_speed_headroom_keeps_v_d_below_the_limit() -> None:
+    # with 30 % headroom v_d <= 13.89 / 1.3 = 10.685 (lambda = 50: gap 1.78 s, q = 769)
+    kw = dict(safety_distance_m=6.0, speed_limit_mps=13.89, target_gap_s=1.0, capacity_margin=1.1)
+    op = choose_operating_point([100.0, 50.0], demand_veh_h=500.0,
+                                speed_headroom_ratio=0.3, **kw)
+    assert op.speed_mps == pytest.approx(13.89 / 1.3)
+    assert op.wavelength_m == pytest.approx(50.0)
+    assert op.gap_s == pytest.approx((25.0 - 6.0) / (13.89 / 1.3))
+    # lambda = 100/3 reaches 10.667 (its gap binds), within 1 % of 10.685: a tie, and its
+    # capacity (1152 veh/h against 769) wins it
+    tie = choose_operating_point([100.0, 50.0, 100 / 3], demand_veh_h=500.0,
+                                 speed_headroom_ratio=0.3, **kw)
+    assert tie.wavelength_m == pytest.approx(100 / 3)
+    assert tie.speed_mps == pytest.approx(32 / 3)
+    # at 930 veh/h (1023 needed) only 100/3 has the capacity; its gap-bound speed is lower
+    busy = choose_operating_point([100.0, 50.0, 100 / 3], demand_veh_h=930.0,
+                                  speed_headroom_ratio=0.3, **kw)
+    assert busy.speed_mps == pytest.approx(32 / 3)
+    with pytest.raises(OperatingPointError, match="headroom 2.0"):
+        choose_operating_point([100 / 3], demand_veh_h=930.0, speed_headroom_ratio=2.0, **kw)
+
+
 def test_inadmissible_wavelengths_are_skipped() -> None:
     op = choose_operating_point(
         [50.0, 100 / 3],
