@@ -153,10 +153,11 @@ def test_empty_band_names_the_bound() -> None:
 
 
 def test_target_gap_with_optimise_chooses_the_operating_point() -> None:
-    """120 m links, G = 1 s: 130/3 m is the shortest 130/n wavelength at the speed limit with
-    gap >= 1 s ((130/6 - 6)/13.89 = 1.128 s) and capacity 3600 x 13.89 / (130/3) >= 1.1 x 930."""
+    """120 m links, G = 1 s, v_d <= 13.89 / 1.3 = 10.685 m/s (30 % headroom): 130/3 m at
+    10.685 m/s carries only 3600 x 10.685 / (130/3) = 888 < 1.1 x 930 veh/h; 130/4 = 32.5 m at
+    the gap-bound (16.25 - 6)/1 = 10.25 m/s carries 1135 veh/h, with the gap exactly 1 s."""
     dsg = design(scenario({"link_length_m": 120.0}, target_gap_s=1.0))
-    assert dsg.wavelength_m == pytest.approx(130.0 / 3.0) and dsg.speed_mps == 13.89
-    assert dsg.safety_gap_s == pytest.approx((130.0 / 6.0 - 6.0) / 13.89)
+    assert dsg.wavelength_m == pytest.approx(32.5) and dsg.speed_mps == pytest.approx(10.25)
+    assert dsg.safety_gap_s == pytest.approx(1.0)
     assert dsg.max_servicing_residual_rad <= EXACT_RAD
     assert dsg.max_continuity_residual_rad <= EXACT_RAD
