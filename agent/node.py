@@ -130,7 +130,11 @@ def run_agent(
         if agent.aggregate:
             # O(1) in N: every intersection's aggregate, plus the phases of the intersections
             # around the vehicle for the local terms (re-subscribed on segment changes)
-            phase_box = node.inbox(wire.aggregate_subscription(net), impairment=impairment)
+            # (keep_all: another sender on an aggregate key must not replace the aggregator's
+            # message of the step before the receive filter has screened both)
+            phase_box = node.inbox(
+                wire.aggregate_subscription(net), impairment=impairment, keep_all=True
+            )
 
             def follow(segment_id: str | None) -> None:
                 nonlocal local

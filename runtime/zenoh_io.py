@@ -174,6 +174,7 @@ class PeerPhaseInbox:
         clock_ns: Callable[[], int] = time.time_ns,
         max_keys: int = 4096,
         max_pending_per_key: int = 64,
+        keep_all: bool = False,
     ) -> None:
         if max_keys <= 0 or max_pending_per_key <= 0:
             raise ValueError(
@@ -184,7 +185,11 @@ class PeerPhaseInbox:
         self._rng = random.Random(impairment.seed if impairment else 0)
         self._clock_ns = clock_ns
         self._max_keys = max_keys
-        self._max_pending = max_pending_per_key if impairment else 1
+        #: Deliver every payload of a key (up to ``max_pending_per_key`` in flight), not only
+        #: the latest: for keys on which another sender could publish, so that a forged
+        #: message cannot replace the genuine one before the receiver has screened both.
+        self.keep_all = keep_all
+        self._max_pending = max_pending_per_key if (impairment or keep_all) else 1
         self._lock = threading.Lock()
         self._arrived = threading.Condition(self._lock)
         self._pending: dict[str, deque[InboxItem]] = {}
@@ -234,7 +239,8 @@ class PeerPhaseInbox:
 
     # -- control-loop thread -----------------------------------------------------------------
     def drain(self, now_ns: int | None = None) -> list[InboxItem]:
-        """Pop, per key, the latest payload released by ``now_ns`` (default: the inbox clock).
+        """Pop, per key, the latest payload released by ``now_ns`` (default: the inbox clock);
+        with ``keep_all`` every released payload, in release order.
 
         Items still "in flight" (release time after ``now_ns``) stay for a later drain. Among
         several released items of one key, the one released last wins (the others count as
@@ -248,13 +254,17 @@ class PeerPhaseInbox:
                 released = [item for item in queue if item.release_ns <= now]
                 if not released:
                     continue
-                # last released wins; ties go to the later arrival (queue order)
-                latest = max(enumerate(released), key=lambda ie: (ie[1].release_ns, ie[0]))[1]
-                self.counts["superseded"] += len(released) - 1
                 if len(released) == len(queue):
                     del self._pending[key]
                 else:
                     self._pending[key] = deque(i for i in queue if i.release_ns > now)
+                if self.keep_all:  # every one, in release order (ties: arrival order)
+                    order = sorted(enumerate(released), key=lambda ie: (ie[1].release_ns, ie[0]))
+                    out.extend(item for _, item in order)
+                    continue
+                # last released wins; ties go to the later arrival (queue order)
+                latest = max(enumerate(released), key=lambda ie: (ie[1].release_ns, ie[0]))[1]
+                self.counts["superseded"] += len(released) - 1
                 out.append(latest)
         return out
 

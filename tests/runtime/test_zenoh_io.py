@@ -135,6 +135,28 @@ def test_inbox_latest_value_per_key() -> None:
     assert box.drain() == []
 
 
+def test_inbox_keep_all_delivers_a_forged_and_the_genuine_message() -> None:
+    # latest-value: a second sender's message on the key replaces the genuine one undrained
+    # (an aggregate forged on aggregate/I01 cost an agent its step's aggregate: a barrier miss)
+    clock = FakeClock()
+    latest = PeerPhaseInbox(None, "k/**", clock_ns=clock)
+    latest.offer("k/a", b"genuine")
+    latest.offer("k/a", b"forged")
+    assert [i.payload for i in latest.drain()] == [b"forged"]
+    box = PeerPhaseInbox(None, "k/**", clock_ns=clock, keep_all=True, max_pending_per_key=3)
+    box.offer("k/a", b"genuine")
+    box.offer("k/a", b"forged")
+    box.offer("k/b", b"other")
+    assert [(i.key_expr, i.payload) for i in box.drain()] == [
+        ("k/a", b"genuine"), ("k/a", b"forged"), ("k/b", b"other"),
+    ]
+    assert box.counts["superseded"] == 0 and box.drain() == []
+    for k in range(5):  # still bounded: the oldest beyond max_pending_per_key is dropped
+        box.offer("k/a", bytes([k]))
+    assert [i.payload for i in box.drain()] == [b"\x02", b"\x03", b"\x04"]
+    assert box.counts["superseded"] == 2
+
+
 def test_inbox_latency_release_and_jitter() -> None:
     clock = FakeClock()
     imp = LinkImpairment(fixed_latency_ns=100, jitter_ns=50, seed=3)
