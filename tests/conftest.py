@@ -224,4 +224,5 @@ GENEROUS_WAITS: dict[str, float] = {
 }
 """Waits of the runs that must match the in-process run step for step: lockstep is
 deterministic whatever the timing as long as no barrier, aggregator or plant deadline expires,
-and CI shares 2 cores with everything else (a 2 s barrier expired once there)."""
+and CI shares 2 cores with everything else (margin against load; the barrier miss that CI saw
+in the aggregate test was a forged message replacing a genuine one, fixed in the agent's inbox)."""
