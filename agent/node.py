@@ -155,7 +155,11 @@ def run_agent(
                             "field off until its aggregates arrive", vid, cfg.aggregator_id,
                             cfg.aggregator_wait_s)
         else:
-            phase_box = node.inbox(wire.phase_subscription(net), impairment=impairment)
+            # keep_all: a phase forged on a peer's key must not replace the peer's own message
+            # of the step before the receive filter has screened both (as for aggregates)
+            phase_box = node.inbox(
+                wire.phase_subscription(net), impairment=impairment, keep_all=True
+            )
 
         def watch_aggregator() -> None:
             """Follow the aggregator's token (a vanished aggregator's steps run open loop)."""
