@@ -66,7 +66,7 @@ def run_node(
         print(f"kv2x {command}: error: {exc}", file=sys.stderr)
         return 2
     except fatal as exc:
-        LOG.error("%s: %s", role, exc)
+        LOG.error("%s (connect %s): %s", role, cfg.connect, exc)
         return 1
     path = report_path(cfg)
     if path is not None:

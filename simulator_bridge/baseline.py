@@ -34,8 +34,8 @@ FloatArray = NDArray[np.float64]
 STOP_MARGIN_M = 1.0
 #: Below this speed [m/s] the vehicle ahead counts as a standing queue (do-not-block-the-box).
 QUEUE_SPEED_MPS = 2.0
-#: How far past the line a driver braking at ``b_n`` for a stop may come to rest [m]; a stop
-#: that would end further past it is not attempted.
+#: How far past the line a driver braking at EMERGENCY_BRAKING_MPS2 for a stop may come to rest
+#: [m]; a stop that would end further past it is not attempted.
 OVERSHOOT_M = 0.5
 #: The hardest a driver brakes for a stop at the line [m/s^2] (an emergency stop on dry
 #: asphalt, as the supervisor's emergency deceleration; Gipps' own b_n = -3.4 is the most severe
