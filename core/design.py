@@ -36,7 +36,8 @@ from core.operating_point import (
     choose_operating_point,
 )
 from core.phase import TWO_PI, wrap_2pi, wrap_pi
-from core.scenario import DesignSpec, Scenario
+from core.scenario import Scenario
+from core.scenario_specs import DesignSpec
 
 
 class DesignError(ValueError):

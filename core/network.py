@@ -25,7 +25,7 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import NDArray
 
-from core.scenario import GridSpec
+from core.scenario_specs import GridSpec
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

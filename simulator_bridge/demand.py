@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.network import Network
-from core.scenario import DemandSpec
+from core.scenario_specs import DemandSpec
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from core.network import Network
-from core.scenario import BaselineSpec, DemandSpec
+from core.scenario_controllers import BaselineSpec
+from core.scenario_specs import DemandSpec
 from simulator_bridge.signal_plan import SignalPlan
 
 FloatArray = NDArray[np.float64]

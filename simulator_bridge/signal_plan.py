@@ -43,7 +43,8 @@ from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from core.network import Network
-from core.scenario import BaselineSpec, DemandSpec
+from core.scenario_controllers import BaselineSpec
+from core.scenario_specs import DemandSpec
 from simulator_bridge.lights import SignalState
 
 FloatArray = NDArray[np.float64]

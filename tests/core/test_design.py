@@ -10,14 +10,8 @@ import pytest
 
 from core.design import DesignError, design, design_report
 from core.network import MovementKind, build_grid
-from core.scenario import (
-    PAPER,
-    DesignSpec,
-    GridSpec,
-    Scenario,
-    ScenarioError,
-    load_scenario,
-)
+from core.scenario import PAPER, Scenario, ScenarioError, load_scenario
+from core.scenario_specs import DesignSpec, GridSpec
 
 
 def test_paper_preset_geometry() -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from core.network import build_grid
-from core.scenario import GridSpec
+from core.scenario_specs import GridSpec
 
 
 @pytest.mark.parametrize(("rows", "cols"), [(3, 3), (10, 10), (11, 11), (12, 2), (2, 20), (20, 20)])

@@ -9,7 +9,7 @@ import pytest
 
 from core.dynamics import triple_integrator_step
 from core.network import MovementKind, build_grid
-from core.scenario import GridSpec
+from core.scenario_specs import GridSpec
 from core.supervisor import (
     BoxGate,
     Supervisor,

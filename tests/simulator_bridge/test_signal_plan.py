@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from core.design import design
-from core.scenario import PAPER, BaselineSpec, DemandSpec, scenario_from_mapping
+from core.scenario import PAPER, scenario_from_mapping
+from core.scenario_controllers import BaselineSpec
+from core.scenario_specs import DemandSpec
 from simulator_bridge.offset_search import FlowProfileModel, search_offsets
 from simulator_bridge.signal_plan import (
     WebsterError,
