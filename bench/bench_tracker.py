@@ -29,14 +29,8 @@ from collections.abc import Sequence  # noqa: E402
 import numpy as np  # noqa: E402
 
 from core.dynamics import triple_integrator_step  # noqa: E402
-from core.tracker import (  # noqa: E402
-    BatchTracker,
-    TrackerParams,
-    TrackerPath,
-    predict_leader_constant_accel,
-    solve_min_jerk,
-    time_grid,
-)
+from core.tracker import BatchTracker, TrackerParams, TrackerPath  # noqa: E402
+from core.tracker_plan import predict_leader_constant_accel, solve_min_jerk, time_grid  # noqa: E402
 from core.tracker_qp import QpStructure, VehicleQP  # noqa: E402
 
 V_D = 10.0

@@ -27,7 +27,8 @@ from core import phase as ph
 from core.segment_speeds import track_by_speed
 from core.topology import ALL_TO_ALL, Topology
 from core.topology import mean_field as topology_mean_field
-from core.tracker import BatchTracker, TrackerParams, TrackerPath, predict_leader_constant_accel
+from core.tracker import BatchTracker, TrackerParams, TrackerPath
+from core.tracker_plan import predict_leader_constant_accel
 
 if TYPE_CHECKING:
     from core.design import Design

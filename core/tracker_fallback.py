@@ -1,16 +1,16 @@
 """Compiled roll-out of the tracker's explicit fallback law over the horizon (all vehicles at once).
 
-The fallback law (:func:`core.tracker.fallback_jerk`) is a state feedback, so its roll-out over
-the ``H`` steps of the horizon is sequential in time: written with numpy it costs ``H`` times a few
-dozen array calls per control tick, whatever the number of fallback vehicles (a handful in
-practice), i.e. milliseconds of per-call overhead for microseconds of arithmetic. This module
-runs the same arithmetic as one loop over vehicles and steps, compiled with numba (``cache=True``:
-compiled once per machine and loaded from the cache afterwards).
+The fallback law (:func:`core.tracker_fallback_law.fallback_jerk`) is a state feedback, so its
+roll-out over the ``H`` steps of the horizon is sequential in time: written with numpy it costs
+``H`` times a few dozen array calls per control tick, whatever the number of fallback vehicles (a
+handful in practice), i.e. milliseconds of per-call overhead for microseconds of arithmetic. This
+module runs the same arithmetic as one loop over vehicles and steps, compiled with numba
+(``cache=True``: compiled once per machine and loaded from the cache afterwards).
 
 The loop reproduces numpy's semantics line by line (``np.minimum``/``np.maximum`` propagate NaN, a
-comparison with NaN is false), so its output equals :func:`core.tracker.fallback_rollout_numpy`
-to rounding (tested). When numba is not installed, :data:`AVAILABLE` is false and the tracker
-uses the numpy version.
+comparison with NaN is false), so its output equals
+:func:`core.tracker_fallback_law.fallback_rollout_numpy` to rounding (tested). When numba is not
+installed, :data:`AVAILABLE` is false and the tracker uses the numpy version.
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ def _law(
     has_leader: bool,
     prm: FloatArray,
 ) -> float:
-    """The fallback law of :func:`core.tracker._fallback_law` for one vehicle (scalars)."""
+    """:func:`core.tracker_fallback_law._fallback_law` for one vehicle (scalars)."""
     v_d, dt, headway, gap_t, g_v, g_a = prm[0], prm[1], prm[2], prm[3], prm[4], prm[5]
     a_min, a_max, j_min, j_max, v_min = prm[6], prm[7], prm[8], prm[9], prm[10]
     a_des = g_v * (v_d - v)

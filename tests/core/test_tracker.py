@@ -9,18 +9,14 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from core.dynamics import triple_integrator_step
-from core.tracker import (
-    BatchTracker,
-    TrackerParams,
-    TrackerPath,
-    TrackerStatus,
+from core.tracker import BatchTracker, TrackerParams, TrackerPath, TrackerStatus, validate_inputs
+from core.tracker_plan import (
     plan_basis,
     predict_leader_constant_accel,
     sample_plan,
     shift_plan,
     solve_min_jerk,
     time_grid,
-    validate_inputs,
 )
 from core.tracker_qp import QpStructure, VehicleQP, inverse_gramian
 
@@ -469,7 +465,7 @@ def test_leader_nan_row_means_no_leader() -> None:
 
 def test_fallback_rollout_is_fallback_jerk_applied_step_by_step() -> None:
     """The sliced roll-out equals the definition: fallback_jerk on each rolled state."""
-    from core.tracker import _fallback_rollout, fallback_jerk
+    from core.tracker_fallback_law import fallback_jerk, fallback_rollout
 
     rng = np.random.default_rng(7)
     n, p = 40, P
@@ -481,7 +477,7 @@ def test_fallback_rollout_is_fallback_jerk_applied_step_by_step() -> None:
     leader = predict_leader_constant_accel(lead0, p)
     leader[5] = np.nan  # a leader without a prediction
     for lead in (leader, None):
-        u0, traj = _fallback_rollout(state, V_D, lead, p)
+        u0, traj = fallback_rollout(state, V_D, lead, p)
         x = state.copy()
         u = fallback_jerk(x, V_D, lead, p)
         np.testing.assert_array_equal(u0, u)

@@ -7,16 +7,9 @@ import pytest
 
 from core import tracker_dense as td
 from core.dynamics import triple_integrator_step
-from core.tracker import (
-    BatchTracker,
-    TrackerParams,
-    TrackerPath,
-    plan_basis,
-    sample_plan,
-    solve_min_jerk,
-    time_grid,
-)
+from core.tracker import BatchTracker, TrackerParams, TrackerPath
 from core.tracker_dense import DenseVehicleQP
+from core.tracker_plan import plan_basis, sample_plan, solve_min_jerk, time_grid
 from core.tracker_qp import QpStructure, VehicleQP
 from tests.core.qp_problems import V_D, qp_problems
 

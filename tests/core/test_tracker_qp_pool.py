@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.tracker import TrackerParams, plan_basis, sample_plan, solve_min_jerk, time_grid
+from core.tracker import TrackerParams
+from core.tracker_plan import plan_basis, sample_plan, solve_min_jerk, time_grid
 from core.tracker_qp import QpSolverPool, QpStructure, VehicleQP
 from tests.core.qp_problems import V_D, qp_problems
 
