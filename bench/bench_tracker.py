@@ -31,7 +31,8 @@ import numpy as np  # noqa: E402
 from core.dynamics import triple_integrator_step  # noqa: E402
 from core.tracker import BatchTracker, TrackerParams, TrackerPath  # noqa: E402
 from core.tracker_plan import predict_leader_constant_accel, solve_min_jerk, time_grid  # noqa: E402
-from core.tracker_qp import QpStructure, VehicleQP  # noqa: E402
+from core.tracker_qp import VehicleQP  # noqa: E402
+from core.tracker_qp_problem import QpStructure  # noqa: E402
 
 V_D = 10.0
 

@@ -35,18 +35,13 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from core import tracker_plan
 from core.dynamics import StateIndex
 from core.tracker_dense import DenseQpCache, DenseVehicleQP
 from core.tracker_fallback_law import fallback_rollout, guard_jerk
 from core.tracker_params import COMFORT_TRACKER_PARAMS, TrackerParams
-from core.tracker_plan import (
-    check_plan_constraints,
-    plan_basis,
-    sample_plan,
-    solve_min_jerk,
-    time_grid,
-)
-from core.tracker_qp import QpSolution, QpSolverPool, QpStructure, VehicleQP
+from core.tracker_qp import QpSolverPool, VehicleQP
+from core.tracker_qp_problem import QpSolution, QpStructure
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -183,8 +178,8 @@ class BatchTracker:
         self._structure = QpStructure.build(params.horizon_steps, params.dt_s)
         self._pool = QpSolverPool(self._structure, params)
         self._dense = DenseQpCache(self._structure, params) if params.qp_solver == "daqp" else None
-        self._t_state, self._t_jerk = time_grid(params)
-        self._basis = plan_basis(self._t_state, self._t_jerk)
+        self._t_state, self._t_jerk = tracker_plan.time_grid(params)
+        self._basis = tracker_plan.plan_basis(self._t_state, self._t_jerk)
         self._qp: dict[int, VehicleQP] = {}
         self._prefer_relaxed: dict[int, bool] = {}
         self._tick = 0
@@ -253,9 +248,9 @@ class BatchTracker:
         xg = x[gi]
         tg = t_go[gi]
         lg = None if lead is None else lead[gi]
-        plan = solve_min_jerk(xg, tg, v_d)
-        st_g, u_g = sample_plan(plan, self._basis, self._t_state, self._t_jerk)
-        ok = check_plan_constraints(st_g, u_g, tg, v_d, lg, p)
+        plan = tracker_plan.solve_min_jerk(xg, tg, v_d)
+        st_g, u_g = tracker_plan.sample_plan(plan, self._basis, self._t_state, self._t_jerk)
+        ok = tracker_plan.check_plan_constraints(st_g, u_g, tg, v_d, lg, p)
         if all_good:
             traj = st_g  # a view of the batch matmul, no copy
             jerk[:] = u_g[:, 0]

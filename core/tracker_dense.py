@@ -1,11 +1,12 @@
 """The tracker's QP in condensed (jerk-only) form, solved by the dual active-set solver DAQP.
 
-Same problem as :mod:`core.tracker_qp` (cost, bounds, margins, terminal condition, tail cost),
-with the states eliminated through the exact roll-out ``x_k = Phi_k x_0 + Gamma_k u``
-(:class:`core.tracker_qp.QpStructure`): ``H`` jerk variables with simple bounds, ``3H`` state rows
-(headway on ``s``, box on ``v`` and ``a``) and, for the hard terminal condition, three equality
-rows ``Gamma_kT u = r - Phi_kT x_0``. The Hessian ``dt I (+ Gamma' W Gamma)`` takes one value per
-problem kind and arrival step or tail grid point and is cached, so only vectors change per solve.
+Same problem as :mod:`core.tracker_qp` (cost, bounds, margins, terminal condition, tail cost), with
+the states eliminated through the exact roll-out ``x_k = Phi_k x_0 + Gamma_k u``
+(:class:`core.tracker_qp_problem.QpStructure`): ``H`` jerk variables with simple bounds, ``3H``
+state rows (headway on ``s``, box on ``v`` and ``a``) and, for the hard terminal condition, three
+equality rows ``Gamma_kT u = r - Phi_kT x_0``. The Hessian ``dt I (+ Gamma' W Gamma)`` takes one
+value per problem kind and arrival step or tail grid point and is cached, so only vectors change per
+solve.
 
 An active-set solver returns the exact optimum of this small dense problem (no ADMM tolerance)
 in a few dozen iterations, and proves infeasibility of a hard terminal condition quickly; OSQP
@@ -15,24 +16,24 @@ against (``tests/core/test_tracker_dense.py``).
 
 from __future__ import annotations
 
-import math
 import time
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from core.tracker_qp import (
+from core.tracker_qp import VehicleQP
+from core.tracker_qp_problem import (
     SOLVER_EXCEPTION_STATUS,
-    QpSolution,
-    QpSolverPool,
-    QpStructure,
-    VehicleQP,
-    tail_curvature,
+    arrival_target,
+    headway_upper_bound,
+    tail_cost,
 )
 
 if TYPE_CHECKING:
     from core.tracker_params import TrackerParams
+    from core.tracker_qp import QpSolverPool
+    from core.tracker_qp_problem import QpSolution, QpStructure
 
 try:
     import daqp as _daqp
@@ -152,16 +153,9 @@ class DenseVehicleQP(VehicleQP):
         out[-1] = 0.0
         return out
 
-    def solve(
-        self,
-        x0: FloatArray,
-        time_to_go_s: float,
-        v_d_mps: float,
-        leader_s_m: FloatArray | None,
-        warm_z: FloatArray | None,
-        relaxed: bool,
-        tick: int = 0,
-        max_iter: int | None = None,
+    def solve(  # the signature of VehicleQP.solve
+        self, x0: FloatArray, time_to_go_s: float, v_d_mps: float, leader_s_m: FloatArray | None,
+        warm_z: FloatArray | None, relaxed: bool, tick: int = 0, max_iter: int | None = None,
     ) -> QpSolution:
         """Same contract as :meth:`core.tracker_qp.VehicleQP.solve`. ``warm_z`` is not needed (the
         warm start is the active set of the vehicle's last plan); the iteration caps
@@ -175,10 +169,7 @@ class DenseVehicleQP(VehicleQP):
         if leader_s_m is None:
             bu[h : 2 * h] = _INF
         else:
-            ub_s = leader_s_m - (p.headway_m + p.margin_headway_m)
-            ub_s = np.where(np.isnan(ub_s), _INF, np.minimum(ub_s, _INF))
-            if not p.check_headway_after_arrival:
-                ub_s[self._t_grid > time_to_go_s + 1e-9] = _INF
+            ub_s = headway_upper_bound(leader_s_m, time_to_go_s, self._t_grid, p, _INF)
             bu[h : 2 * h] = ub_s - free[:h]
         bl[h : 2 * h] = -_INF
         bl[2 * h : 3 * h] = min(p.v_min_mps + p.margin_v_mps, v_d_mps) - free[h : 2 * h]
@@ -193,9 +184,7 @@ class DenseVehicleQP(VehicleQP):
         k_t = -1
         horizon_s = h * dt
         if time_to_go_s <= horizon_s + 1e-9:
-            k_t = min(h, max(1, math.ceil(time_to_go_s / dt - 1e-9)))
-            target[0] = v_d_mps * (k_t * dt - time_to_go_s)
-            target[1] = v_d_mps
+            k_t, target = arrival_target(time_to_go_s, v_d_mps, h, dt)
             dev = c.phi[k_t - 1] @ x0 - target  # terminal state under zero jerk minus target
             if relaxed:
                 hess = c.hessian((1, k_t), np.diag(c.relax_w), k_t)
@@ -213,15 +202,7 @@ class DenseVehicleQP(VehicleQP):
                 sense[4 * h :] = _EQ
             a_mat = c.a_matrix(k_t)
         else:
-            t_r = max(time_to_go_s - horizon_s, p.tail_min_s)
-            t_q = t_r
-            grid_i = int(np.float64(t_r).view(np.int64))
-            if p.tail_curvature_step > 0.0:
-                g = math.log1p(p.tail_curvature_step)
-                grid_i = round(math.log(t_r) / g)
-                t_q = max(math.exp(grid_i * g), p.tail_min_s)
-            q_tail = tail_curvature(t_q)
-            xi = np.array([-v_d_mps * t_r, v_d_mps, 0.0])
+            grid_i, q_tail, xi = tail_cost(time_to_go_s, v_d_mps, horizon_s, p)
             hess = c.hessian((2, grid_i), q_tail, h)
             f = c.gamma[h - 1].T @ (q_tail @ (c.phi[h - 1] @ x0 - xi))
             a_mat = c.a_matrix(h)
@@ -239,9 +220,7 @@ class DenseVehicleQP(VehicleQP):
                 c.models[key] = model
             warm = self._warm_sense(tick, a_mat, bu, bl, sense)
             # the tracker's iteration caps, counted in active-set iterations here
-            cap = p.qp_max_iter if warm is not None else p.qp_max_iter_cold
-            if max_iter is not None:
-                cap = min(cap, max_iter)
+            cap = self._iteration_cap(warm is not None, max_iter)
             if c.caps.get(key) != cap:
                 model.settings = {"iter_limit": cap}
                 c.caps[key] = cap
@@ -259,18 +238,8 @@ class DenseVehicleQP(VehicleQP):
                 states = self._st.rollout(x0, jerk)
         except Exception:  # noqa: BLE001 - the control loop must never see a solver exception
             status = SOLVER_EXCEPTION_STATUS
-        accepted = bool(np.isfinite(jerk[0])) and self._post_check(
-            states, leader_s_m, time_to_go_s, v_d_mps
-        )
-        if accepted:
+        sol = self._result(status, jerk, states, leader_s_m, time_to_go_s, v_d_mps, k_t, target, t0)
+        if sol.accepted:
             self._last_u = jerk
             self._last_tick = tick
-        term_err = states[k_t - 1] - target if k_t > 0 else np.zeros(3)
-        return QpSolution(
-            status=status,
-            accepted=accepted,
-            jerk_mps3=jerk,
-            states=states,
-            terminal_error=term_err,
-            solve_time_s=time.perf_counter() - t0,
-        )
+        return sol

@@ -1,52 +1,15 @@
-"""Discretised, constrained minimum-jerk problem (eqs. optimalControlProblem, ineqConstraints).
+"""OSQP backend of the tracker's constrained minimum-jerk QP (:mod:`core.tracker_qp_problem`).
 
 OSQP solvers shared by all vehicles, one per value of the cost matrix ``P`` (:class:`QpSolverPool`),
 each built once with a fixed sparsity pattern and then only updated (``update(q=, l=, u=)``, never
 a matrix, and ``warm_start(x=, y=)`` from the vehicle's own last solution) each control tick,
 following the lifecycle of osqp-python's ``examples/update_vectors.py``. This module is used by
 :mod:`core.tracker`; it does no I/O and imports numpy/scipy/osqp only.
-
-Decision vector (``H`` = horizon steps, ``dt`` = control step)::
-
-    z = [x_1, ..., x_H, u_0, ..., u_{H-1}]      x_k = (s_m, v_mps, a_mps2) at t + k dt
-
-Cost (exact for a zero-order-hold jerk)::
-
-    1/2 sum_k dt u_k^2                 integrated squared jerk, eq. optimalControlProblem
-  + 1/2 (x_H - xi)' Q_tail (x_H - xi)  only if T > horizon (see below)
-  + 1/2 (x_kT - r)' W (x_kT - r)       only when the terminal condition is relaxed
-
-Constraints (rows of ``A``):
-
-* dynamics ``x_{k+1} = A_d x_k + B_d u_k`` with the exact ZOH matrices of
-  :func:`core.dynamics.discrete_matrices` (3H equality rows, ``x_0`` enters ``l = u`` only);
-* state box on every ``x_k`` (3H rows): ``s_k <= s_leader_k - S`` (headway), ``v`` and ``a`` bounds;
-  at the arrival step ``k_T`` the box collapses to the terminal condition ``l = u = r`` (hard mode);
-* jerk box on every ``u_k`` (H rows).
-
-Horizon handling:
-
-* ``T <= horizon``: arrival step ``k_T = ceil(T / dt)``; the target ``r`` is the arrival state
-  ``(0, v_d, 0)`` of eq. finalTimeCondition carried forward at cruise to the grid point,
-  ``r = (v_d (k_T dt - T), v_d, 0)``. After ``k_T`` only the jerk cost acts, so the vehicle cruises
-  at ``v_d`` unless a constraint (headway) makes it brake.
-* ``T > horizon``: no terminal equality inside the horizon. The tail ``[t_H, t + T]`` is replaced by
-  its exact unconstrained minimum-jerk cost-to-go, ``1/2 d' G(T_r)^-1 d`` with
-  ``d = (0, v_d, 0) - Phi(T_r) x_H`` and ``G`` the controllability Gramian over the remaining time
-  ``T_r = T - horizon``. Without active constraints the QP optimum is then the analytic plan
-  (up to the ZOH discretisation): it tracks the plan's state at the horizon end softly, with the
-  curvature of the true problem. ``T_r`` is floored at ``tail_min_s`` to keep the weights bounded
-  when ``T`` is just above the horizon, and the curvature (not the centre) is evaluated at ``T_r``
-  rounded on a geometric grid of ratio ``1 + tail_curvature_step`` so that ``P`` takes one value
-  per grid point (one pooled solver each).
 """
 
 from __future__ import annotations
 
-import functools
-import math
 import time
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -54,160 +17,23 @@ import osqp
 import scipy.sparse as spa
 from numpy.typing import NDArray
 
-from core.dynamics import discrete_matrices
+from core.tracker_qp_problem import (
+    POST_CHECK_TOL,
+    SOLVER_EXCEPTION_STATUS,
+    QpSolution,
+    QpStructure,
+    arrival_target,
+    headway_upper_bound,
+    tail_cost,
+)
 
 if TYPE_CHECKING:
     from core.tracker_params import TrackerParams
 
 FloatArray = NDArray[np.float64]
 
-#: Status code used when OSQP raised instead of returning a status (never seen in practice).
-SOLVER_EXCEPTION_STATUS = -10
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
 _SOLVED_INACCURATE = int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
-#: Absolute tolerance used when a QP solution is re-checked against the true (untightened) bounds.
-POST_CHECK_TOL = 1e-7
-
-
-def inverse_gramian(t_s: float) -> FloatArray:
-    """Inverse controllability Gramian of the triple integrator over ``t_s`` [s] (closed form).
-
-    ``d' G^-1 d`` is the minimum of ``int u^2`` that moves the free response by ``d``.
-    """
-    t = t_s
-    return np.array(
-        [
-            [720.0 / t**5, -360.0 / t**4, 60.0 / t**3],
-            [-360.0 / t**4, 192.0 / t**3, -36.0 / t**2],
-            [60.0 / t**3, -36.0 / t**2, 9.0 / t],
-        ]
-    )
-
-
-def free_response_matrix(t_s: float) -> FloatArray:
-    """State transition ``Phi(t)`` of the triple integrator under zero jerk."""
-    return np.array([[1.0, t_s, t_s**2 / 2.0], [0.0, 1.0, t_s], [0.0, 0.0, 1.0]])
-
-
-@functools.lru_cache(maxsize=512)
-def _tail_curvature_cached(t_s: float) -> FloatArray:
-    phi = free_response_matrix(t_s)
-    out = phi.T @ inverse_gramian(t_s) @ phi
-    out.setflags(write=False)
-    return out
-
-
-def tail_curvature(t_s: float) -> FloatArray:
-    """Tail cost curvature ``Phi(T)' G(T)^-1 Phi(T)`` (3, 3) over the remaining time ``t_s``."""
-    return _tail_curvature_cached(float(t_s))
-
-
-@dataclass(frozen=True)
-class QpStructure:
-    """Fixed sparsity pattern and constant data shared by every vehicle's QP."""
-
-    horizon_steps: int
-    dt_s: float
-    p_template: spa.csc_matrix
-    a_matrix: spa.csc_matrix
-    p_diag_pos: NDArray[np.int64]  # data index of P[j, j] for state variable j (0..3H-1)
-    p_tail_pos: NDArray[np.int64]  # (3, 3) data index of P[x_H block], upper triangle, -1 below
-    phi_stack: FloatArray  # (3H, 3): x_k = Phi_k x0 + Gamma_k u
-    gamma_stack: FloatArray  # (3H, H)
-    a_d: FloatArray
-    n_var: int
-    n_con: int
-
-    @classmethod
-    def build(cls, horizon_steps: int, dt_s: float) -> QpStructure:
-        """Build ``P`` (upper triangle, explicit zeros kept) and ``A`` for ``H`` steps."""
-        h = horizon_steps
-        nx = 3 * h
-        n = nx + h
-        a_d, b_d = discrete_matrices(dt_s)
-
-        # ---- P: diagonal on every state (zero unless relaxed), dense 3x3 on x_H, dt on jerks.
-        indptr = [0]
-        indices: list[int] = []
-        diag_pos = np.empty(nx, dtype=np.int64)
-        tail_pos = -np.ones((3, 3), dtype=np.int64)
-        for col in range(n):
-            if col < nx - 3 or col >= nx:
-                if col < nx:
-                    diag_pos[col] = len(indices)
-                indices.append(col)
-            else:
-                c = col - (nx - 3)
-                for r in range(c + 1):
-                    if r == c:
-                        diag_pos[col] = len(indices)
-                    tail_pos[r, c] = len(indices)
-                    indices.append(nx - 3 + r)
-            indptr.append(len(indices))
-        data = np.zeros(len(indices))
-        data[-h:] = dt_s
-        p_template = spa.csc_matrix(
-            (data, np.asarray(indices, dtype=np.int64), np.asarray(indptr, dtype=np.int64)),
-            shape=(n, n),
-        )
-
-        # ---- A: dynamics, state box, jerk box.
-        eye_h = spa.identity(h, format="csc")
-        shift = spa.diags([np.ones(h - 1)], [-1], shape=(h, h), format="csc")
-        dyn_x = spa.kron(eye_h, spa.identity(3)) - spa.kron(shift, spa.csc_matrix(a_d))
-        dyn_u = -spa.kron(eye_h, spa.csc_matrix(b_d.reshape(3, 1)))
-        a_matrix = spa.vstack(
-            [
-                spa.hstack([dyn_x, dyn_u]),
-                spa.hstack([spa.identity(nx), spa.csc_matrix((nx, h))]),
-                spa.hstack([spa.csc_matrix((h, nx)), eye_h]),
-            ],
-            format="csc",
-        )
-        a_matrix.sort_indices()
-
-        # ---- Exact roll-out x_k = A^k x0 + sum_j A^{k-1-j} B u_j, for re-checking a solution.
-        phi = np.zeros((h, 3, 3))
-        gamma = np.zeros((h, 3, h))
-        ak = np.eye(3)
-        for k in range(h):
-            ak = a_d @ ak
-            phi[k] = ak
-        powers = [np.eye(3)]
-        for _ in range(h):
-            powers.append(a_d @ powers[-1])
-        for k in range(h):  # state x_{k+1}
-            for j in range(k + 1):
-                gamma[k, :, j] = powers[k - j] @ b_d
-        return cls(
-            horizon_steps=h,
-            dt_s=dt_s,
-            p_template=p_template,
-            a_matrix=a_matrix,
-            p_diag_pos=diag_pos,
-            p_tail_pos=tail_pos,
-            phi_stack=phi.reshape(3 * h, 3),
-            gamma_stack=gamma.reshape(3 * h, h),
-            a_d=a_d,
-            n_var=n,
-            n_con=a_matrix.shape[0],
-        )
-
-    def rollout(self, x0: FloatArray, jerk: FloatArray) -> FloatArray:
-        """Exact states ``(H, 3)`` at ``t + k dt`` (k = 1..H) from ``x0`` (3,) under ``jerk``."""
-        return (self.phi_stack @ x0 + self.gamma_stack @ jerk).reshape(self.horizon_steps, 3)
-
-
-@dataclass(frozen=True)
-class QpSolution:
-    """Result of one QP solve for one vehicle."""
-
-    status: int  # osqp.SolverStatus value, or SOLVER_EXCEPTION_STATUS
-    accepted: bool  # solved and re-checked against the true bounds
-    jerk_mps3: FloatArray  # (H,)
-    states: FloatArray  # (H, 3) exact roll-out of ``jerk_mps3``
-    terminal_error: FloatArray  # (3,) x(k_T) - r, zeros when T > horizon
-    solve_time_s: float
 
 
 #: OSQP's infinity: bounds beyond it are treated as absent (``osqp.constant("OSQP_INFTY")``).
@@ -421,11 +247,9 @@ class VehicleQP:
         if leader_s_m is None:
             self._box_u0[:, 0] = OSQP_INFTY
         else:
-            ub_s = leader_s_m - (p.headway_m + p.margin_headway_m)
-            ub_s[np.isnan(ub_s)] = OSQP_INFTY
-            if not p.check_headway_after_arrival:
-                ub_s[self._t_grid > time_to_go_s + 1e-9] = OSQP_INFTY
-            self._box_u0[:, 0] = np.minimum(ub_s, OSQP_INFTY)
+            self._box_u0[:, 0] = headway_upper_bound(
+                leader_s_m, time_to_go_s, self._t_grid, p, OSQP_INFTY
+            )
         box_l[:] = self._box_l0
         box_u[:] = self._box_u0
 
@@ -435,9 +259,7 @@ class VehicleQP:
         target = np.zeros(3)
         horizon_s = h * dt
         if time_to_go_s <= horizon_s + 1e-9:
-            k_t = min(h, max(1, math.ceil(time_to_go_s / dt - 1e-9)))
-            target[0] = v_d_mps * (k_t * dt - time_to_go_s)
-            target[1] = v_d_mps
+            k_t, target = arrival_target(time_to_go_s, v_d_mps, h, dt)
             lo = 3 * (k_t - 1)
             if relaxed:
                 key = (_KEY_RELAXED, k_t)
@@ -447,21 +269,8 @@ class VehicleQP:
                 l_vec[nx + lo : nx + lo + 3] = target
                 u_vec[nx + lo : nx + lo + 3] = target
         else:
-            # Tail cost 1/2 (x_H - xi)' Q (x_H - xi): xi = Phi^-1 (0, v_d, 0) = (-v_d T_r, v_d, 0)
-            # exactly; Q = Phi' G^-1 Phi at T_r rounded on a geometric grid, so that P (and the
-            # KKT factorisation) takes one value per grid point, each with its own pooled solver.
-            t_r = max(time_to_go_s - horizon_s, p.tail_min_s)
-            t_q = t_r
-            grid_i = 0
-            if p.tail_curvature_step > 0.0:
-                g = math.log1p(p.tail_curvature_step)
-                grid_i = round(math.log(t_r) / g)
-                t_q = max(math.exp(grid_i * g), p.tail_min_s)
-            else:
-                grid_i = int(np.float64(t_r).view(np.int64))  # exact curvature: one P per T_r
-            q_tail = tail_curvature(t_q)
+            grid_i, q_tail, xi = tail_cost(time_to_go_s, v_d_mps, horizon_s, p)
             key = (_KEY_TAIL, grid_i)
-            xi = np.array([-v_d_mps * t_r, v_d_mps, 0.0])
             q[nx - 3 : nx] = -(q_tail @ xi)
 
         jerk = np.full(h, np.nan)
@@ -471,10 +280,7 @@ class VehicleQP:
         try:
             handle = self._pool.get(key, self._p_data(key, k_t, q_tail))
             previous = self._previous_solution(tick)
-            cap = p.qp_max_iter if previous is not None else p.qp_max_iter_cold
-            if max_iter is not None:
-                cap = min(cap, max_iter)
-            handle.set_max_iter(cap)
+            handle.set_max_iter(self._iteration_cap(previous is not None, max_iter))
             if previous is not None:
                 wx, wy = previous
             elif warm_z is not None and np.all(np.isfinite(warm_z)):
@@ -490,13 +296,37 @@ class VehicleQP:
         except Exception:  # noqa: BLE001 - the control loop must never see a solver exception
             status = SOLVER_EXCEPTION_STATUS
 
+        sol = self._result(status, jerk, states, leader_s_m, time_to_go_s, v_d_mps, k_t, target, t0)
+        if sol.accepted:
+            self._last_z, self._last_y, self._last_tick = z, y, tick
+        return sol
+
+    def _iteration_cap(self, warm: bool, max_iter: int | None) -> int:
+        """Iteration cap of a solve: ``qp_max_iter`` warm-started from the last tick, else
+        ``qp_max_iter_cold``; lowered to ``max_iter`` if given."""
+        cap = self._p.qp_max_iter if warm else self._p.qp_max_iter_cold
+        if max_iter is not None:
+            cap = min(cap, max_iter)
+        return cap
+
+    def _result(
+        self,
+        status: int,
+        jerk: FloatArray,
+        states: FloatArray,
+        leader_s_m: FloatArray | None,
+        time_to_go_s: float,
+        v_d_mps: float,
+        k_t: int,
+        target: FloatArray,
+        t0: float,
+    ) -> QpSolution:
+        """The solution of a solve begun at ``t0``, accepted if its jerk is finite and its
+        roll-out passes :meth:`_post_check`; terminal error against ``target`` at ``k_t`` (if
+        ``k_t > 0``)."""
         accepted = bool(np.isfinite(jerk[0])) and self._post_check(
             states, leader_s_m, time_to_go_s, v_d_mps
         )
-        if accepted:
-            self._last_z = z
-            self._last_y = y
-            self._last_tick = tick
         term_err = states[k_t - 1] - target if k_t > 0 else np.zeros(3)
         return QpSolution(
             status=status,

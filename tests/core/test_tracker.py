@@ -18,7 +18,8 @@ from core.tracker_plan import (
     solve_min_jerk,
     time_grid,
 )
-from core.tracker_qp import QpStructure, VehicleQP, inverse_gramian
+from core.tracker_qp import VehicleQP
+from core.tracker_qp_problem import QpStructure, inverse_gramian
 
 # Named tolerances.
 BC_ATOL = 1e-9  # boundary conditions of the analytic solution

@@ -10,7 +10,8 @@ from core.dynamics import triple_integrator_step
 from core.tracker import BatchTracker, TrackerParams, TrackerPath
 from core.tracker_dense import DenseVehicleQP
 from core.tracker_plan import plan_basis, sample_plan, solve_min_jerk, time_grid
-from core.tracker_qp import QpStructure, VehicleQP
+from core.tracker_qp import VehicleQP
+from core.tracker_qp_problem import QpStructure
 from tests.core.qp_problems import V_D, qp_problems
 
 pytestmark = pytest.mark.skipif(not td.AVAILABLE, reason="daqp is a declared dependency")

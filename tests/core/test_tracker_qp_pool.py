@@ -6,7 +6,8 @@ import numpy as np
 
 from core.tracker import TrackerParams
 from core.tracker_plan import plan_basis, sample_plan, solve_min_jerk, time_grid
-from core.tracker_qp import QpSolverPool, QpStructure, VehicleQP
+from core.tracker_qp import QpSolverPool, VehicleQP
+from core.tracker_qp_problem import QpStructure
 from tests.core.qp_problems import V_D, qp_problems
 
 #: Agreement of two OSQP runs at eps_abs = eps_rel = 1e-4 that differ only in the rho the solver
