@@ -130,11 +130,7 @@ def constraints(net: Network, wavelength_m: float) -> list[Constraint]:
     out: list[Constraint] = []
     lam = wavelength_m
     for inter in net.intersections:
-        for m_idx in inter.movements:
-            m = net.movements[m_idx]
-            if m.kind != MovementKind.STRAIGHT:
-                continue
-            down = net.segments[m.to_segment]
+        for m, down in net.straight_movements(inter):
             # Continuity (eq. continuity, our signed convention): the upstream stop line has the
             # same phase mod 2 pi in both mappings: phi_u = phi_d - 2 pi (L_d + box) / lambda.
             out.append(

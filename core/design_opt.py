@@ -81,11 +81,7 @@ def phase_constraints(net: Network) -> list[PhaseConstraint]:
     :func:`core.design.constraints`."""
     out: list[PhaseConstraint] = []
     for inter in net.intersections:
-        for m_idx in inter.movements:
-            m = net.movements[m_idx]
-            if m.kind != MovementKind.STRAIGHT:
-                continue
-            down = net.segments[m.to_segment]
+        for m, down in net.straight_movements(inter):
             out.append(
                 PhaseConstraint(
                     "continuity", inter.id, m.from_segment, m.to_segment,

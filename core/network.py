@@ -19,6 +19,7 @@ Geometry conventions
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from enum import IntEnum
 
@@ -148,6 +149,14 @@ class Network:
     def entries(self) -> list[int]:
         """Indices of the entry segments."""
         return [s.index for s in self.segments if s.kind == SegmentKind.ENTRY]
+
+    def straight_movements(self, inter: Intersection) -> Iterator[tuple[Movement, Segment]]:
+        """The straight movements through ``inter``, in its order, each with its downstream
+        segment."""
+        for m_idx in inter.movements:
+            m = self.movements[m_idx]
+            if m.kind == MovementKind.STRAIGHT:
+                yield m, self.segments[m.to_segment]
 
     def segment(self, seg_id: str) -> Segment:
         """Segment by id; a clear error for an unknown id."""
