@@ -9,22 +9,11 @@ The result is the same integers (tested against the numpy form in ``tests/core/t
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from numpy.typing import NDArray
 
-try:  # numba is a declared dependency; without it the numpy form is used
-    import numba as _numba
-except ImportError:  # pragma: no cover - exercised only where numba is absent
-    _numba = None  # type: ignore[assignment]
-
-#: Whether the compiled loop can be used.
-AVAILABLE = _numba is not None
-
-
-def _jit(fn: Any) -> Any:
-    return fn if _numba is None else _numba.njit(cache=True, nogil=True)(fn)
+from core.numba_jit import AVAILABLE as AVAILABLE  # whether the compiled loop can be used
+from core.numba_jit import jit as _jit
 
 
 @_jit

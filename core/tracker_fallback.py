@@ -16,25 +16,14 @@ installed, :data:`AVAILABLE` is false and the tracker uses the numpy version.
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from core.numba_jit import AVAILABLE as AVAILABLE  # whether the compiled roll-out can be used
+from core.numba_jit import jit as _jit
+
 FloatArray = NDArray[np.float64]
-
-try:  # numba is a declared dependency; without it the tracker uses the numpy roll-out
-    import numba as _numba
-except ImportError:  # pragma: no cover - exercised only where numba is absent
-    _numba = None  # type: ignore[assignment]
-
-#: Whether the compiled roll-out can be used.
-AVAILABLE = _numba is not None
-
-
-def _jit(fn: Any) -> Any:
-    """numba's ``njit`` (lazy: compiled, or loaded from the cache, on the first call)."""
-    return fn if _numba is None else _numba.njit(cache=True, nogil=True)(fn)
 
 
 @_jit
