@@ -13,6 +13,7 @@ from core.spat_message import (
     TIME_MARK_UNKNOWN,
     IntersectionReferenceId,
     IntersectionState,
+    IntersectionStatusFlag,
     MovementEvent,
     MovementState,
     SpatMessage,
@@ -89,18 +90,28 @@ def build_spat(
             _movement_state(schedule[g.signal_group_id], g.approach, timing.cycle_s)
             for g in spec.signal_groups
         )
-        intersections.append(
-            IntersectionState(
-                name=spec.intersection_id,
-                id=IntersectionReferenceId(region=spec.region, id=spec.j2735_id),
-                revision=revision,
-                status=NORMAL_STATUS,
-                moy=moy,
-                time_stamp=ts,
-                states=states,
-            )
-        )
+        intersections.append(_intersection_state(spec, revision, NORMAL_STATUS, moy, ts, states))
     return SpatMessage(moy=moy, intersections=tuple(intersections))
+
+
+def _intersection_state(
+    spec: IntersectionSignalSpec,
+    revision: int,
+    status: frozenset[IntersectionStatusFlag],
+    moy: int,
+    time_stamp: int,
+    states: tuple[MovementState, ...],
+) -> IntersectionState:
+    """The J2735 ``IntersectionState`` of ``spec`` with these status, times and states."""
+    return IntersectionState(
+        name=spec.intersection_id,
+        id=IntersectionReferenceId(region=spec.region, id=spec.j2735_id),
+        revision=revision,
+        status=status,
+        moy=moy,
+        time_stamp=time_stamp,
+        states=states,
+    )
 
 
 def failsafe_spat(
@@ -117,14 +128,13 @@ def failsafe_spat(
     return SpatMessage(
         moy=moy,
         intersections=tuple(
-            IntersectionState(
-                name=spec.intersection_id,
-                id=IntersectionReferenceId(region=spec.region, id=spec.j2735_id),
-                revision=revision,
-                status=FAILSAFE_STATUS,
-                moy=moy,
-                time_stamp=ts,
-                states=tuple(
+            _intersection_state(
+                spec,
+                revision,
+                FAILSAFE_STATUS,
+                moy,
+                ts,
+                tuple(
                     MovementState(
                         signal_group=g.signal_group_id,
                         movement_name=g.approach,
