@@ -164,16 +164,7 @@ def residuals(
     out = []
     for c in cons:
         res = float(wrap_pi(offsets_rad[c.seg_b] - offsets_rad[c.seg_a] - c.value_rad))
-        out.append(
-            Residual(
-                c.kind,
-                c.intersection,
-                net.segments[c.seg_a].id,
-                net.segments[c.seg_b].id,
-                res,
-                res * wavelength_m / TWO_PI,
-            )
-        )
+        out.append(Residual.of(net, c, res, wavelength_m))
     return out
 
 

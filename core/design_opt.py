@@ -30,12 +30,16 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.sparse import coo_matrix
 
 from core.network import MovementKind, Network
 from core.phase import TWO_PI, FloatArray, wrap_2pi, wrap_pi
+
+if TYPE_CHECKING:
+    from core.design import Constraint
 
 #: Wavenumbers this close (relative) to nominal are set to nominal exactly after the MILP.
 SNAP_REL = 1e-9
@@ -120,6 +124,20 @@ class Residual:
     seg_b: str
     residual_rad: float
     residual_m: float
+
+    @classmethod
+    def of(
+        cls, net: Network, c: Constraint | PhaseConstraint, res_rad: float, wavelength_m: float
+    ) -> Residual:
+        """The residual ``res_rad`` of constraint ``c``, also in m on ``wavelength_m``."""
+        return cls(
+            c.kind,
+            c.intersection,
+            net.segments[c.seg_a].id,
+            net.segments[c.seg_b].id,
+            res_rad,
+            res_rad * wavelength_m / TWO_PI,
+        )
 
 
 @dataclass(frozen=True)
@@ -375,16 +393,7 @@ def milp_residuals(net: Network, od: OffsetDesign) -> list[Residual]:
     the downstream segment of a continuity, the vertical approach of a servicing)."""
     out = []
     for c, r in zip(phase_constraints(net), od.residuals_rad, strict=True):
-        out.append(
-            Residual(
-                c.kind,
-                c.intersection,
-                net.segments[c.seg_a].id,
-                net.segments[c.seg_b].id,
-                float(r),
-                float(r) * float(od.wavelengths_m[c.seg_b]) / TWO_PI,
-            )
-        )
+        out.append(Residual.of(net, c, float(r), float(od.wavelengths_m[c.seg_b])))
     return out
 
 
