@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import IntEnum
 
 import numpy as np
@@ -341,22 +341,11 @@ class BatchTracker:
                 )
                 break
         assert sol is not None
-        return _with_time(sol, total), bool(sol.accepted and relaxed)
+        return replace(sol, solve_time_s=total), bool(sol.accepted and relaxed)
 
 
 #: Terminal error below which a relaxed vehicle tries the hard terminal condition again.
 _RELAX_RECOVERY_TOL = 1e-3
-
-
-def _with_time(sol: QpSolution, total: float) -> QpSolution:
-    return QpSolution(
-        status=sol.status,
-        accepted=sol.accepted,
-        jerk_mps3=sol.jerk_mps3,
-        states=sol.states,
-        terminal_error=sol.terminal_error,
-        solve_time_s=total,
-    )
 
 
 def _is_solved(status: int) -> bool:
