@@ -193,13 +193,9 @@ def kuramoto_step(
     return psi_i + omega_n_rad_s * dt_s + delta1
 
 
-def kuramoto_step_euler(
-    theta_rad: ArrayLike,
-    r: ArrayLike,
-    psi_rad: ArrayLike,
-    omega_n_rad_s: float,
-    coupling_rad_s: float,
-    dt_s: float,
+def kuramoto_step_euler(  # the arguments of kuramoto_step
+    theta_rad: ArrayLike, r: ArrayLike, psi_rad: ArrayLike,
+    omega_n_rad_s: float, coupling_rad_s: float, dt_s: float,
 ) -> FloatArray:
     """Reference explicit-Euler step of eq. KuramotoMeanWn (for tests and comparisons)."""
     theta = np.asarray(theta_rad, dtype=np.float64)

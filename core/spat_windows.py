@@ -368,14 +368,9 @@ def phase_uncertainty_rad(r: float, timing: SpatTimingParams) -> float:
     return min(math.pi, timing.uncertainty_sigmas * math.sqrt(-2.0 * math.log(r)))
 
 
-def intersection_schedule(
-    spec: IntersectionSignalSpec,
-    timing: SpatTimingParams,
-    psi_rad: float,
-    now_s: float,
-    *,
-    horizon_s: float | None = None,
-    band_s: float = 0.0,
+def intersection_schedule(  # the arguments of group_events, for a whole intersection
+    spec: IntersectionSignalSpec, timing: SpatTimingParams, psi_rad: float, now_s: float,
+    *, horizon_s: float | None = None, band_s: float = 0.0,
 ) -> dict[int, tuple[ScheduledEvent, ...]]:
     """:func:`group_events` for every group of one intersection, keyed by signal group id."""
     return {
