@@ -133,13 +133,19 @@ def test_step_exact_single_oscillator() -> None:
         ph.kuramoto_step(np.array([0.0]), 1.0, 0.0, 1.0, 1.0, -0.1)
 
 
+def _reset_cases(max_n: int, max_groups: int):  # type: ignore[no-untyped-def]
+    """Hypothesis cases of the spacing reset: ``n`` vehicles in ``groups`` segments, a seed for
+    their positions and phases, and the mean phase ``psi``."""
+    return given(
+        n=st.integers(2, max_n),
+        seed=st.integers(0, 10_000),
+        psi=st.floats(-math.pi, math.pi, allow_nan=False),
+        groups=st.integers(1, max_groups),
+    )
+
+
 @settings(max_examples=200)
-@given(
-    n=st.integers(2, 30),
-    seed=st.integers(0, 10_000),
-    psi=st.floats(-math.pi, math.pi, allow_nan=False),
-    groups=st.integers(1, 4),
-)
+@_reset_cases(max_n=30, max_groups=4)
 def test_spacing_reset_no_shared_beacon(n: int, seed: int, psi: float, groups: int) -> None:
     rng = np.random.default_rng(seed)
     s = -rng.uniform(0, 200, n)
@@ -170,12 +176,7 @@ def _reset_by_loop(theta, psi, grp, s, eps=ph.RESET_EPSILON_RAD):  # type: ignor
 
 
 @settings(max_examples=200)
-@given(
-    n=st.integers(2, 40),
-    seed=st.integers(0, 10_000),
-    psi=st.floats(-math.pi, math.pi, allow_nan=False),
-    groups=st.integers(1, 5),
-)
+@_reset_cases(max_n=40, max_groups=5)
 def test_spacing_reset_equals_front_to_back_loop(
     n: int, seed: int, psi: float, groups: int
 ) -> None:

@@ -81,21 +81,18 @@ def two_way(
     return IntersectionSignalSpec(
         intersection_id="J11",
         j2735_id=11,
-        signal_groups=(
+        signal_groups=tuple(
             SignalGroupSpec(
-                signal_group_id=1,
-                approach="horizontal",
-                service_phase_rad=sigma_h,
+                signal_group_id=gid,
+                approach=approach,
+                service_phase_rad=sigma,
                 stop_line_to_conflict_m=a_pc_m,
-                conflicting_groups=(2,),
-            ),
-            SignalGroupSpec(
-                signal_group_id=2,
-                approach="vertical",
-                service_phase_rad=sigma_v,
-                stop_line_to_conflict_m=a_pc_m,
-                conflicting_groups=(1,),
-            ),
+                conflicting_groups=(other,),
+            )
+            for gid, approach, sigma, other in (
+                (1, "horizontal", sigma_h, 2),
+                (2, "vertical", sigma_v, 1),
+            )
         ),
     )
 

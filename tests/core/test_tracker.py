@@ -11,6 +11,7 @@ from pydantic import ValidationError
 from core.dynamics import triple_integrator_step
 from core.tracker import BatchTracker, TrackerParams, TrackerPath, TrackerStatus, validate_inputs
 from core.tracker_plan import (
+    MinJerkPlan,
     plan_basis,
     predict_leader_constant_accel,
     sample_plan,
@@ -87,12 +88,20 @@ def test_params_validation(kwargs: dict[str, float], needle: str | None) -> None
 # ------------------------------------------------------------------------------------------
 
 
+def _random_plans(
+    seed: int, n: int, s_m: tuple[float, float], v_mps: tuple[float, float],
+    a_mps2: tuple[float, float], t_go_s: tuple[float, float],
+) -> tuple[np.ndarray, np.ndarray, MinJerkPlan]:
+    """``n`` uniform random states (s, v, a) and times to go, and their analytic plans."""
+    rng = np.random.default_rng(seed)
+    x0 = np.stack([rng.uniform(*s_m, n), rng.uniform(*v_mps, n), rng.uniform(*a_mps2, n)], 1)
+    t_go = rng.uniform(*t_go_s, n)
+    return x0, t_go, solve_min_jerk(x0, t_go, V_D)
+
+
 def test_analytic_meets_boundary_conditions() -> None:
-    rng = np.random.default_rng(1)
     n = 200
-    x0 = np.stack([rng.uniform(-200, -1, n), rng.uniform(0, 15, n), rng.uniform(-3, 2, n)], 1)
-    t_go = rng.uniform(0.5, 20.0, n)
-    plan = solve_min_jerk(x0, t_go, V_D)
+    x0, t_go, plan = _random_plans(1, n, (-200, -1), (0, 15), (-3, 2), (0.5, 20.0))
     at0 = plan.states(np.zeros((n, 1)), cruise_after_arrival=False)[:, 0]
     at_t = plan.states(t_go[:, None], cruise_after_arrival=False)[:, 0]
     np.testing.assert_allclose(at0, x0, atol=BC_ATOL, rtol=0)
@@ -128,11 +137,7 @@ def test_rest_to_rest_quintic(distance_m: float, t_go: float) -> None:
 
 
 def test_basis_sampling_matches_polynomial_and_cruises_after_arrival() -> None:
-    rng = np.random.default_rng(2)
-    n = 50
-    x0 = np.stack([rng.uniform(-80, -1, n), rng.uniform(2, 14, n), rng.uniform(-1, 1, n)], 1)
-    t_go = rng.uniform(0.5, 9.0, n)
-    plan = solve_min_jerk(x0, t_go, V_D)
+    _, t_go, plan = _random_plans(2, 50, (-80, -1), (2, 14), (-1, 1), (0.5, 9.0))
     ts, tj = time_grid(P)
     states, jerk = sample_plan(plan, plan_basis(ts, tj), ts, tj)
     np.testing.assert_allclose(states, plan.states(ts), atol=1e-10)
