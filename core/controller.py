@@ -126,10 +126,7 @@ class KuramotoController:
     """Batched Kuramoto coordination plus minimum-jerk tracking."""
 
     def __init__(
-        self,
-        params: CoordinationParams,
-        tracker: TrackerParams,
-        offsets_rad: FloatArray,
+        self, params: CoordinationParams, tracker: TrackerParams, offsets_rad: FloatArray
     ) -> None:
         self.params = params
         self.tracker_params = tracker

@@ -59,17 +59,10 @@ NOW = 1_700_000_000.0
 def paper_timing(**overrides: float) -> SpatTimingParams:
     """lambda = 20 m, v = 10 m/s -> omega = pi rad/s, T = 2 s; S = 6 m, L = 4 m, W = 2 m."""
     params: dict[str, float] = dict(
-        omega_rad_s=math.pi,
-        wavelength_m=20.0,
-        speed_mps=10.0,
-        safety_distance_m=6.0,
-        vehicle_length_m=4.0,
-        vehicle_width_m=2.0,
-        amber_s=0.1,
-        min_green_s=0.1,
-        locked_coherence=0.99,
-        min_coherence=0.5,
-        uncertainty_sigmas=2.0,
+        omega_rad_s=math.pi, wavelength_m=20.0, speed_mps=10.0,
+        safety_distance_m=6.0, vehicle_length_m=4.0, vehicle_width_m=2.0,
+        amber_s=0.1, min_green_s=0.1,
+        locked_coherence=0.99, min_coherence=0.5, uncertainty_sigmas=2.0,
     )
     params.update(overrides)
     return SpatTimingParams(**params)

@@ -38,16 +38,8 @@ PHASE_ATOL = 1e-9  # rad
 
 def phase_msg(**kw: object) -> PhaseMsg:
     base: dict[str, object] = dict(
-        sender_id="v1", epoch=1,
-        seq=0,
-        stamp_ns=NOW,
-        vehicle_id="v1",
-        intersection_id="I11",
-        segment_id="S3",
-        phase_rad=1.0,
-        omega_rad_s=0.5,
-        speed_mps=12.0,
-        s_m=-40.0,
+        sender_id="v1", epoch=1, seq=0, stamp_ns=NOW, vehicle_id="v1", intersection_id="I11",
+        segment_id="S3", phase_rad=1.0, omega_rad_s=0.5, speed_mps=12.0, s_m=-40.0,
     )
     base.update(kw)
     return PhaseMsg(**base)  # type: ignore[arg-type]
