@@ -6,6 +6,7 @@ import json
 import math
 import subprocess
 import sys
+import textwrap
 from typing import Any
 
 import numpy as np
@@ -259,20 +260,22 @@ def test_state_sender_is_free_but_vehicle_bound() -> None:
 
 def test_spat_and_design_registered_at_import() -> None:
     """A process that imports only ``wire`` (not the broadcaster) decodes SPaT."""
-    code = (
-        "import sys, wire\n"
-        "from core.design import design\n"
-        "from core.scenario import PAPER\n"
-        "from core.spat import failsafe_spat\n"
-        "from core.spat_plan import signal_specs\n"
-        "spec = signal_specs(design(PAPER))[0]\n"
-        "msg = wire.SpatWireMsg(sender_id='spat0', epoch=1, seq=0, stamp_ns=1, failsafe=True,\n"
-        "    intersection_id=spec.intersection_id, coherence_r=0.0, mean_phase_rad=0.0,\n"
-        "    n_phases=0, spat=failsafe_spat([spec], 1.0, 0))\n"
-        "key = wire.spat_key('net', spec.intersection_id)\n"
-        "assert wire.decode(key, wire.encode(msg)) == msg\n"
-        "assert wire.key_for('net', msg) == key\n"
-        "assert not any(m.startswith('infrastructure') for m in sys.modules), 'imported'\n"
+    code = textwrap.dedent(
+        """
+        import sys, wire
+        from core.design import design
+        from core.scenario import PAPER
+        from core.spat import failsafe_spat
+        from core.spat_plan import signal_specs
+        spec = signal_specs(design(PAPER))[0]
+        msg = wire.SpatWireMsg(sender_id='spat0', epoch=1, seq=0, stamp_ns=1, failsafe=True,
+            intersection_id=spec.intersection_id, coherence_r=0.0, mean_phase_rad=0.0,
+            n_phases=0, spat=failsafe_spat([spec], 1.0, 0))
+        key = wire.spat_key('net', spec.intersection_id)
+        assert wire.decode(key, wire.encode(msg)) == msg
+        assert wire.key_for('net', msg) == key
+        assert not any(m.startswith('infrastructure') for m in sys.modules), 'imported'
+        """
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
