@@ -52,20 +52,13 @@ class _OsqpHandle:
     def __init__(self, p_matrix: spa.csc_matrix, structure: QpStructure, params: TrackerParams):
         n_con = structure.n_con
         self.solver = osqp.OSQP()
+        # P, q, A, l, u (all bounds absent until the first solve), then the settings
         self.solver.setup(
-            p_matrix,
-            np.zeros(structure.n_var),
-            structure.a_matrix,
-            np.full(n_con, -OSQP_INFTY),
-            np.full(n_con, OSQP_INFTY),
-            verbose=False,
-            eps_abs=params.qp_eps_abs,
-            eps_rel=params.qp_eps_rel,
-            max_iter=params.qp_max_iter_cold,
-            polishing=params.qp_polish,
-            warm_starting=True,
-            adaptive_rho_interval=params.qp_adaptive_rho_interval,
-            rho=params.qp_rho,
+            p_matrix, np.zeros(structure.n_var), structure.a_matrix,
+            np.full(n_con, -OSQP_INFTY), np.full(n_con, OSQP_INFTY),
+            verbose=False, eps_abs=params.qp_eps_abs, eps_rel=params.qp_eps_rel,
+            max_iter=params.qp_max_iter_cold, polishing=params.qp_polish, warm_starting=True,
+            adaptive_rho_interval=params.qp_adaptive_rho_interval, rho=params.qp_rho,
             check_termination=params.qp_check_termination,
         )
         self.max_iter = params.qp_max_iter_cold
