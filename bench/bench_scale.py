@@ -93,7 +93,8 @@ def ours(controller: str, n: int, duration_s: float) -> dict[str, float]:
 
 def sumo(n: int, duration_s: float, work: Path) -> dict[str, float]:
     """Plain SUMO on the exported scenario (export and netconvert not timed)."""
-    from simulator_bridge.sumo_export import export_scenario, sumo_binary
+    from simulator_bridge.sumo_export import export_scenario
+    from simulator_bridge.sumo_tools import sumo_binary
 
     exp = export_scenario(scenario_for(n, duration_s), work / f"sumo{n}")
     summary = work / f"sumo{n}" / "summary.xml"

@@ -22,8 +22,9 @@ from pathlib import Path
 
 from core.scenario import PAPER
 from simulator_bridge.simulate import run, summarize
-from simulator_bridge.sumo_export import export_scenario, sumo_binary
+from simulator_bridge.sumo_export import export_scenario
 from simulator_bridge.sumo_run import run_sumo, summarize_sumo
+from simulator_bridge.sumo_tools import sumo_binary
 
 KEYS = (
     "vehicles_counted",

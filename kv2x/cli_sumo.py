@@ -7,7 +7,8 @@ plots (unless ``--no-plots``) and ``report.md``.
 
 ``kv2x sumo run --controller mixed --penetration 0,0.25,0.5,0.75,1`` sweeps the share of Kuramoto
 agents among SUMO drivers under SPaT-driven lights (:mod:`simulator_bridge.sumo_mixed`); its
-scenario defaults to :data:`simulator_bridge.sumo_mixed.MIXED_SCENARIO_FILE` (lambda = 100 m).
+scenario defaults to :data:`simulator_bridge.sumo_mixed_config.MIXED_SCENARIO_FILE`
+(lambda = 100 m).
 """
 
 from __future__ import annotations
@@ -75,12 +76,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def _load(args: argparse.Namespace, cmd: str) -> tuple[object, object] | None:
     from core.scenario import ScenarioError, load_scenario
-    from simulator_bridge.sumo_export import SumoExportConfig
+    from simulator_bridge.sumo_config import SumoExportConfig
 
     name = args.scenario
     if name is None:
         if getattr(args, "controller", None) == "mixed":
-            from simulator_bridge.sumo_mixed import MIXED_SCENARIO_FILE
+            from simulator_bridge.sumo_mixed_config import MIXED_SCENARIO_FILE
 
             name = str(MIXED_SCENARIO_FILE)
         else:
@@ -130,7 +131,8 @@ def _home(args: argparse.Namespace) -> str | None:
 
 def _cmd_export(args: argparse.Namespace) -> int:
     from core.design import DesignError
-    from simulator_bridge.sumo_export import SumoError, export_scenario
+    from simulator_bridge.sumo_export import export_scenario
+    from simulator_bridge.sumo_tools import SumoError
 
     loaded = _load(args, "export")
     if loaded is None:
@@ -165,8 +167,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         write_trajectories_csv,
     )
     from simulator_bridge.simulate import RunResult
-    from simulator_bridge.sumo_export import SumoError
     from simulator_bridge.sumo_run import run_sumo, summarize_sumo
+    from simulator_bridge.sumo_tools import SumoError
 
     loaded = _load(args, "run")
     if loaded is None:
@@ -316,14 +318,13 @@ def compare_delays(
 def _run_mixed(args: argparse.Namespace, scenario: object, cfg: object) -> int:
     """The penetration sweep: ``summary.json`` with ``runs.mixed_<P>`` and ``penetration.png``."""
     from core.design import DesignError
-    from simulator_bridge.sumo_export import SumoError
-    from simulator_bridge.sumo_mixed import (
+    from simulator_bridge.sumo_mixed_config import (
         DEFAULT_PENETRATIONS,
         MixedConfig,
         parse_penetrations,
-        penetration_sweep,
-        plot_penetration,
     )
+    from simulator_bridge.sumo_mixed_sweep import penetration_sweep, plot_penetration
+    from simulator_bridge.sumo_tools import SumoError
 
     try:
         pens = (

@@ -40,7 +40,7 @@ from simulator_bridge.fuel import (
     VehicleBodyParams,
 )
 from simulator_bridge.metrics import STOP_SPEED_MPS, StopAndHopAccumulator, delay_by_approach
-from simulator_bridge.plant import GridPlant, Observation
+from simulator_bridge.plant import GridPlant, Observation, Plant
 from simulator_bridge.safety import SafetyMonitor, SafetyReport
 
 FloatArray = NDArray[np.float64]
@@ -153,11 +153,13 @@ def run(
     dt = scenario.sim.dt_s
     plant = grid_plant(scenario, dsg, dem)
     t_end = scenario.demand.duration_s + scenario.sim.drain_s
-    ep = Episode(
+    ep = scenario_episode(
         plant,
-        safety_monitor(scenario, dsg),
-        EnergyLosses(dem.n, dt, body, fuel_model),
-        n_steps=int(math.ceil(t_end / dt)),
+        scenario,
+        dsg,
+        dem.n,
+        body,
+        fuel_model,
         record=record,
         queue_lengths=lambda: sum(plant.queue_lengths().values()),
     )
@@ -278,6 +280,31 @@ def safety_monitor(scenario: Scenario, dsg: Design) -> SafetyMonitor:
     """The safety monitor of ``scenario``'s vehicles and safety distance on ``dsg``."""
     veh = scenario.vehicle
     return SafetyMonitor(dsg.network, veh.length_m, veh.width_m, scenario.design.safety_distance_m)
+
+
+def scenario_episode(
+    plant: Plant,
+    scenario: Scenario,
+    dsg: Design,
+    n_vehicles: int,
+    body: VehicleBodyParams,
+    fuel_model: FuelModel,
+    *,
+    record: bool,
+    queue_lengths: Callable[[], int] | None = None,
+) -> Episode:
+    """The :class:`Episode` of ``scenario`` on ``plant``: its safety monitor, energy losses and
+    steps (demand plus drain)."""
+    dt = scenario.sim.dt_s
+    t_end = scenario.demand.duration_s + scenario.sim.drain_s
+    return Episode(
+        plant,
+        safety_monitor(scenario, dsg),
+        EnergyLosses(n_vehicles, dt, body, fuel_model),
+        n_steps=int(math.ceil(t_end / dt)),
+        record=record,
+        queue_lengths=queue_lengths,
+    )
 
 
 def baseline_controller(scenario: Scenario, dsg: Design, dem: Demand) -> BaselineController:

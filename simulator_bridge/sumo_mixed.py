@@ -41,47 +41,27 @@ conflict pairs split by class (agent-agent, agent-human, human-human).
 
 from __future__ import annotations
 
-import json
-import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import ModuleType
-from typing import Any, cast
+from typing import Any, Unpack, cast
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field
 
 from core import phase as ph
 from core.controller import CoordinationParams, KuramotoController
-from core.design import Design
-from core.network import Axis
 from core.phase import order_parameter
 from core.scenario import Scenario
-from core.spat import (
-    AMBER,
-    GREEN,
-    RED,
-    STATE_BY_CODE,
-    GroupWindow,
-    MovementPhaseState,
-    SpatTimingParams,
-    derive_windows,
-    state_codes,
-)
-from core.spat_plan import GROUP_H, GROUP_V, SpatNodeConfig, signal_specs, timing_params
-from simulator_bridge.demand import Demand
 from simulator_bridge.episode import Command
-from simulator_bridge.fuel import (
-    SMALL_CAR_1L2_GASOLINE_LINE,
-    SMALL_HATCHBACK_1L2,
-    FuelModel,
-    VehicleBodyParams,
-)
 from simulator_bridge.plant import Observation
 from simulator_bridge.simulate import RunResult, make_tracker_params
-from simulator_bridge.sumo_export import SumoError, SumoExportConfig
+from simulator_bridge.sumo_lights import SpatLights
+from simulator_bridge.sumo_mixed_config import (
+    MixedConfig,
+    choose_agents,
+    run_key,
+)
 from simulator_bridge.sumo_run import (
     SumoRunResult,
     finish_session,
@@ -89,49 +69,10 @@ from simulator_bridge.sumo_run import (
     start_session,
     summarize_sumo,
 )
+from simulator_bridge.sumo_session import SessionOptions
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
-
-#: The mixed-traffic scenario (lambda = 100 m), default of the penetration sweep.
-MIXED_SCENARIO_FILE = Path(__file__).with_name("scenarios") / "mixed.toml"
-DEFAULT_PENETRATIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
-#: Our signal states -> SUMO link letters (built here only, never leave the bridge).
-SUMO_LETTER: dict[MovementPhaseState, str] = {GREEN: "G", AMBER: "y", RED: "r"}
-#: SUMO letters in which a vehicle may enter the junction.
-SUMO_PROCEED = frozenset("GgyYs")
-_GROUP_OF_AXIS = {int(Axis.HORIZONTAL): GROUP_H, int(Axis.VERTICAL): GROUP_V}
-
-
-class MixedConfig(BaseModel):
-    """Choices of a mixed-traffic run that the scenario does not fix."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    penetration: float = Field(ge=0.0, le=1.0, description="Share of Kuramoto agents [-]")
-    seed: int = Field(default=0, ge=0, description="Seed of the agent draw")
-    pacemaker_weight: float = Field(
-        default=10.0,
-        ge=0.0,
-        le=1e6,
-        description="Weight W of the roadside pacemaker in the mean field (0: agents only)",
-    )
-    amber_s: float = Field(default=2.0, gt=0.0, le=10.0, description="Amber duration [s]")
-    min_green_s: float = Field(default=1.0, ge=0.0, le=60.0, description="Minimum green [s]")
-
-
-def run_key(penetration: float) -> str:
-    """``runs`` key of a penetration in ``summary.json``: ``mixed_0``, ``mixed_0.25``, ..."""
-    return f"mixed_{penetration:g}"
-
-
-def choose_agents(n: int, penetration: float, seed: int) -> BoolArray:
-    """Agent mask of ``n`` vehicles: ``u_i < penetration`` with ``u ~ U[0, 1)`` seeded (nested
-    across penetrations)."""
-    if not 0.0 <= penetration <= 1.0:
-        raise ValueError(f"penetration={penetration!r} outside [0, 1]")
-    u = np.random.default_rng(seed).random(n)
-    return u < penetration
 
 
 def pacemaker_mean_field(
@@ -150,92 +91,6 @@ def pacemaker_mean_field(
     if abs(z) < 1e-12:
         return 0.0, float(ph.wrap_pi(pacemaker_rad))
     return float(abs(z)), float(np.angle(z))
-
-
-class SpatLights:
-    """SUMO signal states from the SPaT windows of the mean phase (one string per tls)."""
-
-    def __init__(
-        self,
-        dsg: Design,
-        scenario: Scenario,
-        link_axes: dict[str, list[int]],
-        cfg: MixedConfig,
-    ) -> None:
-        node_cfg = SpatNodeConfig(amber_s=cfg.amber_s, min_green_s=cfg.min_green_s)
-        self.timing: SpatTimingParams = timing_params(dsg, scenario, node_cfg)
-        self.specs = signal_specs(dsg)
-        self.windows: dict[str, dict[int, GroupWindow]] = {}
-        for spec in self.specs:
-            try:
-                wins = derive_windows(spec, self.timing)
-            except ValueError as err:
-                raise SumoError(
-                    f"no SPaT usable by human drivers for this design (lambda = "
-                    f"{dsg.wavelength_m} m, green + amber = (lambda/2 - S)/v_d = "
-                    f"{self.timing.safety_gap_s:.2f} s, amber {cfg.amber_s} s): {err}; use a "
-                    f"longer wavelength, e.g. {MIXED_SCENARIO_FILE}"
-                ) from None
-            self.windows[spec.intersection_id] = {w.signal_group_id: w for w in wins}
-        self.link_axes = {k: list(v) for k, v in link_axes.items()}
-        missing = set(self.windows) - set(self.link_axes)
-        if missing:
-            raise SumoError(f"SUMO has no traffic light for intersections {sorted(missing)}")
-        self.sets = 0
-        self.conflicting_sets = 0
-        self.readback_mismatches = 0
-        self.changes: list[tuple[float, str, str]] = []
-        self._last: dict[str, str] = {}
-
-    def group_states(self, psi_rad: float) -> dict[str, dict[int, MovementPhaseState]]:
-        """State of every signal group of every intersection at mean phase ``psi_rad``."""
-        return {
-            iid: {g: STATE_BY_CODE[int(state_codes(w, psi_rad))] for g, w in wins.items()}
-            for iid, wins in self.windows.items()
-        }
-
-    def sumo_states(self, psi_rad: float) -> dict[str, str]:
-        """SUMO ``rugGyYoO`` state string of every tls at mean phase ``psi_rad``."""
-        out = {}
-        for iid, groups in self.group_states(psi_rad).items():
-            out[iid] = "".join(SUMO_LETTER[groups[_GROUP_OF_AXIS[a]]] for a in self.link_axes[iid])
-        return out
-
-    def conflicting(self, tls: str, state: str) -> bool:
-        """True if links of both axes of ``tls`` are in a proceed letter in ``state``."""
-        axes = {a for a, c in zip(self.link_axes[tls], state, strict=True) if c in SUMO_PROCEED}
-        return len(axes) > 1
-
-    def apply(self, mod: ModuleType, t_s: float, psi_rad: float) -> None:
-        """Set every tls to the state of ``psi_rad`` (checked, read back, changes logged)."""
-        tl = mod.trafficlight
-        for tls, state in self.sumo_states(psi_rad).items():
-            self.sets += 1
-            if self.conflicting(tls, state):
-                self.conflicting_sets += 1
-            tl.setRedYellowGreenState(tls, state)
-            if tl.getRedYellowGreenState(tls) != state:
-                self.readback_mismatches += 1
-            if self._last.get(tls) != state:
-                self._last[tls] = state
-                self.changes.append((round(t_s, 3), tls, state))
-
-    def report(self) -> dict[str, object]:
-        """Timing of the schedule and the checks of the states set."""
-        tm = self.timing
-        w = next(iter(self.windows.values()))[GROUP_H]
-        omega = tm.omega_rad_s
-        return {
-            "cycle_s": round(tm.cycle_s, 4),
-            "green_s": round(w.green_rad / omega, 4),
-            "amber_s": round(w.amber_rad / omega, 4),
-            "red_s": round(w.red_rad / omega, 4),
-            "all_red_s": round((w.red_rad - w.green_rad - w.amber_rad) / omega / 2.0, 4),
-            "states_set": self.sets,
-            "conflicting_states_set": self.conflicting_sets,
-            "readback_mismatches": self.readback_mismatches,
-            "state_changes": len(self.changes),
-        }
 
 
 def _classify(pairs: set[tuple[int, int]], agent: BoolArray) -> dict[str, int]:
@@ -269,27 +124,14 @@ def run_mixed(
     mixed: MixedConfig,
     out_dir: str | Path,
     *,
-    cfg: SumoExportConfig | None = None,
-    demand: Demand | None = None,
-    sumo_home_dir: str | Path | None = None,
-    backend: str = "libsumo",
-    body: VehicleBodyParams = SMALL_HATCHBACK_1L2,
-    fuel_model: FuelModel = SMALL_CAR_1L2_GASOLINE_LINE,
     progress: Callable[[float, float], None] | None = None,
+    **options: Unpack[SessionOptions],
 ) -> MixedRunResult:
-    """Run ``scenario`` in SUMO with a share ``mixed.penetration`` of Kuramoto agents."""
+    """Run ``scenario`` in SUMO with a share ``mixed.penetration`` of Kuramoto agents.
+
+    ``options``: those of :func:`~simulator_bridge.sumo_session.start_session`."""
     name = run_key(mixed.penetration)
-    ss = start_session(
-        scenario,
-        name,
-        out_dir,
-        cfg=cfg,
-        demand=demand,
-        sumo_home_dir=sumo_home_dir,
-        backend=backend,
-        body=body,
-        fuel_model=fuel_model,
-    )
+    ss = start_session(scenario, name, out_dir, **options)
     mod, plant, dsg = ss.backend, ss.plant, ss.design
     dt = scenario.sim.dt_s
     agent = choose_agents(ss.demand.n, mixed.penetration, mixed.seed)
@@ -433,105 +275,9 @@ def summarize_mixed(mr: MixedRunResult) -> dict[str, object]:
     return out
 
 
-def parse_penetrations(text: str) -> list[float]:
-    """``"0,0.25,1"`` -> ``[0.0, 0.25, 1.0]`` (each in [0, 1], no duplicates)."""
-    vals = []
-    for part in text.split(","):
-        part = part.strip()
-        if not part:
-            continue
-        v = float(part)
-        if not 0.0 <= v <= 1.0 or not math.isfinite(v):
-            raise ValueError(f"penetration {part!r} outside [0, 1]")
-        vals.append(v)
-    if not vals:
-        raise ValueError(f"no penetration in {text!r}")
-    if len(set(vals)) != len(vals):
-        raise ValueError(f"duplicate penetrations in {text!r}")
-    return vals
-
-
-def penetration_sweep(
-    scenario: Scenario,
-    penetrations: Sequence[float],
-    out_dir: str | Path,
-    *,
-    cfg: SumoExportConfig | None = None,
-    base: MixedConfig | None = None,
-    sumo_home_dir: str | Path | None = None,
-    backend: str = "libsumo",
-) -> dict[str, dict[str, object]]:
-    """:func:`run_mixed` at every penetration (same demand); ``runs`` of ``summary.json``."""
-    base = base or MixedConfig(penetration=0.0)
-    runs: dict[str, dict[str, object]] = {}
-    for p in penetrations:
-        mr = run_mixed(
-            scenario,
-            base.model_copy(update={"penetration": float(p)}),
-            out_dir,
-            cfg=cfg,
-            sumo_home_dir=sumo_home_dir,
-            backend=backend,
-        )
-        runs[run_key(p)] = summarize_mixed(mr)
-        changes = Path(out_dir) / f"lights_{run_key(p)}.json"
-        changes.write_text(
-            json.dumps({"link_axes": mr.link_axes, "changes": mr.light_changes}) + "\n"
-        )
-    return runs
-
-
-def plot_penetration(runs: dict[str, dict[str, object]], path: str | Path) -> Path:
-    """Delay and fuel (all, agents, humans) against the penetration, as a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rows = sorted(runs.values(), key=lambda r: float(r["penetration"]))  # type: ignore[arg-type]
-    pen = [float(r["penetration"]) for r in rows]  # type: ignore[arg-type]
-
-    def series(key: str, cls: str | None) -> list[float]:
-        out = []
-        for r in rows:
-            src = r if cls is None else r[cls]
-            v = src.get(key)  # type: ignore[attr-defined]
-            out.append(math.nan if v is None else float(v))
-        return out
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, key, label in (
-        (axes[0], "delay_s_per_km_mean", "delay [s/km]"),
-        (axes[1], "fuel_g_mean", "fuel per vehicle [g]"),
-    ):
-        ax.plot(pen, series(key, None), "o-", label="all")
-        ax.plot(pen, series(key, "agents"), "s--", label="Kuramoto agents")
-        ax.plot(pen, series(key, "humans"), "^--", label="human drivers")
-        ax.set_xlabel("penetration of Kuramoto agents P")
-        ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
-        ax.legend()
-    fig.suptitle("Mixed traffic in SUMO: SPaT lights from the Kuramoto mean phase")
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
-
-
 __all__ = [
-    "DEFAULT_PENETRATIONS",
-    "MIXED_SCENARIO_FILE",
-    "SUMO_LETTER",
-    "MixedConfig",
     "MixedRunResult",
-    "SpatLights",
-    "choose_agents",
     "pacemaker_mean_field",
-    "parse_penetrations",
-    "penetration_sweep",
-    "plot_penetration",
-    "run_key",
     "run_mixed",
     "summarize_mixed",
 ]

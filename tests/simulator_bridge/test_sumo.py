@@ -17,8 +17,10 @@ from core.design import design
 from core.scenario import Scenario, scenario_from_mapping
 from kv2x import cli_sumo
 from simulator_bridge.demand import generate_demand
-from simulator_bridge.sumo_export import export_scenario, read_net, sumo_binary
+from simulator_bridge.sumo_export import export_scenario
+from simulator_bridge.sumo_net import read_net
 from simulator_bridge.sumo_run import run_sumo, summarize_sumo
+from simulator_bridge.sumo_tools import sumo_binary
 
 pytestmark = pytest.mark.sumo
 

@@ -16,11 +16,11 @@ import pytest
 from core.design import design
 from core.scenario import load_scenario
 from kv2x import cli_sumo
-from simulator_bridge.sumo_mixed import (
+from simulator_bridge.sumo_lights import SUMO_PROCEED
+from simulator_bridge.sumo_mixed import pacemaker_mean_field
+from simulator_bridge.sumo_mixed_config import (
     MIXED_SCENARIO_FILE,
-    SUMO_PROCEED,
     choose_agents,
-    pacemaker_mean_field,
     parse_penetrations,
 )
 
