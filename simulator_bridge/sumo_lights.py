@@ -9,9 +9,6 @@ from __future__ import annotations
 
 from types import ModuleType
 
-import numpy as np
-from numpy.typing import NDArray
-
 from core.design import Design
 from core.network import Axis
 from core.scenario import Scenario
@@ -27,14 +24,8 @@ from core.spat import (
     state_codes,
 )
 from core.spat_plan import GROUP_H, GROUP_V, SpatNodeConfig, signal_specs, timing_params
-from simulator_bridge.sumo_mixed_config import (
-    MIXED_SCENARIO_FILE,
-    MixedConfig,
-)
+from simulator_bridge.sumo_mixed_config import MIXED_SCENARIO_FILE, MixedConfig
 from simulator_bridge.sumo_tools import SumoError
-
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
 #: Our signal states -> SUMO link letters (built here only, never leave the bridge).
 SUMO_LETTER: dict[MovementPhaseState, str] = {GREEN: "G", AMBER: "y", RED: "r"}

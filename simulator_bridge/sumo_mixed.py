@@ -57,11 +57,7 @@ from simulator_bridge.episode import Command
 from simulator_bridge.plant import Observation
 from simulator_bridge.simulate import RunResult, make_tracker_params
 from simulator_bridge.sumo_lights import SpatLights
-from simulator_bridge.sumo_mixed_config import (
-    MixedConfig,
-    choose_agents,
-    run_key,
-)
+from simulator_bridge.sumo_mixed_config import MixedConfig, choose_agents, run_key
 from simulator_bridge.sumo_run import (
     SumoRunResult,
     finish_session,

@@ -10,10 +10,7 @@ from pathlib import Path
 from core.scenario import Scenario
 from simulator_bridge.sumo_config import SumoExportConfig
 from simulator_bridge.sumo_mixed import run_mixed, summarize_mixed
-from simulator_bridge.sumo_mixed_config import (
-    MixedConfig,
-    run_key,
-)
+from simulator_bridge.sumo_mixed_config import MixedConfig, run_key
 
 
 def penetration_sweep(

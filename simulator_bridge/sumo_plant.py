@@ -26,7 +26,6 @@ from simulator_bridge.sumo_net import internal_chain, read_net
 from simulator_bridge.sumo_tools import SumoError
 
 FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 #: speedMode for externally driven vehicles: every SUMO check off (bits 0-5 cleared).
 KURAMOTO_SPEED_MODE = 0
 

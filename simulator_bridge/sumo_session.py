@@ -28,18 +28,13 @@ from simulator_bridge.fuel import (
     VehicleBodyParams,
 )
 from simulator_bridge.safety import SafetyMonitor
-from simulator_bridge.simulate import (
-    RunResult,
-    episode_result,
-    scenario_episode,
-)
+from simulator_bridge.simulate import RunResult, episode_result, scenario_episode
 from simulator_bridge.sumo_config import SumoExportConfig
 from simulator_bridge.sumo_export import VTYPE_ID, SumoExport, export_scenario
 from simulator_bridge.sumo_plant import SumoPlant, load_backend
 from simulator_bridge.sumo_tools import sumo_binary
 
 FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 @dataclass
