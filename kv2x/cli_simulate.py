@@ -187,7 +187,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     plots = []
     if not args.no_plots:
-        from simulator_bridge.report import write_plots
+        from simulator_bridge.report_plots import write_plots
 
         plots = write_plots(results, out)
     from simulator_bridge.report import write_report_md

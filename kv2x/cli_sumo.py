@@ -1,9 +1,9 @@
 """``kv2x sumo export|run``: the scenario in Eclipse SUMO (netconvert network, Krauss drivers).
 
 ``kv2x sumo run --controller baseline|kuramoto|both`` writes what ``kv2x simulate`` writes, from
-SUMO's trajectories (:mod:`simulator_bridge.report`): ``summary.json`` (the same keys, ``runs``
-with extra SUMO keys, ``reduction`` for ``both``), ``trajectories_<controller>.csv.gz``, the PNG
-plots (unless ``--no-plots``) and ``report.md``.
+SUMO's trajectories (:mod:`simulator_bridge.report`, :mod:`simulator_bridge.report_plots`):
+``summary.json`` (the same keys, ``runs`` with extra SUMO keys, ``reduction`` for ``both``),
+``trajectories_<controller>.csv.gz``, the PNG plots (unless ``--no-plots``) and ``report.md``.
 
 ``kv2x sumo run --controller mixed --penetration 0,0.25,0.5,0.75,1`` sweeps the share of Kuramoto
 agents among SUMO drivers under SPaT-driven lights (:mod:`simulator_bridge.sumo_mixed`); its
@@ -161,11 +161,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from core.design import DesignError
-    from simulator_bridge.report import (
-        write_plots,
-        write_report_md,
-        write_trajectories_csv,
-    )
+    from simulator_bridge.report import write_report_md, write_trajectories_csv
+    from simulator_bridge.report_plots import write_plots
     from simulator_bridge.simulate import RunResult
     from simulator_bridge.sumo_run import run_sumo, summarize_sumo
     from simulator_bridge.sumo_tools import SumoError

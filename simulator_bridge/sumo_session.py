@@ -131,7 +131,7 @@ def start_session(
 
     ``controller`` only names the output files (``tripinfo_<controller>.xml``, ...); with
     ``record`` the run keeps SUMO's trajectories (``RunResult.trajectories``, as
-    :func:`simulate.run` does; needed by :func:`simulator_bridge.report.write_plots`)."""
+    :func:`simulate.run` does; needed by :func:`simulator_bridge.report_plots.write_plots`)."""
     t0 = time.perf_counter()
     cfg = cfg or SumoExportConfig()
     dsg: Design = design(scenario)

@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 from core.scenario import PAPER, Scenario
-from simulator_bridge.report import junction_window, write_plots, write_report_md
+from simulator_bridge.report import write_report_md
+from simulator_bridge.report_plots import junction_window, write_plots
 from simulator_bridge.simulate import CONTROLLERS, RunResult, run, summarize
 
 TINY: Scenario = PAPER.model_copy(
@@ -51,8 +52,9 @@ def _summary(results: dict[str, RunResult], **extra: object) -> dict[str, object
 
 def test_report_module_import_is_cheap() -> None:
     # matplotlib is imported lazily by the plotting functions, not by the module import.
-    code = "import sys, simulator_bridge.report; assert 'matplotlib' not in sys.modules"
-    subprocess.run([sys.executable, "-c", code], check=True)
+    for module in ("simulator_bridge.report", "simulator_bridge.report_plots"):
+        code = f"import sys, {module}; assert 'matplotlib' not in sys.modules"
+        subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_write_plots_and_report(results: dict[str, RunResult], tmp_path: Path) -> None:
