@@ -12,7 +12,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -134,24 +134,44 @@ def _plt() -> Any:
     return plt
 
 
-def plot_fuel_spread(fuel_by_run: Mapping[str, np.ndarray], path: Path) -> Path | None:
-    """Histogram of per-vehicle fuel [g] of each run, mean and std in the legend."""
-    data = {k: np.asarray(v, dtype=np.float64) for k, v in fuel_by_run.items() if len(v)}
-    if not data:
-        return None
+def _histograms(
+    data: Mapping[str, np.ndarray],
+    bins: np.ndarray,
+    label: Callable[[str, np.ndarray], str],
+    axes: tuple[str, str],
+    path: Path,
+    marks: Callable[[Any], None] | None = None,
+) -> Path:
+    """One translucent histogram per run on shared ``bins`` (``marks`` draws on the axes),
+    ``axes`` = (x label, y label), saved to ``path``."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
-    hi = max(float(np.percentile(v, 99.5)) for v in data.values())
-    bins = np.linspace(0.0, hi, 50)
     for name, v in data.items():
-        ax.hist(v, bins=bins, alpha=0.5, label=f"{name}: mean {v.mean():.1f} g, std {v.std():.1f}")
-    ax.set_xlabel("fuel per counted vehicle [g]")
-    ax.set_ylabel("vehicles")
+        ax.hist(v, bins=bins, alpha=0.5, label=label(name, v))
+    if marks is not None:
+        marks(ax)
+    ax.set_xlabel(axes[0])
+    ax.set_ylabel(axes[1])
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def plot_fuel_spread(fuel_by_run: Mapping[str, np.ndarray], path: Path) -> Path | None:
+    """Histogram of per-vehicle fuel [g] of each run, mean and std in the legend."""
+    data = {k: np.asarray(v, dtype=np.float64) for k, v in fuel_by_run.items() if len(v)}
+    if not data:
+        return None
+    hi = max(float(np.percentile(v, 99.5)) for v in data.values())
+    return _histograms(
+        data,
+        np.linspace(0.0, hi, 50),
+        lambda name, v: f"{name}: mean {v.mean():.1f} g, std {v.std():.1f}",
+        ("fuel per counted vehicle [g]", "vehicles"),
+        path,
+    )
 
 
 def plot_pet_histogram(
@@ -161,22 +181,22 @@ def plot_pet_histogram(
     data = {k: np.asarray(v, dtype=np.float64) for k, v in pet_by_run.items() if len(v)}
     if not data:
         return None
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 3.8))
     hi = min(max(float(np.percentile(v, 99)) for v in data.values()), 30.0)
     bins = np.linspace(min(0.0, min(float(v.min()) for v in data.values())), hi, 60)
-    for name, v in data.items():
-        ax.hist(v, bins=bins, alpha=0.5, label=f"{name} (min {v.min():.2f} s, n = {v.size})")
-    if design_gap_s is not None:
-        ax.axvline(design_gap_s, color="black", ls="--", lw=1.0, label="design gap g")
-    ax.axvline(1.0, color="red", ls=":", lw=1.0, label="1 s (serious conflict below)")
-    ax.set_xlabel("post-encroachment time [s]")
-    ax.set_ylabel("crossing pairs")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+
+    def marks(ax: Any) -> None:
+        if design_gap_s is not None:
+            ax.axvline(design_gap_s, color="black", ls="--", lw=1.0, label="design gap g")
+        ax.axvline(1.0, color="red", ls=":", lw=1.0, label="1 s (serious conflict below)")
+
+    return _histograms(
+        data,
+        bins,
+        lambda name, v: f"{name} (min {v.min():.2f} s, n = {v.size})",
+        ("post-encroachment time [s]", "crossing pairs"),
+        path,
+        marks,
+    )
 
 
 def plot_tradeoff(
