@@ -45,14 +45,6 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = [
-    "ActuatedLights",
-    "ActuatedState",
-    "ActuatedTiming",
-    "actuated_step",
-    "detector_occupancy",
-    "initial_state",
-]
 
 H_GREEN, H_AMBER, H_ALL_RED, V_GREEN, V_AMBER, V_ALL_RED = range(6)
 _N_PHASES = 6
@@ -274,3 +266,13 @@ class ActuatedLights:
                 for k, inter in enumerate(self.net.intersections)
             },
         }
+
+
+__all__ = [
+    "ActuatedLights",
+    "ActuatedState",
+    "ActuatedTiming",
+    "actuated_step",
+    "detector_occupancy",
+    "initial_state",
+]

@@ -38,27 +38,6 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 FloatArray = NDArray[np.float64]
 
-__all__ = [
-    "GASOLINE_LHV_JPKG",
-    "SMALL_CAR_1L2_GASOLINE_LINE",
-    "SMALL_HATCHBACK_1L2",
-    "EnergyLosses",
-    "FuelModel",
-    "OptimalLineFuelModel",
-    "StepFuelAndLosses",
-    "TabulatedFuelModel",
-    "VehicleBodyParams",
-    "accumulate_per_vehicle",
-    "drag_force_n",
-    "energy_losses_j",
-    "engine_power_w",
-    "integrate_fuel_g",
-    "rolling_force_n",
-    "step_fuel_and_losses",
-    "tractive_force_n",
-    "wheel_power_w",
-]
-
 
 # --------------------------------------------------------------------------------------------
 # Vehicle body
@@ -413,3 +392,25 @@ def accumulate_per_vehicle(
     return np.bincount(idx, weights=np.nan_to_num(vals, nan=0.0), minlength=n_vehicles).astype(
         np.float64
     )
+
+
+__all__ = [
+    "GASOLINE_LHV_JPKG",
+    "SMALL_CAR_1L2_GASOLINE_LINE",
+    "SMALL_HATCHBACK_1L2",
+    "EnergyLosses",
+    "FuelModel",
+    "OptimalLineFuelModel",
+    "StepFuelAndLosses",
+    "TabulatedFuelModel",
+    "VehicleBodyParams",
+    "accumulate_per_vehicle",
+    "drag_force_n",
+    "energy_losses_j",
+    "engine_power_w",
+    "integrate_fuel_g",
+    "rolling_force_n",
+    "step_fuel_and_losses",
+    "tractive_force_n",
+    "wheel_power_w",
+]

@@ -43,21 +43,6 @@ from pydantic import BaseModel, ConfigDict, Field
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = [
-    "GIPPS_1981",
-    "SPEED_FACTOR_CLIP",
-    "SPEED_FACTOR_SD",
-    "SPEED_FACTOR_STREAM",
-    "driver_speed_factors",
-    "GippsParams",
-    "advance_position_m",
-    "free_flow_speed_mps",
-    "gipps_speed",
-    "must_stop_for_amber",
-    "safe_speed_mps",
-    "stop_line_speed",
-]
-
 
 class GippsParams(BaseModel):
     """Driver/vehicle parameters of the Gipps model (signs as in Gipps 1981)."""
@@ -270,3 +255,19 @@ def must_stop_for_amber(
     can_clear = d <= v * t_left
     result: BoolArray = can_stop & ~can_clear
     return result
+
+
+__all__ = [
+    "GIPPS_1981",
+    "SPEED_FACTOR_CLIP",
+    "SPEED_FACTOR_SD",
+    "SPEED_FACTOR_STREAM",
+    "driver_speed_factors",
+    "GippsParams",
+    "advance_position_m",
+    "free_flow_speed_mps",
+    "gipps_speed",
+    "must_stop_for_amber",
+    "safe_speed_mps",
+    "stop_line_speed",
+]

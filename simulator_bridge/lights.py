@@ -31,17 +31,6 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 FloatArray = NDArray[np.float64]
 StrArray = NDArray[np.str_]
 
-__all__ = [
-    "PAPER_FIXED_TIME_PLAN",
-    "Approach",
-    "FixedTimePlan",
-    "SignalState",
-    "SignalTiming",
-    "green_wave_offsets",
-    "grid_green_wave_offsets",
-    "signal_state",
-]
-
 
 class SignalState(StrEnum):
     """State of one signal head; values are the strings stored in state arrays."""
@@ -203,3 +192,15 @@ def grid_green_wave_offsets(
     x = np.asarray(column_distances_m, dtype=np.float64)
     y = np.asarray(row_distances_m, dtype=np.float64)
     return green_wave_offsets(y[:, None] + x[None, :], speed_mps, cycle_s, reference_offset_s)
+
+
+__all__ = [
+    "PAPER_FIXED_TIME_PLAN",
+    "Approach",
+    "FixedTimePlan",
+    "SignalState",
+    "SignalTiming",
+    "green_wave_offsets",
+    "grid_green_wave_offsets",
+    "signal_state",
+]
