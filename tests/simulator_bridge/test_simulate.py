@@ -113,17 +113,23 @@ def test_capacity_refused() -> None:
         run(PAPER, "magic")
 
 
-def test_cli_simulate_writes_outputs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def _short_scenario_file(tmp_path: Path, duration_s: float, last_vehicle: int) -> Path:
+    """A 300 veh/h scenario of ``duration_s`` (60 s drain) counting vehicles 1..last_vehicle."""
     scen = tmp_path / "s.json"
     scen.write_text(
         json.dumps(
             {
-                "demand": {"rate_veh_h": 300, "duration_s": 60},
+                "demand": {"rate_veh_h": 300, "duration_s": duration_s},
                 "sim": {"drain_s": 60},
-                "metrics": {"first_vehicle": 1, "last_vehicle": 30},
+                "metrics": {"first_vehicle": 1, "last_vehicle": last_vehicle},
             }
         )
     )
+    return scen
+
+
+def test_cli_simulate_writes_outputs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    scen = _short_scenario_file(tmp_path, 60, 30)
     out = tmp_path / "out"
     assert main(["simulate", "--scenario", str(scen), "--out", str(out), "--no-plots"]) == 0
     summary = json.loads((out / "summary.json").read_text())
@@ -227,16 +233,7 @@ def test_merge_progress_closed_form() -> None:
 
 
 def test_cli_simulate_seed_spread(tmp_path: Path) -> None:
-    scen = tmp_path / "s.json"
-    scen.write_text(
-        json.dumps(
-            {
-                "demand": {"rate_veh_h": 300, "duration_s": 40},
-                "sim": {"drain_s": 60},
-                "metrics": {"first_vehicle": 1, "last_vehicle": 20},
-            }
-        )
-    )
+    scen = _short_scenario_file(tmp_path, 40, 20)
     out = tmp_path / "out"
     argv = [
         "simulate",
