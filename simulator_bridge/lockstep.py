@@ -16,7 +16,7 @@ import logging
 import threading
 import time
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -192,29 +192,24 @@ class StateOutbox:
         return out
 
 
+@dataclass(eq=False, repr=False)
 class Orphans:
     """The orphaned vehicles of a run (see :class:`OrphanPolicy`) and what happened to them."""
 
-    def __init__(
-        self,
-        pol: OrphanPolicy,
-        vids: list[str],
-        net: Network,
-        veh_length_m: float,
-        headway_m: float,
-        dt_s: float,
-    ) -> None:
-        self.pol = pol
-        self.vids = vids
-        self.net = net
-        self.veh_length_m = veh_length_m
-        self.headway_m = headway_m
-        self.dt_s = dt_s
-        self.step_of: dict[int, int] = {}
-        """Vehicle -> the step it was orphaned at."""
-        self.report: dict[str, dict[str, Any]] = {}
-        self.misses_in_row = np.zeros(len(vids), dtype=np.int64)
-        self._stopped_since: dict[int, float] = {}
+    pol: OrphanPolicy
+    vids: list[str]
+    net: Network
+    veh_length_m: float
+    headway_m: float
+    dt_s: float
+    step_of: dict[int, int] = field(default_factory=dict, init=False)
+    """Vehicle -> the step it was orphaned at."""
+    report: dict[str, dict[str, Any]] = field(default_factory=dict, init=False)
+    misses_in_row: np.ndarray = field(init=False)
+    _stopped_since: dict[int, float] = field(default_factory=dict, init=False)
+
+    def __post_init__(self) -> None:
+        self.misses_in_row = np.zeros(len(self.vids), dtype=np.int64)
 
     def mark(self, obs: Observation, alive: frozenset[str], step: int) -> None:
         """Orphan the observed vehicles whose agent is not alive or missed too many deadlines;
