@@ -170,39 +170,17 @@ def test_compare_bundled_baselines_with_sumo(tmp_path: Path) -> None:
         )
     )
     out = tmp_path / "cmp"
-    code = main(
-        [
-            "sumo",
-            "run",
-            "--controller",
-            "baseline",
-            "--scenario",
-            str(scen),
-            "--compare",
-            "--no-plots",
-            "--out",
-            str(out),
-        ]
-    )
+    def compare_run(controller: str) -> int:
+        argv = ["sumo", "run", "--controller", controller, "--scenario", str(scen), "--compare"]
+        return main([*argv, "--no-plots", "--out", str(out)])
+
+    code = compare_run("baseline")
     summary = json.loads((out / "summary.json").read_text())
     cmp = summary["compare"]
     assert set(cmp) == {"baseline"}
     assert cmp["baseline"]["within_tolerance"], cmp
     assert code == 0
-    code = main(
-        [
-            "sumo",
-            "run",
-            "--controller",
-            "actuated",
-            "--scenario",
-            str(scen),
-            "--compare",
-            "--no-plots",
-            "--out",
-            str(out),
-        ]
-    )
+    code = compare_run("actuated")
     cmp = json.loads((out / "summary.json").read_text())["compare"]
     assert cmp["actuated"]["within_tolerance"], cmp
     assert code == 0
