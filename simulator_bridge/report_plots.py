@@ -95,6 +95,19 @@ def _segment_runs(seg: NDArray[np.int64]) -> list[tuple[int, int]]:
     return list(zip(starts.tolist(), stops.tolist(), strict=True))
 
 
+def _axis_style(
+    horizontal: bool, drawn: dict[str, bool], labels: tuple[str, str]
+) -> tuple[dict[str, str], str | None]:
+    """Line style of a horizontal or vertical road and its legend label (``labels`` = horizontal,
+    vertical), the label only the first time that axis is drawn (``drawn`` is updated)."""
+    key = "h" if horizontal else "v"
+    label = None
+    if not drawn[key]:
+        label = labels[0] if horizontal else labels[1]
+        drawn[key] = True
+    return (H_STYLE if horizontal else V_STYLE), label
+
+
 def _centre_intersection(res: RunResult) -> Any:
     net = res.design.network
     rows = max(i.row for i in net.intersections) + 1
@@ -170,13 +183,11 @@ def plot_junction(res: RunResult, path: Path, window: tuple[float, float]) -> Pa
             in_w = (t >= t_lo) & (t <= t_hi)
             if not in_w.any():
                 continue
-            horizontal = approaches[app] < 0
-            style = H_STYLE if horizontal else V_STYLE
-            key = "h" if horizontal else "v"
-            label = None
-            if not drawn[key]:
-                label = "horizontal approach (sign flipped)" if horizontal else "vertical approach"
-                drawn[key] = True
+            style, label = _axis_style(
+                approaches[app] < 0,
+                drawn,
+                ("horizontal approach (sign flipped)", "vertical approach"),
+            )
             ax.plot(t[in_w], approaches[app] * d[in_w], lw=1.2, label=label, **style)
     ax.axhline(0.0, color="black", lw=0.8)
     ax.set_xlim(t_lo, t_hi)
@@ -235,13 +246,11 @@ def plot_state_trajectory(res: RunResult, path: Path) -> Path | None:
     fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
     drawn = {"h": False, "v": False}
     for a, b in _segment_runs(seg):
-        horizontal = net.segments[int(seg[a])].axis.name == "HORIZONTAL"
-        style = H_STYLE if horizontal else V_STYLE
-        key = "h" if horizontal else "v"
-        label = None
-        if not drawn[key]:
-            label = "horizontal segment" if horizontal else "vertical segment"
-            drawn[key] = True
+        style, label = _axis_style(
+            net.segments[int(seg[a])].axis.name == "HORIZONTAL",
+            drawn,
+            ("horizontal segment", "vertical segment"),
+        )
         for j, (ax, (y, _)) in enumerate(zip(axes, series, strict=True)):
             # Speed and acceleration are continuous across a stop line: join to the next sample.
             end = b if j == 0 else min(b + 1, t.size)
