@@ -65,14 +65,9 @@ class ActuatedTiming(BaseModel):
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> ActuatedTiming:
         """``scenario.actuated`` greens and passage, ``scenario.baseline`` amber and all-red."""
-        a, b = scenario.actuated, scenario.baseline
-        return cls(
-            min_green_s=a.min_green_s,
-            max_green_s=a.max_green_s,
-            passage_s=a.passage_s,
-            amber_s=b.amber_s,
-            all_red_s=b.all_red_s,
-        )
+        greens = scenario.actuated.model_dump(include={"min_green_s", "max_green_s", "passage_s"})
+        b = scenario.baseline
+        return cls(**greens, amber_s=b.amber_s, all_red_s=b.all_red_s)
 
 
 @dataclass(frozen=True)
