@@ -49,3 +49,8 @@ class SumoExportConfig(BaseModel):
         default=300.0, description="SUMO --time-to-teleport [s] (<= 0 disables teleports)"
     )
     seed: int = Field(default=42, ge=0, description="SUMO random seed (Krauss dawdling)")
+
+
+__all__ = [
+    "SumoExportConfig",
+]

@@ -279,3 +279,12 @@ def export_scenario(
         report_file=report_file,
         report=report,
     )
+
+
+__all__ = [
+    "VTYPE_ID",
+    "SumoExport",
+    "export_scenario",
+    "routes_xml",
+    "sumocfg_xml",
+]

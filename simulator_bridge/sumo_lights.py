@@ -118,3 +118,10 @@ class SpatLights:
             "readback_mismatches": self.readback_mismatches,
             "state_changes": len(self.changes),
         }
+
+
+__all__ = [
+    "SUMO_LETTER",
+    "SUMO_PROCEED",
+    "SpatLights",
+]

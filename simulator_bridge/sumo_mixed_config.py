@@ -64,3 +64,13 @@ def parse_penetrations(text: str) -> list[float]:
     if len(set(vals)) != len(vals):
         raise ValueError(f"duplicate penetrations in {text!r}")
     return vals
+
+
+__all__ = [
+    "DEFAULT_PENETRATIONS",
+    "MIXED_SCENARIO_FILE",
+    "MixedConfig",
+    "choose_agents",
+    "parse_penetrations",
+    "run_key",
+]

@@ -79,3 +79,9 @@ def plot_penetration(runs: dict[str, dict[str, object]], path: str | Path) -> Pa
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
+
+
+__all__ = [
+    "penetration_sweep",
+    "plot_penetration",
+]

@@ -279,3 +279,19 @@ def length_report(net: Network, net_file: Path, extension_m: float) -> dict[str,
         "max_segment_diff_m": max(abs(float(s["diff_m"])) for s in segs),
         "max_movement_diff_m": max(abs(float(m["diff_m"])) for m in moves),
     }
+
+
+__all__ = [
+    "NET_PREFIX",
+    "connections_xml",
+    "edges_xml",
+    "entry_extension_m",
+    "fringe_node_id",
+    "internal_chain",
+    "internal_length_m",
+    "length_report",
+    "nodes_xml",
+    "read_net",
+    "run_netconvert",
+    "target_edge_length_m",
+]

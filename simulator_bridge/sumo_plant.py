@@ -267,3 +267,10 @@ class SumoPlant:
                         }
                     )
         self._obs = None
+
+
+__all__ = [
+    "KURAMOTO_SPEED_MODE",
+    "SumoPlant",
+    "load_backend",
+]

@@ -251,3 +251,13 @@ def finish_session(session: SumoSession, *, with_paths: bool) -> SumoRunResult:
         backend=backend_name,
         export=ss.export,
     )
+
+
+__all__ = [
+    "SessionOptions",
+    "SumoRunResult",
+    "SumoSession",
+    "finish_session",
+    "raise_speed_limits",
+    "start_session",
+]

@@ -121,3 +121,12 @@ def actuated_tl_logics(
             if float(attrs["duration"]) > 0:
                 ET.SubElement(tl, "phase", {**attrs, "state": state(h, v)})  # type: ignore[operator]
     return root
+
+
+__all__ = [
+    "ACTUATED_PROGRAM",
+    "BASELINE_PROGRAM",
+    "actuated_tl_logics",
+    "baseline_plan",
+    "baseline_tl_logics",
+]

@@ -49,3 +49,12 @@ def write_xml(path: Path, root: ET.Element) -> None:
     """Write ``root`` indented to ``path`` (UTF-8, final newline)."""
     ET.indent(root)
     path.write_text(ET.tostring(root, encoding="unicode") + "\n", encoding="utf-8")
+
+
+__all__ = [
+    "SumoError",
+    "fmt_num",
+    "sumo_binary",
+    "sumo_home",
+    "write_xml",
+]
