@@ -335,12 +335,6 @@ def _run(args: argparse.Namespace) -> int:
 COMMAND = Subcommand(
     "agent", "Run one vehicle's onboard agent.",
     "run one vehicle's onboard agent (Zenoh client)",
-    _add_arguments, _run,
+    _add_arguments, _run, fast_exit=True,
 )
-build_parser, register, main = COMMAND.build_parser, COMMAND.register, COMMAND.main
-
-
-if __name__ == "__main__":
-    from runtime.process import exit_now
-
-    exit_now(main())
+build_parser, register, main = COMMAND.entry_points(__name__)

@@ -329,17 +329,6 @@ def write_usrpwd_dev(
 # --------------------------------------------------------------------------------------------
 
 
-def _add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("fleet_file", nargs="?", metavar="FLEET",
-                   help="fleet.json or a PKI directory (from kv2x pki init)")
-    p.add_argument("--out", metavar="FILE.json5", help="write the access_control here")
-    p.add_argument("--dev-usrpwd", metavar="DIR",
-                   help="write a user/password development setup (no TLS) into DIR")
-    p.add_argument("--fleet", type=int, default=12, metavar="N",
-                   help="vehicles for --dev-usrpwd without FLEET (default 12)")
-    p.add_argument("--network", default="kv2x", help="network id for --dev-usrpwd (default kv2x)")
-
-
 def _run(args: argparse.Namespace) -> int:
     try:
         if args.dev_usrpwd:
@@ -368,13 +357,20 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("fleet_file", nargs="?", metavar="FLEET",
+                   help="fleet.json or a PKI directory (from kv2x pki init)")
+    p.add_argument("--out", metavar="FILE.json5", help="write the access_control here")
+    p.add_argument("--dev-usrpwd", metavar="DIR",
+                   help="write a user/password development setup (no TLS) into DIR")
+    p.add_argument("--fleet", type=int, default=12, metavar="N",
+                   help="vehicles for --dev-usrpwd without FLEET (default 12)")
+    p.add_argument("--network", default="kv2x", help="network id for --dev-usrpwd (default kv2x)")
+
+
 COMMAND = Subcommand(
     "acl", "Generate the router's access control.",
     "generate the router's access control from the fleet list",
     _add_arguments, _run,
 )
-build_parser, register, main = COMMAND.build_parser, COMMAND.register, COMMAND.main
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+build_parser, register, main = COMMAND.entry_points(__name__)

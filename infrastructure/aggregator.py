@@ -328,12 +328,6 @@ def _run(args: argparse.Namespace) -> int:
 COMMAND = Subcommand(
     "aggregate", "Run the roadside aggregator.",
     "run the roadside aggregator (per-intersection order parameters for --topology aggregate)",
-    _add_arguments, _run,
+    _add_arguments, _run, fast_exit=True,
 )
-build_parser, register, main = COMMAND.build_parser, COMMAND.register, COMMAND.main
-
-
-if __name__ == "__main__":
-    from runtime.process import exit_now
-
-    exit_now(main())
+build_parser, register, main = COMMAND.entry_points(__name__)

@@ -416,11 +416,5 @@ COMMAND = Subcommand(
     "create the CA and certificates for mutual TLS",
     _add_arguments, _run,
 )
-build_parser, register, main = COMMAND.build_parser, COMMAND.register, COMMAND.main
-
-
-if __name__ == "__main__":
-    # run the imported module, so Role is the same class infrastructure.acl compares with
-    from infrastructure.pki import main as _main
-
-    sys.exit(_main())
+# python -m runs the imported module, so Role is the same class infrastructure.acl compares with
+build_parser, register, main = COMMAND.entry_points(__name__, run_module="infrastructure.pki")

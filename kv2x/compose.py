@@ -191,8 +191,4 @@ COMMAND = Subcommand(
     "write the Docker compose file from the process config models",
     _add_arguments, _run,
 )
-build_parser, register, main = COMMAND.build_parser, COMMAND.register, COMMAND.main
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+build_parser, register, main = COMMAND.entry_points(__name__)

@@ -500,8 +500,4 @@ COMMAND = Subcommand(
     "run router, SPaT broadcaster, plant node and one agent process per vehicle",
     _add_arguments, _run,
 )
-build_parser, register, main = COMMAND.build_parser, COMMAND.register, COMMAND.main
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+build_parser, register, main = COMMAND.entry_points(__name__)

@@ -7,6 +7,7 @@ plumbing every ``kv2x`` subcommand module shares (:class:`Subcommand`).
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import logging
 import os
@@ -107,6 +108,9 @@ class Subcommand:
     """The one-line help in ``kv2x --help``."""
     add_arguments: Callable[[argparse.ArgumentParser], None]
     run: Callable[[argparse.Namespace], int]
+    fast_exit: bool = False
+    """``python -m`` ends through :func:`exit_now` (a process ``kv2x up`` starts), not
+    ``sys.exit``."""
 
     def build_parser(self, prog: str | None = None) -> argparse.ArgumentParser:
         """Argument parser of ``kv2x <name>`` (``prog`` defaults to that)."""
@@ -131,6 +135,31 @@ class Subcommand:
     def main(self, argv: Sequence[str] | None = None) -> int:
         """Entry point of ``python -m <module>``: parse ``argv`` and run."""
         return self.guarded_run(self.build_parser().parse_args(argv))
+
+    def entry_points(self, module_name: str, *, run_module: str | None = None) -> EntryPoints:
+        """The module's ``build_parser``, ``register`` and ``main``, as the last statement of
+        the module: ``build_parser, register, main = COMMAND.entry_points(__name__)``.
+
+        Under ``python -m <module>`` (``module_name`` is ``"__main__"``) this instead runs
+        :meth:`main` on ``sys.argv`` and ends the process with its code (:attr:`fast_exit`).
+        ``run_module`` names the module whose ``COMMAND`` runs then, imported under its own
+        name (so its classes are the ones other modules compare with).
+        """
+        if module_name == "__main__":
+            command = self
+            if run_module is not None:
+                command = importlib.import_module(run_module).COMMAND
+            code = command.main()
+            if command.fast_exit:
+                exit_now(code)
+            sys.exit(code)
+        return self.build_parser, self.register, self.main
+
+
+EntryPoints = tuple[
+    Callable[..., argparse.ArgumentParser], Callable[..., None], Callable[..., int]
+]
+"""``build_parser``, ``register`` and ``main`` of a :class:`Subcommand` module."""
 
 
 class Absence:

@@ -397,12 +397,6 @@ def _run(args: argparse.Namespace) -> int:
 COMMAND = Subcommand(
     "plant", "Run the grid plant as a Zenoh node.",
     "run the grid plant as a lockstep Zenoh node",
-    _add_arguments, _run,
+    _add_arguments, _run, fast_exit=True,
 )
-build_parser, register, main = COMMAND.build_parser, COMMAND.register, COMMAND.main
-
-
-if __name__ == "__main__":
-    from runtime.process import exit_now
-
-    exit_now(main())
+build_parser, register, main = COMMAND.entry_points(__name__)
