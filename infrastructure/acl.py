@@ -72,6 +72,14 @@ def _rule(
     }
 
 
+def _serves(n: str, key_expr: str) -> list[dict[str, Any]]:
+    """Rules of identity ``n`` serving a queryable on ``key_expr`` (declare, reply, queries)."""
+    return [
+        _rule(f"{n}:queryable", ["declare_queryable", "reply"], ["ingress"], [key_expr]),
+        _rule(f"{n}:queries", ["query"], ["egress"], [key_expr]),
+    ]
+
+
 def _own_rules(ident: Identity, p: str) -> list[dict[str, Any]]:
     """Rules specific to one identity (what it may put, subscribe to and receive)."""
     n = ident.name
@@ -87,22 +95,16 @@ def _own_rules(ident: Identity, p: str) -> list[dict[str, Any]]:
         puts = [f"{p}/state/*"]
         subs = [f"{p}/cmd/*", f"{p}/phase/**"]
         # the plant serves the run's design (scenario + hash) that every process checks
-        rules.append(_rule(f"{n}:queryable", ["declare_queryable", "reply"], ["ingress"],
-                           [f"{p}/design"]))
-        rules.append(_rule(f"{n}:queries", ["query"], ["egress"], [f"{p}/design"]))
+        rules += _serves(n, f"{p}/design")
     elif ident.role is Role.SPAT:
         puts = [f"{p}/spat/*"]
         subs = [f"{p}/phase/**", f"{p}/aggregate/**"]
-        rules.append(_rule(f"{n}:queryable", ["declare_queryable", "reply"], ["ingress"],
-                           [f"{p}/spat/**"]))
-        rules.append(_rule(f"{n}:queries", ["query"], ["egress"], [f"{p}/spat/**"]))
+        rules += _serves(n, f"{p}/spat/**")
     else:  # RSU
         puts = [f"{p}/aggregate/*"]
         # the aggregator reads the plant's states for the step's active vehicles
         subs = [f"{p}/phase/**", f"{p}/spat/**", f"{p}/state/*"]
-        rules.append(_rule(f"{n}:queryable", ["declare_queryable", "reply"], ["ingress"],
-                           [f"{p}/design"]))
-        rules.append(_rule(f"{n}:queries", ["query"], ["egress"], [f"{p}/design"]))
+        rules += _serves(n, f"{p}/design")
     rules.append(_rule(f"{n}:put", ["put", "delete"], ["ingress"], puts))
     rules.append(_rule(f"{n}:sub", ["declare_subscriber"], ["ingress"], subs))
     rules.append(_rule(f"{n}:rx", ["put", "delete"], ["egress"], subs))
@@ -167,6 +169,18 @@ def _scouting_off() -> dict[str, Any]:
     return {"multicast": {"enabled": False}, "gossip": {"enabled": False}}
 
 
+def _mtls(d: Path, ident: Identity, side: str) -> dict[str, Any]:
+    """TLS settings for mutual authentication: the CA in ``d`` and ``ident``'s key and
+    certificate as the ``side`` (``listen`` or ``connect``) ones."""
+    return {
+        "root_ca_certificate": str(d / "ca.pem"),
+        f"{side}_private_key": str(d / ident.key_file),
+        f"{side}_certificate": str(d / ident.cert_file),
+        "enable_mtls": True,
+        "verify_name_on_connect": True,
+    }
+
+
 def router_config(
     fleet: Fleet,
     pki_dir: str | Path,
@@ -185,18 +199,7 @@ def router_config(
         "mode": "router",
         "listen": {"endpoints": list(listen)},
         "scouting": _scouting_off(),
-        "transport": {
-            "link": {
-                "protocols": ["tls"],
-                "tls": {
-                    "root_ca_certificate": str(d / "ca.pem"),
-                    "listen_private_key": str(d / rsu.key_file),
-                    "listen_certificate": str(d / rsu.cert_file),
-                    "enable_mtls": True,
-                    "verify_name_on_connect": True,
-                },
-            }
-        },
+        "transport": {"link": {"protocols": ["tls"], "tls": _mtls(d, rsu, "listen")}},
     }
     if acl:
         conf["access_control"] = access_control(fleet, "cert")
@@ -217,17 +220,7 @@ def client_config(
         "mode": "client",
         "connect": {"endpoints": list(connect)},
         "scouting": _scouting_off(),
-        "transport": {
-            "link": {
-                "tls": {
-                    "root_ca_certificate": str(d / "ca.pem"),
-                    "connect_private_key": str(d / ident.key_file),
-                    "connect_certificate": str(d / ident.cert_file),
-                    "enable_mtls": True,
-                    "verify_name_on_connect": True,
-                }
-            }
-        },
+        "transport": {"link": {"tls": _mtls(d, ident, "connect")}},
     }
 
 
