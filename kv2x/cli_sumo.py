@@ -16,7 +16,7 @@ import argparse
 import json
 import os
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 
@@ -198,13 +198,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except (SumoError, DesignError) as err:
         print(f"kv2x sumo run: {err}", file=sys.stderr)
         return 2
-    summary: dict[str, object] = {
-        "schema_version": 1,
-        "plant": "sumo",
-        "scenario": json.loads(scenario.model_dump_json()),  # type: ignore[attr-defined]
-        "sumo_config": json.loads(cfg.model_dump_json()),  # type: ignore[attr-defined]
-        "runs": runs,
-    }
+    summary: dict[str, object] = {**_summary_head(scenario, cfg), "runs": runs}
     _add_comparison(summary, runs, results, controllers)
     if args.compare:
         from simulator_bridge.simulate import run, summarize
@@ -240,19 +234,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     plots = [] if args.no_plots else write_plots(results, out)
     write_report_md(summary, out, plots)
-    keys = [
-        "vehicles_counted",
-        "fuel_g_mean",
-        "sumo_fuel_g_mean",
-        "delay_s_per_km_mean",
-        "travel_time_s_mean",
-        "collisions",
-        "teleports",
-        "wall_s",
-    ]
-    print(f"{'':<22}" + "".join(f"{c:>14}" for c in runs))
-    for k in keys:
-        print(f"{k:<22}" + "".join(f"{str(r.get(k)):>14}" for r in runs.values()))  # type: ignore[attr-defined]
+    _print_table(runs, [  # type: ignore[arg-type]
+        "vehicles_counted", "fuel_g_mean", "sumo_fuel_g_mean", "delay_s_per_km_mean",
+        "travel_time_s_mean", "collisions", "teleports", "wall_s",
+    ])
     if "bundled" in summary:
         for c, b in summary["bundled"].items():  # type: ignore[attr-defined]
             print(f"bundled {c}: " + ", ".join(f"{k}={v}" for k, v in b.items()))
@@ -356,11 +341,7 @@ def _run_mixed(args: argparse.Namespace, scenario: object, cfg: object) -> int:
         print(f"kv2x sumo run: {err}", file=sys.stderr)
         return 2
     summary: dict[str, object] = {
-        "schema_version": 1,
-        "plant": "sumo",
-        "controller": "mixed",
-        "scenario": json.loads(scenario.model_dump_json()),  # type: ignore[attr-defined]
-        "sumo_config": json.loads(cfg.model_dump_json()),  # type: ignore[attr-defined]
+        **_summary_head(scenario, cfg, controller="mixed"),
         "mixed_config": json.loads(base.model_dump_json(exclude={"penetration"})),
         "penetrations": pens,
         "runs": runs,
@@ -376,25 +357,34 @@ def _run_mixed(args: argparse.Namespace, scenario: object, cfg: object) -> int:
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     png = plot_penetration(runs, out / "penetration.png")
-    keys = [
-        "vehicles_counted",
-        "delay_s_per_km_mean",
-        "fuel_g_mean",
-        "collisions",
-        "teleports",
-        "conflicts",
-        "agent_human_conflicts",
-        "wall_s",
-    ]
-    print(f"{'':<22}" + "".join(f"{k:>14}" for k in runs))
-    for k in keys:
-        print(f"{k:<22}" + "".join(f"{str(r.get(k)):>14}" for r in runs.values()))
+    _print_table(runs, [
+        "vehicles_counted", "delay_s_per_km_mean", "fuel_g_mean", "collisions", "teleports",
+        "conflicts", "agent_human_conflicts", "wall_s",
+    ])
     for cls in ("agents", "humans"):
         for k in ("delay_s_per_km_mean", "fuel_g_mean"):
             vals = [r[cls].get(k) for r in runs.values()]  # type: ignore[attr-defined]
             print(f"{cls + ' ' + k[:10]:<22}" + "".join(f"{str(v):>14}" for v in vals))
     print(f"results in {out}/summary.json, plot {png}")
     return 0
+
+
+def _summary_head(scenario: object, cfg: object, **first: object) -> dict[str, object]:
+    """The first keys of a SUMO run's summary: schema, plant, ``first``, scenario, config."""
+    return {
+        "schema_version": 1,
+        "plant": "sumo",
+        **first,
+        "scenario": json.loads(scenario.model_dump_json()),  # type: ignore[attr-defined]
+        "sumo_config": json.loads(cfg.model_dump_json()),  # type: ignore[attr-defined]
+    }
+
+
+def _print_table(runs: Mapping[str, Mapping[str, object]], keys: Sequence[str]) -> None:
+    """One column per run (its name on top), one row per summary key."""
+    print(f"{'':<22}" + "".join(f"{c:>14}" for c in runs))
+    for k in keys:
+        print(f"{k:<22}" + "".join(f"{str(r.get(k)):>14}" for r in runs.values()))
 
 
 def _add_comparison(
