@@ -116,16 +116,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="print the design as JSON")
     p.add_argument(
-        "--target-gap-s",
-        type=float,
-        default=None,
-        metavar="G",
+        "--target-gap-s", type=float, default=None, metavar="G",
         help="choose lambda and v_d for a safety gap >= G [s] (overrides design.target_gap_s)",
     )
     p.add_argument(
-        "--capacity-margin",
-        type=float,
-        default=None,
+        "--capacity-margin", type=float, default=None,
         help="required capacity / busiest segment demand with --target-gap-s (default: scenario)",
     )
     p.set_defaults(func=_cmd_design)

@@ -10,6 +10,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, cast
 
+from kv2x.cli_common import scenario_or_none
+
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``simulate`` subcommand."""
@@ -95,7 +97,6 @@ def _progress(label: str) -> object:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from core.design import DesignError
-    from core.scenario import ScenarioError, load_scenario
     from simulator_bridge.compare import best_baseline, reductions_vs
     from simulator_bridge.report import reductions, write_trajectories_csv
     from simulator_bridge.simulate import CONTROLLERS, run, summarize
@@ -103,10 +104,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.seeds < 1:
         print(f"kv2x simulate: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)
         return 2
-    try:
-        scenario = load_scenario(args.scenario)
-    except ScenarioError as err:
-        print(f"kv2x simulate: {err}", file=sys.stderr)
+    scenario = scenario_or_none("simulate", args.scenario)
+    if scenario is None:
         return 2
     if args.seed is not None:
         if args.seed < 0:

@@ -19,6 +19,8 @@ import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from kv2x.cli_common import scenario_or_none
+
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``sumo`` subcommand with ``export`` and ``run``."""
@@ -74,7 +76,6 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _load(args: argparse.Namespace, cmd: str) -> tuple[object, object] | None:
-    from core.scenario import ScenarioError, load_scenario
     from simulator_bridge.sumo_export import SumoExportConfig
 
     name = args.scenario
@@ -85,10 +86,8 @@ def _load(args: argparse.Namespace, cmd: str) -> tuple[object, object] | None:
             name = str(MIXED_SCENARIO_FILE)
         else:
             name = "paper"
-    try:
-        scenario = load_scenario(name)
-    except ScenarioError as err:
-        print(f"kv2x sumo {cmd}: {err}", file=sys.stderr)
+    scenario = scenario_or_none(f"sumo {cmd}", name)
+    if scenario is None:
         return None
     dem_update: dict[str, object] = {}
     if args.seed is not None:

@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from kv2x.cli_common import scenario_or_none
+
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``sweep`` subcommand."""
@@ -45,7 +47,6 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from core.scenario import ScenarioError, load_scenario
     from simulator_bridge.simulate import CONTROLLERS
     from simulator_bridge.sweep import (
         pending,
@@ -74,10 +75,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    try:
-        scenario = load_scenario(args.scenario)
-    except ScenarioError as err:
-        print(f"kv2x sweep: {err}", file=sys.stderr)
+    scenario = scenario_or_none("sweep", args.scenario)
+    if scenario is None:
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
