@@ -100,6 +100,14 @@ def _check_endpoints(values: tuple[str, ...]) -> tuple[str, ...]:
     return values
 
 
+_ID_LABELS = {
+    "network": "network id", "vehicle": "vehicle id", "aggregator_id": "aggregator id",
+    "node_id": "id",
+}
+"""The id fields of the process configs (those present in each model) and how an error names
+them."""
+
+
 def _check_id(v: str, what: str) -> str:
     if not _ID.match(v):
         raise ValueError(f"{what} {v!r} must match [A-Za-z0-9_.-]{{1,64}}")
@@ -148,10 +156,10 @@ class ProcessConfig(BaseModel):
             )
         return _check_endpoints(v)
 
-    @field_validator("network")
+    @field_validator(*_ID_LABELS, check_fields=False)
     @classmethod
-    def _network(cls, v: str) -> str:
-        return _check_id(v, "network id")
+    def _ids(cls, v: str, info: ValidationInfo) -> str:
+        return _check_id(v, _ID_LABELS[info.field_name or ""])
 
 
 class AgentConfig(ProcessConfig):
@@ -194,16 +202,6 @@ class AgentConfig(ProcessConfig):
     def barrier_timeout_s(self) -> float:
         """``barrier_ms`` in seconds (0: no barrier)."""
         return self.barrier_ms / 1000.0
-
-    @field_validator("vehicle")
-    @classmethod
-    def _vehicle(cls, v: str) -> str:
-        return _check_id(v, "vehicle id")
-
-    @field_validator("aggregator_id")
-    @classmethod
-    def _aggregator_id(cls, v: str) -> str:
-        return _check_id(v, "aggregator id")
 
 
 class PlantConfig(ProcessConfig):
@@ -276,11 +274,6 @@ class SpatConfig(ProcessConfig):
     design_timeout_s: float = Field(10.0, gt=0.0, allow_inf_nan=False)
     """Wait this long for the plant's design (queryable) once the run's phases arrive [s]."""
 
-    @field_validator("node_id")
-    @classmethod
-    def _node_id(cls, v: str) -> str:
-        return _check_id(v, "id")
-
 
 class AggregatorConfig(ProcessConfig):
     """``kv2x aggregate`` (the roadside aggregator; file table ``[aggregator]``)."""
@@ -304,11 +297,6 @@ class AggregatorConfig(ProcessConfig):
     def deadline_s(self) -> float:
         """``deadline_ms`` in seconds."""
         return self.deadline_ms / 1000.0
-
-    @field_validator("node_id")
-    @classmethod
-    def _node_id(cls, v: str) -> str:
-        return _check_id(v, "id")
 
 
 class RouterConfig(BaseModel):
