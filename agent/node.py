@@ -57,7 +57,7 @@ the lockstep waits; the agent logs the loss and the reconnection (zenoh retries 
 every 0.25-1 s and re-declares subscribers and tokens) and counts them in its report; it
 exits on a vanished plant token only after ``plant_grace_s`` with the router connected.
 
-Zenoh callbacks only enqueue (:class:`runtime.zenoh_io.PeerPhaseInbox`); this loop owns its
+Zenoh callbacks only enqueue (:class:`runtime.zenoh_inbox.PeerPhaseInbox`); this loop owns its
 thread. The agent exits when its vehicle leaves the network, when the plant's liveliness token
 disappears, or on SIGINT/SIGTERM, and writes a JSON report of its message counters.
 
@@ -110,7 +110,8 @@ def run_agent(
     otherwise, raised before any command is sent)."""
     import zenoh
 
-    from runtime.zenoh_io import LinkImpairment, ZenohNode
+    from runtime.zenoh_inbox import LinkImpairment
+    from runtime.zenoh_io import ZenohNode
 
     scenario = load_scenario(cfg.scenario) if scenario is None else scenario
     agent = AgentRun(cfg, scenario)

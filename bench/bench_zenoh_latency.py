@@ -2,7 +2,7 @@
 
 Runs an in-process router and two client sessions on 127.0.0.1 (scouting off). Client A
 publishes a :class:`wire.PhaseMsg` with the phase QoS; client B's control thread drains
-its :class:`runtime.zenoh_io.PeerPhaseInbox`, decodes through a :class:`wire.ReceiveFilter`
+its :class:`runtime.zenoh_inbox.PeerPhaseInbox`, decodes through a :class:`wire.ReceiveFilter`
 and echoes on another key; A does the same. Reports round-trip percentiles and the cost of
 encode/decode. Usage::
 

@@ -39,7 +39,7 @@ from runtime.process_config import (
     add_config_arguments,
     load_config,
 )
-from runtime.zenoh_io import make_config
+from runtime.zenoh_config import make_config
 
 __all__ = [
     "DEFAULT_LISTEN", "build_parser", "listen_endpoints", "main", "run_router", "security_of",

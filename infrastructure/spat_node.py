@@ -14,8 +14,9 @@ come from ``KV2X_<FIELD>`` (``KV2X_CONNECT``, ``KV2X_CLOCK``, ...) or a TOML/JSO
 The roadside unit that shows the Kuramoto schedule to human drivers. It
 
 1. subscribes to every agent's :class:`~wire.PhaseMsg` (``kv2x/<net>/phase/**``) through a
-   :class:`~runtime.zenoh_io.PeerPhaseInbox` (the callback only stores bytes) and screens them with
-   a :class:`~wire.ReceiveFilter` (malformed, spoofed, stale, ... are counted and dropped),
+   :class:`~runtime.zenoh_inbox.PeerPhaseInbox` (the callback only stores bytes) and screens
+   them with a :class:`~wire.ReceiveFilter` (malformed, spoofed, stale, ... are counted and
+   dropped),
 2. at ``--rate-hz`` forms the network order parameter ``r exp(i Psi)`` over the latest phase of
    every vehicle, each moved to now by ``omega * (now - stamp)`` (latency compensation),
 3. derives the SPaT of every intersection with :func:`core.spat.build_spat` from the

@@ -35,11 +35,11 @@ def session_config(
 ) -> Any:
     """The client session config of a kv2x process (agent, plant, SPaT).
 
-    Without ``zenoh_config``: :func:`runtime.zenoh_io.make_config` with ``connect``. With it: the
-    file is the base (TLS certificates, ACL identity, ...), ``connect`` (if not empty) replaces
-    its connect endpoints, the mode is ``client`` and multicast/gossip scouting are off.
+    Without ``zenoh_config``: :func:`runtime.zenoh_config.make_config` with ``connect``. With
+    it: the file is the base (TLS certificates, ACL identity, ...), ``connect`` (if not empty)
+    replaces its connect endpoints, the mode is ``client`` and multicast/gossip scouting are off.
     """
-    from runtime.zenoh_io import make_config
+    from runtime.zenoh_config import make_config
 
     return make_config("client", connect=list(connect), base=load_zenoh_config(zenoh_config))
 

@@ -20,14 +20,11 @@ import pytest
 
 import wire
 from infrastructure import router
-from runtime.zenoh_io import (
-    LinkImpairment,
-    PeerPhaseInbox,
-    PresenceTracker,
-    ZenohNode,
-    make_config,
-    validate_endpoint,
-)
+from runtime.endpoints import validate_endpoint
+from runtime.zenoh_config import make_config
+from runtime.zenoh_inbox import LinkImpairment, PeerPhaseInbox
+from runtime.zenoh_io import ZenohNode
+from runtime.zenoh_presence import PresenceTracker
 from tests.conftest import (
     REPO,
     TIMEOUT_S,
