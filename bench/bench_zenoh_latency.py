@@ -37,16 +37,8 @@ _EPOCH = wire.new_epoch()
 
 def _phase(sender: str, seq: int) -> wire.PhaseMsg:
     return wire.PhaseMsg(
-        sender_id=sender,
-        epoch=_EPOCH,
-        seq=seq,
-        stamp_ns=time.time_ns(),
-        vehicle_id=sender,
-        intersection_id="I1",
-        segment_id="S1",
-        phase_rad=1.0,
-        omega_rad_s=0.6,
-        speed_mps=12.0,
+        sender_id=sender, epoch=_EPOCH, seq=seq, stamp_ns=time.time_ns(), vehicle_id=sender,
+        intersection_id="I1", segment_id="S1", phase_rad=1.0, omega_rad_s=0.6, speed_mps=12.0,
         s_m=-30.0,
     )
 

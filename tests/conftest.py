@@ -4,8 +4,9 @@ child's stream, process liveness, and the children ``kv2x up`` would start.
 Fixtures: ``router`` (an insecure ``infrastructure.router`` on a free loopback port, stopped
 after the test), ``module_router`` (the same, once per module), ``port`` (a free port).
 Helpers (``from tests.conftest import ...``): :func:`free_port`, :class:`LineWatcher`,
-:func:`spawn_module`, :func:`stop_process`, :class:`RouterProc`, :func:`pid_alive`,
-:func:`capture_up_children`.
+:func:`spawn_module`, :func:`spawn_python`, :func:`assert_python_ok`, :func:`stop_process`,
+:class:`RouterProc`, :func:`pid_alive`, :func:`capture_up_children`, :func:`client_nodes`,
+:func:`follow_steps`, :func:`assert_same_trajectories`.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ import socket
 import subprocess
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
@@ -100,18 +102,34 @@ def stop_process(proc: subprocess.Popen[Any], sig: int = signal.SIGTERM) -> int:
     return int(proc.returncode)
 
 
-def spawn_module(args: list[str]) -> tuple[subprocess.Popen[str], LineWatcher]:
-    """``python -m <args>`` from the repository root, stderr watched (stdout discarded)."""
+def spawn_python(
+    args: list[str], *, stdin: int = subprocess.DEVNULL, merge_stdout: bool = False
+) -> tuple[subprocess.Popen[str], LineWatcher]:
+    """``python <args>`` from the repository root, stderr watched (stdout discarded) or, with
+    ``merge_stdout``, stdout and stderr watched together."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", *args],
+        [sys.executable, *args],
         cwd=REPO,
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
+        stdin=stdin,
+        stdout=subprocess.PIPE if merge_stdout else subprocess.DEVNULL,
+        stderr=subprocess.STDOUT if merge_stdout else subprocess.PIPE,
         text=True,
     )
-    assert proc.stderr is not None
-    return proc, LineWatcher(proc.stderr)
+    stream = proc.stdout if merge_stdout else proc.stderr
+    assert stream is not None
+    return proc, LineWatcher(stream)
+
+
+def spawn_module(args: list[str]) -> tuple[subprocess.Popen[str], LineWatcher]:
+    """``python -m <args>`` from the repository root, stderr watched (stdout discarded)."""
+    return spawn_python(["-m", *args])
+
+
+def assert_python_ok(code: str) -> None:
+    """``python -c code`` (a fresh interpreter, e.g. to see what an import pulls in) exits 0;
+    its stderr is the failure message."""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
 
 
 class RouterProc:
@@ -226,3 +244,67 @@ GENEROUS_WAITS: dict[str, float] = {
 deterministic whatever the timing as long as no barrier, aggregator or plant deadline expires,
 and CI shares 2 cores with everything else (margin against load; the barrier miss that CI saw
 in the aggregate test was a forged message replacing a genuine one, fixed in the agent's inbox)."""
+
+
+@contextmanager
+def client_nodes(endpoint: str) -> Iterator[Callable[[], Any]]:
+    """A factory of Zenoh client nodes (:class:`runtime.zenoh_io.ZenohNode`) on ``endpoint``;
+    every node it made is closed on exit, the last first."""
+    from runtime.zenoh_config import make_config
+    from runtime.zenoh_io import ZenohNode
+
+    nodes: list[ZenohNode] = []
+
+    def factory() -> ZenohNode:
+        node = ZenohNode(make_config("client", connect=[endpoint]))
+        nodes.append(node)
+        return node
+
+    try:
+        yield factory
+    finally:
+        for node in reversed(nodes):
+            node.close()
+
+
+def follow_steps(endpoint: str, key_expr: str, kind: type[Any], until: int) -> int:
+    """Follow the ``step`` of the ``kind`` messages on ``key_expr`` through a client session on
+    ``endpoint`` (any age or skew accepted) until it reaches ``until`` or nothing arrives for
+    60 s; the highest step seen (-1 if none)."""
+    import wire
+    from runtime.zenoh_config import make_config
+    from runtime.zenoh_io import ZenohNode
+
+    with ZenohNode(make_config("client", connect=[endpoint])) as node:
+        box = node.inbox(key_expr)
+        filt = wire.ReceiveFilter(max_age_ns=wire.MAX_INT64 // 2, max_skew_ns=wire.MAX_INT64 // 2)
+        step = -1
+        while step < until and box.wait_for_arrival(60.0):
+            for item in box.drain():
+                m = filt.accept(item.key_expr, item.payload, 0)
+                if isinstance(m, kind) and m.step is not None:
+                    step = max(step, m.step)
+        return step
+
+
+POSITION_ATOL_M = 1e-6
+"""Lockstep (``kv2x up``) vs in-process positions [m]. Measured: 2.9e-11 m over a 12-vehicle
+run (579 steps); the agents compute each vehicle as a batch of one (plus its leader row) where
+the simulator computes all vehicles in one batch, so numpy kernels round differently at ~1e-16
+and the closed-loop dynamics carry that to ~1e-11 m."""
+
+
+def assert_same_trajectories(got_path: Path, ref: Mapping[str, Any]) -> None:
+    """The ``trajectories.npz`` at ``got_path`` equal the in-process run's ``ref``: the same
+    vehicles, segments and times, positions within :data:`POSITION_ATOL_M`, speeds within
+    1e-6 m/s."""
+    import numpy as np
+
+    got = np.load(got_path)
+    assert got["t_s"].shape == ref["t_s"].shape
+    np.testing.assert_array_equal(got["vehicle"], ref["vehicle"])
+    np.testing.assert_array_equal(got["segment"], ref["segment"])
+    np.testing.assert_array_equal(got["t_s"], ref["t_s"])
+    for key in ("s_m", "x_m", "y_m"):
+        np.testing.assert_allclose(got[key], ref[key], rtol=0, atol=POSITION_ATOL_M, err_msg=key)
+    np.testing.assert_allclose(got["speed_mps"], ref["speed_mps"], rtol=0, atol=1e-6)

@@ -20,7 +20,7 @@ from agent.node import AgentRun
 from core.design import design
 from core.scenario import PAPER
 from runtime.process_config import AgentConfig
-from tests.conftest import GENEROUS_WAITS, free_port_in, pid_alive
+from tests.conftest import GENEROUS_WAITS, assert_same_trajectories, free_port_in, pid_alive
 
 NET = "kvtest"
 N_AGENTS = 12
@@ -169,18 +169,9 @@ def test_up_twelve_agents_lockstep_with_faults(tmp_path: Path) -> None:
     assert survivors == []
 
 
-POSITION_ATOL_M = 1e-6
-"""Lockstep vs in-process positions. Measured: 2.9e-11 m over a 12-vehicle run (579 steps);
-the agents compute each vehicle as a batch of one (plus its leader row) where the simulator
-computes all vehicles in one batch, so numpy kernels round differently at ~1e-16 and the
-closed-loop dynamics carry that to ~1e-11 m."""
-
-
 @pytest.mark.network
 @pytest.mark.slow
 def test_up_reproduces_in_process_simulator(tmp_path: Path) -> None:
-    import numpy as np
-
     from kv2x.up import run_up
     from simulator_bridge.plant_node import small_scenario
     from simulator_bridge.simulate import run
@@ -192,14 +183,7 @@ def test_up_reproduces_in_process_simulator(tmp_path: Path) -> None:
     assert s["barrier_misses"] == 0 and s["missed_deadlines"] == 0
     scenario, dem = small_scenario(N_AGENTS)
     ref = run(scenario, "kuramoto", demand=dem).trajectories
-    got = np.load(tmp_path / "run" / "trajectories.npz")
-    assert got["t_s"].shape == ref["t_s"].shape
-    np.testing.assert_array_equal(got["vehicle"], ref["vehicle"])
-    np.testing.assert_array_equal(got["segment"], ref["segment"])
-    np.testing.assert_array_equal(got["t_s"], ref["t_s"])
-    for key in ("s_m", "x_m", "y_m"):
-        np.testing.assert_allclose(got[key], ref[key], rtol=0, atol=POSITION_ATOL_M, err_msg=key)
-    np.testing.assert_allclose(got["speed_mps"], ref["speed_mps"], rtol=0, atol=1e-6)
+    assert_same_trajectories(tmp_path / "run" / "trajectories.npz", ref)
     assert [p for p in res.pids if pid_alive(p)] == []
 
 

@@ -3,12 +3,10 @@ once kept v_max = 15 m/s while the simulator used the speed limit), without numb
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 from agent.control import tracker_params
 from core.scenario import PAPER
 from simulator_bridge.simulate import make_tracker_params
+from tests.conftest import assert_python_ok
 
 
 def test_agent_tracker_settings_equal_the_simulator_s_but_the_kernel_switch() -> None:
@@ -30,5 +28,4 @@ def test_fallback_without_compiled_kernels_imports_no_numba() -> None:
         "assert traj.shape[0] == 1 and np.isfinite(u).all()\n"
         "assert 'numba' not in sys.modules, 'numba imported'\n"
     )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr
+    assert_python_ok(code)

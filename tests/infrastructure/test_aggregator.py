@@ -20,7 +20,7 @@ from agent.node import AgentRun
 from core.topology import ALL_TO_ALL, local_order_parameter, mean_field_from_sums
 from infrastructure.aggregator import AggregatorCore, main
 from runtime.process_config import AgentConfig
-from tests.conftest import GENEROUS_WAITS, pid_alive
+from tests.conftest import GENEROUS_WAITS, follow_steps, pid_alive
 
 NET = "kvagg"
 IDS = ("I00", "I01", "exit")
@@ -289,24 +289,15 @@ def test_up_aggregate_survives_a_killed_aggregator(tmp_path: Path) -> None:
     import signal
 
     from kv2x.up import run_up
-    from runtime.zenoh_io import ZenohNode, make_config
 
     pids: dict[str, int] = {}
     info: dict[str, Any] = {}
 
     def watch_and_kill(endpoint: str) -> None:
-        with ZenohNode(make_config("client", connect=[endpoint])) as node:
-            box = node.inbox(f"kv2x/{NET}/aggregate/*")
-            filt = wire.ReceiveFilter(max_age_ns=wire.MAX_INT64 // 2,
-                                      max_skew_ns=wire.MAX_INT64 // 2)
-            step = -1
-            while step < 150 and box.wait_for_arrival(60.0):
-                for item in box.drain():
-                    m = filt.accept(item.key_expr, item.payload, 0)
-                    if isinstance(m, wire.AggregateMsg) and m.step is not None:
-                        step = max(step, m.step)
-            info["kill_step"] = step
-            os.kill(pids["aggregator"], signal.SIGKILL)
+        info["kill_step"] = follow_steps(
+            endpoint, f"kv2x/{NET}/aggregate/*", wire.AggregateMsg, until=150
+        )
+        os.kill(pids["aggregator"], signal.SIGKILL)
 
     res = run_up(
         N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, topology="aggregate",

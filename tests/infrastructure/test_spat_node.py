@@ -46,7 +46,14 @@ from core.spat import (
 )
 from infrastructure import spat_broadcast
 from infrastructure import spat_node as sn
-from tests.conftest import TIMEOUT_S, LineWatcher, RouterProc, spawn_module, stop_process
+from tests.conftest import (
+    TIMEOUT_S,
+    LineWatcher,
+    RouterProc,
+    client_nodes,
+    spawn_module,
+    stop_process,
+)
 
 NET = "spatnet"
 RATE_HZ = 10.0
@@ -394,20 +401,8 @@ def _check_no_conflicts(rx: list[Received]) -> None:
 
 @pytest.fixture
 def session_factory(router_endpoint: str) -> Iterator[Callable[[], Any]]:
-    from runtime.zenoh_io import ZenohNode, make_config
-
-    nodes: list[Any] = []
-
-    def factory() -> Any:
-        node = ZenohNode(make_config("client", connect=[router_endpoint]))
-        nodes.append(node)
-        return node
-
-    try:
+    with client_nodes(router_endpoint) as factory:
         yield factory
-    finally:
-        for node in reversed(nodes):
-            node.close()
 
 
 def _wait_spat_alive(node: Any) -> None:
@@ -421,6 +416,7 @@ class SpatRun:
 
     proc: subprocess.Popen[str]
     log: LineWatcher
+    report: Path
     node: Any = None
     listener: Any = None
     fake: Any = None
@@ -434,7 +430,7 @@ def spat_with_vehicles(
 ) -> Iterator[SpatRun]:
     """Start the broadcaster and :data:`N_FAKE` fake vehicles; stop both on exit (``rc``)."""
     proc, log = _start_spat(router_endpoint, report)
-    run = SpatRun(proc, log)
+    run = SpatRun(proc, log, report)
     try:
         run.node = session_factory()
         run.listener = SpatListener(run.node.session)
@@ -449,16 +445,33 @@ def spat_with_vehicles(
         log.join()
 
 
+StartSpat = Callable[..., contextlib.AbstractContextManager[SpatRun]]
+
+
+@pytest.fixture
+def start_spat(
+    router_endpoint: str, session_factory: Callable[[], Any], tmp_path: Path
+) -> StartSpat:
+    """``start_spat(normal_each, stop_signal=SIGTERM)``: :func:`spat_with_vehicles` reporting
+    to ``tmp_path / "spat.json"``, entered once every intersection sent ``normal_each`` normal
+    SPaT messages."""
+
+    @contextlib.contextmanager
+    def start(normal_each: int, stop_signal: int = signal.SIGTERM) -> Iterator[SpatRun]:
+        report = tmp_path / "spat.json"
+        with spat_with_vehicles(router_endpoint, session_factory, report, stop_signal) as run:
+            assert run.listener.wait(_all_normal(normal_each)), run.log.text()
+            yield run
+
+    return start
+
+
 @pytest.mark.network
 def test_spat_broadcast_decodes_no_conflicts_and_late_join(
-    router_endpoint: str, session_factory: Callable[[], Any], tmp_path: Path
+    start_spat: StartSpat, session_factory: Callable[[], Any]
 ) -> None:
-    report = tmp_path / "spat.json"
-    sigint = signal.SIGINT
-    with spat_with_vehicles(router_endpoint, session_factory, report, sigint) as run:
-        listener, log = run.listener, run.log
-        n_each = 10
-        assert listener.wait(_all_normal(n_each)), log.text()
+    with start_spat(normal_each=10, stop_signal=signal.SIGINT) as run:
+        listener = run.listener
         rx = listener.decoded()
         _check_no_conflicts(rx)
         normal = [r for r in rx if not r.msg.failsafe]
@@ -489,7 +502,7 @@ def test_spat_broadcast_decodes_no_conflicts_and_late_join(
         one = list(late.session.get(wire.spat_key(NET, "I11"), timeout=5.0))
         assert len(one) == 1 and one[0].ok is not None
     assert run.rc == 0, run.log.text()
-    rep = json.loads(report.read_text())
+    rep = json.loads(run.report.read_text())
     assert rep["counts"]["refused"] == 0 and rep["counts"]["normal"] > 0
     assert rep["phase_rx"]["accepted"] > 0 and rep["queries"] >= 2
     audit = rep["audit"]
@@ -500,13 +513,9 @@ def test_spat_broadcast_decodes_no_conflicts_and_late_join(
 
 
 @pytest.mark.network
-def test_spat_feed_loss_failsafe_and_recovery(
-    router_endpoint: str, session_factory: Callable[[], Any], tmp_path: Path
-) -> None:
-    report = tmp_path / "spat.json"
-    with spat_with_vehicles(router_endpoint, session_factory, report) as run:
+def test_spat_feed_loss_failsafe_and_recovery(start_spat: StartSpat) -> None:
+    with start_spat(normal_each=3) as run:
         node, listener, log = run.node, run.listener, run.log
-        assert listener.wait(_all_normal(3)), log.text()
         last_ns = run.fake.halt()
         ids = {i.id for i in design(PAPER).network.intersections}
         first_fs: dict[str, int] = {}
@@ -534,18 +543,14 @@ def test_spat_feed_loss_failsafe_and_recovery(
         assert log.wait_for("phase feed recovered")
         _check_no_conflicts(listener.decoded())
     assert run.rc == 0, run.log.text()
-    rep = json.loads(report.read_text())
+    rep = json.loads(run.report.read_text())
     assert rep["counts"]["feed_lost"] >= 1 and rep["counts"]["feed_recovered"] >= 2
 
 
 @pytest.mark.network
-def test_spat_drops_malformed_spoofed_and_stale_and_keeps_running(
-    router_endpoint: str, session_factory: Callable[[], Any], tmp_path: Path
-) -> None:
-    report = tmp_path / "spat.json"
-    with spat_with_vehicles(router_endpoint, session_factory, report) as run:
+def test_spat_drops_malformed_spoofed_and_stale_and_keeps_running(start_spat: StartSpat) -> None:
+    with start_spat(normal_each=2) as run:
         node, listener, log = run.node, run.listener, run.log
-        assert listener.wait(_all_normal(2)), log.text()
         import zenoh
 
         # Reliable puts: this test is about screening, not about congestion drops under load.
@@ -569,5 +574,5 @@ def test_spat_drops_malformed_spoofed_and_stale_and_keeps_running(
         assert all(r.msg.coherence_r > 0.99 and r.msg.n_phases == N_FAKE for r in after)
         assert run.proc.poll() is None
     assert run.rc == 0, run.log.text()
-    rx = json.loads(report.read_text())["phase_rx"]
+    rx = json.loads(run.report.read_text())["phase_rx"]
     assert rx["malformed"] >= 1 and rx["spoofed"] >= 1 and rx["stale"] >= 1, rx

@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 
 import wire
-from tests.conftest import pid_alive
+from tests.conftest import follow_steps, pid_alive
 
 NET = "kvrestart"
 N_AGENTS = 8
@@ -27,7 +27,6 @@ KILL_AT_STEP = 150
 @pytest.mark.slow
 def test_router_restart_mid_run_agents_reconnect_and_resynchronise(tmp_path: Path) -> None:
     from kv2x.up import run_up
-    from runtime.zenoh_io import ZenohNode, make_config
 
     pids: dict[str, int] = {}
     killed = threading.Event()
@@ -35,20 +34,11 @@ def test_router_restart_mid_run_agents_reconnect_and_resynchronise(tmp_path: Pat
 
     def watch_and_kill(endpoint: str) -> None:
         # follow the plant's steps through the router, then SIGKILL the router
-        with ZenohNode(make_config("client", connect=[endpoint])) as node:
-            box = node.inbox(f"kv2x/{NET}/state/*")
-            filt = wire.ReceiveFilter(max_age_ns=wire.MAX_INT64 // 2,
-                                      max_skew_ns=wire.MAX_INT64 // 2)
-            step = -1
-            while step < KILL_AT_STEP and box.wait_for_arrival(60.0):
-                for item in box.drain():
-                    st = filt.accept(item.key_expr, item.payload, 0)
-                    if isinstance(st, wire.StateMsg):
-                        step = max(step, st.step)
-            info["kill_step"] = step
-            if step >= KILL_AT_STEP:
-                os.kill(pids["router"], signal.SIGKILL)
-                killed.set()
+        step = follow_steps(endpoint, f"kv2x/{NET}/state/*", wire.StateMsg, until=KILL_AT_STEP)
+        info["kill_step"] = step
+        if step >= KILL_AT_STEP:
+            os.kill(pids["router"], signal.SIGKILL)
+            killed.set()
 
     res = run_up(
         N_AGENTS, tmp_path / "run", network=NET, timeout_s=240.0, trajectories=False,

@@ -13,20 +13,22 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import wire
 from core.scenario import PAPER, load_scenario, scenario_from_mapping, scenario_json
 from core.scenario import scenario_sha256 as sha
 from runtime.design_check import DesignMismatch, check_design, design_msg
-from tests.conftest import GENEROUS_WAITS, capture_up_children, pid_alive
+from tests.conftest import (
+    GENEROUS_WAITS,
+    assert_same_trajectories,
+    capture_up_children,
+    pid_alive,
+)
 
 NET = "kvupscen"
 N_AGENTS = 8
 RUN_TIMEOUT_S = 150.0
-POSITION_ATOL_M = 1e-6
-"""Lockstep vs in-process positions (the paper test's tolerance, tests/agent/test_node.py)."""
 GRID = {
     "name": "grid-2x3-k0.6",
     "grid": {"rows": 2, "cols": 3},
@@ -128,14 +130,7 @@ def test_up_on_a_non_paper_grid_equals_the_in_process_run(grid_file: Path, tmp_p
     scenario, dem = small_scenario(N_AGENTS, 200.0, load_scenario(str(grid_file)))
     assert (scenario.grid.rows, scenario.grid.cols) == (2, 3)
     ref = run(scenario, "kuramoto", demand=dem).trajectories
-    got = np.load(tmp_path / "run" / "trajectories.npz")
-    assert got["t_s"].shape == ref["t_s"].shape
-    np.testing.assert_array_equal(got["vehicle"], ref["vehicle"])
-    np.testing.assert_array_equal(got["segment"], ref["segment"])
-    np.testing.assert_array_equal(got["t_s"], ref["t_s"])
-    for key in ("s_m", "x_m", "y_m"):
-        np.testing.assert_allclose(got[key], ref[key], rtol=0, atol=POSITION_ATOL_M, err_msg=key)
-    np.testing.assert_allclose(got["speed_mps"], ref["speed_mps"], rtol=0, atol=1e-6)
+    assert_same_trajectories(tmp_path / "run" / "trajectories.npz", ref)
     # the paper design differs from this one: the check is not vacuous
     paper = small_scenario(N_AGENTS)[0]
     assert sha(paper) != sha(scenario)

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import signal
 import subprocess
-import sys
 import textwrap
 import threading
 import time
@@ -26,12 +25,12 @@ from runtime.zenoh_inbox import LinkImpairment, PeerPhaseInbox
 from runtime.zenoh_io import ZenohNode
 from runtime.zenoh_presence import PresenceTracker
 from tests.conftest import (
-    REPO,
     TIMEOUT_S,
-    LineWatcher,
     RouterProc,
+    client_nodes,
     free_port,
     spawn_module,
+    spawn_python,
     stop_process,
 )
 
@@ -46,18 +45,8 @@ def router_proc(router: RouterProc) -> RouterProc:
 
 @pytest.fixture
 def make_client(router_proc: RouterProc) -> Iterator[Callable[[], ZenohNode]]:
-    nodes: list[ZenohNode] = []
-
-    def factory() -> ZenohNode:
-        node = ZenohNode(make_config("client", connect=[router_proc.endpoint]))
-        nodes.append(node)
-        return node
-
-    try:
+    with client_nodes(router_proc.endpoint) as factory:
         yield factory
-    finally:
-        for node in reversed(nodes):
-            node.close()
 
 
 def phase(seq: int, *, stamp_ns: int | None = None, **kw: Any) -> wire.PhaseMsg:
@@ -311,16 +300,7 @@ def test_liveliness_token_vanishes_when_process_killed(
             sys.stdin.read()  # block until killed or stdin closed
         """
     )
-    child = subprocess.Popen(
-        [sys.executable, "-c", child_code],
-        cwd=REPO,
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    assert child.stdout is not None
-    out = LineWatcher(child.stdout)
+    child, out = spawn_python(["-c", child_code], stdin=subprocess.PIPE, merge_stdout=True)
     try:
         assert out.wait_for("token declared"), "".join(out.lines)
         assert tracker.wait_until(lambda keys: key in keys, TIMEOUT_S)

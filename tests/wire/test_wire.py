@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from typing import Any
 
 import numpy as np
@@ -15,6 +13,7 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 import wire
+from tests.conftest import assert_python_ok
 from wire import (
     AggregateMsg,
     CmdMsg,
@@ -282,8 +281,7 @@ def test_spat_and_design_registered_at_import() -> None:
         "assert wire.key_for('net', msg) == key\n"
         "assert not any(m.startswith('infrastructure') for m in sys.modules), 'imported'\n"
     )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr
+    assert_python_ok(code)
     assert reason_of(wire.spat_key(NET, "I1"), b"{}").reason is DropReason.MALFORMED
     assert reason_of(wire.design_key(NET), b"{}").reason is DropReason.MALFORMED
     assert reason_of(wire.alive_key(NET, "agent", "v1"), b"").reason is DropReason.UNKNOWN_KEY
