@@ -61,7 +61,7 @@ from pydantic import BaseModel
 
 from kv2x.up_children import ROLE, PkiSetupError, child_argv, child_configs, make_pki
 from kv2x.up_config import UpConfig, add_up_arguments, up_config
-from kv2x.up_summary import build_summary
+from kv2x.up_summary import build_summary, spat_problem
 from runtime.process import Subcommand, write_json_atomic
 from runtime.process_config import (
     ConfigError,
@@ -423,6 +423,35 @@ def _interrupt_once() -> Callable[[int, FrameType | None], None]:
     return handler
 
 
+def _outcome(res: UpResult, *, spat: bool) -> int:
+    """Print the run's one-line result (and the SPaT audit's); the exit code it calls for."""
+    s = res.summary
+    print(
+        f"kv2x up: {s['vehicles_finished']}/{s['vehicles_total']} vehicles finished, "
+        f"collisions {s['collisions']}, conflicts {s['conflicts']}, missed deadlines "
+        f"{s['missed_deadlines']}, security {s['up']['security']}, {s['up']['wall_s']} s; "
+        f"summary in {res.out_dir}/summary.json"
+    )
+    if s["collisions"] or s["conflicts"]:
+        print(f"kv2x up: safety violation: collisions {s['collisions']}, conflicts "
+              f"{s['conflicts']} (limit 0)", file=sys.stderr)
+        return 1
+    if not spat:
+        return 0
+    problem = spat_problem(s["spat"])
+    if problem is not None:
+        print(f"kv2x up: SPaT: {problem}; see {res.out_dir}/logs/spat.log", file=sys.stderr)
+        return 1
+    audit = s["spat"]["audit"]
+    print(
+        f"kv2x up: SPaT: {audit['messages']} messages over "
+        f"{len(audit['per_intersection'])} intersections ({audit['normal']} normal, "
+        f"{audit['all_red_flash']} all-red flash), conflicting greens "
+        f"{audit['conflicting_green_messages']}"
+    )
+    return 0
+
+
 def _run(args: argparse.Namespace) -> int:
     try:
         cfg = up_config(args)
@@ -452,47 +481,7 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         for sig, old in previous.items():
             signal.signal(sig, old)
-    s = res.summary
-    print(
-        f"kv2x up: {s['vehicles_finished']}/{s['vehicles_total']} vehicles finished, "
-        f"collisions {s['collisions']}, conflicts {s['conflicts']}, missed deadlines "
-        f"{s['missed_deadlines']}, security {s['up']['security']}, {s['up']['wall_s']} s; "
-        f"summary in {res.out_dir}/summary.json"
-    )
-    if s["collisions"] or s["conflicts"]:
-        print(f"kv2x up: safety violation: collisions {s['collisions']}, conflicts "
-              f"{s['conflicts']} (limit 0)", file=sys.stderr)
-        return 1
-    if not cfg.spat:
-        return 0
-    problem = spat_problem(s["spat"])
-    if problem is not None:
-        print(f"kv2x up: SPaT: {problem}; see {res.out_dir}/logs/spat.log", file=sys.stderr)
-        return 1
-    audit = s["spat"]["audit"]
-    print(
-        f"kv2x up: SPaT: {audit['messages']} messages over "
-        f"{len(audit['per_intersection'])} intersections ({audit['normal']} normal, "
-        f"{audit['all_red_flash']} all-red flash), conflicting greens "
-        f"{audit['conflicting_green_messages']}"
-    )
-    return 0
-
-
-def spat_problem(report: dict[str, Any] | None) -> str | None:
-    """Why the broadcaster's report of a run is not acceptable, or None if it is: missing,
-    a published message that does not decode, or one with conflicting greens."""
-    if report is None:
-        return "the broadcaster wrote no report"
-    audit = report["audit"]
-    if audit["conflicting_green_messages"] != 0:
-        return (
-            f"conflicting_green_messages={audit['conflicting_green_messages']} (limit 0); "
-            f"first: {audit['first_conflict']}"
-        )
-    if audit["undecodable"] != 0:
-        return f"undecodable={audit['undecodable']} published messages (limit 0)"
-    return None
+    return _outcome(res, spat=cfg.spat)
 
 
 COMMAND = Subcommand(

@@ -17,7 +17,7 @@ from typing import Any
 from kv2x.up_config import UpConfig
 from runtime.process_config import AgentConfig, AggregatorConfig
 
-__all__ = ["EXIT_CODES", "build_summary", "read_json"]
+__all__ = ["EXIT_CODES", "build_summary", "read_json", "spat_problem"]
 
 EXIT_CODES: Mapping[int, str] = {
     0: "the run completed (summary.json complete)",
@@ -126,3 +126,19 @@ def build_summary(
         "spat": cfg.spat,
     }
     return summary
+
+
+def spat_problem(report: dict[str, Any] | None) -> str | None:
+    """Why the broadcaster's report of a run is not acceptable, or None if it is: missing,
+    a published message that does not decode, or one with conflicting greens."""
+    if report is None:
+        return "the broadcaster wrote no report"
+    audit = report["audit"]
+    if audit["conflicting_green_messages"] != 0:
+        return (
+            f"conflicting_green_messages={audit['conflicting_green_messages']} (limit 0); "
+            f"first: {audit['first_conflict']}"
+        )
+    if audit["undecodable"] != 0:
+        return f"undecodable={audit['undecodable']} published messages (limit 0)"
+    return None
