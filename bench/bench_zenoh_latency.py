@@ -2,7 +2,7 @@
 
 Runs an in-process router and two client sessions on 127.0.0.1 (scouting off). Client A
 publishes a :class:`wire.PhaseMsg` with the phase QoS; client B's control thread drains
-its :class:`runtime.zenoh_io.PeerPhaseInbox`, decodes through a :class:`wire.ReceiveFilter`
+its :class:`runtime.zenoh_inbox.PeerPhaseInbox`, decodes through a :class:`wire.ReceiveFilter`
 and echoes on another key; A does the same. Reports round-trip percentiles and the cost of
 encode/decode. Usage::
 
@@ -37,16 +37,8 @@ _EPOCH = wire.new_epoch()
 
 def _phase(sender: str, seq: int) -> wire.PhaseMsg:
     return wire.PhaseMsg(
-        sender_id=sender,
-        epoch=_EPOCH,
-        seq=seq,
-        stamp_ns=time.time_ns(),
-        vehicle_id=sender,
-        intersection_id="I1",
-        segment_id="S1",
-        phase_rad=1.0,
-        omega_rad_s=0.6,
-        speed_mps=12.0,
+        sender_id=sender, epoch=_EPOCH, seq=seq, stamp_ns=time.time_ns(), vehicle_id=sender,
+        intersection_id="I1", segment_id="S1", phase_rad=1.0, omega_rad_s=0.6, speed_mps=12.0,
         s_m=-30.0,
     )
 
