@@ -303,6 +303,25 @@ def occupancy_interval(
 
 
 @dataclass(frozen=True)
+class FleetStep:
+    """What the supervisor sees of the batch at one step: time [s] and step [s], and per row
+    the vehicle id, segment, movement (-1 before a box), next segment, state ``(s, v, a)``,
+    leader row (-1 none) and its position in the row's frame [m], and the vehicle's planned
+    positions (own frame) at ``t + k dt``, ``k = 1..H``, or None."""
+
+    t_s: float
+    dt_s: float
+    ids: IntArray
+    seg: IntArray
+    move: IntArray
+    next_seg: IntArray
+    state: FloatArray
+    leader: IntArray
+    leader_s_m: FloatArray
+    plans: list[FloatArray | None]
+
+
+@dataclass(frozen=True)
 class Passage:
     """A vehicle's predicted passage through its box: occupancy intervals per conflict point
     (absolute times) and its planned box progress ``prog_m[k]`` at ``t_s + k dt_s``."""
@@ -442,28 +461,17 @@ class BoxGate:
                     return True
         return False
 
-    def step(
-        self,
-        t_s: float,
-        dt_s: float,
-        ids: IntArray,
-        seg: IntArray,
-        move: IntArray,
-        next_seg: IntArray,
-        state: FloatArray,
-        leader: IntArray,
-        leader_s_m: FloatArray,
-        plans: list[FloatArray | None],
-    ) -> GateStep:
+    def step(self, fleet: FleetStep) -> GateStep:
         """Admit or hold the vehicles approaching boxes.
-
-        ``plans[j]``: vehicle ``j``'s planned positions (own frame) at ``t + k dt`` or None.
         Vehicles inside a box are admitted implicitly (their passages are refreshed from their
         plans, so later requests see where they really are). An admitted vehicle that can still
         stop is checked again every step against the vehicles admitted before it, and held if
         its passage no longer fits (the others were slowed). Returns the held mask and the
         merge pairs whose follower must keep the car-following invariant to its leader-to-be.
         """
+        t_s, dt_s, ids, seg, move = fleet.t_s, fleet.dt_s, fleet.ids, fleet.seg, fleet.move
+        next_seg, state, plans = fleet.next_seg, fleet.state, fleet.plans
+        leader, leader_s_m = fleet.leader, fleet.leader_s_m
         p = self.params
         net = self.net
         n = ids.size
@@ -674,26 +682,15 @@ class Supervisor:
         """Drop a vehicle that left the network."""
         self.gate.forget(vehicle_id)
 
-    def step(
-        self,
-        t_s: float,
-        dt_s: float,
-        ids: IntArray,
-        seg: IntArray,
-        move: IntArray,
-        next_seg: IntArray,
-        state: FloatArray,
-        leader: IntArray,
-        leader_s_m: FloatArray,
-        plans: list[FloatArray | None],
-        jerk_mps3: FloatArray,
-    ) -> tuple[FloatArray, BoolArray]:
+    def step(self, fleet: FleetStep, jerk_mps3: FloatArray) -> tuple[FloatArray, BoolArray]:
         """The supervised jerk and the held mask of one step (see the module docstring)."""
         p = self.params
+        dt_s, ids, seg, move, next_seg = (
+            fleet.dt_s, fleet.ids, fleet.seg, fleet.move, fleet.next_seg
+        )
+        state, leader, leader_s_m = fleet.state, fleet.leader, fleet.leader_s_m
         if p.admission:
-            gs = self.gate.step(
-                t_s, dt_s, ids, seg, move, next_seg, state, leader, leader_s_m, plans
-            )
+            gs = self.gate.step(fleet)
         else:
             z = np.zeros(0, np.int64)
             gs = GateStep(np.zeros(ids.size, dtype=bool), z, z, np.zeros(0))
@@ -747,6 +744,7 @@ class Supervisor:
 
 __all__ = [
     "BoxGate",
+    "FleetStep",
     "Supervisor",
     "ConflictZone",
     "GateReport",

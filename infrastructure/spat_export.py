@@ -220,13 +220,8 @@ def _row(gid: int, current: tuple[int, float], end: float) -> TimetableRow:
 
 
 def timetable_csv(
-    spec: IntersectionSignalSpec,
-    timing: SpatTimingParams,
-    *,
-    psi_ref_rad: float,
-    t_ref_s: float,
-    n_cycles: int = 1,
-    decimals: int = 6,
+    spec: IntersectionSignalSpec, timing: SpatTimingParams, *, psi_ref_rad: float,
+    t_ref_s: float, n_cycles: int = 1, decimals: int = 6,
 ) -> str:
     """CSV ``t_start_s,t_end_s,signal_group,state`` of :func:`timetable_rows`.
 

@@ -88,13 +88,8 @@ class BaselineController:
     """Gipps drivers obeying signals; outputs accelerations for the plant."""
 
     def __init__(
-        self,
-        net: Network,
-        gipps: GippsParams,
-        lights: Lights,
-        desired_speed_mps: ArrayLike,
-        width_m: float = 1.8,
-        dt_s: float = 0.1,
+        self, net: Network, gipps: GippsParams, lights: Lights, desired_speed_mps: ArrayLike,
+        width_m: float = 1.8, dt_s: float = 0.1,
     ) -> None:
         """``desired_speed_mps``: ``V_n`` [m/s] per demand vehicle (entry order), or a scalar."""
         self.net = net

@@ -21,7 +21,7 @@ from core.design import Design, design
 from core.entry_meter import EntryMeter, entry_meter
 from core.phase import order_parameter
 from core.scenario import Scenario, scenario_tracker_params
-from core.supervisor import Supervisor, SupervisorParams
+from core.supervisor import FleetStep, Supervisor, SupervisorParams
 from core.tracker import TrackerParams
 from simulator_bridge.baseline import BaselineController
 from simulator_bridge.demand import Demand, generate_demand
@@ -365,10 +365,11 @@ def kuramoto_control(
         if supervisor is not None:
             plan_of = kur.plan_of
             plans = [plan_of(i) for i in obs.ids.tolist()]
-            jerk, held = supervisor.step(
+            fleet = FleetStep(
                 obs.t_s, kur.params.dt_s, obs.ids, obs.seg, obs.move, obs.next_seg, state,
-                obs.leader, obs.leader_s_m, plans, jerk,
+                obs.leader, obs.leader_s_m, plans,
             )
+            jerk, held = supervisor.step(fleet, jerk)
             for j in np.flatnonzero(held).tolist():
                 kur.defer(int(obs.ids[j]), int(obs.seg[j]))
         r, psi = order_parameter(out.theta_rad)

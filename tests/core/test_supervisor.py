@@ -12,6 +12,7 @@ from core.network import MovementKind, build_grid
 from core.scenario_specs import GridSpec
 from core.supervisor import (
     BoxGate,
+    FleetStep,
     Supervisor,
     SupervisorParams,
     conflict_zones,
@@ -120,8 +121,8 @@ def test_gate_holds_the_later_of_two_conflicting_vehicles(
     gate = BoxGate(net, P, 4.0, 1.8)
     seg, nxt, state, plans = _two_crossing(net, t_gap_s)
     ids = np.array([1, 2])
-    out = gate.step(0.0, 0.1, ids, seg, np.full(2, -1), nxt, state, np.full(2, -1),
-                    np.full(2, math.inf), plans)
+    out = gate.step(FleetStep(0.0, 0.1, ids, seg, np.full(2, -1), nxt, state, np.full(2, -1),
+                              np.full(2, math.inf), plans))
     assert not out.held[0]
     assert bool(out.held[1]) is held_second
     assert 1 in gate.admitted
@@ -138,8 +139,9 @@ def test_held_vehicle_stops_before_its_stop_line() -> None:
         plans = [state[i, 0] + state[i, 1] * 0.1 * np.arange(1, 51) for i in range(2)]
         # The first vehicle is parked in the conflict zone: the second may never enter.
         state[0] = (7.0, 0.0, 0.0)
-        jerk, _held = sup.step(k * 0.1, 0.1, ids, seg, np.full(2, -1), nxt, state,
-                               np.full(2, -1), np.full(2, math.inf), plans, np.array([0.0, 3.0]))
+        fleet = FleetStep(k * 0.1, 0.1, ids, seg, np.full(2, -1), nxt, state,
+                          np.full(2, -1), np.full(2, math.inf), plans)
+        jerk, _held = sup.step(fleet, np.array([0.0, 3.0]))
         state = triple_integrator_step(state, jerk, 0.1)
         state[:, 1] = np.maximum(state[:, 1], 0.0)
         if state[1, 1] == 0.0 and stopped_at is None:
