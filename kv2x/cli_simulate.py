@@ -8,9 +8,12 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 from kv2x.cli_common import scenario_or_none
+
+if TYPE_CHECKING:
+    from simulator_bridge.simulate import RunResult
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -50,6 +53,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="controller/seed runs in parallel processes (default: the number of cores)",
     )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument(
+        "--no-hbefa", action="store_true",
+        help="skip the HBEFA4 fuel of the trajectories (SUMO's emissionsDrivingCycle)",
+    )
     p.set_defaults(func=_cmd_simulate)
     t = sub.add_parser(
         "tune-baseline",
@@ -148,6 +155,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             results[c] = res
             runs[c] = summarize(res)
             write_trajectories_csv(out / f"trajectories_{c}.csv.gz", res.trajectories)
+        if not args.no_hbefa:
+            _add_hbefa(results, runs)
     except (DesignError, ValueError) as err:
         print(f"kv2x simulate: {err}", file=sys.stderr)
         return 2
@@ -180,6 +189,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         f"measured against the road's speed limit ({scenario.speed_limit_mps} m/s) for every "
         "controller, not against the Kuramoto design speed v_d: a vehicle phase-locked at v_d "
         "has zero delay against v_d by construction.",
+        "hbefa: the same trajectories driven through SUMO's emissionsDrivingCycle with "
+        "HBEFA4/PC_petrol_Euro-4 at 1 Hz (simulator_bridge/hbefa.py), entry-queue waits at its "
+        "idle rate: an independent fuel model beside ours (reduction_vs_best.hbefa_fuel).",
         "reduction = 1 - kuramoto/baseline (the `baseline` run); reduction_vs_best = 1 - "
         "kuramoto/best_baseline, the non-Kuramoto run with the lowest mean delay.",
     ]
@@ -253,6 +265,28 @@ def run_parallel(
         return list(pool.map(_run_cell, cells))
 
 
+def _add_hbefa(results: dict[str, RunResult], runs: dict[str, object]) -> None:
+    """``runs.<c>.hbefa`` (:func:`simulator_bridge.hbefa.hbefa_block`) of every run, the
+    runs' cycles driven side by side; without SUMO a ``skipped`` entry says why."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from simulator_bridge.hbefa import hbefa_block
+    from simulator_bridge.sumo_tools import SumoError
+
+    def one(res: RunResult) -> dict[str, object]:
+        try:
+            return hbefa_block(res)
+        except SumoError as err:
+            return {"skipped": str(err)}
+
+    with ThreadPoolExecutor(max_workers=len(results) or 1) as pool:
+        blocks = list(pool.map(one, results.values()))
+    for c, blk in zip(results, blocks, strict=True):
+        runs[c]["hbefa"] = blk  # type: ignore[index]
+        if "skipped" in blk:
+            sys.stderr.write(f"  {c}: HBEFA fuel skipped: {blk['skipped']}\n")
+
+
 def _seed_spread(
     scenario: object, controllers: list[str], n: int, first: dict[str, object], jobs: int = 1
 ) -> dict[str, object]:
@@ -313,6 +347,7 @@ def _print_table(runs: dict[str, object], reduction: object, best: str | None = 
     keys = [
         ("vehicles_counted", "vehicles counted"),
         ("fuel_g_mean", "fuel [g] mean"),
+        ("hbefa", "HBEFA4 fuel [g] mean"),
         ("delay_s_per_km_mean", "delay [s/km] mean"),
         ("travel_time_s_mean", "travel time [s]"),
         ("collisions", "collisions"),
@@ -331,7 +366,10 @@ def _print_table(runs: dict[str, object], reduction: object, best: str | None = 
         for n in names:
             r = runs[n]
             assert isinstance(r, dict)
-            row.append(f"{str(r.get(key)):>14}")
+            val = r.get(key)
+            if isinstance(val, dict):  # the hbefa block
+                val = val.get("fuel_g_mean", "skipped")
+            row.append(f"{str(val):>14}")
         print(f"{label:<22}" + "".join(row))
     if isinstance(reduction, dict) and reduction:
         print(

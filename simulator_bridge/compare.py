@@ -49,6 +49,12 @@ def reductions_vs(runs: Mapping[str, Mapping[str, Any]], reference: str | None) 
         red = reduction(k.get(key), ref.get(key))
         if red is not None:
             out[name] = round(red, 4)
+    # The same fuel comparison under SUMO's HBEFA model, where both runs have it.
+    k_h, ref_h = k.get("hbefa"), ref.get("hbefa")
+    if isinstance(k_h, Mapping) and isinstance(ref_h, Mapping):
+        red = reduction(k_h.get("fuel_g_mean"), ref_h.get("fuel_g_mean"))
+        if red is not None:
+            out["hbefa_fuel"] = round(red, 4)
     return out
 
 

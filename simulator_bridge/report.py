@@ -97,6 +97,7 @@ _ROWS: tuple[tuple[str, tuple[str, ...], int], ...] = (
     ("vehicles in counting window", ("vehicles_in_window",), 0),
     ("counted but unfinished", ("counted_unfinished",), 0),
     ("fuel mean [g]", ("fuel_g_mean",), 2),
+    ("HBEFA4 fuel mean [g] (SUMO)", ("hbefa", "fuel_g_mean"), 2),
     ("delay mean [s/km]", ("delay_s_per_km_mean",), 2),
     ("delay std [s/km]", ("delay_s_per_km_std",), 2),
     ("travel time mean [s]", ("travel_time_s_mean",), 1),
