@@ -227,6 +227,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "insertion delay); sumo_fuel_g_mean: SUMO's HBEFA fuel (emissions device).",
         "collisions: SUMO's own detection (physical overlap, junctions checked); "
         "monitor_collisions/headway_violations/conflicts: our safety monitors on SUMO states.",
+        "sumo_ssm: SUMO's SSM device on every vehicle (TTC < 3 s or PET < 2 s logged): the "
+        "independent check of our pet_s_min / pet_s_p01 (simulator_bridge/sumo_ssm.py).",
     ]
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -234,7 +236,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     write_report_md(summary, out, plots)
     _print_table(runs, [  # type: ignore[arg-type]
         "vehicles_counted", "fuel_g_mean", "sumo_fuel_g_mean", "delay_s_per_km_mean",
-        "travel_time_s_mean", "collisions", "teleports", "wall_s",
+        "travel_time_s_mean", "collisions", "teleports", "pet_s_min", "sumo_ssm.pet_s_min",
+        "sumo_ssm.ttc_s_min", "wall_s",
     ])
     if "bundled" in summary:
         for c, b in summary["bundled"].items():  # type: ignore[attr-defined]
@@ -380,8 +383,14 @@ def _summary_head(scenario: object, cfg: object, **first: object) -> dict[str, o
 def _print_table(runs: Mapping[str, Mapping[str, object]], keys: Sequence[str]) -> None:
     """One column per run (its name on top), one row per summary key."""
     print(f"{'':<22}" + "".join(f"{c:>14}" for c in runs))
+    def get(r: Mapping[str, object], key: str) -> object:
+        cur: object = r
+        for part in key.split("."):  # "sumo_ssm.pet_s_min": a key of a nested block
+            cur = cur.get(part) if isinstance(cur, Mapping) else None
+        return cur
+
     for k in keys:
-        print(f"{k:<22}" + "".join(f"{str(r.get(k)):>14}" for r in runs.values()))
+        print(f"{k:<22}" + "".join(f"{str(get(r, k)):>14}" for r in runs.values()))
 
 
 def _add_comparison(

@@ -113,6 +113,7 @@ def summarize_sumo(run: SumoRunResult) -> dict[str, object]:
     out["sumo_fuel_g_mean"] = round(float(sf.mean()), 4) if sf.size else None
     out["sumo_route_length_m_mean"] = round(float(rl.mean()), 4) if rl.size else None
     out["teleports"] = run.teleports
+    out["sumo_ssm"] = run.ssm
     out["sumo_collision_events"] = run.collision_events[:20]
     out["plant"] = "sumo"
     out["backend"] = run.backend

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import time
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
 from typing import TypedDict, cast
@@ -32,6 +32,7 @@ from simulator_bridge.simulate import RunResult, episode_result, scenario_episod
 from simulator_bridge.sumo_config import SumoExportConfig
 from simulator_bridge.sumo_export import VTYPE_ID, SumoExport, export_scenario
 from simulator_bridge.sumo_plant import SumoPlant, load_backend
+from simulator_bridge.sumo_ssm import read_ssm, ssm_options
 from simulator_bridge.sumo_tools import sumo_binary
 
 FloatArray = NDArray[np.float64]
@@ -49,6 +50,8 @@ class SumoRunResult:
     collision_events: list[dict[str, object]]
     backend: str
     export: SumoExport
+    #: SUMO's SSM device (:func:`simulator_bridge.sumo_ssm.read_ssm`): TTC, PET
+    ssm: dict[str, object] = field(default_factory=dict)
 
 
 def _parse_tripinfo(path: Path, n: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -169,6 +172,7 @@ def start_session(
         f"{t_end:g}",
         "--log",
         str(out / f"sumo_{controller}.log"),
+        *ssm_options(out / f"ssm_{controller}.xml"),
     ]
     mod.start(cmd)
     try:
@@ -250,6 +254,7 @@ def finish_session(session: SumoSession, *, with_paths: bool) -> SumoRunResult:
         collision_events=plant.collision_events,
         backend=backend_name,
         export=ss.export,
+        ssm=read_ssm(ss.tripinfo.with_name(f"ssm_{ss.controller}.xml")),
     )
 
 

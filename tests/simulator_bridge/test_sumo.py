@@ -235,6 +235,13 @@ def test_short_kuramoto_run_is_safe(tmp_path: Path) -> None:
     assert s["monitor_collisions"] == 0
     assert s["conflicts"] == 0
     assert s["counted_unfinished"] == 0
+    # SUMO's SSM device saw the same crossings: its PET is never below ours by more than
+    # SUMO's geometry allows (its zones are the lanes' foe areas, ours a body around the
+    # crossing point), and it logged the paper design's tight crossings (PET < 2 s).
+    ssm = s["sumo_ssm"]
+    assert isinstance(ssm, dict) and ssm["conflicts_logged"] > 0
+    assert ssm["pet_s_min"] is not None and ssm["pet_s_min"] > 0.0
+    assert s["pet_s_min"] is not None and abs(ssm["pet_s_min"] - s["pet_s_min"]) <= 0.5
 
 
 def test_cli_export_and_run(tmp_path: Path) -> None:
