@@ -17,9 +17,9 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from core.box_gate import merge_progress_m
 from core.dynamics import triple_integrator_step
 from core.network import Network
-from core.supervisor import merge_progress_m
 from simulator_bridge.demand import Demand
 
 FloatArray = NDArray[np.float64]

@@ -7,19 +7,12 @@ import math
 import numpy as np
 import pytest
 
+from core.box_gate import BoxGate, FleetStep, conflict_zones, occupancy_interval
 from core.dynamics import triple_integrator_step
 from core.network import MovementKind, build_grid
+from core.safe_following import SupervisorParams, filter_jerk, stop_distance_m
 from core.scenario_specs import GridSpec
-from core.supervisor import (
-    BoxGate,
-    FleetStep,
-    Supervisor,
-    SupervisorParams,
-    conflict_zones,
-    filter_jerk,
-    occupancy_interval,
-    stop_distance_m,
-)
+from core.supervisor import Supervisor
 
 P = SupervisorParams(headway_m=6.0, gap_s=0.3)
 
@@ -159,7 +152,7 @@ def test_params_are_checked() -> None:
 def test_merge_projection_pairs_the_turn_behind_the_straight_vehicle() -> None:
     """A straight vehicle and a right-turner heading for the same exit: the one behind on the
     exit lane (after projection) follows the other; their own lanes' leaders are untouched."""
-    from core.supervisor import merge_projection
+    from core.box_gate import merge_projection
 
     net = build_grid(GridSpec())
     gate = BoxGate(net, P, 4.0, 1.8)

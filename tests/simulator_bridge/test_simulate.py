@@ -219,8 +219,8 @@ def test_baseline_light_demand_is_safe() -> None:
 def test_merge_progress_closed_form() -> None:
     import math
 
+    from core.box_gate import merge_progress_m
     from core.network import build_grid
-    from core.supervisor import merge_progress_m
 
     net = build_grid(PAPER.grid)
     m = merge_progress_m(net, 1.8)
