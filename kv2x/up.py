@@ -454,7 +454,7 @@ def _outcome(res: UpResult, *, spat: bool) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     try:
-        cfg = up_config(args)
+        cfg = up_config(args, os.environ)
         check_up(cfg)
     except ConfigError as exc:
         print(f"kv2x up: error: {exc}", file=sys.stderr)

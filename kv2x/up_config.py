@@ -21,6 +21,7 @@ from typing import Any
 
 from pydantic import BaseModel, Field, ValidationError, create_model, field_validator
 
+from runtime.config_resolve import _from_text
 from runtime.process_config import (
     AgentConfig,
     AggregatorConfig,
@@ -30,7 +31,7 @@ from runtime.process_config import (
     SpatConfig,
     _check_id,
     add_config_arguments,
-    prefixed_values,
+    read_config_file,
 )
 
 __all__ = ["CHILDREN", "Child", "UpConfig", "add_up_arguments", "settings_model", "up_config"]
@@ -184,21 +185,56 @@ def add_up_arguments(p: argparse.ArgumentParser) -> None:
         **{n: (UpConfig.model_fields[n].annotation, UpConfig.model_fields[n]) for n in _OWN},
     )
     add_config_arguments(p, own, config_file=False, env_help=False)
+    p.add_argument(
+        "--config-file", dest="config_file", metavar="FILE",
+        help=f"settings file (TOML/JSON, flag names as keys; also {UP_FILE_VAR}); "
+        f"precedence: flags > {UP_ENV_PREFIX}<FLAG> variables > file > defaults",
+    )
     for name, child in CHILDREN.items():
         group = p.add_argument_group(f"{name} settings ({child.model.__name__})")
         add_config_arguments(group, SETTINGS[name], prefix=child.prefix, config_file=False)
 
 
-def up_config(args: argparse.Namespace) -> UpConfig:
-    """The :class:`UpConfig` of parsed ``kv2x up`` flags; ConfigError naming a bad one (its
-    flag and value, as the children's resolver does)."""
-    raw = {k: v for k, v in vars(args).items() if v is not None}
+#: ``kv2x up``'s own variables: ``KV2X_UP_<FLAG DEST>`` (e.g. ``KV2X_UP_VEHICLES=8``,
+#: ``KV2X_UP_LATENCY_MS=50``); a distinct prefix, since the children's ``KV2X_*`` variables are
+#: the processes' own and ``kv2x up`` strips them from its children's environment.
+UP_ENV_PREFIX = "KV2X_UP_"
+#: The settings file of ``kv2x up`` (TOML or JSON; flat flag-dest keys at the top level or in
+#: an ``[up]`` table), also given as ``--config-file``.
+UP_FILE_VAR = "KV2X_UP_CONFIG_FILE"
+
+
+def _up_file_values(path: str) -> dict[str, Any]:
+    data = read_config_file(path)
+    table = data.get("up", data) if isinstance(data.get("up"), dict) else data
+    bad = [k for k in table if k not in _OWN and k not in _FLAT]
+    if bad:
+        raise ConfigError(bad[0], f"file {path}", f"kv2x up has no setting {bad[0]!r}")
+    return dict(table)
+
+
+def up_config(args: argparse.Namespace, env: Mapping[str, str] | None = None) -> UpConfig:
+    """The :class:`UpConfig` of ``kv2x up``: flags > ``KV2X_UP_*`` variables > the settings
+    file (``--config-file`` or ``KV2X_UP_CONFIG_FILE``) > defaults, as the children resolve theirs;
+    ConfigError naming a bad setting, its source and value."""
+    env = env or {}
+    given = {k: v for k, v in vars(args).items() if v is not None}
+    layered: dict[str, tuple[Any, str]] = {}
+    path = given.get("config_file") or env.get(UP_FILE_VAR)
+    if path:
+        layered.update({k: (v, f"file {path}") for k, v in _up_file_values(path).items()})
+    for key in (*_OWN, *_FLAT):
+        var = UP_ENV_PREFIX + key.upper()
+        if var in env:
+            layered[key] = (env[var], f"env {var}={env[var]!r}")
+    for key in (*_OWN, *_FLAT):
+        if key in given:
+            layered[key] = (given[key], f"flag --{key.replace('_', '-')}={given[key]!r}")
     flat: dict[str, Any] = {}
-    own = prefixed_values({n: raw[n] for n in _OWN if n in raw}, UpConfig, "")
-    flat.update(own)
-    for name, child in CHILDREN.items():
-        for field, value in prefixed_values(raw, SETTINGS[name], child.prefix).items():
-            flat[_dest(name, field)] = value
+    for key, (value, source) in layered.items():
+        model, name = (UpConfig, key) if key in _OWN else (SETTINGS[_FLAT[key][0]], _FLAT[key][1])
+        value = tuple(value) if isinstance(value, list) else value
+        flat[key] = _from_text(model, name, value, source)
     try:
         return UpConfig.from_flat(**flat)
     except ValidationError as exc:
@@ -207,7 +243,6 @@ def up_config(args: argparse.Namespace) -> UpConfig:
         part = {"spat_settings": "spat"}.get(loc[0], loc[0])
         key = _dest(part, loc[1]) if part in CHILDREN and len(loc) > 1 else loc[0]
         msg = str(err["msg"]).removeprefix("Value error, ")
-        if key not in raw:
+        if key not in layered:
             raise ConfigError(key, "default", msg) from None
-        source = f"flag --{key.replace('_', '-')}={raw[key]!r}"
-        raise ConfigError(key, source, f"{msg} (got {err['input']!r})") from None
+        raise ConfigError(key, layered[key][1], f"{msg} (got {err['input']!r})") from None

@@ -322,3 +322,31 @@ def test_up_exits_1_naming_the_count_when_spat_sent_conflicting_greens(
     assert up.main(["--vehicles", "2"]) == 1
     assert "no report" in capsys.readouterr().err
     assert up.main(["--vehicles", "2", "--no-spat"]) == 0  # not run: nothing to check
+
+
+def test_up_settings_layer_flags_over_env_over_file(tmp_path: Path) -> None:
+    """``kv2x up`` resolves its own settings as the children do: flags > ``KV2X_UP_*`` >
+    the settings file (``--config-file`` or ``KV2X_UP_CONFIG_FILE``) > defaults."""
+    from kv2x.up import build_parser, up_config
+    from kv2x.up_config import UpConfig
+    from runtime.process_config import ConfigError
+
+    cfg_file = tmp_path / "up.toml"
+    cfg_file.write_text("[up]\nvehicles = 7\nlatency_ms = 20.0\nspat = false\n")
+    p = build_parser()
+    c = up_config(p.parse_args(["--config-file", str(cfg_file)]), {})
+    assert (c.vehicles, c.settings("agent")["latency_ms"], c.spat) == (7, 20.0, False)
+    env = {"KV2X_UP_VEHICLES": "5", "KV2X_UP_LATENCY_MS": "30", "KV2X_UP_CONFIG_FILE":
+           str(cfg_file)}
+    c = up_config(p.parse_args([]), env)
+    assert (c.vehicles, c.settings("agent")["latency_ms"], c.spat) == (5, 30.0, False)
+    c = up_config(p.parse_args(["--vehicles", "3", "--spat"]), env)
+    assert (c.vehicles, c.spat) == (3, True)
+    defaults = up_config(p.parse_args([]), {})
+    assert defaults.vehicles == UpConfig().vehicles
+    with pytest.raises(ConfigError, match=r"env KV2X_UP_LATENCY_MS='nan'.*finite"):
+        up_config(p.parse_args([]), {"KV2X_UP_LATENCY_MS": "nan"})
+    bad = tmp_path / "bad.toml"
+    bad.write_text("vehicle = 3\n")
+    with pytest.raises(ConfigError, match=r"'vehicle' \(file .*bad.toml\): kv2x up has no"):
+        up_config(p.parse_args(["--config-file", str(bad)]), {})
