@@ -37,7 +37,12 @@ import numpy as np
 from core.controller import CoordinationParams, KuramotoController
 from core.scenario import Scenario
 from simulator_bridge.episode import Command
-from simulator_bridge.simulate import kuramoto_control, make_tracker_params, summarize
+from simulator_bridge.simulate import (
+    kuramoto_control,
+    make_tracker_params,
+    scenario_supervisor,
+    summarize,
+)
 from simulator_bridge.sumo_session import (
     SessionOptions,
     SumoRunResult,
@@ -84,8 +89,19 @@ def run_sumo(
                 make_tracker_params(scenario),
                 dsg.offsets_rad,
             )
+            # The same controller stack as the bundled run: the supervisor's car-following rule
+            # (and box admission when the scenario turns it on) after the tracker.
+            sup = scenario_supervisor(scenario, dsg)
+            k = kur
+
+            def forget(vid: int) -> None:
+                k.forget(vid)
+                if sup is not None:
+                    sup.forget(vid)
+
             ss.episode.run(
-                kuramoto_control(kur), forget=kur.forget, progress=progress, t_end_s=ss.t_end_s
+                kuramoto_control(kur, supervisor=sup), forget=forget, progress=progress,
+                t_end_s=ss.t_end_s,
             )
         else:  # SUMO's own drivers: no commands
             ss.episode.run(lambda obs, step: Command(), progress=progress, t_end_s=ss.t_end_s)
