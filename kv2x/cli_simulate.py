@@ -175,7 +175,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if "kuramoto" in runs and best is not None:
         summary["reduction_vs_best"] = reductions_vs(runs, best)  # type: ignore[arg-type]
     if args.seeds > 1:
-        summary["seeds"] = _seed_spread(scenario, controllers, args.seeds, runs, jobs)
+        summary["seeds"] = _seed_spread(
+            scenario, controllers, args.seeds, runs, jobs, hbefa=not args.no_hbefa
+        )
     summary["notes"] = [
         "Fuel from a Willans-type optimal-line model of a 1.2 l gasoline engine "
         "(simulator_bridge/fuel.py); the paper's own fuel map is not public.",
@@ -288,11 +290,13 @@ def _add_hbefa(results: dict[str, RunResult], runs: dict[str, object]) -> None:
 
 
 def _seed_spread(
-    scenario: object, controllers: list[str], n: int, first: dict[str, object], jobs: int = 1
+    scenario: object, controllers: list[str], n: int, first: dict[str, object], jobs: int = 1,
+    *, hbefa: bool = False,
 ) -> dict[str, object]:
     """Mean and 95 % t-interval over seeds ``seed .. seed + n - 1`` of every run's metrics and
     of the paired per-seed reductions against the best baseline (lowest mean delay over the
-    seeds); ``first`` holds the base seed's runs."""
+    seeds); ``first`` holds the base seed's runs. With ``hbefa`` the HBEFA fuel too (the runs
+    then keep their trajectories)."""
     import numpy as np
 
     from simulator_bridge.compare import best_baseline, ci_block, reduction
@@ -306,25 +310,31 @@ def _seed_spread(
         sc = scenario.model_copy(  # type: ignore[attr-defined]
             update={"demand": scenario.demand.model_copy(update={"seed": seeds[k]})}  # type: ignore[attr-defined]
         )
-        cells += [(sc, c, False, None) for c in controllers]
+        cells += [(sc, c, hbefa, None) for c in controllers]
     if jobs > 1:
         results = run_parallel(cells, jobs)
     else:
-        results = [run(sc, c, record=False) for sc, c, _rec, _cache in cells]
+        results = [run(sc, c, record=rec) for sc, c, rec, _cache in cells]
     it = iter(results)
     for _k in range(1, n):
-        per_seed.append({c: summarize(next(it)) for c in controllers})
+        group = {c: next(it) for c in controllers}
+        per_seed.append({c: summarize(res) for c, res in group.items()})
+        if hbefa:
+            _add_hbefa(group, per_seed[-1])
+    metrics = (*SEED_METRICS, "hbefa.fuel_g_mean") if hbefa else SEED_METRICS
 
     def series(c: str, key: str) -> list[float]:
         vals = []
         for runs in per_seed:
-            v = cast("dict[str, object]", runs[c]).get(key)
-            vals.append(float(cast(float, v)) if v is not None else float("nan"))
+            v: object = runs[c]
+            for part in key.split("."):  # "hbefa.fuel_g_mean": a key of a nested block
+                v = v.get(part) if isinstance(v, dict) else None
+            vals.append(float(cast(float, v)) if isinstance(v, int | float) else float("nan"))
         return vals
 
     out: dict[str, object] = {"seeds": seeds}
     for c in controllers:
-        out[c] = {key: ci_block(series(c, key)) for key in SEED_METRICS}
+        out[c] = {key: ci_block(series(c, key)) for key in metrics}
     means = {
         c: {"delay_s_per_km_mean": float(np.nanmean(series(c, "delay_s_per_km_mean")))}
         for c in controllers
@@ -333,7 +343,8 @@ def _seed_spread(
     if "kuramoto" in controllers and best is not None:
         out["best_baseline"] = best
         red: dict[str, object] = {}
-        for name, key in (("fuel", "fuel_g_mean"), ("delay", "delay_s_per_km_mean")):
+        pairs = [("fuel", "fuel_g_mean"), ("delay", "delay_s_per_km_mean")]
+        for name, key in pairs + ([("hbefa_fuel", "hbefa.fuel_g_mean")] if hbefa else []):
             vals = [
                 reduction(k, b)
                 for k, b in zip(series("kuramoto", key), series(best, key), strict=True)
