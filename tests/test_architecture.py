@@ -48,3 +48,17 @@ def test_the_check_sees_imports_inside_functions(tmp_path: Path) -> None:
     src = tmp_path / "m.py"
     src.write_text("def f():\n    from agent.node import x\n    import kv2x.cli\n")
     assert imported_packages(src) == {("agent", 2), ("kv2x", 3)}
+
+
+def test_loading_a_scenario_imports_no_solver_network_or_simulator() -> None:
+    from tests.conftest import assert_python_ok
+
+    assert_python_ok(
+        "import sys\n"
+        "from core.scenario import load_scenario\n"
+        "for name in ('paper', 'paper-safe'):\n"
+        "    load_scenario(name)\n"
+        "heavy = [m for m in sys.modules if m.split('.')[0] in\n"
+        "         ('osqp', 'daqp', 'zenoh', 'sumo', 'libsumo', 'traci', 'numba')]\n"
+        "assert not heavy, heavy\n"
+    )
