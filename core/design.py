@@ -12,7 +12,6 @@ which names the intersection / segments of the worst violation.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +34,13 @@ from core.operating_point import (
     candidate_wavelengths,
     choose_operating_point,
 )
-from core.phase import TWO_PI, wrap_2pi, wrap_pi
+from core.phase import (
+    TWO_PI,
+    continuity_separation_rad,
+    servicing_separation_rad,
+    wrap_2pi,
+    wrap_pi,
+)
 from core.scenario import Scenario
 from core.scenario_specs import DesignSpec
 
@@ -133,27 +138,12 @@ def constraints(net: Network, wavelength_m: float) -> list[Constraint]:
         for m, down in net.straight_movements(inter):
             # Continuity (eq. continuity, our signed convention): the upstream stop line has the
             # same phase mod 2 pi in both mappings: phi_u = phi_d - 2 pi (L_d + box) / lambda.
-            out.append(
-                Constraint(
-                    "continuity",
-                    inter.id,
-                    m.from_segment,
-                    m.to_segment,
-                    TWO_PI * (down.length_m + m.length_m) / lam,
-                )
-            )
+            sep = float(continuity_separation_rad(down.length_m + m.length_m, lam))
+            out.append(Constraint("continuity", inter.id, m.from_segment, m.to_segment, sep))
         # Servicing (eq. servicing): phi_3 - phi_1 = 2 pi (A1C/lambda - B3C/lambda) - pi.
-        a1c = inter.box_m / 2.0
-        b3c = inter.box_m / 2.0
-        out.append(
-            Constraint(
-                "servicing",
-                inter.id,
-                inter.approach_h,
-                inter.approach_v,
-                TWO_PI * (a1c / lam - b3c / lam) - math.pi,
-            )
-        )
+        a1c = b3c = inter.box_m / 2.0
+        sep = float(servicing_separation_rad(a1c, b3c, lam))
+        out.append(Constraint("servicing", inter.id, inter.approach_h, inter.approach_v, sep))
     return out
 
 

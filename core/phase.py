@@ -105,6 +105,25 @@ def omega_constraint_residual(
     return natural_frequency(speed_mps, wavelength_m) - omega_n_rad_s
 
 
+def continuity_separation_rad(path_m: ArrayLike, wavelength_m: ArrayLike) -> FloatArray:
+    """Eq. continuity (our signed convention): the offset difference ``phi_d - phi_u`` that
+    gives a vehicle the same phase at the upstream stop line in both mappings,
+    ``2 pi (L_d + box path) / lambda``; ``path_m`` is ``L_d + box path`` [m]."""
+    return TWO_PI * np.asarray(path_m, dtype=np.float64) / np.asarray(
+        wavelength_m, dtype=np.float64
+    )
+
+
+def servicing_separation_rad(
+    a1c_m: ArrayLike, b3c_m: ArrayLike, wavelength_m: ArrayLike
+) -> FloatArray:
+    """Eq. servicing: ``phi_3 - phi_1 = 2 pi (A1C / lambda - B3C / lambda) - pi``, the offset
+    difference of two crossing approaches that puts their vehicles half a wave apart at the
+    crossing point (``A1C``, ``B3C``: stop line to crossing point [m])."""
+    lam = np.asarray(wavelength_m, dtype=np.float64)
+    return TWO_PI * (np.asarray(a1c_m, dtype=np.float64) / lam - np.asarray(b3c_m) / lam) - math.pi
+
+
 # ---------------------------------------------------------------------------------------------
 # Order parameter and projection (eqs. r, MeanPhaseProjection)
 # ---------------------------------------------------------------------------------------------

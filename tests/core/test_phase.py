@@ -309,3 +309,17 @@ def test_compiled_reset_equals_numpy_form() -> None:
             np.testing.assert_array_equal(th, th_ref)
             if n >= 17:
                 assert idx.size > 0  # the case exercises resets
+
+
+def test_continuity_and_servicing_separations_closed_form() -> None:
+    from core.phase import continuity_separation_rad, servicing_separation_rad
+
+    # whole waves between two stop lines: a multiple of 2 pi, batched over segments
+    lam = np.array([20.0, 25.0, 33.0])
+    np.testing.assert_allclose(
+        continuity_separation_rad(np.array([100.0, 100.0, 99.0]), lam),
+        2 * np.pi * np.array([5.0, 4.0, 3.0]),
+    )
+    # a symmetric box: crossing flows half a wave apart; a half-wave asymmetry cancels it
+    assert servicing_separation_rad(5.0, 5.0, 20.0) == pytest.approx(-np.pi)
+    assert servicing_separation_rad(15.0, 5.0, 20.0) == pytest.approx(0.0, abs=1e-12)
