@@ -18,6 +18,7 @@ import logging
 import math
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -30,6 +31,7 @@ from core import phase as ph
 from core.controller import CoordinationParams, KuramotoController
 from core.design import design
 from core.scenario import PAPER, Scenario, scenario_tracker_params
+from core.supervisor import FleetStep, Supervisor, scenario_supervisor
 from core.topology import ALL_TO_ALL, local_order_parameter
 from core.tracker import TrackerParams
 from core.tracker import TrackerPath as CorePath
@@ -113,6 +115,13 @@ class AgentRun:
         self.left = False
         self.control_s = 0.0
         self.omega_rad_s = self.ctrl.params.omega_rad_s
+        sup = scenario_supervisor(scenario, self.dsg)
+        #: The supervisor's car-following rule for this vehicle (box admission and the merge
+        #: projection need every vehicle's plan: in-process only, see core/supervisor.py).
+        self.supervisor = None if sup is None else Supervisor(
+            self.dsg.network, replace(sup.params, admission=False, merge_projection=False),
+            scenario.vehicle.length_m, scenario.vehicle.width_m,
+        )
         self.barrier_misses = 0
         self.barrier_waits = 0
         self.peer_age_steps: dict[str, int] = {}
@@ -394,22 +403,29 @@ class AgentRun:
             if lp is not None and lp.plan_s_m is not None and lp.step == st.step:
                 self.ctrl.seed_plan(GHOST, lp.plan_s_m)
         n = len(ids)
+        ids_a, segs_a = np.asarray(ids, dtype=np.int64), np.asarray(segs, dtype=np.int64)
+        rows_a = np.asarray(rows, dtype=np.float64)
+        leader_a, leader_s_a = np.asarray(leader, np.int64), np.asarray(leader_s, np.float64)
         try:
             out = self.ctrl.step(
-                np.asarray(ids, dtype=np.int64),
-                np.asarray(segs, dtype=np.int64),
-                np.asarray(rows, dtype=np.float64),
+                ids_a, segs_a, rows_a,
                 np.zeros(n, dtype=bool),  # phase selected in begin_step
-                np.asarray(leader, dtype=np.int64),
-                np.asarray(leader_s, dtype=np.float64),
-                np.asarray(same, dtype=bool),
+                leader_a, leader_s_a, np.asarray(same, dtype=bool),
                 mean_field=(np.full(n, r), np.full(n, psi)),
             )
         finally:
             if n > 1:
                 self.ctrl.forget(GHOST)
+        jerk_rows = out.jerk_mps3
+        if self.supervisor is not None:
+            # The car-following rule of the bundled run, towards the leader's state as the
+            # plant reports it (the same inputs, so the same jerk).
+            none = np.full(n, -1, dtype=np.int64)
+            fleet = FleetStep(st.t_s, self.dt_s, ids_a, segs_a, none, none, rows_a, leader_a,
+                              leader_s_a, [None] * n)
+            jerk_rows, _held = self.supervisor.step(fleet, jerk_rows)
         theta1 = float(out.theta_rad[0])
-        jerk = float(np.clip(np.nan_to_num(out.jerk_mps3[0]), -wire.MAX_ABS_JERK_MPS3,
+        jerk = float(np.clip(np.nan_to_num(jerk_rows[0]), -wire.MAX_ABS_JERK_MPS3,
                              wire.MAX_ABS_JERK_MPS3))
         path = _PATH_TO_WIRE.get(int(out.path[0]), wire.TrackerPath.FALLBACK)
         self.omega_rad_s = (theta1 - theta0) / self.dt_s
@@ -427,6 +443,7 @@ class AgentRun:
             "cmds_sent": self.cmd_seq,
             "step_errors": self.step_errors,
             "spacing_resets": self.resets,
+            "supervisor": None if self.supervisor is None else self.supervisor.report.as_dict(),
             "tracker_paths": dict(self.paths),
             "control_s": round(self.control_s, 4),
             "barrier_waits": self.barrier_waits,

@@ -47,8 +47,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.box_gate import BoxGate, FleetStep, GateReport, GateStep, merge_projection
+from core.design import Design
 from core.network import Network
 from core.safe_following import SupervisorParams, filter_jerk, step_state, stop_distance_m
+from core.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -133,4 +135,26 @@ class Supervisor:
         return jerk, held
 
 
-__all__ = ["FleetStep", "Supervisor", "SupervisorParams"]
+def scenario_supervisor(scenario: Scenario, dsg: Design) -> Supervisor | None:
+    """The safety supervisor of ``scenario`` on ``dsg`` (None when the scenario turns it off);
+    the gap kept at crossing points is the design gap less one control step unless the
+    scenario names one."""
+    spec = scenario.supervisor
+    if not spec.enabled:
+        return None
+    params = SupervisorParams(
+        emergency_decel_mps2=spec.emergency_decel_mps2,
+        emergency_jerk_mps3=spec.emergency_jerk_mps3,
+        comfort_decel_mps2=spec.comfort_decel_mps2,
+        comfort_jerk_mps3=spec.comfort_jerk_mps3,
+        headway_m=scenario.design.safety_distance_m,
+        gap_s=max(0.0, dsg.safety_gap_s - scenario.sim.dt_s) if spec.gap_s is None else spec.gap_s,
+        hold_margin_m=spec.hold_margin_m,
+        admission=spec.box_admission,
+        merge_projection=spec.merge_projection,
+    )
+    veh = scenario.vehicle
+    return Supervisor(dsg.network, params, veh.length_m, veh.width_m)
+
+
+__all__ = ["FleetStep", "Supervisor", "SupervisorParams", "scenario_supervisor"]

@@ -21,7 +21,7 @@ from core.design import Design, design
 from core.entry_meter import EntryMeter, entry_meter
 from core.phase import order_parameter
 from core.scenario import Scenario, scenario_tracker_params
-from core.supervisor import FleetStep, Supervisor, SupervisorParams
+from core.supervisor import FleetStep, Supervisor, scenario_supervisor
 from core.tracker import TrackerParams
 from simulator_bridge.baseline import BaselineController
 from simulator_bridge.demand import Demand, generate_demand
@@ -242,26 +242,6 @@ def grid_plant(scenario: Scenario, dsg: Design, dem: Demand) -> GridPlant:
         headway_m=scenario.design.safety_distance_m,
         vehicle_width_m=scenario.vehicle.width_m,
     )
-
-
-def scenario_supervisor(scenario: Scenario, dsg: Design) -> Supervisor | None:
-    """The safety supervisor of ``scenario`` on ``dsg`` (None when the scenario turns it off)."""
-    spec = scenario.supervisor
-    if not spec.enabled:
-        return None
-    params = SupervisorParams(
-        emergency_decel_mps2=spec.emergency_decel_mps2,
-        emergency_jerk_mps3=spec.emergency_jerk_mps3,
-        comfort_decel_mps2=spec.comfort_decel_mps2,
-        comfort_jerk_mps3=spec.comfort_jerk_mps3,
-        headway_m=scenario.design.safety_distance_m,
-        gap_s=max(0.0, dsg.safety_gap_s - scenario.sim.dt_s) if spec.gap_s is None else spec.gap_s,
-        hold_margin_m=spec.hold_margin_m,
-        admission=spec.box_admission,
-        merge_projection=spec.merge_projection,
-    )
-    veh = scenario.vehicle
-    return Supervisor(dsg.network, params, veh.length_m, veh.width_m)
 
 
 def scenario_entry_meter(scenario: Scenario, dsg: Design) -> EntryMeter | None:

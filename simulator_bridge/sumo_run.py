@@ -36,13 +36,9 @@ import numpy as np
 
 from core.controller import CoordinationParams, KuramotoController
 from core.scenario import Scenario
+from core.supervisor import scenario_supervisor
 from simulator_bridge.episode import Command
-from simulator_bridge.simulate import (
-    kuramoto_control,
-    make_tracker_params,
-    scenario_supervisor,
-    summarize,
-)
+from simulator_bridge.simulate import kuramoto_control, make_tracker_params, summarize
 from simulator_bridge.sumo_session import (
     SessionOptions,
     SumoRunResult,
