@@ -98,7 +98,8 @@ def _load(args: argparse.Namespace, cmd: str) -> tuple[object, object] | None:
         dem_update["seed"] = args.seed
     if args.duration is not None:
         if args.duration <= 0:
-            print(f"kv2x sumo {cmd}: --duration must be > 0", file=sys.stderr)
+            print(f"kv2x sumo {cmd}: --duration must be > 0 s, got {args.duration}",
+                  file=sys.stderr)
             return None
         dem_update["duration_s"] = args.duration
     if dem_update:
