@@ -143,10 +143,11 @@ def test_latency_50ms_and_10pct_loss_collision_free(tmp_path: Path) -> None:
     (``barrier_ms=0``): with 10 % loss most steps would lose one of the peer phases and wait out
     the barrier; the agents use the latest phases, moved over their age by their rate.
 
-    KNOWN LIMIT (issue 13, open): at 100 ms with 10 % loss the same run has a crossing conflict
-    or a merge collision in most runs here (measured 2026-12-18 with 8 agents: 6 of 9 runs;
-    100 ms without loss: none of 2; 50 ms with 10 % loss: none of 6), so the
-    compensation is not enough for 100 ms plus loss; this test runs what it does hold."""
+    KNOWN LIMIT (issue 13, open): at 100 ms with 10 % loss the same run had a crossing conflict
+    or a merge collision in 6 of 9 runs while the agents ran the tracker alone; with the
+    supervisor's car-following rule in every agent 0 of 6 on `paper`, but 1 of 3 on
+    `paper-safe` (a right-turn merge; measured 2026-12-18, 8 agents). This test runs what held
+    in every run measured."""
     from kv2x.up import run_up
 
     res = run_up(
