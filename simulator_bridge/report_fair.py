@@ -101,6 +101,12 @@ def fair_section(summary: Mapping[str, Any]) -> list[str]:
             f"Kuramoto against `{best}`: fuel {100 * red.get('fuel', math.nan):+.1f} %, delay "
             f"{100 * red.get('delay', math.nan):+.1f} % reduction (1 - K/B).",
         ]
+        if red.get("hbefa_fuel") is not None:
+            lines += [
+                "",
+                f"The same trajectories under SUMO's HBEFA4 fuel model (emissionsDrivingCycle, "
+                f"an independent fuel model): {100 * red['hbefa_fuel']:+.1f} % fuel reduction.",
+            ]
     seeds = summary.get("seeds") or {}
     sred = seeds.get("reduction_vs_best") if isinstance(seeds, Mapping) else None
     if sred:
