@@ -296,8 +296,12 @@ def test_cli_run_both_writes_what_simulate_writes_from_sumo_trajectories(tmp_pat
     assert sumo["plant"] == "sumo" and set(sumo["reduction"]) == {"fuel", "delay"}
     for c in ("baseline", "kuramoto"):
         # delay per approach/movement needs the bundled plant's per-hop times (not in SUMO runs);
-        # the safety supervisor's counters exist only where it runs (the bundled plant)
-        assert set(sim["runs"][c]) - {"delay_by", "supervisor"} <= set(sumo["runs"][c]), c
+        # the safety supervisor's counters are reported by the bundled run only; a SUMO
+        # run has SUMO's own HBEFA fuel (sumo_fuel_g_mean, its emissions device) instead of the
+        # bundled run's emissionsDrivingCycle block
+        only_bundled = {"delay_by", "supervisor", "hbefa"}
+        assert set(sim["runs"][c]) - only_bundled <= set(sumo["runs"][c]), c
+        assert "sumo_fuel_g_mean" in sumo["runs"][c]
         assert sumo["runs"][c]["collisions"] == 0 and sumo["runs"][c]["teleports"] == 0
     pngs = {
 
