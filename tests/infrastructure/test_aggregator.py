@@ -20,16 +20,12 @@ from agent.node import AgentRun
 from core.topology import ALL_TO_ALL, local_order_parameter, mean_field_from_sums
 from infrastructure.aggregator import AggregatorCore, main
 from runtime.process_config import AgentConfig
-from tests.conftest import GENEROUS_WAITS, follow_steps, pid_alive
+from tests.conftest import GENEROUS_WAITS, assert_same_trajectories, follow_steps, pid_alive
 
 NET = "kvagg"
 IDS = ("I00", "I01", "exit")
 N_AGENTS = 8
 RUN_TIMEOUT_S = 300.0
-POSITION_ATOL_M = 1e-6
-"""Aggregated vs in-process positions (same tolerance as the all-to-all lockstep test).
-Measured: 1.5e-11 m over the 12-vehicle run (5601 vehicle-steps): the mean field is summed per
-intersection and then over intersections, a different order than the simulator's mean."""
 
 
 def _phase(vid: str, step: int, inter: str, theta: float) -> wire.PhaseMsg:
@@ -272,11 +268,10 @@ def test_up_aggregate_reproduces_all_to_all_in_process(tmp_path: Path) -> None:
     # the same trajectories as the in-process all-to-all simulator
     scenario, dem = small_scenario(N_AGENTS)
     ref = run(scenario, "kuramoto", demand=dem).trajectories
-    got = np.load(tmp_path / "run" / "trajectories.npz")
-    np.testing.assert_array_equal(got["vehicle"], ref["vehicle"])
-    np.testing.assert_array_equal(got["t_s"], ref["t_s"])
-    for key in ("s_m", "x_m", "y_m"):
-        np.testing.assert_allclose(got[key], ref[key], rtol=0, atol=POSITION_ATOL_M, err_msg=key)
+    # within conftest.POSITION_ATOL_M (as the all-to-all lockstep test); measured 1.5e-11 m over
+    # the 12-vehicle run (5601 vehicle-steps): the mean field is summed per intersection and
+    # then over intersections, a different order than the simulator's mean
+    assert_same_trajectories(tmp_path / "run" / "trajectories.npz", ref)
     assert [p for p in res.pids if pid_alive(p)] == []
 
 
