@@ -104,7 +104,10 @@ def hbefa_fuel_g(
         write_amitran(src, t[ok], ids[ok], v[ok], a[ok], every * dt_s)
         cmd = [str(tool), "--amitran", str(src), "-e", emission_class,
                "--emission-output", str(dst), "--no-warnings"]
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
+        except (subprocess.TimeoutExpired, OSError) as exc:
+            raise SumoError(f"emissionsDrivingCycle did not run: {exc}") from exc
         if proc.returncode != 0 or not dst.is_file():
             tail = (proc.stderr or proc.stdout).strip().splitlines()[-3:]
             raise SumoError(
