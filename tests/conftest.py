@@ -308,3 +308,15 @@ def assert_same_trajectories(got_path: Path, ref: Mapping[str, Any]) -> None:
     for key in ("s_m", "x_m", "y_m"):
         np.testing.assert_allclose(got[key], ref[key], rtol=0, atol=POSITION_ATOL_M, err_msg=key)
     np.testing.assert_allclose(got["speed_mps"], ref["speed_mps"], rtol=0, atol=1e-6)
+
+
+def assert_up_equals_in_process(run_dir: Path, n_vehicles: int) -> None:
+    """The ``kv2x up`` run in ``run_dir`` drove the trajectories of the in-process simulator on
+    the same small paper scenario (:func:`simulator_bridge.plant_node.small_scenario`), within
+    :data:`POSITION_ATOL_M` (:func:`assert_same_trajectories`)."""
+    from simulator_bridge.plant_node import small_scenario
+    from simulator_bridge.simulate import run
+
+    scenario, dem = small_scenario(n_vehicles)
+    ref = run(scenario, "kuramoto", demand=dem).trajectories
+    assert_same_trajectories(run_dir / "trajectories.npz", ref)

@@ -20,7 +20,7 @@ from agent.node import AgentRun
 from core.design import design
 from core.scenario import PAPER
 from runtime.process_config import AgentConfig
-from tests.conftest import GENEROUS_WAITS, assert_same_trajectories, free_port_in, pid_alive
+from tests.conftest import GENEROUS_WAITS, assert_up_equals_in_process, free_port_in, pid_alive
 
 NET = "kvtest"
 N_AGENTS = 12
@@ -173,17 +173,13 @@ def test_up_twelve_agents_lockstep_with_faults(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_up_reproduces_in_process_simulator(tmp_path: Path) -> None:
     from kv2x.up import run_up
-    from simulator_bridge.plant_node import small_scenario
-    from simulator_bridge.simulate import run
 
     res = run_up(
         N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, **GENEROUS_WAITS
     )
     s = res.summary
     assert s["barrier_misses"] == 0 and s["missed_deadlines"] == 0
-    scenario, dem = small_scenario(N_AGENTS)
-    ref = run(scenario, "kuramoto", demand=dem).trajectories
-    assert_same_trajectories(tmp_path / "run" / "trajectories.npz", ref)
+    assert_up_equals_in_process(tmp_path / "run", N_AGENTS)
     assert [p for p in res.pids if pid_alive(p)] == []
 
 

@@ -20,7 +20,7 @@ from agent.node import AgentRun
 from core.topology import ALL_TO_ALL, local_order_parameter, mean_field_from_sums
 from infrastructure.aggregator import AggregatorCore, main
 from runtime.process_config import AgentConfig
-from tests.conftest import GENEROUS_WAITS, assert_same_trajectories, follow_steps, pid_alive
+from tests.conftest import GENEROUS_WAITS, assert_up_equals_in_process, follow_steps, pid_alive
 
 NET = "kvagg"
 IDS = ("I00", "I01", "exit")
@@ -203,8 +203,6 @@ def test_cli_rejects_bad_input(argv: list[str], needle: str, capsys: Any) -> Non
 def test_up_aggregate_reproduces_all_to_all_in_process(tmp_path: Path) -> None:
     from kv2x.up import run_up
     from runtime.zenoh_io import ZenohNode, make_config
-    from simulator_bridge.plant_node import small_scenario
-    from simulator_bridge.simulate import run
 
     injected: dict[str, Any] = {}
     done = threading.Event()
@@ -265,13 +263,11 @@ def test_up_aggregate_reproduces_all_to_all_in_process(tmp_path: Path) -> None:
     assert rx["malformed"] >= 1 and rx["spoofed"] >= 1
     assert rx["stale"] + rx["duplicate"] + rx["out_of_order"] >= 1
     assert sum(r["foreign_aggregates"] for r in reps) >= 1
-    # the same trajectories as the in-process all-to-all simulator
-    scenario, dem = small_scenario(N_AGENTS)
-    ref = run(scenario, "kuramoto", demand=dem).trajectories
-    # within conftest.POSITION_ATOL_M (as the all-to-all lockstep test); measured 1.5e-11 m over
-    # the 12-vehicle run (5601 vehicle-steps): the mean field is summed per intersection and
-    # then over intersections, a different order than the simulator's mean
-    assert_same_trajectories(tmp_path / "run" / "trajectories.npz", ref)
+    # the same trajectories as the in-process all-to-all simulator, within
+    # conftest.POSITION_ATOL_M; measured 1.5e-11 m over the 12-vehicle run (5601 vehicle-steps):
+    # the mean field is summed per intersection and then over intersections, a different order
+    # than the simulator's mean
+    assert_up_equals_in_process(tmp_path / "run", N_AGENTS)
     assert [p for p in res.pids if pid_alive(p)] == []
 
 
