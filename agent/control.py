@@ -31,7 +31,7 @@ from core import phase as ph
 from core.controller import CoordinationParams, KuramotoController
 from core.design import design
 from core.scenario import PAPER, Scenario, scenario_tracker_params
-from core.supervisor import FleetStep, Supervisor, scenario_supervisor
+from core.supervisor import FleetStep, Supervisor, scenario_supervisor_params
 from core.topology import ALL_TO_ALL, local_order_parameter
 from core.tracker import TrackerParams
 from core.tracker import TrackerPath as CorePath
@@ -115,11 +115,11 @@ class AgentRun:
         self.left = False
         self.control_s = 0.0
         self.omega_rad_s = self.ctrl.params.omega_rad_s
-        sup = scenario_supervisor(scenario, self.dsg)
+        sup = scenario_supervisor_params(scenario, self.dsg)
         #: The supervisor's car-following rule for this vehicle (box admission and the merge
         #: projection need every vehicle's plan: in-process only, see core/supervisor.py).
         self.supervisor = None if sup is None else Supervisor(
-            self.dsg.network, replace(sup.params, admission=False, merge_projection=False),
+            self.dsg.network, replace(sup, admission=False, merge_projection=False),
             scenario.vehicle.length_m, scenario.vehicle.width_m,
         )
         self.barrier_misses = 0

@@ -135,14 +135,14 @@ class Supervisor:
         return jerk, held
 
 
-def scenario_supervisor(scenario: Scenario, dsg: Design) -> Supervisor | None:
-    """The safety supervisor of ``scenario`` on ``dsg`` (None when the scenario turns it off);
-    the gap kept at crossing points is the design gap less one control step unless the
-    scenario names one."""
+def scenario_supervisor_params(scenario: Scenario, dsg: Design) -> SupervisorParams | None:
+    """The supervisor limits of ``scenario`` on ``dsg`` (None when the scenario turns the
+    supervisor off); the gap kept at crossing points is the design gap less one control step
+    unless the scenario names one."""
     spec = scenario.supervisor
     if not spec.enabled:
         return None
-    params = SupervisorParams(
+    return SupervisorParams(
         emergency_decel_mps2=spec.emergency_decel_mps2,
         emergency_jerk_mps3=spec.emergency_jerk_mps3,
         comfort_decel_mps2=spec.comfort_decel_mps2,
@@ -153,8 +153,18 @@ def scenario_supervisor(scenario: Scenario, dsg: Design) -> Supervisor | None:
         admission=spec.box_admission,
         merge_projection=spec.merge_projection,
     )
+
+
+def scenario_supervisor(scenario: Scenario, dsg: Design) -> Supervisor | None:
+    """The safety supervisor of ``scenario`` on ``dsg`` (None when the scenario turns it off)."""
+    params = scenario_supervisor_params(scenario, dsg)
+    if params is None:
+        return None
     veh = scenario.vehicle
     return Supervisor(dsg.network, params, veh.length_m, veh.width_m)
 
 
-__all__ = ["FleetStep", "Supervisor", "SupervisorParams", "scenario_supervisor"]
+__all__ = [
+    "FleetStep", "Supervisor", "SupervisorParams", "scenario_supervisor",
+    "scenario_supervisor_params",
+]

@@ -17,6 +17,7 @@ The XML is written and parsed here (no SUMO Python API is needed, only the tool 
 
 from __future__ import annotations
 
+import functools
 import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
@@ -116,8 +117,10 @@ def hbefa_fuel_g(
         return read_fuel_g(dst, every * dt_s)
 
 
+@functools.lru_cache(maxsize=8)
 def hbefa_idle_gps(emission_class: str = DEFAULT_EMISSION_CLASS) -> float:
-    """The emission class's fuel rate [g/s] of an idling engine (speed and acceleration 0)."""
+    """The emission class's fuel rate [g/s] of an idling engine (speed and acceleration 0; one
+    tool run per class and process)."""
     fuel = hbefa_fuel_g([0.0], [0], [0.0], [0.0], 1.0, emission_class=emission_class)
     return fuel.get(0, 0.0)
 
