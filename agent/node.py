@@ -126,7 +126,9 @@ def run_agent(
     exit_reason = "stopped"
     pause = threading.Event()  # never set: bounded waits for impaired (delayed) phases
     with ZenohNode(session_config(cfg.connect, cfg.zenoh_config)) as node:
-        state_box = node.inbox(wire.state_key(net, vid))
+        # keep_all (as for phases below): a state forged on the own key must not replace the
+        # plant's genuine state before the receive filter has screened both
+        state_box = node.inbox(wire.state_key(net, vid), keep_all=True)
         local: frozenset[str] = frozenset()
         if agent.aggregate:
             # O(1) in N: every intersection's aggregate, plus the phases of the intersections

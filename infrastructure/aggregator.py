@@ -210,7 +210,7 @@ def run_aggregator(opts: AggregatorConfig, stop: threading.Event) -> dict[str, A
     publish_ns: list[int] = []
     exit_reason = "stopped"
     with ZenohNode(session_config(opts.connect, opts.zenoh_config)) as node:
-        box = node.inbox(wire.phase_subscription(net))
+        box = node.inbox(wire.phase_subscription(net), keep_all=True)  # the filter sees every one
         box.subscribe(node.session, f"{wire.PREFIX}/{net}/{wire.KeyKind.STATE.value}/*")
         plant = node.presence(wire.alive_subscription(net, "plant"))
         pubs = {

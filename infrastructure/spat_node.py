@@ -208,7 +208,7 @@ def run_spat(
         target=_serve_queries, args=(queries, store, q_counts), name="spat-queries", daemon=True
     )
     with ZenohNode(session_config(opts.connect, opts.zenoh_config)) as node:
-        inbox = node.inbox(wire.phase_subscription(net))
+        inbox = node.inbox(wire.phase_subscription(net), keep_all=True)  # the filter sees all
         plants = node.presence(wire.alive_subscription(net, "plant"))
         pubs = {
             s.intersection_id: node.publisher(

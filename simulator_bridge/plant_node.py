@@ -121,12 +121,14 @@ class _Lockstep:
         )
         self.agents = node.presence(wire.alive_subscription(opts.network, "agent"))
         self.spats = node.presence(wire.alive_subscription(opts.network, "spat"))
-        self.phase_box = node.inbox(wire.phase_subscription(opts.network))
+        # keep_all: every payload reaches the receive filter (a forged one cannot replace a
+        # genuine one of the step unseen)
+        self.phase_box = node.inbox(wire.phase_subscription(opts.network), keep_all=True)
         self.counters: dict[str, Any] = {
             "missed_deadlines": 0, "late_cmds": 0, "foreign_cmds": 0, "steps_with_miss": 0,
             "cmds_expected": 0, "overruns": 0, "router_losses": 0, "outage_s": 0.0,
         }
-        self.cmd_box = node.inbox(f"kv2x/{opts.network}/cmd/*")
+        self.cmd_box = node.inbox(f"kv2x/{opts.network}/cmd/*", keep_all=True)
         self.gate = CommandGate(self.cmd_box, self.counters)
         self.phase_filter = wire.ReceiveFilter(
             max_age_ns=round(1e9), max_skew_ns=round(2 * dt * 1e9)
