@@ -59,7 +59,14 @@ from typing import IO, Any
 
 from pydantic import BaseModel
 
-from kv2x.up_children import ROLE, PkiSetupError, child_argv, child_configs, make_pki
+from kv2x.up_children import (
+    ROLE,
+    PkiSetupError,
+    child_argv,
+    child_configs,
+    make_pki,
+    router_names,
+)
 from kv2x.up_config import UpConfig, add_up_arguments, up_config
 from kv2x.up_summary import build_summary, spat_problem
 from runtime.process import Subcommand, write_json_atomic
@@ -235,8 +242,13 @@ def run_up(
     (out / "logs").mkdir(parents=True, exist_ok=True)
     (out / "agents").mkdir(parents=True, exist_ok=True)
     host = "127.0.0.1"
-    port = free_port(host) if cfg.port is None else cfg.port
-    endpoint = f"{'tls' if cfg.secure else 'tcp'}/{host}:{port}"
+    if cfg.port is None:
+        ports = [free_port(host) for _ in range(cfg.routers)]
+    else:
+        ports = [cfg.port + k for k in range(cfg.routers)]
+    endpoints = [f"{'tls' if cfg.secure else 'tcp'}/{host}:{p}" for p in ports]
+    endpoint = endpoints[0]
+    mesh = dict(zip(router_names(cfg.routers), ports, strict=True))  # router name -> port
     security = SECURITY_MTLS_ACL if cfg.secure else SECURITY_INSECURE
     aggregate = cfg.agent.topology == "aggregate"  # type: ignore[attr-defined]
 
@@ -258,7 +270,7 @@ def run_up(
     else:
         LOG.info("kv2x up: security: %s; router %s (use --secure for mTLS + ACL)", security,
                  endpoint)
-    configs = child_configs(cfg, endpoint, out, identity)
+    configs = child_configs(cfg, endpoints, out, identity)
     children: list[_Child] = []
     t0 = time.perf_counter()
 
@@ -277,17 +289,19 @@ def run_up(
                   out / "summary.json", *(out / "agents").glob("*.json")):
         stale.unlink(missing_ok=True)
     router_restarts = 0
+    restarts_of: dict[str, int] = dict.fromkeys(mesh, 0)
     agent_restarts = {n: 0 for n in configs if n.startswith("agent-")}
     stop_reason: str | None = None
     failure: UpError | None = None
     try:
-        router = spawn("router", configs["router"])
-        _wait_listening(host, port, router.proc, 30.0)
+        routers = {name: spawn(name, configs[name]) for name in mesh}  # latest per router
+        for name, rport in mesh.items():
+            _wait_listening(host, rport, routers[name].proc, 30.0)
         # the SPaT broadcaster and the aggregator before the agents (an aggregate-topology
         # agent waits for the aggregator's token), the plant last
         plant: _Child | None = None
         for name, child in configs.items():
-            if name != "router":
+            if name not in mesh:
                 plant = spawn(name, child)
         assert plant is not None and plant.role == "plant"
         agents_now = {c.name: c for c in children if c.role == "agent"}  # latest per vehicle
@@ -302,12 +316,19 @@ def run_up(
                 break
             except subprocess.TimeoutExpired:
                 pass
-            if cfg.restart_router and router.proc.poll() is not None:
-                router_restarts += 1
-                LOG.warning("kv2x up: router (pid %d) exited with code %s; starting it again on"
-                            " %s", router.proc.pid, router.proc.returncode, endpoint)
-                router = spawn(f"router-{router_restarts}", configs["router"])
-                _wait_listening(host, port, router.proc, 30.0)
+            gone = [n for n, r in routers.items() if r.proc.poll() is not None]
+            if cfg.restart_router and gone:
+                for name in gone:
+                    router_restarts += 1
+                    restarts_of[name] += 1
+                    old = routers[name]
+                    LOG.warning("kv2x up: %s (pid %d) exited with code %s; starting it again on"
+                                " port %d", name, old.proc.pid, old.proc.returncode, mesh[name])
+                    # the first router's restarts keep their old names (router-1, router-2, ...)
+                    again = (f"router-{restarts_of[name]}" if name == "router"
+                             else f"{name}-r{restarts_of[name]}")
+                    routers[name] = spawn(again, configs[name])
+                    _wait_listening(host, mesh[name], routers[name].proc, 30.0)
                 continue
             failed = [
                 c for c in children
@@ -315,7 +336,10 @@ def run_up(
                 and not (c.role == "agent" and (allow_agent_failures
                                                 or not cfg.fail_on_agent_exit))
                 and not (allow_roadside_failure and c.role == "roadside")
-                and not (cfg.restart_router and c.role == "router" and c is not router)
+                and not (cfg.restart_router and c.role == "router"
+                         and all(c is not r for r in routers.values()))
+                # a meshed router may go: the clients fail over to the others
+                and not (cfg.routers > 1 and c.role == "router")
             ]
             if failed:
                 c = failed[0]

@@ -5,7 +5,7 @@ services from the same models."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -22,21 +22,43 @@ from runtime.process_config import (
     config_argv,
 )
 
-__all__ = ["ROLE", "PkiSetupError", "child_argv", "child_configs", "make_pki"]
+__all__ = [
+    "ROLE", "PkiSetupError", "child_argv", "child_configs", "make_pki", "preferred", "router_names",
+]
 
 
 class PkiSetupError(RuntimeError):
     """The fleet's PKI for ``kv2x up --secure`` could not be made."""
 
 
+def router_names(n: int) -> list[str]:
+    """The child names of ``n`` meshed routers: ``router`` alone, else ``router-a``, ``router-b``,
+    ..."""
+    return ["router"] if n == 1 else [f"router-{chr(ord('a') + k)}" for k in range(n)]
+
+
+def preferred(endpoints: Sequence[str], k: int) -> tuple[str, ...]:
+    """The router endpoints in the order client ``k`` tries them: its own router (``k`` mod
+    the number of routers: the roadside unit nearest to it) first, the others as fail-over in
+    mesh order. zenoh's client session connects to the first endpoint that answers and, when
+    that router goes, to the next one."""
+    j = k % len(endpoints)
+    return (*endpoints[j:], *endpoints[:j])
+
+
 def child_configs(
-    cfg: UpConfig, endpoint: str, out: Path,
+    cfg: UpConfig, endpoint: str | Sequence[str], out: Path,
     identity: Callable[[str], Path | None] = lambda name: None,
 ) -> dict[str, ProcessConfig | RouterConfig]:
-    """The config model of every child of a run, by child name (``router``, ``spat``,
-    ``aggregator``, ``agent-<i>``, ``plant``, in start order): the child's settings of
-    ``cfg`` plus what ``kv2x up`` wires (endpoint, network, scenario, ids, report paths,
+    """The config model of every child of a run, by child name (the routers (:func:`router_names`),
+    ``spat``, ``aggregator``, ``agent-<i>``, ``plant``, in start order): the child's settings of
+    ``cfg`` plus what ``kv2x up`` wires (endpoints, network, scenario, ids, report paths,
     ``identity(name)``: the zenoh config of a client identity with ``--secure``).
+
+    ``endpoint``: the router endpoint, or one per router of a mesh (``--routers N``): router
+    ``k`` listens on the ``k``-th and connects to every other one; each client gets every
+    endpoint, its preferred router first (:func:`preferred`: agent ``i`` router ``i`` mod N, the
+    plant router 0, the SPaT broadcaster router 1, the aggregator router 2).
 
     ``--clock realtime`` caps the agents' barrier at half the step period and the
     aggregator's wait at a third of it."""
@@ -47,34 +69,41 @@ def child_configs(
         period_ms = 1000.0 / (plant["rate_hz"] or 10.0)
         agent["barrier_ms"] = min(agent["barrier_ms"], 0.5 * period_ms)
         aggregator["deadline_ms"] = min(aggregator["deadline_ms"], period_ms / 3.0)
-    common: dict[str, Any] = {
-        "connect": (endpoint,), "network": cfg.network, "scenario": cfg.scenario,
-    }
+    endpoints = (endpoint,) if isinstance(endpoint, str) else tuple(endpoint)
+    if not endpoints:
+        raise ValueError("child_configs: no router endpoint")
+
+    def common(k: int) -> dict[str, Any]:
+        return {
+            "connect": preferred(endpoints, k), "network": cfg.network, "scenario": cfg.scenario,
+        }
+
     router_conf = identity("router")
     out_cfgs: dict[str, ProcessConfig | RouterConfig] = {
-        "router": RouterConfig.model_validate({
-            "listen": (endpoint,), "zenoh_config": router_conf,
-            "insecure": router_conf is None, "log_level": "WARNING",
-        }),
+        name: RouterConfig.model_validate({
+            "listen": (ep,), "connect": tuple(e for e in endpoints if e != ep),
+            "zenoh_config": router_conf, "insecure": router_conf is None, "log_level": "WARNING",
+        })
+        for name, ep in zip(router_names(len(endpoints)), endpoints, strict=True)
     }
     if cfg.spat:
         out_cfgs["spat"] = SpatConfig.model_validate({
-            **cfg.settings("spat"), **common, "clock": "sim", "report": out / "spat.json",
+            **cfg.settings("spat"), **common(1), "clock": "sim", "report": out / "spat.json",
             "zenoh_config": identity("spat"),
         })
     if agent["topology"] == "aggregate":  # the aggregator runs as the roadside unit (rsu)
         out_cfgs["aggregator"] = AggregatorConfig.model_validate({
-            **aggregator, **common, "report": out / "aggregator.json",
+            **aggregator, **common(2), "report": out / "aggregator.json",
             "zenoh_config": identity("rsu"),
         })
     for i in range(cfg.vehicles):
         out_cfgs[f"agent-{i}"] = AgentConfig.model_validate({
-            **agent, **common, "seed": agent["seed"] + i, "vehicle": str(i),
+            **agent, **common(i), "seed": agent["seed"] + i, "vehicle": str(i),
             "aggregator_id": aggregator["node_id"], "report": out / "agents" / f"{i}.json",
             "zenoh_config": identity(f"vehicle-{i}"),
         })
     out_cfgs["plant"] = PlantConfig.model_validate({
-        **plant, **common, "vehicles": cfg.vehicles, "summary": out / "plant.json",
+        **plant, **common(0), "vehicles": cfg.vehicles, "summary": out / "plant.json",
         "trajectories": out / "trajectories.npz" if cfg.trajectories else None,
         "wait_spat": cfg.spat, "zenoh_config": identity("plant"),
     })

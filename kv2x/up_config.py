@@ -19,7 +19,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, Field, ValidationError, create_model, field_validator
+from pydantic import (
+    BaseModel,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    create_model,
+    field_validator,
+)
 
 from runtime.config_resolve import _from_text
 from runtime.process_config import (
@@ -91,12 +98,17 @@ class UpConfig(BaseModel):
     out: Path = Field(Path("kv2x-up"), strict=False)
     """Output directory (summary.json, logs/, agents/, pki/)."""
     port: int | None = Field(None, ge=1, le=65535)
-    """Router port (default: a free one)."""
+    """Router port (default: a free one); with --routers N the routers listen on PORT ..
+    PORT+N-1."""
     timeout_s: float = Field(300.0, gt=0.0, allow_inf_nan=False)
     """Stop every child and fail if the run takes longer [s, wall clock]."""
     secure: bool = False
     """Mutual TLS + the fleet's ACL with a fresh PKI in OUT/pki (default: plain TCP on
     loopback)."""
+    routers: int = Field(1, ge=1, le=8)
+    """Roadside routers, meshed (each connects to every other one); every client is given every
+    router's endpoint, its own router first (agent i: router i mod N), and fails over to the
+    next when its router goes. Plain TCP only for N > 1 (--secure runs one router)."""
     spat: bool = True
     """Run the SPaT broadcaster (report in OUT/spat.json and summary.json 'spat')."""
     trajectories: bool = True
@@ -129,6 +141,20 @@ class UpConfig(BaseModel):
     @classmethod
     def _network(cls, v: str) -> str:
         return _check_id(v, "network id")
+
+    @field_validator("routers")
+    @classmethod
+    def _routers(cls, v: int, info: ValidationInfo) -> int:
+        if v > 1 and info.data.get("secure"):
+            raise ValueError(
+                f"{v} routers with --secure: the router mesh runs on plain TCP only (the fleet's"
+                " ACL has no router-to-router identity yet); use --routers 1 with --secure"
+            )
+        port = info.data.get("port")
+        if port is not None and port + v - 1 > 65535:
+            raise ValueError(f"{v} routers from --port {port} need ports up to {port + v - 1}"
+                             " > 65535")
+        return v
 
     def settings(self, child: str) -> dict[str, Any]:
         """The settings of ``child`` (a key of :data:`CHILDREN`) as field values."""

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from kv2x.up_config import UpConfig
-from runtime.process_config import AgentConfig, AggregatorConfig
+from runtime.process_config import AgentConfig, AggregatorConfig, RouterConfig
 
 __all__ = ["EXIT_CODES", "build_summary", "read_json", "spat_problem"]
 
@@ -107,6 +107,10 @@ def build_summary(
     summary["up"] = {
         "vehicles": cfg.vehicles,
         "endpoint": endpoint,
+        "routers": [
+            {"name": name, "listen": list(c.listen), "connect": list(c.connect)}
+            for name, c in configs.items() if isinstance(c, RouterConfig)
+        ],
         "security": security,
         "secure": cfg.secure,
         "scenario": cfg.scenario,
