@@ -16,7 +16,7 @@ class FrozenSpec(BaseModel):
 
     # strict: a string or a boolean where a number is expected is refused (no coercion of
     # "20" or true); an int is still a valid float.
-    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True, allow_inf_nan=False)
 
 
 class GridSpec(FrozenSpec):

@@ -34,7 +34,7 @@ class TrackerParams(BaseModel):
       as close to its slot as the hard bounds allow.
     """
 
-    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True, allow_inf_nan=False)
 
     v_min_mps: float = Field(default=0.0, ge=0.0, description="Minimum speed [m/s]")
     v_max_mps: float = Field(default=15.0, gt=0.0, description="Maximum speed [m/s]")

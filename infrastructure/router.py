@@ -31,7 +31,7 @@ from typing import Any
 
 import zenoh
 
-from runtime.process import stop_on_signals
+from runtime.process import ArgumentParser, stop_on_signals
 from runtime.process_config import (
     DEFAULT_LISTEN,
     ConfigError,
@@ -50,7 +50,7 @@ LOG = logging.getLogger("kv2x.router")
 
 def build_parser(prog: str = "kv2x router") -> argparse.ArgumentParser:
     """The argument parser of the router command (the fields of :class:`RouterConfig`)."""
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog=prog, description="Run the kuramoto-v2x Zenoh router (loopback by default)."
     )
     add_config_arguments(parser, RouterConfig)

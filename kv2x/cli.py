@@ -12,6 +12,8 @@ import json
 import sys
 from collections.abc import Callable, Sequence
 
+from runtime.process import ArgumentParser
+
 
 def _cmd_design(args: argparse.Namespace) -> int:
     from core.design import DesignError, design, design_report, operating_point
@@ -104,7 +106,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``kv2x`` (all subcommands)."""
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="kv2x",
         description="Kuramoto self-synchronisation of connected automated vehicles over V2X.",
     )

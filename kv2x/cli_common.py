@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import sys
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -19,3 +21,20 @@ def scenario_or_none(command: str, name: str) -> Scenario | None:
     except ScenarioError as err:
         print(f"kv2x {command}: {err}", file=sys.stderr)
         return None
+
+
+def out_dir_or_none(command: str, path: str | Path, flag: str = "--out") -> Path | None:
+    """The output directory ``path``, created and checked writable, or ``None`` once the
+    problem is reported on stderr as one line (``kv2x <command>: error: flag --out='...':
+    cannot create or write the output directory: ...``), before any work starts."""
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".kv2x-{os.getpid()}-write-check"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        print(f"kv2x {command}: error: flag {flag}={str(path)!r}: cannot create or write the "
+              f"output directory: {exc.strerror or exc}", file=sys.stderr)
+        return None
+    return out

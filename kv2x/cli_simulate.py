@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
-from kv2x.cli_common import scenario_or_none
+from kv2x.cli_common import out_dir_or_none, scenario_or_none
 
 if TYPE_CHECKING:
     from simulator_bridge.simulate import RunResult
@@ -129,8 +129,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "both": ["kuramoto", "baseline"],
         "all": list(CONTROLLERS),
     }.get(args.controller, [args.controller])
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = out_dir_or_none("simulate", args.out)
+    if out is None:
+        return 2
     results = {}
     runs: dict[str, object] = {}
     try:

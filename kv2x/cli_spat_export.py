@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
+
+from kv2x.cli_common import out_dir_or_none
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -40,8 +41,9 @@ def _cmd(args: argparse.Namespace) -> int:
     except (ScenarioError, DesignError, ValueError) as err:
         print(f"kv2x spat-export: {err}", file=sys.stderr)
         return 2
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = out_dir_or_none("spat-export", args.out)
+    if out is None:
+        return 2
     net = dsg.network
     programs = []
     for inter, spec in zip(net.intersections, signal_specs(dsg), strict=True):

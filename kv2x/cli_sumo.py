@@ -20,7 +20,7 @@ import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from kv2x.cli_common import scenario_or_none
+from kv2x.cli_common import out_dir_or_none, scenario_or_none
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -177,7 +177,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "both": ["baseline", "kuramoto"],
         "all": ["baseline", "actuated", "kuramoto"],
     }.get(args.controller, [args.controller])
-    out = Path(args.out)
+    out = out_dir_or_none("sumo run", args.out)
+    if out is None:
+        return 2
     runs: dict[str, object] = {}
     results: dict[str, RunResult] = {}
     try:
@@ -326,8 +328,9 @@ def _run_mixed(args: argparse.Namespace, scenario: object, cfg: object) -> int:
     except ValueError as err:
         print(f"kv2x sumo run: {err}", file=sys.stderr)
         return 2
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = out_dir_or_none("sumo run", args.out)
+    if out is None:
+        return 2
     try:
         runs = penetration_sweep(
             scenario,  # type: ignore[arg-type]

@@ -5,9 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
-from kv2x.cli_common import scenario_or_none
+from kv2x.cli_common import out_dir_or_none, scenario_or_none
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -78,8 +77,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     scenario = scenario_or_none("sweep", args.scenario)
     if scenario is None:
         return 2
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = out_dir_or_none("sweep", args.out)
+    if out is None:
+        return 2
     all_tasks = tasks(args.scenario, args.demands, range(1, args.seeds + 1), controllers)
     todo = pending(all_tasks, out)
     print(

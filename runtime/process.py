@@ -23,6 +23,15 @@ from types import FrameType
 from typing import Any, NoReturn
 
 
+class ArgumentParser(argparse.ArgumentParser):
+    """``argparse.ArgumentParser`` whose usage errors are one line on stderr, exit 2:
+    ``<prog>: error: <message> (see <prog> --help)`` (argparse's default prints the usage
+    block first). Subparsers made with ``add_subparsers`` are of this class too."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 @contextmanager
 def stop_on_signals() -> Iterator[threading.Event]:
     """An event set by SIGINT or SIGTERM while the block runs; previous handlers come back after.
@@ -114,7 +123,7 @@ class Subcommand:
 
     def build_parser(self, prog: str | None = None) -> argparse.ArgumentParser:
         """Argument parser of ``kv2x <name>`` (``prog`` defaults to that)."""
-        p = argparse.ArgumentParser(prog=prog or f"kv2x {self.name}", description=self.description)
+        p = ArgumentParser(prog=prog or f"kv2x {self.name}", description=self.description)
         self.add_arguments(p)
         return p
 

@@ -32,6 +32,8 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     out["nonutf8"].write_bytes(b'\xff\xfe{"name": "x"}')
     out["strnum"].write_text('{"design": {"wavelength_m": "20"}}')
     out["boolrows"].write_text('{"grid": {"rows": true}}')
+    out["nan"] = d / "nan.json"
+    out["nan"].write_text('{"design": {"wavelength_m": NaN}}')
     out["dir"].mkdir()
     return out
 
@@ -62,6 +64,16 @@ CASES: list[tuple[str, tuple[str, ...]]] = [
     ("compose --out /dev/null/x", ("--out", "/dev/null/x", "Not a directory")),
     ("tune-baseline --scenario {nonutf8}", ("nonutf8.json", "not UTF-8")),
     ("router --listen foo/1.2.3.4:7447", ("--listen", "foo/1.2.3.4:7447", "foo")),
+    ("simulate --out /dev/null/x", ("--out", "/dev/null/x", "Not a directory")),
+    ("sweep --out /dev/null/x", ("--out", "/dev/null/x", "Not a directory")),
+    ("spat-export --out /dev/null/x", ("--out", "/dev/null/x", "Not a directory")),
+    ("sumo run --out /dev/null/x", ("--out", "/dev/null/x", "Not a directory")),
+    ("design --target-gap-s nan", ("target_gap_s", "nan", "finite number")),
+    ("design --scenario {nan}", ("design.wavelength_m", "nan", "finite number")),
+    ("simulate --controller foo", ("--controller", "'foo'", "invalid choice", "--help")),
+    ("simulate --seed abc", ("--seed", "'abc'", "invalid int")),
+    ("up --routers 3 --secure --out {never}", ("--routers", "3", "plain TCP only")),
+    ("up --routers 9 --out {never}", ("--routers", "9", "less than or equal to 8")),
 ]
 
 
