@@ -132,9 +132,23 @@ def _common_rules(p: str) -> list[dict[str, Any]]:
     ]
 
 
-def access_control(fleet: Fleet, mode: Mode = "cert") -> dict[str, Any]:
+MESH_MESSAGES: tuple[str, ...] = (
+    "put", "delete", "declare_subscriber", "declare_queryable", "query", "reply",
+    "liveliness_token", "declare_liveliness_subscriber", "liveliness_query",
+)
+"""What a meshed router forwards for its own clients (every message type, both flows)."""
+
+
+def access_control(fleet: Fleet, mode: Mode = "cert", *, mesh: bool = False) -> dict[str, Any]:
     """The router's ``access_control`` section for ``fleet`` (subjects by certificate common
-    name, or by user name in ``usrpwd`` mode)."""
+    name, or by user name in ``usrpwd`` mode).
+
+    ``mesh``: the router is one of several meshed roadside routers, which connect to each other
+    with the ``rsu`` certificate (the roadside unit's identity, the routers' own): the ``rsu``
+    subject may then exchange every message type on ``P/**`` in both directions (rule
+    ``rsu:mesh``), since each router forwards its own clients' traffic, already screened by its
+    own ACL at their ingress. A process holding the ``rsu`` key is then as trusted as a router
+    (it holds the router's key in any case)."""
     if mode not in ("cert", "usrpwd"):
         raise ValueError(f"mode {mode!r} is not 'cert' or 'usrpwd'")
     p = f"kv2x/{fleet.network}"
@@ -144,6 +158,9 @@ def access_control(fleet: Fleet, mode: Mode = "cert") -> dict[str, Any]:
     common_ids = [r["id"] for r in rules]
     for ident in fleet.identities:
         own = _own_rules(ident, p)
+        if mesh and ident.role is Role.RSU:
+            own.append(_rule(f"{ident.name}:mesh", MESH_MESSAGES, ["ingress", "egress"],
+                             [f"{p}/**"]))
         rules += own
         field = "cert_common_names" if mode == "cert" else "usernames"
         subjects.append({"id": ident.name, field: [ident.name]})
@@ -186,23 +203,31 @@ def router_config(
     pki_dir: str | Path,
     *,
     listen: Sequence[str] = (f"tls/0.0.0.0:{DEFAULT_PORT}",),
+    connect: Sequence[str] = (),
     acl: bool = True,
 ) -> dict[str, Any]:
     """A router config: TLS listener with mutual authentication, scouting off, the fleet's ACL.
 
     ``pki_dir`` is the PKI directory *as the router process sees it* (e.g. ``/pki`` in a
     container); the config refers to ``ca.pem``, ``rsu.pem`` and ``rsu-key.pem`` there.
+    ``connect``: the other routers of a mesh; the router connects to them with the same ``rsu``
+    certificate and its ACL carries the mesh rule (:func:`access_control` ``mesh``).
     """
     d = Path(pki_dir)
     rsu = fleet.by_role(Role.RSU)[0]
+    tls = _mtls(d, rsu, "listen")
+    if connect:
+        tls.update({k: v for k, v in _mtls(d, rsu, "connect").items() if k.startswith("connect")})
     conf: dict[str, Any] = {
         "mode": "router",
         "listen": {"endpoints": list(listen)},
         "scouting": _scouting_off(),
-        "transport": {"link": {"protocols": ["tls"], "tls": _mtls(d, rsu, "listen")}},
+        "transport": {"link": {"protocols": ["tls"], "tls": tls}},
     }
+    if connect:
+        conf["connect"] = {"endpoints": list(connect)}
     if acl:
-        conf["access_control"] = access_control(fleet, "cert")
+        conf["access_control"] = access_control(fleet, "cert", mesh=bool(connect))
     return conf
 
 

@@ -106,7 +106,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``kv2x`` (all subcommands)."""
-    parser = ArgumentParser(
+    parser: argparse.ArgumentParser = ArgumentParser(
         prog="kv2x",
         description="Kuramoto self-synchronisation of connected automated vehicles over V2X.",
     )

@@ -258,13 +258,13 @@ def run_up(
     if cfg.secure:
         pki_dir = (out / "pki").resolve()
         try:
-            router_conf, client_conf = make_pki(pki_dir, cfg.vehicles, cfg.network, endpoint,
-                                                rsu_client=aggregate)
+            conf_of = make_pki(pki_dir, cfg.vehicles, cfg.network, endpoints,
+                               rsu_client=aggregate)
         except PkiSetupError as exc:
             raise UpError(str(exc)) from exc
 
         def identity(name: str) -> Path | None:
-            return router_conf if name == "router" else client_conf(name)
+            return conf_of(name)
 
         LOG.info("kv2x up: security: %s (PKI in %s, router %s)", security, pki_dir, endpoint)
     else:

@@ -78,11 +78,11 @@ def child_configs(
             "connect": preferred(endpoints, k), "network": cfg.network, "scenario": cfg.scenario,
         }
 
-    router_conf = identity("router")
     out_cfgs: dict[str, ProcessConfig | RouterConfig] = {
         name: RouterConfig.model_validate({
             "listen": (ep,), "connect": tuple(e for e in endpoints if e != ep),
-            "zenoh_config": router_conf, "insecure": router_conf is None, "log_level": "WARNING",
+            "zenoh_config": identity(name), "insecure": identity(name) is None,
+            "log_level": "WARNING",
         })
         for name, ep in zip(router_names(len(endpoints)), endpoints, strict=True)
     }
@@ -129,29 +129,32 @@ def child_argv(cfg: BaseModel) -> list[str]:
 
 
 def make_pki(
-    pki_dir: Path, n_vehicles: int, network: str, endpoint: str, rsu_client: bool = False
-) -> tuple[Path, Callable[[str], Path]]:
-    """A fresh PKI for the fleet in ``pki_dir``: the router's config (mTLS + ACL, listening on
-    ``endpoint`` only) and the path of each identity's client config (connecting to it)."""
+    pki_dir: Path, n_vehicles: int, network: str, endpoints: Sequence[str],
+    rsu_client: bool = False,
+) -> Callable[[str], Path]:
+    """A fresh PKI for the fleet in ``pki_dir``: one config per router (mTLS + ACL, listening on
+    its endpoint of ``endpoints``, connecting to the others: :func:`router_names`) and one
+    client config per identity; returns the config path of a router name or identity."""
     from infrastructure.acl import client_config, dump_json5, router_config
     from infrastructure.pki import PkiError, init_pki
 
     try:
         fleet = init_pki(pki_dir, n_vehicles, network=network, force=True, zenoh_configs=False)
-        router = pki_dir / "router.json5"
-        router.write_text(
-            dump_json5(router_config(fleet, pki_dir, listen=[endpoint]),
-                       "kv2x up --secure: router (mTLS + ACL), loopback"),
-            encoding="utf-8",
-        )
+        for name, ep in zip(router_names(len(endpoints)), endpoints, strict=True):
+            others = [e for e in endpoints if e != ep]
+            (pki_dir / f"{name}.json5").write_text(
+                dump_json5(router_config(fleet, pki_dir, listen=[ep], connect=others),
+                           f"kv2x up --secure: {name} (mTLS + ACL), loopback"),
+                encoding="utf-8",
+            )
         for ident in fleet.identities:
             if ident.name == "rsu" and not rsu_client:
                 continue
             (pki_dir / f"{ident.name}.json5").write_text(
-                dump_json5(client_config(fleet, ident.name, pki_dir, connect=[endpoint]),
+                dump_json5(client_config(fleet, ident.name, pki_dir, connect=list(endpoints)),
                            f"kv2x up --secure: {ident.name} (mTLS)"),
                 encoding="utf-8",
             )
     except (PkiError, OSError, ValueError) as exc:
         raise PkiSetupError(f"cannot create the PKI in {pki_dir}: {exc}") from exc
-    return router, lambda name: pki_dir / f"{name}.json5"
+    return lambda name: pki_dir / f"{name}.json5"

@@ -108,7 +108,8 @@ class UpConfig(BaseModel):
     routers: int = Field(1, ge=1, le=8)
     """Roadside routers, meshed (each connects to every other one); every client is given every
     router's endpoint, its own router first (agent i: router i mod N), and fails over to the
-    next when its router goes. Plain TCP only for N > 1 (--secure runs one router)."""
+    next when its router goes. With --secure the routers link with the rsu certificate and
+    their ACL lets rsu links forward every key (infrastructure.acl.access_control mesh)."""
     spat: bool = True
     """Run the SPaT broadcaster (report in OUT/spat.json and summary.json 'spat')."""
     trajectories: bool = True
@@ -145,11 +146,6 @@ class UpConfig(BaseModel):
     @field_validator("routers")
     @classmethod
     def _routers(cls, v: int, info: ValidationInfo) -> int:
-        if v > 1 and info.data.get("secure"):
-            raise ValueError(
-                f"{v} routers with --secure: the router mesh runs on plain TCP only (the fleet's"
-                " ACL has no router-to-router identity yet); use --routers 1 with --secure"
-            )
         port = info.data.get("port")
         if port is not None and port + v - 1 > 65535:
             raise ValueError(f"{v} routers from --port {port} need ports up to {port + v - 1}"

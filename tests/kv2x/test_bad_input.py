@@ -72,7 +72,6 @@ CASES: list[tuple[str, tuple[str, ...]]] = [
     ("design --scenario {nan}", ("design.wavelength_m", "nan", "finite number")),
     ("simulate --controller foo", ("--controller", "'foo'", "invalid choice", "--help")),
     ("simulate --seed abc", ("--seed", "'abc'", "invalid int")),
-    ("up --routers 3 --secure --out {never}", ("--routers", "3", "plain TCP only")),
     ("up --routers 9 --out {never}", ("--routers", "9", "less than or equal to 8")),
 ]
 
