@@ -14,6 +14,10 @@ from collections.abc import Callable, Sequence
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
+    if args.net is not None:
+        from kv2x.cli_design_net import design_net
+
+        return design_net(args)
     from core.design import DesignError, design, design_report, operating_point
     from core.scenario import ScenarioError, load_scenario, with_target_gap
 
@@ -122,6 +126,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--capacity-margin", type=float, default=None,
         help="required capacity / busiest segment demand with --target-gap-s (default: scenario)",
+    )
+    p.add_argument(
+        "--net", default=None, metavar="FILE.net.xml",
+        help="design a SUMO network instead of the scenario's grid (the scenario gives lambda, "
+        "v_d, S, the band and the demand)",
+    )
+    p.add_argument(
+        "--lanes", choices=["single", "rightmost"], default="single",
+        help="with --net: 'single' refuses a multi-lane edge; 'rightmost' models every edge by "
+        "its rightmost lane (links from or to other lanes are listed, not designed)",
     )
     p.set_defaults(func=_cmd_design)
 

@@ -1,0 +1,96 @@
+"""``kv2x design --net FILE.net.xml``: design offsets and wavelengths for a SUMO network.
+
+The network comes from :mod:`simulator_bridge.sumo_import` (sumolib), its model from
+:func:`core.road_graph.road_graph`, the design from :func:`core.road_design.design_road_graph`;
+the scenario (``--scenario``, default ``paper``) gives the nominal ``lambda`` and ``v_d``, the
+safety distance, the wavelength band, the tolerance and the demand (every entry edge gets
+``demand.rate_veh_h``, ``demand.right_turn_share`` leaves each approach by its unphased
+movements).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def design_net(args: argparse.Namespace) -> int:
+    """Run the design of ``args.net``; one-line error and exit 2 on bad input."""
+    from core.design_opt import DesignOptError
+    from core.road_design import RoadDesignParams, design_road_graph, road_design_report
+    from core.road_graph import RoadGraphError, road_graph
+    from core.scenario import ScenarioError, load_scenario
+    from simulator_bridge.sumo_import import SumoImportError, read_sumo_net
+
+    if args.target_gap_s is not None or args.capacity_margin is not None:
+        print(
+            "kv2x design: --target-gap-s/--capacity-margin are not supported with --net (the "
+            "operating point search is the grid's); set design.wavelength_m and "
+            "design.speed_mps in the scenario",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        scenario = load_scenario(args.scenario)
+        graph = road_graph(read_sumo_net(args.net), args.lanes)
+        d = scenario.design
+        params = RoadDesignParams(
+            wavelength_m=d.wavelength_m,
+            speed_mps=d.speed_mps,
+            safety_distance_m=d.safety_distance_m,
+            speed_limit_mps=scenario.speed_limit_mps,
+            band_ratio=d.wavelength_band_ratio,
+            tolerance_rad=d.tolerance_rad,
+            rate_veh_h=scenario.demand.rate_veh_h,
+            turn_share=scenario.demand.right_turn_share,
+            target_gap_s=d.target_gap_s,
+            anchor_rad=d.horizontal_offset_rad or 0.0,
+        )
+        dsg = design_road_graph(graph, params)
+    except (ScenarioError, SumoImportError, RoadGraphError, DesignOptError) as err:
+        print(f"kv2x design: {err}", file=sys.stderr)
+        return 2
+    report = road_design_report(dsg)
+    if args.json:
+        json.dump(report, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+        return 0
+    phased = sum(1 for m in graph.movements if m.phased)
+    print(
+        f"network {graph.source}: {len(graph.junctions)} junctions, {len(graph.segments)} "
+        f"segments, {len(graph.movements)} movements ({phased} phased), "
+        f"{len(graph.conflicts)} conflicts (lanes: {graph.lane_policy})"
+    )
+    held = sum(1 for r in dsg.rows if r.held)
+    print(f"constraints            {len(dsg.rows)}: {held} held, {dsg.violated_rows} violated")
+    for r in dsg.rows:
+        if not r.held:
+            row = r.row
+            print(
+                f"  violated {row.kind} at {row.junction} {graph.segments[row.seg_a].id}->"
+                f"{graph.segments[row.seg_b].id}: {r.residual_rad:+.6f} rad "
+                f"({r.residual_m:+.4f} m)"
+            )
+    print(f"max servicing residual {report['max_servicing_residual_rad']:.3e} rad")
+    print(f"max continuity resid.  {report['max_continuity_residual_rad']:.3e} rad")
+    print(f"max held residual      {report['max_held_residual_rad']:.3e} rad")
+    lams = dsg.wavelengths_m
+    print(
+        f"wavelengths            {lams.min():.4g}..{lams.max():.4g} m (nominal "
+        f"{params.wavelength_m:g} m, band [{dsg.band.min_m:.4g}, {dsg.band.max_m:.4g}] m)"
+    )
+    print(f"capacity q             {dsg.capacity_veh_h:.0f} veh/h per segment")
+    print(f"safety gap g           {dsg.safety_gap_s:.3f} s")
+    for j, s in sorted(dsg.slots.items()):
+        if int(s["k"]) > 2:
+            print(f"slots at {j:<13} k = {s['k']}: {float(s['slot_rad']):.4f} rad, "
+                  f"gap {float(s['gap_s']):.3f} s")
+    print(f"fallback movements     {len(dsg.fallbacks)}")
+    for f in dsg.fallbacks:
+        print(f"  {f.junction} {f.movement} ({f.direction}): {f.fallback}: {f.reason}")
+    if graph.links_not_modelled:
+        print(f"links not modelled     {len(graph.links_not_modelled)} (other lanes)")
+    if report["demand_exceeds_capacity"]:
+        print(f"demand exceeds capacity on {report['demand_exceeds_capacity']}")
+    return 0
