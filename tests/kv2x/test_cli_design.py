@@ -99,3 +99,73 @@ def test_design_infeasible_names_the_constraint(
     err = capsys.readouterr().err
     assert err.startswith("kv2x design: no offsets and wavelengths in [20, 20] m")
     assert "worst: " in err and " between segments " in err
+
+
+# ---------------------------------------------------------------------------- --net (SUMO)
+NETS = Path(__file__).resolve().parents[2] / "simulator_bridge" / "nets"
+DESIGN_KEYS = {
+    "intersections", "segments", "wavelength_m", "max_servicing_residual_rad",
+    "max_continuity_residual_rad", "capacity_veh_h", "safety_gap_s",
+}
+
+
+@pytest.mark.sumo
+def test_design_net_json_has_the_design_keys_rows_and_fallbacks(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["design", "--net", str(NETS / "two-way-grid.net.xml"), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert DESIGN_KEYS <= set(rep)
+    assert len(rep["intersections"]) == 4 and len(rep["segments"]) == 24
+    assert len(rep["segment_wavelengths_m"]) == 24
+    for row in rep["residuals"]:
+        assert {"kind", "intersection", "seg_a", "seg_b", "residual_rad", "residual_m",
+                "held"} <= set(row)
+        if row["held"]:
+            assert abs(row["residual_rad"]) <= 1e-6
+    # the two-way boxes cannot have all four straight pairs half a wave apart (see
+    # tests/simulator_bridge/test_sumo_import.py): each violated row is a listed fallback
+    violated = [r for r in rep["residuals"] if not r["held"]]
+    assert violated and rep["violated_constraints"] == len(violated)
+    assert rep["max_servicing_residual_rad"] == max(r["residual_rad"] for r in violated)
+    fb = rep["fallback_movements"]
+    assert sum("slot separation" in f["reason"] for f in fb) == len(violated)
+    lefts = [f for f in fb if f["direction"] == "l"]
+    assert lefts and all(f["fallback"] == "yield" for f in lefts)
+
+
+@pytest.mark.sumo
+def test_design_net_text_and_bad_input(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:  # type: ignore[no-untyped-def]
+    assert main(["design", "--net", str(NETS / "rand-seed11.net.xml")]) == 0
+    out = capsys.readouterr().out
+    assert "fallback movements" in out and "max held residual" in out
+    for path, msg in (
+        (tmp_path / "none.net.xml", "no such file"),
+        (NETS.parent / "scenarios" / "grid-120m.toml", "not XML"),
+    ):
+        assert main(["design", "--net", str(path)]) == 2
+        err = capsys.readouterr().err
+        assert msg in err and err.count("\n") == 1
+    assert main(["design", "--net", str(NETS / "rand-seed11.net.xml"),
+                 "--target-gap-s", "1"]) == 2
+    assert "--target-gap-s" in capsys.readouterr().err
+
+
+@pytest.mark.sumo
+def test_design_net_multi_lane_refused(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:  # type: ignore[no-untyped-def]
+    import subprocess
+
+    from simulator_bridge.sumo_tools import sumo_binary
+
+    subprocess.run(
+        [str(sumo_binary("netgenerate")), "--grid", "--grid.number", "2",
+         "--default.lanenumber", "2", "-o", "g.net.xml"],
+        cwd=tmp_path, check=True, capture_output=True,
+    )
+    assert main(["design", "--net", str(tmp_path / "g.net.xml")]) == 2
+    err = capsys.readouterr().err
+    assert "has 2 lanes" in err and "--lanes rightmost" in err and err.count("\n") == 1
+    assert main(["design", "--net", str(tmp_path / "g.net.xml"), "--lanes", "rightmost",
+                 "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["lane_policy"] == "rightmost" and rep["links_not_modelled"]
