@@ -38,6 +38,8 @@ from core.road_graph import RoadConflict, RoadGraph, RoadMovement
 
 #: Stage 1 holds a satisfied row to this [rad] (HiGHS' feasibility tolerance is 1e-7).
 MILP_TOL_RAD = 1e-7
+#: A wavenumber ratio this close to 1 is set to exactly 1 (lambda_p = lambda_0) after the MILP.
+KAPPA_SNAP = 1e-6
 #: Unphased movement: SUMO's own right of way at its approach.
 FALLBACK_UNPHASED = "yield"
 #: Phased movement whose continuity does not hold: re-phased on its exit.
@@ -478,8 +480,10 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
     if rows:
         x, status = _solve(rows, n_seg, lam0, kap_lo, kap_hi, anchor, p.time_limit_s)
         held = np.rint(x[lay.z : lay.z + len(rows)]) == 0
-        kappa = x[n_seg : 2 * n_seg].copy()
-        near = np.abs(kappa - 1.0) <= 1e-9
+        # HiGHS holds bounds to its feasibility tolerance: back into the band, and within
+        # KAPPA_SNAP of nominal onto it
+        kappa = np.clip(x[n_seg : 2 * n_seg], kap_lo, kap_hi)
+        near = np.abs(kappa - 1.0) <= KAPPA_SNAP
         lams = np.where(near, lam0, lam0 / np.where(near, 1.0, kappa))
         phi = x[:n_seg]
         res, sep = _residuals(rows, phi, lams)
@@ -662,7 +666,7 @@ def road_design_report(d: RoadDesign) -> dict[str, object]:
         "safety_gap_s": d.safety_gap_s,
         "max_segment_demand_veh_h": max_q,
         "demand_exceeds_capacity": [
-            s["id"] for s in segs if float(s["demand_veh_h"]) > d.capacity_veh_h  # type: ignore[arg-type]
+            s["id"] for s in segs if float(s["demand_veh_h"]) > d.capacity_veh_h
         ],
         "residuals": rows,
         "violated_constraints": d.violated_rows,
