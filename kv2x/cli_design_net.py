@@ -13,15 +13,20 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from core.road_design import RoadDesign
+    from core.scenario import Scenario
 
 
 def design_net(args: argparse.Namespace) -> int:
     """Run the design of ``args.net``; one-line error and exit 2 on bad input."""
     from core.design_opt import DesignOptError
-    from core.road_design import RoadDesignParams, design_road_graph, road_design_report
-    from core.road_graph import RoadGraphError, road_graph
+    from core.road_design import road_design_report
+    from core.road_graph import RoadGraphError
     from core.scenario import ScenarioError, load_scenario
-    from simulator_bridge.sumo_import import SumoImportError, read_sumo_net
+    from simulator_bridge.sumo_import import SumoImportError
 
     if args.target_gap_s is not None or args.capacity_margin is not None:
         print(
@@ -33,24 +38,11 @@ def design_net(args: argparse.Namespace) -> int:
         return 2
     try:
         scenario = load_scenario(args.scenario)
-        graph = road_graph(read_sumo_net(args.net), args.lanes)
-        d = scenario.design
-        params = RoadDesignParams(
-            wavelength_m=d.wavelength_m,
-            speed_mps=d.speed_mps,
-            safety_distance_m=d.safety_distance_m,
-            speed_limit_mps=scenario.speed_limit_mps,
-            band_ratio=d.wavelength_band_ratio,
-            tolerance_rad=d.tolerance_rad,
-            rate_veh_h=scenario.demand.rate_veh_h,
-            turn_share=scenario.demand.right_turn_share,
-            target_gap_s=d.target_gap_s,
-            anchor_rad=d.horizontal_offset_rad or 0.0,
-        )
-        dsg = design_road_graph(graph, params)
+        dsg = net_design(scenario, args.net, args.lanes)
     except (ScenarioError, SumoImportError, RoadGraphError, DesignOptError) as err:
         print(f"kv2x design: {err}", file=sys.stderr)
         return 2
+    graph, params = dsg.graph, dsg.params
     report = road_design_report(dsg)
     if args.json:
         json.dump(report, sys.stdout, indent=2)
@@ -94,3 +86,27 @@ def design_net(args: argparse.Namespace) -> int:
     if report["demand_exceeds_capacity"]:
         print(f"demand exceeds capacity on {report['demand_exceeds_capacity']}")
     return 0
+
+
+def net_design(scenario: Scenario, net_file: str, lanes: str) -> RoadDesign:
+    """Read, model and design ``net_file`` with ``scenario``'s design values (raises the
+    readers' and the designer's one-line errors)."""
+    from core.road_design import RoadDesignParams, design_road_graph
+    from core.road_graph import road_graph
+    from simulator_bridge.sumo_import import read_sumo_net
+
+    graph = road_graph(read_sumo_net(net_file), lanes)
+    d = scenario.design
+    params = RoadDesignParams(
+        wavelength_m=d.wavelength_m,
+        speed_mps=d.speed_mps,
+        safety_distance_m=d.safety_distance_m,
+        speed_limit_mps=scenario.speed_limit_mps,
+        band_ratio=d.wavelength_band_ratio,
+        tolerance_rad=d.tolerance_rad,
+        rate_veh_h=scenario.demand.rate_veh_h,
+        turn_share=scenario.demand.right_turn_share,
+        target_gap_s=d.target_gap_s,
+        anchor_rad=d.horizontal_offset_rad or 0.0,
+    )
+    return design_road_graph(graph, params)

@@ -73,6 +73,19 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     r.add_argument(
         "--compare", action="store_true", help="also run the bundled simulation and compare"
     )
+    r.add_argument(
+        "--net", default=None, metavar="FILE.net.xml",
+        help="run on a SUMO network designed as kv2x design --net does (controller kuramoto, "
+        "baseline or both)",
+    )
+    r.add_argument(
+        "--rate-veh-h", type=float, default=None,
+        help="with --net: arrivals per entry edge [veh/h] (default: the scenario's)",
+    )
+    r.add_argument(
+        "--lanes", choices=["single", "rightmost"], default="single",
+        help="with --net: as kv2x design --lanes",
+    )
     r.set_defaults(func=_cmd_run)
 
 
@@ -171,6 +184,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if loaded is None:
         return 2
     scenario, cfg = loaded
+    if args.net is not None:
+        from kv2x.cli_sumo_net import run_net
+
+        return run_net(args, scenario, _home(args))  # type: ignore[arg-type]
     if args.controller == "mixed":
         return _run_mixed(args, scenario, cfg)
     controllers = {
