@@ -17,8 +17,10 @@ equality). The price is gap or capacity (Section III): crossing vehicles are ``d
 gap ``G`` needs ``lambda >= 2 pi (S + G v_d) / delta``, capacity ``3600 v_d / lambda``
 (:func:`slot_capacity_veh_h`).
 
-Scope: this is the maths on a given conflict list; the road network model (``core.network``)
-has one-way two-road boxes only, so ``core.design`` does not build such lists yet.
+Scope: this is the maths on a given conflict list; the grid model (``core.network``) has one-way
+two-road boxes only, so ``core.design`` does not build such lists. ``core.road_design`` (SUMO
+networks, ``kv2x design --net``) solves the same slot rows with per-segment wavenumbers and uses
+:func:`slot_gap_s` / :func:`slot_capacity_veh_h` for its per-box report.
 """
 
 from __future__ import annotations

@@ -368,42 +368,60 @@ def _residuals(
 
 def _polish(
     rows: list[Row], x: np.ndarray, lay: _Layout, lams: np.ndarray, held: np.ndarray,
-    anchor: float,
-) -> np.ndarray:
-    """Offsets by least squares on the held rows that are equalities at the MILP's solution
-    (continuity; slots at their bound), the MILP's integers held, segment 0 anchored."""
+    anchor: float, free: np.ndarray, lam0: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets (and the wavenumbers of the ``free`` segments, those off nominal) corrected by
+    minimum-norm least squares to solve the held rows that are equalities at the MILP's
+    solution (continuity; slots at their bound) with the MILP's integers held, segment 0
+    anchored. Returns (offsets, wavelengths)."""
     n = lay.n
-    phi = x[:n]
+    k = TWO_PI / lam0
+    kappa = lam0 / lams
+    pos = {int(p): n + j for j, p in enumerate(np.flatnonzero(free))}
+    width = n + len(pos)
     eq_rows: list[np.ndarray] = []
     rhs: list[float] = []
-    anchor_row = np.zeros(n)
+    anchor_row = np.zeros(width)
     anchor_row[0] = 1.0
     eq_rows.append(anchor_row)
     rhs.append(anchor)
+    phi = x[:n]
     for q, r in enumerate(rows):
         if not held[q]:
             continue
         turns = round(float(x[lay.turns + q]))
+        # expr = phi_b - phi_a + ca kappa_a + cb kappa_b - 2 pi n
         if r.kind == "continuity":
-            target = TWO_PI * r.dist_b_m / lams[r.seg_b] + TWO_PI * turns
+            ca, cb, target = 0.0, -k * r.dist_b_m, TWO_PI * turns
         else:
-            # phi_b - phi_a + const - 2 pi n at delta or at 2 pi - delta
-            const = TWO_PI * (r.dist_b_m / lams[r.seg_b] + r.dist_a_m / lams[r.seg_a])
-            val = phi[r.seg_b] - phi[r.seg_a] + const - TWO_PI * turns
+            ca, cb = k * r.dist_a_m, k * r.dist_b_m
+            val = (phi[r.seg_b] - phi[r.seg_a] + ca * kappa[r.seg_a] + cb * kappa[r.seg_b]
+                   - TWO_PI * turns)
             if abs(val - r.slot_rad) <= 1e-5:
-                target = r.slot_rad - const + TWO_PI * turns
+                target = r.slot_rad + TWO_PI * turns
             elif abs(val - (TWO_PI - r.slot_rad)) <= 1e-5:
-                target = TWO_PI - r.slot_rad - const + TWO_PI * turns
+                target = TWO_PI - r.slot_rad + TWO_PI * turns
             else:
                 continue
-        row = np.zeros(n)
+        row = np.zeros(width)
         row[r.seg_b] += 1.0
         row[r.seg_a] -= 1.0
+        b = target
+        for seg, c in ((r.seg_a, ca), (r.seg_b, cb)):
+            if c == 0.0:
+                continue
+            if seg in pos:
+                row[pos[seg]] += c
+            else:
+                b -= c * kappa[seg]
         eq_rows.append(row)
-        rhs.append(target)
+        rhs.append(b)
     a = np.array(eq_rows)
-    b = np.array(rhs)
-    return np.asarray(phi + np.linalg.lstsq(a, b - a @ phi, rcond=None)[0], dtype=np.float64)
+    z0 = np.concatenate([phi, kappa[free]])
+    z = z0 + np.linalg.lstsq(a, np.array(rhs) - a @ z0, rcond=None)[0]
+    kap = kappa.copy()
+    kap[free] = z[n:]
+    return np.asarray(z[:n], dtype=np.float64), np.asarray(lam0 / kap, dtype=np.float64)
 
 
 def _solve(
@@ -487,11 +505,17 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
         lams = np.where(near, lam0, lam0 / np.where(near, 1.0, kappa))
         phi = x[:n_seg]
         res, sep = _residuals(rows, phi, lams)
-        phi_p = _polish(rows, x, lay, lams, held, anchor)
-        res_p, sep_p = _residuals(rows, phi_p, lams)
+        phi_p, lams_p = _polish(rows, x, lay, lams, held, anchor, ~near, lam0)
+        kap_p = lam0 / lams_p
+        if not np.all((kap_p >= kap_lo - 1e-12) & (kap_p <= kap_hi + 1e-12)):
+            # the corrected wavenumbers left the band: offsets only
+            phi_p, lams_p = _polish(
+                rows, x, lay, lams, held, anchor, np.zeros(n_seg, dtype=bool), lam0
+            )
+        res_p, sep_p = _residuals(rows, phi_p, lams_p)
         worse = np.max(np.abs(res_p[held]), initial=0.0) > np.max(np.abs(res[held]), initial=0.0)
         if not worse and np.all(np.abs(res_p[~held]) <= np.abs(res[~held]) + 1e-6):
-            phi, res, sep = phi_p, res_p, sep_p
+            phi, res, sep, lams = phi_p, res_p, sep_p, lams_p
     else:
         status, held = "no constraint", np.zeros(0, dtype=bool)
         lams, phi = np.full(n_seg, lam0), np.full(n_seg, anchor)
@@ -661,6 +685,11 @@ def road_design_report(d: RoadDesign) -> dict[str, object]:
         "max_continuity_residual_rad": d.max_residual_rad("continuity"),
         "max_held_residual_rad": max(
             d.max_residual_rad("servicing", True), d.max_residual_rad("continuity", True)
+        ),
+        "tolerance_rad": d.params.tolerance_rad,
+        # rows the MILP held (to HiGHS' 1e-7) whose polished residual is still above tolerance
+        "held_rows_above_tolerance": sum(
+            1 for r in d.rows if r.held and abs(r.residual_rad) > d.params.tolerance_rad
         ),
         "capacity_veh_h": d.capacity_veh_h,
         "safety_gap_s": d.safety_gap_s,

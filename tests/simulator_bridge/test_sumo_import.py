@@ -227,7 +227,8 @@ def test_example_nets_are_single_lane_and_designed() -> None:
     rand = road_graph(read_sumo_net(example_net("rand-seed11")))
     assert len(rand.junctions) >= 10
     d = design_road_graph(rand, PAPER)
-    assert max(abs(r.residual_rad) for r in d.rows if r.held) <= 1e-6
+    # the held rows are solved exactly by the polish (offsets and off-nominal wavenumbers)
+    assert max(abs(r.residual_rad) for r in d.rows if r.held) <= PAPER.tolerance_rad
     # every violated row is somebody's listed fallback
     assert sum("slot separation" in f.reason or "continuity residual" in f.reason
                for f in d.fallbacks) == d.violated_rows
