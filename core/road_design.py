@@ -505,7 +505,9 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
         lams = np.where(near, lam0, lam0 / np.where(near, 1.0, kappa))
         phi = x[:n_seg]
         res, sep = _residuals(rows, phi, lams)
-        phi_p, lams_p = _polish(rows, x, lay, lams, held, anchor, ~near, lam0)
+        # free: off nominal and inside the band (a wavenumber at a bound stays there)
+        free = ~near & (kappa > kap_lo + 1e-9) & (kappa < kap_hi - 1e-9)
+        phi_p, lams_p = _polish(rows, x, lay, lams, held, anchor, free, lam0)
         kap_p = lam0 / lams_p
         if not np.all((kap_p >= kap_lo - 1e-12) & (kap_p <= kap_hi + 1e-12)):
             # the corrected wavenumbers left the band: offsets only

@@ -2,7 +2,8 @@
 
 The network comes from :mod:`simulator_bridge.sumo_import` (sumolib), its model from
 :func:`core.road_graph.road_graph`, the design from :func:`core.road_design.design_road_graph`;
-the scenario (``--scenario``, default ``paper``) gives the nominal ``lambda`` and ``v_d``, the
+the scenario (``--scenario``, default ``paper``) gives the nominal ``lambda`` and ``v_d`` (with
+``design.target_gap_s = G``: ``lambda = 2 (S + G v_d)``, the shortest wave with gap ``G``), the
 safety distance, the wavelength band, the tolerance and the demand (every entry edge gets
 ``demand.rate_veh_h``, ``demand.right_turn_share`` leaves each approach by its unphased
 movements).
@@ -97,8 +98,13 @@ def net_design(scenario: Scenario, net_file: str, lanes: str) -> RoadDesign:
 
     graph = road_graph(read_sumo_net(net_file), lanes)
     d = scenario.design
+    lam = d.wavelength_m
+    if d.target_gap_s is not None:
+        # the shortest wave with gap G at v_d: (lambda/2 - S)/v_d = G (the grid's operating
+        # point search is not run on other networks)
+        lam = 2.0 * (d.safety_distance_m + d.target_gap_s * d.speed_mps)
     params = RoadDesignParams(
-        wavelength_m=d.wavelength_m,
+        wavelength_m=lam,
         speed_mps=d.speed_mps,
         safety_distance_m=d.safety_distance_m,
         speed_limit_mps=scenario.speed_limit_mps,

@@ -169,3 +169,16 @@ def test_design_net_multi_lane_refused(tmp_path, capsys: pytest.CaptureFixture[s
                  "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["lane_policy"] == "rightmost" and rep["links_not_modelled"]
+
+
+@pytest.mark.sumo
+def test_design_net_with_a_target_gap_takes_the_shortest_wave_with_it(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """paper-safe (G = 1 s, v_d = 10 m/s, S = 6 m) on a SUMO net: lambda_0 = 2 (S + G v_d)."""
+    assert main(["design", "--net", str(NETS / "two-way-grid.net.xml"), "--scenario",
+                 "paper-safe", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["wavelength_m"] == 32.0 and rep["safety_gap_s"] >= 1.0 - 1e-9
+    assert rep["capacity_veh_h"] == pytest.approx(3600 * 10.0 / 32.0)
+    assert rep["held_rows_above_tolerance"] == 0
