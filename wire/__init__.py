@@ -22,6 +22,8 @@ Key expression                                     Kind       Payload model     
 ``kv2x/<network>/spat/<intersection>``             spat       ``SpatWireMsg``   SPaT->all      I
 ``kv2x/<network>/aggregate/<intersection>``        aggregate  ``AggregateMsg``  roadside->all  I
 ``kv2x/<network>/design``                          design     ``DesignMsg``     plant (query)  --
+``kv2x/<network>/misbehaviour/<vehicle>``          misbeh.    ``Misbehaviour``  roadside->all  V
+                                                              ``Report``
 ``kv2x/<network>/alive/<role>/<id>``               alive      none (token)      liveliness     --
 =================================================  =========  ================  =============  =====
 
@@ -29,7 +31,7 @@ Bound: S = ``sender_id`` must equal the vehicle id of the key; V = ``vehicle_id`
 I = ``intersection_id`` must equal the intersection of the key. A mismatch is
 :attr:`DropReason.SPOOFED`. The registry (:data:`REGISTRY`) is complete at import: every model
 above is bound when ``wire`` is imported, the design key's :class:`DesignMsg` (the plant's
-scenario and its hash) included.
+scenario and its hash) and the misbehaviour key's :class:`MisbehaviourReport` included.
 
 The intersection level of phase keys lets a topology become a subscription:
 ``kv2x/<net>/phase/I11/*`` (corridor/local: peers approaching I11), ``kv2x/<net>/phase/**``
@@ -64,6 +66,8 @@ from wire.keys import (
     alive_subscription,
     cmd_key,
     design_key,
+    misbehaviour_key,
+    misbehaviour_subscription,
     parse_key,
     phase_key,
     phase_subscription,
@@ -72,6 +76,7 @@ from wire.keys import (
 )
 from wire.latency import advance_phase, advance_phases
 from wire.lockstep_msgs import CmdMsg, StateMsg, TrackerPath
+from wire.misbehaviour_msg import MisbehaviourReport
 from wire.phase_msg import PhaseMsg
 from wire.receive import DEFAULT_SEQ_WINDOW, ReceiveFilter
 from wire.spat_msg import SpatWireMsg
@@ -126,6 +131,7 @@ __all__ = [
     "KeyKind",
     "Message",
     "MessageHeader",
+    "MisbehaviourReport",
     "ParsedKey",
     "PhaseMsg",
     "PhaseRad",
@@ -146,6 +152,8 @@ __all__ = [
     "design_key",
     "encode",
     "key_for",
+    "misbehaviour_key",
+    "misbehaviour_subscription",
     "new_epoch",
     "parse_key",
     "phase_key",

@@ -19,6 +19,7 @@ from wire.keys import (
     ParsedKey,
     aggregate_key,
     cmd_key,
+    misbehaviour_key,
     parse_key,
     phase_key,
     spat_key,
@@ -143,6 +144,10 @@ def key_for(network: str, msg: Message) -> str:
         return aggregate_key(network, msg.intersection_id)
     if isinstance(msg, SpatWireMsg):
         return spat_key(network, msg.intersection_id)
+    from wire.misbehaviour_msg import MisbehaviourReport  # it registers itself here
+
+    if isinstance(msg, MisbehaviourReport):
+        return misbehaviour_key(network, msg.vehicle_id)
     raise TypeError(f"no built-in key for {type(msg).__name__}; build it with the *_key helpers")
 
 

@@ -22,6 +22,7 @@ class KeyKind(StrEnum):
     AGGREGATE = "aggregate"
     DESIGN = "design"
     ALIVE = "alive"
+    MISBEHAVIOUR = "misbehaviour"
 
 
 _KEY_FIELDS: Final[Mapping[KeyKind, tuple[str, ...]]] = {
@@ -32,6 +33,7 @@ _KEY_FIELDS: Final[Mapping[KeyKind, tuple[str, ...]]] = {
     KeyKind.AGGREGATE: ("intersection",),
     KeyKind.DESIGN: (),
     KeyKind.ALIVE: ("role", "id"),
+    KeyKind.MISBEHAVIOUR: ("vehicle",),
 }
 """Id chunks after ``kv2x/<network>/<kind>`` for every kind."""
 
@@ -86,6 +88,16 @@ def aggregate_key(network: str, intersection_id: str) -> str:
 def aggregate_subscription(network: str) -> str:
     """``kv2x/<network>/aggregate/*``: every intersection's roadside aggregate."""
     return f"{PREFIX}/{validate_id(network, 'network id')}/{KeyKind.AGGREGATE.value}/*"
+
+
+def misbehaviour_key(network: str, vehicle_id: str) -> str:
+    """``kv2x/<network>/misbehaviour/<vehicle>``."""
+    return _key(network, KeyKind.MISBEHAVIOUR, ("vehicle id", vehicle_id))
+
+
+def misbehaviour_subscription(network: str) -> str:
+    """``kv2x/<network>/misbehaviour/*``: the roadside's reports on every vehicle."""
+    return f"{PREFIX}/{validate_id(network, 'network id')}/{KeyKind.MISBEHAVIOUR.value}/*"
 
 
 def design_key(network: str) -> str:
