@@ -48,6 +48,9 @@ GHOST = 1
 
 STATE_TTL_NS = 1_000_000_000
 """A state stream with nothing accepted for this long (agent's monotonic clock) re-syncs [ns]."""
+REPORT_TTL_NS = 10_000_000_000
+"""A misbehaviour report stream silent this long (agent's monotonic clock) re-syncs [ns]: the
+roadside repeats a standing report every second."""
 
 _PATH_TO_WIRE = {
     int(CorePath.ANALYTIC): wire.TrackerPath.QUINTIC,
@@ -141,6 +144,18 @@ class AgentRun:
         """Wall time without a router [s]."""
         self._own: wire.PhaseMsg | None = None
         self._theta0 = math.nan
+        self.report_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=REPORT_TTL_NS)
+        self.excluded: dict[str, int] = {}
+        """Vehicles the roadside reports now, with the step of the report: out of the mean field
+        and the spacing reset; a reported leader is planned around from its perceived state."""
+        self.excluded_ever: dict[str, int] = {}
+        """Every vehicle ever excluded, with the step this agent first took its report."""
+        self.reports_accepted = 0
+        self.reports_foreign = 0
+        """Reports from a sender that is not ``cfg.roadside_id``: dropped."""
+        self.excluded_peer_steps = 0
+        """Peer phases of steps left out because their sender was reported."""
+        self._frozen: float | None = None
 
     @property
     def agg_ids(self) -> tuple[str, ...]:
@@ -166,6 +181,31 @@ class AgentRun:
             if rx_wall_ns is not None and msg.wall_ns is not None:
                 self.latency_ns.add(rx_wall_ns - msg.wall_ns)
             self.store.take(msg)
+
+    def take_reports(self, items: Sequence[tuple[str, bytes]], rx_ns: int) -> None:
+        """Screen drained misbehaviour reports (``rx_ns``: this process's monotonic clock);
+        only the roadside's (``cfg.roadside_id``) count, others are dropped and counted."""
+        for key, payload in items:
+            msg = self.report_filter.accept(key, payload, rx_ns)
+            if not isinstance(msg, wire.MisbehaviourReport):
+                continue
+            if msg.sender_id != self.cfg.roadside_id:
+                self.reports_foreign += 1
+                LOG.warning("agent %s: misbehaviour report on %s from %r, not the roadside %r:"
+                            " dropped", self.vid, msg.vehicle_id, msg.sender_id,
+                            self.cfg.roadside_id)
+                continue
+            self.reports_accepted += 1
+            vid = msg.vehicle_id
+            if msg.flagged and vid not in self.excluded:
+                self.excluded[vid] = msg.step
+                self.excluded_ever.setdefault(vid, self.last_step)
+                LOG.warning("agent %s: roadside reports vehicle %s (%s) since step %d: out of "
+                            "the mean field", self.vid, vid, ",".join(msg.reasons), msg.step)
+            elif not msg.flagged and vid in self.excluded:
+                del self.excluded[vid]
+                LOG.warning("agent %s: roadside cleared vehicle %s at step %d", self.vid, vid,
+                            msg.step)
 
     def local_intersections(self, segment_id: str | None) -> frozenset[str]:
         """``--topology aggregate``: the phase keys to subscribe to
@@ -208,6 +248,9 @@ class AgentRun:
         msgs: dict[str, wire.PhaseMsg] = {}
         for pid in order:
             if pid == self.vid:
+                continue
+            if pid in self.excluded:  # reported by the roadside: its claims are not used
+                self.excluded_peer_steps += 1
                 continue
             m = self.store.for_step(pid, st.step, now_ns)
             if m is None:
@@ -288,7 +331,24 @@ class AgentRun:
         )
         self.phase_seq += 1
         self._own = msg
+        if self.cfg.lies and st.t_s >= self.cfg.fault_start_s:
+            return self._lie(msg)
         return msg
+
+    def _lie(self, msg: wire.PhaseMsg) -> wire.PhaseMsg:
+        """TEST/FAULT INJECTION (``cfg.fault``): the beacon this agent publishes instead of
+        ``msg``; its own control keeps the true phase."""
+        assert msg.phase_unwrapped_rad is not None
+        if self.cfg.fault == "frozen_phase":
+            if self._frozen is None:
+                self._frozen = msg.phase_unwrapped_rad
+            theta, omega = self._frozen, 0.0
+        else:  # phase_plus_pi
+            theta, omega = msg.phase_unwrapped_rad + math.pi, msg.omega_rad_s
+        return wire.PhaseMsg.model_validate({
+            **msg.model_dump(), "phase_rad": theta, "phase_unwrapped_rad": theta,
+            "omega_rad_s": omega,
+        })
 
     def finish_step(self, st: wire.StateMsg) -> wire.CmdMsg:
         """Mean field, spacing reset, tracker and command for the step begun last.
@@ -374,7 +434,10 @@ class AgentRun:
                 lead_s = st.leader_s_m
             else:
                 lead_s = st.s_m + st.leader_gap_m + self.scenario.vehicle.length_m
-            lp = self.store.for_step(st.leader_id, st.step, now_ns)
+            # a reported leader is planned around from its perceived state (the plant's
+            # leader fields) alone: none of its claims (phase, plan) are used
+            lp = (None if st.leader_id in self.excluded
+                  else self.store.for_step(st.leader_id, st.step, now_ns))
             lead_v = st.leader_speed_mps
             if lead_v is None:
                 lead_v = lp.speed_mps if lp is not None else st.speed_mps
@@ -464,6 +527,15 @@ class AgentRun:
             "loop_latency_ms": self.loop_ns.quantiles_ms(),
             "phase_rx": self.phase_filter.summary(),
             "state_rx": self.state_filter.summary(),
+            "misbehaviour": {
+                "excluded": dict(sorted(self.excluded.items())),
+                "excluded_ever": dict(sorted(self.excluded_ever.items())),
+                "reports_accepted": self.reports_accepted,
+                "reports_foreign": self.reports_foreign,
+                "report_rx": self.report_filter.summary(),
+                "excluded_peer_steps": self.excluded_peer_steps,
+                "fault": self.cfg.fault if self.cfg.lies else "none",
+            },
             "rx_drops_by_stream": {
                 "phase": self.phase_filter.stream_drops(),
                 "state": self.state_filter.stream_drops(),

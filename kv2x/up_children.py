@@ -70,7 +70,8 @@ def child_configs(
     for i in range(cfg.vehicles):
         out_cfgs[f"agent-{i}"] = AgentConfig.model_validate({
             **agent, **common, "seed": agent["seed"] + i, "vehicle": str(i),
-            "aggregator_id": aggregator["node_id"], "report": out / "agents" / f"{i}.json",
+            "aggregator_id": aggregator["node_id"], "roadside_id": plant["plant_id"],
+            "report": out / "agents" / f"{i}.json",
             "zenoh_config": identity(f"vehicle-{i}"),
         })
     out_cfgs["plant"] = PlantConfig.model_validate({

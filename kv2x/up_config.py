@@ -50,7 +50,7 @@ class Child:
 
 _WIRED = ("connect", "zenoh_config", "network", "scenario", "log_level", "report")
 CHILDREN: dict[str, Child] = {
-    "agent": Child(AgentConfig, "", (*_WIRED, "vehicle", "aggregator_id")),
+    "agent": Child(AgentConfig, "", (*_WIRED, "vehicle", "aggregator_id", "roadside_id")),
     "plant": Child(PlantConfig, "", (*_WIRED, "vehicles", "summary", "trajectories",
                                      "wait_spat")),
     "spat": Child(SpatConfig, "spat-", (*_WIRED, "clock")),

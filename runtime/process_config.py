@@ -102,7 +102,7 @@ def _check_endpoints(values: tuple[str, ...]) -> tuple[str, ...]:
 
 _ID_LABELS = {
     "network": "network id", "vehicle": "vehicle id", "aggregator_id": "aggregator id",
-    "node_id": "id",
+    "node_id": "id", "roadside_id": "roadside id",
 }
 """The id fields of the process configs (those present in each model) and how an error names
 them."""
@@ -197,6 +197,29 @@ class AgentConfig(ProcessConfig):
     agent's own (so that the aggregator hears step 0) [s]."""
     design_timeout_s: float = Field(10.0, gt=0.0, allow_inf_nan=False)
     """Wait this long for the plant's design (queryable) before the first step [s]."""
+    roadside_id: str = Field("plant", strict=False)
+    """Sender id of the roadside misbehaviour detector (the plant node): reports from any
+    other sender are dropped and counted."""
+    fault: Literal["none", "frozen_phase", "phase_plus_pi"] = "none"
+    """TEST/FAULT INJECTION: make this agent lie in its phase beacons (frozen_phase: the phase
+    of fault_start_s held, rate 0; phase_plus_pi: its phase shifted by pi); it still drives
+    its own vehicle honestly."""
+    fault_vehicles: tuple[str, ...] = Field((), strict=False)
+    """TEST/FAULT INJECTION: only the agents of these vehicles inject the fault (empty: every
+    agent given a fault)."""
+    fault_start_s: float = Field(0.0, ge=0.0, le=1.0e6, allow_inf_nan=False)
+    """TEST/FAULT INJECTION: simulation time the lie starts [s]."""
+
+    @field_validator("fault_vehicles")
+    @classmethod
+    def _fault_vehicles(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        return tuple(_check_id(x, "vehicle id") for x in v)
+
+    @property
+    def lies(self) -> bool:
+        """This agent injects its ``fault``."""
+        return self.fault != "none" and (not self.fault_vehicles
+                                         or self.vehicle in self.fault_vehicles)
 
     @property
     def barrier_timeout_s(self) -> float:
@@ -244,6 +267,21 @@ class PlantConfig(ProcessConfig):
     orphan_tow_after_s: float = Field(1.0, gt=0.0, le=3600.0, allow_inf_nan=False)
     """A vehicle whose agent is gone, stopped by the plant for this long, is towed (removed);
     until then a restarted agent takes it back [s, simulation time]."""
+
+    misbehaviour_detection: bool = True
+    """Run the roadside misbehaviour detector (core.misbehaviour): each vehicle's claimed phase
+    against the phase of its perceived position and the kinematic band; reports on
+    misbehaviour/<vehicle>."""
+    phase_tolerance_rad: float = Field(2.75, gt=0.0, allow_inf_nan=False)
+    """Misbehaviour: largest |claimed - perceived| phase of a consistent claim [rad]."""
+    detect_after_s: float = Field(8.0, ge=0.0, le=3600.0, allow_inf_nan=False)
+    """Misbehaviour: claims failing without a break for this long report the vehicle [s]."""
+    clear_after_s: float = Field(4.0, ge=0.0, le=3600.0, allow_inf_nan=False)
+    """Misbehaviour: consistent claims for this long clear a reported vehicle [s]."""
+    sensing_noise_m: float = Field(0.5, ge=0.0, le=100.0, allow_inf_nan=False)
+    """Misbehaviour: standard deviation of the roadside's perceived position [m]."""
+    sensing_seed: int = Field(0, ge=0)
+    """Misbehaviour: seed of the sensing noise."""
 
     @property
     def deadline_s(self) -> float:

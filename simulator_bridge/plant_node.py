@@ -49,8 +49,9 @@ import numpy as np
 
 import wire
 from core.design import design
+from core.misbehaviour import MisbehaviourParams
 from core.phase import order_parameter
-from core.scenario import PAPER, Scenario, load_scenario
+from core.scenario import PAPER, Scenario, load_scenario, scenario_tracker_params
 from runtime.process import Subcommand
 from runtime.process_config import (
     PlantConfig,
@@ -63,6 +64,7 @@ from simulator_bridge.episode import Command, EnergyLosses, Episode, grid_entry_
 from simulator_bridge.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.lockstep import CommandGate, OrphanPolicy, Orphans, StateOutbox, StepClock
 from simulator_bridge.plant import GridPlant, Observation
+from simulator_bridge.roadside_monitor import RoadsideMonitor
 from simulator_bridge.simulate import episode_result, grid_plant, safety_monitor, summarize
 
 __all__ = [
@@ -134,6 +136,19 @@ class _Lockstep:
             max_age_ns=round(1e9), max_skew_ns=round(2 * dt * 1e9)
         )
         self.phases: dict[str, wire.PhaseMsg] = {}
+        self.monitor: RoadsideMonitor | None = None
+        self.mb_pubs: dict[str, Any] = {}
+        if opts.misbehaviour_detection:
+            import zenoh
+
+            self.monitor = RoadsideMonitor(
+                dsg, vids, misbehaviour_params(opts, scenario), dt, opts.plant_id
+            )
+            self.mb_pubs = {
+                v: node.publisher(wire.misbehaviour_key(opts.network, v),
+                                  congestion_control=zenoh.CongestionControl.BLOCK)
+                for v in vids
+            }
         self.paths: dict[str, int] = {p.value: 0 for p in wire.TrackerPath}
         self.outbox = StateOutbox(net, vids, opts.plant_id, veh.length_m)
         self.orphans = Orphans(
@@ -231,10 +246,17 @@ class _Lockstep:
         # the plant's fallback driver for orphans (after holding their last command)
         orphans.drive(obs, step, self.last_jerk)
         # coherence over this step's phases (the barrier's), in the plant's order
+        claims: list[wire.PhaseMsg] = []
         for item in self.phase_box.drain():
             pm = self.phase_filter.accept(item.key_expr, item.payload, now_ns)
             if isinstance(pm, wire.PhaseMsg):
                 self.phases[pm.vehicle_id] = pm
+                claims.append(pm)
+        if self.monitor is not None:
+            # the roadside's check of every claim against what it perceived at the claim's step
+            self.monitor.perceive(obs, step, gone)
+            for rep in [*self.monitor.check(claims), *self.monitor.repeats(step, obs.t_s)]:
+                self.mb_pubs[rep.vehicle_id].publish(rep)
         th = [
             self.phases[v].phase_rad for v in need
             if v in self.phases and self.phases[v].step in (None, step)
@@ -354,6 +376,8 @@ def run_plant(
         np.savez(opts.trajectories, **res.trajectories)  # type: ignore[arg-type]
     out = summarize(res)
     out["orphans"] = ls.orphans.report
+    if ls.monitor is not None:
+        out["misbehaviour"] = ls.monitor.report()
     # every 10th step: [t_s, r] over the step's phases (the barrier's); NaN rows: steps whose
     # phases trailed their commands (other priority lane)
     out["coherence_over_time"] = [
@@ -362,6 +386,16 @@ def run_plant(
     ]
     out["lockstep"] = ls.report(ep.step, loop_s, cmd_inbox)
     return out
+
+
+def misbehaviour_params(opts: PlantConfig, scenario: Scenario) -> MisbehaviourParams:
+    """The roadside detector's settings: the plant's fields, the scenario's tracker speed
+    bound as the fastest a vehicle can drive."""
+    return MisbehaviourParams(
+        phase_tolerance_rad=opts.phase_tolerance_rad, detect_after_s=opts.detect_after_s,
+        clear_after_s=opts.clear_after_s, sensing_noise_m=opts.sensing_noise_m,
+        seed=opts.sensing_seed, v_max_mps=scenario_tracker_params(scenario).v_max_mps,
+    )
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
