@@ -13,17 +13,24 @@ The roadside checks each vehicle's *claimed* phase (its phase beacon) against
    ``[-rate_tolerance, 2 pi v_max / lambda_p + rate_tolerance]`` (this also bounds the jump one
    step allows).
 
-A claim fails if either check fails. A vehicle whose claims fail without a break for
-``detect_after_s`` (measured from its first failing claim to the current one) is *reported*; a
-reported vehicle whose claims pass without a break for ``clear_after_s`` is *cleared*. Steps
-without a claim of the vehicle neither extend nor break a streak.
+A claim *fails* if either check fails (``|residual| > phase_tolerance_rad``); it is
+*consistent* if its rate passes and ``|residual| <= release_tolerance_rad`` (hysteresis: a claim
+in between extends a running streak of failing claims but starts none). A vehicle whose claims
+fail without a consistent one for ``detect_after_s`` (measured from the first failing claim to
+the current one) is *reported*; a reported vehicle whose claims are consistent without a break
+for ``clear_after_s`` is *cleared*. Steps without a claim of the vehicle neither extend nor
+break a streak.
 
 Tolerances, measured (in-process ``kuramoto`` runs of the 8-vehicle ``paper`` demand of the
 development seeds 11-14, ``dt = 0.1 s``, ``lambda = 20 m``): honest claims have tracking
 residuals up to 3.3 rad (a vehicle behind or ahead of its phase after a spacing reset or behind
-a slow leader), above 2.75 rad for at most 5.1 s in a row; honest phase rates span
+a slow leader), above 2.75 rad for at most 5.1 s in a row, and a streak that starts above
+2.75 rad and ends below 2.25 rad lasts at most 7.1 s (6.2 s with the default sensing noise);
+honest phase rates span
 -21.5 rad/s (spacing resets: one step) to 5.8 rad/s, against ``2 pi v_max / lambda`` = 4.4 rad/s.
-Hence the defaults: 2.75 rad, 8 s to report, a rate tolerance of 1.6 rad/s.
+Hence the defaults: 2.75 rad to fail, 2.25 rad to release, 10 s to report, a rate tolerance of
+1.6 rad/s. Without the hysteresis a ``phase + pi`` liar, whose residual ``pi + e`` carries its own
+tracking error ``e``, was reported only 28 s after its first beacon (``kv2x up``, 8 agents).
 """
 
 from __future__ import annotations
@@ -34,7 +41,7 @@ from enum import StrEnum
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from core.phase import FloatArray, IntArray, position_to_phase, wrap_pi
 
@@ -68,12 +75,15 @@ class MisbehaviourParams(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     phase_tolerance_rad: float = Field(2.75, gt=0.0, allow_inf_nan=False)
-    """Largest |claimed - implied| phase a consistent claim may have [rad]."""
+    """A claim with |claimed - implied| phase above this fails [rad]."""
+    release_tolerance_rad: float = Field(2.25, gt=0.0, allow_inf_nan=False)
+    """A claim within this (and a passing rate) is consistent: it breaks a failing streak and
+    counts towards clearing [rad]; at most ``phase_tolerance_rad``."""
     rate_tolerance_rad_s: float = Field(1.6, ge=0.0, allow_inf_nan=False)
     """Slack on the phase-rate band ``[0, 2 pi v_max / lambda]`` [rad/s]."""
     v_max_mps: float = Field(13.89, gt=0.0, allow_inf_nan=False)
     """Fastest speed a vehicle can drive (the tracker's ``v_max_mps``) [m/s]."""
-    detect_after_s: float = Field(8.0, ge=0.0, allow_inf_nan=False)
+    detect_after_s: float = Field(10.0, ge=0.0, allow_inf_nan=False)
     """Failing claims without a break for this long report the vehicle [s]."""
     clear_after_s: float = Field(4.0, ge=0.0, allow_inf_nan=False)
     """Passing claims without a break for this long clear a reported vehicle [s]."""
@@ -81,6 +91,15 @@ class MisbehaviourParams(BaseModel):
     """Standard deviation of the roadside's position measurement [m]."""
     seed: int = Field(0, ge=0)
     """Seed of the sensing noise."""
+
+    @model_validator(mode="after")
+    def _release_within_tolerance(self) -> MisbehaviourParams:
+        if self.release_tolerance_rad > self.phase_tolerance_rad:
+            raise ValueError(
+                f"release_tolerance_rad={self.release_tolerance_rad} must be at most "
+                f"phase_tolerance_rad={self.phase_tolerance_rad}"
+            )
+        return self
 
 
 @dataclass(frozen=True)
@@ -170,29 +189,33 @@ class MisbehaviourDetector:
         top = TWO_PI * p.v_max_mps / lam + p.rate_tolerance_rad_s
         rate_bad = seen & ((rate < -p.rate_tolerance_rad_s) | (rate > top))
         failed = pos_bad | rate_bad
+        consistent = ~rate_bad & (np.abs(residual) <= p.release_tolerance_rad)
+        # a failing claim, or one short of consistent within a running failing streak
+        bad = failed | ((self.bad_since[idx] >= 0) & ~consistent)
         self.last_theta[idx] = th
         self.last_step[idx] = step
         self.claims[idx] += 1
         self.failures[idx] += failed
         bits = np.where(pos_bad, _BITS[Reason.POSITION], 0) | np.where(
             rate_bad, _BITS[Reason.RATE], 0)
-        # streaks: a failing claim opens (or extends) the failing run and ends the passing one
-        start_bad = failed & (self.bad_since[idx] < 0)
+        # streaks: a failing claim opens (or extends) the failing run; only a consistent claim
+        # ends it, and any other ends the consistent run
+        start_bad = bad & (self.bad_since[idx] < 0)
         self.bad_since[idx[start_bad]] = step
         self.bad_bits[idx[start_bad]] = 0
-        self.bad_bits[idx[failed]] |= bits[failed]
-        self.good_since[idx[failed]] = -1
-        start_good = ~failed & (self.good_since[idx] < 0)
+        self.bad_bits[idx[bad]] |= bits[bad]
+        self.good_since[idx[~consistent]] = -1
+        start_good = consistent & (self.good_since[idx] < 0)
         self.good_since[idx[start_good]] = step
-        self.bad_since[idx[~failed]] = -1
+        self.bad_since[idx[~bad]] = -1
         events: list[MisbehaviourEvent] = []
         # half a step of slack: (k - k0) dt is a float multiple of dt
         eps = 0.5 * self.dt_s
         bad_for = np.where(self.bad_since[idx] >= 0, (step - self.bad_since[idx]) * self.dt_s, -1.0)
         good_for = np.where(self.good_since[idx] >= 0, (step - self.good_since[idx]) * self.dt_s,
                             -1.0)
-        report = ~self.flagged[idx] & failed & (bad_for >= p.detect_after_s - eps)
-        clear = self.flagged[idx] & ~failed & (good_for >= p.clear_after_s - eps)
+        report = ~self.flagged[idx] & bad & (bad_for >= p.detect_after_s - eps)
+        clear = self.flagged[idx] & consistent & (good_for >= p.clear_after_s - eps)
         for j in np.flatnonzero(report).tolist():
             v = int(idx[j])
             self.flagged[v] = True

@@ -383,12 +383,13 @@ def check_up(cfg: UpConfig) -> None:
     ``cfg`` before any child starts; ConfigError naming the ``kv2x up`` flag."""
     from agent.node import check_topology
     from runtime.design_check import scenario_loads
-    from simulator_bridge.plant_node import check_rate
+    from simulator_bridge.plant_node import check_misbehaviour, check_rate
 
     out = Path(cfg.out)
     configs = child_configs(cfg, "tcp/127.0.0.1:1", out)
     checks: list[tuple[Callable[[Any], None], BaseModel]] = [
         (scenario_loads, configs["plant"]), (check_rate, configs["plant"]),
+        (check_misbehaviour, configs["plant"]),
         (check_topology, configs["agent-0"]),
     ]
     for check, child in checks:

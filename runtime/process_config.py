@@ -273,9 +273,13 @@ class PlantConfig(ProcessConfig):
     against the phase of its perceived position and the kinematic band; reports on
     misbehaviour/<vehicle>."""
     phase_tolerance_rad: float = Field(2.75, gt=0.0, allow_inf_nan=False)
-    """Misbehaviour: largest |claimed - perceived| phase of a consistent claim [rad]."""
-    detect_after_s: float = Field(8.0, ge=0.0, le=3600.0, allow_inf_nan=False)
-    """Misbehaviour: claims failing without a break for this long report the vehicle [s]."""
+    """Misbehaviour: a claim further than this from the perceived phase fails [rad]."""
+    release_tolerance_rad: float = Field(2.25, gt=0.0, allow_inf_nan=False)
+    """Misbehaviour: a claim within this of the perceived phase is consistent (ends a failing
+    streak; hysteresis), at most phase_tolerance_rad [rad]."""
+    detect_after_s: float = Field(10.0, ge=0.0, le=3600.0, allow_inf_nan=False)
+    """Misbehaviour: claims failing without a consistent one for this long report the
+    vehicle [s]."""
     clear_after_s: float = Field(4.0, ge=0.0, le=3600.0, allow_inf_nan=False)
     """Misbehaviour: consistent claims for this long clear a reported vehicle [s]."""
     sensing_noise_m: float = Field(0.5, ge=0.0, le=100.0, allow_inf_nan=False)

@@ -392,7 +392,8 @@ def misbehaviour_params(opts: PlantConfig, scenario: Scenario) -> MisbehaviourPa
     """The roadside detector's settings: the plant's fields, the scenario's tracker speed
     bound as the fastest a vehicle can drive."""
     return MisbehaviourParams(
-        phase_tolerance_rad=opts.phase_tolerance_rad, detect_after_s=opts.detect_after_s,
+        phase_tolerance_rad=opts.phase_tolerance_rad,
+        release_tolerance_rad=opts.release_tolerance_rad, detect_after_s=opts.detect_after_s,
         clear_after_s=opts.clear_after_s, sensing_noise_m=opts.sensing_noise_m,
         seed=opts.sensing_seed, v_max_mps=scenario_tracker_params(scenario).v_max_mps,
     )
@@ -408,6 +409,13 @@ def check_rate(cfg: PlantConfig) -> None:
         raise SettingError("rate_hz", f"a rate needs clock 'realtime', not {cfg.clock!r}")
 
 
+def check_misbehaviour(cfg: PlantConfig) -> None:
+    """Config check: the release tolerance within the phase tolerance; SettingError."""
+    if cfg.release_tolerance_rad > cfg.phase_tolerance_rad:
+        raise SettingError("release_tolerance_rad", f"{cfg.release_tolerance_rad} must be at most "
+                           f"phase_tolerance_rad={cfg.phase_tolerance_rad}")
+
+
 def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> PlantConfig:
     """Resolve the plant's settings (flags > ``KV2X_*`` > file > defaults, see
     :mod:`runtime.process_config`); ConfigError naming a bad one."""
@@ -416,7 +424,7 @@ def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> PlantCon
 
     return load_config(
         PlantConfig, cli=args, env=env,
-        checks=(zenoh_config_loads, check_rate, scenario_loads),
+        checks=(zenoh_config_loads, check_rate, check_misbehaviour, scenario_loads),
     )
 
 

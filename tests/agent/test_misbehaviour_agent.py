@@ -106,7 +106,8 @@ def test_a_lying_agent_lies_in_its_beacons_only(fault: str) -> None:
     if fault == "frozen_phase":
         assert published[2:] == [true[2]] * 4
     else:
-        assert all(abs(p - t - math.pi) < 1e-12 for p, t in zip(published[2:], true[2:]))
+        pairs = zip(published[2:], true[2:], strict=True)
+        assert all(abs(p - t - math.pi) < 1e-12 for p, t in pairs)
 
 
 def test_fault_only_for_listed_vehicles_and_validated() -> None:

@@ -38,7 +38,8 @@ def _run(det: MisbehaviourDetector, n_steps: int, lie: str, k0: int, s0: float =
 def test_frozen_phase_detected_after_the_closed_form_time() -> None:
     """Frozen from step k0: |residual| = omega (k - k0) dt exceeds tol from
     k1 = k0 + floor(tol / (omega dt)) + 1 on, and the vehicle is reported detect_after_s later."""
-    p = MisbehaviourParams(sensing_noise_m=0.0, detect_after_s=3.0, phase_tolerance_rad=2.0)
+    p = MisbehaviourParams(sensing_noise_m=0.0, detect_after_s=3.0, phase_tolerance_rad=2.0,
+                           release_tolerance_rad=1.5)
     k0 = 20
     ev = _run(MisbehaviourDetector(1, p, DT), 200, "frozen", k0)
     k1 = k0 + math.floor(p.phase_tolerance_rad / (OMEGA * DT)) + 1
@@ -86,7 +87,8 @@ def test_liar_cleared_after_clear_after_s_of_consistent_claims() -> None:
 def test_implausible_rate_alone_reports() -> None:
     """Claims on the perceived position but jumping ahead: each step's rate is above
     2 pi v_max / lambda + tol, so the rate check reports the vehicle."""
-    p = MisbehaviourParams(sensing_noise_m=0.0, detect_after_s=1.0, phase_tolerance_rad=3.0)
+    p = MisbehaviourParams(sensing_noise_m=0.0, detect_after_s=1.0, phase_tolerance_rad=3.0,
+                           release_tolerance_rad=0.1)
     det = MisbehaviourDetector(1, p, DT)
     ev = []
     for k in range(40):
@@ -119,8 +121,39 @@ def test_honest_vehicles_with_noise_at_the_tolerance_never_flagged() -> None:
     assert not det.flagged.any()
 
 
+def test_hysteresis_a_claim_between_release_and_tolerance_extends_only() -> None:
+    """Residuals (rad) against tol 2.0 / release 1.0, 1 s to report: a marginal claim (1.5)
+    extends a failing streak but starts none; a consistent one (0.5) breaks it."""
+    p = MisbehaviourParams(sensing_noise_m=0.0, detect_after_s=1.0, phase_tolerance_rad=2.0,
+                           release_tolerance_rad=1.0, rate_tolerance_rad_s=1000.0)
+    det = MisbehaviourDetector(1, p, DT)
+    seq = [1.5] * 20 + [2.5] + [1.5] * 8 + [0.5] + [2.5] + [1.5] * 10
+    flagged_at = []
+    for k, r in enumerate(seq):
+        s = -100.0 + V * k * DT
+        th = float(position_to_phase(s, OFF, LAM)) + r
+        flagged_at += [e.step for e in det.check(k, [0], [float(wrap_2pi(th))], [th], [s],
+                                                  [OFF], [LAM]).events]
+    # 0..19 marginal: no streak; 20..28 a streak of 0.8 s broken at 29; 30 opens one, 40 reports
+    assert flagged_at == [40]
+
+
 def test_params_are_strict() -> None:
+    with pytest.raises(ValidationError, match="release_tolerance_rad"):
+        MisbehaviourParams(release_tolerance_rad=3.0)
     with pytest.raises(ValidationError):
         MisbehaviourParams(detect_after_s=-1.0)
     with pytest.raises(ValidationError):
         MisbehaviourParams(tolerance=1.0)  # type: ignore[call-arg]
+
+
+def test_plant_settings_default_to_the_detector_defaults() -> None:
+    """The plant's flags (runtime.process_config, pydantic only) carry the same defaults."""
+    from runtime.process_config import PlantConfig
+
+    fields = PlantConfig.model_fields
+    d = MisbehaviourParams()
+    for name in ("phase_tolerance_rad", "release_tolerance_rad", "detect_after_s",
+                 "clear_after_s", "sensing_noise_m"):
+        assert fields[name].default == getattr(d, name), name
+    assert fields["sensing_seed"].default == d.seed
