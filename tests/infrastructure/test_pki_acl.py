@@ -380,3 +380,52 @@ def test_usrpwd_dev_mode(pki_dir: Path, tmp_path: Path) -> None:
         for s in sessions:
             s.close()
         assert router.stop() == 0
+
+
+def test_acl_only_the_plant_puts_misbehaviour_reports() -> None:
+    """The roadside detector runs in the plant node: its identity alone may put reports; every
+    vehicle subscribes to (and receives) them."""
+    fleet = pki.make_fleet(3, NET)
+    conf = acl.access_control(fleet)
+    key = wire.misbehaviour_key(NET, "1")
+    for ident in fleet.identities:
+        assert _allowed(conf, ident.name, "put", "ingress", key) is (
+            ident.role is pki.Role.PLANT), ident.name
+    for v in range(3):
+        me = pki.vehicle_name(str(v))
+        assert _allowed(conf, me, "declare_subscriber", "ingress",
+                        wire.misbehaviour_subscription(NET))
+        assert _allowed(conf, me, "put", "egress", key)
+
+
+@pytest.mark.network
+def test_acl_denies_a_vehicle_forging_a_misbehaviour_report(
+    pki_dir: Path, tls_router: RouterProc
+) -> None:
+    """Vehicle 1 (valid certificate) puts a report on vehicle 2: the router drops it; its own
+    phase put after it on the same link arrives."""
+    import zenoh
+
+    from runtime.zenoh_io import wait_matching
+
+    watcher = _vehicle(pki_dir, tls_router, "0")
+    intruder = _vehicle(pki_dir, tls_router, "1")
+    try:
+        reports, phases = _Collector(), _Collector()
+        s1 = watcher.declare_subscriber(wire.misbehaviour_subscription(NET), reports)
+        s2 = watcher.declare_subscriber(wire.phase_subscription(NET), phases)
+        block = zenoh.CongestionControl.BLOCK
+        p_report = intruder.declare_publisher(wire.misbehaviour_key(NET, "2"),
+                                              congestion_control=block)
+        own = wire.phase_key(NET, "I11", "1")
+        p_own = intruder.declare_publisher(own, congestion_control=block)
+        assert wait_matching(p_report, TIMEOUT_S) and wait_matching(p_own, TIMEOUT_S)
+        p_report.put(b"forged report")
+        p_own.put(b"marker")
+        assert phases.wait_for(own, TIMEOUT_S)
+        assert reports.keys == []
+        s1.undeclare()
+        s2.undeclare()
+    finally:
+        intruder.close()
+        watcher.close()
