@@ -25,6 +25,9 @@ __all__ = ["RoadsideMonitor"]
 
 HISTORY_STEPS = 4
 """Steps of perception kept for late beacons."""
+RESIDUAL_BIN_RAD = 0.05
+RESIDUAL_BINS = 128
+"""Histogram of |residual| per vehicle (0 .. 6.4 rad; the last bin takes the rest)."""
 
 
 class RoadsideMonitor:
@@ -48,6 +51,7 @@ class RoadsideMonitor:
         self._last: dict[int, MisbehaviourEvent] = {}
         self.episodes: dict[str, list[dict[str, Any]]] = {}
         """Per vehicle: every report (detected and, once cleared, cleared step and time)."""
+        self._hist = np.zeros((len(vids), RESIDUAL_BINS), dtype=np.int64)
         self.reports_sent = 0
         self.unchecked = 0
         """Accepted beacons whose step's perception was no longer (or not) held."""
@@ -90,6 +94,9 @@ class RoadsideMonitor:
                  for m in msgs],
                 s_of[r], self.dsg.offsets_rad[seg], self.dsg.wavelengths_m[seg],
             )
+            b = np.minimum((np.abs(res.residual_rad) / RESIDUAL_BIN_RAD).astype(np.int64),
+                           RESIDUAL_BINS - 1)
+            np.add.at(self._hist, (np.asarray(vs, dtype=np.int64), b), 1)
             for ev in res.events:
                 out.append(self._report(ev, t_s))
                 self._record(ev, t_s)
@@ -123,6 +130,11 @@ class RoadsideMonitor:
             since_step=ev.since_step, reasons=tuple(r.value for r in ev.reasons),
         )
 
+    def _quantile(self, i: int, q: float) -> float:
+        """Upper edge of the histogram bin holding the ``q`` quantile of vehicle ``i`` [rad]."""
+        c = np.cumsum(self._hist[i])
+        return round(float(np.searchsorted(c, q * c[-1]) + 1) * RESIDUAL_BIN_RAD, 3)
+
     def report(self) -> dict[str, Any]:
         """The ``misbehaviour`` block of the summary."""
         det = self.detector
@@ -136,5 +148,9 @@ class RoadsideMonitor:
                 self.vids[i]: int(n) for i, n in enumerate(det.failures.tolist()) if n
             },
             "claims_unchecked": self.unchecked,
+            "residual_abs_rad_p50_p90": {
+                self.vids[i]: [self._quantile(i, 0.5), self._quantile(i, 0.9)]
+                for i in range(len(self.vids)) if self._hist[i].sum()
+            },
             "params": self.params.model_dump(),
         }
