@@ -277,6 +277,8 @@ class PlantConfig(ProcessConfig):
     release_tolerance_rad: float = Field(2.25, gt=0.0, allow_inf_nan=False)
     """Misbehaviour: a claim within this of the perceived phase is consistent (ends a failing
     streak; hysteresis), at most phase_tolerance_rad [rad]."""
+    rate_tolerance_rad_s: float = Field(1.6, ge=0.0, le=1000.0, allow_inf_nan=False)
+    """Misbehaviour: slack on the claimed phase-rate band [0, 2 pi v_max / lambda] [rad/s]."""
     detect_after_s: float = Field(10.0, ge=0.0, le=3600.0, allow_inf_nan=False)
     """Misbehaviour: claims failing without a consistent one for this long report the
     vehicle [s]."""

@@ -393,7 +393,8 @@ def misbehaviour_params(opts: PlantConfig, scenario: Scenario) -> MisbehaviourPa
     bound as the fastest a vehicle can drive."""
     return MisbehaviourParams(
         phase_tolerance_rad=opts.phase_tolerance_rad,
-        release_tolerance_rad=opts.release_tolerance_rad, detect_after_s=opts.detect_after_s,
+        release_tolerance_rad=opts.release_tolerance_rad,
+        rate_tolerance_rad_s=opts.rate_tolerance_rad_s, detect_after_s=opts.detect_after_s,
         clear_after_s=opts.clear_after_s, sensing_noise_m=opts.sensing_noise_m,
         seed=opts.sensing_seed, v_max_mps=scenario_tracker_params(scenario).v_max_mps,
     )

@@ -153,7 +153,8 @@ def test_plant_settings_default_to_the_detector_defaults() -> None:
 
     fields = PlantConfig.model_fields
     d = MisbehaviourParams()
-    for name in ("phase_tolerance_rad", "release_tolerance_rad", "detect_after_s",
+    for name in ("phase_tolerance_rad", "release_tolerance_rad", "rate_tolerance_rad_s",
+                 "detect_after_s",
                  "clear_after_s", "sensing_noise_m"):
         assert fields[name].default == getattr(d, name), name
     assert fields["sensing_seed"].default == d.seed
