@@ -27,10 +27,12 @@ import os
 import sys
 import threading
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import zenoh
 
+from infrastructure.acl_log import ACL_LOG_FILTER, AclDenialLog
 from runtime.process import stop_on_signals
 from runtime.process_config import (
     DEFAULT_LISTEN,
@@ -92,6 +94,54 @@ def security_of(conf: zenoh.Config) -> list[str]:
     if _json(conf, "access_control/enabled") is not True:
         problems.append("no access control")
     return problems
+
+
+class AclTrace:
+    """Zenoh writes its log to file descriptor 1: route fd 1 through a pipe read on a thread;
+    access-control lines go to :class:`AclDenialLog` (denials logged at WARNING), every other
+    line to the real stdout."""
+
+    def __init__(self) -> None:
+        self.log = AclDenialLog()
+        self._out = os.dup(1)
+        r, w = os.pipe()
+        os.dup2(w, 1)
+        os.close(w)
+        self._thread = threading.Thread(target=self._read, args=(r,), name="acl-trace",
+                                        daemon=True)
+        self._thread.start()
+
+    def _read(self, fd: int) -> None:
+        with os.fdopen(fd, "r", encoding="utf-8", errors="replace") as pipe:
+            for line in pipe:
+                try:
+                    self._line(line)
+                except Exception:  # the router never dies on one log line
+                    LOG.exception("router: could not read a zenoh log line")
+
+    def _line(self, line: str) -> None:
+        before = self.log.acl_lines
+        d = self.log.feed(line)
+        if d is not None:
+            n = self.log.count(d)
+            if n <= 10 or n % 100 == 0:
+                LOG.warning("ACL denied: identity %s, %s (%s) on %s (%d so far)", d.identity,
+                            d.action, d.flow, d.key, n)
+        elif self.log.acl_lines == before:
+            os.write(self._out, line.encode("utf-8"))
+
+    def close(self) -> None:
+        """Restore stdout; the pipe's last writer closes, the reader drains and ends."""
+        sys.stdout.flush()
+        os.dup2(self._out, 1)
+        self._thread.join(timeout=2.0)
+
+
+def write_report(path: Path, trace: AclTrace | None) -> None:
+    """The router's report: the ACL denial counts (None: not traced)."""
+    rep = {"acl": None if trace is None else trace.log.report()}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(rep, indent=1), encoding="utf-8")
 
 
 def run_router(
@@ -161,9 +211,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         LOG.warning("router: INSECURE mode (--insecure): %s", "; ".join(problems))
     else:
         LOG.info("router security: TLS with client authentication and access control")
-
-    with stop_on_signals() as stop:
-        return run_router(conf, stop, listen=listen)
+    trace = None
+    if cfg.log_acl_denials and _json(conf, "access_control/enabled") is True:
+        trace = AclTrace()
+        zenoh.init_log_from_env_or(ACL_LOG_FILTER)
+    try:
+        with stop_on_signals() as stop:
+            return run_router(conf, stop, listen=listen)
+    finally:
+        if trace is not None:
+            trace.close()
+            LOG.info("router: %d ACL denials", trace.log.report()["denied"])
+        if cfg.report is not None:
+            write_report(cfg.report, trace)
 
 
 if __name__ == "__main__":

@@ -274,6 +274,7 @@ def run_up(
 
     # never report an earlier run's children
     for stale in (out / "plant.json", out / "spat.json", out / "aggregator.json",
+                  out / "router.json",
                   out / "summary.json", *(out / "agents").glob("*.json")):
         stale.unlink(missing_ok=True)
     router_restarts = 0

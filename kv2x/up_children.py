@@ -55,6 +55,7 @@ def child_configs(
         "router": RouterConfig.model_validate({
             "listen": (endpoint,), "zenoh_config": router_conf,
             "insecure": router_conf is None, "log_level": "WARNING",
+            "report": out / "router.json",
         }),
     }
     if cfg.spat:

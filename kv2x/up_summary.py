@@ -102,6 +102,7 @@ def build_summary(
     r_used = [r["r_used_mean"] for r in reps if r.get("r_used_mean") is not None]
     summary["agent_r_used_mean"] = round(sum(r_used) / len(r_used), 6) if r_used else None
     summary["spat"] = read_json(out / "spat.json") if cfg.spat else None
+    summary["router"] = read_json(out / "router.json")
     summary["rx_drops_by_stream"] = _drops_by_process(summary, agents)
     agg_cfg = configs.get("aggregator")
     summary["up"] = {

@@ -369,6 +369,13 @@ class RouterConfig(BaseModel):
     """Allow plain TCP and/or no access control (logged as a warning); without it the router
     refuses to start unless its config has mutual TLS (or user/password auth) and an ACL."""
     log_level: LogLevel = "INFO"
+    log_acl_denials: bool = True
+    """With an access control: read zenoh's access-control trace (RUST_LOG, default
+    error,zenoh::net::routing::interceptor::access_control=trace) and log every denied
+    message at WARNING with identity, action and key (the first 10 per identity, action and
+    key, then every 100th with its count); counts in the report."""
+    report: Annotated[Path | None, Cli(metavar="FILE.json")] = Field(None, strict=False)
+    """Write the ACL denial counts here on exit."""
 
     @field_validator("listen")
     @classmethod

@@ -186,7 +186,8 @@ class RouterProc:
     """``python -m infrastructure.router`` with a config file; stopped by :meth:`stop`."""
 
     def __init__(
-        self, config: dict[str, Any], path: Path, endpoint: str, *extra: str
+        self, config: dict[str, Any], path: Path, endpoint: str, *extra: str,
+        rust_log: str | None = "error",
     ) -> None:
         path.write_text(json.dumps(config), encoding="utf-8")
         self.endpoint = endpoint
@@ -196,7 +197,7 @@ class RouterProc:
             [sys.executable, "-m", "infrastructure.router", "--config", str(path),
              "--listen", endpoint, "--log-level", "INFO", *extra],
             cwd=ROOT, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE, text=True, env={**os.environ, "RUST_LOG": "error"},
+            stderr=subprocess.PIPE, text=True, env=_router_env(rust_log),
         )
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
@@ -222,6 +223,11 @@ class RouterProc:
             return self.proc.wait(timeout=10.0)
         finally:
             self._reader.join(timeout=5.0)
+
+
+def _router_env(rust_log: str | None) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k != "RUST_LOG"}
+    return env if rust_log is None else {**env, "RUST_LOG": rust_log}
 
 
 def _client(conf: dict[str, Any]) -> Any:
@@ -429,3 +435,79 @@ def test_acl_denies_a_vehicle_forging_a_misbehaviour_report(
     finally:
         intruder.close()
         watcher.close()
+
+
+@pytest.mark.network
+def test_router_logs_every_denied_put_with_identity_key_and_action(
+    pki_dir: Path, tmp_path: Path
+) -> None:
+    """The router reads zenoh's access-control trace (its default filter, RUST_LOG unset) and
+    logs each denied message; vehicle-1's 5 puts on vehicle 0's state key are 5 denials in its
+    report, its allowed phase puts none."""
+    import zenoh
+
+    from runtime.zenoh_io import wait_matching
+
+    fleet = pki.load_fleet(pki_dir)
+    endpoint = f"tls/127.0.0.1:{free_port()}"
+    report = tmp_path / "router.json"
+    router = RouterProc(acl.router_config(fleet, pki_dir, listen=[endpoint]),
+                        tmp_path / "router.json5", endpoint, "--report", str(report),
+                        rust_log=None)
+    try:
+        watcher = _vehicle(pki_dir, router, "0")
+        intruder = _vehicle(pki_dir, router, "1")
+        try:
+            phases = _Collector()
+            s1 = watcher.declare_subscriber(wire.phase_subscription(NET), phases)
+            s2 = watcher.declare_subscriber(wire.state_key(NET, "0"), _Collector())
+            block = zenoh.CongestionControl.BLOCK
+            forged = intruder.declare_publisher(wire.state_key(NET, "0"),
+                                                congestion_control=block)
+            own = wire.phase_key(NET, "I11", "1")
+            p_own = intruder.declare_publisher(own, congestion_control=block)
+            assert wait_matching(p_own, TIMEOUT_S) and wait_matching(forged, TIMEOUT_S)
+            for k in range(5):
+                forged.put(b"forged %d" % k)
+                p_own.put(b"own %d" % k)
+            with phases.cond:
+                assert phases.cond.wait_for(lambda: len(phases.keys) >= 5, timeout=TIMEOUT_S)
+            s1.undeclare()
+            s2.undeclare()
+        finally:
+            intruder.close()
+            watcher.close()
+    finally:
+        assert router.stop() == 0
+    state0 = wire.state_key(NET, "0")
+    denied = [ln for ln in router.lines if "ACL denied" in ln]
+    assert len([ln for ln in denied if f"identity vehicle-1, Put (ingress) on {state0}" in ln]
+               ) == 5, router.lines[-20:]
+    rep = json.loads(report.read_text(encoding="utf-8"))["acl"]
+    puts = [d for d in rep["denied_by"] if d["action"] == "Put" and d["flow"] == "ingress"]
+    assert puts == [{"identity": "vehicle-1", "action": "Put", "flow": "ingress",
+                     "key": state0, "count": 5}]
+    assert rep["acl_log_lines"] > rep["denied"]
+
+
+def test_acl_denial_log_parses_zenoh_trace_lines() -> None:
+    """Lines as zenoh 1.10.2 writes them (colours included): the subject line names the
+    identity, each cached-result denial is one denied message; allowed ones count nothing."""
+    from infrastructure.acl_log import AclDenialLog
+
+    zid = "9e0c75570799e108219d89bcb485ca60"
+    head = ("\x1b[2m2026-12-18T19:16:46.138797Z\x1b[0m \x1b[35mTRACE\x1b[0m rx-1 ThreadId(10) "
+            "\x1b[2mzenoh::net::routing::interceptor::access_control\x1b[0m\x1b[2m:\x1b[0m ")
+    subject = (f"{zid} on Interface(lo)+CertCommonName(vehicle-1)+Transport(Tls)+{zid} is "
+               "unauthorized to Put (ingress) on kv2x/n/state/0")
+    log = AclDenialLog()
+    assert log.feed(head + subject + "\n") is None  # the decision table, not a message
+    assert log.identities == {zid: "vehicle-1"}
+    cached = f"Using cached result: {zid} is unauthorized to Put (ingress) on kv2x/n/state/0\n"
+    allowed = f"Using cached result: {zid} is authorized to Put (ingress) on kv2x/n/phase/I1/1\n"
+    d = log.feed(head + cached)
+    assert d is not None and (d.identity, d.action, d.flow, d.key) == (
+        "vehicle-1", "Put", "ingress", "kv2x/n/state/0")
+    assert log.feed(head + allowed) is None
+    assert log.feed("some other zenoh line\n") is None
+    assert log.report()["denied"] == 1 and log.report()["acl_log_lines"] == 3
