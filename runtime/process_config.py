@@ -46,7 +46,15 @@ import re
 from pathlib import Path
 from typing import Annotated, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+)
 
 from runtime.config_resolve import (
     ENV_PREFIX,
@@ -113,6 +121,9 @@ def _check_id(v: str, what: str) -> str:
         raise ValueError(f"{what} {v!r} must match [A-Za-z0-9_.-]{{1,64}}")
     return v
 
+
+_VehicleId = Annotated[str, AfterValidator(lambda v: _check_id(v, "vehicle id"))]
+"""A vehicle id in a list setting (validated wherever the field is reused, e.g. kv2x up)."""
 
 _ZenohConfig = Annotated[
     Path | None,
@@ -204,16 +215,11 @@ class AgentConfig(ProcessConfig):
     """TEST/FAULT INJECTION: make this agent lie in its phase beacons (frozen_phase: the phase
     of fault_start_s held, rate 0; phase_plus_pi: its phase shifted by pi); it still drives
     its own vehicle honestly."""
-    fault_vehicles: tuple[str, ...] = Field((), strict=False)
+    fault_vehicles: tuple[_VehicleId, ...] = Field((), strict=False)
     """TEST/FAULT INJECTION: only the agents of these vehicles inject the fault (empty: every
     agent given a fault)."""
     fault_start_s: float = Field(0.0, ge=0.0, le=1.0e6, allow_inf_nan=False)
     """TEST/FAULT INJECTION: simulation time the lie starts [s]."""
-
-    @field_validator("fault_vehicles")
-    @classmethod
-    def _fault_vehicles(cls, v: tuple[str, ...]) -> tuple[str, ...]:
-        return tuple(_check_id(x, "vehicle id") for x in v)
 
     @property
     def lies(self) -> bool:

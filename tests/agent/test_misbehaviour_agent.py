@@ -117,3 +117,15 @@ def test_fault_only_for_listed_vehicles_and_validated() -> None:
                        fault_vehicles=("3",)).lies
     with pytest.raises(ValueError, match="fault"):
         AgentConfig(vehicle="3", connect=("tcp/127.0.0.1:1",), fault="lie")
+
+
+def test_kv2x_up_validates_the_fault_vehicles_too() -> None:
+    """kv2x up offers the agents' fields as its own (derived model): a bad id is refused there,
+    before any child starts, not by the child."""
+    from pydantic import ValidationError as PydanticError
+
+    from kv2x.up_config import UpConfig
+
+    with pytest.raises(PydanticError, match="vehicle id 'a/b'"):
+        UpConfig.from_flat(fault="frozen_phase", fault_vehicles=("a/b",))
+    assert UpConfig.from_flat(fault_vehicles=("2",)).agent.fault_vehicles == ("2",)
