@@ -82,7 +82,7 @@ def child_configs(
         name: RouterConfig.model_validate({
             "listen": (ep,), "connect": tuple(e for e in endpoints if e != ep),
             "zenoh_config": identity(name), "insecure": identity(name) is None,
-            "log_level": "WARNING",
+            "log_level": "WARNING", "report": out / f"{name}.json",
         })
         for name, ep in zip(router_names(len(endpoints)), endpoints, strict=True)
     }
@@ -99,7 +99,8 @@ def child_configs(
     for i in range(cfg.vehicles):
         out_cfgs[f"agent-{i}"] = AgentConfig.model_validate({
             **agent, **common(i), "seed": agent["seed"] + i, "vehicle": str(i),
-            "aggregator_id": aggregator["node_id"], "report": out / "agents" / f"{i}.json",
+            "aggregator_id": aggregator["node_id"], "roadside_id": plant["plant_id"],
+            "report": out / "agents" / f"{i}.json",
             "zenoh_config": identity(f"vehicle-{i}"),
         })
     out_cfgs["plant"] = PlantConfig.model_validate({

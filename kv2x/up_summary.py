@@ -102,6 +102,12 @@ def build_summary(
     r_used = [r["r_used_mean"] for r in reps if r.get("r_used_mean") is not None]
     summary["agent_r_used_mean"] = round(sum(r_used) / len(r_used), 6) if r_used else None
     summary["spat"] = read_json(out / "spat.json") if cfg.spat else None
+    # one router: its report; a mesh (--routers N): the report of each, by router name
+    names = [n for n, c in configs.items() if isinstance(c, RouterConfig)]
+    summary["router"] = (
+        read_json(out / f"{names[0]}.json") if len(names) == 1
+        else {n: read_json(out / f"{n}.json") for n in names}
+    )
     summary["rx_drops_by_stream"] = _drops_by_process(summary, agents)
     agg_cfg = configs.get("aggregator")
     summary["up"] = {

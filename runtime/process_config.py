@@ -46,7 +46,15 @@ import re
 from pathlib import Path
 from typing import Annotated, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+)
 
 from runtime.config_resolve import (
     ENV_PREFIX,
@@ -102,7 +110,7 @@ def _check_endpoints(values: tuple[str, ...]) -> tuple[str, ...]:
 
 _ID_LABELS = {
     "network": "network id", "vehicle": "vehicle id", "aggregator_id": "aggregator id",
-    "node_id": "id",
+    "node_id": "id", "roadside_id": "roadside id",
 }
 """The id fields of the process configs (those present in each model) and how an error names
 them."""
@@ -113,6 +121,9 @@ def _check_id(v: str, what: str) -> str:
         raise ValueError(f"{what} {v!r} must match [A-Za-z0-9_.-]{{1,64}}")
     return v
 
+
+_VehicleId = Annotated[str, AfterValidator(lambda v: _check_id(v, "vehicle id"))]
+"""A vehicle id in a list setting (validated wherever the field is reused, e.g. kv2x up)."""
 
 _ZenohConfig = Annotated[
     Path | None,
@@ -197,6 +208,24 @@ class AgentConfig(ProcessConfig):
     agent's own (so that the aggregator hears step 0) [s]."""
     design_timeout_s: float = Field(10.0, gt=0.0, allow_inf_nan=False)
     """Wait this long for the plant's design (queryable) before the first step [s]."""
+    roadside_id: str = Field("plant", strict=False)
+    """Sender id of the roadside misbehaviour detector (the plant node): reports from any
+    other sender are dropped and counted."""
+    fault: Literal["none", "frozen_phase", "phase_plus_pi"] = "none"
+    """TEST/FAULT INJECTION: make this agent lie in its phase beacons (frozen_phase: the phase
+    of fault_start_s held, rate 0; phase_plus_pi: its phase shifted by pi); it still drives
+    its own vehicle honestly."""
+    fault_vehicles: tuple[_VehicleId, ...] = Field((), strict=False)
+    """TEST/FAULT INJECTION: only the agents of these vehicles inject the fault (empty: every
+    agent given a fault)."""
+    fault_start_s: float = Field(0.0, ge=0.0, le=1.0e6, allow_inf_nan=False)
+    """TEST/FAULT INJECTION: simulation time the lie starts [s]."""
+
+    @property
+    def lies(self) -> bool:
+        """This agent injects its ``fault``."""
+        return self.fault != "none" and (not self.fault_vehicles
+                                         or self.vehicle in self.fault_vehicles)
 
     @property
     def barrier_timeout_s(self) -> float:
@@ -244,6 +273,27 @@ class PlantConfig(ProcessConfig):
     orphan_tow_after_s: float = Field(1.0, gt=0.0, le=3600.0, allow_inf_nan=False)
     """A vehicle whose agent is gone, stopped by the plant for this long, is towed (removed);
     until then a restarted agent takes it back [s, simulation time]."""
+
+    misbehaviour_detection: bool = True
+    """Run the roadside misbehaviour detector (core.misbehaviour): each vehicle's claimed phase
+    against the phase of its perceived position and the kinematic band; reports on
+    misbehaviour/<vehicle>."""
+    phase_tolerance_rad: float = Field(2.75, gt=0.0, allow_inf_nan=False)
+    """Misbehaviour: a claim further than this from the perceived phase fails [rad]."""
+    release_tolerance_rad: float = Field(2.25, gt=0.0, allow_inf_nan=False)
+    """Misbehaviour: a claim within this of the perceived phase is consistent (ends a failing
+    streak; hysteresis), at most phase_tolerance_rad [rad]."""
+    rate_tolerance_rad_s: float = Field(1.6, ge=0.0, le=1000.0, allow_inf_nan=False)
+    """Misbehaviour: slack on the claimed phase-rate band [0, 2 pi v_max / lambda] [rad/s]."""
+    detect_after_s: float = Field(10.0, ge=0.0, le=3600.0, allow_inf_nan=False)
+    """Misbehaviour: claims failing without a consistent one for this long report the
+    vehicle [s]."""
+    clear_after_s: float = Field(4.0, ge=0.0, le=3600.0, allow_inf_nan=False)
+    """Misbehaviour: consistent claims for this long clear a reported vehicle [s]."""
+    sensing_noise_m: float = Field(0.5, ge=0.0, le=100.0, allow_inf_nan=False)
+    """Misbehaviour: standard deviation of the roadside's perceived position [m]."""
+    sensing_seed: int = Field(0, ge=0)
+    """Misbehaviour: seed of the sensing noise."""
 
     @property
     def deadline_s(self) -> float:
@@ -325,6 +375,13 @@ class RouterConfig(BaseModel):
     """Allow plain TCP and/or no access control (logged as a warning); without it the router
     refuses to start unless its config has mutual TLS (or user/password auth) and an ACL."""
     log_level: LogLevel = "INFO"
+    log_acl_denials: bool = True
+    """With an access control: read zenoh's access-control trace (RUST_LOG, default
+    error,zenoh::net::routing::interceptor::access_control=trace) and log every denied
+    message at WARNING with identity, action and key (the first 10 per identity, action and
+    key, then every 100th with its count); counts in the report."""
+    report: Annotated[Path | None, Cli(metavar="FILE.json")] = Field(None, strict=False)
+    """Write the ACL denial counts here on exit."""
 
     @field_validator("listen")
     @classmethod
