@@ -18,7 +18,7 @@ from typing import Any, NamedTuple, Protocol
 
 import zenoh
 
-__all__ = ["InboxItem", "LatestValueInbox", "LinkImpairment", "PeerPhaseInbox"]
+__all__ = ["InboxItem", "LinkImpairment", "PeerPhaseInbox"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -226,7 +226,3 @@ class PeerPhaseInbox:
             sub.undeclare()
         for key in list(self._extra):
             self.unsubscribe(key)
-
-
-LatestValueInbox = PeerPhaseInbox
-"""The inbox is not phase-specific (agents also use it for their ``state`` key)."""

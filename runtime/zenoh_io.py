@@ -39,13 +39,12 @@ import zenoh
 from runtime.endpoints import validate_endpoint
 from runtime.process import SessionOpenError
 from runtime.zenoh_config import make_config
-from runtime.zenoh_inbox import InboxItem, LatestValueInbox, LinkImpairment, PeerPhaseInbox
+from runtime.zenoh_inbox import InboxItem, LinkImpairment, PeerPhaseInbox
 from runtime.zenoh_presence import PresenceToken, PresenceTracker, declare_presence
 from runtime.zenoh_publish import MessagePublisher, declare_phase_publisher, wait_matching
 
 __all__ = [  # with the re-exported names of the modules above
     "InboxItem",
-    "LatestValueInbox",
     "LinkImpairment",
     "MessagePublisher",
     "PeerPhaseInbox",
