@@ -30,6 +30,7 @@ from agent.peers import PeerSelection, PeerStore, next_intersection_id, peer_pha
 from core import phase as ph
 from core.controller import CoordinationParams, KuramotoController
 from core.design import design
+from core.noncooperative import NonCooperating, YieldGate, box_progress
 from core.scenario import PAPER, Scenario, scenario_tracker_params
 from core.supervisor import FleetStep, Supervisor, scenario_supervisor_params
 from core.topology import ALL_TO_ALL, local_order_parameter
@@ -122,6 +123,22 @@ class AgentRun:
             self.dsg.network, replace(sup, admission=False, merge_projection=False),
             scenario.vehicle.length_m, scenario.vehicle.width_m,
         )
+        #: Yielding to the non-cooperating vehicles the roadside's proxies announce (needs the
+        #: supervisor's car-following rule to hold the vehicle at its line).
+        self.yield_gate = None if sup is None else YieldGate(
+            self.dsg.network, sup, scenario.vehicle.length_m, scenario.vehicle.width_m,
+            scenario.speed_limit_mps,
+        )
+        self.proxy_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=STATE_TTL_NS)
+        self.proxies: dict[str, wire.ProxyMsg] = {}
+        """Latest screened proxy per non-cooperating vehicle."""
+        self.proxy_ignored = {"active": 0, "foreign_sender": 0, "other_step": 0}
+        """Proxies not used: for a vehicle in the barrier (a cooperating one: never taken out
+        of the mean field by a proxy), from another sender than the states', or of another
+        step than the state's."""
+        self.proxy_vehicle_steps = 0
+        """Vehicle-steps planned around a proxy."""
+        self.proxy_vehicles: set[str] = set()
         self.barrier_misses = 0
         self.barrier_waits = 0
         self.peer_age_steps: dict[str, int] = {}
@@ -166,6 +183,38 @@ class AgentRun:
             if rx_wall_ns is not None and msg.wall_ns is not None:
                 self.latency_ns.add(rx_wall_ns - msg.wall_ns)
             self.store.take(msg)
+
+    def take_proxies(self, items: Sequence[tuple[str, bytes]], rx_ns: int) -> None:
+        """Screen drained proxy payloads (``rx_ns``: this process's monotonic clock [ns]);
+        keep the latest per vehicle (used only with the state of the same step and sender,
+        :meth:`noncooperating`)."""
+        for key, payload in items:
+            msg = self.proxy_filter.accept(key, payload, rx_ns)
+            if not isinstance(msg, wire.ProxyMsg) or msg.vehicle_id == self.vid:
+                continue
+            old = self.proxies.get(msg.vehicle_id)
+            if old is None or msg.step >= old.step:
+                self.proxies[msg.vehicle_id] = msg
+
+    def noncooperating(self, st: wire.StateMsg) -> list[wire.ProxyMsg]:
+        """The proxies of ``st``'s step from ``st``'s sender (the plant) for vehicles outside
+        its barrier list; the others are dropped and counted (:attr:`proxy_ignored`)."""
+        active = set(st.active_ids or ())
+        out = []
+        for vid, pm in sorted(self.proxies.items()):
+            if pm.step != st.step:
+                if pm.step < st.step:
+                    del self.proxies[vid]  # no longer announced: towed, left or rejoined
+                self.proxy_ignored["other_step"] += 1
+            elif pm.sender_id != st.sender_id:
+                self.proxy_ignored["foreign_sender"] += 1
+                del self.proxies[vid]
+            elif vid in active:
+                self.proxy_ignored["active"] += 1
+                del self.proxies[vid]
+            else:
+                out.append(pm)
+        return out
 
     def local_intersections(self, segment_id: str | None) -> frozenset[str]:
         """``--topology aggregate``: the phase keys to subscribe to
@@ -334,6 +383,12 @@ class AgentRun:
         assert own is not None and own.step == st.step, "finish_step without begin_step"
         seg = self.seg_index[st.segment_id]
         theta0 = self._theta0
+        proxies = self.noncooperating(st)
+        for pm in proxies:  # a non-cooperating vehicle: none of its phases is used
+            self.store.peers.pop(pm.vehicle_id, None)
+            self.store.steps.pop(pm.vehicle_id, None)
+            self.proxy_vehicles.add(pm.vehicle_id)
+        self.proxy_vehicle_steps += len(proxies)
         phases, same_seg = self._gather(st, own, now_ns)
         if self.aggregate:
             agg = self.agg.mean_field(st.step)
@@ -423,13 +478,36 @@ class AgentRun:
             none = np.full(n, -1, dtype=np.int64)
             fleet = FleetStep(st.t_s, self.dt_s, ids_a, segs_a, none, none, rows_a, leader_a,
                               leader_s_a, [None] * n)
-            jerk_rows, _held = self.supervisor.step(fleet, jerk_rows)
+            hold = np.zeros(n, dtype=bool)
+            if proxies and self.yield_gate is not None:
+                hold[0] = self._yield(st, seg, proxies)
+            jerk_rows, _held = self.supervisor.step(fleet, jerk_rows, hold)
         theta1 = float(out.theta_rad[0])
         jerk = float(np.clip(np.nan_to_num(jerk_rows[0]), -wire.MAX_ABS_JERK_MPS3,
                              wire.MAX_ABS_JERK_MPS3))
         path = _PATH_TO_WIRE.get(int(out.path[0]), wire.TrackerPath.FALLBACK)
         self.omega_rad_s = (theta1 - theta0) / self.dt_s
         return jerk, path
+
+    def _yield(self, st: wire.StateMsg, seg: int, proxies: list[wire.ProxyMsg]) -> bool:
+        """Whether the own vehicle must hold at its stop line for a non-cooperating vehicle
+        (:class:`core.noncooperative.YieldGate`)."""
+        assert self.yield_gate is not None
+        net, idx = self.dsg.network, self.seg_index
+        nxt = idx.get(st.next_segment_id, -1) if st.next_segment_id is not None else -1
+        own_move, _prog = box_progress(net, seg, st.s_m, -1, nxt)
+        others = []
+        for pm in proxies:
+            if pm.segment_id not in idx:
+                continue
+            frm = idx.get(pm.from_segment_id, -1) if pm.from_segment_id is not None else -1
+            to = idx.get(pm.next_segment_id, -1) if pm.next_segment_id is not None else -1
+            m, prog = box_progress(net, idx[pm.segment_id], pm.s_m, frm, to)
+            if m >= 0:
+                others.append(NonCooperating(pm.vehicle_id, m, prog, pm.speed_mps,
+                                             pm.accel_mps2))
+        return self.yield_gate.step(own_move, st.s_m, st.speed_mps, st.accel_mps2,
+                                    self.ctrl.plan_of(SELF), others, self.dt_s)
 
     def report(self) -> dict[str, Any]:
         """Counters for the run summary."""
@@ -444,6 +522,12 @@ class AgentRun:
             "step_errors": self.step_errors,
             "spacing_resets": self.resets,
             "supervisor": None if self.supervisor is None else self.supervisor.report.as_dict(),
+            "proxy": {
+                "vehicle_steps": self.proxy_vehicle_steps,
+                "vehicles": sorted(self.proxy_vehicles),
+                "ignored": dict(self.proxy_ignored),
+                "yield": None if self.yield_gate is None else self.yield_gate.report.as_dict(),
+            },
             "tracker_paths": dict(self.paths),
             "control_s": round(self.control_s, 4),
             "barrier_waits": self.barrier_waits,
@@ -467,5 +551,7 @@ class AgentRun:
             "rx_drops_by_stream": {
                 "phase": self.phase_filter.stream_drops(),
                 "state": self.state_filter.stream_drops(),
+                "proxy": self.proxy_filter.stream_drops(),
             },
+            "proxy_rx": self.proxy_filter.summary(),
         }

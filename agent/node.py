@@ -129,6 +129,9 @@ def run_agent(
         # keep_all (as for phases below): a state forged on the own key must not replace the
         # plant's genuine state before the receive filter has screened both
         state_box = node.inbox(wire.state_key(net, vid), keep_all=True)
+        # the roadside's proxies of vehicles without their agent (published before the states
+        # of their step); keep_all as for states
+        proxy_box = node.inbox(wire.proxy_subscription(net), keep_all=True)
         local: frozenset[str] = frozenset()
         if agent.aggregate:
             # O(1) in N: every intersection's aggregate, plus the phases of the intersections
@@ -294,6 +297,10 @@ def run_agent(
                     else:
                         phase_box.wait_for_arrival(left)
                     take(now_ns)
+            proxied = proxy_box.drain()
+            if proxied:
+                agent.take_proxies([(i.key_expr, i.payload) for i in proxied],
+                                   time.monotonic_ns())
             cmd = agent.finish_step(st)
             cmd_pub.publish(cmd)
             agent.loop_ns.add(time.perf_counter_ns() - t_loop)
@@ -301,6 +308,7 @@ def run_agent(
             "phase_subscriptions": sorted(local) if agent.aggregate else ["**"],
             "phase_inbox": dict(phase_box.counts),
             "state_inbox": dict(state_box.counts),
+            "proxy_inbox": dict(proxy_box.counts),
         }
     rep = agent.report()
     rep.update(inbox_counts)

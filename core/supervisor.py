@@ -75,8 +75,12 @@ class Supervisor:
         """Drop a vehicle that left the network."""
         self.gate.forget(vehicle_id)
 
-    def step(self, fleet: FleetStep, jerk_mps3: FloatArray) -> tuple[FloatArray, BoolArray]:
-        """The supervised jerk and the held mask of one step (see the module docstring)."""
+    def step(
+        self, fleet: FleetStep, jerk_mps3: FloatArray, hold: BoolArray | None = None
+    ) -> tuple[FloatArray, BoolArray]:
+        """The supervised jerk and the held mask of one step (see the module docstring);
+        ``hold``: rows held at their stop line on top of box admission (e.g. yielding to a
+        non-cooperating vehicle, :class:`core.noncooperative.YieldGate`)."""
         p = self.params
         dt_s, ids, seg, move, next_seg = (
             fleet.dt_s, fleet.ids, fleet.seg, fleet.move, fleet.next_seg
@@ -87,7 +91,7 @@ class Supervisor:
         else:
             z = np.zeros(0, np.int64)
             gs = GateStep(np.zeros(ids.size, dtype=bool), z, z, np.zeros(0))
-        held = gs.held
+        held = gs.held if hold is None else gs.held | hold
         obstacle = np.full(ids.size, math.inf)
         limit = np.full(ids.size, math.inf)
         s_hw = p.headway_m + p.headway_margin_m

@@ -12,8 +12,9 @@ Policy (``default_permission: deny``; ``P = kv2x/<network>``):
 identity       may put (ingress)                     may subscribe to (and receive)
 =============  ===========================================================================
 vehicle-<v>    ``P/phase/*/<v>``, ``P/cmd/<v>``      ``P/state/<v>``, ``P/phase/**``,
-                                                     ``P/spat/**``, ``P/aggregate/**``
-plant          ``P/state/*``                         ``P/cmd/*``, ``P/phase/**``
+                                                     ``P/spat/**``, ``P/aggregate/**``,
+                                                     ``P/proxy/*``
+plant          ``P/state/*``, ``P/proxy/*``          ``P/cmd/*``, ``P/phase/**``
 spat           ``P/spat/*`` (and replies to queries  ``P/phase/**``, ``P/aggregate/**``
                on ``P/spat/**``)
 rsu            ``P/aggregate/*`` (and the ``P/design``  ``P/phase/**``, ``P/spat/**``,
@@ -90,9 +91,11 @@ def _own_rules(ident: Identity, p: str) -> list[dict[str, Any]]:
     rules = [_rule(f"{n}:token", ["liveliness_token"], ["ingress"], [alive])]
     if ident.role is Role.VEHICLE:
         puts = [f"{p}/phase/*/{v}", f"{p}/cmd/{v}"]
-        subs = [f"{p}/state/{v}", f"{p}/phase/**", f"{p}/spat/**", f"{p}/aggregate/**"]
+        subs = [f"{p}/state/{v}", f"{p}/phase/**", f"{p}/spat/**", f"{p}/aggregate/**",
+                f"{p}/proxy/*"]
     elif ident.role is Role.PLANT:
-        puts = [f"{p}/state/*"]
+        # the roadside's proxies of vehicles without their agent (only the plant perceives them)
+        puts = [f"{p}/state/*", f"{p}/proxy/*"]
         subs = [f"{p}/cmd/*", f"{p}/phase/**"]
         # the plant serves the run's design (scenario + hash) that every process checks
         rules += _serves(n, f"{p}/design")

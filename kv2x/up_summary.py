@@ -58,6 +58,18 @@ def _drops_by_process(
     return out
 
 
+def _proxy_totals(reps: Sequence[Mapping[str, Any]]) -> dict[str, int]:
+    """The agents' proxy counters summed (:meth:`agent.control.AgentRun.report` ``proxy``)."""
+    out = {"vehicle_steps": 0, "holds": 0, "yields": 0, "too_late": 0, "ignored": 0}
+    for r in reps:
+        px = r.get("proxy") or {}
+        out["vehicle_steps"] += int(px.get("vehicle_steps", 0))
+        out["ignored"] += sum(int(v) for v in (px.get("ignored") or {}).values())
+        for k in ("holds", "yields", "too_late"):
+            out[k] += int((px.get("yield") or {}).get(k, 0))
+    return out
+
+
 def build_summary(
     cfg: UpConfig,
     out: Path,
@@ -101,6 +113,9 @@ def build_summary(
     summary["barrier_misses"] = sum(int(r.get("barrier_misses", 0)) for r in reps)
     r_used = [r["r_used_mean"] for r in reps if r.get("r_used_mean") is not None]
     summary["agent_r_used_mean"] = round(sum(r_used) / len(r_used), 6) if r_used else None
+    if isinstance(summary.get("proxy"), dict):
+        # the agents' side of the roadside proxies: vehicle-steps planned around one, holds
+        summary["proxy"]["agents"] = _proxy_totals(reps)
     summary["spat"] = read_json(out / "spat.json") if cfg.spat else None
     summary["rx_drops_by_stream"] = _drops_by_process(summary, agents)
     agg_cfg = configs.get("aggregator")

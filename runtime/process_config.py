@@ -244,6 +244,9 @@ class PlantConfig(ProcessConfig):
     orphan_tow_after_s: float = Field(1.0, gt=0.0, le=3600.0, allow_inf_nan=False)
     """A vehicle whose agent is gone, stopped by the plant for this long, is towed (removed);
     until then a restarted agent takes it back [s, simulation time]."""
+    proxies: bool = True
+    """Publish a roadside proxy (kv2x/<net>/proxy/<vehicle>) of every vehicle without its
+    agent, so that the other agents plan around it as a non-cooperating vehicle."""
 
     @property
     def deadline_s(self) -> float:

@@ -4,6 +4,8 @@
   goodbyes of the vehicles that left (pure: observation in, messages out),
 * :class:`Orphans`: vehicles whose agent is gone (:class:`OrphanPolicy`): detection, the
   plant's fallback driver (:func:`orphan_jerk`) and towing,
+* :class:`ProxyOutbox`: the roadside's :class:`~wire.ProxyMsg` of every orphan (what the other
+  agents plan around: a non-cooperating vehicle),
 * :class:`CommandGate`: the wait for one step's :class:`~wire.CmdMsg` (deadline, counters),
 * :class:`StepClock`: the wall-clock pacing of ``--pace-hz`` / ``--clock realtime``.
 
@@ -182,6 +184,10 @@ class StateOutbox:
                         accel_mps2=clip(float(obs.a_mps2[row]), wire.MAX_ABS_ACCEL_MPS2),
                         entered_network=first,
                         entered_segment=bool(obs.entered[row]) or first,
+                        next_segment_id=(
+                            self.net.segments[int(obs.next_seg[row])].id
+                            if int(obs.next_seg[row]) >= 0 else None
+                        ),
                         x_m=clip(float(xy[row, 0]), wire.MAX_ABS_S_M),
                         y_m=clip(float(xy[row, 1]), wire.MAX_ABS_S_M),
                         active_ids=barrier,
@@ -190,6 +196,60 @@ class StateOutbox:
                 )
             )
         return out
+
+
+class ProxyOutbox:
+    """The roadside's :class:`~wire.ProxyMsg` of every orphaned vehicle of a step (pure:
+    observation and orphans in, messages out), with its counters."""
+
+    def __init__(self, net: Network, vids: list[str], plant_id: str) -> None:
+        self.net = net
+        self.vids = vids
+        self.plant_id = plant_id
+        self.epoch = wire.new_epoch()
+        self._seq: dict[str, int] = {}
+        self.steps: dict[str, int] = {}
+        """Vehicle -> steps it was published for (a proxy per orphan and step)."""
+
+    def proxies(
+        self, obs: Observation, step: int, orphaned: Mapping[int, int],
+        reasons: Mapping[str, str],
+    ) -> list[tuple[int, wire.ProxyMsg]]:
+        """A proxy for every observed vehicle of ``orphaned`` (vehicle -> step orphaned)."""
+        segs = self.net.segments
+        out = []
+        for row in range(obs.ids.size):
+            i = int(obs.ids[row])
+            if i not in orphaned:
+                continue
+            vid = self.vids[i]
+            seq = self._seq.get(vid, 0)
+            seg = int(obs.seg[row])
+            mv = int(obs.move[row])
+            nxt = int(obs.next_seg[row])
+            out.append((i, wire.ProxyMsg(
+                sender_id=self.plant_id, epoch=self.epoch, seq=seq,
+                stamp_ns=round(obs.t_s * 1e9), vehicle_id=vid, step=step, t_s=obs.t_s,
+                segment_id=segs[seg].id, s_m=clip(float(obs.s_m[row]), wire.MAX_ABS_S_M),
+                speed_mps=clip(float(obs.v_mps[row]), wire.MAX_SPEED_MPS, 0.0),
+                accel_mps2=clip(float(obs.a_mps2[row]), wire.MAX_ABS_ACCEL_MPS2),
+                from_segment_id=(
+                    segs[self.net.movements[mv].from_segment].id if mv >= 0 else None
+                ),
+                next_segment_id=segs[nxt].id if nxt >= 0 else None,
+                reason=wire.ProxyReason(reasons[vid]), orphaned_step=orphaned[i],
+            )))
+            self._seq[vid] = seq + 1
+            self.steps[vid] = self.steps.get(vid, 0) + 1
+        return out
+
+    def report(self) -> dict[str, Any]:
+        """The summary's ``proxy`` block."""
+        return {
+            "published": sum(self.steps.values()),
+            "vehicles": len(self.steps),
+            "steps_per_vehicle": dict(sorted(self.steps.items())),
+        }
 
 
 @dataclass(eq=False, repr=False)
@@ -367,6 +427,7 @@ __all__ = [
     "CommandGate",
     "OrphanPolicy",
     "Orphans",
+    "ProxyOutbox",
     "StateOutbox",
     "StepClock",
     "clip",

@@ -61,7 +61,14 @@ from runtime.process_config import (
 from simulator_bridge.demand import Demand, generate_demand
 from simulator_bridge.episode import Command, EnergyLosses, Episode, grid_entry_wait_s
 from simulator_bridge.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
-from simulator_bridge.lockstep import CommandGate, OrphanPolicy, Orphans, StateOutbox, StepClock
+from simulator_bridge.lockstep import (
+    CommandGate,
+    OrphanPolicy,
+    Orphans,
+    ProxyOutbox,
+    StateOutbox,
+    StepClock,
+)
 from simulator_bridge.plant import GridPlant, Observation
 from simulator_bridge.simulate import episode_result, grid_plant, safety_monitor, summarize
 
@@ -111,6 +118,7 @@ class _Lockstep:
     def __init__(
         self, opts: PlantConfig, stop: threading.Event, node: Any, pubs: dict[str, Any],
         scenario: Scenario, plant: GridPlant, vids: list[str], orphan: OrphanPolicy,
+        proxy_pubs: dict[str, Any] | None = None,
     ) -> None:
         dsg = design(scenario)
         net = dsg.network
@@ -136,6 +144,9 @@ class _Lockstep:
         self.phases: dict[str, wire.PhaseMsg] = {}
         self.paths: dict[str, int] = {p.value: 0 for p in wire.TrackerPath}
         self.outbox = StateOutbox(net, vids, opts.plant_id, veh.length_m)
+        self.proxy_pubs = proxy_pubs
+        """Proxy publisher per vehicle (None: ``proxies`` off, orphans are not announced)."""
+        self.proxy_out = ProxyOutbox(net, vids, opts.plant_id)
         self.orphans = Orphans(
             orphan, vids, net, veh.length_m, scenario.design.safety_distance_m, dt
         )
@@ -212,6 +223,12 @@ class _Lockstep:
         barrier = tuple(vids[i] for i in obs.ids.tolist() if i not in orphans.step_of)
         # 1. states (and goodbyes for vehicles that left in the last step), encoded first
         # and then put back to back, so no agent can answer before every state is out
+        # the proxies of the orphans first: the agents hold them when their state arrives
+        # (one publisher session, one priority lane: FIFO)
+        if self.proxy_pubs is not None and orphans.step_of:
+            reasons = {v: r["reason"] for v, r in orphans.report.items()}
+            for vid, pm in self.proxy_out.proxies(obs, step, orphans.step_of, reasons):
+                self.proxy_pubs[vids[vid]].publish(pm)
         gone = self.active_prev - set(obs.ids.tolist())
         outbox = self.outbox.goodbyes(gone, step, obs.t_s)
         outbox += self.outbox.states(obs, step, barrier, orphans.step_of)
@@ -336,7 +353,16 @@ def run_plant(
         }
         design_q = serve_design(node.session, opts.network, design_msg(  # noqa: F841 (kept)
             base, vehicles=opts.vehicles, drain_s=opts.drain_s, sender_id=opts.plant_id))
-        ls = _Lockstep(opts, stop, node, pubs, scenario, plant, vids, pol)
+        proxy_pubs = {
+            v: node.publisher(
+                wire.proxy_key(opts.network, v),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                priority=zenoh.Priority.REAL_TIME,  # the states' lane: ahead of them
+                express=True,
+            )
+            for v in vids
+        } if opts.proxies else None
+        ls = _Lockstep(opts, stop, node, pubs, scenario, plant, vids, pol, proxy_pubs)
         node.token(wire.alive_key(opts.network, "plant", opts.plant_id))
         ls.wait_for_peers()
         ep.run(ls.control, before_step=ls.before_step, after_step=ls.after_step, stop=stop)
@@ -354,6 +380,7 @@ def run_plant(
         np.savez(opts.trajectories, **res.trajectories)  # type: ignore[arg-type]
     out = summarize(res)
     out["orphans"] = ls.orphans.report
+    out["proxy"] = {"enabled": opts.proxies, **ls.proxy_out.report()}
     # every 10th step: [t_s, r] over the step's phases (the barrier's); NaN rows: steps whose
     # phases trailed their commands (other priority lane)
     out["coherence_over_time"] = [

@@ -3,9 +3,10 @@
 Pure package (pydantic, numpy and ``core`` only; no zenoh import), so the agent core, the
 in-process simulator and the tests can use it where zenoh is absent. Modules: :mod:`wire.units`
 (bounds, ids, angles), one per message family (:mod:`wire.phase_msg`, :mod:`wire.lockstep_msgs`,
-:mod:`wire.aggregate_msg`, :mod:`wire.spat_msg`) over :mod:`wire.header`, :mod:`wire.keys`,
-:mod:`wire.errors`, :mod:`wire.codec` (registry, encode, decode), :mod:`wire.receive` (receive
-filter) and :mod:`wire.latency` (latency compensation). ``import wire`` then ``wire.X``.
+:mod:`wire.aggregate_msg`, :mod:`wire.spat_msg`, :mod:`wire.proxy_msg`) over
+:mod:`wire.header`, :mod:`wire.keys`, :mod:`wire.errors`, :mod:`wire.codec` (registry, encode,
+decode), :mod:`wire.receive` (receive filter) and :mod:`wire.latency` (latency compensation).
+``import wire`` then ``wire.X``.
 
 Key expressions
 ---------------
@@ -21,6 +22,7 @@ Key expression                                     Kind       Payload model     
 ``kv2x/<network>/cmd/<vehicle>``                   cmd        ``CmdMsg``        agent->plant   S V
 ``kv2x/<network>/spat/<intersection>``             spat       ``SpatWireMsg``   SPaT->all      I
 ``kv2x/<network>/aggregate/<intersection>``        aggregate  ``AggregateMsg``  roadside->all  I
+``kv2x/<network>/proxy/<vehicle>``                 proxy      ``ProxyMsg``      roadside->all  V
 ``kv2x/<network>/design``                          design     ``DesignMsg``     plant (query)  --
 ``kv2x/<network>/alive/<role>/<id>``               alive      none (token)      liveliness     --
 =================================================  =========  ================  =============  =====
@@ -67,12 +69,15 @@ from wire.keys import (
     parse_key,
     phase_key,
     phase_subscription,
+    proxy_key,
+    proxy_subscription,
     spat_key,
     state_key,
 )
 from wire.latency import advance_phase, advance_phases
 from wire.lockstep_msgs import CmdMsg, StateMsg, TrackerPath
 from wire.phase_msg import PhaseMsg
+from wire.proxy_msg import ProxyMsg, ProxyReason
 from wire.receive import DEFAULT_SEQ_WINDOW, ReceiveFilter
 from wire.spat_msg import SpatWireMsg
 from wire.units import (
@@ -129,6 +134,8 @@ __all__ = [
     "ParsedKey",
     "PhaseMsg",
     "PhaseRad",
+    "ProxyMsg",
+    "ProxyReason",
     "ReceiveFilter",
     "Registry",
     "SpatWireMsg",
@@ -150,6 +157,8 @@ __all__ = [
     "parse_key",
     "phase_key",
     "phase_subscription",
+    "proxy_key",
+    "proxy_subscription",
     "register",
     "spat_key",
     "state_key",

@@ -1,5 +1,5 @@
 """One codec: the registry from key kind to model, complete at import (phase, state, cmd,
-aggregate and SPaT), :func:`key_for`, and the :func:`encode` / :func:`decode` pair."""
+aggregate, SPaT and proxy), :func:`key_for`, and the :func:`encode` / :func:`decode` pair."""
 
 from __future__ import annotations
 
@@ -21,11 +21,13 @@ from wire.keys import (
     cmd_key,
     parse_key,
     phase_key,
+    proxy_key,
     spat_key,
     state_key,
 )
 from wire.lockstep_msgs import CmdMsg, StateMsg
 from wire.phase_msg import PhaseMsg
+from wire.proxy_msg import ProxyMsg
 from wire.spat_msg import SpatWireMsg
 from wire.units import MAX_PAYLOAD_BYTES, SCHEMA_VERSION
 
@@ -123,6 +125,7 @@ REGISTRY.register(
 REGISTRY.register(
     KeyKind.SPAT, SpatWireMsg, fields={"intersection": "intersection_id"}, subject="intersection"
 )
+REGISTRY.register(KeyKind.PROXY, ProxyMsg, fields={"vehicle": "vehicle_id"}, subject="vehicle")
 
 
 def register(kind: KeyKind | str, model: type[Message], **kwargs: Any) -> KeyBinding:
@@ -143,6 +146,8 @@ def key_for(network: str, msg: Message) -> str:
         return aggregate_key(network, msg.intersection_id)
     if isinstance(msg, SpatWireMsg):
         return spat_key(network, msg.intersection_id)
+    if isinstance(msg, ProxyMsg):
+        return proxy_key(network, msg.vehicle_id)
     raise TypeError(f"no built-in key for {type(msg).__name__}; build it with the *_key helpers")
 
 

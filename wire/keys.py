@@ -22,6 +22,7 @@ class KeyKind(StrEnum):
     AGGREGATE = "aggregate"
     DESIGN = "design"
     ALIVE = "alive"
+    PROXY = "proxy"
 
 
 _KEY_FIELDS: Final[Mapping[KeyKind, tuple[str, ...]]] = {
@@ -32,6 +33,7 @@ _KEY_FIELDS: Final[Mapping[KeyKind, tuple[str, ...]]] = {
     KeyKind.AGGREGATE: ("intersection",),
     KeyKind.DESIGN: (),
     KeyKind.ALIVE: ("role", "id"),
+    KeyKind.PROXY: ("vehicle",),
 }
 """Id chunks after ``kv2x/<network>/<kind>`` for every kind."""
 
@@ -71,6 +73,16 @@ def state_key(network: str, vehicle_id: str) -> str:
 def cmd_key(network: str, vehicle_id: str) -> str:
     """``kv2x/<network>/cmd/<vehicle>``."""
     return _key(network, KeyKind.CMD, ("vehicle id", vehicle_id))
+
+
+def proxy_key(network: str, vehicle_id: str) -> str:
+    """``kv2x/<network>/proxy/<vehicle>`` (the roadside's proxy of an orphaned vehicle)."""
+    return _key(network, KeyKind.PROXY, ("vehicle id", vehicle_id))
+
+
+def proxy_subscription(network: str) -> str:
+    """``kv2x/<network>/proxy/*``: every proxy."""
+    return f"{PREFIX}/{validate_id(network, 'network id')}/{KeyKind.PROXY.value}/*"
 
 
 def spat_key(network: str, intersection_id: str) -> str:

@@ -63,6 +63,9 @@ class StateMsg(MessageHeader):
     """Cartesian position [m]; optional."""
     y_m: PositionM | None = None
     """Cartesian position [m]; set iff ``x_m`` is."""
+    next_segment_id: Id | None = None
+    """Next segment of the vehicle's route after the downstream box (None on an exit segment
+    or not sent): with ``segment_id`` it names the movement the vehicle will take."""
     active_ids: Annotated[tuple[Id, ...], Field(max_length=MAX_ACTIVE_IDS)] | None = None
     """Vehicles active at this step whose agents are alive, in the plant's order: the lockstep
     barrier (an agent computes step ``step`` with the phases of exactly these peers). None:
