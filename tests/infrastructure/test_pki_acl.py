@@ -143,11 +143,17 @@ def test_acl_vehicles_put_only_their_own_keys() -> None:
         assert _allowed(conf, me, "declare_subscriber", "ingress", wire.state_key(NET, str(v)))
         assert not _allowed(conf, me, "declare_subscriber", "ingress", f"kv2x/{NET}/cmd/*")
         assert _allowed(conf, me, "put", "egress", wire.phase_key(NET, "I11", "9"))
-    # plant alone puts states, spat alone puts spat
+    # plant alone puts states and proxies (the roadside's perception), spat alone puts spat
     for ident in fleet.identities:
         st = _allowed(conf, ident.name, "put", "ingress", wire.state_key(NET, "2"))
         sp = _allowed(conf, ident.name, "put", "ingress", wire.spat_key(NET, "I11"))
+        px = _allowed(conf, ident.name, "put", "ingress", wire.proxy_key(NET, "2"))
         assert st is (ident.role is pki.Role.PLANT), ident.name
+        assert px is (ident.role is pki.Role.PLANT), ident.name
+        if ident.role is pki.Role.VEHICLE:  # every agent hears every proxy
+            assert _allowed(conf, ident.name, "declare_subscriber", "ingress",
+                            wire.proxy_subscription(NET))
+            assert _allowed(conf, ident.name, "put", "egress", wire.proxy_key(NET, "2"))
         assert sp is (ident.role is pki.Role.SPAT), ident.name
     assert _allowed(conf, "plant", "declare_subscriber", "ingress", f"kv2x/{NET}/cmd/*")
     assert _allowed(conf, "spat", "declare_queryable", "ingress", f"kv2x/{NET}/spat/*")
