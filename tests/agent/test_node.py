@@ -1,15 +1,13 @@
 """Agent process tests: the control step without zenoh, and the whole system over Zenoh.
 
-The integration test runs ``kv2x up`` (router, plant node, 12 agent OS processes) on
-127.0.0.1 with a port picked by binding port 0 and multicast scouting off, injects a malformed
-and a spoofed message while it runs, and checks safety, completion, the drop counters and that
-no child process survives.
+The integration tests run ``kv2x up`` (router, plant node, 12 agent OS processes) on
+127.0.0.1 with a port picked by binding port 0 and multicast scouting off, and check safety,
+completion and that no child process survives (forged and malformed messages: tests/faults/).
 """
 
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +18,7 @@ from agent.node import AgentRun
 from core.design import design
 from core.scenario import PAPER
 from runtime.process_config import AgentConfig
-from tests.conftest import GENEROUS_WAITS, assert_up_equals_in_process, free_port_in, pid_alive
+from tests.conftest import GENEROUS_WAITS, assert_up_equals_in_process, pid_alive
 
 NET = "kvtest"
 N_AGENTS = 12
@@ -76,97 +74,6 @@ def test_agent_step_without_network() -> None:
     assert cmd1.step == 1 and agent.step_errors == 0
 
 
-
-
-@pytest.mark.network
-@pytest.mark.slow
-def test_up_twelve_agents_lockstep_with_faults(tmp_path: Path) -> None:
-    from kv2x.up import run_up
-    from runtime.zenoh_io import ZenohNode, make_config
-
-    injected: dict[str, Any] = {}
-
-    def inject(endpoint: str) -> None:
-        # Runs in the test process while the system starts: wait until every agent and the
-        # plant are alive (their subscriptions are declared before their tokens), then publish.
-        with ZenohNode(make_config("client", connect=[endpoint])) as node:
-            presence = node.presence(wire.alive_subscription(NET))
-            ok = presence.wait_until(
-                lambda keys: sum("/alive/agent/" in k for k in keys) >= N_AGENTS
-                and any("/alive/plant/" in k for k in keys),
-                timeout_s=60.0,
-            )
-            injected["ready"] = ok
-            malformed = node.publisher(wire.phase_key(NET, "I99", "intruder"))
-            spoofed = node.publisher(wire.phase_key(NET, "I99", "3"))
-            bad_cmd = node.publisher(wire.cmd_key(NET, "intruder"))
-            for pub in (malformed, spoofed, bad_cmd):
-                assert pub.wait_matching(10.0)
-            malformed.put(b'{"schema_version": 1, "sender_id": ')
-            spoofed.publish(wire.PhaseMsg(
-                sender_id="3", epoch=1, seq=0, stamp_ns=0, vehicle_id="4", intersection_id="I99",
-                segment_id="S", phase_rad=0.0, omega_rad_s=0.0, speed_mps=0.0, s_m=0.0,
-            ))
-            bad_cmd.put(b"not json at all")
-            # Forgeries with the genuine epoch and a seq far ahead (issue 13): copy the next
-            # genuine state of vehicle 3 and phase of vehicle 5, publish them at seq + 10^12.
-            for key, vid in ((wire.state_key(NET, "3"), "3"),
-                             (f"kv2x/{NET}/phase/*/5", "5")):
-                box = node.inbox(key)
-                deadline = time.monotonic() + 30.0
-                genuine = []
-                while not genuine and time.monotonic() < deadline:
-                    if box.wait_for_arrival(1.0):
-                        genuine = box.drain()
-                assert genuine, f"no genuine message on {key}"
-                item = genuine[-1]
-                msg = wire.decode(item.key_expr, item.payload)
-                forged = msg.model_copy(update={"seq": msg.seq + 10**12})
-                pub = node.publisher(item.key_expr)
-                assert pub.wait_matching(10.0)
-                pub.publish(forged)
-                injected[vid] = msg.seq
-
-    res = run_up(
-        N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, on_started=inject,
-        port=free_port_in(27000, 27999, start=27511),
-    )
-    s = res.summary
-    assert injected.get("ready") is True
-    assert (tmp_path / "run" / "summary.json").is_file()
-    assert s["collisions"] == 0 and s["conflicts"] == 0
-    assert s["vehicles_total"] == N_AGENTS
-    assert s["vehicles_finished"] == N_AGENTS
-    assert s["up"]["agent_reports"] == N_AGENTS
-    roles = sorted(p["role"] for p in s["processes"])
-    assert roles == ["agent"] * N_AGENTS + ["plant", "router", "spat"]
-    assert all(p["returncode"] == 0 for p in s["processes"] if p["role"] != "router")
-    for vid, rep in s["agents"].items():
-        assert rep["exit_reason"] == "left_network", vid
-        assert rep["step_errors"] == 0, vid
-        assert rep["phase_rx"]["malformed"] >= 1, vid
-        assert rep["phase_rx"]["spoofed"] >= 1, vid
-        assert rep["phase_rx"]["accepted"] > 0, vid
-    # the forged far-ahead state of vehicle 3 and phase of vehicle 5 were dropped, never
-    # adopted: vehicle 3 kept its state stream, the peers kept vehicle 5's phase stream
-    assert "3" in injected and "5" in injected
-    rep3 = s["agents"]["3"]
-    assert rep3["state_rx"]["far_ahead"] == 1 and rep3["state_rx"]["out_of_order"] == 0
-    assert rep3["rx_drops_by_stream"]["state"]["state/3"]["far_ahead"] == 1
-    drops = s["rx_drops_by_stream"]  # every process's drops, per stream and cause
-    assert drops["agent-3"]["state"]["state/3"] == {"far_ahead": 1}
-    assert drops["plant"]["cmd"]["cmd/intruder"] == {"malformed": 1}
-    assert rep3["step_errors"] == 0 and rep3["steps"] > 0
-    peers_dropped = sum(
-        rep["rx_drops_by_stream"]["phase"].get("phase/5", {}).get("far_ahead", 0)
-        for vid, rep in s["agents"].items() if vid != "5"
-    )
-    assert peers_dropped >= 1
-    assert all(rep["phase_rx"]["out_of_order"] == 0 for rep in s["agents"].values())
-    assert s["lockstep"]["cmd_rx"]["malformed"] >= 1
-    assert s["lockstep"]["cmd_rx"]["accepted"] >= s["vehicle_steps"] - s["missed_deadlines"]
-    survivors = [pid for pid in res.pids if pid_alive(pid)]
-    assert survivors == []
 
 
 @pytest.mark.network
