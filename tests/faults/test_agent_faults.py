@@ -1,6 +1,7 @@
-"""Fault tests of the lockstep runtime (``kv2x up``): a killed agent, a lossy and slow link.
+"""Fault tests of the lockstep runtime (``kv2x up``): a killed agent (never restarted: its
+roadside proxy; restarted: its vehicle rejoins), a lossy and slow link.
 
-Every test runs router, plant and 12 agent OS processes on 127.0.0.1 (port from binding port
+Every test runs router, plant and 4-8 agent OS processes on 127.0.0.1 (port from binding port
 0, multicast scouting off); ``run_up`` stops every child in its ``finally`` and the tests check
 that none survives.
 """
@@ -31,40 +32,22 @@ pytestmark = [pytest.mark.network, pytest.mark.slow]
 
 
 
-def test_killed_agent_is_dropped_and_its_vehicle_held_safely(tmp_path: Path) -> None:
-    """Policy (simulator_bridge.plant_node.OrphanPolicy): the victim's liveliness token goes,
+def test_killed_agent_never_restarted_gets_a_roadside_proxy(tmp_path: Path) -> None:
+    """Policy (simulator_bridge.lockstep.OrphanPolicy): the victim's liveliness token goes,
     the plant removes it from the barrier list at once (so every peer drops it from its mean
     field in that step), holds its last command for 3 steps, then brakes it to a stop before its
-    next stop line (leader rule on top) and tows it once stopped; the others finish without a
-    collision."""
+    next stop line (leader rule on top) and tows it once stopped. Until it is towed the plant
+    publishes its proxy every step (``proxy/<victim>``), and every other agent then on the
+    network plans around it as a non-cooperating vehicle (no phase of it used; yields at the
+    boxes); the others finish without a collision or a conflict."""
     from kv2x.up import run_up
-    from runtime.zenoh_io import ZenohNode, make_config
 
     pids: dict[str, int] = {}
     killed: dict[str, Any] = {}
-
-    def remember(by_name: dict[str, int]) -> None:
-        pids.update(by_name)
-
-    def kill_mid_run(endpoint: str) -> None:
-        with ZenohNode(make_config("client", connect=[endpoint])) as node:
-            states = node.inbox(wire.state_key(NET, VICTIM))
-            big = wire.MAX_INT64 // 2
-            flt = wire.ReceiveFilter(max_age_ns=big, max_skew_ns=big)
-            while True:
-                assert states.wait_for_arrival(60.0), "no state for the victim"
-                steps = [
-                    m.step for m in (flt.accept(i.key_expr, i.payload, 0) for i in states.drain())
-                    if isinstance(m, wire.StateMsg)
-                ]
-                if steps and max(steps) >= KILL_AT_STEP:
-                    break
-            os.kill(pids[f"agent-{VICTIM}"], signal.SIGKILL)
-            killed["step"] = max(steps)
-
     res = run_up(
         N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, trajectories=False,
-        on_children=remember, on_started=kill_mid_run, restart_agents=False,
+        on_children=pids.update, restart_agents=False,
+        on_started=lambda ep: _kill_at(NET, VICTIM, KILL_AT_STEP, pids, killed, ep),
     )
     s = res.summary
     orphan = s["orphans"][VICTIM]
@@ -74,6 +57,11 @@ def test_killed_agent_is_dropped_and_its_vehicle_held_safely(tmp_path: Path) -> 
     assert s["collisions"] == 0 and s["conflicts"] == 0
     assert s["vehicles_finished"] == N_AGENTS - 1
     assert s["agents"][VICTIM] is None  # killed: no report
+    # one proxy per step from the orphaning to the tow
+    assert s["proxy"]["enabled"] is True
+    assert s["proxy"]["steps_per_vehicle"] == {
+        VICTIM: orphan["towed_step"] - orphan["orphaned_step"]
+    }
     for vid, rep in s["agents"].items():
         if vid == VICTIM:
             continue
@@ -81,6 +69,14 @@ def test_killed_agent_is_dropped_and_its_vehicle_held_safely(tmp_path: Path) -> 
         assert rep["step_errors"] == 0, vid
         # liveliness: nobody used the victim's phase from the step it was orphaned on
         assert rep["peer_last_step"].get(VICTIM, -1) < orphan["orphaned_step"], vid
+        assert rep["proxy"]["ignored"]["active"] == 0, vid
+        assert rep["proxy"]["ignored"]["foreign_sender"] == 0, vid
+        assert rep["rx_drops_by_stream"]["proxy"] == {}, vid
+        if rep["last_step"] >= orphan["towed_step"]:  # on the network the whole time
+            assert rep["proxy"]["vehicles"] == [VICTIM], vid
+            assert rep["proxy"]["vehicle_steps"] >= orphan["towed_step"] - orphan[
+                "orphaned_step"] - 1, vid
+    assert s["proxy"]["agents"]["vehicle_steps"] > 0
     victim = next(p for p in s["processes"] if p["name"] == f"agent-{VICTIM}")
     assert victim["returncode"] == -signal.SIGKILL
     assert s["complete"] is True and s["up"]["agent_restarts"] == {}
@@ -129,6 +125,10 @@ def test_killed_agent_is_restarted_and_its_vehicle_rejoins(tmp_path: Path) -> No
     assert orphan["rejoined_steps"][0] > orphan["orphaned_step"]
     assert s["collisions"] == 0 and s["conflicts"] == 0
     assert s["vehicles_finished"] == n
+    # a proxy for every step without its agent, none once it rejoined
+    assert s["proxy"]["steps_per_vehicle"] == {
+        VICTIM: orphan["rejoined_steps"][0] - orphan["orphaned_step"]
+    }
     by_name = {p["name"]: p["returncode"] for p in s["processes"]}
     assert by_name[f"agent-{VICTIM}"] == -signal.SIGKILL
     assert by_name[f"agent-{VICTIM}-r1"] == 0
