@@ -47,6 +47,9 @@ SELF = 0
 GHOST = 1
 """Controller-local id of the leader row (forgotten after every step)."""
 
+DISRUPTED_SPEED_MPS = 1.0
+"""Standing (below this speed) while a non-cooperating vehicle is announced: held up by it."""
+
 STATE_TTL_NS = 1_000_000_000
 """A state stream with nothing accepted for this long (agent's monotonic clock) re-syncs [ns]."""
 
@@ -129,6 +132,12 @@ class AgentRun:
             self.dsg.network, sup, scenario.vehicle.length_m, scenario.vehicle.width_m,
             scenario.speed_limit_mps,
         )
+        net = self.dsg.network
+        #: per segment, the segment whose straight movement leads into it (-1: none)
+        self._straight_from = np.full(len(net.segments), -1, dtype=np.int64)
+        for mv in net.movements:
+            if net.move_straight[mv.from_segment] == mv.index:
+                self._straight_from[mv.to_segment] = mv.from_segment
         self.proxy_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=STATE_TTL_NS)
         self.proxies: dict[str, wire.ProxyMsg] = {}
         """Latest screened proxy per non-cooperating vehicle."""
@@ -139,6 +148,11 @@ class AgentRun:
         self.proxy_vehicle_steps = 0
         """Vehicle-steps planned around a proxy."""
         self.proxy_vehicles: set[str] = set()
+        self._disrupted_seg: str | None = None
+        """Segment on which a non-cooperating vehicle held the own vehicle up (its leader, or
+        it stood still while one was announced): off its slot, it yields at that segment's
+        box to every crossing peer too (:meth:`_yield`)."""
+        self.disrupted_segments = 0
         self.barrier_misses = 0
         self.barrier_waits = 0
         self.peer_age_steps: dict[str, int] = {}
@@ -479,8 +493,14 @@ class AgentRun:
             fleet = FleetStep(st.t_s, self.dt_s, ids_a, segs_a, none, none, rows_a, leader_a,
                               leader_s_a, [None] * n)
             hold = np.zeros(n, dtype=bool)
-            if proxies and self.yield_gate is not None:
-                hold[0] = self._yield(st, seg, proxies)
+            if proxies and (st.leader_id in {pm.vehicle_id for pm in proxies}
+                            or st.speed_mps < DISRUPTED_SPEED_MPS):
+                if self._disrupted_seg != st.segment_id:
+                    self.disrupted_segments += 1
+                self._disrupted_seg = st.segment_id
+            disrupted = self._disrupted_seg == st.segment_id
+            if (proxies or disrupted) and self.yield_gate is not None:
+                hold[0] = self._yield(st, seg, proxies, disrupted, now_ns)
             jerk_rows, _held = self.supervisor.step(fleet, jerk_rows, hold)
         theta1 = float(out.theta_rad[0])
         jerk = float(np.clip(np.nan_to_num(jerk_rows[0]), -wire.MAX_ABS_JERK_MPS3,
@@ -489,14 +509,30 @@ class AgentRun:
         self.omega_rad_s = (theta1 - theta0) / self.dt_s
         return jerk, path
 
-    def _yield(self, st: wire.StateMsg, seg: int, proxies: list[wire.ProxyMsg]) -> bool:
+    def _yield(
+        self, st: wire.StateMsg, seg: int, proxies: list[wire.ProxyMsg], disrupted: bool,
+        now_ns: int,
+    ) -> bool:
         """Whether the own vehicle must hold at its stop line for a non-cooperating vehicle
-        (:class:`core.noncooperative.YieldGate`)."""
+        (:class:`core.noncooperative.YieldGate`) or, ``disrupted`` (held up by one on this
+        segment, so off its slot), for a crossing peer (each predicted at constant speed from
+        its last phase message, a peer on the crossing approach or in the box taken as going
+        straight)."""
         assert self.yield_gate is not None
         net, idx = self.dsg.network, self.seg_index
         nxt = idx.get(st.next_segment_id, -1) if st.next_segment_id is not None else -1
         own_move, _prog = box_progress(net, seg, st.s_m, -1, nxt)
         others = []
+        if disrupted and own_move >= 0:
+            for pid in st.active_ids or ():
+                m = None if pid == self.vid else self.store.for_step(pid, st.step, now_ns)
+                if m is None or m.segment_id not in idx:
+                    continue
+                p_seg = idx[m.segment_id]
+                frm = int(self._straight_from[p_seg])
+                mv, prog = box_progress(net, p_seg, m.s_m, frm, int(net.next_straight[p_seg]))
+                if mv >= 0:
+                    others.append(NonCooperating(pid, mv, prog, m.speed_mps, 0.0))
         for pm in proxies:
             if pm.segment_id not in idx:
                 continue
@@ -526,6 +562,7 @@ class AgentRun:
                 "vehicle_steps": self.proxy_vehicle_steps,
                 "vehicles": sorted(self.proxy_vehicles),
                 "ignored": dict(self.proxy_ignored),
+                "disrupted_segments": self.disrupted_segments,
                 "yield": None if self.yield_gate is None else self.yield_gate.report.as_dict(),
             },
             "tracker_paths": dict(self.paths),

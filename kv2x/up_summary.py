@@ -60,10 +60,12 @@ def _drops_by_process(
 
 def _proxy_totals(reps: Sequence[Mapping[str, Any]]) -> dict[str, int]:
     """The agents' proxy counters summed (:meth:`agent.control.AgentRun.report` ``proxy``)."""
-    out = {"vehicle_steps": 0, "holds": 0, "yields": 0, "too_late": 0, "ignored": 0}
+    out = {"vehicle_steps": 0, "holds": 0, "yields": 0, "too_late": 0, "ignored": 0,
+           "disrupted_segments": 0}
     for r in reps:
         px = r.get("proxy") or {}
         out["vehicle_steps"] += int(px.get("vehicle_steps", 0))
+        out["disrupted_segments"] += int(px.get("disrupted_segments", 0))
         out["ignored"] += sum(int(v) for v in (px.get("ignored") or {}).values())
         for k in ("holds", "yields", "too_late"):
             out[k] += int((px.get("yield") or {}).get(k, 0))

@@ -244,6 +244,10 @@ class PlantConfig(ProcessConfig):
     orphan_tow_after_s: float = Field(1.0, gt=0.0, le=3600.0, allow_inf_nan=False)
     """A vehicle whose agent is gone, stopped by the plant for this long, is towed (removed);
     until then a restarted agent takes it back [s, simulation time]."""
+    orphan_driver: Literal["stop", "cruise"] = "stop"
+    """What the plant's fallback driver does with a vehicle whose agent is gone: stop (brake
+    to a stop before its next stop line, then tow it) or cruise (fault injection: keep its
+    speed through every box, a non-cooperating vehicle the others must yield to)."""
     proxies: bool = True
     """Publish a roadside proxy (kv2x/<net>/proxy/<vehicle>) of every vehicle without its
     agent, so that the other agents plan around it as a non-cooperating vehicle."""

@@ -45,6 +45,10 @@ class OrphanPolicy:
     3. A vehicle stopped for ``tow_after_s`` is towed: removed from the network (not counted as
        finished), so the vehicles queued behind it can go on.
 
+    ``cruise`` (fault injection, ``kv2x plant --orphan-driver cruise``): step 2 never brakes
+    for a stop line; the vehicle keeps its speed through every box (the leader rule still
+    applies), the worst non-cooperating vehicle the others must yield to.
+
     Orphans leave the barrier list (``StateMsg.active_ids``) at once, so the other agents drop
     them from their mean field in the same step.
     """
@@ -55,6 +59,7 @@ class OrphanPolicy:
     max_brake_mps2: float = 6.0
     jerk_mps3: float = 10.0
     tow_after_s: float = 1.0
+    cruise: bool = False
 
 
 def clip(x: float, lim: float, lo: float | None = None) -> float:
@@ -78,7 +83,7 @@ def orphan_jerk(
     in_box = s < -length and int(obs.move[row]) >= 0
     d_stop = v * v / (2.0 * pol.brake_mps2)
     exit_seg = net.segments[seg].downstream < 0
-    committed = in_box or exit_seg or s + d_stop > -1.0
+    committed = pol.cruise or in_box or exit_seg or s + d_stop > -1.0
     target = 0.0 if committed else -pol.brake_mps2
     if not committed and v <= 0.0:
         target = 0.0

@@ -326,7 +326,9 @@ def run_plant(
     dt = scenario.sim.dt_s
     plant = grid_plant(scenario, dsg, dem)
     vids = [str(i) for i in range(dem.n)]
-    pol = OrphanPolicy(tow_after_s=opts.orphan_tow_after_s) if orphan is None else orphan
+    pol = OrphanPolicy(
+        tow_after_s=opts.orphan_tow_after_s, cruise=opts.orphan_driver == "cruise"
+    ) if orphan is None else orphan
     t_end = scenario.demand.duration_s + scenario.sim.drain_s
     n_steps_max = int(math.ceil(t_end / dt))
     if opts.max_steps is not None:
