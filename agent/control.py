@@ -538,9 +538,9 @@ class AgentRun:
                 continue
             frm = idx.get(pm.from_segment_id, -1) if pm.from_segment_id is not None else -1
             to = idx.get(pm.next_segment_id, -1) if pm.next_segment_id is not None else -1
-            m, prog = box_progress(net, idx[pm.segment_id], pm.s_m, frm, to)
-            if m >= 0:
-                others.append(NonCooperating(pm.vehicle_id, m, prog, pm.speed_mps,
+            p_mv, prog = box_progress(net, idx[pm.segment_id], pm.s_m, frm, to)
+            if p_mv >= 0:
+                others.append(NonCooperating(pm.vehicle_id, p_mv, prog, pm.speed_mps,
                                              pm.accel_mps2))
         return self.yield_gate.step(own_move, st.s_m, st.speed_mps, st.accel_mps2,
                                     self.ctrl.plan_of(SELF), others, self.dt_s)

@@ -227,8 +227,8 @@ class _Lockstep:
         # (one publisher session, one priority lane: FIFO)
         if self.proxy_pubs is not None and orphans.step_of:
             reasons = {v: r["reason"] for v, r in orphans.report.items()}
-            for vid, pm in self.proxy_out.proxies(obs, step, orphans.step_of, reasons):
-                self.proxy_pubs[vids[vid]].publish(pm)
+            for vid, proxy in self.proxy_out.proxies(obs, step, orphans.step_of, reasons):
+                self.proxy_pubs[vids[vid]].publish(proxy)
         gone = self.active_prev - set(obs.ids.tolist())
         outbox = self.outbox.goodbyes(gone, step, obs.t_s)
         outbox += self.outbox.states(obs, step, barrier, orphans.step_of)
