@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import signal
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -84,8 +85,9 @@ def test_killed_agent_never_restarted_gets_a_roadside_proxy(tmp_path: Path) -> N
 
 
 def _kill_at(net: str, vid: str, step: int, pids: dict[str, int], killed: dict[str, Any],
-             endpoint: str) -> None:
-    """SIGKILL vehicle ``vid``'s agent once the plant sent its state of ``step``."""
+             endpoint: str, when: Callable[[wire.StateMsg], bool] | None = None) -> None:
+    """SIGKILL vehicle ``vid``'s agent once the plant sent its state of ``step`` (and, with
+    ``when``, a state for which ``when`` holds)."""
     from runtime.zenoh_io import ZenohNode, make_config
 
     with ZenohNode(make_config("client", connect=[endpoint])) as node:
@@ -95,10 +97,43 @@ def _kill_at(net: str, vid: str, step: int, pids: dict[str, int], killed: dict[s
             assert states.wait_for_arrival(60.0), "no state for the victim"
             for item in states.drain():
                 msg = wire.decode(item.key_expr, item.payload)
-                if isinstance(msg, wire.StateMsg):
+                if isinstance(msg, wire.StateMsg) and (when is None or when(msg)):
                     seen = max(seen, msg.step)
         os.kill(pids[f"agent-{vid}"], signal.SIGKILL)
         killed["step"] = seen
+
+
+def _committed(msg: wire.StateMsg) -> bool:
+    """12-25 m before a stop line at more than 4 m/s: the plant's fallback driver cannot stop
+    it before the box any more (it crosses at held speed, then stops on the next link)."""
+    return -25.0 < msg.s_m < -12.0 and msg.speed_mps > 4.0
+
+
+def test_orphan_committed_to_its_box_disturbs_nobody_into_a_conflict(tmp_path: Path) -> None:
+    """Development seed 12, 8 agents: vehicle 0's agent killed as it commits to its first box.
+    The orphan crosses, stops on the next link (its follower, vehicle 1, stops behind it) and is
+    towed. Measured without proxies (``proxies=False``, 2 of 2 runs): vehicle 1, racing back
+    to its slot, crossed the next box 0.5 s into vehicle 5's passage (1 conflict, minimum
+    conflict gap -0.5 s). With the proxy, vehicle 1 knows it was held up by a non-cooperating
+    vehicle and yields to the crossing peers at that box."""
+    from kv2x.up import run_up
+
+    scenario = tmp_path / "seed12.toml"
+    scenario.write_text('name = "paper-seed12"\n\n[demand]\nseed = 12\n', encoding="utf-8")
+    pids: dict[str, int] = {}
+    killed: dict[str, Any] = {}
+    res = run_up(
+        N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, trajectories=False,
+        scenario=str(scenario), on_children=pids.update, restart_agents=False,
+        on_started=lambda ep: _kill_at(NET, VICTIM, 0, pids, killed, ep, when=_committed),
+    )
+    s = res.summary
+    assert s["complete"] is True and s["orphans"][VICTIM]["towed_step"] is not None
+    assert s["collisions"] == 0 and s["conflicts"] == 0, s["first_events"]
+    assert s["vehicles_finished"] == N_AGENTS - 1
+    agents = s["proxy"]["agents"]
+    assert agents["disrupted_segments"] >= 1 and agents["yields"] >= 1, agents
+    assert [p for p in res.pids if pid_alive(p)] == []
 
 
 def test_killed_agent_is_restarted_and_its_vehicle_rejoins(tmp_path: Path) -> None:
