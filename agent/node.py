@@ -131,6 +131,9 @@ def run_agent(
         state_box = node.inbox(wire.state_key(net, vid), keep_all=True)
         # the roadside's misbehaviour reports (keep_all: a forged report must not hide one)
         report_box = node.inbox(wire.misbehaviour_subscription(net), keep_all=True)
+        # the roadside's proxies of vehicles without their agent (published before the states
+        # of their step); keep_all as for states
+        proxy_box = node.inbox(wire.proxy_subscription(net), keep_all=True)
         local: frozenset[str] = frozenset()
         if agent.aggregate:
             # O(1) in N: every intersection's aggregate, plus the phases of the intersections
@@ -300,6 +303,10 @@ def run_agent(
             if reports:
                 agent.take_reports([(i.key_expr, i.payload) for i in reports],
                                    time.monotonic_ns())
+            proxied = proxy_box.drain()
+            if proxied:
+                agent.take_proxies([(i.key_expr, i.payload) for i in proxied],
+                                   time.monotonic_ns())
             cmd = agent.finish_step(st)
             cmd_pub.publish(cmd)
             agent.loop_ns.add(time.perf_counter_ns() - t_loop)
@@ -308,6 +315,7 @@ def run_agent(
             "phase_inbox": dict(phase_box.counts),
             "state_inbox": dict(state_box.counts),
             "report_inbox": dict(report_box.counts),
+            "proxy_inbox": dict(proxy_box.counts),
         }
     rep = agent.report()
     rep.update(inbox_counts)

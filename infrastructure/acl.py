@@ -13,8 +13,9 @@ identity       may put (ingress)                     may subscribe to (and recei
 =============  ===========================================================================
 vehicle-<v>    ``P/phase/*/<v>``, ``P/cmd/<v>``      ``P/state/<v>``, ``P/phase/**``,
                                                      ``P/spat/**``, ``P/aggregate/**``,
-                                                     ``P/misbehaviour/*``
-plant          ``P/state/*``, ``P/misbehaviour/*``   ``P/cmd/*``, ``P/phase/**``
+                                                     ``P/misbehaviour/*``, ``P/proxy/*``
+plant          ``P/state/*``, ``P/misbehaviour/*``,  ``P/cmd/*``, ``P/phase/**``
+               ``P/proxy/*``
 spat           ``P/spat/*`` (and replies to queries  ``P/phase/**``, ``P/aggregate/**``
                on ``P/spat/**``)
 rsu            ``P/aggregate/*`` (and the ``P/design``  ``P/phase/**``, ``P/spat/**``,
@@ -92,10 +93,11 @@ def _own_rules(ident: Identity, p: str) -> list[dict[str, Any]]:
     if ident.role is Role.VEHICLE:
         puts = [f"{p}/phase/*/{v}", f"{p}/cmd/{v}"]
         subs = [f"{p}/state/{v}", f"{p}/phase/**", f"{p}/spat/**", f"{p}/aggregate/**",
-                f"{p}/misbehaviour/*"]
+                f"{p}/misbehaviour/*", f"{p}/proxy/*"]
     elif ident.role is Role.PLANT:
-        # the plant hosts the roadside misbehaviour detector: only it may put reports
-        puts = [f"{p}/state/*", f"{p}/misbehaviour/*"]
+        # the plant hosts the roadside misbehaviour detector and publishes the proxies of
+        # vehicles without their agent (only it perceives them): only it may put either
+        puts = [f"{p}/state/*", f"{p}/misbehaviour/*", f"{p}/proxy/*"]
         subs = [f"{p}/cmd/*", f"{p}/phase/**"]
         # the plant serves the run's design (scenario + hash) that every process checks
         rules += _serves(n, f"{p}/design")

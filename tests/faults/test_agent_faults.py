@@ -1,6 +1,7 @@
-"""Fault tests of the lockstep runtime (``kv2x up``): a killed agent, a lossy and slow link.
+"""Fault tests of the lockstep runtime (``kv2x up``): a killed agent (never restarted: its
+roadside proxy; restarted: its vehicle rejoins), a lossy and slow link.
 
-Every test runs router, plant and 12 agent OS processes on 127.0.0.1 (port from binding port
+Every test runs router, plant and 4-8 agent OS processes on 127.0.0.1 (port from binding port
 0, multicast scouting off); ``run_up`` stops every child in its ``finally`` and the tests check
 that none survives.
 """
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import os
 import signal
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -31,40 +33,22 @@ pytestmark = [pytest.mark.network, pytest.mark.slow]
 
 
 
-def test_killed_agent_is_dropped_and_its_vehicle_held_safely(tmp_path: Path) -> None:
-    """Policy (simulator_bridge.plant_node.OrphanPolicy): the victim's liveliness token goes,
+def test_killed_agent_never_restarted_gets_a_roadside_proxy(tmp_path: Path) -> None:
+    """Policy (simulator_bridge.lockstep.OrphanPolicy): the victim's liveliness token goes,
     the plant removes it from the barrier list at once (so every peer drops it from its mean
     field in that step), holds its last command for 3 steps, then brakes it to a stop before its
-    next stop line (leader rule on top) and tows it once stopped; the others finish without a
-    collision."""
+    next stop line (leader rule on top) and tows it once stopped. Until it is towed the plant
+    publishes its proxy every step (``proxy/<victim>``), and every other agent then on the
+    network plans around it as a non-cooperating vehicle (no phase of it used; yields at the
+    boxes); the others finish without a collision or a conflict."""
     from kv2x.up import run_up
-    from runtime.zenoh_io import ZenohNode, make_config
 
     pids: dict[str, int] = {}
     killed: dict[str, Any] = {}
-
-    def remember(by_name: dict[str, int]) -> None:
-        pids.update(by_name)
-
-    def kill_mid_run(endpoint: str) -> None:
-        with ZenohNode(make_config("client", connect=[endpoint])) as node:
-            states = node.inbox(wire.state_key(NET, VICTIM))
-            big = wire.MAX_INT64 // 2
-            flt = wire.ReceiveFilter(max_age_ns=big, max_skew_ns=big)
-            while True:
-                assert states.wait_for_arrival(60.0), "no state for the victim"
-                steps = [
-                    m.step for m in (flt.accept(i.key_expr, i.payload, 0) for i in states.drain())
-                    if isinstance(m, wire.StateMsg)
-                ]
-                if steps and max(steps) >= KILL_AT_STEP:
-                    break
-            os.kill(pids[f"agent-{VICTIM}"], signal.SIGKILL)
-            killed["step"] = max(steps)
-
     res = run_up(
         N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, trajectories=False,
-        on_children=remember, on_started=kill_mid_run, restart_agents=False,
+        on_children=pids.update, restart_agents=False,
+        on_started=lambda ep: _kill_at(NET, VICTIM, KILL_AT_STEP, pids, killed, ep),
     )
     s = res.summary
     orphan = s["orphans"][VICTIM]
@@ -74,6 +58,11 @@ def test_killed_agent_is_dropped_and_its_vehicle_held_safely(tmp_path: Path) -> 
     assert s["collisions"] == 0 and s["conflicts"] == 0
     assert s["vehicles_finished"] == N_AGENTS - 1
     assert s["agents"][VICTIM] is None  # killed: no report
+    # one proxy per step from the orphaning to the tow
+    assert s["proxy"]["enabled"] is True
+    assert s["proxy"]["steps_per_vehicle"] == {
+        VICTIM: orphan["towed_step"] - orphan["orphaned_step"]
+    }
     for vid, rep in s["agents"].items():
         if vid == VICTIM:
             continue
@@ -81,6 +70,14 @@ def test_killed_agent_is_dropped_and_its_vehicle_held_safely(tmp_path: Path) -> 
         assert rep["step_errors"] == 0, vid
         # liveliness: nobody used the victim's phase from the step it was orphaned on
         assert rep["peer_last_step"].get(VICTIM, -1) < orphan["orphaned_step"], vid
+        assert rep["proxy"]["ignored"]["active"] == 0, vid
+        assert rep["proxy"]["ignored"]["foreign_sender"] == 0, vid
+        assert rep["rx_drops_by_stream"]["proxy"] == {}, vid
+        if rep["last_step"] >= orphan["towed_step"]:  # on the network the whole time
+            assert rep["proxy"]["vehicles"] == [VICTIM], vid
+            assert rep["proxy"]["vehicle_steps"] >= orphan["towed_step"] - orphan[
+                "orphaned_step"] - 1, vid
+    assert s["proxy"]["agents"]["vehicle_steps"] > 0
     victim = next(p for p in s["processes"] if p["name"] == f"agent-{VICTIM}")
     assert victim["returncode"] == -signal.SIGKILL
     assert s["complete"] is True and s["up"]["agent_restarts"] == {}
@@ -88,8 +85,9 @@ def test_killed_agent_is_dropped_and_its_vehicle_held_safely(tmp_path: Path) -> 
 
 
 def _kill_at(net: str, vid: str, step: int, pids: dict[str, int], killed: dict[str, Any],
-             endpoint: str) -> None:
-    """SIGKILL vehicle ``vid``'s agent once the plant sent its state of ``step``."""
+             endpoint: str, when: Callable[[wire.StateMsg], bool] | None = None) -> None:
+    """SIGKILL vehicle ``vid``'s agent once the plant sent its state of ``step`` (and, with
+    ``when``, a state for which ``when`` holds)."""
     from runtime.zenoh_io import ZenohNode, make_config
 
     with ZenohNode(make_config("client", connect=[endpoint])) as node:
@@ -99,10 +97,43 @@ def _kill_at(net: str, vid: str, step: int, pids: dict[str, int], killed: dict[s
             assert states.wait_for_arrival(60.0), "no state for the victim"
             for item in states.drain():
                 msg = wire.decode(item.key_expr, item.payload)
-                if isinstance(msg, wire.StateMsg):
+                if isinstance(msg, wire.StateMsg) and (when is None or when(msg)):
                     seen = max(seen, msg.step)
         os.kill(pids[f"agent-{vid}"], signal.SIGKILL)
         killed["step"] = seen
+
+
+def _committed(msg: wire.StateMsg) -> bool:
+    """12-25 m before a stop line at more than 4 m/s: the plant's fallback driver cannot stop
+    it before the box any more (it crosses at held speed, then stops on the next link)."""
+    return -25.0 < msg.s_m < -12.0 and msg.speed_mps > 4.0
+
+
+def test_orphan_committed_to_its_box_disturbs_nobody_into_a_conflict(tmp_path: Path) -> None:
+    """Development seed 12, 8 agents: vehicle 0's agent killed as it commits to its first box.
+    The orphan crosses, stops on the next link (its follower, vehicle 1, stops behind it) and is
+    towed. Measured without proxies (``proxies=False``, 2 of 2 runs): vehicle 1, racing back
+    to its slot, crossed the next box 0.5 s into vehicle 5's passage (1 conflict, minimum
+    conflict gap -0.5 s). With the proxy, vehicle 1 knows it was held up by a non-cooperating
+    vehicle and yields to the crossing peers at that box."""
+    from kv2x.up import run_up
+
+    scenario = tmp_path / "seed12.toml"
+    scenario.write_text('name = "paper-seed12"\n\n[demand]\nseed = 12\n', encoding="utf-8")
+    pids: dict[str, int] = {}
+    killed: dict[str, Any] = {}
+    res = run_up(
+        N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, trajectories=False,
+        scenario=str(scenario), on_children=pids.update, restart_agents=False,
+        on_started=lambda ep: _kill_at(NET, VICTIM, 0, pids, killed, ep, when=_committed),
+    )
+    s = res.summary
+    assert s["complete"] is True and s["orphans"][VICTIM]["towed_step"] is not None
+    assert s["collisions"] == 0 and s["conflicts"] == 0, s["first_events"]
+    assert s["vehicles_finished"] == N_AGENTS - 1
+    agents = s["proxy"]["agents"]
+    assert agents["disrupted_segments"] >= 1 and agents["yields"] >= 1, agents
+    assert [p for p in res.pids if pid_alive(p)] == []
 
 
 def test_killed_agent_is_restarted_and_its_vehicle_rejoins(tmp_path: Path) -> None:
@@ -129,6 +160,10 @@ def test_killed_agent_is_restarted_and_its_vehicle_rejoins(tmp_path: Path) -> No
     assert orphan["rejoined_steps"][0] > orphan["orphaned_step"]
     assert s["collisions"] == 0 and s["conflicts"] == 0
     assert s["vehicles_finished"] == n
+    # a proxy for every step without its agent, none once it rejoined
+    assert s["proxy"]["steps_per_vehicle"] == {
+        VICTIM: orphan["rejoined_steps"][0] - orphan["orphaned_step"]
+    }
     by_name = {p["name"]: p["returncode"] for p in s["processes"]}
     assert by_name[f"agent-{VICTIM}"] == -signal.SIGKILL
     assert by_name[f"agent-{VICTIM}-r1"] == 0
