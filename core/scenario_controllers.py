@@ -156,6 +156,22 @@ class SupervisorSpec(FrozenSpec):
             "only: off by default, it did not make paper-safe safe, see core/entry_meter.py)"
         ),
     )
+    slot_reservation: bool = Field(
+        default=False,
+        description=(
+            "Admit a vehicle at its entry only on a wave crest whose slots along its whole route "
+            "are free (core.slot_reservation; in-process only)"
+        ),
+    )
+    slot_reservation_defer_waves: int = Field(
+        default=0,
+        ge=0,
+        le=5,
+        description=(
+            "slot_reservation: when a crest's route slots are taken, try them this many waves "
+            "later (the vehicle enters now and falls back on its entry road)"
+        ),
+    )
     gap_s: float | None = Field(
         default=None, ge=0, le=10,
         description=(

@@ -127,6 +127,10 @@ class GridPlant:
         #: ``entry_gate(entry_segment, t_s)``: the controller's consent to admit the head of an
         #: entry queue now (e.g. :class:`core.entry_meter.EntryMeter.open`); None = always.
         self.entry_gate: Callable[[int, float], bool] | None = None
+        #: ``entry_gate_vehicle(vehicle_id, t_s)``: asked after the entry's clearance check for
+        #: the head of an entry queue (e.g. :meth:`core.slot_reservation.SlotReservation.admit`,
+        #: which takes the vehicle's slots when it says yes); None = always.
+        self.entry_gate_vehicle: Callable[[int, float], bool] | None = None
         self._admit()
 
     # ------------------------------------------------------------------ protocol
@@ -381,6 +385,9 @@ class GridPlant:
                 v_l = float(self.x[last, 1])
                 room = max(gap - self.headway_m, 0.0)
                 speed = min(speed, math.sqrt(v_l * v_l + 2.0 * self.entry_brake_mps2 * room))
+            if self.entry_gate_vehicle is not None and not self.entry_gate_vehicle(q[0], self.t_s):
+                queued += len(q)
+                continue
             v = q.pop(0)
             queued += len(q)
             self.status[v] = ACTIVE

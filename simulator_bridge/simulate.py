@@ -21,6 +21,7 @@ from core.design import Design, design
 from core.entry_meter import EntryMeter, entry_meter
 from core.phase import order_parameter
 from core.scenario import Scenario, scenario_tracker_params
+from core.slot_reservation import SlotReservation
 from core.supervisor import FleetStep, Supervisor, scenario_supervisor
 from core.tracker import TrackerParams
 from simulator_bridge.baseline import BaselineController
@@ -184,7 +185,13 @@ def run(
         sup = scenario_supervisor(scenario, dsg)
         meter = scenario_entry_meter(scenario, dsg)
         plant.entry_gate = None if meter is None else meter.open
-        ctrl = counted(kuramoto_control(kur, slots, sup, meter))
+        reservation = scenario_slot_reservation(scenario, dsg)
+        if reservation is not None:
+            resv = reservation
+            plant.entry_gate_vehicle = lambda v, t: resv.admit(
+                v, dem.routes[v], dem.route_moves[v], t
+            )
+        ctrl = counted(kuramoto_control(kur, slots, sup, meter, reservation))
 
         def forget(vid: int) -> None:
             kur.forget(vid)
@@ -194,6 +201,13 @@ def run(
         ep.run(ctrl, forget=forget, progress=progress, t_end_s=t_end)
         if sup is not None:
             extra["supervisor"] = sup.report.as_dict()
+        if reservation is not None:
+            extra["slot_reservation"] = {
+                "admitted": reservation.admitted,
+                "refused_no_crest": reservation.no_crest,
+                "refused_slot_taken": reservation.slot_taken,
+                "deferred": reservation.deferred,
+            }
         if meter is not None:
             extra["entry_meter"] = {"closed_entry_steps": meter.closed_entry_steps}
     else:
@@ -229,6 +243,21 @@ def run(
     res.slot_miss_vehicles = len(slots.vehicles)
     res.extra = extra
     return res
+
+
+def scenario_slot_reservation(scenario: Scenario, dsg: Design) -> SlotReservation | None:
+    """The route slot reservation of ``scenario`` (None unless ``supervisor.slot_reservation``;
+    in-process only, uniform wavelength designs only)."""
+    if not scenario.supervisor.slot_reservation:
+        return None
+    if not dsg.uniform_wavelength:
+        raise ValueError("supervisor.slot_reservation needs a uniform wavelength design")
+    net = dsg.network
+    omega = 2.0 * math.pi * dsg.speed_mps / dsg.wavelength_m
+    return SlotReservation(
+        dsg.offsets_rad, dsg.wavelength_m, net.length_m, net.move_length_m, omega,
+        scenario.sim.dt_s, scenario.supervisor.slot_reservation_defer_waves,
+    )
 
 
 def grid_plant(scenario: Scenario, dsg: Design, dem: Demand) -> GridPlant:
@@ -319,6 +348,7 @@ def kuramoto_control(
     slots: SlotTally | None = None,
     supervisor: Supervisor | None = None,
     meter: EntryMeter | None = None,
+    reservation: SlotReservation | None = None,
 ) -> Control:
     """The episode callback of the batched Kuramoto controller driving every observed vehicle
     (jerk commands, the order parameter and the tracker paths of the step; slot misses into
@@ -339,6 +369,12 @@ def kuramoto_control(
             obs.leader_s_m,
             obs.leader_same_segment,
         )
+        if reservation is not None and obs.entered.any():
+            for j in np.flatnonzero(obs.entered).tolist():
+                d = reservation.take_deferral(int(obs.ids[j]))
+                if d:
+                    vid = int(obs.ids[j])
+                    kur.set_phase(vid, float(out.theta_rad[j]) - 2.0 * math.pi * d)
         if slots is not None:
             slots.add(obs.ids, out.slot_miss)
         jerk = out.jerk_mps3
@@ -355,6 +391,8 @@ def kuramoto_control(
         r, psi = order_parameter(out.theta_rad)
         if meter is not None:  # the phases after the update are those of the next step
             meter.observe(obs.t_s + kur.params.dt_s, float(psi))
+        if reservation is not None:
+            reservation.observe(obs.t_s + kur.params.dt_s, float(psi))
         return Command(jerk_mps3=jerk, r=float(r), path=out.path)
 
     return control
@@ -470,7 +508,9 @@ def summarize(res: RunResult) -> dict[str, object]:
             counted,
         )
     out.update(res.safety.as_dict())
-    for key in ("signal_plan", "degree_of_saturation", "supervisor", "entry_meter"):
+    for key in (
+        "signal_plan", "degree_of_saturation", "supervisor", "entry_meter", "slot_reservation",
+    ):
         if key in res.extra:
             out[key] = res.extra[key]
     return out
