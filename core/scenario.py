@@ -74,8 +74,15 @@ PAPER = Scenario()
 
 #: The same network and demand designed for a safety gap G = 1.0 s (a post-encroachment time
 #: under about 1 s is a serious conflict in practice): lambda and v_d are chosen by
-#: :func:`core.operating_point.choose_operating_point`.
-PAPER_SAFE = Scenario(name="paper-safe", design=DesignSpec(target_gap_s=1.0))
+#: :func:`core.operating_point.choose_operating_point`. Its busiest segment runs at 81 % of the
+#: design's capacity, where right turns merging into taken waves made the network congest and
+#: crossing conflicts follow; so its vehicles enter only into waves whose slots along their whole
+#: route are free (``supervisor.slot_reservation``, :mod:`core.slot_reservation`).
+PAPER_SAFE = Scenario(
+    name="paper-safe",
+    design=DesignSpec(target_gap_s=1.0),
+    supervisor=SupervisorSpec(slot_reservation=True),
+)
 
 #: Presets accepted wherever a scenario is named (``--scenario``).
 PRESETS: dict[str, Scenario] = {"paper": PAPER, "paper-safe": PAPER_SAFE}

@@ -27,6 +27,15 @@ grDef), takes the projection of ``Psi`` nearest to it and arrives when ``Psi`` r
 up half a wave). A vehicle admitted on a crest at the entry start (``-L_e``) crosses the entry's
 stop line ``L_e / lambda`` waves later. What it does not cover: a vehicle pushed off its slot on
 the way (a slot-check hold) keeps its old reservation.
+
+Measured on ``paper-safe`` (development seeds 11-14, 600 s of 750 veh/h per entry): 0
+collisions, conflicts and headway violations, minimum conflict gap 1.0 s on every seed (without:
+6/0/3/0 collisions, 22/0/7/0 conflicts, minimum gap -24.5/0.1/-2.9/0.5 s), no slot miss and no
+intervention of the car-following rule, fuel 13.5-16.2 g; the price is the wait outside: delay
+116-186 s/km (without 27-44), mean entry wait 46-82 s, since a refused crest holds its whole
+entry queue for a period. Entering anyway and falling back on the entry road
+(``max_defer_waves = 2``) was worse on seeds 11-12: delay 174-192 s/km, fuel 20.6 g (the
+slowed vehicles block the entry road), so the default is 0.
 """
 
 from __future__ import annotations

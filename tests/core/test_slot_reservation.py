@@ -115,3 +115,11 @@ def test_a_turn_and_a_through_vehicle_landing_on_one_slot() -> None:
     # The one of the crest after (slot 8 -> 10) enters.
     assert g.admit(3, np.array([0, 2]), np.array([-1, 0]), 2 * period)
     assert (2, 10) in g.taken
+
+
+def test_presets() -> None:
+    from core.scenario import PAPER, PAPER_SAFE
+
+    assert PAPER_SAFE.supervisor.slot_reservation
+    assert PAPER_SAFE.supervisor.slot_reservation_defer_waves == 0
+    assert not PAPER.supervisor.slot_reservation

@@ -37,28 +37,17 @@ def test_kuramoto_never_collides_or_violates_headway(preset: Scenario) -> None:
     assert s["min_front_gap_m"] is not None
     assert s["min_front_gap_m"] >= preset.design.safety_distance_m - 1e-9
     sup = s["supervisor"]
-    assert isinstance(sup, dict) and sup["interventions"] > 0
+    assert isinstance(sup, dict)
+    if preset is PAPER:
+        assert sup["interventions"] > 0  # the car-following rule is at work
+    else:
+        # paper-safe admits vehicles into free route slots only (core/slot_reservation.py)
+        resv = s["slot_reservation"]
+        assert isinstance(resv, dict) and resv["admitted"] > 0
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "preset",
-    [
-        PAPER,
-        pytest.param(
-            PAPER_SAFE,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="KNOWN SAFETY FAILURE (issue 10, open): the paper-safe design "
-                "(lambda 33.3 m, v_d 10.67 m/s) has 7 conflicts in this 150 s run (a vehicle "
-                "stopped inside a box by a queue on its exit; 0 collisions and 0 headway "
-                "violations since the supervisor's car-following rule, 3 collisions before); "
-                "strict, so the fix that removes them turns this into a failure to be unmarked",
-            ),
-        ),
-    ],
-    ids=["paper", "paper-safe"],
-)
+@pytest.mark.parametrize("preset", [PAPER, PAPER_SAFE], ids=["paper", "paper-safe"])
 def test_kuramoto_gap_at_least_design_gap_less_one_step(preset: Scenario) -> None:
     res, s = _run(preset.name)
     g, dt = res.design.safety_gap_s, preset.sim.dt_s
