@@ -192,3 +192,17 @@ class SupervisorSpec(FrozenSpec):
             )
         return self
 
+
+IN_PROCESS_ONLY: tuple[str, ...] = (
+    "box_admission", "merge_projection", "entry_metering", "slot_reservation",
+)
+"""Supervisor rules that need every vehicle's plan or the entry queues in one place: only the
+in-process simulator (``kv2x simulate``, ``kv2x sweep``) runs them."""
+
+
+def in_process_only_rules(spec: SupervisorSpec) -> list[str]:
+    """The rules of ``spec`` that are on and that only the in-process simulator runs
+    (:data:`IN_PROCESS_ONLY`): ``kv2x up`` and ``kv2x sumo run`` say so when they run without
+    them."""
+    return [name for name in IN_PROCESS_ONLY if getattr(spec, name)] if spec.enabled else []
+

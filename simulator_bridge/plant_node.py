@@ -52,6 +52,7 @@ from core.design import design
 from core.misbehaviour import MisbehaviourParams
 from core.phase import order_parameter
 from core.scenario import PAPER, Scenario, load_scenario, scenario_tracker_params
+from core.scenario_controllers import in_process_only_rules
 from runtime.process import Subcommand
 from runtime.process_config import (
     PlantConfig,
@@ -343,6 +344,11 @@ def run_plant(
 
     t_wall0 = time.perf_counter()
     base = load_scenario(opts.scenario) if scenario is None else scenario
+    missing = in_process_only_rules(base.supervisor)
+    if missing:
+        LOG.warning("plant: scenario %r turns on supervisor.%s, which only the in-process "
+                    "simulator runs (kv2x simulate); this distributed run goes without",
+                    base.name, ", supervisor.".join(missing))
     scenario, dem = small_scenario(opts.vehicles, opts.drain_s, base)
     dsg = design(scenario)
     dt = scenario.sim.dt_s

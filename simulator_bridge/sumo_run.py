@@ -28,6 +28,7 @@ TraCI/libsumo is imported only inside functions (no import-time side effects).
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Unpack
@@ -36,6 +37,7 @@ import numpy as np
 
 from core.controller import CoordinationParams, KuramotoController
 from core.scenario import Scenario
+from core.scenario_controllers import in_process_only_rules
 from core.supervisor import scenario_supervisor
 from simulator_bridge.episode import Command
 from simulator_bridge.simulate import kuramoto_control, make_tracker_params, summarize
@@ -88,6 +90,14 @@ def run_sumo(
             # The same controller stack as the bundled run: the supervisor's car-following rule
             # (and box admission when the scenario turns it on) after the tracker.
             sup = scenario_supervisor(scenario, dsg)
+            gates = [r for r in in_process_only_rules(scenario.supervisor)
+                     if r in ("entry_metering", "slot_reservation")]
+            if gates:  # SUMO inserts the vehicles itself: no entry gate of ours applies
+                warnings.warn(
+                    f"scenario {scenario.name!r} turns on supervisor.{', supervisor.'.join(gates)}"
+                    ", which only the bundled plant runs (kv2x simulate); this SUMO run goes "
+                    "without", stacklevel=2,
+                )
             k = kur
 
             def forget(vid: int) -> None:

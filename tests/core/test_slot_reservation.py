@@ -123,3 +123,13 @@ def test_presets() -> None:
     assert PAPER_SAFE.supervisor.slot_reservation
     assert PAPER_SAFE.supervisor.slot_reservation_defer_waves == 0
     assert not PAPER.supervisor.slot_reservation
+
+
+def test_in_process_only_rules_are_named_for_the_distributed_runs() -> None:
+    from core.scenario import PAPER, PAPER_SAFE
+    from core.scenario_controllers import in_process_only_rules
+
+    assert in_process_only_rules(PAPER.supervisor) == []
+    assert in_process_only_rules(PAPER_SAFE.supervisor) == ["slot_reservation"]
+    off = PAPER_SAFE.supervisor.model_copy(update={"enabled": False})
+    assert in_process_only_rules(off) == []
