@@ -20,7 +20,10 @@ from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from core.scenario import Scenario
 
 from simulator_bridge.compare import METRICS, best_baseline, ci_block, reduction
 
@@ -73,23 +76,31 @@ def tasks(
     return [Task(scenario, float(r), int(s), c) for r in rates for s in seeds for c in controllers]
 
 
-def run_task(task: Task, out_dir: str) -> dict[str, Any]:
-    """Simulate one task and write its JSON row (worker process entry point)."""
-    from core.design import DesignError, design
+def task_scenario(task: Task) -> Scenario:
+    """The scenario a task runs: its scenario with the task's demand rate and seed."""
     from core.scenario import load_scenario
-    from simulator_bridge.signal_plan import WebsterError
-    from simulator_bridge.simulate import run, summarize
 
     base = load_scenario(task.scenario)
-    sc = base.model_copy(
+    return base.model_copy(
         update={
             "demand": base.demand.model_copy(
                 update={"rate_veh_h": task.rate_veh_h, "seed": task.seed}
             )
         }
     )
+
+
+def run_task(task: Task, out_dir: str) -> dict[str, Any]:
+    """Simulate one task and write its JSON row (worker process entry point)."""
+    from core.design import DesignError, design
+    from core.scenario import scenario_sha256
+    from simulator_bridge.signal_plan import WebsterError
+    from simulator_bridge.simulate import run, summarize
+
+    sc = task_scenario(task)
     row: dict[str, Any] = {
-        "scenario": base.name,
+        "scenario": sc.name,
+        "scenario_sha256": scenario_sha256(sc),
         "rate_veh_h": task.rate_veh_h,
         "seed": task.seed,
         "controller": task.controller,
@@ -119,8 +130,30 @@ def run_task(task: Task, out_dir: str) -> dict[str, Any]:
 
 
 def pending(all_tasks: Sequence[Task], out_dir: Path) -> list[Task]:
-    """Tasks without a result file yet."""
-    return [t for t in all_tasks if not (out_dir / "runs" / f"{t.key}.json").is_file()]
+    """Tasks without a result yet, or whose result was computed for another scenario content
+    (``scenario_sha256`` of the row differs: the scenario file or preset changed since; such a
+    stale row is recomputed, never reused). A change of the code itself is not detected: after
+    one, sweep into a fresh ``--out``."""
+    from core.scenario import scenario_sha256
+
+    hashes: dict[tuple[str, float, int], str] = {}
+    todo = []
+    for t in all_tasks:
+        path = out_dir / "runs" / f"{t.key}.json"
+        if not path.is_file():
+            todo.append(t)
+            continue
+        k = (t.scenario, t.rate_veh_h, t.seed)
+        if k not in hashes:
+            hashes[k] = scenario_sha256(task_scenario(t))
+        try:
+            row = json.loads(path.read_text())
+        except (OSError, ValueError):
+            todo.append(t)
+            continue
+        if not isinstance(row, dict) or row.get("scenario_sha256") != hashes[k]:
+            todo.append(t)
+    return todo
 
 
 def run_sweep(

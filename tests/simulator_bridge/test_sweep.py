@@ -99,3 +99,25 @@ def test_oversaturated_fixed_time_baseline_is_recorded_not_a_crash(tmp_path: Pat
     saved = json.loads((tmp_path / "runs" / f"{Task('paper', 1000.0, 1, 'baseline').key}.json")
                        .read_text())
     assert saved == row
+
+
+def test_a_changed_scenario_makes_its_finished_runs_stale(tmp_path: Path) -> None:
+    """A finished row is reused only for the same scenario content (its ``scenario_sha256``):
+    after an edit of the scenario file, every task of it is pending again."""
+    scen = tmp_path / "s.json"
+    scen.write_text(json.dumps({"name": "s", "demand": {"duration_s": 20}}))
+    ts = tasks(str(scen), [300], [1], ["kuramoto", "baseline"])
+    out = tmp_path / "out"
+    runs = out / "runs"
+    runs.mkdir(parents=True)
+    from core.scenario import scenario_sha256
+
+    for t in ts:
+        row = {**_row(300, 1, t.controller, 1.0, 1.0),
+               "scenario_sha256": scenario_sha256(sweep.task_scenario(t))}
+        (runs / f"{t.key}.json").write_text(json.dumps(row))
+    assert pending(ts, out) == []
+    (runs / f"{ts[1].key}.json").write_text(json.dumps(_row(300, 1, "baseline", 1.0, 1.0)))
+    assert pending(ts, out) == [ts[1]]  # a row without the hash (an older sweep) is stale
+    scen.write_text(json.dumps({"name": "s", "demand": {"duration_s": 30}}))
+    assert pending(ts, out) == ts
