@@ -13,19 +13,7 @@ import pydantic
 from wire.aggregate_msg import AggregateMsg
 from wire.errors import DropReason, WireError
 from wire.header import Message, MessageHeader
-from wire.keys import (
-    _KEY_FIELDS,
-    KeyKind,
-    ParsedKey,
-    aggregate_key,
-    cmd_key,
-    misbehaviour_key,
-    parse_key,
-    phase_key,
-    proxy_key,
-    spat_key,
-    state_key,
-)
+from wire.keys import _KEY_FIELDS, KeyKind, ParsedKey, _key, parse_key
 from wire.lockstep_msgs import CmdMsg, StateMsg
 from wire.phase_msg import PhaseMsg
 from wire.proxy_msg import ProxyMsg
@@ -99,6 +87,14 @@ class Registry:
         with self._lock:
             return self._bindings.get(kind)
 
+    def binding_of(self, model: type[Message]) -> tuple[KeyKind, KeyBinding] | None:
+        """The kind and binding registered for exactly ``model`` (None if none)."""
+        with self._lock:
+            for kind, binding in self._bindings.items():
+                if binding.model is model:
+                    return kind, binding
+        return None
+
     def kinds(self) -> frozenset[KeyKind]:
         """Registered kinds."""
         with self._lock:
@@ -136,24 +132,25 @@ def register(kind: KeyKind | str, model: type[Message], **kwargs: Any) -> KeyBin
 
 
 def key_for(network: str, msg: Message) -> str:
-    """The key expression a built-in message is published on."""
-    if isinstance(msg, PhaseMsg):
-        return phase_key(network, msg.intersection_id, msg.vehicle_id)
-    if isinstance(msg, StateMsg):
-        return state_key(network, msg.vehicle_id)
-    if isinstance(msg, CmdMsg):
-        return cmd_key(network, msg.vehicle_id)
-    if isinstance(msg, AggregateMsg):
-        return aggregate_key(network, msg.intersection_id)
-    if isinstance(msg, SpatWireMsg):
-        return spat_key(network, msg.intersection_id)
-    from wire.misbehaviour_msg import MisbehaviourReport  # it registers itself here
+    """The key expression a registered message is published on: its kind's key chunks
+    (``kv2x/<network>/<kind>/<ids...>``) filled from the payload fields the registry binds to
+    them (:class:`KeyBinding` ``fields``)."""
+    from wire.misbehaviour_msg import MisbehaviourReport  # noqa: F401 - registers itself
 
-    if isinstance(msg, MisbehaviourReport):
-        return misbehaviour_key(network, msg.vehicle_id)
-    if isinstance(msg, ProxyMsg):
-        return proxy_key(network, msg.vehicle_id)
-    raise TypeError(f"no built-in key for {type(msg).__name__}; build it with the *_key helpers")
+    found = REGISTRY.binding_of(type(msg))
+    if found is None:
+        raise TypeError(
+            f"no built-in key for {type(msg).__name__}; build it with the *_key helpers"
+        )
+    kind, binding = found
+    ids = []
+    for chunk in _KEY_FIELDS[kind]:
+        attr = binding.fields.get(chunk)
+        if attr is None:
+            raise TypeError(f"{type(msg).__name__}: key chunk {chunk!r} of {kind.value!r} is "
+                            "bound to no payload field; build the key with the *_key helpers")
+        ids.append((f"{chunk} id", str(getattr(msg, attr))))
+    return _key(network, kind, *ids)
 
 
 _RANGE_ERRORS: Final = frozenset(

@@ -82,9 +82,14 @@ def proxy_key(network: str, vehicle_id: str) -> str:
     return _key(network, KeyKind.PROXY, ("vehicle id", vehicle_id))
 
 
+def kind_subscription(network: str, kind: KeyKind) -> str:
+    """``kv2x/<network>/<kind>/*``: every key of a one-id kind."""
+    return f"{PREFIX}/{validate_id(network, 'network id')}/{kind.value}/*"
+
+
 def proxy_subscription(network: str) -> str:
     """``kv2x/<network>/proxy/*``: every proxy."""
-    return f"{PREFIX}/{validate_id(network, 'network id')}/{KeyKind.PROXY.value}/*"
+    return kind_subscription(network, KeyKind.PROXY)
 
 
 def spat_key(network: str, intersection_id: str) -> str:
@@ -99,7 +104,7 @@ def aggregate_key(network: str, intersection_id: str) -> str:
 
 def aggregate_subscription(network: str) -> str:
     """``kv2x/<network>/aggregate/*``: every intersection's roadside aggregate."""
-    return f"{PREFIX}/{validate_id(network, 'network id')}/{KeyKind.AGGREGATE.value}/*"
+    return kind_subscription(network, KeyKind.AGGREGATE)
 
 
 def misbehaviour_key(network: str, vehicle_id: str) -> str:
@@ -109,7 +114,7 @@ def misbehaviour_key(network: str, vehicle_id: str) -> str:
 
 def misbehaviour_subscription(network: str) -> str:
     """``kv2x/<network>/misbehaviour/*``: the roadside's reports on every vehicle."""
-    return f"{PREFIX}/{validate_id(network, 'network id')}/{KeyKind.MISBEHAVIOUR.value}/*"
+    return kind_subscription(network, KeyKind.MISBEHAVIOUR)
 
 
 def design_key(network: str) -> str:
