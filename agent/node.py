@@ -85,12 +85,7 @@ from core.scenario import Scenario, load_scenario
 from runtime.design_check import check_design, fetch_design, scenario_loads
 from runtime.node_main import run_node
 from runtime.process import Absence, Subcommand
-from runtime.process_config import (
-    AgentConfig,
-    SettingError,
-    add_config_arguments,
-    load_config,
-)
+from runtime.process_config import AgentConfig, SettingError, add_config_arguments, load_config
 from runtime.session import session_config, zenoh_config_loads
 
 __all__ = [

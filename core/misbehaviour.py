@@ -94,11 +94,9 @@ class MisbehaviourParams(BaseModel):
 
     @model_validator(mode="after")
     def _release_within_tolerance(self) -> MisbehaviourParams:
-        if self.release_tolerance_rad > self.phase_tolerance_rad:
-            raise ValueError(
-                f"release_tolerance_rad={self.release_tolerance_rad} must be at most "
-                f"phase_tolerance_rad={self.phase_tolerance_rad}"
-            )
+        lo, hi = self.release_tolerance_rad, self.phase_tolerance_rad
+        if lo > hi:  # the hysteresis band would be empty
+            raise ValueError(f"release_tolerance_rad={lo} must be at most phase_tolerance_rad={hi}")
         return self
 
 

@@ -9,14 +9,16 @@ import wire
 NET = "kvtest"
 
 
+PROXY: dict[str, object] = {
+    "sender_id": "plant", "epoch": 7, "seq": 0, "stamp_ns": 1_000, "vehicle_id": "3",
+    "step": 12, "t_s": 1.2, "segment_id": "H1_2", "s_m": -14.0, "speed_mps": 9.5,
+    "accel_mps2": -1.0, "next_segment_id": "H1_3", "reason": "liveliness", "orphaned_step": 10,
+}
+"""A valid proxy's fields (tests override some)."""
+
+
 def _proxy(**kw: object) -> wire.ProxyMsg:
-    base: dict[str, object] = dict(
-        sender_id="plant", epoch=7, seq=0, stamp_ns=1_000, vehicle_id="3", step=12, t_s=1.2,
-        segment_id="H1_2", s_m=-14.0, speed_mps=9.5, accel_mps2=-1.0, next_segment_id="H1_3",
-        reason="liveliness", orphaned_step=10,
-    )
-    base.update(kw)
-    return wire.ProxyMsg.model_validate(base)
+    return wire.ProxyMsg.model_validate({**PROXY, **kw})
 
 
 def test_proxy_round_trips_on_its_key_and_is_registered() -> None:
