@@ -118,6 +118,8 @@ class AgentRun:
         self.resets = 0
         self.paths: dict[str, int] = {p.value: 0 for p in wire.TrackerPath}
         self.last_jerk = 0.0
+        self.theta_next: float | None = None
+        """The own phase after the last step's update (sent with the command)."""
         self.last_step = -1
         self.left = False
         self.control_s = 0.0
@@ -421,6 +423,7 @@ class AgentRun:
         now_ns = round(st.t_s * 1e9)
         self.steps += 1
         self.last_step = st.step
+        self.theta_next = None
         try:
             jerk, path = self._control(st, now_ns)
         except Exception:  # the control loop must never die on one step
@@ -438,6 +441,7 @@ class AgentRun:
             step=st.step,
             jerk_mps3=jerk,
             tracker=path,
+            phase_next_rad=self.theta_next,
         )
         self.cmd_seq += 1
         self.control_s += time.perf_counter() - t0
@@ -565,6 +569,7 @@ class AgentRun:
                 hold[0] = self._yield(st, seg, proxies, disrupted, now_ns)
             jerk_rows, _held = self.supervisor.step(fleet, jerk_rows, hold)
         theta1 = float(out.theta_rad[0])
+        self.theta_next = theta1 if math.isfinite(theta1) else None
         jerk = float(np.clip(np.nan_to_num(jerk_rows[0]), -wire.MAX_ABS_JERK_MPS3,
                              wire.MAX_ABS_JERK_MPS3))
         path = _PATH_TO_WIRE.get(int(out.path[0]), wire.TrackerPath.FALLBACK)

@@ -196,8 +196,10 @@ class SupervisorSpec(FrozenSpec):
 IN_PROCESS_ONLY: tuple[str, ...] = (
     "box_admission", "merge_projection", "entry_metering", "slot_reservation",
 )
-"""Supervisor rules that need every vehicle's plan or the entry queues in one place: only the
-in-process simulator (``kv2x simulate``, ``kv2x sweep``) runs them."""
+"""Supervisor rules that need every vehicle's plan or the entry queues in one place: the
+in-process simulator (``kv2x simulate``, ``kv2x sweep``) runs them; of the distributed runtime,
+the plant node runs the slot reservation (without its deferral), the SUMO bridge none of the
+entry gates."""
 
 
 def in_process_only_rules(spec: SupervisorSpec) -> list[str]:

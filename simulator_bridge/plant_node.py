@@ -53,6 +53,7 @@ from core.misbehaviour import MisbehaviourParams
 from core.phase import order_parameter
 from core.scenario import PAPER, Scenario, load_scenario, scenario_tracker_params
 from core.scenario_controllers import in_process_only_rules
+from core.slot_reservation import SlotReservation
 from runtime.process import Subcommand
 from runtime.process_config import (
     PlantConfig,
@@ -73,7 +74,13 @@ from simulator_bridge.lockstep import (
 )
 from simulator_bridge.plant import GridPlant, Observation
 from simulator_bridge.roadside_monitor import RoadsideMonitor
-from simulator_bridge.simulate import episode_result, grid_plant, safety_monitor, summarize
+from simulator_bridge.simulate import (
+    episode_result,
+    grid_plant,
+    safety_monitor,
+    scenario_slot_reservation,
+    summarize,
+)
 
 __all__ = [
     "OrphanPolicy", "build_parser", "main", "register", "run_plant",
@@ -130,6 +137,8 @@ class _Lockstep:
         self.opts, self.stop, self.node, self.pubs, self.plant, self.vids = (
             opts, stop, node, pubs, plant, vids
         )
+        self.reservation: SlotReservation | None = None
+        """The route slot reservation whose mean phase :meth:`control` keeps up to date."""
         self.agents = node.presence(wire.alive_subscription(opts.network, "agent"))
         self.spats = node.presence(wire.alive_subscription(opts.network, "spat"))
         # keep_all: every payload reaches the receive filter (a forged one cannot replace a
@@ -261,6 +270,13 @@ class _Lockstep:
         for v, msg in got.items():
             self.last_jerk[need[v]] = msg.jerk_mps3
             self.paths[msg.tracker.value] += 1
+        if self.reservation is not None:
+            # the mean phase after this step's update, in the plant's order (as in-process)
+            nxt = [got[v].phase_next_rad for v in need if v in got]
+            ph = [x for x in nxt if x is not None]
+            if ph:
+                _, psi = order_parameter(np.asarray(ph))
+                self.reservation.observe(obs.t_s + self.plant.dt_s, float(psi))
         # the plant's fallback driver for orphans (after holding their last command)
         orphans.drive(obs, step, self.last_jerk)
         # coherence over this step's phases (the barrier's), in the plant's order
@@ -344,7 +360,9 @@ def run_plant(
 
     t_wall0 = time.perf_counter()
     base = load_scenario(opts.scenario) if scenario is None else scenario
-    missing = in_process_only_rules(base.supervisor)
+    # the plant runs the slot reservation itself, except its deferral onto the entry road
+    missing = [r for r in in_process_only_rules(base.supervisor)
+               if r != "slot_reservation" or base.supervisor.slot_reservation_defer_waves > 0]
     if missing:
         LOG.warning("plant: scenario %r turns on supervisor.%s, which only the in-process "
                     "simulator runs (kv2x simulate); this distributed run goes without",
@@ -353,6 +371,14 @@ def run_plant(
     dsg = design(scenario)
     dt = scenario.sim.dt_s
     plant = grid_plant(scenario, dsg, dem)
+    # the route slot reservation (supervisor.slot_reservation) gates the entries as in-process;
+    # it follows the mean phase from the agents' commands (CmdMsg.phase_next_rad)
+    reservation = scenario_slot_reservation(scenario, dsg)
+    if reservation is not None:
+        resv = reservation
+        plant.entry_gate_vehicle = lambda v, t: resv.admit(
+            v, dem.routes[v], dem.route_moves[v], t
+        )
     vids = [str(i) for i in range(dem.n)]
     pol = OrphanPolicy(
         tow_after_s=opts.orphan_tow_after_s, cruise=opts.orphan_driver == "cruise"
@@ -393,6 +419,7 @@ def run_plant(
             for v in vids
         } if opts.proxies else None
         ls = _Lockstep(opts, stop, node, pubs, scenario, plant, vids, pol, proxy_pubs)
+        ls.reservation = reservation
         node.token(wire.alive_key(opts.network, "plant", opts.plant_id))
         ls.wait_for_peers()
         ep.run(ls.control, before_step=ls.before_step, after_step=ls.after_step, stop=stop)
@@ -413,6 +440,11 @@ def run_plant(
     if ls.monitor is not None:
         out["misbehaviour"] = ls.monitor.report()
     out["proxy"] = {"enabled": opts.proxies, **ls.proxy_out.report()}
+    if reservation is not None:
+        out["slot_reservation"] = {
+            "admitted": reservation.admitted, "refused_no_crest": reservation.no_crest,
+            "refused_slot_taken": reservation.slot_taken, "deferred": reservation.deferred,
+        }
     # every 10th step: [t_s, r] over the step's phases (the barrier's); NaN rows: steps whose
     # phases trailed their commands (other priority lane)
     out["coherence_over_time"] = [

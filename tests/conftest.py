@@ -310,13 +310,16 @@ def assert_same_trajectories(got_path: Path, ref: Mapping[str, Any]) -> None:
     np.testing.assert_allclose(got["speed_mps"], ref["speed_mps"], rtol=0, atol=1e-6)
 
 
-def assert_up_equals_in_process(run_dir: Path, n_vehicles: int) -> None:
+def assert_up_equals_in_process(
+    run_dir: Path, n_vehicles: int, base: Any | None = None
+) -> None:
     """The ``kv2x up`` run in ``run_dir`` drove the trajectories of the in-process simulator on
-    the same small paper scenario (:func:`simulator_bridge.plant_node.small_scenario`), within
-    :data:`POSITION_ATOL_M` (:func:`assert_same_trajectories`)."""
+    the same small scenario (:func:`simulator_bridge.plant_node.small_scenario` of ``base``,
+    default the paper), within :data:`POSITION_ATOL_M` (:func:`assert_same_trajectories`)."""
+    from core.scenario import PAPER
     from simulator_bridge.plant_node import small_scenario
     from simulator_bridge.simulate import run
 
-    scenario, dem = small_scenario(n_vehicles)
+    scenario, dem = small_scenario(n_vehicles, scenario=PAPER if base is None else base)
     ref = run(scenario, "kuramoto", demand=dem).trajectories
     assert_same_trajectories(run_dir / "trajectories.npz", ref)

@@ -17,6 +17,7 @@ from wire.units import (
     GapM,
     Id,
     JerkMps3,
+    PhaseRad,
     PositionM,
     SpeedMps,
 )
@@ -115,3 +116,6 @@ class CmdMsg(MessageHeader):
     """Jerk to hold over the next step [m/s^3]."""
     tracker: TrackerPath
     """Tracker path that produced ``jerk_mps3``."""
+    phase_next_rad: PhaseRad | None = None
+    """The vehicle's phase after this step's Kuramoto update [rad] (None: not computed, e.g. a
+    held command). The plant's route slot reservation follows the mean phase from it."""

@@ -78,15 +78,25 @@ def test_agent_step_without_network() -> None:
 
 @pytest.mark.network
 @pytest.mark.slow
-def test_up_reproduces_in_process_simulator(tmp_path: Path) -> None:
+@pytest.mark.parametrize("preset", ["paper", "paper-safe"])
+def test_up_reproduces_in_process_simulator(tmp_path: Path, preset: str) -> None:
+    """Step for step the in-process run; on ``paper-safe`` with its route slot reservation
+    (the plant gates the entries from the mean phase the agents' commands carry)."""
+    from core.scenario import PRESETS
     from kv2x.up import run_up
 
     res = run_up(
-        N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, **GENEROUS_WAITS
+        N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, scenario=preset,
+        **GENEROUS_WAITS,
     )
     s = res.summary
     assert s["barrier_misses"] == 0 and s["missed_deadlines"] == 0
-    assert_up_equals_in_process(tmp_path / "run", N_AGENTS)
+    if preset == "paper-safe":
+        resv = s["slot_reservation"]
+        assert resv["admitted"] == N_AGENTS and resv["refused_no_crest"] > 0, resv
+    else:
+        assert "slot_reservation" not in s
+    assert_up_equals_in_process(tmp_path / "run", N_AGENTS, PRESETS[preset])
     assert [p for p in res.pids if pid_alive(p)] == []
 
 
