@@ -69,8 +69,14 @@ class Scenario(FrozenSpec):
 
 #: The paper's scenario: 3x3 grid, 24 one-way segments, lambda = 20 m, offsets 0 / pi,
 #: 750 veh/h per entry, 20 % right turns, 600 s. Its design gap is small:
-#: g = (lambda/2 - S)/v_d = (10 - 6)/10 = 0.4 s (2 m bumper to bumper in a crossing).
-PAPER = Scenario()
+#: g = (lambda/2 - S)/v_d = (10 - 6)/10 = 0.4 s (2 m bumper to bumper in a crossing). Our
+#: safety layer on top of the paper's method: the supervisor's car-following rule and the route
+#: slot reservation at the entries (``supervisor.slot_reservation``, :mod:`core.slot_reservation`),
+#: which keeps the design gap (less one step) where the paper's method alone did not (measured
+#: on development seeds 11-14: minimum gap 0.1, 0.3, -0.9, 0.1 s without, 0.3 s on each with;
+#: seed 13 had 3 conflicts without). ``supervisor.slot_reservation = false`` in a scenario file
+#: gives the method without it (a scenario file starts from the defaults, which have it off).
+PAPER = Scenario(supervisor=SupervisorSpec(slot_reservation=True))
 
 #: The same network and demand designed for a safety gap G = 1.0 s (a post-encroachment time
 #: under about 1 s is a serious conflict in practice): lambda and v_d are chosen by

@@ -91,11 +91,8 @@ def test_up_reproduces_in_process_simulator(tmp_path: Path, preset: str) -> None
     )
     s = res.summary
     assert s["barrier_misses"] == 0 and s["missed_deadlines"] == 0
-    if preset == "paper-safe":
-        resv = s["slot_reservation"]
-        assert resv["admitted"] == N_AGENTS and resv["refused_no_crest"] > 0, resv
-    else:
-        assert "slot_reservation" not in s
+    resv = s["slot_reservation"]  # both presets run it
+    assert resv["admitted"] == N_AGENTS and resv["refused_no_crest"] > 0, resv
     assert_up_equals_in_process(tmp_path / "run", N_AGENTS, PRESETS[preset])
     assert [p for p in res.pids if pid_alive(p)] == []
 

@@ -120,16 +120,19 @@ def test_a_turn_and_a_through_vehicle_landing_on_one_slot() -> None:
 def test_presets() -> None:
     from core.scenario import PAPER, PAPER_SAFE
 
-    assert PAPER_SAFE.supervisor.slot_reservation
-    assert PAPER_SAFE.supervisor.slot_reservation_defer_waves == 0
-    assert not PAPER.supervisor.slot_reservation
+    from core.scenario import Scenario
+
+    for preset in (PAPER, PAPER_SAFE):
+        assert preset.supervisor.slot_reservation
+        assert preset.supervisor.slot_reservation_defer_waves == 0
+    assert not Scenario().supervisor.slot_reservation  # a scenario file starts without it
 
 
 def test_in_process_only_rules_are_named_for_the_distributed_runs() -> None:
     from core.scenario import PAPER, PAPER_SAFE
     from core.scenario_controllers import in_process_only_rules
 
-    assert in_process_only_rules(PAPER.supervisor) == []
+    assert in_process_only_rules(PAPER.supervisor) == ["slot_reservation"]
     assert in_process_only_rules(PAPER_SAFE.supervisor) == ["slot_reservation"]
     off = PAPER_SAFE.supervisor.model_copy(update={"enabled": False})
     assert in_process_only_rules(off) == []

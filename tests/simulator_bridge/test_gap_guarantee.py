@@ -38,12 +38,9 @@ def test_kuramoto_never_collides_or_violates_headway(preset: Scenario) -> None:
     assert s["min_front_gap_m"] >= preset.design.safety_distance_m - 1e-9
     sup = s["supervisor"]
     assert isinstance(sup, dict)
-    if preset is PAPER:
-        assert sup["interventions"] > 0  # the car-following rule is at work
-    else:
-        # paper-safe admits vehicles into free route slots only (core/slot_reservation.py)
-        resv = s["slot_reservation"]
-        assert isinstance(resv, dict) and resv["admitted"] > 0
+    # both presets admit vehicles into free route slots only (core/slot_reservation.py)
+    resv = s["slot_reservation"]
+    assert isinstance(resv, dict) and resv["admitted"] > 0
 
 
 @pytest.mark.slow
