@@ -63,6 +63,7 @@ def test_killed_agent_never_restarted_gets_a_roadside_proxy(tmp_path: Path) -> N
     assert s["proxy"]["steps_per_vehicle"] == {
         VICTIM: orphan["towed_step"] - orphan["orphaned_step"]
     }
+    whole_time: list[str] = []
     for vid, rep in s["agents"].items():
         if vid == VICTIM:
             continue
@@ -73,10 +74,14 @@ def test_killed_agent_never_restarted_gets_a_roadside_proxy(tmp_path: Path) -> N
         assert rep["proxy"]["ignored"]["active"] == 0, vid
         assert rep["proxy"]["ignored"]["foreign_sender"] == 0, vid
         assert rep["rx_drops_by_stream"]["proxy"] == {}, vid
-        if rep["last_step"] >= orphan["towed_step"]:  # on the network the whole time
+        first_step = rep["last_step"] - rep["steps"] + 1  # one step per state answered
+        if first_step <= orphan["orphaned_step"] and rep["last_step"] >= orphan["towed_step"]:
+            # on the network the whole time (with the slot reservation a vehicle may enter late)
+            whole_time.append(vid)
             assert rep["proxy"]["vehicles"] == [VICTIM], vid
             assert rep["proxy"]["vehicle_steps"] >= orphan["towed_step"] - orphan[
                 "orphaned_step"] - 1, vid
+    assert whole_time, "no agent was on the network for the victim's whole orphan time"
     assert s["proxy"]["agents"]["vehicle_steps"] > 0
     victim = next(p for p in s["processes"] if p["name"] == f"agent-{VICTIM}")
     assert victim["returncode"] == -signal.SIGKILL
