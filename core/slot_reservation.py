@@ -190,6 +190,13 @@ class SlotReservation:
         self.slot_taken += 1
         return False
 
+    def report(self) -> dict[str, int]:
+        """The counters of the summary's ``slot_reservation`` block."""
+        return {
+            "admitted": self.admitted, "refused_no_crest": self.no_crest,
+            "refused_slot_taken": self.slot_taken, "deferred": self.deferred,
+        }
+
     def take_deferral(self, vehicle_id: int) -> int:
         """Waves the just admitted vehicle must fall back (0: none), once."""
         return self._deferral.pop(int(vehicle_id), 0)

@@ -23,18 +23,26 @@ def scenario_or_none(command: str, name: str) -> Scenario | None:
         return None
 
 
+def out_dir_problem(path: Path) -> str | None:
+    """Create the directory ``path`` and check that it is writable; the problem in words, or
+    None if it is fine (shared by every command that takes ``--out``)."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / f".kv2x-{os.getpid()}-write-check"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        return f"cannot create or write the output directory: {exc.strerror or exc}"
+    return None
+
+
 def out_dir_or_none(command: str, path: str | Path, flag: str = "--out") -> Path | None:
     """The output directory ``path``, created and checked writable, or ``None`` once the
     problem is reported on stderr as one line (``kv2x <command>: error: flag --out='...':
     cannot create or write the output directory: ...``), before any work starts."""
     out = Path(path)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / f".kv2x-{os.getpid()}-write-check"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        print(f"kv2x {command}: error: flag {flag}={str(path)!r}: cannot create or write the "
-              f"output directory: {exc.strerror or exc}", file=sys.stderr)
+    problem = out_dir_problem(out)
+    if problem is not None:
+        print(f"kv2x {command}: error: flag {flag}={str(path)!r}: {problem}", file=sys.stderr)
         return None
     return out

@@ -59,6 +59,7 @@ from typing import IO, Any
 
 from pydantic import BaseModel
 
+from kv2x.cli_common import out_dir_problem
 from kv2x.up_children import (
     ROLE,
     PkiSetupError,
@@ -424,16 +425,9 @@ def check_up(cfg: UpConfig) -> None:
             value = getattr(child, exc.setting, None)
             flag = f"--{exc.setting.replace('_', '-')}"
             raise ConfigError(exc.setting, f"flag {flag}={value!r}", str(exc)) from None
-    try:  # the output directory must be writable before anything starts
-        (out / "logs").mkdir(parents=True, exist_ok=True)
-        probe = out / ".kv2x-up-write-check"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigError(
-            "out", f"flag --out={str(out)!r}",
-            f"cannot create or write the output directory: {exc.strerror or exc}",
-        ) from None
+    problem = out_dir_problem(out / "logs")  # writable before anything starts
+    if problem is not None:
+        raise ConfigError("out", f"flag --out={str(out)!r}", problem)
 
 
 def _interrupt_once() -> Callable[[int, FrameType | None], None]:

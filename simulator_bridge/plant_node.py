@@ -75,10 +75,10 @@ from simulator_bridge.lockstep import (
 from simulator_bridge.plant import GridPlant, Observation
 from simulator_bridge.roadside_monitor import RoadsideMonitor
 from simulator_bridge.simulate import (
+    attach_slot_reservation,
     episode_result,
     grid_plant,
     safety_monitor,
-    scenario_slot_reservation,
     summarize,
 )
 
@@ -373,12 +373,7 @@ def run_plant(
     plant = grid_plant(scenario, dsg, dem)
     # the route slot reservation (supervisor.slot_reservation) gates the entries as in-process;
     # it follows the mean phase from the agents' commands (CmdMsg.phase_next_rad)
-    reservation = scenario_slot_reservation(scenario, dsg)
-    if reservation is not None:
-        resv = reservation
-        plant.entry_gate_vehicle = lambda v, t: resv.admit(
-            v, dem.routes[v], dem.route_moves[v], t
-        )
+    reservation = attach_slot_reservation(plant, scenario, dsg, dem)
     vids = [str(i) for i in range(dem.n)]
     pol = OrphanPolicy(
         tow_after_s=opts.orphan_tow_after_s, cruise=opts.orphan_driver == "cruise"
@@ -441,10 +436,7 @@ def run_plant(
         out["misbehaviour"] = ls.monitor.report()
     out["proxy"] = {"enabled": opts.proxies, **ls.proxy_out.report()}
     if reservation is not None:
-        out["slot_reservation"] = {
-            "admitted": reservation.admitted, "refused_no_crest": reservation.no_crest,
-            "refused_slot_taken": reservation.slot_taken, "deferred": reservation.deferred,
-        }
+        out["slot_reservation"] = reservation.report()
     # every 10th step: [t_s, r] over the step's phases (the barrier's); NaN rows: steps whose
     # phases trailed their commands (other priority lane)
     out["coherence_over_time"] = [

@@ -185,12 +185,7 @@ def run(
         sup = scenario_supervisor(scenario, dsg)
         meter = scenario_entry_meter(scenario, dsg)
         plant.entry_gate = None if meter is None else meter.open
-        reservation = scenario_slot_reservation(scenario, dsg)
-        if reservation is not None:
-            resv = reservation
-            plant.entry_gate_vehicle = lambda v, t: resv.admit(
-                v, dem.routes[v], dem.route_moves[v], t
-            )
+        reservation = attach_slot_reservation(plant, scenario, dsg, dem)
         ctrl = counted(kuramoto_control(kur, slots, sup, meter, reservation))
 
         def forget(vid: int) -> None:
@@ -202,12 +197,7 @@ def run(
         if sup is not None:
             extra["supervisor"] = sup.report.as_dict()
         if reservation is not None:
-            extra["slot_reservation"] = {
-                "admitted": reservation.admitted,
-                "refused_no_crest": reservation.no_crest,
-                "refused_slot_taken": reservation.slot_taken,
-                "deferred": reservation.deferred,
-            }
+            extra["slot_reservation"] = reservation.report()
         if meter is not None:
             extra["entry_meter"] = {"closed_entry_steps": meter.closed_entry_steps}
     else:
@@ -258,6 +248,22 @@ def scenario_slot_reservation(scenario: Scenario, dsg: Design) -> SlotReservatio
         dsg.offsets_rad, dsg.wavelength_m, net.length_m, net.move_length_m, omega,
         scenario.sim.dt_s, scenario.supervisor.slot_reservation_defer_waves,
     )
+
+
+def attach_slot_reservation(
+    plant: GridPlant, scenario: Scenario, dsg: Design, dem: Demand
+) -> SlotReservation | None:
+    """The scenario's route slot reservation (:func:`scenario_slot_reservation`), set as the
+    plant's ``entry_gate_vehicle`` (the head of an entry queue enters only into free slots);
+    None (and no gate) if the scenario has none. The in-process run and the plant node of
+    ``kv2x up`` gate their entries through this one function."""
+    reservation = scenario_slot_reservation(scenario, dsg)
+    if reservation is not None:
+        resv = reservation
+        plant.entry_gate_vehicle = lambda v, t: resv.admit(
+            v, dem.routes[v], dem.route_moves[v], t
+        )
+    return reservation
 
 
 def grid_plant(scenario: Scenario, dsg: Design, dem: Demand) -> GridPlant:
