@@ -43,16 +43,25 @@ def _wait_all_alive(node: Any, n_agents: int, roadside: bool = False) -> bool:
     ))
 
 
+SETTLED_SAMPLES = 20
+"""Genuine samples heard on a key before one is forged: the receivers' stream is then
+established, past the first steps (design check, slow starts under load), where a lockstep
+pause longer than the stream TTL (1 s) would let it expire and the forgery re-sync it instead
+of being dropped as far ahead."""
+
+
 def _genuine(node: Any, key: str) -> Any:
-    """The first genuine sample heard on ``key`` (a pattern)."""
-    box = node.inbox(key)
-    deadline = time.monotonic() + 30.0
+    """A genuine sample heard on ``key`` (a pattern), after :data:`SETTLED_SAMPLES` of them."""
+    box = node.inbox(key, keep_all=True)
+    deadline = time.monotonic() + 60.0
+    heard = 0
     while time.monotonic() < deadline:
         if box.wait_for_arrival(1.0):
             items = box.drain()
-            if items:
+            heard += len(items)
+            if items and heard >= SETTLED_SAMPLES:
                 return items[-1]
-    raise AssertionError(f"no genuine message on {key}")
+    raise AssertionError(f"no {SETTLED_SAMPLES} genuine messages on {key} ({heard} heard)")
 
 
 def _replay_far_oversize(node: Any, item: Any) -> wire.Message:
@@ -155,7 +164,8 @@ def test_forged_replayed_far_ahead_oversized_on_every_family(tmp_path: Path) -> 
     # state: far ahead, replayed and oversized, each dropped once, never adopted
     rep3 = s["agents"]["3"]
     d3 = drops["agent-3"]["state"]["state/3"]
-    assert d3["far_ahead"] == 1 and d3["oversized"] == 1 and _replayed(d3) == 1, d3
+    assert d3.get("far_ahead") == 1 and d3.get("oversized") == 1 and _replayed(d3) == 1, (
+        d3, rep3["state_rx"])
     assert rep3["step_errors"] == 0 and rep3["steps"] > 0
     # phase: every peer of vehicle 5 dropped the forgeries; 5's stream went on
     p5 = [rep["rx_drops_by_stream"]["phase"].get("phase/5", {})
