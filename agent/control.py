@@ -52,10 +52,6 @@ DISRUPTED_SPEED_MPS = 1.0
 
 STATE_TTL_NS = 1_000_000_000
 """A state stream with nothing accepted for this long (agent's monotonic clock) re-syncs [ns]."""
-REPORT_TTL_NS = 10_000_000_000
-"""A misbehaviour report stream silent this long (agent's monotonic clock) re-syncs [ns]: the
-roadside repeats a standing report every second."""
-
 _PATH_TO_WIRE = {
     int(CorePath.ANALYTIC): wire.TrackerPath.QUINTIC,
     int(CorePath.QP): wire.TrackerPath.QP,
@@ -177,15 +173,9 @@ class AgentRun:
         """Wall time without a router [s]."""
         self._own: wire.PhaseMsg | None = None
         self._theta0 = math.nan
-        self.report_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=REPORT_TTL_NS)
-        self.excluded: dict[str, int] = {}
-        """Vehicles the roadside reports now, with the step of the report: out of the mean field
-        and the spacing reset; a reported leader is planned around from its perceived state."""
-        self.excluded_ever: dict[str, int] = {}
-        """Every vehicle ever excluded, with the step this agent first took its report."""
-        self.reports_accepted = 0
-        self.reports_foreign = 0
-        """Reports from a sender that is not ``cfg.roadside_id``: dropped."""
+        self.reports = wire.ReportScreen(f"agent {self.vid}", cfg.roadside_id)
+        """The roadside's misbehaviour reports: reported vehicles are out of the mean field and
+        the spacing reset; a reported leader is planned around from its perceived state."""
         self.excluded_peer_steps = 0
         """Peer phases of steps left out because their sender was reported."""
         self._frozen: float | None = None
@@ -218,27 +208,13 @@ class AgentRun:
     def take_reports(self, items: Sequence[tuple[str, bytes]], rx_ns: int) -> None:
         """Screen drained misbehaviour reports (``rx_ns``: this process's monotonic clock);
         only the roadside's (``cfg.roadside_id``) count, others are dropped and counted."""
-        for key, payload in items:
-            msg = self.report_filter.accept(key, payload, rx_ns)
-            if not isinstance(msg, wire.MisbehaviourReport):
-                continue
-            if msg.sender_id != self.cfg.roadside_id:
-                self.reports_foreign += 1
-                LOG.warning("agent %s: misbehaviour report on %s from %r, not the roadside %r:"
-                            " dropped", self.vid, msg.vehicle_id, msg.sender_id,
-                            self.cfg.roadside_id)
-                continue
-            self.reports_accepted += 1
-            vid = msg.vehicle_id
-            if msg.flagged and vid not in self.excluded:
-                self.excluded[vid] = msg.step
-                self.excluded_ever.setdefault(vid, self.last_step)
-                LOG.warning("agent %s: roadside reports vehicle %s (%s) since step %d: out of "
-                            "the mean field", self.vid, vid, ",".join(msg.reasons), msg.step)
-            elif not msg.flagged and vid in self.excluded:
-                del self.excluded[vid]
-                LOG.warning("agent %s: roadside cleared vehicle %s at step %d", self.vid, vid,
-                            msg.step)
+        self.reports.take(items, rx_ns, self.last_step)
+
+    @property
+    def excluded(self) -> dict[str, int]:
+        """Vehicles the roadside reports now, with the step of the report."""
+        return self.reports.excluded
+
     def take_proxies(self, items: Sequence[tuple[str, bytes]], rx_ns: int) -> None:
         """Screen drained proxy payloads (``rx_ns``: this process's monotonic clock [ns]);
         keep the latest per vehicle (used only with the state of the same step and sender,
@@ -653,11 +629,7 @@ class AgentRun:
             "phase_rx": self.phase_filter.summary(),
             "state_rx": self.state_filter.summary(),
             "misbehaviour": {
-                "excluded": dict(sorted(self.excluded.items())),
-                "excluded_ever": dict(sorted(self.excluded_ever.items())),
-                "reports_accepted": self.reports_accepted,
-                "reports_foreign": self.reports_foreign,
-                "report_rx": self.report_filter.summary(),
+                **self.reports.report(),
                 "excluded_peer_steps": self.excluded_peer_steps,
                 "fault": self.cfg.fault if self.cfg.lies else "none",
             },
@@ -665,7 +637,7 @@ class AgentRun:
                 "phase": self.phase_filter.stream_drops(),
                 "state": self.state_filter.stream_drops(),
                 "proxy": self.proxy_filter.stream_drops(),
-                "misbehaviour": self.report_filter.stream_drops(),
+                "misbehaviour": self.reports.filter.stream_drops(),
             },
             "proxy_rx": self.proxy_filter.summary(),
         }

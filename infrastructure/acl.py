@@ -19,7 +19,7 @@ plant          ``P/state/*``, ``P/misbehaviour/*``,  ``P/cmd/*``, ``P/phase/**``
 spat           ``P/spat/*`` (and replies to queries  ``P/phase/**``, ``P/aggregate/**``
                on ``P/spat/**``)
 rsu            ``P/aggregate/*`` (and the ``P/design``  ``P/phase/**``, ``P/spat/**``,
-               queryable)                            ``P/state/*``
+               queryable)                            ``P/state/*``, ``P/misbehaviour/*``
 =============  ===========================================================================
 
 Everyone known may declare its own liveliness token ``P/alive/<role>/<id>`` (a vehicle only
@@ -108,7 +108,7 @@ def _own_rules(ident: Identity, p: str) -> list[dict[str, Any]]:
     else:  # RSU
         puts = [f"{p}/aggregate/*"]
         # the aggregator reads the plant's states for the step's active vehicles
-        subs = [f"{p}/phase/**", f"{p}/spat/**", f"{p}/state/*"]
+        subs = [f"{p}/phase/**", f"{p}/spat/**", f"{p}/state/*", f"{p}/misbehaviour/*"]
         rules += _serves(n, f"{p}/design")
     rules.append(_rule(f"{n}:put", ["put", "delete"], ["ingress"], puts))
     rules.append(_rule(f"{n}:sub", ["declare_subscriber"], ["ingress"], subs))

@@ -21,6 +21,10 @@ alive), and per plant step ``k``
    ``kv2x/<net>/aggregate/<I>`` (``step = k``, stamp ``t_k``), also for an intersection with no
    vehicle, so an agent knows the step is complete when it holds every intersection's message.
 
+A vehicle the roadside misbehaviour detector reports (``kv2x/<net>/misbehaviour/*``, from the
+plant, ``--roadside-id``) is left out of the sums and not waited for, as every agent leaves it
+out of its own mean field; reports from any other sender are dropped and counted.
+
 An agent adds the sums of every intersection (:func:`core.topology.mean_field_from_sums`): the
 network mean field of the paper from a number of messages that depends on the road network, not
 on the number of vehicles. Phases are screened by :class:`wire.ReceiveFilter` (malformed,
@@ -78,7 +82,8 @@ class AggregatorCore:
     :meth:`publish` builds the messages of the step (one per intersection id).
     """
 
-    def __init__(self, intersection_ids: Sequence[str], sender_id: str = "rsu") -> None:
+    def __init__(self, intersection_ids: Sequence[str], sender_id: str = "rsu",
+                 roadside_id: str = "plant") -> None:
         self.ids = tuple(wire.validate_id(i, "intersection id") for i in intersection_ids)
         if len(set(self.ids)) != len(self.ids) or not self.ids:
             raise ValueError(f"intersection ids must be distinct and not empty: {self.ids}")
@@ -92,9 +97,13 @@ class AggregatorCore:
         self.last_published = -1
         self.seq = dict.fromkeys(self.ids, 0)
         self.epoch = wire.new_epoch()
+        self.reports = wire.ReportScreen(f"aggregator {self.sender_id}", roadside_id)
+        """The roadside's misbehaviour reports: a reported vehicle's phase is left out of the
+        sums (as every agent leaves it out of its mean field) and not waited for."""
         self.counts: dict[str, int] = dict.fromkeys(
             ("steps_published", "steps_incomplete", "phases_used", "late_phases",
-             "phases_without_step", "unknown_intersection", "phases_ahead_dropped"), 0
+             "phases_without_step", "unknown_intersection", "phases_ahead_dropped",
+             "phases_excluded"), 0
         )
 
     def take_state(self, st: wire.StateMsg) -> None:
@@ -129,10 +138,18 @@ class AggregatorCore:
         later = [k for k in self.active if k > self.last_published]
         return min(later) if later else None
 
+    def take_reports(self, items: Sequence[tuple[str, bytes]], rx_ns: int) -> None:
+        """Screen drained misbehaviour reports (``rx_ns``: this process's monotonic clock)."""
+        self.reports.take(items, rx_ns, self.last_published)
+
+    def counted(self, step: int) -> list[str]:
+        """Active vehicles of ``step`` the sums count: those the roadside does not report."""
+        return [v for v in self.active.get(step, ()) if v not in self.reports.excluded]
+
     def missing(self, step: int) -> list[str]:
-        """Active vehicles of ``step`` whose phase of ``step`` is not in."""
+        """Counted vehicles of ``step`` whose phase of ``step`` is not in."""
         got = self.phases.get(step, {})
-        return [v for v in self.active.get(step, ()) if v not in got]
+        return [v for v in self.counted(step) if v not in got]
 
     def ready(self, step: int) -> bool:
         """Every active vehicle's phase of ``step`` is in."""
@@ -141,10 +158,12 @@ class AggregatorCore:
     def publish(self, step: int, wall_ns: int | None = None) -> list[wire.AggregateMsg]:
         """The step's aggregate per intersection (in :attr:`ids` order, stamped with the
         publish wall clock ``wall_ns`` if given); forgets the step and every earlier one."""
-        active = self.active.get(step, ())
+        counted = self.counted(step)
         got = self.phases.get(step, {})
-        used = [got[v] for v in active if v in got]
-        complete = len(used) == len(active)
+        used = [got[v] for v in counted if v in got]
+        complete = len(used) == len(counted)
+        self.counts["phases_excluded"] += sum(
+            1 for v in self.active.get(step, ()) if v in self.reports.excluded and v in got)
         theta = np.asarray([m.phase_rad for m in used], dtype=np.float64)
         group = np.asarray([self.index[m.intersection_id] for m in used], dtype=np.int64)
         c, s, n = phase_sums(theta, group, len(self.ids))
@@ -201,7 +220,7 @@ def run_aggregator(opts: AggregatorConfig, stop: threading.Event) -> dict[str, A
     net = opts.network
     scenario = load_scenario(opts.scenario)
     ids = [*(i.id for i in design(scenario).network.intersections), EXIT_ID]
-    core = AggregatorCore(ids, opts.node_id)
+    core = AggregatorCore(ids, opts.node_id, opts.roadside_id)
     dt_ns = round(scenario.sim.dt_s * 1e9)
     checked = False
     phase_filter = wire.ReceiveFilter(max_age_ns=round(1e9), max_skew_ns=2 * dt_ns)
@@ -212,6 +231,8 @@ def run_aggregator(opts: AggregatorConfig, stop: threading.Event) -> dict[str, A
     with ZenohNode(session_config(opts.connect, opts.zenoh_config)) as node:
         box = node.inbox(wire.phase_subscription(net), keep_all=True)  # the filter sees every one
         box.subscribe(node.session, f"{wire.PREFIX}/{net}/{wire.KeyKind.STATE.value}/*")
+        # the roadside's misbehaviour reports (keep_all: a forged report must not hide one)
+        report_box = node.inbox(wire.misbehaviour_subscription(net), keep_all=True)
         plant = node.presence(wire.alive_subscription(net, "plant"))
         pubs = {
             i: node.publisher(
@@ -237,6 +258,10 @@ def run_aggregator(opts: AggregatorConfig, stop: threading.Event) -> dict[str, A
             if k is not None:
                 wait_s = max(0.0, min(wait_s, step_deadline[k] - time.monotonic()))
             arrived = box.wait_for_arrival(wait_s)
+            reports = report_box.drain()
+            if reports:
+                core.take_reports([(i.key_expr, i.payload) for i in reports],
+                                  time.monotonic_ns())
             if arrived:
                 for item in box.drain():
                     kind = item.key_expr.split("/")[2] if item.key_expr.count("/") >= 2 else ""
@@ -296,8 +321,10 @@ def run_aggregator(opts: AggregatorConfig, stop: threading.Event) -> dict[str, A
         "state_to_publish_ms": _quantiles_ms(publish_ns),
         "phase_rx": phase_filter.summary(),
         "state_rx": state_filter.summary(),
+        "misbehaviour": core.reports.report(),
         "rx_drops_by_stream": {
             "phase": phase_filter.stream_drops(), "state": state_filter.stream_drops(),
+            "misbehaviour": core.reports.filter.stream_drops(),
         },
         "inbox": inbox,
         **outage,

@@ -94,7 +94,7 @@ def child_configs(
     if agent["topology"] == "aggregate":  # the aggregator runs as the roadside unit (rsu)
         out_cfgs["aggregator"] = AggregatorConfig.model_validate({
             **aggregator, **common(2), "report": out / "aggregator.json",
-            "zenoh_config": identity("rsu"),
+            "roadside_id": plant["plant_id"], "zenoh_config": identity("rsu"),
         })
     for i in range(cfg.vehicles):
         out_cfgs[f"agent-{i}"] = AgentConfig.model_validate({

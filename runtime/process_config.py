@@ -349,6 +349,9 @@ class AggregatorConfig(ProcessConfig):
     aggregator exits [s]."""
     design_timeout_s: float = Field(10.0, gt=0.0, allow_inf_nan=False)
     """Wait this long for the plant's design (queryable) before the first step [s]."""
+    roadside_id: str = Field("plant", strict=False)
+    """Sender id of the roadside misbehaviour detector (the plant node): a vehicle it reports
+    is left out of the sums; reports from any other sender are dropped and counted."""
 
     @property
     def deadline_s(self) -> float:

@@ -85,6 +85,7 @@ from wire.misbehaviour_msg import MisbehaviourReport
 from wire.phase_msg import PhaseMsg
 from wire.proxy_msg import ProxyMsg, ProxyReason
 from wire.receive import DEFAULT_SEQ_WINDOW, ReceiveFilter
+from wire.report_screen import REPORT_TTL_NS, ReportScreen
 from wire.spat_msg import SpatWireMsg
 from wire.units import (
     MAX_ABS_ACCEL_MPS2,
@@ -143,7 +144,9 @@ __all__ = [
     "PhaseRad",
     "ProxyMsg",
     "ProxyReason",
+    "REPORT_TTL_NS",
     "ReceiveFilter",
+    "ReportScreen",
     "Registry",
     "SpatWireMsg",
     "StateMsg",

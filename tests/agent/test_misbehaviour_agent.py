@@ -49,11 +49,11 @@ def _report(sender: str, flagged: bool, seq: int = 0) -> tuple[str, bytes]:
 def test_foreign_reports_dropped_and_counted_roadside_ones_taken() -> None:
     run = AgentRun(CFG, PAPER)
     run.take_reports([_report("vehicle-7", True)], 0)
-    assert run.excluded == {} and run.reports_foreign == 1
+    assert run.excluded == {} and run.reports.foreign == 1
     run.take_reports([_report("plant", True)], 1)
-    assert run.excluded == {"1": 3} and run.reports_accepted == 1
+    assert run.excluded == {"1": 3} and run.reports.accepted == 1
     run.take_reports([_report("plant", False, seq=1)], 2)
-    assert run.excluded == {} and run.excluded_ever == {"1": -1}
+    assert run.excluded == {} and run.reports.excluded_ever == {"1": -1}
     rep = run.report()["misbehaviour"]
     assert rep["reports_foreign"] == 1 and rep["reports_accepted"] == 2
 

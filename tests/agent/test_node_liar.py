@@ -34,16 +34,20 @@ def _check_safe_and_complete(s: dict[str, Any]) -> None:
         assert rep["exit_reason"] == "left_network" and rep["step_errors"] == 0, vid
 
 
-def test_frozen_phase_liar_reported_and_excluded_by_every_agent(tmp_path: Path) -> None:
+@pytest.mark.parametrize("topology", ["all", "aggregate"])
+def test_frozen_phase_liar_reported_and_excluded_by_every_agent(
+    tmp_path: Path, topology: str
+) -> None:
     """A frozen phase drifts from the perceived one at omega = 2 pi v / lambda: it fails the
     2.75 rad tolerance about 0.9 s after its first beacon, and is reported detect_after_s
-    (10 s) after that."""
+    (10 s) after that. With the roadside aggregator, the aggregator leaves it out of its
+    sums too."""
     from kv2x.up import run_up
 
     res = run_up(
         N_AGENTS, tmp_path / "run", network="kvliar", timeout_s=RUN_TIMEOUT_S,
         trajectories=False, port=free_port_in(27000, 27999, start=27611),
-        fault="frozen_phase", fault_vehicles=(LIAR,),
+        fault="frozen_phase", fault_vehicles=(LIAR,), topology=topology,
     )
     s = res.summary
     _check_safe_and_complete(s)
@@ -63,6 +67,10 @@ def test_frozen_phase_liar_reported_and_excluded_by_every_agent(tmp_path: Path) 
         # nobody used the liar's phase after it was reported
         last = rep["peer_last_step"].get(LIAR, -1)
         assert vid == LIAR or last <= episode["detected_step"] + 1, (vid, last)
+    if topology == "aggregate":
+        agg = s["aggregator"]["misbehaviour"]
+        assert list(agg["excluded_ever"]) == [LIAR] and agg["reports_foreign"] == 0
+        assert s["aggregator"]["phases_excluded"] > 0
     assert [p for p in res.pids if pid_alive(p)] == []
 
 

@@ -84,6 +84,36 @@ def test_core_waits_for_every_active_phase_and_sums_per_intersection() -> None:
     assert [m.seq for m in msgs1] == [1, 1, 1]
 
 
+def _report(sender: str, vid: str, flagged: bool, seq: int) -> tuple[str, bytes]:
+    msg = wire.MisbehaviourReport(
+        sender_id=sender, epoch=5, seq=seq, stamp_ns=0, vehicle_id=vid, flagged=flagged,
+        step=seq, t_s=0.1 * seq, since_step=0, reasons=("position",) if flagged else (),
+    )
+    return wire.key_for(NET, msg), wire.encode(msg)
+
+
+def test_reported_vehicle_left_out_of_the_sums_and_not_waited_for() -> None:
+    core = AggregatorCore(IDS, "rsu", roadside_id="plant")
+    core.take_reports([_report("vehicle-9", "b", True, 0)], 0)  # not the roadside: dropped
+    assert core.reports.excluded == {} and core.reports.foreign == 1
+    core.take_reports([_report("plant", "b", True, 1)], 1)
+    assert core.reports.excluded == {"b": 1}
+    core.take_state(_state(0, ("a", "b", "c")))
+    core.take_phase(_phase("a", 0, "I00", 0.5))
+    assert core.missing(0) == ["c"]  # b's phase is not waited for
+    core.take_phase(_phase("b", 0, "I00", 3.0))  # the liar's claim arrives anyway
+    core.take_phase(_phase("c", 0, "I00", 1.0))
+    assert core.ready(0)
+    by = {m.intersection_id: m for m in core.publish(0)}
+    assert by["I00"].n_vehicles == 2 and by["I00"].complete
+    assert by["I00"].sum_cos == pytest.approx(math.cos(0.5) + math.cos(1.0), abs=1e-15)
+    assert core.counts["phases_excluded"] == 1
+    core.take_reports([_report("plant", "b", False, 2)], 2)  # cleared: counted again
+    core.take_state(_state(1, ("a", "b", "c")))
+    assert core.missing(1) == ["a", "b", "c"]
+    assert core.reports.report()["excluded_ever"] == {"b": -1}
+
+
 def test_hostile_aggregates_are_counted_and_dropped() -> None:
     good = AggregatorCore(IDS, "rsu")
     good.take_state(_state(0, ("a",)))
