@@ -291,9 +291,11 @@ class _Lockstep:
             self.monitor.perceive(obs, step, gone)
             for rep in [*self.monitor.check(claims), *self.monitor.repeats(step, obs.t_s)]:
                 self.mb_pubs[rep.vehicle_id].publish(rep)
+        # a vehicle the roadside reports is out of r, as it is out of every agent's mean field
+        liars = self.monitor.flagged() if self.monitor is not None else set()
         th = [
             self.phases[v].phase_rad for v in need
-            if v in self.phases and self.phases[v].step in (None, step)
+            if v in self.phases and self.phases[v].step in (None, step) and v not in liars
         ]
         r = float(order_parameter(np.asarray(th))[0]) if th else None
         self.active_prev = set(obs.ids.tolist())

@@ -102,6 +102,10 @@ class RoadsideMonitor:
                 self._record(ev, t_s)
         return out
 
+    def flagged(self) -> set[str]:
+        """The vehicles reported now."""
+        return {self.vids[i] for i in self.detector.flagged_ids().tolist()}
+
     def repeats(self, step: int, t_s: float) -> list[wire.MisbehaviourReport]:
         """The standing reports again, every ``repeat_steps``."""
         if step % self.repeat_steps:
