@@ -9,7 +9,12 @@ settings the shell may override (``KV2X_CONNECT``, ``KV2X_NETWORK``, ``KV2X_SCEN
 compose file with the next ``kv2x compose`` (a test checks that the committed file is the
 generated one).
 
-``kv2x compose [--out deploy/compose.yaml] [--vehicles N] [--check]``
+``kv2x compose [--out deploy/compose.yaml] [--vehicles N] [--routers N] [--check]``
+
+``--routers N`` (N >= 2) writes a mesh of N roadside routers (``router-a``, ``router-b``, ...),
+as ``kv2x up --routers N``: each router connects to every other one, each client is given every
+router, its own first (:func:`kv2x.up_children.preferred`), and fails over to the next when its
+router goes. Router ``k`` is published on host port ``7447 + k``.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from kv2x.up import child_configs
+from kv2x.up_children import router_names
 from kv2x.up_config import UpConfig
 from runtime.process import InputError, Subcommand
 from runtime.process_config import (
@@ -37,7 +43,6 @@ from runtime.process_config import (
 __all__ = ["COMPOSE_PATH", "compose_document", "render_compose"]
 
 COMPOSE_PATH = Path(__file__).resolve().parents[1] / "deploy" / "compose.yaml"
-ROUTER_HOST = "router"
 PORT = 7447
 ROUTER_CONF = "/etc/kv2x/zenoh/router.json5"
 SHELL = ("connect", "network", "scenario", "vehicles")
@@ -57,7 +62,7 @@ HEADER = """\
 #
 # Every setting is a KV2X_* variable of the process's config model (the router's are
 # KV2X_ROUTER_*); the command only names the role. Overridable from the shell: KV2X_CONNECT
-# (default tcp/router:{port}), KV2X_NETWORK (default kv2x), KV2X_SCENARIO (default paper; a
+# (default {connect}), KV2X_NETWORK (default kv2x), KV2X_SCENARIO (default paper; a
 # scenario file must be mounted into every container at the same path) and KV2X_VEHICLES
 # (default {n}).
 # DEVELOPMENT mode: plain TCP, no access control; the router runs with an explicit --insecure
@@ -95,24 +100,29 @@ def compose_document(cfg: UpConfig | None = None) -> dict[str, Any]:
     paper, plant startup timeout 120 s)."""
     if cfg is None:
         cfg = UpConfig.from_flat(trajectories=False, startup_timeout_s=120.0)
-    children = child_configs(cfg, f"tcp/{ROUTER_HOST}:{PORT}", Path("/data"))
+    names = router_names(cfg.routers)  # ["router"], or router-a, router-b, ... (a mesh)
+    endpoints = [f"tcp/{name}:{PORT}" for name in names]
+    children = child_configs(cfg, endpoints, Path("/data"))
     services: dict[str, Any] = {}
-    router = RouterConfig.model_validate(
-        {"zenoh_config": ROUTER_CONF, "listen": (f"tcp/0.0.0.0:{PORT}",), "insecure": True}
-    )
     base = {"image": "kv2x:latest", "networks": ["kv2x"], "init": True}
-    services["router"] = {
-        **base,
-        "build": {"context": "..", "dockerfile": "deploy/Dockerfile"},
-        "command": ["router", *config_argv(router, exclude=("listen",))],
-        "volumes": ["./zenoh:/etc/kv2x/zenoh:ro"],
-        "ports": [f"${{KV2X_ROUTER_PORT:-{PORT}}}:{PORT}"],
-        "restart": "unless-stopped",
-        "healthcheck": _healthcheck("127.0.0.1", "5s"),
-        "environment": {k: v for k, v in config_env(router).items()
-                        if k != env_var(RouterConfig, "zenoh_config")
-                        and k != env_var(RouterConfig, "insecure")},
-    }
+    for k, name in enumerate(names):
+        router = RouterConfig.model_validate({
+            "zenoh_config": ROUTER_CONF, "listen": (f"tcp/0.0.0.0:{PORT}",), "insecure": True,
+            "connect": tuple(e for e in endpoints if e != endpoints[k]),
+        })
+        host_port = f"${{KV2X_ROUTER_PORT:-{PORT}}}" if k == 0 else str(PORT + k)
+        services[name] = {
+            **base,
+            **({"build": {"context": "..", "dockerfile": "deploy/Dockerfile"}} if k == 0 else {}),
+            "command": ["router", *config_argv(router, exclude=("listen",))],
+            "volumes": ["./zenoh:/etc/kv2x/zenoh:ro"],
+            "ports": [f"{host_port}:{PORT}"],
+            "restart": "unless-stopped",
+            "healthcheck": _healthcheck("127.0.0.1", "5s"),
+            # the command has every setting but the listener
+            "environment": {v: x for v, x in config_env(router).items()
+                            if v == env_var(RouterConfig, "listen")},
+        }
     for name, child in children.items():
         if isinstance(child, RouterConfig):
             continue
@@ -126,10 +136,12 @@ def compose_document(cfg: UpConfig | None = None) -> dict[str, Any]:
         svc: dict[str, Any] = {**base, "command": [role], "environment": _env(child)}
         if role != "spat":
             svc["volumes"] = ["kv2x-data:/data"]
-        svc["depends_on"] = {"router": {"condition": "service_healthy"}}
+        svc["depends_on"] = {r: {"condition": "service_healthy"} for r in names}
         # one-shot processes must not be restarted after a clean end of the run
         svc["restart"] = "unless-stopped" if role == "spat" else "on-failure"
-        svc["healthcheck"] = _healthcheck(ROUTER_HOST, "10s")
+        # healthy while its own router (the first it tries) answers
+        svc["healthcheck"] = _healthcheck(child.connect[0].split("/", 1)[1].rsplit(":", 1)[0],
+                                          "10s")
         services[name] = svc
     return {
         "name": "kv2x",
@@ -150,13 +162,22 @@ def render_compose(cfg: UpConfig | None = None) -> str:
     doc = compose_document(cfg)
     n = sum(1 for s in doc["services"].values() if s["command"] == ["agent"])
     body = yaml.dump(doc, Dumper=_Plain, sort_keys=False, default_flow_style=False, width=100)
-    return HEADER.format(n=n, port=PORT) + body
+    routers = [k for k, s in doc["services"].items() if s["command"][0] == "router"]
+    head = HEADER.format(n=n, connect=f"tcp/router:{PORT}" if len(routers) == 1
+                         else "every router, the client's own first")
+    if len(routers) > 1:
+        head = head.replace("router plant spat", " ".join([*routers, "plant spat"]), 1)
+        head += (f"# {len(routers)} meshed routers ({', '.join(routers)}): each client is given"
+                 " every router, its own first,\n# and fails over to the next when it goes.\n")
+    return head + body
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=COMPOSE_PATH,
                    help=f"where to write (default {COMPOSE_PATH})")
     p.add_argument("--vehicles", type=int, default=12, help="agent services (default 12)")
+    p.add_argument("--routers", type=int, default=1,
+                   help="meshed roadside routers (default 1; at most 8)")
     p.add_argument("--check", action="store_true",
                    help="write nothing; exit 1 if the file differs from the generated one")
 
@@ -165,7 +186,10 @@ def _run(args: argparse.Namespace) -> int:
     if args.vehicles < 1:
         print(f"kv2x compose: error: --vehicles {args.vehicles}: need >= 1", file=sys.stderr)
         return 2
-    cfg = UpConfig.from_flat(vehicles=args.vehicles, trajectories=False,
+    if not 1 <= args.routers <= 8:
+        print(f"kv2x compose: error: --routers {args.routers}: need 1 .. 8", file=sys.stderr)
+        return 2
+    cfg = UpConfig.from_flat(vehicles=args.vehicles, routers=args.routers, trajectories=False,
                              startup_timeout_s=120.0)
     text = render_compose(cfg)
     if args.check:

@@ -230,6 +230,42 @@ def test_compose_topology_endpoints_and_fleet(compose: dict[str, Any]) -> None:
             assert (c.network, c.connect) == ("lab", ("tcp/rsu:7447",)), name
 
 
+def test_compose_router_mesh(tmp_path: Path) -> None:
+    """``kv2x compose --routers 3``: three routers, each connecting to the two others; every
+    client is given every router, its own first (agent i: router i mod 3), and waits for all;
+    every command parses and every environment resolves to its role's model."""
+    import yaml
+
+    from kv2x import compose as kc
+
+    out = tmp_path / "compose.yaml"
+    assert kc.main(["--routers", "3", "--vehicles", "4", "--out", str(out)]) == 0
+    doc = yaml.safe_load(out.read_text(encoding="utf-8"))
+    services = doc["services"]
+    names = ["router-a", "router-b", "router-c"]
+    ep = {n: f"tcp/{n}:{ROUTER_PORT}" for n in names}
+    assert [n for n, s in services.items() if _command(s)[0] == "router"] == names
+    assert [n for n, s in services.items() if "build" in s] == ["router-a"]
+    for n in names:
+        r = _resolve(_command(services[n]), _env(services[n]))
+        assert r.listen == (f"tcp/0.0.0.0:{ROUTER_PORT}",) and r.insecure is True
+        assert set(r.connect) == {ep[m] for m in names if m != n}, n
+    assert [services[n]["ports"] for n in names] == [
+        [f"${{KV2X_ROUTER_PORT:-{ROUTER_PORT}}}:{ROUTER_PORT}"], [f"7448:{ROUTER_PORT}"],
+        [f"7449:{ROUTER_PORT}"]]
+    for i in range(4):
+        svc = services[f"agent-{i}"]
+        c = _resolve(_command(svc), _env(svc))
+        own = names[i % 3]
+        assert c.connect[0] == ep[own] and set(c.connect) == set(ep.values()), i
+        assert set(svc["depends_on"]) == set(names)
+        assert own in " ".join(svc["healthcheck"]["test"])
+    for name, svc in services.items():
+        assert _parse(_command(svc)) is not None, name
+    assert "3 meshed routers" in out.read_text(encoding="utf-8")
+    assert kc.main(["--routers", "9", "--out", str(out)]) == 2
+
+
 def test_compose_environment_is_settings_of_the_role(compose: dict[str, Any]) -> None:
     """Every ``KV2X_*`` variable a service sets is a field of its role's config model (the
     router's ``KV2X_ROUTER_*``), and the service's settings resolve (command + environment)."""
