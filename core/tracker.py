@@ -41,6 +41,7 @@ from core.tracker_dense import DenseQpCache, DenseVehicleQP
 from core.tracker_fallback_law import fallback_rollout, guard_jerk
 from core.tracker_params import COMFORT_TRACKER_PARAMS, TrackerParams
 from core.tracker_qp import QpSolverPool, VehicleQP
+from core.tracker_qp_batch import BatchDenseQp, DenseMemory
 from core.tracker_qp_problem import QpSolution, QpStructure
 
 FloatArray = NDArray[np.float64]
@@ -178,9 +179,12 @@ class BatchTracker:
         self._structure = QpStructure.build(params.horizon_steps, params.dt_s)
         self._pool = QpSolverPool(self._structure, params)
         self._dense = DenseQpCache(self._structure, params) if params.qp_solver == "daqp" else None
+        self._batch = (
+            None if self._dense is None else BatchDenseQp(self._structure, params, self._dense)
+        )
         self._t_state, self._t_jerk = tracker_plan.time_grid(params)
         self._basis = tracker_plan.plan_basis(self._t_state, self._t_jerk)
-        self._qp: dict[int, VehicleQP] = {}
+        self._qp: dict[int, VehicleQP | DenseMemory] = {}
         self._prefer_relaxed: dict[int, bool] = {}
         self._tick = 0
 
@@ -248,9 +252,7 @@ class BatchTracker:
         xg = x[gi]
         tg = t_go[gi]
         lg = None if lead is None else lead[gi]
-        plan = tracker_plan.solve_min_jerk(xg, tg, v_d)
-        st_g, u_g = tracker_plan.sample_plan(plan, self._basis, self._t_state, self._t_jerk)
-        ok = tracker_plan.check_plan_constraints(st_g, u_g, tg, v_d, lg, p)
+        st_g, u_g, ok = self._analytic(xg, tg, v_d, lg)
         if all_good:
             traj = st_g  # a view of the batch matmul, no copy
             jerk[:] = u_g[:, 0]
@@ -263,7 +265,12 @@ class BatchTracker:
         good_idx = np.flatnonzero(good)
         need_qp = good_idx[~ok]
         fb_mask = ~good
-        for j_local in np.flatnonzero(~ok):
+        if need_qp.size and self._batch is not None:
+            self._solve_qp_batch(
+                need_qp, ids, x, t_go, v_d, lead, path, jerk, traj, status, solve_time,
+                term_err, fb_mask,
+            )
+        for j_local in np.flatnonzero(~ok) if self._batch is None else ():
             i = int(good_idx[j_local])
             warm = np.concatenate([st_g[j_local].ravel(), u_g[j_local]])
             sol, relaxed = self._solve_qp(
@@ -305,6 +312,75 @@ class BatchTracker:
             terminal_error=term_err,
         )
 
+    def _analytic(
+        self, x: FloatArray, t_go: FloatArray, v_d: float, lead: FloatArray | None
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+        """Analytic plans sampled on the grid and their admissibility: one compiled loop
+        (:mod:`core.tracker_plan_kernel`) with ``compiled_kernels`` and numba, else numpy."""
+        if self.params.compiled_kernels:
+            from core import tracker_plan_kernel as tk  # numba is imported only here
+
+            if tk.AVAILABLE:
+                return tk.analytic_path(
+                    x, t_go, v_d, lead, self._basis, self._t_state, self._t_jerk, self.params
+                )
+        plan = tracker_plan.solve_min_jerk(x, t_go, v_d)
+        st, u = tracker_plan.sample_plan(plan, self._basis, self._t_state, self._t_jerk)
+        return st, u, tracker_plan.check_plan_constraints(st, u, t_go, v_d, lead, self.params)
+
+    def _solve_qp_batch(
+        self, rows: IntArray, ids: IntArray, x: FloatArray, t_go: FloatArray, v_d: float,
+        lead: FloatArray | None, path: IntArray, jerk: FloatArray, traj: FloatArray,
+        status: IntArray, solve_time: FloatArray, term_err: FloatArray, fb_mask: NDArray[np.bool_],
+    ) -> None:
+        """The DAQP vehicles ``rows`` of this tick as one batch (:mod:`core.tracker_qp_batch`):
+        hard terminal first, relaxed if that fails (or first if it failed last tick), as
+        :meth:`_solve_qp`; the outputs are written into the step's arrays at ``rows``."""
+        assert self._batch is not None
+        p = self.params
+        mems: list[DenseMemory] = []
+        first_relaxed = np.zeros(rows.size, dtype=bool)
+        can_relax = t_go[rows] <= p.horizon_s + 1e-9
+        for j, i in enumerate(rows):
+            vid = int(ids[i])
+            mem = self._qp.get(vid)
+            if not isinstance(mem, DenseMemory):
+                mem = DenseMemory()
+                self._qp[vid] = mem
+            mems.append(mem)
+            first_relaxed[j] = bool(can_relax[j]) and self._prefer_relaxed.get(vid, False)
+        pending = np.arange(rows.size)
+        relaxed = first_relaxed
+        total = np.zeros(rows.size)
+        for attempt in range(2):
+            r = rows[pending]
+            cap = np.where(can_relax[pending] & ~relaxed, p.qp_max_iter_hard, 0)
+            res = self._batch.solve(
+                [mems[j] for j in pending], x[r], t_go[r], v_d, None if lead is None else lead[r],
+                relaxed, cap, self._tick,
+            )
+            total[pending] += res.solve_time_s
+            status[r] = res.status
+            acc = res.accepted
+            a_rows = r[acc]
+            path[a_rows] = np.where(relaxed[acc], TrackerPath.RELAXED, TrackerPath.QP)
+            jerk[a_rows] = res.jerk_mps3[acc, 0]
+            traj[a_rows] = res.states[acc]
+            term_err[a_rows] = res.terminal_error[acc]
+            big = np.any(np.abs(res.terminal_error) > _RELAX_RECOVERY_TOL, axis=1)
+            for j in np.flatnonzero(acc).tolist():
+                self._prefer_relaxed[int(ids[r[j]])] = bool(relaxed[j] and big[j])
+            retry = ~acc & can_relax[pending] if attempt == 0 else np.zeros(acc.size, bool)
+            failed = ~acc & ~retry
+            f_rows = r[failed]
+            status[f_rows[np.isin(res.status[failed], (1, 2))]] = TrackerStatus.QP_REJECTED
+            fb_mask[f_rows] = True
+            if not retry.any():
+                break
+            pending = pending[retry]
+            relaxed = ~relaxed[retry]
+        solve_time[rows] = total
+
     def _solve_qp(
         self,
         vid: int,
@@ -316,7 +392,7 @@ class BatchTracker:
     ) -> tuple[QpSolution, bool]:
         """Hard terminal first, relaxed if that fails (or first if it failed last tick)."""
         qp = self._qp.get(vid)
-        if qp is None:
+        if not isinstance(qp, VehicleQP):
             if self.params.qp_solver == "daqp":
                 qp = DenseVehicleQP(self._structure, self.params, self._pool, self._dense)
             else:

@@ -1,0 +1,284 @@
+"""The condensed QPs of every QP-path vehicle of one tick, set up and checked as array operations.
+
+Same problem and solver as :class:`core.tracker_dense.DenseVehicleQP` (the condensed jerk-only QP,
+solved by DAQP with the active set of the vehicle's last plan as warm start), for a batch: all
+vehicles share the structure (triple integrator, horizon, bounds layout), so the zero-jerk
+responses, the bound vectors, the linear costs, the warm-start active sets, the roll-outs and the
+re-check against the true bounds are each one array operation over the batch. What stays per
+vehicle is the native DAQP call on prebuilt matrices (cached per Hessian and arrival step, see
+:class:`core.tracker_dense.DenseQpCache`) with vectors-only updates: a few microseconds each.
+
+Why this and not a batched ADMM or a compiled active-set solver: DAQP's native solve of these
+problems takes 3-10 us warm-started, about a twentieth of what the per-vehicle Python around it
+cost; removing that Python keeps the exact optimum (no ADMM tolerance, the paths and results of the
+per-vehicle form) at a per-vehicle cost an ADMM over the batch would need very few iterations to
+match. OSQP (:mod:`core.tracker_qp`) stays the reference it is tested against
+(``tests/core/test_tracker_qp_batch.py``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from core.tracker_dense import _ACTIVE_LOWER, _ACTIVE_UPPER, _EQ, _INEQ, _STATUS, _daqp
+from core.tracker_qp_problem import POST_CHECK_TOL, SOLVER_EXCEPTION_STATUS, tail_cost
+
+if TYPE_CHECKING:
+    from core.tracker_dense import DenseQpCache
+    from core.tracker_params import TrackerParams
+    from core.tracker_qp_problem import QpStructure
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+_INF = 1e30
+
+
+@dataclass
+class DenseMemory:
+    """Warm-start memory of one vehicle: its last accepted jerk and the tick it was planned."""
+
+    last_u: FloatArray | None = None
+    last_tick: int = -10
+    n_solves: int = 0
+    last_iterations: int = 0
+
+
+@dataclass(frozen=True)
+class BatchQpResult:
+    """Solutions of one batched attempt (row order of the inputs)."""
+
+    status: IntArray  # osqp.SolverStatus values (1 solved) or SOLVER_EXCEPTION_STATUS
+    accepted: NDArray[np.bool_]
+    jerk_mps3: FloatArray  # (m, H), NaN where not solved
+    states: FloatArray  # (m, H, 3), NaN where not solved
+    terminal_error: FloatArray  # (m, 3), zeros when T > horizon
+    solve_time_s: FloatArray  # (m,)
+
+
+class BatchDenseQp:
+    """Solves the condensed QP of many vehicles in one call (hard or relaxed terminal per row)."""
+
+    def __init__(self, structure: QpStructure, params: TrackerParams, cache: DenseQpCache) -> None:
+        """Shared matrices from ``cache``; bounds layout of ``params``."""
+        if _daqp is None:
+            raise RuntimeError("qp_solver='daqp' needs the daqp package (pip install daqp)")
+        self._st = structure
+        self._p = params
+        self._c = cache
+        h = structure.horizon_steps
+        self._h = h
+        self._t_grid = structure.dt_s * np.arange(1, h + 1)
+        # Gamma rows by component and Phi, for batched roll-outs: x_k = Phi_k x0 + Gamma_k u
+        self._gamma_t = np.ascontiguousarray(structure.gamma_stack.T)  # (H, 3H)
+        self._phi_t = np.ascontiguousarray(structure.phi_stack.T)  # (3, 3H)
+        self._phi_rows_t = np.ascontiguousarray(cache.phi_rows.T)  # (3, 3H), rows s.., v.., a..
+        self._a_base_t = np.ascontiguousarray(cache.a_matrix(h)[: 3 * h].T)  # (H, 3H)
+        self._gamma_k = cache.gamma  # (H, 3, H)
+        self._phi_k = cache.phi  # (H, 3, 3)
+
+    def solve(
+        self,
+        memories: list[DenseMemory],
+        x0: FloatArray,
+        time_to_go_s: FloatArray,
+        v_d_mps: float,
+        leader_s_m: FloatArray | None,
+        relaxed: NDArray[np.bool_],
+        max_iter: IntArray | None,
+        tick: int,
+    ) -> BatchQpResult:
+        """One attempt for ``m`` vehicles: ``x0`` (m, 3), ``time_to_go_s`` (m,), ``leader_s_m``
+        (m, H) in each vehicle's frame (NaN: none) or None, ``relaxed`` (m,) which terminal form
+        (only where ``T <= horizon``), ``max_iter`` (m,) a lower iteration cap (<= 0: none).
+        Accepted solutions update the vehicles' ``memories``. Never raises for a bad solve."""
+        t0 = time.perf_counter()
+        p, c, h = self._p, self._c, self._h
+        m = x0.shape[0]
+        free = x0 @ self._phi_rows_t  # (m, 3H): zero-jerk s, v, a responses
+        nrow = 4 * h + 3
+        bu = np.empty((m, nrow))
+        bl = np.empty((m, nrow))
+        bu[:, :h] = p.jerk_max_mps3
+        bl[:, :h] = p.jerk_min_mps3
+        if leader_s_m is None:
+            bu[:, h : 2 * h] = _INF
+        else:
+            ub_s = leader_s_m - (p.headway_m + p.margin_headway_m)
+            ub_s[np.isnan(ub_s)] = _INF
+            if not p.check_headway_after_arrival:
+                ub_s[self._t_grid[None, :] > time_to_go_s[:, None] + 1e-9] = _INF
+            bu[:, h : 2 * h] = np.minimum(ub_s, _INF) - free[:, :h]
+        bl[:, h : 2 * h] = -_INF
+        bl[:, 2 * h : 3 * h] = min(p.v_min_mps + p.margin_v_mps, v_d_mps) - free[:, h : 2 * h]
+        bu[:, 2 * h : 3 * h] = max(p.v_max_mps - p.margin_v_mps, v_d_mps) - free[:, h : 2 * h]
+        bl[:, 3 * h : 4 * h] = p.a_min_mps2 + p.margin_a_mps2 - free[:, 2 * h :]
+        bu[:, 3 * h : 4 * h] = p.a_max_mps2 - p.margin_a_mps2 - free[:, 2 * h :]
+        bu[:, 4 * h :] = _INF
+        bl[:, 4 * h :] = -_INF
+        sense = np.zeros((m, nrow), dtype=np.int32)
+        f = np.zeros((m, h))
+
+        dt = self._st.dt_s
+        inside = time_to_go_s <= h * dt + 1e-9
+        k_t = np.full(m, -1, dtype=np.int64)
+        target = np.zeros((m, 3))
+        ii = np.flatnonzero(inside)
+        if ii.size:  # arrival step and target (core.tracker_qp_problem.arrival_target)
+            kt = np.clip(np.ceil(time_to_go_s[ii] / dt - 1e-9), 1, h).astype(np.int64)
+            k_t[ii] = kt
+            target[ii, 0] = v_d_mps * (kt * dt - time_to_go_s[ii])
+            target[ii, 1] = v_d_mps
+            dev = np.einsum("nij,nj->ni", self._phi_k[kt - 1], x0[ii]) - target[ii]
+            rel = relaxed[ii]
+            ri, hi_ = ii[rel], ii[~rel]
+            if ri.size:
+                f[ri] = np.einsum("nij,ni->nj", self._gamma_k[kt[rel] - 1], c.relax_w * dev[rel])
+            if hi_.size:
+                # the terminal condition replaces the box at k_T (as in the OSQP form)
+                kh = kt[~rel] - 1
+                for j in range(3):
+                    bu[hi_, h + j * h + kh] = _INF
+                    bl[hi_, h + j * h + kh] = -_INF
+                bu[hi_, 4 * h :] = -dev[~rel]
+                bl[hi_, 4 * h :] = -dev[~rel]
+                sense[hi_, 4 * h :] = _EQ
+        keys: list[tuple[int, int]] = [(0, 0)] * m
+        hess: list[FloatArray] = [c.dt_eye] * m
+        for i in range(m):
+            if inside[i]:
+                kti = int(k_t[i])
+                if relaxed[i]:
+                    hess[i] = c.hessian((1, kti), np.diag(c.relax_w), kti)
+                else:
+                    hess[i] = c.hessian((0, 0), None, h)
+                keys[i] = (kti, id(hess[i]))
+            else:
+                grid_i, q_tail, xi = tail_cost(float(time_to_go_s[i]), v_d_mps, h * dt, p)
+                hess[i] = c.hessian((2, grid_i), q_tail, h)
+                f[i] = self._gamma_k[h - 1].T @ (q_tail @ (self._phi_k[h - 1] @ x0[i] - xi))
+                keys[i] = (-1, id(hess[i]))
+
+        # warm start: constraints active at the last plan (shifted one step) marked active
+        start = np.zeros((m, h))
+        has_start = np.zeros(m, dtype=bool)
+        for i, mem in enumerate(memories):
+            u = mem.last_u
+            if u is None or mem.last_tick not in (tick, tick - 1):
+                continue
+            has_start[i] = True
+            if mem.last_tick == tick:
+                start[i] = u
+            else:
+                start[i, :-1] = u[1:]
+        warm_sense = sense.copy()
+        wi = np.flatnonzero(has_start)
+        if wi.size:
+            us = start[wi]
+            val = np.empty((wi.size, nrow))
+            val[:, :h] = us
+            val[:, h : 4 * h] = us @ self._a_base_t
+            kk = np.where(k_t[wi] > 0, k_t[wi], h) - 1
+            val[:, 4 * h :] = np.einsum("nij,nj->ni", self._gamma_k[kk], us)
+            tol = 1e-7
+            ws = warm_sense[wi]
+            free_c = ws == _INEQ
+            ws[free_c & (val >= bu[wi] - tol)] = _ACTIVE_UPPER
+            ws[free_c & (val <= bl[wi] + tol)] = _ACTIVE_LOWER
+            warm_sense[wi] = ws
+
+        u_out = np.full((m, h), np.nan)
+        status = np.full(m, SOLVER_EXCEPTION_STATUS, dtype=np.int64)
+        t_solve = np.zeros(m)
+        t_prep = time.perf_counter() - t0
+        for i in range(m):
+            ts = time.perf_counter()
+            status[i], u_i = self._native(
+                i, keys[i], hess[i], f[i], bu[i], bl[i], sense[i],
+                warm_sense[i] if has_start[i] else None, int(k_t[i]),
+                memories[i], None if max_iter is None else int(max_iter[i]),
+            )
+            if u_i is not None:
+                u_out[i] = u_i
+            t_solve[i] = time.perf_counter() - ts
+
+        t1 = time.perf_counter()
+        ok = status == 1
+        jerk = np.where(ok[:, None], np.clip(u_out, p.jerk_min_mps3, p.jerk_max_mps3), np.nan)
+        flat = x0 @ self._phi_t + np.nan_to_num(jerk) @ self._gamma_t
+        states = flat.reshape(m, h, 3)
+        states[~ok] = np.nan
+        accepted = ok & self._post_check(states, leader_s_m, time_to_go_s, v_d_mps)
+        term = np.zeros((m, 3))
+        if ii.size:
+            term[ii] = states[ii, k_t[ii] - 1] - target[ii]
+        for i in np.flatnonzero(accepted).tolist():
+            memories[i].last_u = jerk[i]
+            memories[i].last_tick = tick
+        share = (t_prep + time.perf_counter() - t1) / max(m, 1)
+        return BatchQpResult(
+            status=status, accepted=accepted, jerk_mps3=jerk, states=states,
+            terminal_error=term, solve_time_s=t_solve + share,
+        )
+
+    def _native(
+        self, i: int, key: tuple[int, int], hess: FloatArray, f: FloatArray, bu: FloatArray,
+        bl: FloatArray, sense: NDArray[np.int32], warm: NDArray[np.int32] | None, k_t: int,
+        mem: DenseMemory, max_iter: int | None,
+    ) -> tuple[int, FloatArray | None]:
+        """One DAQP solve on the cached model of ``key`` (vectors only): status and jerk."""
+        c, p = self._c, self._p
+        try:
+            assert _daqp is not None
+            model = c.models.get(key)
+            if model is None:
+                model = _daqp.Model()
+                model.setup(hess, f, c.a_matrix(k_t if k_t > 0 else self._h), bu.copy(),
+                            bl.copy(), sense.copy())
+                c.models[key] = model
+            cap = p.qp_max_iter if warm is not None else p.qp_max_iter_cold
+            if max_iter is not None and max_iter > 0:
+                cap = min(cap, max_iter)
+            if c.caps.get(key) != cap:
+                model.settings = {"iter_limit": cap}
+                c.caps[key] = cap
+            flag = 0
+            if warm is not None:
+                model.update(f=f, bupper=bu, blower=bl, sense=warm)
+                u, _, flag, info = model.solve()
+            if warm is None or int(flag) not in (1, 2):
+                model.update(f=f, bupper=bu, blower=bl, sense=sense)
+                u, _, flag, info = model.solve()
+            mem.n_solves += 1
+            mem.last_iterations = int(info.get("iterations", 0)) if isinstance(info, dict) else 0
+            status = _STATUS.get(int(flag), SOLVER_EXCEPTION_STATUS)
+            return status, (np.asarray(u, dtype=np.float64) if status == 1 else None)
+        except Exception:  # noqa: BLE001 - the control loop must never see a solver exception
+            return SOLVER_EXCEPTION_STATUS, None
+
+    def _post_check(
+        self, states: FloatArray, leader_s_m: FloatArray | None, time_to_go_s: FloatArray,
+        v_d_mps: float,
+    ) -> NDArray[np.bool_]:
+        """:meth:`core.tracker_qp.VehicleQP._post_check` for every row: the exact roll-out
+        against the true (untightened) bounds."""
+        p, tol = self._p, POST_CHECK_TOL
+        with np.errstate(invalid="ignore"):
+            ok = np.all(np.isfinite(states), axis=(1, 2))
+            v, a = states[:, :, 1], states[:, :, 2]
+            ok &= v.min(axis=1) >= min(p.v_min_mps, v_d_mps) - tol
+            ok &= v.max(axis=1) <= max(p.v_max_mps, v_d_mps) + tol
+            ok &= a.min(axis=1) >= p.a_min_mps2 - tol
+            ok &= a.max(axis=1) <= p.a_max_mps2 + tol
+            if leader_s_m is not None:
+                gap = leader_s_m - states[:, :, 0] - p.headway_m
+                if not p.check_headway_after_arrival:
+                    late = self._t_grid[None, :] > time_to_go_s[:, None] + 1e-9
+                    gap = np.where(late, np.nan, gap)
+                ok &= ~np.any(gap < -tol, axis=1)
+        return ok
