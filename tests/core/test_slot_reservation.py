@@ -118,7 +118,9 @@ def test_a_turn_and_a_through_vehicle_landing_on_one_slot() -> None:
 
 
 def test_presets() -> None:
-    from core.scenario import PAPER, PAPER_SAFE, Scenario
+    from core.scenario import PAPER, PAPER_SAFE
+
+    from core.scenario import Scenario
 
     for preset in (PAPER, PAPER_SAFE):
         assert preset.supervisor.slot_reservation
