@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from core import phase as ph
 from core.segment_speeds import track_by_speed
-from core.topology import ALL_TO_ALL, Topology
+from core.topology import ALL_TO_ALL, AllToAll, Topology
 from core.topology import mean_field as topology_mean_field
 from core.tracker import BatchTracker, TrackerParams, TrackerPath
 from core.tracker_plan import predict_leader_constant_accel
@@ -246,16 +246,21 @@ class KuramotoController:
         lam = p.wavelength_m if self._lam_p is None else self._lam_p[seg]
         theta = np.where(new, ph.position_to_phase(s, off, lam), theta)
         # 2. order parameter.
-        if mean_field is None:
-            r, psi = topology_mean_field(theta, topology)
-        else:
-            r, psi = mean_field
         # 3. spacing reset against the vehicles ahead on the same segment.
         # 4. arrival time; 7. the Kuramoto update (its result is kept after the tracker).
-        co = ph.coordination_step(
-            theta, r, psi, seg, s, off, p.omega_rad_s, p.coupling_rad_s, p.dt_s,
-            p.reset_epsilon_rad,
-        )
+        r: float | FloatArray
+        psi: float | FloatArray
+        if mean_field is None and isinstance(topology, AllToAll):
+            r, psi, co = ph.coordination_step_all_to_all(
+                theta, seg, s, off, p.omega_rad_s, p.coupling_rad_s, p.dt_s,
+                p.reset_epsilon_rad, compiled=self.tracker_params.compiled_kernels,
+            )
+        else:
+            r, psi = topology_mean_field(theta, topology) if mean_field is None else mean_field
+            co = ph.coordination_step(
+                theta, r, psi, seg, s, off, p.omega_rad_s, p.coupling_rad_s, p.dt_s,
+                p.reset_epsilon_rad,
+            )
         reset, t_go = co.reset, co.time_to_go_s
         # 5.-6. tracker, with the leader predicted by its own last plan.
         lead_pred = self._predict_leaders(ids, state, leader, leader_s_m)

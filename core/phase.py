@@ -418,3 +418,46 @@ def select_phase_on_entry(
     theta = np.asarray(theta_rad, dtype=np.float64)
     mapped = position_to_phase(s_m, offset_rad, wavelength_m)
     return np.where(np.asarray(entered, dtype=bool), mapped, theta)
+
+
+def coordination_step_all_to_all(
+    theta_rad: ArrayLike,
+    group: ArrayLike,
+    s_m: ArrayLike,
+    offset_rad: ArrayLike,
+    omega_n_rad_s: float,
+    coupling_rad_s: float,
+    dt_s: float,
+    epsilon_rad: float = RESET_EPSILON_RAD,
+    *,
+    compiled: bool = True,
+) -> tuple[float, float, CoordinationStep]:
+    """The all-to-all order parameter (eq. r) then :func:`coordination_step`: ``(r, Psi, step)``.
+
+    With ``compiled`` (and numba installed) one compiled loop (:mod:`core.phase_kernel`) does it
+    all, in place of some thirty numpy calls; else, or for non-finite positions, the numpy forms.
+    The two agree to rounding (tested).
+    """
+    if dt_s < 0.0 or not math.isfinite(dt_s):
+        raise ValueError(f"dt_s must be finite and >= 0, got {dt_s!r}")
+    theta = np.asarray(theta_rad, dtype=np.float64)
+    n = theta.size
+    s = np.asarray(s_m, dtype=np.float64)
+    off = np.broadcast_to(np.asarray(offset_rad, dtype=np.float64), (n,))
+    if compiled and n >= 1 and bool(np.isfinite(s).all()):
+        from core import phase_kernel  # numba is imported only on the compiled path
+
+        if phase_kernel.AVAILABLE:
+            r, psi, th, psi_i, t_go, reset = phase_kernel.coordination_all_to_all(
+                theta, np.asarray(group, dtype=np.int64), s, off, omega_n_rad_s,
+                coupling_rad_s, dt_s, epsilon_rad,
+            )
+            return r, psi, CoordinationStep(th, psi_i, t_go, reset)
+    if n == 0:
+        r, psi = 0.0, 0.0
+    else:
+        zm = np.exp(1j * theta).mean()
+        r, psi = min(1.0, float(abs(zm))), float(np.angle(zm))
+    return r, psi, coordination_step(
+        theta, r, psi, group, s, off, omega_n_rad_s, coupling_rad_s, dt_s, epsilon_rad
+    )
