@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from core import phase as ph
+from core.plan_bank import PlanBank
 from core.segment_speeds import track_by_speed
 from core.topology import ALL_TO_ALL, AllToAll, Topology
 from core.topology import mean_field as topology_mean_field
@@ -143,13 +144,13 @@ class KuramotoController:
         self._held: dict[int, int] = {}
         # Last applied plan of each vehicle: predicted positions at t + k dt, k = 1..H, in the
         # vehicle's own frame at planning time (used to predict it as somebody's leader).
-        self._plan: dict[int, FloatArray] = {}
+        self._plan = PlanBank(tracker.horizon_steps)
 
     def forget(self, vehicle_id: int) -> None:
         """Drop a vehicle that left the network."""
         self._theta.pop(int(vehicle_id), None)
         self._held.pop(int(vehicle_id), None)
-        self._plan.pop(int(vehicle_id), None)
+        self._plan.forget(int(vehicle_id))
         self.tracker.forget(int(vehicle_id))
 
     def defer(self, vehicle_id: int, segment: int) -> bool:
@@ -178,7 +179,7 @@ class KuramotoController:
 
     def seed_plan(self, vehicle_id: int, plan_s_m: ArrayLike) -> None:
         """Set the plan of a vehicle known only from its messages (e.g. a leader)."""
-        self._plan[int(vehicle_id)] = np.asarray(plan_s_m, dtype=np.float64)
+        self._plan.set(int(vehicle_id), plan_s_m)
 
     def _predict_leaders(
         self, ids: IntArray, state: FloatArray, leader: IntArray, leader_s_m: FloatArray
@@ -199,14 +200,14 @@ class KuramotoController:
         rows = np.flatnonzero(has)
         lead_rows = leader[rows]
         lead_ids = ids[lead_rows]
-        get = self._plan.get
-        plans = [get(j) for j in lead_ids.tolist()]
-        with_plan = np.array([pl is not None for pl in plans], dtype=bool)
+        prow = self._plan.rows(lead_ids.tolist())
+        with_plan = prow >= 0
         if with_plan.any():
-            pl = np.stack([plans[k] for k in np.flatnonzero(with_plan)])  # type: ignore[misc]
-            disp = pl[:, 1:] - pl[:, :1]
+            pl = self._plan.take(prow[with_plan])
+            disp = np.empty_like(pl)
+            np.subtract(pl[:, 1:], pl[:, :1], out=disp[:, :-1])
             v_last = (pl[:, -1] - pl[:, -2]) / dt
-            disp = np.concatenate([disp, disp[:, -1:] + v_last[:, None] * dt], axis=1)
+            disp[:, -1] = disp[:, -2] + v_last * dt
             r = rows[with_plan]
             out[r] = leader_s_m[r, None] + disp
         if (~with_plan).any():
@@ -271,7 +272,7 @@ class KuramotoController:
             v_seg = self._v_p[seg]
             v_d = v_seg
             res = track_by_speed(self.tracker, ids, state, t_go, v_seg, lead_pred)
-        self._plan.update(zip(ids.tolist(), res.trajectory[:, :, 0], strict=True))
+        self._plan.set_many(ids.tolist(), res.trajectory[:, :, 0])
         # 7. Kuramoto update.
         theta = co.theta_rad
         miss = np.zeros(n, dtype=bool)
