@@ -227,7 +227,7 @@ class BatchTracker:
         n = x.shape[0]
         if ids.shape != (n,):
             raise ValueError(f"vehicle_ids must have shape ({n},), got {ids.shape}")
-        if np.unique(ids).size != n:
+        if len(set(ids.tolist())) != n:
             raise ValueError("vehicle_ids must be unique within a batch")
         _check_v_d(float(v_d_mps), p)
         v_d = float(v_d_mps)
@@ -239,7 +239,12 @@ class BatchTracker:
             if not np.any(np.isfinite(lead)):
                 lead = None
 
-        code = classify_inputs(x, t_go, p)
+        # every input valid (the usual case): skip the per-reason classification
+        all_good = n > 0 and bool(
+            np.isfinite(x).all() and np.isfinite(t_go).all()
+            and t_go.min() >= p.min_time_to_go_s and x[:, 0].max() <= 0.0
+        )
+        code = np.zeros(n, dtype=np.int64) if all_good else classify_inputs(x, t_go, p)
         jerk = np.zeros(n)
         path = np.zeros(n, dtype=np.int64)  # TrackerPath.ANALYTIC
         status = code.copy()
@@ -254,7 +259,7 @@ class BatchTracker:
         lg = None if lead is None else lead[gi]
         st_g, u_g, ok = self._analytic(xg, tg, v_d, lg)
         if all_good:
-            traj = st_g  # a view of the batch matmul, no copy
+            traj = st_g  # the analytic samples themselves, no copy
             jerk[:] = u_g[:, 0]
         else:
             traj = np.empty((n, h, 3))
@@ -298,9 +303,11 @@ class BatchTracker:
             path[fi] = TrackerPath.FALLBACK
             term_err[fi] = np.nan
 
-        jerk = guard_jerk(jerk, np.where(np.isfinite(x[:, 2]), x[:, 2], 0.0), p)
-        n_an = n - need_qp.size - int((~good).sum())
-        if n_an > 0:
+        a_now = x[:, 2] if all_good else np.where(np.isfinite(x[:, 2]), x[:, 2], 0.0)
+        jerk = guard_jerk(jerk, a_now, p)
+        if n and need_qp.size == 0 and all_good:
+            solve_time[:] = t_analytic / n
+        elif n - need_qp.size - int((~good).sum()) > 0:
             solve_time[path == TrackerPath.ANALYTIC] = t_analytic / max(n, 1)
         return TrackerBatchResult(
             vehicle_ids=ids,

@@ -81,6 +81,15 @@ class BatchDenseQp:
         self._a_base_t = np.ascontiguousarray(cache.a_matrix(h)[: 3 * h].T)  # (H, 3H)
         self._gamma_k = cache.gamma  # (H, 3, H)
         self._phi_k = cache.phi  # (H, 3, 3)
+        self._phi_stack = np.ascontiguousarray(structure.phi_stack)  # (3H, 3)
+        self._gamma_stack = np.ascontiguousarray(structure.gamma_stack)  # (3H, H)
+        self._relax_diag = np.diag(cache.relax_w)
+        self._no_lead = np.empty((0, h))
+        self._compiled = False
+        if params.compiled_kernels:
+            from core import tracker_qp_batch_kernel as kq  # numba is imported only here
+
+            self._compiled = kq.AVAILABLE
 
     def solve(
         self,
@@ -98,6 +107,150 @@ class BatchDenseQp:
         (only where ``T <= horizon``), ``max_iter`` (m,) a lower iteration cap (<= 0: none).
         Accepted solutions update the vehicles' ``memories``. Never raises for a bad solve."""
         t0 = time.perf_counter()
+        p, c, h = self._p, self._c, self._h
+        m = x0.shape[0]
+        dt = self._st.dt_s
+        # per row: the cached Hessian (and DAQP model key) of its problem kind, tail cost data
+        inside = time_to_go_s <= h * dt + 1e-9
+        kt_py = np.clip(np.ceil(time_to_go_s / dt - 1e-9), 1, h).astype(np.int64).tolist()
+        keys: list[tuple[int, int]] = [(0, 0)] * m
+        hess: list[FloatArray] = [c.dt_eye] * m
+        tail_q = np.zeros((m, 3, 3))
+        tail_xi = np.zeros((m, 3))
+        for i in range(m):
+            if inside[i]:
+                kti = kt_py[i]
+                if relaxed[i]:
+                    hess[i] = c.hessian((1, kti), self._relax_diag, kti)
+                else:
+                    hess[i] = c.hessian((0, 0), None, h)
+                keys[i] = (kti, id(hess[i]))
+            else:
+                grid_i, tail_q[i], tail_xi[i] = tail_cost(
+                    float(time_to_go_s[i]), v_d_mps, h * dt, p
+                )
+                hess[i] = c.hessian((2, grid_i), tail_q[i], h)
+                keys[i] = (-1, id(hess[i]))
+        # warm start: the last plan, shifted one step if from the previous tick
+        start = np.zeros((m, h))
+        has_start = np.zeros(m, dtype=bool)
+        for i, mem in enumerate(memories):
+            u = mem.last_u
+            if u is None or mem.last_tick not in (tick, tick - 1):
+                continue
+            has_start[i] = True
+            if mem.last_tick == tick:
+                start[i] = u
+            else:
+                start[i, :-1] = u[1:]
+        lead = leader_s_m
+        if self._compiled:
+            bu, bl, sense, warm_sense, f, k_t, target = self._prepare_compiled(
+                x0, time_to_go_s, v_d_mps, lead, relaxed, start, has_start, tail_q, tail_xi
+            )
+        else:
+            bu, bl, sense, warm_sense, f, k_t, target = self._prepare_numpy(
+                x0, time_to_go_s, v_d_mps, lead, relaxed, start, has_start, tail_q, tail_xi
+            )
+
+        u_out = np.full((m, h), np.nan)
+        status = np.full(m, SOLVER_EXCEPTION_STATUS, dtype=np.int64)
+        t_solve = np.zeros(m)
+        t_prep = time.perf_counter() - t0
+        kt_list = k_t.tolist()
+        for i in range(m):
+            ts = time.perf_counter()
+            status[i], u_i = self._native(
+                i, keys[i], hess[i], f[i], bu[i], bl[i], sense[i],
+                warm_sense[i] if has_start[i] else None, kt_list[i],
+                memories[i], None if max_iter is None else int(max_iter[i]),
+            )
+            if u_i is not None:
+                u_out[i] = u_i
+            t_solve[i] = time.perf_counter() - ts
+
+        t1 = time.perf_counter()
+        ok = status == 1
+        if self._compiled:
+            jerk, states, accepted, term = self._finish_compiled(
+                x0, u_out, ok, time_to_go_s, v_d_mps, lead, k_t, target
+            )
+        else:
+            jerk, states, accepted, term = self._finish_numpy(
+                x0, u_out, ok, time_to_go_s, v_d_mps, lead, k_t, target
+            )
+        for i in np.flatnonzero(accepted).tolist():
+            memories[i].last_u = jerk[i]
+            memories[i].last_tick = tick
+        share = (t_prep + time.perf_counter() - t1) / max(m, 1)
+        return BatchQpResult(
+            status=status, accepted=accepted, jerk_mps3=jerk, states=states,
+            terminal_error=term, solve_time_s=t_solve + share,
+        )
+
+    def _prepare_compiled(
+        self, x0: FloatArray, t_go: FloatArray, v_d: float, lead: FloatArray | None,
+        relaxed: NDArray[np.bool_], start: FloatArray, has_start: NDArray[np.bool_],
+        tail_q: FloatArray, tail_xi: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.int32], NDArray[np.int32], FloatArray,
+               IntArray, FloatArray]:
+        """:meth:`_prepare_numpy` as one compiled loop (:mod:`core.tracker_qp_batch_kernel`)."""
+        from core import tracker_qp_batch_kernel as kq
+
+        p, h, m = self._p, self._h, x0.shape[0]
+        nrow = 4 * h + 3
+        bu, bl = np.empty((m, nrow)), np.empty((m, nrow))
+        sense = np.empty((m, nrow), dtype=np.int32)
+        warm = np.empty((m, nrow), dtype=np.int32)
+        f = np.empty((m, h))
+        k_t = np.full(m, -1, dtype=np.int64)
+        target = np.zeros((m, 3))
+        cst = np.array([
+            p.jerk_max_mps3, p.jerk_min_mps3, p.headway_m + p.margin_headway_m,
+            min(p.v_min_mps + p.margin_v_mps, v_d), max(p.v_max_mps - p.margin_v_mps, v_d),
+            p.a_min_mps2 + p.margin_a_mps2, p.a_max_mps2 - p.margin_a_mps2,
+        ])
+        kq.prepare(
+            np.ascontiguousarray(x0), np.ascontiguousarray(t_go), float(v_d),
+            self._no_lead if lead is None else np.ascontiguousarray(lead), lead is not None,
+            np.ascontiguousarray(relaxed, dtype=np.bool_), start, has_start, tail_q, tail_xi,
+            self._phi_rows_t, self._phi_k, self._gamma_k, self._a_base_t, self._c.relax_w, cst,
+            bool(p.check_headway_after_arrival), self._t_grid, self._st.dt_s,
+            bu, bl, sense, warm, f, k_t, target,
+        )
+        return bu, bl, sense, warm, f, k_t, target
+
+    def _finish_compiled(
+        self, x0: FloatArray, u: FloatArray, solved: NDArray[np.bool_], t_go: FloatArray,
+        v_d: float, lead: FloatArray | None, k_t: IntArray, target: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], FloatArray]:
+        """:meth:`_finish_numpy` as one compiled loop (:mod:`core.tracker_qp_batch_kernel`)."""
+        from core import tracker_qp_batch_kernel as kq
+
+        p, h, m = self._p, self._h, x0.shape[0]
+        tol = POST_CHECK_TOL
+        cst = np.array([
+            p.jerk_min_mps3, p.jerk_max_mps3, min(p.v_min_mps, v_d) - tol,
+            max(p.v_max_mps, v_d) + tol, p.a_min_mps2 - tol, p.a_max_mps2 + tol, p.headway_m, tol,
+        ])
+        jerk, states = np.empty((m, h)), np.empty((m, h, 3))
+        accepted, term = np.empty(m, dtype=np.bool_), np.empty((m, 3))
+        kq.finish(
+            np.ascontiguousarray(x0), u, solved, np.ascontiguousarray(t_go),
+            self._no_lead if lead is None else np.ascontiguousarray(lead), lead is not None,
+            k_t, target, self._phi_stack, self._gamma_stack, cst,
+            bool(p.check_headway_after_arrival), self._t_grid, jerk, states, accepted, term,
+        )
+        return jerk, states, accepted, term
+
+    def _prepare_numpy(
+        self, x0: FloatArray, time_to_go_s: FloatArray, v_d_mps: float,
+        leader_s_m: FloatArray | None, relaxed: NDArray[np.bool_], start: FloatArray,
+        has_start: NDArray[np.bool_], tail_q: FloatArray, tail_xi: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.int32], NDArray[np.int32], FloatArray,
+               IntArray, FloatArray]:
+        """Bounds ``bu, bl`` (m, 4H+3), constraint types and their warm-start form, linear
+        costs ``f`` (m, H), arrival steps ``k_t`` (-1: tail cost) and targets, as array ops."""
         p, c, h = self._p, self._c, self._h
         m = x0.shape[0]
         free = x0 @ self._phi_rows_t  # (m, 3H): zero-jerk s, v, a responses
@@ -148,34 +301,12 @@ class BatchDenseQp:
                 bu[hi_, 4 * h :] = -dev[~rel]
                 bl[hi_, 4 * h :] = -dev[~rel]
                 sense[hi_, 4 * h :] = _EQ
-        keys: list[tuple[int, int]] = [(0, 0)] * m
-        hess: list[FloatArray] = [c.dt_eye] * m
-        for i in range(m):
-            if inside[i]:
-                kti = int(k_t[i])
-                if relaxed[i]:
-                    hess[i] = c.hessian((1, kti), np.diag(c.relax_w), kti)
-                else:
-                    hess[i] = c.hessian((0, 0), None, h)
-                keys[i] = (kti, id(hess[i]))
-            else:
-                grid_i, q_tail, xi = tail_cost(float(time_to_go_s[i]), v_d_mps, h * dt, p)
-                hess[i] = c.hessian((2, grid_i), q_tail, h)
-                f[i] = self._gamma_k[h - 1].T @ (q_tail @ (self._phi_k[h - 1] @ x0[i] - xi))
-                keys[i] = (-1, id(hess[i]))
+        ti = np.flatnonzero(~inside)
+        if ti.size:  # tail cost: f = Gamma_H' Q (Phi_H x0 - xi)
+            d = np.einsum("ij,nj->ni", self._phi_k[h - 1], x0[ti]) - tail_xi[ti]
+            f[ti] = np.einsum("nij,nj->ni", tail_q[ti], d) @ self._gamma_k[h - 1]
 
         # warm start: constraints active at the last plan (shifted one step) marked active
-        start = np.zeros((m, h))
-        has_start = np.zeros(m, dtype=bool)
-        for i, mem in enumerate(memories):
-            u = mem.last_u
-            if u is None or mem.last_tick not in (tick, tick - 1):
-                continue
-            has_start[i] = True
-            if mem.last_tick == tick:
-                start[i] = u
-            else:
-                start[i, :-1] = u[1:]
         warm_sense = sense.copy()
         wi = np.flatnonzero(has_start)
         if wi.size:
@@ -191,40 +322,24 @@ class BatchDenseQp:
             ws[free_c & (val >= bu[wi] - tol)] = _ACTIVE_UPPER
             ws[free_c & (val <= bl[wi] + tol)] = _ACTIVE_LOWER
             warm_sense[wi] = ws
+        return bu, bl, sense, warm_sense, f, k_t, target
 
-        u_out = np.full((m, h), np.nan)
-        status = np.full(m, SOLVER_EXCEPTION_STATUS, dtype=np.int64)
-        t_solve = np.zeros(m)
-        t_prep = time.perf_counter() - t0
-        for i in range(m):
-            ts = time.perf_counter()
-            status[i], u_i = self._native(
-                i, keys[i], hess[i], f[i], bu[i], bl[i], sense[i],
-                warm_sense[i] if has_start[i] else None, int(k_t[i]),
-                memories[i], None if max_iter is None else int(max_iter[i]),
-            )
-            if u_i is not None:
-                u_out[i] = u_i
-            t_solve[i] = time.perf_counter() - ts
-
-        t1 = time.perf_counter()
-        ok = status == 1
+    def _finish_numpy(
+        self, x0: FloatArray, u_out: FloatArray, ok: NDArray[np.bool_], time_to_go_s: FloatArray,
+        v_d_mps: float, leader_s_m: FloatArray | None, k_t: IntArray, target: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], FloatArray]:
+        """Clipped jerks, exact roll-outs (NaN where not solved), acceptance and terminal errors."""
+        p, h, m = self._p, self._h, x0.shape[0]
         jerk = np.where(ok[:, None], np.clip(u_out, p.jerk_min_mps3, p.jerk_max_mps3), np.nan)
         flat = x0 @ self._phi_t + np.nan_to_num(jerk) @ self._gamma_t
         states = flat.reshape(m, h, 3)
         states[~ok] = np.nan
         accepted = ok & self._post_check(states, leader_s_m, time_to_go_s, v_d_mps)
         term = np.zeros((m, 3))
+        ii = np.flatnonzero(k_t > 0)
         if ii.size:
             term[ii] = states[ii, k_t[ii] - 1] - target[ii]
-        for i in np.flatnonzero(accepted).tolist():
-            memories[i].last_u = jerk[i]
-            memories[i].last_tick = tick
-        share = (t_prep + time.perf_counter() - t1) / max(m, 1)
-        return BatchQpResult(
-            status=status, accepted=accepted, jerk_mps3=jerk, states=states,
-            terminal_error=term, solve_time_s=t_solve + share,
-        )
+        return jerk, states, accepted, term
 
     def _native(
         self, i: int, key: tuple[int, int], hess: FloatArray, f: FloatArray, bu: FloatArray,

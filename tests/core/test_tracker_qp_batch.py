@@ -166,3 +166,41 @@ def test_tracker_batch_and_per_vehicle_paths_agree_in_closed_loop() -> None:
         out.append((x, np.array(paths)))
     np.testing.assert_array_equal(out[0][1], out[1][1])
     np.testing.assert_allclose(out[0][0], out[1][0], atol=1e-7)
+
+
+def test_compiled_and_numpy_set_up_agree() -> None:
+    """The compiled set-up and check (core.tracker_qp_batch_kernel) against the numpy form: the
+    same bounds, types, warm starts and costs, then the same solutions, over three ticks of the
+    built problems (leaders, tail costs, hard and relaxed terminals)."""
+    p_c, p_n = TrackerParams(), TrackerParams(compiled_kernels=False)
+    st = QpStructure.build(p_c.horizon_steps, p_c.dt_s)
+    probs = [(x0, t, V_D, lead, rel) for x0, t, lead, rel in qp_problems(p_c, 45)]
+    b_c = BatchDenseQp(st, p_c, td.DenseQpCache(st, p_c))
+    b_n = BatchDenseQp(st, p_n, td.DenseQpCache(st, p_n))
+    assert b_c._compiled and not b_n._compiled
+    m_c = [DenseMemory() for _ in probs]
+    m_n = [DenseMemory() for _ in probs]
+    h = p_c.horizon_steps
+    x0 = np.array([pr[0] for pr in probs])
+    t = np.array([pr[1] for pr in probs])
+    lead = np.array([np.full(h, np.nan) if pr[3] is None else pr[3] for pr in probs])
+    rel = np.array([pr[4] for pr in probs])
+    rng = np.random.default_rng(4)
+    start = rng.uniform(-2, 2, (len(probs), h))
+    has = rng.random(len(probs)) < 0.6
+    tq = np.array([np.eye(3) * (k + 1.0) for k in range(len(probs))])
+    xi = rng.uniform(-50, 10, (len(probs), 3))
+    for leaders in (lead, None):
+        a = b_c._prepare_compiled(x0, t, V_D, leaders, rel, start, has, tq, xi)
+        b = b_n._prepare_numpy(x0, t, V_D, leaders, rel, start, has, tq, xi)
+        for got, ref in zip(a, b, strict=True):
+            np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-9)
+    for tick in (1, 2, 3):
+        r_c = _batch_solve(probs, V_D, b_c, m_c, tick)
+        r_n = _batch_solve(probs, V_D, b_n, m_n, tick)
+        np.testing.assert_array_equal(r_c.accepted, r_n.accepted)  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(r_c.status, r_n.status)  # type: ignore[attr-defined]
+        for name in ("jerk_mps3", "states", "terminal_error"):
+            np.testing.assert_allclose(
+                getattr(r_c, name), getattr(r_n, name), rtol=1e-9, atol=1e-7, equal_nan=True
+            )
