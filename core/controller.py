@@ -115,7 +115,7 @@ def slot_miss_mask(
     ``brake_mps2`` ends there: ``s + v^2 / (2 b) < 0``. Past that point it is committed.
     """
     s, v = state[:, 0], state[:, 1]
-    err = np.nan_to_num(terminal_error, nan=0.0)
+    err = terminal_error  # NaN only on FALLBACK rows, which the RELAXED test excludes
     off = (path == int(TrackerPath.RELAXED)) & (
         (np.abs(err[:, 0]) > speed_mps * tolerance_s) | (np.abs(err[:, 1]) > tolerance_mps)
     )

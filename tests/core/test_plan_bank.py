@@ -19,8 +19,10 @@ def test_store_read_grow_forget_and_reuse() -> None:
     got = bank.get(12)
     assert got is not None
     np.testing.assert_array_equal(got, plans[2])
-    got[:] = -1.0  # a copy: the bank is unchanged
-    np.testing.assert_array_equal(bank.get(12), plans[2])  # type: ignore[arg-type]
+    assert not got.flags.writeable  # a read-only snapshot
+    bank.set_many([12, 13], plans[:2] + 100.0)  # a later step does not change it
+    np.testing.assert_array_equal(got, plans[2])
+    np.testing.assert_array_equal(bank.get(12), plans[0] + 100.0)  # type: ignore[arg-type]
     bank.forget(12)
     bank.forget(12345)
     assert bank.get(12) is None and len(bank) == 4
