@@ -420,6 +420,13 @@ def select_phase_on_entry(
     return np.where(np.asarray(entered, dtype=bool), mapped, theta)
 
 
+#: Batch size up to which :func:`coordination_step_all_to_all` runs compiled: beyond it numpy's
+#: vectorised sort and transcendental functions win over the scalar compiled loop (measured
+#: here: compiled 173 us vs numpy 319 us at 2,000 vehicles, 568 vs 548 at 4,000, 1,621 vs 1,277
+#: at 10,000).
+COMPILED_STEP_MAX_N = 3000
+
+
 def coordination_step_all_to_all(
     theta_rad: ArrayLike,
     group: ArrayLike,
@@ -435,8 +442,8 @@ def coordination_step_all_to_all(
     """The all-to-all order parameter (eq. r) then :func:`coordination_step`: ``(r, Psi, step)``.
 
     With ``compiled`` (and numba installed) one compiled loop (:mod:`core.phase_kernel`) does it
-    all, in place of some thirty numpy calls; else, or for non-finite positions, the numpy forms.
-    The two agree to rounding (tested).
+    all, in place of some thirty numpy calls, up to :data:`COMPILED_STEP_MAX_N` vehicles; else, or
+    for non-finite positions, the numpy forms. The two agree to rounding (tested).
     """
     if dt_s < 0.0 or not math.isfinite(dt_s):
         raise ValueError(f"dt_s must be finite and >= 0, got {dt_s!r}")
@@ -444,7 +451,7 @@ def coordination_step_all_to_all(
     n = theta.size
     s = np.asarray(s_m, dtype=np.float64)
     off = np.broadcast_to(np.asarray(offset_rad, dtype=np.float64), (n,))
-    if compiled and n >= 1 and bool(np.isfinite(s).all()):
+    if compiled and 1 <= n <= COMPILED_STEP_MAX_N and bool(np.isfinite(s).all()):
         from core import phase_kernel  # numba is imported only on the compiled path
 
         if phase_kernel.AVAILABLE:
