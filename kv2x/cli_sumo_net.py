@@ -2,10 +2,11 @@
 
 The design is ``kv2x design --net``'s (:func:`kv2x.cli_design_net.net_design`); the run is
 :class:`simulator_bridge.sumo_net_run.NetSumoRun` (routes along the movements served by phase,
-Poisson demand per entry, SUMO's drivers or the Kuramoto controller). Writes
-``OUT/summary.json`` (the design's residuals and fallbacks, and per controller the vehicles,
-travel time and delay against the speed limit, collisions, headway violations, conflicts and
-teleports); no fuel, report or plots yet.
+Poisson demand per entry, SUMO's drivers or the Kuramoto controller). Writes what ``kv2x
+simulate`` writes: ``OUT/summary.json`` (the design's residuals and fallbacks, and per controller
+:func:`simulator_bridge.simulate.summarize`'s keys with SUMO's collisions, fuel and teleports and
+the ``fallback`` block), ``report.md`` and the plots that need no grid (fuel against delay,
+energy losses, coherence, fuel spread, PET histogram).
 """
 
 from __future__ import annotations
@@ -27,8 +28,11 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
     from core.road_design import road_design_report
     from core.road_graph import RoadGraphError
     from kv2x.cli_design_net import net_design
+    from simulator_bridge.report import reductions, write_report_md
+    from simulator_bridge.report_plots import write_plots
+    from simulator_bridge.simulate import RunResult
     from simulator_bridge.sumo_import import SumoImportError
-    from simulator_bridge.sumo_net_run import NetSumoRun
+    from simulator_bridge.sumo_net_run import run_net as run_on_net
     from simulator_bridge.sumo_tools import SumoError
 
     def fail(msg: str) -> int:
@@ -47,40 +51,57 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
         return fail(str(err))
     out = Path(args.out)
     runs: dict[str, object] = {}
+    results: dict[str, RunResult] = {}
     try:
         for c in NET_CONTROLLERS[args.controller]:
-            run = NetSumoRun(
-                d, scenario, Path(args.net), controller=c, rate_veh_h=rate,
-                seed=scenario.demand.seed, duration_s=scenario.demand.duration_s,
-                drain_s=scenario.sim.drain_s, out_dir=out, sumo_home=sumo_home,
+            results[c], runs[c] = run_on_net(
+                d, scenario, Path(args.net), controller=c, rate_veh_h=rate, out_dir=out,
+                sumo_home=sumo_home,
             )
-            runs[c] = run.run()
     except SumoError as err:
         return fail(str(err))
     rep = road_design_report(d)
-    summary = {
+    summary: dict[str, object] = {
+        "schema_version": 1,
         "net": str(args.net),
-        "scenario": scenario.name,
+        "scenario": json.loads(scenario.model_dump_json()),
         "rate_veh_h_per_entry": rate,
         "seed": scenario.demand.seed,
         "duration_s": scenario.demand.duration_s,
         "design": {k: rep[k] for k in (
-            "max_servicing_residual_rad", "max_continuity_residual_rad", "max_held_residual_rad",
-            "violated_constraints", "capacity_veh_h", "safety_gap_s", "fallback_movements",
-        )},
+            "wavelength_m", "speed_mps", "segment_wavelengths_m", "max_servicing_residual_rad",
+            "max_continuity_residual_rad", "max_held_residual_rad", "violated_constraints",
+            "capacity_veh_h", "safety_gap_s", "max_segment_demand_veh_h", "fallback_movements",
+        ) if k in rep},
         "runs": runs,
-        "note": "routes use only the movements served by phase; the fallback movements carry "
-                "no traffic in this run",
+        "baselines": [c for c in runs if c != "kuramoto"],
     }
+    if "kuramoto" in runs and "baseline" in runs:
+        summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
+    summary["notes"] = [
+        "Routes take the movement served by phase, or with demand.right_turn_share a fallback "
+        "movement; under Kuramoto a vehicle on a fallback movement yields at its stop line to "
+        "every vehicle of a conflicting movement (core/road_yield.py; runs.kuramoto.fallback).",
+        "fuel_g_mean: our fuel model on SUMO's per-step speed/acceleration (+ idle fuel during "
+        "insertion delay); sumo_fuel_g_mean: SUMO's HBEFA fuel (emissions device).",
+        "collisions: SUMO's own detection (physical overlap, junctions checked); "
+        "monitor_collisions/headway_violations/conflicts: our safety monitors on SUMO states. "
+        f"Delay is measured against the speed limit ({scenario.speed_limit_mps} m/s).",
+    ]
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    keys = ("vehicles_counted", "delay_s_per_km_mean", "collisions", "headway_violations",
-            "conflicts", "teleports")
-    print(f"{'controller':<10} " + " ".join(f"{k:>19}" for k in keys))
+    plots = [] if args.no_plots else write_plots(results, out)
+    write_report_md(summary, out, plots)
+    keys = ("vehicles_counted", "fuel_g_mean", "delay_s_per_km_mean", "collisions",
+            "headway_violations", "conflicts", "teleports")
+    print(f"{'controller':<10} " + " ".join(f"{k:>19}" for k in keys) + "  fallback")
     for c, r in runs.items():
         assert isinstance(r, dict)
         vals = [r[k] for k in keys]
+        fb = r["fallback"]
         print(f"{c:<10} " + " ".join(
-            f"{v:>19.2f}" if isinstance(v, float) else f"{v!s:>19}" for v in vals))
-    print(f"summary: {out / 'summary.json'}")
+            f"{v:>19.2f}" if isinstance(v, float) else f"{v!s:>19}" for v in vals)
+            + f"  {fb.get('fallback_released', fb['vehicles_routed'])} vehicles, wait mean "
+            f"{fb.get('fallback_wait_s_mean')} s")
+    print(f"results in {out}/ (summary.json, report.md, {len(plots)} plots)")
     return 0

@@ -261,10 +261,11 @@ def write_fair_plots(results: Mapping[str, Any], out_dir: Path) -> list[Path]:
         pet[name] = res.safety.pet_s
     any_res = next(iter(results.values()))
     dsg, sc = any_res.design, any_res.scenario
+    gap = dsg.safety_gap_s if dsg is not None else any_res.extra.get("design_gap_s")
     for p in (
         plot_fuel_spread(fuel, out_dir / "fuel_spread.png"),
-        plot_pet_histogram(pet, dsg.safety_gap_s, out_dir / "pet_histogram.png"),
-        plot_tradeoff(
+        plot_pet_histogram(pet, gap, out_dir / "pet_histogram.png"),
+        None if dsg is None else plot_tradeoff(
             wavelengths_m=candidate_wavelengths(
                 mapping_origin_spacing_m(dsg.network), 2.0 * sc.design.safety_distance_m, 1000.0
             )[:6],

@@ -109,6 +109,7 @@ def _axis_style(
 
 
 def _centre_intersection(res: RunResult) -> Any:
+    assert res.design is not None
     net = res.design.network
     rows = max(i.row for i in net.intersections) + 1
     cols = max(i.col for i in net.intersections) + 1
@@ -146,7 +147,7 @@ def plot_junction(res: RunResult, path: Path, window: tuple[float, float]) -> Pa
     red with the sign flipped, vertical ones solid blue, as in the paper.
     """
     tr = res.trajectories
-    if not tr or tr["t_s"].size == 0:
+    if not tr or tr["t_s"].size == 0 or res.design is None:
         return None
     net = res.design.network
     inter = _centre_intersection(res)
@@ -229,12 +230,13 @@ def pick_state_vehicle(res: RunResult) -> tuple[int, int] | None:
 def plot_state_trajectory(res: RunResult, path: Path) -> Path | None:
     """Position (to the next stop line), speed and acceleration of one vehicle vs time."""
     pick = pick_state_vehicle(res)
-    if pick is None:
+    if pick is None or res.design is None:
         return None
     vid, crossings = pick
     tr = res.trajectories
     rows = np.flatnonzero(tr["vehicle"] == vid)
-    net = res.design.network
+    dsg = res.design
+    net = dsg.network
     seg = tr["segment"][rows]
     t = tr["t_s"][rows]
     series = (
@@ -256,7 +258,7 @@ def plot_state_trajectory(res: RunResult, path: Path) -> Path | None:
             end = b if j == 0 else min(b + 1, t.size)
             ax.plot(t[a:end], y[a:end], lw=1.3, label=label, **style)
     axes[0].axhline(0.0, color="black", lw=0.6)
-    axes[1].axhline(res.design.speed_mps, color="black", ls=":", lw=1.0, label="design speed v_d")
+    axes[1].axhline(dsg.speed_mps, color="black", ls=":", lw=1.0, label="design speed v_d")
     axes[2].axhline(0.0, color="black", lw=0.6)
     for ax, (_, ylabel) in zip(axes, series, strict=True):
         ax.set_ylabel(ylabel)

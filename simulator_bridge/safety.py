@@ -92,8 +92,8 @@ class SafetyMonitor:
                 {"kind": kind, "t_s": round(t, 3), "vehicles": [a, b], "value": round(value, 4)}
             )
 
-    def check(self, obs: Observation) -> None:
-        """Check one step's observation."""
+    def _check_following(self, obs: Observation) -> None:
+        """Collisions and headway violations of every vehicle and its leader."""
         rep = self.report
         t = obs.t_s
         # Pairs still in different lanes before a merge cannot overlap (see Observation).
@@ -118,6 +118,12 @@ class SafetyMonitor:
                             else:
                                 rep.headway_violations += 1
                             self._event(kind, t, key[0], key[1], float(g))
+
+    def check(self, obs: Observation) -> None:
+        """Check one step's observation."""
+        self._check_following(obs)
+        rep = self.report
+        t = obs.t_s
         # Conflict zones.
         mv = obs.move
         in_box = (mv >= 0) & (obs.s_m < -self.net.length_m[obs.seg])

@@ -68,7 +68,7 @@ class RunResult:
 
     controller: str
     scenario: Scenario
-    design: Design
+    design: Design | None  # None: a run on an imported road network (no grid design)
     demand: Demand
     safety: SafetyReport
     arrival_s: FloatArray
@@ -409,7 +409,7 @@ def episode_result(
     *,
     controller: str,
     scenario: Scenario,
-    design: Design,
+    design: Design | None,
     demand: Demand,
     exit_s: FloatArray,
     admit_s: FloatArray,
@@ -437,7 +437,7 @@ def episode_result(
         coherence=ep.coherence[: ep.step],
         queue=ep.queue[: ep.step],
         path_counts=path_counts,
-        trajectories=ep.trajectories(design),
+        trajectories=ep.trajectories(design) if design is not None else {},
         wall_s=time.perf_counter() - t0_wall,
         steps=ep.step,
         vehicle_steps=ep.vehicle_steps,
@@ -504,7 +504,7 @@ def summarize(res: RunResult) -> dict[str, object]:
     if res.controller == "kuramoto":
         out["slot_misses"] = res.slot_misses
         out["slot_miss_vehicles"] = res.slot_miss_vehicles
-    if res.hop_time_s is not None and counted.any():
+    if res.hop_time_s is not None and counted.any() and res.design is not None:
         out["delay_by"] = delay_by_approach(
             res.design.network,
             res.demand.routes,

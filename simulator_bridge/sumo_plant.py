@@ -50,7 +50,119 @@ class _InternalLane:
     offset_m: float  # distance from the movement's start to this lane's start [m]
 
 
-class SumoPlant:
+class SumoStepper:
+    """What every SUMO plant shares: one SUMO step per :meth:`apply` (externally driven
+    vehicles set to the speed at the end of the step, the triple integrator of the commanded jerk
+    or acceleration), departures (subscribed; speedMode 0 when externally driven), arrivals,
+    SUMO's collisions and teleports. A subclass sets the attributes of :meth:`_init_stepper` and
+    implements :meth:`observe` (rows in the order :meth:`apply` gets its commands)."""
+
+    def _init_stepper(self, backend: ModuleType, n_vehicles: int, dt_s: float) -> None:
+        self.sumo = backend
+        self.dt_s = dt_s
+        self.t_s = 0.0
+        self._vars = [
+            backend.constants.VAR_ROAD_ID,
+            backend.constants.VAR_LANE_ID,
+            backend.constants.VAR_LANEPOSITION,
+            backend.constants.VAR_ROUTE_INDEX,
+            backend.constants.VAR_SPEED,
+            backend.constants.VAR_ACCELERATION,
+        ]
+        self._n = n_vehicles
+        self._active: set[str] = set()
+        self._accel_state: dict[int, float] = {}
+        self.exit_s = np.full(n_vehicles, math.nan)
+        self.depart_s = np.full(n_vehicles, math.nan)
+        self.collision_pairs: set[tuple[str, str]] = set()
+        self.collision_events: list[dict[str, object]] = []
+        self.teleports = 0
+        self._obs: Observation | None = None
+        self._arrived = 0
+        #: Drive vehicles from :meth:`apply` (speedMode 0) instead of SUMO's driver model.
+        self.external_control = False
+        #: Per demand vehicle: which ones are externally driven (``None``: all of them when
+        #: :attr:`external_control`). The others stay SUMO (Krauss) drivers obeying the lights.
+        self.controlled: NDArray[np.bool_] | None = None
+        #: maxSpeed [m/s] set on an externally driven vehicle when it departs (None: its type's).
+        self.controlled_max_speed_mps: float | None = None
+
+    def observe(self) -> Observation:
+        """The active vehicles (implemented by the plant)."""
+        raise NotImplementedError
+
+    def is_controlled(self, vehicle_id: int) -> bool:
+        """True if ``vehicle_id`` is driven by :meth:`apply`, not by SUMO's driver model."""
+        if not self.external_control:
+            return False
+        return self.controlled is None or bool(self.controlled[vehicle_id])
+
+    @property
+    def finished(self) -> bool:
+        """True when every vehicle of the demand has left the network."""
+        return self._arrived >= self._n
+
+    def apply(
+        self, jerk_mps3: FloatArray | None = None, accel_mps2: FloatArray | None = None
+    ) -> None:
+        """Command the observed vehicles (jerk or acceleration, optional) and step SUMO once.
+
+        Rows of vehicles SUMO drives (:meth:`is_controlled` false) are ignored."""
+        dt = self.dt_s
+        if jerk_mps3 is not None or accel_mps2 is not None:
+            obs = self.observe()
+            v0, a0 = obs.v_mps, obs.a_mps2
+            if jerk_mps3 is not None:
+                j = np.nan_to_num(np.asarray(jerk_mps3, dtype=np.float64))
+                v1 = v0 + a0 * dt + 0.5 * j * dt * dt
+                a1 = a0 + j * dt
+            else:
+                a1 = np.nan_to_num(np.asarray(accel_mps2, dtype=np.float64))
+                v1 = v0 + a1 * dt
+            stopped = v1 < 0.0
+            v1 = np.where(stopped, 0.0, v1)
+            a1 = np.where(stopped, np.maximum(a1, 0.0), a1)
+            veh = self.sumo.vehicle
+            for i, vi, ai in zip(obs.ids.tolist(), v1.tolist(), a1.tolist(), strict=True):
+                if i in self._accel_state:  # externally driven (set on departure)
+                    veh.setSpeed(str(i), vi)
+                    self._accel_state[i] = ai
+        self.sumo.simulationStep()
+        self.t_s = float(self.sumo.simulation.getTime())
+        sim = self.sumo.simulation
+        for vid in sim.getDepartedIDList():
+            self._active.add(vid)
+            self.sumo.vehicle.subscribe(vid, self._vars)
+            self.depart_s[int(vid)] = self.t_s
+            if self.is_controlled(int(vid)):
+                self.sumo.vehicle.setSpeedMode(vid, KURAMOTO_SPEED_MODE)
+                if self.controlled_max_speed_mps is not None:
+                    self.sumo.vehicle.setMaxSpeed(vid, self.controlled_max_speed_mps)
+                self._accel_state[int(vid)] = 0.0
+        for vid in sim.getArrivedIDList():
+            self._active.discard(vid)
+            self.exit_s[int(vid)] = self.t_s
+            self._arrived += 1
+            self._accel_state.pop(int(vid), None)
+        self.teleports += int(sim.getStartingTeleportNumber())
+        for col in sim.getCollisions():
+            key = (str(col.collider), str(col.victim))
+            if key not in self.collision_pairs:
+                self.collision_pairs.add(key)
+                if len(self.collision_events) < 50:
+                    self.collision_events.append(
+                        {
+                            "t_s": round(self.t_s, 3),
+                            "collider": key[0],
+                            "victim": key[1],
+                            "type": str(col.type),
+                            "lane": str(col.lane),
+                        }
+                    )
+        self._obs = None
+
+
+class SumoPlant(SumoStepper):
     """SUMO behind the :class:`~simulator_bridge.plant.Plant` protocol."""
 
     def __init__(
@@ -63,11 +175,9 @@ class SumoPlant:
         extension_m: float,
         vehicle_width_m: float,
     ) -> None:
-        self.sumo = backend
+        self._init_stepper(backend, demand.n, dt_s)
         self.net = net
         self.demand = demand
-        self.dt_s = dt_s
-        self.t_s = 0.0
         self._ext = extension_m
         self._seg_index = net.seg_index
         self._edge_len = net.length_m.copy()
@@ -91,31 +201,7 @@ class SumoPlant:
         for lane_id, il in self._internal.items():
             end = il.offset_m + float(lanes[lane_id]["length_m"])
             self._internal_total[il.movement] = max(self._internal_total[il.movement], end)
-        self._vars = [
-            backend.constants.VAR_ROAD_ID,
-            backend.constants.VAR_LANE_ID,
-            backend.constants.VAR_LANEPOSITION,
-            backend.constants.VAR_ROUTE_INDEX,
-            backend.constants.VAR_SPEED,
-            backend.constants.VAR_ACCELERATION,
-        ]
         self._last_seg: dict[int, int] = {}
-        self._active: set[str] = set()
-        self._accel_state: dict[int, float] = {}
-        self.exit_s = np.full(demand.n, math.nan)
-        self.depart_s = np.full(demand.n, math.nan)
-        self.collision_pairs: set[tuple[str, str]] = set()
-        self.collision_events: list[dict[str, object]] = []
-        self.teleports = 0
-        self._obs: Observation | None = None
-        self._arrived = 0
-        #: Drive vehicles from :meth:`apply` (speedMode 0) instead of SUMO's driver model.
-        self.external_control = False
-        #: Per demand vehicle: which ones are externally driven (``None``: all of them when
-        #: :attr:`external_control`). The others stay SUMO (Krauss) drivers obeying the lights.
-        self.controlled: NDArray[np.bool_] | None = None
-        #: maxSpeed [m/s] set on an externally driven vehicle when it departs (None: its type's).
-        self.controlled_max_speed_mps: float | None = None
         # A bundled plant used only for its observation rule (leaders along routes, merges).
         self._shadow = GridPlant(
             net,
@@ -126,18 +212,6 @@ class SumoPlant:
             headway_m=1.0,
             vehicle_width_m=vehicle_width_m,
         )
-
-    def is_controlled(self, vehicle_id: int) -> bool:
-        """True if ``vehicle_id`` is driven by :meth:`apply`, not by SUMO's driver model."""
-        if not self.external_control:
-            return False
-        return self.controlled is None or bool(self.controlled[vehicle_id])
-
-    # ------------------------------------------------------------------ protocol
-    @property
-    def finished(self) -> bool:
-        """True when every vehicle of the demand has left the network."""
-        return self._arrived >= self.demand.n
 
     def observe(self) -> Observation:
         """SUMO's active vehicles in our segment frame, with leaders along their routes."""
@@ -209,68 +283,10 @@ class SumoPlant:
         self._obs = sh.observe()
         return self._obs
 
-    def apply(
-        self, jerk_mps3: FloatArray | None = None, accel_mps2: FloatArray | None = None
-    ) -> None:
-        """Command the observed vehicles (jerk or acceleration, optional) and step SUMO once.
-
-        Rows of vehicles SUMO drives (:meth:`is_controlled` false) are ignored."""
-        dt = self.dt_s
-        if jerk_mps3 is not None or accel_mps2 is not None:
-            obs = self.observe()
-            v0, a0 = obs.v_mps, obs.a_mps2
-            if jerk_mps3 is not None:
-                j = np.nan_to_num(np.asarray(jerk_mps3, dtype=np.float64))
-                v1 = v0 + a0 * dt + 0.5 * j * dt * dt
-                a1 = a0 + j * dt
-            else:
-                a1 = np.nan_to_num(np.asarray(accel_mps2, dtype=np.float64))
-                v1 = v0 + a1 * dt
-            stopped = v1 < 0.0
-            v1 = np.where(stopped, 0.0, v1)
-            a1 = np.where(stopped, np.maximum(a1, 0.0), a1)
-            veh = self.sumo.vehicle
-            for i, vi, ai in zip(obs.ids.tolist(), v1.tolist(), a1.tolist(), strict=True):
-                if i in self._accel_state:  # externally driven (set on departure)
-                    veh.setSpeed(str(i), vi)
-                    self._accel_state[i] = ai
-        self.sumo.simulationStep()
-        self.t_s = float(self.sumo.simulation.getTime())
-        sim = self.sumo.simulation
-        for vid in sim.getDepartedIDList():
-            self._active.add(vid)
-            self.sumo.vehicle.subscribe(vid, self._vars)
-            self.depart_s[int(vid)] = self.t_s
-            if self.is_controlled(int(vid)):
-                self.sumo.vehicle.setSpeedMode(vid, KURAMOTO_SPEED_MODE)
-                if self.controlled_max_speed_mps is not None:
-                    self.sumo.vehicle.setMaxSpeed(vid, self.controlled_max_speed_mps)
-                self._accel_state[int(vid)] = 0.0
-        for vid in sim.getArrivedIDList():
-            self._active.discard(vid)
-            self.exit_s[int(vid)] = self.t_s
-            self._arrived += 1
-            self._accel_state.pop(int(vid), None)
-        self.teleports += int(sim.getStartingTeleportNumber())
-        for col in sim.getCollisions():
-            key = (str(col.collider), str(col.victim))
-            if key not in self.collision_pairs:
-                self.collision_pairs.add(key)
-                if len(self.collision_events) < 50:
-                    self.collision_events.append(
-                        {
-                            "t_s": round(self.t_s, 3),
-                            "collider": key[0],
-                            "victim": key[1],
-                            "type": str(col.type),
-                            "lane": str(col.lane),
-                        }
-                    )
-        self._obs = None
-
 
 __all__ = [
     "KURAMOTO_SPEED_MODE",
     "SumoPlant",
+    "SumoStepper",
     "load_backend",
 ]

@@ -40,7 +40,7 @@ from core.scenario import Scenario
 from core.scenario_controllers import in_process_only_rules
 from core.supervisor import scenario_supervisor
 from simulator_bridge.episode import Command
-from simulator_bridge.simulate import kuramoto_control, make_tracker_params, summarize
+from simulator_bridge.simulate import RunResult, kuramoto_control, make_tracker_params, summarize
 from simulator_bridge.sumo_session import (
     SessionOptions,
     SumoRunResult,
@@ -125,23 +125,37 @@ def summarize_sumo(run: SumoRunResult) -> dict[str, object]:
     """
     res = run.result
     out = summarize(res)
-    counted = res.counted & res.finished
-    sf = run.sumo_fuel_g[counted]
-    sf = sf[np.isfinite(sf)]
-    rl = run.sumo_route_length_m[counted]
-    rl = rl[np.isfinite(rl)]
-    out["monitor_collisions"] = out.get("collisions")
-    out["collisions"] = run.sumo_collisions
-    out["sumo_fuel_g_mean"] = round(float(sf.mean()), 4) if sf.size else None
-    out["sumo_route_length_m_mean"] = round(float(rl.mean()), 4) if rl.size else None
-    out["teleports"] = run.teleports
+    out.update(sumo_keys(res, run.sumo_fuel_g, run.sumo_route_length_m, run.sumo_collisions,
+                         run.teleports, run.collision_events))
     out["sumo_ssm"] = run.ssm
-    out["sumo_collision_events"] = run.collision_events[:20]
-    out["plant"] = "sumo"
     out["backend"] = run.backend
     if res.controller in ("baseline", "actuated"):
         out.update(_signal_blocks(run))
     return out
+
+
+def sumo_keys(
+    res: RunResult, sumo_fuel_g: np.ndarray, sumo_route_length_m: np.ndarray, collisions: int,
+    teleports: int, collision_events: list[dict[str, object]],
+) -> dict[str, object]:
+    """The keys a SUMO run adds to :func:`simulate.summarize`'s: ``collisions`` is SUMO's own
+    count (the plant's physics), ``monitor_collisions`` our safety monitor's on the observed
+    states (bodies overlapping on one path), SUMO's HBEFA fuel and route length (means over the
+    counted finished vehicles), teleports and the first collision events."""
+    counted = res.counted & res.finished
+    sf = sumo_fuel_g[counted]
+    sf = sf[np.isfinite(sf)]
+    rl = sumo_route_length_m[counted]
+    rl = rl[np.isfinite(rl)]
+    return {
+        "monitor_collisions": res.safety.collisions,
+        "collisions": collisions,
+        "sumo_fuel_g_mean": round(float(sf.mean()), 4) if sf.size else None,
+        "sumo_route_length_m_mean": round(float(rl.mean()), 4) if rl.size else None,
+        "teleports": teleports,
+        "sumo_collision_events": collision_events[:20],
+        "plant": "sumo",
+    }
 
 
 def _signal_blocks(run: SumoRunResult) -> dict[str, object]:
@@ -153,6 +167,7 @@ def _signal_blocks(run: SumoRunResult) -> dict[str, object]:
     assert isinstance(tls, dict)
     if res.controller == "baseline":
         plan = SignalPlan.model_validate(tls["plan"])
+        assert res.design is not None
         flows = approach_flows_veh_h(res.design.network, res.scenario.demand)
         return {
             "signal_plan": plan.as_dict(),
@@ -168,4 +183,5 @@ __all__ = [
     "SUMO_CONTROLLERS",
     "run_sumo",
     "summarize_sumo",
+    "sumo_keys",
 ]

@@ -31,7 +31,7 @@ from simulator_bridge.safety import SafetyMonitor
 from simulator_bridge.simulate import RunResult, episode_result, scenario_episode
 from simulator_bridge.sumo_config import SumoExportConfig
 from simulator_bridge.sumo_export import VTYPE_ID, SumoExport, export_scenario
-from simulator_bridge.sumo_plant import SumoPlant, load_backend
+from simulator_bridge.sumo_plant import SumoPlant, SumoStepper, load_backend
 from simulator_bridge.sumo_ssm import read_ssm, ssm_options
 from simulator_bridge.sumo_tools import sumo_binary
 
@@ -215,15 +215,13 @@ def raise_speed_limits(mod: ModuleType, v_max_mps: float, *, vehicle_type: bool)
         mod.lane.setMaxSpeed(lane, max(v_max_mps + 1.0, mod.lane.getMaxSpeed(lane)))
 
 
-def finish_session(session: SumoSession, *, with_paths: bool) -> SumoRunResult:
-    """Close SUMO, read its tripinfo and assemble the run's :class:`SumoRunResult`."""
-    ss = session
-    plant, dem = ss.plant, ss.demand
-    backend_name = ss.backend.__name__
-    ss.backend.close()
-    arrival, sumo_fuel, sumo_len, depart_delay = _parse_tripinfo(ss.tripinfo, dem.n)
+def tripinfo_times(
+    tripinfo: Path, plant: SumoStepper, dem: Demand
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Exit time [s], insertion wait [s] (SUMO's departDelay, else departure or now minus the
+    demand's arrival), SUMO's fuel [g] and route length [m] per vehicle of a closed SUMO run."""
+    arrival, sumo_fuel, sumo_len, depart_delay = _parse_tripinfo(tripinfo, dem.n)
     exit_s = np.where(np.isfinite(arrival), arrival, plant.exit_s)
-    # Idle fuel while waiting for insertion (our entry queue), as the bundled simulation does.
     admit = np.where(np.isfinite(plant.depart_s), plant.depart_s, math.nan)
     wait = np.where(
         np.isfinite(depart_delay),
@@ -232,7 +230,17 @@ def finish_session(session: SumoSession, *, with_paths: bool) -> SumoRunResult:
             np.isfinite(admit), admit - dem.arrival_s, np.clip(plant.t_s - dem.arrival_s, 0, None)
         ),
     )
-    wait = np.clip(wait, 0.0, None)
+    return exit_s, np.clip(wait, 0.0, None), sumo_fuel, sumo_len
+
+
+def finish_session(session: SumoSession, *, with_paths: bool) -> SumoRunResult:
+    """Close SUMO, read its tripinfo and assemble the run's :class:`SumoRunResult`."""
+    ss = session
+    plant, dem = ss.plant, ss.demand
+    backend_name = ss.backend.__name__
+    ss.backend.close()
+    # Idle fuel while waiting for insertion (our entry queue), as the bundled simulation does.
+    exit_s, wait, sumo_fuel, sumo_len = tripinfo_times(ss.tripinfo, plant, dem)
     result = episode_result(
         ss.episode,
         controller=ss.controller,
@@ -257,7 +265,6 @@ def finish_session(session: SumoSession, *, with_paths: bool) -> SumoRunResult:
         ssm=read_ssm(ss.tripinfo.with_name(f"ssm_{ss.controller}.xml")),
     )
 
-
 __all__ = [
     "SessionOptions",
     "SumoRunResult",
@@ -265,4 +272,5 @@ __all__ = [
     "finish_session",
     "raise_speed_limits",
     "start_session",
+    "tripinfo_times",
 ]
