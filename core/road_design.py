@@ -40,7 +40,8 @@ from core.road_graph import RoadConflict, RoadGraph, RoadMovement
 MILP_TOL_RAD = 1e-7
 #: A wavenumber ratio this close to 1 is set to exactly 1 (lambda_p = lambda_0) after the MILP.
 KAPPA_SNAP = 1e-6
-#: Unphased movement: SUMO's own right of way at its approach.
+#: Not served by phase: yields at its stop line to every conflicting movement
+#: (:class:`core.road_yield.FallbackYield`; SUMO's own right of way for SUMO's drivers).
 FALLBACK_UNPHASED = "yield"
 #: Phased movement whose continuity does not hold: re-phased on its exit.
 FALLBACK_REPHASE = "rephase"
@@ -582,7 +583,8 @@ def _fallbacks(graph: RoadGraph, results: list[RowResult]) -> list[Fallback]:
         out.append(
             Fallback(
                 m.junction, movement_name(graph, m), m.direction, FALLBACK_UNPHASED,
-                f"no phase ({why}): yields at {approach} by SUMO's right of way"
+                f"no phase ({why}): yields at its stop line on {approach} to every conflicting "
+                "movement (core.road_yield)"
                 + (f" to the phased flows {foes}" if foes else "")
                 + "; takes its exit's phase by the spacing reset",
             )
@@ -610,7 +612,8 @@ def _fallbacks(graph: RoadGraph, results: list[RowResult]) -> list[Fallback]:
                     y.junction, movement_name(graph, y), y.direction, FALLBACK_UNPHASED,
                     f"slot separation {r.separation_rad:.6f} rad < {row.slot_rad:.6f} rad "
                     f"(shortfall {r.residual_m:.4f} m) with {movement_name(graph, other)}: "
-                    f"yields at {graph.segments[y.from_segment].id} to it by SUMO's right of way",
+                    f"yields at its stop line on {graph.segments[y.from_segment].id} to every "
+                    "conflicting movement (core.road_yield)",
                 )
             )
     return out

@@ -42,9 +42,10 @@ from core.safe_following import SupervisorParams, filter_jerk, step_state, stop_
 from core.scenario import Scenario, scenario_tracker_params
 from simulator_bridge.episode import Command, Control, EnergyLosses, Episode
 from simulator_bridge.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
+from simulator_bridge.metrics import StopAndHopAccumulator
 from simulator_bridge.net_safety import NetSafetyMonitor
 from simulator_bridge.plant import Observation
-from simulator_bridge.simulate import RunResult, episode_result, summarize
+from simulator_bridge.simulate import RunResult, SlotTally, episode_result, summarize
 from simulator_bridge.sumo_config import SumoExportConfig
 from simulator_bridge.sumo_net_plant import NetSumoPlant, net_demand, served_movements
 from simulator_bridge.sumo_plant import load_backend
@@ -115,19 +116,30 @@ def run_net(
             n_steps=int(math.ceil(t_end / dt)),
         )
         gate: FallbackYield | None = None
+        stops = StopAndHopAccumulator(dem.n, dem.routes.shape[1], dt)
+        slots = SlotTally()
+
+        def counted(control: Control) -> Control:
+            def wrapped(obs: Observation, step: int) -> Command:
+                if obs.ids.size:
+                    stops.add(obs.ids, obs.v_mps, plant.hop[obs.ids])
+                return control(obs, step)
+
+            return wrapped
+
         if controller == "kuramoto":
             plant.external_control = True
             plant.controlled_max_speed_mps = scenario_tracker_params(scenario).v_max_mps
-            kur, gate, control = _kuramoto(d, scenario, plant)
+            kur, gate, control = _kuramoto(d, scenario, plant, slots)
 
             def forget(vid: int) -> None:
                 kur.forget(vid)
                 assert gate is not None
                 gate.forget(vid)
 
-            ep.run(control, forget=forget, t_end_s=t_end)
+            ep.run(counted(control), forget=forget, t_end_s=t_end)
         else:
-            ep.run(lambda obs, step: Command(), t_end_s=t_end)
+            ep.run(counted(lambda obs, step: Command()), t_end_s=t_end)
         teleports, collisions = plant.teleports, len(plant.collision_pairs)
     finally:
         mod.close()
@@ -138,6 +150,8 @@ def run_net(
         path_counts=ep.path_counts() if controller == "kuramoto" else {}, t0_wall=t0,
     )
     res.extra["design_gap_s"] = d.safety_gap_s
+    res.stops, res.stopped_s = stops.stops, stops.stopped_s
+    res.slot_misses, res.slot_miss_vehicles = slots.misses, len(slots.vehicles)
     out = summarize(res)
     out.update(sumo_keys(res, sumo_fuel, sumo_len, collisions, teleports,
                          plant.collision_events))
@@ -155,7 +169,7 @@ def run_net(
 
 
 def _kuramoto(
-    d: RoadDesign, scenario: Scenario, plant: NetSumoPlant
+    d: RoadDesign, scenario: Scenario, plant: NetSumoPlant, slots: SlotTally
 ) -> tuple[KuramotoController, FallbackYield, Control]:
     """The Kuramoto controller, the yield rule of the fallback movements and the episode
     callback that drives both through the car-following rule."""
@@ -196,6 +210,7 @@ def _kuramoto(
         state = np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2])
         out = kur.step(obs.ids, obs.seg, state, obs.entered, obs.leader, obs.leader_s_m,
                        obs.leader_same_segment)
+        slots.add(obs.ids, out.slot_miss)
         jerk = np.asarray(out.jerk_mps3, dtype=np.float64).copy()
         hold = np.full(n, math.inf)
         cross = np.zeros(n, dtype=bool)

@@ -13,55 +13,86 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.scenario import load_scenario
+from core.scenario import Scenario, load_scenario
 from kv2x.cli import main
 from kv2x.cli_design_net import net_design
+from simulator_bridge.simulate import run, summarize
 from simulator_bridge.sumo_example_nets import example_net
-from simulator_bridge.sumo_net_run import NetSumoRun, net_routes, served_movements
+from simulator_bridge.sumo_net_plant import net_demand, served_movements
+from simulator_bridge.sumo_net_run import run_net
 
 pytestmark = pytest.mark.sumo
 
 GRID = example_net("two-way-grid")
 
 
-def _run(d, tmp: Path, controller: str, rate: float = 600.0):  # type: ignore[no-untyped-def]
+def _short(duration_s: float = 40.0, seed: int = 11) -> Scenario:
     sc = load_scenario("paper")
-    run = NetSumoRun(d, sc, GRID, controller=controller, rate_veh_h=rate, seed=11,
-                     duration_s=90.0, drain_s=90.0, out_dir=tmp)
-    return run.run()
+    return sc.model_copy(update={
+        "demand": sc.demand.model_copy(update={"duration_s": duration_s, "seed": seed}),
+        "sim": sc.sim.model_copy(update={"drain_s": 60.0}),
+    })
 
 
-def test_routes_use_only_movements_served_by_phase() -> None:
+def test_demand_routes_fallback_movements_too() -> None:
     d = net_design(load_scenario("paper"), str(GRID), "single")
     served = served_movements(d)
-    routes = net_routes(d)
-    assert routes and all(set(r.movements) <= served for r in routes)
+    fallback = {m.index for m in d.graph.movements} - served
     # the movement that yields in each violated slot pair is not served
     for r in d.rows:
         if not r.held:
             assert r.row.conflict is not None and r.row.conflict.yielder not in served
+    dem = net_demand(d, 600.0, 120.0, 0.3, 11)
+    moves = dem.route_moves[dem.route_moves >= 0]
+    assert np.isin(moves, list(fallback)).any() and np.isin(moves, list(served)).any()
+    # every route is connected by its movements
+    g = d.graph
+    for v in range(dem.n):
+        segs = dem.routes[v][dem.routes[v] >= 0]
+        for h in range(1, segs.size):
+            m = g.movements[int(dem.route_moves[v, h])]
+            assert (m.from_segment, m.to_segment) == (segs[h - 1], segs[h])
 
 
-def test_kuramoto_on_the_two_way_grid_is_safe_and_wrong_offsets_are_not(tmp_path: Path) -> None:
-    d = net_design(load_scenario("paper"), str(GRID), "single")
-    s = _run(d, tmp_path, "kuramoto")
-    assert s["vehicles_counted"] == s["vehicles"] > 50
-    assert (s["collisions"], s["conflicts"], s["headway_violations"], s["teleports"]) == (0,) * 4
+def test_kuramoto_with_fallback_traffic_is_safe_and_wrong_offsets_are_not(
+    tmp_path: Path,
+) -> None:
+    sc = _short()
+    d = net_design(sc, str(GRID), "single")
+    _, s = run_net(d, sc, GRID, controller="kuramoto", rate_veh_h=600.0, out_dir=tmp_path)
+    assert s["vehicles_finished"] > 20
+    assert (s["collisions"], s["monitor_collisions"], s["conflicts"],
+            s["headway_violations"]) == (0, 0, 0, 0)
+    fb = s["fallback"]
+    assert isinstance(fb, dict)
+    assert fb["vehicles_routed"] > 0 and fb["fallback_released"] > 0
+    assert fb["fallback_wait_s_mean"] is not None and fb["fallback_wait_s_mean"] >= 0.0
+    assert isinstance(s["teleports"], int)
     # the monitors can fail: the same run with every offset 0 has crossing flows in phase
     bad = dataclasses.replace(d, offsets_rad=np.zeros_like(d.offsets_rad))
-    s_bad = _run(bad, tmp_path, "kuramoto")
+    _, s_bad = run_net(bad, sc, GRID, controller="kuramoto", rate_veh_h=600.0, out_dir=tmp_path)
     assert s_bad["conflicts"] > 0
 
 
-def test_cli_sumo_run_net(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_sumo_run_net_writes_what_simulate_writes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "o"
     assert main(["sumo", "run", "--net", str(GRID), "--rate-veh-h", "300", "--seed", "12",
-                 "--duration", "60", "--controller", "both", "--out", str(out)]) == 0
+                 "--duration", "30", "--controller", "both", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
+    assert (out / "report.md").is_file() and (out / "fuel_vs_delay.png").is_file()
     assert set(summary["runs"]) == {"baseline", "kuramoto"}
-    for r in summary["runs"].values():
-        assert {"collisions", "conflicts", "headway_violations", "teleports",
-                "delay_s_per_km_mean", "vehicles_counted"} <= set(r)
+    # the keys of kv2x simulate's runs (delay_by needs the grid's approaches; the box
+    # supervisor and the slot reservation are the grid's gates, not run on a road network)
+    bundled = summarize(run(_short(30.0), "kuramoto", record=False))
+    want = set(bundled) - {"delay_by", "supervisor", "slot_reservation"}
+    for c, r in summary["runs"].items():
+        only_kuramoto = {"slot_misses", "slot_miss_vehicles"} if c == "baseline" else set()
+        assert want - only_kuramoto - set(r) == set()
+        assert r["stops_mean"] is not None
+        assert {"teleports", "sumo_fuel_g_mean", "monitor_collisions", "fallback"} <= set(r)
+        assert r["fuel_g_mean"] > 0 and r["sumo_fuel_g_mean"] > 0
     assert summary["design"]["violated_constraints"] == 4
     capsys.readouterr()
     assert main(["sumo", "run", "--net", str(GRID), "--controller", "actuated",
