@@ -120,6 +120,9 @@ class RoadDesign:
     status: str
     violated_rows: int = 0
     notes: list[str] = field(default_factory=list)
+    #: MILP stages (1: rows held, 2: worst residual) stopped by ``params.time_limit_s``: their
+    #: result is the best found, not proven optimal.
+    time_limited_stages: tuple[int, ...] = ()
 
     @property
     def speeds_mps(self) -> np.ndarray:
@@ -428,7 +431,7 @@ def _polish(
 def _solve(
     rows: list[Row], n_seg: int, lam0: float, kap_lo: np.ndarray, kap_hi: np.ndarray,
     anchor: float, time_limit_s: float,
-) -> tuple[np.ndarray, str]:
+) -> tuple[np.ndarray, str, tuple[int, ...]]:
     from scipy.optimize import Bounds, LinearConstraint, milp
 
     lay = _Layout(n_seg, len(rows))
@@ -472,7 +475,9 @@ def _solve(
     s2 = milp(c2, integrality=integ, bounds=Bounds(lb2, ub2), constraints=cons, options=opts)
     x = s2.x if s2.x is not None else s1.x
     status = f"stage 1: {s1.message}; stage 2: {s2.message}"
-    return np.asarray(x, dtype=np.float64), status
+    # scipy's milp status 1: the iteration or time limit stopped HiGHS (best found, not proven)
+    limited = tuple(k for k, s in ((1, s1), (2, s2)) if s.status == 1)
+    return np.asarray(x, dtype=np.float64), status, limited
 
 
 def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
@@ -497,7 +502,7 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
     anchor = float(wrap_2pi(p.anchor_rad))
     lay = _Layout(n_seg, len(rows))
     if rows:
-        x, status = _solve(rows, n_seg, lam0, kap_lo, kap_hi, anchor, p.time_limit_s)
+        x, status, limited = _solve(rows, n_seg, lam0, kap_lo, kap_hi, anchor, p.time_limit_s)
         held = np.rint(x[lay.z : lay.z + len(rows)]) == 0
         # HiGHS holds bounds to its feasibility tolerance: back into the band, and within
         # KAPPA_SNAP of nominal onto it
@@ -520,7 +525,7 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
         if not worse and np.all(np.abs(res_p[~held]) <= np.abs(res[~held]) + 1e-6):
             phi, res, sep, lams = phi_p, res_p, sep_p, lams_p
     else:
-        status, held = "no constraint", np.zeros(0, dtype=bool)
+        status, held, limited = "no constraint", np.zeros(0, dtype=bool), ()
         lams, phi = np.full(n_seg, lam0), np.full(n_seg, anchor)
         res, sep = np.zeros(0), np.zeros(0)
     offsets = wrap_2pi(phi)
@@ -550,7 +555,7 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
     demand = segment_demand(graph, p.rate_veh_h, p.turn_share)
     return RoadDesign(
         graph, p, band, offsets, np.asarray(lams, dtype=np.float64), omega, results, fallbacks,
-        slots, demand, status, int(np.sum(~held)),
+        slots, demand, status, int(np.sum(~held)), time_limited_stages=limited,
     )
 
 
@@ -708,6 +713,8 @@ def road_design_report(d: RoadDesign) -> dict[str, object]:
         "links_not_modelled": list(g.links_not_modelled),
         "design_method": "milp",
         "milp_status": d.status,
+        "milp_time_limit_s": d.params.time_limit_s,
+        "milp_time_limit_hit_stages": list(d.time_limited_stages),
     }
 
 

@@ -24,9 +24,12 @@ grDef), takes the projection of ``Psi`` nearest to it and arrives when ``Psi`` r
     k_r = k_p - round((phi_r - phi_p) / 2 pi - d / lambda)
 
 (straight on the paper grid: ``+3``; a right turn from a 0 to a pi road: ``+2``, i.e. it catches
-up half a wave). A vehicle admitted on a crest at the entry start (``-L_e``) crosses the entry's
-stop line ``L_e / lambda`` waves later. What it does not cover: a vehicle pushed off its slot on
-the way (a slot-check hold) keeps its old reservation.
+up half a wave). With a wavelength ``lambda_r`` per segment (``design.optimise``) the distance
+counts in the waves of the segment it is on: ``d / lambda_r`` (eq. continuity, ``kappa_r (L_r +
+B) / lambda_0``), and the entry's ``L_e / lambda_e``. A vehicle admitted on a crest at the
+entry start (``-L_e``) crosses the entry's stop line ``L_e / lambda_e`` waves later. What it
+does not cover: a vehicle pushed off its slot on the way (a slot-check hold) keeps its old
+reservation.
 
 Measured on ``paper-safe`` (development seeds 11-14, 600 s of 750 veh/h per entry): 0
 collisions, conflicts and headway violations, minimum conflict gap 1.0 s on every seed (without:
@@ -63,12 +66,14 @@ def route_slots(
     route: IntArray,
     route_moves: IntArray,
     offsets_rad: FloatArray,
-    wavelength_m: float,
+    wavelength_m: float | FloatArray,
     segment_length_m: FloatArray,
     move_length_m: FloatArray,
 ) -> list[tuple[int, int]]:
     """``(segment, slot)`` of every segment of ``route`` (padded with -1) for a vehicle whose slot
-    on the entry segment ``route[0]`` is ``entry_slot``."""
+    on the entry segment ``route[0]`` is ``entry_slot``; ``wavelength_m`` one for every segment
+    or one per segment [m]."""
+    lam = np.broadcast_to(np.asarray(wavelength_m, dtype=np.float64), np.shape(segment_length_m))
     out = [(int(route[0]), int(entry_slot))]
     k = int(entry_slot)
     for h in range(1, route.size):
@@ -77,7 +82,7 @@ def route_slots(
             break
         p = int(route[h - 1])
         d = float(move_length_m[int(route_moves[h])]) + float(segment_length_m[r])
-        k = next_slot(k, float(offsets_rad[p]), float(offsets_rad[r]), d, wavelength_m)
+        k = next_slot(k, float(offsets_rad[p]), float(offsets_rad[r]), d, float(lam[r]))
         out.append((r, k))
     return out
 
@@ -94,7 +99,7 @@ class SlotReservation:
     def __init__(
         self,
         offsets_rad: FloatArray,
-        wavelength_m: float,
+        wavelength_m: float | FloatArray,
         segment_length_m: FloatArray,
         move_length_m: FloatArray,
         omega_rad_s: float,
@@ -111,8 +116,11 @@ class SlotReservation:
         if not (math.isfinite(dt_s) and dt_s > 0) or omega_rad_s * dt_s >= math.pi:
             raise ValueError(f"dt_s must be > 0 with omega_rad_s * dt_s < pi, got {dt_s!r}")
         self.offsets_rad = np.asarray(offsets_rad, dtype=np.float64)
-        self.wavelength_m = float(wavelength_m)
         self.segment_length_m = np.asarray(segment_length_m, dtype=np.float64)
+        #: Per segment [m] (one wavelength for every segment, or ``design.optimise``'s own).
+        self.wavelengths_m = np.broadcast_to(
+            np.asarray(wavelength_m, dtype=np.float64), self.segment_length_m.shape
+        ).copy()
         self.move_length_m = np.asarray(move_length_m, dtype=np.float64)
         self.omega_rad_s = float(omega_rad_s)
         self.dt_s = float(dt_s)
@@ -148,7 +156,8 @@ class SlotReservation:
         if psi is None:
             return None
         phi = float(self.offsets_rad[entry_seg])
-        theta = phi - TWO_PI * float(self.segment_length_m[entry_seg]) / self.wavelength_m
+        theta = phi - TWO_PI * float(self.segment_length_m[entry_seg]) / float(
+            self.wavelengths_m[entry_seg])
         x = float(wrap_pi(psi - theta))
         half = 0.5 * self.omega_rad_s * self.dt_s
         if not (-half <= x < half):
@@ -168,14 +177,15 @@ class SlotReservation:
         entry = int(route[0])
         if self._psi is None:  # the first vehicle sets the wave: its own phase is the mean
             phi = float(self.offsets_rad[entry])
-            self._psi = phi - TWO_PI * float(self.segment_length_m[entry]) / self.wavelength_m
+            self._psi = phi - TWO_PI * float(self.segment_length_m[entry]) / float(
+                self.wavelengths_m[entry])
             self._t_psi = float(t_s)
         k = self.entry_slot(entry, t_s)
         if k is None:
             self.no_crest += 1
             return False
         slots = route_slots(
-            k, route, route_moves, self.offsets_rad, self.wavelength_m,
+            k, route, route_moves, self.offsets_rad, self.wavelengths_m,
             self.segment_length_m, self.move_length_m,
         )
         for d in range(self.max_defer_waves + 1):

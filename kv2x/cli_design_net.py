@@ -57,6 +57,17 @@ def design_net(args: argparse.Namespace) -> int:
     )
     held = sum(1 for r in dsg.rows if r.held)
     print(f"constraints            {len(dsg.rows)}: {held} held, {dsg.violated_rows} violated")
+    if dsg.time_limited_stages:
+        stages = " and ".join(
+            {1: "1 (fewest violated rows)", 2: "2 (worst residual)"}[k]
+            for k in dsg.time_limited_stages
+        )
+        worst = max(dsg.max_residual_rad("servicing"), dsg.max_residual_rad("continuity"))
+        print(
+            f"MILP time limit        {params.time_limit_s:g} s hit in stage {stages}: the best "
+            f"found, not proven optimal ({dsg.violated_rows} violated, worst residual "
+            f"{worst:.6f} rad)"
+        )
     for r in dsg.rows:
         if not r.held:
             row = r.row

@@ -237,15 +237,12 @@ def run(
 
 def scenario_slot_reservation(scenario: Scenario, dsg: Design) -> SlotReservation | None:
     """The route slot reservation of ``scenario`` (None unless ``supervisor.slot_reservation``;
-    in-process only, uniform wavelength designs only)."""
+    in-process only; per-segment wavelengths of ``design.optimise`` too)."""
     if not scenario.supervisor.slot_reservation:
         return None
-    if not dsg.uniform_wavelength:
-        raise ValueError("supervisor.slot_reservation needs a uniform wavelength design")
     net = dsg.network
-    omega = 2.0 * math.pi * dsg.speed_mps / dsg.wavelength_m
     return SlotReservation(
-        dsg.offsets_rad, dsg.wavelength_m, net.length_m, net.move_length_m, omega,
+        dsg.offsets_rad, dsg.wavelengths_m, net.length_m, net.move_length_m, dsg.omega_rad_s,
         scenario.sim.dt_s, scenario.supervisor.slot_reservation_defer_waves,
     )
 

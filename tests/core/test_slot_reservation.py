@@ -51,6 +51,25 @@ def test_route_slots_chain() -> None:
     assert got == [(0, 6), (2, 8)]
 
 
+def test_route_slots_count_each_segment_in_its_own_waves() -> None:
+    # segment 1 with lambda_1 = 25 m: 10 m box + 90 m link = 4 of its waves (not 3 of lambda)
+    offsets, seg_len, move_len = _geometry()
+    lams = np.array([LAM, 25.0, LAM])
+    got = route_slots(6, np.array([0, 1]), np.array([-1, 0]), offsets, lams, seg_len, move_len)
+    assert got == [(0, 6), (1, 10)]
+    # one wavelength per segment, all equal: the scalar's slots
+    same = route_slots(6, np.array([0, 2]), np.array([-1, 1]), offsets, np.full(3, LAM),
+                       seg_len, move_len)
+    assert same == route_slots(6, np.array([0, 2]), np.array([-1, 1]), offsets, LAM, seg_len,
+                               move_len)
+    # the entry's crest is on its own wavelength: 200 m at lambda_0 = 25 m is 8 whole waves, so
+    # a crest passes the entry start when the mean phase is at the entry's offset
+    g = SlotReservation(offsets, np.array([25.0, LAM, LAM]), seg_len, move_len,
+                        TWO_PI * V_D / 25.0, DT)
+    g.observe(0.0, 0.0)
+    assert g.entry_slot(0, 0.0) == 8
+
+
 def _gate(defer: int = 0) -> SlotReservation:
     offsets, seg_len, move_len = _geometry()
     return SlotReservation(offsets, LAM, seg_len, move_len, OMEGA, DT, defer)

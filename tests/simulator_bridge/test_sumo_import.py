@@ -7,6 +7,7 @@ them.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 from pathlib import Path
@@ -232,6 +233,18 @@ def test_example_nets_are_single_lane_and_designed() -> None:
     # every violated row is somebody's listed fallback
     assert sum("slot separation" in f.reason or "continuity residual" in f.reason
                for f in d.fallbacks) == d.violated_rows
+    rep = road_design_report(d)
+    assert d.time_limited_stages == () and rep["milp_time_limit_hit_stages"] == []
+    # a time limit far below the solve time (about 2 s here): stage 1 stops with its best
+    # found and the report says so, or (no solution found yet) the error names the limit
+    try:
+        short = design_road_graph(rand, dataclasses.replace(PAPER, time_limit_s=0.1))
+    except DesignOptError as err:
+        assert "Time limit reached" in str(err)
+    else:
+        assert 1 in short.time_limited_stages and short.violated_rows >= d.violated_rows
+        assert road_design_report(short)["milp_time_limit_hit_stages"] == list(
+            short.time_limited_stages)
 
 
 def test_road_graph_refuses_a_net_without_car_movements() -> None:
