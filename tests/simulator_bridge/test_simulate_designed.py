@@ -55,3 +55,7 @@ def test_irregular_grid_runs_per_segment_wavelengths_safely() -> None:
     assert s["counted_unfinished"] == 0
     assert s["coherence_mean_after_transient"] > 0.9
     assert s["min_conflict_gap_s"] is not None and s["min_conflict_gap_s"] > 0
+    # the shipped scenario admits through the route slot reservation, per-segment wavelengths
+    # and all (every vehicle entered through it)
+    sr = s["slot_reservation"]
+    assert isinstance(sr, dict) and sr["admitted"] == res.demand.n
