@@ -29,13 +29,7 @@ class NetSafetyMonitor(SafetyMonitor):
         self, graph: RoadGraph, length_m: float, width_m: float, headway_m: float
     ) -> None:
         self.graph = graph
-        self.length_m = length_m
-        self.width_m = width_m
-        self.headway_m = headway_m
-        self.report = SafetyReport()
-        self._coll_pairs: set[tuple[int, int]] = set()
-        self._head_pairs: set[tuple[int, int]] = set()
-        self._conf_pairs: set[tuple[int, int]] = set()
+        self._init_counters(length_m, width_m, headway_m)
         self._seg_len = np.array([s.length_m for s in graph.segments])
         self._box = np.array([m.length_m for m in graph.movements])
         self._move_of = {(m.from_segment, m.to_segment): m.index for m in graph.movements}

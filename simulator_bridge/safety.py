@@ -67,13 +67,7 @@ class SafetyMonitor:
 
     def __init__(self, net: Network, length_m: float, width_m: float, headway_m: float) -> None:
         self.net = net
-        self.length_m = length_m
-        self.width_m = width_m
-        self.headway_m = headway_m
-        self.report = SafetyReport()
-        self._coll_pairs: set[tuple[int, int]] = set()
-        self._head_pairs: set[tuple[int, int]] = set()
-        self._conf_pairs: set[tuple[int, int]] = set()
+        self._init_counters(length_m, width_m, headway_m)
         n_mv = len(net.movements)
         self._mv_straight = np.array([m.kind == MovementKind.STRAIGHT for m in net.movements])
         self._mv_inter = np.array([m.intersection for m in net.movements], dtype=np.int64)
@@ -85,6 +79,15 @@ class SafetyMonitor:
         # occupancy bookkeeping: vehicle -> (intersection, axis, t_in)
         self._occ: dict[int, tuple[int, int, float]] = {}
         self._intervals: list[tuple[int, int, float, float]] = []
+
+    def _init_counters(self, length_m: float, width_m: float, headway_m: float) -> None:
+        self.length_m = length_m
+        self.width_m = width_m
+        self.headway_m = headway_m
+        self.report = SafetyReport()
+        self._coll_pairs: set[tuple[int, int]] = set()
+        self._head_pairs: set[tuple[int, int]] = set()
+        self._conf_pairs: set[tuple[int, int]] = set()
 
     def _event(self, kind: str, t: float, a: int, b: int, value: float) -> None:
         if len(self.report.events) < 200:

@@ -52,6 +52,7 @@ __all__ = [
     "TrajectoryRecorder",
     "baseline_controller",
     "coherence_after_transient",
+    "counting_stops",
     "episode_result",
     "grid_plant",
     "kuramoto_control",
@@ -169,12 +170,7 @@ def run(
     extra: dict[str, object] = {}
 
     def counted(control: Control) -> Control:
-        def wrapped(obs: Observation, step: int) -> Command:
-            if obs.ids.size:
-                stops.add(obs.ids, obs.v_mps, plant.hop[obs.ids])
-            return control(obs, step)
-
-        return wrapped
+        return counting_stops(control, stops, lambda ids: plant.hop[ids])
 
     if controller == "kuramoto":
         kur = KuramotoController(
@@ -233,6 +229,21 @@ def run(
     res.slot_miss_vehicles = len(slots.vehicles)
     res.extra = extra
     return res
+
+
+def counting_stops(
+    control: Control, stops: StopAndHopAccumulator,
+    hop_of: Callable[[NDArray[np.int64]], NDArray[np.int64]],
+) -> Control:
+    """``control`` with the observed vehicles' stops and hop times added to ``stops`` first
+    (``hop_of(ids)``: each vehicle's route hop)."""
+
+    def wrapped(obs: Observation, step: int) -> Command:
+        if obs.ids.size:
+            stops.add(obs.ids, obs.v_mps, hop_of(obs.ids))
+        return control(obs, step)
+
+    return wrapped
 
 
 def scenario_slot_reservation(scenario: Scenario, dsg: Design) -> SlotReservation | None:

@@ -45,7 +45,13 @@ from simulator_bridge.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1
 from simulator_bridge.metrics import StopAndHopAccumulator
 from simulator_bridge.net_safety import NetSafetyMonitor
 from simulator_bridge.plant import Observation
-from simulator_bridge.simulate import RunResult, SlotTally, episode_result, summarize
+from simulator_bridge.simulate import (
+    RunResult,
+    SlotTally,
+    counting_stops,
+    episode_result,
+    summarize,
+)
 from simulator_bridge.sumo_config import SumoExportConfig
 from simulator_bridge.sumo_net_plant import NetSumoPlant, net_demand, served_movements
 from simulator_bridge.sumo_plant import load_backend
@@ -120,12 +126,7 @@ def run_net(
         slots = SlotTally()
 
         def counted(control: Control) -> Control:
-            def wrapped(obs: Observation, step: int) -> Command:
-                if obs.ids.size:
-                    stops.add(obs.ids, obs.v_mps, plant.hop[obs.ids])
-                return control(obs, step)
-
-            return wrapped
+            return counting_stops(control, stops, lambda ids: plant.hop[ids])
 
         if controller == "kuramoto":
             plant.external_control = True
