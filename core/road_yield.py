@@ -108,10 +108,14 @@ def crossing_jerk(v_mps: FloatArray, a_mps2: FloatArray, p: YieldParams) -> Floa
     v = np.asarray(v_mps, dtype=np.float64)
     a = np.asarray(a_mps2, dtype=np.float64)
     room = p.v_cross_mps - v  # speed still to gain [m/s]
-    # accelerating: the largest acceleration from which the jerk limit still levels off at v_cross
-    a_lvl = np.sqrt(2.0 * p.jerk_mps3 * np.clip(room, 0.0, None))
-    a_tgt = np.where(room > 0.0, np.minimum(p.a_cross_mps2, a_lvl), -np.minimum(
-        p.a_cross_mps2, np.sqrt(2.0 * p.jerk_mps3 * np.clip(-room, 0.0, None))))
+    # the largest acceleration from which the jerk limit still levels off at v_cross
+    # (a^2 / 2j of speed gained while it falls to 0), one step early for the step's lag
+    def level(dv: FloatArray) -> FloatArray:
+        lag = p.jerk_mps3 * p.dt_s
+        return np.asarray(np.clip(np.sqrt(2.0 * p.jerk_mps3 * np.clip(dv, 0.0, None)) - lag,
+                                  0.0, p.a_cross_mps2), dtype=np.float64)
+
+    a_tgt = np.where(room > 0.0, level(room), -level(-room))
     return np.asarray(np.clip((a_tgt - a) / p.dt_s, -p.jerk_mps3, p.jerk_mps3), dtype=np.float64)
 
 
