@@ -20,6 +20,10 @@ traffic under this rule:
 * once released it is driven by :func:`crossing_jerk` (the car-following rule still applies)
   until its front is past the last zone of the movement; then its controller resumes.
 
+The caller applies the same rule to a vehicle of a movement served by phase that has lost its
+slot (:attr:`FallbackYield.off_slot`, e.g. braked by the car-following rule behind a held
+vehicle): the design keeps only vehicles on their slots apart.
+
 The zones are those of :mod:`simulator_bridge.safety` widened for oblique crossings
 (:func:`zone_half_m`, ``h = W``): the conflict point +- h, occupied from the front reaching
 ``d - h`` until the rear passes ``d + h``; at a merge point the zone extends by the safety
@@ -176,20 +180,25 @@ class YieldReport:
     wait_s: dict[int, float] = field(default_factory=dict)
     moves: dict[int, int] = field(default_factory=dict)
 
-    def as_dict(self) -> dict[str, object]:
-        """JSON-ready: vehicles, mean and largest wait [s] (stop-line hold, approach to
-        release), per movement the vehicles."""
-        waits = list(self.wait_s.values())
+    def as_dict(self, fallback_moves: set[int]) -> dict[str, object]:
+        """JSON-ready: the vehicles held before a fallback movement (``fallback_*``) and the
+        phased vehicles that yielded off their slot (``off_slot_*``): how many, how many were
+        released, mean and largest wait [s] (hold to release); per fallback movement the
+        vehicles."""
+        out: dict[str, object] = {}
+        for key, on in (("fallback", True), ("off_slot", False)):
+            vids = [v for v, m in self.moves.items() if (m in fallback_moves) == on]
+            waits = [self.wait_s[v] for v in vids if v in self.wait_s]
+            out[f"{key}_vehicles"] = len(vids)
+            out[f"{key}_released"] = len(waits)
+            out[f"{key}_wait_s_mean"] = round(float(np.mean(waits)), 3) if waits else None
+            out[f"{key}_wait_s_max"] = round(float(np.max(waits)), 3) if waits else None
         per: dict[int, int] = {}
         for m in self.moves.values():
-            per[m] = per.get(m, 0) + 1
-        return {
-            "fallback_vehicles": len(self.moves),
-            "fallback_released": len(waits),
-            "fallback_wait_s_mean": round(float(np.mean(waits)), 3) if waits else None,
-            "fallback_wait_s_max": round(float(np.max(waits)), 3) if waits else None,
-            "fallback_vehicles_by_movement": per,
-        }
+            if m in fallback_moves:
+                per[m] = per.get(m, 0) + 1
+        out["fallback_vehicles_by_movement"] = per
+        return out
 
 
 class FallbackYield:
@@ -204,11 +213,14 @@ class FallbackYield:
         self.zones = road_zones(graph, p)
         self.stop_distance_m = stop_distance_m
         self.released: dict[int, int] = {}  # vehicle -> movement it crosses
+        #: Phased vehicles that yield as fallback vehicles (off their slot): vehicle -> the
+        #: movement at whose stop line (kept by the caller).
+        self.off_slot: dict[int, int] = {}
         self.report = YieldReport()
         self._clear = {
-            m: max((z.leave_m for z in self.zones.get(m, [])),
-                   default=graph.movements[m].length_m + p.length_m)
-            for m in self.fallback
+            m.index: max((z.leave_m for z in self.zones.get(m.index, [])),
+                         default=m.length_m + p.length_m)
+            for m in graph.movements
         }
 
     def hold_position_m(self, move: int) -> float:

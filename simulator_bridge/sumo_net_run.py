@@ -19,7 +19,9 @@ the emissions device, teleports).
   (:func:`core.safe_following.filter_jerk`, the stopping invariant towards the leader), under
   speedMode 0. A vehicle about to take a fallback movement yields at its stop line by
   :class:`core.road_yield.FallbackYield` (to every vehicle of a conflicting movement) and crosses
-  by its profile; the summary counts them (``fallback``).
+  by its profile; so does a vehicle of a phased movement that the car-following rule braked
+  before its stop line (it has lost its slot; ``off_slot``). The summary counts both and their
+  waits (``fallback``).
 * **Safety**: SUMO's collisions (junctions checked) and teleports; our monitors
   (:class:`~simulator_bridge.net_safety.NetSafetyMonitor`): headway violations, collisions and
   conflicts of every pair of foe movements.
@@ -137,6 +139,7 @@ def run_net(
                 kur.forget(vid)
                 assert gate is not None
                 gate.forget(vid)
+                gate.off_slot.pop(vid, None)
 
             ep.run(counted(control), forget=forget, t_end_s=t_end)
         else:
@@ -163,7 +166,7 @@ def run_net(
     fb: dict[str, object] = {"vehicles_routed": int(used.sum()),
                              "movements": len(fb_moves)}
     if gate is not None:
-        fb.update(gate.report.as_dict())
+        fb.update(gate.report.as_dict(fb_moves))
     out["fallback"] = fb
     out["teleports"] = teleports
     return res, out
@@ -203,6 +206,10 @@ def _kuramoto(
     seg_len, box = plant.length_m, plant.box_m
     dem = plant.demand
     horizon_m = yp.v_max_mps * YIELD_HORIZON_S
+    #: phased vehicles pushed off their slot (the car-following rule braked them on the
+    #: approach): vehicle -> the movement at whose stop line they yield as a fallback vehicle
+    off_slot: dict[int, int] = {}
+    gate.off_slot = off_slot
 
     def control(obs: Observation, step: int) -> Command:
         n = obs.ids.size
@@ -219,13 +226,15 @@ def _kuramoto(
         for k in range(n):
             vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
             m = int(obs.move[k])
-            in_box = m in fallback and s < -seg_len[sg]
+            in_box = m >= 0 and s < -seg_len[sg]
             if in_box and gate.crossing(vid, m, s + seg_len[sg] + box[m]):
                 cross[k] = True
                 continue
+            if in_box and off_slot.get(vid) == m:
+                off_slot.pop(vid)  # crossed
             nx = int(obs.next_seg[k])
             mn = move_of.get((sg, nx), -1) if nx >= 0 else -1
-            if mn not in fallback:
+            if mn < 0 or (mn not in fallback and off_slot.get(vid) != mn):
                 continue
             if gate.crossing(vid, mn, s):
                 cross[k] = True
@@ -244,7 +253,16 @@ def _kuramoto(
                     hold[k], cross[k] = math.inf, True
         if cross.any():
             jerk[cross] = crossing_jerk(obs.v_mps[cross], obs.a_mps2[cross], yp)
-        jerk = _car_following(state, jerk, obs.leader, obs.leader_s_m, hold, sup, dt)
+        jerk, braked = _car_following(state, jerk, obs.leader, obs.leader_s_m, hold, sup, dt)
+        # a phased vehicle braked by the rule before its stop line has lost its slot: from now
+        # on it yields at that box, if it can still stop before it
+        d_em = stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
+                               sup.emergency_jerk_mps3)
+        for k in np.flatnonzero(braked & ~cross & ~np.isfinite(hold)).tolist():
+            nx = int(obs.next_seg[k])
+            mn = move_of.get((int(obs.seg[k]), nx), -1) if nx >= 0 else -1
+            if mn >= 0 and obs.s_m[k] + d_em[k] <= gate.hold_position_m(mn):
+                off_slot[int(obs.ids[k])] = mn
         r, _ = order_parameter(out.theta_rad)
         return Command(jerk_mps3=jerk, r=float(r), path=out.path)
 
@@ -284,8 +302,9 @@ def _kuramoto(
 def _car_following(
     state: np.ndarray, jerk: np.ndarray, leader: np.ndarray, lead_s: np.ndarray,
     hold_m: np.ndarray, p: SupervisorParams, dt: float,
-) -> np.ndarray:
-    """The stopping invariant towards the leader and the hold position (``inf``: none)."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """The stopping invariant towards the leader and the hold position (``inf``: none); the
+    jerk and the mask of the vehicles it braked."""
     n = state.shape[0]
     obstacle = hold_m.copy()
     limit = hold_m.copy()
@@ -300,8 +319,8 @@ def _car_following(
                               np.full(lr.size, -p.emergency_jerk_mps3), dt)
         limit[has] = np.minimum(limit[has], np.maximum(s1, lead_s[has]) - s_hw)
     assert obstacle.size == n
-    out, _ = filter_jerk(state, jerk, obstacle, dt, p, position_limit_m=limit)
-    return np.asarray(out, dtype=np.float64)
+    out, changed = filter_jerk(state, jerk, obstacle, dt, p, position_limit_m=limit)
+    return np.asarray(out, dtype=np.float64), np.asarray(changed, dtype=bool)
 
 
 __all__ = ["CANDIDATE_RANGE_M", "NET_VTYPE", "YIELD_HORIZON_S", "run_net"]

@@ -81,5 +81,5 @@ def test_room_on_the_exit_and_a_released_vehicle_blocks_the_next() -> None:
     b = Candidate(9, 1, -0.5, 0.0, 0.0, math.inf, 0.0)
     # both wait at crossing movements: the one held longer goes, the other yields to it
     assert gate.step(1.0, [a, b], []) == {7}
-    assert gate.report.as_dict()["fallback_released"] == 1
+    assert gate.report.as_dict({0, 1})["fallback_released"] == 1
     assert gate.report.wait_s[7] == 1.0
