@@ -1,12 +1,13 @@
 """``kv2x sumo run --net FILE.net.xml``: SUMO as the plant on an imported network.
 
 The design is ``kv2x design --net``'s (:func:`kv2x.cli_design_net.net_design`); the run is
-:class:`simulator_bridge.sumo_net_run.NetSumoRun` (routes along the movements served by phase,
-Poisson demand per entry, SUMO's drivers or the Kuramoto controller). Writes what ``kv2x
-simulate`` writes: ``OUT/summary.json`` (the design's residuals and fallbacks, and per controller
-:func:`simulator_bridge.simulate.summarize`'s keys with SUMO's collisions, fuel and teleports and
-the ``fallback`` block), ``report.md`` and the plots that need no grid (fuel against delay,
-energy losses, coherence, fuel spread, PET histogram).
+:func:`simulator_bridge.sumo_net_run.run_net` (the shared episode loop on SUMO; routes along
+the movements served by phase and the fallback movements, Poisson demand per entry, SUMO's
+drivers or the Kuramoto controller with the yield rule of the fallback movements). Writes what
+``kv2x simulate`` writes: ``OUT/summary.json`` (the design's residuals and fallbacks, and per
+controller :func:`simulator_bridge.simulate.summarize`'s keys with SUMO's collisions, fuel and
+teleports and the ``fallback`` block), ``report.md`` and the plots that need no grid (fuel
+against delay, energy losses, coherence, fuel spread, PET histogram).
 """
 
 from __future__ import annotations

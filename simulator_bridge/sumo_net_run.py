@@ -19,9 +19,9 @@ the emissions device, teleports).
   (:func:`core.safe_following.filter_jerk`, the stopping invariant towards the leader), under
   speedMode 0. A vehicle about to take a fallback movement yields at its stop line by
   :class:`core.road_yield.FallbackYield` (to every vehicle of a conflicting movement) and crosses
-  by its profile; so does a vehicle of a phased movement that the car-following rule braked
-  before its stop line (it has lost its slot; ``off_slot``). The summary counts both and their
-  waits (``fallback``).
+  by its profile; so does a vehicle of a phased movement that the car-following rule braked,
+  or that stood still, before its stop line (it has lost its slot; ``off_slot``). The summary
+  counts both and their waits (``fallback``).
 * **Safety**: SUMO's collisions (junctions checked) and teleports; our monitors
   (:class:`~simulator_bridge.net_safety.NetSafetyMonitor`): headway violations, collisions and
   conflicts of every pair of foe movements.
@@ -44,7 +44,7 @@ from core.safe_following import SupervisorParams, filter_jerk, step_state, stop_
 from core.scenario import Scenario, scenario_tracker_params
 from simulator_bridge.episode import Command, Control, EnergyLosses, Episode
 from simulator_bridge.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
-from simulator_bridge.metrics import StopAndHopAccumulator
+from simulator_bridge.metrics import STOP_SPEED_MPS, StopAndHopAccumulator
 from simulator_bridge.net_safety import NetSafetyMonitor
 from simulator_bridge.plant import Observation
 from simulator_bridge.simulate import (
@@ -254,11 +254,13 @@ def _kuramoto(
         if cross.any():
             jerk[cross] = crossing_jerk(obs.v_mps[cross], obs.a_mps2[cross], yp)
         jerk, braked = _car_following(state, jerk, obs.leader, obs.leader_s_m, hold, sup, dt)
-        # a phased vehicle braked by the rule before its stop line has lost its slot: from now
-        # on it yields at that box, if it can still stop before it
+        # a phased vehicle braked by the rule, or standing (a queue, a hold for a later wave:
+        # from a standstill it crosses too slowly for its slot), before its stop line has lost
+        # its slot: from now on it yields at that box, if it can still stop before it
         d_em = stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
                                sup.emergency_jerk_mps3)
-        for k in np.flatnonzero(braked & ~cross & ~np.isfinite(hold)).tolist():
+        lost = braked | (obs.v_mps < STOP_SPEED_MPS)
+        for k in np.flatnonzero(lost & ~cross & ~np.isfinite(hold)).tolist():
             nx = int(obs.next_seg[k])
             mn = move_of.get((int(obs.seg[k]), nx), -1) if nx >= 0 else -1
             if mn >= 0 and obs.s_m[k] + d_em[k] <= gate.hold_position_m(mn):
