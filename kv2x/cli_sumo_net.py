@@ -29,9 +29,11 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
     from core.road_design import road_design_report
     from core.road_graph import RoadGraphError
     from kv2x.cli_design_net import net_design
+    from kv2x.cli_sumo import _summary_head
     from simulator_bridge.report import reductions, write_report_md
     from simulator_bridge.report_plots import write_plots
     from simulator_bridge.simulate import RunResult
+    from simulator_bridge.sumo_config import SumoExportConfig
     from simulator_bridge.sumo_import import SumoImportError
     from simulator_bridge.sumo_net_run import run_net as run_on_net
     from simulator_bridge.sumo_tools import SumoError
@@ -63,9 +65,7 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
         return fail(str(err))
     rep = road_design_report(d)
     summary: dict[str, object] = {
-        "schema_version": 1,
-        "net": str(args.net),
-        "scenario": json.loads(scenario.model_dump_json()),
+        **_summary_head(scenario, SumoExportConfig(), net=str(args.net)),
         "rate_veh_h_per_entry": rate,
         "seed": scenario.demand.seed,
         "duration_s": scenario.demand.duration_s,

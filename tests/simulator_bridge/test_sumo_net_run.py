@@ -82,6 +82,7 @@ def test_cli_sumo_run_net_writes_what_simulate_writes(
                  "--duration", "30", "--controller", "both", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert (out / "report.md").is_file() and (out / "fuel_vs_delay.png").is_file()
+    assert summary["plant"] == "sumo" and "plant: sumo" in (out / "report.md").read_text()
     assert set(summary["runs"]) == {"baseline", "kuramoto"}
     # the keys of kv2x simulate's runs (delay_by needs the grid's approaches; the box
     # supervisor and the slot reservation are the grid's gates, not run on a road network)
