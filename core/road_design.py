@@ -40,7 +40,8 @@ from core.road_graph import RoadConflict, RoadGraph, RoadMovement
 MILP_TOL_RAD = 1e-7
 #: A wavenumber ratio this close to 1 is set to exactly 1 (lambda_p = lambda_0) after the MILP.
 KAPPA_SNAP = 1e-6
-#: Unphased movement: SUMO's own right of way at its approach.
+#: Not served by phase: yields at its stop line to every conflicting movement
+#: (:class:`core.road_yield.FallbackYield`; SUMO's own right of way for SUMO's drivers).
 FALLBACK_UNPHASED = "yield"
 #: Phased movement whose continuity does not hold: re-phased on its exit.
 FALLBACK_REPHASE = "rephase"
@@ -119,6 +120,9 @@ class RoadDesign:
     status: str
     violated_rows: int = 0
     notes: list[str] = field(default_factory=list)
+    #: MILP stages (1: rows held, 2: worst residual) stopped by ``params.time_limit_s``: their
+    #: result is the best found, not proven optimal.
+    time_limited_stages: tuple[int, ...] = ()
 
     @property
     def speeds_mps(self) -> np.ndarray:
@@ -427,7 +431,7 @@ def _polish(
 def _solve(
     rows: list[Row], n_seg: int, lam0: float, kap_lo: np.ndarray, kap_hi: np.ndarray,
     anchor: float, time_limit_s: float,
-) -> tuple[np.ndarray, str]:
+) -> tuple[np.ndarray, str, tuple[int, ...]]:
     from scipy.optimize import Bounds, LinearConstraint, milp
 
     lay = _Layout(n_seg, len(rows))
@@ -471,7 +475,9 @@ def _solve(
     s2 = milp(c2, integrality=integ, bounds=Bounds(lb2, ub2), constraints=cons, options=opts)
     x = s2.x if s2.x is not None else s1.x
     status = f"stage 1: {s1.message}; stage 2: {s2.message}"
-    return np.asarray(x, dtype=np.float64), status
+    # scipy's milp status 1: the iteration or time limit stopped HiGHS (best found, not proven)
+    limited = tuple(k for k, s in ((1, s1), (2, s2)) if s.status == 1)
+    return np.asarray(x, dtype=np.float64), status, limited
 
 
 def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
@@ -496,7 +502,7 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
     anchor = float(wrap_2pi(p.anchor_rad))
     lay = _Layout(n_seg, len(rows))
     if rows:
-        x, status = _solve(rows, n_seg, lam0, kap_lo, kap_hi, anchor, p.time_limit_s)
+        x, status, limited = _solve(rows, n_seg, lam0, kap_lo, kap_hi, anchor, p.time_limit_s)
         held = np.rint(x[lay.z : lay.z + len(rows)]) == 0
         # HiGHS holds bounds to its feasibility tolerance: back into the band, and within
         # KAPPA_SNAP of nominal onto it
@@ -519,7 +525,7 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
         if not worse and np.all(np.abs(res_p[~held]) <= np.abs(res[~held]) + 1e-6):
             phi, res, sep, lams = phi_p, res_p, sep_p, lams_p
     else:
-        status, held = "no constraint", np.zeros(0, dtype=bool)
+        status, held, limited = "no constraint", np.zeros(0, dtype=bool), ()
         lams, phi = np.full(n_seg, lam0), np.full(n_seg, anchor)
         res, sep = np.zeros(0), np.zeros(0)
     offsets = wrap_2pi(phi)
@@ -549,7 +555,7 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
     demand = segment_demand(graph, p.rate_veh_h, p.turn_share)
     return RoadDesign(
         graph, p, band, offsets, np.asarray(lams, dtype=np.float64), omega, results, fallbacks,
-        slots, demand, status, int(np.sum(~held)),
+        slots, demand, status, int(np.sum(~held)), time_limited_stages=limited,
     )
 
 
@@ -582,7 +588,8 @@ def _fallbacks(graph: RoadGraph, results: list[RowResult]) -> list[Fallback]:
         out.append(
             Fallback(
                 m.junction, movement_name(graph, m), m.direction, FALLBACK_UNPHASED,
-                f"no phase ({why}): yields at {approach} by SUMO's right of way"
+                f"no phase ({why}): yields at its stop line on {approach} to every conflicting "
+                "movement (core.road_yield)"
                 + (f" to the phased flows {foes}" if foes else "")
                 + "; takes its exit's phase by the spacing reset",
             )
@@ -610,7 +617,8 @@ def _fallbacks(graph: RoadGraph, results: list[RowResult]) -> list[Fallback]:
                     y.junction, movement_name(graph, y), y.direction, FALLBACK_UNPHASED,
                     f"slot separation {r.separation_rad:.6f} rad < {row.slot_rad:.6f} rad "
                     f"(shortfall {r.residual_m:.4f} m) with {movement_name(graph, other)}: "
-                    f"yields at {graph.segments[y.from_segment].id} to it by SUMO's right of way",
+                    f"yields at its stop line on {graph.segments[y.from_segment].id} to every "
+                    "conflicting movement (core.road_yield)",
                 )
             )
     return out
@@ -705,6 +713,8 @@ def road_design_report(d: RoadDesign) -> dict[str, object]:
         "links_not_modelled": list(g.links_not_modelled),
         "design_method": "milp",
         "milp_status": d.status,
+        "milp_time_limit_s": d.params.time_limit_s,
+        "milp_time_limit_hit_stages": list(d.time_limited_stages),
     }
 
 

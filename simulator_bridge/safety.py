@@ -67,13 +67,7 @@ class SafetyMonitor:
 
     def __init__(self, net: Network, length_m: float, width_m: float, headway_m: float) -> None:
         self.net = net
-        self.length_m = length_m
-        self.width_m = width_m
-        self.headway_m = headway_m
-        self.report = SafetyReport()
-        self._coll_pairs: set[tuple[int, int]] = set()
-        self._head_pairs: set[tuple[int, int]] = set()
-        self._conf_pairs: set[tuple[int, int]] = set()
+        self._init_counters(length_m, width_m, headway_m)
         n_mv = len(net.movements)
         self._mv_straight = np.array([m.kind == MovementKind.STRAIGHT for m in net.movements])
         self._mv_inter = np.array([m.intersection for m in net.movements], dtype=np.int64)
@@ -86,14 +80,23 @@ class SafetyMonitor:
         self._occ: dict[int, tuple[int, int, float]] = {}
         self._intervals: list[tuple[int, int, float, float]] = []
 
+    def _init_counters(self, length_m: float, width_m: float, headway_m: float) -> None:
+        self.length_m = length_m
+        self.width_m = width_m
+        self.headway_m = headway_m
+        self.report = SafetyReport()
+        self._coll_pairs: set[tuple[int, int]] = set()
+        self._head_pairs: set[tuple[int, int]] = set()
+        self._conf_pairs: set[tuple[int, int]] = set()
+
     def _event(self, kind: str, t: float, a: int, b: int, value: float) -> None:
         if len(self.report.events) < 200:
             self.report.events.append(
                 {"kind": kind, "t_s": round(t, 3), "vehicles": [a, b], "value": round(value, 4)}
             )
 
-    def check(self, obs: Observation) -> None:
-        """Check one step's observation."""
+    def _check_following(self, obs: Observation) -> None:
+        """Collisions and headway violations of every vehicle and its leader."""
         rep = self.report
         t = obs.t_s
         # Pairs still in different lanes before a merge cannot overlap (see Observation).
@@ -118,6 +121,12 @@ class SafetyMonitor:
                             else:
                                 rep.headway_violations += 1
                             self._event(kind, t, key[0], key[1], float(g))
+
+    def check(self, obs: Observation) -> None:
+        """Check one step's observation."""
+        self._check_following(obs)
+        rep = self.report
+        t = obs.t_s
         # Conflict zones.
         mv = obs.move
         in_box = (mv >= 0) & (obs.s_m < -self.net.length_m[obs.seg])

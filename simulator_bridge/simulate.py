@@ -52,6 +52,7 @@ __all__ = [
     "TrajectoryRecorder",
     "baseline_controller",
     "coherence_after_transient",
+    "counting_stops",
     "episode_result",
     "grid_plant",
     "kuramoto_control",
@@ -68,7 +69,7 @@ class RunResult:
 
     controller: str
     scenario: Scenario
-    design: Design
+    design: Design | None  # None: a run on an imported road network (no grid design)
     demand: Demand
     safety: SafetyReport
     arrival_s: FloatArray
@@ -169,12 +170,7 @@ def run(
     extra: dict[str, object] = {}
 
     def counted(control: Control) -> Control:
-        def wrapped(obs: Observation, step: int) -> Command:
-            if obs.ids.size:
-                stops.add(obs.ids, obs.v_mps, plant.hop[obs.ids])
-            return control(obs, step)
-
-        return wrapped
+        return counting_stops(control, stops, lambda ids: plant.hop[ids])
 
     if controller == "kuramoto":
         kur = KuramotoController(
@@ -235,17 +231,29 @@ def run(
     return res
 
 
+def counting_stops(
+    control: Control, stops: StopAndHopAccumulator,
+    hop_of: Callable[[NDArray[np.int64]], NDArray[np.int64]],
+) -> Control:
+    """``control`` with the observed vehicles' stops and hop times added to ``stops`` first
+    (``hop_of(ids)``: each vehicle's route hop)."""
+
+    def wrapped(obs: Observation, step: int) -> Command:
+        if obs.ids.size:
+            stops.add(obs.ids, obs.v_mps, hop_of(obs.ids))
+        return control(obs, step)
+
+    return wrapped
+
+
 def scenario_slot_reservation(scenario: Scenario, dsg: Design) -> SlotReservation | None:
     """The route slot reservation of ``scenario`` (None unless ``supervisor.slot_reservation``;
-    in-process only, uniform wavelength designs only)."""
+    in-process only; per-segment wavelengths of ``design.optimise`` too)."""
     if not scenario.supervisor.slot_reservation:
         return None
-    if not dsg.uniform_wavelength:
-        raise ValueError("supervisor.slot_reservation needs a uniform wavelength design")
     net = dsg.network
-    omega = 2.0 * math.pi * dsg.speed_mps / dsg.wavelength_m
     return SlotReservation(
-        dsg.offsets_rad, dsg.wavelength_m, net.length_m, net.move_length_m, omega,
+        dsg.offsets_rad, dsg.wavelengths_m, net.length_m, net.move_length_m, dsg.omega_rad_s,
         scenario.sim.dt_s, scenario.supervisor.slot_reservation_defer_waves,
     )
 
@@ -409,7 +417,7 @@ def episode_result(
     *,
     controller: str,
     scenario: Scenario,
-    design: Design,
+    design: Design | None,
     demand: Demand,
     exit_s: FloatArray,
     admit_s: FloatArray,
@@ -437,7 +445,7 @@ def episode_result(
         coherence=ep.coherence[: ep.step],
         queue=ep.queue[: ep.step],
         path_counts=path_counts,
-        trajectories=ep.trajectories(design),
+        trajectories=ep.trajectories(design) if design is not None else {},
         wall_s=time.perf_counter() - t0_wall,
         steps=ep.step,
         vehicle_steps=ep.vehicle_steps,
@@ -504,7 +512,7 @@ def summarize(res: RunResult) -> dict[str, object]:
     if res.controller == "kuramoto":
         out["slot_misses"] = res.slot_misses
         out["slot_miss_vehicles"] = res.slot_miss_vehicles
-    if res.hop_time_s is not None and counted.any():
+    if res.hop_time_s is not None and counted.any() and res.design is not None:
         out["delay_by"] = delay_by_approach(
             res.design.network,
             res.demand.routes,
