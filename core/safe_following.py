@@ -107,6 +107,7 @@ def filter_jerk(
     params: SupervisorParams,
     iterations: int = 30,
     position_limit_m: FloatArray | None = None,
+    compiled: bool = False,
 ) -> tuple[FloatArray, BoolArray]:
     """The largest jerk ``<= jerk_mps3`` keeping ``s' + D(v', a') <= obstacle_m`` (and
     ``s' <= position_limit_m`` if given) one step on.
@@ -115,7 +116,8 @@ def filter_jerk(
     frame (``+inf``: none); ``position_limit_m`` the position its front must not pass during the
     step (the leader's least position after it, less the headway). The emergency jerk is the
     floor: a vehicle already past its invariant brakes as hard as it can. Returns the jerk and a
-    mask of the vehicles whose jerk changed.
+    mask of the vehicles whose jerk changed. ``compiled``: the same operations as one numba loop
+    (:func:`core.safe_following_kernel.filter_jerk_rows`, equal to the bit).
     """
     s, v, a = state[:, 0], state[:, 1], state[:, 2]
     u = np.asarray(jerk_mps3, dtype=np.float64).copy()
@@ -126,6 +128,13 @@ def filter_jerk(
         np.full(u.size, math.inf) if position_limit_m is None
         else np.asarray(position_limit_m, dtype=np.float64)
     )
+    if compiled:
+        from core.safe_following_kernel import filter_jerk_rows
+
+        return filter_jerk_rows(
+            np.ascontiguousarray(state, dtype=np.float64), u, x, lim, dt_s, dt_s**3, dec, jk,
+            iterations,
+        )
 
     def margin(rows: IntArray, uu: FloatArray) -> FloatArray:
         s1, v1, a1 = step_state(s[rows], v[rows], a[rows], uu, dt_s)

@@ -50,7 +50,7 @@ from core.box_gate import BoxGate, FleetStep, GateReport, GateStep, merge_projec
 from core.design import Design
 from core.network import Network
 from core.safe_following import SupervisorParams, filter_jerk, step_state, stop_distance_m
-from core.scenario import Scenario
+from core.scenario import Scenario, scenario_tracker_params
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -60,8 +60,14 @@ BoolArray = NDArray[np.bool_]
 class Supervisor:
     """Box admission plus the car-following rule for one batch of vehicles per step."""
 
-    def __init__(self, net: Network, params: SupervisorParams, length_m: float, width_m: float):
+    def __init__(
+        self, net: Network, params: SupervisorParams, length_m: float, width_m: float,
+        compiled: bool = False,
+    ):
         self.params = params
+        #: The car-following rule as compiled loops (:mod:`core.safe_following_kernel`, equal to
+        #: the bit to the numpy form); False keeps numba out of the process (the agents).
+        self.compiled = compiled
         self.net = net
         self.length_m = length_m
         self.gate = BoxGate(net, params, length_m, width_m)
@@ -92,8 +98,6 @@ class Supervisor:
             z = np.zeros(0, np.int64)
             gs = GateStep(np.zeros(ids.size, dtype=bool), z, z, np.zeros(0))
         held = gs.held if hold is None else gs.held | hold
-        obstacle = np.full(ids.size, math.inf)
-        limit = np.full(ids.size, math.inf)
         s_hw = p.headway_m + p.headway_margin_m
 
         def least_next(lr: IntArray, lead_s: FloatArray) -> FloatArray:
@@ -104,14 +108,26 @@ class Supervisor:
             )
             return np.maximum(s1, lead_s)  # a stopped vehicle does not roll back
 
-        has = leader >= 0
-        if has.any():
-            lr = leader[has]
-            d_l = stop_distance_m(
-                state[lr, 1], state[lr, 2], p.emergency_decel_mps2, p.emergency_jerk_mps3
+        if self.compiled:
+            from core.safe_following_kernel import leader_bounds
+
+            obstacle, limit = leader_bounds(
+                np.ascontiguousarray(state, dtype=np.float64),
+                np.ascontiguousarray(leader, dtype=np.int64),
+                np.ascontiguousarray(leader_s_m, dtype=np.float64),
+                p.emergency_decel_mps2, p.emergency_jerk_mps3, s_hw, dt_s, dt_s**3,
             )
-            obstacle[has] = leader_s_m[has] + d_l - s_hw
-            limit[has] = least_next(lr, leader_s_m[has]) - s_hw
+        else:
+            obstacle = np.full(ids.size, math.inf)
+            limit = np.full(ids.size, math.inf)
+            has = leader >= 0
+            if has.any():
+                lr = leader[has]
+                d_l = stop_distance_m(
+                    state[lr, 1], state[lr, 2], p.emergency_decel_mps2, p.emergency_jerk_mps3
+                )
+                obstacle[has] = leader_s_m[has] + d_l - s_hw
+                limit[has] = least_next(lr, leader_s_m[has]) - s_hw
         if p.merge_projection:
             fr_p, lr_p, pos_p = merge_projection(
                 self.net, self.gate._merge_at, seg, move, next_seg, state[:, 0], leader,
@@ -133,8 +149,11 @@ class Supervisor:
             )
             np.minimum.at(obstacle, fr, gs.merge_leader_s_m + d_l - s_hw)
             np.minimum.at(limit, fr, least_next(lr, gs.merge_leader_s_m) - s_hw)
-        obstacle[held] = np.minimum(obstacle[held], -p.hold_margin_m)
-        jerk, changed = filter_jerk(state, jerk_mps3, obstacle, dt_s, p, position_limit_m=limit)
+        if held.any():
+            obstacle[held] = np.minimum(obstacle[held], -p.hold_margin_m)
+        jerk, changed = filter_jerk(
+            state, jerk_mps3, obstacle, dt_s, p, position_limit_m=limit, compiled=self.compiled
+        )
         self.gate.report.interventions += int(changed.sum())
         return jerk, held
 
@@ -159,13 +178,19 @@ def scenario_supervisor_params(scenario: Scenario, dsg: Design) -> SupervisorPar
     )
 
 
-def scenario_supervisor(scenario: Scenario, dsg: Design) -> Supervisor | None:
-    """The safety supervisor of ``scenario`` on ``dsg`` (None when the scenario turns it off)."""
+def scenario_supervisor(
+    scenario: Scenario, dsg: Design, compiled: bool | None = None
+) -> Supervisor | None:
+    """The safety supervisor of ``scenario`` on ``dsg`` (None when the scenario turns it off);
+    ``compiled`` (default: the scenario tracker's ``compiled_kernels``) runs the car-following
+    rule as compiled loops."""
     params = scenario_supervisor_params(scenario, dsg)
     if params is None:
         return None
+    if compiled is None:
+        compiled = scenario_tracker_params(scenario).compiled_kernels
     veh = scenario.vehicle
-    return Supervisor(dsg.network, params, veh.length_m, veh.width_m)
+    return Supervisor(dsg.network, params, veh.length_m, veh.width_m, compiled=compiled)
 
 
 __all__ = [
