@@ -17,6 +17,7 @@ process passes the phases it received from its peers).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -145,6 +146,14 @@ class KuramotoController:
         # Last applied plan of each vehicle: predicted positions at t + k dt, k = 1..H, in the
         # vehicle's own frame at planning time (used to predict it as somebody's leader).
         self._plan = PlanBank(tracker.horizon_steps)
+        #: The leaders' shifted plans as one compiled loop (core.leader_kernel) with
+        #: compiled_kernels and numba; None: numpy (no numba import).
+        self._leader_kernel: Callable[..., None] | None = None
+        if tracker.compiled_kernels:
+            from core import leader_kernel
+
+            if leader_kernel.AVAILABLE:
+                self._leader_kernel = leader_kernel.shifted_plans
 
     def forget(self, vehicle_id: int) -> None:
         """Drop a vehicle that left the network."""
@@ -202,7 +211,9 @@ class KuramotoController:
         lead_ids = ids[lead_rows]
         prow = self._plan.rows(lead_ids.tolist())
         with_plan = prow >= 0
-        if with_plan.any():
+        if with_plan.all() and self._leader_kernel is not None:
+            self._leader_kernel(out, rows, self._plan.take(prow), leader_s_m, dt)
+        elif with_plan.any():
             pl = self._plan.take(prow[with_plan])
             disp = np.empty_like(pl)
             np.subtract(pl[:, 1:], pl[:, :1], out=disp[:, :-1])
@@ -308,12 +319,19 @@ class KuramotoController:
             path=res.path,
             time_to_go_s=t_go,
             theta_rad=theta,
-            r=np.broadcast_to(np.asarray(r, dtype=np.float64), (n,)).copy(),
-            psi_rad=np.broadcast_to(np.asarray(psi, dtype=np.float64), (n,)).copy(),
+            r=_per_vehicle(r, n),
+            psi_rad=_per_vehicle(psi, n),
             reset=reset,
             solve_time_s=res.solve_time_s,
             slot_miss=miss,
         )
+
+
+def _per_vehicle(x: float | FloatArray, n: int) -> FloatArray:
+    """``x`` (a scalar or an (n,) array) as a fresh (n,) float array."""
+    if isinstance(x, np.ndarray) and x.ndim:
+        return np.broadcast_to(np.asarray(x, dtype=np.float64), (n,)).copy()
+    return np.full(n, float(x))
 
 
 __all__ = [

@@ -92,12 +92,10 @@ class Supervisor:
             fleet.dt_s, fleet.ids, fleet.seg, fleet.move, fleet.next_seg
         )
         state, leader, leader_s_m = fleet.state, fleet.leader, fleet.leader_s_m
-        if p.admission:
-            gs = self.gate.step(fleet)
-        else:
-            z = np.zeros(0, np.int64)
-            gs = GateStep(np.zeros(ids.size, dtype=bool), z, z, np.zeros(0))
-        held = gs.held if hold is None else gs.held | hold
+        gs = self.gate.step(fleet) if p.admission else None
+        held = np.zeros(ids.size, dtype=bool) if gs is None else gs.held
+        if hold is not None:
+            held = held | hold
         s_hw = p.headway_m + p.headway_margin_m
 
         def least_next(lr: IntArray, lead_s: FloatArray) -> FloatArray:
@@ -135,14 +133,16 @@ class Supervisor:
             )
         else:
             fr_p = np.zeros(0, np.int64)
-        if fr_p.size:
+        if gs is not None and fr_p.size:
             gs = GateStep(
                 gs.held,
                 np.concatenate([gs.merge_follower, fr_p]),
                 np.concatenate([gs.merge_leader, lr_p]),
                 np.concatenate([gs.merge_leader_s_m, pos_p]),
             )
-        if gs.merge_follower.size:
+        elif fr_p.size:
+            gs = GateStep(held, fr_p, lr_p, pos_p)
+        if gs is not None and gs.merge_follower.size:
             fr, lr = gs.merge_follower, gs.merge_leader
             d_l = stop_distance_m(
                 state[lr, 1], state[lr, 2], p.emergency_decel_mps2, p.emergency_jerk_mps3
@@ -189,6 +189,8 @@ def scenario_supervisor(
         return None
     if compiled is None:
         compiled = scenario_tracker_params(scenario).compiled_kernels
+        if compiled:
+            from core.numba_jit import AVAILABLE as compiled
     veh = scenario.vehicle
     return Supervisor(dsg.network, params, veh.length_m, veh.width_m, compiled=compiled)
 
