@@ -95,6 +95,9 @@ class ControlOutput:
     slot_miss: NDArray[np.bool_] | None = None
 
 
+_RELAXED = int(TrackerPath.RELAXED)
+
+
 def slot_miss_mask(
     state: FloatArray,
     time_to_go_s: FloatArray,
@@ -115,9 +118,12 @@ def slot_miss_mask(
     speed. It can still be held if it is before the stop line and its braking distance at
     ``brake_mps2`` ends there: ``s + v^2 / (2 b) < 0``. Past that point it is committed.
     """
+    relaxed = path == _RELAXED
+    if not relaxed.any():  # the usual step: no relaxed plan, no miss
+        return np.zeros(path.shape, dtype=bool)
     s, v = state[:, 0], state[:, 1]
     err = terminal_error  # NaN only on FALLBACK rows, which the RELAXED test excludes
-    off = (path == int(TrackerPath.RELAXED)) & (
+    off = relaxed & (
         (np.abs(err[:, 0]) > speed_mps * tolerance_s) | (np.abs(err[:, 1]) > tolerance_mps)
     )
     can_stop = (s < 0.0) & (s + v * v / (2.0 * brake_mps2) < 0.0)

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from enum import IntEnum
 
@@ -55,6 +55,9 @@ class TrackerPath(IntEnum):
     QP = 1  # constrained QP with the hard terminal condition (or tail cost if T > horizon)
     RELAXED = 2  # constrained QP with the terminal condition as a penalty (slot cannot be met)
     FALLBACK = 3  # explicit safe law: invalid input, outside the domain, or QP failure
+
+
+_ANALYTIC = int(TrackerPath.ANALYTIC)  # a plain int: an array compare with the enum is slow
 
 
 class TrackerStatus(IntEnum):
@@ -187,6 +190,14 @@ class BatchTracker:
         self._qp: dict[int, VehicleQP | DenseMemory] = {}
         self._prefer_relaxed: dict[int, bool] = {}
         self._tick = 0
+        #: The jerk guard as one compiled loop (core.tracker_guard_kernel) with
+        #: compiled_kernels and numba; None: numpy's guard_jerk (no numba import).
+        self._guard: Callable[..., FloatArray] | None = None
+        if params.compiled_kernels:
+            from core import tracker_guard_kernel as gk
+
+            if gk.AVAILABLE:
+                self._guard = gk.guard_jerk_rows
 
     @property
     def n_solvers(self) -> int:
@@ -304,11 +315,17 @@ class BatchTracker:
             term_err[fi] = np.nan
 
         a_now = x[:, 2] if all_good else np.where(np.isfinite(x[:, 2]), x[:, 2], 0.0)
-        jerk = guard_jerk(jerk, a_now, p)
+        if self._guard is None:
+            jerk = guard_jerk(jerk, a_now, p)
+        else:
+            jerk = self._guard(
+                jerk, np.ascontiguousarray(a_now), p.a_max_mps2, p.a_min_mps2, p.dt_s,
+                p.jerk_min_mps3, p.jerk_max_mps3,
+            )
         if n and need_qp.size == 0 and all_good:
             solve_time[:] = t_analytic / n
-        elif n - need_qp.size - int((~good).sum()) > 0:
-            solve_time[path == TrackerPath.ANALYTIC] = t_analytic / max(n, 1)
+        elif n - need_qp.size - (n - good_idx.size) > 0:
+            solve_time[path == _ANALYTIC] = t_analytic / max(n, 1)
         return TrackerBatchResult(
             vehicle_ids=ids,
             jerk_mps3=jerk,
