@@ -69,6 +69,10 @@ class SupervisorParams:
 # ---------------------------------------------------------------------------------------------
 
 
+#: Bisection steps of the jerk filter (the jerk is found to ``range / 2**30``).
+FILTER_ITERATIONS = 30
+
+
 def stop_distance_m(v: FloatArray, a: FloatArray, decel: float, jerk: float) -> FloatArray:
     """Distance [m] of a jerk-limited stop from ``(v, a)``: jerk ``-jerk`` until the acceleration
     is ``-decel``, then ``-decel`` until ``v = 0`` (a stopped vehicle stays stopped).
@@ -105,7 +109,7 @@ def filter_jerk(
     obstacle_m: FloatArray,
     dt_s: float,
     params: SupervisorParams,
-    iterations: int = 30,
+    iterations: int = FILTER_ITERATIONS,
     position_limit_m: FloatArray | None = None,
     compiled: bool = False,
 ) -> tuple[FloatArray, BoolArray]:
@@ -163,4 +167,6 @@ def filter_jerk(
     return u, changed
 
 
-__all__ = ["SupervisorParams", "filter_jerk", "step_state", "stop_distance_m"]
+__all__ = [
+    "FILTER_ITERATIONS", "SupervisorParams", "filter_jerk", "step_state", "stop_distance_m",
+]

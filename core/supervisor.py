@@ -42,6 +42,7 @@ default and experimental. The monitors (:mod:`simulator_bridge.safety`) measure 
 from __future__ import annotations
 
 import math
+from types import ModuleType
 
 import numpy as np
 from numpy.typing import NDArray
@@ -49,7 +50,13 @@ from numpy.typing import NDArray
 from core.box_gate import BoxGate, FleetStep, GateReport, GateStep, merge_projection
 from core.design import Design
 from core.network import Network
-from core.safe_following import SupervisorParams, filter_jerk, step_state, stop_distance_m
+from core.safe_following import (
+    FILTER_ITERATIONS,
+    SupervisorParams,
+    filter_jerk,
+    step_state,
+    stop_distance_m,
+)
 from core.scenario import Scenario, scenario_tracker_params
 
 FloatArray = NDArray[np.float64]
@@ -68,6 +75,11 @@ class Supervisor:
         #: The car-following rule as compiled loops (:mod:`core.safe_following_kernel`, equal to
         #: the bit to the numpy form); False keeps numba out of the process (the agents).
         self.compiled = compiled
+        self._kernel: ModuleType | None = None
+        if compiled:
+            from core import safe_following_kernel
+
+            self._kernel = safe_following_kernel
         self.net = net
         self.length_m = length_m
         self.gate = BoxGate(net, params, length_m, width_m)
@@ -106,11 +118,11 @@ class Supervisor:
             )
             return np.maximum(s1, lead_s)  # a stopped vehicle does not roll back
 
-        if self.compiled:
-            from core.safe_following_kernel import leader_bounds
-
-            obstacle, limit = leader_bounds(
-                np.ascontiguousarray(state, dtype=np.float64),
+        kernel = self._kernel
+        if kernel is not None:
+            state = np.ascontiguousarray(state, dtype=np.float64)
+            obstacle, limit = kernel.leader_bounds(
+                state,
                 np.ascontiguousarray(leader, dtype=np.int64),
                 np.ascontiguousarray(leader_s_m, dtype=np.float64),
                 p.emergency_decel_mps2, p.emergency_jerk_mps3, s_hw, dt_s, dt_s**3,
@@ -151,9 +163,13 @@ class Supervisor:
             np.minimum.at(limit, fr, least_next(lr, gs.merge_leader_s_m) - s_hw)
         if held.any():
             obstacle[held] = np.minimum(obstacle[held], -p.hold_margin_m)
-        jerk, changed = filter_jerk(
-            state, jerk_mps3, obstacle, dt_s, p, position_limit_m=limit, compiled=self.compiled
-        )
+        if kernel is not None:  # filter_jerk(..., compiled=True) without its argument checks
+            jerk, changed = kernel.filter_jerk_rows(
+                state, np.asarray(jerk_mps3, dtype=np.float64), obstacle, limit, dt_s, dt_s**3,
+                p.emergency_decel_mps2, p.emergency_jerk_mps3, FILTER_ITERATIONS,
+            )
+        else:
+            jerk, changed = filter_jerk(state, jerk_mps3, obstacle, dt_s, p, position_limit_m=limit)
         self.gate.report.interventions += int(changed.sum())
         return jerk, held
 
