@@ -29,3 +29,36 @@ def test_fallback_without_compiled_kernels_imports_no_numba() -> None:
         "assert 'numba' not in sys.modules, 'numba imported'\n"
     )
     assert_python_ok(code)
+
+
+def test_agent_controller_and_supervisor_step_without_numba() -> None:
+    """The agent's stack (its tracker settings, a Supervisor built as agent.control builds it)
+    runs a controller step with a leader and the car-following rule without importing numba."""
+    code = (
+        "import sys\n"
+        "import numpy as np\n"
+        "from dataclasses import replace\n"
+        "from agent.control import tracker_params\n"
+        "from core.box_gate import FleetStep\n"
+        "from core.controller import CoordinationParams, KuramotoController\n"
+        "from core.design import design\n"
+        "from core.scenario import PAPER\n"
+        "from core.supervisor import Supervisor, scenario_supervisor_params\n"
+        "dsg = design(PAPER)\n"
+        "c = KuramotoController(CoordinationParams.from_design(dsg, 0.1), tracker_params(PAPER),\n"
+        "                       dsg.offsets_rad)\n"
+        "ids, seg = np.array([1, 2]), np.array([0, 0])\n"
+        "state = np.array([[-65.0, 10.0, 0.0], [-70.0, 10.0, 0.0]])\n"
+        "lead, lead_s = np.array([-1, 0]), np.array([np.nan, -65.0])  # 5 m < headway\n"
+        "for _ in range(3):\n"
+        "    out = c.step(ids, seg, state, np.array([True, True]), lead, lead_s,\n"
+        "                 np.array([False, True]))\n"
+        "sup = Supervisor(dsg.network, replace(scenario_supervisor_params(PAPER, dsg),\n"
+        "                 admission=False, merge_projection=False), 4.0, 1.8)\n"
+        "fleet = FleetStep(0.0, 0.1, ids, seg, np.full(2, -1), np.full(2, -1), state, lead,\n"
+        "                  lead_s, [None, None])\n"
+        "jerk, held = sup.step(fleet, np.array([0.0, 5.0]))\n"
+        "assert jerk[1] < 5.0 and not held.any(), (jerk, held)\n"
+        "assert 'numba' not in sys.modules, 'numba imported'\n"
+    )
+    assert_python_ok(code)
