@@ -45,7 +45,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from core.phase import TWO_PI, wrap_pi
+from core.phase import TWO_PI
+from core.phase import _wrap_pi_scalar as wrap_pi_scalar  # wrap_pi of one float, same result
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -132,7 +133,7 @@ class SlotReservation:
             self._psi = float(psi_rad)
         else:
             pred = self._psi + self.omega_rad_s * (t_s - self._t_psi)
-            self._psi = pred + float(wrap_pi(psi_rad - pred))
+            self._psi = pred + wrap_pi_scalar(float(psi_rad) - pred)
         self._t_psi = float(t_s)
 
     def psi_at(self, t_s: float) -> float | None:
@@ -149,7 +150,7 @@ class SlotReservation:
             return None
         phi = float(self.offsets_rad[entry_seg])
         theta = phi - TWO_PI * float(self.segment_length_m[entry_seg]) / self.wavelength_m
-        x = float(wrap_pi(psi - theta))
+        x = wrap_pi_scalar(psi - theta)
         half = 0.5 * self.omega_rad_s * self.dt_s
         if not (-half <= x < half):
             return None
