@@ -48,7 +48,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from core.phase import TWO_PI, wrap_pi
+from core.phase import TWO_PI
+from core.phase import _wrap_pi_scalar as wrap_pi_scalar  # wrap_pi of one float, same result
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -140,7 +141,7 @@ class SlotReservation:
             self._psi = float(psi_rad)
         else:
             pred = self._psi + self.omega_rad_s * (t_s - self._t_psi)
-            self._psi = pred + float(wrap_pi(psi_rad - pred))
+            self._psi = pred + wrap_pi_scalar(float(psi_rad) - pred)
         self._t_psi = float(t_s)
 
     def psi_at(self, t_s: float) -> float | None:
@@ -158,7 +159,7 @@ class SlotReservation:
         phi = float(self.offsets_rad[entry_seg])
         theta = phi - TWO_PI * float(self.segment_length_m[entry_seg]) / float(
             self.wavelengths_m[entry_seg])
-        x = float(wrap_pi(psi - theta))
+        x = wrap_pi_scalar(psi - theta)
         half = 0.5 * self.omega_rad_s * self.dt_s
         if not (-half <= x < half):
             return None
