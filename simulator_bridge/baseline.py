@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from core.network import Axis, Network
+from simulator_bridge import baseline_kernels as bk
 from simulator_bridge.gipps import GippsParams, gipps_speed, must_stop_for_amber, stop_line_speed
 from simulator_bridge.lights import FixedTimePlan, green_wave_offsets
 from simulator_bridge.plant import Observation
@@ -103,10 +104,26 @@ class BaselineController:
         self.gipps = gipps.with_desired_speed(float(v_des.max()))
         self.lights = lights
         self._down = np.array([s.downstream for s in net.segments], dtype=np.int64)
-        # Amber stop-or-go decisions, latched per vehicle for one amber event: (intersection,
-        # stop?, last time the vehicle saw this amber or drove on into its all-red [s]). A
-        # vehicle that has not seen the light amber in the previous step meets a new event.
-        self._amber: dict[int, tuple[int, bool, float]] = {}
+        # Amber stop-or-go decisions, latched per vehicle id for one amber event: intersection
+        # (-1: none), stop?, last time the vehicle saw this amber or drove on into its all-red
+        # [s]. A vehicle that has not seen the light amber in the previous step meets a new
+        # event. Grown to the largest vehicle id seen.
+        cap = max(int(v_des.size), 1)
+        self._latch_inter = np.full(cap, -1, dtype=np.int64)
+        self._latch_stop = np.zeros(cap, dtype=bool)
+        self._latch_t = np.zeros(cap)
+        g = self.gipps
+        self._gp = np.array([
+            g.max_accel_mps2, g.max_braking_mps2, g.leader_braking_estimate_mps2,
+            g.reaction_time_s, g.vehicle_length_m, g.min_gap_m, g.amber_braking_mps2,
+        ])
+        self._consts = np.array([
+            width_m, AMBER_CLEAR_MARGIN, QUEUE_SPEED_MPS, BRAKING_MPS2, EMERGENCY_BRAKING_MPS2,
+            OVERSHOOT_M, STOP_MARGIN_M,
+        ])
+        #: Step with the compiled kernel (:mod:`simulator_bridge.baseline_kernels`); False: the
+        #: numpy reference :meth:`step_reference` (same results, bit for bit).
+        self.compiled = bk.AVAILABLE
 
     def desired_speed(self, ids: NDArray[np.int64]) -> FloatArray:
         """``V_n`` [m/s] of the given vehicles."""
@@ -130,12 +147,57 @@ class BaselineController:
         """True unless ``latched`` is this intersection's amber seen in the previous step."""
         return latched is None or latched[0] != inter or t_s - latched[2] > 1.5 * self.dt_s
 
+    def _latched(self, vid: int) -> tuple[int, bool, float] | None:
+        if vid >= self._latch_inter.size or self._latch_inter[vid] < 0:
+            return None
+        return int(self._latch_inter[vid]), bool(self._latch_stop[vid]), float(self._latch_t[vid])
+
+    def _latch(self, vid: int, inter: int, stop: bool, t_s: float) -> None:
+        self._latch_inter[vid], self._latch_stop[vid], self._latch_t[vid] = inter, stop, t_s
+
+    def _ensure_latch(self, ids: NDArray[np.int64]) -> None:
+        need = int(ids.max()) + 1 if ids.size else 0
+        if need > self._latch_inter.size:
+            grow = need - self._latch_inter.size
+            self._latch_inter = np.concatenate([self._latch_inter, np.full(grow, -1)])
+            self._latch_stop = np.concatenate([self._latch_stop, np.zeros(grow, dtype=bool)])
+            self._latch_t = np.concatenate([self._latch_t, np.zeros(grow)])
+
     def forget(self, vehicle_id: int) -> None:
         """Drop a vehicle that left the network."""
-        self._amber.pop(int(vehicle_id), None)
+        if 0 <= vehicle_id < self._latch_inter.size:
+            self._latch_inter[vehicle_id] = -1
+
+    def _light_codes(self, t_s: float) -> tuple[NDArray[np.int64], FloatArray]:
+        """State codes (:mod:`simulator_bridge.baseline_kernels`) and crossing-green times."""
+        codes = getattr(self.lights, "timing_codes", None)
+        if codes is not None:
+            st, _, crossing = codes(t_s)
+            return st, crossing
+        states, _, crossing = self.lights.timing(t_s)
+        return bk.state_codes(states), np.ascontiguousarray(crossing, dtype=np.float64)
 
     def step(self, obs: Observation) -> FloatArray:
         """Acceleration command [m/s^2] per observed vehicle."""
+        if not self.compiled:
+            return self.step_reference(obs)
+        self.lights.update(obs)
+        n = obs.ids.size
+        if n == 0:
+            return np.zeros(0)
+        self._ensure_latch(obs.ids)
+        states, crossing = self._light_codes(obs.t_s)
+        net = self.net
+        return bk.baseline_accel(  # type: ignore[no-any-return]
+            obs.t_s, self.dt_s, obs.ids, obs.seg, obs.s_m, obs.v_mps, obs.a_mps2, obs.leader,
+            obs.leader_s_m, obs.leader_same_segment, obs.next_seg, self.desired_speed(obs.ids),
+            self._down, net.length_m, net.axis, self._box_m, net.next_straight,
+            net.move_straight, net.move_right, net.move_length_m, states, crossing,
+            self._latch_inter, self._latch_stop, self._latch_t, self._gp, self._consts,
+        )
+
+    def step_reference(self, obs: Observation) -> FloatArray:
+        """:meth:`step` in numpy (the reference the compiled kernel is tested against)."""
         g = self.gipps
         self.lights.update(obs)
         v = obs.v_mps
@@ -178,16 +240,17 @@ class BaselineController:
                 fresh = can_stop & ~can_clear
                 a_rows = np.flatnonzero(amber)
                 t_now = obs.t_s
+                self._ensure_latch(obs.ids)
                 for k, r_local in enumerate(a_rows):
                     vid = int(obs.ids[rows[r_local]])
                     inter = int(down[rows[r_local]])
-                    latched = self._amber.get(vid)
+                    latched = self._latched(vid)
                     if self._new_event(latched, inter, t_now):
                         decision = bool(fresh[k])
                     else:
                         assert latched is not None
                         decision = latched[1]
-                    self._amber[vid] = (inter, decision, t_now)
+                    self._latch(vid, inter, decision, t_now)
                     stop[r_local] = decision
             red = np.flatnonzero(st == "red")
             if red.size:
@@ -200,12 +263,12 @@ class BaselineController:
                 for k, r_local in enumerate(red):
                     vid = int(obs.ids[rows[r_local]])
                     inter = int(down[rows[r_local]])
-                    latched = self._amber.get(vid)
+                    latched = self._latched(vid)
                     if self._new_event(latched, inter, obs.t_s) or latched is None:
                         continue
                     if not latched[1] and can_clear[k]:
                         stop[r_local] = False
-                        self._amber[vid] = (inter, False, obs.t_s)
+                        self._latch(vid, inter, False, obs.t_s)
             # Do not block the box: a driver does not pass the stop line while the next segment
             # will have no room for its whole body beyond the box, judged from where the leader
             # there would stop braking at the driver's estimate of its deceleration.

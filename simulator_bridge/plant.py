@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from core.box_gate import merge_progress_m
 from core.dynamics import triple_integrator_step
 from core.network import Network
+from simulator_bridge import plant_kernels
 from simulator_bridge.demand import Demand
 
 FloatArray = NDArray[np.float64]
@@ -131,6 +132,9 @@ class GridPlant:
         #: the head of an entry queue (e.g. :meth:`core.slot_reservation.SlotReservation.admit`,
         #: which takes the vehicle's slots when it says yes); None = always.
         self.entry_gate_vehicle: Callable[[int, float], bool] | None = None
+        #: Step with the compiled kernels (:mod:`simulator_bridge.plant_kernels`); False: the
+        #: numpy reference (same results, bit for bit).
+        self.compiled = plant_kernels.AVAILABLE
         self._admit()
 
     # ------------------------------------------------------------------ protocol
@@ -143,6 +147,38 @@ class GridPlant:
         """Active vehicles with their leaders (same segment, else the last one on the next)."""
         if self._obs is not None:
             return self._obs
+        if not self.compiled:
+            return self.observe_reference()
+        idx = self._active_idx
+        seg = self.seg[idx]
+        x = self.x[idx]
+        s = x[:, 0].copy()
+        move = self.move[idx]
+        order = np.lexsort((s, seg))
+        net = self.net
+        leader, lead_s, same_seg, merging, nxt = plant_kernels.observe_leaders(
+            order, idx, seg, s, move, self.hop, self.demand.routes, self.demand.route_moves,
+            net.length_m, net.move_length_m, self._merge_m, len(net.segments),
+        )
+        self._obs = Observation(
+            t_s=self.t_s,
+            ids=idx.copy(),
+            seg=seg,
+            move=move,
+            s_m=s,
+            v_mps=x[:, 1].copy(),
+            a_mps2=x[:, 2].copy(),
+            entered=self.entered[idx],
+            leader=leader,
+            leader_s_m=lead_s,
+            leader_same_segment=same_seg,
+            leader_merging=merging,
+            next_seg=nxt,
+        )
+        return self._obs
+
+    def observe_reference(self) -> Observation:
+        """:meth:`observe` in numpy (the reference the compiled kernel is tested against)."""
         idx = self._active_idx
         seg = self.seg[idx]
         s = self.x[idx, 0]
@@ -306,6 +342,10 @@ class GridPlant:
                     acc = np.nan_to_num(acc)
                 if acc.shape != (idx.size,):
                     raise ValueError(f"accel_mps2 has shape {acc.shape}, expected ({idx.size},)")
+                if self.compiled:
+                    plant_kernels.advance_accel(self.x, idx, acc, dt)
+                    self._finish_step()
+                    return
                 x = x.copy()
                 x[:, 0] += x[:, 1] * dt + 0.5 * acc * dt * dt
                 x[:, 1] += acc * dt
@@ -318,14 +358,30 @@ class GridPlant:
                 x[neg, 1] = 0.0
                 x[neg, 2] = np.maximum(x[neg, 2], 0.0)
             self.x[idx] = x
+        self._finish_step()
+
+    def _finish_step(self) -> None:
         self.entered[:] = False
-        self.t_s = (self.step_index + 1) * dt
+        self.t_s = (self.step_index + 1) * self.dt_s
         self.step_index += 1
         self._transitions()
         self._admit()
 
     # ------------------------------------------------------------------ internals
     def _transitions(self) -> None:
+        if self.compiled:
+            idx = self._active_idx
+            if idx.size:
+                net, d = self.net, self.demand
+                left = plant_kernels.transitions(
+                    self.x, idx, self.status, self.seg, self.move, self.hop, self.entered,
+                    self.t_exit, d.routes, d.route_moves, net.length_m, net.move_length_m,
+                    self.t_s, DONE,
+                )
+                if left:
+                    self._active_idx = np.flatnonzero(self.status == ACTIVE)
+            self._obs = None
+            return
         for _ in range(4):  # at most a few stop lines per step (segments are >> v dt)
             idx = self._active_idx
             if idx.size == 0:
@@ -362,7 +418,7 @@ class GridPlant:
             v = self._next_arrival
             self._queues[int(d.entry[v])].append(v)
             self._next_arrival += 1
-        act = np.flatnonzero(self.status == ACTIVE)
+        act = self._active_idx  # == flatnonzero(status == ACTIVE): every change updates it
         admitted = False
         queued = 0
         for e, q in self._queues.items():

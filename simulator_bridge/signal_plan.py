@@ -45,6 +45,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from core.network import Network
 from core.scenario_controllers import BaselineSpec
 from core.scenario_specs import DemandSpec
+from simulator_bridge.baseline_kernels import plan_codes
 from simulator_bridge.lights import SignalState
 
 FloatArray = NDArray[np.float64]
@@ -317,6 +318,9 @@ class FixedTimeLights:
 
     def __init__(self, plan: SignalPlan) -> None:
         self.plan = plan
+        self._gh = np.asarray(plan.green_h_s, dtype=np.float64)
+        self._gv = np.asarray(plan.green_v_s, dtype=np.float64)
+        self._off = np.asarray(plan.offsets_s, dtype=np.float64)
 
     def update(self, obs: object) -> None:
         """Fixed time: nothing to detect."""
@@ -324,3 +328,11 @@ class FixedTimeLights:
     def timing(self, t_s: float) -> tuple[NDArray[np.str_], FloatArray, FloatArray]:
         """:func:`plan_signal_timing` of the plan."""
         return plan_signal_timing(t_s, self.plan)
+
+    def timing_codes(self, t_s: float) -> tuple[NDArray[np.int64], FloatArray, FloatArray]:
+        """:meth:`timing` with the states as codes of :mod:`simulator_bridge.baseline_kernels`
+        (compiled, :func:`~simulator_bridge.baseline_kernels.plan_codes`)."""
+        p = self.plan
+        return plan_codes(  # type: ignore[no-any-return]
+            float(t_s), p.cycle_s, p.amber_s, p.all_red_s, self._gh, self._gv, self._off
+        )
