@@ -29,7 +29,13 @@ from numpy.typing import NDArray
 
 from core.design import Design
 from core.tracker import TrackerPath
-from simulator_bridge.fuel import FuelModel, VehicleBodyParams, step_fuel_and_losses
+from simulator_bridge import step_kernels
+from simulator_bridge.fuel import (
+    FuelModel,
+    OptimalLineFuelModel,
+    VehicleBodyParams,
+    step_fuel_and_losses,
+)
 from simulator_bridge.plant import GridPlant, Observation, Plant
 from simulator_bridge.safety import SafetyMonitor
 
@@ -100,9 +106,34 @@ class EnergyLosses:
         self.brake_j = np.zeros(n_vehicles)
         self.drag_j = np.zeros(n_vehicles)
         self.rolling_j = np.zeros(n_vehicles)
+        #: Add with the compiled kernel (:func:`simulator_bridge.step_kernels.fuel_accumulate`,
+        #: the optimal-line fuel model only); False: :meth:`add_reference` (same sums).
+        self.compiled = step_kernels.AVAILABLE and type(fuel_model) is OptimalLineFuelModel
+        b = body
+        self._body = np.array([
+            0.5 * b.air_density_kgpm3 * b.drag_coefficient * b.frontal_area_m2,
+            b.rolling_resistance_coefficient * b.mass_kg * b.gravity_mps2,
+            b.rotational_mass_factor * b.mass_kg,
+            b.transmission_efficiency,
+        ])
 
     def add(self, obs: Observation) -> None:
         """Add one step of the observed vehicles."""
+        if not obs.ids.size:
+            return
+        if self.compiled:
+            fm = self.fuel_model
+            assert isinstance(fm, OptimalLineFuelModel)
+            step_kernels.fuel_accumulate(
+                obs.ids, obs.v_mps, obs.a_mps2, float(self.dt_s), self._body,
+                fm.idle_fuel_rate_gps, fm.marginal_fuel_gpj, self.fuel_g, self.brake_j,
+                self.drag_j, self.rolling_j,
+            )
+            return
+        self.add_reference(obs)
+
+    def add_reference(self, obs: Observation) -> None:
+        """:meth:`add` in numpy (:func:`simulator_bridge.fuel.step_fuel_and_losses`)."""
         if not obs.ids.size:
             return
         sf = step_fuel_and_losses(obs.v_mps, obs.a_mps2, self.dt_s, self.body, self.fuel_model)
@@ -184,6 +215,7 @@ class Episode:
         every 50 steps."""
         plant = self.plant
         active_prev: set[int] = set()
+        ids_prev = np.zeros(0, dtype=np.int64)
         while self.step < self.n_steps and not (plant.finished and self.step > 0):
             if stop is not None and stop.is_set():
                 break
@@ -205,10 +237,13 @@ class Episode:
                 self.queue[k] = (obs.t_s, self.queue_lengths())
             plant.apply(jerk_mps3=cmd.jerk_mps3, accel_mps2=cmd.accel_mps2)
             if forget is not None:
-                now = set(plant.observe().ids.tolist())
-                for vid in active_prev - now:
-                    forget(vid)
-                active_prev = now
+                ids_now = plant.observe().ids
+                if not np.array_equal(ids_now, ids_prev):  # else no vehicle left
+                    ids_prev = ids_now
+                    now = set(ids_now.tolist())
+                    for vid in active_prev - now:
+                        forget(vid)
+                    active_prev = now
             if after_step is not None:
                 after_step(k)
             self.step += 1

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.network import MovementKind, Network
+from simulator_bridge import step_kernels
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -36,9 +37,24 @@ class StopAndHopAccumulator:
         self.hop_time_s = np.zeros((n_vehicles, max(max_hops, 1)))
         self._moved = np.zeros(n_vehicles, dtype=bool)
         self._stopped = np.zeros(n_vehicles, dtype=bool)
+        #: Add with the compiled kernel (:func:`simulator_bridge.step_kernels.
+        #: stop_hop_accumulate`); False: :meth:`add_reference` (same totals).
+        self.compiled = step_kernels.AVAILABLE
 
     def add(self, ids: IntArray, v_mps: FloatArray, hop: IntArray) -> None:
         """One step of the observed vehicles ``ids`` with speeds and route hop indices."""
+        if ids.size == 0:
+            return
+        if self.compiled:
+            step_kernels.stop_hop_accumulate(
+                ids, v_mps, np.asarray(hop, dtype=np.int64), STOP_SPEED_MPS, float(self.dt_s),
+                self.stops, self.stopped_s, self.hop_time_s, self._moved, self._stopped,
+            )
+            return
+        self.add_reference(ids, v_mps, hop)
+
+    def add_reference(self, ids: IntArray, v_mps: FloatArray, hop: IntArray) -> None:
+        """:meth:`add` in numpy (the reference the compiled kernel is tested against)."""
         if ids.size == 0:
             return
         slow = v_mps < STOP_SPEED_MPS

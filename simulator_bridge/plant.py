@@ -141,6 +141,8 @@ class GridPlant:
     @property
     def finished(self) -> bool:
         """True when every vehicle has left the network."""
+        if self._active_idx.size:  # an active vehicle has not left
+            return False
         return bool(np.all(self.status == DONE))
 
     def observe(self) -> Observation:

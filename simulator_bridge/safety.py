@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from core.network import MovementKind, Network
+from simulator_bridge import step_kernels
 from simulator_bridge.plant import Observation
 
 
@@ -85,6 +86,10 @@ class SafetyMonitor:
         # occupancy bookkeeping: vehicle -> (intersection, axis, t_in)
         self._occ: dict[int, tuple[int, int, float]] = {}
         self._intervals: list[tuple[int, int, float, float]] = []
+        self._n_inter = len(net.intersections)
+        #: Scan with the compiled kernel (:func:`simulator_bridge.step_kernels.safety_scan`);
+        #: False: the numpy reference :meth:`check_reference` (same counts and extremes).
+        self.compiled = step_kernels.AVAILABLE
 
     def _event(self, kind: str, t: float, a: int, b: int, value: float) -> None:
         if len(self.report.events) < 200:
@@ -94,8 +99,84 @@ class SafetyMonitor:
 
     def check(self, obs: Observation) -> None:
         """Check one step's observation."""
+        if not self.compiled:
+            self.check_reference(obs)
+            return
+        n = obs.ids.size
+        merging = obs.leader_merging if obs.leader_merging is not None else np.zeros(n, bool)
+        min_gap, gap, flags, occ, both = step_kernels.safety_scan(
+            obs.leader, merging, obs.leader_s_m, obs.s_m, obs.move, obs.seg, self.net.length_m,
+            self.net.move_length_m, self._mv_straight, self._mv_conf, self._mv_inter,
+            self._mv_axis, float(self.length_m), float(self.width_m), float(self.headway_m),
+            self._n_inter,
+        )
         rep = self.report
+        if min_gap < rep.min_front_gap_m:
+            rep.min_front_gap_m = float(min_gap)
+        if flags.any():
+            for bit, pairs, kind in ((1, self._coll_pairs, "collision"),
+                                     (2, self._head_pairs, "headway")):
+                rows = np.flatnonzero(flags & bit)
+                self._count_pairs(obs, rows, gap[rows], pairs, kind)
+        if both:
+            rows = np.flatnonzero(occ)
+            self._count_conflicts(obs, rows, obs.move[rows])
+        if occ.any() or self._occ:
+            self._track_occupancy(obs, occ)
+
+    def _count_pairs(
+        self, obs: Observation, rows: np.ndarray, gap: np.ndarray, pairs: set[tuple[int, int]],
+        kind: str,
+    ) -> None:
+        """Count the new (follower, leader) pairs of ``rows`` closer than allowed."""
+        rep = self.report
+        for r, g in zip(rows, gap, strict=True):
+            key = (int(obs.ids[r]), int(obs.ids[obs.leader[r]]))
+            if key not in pairs:
+                pairs.add(key)
+                if kind == "collision":
+                    rep.collisions += 1
+                else:
+                    rep.headway_violations += 1
+                self._event(kind, obs.t_s, key[0], key[1], float(g))
+
+    def _count_conflicts(self, obs: Observation, rows: np.ndarray, m: np.ndarray) -> None:
+        """Count new crossing pairs among the conflict-zone occupants ``rows`` (movements m)."""
+        if rows.size <= 1:
+            return
+        inter = self._mv_inter[m]
+        axis = self._mv_axis[m]
+        for i_id in np.unique(inter):
+            sel = inter == i_id
+            if np.unique(axis[sel]).size > 1:
+                ids_h = obs.ids[rows[sel & (axis == 0)]]
+                ids_v = obs.ids[rows[sel & (axis == 1)]]
+                for a in ids_h:
+                    for b in ids_v:
+                        key = (int(a), int(b))
+                        if key not in self._conf_pairs:
+                            self._conf_pairs.add(key)
+                            self.report.conflicts += 1
+                            self._event("conflict", obs.t_s, key[0], key[1], float(i_id))
+
+    def _track_occupancy(self, obs: Observation, occ: np.ndarray) -> None:
+        """Open and close the conflict-zone occupancy intervals (minimum conflict gap)."""
         t = obs.t_s
+        now_occ = set(obs.ids[occ].tolist())
+        for vid in list(self._occ):
+            if vid not in now_occ:
+                i_id, ax, t_in = self._occ.pop(vid)
+                self._intervals.append((i_id, ax, t_in, t))
+        if now_occ:
+            for r in np.flatnonzero(occ).tolist():
+                vid = int(obs.ids[r])
+                if vid not in self._occ:
+                    m_i = int(obs.move[r])
+                    self._occ[vid] = (int(self._mv_inter[m_i]), int(self._mv_axis[m_i]), t)
+
+    def check_reference(self, obs: Observation) -> None:
+        """:meth:`check` in numpy (the reference the compiled scan is tested against)."""
+        rep = self.report
         # Pairs still in different lanes before a merge cannot overlap (see Observation).
         has = obs.leader >= 0
         if obs.leader_merging is not None:
@@ -109,15 +190,7 @@ class SafetyMonitor:
                 (gap < self.headway_m - 1e-9, self._head_pairs, "headway"),
             ):
                 if mask.any():
-                    for r, g in zip(rows[mask], gap[mask], strict=True):
-                        key = (int(obs.ids[r]), int(obs.ids[obs.leader[r]]))
-                        if key not in pairs:
-                            pairs.add(key)
-                            if kind == "collision":
-                                rep.collisions += 1
-                            else:
-                                rep.headway_violations += 1
-                            self._event(kind, t, key[0], key[1], float(g))
+                    self._count_pairs(obs, rows[mask], gap[mask], pairs, kind)
         # Conflict zones.
         mv = obs.move
         in_box = (mv >= 0) & (obs.s_m < -self.net.length_m[obs.seg])
@@ -131,34 +204,9 @@ class SafetyMonitor:
             c = self._mv_conf[m]
             inside = (prog >= c - self.width_m / 2) & (prog <= c + self.width_m / 2 + self.length_m)
             occ[rows[inside]] = True
-            rows, m = rows[inside], m[inside]
-            if rows.size > 1:
-                inter = self._mv_inter[m]
-                axis = self._mv_axis[m]
-                for i_id in np.unique(inter):
-                    sel = inter == i_id
-                    if np.unique(axis[sel]).size > 1:
-                        ids_h = obs.ids[rows[sel & (axis == 0)]]
-                        ids_v = obs.ids[rows[sel & (axis == 1)]]
-                        for a in ids_h:
-                            for b in ids_v:
-                                key = (int(a), int(b))
-                                if key not in self._conf_pairs:
-                                    self._conf_pairs.add(key)
-                                    rep.conflicts += 1
-                                    self._event("conflict", t, key[0], key[1], float(i_id))
+            self._count_conflicts(obs, rows[inside], m[inside])
         # Occupancy intervals for the minimum conflict gap.
-        now_occ = set(obs.ids[occ].tolist())
-        for vid in list(self._occ):
-            if vid not in now_occ:
-                i_id, ax, t_in = self._occ.pop(vid)
-                self._intervals.append((i_id, ax, t_in, t))
-        if now_occ:
-            for r in np.flatnonzero(occ).tolist():
-                vid = int(obs.ids[r])
-                if vid not in self._occ:
-                    m_i = int(mv[r])
-                    self._occ[vid] = (int(self._mv_inter[m_i]), int(self._mv_axis[m_i]), t)
+        self._track_occupancy(obs, occ)
 
     def finish(self, t_end_s: float) -> SafetyReport:
         """Close open intervals and compute the minimum conflict gap."""
