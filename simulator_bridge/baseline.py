@@ -188,7 +188,7 @@ class BaselineController:
         self._ensure_latch(obs.ids)
         states, crossing = self._light_codes(obs.t_s)
         net = self.net
-        return bk.baseline_accel(  # type: ignore[no-any-return]
+        return bk.baseline_accel(
             obs.t_s, self.dt_s, obs.ids, obs.seg, obs.s_m, obs.v_mps, obs.a_mps2, obs.leader,
             obs.leader_s_m, obs.leader_same_segment, obs.next_seg, self.desired_speed(obs.ids),
             self._down, net.length_m, net.axis, self._box_m, net.next_straight,

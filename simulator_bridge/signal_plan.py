@@ -333,6 +333,6 @@ class FixedTimeLights:
         """:meth:`timing` with the states as codes of :mod:`simulator_bridge.baseline_kernels`
         (compiled, :func:`~simulator_bridge.baseline_kernels.plan_codes`)."""
         p = self.plan
-        return plan_codes(  # type: ignore[no-any-return]
+        return plan_codes(
             float(t_s), p.cycle_s, p.amber_s, p.all_red_s, self._gh, self._gv, self._off
         )
