@@ -423,17 +423,23 @@ class GridPlant:
         act = self._active_idx  # == flatnonzero(status == ACTIVE): every change updates it
         admitted = False
         queued = 0
+        rear: IntArray | None = None  # rearmost active vehicle per segment (compiled path)
         for e, q in self._queues.items():
             if not q:
                 continue
             if self.entry_gate is not None and not self.entry_gate(e, self.t_s):
                 queued += len(q)
                 continue
-            on = act[self.seg[act] == e]
             start = -float(self.net.length_m[e])
             speed = self.speed_mps
-            if on.size:
-                last = on[np.argmin(self.x[on, 0])]
+            if self.compiled:
+                if rear is None:
+                    rear = plant_kernels.rearmost(act, self.seg, self.x, len(self.net.segments))
+                last = int(rear[e])
+            else:
+                on = act[self.seg[act] == e]
+                last = int(on[np.argmin(self.x[on, 0])]) if on.size else -1
+            if last >= 0:
                 gap = float(self.x[last, 0]) - start
                 if gap < self.entry_clearance_m:
                     queued += len(q)

@@ -176,3 +176,16 @@ def transitions(  # noqa: PLR0913
             hop[j] += 1
             entered[j] = True
     return left
+
+
+@_jit
+def rearmost(act: IntArray, seg: IntArray, x: FloatArray, n_seg: int) -> IntArray:
+    """Per segment, the vehicle of ``act`` with the smallest position (the first of ``act``'s
+    order on a tie, as ``argmin``), -1 where none is."""
+    rear = np.full(n_seg, -1, dtype=np.int64)
+    for k in range(act.size):
+        i = act[k]
+        sg = seg[i]
+        if rear[sg] < 0 or x[i, 0] < x[rear[sg], 0]:
+            rear[sg] = i
+    return rear

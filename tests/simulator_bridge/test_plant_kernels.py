@@ -49,10 +49,13 @@ def random_state(seed: int, n_active: int, sort_ids: bool) -> dict[str, np.ndarr
 
 
 def loaded(state: dict[str, np.ndarray], compiled: bool) -> GridPlant:
+    """A plant holding ``state`` at t = 60 s (the arrivals of the first minute queue at the
+    entries on the next step and are admitted behind the random vehicles)."""
     plant = grid_plant(PAPER, DSG, DEM)
     plant.compiled = compiled
-    plant.load_state(3.0, state["ids"], state["seg"], state["hop"], state["move"], state["x"],
+    plant.load_state(60.0, state["ids"], state["seg"], state["hop"], state["move"], state["x"],
                      state["entered"])
+    plant.step_index = 600  # the next step ends at t = 60.1 s
     return plant
 
 
@@ -98,6 +101,8 @@ def test_apply_kernels_equal_the_numpy_reference(seed: int, n: int) -> None:
                  "_active_idx"):
         np.testing.assert_array_equal(getattr(got, name), getattr(ref, name), err_msg=name)
     assert got.t_s == ref.t_s
+    assert got.queue_lengths() == ref.queue_lengths()
+    assert got.queue_samples == ref.queue_samples
     assert_same_observation(got.observe(), ref.observe_reference())
 
 
