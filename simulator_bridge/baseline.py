@@ -18,15 +18,15 @@ observation every step through :meth:`Lights.update`.
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from core.network import Axis, Network
-from simulator_bridge import baseline_kernels as bk
+from simulator_bridge import compiled as _compiled
 from simulator_bridge.gipps import GippsParams, gipps_speed, must_stop_for_amber, stop_line_speed
-from simulator_bridge.lights import FixedTimePlan, green_wave_offsets
+from simulator_bridge.lights import FixedTimePlan, green_wave_offsets, state_codes
 from simulator_bridge.plant import Observation
 
 FloatArray = NDArray[np.float64]
@@ -123,7 +123,8 @@ class BaselineController:
         ])
         #: Step with the compiled kernel (:mod:`simulator_bridge.baseline_kernels`); False: the
         #: numpy reference :meth:`step_reference` (same results, bit for bit).
-        self.compiled = bk.AVAILABLE
+        self.compiled = _compiled.AVAILABLE
+        self._k: Any = _compiled.kernels("baseline_kernels") if self.compiled else None
 
     def desired_speed(self, ids: NDArray[np.int64]) -> FloatArray:
         """``V_n`` [m/s] of the given vehicles."""
@@ -175,7 +176,7 @@ class BaselineController:
             st, _, crossing = codes(t_s)
             return st, crossing
         states, _, crossing = self.lights.timing(t_s)
-        return bk.state_codes(states), np.ascontiguousarray(crossing, dtype=np.float64)
+        return state_codes(states), np.ascontiguousarray(crossing, dtype=np.float64)
 
     def step(self, obs: Observation) -> FloatArray:
         """Acceleration command [m/s^2] per observed vehicle."""
@@ -188,7 +189,7 @@ class BaselineController:
         self._ensure_latch(obs.ids)
         states, crossing = self._light_codes(obs.t_s)
         net = self.net
-        return bk.baseline_accel(
+        return self._k.baseline_accel(
             obs.t_s, self.dt_s, obs.ids, obs.seg, obs.s_m, obs.v_mps, obs.a_mps2, obs.leader,
             obs.leader_s_m, obs.leader_same_segment, obs.next_seg, self.desired_speed(obs.ids),
             self._down, net.length_m, net.axis, self._box_m, net.next_straight,

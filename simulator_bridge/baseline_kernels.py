@@ -3,7 +3,7 @@
 :func:`baseline_accel` is :meth:`simulator_bridge.baseline.BaselineController.step_reference`
 in one pass over the vehicles, and :func:`plan_codes` is
 :func:`simulator_bridge.signal_plan.plan_signal_timing` with the states as integer codes
-(:data:`GREEN`, :data:`AMBER`, :data:`RED`). Both repeat the reference's floating-point
+(:data:`simulator_bridge.lights.STATE_CODES`). Both repeat the reference's floating-point
 operations in the same order, so results are bit-identical (tests/simulator_bridge/
 test_baseline_kernels.py checks them against the references on random inputs). The Gipps
 terms (:func:`gipps_speed_1`) are those of :mod:`simulator_bridge.gipps` for one vehicle.
@@ -24,18 +24,6 @@ from core.numba_jit import jit as _jit
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-
-#: Signal state codes (index into :data:`STATE_NAMES`).
-GREEN, AMBER, RED = 0, 1, 2
-STATE_NAMES = np.array(["green", "amber", "red"], dtype=np.str_)
-
-
-def state_codes(states: NDArray[np.str_]) -> NDArray[np.int64]:
-    """Integer codes of an array of state strings (anything not green/amber is red)."""
-    return np.where(states == "green", GREEN, np.where(states == "amber", AMBER, RED)).astype(
-        np.int64
-    )
-
 
 @_jit
 def _round6(x: float) -> float:

@@ -23,13 +23,14 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from core.design import Design
 from core.tracker import TrackerPath
-from simulator_bridge import step_kernels
+from simulator_bridge import compiled as _compiled
 from simulator_bridge.fuel import (
     FuelModel,
     OptimalLineFuelModel,
@@ -108,7 +109,8 @@ class EnergyLosses:
         self.rolling_j = np.zeros(n_vehicles)
         #: Add with the compiled kernel (:func:`simulator_bridge.step_kernels.fuel_accumulate`,
         #: the optimal-line fuel model only); False: :meth:`add_reference` (same sums).
-        self.compiled = step_kernels.AVAILABLE and type(fuel_model) is OptimalLineFuelModel
+        self.compiled = _compiled.AVAILABLE and type(fuel_model) is OptimalLineFuelModel
+        self._k: Any = _compiled.kernels("step_kernels") if self.compiled else None
         b = body
         self._body = np.array([
             0.5 * b.air_density_kgpm3 * b.drag_coefficient * b.frontal_area_m2,
@@ -124,7 +126,7 @@ class EnergyLosses:
         if self.compiled:
             fm = self.fuel_model
             assert isinstance(fm, OptimalLineFuelModel)
-            step_kernels.fuel_accumulate(
+            self._k.fuel_accumulate(
                 obs.ids, obs.v_mps, obs.a_mps2, float(self.dt_s), self._body,
                 fm.idle_fuel_rate_gps, fm.marginal_fuel_gpj, self.fuel_g, self.brake_j,
                 self.drag_j, self.rolling_j,

@@ -40,6 +40,17 @@ class SignalState(StrEnum):
     RED = "red"
 
 
+#: Integer codes of the states (what the compiled kernels use): green 0, amber 1, red 2.
+STATE_CODES = {SignalState.GREEN.value: 0, SignalState.AMBER.value: 1, SignalState.RED.value: 2}
+#: The state string of each code.
+STATE_NAMES = np.array(list(STATE_CODES), dtype=np.str_)
+
+
+def state_codes(states: NDArray[np.str_]) -> NDArray[np.int64]:
+    """:data:`STATE_CODES` of an array of state strings (anything not green or amber is red)."""
+    return np.where(states == "green", 0, np.where(states == "amber", 1, 2)).astype(np.int64)
+
+
 class Approach(IntEnum):
     """Which flow of a two-phase intersection a signal head serves."""
 
@@ -196,6 +207,8 @@ def grid_green_wave_offsets(
 
 __all__ = [
     "PAPER_FIXED_TIME_PLAN",
+    "STATE_CODES",
+    "STATE_NAMES",
     "Approach",
     "FixedTimePlan",
     "SignalState",
@@ -203,4 +216,5 @@ __all__ = [
     "green_wave_offsets",
     "grid_green_wave_offsets",
     "signal_state",
+    "state_codes",
 ]

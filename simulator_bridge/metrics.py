@@ -14,11 +14,13 @@ per movement (what a traffic engineer reads off a signal study).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
 from core.network import MovementKind, Network
-from simulator_bridge import step_kernels
+from simulator_bridge import compiled as _compiled
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -39,14 +41,15 @@ class StopAndHopAccumulator:
         self._stopped = np.zeros(n_vehicles, dtype=bool)
         #: Add with the compiled kernel (:func:`simulator_bridge.step_kernels.
         #: stop_hop_accumulate`); False: :meth:`add_reference` (same totals).
-        self.compiled = step_kernels.AVAILABLE
+        self.compiled = _compiled.AVAILABLE
+        self._k: Any = _compiled.kernels("step_kernels") if self.compiled else None
 
     def add(self, ids: IntArray, v_mps: FloatArray, hop: IntArray) -> None:
         """One step of the observed vehicles ``ids`` with speeds and route hop indices."""
         if ids.size == 0:
             return
         if self.compiled:
-            step_kernels.stop_hop_accumulate(
+            self._k.stop_hop_accumulate(
                 ids, v_mps, np.asarray(hop, dtype=np.int64), STOP_SPEED_MPS, float(self.dt_s),
                 self.stops, self.stopped_s, self.hop_time_s, self._moved, self._stopped,
             )

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from core.box_gate import merge_progress_m
 from core.dynamics import triple_integrator_step
 from core.network import Network
-from simulator_bridge import plant_kernels
+from simulator_bridge import compiled as _compiled
 from simulator_bridge.demand import Demand
 
 FloatArray = NDArray[np.float64]
@@ -134,7 +134,8 @@ class GridPlant:
         self.entry_gate_vehicle: Callable[[int, float], bool] | None = None
         #: Step with the compiled kernels (:mod:`simulator_bridge.plant_kernels`); False: the
         #: numpy reference (same results, bit for bit).
-        self.compiled = plant_kernels.AVAILABLE
+        self.compiled = _compiled.AVAILABLE
+        self._k: Any = _compiled.kernels("plant_kernels") if self.compiled else None
         self._admit()
 
     # ------------------------------------------------------------------ protocol
@@ -152,15 +153,12 @@ class GridPlant:
         if not self.compiled:
             return self.observe_reference()
         idx = self._active_idx
-        seg = self.seg[idx]
-        x = self.x[idx]
-        s = x[:, 0].copy()
-        move = self.move[idx]
-        order = np.lexsort((s, seg))
-        net = self.net
-        leader, lead_s, same_seg, merging, nxt = plant_kernels.observe_leaders(
-            order, idx, seg, s, move, self.hop, self.demand.routes, self.demand.route_moves,
-            net.length_m, net.move_length_m, self._merge_m, len(net.segments),
+        net, d = self.net, self.demand
+        seg, move, s, v, a, entered, leader, lead_s, same_seg, merging, nxt = (
+            self._k.observe_state(
+                idx, self.seg, self.x, self.move, self.hop, self.entered, d.routes,
+                d.route_moves, net.length_m, net.move_length_m, self._merge_m, len(net.segments),
+            )
         )
         self._obs = Observation(
             t_s=self.t_s,
@@ -168,9 +166,9 @@ class GridPlant:
             seg=seg,
             move=move,
             s_m=s,
-            v_mps=x[:, 1].copy(),
-            a_mps2=x[:, 2].copy(),
-            entered=self.entered[idx],
+            v_mps=v,
+            a_mps2=a,
+            entered=entered,
             leader=leader,
             leader_s_m=lead_s,
             leader_same_segment=same_seg,
@@ -330,6 +328,13 @@ class GridPlant:
         idx = self._active_idx
         dt = self.dt_s
         if idx.size:
+            if accel_mps2 is not None and jerk_mps3 is None and self.compiled:
+                acc = np.asarray(accel_mps2, dtype=np.float64)
+                if acc.shape != (idx.size,):
+                    raise ValueError(f"accel_mps2 has shape {acc.shape}, expected ({idx.size},)")
+                self._k.advance_accel(self.x, idx, acc, dt)
+                self._finish_step()
+                return
             x = self.x[idx]
             if jerk_mps3 is not None:
                 u = np.asarray(jerk_mps3, dtype=np.float64)
@@ -344,10 +349,6 @@ class GridPlant:
                     acc = np.nan_to_num(acc)
                 if acc.shape != (idx.size,):
                     raise ValueError(f"accel_mps2 has shape {acc.shape}, expected ({idx.size},)")
-                if self.compiled:
-                    plant_kernels.advance_accel(self.x, idx, acc, dt)
-                    self._finish_step()
-                    return
                 x = x.copy()
                 x[:, 0] += x[:, 1] * dt + 0.5 * acc * dt * dt
                 x[:, 1] += acc * dt
@@ -375,7 +376,7 @@ class GridPlant:
             idx = self._active_idx
             if idx.size:
                 net, d = self.net, self.demand
-                left = plant_kernels.transitions(
+                left = self._k.transitions(
                     self.x, idx, self.status, self.seg, self.move, self.hop, self.entered,
                     self.t_exit, d.routes, d.route_moves, net.length_m, net.move_length_m,
                     self.t_s, DONE,
@@ -434,7 +435,7 @@ class GridPlant:
             speed = self.speed_mps
             if self.compiled:
                 if rear is None:
-                    rear = plant_kernels.rearmost(act, self.seg, self.x, len(self.net.segments))
+                    rear = self._k.rearmost(act, self.seg, self.x, len(self.net.segments))
                 last = int(rear[e])
             else:
                 on = act[self.seg[act] == e]

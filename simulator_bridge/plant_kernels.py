@@ -24,6 +24,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 _BIG = np.iinfo(np.int64).max
+_FMAX = float(np.finfo(np.float64).max)  # what np.nan_to_num puts for +inf
 
 
 @_jit
@@ -121,12 +122,64 @@ def observe_leaders(  # noqa: PLR0913 - flat arrays are what a compiled kernel t
 
 
 @_jit
+def observe_state(  # noqa: PLR0913
+    idx: IntArray,
+    seg_all: IntArray,
+    x_all: FloatArray,
+    move_all: IntArray,
+    hop_all: IntArray,
+    entered_all: NDArray[np.bool_],
+    routes: IntArray,
+    route_moves: IntArray,
+    length_m: FloatArray,
+    move_length_m: FloatArray,
+    merge_m: FloatArray,
+    n_seg: int,
+) -> tuple[
+    IntArray, IntArray, FloatArray, FloatArray, FloatArray, NDArray[np.bool_], IntArray,
+    FloatArray, NDArray[np.bool_], NDArray[np.bool_], IntArray,
+]:
+    """The whole observation of the vehicles ``idx``: segment, movement, position, speed,
+    acceleration, entered flag, then :func:`observe_leaders` (rows sorted as
+    ``lexsort((s, seg))``: two stable sorts)."""
+    m = idx.size
+    seg = np.empty(m, dtype=np.int64)
+    move = np.empty(m, dtype=np.int64)
+    s = np.empty(m)
+    v = np.empty(m)
+    a = np.empty(m)
+    entered = np.empty(m, dtype=np.bool_)
+    for r in range(m):
+        i = idx[r]
+        seg[r] = seg_all[i]
+        move[r] = move_all[i]
+        s[r] = x_all[i, 0]
+        v[r] = x_all[i, 1]
+        a[r] = x_all[i, 2]
+        entered[r] = entered_all[i]
+    by_s = np.argsort(s, kind="mergesort")
+    order = by_s[np.argsort(seg[by_s], kind="mergesort")]
+    leader, lead_s, same_seg, merging, nxt = observe_leaders(
+        order, idx, seg, s, move, hop_all, routes, route_moves, length_m, move_length_m,
+        merge_m, n_seg,
+    )
+    return seg, move, s, v, a, entered, leader, lead_s, same_seg, merging, nxt
+
+
+@_jit
 def advance_accel(x: FloatArray, idx: IntArray, acc: FloatArray, dt: float) -> None:
     """Double-integrator step of the rows ``idx`` of ``x`` (position, speed, acceleration) in
-    place under ``acc``, speed saturated at 0 (as the numpy branch of :meth:`GridPlant.apply`)."""
+    place under ``acc`` (non-finite values as ``np.nan_to_num``), speed saturated at 0 (as the
+    numpy branch of :meth:`GridPlant.apply`)."""
     for k in range(idx.size):
         i = idx[k]
         a = acc[k]
+        if np.isnan(a):
+            a = 0.0
+        elif a == math.inf:
+            a = _FMAX
+        elif a == -math.inf:
+            a = -_FMAX
         x[i, 0] += x[i, 1] * dt + 0.5 * a * dt * dt
         x[i, 1] += a * dt
         x[i, 2] = a

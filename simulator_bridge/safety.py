@@ -23,11 +23,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from core.network import MovementKind, Network
-from simulator_bridge import step_kernels
+from simulator_bridge import compiled as _compiled
 from simulator_bridge.plant import Observation
 
 
@@ -87,9 +88,16 @@ class SafetyMonitor:
         self._occ: dict[int, tuple[int, int, float]] = {}
         self._intervals: list[tuple[int, int, float, float]] = []
         self._n_inter = len(net.intersections)
+        self._mv_table = np.stack(
+            [self._mv_straight.astype(np.int64), self._mv_inter, self._mv_axis]
+        )
+        self._sizes = np.array([length_m, width_m, headway_m], dtype=np.float64)
+        self._no_merging = np.zeros(0, dtype=bool)
+        self._occ_ids = np.zeros(0, dtype=np.int64)
         #: Scan with the compiled kernel (:func:`simulator_bridge.step_kernels.safety_scan`);
         #: False: the numpy reference :meth:`check_reference` (same counts and extremes).
-        self.compiled = step_kernels.AVAILABLE
+        self.compiled = _compiled.AVAILABLE
+        self._k: Any = _compiled.kernels("step_kernels") if self.compiled else None
 
     def _event(self, kind: str, t: float, a: int, b: int, value: float) -> None:
         if len(self.report.events) < 200:
@@ -102,18 +110,20 @@ class SafetyMonitor:
         if not self.compiled:
             self.check_reference(obs)
             return
-        n = obs.ids.size
-        merging = obs.leader_merging if obs.leader_merging is not None else np.zeros(n, bool)
-        min_gap, gap, flags, occ, both = step_kernels.safety_scan(
-            obs.leader, merging, obs.leader_s_m, obs.s_m, obs.move, obs.seg, self.net.length_m,
-            self.net.move_length_m, self._mv_straight, self._mv_conf, self._mv_inter,
-            self._mv_axis, float(self.length_m), float(self.width_m), float(self.headway_m),
-            self._n_inter,
+        merging = obs.leader_merging
+        if merging is None:
+            if self._no_merging.size != obs.ids.size:
+                self._no_merging = np.zeros(obs.ids.size, dtype=bool)
+            merging = self._no_merging
+        net = self.net
+        min_gap, gap, flags, occ, n_flag, n_occ, both = self._k.safety_scan(
+            obs.leader, merging, obs.leader_s_m, obs.s_m, obs.move, obs.seg, net.length_m,
+            net.move_length_m, self._mv_table, self._mv_conf, self._sizes, self._n_inter,
         )
         rep = self.report
         if min_gap < rep.min_front_gap_m:
             rep.min_front_gap_m = float(min_gap)
-        if flags.any():
+        if n_flag:
             for bit, pairs, kind in ((1, self._coll_pairs, "collision"),
                                      (2, self._head_pairs, "headway")):
                 rows = np.flatnonzero(flags & bit)
@@ -121,8 +131,11 @@ class SafetyMonitor:
         if both:
             rows = np.flatnonzero(occ)
             self._count_conflicts(obs, rows, obs.move[rows])
-        if occ.any() or self._occ:
-            self._track_occupancy(obs, occ)
+        if n_occ or self._occ:
+            occ_ids = obs.ids[occ]
+            if not np.array_equal(occ_ids, self._occ_ids):  # else no zone entered or left
+                self._occ_ids = occ_ids
+                self._track_occupancy(obs, occ)
 
     def _count_pairs(
         self, obs: Observation, rows: np.ndarray, gap: np.ndarray, pairs: set[tuple[int, int]],

@@ -37,6 +37,7 @@ Plan timeline of intersection ``i`` (local time ``tc = (t - offset_i) mod C``): 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -45,7 +46,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from core.network import Network
 from core.scenario_controllers import BaselineSpec
 from core.scenario_specs import DemandSpec
-from simulator_bridge.baseline_kernels import plan_codes
+from simulator_bridge import compiled as _compiled
 from simulator_bridge.lights import SignalState
 
 FloatArray = NDArray[np.float64]
@@ -321,6 +322,7 @@ class FixedTimeLights:
         self._gh = np.asarray(plan.green_h_s, dtype=np.float64)
         self._gv = np.asarray(plan.green_v_s, dtype=np.float64)
         self._off = np.asarray(plan.offsets_s, dtype=np.float64)
+        self._k: Any = None  # simulator_bridge.baseline_kernels, on the first timing_codes
 
     def update(self, obs: object) -> None:
         """Fixed time: nothing to detect."""
@@ -332,7 +334,9 @@ class FixedTimeLights:
     def timing_codes(self, t_s: float) -> tuple[NDArray[np.int64], FloatArray, FloatArray]:
         """:meth:`timing` with the states as codes of :mod:`simulator_bridge.baseline_kernels`
         (compiled, :func:`~simulator_bridge.baseline_kernels.plan_codes`)."""
+        if self._k is None:
+            self._k = _compiled.kernels("baseline_kernels")
         p = self.plan
-        return plan_codes(
+        return self._k.plan_codes(
             float(t_s), p.cycle_s, p.amber_s, p.all_red_s, self._gh, self._gv, self._off
         )

@@ -38,19 +38,21 @@ def safety_scan(  # noqa: PLR0913
     seg: IntArray,
     length_m: FloatArray,
     move_length_m: FloatArray,
-    mv_straight: NDArray[np.bool_],
+    mv_table: IntArray,
     mv_conf: FloatArray,
-    mv_inter: IntArray,
-    mv_axis: IntArray,
-    veh_length: float,
-    width: float,
-    headway: float,
+    sizes: FloatArray,
     n_inter: int,
-) -> tuple[float, FloatArray, NDArray[np.int8], NDArray[np.bool_], bool]:
+) -> tuple[float, FloatArray, NDArray[np.int8], NDArray[np.bool_], int, int, bool]:
     """Minimum front gap (inf: no pair), front gap per row, flags per row (1: closer than a
-    body length, 2: closer than the headway), conflict-zone occupancy per row, and whether
-    some zone holds vehicles of both axes."""
+    body length, 2: closer than the headway), conflict-zone occupancy per row, how many rows
+    are flagged and occupy a zone, and whether some zone holds vehicles of both axes.
+
+    ``mv_table``: per movement (straight?, intersection, axis of its approach), shape (3, M);
+    ``sizes``: (vehicle length, width, headway) [m]."""
+    veh_length, width, headway = sizes[0], sizes[1], sizes[2]
     n = leader.size
+    n_flag = 0
+    n_occ = 0
     min_gap = math.inf
     gap = np.full(n, math.inf)
     flags = np.zeros(n, dtype=np.int8)
@@ -68,17 +70,20 @@ def safety_scan(  # noqa: PLR0913
                 flags[r] |= 1
             if g < headway - 1e-9:
                 flags[r] |= 2
+            if flags[r]:
+                n_flag += 1
         m = move[r]
-        if m >= 0 and s_m[r] < -length_m[seg[r]] and mv_straight[m]:
+        if m >= 0 and s_m[r] < -length_m[seg[r]] and mv_table[0, m]:
             prog = s_m[r] + length_m[seg[r]] + move_length_m[m]
             c = mv_conf[m]
             if prog >= c - half_w and prog <= c + half_w + veh_length:
                 occ[r] = True
-                i = mv_inter[m]
-                axes[i] |= 1 << mv_axis[m]
+                n_occ += 1
+                i = mv_table[1, m]
+                axes[i] |= 1 << mv_table[2, m]
                 if axes[i] == 3:
                     both = True
-    return min_gap, gap, flags, occ, both
+    return min_gap, gap, flags, occ, n_flag, n_occ, both
 
 
 @_jit

@@ -19,6 +19,7 @@ from simulator_bridge.baseline import BaselineController
 from simulator_bridge.demand import generate_demand
 from simulator_bridge.gipps import gipps_speed
 from simulator_bridge.human_drivers import desired_speeds_mps, human_gipps
+from simulator_bridge.lights import STATE_NAMES, state_codes
 from simulator_bridge.signal_plan import FixedTimeLights, paper_plan, plan_signal_timing
 from tests.simulator_bridge.test_plant_kernels import loaded, random_state
 
@@ -50,8 +51,8 @@ def test_plan_codes_equal_plan_signal_timing(t: float, offsets: list[float], gh:
     lights = plan_with(np.array(offsets), round(gh, 1))
     st_ref, rem_ref, cross_ref = plan_signal_timing(t, lights.plan)
     codes, rem, cross = lights.timing_codes(t)
-    np.testing.assert_array_equal(bk.STATE_NAMES[codes], st_ref)
-    np.testing.assert_array_equal(bk.state_codes(st_ref), codes)
+    np.testing.assert_array_equal(STATE_NAMES[codes], st_ref)
+    np.testing.assert_array_equal(state_codes(st_ref), codes)
     np.testing.assert_array_equal(rem, rem_ref)
     np.testing.assert_array_equal(cross, cross_ref)
 

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from core.design import design
 from core.scenario import PAPER
-from simulator_bridge import plant_kernels
+from simulator_bridge import compiled
 from simulator_bridge.demand import generate_demand
 from simulator_bridge.plant import GridPlant, Observation
 from simulator_bridge.simulate import grid_plant
@@ -43,6 +43,10 @@ def random_state(seed: int, n_active: int, sort_ids: bool) -> dict[str, np.ndarr
     bunch = rng.random(n_active) < 0.25
     s[bunch] = np.round(s[bunch] / 5.0) * 5.0 + rng.random(bunch.sum()) * 0.5  # near-ties
     s = np.minimum(s, -1e-3)
+    twins = np.flatnonzero(rng.random(n_active) < 0.05)  # exact ties (the sort is stable)
+    for i in twins:
+        same = np.flatnonzero(seg == seg[i])
+        s[same[: 2]] = s[i]
     x = np.column_stack([s, rng.random(n_active) * 15.0, rng.normal(0.0, 1.5, n_active)])
     return {"ids": ids, "seg": seg, "hop": hop, "move": move, "x": x,
             "entered": rng.random(n_active) < 0.1}
@@ -92,7 +96,9 @@ def test_apply_kernels_equal_the_numpy_reference(seed: int, n: int) -> None:
     state["x"][:, 0] = np.minimum(state["x"][:, 0] + 3.0, 2.0)  # some past their line now
     rng = np.random.default_rng(seed + 1)
     acc = rng.normal(0.0, 3.0, n)
-    acc[rng.random(n) < 0.05] = np.nan  # non-finite commands are zeroed by both
+    acc[rng.random(n) < 0.05] = np.nan  # non-finite commands: np.nan_to_num in both
+    acc[rng.random(n) < 0.02] = np.inf
+    acc[rng.random(n) < 0.02] = -np.inf
     plants = [loaded(state, compiled=c) for c in (False, True)]
     for p in plants:
         p.apply(accel_mps2=acc.copy())
@@ -108,5 +114,16 @@ def test_apply_kernels_equal_the_numpy_reference(seed: int, n: int) -> None:
 
 def test_kernels_are_compiled() -> None:
     """numba is a dependency: the plant steps compiled unless it is missing."""
-    assert plant_kernels.AVAILABLE
+    assert compiled.AVAILABLE
     assert grid_plant(PAPER, DSG, DEM).compiled
+
+
+def test_importing_the_bridge_imports_no_numba() -> None:
+    """The kernels (and numba) are imported when a plant, controller or monitor is built."""
+    from tests.conftest import assert_python_ok
+
+    assert_python_ok(
+        "import sys\n"
+        "import simulator_bridge.simulate, simulator_bridge.human_drivers\n"
+        "assert 'numba' not in sys.modules, 'numba imported'\n"
+    )

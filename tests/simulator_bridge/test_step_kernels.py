@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from core.design import design
 from core.scenario import PAPER
-from simulator_bridge import baseline_kernels, plant_kernels, step_kernels
+from simulator_bridge import compiled
 from simulator_bridge.episode import EnergyLosses
 from simulator_bridge.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.metrics import StopAndHopAccumulator
@@ -97,8 +97,7 @@ def test_whole_runs_equal_the_numpy_references(
 ) -> None:
     sc = short(11)  # a development seed
     got = run(sc, controller, record=False)  # type: ignore[arg-type]
-    for mod in (plant_kernels, baseline_kernels, step_kernels):
-        monkeypatch.setattr(mod, "AVAILABLE", False)
+    monkeypatch.setattr(compiled, "AVAILABLE", False)
     ref = run(sc, controller, record=False)  # type: ignore[arg-type]
     a, b = summarize(got), summarize(ref)
     for k in ("wall_s", "vehicle_steps_per_s"):
