@@ -116,11 +116,20 @@ class BaselineController:
         self._gp = np.array([
             g.max_accel_mps2, g.max_braking_mps2, g.leader_braking_estimate_mps2,
             g.reaction_time_s, g.vehicle_length_m, g.min_gap_m, g.amber_braking_mps2,
-        ])
-        self._consts = np.array([
             width_m, AMBER_CLEAR_MARGIN, QUEUE_SPEED_MPS, BRAKING_MPS2, EMERGENCY_BRAKING_MPS2,
             OVERSHOOT_M, STOP_MARGIN_M,
         ])
+        self._seg_table = np.stack(
+            [self._down, net.axis, net.next_straight, net.move_straight, net.move_right]
+        ).astype(np.int64)
+        # A fixed-time plan (lights.plan) is evaluated inside the compiled step.
+        plan = getattr(lights, "plan", None)
+        self._plan: FloatArray | None = None
+        if hasattr(lights, "timing_codes") and plan is not None:
+            self._plan = np.concatenate([
+                [plan.cycle_s, plan.amber_s, plan.all_red_s], plan.green_h_s, plan.green_v_s,
+                plan.offsets_s,
+            ]).astype(np.float64)
         #: Step with the compiled kernel (:mod:`simulator_bridge.baseline_kernels`); False: the
         #: numpy reference :meth:`step_reference` (same results, bit for bit).
         self.compiled = _compiled.AVAILABLE
@@ -186,16 +195,23 @@ class BaselineController:
         n = obs.ids.size
         if n == 0:
             return np.zeros(0)
-        self._ensure_latch(obs.ids)
-        states, crossing = self._light_codes(obs.t_s)
         net = self.net
-        return self._k.baseline_accel(
+        args = (
             obs.t_s, self.dt_s, obs.ids, obs.seg, obs.s_m, obs.v_mps, obs.a_mps2, obs.leader,
             obs.leader_s_m, obs.leader_same_segment, obs.next_seg, self.desired_speed(obs.ids),
-            self._down, net.length_m, net.axis, self._box_m, net.next_straight,
-            net.move_straight, net.move_right, net.move_length_m, states, crossing,
-            self._latch_inter, self._latch_stop, self._latch_t, self._gp, self._consts,
+            self._seg_table, net.length_m, self._box_m, net.move_length_m,
         )
+        for _ in range(2):  # a second time only after growing the latch arrays
+            latch = (self._latch_inter, self._latch_stop, self._latch_t, self._gp)
+            if self._plan is not None:
+                acc, need = self._k.baseline_accel_fixed(*args, self._plan, *latch)
+            else:
+                states, crossing = self._light_codes(obs.t_s)
+                acc, need = self._k.baseline_accel(*args, states, crossing, *latch)
+            if not need:
+                break
+            self._ensure_latch(obs.ids)
+        return acc  # type: ignore[no-any-return]
 
     def step_reference(self, obs: Observation) -> FloatArray:
         """:meth:`step` in numpy (the reference the compiled kernel is tested against)."""

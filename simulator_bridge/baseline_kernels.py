@@ -135,13 +135,9 @@ def baseline_accel(  # noqa: PLR0913, PLR0915 - the reference's inputs, flat
     same_seg: NDArray[np.bool_],
     next_seg: IntArray,
     v_des: FloatArray,
-    down_of: IntArray,
+    seg_table: IntArray,
     length_m: FloatArray,
-    axis_of: IntArray,
     box_m: FloatArray,
-    next_straight: IntArray,
-    move_straight: IntArray,
-    move_right: IntArray,
     move_length_m: FloatArray,
     states: IntArray,
     crossing: FloatArray,
@@ -149,20 +145,30 @@ def baseline_accel(  # noqa: PLR0913, PLR0915 - the reference's inputs, flat
     latch_stop: NDArray[np.bool_],
     latch_t: FloatArray,
     gp: FloatArray,
-    consts: FloatArray,
-) -> FloatArray:
-    """Acceleration command [m/s^2] per observed vehicle (see the module docstring).
+) -> tuple[FloatArray, int]:
+    """Acceleration command [m/s^2] per observed vehicle (see the module docstring), and 0;
+    or, if a vehicle id does not fit the latch arrays, an empty array and the size needed
+    (nothing is changed then).
 
-    ``gp``: Gipps ``(a_n, b_n, b_hat, tau, length, min_gap, amber_braking)``; ``consts``:
-    ``(width, AMBER_CLEAR_MARGIN, QUEUE_SPEED, BRAKING, EMERGENCY_BRAKING, OVERSHOOT,
-    STOP_MARGIN)`` of :mod:`simulator_bridge.baseline`. ``states``/``crossing`` are the
-    lights' ``(I, 2)`` codes and crossing-green times (only read for vehicles before a stop
-    line). The latch arrays are updated in place."""
+    ``seg_table``: per segment (downstream intersection, axis, next straight segment,
+    straight movement, right movement), shape (5, S). ``gp``: Gipps ``(a_n, b_n, b_hat, tau,
+    length, min_gap, amber_braking)`` then ``(width, AMBER_CLEAR_MARGIN, QUEUE_SPEED,
+    BRAKING, EMERGENCY_BRAKING, OVERSHOOT, STOP_MARGIN)`` of :mod:`simulator_bridge.baseline`.
+    ``states``/``crossing`` are the lights' ``(I, 2)`` codes and crossing-green times (only
+    read for vehicles before a stop line). The latch arrays are updated in place."""
     a_max, b, b_hat, tau = gp[0], gp[1], gp[2], gp[3]
     veh_len, min_gap, amber_b = gp[4], gp[5], gp[6]
-    width, clear_margin, queue_v, braking = consts[0], consts[1], consts[2], consts[3]
-    emergency, overshoot, stop_margin = consts[4], consts[5], consts[6]
+    width, clear_margin, queue_v, braking = gp[7], gp[8], gp[9], gp[10]
+    emergency, overshoot, stop_margin = gp[11], gp[12], gp[13]
     n = ids.size
+    need = 0
+    for i in range(n):
+        if ids[i] >= latch_inter.size and ids[i] + 1 > need:
+            need = ids[i] + 1
+    if need:
+        return np.empty(0), need
+    down_of, axis_of, next_straight = seg_table[0], seg_table[1], seg_table[2]
+    move_straight, move_right = seg_table[3], seg_table[4]
     acc = np.empty(n)
     for i in range(n):
         vi = v[i]
@@ -184,7 +190,7 @@ def baseline_accel(  # noqa: PLR0913, PLR0915 - the reference's inputs, flat
             dist = -s_m[i]
             stop = st == 2
             vid = ids[i]
-            li = latch_inter[vid] if vid < latch_inter.size else -1
+            li = latch_inter[vid]
             new_event = li < 0 or li != down or t_s - latch_t[vid] > 1.5 * dt_s
             if st == 1:
                 clear_m = box_m[down] / 2.0 + width / 2.0 + veh_len
@@ -234,4 +240,43 @@ def baseline_accel(  # noqa: PLR0913, PLR0915 - the reference's inputs, flat
             a_hold = 2.0 * (d - vi * dt_s) / (dt_s * dt_s)
             ai = min(ai, max(a_hold, max(-vi / dt_s, emergency)))
         acc[i] = ai
-    return acc
+    return acc, 0
+
+
+@_jit
+def baseline_accel_fixed(  # noqa: PLR0913
+    t_s: float,
+    dt_s: float,
+    ids: IntArray,
+    seg: IntArray,
+    s_m: FloatArray,
+    v: FloatArray,
+    a_obs: FloatArray,
+    leader: IntArray,
+    leader_s: FloatArray,
+    same_seg: NDArray[np.bool_],
+    next_seg: IntArray,
+    v_des: FloatArray,
+    seg_table: IntArray,
+    length_m: FloatArray,
+    box_m: FloatArray,
+    move_length_m: FloatArray,
+    plan: FloatArray,
+    latch_inter: IntArray,
+    latch_stop: NDArray[np.bool_],
+    latch_t: FloatArray,
+    gp: FloatArray,
+) -> tuple[FloatArray, int]:
+    """:func:`baseline_accel` under a fixed-time plan, its states from :func:`plan_codes` in
+    the same call. ``plan``: ``(cycle, amber, all_red)`` then the horizontal greens, vertical
+    greens and offsets of the ``I`` intersections [s], shape ``(3 + 3 I,)``."""
+    n_i = (plan.size - 3) // 3
+    states, _, crossing = plan_codes(
+        t_s, plan[0], plan[1], plan[2], plan[3 : 3 + n_i], plan[3 + n_i : 3 + 2 * n_i],
+        plan[3 + 2 * n_i :],
+    )
+    return baseline_accel(
+        t_s, dt_s, ids, seg, s_m, v, a_obs, leader, leader_s, same_seg, next_seg, v_des,
+        seg_table, length_m, box_m, move_length_m, states, crossing, latch_inter, latch_stop,
+        latch_t, gp,
+    )

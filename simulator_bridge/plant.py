@@ -154,26 +154,24 @@ class GridPlant:
             return self.observe_reference()
         idx = self._active_idx
         net, d = self.net, self.demand
-        seg, move, s, v, a, entered, leader, lead_s, same_seg, merging, nxt = (
-            self._k.observe_state(
-                idx, self.seg, self.x, self.move, self.hop, self.entered, d.routes,
-                d.route_moves, net.length_m, net.move_length_m, self._merge_m, len(net.segments),
-            )
+        ints, floats, flags = self._k.observe_state(
+            idx, self.seg, self.x, self.move, self.hop, self.entered, d.routes, d.route_moves,
+            net.length_m, net.move_length_m, self._merge_m, len(net.segments),
         )
         self._obs = Observation(
             t_s=self.t_s,
-            ids=idx.copy(),
-            seg=seg,
-            move=move,
-            s_m=s,
-            v_mps=v,
-            a_mps2=a,
-            entered=entered,
-            leader=leader,
-            leader_s_m=lead_s,
-            leader_same_segment=same_seg,
-            leader_merging=merging,
-            next_seg=nxt,
+            ids=ints[0],
+            seg=ints[1],
+            move=ints[2],
+            s_m=floats[0],
+            v_mps=floats[1],
+            a_mps2=floats[2],
+            entered=flags[0],
+            leader=ints[3],
+            leader_s_m=floats[3],
+            leader_same_segment=flags[1],
+            leader_merging=flags[2],
+            next_seg=ints[4],
         )
         return self._obs
 
@@ -332,8 +330,19 @@ class GridPlant:
                 acc = np.asarray(accel_mps2, dtype=np.float64)
                 if acc.shape != (idx.size,):
                     raise ValueError(f"accel_mps2 has shape {acc.shape}, expected ({idx.size},)")
-                self._k.advance_accel(self.x, idx, acc, dt)
-                self._finish_step()
+                t_new = (self.step_index + 1) * dt
+                net, d = self.net, self.demand
+                left = self._k.advance_and_move(
+                    self.x, idx, acc, dt, self.status, self.seg, self.move, self.hop,
+                    self.entered, self.t_exit, d.routes, d.route_moves, net.length_m,
+                    net.move_length_m, t_new, DONE,
+                )
+                self.t_s = t_new
+                self.step_index += 1
+                if left:
+                    self._active_idx = np.flatnonzero(self.status == ACTIVE)
+                self._obs = None
+                self._admit()
                 return
             x = self.x[idx]
             if jerk_mps3 is not None:

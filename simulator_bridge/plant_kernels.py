@@ -135,35 +135,40 @@ def observe_state(  # noqa: PLR0913
     move_length_m: FloatArray,
     merge_m: FloatArray,
     n_seg: int,
-) -> tuple[
-    IntArray, IntArray, FloatArray, FloatArray, FloatArray, NDArray[np.bool_], IntArray,
-    FloatArray, NDArray[np.bool_], NDArray[np.bool_], IntArray,
-]:
-    """The whole observation of the vehicles ``idx``: segment, movement, position, speed,
-    acceleration, entered flag, then :func:`observe_leaders` (rows sorted as
-    ``lexsort((s, seg))``: two stable sorts)."""
+) -> tuple[IntArray, FloatArray, NDArray[np.bool_]]:
+    """The whole observation of the vehicles ``idx`` in three row-stacked arrays (one
+    allocation each; the rows are the observation's fields): ints ``(ids, seg, move, leader,
+    next_seg)``, floats ``(s, v, a, leader_s)``, flags ``(entered, same_seg, merging)``. The
+    leaders are :func:`observe_leaders`' (rows sorted as ``lexsort((s, seg))``: two stable
+    sorts)."""
     m = idx.size
-    seg = np.empty(m, dtype=np.int64)
-    move = np.empty(m, dtype=np.int64)
-    s = np.empty(m)
-    v = np.empty(m)
-    a = np.empty(m)
-    entered = np.empty(m, dtype=np.bool_)
+    ints = np.empty((5, m), dtype=np.int64)
+    floats = np.empty((4, m))
+    flags = np.empty((3, m), dtype=np.bool_)
+    seg = ints[1]
+    move = ints[2]
+    s = floats[0]
     for r in range(m):
         i = idx[r]
+        ints[0, r] = i
         seg[r] = seg_all[i]
         move[r] = move_all[i]
         s[r] = x_all[i, 0]
-        v[r] = x_all[i, 1]
-        a[r] = x_all[i, 2]
-        entered[r] = entered_all[i]
+        floats[1, r] = x_all[i, 1]
+        floats[2, r] = x_all[i, 2]
+        flags[0, r] = entered_all[i]
     by_s = np.argsort(s, kind="mergesort")
     order = by_s[np.argsort(seg[by_s], kind="mergesort")]
     leader, lead_s, same_seg, merging, nxt = observe_leaders(
         order, idx, seg, s, move, hop_all, routes, route_moves, length_m, move_length_m,
         merge_m, n_seg,
     )
-    return seg, move, s, v, a, entered, leader, lead_s, same_seg, merging, nxt
+    ints[3] = leader
+    ints[4] = nxt
+    floats[3] = lead_s
+    flags[1] = same_seg
+    flags[2] = merging
+    return ints, floats, flags
 
 
 @_jit
@@ -229,6 +234,35 @@ def transitions(  # noqa: PLR0913
             hop[j] += 1
             entered[j] = True
     return left
+
+
+@_jit
+def advance_and_move(  # noqa: PLR0913
+    x: FloatArray,
+    idx: IntArray,
+    acc: FloatArray,
+    dt: float,
+    status: NDArray[np.int8],
+    seg: IntArray,
+    move: IntArray,
+    hop: IntArray,
+    entered: NDArray[np.bool_],
+    t_exit: FloatArray,
+    routes: IntArray,
+    route_moves: IntArray,
+    length_m: FloatArray,
+    move_length_m: FloatArray,
+    t_s: float,
+    done: int,
+) -> int:
+    """:func:`advance_accel`, the entered flags cleared, then :func:`transitions` at the new
+    time ``t_s``, in one call; returns how many vehicles left."""
+    advance_accel(x, idx, acc, dt)
+    entered[:] = False
+    return transitions(
+        x, idx, status, seg, move, hop, entered, t_exit, routes, route_moves, length_m,
+        move_length_m, t_s, done,
+    )
 
 
 @_jit

@@ -147,3 +147,23 @@ def test_baseline_step_kernel_near_the_lines_in_the_clearance(seed: int, n: int,
     np.testing.assert_array_equal(got, ref)
     for name in ("_latch_inter", "_latch_stop", "_latch_t"):
         np.testing.assert_array_equal(getattr(ctrls[1], name), getattr(ctrls[0], name))
+
+
+def test_latch_arrays_grow_to_the_vehicle_ids() -> None:
+    """With one desired speed for all (no per-vehicle table) the latch arrays start at one
+    entry and grow to the largest id seen, in both forms."""
+    state = random_state(3, 120, True)
+    obs = loaded(state, compiled=True).observe()
+    lights = plan_with(np.zeros(N_INTER))
+    ctrls = []
+    for compiled in (False, True):
+        c = BaselineController(NET, human_gipps(PAPER), lights, 13.9, PAPER.vehicle.width_m,
+                               PAPER.sim.dt_s)
+        c.compiled = compiled
+        ctrls.append(c)
+    for k in range(250, 300):  # through an amber
+        o = dataclasses.replace(obs, t_s=k * 0.1)
+        np.testing.assert_array_equal(ctrls[1].step(o), ctrls[0].step(o))
+    assert ctrls[1]._latch_inter.size == ctrls[0]._latch_inter.size == obs.ids.max() + 1
+    np.testing.assert_array_equal(ctrls[1]._latch_inter, ctrls[0]._latch_inter)
+    assert (ctrls[1]._latch_inter >= 0).any()
