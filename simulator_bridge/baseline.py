@@ -211,7 +211,7 @@ class BaselineController:
             if not need:
                 break
             self._ensure_latch(obs.ids)
-        return acc  # type: ignore[no-any-return]
+        return acc
 
     def step_reference(self, obs: Observation) -> FloatArray:
         """:meth:`step` in numpy (the reference the compiled kernel is tested against)."""
