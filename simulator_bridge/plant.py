@@ -74,15 +74,6 @@ class Plant(Protocol):
         ...
 
 
-def _shift_left(a: IntArray, fill: int) -> IntArray:
-    """``a[1:]`` followed by ``fill`` (the value of the position after each one)."""
-    out = np.empty_like(a)
-    if a.size:
-        out[:-1] = a[1:]
-        out[-1] = fill
-    return out
-
-
 class GridPlant:
     """Vectorised plant over a designed grid network and a replayed demand."""
 
@@ -177,113 +168,9 @@ class GridPlant:
 
     def observe_reference(self) -> Observation:
         """:meth:`observe` in numpy (the reference the compiled kernel is tested against)."""
-        idx = self._active_idx
-        seg = self.seg[idx]
-        s = self.x[idx, 0]
-        move = self.move[idx]
-        m = idx.size
-        order = np.lexsort((s, seg))  # ascending segment, then ascending s (back to front)
-        seg_o = seg[order]
-        # A turning vehicle joins its new lane only when its body reaches that lane (see
-        # _merge_m): before that it leads only vehicles that follow it through the same turn.
-        in_box = (move >= 0) & (s < -self.net.length_m[seg])
-        prog = s + self.net.length_m[seg] + self.net.move_length_m[np.maximum(move, 0)]
-        on_lane = ~in_box | (prog >= self._merge_m[np.maximum(move, 0)])
-        pos = np.arange(m)
-        big = np.iinfo(np.int64).max
-        # Next vehicle ahead (any) and next on-lane vehicle ahead, in sorted positions.
-        nxt_any = _shift_left(pos, big)
-        cand = np.where(on_lane[order], pos, big)
-        nxt_on_incl = np.minimum.accumulate(cand[::-1])[::-1] if m else cand
-        nxt_on = _shift_left(nxt_on_incl, big)
+        from simulator_bridge.plant_reference import observe_numpy
 
-        def same_seg_at(p: NDArray[np.int64], q: NDArray[np.int64]) -> NDArray[np.bool_]:
-            ok = q < m
-            out = np.zeros(p.size, dtype=bool)
-            out[ok] = seg_o[q[ok]] == seg_o[p[ok]]
-            return out
-
-        def pick(
-            p: NDArray[np.int64],
-            q_any: NDArray[np.int64],
-            q_on: NDArray[np.int64],
-            follower_move: NDArray[np.int64],
-        ) -> NDArray[np.int64]:
-            """Row index of the leader for sorted positions p (-1 none)."""
-            res = np.full(p.size, -1, dtype=np.int64)
-            ok_any = same_seg_at(p, q_any)
-            rows_any = order[np.minimum(q_any, m - 1)]
-            usable = ok_any & (on_lane[rows_any] | (move[rows_any] == follower_move))
-            res[usable] = rows_any[usable]
-            rest = ~usable
-            ok_on = same_seg_at(p, q_on) & rest
-            res[ok_on] = order[np.minimum(q_on, m - 1)][ok_on]
-            return res
-
-        leader = np.full(m, -1, dtype=np.int64)
-        if m:
-            leader[order] = pick(pos, nxt_any, nxt_on, move[order])
-        same_seg = leader >= 0
-        merging = np.zeros(m, dtype=bool)
-        if same_seg.any():
-            r_ = np.flatnonzero(same_seg)
-            merging[r_] = (
-                (move[r_] != move[leader[r_]]) & in_box[r_] & (prog[r_] < self._merge_m[move[r_]])
-            )
-        lead_s = np.full(m, math.inf)
-        has = same_seg.copy()
-        lead_s[has] = s[leader[has]]
-        # Front vehicles: leader is the rearmost vehicle on the next segment of the route.
-        hop_next = np.minimum(self.hop[idx] + 1, self.demand.routes.shape[1] - 1)
-        nxt = np.where(
-            self.hop[idx] + 1 < self.demand.routes.shape[1], self.demand.routes[idx, hop_next], -1
-        )
-        if m:
-            starts = np.empty(m, dtype=bool)
-            starts[0] = True
-            np.not_equal(seg_o[1:], seg_o[:-1], out=starts[1:])
-            first = np.flatnonzero(starts)
-            n_seg = len(self.net.segments)
-            rear_any = np.full(n_seg, big, dtype=np.int64)
-            rear_on = np.full(n_seg, big, dtype=np.int64)
-            rear_any[seg_o[first]] = first
-            rear_on[seg_o[first]] = nxt_on_incl[first]
-            front = (~has) & (nxt >= 0)
-            if front.any():
-                rows = np.flatnonzero(front)
-                mv = self.demand.route_moves[idx[rows], hop_next[rows]]
-                q_any = rear_any[nxt[rows]]
-                q_on = rear_on[nxt[rows]]
-                # Same-segment test against the next segment: compare with its id directly.
-                c = np.full(rows.size, -1, dtype=np.int64)
-                ok_any = q_any < m
-                r_any = order[np.minimum(q_any, m - 1)]
-                usable = ok_any & (on_lane[r_any] | (move[r_any] == mv))
-                c[usable] = r_any[usable]
-                ok_on = (~usable) & (q_on < m)
-                r_on = order[np.minimum(q_on, m - 1)]
-                ok_on &= seg[r_on] == nxt[rows]
-                c[ok_on] = r_on[ok_on]
-                got = c >= 0
-                rows, c, mv = rows[got], c[got], mv[got]
-                leader[rows] = c
-                lead_s[rows] = s[c] + self.net.length_m[nxt[rows]] + self.net.move_length_m[mv]
-                merging[rows] = (move[c] != mv) & (self._merge_m[mv] > 0)
-        self._obs = Observation(
-            t_s=self.t_s,
-            ids=idx.copy(),
-            seg=seg,
-            move=self.move[idx],
-            s_m=s,
-            v_mps=self.x[idx, 1],
-            a_mps2=self.x[idx, 2],
-            entered=self.entered[idx],
-            leader=leader,
-            leader_s_m=lead_s,
-            leader_same_segment=same_seg,
-            leader_merging=merging,
-            next_seg=nxt,
-        )
+        self._obs = observe_numpy(self)
         return self._obs
 
     def load_state(
@@ -325,25 +212,27 @@ class GridPlant:
         """
         idx = self._active_idx
         dt = self.dt_s
+        if idx.size and self.compiled and (jerk_mps3 is not None or accel_mps2 is not None):
+            jerk = jerk_mps3 is not None
+            name = "jerk_mps3" if jerk else "accel_mps2"
+            cmd = np.asarray(jerk_mps3 if jerk else accel_mps2, dtype=np.float64)
+            if cmd.shape != (idx.size,):
+                raise ValueError(f"{name} has shape {cmd.shape}, expected ({idx.size},)")
+            t_new = (self.step_index + 1) * dt
+            net, d = self.net, self.demand
+            left = self._k.advance_and_move(
+                self.x, idx, cmd, dt, self.status, self.seg, self.move, self.hop, self.entered,
+                self.t_exit, d.routes, d.route_moves, net.length_m, net.move_length_m, t_new,
+                DONE, jerk, dt**2 / 2.0, dt**3 / 6.0,
+            )
+            self.t_s = t_new
+            self.step_index += 1
+            if left:
+                self._active_idx = np.flatnonzero(self.status == ACTIVE)
+            self._obs = None
+            self._admit()
+            return
         if idx.size:
-            if accel_mps2 is not None and jerk_mps3 is None and self.compiled:
-                acc = np.asarray(accel_mps2, dtype=np.float64)
-                if acc.shape != (idx.size,):
-                    raise ValueError(f"accel_mps2 has shape {acc.shape}, expected ({idx.size},)")
-                t_new = (self.step_index + 1) * dt
-                net, d = self.net, self.demand
-                left = self._k.advance_and_move(
-                    self.x, idx, acc, dt, self.status, self.seg, self.move, self.hop,
-                    self.entered, self.t_exit, d.routes, d.route_moves, net.length_m,
-                    net.move_length_m, t_new, DONE,
-                )
-                self.t_s = t_new
-                self.step_index += 1
-                if left:
-                    self._active_idx = np.flatnonzero(self.status == ACTIVE)
-                self._obs = None
-                self._admit()
-                return
             x = self.x[idx]
             if jerk_mps3 is not None:
                 u = np.asarray(jerk_mps3, dtype=np.float64)

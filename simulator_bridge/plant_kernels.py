@@ -194,6 +194,31 @@ def advance_accel(x: FloatArray, idx: IntArray, acc: FloatArray, dt: float) -> N
 
 
 @_jit
+def advance_jerk(x: FloatArray, idx: IntArray, u: FloatArray, dt: float, c2: float,
+                 c3: float) -> None:
+    """Exact triple-integrator step of the rows ``idx`` of ``x`` in place under the jerks
+    ``u`` (non-finite values as ``np.nan_to_num``), as :func:`core.dynamics.
+    triple_integrator_step` with ``c2 = dt**2 / 2`` and ``c3 = dt**3 / 6``; speed saturated
+    at 0 (the acceleration then no lower than 0), as :meth:`GridPlant.apply`."""
+    for k in range(idx.size):
+        i = idx[k]
+        j = u[k]
+        if np.isnan(j):
+            j = 0.0
+        elif j == math.inf:
+            j = _FMAX
+        elif j == -math.inf:
+            j = -_FMAX
+        s, v, a = x[i, 0], x[i, 1], x[i, 2]
+        x[i, 0] = s + v * dt + a * c2 + j * c3
+        x[i, 1] = v + a * dt + j * c2
+        x[i, 2] = a + j * dt
+        if x[i, 1] < 0.0:
+            x[i, 1] = 0.0
+            x[i, 2] = max(x[i, 2], 0.0)
+
+
+@_jit
 def transitions(  # noqa: PLR0913
     x: FloatArray,
     idx: IntArray,
@@ -254,10 +279,17 @@ def advance_and_move(  # noqa: PLR0913
     move_length_m: FloatArray,
     t_s: float,
     done: int,
+    jerk: bool,
+    c2: float,
+    c3: float,
 ) -> int:
-    """:func:`advance_accel`, the entered flags cleared, then :func:`transitions` at the new
-    time ``t_s``, in one call; returns how many vehicles left."""
-    advance_accel(x, idx, acc, dt)
+    """:func:`advance_accel` (or, with ``jerk``, :func:`advance_jerk` with ``acc`` the jerks),
+    the entered flags cleared, then :func:`transitions` at the new time ``t_s``, in one call;
+    returns how many vehicles left."""
+    if jerk:
+        advance_jerk(x, idx, acc, dt, c2, c3)
+    else:
+        advance_accel(x, idx, acc, dt)
     entered[:] = False
     return transitions(
         x, idx, status, seg, move, hop, entered, t_exit, routes, route_moves, length_m,

@@ -89,9 +89,9 @@ def test_observe_finds_leaders_on_random_states() -> None:
     assert obs.leader_merging is not None
 
 
-@settings(max_examples=40, deadline=None)
-@given(st.integers(0, 2**32 - 1), st.integers(1, 160))
-def test_apply_kernels_equal_the_numpy_reference(seed: int, n: int) -> None:
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 160), st.booleans())
+def test_apply_kernels_equal_the_numpy_reference(seed: int, n: int, jerk: bool) -> None:
     state = random_state(seed, n, True)
     state["x"][:, 0] = np.minimum(state["x"][:, 0] + 3.0, 2.0)  # some past their line now
     rng = np.random.default_rng(seed + 1)
@@ -101,7 +101,10 @@ def test_apply_kernels_equal_the_numpy_reference(seed: int, n: int) -> None:
     acc[rng.random(n) < 0.02] = -np.inf
     plants = [loaded(state, compiled=c) for c in (False, True)]
     for p in plants:
-        p.apply(accel_mps2=acc.copy())
+        if jerk:  # the triple integrator (Kuramoto), else the double one (human drivers)
+            p.apply(jerk_mps3=acc.copy())
+        else:
+            p.apply(accel_mps2=acc.copy())
     ref, got = plants
     for name in ("x", "seg", "move", "hop", "status", "entered", "t_exit", "t_admit",
                  "_active_idx"):
