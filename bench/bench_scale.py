@@ -145,6 +145,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     print(f"paper per-entry demand over {args.duration:g} s; each row one fresh process")
     print(hdr)
+    ratios: dict[tuple[int, str], float] = {}
+    peaks: dict[tuple[int, str], float] = {}
     for n in args.sizes:
         rows: dict[str, dict[str, float]] = {}
         if not args.no_sumo:
@@ -164,12 +166,24 @@ def main(argv: Sequence[str] | None = None) -> int:
                 else f"{r['collisions']}/{r['headway_violations']}/{r['conflicts']}"
             )
             ratio = f"{us / ref_us:.2f}" if ref_us else "-"
+            peaks[(n, who)] = r["rss_mib"]
+            if ref_us and who != "sumo":
+                ratios[(n, who)] = us / ref_us
             print(
                 f"{n:>3}x{n:<2} {who:<9} {int(r['vehicle_steps']):>10} {r['proc_wall_s']:>8.2f} "
                 f"{r['proc_cpu_s']:>8.2f} {us:>10.2f} {r['vehicle_steps'] / r['proc_cpu_s']:>10.0f}"
                 " "
                 f"{r['cpu_s']:>9.2f} {r['rss_mib']:>9.1f} {safety:>13} {ratio:>18}",
                 flush=True,
+            )
+    big = max(args.sizes)
+    for c in args.controllers:
+        if (big, c) in ratios:
+            verdict = "met" if ratios[(big, c)] <= 3.0 else "MISSED"
+            print(
+                f"{big}x{big} {c}: CPU per vehicle-step / SUMO's = {ratios[(big, c)]:.2f} "
+                f"(target <= 3, stretch 1: {verdict}); peak RSS {peaks[(big, c)]:.0f} MiB "
+                f"(SUMO {peaks.get((big, 'sumo'), float('nan')):.0f} MiB)"
             )
     print(f"SUMO files in {work}")
     return 0
