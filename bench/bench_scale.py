@@ -66,20 +66,44 @@ def _child(controller: str, n: int, duration_s: float) -> int:
     return 0
 
 
+#: Started by a small launcher interpreter, not forked from this (large) one: Linux carries a
+#: process's peak RSS across exec, so a child forked from the benchmark would report at least
+#: the benchmark's own RSS. The launcher (a bare interpreter, ~10 MiB) forks and execs the
+#: command, reaps it and writes its rusage (CPU [s], peak RSS [KiB]) on the fd given first.
+_LAUNCH = (
+    "import os, sys\n"
+    "fd = int(sys.argv[1])\n"
+    "pid = os.fork()\n"
+    "if pid == 0:\n"
+    "    os.close(fd)\n"
+    "    os.execvp(sys.argv[2], sys.argv[2:])\n"
+    "_, status, ru = os.wait4(pid, 0)\n"
+    "os.write(fd, f'{ru.ru_utime + ru.ru_stime} {ru.ru_maxrss}'.encode())\n"
+    "sys.exit(os.waitstatus_to_exitcode(status))\n"
+)
+
+
 def _run_measured(cmd: list[str]) -> tuple[str, float, float, int]:
-    """Run ``cmd``: its stdout, wall [s], CPU [s] and peak RSS [KiB] (its own ``wait4`` rusage)."""
+    """Run ``cmd``: its stdout, wall [s], CPU [s] and peak RSS [KiB] (its own rusage, through
+    :data:`_LAUNCH`)."""
     t0 = time.perf_counter()
+    r_fd, w_fd = os.pipe()
     with tempfile.TemporaryFile() as out_f, tempfile.TemporaryFile() as err_f:
-        proc = subprocess.Popen(cmd, stdout=out_f, stderr=err_f)
-        _, status, ru = os.wait4(proc.pid, 0)
-        proc.returncode = os.waitstatus_to_exitcode(status)
+        proc = subprocess.Popen(
+            [sys.executable, "-S", "-c", _LAUNCH, str(w_fd), *cmd], stdout=out_f,
+            stderr=err_f, pass_fds=(w_fd,),
+        )
+        os.close(w_fd)
+        proc.wait()
         wall = time.perf_counter() - t0
+        with os.fdopen(r_fd, "rb") as r:
+            usage = r.read().decode().split()
         out_f.seek(0)
         err_f.seek(0)
         out, err = out_f.read().decode(), err_f.read().decode()
-    if proc.returncode != 0:
+    if proc.returncode != 0 or len(usage) != 2:
         raise RuntimeError(f"{' '.join(cmd[:4])} failed ({proc.returncode}): {err[-2000:]}")
-    return out, wall, ru.ru_utime + ru.ru_stime, int(ru.ru_maxrss)
+    return out, wall, float(usage[0]), int(usage[1])
 
 
 def ours(controller: str, n: int, duration_s: float) -> dict[str, float]:

@@ -332,7 +332,7 @@ class FixedTimeLights:
         return plan_signal_timing(t_s, self.plan)
 
     def timing_codes(self, t_s: float) -> tuple[NDArray[np.int64], FloatArray, FloatArray]:
-        """:meth:`timing` with the states as codes of :mod:`simulator_bridge.baseline_kernels`
+        """:meth:`timing` with the states as :data:`simulator_bridge.lights.STATE_CODES`
         (compiled, :func:`~simulator_bridge.baseline_kernels.plan_codes`)."""
         if self._k is None:
             self._k = _compiled.kernels("baseline_kernels")
