@@ -122,7 +122,7 @@ class BaselineController:
         self._seg_table = np.stack(
             [self._down, net.axis, net.next_straight, net.move_straight, net.move_right]
         ).astype(np.int64)
-        # A fixed-time plan (lights.plan) is evaluated inside the compiled step.
+        # A fixed-time plan (lights.plan, read here once) is evaluated inside the compiled step.
         plan = getattr(lights, "plan", None)
         self._plan: FloatArray | None = None
         if hasattr(lights, "timing_codes") and plan is not None:
