@@ -66,20 +66,44 @@ def _child(controller: str, n: int, duration_s: float) -> int:
     return 0
 
 
+#: Started by a small launcher interpreter, not forked from this (large) one: Linux carries a
+#: process's peak RSS across exec, so a child forked from the benchmark would report at least
+#: the benchmark's own RSS. The launcher (a bare interpreter, ~10 MiB) forks and execs the
+#: command, reaps it and writes its rusage (CPU [s], peak RSS [KiB]) on the fd given first.
+_LAUNCH = (
+    "import os, sys\n"
+    "fd = int(sys.argv[1])\n"
+    "pid = os.fork()\n"
+    "if pid == 0:\n"
+    "    os.close(fd)\n"
+    "    os.execvp(sys.argv[2], sys.argv[2:])\n"
+    "_, status, ru = os.wait4(pid, 0)\n"
+    "os.write(fd, f'{ru.ru_utime + ru.ru_stime} {ru.ru_maxrss}'.encode())\n"
+    "sys.exit(os.waitstatus_to_exitcode(status))\n"
+)
+
+
 def _run_measured(cmd: list[str]) -> tuple[str, float, float, int]:
-    """Run ``cmd``: its stdout, wall [s], CPU [s] and peak RSS [KiB] (its own ``wait4`` rusage)."""
+    """Run ``cmd``: its stdout, wall [s], CPU [s] and peak RSS [KiB] (its own rusage, through
+    :data:`_LAUNCH`)."""
     t0 = time.perf_counter()
+    r_fd, w_fd = os.pipe()
     with tempfile.TemporaryFile() as out_f, tempfile.TemporaryFile() as err_f:
-        proc = subprocess.Popen(cmd, stdout=out_f, stderr=err_f)
-        _, status, ru = os.wait4(proc.pid, 0)
-        proc.returncode = os.waitstatus_to_exitcode(status)
+        proc = subprocess.Popen(
+            [sys.executable, "-S", "-c", _LAUNCH, str(w_fd), *cmd], stdout=out_f,
+            stderr=err_f, pass_fds=(w_fd,),
+        )
+        os.close(w_fd)
+        proc.wait()
         wall = time.perf_counter() - t0
+        with os.fdopen(r_fd, "rb") as r:
+            usage = r.read().decode().split()
         out_f.seek(0)
         err_f.seek(0)
         out, err = out_f.read().decode(), err_f.read().decode()
-    if proc.returncode != 0:
+    if proc.returncode != 0 or len(usage) != 2:
         raise RuntimeError(f"{' '.join(cmd[:4])} failed ({proc.returncode}): {err[-2000:]}")
-    return out, wall, ru.ru_utime + ru.ru_stime, int(ru.ru_maxrss)
+    return out, wall, float(usage[0]), int(usage[1])
 
 
 def ours(controller: str, n: int, duration_s: float) -> dict[str, float]:
@@ -145,6 +169,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     print(f"paper per-entry demand over {args.duration:g} s; each row one fresh process")
     print(hdr)
+    ratios: dict[tuple[int, str], float] = {}
+    peaks: dict[tuple[int, str], float] = {}
     for n in args.sizes:
         rows: dict[str, dict[str, float]] = {}
         if not args.no_sumo:
@@ -164,12 +190,24 @@ def main(argv: Sequence[str] | None = None) -> int:
                 else f"{r['collisions']}/{r['headway_violations']}/{r['conflicts']}"
             )
             ratio = f"{us / ref_us:.2f}" if ref_us else "-"
+            peaks[(n, who)] = r["rss_mib"]
+            if ref_us and who != "sumo":
+                ratios[(n, who)] = us / ref_us
             print(
                 f"{n:>3}x{n:<2} {who:<9} {int(r['vehicle_steps']):>10} {r['proc_wall_s']:>8.2f} "
                 f"{r['proc_cpu_s']:>8.2f} {us:>10.2f} {r['vehicle_steps'] / r['proc_cpu_s']:>10.0f}"
                 " "
                 f"{r['cpu_s']:>9.2f} {r['rss_mib']:>9.1f} {safety:>13} {ratio:>18}",
                 flush=True,
+            )
+    big = max(args.sizes)
+    for c in args.controllers:
+        if (big, c) in ratios:
+            verdict = "met" if ratios[(big, c)] <= 3.0 else "MISSED"
+            print(
+                f"{big}x{big} {c}: CPU per vehicle-step / SUMO's = {ratios[(big, c)]:.2f} "
+                f"(target <= 3, stretch 1: {verdict}); peak RSS {peaks[(big, c)]:.0f} MiB "
+                f"(SUMO {peaks.get((big, 'sumo'), float('nan')):.0f} MiB)"
             )
     print(f"SUMO files in {work}")
     return 0

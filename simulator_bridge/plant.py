@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from core.box_gate import merge_progress_m
 from core.dynamics import triple_integrator_step
 from core.network import Network
+from simulator_bridge import compiled as _compiled
 from simulator_bridge.demand import Demand
 
 FloatArray = NDArray[np.float64]
@@ -73,15 +74,6 @@ class Plant(Protocol):
         ...
 
 
-def _shift_left(a: IntArray, fill: int) -> IntArray:
-    """``a[1:]`` followed by ``fill`` (the value of the position after each one)."""
-    out = np.empty_like(a)
-    if a.size:
-        out[:-1] = a[1:]
-        out[-1] = fill
-    return out
-
-
 class GridPlant:
     """Vectorised plant over a designed grid network and a replayed demand."""
 
@@ -131,125 +123,54 @@ class GridPlant:
         #: the head of an entry queue (e.g. :meth:`core.slot_reservation.SlotReservation.admit`,
         #: which takes the vehicle's slots when it says yes); None = always.
         self.entry_gate_vehicle: Callable[[int, float], bool] | None = None
+        #: Step with the compiled kernels (:mod:`simulator_bridge.plant_kernels`); False: the
+        #: numpy reference (same results, bit for bit).
+        self.compiled = _compiled.AVAILABLE
+        self._k: Any = _compiled.kernels("plant_kernels") if self.compiled else None
         self._admit()
 
     # ------------------------------------------------------------------ protocol
     @property
     def finished(self) -> bool:
         """True when every vehicle has left the network."""
+        if self._active_idx.size:  # an active vehicle has not left
+            return False
         return bool(np.all(self.status == DONE))
 
     def observe(self) -> Observation:
         """Active vehicles with their leaders (same segment, else the last one on the next)."""
         if self._obs is not None:
             return self._obs
+        if not self.compiled:
+            return self.observe_reference()
         idx = self._active_idx
-        seg = self.seg[idx]
-        s = self.x[idx, 0]
-        move = self.move[idx]
-        m = idx.size
-        order = np.lexsort((s, seg))  # ascending segment, then ascending s (back to front)
-        seg_o = seg[order]
-        # A turning vehicle joins its new lane only when its body reaches that lane (see
-        # _merge_m): before that it leads only vehicles that follow it through the same turn.
-        in_box = (move >= 0) & (s < -self.net.length_m[seg])
-        prog = s + self.net.length_m[seg] + self.net.move_length_m[np.maximum(move, 0)]
-        on_lane = ~in_box | (prog >= self._merge_m[np.maximum(move, 0)])
-        pos = np.arange(m)
-        big = np.iinfo(np.int64).max
-        # Next vehicle ahead (any) and next on-lane vehicle ahead, in sorted positions.
-        nxt_any = _shift_left(pos, big)
-        cand = np.where(on_lane[order], pos, big)
-        nxt_on_incl = np.minimum.accumulate(cand[::-1])[::-1] if m else cand
-        nxt_on = _shift_left(nxt_on_incl, big)
-
-        def same_seg_at(p: NDArray[np.int64], q: NDArray[np.int64]) -> NDArray[np.bool_]:
-            ok = q < m
-            out = np.zeros(p.size, dtype=bool)
-            out[ok] = seg_o[q[ok]] == seg_o[p[ok]]
-            return out
-
-        def pick(
-            p: NDArray[np.int64],
-            q_any: NDArray[np.int64],
-            q_on: NDArray[np.int64],
-            follower_move: NDArray[np.int64],
-        ) -> NDArray[np.int64]:
-            """Row index of the leader for sorted positions p (-1 none)."""
-            res = np.full(p.size, -1, dtype=np.int64)
-            ok_any = same_seg_at(p, q_any)
-            rows_any = order[np.minimum(q_any, m - 1)]
-            usable = ok_any & (on_lane[rows_any] | (move[rows_any] == follower_move))
-            res[usable] = rows_any[usable]
-            rest = ~usable
-            ok_on = same_seg_at(p, q_on) & rest
-            res[ok_on] = order[np.minimum(q_on, m - 1)][ok_on]
-            return res
-
-        leader = np.full(m, -1, dtype=np.int64)
-        if m:
-            leader[order] = pick(pos, nxt_any, nxt_on, move[order])
-        same_seg = leader >= 0
-        merging = np.zeros(m, dtype=bool)
-        if same_seg.any():
-            r_ = np.flatnonzero(same_seg)
-            merging[r_] = (
-                (move[r_] != move[leader[r_]]) & in_box[r_] & (prog[r_] < self._merge_m[move[r_]])
-            )
-        lead_s = np.full(m, math.inf)
-        has = same_seg.copy()
-        lead_s[has] = s[leader[has]]
-        # Front vehicles: leader is the rearmost vehicle on the next segment of the route.
-        hop_next = np.minimum(self.hop[idx] + 1, self.demand.routes.shape[1] - 1)
-        nxt = np.where(
-            self.hop[idx] + 1 < self.demand.routes.shape[1], self.demand.routes[idx, hop_next], -1
+        net, d = self.net, self.demand
+        ints, floats, flags = self._k.observe_state(
+            idx, self.seg, self.x, self.move, self.hop, self.entered, d.routes, d.route_moves,
+            net.length_m, net.move_length_m, self._merge_m, len(net.segments),
         )
-        if m:
-            starts = np.empty(m, dtype=bool)
-            starts[0] = True
-            np.not_equal(seg_o[1:], seg_o[:-1], out=starts[1:])
-            first = np.flatnonzero(starts)
-            n_seg = len(self.net.segments)
-            rear_any = np.full(n_seg, big, dtype=np.int64)
-            rear_on = np.full(n_seg, big, dtype=np.int64)
-            rear_any[seg_o[first]] = first
-            rear_on[seg_o[first]] = nxt_on_incl[first]
-            front = (~has) & (nxt >= 0)
-            if front.any():
-                rows = np.flatnonzero(front)
-                mv = self.demand.route_moves[idx[rows], hop_next[rows]]
-                q_any = rear_any[nxt[rows]]
-                q_on = rear_on[nxt[rows]]
-                # Same-segment test against the next segment: compare with its id directly.
-                c = np.full(rows.size, -1, dtype=np.int64)
-                ok_any = q_any < m
-                r_any = order[np.minimum(q_any, m - 1)]
-                usable = ok_any & (on_lane[r_any] | (move[r_any] == mv))
-                c[usable] = r_any[usable]
-                ok_on = (~usable) & (q_on < m)
-                r_on = order[np.minimum(q_on, m - 1)]
-                ok_on &= seg[r_on] == nxt[rows]
-                c[ok_on] = r_on[ok_on]
-                got = c >= 0
-                rows, c, mv = rows[got], c[got], mv[got]
-                leader[rows] = c
-                lead_s[rows] = s[c] + self.net.length_m[nxt[rows]] + self.net.move_length_m[mv]
-                merging[rows] = (move[c] != mv) & (self._merge_m[mv] > 0)
         self._obs = Observation(
             t_s=self.t_s,
-            ids=idx.copy(),
-            seg=seg,
-            move=self.move[idx],
-            s_m=s,
-            v_mps=self.x[idx, 1],
-            a_mps2=self.x[idx, 2],
-            entered=self.entered[idx],
-            leader=leader,
-            leader_s_m=lead_s,
-            leader_same_segment=same_seg,
-            leader_merging=merging,
-            next_seg=nxt,
+            ids=ints[0],
+            seg=ints[1],
+            move=ints[2],
+            s_m=floats[0],
+            v_mps=floats[1],
+            a_mps2=floats[2],
+            entered=flags[0],
+            leader=ints[3],
+            leader_s_m=floats[3],
+            leader_same_segment=flags[1],
+            leader_merging=flags[2],
+            next_seg=ints[4],
         )
+        return self._obs
+
+    def observe_reference(self) -> Observation:
+        """:meth:`observe` in numpy (the reference the compiled kernel is tested against)."""
+        from simulator_bridge.plant_reference import observe_numpy
+
+        self._obs = observe_numpy(self)
         return self._obs
 
     def load_state(
@@ -291,6 +212,26 @@ class GridPlant:
         """
         idx = self._active_idx
         dt = self.dt_s
+        if idx.size and self.compiled and (jerk_mps3 is not None or accel_mps2 is not None):
+            jerk = jerk_mps3 is not None
+            name = "jerk_mps3" if jerk else "accel_mps2"
+            cmd = np.asarray(jerk_mps3 if jerk else accel_mps2, dtype=np.float64)
+            if cmd.shape != (idx.size,):
+                raise ValueError(f"{name} has shape {cmd.shape}, expected ({idx.size},)")
+            t_new = (self.step_index + 1) * dt
+            net, d = self.net, self.demand
+            left = self._k.advance_and_move(
+                self.x, idx, cmd, dt, self.status, self.seg, self.move, self.hop, self.entered,
+                self.t_exit, d.routes, d.route_moves, net.length_m, net.move_length_m, t_new,
+                DONE, jerk, dt**2 / 2.0, dt**3 / 6.0,
+            )
+            self.t_s = t_new
+            self.step_index += 1
+            if left:
+                self._active_idx = np.flatnonzero(self.status == ACTIVE)
+            self._obs = None
+            self._admit()
+            return
         if idx.size:
             x = self.x[idx]
             if jerk_mps3 is not None:
@@ -318,14 +259,30 @@ class GridPlant:
                 x[neg, 1] = 0.0
                 x[neg, 2] = np.maximum(x[neg, 2], 0.0)
             self.x[idx] = x
+        self._finish_step()
+
+    def _finish_step(self) -> None:
         self.entered[:] = False
-        self.t_s = (self.step_index + 1) * dt
+        self.t_s = (self.step_index + 1) * self.dt_s
         self.step_index += 1
         self._transitions()
         self._admit()
 
     # ------------------------------------------------------------------ internals
     def _transitions(self) -> None:
+        if self.compiled:
+            idx = self._active_idx
+            if idx.size:
+                net, d = self.net, self.demand
+                left = self._k.transitions(
+                    self.x, idx, self.status, self.seg, self.move, self.hop, self.entered,
+                    self.t_exit, d.routes, d.route_moves, net.length_m, net.move_length_m,
+                    self.t_s, DONE,
+                )
+                if left:
+                    self._active_idx = np.flatnonzero(self.status == ACTIVE)
+            self._obs = None
+            return
         for _ in range(4):  # at most a few stop lines per step (segments are >> v dt)
             idx = self._active_idx
             if idx.size == 0:
@@ -362,20 +319,26 @@ class GridPlant:
             v = self._next_arrival
             self._queues[int(d.entry[v])].append(v)
             self._next_arrival += 1
-        act = np.flatnonzero(self.status == ACTIVE)
+        act = self._active_idx  # == flatnonzero(status == ACTIVE): every change updates it
         admitted = False
         queued = 0
+        rear: IntArray | None = None  # rearmost active vehicle per segment (compiled path)
         for e, q in self._queues.items():
             if not q:
                 continue
             if self.entry_gate is not None and not self.entry_gate(e, self.t_s):
                 queued += len(q)
                 continue
-            on = act[self.seg[act] == e]
             start = -float(self.net.length_m[e])
             speed = self.speed_mps
-            if on.size:
-                last = on[np.argmin(self.x[on, 0])]
+            if self.compiled:
+                if rear is None:
+                    rear = self._k.rearmost(act, self.seg, self.x, len(self.net.segments))
+                last = int(rear[e])
+            else:
+                on = act[self.seg[act] == e]
+                last = int(on[np.argmin(self.x[on, 0])]) if on.size else -1
+            if last >= 0:
                 gap = float(self.x[last, 0]) - start
                 if gap < self.entry_clearance_m:
                     queued += len(q)

@@ -23,10 +23,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from core.network import MovementKind, Network
+from simulator_bridge import compiled as _compiled
 from simulator_bridge.plant import Observation
 
 
@@ -79,6 +81,17 @@ class SafetyMonitor:
         # occupancy bookkeeping: vehicle -> (intersection, axis, t_in)
         self._occ: dict[int, tuple[int, int, float]] = {}
         self._intervals: list[tuple[int, int, float, float]] = []
+        self._n_inter = len(net.intersections)
+        self._mv_table = np.stack(
+            [self._mv_straight.astype(np.int64), self._mv_inter, self._mv_axis]
+        )
+        self._sizes = np.array([length_m, width_m, headway_m], dtype=np.float64)
+        self._no_merging = np.zeros(0, dtype=bool)
+        self._occ_ids = np.zeros(0, dtype=np.int64)
+        #: Scan with the compiled kernel (:func:`simulator_bridge.step_kernels.safety_scan`);
+        #: False: the numpy reference :meth:`check_reference` (same counts and extremes).
+        self.compiled = _compiled.AVAILABLE
+        self._k: Any = _compiled.kernels("step_kernels") if self.compiled else None
 
     def _init_counters(self, length_m: float, width_m: float, headway_m: float) -> None:
         self.length_m = length_m
@@ -95,10 +108,91 @@ class SafetyMonitor:
                 {"kind": kind, "t_s": round(t, 3), "vehicles": [a, b], "value": round(value, 4)}
             )
 
-    def _check_following(self, obs: Observation) -> None:
-        """Collisions and headway violations of every vehicle and its leader."""
+    def check(self, obs: Observation) -> None:
+        """Check one step's observation."""
+        if not self.compiled:
+            self.check_reference(obs)
+            return
+        merging = obs.leader_merging
+        if merging is None:
+            if self._no_merging.size != obs.ids.size:
+                self._no_merging = np.zeros(obs.ids.size, dtype=bool)
+            merging = self._no_merging
+        net = self.net
+        min_gap, gap, flags, occ, n_flag, n_occ, both = self._k.safety_scan(
+            obs.leader, merging, obs.leader_s_m, obs.s_m, obs.move, obs.seg, net.length_m,
+            net.move_length_m, self._mv_table, self._mv_conf, self._sizes, self._n_inter,
+        )
         rep = self.report
+        if min_gap < rep.min_front_gap_m:
+            rep.min_front_gap_m = float(min_gap)
+        if n_flag:
+            for bit, pairs, kind in ((1, self._coll_pairs, "collision"),
+                                     (2, self._head_pairs, "headway")):
+                rows = np.flatnonzero(flags & bit)
+                self._count_pairs(obs, rows, gap[rows], pairs, kind)
+        if both:
+            rows = np.flatnonzero(occ)
+            self._count_conflicts(obs, rows, obs.move[rows])
+        if n_occ or self._occ:
+            occ_ids = obs.ids[occ]
+            if not np.array_equal(occ_ids, self._occ_ids):  # else no zone entered or left
+                self._occ_ids = occ_ids
+                self._track_occupancy(obs, occ)
+
+    def _count_pairs(
+        self, obs: Observation, rows: np.ndarray, gap: np.ndarray, pairs: set[tuple[int, int]],
+        kind: str,
+    ) -> None:
+        """Count the new (follower, leader) pairs of ``rows`` closer than allowed."""
+        rep = self.report
+        for r, g in zip(rows, gap, strict=True):
+            key = (int(obs.ids[r]), int(obs.ids[obs.leader[r]]))
+            if key not in pairs:
+                pairs.add(key)
+                if kind == "collision":
+                    rep.collisions += 1
+                else:
+                    rep.headway_violations += 1
+                self._event(kind, obs.t_s, key[0], key[1], float(g))
+
+    def _count_conflicts(self, obs: Observation, rows: np.ndarray, m: np.ndarray) -> None:
+        """Count new crossing pairs among the conflict-zone occupants ``rows`` (movements m)."""
+        if rows.size <= 1:
+            return
+        inter = self._mv_inter[m]
+        axis = self._mv_axis[m]
+        for i_id in np.unique(inter):
+            sel = inter == i_id
+            if np.unique(axis[sel]).size > 1:
+                ids_h = obs.ids[rows[sel & (axis == 0)]]
+                ids_v = obs.ids[rows[sel & (axis == 1)]]
+                for a in ids_h:
+                    for b in ids_v:
+                        key = (int(a), int(b))
+                        if key not in self._conf_pairs:
+                            self._conf_pairs.add(key)
+                            self.report.conflicts += 1
+                            self._event("conflict", obs.t_s, key[0], key[1], float(i_id))
+
+    def _track_occupancy(self, obs: Observation, occ: np.ndarray) -> None:
+        """Open and close the conflict-zone occupancy intervals (minimum conflict gap)."""
         t = obs.t_s
+        now_occ = set(obs.ids[occ].tolist())
+        for vid in list(self._occ):
+            if vid not in now_occ:
+                i_id, ax, t_in = self._occ.pop(vid)
+                self._intervals.append((i_id, ax, t_in, t))
+        if now_occ:
+            for r in np.flatnonzero(occ).tolist():
+                vid = int(obs.ids[r])
+                if vid not in self._occ:
+                    m_i = int(obs.move[r])
+                    self._occ[vid] = (int(self._mv_inter[m_i]), int(self._mv_axis[m_i]), t)
+
+    def _check_following(self, obs: Observation) -> None:
+        """Collisions and headway violations of every vehicle and its leader (numpy)."""
+        rep = self.report
         # Pairs still in different lanes before a merge cannot overlap (see Observation).
         has = obs.leader >= 0
         if obs.leader_merging is not None:
@@ -112,21 +206,11 @@ class SafetyMonitor:
                 (gap < self.headway_m - 1e-9, self._head_pairs, "headway"),
             ):
                 if mask.any():
-                    for r, g in zip(rows[mask], gap[mask], strict=True):
-                        key = (int(obs.ids[r]), int(obs.ids[obs.leader[r]]))
-                        if key not in pairs:
-                            pairs.add(key)
-                            if kind == "collision":
-                                rep.collisions += 1
-                            else:
-                                rep.headway_violations += 1
-                            self._event(kind, t, key[0], key[1], float(g))
+                    self._count_pairs(obs, rows[mask], gap[mask], pairs, kind)
 
-    def check(self, obs: Observation) -> None:
-        """Check one step's observation."""
+    def check_reference(self, obs: Observation) -> None:
+        """:meth:`check` in numpy (the reference the compiled scan is tested against)."""
         self._check_following(obs)
-        rep = self.report
-        t = obs.t_s
         # Conflict zones.
         mv = obs.move
         in_box = (mv >= 0) & (obs.s_m < -self.net.length_m[obs.seg])
@@ -140,34 +224,9 @@ class SafetyMonitor:
             c = self._mv_conf[m]
             inside = (prog >= c - self.width_m / 2) & (prog <= c + self.width_m / 2 + self.length_m)
             occ[rows[inside]] = True
-            rows, m = rows[inside], m[inside]
-            if rows.size > 1:
-                inter = self._mv_inter[m]
-                axis = self._mv_axis[m]
-                for i_id in np.unique(inter):
-                    sel = inter == i_id
-                    if np.unique(axis[sel]).size > 1:
-                        ids_h = obs.ids[rows[sel & (axis == 0)]]
-                        ids_v = obs.ids[rows[sel & (axis == 1)]]
-                        for a in ids_h:
-                            for b in ids_v:
-                                key = (int(a), int(b))
-                                if key not in self._conf_pairs:
-                                    self._conf_pairs.add(key)
-                                    rep.conflicts += 1
-                                    self._event("conflict", t, key[0], key[1], float(i_id))
+            self._count_conflicts(obs, rows[inside], m[inside])
         # Occupancy intervals for the minimum conflict gap.
-        now_occ = set(obs.ids[occ].tolist())
-        for vid in list(self._occ):
-            if vid not in now_occ:
-                i_id, ax, t_in = self._occ.pop(vid)
-                self._intervals.append((i_id, ax, t_in, t))
-        if now_occ:
-            for r in np.flatnonzero(occ).tolist():
-                vid = int(obs.ids[r])
-                if vid not in self._occ:
-                    m_i = int(mv[r])
-                    self._occ[vid] = (int(self._mv_inter[m_i]), int(self._mv_axis[m_i]), t)
+        self._track_occupancy(obs, occ)
 
     def finish(self, t_end_s: float) -> SafetyReport:
         """Close open intervals and compute the minimum conflict gap."""
