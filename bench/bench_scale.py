@@ -1,7 +1,7 @@
 """Cost against network size: vehicle-steps per second and peak memory, ours beside SUMO.
 
 Run: ``.venv/bin/python bench/bench_scale.py [--sizes 3 5 10 20] [--duration S]
-[--controllers kuramoto baseline] [--no-sumo]``.
+[--controllers kuramoto baseline] [--no-sumo] [--untuned-sumo-plan]``.
 
 For each ``n x n`` grid (the paper scenario with ``grid.rows = grid.cols = n``, the paper's
 per-entry demand over ``--duration`` seconds, default 200 s) it runs, each in a fresh process:
@@ -16,6 +16,13 @@ time is the steadier measure), vehicle-steps, microseconds per vehicle-step, veh
 second, the CPU time inside ``run`` alone (without interpreter start and imports), peak RSS,
 safety counts, and the ratio of our CPU cost per vehicle-step to SUMO's on the
 same grid (the issue's target at 20x20: at most 3, stretch 1).
+
+``--untuned-sumo-plan``: SUMO's fixed-time programs get the baseline's Webster cycle and greens
+without the offset tuning (:func:`simulator_bridge.tune_baseline.baseline_signal_plan`
+``tune=False``). Tuning a 20x20 grid's offsets takes more than 20 CPU minutes; the SUMO row
+measures what a vehicle-step costs SUMO on that network and demand, its delays are not compared.
+The bundled baseline tunes its plan in any case (leave it out of large grids with
+``--controllers kuramoto``).
 """
 
 from __future__ import annotations
@@ -115,12 +122,13 @@ def ours(controller: str, n: int, duration_s: float) -> dict[str, float]:
     return row
 
 
-def sumo(n: int, duration_s: float, work: Path) -> dict[str, float]:
-    """Plain SUMO on the exported scenario (export and netconvert not timed)."""
+def sumo(n: int, duration_s: float, work: Path, tune: bool = True) -> dict[str, float]:
+    """Plain SUMO on the exported scenario (export and netconvert not timed); ``tune=False``:
+    the baseline plan without its offset tuning."""
     from simulator_bridge.sumo_export import export_scenario
     from simulator_bridge.sumo_tools import sumo_binary
 
-    exp = export_scenario(scenario_for(n, duration_s), work / f"sumo{n}")
+    exp = export_scenario(scenario_for(n, duration_s), work / f"sumo{n}", tune_baseline=tune)
     summary = work / f"sumo{n}" / "summary.xml"
     cmd = [
         str(sumo_binary("sumo")),
@@ -155,6 +163,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         choices=["kuramoto", "baseline"],
     )
     ap.add_argument("--no-sumo", action="store_true", help="skip the SUMO column")
+    ap.add_argument("--untuned-sumo-plan", action="store_true",
+                    help="SUMO's signal plan without the offset tuning (see the docstring)")
     ap.add_argument(
         "--child", nargs=3, metavar=("CONTROLLER", "N", "DURATION"), help=argparse.SUPPRESS
     )
@@ -167,7 +177,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{'vs/cpu-s':>10} {'run_cpu_s':>9} {'peak_MiB':>9} {'coll/hw/conf':>13} "
         f"{'cpu ratio to SUMO':>18}"
     )
-    print(f"paper per-entry demand over {args.duration:g} s; each row one fresh process")
+    print(f"paper per-entry demand over {args.duration:g} s; each row one fresh process"
+          + ("; SUMO with the untuned baseline plan" if args.untuned_sumo_plan else ""))
     print(hdr)
     ratios: dict[tuple[int, str], float] = {}
     peaks: dict[tuple[int, str], float] = {}
@@ -175,7 +186,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         rows: dict[str, dict[str, float]] = {}
         if not args.no_sumo:
             try:
-                rows["sumo"] = sumo(n, args.duration, work)
+                rows["sumo"] = sumo(n, args.duration, work, tune=not args.untuned_sumo_plan)
             except RuntimeError as exc:  # e.g. SUMO refusing the exported network
                 print(f"{n:>3}x{n:<2} sumo      failed: {str(exc).splitlines()[0][-160:]}")
         for c in args.controllers:
