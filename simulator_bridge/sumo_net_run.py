@@ -6,7 +6,11 @@ The network is designed by :func:`core.road_design.design_road_graph` (see ``kv2
 plots of ``kv2x simulate`` (:func:`simulator_bridge.simulate.summarize`, our fuel model on SUMO's
 speeds and accelerations plus idle fuel while SUMO delays an insertion) and those of the SUMO
 grid run (:func:`simulator_bridge.sumo_run.sumo_keys`: SUMO's collisions and HBEFA fuel from
-the emissions device, teleports).
+the emissions device, teleports). Both fuel numbers cover the same vehicles and span: SUMO's
+device counts from the insertion, so the insertion wait is added at the class's idle rate
+(``sumo_fuel_idle_gps``), as our model adds its own; ``sumo_fuel_ratio_to_model`` is their
+ratio (HBEFA4 ``PC_petrol_Euro-4`` burns about 3x the paper's small car: 0.58 against
+0.18 g/s at 10 m/s, 0.49 against 0.075 g/s idling).
 
 * **Demand** (:func:`~simulator_bridge.sumo_net_plant.net_demand`): Poisson arrivals per entry
   edge; at every box the route takes the movement served by phase, or with the scenario's
@@ -44,6 +48,7 @@ from core.safe_following import SupervisorParams, filter_jerk, step_state, stop_
 from core.scenario import Scenario, scenario_tracker_params
 from simulator_bridge.episode import Command, Control, EnergyLosses, Episode
 from simulator_bridge.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
+from simulator_bridge.hbefa import hbefa_idle_gps
 from simulator_bridge.metrics import STOP_SPEED_MPS, StopAndHopAccumulator
 from simulator_bridge.net_safety import NetSafetyMonitor
 from simulator_bridge.plant import Observation
@@ -148,6 +153,11 @@ def run_net(
     finally:
         mod.close()
     exit_s, wait, sumo_fuel, sumo_len = tripinfo_times(tripinfo, plant, dem)
+    # SUMO's emissions device starts at the insertion, our model's idle fuel at the demand's
+    # arrival (``idle_wait_s``): SUMO's fuel gets the insertion wait at its class's idle rate, so
+    # both numbers cover the same vehicles (counted, finished) from arrival to exit
+    idle_gps = hbefa_idle_gps(SumoExportConfig().emission_class)
+    sumo_fuel = sumo_fuel + idle_gps * wait
     res = episode_result(
         ep, controller=controller, scenario=scenario, design=None, demand=dem, exit_s=exit_s,
         admit_s=dem.arrival_s + wait, idle_wait_s=wait,
@@ -159,6 +169,11 @@ def run_net(
     out = summarize(res)
     out.update(sumo_keys(res, sumo_fuel, sumo_len, collisions, teleports,
                          plant.collision_events))
+    ours, theirs = out["fuel_g_mean"], out["sumo_fuel_g_mean"]
+    out["sumo_fuel_idle_gps"] = idle_gps
+    out["sumo_fuel_ratio_to_model"] = (
+        round(theirs / ours, 4) if isinstance(ours, float) and isinstance(theirs, float)
+        and ours > 0 else None)
     fb_moves = {m.index for m in d.graph.movements} - served_movements(d)
     used = np.zeros(dem.n, dtype=bool)
     for v in range(dem.n):

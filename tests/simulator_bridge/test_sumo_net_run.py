@@ -101,3 +101,31 @@ def test_cli_sumo_run_net_writes_what_simulate_writes(
     assert "--controller actuated with --net" in capsys.readouterr().err
     assert main(["sumo", "run", "--net", str(GRID), "--rate-veh-h", "0", "--out", str(out)]) == 2
     assert "--rate-veh-h must be in (0, 3600]" in capsys.readouterr().err
+
+
+def test_sumo_fuel_covers_the_insertion_wait_as_our_model_does(tmp_path: Path) -> None:
+    """SUMO's emissions device starts at the insertion; our model adds idle fuel from the
+    demand's arrival. At 1800 veh/h per entry SUMO delays insertions, and SUMO's fuel must get
+    that wait at HBEFA's idle rate (it did not: the two numbers covered different spans)."""
+    import xml.etree.ElementTree as ET
+
+    from simulator_bridge.hbefa import hbefa_idle_gps
+
+    sc = _short(20.0, seed=12)
+    d = net_design(sc, str(GRID), "single")
+    _, s = run_net(d, sc, GRID, controller="baseline", rate_veh_h=1800.0, out_dir=tmp_path)
+    fuel, delay = [], []
+    for el in ET.parse(tmp_path / "tripinfo_net_baseline.xml").getroot().iter("tripinfo"):
+        em = el.find("emissions")
+        assert em is not None
+        fuel.append(float(em.get("fuel_abs", "nan")) / 1000.0)  # mg -> g
+        delay.append(float(el.get("departDelay", "nan")))
+    waits = np.array(delay)
+    assert s["vehicles_finished"] == len(fuel) > 0
+    idle = hbefa_idle_gps("HBEFA4/PC_petrol_Euro-4")
+    assert 0.3 < idle < 0.7  # HBEFA4's idling petrol car [g/s]
+    assert idle * waits.mean() > 0.1  # the insertions were delayed: > 100x the tolerance
+    want = float(np.mean(np.array(fuel) + idle * waits))
+    assert s["sumo_fuel_g_mean"] == pytest.approx(want, abs=1e-3)
+    assert s["sumo_fuel_idle_gps"] == idle
+    assert s["sumo_fuel_ratio_to_model"] == pytest.approx(want / s["fuel_g_mean"], rel=1e-3)
