@@ -152,12 +152,10 @@ def run_net(
         teleports, collisions = plant.teleports, len(plant.collision_pairs)
     finally:
         mod.close()
-    exit_s, wait, sumo_fuel, sumo_len = tripinfo_times(tripinfo, plant, dem)
-    # SUMO's emissions device starts at the insertion, our model's idle fuel at the demand's
-    # arrival (``idle_wait_s``): SUMO's fuel gets the insertion wait at its class's idle rate, so
-    # both numbers cover the same vehicles (counted, finished) from arrival to exit
+    # SUMO's fuel with the insertion wait at its class's idle rate: both numbers cover the same
+    # vehicles (counted, finished) from arrival to exit
     idle_gps = hbefa_idle_gps(SumoExportConfig().emission_class)
-    sumo_fuel = sumo_fuel + idle_gps * wait
+    exit_s, wait, sumo_fuel, sumo_len = tripinfo_times(tripinfo, plant, dem, idle_gps)
     res = episode_result(
         ep, controller=controller, scenario=scenario, design=None, demand=dem, exit_s=exit_s,
         admit_s=dem.arrival_s + wait, idle_wait_s=wait,

@@ -27,6 +27,7 @@ from simulator_bridge.fuel import (
     FuelModel,
     VehicleBodyParams,
 )
+from simulator_bridge.hbefa import hbefa_idle_gps
 from simulator_bridge.safety import SafetyMonitor
 from simulator_bridge.simulate import RunResult, episode_result, scenario_episode
 from simulator_bridge.sumo_config import SumoExportConfig
@@ -109,6 +110,9 @@ class SumoSession:
     t_end_s: float
     episode: Episode
     t0_wall: float
+    idle_fuel_gps: float
+    """SUMO's emission class at idle [g/s]: its fuel of the insertion wait (see
+    :func:`tripinfo_times`)."""
 
     @property
     def monitor(self) -> SafetyMonitor:
@@ -201,6 +205,7 @@ def start_session(
         t_end_s=t_end,
         episode=episode,
         t0_wall=t0,
+        idle_fuel_gps=hbefa_idle_gps(cfg.emission_class),
     )
 
 
@@ -216,10 +221,14 @@ def raise_speed_limits(mod: ModuleType, v_max_mps: float, *, vehicle_type: bool)
 
 
 def tripinfo_times(
-    tripinfo: Path, plant: SumoStepper, dem: Demand
+    tripinfo: Path, plant: SumoStepper, dem: Demand, idle_fuel_gps: float
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Exit time [s], insertion wait [s] (SUMO's departDelay, else departure or now minus the
-    demand's arrival), SUMO's fuel [g] and route length [m] per vehicle of a closed SUMO run."""
+    demand's arrival), SUMO's fuel [g] and route length [m] per vehicle of a closed SUMO run.
+
+    SUMO's emissions device starts at the insertion, our fuel model's idle fuel at the demand's
+    arrival: SUMO's fuel gets the insertion wait at its class's idle rate ``idle_fuel_gps``
+    [g/s], so both numbers cover the same span, arrival to exit."""
     arrival, sumo_fuel, sumo_len, depart_delay = _parse_tripinfo(tripinfo, dem.n)
     exit_s = np.where(np.isfinite(arrival), arrival, plant.exit_s)
     admit = np.where(np.isfinite(plant.depart_s), plant.depart_s, math.nan)
@@ -230,7 +239,8 @@ def tripinfo_times(
             np.isfinite(admit), admit - dem.arrival_s, np.clip(plant.t_s - dem.arrival_s, 0, None)
         ),
     )
-    return exit_s, np.clip(wait, 0.0, None), sumo_fuel, sumo_len
+    wait = np.clip(wait, 0.0, None)
+    return exit_s, wait, sumo_fuel + idle_fuel_gps * wait, sumo_len
 
 
 def finish_session(session: SumoSession, *, with_paths: bool) -> SumoRunResult:
@@ -240,7 +250,8 @@ def finish_session(session: SumoSession, *, with_paths: bool) -> SumoRunResult:
     backend_name = ss.backend.__name__
     ss.backend.close()
     # Idle fuel while waiting for insertion (our entry queue), as the bundled simulation does.
-    exit_s, wait, sumo_fuel, sumo_len = tripinfo_times(ss.tripinfo, plant, dem)
+    exit_s, wait, sumo_fuel, sumo_len = tripinfo_times(ss.tripinfo, plant, dem,
+                                                       ss.idle_fuel_gps)
     result = episode_result(
         ss.episode,
         controller=ss.controller,
