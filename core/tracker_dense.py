@@ -52,6 +52,34 @@ _STATUS = {1: 1, 2: 1, -1: 3, -3: 5, -4: 7, -5: 9}
 _INEQ, _ACTIVE_UPPER, _ACTIVE_LOWER, _EQ = 0, 1, 3, 5
 
 
+def solve_cached(
+    c: DenseQpCache, key: tuple[int, int], hess: FloatArray, f: FloatArray, a_mat: FloatArray,
+    bu: FloatArray, bl: FloatArray, sense: NDArray[np.int32], warm: NDArray[np.int32] | None,
+    cap: int,
+) -> tuple[int, Any, Any]:
+    """One DAQP solve on the model of ``key`` in ``c`` (set up on its first use; later only the
+    vectors change), with at most ``cap`` active-set iterations: warm-started from the active
+    set ``warm`` if given, and cold from ``sense`` if there is none or the warm start fails.
+    Returns DAQP's exit flag, primal solution and info."""
+    assert _daqp is not None
+    model = c.models.get(key)
+    if model is None:
+        model = _daqp.Model()
+        model.setup(hess, f, a_mat, bu.copy(), bl.copy(), sense.copy())
+        c.models[key] = model
+    if c.caps.get(key) != cap:
+        model.settings = {"iter_limit": cap}
+        c.caps[key] = cap
+    flag, u, info = 0, None, None
+    if warm is not None:
+        model.update(f=f, bupper=bu, blower=bl, sense=warm)
+        u, _, flag, info = model.solve()
+    if warm is None or int(flag) not in (1, 2):
+        model.update(f=f, bupper=bu, blower=bl, sense=sense)
+        u, _, flag, info = model.solve()
+    return int(flag), u, info
+
+
 class DenseQpCache:
     """Matrices shared by every vehicle's condensed QP: roll-out rows and cached Hessians."""
 
@@ -211,26 +239,12 @@ class DenseVehicleQP(VehicleQP):
         states = np.full((h, 3), np.nan)
         status = SOLVER_EXCEPTION_STATUS
         try:
-            assert _daqp is not None
-            key = (k_t, id(hess))
-            model = c.models.get(key)
-            if model is None:
-                model = _daqp.Model()
-                model.setup(hess, f, a_mat, bu.copy(), bl.copy(), sense.copy())
-                c.models[key] = model
             warm = self._warm_sense(tick, a_mat, bu, bl, sense)
             # the tracker's iteration caps, counted in active-set iterations here
             cap = self._iteration_cap(warm is not None, max_iter)
-            if c.caps.get(key) != cap:
-                model.settings = {"iter_limit": cap}
-                c.caps[key] = cap
-            if warm is not None:
-                model.update(f=f, bupper=bu, blower=bl, sense=warm)
-                u, _, flag, info = model.solve()
-            if warm is None or int(flag) not in (1, 2):
-                model.update(f=f, bupper=bu, blower=bl, sense=sense)
-                u, _, flag, info = model.solve()
-            status = _STATUS.get(int(flag), SOLVER_EXCEPTION_STATUS)
+            flag, u, info = solve_cached(c, (k_t, id(hess)), hess, f, a_mat, bu, bl, sense, warm,
+                                         cap)
+            status = _STATUS.get(flag, SOLVER_EXCEPTION_STATUS)
             self.last_iterations = int(info.get("iterations", 0)) if isinstance(info, dict) else 0
             self.n_solves += 1
             if status == 1:

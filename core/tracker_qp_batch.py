@@ -25,7 +25,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from core.tracker_dense import _ACTIVE_LOWER, _ACTIVE_UPPER, _EQ, _INEQ, _STATUS, _daqp
+from core.tracker_dense import (
+    _ACTIVE_LOWER,
+    _ACTIVE_UPPER,
+    _EQ,
+    _INEQ,
+    _STATUS,
+    _daqp,
+    solve_cached,
+)
 from core.tracker_qp_problem import POST_CHECK_TOL, SOLVER_EXCEPTION_STATUS, tail_cost
 
 if TYPE_CHECKING:
@@ -349,29 +357,14 @@ class BatchDenseQp:
         """One DAQP solve on the cached model of ``key`` (vectors only): status and jerk."""
         c, p = self._c, self._p
         try:
-            assert _daqp is not None
-            model = c.models.get(key)
-            if model is None:
-                model = _daqp.Model()
-                model.setup(hess, f, c.a_matrix(k_t if k_t > 0 else self._h), bu.copy(),
-                            bl.copy(), sense.copy())
-                c.models[key] = model
             cap = p.qp_max_iter if warm is not None else p.qp_max_iter_cold
             if max_iter is not None and max_iter > 0:
                 cap = min(cap, max_iter)
-            if c.caps.get(key) != cap:
-                model.settings = {"iter_limit": cap}
-                c.caps[key] = cap
-            flag = 0
-            if warm is not None:
-                model.update(f=f, bupper=bu, blower=bl, sense=warm)
-                u, _, flag, info = model.solve()
-            if warm is None or int(flag) not in (1, 2):
-                model.update(f=f, bupper=bu, blower=bl, sense=sense)
-                u, _, flag, info = model.solve()
+            flag, u, info = solve_cached(c, key, hess, f, c.a_matrix(k_t if k_t > 0 else self._h),
+                                         bu, bl, sense, warm, cap)
             mem.n_solves += 1
             mem.last_iterations = int(info.get("iterations", 0)) if isinstance(info, dict) else 0
-            status = _STATUS.get(int(flag), SOLVER_EXCEPTION_STATUS)
+            status = _STATUS.get(flag, SOLVER_EXCEPTION_STATUS)
             return status, (np.asarray(u, dtype=np.float64) if status == 1 else None)
         except Exception:  # noqa: BLE001 - the control loop must never see a solver exception
             return SOLVER_EXCEPTION_STATUS, None
