@@ -148,6 +148,7 @@ class FleetStep:
     leader: IntArray
     leader_s_m: FloatArray
     plans: list[FloatArray | None]
+    """Each row's last plan (read by box admission only; may be empty when it is off)."""
 
 
 @dataclass(frozen=True)

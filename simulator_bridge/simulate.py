@@ -393,8 +393,10 @@ def kuramoto_control(
             slots.add(obs.ids, out.slot_miss)
         jerk = out.jerk_mps3
         if supervisor is not None:
+            # only box admission reads the plans (FleetStep.plans); none built without it
             plan_of = kur.plan_of
-            plans = [plan_of(i) for i in obs.ids.tolist()]
+            plans = ([plan_of(i) for i in obs.ids.tolist()] if supervisor.params.admission
+                     else [])
             fleet = FleetStep(
                 obs.t_s, kur.params.dt_s, obs.ids, obs.seg, obs.move, obs.next_seg, state,
                 obs.leader, obs.leader_s_m, plans,
