@@ -33,9 +33,9 @@ sys.path.insert(0, str(ROOT))
 
 import zenoh  # noqa: E402
 
-import wire  # noqa: E402
+from agent import wire  # noqa: E402
 from infrastructure import acl, pki  # noqa: E402
-from runtime.zenoh_io import wait_matching  # noqa: E402
+from agent.runtime.zenoh_io import wait_matching  # noqa: E402
 
 ACL_TARGET = "zenoh::net::routing::interceptor::access_control"
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")

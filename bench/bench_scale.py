@@ -6,7 +6,7 @@ Run: ``.venv/bin/python bench/bench_scale.py [--sizes 3 5 10 20] [--duration S]
 For each ``n x n`` grid (the paper scenario with ``grid.rows = grid.cols = n``, the paper's
 per-entry demand over ``--duration`` seconds, default 200 s) it runs, each in a fresh process:
 
-* the bundled simulation (:func:`simulator_bridge.simulate.run`, no recording) under each
+* the bundled simulation (:func:`simulator_bridge.runs.simulate.run`, no recording) under each
   controller;
 * plain SUMO (``sumo -c`` on the exported scenario: same network, same demand, same step; its
   vehicle-steps are summed from its ``--summary-output``).
@@ -18,7 +18,7 @@ safety counts, and the ratio of our CPU cost per vehicle-step to SUMO's on the
 same grid (the issue's target at 20x20: at most 3, stretch 1).
 
 ``--untuned-sumo-plan``: SUMO's fixed-time programs get the baseline's Webster cycle and greens
-without the offset tuning (:func:`simulator_bridge.tune_baseline.baseline_signal_plan`
+without the offset tuning (:func:`simulator_bridge.runs.tune_baseline.baseline_signal_plan`
 ``tune=False``). Tuning a 20x20 grid's offsets takes more than 20 CPU minutes; the SUMO row
 measures what a vehicle-step costs SUMO on that network and demand, its delays are not compared.
 The bundled baseline tunes its plan in any case (leave it out of large grids with
@@ -38,7 +38,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
 
-from core.scenario import PAPER, Scenario
+from agent.scenario.model import PAPER, Scenario
 
 HERE = Path(__file__).resolve()
 
@@ -56,7 +56,7 @@ def scenario_for(n: int, duration_s: float) -> Scenario:
 
 def _child(controller: str, n: int, duration_s: float) -> int:
     """Run one bundled simulation and print its numbers as one JSON line."""
-    from simulator_bridge.simulate import run
+    from simulator_bridge.runs.simulate import run
 
     t0 = time.perf_counter()
     c0 = time.process_time()
@@ -125,8 +125,8 @@ def ours(controller: str, n: int, duration_s: float) -> dict[str, float]:
 def sumo(n: int, duration_s: float, work: Path, tune: bool = True) -> dict[str, float]:
     """Plain SUMO on the exported scenario (export and netconvert not timed); ``tune=False``:
     the baseline plan without its offset tuning."""
-    from simulator_bridge.sumo_export import export_scenario
-    from simulator_bridge.sumo_tools import sumo_binary
+    from simulator_bridge.sumo.export import export_scenario
+    from simulator_bridge.sumo.tools import sumo_binary
 
     exp = export_scenario(scenario_for(n, duration_s), work / f"sumo{n}", tune_baseline=tune)
     summary = work / f"sumo{n}" / "summary.xml"

@@ -2,7 +2,7 @@
 
 Run: ``.venv/bin/python bench/bench_sumo.py [--controller baseline|kuramoto|both]
 [--duration S] [--out DIR] [--no-bridge]``. For each controller it times the bundled in-process run
-(:func:`simulator_bridge.simulate.run`) and the SUMO run (:func:`simulator_bridge.sumo_run.
+(:func:`simulator_bridge.runs.simulate.run`) and the SUMO run (:func:`simulator_bridge.sumo.run.
 run_sumo`: export + netconvert + libsumo loop with our observation, fuel and safety monitors),
 and prints wall time, vehicle-steps per second, delay, fuel and safety counts side by side.
 Also times plain SUMO (``sumo -c``, no Python in the loop) on the same demand as the floor, and
@@ -20,11 +20,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from core.scenario import PAPER
-from simulator_bridge.simulate import run, summarize
-from simulator_bridge.sumo_export import export_scenario
-from simulator_bridge.sumo_run import run_sumo, summarize_sumo
-from simulator_bridge.sumo_tools import sumo_binary
+from agent.scenario.model import PAPER
+from simulator_bridge.runs.simulate import run, summarize
+from simulator_bridge.sumo.export import export_scenario
+from simulator_bridge.sumo.run import run_sumo, summarize_sumo
+from simulator_bridge.sumo.tools import sumo_binary
 
 KEYS = (
     "vehicles_counted",

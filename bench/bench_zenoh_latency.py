@@ -2,7 +2,7 @@
 
 Runs an in-process router and two client sessions on 127.0.0.1 (scouting off). Client A
 publishes a :class:`wire.PhaseMsg` with the phase QoS; client B's control thread drains
-its :class:`runtime.zenoh_inbox.PeerPhaseInbox`, decodes through a :class:`wire.ReceiveFilter`
+its :class:`agent.runtime.zenoh_inbox.PeerPhaseInbox`, decodes through a :class:`wire.ReceiveFilter`
 and echoes on another key; A does the same. Reports round-trip percentiles and the cost of
 encode/decode. Usage::
 
@@ -18,9 +18,9 @@ import threading
 import time
 from collections.abc import Sequence
 
-import wire
-from infrastructure.router import run_router
-from runtime.zenoh_io import ZenohNode, make_config
+from agent import wire
+from infrastructure.roadside.router import run_router
+from agent.runtime.zenoh_io import ZenohNode, make_config
 
 NET = "bench"
 TIMEOUT_S = 5.0

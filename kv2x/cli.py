@@ -12,7 +12,7 @@ import json
 import sys
 from collections.abc import Callable, Sequence
 
-from runtime.process import ArgumentParser
+from agent.runtime.process import ArgumentParser
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
@@ -20,8 +20,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
         from kv2x.cli_design_net import design_net
 
         return design_net(args)
-    from core.design import DesignError, design, design_report, operating_point
-    from core.scenario import ScenarioError, load_scenario, with_target_gap
+    from agent.design.network_design import DesignError, design, design_report, operating_point
+    from agent.scenario.model import ScenarioError, load_scenario, with_target_gap
 
     try:
         scenario = load_scenario(args.scenario)
@@ -150,7 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_router(args: argparse.Namespace) -> int:
-    from infrastructure.router import main as router_main
+    from infrastructure.roadside.router import main as router_main
 
     return router_main(args.router_args)
 
@@ -165,16 +165,16 @@ def _register_extra(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 _EXTRA_COMMANDS: list[str] = [
     "kv2x.cli_simulate",
     "kv2x.cli_sweep",
-    "agent.node",
-    "simulator_bridge.plant_node",
+    "agent.onboard.node",
+    "simulator_bridge.plant_process.node",
     "kv2x.up",
     "kv2x.compose",
-    "infrastructure.spat_node",
+    "infrastructure.spat.node",
     "kv2x.cli_sumo",
-    "infrastructure.pki",
-    "infrastructure.acl",
+    "infrastructure.security.pki",
+    "infrastructure.security.acl",
     "kv2x.cli_spat_export",
-    "infrastructure.aggregator",
+    "infrastructure.roadside.aggregator",
 ]
 
 
@@ -182,8 +182,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``kv2x`` console script."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["router"]:
-        # The router owns its flags (it is also `python -m infrastructure.router`).
-        from infrastructure.router import main as router_main
+        # The router owns its flags (it is also `python -m infrastructure.roadside.router`).
+        from infrastructure.roadside.router import main as router_main
 
         return router_main(argv[1:])
     parser = build_parser()

@@ -8,13 +8,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from core.scenario import Scenario
+    from agent.scenario.model import Scenario
 
 
 def scenario_or_none(command: str, name: str) -> Scenario | None:
     """The scenario ``name`` (a preset or a .toml/.json file), or ``None`` once a bad one is
     reported as ``kv2x <command>: <error>`` on stderr."""
-    from core.scenario import ScenarioError, load_scenario
+    from agent.scenario.model import ScenarioError, load_scenario
 
     try:
         return load_scenario(name)

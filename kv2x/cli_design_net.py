@@ -1,7 +1,7 @@
 """``kv2x design --net FILE.net.xml``: design offsets and wavelengths for a SUMO network.
 
-The network comes from :mod:`simulator_bridge.sumo_import` (sumolib), its model from
-:func:`core.road_graph.road_graph`, the design from :func:`core.road_design.design_road_graph`;
+The network comes from :mod:`simulator_bridge.sumo.net_import` (sumolib), its model from
+:func:`infrastructure.roads.graph.road_graph`, the design from :func:`infrastructure.roads.design.design_road_graph`;
 the scenario (``--scenario``, default ``paper``) gives the nominal ``lambda`` and ``v_d`` (with
 ``design.target_gap_s = G``: ``lambda = 2 (S + G v_d)``, the shortest wave with gap ``G``), the
 safety distance, the wavelength band, the tolerance and the demand (every entry edge gets
@@ -17,17 +17,17 @@ import sys
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from core.road_design import RoadDesign
-    from core.scenario import Scenario
+    from agent.scenario.model import Scenario
+    from infrastructure.roads.design import RoadDesign
 
 
 def design_net(args: argparse.Namespace) -> int:
     """Run the design of ``args.net``; one-line error and exit 2 on bad input."""
-    from core.design_opt import DesignOptError
-    from core.road_design import road_design_report
-    from core.road_graph import RoadGraphError
-    from core.scenario import ScenarioError, load_scenario
-    from simulator_bridge.sumo_import import SumoImportError
+    from agent.design.milp import DesignOptError
+    from agent.scenario.model import ScenarioError, load_scenario
+    from infrastructure.roads.design import road_design_report
+    from infrastructure.roads.graph import RoadGraphError
+    from simulator_bridge.sumo.net_import import SumoImportError
 
     if args.target_gap_s is not None or args.capacity_margin is not None:
         print(
@@ -103,9 +103,9 @@ def design_net(args: argparse.Namespace) -> int:
 def net_design(scenario: Scenario, net_file: str, lanes: str) -> RoadDesign:
     """Read, model and design ``net_file`` with ``scenario``'s design values (raises the
     readers' and the designer's one-line errors)."""
-    from core.road_design import RoadDesignParams, design_road_graph
-    from core.road_graph import road_graph
-    from simulator_bridge.sumo_import import read_sumo_net
+    from infrastructure.roads.design import RoadDesignParams, design_road_graph
+    from infrastructure.roads.graph import road_graph
+    from simulator_bridge.sumo.net_import import read_sumo_net
 
     graph = road_graph(read_sumo_net(net_file), lanes)
     d = scenario.design

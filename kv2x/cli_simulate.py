@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, cast
 from kv2x.cli_common import out_dir_or_none, scenario_or_none
 
 if TYPE_CHECKING:
-    from simulator_bridge.simulate import RunResult
+    from simulator_bridge.runs.simulate import RunResult
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -69,9 +69,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from core.design import DesignError
-    from core.scenario import ScenarioError, load_scenario
-    from simulator_bridge.tune_baseline import baseline_signal_plan, plan_key
+    from agent.design.network_design import DesignError
+    from agent.scenario.model import ScenarioError, load_scenario
+    from simulator_bridge.runs.tune_baseline import baseline_signal_plan, plan_key
 
     try:
         scenario = load_scenario(args.scenario)
@@ -103,10 +103,10 @@ def _progress(label: str) -> object:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from core.design import DesignError
-    from simulator_bridge.compare import best_baseline, reductions_vs
-    from simulator_bridge.report import reductions, write_trajectories_csv
-    from simulator_bridge.simulate import CONTROLLERS, run, summarize
+    from agent.design.network_design import DesignError
+    from simulator_bridge.evaluation.compare import best_baseline, reductions_vs
+    from simulator_bridge.report.markdown import reductions, write_trajectories_csv
+    from simulator_bridge.runs.simulate import CONTROLLERS, run, summarize
 
     if args.seeds < 1:
         print(f"kv2x simulate: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)
@@ -181,7 +181,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         )
     summary["notes"] = [
         "Fuel from a Willans-type optimal-line model of a 1.2 l gasoline engine "
-        "(simulator_bridge/fuel.py); the paper's own fuel map is not public.",
+        "(simulator_bridge/evaluation/fuel.py); the paper's own fuel map is not public.",
         "Baselines: original Gipps (1981) drivers (the paper used Aimsun's modified Gipps) "
         "at the speed limit times a per-driver factor N(1, 0.1) clipped to [0.8, 1.2]. "
         "baseline = fixed time, Webster cycle and splits, offsets searched on a calibration "
@@ -193,7 +193,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "controller, not against the Kuramoto design speed v_d: a vehicle phase-locked at v_d "
         "has zero delay against v_d by construction.",
         "hbefa: the same trajectories driven through SUMO's emissionsDrivingCycle with "
-        "HBEFA4/PC_petrol_Euro-4 at 1 Hz (simulator_bridge/hbefa.py), entry-queue waits at its "
+        "HBEFA4/PC_petrol_Euro-4 at 1 Hz (simulator_bridge/sumo/hbefa.py), entry-queue waits at its "
         "idle rate: an independent fuel model beside ours (reduction_vs_best.hbefa_fuel).",
         "reduction = 1 - kuramoto/baseline (the `baseline` run); reduction_vs_best = 1 - "
         "kuramoto/best_baseline, the non-Kuramoto run with the lowest mean delay.",
@@ -201,10 +201,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     plots = []
     if not args.no_plots:
-        from simulator_bridge.report_plots import write_plots
+        from simulator_bridge.report.plots import write_plots
 
         plots = write_plots(results, out)
-    from simulator_bridge.report import write_report_md
+    from simulator_bridge.report.markdown import write_report_md
 
     write_report_md(summary, out, plots)
     _print_table(runs, summary.get("reduction_vs_best"), best)
@@ -251,7 +251,7 @@ SEED_METRICS = (
 
 
 def _run_cell(cell: tuple[object, str, bool, str | None]) -> object:
-    from simulator_bridge.simulate import run
+    from simulator_bridge.runs.simulate import run
 
     sc, c, record, cache = cell
     return run(sc, c, record=record, plan_cache_dir=cache)  # type: ignore[arg-type]
@@ -269,12 +269,12 @@ def run_parallel(
 
 
 def _add_hbefa(results: dict[str, RunResult], runs: dict[str, object]) -> None:
-    """``runs.<c>.hbefa`` (:func:`simulator_bridge.hbefa.hbefa_block`) of every run, the
+    """``runs.<c>.hbefa`` (:func:`simulator_bridge.sumo.hbefa.hbefa_block`) of every run, the
     runs' cycles driven side by side; without SUMO a ``skipped`` entry says why."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from simulator_bridge.hbefa import hbefa_block
-    from simulator_bridge.sumo_tools import SumoError
+    from simulator_bridge.sumo.hbefa import hbefa_block
+    from simulator_bridge.sumo.tools import SumoError
 
     def one(res: RunResult) -> dict[str, object]:
         try:
@@ -300,8 +300,8 @@ def _seed_spread(
     then keep their trajectories)."""
     import numpy as np
 
-    from simulator_bridge.compare import best_baseline, ci_block, reduction
-    from simulator_bridge.simulate import run, summarize
+    from simulator_bridge.evaluation.compare import best_baseline, ci_block, reduction
+    from simulator_bridge.runs.simulate import run, summarize
 
     base_seed = scenario.demand.seed  # type: ignore[attr-defined]
     seeds = list(range(base_seed, base_seed + n))

@@ -24,10 +24,16 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _cmd(args: argparse.Namespace) -> int:
-    from core.design import DesignError, design
-    from core.scenario import ScenarioError, load_scenario
-    from core.spat_plan import GROUP_H, GROUP_V, SpatNodeConfig, signal_specs, timing_params
-    from infrastructure.spat_export import timetable_csv, tl_logic_xml
+    from agent.design.network_design import DesignError, design
+    from agent.scenario.model import ScenarioError, load_scenario
+    from infrastructure.spat.export import timetable_csv, tl_logic_xml
+    from infrastructure.spat.plan import (
+        GROUP_H,
+        GROUP_V,
+        SpatNodeConfig,
+        signal_specs,
+        timing_params,
+    )
 
     if not 1 <= args.cycles <= 1000:
         print(

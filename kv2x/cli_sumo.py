@@ -1,13 +1,13 @@
 """``kv2x sumo export|run``: the scenario in Eclipse SUMO (netconvert network, Krauss drivers).
 
 ``kv2x sumo run --controller baseline|kuramoto|both`` writes what ``kv2x simulate`` writes, from
-SUMO's trajectories (:mod:`simulator_bridge.report`, :mod:`simulator_bridge.report_plots`):
+SUMO's trajectories (:mod:`simulator_bridge.report.markdown`, :mod:`simulator_bridge.report.plots`):
 ``summary.json`` (the same keys, ``runs`` with extra SUMO keys, ``reduction`` for ``both``),
 ``trajectories_<controller>.csv.gz``, the PNG plots (unless ``--no-plots``) and ``report.md``.
 
 ``kv2x sumo run --controller mixed --penetration 0,0.25,0.5,0.75,1`` sweeps the share of Kuramoto
-agents among SUMO drivers under SPaT-driven lights (:mod:`simulator_bridge.sumo_mixed`); its
-scenario defaults to :data:`simulator_bridge.sumo_mixed_config.MIXED_SCENARIO_FILE`
+agents among SUMO drivers under SPaT-driven lights (:mod:`simulator_bridge.sumo.mixed`); its
+scenario defaults to :data:`simulator_bridge.sumo.mixed_config.MIXED_SCENARIO_FILE`
 (lambda = 100 m).
 """
 
@@ -90,12 +90,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _load(args: argparse.Namespace, cmd: str) -> tuple[object, object] | None:
-    from simulator_bridge.sumo_config import SumoExportConfig
+    from simulator_bridge.sumo.config import SumoExportConfig
 
     name = args.scenario
     if name is None:
         if getattr(args, "controller", None) == "mixed":
-            from simulator_bridge.sumo_mixed_config import MIXED_SCENARIO_FILE
+            from simulator_bridge.sumo.mixed_config import MIXED_SCENARIO_FILE
 
             name = str(MIXED_SCENARIO_FILE)
         else:
@@ -143,9 +143,9 @@ def _home(args: argparse.Namespace) -> str | None:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from core.design import DesignError
-    from simulator_bridge.sumo_export import export_scenario
-    from simulator_bridge.sumo_tools import SumoError
+    from agent.design.network_design import DesignError
+    from simulator_bridge.sumo.export import export_scenario
+    from simulator_bridge.sumo.tools import SumoError
 
     loaded = _load(args, "export")
     if loaded is None:
@@ -173,12 +173,12 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from core.design import DesignError
-    from simulator_bridge.report import write_report_md, write_trajectories_csv
-    from simulator_bridge.report_plots import write_plots
-    from simulator_bridge.simulate import RunResult
-    from simulator_bridge.sumo_run import run_sumo, summarize_sumo
-    from simulator_bridge.sumo_tools import SumoError
+    from agent.design.network_design import DesignError
+    from simulator_bridge.report.markdown import write_report_md, write_trajectories_csv
+    from simulator_bridge.report.plots import write_plots
+    from simulator_bridge.runs.simulate import RunResult
+    from simulator_bridge.sumo.run import run_sumo, summarize_sumo
+    from simulator_bridge.sumo.tools import SumoError
 
     loaded = _load(args, "run")
     if loaded is None:
@@ -219,7 +219,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     summary: dict[str, object] = {**_summary_head(scenario, cfg), "runs": runs}
     _add_comparison(summary, runs, results, controllers)
     if args.compare:
-        from simulator_bridge.simulate import run, summarize
+        from simulator_bridge.runs.simulate import run, summarize
 
         bundled = {}
         for c in controllers:
@@ -248,7 +248,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "collisions: SUMO's own detection (physical overlap, junctions checked); "
         "monitor_collisions/headway_violations/conflicts: our safety monitors on SUMO states.",
         "sumo_ssm: SUMO's SSM device on every vehicle (TTC < 3 s or PET < 2 s logged): the "
-        "independent check of our pet_s_min / pet_s_p01 (simulator_bridge/sumo_ssm.py).",
+        "independent check of our pet_s_min / pet_s_p01 (simulator_bridge/sumo/ssm.py).",
     ]
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -321,14 +321,14 @@ def compare_delays(
 
 def _run_mixed(args: argparse.Namespace, scenario: object, cfg: object) -> int:
     """The penetration sweep: ``summary.json`` with ``runs.mixed_<P>`` and ``penetration.png``."""
-    from core.design import DesignError
-    from simulator_bridge.sumo_mixed_config import (
+    from agent.design.network_design import DesignError
+    from simulator_bridge.sumo.mixed_config import (
         DEFAULT_PENETRATIONS,
         MixedConfig,
         parse_penetrations,
     )
-    from simulator_bridge.sumo_mixed_sweep import penetration_sweep, plot_penetration
-    from simulator_bridge.sumo_tools import SumoError
+    from simulator_bridge.sumo.mixed_sweep import penetration_sweep, plot_penetration
+    from simulator_bridge.sumo.tools import SumoError
 
     try:
         pens = (
@@ -424,8 +424,8 @@ def _add_comparison(
     ``best_baseline``, ``baselines``, ``reduction`` (vs ``baseline``) and
     ``reduction_vs_best``."""
     from kv2x.cli_simulate import _design_block
-    from simulator_bridge.compare import best_baseline, reductions_vs
-    from simulator_bridge.report import reductions
+    from simulator_bridge.evaluation.compare import best_baseline, reductions_vs
+    from simulator_bridge.report.markdown import reductions
 
     if results:
         summary["design"] = _design_block(next(iter(results.values())).design)  # type: ignore[attr-defined]

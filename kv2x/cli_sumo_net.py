@@ -1,11 +1,11 @@
 """``kv2x sumo run --net FILE.net.xml``: SUMO as the plant on an imported network.
 
 The design is ``kv2x design --net``'s (:func:`kv2x.cli_design_net.net_design`); the run is
-:func:`simulator_bridge.sumo_net_run.run_net` (the shared episode loop on SUMO; routes along
+:func:`simulator_bridge.sumo.net_run.run_net` (the shared episode loop on SUMO; routes along
 the movements served by phase and the fallback movements, Poisson demand per entry, SUMO's
 drivers or the Kuramoto controller with the yield rule of the fallback movements). Writes what
 ``kv2x simulate`` writes: ``OUT/summary.json`` (the design's residuals and fallbacks, and per
-controller :func:`simulator_bridge.simulate.summarize`'s keys with SUMO's collisions, fuel and
+controller :func:`simulator_bridge.runs.simulate.summarize`'s keys with SUMO's collisions, fuel and
 teleports and the ``fallback`` block), ``report.md`` and the plots that need no grid (fuel
 against delay, energy losses, coherence, fuel spread, PET histogram).
 """
@@ -17,7 +17,7 @@ import json
 import sys
 from pathlib import Path
 
-from core.scenario import Scenario
+from agent.scenario.model import Scenario
 
 NET_CONTROLLERS = {"kuramoto": ["kuramoto"], "baseline": ["baseline"],
                    "both": ["baseline", "kuramoto"]}
@@ -25,18 +25,18 @@ NET_CONTROLLERS = {"kuramoto": ["kuramoto"], "baseline": ["baseline"],
 
 def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None) -> int:
     """Design ``args.net`` and run it under ``args.controller``; exit 2 on bad input."""
-    from core.design_opt import DesignOptError
-    from core.road_design import road_design_report
-    from core.road_graph import RoadGraphError
+    from agent.design.milp import DesignOptError
+    from infrastructure.roads.design import road_design_report
+    from infrastructure.roads.graph import RoadGraphError
     from kv2x.cli_design_net import net_design
     from kv2x.cli_sumo import _summary_head
-    from simulator_bridge.report import reductions, write_report_md
-    from simulator_bridge.report_plots import write_plots
-    from simulator_bridge.simulate import RunResult
-    from simulator_bridge.sumo_config import SumoExportConfig
-    from simulator_bridge.sumo_import import SumoImportError
-    from simulator_bridge.sumo_net_run import run_net as run_on_net
-    from simulator_bridge.sumo_tools import SumoError
+    from simulator_bridge.report.markdown import reductions, write_report_md
+    from simulator_bridge.report.plots import write_plots
+    from simulator_bridge.runs.simulate import RunResult
+    from simulator_bridge.sumo.config import SumoExportConfig
+    from simulator_bridge.sumo.net_import import SumoImportError
+    from simulator_bridge.sumo.net_run import run_net as run_on_net
+    from simulator_bridge.sumo.tools import SumoError
 
     def fail(msg: str) -> int:
         print(f"kv2x sumo run: {msg}", file=sys.stderr)
@@ -82,7 +82,7 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
     summary["notes"] = [
         "Routes take the movement served by phase, or with demand.right_turn_share a fallback "
         "movement; under Kuramoto a vehicle on a fallback movement yields at its stop line to "
-        "every vehicle of a conflicting movement (core/road_yield.py; runs.kuramoto.fallback).",
+        "every vehicle of a conflicting movement (infrastructure/roads/yield_rule.py; runs.kuramoto.fallback).",
         "fuel_g_mean: our fuel model on SUMO's per-step speed/acceleration (+ idle fuel during "
         "insertion delay); sumo_fuel_g_mean: SUMO's HBEFA fuel (emissions device).",
         "collisions: SUMO's own detection (physical overlap, junctions checked); "

@@ -36,7 +36,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--controllers",
         nargs="+",
         default=None,
-        help="controllers to run (default: all of simulator_bridge.simulate.CONTROLLERS)",
+        help="controllers to run (default: all of simulator_bridge.runs.simulate.CONTROLLERS)",
     )
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--out", default="out/sweep", help="output directory (resumes if it exists)")
@@ -46,8 +46,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from simulator_bridge.simulate import CONTROLLERS
-    from simulator_bridge.sweep import (
+    from simulator_bridge.runs.simulate import CONTROLLERS
+    from simulator_bridge.runs.sweep import (
         pending,
         plot_reductions,
         reduction_table,

@@ -11,8 +11,7 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from kv2x.up_config import UpConfig
-from runtime.process_config import (
+from agent.runtime.process_config import (
     AgentConfig,
     AggregatorConfig,
     PlantConfig,
@@ -21,6 +20,7 @@ from runtime.process_config import (
     SpatConfig,
     config_argv,
 )
+from kv2x.up_config import UpConfig
 
 __all__ = [
     "ROLE", "PkiSetupError", "child_argv", "child_configs", "make_pki", "preferred", "router_names",
@@ -112,11 +112,11 @@ def child_configs(
 
 
 _MODULE = {
-    RouterConfig: "infrastructure.router",
-    SpatConfig: "infrastructure.spat_node",
-    AggregatorConfig: "infrastructure.aggregator",
-    AgentConfig: "agent.node",
-    PlantConfig: "simulator_bridge.plant_node",
+    RouterConfig: "infrastructure.roadside.router",
+    SpatConfig: "infrastructure.spat.node",
+    AggregatorConfig: "infrastructure.roadside.aggregator",
+    AgentConfig: "agent.onboard.node",
+    PlantConfig: "simulator_bridge.plant_process.node",
 }
 """The module (``python -m``) of each child's config model."""
 ROLE = {RouterConfig: "router", SpatConfig: "spat", AggregatorConfig: "roadside",
@@ -125,7 +125,7 @@ ROLE = {RouterConfig: "router", SpatConfig: "spat", AggregatorConfig: "roadside"
 
 def child_argv(cfg: BaseModel) -> list[str]:
     """``-m <module> <flags>`` of a child: its module and its model's command line
-    (:func:`runtime.process_config.config_argv`)."""
+    (:func:`agent.runtime.process_config.config_argv`)."""
     return [_MODULE[type(cfg)], *config_argv(cfg)]
 
 
@@ -136,8 +136,8 @@ def make_pki(
     """A fresh PKI for the fleet in ``pki_dir``: one config per router (mTLS + ACL, listening on
     its endpoint of ``endpoints``, connecting to the others: :func:`router_names`) and one
     client config per identity; returns the config path of a router name or identity."""
-    from infrastructure.acl import client_config, dump_json5, router_config
-    from infrastructure.pki import PkiError, init_pki
+    from infrastructure.security.acl import client_config, dump_json5, router_config
+    from infrastructure.security.pki import PkiError, init_pki
 
     try:
         fleet = init_pki(pki_dir, n_vehicles, network=network, force=True, zenoh_configs=False)

@@ -1,13 +1,13 @@
 """``kv2x up``'s settings: one :class:`UpConfig`, its own fields plus the children's.
 
 The children's settings are not declared again: :data:`CHILDREN` names, per child, its config
-model (:mod:`runtime.process_config`), the prefix of its flags on ``kv2x up`` (``--latency-ms``
+model (:mod:`agent.runtime.process_config`), the prefix of its flags on ``kv2x up`` (``--latency-ms``
 for the agents' and ``--deadline-ms`` for the plant's, ``--spat-rate-hz``,
 ``--aggregator-deadline-ms``) and the fields ``kv2x up`` wires itself (endpoint, network,
 scenario, ids, report paths, identities). :func:`settings_model` derives a model of the other
 fields from the child's model (same types, limits, defaults and docstrings), so a field added
 to ``AgentConfig`` is at once a flag of ``kv2x up``, a key of :meth:`UpConfig.from_flat`, and
-reaches the agents' command lines (:func:`runtime.process_config.config_argv`) and the compose
+reaches the agents' command lines (:func:`agent.runtime.process_config.config_argv`) and the compose
 file (:mod:`kv2x.compose`).
 """
 
@@ -28,8 +28,8 @@ from pydantic import (
     field_validator,
 )
 
-from runtime.config_resolve import _from_text
-from runtime.process_config import (
+from agent.runtime.config_resolve import _from_text
+from agent.runtime.process_config import (
     AgentConfig,
     AggregatorConfig,
     ConfigError,
@@ -109,7 +109,7 @@ class UpConfig(BaseModel):
     """Roadside routers, meshed (each connects to every other one); every client is given every
     router's endpoint, its own router first (agent i: router i mod N), and fails over to the
     next when its router goes. With --secure the routers link with the rsu certificate and
-    their ACL lets rsu links forward every key (infrastructure.acl.access_control mesh)."""
+    their ACL lets rsu links forward every key (infrastructure.security.acl.access_control mesh)."""
     spat: bool = True
     """Run the SPaT broadcaster (report in OUT/spat.json and summary.json 'spat')."""
     trajectories: bool = True

@@ -14,8 +14,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from agent.runtime.process_config import AgentConfig, AggregatorConfig, RouterConfig
 from kv2x.up_config import UpConfig
-from runtime.process_config import AgentConfig, AggregatorConfig, RouterConfig
 
 __all__ = ["EXIT_CODES", "build_summary", "read_json", "spat_problem"]
 
@@ -59,7 +59,7 @@ def _drops_by_process(
 
 
 def _proxy_totals(reps: Sequence[Mapping[str, Any]]) -> dict[str, int]:
-    """The agents' proxy counters summed (:meth:`agent.control.AgentRun.report` ``proxy``)."""
+    """The agents' proxy counters summed (:meth:`agent.onboard.control.AgentRun.report` ``proxy``)."""
     out = {"vehicle_steps": 0, "holds": 0, "yields": 0, "too_late": 0, "ignored": 0,
            "disrupted_segments": 0}
     for r in reps:

@@ -6,7 +6,7 @@ No Docker engine is needed: ``compose.yaml`` is ordinary YAML (parsed with PyYAM
 service's settings are resolved
 as the process resolves them: its command parsed by the process's own argparse parser, its
 ``environment`` (``KV2X_*``, each a field of the role's config model) and the model's defaults
-(``runtime.process_config.load_config``); the topology checks compare resolved configs.
+(``agent.runtime.process_config.load_config``); the topology checks compare resolved configs.
 """
 
 from __future__ import annotations
@@ -24,11 +24,11 @@ from typing import Any
 
 import pytest
 
-from infrastructure.router import DEFAULT_LISTEN
-from infrastructure.router import build_parser as router_parser
+from agent.runtime import process_config as pc
+from infrastructure.roadside.router import DEFAULT_LISTEN
+from infrastructure.roadside.router import build_parser as router_parser
 from kv2x.cli import build_parser
-from runtime import process_config as pc
-from tests.conftest import capture_up_children
+from tests.helpers import capture_up_children
 
 ROOT = Path(__file__).resolve().parents[2]
 DEPLOY = ROOT / "deploy"
@@ -136,7 +136,7 @@ def test_a_new_model_field_reaches_compose_and_up(
     assert doc["services"]["agent-1"]["environment"]["KV2X_PEER_TIMEOUT_S"] == "0.5"
     assert doc["services"]["plant"]["environment"]["KV2X_STARTUP_TIMEOUT_S"] == "99.0"
     _, _, spawned = capture_up_children(monkeypatch, 2, tmp_path / "up", peer_timeout_s=0.5)
-    agents = [a for a in spawned if a[2] == "agent.node"]
+    agents = [a for a in spawned if a[2] == "agent.onboard.node"]
     assert len(agents) == 2 and all(a[a.index("--peer-timeout-s") + 1] == "0.5" for a in agents)
 
 
@@ -385,8 +385,8 @@ def test_dockerfile_install_builds_from_the_copied_files(tmp_path: Path) -> None
     (info,) = meta.glob("*.egg-info")
     assert "kv2x = kv2x.cli:main" in (info / "entry_points.txt").read_text()
     sources = (info / "SOURCES.txt").read_text().split()
-    for mod in ("agent/node.py", "simulator_bridge/plant_node.py", "infrastructure/router.py",
-                "kv2x/cli.py", "infrastructure/pki.py", "infrastructure/acl.py"):
+    for mod in ("agent/onboard/node.py", "simulator_bridge/plant_process/node.py", "infrastructure/roadside/router.py",
+                "kv2x/cli.py", "infrastructure/security/pki.py", "infrastructure/security/acl.py"):
         assert mod in sources, mod
     try:
         import wheel  # noqa: F401
@@ -408,10 +408,10 @@ def test_dockerfile_install_builds_from_the_copied_files(tmp_path: Path) -> None
 # --------------------------------------------------------------------------------------------
 
 _MODULE_ROLE = {
-    "infrastructure.router": "router",
-    "agent.node": "agent",
-    "simulator_bridge.plant_node": "plant",
-    "infrastructure.spat_node": "spat",
+    "infrastructure.roadside.router": "router",
+    "agent.onboard.node": "agent",
+    "simulator_bridge.plant_process.node": "plant",
+    "infrastructure.spat.node": "spat",
 }
 
 

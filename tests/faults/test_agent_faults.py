@@ -16,8 +16,8 @@ from typing import Any
 
 import pytest
 
-import wire
-from tests.conftest import free_port_in, pid_alive
+from agent import wire
+from tests.helpers import free_port_in, pid_alive
 
 NET = "kvfault"
 N_AGENTS = 8
@@ -34,7 +34,7 @@ pytestmark = [pytest.mark.network, pytest.mark.slow]
 
 
 def test_killed_agent_never_restarted_gets_a_roadside_proxy(tmp_path: Path) -> None:
-    """Policy (simulator_bridge.lockstep.OrphanPolicy): the victim's liveliness token goes,
+    """Policy (simulator_bridge.plant_process.lockstep.OrphanPolicy): the victim's liveliness token goes,
     the plant removes it from the barrier list at once (so every peer drops it from its mean
     field in that step), holds its last command for 3 steps, then brakes it to a stop before its
     next stop line (leader rule on top) and tows it once stopped. Until it is towed the plant
@@ -93,7 +93,7 @@ def _kill_at(net: str, vid: str, step: int, pids: dict[str, int], killed: dict[s
              endpoint: str, when: Callable[[wire.StateMsg], bool] | None = None) -> None:
     """SIGKILL vehicle ``vid``'s agent once the plant sent its state of ``step`` (and, with
     ``when``, a state for which ``when`` holds)."""
-    from runtime.zenoh_io import ZenohNode, make_config
+    from agent.runtime.zenoh_io import ZenohNode, make_config
 
     with ZenohNode(make_config("client", connect=[endpoint])) as node:
         states = node.inbox(wire.state_key(net, vid))

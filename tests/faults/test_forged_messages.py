@@ -18,8 +18,8 @@ from typing import Any
 
 import pytest
 
-import wire
-from tests.conftest import free_port_in, pid_alive
+from agent import wire
+from tests.helpers import free_port_in, pid_alive
 
 NET = "kvforge"
 N_AGENTS = 12
@@ -81,8 +81,8 @@ def _replayed(drops: dict[str, int]) -> int:
 
 
 def test_forged_replayed_far_ahead_oversized_on_every_family(tmp_path: Path) -> None:
+    from agent.runtime.zenoh_io import ZenohNode, make_config
     from kv2x.up import run_up
-    from runtime.zenoh_io import ZenohNode, make_config
 
     injected: dict[str, Any] = {}
 

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
-import wire
-from tests.conftest import free_port_in, pid_alive
+from agent import wire
+from tests.helpers import free_port_in, pid_alive
 
 NET = "kvstop"
 STOP_BOUND_S = 2.0
@@ -40,7 +40,7 @@ def _wait_listening(port: int, proc: subprocess.Popen[str], timeout_s: float) ->
 
 def _wait_for_step(endpoint: str, vid: str, step: int, timeout_s: float) -> int:
     """The first step >= ``step`` of vehicle ``vid``'s states (the run is really running)."""
-    from runtime.zenoh_io import ZenohNode, make_config
+    from agent.runtime.zenoh_io import ZenohNode, make_config
 
     end = time.monotonic() + timeout_s
     with ZenohNode(make_config("client", connect=[endpoint])) as node:

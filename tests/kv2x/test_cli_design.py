@@ -124,7 +124,7 @@ def test_design_net_json_has_the_design_keys_rows_and_fallbacks(
         if row["held"]:
             assert abs(row["residual_rad"]) <= 1e-6
     # the two-way boxes cannot have all four straight pairs half a wave apart (see
-    # tests/simulator_bridge/test_sumo_import.py): each violated row is a listed fallback
+    # tests/simulator_bridge/sumo/test_sumo_import.py): each violated row is a listed fallback
     violated = [r for r in rep["residuals"] if not r["held"]]
     assert violated and rep["violated_constraints"] == len(violated)
     assert rep["max_servicing_residual_rad"] == max(r["residual_rad"] for r in violated)
@@ -155,7 +155,7 @@ def test_design_net_text_and_bad_input(tmp_path, capsys: pytest.CaptureFixture[s
 def test_design_net_multi_lane_refused(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:  # type: ignore[no-untyped-def]
     import subprocess
 
-    from simulator_bridge.sumo_tools import sumo_binary
+    from simulator_bridge.sumo.tools import sumo_binary
 
     subprocess.run(
         [str(sumo_binary("netgenerate")), "--grid", "--grid.number", "2",

@@ -7,9 +7,9 @@ import sys
 
 import pytest
 
-from core.scenario import PAPER
+from agent.scenario.model import PAPER
 from kv2x.cli_simulate import run_parallel
-from simulator_bridge.simulate import run, summarize
+from simulator_bridge.runs.simulate import run, summarize
 
 
 @pytest.mark.parametrize(("flag", "value"), [("--jobs", "0"), ("--seeds", "0")])

@@ -16,7 +16,7 @@ from typing import Any
 
 import pytest
 
-from tests.conftest import capture_up_children, pid_alive
+from tests.helpers import capture_up_children, pid_alive
 
 pytest.importorskip("cryptography")
 
@@ -32,15 +32,15 @@ RUN_TIMEOUT_S = 75.0
 # --------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("module", ["agent.node", "simulator_bridge.plant_node",
-                                    "infrastructure.spat_node"])
+@pytest.mark.parametrize("module", ["agent.onboard.node", "simulator_bridge.plant_process.node",
+                                    "infrastructure.spat.node"])
 def test_bad_zenoh_config_exits_2_naming_flag_and_path(
     module: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     import importlib
 
     main = importlib.import_module(module).main
-    extra = ["--vehicle", "0"] if module == "agent.node" else []
+    extra = ["--vehicle", "0"] if module == "agent.onboard.node" else []
     missing = tmp_path / "missing.json5"
     assert main([*extra, "--zenoh-config", str(missing)]) == 2
     err = capsys.readouterr().err
@@ -58,8 +58,8 @@ def test_bad_zenoh_config_exits_2_naming_flag_and_path(
 def test_session_config_starts_from_the_file_and_connect_replaces_endpoints(
     tmp_path: Path,
 ) -> None:
-    from infrastructure import pki
-    from runtime.session import session_config
+    from agent.runtime.session import session_config
+    from infrastructure.security import pki
 
     pki.init_pki(tmp_path, 2, network=NET)
     path = str(tmp_path / "vehicle-1.json5")
@@ -104,16 +104,16 @@ def test_up_secure_gives_every_process_its_own_identity(
     for argv in secure_cmds:
         name = argv[argv.index("--vehicle") + 1] if "--vehicle" in argv else argv[2]
         by_module[name] = argv
-    router = by_module["infrastructure.router"]
+    router = by_module["infrastructure.roadside.router"]
     assert router[router.index("--config") + 1] == str(pki_dir / "router.json5")
     assert router[router.index("--listen") + 1] == f"tls/127.0.0.1:{port}"
     rconf = json.loads((pki_dir / "router.json5").read_text().split("\n", 1)[1])
     assert rconf["listen"]["endpoints"] == [f"tls/127.0.0.1:{port}"]
     assert rconf["access_control"]["enabled"] is True
     assert rconf["transport"]["link"]["tls"]["enable_mtls"] is True
-    plant = by_module["simulator_bridge.plant_node"]
+    plant = by_module["simulator_bridge.plant_process.node"]
     assert plant[plant.index("--zenoh-config") + 1] == str(pki_dir / "plant.json5")
-    spat = by_module["infrastructure.spat_node"]
+    spat = by_module["infrastructure.spat.node"]
     assert spat[spat.index("--zenoh-config") + 1] == str(pki_dir / "spat.json5")
     assert spat[spat.index("--connect") + 1] == f"tls/127.0.0.1:{port}"
     assert spat[spat.index("--network") + 1] == NET

@@ -18,13 +18,13 @@ from typing import Any
 
 import pytest
 
-import wire
-from core import spat_plan as sp
-from core.design import design
-from core.scenario import PAPER
-from core.spat import TIME_MARK_UNKNOWN, MovementPhaseState
-from infrastructure import spat_node as sn
-from tests.conftest import capture_up_children, pid_alive
+from agent import wire
+from agent.design.network_design import design
+from agent.scenario.model import PAPER
+from infrastructure.spat import node as sn
+from infrastructure.spat import plan as sp
+from infrastructure.spat.signals import TIME_MARK_UNKNOWN, MovementPhaseState
+from tests.helpers import capture_up_children, pid_alive
 
 NET = "kvupspat"
 N_AGENTS = 8
@@ -128,8 +128,8 @@ class _Recorder:
 @pytest.mark.network
 @pytest.mark.slow
 def test_up_spat_never_greens_two_conflicting_movements(tmp_path: Path) -> None:
+    from agent.runtime.zenoh_io import ZenohNode, make_config
     from kv2x.up import run_up, spat_problem
-    from runtime.zenoh_io import ZenohNode, make_config
 
     rec = _Recorder()
     nodes: list[Any] = []
@@ -268,8 +268,8 @@ def test_up_starts_spat_on_the_router_with_sim_clock_unless_no_spat(
 
     argv = _captured_argv(tmp_path, monkeypatch)
     modules = [a[2] for a in argv]
-    assert modules == ["infrastructure.router", "infrastructure.spat_node", "agent.node",
-                       "agent.node", "simulator_bridge.plant_node"]
+    assert modules == ["infrastructure.roadside.router", "infrastructure.spat.node", "agent.onboard.node",
+                       "agent.onboard.node", "simulator_bridge.plant_process.node"]
     router, spat = argv[0], argv[1]
     endpoint = router[router.index("--listen") + 1]
     assert spat[spat.index("--connect") + 1] == endpoint
@@ -281,7 +281,7 @@ def test_up_starts_spat_on_the_router_with_sim_clock_unless_no_spat(
     assert args.clock == "sim" and args.network == NET
     assert "--wait-spat" in argv[-1]  # the plant starts once the broadcaster listens
     off = _captured_argv(tmp_path, monkeypatch, spat=False)
-    assert "infrastructure.spat_node" not in [a[2] for a in off] and len(off) == 4
+    assert "infrastructure.spat.node" not in [a[2] for a in off] and len(off) == 4
     assert "--wait-spat" not in off[-1]
     assert up_config(build_parser().parse_args([])).spat is True
     assert up_config(build_parser().parse_args(["--no-spat"])).spat is False
@@ -327,9 +327,9 @@ def test_up_exits_1_naming_the_count_when_spat_sent_conflicting_greens(
 def test_up_settings_layer_flags_over_env_over_file(tmp_path: Path) -> None:
     """``kv2x up`` resolves its own settings as the children do: flags > ``KV2X_UP_*`` >
     the settings file (``--config-file`` or ``KV2X_UP_CONFIG_FILE``) > defaults."""
+    from agent.runtime.process_config import ConfigError
     from kv2x.up import build_parser, up_config
     from kv2x.up_config import UpConfig
-    from runtime.process_config import ConfigError
 
     cfg_file = tmp_path / "up.toml"
     cfg_file.write_text("[up]\nvehicles = 7\nlatency_ms = 20.0\nspat = false\n")

@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from tests.conftest import pid_alive
+from tests.helpers import pid_alive
 
 NET = "kvclock"
 N_AGENTS = 6
@@ -32,7 +32,7 @@ def test_plant_and_up_reject_bad_clock_flags(
 ) -> None:
     """kv2x up validates with the plant's model and checks: the same message, its flag."""
     from kv2x.up import main as up_main
-    from simulator_bridge.plant_node import main as plant_main
+    from simulator_bridge.plant_process.node import main as plant_main
 
     assert plant_main(["--connect", "tcp/127.0.0.1:1", *argv]) == 2
     err = capsys.readouterr().err
@@ -43,7 +43,7 @@ def test_plant_and_up_reject_bad_clock_flags(
 
 
 def test_clock_choice_is_checked(capsys: Any) -> None:
-    from simulator_bridge.plant_node import main as plant_main
+    from simulator_bridge.plant_process.node import main as plant_main
 
     with pytest.raises(SystemExit):
         plant_main(["--connect", "tcp/127.0.0.1:1", "--clock", "sundial"])

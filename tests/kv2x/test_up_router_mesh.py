@@ -16,10 +16,10 @@ from typing import Any
 
 import pytest
 
-import wire
+from agent import wire
 from kv2x.up_children import child_configs, preferred, router_names
 from kv2x.up_config import UpConfig
-from tests.conftest import pid_alive
+from tests.helpers import pid_alive
 
 NET = "kvmesh"
 N_AGENTS = 8
@@ -78,7 +78,7 @@ def test_secure_mesh_routers_link_with_the_rsu_certificate(tmp_path: Path) -> No
     keeps the rsu identity to its aggregator keys)."""
     import json
 
-    from infrastructure import acl
+    from infrastructure.security import acl
     from kv2x.up_children import make_pki
 
     eps = ["tls/127.0.0.1:1001", "tls/127.0.0.1:1002", "tls/127.0.0.1:1003"]
@@ -106,10 +106,10 @@ def test_mesh_survives_a_router_killed_mid_run(tmp_path: Path, secure: bool) -> 
 
     import zenoh
 
-    from infrastructure import acl
+    from agent.runtime.zenoh_config import make_config
+    from agent.runtime.zenoh_io import ZenohNode
+    from infrastructure.security import acl
     from kv2x.up import run_up
-    from runtime.zenoh_config import make_config
-    from runtime.zenoh_io import ZenohNode
 
     base = _free_run(28400, 28999, 3)
     survivor = f"{'tls' if secure else 'tcp'}/127.0.0.1:{base + 2}"  # router-c: never killed

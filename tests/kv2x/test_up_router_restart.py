@@ -13,8 +13,8 @@ from typing import Any
 
 import pytest
 
-import wire
-from tests.conftest import follow_steps, pid_alive
+from agent import wire
+from tests.helpers import follow_steps, pid_alive
 
 NET = "kvrestart"
 N_AGENTS = 8

@@ -15,11 +15,11 @@ from pathlib import Path
 
 import pytest
 
-import wire
-from core.scenario import PAPER, load_scenario, scenario_from_mapping, scenario_json
-from core.scenario import scenario_sha256 as sha
-from runtime.design_check import DesignMismatch, check_design, design_msg
-from tests.conftest import (
+from agent import wire
+from agent.runtime.design_check import DesignMismatch, check_design, design_msg
+from agent.scenario.model import PAPER, load_scenario, scenario_from_mapping, scenario_json
+from agent.scenario.model import scenario_sha256 as sha
+from tests.helpers import (
     GENEROUS_WAITS,
     assert_same_trajectories,
     capture_up_children,
@@ -79,16 +79,16 @@ def test_design_message_round_trip_and_check() -> None:
 def test_up_passes_the_scenario_to_every_child(
     grid_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from agent.node import build_parser as agent_parser
-    from infrastructure.aggregator import build_parser as agg_parser
-    from infrastructure.spat_node import build_parser as spat_parser
-    from runtime import process_config as pc
-    from simulator_bridge.plant_node import build_parser as plant_parser
+    from agent.onboard.node import build_parser as agent_parser
+    from agent.runtime import process_config as pc
+    from infrastructure.roadside.aggregator import build_parser as agg_parser
+    from infrastructure.spat.node import build_parser as spat_parser
+    from simulator_bridge.plant_process.node import build_parser as plant_parser
 
-    parsers = {"agent.node": (agent_parser, pc.AgentConfig),
-               "simulator_bridge.plant_node": (plant_parser, pc.PlantConfig),
-               "infrastructure.spat_node": (spat_parser, pc.SpatConfig),
-               "infrastructure.aggregator": (agg_parser, pc.AggregatorConfig)}
+    parsers = {"agent.onboard.node": (agent_parser, pc.AgentConfig),
+               "simulator_bridge.plant_process.node": (plant_parser, pc.PlantConfig),
+               "infrastructure.spat.node": (spat_parser, pc.SpatConfig),
+               "infrastructure.roadside.aggregator": (agg_parser, pc.AggregatorConfig)}
     _, _, spawned = capture_up_children(
         monkeypatch, 3, tmp_path / "up", network=NET, scenario=str(grid_file),
         topology="aggregate", drain_s=50.0, latency_ms=1.5, spat_rate_hz=5.0,
@@ -117,8 +117,8 @@ def test_up_passes_the_scenario_to_every_child(
 @pytest.mark.slow
 def test_up_on_a_non_paper_grid_equals_the_in_process_run(grid_file: Path, tmp_path: Path) -> None:
     from kv2x.up import run_up
-    from simulator_bridge.plant_node import small_scenario
-    from simulator_bridge.simulate import run
+    from simulator_bridge.plant_process.node import small_scenario
+    from simulator_bridge.runs.simulate import run
 
     res = run_up(N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S,
                  scenario=str(grid_file), **GENEROUS_WAITS)
@@ -153,14 +153,14 @@ def test_agent_refuses_a_plant_with_another_scenario(grid_file: Path, tmp_path: 
     ep = f"tcp/127.0.0.1:{port}"
     procs: list[subprocess.Popen[bytes]] = []
     try:
-        router = _spawn(["infrastructure.router", "--listen", ep, "--insecure"],
+        router = _spawn(["infrastructure.roadside.router", "--listen", ep, "--insecure"],
                         tmp_path / "router.log")
         procs.append(router)
         _wait_listening("127.0.0.1", port, router, 30.0)
-        agent = _spawn(["agent.node", "--vehicle", "0", "--connect", ep, "--network", NET],
+        agent = _spawn(["agent.onboard.node", "--vehicle", "0", "--connect", ep, "--network", NET],
                        tmp_path / "agent.log")  # paper
         procs.append(agent)
-        plant = _spawn(["simulator_bridge.plant_node", "--connect", ep, "--network", NET,
+        plant = _spawn(["simulator_bridge.plant_process.node", "--connect", ep, "--network", NET,
                         "--vehicles", "1", "--scenario", str(grid_file), "--max-steps", "30"],
                        tmp_path / "plant.log")
         procs.append(plant)

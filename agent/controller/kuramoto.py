@@ -1,0 +1,349 @@
+"""The paper's eight steps (Summary, Section II.D) for a batch of vehicles, pure numpy.
+
+:class:`KuramotoController` keeps each vehicle's Kuramoto phase and runs, once per control tick,
+for every vehicle given to it (a batch of one is the onboard agent's case):
+
+1. a vehicle that just entered a segment selects its phase from its position (eq. grDef);
+2. order parameter ``r, Psi`` over the vehicles it hears (topology) and projection ``Psi_i``;
+3. spacing reset (eq. resetting) against the vehicles ahead on its segment;
+4. arrival time ``T_i = (phi_p - Psi_i) / omega_n``;
+5.-6. minimum-jerk tracker (analytic, QP when bounds bind) towards ``(0, v_d, 0)`` at ``T_i``;
+7. Kuramoto update of the phase (eq. KuramotoMeanWn);
+8. the jerk to apply now is returned.
+
+The mean field may come from the batch itself (in-process simulator) or from outside (the agent
+process passes the phases it received from its peers).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from agent.controller.plan_bank import PlanBank
+from agent.controller.segment_speeds import track_by_speed
+from agent.coordination import phase as ph
+from agent.coordination.communication import ALL_TO_ALL, AllToAll, Topology
+from agent.coordination.communication import mean_field as topology_mean_field
+from agent.tracker.batch import BatchTracker, TrackerParams, TrackerPath
+from agent.tracker.plan import predict_leader_constant_accel
+
+if TYPE_CHECKING:
+    from agent.design.network_design import Design
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class CoordinationParams:
+    """Network-wide design values every vehicle shares."""
+
+    wavelength_m: float
+    speed_mps: float
+    coupling_rad_s: float
+    dt_s: float
+    #: Margin epsilon of eq. resetting [rad]. The paper asks for "a very small number"; a reset
+    #: phase then sits next to the unstable equilibrium between two beacons and needs about
+    #: ln(2/epsilon)/(rK) seconds to leave it, pulling the mean field meanwhile. The arrival time
+    #: uses the beacon, not the phase, so a larger margin changes no schedule, only how fast the
+    #: reset phase locks.
+    reset_epsilon_rad: float = ph.RESET_EPSILON_RAD
+    #: Slot check before the stop line (:func:`slot_miss_mask`): a vehicle whose plan misses its
+    #: slot by more than these tolerances while it can still stop is held for the next wave.
+    slot_check: bool = True
+    slot_tolerance_s: float = 0.1
+    slot_tolerance_mps: float = 0.5
+    #: Wavelength lambda_p of every segment [m] (a design_opt design); None = wavelength_m on
+    #: every segment. The segment's desired speed is then v_p = omega_n lambda_p / 2 pi.
+    segment_wavelengths_m: tuple[float, ...] | None = None
+
+    @classmethod
+    def from_design(cls, dsg: Design, dt_s: float) -> CoordinationParams:
+        """The coordination parameters of a validated network design."""
+        return cls(
+            dsg.wavelength_m, dsg.speed_mps, dsg.coupling_rad_s, dt_s, dsg.reset_epsilon_rad,
+            slot_tolerance_s=dt_s,
+            segment_wavelengths_m=None
+            if dsg.uniform_wavelength
+            else tuple(float(x) for x in dsg.wavelengths_m),
+        )
+
+    @property
+    def omega_rad_s(self) -> float:
+        """Natural frequency ``omega_n = 2 pi v_d / lambda`` [rad/s]."""
+        return ph.TWO_PI * self.speed_mps / self.wavelength_m
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """One tick's result for the vehicles of the batch (input row order)."""
+
+    jerk_mps3: FloatArray
+    path: IntArray  # TrackerPath codes
+    time_to_go_s: FloatArray
+    theta_rad: FloatArray  # phase after the Kuramoto update (segment frame, unwrapped)
+    r: FloatArray  # coherence each vehicle used
+    psi_rad: FloatArray  # mean phase each vehicle used, (-pi, pi]
+    reset: NDArray[np.bool_]
+    solve_time_s: FloatArray
+    #: Vehicles held this tick for a later wave (phase pushed back by 2 pi), see slot_miss_mask.
+    slot_miss: NDArray[np.bool_] | None = None
+
+
+_RELAXED = int(TrackerPath.RELAXED)
+
+
+def slot_miss_mask(
+    state: FloatArray,
+    time_to_go_s: FloatArray,
+    path: IntArray,
+    terminal_error: FloatArray,
+    *,
+    speed_mps: float | FloatArray,
+    horizon_s: float,
+    tolerance_s: float,
+    tolerance_mps: float,
+    brake_mps2: float,
+) -> NDArray[np.bool_]:
+    """Vehicles whose plan cannot reach the slot and that can still stop before the stop line.
+
+    A plan misses its slot when the tracker had to relax the terminal condition (path RELAXED,
+    only possible with ``T <= horizon``) and the planned arrival is off by more than
+    ``tolerance_s`` of travel at ``v_d`` (``|s(T)| > v_d tolerance_s``) or ``tolerance_mps`` of
+    speed. It can still be held if it is before the stop line and its braking distance at
+    ``brake_mps2`` ends there: ``s + v^2 / (2 b) < 0``. Past that point it is committed.
+    """
+    relaxed = path == _RELAXED
+    if not relaxed.any():  # the usual step: no relaxed plan, no miss
+        return np.zeros(path.shape, dtype=bool)
+    s, v = state[:, 0], state[:, 1]
+    err = terminal_error  # NaN only on FALLBACK rows, which the RELAXED test excludes
+    off = relaxed & (
+        (np.abs(err[:, 0]) > speed_mps * tolerance_s) | (np.abs(err[:, 1]) > tolerance_mps)
+    )
+    can_stop = (s < 0.0) & (s + v * v / (2.0 * brake_mps2) < 0.0)
+    return off & can_stop & (time_to_go_s <= horizon_s + 1e-9)
+
+
+class KuramotoController:
+    """Batched Kuramoto coordination plus minimum-jerk tracking."""
+
+    def __init__(
+        self, params: CoordinationParams, tracker: TrackerParams, offsets_rad: FloatArray
+    ) -> None:
+        self.params = params
+        self.tracker_params = tracker
+        self.tracker = BatchTracker(tracker)
+        self.offsets_rad = np.asarray(offsets_rad, dtype=np.float64)
+        lam_p = params.segment_wavelengths_m
+        self._lam_p: FloatArray | None = None
+        self._v_p: FloatArray | None = None
+        if lam_p is not None:
+            self._lam_p = np.asarray(lam_p, dtype=np.float64)
+            self._v_p = params.omega_rad_s * self._lam_p / ph.TWO_PI
+        self._theta: dict[int, float] = {}
+        #: vehicle -> segment on which it was last held for a later wave (slot check)
+        self._held: dict[int, int] = {}
+        # Last applied plan of each vehicle: predicted positions at t + k dt, k = 1..H, in the
+        # vehicle's own frame at planning time (used to predict it as somebody's leader).
+        self._plan = PlanBank(tracker.horizon_steps)
+        #: The leaders' shifted plans as one compiled loop (agent.controller.leader_kernel) with
+        #: compiled_kernels and numba; None: numpy (no numba import).
+        self._leader_kernel: Callable[..., None] | None = None
+        if tracker.compiled_kernels:
+            from agent.controller import leader_kernel
+
+            if leader_kernel.AVAILABLE:
+                self._leader_kernel = leader_kernel.shifted_plans
+
+    def forget(self, vehicle_id: int) -> None:
+        """Drop a vehicle that left the network."""
+        self._theta.pop(int(vehicle_id), None)
+        self._held.pop(int(vehicle_id), None)
+        self._plan.forget(int(vehicle_id))
+        self.tracker.forget(int(vehicle_id))
+
+    def defer(self, vehicle_id: int, segment: int) -> bool:
+        """Move a vehicle held before its stop line to the next wave (phase one cycle back), at
+        most once per segment (as the slot check); True if its phase moved."""
+        vid = int(vehicle_id)
+        if self._held.get(vid) == int(segment) or vid not in self._theta:
+            return False
+        self._held[vid] = int(segment)
+        self._theta[vid] -= ph.TWO_PI
+        return True
+
+    def phases(self, ids: IntArray) -> FloatArray:
+        """Current phases (segment frame) of known vehicles, NaN for unknown ones."""
+        ids = np.asarray(ids, dtype=np.int64).reshape(-1)
+        get = self._theta.get
+        return np.fromiter((get(i, np.nan) for i in ids.tolist()), np.float64, count=ids.size)
+
+    def set_phase(self, vehicle_id: int, theta_rad: float) -> None:
+        """Seed a vehicle's phase (segment frame), e.g. a leader known only from its messages."""
+        self._theta[int(vehicle_id)] = float(theta_rad)
+
+    def plan_of(self, vehicle_id: int) -> FloatArray | None:
+        """Last applied plan (positions at ``t + k dt``, own frame) of a vehicle, if any."""
+        return self._plan.get(int(vehicle_id))
+
+    def seed_plan(self, vehicle_id: int, plan_s_m: ArrayLike) -> None:
+        """Set the plan of a vehicle known only from its messages (e.g. a leader)."""
+        self._plan.set(int(vehicle_id), plan_s_m)
+
+    def _predict_leaders(
+        self, ids: IntArray, state: FloatArray, leader: IntArray, leader_s_m: FloatArray
+    ) -> FloatArray | None:
+        """Leader positions (N, H) over the horizon in each follower's frame.
+
+        A leader that ran the tracker last tick is predicted by its own plan, shifted by one tick
+        and anchored at its current position (the displacement along a plan does not depend on
+        the frame, so this also holds across a segment change). A leader without a plan (it just
+        entered) is predicted at constant acceleration, clipped to the speed bounds.
+        """
+        has = leader >= 0
+        if not has.any():
+            return None
+        h = self.tracker_params.horizon_steps
+        dt = self.params.dt_s
+        out = np.full((ids.size, h), np.nan)
+        rows = np.flatnonzero(has)
+        lead_rows = leader[rows]
+        lead_ids = ids[lead_rows]
+        prow = self._plan.rows(lead_ids.tolist())
+        with_plan = prow >= 0
+        if with_plan.all() and self._leader_kernel is not None:
+            self._leader_kernel(out, rows, self._plan.take(prow), leader_s_m, dt)
+        elif with_plan.any():
+            pl = self._plan.take(prow[with_plan])
+            disp = np.empty_like(pl)
+            np.subtract(pl[:, 1:], pl[:, :1], out=disp[:, :-1])
+            v_last = (pl[:, -1] - pl[:, -2]) / dt
+            disp[:, -1] = disp[:, -2] + v_last * dt
+            r = rows[with_plan]
+            out[r] = leader_s_m[r, None] + disp
+        if (~with_plan).any():
+            r = rows[~with_plan]
+            lead_state = np.column_stack([leader_s_m[r], state[leader[r], 1], state[leader[r], 2]])
+            out[r] = predict_leader_constant_accel(lead_state, self.tracker_params)
+        return out
+
+    def step(
+        self,
+        ids: IntArray,
+        seg: IntArray,
+        state: FloatArray,
+        entered: NDArray[np.bool_],
+        leader: IntArray,
+        leader_s_m: FloatArray,
+        leader_same_segment: NDArray[np.bool_],
+        topology: Topology = ALL_TO_ALL,
+        mean_field: tuple[FloatArray, FloatArray] | None = None,
+    ) -> ControlOutput:
+        """Run steps 1-8 for every vehicle of the batch.
+
+        ``state`` is (N, 3) ``(s_m, v_mps, a_mps2)``; ``leader`` indexes rows of the batch (-1:
+        none) and ``leader_s_m`` is the leader's position in the follower's frame.
+        ``mean_field`` (r, Psi per vehicle) replaces the batch's own order parameter when given.
+        """
+        p = self.params
+        n = ids.size
+        if n == 0:
+            z = np.zeros(0)
+            return ControlOutput(z, np.zeros(0, np.int64), z, z, z, z, np.zeros(0, bool), z)
+        s = state[:, 0]
+        off = self.offsets_rad[seg]
+        theta = self.phases(ids)
+        new = entered | np.isnan(theta)
+        # 1. phase selection on entering a segment.
+        lam = p.wavelength_m if self._lam_p is None else self._lam_p[seg]
+        theta = np.where(new, ph.position_to_phase(s, off, lam), theta)
+        # 2. order parameter.
+        # 3. spacing reset against the vehicles ahead on the same segment.
+        # 4. arrival time; 7. the Kuramoto update (its result is kept after the tracker).
+        r: float | FloatArray
+        psi: float | FloatArray
+        if mean_field is None and isinstance(topology, AllToAll):
+            r, psi, co = ph.coordination_step_all_to_all(
+                theta, seg, s, off, p.omega_rad_s, p.coupling_rad_s, p.dt_s,
+                p.reset_epsilon_rad, compiled=self.tracker_params.compiled_kernels,
+            )
+        else:
+            r, psi = topology_mean_field(theta, topology) if mean_field is None else mean_field
+            co = ph.coordination_step(
+                theta, r, psi, seg, s, off, p.omega_rad_s, p.coupling_rad_s, p.dt_s,
+                p.reset_epsilon_rad,
+            )
+        reset, t_go = co.reset, co.time_to_go_s
+        # 5.-6. tracker, with the leader predicted by its own last plan.
+        lead_pred = self._predict_leaders(ids, state, leader, leader_s_m)
+        if self._v_p is None:
+            v_d: float | FloatArray = p.speed_mps
+            res = self.tracker.step(ids, state, t_go, p.speed_mps, lead_pred)
+        else:
+            v_seg = self._v_p[seg]
+            v_d = v_seg
+            res = track_by_speed(self.tracker, ids, state, t_go, v_seg, lead_pred)
+        self._plan.set_many(ids.tolist(), res.trajectory[:, :, 0])
+        # 7. Kuramoto update.
+        theta = co.theta_rad
+        miss = np.zeros(n, dtype=bool)
+        if p.slot_check:
+            # Slot check before the stop line: a vehicle that cannot make its slot waits for the
+            # next wave (its phase one cycle back); the tracker replans towards it next tick.
+            miss = slot_miss_mask(
+                state, t_go, res.path, res.terminal_error,
+                speed_mps=v_d,
+                horizon_s=self.tracker_params.horizon_s,
+                tolerance_s=p.slot_tolerance_s,
+                tolerance_mps=p.slot_tolerance_mps,
+                brake_mps2=-self.tracker_params.a_min_mps2,
+            )
+            if miss.any():
+                # At most one hold per vehicle and segment: a vehicle already held on this
+                # approach keeps its (later) slot and is left to the tracker; pushing it back
+                # again every tick cascades through its followers into a growing queue.
+                held = self._held
+                seg_l = seg.tolist()
+                for j in np.flatnonzero(miss).tolist():
+                    if held.get(int(ids[j])) == seg_l[j]:
+                        miss[j] = False
+                    else:
+                        held[int(ids[j])] = seg_l[j]
+            if miss.any():
+                theta = theta.copy()
+                theta[miss] -= ph.TWO_PI
+        self._theta.update(zip(ids.tolist(), theta.tolist(), strict=True))
+        # 8. command.
+        return ControlOutput(
+            jerk_mps3=res.jerk_mps3,
+            path=res.path,
+            time_to_go_s=t_go,
+            theta_rad=theta,
+            r=_per_vehicle(r, n),
+            psi_rad=_per_vehicle(psi, n),
+            reset=reset,
+            solve_time_s=res.solve_time_s,
+            slot_miss=miss,
+        )
+
+
+def _per_vehicle(x: float | FloatArray, n: int) -> FloatArray:
+    """``x`` (a scalar or an (n,) array) as a fresh (n,) float array."""
+    if isinstance(x, np.ndarray) and x.ndim:
+        return np.broadcast_to(np.asarray(x, dtype=np.float64), (n,)).copy()
+    return np.full(n, float(x))
+
+
+__all__ = [
+    "ControlOutput",
+    "CoordinationParams",
+    "KuramotoController",
+    "TrackerPath",
+    "slot_miss_mask",
+]

@@ -1,0 +1,643 @@
+"""One vehicle's control step over received messages (:class:`AgentRun`); no zenoh.
+
+Per plant step ``k``: :meth:`AgentRun.begin_step` selects the phase (eq. grDef on entering a
+segment) and returns the phase *at* step ``k`` to publish; once the peers' phases of the step
+are in (:meth:`AgentRun.take_phases`, :meth:`AgentRun.barrier_complete`),
+:meth:`AgentRun.finish_step` forms the mean field over the peers the topology selects (or the
+roadside aggregates), applies the spacing reset (eq. resetting) against every peer ahead on
+its segment and runs :meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle (a batch
+of one, plus the leader as a second row seeded with the leader's broadcast phase and plan, and
+the leader's acceleration from the state, so that the tracker predicts the leader as the
+in-process controller does). The peer store and selection are :mod:`agent.onboard.peers`, the
+aggregate mode :mod:`agent.onboard.aggregate`, the latency series :mod:`agent.onboard.metrics`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from agent import wire
+from agent.controller.kuramoto import CoordinationParams, KuramotoController
+from agent.coordination import phase as ph
+from agent.coordination.communication import ALL_TO_ALL, local_order_parameter
+from agent.design.network_design import design
+from agent.onboard.aggregate import AggregateView
+from agent.onboard.metrics import Samples
+from agent.onboard.peers import PeerSelection, PeerStore, next_intersection_id, peer_phase
+from agent.runtime.process_config import AgentConfig
+from agent.safety.noncooperative import NonCooperating, YieldGate, box_progress
+from agent.safety.supervisor import FleetStep, Supervisor, scenario_supervisor_params
+from agent.scenario.model import PAPER, Scenario, scenario_tracker_params
+from agent.tracker.batch import TrackerParams
+from agent.tracker.batch import TrackerPath as CorePath
+
+__all__ = ["GHOST", "SELF", "AgentRun", "tracker_params"]
+
+LOG = logging.getLogger("kv2x.agent")
+
+SELF = 0
+"""Controller-local id of the agent's own vehicle."""
+GHOST = 1
+"""Controller-local id of the leader row (forgotten after every step)."""
+
+DISRUPTED_SPEED_MPS = 1.0
+"""Standing (below this speed) while a non-cooperating vehicle is announced: held up by it."""
+
+STATE_TTL_NS = 1_000_000_000
+"""A state stream with nothing accepted for this long (agent's monotonic clock) re-syncs [ns]."""
+_PATH_TO_WIRE = {
+    int(CorePath.ANALYTIC): wire.TrackerPath.QUINTIC,
+    int(CorePath.QP): wire.TrackerPath.QP,
+    int(CorePath.RELAXED): wire.TrackerPath.QP,
+    int(CorePath.FALLBACK): wire.TrackerPath.FALLBACK,
+}
+
+
+def tracker_params(scenario: Scenario) -> TrackerParams:
+    """The scenario's tracker settings, exactly as the in-process simulator builds them
+    (:func:`agent.scenario.model.scenario_tracker_params`), with the numba roll-out off: one agent's
+    batch is one or two vehicles, where compiling or loading the kernel costs a second and
+    ~100 MiB per process for nothing."""
+    return scenario_tracker_params(scenario).model_copy(update={"compiled_kernels": False})
+
+
+class AgentRun:
+    """The control loop's state (one vehicle); usable without zenoh.
+
+    Per step: :meth:`begin_step` (phase selection, the phase to publish), then, once the peers'
+    phases of the step are in (:meth:`take_phases`, :meth:`barrier_complete`),
+    :meth:`finish_step` (mean field, spacing reset, tracker, command). :meth:`on_state` does
+    both with the phases at hand.
+    """
+
+    def __init__(self, cfg: AgentConfig, scenario: Scenario = PAPER) -> None:
+        self.cfg = cfg
+        self.vid = wire.validate_id(cfg.vehicle, "vehicle id")
+        self.scenario = scenario
+        self.dsg = design(scenario)
+        self.seg_index = {s.id: s.index for s in self.dsg.network.segments}
+        self.dt_s = scenario.sim.dt_s
+        self.dt_ns = round(self.dt_s * 1e9)
+        self.selection = PeerSelection.parse(cfg.topology)
+        self.ctrl = KuramotoController(
+            CoordinationParams.from_design(self.dsg, self.dt_s),
+            tracker_params(scenario),
+            self.dsg.offsets_rad,
+        )
+        age_ns = round((cfg.peer_timeout_s + cfg.latency_ms / 1000.0) * 1e9)
+        # A peer may run one step ahead when this agent missed the plant's deadline.
+        self.phase_filter = wire.ReceiveFilter(max_age_ns=age_ns, max_skew_ns=2 * self.dt_ns)
+        # The plant's clock (simulation time) is authoritative for states: only seq order is
+        # screened; a stream silent for STATE_TTL_NS of this process's clock re-syncs.
+        self.state_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=STATE_TTL_NS)
+        self.store = PeerStore(self.vid, age_ns, 2 * self.dt_ns)
+        self.peers = self.store.peers
+        """Latest accepted phase per peer (the store's)."""
+        self.peer_steps = self.store.steps
+        """The last few lockstep phases per peer, by step (the store's)."""
+        self.aggregate = self.selection.kind == "aggregate"
+        self.agg = AggregateView(self.dsg, cfg.aggregator_id)
+        """Roadside aggregates (``--topology aggregate``)."""
+        self.epoch = wire.new_epoch()
+        """This process's session id, on every message it sends."""
+        self.phase_seq = 0
+        self.cmd_seq = 0
+        self.steps = 0
+        self.step_errors = 0
+        self.resets = 0
+        self.paths: dict[str, int] = {p.value: 0 for p in wire.TrackerPath}
+        self.last_jerk = 0.0
+        self.theta_next: float | None = None
+        """The own phase after the last step's update (sent with the command)."""
+        self.last_step = -1
+        self.left = False
+        self.control_s = 0.0
+        self.omega_rad_s = self.ctrl.params.omega_rad_s
+        sup = scenario_supervisor_params(scenario, self.dsg)
+        #: The supervisor's car-following rule for this vehicle (box admission and the merge
+        #: projection need every vehicle's plan: in-process only, see agent/safety/supervisor.py).
+        self.supervisor = None if sup is None else Supervisor(
+            self.dsg.network, replace(sup, admission=False, merge_projection=False),
+            scenario.vehicle.length_m, scenario.vehicle.width_m,
+        )
+        #: Yielding to the non-cooperating vehicles the roadside's proxies announce (needs the
+        #: supervisor's car-following rule to hold the vehicle at its line).
+        self.yield_gate = None if sup is None else YieldGate(
+            self.dsg.network, sup, scenario.vehicle.length_m, scenario.vehicle.width_m,
+            scenario.speed_limit_mps,
+        )
+        net = self.dsg.network
+        #: per segment, the segment whose straight movement leads into it (-1: none)
+        self._straight_from = np.full(len(net.segments), -1, dtype=np.int64)
+        for mv in net.movements:
+            if net.move_straight[mv.from_segment] == mv.index:
+                self._straight_from[mv.to_segment] = mv.from_segment
+        self.proxy_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=STATE_TTL_NS)
+        self.proxies: dict[str, wire.ProxyMsg] = {}
+        """Latest screened proxy per non-cooperating vehicle."""
+        self.proxy_ignored = {"active": 0, "foreign_sender": 0, "other_step": 0}
+        """Proxies not used: for a vehicle in the barrier (a cooperating one: never taken out
+        of the mean field by a proxy), from another sender than the states', or of another
+        step than the state's."""
+        self.proxy_vehicle_steps = 0
+        """Vehicle-steps planned around a proxy."""
+        self.proxy_vehicles: set[str] = set()
+        self._disrupted_seg: str | None = None
+        """Segment on which a non-cooperating vehicle held the own vehicle up (its leader, or
+        it stood still while one was announced): off its slot, it yields at that segment's
+        box to every crossing peer too (:meth:`_yield`)."""
+        self.disrupted_segments = 0
+        self.barrier_misses = 0
+        self.barrier_waits = 0
+        self.peer_age_steps: dict[str, int] = {}
+        """How old (in steps of simulation time) the peer phases used in mean fields were."""
+        self.peer_last_step: dict[str, int] = {}
+        """Last step at which each peer's phase entered this agent's mean field."""
+        self.r_sum = 0.0
+        self.peers_used_sum = 0
+        self.latency_ns = Samples()
+        """Phase publish (sender wall clock) to this control loop taking it [ns]."""
+        self.loop_ns = Samples()
+        """State taken to command published, barrier wait included [ns]."""
+        self.router_losses = 0
+        """Times the link to the router was lost (lockstep paused: no states arrive)."""
+        self.reconnects = 0
+        self.outage_s = 0.0
+        """Wall time without a router [s]."""
+        self._own: wire.PhaseMsg | None = None
+        self._theta0 = math.nan
+        self.reports = wire.ReportScreen(f"agent {self.vid}", cfg.roadside_id)
+        """The roadside's misbehaviour reports: reported vehicles are out of the mean field and
+        the spacing reset; a reported leader is planned around from its perceived state."""
+        self.excluded_peer_steps = 0
+        """Peer phases of steps left out because their sender was reported."""
+        self._frozen: float | None = None
+
+    @property
+    def agg_ids(self) -> tuple[str, ...]:
+        """Intersections (and the exit) with one aggregate per step."""
+        return self.agg.ids
+
+    # ------------------------------------------------------------------ inputs
+    def take_phases(
+        self, items: Sequence[tuple[str, bytes]], now_ns: int, rx_wall_ns: int | None = None
+    ) -> None:
+        """Screen drained peer phases (and aggregates); keep them in the store.
+
+        ``rx_wall_ns`` (wall clock of the drain) records the publish-to-loop latency of phases
+        that carry ``wall_ns``.
+        """
+        for key, payload in items:
+            msg = self.phase_filter.accept(key, payload, now_ns)
+            if isinstance(msg, wire.AggregateMsg):
+                self.agg.take(msg, rx_wall_ns)
+                continue
+            if not isinstance(msg, wire.PhaseMsg) or msg.vehicle_id == self.vid:
+                continue
+            if rx_wall_ns is not None and msg.wall_ns is not None:
+                self.latency_ns.add(rx_wall_ns - msg.wall_ns)
+            self.store.take(msg)
+
+    def take_reports(self, items: Sequence[tuple[str, bytes]], rx_ns: int) -> None:
+        """Screen drained misbehaviour reports (``rx_ns``: this process's monotonic clock);
+        only the roadside's (``cfg.roadside_id``) count, others are dropped and counted."""
+        self.reports.take(items, rx_ns, self.last_step)
+
+    @property
+    def excluded(self) -> dict[str, int]:
+        """Vehicles the roadside reports now, with the step of the report."""
+        return self.reports.excluded
+
+    def take_proxies(self, items: Sequence[tuple[str, bytes]], rx_ns: int) -> None:
+        """Screen drained proxy payloads (``rx_ns``: this process's monotonic clock [ns]);
+        keep the latest per vehicle (used only with the state of the same step and sender,
+        :meth:`noncooperating`)."""
+        for key, payload in items:
+            msg = self.proxy_filter.accept(key, payload, rx_ns)
+            if not isinstance(msg, wire.ProxyMsg) or msg.vehicle_id == self.vid:
+                continue
+            old = self.proxies.get(msg.vehicle_id)
+            if old is None or msg.step >= old.step:
+                self.proxies[msg.vehicle_id] = msg
+
+    def noncooperating(self, st: wire.StateMsg) -> list[wire.ProxyMsg]:
+        """The proxies of ``st``'s step from ``st``'s sender (the plant) for vehicles outside
+        its barrier list; the others are dropped and counted (:attr:`proxy_ignored`)."""
+        active = set(st.active_ids or ())
+        out = []
+        for vid, pm in sorted(self.proxies.items()):
+            if pm.step != st.step:
+                if pm.step < st.step:
+                    del self.proxies[vid]  # no longer announced: towed, left or rejoined
+                self.proxy_ignored["other_step"] += 1
+            elif pm.sender_id != st.sender_id:
+                self.proxy_ignored["foreign_sender"] += 1
+                del self.proxies[vid]
+            elif vid in active:
+                self.proxy_ignored["active"] += 1
+                del self.proxies[vid]
+            else:
+                out.append(pm)
+        return out
+
+    def local_intersections(self, segment_id: str | None) -> frozenset[str]:
+        """``--topology aggregate``: the phase keys to subscribe to
+        (:meth:`agent.onboard.aggregate.AggregateView.local_intersections`)."""
+        return self.agg.local_intersections(segment_id)
+
+    def take_state(self, key: str, payload: bytes, rx_ns: int) -> wire.StateMsg | None:
+        """Screen one drained state payload (``rx_ns``: this process's monotonic clock [ns]);
+        None if dropped or not this vehicle's."""
+        msg = self.state_filter.accept(key, payload, rx_ns)
+        if not isinstance(msg, wire.StateMsg) or msg.vehicle_id != self.vid:
+            return None
+        return msg
+
+    def barrier_missing(self, st: wire.StateMsg) -> list[str]:
+        """Peers of ``st.active_ids`` whose phase for ``st.step`` (or later) is not in yet
+        (``--topology aggregate``: :meth:`agent.onboard.aggregate.AggregateView.missing`)."""
+        if st.active_ids is None:
+            return []
+        if self.aggregate:
+            return self.agg.missing(st, self._own, self.store)
+        return self.store.missing(st.active_ids, st.step)
+
+    def barrier_complete(self, st: wire.StateMsg) -> bool:
+        """True when every peer of ``st.active_ids`` sent its phase for ``st.step`` (or later)."""
+        return not self.barrier_missing(st)
+
+    # ------------------------------------------------------------------ control
+    def _gather(
+        self, st: wire.StateMsg, own: wire.PhaseMsg, now_ns: int
+    ) -> tuple[list[float], list[tuple[float, float]]]:
+        """Mean-field phases (own first position as in the plant's order) and the
+        (theta, s) of every peer on the own segment (for the spacing reset)."""
+        if st.active_ids is not None:
+            order = [v for v in st.active_ids if v == self.vid or v in self.peers]
+            if self.vid not in order:
+                order.append(self.vid)
+        else:
+            order = [self.vid, *sorted(self.peers)]
+        msgs: dict[str, wire.PhaseMsg] = {}
+        for pid in order:
+            if pid == self.vid:
+                continue
+            if pid in self.excluded:  # reported by the roadside: its claims are not used
+                self.excluded_peer_steps += 1
+                continue
+            m = self.store.for_step(pid, st.step, now_ns)
+            if m is None:
+                self.peers.pop(pid, None)
+                continue
+            msgs[pid] = m
+        chosen = self.selection.select(own, list(msgs.values()))
+        phases: list[float] = []
+        same_seg: list[tuple[float, float]] = []
+        for pid in order:
+            if pid == self.vid:
+                phases.append(self._theta0)
+                continue
+            m = msgs.get(pid)
+            if m is None:
+                continue
+            exact = m.step == st.step
+            if m.phase_unwrapped_rad is not None:
+                th = m.phase_unwrapped_rad if exact else peer_phase(m, now_ns, True)
+            else:
+                th = peer_phase(m, now_ns)
+            if m.segment_id == st.segment_id and m.phase_unwrapped_rad is not None:
+                same_seg.append((th, m.s_m))
+            if pid not in chosen:
+                continue
+            age = round((now_ns - m.stamp_ns) / self.dt_ns) if self.dt_ns else 0
+            self.peer_age_steps[str(age)] = self.peer_age_steps.get(str(age), 0) + 1
+            self.peer_last_step[pid] = st.step
+            phases.append(th)
+        return phases, same_seg
+
+    def mean_field(self, own_theta: float, now_ns: int) -> tuple[float, float]:
+        """Order parameter over the own phase and the latest peers' phases moved to ``now_ns``
+        (no barrier, every peer)."""
+        phases = [own_theta]
+        for pid in sorted(self.peers):
+            p = self.peers[pid]
+            if not self.store.fresh(p, now_ns):
+                del self.peers[pid]
+                continue
+            phases.append(peer_phase(p, now_ns))
+        return ph.order_parameter(np.asarray(phases))
+
+    def begin_step(self, st: wire.StateMsg) -> wire.PhaseMsg:
+        """Phase selection for the state's step; the phase *at* this step, to publish."""
+        dsg = self.dsg
+        seg = self.seg_index[st.segment_id]
+        off = float(dsg.offsets_rad[seg])
+        theta0 = float(self.ctrl.phases(np.array([SELF]))[0])
+        if st.entered_segment or math.isnan(theta0):
+            lam = float(dsg.wavelengths_m[seg])  # lambda_p (== wavelength_m unless design.optimise)
+            theta0 = float(ph.position_to_phase(np.array([st.s_m]), off, lam)[0])
+        self._theta0 = theta0
+        plan = self.ctrl.plan_of(SELF)
+        has_xy = st.x_m is not None and st.y_m is not None
+        msg = wire.PhaseMsg(
+            sender_id=self.vid,
+            epoch=self.epoch,
+            seq=self.phase_seq,
+            stamp_ns=round(st.t_s * 1e9),
+            vehicle_id=self.vid,
+            intersection_id=next_intersection_id(dsg, seg),
+            segment_id=st.segment_id,
+            phase_rad=theta0,
+            phase_unwrapped_rad=theta0,
+            omega_rad_s=float(
+                np.clip(self.omega_rad_s, -wire.MAX_ABS_OMEGA_RAD_S, wire.MAX_ABS_OMEGA_RAD_S)
+            ),
+            speed_mps=st.speed_mps,
+            s_m=st.s_m,
+            step=st.step,
+            plan_s_m=None if plan is None else tuple(
+                float(x) for x in np.clip(plan, -wire.MAX_ABS_S_M, wire.MAX_ABS_S_M)
+            ),
+            wall_ns=time.time_ns(),
+            x_m=st.x_m if has_xy else None,
+            y_m=st.y_m if has_xy else None,
+        )
+        self.phase_seq += 1
+        self._own = msg
+        if self.cfg.lies and st.t_s >= self.cfg.fault_start_s:
+            return self._lie(msg)
+        return msg
+
+    def _lie(self, msg: wire.PhaseMsg) -> wire.PhaseMsg:
+        """TEST/FAULT INJECTION (``cfg.fault``): the beacon this agent publishes instead of
+        ``msg``; its own control keeps the true phase."""
+        assert msg.phase_unwrapped_rad is not None
+        if self.cfg.fault == "frozen_phase":
+            if self._frozen is None:
+                self._frozen = msg.phase_unwrapped_rad
+            theta, omega = self._frozen, 0.0
+        else:  # phase_plus_pi
+            theta, omega = msg.phase_unwrapped_rad + math.pi, msg.omega_rad_s
+        return wire.PhaseMsg.model_validate({
+            **msg.model_dump(), "phase_rad": theta, "phase_unwrapped_rad": theta,
+            "omega_rad_s": omega,
+        })
+
+    def finish_step(self, st: wire.StateMsg) -> wire.CmdMsg:
+        """Mean field, spacing reset, tracker and command for the step begun last.
+
+        Never raises: a failure in the computation holds the previous command (``HOLD``).
+        """
+        t0 = time.perf_counter()
+        now_ns = round(st.t_s * 1e9)
+        self.steps += 1
+        self.last_step = st.step
+        self.theta_next = None
+        try:
+            jerk, path = self._control(st, now_ns)
+        except Exception:  # the control loop must never die on one step
+            self.step_errors += 1
+            LOG.exception("agent %s: control step %d failed; holding command", self.vid, st.step)
+            jerk, path = self.last_jerk, wire.TrackerPath.HOLD
+        self.paths[path.value] += 1
+        self.last_jerk = jerk
+        cmd = wire.CmdMsg(
+            sender_id=self.vid,
+            epoch=self.epoch,
+            seq=self.cmd_seq,
+            stamp_ns=now_ns,
+            vehicle_id=self.vid,
+            step=st.step,
+            jerk_mps3=jerk,
+            tracker=path,
+            phase_next_rad=self.theta_next,
+        )
+        self.cmd_seq += 1
+        self.control_s += time.perf_counter() - t0
+        return cmd
+
+    def on_state(self, st: wire.StateMsg) -> tuple[wire.PhaseMsg | None, wire.CmdMsg]:
+        """One whole control step with the peer phases at hand; the phase and command to
+        publish."""
+        phase_msg = self.begin_step(st)
+        return phase_msg, self.finish_step(st)
+
+    def _control(self, st: wire.StateMsg, now_ns: int) -> tuple[float, wire.TrackerPath]:
+        dsg = self.dsg
+        p = self.ctrl.params
+        own = self._own
+        assert own is not None and own.step == st.step, "finish_step without begin_step"
+        seg = self.seg_index[st.segment_id]
+        theta0 = self._theta0
+        proxies = self.noncooperating(st)
+        for pm in proxies:  # a non-cooperating vehicle: none of its phases is used
+            self.store.peers.pop(pm.vehicle_id, None)
+            self.store.steps.pop(pm.vehicle_id, None)
+            self.proxy_vehicles.add(pm.vehicle_id)
+        self.proxy_vehicle_steps += len(proxies)
+        phases, same_seg = self._gather(st, own, now_ns)
+        if self.aggregate:
+            agg = self.agg.mean_field(st.step)
+            if agg is None:
+                # no aggregate of this step: coupling off, the phase advances at omega_n
+                self.agg.misses += 1
+                r, psi = 0.0, theta0
+            else:
+                r, psi = agg
+                self.peers_used_sum += self.agg.vehicles(st.step) - 1
+        else:
+            r_a, psi_a = local_order_parameter(np.asarray(phases), ALL_TO_ALL)
+            r, psi = float(r_a[0]), float(psi_a[0])
+            self.peers_used_sum += len(phases) - 1
+        self.r_sum += r
+        # 3. spacing reset against every vehicle ahead on the segment (as the batch does)
+        theta = theta0
+        if same_seg:
+            th_all = np.asarray([theta0] + [t for t, _ in same_seg])
+            s_all = np.asarray([st.s_m] + [s for _, s in same_seg])
+            th_r, reset = ph.spacing_reset(
+                th_all, np.full(th_all.size, psi), np.zeros(th_all.size, dtype=np.int64), s_all,
+                p.reset_epsilon_rad,
+            )
+            theta = float(th_r[0])
+            if bool(reset[0]):
+                self.resets += 1
+        self.ctrl.set_phase(SELF, theta)
+
+        ids = [SELF]
+        segs = [seg]
+        rows = [(st.s_m, st.speed_mps, st.accel_mps2)]
+        leader = [-1]
+        leader_s = [math.inf]
+        same = [False]
+        if st.leader_id is not None and st.leader_gap_m is not None:
+            if st.leader_s_m is not None:
+                lead_s = st.leader_s_m
+            else:
+                lead_s = st.s_m + st.leader_gap_m + self.scenario.vehicle.length_m
+            # a reported leader is planned around from its perceived state (the plant's
+            # leader fields) alone: none of its claims (phase, plan) are used
+            lp = (None if st.leader_id in self.excluded
+                  else self.store.for_step(st.leader_id, st.step, now_ns))
+            lead_v = st.leader_speed_mps
+            if lead_v is None:
+                lead_v = lp.speed_mps if lp is not None else st.speed_mps
+            lead_a = st.leader_accel_mps2 if st.leader_accel_mps2 is not None else 0.0
+            on_seg = (
+                st.leader_same_segment if st.leader_same_segment is not None
+                else lp is not None and lp.segment_id == st.segment_id
+            )
+            seeded = (
+                on_seg and lp is not None and lp.step == st.step
+                and lp.phase_unwrapped_rad is not None
+            )
+            ids.append(GHOST)
+            # The ghost row takes part in the controller's spacing reset only with its true
+            # phase; the reset against all vehicles ahead was done above.
+            segs.append(seg if seeded else (seg + 1) % len(dsg.network.segments))
+            rows.append((lead_s, lead_v, lead_a))
+            leader[0] = 1
+            leader_s[0] = lead_s
+            same[0] = bool(on_seg)
+            leader.append(-1)
+            leader_s.append(math.inf)
+            same.append(False)
+            if seeded and lp is not None and lp.phase_unwrapped_rad is not None:
+                self.ctrl.set_phase(GHOST, lp.phase_unwrapped_rad)
+            if lp is not None and lp.plan_s_m is not None and lp.step == st.step:
+                self.ctrl.seed_plan(GHOST, lp.plan_s_m)
+        n = len(ids)
+        ids_a, segs_a = np.asarray(ids, dtype=np.int64), np.asarray(segs, dtype=np.int64)
+        rows_a = np.asarray(rows, dtype=np.float64)
+        leader_a, leader_s_a = np.asarray(leader, np.int64), np.asarray(leader_s, np.float64)
+        try:
+            out = self.ctrl.step(
+                ids_a, segs_a, rows_a,
+                np.zeros(n, dtype=bool),  # phase selected in begin_step
+                leader_a, leader_s_a, np.asarray(same, dtype=bool),
+                mean_field=(np.full(n, r), np.full(n, psi)),
+            )
+        finally:
+            if n > 1:
+                self.ctrl.forget(GHOST)
+        jerk_rows = out.jerk_mps3
+        if self.supervisor is not None:
+            # The car-following rule of the bundled run, towards the leader's state as the
+            # plant reports it (the same inputs, so the same jerk).
+            none = np.full(n, -1, dtype=np.int64)
+            fleet = FleetStep(st.t_s, self.dt_s, ids_a, segs_a, none, none, rows_a, leader_a,
+                              leader_s_a, [None] * n)
+            hold = np.zeros(n, dtype=bool)
+            if proxies and (st.leader_id in {pm.vehicle_id for pm in proxies}
+                            or st.speed_mps < DISRUPTED_SPEED_MPS):
+                if self._disrupted_seg != st.segment_id:
+                    self.disrupted_segments += 1
+                self._disrupted_seg = st.segment_id
+            disrupted = self._disrupted_seg == st.segment_id
+            if (proxies or disrupted) and self.yield_gate is not None:
+                hold[0] = self._yield(st, seg, proxies, disrupted, now_ns)
+            jerk_rows, _held = self.supervisor.step(fleet, jerk_rows, hold)
+        theta1 = float(out.theta_rad[0])
+        self.theta_next = theta1 if math.isfinite(theta1) else None
+        jerk = float(np.clip(np.nan_to_num(jerk_rows[0]), -wire.MAX_ABS_JERK_MPS3,
+                             wire.MAX_ABS_JERK_MPS3))
+        path = _PATH_TO_WIRE.get(int(out.path[0]), wire.TrackerPath.FALLBACK)
+        self.omega_rad_s = (theta1 - theta0) / self.dt_s
+        return jerk, path
+
+    def _yield(
+        self, st: wire.StateMsg, seg: int, proxies: list[wire.ProxyMsg], disrupted: bool,
+        now_ns: int,
+    ) -> bool:
+        """Whether the own vehicle must hold at its stop line for a non-cooperating vehicle
+        (:class:`agent.safety.noncooperative.YieldGate`) or, ``disrupted`` (held up by one on this
+        segment, so off its slot), for a crossing peer (each predicted at constant speed from
+        its last phase message, a peer on the crossing approach or in the box taken as going
+        straight)."""
+        assert self.yield_gate is not None
+        net, idx = self.dsg.network, self.seg_index
+        nxt = idx.get(st.next_segment_id, -1) if st.next_segment_id is not None else -1
+        own_move, _prog = box_progress(net, seg, st.s_m, -1, nxt)
+        others = []
+        if disrupted and own_move >= 0:
+            for pid in st.active_ids or ():
+                m = None if pid == self.vid else self.store.for_step(pid, st.step, now_ns)
+                if m is None or m.segment_id not in idx:
+                    continue
+                p_seg = idx[m.segment_id]
+                frm = int(self._straight_from[p_seg])
+                mv, prog = box_progress(net, p_seg, m.s_m, frm, int(net.next_straight[p_seg]))
+                if mv >= 0:
+                    others.append(NonCooperating(pid, mv, prog, m.speed_mps, 0.0))
+        for pm in proxies:
+            if pm.segment_id not in idx:
+                continue
+            frm = idx.get(pm.from_segment_id, -1) if pm.from_segment_id is not None else -1
+            to = idx.get(pm.next_segment_id, -1) if pm.next_segment_id is not None else -1
+            p_mv, prog = box_progress(net, idx[pm.segment_id], pm.s_m, frm, to)
+            if p_mv >= 0:
+                others.append(NonCooperating(pm.vehicle_id, p_mv, prog, pm.speed_mps,
+                                             pm.accel_mps2))
+        return self.yield_gate.step(own_move, st.s_m, st.speed_mps, st.accel_mps2,
+                                    self.ctrl.plan_of(SELF), others, self.dt_s)
+
+    def report(self) -> dict[str, Any]:
+        """Counters for the run summary."""
+        return {
+            "vehicle_id": self.vid,
+            "topology": str(self.selection),
+            "steps": self.steps,
+            "last_step": self.last_step,
+            "left_network": self.left,
+            "phases_sent": self.phase_seq,
+            "cmds_sent": self.cmd_seq,
+            "step_errors": self.step_errors,
+            "spacing_resets": self.resets,
+            "supervisor": None if self.supervisor is None else self.supervisor.report.as_dict(),
+            "proxy": {
+                "vehicle_steps": self.proxy_vehicle_steps,
+                "vehicles": sorted(self.proxy_vehicles),
+                "ignored": dict(self.proxy_ignored),
+                "disrupted_segments": self.disrupted_segments,
+                "yield": None if self.yield_gate is None else self.yield_gate.report.as_dict(),
+            },
+            "tracker_paths": dict(self.paths),
+            "control_s": round(self.control_s, 4),
+            "barrier_waits": self.barrier_waits,
+            "barrier_misses": self.barrier_misses,
+            "r_used_mean": round(self.r_sum / self.steps, 6) if self.steps else None,
+            "peers_used_mean": round(self.peers_used_sum / self.steps, 3) if self.steps else None,
+            "peer_last_step": dict(sorted(self.peer_last_step.items())),
+            "aggregate_misses": self.agg.misses,
+            "aggregate_incomplete": self.agg.incomplete,
+            "foreign_aggregates": self.agg.foreign,
+            "aggregator_losses": self.agg.losses,
+            "router_losses": self.router_losses,
+            "reconnects": self.reconnects,
+            "outage_s": round(self.outage_s, 3),
+            "peer_phase_age_steps": dict(sorted(self.peer_age_steps.items())),
+            "phase_latency_ms": self.latency_ns.quantiles_ms(),
+            "aggregate_latency_ms": self.agg.latency.quantiles_ms(),
+            "loop_latency_ms": self.loop_ns.quantiles_ms(),
+            "phase_rx": self.phase_filter.summary(),
+            "state_rx": self.state_filter.summary(),
+            "misbehaviour": {
+                **self.reports.report(),
+                "excluded_peer_steps": self.excluded_peer_steps,
+                "fault": self.cfg.fault if self.cfg.lies else "none",
+            },
+            "rx_drops_by_stream": {
+                "phase": self.phase_filter.stream_drops(),
+                "state": self.state_filter.stream_drops(),
+                "proxy": self.proxy_filter.stream_drops(),
+                "misbehaviour": self.reports.filter.stream_drops(),
+            },
+            "proxy_rx": self.proxy_filter.summary(),
+        }

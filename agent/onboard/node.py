@@ -1,0 +1,358 @@
+"""Onboard agent process: one vehicle's Kuramoto controller over Zenoh (lockstep clock).
+
+``kv2x agent --vehicle ID --connect tcp/HOST:PORT --network NAME [--latency-ms L] [--loss P]
+[--seed S] [--report FILE.json] [--zenoh-config FILE.json5] [--config-file FILE.toml]
+[--topology all|radius:R|knn:K|corridor|aggregate] [--aggregator-id rsu]
+[--scenario paper|FILE]``
+
+The control step itself (no zenoh) is :class:`agent.onboard.control.AgentRun`, with its parts in
+:mod:`agent.onboard.peers` (peer store, selection, barrier), :mod:`agent.onboard.aggregate` (roadside
+aggregation) and :mod:`agent.onboard.metrics`; this module is the loop over Zenoh and the CLI.
+
+Scenario: ``--scenario`` (default ``paper``) gives the network, design and controller; before
+its first step (once the plant's token is seen, at the latest on the first state) the agent
+fetches the plant's design from the ``design`` queryable and refuses to run (exit 2, one line)
+unless its hash is the own scenario's (:mod:`agent.runtime.design_check`).
+
+The flags are the fields of :class:`agent.runtime.process_config.AgentConfig`; every setting
+may also come from ``KV2X_<FIELD>`` (``KV2X_VEHICLE``, ``KV2X_CONNECT``, ...) or a TOML/JSON5
+file (``[agent]`` table), flags first (see :mod:`agent.runtime.process_config`). Connecting
+over plain ``tcp/`` without a certificate is logged as a warning (insecure).
+
+``--zenoh-config`` starts the session config from a zenoh client config file (e.g. the
+``vehicle-<id>.json5`` of ``kv2x pki init``, with the vehicle's certificate, key and the CA for
+mutual TLS); ``--connect`` endpoints, if given, replace the file's (``tls/HOST:PORT`` for a TLS
+router). Scouting stays off. See :func:`session_config`.
+
+Per plant step ``k`` the agent
+
+1. takes the plant's :class:`~wire.StateMsg` for its vehicle (``kv2x/<net>/state/<id>``);
+   it carries ``active_ids``, the vehicles of step ``k`` whose agents are alive,
+2. selects its phase (eq. grDef on entering a segment) and publishes it as the phase *at* step
+   ``k`` (``PhaseMsg.step = k``, stamp ``t_k``, with its last plan and its position),
+3. **barrier**: waits (on the inbox's condition, at most ``--barrier-ms``) until it holds every
+   active peer's phase for step ``k``; a timeout is counted as a barrier miss and the peers'
+   latest phases are used, moved by ``omega * (now - stamp)`` (latency compensation),
+4. forms the mean field ``(r, Psi)`` over the own phase and the peers the topology selects
+   (``--topology all|radius:R|knn:K|corridor``), in the plant's vehicle order, applies the
+   spacing reset (eq. resetting) against every peer ahead on its segment, and runs
+   :meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle (a batch of one, plus the
+   leader as a second row seeded with the leader's broadcast phase and plan, and the leader's
+   acceleration from the state, so that the tracker predicts the leader as the in-process
+   controller does),
+5. publishes its :class:`~wire.CmdMsg` for the step.
+
+``--topology aggregate`` (roadside aggregation, :mod:`infrastructure.roadside.aggregator`): the agent
+subscribes to ``aggregate/*`` (one message per intersection and step, whatever the number of
+vehicles) and to the phase keys of the intersections around it (:meth:`AgentRun.
+local_intersections`: the vehicles ahead in its lane and its leader, for the spacing reset and
+the leader's plan) instead of ``phase/**``. The barrier of step ``k`` waits for every
+intersection's aggregate of ``k``, as many phases at the own intersection as its aggregate
+counts and the leader's phase; the mean field is the sum over all intersections, own phase
+included, which is the paper's all-to-all mean field (tested against the in-process run). A
+step without every aggregate runs with the coupling off (open loop, ``aggregate_misses``).
+
+Router loss: while the session has no router (``ZenohNode.connected``) no state arrives, so
+the lockstep waits; the agent logs the loss and the reconnection (zenoh retries the endpoint
+every 0.25-1 s and re-declares subscribers and tokens) and counts them in its report; it
+exits on a vanished plant token only after ``plant_grace_s`` with the router connected.
+
+Zenoh callbacks only enqueue (:class:`agent.runtime.zenoh_inbox.PeerPhaseInbox`); this loop owns its
+thread. The agent exits when its vehicle leaves the network, when the plant's liveliness token
+disappears, or on SIGINT/SIGTERM, and writes a JSON report of its message counters.
+
+Determinism: with the barrier every agent computes step ``k`` from exactly the phases, plans and
+states the in-process simulator uses for that step, so ``kv2x up`` reproduces
+:func:`simulator_bridge.runs.simulate.run` on the same demand (tests/agent/onboard/test_node.py states the
+tolerance). Without the barrier (``--barrier-ms 0``) or with injected loss, peers' phases may be
+a step old (``peer_phase_age_steps``) and runs differ.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import threading
+import time
+from collections.abc import Mapping
+from typing import Any
+
+from agent import wire
+from agent.onboard.control import AgentRun
+from agent.onboard.peers import EXIT_ID, PeerSelection
+from agent.runtime.design_check import check_design, fetch_design, scenario_loads
+from agent.runtime.node_main import run_node
+from agent.runtime.process import Absence, Subcommand
+from agent.runtime.process_config import (
+    AgentConfig,
+    SettingError,
+    add_config_arguments,
+    load_config,
+)
+from agent.runtime.session import session_config, zenoh_config_loads
+from agent.scenario.model import Scenario, load_scenario
+
+__all__ = [
+    "AgentRun", "PeerSelection", "build_parser", "main", "options", "register", "run_agent",
+]
+
+LOG = logging.getLogger("kv2x.agent")
+
+
+def run_agent(
+    cfg: AgentConfig, stop: threading.Event, scenario: Scenario | None = None
+) -> dict[str, Any]:
+    """Run the agent until its vehicle leaves, the plant disappears or ``stop`` is set.
+
+    ``scenario`` defaults to ``cfg.scenario`` loaded; before its first step the agent checks
+    that the plant's design has its hash (:class:`agent.runtime.design_check.DesignMismatch`
+    otherwise, raised before any command is sent)."""
+    import zenoh
+
+    from agent.runtime.zenoh_inbox import LinkImpairment
+    from agent.runtime.zenoh_io import ZenohNode
+
+    scenario = load_scenario(cfg.scenario) if scenario is None else scenario
+    agent = AgentRun(cfg, scenario)
+    checked = False
+    net, vid = cfg.network, agent.vid
+    impairment = None
+    if cfg.latency_ms > 0 or cfg.loss > 0:
+        impairment = LinkImpairment(
+            fixed_latency_ns=round(cfg.latency_ms * 1e6), loss_prob=cfg.loss, seed=cfg.seed
+        )
+    inbox_counts: dict[str, Any] = {}
+    exit_reason = "stopped"
+    pause = threading.Event()  # never set: bounded waits for impaired (delayed) phases
+    with ZenohNode(session_config(cfg.connect, cfg.zenoh_config)) as node:
+        # keep_all (as for phases below): a state forged on the own key must not replace the
+        # plant's genuine state before the receive filter has screened both
+        state_box = node.inbox(wire.state_key(net, vid), keep_all=True)
+        # the roadside's misbehaviour reports (keep_all: a forged report must not hide one)
+        report_box = node.inbox(wire.misbehaviour_subscription(net), keep_all=True)
+        # the roadside's proxies of vehicles without their agent (published before the states
+        # of their step); keep_all as for states
+        proxy_box = node.inbox(wire.proxy_subscription(net), keep_all=True)
+        local: frozenset[str] = frozenset()
+        if agent.onboard.aggregate:
+            # O(1) in N: every intersection's aggregate, plus the phases of the intersections
+            # around the vehicle for the local terms (re-subscribed on segment changes)
+            # (keep_all: another sender on an aggregate key must not replace the aggregator's
+            # message of the step before the receive filter has screened both)
+            phase_box = node.inbox(
+                wire.aggregate_subscription(net), impairment=impairment, keep_all=True
+            )
+
+            def follow(segment_id: str | None) -> None:
+                nonlocal local
+                want = agent.local_intersections(segment_id)
+                for inter in sorted(want - local):
+                    phase_box.subscribe(node.session, wire.phase_subscription(net, inter))
+                for inter in sorted(local - want):
+                    phase_box.unsubscribe(wire.phase_subscription(net, inter))
+                local = want
+
+            follow(None)
+            roadside = node.presence(wire.alive_subscription(net, "rsu"))
+            if not roadside.wait_until(
+                lambda keys: any(k.endswith("/" + cfg.aggregator_id) for k in keys),
+                timeout_s=cfg.aggregator_wait_s,
+            ):
+                LOG.warning("agent %s: roadside aggregator %r not alive after %.1f s; mean "
+                            "field off until its aggregates arrive", vid, cfg.aggregator_id,
+                            cfg.aggregator_wait_s)
+        else:
+            # keep_all: a phase forged on a peer's key must not replace the peer's own message
+            # of the step before the receive filter has screened both (as for aggregates)
+            phase_box = node.inbox(
+                wire.phase_subscription(net), impairment=impairment, keep_all=True
+            )
+
+        def watch_aggregator() -> None:
+            """Follow the aggregator's token (a vanished aggregator's steps run open loop)."""
+            if not agent.onboard.aggregate:
+                return
+            alive = cfg.aggregator_id in roadside.alive_ids("rsu")
+            if agent.agg.alive and not alive:
+                agent.agg.losses += 1
+                LOG.warning("agent %s: roadside aggregator %r gone at step %d; coupling off "
+                            "(open loop at omega_n) until it is back", vid, cfg.aggregator_id,
+                            agent.last_step)
+            elif alive and not agent.agg.alive:
+                LOG.warning("agent %s: roadside aggregator %r back at step %d", vid,
+                            cfg.aggregator_id, agent.last_step)
+            agent.agg.alive = alive
+
+        plant = node.presence(wire.alive_subscription(net, "plant"))
+        cmd_pub = node.publisher(
+            wire.cmd_key(net, vid),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            priority=zenoh.Priority.INTERACTIVE_HIGH,
+            express=True,
+        )
+        # One publisher per phase key, declared up front: a publisher declared on the fly when
+        # the vehicle moves to the next intersection can deliver its first sample late.
+        # With the barrier a lost phase costs every peer a timeout, so phases block under
+        # congestion (lockstep); without it they are beacons that drop (a newer one follows).
+        def phase_publisher(key: str) -> Any:
+            if cfg.barrier_timeout_s > 0:
+                return node.publisher(
+                    key,
+                    congestion_control=zenoh.CongestionControl.BLOCK,
+                    priority=zenoh.Priority.REAL_TIME,
+                    express=True,
+                )
+            return node.phase_publisher(key)
+
+        phase_pubs: dict[str, Any] = {}
+        for inter in [*(i.id for i in agent.dsg.network.intersections), EXIT_ID]:
+            key = wire.phase_key(net, inter, vid)
+            phase_pubs[key] = phase_publisher(key)
+        node.token(wire.alive_key(net, "agent", vid))
+        plant_presence = Absence(cfg.plant_grace_s)
+        lost_at: float | None = None
+
+        def router_ok() -> bool:
+            """Track the link to the router; log a loss and a reconnection once each."""
+            nonlocal lost_at
+            up = node.connected()
+            if not up and lost_at is None:
+                lost_at = time.monotonic()
+                agent.router_losses += 1
+                LOG.warning("agent %s: lost the router at step %d; no states, so the lockstep "
+                            "waits (held phase, it advances at omega_n once steps resume); "
+                            "reconnecting", vid, agent.last_step)
+            elif up and lost_at is not None:
+                gone = time.monotonic() - lost_at
+                agent.outage_s += gone
+                agent.reconnects += 1
+                lost_at = None
+                plant_presence.restart()
+                LOG.warning("agent %s: reconnected to the router after %.2f s", vid, gone)
+            return up
+
+        def check() -> None:
+            """The plant's design must carry the own scenario's hash (DesignMismatch)."""
+            check_design(f"agent {vid}", scenario, cfg.scenario,
+                         fetch_design(node.session, net, cfg.design_timeout_s, stop), net)
+
+        def take(now_ns: int) -> None:
+            drained = phase_box.drain()
+            if drained:
+                agent.take_phases(
+                    [(i.key_expr, i.payload) for i in drained], now_ns, rx_wall_ns=time.time_ns()
+                )
+
+        while not stop.is_set():
+            if not state_box.wait_for_arrival(cfg.idle_timeout_s):
+                if not router_ok():
+                    continue
+                if not checked and plant.alive_ids("plant"):
+                    # the plant serves its design before its token: check it while the plant
+                    # waits for the other agents, not in step 0's deadline
+                    check()
+                    checked = True
+                if plant_presence.update(bool(plant.alive_ids("plant"))):
+                    exit_reason = "plant_gone"
+                    break
+                continue
+            router_ok()
+            st: wire.StateMsg | None = None
+            for item in state_box.drain():
+                st = agent.take_state(item.key_expr, item.payload, time.monotonic_ns()) or st
+            if st is None:
+                continue
+            if not checked:  # the plant is up (it sent a state): its design must be ours
+                check()
+                checked = True
+            t_loop = time.perf_counter_ns()
+            plant_presence.seen = True
+            if st.left_network:
+                agent.left = True
+                exit_reason = "left_network"
+                break
+            now_ns = round(st.t_s * 1e9)
+            if agent.onboard.aggregate:
+                follow(st.segment_id)
+                watch_aggregator()
+            phase_msg = agent.begin_step(st)
+            key = wire.key_for(net, phase_msg)
+            pub = phase_pubs.get(key)
+            if pub is None:
+                pub = phase_pubs[key] = phase_publisher(key)
+            pub.publish(phase_msg)
+            take(now_ns)
+            if cfg.barrier_timeout_s > 0 and st.active_ids is not None:
+                # lockstep barrier: wait for every active peer's phase of this step
+                agent.barrier_waits += 1
+                end = time.monotonic() + cfg.barrier_timeout_s
+                while not agent.barrier_complete(st) and not stop.is_set():
+                    left = end - time.monotonic()
+                    if left <= 0:
+                        agent.barrier_misses += 1
+                        LOG.info("agent %s: barrier timeout at step %d, missing %s", vid,
+                                 st.step, agent.barrier_missing(st))
+                        break
+                    if impairment is not None and phase_box.pending():
+                        pause.wait(min(left, 0.001))  # delayed items are not signalled
+                    else:
+                        phase_box.wait_for_arrival(left)
+                    take(now_ns)
+            reports = report_box.drain()
+            if reports:
+                agent.take_reports([(i.key_expr, i.payload) for i in reports],
+                                   time.monotonic_ns())
+            proxied = proxy_box.drain()
+            if proxied:
+                agent.take_proxies([(i.key_expr, i.payload) for i in proxied],
+                                   time.monotonic_ns())
+            cmd = agent.finish_step(st)
+            cmd_pub.publish(cmd)
+            agent.loop_ns.add(time.perf_counter_ns() - t_loop)
+        inbox_counts = {
+            "phase_subscriptions": sorted(local) if agent.onboard.aggregate else ["**"],
+            "phase_inbox": dict(phase_box.counts),
+            "state_inbox": dict(state_box.counts),
+            "report_inbox": dict(report_box.counts),
+            "proxy_inbox": dict(proxy_box.counts),
+        }
+    rep = agent.report()
+    rep.update(inbox_counts)
+    rep["exit_reason"] = exit_reason
+    return rep
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    add_config_arguments(p, AgentConfig)  # the flags are AgentConfig's fields
+
+
+def check_topology(cfg: AgentConfig) -> None:
+    """Config check: ``topology`` parses (:meth:`PeerSelection.parse`); SettingError."""
+    try:
+        PeerSelection.parse(cfg.topology)
+    except ValueError as exc:
+        raise SettingError("topology", str(exc)) from None
+
+
+def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> AgentConfig:
+    """Resolve the agent's settings (flags > ``KV2X_*`` > file > defaults, see
+    :mod:`agent.runtime.process_config`); ConfigError naming a bad one."""
+    return load_config(
+        AgentConfig, cli=args, env=env, checks=(check_topology, scenario_loads, zenoh_config_loads)
+    )
+
+
+def _run(args: argparse.Namespace) -> int:
+    return run_node(
+        "agent", "agent", lambda: options(args, os.environ), run_agent,
+        report_path=lambda cfg: cfg.report,
+    )
+
+
+COMMAND = Subcommand(
+    "agent", "Run one vehicle's onboard agent.",
+    "run one vehicle's onboard agent (Zenoh client)",
+    _add_arguments, _run, fast_exit=True,
+)
+build_parser, register, main = COMMAND.entry_points(__name__)

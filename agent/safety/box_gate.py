@@ -1,0 +1,509 @@
+"""Box admission (pure numpy): the conflict points of a box (crossings of straight flows, merges
+of right turns), each vehicle's predicted occupancy of them, the first-come admission gate that
+keeps the design gap between admitted passages, and the optional merge projection (see
+:mod:`agent.safety.supervisor`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agent.design.network import MovementKind, Network
+from agent.safety.safe_following import SupervisorParams, stop_distance_m
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+
+# ---------------------------------------------------------------------------------------------
+# Conflict points of a box and admission
+# ---------------------------------------------------------------------------------------------
+
+
+def merge_progress_m(net: Network, vehicle_width_m: float) -> FloatArray:
+    """Per movement, the box progress [m] from which a vehicle occupies its new lane.
+
+    Straight movements: 0. A right turn is a quarter circle of radius ``R`` ending on the new
+    lane's centreline; its lateral distance to that centreline is ``R (1 - sin alpha)``, and two
+    bodies of width ``W`` overlap laterally below ``W``, i.e. from ``alpha = asin(1 - W/R)``.
+    """
+    out = np.zeros(len(net.movements))
+    for mv in net.movements:
+        if mv.kind == MovementKind.RIGHT:
+            r = mv.length_m / (math.pi / 2.0)
+            alpha = math.asin(max(0.0, 1.0 - vehicle_width_m / r))
+            out[mv.index] = r * alpha
+    return out
+
+
+@dataclass(frozen=True)
+class ConflictZone:
+    """One movement's stretch through one conflict point: its front is in the zone while its box
+    progress (distance past the stop line) is in ``[enter_m, leave_m]``."""
+
+    point: int
+    enter_m: float
+    leave_m: float
+    #: True for a crossing point (kept apart by the design gap), False for a merge point (kept
+    #: apart by the headway: the zone is the headway ``S`` long, and occupancies may touch).
+    crossing: bool = True
+
+
+def conflict_zones(
+    net: Network, length_m: float, width_m: float, headway_m: float
+) -> list[list[ConflictZone]]:
+    """Per movement, its conflict zones.
+
+    * Crossing point of the two straight movements of a box (point ``2 i``): ``C -/+ W/2`` around
+      the collision point, plus the body length (as :mod:`simulator_bridge.evaluation.safety`).
+    * Merge point of a right turn into the crossing road's exit (point ``2 i + 1``), where the
+      turn's body reaches the new lane (:func:`merge_progress_m`); for the straight movement into
+      that exit the same lane position, ``len_straight - len_turn`` further on (both paths end on
+      the exit lane). Zones run from the merge point for the headway ``S``; admission checks the
+      car-following invariant of the pair when the second one merges (:meth:`BoxGate.step`).
+    """
+    merge = merge_progress_m(net, width_m)
+    out: list[list[ConflictZone]] = [[] for _ in net.movements]
+    for inter in net.intersections:
+        straight = [net.movements[m] for m in inter.movements
+                    if net.movements[m].kind == MovementKind.STRAIGHT]
+        rights = [net.movements[m] for m in inter.movements
+                  if net.movements[m].kind == MovementKind.RIGHT]
+        for mv in straight:
+            c = mv.to_conflict_m
+            out[mv.index].append(
+                ConflictZone(2 * inter.index, c - width_m / 2.0, c + width_m / 2.0 + length_m)
+            )
+        for rt in rights:
+            m0 = float(merge[rt.index])
+            out[rt.index].append(ConflictZone(2 * inter.index + 1, m0, m0 + headway_m, False))
+            for mv in straight:
+                if mv.to_segment == rt.to_segment:
+                    # The same lane position: after the merge both run on the exit lane, the
+                    # turn ``len_straight - len_turn`` ahead of where its progress says.
+                    start = m0 + (mv.length_m - rt.length_m)
+                    out[mv.index].append(
+                        ConflictZone(2 * inter.index + 1, start, start + headway_m, False)
+                    )
+    return out
+
+
+def movement_between(net: Network, seg: IntArray, nxt: IntArray) -> IntArray:
+    """Movement index from segment ``seg`` into ``nxt`` (-1 if none or ``nxt < 0``)."""
+    seg = np.asarray(seg, dtype=np.int64)
+    nxt = np.asarray(nxt, dtype=np.int64)
+    out = np.full(seg.size, -1, dtype=np.int64)
+    ok = nxt >= 0
+    st = ok & (net.next_straight[seg] == nxt)
+    out[st] = net.move_straight[seg[st]]
+    rt = ok & ~st & (net.next_right[seg] == nxt)
+    out[rt] = net.move_right[seg[rt]]
+    return out
+
+
+def occupancy_interval(
+    plan_m: FloatArray, now_m: float, enter_m: float, leave_m: float, dt_s: float
+) -> tuple[float, float]:
+    """Times [s from now] at which a front following ``plan_m`` (positions at ``t + k dt``,
+    ``k = 1..H``, in box progress) enters and leaves ``[enter_m, leave_m]``; beyond the plan it
+    continues at the plan's last speed (``inf`` if it has stopped)."""
+    if now_m >= leave_m:
+        return (-math.inf, -math.inf)
+    h = plan_m.size
+
+    def first_reach(x: float) -> float:
+        if now_m >= x:
+            return 0.0
+        k = int(np.searchsorted(np.maximum.accumulate(plan_m), x))
+        if k < h:
+            return (k + 1) * dt_s
+        v_end = (plan_m[-1] - plan_m[-2]) / dt_s if h >= 2 else 0.0
+        if v_end <= 1e-3:
+            return math.inf
+        return h * dt_s + (x - plan_m[-1]) / v_end
+
+    return (first_reach(enter_m), first_reach(leave_m))
+
+
+@dataclass(frozen=True)
+class FleetStep:
+    """What the supervisor sees of the batch at one step: time [s] and step [s], and per row
+    the vehicle id, segment, movement (-1 before a box), next segment, state ``(s, v, a)``,
+    leader row (-1 none) and its position in the row's frame [m], and the vehicle's planned
+    positions (own frame) at ``t + k dt``, ``k = 1..H``, or None."""
+
+    t_s: float
+    dt_s: float
+    ids: IntArray
+    seg: IntArray
+    move: IntArray
+    next_seg: IntArray
+    state: FloatArray
+    leader: IntArray
+    leader_s_m: FloatArray
+    plans: list[FloatArray | None]
+    """Each row's last plan (read by box admission only; may be empty when it is off)."""
+
+
+@dataclass(frozen=True)
+class Passage:
+    """A vehicle's predicted passage through its box: occupancy intervals per conflict point
+    (absolute times) and its planned box progress ``prog_m[k]`` at ``t_s + k dt_s``."""
+
+    move: int
+    intervals: dict[int, tuple[float, float]]
+    t_s: float
+    dt_s: float
+    prog_m: FloatArray
+    #: Admission order (earlier admitted: smaller; -1 not admitted).
+    order: int = -1
+
+    def at(self, t: float) -> tuple[float, float]:
+        """Predicted box progress [m] and speed [m/s] at time ``t`` (held at the plan's last
+        speed beyond it)."""
+        x = self.prog_m
+        k = (t - self.t_s) / self.dt_s
+        n = x.size
+        v_end = (x[-1] - x[-2]) / self.dt_s if n >= 2 else 0.0
+        if k >= n - 1:
+            return float(x[-1] + v_end * (k - (n - 1)) * self.dt_s), float(max(v_end, 0.0))
+        k = max(k, 0.0)
+        i = int(k)
+        f = k - i
+        v = (x[i + 1] - x[i]) / self.dt_s
+        return float(x[i] + f * (x[i + 1] - x[i])), float(max(v, 0.0))
+
+
+@dataclass
+class GateReport:
+    """Counters of the supervisor over a run."""
+
+    holds: int = 0  # vehicle-steps held before a stop line
+    held_vehicles: set[int] = field(default_factory=set)
+    spillback_holds: int = 0  # holds because the exit had no room
+    interventions: int = 0  # vehicle-steps whose jerk the car-following rule lowered
+    forced_admissions: int = 0  # vehicles admitted although in conflict (could not stop)
+    revoked: int = 0  # admissions withdrawn (the passage no longer fitted; it could still stop)
+
+    def as_dict(self) -> dict[str, int]:
+        """JSON-ready counters."""
+        return {
+            "holds": self.holds,
+            "held_vehicles": len(self.held_vehicles),
+            "spillback_holds": self.spillback_holds,
+            "interventions": self.interventions,
+            "forced_admissions": self.forced_admissions,
+            "revoked": self.revoked,
+        }
+
+
+class BoxGate:
+    """Admission of vehicles into boxes (first come, predicted intervals, design gap)."""
+
+    def __init__(self, net: Network, params: SupervisorParams, length_m: float, width_m: float):
+        self.net = net
+        self.params = params
+        self.length_m = length_m
+        self.zones = conflict_zones(net, length_m, width_m, params.headway_m)
+        self._crossing = {z.point: z.crossing for zs in self.zones for z in zs}
+        # Box progress a front must pass for the body to have cleared the movement's conflict
+        # points (crossing zones; a turn: the box exit plus a body length).
+        self._clear_m = [
+            max([z.leave_m for z in zs if z.crossing]
+                or [float(net.move_length_m[m]) + length_m])
+            for m, zs in enumerate(self.zones)
+        ]
+        self._merge_at = {(z.point, m): z.enter_m for m, zs in enumerate(self.zones) for z in zs}
+        #: vehicle -> its admitted passage
+        self.admitted: dict[int, Passage] = {}
+        self._order = 0
+        self.report = GateReport()
+
+    def forget(self, vehicle_id: int) -> None:
+        """Drop a vehicle that left the network."""
+        self.admitted.pop(int(vehicle_id), None)
+
+    def _passage(
+        self,
+        move: int,
+        plan: FloatArray | None,
+        prog: float,
+        v: float,
+        t_s: float,
+        dt: float,
+        order: int = -1,
+    ) -> Passage:
+        if plan is None:
+            plan = np.asarray(prog + v * dt * np.arange(1, 51), dtype=np.float64)
+        iv: dict[int, tuple[float, float]] = {}
+        for z in self.zones[move]:
+            t_in, t_out = occupancy_interval(plan, prog, z.enter_m, z.leave_m, dt)
+            iv[z.point] = (t_s + t_in, t_s + t_out)
+        return Passage(move, iv, t_s, dt, np.concatenate([[prog], plan]), order)
+
+    def _conflicts(
+        self,
+        vid: int,
+        cand: Passage,
+        y_of: Callable[[int, int], float | None],
+        row_of: dict[int, int],
+        d_em: FloatArray,
+    ) -> bool:
+        """Whether ``cand`` (vehicle ``vid``) conflicts with a passage admitted before it.
+
+        Crossing points: the occupancy intervals keep the design gap. Merge points: whichever of
+        the two is admitted later goes second: it must already satisfy the car-following
+        invariant towards the other along the shared lane (then the car-following rule keeps it
+        there through the merge, see :meth:`step`)."""
+        gap = self.params.gap_s
+        s_hw = self.params.headway_m + self.params.headway_margin_m
+        j = row_of.get(vid)
+        for other, pas in self.admitted.items():
+            if other == vid or pas.move == cand.move:
+                continue
+            if cand.order >= 0 and pas.order > cand.order:
+                continue  # admitted after it: they yield to it
+            for pt, (a0, a1) in cand.intervals.items():
+                b = pas.intervals.get(pt)
+                if b is None:
+                    continue
+                b0, b1 = b
+                if b1 == -math.inf or a1 == -math.inf:  # one has left that point
+                    continue
+                if self._crossing[pt]:
+                    if a0 < b1 + gap and b0 < a1 + gap:
+                        return True
+                    continue
+                k = row_of.get(other)
+                if j is None or k is None:
+                    continue
+                yj, yk = y_of(j, pt), y_of(k, pt)
+                if yj is None or yk is None or not (math.isfinite(yj) and math.isfinite(yk)):
+                    continue
+                # The candidate goes second: it must already keep the invariant behind it.
+                if yj + float(d_em[j]) + s_hw > yk + float(d_em[k]) or yj + s_hw > yk:
+                    return True
+        return False
+
+    def step(self, fleet: FleetStep) -> GateStep:
+        """Admit or hold the vehicles approaching boxes.
+        Vehicles inside a box are admitted implicitly (their passages are refreshed from their
+        plans, so later requests see where they really are). An admitted vehicle that can still
+        stop is checked again every step against the vehicles admitted before it, and held if
+        its passage no longer fits (the others were slowed). Returns the held mask and the
+        merge pairs whose follower must keep the car-following invariant to its leader-to-be.
+        """
+        t_s, dt_s, ids, seg, move = fleet.t_s, fleet.dt_s, fleet.ids, fleet.seg, fleet.move
+        next_seg, state, plans = fleet.next_seg, fleet.state, fleet.plans
+        leader, leader_s_m = fleet.leader, fleet.leader_s_m
+        p = self.params
+        net = self.net
+        n = ids.size
+        held = np.zeros(n, dtype=bool)
+        if n == 0:
+            return GateStep(held, np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
+        s, v, a = state[:, 0], state[:, 1], state[:, 2]
+        length = net.length_m[seg]
+        in_box = (move >= 0) & (s < -length)
+        approach = (~in_box) & (next_seg >= 0)
+        nxt_move = movement_between(net, seg, next_seg)
+        # Box progress and movement of every vehicle near a box: approaching (frame of its
+        # approach), or past its stop line (frame of the segment it entered by ``move``).
+        row_of = {int(i): j for j, i in enumerate(ids.tolist())}
+        cur_move = np.where(move >= 0, move, -1)
+        prog_past = s + length + net.move_length_m[np.maximum(cur_move, 0)]
+        d_em = stop_distance_m(v, a, p.emergency_decel_mps2, p.emergency_jerk_mps3)
+        d_comf = stop_distance_m(v, a, p.comfort_decel_mps2, p.comfort_jerk_mps3)
+        # Refresh the passages of the vehicles inside a box (forced: they cannot stop).
+        for j in np.flatnonzero(in_box).tolist():
+            m = int(move[j])
+            off = float(length[j] + net.move_length_m[m])
+            pl = plans[j]
+            old = self.admitted.get(int(ids[j]))
+            self.admitted[int(ids[j])] = self._passage(
+                m, None if pl is None else pl + off, float(s[j]) + off, float(v[j]), t_s, dt_s,
+                order=old.order if old is not None and old.move == m else self._next_order(),
+            )
+        # Requests: approaching vehicles about to lose a comfortable stop before the line.
+        x_hold = -p.hold_margin_m
+        reach = s + d_comf + v * (p.admission_lead_steps * dt_s)
+        asking = approach & (nxt_move >= 0) & (reach >= x_hold)
+        reqs: list[tuple[float, int, int, Passage]] = []
+        for j in np.flatnonzero(asking).tolist():
+            vid = int(ids[j])
+            m = int(nxt_move[j])
+            got = self.admitted.get(vid)
+            keep = got is not None and got.move == m
+            pas = self._passage(
+                m, plans[j], float(s[j]), float(v[j]), t_s, dt_s,
+                order=got.order if keep and got is not None else -1,
+            )
+            first = min((t0 for t0, _ in pas.intervals.values()), default=math.inf)
+            reqs.append((-1.0 if keep else first, j, m, pas))
+        # Admitted ones first (in admission order), then new requests by predicted entry.
+        reqs.sort(key=lambda r: (r[3].order < 0, r[3].order if r[3].order >= 0 else r[0]))
+
+        def y_of(j: int, pt: int) -> float | None:
+            """Position of row ``j`` along the shared lane of merge point ``pt`` (0 = merge)."""
+            inter = pt // 2
+            mn = int(nxt_move[j])
+            if approach[j] and mn >= 0 and net.movements[mn].intersection == inter:
+                return float(s[j]) - self._merge_at.get((pt, mn), math.nan)
+            m = int(cur_move[j])
+            if m >= 0 and net.movements[m].intersection == inter:
+                return float(prog_past[j]) - self._merge_at.get((pt, m), math.nan)
+            return None
+
+        for _key, j, m, pas in reqs:
+            vid = int(ids[j])
+            was = pas.order >= 0
+            room_ok = True
+            lj = int(leader[j])
+            if lj >= 0 and int(seg[lj]) == int(seg[j]) and not in_box[lj]:
+                # Its leader is before the same stop line: the leader asked for room itself.
+                got_l = self.admitted.get(int(ids[lj]))
+                room_ok = got_l is not None and got_l.move == int(nxt_move[lj])
+            elif lj >= 0:
+                # Room: the leader lets it clear its conflict zones. While it could still stop
+                # later, a leader moving on (not a queue) or already beyond is enough; at its
+                # last chance to stop, the leader's emergency stop point must be beyond.
+                clear = self._clear_m[m]
+                room_l = float(leader_s_m[j]) - p.headway_m
+                if float(s[j] + d_em[j] + 2.0 * v[j] * dt_s) > 0.0:
+                    room_ok = room_l + float(d_em[lj]) >= clear
+                else:
+                    room_ok = room_l >= clear or float(v[lj]) >= p.room_speed_mps
+            ok = room_ok and not self._conflicts(vid, pas, y_of, row_of, d_em)
+            # (to the stop line itself: a vehicle already held keeps its invariant to x_hold only
+            # up to rounding)
+            can_stop = float(s[j] + d_em[j]) <= 0.0
+            if ok or not can_stop:
+                if not ok and not was:
+                    self.report.forced_admissions += 1
+                self.admitted[vid] = pas if was else Passage(
+                    pas.move, pas.intervals, pas.t_s, pas.dt_s, pas.prog_m, self._next_order()
+                )
+            else:
+                if was:
+                    self.report.revoked += 1
+                self.admitted.pop(vid, None)
+                held[j] = True
+                self.report.holds += 1
+                self.report.held_vehicles.add(vid)
+                if not room_ok:
+                    self.report.spillback_holds += 1
+        # Merge pairs: the later of two admitted vehicles of one merge point keeps the
+        # car-following invariant to the earlier one until the plant has them in one lane.
+        fol: list[int] = []
+        led: list[int] = []
+        pos: list[float] = []
+        for pt, members in self._merge_members().items():
+            rows = [(pas.order, row_of[vid], pas.move) for vid, pas in members if vid in row_of]
+            rows.sort()
+            for (_o1, r1, m1), (_o2, r2, m2) in zip(rows, rows[1:], strict=False):
+                if m1 == m2 or int(leader[r2]) == r1:
+                    continue
+                y1, y2 = y_of(r1, pt), y_of(r2, pt)
+                if y1 is None or y2 is None or not (math.isfinite(y1) and math.isfinite(y2)):
+                    continue
+                fol.append(r2)
+                led.append(r1)
+                pos.append(float(s[r2]) + (y1 - y2))
+        return GateStep(
+            held, np.asarray(fol, np.int64), np.asarray(led, np.int64), np.asarray(pos)
+        )
+
+    def _next_order(self) -> int:
+        self._order += 1
+        return self._order
+
+    def _merge_members(self) -> dict[int, list[tuple[int, Passage]]]:
+        out: dict[int, list[tuple[int, Passage]]] = {}
+        for vid, pas in self.admitted.items():
+            for pt, (_t0, t1) in pas.intervals.items():
+                if not self._crossing[pt] and t1 != -math.inf:
+                    out.setdefault(pt, []).append((vid, pas))
+        return out
+
+
+@dataclass(frozen=True)
+class GateStep:
+    """One step of :meth:`BoxGate.step`: held rows, and merge pairs (follower row, leader row,
+    the leader's front in the follower's frame [m])."""
+
+    held: BoolArray
+    merge_follower: IntArray
+    merge_leader: IntArray
+    merge_leader_s_m: FloatArray
+
+
+def merge_projection(
+    net: Network,
+    merge_at: dict[tuple[int, int], float],
+    seg: IntArray,
+    move: IntArray,
+    next_seg: IntArray,
+    s_m: FloatArray,
+    leader: IntArray,
+    window_m: float,
+    past_m: float,
+) -> tuple[IntArray, IntArray, FloatArray]:
+    """Virtual leaders across a merge: the vehicles of a right turn and of the straight movement
+    into the same exit are projected onto the exit lane (``y``: distance past the merge point,
+    :func:`conflict_zones`); each one within ``[-window_m, past_m]`` follows the vehicle just
+    ahead of it in ``y`` when that one comes by the other movement (the same movement is the
+    plant's own leader). Returns follower rows, leader rows and the leader's front in the
+    follower's frame, so that the car-following rule holds through the merge."""
+    length = net.length_m[seg]
+    in_box = (move >= 0) & (s_m < -length)
+    nxt = movement_between(net, seg, next_seg)
+    groups: dict[int, list[tuple[float, int, int]]] = {}
+    for j in range(seg.size):
+        if not in_box[j] and nxt[j] >= 0:
+            m, prog = int(nxt[j]), float(s_m[j])
+        elif move[j] >= 0:
+            m = int(move[j])
+            prog = float(s_m[j] + length[j] + net.move_length_m[m])
+        else:
+            continue
+        inter = net.movements[m].intersection
+        for pt in (2 * inter + 1,):
+            at = merge_at.get((pt, m))
+            if at is None:
+                continue
+            y = prog - at
+            if -window_m <= y <= past_m:
+                groups.setdefault(pt, []).append((y, j, m))
+    fol: list[int] = []
+    led: list[int] = []
+    pos: list[float] = []
+    for members in groups.values():
+        members.sort(reverse=True)
+        for (y1, r1, m1), (y2, r2, m2) in zip(members, members[1:], strict=False):
+            if m1 == m2 or int(leader[r2]) == r1:
+                continue
+            fol.append(r2)
+            led.append(r1)
+            pos.append(float(s_m[r2]) + (y1 - y2))
+    return np.asarray(fol, np.int64), np.asarray(led, np.int64), np.asarray(pos, np.float64)
+
+
+__all__ = [
+    "BoxGate",
+    "ConflictZone",
+    "FleetStep",
+    "GateReport",
+    "GateStep",
+    "Passage",
+    "conflict_zones",
+    "merge_progress_m",
+    "merge_projection",
+    "movement_between",
+    "occupancy_interval",
+]

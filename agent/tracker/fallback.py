@@ -1,0 +1,141 @@
+"""Explicit safe law of the arrival tracker: the jerk of a vehicle the optimiser cannot serve
+(path ``FALLBACK`` of :class:`agent.tracker.batch.BatchTracker`) and its roll-out over the horizon.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agent.tracker.dynamics import triple_integrator_step
+from agent.tracker.params import TrackerParams
+
+FloatArray = NDArray[np.float64]
+
+
+def fallback_jerk(
+    state: FloatArray,
+    v_d_mps: float,
+    leader_s_m: FloatArray | None,
+    params: TrackerParams,
+) -> FloatArray:
+    """Explicit, conservative jerk (N,) for vehicles the optimiser cannot serve.
+
+    Desired acceleration: track ``v_d`` (gain ``fallback_gain_v_per_s``), but brake (down to
+    ``a_min``) when the predicted gap to the leader falls short of ``headway + v * time_gap``;
+    never decelerate below ``v_min``. The jerk then tracks that acceleration (gain
+    ``fallback_gain_a_per_s``), saturated so that the next acceleration stays in bounds and the
+    jerk in its bounds. Non-finite states get zero jerk (hold the current acceleration). It does
+    not plan, so it cannot guarantee the headway if the situation is already unrecoverable.
+    """
+    p = params
+    s, v, a = state[:, 0], state[:, 1], state[:, 2]
+    s_l1 = v_l = None
+    if leader_s_m is not None:
+        s_l1 = leader_s_m[:, 0]
+        v_l = (leader_s_m[:, 1] - leader_s_m[:, 0]) / p.dt_s if leader_s_m.shape[1] > 1 else v
+    with np.errstate(invalid="ignore"):
+        u = _fallback_law(s, v, a, v_d_mps, s_l1, v_l, p)
+    return np.where(np.all(np.isfinite(state), axis=1), u, 0.0)
+
+
+def _fallback_law(
+    s: FloatArray,
+    v: FloatArray,
+    a: FloatArray,
+    v_d_mps: float,
+    s_l1: FloatArray | None,
+    v_l: FloatArray | None,
+    p: TrackerParams,
+) -> FloatArray:
+    """The law of :func:`fallback_jerk` given the leader's next position and speed (call it
+    under ``np.errstate(invalid="ignore")``: a leader without a prediction is NaN)."""
+    a_des = p.fallback_gain_v_per_s * (v_d_mps - v)
+    if s_l1 is not None and v_l is not None:
+        gap = s_l1 - (s + v * p.dt_s) - p.headway_m
+        a_gap = 0.5 * (gap - v * p.fallback_time_gap_s) + (v_l - v)
+        # Braking needed to stop within the remaining gap, relative to the leader speed.
+        closing = np.maximum(v - v_l, 0.0)
+        a_stop = -(closing**2) / (2.0 * np.maximum(gap, 1e-3))
+        a_gap = np.minimum(a_gap, a_stop)
+        a_gap = np.where(gap <= 0.0, p.a_min_mps2, a_gap)
+        a_des = np.where(np.isfinite(a_gap), np.minimum(a_des, a_gap), a_des)
+    a_des = np.clip(a_des, p.a_min_mps2, p.a_max_mps2)
+    a_des = np.maximum(a_des, -p.fallback_gain_v_per_s * 4.0 * (v - p.v_min_mps))
+    u = p.fallback_gain_a_per_s * (a_des - a)
+    return guard_jerk(u, a, p)
+
+
+def guard_jerk(u: FloatArray, a: FloatArray, p: TrackerParams) -> FloatArray:
+    """Saturate jerk so that ``a + u dt`` stays in the acceleration bounds, then to jerk bounds."""
+    u = np.minimum(u, (p.a_max_mps2 - a) / p.dt_s)
+    u = np.maximum(u, (p.a_min_mps2 - a) / p.dt_s)
+    return np.clip(u, p.jerk_min_mps3, p.jerk_max_mps3)
+
+
+def fallback_rollout(
+    state: FloatArray, v_d_mps: float, leader_s_m: FloatArray | None, params: TrackerParams
+) -> tuple[FloatArray, FloatArray]:
+    """Jerk now (N,) and predicted states (N, H, 3) of the fallback law rolled out over H.
+
+    One compiled loop over all fallback vehicles and steps (:mod:`agent.tracker.fallback_kernel`) when
+    numba is installed, else :func:`fallback_rollout_numpy`; the two agree to rounding.
+    """
+    if not params.compiled_kernels:
+        return fallback_rollout_numpy(state, v_d_mps, leader_s_m, params)
+    from core import tracker_fallback as tf  # numba is imported only once a vehicle falls back
+
+    if not tf.AVAILABLE:
+        return fallback_rollout_numpy(state, v_d_mps, leader_s_m, params)
+    p = params
+    prm = tf.law_params(
+        v_d_mps,
+        p.dt_s,
+        p.headway_m,
+        p.fallback_time_gap_s,
+        p.fallback_gain_v_per_s,
+        p.fallback_gain_a_per_s,
+        p.a_min_mps2,
+        p.a_max_mps2,
+        p.jerk_min_mps3,
+        p.jerk_max_mps3,
+        p.v_min_mps,
+    )
+    return tf.fallback_rollout_compiled(state, leader_s_m, prm, p.horizon_steps)
+
+
+def fallback_rollout_numpy(
+    state: FloatArray, v_d_mps: float, leader_s_m: FloatArray | None, params: TrackerParams
+) -> tuple[FloatArray, FloatArray]:
+    """Reference roll-out of the fallback law with numpy (one batch of array calls per step).
+
+    The same as calling :func:`fallback_jerk` at every step of the roll-out with the leader's
+    remaining prediction, with the leader's positions and speeds sliced once for all steps.
+    """
+    p = params
+    h = p.horizon_steps
+    dt = p.dt_s
+    traj = np.empty((state.shape[0], h, 3))
+    finite = np.all(np.isfinite(state), axis=1)
+    u0 = fallback_jerk(state, v_d_mps, leader_s_m, p)
+    v_lead = None
+    if leader_s_m is not None:
+        v_lead = np.empty_like(leader_s_m)
+        v_lead[:, :-1] = np.diff(leader_s_m, axis=1) / dt
+    x, u = state, u0
+    with np.errstate(invalid="ignore"):  # a leader without a prediction is NaN
+        for k in range(h):
+            x = triple_integrator_step(x, u, dt)
+            traj[:, k] = x
+            if k + 1 < h:
+                s, v, a = x[:, 0], x[:, 1], x[:, 2]
+                if leader_s_m is None or v_lead is None:
+                    u = _fallback_law(s, v, a, v_d_mps, None, None, p)
+                else:
+                    # the leader window from step k + 1 (one column left: own speed as its speed)
+                    v_l = v_lead[:, k + 1] if k + 2 < h else v
+                    u = _fallback_law(s, v, a, v_d_mps, leader_s_m[:, k + 1], v_l, p)
+                u = np.where(finite, u, 0.0)
+    traj[~finite] = np.nan
+    return u0, traj
+

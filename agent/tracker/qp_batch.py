@@ -1,0 +1,392 @@
+"""The condensed QPs of every QP-path vehicle of one tick, set up and checked as array operations.
+
+Same problem and solver as :class:`agent.tracker.dense_qp.DenseVehicleQP` (the condensed jerk-only QP,
+solved by DAQP with the active set of the vehicle's last plan as warm start), for a batch: all
+vehicles share the structure (triple integrator, horizon, bounds layout), so the zero-jerk
+responses, the bound vectors, the linear costs, the warm-start active sets, the roll-outs and the
+re-check against the true bounds are each one array operation over the batch. What stays per
+vehicle is the native DAQP call on prebuilt matrices (cached per Hessian and arrival step, see
+:class:`agent.tracker.dense_qp.DenseQpCache`) with vectors-only updates: a few microseconds each.
+
+Why this and not a batched ADMM or a compiled active-set solver: DAQP's native solve of these
+problems takes 3-10 us warm-started, about a twentieth of what the per-vehicle Python around it
+cost; removing that Python keeps the exact optimum (no ADMM tolerance, the paths and results of the
+per-vehicle form) at a per-vehicle cost an ADMM over the batch would need very few iterations to
+match. OSQP (:mod:`agent.tracker.osqp_qp`) stays the reference it is tested against
+(``tests/agent/tracker/test_tracker_qp_batch.py``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agent.tracker.dense_qp import (
+    _ACTIVE_LOWER,
+    _ACTIVE_UPPER,
+    _EQ,
+    _INEQ,
+    _STATUS,
+    _daqp,
+    solve_cached,
+)
+from agent.tracker.qp_problem import POST_CHECK_TOL, SOLVER_EXCEPTION_STATUS, tail_cost
+
+if TYPE_CHECKING:
+    from agent.tracker.dense_qp import DenseQpCache
+    from agent.tracker.params import TrackerParams
+    from agent.tracker.qp_problem import QpStructure
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+_INF = 1e30
+
+
+@dataclass
+class DenseMemory:
+    """Warm-start memory of one vehicle: its last accepted jerk and the tick it was planned."""
+
+    last_u: FloatArray | None = None
+    last_tick: int = -10
+    n_solves: int = 0
+    last_iterations: int = 0
+
+
+@dataclass(frozen=True)
+class BatchQpResult:
+    """Solutions of one batched attempt (row order of the inputs)."""
+
+    status: IntArray  # osqp.SolverStatus values (1 solved) or SOLVER_EXCEPTION_STATUS
+    accepted: NDArray[np.bool_]
+    jerk_mps3: FloatArray  # (m, H), NaN where not solved
+    states: FloatArray  # (m, H, 3), NaN where not solved
+    terminal_error: FloatArray  # (m, 3), zeros when T > horizon
+    solve_time_s: FloatArray  # (m,)
+
+
+class BatchDenseQp:
+    """Solves the condensed QP of many vehicles in one call (hard or relaxed terminal per row)."""
+
+    def __init__(self, structure: QpStructure, params: TrackerParams, cache: DenseQpCache) -> None:
+        """Shared matrices from ``cache``; bounds layout of ``params``."""
+        if _daqp is None:
+            raise RuntimeError("qp_solver='daqp' needs the daqp package (pip install daqp)")
+        self._st = structure
+        self._p = params
+        self._c = cache
+        h = structure.horizon_steps
+        self._h = h
+        self._t_grid = structure.dt_s * np.arange(1, h + 1)
+        # Gamma rows by component and Phi, for batched roll-outs: x_k = Phi_k x0 + Gamma_k u
+        self._gamma_t = np.ascontiguousarray(structure.gamma_stack.T)  # (H, 3H)
+        self._phi_t = np.ascontiguousarray(structure.phi_stack.T)  # (3, 3H)
+        self._phi_rows_t = np.ascontiguousarray(cache.phi_rows.T)  # (3, 3H), rows s.., v.., a..
+        self._a_base_t = np.ascontiguousarray(cache.a_matrix(h)[: 3 * h].T)  # (H, 3H)
+        self._gamma_k = cache.gamma  # (H, 3, H)
+        self._phi_k = cache.phi  # (H, 3, 3)
+        self._phi_stack = np.ascontiguousarray(structure.phi_stack)  # (3H, 3)
+        self._gamma_stack = np.ascontiguousarray(structure.gamma_stack)  # (3H, H)
+        self._relax_diag = np.diag(cache.relax_w)
+        self._no_lead = np.empty((0, h))
+        self._compiled = False
+        if params.compiled_kernels:
+            from core import tracker_qp_batch_kernel as kq  # numba is imported only here
+
+            self._compiled = kq.AVAILABLE
+
+    def solve(
+        self,
+        memories: list[DenseMemory],
+        x0: FloatArray,
+        time_to_go_s: FloatArray,
+        v_d_mps: float,
+        leader_s_m: FloatArray | None,
+        relaxed: NDArray[np.bool_],
+        max_iter: IntArray | None,
+        tick: int,
+    ) -> BatchQpResult:
+        """One attempt for ``m`` vehicles: ``x0`` (m, 3), ``time_to_go_s`` (m,), ``leader_s_m``
+        (m, H) in each vehicle's frame (NaN: none) or None, ``relaxed`` (m,) which terminal form
+        (only where ``T <= horizon``), ``max_iter`` (m,) a lower iteration cap (<= 0: none).
+        Accepted solutions update the vehicles' ``memories``. Never raises for a bad solve."""
+        t0 = time.perf_counter()
+        p, c, h = self._p, self._c, self._h
+        m = x0.shape[0]
+        dt = self._st.dt_s
+        # per row: the cached Hessian (and DAQP model key) of its problem kind, tail cost data
+        inside = time_to_go_s <= h * dt + 1e-9
+        kt_py = np.clip(np.ceil(time_to_go_s / dt - 1e-9), 1, h).astype(np.int64).tolist()
+        keys: list[tuple[int, int]] = [(0, 0)] * m
+        hess: list[FloatArray] = [c.dt_eye] * m
+        tail_q = np.zeros((m, 3, 3))
+        tail_xi = np.zeros((m, 3))
+        for i in range(m):
+            if inside[i]:
+                kti = kt_py[i]
+                if relaxed[i]:
+                    hess[i] = c.hessian((1, kti), self._relax_diag, kti)
+                else:
+                    hess[i] = c.hessian((0, 0), None, h)
+                keys[i] = (kti, id(hess[i]))
+            else:
+                grid_i, tail_q[i], tail_xi[i] = tail_cost(
+                    float(time_to_go_s[i]), v_d_mps, h * dt, p
+                )
+                hess[i] = c.hessian((2, grid_i), tail_q[i], h)
+                keys[i] = (-1, id(hess[i]))
+        # warm start: the last plan, shifted one step if from the previous tick
+        start = np.zeros((m, h))
+        has_start = np.zeros(m, dtype=bool)
+        for i, mem in enumerate(memories):
+            u = mem.last_u
+            if u is None or mem.last_tick not in (tick, tick - 1):
+                continue
+            has_start[i] = True
+            if mem.last_tick == tick:
+                start[i] = u
+            else:
+                start[i, :-1] = u[1:]
+        lead = leader_s_m
+        if self._compiled:
+            bu, bl, sense, warm_sense, f, k_t, target = self._prepare_compiled(
+                x0, time_to_go_s, v_d_mps, lead, relaxed, start, has_start, tail_q, tail_xi
+            )
+        else:
+            bu, bl, sense, warm_sense, f, k_t, target = self._prepare_numpy(
+                x0, time_to_go_s, v_d_mps, lead, relaxed, start, has_start, tail_q, tail_xi
+            )
+
+        u_out = np.full((m, h), np.nan)
+        status = np.full(m, SOLVER_EXCEPTION_STATUS, dtype=np.int64)
+        t_solve = np.zeros(m)
+        t_prep = time.perf_counter() - t0
+        kt_list = k_t.tolist()
+        for i in range(m):
+            ts = time.perf_counter()
+            status[i], u_i = self._native(
+                i, keys[i], hess[i], f[i], bu[i], bl[i], sense[i],
+                warm_sense[i] if has_start[i] else None, kt_list[i],
+                memories[i], None if max_iter is None else int(max_iter[i]),
+            )
+            if u_i is not None:
+                u_out[i] = u_i
+            t_solve[i] = time.perf_counter() - ts
+
+        t1 = time.perf_counter()
+        ok = status == 1
+        if self._compiled:
+            jerk, states, accepted, term = self._finish_compiled(
+                x0, u_out, ok, time_to_go_s, v_d_mps, lead, k_t, target
+            )
+        else:
+            jerk, states, accepted, term = self._finish_numpy(
+                x0, u_out, ok, time_to_go_s, v_d_mps, lead, k_t, target
+            )
+        for i in np.flatnonzero(accepted).tolist():
+            memories[i].last_u = jerk[i]
+            memories[i].last_tick = tick
+        share = (t_prep + time.perf_counter() - t1) / max(m, 1)
+        return BatchQpResult(
+            status=status, accepted=accepted, jerk_mps3=jerk, states=states,
+            terminal_error=term, solve_time_s=t_solve + share,
+        )
+
+    def _prepare_compiled(
+        self, x0: FloatArray, t_go: FloatArray, v_d: float, lead: FloatArray | None,
+        relaxed: NDArray[np.bool_], start: FloatArray, has_start: NDArray[np.bool_],
+        tail_q: FloatArray, tail_xi: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.int32], NDArray[np.int32], FloatArray,
+               IntArray, FloatArray]:
+        """:meth:`_prepare_numpy` as one compiled loop (:mod:`agent.tracker.qp_batch_kernel`)."""
+        from agent.tracker import qp_batch_kernel as kq
+
+        p, h, m = self._p, self._h, x0.shape[0]
+        nrow = 4 * h + 3
+        bu, bl = np.empty((m, nrow)), np.empty((m, nrow))
+        sense = np.empty((m, nrow), dtype=np.int32)
+        warm = np.empty((m, nrow), dtype=np.int32)
+        f = np.empty((m, h))
+        k_t = np.full(m, -1, dtype=np.int64)
+        target = np.zeros((m, 3))
+        cst = np.array([
+            p.jerk_max_mps3, p.jerk_min_mps3, p.headway_m + p.margin_headway_m,
+            min(p.v_min_mps + p.margin_v_mps, v_d), max(p.v_max_mps - p.margin_v_mps, v_d),
+            p.a_min_mps2 + p.margin_a_mps2, p.a_max_mps2 - p.margin_a_mps2,
+        ])
+        kq.prepare(
+            np.ascontiguousarray(x0), np.ascontiguousarray(t_go), float(v_d),
+            self._no_lead if lead is None else np.ascontiguousarray(lead), lead is not None,
+            np.ascontiguousarray(relaxed, dtype=np.bool_), start, has_start, tail_q, tail_xi,
+            self._phi_rows_t, self._phi_k, self._gamma_k, self._a_base_t, self._c.relax_w, cst,
+            bool(p.check_headway_after_arrival), self._t_grid, self._st.dt_s,
+            bu, bl, sense, warm, f, k_t, target,
+        )
+        return bu, bl, sense, warm, f, k_t, target
+
+    def _finish_compiled(
+        self, x0: FloatArray, u: FloatArray, solved: NDArray[np.bool_], t_go: FloatArray,
+        v_d: float, lead: FloatArray | None, k_t: IntArray, target: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], FloatArray]:
+        """:meth:`_finish_numpy` as one compiled loop (:mod:`agent.tracker.qp_batch_kernel`)."""
+        from agent.tracker import qp_batch_kernel as kq
+
+        p, h, m = self._p, self._h, x0.shape[0]
+        tol = POST_CHECK_TOL
+        cst = np.array([
+            p.jerk_min_mps3, p.jerk_max_mps3, min(p.v_min_mps, v_d) - tol,
+            max(p.v_max_mps, v_d) + tol, p.a_min_mps2 - tol, p.a_max_mps2 + tol, p.headway_m, tol,
+        ])
+        jerk, states = np.empty((m, h)), np.empty((m, h, 3))
+        accepted, term = np.empty(m, dtype=np.bool_), np.empty((m, 3))
+        kq.finish(
+            np.ascontiguousarray(x0), u, solved, np.ascontiguousarray(t_go),
+            self._no_lead if lead is None else np.ascontiguousarray(lead), lead is not None,
+            k_t, target, self._phi_stack, self._gamma_stack, cst,
+            bool(p.check_headway_after_arrival), self._t_grid, jerk, states, accepted, term,
+        )
+        return jerk, states, accepted, term
+
+    def _prepare_numpy(
+        self, x0: FloatArray, time_to_go_s: FloatArray, v_d_mps: float,
+        leader_s_m: FloatArray | None, relaxed: NDArray[np.bool_], start: FloatArray,
+        has_start: NDArray[np.bool_], tail_q: FloatArray, tail_xi: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.int32], NDArray[np.int32], FloatArray,
+               IntArray, FloatArray]:
+        """Bounds ``bu, bl`` (m, 4H+3), constraint types and their warm-start form, linear
+        costs ``f`` (m, H), arrival steps ``k_t`` (-1: tail cost) and targets, as array ops."""
+        p, c, h = self._p, self._c, self._h
+        m = x0.shape[0]
+        free = x0 @ self._phi_rows_t  # (m, 3H): zero-jerk s, v, a responses
+        nrow = 4 * h + 3
+        bu = np.empty((m, nrow))
+        bl = np.empty((m, nrow))
+        bu[:, :h] = p.jerk_max_mps3
+        bl[:, :h] = p.jerk_min_mps3
+        if leader_s_m is None:
+            bu[:, h : 2 * h] = _INF
+        else:
+            ub_s = leader_s_m - (p.headway_m + p.margin_headway_m)
+            ub_s[np.isnan(ub_s)] = _INF
+            if not p.check_headway_after_arrival:
+                ub_s[self._t_grid[None, :] > time_to_go_s[:, None] + 1e-9] = _INF
+            bu[:, h : 2 * h] = np.minimum(ub_s, _INF) - free[:, :h]
+        bl[:, h : 2 * h] = -_INF
+        bl[:, 2 * h : 3 * h] = min(p.v_min_mps + p.margin_v_mps, v_d_mps) - free[:, h : 2 * h]
+        bu[:, 2 * h : 3 * h] = max(p.v_max_mps - p.margin_v_mps, v_d_mps) - free[:, h : 2 * h]
+        bl[:, 3 * h : 4 * h] = p.a_min_mps2 + p.margin_a_mps2 - free[:, 2 * h :]
+        bu[:, 3 * h : 4 * h] = p.a_max_mps2 - p.margin_a_mps2 - free[:, 2 * h :]
+        bu[:, 4 * h :] = _INF
+        bl[:, 4 * h :] = -_INF
+        sense = np.zeros((m, nrow), dtype=np.int32)
+        f = np.zeros((m, h))
+
+        dt = self._st.dt_s
+        inside = time_to_go_s <= h * dt + 1e-9
+        k_t = np.full(m, -1, dtype=np.int64)
+        target = np.zeros((m, 3))
+        ii = np.flatnonzero(inside)
+        if ii.size:  # arrival step and target (agent.tracker.qp_problem.arrival_target)
+            kt = np.clip(np.ceil(time_to_go_s[ii] / dt - 1e-9), 1, h).astype(np.int64)
+            k_t[ii] = kt
+            target[ii, 0] = v_d_mps * (kt * dt - time_to_go_s[ii])
+            target[ii, 1] = v_d_mps
+            dev = np.einsum("nij,nj->ni", self._phi_k[kt - 1], x0[ii]) - target[ii]
+            rel = relaxed[ii]
+            ri, hi_ = ii[rel], ii[~rel]
+            if ri.size:
+                f[ri] = np.einsum("nij,ni->nj", self._gamma_k[kt[rel] - 1], c.relax_w * dev[rel])
+            if hi_.size:
+                # the terminal condition replaces the box at k_T (as in the OSQP form)
+                kh = kt[~rel] - 1
+                for j in range(3):
+                    bu[hi_, h + j * h + kh] = _INF
+                    bl[hi_, h + j * h + kh] = -_INF
+                bu[hi_, 4 * h :] = -dev[~rel]
+                bl[hi_, 4 * h :] = -dev[~rel]
+                sense[hi_, 4 * h :] = _EQ
+        ti = np.flatnonzero(~inside)
+        if ti.size:  # tail cost: f = Gamma_H' Q (Phi_H x0 - xi)
+            d = np.einsum("ij,nj->ni", self._phi_k[h - 1], x0[ti]) - tail_xi[ti]
+            f[ti] = np.einsum("nij,nj->ni", tail_q[ti], d) @ self._gamma_k[h - 1]
+
+        # warm start: constraints active at the last plan (shifted one step) marked active
+        warm_sense = sense.copy()
+        wi = np.flatnonzero(has_start)
+        if wi.size:
+            us = start[wi]
+            val = np.empty((wi.size, nrow))
+            val[:, :h] = us
+            val[:, h : 4 * h] = us @ self._a_base_t
+            kk = np.where(k_t[wi] > 0, k_t[wi], h) - 1
+            val[:, 4 * h :] = np.einsum("nij,nj->ni", self._gamma_k[kk], us)
+            tol = 1e-7
+            ws = warm_sense[wi]
+            free_c = ws == _INEQ
+            ws[free_c & (val >= bu[wi] - tol)] = _ACTIVE_UPPER
+            ws[free_c & (val <= bl[wi] + tol)] = _ACTIVE_LOWER
+            warm_sense[wi] = ws
+        return bu, bl, sense, warm_sense, f, k_t, target
+
+    def _finish_numpy(
+        self, x0: FloatArray, u_out: FloatArray, ok: NDArray[np.bool_], time_to_go_s: FloatArray,
+        v_d_mps: float, leader_s_m: FloatArray | None, k_t: IntArray, target: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], FloatArray]:
+        """Clipped jerks, exact roll-outs (NaN where not solved), acceptance and terminal errors."""
+        p, h, m = self._p, self._h, x0.shape[0]
+        jerk = np.where(ok[:, None], np.clip(u_out, p.jerk_min_mps3, p.jerk_max_mps3), np.nan)
+        flat = x0 @ self._phi_t + np.nan_to_num(jerk) @ self._gamma_t
+        states = flat.reshape(m, h, 3)
+        states[~ok] = np.nan
+        accepted = ok & self._post_check(states, leader_s_m, time_to_go_s, v_d_mps)
+        term = np.zeros((m, 3))
+        ii = np.flatnonzero(k_t > 0)
+        if ii.size:
+            term[ii] = states[ii, k_t[ii] - 1] - target[ii]
+        return jerk, states, accepted, term
+
+    def _native(
+        self, i: int, key: tuple[int, int], hess: FloatArray, f: FloatArray, bu: FloatArray,
+        bl: FloatArray, sense: NDArray[np.int32], warm: NDArray[np.int32] | None, k_t: int,
+        mem: DenseMemory, max_iter: int | None,
+    ) -> tuple[int, FloatArray | None]:
+        """One DAQP solve on the cached model of ``key`` (vectors only): status and jerk."""
+        c, p = self._c, self._p
+        try:
+            cap = p.qp_max_iter if warm is not None else p.qp_max_iter_cold
+            if max_iter is not None and max_iter > 0:
+                cap = min(cap, max_iter)
+            flag, u, info = solve_cached(c, key, hess, f, c.a_matrix(k_t if k_t > 0 else self._h),
+                                         bu, bl, sense, warm, cap)
+            mem.n_solves += 1
+            mem.last_iterations = int(info.get("iterations", 0)) if isinstance(info, dict) else 0
+            status = _STATUS.get(flag, SOLVER_EXCEPTION_STATUS)
+            return status, (np.asarray(u, dtype=np.float64) if status == 1 else None)
+        except Exception:  # noqa: BLE001 - the control loop must never see a solver exception
+            return SOLVER_EXCEPTION_STATUS, None
+
+    def _post_check(
+        self, states: FloatArray, leader_s_m: FloatArray | None, time_to_go_s: FloatArray,
+        v_d_mps: float,
+    ) -> NDArray[np.bool_]:
+        """:meth:`agent.tracker.osqp_qp.VehicleQP._post_check` for every row: the exact roll-out
+        against the true (untightened) bounds."""
+        p, tol = self._p, POST_CHECK_TOL
+        with np.errstate(invalid="ignore"):
+            ok = np.all(np.isfinite(states), axis=(1, 2))
+            v, a = states[:, :, 1], states[:, :, 2]
+            ok &= v.min(axis=1) >= min(p.v_min_mps, v_d_mps) - tol
+            ok &= v.max(axis=1) <= max(p.v_max_mps, v_d_mps) + tol
+            ok &= a.min(axis=1) >= p.a_min_mps2 - tol
+            ok &= a.max(axis=1) <= p.a_max_mps2 + tol
+            if leader_s_m is not None:
+                gap = leader_s_m - states[:, :, 0] - p.headway_m
+                if not p.check_headway_after_arrival:
+                    late = self._t_grid[None, :] > time_to_go_s[:, None] + 1e-9
+                    gap = np.where(late, np.nan, gap)
+                ok &= ~np.any(gap < -tol, axis=1)
+        return ok

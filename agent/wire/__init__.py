@@ -1,0 +1,182 @@
+"""The wire format of kuramoto-v2x: key expressions, message models, encode/decode, receive filter.
+
+Pure package (pydantic, numpy and ``core`` only; no zenoh import), so the agent core, the
+in-process simulator and the tests can use it where zenoh is absent. Modules: :mod:`agent.wire.units`
+(bounds, ids, angles), one per message family (:mod:`agent.wire.phase_msg`, :mod:`agent.wire.lockstep_msgs`,
+:mod:`agent.wire.aggregate_msg`, :mod:`agent.wire.spat_msg`, :mod:`agent.wire.proxy_msg`) over
+:mod:`agent.wire.header`, :mod:`agent.wire.keys`, :mod:`agent.wire.errors`, :mod:`agent.wire.codec` (registry, encode,
+decode), :mod:`agent.wire.receive` (receive filter) and :mod:`agent.wire.latency` (latency compensation).
+``import wire`` then ``wire.X``.
+
+Key expressions
+---------------
+All keys live under ``kv2x/<network>/``. ``<network>``, ``<intersection>``, ``<vehicle>``,
+``<role>`` and ``<id>`` are *ids*: 1..64 characters, none of ``/ * $ # ?`` nor whitespace
+(see :func:`validate_id`).
+
+=================================================  =========  ================  =============  =====
+Key expression                                     Kind       Payload model     Direction      Bound
+=================================================  =========  ================  =============  =====
+``kv2x/<network>/phase/<intersection>/<vehicle>``  phase      ``PhaseMsg``      agent->all     S V I
+``kv2x/<network>/state/<vehicle>``                 state      ``StateMsg``      plant->agent   V
+``kv2x/<network>/cmd/<vehicle>``                   cmd        ``CmdMsg``        agent->plant   S V
+``kv2x/<network>/spat/<intersection>``             spat       ``SpatWireMsg``   SPaT->all      I
+``kv2x/<network>/aggregate/<intersection>``        aggregate  ``AggregateMsg``  roadside->all  I
+``kv2x/<network>/proxy/<vehicle>``                 proxy      ``ProxyMsg``      roadside->all  V
+``kv2x/<network>/design``                          design     ``DesignMsg``     plant (query)  --
+``kv2x/<network>/misbehaviour/<vehicle>``          misbeh.    ``Misbehaviour``  roadside->all  V
+                                                              ``Report``
+``kv2x/<network>/alive/<role>/<id>``               alive      none (token)      liveliness     --
+=================================================  =========  ================  =============  =====
+
+Bound: S = ``sender_id`` must equal the vehicle id of the key; V = ``vehicle_id`` must equal it;
+I = ``intersection_id`` must equal the intersection of the key. A mismatch is
+:attr:`DropReason.SPOOFED`. The registry (:data:`REGISTRY`) is complete at import: every model
+above is bound when ``wire`` is imported, the design key's :class:`DesignMsg` (the plant's
+scenario and its hash) and the misbehaviour key's :class:`MisbehaviourReport` included.
+
+The intersection level of phase keys lets a topology become a subscription:
+``kv2x/<net>/phase/I11/*`` (corridor/local: peers approaching I11), ``kv2x/<net>/phase/**``
+(all-to-all); see :func:`phase_subscription`.
+
+Streams and sequence numbers
+----------------------------
+A *stream* is ``(kind, sender_id, subject, epoch)`` where the subject is the vehicle (phase,
+state, cmd) or intersection (aggregate, spat) of the key and the epoch is the sender's session id
+(:func:`new_epoch`, drawn once per process start). A sender numbers each stream's messages
+``seq`` = 0, 1, 2, ... and stamps them with its clock ``stamp_ns`` [ns since the Unix epoch]. A
+vehicle's phase stream keeps counting when its phase key moves to the next intersection. The
+receive filter accepts a ``seq`` at most ``seq_window`` ahead of the stream's last accepted one
+(FAR_AHEAD otherwise, never adopted), and re-syncs a stream on a new epoch or after it expired.
+
+Angles: every ``*_rad`` phase field is wrapped to ``[0, 2pi)`` on construction and decode.
+Units are in the field names (``_m``, ``_mps``, ``_mps2``, ``_mps3``, ``_s``, ``_ns``, ``_rad``).
+
+May import: nothing else of ours (pydantic, numpy).
+"""
+
+from agent.wire.aggregate_msg import AggregateMsg
+from agent.wire.codec import REGISTRY, KeyBinding, Registry, decode, encode, key_for, register
+from agent.wire.design import MAX_DESIGN_BYTES, DesignMsg
+from agent.wire.errors import DropReason, WireError
+from agent.wire.header import Message, MessageHeader, new_epoch
+from agent.wire.keys import (
+    ALIVE_ROLES,
+    KeyKind,
+    ParsedKey,
+    aggregate_key,
+    aggregate_subscription,
+    alive_key,
+    alive_subscription,
+    cmd_key,
+    design_key,
+    kind_subscription,
+    misbehaviour_key,
+    misbehaviour_subscription,
+    parse_key,
+    phase_key,
+    phase_subscription,
+    proxy_key,
+    proxy_subscription,
+    spat_key,
+    state_key,
+)
+from agent.wire.latency import advance_phase, advance_phases
+from agent.wire.lockstep_msgs import CmdMsg, StateMsg, TrackerPath
+from agent.wire.misbehaviour_msg import MisbehaviourReport
+from agent.wire.phase_msg import PhaseMsg
+from agent.wire.proxy_msg import ProxyMsg, ProxyReason
+from agent.wire.receive import DEFAULT_SEQ_WINDOW, ReceiveFilter
+from agent.wire.report_screen import REPORT_TTL_NS, ReportScreen
+from agent.wire.spat_msg import SpatWireMsg
+from agent.wire.units import (
+    MAX_ABS_ACCEL_MPS2,
+    MAX_ABS_JERK_MPS3,
+    MAX_ABS_OMEGA_RAD_S,
+    MAX_ABS_S_M,
+    MAX_ACTIVE_IDS,
+    MAX_GAP_M,
+    MAX_ID_LEN,
+    MAX_INT64,
+    MAX_PAYLOAD_BYTES,
+    MAX_PLAN_LEN,
+    MAX_SPEED_MPS,
+    PREFIX,
+    SCHEMA_VERSION,
+    TWO_PI,
+    Id,
+    InvalidIdError,
+    PhaseRad,
+    validate_id,
+    wrap_phase,
+)
+
+__all__ = [
+    "ALIVE_ROLES",
+    "DEFAULT_SEQ_WINDOW",
+    "MAX_ABS_ACCEL_MPS2",
+    "MAX_ABS_JERK_MPS3",
+    "MAX_ABS_OMEGA_RAD_S",
+    "MAX_ABS_S_M",
+    "MAX_ACTIVE_IDS",
+    "MAX_DESIGN_BYTES",
+    "MAX_GAP_M",
+    "MAX_ID_LEN",
+    "MAX_INT64",
+    "MAX_PAYLOAD_BYTES",
+    "MAX_PLAN_LEN",
+    "MAX_SPEED_MPS",
+    "PREFIX",
+    "REGISTRY",
+    "SCHEMA_VERSION",
+    "TWO_PI",
+    "AggregateMsg",
+    "CmdMsg",
+    "DesignMsg",
+    "DropReason",
+    "Id",
+    "InvalidIdError",
+    "KeyBinding",
+    "KeyKind",
+    "Message",
+    "MessageHeader",
+    "MisbehaviourReport",
+    "ParsedKey",
+    "PhaseMsg",
+    "PhaseRad",
+    "ProxyMsg",
+    "ProxyReason",
+    "REPORT_TTL_NS",
+    "ReceiveFilter",
+    "ReportScreen",
+    "Registry",
+    "SpatWireMsg",
+    "StateMsg",
+    "TrackerPath",
+    "WireError",
+    "advance_phase",
+    "advance_phases",
+    "aggregate_key",
+    "aggregate_subscription",
+    "alive_key",
+    "alive_subscription",
+    "cmd_key",
+    "decode",
+    "design_key",
+    "encode",
+    "key_for",
+    "kind_subscription",
+    "misbehaviour_key",
+    "misbehaviour_subscription",
+    "new_epoch",
+    "parse_key",
+    "phase_key",
+    "phase_subscription",
+    "proxy_key",
+    "proxy_subscription",
+    "register",
+    "spat_key",
+    "state_key",
+    "validate_id",
+    "wrap_phase",
+]

@@ -1,0 +1,252 @@
+"""One codec: the registry from key kind to model, complete at import (phase, state, cmd,
+aggregate, SPaT and proxy), :func:`key_for`, and the :func:`encode` / :func:`decode` pair."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Final
+
+import pydantic
+
+from agent.wire.aggregate_msg import AggregateMsg
+from agent.wire.errors import DropReason, WireError
+from agent.wire.header import Message, MessageHeader
+from agent.wire.keys import _KEY_FIELDS, KeyKind, ParsedKey, _key, parse_key
+from agent.wire.lockstep_msgs import CmdMsg, StateMsg
+from agent.wire.phase_msg import PhaseMsg
+from agent.wire.proxy_msg import ProxyMsg
+from agent.wire.spat_msg import SpatWireMsg
+from agent.wire.units import MAX_PAYLOAD_BYTES, SCHEMA_VERSION
+
+
+@dataclass(frozen=True, slots=True)
+class KeyBinding:
+    """How a key kind maps to a model.
+
+    ``fields`` maps a key chunk name (``vehicle``, ``intersection``) to the payload field that
+    must hold the same id; ``sender`` names the key chunk that ``sender_id`` must equal (None:
+    any sender); ``subject`` names the key chunk that identifies the stream (see module doc).
+    """
+
+    model: type[Message]
+    fields: Mapping[str, str] = field(default_factory=dict)
+    sender: str | None = None
+    subject: str | None = None
+
+
+class Registry:
+    """Key kind -> :class:`KeyBinding`. The default instance is :data:`REGISTRY`."""
+
+    def __init__(self, bindings: Mapping[KeyKind, KeyBinding] | None = None) -> None:
+        self._lock = threading.Lock()
+        self._bindings: dict[KeyKind, KeyBinding] = dict(bindings or {})
+
+    def register(
+        self,
+        kind: KeyKind | str,
+        model: type[Message],
+        *,
+        fields: Mapping[str, str] | None = None,
+        sender: str | None = None,
+        subject: str | None = None,
+        replace: bool = False,
+    ) -> KeyBinding:
+        """Bind ``kind`` to ``model`` (a frozen subclass of :data:`MessageHeader`).
+
+        Example (how :data:`REGISTRY` binds SPaT at import): ``register("spat", SpatWireMsg,
+        fields={"intersection": "intersection_id"}, subject="intersection")``.
+        """
+        kind = KeyKind(kind)
+        if not (isinstance(model, type) and issubclass(model, MessageHeader)):
+            raise TypeError(f"model {model!r} must subclass wire.MessageHeader")
+        if kind is KeyKind.ALIVE:
+            raise ValueError("alive keys are liveliness tokens and carry no payload model")
+        names = set(_KEY_FIELDS[kind])
+        binding = KeyBinding(model, dict(fields or {}), sender, subject)
+        for chunk, attr in binding.fields.items():
+            if chunk not in names:
+                raise ValueError(f"{kind.value} keys have no chunk {chunk!r} (have {names})")
+            if attr not in model.model_fields:
+                raise ValueError(f"{model.__name__} has no field {attr!r}")
+        for named in (sender, subject):
+            if named is not None and named not in names:
+                raise ValueError(f"{kind.value} keys have no chunk {named!r} (have {names})")
+        with self._lock:
+            existing = self._bindings.get(kind)
+            if existing is not None and existing != binding and not replace:
+                raise ValueError(
+                    f"{kind.value} already bound to {existing.model.__name__}; pass replace=True"
+                )
+            self._bindings[kind] = binding
+        return binding
+
+    def get(self, kind: KeyKind) -> KeyBinding | None:
+        """The binding of ``kind``, or None."""
+        with self._lock:
+            return self._bindings.get(kind)
+
+    def binding_of(self, model: type[Message]) -> tuple[KeyKind, KeyBinding] | None:
+        """The kind and binding registered for exactly ``model`` (None if none)."""
+        with self._lock:
+            for kind, binding in self._bindings.items():
+                if binding.model is model:
+                    return kind, binding
+        return None
+
+    def kinds(self) -> frozenset[KeyKind]:
+        """Registered kinds."""
+        with self._lock:
+            return frozenset(self._bindings)
+
+
+REGISTRY: Final = Registry()
+REGISTRY.register(
+    KeyKind.PHASE,
+    PhaseMsg,
+    fields={"vehicle": "vehicle_id", "intersection": "intersection_id"},
+    sender="vehicle",
+    subject="vehicle",
+)
+REGISTRY.register(KeyKind.STATE, StateMsg, fields={"vehicle": "vehicle_id"}, subject="vehicle")
+REGISTRY.register(
+    KeyKind.CMD, CmdMsg, fields={"vehicle": "vehicle_id"}, sender="vehicle", subject="vehicle"
+)
+REGISTRY.register(
+    KeyKind.AGGREGATE,
+    AggregateMsg,
+    fields={"intersection": "intersection_id"},
+    subject="intersection",
+)
+REGISTRY.register(
+    KeyKind.SPAT, SpatWireMsg, fields={"intersection": "intersection_id"}, subject="intersection"
+)
+REGISTRY.register(KeyKind.PROXY, ProxyMsg, fields={"vehicle": "vehicle_id"}, subject="vehicle")
+
+
+def register(kind: KeyKind | str, model: type[Message], **kwargs: Any) -> KeyBinding:
+    """Register ``model`` for ``kind`` in the default :data:`REGISTRY` (see
+    :meth:`Registry.register`)."""
+    return REGISTRY.register(kind, model, **kwargs)
+
+
+def key_for(network: str, msg: Message) -> str:
+    """The key expression a registered message is published on: its kind's key chunks
+    (``kv2x/<network>/<kind>/<ids...>``) filled from the payload fields the registry binds to
+    them (:class:`KeyBinding` ``fields``)."""
+    from agent.wire.misbehaviour_msg import MisbehaviourReport  # noqa: F401 - registers itself
+
+    found = REGISTRY.binding_of(type(msg))
+    if found is None:
+        raise TypeError(
+            f"no built-in key for {type(msg).__name__}; build it with the *_key helpers"
+        )
+    kind, binding = found
+    ids = []
+    for chunk in _KEY_FIELDS[kind]:
+        attr = binding.fields.get(chunk)
+        if attr is None:
+            raise TypeError(f"{type(msg).__name__}: key chunk {chunk!r} of {kind.value!r} is "
+                            "bound to no payload field; build the key with the *_key helpers")
+        ids.append((f"{chunk} id", str(getattr(msg, attr))))
+    return _key(network, kind, *ids)
+
+
+_RANGE_ERRORS: Final = frozenset(
+    {
+        "finite_number",
+        "greater_than",
+        "greater_than_equal",
+        "less_than",
+        "less_than_equal",
+        "too_long",
+        "too_short",
+    }
+)
+
+
+def encode(msg: Message) -> bytes:
+    """Compact JSON bytes of ``msg`` (UTF-8, no whitespace)."""
+    return msg.model_dump_json().encode("utf-8")
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _classify(model: type[Message], exc: pydantic.ValidationError) -> WireError:
+    errors = exc.errors(include_url=False)
+    parts = []
+    for err in errors[:3]:
+        loc = ".".join(str(p) for p in err["loc"]) or "<payload>"
+        if err["type"] == "json_invalid":
+            parts.append(f"payload: {err['msg']}")
+        else:
+            parts.append(f"field {loc}={_short(err.get('input'))}: {err['msg']}")
+    more = f" (+{len(errors) - 3} more)" if len(errors) > 3 else ""
+    detail = f"{model.__name__}: " + "; ".join(parts) + more
+    for err in errors:
+        if err["loc"] == ("schema_version",) and type(err.get("input")) is int:
+            return WireError(
+                DropReason.UNKNOWN_VERSION,
+                f"{model.__name__}: field schema_version={err.get('input')!r}, "
+                f"supported {SCHEMA_VERSION}",
+            )
+    if all(err["type"] in _RANGE_ERRORS for err in errors):
+        return WireError(DropReason.OUT_OF_RANGE, detail)
+    return WireError(DropReason.MALFORMED, detail)
+
+
+def decode(
+    key_expr: str,
+    payload: bytes | bytearray | memoryview,
+    *,
+    registry: Registry = REGISTRY,
+    max_bytes: int = MAX_PAYLOAD_BYTES,
+) -> Message:
+    """Parse ``payload`` received on ``key_expr`` into its registered model.
+
+    Raises :class:`WireError` with the :class:`DropReason`: OVERSIZED (checked before parsing),
+    UNKNOWN_KEY, MALFORMED, UNKNOWN_VERSION, OUT_OF_RANGE, SPOOFED.
+    """
+    return _decode(key_expr, payload, registry, max_bytes)[0]
+
+
+def _decode(
+    key_expr: str,
+    payload: bytes | bytearray | memoryview,
+    registry: Registry,
+    max_bytes: int,
+) -> tuple[Message, ParsedKey, KeyBinding]:
+    size = len(payload)
+    if size > max_bytes:
+        raise WireError(
+            DropReason.OVERSIZED, f"payload on {key_expr!r} is {size} bytes, limit {max_bytes}"
+        )
+    parsed = parse_key(key_expr)
+    binding = registry.get(parsed.kind)
+    if binding is None:
+        raise WireError(
+            DropReason.UNKNOWN_KEY, f"no model registered for kind {parsed.kind.value!r}"
+        )
+    try:
+        msg = binding.model.model_validate_json(bytes(payload), strict=True)
+    except pydantic.ValidationError as exc:
+        raise _classify(binding.model, exc) from None
+    for chunk, attr in binding.fields.items():
+        value = getattr(msg, attr)
+        if value != parsed.ids[chunk]:
+            raise WireError(
+                DropReason.SPOOFED,
+                f"field {attr}={_short(value)} differs from {chunk} {parsed.ids[chunk]!r} "
+                f"in key {key_expr!r}",
+            )
+    if binding.sender is not None and msg.sender_id != parsed.ids[binding.sender]:
+        raise WireError(
+            DropReason.SPOOFED,
+            f"field sender_id={msg.sender_id!r} differs from {binding.sender} "
+            f"{parsed.ids[binding.sender]!r} in key {key_expr!r}",
+        )
+    return msg, parsed, binding

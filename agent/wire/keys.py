@@ -1,0 +1,178 @@
+"""Key expressions: ``kv2x/<network>/<kind>/<ids...>`` builders, subscriptions and
+:func:`parse_key` (see the table in :mod:`wire`)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Final
+
+from agent.wire.errors import DropReason, WireError
+from agent.wire.units import PREFIX, InvalidIdError, validate_id
+
+
+class KeyKind(StrEnum):
+    """The third chunk of a key expression."""
+
+    PHASE = "phase"
+    STATE = "state"
+    CMD = "cmd"
+    SPAT = "spat"
+    AGGREGATE = "aggregate"
+    DESIGN = "design"
+    ALIVE = "alive"
+    MISBEHAVIOUR = "misbehaviour"
+    PROXY = "proxy"
+
+
+_KEY_FIELDS: Final[Mapping[KeyKind, tuple[str, ...]]] = {
+    KeyKind.PHASE: ("intersection", "vehicle"),
+    KeyKind.STATE: ("vehicle",),
+    KeyKind.CMD: ("vehicle",),
+    KeyKind.SPAT: ("intersection",),
+    KeyKind.AGGREGATE: ("intersection",),
+    KeyKind.DESIGN: (),
+    KeyKind.ALIVE: ("role", "id"),
+    KeyKind.MISBEHAVIOUR: ("vehicle",),
+    KeyKind.PROXY: ("vehicle",),
+}
+"""Id chunks after ``kv2x/<network>/<kind>`` for every kind."""
+
+ALIVE_ROLES: Final = frozenset({"agent", "plant", "router", "spat", "roadside", "design"})
+"""Conventional liveliness roles (any valid id is accepted)."""
+
+
+def _key(network: str, kind: KeyKind, *ids: tuple[str, str]) -> str:
+    chunks = [PREFIX, validate_id(network, "network id"), kind.value]
+    chunks.extend(validate_id(value, what) for what, value in ids)
+    return "/".join(chunks)
+
+
+def phase_key(network: str, intersection_id: str, vehicle_id: str) -> str:
+    """``kv2x/<network>/phase/<intersection>/<vehicle>``."""
+    return _key(
+        network,
+        KeyKind.PHASE,
+        ("intersection id", intersection_id),
+        ("vehicle id", vehicle_id),
+    )
+
+
+def phase_subscription(network: str, intersection_id: str | None = None) -> str:
+    """Phase subscription: one intersection's approaching vehicles, or all (``None``)."""
+    base = f"{PREFIX}/{validate_id(network, 'network id')}/{KeyKind.PHASE.value}"
+    if intersection_id is None:
+        return base + "/**"
+    return f"{base}/{validate_id(intersection_id, 'intersection id')}/*"
+
+
+def state_key(network: str, vehicle_id: str) -> str:
+    """``kv2x/<network>/state/<vehicle>``."""
+    return _key(network, KeyKind.STATE, ("vehicle id", vehicle_id))
+
+
+def cmd_key(network: str, vehicle_id: str) -> str:
+    """``kv2x/<network>/cmd/<vehicle>``."""
+    return _key(network, KeyKind.CMD, ("vehicle id", vehicle_id))
+
+
+def proxy_key(network: str, vehicle_id: str) -> str:
+    """``kv2x/<network>/proxy/<vehicle>`` (the roadside's proxy of an orphaned vehicle)."""
+    return _key(network, KeyKind.PROXY, ("vehicle id", vehicle_id))
+
+
+def kind_subscription(network: str, kind: KeyKind) -> str:
+    """``kv2x/<network>/<kind>/*``: every key of a one-id kind."""
+    return f"{PREFIX}/{validate_id(network, 'network id')}/{kind.value}/*"
+
+
+def proxy_subscription(network: str) -> str:
+    """``kv2x/<network>/proxy/*``: every proxy."""
+    return kind_subscription(network, KeyKind.PROXY)
+
+
+def spat_key(network: str, intersection_id: str) -> str:
+    """``kv2x/<network>/spat/<intersection>``."""
+    return _key(network, KeyKind.SPAT, ("intersection id", intersection_id))
+
+
+def aggregate_key(network: str, intersection_id: str) -> str:
+    """``kv2x/<network>/aggregate/<intersection>``."""
+    return _key(network, KeyKind.AGGREGATE, ("intersection id", intersection_id))
+
+
+def aggregate_subscription(network: str) -> str:
+    """``kv2x/<network>/aggregate/*``: every intersection's roadside aggregate."""
+    return kind_subscription(network, KeyKind.AGGREGATE)
+
+
+def misbehaviour_key(network: str, vehicle_id: str) -> str:
+    """``kv2x/<network>/misbehaviour/<vehicle>``."""
+    return _key(network, KeyKind.MISBEHAVIOUR, ("vehicle id", vehicle_id))
+
+
+def misbehaviour_subscription(network: str) -> str:
+    """``kv2x/<network>/misbehaviour/*``: the roadside's reports on every vehicle."""
+    return kind_subscription(network, KeyKind.MISBEHAVIOUR)
+
+
+def design_key(network: str) -> str:
+    """``kv2x/<network>/design`` (queryable)."""
+    return _key(network, KeyKind.DESIGN)
+
+
+def alive_key(network: str, role: str, node_id: str) -> str:
+    """``kv2x/<network>/alive/<role>/<id>`` (liveliness token)."""
+    return _key(network, KeyKind.ALIVE, ("role", role), ("id", node_id))
+
+
+def alive_subscription(network: str, role: str | None = None) -> str:
+    """Liveliness subscription for one role, or every role (``None``)."""
+    base = f"{PREFIX}/{validate_id(network, 'network id')}/{KeyKind.ALIVE.value}"
+    if role is None:
+        return base + "/**"
+    return f"{base}/{validate_id(role, 'role')}/*"
+
+
+@dataclass(frozen=True, slots=True)
+class ParsedKey:
+    """A concrete key expression split into its parts."""
+
+    network: str
+    kind: KeyKind
+    ids: Mapping[str, str]
+    """Id chunks by name (``intersection``, ``vehicle``, ``role``, ``id``)."""
+
+
+def parse_key(key_expr: str) -> ParsedKey:
+    """Split a concrete key expression; raise :class:`WireError` (UNKNOWN_KEY) if not ours."""
+    if not isinstance(key_expr, str):
+        raise WireError(DropReason.UNKNOWN_KEY, f"key expression {key_expr!r} is not a str")
+    chunks = key_expr.split("/")
+    if len(chunks) < 3 or chunks[0] != PREFIX:
+        raise WireError(
+            DropReason.UNKNOWN_KEY, f"key expression {key_expr!r} is not kv2x/<network>/<kind>/..."
+        )
+    try:
+        kind = KeyKind(chunks[2])
+    except ValueError:
+        raise WireError(
+            DropReason.UNKNOWN_KEY,
+            f"key expression {key_expr!r}: unknown kind {chunks[2]!r} "
+            f"(known: {', '.join(k.value for k in KeyKind)})",
+        ) from None
+    names = _KEY_FIELDS[kind]
+    values = chunks[3:]
+    if len(values) != len(names):
+        layout = "/".join([PREFIX, "<network>", kind.value, *(f"<{n}>" for n in names)])
+        raise WireError(
+            DropReason.UNKNOWN_KEY, f"key expression {key_expr!r} does not match {layout}"
+        )
+    try:
+        validate_id(chunks[1], "network id")
+        for name, value in zip(names, values, strict=True):
+            validate_id(value, f"{name} id")
+    except InvalidIdError as exc:
+        raise WireError(DropReason.UNKNOWN_KEY, f"key expression {key_expr!r}: {exc}") from None
+    return ParsedKey(chunks[1], kind, dict(zip(names, values, strict=True)))

@@ -1,0 +1,56 @@
+"""The misbehaviour family: the roadside's report on one vehicle (:class:`MisbehaviourReport`).
+
+Key ``kv2x/<network>/misbehaviour/<vehicle>`` (:func:`wire.misbehaviour_key`), published by the
+roadside detector (:mod:`agent.safety.misbehaviour`, hosted by the plant node) when it reports or
+clears a vehicle, and again every second while a vehicle stays reported (for late joiners and
+restarted agents). Under ``--secure`` only the plant's identity may put it (the router's ACL,
+:mod:`infrastructure.security.acl`); a receiver also drops a report whose ``sender_id`` is not the
+roadside's it trusts. Registered in the default registry at import.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, model_validator
+
+from agent.wire.codec import REGISTRY
+from agent.wire.header import MessageHeader
+from agent.wire.keys import KeyKind
+from agent.wire.units import MAX_T_S, Id, StepIndex
+
+__all__ = ["MisbehaviourReport"]
+
+ReasonName = Literal["position", "rate"]
+
+
+class MisbehaviourReport(MessageHeader):
+    """Roadside verdict on one vehicle's phase claims (roadside -> every agent)."""
+
+    vehicle_id: Id
+    flagged: bool
+    """True: the vehicle is reported (exclude it from the mean field, plan around its perceived
+    state); False: cleared (its claims are consistent again)."""
+    step: StepIndex
+    """Plant step of the verdict."""
+    t_s: Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=MAX_T_S)]
+    """Simulation time of the verdict [s]."""
+    since_step: StepIndex
+    """First step of the run of failing (flagged) or passing (cleared) claims that decided it."""
+    reasons: Annotated[tuple[ReasonName, ...], Field(max_length=2)] = ()
+    """Checks that failed during the run (``position``: claimed vs perceived phase; ``rate``:
+    phase rate out of the kinematic band); empty for a clearing."""
+
+    @model_validator(mode="after")
+    def _consistent(self) -> MisbehaviourReport:
+        if self.since_step > self.step:
+            raise ValueError(f"since_step={self.since_step} is after step={self.step}")
+        if self.flagged != bool(self.reasons):
+            raise ValueError(f"flagged={self.flagged} needs reasons, a clearing none "
+                             f"(reasons={self.reasons!r})")
+        return self
+
+
+REGISTRY.register(
+    KeyKind.MISBEHAVIOUR, MisbehaviourReport, fields={"vehicle": "vehicle_id"}, subject="vehicle"
+)

@@ -1,0 +1,301 @@
+"""The yield rule of a fallback movement on a general road network (issue 14, pure numpy).
+
+A movement that the design does not serve by phase (:func:`infrastructure.roads.design` lists it with a
+fallback: no phase, a violated continuity or the yielding side of a violated slot pair) carries
+traffic under this rule:
+
+* a vehicle whose next movement is a fallback movement is *held*: its front keeps the ability
+  to stop before :attr:`FallbackYield.hold_position_m` (the stop line less
+  ``SupervisorParams.hold_margin_m``, and before every conflict zone of the movement), a virtual
+  obstacle for the car-following rule;
+* it is *released* when its crossing, driven by :func:`crossing_jerk` (towards ``v_cross`` at
+  ``a_cross``, jerk-limited) from its current state, keeps ``gap_s`` in time to every occupancy
+  window of every conflicting movement, and the vehicle ahead on its exit leaves room for it;
+  the windows are bounds (:func:`agent.safety.noncooperative.occupancy_bounds`): another vehicle enters
+  a zone no earlier than accelerating at ``a_max`` from its speed now up to ``v_max``, and
+  leaves it no later than holding
+  ``min(a, 0)`` (never, if it could stop inside). Held vehicles do not move past their hold
+  position, so they are left out; a released vehicle counts for the later ones of the same
+  step (releases are decided one at a time, longest wait first);
+* once released it is driven by :func:`crossing_jerk` (the car-following rule still applies)
+  until its front is past the last zone of the movement; then its controller resumes.
+
+The caller applies the same rule to a vehicle of a movement served by phase that has lost its
+slot (:attr:`FallbackYield.off_slot`, e.g. braked by the car-following rule behind a held
+vehicle): the design keeps only vehicles on their slots apart.
+
+The zones are those of :mod:`simulator_bridge.evaluation.safety` widened for oblique crossings
+(:func:`zone_half_m`, ``h = W``): the conflict point +- h, occupied from the front reaching
+``d - h`` until the rear passes ``d + h``; at a merge point the zone extends by the safety
+distance ``S`` plus ``v_cross^2 / (2 a_cross)`` (the vehicles continue in one lane, the
+follower need not brake for the fallback vehicle still accelerating).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agent.safety.box_gate import occupancy_interval
+from agent.safety.noncooperative import NonCooperating, occupancy_bounds
+from infrastructure.roads.graph import RoadGraph
+
+FloatArray = NDArray[np.float64]
+
+#: Longest crossing plan [steps].
+PLAN_STEPS = 600
+
+
+@dataclass(frozen=True)
+class YieldParams:
+    """Limits of the yield rule."""
+
+    dt_s: float
+    gap_s: float  # kept between own and every foe occupancy of a shared zone [s]
+    v_max_mps: float  # no vehicle is faster [m/s]
+    a_max_mps2: float  # no vehicle accelerates harder [m/s^2]
+    v_cross_mps: float  # crossing speed [m/s]
+    a_cross_mps2: float  # crossing acceleration [m/s^2]
+    jerk_mps3: float  # crossing jerk limit [m/s^3]
+    length_m: float
+    width_m: float
+    headway_m: float
+    hold_margin_m: float = 0.5
+
+
+@dataclass(frozen=True)
+class Zone:
+    """A conflict zone of movement ``move`` shared with ``foe``: the own front's box progress
+    range ``[enter_m, leave_m]`` and the foe's ``[foe_enter_m, foe_leave_m]``."""
+
+    move: int
+    foe: int
+    enter_m: float
+    leave_m: float
+    foe_enter_m: float
+    foe_leave_m: float
+
+
+def zone_half_m(width_m: float) -> float:
+    """Half the extent of a conflict zone along a path [m]: ``W / (2 sin theta)`` for paths
+    crossing at ``theta`` >= 30 degrees, i.e. ``W`` (a left turn meets the straight flows at an
+    oblique angle; ``W / 2`` would hold only at right angles)."""
+    return width_m
+
+
+def road_zones(graph: RoadGraph, p: YieldParams) -> dict[int, list[Zone]]:
+    """Every movement's conflict zones (both sides of every conflict of the graph)."""
+    out: dict[int, list[Zone]] = {}
+    half = zone_half_m(p.width_m)
+    for c in graph.conflicts:
+        # past a merge point the two continue in one lane: the zone extends by the safety
+        # distance and the distance the crossing profile needs to reach v_cross, so that a
+        # vehicle following at v_cross never closes up on a fallback vehicle still accelerating
+        extra = p.length_m + (
+            p.headway_m + p.v_cross_mps**2 / (2.0 * p.a_cross_mps2) if c.kind == "merging"
+            else 0.0
+        )
+        a0, a1 = c.dist_a_m - half, c.dist_a_m + half + extra
+        b0, b1 = c.dist_b_m - half, c.dist_b_m + half + extra
+        out.setdefault(c.move_a, []).append(Zone(c.move_a, c.move_b, a0, a1, b0, b1))
+        out.setdefault(c.move_b, []).append(Zone(c.move_b, c.move_a, b0, b1, a0, a1))
+    return out
+
+
+def crossing_jerk(v_mps: FloatArray, a_mps2: FloatArray, p: YieldParams) -> FloatArray:
+    """Jerk [m/s^3] of the crossing profile: towards ``a_cross`` below ``v_cross``, towards 0 at
+    it (braking if faster), the jerk limited, the acceleration reaching 0 as the speed reaches
+    ``v_cross``."""
+    v = np.asarray(v_mps, dtype=np.float64)
+    a = np.asarray(a_mps2, dtype=np.float64)
+    room = p.v_cross_mps - v  # speed still to gain [m/s]
+    # the largest acceleration from which the jerk limit still levels off at v_cross
+    # (a^2 / 2j of speed gained while it falls to 0), one step early for the step's lag
+    def level(dv: FloatArray) -> FloatArray:
+        lag = p.jerk_mps3 * p.dt_s
+        return np.asarray(np.clip(np.sqrt(2.0 * p.jerk_mps3 * np.clip(dv, 0.0, None)) - lag,
+                                  0.0, p.a_cross_mps2), dtype=np.float64)
+
+    a_tgt = np.where(room > 0.0, level(room), -level(-room))
+    return np.asarray(np.clip((a_tgt - a) / p.dt_s, -p.jerk_mps3, p.jerk_mps3), dtype=np.float64)
+
+
+def crossing_plan(s_m: float, v_mps: float, a_mps2: float, p: YieldParams, until_m: float
+                  ) -> FloatArray:
+    """Positions at ``t + k dt`` (``k = 1..``) under :func:`crossing_jerk` until past
+    ``until_m`` (at most :data:`PLAN_STEPS`) [m]."""
+    dt = p.dt_s
+    s, v, a = s_m, v_mps, a_mps2
+    out = []
+    for _ in range(PLAN_STEPS):
+        j = float(crossing_jerk(np.array([v]), np.array([a]), p)[0])
+        s += v * dt + 0.5 * a * dt * dt + j * dt**3 / 6.0
+        v1 = v + a * dt + 0.5 * j * dt * dt
+        a += j * dt
+        if v1 < 0.0:
+            v1, a = 0.0, max(a, 0.0)
+        v = v1
+        out.append(s)
+        if s > until_m:
+            break
+    return np.asarray(out, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class Approach:
+    """A vehicle that will pass (or is passing) ``move``: its front's box progress [m] (distance
+    past the movement's stop line), speed [m/s] and acceleration [m/s^2]. ``held``: a fallback
+    vehicle held before this movement."""
+
+    vehicle_id: int
+    move: int
+    prog_m: float
+    v_mps: float
+    a_mps2: float
+    held: bool = False
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A held fallback vehicle: its movement, box progress [m], speed, acceleration, and the
+    position of the vehicle ahead on its path in box progress (``inf``: none) [m]."""
+
+    vehicle_id: int
+    move: int
+    prog_m: float
+    v_mps: float
+    a_mps2: float
+    leader_prog_m: float
+    leader_v_mps: float
+
+
+@dataclass
+class YieldReport:
+    """Vehicles that used a fallback movement and how long they were held."""
+
+    held_since_s: dict[int, float] = field(default_factory=dict)
+    wait_s: dict[int, float] = field(default_factory=dict)
+    moves: dict[int, int] = field(default_factory=dict)
+
+    def as_dict(self, fallback_moves: set[int]) -> dict[str, object]:
+        """JSON-ready: the vehicles held before a fallback movement (``fallback_*``) and the
+        phased vehicles that yielded off their slot (``off_slot_*``): how many, how many were
+        released, mean and largest wait [s] (hold to release); per fallback movement the
+        vehicles."""
+        out: dict[str, object] = {}
+        for key, on in (("fallback", True), ("off_slot", False)):
+            vids = [v for v, m in self.moves.items() if (m in fallback_moves) == on]
+            waits = [self.wait_s[v] for v in vids if v in self.wait_s]
+            out[f"{key}_vehicles"] = len(vids)
+            out[f"{key}_released"] = len(waits)
+            out[f"{key}_wait_s_mean"] = round(float(np.mean(waits)), 3) if waits else None
+            out[f"{key}_wait_s_max"] = round(float(np.max(waits)), 3) if waits else None
+        per: dict[int, int] = {}
+        for m in self.moves.values():
+            if m in fallback_moves:
+                per[m] = per.get(m, 0) + 1
+        out["fallback_vehicles_by_movement"] = per
+        return out
+
+
+class FallbackYield:
+    """The yield rule (module docstring) for the fallback movements of ``graph``."""
+
+    def __init__(self, graph: RoadGraph, fallback_moves: set[int], p: YieldParams,
+                 stop_distance_m: float) -> None:
+        """``stop_distance_m``: the car-following rule's stopping distance at ``v_cross``."""
+        self.graph = graph
+        self.fallback = set(fallback_moves)
+        self.p = p
+        self.zones = road_zones(graph, p)
+        self.stop_distance_m = stop_distance_m
+        self.released: dict[int, int] = {}  # vehicle -> movement it crosses
+        #: Phased vehicles that yield as fallback vehicles (off their slot): vehicle -> the
+        #: movement at whose stop line (kept by the caller).
+        self.off_slot: dict[int, int] = {}
+        self.report = YieldReport()
+        self._clear = {
+            m.index: max((z.leave_m for z in self.zones.get(m.index, [])),
+                         default=m.length_m + p.length_m)
+            for m in graph.movements
+        }
+
+    def hold_position_m(self, move: int) -> float:
+        """Where a held vehicle's front must stop, in box progress [m]."""
+        enter = min((z.enter_m for z in self.zones.get(move, [])), default=0.0)
+        return min(-self.p.hold_margin_m, enter - self.p.hold_margin_m)
+
+    def clear_m(self, move: int) -> float:
+        """Box progress [m] past which a released vehicle's front has left every zone."""
+        return self._clear[move]
+
+    def crossing(self, vehicle_id: int, move: int, prog_m: float) -> bool:
+        """True while a released vehicle is still driven by the crossing profile (forgets it
+        past the last zone)."""
+        if self.released.get(vehicle_id) != move:
+            return False
+        if prog_m > self._clear[move]:
+            del self.released[vehicle_id]
+            return False
+        return True
+
+    def forget(self, vehicle_id: int) -> None:
+        """A vehicle left the network."""
+        self.released.pop(vehicle_id, None)
+
+    def step(self, t_s: float, candidates: list[Candidate], others: list[Approach]) -> set[int]:
+        """Decide this step's releases among ``candidates`` (held fallback vehicles) given the
+        vehicles ``others`` that will pass any movement; returns the released vehicles."""
+        rep = self.report
+        out: set[int] = set()
+        moving = [o for o in others if not o.held]
+        for c in sorted(candidates, key=lambda c: (rep.held_since_s.setdefault(
+                c.vehicle_id, t_s), c.vehicle_id)):
+            rep.moves.setdefault(c.vehicle_id, c.move)
+            if self._free(c, moving):
+                self.released[c.vehicle_id] = c.move
+                rep.wait_s[c.vehicle_id] = t_s - rep.held_since_s[c.vehicle_id]
+                out.add(c.vehicle_id)
+                moving.append(Approach(c.vehicle_id, c.move, c.prog_m, c.v_mps, c.a_mps2))
+        return out
+
+    def _free(self, c: Candidate, moving: list[Approach]) -> bool:
+        p = self.p
+        clear = self._clear[c.move]
+        # room on the exit: the vehicle ahead far enough that the car-following rule does not
+        # slow the crossing down (a standing leader included)
+        if c.leader_prog_m < clear + self.stop_distance_m + p.headway_m + p.length_m:
+            return False
+        plan = crossing_plan(c.prog_m, c.v_mps, c.a_mps2, p, clear)
+        zones = self.zones.get(c.move, [])
+        by_foe: dict[int, list[Zone]] = {}
+        for z in zones:
+            by_foe.setdefault(z.foe, []).append(z)
+        margin = p.gap_s + p.dt_s
+        for o in moving:
+            if o.vehicle_id == c.vehicle_id or o.move not in by_foe:
+                continue
+            bound = NonCooperating(str(o.vehicle_id), o.move, o.prog_m, o.v_mps, p.a_max_mps2)
+            late = NonCooperating(str(o.vehicle_id), o.move, o.prog_m, o.v_mps, o.a_mps2)
+            for z in by_foe[o.move]:
+                b0, _ = occupancy_bounds(bound, z.foe_enter_m, z.foe_leave_m, p.dt_s,
+                                         p.v_max_mps)
+                if b0 == -math.inf:
+                    continue  # it has left the zone
+                _, b1 = occupancy_bounds(late, z.foe_enter_m, z.foe_leave_m, p.dt_s,
+                                         p.v_max_mps)
+                if o.prog_m >= z.foe_enter_m:
+                    b0 = 0.0
+                a0, a1 = occupancy_interval(plan, c.prog_m, z.enter_m, z.leave_m, p.dt_s)
+                if not (a1 + margin <= b0 or b1 + margin <= a0):
+                    return False
+        return True
+
+
+__all__ = [
+    "Approach", "Candidate", "FallbackYield", "PLAN_STEPS", "YieldParams", "YieldReport", "Zone",
+    "crossing_jerk", "crossing_plan", "road_zones", "zone_half_m",
+]

@@ -1,2 +1,0 @@
-"""Process runtime: lifecycle, one config model per process, the Zenoh adapter and the
-session helpers."""

@@ -1,0 +1,282 @@
+"""Compiled step of the human-driver baseline (numba, cached): Gipps drivers under signals.
+
+:func:`baseline_accel` is :meth:`simulator_bridge.baselines.signalised.BaselineController.step_reference`
+in one pass over the vehicles, and :func:`plan_codes` is
+:func:`simulator_bridge.baselines.signal_plan.plan_signal_timing` with the states as integer codes
+(:data:`simulator_bridge.baselines.lights.STATE_CODES`). Both repeat the reference's floating-point
+operations in the same order, so results are bit-identical (tests/simulator_bridge/
+test_baseline_kernels.py checks them against the references on random inputs). The Gipps
+terms (:func:`gipps_speed_1`) are those of :mod:`simulator_bridge.baselines.gipps` for one vehicle.
+
+The amber stop-or-go decisions are latched per vehicle id in three arrays (intersection,
+stop?, time last seen) instead of the reference's dict; intersection -1 means none.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agent.jit import AVAILABLE as AVAILABLE
+from agent.jit import jit as _jit
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+@_jit
+def _round6(x: float) -> float:
+    # np.round(x, 6): multiply by 10**6, round half to even, divide back.
+    return np.rint(x * 1e6) / 1e6
+
+
+@_jit
+def _pymod(a: float, b: float) -> float:
+    # np.mod / Python % for floats: the result has the sign of b.
+    r = np.fmod(a, b)
+    if r != 0.0:
+        if (b < 0.0) != (r < 0.0):
+            r += b
+    else:
+        r = math.copysign(0.0, b)
+    return r
+
+
+@_jit
+def plan_codes(
+    t_s: float,
+    cycle_s: float,
+    amber_s: float,
+    all_red_s: float,
+    green_h: FloatArray,
+    green_v: FloatArray,
+    offsets: FloatArray,
+) -> tuple[IntArray, FloatArray, FloatArray]:
+    """``(I, 2)`` state codes, time left in them and time until the crossing approach's green
+    of a fixed-time plan at ``t_s`` (as :func:`simulator_bridge.baselines.signal_plan.plan_signal_timing`).
+    """
+    n = offsets.size
+    c, a, ar = cycle_s, amber_s, all_red_s
+    state = np.empty((n, 2), dtype=np.int64)
+    remaining = np.empty((n, 2))
+    crossing = np.empty((n, 2))
+    for i in range(n):
+        tc0 = _round6(_pymod(t_s - offsets[i], c))
+        if tc0 >= c:
+            tc0 = tc0 - c
+        start_v = green_h[i] + a + ar
+        for k in range(2):
+            if k == 0:
+                tc, g = tc0, green_h[i]
+            else:
+                tc, g = _pymod(tc0 - start_v, c), green_v[i]
+            tc = _round6(tc)
+            if tc >= c:
+                tc = tc - c
+            green = tc < g
+            amber = (not green) and tc < g + a
+            all_red_end = g + a + ar
+            if green:
+                state[i, k] = 0
+                remaining[i, k] = g - tc
+                crossing[i, k] = 0.0
+            elif amber:
+                state[i, k] = 1
+                remaining[i, k] = g + a - tc
+                crossing[i, k] = g + a - tc + ar
+            else:
+                state[i, k] = 2
+                remaining[i, k] = c - tc
+                crossing[i, k] = all_red_end - tc if tc < all_red_end else 0.0
+    return state, remaining, crossing
+
+
+@_jit
+def gipps_speed_1(
+    v: float,
+    gap: float,
+    v_lead: float,
+    v_des: float,
+    a_max: float,
+    b: float,
+    b_hat: float,
+    tau: float,
+    min_gap: float,
+) -> float:
+    """:func:`simulator_bridge.baselines.gipps.gipps_speed` of one vehicle (same operations)."""
+    vp = max(v, 0.0)
+    ratio = vp / v_des
+    free = vp + 2.5 * a_max * tau * (1.0 - ratio) * math.sqrt(0.025 + ratio)
+    if gap == math.inf:
+        safe = math.inf
+    else:
+        lead = max(v_lead, 0.0)
+        spacing = gap - min_gap
+        radicand = b * b * tau * tau - b * (2.0 * spacing - vp * tau - lead * lead / b_hat)
+        if radicand >= 0.0:
+            safe = max(b * tau + math.sqrt(radicand), 0.0)
+        else:
+            safe = 0.0
+    return max(min(free, safe), 0.0)
+
+
+@_jit
+def baseline_accel(  # noqa: PLR0913, PLR0915 - the reference's inputs, flat
+    t_s: float,
+    dt_s: float,
+    ids: IntArray,
+    seg: IntArray,
+    s_m: FloatArray,
+    v: FloatArray,
+    a_obs: FloatArray,
+    leader: IntArray,
+    leader_s: FloatArray,
+    same_seg: NDArray[np.bool_],
+    next_seg: IntArray,
+    v_des: FloatArray,
+    seg_table: IntArray,
+    length_m: FloatArray,
+    box_m: FloatArray,
+    move_length_m: FloatArray,
+    states: IntArray,
+    crossing: FloatArray,
+    latch_inter: IntArray,
+    latch_stop: NDArray[np.bool_],
+    latch_t: FloatArray,
+    gp: FloatArray,
+) -> tuple[FloatArray, int]:
+    """Acceleration command [m/s^2] per observed vehicle (see the module docstring), and 0;
+    or, if a vehicle id does not fit the latch arrays, an empty array and the size needed
+    (nothing is changed then).
+
+    ``seg_table``: per segment (downstream intersection, axis, next straight segment,
+    straight movement, right movement), shape (5, S). ``gp``: Gipps ``(a_n, b_n, b_hat, tau,
+    length, min_gap, amber_braking)`` then ``(width, AMBER_CLEAR_MARGIN, QUEUE_SPEED,
+    BRAKING, EMERGENCY_BRAKING, OVERSHOOT, STOP_MARGIN)`` of :mod:`simulator_bridge.baselines.signalised`.
+    ``states``/``crossing`` are the lights' ``(I, 2)`` codes and crossing-green times (only
+    read for vehicles before a stop line). The latch arrays are updated in place."""
+    a_max, b, b_hat, tau = gp[0], gp[1], gp[2], gp[3]
+    veh_len, min_gap, amber_b = gp[4], gp[5], gp[6]
+    width, clear_margin, queue_v, braking = gp[7], gp[8], gp[9], gp[10]
+    emergency, overshoot, stop_margin = gp[11], gp[12], gp[13]
+    n = ids.size
+    need = 0
+    for i in range(n):
+        if ids[i] >= latch_inter.size and ids[i] + 1 > need:
+            need = ids[i] + 1
+    if need:
+        return np.empty(0), need
+    down_of, axis_of, next_straight = seg_table[0], seg_table[1], seg_table[2]
+    move_straight, move_right = seg_table[3], seg_table[4]
+    acc = np.empty(n)
+    for i in range(n):
+        vi = v[i]
+        gap = math.inf
+        v_lead = 0.0
+        ld = leader[i]
+        if ld >= 0:
+            gap = leader_s[i] - s_m[i] - veh_len
+            v_lead = v[ld]
+        target = gipps_speed_1(vi, gap, v_lead, v_des[i], a_max, b, b_hat, tau, min_gap)
+        sg = seg[i]
+        down = down_of[sg]
+        stop = False
+        dist = 0.0
+        if down >= 0 and s_m[i] >= -length_m[sg]:
+            ax = axis_of[sg]
+            st = states[down, ax]
+            cross = crossing[down, ax]
+            dist = -s_m[i]
+            stop = st == 2
+            vid = ids[i]
+            li = latch_inter[vid]
+            new_event = li < 0 or li != down or t_s - latch_t[vid] > 1.5 * dt_s
+            if st == 1:
+                clear_m = box_m[down] / 2.0 + width / 2.0 + veh_len
+                # must_stop_for_amber(dist, v, 0): comfortable stop possible, not already over.
+                vp = max(vi, 0.0)
+                before = dist > 0.0
+                safe_d = dist if before else 1.0
+                can_stop = before and (vp * vp / (2.0 * safe_d) <= -amber_b)
+                can_stop = can_stop and not (dist <= vp * 0.0)
+                v_hold = min(vi, v[ld]) if ld >= 0 else vi
+                can_clear = dist + clear_m <= v_hold * cross * clear_margin
+                fresh = can_stop and not can_clear
+                decision = fresh if new_event else latch_stop[vid]
+                latch_inter[vid] = down
+                latch_stop[vid] = decision
+                latch_t[vid] = t_s
+                stop = decision
+            elif st == 2 and not new_event:
+                # A driver who went on amber keeps going into the all-red while it can clear.
+                clear_m = box_m[down] / 2.0 + width / 2.0
+                clear_m = clear_m + veh_len
+                can_clear = dist + clear_m <= vi * max(cross, 0.0)
+                if not latch_stop[vid] and can_clear:
+                    stop = False
+                    latch_inter[vid] = down
+                    latch_stop[vid] = False
+                    latch_t[vid] = t_s
+            if (not same_seg[i]) and ld >= 0:
+                # Do not block the box (see the reference).
+                nxt_mv = move_straight[sg] if next_straight[sg] == next_seg[i] else move_right[sg]
+                exit_m = move_length_m[nxt_mv]
+                v_l = v[ld]
+                stop_l = v_l * v_l / (2.0 * -b_hat)
+                room = leader_s[i] - veh_len + stop_l - exit_m
+                slowing = v_l < queue_v or a_obs[ld] < braking
+                if room < veh_len + min_gap and slowing:
+                    stop = True
+            stop = stop and vi * vi <= 2.0 * -emergency * (dist + overshoot)
+            if stop:
+                line = gipps_speed_1(
+                    vi, dist + min_gap, 0.0, v_des[i], a_max, b, b_hat, tau, min_gap
+                )
+                target = min(target, line)
+        ai = min(max((target - vi) / tau, b), a_max)
+        if stop:
+            d = dist - stop_margin
+            a_hold = 2.0 * (d - vi * dt_s) / (dt_s * dt_s)
+            ai = min(ai, max(a_hold, max(-vi / dt_s, emergency)))
+        acc[i] = ai
+    return acc, 0
+
+
+@_jit
+def baseline_accel_fixed(  # noqa: PLR0913
+    t_s: float,
+    dt_s: float,
+    ids: IntArray,
+    seg: IntArray,
+    s_m: FloatArray,
+    v: FloatArray,
+    a_obs: FloatArray,
+    leader: IntArray,
+    leader_s: FloatArray,
+    same_seg: NDArray[np.bool_],
+    next_seg: IntArray,
+    v_des: FloatArray,
+    seg_table: IntArray,
+    length_m: FloatArray,
+    box_m: FloatArray,
+    move_length_m: FloatArray,
+    plan: FloatArray,
+    latch_inter: IntArray,
+    latch_stop: NDArray[np.bool_],
+    latch_t: FloatArray,
+    gp: FloatArray,
+) -> tuple[FloatArray, int]:
+    """:func:`baseline_accel` under a fixed-time plan, its states from :func:`plan_codes` in
+    the same call. ``plan``: ``(cycle, amber, all_red)`` then the horizontal greens, vertical
+    greens and offsets of the ``I`` intersections [s], shape ``(3 + 3 I,)``."""
+    n_i = (plan.size - 3) // 3
+    states, _, crossing = plan_codes(
+        t_s, plan[0], plan[1], plan[2], plan[3 : 3 + n_i], plan[3 + n_i : 3 + 2 * n_i],
+        plan[3 + 2 * n_i :],
+    )
+    return baseline_accel(
+        t_s, dt_s, ids, seg, s_m, v, a_obs, leader, leader_s, same_seg, next_seg, v_des,
+        seg_table, length_m, box_m, move_length_m, states, crossing, latch_inter, latch_stop,
+        latch_t, gp,
+    )

@@ -1,0 +1,310 @@
+"""Compiled per-step kernels of :class:`simulator_bridge.plant.grid.GridPlant` (numba, cached).
+
+One pass per step instead of dozens of small numpy calls (at 50-150 vehicles numpy's per-call
+overhead, about 1 us, is most of the cost). Each kernel computes exactly what the plant's
+numpy reference does (:meth:`GridPlant.observe_reference`, the numpy branch of
+:meth:`GridPlant.apply`), operation for operation, so results are bit-identical; the tests
+compare them on random states (tests/simulator_bridge/plant/test_plant_kernels.py).
+
+Without numba (:data:`agent.jit.AVAILABLE` False) the functions run as plain Python
+(correct, slow); the plant then takes its numpy reference path instead.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agent.jit import AVAILABLE as AVAILABLE
+from agent.jit import jit as _jit
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+_BIG = np.iinfo(np.int64).max
+_FMAX = float(np.finfo(np.float64).max)  # what np.nan_to_num puts for +inf
+
+
+@_jit
+def observe_leaders(  # noqa: PLR0913 - flat arrays are what a compiled kernel takes
+    order: IntArray,
+    idx: IntArray,
+    seg: IntArray,
+    s: FloatArray,
+    move: IntArray,
+    hop_all: IntArray,
+    routes: IntArray,
+    route_moves: IntArray,
+    length_m: FloatArray,
+    move_length_m: FloatArray,
+    merge_m: FloatArray,
+    n_seg: int,
+) -> tuple[IntArray, FloatArray, NDArray[np.bool_], NDArray[np.bool_], IntArray]:
+    """Leader row, leader position in the follower's frame, same-segment and merging flags
+    and next route segment of the active vehicles ``idx`` (rows sorted by ``order``, the
+    ``lexsort((s, seg))``), as :meth:`GridPlant.observe_reference`."""
+    m = idx.size
+    big = _BIG
+    n_hops = routes.shape[1]
+    in_box = np.zeros(m, dtype=np.bool_)
+    prog = np.empty(m)
+    on_lane = np.empty(m, dtype=np.bool_)
+    for i in range(m):
+        mv0 = move[i] if move[i] > 0 else 0
+        in_box[i] = move[i] >= 0 and s[i] < -length_m[seg[i]]
+        prog[i] = s[i] + length_m[seg[i]] + move_length_m[mv0]
+        on_lane[i] = (not in_box[i]) or prog[i] >= merge_m[mv0]
+    # Next on-lane vehicle ahead (inclusive) per sorted position.
+    nxt_on_incl = np.empty(m, dtype=np.int64)
+    best = big
+    for p in range(m - 1, -1, -1):
+        if on_lane[order[p]]:
+            best = p
+        nxt_on_incl[p] = best
+    leader = np.full(m, -1, dtype=np.int64)
+    for p in range(m):
+        r = order[p]
+        sp = seg[r]
+        res = -1
+        if p + 1 < m:
+            ra = order[p + 1]
+            if seg[ra] == sp and (on_lane[ra] or move[ra] == move[r]):
+                res = ra
+        if res < 0 and p + 1 < m:
+            q_on = nxt_on_incl[p + 1]
+            if q_on < m and seg[order[q_on]] == sp:
+                res = order[q_on]
+        leader[r] = res
+    same_seg = leader >= 0
+    merging = np.zeros(m, dtype=np.bool_)
+    lead_s = np.full(m, math.inf)
+    for r in range(m):
+        c = leader[r]
+        if c >= 0:
+            merging[r] = move[r] != move[c] and in_box[r] and prog[r] < merge_m[move[r]]
+            lead_s[r] = s[c]
+    # Rearmost sorted position of every segment (any vehicle, and first on-lane one).
+    rear_any = np.full(n_seg, big, dtype=np.int64)
+    rear_on = np.full(n_seg, big, dtype=np.int64)
+    for p in range(m):
+        if p == 0 or seg[order[p]] != seg[order[p - 1]]:
+            rear_any[seg[order[p]]] = p
+            rear_on[seg[order[p]]] = nxt_on_incl[p]
+    nxt = np.full(m, -1, dtype=np.int64)
+    for r in range(m):
+        vid = idx[r]
+        h1 = hop_all[vid] + 1
+        hop_next = h1 if h1 < n_hops - 1 else n_hops - 1
+        if h1 < n_hops:
+            nxt[r] = routes[vid, hop_next]
+        if same_seg[r] or nxt[r] < 0:
+            continue
+        ns = nxt[r]
+        mv = route_moves[vid, hop_next]
+        q_any = rear_any[ns]
+        q_on = rear_on[ns]
+        c = -1
+        if q_any < m:
+            ra = order[q_any]
+            if on_lane[ra] or move[ra] == mv:
+                c = ra
+        if c < 0 and q_on < m:
+            ro = order[q_on]
+            if seg[ro] == ns:
+                c = ro
+        if c >= 0:
+            leader[r] = c
+            lead_s[r] = s[c] + length_m[ns] + move_length_m[mv]
+            merging[r] = move[c] != mv and merge_m[mv] > 0
+    return leader, lead_s, same_seg, merging, nxt
+
+
+@_jit
+def observe_state(  # noqa: PLR0913
+    idx: IntArray,
+    seg_all: IntArray,
+    x_all: FloatArray,
+    move_all: IntArray,
+    hop_all: IntArray,
+    entered_all: NDArray[np.bool_],
+    routes: IntArray,
+    route_moves: IntArray,
+    length_m: FloatArray,
+    move_length_m: FloatArray,
+    merge_m: FloatArray,
+    n_seg: int,
+) -> tuple[IntArray, FloatArray, NDArray[np.bool_]]:
+    """The whole observation of the vehicles ``idx`` in three row-stacked arrays (one
+    allocation each; the rows are the observation's fields): ints ``(ids, seg, move, leader,
+    next_seg)``, floats ``(s, v, a, leader_s)``, flags ``(entered, same_seg, merging)``. The
+    leaders are :func:`observe_leaders`' (rows sorted as ``lexsort((s, seg))``: two stable
+    sorts)."""
+    m = idx.size
+    ints = np.empty((5, m), dtype=np.int64)
+    floats = np.empty((4, m))
+    flags = np.empty((3, m), dtype=np.bool_)
+    seg = ints[1]
+    move = ints[2]
+    s = floats[0]
+    for r in range(m):
+        i = idx[r]
+        ints[0, r] = i
+        seg[r] = seg_all[i]
+        move[r] = move_all[i]
+        s[r] = x_all[i, 0]
+        floats[1, r] = x_all[i, 1]
+        floats[2, r] = x_all[i, 2]
+        flags[0, r] = entered_all[i]
+    by_s = np.argsort(s, kind="mergesort")
+    order = by_s[np.argsort(seg[by_s], kind="mergesort")]
+    leader, lead_s, same_seg, merging, nxt = observe_leaders(
+        order, idx, seg, s, move, hop_all, routes, route_moves, length_m, move_length_m,
+        merge_m, n_seg,
+    )
+    ints[3] = leader
+    ints[4] = nxt
+    floats[3] = lead_s
+    flags[1] = same_seg
+    flags[2] = merging
+    return ints, floats, flags
+
+
+@_jit
+def advance_accel(x: FloatArray, idx: IntArray, acc: FloatArray, dt: float) -> None:
+    """Double-integrator step of the rows ``idx`` of ``x`` (position, speed, acceleration) in
+    place under ``acc`` (non-finite values as ``np.nan_to_num``), speed saturated at 0 (as the
+    numpy branch of :meth:`GridPlant.apply`)."""
+    for k in range(idx.size):
+        i = idx[k]
+        a = acc[k]
+        if np.isnan(a):
+            a = 0.0
+        elif a == math.inf:
+            a = _FMAX
+        elif a == -math.inf:
+            a = -_FMAX
+        x[i, 0] += x[i, 1] * dt + 0.5 * a * dt * dt
+        x[i, 1] += a * dt
+        x[i, 2] = a
+        if x[i, 1] < 0.0:
+            x[i, 1] = 0.0
+            x[i, 2] = max(x[i, 2], 0.0)
+
+
+@_jit
+def advance_jerk(x: FloatArray, idx: IntArray, u: FloatArray, dt: float, c2: float,
+                 c3: float) -> None:
+    """Exact triple-integrator step of the rows ``idx`` of ``x`` in place under the jerks
+    ``u`` (non-finite values as ``np.nan_to_num``), as :func:`agent.tracker.dynamics.
+    triple_integrator_step` with ``c2 = dt**2 / 2`` and ``c3 = dt**3 / 6``; speed saturated
+    at 0 (the acceleration then no lower than 0), as :meth:`GridPlant.apply`."""
+    for k in range(idx.size):
+        i = idx[k]
+        j = u[k]
+        if np.isnan(j):
+            j = 0.0
+        elif j == math.inf:
+            j = _FMAX
+        elif j == -math.inf:
+            j = -_FMAX
+        s, v, a = x[i, 0], x[i, 1], x[i, 2]
+        x[i, 0] = s + v * dt + a * c2 + j * c3
+        x[i, 1] = v + a * dt + j * c2
+        x[i, 2] = a + j * dt
+        if x[i, 1] < 0.0:
+            x[i, 1] = 0.0
+            x[i, 2] = max(x[i, 2], 0.0)
+
+
+@_jit
+def transitions(  # noqa: PLR0913
+    x: FloatArray,
+    idx: IntArray,
+    status: NDArray[np.int8],
+    seg: IntArray,
+    move: IntArray,
+    hop: IntArray,
+    entered: NDArray[np.bool_],
+    t_exit: FloatArray,
+    routes: IntArray,
+    route_moves: IntArray,
+    length_m: FloatArray,
+    move_length_m: FloatArray,
+    t_s: float,
+    done: int,
+) -> int:
+    """Move the vehicles ``idx`` past their stop line onto their next segment (at most four
+    stop lines per step) or out of the network; returns how many left."""
+    n_hops = routes.shape[1]
+    left = 0
+    for k in range(idx.size):
+        j = idx[k]
+        for _ in range(4):
+            if not x[j, 0] >= 0.0:
+                break
+            nh = hop[j] + 1
+            nxt = routes[j, nh] if nh < n_hops else -1
+            if nxt < 0:
+                v = max(x[j, 1], 1e-9)
+                t_exit[j] = t_s - x[j, 0] / v
+                status[j] = done
+                left += 1
+                break
+            mv = route_moves[j, nh]
+            x[j, 0] -= length_m[nxt] + move_length_m[mv]
+            seg[j] = nxt
+            move[j] = mv
+            hop[j] += 1
+            entered[j] = True
+    return left
+
+
+@_jit
+def advance_and_move(  # noqa: PLR0913
+    x: FloatArray,
+    idx: IntArray,
+    acc: FloatArray,
+    dt: float,
+    status: NDArray[np.int8],
+    seg: IntArray,
+    move: IntArray,
+    hop: IntArray,
+    entered: NDArray[np.bool_],
+    t_exit: FloatArray,
+    routes: IntArray,
+    route_moves: IntArray,
+    length_m: FloatArray,
+    move_length_m: FloatArray,
+    t_s: float,
+    done: int,
+    jerk: bool,
+    c2: float,
+    c3: float,
+) -> int:
+    """:func:`advance_accel` (or, with ``jerk``, :func:`advance_jerk` with ``acc`` the jerks),
+    the entered flags cleared, then :func:`transitions` at the new time ``t_s``, in one call;
+    returns how many vehicles left."""
+    if jerk:
+        advance_jerk(x, idx, acc, dt, c2, c3)
+    else:
+        advance_accel(x, idx, acc, dt)
+    entered[:] = False
+    return transitions(
+        x, idx, status, seg, move, hop, entered, t_exit, routes, route_moves, length_m,
+        move_length_m, t_s, done,
+    )
+
+
+@_jit
+def rearmost(act: IntArray, seg: IntArray, x: FloatArray, n_seg: int) -> IntArray:
+    """Per segment, the vehicle of ``act`` with the smallest position (the first of ``act``'s
+    order on a tie, as ``argmin``), -1 where none is."""
+    rear = np.full(n_seg, -1, dtype=np.int64)
+    for k in range(act.size):
+        i = act[k]
+        sg = seg[i]
+        if rear[sg] < 0 or x[i, 0] < x[rear[sg], 0]:
+            rear[sg] = i
+    return rear

@@ -1,0 +1,440 @@
+"""The parts of the plant node's lockstep (:mod:`simulator_bridge.plant_process.node`), each alone.
+
+* :class:`StateOutbox`: the :class:`~wire.StateMsg` of every active vehicle of a step and the
+  goodbyes of the vehicles that left (pure: observation in, messages out),
+* :class:`Orphans`: vehicles whose agent is gone (:class:`OrphanPolicy`): detection, the
+  plant's fallback driver (:func:`orphan_jerk`) and towing,
+* :class:`ProxyOutbox`: the roadside's :class:`~wire.ProxyMsg` of every orphan (what the other
+  agents plan around: a non-cooperating vehicle),
+* :class:`CommandGate`: the wait for one step's :class:`~wire.CmdMsg` (deadline, counters),
+* :class:`StepClock`: the wall-clock pacing of ``--pace-hz`` / ``--clock realtime``.
+
+The Zenoh session and the episode loop stay with the node; nothing here opens a session.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from agent import wire
+from agent.design.network import Network
+from simulator_bridge.plant.grid import GridPlant, Observation
+
+LOG = logging.getLogger("kv2x.plant")
+
+
+@dataclass(frozen=True)
+class OrphanPolicy:
+    """What the plant does with a vehicle whose agent is gone (liveliness token withdrawn, or
+    ``after_misses`` missed deadlines in a row): the vehicle is *orphaned*, until its agent is
+    alive again (a liveliness orphan whose agent was restarted, :meth:`Orphans.rejoin`).
+
+    1. For ``hold_steps`` steps its last command is held (the agent may only be slow).
+    2. Then the plant drives it: jerk-limited (``jerk_mps3``) braking at ``brake_mps2`` to a stop
+       before its next stop line; a vehicle that cannot stop before the line any more (or is in
+       the intersection box, or on an exit segment) holds its speed (accel -> 0). On top, the
+       leader rule: never less deceleration than needed to match the leader's speed before the
+       gap closes to the headway, up to ``max_brake_mps2``.
+    3. A vehicle stopped for ``tow_after_s`` is towed: removed from the network (not counted as
+       finished), so the vehicles queued behind it can go on.
+
+    ``cruise`` (fault injection, ``kv2x plant --orphan-driver cruise``): step 2 never brakes
+    for a stop line; the vehicle keeps its speed through every box (the leader rule still
+    applies), the worst non-cooperating vehicle the others must yield to.
+
+    Orphans leave the barrier list (``StateMsg.active_ids``) at once, so the other agents drop
+    them from their mean field in the same step.
+    """
+
+    hold_steps: int = 3
+    after_misses: int = 10
+    brake_mps2: float = 2.0
+    max_brake_mps2: float = 6.0
+    jerk_mps3: float = 10.0
+    tow_after_s: float = 1.0
+    cruise: bool = False
+
+
+def clip(x: float, lim: float, lo: float | None = None) -> float:
+    """``x`` clipped to ``[lo, lim]`` (``lo`` defaults to ``-lim``): the wire's field bounds."""
+    return float(min(max(x, -lim if lo is None else lo), lim))
+
+
+def orphan_jerk(
+    obs: Observation,
+    row: int,
+    net: Network,
+    veh_length_m: float,
+    headway_m: float,
+    dt_s: float,
+    pol: OrphanPolicy,
+) -> float:
+    """Jerk of the plant's fallback driver for an orphaned vehicle (see :class:`OrphanPolicy`)."""
+    seg = int(obs.seg[row])
+    s, v, a = float(obs.s_m[row]), float(obs.v_mps[row]), float(obs.a_mps2[row])
+    length = float(net.length_m[seg])
+    in_box = s < -length and int(obs.move[row]) >= 0
+    d_stop = v * v / (2.0 * pol.brake_mps2)
+    exit_seg = net.segments[seg].downstream < 0
+    committed = pol.cruise or in_box or exit_seg or s + d_stop > -1.0
+    target = 0.0 if committed else -pol.brake_mps2
+    if not committed and v <= 0.0:
+        target = 0.0
+    lead = int(obs.leader[row])
+    if lead >= 0:
+        room = float(obs.leader_s_m[row]) - s - veh_length_m - headway_m
+        v_l = float(obs.v_mps[lead])
+        if v > v_l:
+            need = -(v * v - v_l * v_l) / (2.0 * max(room, 0.25))
+            target = min(target, need)
+    target = max(target, -pol.max_brake_mps2)
+    return float(np.clip((target - a) / dt_s, -pol.jerk_mps3, pol.jerk_mps3))
+
+
+class StateOutbox:
+    """Builds the plant's state messages: sequence numbers, first sightings, last states."""
+
+    def __init__(self, net: Network, vids: list[str], plant_id: str, veh_length_m: float):
+        self.net = net
+        self.vids = vids
+        self.plant_id = plant_id
+        self.veh_length_m = veh_length_m
+        self.seq = 0
+        """States sent (all vehicles)."""
+        self.epoch = wire.new_epoch()
+        self._seq: dict[str, int] = {}
+        """Next seq per vehicle: each ``state/<vehicle>`` stream counts 0, 1, 2, ..."""
+        self._seen: set[int] = set()
+        self._last: dict[int, tuple[int, float, float]] = {}
+
+    def _msg(self, **kw: Any) -> wire.StateMsg:
+        vid = kw["vehicle_id"]
+        seq = self._seq.get(vid, 0)
+        msg = wire.StateMsg(sender_id=self.plant_id, epoch=self.epoch, seq=seq, **kw)
+        self._seq[vid] = seq + 1
+        self.seq += 1
+        return msg
+
+    def goodbyes(
+        self, gone: Iterable[int], step: int, t_s: float
+    ) -> list[tuple[int, wire.StateMsg]]:
+        """A last state (``left_network=True``) for each vehicle of ``gone``, in id order."""
+        out = []
+        for vid in sorted(gone):
+            seg_l, s_l, v_l = self._last[vid]
+            out.append(
+                (
+                    vid,
+                    self._msg(
+                        stamp_ns=round(t_s * 1e9),
+                        vehicle_id=self.vids[vid],
+                        step=step,
+                        t_s=t_s,
+                        segment_id=self.net.segments[seg_l].id,
+                        s_m=clip(s_l, wire.MAX_ABS_S_M),
+                        speed_mps=clip(v_l, wire.MAX_SPEED_MPS, 0.0),
+                        accel_mps2=0.0,
+                        left_network=True,
+                    ),
+                )
+            )
+        return out
+
+    def states(
+        self, obs: Observation, step: int, barrier: tuple[str, ...], skip: Mapping[int, int]
+    ) -> list[tuple[int, wire.StateMsg]]:
+        """The state of every observed vehicle not in ``skip`` (the orphans), in row order."""
+        n = obs.ids.size
+        xy = self.net.xy(obs.seg, obs.s_m, obs.move) if n else np.zeros((0, 2))
+        now_ns = round(obs.t_s * 1e9)
+        vids, out = self.vids, []
+        for row in range(n):
+            vid = int(obs.ids[row])
+            lead = int(obs.leader[row])
+            kw: dict[str, Any] = {}
+            if lead >= 0:
+                gap = float(obs.leader_s_m[row] - obs.s_m[row] - self.veh_length_m)
+                kw = {
+                    "leader_id": vids[int(obs.ids[lead])],
+                    "leader_gap_m": clip(gap, wire.MAX_GAP_M, 0.0),
+                    "leader_speed_mps": clip(float(obs.v_mps[lead]), wire.MAX_SPEED_MPS, 0.0),
+                    "leader_s_m": clip(float(obs.leader_s_m[row]), wire.MAX_ABS_S_M),
+                    "leader_accel_mps2": clip(float(obs.a_mps2[lead]), wire.MAX_ABS_ACCEL_MPS2),
+                    "leader_same_segment": bool(obs.leader_same_segment[row]),
+                }
+            first = vid not in self._seen
+            self._seen.add(vid)
+            seg = int(obs.seg[row])
+            self._last[vid] = (seg, float(obs.s_m[row]), float(obs.v_mps[row]))
+            if vid in skip:
+                continue  # nobody listens; the plant drives it
+            out.append(
+                (
+                    vid,
+                    self._msg(
+                        stamp_ns=now_ns,
+                        vehicle_id=vids[vid],
+                        step=step,
+                        t_s=obs.t_s,
+                        segment_id=self.net.segments[seg].id,
+                        s_m=clip(float(obs.s_m[row]), wire.MAX_ABS_S_M),
+                        speed_mps=clip(float(obs.v_mps[row]), wire.MAX_SPEED_MPS, 0.0),
+                        accel_mps2=clip(float(obs.a_mps2[row]), wire.MAX_ABS_ACCEL_MPS2),
+                        entered_network=first,
+                        entered_segment=bool(obs.entered[row]) or first,
+                        next_segment_id=(
+                            self.net.segments[int(obs.next_seg[row])].id
+                            if int(obs.next_seg[row]) >= 0 else None
+                        ),
+                        x_m=clip(float(xy[row, 0]), wire.MAX_ABS_S_M),
+                        y_m=clip(float(xy[row, 1]), wire.MAX_ABS_S_M),
+                        active_ids=barrier,
+                        **kw,
+                    ),
+                )
+            )
+        return out
+
+
+class ProxyOutbox:
+    """The roadside's :class:`~wire.ProxyMsg` of every orphaned vehicle of a step (pure:
+    observation and orphans in, messages out), with its counters."""
+
+    def __init__(self, net: Network, vids: list[str], plant_id: str) -> None:
+        self.net = net
+        self.vids = vids
+        self.plant_id = plant_id
+        self.epoch = wire.new_epoch()
+        self._seq: dict[str, int] = {}
+        self.steps: dict[str, int] = {}
+        """Vehicle -> steps it was published for (a proxy per orphan and step)."""
+
+    def proxies(
+        self, obs: Observation, step: int, orphaned: Mapping[int, int],
+        reasons: Mapping[str, str],
+    ) -> list[tuple[int, wire.ProxyMsg]]:
+        """A proxy for every observed vehicle of ``orphaned`` (vehicle -> step orphaned)."""
+        segs = self.net.segments
+        out = []
+        for row in range(obs.ids.size):
+            i = int(obs.ids[row])
+            if i not in orphaned:
+                continue
+            vid = self.vids[i]
+            seq = self._seq.get(vid, 0)
+            seg = int(obs.seg[row])
+            mv = int(obs.move[row])
+            nxt = int(obs.next_seg[row])
+            out.append((i, wire.ProxyMsg(
+                sender_id=self.plant_id, epoch=self.epoch, seq=seq,
+                stamp_ns=round(obs.t_s * 1e9), vehicle_id=vid, step=step, t_s=obs.t_s,
+                segment_id=segs[seg].id, s_m=clip(float(obs.s_m[row]), wire.MAX_ABS_S_M),
+                speed_mps=clip(float(obs.v_mps[row]), wire.MAX_SPEED_MPS, 0.0),
+                accel_mps2=clip(float(obs.a_mps2[row]), wire.MAX_ABS_ACCEL_MPS2),
+                from_segment_id=(
+                    segs[self.net.movements[mv].from_segment].id if mv >= 0 else None
+                ),
+                next_segment_id=segs[nxt].id if nxt >= 0 else None,
+                reason=wire.ProxyReason(reasons[vid]), orphaned_step=orphaned[i],
+            )))
+            self._seq[vid] = seq + 1
+            self.steps[vid] = self.steps.get(vid, 0) + 1
+        return out
+
+    def report(self) -> dict[str, Any]:
+        """The summary's ``proxy`` block."""
+        return {
+            "published": sum(self.steps.values()),
+            "vehicles": len(self.steps),
+            "steps_per_vehicle": dict(sorted(self.steps.items())),
+        }
+
+
+@dataclass(eq=False, repr=False)
+class Orphans:
+    """The orphaned vehicles of a run (see :class:`OrphanPolicy`) and what happened to them."""
+
+    pol: OrphanPolicy
+    vids: list[str]
+    net: Network
+    veh_length_m: float
+    headway_m: float
+    dt_s: float
+    step_of: dict[int, int] = field(default_factory=dict, init=False)
+    """Vehicle -> the step it was orphaned at."""
+    report: dict[str, dict[str, Any]] = field(default_factory=dict, init=False)
+    misses_in_row: np.ndarray = field(init=False)
+    _stopped_since: dict[int, float] = field(default_factory=dict, init=False)
+
+    def __post_init__(self) -> None:
+        self.misses_in_row = np.zeros(len(self.vids), dtype=np.int64)
+
+    def mark(self, obs: Observation, alive: frozenset[str], step: int) -> None:
+        """Orphan the observed vehicles whose agent is not alive or missed too many deadlines;
+        give a vehicle orphaned for its liveliness back to its agent once the agent is alive
+        again (a restarted agent; :meth:`rejoin`)."""
+        for i in obs.ids.tolist():
+            vid = self.vids[i]
+            if i in self.step_of:
+                if self.report[vid]["reason"] == "liveliness" and vid in alive:
+                    self.rejoin(i, step)
+                continue
+            why = None
+            if vid not in alive:
+                why = "liveliness"
+            elif self.misses_in_row[i] >= self.pol.after_misses:
+                why = "missed_deadlines"
+            if why is not None:
+                self.step_of[i] = step
+                rep = self.report.setdefault(vid, {"orphanings": 0, "rejoined_steps": []})
+                rep.update(orphaned_step=step, orphaned_t_s=obs.t_s, reason=why, towed_step=None)
+                rep["orphanings"] += 1
+                LOG.warning("plant: vehicle %s orphaned at step %d (%s)", vid, step, why)
+
+    def rejoin(self, i: int, step: int) -> None:
+        """Vehicle ``i``'s agent is back: it is in the barrier again from ``step`` on and the
+        plant stops driving it (its agent starts from the vehicle's state of that step)."""
+        del self.step_of[i]
+        self.misses_in_row[i] = 0
+        self._stopped_since.pop(i, None)
+        self.report[self.vids[i]]["rejoined_steps"].append(step)
+        LOG.warning("plant: vehicle %s rejoined at step %d (its agent is back)", self.vids[i],
+                    step)
+
+    def count_misses(self, need: Mapping[str, int], got: Mapping[str, object]) -> None:
+        """Missed deadlines in a row per vehicle (reset by an answer)."""
+        for v, i in need.items():
+            self.misses_in_row[i] = 0 if v in got else self.misses_in_row[i] + 1
+
+    def drive(self, obs: Observation, step: int, jerk: np.ndarray) -> None:
+        """Set the fallback jerk (in ``jerk``, indexed by vehicle) of orphans past the hold."""
+        for row in range(obs.ids.size):
+            i = int(obs.ids[row])
+            if i in self.step_of and step - self.step_of[i] >= self.pol.hold_steps:
+                jerk[i] = orphan_jerk(
+                    obs, row, self.net, self.veh_length_m, self.headway_m, self.dt_s, self.pol
+                )
+
+    def tow(self, plant: GridPlant, step: int) -> None:
+        """Remove the orphans that stood still for ``tow_after_s`` (after step ``step``)."""
+        after = plant.observe()
+        for row in range(after.ids.size):
+            i = int(after.ids[row])
+            if i not in self.step_of:
+                continue
+            if after.v_mps[row] > 1e-3:
+                self._stopped_since.pop(i, None)
+                continue
+            since = self._stopped_since.setdefault(i, plant.t_s)
+            if plant.t_s - since >= self.pol.tow_after_s - 1e-9:
+                plant.remove(i)
+                self.report[self.vids[i]]["towed_step"] = step + 1
+                LOG.warning("plant: orphaned vehicle %s towed at step %d", self.vids[i], step + 1)
+
+
+class _Inbox(Protocol):
+    def wait_for_arrival(self, timeout_s: float) -> bool: ...
+    def drain(self) -> list[Any]: ...
+
+
+class CommandGate:
+    """Collects the commands of one step from the ``cmd/*`` inbox, with the lockstep counters."""
+
+    def __init__(self, inbox: _Inbox, counters: dict[str, Any]) -> None:
+        self.inbox = inbox
+        self.counters = counters
+        self.filter = wire.ReceiveFilter(max_age_ns=round(10 * 1e9), max_skew_ns=round(1e9))
+        self.wait_s_total = 0.0
+
+    def collect(
+        self,
+        step: int,
+        need: Mapping[str, int],
+        waitable: set[str],
+        now_ns: int,
+        timeout_s: float,
+        stop: threading.Event,
+    ) -> dict[str, wire.CmdMsg]:
+        """The step's commands of the vehicles in ``need``, waiting until every one of
+        ``waitable`` answered, ``timeout_s`` passed or ``stop`` is set."""
+        got: dict[str, wire.CmdMsg] = {}
+        lock = self.counters
+        t_wait = time.monotonic()
+        deadline = t_wait + timeout_s
+        while not waitable.issubset(got) and not stop.is_set():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            if not self.inbox.wait_for_arrival(left):
+                continue
+            for item in self.inbox.drain():
+                msg = self.filter.accept(item.key_expr, item.payload, now_ns)
+                if not isinstance(msg, wire.CmdMsg):
+                    continue
+                if msg.vehicle_id not in need:
+                    lock["foreign_cmds"] += 1
+                elif msg.step != step:
+                    lock["late_cmds"] += 1
+                else:
+                    got[msg.vehicle_id] = msg
+        self.wait_s_total += time.monotonic() - t_wait
+        missing = len(need) - len(got)
+        lock["cmds_expected"] += len(need)
+        if missing:
+            lock["missed_deadlines"] += missing
+            lock["steps_with_miss"] += 1
+        return got
+
+
+class StepClock:
+    """Wall-clock start of the steps: ``rate_hz`` > 0 paces them (0: as fast as answered);
+    ``realtime`` counts a step that starts more than half a period late as an overrun."""
+
+    def __init__(self, rate_hz: float, realtime: bool) -> None:
+        self.rate_hz = rate_hz
+        self.realtime = realtime
+        self.t0 = time.perf_counter()
+        self.overruns = 0
+        self._pace = threading.Event()  # never set: timed waits to the tick of a step
+
+    def start(self) -> None:
+        """Step 0 starts now."""
+        self.t0 = time.perf_counter()
+
+    def shift(self, pause_s: float) -> None:
+        """Resume where the clock stopped after a pause of ``pause_s``."""
+        self.t0 += pause_s
+
+    def wait_for(self, step: int) -> None:
+        """Wait for the start of ``step`` (no wait without a rate)."""
+        if self.rate_hz > 0:
+            late = self.t0 + step / self.rate_hz - time.perf_counter()
+            self._pace.wait(max(0.0, late))
+            if self.realtime and late < -0.5 / self.rate_hz:
+                self.overruns += 1
+
+    def cmd_timeout_s(self, step: int, deadline_s: float) -> float:
+        """How long the commands of ``step`` may be waited for from now: ``deadline_s``, and in
+        realtime never beyond the start of the next step."""
+        if not self.realtime:
+            return deadline_s
+        return min(deadline_s, self.t0 + (step + 1) / self.rate_hz - time.perf_counter())
+
+
+__all__ = [
+    "CommandGate",
+    "OrphanPolicy",
+    "Orphans",
+    "ProxyOutbox",
+    "StateOutbox",
+    "StepClock",
+    "clip",
+    "orphan_jerk",
+]

@@ -1,0 +1,508 @@
+"""The bundled grid plant as a Zenoh node, lockstep: ``kv2x plant``.
+
+``kv2x plant --connect tcp/HOST:PORT --network NAME --vehicles N [--summary FILE.json]
+[--deadline-ms D] [--startup-timeout-s T] [--zenoh-config FILE.json5] [--wait-spat]``
+
+The flags are the fields of :class:`agent.runtime.process_config.PlantConfig`; each may also
+come from ``KV2X_<FIELD>`` (``KV2X_VEHICLES``, ``KV2X_CONNECT``, ...) or a TOML/JSON5 file
+(``--config-file``, ``[plant]`` table), flags first (:mod:`agent.runtime.process_config`).
+
+``--zenoh-config`` starts the session config from a zenoh client config file (e.g. the
+``plant.json5`` of ``kv2x pki init``: the plant's certificate for mutual TLS); ``--connect``, if
+given, replaces its endpoints (:func:`agent.runtime.session.session_config`).
+
+The node owns the scenario (``--scenario paper|FILE``, with its demand cut to the first ``N``
+vehicles, ids ``"0"..."N-1"``, and ``--drain-s``: :func:`small_scenario`) and serves it on the
+``design`` queryable with its content hash, which every other process checks before its first
+step (:mod:`agent.runtime.design_check`). It waits until ``N`` agents are alive (liveliness
+``alive/agent/*``; with ``--wait-spat`` also a SPaT broadcaster, ``alive/spat/*``, which
+declares its phase subscription before its token, so it hears the feed from step 0) and every
+state publisher has a subscriber, then per step ``k``:
+
+1. publishes a :class:`~wire.StateMsg` for every active vehicle on ``state/<vehicle>``
+   (and a last one with ``left_network=True`` for vehicles that left in step ``k-1``),
+2. waits (on a condition, no sleeps) until it holds every active vehicle's
+   :class:`~wire.CmdMsg` with ``step == k`` or the deadline passes (vehicles whose agent's
+   liveliness token is gone are not waited for); a missing command is a *missed deadline* and
+   the vehicle's previous command is held. With ``--clock realtime`` step ``k`` starts at
+   ``k / rate`` on the wall clock (``--rate-hz``, default ``1 / dt``) and the wait ends at the
+   start of the next step at the latest (``--deadline-ms`` still caps it): the plant never waits
+   beyond the step period, a late step is counted as an ``overrun``,
+3. runs the :class:`~simulator_bridge.evaluation.safety.SafetyMonitor` and advances the plant.
+
+At the end it writes the same metrics as :func:`simulator_bridge.runs.simulate.summarize` plus the
+lockstep counters to ``--summary``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import os
+import threading
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from agent import wire
+from agent.coordination.phase import order_parameter
+from agent.design.network_design import design
+from agent.runtime.process import Subcommand
+from agent.runtime.process_config import (
+    PlantConfig,
+    SettingError,
+    add_config_arguments,
+    load_config,
+)
+from agent.safety.misbehaviour import MisbehaviourParams
+from agent.safety.slot_reservation import SlotReservation
+from agent.scenario.controllers import in_process_only_rules
+from agent.scenario.model import PAPER, Scenario, load_scenario, scenario_tracker_params
+from simulator_bridge.evaluation.episode import Command, EnergyLosses, Episode, grid_entry_wait_s
+from simulator_bridge.evaluation.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
+from simulator_bridge.plant.demand import Demand, generate_demand
+from simulator_bridge.plant.grid import GridPlant, Observation
+from simulator_bridge.plant_process.lockstep import (
+    CommandGate,
+    OrphanPolicy,
+    Orphans,
+    ProxyOutbox,
+    StateOutbox,
+    StepClock,
+)
+from simulator_bridge.plant_process.roadside_monitor import RoadsideMonitor
+from simulator_bridge.runs.simulate import (
+    attach_slot_reservation,
+    episode_result,
+    grid_plant,
+    safety_monitor,
+    summarize,
+)
+
+__all__ = [
+    "OrphanPolicy", "build_parser", "main", "register", "run_plant",
+    "small_scenario",
+]
+
+LOG = logging.getLogger("kv2x.plant")
+
+
+def small_scenario(
+    n_vehicles: int, drain_s: float = 200.0, scenario: Scenario = PAPER
+) -> tuple[Scenario, Demand]:
+    """``scenario`` (default the paper's) with its seeded demand cut to the first
+    ``n_vehicles`` arrivals (generated over a longer horizon if it has fewer), its drain set
+    to ``drain_s`` and its metrics counting every vehicle: what ``kv2x plant --vehicles N
+    --drain-s D --scenario S`` runs."""
+    if n_vehicles < 1:
+        raise ValueError(f"n_vehicles={n_vehicles} must be >= 1")
+    net = design(scenario).network
+    duration = 1.0
+    while True:
+        dem = generate_demand(net, scenario.demand.model_copy(update={"duration_s": duration}))
+        if dem.n >= n_vehicles or duration > 86_000:
+            break
+        duration *= 1.3
+    n = min(n_vehicles, dem.n)
+    dem = Demand(
+        dem.arrival_s[:n], dem.entry[:n], dem.routes[:n], dem.route_moves[:n],
+        dem.route_length_m[:n],
+    )
+    capped = scenario.model_copy(
+        update={
+            "demand": scenario.demand.model_copy(update={"duration_s": duration}),
+            "sim": scenario.sim.model_copy(update={"drain_s": drain_s}),
+            "metrics": scenario.metrics.model_copy(update={"first_vehicle": 1, "last_vehicle": n}),
+        }
+    )
+    return capped, dem
+
+
+class _Lockstep:
+    """The plant's side of one lockstep run: the episode callbacks (``before_step``,
+    ``control``, ``after_step``) over a Zenoh node whose publishers and inboxes are open."""
+
+    def __init__(
+        self, opts: PlantConfig, stop: threading.Event, node: Any, pubs: dict[str, Any],
+        scenario: Scenario, plant: GridPlant, vids: list[str], orphan: OrphanPolicy,
+        proxy_pubs: dict[str, Any] | None = None,
+    ) -> None:
+        dsg = design(scenario)
+        net = dsg.network
+        dt = scenario.sim.dt_s
+        veh = scenario.vehicle
+        self.opts, self.stop, self.node, self.pubs, self.plant, self.vids = (
+            opts, stop, node, pubs, plant, vids
+        )
+        self.reservation: SlotReservation | None = None
+        """The route slot reservation whose mean phase :meth:`control` keeps up to date."""
+        self.agents = node.presence(wire.alive_subscription(opts.network, "agent"))
+        self.spats = node.presence(wire.alive_subscription(opts.network, "spat"))
+        # keep_all: every payload reaches the receive filter (a forged one cannot replace a
+        # genuine one of the step unseen)
+        self.phase_box = node.inbox(wire.phase_subscription(opts.network), keep_all=True)
+        self.counters: dict[str, Any] = {
+            "missed_deadlines": 0, "late_cmds": 0, "foreign_cmds": 0, "steps_with_miss": 0,
+            "cmds_expected": 0, "overruns": 0, "router_losses": 0, "outage_s": 0.0,
+        }
+        self.cmd_box = node.inbox(f"kv2x/{opts.network}/cmd/*", keep_all=True)
+        self.gate = CommandGate(self.cmd_box, self.counters)
+        self.phase_filter = wire.ReceiveFilter(
+            max_age_ns=round(1e9), max_skew_ns=round(2 * dt * 1e9)
+        )
+        self.phases: dict[str, wire.PhaseMsg] = {}
+        self.monitor: RoadsideMonitor | None = None
+        self.mb_pubs: dict[str, Any] = {}
+        if opts.misbehaviour_detection:
+            import zenoh
+
+            self.monitor = RoadsideMonitor(
+                dsg, vids, misbehaviour_params(opts, scenario), dt, opts.plant_id
+            )
+            self.mb_pubs = {
+                v: node.publisher(wire.misbehaviour_key(opts.network, v),
+                                  congestion_control=zenoh.CongestionControl.BLOCK)
+                for v in vids
+            }
+        self.paths: dict[str, int] = {p.value: 0 for p in wire.TrackerPath}
+        self.outbox = StateOutbox(net, vids, opts.plant_id, veh.length_m)
+        self.proxy_pubs = proxy_pubs
+        """Proxy publisher per vehicle (None: ``proxies`` off, orphans are not announced)."""
+        self.proxy_out = ProxyOutbox(net, vids, opts.plant_id)
+        self.orphans = Orphans(
+            orphan, vids, net, veh.length_m, scenario.design.safety_distance_m, dt
+        )
+        realtime = opts.clock == "realtime"
+        self.clock = StepClock((opts.rate_hz or 1.0 / dt) if realtime else opts.pace_hz, realtime)
+        self.last_jerk = np.zeros(len(vids))
+        self.active_prev: set[int] = set()
+        self.alive_prev: frozenset[str] = frozenset()
+        self.step_wall_ms: list[float] = []
+        self._t_step0 = 0.0
+
+    def wait_for_peers(self) -> None:
+        """Wait for every agent (and with ``wait_spat`` a SPaT broadcaster) and for a
+        subscriber on every state key; :class:`TimeoutError` after ``startup_timeout_s``."""
+        opts, n_v, agents = self.opts, len(self.vids), self.agents
+        deadline0 = time.monotonic() + opts.startup_timeout_s
+        if not agents.wait_until(lambda keys: len(keys) >= n_v, timeout_s=opts.startup_timeout_s):
+            raise TimeoutError(
+                f"only {len(agents.alive())} of {n_v} agents alive after "
+                f"{opts.startup_timeout_s} s"
+            )
+        if opts.wait_spat and not self.spats.wait_until(
+            lambda keys: len(keys) >= 1, timeout_s=max(0.1, deadline0 - time.monotonic())
+        ):
+            raise TimeoutError(f"no SPaT broadcaster alive after {opts.startup_timeout_s} s")
+        for v, pub in self.pubs.items():
+            if not pub.wait_matching(max(0.1, deadline0 - time.monotonic())):
+                raise TimeoutError(f"no subscriber on {pub.key_expr!r} (agent {v})")
+        self.clock.start()
+
+    def _pause_for_router(self, step: int) -> None:
+        """Roadside router lost: pause the lockstep (no states, no orphaning) until it is back
+        and the agents alive before have re-declared themselves."""
+        opts, node, agents = self.opts, self.node, self.agents
+        t_lost = time.monotonic()
+        self.counters["router_losses"] += 1
+        LOG.warning("plant: lost the router before step %d; lockstep paused", step)
+        pause = threading.Event()  # never set: timed waits between probes
+        while not node.connected() and not self.stop.is_set():
+            if time.monotonic() - t_lost > opts.router_outage_s:
+                raise TimeoutError(f"router lost for more than {opts.router_outage_s} s")
+            pause.wait(0.05)
+        want = {v for v in self.alive_prev if int(v) not in self.orphans.step_of}
+
+        def back(keys: frozenset[str]) -> bool:
+            return want <= {k.rsplit("/", 1)[-1] for k in keys}
+
+        agents.wait_until(back, timeout_s=opts.reconnect_wait_s)
+        end_m = time.monotonic() + opts.reconnect_wait_s
+        for v in sorted(want & agents.alive_ids("agent")):
+            self.pubs[v].wait_matching(max(0.05, end_m - time.monotonic()))
+        gone = time.monotonic() - t_lost
+        self.counters["outage_s"] = round(float(self.counters["outage_s"]) + gone, 3)
+        self.clock.shift(gone)  # a paced/realtime clock resumes where it stopped
+        LOG.warning("plant: router back after %.2f s; resuming at step %d with %d of %d"
+                    " agents", gone, step, len(want & agents.alive_ids("agent")), len(want))
+
+    def before_step(self, step: int) -> bool:
+        """Wait out a router outage, then for the wall-clock start of ``step``."""
+        if not self.node.connected():
+            self._pause_for_router(step)
+        self.clock.wait_for(step)
+        self._t_step0 = time.perf_counter()
+        return True
+
+    def control(self, obs: Observation, step: int) -> Command:
+        """Publish the step's states, collect the agents' commands, drive the orphans."""
+        vids, orphans = self.vids, self.orphans
+        now_ns = round(obs.t_s * 1e9)
+        # orphans: agents whose liveliness token is gone (or that stopped answering)
+        alive = self.agents.alive_ids("agent")
+        self.alive_prev = alive
+        orphans.mark(obs, alive, step)
+        barrier = tuple(vids[i] for i in obs.ids.tolist() if i not in orphans.step_of)
+        # 1. states (and goodbyes for vehicles that left in the last step), encoded first
+        # and then put back to back, so no agent can answer before every state is out
+        # the proxies of the orphans first: the agents hold them when their state arrives
+        # (one publisher session, one priority lane: FIFO)
+        if self.proxy_pubs is not None and orphans.step_of:
+            reasons = {v: r["reason"] for v, r in orphans.report.items()}
+            for vid, proxy in self.proxy_out.proxies(obs, step, orphans.step_of, reasons):
+                self.proxy_pubs[vids[vid]].publish(proxy)
+        gone = self.active_prev - set(obs.ids.tolist())
+        outbox = self.outbox.goodbyes(gone, step, obs.t_s)
+        outbox += self.outbox.states(obs, step, barrier, orphans.step_of)
+        payloads = [(self.pubs[vids[vid]], wire.encode(msg)) for vid, msg in outbox]
+        for pub, payload in payloads:
+            pub.put(payload)
+        # 2. commands for this step; an agent whose liveliness token is gone cannot answer:
+        # do not wait for it
+        need = {vids[int(i)]: int(i) for i in obs.ids if int(i) not in orphans.step_of}
+        waitable = {v for v in need if v in alive}
+        timeout = self.clock.cmd_timeout_s(step, self.opts.deadline_ms / 1000.0)
+        got = self.gate.collect(step, need, waitable, now_ns, timeout, self.stop)
+        orphans.count_misses(need, got)
+        for v, msg in got.items():
+            self.last_jerk[need[v]] = msg.jerk_mps3
+            self.paths[msg.tracker.value] += 1
+        if self.reservation is not None:
+            # the mean phase after this step's update, in the plant's order (as in-process)
+            nxt = [got[v].phase_next_rad for v in need if v in got]
+            ph = [x for x in nxt if x is not None]
+            if ph:
+                _, psi = order_parameter(np.asarray(ph))
+                self.reservation.observe(obs.t_s + self.plant.dt_s, float(psi))
+        # the plant's fallback driver for orphans (after holding their last command)
+        orphans.drive(obs, step, self.last_jerk)
+        # coherence over this step's phases (the barrier's), in the plant's order
+        claims: list[wire.PhaseMsg] = []
+        for item in self.phase_box.drain():
+            pm = self.phase_filter.accept(item.key_expr, item.payload, now_ns)
+            if isinstance(pm, wire.PhaseMsg):
+                self.phases[pm.vehicle_id] = pm
+                claims.append(pm)
+        if self.monitor is not None:
+            # the roadside's check of every claim against what it perceived at the claim's step
+            self.monitor.perceive(obs, step, gone)
+            for rep in [*self.monitor.check(claims), *self.monitor.repeats(step, obs.t_s)]:
+                self.mb_pubs[rep.vehicle_id].publish(rep)
+        # a vehicle the roadside reports is out of r, as it is out of every agent's mean field
+        liars = self.monitor.flagged() if self.monitor is not None else set()
+        th = [
+            self.phases[v].phase_rad for v in need
+            if v in self.phases and self.phases[v].step in (None, step) and v not in liars
+        ]
+        r = float(order_parameter(np.asarray(th))[0]) if th else None
+        self.active_prev = set(obs.ids.tolist())
+        jerk = self.last_jerk[obs.ids] if obs.ids.size else np.zeros(0)
+        return Command(jerk_mps3=jerk, r=r)
+
+    def after_step(self, step: int) -> None:
+        """Tow the orphans that stand still; time the step."""
+        self.orphans.tow(self.plant, step)
+        self.step_wall_ms.append(1000.0 * (time.perf_counter() - self._t_step0))
+
+    def say_goodbye(self, step: int) -> None:
+        """Goodbyes for the vehicles that left in the last step."""
+        obs = self.plant.observe()
+        gone = self.active_prev - set(obs.ids.tolist())
+        for vid, msg in self.outbox.goodbyes(gone, step, obs.t_s):
+            self.pubs[self.vids[vid]].publish(msg)
+
+    def report(self, step: int, loop_s: float, cmd_inbox: dict[str, Any]) -> dict[str, Any]:
+        """The ``lockstep`` block of the summary."""
+        lock = self.counters
+        lock["overruns"] = self.clock.overruns
+        sw = np.asarray(self.step_wall_ms) if self.step_wall_ms else np.zeros(1)
+        return {
+            **lock,
+            "deadline_s": self.opts.deadline_ms / 1000.0,
+            "pace_hz": self.opts.pace_hz,
+            "clock": self.opts.clock,
+            "rate_hz": self.clock.rate_hz,
+            "missed_deadline_fraction": round(
+                lock["missed_deadlines"] / lock["cmds_expected"], 6
+            ) if lock["cmds_expected"] else 0.0,
+            "loop_wall_s": round(loop_s, 3),
+            "step_wall_ms_mean": round(1000 * loop_s / max(step, 1), 3),
+            "step_wall_ms_p50": round(float(np.percentile(sw, 50)), 3),
+            "step_wall_ms_p99": round(float(np.percentile(sw, 99)), 3),
+            "cmd_wait_s_total": round(self.gate.wait_s_total, 3),
+            "states_sent": self.outbox.seq,
+            "cmd_rx": self.gate.filter.summary(),
+            "phase_rx": self.phase_filter.summary(),
+            "rx_drops_by_stream": {
+                "cmd": self.gate.filter.stream_drops(),
+                "phase": self.phase_filter.stream_drops(),
+            },
+            "cmd_inbox": cmd_inbox,
+            "stopped_early": self.stop.is_set(),
+        }
+
+
+def run_plant(
+    opts: PlantConfig, stop: threading.Event, *, orphan: OrphanPolicy | None = None,
+    scenario: Scenario | None = None,
+) -> dict[str, Any]:
+    """Run the lockstep loop; return the summary (``summarize`` keys plus ``lockstep``).
+
+    ``scenario`` (default: ``opts.scenario`` loaded) is capped to ``opts.vehicles`` and
+    ``opts.drain_s`` (:func:`small_scenario`); the plant serves it on the design key
+    (:mod:`agent.runtime.design_check`) from before its token until the end."""
+    import zenoh
+
+    from agent.runtime.design_check import design_msg, serve_design
+    from agent.runtime.session import session_config
+    from agent.runtime.zenoh_io import ZenohNode
+
+    t_wall0 = time.perf_counter()
+    base = load_scenario(opts.scenario) if scenario is None else scenario
+    # the plant runs the slot reservation itself, except its deferral onto the entry road
+    missing = [r for r in in_process_only_rules(base.supervisor)
+               if r != "slot_reservation" or base.supervisor.slot_reservation_defer_waves > 0]
+    if missing:
+        LOG.warning("plant: scenario %r turns on supervisor.%s, which only the in-process "
+                    "simulator runs (kv2x simulate); this distributed run goes without",
+                    base.name, ", supervisor.".join(missing))
+    scenario, dem = small_scenario(opts.vehicles, opts.drain_s, base)
+    dsg = design(scenario)
+    dt = scenario.sim.dt_s
+    plant = grid_plant(scenario, dsg, dem)
+    # the route slot reservation (supervisor.slot_reservation) gates the entries as in-process;
+    # it follows the mean phase from the agents' commands (CmdMsg.phase_next_rad)
+    reservation = attach_slot_reservation(plant, scenario, dsg, dem)
+    vids = [str(i) for i in range(dem.n)]
+    pol = OrphanPolicy(
+        tow_after_s=opts.orphan_tow_after_s, cruise=opts.orphan_driver == "cruise"
+    ) if orphan is None else orphan
+    t_end = scenario.demand.duration_s + scenario.sim.drain_s
+    n_steps_max = int(math.ceil(t_end / dt))
+    if opts.max_steps is not None:
+        n_steps_max = min(n_steps_max, opts.max_steps)
+    ep = Episode(
+        plant,
+        safety_monitor(scenario, dsg),
+        EnergyLosses(dem.n, dt, SMALL_HATCHBACK_1L2, SMALL_CAR_1L2_GASOLINE_LINE),
+        n_steps=n_steps_max,
+        record=opts.trajectories is not None,
+        queue_lengths=lambda: sum(plant.queue_lengths().values()),
+    )
+    with ZenohNode(session_config(opts.connect, opts.zenoh_config)) as node:
+        pubs = {
+            v: node.publisher(
+                wire.state_key(opts.network, v),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                # same priority as phases: one FIFO lane, so a state never overtakes the
+                # phases the peers made before answering the previous step
+                priority=zenoh.Priority.REAL_TIME,
+                express=True,
+            )
+            for v in vids
+        }
+        design_q = serve_design(node.session, opts.network, design_msg(  # noqa: F841 (kept)
+            base, vehicles=opts.vehicles, drain_s=opts.drain_s, sender_id=opts.plant_id))
+        proxy_pubs = {
+            v: node.publisher(
+                wire.proxy_key(opts.network, v),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                priority=zenoh.Priority.REAL_TIME,  # the states' lane: ahead of them
+                express=True,
+            )
+            for v in vids
+        } if opts.proxies else None
+        ls = _Lockstep(opts, stop, node, pubs, scenario, plant, vids, pol, proxy_pubs)
+        ls.reservation = reservation
+        node.token(wire.alive_key(opts.network, "plant", opts.plant_id))
+        ls.wait_for_peers()
+        ep.run(ls.control, before_step=ls.before_step, after_step=ls.after_step, stop=stop)
+        loop_s = time.perf_counter() - ls.clock.t0
+        ls.say_goodbye(ep.step)
+        cmd_inbox = dict(ls.cmd_box.counts)
+    res = episode_result(
+        ep, controller="kuramoto-zenoh", scenario=scenario, design=dsg, demand=dem,
+        exit_s=plant.t_exit.copy(), admit_s=plant.t_admit.copy(),
+        idle_wait_s=grid_entry_wait_s(plant, dem.arrival_s), path_counts=ls.paths,
+        t0_wall=t_wall0,
+    )
+    if opts.trajectories is not None and res.trajectories:
+        opts.trajectories.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(opts.trajectories, **res.trajectories)  # type: ignore[arg-type]
+    out = summarize(res)
+    out["orphans"] = ls.orphans.report
+    if ls.monitor is not None:
+        out["misbehaviour"] = ls.monitor.report()
+    out["proxy"] = {"enabled": opts.proxies, **ls.proxy_out.report()}
+    if reservation is not None:
+        out["slot_reservation"] = reservation.report()
+    # every 10th step: [t_s, r] over the step's phases (the barrier's); NaN rows: steps whose
+    # phases trailed their commands (other priority lane)
+    out["coherence_over_time"] = [
+        [round(float(t), 2), round(float(r), 5)] for t, r in res.coherence[::10]
+        if np.isfinite(r)
+    ]
+    out["lockstep"] = ls.report(ep.step, loop_s, cmd_inbox)
+    return out
+
+
+def misbehaviour_params(opts: PlantConfig, scenario: Scenario) -> MisbehaviourParams:
+    """The roadside detector's settings: the plant's fields, the scenario's tracker speed
+    bound as the fastest a vehicle can drive."""
+    return MisbehaviourParams(
+        phase_tolerance_rad=opts.phase_tolerance_rad,
+        release_tolerance_rad=opts.release_tolerance_rad,
+        rate_tolerance_rad_s=opts.rate_tolerance_rad_s, detect_after_s=opts.detect_after_s,
+        clear_after_s=opts.clear_after_s, sensing_noise_m=opts.sensing_noise_m,
+        seed=opts.sensing_seed, v_max_mps=scenario_tracker_params(scenario).v_max_mps,
+    )
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    add_config_arguments(p, PlantConfig)  # the flags are PlantConfig's fields
+
+
+def check_rate(cfg: PlantConfig) -> None:
+    """Config check: a ``rate_hz`` only with ``clock = realtime``; SettingError."""
+    if cfg.rate_hz and cfg.clock != "realtime":
+        raise SettingError("rate_hz", f"a rate needs clock 'realtime', not {cfg.clock!r}")
+
+
+def check_misbehaviour(cfg: PlantConfig) -> None:
+    """Config check: the release tolerance within the phase tolerance; SettingError."""
+    if cfg.release_tolerance_rad > cfg.phase_tolerance_rad:
+        raise SettingError("release_tolerance_rad", f"{cfg.release_tolerance_rad} must be at most "
+                           f"phase_tolerance_rad={cfg.phase_tolerance_rad}")
+
+
+def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> PlantConfig:
+    """Resolve the plant's settings (flags > ``KV2X_*`` > file > defaults, see
+    :mod:`agent.runtime.process_config`); ConfigError naming a bad one."""
+    from agent.runtime.design_check import scenario_loads
+    from agent.runtime.session import zenoh_config_loads
+
+    return load_config(
+        PlantConfig, cli=args, env=env,
+        checks=(zenoh_config_loads, check_rate, check_misbehaviour, scenario_loads),
+    )
+
+
+def _run(args: argparse.Namespace) -> int:
+    from agent.runtime.node_main import run_node
+
+    return run_node(
+        "plant", "plant", lambda: options(args, os.environ), run_plant,
+        report_path=lambda cfg: cfg.summary, fatal=(TimeoutError,),
+        exit_code=lambda summary: 1 if summary["lockstep"]["stopped_early"] else 0,
+    )
+
+
+COMMAND = Subcommand(
+    "plant", "Run the grid plant as a Zenoh node.",
+    "run the grid plant as a lockstep Zenoh node",
+    _add_arguments, _run, fast_exit=True,
+)
+build_parser, register, main = COMMAND.entry_points(__name__)

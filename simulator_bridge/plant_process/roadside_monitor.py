@@ -1,0 +1,160 @@
+"""The roadside misbehaviour monitor of the plant node (:class:`RoadsideMonitor`); no zenoh.
+
+The plant node hosts the detector (:mod:`agent.safety.misbehaviour`) because it is the roadside's
+perception: its observation of every vehicle is the state it sends on ``state/<vehicle>``
+(position, segment), it already receives every phase beacon (``phase/**``), and in lockstep
+it knows which step each claim belongs to. Per plant step it records what it perceived;
+every phase beacon it accepts is checked against the perception of the beacon's step (a beacon
+that trails its command by a step is checked in the next one). A verdict becomes a
+:class:`wire.MisbehaviourReport` (on a report or a clearing, and every ``repeat_steps`` while a
+vehicle stays reported, so a restarted agent learns it).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from agent import wire
+from agent.design.network_design import Design
+from agent.safety.misbehaviour import MisbehaviourDetector, MisbehaviourEvent, MisbehaviourParams
+from simulator_bridge.plant.grid import Observation
+
+__all__ = ["RoadsideMonitor"]
+
+HISTORY_STEPS = 4
+"""Steps of perception kept for late beacons."""
+RESIDUAL_BIN_RAD = 0.05
+RESIDUAL_BINS = 128
+"""Histogram of |residual| per vehicle (0 .. 6.4 rad; the last bin takes the rest)."""
+
+
+class RoadsideMonitor:
+    """Claims in, reports out, for the vehicles ``vids`` (index = plant vehicle id)."""
+
+    def __init__(
+        self, dsg: Design, vids: list[str], params: MisbehaviourParams, dt_s: float,
+        sender_id: str, repeat_steps: int = 10,
+    ) -> None:
+        self.dsg = dsg
+        self.vids = vids
+        self.index = {v: i for i, v in enumerate(vids)}
+        self.params = params
+        self.dt_s = dt_s
+        self.detector = MisbehaviourDetector(len(vids), params, dt_s)
+        self.sender_id = sender_id
+        self.repeat_steps = repeat_steps
+        self.epoch = wire.new_epoch()
+        self._seq: dict[str, int] = {}
+        self._perceived: dict[int, tuple[dict[int, int], np.ndarray, np.ndarray, float]] = {}
+        self._last: dict[int, MisbehaviourEvent] = {}
+        self.episodes: dict[str, list[dict[str, Any]]] = {}
+        """Per vehicle: every report (detected and, once cleared, cleared step and time)."""
+        self._hist = np.zeros((len(vids), RESIDUAL_BINS), dtype=np.int64)
+        self.reports_sent = 0
+        self.unchecked = 0
+        """Accepted beacons whose step's perception was no longer (or not) held."""
+
+    def perceive(self, obs: Observation, step: int, gone: set[int]) -> None:
+        """Record the step's perception (vehicle -> row, segment, position); vehicles that
+        left start afresh."""
+        rows = {int(v): j for j, v in enumerate(obs.ids.tolist())}
+        self._perceived[step] = (rows, obs.seg.copy(), obs.s_m.copy(), float(obs.t_s))
+        for old in [k for k in self._perceived if k <= step - HISTORY_STEPS]:
+            del self._perceived[old]
+        for v in gone:
+            self.detector.forget(v)
+
+    def check(self, claims: list[wire.PhaseMsg]) -> list[wire.MisbehaviourReport]:
+        """Check the claims (lockstep beacons); the reports to publish."""
+        by_step: dict[int, dict[int, wire.PhaseMsg]] = {}
+        for pm in claims:
+            v = self.index.get(pm.vehicle_id)
+            if pm.step is None or v is None:
+                continue
+            by_step.setdefault(pm.step, {})[v] = pm  # one claim per vehicle and step
+        out: list[wire.MisbehaviourReport] = []
+        for step in sorted(by_step):
+            held = self._perceived.get(step)
+            if held is None:
+                self.unchecked += len(by_step[step])
+                continue
+            rows, seg_of, s_of, t_s = held
+            vs = [v for v in by_step[step] if v in rows]
+            self.unchecked += len(by_step[step]) - len(vs)
+            if not vs:
+                continue
+            r = np.asarray([rows[v] for v in vs], dtype=np.int64)
+            seg = seg_of[r]
+            msgs = [by_step[step][v] for v in vs]
+            res = self.detector.check(
+                step, vs, [m.phase_rad for m in msgs],
+                [np.nan if m.phase_unwrapped_rad is None else m.phase_unwrapped_rad
+                 for m in msgs],
+                s_of[r], self.dsg.offsets_rad[seg], self.dsg.wavelengths_m[seg],
+            )
+            b = np.minimum((np.abs(res.residual_rad) / RESIDUAL_BIN_RAD).astype(np.int64),
+                           RESIDUAL_BINS - 1)
+            np.add.at(self._hist, (np.asarray(vs, dtype=np.int64), b), 1)
+            for ev in res.events:
+                out.append(self._report(ev, t_s))
+                self._record(ev, t_s)
+        return out
+
+    def flagged(self) -> set[str]:
+        """The vehicles reported now."""
+        return {self.vids[i] for i in self.detector.flagged_ids().tolist()}
+
+    def repeats(self, step: int, t_s: float) -> list[wire.MisbehaviourReport]:
+        """The standing reports again, every ``repeat_steps``."""
+        if step % self.repeat_steps:
+            return []
+        return [self._report(ev, t_s) for ev in self._last.values() if ev.flagged]
+
+    def _record(self, ev: MisbehaviourEvent, t_s: float) -> None:
+        vid = self.vids[ev.vehicle]
+        self._last[ev.vehicle] = ev
+        eps = self.episodes.setdefault(vid, [])
+        if ev.flagged:
+            eps.append({"detected_step": ev.step, "detected_t_s": round(t_s, 3),
+                        "since_step": ev.since_step, "reasons": [r.value for r in ev.reasons],
+                        "cleared_step": None, "cleared_t_s": None})
+        elif eps:
+            eps[-1].update(cleared_step=ev.step, cleared_t_s=round(t_s, 3))
+
+    def _report(self, ev: MisbehaviourEvent, t_s: float) -> wire.MisbehaviourReport:
+        vid = self.vids[ev.vehicle]
+        seq = self._seq.get(vid, 0)
+        self._seq[vid] = seq + 1
+        self.reports_sent += 1
+        return wire.MisbehaviourReport(
+            sender_id=self.sender_id, epoch=self.epoch, seq=seq, stamp_ns=round(t_s * 1e9),
+            vehicle_id=vid, flagged=ev.flagged, step=ev.step, t_s=t_s,
+            since_step=ev.since_step, reasons=tuple(r.value for r in ev.reasons),
+        )
+
+    def _quantile(self, i: int, q: float) -> float:
+        """Upper edge of the histogram bin holding the ``q`` quantile of vehicle ``i`` [rad]."""
+        c = np.cumsum(self._hist[i])
+        return round(float(np.searchsorted(c, q * c[-1]) + 1) * RESIDUAL_BIN_RAD, 3)
+
+    def report(self) -> dict[str, Any]:
+        """The ``misbehaviour`` block of the summary."""
+        det = self.detector
+        return {
+            "detected": self.episodes,
+            "flagged_at_end": [self.vids[i] for i in det.flagged_ids().tolist()],
+            "reports_sent": self.reports_sent,
+            "claims_checked": int(det.claims.sum()),
+            "claims_failed": int(det.failures.sum()),
+            "claims_failed_by_vehicle": {
+                self.vids[i]: int(n) for i, n in enumerate(det.failures.tolist()) if n
+            },
+            "claims_unchecked": self.unchecked,
+            "residual_abs_rad_p50_p90": {
+                self.vids[i]: [self._quantile(i, 0.5), self._quantile(i, 0.9)]
+                for i in range(len(self.vids)) if self._hist[i].sum()
+            },
+            "params": self.params.model_dump(),
+        }

@@ -1,0 +1,253 @@
+"""The data files and the Markdown report of simulation runs.
+
+:func:`write_report_md` turns the ``summary.json`` dict into ``report.md`` (the plots are
+:mod:`simulator_bridge.report.plots`'); :func:`reductions` is its ``reduction`` block and
+:func:`write_trajectories_csv` writes a run's ``trajectories_<controller>.csv.gz``.
+``kv2x simulate`` and ``kv2x sumo run`` (SUMO as the plant, trajectories observed from SUMO) both
+write their outputs with these functions.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: The paper's reported changes of the means, Kuramoto vs baseline (Section IV.B).
+PAPER_CHANGE = {"fuel": -0.48, "delay": -0.57}
+
+# --------------------------------------------------------------------------- data files
+#: Columns of ``trajectories_<controller>.csv.gz`` and their formats.
+TRAJECTORY_CSV_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("t_s", "%.1f"),
+    ("vehicle", "%d"),
+    ("segment", "%d"),
+    ("x_m", "%.3f"),
+    ("y_m", "%.3f"),
+    ("s_m", "%.3f"),
+    ("speed_mps", "%.4f"),
+    ("accel_mps2", "%.4f"),
+)
+
+
+def write_trajectories_csv(path: Path, traj: Mapping[str, Any]) -> Path:
+    """Write a run's ``trajectories`` (:class:`~simulator_bridge.runs.simulate.RunResult`) as a
+    gzipped CSV with :data:`TRAJECTORY_CSV_COLUMNS` (header only if nothing was recorded)."""
+    import gzip
+
+    cols = [c for c, _ in TRAJECTORY_CSV_COLUMNS]
+    fmt = [f for _, f in TRAJECTORY_CSV_COLUMNS]
+    path = Path(path)
+    with gzip.open(path, "wt", compresslevel=3) as fh:
+        fh.write(",".join(cols) + "\n")
+        if traj and np.asarray(traj["t_s"]).size:
+            data = np.column_stack([np.asarray(traj[c]).astype(np.float64) for c in cols])
+            np.savetxt(fh, data, fmt=fmt, delimiter=",")
+    return path
+
+
+def reductions(runs: Mapping[str, Mapping[str, Any]]) -> dict[str, float]:
+    """``summary['reduction']``: ``1 - kuramoto/baseline`` of the fuel and delay means (rounded to
+    4 digits), for the metrics both runs have (empty if either run is missing)."""
+    k, b = runs.get("kuramoto"), runs.get("baseline")
+    red: dict[str, float] = {}
+    if k is None or b is None:
+        return red
+    for key, metric in (("fuel", "fuel_g_mean"), ("delay", "delay_s_per_km_mean")):
+        if k.get(metric) is not None and b.get(metric):
+            red[key] = round(1.0 - float(k[metric]) / float(b[metric]), 4)
+    return red
+
+
+# --------------------------------------------------------------------------- report.md
+def _fmt(x: object, digits: int = 2) -> str:
+    if x is None:
+        return "–"
+    if isinstance(x, bool):
+        return str(x)
+    if isinstance(x, int):
+        return str(x)
+    if isinstance(x, float):
+        if math.isnan(x):
+            return "–"
+        return f"{x:.{digits}f}"
+    return str(x)
+
+
+def _pct(x: float | None) -> str:
+    return "–" if x is None or not math.isfinite(x) else f"{100.0 * x:+.1f} %"
+
+
+def _get(run: Mapping[str, Any], *keys: str) -> Any:
+    cur: Any = run
+    for k in keys:
+        if not isinstance(cur, Mapping):
+            return None
+        cur = cur.get(k)
+    return cur
+
+
+#: (row label, key path in a summarize() dict, digits)
+_ROWS: tuple[tuple[str, tuple[str, ...], int], ...] = (
+    ("vehicles counted (finished)", ("vehicles_counted",), 0),
+    ("vehicles in counting window", ("vehicles_in_window",), 0),
+    ("counted but unfinished", ("counted_unfinished",), 0),
+    ("fuel mean [g]", ("fuel_g_mean",), 2),
+    ("HBEFA4 fuel mean [g] (SUMO)", ("hbefa", "fuel_g_mean"), 2),
+    ("delay mean [s/km]", ("delay_s_per_km_mean",), 2),
+    ("delay std [s/km]", ("delay_s_per_km_std",), 2),
+    ("travel time mean [s]", ("travel_time_s_mean",), 1),
+    ("entry wait mean [s]", ("entry_wait_s_mean",), 2),
+    ("collisions", ("collisions",), 0),
+    ("headway violations", ("headway_violations",), 0),
+    ("conflicts", ("conflicts",), 0),
+    ("min front gap [m]", ("min_front_gap_m",), 2),
+    ("min conflict gap [s]", ("min_conflict_gap_s",), 2),
+    ("brake loss mean [kJ]", ("energy_loss_kj_mean", "brake"), 1),
+    ("drag loss mean [kJ]", ("energy_loss_kj_mean", "drag"), 1),
+    ("rolling loss mean [kJ]", ("energy_loss_kj_mean", "rolling"), 1),
+    ("coherence r after transient", ("coherence_mean_after_transient",), 3),
+    ("max entry queue [veh]", ("max_entry_queue",), 0),
+    ("wall time [s]", ("wall_s",), 2),
+    ("vehicle-steps per wall second", ("vehicle_steps_per_s",), 0),
+)
+
+
+def _reductions(summary: Mapping[str, Any]) -> dict[str, float | None]:
+    """``1 - kuramoto/baseline`` for fuel and delay (from ``summary['reduction']`` if given)."""
+    given = summary.get("reduction") or {}
+    runs = summary.get("runs") or {}
+    keys = {"fuel": "fuel_g_mean", "delay": "delay_s_per_km_mean"}
+    out: dict[str, float | None] = {}
+    for name, key in keys.items():
+        val = given.get(name) if isinstance(given, Mapping) else None
+        if val is None:
+            k = _get(runs, "kuramoto", key)
+            b = _get(runs, "baseline", key)
+            if isinstance(k, int | float) and isinstance(b, int | float) and b != 0:
+                val = 1.0 - float(k) / float(b)
+        out[name] = None if val is None else float(val)
+    return out
+
+
+def _numbers(x: object) -> list[float] | None:
+    if isinstance(x, Sequence) and not isinstance(x, str) and x:
+        if all(isinstance(v, int | float) and not isinstance(v, bool) for v in x):
+            return [float(v) for v in x]
+    return None
+
+
+def _seed_rows(node: object, prefix: str = "") -> list[tuple[str, str, str, str]]:
+    """Flatten a seeds block into (metric, values, mean, std) rows.
+
+    Accepts, at any nesting depth (e.g. ``{controller: {metric: ...}}``), either per-seed value
+    lists (``{"fuel_g_mean": [..]}``, mean/std computed here) or precomputed statistics
+    (``{"fuel_g_mean": {"mean": x | [..], "std": y | [..]}}``).
+    """
+    rows: list[tuple[str, str, str, str]] = []
+    if not isinstance(node, Mapping):
+        return rows
+    for key, val in node.items():
+        name = f"{prefix}{key}"
+        nums = _numbers(val)
+        if nums is not None:
+            arr = np.asarray(nums)
+            std = float(arr.std(ddof=1)) if arr.size > 1 else 0.0
+            vals = ", ".join(_fmt(v, 3) for v in nums)
+            rows.append((name, vals, _fmt(float(arr.mean()), 3), _fmt(std, 3)))
+        elif isinstance(val, Mapping) and ("mean" in val or "std" in val):
+
+            def show(v: object) -> str:
+                n = _numbers(v)
+                return ", ".join(_fmt(x, 3) for x in n) if n is not None else _fmt(v, 3)
+
+            vals = show(val.get("values")) if "values" in val else "–"
+            rows.append((name, vals, show(val.get("mean")), show(val.get("std"))))
+        elif isinstance(val, Mapping):
+            rows.extend(_seed_rows(val, f"{name}."))
+    return rows
+
+
+def write_report_md(summary: dict[str, Any], out_dir: Path, plots: list[Path]) -> Path:
+    """Write ``out_dir/report.md`` from a ``summary.json`` dict and the plot paths."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    runs: Mapping[str, Any] = summary.get("runs") or {}
+    names = [n for n in ("baseline", "kuramoto") if n in runs] + [
+        n for n in runs if n not in ("baseline", "kuramoto")
+    ]
+    scenario = summary.get("scenario")
+    scen_name = scenario.get("name") if isinstance(scenario, Mapping) else scenario
+    lines: list[str] = [
+        "# kuramoto-v2x simulation report",
+        "",
+        f"- scenario: `{_fmt(scen_name)}`",
+        f"- plant: {_fmt(summary.get('plant', 'bundled'))}",
+        f"- summary schema version: {_fmt(summary.get('schema_version'))}",
+        "- counted vehicles: the scenario's entry-order window that finished their route "
+        "(means are over these).",
+        "",
+        "## Runs",
+        "",
+    ]
+    if names:
+        lines.append("| metric | " + " | ".join(names) + " |")
+        lines.append("|---|" + "---:|" * len(names))
+        for label, keys, digits in _ROWS:
+            cells = [_fmt(_get(runs[n], *keys), digits) for n in names]
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    else:
+        lines.append("_No runs in the summary._")
+    lines += ["", "## Kuramoto vs baseline", ""]
+    red = _reductions(summary)
+    lines += [
+        "| metric | reduction 1 − K/B | change K/B − 1 | paper change |",
+        "|---|---:|---:|---:|",
+    ]
+    for key, label in (("fuel", "fuel (mean)"), ("delay", "delay (mean)")):
+        r = red[key]
+        change = None if r is None else -r
+        lines.append(
+            f"| {label} | {'–' if r is None else f'{100.0 * r:.1f} %'} | "
+            f"{_pct(change)} | {_pct(PAPER_CHANGE[key])} |"
+        )
+    lines += [
+        "",
+        "K = mean of the Kuramoto run, B = mean of the baseline run (counted finished vehicles). "
+        "The paper reports a 48 % fuel and a 57 % delay reduction for its scenario "
+        "(Section IV.B, Fig. FuelAndDelay).",
+        "",
+    ]
+    seeds = summary.get("seeds")
+    lines += ["## Seed spread", ""]
+    seed_rows = _seed_rows(seeds) if isinstance(seeds, Mapping) else []
+    if seed_rows:
+        seed_list = _numbers(seeds.get("seeds")) if isinstance(seeds, Mapping) else None
+        if seed_list is not None:
+            lines += ["seeds: " + ", ".join(str(int(s)) for s in seed_list), ""]
+        lines += ["| metric | per-seed values | mean | std |", "|---|---|---:|---:|"]
+        lines += [f"| {m} | {v} | {mu} | {sd} |" for m, v, mu, sd in seed_rows if m != "seeds"]
+    else:
+        lines.append("_Single seed: no seed spread in this summary._")
+    from simulator_bridge.report.fair import fair_section
+
+    lines += ["", *fair_section(summary)]
+    lines += ["", "## Notes", ""]
+    notes = summary.get("notes") or []
+    if isinstance(notes, str):
+        notes = [notes]
+    lines += [f"- {n}" for n in notes] if notes else ["_No notes._"]
+    lines += ["", "## Plots", ""]
+    if plots:
+        for p in plots:
+            rel = Path(os.path.relpath(Path(p), out_dir)).as_posix()
+            lines += [f"### {Path(p).stem}", "", f"![{Path(p).stem}]({rel})", ""]
+    else:
+        lines += ["_No plots._", ""]
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
+    return path

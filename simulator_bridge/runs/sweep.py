@@ -1,0 +1,282 @@
+"""Demand sweep: demand levels x seeds x controllers, in parallel, resumable, one tidy table.
+
+Each task is one simulation (:func:`simulator_bridge.runs.simulate.run` without trajectories). Its
+result is written to ``<out>/runs/<scenario>_<rate>_<seed>_<controller>.json`` as soon as it
+finishes, and a rerun skips every task whose file exists, so an interrupted sweep resumes.
+:func:`tidy_rows` flattens the files into one row per run (CSV), :func:`reduction_table`
+pairs each Kuramoto run with the best baseline of its demand level (lowest mean delay over the
+seeds) on the same seed and gives the mean and 95 % t-interval of the reductions per level.
+A demand level the designed operating point cannot serve (``DesignError``) is recorded as
+``status = "infeasible"`` with the reason, not dropped.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from agent.scenario.model import Scenario
+
+from simulator_bridge.evaluation.compare import METRICS, best_baseline, ci_block, reduction
+
+#: Scalar run metrics copied into the tidy table.
+ROW_METRICS = (
+    "vehicles_counted",
+    "counted_unfinished",
+    "fuel_g_mean",
+    "delay_s_per_km_mean",
+    "delay_reference_speed_mps",
+    "travel_time_s_mean",
+    "entry_wait_s_mean",
+    "stops_mean",
+    "stopped_time_s_mean",
+    "collisions",
+    "headway_violations",
+    "conflicts",
+    "min_conflict_gap_s",
+    "pet_s_min",
+    "pet_s_p01",
+    "slot_misses",
+    "wall_s",
+)
+
+
+@dataclass(frozen=True)
+class Task:
+    """One simulation of the sweep."""
+
+    scenario: str  # preset name or file path (load_scenario)
+    rate_veh_h: float
+    seed: int
+    controller: str
+
+    @property
+    def key(self) -> str:
+        """File stem of the task's result."""
+        name = (
+            Path(self.scenario).stem
+            if self.scenario.endswith((".toml", ".json"))
+            else (self.scenario)
+        )
+        return f"{name}_{self.rate_veh_h:g}_{self.seed}_{self.controller}"
+
+
+def tasks(
+    scenario: str, rates: Iterable[float], seeds: Iterable[int], controllers: Iterable[str]
+) -> list[Task]:
+    """Every combination, in (rate, seed, controller) order."""
+    return [Task(scenario, float(r), int(s), c) for r in rates for s in seeds for c in controllers]
+
+
+def task_scenario(task: Task) -> Scenario:
+    """The scenario a task runs: its scenario with the task's demand rate and seed."""
+    from agent.scenario.model import load_scenario
+
+    base = load_scenario(task.scenario)
+    return base.model_copy(
+        update={
+            "demand": base.demand.model_copy(
+                update={"rate_veh_h": task.rate_veh_h, "seed": task.seed}
+            )
+        }
+    )
+
+
+def run_task(task: Task, out_dir: str) -> dict[str, Any]:
+    """Simulate one task and write its JSON row (worker process entry point)."""
+    from agent.design.network_design import DesignError, design
+    from agent.scenario.model import scenario_sha256
+    from simulator_bridge.baselines.signal_plan import WebsterError
+    from simulator_bridge.runs.simulate import run, summarize
+
+    sc = task_scenario(task)
+    row: dict[str, Any] = {
+        "scenario": sc.name,
+        "scenario_sha256": scenario_sha256(sc),
+        "rate_veh_h": task.rate_veh_h,
+        "seed": task.seed,
+        "controller": task.controller,
+    }
+    try:
+        dsg = design(sc)
+        row.update(
+            status="ok",
+            wavelength_m=dsg.wavelength_m,
+            design_speed_mps=dsg.speed_mps,
+            safety_gap_s=dsg.safety_gap_s,
+        )
+        summ = summarize(run(sc, task.controller, record=False))
+        row.update({k: summ.get(k) for k in ROW_METRICS})
+    except DesignError as err:
+        row.update(status="infeasible", reason=str(err).splitlines()[0][:300])
+    except WebsterError as err:
+        # Oversaturated for fixed-time lights (flow ratios sum to Y >= 1): no Webster plan
+        # exists, so this controller has no run at this demand (recorded, not a crash).
+        row.update(status="infeasible", reason=f"{task.controller}: {err}"[:300])
+    path = Path(out_dir) / "runs" / f"{task.key}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(row) + "\n")
+    tmp.replace(path)  # atomic: a killed sweep never leaves a half-written result
+    return row
+
+
+def pending(all_tasks: Sequence[Task], out_dir: Path) -> list[Task]:
+    """Tasks without a result yet, or whose result was computed for another scenario content
+    (``scenario_sha256`` of the row differs: the scenario file or preset changed since; such a
+    stale row is recomputed, never reused). A change of the code itself is not detected: after
+    one, sweep into a fresh ``--out``."""
+    from agent.scenario.model import scenario_sha256
+
+    hashes: dict[tuple[str, float, int], str] = {}
+    todo = []
+    for t in all_tasks:
+        path = out_dir / "runs" / f"{t.key}.json"
+        if not path.is_file():
+            todo.append(t)
+            continue
+        k = (t.scenario, t.rate_veh_h, t.seed)
+        if k not in hashes:
+            hashes[k] = scenario_sha256(task_scenario(t))
+        try:
+            row = json.loads(path.read_text())
+        except (OSError, ValueError):
+            todo.append(t)
+            continue
+        if not isinstance(row, dict) or row.get("scenario_sha256") != hashes[k]:
+            todo.append(t)
+    return todo
+
+
+def run_sweep(
+    all_tasks: Sequence[Task],
+    out_dir: Path,
+    *,
+    jobs: int | None = None,
+    progress: Callable[[int], Any] | None = None,
+) -> list[dict[str, Any]]:
+    """Run the pending tasks on ``jobs`` processes (default: all cores) and return every row."""
+    todo = pending(all_tasks, out_dir)
+    jobs = jobs or os.cpu_count() or 1
+    if todo:
+        if jobs == 1:
+            for t in todo:
+                run_task(t, str(out_dir))
+                if progress is not None:
+                    progress(1)
+        else:
+            with ProcessPoolExecutor(max_workers=jobs) as pool:
+                futs = [pool.submit(run_task, t, str(out_dir)) for t in todo]
+                for f in as_completed(futs):
+                    f.result()
+                    if progress is not None:
+                        progress(1)
+    return load_rows(all_tasks, out_dir)
+
+
+def load_rows(all_tasks: Sequence[Task], out_dir: Path) -> list[dict[str, Any]]:
+    """The result rows of the tasks that have one."""
+    rows = []
+    for t in all_tasks:
+        p = out_dir / "runs" / f"{t.key}.json"
+        if p.is_file():
+            rows.append(json.loads(p.read_text()))
+    return rows
+
+
+def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> Path:
+    """One tidy CSV: a row per run, the union of the rows' columns."""
+    cols: list[str] = []
+    for r in rows:
+        cols += [k for k in r if k not in cols]
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r.get(k) for k in cols})
+    return path
+
+
+def reduction_table(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per demand level: the best baseline and the paired per-seed fuel/delay reductions of
+    Kuramoto against it, mean and 95 % CI (t over seeds)."""
+    ok = [r for r in rows if r.get("status") == "ok"]
+    out = []
+    for rate in sorted({r["rate_veh_h"] for r in rows}):
+        at = [r for r in ok if r["rate_veh_h"] == rate]
+        by_c: dict[str, dict[int, dict[str, Any]]] = {}
+        for r in at:
+            by_c.setdefault(r["controller"], {})[r["seed"]] = r
+        means = {}
+        for c, per in by_c.items():
+            d = [
+                float(r["delay_s_per_km_mean"])
+                for r in per.values()
+                if r.get("delay_s_per_km_mean") is not None
+            ]
+            if d:
+                means[c] = {"delay_s_per_km_mean": sum(d) / len(d)}
+        best = best_baseline(means)
+        entry: dict[str, Any] = {"rate_veh_h": rate, "best_baseline": best}
+        if best is None or "kuramoto" not in by_c:
+            infeasible = [r for r in rows if r["rate_veh_h"] == rate and r.get("status") != "ok"]
+            entry["note"] = infeasible[0].get("reason") if infeasible else "no runs"
+            out.append(entry)
+            continue
+        seeds = sorted(set(by_c["kuramoto"]) & set(by_c[best]))
+        entry["seeds"] = seeds
+        for name, key in METRICS.items():
+            vals = []
+            for s in seeds:
+                red = reduction(by_c["kuramoto"][s].get(key), by_c[best][s].get(key))
+                vals.append(math.nan if red is None else red)
+            entry[name] = ci_block(vals)
+        gaps = [by_c["kuramoto"][s].get("min_conflict_gap_s") for s in seeds]
+        entry["kuramoto_min_conflict_gap_s"] = min((g for g in gaps if g is not None), default=None)
+        out.append(entry)
+    return out
+
+
+def plot_reductions(table: Sequence[dict[str, Any]], path: Path, title: str) -> Path | None:
+    """Fuel and delay reduction [%] against demand with 95 % CI error bars."""
+    pts = [e for e in table if "fuel" in e]
+    if not pts:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for name, colour in (("fuel", "tab:green"), ("delay", "tab:blue")):
+        x = [e["rate_veh_h"] for e in pts]
+        y = [100 * (e[name]["mean"] if e[name]["mean"] is not None else math.nan) for e in pts]
+        err = [100 * (e[name]["ci95"] or 0.0) for e in pts]
+        ax.errorbar(x, y, yerr=err, marker="o", capsize=4, color=colour, label=f"{name} reduction")
+    for e in pts:
+        ax.annotate(
+            str(e["best_baseline"]),
+            (e["rate_veh_h"], 0),
+            textcoords="offset points",
+            xytext=(0, -12),
+            ha="center",
+            fontsize=7,
+            color="grey",
+        )
+    ax.axhline(0.0, color="black", lw=0.8)
+    ax.set_xlabel("demand per entry [veh/h]")
+    ax.set_ylabel("1 - kuramoto / best baseline [%]")
+    ax.set_title(title + " (mean, 95 % CI over seeds)", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -1,0 +1,211 @@
+"""The fixed-time baseline's plan: Webster timing, offsets tuned on a calibration seed, cached.
+
+:func:`tune_signal_plan` (``kv2x tune-baseline``):
+
+1. cycle and splits by Webster's method for the scenario's demand
+   (:func:`simulator_bridge.baselines.signal_plan.webster_plan`);
+2. candidate offsets: the green wave along the horizontal roads at the speed limit, and the
+   optimum of a coordinate descent on the cyclic flow-profile model
+   (:func:`simulator_bridge.baselines.offset_search.search_offsets`) from all-zero offsets and from
+   that green wave;
+3. each candidate is simulated in the bundled plant on the **calibration seed**
+   (``baseline.calibration_seed``, never an evaluation seed: :func:`check_evaluation_seed`)
+   with ``baseline.calibration_duration_s`` of demand, and the one with the lowest mean delay
+   against the speed limit [s/km] of the counted vehicles is the plan (a counted vehicle that
+   has not left by the end counts with the run's end as its exit time).
+
+The plan depends on the scenario only through :func:`plan_key` (a content hash of the fields
+that shape the plan, not of the evaluation seed), so one tuning serves every evaluation seed.
+:func:`baseline_signal_plan` returns the cached plan of that hash: first from
+``plan_cache_dir`` (default ``~/.cache/kv2x/signal_plans``), then from the plans shipped with
+the package (:data:`BUNDLED_PLAN_DIR`, e.g. the paper preset's), else it tunes and writes the
+cache. ``baseline.plan = "paper"`` gives the paper's plan instead (no tuning).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from agent.design.network_design import design
+from agent.scenario.model import Scenario
+from simulator_bridge.baselines.offset_search import FlowProfileModel, search_offsets
+from simulator_bridge.baselines.signal_plan import SignalPlan, paper_plan, webster_plan
+from simulator_bridge.baselines.signalised import horizontal_wave_offsets
+
+__all__ = [
+    "BUNDLED_PLAN_DIR",
+    "CalibrationSeedError",
+    "baseline_signal_plan",
+    "calibration_scenario",
+    "check_evaluation_seed",
+    "delay_vs_speed_limit_s_per_km",
+    "plan_key",
+    "tune_signal_plan",
+]
+
+#: Plans shipped with the package (``<plan_key>.json``), read when the cache has none.
+BUNDLED_PLAN_DIR = Path(__file__).resolve().parents[1] / "signal_plans"
+#: Default offset grid step when ``baseline.offset_step_s`` is 0 [s].
+DEFAULT_OFFSET_STEP_S = 2.0
+
+_MEMO: dict[str, SignalPlan] = {}
+
+
+class CalibrationSeedError(ValueError):
+    """An evaluation run asked for the seed the baseline's offsets were tuned on."""
+
+
+def check_evaluation_seed(scenario: Scenario) -> None:
+    """Refuse to evaluate on the calibration seed (one-line error naming both fields)."""
+    if scenario.demand.seed == scenario.baseline.calibration_seed:
+        raise CalibrationSeedError(
+            f"demand.seed={scenario.demand.seed} equals baseline.calibration_seed="
+            f"{scenario.baseline.calibration_seed}: the baseline's offsets are tuned on that "
+            "seed, evaluate on another one"
+        )
+
+
+def plan_key(scenario: Scenario) -> str:
+    """Content hash (16 hex digits) of everything the tuned plan depends on."""
+    d = scenario.model_dump(mode="json")
+    demand = {k: v for k, v in d["demand"].items() if k != "seed"}
+    parts = {
+        "grid": d["grid"],
+        "demand": demand,
+        "vehicle": d["vehicle"],
+        "dt_s": d["sim"]["dt_s"],
+        "drain_s": d["sim"]["drain_s"],
+        "metrics": d["metrics"],
+        "baseline": d["baseline"],
+        "speed_limit_mps": scenario.speed_limit_mps,
+        "entry": [d["design"]["speed_mps"], d["design"]["safety_distance_m"]],
+        "version": 1,
+    }
+    text = json.dumps(parts, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def calibration_scenario(scenario: Scenario) -> Scenario:
+    """The scenario on the calibration seed and the calibration duration."""
+    b = scenario.baseline
+    duration = b.calibration_duration_s or scenario.demand.duration_s
+    dem = scenario.demand.model_copy(update={"seed": b.calibration_seed, "duration_s": duration})
+    return scenario.model_copy(update={"demand": dem})
+
+
+def delay_vs_speed_limit_s_per_km(res: object) -> float:
+    """Mean delay [s/km] against the speed limit of the counted vehicles of a run.
+
+    Unfinished counted vehicles count with the run's end as their exit time (a lower bound)."""
+    from simulator_bridge.runs.simulate import RunResult
+
+    assert isinstance(res, RunResult)
+    counted = res.counted & (res.arrival_s <= res.steps * res.scenario.sim.dt_s)
+    end = res.steps * res.scenario.sim.dt_s
+    exit_s = np.where(np.isfinite(res.exit_s), res.exit_s, end)
+    km = res.route_length_m / 1000.0
+    free = res.route_length_m / res.scenario.speed_limit_mps
+    delay = (exit_s - res.arrival_s - free) / km
+    return float(delay[counted].mean()) if counted.any() else math.inf
+
+
+def tune_signal_plan(
+    scenario: Scenario, progress: Callable[[str], None] | None = None
+) -> SignalPlan:
+    """Webster cycle/splits and the best of the candidate offsets on the calibration seed."""
+    from simulator_bridge.runs.simulate import run
+
+    say = progress or (lambda _msg: None)
+    net = design(scenario).network
+    spec = scenario.baseline
+    base = webster_plan(net, scenario.demand, spec)
+    v = scenario.speed_limit_mps
+    model = FlowProfileModel.build(net, scenario.demand, spec, base, v)
+    step = spec.offset_step_s or DEFAULT_OFFSET_STEP_S
+    wave = horizontal_wave_offsets(net, base.cycle_s, v)
+    candidates: dict[str, tuple[np.ndarray, dict[str, object]]] = {
+        "horizontal green wave at the speed limit": (wave, {}),
+    }
+    for label, start in (("zeros", np.zeros(len(net.intersections))), ("green wave", wave)):
+        off, _, log = search_offsets(model, start, step, spec.offset_sweeps)
+        if not any(np.allclose(off, c[0]) for c in candidates.values()):
+            candidates[f"flow-profile coordinate descent from {label}"] = (off, log)
+    cal = calibration_scenario(scenario)
+    results: dict[str, dict[str, object]] = {}
+    best_label, best_val = "", math.inf
+    for label, (off, log) in candidates.items():
+        plan = base.with_offsets(off, method=label)
+        say(f"calibration run: {label}")
+        res = run(cal, "baseline", plan=plan, record=False)
+        val = delay_vs_speed_limit_s_per_km(res)
+        model_delay = float(model.mean_delay_s(np.round(plan.offsets_s)[None, :])[0])
+        results[label] = {
+            "offsets_s": [round(float(o), 3) for o in np.mod(off, base.cycle_s)],
+            "calibration_delay_s_per_km": round(val, 4),
+            "model_delay_s": round(model_delay, 4),
+            "safety": {k: res.safety.as_dict().get(k) for k in ("collisions", "conflicts")},
+            **({"search": log} if log else {}),
+        }
+        if val < best_val or not best_label:
+            best_label, best_val = label, val
+    off = candidates[best_label][0]
+    return base.with_offsets(
+        off,
+        method=(
+            "Webster cycle and splits; offsets: best of the candidates on the calibration seed ("
+            + best_label
+            + ")"
+        ),
+        plan_key=plan_key(scenario),
+        calibration_seed=spec.calibration_seed,
+        calibration_duration_s=cal.demand.duration_s,
+        objective="mean delay of the counted vehicles against the speed limit [s/km]",
+        objective_value=round(best_val, 4),
+        candidates=results,
+    )
+
+
+def _read(path: Path) -> SignalPlan | None:
+    if not path.is_file():
+        return None
+    return SignalPlan.model_validate_json(path.read_text(encoding="utf-8"))
+
+
+def baseline_signal_plan(
+    scenario: Scenario,
+    plan_cache_dir: str | Path | None = None,
+    progress: Callable[[str], None] | None = None,
+    *,
+    tune: bool = True,
+) -> SignalPlan:
+    """The fixed-time baseline's plan of ``scenario`` (module note: paper, cached or tuned).
+
+    ``tune=False``: without a cached plan return Webster's timing with all offsets 0 (not
+    cached; for exports whose fixed-time program is not run, e.g. SUMO's Kuramoto runs)."""
+    spec = scenario.baseline
+    if spec.plan == "paper":
+        net = design(scenario).network
+        wave = horizontal_wave_offsets(net, spec.cycle_s, scenario.speed_limit_mps)
+        return paper_plan(net, spec, wave)
+    key = plan_key(scenario)
+    if key in _MEMO:
+        return _MEMO[key]
+    cache = Path(plan_cache_dir) if plan_cache_dir else Path.home() / ".cache/kv2x/signal_plans"
+    plan = _read(cache / f"{key}.json") or _read(BUNDLED_PLAN_DIR / f"{key}.json")
+    if plan is None and not tune:
+        net = design(scenario).network
+        return webster_plan(net, scenario.demand, spec).with_offsets(
+            np.zeros(len(net.intersections)), method="Webster cycle and splits; offsets not tuned"
+        )
+    if plan is None:
+        plan = tune_signal_plan(scenario, progress)
+        cache.mkdir(parents=True, exist_ok=True)
+        (cache / f"{key}.json").write_text(plan.model_dump_json(indent=2) + "\n", "utf-8")
+    _MEMO[key] = plan
+    return plan

@@ -1,0 +1,265 @@
+"""SUMO on an imported network behind the plant protocol: :class:`NetSumoPlant` and its demand.
+
+The network is a :class:`infrastructure.roads.graph.RoadGraph` designed by :func:`infrastructure.roads.design.
+design_road_graph`. A vehicle on an edge is on its segment at ``s = position - edge length``; on
+an internal lane of a box it belongs to its next segment at ``s = -(L_next + box path) +
+progress`` (the continuity convention of :mod:`agent.design.network`, as
+:class:`~simulator_bridge.sumo.plant.SumoPlant` maps the grid). Leaders: the next vehicle on the
+segment, else the rearmost one on the next segment of the route (within
+:data:`LEADER_RANGE_M`); two vehicles in one box on different movements are ``leader_merging``
+until the follower reaches their merge point. Stepping, departures, arrivals, collisions and
+teleports are :class:`~simulator_bridge.sumo.plant.SumoStepper`'s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from types import ModuleType
+
+import numpy as np
+from numpy.typing import NDArray
+
+from infrastructure.roads.design import RoadDesign
+from simulator_bridge.plant.demand import Demand
+from simulator_bridge.plant.grid import Observation
+from simulator_bridge.sumo.plant import SumoStepper
+
+#: Longest route [segments].
+MAX_HOPS = 40
+#: Vehicles ahead further than this are not a leader [m].
+LEADER_RANGE_M = 250.0
+
+
+def served_movements(d: RoadDesign) -> set[int]:
+    """Movements served by phase: phased, continuity held, and not the yielding side of a
+    violated slot pair. Every other movement is a fallback movement (:mod:`infrastructure.roads.yield_rule`)."""
+    g = d.graph
+    held_cont = {r.row.movement for r in d.rows if r.row.kind == "continuity" and r.held}
+    served = {m.index for m in g.movements if m.phased and m.index in held_cont}
+    for r in d.rows:
+        if r.row.kind == "servicing" and not r.held and r.row.conflict is not None:
+            y = r.row.conflict.yielder
+            served.discard(y if y >= 0 else r.row.movement_b)
+    return served
+
+
+def net_demand(
+    d: RoadDesign, rate_veh_h: float, duration_s: float, turn_share: float, seed: int
+) -> Demand:
+    """Poisson arrivals of ``rate_veh_h`` on every entry segment for ``duration_s`` (seeded
+    ``numpy`` generator). At each box the route takes the movement served by phase with
+    probability ``1 - turn_share`` (always, if there is no other), else one of the other
+    movements (fallback movements, U-turns never) uniformly; it never revisits a segment and
+    ends at an exit, where no movement is left, or after :data:`MAX_HOPS` segments."""
+    g = d.graph
+    served = served_movements(d)
+    rng = np.random.default_rng(seed)
+    out_of: dict[int, list[int]] = {}
+    for m in g.movements:
+        if m.direction not in ("t", "T"):
+            out_of.setdefault(m.from_segment, []).append(m.index)
+    times: list[float] = []
+    entries: list[int] = []
+    for s in g.segments:
+        if s.kind != "entry":
+            continue
+        t = 0.0
+        while True:
+            t += float(rng.exponential(3600.0 / rate_veh_h))
+            if t >= duration_s:
+                break
+            times.append(round(t, 1))
+            entries.append(s.index)
+    order = np.argsort(np.asarray(times), kind="stable")
+    arrival = np.asarray(times, dtype=np.float64)[order]
+    entry = np.asarray(entries, dtype=np.int64)[order]
+    routes = np.full((arrival.size, MAX_HOPS), -1, dtype=np.int64)
+    moves = np.full((arrival.size, MAX_HOPS), -1, dtype=np.int64)
+    length = np.zeros(arrival.size)
+    for v in range(arrival.size):
+        seg = int(entry[v])
+        routes[v, 0], seen, total, h = seg, {seg}, g.segments[seg].length_m, 0
+        while h + 1 < MAX_HOPS:
+            opts = [k for k in out_of.get(seg, []) if g.movements[k].to_segment not in seen]
+            if not opts:
+                break
+            main = [k for k in opts if k in served]
+            other = [k for k in opts if k not in served]
+            if main and (not other or rng.random() >= turn_share):
+                k = main[0]
+            else:
+                k = other[int(rng.integers(len(other)))]
+            m = g.movements[k]
+            h += 1
+            seg = m.to_segment
+            routes[v, h], moves[v, h] = seg, k
+            seen.add(seg)
+            total += m.length_m + g.segments[seg].length_m
+        length[v] = total
+    keep = int((routes >= 0).sum(axis=1).max()) if arrival.size else 1
+    return Demand(arrival, entry, routes[:, :keep], moves[:, :keep], length)
+
+
+@dataclass(frozen=True)
+class _Internal:
+    movement: int
+    offset_m: float  # from the movement's start to this lane's start [m]
+
+
+class NetSumoPlant(SumoStepper):
+    """SUMO on an imported network behind the :class:`~simulator_bridge.plant.grid.Plant` protocol
+    (module docstring). SUMO must be started on the network; the demand's vehicles are added
+    (``vehicle.add``, at the design speed) by the constructor."""
+
+    def __init__(
+        self, backend: ModuleType, d: RoadDesign, demand: Demand, dt_s: float,
+        depart_speed_mps: float, type_id: str = "DEFAULT_VEHTYPE",
+    ) -> None:
+        self._init_stepper(backend, demand.n, dt_s)
+        self.d = d
+        self.demand = demand
+        g = d.graph
+        self.length_m = np.array([s.length_m for s in g.segments])
+        self.box_m = np.array([m.length_m for m in g.movements])
+        self._seg_of_edge = {s.id: s.index for s in g.segments}
+        self._from_seg = [m.from_segment for m in g.movements]
+        self._internal: dict[str, _Internal] = {}
+        lane = backend.lane
+        for m in g.movements:
+            for lk in lane.getLinks(g.segments[m.from_segment].lane_id):
+                if lk[0] != g.segments[m.to_segment].lane_id or not lk[4]:
+                    continue
+                via, off, seen = lk[4], 0.0, set()
+                while via and via not in seen:
+                    seen.add(via)
+                    self._internal[via] = _Internal(m.index, off)
+                    off += float(lane.getLength(via))
+                    nxt = [x[4] for x in lane.getLinks(via) if x[4]]
+                    via = nxt[0] if nxt else ""
+        self._merge: dict[tuple[int, int], float] = {}
+        for c in g.conflicts:
+            if c.kind == "merging":
+                self._merge[(c.move_a, c.move_b)] = c.dist_a_m
+                self._merge[(c.move_b, c.move_a)] = c.dist_b_m
+        self._last_seg: dict[int, int] = {}
+        for v in range(demand.n):
+            route = [g.segments[int(s)].id for s in demand.routes[v] if s >= 0]
+            backend.route.add(f"r{v}", route)
+            backend.vehicle.add(
+                str(v), f"r{v}", typeID=type_id, depart=f"{demand.arrival_s[v]:.1f}",
+                departLane="0",
+                departPos="base", departSpeed=f"{depart_speed_mps:.3f}",
+            )
+        self.hop = np.zeros(demand.n, dtype=np.int64)
+
+    def observe(self) -> Observation:
+        """SUMO's active vehicles in the segment frame, with leaders along their routes."""
+        if self._obs is not None:
+            return self._obs
+        c = self.sumo.constants
+        allres = self.sumo.vehicle.getAllSubscriptionResults()
+        rows = []
+        routes, rmoves = self.demand.routes, self.demand.route_moves
+        for vid in sorted(self._active, key=int):
+            r = allres.get(vid)
+            if r is None:
+                continue
+            i = int(vid)
+            road, pos = r[c.VAR_ROAD_ID], float(r[c.VAR_LANEPOSITION])
+            ri = int(r[c.VAR_ROUTE_INDEX])
+            if road.startswith(":"):
+                il = self._internal.get(r[c.VAR_LANE_ID])
+                h = ri + 1
+                if il is None or h >= routes.shape[1] or routes[i, h] < 0:
+                    continue  # teleporting or an unknown internal lane
+                sg, mv = int(routes[i, h]), il.movement
+                s = -(self.length_m[sg] + self.box_m[mv]) + il.offset_m + pos
+            else:
+                sg = self._seg_of_edge.get(road, -1)
+                if sg < 0 or ri < 0:
+                    continue
+                h, mv = ri, int(rmoves[i, ri])
+                s = pos - self.length_m[sg]
+            self.hop[i] = h
+            rows.append((i, sg, mv, s, float(r[c.VAR_SPEED]),
+                         self._accel_state.get(i, float(r[c.VAR_ACCELERATION]))))
+        n = len(rows)
+        ids = np.array([x[0] for x in rows], dtype=np.int64)
+        seg = np.array([x[1] for x in rows], dtype=np.int64)
+        move = np.array([x[2] for x in rows], dtype=np.int64)
+        s_m = np.array([x[3] for x in rows], dtype=np.float64)
+        v = np.array([x[4] for x in rows], dtype=np.float64)
+        a = np.array([x[5] for x in rows], dtype=np.float64)
+        hop = self.hop[ids] if n else np.zeros(0, dtype=np.int64)
+        nxt_h = hop + 1
+        ok = nxt_h < routes.shape[1]
+        next_seg = np.full(n, -1, dtype=np.int64)
+        next_seg[ok] = routes[ids[ok], nxt_h[ok]]
+        entered = np.array([self._last_seg.get(int(i), -2) != int(sg)
+                            for i, sg in zip(ids, seg, strict=True)], dtype=bool)
+        self._last_seg = {int(i): int(sg) for i, sg in zip(ids, seg, strict=True)}
+        leader, lead_s, same, merging = self._leaders(ids, seg, move, s_m, next_seg)
+        self._obs = Observation(
+            t_s=self.t_s, ids=ids, seg=seg, move=move, s_m=s_m, v_mps=v, a_mps2=a,
+            entered=entered, leader=leader, leader_s_m=lead_s, leader_same_segment=same,
+            next_seg=next_seg, leader_merging=merging,
+        )
+        return self._obs
+
+    def _leaders(
+        self, ids: NDArray[np.int64], seg: NDArray[np.int64], move: NDArray[np.int64],
+        s_m: NDArray[np.float64], next_seg: NDArray[np.int64],
+    ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
+        n = ids.size
+        leader = np.full(n, -1, dtype=np.int64)
+        lead_s = np.full(n, math.inf)
+        same = np.zeros(n, dtype=bool)
+        merging = np.zeros(n, dtype=bool)
+        by_seg: dict[int, list[int]] = {}
+        for k in np.lexsort((s_m, seg)).tolist():
+            by_seg.setdefault(int(seg[k]), []).append(k)
+        rmoves = self.demand.route_moves
+        in_box_all = (move >= 0) & (s_m < -self.length_m[seg])
+        prog_all = s_m + self.length_m[seg] + self.box_m[np.maximum(move, 0)]
+        box_from: dict[int, list[int]] = {}
+        for j in np.flatnonzero(in_box_all).tolist():
+            box_from.setdefault(self._from_seg[int(move[j])], []).append(j)
+        for rows in by_seg.values():
+            for pos, k in enumerate(rows):
+                if pos + 1 < len(rows):
+                    j = rows[pos + 1]
+                    leader[k], lead_s[k], same[k] = j, s_m[j], True
+                    sg, mk, mj = int(seg[k]), int(move[k]), int(move[j])
+                    in_box = mk >= 0 and s_m[k] < -self.length_m[sg]
+                    if in_box and mj != mk and s_m[j] < -self.length_m[sg]:
+                        prog = s_m[k] + self.length_m[sg] + self.box_m[mk]
+                        merging[k] = prog < self._merge.get((mk, mj), self.box_m[mk])
+                    continue
+                nx = int(next_seg[k])
+                if nx < 0:
+                    continue
+                m = int(rmoves[int(ids[k]), self.hop[int(ids[k])] + 1])
+                # a vehicle from the same approach still in the box on another movement (the
+                # paths share the lane where they diverge): followed by its box progress
+                div = [(float(prog_all[j]), j) for j in box_from.get(int(seg[k]), [])
+                       if int(move[j]) != m]
+                if div:
+                    pj, j = min(div)
+                    leader[k], lead_s[k] = j, pj
+                    continue
+                for j in by_seg.get(nx, []):
+                    # a vehicle in the box on another movement joins the path at the merge
+                    mj = int(move[j])
+                    prog = s_m[j] + self.length_m[nx] + self.box_m[mj]
+                    if mj != m and s_m[j] < -self.length_m[nx] and prog < self._merge.get(
+                            (mj, m), self.box_m[mj]):
+                        continue
+                    ls = s_m[j] + self.length_m[nx] + self.box_m[m]
+                    if ls - s_m[k] <= LEADER_RANGE_M:
+                        leader[k], lead_s[k] = j, ls
+                    break
+        return leader, lead_s, same, merging
+
+
+__all__ = ["LEADER_RANGE_M", "MAX_HOPS", "NetSumoPlant", "net_demand", "served_movements"]

@@ -1,0 +1,37 @@
+"""The agent's control step (agent/onboard/control.py) applies the bundled run's safety supervisor."""
+
+from __future__ import annotations
+
+from agent import wire
+from agent.onboard.control import AgentRun
+from agent.runtime.process_config import AgentConfig
+from agent.scenario.model import PAPER, Scenario
+
+CFG = AgentConfig(vehicle="0", connect=("tcp/127.0.0.1:1",), network="n")
+
+
+def _closing_in(scenario: Scenario) -> tuple[float, AgentRun]:
+    """One step at 10 m/s towards a stopped leader 10 m ahead (front to front)."""
+    run = AgentRun(CFG, scenario)
+    st = wire.StateMsg(
+        sender_id="plant0", epoch=1, seq=0, stamp_ns=1, vehicle_id="0", step=0, t_s=0.0,
+        segment_id=run.dsg.network.segments[0].id, s_m=-150.0, speed_mps=10.0, accel_mps2=0.0,
+        leader_id="1", leader_gap_m=6.0, leader_speed_mps=0.0, leader_s_m=-140.0,
+        leader_accel_mps2=0.0, entered_network=True, entered_segment=True,
+    )
+    _phase, cmd = run.on_state(st)
+    return cmd.jerk_mps3, run
+
+
+def test_agent_brakes_as_the_supervisor_demands() -> None:
+    jerk, run = _closing_in(PAPER)
+    off = PAPER.model_copy(
+        update={"supervisor": PAPER.supervisor.model_copy(update={"enabled": False})}
+    )
+    jerk_off, run_off = _closing_in(off)
+    # the tracker alone brakes at its comfort bound; the stopping invariant needs an emergency
+    # application (the distance to the stopped leader is below the emergency stop distance)
+    assert jerk_off == PAPER.tracker.jerk_min_mps3
+    assert jerk == -PAPER.supervisor.emergency_jerk_mps3
+    assert run.report()["supervisor"]["interventions"] == 1
+    assert run_off.report()["supervisor"] is None

@@ -1,0 +1,56 @@
+"""The compiled fallback roll-out (agent.tracker.fallback_kernel) against the numpy reference."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agent.tracker import fallback_kernel as tf
+from agent.tracker.batch import TrackerParams
+from agent.tracker.fallback import fallback_rollout, fallback_rollout_numpy
+
+V_D = 10.0
+
+pytestmark = pytest.mark.skipif(not tf.AVAILABLE, reason="numba is a declared dependency")
+
+
+def _cases(rng: np.random.Generator, n: int, h: int) -> tuple[np.ndarray, np.ndarray]:
+    x = np.column_stack([-rng.uniform(0, 80, n), rng.uniform(0, 15, n), rng.uniform(-3, 2, n)])
+    lead = x[:, :1] + rng.uniform(-3, 30, (n, 1)) + np.cumsum(rng.uniform(0, 1.5, (n, h)), axis=1)
+    return x, lead
+
+
+@pytest.mark.parametrize("horizon_s", [0.1, 0.2, 5.0])
+def test_compiled_rollout_equals_numpy(horizon_s: float) -> None:
+    """Same jerk and trajectory as the numpy loop, NaN pattern included, for leaders that are
+    absent (None), missing per row or per entry, closer than the headway, and bad states."""
+    p = TrackerParams(horizon_s=horizon_s)
+    h = p.horizon_steps
+    rng = np.random.default_rng(3)
+    for n in (1, 7, 40):
+        x, lead = _cases(rng, n, h)
+        lead[0, h // 2 :] = np.nan
+        if n > 3:
+            lead[1] = np.nan
+            x[2, 1] = np.nan
+            x[3, 0] = np.inf
+            lead[4] = x[4, 0] + 1.0  # inside the headway: brake at a_min
+        for ld in (lead, None):
+            ref_u, ref_traj = fallback_rollout_numpy(x, V_D, ld, p)
+            u, traj = fallback_rollout(x, V_D, ld, p)
+            np.testing.assert_array_equal(np.isnan(traj), np.isnan(ref_traj))
+            np.testing.assert_allclose(u, ref_u, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(traj, ref_traj, rtol=1e-12, atol=1e-9, equal_nan=True)
+
+
+def test_compiled_rollout_respects_bounds() -> None:
+    """Every rolled-out acceleration stays within the bounds and every jerk within its bounds."""
+    p = TrackerParams()
+    rng = np.random.default_rng(5)
+    x, lead = _cases(rng, 200, p.horizon_steps)
+    u0, traj = fallback_rollout(x, V_D, lead, p)
+    a = traj[:, :, 2]
+    assert np.all(a >= p.a_min_mps2 - 1e-12) and np.all(a <= p.a_max_mps2 + 1e-12)
+    jerk = np.diff(np.concatenate([x[:, None, 2], a], axis=1), axis=1) / p.dt_s
+    assert np.all(jerk >= p.jerk_min_mps3 - 1e-9) and np.all(jerk <= p.jerk_max_mps3 + 1e-9)
+    assert np.all(np.abs(u0 - jerk[:, 0]) < 1e-9)

@@ -1,0 +1,46 @@
+"""Pooled OSQP solvers (vectors-only updates) against one fresh OSQP object per problem."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from agent.tracker.batch import TrackerParams
+from agent.tracker.osqp_qp import QpSolverPool, VehicleQP
+from agent.tracker.plan import plan_basis, sample_plan, solve_min_jerk, time_grid
+from agent.tracker.qp_problem import QpStructure
+from tests.core.qp_problems import V_D, qp_problems
+
+#: Agreement of two OSQP runs at eps_abs = eps_rel = 1e-4 that differ only in the rho the solver
+#: adapted on earlier problems: first jerk [m/s^3] and planned positions over the horizon [m]
+#: (largest seen: 0.011 m/s^3 and 0.075 m, the latter on the cruise after a relaxed arrival).
+JERK_ATOL = 2e-2
+S_ATOL = 0.15
+
+
+def test_pooled_solvers_match_fresh_osqp_objects() -> None:
+    """Vehicles sharing a pool (interleaved, each with its own warm start) get the solutions of
+    vehicles with private OSQP objects, to the stated tolerance; the pool holds one solver per
+    cost matrix, not one per vehicle."""
+    p = TrackerParams()
+    st = QpStructure.build(p.horizon_steps, p.dt_s)
+    ts, tj = time_grid(p)
+    basis = plan_basis(ts, tj)
+    pool = QpSolverPool(st, p)
+    probs = qp_problems(p, 30)
+    shared = [VehicleQP(st, p, pool) for _ in probs]
+    private = [VehicleQP(st, p) for _ in probs]  # one OSQP object per vehicle and P, as before
+    n_ok = 0
+    for tick in (1, 2):  # the second pass warm-starts from each vehicle's own first solution
+        for k, (x0, t_go, lead, relaxed) in enumerate(probs):
+            plan = solve_min_jerk(x0[None], np.array([t_go]), V_D)
+            s_, u_ = sample_plan(plan, basis, ts, tj)
+            warm = np.concatenate([s_[0].ravel(), u_[0]])
+            got = shared[k].solve(x0, t_go, V_D, lead, warm, relaxed, tick)
+            ref = private[k].solve(x0, t_go, V_D, lead, warm, relaxed, tick)
+            assert got.accepted == ref.accepted, k
+            if ref.accepted:
+                n_ok += 1
+                assert abs(got.jerk_mps3[0] - ref.jerk_mps3[0]) < JERK_ATOL, k
+                assert np.max(np.abs(got.states[:, 0] - ref.states[:, 0])) < S_ATOL, k
+    assert n_ok >= 30
+    assert len(pool) < len(probs)

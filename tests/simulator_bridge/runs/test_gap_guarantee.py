@@ -1,0 +1,59 @@
+"""The designed gap is guaranteed: every Kuramoto run's measured minimum conflict-point gap is at
+least the design gap g less one step of time resolution (occupancy is sampled once per dt)."""
+
+from __future__ import annotations
+
+import functools
+
+import pytest
+
+from agent.scenario.model import PAPER, PAPER_SAFE, PRESETS, Scenario
+from simulator_bridge.runs.simulate import RunResult, run, summarize
+
+
+def _short(sc: Scenario) -> Scenario:
+    return sc.model_copy(
+        update={
+            "demand": sc.demand.model_copy(update={"duration_s": 150.0}),
+            "sim": sc.sim.model_copy(update={"drain_s": 120.0}),
+            "metrics": sc.metrics.model_copy(update={"first_vehicle": 20, "last_vehicle": 150}),
+        }
+    )
+
+
+@functools.cache
+def _run(name: str) -> tuple[RunResult, dict[str, object]]:
+    """One 150 s Kuramoto run per preset, shared by the tests below."""
+    res = run(_short(PRESETS[name]), "kuramoto", record=False)
+    return res, summarize(res)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", [PAPER, PAPER_SAFE], ids=["paper", "paper-safe"])
+def test_kuramoto_never_collides_or_violates_headway(preset: Scenario) -> None:
+    """The supervisor's car-following rule (agent/safety/supervisor.py) holds on both presets."""
+    _res, s = _run(preset.name)
+    assert s["collisions"] == 0 and s["headway_violations"] == 0
+    assert s["min_front_gap_m"] is not None
+    assert s["min_front_gap_m"] >= preset.design.safety_distance_m - 1e-9
+    sup = s["supervisor"]
+    assert isinstance(sup, dict)
+    # both presets admit vehicles into free route slots only (agent/safety/slot_reservation.py)
+    resv = s["slot_reservation"]
+    assert isinstance(resv, dict) and resv["admitted"] > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", [PAPER, PAPER_SAFE], ids=["paper", "paper-safe"])
+def test_kuramoto_gap_at_least_design_gap_less_one_step(preset: Scenario) -> None:
+    res, s = _run(preset.name)
+    g, dt = res.design.safety_gap_s, preset.sim.dt_s
+    assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
+    assert s["min_conflict_gap_s"] is not None
+    assert s["min_conflict_gap_s"] >= g - dt - 1e-9, (s["min_conflict_gap_s"], g)
+    assert s["pet_s_min"] == s["min_conflict_gap_s"]
+    assert s["pet_s_p01"] >= s["pet_s_min"]
+    assert s["delay_reference_speed_mps"] == preset.speed_limit_mps
+    assert s["slot_misses"] >= 0
+    if preset is PAPER_SAFE:
+        assert g >= 1.0 - 1e-9
