@@ -47,7 +47,7 @@ from agent.design.network import Network
 from agent.scenario.controllers import BaselineSpec
 from agent.scenario.specs import DemandSpec
 from simulator_bridge.baselines.lights import SignalState
-from simulator_bridge.plant.grid import compiled as _compiled
+from simulator_bridge.plant import compiled as _compiled
 
 FloatArray = NDArray[np.float64]
 

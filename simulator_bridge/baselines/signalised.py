@@ -32,7 +32,7 @@ from simulator_bridge.baselines.gipps import (
 )
 from simulator_bridge.baselines.lights import FixedTimePlan, green_wave_offsets, state_codes
 from simulator_bridge.plant.grid import Observation
-from simulator_bridge.plant.grid import compiled as _compiled
+from simulator_bridge.plant import compiled as _compiled
 
 FloatArray = NDArray[np.float64]
 

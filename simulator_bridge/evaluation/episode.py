@@ -38,7 +38,7 @@ from simulator_bridge.evaluation.fuel import (
 )
 from simulator_bridge.evaluation.safety import SafetyMonitor
 from simulator_bridge.plant.grid import GridPlant, Observation, Plant
-from simulator_bridge.plant.grid import compiled as _compiled
+from simulator_bridge.plant import compiled as _compiled
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agent.design.network import MovementKind, Network
-from simulator_bridge.plant.grid import compiled as _compiled
+from simulator_bridge.plant import compiled as _compiled
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

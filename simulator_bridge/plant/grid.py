@@ -21,7 +21,7 @@ from agent.design.network import Network
 from agent.safety.box_gate import merge_progress_m
 from agent.tracker.dynamics import triple_integrator_step
 from simulator_bridge.plant.demand import Demand
-from simulator_bridge.plant.grid import compiled as _compiled
+from simulator_bridge.plant import compiled as _compiled
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

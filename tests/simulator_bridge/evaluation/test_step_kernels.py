@@ -16,7 +16,7 @@ from agent.scenario.model import PAPER
 from simulator_bridge.evaluation.episode import EnergyLosses
 from simulator_bridge.evaluation.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.evaluation.metrics import StopAndHopAccumulator
-from simulator_bridge.plant.grid import compiled
+from simulator_bridge.plant import compiled
 from simulator_bridge.runs.simulate import run, safety_monitor, summarize
 from tests.simulator_bridge.test_plant_kernels import loaded, random_state
 
