@@ -28,7 +28,8 @@ from typing import Any
 import zenoh
 
 from agent import wire
-from infrastructure import acl, pki
+from infrastructure.security import acl
+from infrastructure.security import pki
 from kv2x.up import free_port
 from agent.runtime.zenoh_io import declare_phase_publisher
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 from pathlib import Path
@@ -46,3 +47,14 @@ def out_dir_or_none(command: str, path: str | Path, flag: str = "--out") -> Path
         print(f"kv2x {command}: error: flag {flag}={str(path)!r}: {problem}", file=sys.stderr)
         return None
     return out
+
+
+def sumo_summary_head(scenario: object, cfg: object, **first: object) -> dict[str, object]:
+    """The first keys of a SUMO run's summary: schema, plant, ``first``, scenario, config."""
+    return {
+        "schema_version": 1,
+        "plant": "sumo",
+        **first,
+        "scenario": json.loads(scenario.model_dump_json()),  # type: ignore[attr-defined]
+        "sumo_config": json.loads(cfg.model_dump_json()),  # type: ignore[attr-defined]
+    }

@@ -20,7 +20,7 @@ import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from kv2x.cli_common import out_dir_or_none, scenario_or_none
+from kv2x.cli_common import out_dir_or_none, scenario_or_none, sumo_summary_head
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -216,7 +216,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except (SumoError, DesignError) as err:
         print(f"kv2x sumo run: {err}", file=sys.stderr)
         return 2
-    summary: dict[str, object] = {**_summary_head(scenario, cfg), "runs": runs}
+    summary: dict[str, object] = {**sumo_summary_head(scenario, cfg), "runs": runs}
     _add_comparison(summary, runs, results, controllers)
     if args.compare:
         from simulator_bridge.runs.simulate import run, summarize
@@ -362,7 +362,7 @@ def _run_mixed(args: argparse.Namespace, scenario: object, cfg: object) -> int:
         print(f"kv2x sumo run: {err}", file=sys.stderr)
         return 2
     summary: dict[str, object] = {
-        **_summary_head(scenario, cfg, controller="mixed"),
+        **sumo_summary_head(scenario, cfg, controller="mixed"),
         "mixed_config": json.loads(base.model_dump_json(exclude={"penetration"})),
         "penetrations": pens,
         "runs": runs,
@@ -388,17 +388,6 @@ def _run_mixed(args: argparse.Namespace, scenario: object, cfg: object) -> int:
             print(f"{cls + ' ' + k[:10]:<22}" + "".join(f"{str(v):>14}" for v in vals))
     print(f"results in {out}/summary.json, plot {png}")
     return 0
-
-
-def _summary_head(scenario: object, cfg: object, **first: object) -> dict[str, object]:
-    """The first keys of a SUMO run's summary: schema, plant, ``first``, scenario, config."""
-    return {
-        "schema_version": 1,
-        "plant": "sumo",
-        **first,
-        "scenario": json.loads(scenario.model_dump_json()),  # type: ignore[attr-defined]
-        "sumo_config": json.loads(cfg.model_dump_json()),  # type: ignore[attr-defined]
-    }
 
 
 def _print_table(runs: Mapping[str, Mapping[str, object]], keys: Sequence[str]) -> None:

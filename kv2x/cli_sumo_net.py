@@ -28,8 +28,8 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
     from agent.design.milp import DesignOptError
     from infrastructure.roads.design import road_design_report
     from infrastructure.roads.graph import RoadGraphError
+    from kv2x.cli_common import sumo_summary_head
     from kv2x.cli_design_net import net_design
-    from kv2x.cli_sumo import _summary_head
     from simulator_bridge.report.markdown import reductions, write_report_md
     from simulator_bridge.report.plots import write_plots
     from simulator_bridge.runs.simulate import RunResult
@@ -65,7 +65,7 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
         return fail(str(err))
     rep = road_design_report(d)
     summary: dict[str, object] = {
-        **_summary_head(scenario, SumoExportConfig(), net=str(args.net)),
+        **sumo_summary_head(scenario, SumoExportConfig(), net=str(args.net)),
         "rate_veh_h_per_entry": rate,
         "seed": scenario.demand.seed,
         "duration_s": scenario.demand.duration_s,

@@ -288,7 +288,7 @@ def _apply_reset(
     else:  # non-finite positions: the exact two-key sort
         order = np.lexsort((-s, grp))
     if n >= COMPILED_RESET_MIN_N:
-        from core import phase_kernel  # numba is imported only for large batches
+        from agent.coordination import phase_kernel  # numba is imported only for large batches
 
         if phase_kernel.AVAILABLE:
             idx, allowed_c = phase_kernel.reset_targets(order, grp, k)
@@ -452,7 +452,7 @@ def coordination_step_all_to_all(
     s = np.asarray(s_m, dtype=np.float64)
     off = np.broadcast_to(np.asarray(offset_rad, dtype=np.float64), (n,))
     if compiled and 1 <= n <= COMPILED_STEP_MAX_N and bool(np.isfinite(s).all()):
-        from core import phase_kernel  # numba is imported only on the compiled path
+        from agent.coordination import phase_kernel  # numba is imported only on the compiled path
 
         if phase_kernel.AVAILABLE:
             r, psi, th, psi_i, t_go, reset = phase_kernel.coordination_all_to_all(

@@ -39,7 +39,7 @@ from agent.coordination.phase import TWO_PI, FloatArray, wrap_2pi, wrap_pi
 from agent.design.network import MovementKind, Network
 
 if TYPE_CHECKING:
-    from agent.design.network_design import Constraint
+    from agent.design.constraints import Constraint
 
 #: Wavenumbers this close (relative) to nominal are set to nominal exactly after the MILP.
 SNAP_REL = 1e-9

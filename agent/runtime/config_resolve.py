@@ -194,15 +194,18 @@ def flag_of(model: type[BaseModel], name: str) -> str:
     return flags[0] if flags else f"--{name.replace('_', '-')}"
 
 
+#: Table name -> process config model: the tables a config file may hold. Filled by
+#: :mod:`agent.runtime.process_config` when it defines its models (this module is below it).
+PROCESS_MODELS: dict[str, type[BaseModel]] = {}
+
+
 def _file_values(
     model: type[BaseModel], data: Mapping[str, Any], file: str | Path, section: str
 ) -> dict[str, Any]:
     """The settings of ``model`` in a config file (see the module docstring)."""
-    from agent.runtime.process_config import MODELS  # the file's tables are the processes'
-
-    known = {n for m in MODELS.values() for n in m.model_fields}
+    known = {n for m in PROCESS_MODELS.values() for n in m.model_fields}
     shared = {
-        n for m in MODELS.values() if getattr(m, "shares_top_level", True)
+        n for m in PROCESS_MODELS.values() if getattr(m, "shares_top_level", True)
         for n in m.model_fields
     }
     fields = model.model_fields
@@ -210,8 +213,8 @@ def _file_values(
     for key, value in data.items():
         name = key.replace("-", "_")
         if isinstance(value, dict):
-            if name not in MODELS and name != section:
-                raise ConfigError(name, f"file {file}", f"unknown table; known: {sorted(MODELS)}")
+            if name not in PROCESS_MODELS and name != section:
+                raise ConfigError(name, f"file {file}", f"unknown table; known: {sorted(PROCESS_MODELS)}")
             continue
         if name not in shared:
             what = "router-only setting, put it in [router]" if name in known else "unknown"

@@ -59,6 +59,7 @@ from pydantic import (
 from agent.runtime.config_resolve import (
     ENV_PREFIX,
     FILE_FIELD,
+    PROCESS_MODELS,
     Cli,
     ConfigError,
     SettingError,
@@ -413,4 +414,5 @@ MODELS: dict[str, type[BaseModel]] = {
     "aggregator": AggregatorConfig,
     "router": RouterConfig,
 }
+PROCESS_MODELS.update(MODELS)
 """The process models by file section (= command) name."""

@@ -342,7 +342,7 @@ class BatchTracker:
         """Analytic plans sampled on the grid and their admissibility: one compiled loop
         (:mod:`agent.tracker.plan_kernel`) with ``compiled_kernels`` and numba, else numpy."""
         if self.params.compiled_kernels:
-            from core import tracker_plan_kernel as tk  # numba is imported only here
+            from agent.tracker import plan_kernel as tk  # numba is imported only here
 
             if tk.AVAILABLE:
                 return tk.analytic_path(

@@ -83,7 +83,7 @@ def fallback_rollout(
     """
     if not params.compiled_kernels:
         return fallback_rollout_numpy(state, v_d_mps, leader_s_m, params)
-    from core import tracker_fallback as tf  # numba is imported only once a vehicle falls back
+    from agent.tracker import fallback_kernel as tf  # numba is imported only once a vehicle falls back
 
     if not tf.AVAILABLE:
         return fallback_rollout_numpy(state, v_d_mps, leader_s_m, params)

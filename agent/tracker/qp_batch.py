@@ -95,7 +95,7 @@ class BatchDenseQp:
         self._no_lead = np.empty((0, h))
         self._compiled = False
         if params.compiled_kernels:
-            from core import tracker_qp_batch_kernel as kq  # numba is imported only here
+            from agent.tracker import qp_batch_kernel as kq  # numba is imported only here
 
             self._compiled = kq.AVAILABLE
 

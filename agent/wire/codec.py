@@ -15,6 +15,7 @@ from agent.wire.errors import DropReason, WireError
 from agent.wire.header import Message, MessageHeader
 from agent.wire.keys import _KEY_FIELDS, KeyKind, ParsedKey, _key, parse_key
 from agent.wire.lockstep_msgs import CmdMsg, StateMsg
+from agent.wire.misbehaviour_msg import MisbehaviourReport
 from agent.wire.phase_msg import PhaseMsg
 from agent.wire.proxy_msg import ProxyMsg
 from agent.wire.spat_msg import SpatWireMsg
@@ -123,6 +124,9 @@ REGISTRY.register(
     KeyKind.SPAT, SpatWireMsg, fields={"intersection": "intersection_id"}, subject="intersection"
 )
 REGISTRY.register(KeyKind.PROXY, ProxyMsg, fields={"vehicle": "vehicle_id"}, subject="vehicle")
+REGISTRY.register(
+    KeyKind.MISBEHAVIOUR, MisbehaviourReport, fields={"vehicle": "vehicle_id"}, subject="vehicle"
+)
 
 
 def register(kind: KeyKind | str, model: type[Message], **kwargs: Any) -> KeyBinding:
@@ -135,8 +139,6 @@ def key_for(network: str, msg: Message) -> str:
     """The key expression a registered message is published on: its kind's key chunks
     (``kv2x/<network>/<kind>/<ids...>``) filled from the payload fields the registry binds to
     them (:class:`KeyBinding` ``fields``)."""
-    from agent.wire.misbehaviour_msg import MisbehaviourReport  # noqa: F401 - registers itself
-
     found = REGISTRY.binding_of(type(msg))
     if found is None:
         raise TypeError(

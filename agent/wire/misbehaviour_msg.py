@@ -5,7 +5,7 @@ roadside detector (:mod:`agent.safety.misbehaviour`, hosted by the plant node) w
 clears a vehicle, and again every second while a vehicle stays reported (for late joiners and
 restarted agents). Under ``--secure`` only the plant's identity may put it (the router's ACL,
 :mod:`infrastructure.security.acl`); a receiver also drops a report whose ``sender_id`` is not the
-roadside's it trusts. Registered in the default registry at import.
+roadside's it trusts. Registered in the default registry by :mod:`agent.wire.codec`.
 """
 
 from __future__ import annotations
@@ -14,9 +14,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from agent.wire.codec import REGISTRY
 from agent.wire.header import MessageHeader
-from agent.wire.keys import KeyKind
 from agent.wire.units import MAX_T_S, Id, StepIndex
 
 __all__ = ["MisbehaviourReport"]
@@ -50,7 +48,3 @@ class MisbehaviourReport(MessageHeader):
                              f"(reasons={self.reasons!r})")
         return self
 
-
-REGISTRY.register(
-    KeyKind.MISBEHAVIOUR, MisbehaviourReport, fields={"vehicle": "vehicle_id"}, subject="vehicle"
-)

@@ -42,7 +42,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from agent.runtime.process import Subcommand
-from infrastructure.security.pki import Fleet, Identity, PkiError, Role, load_fleet, make_fleet
+from infrastructure.security.fleet import Fleet, Identity, PkiError, Role, load_fleet, make_fleet
 
 __all__ = [
     "DEFAULT_PORT",

@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,58 +19,15 @@ from numpy.typing import NDArray
 from agent.design.network import Network
 from agent.safety.box_gate import merge_progress_m
 from agent.tracker.dynamics import triple_integrator_step
-from simulator_bridge.plant.demand import Demand
 from simulator_bridge.plant import compiled as _compiled
+from simulator_bridge.plant.demand import Demand
+from simulator_bridge.plant.protocol import Observation, Plant
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+__all__ = ["ACTIVE", "DONE", "PENDING", "GridPlant", "Observation", "Plant"]
 
 PENDING, ACTIVE, DONE = 0, 1, 2
-
-
-@dataclass(frozen=True)
-class Observation:
-    """What a controller sees of the active vehicles at one step (arrays of equal length)."""
-
-    t_s: float
-    ids: IntArray  # vehicle ids (entry order)
-    seg: IntArray  # current segment
-    move: IntArray  # movement that led into the segment (-1 on an entry segment)
-    s_m: FloatArray  # signed position relative to the segment's stop line [m]
-    v_mps: FloatArray
-    a_mps2: FloatArray
-    entered: NDArray[np.bool_]  # entered its segment during the last step (or just admitted)
-    leader: IntArray  # row index (into these arrays) of the vehicle ahead, -1 if none
-    leader_s_m: FloatArray  # leader position in this vehicle's frame (+inf if none) [m]
-    leader_same_segment: NDArray[np.bool_]
-    next_seg: IntArray  # next segment on the route (-1 on the exit segment)
-    #: The vehicle turns into its leader's lane by another movement and has not reached its
-    #: merge point yet: the two are not in one lane (no body overlap is possible), but the
-    #: follower must still plan behind the leader.
-    leader_merging: NDArray[np.bool_] | None = None
-
-
-class Plant(Protocol):
-    """What every plant (bundled grid, Zenoh plant node, SUMO bridge) offers a controller."""
-
-    dt_s: float
-    t_s: float
-    """Simulated time of the current state [s]."""
-
-    def observe(self) -> Observation:
-        """Current state of the active vehicles."""
-        ...
-
-    def apply(
-        self, jerk_mps3: FloatArray | None = None, accel_mps2: FloatArray | None = None
-    ) -> None:
-        """Apply one command per observed vehicle (in observation order) and advance one step."""
-        ...
-
-    @property
-    def finished(self) -> bool:
-        """True when every vehicle of the demand has left the network."""
-        ...
 
 
 class GridPlant:

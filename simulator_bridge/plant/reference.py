@@ -4,15 +4,12 @@
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from simulator_bridge.plant.grid import Observation
-
-if TYPE_CHECKING:
-    from simulator_bridge.plant.grid import GridPlant
+from simulator_bridge.plant.protocol import Observation
 
 IntArray = NDArray[np.int64]
 
@@ -26,7 +23,8 @@ def _shift_left(a: IntArray, fill: int) -> IntArray:
     return out
 
 
-def observe_numpy(plant: GridPlant) -> Observation:
+def observe_numpy(plant: Any) -> Observation:
+    # ``plant``: a :class:`simulator_bridge.plant.grid.GridPlant` (not imported: it imports us)
     """Active vehicles with their leaders (same segment, else the last one on the next)."""
     idx = plant._active_idx
     seg = plant.seg[idx]

@@ -19,7 +19,8 @@ import pytest
 from agent.onboard import node as agent_node
 from agent.runtime import process_config as pc
 from agent.runtime import session
-from infrastructure import router, spat_node
+from infrastructure.roadside import router
+from infrastructure.spat import node as spat_node
 from simulator_bridge.plant_process import node as plant_node
 
 EP = "tcp/127.0.0.1:7447"
@@ -306,7 +307,8 @@ def test_router_security_of_configs(tmp_path: Path) -> None:
     import zenoh
 
     from agent.runtime.zenoh_io import make_config
-    from infrastructure import acl, pki
+    from infrastructure.security import acl
+    from infrastructure.security import pki
 
     fleet = pki.init_pki(tmp_path / "p", 1, zenoh_configs=False)
     secure = acl.router_config(fleet, tmp_path / "p", listen=["tls/127.0.0.1:7447"])

@@ -21,7 +21,8 @@ from typing import Any
 import pytest
 
 from agent import wire
-from infrastructure import acl, pki
+from infrastructure.security import acl
+from infrastructure.security import pki
 from tests.helpers import free_port
 
 NET = "kvsec"
