@@ -25,8 +25,8 @@ def design_net(args: argparse.Namespace) -> int:
     """Run the design of ``args.net``; one-line error and exit 2 on bad input."""
     from agent.design.milp import DesignOptError
     from agent.scenario.model import ScenarioError, load_scenario
-    from infrastructure.roads.design import road_design_report
     from infrastructure.roads.graph import RoadGraphError
+    from infrastructure.roads.report import road_design_report
     from simulator_bridge.sumo.net_import import SumoImportError
 
     if args.target_gap_s is not None or args.capacity_margin is not None:

@@ -26,8 +26,8 @@ NET_CONTROLLERS = {"kuramoto": ["kuramoto"], "baseline": ["baseline"],
 def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None) -> int:
     """Design ``args.net`` and run it under ``args.controller``; exit 2 on bad input."""
     from agent.design.milp import DesignOptError
-    from infrastructure.roads.design import road_design_report
     from infrastructure.roads.graph import RoadGraphError
+    from infrastructure.roads.report import road_design_report
     from kv2x.cli_common import sumo_summary_head
     from kv2x.cli_design_net import net_design
     from simulator_bridge.report.markdown import reductions, write_report_md

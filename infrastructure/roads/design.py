@@ -34,17 +34,22 @@ from scipy.sparse import coo_matrix
 from agent.coordination.phase import TWO_PI, wrap_2pi, wrap_pi
 from agent.design.conflict_slots import slot_capacity_veh_h, slot_gap_s
 from agent.design.milp import DesignOptError, WavelengthBand, wavelength_band
-from infrastructure.roads.graph import RoadConflict, RoadGraph, RoadMovement
+from infrastructure.roads.graph import RoadGraph
+from infrastructure.roads.rows import (
+    FALLBACK_REPHASE,
+    FALLBACK_UNPHASED,
+    Fallback,
+    Row,
+    RowResult,
+    design_rows,
+    movement_fallbacks,
+    segment_demand,
+)
 
 #: Stage 1 holds a satisfied row to this [rad] (HiGHS' feasibility tolerance is 1e-7).
 MILP_TOL_RAD = 1e-7
 #: A wavenumber ratio this close to 1 is set to exactly 1 (lambda_p = lambda_0) after the MILP.
 KAPPA_SNAP = 1e-6
-#: Not served by phase: yields at its stop line to every conflicting movement
-#: (:class:`infrastructure.roads.yield_rule.FallbackYield`; SUMO's own right of way for SUMO's drivers).
-FALLBACK_UNPHASED = "yield"
-#: Phased movement whose continuity does not hold: re-phased on its exit.
-FALLBACK_REPHASE = "rephase"
 
 
 @dataclass(frozen=True)
@@ -62,45 +67,6 @@ class RoadDesignParams:
     target_gap_s: float | None = None
     time_limit_s: float = 30.0
     anchor_rad: float = 0.0
-
-
-@dataclass(frozen=True)
-class Row:
-    """One design constraint: continuity of ``movement`` or the slot of a conflict pair."""
-
-    kind: str  # "continuity" | "servicing"
-    junction: str
-    seg_a: int
-    seg_b: int
-    dist_a_m: float  # along seg_a's wavelength (kappa_a)
-    dist_b_m: float  # along seg_b's wavelength (kappa_b)
-    slot_rad: float  # servicing: the required separation delta; continuity: 0
-    movement: int  # continuity: the movement; servicing: movement a
-    movement_b: int = -1  # servicing: movement b
-    conflict: RoadConflict | None = None
-
-
-@dataclass(frozen=True)
-class RowResult:
-    """A row's residual: continuity wrapped to (-pi, pi]; servicing the shortfall of the
-    separation below the slot (>= 0). ``held``: the MILP kept it."""
-
-    row: Row
-    residual_rad: float
-    residual_m: float
-    separation_rad: float  # servicing: circular separation in [0, pi]; continuity: nan
-    held: bool
-
-
-@dataclass(frozen=True)
-class Fallback:
-    """How a movement that is not served by phase crosses."""
-
-    junction: str
-    movement: str  # "from->to"
-    direction: str
-    fallback: str  # FALLBACK_UNPHASED | FALLBACK_REPHASE
-    reason: str
 
 
 @dataclass(frozen=True)
@@ -161,92 +127,6 @@ class RoadDesign:
             if r.row.kind == kind and (r.held or not held_only)
         ]
         return max(vals, default=0.0)
-
-
-# ---------------------------------------------------------------------------- rows
-def _max_clique(nodes: list[int], edges: set[frozenset[int]]) -> int:
-    """Size of the largest set of mutually conflicting movements (Bron-Kerbosch)."""
-    adj = {v: {u for u in nodes if frozenset((u, v)) in edges} for v in nodes}
-    best = 1 if nodes else 0
-
-    def grow(r: int, p: set[int], x: set[int]) -> None:
-        nonlocal best
-        if not p and not x:
-            best = max(best, r)
-            return
-        for v in list(p):
-            grow(r + 1, p & adj[v], x & adj[v])
-            p.discard(v)
-            x.add(v)
-
-    grow(0, set(nodes), set())
-    return best
-
-
-def design_rows(graph: RoadGraph) -> tuple[list[Row], dict[str, int]]:
-    """Continuity of every phased movement and a slot row for every conflicting pair of phased
-    movements; with ``k`` per junction (the largest mutually conflicting set)."""
-    segs = graph.segments
-    rows: list[Row] = []
-    for m in graph.movements:
-        if m.phased:
-            to = segs[m.to_segment]
-            rows.append(
-                Row("continuity", m.junction, m.from_segment, m.to_segment, 0.0,
-                    to.length_m + m.length_m, 0.0, m.index)
-            )
-    phased_conf = [
-        c for c in graph.conflicts
-        if graph.movements[c.move_a].phased and graph.movements[c.move_b].phased
-    ]
-    k_of: dict[str, int] = {}
-    for j in graph.junctions:
-        cs = [c for c in phased_conf if c.junction == j]
-        nodes = sorted({c.move_a for c in cs} | {c.move_b for c in cs})
-        k_of[j] = _max_clique(nodes, {frozenset((c.move_a, c.move_b)) for c in cs}) if cs else 0
-    for c in phased_conf:
-        ma, mb = graph.movements[c.move_a], graph.movements[c.move_b]
-        delta = TWO_PI / k_of[c.junction]
-        # psi_b - psi_a = phi_b - phi_a + 2 pi (kappa_b d_b - kappa_a d_a) / lambda_0
-        rows.append(
-            Row("servicing", c.junction, ma.from_segment, mb.from_segment, -c.dist_a_m,
-                c.dist_b_m, delta, ma.index, mb.index, c)
-        )
-    return rows, k_of
-
-
-# ---------------------------------------------------------------------------- demand
-def segment_demand(graph: RoadGraph, rate_veh_h: float, turn_share: float) -> np.ndarray:
-    """Expected flow of every segment [veh/h]: ``rate_veh_h`` into every entry; at a box the
-    phased movement takes ``1 - turn_share`` and the other movements share the rest (all
-    equally when none is phased). Propagated until what still circulates is below 1e-9 of the
-    total (networks with cycles), at most 1000 passes."""
-    n = len(graph.segments)
-    outs: list[list[RoadMovement]] = [[] for _ in range(n)]
-    for m in graph.movements:
-        outs[m.from_segment].append(m)
-    inflow = np.array([rate_veh_h if s.kind == "entry" else 0.0 for s in graph.segments])
-    total = np.zeros(n)
-    for _ in range(1000):
-        total += inflow
-        nxt = np.zeros(n)
-        for s in np.flatnonzero(inflow):
-            ms = outs[s]
-            if not ms:
-                continue
-            ph = [m for m in ms if m.phased]
-            rest = [m for m in ms if not m.phased]
-            if ph and rest:
-                nxt[ph[0].to_segment] += inflow[s] * (1.0 - turn_share)
-                for m in rest:
-                    nxt[m.to_segment] += inflow[s] * turn_share / len(rest)
-            else:
-                for m in ms:
-                    nxt[m.to_segment] += inflow[s] / len(ms)
-        inflow = nxt
-        if inflow.sum() <= 1e-9 * max(total.sum(), 1.0):
-            break
-    return total
 
 
 # ---------------------------------------------------------------------------- MILP
@@ -537,7 +417,7 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
         )
         for q, r in enumerate(rows)
     ]
-    fallbacks = _fallbacks(graph, results)
+    fallbacks = movement_fallbacks(graph, results)
     slots: dict[str, dict[str, float | int]] = {}
     for j, k in k_of.items():
         if k < 2:
@@ -559,165 +439,6 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
     )
 
 
-def movement_name(graph: RoadGraph, m: RoadMovement) -> str:
-    """``from->to`` edge ids."""
-    return f"{graph.segments[m.from_segment].id}->{graph.segments[m.to_segment].id}"
-
-
-def _fallbacks(graph: RoadGraph, results: list[RowResult]) -> list[Fallback]:
-    out: list[Fallback] = []
-    mv = graph.movements
-    phased_foes: dict[int, list[str]] = {m.index: [] for m in mv}
-    for c in graph.conflicts:
-        a, b = mv[c.move_a], mv[c.move_b]
-        if a.phased and not b.phased:
-            phased_foes[b.index].append(movement_name(graph, a))
-        if b.phased and not a.phased:
-            phased_foes[a.index].append(movement_name(graph, b))
-    for m in mv:
-        if m.phased:
-            continue
-        approach = graph.segments[m.from_segment].id
-        foes = sorted(phased_foes[m.index])
-        why = (
-            "U-turn" if m.direction in ("t", "T") else
-            "its exit is served in phase by another movement"
-            if any(o.phased and o.to_segment == m.to_segment for o in mv) else
-            "its approach continues in phase by another movement"
-        )
-        out.append(
-            Fallback(
-                m.junction, movement_name(graph, m), m.direction, FALLBACK_UNPHASED,
-                f"no phase ({why}): yields at its stop line on {approach} to every conflicting "
-                "movement (infrastructure.roads.yield_rule)"
-                + (f" to the phased flows {foes}" if foes else "")
-                + "; takes its exit's phase by the spacing reset",
-            )
-        )
-    for r in results:
-        if r.held:
-            continue
-        row = r.row
-        if row.kind == "continuity":
-            m = mv[row.movement]
-            out.append(
-                Fallback(
-                    m.junction, movement_name(graph, m), m.direction, FALLBACK_REPHASE,
-                    f"continuity residual {r.residual_rad:+.6f} rad ({r.residual_m:+.4f} m): "
-                    f"re-phased on {graph.segments[m.to_segment].id} by the spacing reset",
-                )
-            )
-        else:
-            assert row.conflict is not None
-            ya = row.conflict.yielder
-            y = mv[ya] if ya >= 0 else mv[row.movement_b]
-            other = mv[row.movement] if y.index == row.movement_b else mv[row.movement_b]
-            out.append(
-                Fallback(
-                    y.junction, movement_name(graph, y), y.direction, FALLBACK_UNPHASED,
-                    f"slot separation {r.separation_rad:.6f} rad < {row.slot_rad:.6f} rad "
-                    f"(shortfall {r.residual_m:.4f} m) with {movement_name(graph, other)}: "
-                    f"yields at its stop line on {graph.segments[y.from_segment].id} to every "
-                    "conflicting movement (infrastructure.roads.yield_rule)",
-                )
-            )
-    return out
-
-
-def road_design_report(d: RoadDesign) -> dict[str, object]:
-    """JSON-ready report (``kv2x design --net --json``): the keys of ``kv2x design --json``
-    plus the rows, the slots per box and the fallbacks."""
-    g = d.graph
-    segs = []
-    for s, off, lam, v, gap, q in zip(
-        g.segments, d.offsets_rad, d.wavelengths_m, d.speeds_mps, d.segment_gaps_s,
-        d.demand_veh_h, strict=True,
-    ):
-        segs.append(
-            {
-                "id": s.id, "lane": s.lane_id, "kind": s.kind, "length_m": s.length_m,
-                "speed_limit_mps": s.speed_limit_mps, "from": s.from_node, "to": s.to_node,
-                "offset_rad": float(off), "wavelength_m": float(lam), "speed_mps": float(v),
-                "capacity_veh_h": 3600.0 * float(v) / float(lam), "gap_s": float(gap),
-                "demand_veh_h": float(q),
-            }
-        )
-    inters = []
-    for j in g.junctions:
-        inters.append(
-            {
-                "id": j,
-                "approaches": sorted(
-                    {g.segments[m.from_segment].id for m in g.movements if m.junction == j}
-                ),
-                "movements": [
-                    {
-                        "from": g.segments[m.from_segment].id, "to": g.segments[m.to_segment].id,
-                        "direction": m.direction, "turn_deg": m.turn_deg,
-                        "length_m": round(m.length_m, 6), "phased": m.phased,
-                        "link_index": m.link_index,
-                    }
-                    for m in g.movements if m.junction == j
-                ],
-                "conflicts": sum(1 for c in g.conflicts if c.junction == j),
-                "slots": d.slots.get(j),
-            }
-        )
-    rows = []
-    for r in d.rows:
-        row = r.row
-        m = g.movements[row.movement]
-        rows.append(
-            {
-                "kind": row.kind, "intersection": row.junction,
-                "seg_a": g.segments[row.seg_a].id, "seg_b": g.segments[row.seg_b].id,
-                "movement": movement_name(g, m),
-                "movement_b": movement_name(g, g.movements[row.movement_b])
-                if row.movement_b >= 0 else None,
-                "slot_rad": row.slot_rad if row.kind == "servicing" else None,
-                "separation_rad": None if math.isnan(r.separation_rad) else r.separation_rad,
-                "residual_rad": r.residual_rad, "residual_m": r.residual_m, "held": r.held,
-            }
-        )
-    b = d.band
-    max_q = float(np.max(d.demand_veh_h)) if len(d.demand_veh_h) else 0.0
-    return {
-        "source": g.source,
-        "lane_policy": g.lane_policy,
-        "intersections": inters,
-        "segments": segs,
-        "wavelength_m": d.params.wavelength_m,
-        "segment_wavelengths_m": [float(x) for x in d.wavelengths_m],
-        "wavelength_band_m": [b.min_m, b.max_m],
-        "speed_mps": d.params.speed_mps,
-        "omega_rad_s": d.omega_rad_s,
-        "max_servicing_residual_rad": d.max_residual_rad("servicing"),
-        "max_continuity_residual_rad": d.max_residual_rad("continuity"),
-        "max_held_residual_rad": max(
-            d.max_residual_rad("servicing", True), d.max_residual_rad("continuity", True)
-        ),
-        "tolerance_rad": d.params.tolerance_rad,
-        # rows the MILP held (to HiGHS' 1e-7) whose polished residual is still above tolerance
-        "held_rows_above_tolerance": sum(
-            1 for r in d.rows if r.held and abs(r.residual_rad) > d.params.tolerance_rad
-        ),
-        "capacity_veh_h": d.capacity_veh_h,
-        "safety_gap_s": d.safety_gap_s,
-        "max_segment_demand_veh_h": max_q,
-        "demand_exceeds_capacity": [
-            s["id"] for s in segs if float(s["demand_veh_h"]) > d.capacity_veh_h
-        ],
-        "residuals": rows,
-        "violated_constraints": d.violated_rows,
-        "fallback_movements": [f.__dict__ for f in d.fallbacks],
-        "links_not_modelled": list(g.links_not_modelled),
-        "design_method": "milp",
-        "milp_status": d.status,
-        "milp_time_limit_s": d.params.time_limit_s,
-        "milp_time_limit_hit_stages": list(d.time_limited_stages),
-    }
-
-
 __all__ = [
     "FALLBACK_REPHASE",
     "FALLBACK_UNPHASED",
@@ -728,6 +449,5 @@ __all__ = [
     "RowResult",
     "design_road_graph",
     "design_rows",
-    "road_design_report",
     "segment_demand",
 ]

@@ -12,7 +12,7 @@ from agent.tracker.dynamics import triple_integrator_step
 from agent.tracker.osqp_qp import VehicleQP
 from agent.tracker.plan import plan_basis, sample_plan, solve_min_jerk, time_grid
 from agent.tracker.qp_problem import QpStructure
-from tests.core.qp_problems import V_D, qp_problems
+from tests.agent.tracker.qp_problems import V_D, qp_problems
 
 pytestmark = pytest.mark.skipif(not td.AVAILABLE, reason="daqp is a declared dependency")
 

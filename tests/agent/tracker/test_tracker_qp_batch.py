@@ -15,8 +15,8 @@ from agent.tracker.dynamics import triple_integrator_step
 from agent.tracker.osqp_qp import VehicleQP
 from agent.tracker.qp_batch import BatchDenseQp, DenseMemory
 from agent.tracker.qp_problem import QpStructure
-from tests.core.qp_problems import V_D, qp_problems
-from tests.core.test_tracker_dense import COST_RTOL, JERK_ATOL, _cost
+from tests.agent.tracker.qp_problems import V_D, qp_problems
+from tests.agent.tracker.test_tracker_dense import COST_RTOL, JERK_ATOL, _cost
 
 pytestmark = pytest.mark.skipif(not td.AVAILABLE, reason="daqp is a declared dependency")
 

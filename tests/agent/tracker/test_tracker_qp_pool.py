@@ -8,7 +8,7 @@ from agent.tracker.batch import TrackerParams
 from agent.tracker.osqp_qp import QpSolverPool, VehicleQP
 from agent.tracker.plan import plan_basis, sample_plan, solve_min_jerk, time_grid
 from agent.tracker.qp_problem import QpStructure
-from tests.core.qp_problems import V_D, qp_problems
+from tests.agent.tracker.qp_problems import V_D, qp_problems
 
 #: Agreement of two OSQP runs at eps_abs = eps_rel = 1e-4 that differ only in the rho the solver
 #: adapted on earlier problems: first jerk [m/s^3] and planned positions over the horizon [m]

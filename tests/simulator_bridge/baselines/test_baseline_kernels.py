@@ -21,7 +21,7 @@ from simulator_bridge.baselines.lights import STATE_NAMES, state_codes
 from simulator_bridge.baselines.signal_plan import FixedTimeLights, paper_plan, plan_signal_timing
 from simulator_bridge.baselines.signalised import BaselineController
 from simulator_bridge.plant.demand import generate_demand
-from tests.simulator_bridge.test_plant_kernels import loaded, random_state
+from tests.simulator_bridge.plant.test_plant_kernels import loaded, random_state
 
 DSG = design(PAPER)
 NET = DSG.network

@@ -18,7 +18,7 @@ from simulator_bridge.evaluation.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_
 from simulator_bridge.evaluation.metrics import StopAndHopAccumulator
 from simulator_bridge.plant import compiled
 from simulator_bridge.runs.simulate import run, safety_monitor, summarize
-from tests.simulator_bridge.test_plant_kernels import loaded, random_state
+from tests.simulator_bridge.plant.test_plant_kernels import loaded, random_state
 
 DSG = design(PAPER)
 

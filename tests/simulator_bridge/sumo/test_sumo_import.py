@@ -19,7 +19,7 @@ from agent.coordination.phase import TWO_PI, wrap_pi
 from agent.design.milp import DesignOptError
 from agent.design.network_design import design
 from agent.scenario.model import load_scenario
-from infrastructure.roads.design import RoadDesignParams, design_road_graph, road_design_report
+from infrastructure.roads.design import RoadDesignParams, design_road_graph
 from infrastructure.roads.graph import (
     RoadConflict,
     RoadGraph,
@@ -29,6 +29,7 @@ from infrastructure.roads.graph import (
     meeting_point,
     road_graph,
 )
+from infrastructure.roads.report import road_design_report
 from simulator_bridge.sumo.example_nets import EXAMPLES, build_example, example_net, net_body
 from simulator_bridge.sumo.export import export_scenario
 from simulator_bridge.sumo.net_import import SumoImportError, read_sumo_net
