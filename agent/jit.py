@@ -1,4 +1,5 @@
-"""Optional numba for the compiled kernels (:mod:`agent.coordination.phase_kernel`, :mod:`agent.tracker.fallback_kernel`).
+"""Optional numba for the compiled kernels (:mod:`agent.coordination.phase_kernel`,
+:mod:`agent.tracker.fallback_kernel`).
 
 Imported only by those kernels, themselves imported only when a compiled path is taken, so the
 rest of ``core`` never imports numba.

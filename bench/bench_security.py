@@ -1,6 +1,7 @@
 """Phase-beacon latency through the router with and without mutual TLS (and the ACL).
 
-Starts ``python -m infrastructure.roadside.router`` as a separate process on 127.0.0.1 (scouting off)
+Starts ``python -m infrastructure.roadside.router`` as a separate process on 127.0.0.1 (scouting
+off)
 for each mode -- ``tcp`` (no security), ``mtls`` (TLS with client certificates) and
 ``mtls+acl`` (plus the fleet's access control) -- connects ``--clients`` vehicle sessions (each
 its own certificate from a throw-away ``kv2x pki init``), and per round every vehicle publishes
@@ -38,7 +39,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 class _Router:
-    """``python -m infrastructure.roadside.router --config FILE``; waits for its "listening" line."""
+    """``python -m infrastructure.roadside.router --config FILE``; waits for its "listening"
+    line."""
 
     def __init__(self, conf: dict[str, Any], path: Path, endpoint: str, *extra: str) -> None:
         path.write_text(json.dumps(conf), encoding="utf-8")

@@ -1,7 +1,8 @@
 """``kv2x design --net FILE.net.xml``: design offsets and wavelengths for a SUMO network.
 
 The network comes from :mod:`simulator_bridge.sumo.net_import` (sumolib), its model from
-:func:`infrastructure.roads.graph.road_graph`, the design from :func:`infrastructure.roads.design.design_road_graph`;
+:func:`infrastructure.roads.graph.road_graph`, the design from
+:func:`infrastructure.roads.design.design_road_graph`;
 the scenario (``--scenario``, default ``paper``) gives the nominal ``lambda`` and ``v_d`` (with
 ``design.target_gap_s = G``: ``lambda = 2 (S + G v_d)``, the shortest wave with gap ``G``), the
 safety distance, the wavelength band, the tolerance and the demand (every entry edge gets

@@ -193,7 +193,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "controller, not against the Kuramoto design speed v_d: a vehicle phase-locked at v_d "
         "has zero delay against v_d by construction.",
         "hbefa: the same trajectories driven through SUMO's emissionsDrivingCycle with "
-        "HBEFA4/PC_petrol_Euro-4 at 1 Hz (simulator_bridge/sumo/hbefa.py), entry-queue waits at its "
+        "HBEFA4/PC_petrol_Euro-4 at 1 Hz (simulator_bridge/sumo/hbefa.py), entry-queue waits at "
+        "its "
         "idle rate: an independent fuel model beside ours (reduction_vs_best.hbefa_fuel).",
         "reduction = 1 - kuramoto/baseline (the `baseline` run); reduction_vs_best = 1 - "
         "kuramoto/best_baseline, the non-Kuramoto run with the lowest mean delay.",

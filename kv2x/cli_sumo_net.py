@@ -82,7 +82,8 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
     summary["notes"] = [
         "Routes take the movement served by phase, or with demand.right_turn_share a fallback "
         "movement; under Kuramoto a vehicle on a fallback movement yields at its stop line to "
-        "every vehicle of a conflicting movement (infrastructure/roads/yield_rule.py; runs.kuramoto.fallback).",
+        "every vehicle of a conflicting movement (infrastructure/roads/yield_rule.py; "
+        "runs.kuramoto.fallback).",
         "fuel_g_mean: our fuel model on SUMO's per-step speed/acceleration (+ idle fuel during "
         "insertion delay); sumo_fuel_g_mean: SUMO's HBEFA fuel (emissions device).",
         "collisions: SUMO's own detection (physical overlap, junctions checked); "

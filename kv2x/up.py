@@ -14,14 +14,17 @@ caps the agents' barrier at half the step period and the aggregator's wait at a 
 so that a step's commands can make it within the period; misses are counted.
 
 ``--topology aggregate`` also starts the roadside aggregator (``python -m
-infrastructure.roadside.aggregator``, role ``roadside``) before the agents and stops it with the others;
+infrastructure.roadside.aggregator``, role ``roadside``) before the agents and stops it with the
+others;
 its counters go to ``summary["aggregator"]``.
 
-Starts ``python -m infrastructure.roadside.router``, ``python -m infrastructure.spat.node`` (the SPaT
+Starts ``python -m infrastructure.roadside.router``, ``python -m infrastructure.spat.node`` (the
+SPaT
 broadcaster, ``--clock sim``: the lockstep runtime stamps phases with the simulation time; the
 plant waits for it (``--wait-spat``) so it hears the phases from step 0; not with
 ``--no-spat``), one ``python -m agent.onboard.node`` per vehicle and
-``python -m simulator_bridge.plant_process.node`` as separate OS processes (``subprocess``, never a fork
+``python -m simulator_bridge.plant_process.node`` as separate OS processes (``subprocess``, never a
+fork
 of a process with an open zenoh session), waits for the plant to finish, stops every child
 (SIGTERM, then SIGKILL after a timeout; also on Ctrl-C or a failing child) and writes
 ``DIR/summary.json``: the plant's metrics (as ``simulate.summarize``), ``processes`` (pid,
@@ -33,7 +36,8 @@ of SPaT messages per simulated second depends on how fast the lockstep runs.
 
 Without ``--secure`` every link is plain TCP on loopback (logged as insecure; the router gets
 ``--insecure``). The children get every setting as a flag and no ``KV2X_*`` variable. With
-``--secure`` it creates a PKI for the fleet in ``DIR/pki`` (:func:`infrastructure.security.pki.init_pki`,
+``--secure`` it creates a PKI for the fleet in ``DIR/pki``
+(:func:`infrastructure.security.pki.init_pki`,
 replacing an earlier one there), starts the router with the generated mutual-TLS + ACL config
 listening on ``tls/127.0.0.1:<port>`` and every client with its own identity's config
 (``--zenoh-config DIR/pki/<name>.json5``: ``plant``, ``spat``, ``vehicle-<id>``); the summary's

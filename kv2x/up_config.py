@@ -1,7 +1,8 @@
 """``kv2x up``'s settings: one :class:`UpConfig`, its own fields plus the children's.
 
 The children's settings are not declared again: :data:`CHILDREN` names, per child, its config
-model (:mod:`agent.runtime.process_config`), the prefix of its flags on ``kv2x up`` (``--latency-ms``
+model (:mod:`agent.runtime.process_config`), the prefix of its flags on ``kv2x up``
+(``--latency-ms``
 for the agents' and ``--deadline-ms`` for the plant's, ``--spat-rate-hz``,
 ``--aggregator-deadline-ms``) and the fields ``kv2x up`` wires itself (endpoint, network,
 scenario, ids, report paths, identities). :func:`settings_model` derives a model of the other

@@ -59,7 +59,8 @@ def _drops_by_process(
 
 
 def _proxy_totals(reps: Sequence[Mapping[str, Any]]) -> dict[str, int]:
-    """The agents' proxy counters summed (:meth:`agent.onboard.control.AgentRun.report` ``proxy``)."""
+    """The agents' proxy counters summed (:meth:`agent.onboard.control.AgentRun.report`
+    ``proxy``)."""
     out = {"vehicle_steps": 0, "holds": 0, "yields": 0, "too_late": 0, "ignored": 0,
            "disrupted_segments": 0}
     for r in reps:

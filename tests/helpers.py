@@ -1,7 +1,8 @@
 """Helpers shared by the tests (``from tests.helpers import ...``): free ports, a router child,
 a line watcher on a child's stream, process liveness, and the children ``kv2x up`` would start.
 
-The fixtures that use them live in ``tests/conftest.py``. Helpers: :func:`free_port`, :class:`LineWatcher`,
+The fixtures that use them live in ``tests/conftest.py``. Helpers: :func:`free_port`,
+:class:`LineWatcher`,
 :func:`spawn_module`, :func:`spawn_python`, :func:`assert_python_ok`, :func:`stop_process`,
 :class:`RouterProc`, :func:`pid_alive`, :func:`capture_up_children`, :func:`client_nodes`,
 :func:`follow_steps`, :func:`assert_same_trajectories`.

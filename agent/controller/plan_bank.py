@@ -1,6 +1,7 @@
 """Last applied plans of the controller's vehicles in one array (a row per vehicle).
 
-:class:`agent.controller.kuramoto.KuramotoController` predicts a leader by the leader's own last plan
+:class:`agent.controller.kuramoto.KuramotoController` predicts a leader by the leader's own last
+plan
 (positions over the horizon). Kept as one ``(capacity, H)`` array with a row per vehicle id, the
 plans of a whole batch are stored with one assignment and its leaders' plans read with one
 gather, instead of a dictionary of per-vehicle arrays stacked every step. The array is copied on

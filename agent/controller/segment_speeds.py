@@ -3,7 +3,8 @@
 A design with per-segment wavelengths ``lambda_p`` (agent.design.milp) keeps one natural
 frequency ``omega_n`` for the network, so each segment has its own desired speed
 ``v_p = omega_n lambda_p / 2 pi``: the phase mapping uses ``lambda_p`` and the tracker's
-terminal speed (eq. finalTimeCondition) is ``v_p``. :class:`agent.tracker.batch.BatchTracker` takes one
+terminal speed (eq. finalTimeCondition) is ``v_p``. :class:`agent.tracker.batch.BatchTracker` takes
+one
 terminal speed per call; :func:`track_by_speed` calls it once per distinct speed of the batch
 (a handful on any network) and puts the rows back in input order. Pure numpy.
 """

@@ -300,7 +300,8 @@ def _apply_reset(
 
 
 #: From this batch size on, the reset's cumulative minimum runs as one compiled loop
-#: (:mod:`agent.coordination.phase_kernel`); below it numpy's per-call cost is small and numba is not imported.
+#: (:mod:`agent.coordination.phase_kernel`); below it numpy's per-call cost is small and numba is
+#: not imported.
 COMPILED_RESET_MIN_N = 16
 
 
@@ -441,7 +442,8 @@ def coordination_step_all_to_all(
 ) -> tuple[float, float, CoordinationStep]:
     """The all-to-all order parameter (eq. r) then :func:`coordination_step`: ``(r, Psi, step)``.
 
-    With ``compiled`` (and numba installed) one compiled loop (:mod:`agent.coordination.phase_kernel`) does it
+    With ``compiled`` (and numba installed) one compiled loop
+    (:mod:`agent.coordination.phase_kernel`) does it
     all, in place of some thirty numpy calls, up to :data:`COMPILED_STEP_MAX_N` vehicles; else, or
     for non-finite positions, the numpy forms. The two agree to rounding (tested).
     """

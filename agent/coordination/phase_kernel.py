@@ -1,10 +1,12 @@
 """Compiled segmented cumulative minimum of the spacing reset (eq. resetting), numba.
 
-:func:`agent.coordination.phase._apply_reset` sorts the vehicles front to back within each segment and needs,
+:func:`agent.coordination.phase._apply_reset` sorts the vehicles front to back within each segment
+and needs,
 for every vehicle, the smallest ``k_m + rank_m`` over the vehicles at or ahead of it in its
 segment. With numpy that is a dozen array passes (ranks, group shifts, one cumulative minimum);
 here it is one loop over the sorted order, compiled once and cached by numba (``cache=True``).
-The result is the same integers (tested against the numpy form in ``tests/agent/coordination/test_phase.py``).
+The result is the same integers (tested against the numpy form in
+``tests/agent/coordination/test_phase.py``).
 """
 
 from __future__ import annotations
@@ -123,7 +125,8 @@ def coordination_all_to_all(
     off: NDArray[np.float64], omega: float, coupling: float, dt: float, eps: float,
 ) -> tuple[float, float, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
            NDArray[np.bool_]]:
-    """The all-to-all order parameter and :func:`agent.coordination.phase.coordination_step` in one compiled
+    """The all-to-all order parameter and :func:`agent.coordination.phase.coordination_step` in one
+    compiled
     pass: ``(r, Psi, theta_next, Psi_i, T, reset)`` for finite positions ``s`` (n >= 1)."""
     n = theta.size
     theta_out = np.empty(n)

@@ -17,8 +17,10 @@ equality). The price is gap or capacity (Section III): crossing vehicles are ``d
 gap ``G`` needs ``lambda >= 2 pi (S + G v_d) / delta``, capacity ``3600 v_d / lambda``
 (:func:`slot_capacity_veh_h`).
 
-Scope: this is the maths on a given conflict list; the grid model (``agent.design.network``) has one-way
-two-road boxes only, so ``agent.design.network_design`` does not build such lists. ``infrastructure.roads.design`` (SUMO
+Scope: this is the maths on a given conflict list; the grid model (``agent.design.network``) has
+one-way
+two-road boxes only, so ``agent.design.network_design`` does not build such lists.
+``infrastructure.roads.design`` (SUMO
 networks, ``kv2x design --net``) solves the same slot rows with per-segment wavenumbers and uses
 :func:`slot_gap_s` / :func:`slot_capacity_veh_h` for its per-box report.
 """

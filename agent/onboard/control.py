@@ -5,7 +5,8 @@ segment) and returns the phase *at* step ``k`` to publish; once the peers' phase
 are in (:meth:`AgentRun.take_phases`, :meth:`AgentRun.barrier_complete`),
 :meth:`AgentRun.finish_step` forms the mean field over the peers the topology selects (or the
 roadside aggregates), applies the spacing reset (eq. resetting) against every peer ahead on
-its segment and runs :meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle (a batch
+its segment and runs :meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle (a
+batch
 of one, plus the leader as a second row seeded with the leader's broadcast phase and plan, and
 the leader's acceleration from the state, so that the tracker predicts the leader as the
 in-process controller does). The peer store and selection are :mod:`agent.onboard.peers`, the

@@ -6,7 +6,8 @@
 [--scenario paper|FILE]``
 
 The control step itself (no zenoh) is :class:`agent.onboard.control.AgentRun`, with its parts in
-:mod:`agent.onboard.peers` (peer store, selection, barrier), :mod:`agent.onboard.aggregate` (roadside
+:mod:`agent.onboard.peers` (peer store, selection, barrier), :mod:`agent.onboard.aggregate`
+(roadside
 aggregation) and :mod:`agent.onboard.metrics`; this module is the loop over Zenoh and the CLI.
 
 Scenario: ``--scenario`` (default ``paper``) gives the network, design and controller; before
@@ -36,13 +37,15 @@ Per plant step ``k`` the agent
 4. forms the mean field ``(r, Psi)`` over the own phase and the peers the topology selects
    (``--topology all|radius:R|knn:K|corridor``), in the plant's vehicle order, applies the
    spacing reset (eq. resetting) against every peer ahead on its segment, and runs
-   :meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle (a batch of one, plus the
+   :meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle (a batch of one, plus
+   the
    leader as a second row seeded with the leader's broadcast phase and plan, and the leader's
    acceleration from the state, so that the tracker predicts the leader as the in-process
    controller does),
 5. publishes its :class:`~wire.CmdMsg` for the step.
 
-``--topology aggregate`` (roadside aggregation, :mod:`infrastructure.roadside.aggregator`): the agent
+``--topology aggregate`` (roadside aggregation, :mod:`infrastructure.roadside.aggregator`): the
+agent
 subscribes to ``aggregate/*`` (one message per intersection and step, whatever the number of
 vehicles) and to the phase keys of the intersections around it (:meth:`AgentRun.
 local_intersections`: the vehicles ahead in its lane and its leader, for the spacing reset and
@@ -63,7 +66,8 @@ disappears, or on SIGINT/SIGTERM, and writes a JSON report of its message counte
 
 Determinism: with the barrier every agent computes step ``k`` from exactly the phases, plans and
 states the in-process simulator uses for that step, so ``kv2x up`` reproduces
-:func:`simulator_bridge.runs.simulate.run` on the same demand (tests/agent/onboard/test_node.py states the
+:func:`simulator_bridge.runs.simulate.run` on the same demand (tests/agent/onboard/test_node.py
+states the
 tolerance). Without the barrier (``--barrier-ms 0``) or with injected loss, peers' phases may be
 a step old (``peer_phase_age_steps``) and runs differ.
 """

@@ -46,7 +46,8 @@ class PeerSelection:
     ``knn:K``: the K nearest peers (ties by id); ``corridor``: peers on the same road segment or
     approaching the same next intersection; ``aggregate``: no peer phase enters the mean field,
     which comes from the roadside aggregates of every intersection (see
-    :class:`agent.onboard.aggregate.AggregateView`). Peers without a position are not selected by the
+    :class:`agent.onboard.aggregate.AggregateView`). Peers without a position are not selected by
+    the
     distance rules. The spacing reset always sees every peer on the own segment (they are the
     vehicles ahead in the lane), whatever the topology.
     """

@@ -1,4 +1,5 @@
-"""The resolver of the process config models (:mod:`agent.runtime.process_config`): flags, ``KV2X_*``
+"""The resolver of the process config models (:mod:`agent.runtime.process_config`): flags,
+``KV2X_*``
 variables and a TOML/JSON5 file, layered (flags > variables > file > defaults), with every bad
 value reported as one :class:`ConfigError` naming the setting and its source; and the way back,
 a model to its flags (:func:`config_argv`, for ``kv2x up``'s children) and variables
@@ -214,7 +215,8 @@ def _file_values(
         name = key.replace("-", "_")
         if isinstance(value, dict):
             if name not in PROCESS_MODELS and name != section:
-                raise ConfigError(name, f"file {file}", f"unknown table; known: {sorted(PROCESS_MODELS)}")
+                known_tables = sorted(PROCESS_MODELS)
+                raise ConfigError(name, f"file {file}", f"unknown table; known: {known_tables}")
             continue
         if name not in shared:
             what = "router-only setting, put it in [router]" if name in known else "unknown"

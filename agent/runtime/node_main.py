@@ -1,8 +1,10 @@
 """The common tail of every long-running process's ``_run``: settings, logging, the session
 warning, the run under signal handling, the error exits and the report (no Zenoh at import).
 
-Exit codes: 2 for bad settings (:class:`agent.runtime.process_config.ConfigError`, one line naming the
-setting) and a refused design (:class:`agent.runtime.design_check.DesignMismatch`); 1 for the run's own
+Exit codes: 2 for bad settings (:class:`agent.runtime.process_config.ConfigError`, one line naming
+the
+setting) and a refused design (:class:`agent.runtime.design_check.DesignMismatch`); 1 for the run's
+own
 fatal errors (``fatal``: e.g. a session that cannot open, a plant timeout); else what
 ``exit_code(report)`` says (0 by default).
 """

@@ -155,7 +155,8 @@ class ProcessConfig(BaseModel):
     """Network id of the keys (``kv2x/<network>/...``)."""
     log_level: LogLevel = "WARNING"
     scenario: str = Field("paper", strict=False)
-    """'paper' or a scenario file (.toml/.json, see agent.scenario.model.load_scenario); every process
+    """'paper' or a scenario file (.toml/.json, see agent.scenario.model.load_scenario); every
+    process
     of a run must hold the same one (the plant publishes its hash on the design key)."""
 
     @field_validator("connect")
@@ -283,7 +284,8 @@ class PlantConfig(ProcessConfig):
     agent, so that the other agents plan around it as a non-cooperating vehicle."""
 
     misbehaviour_detection: bool = True
-    """Run the roadside misbehaviour detector (agent.safety.misbehaviour): each vehicle's claimed phase
+    """Run the roadside misbehaviour detector (agent.safety.misbehaviour): each vehicle's claimed
+    phase
     against the phase of its perceived position and the kinematic band; reports on
     misbehaviour/<vehicle>."""
     phase_tolerance_rad: float = Field(2.75, gt=0.0, allow_inf_nan=False)

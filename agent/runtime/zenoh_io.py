@@ -3,7 +3,8 @@ it, and closes all before the session (clean shutdown).
 
 The other pieces live in one module each and are re-exported here: configs
 (:mod:`agent.runtime.zenoh_config`), inboxes (:mod:`agent.runtime.zenoh_inbox`), publishers
-(:mod:`agent.runtime.zenoh_publish`) and liveliness (:mod:`agent.runtime.zenoh_presence`). Together with
+(:mod:`agent.runtime.zenoh_publish`) and liveliness (:mod:`agent.runtime.zenoh_presence`). Together
+with
 :mod:`agent.runtime.session` they are the only runtime modules that import zenoh. Rules they follow
 (CONVENTIONS.md, Zenoh):
 

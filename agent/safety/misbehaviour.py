@@ -4,7 +4,8 @@ The roadside checks each vehicle's *claimed* phase (its phase beacon) against
 
 1. **position consistency**: the phase its *perceived* position implies through the same phase
    map the vehicles use (eq. grDef inverted, ``theta = phi_p + 2 pi s / lambda_p``,
-   :func:`agent.coordination.phase.position_to_phase`), with the roadside's sensing noise (Gaussian on the
+   :func:`agent.coordination.phase.position_to_phase`), with the roadside's sensing noise (Gaussian
+   on the
    perceived position ``s``, seeded). The residual is ``claimed_unwrapped - implied`` when the
    claim carries its unwrapped phase (a frozen phase then drifts away without bound), else the
    wrapped difference ``wrap_pi(claimed - implied)``;

@@ -1,6 +1,7 @@
 """The supervisor's limits and its car-following rule (pure numpy): the stopping distance of a
 jerk-limited emergency stop and the jerk filter that keeps every vehicle's stopping invariant
-``s + D(v, a) <= X`` towards the obstacle ahead (see :mod:`agent.safety.supervisor` for the argument).
+``s + D(v, a) <= X`` towards the obstacle ahead (see :mod:`agent.safety.supervisor` for the
+argument).
 """
 
 from __future__ import annotations

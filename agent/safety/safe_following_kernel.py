@@ -1,7 +1,8 @@
 """The supervisor's car-following rule as compiled loops (numba through :mod:`agent.jit`):
 the leaders' stop points and least next positions, and the jerk filter's bisection, one row at a
 time. The same operations in the same order as the numpy forms of :mod:`agent.safety.safe_following`
-and :meth:`agent.safety.supervisor.Supervisor.step` (tested equal), so the supervised jerk is the same
+and :meth:`agent.safety.supervisor.Supervisor.step` (tested equal), so the supervised jerk is the
+same
 to the bit; used only when the supervisor is built with ``compiled=True``.
 """
 
@@ -93,7 +94,8 @@ def filter_jerk_rows(
     state: FloatArray, jerk_mps3: FloatArray, obstacle_m: FloatArray, limit_m: FloatArray,
     dt: float, dt3: float, decel: float, jerk: float, iterations: int,
 ) -> tuple[FloatArray, BoolArray]:
-    """:func:`agent.safety.safe_following.filter_jerk` with the position limit given (``+inf``: none)."""
+    """:func:`agent.safety.safe_following.filter_jerk` with the position limit given (``+inf``:
+    none)."""
     n = jerk_mps3.size
     u = jerk_mps3.copy()
     changed = np.zeros(n, dtype=np.bool_)

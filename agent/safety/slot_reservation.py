@@ -15,7 +15,8 @@ slots on a segment are a wave apart there; the servicing offsets keep the crossi
 half a wave apart, so vehicles on their slots keep the design gap at every crossing and a merge
 lands in a free wave.
 
-Slots along a route follow from the controller's own rules (:mod:`agent.coordination.phase`): a vehicle that
+Slots along a route follow from the controller's own rules (:mod:`agent.coordination.phase`): a
+vehicle that
 crosses the stop line of ``p`` in slot ``k_p`` enters ``r`` (by a movement of length ``l_m``,
 ``r`` of length ``L_r``) with the phase ``phi_r - 2 pi d / lambda`` (``d = l_m + L_r``, eq.
 grDef), takes the projection of ``Psi`` nearest to it and arrives when ``Psi`` reaches

@@ -36,7 +36,8 @@ prevented by the Kuramoto design (servicing) and the slot check, not by this mod
 admission is switched on (``SupervisorSpec.box_admission``); admission is exact for the vehicles'
 plans, an admitted vehicle slowed afterwards shifts its interval, and on the paper grid it
 congested the network (holds cascade: 308 s/km instead of 30 over 600 s), so it is off by
-default and experimental. The monitors (:mod:`simulator_bridge.evaluation.safety`) measure every run.
+default and experimental. The monitors (:mod:`simulator_bridge.evaluation.safety`) measure every
+run.
 """
 
 from __future__ import annotations
@@ -72,7 +73,8 @@ class Supervisor:
         compiled: bool = False,
     ):
         self.params = params
-        #: The car-following rule as compiled loops (:mod:`agent.safety.safe_following_kernel`, equal to
+        #: The car-following rule as compiled loops (:mod:`agent.safety.safe_following_kernel`,
+        #: equal to
         #: the bit to the numpy form); False keeps numba out of the process (the agents).
         self.compiled = compiled
         self._kernel: ModuleType | None = None

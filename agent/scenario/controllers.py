@@ -1,5 +1,6 @@
 """The scenario's controller settings: the signalised baselines (fixed-time plan, actuated
-lights) and the Kuramoto vehicles' safety supervisor (parts of :class:`agent.scenario.model.Scenario`).
+lights) and the Kuramoto vehicles' safety supervisor (parts of
+:class:`agent.scenario.model.Scenario`).
 """
 
 from __future__ import annotations
@@ -120,7 +121,8 @@ class ActuatedSpec(FrozenSpec):
 
 
 class SupervisorSpec(FrozenSpec):
-    """The Kuramoto vehicles' safety supervisor (:mod:`agent.safety.supervisor`): box admission with the
+    """The Kuramoto vehicles' safety supervisor (:mod:`agent.safety.supervisor`): box admission with
+    the
     design gap and the car-following stopping invariant, with these braking limits."""
 
     enabled: bool = Field(default=True, description="Run the supervisor after the tracker")
@@ -151,9 +153,11 @@ class SupervisorSpec(FrozenSpec):
         default=False,
         description=(
             "Admit a vehicle into the coordinated network only when a wave crest passes its "
-            "entry point (agent.safety.entry_meter): one vehicle per wave from the start, the excess "
+            "entry point (agent.safety.entry_meter): one vehicle per wave from the start, the "
+            "excess "
             "waits outside, its wait counted as delay and idle fuel (experimental, in-process "
-            "only: off by default, it did not make paper-safe safe, see agent/safety/entry_meter.py)"
+            "only: off by default, it did not make paper-safe safe, see "
+            "agent/safety/entry_meter.py)"
         ),
     )
     slot_reservation: bool = Field(

@@ -71,7 +71,8 @@ class Scenario(FrozenSpec):
 #: 750 veh/h per entry, 20 % right turns, 600 s. Its design gap is small:
 #: g = (lambda/2 - S)/v_d = (10 - 6)/10 = 0.4 s (2 m bumper to bumper in a crossing). Our
 #: safety layer on top of the paper's method: the supervisor's car-following rule and the route
-#: slot reservation at the entries (``supervisor.slot_reservation``, :mod:`agent.safety.slot_reservation`),
+#: slot reservation at the entries (``supervisor.slot_reservation``,
+#: :mod:`agent.safety.slot_reservation`),
 #: which keeps the design gap (less one step) where the paper's method alone did not (measured
 #: on development seeds 11-14: minimum gap 0.1, 0.3, -0.9, 0.1 s without, 0.3 s on each with;
 #: seed 13 had 3 conflicts without). ``supervisor.slot_reservation = false`` in a scenario file
@@ -80,7 +81,8 @@ PAPER = Scenario(supervisor=SupervisorSpec(slot_reservation=True))
 
 #: The same network and demand designed for a safety gap G = 1.0 s (a post-encroachment time
 #: under about 1 s is a serious conflict in practice): lambda and v_d are chosen by
-#: :func:`agent.design.operating_point.choose_operating_point`. Its busiest segment runs at 81 % of the
+#: :func:`agent.design.operating_point.choose_operating_point`. Its busiest segment runs at 81 % of
+#: the
 #: design's capacity, where right turns merging into taken waves made the network congest and
 #: crossing conflicts follow; so its vehicles enter only into waves whose slots along their whole
 #: route are free (``supervisor.slot_reservation``, :mod:`agent.safety.slot_reservation`).

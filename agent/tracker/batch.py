@@ -14,7 +14,8 @@ Method, per control tick and for a whole batch of vehicles at once:
 2. its trajectory is checked on the control grid over ``min(T, horizon)``
    (:func:`agent.tracker.plan.check_plan_constraints`);
 3. vehicles whose plan is admissible apply its first jerk (path ``ANALYTIC``); the others solve
-   the discretised QP (:mod:`agent.tracker.osqp_qp`) warm-started from the analytic plan (``QP``), with
+   the discretised QP (:mod:`agent.tracker.osqp_qp`) warm-started from the analytic plan (``QP``),
+   with
    the terminal condition softened if it cannot be met (``RELAXED``); if that fails too, or the
    inputs are outside the tracker's domain, an explicit safe law is used (``FALLBACK``,
    :mod:`agent.tracker.fallback`).
@@ -170,7 +171,8 @@ class TrackerBatchResult:
 class BatchTracker:
     """Minimum-jerk arrival tracker for a batch of vehicles (a batch of one is a batch).
 
-    Keeps one :class:`agent.tracker.osqp_qp.VehicleQP` (its QP data and warm-start memory) per vehicle
+    Keeps one :class:`agent.tracker.osqp_qp.VehicleQP` (its QP data and warm-start memory) per
+    vehicle
     id, created the first time that vehicle needs the QP and reused afterwards; :meth:`forget`
     drops it when the vehicle leaves. The OSQP objects are shared by all vehicles
     (:class:`agent.tracker.osqp_qp.QpSolverPool`, one per cost matrix) and only see vector updates.

@@ -1,6 +1,7 @@
 """The tracker's QP in condensed (jerk-only) form, solved by the dual active-set solver DAQP.
 
-Same problem as :mod:`agent.tracker.osqp_qp` (cost, bounds, margins, terminal condition, tail cost), with
+Same problem as :mod:`agent.tracker.osqp_qp` (cost, bounds, margins, terminal condition, tail cost),
+with
 the states eliminated through the exact roll-out ``x_k = Phi_k x_0 + Gamma_k u``
 (:class:`agent.tracker.qp_problem.QpStructure`): ``H`` jerk variables with simple bounds, ``3H``
 state rows (headway on ``s``, box on ``v`` and ``a``) and, for the hard terminal condition, three
@@ -185,7 +186,8 @@ class DenseVehicleQP(VehicleQP):
         self, x0: FloatArray, time_to_go_s: float, v_d_mps: float, leader_s_m: FloatArray | None,
         warm_z: FloatArray | None, relaxed: bool, tick: int = 0, max_iter: int | None = None,
     ) -> QpSolution:
-        """Same contract as :meth:`agent.tracker.osqp_qp.VehicleQP.solve`. ``warm_z`` is not needed (the
+        """Same contract as :meth:`agent.tracker.osqp_qp.VehicleQP.solve`. ``warm_z`` is not needed
+        (the
         warm start is the active set of the vehicle's last plan); the iteration caps
         (``qp_max_iter*``, ``max_iter``) count active-set iterations."""
         t0 = time.perf_counter()

@@ -78,12 +78,15 @@ def fallback_rollout(
 ) -> tuple[FloatArray, FloatArray]:
     """Jerk now (N,) and predicted states (N, H, 3) of the fallback law rolled out over H.
 
-    One compiled loop over all fallback vehicles and steps (:mod:`agent.tracker.fallback_kernel`) when
+    One compiled loop over all fallback vehicles and steps (:mod:`agent.tracker.fallback_kernel`)
+    when
     numba is installed, else :func:`fallback_rollout_numpy`; the two agree to rounding.
     """
     if not params.compiled_kernels:
         return fallback_rollout_numpy(state, v_d_mps, leader_s_m, params)
-    from agent.tracker import fallback_kernel as tf  # numba is imported only once a vehicle falls back
+    from agent.tracker import (
+        fallback_kernel as tf,  # numba is imported only once a vehicle falls back
+    )
 
     if not tf.AVAILABLE:
         return fallback_rollout_numpy(state, v_d_mps, leader_s_m, params)

@@ -87,7 +87,8 @@ class TrackerParams(BaseModel):
     compiled_kernels: bool = Field(
         default=True,
         description=(
-            "Use the numba-compiled fallback roll-out (agent.tracker.fallback_kernel) when numba is "
+            "Use the numba-compiled fallback roll-out (agent.tracker.fallback_kernel) when numba "
+            "is "
             "installed; false: the numpy roll-out (same law, equal to rounding; no numba import)"
         ),
     )

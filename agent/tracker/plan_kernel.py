@@ -1,6 +1,7 @@
 """The tracker's analytic path as one compiled loop: plan, grid samples and constraint check.
 
-:class:`agent.tracker.batch.BatchTracker` runs, every tick and for every vehicle, the closed-form plan
+:class:`agent.tracker.batch.BatchTracker` runs, every tick and for every vehicle, the closed-form
+plan
 (:func:`agent.tracker.plan.solve_min_jerk`), its samples on the prediction grid with cruise after
 arrival (:func:`agent.tracker.plan.sample_plan`) and the check of those samples against the
 tightened bounds and the headway (:func:`agent.tracker.plan.check_plan_constraints`). In numpy that

@@ -1,6 +1,7 @@
 """The condensed QPs of every QP-path vehicle of one tick, set up and checked as array operations.
 
-Same problem and solver as :class:`agent.tracker.dense_qp.DenseVehicleQP` (the condensed jerk-only QP,
+Same problem and solver as :class:`agent.tracker.dense_qp.DenseVehicleQP` (the condensed jerk-only
+QP,
 solved by DAQP with the active set of the vehicle's last plan as warm start), for a batch: all
 vehicles share the structure (triple integrator, horizon, bounds layout), so the zero-jerk
 responses, the bound vectors, the linear costs, the warm-start active sets, the roll-outs and the

@@ -1,6 +1,7 @@
 """Discretised, constrained minimum-jerk problem (eqs. optimalControlProblem, ineqConstraints).
 
-The problem both QP backends solve (:mod:`agent.tracker.osqp_qp` with OSQP, :mod:`agent.tracker.dense_qp`
+The problem both QP backends solve (:mod:`agent.tracker.osqp_qp` with OSQP,
+:mod:`agent.tracker.dense_qp`
 with DAQP): its fixed sparsity pattern and roll-out matrices (:class:`QpStructure`), the closed-form
 tail cost, the terminal target, and the solution type. No solver is imported here.
 
@@ -17,7 +18,8 @@ Cost (exact for a zero-order-hold jerk)::
 Constraints (rows of ``A``):
 
 * dynamics ``x_{k+1} = A_d x_k + B_d u_k`` with the exact ZOH matrices of
-  :func:`agent.tracker.dynamics.discrete_matrices` (3H equality rows, ``x_0`` enters ``l = u`` only);
+  :func:`agent.tracker.dynamics.discrete_matrices` (3H equality rows, ``x_0`` enters ``l = u``
+  only);
 * state box on every ``x_k`` (3H rows): ``s_k <= s_leader_k - S`` (headway), ``v`` and ``a`` bounds;
   at the arrival step ``k_T`` the box collapses to the terminal condition ``l = u = r`` (hard mode);
 * jerk box on every ``u_k`` (H rows).

@@ -1,11 +1,15 @@
 """The wire format of kuramoto-v2x: key expressions, message models, encode/decode, receive filter.
 
 Pure package (pydantic, numpy and ``core`` only; no zenoh import), so the agent core, the
-in-process simulator and the tests can use it where zenoh is absent. Modules: :mod:`agent.wire.units`
-(bounds, ids, angles), one per message family (:mod:`agent.wire.phase_msg`, :mod:`agent.wire.lockstep_msgs`,
+in-process simulator and the tests can use it where zenoh is absent. Modules:
+:mod:`agent.wire.units`
+(bounds, ids, angles), one per message family (:mod:`agent.wire.phase_msg`,
+:mod:`agent.wire.lockstep_msgs`,
 :mod:`agent.wire.aggregate_msg`, :mod:`agent.wire.spat_msg`, :mod:`agent.wire.proxy_msg`) over
-:mod:`agent.wire.header`, :mod:`agent.wire.keys`, :mod:`agent.wire.errors`, :mod:`agent.wire.codec` (registry, encode,
-decode), :mod:`agent.wire.receive` (receive filter) and :mod:`agent.wire.latency` (latency compensation).
+:mod:`agent.wire.header`, :mod:`agent.wire.keys`, :mod:`agent.wire.errors`, :mod:`agent.wire.codec`
+(registry, encode,
+decode), :mod:`agent.wire.receive` (receive filter) and :mod:`agent.wire.latency` (latency
+compensation).
 ``import wire`` then ``wire.X``.
 
 Key expressions

@@ -18,7 +18,8 @@ class AggregateMsg(MessageHeader):
     vehicles approaching the intersection (phase key ``phase/<I>/*``) received in the window
     ``[window_start_ns, window_end_ns]``; ``r exp(i psi) = (sum_cos + i sum_sin) / n_vehicles``
     (eq. r). The sums are what a receiver adds up over intersections to get the network mean
-    field (:func:`agent.coordination.communication.mean_field_from_sums`); ``r``/``psi_rad`` are the local view.
+    field (:func:`agent.coordination.communication.mean_field_from_sums`); ``r``/``psi_rad`` are the
+    local view.
 
     In lockstep ``step`` is the plant step of the phases and ``complete`` says the aggregator
     held the step's phase of every active vehicle (``StateMsg.active_ids``) when it published;

@@ -33,7 +33,8 @@ class ProxyMsg(MessageHeader):
     ``kv2x/<net>/proxy/<vehicle>``.
 
     Carries no phase: a proxy never enters a mean field. Receivers predict its motion from the
-    perceived state alone (:func:`agent.safety.noncooperative.predict_positions`) and yield to it at the
+    perceived state alone (:func:`agent.safety.noncooperative.predict_positions`) and yield to it at
+    the
     boxes; its leader role in a lane is in the followers' :class:`~wire.StateMsg` already.
     """
 

@@ -15,7 +15,8 @@ from agent.wire.units import Id, PhaseRad
 class SpatWireMsg(MessageHeader):
     """SPaT of one intersection on ``kv2x/<net>/spat/<intersection>``.
 
-    ``spat`` holds exactly that intersection (J2735-style :class:`~infrastructure.spat.signals.SpatMessage`); the
+    ``spat`` holds exactly that intersection (J2735-style
+    :class:`~infrastructure.spat.signals.SpatMessage`); the
     other fields are diagnostics of the mean field it was derived from."""
 
     intersection_id: Id

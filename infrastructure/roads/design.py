@@ -1,4 +1,5 @@
-"""Offsets and per-segment wavelengths for a general road network (:mod:`infrastructure.roads.graph`),
+"""Offsets and per-segment wavelengths for a general road network
+(:mod:`infrastructure.roads.graph`),
 with slots for every pair of conflicting phased flows (issue 14, ``kv2x design --net``).
 
 The model of :mod:`agent.design.milp` on a network that is no grid. With one ``omega_n`` and

@@ -1,7 +1,8 @@
 """A general road network for the offset designer: single-lane segments, movements through
 junction boxes and the conflicts between them (issue 14, ``kv2x design --net``).
 
-The grid model of :mod:`agent.design.network` has one-way two-road boxes; a network read from SUMO has
+The grid model of :mod:`agent.design.network` has one-way two-road boxes; a network read from SUMO
+has
 two-way roads, T-junctions, left turns and more than two conflicting flows. This module holds
 the plain description a reader fills in (:class:`RawNet`: lanes, links with their internal
 lanes, and the foes of every link as SUMO's junction logic states them) and the pure

@@ -12,7 +12,8 @@ from agent.coordination.phase import TWO_PI
 from infrastructure.roads.graph import RoadConflict, RoadGraph, RoadMovement
 
 #: Not served by phase: yields at its stop line to every conflicting movement
-#: (:class:`infrastructure.roads.yield_rule.FallbackYield`; SUMO's own right of way for SUMO's drivers).
+#: (:class:`infrastructure.roads.yield_rule.FallbackYield`; SUMO's own right of way for SUMO's
+#: drivers).
 FALLBACK_UNPHASED = "yield"
 
 

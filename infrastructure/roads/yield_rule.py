@@ -1,6 +1,7 @@
 """The yield rule of a fallback movement on a general road network (issue 14, pure numpy).
 
-A movement that the design does not serve by phase (:func:`infrastructure.roads.design` lists it with a
+A movement that the design does not serve by phase (:func:`infrastructure.roads.design` lists it
+with a
 fallback: no phase, a violated continuity or the yielding side of a violated slot pair) carries
 traffic under this rule:
 
@@ -11,7 +12,8 @@ traffic under this rule:
 * it is *released* when its crossing, driven by :func:`crossing_jerk` (towards ``v_cross`` at
   ``a_cross``, jerk-limited) from its current state, keeps ``gap_s`` in time to every occupancy
   window of every conflicting movement, and the vehicle ahead on its exit leaves room for it;
-  the windows are bounds (:func:`agent.safety.noncooperative.occupancy_bounds`): another vehicle enters
+  the windows are bounds (:func:`agent.safety.noncooperative.occupancy_bounds`): another vehicle
+  enters
   a zone no earlier than accelerating at ``a_max`` from its speed now up to ``v_max``, and
   leaves it no later than holding
   ``min(a, 0)`` (never, if it could stop inside). Held vehicles do not move past their hold

@@ -15,7 +15,8 @@ alive), and per plant step ``k``
    after it first saw a state of step ``k`` (then the step is published with ``complete=False``
    and counted as a deadline miss),
 2. sums ``cos theta``, ``sin theta`` and the count per intersection the vehicles approach
-   (:func:`agent.coordination.communication.phase_sums`, in the plant's vehicle order; vehicles on an exit segment
+   (:func:`agent.coordination.communication.phase_sums`, in the plant's vehicle order; vehicles on
+   an exit segment
    form the ``exit`` group),
 3. publishes one :class:`~wire.AggregateMsg` per intersection and ``exit`` on
    ``kv2x/<net>/aggregate/<I>`` (``step = k``, stamp ``t_k``), also for an intersection with no
@@ -25,7 +26,8 @@ A vehicle the roadside misbehaviour detector reports (``kv2x/<net>/misbehaviour/
 plant, ``--roadside-id``) is left out of the sums and not waited for, as every agent leaves it
 out of its own mean field; reports from any other sender are dropped and counted.
 
-An agent adds the sums of every intersection (:func:`agent.coordination.communication.mean_field_from_sums`): the
+An agent adds the sums of every intersection
+(:func:`agent.coordination.communication.mean_field_from_sums`): the
 network mean field of the paper from a number of messages that depends on the road network, not
 on the number of vehicles. Phases are screened by :class:`wire.ReceiveFilter` (malformed,
 spoofed, stale, replayed ones are counted and dropped); a phase of a step already published is

@@ -9,7 +9,8 @@ unauthorized to Put (ingress) on <key>``), also for message types never sent; th
 message, ``Using cached result: <zid> is (un)authorized to <action> (<flow>) on <key>``
 (measured: ``bench/acl_trace_probe.py``, 100 denied puts, 100 such lines). Allowed messages
 are the bulk (about 44 lines per plant step with 8 agents), so the router reads the trace
-itself (:mod:`infrastructure.roadside.router`) and keeps only denials: each cached-result denial is one
+itself (:mod:`infrastructure.roadside.router`) and keeps only denials: each cached-result denial is
+one
 denied message, its subject's identity learnt from the face's first lines.
 """
 

@@ -214,7 +214,8 @@ def init_pki(
 
     Refuses (:class:`PkiError`) to overwrite an existing ``ca-key.pem`` unless ``force``.
     With ``zenoh_configs`` also writes ``router.json5`` and one ``<name>.json5`` client config
-    per identity (:func:`infrastructure.security.acl.write_zenoh_configs`), whose certificate paths are
+    per identity (:func:`infrastructure.security.acl.write_zenoh_configs`), whose certificate paths
+    are
     under ``mount_dir`` (where the processes see ``out_dir``, e.g. ``/pki`` in a container;
     default ``out_dir`` itself) and whose clients connect to the first of ``router_hosts``
     (default ``router``, the compose service name).
@@ -300,5 +301,8 @@ COMMAND = Subcommand(
     "create the CA and certificates for mutual TLS",
     _add_arguments, _run,
 )
-# python -m runs the imported module, so Role is the same class infrastructure.security.acl compares with
-build_parser, register, main = COMMAND.entry_points(__name__, run_module="infrastructure.security.pki")
+# python -m runs the imported module, so Role is the same class infrastructure.security.acl compares
+# with
+build_parser, register, main = COMMAND.entry_points(
+    __name__, run_module="infrastructure.security.pki"
+)

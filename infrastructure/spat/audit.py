@@ -27,8 +27,10 @@ class SpatAudit:
     ``all_red_flash`` (failsafe status bits and every signal group's current event
     flashing red) and ``conflicting_green_messages``: messages in which two groups that conflict
     in ``specs`` (the design's conflict relation, :func:`signal_specs`) are announced in a
-    proceed state (:data:`~infrastructure.spat.signals.PROCEED_STATES`) over a common interval, now or
-    in a future event (:func:`~infrastructure.spat.signals.conflicting_green_pairs`). The broadcaster
+    proceed state (:data:`~infrastructure.spat.signals.PROCEED_STATES`) over a common interval, now
+    or
+    in a future event (:func:`~infrastructure.spat.signals.conflicting_green_pairs`). The
+    broadcaster
     refuses such a message before publishing it, so this count must stay 0; the first finding
     is kept for the report. A payload that does not decode is counted in ``undecodable``."""
 

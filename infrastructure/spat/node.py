@@ -19,9 +19,11 @@ The roadside unit that shows the Kuramoto schedule to human drivers. It
    dropped),
 2. at ``--rate-hz`` forms the network order parameter ``r exp(i Psi)`` over the latest phase of
    every vehicle, each moved to now by ``omega * (now - stamp)`` (latency compensation),
-3. derives the SPaT of every intersection with :func:`infrastructure.spat.signals.build_spat` from the
+3. derives the SPaT of every intersection with :func:`infrastructure.spat.signals.build_spat` from
+the
    per-intersection :class:`~infrastructure.spat.signals.IntersectionSignalSpec` built by
-   :func:`signal_specs`, checks it with :func:`~infrastructure.spat.signals.assert_no_conflicting_greens`
+   :func:`signal_specs`, checks it with
+   :func:`~infrastructure.spat.signals.assert_no_conflicting_greens`
    (a message that fails is *refused*, counted, and replaced by the failsafe) and publishes one
    :class:`SpatWireMsg` per intersection on ``kv2x/<net>/spat/<intersection>``; every
    published payload is decoded again and re-checked by a :class:`SpatAudit` (counts per
@@ -104,7 +106,8 @@ LOG = logging.getLogger("kv2x.spat")
 
 
 SpatWireMsg = wire.SpatWireMsg
-"""The wire model of the broadcaster (defined in :mod:`agent.wire.spat_msg`, registered at import)."""
+"""The wire model of the broadcaster (defined in :mod:`agent.wire.spat_msg`, registered at
+import)."""
 
 
 def register_wire_model(registry: wire.Registry = wire.REGISTRY) -> wire.KeyBinding:

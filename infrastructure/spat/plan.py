@@ -1,6 +1,8 @@
 """Signal plan of the SPaT broadcaster from a design (pure): the broadcaster's timing choices
-(:class:`SpatNodeConfig`), the network-wide :class:`~infrastructure.spat.signals.SpatTimingParams` and one
-:class:`~infrastructure.spat.signals.IntersectionSignalSpec` per intersection. Shared by the Zenoh broadcaster
+(:class:`SpatNodeConfig`), the network-wide :class:`~infrastructure.spat.signals.SpatTimingParams`
+and one
+:class:`~infrastructure.spat.signals.IntersectionSignalSpec` per intersection. Shared by the Zenoh
+broadcaster
 (:mod:`infrastructure.spat.node`) and SUMO's mixed traffic (:mod:`simulator_bridge.sumo.mixed`)."""
 
 from __future__ import annotations

@@ -42,8 +42,10 @@ light at wall time ``t`` shows the state of the arc containing ``Psi(t)``.
   Below ``min_coherence`` :func:`build_spat` returns the flashing-red failsafe instead.
 
 The message model is :mod:`agent.wire.spat_model`, the windows and schedules
-:mod:`infrastructure.spat.windows`, the message builder :mod:`infrastructure.spat.build` and the conflicting-green
-check :mod:`infrastructure.spat.check`; this module re-exports their names (``from infrastructure.spat.signals import X``).
+:mod:`infrastructure.spat.windows`, the message builder :mod:`infrastructure.spat.build` and the
+conflicting-green
+check :mod:`infrastructure.spat.check`; this module re-exports their names (``from
+infrastructure.spat.signals import X``).
 All functions are pure: no I/O, no clock reads, no zenoh.
 """
 

@@ -1,5 +1,6 @@
 """SPaT windows of the mean phase: signal-group inputs, timing, the green/amber/red arcs of
-each group (:func:`derive_windows`, the windowing rule of :mod:`infrastructure.spat.signals`), states and the
+each group (:func:`derive_windows`, the windowing rule of :mod:`infrastructure.spat.signals`),
+states and the
 scheduled events of an intersection. Pure."""
 
 from __future__ import annotations

@@ -108,7 +108,8 @@ def human_controller(
         return {
             "signal_plan": {
                 "method": (
-                    "vehicle-actuated, gap-out/max-out (simulator_bridge.baselines.actuated); detector "
+                    "vehicle-actuated, gap-out/max-out (simulator_bridge.baselines.actuated); "
+                    "detector "
                     f"{a.detector_distance_m} m upstream of the stop line"
                 ),
                 "detector_distance_m": a.detector_distance_m,

@@ -1,6 +1,7 @@
 """Compiled step of the human-driver baseline (numba, cached): Gipps drivers under signals.
 
-:func:`baseline_accel` is :meth:`simulator_bridge.baselines.signalised.BaselineController.step_reference`
+:func:`baseline_accel` is
+:meth:`simulator_bridge.baselines.signalised.BaselineController.step_reference`
 in one pass over the vehicles, and :func:`plan_codes` is
 :func:`simulator_bridge.baselines.signal_plan.plan_signal_timing` with the states as integer codes
 (:data:`simulator_bridge.baselines.lights.STATE_CODES`). Both repeat the reference's floating-point
@@ -54,7 +55,8 @@ def plan_codes(
     offsets: FloatArray,
 ) -> tuple[IntArray, FloatArray, FloatArray]:
     """``(I, 2)`` state codes, time left in them and time until the crossing approach's green
-    of a fixed-time plan at ``t_s`` (as :func:`simulator_bridge.baselines.signal_plan.plan_signal_timing`).
+    of a fixed-time plan at ``t_s`` (as
+    :func:`simulator_bridge.baselines.signal_plan.plan_signal_timing`).
     """
     n = offsets.size
     c, a, ar = cycle_s, amber_s, all_red_s
@@ -153,7 +155,8 @@ def baseline_accel(  # noqa: PLR0913, PLR0915 - the reference's inputs, flat
     ``seg_table``: per segment (downstream intersection, axis, next straight segment,
     straight movement, right movement), shape (5, S). ``gp``: Gipps ``(a_n, b_n, b_hat, tau,
     length, min_gap, amber_braking)`` then ``(width, AMBER_CLEAR_MARGIN, QUEUE_SPEED,
-    BRAKING, EMERGENCY_BRAKING, OVERSHOOT, STOP_MARGIN)`` of :mod:`simulator_bridge.baselines.signalised`.
+    BRAKING, EMERGENCY_BRAKING, OVERSHOOT, STOP_MARGIN)`` of
+    :mod:`simulator_bridge.baselines.signalised`.
     ``states``/``crossing`` are the lights' ``(I, 2)`` codes and crossing-green times (only
     read for vehicles before a stop line). The latch arrays are updated in place."""
     a_max, b, b_hat, tau = gp[0], gp[1], gp[2], gp[3]

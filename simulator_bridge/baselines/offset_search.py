@@ -8,7 +8,8 @@ here without platoon dispersion): time is cut into 1 s bins over one cycle ``C``
 * Entry approaches receive their demand uniformly (the mean of a Poisson stream).
 * Every other approach receives the departure profiles of the approaches that feed it, times
   the share that continues into it (straight ``1 - p`` or right turn ``p``, as
-  :func:`simulator_bridge.baselines.signal_plan.segment_flows_veh_h`), shifted by the free travel time at
+  :func:`simulator_bridge.baselines.signal_plan.segment_flows_veh_h`), shifted by the free travel
+  time at
   the speed limit from the upstream stop line to its own (box path + segment length).
 * An approach discharges its queue at the saturation flow during its *effective* green: it
   starts ``STARTUP_LOST_S`` after the green onset and lasts ``g = G + A + A_R - l``

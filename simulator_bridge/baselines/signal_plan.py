@@ -315,7 +315,8 @@ def plan_signal_timing(
 
 
 class FixedTimeLights:
-    """A :class:`SignalPlan` behind the :class:`simulator_bridge.baselines.signalised.Lights` protocol."""
+    """A :class:`SignalPlan` behind the :class:`simulator_bridge.baselines.signalised.Lights`
+    protocol."""
 
     def __init__(self, plan: SignalPlan) -> None:
         self.plan = plan

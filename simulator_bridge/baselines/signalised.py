@@ -1,18 +1,22 @@
 """Human-driver baselines: Gipps car following under signals (paper Section IV.B).
 
-Each step a driver's target speed is Gipps' speed (:func:`simulator_bridge.baselines.gipps.gipps_speed`)
+Each step a driver's target speed is Gipps' speed
+(:func:`simulator_bridge.baselines.gipps.gipps_speed`)
 towards the vehicle ahead, or towards a stationary virtual leader at the stop line when the light
 of its approach is red, or amber and the driver cannot clear it
-(:func:`simulator_bridge.baselines.gipps.must_stop_for_amber`). The Gipps update is formulated over one
+(:func:`simulator_bridge.baselines.gipps.must_stop_for_amber`). The Gipps update is formulated over
+one
 reaction time ``tau``; at the plant step ``dt < tau`` the driver applies the acceleration
 ``(v_target - v) / tau`` (clipped to Gipps' own ``[b_n, a_n]`` envelope), recomputed every step.
 Every driver has its own desired speed ``V_n`` (the speed limit times a per-driver factor,
 :func:`simulator_bridge.baselines.gipps.driver_speed_factors`).
 
 The lights are a :class:`Lights` object: fixed-time plans
-(:class:`simulator_bridge.baselines.signal_plan.FixedTimeLights`: Webster-timed with searched offsets, or
+(:class:`simulator_bridge.baselines.signal_plan.FixedTimeLights`: Webster-timed with searched
+offsets, or
 the paper's plan with a green wave along the horizontal roads, :func:`arterial_offsets`) or
-vehicle-actuated lights (:class:`simulator_bridge.baselines.actuated.ActuatedLights`), which read the
+vehicle-actuated lights (:class:`simulator_bridge.baselines.actuated.ActuatedLights`), which read
+the
 observation every step through :meth:`Lights.update`.
 """
 
@@ -31,8 +35,8 @@ from simulator_bridge.baselines.gipps import (
     stop_line_speed,
 )
 from simulator_bridge.baselines.lights import FixedTimePlan, green_wave_offsets, state_codes
-from simulator_bridge.plant.grid import Observation
 from simulator_bridge.plant import compiled as _compiled
+from simulator_bridge.plant.grid import Observation
 
 FloatArray = NDArray[np.float64]
 

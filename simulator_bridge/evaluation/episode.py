@@ -10,7 +10,8 @@ mixed traffic (:func:`simulator_bridge.sumo.mixed.run_mixed`) all drive a
    (jerk or acceleration per observed vehicle, the order parameter ``r`` of the step's phases
    and the tracker path per vehicle, both optional),
 3. the fuel model and the energy losses (:class:`EnergyLosses`), the trajectory recorder and
-   the :class:`~simulator_bridge.evaluation.safety.SafetyMonitor` see ``obs``; the entry queue is sampled,
+   the :class:`~simulator_bridge.evaluation.safety.SafetyMonitor` see ``obs``; the entry queue is
+   sampled,
 4. ``plant.apply(...)`` advances one step; vehicles gone since the last step are ``forget``-ed
    (optional), then ``after_step(k)`` (optional; e.g. towing a vehicle).
 
@@ -37,8 +38,8 @@ from simulator_bridge.evaluation.fuel import (
     step_fuel_and_losses,
 )
 from simulator_bridge.evaluation.safety import SafetyMonitor
-from simulator_bridge.plant.grid import GridPlant, Observation, Plant
 from simulator_bridge.plant import compiled as _compiled
+from simulator_bridge.plant.grid import GridPlant, Observation, Plant
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -93,7 +94,8 @@ class EnergyLosses:
     """Per-vehicle fuel [g] and brake, drag and rolling losses [J] summed over the steps.
 
     :meth:`add` integrates one step's observation with the fuel model
-    (:func:`simulator_bridge.evaluation.fuel.step_fuel_and_losses`); :meth:`idle_fuel_g` is the fuel of an
+    (:func:`simulator_bridge.evaluation.fuel.step_fuel_and_losses`); :meth:`idle_fuel_g` is the fuel
+    of an
     engine idling for ``wait_s`` (a vehicle waiting in an entry queue).
     """
 
@@ -107,7 +109,8 @@ class EnergyLosses:
         self.brake_j = np.zeros(n_vehicles)
         self.drag_j = np.zeros(n_vehicles)
         self.rolling_j = np.zeros(n_vehicles)
-        #: Add with the compiled kernel (:func:`simulator_bridge.evaluation.kernels.fuel_accumulate`,
+        #: Add with the compiled kernel
+        #: (:func:`simulator_bridge.evaluation.kernels.fuel_accumulate`,
         #: the optimal-line fuel model only); False: :meth:`add_reference` (same sums).
         self.compiled = _compiled.AVAILABLE and type(fuel_model) is OptimalLineFuelModel
         self._k: Any = _compiled.kernels("evaluation.kernels") if self.compiled else None

@@ -2,7 +2,8 @@
 stops and hop times.
 
 Each kernel repeats the floating-point operations of its numpy reference in the same order,
-so the results are bit-identical; tests/simulator_bridge/evaluation/test_step_kernels.py checks them on
+so the results are bit-identical; tests/simulator_bridge/evaluation/test_step_kernels.py checks them
+on
 random inputs:
 
 * :func:`safety_scan`: the array part of :meth:`simulator_bridge.evaluation.safety.SafetyMonitor.
@@ -11,7 +12,8 @@ random inputs:
   monitor in Python, as in the reference;
 * :func:`fuel_accumulate`: :func:`simulator_bridge.evaluation.fuel.step_fuel_and_losses` with the
   :class:`~simulator_bridge.evaluation.fuel.OptimalLineFuelModel`, added into per-vehicle totals;
-* :func:`stop_hop_accumulate`: :meth:`simulator_bridge.evaluation.metrics.StopAndHopAccumulator.add`.
+* :func:`stop_hop_accumulate`:
+:meth:`simulator_bridge.evaluation.metrics.StopAndHopAccumulator.add`.
 """
 
 from __future__ import annotations

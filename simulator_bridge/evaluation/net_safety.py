@@ -1,10 +1,12 @@
 """Safety monitors on an imported road network (:class:`infrastructure.roads.graph.RoadGraph`).
 
-The same report as :class:`simulator_bridge.evaluation.safety.SafetyMonitor` (whose collision and headway
+The same report as :class:`simulator_bridge.evaluation.safety.SafetyMonitor` (whose collision and
+headway
 check of every vehicle and its leader is reused as is); conflicts are the network's: two
 vehicles of foe movements (SUMO's ``foes``, every conflict of the graph, whatever carries it:
 phase or fallback) inside one conflict zone at once. A zone is the conflict point +- h
-(:func:`infrastructure.roads.yield_rule.zone_half_m`: ``W``, for paths crossing at 30 degrees or more); a vehicle
+(:func:`infrastructure.roads.yield_rule.zone_half_m`: ``W``, for paths crossing at 30 degrees or
+more); a vehicle
 occupies it from its front reaching ``d - h`` until its rear passes ``d + h`` (box progress
 ``d`` of its movement). The post-encroachment times are per conflict between its
 two movements (:func:`simulator_bridge.evaluation.safety.post_encroachment_times`).

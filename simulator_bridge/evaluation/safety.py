@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 
 from agent.design.network import MovementKind, Network
-from simulator_bridge.plant.grid import Observation
 from simulator_bridge.plant import compiled as _compiled
+from simulator_bridge.plant.grid import Observation
 
 
 @dataclass

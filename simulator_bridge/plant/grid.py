@@ -76,7 +76,8 @@ class GridPlant:
         #: entry queue now (e.g. :class:`agent.safety.entry_meter.EntryMeter.open`); None = always.
         self.entry_gate: Callable[[int, float], bool] | None = None
         #: ``entry_gate_vehicle(vehicle_id, t_s)``: asked after the entry's clearance check for
-        #: the head of an entry queue (e.g. :meth:`agent.safety.slot_reservation.SlotReservation.admit`,
+        #: the head of an entry queue (e.g.
+        #: :meth:`agent.safety.slot_reservation.SlotReservation.admit`,
         #: which takes the vehicle's slots when it says yes); None = always.
         self.entry_gate_vehicle: Callable[[int, float], bool] | None = None
         #: Step with the compiled kernels (:mod:`simulator_bridge.plant.kernels`); False: the

@@ -1,7 +1,8 @@
 """In-process simulation of a scenario under one controller: the project's main job.
 
 :func:`run` drives the bundled :class:`~simulator_bridge.plant.grid.GridPlant` with either the
-Kuramoto controller (:class:`agent.controller.kuramoto.KuramotoController`, all vehicles of a step in one
+Kuramoto controller (:class:`agent.controller.kuramoto.KuramotoController`, all vehicles of a step
+in one
 batched call) or the human-driver baseline, runs the safety monitors on every step, and returns
 per-vehicle metrics (delay, fuel, energy losses) plus the recorded trajectories.
 """
@@ -147,7 +148,8 @@ def run(
 ) -> RunResult:
     """Simulate ``scenario`` under ``controller`` ('kuramoto', 'baseline' or 'actuated').
 
-    ``plan``: a :class:`simulator_bridge.baselines.signal_plan.SignalPlan` for ``baseline`` used as is
+    ``plan``: a :class:`simulator_bridge.baselines.signal_plan.SignalPlan` for ``baseline`` used as
+    is
     (the offset tuning's candidates); else the scenario's plan from the cache in
     ``plan_cache_dir`` (:func:`simulator_bridge.runs.tune_baseline.baseline_signal_plan`)."""
     if controller not in CONTROLLERS:
@@ -292,7 +294,8 @@ def grid_plant(scenario: Scenario, dsg: Design, dem: Demand) -> GridPlant:
 
 
 def scenario_entry_meter(scenario: Scenario, dsg: Design) -> EntryMeter | None:
-    """The Kuramoto run's entry meter (:mod:`agent.safety.entry_meter`), None when the scenario turns it
+    """The Kuramoto run's entry meter (:mod:`agent.safety.entry_meter`), None when the scenario
+    turns it
     off (``supervisor.entry_metering``)."""
     if not scenario.supervisor.entry_metering:
         return None
@@ -348,7 +351,8 @@ def baseline_controller(scenario: Scenario, dsg: Design, dem: Demand) -> Baselin
 
 class SlotTally:
     """Counts the Kuramoto controller's slot misses (vehicles held before the stop line for a
-    later wave, :func:`agent.controller.kuramoto.slot_miss_mask`): vehicle-steps and distinct vehicles."""
+    later wave, :func:`agent.controller.kuramoto.slot_miss_mask`): vehicle-steps and distinct
+    vehicles."""
 
     def __init__(self) -> None:
         self.misses = 0
@@ -370,7 +374,8 @@ def kuramoto_control(
 ) -> Control:
     """The episode callback of the batched Kuramoto controller driving every observed vehicle
     (jerk commands, the order parameter and the tracker paths of the step; slot misses into
-    ``slots`` if given). With a ``supervisor`` (:mod:`agent.safety.supervisor`) the tracker's jerk passes
+    ``slots`` if given). With a ``supervisor`` (:mod:`agent.safety.supervisor`) the tracker's jerk
+    passes
     its box admission and car-following rule; a held vehicle moves to the next wave. A
     ``meter`` (:mod:`agent.safety.entry_meter`) is told the step's mean phase."""
 

@@ -18,7 +18,8 @@ Mapping of our grid (:mod:`agent.design.network`) onto SUMO
   time, route = our segment sequence. SUMO's insertion backlog plays our entry queue.
 * Drivers: Krauss with the Gipps driver's acceleration, braking and reaction time; every
   vehicle carries its own ``speedFactor`` (the bundled drivers' factor,
-  :func:`simulator_bridge.baselines.gipps.driver_speed_factors`) and the edges' speed is the scenario's
+  :func:`simulator_bridge.baselines.gipps.driver_speed_factors`) and the edges' speed is the
+  scenario's
   ``speed_limit_mps``, so SUMO's desired speed ``speedFactor * limit`` equals the bundled
   ``V_n``.
 * Programs: :func:`baseline_tl_logics` writes one static ``tlLogic`` per intersection

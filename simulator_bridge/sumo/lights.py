@@ -1,6 +1,7 @@
 """SUMO signal states from the SPaT windows of the Kuramoto mean phase (mixed traffic).
 
-Group states come as :class:`~infrastructure.spat.signals.MovementPhaseState` string enums; SUMO's ``rugGyYoO``
+Group states come as :class:`~infrastructure.spat.signals.MovementPhaseState` string enums; SUMO's
+``rugGyYoO``
 letters are built here only (:data:`SUMO_LETTER`), one per SUMO link index from the approach
 axis of the link. Every state set is checked for two conflicting approaches both in a proceed
 letter and read back from SUMO."""

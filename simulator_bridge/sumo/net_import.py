@@ -1,7 +1,9 @@
-"""Read a SUMO network (``.net.xml``) with ``sumolib`` into :class:`infrastructure.roads.graph.RawNet`.
+"""Read a SUMO network (``.net.xml``) with ``sumolib`` into
+:class:`infrastructure.roads.graph.RawNet`.
 
 Only the reading lives here (sumolib is the SUMO project's own reader, PyPI ``sumolib``); the
-conversion to the designer's model is the pure :func:`infrastructure.roads.graph.road_graph`. What is read:
+conversion to the designer's model is the pure :func:`infrastructure.roads.graph.road_graph`. What
+is read:
 every normal edge with its lanes that allow passenger cars (index 0 = rightmost), every
 connection between two such lanes with its chain of internal lanes (``via``, followed through
 internal junctions) and, from the junction's ``request`` rows, the link's ``foes`` (the links

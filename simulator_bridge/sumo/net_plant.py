@@ -1,6 +1,7 @@
 """SUMO on an imported network behind the plant protocol: :class:`NetSumoPlant` and its demand.
 
-The network is a :class:`infrastructure.roads.graph.RoadGraph` designed by :func:`infrastructure.roads.design.
+The network is a :class:`infrastructure.roads.graph.RoadGraph` designed by
+:func:`infrastructure.roads.design.
 design_road_graph`. A vehicle on an edge is on its segment at ``s = position - edge length``; on
 an internal lane of a box it belongs to its next segment at ``s = -(L_next + box path) +
 progress`` (the continuity convention of :mod:`agent.design.network`, as
@@ -33,7 +34,8 @@ LEADER_RANGE_M = 250.0
 
 def served_movements(d: RoadDesign) -> set[int]:
     """Movements served by phase: phased, continuity held, and not the yielding side of a
-    violated slot pair. Every other movement is a fallback movement (:mod:`infrastructure.roads.yield_rule`)."""
+    violated slot pair. Every other movement is a fallback movement
+    (:mod:`infrastructure.roads.yield_rule`)."""
     g = d.graph
     held_cont = {r.row.movement for r in d.rows if r.row.kind == "continuity" and r.held}
     served = {m.index for m in g.movements if m.phased and m.index in held_cont}

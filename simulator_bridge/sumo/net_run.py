@@ -1,9 +1,11 @@
 """``kv2x sumo run --net FILE.net.xml``: SUMO as the plant on an imported network (issue 14).
 
 The network is designed by :func:`infrastructure.roads.design.design_road_graph` (see ``kv2x design
---net``); the run is the shared episode loop (:class:`simulator_bridge.evaluation.episode.Episode`) on a
+--net``); the run is the shared episode loop (:class:`simulator_bridge.evaluation.episode.Episode`)
+on a
 :class:`~simulator_bridge.sumo.net_plant.NetSumoPlant`, so it has the summary keys, report and
-plots of ``kv2x simulate`` (:func:`simulator_bridge.runs.simulate.summarize`, our fuel model on SUMO's
+plots of ``kv2x simulate`` (:func:`simulator_bridge.runs.simulate.summarize`, our fuel model on
+SUMO's
 speeds and accelerations plus idle fuel while SUMO delays an insertion) and those of the SUMO
 grid run (:func:`simulator_bridge.sumo.run.sumo_keys`: SUMO's collisions and HBEFA fuel from
 the emissions device, teleports). Both fuel numbers cover the same vehicles and span: SUMO's
@@ -18,16 +20,20 @@ ratio (HBEFA4 ``PC_petrol_Euro-4`` burns about 3x the paper's small car: 0.58 ag
   vehicles and routes; every vehicle is counted.
 * **Controllers.** ``baseline``: SUMO's Krauss drivers (the grid export's
   :class:`~simulator_bridge.sumo.config.SumoExportConfig`) under the network's own right of way.
-  ``kuramoto``: every vehicle driven by :class:`agent.controller.kuramoto.KuramotoController` (offsets and
+  ``kuramoto``: every vehicle driven by :class:`agent.controller.kuramoto.KuramotoController`
+  (offsets and
   per-segment wavelengths of the design) through the car-following rule
-  (:func:`agent.safety.safe_following.filter_jerk`, the stopping invariant towards the leader), under
+  (:func:`agent.safety.safe_following.filter_jerk`, the stopping invariant towards the leader),
+  under
   speedMode 0. A vehicle about to take a fallback movement yields at its stop line by
-  :class:`infrastructure.roads.yield_rule.FallbackYield` (to every vehicle of a conflicting movement) and crosses
+  :class:`infrastructure.roads.yield_rule.FallbackYield` (to every vehicle of a conflicting
+  movement) and crosses
   by its profile; so does a vehicle of a phased movement that the car-following rule braked,
   or that stood still, before its stop line (it has lost its slot; ``off_slot``). The summary
   counts both and their waits (``fallback``).
 * **Safety**: SUMO's collisions (junctions checked) and teleports; our monitors
-  (:class:`~simulator_bridge.evaluation.net_safety.NetSafetyMonitor`): headway violations, collisions and
+  (:class:`~simulator_bridge.evaluation.net_safety.NetSafetyMonitor`): headway violations,
+  collisions and
   conflicts of every pair of foe movements.
 """
 

@@ -2,7 +2,8 @@
 
 :meth:`SumoPlant.observe` maps SUMO's vehicles onto our segments and stop-line frame (a vehicle
 on a box's internal lane belongs to its next segment at ``s = -(L_next + box path) + progress``,
-the continuity convention of :mod:`agent.design.network`), finds leaders with the bundled plant's own
+the continuity convention of :mod:`agent.design.network`), finds leaders with the bundled plant's
+own
 rule (a :class:`GridPlant` holding SUMO's state is asked for its observation), and
 :meth:`SumoPlant.apply` advances SUMO one step (driving the externally controlled vehicles with
 ``vehicle.setSpeed`` under ``speedMode 0``). TraCI/libsumo is imported only inside

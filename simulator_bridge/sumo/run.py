@@ -11,7 +11,8 @@ Two controllers:
   with no command.
 * ``actuated``: the same drivers under SUMO's own ``actuated`` programs with the bundled
   actuated controller's parameters (:func:`simulator_bridge.sumo.tls.actuated_tl_logics`).
-* ``kuramoto``: the batched :class:`agent.controller.kuramoto.KuramotoController` drives every vehicle
+* ``kuramoto``: the batched :class:`agent.controller.kuramoto.KuramotoController` drives every
+vehicle
   through one bridge. Lights are switched ``off``; each tick the commanded jerk is integrated
   (triple integrator) to the speed at the end of the step, applied with
   ``vehicle.setSpeed`` under ``speedMode 0`` (SUMO's safe-speed, acceleration bounds and

@@ -2,7 +2,8 @@
 
 :func:`baseline_tl_logics` writes one static ``tlLogic`` per intersection
 (``programID="baseline"``) with the bundled baseline's plan
-(:func:`simulator_bridge.runs.tune_baseline.baseline_signal_plan`: the same cycle, greens and offsets),
+(:func:`simulator_bridge.runs.tune_baseline.baseline_signal_plan`: the same cycle, greens and
+offsets),
 and :func:`actuated_tl_logics` one ``type="actuated"`` program (``programID="actuated"``)
 with the bundled actuated controller's parameters."""
 

@@ -34,7 +34,8 @@ pytestmark = [pytest.mark.network, pytest.mark.slow]
 
 
 def test_killed_agent_never_restarted_gets_a_roadside_proxy(tmp_path: Path) -> None:
-    """Policy (simulator_bridge.plant_process.lockstep.OrphanPolicy): the victim's liveliness token goes,
+    """Policy (simulator_bridge.plant_process.lockstep.OrphanPolicy): the victim's liveliness token
+    goes,
     the plant removes it from the barrier list at once (so every peer drops it from its mean
     field in that step), holds its last command for 3 steps, then brakes it to a stop before its
     next stop line (leader rule on top) and tows it once stopped. Until it is towed the plant

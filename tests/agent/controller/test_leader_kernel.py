@@ -1,5 +1,6 @@
 """The leaders' predicted positions (KuramotoController._predict_leaders): the compiled loop
-(agent/controller/leader_kernel.py) equals the numpy form to the bit, and both equal the closed form of a
+(agent/controller/leader_kernel.py) equals the numpy form to the bit, and both equal the closed form
+of a
 leader whose plan is uniform motion."""
 
 from __future__ import annotations

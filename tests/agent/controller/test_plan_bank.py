@@ -1,4 +1,5 @@
-"""The controller's plan store (agent.controller.plan_bank): rows by id, growth, reuse and shape checks."""
+"""The controller's plan store (agent.controller.plan_bank): rows by id, growth, reuse and shape
+checks."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The compiled all-to-all coordination step (agent.coordination.phase_kernel) against the numpy forms."""
+"""The compiled all-to-all coordination step (agent.coordination.phase_kernel) against the numpy
+forms."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The agent's control step (agent/onboard/control.py) applies the bundled run's safety supervisor."""
+"""The agent's control step (agent/onboard/control.py) applies the bundled run's safety
+supervisor."""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
 """The parts of the agent read and tested alone: peer selection and store (``agent.onboard.peers``),
-the aggregate view (``agent.onboard.aggregate``) and the latency samples (``agent.onboard.metrics``); no zenoh,
+the aggregate view (``agent.onboard.aggregate``) and the latency samples
+(``agent.onboard.metrics``); no zenoh,
 no controller."""
 
 from __future__ import annotations

@@ -32,7 +32,8 @@ def test_fallback_without_compiled_kernels_imports_no_numba() -> None:
 
 
 def test_agent_controller_and_supervisor_step_without_numba() -> None:
-    """The agent's stack (its tracker settings, a Supervisor built as agent.onboard.control builds it)
+    """The agent's stack (its tracker settings, a Supervisor built as agent.onboard.control builds
+    it)
     runs a controller step with a leader and the car-following rule without importing numba."""
     code = (
         "import sys\n"

@@ -1,7 +1,8 @@
 """Record real QP problems of the tracker from a development-seed paper run (seed 11) into
 ``tests/agent/tracker/data/qp_recorded_seed11.npz`` (the fixture of ``test_tracker_qp_batch.py``).
 
-Run: ``.venv/bin/python -m tests.agent.tracker.record_qp_problems``. Every ``stride``-th batched DAQP
+Run: ``.venv/bin/python -m tests.agent.tracker.record_qp_problems``. Every ``stride``-th batched
+DAQP
 attempt of the run is kept, one vehicle of it: state, time to go, desired speed, leader
 prediction (NaN: none) and terminal form.
 """

@@ -1,4 +1,5 @@
-"""The condensed DAQP backend (agent.tracker.dense_qp) against the OSQP reference (agent.tracker.osqp_qp)."""
+"""The condensed DAQP backend (agent.tracker.dense_qp) against the OSQP reference
+(agent.tracker.osqp_qp)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The compiled analytic path (agent.tracker.plan_kernel) against its numpy form (agent.tracker.plan).
+"""The compiled analytic path (agent.tracker.plan_kernel) against its numpy form
+(agent.tracker.plan).
 """
 
 from __future__ import annotations

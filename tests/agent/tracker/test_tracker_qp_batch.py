@@ -1,5 +1,6 @@
 """The batched DAQP path (agent.tracker.qp_batch) against the per-vehicle DAQP form
-(agent.tracker.dense_qp) and the OSQP reference (agent.tracker.osqp_qp), on recorded and built problems."""
+(agent.tracker.dense_qp) and the OSQP reference (agent.tracker.osqp_qp), on recorded and built
+problems."""
 
 from __future__ import annotations
 
@@ -20,7 +21,8 @@ from tests.agent.tracker.test_tracker_dense import COST_RTOL, JERK_ATOL, _cost
 
 pytestmark = pytest.mark.skipif(not td.AVAILABLE, reason="daqp is a declared dependency")
 
-#: Real problems of a development-seed paper run (tests/agent/tracker/record_qp_problems.py, seed 11).
+#: Real problems of a development-seed paper run (tests/agent/tracker/record_qp_problems.py, seed
+#: 11).
 RECORDED = Path(__file__).parent / "data" / "qp_recorded_seed11.npz"
 #: Batched and per-vehicle DAQP run the same active-set method on the same data; only the order
 #: of floating-point sums in the set-up differs, so their jerks agree to rounding.

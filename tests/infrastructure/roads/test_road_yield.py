@@ -1,4 +1,5 @@
-"""The yield rule of fallback movements (infrastructure/roads/yield_rule.py) on a hand-built box: two
+"""The yield rule of fallback movements (infrastructure/roads/yield_rule.py) on a hand-built box:
+two
 movements crossing at right angles, 5 m past each stop line."""
 
 from __future__ import annotations

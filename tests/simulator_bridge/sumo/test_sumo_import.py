@@ -1,5 +1,6 @@
 """SUMO networks into the designer: ``simulator_bridge.sumo.net_import`` (sumolib),
-``infrastructure.roads.graph`` and ``infrastructure.roads.design`` (issue 14, ``kv2x design --net``).
+``infrastructure.roads.graph`` and ``infrastructure.roads.design`` (issue 14, ``kv2x design
+--net``).
 
 These tests need Eclipse SUMO (``eclipse-sumo``) and ``sumolib``; they fail, not skip, without
 them.
