@@ -139,7 +139,7 @@ def run_agent(
         # of their step); keep_all as for states
         proxy_box = node.inbox(wire.proxy_subscription(net), keep_all=True)
         local: frozenset[str] = frozenset()
-        if agent.onboard.aggregate:
+        if agent.aggregate:
             # O(1) in N: every intersection's aggregate, plus the phases of the intersections
             # around the vehicle for the local terms (re-subscribed on segment changes)
             # (keep_all: another sender on an aggregate key must not replace the aggregator's
@@ -175,7 +175,7 @@ def run_agent(
 
         def watch_aggregator() -> None:
             """Follow the aggregator's token (a vanished aggregator's steps run open loop)."""
-            if not agent.onboard.aggregate:
+            if not agent.aggregate:
                 return
             alive = cfg.aggregator_id in roadside.alive_ids("rsu")
             if agent.agg.alive and not alive:
@@ -277,7 +277,7 @@ def run_agent(
                 exit_reason = "left_network"
                 break
             now_ns = round(st.t_s * 1e9)
-            if agent.onboard.aggregate:
+            if agent.aggregate:
                 follow(st.segment_id)
                 watch_aggregator()
             phase_msg = agent.begin_step(st)
@@ -315,7 +315,7 @@ def run_agent(
             cmd_pub.publish(cmd)
             agent.loop_ns.add(time.perf_counter_ns() - t_loop)
         inbox_counts = {
-            "phase_subscriptions": sorted(local) if agent.onboard.aggregate else ["**"],
+            "phase_subscriptions": sorted(local) if agent.aggregate else ["**"],
             "phase_inbox": dict(phase_box.counts),
             "state_inbox": dict(state_box.counts),
             "report_inbox": dict(report_box.counts),
