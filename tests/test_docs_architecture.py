@@ -12,6 +12,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 DOC = (REPO / "docs" / "architecture.md").read_text(encoding="utf-8")
 TOPS = ("agent", "infrastructure", "simulator_bridge", "kv2x")
+ANY_TOP = "(?:" + "|".join(TOPS) + ")"
 
 
 def packages() -> set[str]:
@@ -29,8 +30,8 @@ def test_every_package_is_in_the_architecture() -> None:
 
 
 def test_every_package_the_architecture_names_exists() -> None:
-    named = set(re.findall(r"`((?:%s)(?:/\w+)*/)`" % "|".join(TOPS), DOC))
-    named |= {m + "/" for m in re.findall(r"\b((?:%s)(?:/\w+)+)/ :" % "|".join(TOPS), DOC)}
+    named = set(re.findall("`(" + ANY_TOP + r"(?:/\w+)*/)`", DOC))
+    named |= {m + "/" for m in re.findall(r"\b(" + ANY_TOP + r"(?:/\w+)+)/ :", DOC)}
     missing = sorted(n for n in named if n not in packages() and n.rstrip("/") not in TOPS)
     assert not missing, f"docs/architecture.md names packages that do not exist: {missing}"
 
@@ -63,13 +64,14 @@ def resolves(dotted: str) -> bool:
 
 
 def test_every_dotted_name_in_the_architecture_resolves() -> None:
-    cited = set(re.findall(r"\b((?:%s)(?:\.\w+)+)" % "|".join(TOPS), DOC))
+    cited = set(re.findall(r"\b(" + ANY_TOP + r"(?:\.\w+)+)", DOC))
     stale = sorted(c for c in cited if not resolves(c))
     assert not stale, f"docs/architecture.md cites names that do not exist: {stale}"
 
 
 def test_every_file_path_in_the_architecture_exists() -> None:
-    cited = set(re.findall(r"\b((?:%s|tests|bench|deploy)/[\w/]+\.(?:py|toml|yaml|md))" % "|".join(TOPS), DOC))
+    where = "(?:" + "|".join((*TOPS, "tests", "bench", "deploy")) + ")"
+    cited = set(re.findall(r"\b(" + where + r"/[\w/]+\.(?:py|toml|yaml|md))", DOC))
     missing = sorted(c for c in cited if not (REPO / c).is_file())
     assert not missing, f"docs/architecture.md cites files that do not exist: {missing}"
 
