@@ -21,9 +21,6 @@ RUN groupadd --system --gid 10001 kv2x \
 WORKDIR /opt/kv2x
 # Only what the package needs (keeps .venv, tests and outputs out of the image).
 COPY pyproject.toml README.md ./
-COPY core ./core
-COPY wire ./wire
-COPY runtime ./runtime
 COPY agent ./agent
 COPY infrastructure ./infrastructure
 COPY simulator_bridge ./simulator_bridge

@@ -64,7 +64,7 @@ class Design:
     coupling_rad_s: float  # resolved K (omega_n when the scenario leaves it null)
     reset_epsilon_rad: float
     target_gap_s: float | None = None  # G when lambda and v_d were chosen for it
-    #: Per-segment wavelengths lambda_p [m] (design.optimise); None = wavelength_m everywhere.
+    #: Per-segment wavelengths lambda_p [m] (the MILP design); None = wavelength_m everywhere.
     segment_wavelengths_m: np.ndarray | None = None
     #: "fixed" (the scenario's per-axis offsets), "tree" (spanning tree), "milp" (design_opt)
     method: str = "fixed"
@@ -202,8 +202,8 @@ def operating_point(scenario: Scenario, net: Network | None = None) -> Operating
         mapping_origin_spacing_m(net), 2.0 * d.safety_distance_m, 1000.0
     )
 
-    def admissible(lam: float) -> bool:
-        if d.optimise:
+    def admissible(lam: float, may_optimise: bool) -> bool:
+        if may_optimise:
             assert d.target_gap_s is not None
             v = min(scenario.speed_limit_mps, (lam / 2.0 - d.safety_distance_m) / d.target_gap_s)
             if v <= 0.0:
@@ -220,17 +220,27 @@ def operating_point(scenario: Scenario, net: Network | None = None) -> Operating
         _, res = _offsets(net, d, lam)
         return all(abs(r.residual_rad) <= d.tolerance_rad for r in res)
 
-    try:
+    gap_s = d.target_gap_s
+
+    def choose(may_optimise: bool) -> OperatingPoint:
         return choose_operating_point(
             lams,
             safety_distance_m=d.safety_distance_m,
             speed_limit_mps=scenario.speed_limit_mps,
-            target_gap_s=d.target_gap_s,
+            target_gap_s=gap_s,
             demand_veh_h=float(seg_flow.max()),
             capacity_margin=d.capacity_margin,
             speed_headroom_ratio=d.speed_headroom_ratio,
-            admissible=admissible,
+            admissible=lambda lam: admissible(lam, may_optimise),
         )
+
+    try:
+        if d.offsets == "auto":  # the paper's offsets where some wavelength admits them
+            try:
+                return choose(False)
+            except OperatingPointError:
+                pass
+        return choose(d.offsets != "paper")
     except OperatingPointError as err:
         raise DesignError(f"design.target_gap_s = {d.target_gap_s}: {err}") from None
 
@@ -255,18 +265,23 @@ def design(scenario: Scenario) -> Design:
     band: WavelengthBand | None = None
     method = "fixed" if d.horizontal_offset_rad is not None and d.vertical_offset_rad is not None \
         else "tree"
-    if d.optimise:
+    optimised = d.offsets == "optimise"
+    if not optimised:
+        offsets, res = _offsets(net, d, lam)
+        bad = [r for r in res if abs(r.residual_rad) > d.tolerance_rad]
+        if bad and d.offsets == "paper":
+            raise DesignError(_violation_message(bad, d.tolerance_rad, band, False))
+        optimised = bool(bad)  # auto: the paper's offsets fail, so the MILP designs
+    if optimised:
         try:
             od, band = _milp(net, scenario, lam, v)
         except DesignOptError as err:
-            raise DesignError(f"design.optimise: {err}") from None
+            raise DesignError(f"design.offsets = {d.offsets!r}: {err}") from None
         offsets, lams, method = od.offsets_rad, od.wavelengths_m, "milp"
         res = milp_residuals(net, od)
-    else:
-        offsets, res = _offsets(net, d, lam)
-    bad = [r for r in res if abs(r.residual_rad) > d.tolerance_rad]
-    if bad:
-        raise DesignError(_violation_message(bad, d.tolerance_rad, band, d.optimise))
+        bad = [r for r in res if abs(r.residual_rad) > d.tolerance_rad]
+        if bad:
+            raise DesignError(_violation_message(bad, d.tolerance_rad, band, True))
     occupied = scenario.vehicle.length_m + scenario.vehicle.width_m
     if d.safety_distance_m < occupied:
         raise DesignError(
@@ -355,8 +370,8 @@ def _violation_message(
         )
     if not optimised:
         lines.append(
-            "  (design.optimise = true chooses offsets and per-segment wavelengths by "
-            "optimisation)"
+            "  (design.offsets = 'auto' or 'optimise' chooses offsets and per-segment "
+            "wavelengths by optimisation)"
         )
     return "\n".join(lines)
 

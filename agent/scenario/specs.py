@@ -53,6 +53,22 @@ class GridSpec(FrozenSpec):
 class DesignSpec(FrozenSpec):
     """Design variables of the phase mapping (paper Sections II.B and III)."""
 
+    @model_validator(mode="before")
+    @classmethod
+    def _legacy_optimise(cls, data: object) -> object:
+        """``optimise = true|false`` (before ``offsets``) reads as ``offsets = "optimise"|"paper"``;
+        giving both is refused."""
+        if isinstance(data, dict) and "optimise" in data:
+            data = dict(data)
+            legacy = data.pop("optimise")
+            if not isinstance(legacy, bool):
+                raise ValueError(f"design.optimise = {legacy!r}: expected true or false "
+                                 "(or use design.offsets = 'auto' | 'paper' | 'optimise')")
+            if "offsets" in data:
+                raise ValueError("design.optimise and design.offsets both given: keep offsets")
+            data["offsets"] = "optimise" if legacy else "paper"
+        return data
+
     wavelength_m: float = Field(default=20.0, gt=0, le=1000, description="Wavelength lambda [m]")
     speed_mps: float = Field(default=10.0, gt=0, le=40, description="Desired speed v_d [m/s]")
     safety_distance_m: float = Field(
@@ -99,13 +115,16 @@ class DesignSpec(FrozenSpec):
             "constraints (agent.design.operating_point)"
         ),
     )
-    optimise: bool = Field(
-        default=False,
+    offsets: Literal["auto", "paper", "optimise"] = Field(
+        default="auto",
         description=(
-            "true = choose the offsets and per-segment wavelengths by the mixed-integer program "
-            "of agent.design.milp (servicing and continuity exact where the network allows, else "
-            "the smallest worst residual); the per-axis offsets are then not used, except "
-            "horizontal_offset_rad (null = 0) as the offset of the first segment"
+            "How the offsets are designed. 'paper': the paper's servicing and continuity offsets "
+            "on a spanning tree (or the fixed per-axis offsets), refused if a constraint fails; "
+            "'optimise': offsets and per-segment wavelengths by the mixed-integer program of "
+            "agent.design.milp (the per-axis offsets are then not used, except "
+            "horizontal_offset_rad (null = 0) as the offset of the first segment); 'auto' "
+            "(default): the paper's offsets where they satisfy every constraint, else the "
+            "mixed-integer program"
         ),
     )
     wavelength_band_ratio: float = Field(
@@ -113,7 +132,8 @@ class DesignSpec(FrozenSpec):
         ge=0.0,
         lt=1.0,
         description=(
-            "With optimise: a segment's wavelength may differ from wavelength_m by at most this "
+            "When the MILP designs (offsets = 'optimise', or 'auto' where the paper's offsets "
+            "fail): a segment's wavelength may differ from wavelength_m by at most this "
             "ratio (its desired speed v_p = omega_n lambda_p / 2 pi changes with it), within the "
             "speed limit and with a gap of at least target_gap_s (null: the nominal design's gap)"
         ),

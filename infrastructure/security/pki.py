@@ -44,6 +44,7 @@ from infrastructure.security.fleet import (
     Role,
     load_fleet,
     make_fleet,
+    vehicle_name,
 )
 
 __all__ = [
@@ -58,6 +59,7 @@ __all__ = [
     "make_ca",
     "make_fleet",
     "register",
+    "vehicle_name",
 ]
 
 ROUTER_SANS: tuple[str, ...] = ("router", "localhost", "127.0.0.1")

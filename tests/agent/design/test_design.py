@@ -49,7 +49,8 @@ def test_computed_offsets_match_paper() -> None:
 
 
 def test_perturbed_geometry_refused_with_segment_named() -> None:
-    bad = Scenario(grid=GridSpec(link_length_overrides_m={"V1-1": 93.0}))
+    bad = Scenario(grid=GridSpec(link_length_overrides_m={"V1-1": 93.0}),
+                   design=DesignSpec(offsets="paper"))
     with pytest.raises(DesignError) as err:
         design(bad)
     msg = str(err.value)

@@ -133,8 +133,9 @@ def test_infeasible_network_names_the_failing_constraint() -> None:
 
 
 def test_fixed_offsets_refusal_points_to_the_optimiser() -> None:
-    with pytest.raises(DesignError, match="design.optimise = true"):
-        design(scenario_from_mapping({"grid": {"link_length_m": 120.0}}))
+    with pytest.raises(DesignError, match="design.offsets = 'auto' or 'optimise'"):
+        design(scenario_from_mapping(
+            {"grid": {"link_length_m": 120.0}, "design": {"offsets": "paper"}}))
 
 
 def test_empty_band_names_the_bound() -> None:

@@ -261,7 +261,8 @@ def test_spat_and_design_registered_at_import() -> None:
     """A process that imports only ``wire`` (not the broadcaster) decodes SPaT."""
     code = textwrap.dedent(
         """
-        import sys, wire
+        import sys
+        from agent import wire
         from agent.design.network_design import design
         from agent.scenario.model import PAPER
         from infrastructure.spat.signals import failsafe_spat
@@ -273,7 +274,8 @@ def test_spat_and_design_registered_at_import() -> None:
         key = wire.spat_key('net', spec.intersection_id)
         assert wire.decode(key, wire.encode(msg)) == msg
         assert wire.key_for('net', msg) == key
-        assert not any(m.startswith('infrastructure') for m in sys.modules), 'imported'
+        broadcaster = ('infrastructure.spat.node', 'infrastructure.spat.broadcast')
+        assert not any(m.startswith(broadcaster) for m in sys.modules), 'imported'
         """
     )
     assert_python_ok(code)

@@ -27,7 +27,7 @@ from tests.helpers import free_port
 
 NET = "kvsec"
 FLEET = 3
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 TIMEOUT_S = 10.0
 
 cryptography = pytest.importorskip("cryptography")

@@ -14,7 +14,7 @@ from agent.scenario.model import Scenario, scenario_from_mapping
 from kv2x.cli import main
 from simulator_bridge.runs.simulate import run, summarize
 
-SCENARIOS = Path(__file__).resolve().parents[2] / "simulator_bridge" / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[3] / "simulator_bridge" / "scenarios"
 SHORT = {
     "demand": {"rate_veh_h": 500, "duration_s": 45},
     "sim": {"drain_s": 60},
