@@ -91,10 +91,10 @@ def test_sigterm_stops_everything_within_2s_with_partial_summary(tmp_path: Path)
     assert s["collisions"] == 0 and s["conflicts"] == 0
 
 
-def test_exit_codes_are_documented_in_the_readme() -> None:
+def test_exit_codes_are_documented_in_the_usage_docs() -> None:
     from kv2x.up_summary import EXIT_CODES
 
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    readme = (Path(__file__).resolve().parents[2] / "docs" / "usage.md").read_text(encoding="utf-8")
     table = readme.split("exit codes.**", 1)[1].split("\n\n", 2)[1]
     documented = {int(row.split("|")[1]) for row in table.splitlines()[2:]}
     assert documented == set(EXIT_CODES)
