@@ -317,7 +317,7 @@ def design(scenario: Scenario) -> Design:
         capacity_veh_h=capacity,
         safety_gap_s=gap,
         max_segment_demand_veh_h=max_flow,
-        coupling_rad_s=d.coupling_rad_s if d.coupling_rad_s is not None else TWO_PI * v / lam,
+        coupling_rad_s=TWO_PI * v / lam if d.coupling_rad_s is None else d.coupling_rad_s,
         reset_epsilon_rad=d.reset_epsilon_rad,
         target_gap_s=d.target_gap_s,
         segment_wavelengths_m=lams,

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from agent import wire
-from agent.controller.kuramoto import CoordinationParams, KuramotoController
+from agent.controller import factory
 from agent.coordination import phase as ph
 from agent.coordination.communication import ALL_TO_ALL, local_order_parameter
 from agent.design.network_design import design
@@ -35,7 +35,7 @@ from agent.onboard.peers import PeerSelection, PeerStore, next_intersection_id, 
 from agent.runtime.process_config import AgentConfig
 from agent.safety.noncooperative import NonCooperating, YieldGate, box_progress
 from agent.safety.supervisor import FleetStep, Supervisor, scenario_supervisor_params
-from agent.scenario.model import PAPER, Scenario, scenario_tracker_params
+from agent.scenario.model import PAPER, Scenario
 from agent.tracker.batch import TrackerParams
 from agent.tracker.batch import TrackerPath as CorePath
 
@@ -62,11 +62,9 @@ _PATH_TO_WIRE = {
 
 
 def tracker_params(scenario: Scenario) -> TrackerParams:
-    """The scenario's tracker settings, exactly as the in-process simulator builds them
-    (:func:`agent.scenario.model.scenario_tracker_params`), with the numba roll-out off: one agent's
-    batch is one or two vehicles, where compiling or loading the kernel costs a second and
-    ~100 MiB per process for nothing."""
-    return scenario_tracker_params(scenario).model_copy(update={"compiled_kernels": False})
+    """The scenario's tracker settings as the agent runs them
+    (:func:`agent.controller.factory.tracker_params` with ``onboard``)."""
+    return factory.tracker_params(scenario, onboard=True)
 
 
 class AgentRun:
@@ -87,10 +85,9 @@ class AgentRun:
         self.dt_s = scenario.sim.dt_s
         self.dt_ns = round(self.dt_s * 1e9)
         self.selection = PeerSelection.parse(cfg.topology)
-        self.ctrl = KuramotoController(
-            CoordinationParams.from_design(self.dsg, self.dt_s),
-            tracker_params(scenario),
-            self.dsg.offsets_rad,
+        self.ctrl = factory.kuramoto_controller(
+            scenario, factory.grid_coordination(scenario, self.dsg), self.dsg.offsets_rad,
+            onboard=True,
         )
         age_ns = round((cfg.peer_timeout_s + cfg.latency_ms / 1000.0) * 1e9)
         # A peer may run one step ahead when this agent missed the plant's deadline.

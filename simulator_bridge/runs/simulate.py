@@ -17,12 +17,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from agent.controller.kuramoto import CoordinationParams, KuramotoController
+from agent.controller.factory import grid_controller
+from agent.controller.kuramoto import KuramotoController
 from agent.coordination.phase import order_parameter
 from agent.design.network_design import Design, design
 from agent.safety.entry_meter import EntryMeter, entry_meter
 from agent.safety.slot_reservation import SlotReservation
-from agent.safety.supervisor import FleetStep, Supervisor, scenario_supervisor
+from agent.safety.supervisor import FleetStep, Supervisor
 from agent.scenario.model import Scenario, scenario_tracker_params
 from agent.tracker.batch import TrackerParams
 from simulator_bridge.baselines.signalised import BaselineController
@@ -179,12 +180,7 @@ def run(
         return counting_stops(control, stops, lambda ids: plant.hop[ids])
 
     if controller == "kuramoto":
-        kur = KuramotoController(
-            CoordinationParams.from_design(dsg, dt),
-            make_tracker_params(scenario),
-            dsg.offsets_rad,
-        )
-        sup = scenario_supervisor(scenario, dsg)
+        kur, sup = grid_controller(scenario, dsg)
         meter = scenario_entry_meter(scenario, dsg)
         plant.entry_gate = None if meter is None else meter.open
         reservation = attach_slot_reservation(plant, scenario, dsg, dem)

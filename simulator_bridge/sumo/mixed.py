@@ -51,7 +51,7 @@ from typing import Any, Unpack, cast
 import numpy as np
 from numpy.typing import NDArray
 
-from agent.controller.kuramoto import CoordinationParams, KuramotoController
+from agent.controller.factory import grid_coordination, kuramoto_controller
 from agent.coordination import phase as ph
 from agent.coordination.phase import order_parameter
 from agent.scenario.model import Scenario
@@ -142,8 +142,8 @@ def run_mixed(
         plant.controlled = agent
         plant.controlled_max_speed_mps = tracker.v_max_mps + 1.0
         raise_speed_limits(mod, tracker.v_max_mps, vehicle_type=False)
-        coord = CoordinationParams.from_design(dsg, dt)
-        kur = KuramotoController(coord, tracker, dsg.offsets_rad)
+        coord = grid_coordination(scenario, dsg)
+        kur = kuramoto_controller(scenario, coord, dsg.offsets_rad)
         omega, lam, offsets = coord.omega_rad_s, coord.wavelength_m, dsg.offsets_rad
         w = mixed.pacemaker_weight
         psi_prev: float | None = None

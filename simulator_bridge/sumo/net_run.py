@@ -46,7 +46,8 @@ from typing import Any
 
 import numpy as np
 
-from agent.controller.kuramoto import CoordinationParams, KuramotoController
+from agent.controller.factory import kuramoto_controller, road_coordination
+from agent.controller.kuramoto import KuramotoController
 from agent.coordination.phase import order_parameter
 from agent.safety.safe_following import SupervisorParams, filter_jerk, step_state, stop_distance_m
 from agent.scenario.model import Scenario, scenario_tracker_params
@@ -203,16 +204,12 @@ def _kuramoto(
     """The Kuramoto controller, the yield rule of the fallback movements and the episode
     callback that drives both through the car-following rule."""
     dt = scenario.sim.dt_s
-    lams = d.wavelengths_m
-    uniform = bool(np.all(lams == d.params.wavelength_m))
-    cp = CoordinationParams(
-        d.params.wavelength_m, d.params.speed_mps,
-        scenario.design.coupling_rad_s or d.omega_rad_s, dt,
-        scenario.design.reset_epsilon_rad, slot_tolerance_s=dt,
-        segment_wavelengths_m=None if uniform else tuple(float(x) for x in lams),
+    cp = road_coordination(
+        scenario, wavelength_m=d.params.wavelength_m, speed_mps=d.params.speed_mps,
+        omega_rad_s=d.omega_rad_s, segment_wavelengths_m=d.wavelengths_m,
     )
-    tp = scenario_tracker_params(scenario)
-    kur = KuramotoController(cp, tp, d.offsets_rad)
+    kur = kuramoto_controller(scenario, cp, d.offsets_rad)
+    tp = kur.tracker.params
     sup = SupervisorParams(headway_m=d.params.safety_distance_m)
     g = d.graph
     fallback = {m.index for m in g.movements} - served_movements(d)

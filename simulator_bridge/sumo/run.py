@@ -36,8 +36,8 @@ from typing import Unpack
 
 import numpy as np
 
-from agent.controller.kuramoto import CoordinationParams, KuramotoController
-from agent.safety.supervisor import scenario_supervisor
+from agent.controller.factory import grid_controller
+from agent.controller.kuramoto import KuramotoController
 from agent.scenario.controllers import in_process_only_rules
 from agent.scenario.model import Scenario
 from simulator_bridge.evaluation.episode import Command
@@ -77,7 +77,7 @@ def run_sumo(
     if controller not in SUMO_CONTROLLERS:
         raise ValueError(f"controller must be one of {SUMO_CONTROLLERS}, got {controller!r}")
     ss = start_session(scenario, controller, out_dir, **options)
-    mod, plant, dsg, dt = ss.backend, ss.plant, ss.design, scenario.sim.dt_s
+    mod, plant, dsg = ss.backend, ss.plant, ss.design
     try:
         kur: KuramotoController | None = None
         if controller == "actuated":
@@ -88,14 +88,9 @@ def run_sumo(
             for tls in mod.trafficlight.getIDList():
                 mod.trafficlight.setProgram(tls, "off")  # unsignalised
             raise_speed_limits(mod, make_tracker_params(scenario).v_max_mps, vehicle_type=True)
-            kur = KuramotoController(
-                CoordinationParams.from_design(dsg, dt),
-                make_tracker_params(scenario),
-                dsg.offsets_rad,
-            )
             # The same controller stack as the bundled run: the supervisor's car-following rule
             # (and box admission when the scenario turns it on) after the tracker.
-            sup = scenario_supervisor(scenario, dsg)
+            kur, sup = grid_controller(scenario, dsg)
             gates = [r for r in in_process_only_rules(scenario.supervisor)
                      if r in ("entry_metering", "slot_reservation")]
             if gates:  # SUMO inserts the vehicles itself: no entry gate of ours applies

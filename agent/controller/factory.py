@@ -1,0 +1,88 @@
+"""The one factory from a scenario to its Kuramoto controller and safety supervisor.
+
+``kv2x simulate``, the SUMO runners (grid, ``--net``, mixed traffic) and the agent process all
+build their controller here, so that a setting is read in one place: a coupling of ``0.0`` is a
+coupling of zero (only ``None`` means "the natural frequency"), and the supervisor keeps the
+rule of :func:`agent.safety.supervisor.scenario_supervisor_params`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from agent.controller.kuramoto import CoordinationParams, KuramotoController
+from agent.design.network_design import Design
+from agent.safety.supervisor import Supervisor, scenario_supervisor
+from agent.scenario.model import Scenario, scenario_tracker_params
+from agent.tracker.params import TrackerParams
+
+
+def coupling_rad_s(scenario: Scenario, omega_rad_s: float) -> float:
+    """The scenario's coupling gain K [rad/s]: ``design.coupling_rad_s`` when set (0.0 included),
+    else the natural frequency ``omega_n``."""
+    k = scenario.design.coupling_rad_s
+    return float(omega_rad_s) if k is None else float(k)
+
+
+def grid_coordination(scenario: Scenario, dsg: Design) -> CoordinationParams:
+    """The coordination parameters of a grid design (``dsg.coupling_rad_s`` already follows
+    :func:`coupling_rad_s`)."""
+    return CoordinationParams.from_design(dsg, scenario.sim.dt_s)
+
+
+def road_coordination(
+    scenario: Scenario,
+    *,
+    wavelength_m: float,
+    speed_mps: float,
+    omega_rad_s: float,
+    segment_wavelengths_m: Sequence[float] | np.ndarray | None = None,
+) -> CoordinationParams:
+    """The coordination parameters of a road-network design (``kv2x sumo run --net``):
+    per-segment wavelengths only where they differ from ``wavelength_m``."""
+    dt = scenario.sim.dt_s
+    lams = None
+    if segment_wavelengths_m is not None:
+        arr = np.asarray(segment_wavelengths_m, dtype=np.float64)
+        if not bool(np.all(arr == wavelength_m)):
+            lams = tuple(float(x) for x in arr)
+    return CoordinationParams(
+        wavelength_m, speed_mps, coupling_rad_s(scenario, omega_rad_s), dt,
+        scenario.design.reset_epsilon_rad, slot_tolerance_s=dt, segment_wavelengths_m=lams,
+    )
+
+
+def tracker_params(scenario: Scenario, *, onboard: bool = False) -> TrackerParams:
+    """The scenario's tracker settings; ``onboard``: one agent's batch of one or two vehicles,
+    with the compiled roll-out off (compiling or loading the kernel costs a second and ~100 MiB
+    per process for nothing)."""
+    tp = scenario_tracker_params(scenario)
+    return tp.model_copy(update={"compiled_kernels": False}) if onboard else tp
+
+
+def kuramoto_controller(
+    scenario: Scenario,
+    coord: CoordinationParams,
+    offsets_rad: np.ndarray,
+    *,
+    onboard: bool = False,
+) -> KuramotoController:
+    """The Kuramoto controller of ``scenario`` with coordination parameters ``coord``."""
+    return KuramotoController(coord, tracker_params(scenario, onboard=onboard), offsets_rad)
+
+
+def grid_controller(
+    scenario: Scenario, dsg: Design, *, onboard: bool = False
+) -> tuple[KuramotoController, Supervisor | None]:
+    """The controller and supervisor of ``scenario`` on its grid design ``dsg``."""
+    kur = kuramoto_controller(scenario, grid_coordination(scenario, dsg), dsg.offsets_rad,
+                              onboard=onboard)
+    return kur, scenario_supervisor(scenario, dsg, compiled=False if onboard else None)
+
+
+__all__ = [
+    "coupling_rad_s", "grid_controller", "grid_coordination", "kuramoto_controller",
+    "road_coordination", "tracker_params",
+]
