@@ -1,8 +1,8 @@
 """The ``kv2x`` command line: one console script with subcommands.
 
 Only this layer reads argv and the environment; every subcommand calls library functions.
-Heavy modules are imported lazily inside each subcommand so ``kv2x --help`` and small commands
-start fast.
+Heavy modules are imported lazily: a command's module only when that command is parsed
+(:data:`LAZY_COMMANDS`, :mod:`kv2x.cli_lazy`), so ``kv2x --help`` and small commands start fast.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import json
 import sys
 from collections.abc import Callable, Sequence
 
+from kv2x.cli_lazy import LazySubParsersAction
 from runtime.process import ArgumentParser
 
 
@@ -114,7 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="kv2x",
         description="Kuramoto self-synchronisation of connected automated vehicles over V2X.",
     )
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = parser.add_subparsers(
+        dest="command", required=True, metavar="COMMAND", action=LazySubParsersAction
+    )
 
     p = sub.add_parser("design", help="design and validate a network (offsets, capacity, gap)")
     p.add_argument(
@@ -145,6 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("router_args", nargs=argparse.REMAINDER)
     p.set_defaults(func=_cmd_router)
 
+    assert isinstance(sub, LazySubParsersAction)
     _register_extra(sub)
     return parser
 
@@ -155,27 +159,37 @@ def _cmd_router(args: argparse.Namespace) -> int:
     return router_main(args.router_args)
 
 
-def _register_extra(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    """Subcommands defined in other modules (each adds its parser and handler)."""
-    for modname in _EXTRA_COMMANDS:
-        mod = __import__(modname, fromlist=["register"])
-        mod.register(sub)
+def _register_extra(sub: LazySubParsersAction) -> None:
+    """Subcommands defined in other modules, listed now and imported when parsed."""
+    for name, modname, help_text in LAZY_COMMANDS:
+        sub.add_lazy(name, modname, help_text)
 
 
-_EXTRA_COMMANDS: list[str] = [
-    "kv2x.cli_simulate",
-    "kv2x.cli_sweep",
-    "agent.node",
-    "simulator_bridge.plant_node",
-    "kv2x.up",
-    "kv2x.compose",
-    "infrastructure.spat_node",
-    "kv2x.cli_sumo",
-    "infrastructure.pki",
-    "infrastructure.acl",
-    "kv2x.cli_spat_export",
-    "infrastructure.aggregator",
-]
+#: Commands defined in other modules: name, module (its ``register(sub)`` adds the parser and
+#: handler), and the one-line help of ``kv2x --help`` (the module's own, checked equal by
+#: tests/kv2x/test_cli_help.py; ``%%`` is argparse's ``%``).
+LAZY_COMMANDS: tuple[tuple[str, str, str], ...] = (
+    ("simulate", "kv2x.cli_simulate",
+     "run a scenario in-process (default: the paper; kuramoto, baseline, actuated)"),
+    ("tune-baseline", "kv2x.cli_simulate",
+     "compute (or show the cached) fixed-time baseline plan: Webster + tuned offsets"),
+    ("sweep", "kv2x.cli_sweep",
+     "demand sweep: demand levels x seeds x controllers (parallel, resumable, 95 %% CI)"),
+    ("agent", "agent.node", "run one vehicle's onboard agent (Zenoh client)"),
+    ("plant", "simulator_bridge.plant_node", "run the grid plant as a lockstep Zenoh node"),
+    ("up", "kv2x.up",
+     "run router, SPaT broadcaster, plant node and one agent process per vehicle"),
+    ("compose", "kv2x.compose", "write the Docker compose file from the process config models"),
+    ("spat", "infrastructure.spat_node", "broadcast SPaT derived from the vehicles' mean phase"),
+    ("sumo", "kv2x.cli_sumo", "export the scenario to SUMO and run it there"),
+    ("pki", "infrastructure.pki", "create the CA and certificates for mutual TLS"),
+    ("acl", "infrastructure.acl", "generate the router's access control from the fleet list"),
+    ("spat-export", "kv2x.cli_spat_export",
+     "write the SPaT schedule as SUMO tlLogic XML and CSV"),
+    ("aggregate", "infrastructure.aggregator",
+     "run the roadside aggregator (per-intersection order parameters for --topology "
+     "aggregate)"),
+)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -187,6 +201,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return router_main(argv[1:])
     parser = build_parser()
+    if not argv:  # no command: the list of commands, not just "see kv2x --help"
+        parser.print_help(sys.stderr)
+        return 2
     args = parser.parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
     return func(args)

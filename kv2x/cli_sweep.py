@@ -13,7 +13,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``sweep`` subcommand."""
     p = sub.add_parser(
         "sweep",
-        help="demand sweep: demand levels x seeds x controllers (parallel, resumable, 95 % CI)",
+        help="demand sweep: demand levels x seeds x controllers (parallel, resumable, 95 %% CI)",
     )
     p.add_argument(
         "--scenario", default="paper", help="a preset ('paper', 'paper-safe') or a scenario file"
@@ -38,7 +38,20 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default=None,
         help="controllers to run (default: all of simulator_bridge.simulate.CONTROLLERS)",
     )
-    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument(
+        "--jobs", type=int, default=None,
+        help="worker processes of a pool or cluster started here (default: all cores)",
+    )
+    p.add_argument(
+        "--executor", choices=["local", "dask", "ray"], default="local",
+        help="where the runs execute: local process pool (default), Dask distributed (extra "
+        "kuramoto-v2x[dask]) or Ray (extra kuramoto-v2x[ray])",
+    )
+    p.add_argument(
+        "--address", default=None, metavar="ADDRESS",
+        help="with --executor dask: a running scheduler tcp://HOST:PORT (default: a local "
+        "cluster on 127.0.0.1, closed at the end); with ray: a Ray cluster address",
+    )
     p.add_argument("--out", default="out/sweep", help="output directory (resumes if it exists)")
     p.set_defaults(func=_cmd_sweep)
 
@@ -46,6 +59,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from simulator_bridge.executors import ExecutorError
     from simulator_bridge.simulate import CONTROLLERS
     from simulator_bridge.sweep import (
         pending,
@@ -61,6 +75,20 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         return 2
     if args.jobs is not None and args.jobs < 1:
         print(f"kv2x sweep: --jobs must be >= 1, got {args.jobs}", file=sys.stderr)
+        return 2
+    if args.address is not None and args.executor == "local":
+        print(
+            f"kv2x sweep: --address {args.address!r} is not applied with --executor local "
+            "(give --executor dask or ray)",
+            file=sys.stderr,
+        )
+        return 2
+    if args.address is not None and args.jobs is not None:
+        print(
+            f"kv2x sweep: --jobs {args.jobs} is not applied with --address (the cluster at "
+            f"{args.address!r} has its own workers)",
+            file=sys.stderr,
+        )
         return 2
     bad = [d for d in args.demands if not 0 < d <= 10000]
     if bad:
@@ -82,12 +110,20 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         return 2
     all_tasks = tasks(args.scenario, args.demands, range(1, args.seeds + 1), controllers)
     todo = pending(all_tasks, out)
+    where = args.executor + (f" at {args.address}" if args.address else "")
     print(
         f"sweep {scenario.name}: {len(all_tasks)} runs, {len(all_tasks) - len(todo)} done, "
-        f"{len(todo)} to run"
+        f"{len(todo)} to run (executor {where})"
     )
-    with tqdm(total=len(todo), unit="run", disable=not todo) as bar:
-        rows = run_sweep(all_tasks, out, jobs=args.jobs, progress=bar.update)
+    try:
+        with tqdm(total=len(todo), unit="run", disable=not todo) as bar:
+            rows = run_sweep(
+                all_tasks, out, jobs=args.jobs, executor=args.executor, address=args.address,
+                progress=bar.update,
+            )
+    except ExecutorError as err:
+        print(f"kv2x sweep: --executor {args.executor}: {err}", file=sys.stderr)
+        return 2
     csv_path = write_csv(rows, out / "sweep_runs.csv")
     table = reduction_table(rows)
     (out / "sweep_reductions.json").write_text(json.dumps(table, indent=2) + "\n")

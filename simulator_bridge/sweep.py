@@ -1,8 +1,10 @@
 """Demand sweep: demand levels x seeds x controllers, in parallel, resumable, one tidy table.
 
-Each task is one simulation (:func:`simulator_bridge.simulate.run` without trajectories). Its
-result is written to ``<out>/runs/<scenario>_<rate>_<seed>_<controller>.json`` as soon as it
-finishes, and a rerun skips every task whose file exists, so an interrupted sweep resumes.
+Each task is one simulation (:func:`simulator_bridge.simulate.run` without trajectories), run
+on the executor the caller chooses (:mod:`simulator_bridge.executors`: the local process pool,
+Dask or Ray; the rows do not depend on it). This process writes its result to
+``<out>/runs/<scenario>_<rate>_<seed>_<controller>.json`` as soon as it finishes, and a rerun
+skips every task whose file exists, so an interrupted sweep resumes.
 :func:`tidy_rows` flattens the files into one row per run (CSV), :func:`reduction_table`
 pairs each Kuramoto run with the best baseline of its demand level (lowest mean delay over the
 seeds) on the same seed and gives the mean and 95 % t-interval of the reductions per level.
@@ -15,9 +17,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -91,13 +91,20 @@ def task_scenario(task: Task) -> Scenario:
 
 
 def run_task(task: Task, out_dir: str) -> dict[str, Any]:
-    """Simulate one task and write its JSON row (worker process entry point)."""
+    """Simulate one task and write its JSON row (in this process)."""
+    row = compute_row(task, task_scenario(task))
+    write_row(task, row, Path(out_dir))
+    return row
+
+
+def compute_row(task: Task, sc: Scenario) -> dict[str, Any]:
+    """The result row of one task on its scenario ``sc`` (:func:`task_scenario`); no I/O, so
+    any executor's worker can run it (the entry point of every executor's tasks)."""
     from core.design import DesignError, design
     from core.scenario import scenario_sha256
     from simulator_bridge.signal_plan import WebsterError
     from simulator_bridge.simulate import run, summarize
 
-    sc = task_scenario(task)
     row: dict[str, Any] = {
         "scenario": sc.name,
         "scenario_sha256": scenario_sha256(sc),
@@ -121,12 +128,17 @@ def run_task(task: Task, out_dir: str) -> dict[str, Any]:
         # Oversaturated for fixed-time lights (flow ratios sum to Y >= 1): no Webster plan
         # exists, so this controller has no run at this demand (recorded, not a crash).
         row.update(status="infeasible", reason=f"{task.controller}: {err}"[:300])
+    return row
+
+
+def write_row(task: Task, row: dict[str, Any], out_dir: Path) -> Path:
+    """Write ``row`` as ``<out_dir>/runs/<task.key>.json`` through a temporary file."""
     path = Path(out_dir) / "runs" / f"{task.key}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(row) + "\n")
     tmp.replace(path)  # atomic: a killed sweep never leaves a half-written result
-    return row
+    return path
 
 
 def pending(all_tasks: Sequence[Task], out_dir: Path) -> list[Task]:
@@ -161,24 +173,31 @@ def run_sweep(
     out_dir: Path,
     *,
     jobs: int | None = None,
+    executor: str = "local",
+    address: str | None = None,
     progress: Callable[[int], Any] | None = None,
 ) -> list[dict[str, Any]]:
-    """Run the pending tasks on ``jobs`` processes (default: all cores) and return every row."""
+    """Run the pending tasks on ``executor`` (:func:`simulator_bridge.executors.open_executor`:
+    ``local`` with ``jobs`` processes, default all cores; ``dask`` or ``ray``, at ``address``
+    or started here) and return every row, in task order whatever the executor.
+
+    The workers compute rows (:func:`compute_row`, scenarios sent with the task); this process
+    writes each row as soon as its task finishes, so an interrupted sweep resumes from them."""
+    from simulator_bridge.executors import open_executor
+
     todo = pending(all_tasks, out_dir)
-    jobs = jobs or os.cpu_count() or 1
     if todo:
-        if jobs == 1:
-            for t in todo:
-                run_task(t, str(out_dir))
+        scenarios: dict[tuple[str, float, int], Scenario] = {}
+        for t in todo:
+            k = (t.scenario, t.rate_veh_h, t.seed)
+            if k not in scenarios:
+                scenarios[k] = task_scenario(t)
+        calls = [(t, scenarios[(t.scenario, t.rate_veh_h, t.seed)]) for t in todo]
+        with open_executor(executor, jobs=jobs, address=address) as run_all:
+            for (t, _), row in run_all(compute_row, calls):
+                write_row(t, row, out_dir)
                 if progress is not None:
                     progress(1)
-        else:
-            with ProcessPoolExecutor(max_workers=jobs) as pool:
-                futs = [pool.submit(run_task, t, str(out_dir)) for t in todo]
-                for f in as_completed(futs):
-                    f.result()
-                    if progress is not None:
-                        progress(1)
     return load_rows(all_tasks, out_dir)
 
 

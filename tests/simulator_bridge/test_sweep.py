@@ -78,7 +78,7 @@ def test_sweep_runs_resumes_and_writes(tmp_path: Path, monkeypatch: pytest.Monke
     def boom(*a: object, **k: object) -> None:
         raise AssertionError("a finished run was recomputed")
 
-    monkeypatch.setattr(sweep, "run_task", boom)
+    monkeypatch.setattr(sweep, "compute_row", boom)
     assert main(argv) == 0
 
 

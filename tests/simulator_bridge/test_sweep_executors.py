@@ -1,0 +1,132 @@
+"""`kv2x sweep --executor`: the rows do not depend on where the runs execute."""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+from kv2x.cli import main
+from simulator_bridge.executors import ExecutorError, open_executor
+
+#: Columns that measure the machine, not the run.
+TIMING_COLUMNS = {"wall_s"}
+
+
+def _square(x: int) -> int:
+    return x * x
+
+
+def _fail(x: int) -> int:
+    raise ValueError(f"task {x} failed")
+
+
+def _tiny_scenario(tmp_path: Path) -> Path:
+    scen = tmp_path / "tiny.json"
+    scen.write_text(json.dumps({
+        "name": "tiny",
+        "demand": {"duration_s": 20},
+        "sim": {"drain_s": 120},
+        "metrics": {"first_vehicle": 1, "last_vehicle": 20},
+    }))
+    return scen
+
+
+def _rows_without_timing(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as fh:
+        return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS}
+                for r in csv.DictReader(fh)]
+
+
+def test_dask_local_cluster_gives_the_default_executors_table(tmp_path: Path) -> None:
+    scen = _tiny_scenario(tmp_path)
+    common = ["sweep", "--scenario", str(scen), "--demands", "300", "--seeds", "2",
+              "--controllers", "kuramoto", "baseline"]
+    assert main([*common, "--jobs", "1", "--out", str(tmp_path / "local")]) == 0
+    assert main([*common, "--executor", "dask", "--jobs", "1",
+                 "--out", str(tmp_path / "dask")]) == 0
+    local = _rows_without_timing(tmp_path / "local" / "sweep_runs.csv")
+    dask = _rows_without_timing(tmp_path / "dask" / "sweep_runs.csv")
+    assert len(local) == 4 and all(r["status"] == "ok" for r in local)
+    assert {r["controller"] for r in local} == {"kuramoto", "baseline"}
+    assert dask == local
+    red_local = json.loads((tmp_path / "local" / "sweep_reductions.json").read_text())
+    red_dask = json.loads((tmp_path / "dask" / "sweep_reductions.json").read_text())
+    assert red_dask == red_local
+
+
+@pytest.mark.parametrize("kind", ["local", "dask"])
+def test_every_executor_returns_each_call_with_its_arguments(kind: str) -> None:
+    calls = [(i,) for i in range(6)]
+    with open_executor(kind, jobs=2) as run_all:
+        got = dict(run_all(_square, calls))
+    assert got == {(i,): i * i for i in range(6)}
+
+
+@pytest.mark.parametrize("kind", ["local", "dask"])
+def test_a_failing_task_raises_where_its_result_is_taken(kind: str) -> None:
+    with open_executor(kind, jobs=2) as run_all, pytest.raises(ValueError, match="task 3"):
+        list(run_all(_fail, [(3,)]))
+
+
+def test_missing_ray_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
+    with pytest.raises(ExecutorError, match=r"kuramoto-v2x\[ray\]"), open_executor("ray"):
+        pass
+
+
+def test_missing_dask_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    with pytest.raises(ExecutorError, match=r"kuramoto-v2x\[dask\]"), open_executor("dask"):
+        pass
+
+
+def test_bad_executor_settings_are_refused() -> None:
+    with pytest.raises(ExecutorError, match="'nope'"), open_executor("nope"):
+        pass
+    with pytest.raises(ExecutorError, match="not local"), open_executor(
+        "local", address="tcp://127.0.0.1:1"
+    ):
+        pass
+    with pytest.raises(ExecutorError, match="own workers"), open_executor(
+        "dask", jobs=2, address="tcp://127.0.0.1:1"
+    ):
+        pass
+    with pytest.raises(ExecutorError, match="tcp://HOST:PORT"), open_executor(
+        "dask", address="127.0.0.1:8786"
+    ):
+        pass
+
+
+def test_sweep_cli_refuses_flags_it_would_not_apply(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    out = str(tmp_path / "o")
+    assert main(["sweep", "--address", "tcp://127.0.0.1:1", "--out", out]) == 2
+    assert "--address" in capsys.readouterr().err
+    assert main(["sweep", "--executor", "dask", "--address", "tcp://127.0.0.1:1",
+                 "--jobs", "2", "--out", out]) == 2
+    assert "--jobs" in capsys.readouterr().err
+
+
+def test_unreachable_scheduler_is_one_line_naming_it(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import socket
+
+    from simulator_bridge import executors
+
+    with socket.socket() as s:  # a free port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    monkeypatch.setattr(executors, "CONNECT_TIMEOUT_S", 2.0)
+    scen = _tiny_scenario(tmp_path)
+    addr = f"tcp://127.0.0.1:{port}"
+    assert main(["sweep", "--scenario", str(scen), "--demands", "300", "--seeds", "2",
+                 "--controllers", "kuramoto", "--executor", "dask", "--address", addr,
+                 "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert addr in err and "cannot connect" in err
