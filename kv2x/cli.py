@@ -8,6 +8,7 @@ Heavy modules are imported lazily: a command's module only when that command is 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from collections.abc import Callable, Sequence
@@ -23,13 +24,16 @@ def _cmd_design(args: argparse.Namespace) -> int:
         return design_net(args)
     from core.design import DesignError, design, design_report, operating_point
     from core.scenario import ScenarioError, load_scenario, with_target_gap
+    from kv2x.cli_streams import stdout_to_stderr
 
     try:
-        scenario = load_scenario(args.scenario)
-        if args.target_gap_s is not None:
-            scenario = with_target_gap(scenario, args.target_gap_s, args.capacity_margin)
-        dsg = design(scenario)
-        op = operating_point(scenario) if scenario.design.target_gap_s is not None else None
+        # with --json, stdout carries the document only: a solver's log goes to stderr
+        with stdout_to_stderr() if args.json else contextlib.nullcontext():
+            scenario = load_scenario(args.scenario)
+            if args.target_gap_s is not None:
+                scenario = with_target_gap(scenario, args.target_gap_s, args.capacity_margin)
+            dsg = design(scenario)
+            op = operating_point(scenario) if scenario.design.target_gap_s is not None else None
     except (ScenarioError, DesignError, ValueError) as err:
         print(f"kv2x design: {err}", file=sys.stderr)
         return 2

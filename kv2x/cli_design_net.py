@@ -27,6 +27,7 @@ def design_net(args: argparse.Namespace) -> int:
     from core.road_design import road_design_report
     from core.road_graph import RoadGraphError
     from core.scenario import ScenarioError, load_scenario
+    from kv2x.cli_streams import stdout_to_stderr
     from simulator_bridge.sumo_import import SumoImportError
 
     if args.target_gap_s is not None or args.capacity_margin is not None:
@@ -39,7 +40,12 @@ def design_net(args: argparse.Namespace) -> int:
         return 2
     try:
         scenario = load_scenario(args.scenario)
-        dsg = net_design(scenario, args.net, args.lanes)
+        # with --json, stdout carries the document only: the solver's log goes to stderr
+        if args.json:
+            with stdout_to_stderr():
+                dsg = net_design(scenario, args.net, args.lanes)
+        else:
+            dsg = net_design(scenario, args.net, args.lanes)
     except (ScenarioError, SumoImportError, RoadGraphError, DesignOptError) as err:
         print(f"kv2x design: {err}", file=sys.stderr)
         return 2
