@@ -86,7 +86,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--lanes", choices=["single", "rightmost"], default="single",
         help="with --net: as kv2x design --lanes",
     )
-    r.set_defaults(func=_cmd_run)
+    from kv2x.cli_sumo_flags import parser_defaults
+
+    r.set_defaults(func=_cmd_run, run_flag_defaults=parser_defaults(r))
 
 
 def _load(args: argparse.Namespace, cmd: str) -> tuple[object, object] | None:
@@ -174,12 +176,17 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from core.design import DesignError
+    from kv2x.cli_sumo_flags import unapplied_flags
     from simulator_bridge.report import write_report_md, write_trajectories_csv
     from simulator_bridge.report_plots import write_plots
     from simulator_bridge.simulate import RunResult
     from simulator_bridge.sumo_run import run_sumo, summarize_sumo
     from simulator_bridge.sumo_tools import SumoError
 
+    problem = unapplied_flags(args, args.run_flag_defaults)
+    if problem is not None:
+        print(f"kv2x sumo run: {problem}", file=sys.stderr)
+        return 2
     loaded = _load(args, "run")
     if loaded is None:
         return 2

@@ -48,10 +48,18 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
     rate = args.rate_veh_h if args.rate_veh_h is not None else scenario.demand.rate_veh_h
     if not 0 < rate <= 3600:
         return fail(f"--rate-veh-h must be in (0, 3600] veh/h per entry, got {rate}")
+    # the demand actually run is the scenario's, in the design, the summary and the report
+    scenario = scenario.model_copy(update={"demand": scenario.demand.model_copy(
+        update={"rate_veh_h": float(rate)})})
     try:
         d = net_design(scenario, args.net, args.lanes)
     except (SumoImportError, RoadGraphError, DesignOptError) as err:
         return fail(str(err))
+    from simulator_bridge.sumo_net_checks import demand_problem
+
+    problem = demand_problem(d, scenario, str(args.net))
+    if problem is not None:
+        return fail(problem)
     out = Path(args.out)
     runs: dict[str, object] = {}
     results: dict[str, RunResult] = {}
@@ -67,6 +75,7 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
     summary: dict[str, object] = {
         **_summary_head(scenario, SumoExportConfig(), net=str(args.net)),
         "rate_veh_h_per_entry": rate,
+        "entry_edges": [seg.id for seg in d.graph.segments if seg.kind == "entry"],
         "seed": scenario.demand.seed,
         "duration_s": scenario.demand.duration_s,
         "design": {k: rep[k] for k in (

@@ -172,6 +172,28 @@ def _seed_rows(node: object, prefix: str = "") -> list[tuple[str, str, str, str]
     return rows
 
 
+def _demand_lines(summary: Mapping[str, Any], scenario: object) -> list[str]:
+    """The network (a SUMO ``--net`` run's file) and the demand actually run."""
+    lines = []
+    net = summary.get("net")
+    if net is not None:
+        lines.append(f"- network: `{net}` (SUMO network; the scenario gives the design values)")
+    dem = scenario.get("demand") if isinstance(scenario, Mapping) else None
+    if isinstance(dem, Mapping):
+        rate = summary.get("rate_veh_h_per_entry", dem.get("rate_veh_h"))
+        entries = summary.get("entry_edges")
+        where = f" on {len(entries)} entry edges" if isinstance(entries, list) else ""
+        def num(v: object) -> str:
+            return f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else _fmt(v)
+
+        lines.append(
+            f"- demand: {num(rate)} veh/h per entry{where} for "
+            f"{num(summary.get('duration_s', dem.get('duration_s')))} s, seed "
+            f"{num(summary.get('seed', dem.get('seed')))}"
+        )
+    return lines
+
+
 def write_report_md(summary: dict[str, Any], out_dir: Path, plots: list[Path]) -> Path:
     """Write ``out_dir/report.md`` from a ``summary.json`` dict and the plot paths."""
     out_dir = Path(out_dir)
@@ -186,6 +208,7 @@ def write_report_md(summary: dict[str, Any], out_dir: Path, plots: list[Path]) -
         "# kuramoto-v2x simulation report",
         "",
         f"- scenario: `{_fmt(scen_name)}`",
+        *_demand_lines(summary, scenario),
         f"- plant: {_fmt(summary.get('plant', 'bundled'))}",
         f"- summary schema version: {_fmt(summary.get('schema_version'))}",
         "- counted vehicles: the scenario's entry-order window that finished their route "

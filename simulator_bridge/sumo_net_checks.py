@@ -1,0 +1,35 @@
+"""Checks that a ``kv2x sumo run --net`` run can run before SUMO starts: a network with entry
+edges, and a demand that produces vehicles (a run of no vehicle is an error, not a report of
+zeros)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from core.road_design import RoadDesign
+    from core.scenario import Scenario
+
+
+def demand_problem(d: RoadDesign, scenario: Scenario, net_name: str) -> str | None:
+    """Why ``scenario``'s demand (its rate per entry, duration, turn share and seed) on the
+    designed network ``d`` cannot run, in one line naming the cause; None when it can."""
+    from simulator_bridge.sumo_net_plant import net_demand
+
+    g = d.graph
+    entries = [s for s in g.segments if s.kind == "entry"]
+    if not entries:
+        return (
+            f"--net {net_name}: the network has no entry edge (an edge that no connection "
+            f"leads into, where vehicles enter): all {len(g.segments)} modelled edges are fed "
+            "by a junction, so no demand can be placed; use a network with fringe edges"
+        )
+    dm = scenario.demand
+    dem = net_demand(d, dm.rate_veh_h, dm.duration_s, dm.right_turn_share, dm.seed)
+    if dem.n == 0:
+        return (
+            f"the demand produces no vehicle: {dm.rate_veh_h:g} veh/h per entry edge on "
+            f"{len(entries)} entry edge(s) for {dm.duration_s:g} s (seed {dm.seed}) draws no "
+            "arrival; raise --rate-veh-h or --duration"
+        )
+    return None
