@@ -15,6 +15,9 @@ and a list of argument tuples, submits every call as one task and yields ``(args
 as each task finishes (in completion order; the caller orders the results). A task's exception
 is raised where its result is taken. No engine sees the file system of the caller: arguments
 and results travel by pickling, so a remote cluster needs no shared directory.
+
+Dask's local workers are spawned processes: a script that opens a local ``dask`` executor at
+import level needs the usual ``if __name__ == "__main__":`` guard (``kv2x`` has it).
 """
 
 from __future__ import annotations
@@ -136,7 +139,9 @@ def _dask(jobs: int | None, address: str | None) -> Iterator[RunAll]:
     ) -> Iterator[tuple[tuple[Any, ...], Any]]:
         futs = {client.submit(fn, *args, pure=False): args for args in calls}
         for f in as_completed(list(futs)):
-            yield futs[f], f.result()
+            args = futs.pop(f)  # a taken result is released on the cluster
+            yield args, f.result()
+            f.release()
 
     try:
         yield run_all
