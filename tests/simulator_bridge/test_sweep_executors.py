@@ -130,3 +130,29 @@ def test_unreachable_scheduler_is_one_line_naming_it(
                  "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert addr in err and "cannot connect" in err
+
+
+def test_an_interrupted_sweep_keeps_its_finished_rows_and_resumes(tmp_path: Path) -> None:
+    """Each row is written as its task finishes: a sweep stopped after its first result keeps
+    that row, and the rerun computes only the rest, to the table an uninterrupted sweep
+    gives."""
+    from simulator_bridge.sweep import pending, run_sweep, tasks, write_csv
+
+    scen = _tiny_scenario(tmp_path)
+    ts = tasks(str(scen), [300], [1, 2], ["kuramoto", "baseline"])
+    out = tmp_path / "out"
+
+    def stop(_: int) -> None:
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(ts, out, jobs=1, progress=stop)
+    assert len(pending(ts, out)) == len(ts) - 1
+    done: list[int] = []
+    rows = run_sweep(ts, out, jobs=1, progress=done.append)
+    assert len(done) == len(ts) - 1 and pending(ts, out) == []
+    fresh = run_sweep(ts, tmp_path / "fresh", jobs=1)
+    write_csv(rows, tmp_path / "resumed.csv")
+    write_csv(fresh, tmp_path / "fresh.csv")
+    assert (_rows_without_timing(tmp_path / "resumed.csv")
+            == _rows_without_timing(tmp_path / "fresh.csv"))
