@@ -195,6 +195,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from kv2x.cli_sumo_net import run_net
 
         return run_net(args, scenario, _home(args))  # type: ignore[arg-type]
+    from simulator_bridge.sumo_net_checks import grid_demand_problem
+
+    empty = grid_demand_problem(scenario)  # type: ignore[arg-type]
+    if empty is not None:
+        print(f"kv2x sumo run: {empty}", file=sys.stderr)
+        return 2
     if args.controller == "mixed":
         return _run_mixed(args, scenario, cfg)
     controllers = {

@@ -1,6 +1,6 @@
-"""Checks that a ``kv2x sumo run --net`` run can run before SUMO starts: a network with entry
-edges, and a demand that produces vehicles (a run of no vehicle is an error, not a report of
-zeros)."""
+"""Checks that a ``kv2x sumo run`` can run, made before SUMO starts: with ``--net``, a network
+with entry edges; on either kind of network, a demand that produces vehicles (a run of no
+vehicle is an error naming why, not a report of zeros)."""
 
 from __future__ import annotations
 
@@ -31,5 +31,22 @@ def demand_problem(d: RoadDesign, scenario: Scenario, net_name: str) -> str | No
             f"the demand produces no vehicle: {dm.rate_veh_h:g} veh/h per entry edge on "
             f"{len(entries)} entry edge(s) for {dm.duration_s:g} s (seed {dm.seed}) draws no "
             "arrival; raise --rate-veh-h or --duration"
+        )
+    return None
+
+
+def grid_demand_problem(scenario: Scenario) -> str | None:
+    """Why ``scenario``'s demand on its own grid produces no vehicle, in one line; None when
+    it produces one (``kv2x sumo run`` on the grid, before the export and SUMO start)."""
+    from core.network import build_grid
+    from simulator_bridge.demand import generate_demand
+
+    net = build_grid(scenario.grid)
+    dm = scenario.demand
+    if generate_demand(net, dm).n == 0:
+        return (
+            f"the demand produces no vehicle: {dm.rate_veh_h:g} veh/h per entry on "
+            f"{len(net.entries)} entries for {dm.duration_s:g} s (seed {dm.seed}) draws no "
+            "arrival; raise the scenario's demand.rate_veh_h or --duration"
         )
     return None

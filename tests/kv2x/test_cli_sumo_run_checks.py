@@ -97,6 +97,18 @@ def test_a_demand_without_vehicles_is_an_error_naming_it(
     assert "2 s (seed 1)" in err
 
 
+@pytest.mark.parametrize("controller", ["baseline", "mixed"])
+def test_a_grid_demand_without_vehicles_is_an_error_naming_it(
+    controller: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["sumo", "run", "--duration", "0.5", "--controller", controller,
+            "--out", str(tmp_path / "o")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("kv2x sumo run: the demand produces no vehicle")
+    assert "on 6 entries for 0.5 s (seed 1)" in err and "Traceback" not in err
+
+
 @pytest.mark.sumo
 def test_the_report_names_the_network_and_demand_run(tmp_path: Path) -> None:
     out = tmp_path / "o"
