@@ -122,7 +122,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 progress=bar.update,
             )
     except ExecutorError as err:
-        print(f"kv2x sweep: --executor {args.executor}: {err}", file=sys.stderr)
+        print(f"kv2x sweep: {err}", file=sys.stderr)
         return 2
     csv_path = write_csv(rows, out / "sweep_runs.csv")
     table = reduction_table(rows)
