@@ -163,7 +163,7 @@ def _ray(jobs: int | None, address: str | None) -> Iterator[RunAll]:
             if address is None:
                 ray.init(num_cpus=_workers(jobs), include_dashboard=False)
             else:
-                ray.init(address=address, include_dashboard=False)
+                ray.init(address=address)  # the cluster's own settings (no num_cpus)
         except (ConnectionError, OSError, TimeoutError) as err:
             raise ExecutorError(f"executor ray: cannot connect to {address}: {err}") from err
 

@@ -156,3 +156,58 @@ def test_an_interrupted_sweep_keeps_its_finished_rows_and_resumes(tmp_path: Path
     write_csv(fresh, tmp_path / "fresh.csv")
     assert (_rows_without_timing(tmp_path / "resumed.csv")
             == _rows_without_timing(tmp_path / "fresh.csv"))
+
+
+class _FakeRay:
+    """The part of Ray's API the adapter uses (``init``, ``remote``, ``wait``, ``get``,
+    ``shutdown``), running calls in this process; Ray itself is an optional extra that the
+    test environment does not install."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, object]] = []
+        self.up = False
+
+    def is_initialized(self) -> bool:
+        return self.up
+
+    def init(self, **kwargs: object) -> None:
+        self.calls.append(("init", kwargs))
+        self.up = True
+
+    def shutdown(self) -> None:
+        self.calls.append(("shutdown", None))
+        self.up = False
+
+    def remote(self, **options: object):
+        self.calls.append(("remote", options))
+
+        def wrap(fn):
+            class Handle:
+                @staticmethod
+                def remote(*args: object) -> tuple[object, ...]:
+                    return ("ref", fn(*args))
+
+            return Handle
+
+        return wrap
+
+    def wait(self, refs: list[object], num_returns: int) -> tuple[list[object], list[object]]:
+        # complete in reverse order: the adapter must pair each result with its arguments
+        return refs[-num_returns:], refs[:-num_returns]
+
+    def get(self, ref: tuple[str, object]) -> object:
+        return ref[1]
+
+
+def test_ray_adapter_pairs_results_with_their_arguments(monkeypatch: pytest.MonkeyPatch) -> None:
+    fake = _FakeRay()
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    with open_executor("ray", jobs=3) as run_all:
+        got = list(run_all(_square, [(i,) for i in range(4)]))
+    assert got == [((3,), 9), ((2,), 4), ((1,), 1), ((0,), 0)]
+    assert fake.calls[0] == ("init", {"num_cpus": 3, "include_dashboard": False})
+    assert ("remote", {"num_cpus": 1}) in fake.calls and fake.calls[-1] == ("shutdown", None)
+    fake.calls.clear()
+    with open_executor("ray", address="ray://10.0.0.1:10001") as run_all:
+        assert list(run_all(_square, [(5,)])) == [((5,), 25)]
+    assert fake.calls[0] == ("init", {"address": "ray://10.0.0.1:10001"})
