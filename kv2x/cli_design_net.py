@@ -28,6 +28,7 @@ def design_net(args: argparse.Namespace) -> int:
     from agent.scenario.model import ScenarioError, load_scenario
     from infrastructure.roads.graph import RoadGraphError
     from infrastructure.roads.report import road_design_report
+    from kv2x.cli_streams import stdout_to_stderr
     from simulator_bridge.sumo.net_import import SumoImportError
 
     if args.target_gap_s is not None or args.capacity_margin is not None:
@@ -40,7 +41,12 @@ def design_net(args: argparse.Namespace) -> int:
         return 2
     try:
         scenario = load_scenario(args.scenario)
-        dsg = net_design(scenario, args.net, args.lanes)
+        # with --json, stdout carries the document only: the solver's log goes to stderr
+        if args.json:
+            with stdout_to_stderr():
+                dsg = net_design(scenario, args.net, args.lanes)
+        else:
+            dsg = net_design(scenario, args.net, args.lanes)
     except (ScenarioError, SumoImportError, RoadGraphError, DesignOptError) as err:
         print(f"kv2x design: {err}", file=sys.stderr)
         return 2

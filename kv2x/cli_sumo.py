@@ -86,7 +86,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--lanes", choices=["single", "rightmost"], default="single",
         help="with --net: as kv2x design --lanes",
     )
-    r.set_defaults(func=_cmd_run)
+    from kv2x.cli_sumo_flags import parser_defaults
+
+    r.set_defaults(func=_cmd_run, run_flag_defaults=parser_defaults(r))
 
 
 def _load(args: argparse.Namespace, cmd: str) -> tuple[object, object] | None:
@@ -174,12 +176,17 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from agent.design.network_design import DesignError
+    from kv2x.cli_sumo_flags import unapplied_flags
     from simulator_bridge.report.markdown import write_report_md, write_trajectories_csv
     from simulator_bridge.report.plots import write_plots
     from simulator_bridge.runs.simulate import RunResult
     from simulator_bridge.sumo.run import run_sumo, summarize_sumo
     from simulator_bridge.sumo.tools import SumoError
 
+    problem = unapplied_flags(args, args.run_flag_defaults)
+    if problem is not None:
+        print(f"kv2x sumo run: {problem}", file=sys.stderr)
+        return 2
     loaded = _load(args, "run")
     if loaded is None:
         return 2
@@ -188,6 +195,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from kv2x.cli_sumo_net import run_net
 
         return run_net(args, scenario, _home(args))  # type: ignore[arg-type]
+    from simulator_bridge.sumo.net_checks import grid_demand_problem
+
+    empty = grid_demand_problem(scenario)  # type: ignore[arg-type]
+    if empty is not None:
+        print(f"kv2x sumo run: {empty}", file=sys.stderr)
+        return 2
     if args.controller == "mixed":
         return _run_mixed(args, scenario, cfg)
     controllers = {

@@ -1,4 +1,5 @@
-"""``design.offsets`` (the refusal under 'paper' is in test_design_opt.py): 'auto' (default) designs with the paper's offsets where they hold and with
+"""``design.offsets`` (the refusal under 'paper' is in test_design_opt.py): 'auto' (default) designs
+with the paper's offsets where they hold and with
 the MILP where they fail; 'paper' refuses a network they cannot serve; the legacy
 ``optimise = true|false`` still reads."""
 
