@@ -166,6 +166,16 @@ class DemandSpec(FrozenSpec):
         le=1000,
         description="Free road needed at an entry before a vehicle enters [m]",
     )
+    entry_link_length_m: float = Field(
+        default=1000.0,
+        ge=0,
+        le=20000,
+        description=(
+            "Upstream entry link of the in-process run [m]: vehicles appear at its start at "
+            "their demand time and queue on it behind the admission point "
+            "(simulator_bridge.entry_link); 0 = the old point queue outside the network"
+        ),
+    )
 
 
 class SimSpec(FrozenSpec):

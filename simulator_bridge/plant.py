@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,6 +22,9 @@ from core.dynamics import triple_integrator_step
 from core.network import Network
 from simulator_bridge import compiled as _compiled
 from simulator_bridge.demand import Demand
+
+if TYPE_CHECKING:
+    from simulator_bridge.entry_link import EntryLinks
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -88,6 +91,7 @@ class GridPlant:
         headway_m: float,
         entry_brake_mps2: float = 2.0,
         vehicle_width_m: float = 1.8,
+        entry_link: EntryLinks | None = None,
     ) -> None:
         if not dt_s > 0:
             raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
@@ -127,6 +131,8 @@ class GridPlant:
         #: numpy reference (same results, bit for bit).
         self.compiled = _compiled.AVAILABLE
         self._k: Any = _compiled.kernels("plant_kernels") if self.compiled else None
+        #: The upstream entry links (:mod:`simulator_bridge.entry_link`); None: the point queue.
+        self.entry_link = entry_link
         self._admit()
 
     # ------------------------------------------------------------------ protocol
@@ -313,7 +319,32 @@ class GridPlant:
             self._active_idx = np.flatnonzero(self.status == ACTIVE)
         self._obs = None
 
+    def rearmost_on(self, seg: int) -> int:
+        """Id of the rearmost active vehicle on segment ``seg`` (-1: none)."""
+        act = self._active_idx
+        on = act[self.seg[act] == seg]
+        return int(on[np.argmin(self.x[on, 0])]) if on.size else -1
+
+    def activate(self, vehicle_id: int, entry_seg: int, s_m: float, v_mps: float,
+                 a_mps2: float) -> None:
+        """Admit a vehicle into ``entry_seg`` at position ``s_m`` [m] with its own speed and
+        acceleration (an entry link hands its vehicles over this way)."""
+        v = int(vehicle_id)
+        self.status[v] = ACTIVE
+        self.seg[v] = entry_seg
+        self.hop[v] = 0
+        self.move[v] = -1
+        self.x[v] = (s_m, v_mps, a_mps2)
+        self.entered[v] = True
+        self.t_admit[v] = self.t_s
+        self._active_idx = np.flatnonzero(self.status == ACTIVE)
+        self._obs = None
+
     def _admit(self) -> None:
+        if self.entry_link is not None:
+            self.entry_link.update(self)
+            self._obs = None
+            return
         d = self.demand
         while self._next_arrival < d.n and d.arrival_s[self._next_arrival] <= self.t_s + 1e-9:
             v = self._next_arrival
@@ -368,6 +399,8 @@ class GridPlant:
 
     def queue_lengths(self) -> dict[int, int]:
         """Vehicles waiting at each entry segment right now."""
+        if self.entry_link is not None:
+            return self.entry_link.queue_lengths()
         return {e: len(q) for e, q in self._queues.items()}
 
     def xy(self, obs: Observation) -> FloatArray:

@@ -26,6 +26,7 @@ from core.supervisor import FleetStep, Supervisor, scenario_supervisor
 from core.tracker import TrackerParams
 from simulator_bridge.baseline import BaselineController
 from simulator_bridge.demand import Demand, generate_demand
+from simulator_bridge.entry_link_setup import entry_summary, scenario_entry_links
 from simulator_bridge.episode import (
     Command,
     Control,
@@ -93,6 +94,9 @@ class RunResult:
     slot_misses: int = 0  # Kuramoto vehicles held before the stop line for a later wave
     slot_miss_vehicles: int = 0
     extra: dict[str, object] = field(default_factory=dict)
+    #: Per vehicle, the free travel time outside the measured section (the entry link at its
+    #: entry speed, :class:`simulator_bridge.entry_link.EntryLinkResult`) [s]; None: no link.
+    entry_free_s: FloatArray | None = None
 
     @property
     def counted(self) -> NDArray[np.bool_]:
@@ -108,7 +112,10 @@ class RunResult:
 
     @property
     def travel_time_s(self) -> FloatArray:
-        """Exit time minus arrival time (entry queue included) [s]."""
+        """Exit time minus arrival time (entry queue included; less the entry link's free
+        time when there is one, so time lost on the link counts and its driving does not) [s]."""
+        if self.entry_free_s is not None:
+            return self.exit_s - self.arrival_s - self.entry_free_s
         return self.exit_s - self.arrival_s
 
     @property
@@ -153,7 +160,7 @@ def run(
     net = dsg.network
     dem = demand if demand is not None else generate_demand(net, scenario.demand)
     dt = scenario.sim.dt_s
-    plant = grid_plant(scenario, dsg, dem)
+    plant = grid_plant(scenario, dsg, dem, entry_link=True, body=body, fuel_model=fuel_model)
     t_end = scenario.demand.duration_s + scenario.sim.drain_s
     ep = scenario_episode(
         plant,
@@ -210,6 +217,12 @@ def run(
 
         ep.run(counted(drive), forget=base.forget, progress=progress, t_end_s=t_end)
         extra = human_extra()
+    idle_wait_s = grid_entry_wait_s(plant, dem.arrival_s)
+    link = plant.entry_link.result(dem.arrival_s) if plant.entry_link is not None else None
+    if link is not None:  # the link's queueing fuel and braking; its spill-back waits idling
+        ep.losses.fuel_g += link.fuel_excess_g
+        ep.losses.brake_j += link.brake_j
+        idle_wait_s = link.spill_wait_s
     res = episode_result(
         ep,
         controller=controller,
@@ -218,7 +231,7 @@ def run(
         demand=dem,
         exit_s=plant.t_exit.copy(),
         admit_s=plant.t_admit.copy(),
-        idle_wait_s=grid_entry_wait_s(plant, dem.arrival_s),
+        idle_wait_s=idle_wait_s,
         path_counts=ep.path_counts() if controller == "kuramoto" else {},
         t0_wall=t0,
     )
@@ -228,6 +241,9 @@ def run(
     res.slot_misses = slots.misses
     res.slot_miss_vehicles = len(slots.vehicles)
     res.extra = extra
+    if link is not None and plant.entry_link is not None:
+        res.entry_free_s = link.free_s
+        res.extra["entry_link"] = plant.entry_link.finish_report()
     return res
 
 
@@ -274,8 +290,19 @@ def attach_slot_reservation(
     return reservation
 
 
-def grid_plant(scenario: Scenario, dsg: Design, dem: Demand) -> GridPlant:
-    """The bundled plant of ``scenario`` (designed as ``dsg``) on the demand ``dem``."""
+def grid_plant(
+    scenario: Scenario,
+    dsg: Design,
+    dem: Demand,
+    *,
+    entry_link: bool = False,
+    body: VehicleBodyParams = SMALL_HATCHBACK_1L2,
+    fuel_model: FuelModel = SMALL_CAR_1L2_GASOLINE_LINE,
+) -> GridPlant:
+    """The bundled plant of ``scenario`` (designed as ``dsg``) on the demand ``dem``; with
+    ``entry_link`` its entries are the scenario's upstream entry links
+    (:func:`simulator_bridge.entry_link_setup.scenario_entry_links`, none if their length is 0)."""
+    links = scenario_entry_links(scenario, dsg, dem, body, fuel_model) if entry_link else None
     return GridPlant(
         dsg.network,
         dem,
@@ -284,6 +311,7 @@ def grid_plant(scenario: Scenario, dsg: Design, dem: Demand) -> GridPlant:
         entry_clearance_m=scenario.demand.entry_clearance_m,
         headway_m=scenario.design.safety_distance_m,
         vehicle_width_m=scenario.vehicle.width_m,
+        entry_link=links,
     )
 
 
@@ -489,7 +517,10 @@ def summarize(res: RunResult) -> dict[str, object]:
             round(float(res.delay_s_per_km[counted].std()), 4) if counted.any() else None
         ),
         "travel_time_s_mean": mean(res.travel_time_s),
-        "entry_wait_s_mean": mean(res.admit_s - res.arrival_s),
+        "entry_wait_s_mean": mean(
+            res.admit_s - res.arrival_s - (res.entry_free_s if res.entry_free_s is not None
+                                           else 0.0)
+        ),
         "delay_reference_speed_mps": res.delay_reference_speed_mps,
         "stop_speed_mps": STOP_SPEED_MPS,
         "stops_mean": mean(res.stops.astype(np.float64)) if res.stops is not None else None,
@@ -524,6 +555,12 @@ def summarize(res: RunResult) -> dict[str, object]:
             counted,
         )
     out.update(res.safety.as_dict())
+    out.update(entry_summary(res, counted))
+    link = res.extra.get("entry_link")
+    if isinstance(link, dict):  # the invariant covers the entry links too
+        for key in ("collisions", "headway_violations"):
+            if isinstance(out.get(key), int):
+                out[key] = int(out[key]) + int(link[key])  # type: ignore[call-overload]
     for key in (
         "signal_plan", "degree_of_saturation", "supervisor", "entry_meter", "slot_reservation",
     ):

@@ -1,0 +1,387 @@
+"""A real entry: the upstream link on which vehicles queue before the coordinated network.
+
+Without it the bundled plant keeps a vehicle refused at an entry (the Kuramoto entry admission:
+:mod:`core.slot_reservation`, :mod:`core.entry_meter`; a baseline's insertion clearance) in a
+point queue outside the network and then creates it at the design speed ``v_d``: waiting costs
+idle fuel only, with no braking, no creeping and no acceleration. Here every vehicle appears at
+its demand time at the upstream end of an entry link of length ``length_m`` (``-length_m``, in
+a frame whose 0 is the admission point = the start of the network's entry segment), at the entry
+speed, and drives along it under Gipps (1981) car following (:mod:`simulator_bridge.gipps`, the
+project's human-driver law, at the entry speed as desired speed). Its leader is the vehicle
+ahead on the link, and for the head of the link the rearmost vehicle on the entry segment.
+
+Admission. On an entry with a controller gate (the plant's ``entry_gate`` / ``entry_gate_vehicle``
+set: Kuramoto's metering or route slot reservation) the head of the link treats the admission
+point as a stop line until it is admitted. While its front is within ``gate_zone_m`` of the
+line (one wavelength of the entry segment in :func:`simulator_bridge.simulate.grid_plant`), the
+gates are asked each step, with the time at which a wave crest at the vehicle's position reaches
+the admission point (``t + distance / crest speed``): a vehicle on a crest of its entry is
+admitted where it is, at its speed, so it starts in its wave; refused, it keeps braking for the
+line or waits at it, and the vehicles behind queue on the link. Before the gates the plant's
+clearance rule holds (the rearmost vehicle of the entry segment ``entry_clearance_m`` ahead of
+the vehicle's front). On an entry without a gate (the signal and actuated baselines) there is no
+stop line: the head is admitted when its front crosses the admission point, and car following
+keeps it behind the segment's rearmost vehicle. Admitted, the vehicle keeps its position, speed
+and acceleration and the controller takes it over: nobody appears at ``v_d`` after waiting.
+
+A vehicle that finds the upstream end of its link occupied (less than ``entry_clearance_m`` to
+the last vehicle) waits in a spill-back point queue before the link (counted and reported; idle
+fuel for its wait, as before). The link length is chosen long enough that this does not happen
+in the shipped scenarios (see :data:`DEFAULT_ENTRY_LINK_M`).
+
+Accounting (:class:`EntryLinkResult`): the time on the link and the fuel burnt there are
+charged to the vehicle, less what a vehicle driving the same distance unimpeded at the entry
+speed spends (``distance / v_in`` seconds, the cruise fuel over the distance): a vehicle that is
+never held is charged nothing, exactly as before; one that was held is charged its queueing,
+braking, idling, creeping and accelerating. ``entry_delay_s`` is the time lost before the first
+box (demand time to crossing the entry segment's stop line, minus the link at the entry speed
+and the entry segment at the delay metric's reference speed).
+
+The safety invariant is checked on the link every step (collision: front-to-front gap under a
+body length; headway violation: under the safety distance), the link's head against the
+segment's rearmost vehicle included (the plant's monitor sees only admitted vehicles).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from simulator_bridge.fuel import FuelModel, VehicleBodyParams, step_fuel_and_losses
+from simulator_bridge.gipps import GippsParams, gipps_speed, stop_line_speed
+
+if TYPE_CHECKING:
+    from simulator_bridge.plant import GridPlant
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: Entry link length of the scenarios [m]: at a jam spacing of about 6.5 m (Gipps' effective
+#: size) it holds about 150 standing vehicles per entry, more than the longest queue measured
+#: on ``paper-safe`` (see the report of this change in docs; the spill-back queue counts any
+#: excess).
+DEFAULT_ENTRY_LINK_M = 1000.0
+#: A vehicle on the link slower than this [m/s] counts as queued (the baseline drivers' own
+#: standing-queue threshold, :data:`simulator_bridge.baseline.QUEUE_SPEED_MPS`).
+QUEUE_SPEED_MPS = 2.0
+#: The front bumper of a vehicle held at the admission point rests this far before it [m].
+STOP_MARGIN_M = 0.5
+#: Hardest braking [m/s^2] of the stop-line hold (as the baseline drivers' emergency stop).
+EMERGENCY_BRAKING_MPS2 = -6.0
+
+
+@dataclass
+class EntryLinkReport:
+    """Counters of the link (the summary's ``entry_link`` block)."""
+
+    length_m: float
+    collisions: int = 0
+    headway_violations: int = 0
+    min_front_gap_m: float = math.inf
+    queue_max_veh: int = 0  # largest queue of one entry (link + spill-back) [veh]
+    spillback_max_veh: int = 0  # largest spill-back point queue of one entry [veh]
+    spillback_vehicles: int = 0  # vehicles that waited before the link
+    held_vehicles: int = 0  # vehicles refused at least once at a gated admission point
+    _coll_pairs: set[tuple[int, int]] = field(default_factory=set)
+    _head_pairs: set[tuple[int, int]] = field(default_factory=set)
+
+    def as_dict(self) -> dict[str, object]:
+        """JSON-ready counters."""
+        gap = None if not math.isfinite(self.min_front_gap_m) else round(self.min_front_gap_m, 4)
+        return {
+            "length_m": self.length_m,
+            "collisions": self.collisions,
+            "headway_violations": self.headway_violations,
+            "min_front_gap_m": gap,
+            "queue_max_veh": self.queue_max_veh,
+            "spillback_max_veh": self.spillback_max_veh,
+            "spillback_vehicles": self.spillback_vehicles,
+            "held_vehicles": self.held_vehicles,
+        }
+
+
+@dataclass(frozen=True)
+class EntryLinkResult:
+    """Per-vehicle charges of the link (arrays over the demand's vehicles)."""
+
+    #: Free time outside the measured section [s]: the link distance actually driven at the
+    #: entry speed, minus (plus) what the vehicle drove before (after) the admission point at
+    #: the delay reference speed; subtract from ``exit - arrival`` for the section's travel time.
+    free_s: FloatArray
+    #: Link fuel minus the cruise fuel of the same distance at the entry speed [g].
+    fuel_excess_g: FloatArray
+    brake_j: FloatArray  # braking loss on the link [J]
+    spill_wait_s: FloatArray  # time in the spill-back point queue [s] (idle fuel)
+    admit_pos_m: FloatArray  # position at admission, link frame (0 = admission point) [m]
+
+
+class EntryLinks:
+    """The entry links of every entry of a plant (one lane each, FIFO, Gipps car following)."""
+
+    def __init__(
+        self,
+        n_vehicles: int,
+        entries: list[int],
+        *,
+        length_m: float,
+        entry_speed_mps: float,
+        gipps: GippsParams,
+        headway_m: float,
+        clearance_m: float,
+        entry_brake_mps2: float,
+        reference_speed_mps: float,
+        body: VehicleBodyParams,
+        fuel_model: FuelModel,
+        gate_zone_m: dict[int, float] | None = None,
+        crest_speed_mps: dict[int, float] | None = None,
+    ) -> None:
+        for name, val in (
+            ("length_m", length_m), ("entry_speed_mps", entry_speed_mps),
+            ("headway_m", headway_m), ("clearance_m", clearance_m),
+            ("entry_brake_mps2", entry_brake_mps2), ("reference_speed_mps", reference_speed_mps),
+        ):
+            if not (math.isfinite(val) and val > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {val!r}")
+        self.length_m = float(length_m)
+        self.v_in = float(entry_speed_mps)
+        self.gipps = gipps.with_desired_speed(self.v_in)
+        self.headway_m = float(headway_m)
+        self.clearance_m = float(clearance_m)
+        self.entry_brake_mps2 = float(entry_brake_mps2)
+        self.v_ref = float(reference_speed_mps)
+        self.body = body
+        self.fuel_model = fuel_model
+        self.entries = [int(e) for e in entries]
+        self.gate_zone_m = {e: 0.0 for e in self.entries} | dict(gate_zone_m or {})
+        self.crest_speed_mps = {e: self.v_in for e in self.entries} | dict(crest_speed_mps or {})
+        for e, z in self.gate_zone_m.items():
+            if not (math.isfinite(z) and 0.0 <= z < self.length_m):
+                raise ValueError(f"gate_zone_m[{e}] must be in [0, length_m), got {z!r}")
+        n = int(n_vehicles)
+        self.y = np.full(n, math.nan)  # front position, link frame [m]
+        self.v = np.zeros(n)
+        self.a = np.zeros(n)
+        self.t_link_in = np.full(n, math.nan)
+        self.admit_pos_m = np.full(n, math.nan)
+        self.fuel_g = np.zeros(n)
+        self.brake_j = np.zeros(n)
+        self.held = np.zeros(n, dtype=bool)
+        self._on: dict[int, list[int]] = {e: [] for e in self.entries}  # front first
+        self._spill: dict[int, list[int]] = {e: [] for e in self.entries}
+        self._next_arrival = 0
+        self._step = -1
+        self.report = EntryLinkReport(length_m=self.length_m)
+
+    # ------------------------------------------------------------------ plant hook
+    def update(self, plant: GridPlant) -> None:
+        """Called by the plant after each step (and once at t = 0): advance the link vehicles
+        one step, admit heads, insert arrivals, check safety and sample the queues."""
+        if self._step >= 0 and plant.step_index > self._step:
+            self._advance(plant)
+        self._step = plant.step_index
+        t = plant.t_s
+        gated = plant.entry_gate is not None or plant.entry_gate_vehicle is not None
+        for e in self.entries:
+            self._admit_head(plant, e, t, gated)
+        d = plant.demand
+        while self._next_arrival < d.n and d.arrival_s[self._next_arrival] <= t + 1e-9:
+            v = self._next_arrival
+            self._spill[int(d.entry[v])].append(v)
+            self._next_arrival += 1
+        for e in self.entries:
+            self._insert(plant, e, t)
+        self._check(plant)
+        rep = self.report
+        for e in self.entries:
+            spill = len(self._spill[e])
+            rep.spillback_max_veh = max(rep.spillback_max_veh, spill)
+            rep.queue_max_veh = max(rep.queue_max_veh, spill + self._link_queue(e))
+        plant.queue_samples.append((t, sum(self.queue_lengths().values())))
+
+    def queue_lengths(self) -> dict[int, int]:
+        """Vehicles queued at each entry now: on the link slower than :data:`QUEUE_SPEED_MPS`,
+        plus the spill-back point queue."""
+        return {e: self._link_queue(e) + len(self._spill[e]) for e in self.entries}
+
+    def on_link(self, entry: int) -> list[int]:
+        """Vehicle ids on the link of ``entry``, front first."""
+        return list(self._on[int(entry)])
+
+    # ------------------------------------------------------------------ internals
+    def _link_queue(self, e: int) -> int:
+        ids = self._on[e]
+        return int((self.v[ids] < QUEUE_SPEED_MPS).sum()) if ids else 0
+
+    def _network_leader(self, plant: GridPlant, e: int) -> tuple[float, float] | None:
+        """Front position (link frame) and speed of the rearmost vehicle on segment ``e``."""
+        last = plant.rearmost_on(e)
+        if last < 0:
+            return None
+        return float(plant.x[last, 0]) + float(plant.net.length_m[e]), float(plant.x[last, 1])
+
+    def _leaders(self, plant: GridPlant, e: int) -> tuple[IntArray, FloatArray, FloatArray]:
+        """Ids (front first), leader front positions and leader speeds (+inf / 0: none)."""
+        ids = np.asarray(self._on[e], dtype=np.int64)
+        lead_y = np.full(ids.size, math.inf)
+        lead_v = np.zeros(ids.size)
+        if ids.size:
+            net_l = self._network_leader(plant, e)
+            if net_l is not None:
+                lead_y[0], lead_v[0] = net_l
+            lead_y[1:] = self.y[ids[:-1]]
+            lead_v[1:] = self.v[ids[:-1]]
+        return ids, lead_y, lead_v
+
+    def _advance(self, plant: GridPlant) -> None:
+        dt = plant.dt_s
+        g = self.gipps
+        gated = plant.entry_gate is not None or plant.entry_gate_vehicle is not None
+        for e in self.entries:
+            ids, lead_y, lead_v = self._leaders(plant, e)
+            if not ids.size:
+                continue
+            y, v = self.y[ids], self.v[ids]
+            gap = lead_y - y - g.vehicle_length_m
+            target = gipps_speed(v, gap, lead_v, g)
+            hold = gated  # the head stops at the admission point until admitted
+            if hold:
+                dist = max(-float(y[0]), 0.0)
+                target[0] = min(float(target[0]),
+                                float(stop_line_speed(v[:1], np.array([dist]), g)[0]))
+            acc = np.clip((target - v) / g.reaction_time_s, g.max_braking_mps2, g.max_accel_mps2)
+            if hold:
+                d_hold = max(-float(y[0]), 0.0) - STOP_MARGIN_M
+                a_hold = 2.0 * (d_hold - float(v[0]) * dt) / (dt * dt)
+                acc[0] = min(float(acc[0]),
+                             max(a_hold, max(-float(v[0]) / dt, EMERGENCY_BRAKING_MPS2)))
+            # energy of the step, sampled at its start (as the episode's accumulators)
+            sf = step_fuel_and_losses(v, acc, dt, self.body, self.fuel_model)
+            self.fuel_g[ids] += sf.fuel_g
+            self.brake_j[ids] += sf.brake_j
+            y_new = y + v * dt + 0.5 * acc * dt * dt
+            v_new = v + acc * dt
+            stopped = v_new < 0.0  # a vehicle does not roll backwards (as the plant)
+            if stopped.any():
+                # it stops within the step: where v reaches 0
+                a_s = acc[stopped]
+                y_new[stopped] = y[stopped] - v[stopped] ** 2 / (2.0 * a_s)
+                v_new[stopped] = 0.0
+                acc[stopped] = 0.0
+            self.y[ids], self.v[ids], self.a[ids] = y_new, v_new, acc
+
+    def _admit_head(self, plant: GridPlant, e: int, t: float, gated: bool) -> None:
+        ids = self._on[e]
+        if not ids:
+            return
+        v = ids[0]
+        y = float(self.y[v])
+        if not gated:
+            if y < 0.0:
+                return
+        else:
+            if y < -self.gate_zone_m[e] - STOP_MARGIN_M - 1e-9:
+                return
+            net_l = self._network_leader(plant, e)
+            if net_l is not None and net_l[0] - y < self.clearance_m:
+                return
+            t_eff = t + max(-y, 0.0) / self.crest_speed_mps[e]
+            if plant.entry_gate is not None and not plant.entry_gate(e, t_eff):
+                self.held[v] = True
+                return
+            if plant.entry_gate_vehicle is not None and not plant.entry_gate_vehicle(v, t_eff):
+                self.held[v] = True
+                return
+        ids.pop(0)
+        self.admit_pos_m[v] = y
+        plant.activate(v, e, y - float(plant.net.length_m[e]), float(self.v[v]),
+                       float(self.a[v]))
+
+    def _insert(self, plant: GridPlant, e: int, t: float) -> None:
+        q = self._spill[e]
+        if not q:
+            return
+        start = -self.length_m
+        on = self._on[e]
+        if on:
+            lead = (float(self.y[on[-1]]), float(self.v[on[-1]]))
+        else:
+            lead_net = self._network_leader(plant, e)
+            lead = lead_net if lead_net is not None else (math.inf, 0.0)
+        gap = lead[0] - start
+        speed = self.v_in
+        if math.isfinite(gap):
+            if gap < self.clearance_m:
+                return
+            # no faster than a speed from which it can match its leader's, braking at
+            # entry_brake_mps2, before closing to the headway (the plant's own entry rule)
+            room = max(gap - self.headway_m, 0.0)
+            speed = min(speed, math.sqrt(lead[1] ** 2 + 2.0 * self.entry_brake_mps2 * room))
+        v = q.pop(0)
+        if t - float(plant.demand.arrival_s[v]) > plant.dt_s + 1e-9:
+            self.report.spillback_vehicles += 1
+        self.y[v], self.v[v], self.a[v] = start, speed, 0.0
+        self.t_link_in[v] = t
+        on.append(v)
+
+    def _check(self, plant: GridPlant) -> None:
+        rep = self.report
+        length = self.gipps.vehicle_length_m
+        for e in self.entries:
+            ids, lead_y, _ = self._leaders(plant, e)
+            if not ids.size:
+                continue
+            gap = lead_y - self.y[ids]
+            fin = np.isfinite(gap)
+            if not fin.any():
+                continue
+            rep.min_front_gap_m = min(rep.min_front_gap_m, float(gap[fin].min()))
+            ahead = np.concatenate([[plant.rearmost_on(e)], ids[:-1]])
+            for j in np.flatnonzero(fin & (gap < self.headway_m - 1e-9)).tolist():
+                pair = (int(ahead[j]), int(ids[j]))
+                if gap[j] < length and pair not in rep._coll_pairs:
+                    rep._coll_pairs.add(pair)
+                    rep.collisions += 1
+                if pair not in rep._head_pairs:
+                    rep._head_pairs.add(pair)
+                    rep.headway_violations += 1
+
+    # ------------------------------------------------------------------ results
+    def result(self, arrival_s: FloatArray) -> EntryLinkResult:
+        """Per-vehicle charges (vehicles not admitted yet: their link so far, no free time)."""
+        y_adm = self.admit_pos_m
+        admitted = np.isfinite(y_adm)
+        on_link = ~admitted & np.isfinite(self.y)
+        y_end = np.where(admitted, y_adm, np.where(on_link, self.y, -self.length_m))
+        dist = self.length_m + y_end  # driven on the link [m] (0: never on it)
+        free = np.where(admitted, dist / self.v_in - np.where(admitted, y_adm, 0.0) / self.v_ref,
+                        0.0)
+        cruise = step_fuel_and_losses(
+            np.full(1, self.v_in), np.zeros(1), 1.0, self.body, self.fuel_model
+        ).fuel_g[0] / self.v_in  # [g/m]
+        on = np.isfinite(self.t_link_in)
+        spill = np.where(on, self.t_link_in - arrival_s, 0.0)
+        return EntryLinkResult(
+            free_s=free,
+            fuel_excess_g=self.fuel_g - cruise * dist,
+            brake_j=self.brake_j.copy(),
+            spill_wait_s=np.clip(spill, 0.0, None),
+            admit_pos_m=y_adm.copy(),
+        )
+
+    def finish_report(self) -> dict[str, object]:
+        """The summary's ``entry_link`` block."""
+        self.report.held_vehicles = int(self.held.sum())
+        return self.report.as_dict()
+
+
+__all__ = [
+    "DEFAULT_ENTRY_LINK_M",
+    "EntryLinkReport",
+    "EntryLinkResult",
+    "EntryLinks",
+    "QUEUE_SPEED_MPS",
+]
