@@ -84,8 +84,14 @@ class EntryLinkReport:
     min_front_gap_m: float = math.inf
     queue_max_veh: int = 0  # largest queue of one entry (link + spill-back) [veh]
     spillback_max_veh: int = 0  # largest spill-back point queue of one entry [veh]
-    spillback_vehicles: int = 0  # vehicles that waited before the link
+    #: Vehicles whose insertion at the link's upstream end waited more than a step (the
+    #: last vehicle closer than the insertion clearance: a Poisson arrival close behind the
+    #: previous one, or a queue reaching back to the link's start), and the longest wait [s].
+    insertion_wait_vehicles: int = 0
+    insertion_wait_s_max: float = 0.0
     held_vehicles: int = 0  # vehicles refused at least once at a gated admission point
+    link_vehicles_max: int = 0  # most vehicles on one link at once
+    queue_reach_max_m: float = 0.0  # furthest upstream a queued vehicle stood [m]
     _coll_pairs: set[tuple[int, int]] = field(default_factory=set)
     _head_pairs: set[tuple[int, int]] = field(default_factory=set)
 
@@ -99,8 +105,11 @@ class EntryLinkReport:
             "min_front_gap_m": gap,
             "queue_max_veh": self.queue_max_veh,
             "spillback_max_veh": self.spillback_max_veh,
-            "spillback_vehicles": self.spillback_vehicles,
+            "insertion_wait_vehicles": self.insertion_wait_vehicles,
+            "insertion_wait_s_max": round(self.insertion_wait_s_max, 3),
             "held_vehicles": self.held_vehicles,
+            "link_vehicles_max": self.link_vehicles_max,
+            "queue_reach_max_m": round(self.queue_reach_max_m, 2),
         }
 
 
@@ -180,27 +189,33 @@ class EntryLinks:
     def update(self, plant: GridPlant) -> None:
         """Called by the plant after each step (and once at t = 0): advance the link vehicles
         one step, admit heads, insert arrivals, check safety and sample the queues."""
+        gated = plant.entry_gate is not None or plant.entry_gate_vehicle is not None
+        rear = plant.rearmost()
         if self._step >= 0 and plant.step_index > self._step:
-            self._advance(plant)
+            self._advance(plant, rear, gated)
         self._step = plant.step_index
         t = plant.t_s
-        gated = plant.entry_gate is not None or plant.entry_gate_vehicle is not None
         for e in self.entries:
-            self._admit_head(plant, e, t, gated)
+            if self._admit_head(plant, rear, e, t, gated):
+                rear[e] = plant.rearmost()[e]
         d = plant.demand
         while self._next_arrival < d.n and d.arrival_s[self._next_arrival] <= t + 1e-9:
             v = self._next_arrival
             self._spill[int(d.entry[v])].append(v)
             self._next_arrival += 1
         for e in self.entries:
-            self._insert(plant, e, t)
-        self._check(plant)
+            self._insert(plant, rear, e, t)
+        self._check(plant, rear)
         rep = self.report
+        total = 0
         for e in self.entries:
             spill = len(self._spill[e])
+            q = spill + self._link_queue(e)
+            total += q
             rep.spillback_max_veh = max(rep.spillback_max_veh, spill)
-            rep.queue_max_veh = max(rep.queue_max_veh, spill + self._link_queue(e))
-        plant.queue_samples.append((t, sum(self.queue_lengths().values())))
+            rep.queue_max_veh = max(rep.queue_max_veh, q)
+            rep.link_vehicles_max = max(rep.link_vehicles_max, len(self._on[e]))
+        plant.queue_samples.append((t, total))
 
     def queue_lengths(self) -> dict[int, int]:
         """Vehicles queued at each entry now: on the link slower than :data:`QUEUE_SPEED_MPS`,
@@ -214,93 +229,114 @@ class EntryLinks:
     # ------------------------------------------------------------------ internals
     def _link_queue(self, e: int) -> int:
         ids = self._on[e]
-        return int((self.v[ids] < QUEUE_SPEED_MPS).sum()) if ids else 0
+        if not ids:
+            return 0
+        slow = self.v[ids] < QUEUE_SPEED_MPS
+        if slow.any():
+            reach = -float(self.y[np.asarray(ids)[slow]].min())
+            self.report.queue_reach_max_m = max(self.report.queue_reach_max_m, reach)
+        return int(slow.sum())
 
-    def _network_leader(self, plant: GridPlant, e: int) -> tuple[float, float] | None:
+    def _network_leader(
+        self, plant: GridPlant, rear: IntArray, e: int
+    ) -> tuple[float, float] | None:
         """Front position (link frame) and speed of the rearmost vehicle on segment ``e``."""
-        last = plant.rearmost_on(e)
+        last = int(rear[e])
         if last < 0:
             return None
         return float(plant.x[last, 0]) + float(plant.net.length_m[e]), float(plant.x[last, 1])
 
-    def _leaders(self, plant: GridPlant, e: int) -> tuple[IntArray, FloatArray, FloatArray]:
-        """Ids (front first), leader front positions and leader speeds (+inf / 0: none)."""
-        ids = np.asarray(self._on[e], dtype=np.int64)
+    def _all_leaders(
+        self, plant: GridPlant, rear: IntArray
+    ) -> tuple[IntArray, IntArray, FloatArray, FloatArray, IntArray]:
+        """Every link vehicle (entries in order, front first): ids, leader ids (-1 none),
+        leader front positions (+inf: none), leader speeds, and the rows of the link heads."""
+        parts = [np.asarray(self._on[e], dtype=np.int64) for e in self.entries]
+        ids = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+        lead = np.full(ids.size, -1, dtype=np.int64)
         lead_y = np.full(ids.size, math.inf)
         lead_v = np.zeros(ids.size)
-        if ids.size:
-            net_l = self._network_leader(plant, e)
-            if net_l is not None:
-                lead_y[0], lead_v[0] = net_l
-            lead_y[1:] = self.y[ids[:-1]]
-            lead_v[1:] = self.v[ids[:-1]]
-        return ids, lead_y, lead_v
+        heads = []
+        k = 0
+        for e, part in zip(self.entries, parts, strict=True):
+            if part.size:
+                heads.append(k)
+                lead[k + 1:k + part.size] = part[:-1]
+                last = int(rear[e])
+                if last >= 0:
+                    lead[k] = last
+                    lead_y[k] = float(plant.x[last, 0]) + float(plant.net.length_m[e])
+                    lead_v[k] = float(plant.x[last, 1])
+            k += part.size
+        on = np.ones(ids.size, dtype=bool)
+        on[heads] = False
+        lead_y[on] = self.y[lead[on]]
+        lead_v[on] = self.v[lead[on]]
+        return ids, lead, lead_y, lead_v, np.asarray(heads, dtype=np.int64)
 
-    def _advance(self, plant: GridPlant) -> None:
+    def _advance(self, plant: GridPlant, rear: IntArray, gated: bool) -> None:
         dt = plant.dt_s
         g = self.gipps
-        gated = plant.entry_gate is not None or plant.entry_gate_vehicle is not None
-        for e in self.entries:
-            ids, lead_y, lead_v = self._leaders(plant, e)
-            if not ids.size:
-                continue
-            y, v = self.y[ids], self.v[ids]
-            gap = lead_y - y - g.vehicle_length_m
-            target = gipps_speed(v, gap, lead_v, g)
-            hold = gated  # the head stops at the admission point until admitted
-            if hold:
-                dist = max(-float(y[0]), 0.0)
-                target[0] = min(float(target[0]),
-                                float(stop_line_speed(v[:1], np.array([dist]), g)[0]))
-            acc = np.clip((target - v) / g.reaction_time_s, g.max_braking_mps2, g.max_accel_mps2)
-            if hold:
-                d_hold = max(-float(y[0]), 0.0) - STOP_MARGIN_M
-                a_hold = 2.0 * (d_hold - float(v[0]) * dt) / (dt * dt)
-                acc[0] = min(float(acc[0]),
-                             max(a_hold, max(-float(v[0]) / dt, EMERGENCY_BRAKING_MPS2)))
-            # energy of the step, sampled at its start (as the episode's accumulators)
-            sf = step_fuel_and_losses(v, acc, dt, self.body, self.fuel_model)
-            self.fuel_g[ids] += sf.fuel_g
-            self.brake_j[ids] += sf.brake_j
-            y_new = y + v * dt + 0.5 * acc * dt * dt
-            v_new = v + acc * dt
-            stopped = v_new < 0.0  # a vehicle does not roll backwards (as the plant)
-            if stopped.any():
-                # it stops within the step: where v reaches 0
-                a_s = acc[stopped]
-                y_new[stopped] = y[stopped] - v[stopped] ** 2 / (2.0 * a_s)
-                v_new[stopped] = 0.0
-                acc[stopped] = 0.0
-            self.y[ids], self.v[ids], self.a[ids] = y_new, v_new, acc
+        ids, _, lead_y, lead_v, heads = self._all_leaders(plant, rear)
+        if not ids.size:
+            return
+        y, v = self.y[ids], self.v[ids]
+        gap = lead_y - y - g.vehicle_length_m
+        target = gipps_speed(v, gap, lead_v, g)
+        if gated:  # the head stops at the admission point until admitted
+            dist = np.maximum(-y[heads], 0.0)
+            target[heads] = np.minimum(target[heads], stop_line_speed(v[heads], dist, g))
+        acc = np.clip((target - v) / g.reaction_time_s, g.max_braking_mps2, g.max_accel_mps2)
+        if gated:
+            vh = v[heads]
+            a_hold = 2.0 * (dist - STOP_MARGIN_M - vh * dt) / (dt * dt)
+            acc[heads] = np.minimum(
+                acc[heads], np.maximum(a_hold, np.maximum(-vh / dt, EMERGENCY_BRAKING_MPS2))
+            )
+        # energy of the step, sampled at its start (as the episode's accumulators)
+        sf = step_fuel_and_losses(v, acc, dt, self.body, self.fuel_model)
+        self.fuel_g[ids] += sf.fuel_g
+        self.brake_j[ids] += sf.brake_j
+        y_new = y + v * dt + 0.5 * acc * dt * dt
+        v_new = v + acc * dt
+        stopped = v_new < 0.0  # a vehicle does not roll backwards: it stops within the step
+        if stopped.any():
+            y_new[stopped] = y[stopped] - v[stopped] ** 2 / (2.0 * acc[stopped])
+            v_new[stopped] = 0.0
+            acc[stopped] = 0.0
+        self.y[ids], self.v[ids], self.a[ids] = y_new, v_new, acc
 
-    def _admit_head(self, plant: GridPlant, e: int, t: float, gated: bool) -> None:
+    def _admit_head(
+        self, plant: GridPlant, rear: IntArray, e: int, t: float, gated: bool
+    ) -> bool:
         ids = self._on[e]
         if not ids:
-            return
+            return False
         v = ids[0]
         y = float(self.y[v])
         if not gated:
             if y < 0.0:
-                return
+                return False
         else:
             if y < -self.gate_zone_m[e] - STOP_MARGIN_M - 1e-9:
-                return
-            net_l = self._network_leader(plant, e)
+                return False
+            net_l = self._network_leader(plant, rear, e)
             if net_l is not None and net_l[0] - y < self.clearance_m:
-                return
+                return False
             t_eff = t + max(-y, 0.0) / self.crest_speed_mps[e]
             if plant.entry_gate is not None and not plant.entry_gate(e, t_eff):
                 self.held[v] = True
-                return
+                return False
             if plant.entry_gate_vehicle is not None and not plant.entry_gate_vehicle(v, t_eff):
                 self.held[v] = True
-                return
+                return False
         ids.pop(0)
         self.admit_pos_m[v] = y
         plant.activate(v, e, y - float(plant.net.length_m[e]), float(self.v[v]),
                        float(self.a[v]))
+        return True
 
-    def _insert(self, plant: GridPlant, e: int, t: float) -> None:
+    def _insert(self, plant: GridPlant, rear: IntArray, e: int, t: float) -> None:
         q = self._spill[e]
         if not q:
             return
@@ -309,7 +345,7 @@ class EntryLinks:
         if on:
             lead = (float(self.y[on[-1]]), float(self.v[on[-1]]))
         else:
-            lead_net = self._network_leader(plant, e)
+            lead_net = self._network_leader(plant, rear, e)
             lead = lead_net if lead_net is not None else (math.inf, 0.0)
         gap = lead[0] - start
         speed = self.v_in
@@ -321,33 +357,33 @@ class EntryLinks:
             room = max(gap - self.headway_m, 0.0)
             speed = min(speed, math.sqrt(lead[1] ** 2 + 2.0 * self.entry_brake_mps2 * room))
         v = q.pop(0)
-        if t - float(plant.demand.arrival_s[v]) > plant.dt_s + 1e-9:
-            self.report.spillback_vehicles += 1
+        wait = t - float(plant.demand.arrival_s[v])
+        if wait > plant.dt_s + 1e-9:
+            self.report.insertion_wait_vehicles += 1
+            self.report.insertion_wait_s_max = max(self.report.insertion_wait_s_max, wait)
         self.y[v], self.v[v], self.a[v] = start, speed, 0.0
         self.t_link_in[v] = t
         on.append(v)
 
-    def _check(self, plant: GridPlant) -> None:
+    def _check(self, plant: GridPlant, rear: IntArray) -> None:
         rep = self.report
+        ids, lead, lead_y, _, _ = self._all_leaders(plant, rear)
+        if not ids.size:
+            return
+        gap = lead_y - self.y[ids]
+        fin = np.isfinite(gap)
+        if not fin.any():
+            return
+        rep.min_front_gap_m = min(rep.min_front_gap_m, float(gap[fin].min()))
         length = self.gipps.vehicle_length_m
-        for e in self.entries:
-            ids, lead_y, _ = self._leaders(plant, e)
-            if not ids.size:
-                continue
-            gap = lead_y - self.y[ids]
-            fin = np.isfinite(gap)
-            if not fin.any():
-                continue
-            rep.min_front_gap_m = min(rep.min_front_gap_m, float(gap[fin].min()))
-            ahead = np.concatenate([[plant.rearmost_on(e)], ids[:-1]])
-            for j in np.flatnonzero(fin & (gap < self.headway_m - 1e-9)).tolist():
-                pair = (int(ahead[j]), int(ids[j]))
-                if gap[j] < length and pair not in rep._coll_pairs:
-                    rep._coll_pairs.add(pair)
-                    rep.collisions += 1
-                if pair not in rep._head_pairs:
-                    rep._head_pairs.add(pair)
-                    rep.headway_violations += 1
+        for j in np.flatnonzero(fin & (gap < self.headway_m - 1e-9)).tolist():
+            pair = (int(lead[j]), int(ids[j]))
+            if gap[j] < length and pair not in rep._coll_pairs:
+                rep._coll_pairs.add(pair)
+                rep.collisions += 1
+            if pair not in rep._head_pairs:
+                rep._head_pairs.add(pair)
+                rep.headway_violations += 1
 
     # ------------------------------------------------------------------ results
     def result(self, arrival_s: FloatArray) -> EntryLinkResult:

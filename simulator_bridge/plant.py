@@ -319,11 +319,17 @@ class GridPlant:
             self._active_idx = np.flatnonzero(self.status == ACTIVE)
         self._obs = None
 
-    def rearmost_on(self, seg: int) -> int:
-        """Id of the rearmost active vehicle on segment ``seg`` (-1: none)."""
+    def rearmost(self) -> IntArray:
+        """Per segment, the id of its rearmost active vehicle (-1: none)."""
         act = self._active_idx
-        on = act[self.seg[act] == seg]
-        return int(on[np.argmin(self.x[on, 0])]) if on.size else -1
+        n_seg = len(self.net.segments)
+        if self.compiled:
+            return np.asarray(self._k.rearmost(act, self.seg, self.x, n_seg))
+        rear = np.full(n_seg, -1, dtype=np.int64)
+        for sg in np.unique(self.seg[act]).tolist():
+            on = act[self.seg[act] == sg]
+            rear[sg] = on[np.argmin(self.x[on, 0])]
+        return rear
 
     def activate(self, vehicle_id: int, entry_seg: int, s_m: float, v_mps: float,
                  a_mps2: float) -> None:
