@@ -17,9 +17,10 @@ line (one wavelength of the entry segment in :func:`simulator_bridge.simulate.gr
 gates are asked each step, with the time at which a wave crest at the vehicle's position reaches
 the admission point (``t + distance / crest speed``): a vehicle on a crest of its entry is
 admitted where it is, at its speed, so it starts in its wave; refused, it keeps braking for the
-line or waits at it, and the vehicles behind queue on the link. Before the gates the plant's
-clearance rule holds (the rearmost vehicle of the entry segment ``entry_clearance_m`` ahead of
-the vehicle's front). On an entry without a gate (the signal and actuated baselines) there is no
+line or waits at it, and the vehicles behind queue on the link. The plant's insertion
+clearance (``entry_clearance_m`` of free road) is not asked at the admission point: the vehicle
+is already on the road, and admission only hands it over to the controller, which keeps it
+behind its leader. On an entry without a gate (the signal and actuated baselines) there is no
 stop line: the head is admitted when its front crosses the admission point, and car following
 keeps it behind the segment's rearmost vehicle. Admitted, the vehicle keeps its position, speed
 and acceleration and the controller takes it over: nobody appears at ``v_d`` after waiting.
@@ -319,9 +320,6 @@ class EntryLinks:
                 return False
         else:
             if y < -self.gate_zone_m[e] - STOP_MARGIN_M - 1e-9:
-                return False
-            net_l = self._network_leader(plant, rear, e)
-            if net_l is not None and net_l[0] - y < self.clearance_m:
                 return False
             t_eff = t + max(-y, 0.0) / self.crest_speed_mps[e]
             if plant.entry_gate is not None and not plant.entry_gate(e, t_eff):
