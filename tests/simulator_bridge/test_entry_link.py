@@ -65,7 +65,6 @@ def test_a_vehicle_held_at_the_admission_point_stops_there_and_loses_hold_plus_b
     t_open = round(t_free_line + 20.0, 1)
     plant.entry_gate = lambda e, t: t >= t_open - 1e-9
     accel = v_in / 10.0  # 0 -> v_in in exactly 100 steps
-    dt = plant.dt_s
     y_max = -math.inf
     t_stop = math.nan
     while not plant.observe().ids.size:
@@ -189,3 +188,56 @@ def test_every_controller_reports_the_entry_keys_and_keeps_the_invariant(
         assert s[key] == 0, (controller, key, s.get("first_events"))
     assert link["collisions"] == 0 and link["headway_violations"] == 0
     assert s["vehicles_counted"] == 40
+
+
+def test_a_kuramoto_vehicle_admitted_from_rest_reaches_its_slot() -> None:
+    """The tracker takes a vehicle over at its actual speed (here 0, held at the line) and
+    brings it to the entry's stop line on the slot its crest gave it, at ``v_d``."""
+    from core.controller import CoordinationParams, KuramotoController
+    from simulator_bridge.simulate import (
+        SlotTally,
+        attach_slot_reservation,
+        kuramoto_control,
+        make_tracker_params,
+    )
+
+    scen = SCEN.model_copy(update={"supervisor": SCEN.supervisor.model_copy(
+        update={"slot_reservation": True})})
+    dsg = design(scen)
+    dem = same_entry_demand([1.0])
+    plant = grid_plant(scen, dsg, dem, entry_link=True)
+    link = link_of(plant)
+    reservation = attach_slot_reservation(plant, scen, dsg, dem)
+    assert reservation is not None
+    t_open = 60.0
+    plant.entry_gate = lambda e, t: t >= t_open
+    kur = KuramotoController(CoordinationParams.from_design(dsg, plant.dt_s),
+                             make_tracker_params(scen), dsg.offsets_rad)
+    slots = SlotTally()
+    ctrl = kuramoto_control(kur, slots, None, None, reservation)
+    e = int(dem.entry[0])
+    l_e = float(dsg.network.length_m[e])
+    v_c = dsg.omega_rad_s * float(dsg.wavelengths_m[e]) / (2 * math.pi)
+    t_line = math.nan
+    s_prev = t_prev = v_line = math.nan
+    for k in range(int(200 / plant.dt_s)):
+        obs = plant.observe()
+        cmd = ctrl(obs, k)
+        if obs.ids.size:
+            s_prev, t_prev, v_line = float(obs.s_m[0]), obs.t_s, float(obs.v_mps[0])
+        plant.apply(jerk_mps3=cmd.jerk_mps3)
+        if plant.hop[0] == 1:
+            t_line = t_prev + (0.0 - s_prev) / max(v_line, 1e-9)
+            break
+    y0 = float(link.admit_pos_m[0])
+    t_adm = float(plant.t_admit[0])
+    assert t_adm >= t_open
+    assert float(link.v[0]) < 0.1  # taken over (nearly) at rest
+    assert -STOP_MARGIN_M - 0.02 <= y0 <= 0.0
+    assert link.held[0]
+    # the crest that admitted it reaches the admission point at t_adm + |y0| / v_c and the
+    # entry's stop line L_e / v_c later; it arrives there at v_d (the tracker's tolerances)
+    t_slot = t_adm - y0 / v_c + l_e / v_c
+    assert t_line == pytest.approx(t_slot, abs=0.1 + plant.dt_s)
+    assert v_line == pytest.approx(dsg.speed_mps, abs=0.5)
+    assert slots.misses == 0
