@@ -144,7 +144,8 @@ def test_a_held_queue_stands_at_the_jam_spacing_then_discharges_safely() -> None
     rep = link.finish_report()
     assert rep["collisions"] == 0 and rep["headway_violations"] == 0
     assert rep["queue_max_veh"] == n
-    assert rep["min_front_gap_m"] is not None and rep["min_front_gap_m"] >= 6.0
+    gap = rep["min_front_gap_m"]
+    assert isinstance(gap, float) and gap >= 6.0
 
 
 def test_the_link_checker_counts_a_collision_and_a_headway_violation() -> None:
