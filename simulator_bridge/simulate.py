@@ -161,7 +161,9 @@ def run(
     dem = demand if demand is not None else generate_demand(net, scenario.demand)
     dt = scenario.sim.dt_s
     plant = grid_plant(scenario, dsg, dem, entry_link=True, body=body, fuel_model=fuel_model)
-    t_end = scenario.demand.duration_s + scenario.sim.drain_s
+    # the drain starts when the last vehicle reaches the network: the link's free time later
+    link_s = plant.entry_link.length_m / plant.entry_link.v_in if plant.entry_link else 0.0
+    t_end = scenario.demand.duration_s + scenario.sim.drain_s + link_s
     ep = scenario_episode(
         plant,
         scenario,
@@ -171,6 +173,7 @@ def run(
         fuel_model,
         record=record,
         queue_lengths=lambda: sum(plant.queue_lengths().values()),
+        extra_s=link_s,
     )
     stops = StopAndHopAccumulator(dem.n, dem.routes.shape[1], dt)
     slots = SlotTally()
@@ -244,6 +247,7 @@ def run(
     if link is not None and plant.entry_link is not None:
         res.entry_free_s = link.free_s
         res.extra["entry_link"] = plant.entry_link.finish_report()
+        res.extra["entry_link_admit_pos_m"] = link.admit_pos_m  # per vehicle, link frame
     return res
 
 
@@ -343,11 +347,12 @@ def scenario_episode(
     *,
     record: bool,
     queue_lengths: Callable[[], int] | None = None,
+    extra_s: float = 0.0,
 ) -> Episode:
     """The :class:`Episode` of ``scenario`` on ``plant``: its safety monitor, energy losses and
-    steps (demand plus drain)."""
+    steps (demand plus drain, plus ``extra_s`` [s], e.g. the entry links' free travel time)."""
     dt = scenario.sim.dt_s
-    t_end = scenario.demand.duration_s + scenario.sim.drain_s
+    t_end = scenario.demand.duration_s + scenario.sim.drain_s + extra_s
     return Episode(
         plant,
         safety_monitor(scenario, dsg),

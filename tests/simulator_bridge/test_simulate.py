@@ -43,9 +43,12 @@ def test_kuramoto_light_demand_is_safe_and_coherent(kuramoto_light) -> None:  # 
 
 def admission_phase_error_s(res) -> np.ndarray:  # type: ignore[no-untyped-def]
     """Per vehicle admitted at an entry after its first (once the clock runs), how far [s] its
-    admission is from a whole number of wave periods after that first one."""
+    admission is from a whole number of wave periods after that first one. A vehicle admitted
+    from its entry link before the admission point is admitted on the crest at its position:
+    the crest reaches the admission point ``|y| / v_d`` later."""
     period = res.design.wavelength_m / res.design.speed_mps
-    t = res.admit_s
+    pos = res.extra.get("entry_link_admit_pos_m")
+    t = res.admit_s if pos is None else res.admit_s + np.maximum(-pos, 0.0) / res.design.speed_mps
     out = []
     for e in np.unique(res.demand.entry):
         te = np.sort(t[(res.demand.entry == e) & np.isfinite(t) & (t > 5.0)])
