@@ -75,6 +75,12 @@ def entry_summary(res: RunResult, counted: NDArray[np.bool_]) -> dict[str, objec
     lost = t_line - res.arrival_s - free - link_free
     ok = counted & np.isfinite(lost)
     out["entry_delay_s_mean"] = round(float(lost[ok].mean()), 4) if ok.any() else None
+    fuel = res.extra.get("entry_link_fuel_g")
+    fin = counted & np.isfinite(res.exit_s)
+    if isinstance(fuel, np.ndarray) and fin.any():
+        # fuel burnt before the admission point beyond the link's cruise fuel (queueing,
+        # braking, idling, creeping; the spill-back queue's idling) [g], in fuel_g_mean
+        out["entry_fuel_g_mean"] = round(float(fuel[fin].mean()), 4)
     if isinstance(link, dict):
         out["entry_queue_max_veh"] = link["queue_max_veh"]
         out["entry_link"] = link

@@ -248,6 +248,7 @@ def run(
         res.entry_free_s = link.free_s
         res.extra["entry_link"] = plant.entry_link.finish_report()
         res.extra["entry_link_admit_pos_m"] = link.admit_pos_m  # per vehicle, link frame
+        res.extra["entry_link_fuel_g"] = link.fuel_excess_g + ep.losses.idle_fuel_g(idle_wait_s)
     return res
 
 

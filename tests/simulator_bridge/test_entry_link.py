@@ -183,6 +183,8 @@ def test_every_controller_reports_the_entry_keys_and_keeps_the_invariant(
     assert isinstance(s["entry_delay_s_mean"], float)
     assert s["entry_delay_s_mean"] > -1.0  # nobody gains time before the first box
     assert isinstance(s["entry_queue_max_veh"], int)
+    # (slightly negative possible: a vehicle slowed behind its leader burns less per metre)
+    assert isinstance(s["entry_fuel_g_mean"], float) and s["entry_fuel_g_mean"] > -0.5
     link = s["entry_link"]
     assert isinstance(link, dict) and link["length_m"] == 400
     for key in ("collisions", "headway_violations", "conflicts"):
