@@ -15,8 +15,12 @@ set: Kuramoto's metering or route slot reservation) the head of the link treats 
 point as a stop line until it is admitted. While its front is within ``gate_zone_m`` of the
 line (one wavelength of the entry segment in :func:`simulator_bridge.simulate.grid_plant`), the
 gates are asked each step, with the time at which a wave crest at the vehicle's position reaches
-the admission point (``t + distance / crest speed``): a vehicle on a crest of its entry is
-admitted where it is, at its speed, so it starts in its wave; refused, it keeps braking for the
+the admission point (``t + distance / crest speed``), plus, for a vehicle slower than the
+crests, the distance it loses accelerating to their speed at ``catch_up_accel_mps2`` (half the
+tracker's maximum acceleration in :func:`simulator_bridge.entry_link_setup.scenario_entry_links`;
+the controller sets the vehicle's phase back by that distance, :meth:`EntryLinks.take_phase_lag`):
+a vehicle on (or just ahead of) a crest of its entry is admitted where it is, at its speed, so it
+can start in its wave; refused, it keeps braking for the
 line or waits at it, and the vehicles behind queue on the link. The plant's insertion
 clearance (``entry_clearance_m`` of free road) is not asked at the admission point: the vehicle
 is already on the road, and admission only hands it over to the controller, which keeps it
@@ -148,6 +152,8 @@ class EntryLinks:
         fuel_model: FuelModel,
         gate_zone_m: dict[int, float] | None = None,
         crest_speed_mps: dict[int, float] | None = None,
+        wavelength_m: dict[int, float] | None = None,
+        catch_up_accel_mps2: float | None = None,
     ) -> None:
         for name, val in (
             ("length_m", length_m), ("entry_speed_mps", entry_speed_mps),
@@ -171,7 +177,18 @@ class EntryLinks:
         for e, z in self.gate_zone_m.items():
             if not (math.isfinite(z) and 0.0 <= z < self.length_m):
                 raise ValueError(f"gate_zone_m[{e}] must be in [0, length_m), got {z!r}")
+        self.wavelength_m = dict(wavelength_m or {})
+        if catch_up_accel_mps2 is not None and not (
+            math.isfinite(catch_up_accel_mps2) and catch_up_accel_mps2 > 0
+        ):
+            raise ValueError(
+                f"catch_up_accel_mps2 must be finite and > 0, got {catch_up_accel_mps2!r}"
+            )
+        self.catch_up_accel_mps2 = catch_up_accel_mps2
         n = int(n_vehicles)
+        #: Phase lag [rad] behind its position's phase of a vehicle admitted slower than the
+        #: crests (taken once by the controller, :meth:`take_phase_lag`).
+        self._phase_lag: dict[int, float] = {}
         self.y = np.full(n, math.nan)  # front position, link frame [m]
         self.v = np.zeros(n)
         self.a = np.zeros(n)
@@ -227,7 +244,20 @@ class EntryLinks:
         """Vehicle ids on the link of ``entry``, front first."""
         return list(self._on[int(entry)])
 
+    def take_phase_lag(self, vehicle_id: int) -> float:
+        """Phase [rad] by which a just admitted vehicle's crest lies behind its position (0:
+        none), once: the controller sets its phase that far back, so its slot is that crest."""
+        return self._phase_lag.pop(int(vehicle_id), 0.0)
+
     # ------------------------------------------------------------------ internals
+    def _lag_m(self, v_mps: float, crest_speed_mps: float) -> float:
+        """Distance [m] a vehicle at ``v_mps`` loses on a crest moving at ``crest_speed_mps``
+        while accelerating to it at ``catch_up_accel_mps2`` (0 without, or when not slower)."""
+        a = self.catch_up_accel_mps2
+        if a is None or v_mps >= crest_speed_mps:
+            return 0.0
+        return (crest_speed_mps - v_mps) ** 2 / (2.0 * a)
+
     def _link_queue(self, e: int) -> int:
         ids = self._on[e]
         if not ids:
@@ -321,13 +351,17 @@ class EntryLinks:
         else:
             if y < -self.gate_zone_m[e] - STOP_MARGIN_M - 1e-9:
                 return False
-            t_eff = t + max(-y, 0.0) / self.crest_speed_mps[e]
+            v_c = self.crest_speed_mps[e]
+            lag = self._lag_m(float(self.v[v]), v_c)
+            t_eff = t + (max(-y, 0.0) + lag) / v_c
             if plant.entry_gate is not None and not plant.entry_gate(e, t_eff):
                 self.held[v] = True
                 return False
             if plant.entry_gate_vehicle is not None and not plant.entry_gate_vehicle(v, t_eff):
                 self.held[v] = True
                 return False
+            if lag > 0.0 and e in self.wavelength_m:
+                self._phase_lag[v] = 2.0 * math.pi * lag / self.wavelength_m[e]
         ids.pop(0)
         self.admit_pos_m[v] = y
         plant.activate(v, e, y - float(plant.net.length_m[e]), float(self.v[v]),

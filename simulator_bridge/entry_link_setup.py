@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from core.design import Design
 from core.phase import TWO_PI
-from core.scenario import Scenario
+from core.scenario import Scenario, scenario_tracker_params
 from simulator_bridge.demand import Demand
 from simulator_bridge.entry_link import EntryLinks
 from simulator_bridge.fuel import FuelModel, VehicleBodyParams
@@ -20,6 +20,11 @@ if TYPE_CHECKING:
     from simulator_bridge.simulate import RunResult
 
 FloatArray = NDArray[np.float64]
+
+#: A vehicle admitted slower than the crests is given the crest it reaches accelerating at this
+#: share of the tracker's maximum acceleration (at the full maximum, from rest on ``paper-safe``'s
+#: 200 m entry road, v_d = 10.67 m/s, v_max = 13.89 m/s, the slot leaves under 1 s of slack).
+CATCH_UP_SHARE = 0.5
 
 
 def scenario_entry_links(
@@ -55,6 +60,8 @@ def scenario_entry_links(
         fuel_model=fuel_model,
         gate_zone_m=zone,
         crest_speed_mps=crest,
+        wavelength_m={e: float(lam[e]) for e in entries},
+        catch_up_accel_mps2=CATCH_UP_SHARE * scenario_tracker_params(scenario).a_max_mps2,
     )
 
 

@@ -192,7 +192,8 @@ def run(
         meter = scenario_entry_meter(scenario, dsg)
         plant.entry_gate = None if meter is None else meter.open
         reservation = attach_slot_reservation(plant, scenario, dsg, dem)
-        ctrl = counted(kuramoto_control(kur, slots, sup, meter, reservation))
+        lag = plant.entry_link.take_phase_lag if plant.entry_link is not None else None
+        ctrl = counted(kuramoto_control(kur, slots, sup, meter, reservation, lag))
 
         def forget(vid: int) -> None:
             kur.forget(vid)
@@ -397,12 +398,15 @@ def kuramoto_control(
     supervisor: Supervisor | None = None,
     meter: EntryMeter | None = None,
     reservation: SlotReservation | None = None,
+    entry_phase_lag: Callable[[int], float] | None = None,
 ) -> Control:
     """The episode callback of the batched Kuramoto controller driving every observed vehicle
     (jerk commands, the order parameter and the tracker paths of the step; slot misses into
     ``slots`` if given). With a ``supervisor`` (:mod:`core.supervisor`) the tracker's jerk passes
     its box admission and car-following rule; a held vehicle moves to the next wave. A
-    ``meter`` (:mod:`core.entry_meter`) is told the step's mean phase."""
+    ``meter`` (:mod:`core.entry_meter`) is told the step's mean phase. ``entry_phase_lag(id)``
+    (an entry link's :meth:`~simulator_bridge.entry_link.EntryLinks.take_phase_lag`): the phase
+    [rad] by which a just admitted vehicle's crest lies behind its position."""
 
     def control(obs: Observation, step: int) -> Command:
         if not obs.ids.size:
@@ -423,6 +427,12 @@ def kuramoto_control(
                 if d:
                     vid = int(obs.ids[j])
                     kur.set_phase(vid, float(out.theta_rad[j]) - 2.0 * math.pi * d)
+        if entry_phase_lag is not None and obs.entered.any():
+            for j in np.flatnonzero(obs.entered).tolist():
+                lag = entry_phase_lag(int(obs.ids[j]))
+                if lag:
+                    vid = int(obs.ids[j])
+                    kur.set_phase(vid, kur.phases(np.array([vid]))[0] - lag)
         if slots is not None:
             slots.add(obs.ids, out.slot_miss)
         jerk = out.jerk_mps3

@@ -63,7 +63,7 @@ def test_a_vehicle_held_at_the_admission_point_stops_there_and_loses_hold_plus_b
     l_e = float(DSG.network.length_m[int(plant.demand.entry[0])])
     t_free_line = t_arr + LINK_M / v_in  # unimpeded arrival at the admission point
     t_open = round(t_free_line + 20.0, 1)
-    plant.entry_gate = lambda e, t: t >= t_open - 1e-9
+    plant.entry_gate = lambda e, t: plant.t_s >= t_open - 1e-9  # (t: the crest time)
     accel = v_in / 10.0  # 0 -> v_in in exactly 100 steps
     y_max = -math.inf
     t_stop = math.nan
@@ -125,7 +125,7 @@ def test_a_held_queue_stands_at_the_jam_spacing_then_discharges_safely() -> None
                        entry_link=True)
     link = link_of(plant)
     t_open = 150.0
-    plant.entry_gate = lambda e, t: t >= t_open
+    plant.entry_gate = lambda e, t: plant.t_s >= t_open  # (t: the crest time)
     while plant.t_s < t_open - 1.0:
         drive(plant, 1.5, DSG.speed_mps)
     e = int(plant.demand.entry[0])
@@ -213,11 +213,11 @@ def test_a_kuramoto_vehicle_admitted_from_rest_reaches_its_slot() -> None:
     reservation = attach_slot_reservation(plant, scen, dsg, dem)
     assert reservation is not None
     t_open = 60.0
-    plant.entry_gate = lambda e, t: t >= t_open
+    plant.entry_gate = lambda e, t: plant.t_s >= t_open  # (t: the crest time)
     kur = KuramotoController(CoordinationParams.from_design(dsg, plant.dt_s),
                              make_tracker_params(scen), dsg.offsets_rad)
     slots = SlotTally()
-    ctrl = kuramoto_control(kur, slots, None, None, reservation)
+    ctrl = kuramoto_control(kur, slots, None, None, reservation, link.take_phase_lag)
     e = int(dem.entry[0])
     l_e = float(dsg.network.length_m[e])
     v_c = dsg.omega_rad_s * float(dsg.wavelengths_m[e]) / (2 * math.pi)
@@ -238,9 +238,13 @@ def test_a_kuramoto_vehicle_admitted_from_rest_reaches_its_slot() -> None:
     assert float(link.v[0]) < 0.1  # taken over (nearly) at rest
     assert -STOP_MARGIN_M - 0.02 <= y0 <= 0.0
     assert link.held[0]
-    # the crest that admitted it reaches the admission point at t_adm + |y0| / v_c and the
-    # entry's stop line L_e / v_c later; it arrives there at v_d (the tracker's tolerances)
-    t_slot = t_adm - y0 / v_c + l_e / v_c
+    # the crest that admitted it is behind it by the distance it loses accelerating to v_c
+    # at catch_up_accel_mps2: it reaches the admission point at t_adm + (|y0| + lag) / v_c and
+    # the entry's stop line L_e / v_c later; it arrives there at v_d (the tracker's tolerances)
+    assert link.catch_up_accel_mps2 is not None
+    lag = (v_c - float(link.v[0])) ** 2 / (2.0 * link.catch_up_accel_mps2)
+    assert lag > 0.5 * float(dsg.wavelengths_m[e])  # not the crest nearest to its position
+    t_slot = t_adm + (-y0 + lag) / v_c + l_e / v_c
     assert t_line == pytest.approx(t_slot, abs=0.1 + plant.dt_s)
     assert v_line == pytest.approx(dsg.speed_mps, abs=0.5)
     assert slots.misses == 0
