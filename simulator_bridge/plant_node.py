@@ -113,7 +113,10 @@ def small_scenario(
     )
     capped = scenario.model_copy(
         update={
-            "demand": scenario.demand.model_copy(update={"duration_s": duration}),
+            # no entry link across processes yet: the phase lag of a vehicle admitted slower
+            # than the crests (simulator_bridge.entry_link) does not reach the agents
+            "demand": scenario.demand.model_copy(
+                update={"duration_s": duration, "entry_link_length_m": 0.0}),
             "sim": scenario.sim.model_copy(update={"drain_s": drain_s}),
             "metrics": scenario.metrics.model_copy(update={"first_vehicle": 1, "last_vehicle": n}),
         }
