@@ -31,8 +31,9 @@ and acceleration and the controller takes it over: nobody appears at ``v_d`` aft
 
 A vehicle that finds the upstream end of its link occupied (less than ``entry_clearance_m`` to
 the last vehicle) waits in a spill-back point queue before the link (counted and reported; idle
-fuel for its wait, as before). The link length is chosen long enough that this does not happen
-in the shipped scenarios (see :data:`DEFAULT_ENTRY_LINK_M`).
+fuel for its wait, as before). The link length (``demand.entry_link_length_m``, 1000 m by default:
+about 150 standing vehicles at Gipps' 6.5 m jam spacing) is long enough that the queues of the
+shipped scenarios stay on it (the report's ``queue_reach_max_m``).
 
 Accounting (:class:`EntryLinkResult`): the time on the link and the fuel burnt there are
 charged to the vehicle, less what a vehicle driving the same distance unimpeded at the entry
@@ -65,11 +66,6 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-#: Entry link length of the scenarios [m]: at a jam spacing of about 6.5 m (Gipps' effective
-#: size) it holds about 150 standing vehicles per entry, more than the longest queue measured
-#: on ``paper-safe`` (see the report of this change in docs; the spill-back queue counts any
-#: excess).
-DEFAULT_ENTRY_LINK_M = 1000.0
 #: A vehicle on the link slower than this [m/s] counts as queued (the baseline drivers' own
 #: standing-queue threshold, :data:`simulator_bridge.baseline.QUEUE_SPEED_MPS`).
 QUEUE_SPEED_MPS = 2.0
@@ -447,7 +443,6 @@ class EntryLinks:
 
 
 __all__ = [
-    "DEFAULT_ENTRY_LINK_M",
     "EntryLinkReport",
     "EntryLinkResult",
     "EntryLinks",
