@@ -111,7 +111,8 @@ def delay_vs_speed_limit_s_per_km(res: object) -> float:
     exit_s = np.where(np.isfinite(res.exit_s), res.exit_s, end)
     km = res.route_length_m / 1000.0
     free = res.route_length_m / res.scenario.speed_limit_mps
-    delay = (exit_s - res.arrival_s - free) / km
+    link_free = res.entry_free_s if res.entry_free_s is not None else 0.0  # entry link
+    delay = (exit_s - res.arrival_s - link_free - free) / km
     return float(delay[counted].mean()) if counted.any() else math.inf
 
 
