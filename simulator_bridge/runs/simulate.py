@@ -48,6 +48,7 @@ from simulator_bridge.evaluation.metrics import (
 )
 from simulator_bridge.evaluation.safety import SafetyMonitor, SafetyReport
 from simulator_bridge.plant.demand import Demand, generate_demand
+from simulator_bridge.plant.entry_link_setup import entry_summary, scenario_entry_links
 from simulator_bridge.plant.grid import GridPlant, Observation, Plant
 
 FloatArray = NDArray[np.float64]
@@ -99,6 +100,9 @@ class RunResult:
     slot_misses: int = 0  # Kuramoto vehicles held before the stop line for a later wave
     slot_miss_vehicles: int = 0
     extra: dict[str, object] = field(default_factory=dict)
+    #: Per vehicle, the free travel time outside the measured section (the entry link at its
+    #: entry speed, :class:`simulator_bridge.plant.entry_link.EntryLinkResult`) [s]; None: no link.
+    entry_free_s: FloatArray | None = None
 
     @property
     def counted(self) -> NDArray[np.bool_]:
@@ -114,7 +118,10 @@ class RunResult:
 
     @property
     def travel_time_s(self) -> FloatArray:
-        """Exit time minus arrival time (entry queue included) [s]."""
+        """Exit time minus arrival time (entry queue included; less the entry link's free
+        time when there is one, so time lost on the link counts and its driving does not) [s]."""
+        if self.entry_free_s is not None:
+            return self.exit_s - self.arrival_s - self.entry_free_s
         return self.exit_s - self.arrival_s
 
     @property
@@ -160,8 +167,10 @@ def run(
     net = dsg.network
     dem = demand if demand is not None else generate_demand(net, scenario.demand)
     dt = scenario.sim.dt_s
-    plant = grid_plant(scenario, dsg, dem)
-    t_end = scenario.demand.duration_s + scenario.sim.drain_s
+    plant = grid_plant(scenario, dsg, dem, entry_link=True, body=body, fuel_model=fuel_model)
+    # the drain starts when the last vehicle reaches the network: the link's free time later
+    link_s = plant.entry_link.length_m / plant.entry_link.v_in if plant.entry_link else 0.0
+    t_end = scenario.demand.duration_s + scenario.sim.drain_s + link_s
     ep = scenario_episode(
         plant,
         scenario,
@@ -171,6 +180,7 @@ def run(
         fuel_model,
         record=record,
         queue_lengths=lambda: sum(plant.queue_lengths().values()),
+        extra_s=link_s,
     )
     stops = StopAndHopAccumulator(dem.n, dem.routes.shape[1], dt)
     slots = SlotTally()
@@ -184,7 +194,8 @@ def run(
         meter = scenario_entry_meter(scenario, dsg)
         plant.entry_gate = None if meter is None else meter.open
         reservation = attach_slot_reservation(plant, scenario, dsg, dem)
-        ctrl = counted(kuramoto_control(kur, slots, sup, meter, reservation))
+        lag = plant.entry_link.take_phase_lag if plant.entry_link is not None else None
+        ctrl = counted(kuramoto_control(kur, slots, sup, meter, reservation, lag))
 
         def forget(vid: int) -> None:
             kur.forget(vid)
@@ -212,6 +223,12 @@ def run(
 
         ep.run(counted(drive), forget=base.forget, progress=progress, t_end_s=t_end)
         extra = human_extra()
+    idle_wait_s = grid_entry_wait_s(plant, dem.arrival_s)
+    link = plant.entry_link.result(dem.arrival_s) if plant.entry_link is not None else None
+    if link is not None:  # the link's queueing fuel and braking; its spill-back waits idling
+        ep.losses.fuel_g += link.fuel_excess_g
+        ep.losses.brake_j += link.brake_j
+        idle_wait_s = link.spill_wait_s
     res = episode_result(
         ep,
         controller=controller,
@@ -220,7 +237,7 @@ def run(
         demand=dem,
         exit_s=plant.t_exit.copy(),
         admit_s=plant.t_admit.copy(),
-        idle_wait_s=grid_entry_wait_s(plant, dem.arrival_s),
+        idle_wait_s=idle_wait_s,
         path_counts=ep.path_counts() if controller == "kuramoto" else {},
         t0_wall=t0,
     )
@@ -230,6 +247,11 @@ def run(
     res.slot_misses = slots.misses
     res.slot_miss_vehicles = len(slots.vehicles)
     res.extra = extra
+    if link is not None and plant.entry_link is not None:
+        res.entry_free_s = link.free_s
+        res.extra["entry_link"] = plant.entry_link.finish_report()
+        res.extra["entry_link_admit_pos_m"] = link.admit_pos_m  # per vehicle, link frame
+        res.extra["entry_link_fuel_g"] = link.fuel_excess_g + ep.losses.idle_fuel_g(idle_wait_s)
     return res
 
 
@@ -276,8 +298,20 @@ def attach_slot_reservation(
     return reservation
 
 
-def grid_plant(scenario: Scenario, dsg: Design, dem: Demand) -> GridPlant:
-    """The bundled plant of ``scenario`` (designed as ``dsg``) on the demand ``dem``."""
+def grid_plant(
+    scenario: Scenario,
+    dsg: Design,
+    dem: Demand,
+    *,
+    entry_link: bool = False,
+    body: VehicleBodyParams = SMALL_HATCHBACK_1L2,
+    fuel_model: FuelModel = SMALL_CAR_1L2_GASOLINE_LINE,
+) -> GridPlant:
+    """The bundled plant of ``scenario`` (designed as ``dsg``) on the demand ``dem``; with
+    ``entry_link`` its entries are the scenario's upstream entry links
+    (:func:`simulator_bridge.plant.entry_link_setup.scenario_entry_links`, none if their length is
+    0)."""
+    links = scenario_entry_links(scenario, dsg, dem, body, fuel_model) if entry_link else None
     return GridPlant(
         dsg.network,
         dem,
@@ -286,6 +320,7 @@ def grid_plant(scenario: Scenario, dsg: Design, dem: Demand) -> GridPlant:
         entry_clearance_m=scenario.demand.entry_clearance_m,
         headway_m=scenario.design.safety_distance_m,
         vehicle_width_m=scenario.vehicle.width_m,
+        entry_link=links,
     )
 
 
@@ -318,11 +353,12 @@ def scenario_episode(
     *,
     record: bool,
     queue_lengths: Callable[[], int] | None = None,
+    extra_s: float = 0.0,
 ) -> Episode:
     """The :class:`Episode` of ``scenario`` on ``plant``: its safety monitor, energy losses and
-    steps (demand plus drain)."""
+    steps (demand plus drain, plus ``extra_s`` [s], e.g. the entry links' free travel time)."""
     dt = scenario.sim.dt_s
-    t_end = scenario.demand.duration_s + scenario.sim.drain_s
+    t_end = scenario.demand.duration_s + scenario.sim.drain_s + extra_s
     return Episode(
         plant,
         safety_monitor(scenario, dsg),
@@ -367,13 +403,18 @@ def kuramoto_control(
     supervisor: Supervisor | None = None,
     meter: EntryMeter | None = None,
     reservation: SlotReservation | None = None,
+    entry_phase_lag: Callable[[int], float] | None = None,
 ) -> Control:
     """The episode callback of the batched Kuramoto controller driving every observed vehicle
     (jerk commands, the order parameter and the tracker paths of the step; slot misses into
     ``slots`` if given). With a ``supervisor`` (:mod:`agent.safety.supervisor`) the tracker's jerk
     passes
     its box admission and car-following rule; a held vehicle moves to the next wave. A
-    ``meter`` (:mod:`agent.safety.entry_meter`) is told the step's mean phase."""
+    ``meter`` (:mod:`agent.safety.entry_meter`) is told the step's mean phase.
+    ``entry_phase_lag(id)``
+    (an entry link's :meth:`~simulator_bridge.plant.entry_link.EntryLinks.take_phase_lag`): the
+    phase
+    [rad] by which a just admitted vehicle's crest lies behind its position."""
 
     def control(obs: Observation, step: int) -> Command:
         if not obs.ids.size:
@@ -394,6 +435,12 @@ def kuramoto_control(
                 if d:
                     vid = int(obs.ids[j])
                     kur.set_phase(vid, float(out.theta_rad[j]) - 2.0 * math.pi * d)
+        if entry_phase_lag is not None and obs.entered.any():
+            for j in np.flatnonzero(obs.entered).tolist():
+                lag = entry_phase_lag(int(obs.ids[j]))
+                if lag:
+                    vid = int(obs.ids[j])
+                    kur.set_phase(vid, kur.phases(np.array([vid]))[0] - lag)
         if slots is not None:
             slots.add(obs.ids, out.slot_miss)
         jerk = out.jerk_mps3
@@ -494,7 +541,10 @@ def summarize(res: RunResult) -> dict[str, object]:
             round(float(res.delay_s_per_km[counted].std()), 4) if counted.any() else None
         ),
         "travel_time_s_mean": mean(res.travel_time_s),
-        "entry_wait_s_mean": mean(res.admit_s - res.arrival_s),
+        "entry_wait_s_mean": mean(
+            res.admit_s - res.arrival_s - (res.entry_free_s if res.entry_free_s is not None
+                                           else 0.0)
+        ),
         "delay_reference_speed_mps": res.delay_reference_speed_mps,
         "stop_speed_mps": STOP_SPEED_MPS,
         "stops_mean": mean(res.stops.astype(np.float64)) if res.stops is not None else None,
@@ -529,6 +579,12 @@ def summarize(res: RunResult) -> dict[str, object]:
             counted,
         )
     out.update(res.safety.as_dict())
+    out.update(entry_summary(res, counted))
+    link = res.extra.get("entry_link")
+    if isinstance(link, dict):  # the invariant covers the entry links too
+        for key in ("collisions", "headway_violations"):
+            if isinstance(out.get(key), int):
+                out[key] = int(out[key]) + int(link[key])  # type: ignore[call-overload]
     for key in (
         "signal_plan", "degree_of_saturation", "supervisor", "entry_meter", "slot_reservation",
     ):
