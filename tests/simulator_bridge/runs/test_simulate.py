@@ -59,8 +59,11 @@ def admission_phase_error_s(res) -> np.ndarray:  # type: ignore[no-untyped-def]
 
 def test_entry_meter_admits_vehicles_on_the_crests_only(kuramoto_light) -> None:  # type: ignore[no-untyped-def]
     sc = light_scenario()
+    # the meter's crests are measured at the admission point: the point-queue entry (no link,
+    # whose gated vehicles are admitted upstream of the line, ahead of their crest)
     on = sc.model_copy(
-        update={"supervisor": sc.supervisor.model_copy(update={"entry_metering": True})}
+        update={"supervisor": sc.supervisor.model_copy(update={"entry_metering": True}),
+                "demand": sc.demand.model_copy(update={"entry_link_length_m": 0.0})}
     )
     metered = run(on, "kuramoto", record=False)
     # Psi turns at omega_n (identical oscillators) up to the entering vehicles' phase picks
