@@ -107,6 +107,10 @@ class EnergyLosses:
         self.brake_j = np.zeros(n_vehicles)
         self.drag_j = np.zeros(n_vehicles)
         self.rolling_j = np.zeros(n_vehicles)
+        #: First and last observed speed of each vehicle [m/s] (NaN: never observed), the
+        #: speeds at which it crossed the boundary (:mod:`simulator_bridge.vehicle_outcomes`).
+        self.entry_speed_mps = np.full(n_vehicles, np.nan)
+        self.exit_speed_mps = np.full(n_vehicles, np.nan)
         #: Add with the compiled kernel (:func:`simulator_bridge.step_kernels.fuel_accumulate`,
         #: the optimal-line fuel model only); False: :meth:`add_reference` (same sums).
         self.compiled = _compiled.AVAILABLE and type(fuel_model) is OptimalLineFuelModel
@@ -123,6 +127,10 @@ class EnergyLosses:
         """Add one step of the observed vehicles."""
         if not obs.ids.size:
             return
+        new = np.isnan(self.entry_speed_mps[obs.ids])
+        if new.any():
+            self.entry_speed_mps[obs.ids[new]] = obs.v_mps[new]
+        self.exit_speed_mps[obs.ids] = obs.v_mps
         if self.compiled:
             fm = self.fuel_model
             assert isinstance(fm, OptimalLineFuelModel)
@@ -135,7 +143,7 @@ class EnergyLosses:
         self.add_reference(obs)
 
     def add_reference(self, obs: Observation) -> None:
-        """:meth:`add` in numpy (:func:`simulator_bridge.fuel.step_fuel_and_losses`)."""
+        """:meth:`add`'s sums in numpy (:func:`simulator_bridge.fuel.step_fuel_and_losses`)."""
         if not obs.ids.size:
             return
         sf = step_fuel_and_losses(obs.v_mps, obs.a_mps2, self.dt_s, self.body, self.fuel_model)

@@ -43,6 +43,12 @@ from simulator_bridge.fuel import (
 from simulator_bridge.metrics import STOP_SPEED_MPS, StopAndHopAccumulator, delay_by_approach
 from simulator_bridge.plant import GridPlant, Observation, Plant
 from simulator_bridge.safety import SafetyMonitor, SafetyReport
+from simulator_bridge.vehicle_outcomes import (
+    VehicleOutcomes,
+    wheel_work_fuel_g_per_j,
+    remaining_route_m,
+    vehicle_outcomes,
+)
 
 FloatArray = NDArray[np.float64]
 CONTROLLERS = ("kuramoto", "baseline", "actuated")
@@ -93,6 +99,14 @@ class RunResult:
     slot_misses: int = 0  # Kuramoto vehicles held before the stop line for a later wave
     slot_miss_vehicles: int = 0
     extra: dict[str, object] = field(default_factory=dict)
+    #: first and last observed speed per vehicle [m/s] (NaN: never observed; None: unknown)
+    entry_speed_mps: FloatArray | None = None
+    exit_speed_mps: FloatArray | None = None
+    #: route left [m] and speed [m/s] of each vehicle at the end (None: the plant gives none)
+    end_remaining_m: FloatArray | None = None
+    end_speed_mps: FloatArray | None = None
+    body: VehicleBodyParams = SMALL_HATCHBACK_1L2
+    fuel_model: FuelModel = SMALL_CAR_1L2_GASOLINE_LINE
 
     @property
     def counted(self) -> NDArray[np.bool_]:
@@ -100,6 +114,30 @@ class RunResult:
         m = self.scenario.metrics
         k = np.arange(self.arrival_s.size) + 1
         return (k >= m.first_vehicle) & (k <= m.last_vehicle)
+
+    @property
+    def t_end_s(self) -> float:
+        """Simulated time at the end of the run [s]."""
+        return self.steps * self.scenario.sim.dt_s
+
+    def outcomes(self) -> VehicleOutcomes:
+        """Per-vehicle delay and fuel on the energy-neutral boundary, unfinished vehicles
+        completed at the free speed (:mod:`simulator_bridge.vehicle_outcomes`)."""
+        return vehicle_outcomes(
+            counted=self.counted,
+            arrival_s=self.arrival_s,
+            exit_s=self.exit_s,
+            t_end_s=self.t_end_s,
+            route_length_m=self.route_length_m,
+            free_speed_mps=self.delay_reference_speed_mps,
+            fuel_g=self.fuel_g,
+            entry_speed_mps=self.entry_speed_mps,
+            exit_speed_mps=self.exit_speed_mps,
+            remaining_m=self.end_remaining_m,
+            speed_now_mps=self.end_speed_mps,
+            body=self.body,
+            model=self.fuel_model,
+        )
 
     @property
     def finished(self) -> NDArray[np.bool_]:
@@ -222,6 +260,10 @@ def run(
         path_counts=ep.path_counts() if controller == "kuramoto" else {},
         t0_wall=t0,
     )
+    res.end_remaining_m = remaining_route_m(
+        dem.routes, dem.route_moves, plant.hop, plant.x[:, 0], net.length_m, net.move_length_m
+    )
+    res.end_speed_mps = plant.x[:, 1].copy()
     res.stops = stops.stops
     res.stopped_s = stops.stopped_s
     res.hop_time_s = stops.hop_time_s
@@ -451,6 +493,10 @@ def episode_result(
         wall_s=time.perf_counter() - t0_wall,
         steps=ep.step,
         vehicle_steps=ep.vehicle_steps,
+        entry_speed_mps=losses.entry_speed_mps.copy(),
+        exit_speed_mps=losses.exit_speed_mps.copy(),
+        body=losses.body,
+        fuel_model=losses.fuel_model,
     )
 
 
@@ -466,13 +512,23 @@ def coherence_after_transient(coherence: FloatArray) -> float | None:
 
 
 def summarize(res: RunResult) -> dict[str, object]:
-    """The ``runs.<controller>`` block of ``summary.json``."""
-    counted = res.counted & res.finished
-    n_counted_window = int(res.counted.sum())
+    """The ``runs.<controller>`` block of ``summary.json``.
+
+    Every vehicle of the counting window enters the delay and fuel means (an unfinished one
+    completed at the free speed, :mod:`simulator_bridge.vehicle_outcomes`); ``fuel_g_mean`` is
+    the energy-neutral fuel, ``fuel_g_mean_raw`` the fuel burnt. The other per-vehicle means
+    (stops, losses, entry wait) are over the counted vehicles' time in the network."""
+    out_v = res.outcomes()
+    counted = out_v.counted
+    n_counted_window = int(counted.sum())
+    unfinished = counted & out_v.unfinished
 
     def mean(x: FloatArray) -> float | None:
         vals = x[counted]
         return None if vals.size == 0 else round(float(vals.mean()), 4)
+
+    def std(x: FloatArray) -> float | None:
+        return round(float(x[counted].std()), 4) if counted.any() else None
 
     coh_after = coherence_after_transient(res.coherence)
     total_paths = sum(res.path_counts.values())
@@ -481,15 +537,23 @@ def summarize(res: RunResult) -> dict[str, object]:
         "vehicles_finished": int(res.finished.sum()),
         "vehicles_counted": int(counted.sum()),
         "vehicles_in_window": n_counted_window,
-        "counted_unfinished": int((res.counted & ~res.finished).sum()),
-        "fuel_g_mean": mean(res.fuel_g),
-        "fuel_g_std": round(float(res.fuel_g[counted].std()), 4) if counted.any() else None,
-        "delay_s_per_km_mean": mean(res.delay_s_per_km),
-        "delay_s_per_km_std": (
-            round(float(res.delay_s_per_km[counted].std()), 4) if counted.any() else None
+        "vehicles_unfinished": int(unfinished.sum()),
+        "counted_unfinished": int(unfinished.sum()),
+        "unfinished_completion": out_v.completion,
+        "fuel_g_mean": mean(out_v.fuel_g),
+        "fuel_g_mean_raw": mean(out_v.fuel_g_raw),
+        "fuel_g_std": std(out_v.fuel_g),
+        "fuel_boundary": "energy-neutral: raw fuel + c_KE (E_entry - E_exit)",
+        "fuel_ke_price_g_per_j": round(wheel_work_fuel_g_per_j(res.fuel_model, res.body), 10),
+        "entry_speed_mps_mean": mean(out_v.entry_speed_mps),
+        "exit_speed_mps_mean": mean(out_v.exit_speed_mps),
+        "delay_s_per_km_mean": mean(out_v.delay_s_per_km),
+        "delay_s_per_km_std": std(out_v.delay_s_per_km),
+        "travel_time_s_mean": mean(out_v.travel_time_s),
+        "entry_wait_s_mean": mean(
+            np.clip(np.where(np.isfinite(res.admit_s), res.admit_s, res.t_end_s) - res.arrival_s,
+                    0.0, None)
         ),
-        "travel_time_s_mean": mean(res.travel_time_s),
-        "entry_wait_s_mean": mean(res.admit_s - res.arrival_s),
         "delay_reference_speed_mps": res.delay_reference_speed_mps,
         "stop_speed_mps": STOP_SPEED_MPS,
         "stops_mean": mean(res.stops.astype(np.float64)) if res.stops is not None else None,
@@ -514,15 +578,17 @@ def summarize(res: RunResult) -> dict[str, object]:
     if res.controller == "kuramoto":
         out["slot_misses"] = res.slot_misses
         out["slot_miss_vehicles"] = res.slot_miss_vehicles
-    if res.hop_time_s is not None and counted.any() and res.design is not None:
+    done = counted & ~out_v.unfinished  # hop times are whole for finished vehicles only
+    if res.hop_time_s is not None and done.any() and res.design is not None:
         out["delay_by"] = delay_by_approach(
             res.design.network,
             res.demand.routes,
             res.demand.route_moves,
             res.hop_time_s,
             res.delay_reference_speed_mps,
-            counted,
+            done,
         )
+        out["delay_by_vehicles"] = "counted vehicles that finished"
     out.update(res.safety.as_dict())
     for key in (
         "signal_plan", "degree_of_saturation", "supervisor", "entry_meter", "slot_reservation",

@@ -11,8 +11,9 @@
 3. each candidate is simulated in the bundled plant on the **calibration seed**
    (``baseline.calibration_seed``, never an evaluation seed: :func:`check_evaluation_seed`)
    with ``baseline.calibration_duration_s`` of demand, and the one with the lowest mean delay
-   against the speed limit [s/km] of the counted vehicles is the plan (a counted vehicle that
-   has not left by the end counts with the run's end as its exit time).
+   against the speed limit [s/km] of the counted vehicles is the plan, by the evaluation's rule
+   (an unfinished counted vehicle completed at the free speed,
+   :func:`delay_vs_speed_limit_s_per_km`).
 
 The plan depends on the scenario only through :func:`plan_key` (a content hash of the fields
 that shape the plan, not of the evaluation seed), so one tuning serves every evaluation seed.
@@ -100,19 +101,14 @@ def calibration_scenario(scenario: Scenario) -> Scenario:
 
 
 def delay_vs_speed_limit_s_per_km(res: object) -> float:
-    """Mean delay [s/km] against the speed limit of the counted vehicles of a run.
-
-    Unfinished counted vehicles count with the run's end as their exit time (a lower bound)."""
+    """Mean delay [s/km] against the speed limit of the counted vehicles of a run, by the rule of
+    the evaluation (:meth:`simulator_bridge.simulate.RunResult.outcomes`): every vehicle of the
+    counting window, an unfinished one completed at the free speed (a lower bound)."""
     from simulator_bridge.simulate import RunResult
 
     assert isinstance(res, RunResult)
-    counted = res.counted & (res.arrival_s <= res.steps * res.scenario.sim.dt_s)
-    end = res.steps * res.scenario.sim.dt_s
-    exit_s = np.where(np.isfinite(res.exit_s), res.exit_s, end)
-    km = res.route_length_m / 1000.0
-    free = res.route_length_m / res.scenario.speed_limit_mps
-    delay = (exit_s - res.arrival_s - free) / km
-    return float(delay[counted].mean()) if counted.any() else math.inf
+    out = res.outcomes()
+    return float(out.delay_s_per_km[out.counted].mean()) if out.counted.any() else math.inf
 
 
 def tune_signal_plan(
