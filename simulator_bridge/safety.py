@@ -13,8 +13,15 @@
 * **Minimum conflict gap** and **post-encroachment time (PET)**: for every vehicle entering a
   conflict zone after a vehicle of the crossing movement left it, the time between the one leaving
   and the other entering (:func:`post_encroachment_times`, one value per consecutive crossing
-  pair); the minimum is ``min_conflict_gap_s`` (= ``pet_s_min``), the 1 % quantile ``pet_s_p01``.
-  Occupancy is sampled once per step, so a measured gap is exact to one step ``dt``.
+  pair); the minimum is ``min_conflict_gap_s`` (= ``pet_s_min``), the 1 % quantile ``pet_s_p01``,
+  the share under 1 s ``pet_share_lt_1s``.
+
+Conflicts and PET are judged on **continuous** occupancy (``pet_method = "interpolated"``): each
+zone entry and exit is timed between the two samples that bracket it
+(:class:`simulator_bridge.zone_crossings.ZoneCrossings`), and a conflict is two crossing
+intervals that overlap in time, seen at a sample or not. The sampled figures (both bodies
+inside at one 0.1 s sample, PET exact to one step) are kept beside them as
+``conflicts_sampled`` and ``pet_s_min_sampled``.
 
 Each violating pair is counted once (when it starts); the minimum distances are kept too.
 """
@@ -30,6 +37,10 @@ import numpy as np
 from core.network import MovementKind, Network
 from simulator_bridge import compiled as _compiled
 from simulator_bridge.plant import Observation
+from simulator_bridge.zone_crossings import ZoneCrossings, overlapping_pairs
+
+#: How :class:`SafetyReport`'s PET and conflicts are measured (``pet_method`` in the summary).
+PET_METHOD = "interpolated"
 
 
 @dataclass
@@ -42,8 +53,14 @@ class SafetyReport:
     min_front_gap_m: float = math.inf
     min_conflict_gap_s: float = math.inf
     events: list[dict[str, object]] = field(default_factory=list)
-    #: Post-encroachment times [s] of every consecutive crossing pair (negative: overlap).
+    #: Post-encroachment times [s] of every consecutive crossing pair (negative: overlap),
+    #: from the interpolated zone intervals.
     pet_s: list[float] = field(default_factory=list)
+    #: The same from the sampled occupancy (exact to one step) and its conflict count.
+    pet_s_sampled: list[float] = field(default_factory=list)
+    conflicts_sampled: int = 0
+    #: Zone visits first seen inside (no sample before the entry; timed from that sample).
+    zone_entries_unbracketed: int = 0
 
     def as_dict(self) -> dict[str, object]:
         """JSON-ready summary (infinities as null)."""
@@ -57,9 +74,16 @@ class SafetyReport:
             "conflicts": self.conflicts,
             "min_front_gap_m": fin(self.min_front_gap_m),
             "min_conflict_gap_s": fin(self.min_conflict_gap_s),
+            "pet_method": PET_METHOD,
             "pet_s_min": fin(min(self.pet_s, default=math.inf)),
             "pet_s_p01": fin(float(np.quantile(self.pet_s, 0.01)) if self.pet_s else math.inf),
+            "pet_share_lt_1s": (
+                round(float(np.mean(np.asarray(self.pet_s) < 1.0)), 6) if self.pet_s else None
+            ),
             "pet_pairs": len(self.pet_s),
+            "conflicts_sampled": self.conflicts_sampled,
+            "pet_s_min_sampled": fin(min(self.pet_s_sampled, default=math.inf)),
+            "zone_entries_unbracketed": self.zone_entries_unbracketed,
             "first_events": self.events[:20],
         }
 
@@ -88,6 +112,7 @@ class SafetyMonitor:
         self._sizes = np.array([length_m, width_m, headway_m], dtype=np.float64)
         self._no_merging = np.zeros(0, dtype=bool)
         self._occ_ids = np.zeros(0, dtype=np.int64)
+        self.crossings = ZoneCrossings(net, length_m, width_m)
         #: Scan with the compiled kernel (:func:`simulator_bridge.step_kernels.safety_scan`);
         #: False: the numpy reference :meth:`check_reference` (same counts and extremes).
         self.compiled = _compiled.AVAILABLE
@@ -113,6 +138,7 @@ class SafetyMonitor:
         if not self.compiled:
             self.check_reference(obs)
             return
+        self.crossings.add(obs)
         merging = obs.leader_merging
         if merging is None:
             if self._no_merging.size != obs.ids.size:
@@ -210,6 +236,7 @@ class SafetyMonitor:
 
     def check_reference(self, obs: Observation) -> None:
         """:meth:`check` in numpy (the reference the compiled scan is tested against)."""
+        self.crossings.add(obs)
         self._check_following(obs)
         # Conflict zones.
         mv = obs.move
@@ -233,11 +260,20 @@ class SafetyMonitor:
         for _vid, (i_id, ax, t_in) in self._occ.items():
             self._intervals.append((i_id, ax, t_in, t_end_s))
         self._occ.clear()
-        pet = post_encroachment_times(self._intervals)
-        self.report.pet_s = pet
-        best = min(pet, default=math.inf)
-        self.report.min_conflict_gap_s = best
-        return self.report
+        rep = self.report
+        rep.pet_s_sampled = post_encroachment_times(self._intervals)
+        rep.conflicts_sampled = rep.conflicts
+        cont = self.crossings.finish(t_end_s)
+        ivs = [(i, ax, t_in, t_out) for i, ax, t_in, t_out, _v in cont]
+        rep.pet_s = post_encroachment_times(ivs)
+        rep.min_conflict_gap_s = min(rep.pet_s, default=math.inf)
+        rep.zone_entries_unbracketed = self.crossings.entries_unbracketed
+        pairs = overlapping_pairs(ivs)
+        rep.conflicts = len(pairs)
+        rep.events = [e for e in rep.events if e["kind"] != "conflict"]
+        for a, b, i_id, t in pairs[:50]:
+            self._event("conflict", t, cont[a][4], cont[b][4], float(i_id))
+        return rep
 
 
 def post_encroachment_times(intervals: list[tuple[int, int, float, float]]) -> list[float]:
