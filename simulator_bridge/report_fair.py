@@ -118,14 +118,14 @@ def fair_section(summary: Mapping[str, Any]) -> list[str]:
                     f"- {name}: {100 * blk['mean']:.1f} % +/- {100 * (blk['ci95'] or 0):.1f} %"
                 )
     k = runs.get("kuramoto")
-    if k and dsg.get("safety_gap_s") is not None and k.get("min_conflict_gap_s") is not None:
-        dt = (scen.get("sim") or {}).get("dt_s", 0.1)
-        ok = k["min_conflict_gap_s"] >= dsg["safety_gap_s"] - dt - 1e-9
+    g = dsg.get("safety_gap_s")
+    if k and g is not None and k.get("pet_s_min") is not None:
+        ok = k["pet_s_min"] >= g - 1e-9
         lines += [
             "",
-            f"Gap guarantee: measured Kuramoto minimum conflict gap {k['min_conflict_gap_s']} s "
-            f"against the design gap g = {_f(dsg['safety_gap_s'])} s less one step "
-            f"({dt} s): {'met' if ok else 'NOT met'}.",
+            f"Gap check: Kuramoto's minimum post-encroachment time {k['pet_s_min']} s "
+            f"({k.get('pet_method', 'sampled')} zone entry and exit) against the design gap "
+            f"g = {_f(g)} s, no allowance: {'met' if ok else 'NOT met'}.",
         ]
     lines += ["", "### Why these numbers differ from the paper's", "", WHY_DIFFERENT, ""]
     return lines
@@ -256,8 +256,7 @@ def write_fair_plots(results: Mapping[str, Any], out_dir: Path) -> list[Path]:
     fuel = {}
     pet = {}
     for name, res in results.items():
-        counted = res.counted & res.finished
-        fuel[name] = res.fuel_g[counted]
+        fuel[name] = res.outcomes().fuel_g[res.counted]  # energy-neutral, every counted vehicle
         pet[name] = res.safety.pet_s
     any_res = next(iter(results.values()))
     dsg, sc = any_res.design, any_res.scenario

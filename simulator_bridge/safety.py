@@ -268,11 +268,15 @@ class SafetyMonitor:
         rep.pet_s = post_encroachment_times(ivs)
         rep.min_conflict_gap_s = min(rep.pet_s, default=math.inf)
         rep.zone_entries_unbracketed = self.crossings.entries_unbracketed
-        pairs = overlapping_pairs(ivs)
-        rep.conflicts = len(pairs)
-        rep.events = [e for e in rep.events if e["kind"] != "conflict"]
-        for a, b, i_id, t in pairs[:50]:
-            self._event("conflict", t, cont[a][4], cont[b][4], float(i_id))
+        # a conflict: crossing visits that overlap in time, or a pair seen inside together at
+        # a sample (the same pair unless a visit had no duration), each vehicle pair once
+        for a, b, i_id, t in overlapping_pairs(ivs):
+            h, v = (a, b) if cont[a][1] == 0 else (b, a)
+            key = (cont[h][4], cont[v][4])
+            if key not in self._conf_pairs:
+                self._conf_pairs.add(key)
+                rep.conflicts += 1
+                self._event("conflict", t, key[0], key[1], float(i_id))
         return rep
 
 

@@ -137,10 +137,20 @@ class ZoneCrossings:
         self._v = np.concatenate([self._v, np.zeros(pad)])
         self._n = size
 
+    def _close_unseen(self, t_s: float, seen: IntArray) -> None:
+        """Close at ``t_s`` the open visits of vehicles not in ``seen`` (the zone's candidates of
+        this sample): a vehicle taken out of the plant, or a state the plant replaced."""
+        keep = set(seen.tolist())
+        for v in [v for v in self._open if v not in keep]:
+            i_id, ax, start = self._open.pop(v)
+            self.intervals.append((i_id, ax, start, max(t_s, start), v))
+
     def add(self, obs: Observation) -> None:
         """Time the zone entries and exits between the previous observation and ``obs``."""
         ids = obs.ids
         if not ids.size:
+            if self._open:
+                self._close_unseen(obs.t_s, ids)
             return
         self._grow(int(ids.max()) + 1)
         mv = obs.move
@@ -163,9 +173,13 @@ class ZoneCrossings:
             bracket = same | came
             # rows that may have crossed a boundary since the last sample, or are inside
             rel = np.flatnonzero((p1 >= lo) & ~(bracket & (p0 >= hi)))
+            if self._open:
+                self._close_unseen(obs.t_s, vid[rel])
             if rel.size:
                 self._crossings(obs.t_s, cand[rel], vid[rel], m[rel], p0[rel], p1[rel],
                                 bracket[rel], obs.v_mps[cand[rel]])
+        elif self._open:
+            self._close_unseen(obs.t_s, np.zeros(0, dtype=np.int64))
         self._t[ids] = obs.t_s
         self._seg[ids] = obs.seg
         self._move[ids] = mv

@@ -1,5 +1,6 @@
-"""The designed gap is guaranteed: every Kuramoto run's measured minimum conflict-point gap is at
-least the design gap g less one step of time resolution (occupancy is sampled once per dt)."""
+"""The designed gap is guaranteed: every Kuramoto run's measured minimum conflict-point gap (PET
+from interpolated zone entry and exit times, simulator_bridge/zone_crossings.py) is at least the
+design gap g, with no allowance."""
 
 from __future__ import annotations
 
@@ -45,12 +46,13 @@ def test_kuramoto_never_collides_or_violates_headway(preset: Scenario) -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", [PAPER, PAPER_SAFE], ids=["paper", "paper-safe"])
-def test_kuramoto_gap_at_least_design_gap_less_one_step(preset: Scenario) -> None:
+def test_kuramoto_gap_at_least_design_gap(preset: Scenario) -> None:
     res, s = _run(preset.name)
-    g, dt = res.design.safety_gap_s, preset.sim.dt_s
+    g = res.design.safety_gap_s
     assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
+    assert s["conflicts_sampled"] == 0 and s["pet_method"] == "interpolated"
     assert s["min_conflict_gap_s"] is not None
-    assert s["min_conflict_gap_s"] >= g - dt - 1e-9, (s["min_conflict_gap_s"], g)
+    assert s["min_conflict_gap_s"] >= g - 1e-9, (s["min_conflict_gap_s"], g)
     assert s["pet_s_min"] == s["min_conflict_gap_s"]
     assert s["pet_s_p01"] >= s["pet_s_min"]
     assert s["delay_reference_speed_mps"] == preset.speed_limit_mps
