@@ -42,8 +42,16 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--seeds",
         type=int,
-        default=1,
-        help="run this many seeds (seed, seed+1, ...): mean and 95 %% t-interval in the summary",
+        default=None,
+        help="run this many seeds (seed, seed+1, ...): mean and 95 %% t-interval in the summary "
+        "(default 1; with --seed-set: the whole set, or its first N)",
+    )
+    p.add_argument(
+        "--seed-set",
+        choices=["development", "calibration", "evaluation"],
+        default=None,
+        help="run the seeds of a named set (core/seed_sets.py): development 0-99, calibration "
+        "1000 and up, evaluation 101-120 (held out, the reported results)",
     )
     p.add_argument("--out", default="out", help="output directory")
     p.add_argument(
@@ -108,12 +116,26 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from simulator_bridge.report import reductions, write_trajectories_csv
     from simulator_bridge.simulate import CONTROLLERS, run, summarize
 
-    if args.seeds < 1:
+    from core.seed_sets import SEED_SETS, seed_sets_block
+
+    if args.seeds is not None and args.seeds < 1:
         print(f"kv2x simulate: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)
         return 2
     scenario = scenario_or_none("simulate", args.scenario)
     if scenario is None:
         return 2
+    if args.seed_set is not None:
+        if args.seed is not None:
+            print("kv2x simulate: give --seed or --seed-set, not both", file=sys.stderr)
+            return 2
+        try:
+            set_seeds = SEED_SETS[args.seed_set].take(args.seeds)
+        except ValueError as err:
+            print(f"kv2x simulate: --seed-set {args.seed_set}: {err}", file=sys.stderr)
+            return 2
+        args.seed, args.seeds = set_seeds[0], len(set_seeds)
+    if args.seeds is None:
+        args.seeds = 1
     if args.seed is not None:
         if args.seed < 0:
             print(f"kv2x simulate: --seed must be >= 0, got {args.seed}", file=sys.stderr)
@@ -170,6 +192,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "runs": runs,
         "best_baseline": best,
         "baselines": [c for c in controllers if c != "kuramoto"],
+        "seed_sets": seed_sets_block(
+            list(range(scenario.demand.seed, scenario.demand.seed + args.seeds)),
+            scenario.baseline.calibration_seed,
+        ),
     }
     if "kuramoto" in runs and "baseline" in runs:
         summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
@@ -240,6 +266,9 @@ def _design_block(dsg: object) -> dict[str, object]:
 #: per-seed metrics of every run in ``summary['seeds']``
 SEED_METRICS = (
     "fuel_g_mean",
+    "fuel_g_mean_raw",
+    "exit_speed_mps_mean",
+    "vehicles_unfinished",
     "delay_s_per_km_mean",
     "stops_mean",
     "collisions",
@@ -247,6 +276,7 @@ SEED_METRICS = (
     "headway_violations",
     "min_conflict_gap_s",
     "pet_s_p01",
+    "pet_share_lt_1s",
 )
 
 
@@ -344,7 +374,8 @@ def _seed_spread(
     if "kuramoto" in controllers and best is not None:
         out["best_baseline"] = best
         red: dict[str, object] = {}
-        pairs = [("fuel", "fuel_g_mean"), ("delay", "delay_s_per_km_mean")]
+        pairs = [("fuel", "fuel_g_mean"), ("fuel_raw", "fuel_g_mean_raw"),
+                 ("delay", "delay_s_per_km_mean")]
         for name, key in pairs + ([("hbefa_fuel", "hbefa.fuel_g_mean")] if hbefa else []):
             vals = [
                 reduction(k, b)
@@ -357,16 +388,21 @@ def _seed_spread(
 
 def _print_table(runs: dict[str, object], reduction: object, best: str | None = None) -> None:
     keys = [
+        ("vehicles_in_window", "vehicles in window"),
         ("vehicles_counted", "vehicles counted"),
-        ("fuel_g_mean", "fuel [g] mean"),
+        ("vehicles_unfinished", "of which unfinished"),
+        ("fuel_g_mean", "fuel neutral [g]"),
+        ("fuel_g_mean_raw", "fuel raw [g]"),
+        ("exit_speed_mps_mean", "exit speed [m/s]"),
         ("hbefa", "HBEFA4 fuel [g] mean"),
         ("delay_s_per_km_mean", "delay [s/km] mean"),
         ("travel_time_s_mean", "travel time [s]"),
         ("collisions", "collisions"),
         ("headway_violations", "headway violations"),
         ("conflicts", "conflicts"),
-        ("min_conflict_gap_s", "min conflict gap [s]"),
+        ("pet_s_min", "PET min [s] (interp.)"),
         ("pet_s_p01", "PET 1% quantile [s]"),
+        ("pet_share_lt_1s", "share PET < 1 s"),
         ("stops_mean", "stops per vehicle"),
         ("slot_misses", "slot misses"),
         ("wall_s", "wall [s]"),

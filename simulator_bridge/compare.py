@@ -49,6 +49,10 @@ def reductions_vs(runs: Mapping[str, Mapping[str, Any]], reference: str | None) 
         red = reduction(k.get(key), ref.get(key))
         if red is not None:
             out[name] = round(red, 4)
+    # the fuel burnt, without the energy-neutral boundary (simulator_bridge/vehicle_outcomes.py)
+    red = reduction(k.get("fuel_g_mean_raw"), ref.get("fuel_g_mean_raw"))
+    if red is not None:
+        out["fuel_raw"] = round(red, 4)
     # The same fuel comparison under SUMO's HBEFA model, where both runs have it.
     k_h, ref_h = k.get("hbefa"), ref.get("hbefa")
     if isinstance(k_h, Mapping) and isinstance(ref_h, Mapping):

@@ -93,20 +93,27 @@ def _get(run: Mapping[str, Any], *keys: str) -> Any:
 
 #: (row label, key path in a summarize() dict, digits)
 _ROWS: tuple[tuple[str, tuple[str, ...], int], ...] = (
-    ("vehicles counted (finished)", ("vehicles_counted",), 0),
     ("vehicles in counting window", ("vehicles_in_window",), 0),
-    ("counted but unfinished", ("counted_unfinished",), 0),
-    ("fuel mean [g]", ("fuel_g_mean",), 2),
-    ("HBEFA4 fuel mean [g] (SUMO)", ("hbefa", "fuel_g_mean"), 2),
+    ("vehicles counted (= in window)", ("vehicles_counted",), 0),
+    ("of which unfinished (completed at free speed)", ("vehicles_unfinished",), 0),
+    ("fuel mean, energy-neutral [g]", ("fuel_g_mean",), 2),
+    ("fuel mean, raw [g]", ("fuel_g_mean_raw",), 2),
+    ("entry speed mean [m/s]", ("entry_speed_mps_mean",), 2),
+    ("exit speed mean [m/s]", ("exit_speed_mps_mean",), 2),
+    ("HBEFA4 fuel mean, raw [g] (SUMO)", ("hbefa", "fuel_g_mean"), 2),
     ("delay mean [s/km]", ("delay_s_per_km_mean",), 2),
     ("delay std [s/km]", ("delay_s_per_km_std",), 2),
     ("travel time mean [s]", ("travel_time_s_mean",), 1),
     ("entry wait mean [s]", ("entry_wait_s_mean",), 2),
     ("collisions", ("collisions",), 0),
     ("headway violations", ("headway_violations",), 0),
-    ("conflicts", ("conflicts",), 0),
+    ("conflicts (continuous occupancy)", ("conflicts",), 0),
+    ("conflicts (both inside at a sample)", ("conflicts_sampled",), 0),
+    ("PET min [s] (interpolated)", ("pet_s_min",), 3),
+    ("PET 1 % quantile [s]", ("pet_s_p01",), 3),
+    ("share of PET < 1 s", ("pet_share_lt_1s",), 4),
+    ("PET min [s] (sampled, for comparison)", ("pet_s_min_sampled",), 2),
     ("min front gap [m]", ("min_front_gap_m",), 2),
-    ("min conflict gap [s]", ("min_conflict_gap_s",), 2),
     ("brake loss mean [kJ]", ("energy_loss_kj_mean", "brake"), 1),
     ("drag loss mean [kJ]", ("energy_loss_kj_mean", "drag"), 1),
     ("rolling loss mean [kJ]", ("energy_loss_kj_mean", "rolling"), 1),
@@ -115,6 +122,58 @@ _ROWS: tuple[tuple[str, tuple[str, ...], int], ...] = (
     ("wall time [s]", ("wall_s",), 2),
     ("vehicle-steps per wall second", ("vehicle_steps_per_s",), 0),
 )
+
+
+def _head_lines(summary: Mapping[str, Any], names: Sequence[str]) -> list[str]:
+    """The report's first lines: unfinished counted vehicles (if any), the seeds and their set,
+    the counting window, and how fuel and safety are measured."""
+    runs: Mapping[str, Any] = summary.get("runs") or {}
+    lines: list[str] = []
+    unfinished = [(n, _get(runs[n], "vehicles_unfinished"), _get(runs[n], "vehicles_in_window"))
+                  for n in names]
+    late = [(n, u, w) for n, u, w in unfinished if isinstance(u, int) and u > 0]
+    if late:
+        lines += [
+            "> **Unfinished counted vehicles:** "
+            + ", ".join(f"{n} {u} of {w}" for n, u, w in late)
+            + " had not left the network at the end of the run. They are counted with their "
+            "delay and fuel so far plus the rest of their route at the free speed (a lower "
+            "bound on their true figures).",
+            "",
+        ]
+    scen = summary.get("scenario")
+    scen = scen if isinstance(scen, Mapping) else {}
+    sets = summary.get("seed_sets")
+    if isinstance(sets, Mapping):
+        seeds = sets.get("seeds") or []
+        shown = (f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 2 else ", ".join(map(str, seeds)))
+        defs = sets.get("sets") or {}
+        lines.append(
+            f"- seeds: {shown} ({len(seeds)} seed{'s' if len(seeds) != 1 else ''}, "
+            f"**{sets.get('set')}** set). Disjoint sets: "
+            + "; ".join(f"{k} {v.get('seeds')}" for k, v in defs.items())
+            + (f"; the baseline's offsets were tuned on seed "
+               f"{sets.get('baseline_calibration_seed')} "
+               f"({sets.get('baseline_calibration_seed_set')} set)."
+               if sets.get("baseline_calibration_seed") is not None else ".")
+        )
+    metrics = scen.get("metrics") if isinstance(scen.get("metrics"), Mapping) else None
+    window = (f"vehicles {metrics.get('first_vehicle')}-{metrics.get('last_vehicle')} by entry "
+              "order" if metrics else "the scenario's entry-order window")
+    lines += [
+        f"- counted vehicles: every vehicle of the counting window ({window}) enters the means; "
+        "one that has not left by the end is completed at the free speed and flagged.",
+        "- fuel: `fuel_g_mean` is energy-neutral at the boundary: the fuel burnt plus the fuel "
+        "model's price of the kinetic energy the vehicle brought in less what it took out "
+        "(c_KE = marginal fuel per engine joule / transmission efficiency"
+        + (f" = {_get(runs[names[0]], 'fuel_ke_price_g_per_j'):.4g} g/J"
+           if names and isinstance(_get(runs[names[0]], "fuel_ke_price_g_per_j"), float) else "")
+        + "); `fuel_g_mean_raw` is the fuel burnt.",
+        "- safety: conflicts and post-encroachment times from continuous conflict-zone "
+        "occupancy (entry and exit times interpolated between samples); the design gap is "
+        "checked with no allowance.",
+    ]
+    return lines
 
 
 def _reductions(summary: Mapping[str, Any]) -> dict[str, float | None]:
@@ -182,14 +241,16 @@ def write_report_md(summary: dict[str, Any], out_dir: Path, plots: list[Path]) -
     ]
     scenario = summary.get("scenario")
     scen_name = scenario.get("name") if isinstance(scenario, Mapping) else scenario
+    head = _head_lines(summary, names)
+    warn = [x for x in head if x.startswith(">")]
     lines: list[str] = [
         "# kuramoto-v2x simulation report",
         "",
+        *([*warn, ""] if warn else []),
         f"- scenario: `{_fmt(scen_name)}`",
         f"- plant: {_fmt(summary.get('plant', 'bundled'))}",
         f"- summary schema version: {_fmt(summary.get('schema_version'))}",
-        "- counted vehicles: the scenario's entry-order window that finished their route "
-        "(means are over these).",
+        *[x for x in head if x.startswith("- ")],
         "",
         "## Runs",
         "",
@@ -217,7 +278,8 @@ def write_report_md(summary: dict[str, Any], out_dir: Path, plots: list[Path]) -
         )
     lines += [
         "",
-        "K = mean of the Kuramoto run, B = mean of the baseline run (counted finished vehicles). "
+        "K = mean of the Kuramoto run, B = mean of the baseline run (every counted vehicle; "
+        "fuel energy-neutral). "
         "The paper reports a 48 % fuel and a 57 % delay reduction for its scenario "
         "(Section IV.B, Fig. FuelAndDelay).",
         "",

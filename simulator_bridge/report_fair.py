@@ -84,14 +84,16 @@ def fair_section(summary: Mapping[str, Any]) -> list[str]:
             )
         )
     lines.append(f"- best baseline (lowest mean delay): `{best}`")
-    lines += ["", "| run | delay [s/km] | fuel [g] | stops/veh | stopped [s] | min gap [s] | "
-              "PET p1 [s] | slot misses | plan |", "|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+    lines += ["", "| run | delay [s/km] | fuel neutral [g] | fuel raw [g] | stops/veh | "
+              "stopped [s] | PET min [s] | PET p1 [s] | slot misses | plan |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for name, r in runs.items():
         plan = "Kuramoto phase mapping" if name == "kuramoto" else _plan_text(r)
         lines.append(
             f"| {name} | {_f(r.get('delay_s_per_km_mean'), 2)} | {_f(r.get('fuel_g_mean'), 2)} | "
+            f"{_f(r.get('fuel_g_mean_raw'), 2)} | "
             f"{_f(r.get('stops_mean'), 2)} | {_f(r.get('stopped_time_s_mean'), 1)} | "
-            f"{_f(r.get('min_conflict_gap_s'), 2)} | {_f(r.get('pet_s_p01'), 2)} | "
+            f"{_f(r.get('pet_s_min'), 3)} | {_f(r.get('pet_s_p01'), 3)} | "
             f"{_f(r.get('slot_misses'))} | {plan} |"
         )
     red = summary.get("reduction_vs_best") or {}

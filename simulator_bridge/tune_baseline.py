@@ -35,6 +35,7 @@ import numpy as np
 
 from core.design import design
 from core.scenario import Scenario
+from core.seed_sets import CALIBRATION
 from simulator_bridge.baseline import horizontal_wave_offsets
 from simulator_bridge.offset_search import FlowProfileModel, search_offsets
 from simulator_bridge.signal_plan import SignalPlan, paper_plan, webster_plan
@@ -44,6 +45,7 @@ __all__ = [
     "CalibrationSeedError",
     "baseline_signal_plan",
     "calibration_scenario",
+    "check_calibration_seed",
     "check_evaluation_seed",
     "delay_vs_speed_limit_s_per_km",
     "plan_key",
@@ -69,6 +71,17 @@ def check_evaluation_seed(scenario: Scenario) -> None:
             f"demand.seed={scenario.demand.seed} equals baseline.calibration_seed="
             f"{scenario.baseline.calibration_seed}: the baseline's offsets are tuned on that "
             "seed, evaluate on another one"
+        )
+
+
+def check_calibration_seed(scenario: Scenario) -> None:
+    """Refuse to tune on a seed outside the calibration set (:data:`core.seed_sets.CALIBRATION`):
+    nothing is tuned on development or evaluation seeds."""
+    seed = scenario.baseline.calibration_seed
+    if seed not in CALIBRATION:
+        raise CalibrationSeedError(
+            f"baseline.calibration_seed={seed} is not in the calibration seed set "
+            f"({CALIBRATION.label}): the baseline is tuned on calibration seeds only"
         )
 
 
@@ -117,6 +130,7 @@ def tune_signal_plan(
     """Webster cycle/splits and the best of the candidate offsets on the calibration seed."""
     from simulator_bridge.simulate import run
 
+    check_calibration_seed(scenario)
     say = progress or (lambda _msg: None)
     net = design(scenario).network
     spec = scenario.baseline

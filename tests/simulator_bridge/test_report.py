@@ -71,7 +71,10 @@ def test_write_plots_and_report(results: dict[str, RunResult], tmp_path: Path) -
     assert md_path == tmp_path / "report.md"
     md = md_path.read_text(encoding="utf-8")
     assert "| metric | baseline | kuramoto |" in md
-    for label in ("fuel mean [g]", "delay mean [s/km]", "collisions", "conflicts", "wall time [s]"):
+    for label in ("fuel mean, energy-neutral [g]", "fuel mean, raw [g]", "exit speed mean [m/s]",
+                  "vehicles counted (= in window)", "PET min [s] (interpolated)",
+                  "delay mean [s/km]", "collisions", "conflicts (continuous occupancy)",
+                  "wall time [s]"):
         assert f"| {label} |" in md
     runs = summary["runs"]
     assert isinstance(runs, dict)
@@ -128,3 +131,26 @@ def test_junction_window() -> None:
     assert junction_window(900.0) == (200.0, 260.0)
     assert junction_window(80.0) == (10.0, 70.0)
     assert junction_window(40.0) == (0.0, 40.0)
+
+
+def test_report_first_lines_flag_unfinished_and_name_the_seed_set(
+    results: dict[str, RunResult], tmp_path: Path
+) -> None:
+    """TINY drains for 40 s only: some counted vehicles are unfinished, and the report says so
+    before anything else; the seed set of the run is named."""
+    from core.seed_sets import seed_sets_block
+
+    summary = _summary(results, seed_sets=seed_sets_block([1], 1_000_003))
+    runs = summary["runs"]
+    assert isinstance(runs, dict)
+    late = {c: r["vehicles_unfinished"] for c, r in runs.items() if r["vehicles_unfinished"]}
+    assert late, "TINY is meant to leave some counted vehicles unfinished"
+    for r in runs.values():
+        assert r["vehicles_counted"] == r["vehicles_in_window"] == 20
+    md = write_report_md(summary, tmp_path, []).read_text(encoding="utf-8").splitlines()
+    assert md[2].startswith("> **Unfinished counted vehicles:**")
+    for c, n in late.items():
+        assert f"{c} {n} of 20" in md[2]
+    seeds_line = next(x for x in md if x.startswith("- seeds:"))
+    assert "**development** set" in seeds_line and "evaluation 101-120" in seeds_line
+    assert "1000003 (calibration set)" in seeds_line
