@@ -112,11 +112,10 @@ def _progress(label: str) -> object:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from core.design import DesignError
+    from core.seed_sets import SEED_SETS, seed_sets_block
     from simulator_bridge.compare import best_baseline, reductions_vs
     from simulator_bridge.report import reductions, write_trajectories_csv
     from simulator_bridge.simulate import CONTROLLERS, run, summarize
-
-    from core.seed_sets import SEED_SETS, seed_sets_block
 
     if args.seeds is not None and args.seeds < 1:
         print(f"kv2x simulate: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)

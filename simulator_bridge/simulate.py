@@ -45,9 +45,9 @@ from simulator_bridge.plant import GridPlant, Observation, Plant
 from simulator_bridge.safety import SafetyMonitor, SafetyReport
 from simulator_bridge.vehicle_outcomes import (
     VehicleOutcomes,
-    wheel_work_fuel_g_per_j,
     remaining_route_m,
     vehicle_outcomes,
+    wheel_work_fuel_g_per_j,
 )
 
 FloatArray = NDArray[np.float64]
