@@ -236,7 +236,7 @@ class SafetyMonitor:
 
     def check_reference(self, obs: Observation) -> None:
         """:meth:`check` in numpy (the reference the compiled scan is tested against)."""
-        self.crossings.add(obs)
+        self.crossings.add_reference(obs)
         self._check_following(obs)
         # Conflict zones.
         mv = obs.move

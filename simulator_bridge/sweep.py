@@ -30,8 +30,11 @@ from simulator_bridge.compare import METRICS, best_baseline, ci_block, reduction
 #: Scalar run metrics copied into the tidy table.
 ROW_METRICS = (
     "vehicles_counted",
+    "vehicles_in_window",
     "counted_unfinished",
     "fuel_g_mean",
+    "fuel_g_mean_raw",
+    "exit_speed_mps_mean",
     "delay_s_per_km_mean",
     "delay_reference_speed_mps",
     "travel_time_s_mean",
@@ -44,6 +47,7 @@ ROW_METRICS = (
     "min_conflict_gap_s",
     "pet_s_min",
     "pet_s_p01",
+    "pet_share_lt_1s",
     "slot_misses",
     "wall_s",
 )

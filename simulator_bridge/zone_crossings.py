@@ -23,10 +23,13 @@ times every crossing of a zone boundary between the two samples that bracket it:
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
 from core.network import MovementKind, Network
+from simulator_bridge import compiled as _compiled
 from simulator_bridge.plant import Observation
 
 FloatArray = NDArray[np.float64]
@@ -124,6 +127,10 @@ class ZoneCrossings:
         self.intervals: list[tuple[int, int, float, float, int]] = []
         #: zone visits whose entry had no bracketing sample (the vehicle first seen inside)
         self.entries_unbracketed = 0
+        #: Scan with the compiled kernel (:func:`simulator_bridge.zone_kernels.zone_scan`);
+        #: False: the numpy reference :meth:`add_reference` (same intervals).
+        self.compiled = _compiled.AVAILABLE
+        self._k: Any = _compiled.kernels("zone_kernels") if self.compiled else None
 
     def _grow(self, n: int) -> None:
         if n <= self._n:
@@ -138,7 +145,7 @@ class ZoneCrossings:
         self._n = size
 
     def _close_unseen(self, t_s: float, seen: IntArray) -> None:
-        """Close at ``t_s`` the open visits of vehicles not in ``seen`` (the zone's candidates of
+        """Close at ``t_s`` the open visits of vehicles not in ``seen`` (in or crossing a zone at
         this sample): a vehicle taken out of the plant, or a state the plant replaced."""
         keep = set(seen.tolist())
         for v in [v for v in self._open if v not in keep]:
@@ -153,68 +160,89 @@ class ZoneCrossings:
                 self._close_unseen(obs.t_s, ids)
             return
         self._grow(int(ids.max()) + 1)
+        if not self.compiled:
+            self.add_reference(obs)
+            return
+        net = self.net
+        near, n_near, row, flag, t_in, t_out, n_ev = self._k.zone_scan(
+            ids, obs.seg, obs.move, obs.s_m, obs.v_mps, float(obs.t_s), self._straight,
+            self._from, self._lo, self._hi, net.length_m, net.move_length_m, self._t, self._seg,
+            self._move, self._s, self._v, BISECTION_STEPS,
+        )
+        if self._open:
+            self._close_unseen(obs.t_s, near[:n_near])
+        if n_ev:
+            self._events(obs, row[:n_ev], flag[:n_ev], t_in[:n_ev], t_out[:n_ev])
+
+    def add_reference(self, obs: Observation) -> None:
+        """:meth:`add` in numpy (the reference the compiled scan is tested against)."""
+        ids = obs.ids
+        if not ids.size:
+            if self._open:
+                self._close_unseen(obs.t_s, ids)
+            return
+        self._grow(int(ids.max()) + 1)
         mv = obs.move
         net = self.net
+        t1 = float(obs.t_s)
         cand = np.flatnonzero(mv >= 0)
-        if cand.size:
-            m = mv[cand]
-            st = self._straight[m]
-            cand, m = cand[st], m[st]
-        if cand.size:
-            vid = ids[cand]
-            seg = obs.seg[cand]
-            base = net.length_m[seg] + net.move_length_m[m]
-            p1 = obs.s_m[cand] + base
-            lo, hi = self._lo[m], self._hi[m]
-            seen = np.isfinite(self._t[vid])
-            same = seen & (self._move[vid] == m) & (self._seg[vid] == seg)
-            came = seen & ~same & (self._seg[vid] == self._from[m])
-            p0 = np.where(same, self._s[vid] + base, np.where(came, self._s[vid], np.nan))
-            bracket = same | came
-            # rows that may have crossed a boundary since the last sample, or are inside
-            rel = np.flatnonzero((p1 >= lo) & ~(bracket & (p0 >= hi)))
-            if self._open:
-                self._close_unseen(obs.t_s, vid[rel])
-            if rel.size:
-                self._crossings(obs.t_s, cand[rel], vid[rel], m[rel], p0[rel], p1[rel],
-                                bracket[rel], obs.v_mps[cand[rel]])
-        elif self._open:
-            self._close_unseen(obs.t_s, np.zeros(0, dtype=np.int64))
-        self._t[ids] = obs.t_s
+        cand = cand[self._straight[mv[cand]]]
+        m = mv[cand]
+        vid = ids[cand]
+        seg = obs.seg[cand]
+        base = net.length_m[seg] + net.move_length_m[m]
+        p1 = obs.s_m[cand] + base
+        lo, hi = self._lo[m], self._hi[m]
+        seen = np.isfinite(self._t[vid])
+        same = seen & (self._move[vid] == m) & (self._seg[vid] == seg)
+        came = seen & ~same & (self._seg[vid] == self._from[m])
+        bracket = same | came
+        p0 = np.where(same, self._s[vid] + base, np.where(came, self._s[vid], lo - 1.0))
+        near = (p1 >= lo) & ~(bracket & (p0 >= hi))
+        enter = bracket & (p0 < lo)
+        leave = p1 >= hi
+        ev = np.flatnonzero(near & (enter | leave | ~bracket))
+        if self._open:
+            self._close_unseen(t1, vid[near])
+        if ev.size:
+            t0 = np.where(bracket[ev], self._t[vid[ev]], t1)
+            v0, v1 = self._v[vid[ev]], obs.v_mps[cand[ev]]
+            t1a = np.full(ev.size, t1)
+            t_in = hermite_crossing_time(t0, p0[ev], v0, t1a, p1[ev], v1, lo[ev])
+            t_out = hermite_crossing_time(t0, p0[ev], v0, t1a, p1[ev], v1, hi[ev])
+            flag = (np.where(enter[ev], 1, 0) | np.where(leave[ev], 2, 0)
+                    | np.where(bracket[ev], 4, 0)).astype(np.int8)
+        self._t[ids] = t1
         self._seg[ids] = obs.seg
         self._move[ids] = mv
         self._s[ids] = obs.s_m
         self._v[ids] = obs.v_mps
+        if ev.size:
+            self._events(obs, cand[ev], flag, t_in, t_out)
 
-    def _crossings(
-        self, t1: float, rows: IntArray, vid: IntArray, m: IntArray, p0: FloatArray,
-        p1: FloatArray, bracket: NDArray[np.bool_], v1: FloatArray,
-    ) -> None:
-        lo, hi = self._lo[m], self._hi[m]
-        t1a = np.full(rows.size, t1)
-        t0 = np.where(bracket, self._t[vid], t1)
-        v0 = self._v[vid]
-        p0b = np.where(bracket, p0, lo - 1.0)
-        enter = bracket & (p0b < lo)  # lo <= p1 holds for every row
-        leave = p1 >= hi  # bracketed rows have p0 < hi
-        t_in = hermite_crossing_time(t0, p0b, v0, t1a, p1, v1, lo)
-        t_out = hermite_crossing_time(t0, p0b, v0, t1a, p1, v1, hi)
+    def _events(self, obs: Observation, rows: IntArray, flag: NDArray[np.int8],
+                t_in: FloatArray, t_out: FloatArray) -> None:
+        """Open and close the zone visits of one sample's events (flags: 1 entered, 2 left,
+        4 bracketed by a previous sample)."""
+        t1 = float(obs.t_s)
         for k in range(rows.size):
-            v = int(vid[k])
+            r = int(rows[k])
+            v = int(obs.ids[r])
+            f = int(flag[k])
             if v not in self._open:
-                if enter[k]:
+                if f & 1:
                     start = float(t_in[k])
-                elif not leave[k]:
+                elif not f & 2:
                     # inside without a sample before its entry (e.g. first seen there)
                     self.entries_unbracketed += 1
                     start = t1
                 else:
                     continue  # past the zone, never seen in it
-                mk = int(m[k])
+                mk = int(obs.move[r])
                 self._open[v] = (int(self._inter[mk]), int(self._axis[mk]), start)
-            if leave[k]:
+            if f & 2:
                 i_id, ax, start = self._open.pop(v)
-                end = float(t_out[k]) if bracket[k] else t1
+                end = float(t_out[k]) if f & 4 else t1
                 self.intervals.append((i_id, ax, start, max(end, start), v))
 
     def finish(self, t_end_s: float) -> list[tuple[int, int, float, float, int]]:
