@@ -100,7 +100,7 @@ _ROWS: tuple[tuple[str, tuple[str, ...], int], ...] = (
     ("fuel mean, raw [g]", ("fuel_g_mean_raw",), 2),
     ("entry speed mean [m/s]", ("entry_speed_mps_mean",), 2),
     ("exit speed mean [m/s]", ("exit_speed_mps_mean",), 2),
-    ("HBEFA4 fuel mean, raw [g] (SUMO)", ("hbefa", "fuel_g_mean"), 2),
+    ("HBEFA4 fuel mean, raw, finished [g] (SUMO)", ("hbefa", "fuel_g_mean"), 2),
     ("delay mean [s/km]", ("delay_s_per_km_mean",), 2),
     ("delay std [s/km]", ("delay_s_per_km_std",), 2),
     ("travel time mean [s]", ("travel_time_s_mean",), 1),

@@ -167,7 +167,10 @@ def run_net(
     out = summarize(res)
     out.update(sumo_keys(res, sumo_fuel, sumo_len, collisions, teleports,
                          plant.collision_events))
-    ours, theirs = out["fuel_g_mean"], out["sumo_fuel_g_mean"]
+    # like with like: our raw fuel over the same counted finished vehicles as SUMO's
+    done = res.counted & res.finished
+    ours = round(float(res.fuel_g[done].mean()), 4) if done.any() else None
+    theirs = out["sumo_fuel_g_mean"]
     out["sumo_fuel_idle_gps"] = idle_gps
     out["sumo_fuel_ratio_to_model"] = (
         round(theirs / ours, 4) if isinstance(ours, float) and isinstance(theirs, float)
