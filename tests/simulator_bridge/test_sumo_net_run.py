@@ -113,7 +113,7 @@ def test_sumo_fuel_covers_the_insertion_wait_as_our_model_does(tmp_path: Path) -
 
     sc = _short(20.0, seed=12)
     d = net_design(sc, str(GRID), "single")
-    _, s = run_net(d, sc, GRID, controller="baseline", rate_veh_h=1800.0, out_dir=tmp_path)
+    res, s = run_net(d, sc, GRID, controller="baseline", rate_veh_h=1800.0, out_dir=tmp_path)
     fuel, delay = [], []
     for el in ET.parse(tmp_path / "tripinfo_net_baseline.xml").getroot().iter("tripinfo"):
         em = el.find("emissions")
@@ -128,4 +128,8 @@ def test_sumo_fuel_covers_the_insertion_wait_as_our_model_does(tmp_path: Path) -
     want = float(np.mean(np.array(fuel) + idle * waits))
     assert s["sumo_fuel_g_mean"] == pytest.approx(want, abs=1e-3)
     assert s["sumo_fuel_idle_gps"] == idle
-    assert s["sumo_fuel_ratio_to_model"] == pytest.approx(want / s["fuel_g_mean"], rel=1e-3)
+    # against our raw fuel of the same (counted, finished) vehicles, not the neutral mean over
+    # every counted vehicle (unfinished ones completed at free speed)
+    done = res.counted & res.finished
+    ours = float(res.fuel_g[done].mean())
+    assert s["sumo_fuel_ratio_to_model"] == pytest.approx(want / ours, rel=1e-3)
