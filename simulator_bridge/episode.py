@@ -111,6 +111,10 @@ class EnergyLosses:
         #: speeds at which it crossed the boundary (:mod:`simulator_bridge.vehicle_outcomes`).
         self.entry_speed_mps = np.full(n_vehicles, np.nan)
         self.exit_speed_mps = np.full(n_vehicles, np.nan)
+        #: Segment and signed position [m] of each vehicle at its last observation (-1, NaN:
+        #: never observed): where an unfinished vehicle was when the run ended.
+        self.last_seg = np.full(n_vehicles, -1, dtype=np.int64)
+        self.last_s_m = np.full(n_vehicles, np.nan)
         #: Add with the compiled kernel (:func:`simulator_bridge.step_kernels.fuel_accumulate`,
         #: the optimal-line fuel model only); False: :meth:`add_reference` (same sums).
         self.compiled = _compiled.AVAILABLE and type(fuel_model) is OptimalLineFuelModel
@@ -131,6 +135,8 @@ class EnergyLosses:
         if new.any():
             self.entry_speed_mps[obs.ids[new]] = obs.v_mps[new]
         self.exit_speed_mps[obs.ids] = obs.v_mps
+        self.last_seg[obs.ids] = obs.seg
+        self.last_s_m[obs.ids] = obs.s_m
         if self.compiled:
             fm = self.fuel_model
             assert isinstance(fm, OptimalLineFuelModel)

@@ -472,6 +472,7 @@ def episode_result(
     """The :class:`RunResult` of a finished episode: the safety report, the accumulated fuel
     plus idle fuel for ``idle_wait_s`` [s] per vehicle, and the per-step records."""
     losses = ep.losses
+    remaining = _remaining_at_last_observation(ep, demand)
     return RunResult(
         controller=controller,
         scenario=scenario,
@@ -495,9 +496,34 @@ def episode_result(
         vehicle_steps=ep.vehicle_steps,
         entry_speed_mps=losses.entry_speed_mps.copy(),
         exit_speed_mps=losses.exit_speed_mps.copy(),
+        end_remaining_m=remaining,
+        end_speed_mps=None if remaining is None else losses.exit_speed_mps.copy(),
         body=losses.body,
         fuel_model=losses.fuel_model,
     )
+
+
+def _remaining_at_last_observation(ep: Episode, demand: Demand) -> FloatArray | None:
+    """Route left [m] of each vehicle from its last observed segment and position, less one step
+    at its last speed (it moved on before the run ended); None if the plant does not expose its
+    segment and box lengths (``net.length_m``/``net.move_length_m``, or ``length_m``/``box_m``).
+    :func:`run` replaces it with the bundled plant's exact end state."""
+    plant: object = ep.plant
+    net = getattr(plant, "net", None)
+    if net is not None and hasattr(net, "length_m") and hasattr(net, "move_length_m"):
+        length, box = net.length_m, net.move_length_m
+    elif hasattr(plant, "length_m") and hasattr(plant, "box_m"):
+        length, box = plant.length_m, plant.box_m
+    else:
+        return None
+    losses = ep.losses
+    seg = losses.last_seg
+    on = (demand.routes == seg[:, None]) & (seg[:, None] >= 0)
+    hop = on.argmax(axis=1)
+    left = remaining_route_m(demand.routes, demand.route_moves, hop,
+                             np.nan_to_num(losses.last_s_m), np.asarray(length), np.asarray(box))
+    step = np.nan_to_num(losses.exit_speed_mps) * ep.plant.dt_s
+    return np.where(on.any(axis=1), np.maximum(left - step, 0.0), demand.route_length_m)
 
 
 def coherence_after_transient(coherence: FloatArray) -> float | None:

@@ -172,3 +172,31 @@ def test_every_counted_vehicle_enters_the_means(controller: str) -> None:
     assert s["pet_method"] == "interpolated"
     for key in ("pet_s_min", "pet_s_p01", "pet_share_lt_1s"):
         assert key in s
+
+
+@pytest.mark.slow
+def test_route_left_from_the_last_observation_matches_the_plant(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Plants other than the bundled one (SUMO) give no end state: the route left comes from each
+    vehicle's last observation less one step at its speed. On the bundled plant it must agree
+    with the plant's exact end state to the step's acceleration term (|a| dt^2 / 2 <= 5 cm)."""
+    import simulator_bridge.simulate as sim
+
+    seen: list[np.ndarray] = []
+    real = sim._remaining_at_last_observation
+
+    def spy(ep: object, demand: object) -> object:
+        out = real(ep, demand)  # type: ignore[arg-type]
+        assert out is not None
+        seen.append(out)
+        return out
+
+    monkeypatch.setattr(sim, "_remaining_at_last_observation", spy)
+    res = run(_short(), "kuramoto", record=False)
+    assert res.end_remaining_m is not None
+    inside = ~res.finished & np.isfinite(res.admit_s)
+    assert inside.sum() > 5
+    np.testing.assert_allclose(seen[0][inside], res.end_remaining_m[inside], atol=0.05)
+    never = ~np.isfinite(res.admit_s)
+    np.testing.assert_array_equal(seen[0][never], res.route_length_m[never])
