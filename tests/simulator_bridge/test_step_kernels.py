@@ -58,7 +58,8 @@ def test_fuel_accumulate_equals_step_fuel_and_losses(rows: list, dt: float) -> N
     v = np.array([r[0] if r[2] else np.nan for r in rows])
     a = np.array([r[1] for r in rows])
     ids = np.random.default_rng(len(rows)).permutation(100)[: len(rows)]
-    obs = type("O", (), {"ids": ids, "v_mps": v, "a_mps2": a})()
+    obs = type("O", (), {"ids": ids, "v_mps": v, "a_mps2": a, "seg": np.zeros(ids.size, int),
+                         "s_m": np.zeros(ids.size)})()
     sums = [EnergyLosses(100, dt, SMALL_HATCHBACK_1L2, SMALL_CAR_1L2_GASOLINE_LINE)
             for _ in range(2)]
     assert sums[1].compiled
