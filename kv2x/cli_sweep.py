@@ -30,7 +30,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--seeds",
         type=int,
         default=5,
-        help="evaluation seeds 1..K (default 5; never a calibration seed, which is seed + 1000)",
+        help="seeds 1..K (default 5): development seeds (core/seed_sets.py), not the held-out "
+        "evaluation set 101-120",
     )
     p.add_argument(
         "--controllers",

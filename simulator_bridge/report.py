@@ -180,7 +180,7 @@ def _reductions(summary: Mapping[str, Any]) -> dict[str, float | None]:
     """``1 - kuramoto/baseline`` for fuel and delay (from ``summary['reduction']`` if given)."""
     given = summary.get("reduction") or {}
     runs = summary.get("runs") or {}
-    keys = {"fuel": "fuel_g_mean", "delay": "delay_s_per_km_mean"}
+    keys = {"fuel": "fuel_g_mean", "fuel_raw": "fuel_g_mean_raw", "delay": "delay_s_per_km_mean"}
     out: dict[str, float | None] = {}
     for name, key in keys.items():
         val = given.get(name) if isinstance(given, Mapping) else None
@@ -269,17 +269,18 @@ def write_report_md(summary: dict[str, Any], out_dir: Path, plots: list[Path]) -
         "| metric | reduction 1 − K/B | change K/B − 1 | paper change |",
         "|---|---:|---:|---:|",
     ]
-    for key, label in (("fuel", "fuel (mean)"), ("delay", "delay (mean)")):
+    for key, label in (("fuel", "fuel (mean)"), ("fuel_raw", "fuel raw (mean)"),
+                       ("delay", "delay (mean)")):
         r = red[key]
         change = None if r is None else -r
         lines.append(
             f"| {label} | {'–' if r is None else f'{100.0 * r:.1f} %'} | "
-            f"{_pct(change)} | {_pct(PAPER_CHANGE[key])} |"
+            f"{_pct(change)} | {_pct(PAPER_CHANGE[key.removesuffix('_raw')])} |"
         )
     lines += [
         "",
         "K = mean of the Kuramoto run, B = mean of the baseline run (every counted vehicle; "
-        "fuel energy-neutral). "
+        "fuel energy-neutral, and raw: the fuel burnt, as the paper's). "
         "The paper reports a 48 % fuel and a 57 % delay reduction for its scenario "
         "(Section IV.B, Fig. FuelAndDelay).",
         "",
