@@ -74,7 +74,9 @@ class Scenario(FrozenSpec):
 #: slot reservation at the entries (``supervisor.slot_reservation``, :mod:`core.slot_reservation`),
 #: which keeps the design gap (less one step) where the paper's method alone did not (measured
 #: on development seeds 11-14: minimum gap 0.1, 0.3, -0.9, 0.1 s without, 0.3 s on each with;
-#: seed 13 had 3 conflicts without). ``supervisor.slot_reservation = false`` in a scenario file
+#: seed 13 had 3 conflicts without; sampled occupancy). On interpolated zone entry and exit
+#: times (simulator_bridge/zone_crossings.py) the minimum PET of seed 1 is 0.388 s: short of g by
+#: 0.012 s. ``supervisor.slot_reservation = false`` in a scenario file
 #: gives the method without it (a scenario file starts from the defaults, which have it off).
 PAPER = Scenario(supervisor=SupervisorSpec(slot_reservation=True))
 
