@@ -11,8 +11,9 @@
 3. each candidate is simulated in the bundled plant on the **calibration seed**
    (``baseline.calibration_seed``, never an evaluation seed: :func:`check_evaluation_seed`)
    with ``baseline.calibration_duration_s`` of demand, and the one with the lowest mean delay
-   against the speed limit [s/km] of the counted vehicles is the plan (a counted vehicle that
-   has not left by the end counts with the run's end as its exit time).
+   against the speed limit [s/km] of the counted vehicles is the plan, by the evaluation's rule
+   (an unfinished counted vehicle completed at the free speed,
+   :func:`delay_vs_speed_limit_s_per_km`).
 
 The plan depends on the scenario only through :func:`plan_key` (a content hash of the fields
 that shape the plan, not of the evaluation seed), so one tuning serves every evaluation seed.
@@ -34,6 +35,7 @@ import numpy as np
 
 from agent.design.network_design import design
 from agent.scenario.model import Scenario
+from agent.scenario.seed_sets import CALIBRATION
 from simulator_bridge.baselines.offset_search import FlowProfileModel, search_offsets
 from simulator_bridge.baselines.signal_plan import SignalPlan, paper_plan, webster_plan
 from simulator_bridge.baselines.signalised import horizontal_wave_offsets
@@ -43,6 +45,7 @@ __all__ = [
     "CalibrationSeedError",
     "baseline_signal_plan",
     "calibration_scenario",
+    "check_calibration_seed",
     "check_evaluation_seed",
     "delay_vs_speed_limit_s_per_km",
     "plan_key",
@@ -68,6 +71,18 @@ def check_evaluation_seed(scenario: Scenario) -> None:
             f"demand.seed={scenario.demand.seed} equals baseline.calibration_seed="
             f"{scenario.baseline.calibration_seed}: the baseline's offsets are tuned on that "
             "seed, evaluate on another one"
+        )
+
+
+def check_calibration_seed(scenario: Scenario) -> None:
+    """Refuse to tune on a seed outside the calibration set
+    (:data:`agent.scenario.seed_sets.CALIBRATION`):
+    nothing is tuned on development or evaluation seeds."""
+    seed = scenario.baseline.calibration_seed
+    if seed not in CALIBRATION:
+        raise CalibrationSeedError(
+            f"baseline.calibration_seed={seed} is not in the calibration seed set "
+            f"({CALIBRATION.label}): the baseline is tuned on calibration seeds only"
         )
 
 
@@ -100,20 +115,14 @@ def calibration_scenario(scenario: Scenario) -> Scenario:
 
 
 def delay_vs_speed_limit_s_per_km(res: object) -> float:
-    """Mean delay [s/km] against the speed limit of the counted vehicles of a run.
-
-    Unfinished counted vehicles count with the run's end as their exit time (a lower bound)."""
+    """Mean delay [s/km] against the speed limit of the counted vehicles of a run, by the rule of
+    the evaluation (:meth:`simulator_bridge.runs.simulate.RunResult.outcomes`): every vehicle of the
+    counting window, an unfinished one completed at the free speed (a lower bound)."""
     from simulator_bridge.runs.simulate import RunResult
 
     assert isinstance(res, RunResult)
-    counted = res.counted & (res.arrival_s <= res.steps * res.scenario.sim.dt_s)
-    end = res.steps * res.scenario.sim.dt_s
-    exit_s = np.where(np.isfinite(res.exit_s), res.exit_s, end)
-    km = res.route_length_m / 1000.0
-    free = res.route_length_m / res.scenario.speed_limit_mps
-    link_free = res.entry_free_s if res.entry_free_s is not None else 0.0  # entry link
-    delay = (exit_s - res.arrival_s - link_free - free) / km
-    return float(delay[counted].mean()) if counted.any() else math.inf
+    out = res.outcomes()
+    return float(out.delay_s_per_km[out.counted].mean()) if out.counted.any() else math.inf
 
 
 def tune_signal_plan(
@@ -122,6 +131,7 @@ def tune_signal_plan(
     """Webster cycle/splits and the best of the candidate offsets on the calibration seed."""
     from simulator_bridge.runs.simulate import run
 
+    check_calibration_seed(scenario)
     say = progress or (lambda _msg: None)
     net = design(scenario).network
     spec = scenario.baseline
