@@ -1,4 +1,7 @@
-"""``kv2x spat-export``: the SPaT schedule of a design as SUMO tlLogic programs and CSV timetables.
+"""``kv2x spat-export``: the SPaT schedule of a design as SUMO tlLogic programs and CSV timetables
+(``--format sumo``, the default) or as ETSI MAPEM/SPATEM UPER files (``--format etsi``: a MAPEM
+per intersection, a SPATEM and its JSON per intersection and instant, see
+:mod:`infrastructure.etsi_export`; needs the ``etsi`` extra, pycrate).
 
 The schedule is the one the broadcaster (``kv2x spat``) announces once the vehicles are locked
 (r = 1): a static program per intersection whose phases follow the windows derived from the mean
@@ -20,7 +23,21 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--cycles", type=int, default=1, help="cycles in each CSV timetable (1..1000)")
     p.add_argument("--psi-ref", type=float, default=0.0, help="mean phase at t = 0 [rad]")
+    p.add_argument("--format", choices=("sumo", "etsi"), default="sumo",
+                   help="sumo: tlLogic XML + CSV; etsi: MAPEM/SPATEM .uper files + JSON")
+    p.add_argument("--utc-start", default=ETSI_DEFAULT_UTC_START,
+                   help="etsi: UTC instant of t = 0, ISO 8601 (default %(default)s)")
+    p.add_argument("--step-s", type=float, default=0.1,
+                   help="etsi: time between SPATEM instants [s] (0.01 .. one cycle)")
+    p.add_argument("--ref-lat-deg", type=float, default=None,
+                   help="etsi: latitude of the grid origin [deg] (default 48.0)")
+    p.add_argument("--ref-lon-deg", type=float, default=None,
+                   help="etsi: longitude of the grid origin [deg] (default 11.0)")
     p.set_defaults(func=_cmd)
+
+
+ETSI_DEFAULT_UTC_START = "2026-01-01T00:00:00Z"
+"""``--utc-start`` default: a fixed instant, so that the export is reproducible."""
 
 
 def _cmd(args: argparse.Namespace) -> int:
@@ -41,6 +58,10 @@ def _cmd(args: argparse.Namespace) -> int:
     except (ScenarioError, DesignError, ValueError) as err:
         print(f"kv2x spat-export: {err}", file=sys.stderr)
         return 2
+    if args.format == "etsi":
+        from kv2x.cli_spat_export_etsi import write_etsi
+
+        return write_etsi(args, scenario, dsg, timing)
     out = out_dir_or_none("spat-export", args.out)
     if out is None:
         return 2
