@@ -31,8 +31,8 @@ intersection, the all-red-flash ones and those with conflicting greens, which mu
 ``kv2x up`` exits 1 otherwise). The broadcaster publishes at 10 Hz of *wall* time, so the number
 of SPaT messages per simulated second depends on how fast the lockstep runs.
 
-Without ``--secure`` every link is plain TCP on loopback (logged as insecure; the router gets
-``--insecure``). The children get every setting as a flag and no ``KV2X_*`` variable. With
+Without ``--secure`` every link is plain TCP on loopback (one WARNING on start says that plain
+TCP without mTLS is for development only; the router gets ``--insecure``). The children get every setting as a flag and no ``KV2X_*`` variable. With
 ``--secure`` it creates a PKI for the fleet in ``DIR/pki`` (:func:`infrastructure.pki.init_pki`,
 replacing an earlier one there), starts the router with the generated mutual-TLS + ACL config
 listening on ``tls/127.0.0.1:<port>`` and every client with its own identity's config
@@ -77,13 +77,15 @@ from runtime.process_config import (
 )
 
 __all__ = [
-    "SECURITY_INSECURE", "SECURITY_MTLS_ACL", "UpConfig", "UpError", "UpResult", "check_up",
-    "child_argv", "child_configs", "free_port", "main", "register", "run_up", "spat_problem",
+    "DEV_ONLY_NOTICE", "SECURITY_INSECURE", "SECURITY_MTLS_ACL", "UpConfig", "UpError",
+    "UpResult", "check_up", "child_argv", "child_configs", "free_port", "main", "register", "run_up", "spat_problem",
 ]
 
 LOG = logging.getLogger("kv2x.up")
 SECURITY_MTLS_ACL = "mTLS + ACL"
 SECURITY_INSECURE = "insecure (plain TCP)"
+DEV_ONLY_NOTICE = "plain TCP without mTLS is for development only"
+"""Logged once (WARNING) when ``kv2x up`` starts without ``--secure``."""
 
 
 class UpError(RuntimeError):
@@ -269,8 +271,8 @@ def run_up(
 
         LOG.info("kv2x up: security: %s (PKI in %s, router %s)", security, pki_dir, endpoint)
     else:
-        LOG.info("kv2x up: security: %s; router %s (use --secure for mTLS + ACL)", security,
-                 endpoint)
+        LOG.warning("kv2x up: security: %s; router %s: %s (use --secure for mTLS + ACL)",
+                    security, endpoint, DEV_ONLY_NOTICE)
     configs = child_configs(cfg, endpoints, out, identity)
     children: list[_Child] = []
     t0 = time.perf_counter()

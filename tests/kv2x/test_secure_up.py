@@ -187,3 +187,24 @@ def test_up_secure_runs_the_fleet_over_mtls_and_acl(
     assert spat["audit"]["messages"] == spat["sent"] > 0
     assert spat["audit"]["conflicting_green_messages"] == 0
     assert [pid for pid in res.pids if pid_alive(pid)] == []
+
+
+@pytest.mark.parametrize("secure", [False, True])
+def test_up_without_secure_warns_once_that_plain_tcp_is_for_development(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture,
+    secure: bool,
+) -> None:
+    """Exactly one WARNING names plain TCP without mTLS as development-only (none with
+    ``--secure``)."""
+    import kv2x.up as up
+
+    caplog.set_level(logging.INFO)
+    capture_up_children(monkeypatch, 2, tmp_path / "up", network=NET, secure=secure)
+    notices = [r for r in caplog.records if up.DEV_ONLY_NOTICE in r.getMessage()]
+    if secure:
+        assert notices == []
+    else:
+        assert len(notices) == 1
+        assert notices[0].levelno == logging.WARNING
+        assert notices[0].name == "kv2x.up"
+        assert "--secure" in notices[0].getMessage()
