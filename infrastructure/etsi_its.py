@@ -107,8 +107,9 @@ def decode_uper(pdu: Callable[[], Any], what: str, data: bytes, message_id: int)
     """The pycrate value of UPER ``data`` for the PDU returned by ``pdu``, checked.
 
     Refused (:class:`EtsiDecodeError`): non-bytes or empty input, bytes pycrate cannot decode
-    (truncated, garbage), trailing bytes after the message, and a header whose
-    ``protocolVersion`` or ``messageID`` is not ours."""
+    (truncated, garbage), a header whose ``protocolVersion`` or ``messageID`` is not ours
+    (checked first: the clearest diagnosis of another message), and trailing bytes after the
+    message."""
     if not isinstance(data, bytes | bytearray | memoryview):
         raise EtsiDecodeError(f"{what}: input must be bytes, got {type(data).__name__}")
     raw = bytes(data)
@@ -125,11 +126,6 @@ def decode_uper(pdu: Callable[[], Any], what: str, data: bytes, message_id: int)
                 f"{what}: not a valid UPER {what} ({len(raw)} bytes; truncated or corrupt?): "
                 f"{type(exc).__name__}: {exc}"
             ) from None
-    if used < len(raw):
-        raise EtsiDecodeError(
-            f"{what}: {len(raw) - used} trailing byte(s) after the message "
-            f"(input {len(raw)} bytes, message {used} bytes)"
-        )
     hdr = value["header"]
     if hdr["protocolVersion"] != ITS_PROTOCOL_VERSION:
         raise EtsiDecodeError(
@@ -139,5 +135,10 @@ def decode_uper(pdu: Callable[[], Any], what: str, data: bytes, message_id: int)
     if hdr["messageID"] != message_id:
         raise EtsiDecodeError(
             f"{what}: header.messageID={hdr['messageID']}, expected {message_id} ({what})"
+        )
+    if used < len(raw):
+        raise EtsiDecodeError(
+            f"{what}: {len(raw) - used} trailing byte(s) after the message "
+            f"(input {len(raw)} bytes, message {used} bytes)"
         )
     return value

@@ -143,7 +143,7 @@ def test_every_truncation_is_refused_with_a_clear_error() -> None:
     [
         (b"", "empty input"),
         (b"\xff" * 40, "truncated or corrupt"),
-        (b"\x00" * 130, "trailing byte"),
+        (b"\x00" * 130, "protocolVersion=0, expected 2"),
         (b"\x03" + _golden_message()[1:], "protocolVersion=3, expected 2"),
         (b"\x02\x05" + _golden_message()[2:], "messageID=5, expected 4"),
         (_golden_message() + b"\x00", "1 trailing byte(s)"),
