@@ -1,4 +1,4 @@
-"""SPATEM (ETSI TS 103 301) from and to the broadcaster's SPaT message (:class:`core.spat.SpatMessage`).
+"""SPATEM (ETSI TS 103 301) from and to the broadcaster's SPaT (:class:`core.spat.SpatMessage`).
 
 The conversion is lossless both ways: every field of :class:`~core.spat.SpatMessage` except
 ``schema_version`` (ours, not in the standard) has its namesake in the ``SPAT`` of DSRC

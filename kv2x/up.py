@@ -32,7 +32,8 @@ intersection, the all-red-flash ones and those with conflicting greens, which mu
 of SPaT messages per simulated second depends on how fast the lockstep runs.
 
 Without ``--secure`` every link is plain TCP on loopback (one WARNING on start says that plain
-TCP without mTLS is for development only; the router gets ``--insecure``). The children get every setting as a flag and no ``KV2X_*`` variable. With
+TCP without mTLS is for development only; the router gets ``--insecure``). The children get
+every setting as a flag and no ``KV2X_*`` variable. With
 ``--secure`` it creates a PKI for the fleet in ``DIR/pki`` (:func:`infrastructure.pki.init_pki`,
 replacing an earlier one there), starts the router with the generated mutual-TLS + ACL config
 listening on ``tls/127.0.0.1:<port>`` and every client with its own identity's config
@@ -78,7 +79,8 @@ from runtime.process_config import (
 
 __all__ = [
     "DEV_ONLY_NOTICE", "SECURITY_INSECURE", "SECURITY_MTLS_ACL", "UpConfig", "UpError",
-    "UpResult", "check_up", "child_argv", "child_configs", "free_port", "main", "register", "run_up", "spat_problem",
+    "UpResult", "check_up", "child_argv", "child_configs", "free_port", "main", "register",
+    "run_up", "spat_problem",
 ]
 
 LOG = logging.getLogger("kv2x.up")

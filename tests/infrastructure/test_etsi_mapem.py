@@ -36,7 +36,8 @@ POS_ATOL_CM = 1
 """Node positions are whole centimetres."""
 EARTH_MEAN_RADIUS_M = 6_371_008.8
 HAVERSINE_RTOL = 6e-3
-"""A sphere against the WGS84 ellipsoid: its radii of curvature (6335..6400 km) differ from 6371 km by up to 0.56 %."""
+"""A sphere against the WGS84 ellipsoid: its radii of curvature (6335..6400 km) differ from
+6371 km by up to 0.56 %."""
 HAVERSINE_ATOL_M = 0.02
 """Two roundings to 1e-7 degree (1.1 cm)."""
 
@@ -160,18 +161,18 @@ def test_lanes_redraw_every_segment_and_connect_every_movement() -> None:
                 assert abs(got[0] - (want[0] - cx) * 100) <= POS_ATOL_CM
                 assert abs(got[1] - (want[1] - cy) * 100) <= POS_ATOL_CM
         group_of = {g.approach: g.signal_group_id for g in spec.signal_groups}
-        got = sorted(
+        got_conns = sorted(
             (lane_id, c["connectingLane"]["lane"], c["signalGroup"],
              c["connectingLane"]["maneuver"][0])
             for lane_id, lane in lanes.items() for c in lane.get("connectsTo", [])
         )
-        want = sorted(
+        want_conns = sorted(
             (lane_ids[m.from_segment], lane_ids[m.to_segment],
              group_of[NET.segments[m.from_segment].id],
              1 << 11 if m.kind == MovementKind.STRAIGHT else 1 << 9)
             for m in (NET.movements[k] for k in inter.movements)
         )
-        assert got == want
+        assert got_conns == want_conns
 
 
 def test_long_segments_are_cut_into_nodes_that_fit() -> None:
