@@ -13,19 +13,21 @@ identity       may put (ingress)                     may subscribe to (and recei
 =============  ===========================================================================
 vehicle-<v>    ``P/phase/*/<v>``, ``P/cmd/<v>``      ``P/state/<v>``, ``P/phase/**``,
                                                      ``P/spat/**``, ``P/aggregate/**``,
-                                                     ``P/misbehaviour/*``, ``P/proxy/*``
+                                                     ``P/misbehaviour/*``, ``P/proxy/*``,
+                                                     ``P/etsi/**`` (SPATEM, MAPEM)
 plant          ``P/state/*``, ``P/misbehaviour/*``,  ``P/cmd/*``, ``P/phase/**``
                ``P/proxy/*``
-spat           ``P/spat/*`` (and replies to queries  ``P/phase/**``, ``P/aggregate/**``
-               on ``P/spat/**``)
+spat           ``P/spat/*``, ``P/etsi/*/*`` (and     ``P/phase/**``, ``P/aggregate/**``
+               replies to queries on ``P/spat/**``,
+               ``P/etsi/**``)
 rsu            ``P/aggregate/*`` (and the ``P/design``  ``P/phase/**``, ``P/spat/**``,
                queryable)                            ``P/state/*``, ``P/misbehaviour/*``
 =============  ===========================================================================
 
 Everyone known may declare its own liveliness token ``P/alive/<role>/<id>`` (a vehicle only
-``P/alive/agent/<v>``), watch ``P/alive/**``, query ``P/design`` and ``P/spat/**``, and see which
-subscribers and queryables exist under ``P/**`` (publishers need that to send at all). An
-unknown certificate or user matches no subject and gets nothing.
+``P/alive/agent/<v>``), watch ``P/alive/**``, query ``P/design``, ``P/spat/**`` and
+``P/etsi/**``, and see which subscribers and queryables exist under ``P/**`` (publishers need
+that to send at all). An unknown certificate or user matches no subject and gets nothing.
 
 The ACL matches a message when a rule's key expression *includes* the message's key (zenoh's
 ``nodes_including``), so a subscription on ``P/phase/**`` needs a rule on ``P/phase/**``.
@@ -93,7 +95,7 @@ def _own_rules(ident: Identity, p: str) -> list[dict[str, Any]]:
     if ident.role is Role.VEHICLE:
         puts = [f"{p}/phase/*/{v}", f"{p}/cmd/{v}"]
         subs = [f"{p}/state/{v}", f"{p}/phase/**", f"{p}/spat/**", f"{p}/aggregate/**",
-                f"{p}/misbehaviour/*", f"{p}/proxy/*"]
+                f"{p}/misbehaviour/*", f"{p}/proxy/*", f"{p}/etsi/**"]
     elif ident.role is Role.PLANT:
         # the plant hosts the roadside misbehaviour detector and publishes the proxies of
         # vehicles without their agent (only it perceives them): only it may put either
@@ -102,9 +104,9 @@ def _own_rules(ident: Identity, p: str) -> list[dict[str, Any]]:
         # the plant serves the run's design (scenario + hash) that every process checks
         rules += _serves(n, f"{p}/design")
     elif ident.role is Role.SPAT:
-        puts = [f"{p}/spat/*"]
+        puts = [f"{p}/spat/*", f"{p}/etsi/*/*"]  # JSON SPaT; SPATEM and MAPEM (UPER)
         subs = [f"{p}/phase/**", f"{p}/aggregate/**"]
-        rules += _serves(n, f"{p}/spat/**")
+        rules += _serves(n, f"{p}/spat/**") + _serves(f"{n}-etsi", f"{p}/etsi/**")
     else:  # RSU
         puts = [f"{p}/aggregate/*"]
         # the aggregator reads the plant's states for the step's active vehicles
@@ -124,9 +126,10 @@ def _common_rules(p: str) -> list[dict[str, Any]]:
             ["ingress"],
             [f"{p}/alive/**"],
         ),
-        _rule("common:query", ["query"], ["ingress"], [f"{p}/design", f"{p}/spat/**"]),
+        _rule("common:query", ["query"], ["ingress"], [f"{p}/design", f"{p}/spat/**",
+                                                      f"{p}/etsi/**"]),
         _rule("common:reply", ["reply"], ["egress"], [f"{p}/design", f"{p}/spat/**",
-                                                      f"{p}/alive/**"]),
+                                                      f"{p}/etsi/**", f"{p}/alive/**"]),
         _rule("common:tokens", ["liveliness_token"], ["egress"], [f"{p}/alive/**"]),
         _rule(
             "common:declarations",

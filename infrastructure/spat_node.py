@@ -28,7 +28,11 @@ The roadside unit that shows the Kuramoto schedule to human drivers. It
    intersection, all-red-flash messages and messages with conflicting greens, which must stay
    0; the ``audit`` entry of ``--report``),
 4. answers ``get()`` on ``kv2x/<net>/spat/*`` with the latest message of every matching
-   intersection (late joiners), and holds a liveliness token ``kv2x/<net>/alive/spat/<id>``.
+   intersection (late joiners), and holds a liveliness token ``kv2x/<net>/alive/spat/<id>``,
+5. with pycrate installed (the ``etsi`` extra), publishes beside each JSON message its SPATEM
+   (ETSI TS 103 301, UPER) on ``kv2x/<net>/etsi/spatem/<intersection>`` and, every
+   second, each intersection's MAPEM on ``kv2x/<net>/etsi/mapem/<intersection>``; ``get()``
+   on ``kv2x/<net>/etsi/**`` answers the latest of each (:mod:`infrastructure.spat_etsi`).
 
 Failsafe: when no valid phase arrived for more than ``--feed-timeout-ms`` or the coherence ``r``
 is below the timing's ``min_coherence``, every intersection broadcasts the flashing-red
@@ -75,6 +79,7 @@ from core.spat import (
 from core.spat_plan import SpatNodeConfig, signal_specs, timing_params
 from infrastructure.spat_audit import SpatAudit
 from infrastructure.spat_broadcast import FeedClock, SpatBroadcaster
+from infrastructure.spat_etsi import MAPEM_PERIOD_S, EtsiView
 from runtime.process import Subcommand
 from runtime.process_config import (
     ConfigError,
@@ -188,6 +193,7 @@ def run_spat(
     specs = signal_specs(dsg, region=node_cfg.region)
     timing = timing_params(dsg, scenario, node_cfg)
     checked = False
+    etsi = EtsiView.create(dsg.network, specs, speed_limit_mps=scenario.speed_limit_mps)
     bc = SpatBroadcaster(
         specs,
         timing,
@@ -219,6 +225,20 @@ def run_spat(
             for s in specs
         }
         queryable = node.session.declare_queryable(f"kv2x/{net}/spat/*", queries.put, complete=True)
+        etsi_pubs: dict[str, Any] = {}
+        etsi_queryable = None
+        if etsi is not None:
+            for s in specs:
+                for key in (wire.spatem_key(net, s.intersection_id),
+                            wire.mapem_key(net, s.intersection_id)):
+                    etsi_pubs[key] = node.publisher(
+                        key, congestion_control=zenoh.CongestionControl.DROP,
+                        priority=zenoh.Priority.DATA_HIGH,
+                    )
+            etsi_queryable = node.session.declare_queryable(
+                wire.etsi_subscription(net), queries.put, complete=True
+            )
+        next_mapem = time.monotonic()
         responder.start()
         try:
             node.token(wire.alive_key(net, "spat", opts.node_id))
@@ -253,6 +273,17 @@ def run_spat(
                     store.put(key, payload)
                     audit.record(key, payload)
                     sent += 1
+                    if etsi is not None and (uper := etsi.spatem(msg)) is not None:
+                        ekey = wire.spatem_key(net, msg.intersection_id)
+                        etsi_pubs[ekey].put(uper)
+                        store.put(ekey, uper)
+                if etsi is not None and time.monotonic() >= next_mapem:
+                    for iid, uper in etsi.mapem.items():
+                        ekey = wire.mapem_key(net, iid)
+                        etsi_pubs[ekey].put(uper)
+                        store.put(ekey, uper)
+                        etsi.counts["mapem"] += 1
+                    next_mapem = time.monotonic() + MAPEM_PERIOD_S
                 next_tick += period_s
                 wait_s = next_tick - time.monotonic()
                 if wait_s < 0.0:  # overran: restart the schedule rather than burst
@@ -263,11 +294,14 @@ def run_spat(
             LOG.info("spat broadcaster stopping after %d messages", sent)
         finally:
             queryable.undeclare()
+            if etsi_queryable is not None:
+                etsi_queryable.undeclare()
             queries.put(None)
             responder.join(timeout=5.0)
         rep = bc.report()
         rep["inbox"] = dict(inbox.counts)
         rep["audit"] = audit.report()
+        rep["etsi"] = None if etsi is None else dict(etsi.counts)
     rep.update(
         sent=sent, late_ticks=late_ticks, clock=opts.clock, rate_hz=opts.rate_hz, **q_counts
     )

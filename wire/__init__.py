@@ -27,7 +27,12 @@ Key expression                                     Kind       Payload model     
 ``kv2x/<network>/misbehaviour/<vehicle>``          misbeh.    ``Misbehaviour``  roadside->all  V
                                                               ``Report``
 ``kv2x/<network>/alive/<role>/<id>``               alive      none (token)      liveliness     --
+``kv2x/<network>/etsi/spatem/<intersection>``      (etsi)     SPATEM (UPER)     SPaT->all      --
+``kv2x/<network>/etsi/mapem/<intersection>``       (etsi)     MAPEM (UPER)      SPaT->all      --
 =================================================  =========  ================  =============  =====
+
+The ``etsi`` keys carry ASN.1 UPER, not JSON models: they are outside :data:`REGISTRY` and
+:class:`KeyKind` (see :data:`ETSI_CHUNK`).
 
 Bound: S = ``sender_id`` must equal the vehicle id of the key; V = ``vehicle_id`` must equal it;
 I = ``intersection_id`` must equal the intersection of the key. A mismatch is
@@ -60,6 +65,8 @@ from wire.errors import DropReason, WireError
 from wire.header import Message, MessageHeader, new_epoch
 from wire.keys import (
     ALIVE_ROLES,
+    ETSI_CHUNK,
+    EtsiMessage,
     KeyKind,
     ParsedKey,
     aggregate_key,
@@ -68,7 +75,10 @@ from wire.keys import (
     alive_subscription,
     cmd_key,
     design_key,
+    etsi_key,
+    etsi_subscription,
     kind_subscription,
+    mapem_key,
     misbehaviour_key,
     misbehaviour_subscription,
     parse_key,
@@ -77,6 +87,7 @@ from wire.keys import (
     proxy_key,
     proxy_subscription,
     spat_key,
+    spatem_key,
     state_key,
 )
 from wire.latency import advance_phase, advance_phases
@@ -111,6 +122,8 @@ from wire.units import (
 
 __all__ = [
     "ALIVE_ROLES",
+    "ETSI_CHUNK",
+    "EtsiMessage",
     "DEFAULT_SEQ_WINDOW",
     "MAX_ABS_ACCEL_MPS2",
     "MAX_ABS_JERK_MPS3",
@@ -161,6 +174,9 @@ __all__ = [
     "cmd_key",
     "decode",
     "design_key",
+    "etsi_key",
+    "etsi_subscription",
+    "mapem_key",
     "encode",
     "key_for",
     "kind_subscription",
@@ -174,6 +190,7 @@ __all__ = [
     "proxy_subscription",
     "register",
     "spat_key",
+    "spatem_key",
     "state_key",
     "validate_id",
     "wrap_phase",

@@ -97,6 +97,45 @@ def spat_key(network: str, intersection_id: str) -> str:
     return _key(network, KeyKind.SPAT, ("intersection id", intersection_id))
 
 
+ETSI_CHUNK: Final = "etsi"
+"""Third chunk of the ETSI keys: ``kv2x/<network>/etsi/<message>/<intersection>``. Their payloads
+are ASN.1 UPER (SPATEM, MAPEM; :mod:`infrastructure.etsi_spatem`), not JSON wire models, so
+they are not a :class:`KeyKind` (:func:`parse_key` refuses them) and no subscription on
+``spat/**`` or any other kind sees them."""
+
+
+class EtsiMessage(StrEnum):
+    """The fourth chunk of an ETSI key."""
+
+    SPATEM = "spatem"
+    MAPEM = "mapem"
+
+
+def etsi_key(network: str, message: EtsiMessage, intersection_id: str) -> str:
+    """``kv2x/<network>/etsi/<spatem|mapem>/<intersection>``."""
+    return "/".join((PREFIX, validate_id(network, "network id"), ETSI_CHUNK,
+                     EtsiMessage(message).value, validate_id(intersection_id, "intersection id")))
+
+
+def spatem_key(network: str, intersection_id: str) -> str:
+    """``kv2x/<network>/etsi/spatem/<intersection>``: the SPATEM beside the JSON SPaT."""
+    return etsi_key(network, EtsiMessage.SPATEM, intersection_id)
+
+
+def mapem_key(network: str, intersection_id: str) -> str:
+    """``kv2x/<network>/etsi/mapem/<intersection>``: the intersection's MAPEM."""
+    return etsi_key(network, EtsiMessage.MAPEM, intersection_id)
+
+
+def etsi_subscription(network: str, message: EtsiMessage | None = None) -> str:
+    """Every intersection's SPATEM or MAPEM (``kv2x/<network>/etsi/<message>/*``), or both
+    (``None``: ``kv2x/<network>/etsi/**``)."""
+    base = f"{PREFIX}/{validate_id(network, 'network id')}/{ETSI_CHUNK}"
+    if message is None:
+        return base + "/**"
+    return f"{base}/{EtsiMessage(message).value}/*"
+
+
 def aggregate_key(network: str, intersection_id: str) -> str:
     """``kv2x/<network>/aggregate/<intersection>``."""
     return _key(network, KeyKind.AGGREGATE, ("intersection id", intersection_id))

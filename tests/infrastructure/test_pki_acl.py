@@ -157,6 +157,17 @@ def test_acl_vehicles_put_only_their_own_keys() -> None:
         assert sp is (ident.role is pki.Role.SPAT), ident.name
     assert _allowed(conf, "plant", "declare_subscriber", "ingress", f"kv2x/{NET}/cmd/*")
     assert _allowed(conf, "spat", "declare_queryable", "ingress", f"kv2x/{NET}/spat/*")
+    # the SPATEM and MAPEM beside the JSON: spat alone puts them, vehicles hear and query them
+    for ident in fleet.identities:
+        for key in (wire.spatem_key(NET, "I11"), wire.mapem_key(NET, "I11")):
+            ok = _allowed(conf, ident.name, "put", "ingress", key)
+            assert ok is (ident.role is pki.Role.SPAT), (ident.name, key)
+            if ident.role is pki.Role.VEHICLE:
+                assert _allowed(conf, ident.name, "put", "egress", key)
+                assert _allowed(conf, ident.name, "declare_subscriber", "ingress",
+                                wire.etsi_subscription(NET))
+                assert _allowed(conf, ident.name, "query", "ingress", key)
+    assert _allowed(conf, "spat", "declare_queryable", "ingress", wire.etsi_subscription(NET))
 
 
 def test_acl_and_configs_are_valid_zenoh_configs(pki_dir: Path, tmp_path: Path) -> None:
