@@ -576,3 +576,85 @@ def test_spat_drops_malformed_spoofed_and_stale_and_keeps_running(start_spat: St
     assert run.rc == 0, run.log.text()
     rx = json.loads(run.report.read_text())["phase_rx"]
     assert rx["malformed"] >= 1 and rx["spoofed"] >= 1 and rx["stale"] >= 1, rx
+
+
+class EtsiListener:
+    """Test-side subscriber of the ``etsi`` keys (the callback only appends bytes)."""
+
+    def __init__(self, session: Any) -> None:
+        self.cond = threading.Condition()
+        self.raw: list[tuple[str, bytes]] = []
+        self._sub = session.declare_subscriber(wire.etsi_subscription(NET), self._on_sample)
+
+    def _on_sample(self, sample: Any) -> None:
+        with self.cond:
+            self.raw.append((str(sample.key_expr), sample.payload.to_bytes()))
+            self.cond.notify_all()
+
+    def wait(self, pred: Callable[[list[tuple[str, bytes]]], bool]) -> bool:
+        with self.cond:
+            return self.cond.wait_for(lambda: pred(list(self.raw)), timeout=TIMEOUT_S)
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+@pytest.mark.network
+def test_spat_publishes_spatem_and_mapem_beside_the_json(
+    start_spat: StartSpat, session_factory: Callable[[], Any]
+) -> None:
+    """Every SPATEM decodes to the ``spat`` of a JSON message of its intersection (message
+    for message), from the intersection's station; every intersection's MAPEM arrives and is
+    served to a late joiner."""
+    from infrastructure.etsi_mapem import decode_mapem
+    from infrastructure.etsi_spatem import decode_spatem
+
+    net = design(PAPER).network
+    ids = {i.id: i.index + 1 for i in net.intersections}
+    spatem_of = {wire.spatem_key(NET, i): i for i in ids}
+    mapem_of = {wire.mapem_key(NET, i): i for i in ids}
+
+    def enough(raw: list[tuple[str, bytes]]) -> bool:
+        n_spat = dict.fromkeys(ids, 0)
+        n_map = dict.fromkeys(ids, 0)
+        for key, _ in raw:
+            if key in spatem_of:
+                n_spat[spatem_of[key]] += 1
+            elif key in mapem_of:
+                n_map[mapem_of[key]] += 1
+        return min(n_spat.values()) >= 5 and min(n_map.values()) >= 1
+
+    with start_spat(normal_each=2) as run:
+        etsi = EtsiListener(run.node.session)
+        try:
+            assert etsi.wait(enough), run.log.text()
+        finally:
+            etsi.close()
+        spatems = [(spatem_of[k], decode_spatem(p)) for k, p in etsi.raw if k in spatem_of]
+        mapems = [(mapem_of[k], decode_mapem(p)) for k, p in etsi.raw if k in mapem_of]
+        assert len(spatems) + len(mapems) == len(etsi.raw)  # nothing else on the etsi keys
+
+        def json_has_all(rx: list[Received]) -> bool:
+            seen = {(r.msg.intersection_id, r.msg.spat) for r in rx}
+            return all((iid, msg) in seen for iid, (_, msg) in spatems)
+
+        assert run.listener.wait(json_has_all), "a SPATEM without its JSON message"
+        for iid, (station, msg) in spatems:
+            assert station == ids[iid]
+            assert [ist.name for ist in msg.intersections] == [iid]
+        assert any(msg.intersections[0].status == NORMAL_STATUS for _, (_, msg) in spatems)
+        for iid, value in mapems:
+            (geo,) = value["map"]["intersections"]
+            assert geo["name"] == iid and value["header"]["stationID"] == ids[iid]
+        late = session_factory()
+        replies = list(late.session.get(wire.etsi_subscription(NET, wire.EtsiMessage.MAPEM),
+                                        timeout=5.0))
+        got = {}
+        for reply in replies:
+            assert reply.ok is not None
+            got[mapem_of[str(reply.ok.key_expr)]] = decode_mapem(reply.ok.payload.to_bytes())
+        assert set(got) == set(ids)
+    assert run.rc == 0, run.log.text()
+    rep = json.loads(run.report.read_text())
+    assert rep["etsi"]["spatem"] == rep["sent"] > 0
+    assert rep["etsi"]["errors"] == 0 and rep["etsi"]["mapem"] >= len(ids)
