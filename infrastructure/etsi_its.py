@@ -69,7 +69,7 @@ def its_modules() -> ModuleType:
     if _MODULES is None:
         try:
             from pycrate_asn1dir import ITS_IS
-        except ImportError as exc:  # pragma: no cover - depends on the install
+        except ImportError as exc:
             raise EtsiUnavailableError(
                 "ETSI SPATEM/MAPEM need pycrate: pip install 'kuramoto-v2x[etsi]' "
                 f"({exc})"
