@@ -330,6 +330,9 @@ class SpatConfig(ProcessConfig):
     """Write the counters here on exit."""
     design_timeout_s: float = Field(10.0, gt=0.0, allow_inf_nan=False)
     """Wait this long for the plant's design (queryable) once the run's phases arrive [s]."""
+    etsi: bool = True
+    """Also publish each SPaT as an ETSI SPATEM and every intersection's MAPEM (UPER) on
+    kv2x/<net>/etsi/... (needs the etsi extra, pycrate; without it: JSON only, logged)."""
 
 
 class AggregatorConfig(ProcessConfig):

@@ -658,3 +658,30 @@ def test_spat_publishes_spatem_and_mapem_beside_the_json(
     rep = json.loads(run.report.read_text())
     assert rep["etsi"]["spatem"] == rep["sent"] > 0
     assert rep["etsi"]["errors"] == 0 and rep["etsi"]["mapem"] >= len(ids)
+
+
+@pytest.mark.network
+def test_spat_no_etsi_publishes_json_only(
+    router_endpoint: str, session_factory: Callable[[], Any], tmp_path: Path
+) -> None:
+    report = tmp_path / "spat.json"
+    proc, log = _start_spat(router_endpoint, report, "--no-etsi")
+    fake = None
+    try:
+        node = session_factory()
+        etsi = EtsiListener(node.session)
+        listener = SpatListener(node.session)
+        _wait_spat_alive(node)
+        fake = FakeVehicles(node, N_FAKE)
+        fake.start()
+        assert listener.wait(_all_normal(3)), log.text()
+        etsi.close()
+        assert etsi.raw == []
+    finally:
+        if fake is not None:
+            fake.halt()
+        rc = stop_process(proc, signal.SIGTERM)
+        log.join()
+    assert rc == 0, log.text()
+    rep = json.loads(report.read_text())
+    assert rep["etsi"] is None and rep["sent"] > 0
