@@ -29,9 +29,9 @@ The roadside unit that shows the Kuramoto schedule to human drivers. It
    0; the ``audit`` entry of ``--report``),
 4. answers ``get()`` on ``kv2x/<net>/spat/*`` with the latest message of every matching
    intersection (late joiners), and holds a liveliness token ``kv2x/<net>/alive/spat/<id>``,
-5. with pycrate installed (the ``etsi`` extra) and unless ``--no-etsi``, publishes beside each JSON message its SPATEM
-   (ETSI TS 103 301, UPER) on ``kv2x/<net>/etsi/spatem/<intersection>`` and, every
-   second, each intersection's MAPEM on ``kv2x/<net>/etsi/mapem/<intersection>``; ``get()``
+5. with pycrate installed (the ``etsi`` extra) and unless ``--no-etsi``, publishes beside
+   each JSON message its SPATEM (ETSI TS 103 301, UPER) on
+   ``kv2x/<net>/etsi/spatem/<intersection>`` and, every second, each intersection's MAPEM on ``kv2x/<net>/etsi/mapem/<intersection>``; ``get()``
    on ``kv2x/<net>/etsi/**`` answers the latest of each (:mod:`infrastructure.spat_etsi`).
 
 Failsafe: when no valid phase arrived for more than ``--feed-timeout-ms`` or the coherence ``r``
