@@ -31,8 +31,9 @@ The roadside unit that shows the Kuramoto schedule to human drivers. It
    intersection (late joiners), and holds a liveliness token ``kv2x/<net>/alive/spat/<id>``,
 5. with pycrate installed (the ``etsi`` extra) and unless ``--no-etsi``, publishes beside
    each JSON message its SPATEM (ETSI TS 103 301, UPER) on
-   ``kv2x/<net>/etsi/spatem/<intersection>`` and, every second, each intersection's MAPEM on ``kv2x/<net>/etsi/mapem/<intersection>``; ``get()``
-   on ``kv2x/<net>/etsi/**`` answers the latest of each (:mod:`infrastructure.spat_etsi`).
+   ``kv2x/<net>/etsi/spatem/<intersection>`` and, every second, each intersection's MAPEM on
+   ``kv2x/<net>/etsi/mapem/<intersection>``; ``get()`` on ``kv2x/<net>/etsi/**`` answers
+   the latest of each (:mod:`infrastructure.spat_etsi`).
 
 Failsafe: when no valid phase arrived for more than ``--feed-timeout-ms`` or the coherence ``r``
 is below the timing's ``min_coherence``, every intersection broadcasts the flashing-red
