@@ -4,15 +4,20 @@ Earth, lanes that redraw the network, connections carrying the SPaT's signal gro
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Literal
 
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from pycrate_asn1dir import ITS_IS
 
-from core.design import design
-from core.network import MovementKind, build_grid
+from core.design import DesignError, design
+from core.network import MovementKind, Network, build_grid
 from core.scenario import PAPER
 from core.scenario_specs import GridSpec
+from core.spat import IntersectionSignalSpec
 from core.spat_plan import signal_specs
 from infrastructure.etsi_its import EtsiDecodeError, EtsiEncodeError
 from infrastructure.etsi_mapem import (
@@ -133,21 +138,20 @@ def test_latitude_degree_length_at_48_degrees() -> None:
     assert lat - 48.0 == pytest.approx(1.0, abs=2e-4)
 
 
-def test_lanes_redraw_every_segment_and_connect_every_movement() -> None:
+def _check_lanes_and_connections(net: Network, specs: Sequence[IntersectionSignalSpec]) -> None:
     """For each intersection: nodes summed from refPoint land on the segment's stop line and
     start (ingress) or start and end (egress) within a centimetre; each movement of the network
     is exactly one connection, with the signal group of its approach in the SPaT."""
-    lane_ids = {}
-    for inter, spec in zip(NET.intersections, SPECS, strict=True):
+    for inter, spec in zip(net.intersections, specs, strict=True):
         lane_ids = {inter.approach_h: LANE_INGRESS_H, inter.approach_v: LANE_INGRESS_V,
                     inter.exit_h: LANE_EGRESS_H, inter.exit_v: LANE_EGRESS_V}
-        v = decode_mapem(encode_mapem(NET, spec, GEO, station_id=spec.j2735_id))
+        v = decode_mapem(encode_mapem(net, spec, GEO, station_id=spec.j2735_id))
         (geo,) = v["map"]["intersections"]
         assert geo["name"] == inter.id and geo["id"]["id"] == spec.j2735_id
         lanes = {lane["laneID"]: lane for lane in geo["laneSet"]}
         cx, cy = inter.center_xy
         for seg_idx, lane_id in lane_ids.items():
-            seg = NET.segments[seg_idx]
+            seg = net.segments[seg_idx]
             lane = lanes[lane_id]
             assert lane["name"] == seg.id
             pts = []
@@ -168,11 +172,38 @@ def test_lanes_redraw_every_segment_and_connect_every_movement() -> None:
         )
         want_conns = sorted(
             (lane_ids[m.from_segment], lane_ids[m.to_segment],
-             group_of[NET.segments[m.from_segment].id],
+             group_of[net.segments[m.from_segment].id],
              1 << 11 if m.kind == MovementKind.STRAIGHT else 1 << 9)
-            for m in (NET.movements[k] for k in inter.movements)
+            for m in (net.movements[k] for k in inter.movements)
         )
         assert got_conns == want_conns
+
+
+def test_lanes_redraw_every_segment_and_connect_every_movement() -> None:
+    _check_lanes_and_connections(NET, SPECS)
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    rows=st.integers(1, 4), cols=st.integers(1, 4),
+    link_waves=st.integers(1, 60), entry_waves=st.integers(1, 250), exit_waves=st.integers(1, 60),
+    directions=st.sampled_from(["alternating", "uniform"]),
+)
+def test_lanes_and_connections_on_other_grids(
+    rows: int, cols: int, link_waves: int, entry_waves: int, exit_waves: int,
+    directions: Literal["alternating", "uniform"],
+) -> None:
+    """Grids whose design holds (link + box and exit + box whole wavelengths of 20 m): up to
+    16 intersections, legs up to 5 km (cut into several nodes)."""
+    grid = GridSpec(rows=rows, cols=cols, link_length_m=20.0 * link_waves - 10.0,
+                    entry_length_m=20.0 * entry_waves, exit_length_m=20.0 * exit_waves - 10.0,
+                    directions=directions)
+    try:
+        dsg = design(PAPER.model_copy(update={"grid": grid}))
+    except DesignError:
+        assume(False)
+        return
+    _check_lanes_and_connections(dsg.network, signal_specs(dsg))
 
 
 def test_long_segments_are_cut_into_nodes_that_fit() -> None:
