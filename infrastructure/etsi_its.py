@@ -36,8 +36,11 @@ __all__ = [
 ]
 
 ITS_PROTOCOL_VERSION: Final = 2
-"""``ItsPduHeader.protocolVersion`` we write and require when decoding (our choice, one
-constant: a receiver expecting another version sees the clear refusal below)."""
+"""``ItsPduHeader.protocolVersion`` we write and require when decoding. ETSI's ASN.1 of
+TS 103 301 V2 (``SPATEM-PDU-Descriptions``/``MAPEM-PDU-Descriptions`` on forge.etsi.org,
+``is_ts103301``) says it "shall be set to 2"; the header's UPER layout (8 + 8 + 32 bits) is
+the same in the ITS-Container header pycrate's modules use. Input with another version is
+refused with the value named."""
 MESSAGE_ID_SPATEM: Final = 4
 """``ItsPduHeader.messageID`` of a SPATEM (``spatem`` in ITS-Container)."""
 MESSAGE_ID_MAPEM: Final = 5
