@@ -31,7 +31,12 @@ Key expression                                     Kind       Payload model     
 ``kv2x/<network>/misbehaviour/<vehicle>``          misbeh.    ``Misbehaviour``  roadside->all  V
                                                               ``Report``
 ``kv2x/<network>/alive/<role>/<id>``               alive      none (token)      liveliness     --
+``kv2x/<network>/etsi/spatem/<intersection>``      (etsi)     SPATEM (UPER)     SPaT->all      --
+``kv2x/<network>/etsi/mapem/<intersection>``       (etsi)     MAPEM (UPER)      SPaT->all      --
 =================================================  =========  ================  =============  =====
+
+The ``etsi`` keys carry ASN.1 UPER, not JSON models: they are outside :data:`REGISTRY` and
+:class:`KeyKind` (see :data:`ETSI_CHUNK`).
 
 Bound: S = ``sender_id`` must equal the vehicle id of the key; V = ``vehicle_id`` must equal it;
 I = ``intersection_id`` must equal the intersection of the key. A mismatch is
@@ -66,6 +71,8 @@ from agent.wire.errors import DropReason, WireError
 from agent.wire.header import Message, MessageHeader, new_epoch
 from agent.wire.keys import (
     ALIVE_ROLES,
+    ETSI_CHUNK,
+    EtsiMessage,
     KeyKind,
     ParsedKey,
     aggregate_key,
@@ -74,7 +81,10 @@ from agent.wire.keys import (
     alive_subscription,
     cmd_key,
     design_key,
+    etsi_key,
+    etsi_subscription,
     kind_subscription,
+    mapem_key,
     misbehaviour_key,
     misbehaviour_subscription,
     parse_key,
@@ -83,6 +93,7 @@ from agent.wire.keys import (
     proxy_key,
     proxy_subscription,
     spat_key,
+    spatem_key,
     state_key,
 )
 from agent.wire.latency import advance_phase, advance_phases
@@ -117,6 +128,8 @@ from agent.wire.units import (
 
 __all__ = [
     "ALIVE_ROLES",
+    "ETSI_CHUNK",
+    "EtsiMessage",
     "DEFAULT_SEQ_WINDOW",
     "MAX_ABS_ACCEL_MPS2",
     "MAX_ABS_JERK_MPS3",
@@ -167,6 +180,9 @@ __all__ = [
     "cmd_key",
     "decode",
     "design_key",
+    "etsi_key",
+    "etsi_subscription",
+    "mapem_key",
     "encode",
     "key_for",
     "kind_subscription",
@@ -180,6 +196,7 @@ __all__ = [
     "proxy_subscription",
     "register",
     "spat_key",
+    "spatem_key",
     "state_key",
     "validate_id",
     "wrap_phase",
