@@ -132,7 +132,7 @@ class ZoneCrossings:
         #: (:func:`simulator_bridge.evaluation.zone_kernels.zone_scan`);
         #: False: the numpy reference :meth:`add_reference` (same intervals).
         self.compiled = _compiled.AVAILABLE
-        self._k: Any = _compiled.kernels("zone_kernels") if self.compiled else None
+        self._k: Any = _compiled.kernels("evaluation.zone_kernels") if self.compiled else None
 
     def _grow(self, n: int) -> None:
         if n <= self._n:
