@@ -29,9 +29,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument(
         "--controller",
-        choices=["kuramoto", "baseline", "actuated", "both", "all"],
+        choices=["kuramoto", "baseline", "actuated", "aim", "both", "all"],
         default="all",
-        help="all (default): kuramoto, baseline, actuated; both: kuramoto, baseline",
+        help="all (default): kuramoto, baseline, actuated, aim (FCFS reservations, "
+        "Dresner & Stone); both: kuramoto, baseline",
     )
     p.add_argument(
         "--plan-cache",

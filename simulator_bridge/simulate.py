@@ -45,7 +45,7 @@ from simulator_bridge.plant import GridPlant, Observation, Plant
 from simulator_bridge.safety import SafetyMonitor, SafetyReport
 
 FloatArray = NDArray[np.float64]
-CONTROLLERS = ("kuramoto", "baseline", "actuated")
+CONTROLLERS = ("kuramoto", "baseline", "actuated", "aim")
 __all__ = [
     "CONTROLLERS",
     "RunResult",
@@ -141,7 +141,8 @@ def run(
     plan: object | None = None,
     plan_cache_dir: str | None = None,
 ) -> RunResult:
-    """Simulate ``scenario`` under ``controller`` ('kuramoto', 'baseline' or 'actuated').
+    """Simulate ``scenario`` under ``controller`` ('kuramoto', 'baseline', 'actuated' or 'aim',
+    the reservation competitor of :mod:`simulator_bridge.aim_control`).
 
     ``plan``: a :class:`simulator_bridge.signal_plan.SignalPlan` for ``baseline`` used as is
     (the offset tuning's candidates); else the scenario's plan from the cache in
@@ -196,6 +197,12 @@ def run(
             extra["slot_reservation"] = reservation.report()
         if meter is not None:
             extra["entry_meter"] = {"closed_entry_steps": meter.closed_entry_steps}
+    elif controller == "aim":
+        from simulator_bridge.aim_control import aim_control, aim_controller
+
+        aim = aim_controller(scenario, dsg)
+        ep.run(counted(aim_control(aim)), forget=aim.forget, progress=progress, t_end_s=t_end)
+        extra["aim"] = aim.report()
     else:
         from simulator_bridge.human_drivers import human_controller
 
@@ -526,6 +533,7 @@ def summarize(res: RunResult) -> dict[str, object]:
     out.update(res.safety.as_dict())
     for key in (
         "signal_plan", "degree_of_saturation", "supervisor", "entry_meter", "slot_reservation",
+        "aim",
     ):
         if key in res.extra:
             out[key] = res.extra[key]

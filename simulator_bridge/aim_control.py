@@ -1,0 +1,445 @@
+"""The ``aim`` controller: automated vehicles that reserve their passage through every box from
+an AIM-style intersection manager (:mod:`core.aim`), on the same plant, dynamics, bounds and
+safe-following supervisor as the Kuramoto controller.
+
+Each vehicle (a driver agent in Dresner & Stone's terms):
+
+* **cruises** at ``cruise_speed_mps`` (the road's speed limit, the tracker's ``v_max``) with a
+  jerk-limited speed law, and without a reservation of its next box it follows a comfortable
+  braking curve to its stop line; the supervisor (:class:`core.supervisor.Supervisor`) holds it
+  there as well (a virtual obstacle ``hold_margin_m`` before the line) and keeps every headway;
+* **asks** once its front is within ``request_distance_m`` of the next stop line, when its lane
+  leader (same segment) already holds a reservation of that box (it cannot pass it) and the
+  downstream link has room for it to stop behind the vehicles bound there (no waiting in a box).
+  The request is the vehicle's own trajectory: from its state, the earliest arrival it can make
+  at the stop line (accelerating at ``accel_plan_mps2`` up to the cruise speed), reached by the
+  minimum-jerk arrival plan (the closed form of :func:`core.tracker_plan.solve_min_jerk`, with
+  the terminal acceleration ``accel_plan_mps2`` when it arrives below cruise speed) re-planned
+  each step, jerk, acceleration and speed clipped to the scenario's bounds; through the box it
+  accelerates to cruise speed. The trajectory is rolled out on the plant's own step and integrator,
+  checked against its lane leader's planned motion with the supervisor's stopping invariant, and
+  sent; the manager grants it first come, first served, or refuses;
+* **drives** a granted trajectory by replaying its jerk (the plant integrates it exactly, so the
+  vehicle is where it reserved to be); if it is pushed off it (the supervisor brakes it) while it
+  can still stop before the line, it cancels and asks again; refused, it asks again after
+  ``retry_s`` (meanwhile it slows down on its braking curve).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field
+
+from core.aim import AimParams, ReservationManager, TileMap
+from core.design import Design
+from core.network import Network, SegmentKind
+from core.safe_following import stop_distance_m
+from core.scenario import Scenario, scenario_tracker_params
+from core.supervisor import FleetStep, Supervisor, scenario_supervisor_params
+from simulator_bridge.episode import Command, Control
+from simulator_bridge.plant import Observation
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: ``(x0, x1, x2) = A^-1 (da, dv / T, ds / T^2)`` with ``u(t) = x0/T + x1 t/T^2 + x2 t^2/T^3``:
+#: the minimum-jerk plan's jerk as a quadratic in t for fixed initial and final states.
+_MIN_JERK_A = np.array([[1.0, 1 / 2, 1 / 3], [1 / 2, 1 / 6, 1 / 12], [1 / 6, 1 / 24, 1 / 60]])
+_MIN_JERK_ROW0 = np.linalg.inv(_MIN_JERK_A)[0]
+
+
+class AimDriverParams(BaseModel):
+    """Settings of the AIM driver agents (vehicle bounds come from the scenario)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    dt_s: float = Field(gt=0, le=1, description="Control step [s]")
+    cruise_speed_mps: float = Field(gt=0, le=40, description="Desired speed [m/s]")
+    v_max_mps: float = Field(gt=0, le=40, description="Speed bound [m/s]")
+    a_min_mps2: float = Field(lt=0, description="Acceleration bound, braking [m/s^2]")
+    a_max_mps2: float = Field(gt=0, description="Acceleration bound [m/s^2]")
+    jerk_min_mps3: float = Field(lt=0, description="Jerk bound [m/s^3]")
+    jerk_max_mps3: float = Field(gt=0, description="Jerk bound [m/s^3]")
+    comfort_decel_mps2: float = Field(gt=0, description="Braking curve to a stop line [m/s^2]")
+    comfort_jerk_mps3: float = Field(gt=0, description="Jerk of the braking curve [m/s^3]")
+    emergency_decel_mps2: float = Field(gt=0, description="Supervisor's emergency braking")
+    emergency_jerk_mps3: float = Field(gt=0, description="Supervisor's emergency jerk")
+    headway_m: float = Field(gt=0, description="Front-to-front safety distance S [m]")
+    headway_margin_m: float = Field(default=0.3, ge=0, description="Kept on top of S in plans")
+    hold_margin_m: float = Field(gt=0, description="A held vehicle stops this far before [m]")
+    request_distance_m: float = Field(default=60.0, gt=0, description="Ask from here on [m]")
+    retry_s: float = Field(default=0.5, gt=0, description="Back-off after a refusal [s]")
+    accel_plan_mps2: float = Field(default=1.5, gt=0, description="Planned acceleration [m/s^2]")
+    speed_gain_per_s: float = Field(default=1.0, gt=0, description="Speed law gain [1/s]")
+    accel_gain_per_s: float = Field(default=3.0, gt=0, description="Acceleration law gain [1/s]")
+    horizon_s: float = Field(default=40.0, gt=0, description="Longest trajectory rolled out [s]")
+    deviation_m: float = Field(default=0.05, gt=0, description="Off its plan beyond this [m]")
+
+
+def aim_driver_params(scenario: Scenario) -> AimDriverParams:
+    """The driver settings of ``scenario``: the tracker's bounds (``v_max`` = speed limit), the
+    supervisor's braking limits and hold margin, the design's safety distance."""
+    tp = scenario_tracker_params(scenario)
+    sup = scenario.supervisor
+    return AimDriverParams(
+        dt_s=scenario.sim.dt_s,
+        cruise_speed_mps=tp.v_max_mps,
+        v_max_mps=tp.v_max_mps,
+        a_min_mps2=tp.a_min_mps2,
+        a_max_mps2=tp.a_max_mps2,
+        jerk_min_mps3=tp.jerk_min_mps3,
+        jerk_max_mps3=tp.jerk_max_mps3,
+        comfort_decel_mps2=sup.comfort_decel_mps2,
+        comfort_jerk_mps3=sup.comfort_jerk_mps3,
+        emergency_decel_mps2=sup.emergency_decel_mps2,
+        emergency_jerk_mps3=sup.emergency_jerk_mps3,
+        headway_m=scenario.design.safety_distance_m,
+        hold_margin_m=sup.hold_margin_m,
+        accel_plan_mps2=min(1.5, tp.a_max_mps2),
+    )
+
+
+def aim_manager(scenario: Scenario, dsg: Design) -> ReservationManager:
+    """The reservation manager of ``scenario``: the design's conflict gap ``g``, the time
+    buffer one plant step (the safety monitor samples occupancy once per step)."""
+    veh = scenario.vehicle
+    params = AimParams(
+        gap_s=dsg.safety_gap_s, time_buffer_s=scenario.sim.dt_s,
+        length_m=veh.length_m, width_m=veh.width_m,
+    )
+    return ReservationManager(TileMap(dsg.network, params))
+
+
+@dataclass
+class Plan:
+    """A granted trajectory: jerk per step from ``step0`` and the states it leads to (the
+    approach's frame: progress past its stop line) [m, m/s, m/s^2]."""
+
+    step0: int
+    intersection: int
+    move: int
+    approach: int
+    jerk: FloatArray  # (K,)
+    s: FloatArray  # (K + 1,)
+    v: FloatArray
+    a: FloatArray
+
+
+def min_jerk_u0(s: float, v: float, a: float, t_go: float, v_f: float, a_f: float) -> float:
+    """Initial jerk of the minimum-jerk plan from ``(s, v, a)`` to ``(0, v_f, a_f)`` in
+    ``t_go`` [s] (the closed form of :func:`core.tracker_plan.solve_min_jerk`)."""
+    d_a = a_f - a
+    d_v = v_f - v - a * t_go
+    d_s = -s - v * t_go - 0.5 * a * t_go * t_go
+    r = _MIN_JERK_ROW0
+    return float(r[0] * d_a + r[1] * d_v / t_go + r[2] * d_s / t_go**2) / t_go
+
+
+class AimController:
+    """The AIM driver agents of every vehicle and their manager (module docstring)."""
+
+    def __init__(
+        self,
+        net: Network,
+        manager: ReservationManager,
+        params: AimDriverParams,
+        supervisor: Supervisor,
+    ) -> None:
+        self.net = net
+        self.manager = manager
+        self.p = params
+        self.sup = supervisor
+        self.plans: dict[int, Plan] = {}
+        self.next_request_s: dict[int, float] = {}
+        #: vehicles pushed off their plan too late to stop: they keep their reservation and
+        #: cross on the speed law (vehicle -> approach segment)
+        self.committed: dict[int, int] = {}
+        self._seg_of: dict[int, int] = {}
+        self._down = np.array([s.downstream for s in net.segments], dtype=np.int64)
+        self._exit = np.array([s.kind == SegmentKind.EXIT for s in net.segments])
+        self.counters = {"deviations_cancelled": 0, "deviations_kept": 0,
+                         "requests_blocked_downstream": 0, "plans_rejected_locally": 0}
+        p = params
+        self._queue_stop_m = float(stop_distance_m(
+            np.array([p.cruise_speed_mps]), np.array([0.0]), p.comfort_decel_mps2,
+            p.comfort_jerk_mps3)[0])
+
+    # ------------------------------------------------------------------ helpers
+    def _move_of(self, seg: int, next_seg: int) -> int:
+        net = self.net
+        if net.next_straight[seg] == next_seg:
+            return int(net.move_straight[seg])
+        return int(net.move_right[seg])
+
+    def forget(self, vehicle_id: int) -> None:
+        """A vehicle left: drop its plan and reservations."""
+        self.plans.pop(vehicle_id, None)
+        self.next_request_s.pop(vehicle_id, None)
+        self.committed.pop(vehicle_id, None)
+        self.manager.release(vehicle_id)
+        self.sup.forget(vehicle_id)
+
+    def _speed_law(self, v: FloatArray, a: FloatArray, v_ref: FloatArray) -> FloatArray:
+        p = self.p
+        a_ref = np.clip(p.speed_gain_per_s * (v_ref - v), -p.comfort_decel_mps2, p.a_max_mps2)
+        u = np.clip(p.accel_gain_per_s * (a_ref - a), p.jerk_min_mps3, p.jerk_max_mps3)
+        return self._bounded(v, a, u)
+
+    def _bounded(self, v: FloatArray, a: FloatArray, u: FloatArray) -> FloatArray:
+        """``u`` clipped so that the next acceleration and speed stay inside the bounds."""
+        p = self.p
+        dt = p.dt_s
+        u = np.clip(u, (p.a_min_mps2 - a) / dt, (p.a_max_mps2 - a) / dt)
+        v_next = v + a * dt + 0.5 * u * dt * dt
+        over = v_next > p.v_max_mps
+        if np.any(over):
+            u = np.where(over, 2.0 * (p.v_max_mps - v - a * dt) / (dt * dt), u)
+        u = np.maximum(u, -2.0 * (v + a * dt) / (dt * dt))  # the speed stays >= 0
+        u = np.clip(u, p.jerk_min_mps3, p.jerk_max_mps3)
+        return np.asarray(u, dtype=np.float64)
+
+    def rollout(
+        self, s0: float, v0: float, a0: float, clear_m: float,
+        target: tuple[float, float, float] | None = None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None:
+        """The vehicle's trajectory rolled out on the plant's step until its front reaches
+        ``clear_m``: the speed law to cruise speed (``target`` None: the earliest arrival), or
+        the minimum-jerk arrival plan to ``target = (t_go, v_f, a_f)`` (stop line in ``t_go``
+        [s] at ``v_f`` with ``a_f``) then the speed law; jerk (K,), s, v, a (K + 1,). None if it
+        would crawl in the box or takes longer than the horizon."""
+        p = self.p
+        dt = p.dt_s
+        n_max = int(math.ceil(p.horizon_s / dt))
+        js, ss, vs, as_ = [], [s0], [v0], [a0]
+        s, v, a = s0, v0, a0
+        v_c = np.array([p.cruise_speed_mps])
+        for k in range(n_max):
+            vv, aa = np.array([v]), np.array([a])
+            if target is not None and s < 0.0:
+                t_go, v_f, a_f = target
+                t_left = t_go - k * dt
+                if t_left > 1.5 * dt:
+                    u0 = min_jerk_u0(s, v, a, t_left, v_f, a_f)
+                else:
+                    u0 = p.accel_gain_per_s * (a_f - a)
+                u = float(self._bounded(vv, aa, np.array([u0]))[0])
+            else:
+                u = float(self._speed_law(vv, aa, v_c)[0])
+            s_n = s + v * dt + a * (dt * dt / 2.0) + u * (dt**3 / 6.0)
+            v_n = v + a * dt + u * (dt * dt / 2.0)
+            a_n = a + u * dt
+            if v_n < -1e-9 or (v_n < 0.05 and s_n >= 0.0):  # no rolling back, no crawling in
+                return None  # the box
+            s, v, a = s_n, max(v_n, 0.0), a_n
+            js.append(u)
+            ss.append(s)
+            vs.append(v)
+            as_.append(a)
+            if s >= clear_m:
+                return np.array(js), np.array(ss), np.array(vs), np.array(as_)
+        return None
+
+    def _leader_ok(
+        self, obs: Observation, row: int, step: int, s_f: FloatArray, v_f: FloatArray,
+        a_f: FloatArray,
+    ) -> bool:
+        """The plan keeps the stopping invariant ``s + D(v, a) <= s_l + D(v_l, a_l) - S`` to
+        the lane leader's predicted motion (its plan, else constant speed)."""
+        lr = int(obs.leader[row])
+        if lr < 0:
+            return True
+        p = self.p
+        n = s_f.size
+        dt = p.dt_s
+        lead_id = int(obs.ids[lr])
+        lp = self.plans.get(lead_id)
+        s_now = float(obs.leader_s_m[row])
+        if lp is not None:
+            k = step - lp.step0
+            idx = np.arange(k, k + n)
+            inside = idx < lp.s.size
+            last = lp.s.size - 1
+            ic = np.minimum(idx, last)
+            extra = (idx - last).clip(0) * dt
+            s_l = lp.s[ic] + lp.v[last] * extra * ~inside + (s_now - lp.s[min(k, last)])
+            v_l = lp.v[ic]
+            a_l = np.where(inside, lp.a[ic], 0.0)
+        else:
+            v0 = float(obs.v_mps[lr])
+            s_l = s_now + v0 * dt * np.arange(n)
+            v_l = np.full(n, v0)
+            a_l = np.zeros(n)
+        e_dec, e_jk = p.emergency_decel_mps2, p.emergency_jerk_mps3
+        lhs = s_f + stop_distance_m(v_f, a_f, e_dec, e_jk)
+        rhs = s_l + stop_distance_m(v_l, a_l, e_dec, e_jk) - p.headway_m - p.headway_margin_m
+        return bool(np.all(lhs <= rhs))
+
+    def _room_downstream(self, obs: Observation, move: int) -> bool:
+        """The downstream link can take one more vehicle stopping behind those bound there."""
+        net = self.net
+        to = net.movements[move].to_segment
+        if self._exit[to]:
+            return True
+        on = int(np.count_nonzero(obs.seg == to))
+        coming = sum(
+            1 for vid, pl in self.plans.items()
+            if net.movements[pl.move].to_segment == to
+            and vid in self._seg_of and self._seg_of[vid] != to
+        )
+        p = self.p
+        room = net.length_m[to] - (on + coming + 1) * (p.headway_m + p.hold_margin_m)
+        return bool(room >= self._queue_stop_m)
+
+    # ------------------------------------------------------------------ the step
+    def control(self, obs: Observation, step: int) -> Command:
+        """One step: follow plans, ask for reservations, supervise (module docstring)."""
+        n = obs.ids.size
+        if not n:
+            return Command(jerk_mps3=np.zeros(0))
+        p = self.p
+        t = obs.t_s
+        net = self.net
+        self.manager.expire(t)
+        self._seg_of = dict(zip(obs.ids.tolist(), obs.seg.tolist(), strict=True))
+        down = self._down[obs.seg]
+        has_box = obs.next_seg >= 0
+        reserved = np.zeros(n, dtype=bool)
+        planned = np.zeros(n, dtype=bool)
+        jerk = np.zeros(n)
+        # plans: replay, or cancel when pushed off before the stop line
+        for j, vid in enumerate(obs.ids.tolist()):
+            pl = self.plans.get(vid)
+            if pl is None:
+                continue
+            k = step - pl.step0
+            if k >= pl.jerk.size:
+                del self.plans[vid]
+                continue
+            seg = int(obs.seg[j])
+            before = seg == pl.approach
+            q = float(obs.s_m[j]) if before else (
+                float(obs.s_m[j]) + net.length_m[seg] + net.move_length_m[pl.move])
+            off = abs(q - pl.s[k]) > p.deviation_m or abs(obs.v_mps[j] - pl.v[k]) > 0.1
+            if off:
+                stop = float(stop_distance_m(np.array([obs.v_mps[j]]), np.array([obs.a_mps2[j]]),
+                                             p.emergency_decel_mps2, p.emergency_jerk_mps3)[0])
+                if before and q + stop <= -p.hold_margin_m:
+                    self.manager.cancel(vid, pl.intersection)
+                    del self.plans[vid]
+                    self.counters["deviations_cancelled"] += 1
+                    continue
+                self.counters["deviations_kept"] += 1
+                del self.plans[vid]  # keeps its reservation; drives the speed law across
+                if before:
+                    self.committed[vid] = pl.approach
+                continue
+            jerk[j] = pl.jerk[k]
+            planned[j] = True
+            if before:
+                reserved[j] = True
+        for j, vid in enumerate(obs.ids.tolist()):
+            c = self.committed.get(vid)
+            if c is not None:
+                if c == int(obs.seg[j]):
+                    reserved[j] = True
+                else:
+                    del self.committed[vid]
+        # requests
+        ids_l = obs.ids.tolist()
+        for j in np.flatnonzero(~planned & has_box & ~reserved).tolist():
+            vid = ids_l[j]
+            s = float(obs.s_m[j])
+            seg = int(obs.seg[j])
+            d_req = min(p.request_distance_m, float(net.length_m[seg]))
+            if s < -d_req or t < self.next_request_s.get(vid, -math.inf):
+                continue
+            lr = int(obs.leader[j])
+            if lr >= 0 and bool(obs.leader_same_segment[j]):
+                lead = self.plans.get(int(obs.ids[lr]))
+                if lead is None or lead.approach != seg:
+                    continue  # its leader has not got this box yet: ask after it
+            move = self._move_of(seg, int(obs.next_seg[j]))
+            if not self._room_downstream(obs, move):
+                self.counters["requests_blocked_downstream"] += 1
+                self.next_request_s[vid] = t + p.retry_s
+                continue
+            self.next_request_s[vid] = t + p.retry_s
+            plan = self._plan(obs, j, step, seg, move)
+            if plan is None:
+                self.counters["plans_rejected_locally"] += 1
+                continue
+            times = t + p.dt_s * np.arange(plan.s.size)
+            arrival = float(np.interp(0.0, plan.s, times))
+            if self.manager.request(vid, move, times, plan.s, arrival) is not None:
+                self.plans[vid] = plan
+                jerk[j] = plan.jerk[0]
+                planned[j] = True
+                reserved[j] = True
+        # vehicles without a plan: cruise, or brake to the stop line without a reservation
+        free = ~planned
+        if free.any():
+            x_stop = np.where(has_box & ~reserved & (down >= 0), -p.hold_margin_m, np.inf)
+            room = np.where(np.isfinite(x_stop), np.maximum(x_stop - obs.s_m, 0.0), 1e9)
+            v_ref = np.minimum(p.cruise_speed_mps, np.sqrt(2.0 * p.comfort_decel_mps2 * room))
+            jerk[free] = self._speed_law(obs.v_mps[free], obs.a_mps2[free], v_ref[free])
+        hold = has_box & ~reserved & (down >= 0)
+        state = np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2])
+        fleet = FleetStep(t, p.dt_s, obs.ids, obs.seg, obs.move, obs.next_seg, state,
+                          obs.leader, obs.leader_s_m, [])
+        out, _held = self.sup.step(fleet, jerk, hold=hold)
+        return Command(jerk_mps3=out)
+
+    def _plan(self, obs: Observation, j: int, step: int, seg: int, move: int) -> Plan | None:
+        """The vehicle's request: its earliest arrival (the speed law to cruise speed), else,
+        when that breaks the invariant to its leader, the minimum-jerk plan to the same stop
+        line ``retry_s``, 2 ``retry_s``, 3 ``retry_s`` later at the same speed."""
+        p = self.p
+        s, v, a = float(obs.s_m[j]), float(obs.v_mps[j]), float(obs.a_mps2[j])
+        clear = self.manager.tiles.movements[move].clear_m
+        inter = self.net.movements[move].intersection
+        first = self.rollout(s, v, a, clear)
+        if first is None:
+            return None
+        js, ss, vs, as_ = first
+        if self._leader_ok(obs, j, step, ss, vs, as_):
+            return Plan(step, inter, move, seg, js, ss, vs, as_)
+        k0 = int(np.searchsorted(ss, 0.0))
+        t_go0 = k0 * p.dt_s
+        for extra in range(1, 4):
+            out = self.rollout(s, v, a, clear, (t_go0 + extra * p.retry_s, float(vs[k0]),
+                                                float(as_[k0])))
+            if out is not None and self._leader_ok(obs, j, step, *out[1:]):
+                return Plan(step, inter, move, seg, *out)
+        return None
+
+    def report(self) -> dict[str, object]:
+        """JSON-ready counters of the manager and the drivers."""
+        return {**self.manager.report.as_dict(), **self.counters,
+                "supervisor_interventions": self.sup.report.interventions}
+
+
+def aim_controller(scenario: Scenario, dsg: Design) -> AimController:
+    """The ``aim`` controller of ``scenario`` on ``dsg``: its manager, drivers and the same
+    car-following supervisor as Kuramoto's (box admission off: the manager decides the box)."""
+    sp = scenario_supervisor_params(scenario, dsg)
+    if sp is None:
+        raise ValueError("controller 'aim' needs the supervisor (scenario supervisor.enabled)")
+    veh = scenario.vehicle
+    sup = Supervisor(dsg.network, replace(sp, admission=False, merge_projection=False),
+                     veh.length_m, veh.width_m)
+    return AimController(dsg.network, aim_manager(scenario, dsg), aim_driver_params(scenario), sup)
+
+
+def aim_control(ctrl: AimController) -> Control:
+    """The episode callback of ``ctrl``."""
+    return ctrl.control
+
+
+__all__ = [
+    "AimController", "AimDriverParams", "Plan", "aim_control", "aim_controller",
+    "aim_driver_params", "aim_manager", "min_jerk_u0",
+]
