@@ -78,6 +78,9 @@ class AimDriverParams(BaseModel):
     accel_gain_per_s: float = Field(default=3.0, gt=0, description="Acceleration law gain [1/s]")
     horizon_s: float = Field(default=40.0, gt=0, description="Longest trajectory rolled out [s]")
     deviation_m: float = Field(default=0.05, gt=0, description="Off its plan beyond this [m]")
+    box_min_speed_mps: float = Field(
+        default=3.0, ge=0, description="A plan may not slow down in the box below this [m/s]"
+    )
 
 
 def aim_driver_params(scenario: Scenario) -> AimDriverParams:
@@ -232,9 +235,9 @@ class AimController:
             s_n = s + v * dt + a * (dt * dt / 2.0) + u * (dt**3 / 6.0)
             v_n = v + a * dt + u * (dt * dt / 2.0)
             a_n = a + u * dt
-            if v_n < -1e-9 or (v_n < 0.05 and s_n >= 0.0):  # no rolling back, no crawling in
-                return None  # the box
-            s, v, a = s_n, max(v_n, 0.0), a_n
+            if v_n < -1e-9 or (s_n >= 0.0 and v_n < p.box_min_speed_mps and a_n < 0.0):
+                return None  # no rolling back, no slowing to a crawl in the box
+            s, v, a = max(s_n, s), max(v_n, 0.0), a_n  # (within the plant's stop clamp)
             js.append(u)
             ss.append(s)
             vs.append(v)
@@ -278,6 +281,41 @@ class AimController:
         rhs = s_l + stop_distance_m(v_l, a_l, e_dec, e_jk) - p.headway_m - p.headway_margin_m
         return bool(np.all(lhs <= rhs))
 
+    def _merge_ok(self, step: int, seg: int, move: int, s_f: FloatArray, v_f: FloatArray,
+                  a_f: FloatArray) -> bool:
+        """The plan and every granted plan of the other approach into the same exit keep the
+        stopping invariant on the exit lane, in both orders (the tiles keep them ``g`` apart in
+        time, which at low speed is less than the headway), from when both are in the box."""
+        net = self.net
+        p = self.p
+        to = net.movements[move].to_segment
+        len_f = float(net.move_length_m[move])
+        e_f = s_f - len_f  # position relative to the box's exit edge [m]
+        n = s_f.size
+        e_dec, e_jk = p.emergency_decel_mps2, p.emergency_jerk_mps3
+        d_f = stop_distance_m(v_f, a_f, e_dec, e_jk)
+        s_hw = p.headway_m + p.headway_margin_m
+        for pl in self.plans.values():
+            if pl.approach == seg or net.movements[pl.move].to_segment != to:
+                continue
+            k = step - pl.step0
+            idx = np.arange(k, k + n)
+            last = pl.s.size - 1
+            ic = np.clip(idx, 0, last)
+            past = (idx - last).clip(0) * p.dt_s
+            len_o = float(net.move_length_m[pl.move])
+            e_o = pl.s[ic] + pl.v[last] * past - len_o
+            d_o = stop_distance_m(pl.v[ic], np.where(idx <= last, pl.a[ic], 0.0), e_dec, e_jk)
+            both = (e_f >= -len_f) & (e_o >= -len_o) & (idx >= 0)
+            if not both.any():
+                continue
+            f_behind = e_f <= e_o
+            ok_f = e_f + d_f <= e_o + d_o - s_hw
+            ok_o = e_o + d_o <= e_f + d_f - s_hw
+            if not np.all(np.where(f_behind, ok_f, ok_o)[both]):
+                return False
+        return True
+
     def _room_downstream(self, obs: Observation, move: int) -> bool:
         """The downstream link can take one more vehicle stopping behind those bound there."""
         net = self.net
@@ -293,6 +331,19 @@ class AimController:
         p = self.p
         room = net.length_m[to] - (on + coming + 1) * (p.headway_m + p.hold_margin_m)
         return bool(room >= self._queue_stop_m)
+
+    def _leader_stop_m(self, obs: Observation) -> FloatArray:
+        """Per row the leader's emergency stop point less the headway and margin [m] (+inf
+        without a leader): where the braking curve of the speed law ends."""
+        p = self.p
+        out = np.full(obs.ids.size, np.inf)
+        has = obs.leader >= 0
+        if has.any():
+            lr = obs.leader[has]
+            d_l = stop_distance_m(obs.v_mps[lr], obs.a_mps2[lr], p.emergency_decel_mps2,
+                                  p.emergency_jerk_mps3)
+            out[has] = obs.leader_s_m[has] + d_l - p.headway_m - p.headway_margin_m
+        return out
 
     # ------------------------------------------------------------------ the step
     def control(self, obs: Observation, step: int) -> Command:
@@ -383,7 +434,12 @@ class AimController:
         free = ~planned
         if free.any():
             x_stop = np.where(has_box & ~reserved & (down >= 0), -p.hold_margin_m, np.inf)
-            room = np.where(np.isfinite(x_stop), np.maximum(x_stop - obs.s_m, 0.0), 1e9)
+            x_stop = np.minimum(x_stop, self._leader_stop_m(obs))
+            # room to the stop point less the distance covered while the braking builds up
+            # (the law reaches the comfortable deceleration in about its jerk time)
+            lag_s = p.comfort_decel_mps2 / p.comfort_jerk_mps3
+            room = np.where(np.isfinite(x_stop),
+                            np.maximum(x_stop - obs.s_m - obs.v_mps * lag_s, 0.0), 1e9)
             v_ref = np.minimum(p.cruise_speed_mps, np.sqrt(2.0 * p.comfort_decel_mps2 * room))
             jerk[free] = self._speed_law(obs.v_mps[free], obs.a_mps2[free], v_ref[free])
         hold = has_box & ~reserved & (down >= 0)
@@ -405,14 +461,17 @@ class AimController:
         if first is None:
             return None
         js, ss, vs, as_ = first
-        if self._leader_ok(obs, j, step, ss, vs, as_):
+        if self._leader_ok(obs, j, step, ss, vs, as_) and self._merge_ok(
+            step, seg, move, ss, vs, as_
+        ):
             return Plan(step, inter, move, seg, js, ss, vs, as_)
         k0 = int(np.searchsorted(ss, 0.0))
         t_go0 = k0 * p.dt_s
         for extra in range(1, 4):
             out = self.rollout(s, v, a, clear, (t_go0 + extra * p.retry_s, float(vs[k0]),
                                                 float(as_[k0])))
-            if out is not None and self._leader_ok(obs, j, step, *out[1:]):
+            if (out is not None and self._leader_ok(obs, j, step, *out[1:])
+                    and self._merge_ok(step, seg, move, *out[1:])):
                 return Plan(step, inter, move, seg, *out)
         return None
 
