@@ -1,0 +1,74 @@
+"""The ``aim`` controller (simulator_bridge/aim_control.py): its arrival plan, its rollouts'
+bounds, and a short simulation on the grid plant with zero safety violations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from core.design import design
+from core.scenario import PAPER_SAFE, Scenario
+from core.tracker_plan import solve_min_jerk
+from simulator_bridge.aim_control import aim_controller, min_jerk_u0
+from simulator_bridge.simulate import CONTROLLERS, run, summarize
+
+
+def short_paper_safe(rate_veh_h: float = 250.0) -> Scenario:
+    """``paper-safe`` (g = 1 s), 150 s of demand plus 120 s to drain, every vehicle counted."""
+    sc = PAPER_SAFE
+    return sc.model_copy(update={
+        "demand": sc.demand.model_copy(update={"rate_veh_h": rate_veh_h, "duration_s": 150.0}),
+        "sim": sc.sim.model_copy(update={"drain_s": 120.0}),
+        "metrics": sc.metrics.model_copy(update={"first_vehicle": 1, "last_vehicle": 10_000}),
+    })
+
+
+def test_min_jerk_u0_is_the_trackers_closed_form() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        s, v, a = -rng.uniform(5, 80), rng.uniform(0, 14), rng.uniform(-2, 2)
+        t_go, v_f = rng.uniform(1, 10), rng.uniform(1, 14)
+        ref = solve_min_jerk(np.array([[s, v, a]]), np.array([t_go]), v_f).jerk_now_mps3[0]
+        assert min_jerk_u0(s, v, a, t_go, v_f, 0.0) == pytest.approx(ref, rel=1e-9, abs=1e-9)
+
+
+def test_rollouts_respect_the_scenario_bounds() -> None:
+    sc = short_paper_safe()
+    ctrl = aim_controller(sc, design(sc))
+    p = ctrl.p
+    clear = ctrl.manager.tiles.movements[0].clear_m
+    cases = [(-60.0, 13.89, 0.0, None), (-0.5, 0.0, 0.0, None), (-30.0, 6.0, -2.0, None),
+             (-50.0, 13.0, 0.0, (6.0, 10.0, 0.0)), (-20.0, 4.0, 0.0, (3.0, 8.0, 1.5))]
+    for s, v, a, target in cases:
+        out = ctrl.rollout(s, v, a, clear, target)
+        assert out is not None, (s, v, a, target)
+        js, ss, vs, as_ = out
+        assert ss[-1] >= clear
+        assert np.all(np.diff(ss) >= 0)
+        assert js.min() >= p.jerk_min_mps3 - 1e-9 and js.max() <= p.jerk_max_mps3 + 1e-9
+        assert as_.min() >= p.a_min_mps2 - 1e-9 and as_.max() <= p.a_max_mps2 + 1e-9
+        assert vs.min() >= 0.0 and vs.max() <= p.v_max_mps + 1e-6
+
+
+def test_aim_is_registered_with_the_other_controllers() -> None:
+    assert "aim" in CONTROLLERS
+
+
+@pytest.mark.slow
+def test_short_aim_run_is_safe_and_near_free_flow() -> None:
+    """150 s of 250 veh/h per entry on paper-safe: everyone leaves, no collision, conflict or
+    headway violation, every crossing pair at least g apart (less one sampling step), and the
+    mean travel time within 20 % of free flow at the speed limit."""
+    sc = short_paper_safe()
+    res = run(sc, "aim", record=False)
+    summ = summarize(res)
+    assert summ["vehicles_finished"] == summ["vehicles_total"]
+    assert summ["collisions"] == 0
+    assert summ["conflicts"] == 0
+    assert summ["headway_violations"] == 0
+    g = design(sc).safety_gap_s
+    assert summ["pet_s_min"] is not None and summ["pet_s_min"] >= g - sc.sim.dt_s
+    free = res.route_length_m / sc.speed_limit_mps
+    assert float(np.mean(res.travel_time_s / free)) <= 1.2
+    aim = summ["aim"]
+    assert isinstance(aim, dict) and aim["granted"] > 0
