@@ -170,12 +170,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "design": _design_block(dsg),
         "runs": runs,
         "best_baseline": best,
-        "baselines": [c for c in controllers if c != "kuramoto"],
+        "baselines": [c for c in controllers if c not in ("kuramoto", "aim")],
     }
     if "kuramoto" in runs and "baseline" in runs:
         summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
     if "kuramoto" in runs and best is not None:
         summary["reduction_vs_best"] = reductions_vs(runs, best)  # type: ignore[arg-type]
+    if "kuramoto" in runs and "aim" in runs:
+        summary["reduction_vs_aim"] = reductions_vs(runs, "aim")  # type: ignore[arg-type]
     if args.seeds > 1:
         summary["seeds"] = _seed_spread(
             scenario, controllers, args.seeds, runs, jobs, hbefa=not args.no_hbefa

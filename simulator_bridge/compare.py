@@ -21,12 +21,18 @@ from scipy import stats
 METRICS: dict[str, str] = {"fuel": "fuel_g_mean", "delay": "delay_s_per_km_mean"}
 
 
+#: Runs that are not baselines: the method and the reservation competitor ``aim``, which is
+#: compared on its own (``reduction_vs_aim``), not taken as the best signal baseline.
+NOT_BASELINES = ("kuramoto", "aim")
+
+
 def best_baseline(runs: Mapping[str, Mapping[str, Any]]) -> str | None:
-    """Name of the non-Kuramoto run with the lowest ``delay_s_per_km_mean`` (None if none)."""
+    """Name of the baseline run (not in :data:`NOT_BASELINES`) with the lowest
+    ``delay_s_per_km_mean`` (None if none)."""
     cands = [
         (float(r["delay_s_per_km_mean"]), name)
         for name, r in runs.items()
-        if name != "kuramoto" and r.get("delay_s_per_km_mean") is not None
+        if name not in NOT_BASELINES and r.get("delay_s_per_km_mean") is not None
     ]
     return min(cands)[1] if cands else None
 
