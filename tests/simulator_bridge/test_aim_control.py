@@ -51,7 +51,16 @@ def test_rollouts_respect_the_scenario_bounds() -> None:
 
 
 def test_aim_is_registered_with_the_other_controllers() -> None:
+    from kv2x.cli import build_parser
+    from simulator_bridge.compare import best_baseline
+
     assert "aim" in CONTROLLERS
+    args = build_parser().parse_args(["simulate", "--controller", "aim"])
+    assert args.controller == "aim"
+    # aim is compared on its own, never taken as the best (signal) baseline
+    runs = {"kuramoto": {"delay_s_per_km_mean": 1.0}, "aim": {"delay_s_per_km_mean": 2.0},
+            "baseline": {"delay_s_per_km_mean": 9.0}}
+    assert best_baseline(runs) == "baseline"
 
 
 @pytest.mark.slow
