@@ -112,7 +112,7 @@ def test_cancel_and_expire_free_the_tiles(tiles: TileMap) -> None:
 
 def test_a_trajectory_that_does_not_clear_the_box_is_an_error(tiles: TileMap) -> None:
     mgr = ReservationManager(tiles)
-    t = np.arange(5) * DT_S
+    t = np.arange(5, dtype=np.float64) * DT_S
     with pytest.raises(ValueError, match="before the box is clear"):
         mgr.request(1, 0, t, 10.0 * t, 0.0)
     with pytest.raises(ValueError, match="must not decrease"):

@@ -76,7 +76,8 @@ def test_short_aim_run_is_safe_and_near_free_flow() -> None:
     assert summ["conflicts"] == 0
     assert summ["headway_violations"] == 0
     g = design(sc).safety_gap_s
-    assert summ["pet_s_min"] is not None and summ["pet_s_min"] >= g - sc.sim.dt_s
+    pet = summ["pet_s_min"]
+    assert isinstance(pet, float) and pet >= g - sc.sim.dt_s
     free = res.route_length_m / sc.speed_limit_mps
     assert float(np.mean(res.travel_time_s / free)) <= 1.2
     aim = summ["aim"]
