@@ -250,8 +250,9 @@ class AimController:
         self, obs: Observation, row: int, step: int, s_f: FloatArray, v_f: FloatArray,
         a_f: FloatArray,
     ) -> bool:
-        """The plan keeps the stopping invariant ``s + D(v, a) <= s_l + D(v_l, a_l) - S`` to
-        the lane leader's predicted motion (its plan, else constant speed)."""
+        """The plan keeps the stopping invariant ``s + D(v, a) <= s_l + D(v_l, a_l) - S`` and
+        the headway ``s <= s_l - S`` to the lane leader's predicted motion (its plan, else
+        constant speed)."""
         lr = int(obs.leader[row])
         if lr < 0:
             return True
@@ -277,14 +278,15 @@ class AimController:
             v_l = np.full(n, v0)
             a_l = np.zeros(n)
         e_dec, e_jk = p.emergency_decel_mps2, p.emergency_jerk_mps3
+        s_hw = p.headway_m + p.headway_margin_m
         lhs = s_f + stop_distance_m(v_f, a_f, e_dec, e_jk)
-        rhs = s_l + stop_distance_m(v_l, a_l, e_dec, e_jk) - p.headway_m - p.headway_margin_m
-        return bool(np.all(lhs <= rhs))
+        rhs = s_l + stop_distance_m(v_l, a_l, e_dec, e_jk) - s_hw
+        return bool(np.all(lhs <= rhs) and np.all(s_f <= s_l - s_hw))
 
     def _merge_ok(self, step: int, seg: int, move: int, s_f: FloatArray, v_f: FloatArray,
                   a_f: FloatArray) -> bool:
         """The plan and every granted plan of the other approach into the same exit keep the
-        stopping invariant on the exit lane, in both orders (the tiles keep them ``g`` apart in
+        stopping invariant and the headway on the exit lane, in both orders (the tiles keep them ``g`` apart in
         time, which at low speed is less than the headway), from when both are in the box."""
         net = self.net
         p = self.p
@@ -310,8 +312,8 @@ class AimController:
             if not both.any():
                 continue
             f_behind = e_f <= e_o
-            ok_f = e_f + d_f <= e_o + d_o - s_hw
-            ok_o = e_o + d_o <= e_f + d_f - s_hw
+            ok_f = (e_f + d_f <= e_o + d_o - s_hw) & (e_f <= e_o - s_hw)
+            ok_o = (e_o + d_o <= e_f + d_f - s_hw) & (e_o <= e_f - s_hw)
             if not np.all(np.where(f_behind, ok_f, ok_o)[both]):
                 return False
         return True
