@@ -205,6 +205,23 @@ class AimController:
         u = np.clip(u, p.jerk_min_mps3, p.jerk_max_mps3)
         return np.asarray(u, dtype=np.float64)
 
+    def _bounded_f(self, v: float, a: float, u: float) -> float:
+        """:meth:`_bounded` of one vehicle in float arithmetic (the same operations)."""
+        p = self.p
+        dt = p.dt_s
+        u = min(max(u, (p.a_min_mps2 - a) / dt), (p.a_max_mps2 - a) / dt)
+        if v + a * dt + 0.5 * u * dt * dt > p.v_max_mps:
+            u = 2.0 * (p.v_max_mps - v - a * dt) / (dt * dt)
+        u = max(u, -2.0 * (v + a * dt) / (dt * dt))
+        return min(max(u, p.jerk_min_mps3), p.jerk_max_mps3)
+
+    def _speed_law_f(self, v: float, a: float, v_ref: float) -> float:
+        """:meth:`_speed_law` of one vehicle in float arithmetic (the same operations)."""
+        p = self.p
+        a_ref = min(max(p.speed_gain_per_s * (v_ref - v), -p.comfort_decel_mps2), p.a_max_mps2)
+        u = min(max(p.accel_gain_per_s * (a_ref - a), p.jerk_min_mps3), p.jerk_max_mps3)
+        return self._bounded_f(v, a, u)
+
     def rollout(
         self, s0: float, v0: float, a0: float, clear_m: float,
         target: tuple[float, float, float] | None = None,
@@ -219,9 +236,8 @@ class AimController:
         n_max = int(math.ceil(p.horizon_s / dt))
         js, ss, vs, as_ = [], [s0], [v0], [a0]
         s, v, a = s0, v0, a0
-        v_c = np.array([p.cruise_speed_mps])
+        v_c = p.cruise_speed_mps
         for k in range(n_max):
-            vv, aa = np.array([v]), np.array([a])
             if target is not None and s < 0.0:
                 t_go, v_f, a_f = target
                 t_left = t_go - k * dt
@@ -229,9 +245,9 @@ class AimController:
                     u0 = min_jerk_u0(s, v, a, t_left, v_f, a_f)
                 else:
                     u0 = p.accel_gain_per_s * (a_f - a)
-                u = float(self._bounded(vv, aa, np.array([u0]))[0])
+                u = self._bounded_f(v, a, u0)
             else:
-                u = float(self._speed_law(vv, aa, v_c)[0])
+                u = self._speed_law_f(v, a, v_c)
             s_n = s + v * dt + a * (dt * dt / 2.0) + u * (dt**3 / 6.0)
             v_n = v + a * dt + u * (dt * dt / 2.0)
             a_n = a + u * dt
