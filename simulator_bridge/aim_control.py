@@ -302,8 +302,9 @@ class AimController:
     def _merge_ok(self, step: int, seg: int, move: int, s_f: FloatArray, v_f: FloatArray,
                   a_f: FloatArray) -> bool:
         """The plan and every granted plan of the other approach into the same exit keep the
-        stopping invariant and the headway on the exit lane, in both orders (the tiles keep them ``g`` apart in
-        time, which at low speed is less than the headway), from when both are in the box."""
+        stopping invariant and the headway on the exit lane, in both orders (the tiles keep
+        them ``g`` apart in time, which at low speed is less than the headway), from when the
+        one ahead is in the box."""
         net = self.net
         p = self.p
         to = net.movements[move].to_segment
@@ -324,10 +325,12 @@ class AimController:
             len_o = float(net.move_length_m[pl.move])
             e_o = pl.s[ic] + pl.v[last] * past - len_o
             d_o = stop_distance_m(pl.v[ic], np.where(idx <= last, pl.a[ic], 0.0), e_dec, e_jk)
-            both = (e_f >= -len_f) & (e_o >= -len_o) & (idx >= 0)
+            f_behind = e_f <= e_o
+            # from when the one ahead is in the box (the plant's lane leader of the one behind,
+            # even while that one is still before its stop line)
+            both = np.where(f_behind, e_o >= -len_o, e_f >= -len_f) & (idx >= 0)
             if not both.any():
                 continue
-            f_behind = e_f <= e_o
             ok_f = (e_f + d_f <= e_o + d_o - s_hw) & (e_f <= e_o - s_hw)
             ok_o = (e_o + d_o <= e_f + d_f - s_hw) & (e_o <= e_f - s_hw)
             if not np.all(np.where(f_behind, ok_f, ok_o)[both]):
