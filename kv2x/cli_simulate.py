@@ -29,9 +29,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument(
         "--controller",
-        choices=["kuramoto", "baseline", "actuated", "both", "all"],
+        choices=["kuramoto", "baseline", "actuated", "aim", "both", "all"],
         default="all",
-        help="all (default): kuramoto, baseline, actuated; both: kuramoto, baseline",
+        help="all (default): kuramoto, baseline, actuated, aim (FCFS reservations, "
+        "Dresner & Stone); both: kuramoto, baseline",
     )
     p.add_argument(
         "--plan-cache",
@@ -191,7 +192,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "design": _design_block(dsg),
         "runs": runs,
         "best_baseline": best,
-        "baselines": [c for c in controllers if c != "kuramoto"],
+        "baselines": [c for c in controllers if c not in ("kuramoto", "aim")],
         "seed_sets": seed_sets_block(
             list(range(scenario.demand.seed, scenario.demand.seed + args.seeds)),
             scenario.baseline.calibration_seed,
@@ -201,6 +202,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
     if "kuramoto" in runs and best is not None:
         summary["reduction_vs_best"] = reductions_vs(runs, best)  # type: ignore[arg-type]
+    if "kuramoto" in runs and "aim" in runs:
+        summary["reduction_vs_aim"] = reductions_vs(runs, "aim")  # type: ignore[arg-type]
     if args.seeds > 1:
         summary["seeds"] = _seed_spread(
             scenario, controllers, args.seeds, runs, jobs, hbefa=not args.no_hbefa

@@ -58,7 +58,7 @@ from simulator_bridge.plant.entry_link_setup import entry_summary, scenario_entr
 from simulator_bridge.plant.grid import GridPlant, Observation, Plant
 
 FloatArray = NDArray[np.float64]
-CONTROLLERS = ("kuramoto", "baseline", "actuated")
+CONTROLLERS = ("kuramoto", "baseline", "actuated", "aim")
 __all__ = [
     "CONTROLLERS",
     "RunResult",
@@ -197,7 +197,8 @@ def run(
     plan: object | None = None,
     plan_cache_dir: str | None = None,
 ) -> RunResult:
-    """Simulate ``scenario`` under ``controller`` ('kuramoto', 'baseline' or 'actuated').
+    """Simulate ``scenario`` under ``controller`` ('kuramoto', 'baseline', 'actuated' or 'aim',
+    the reservation competitor of :mod:`simulator_bridge.competitors.aim_control`).
 
     ``plan``: a :class:`simulator_bridge.baselines.signal_plan.SignalPlan` for ``baseline`` used as
     is
@@ -252,6 +253,12 @@ def run(
             extra["slot_reservation"] = reservation.report()
         if meter is not None:
             extra["entry_meter"] = {"closed_entry_steps": meter.closed_entry_steps}
+    elif controller == "aim":
+        from simulator_bridge.competitors.aim_control import aim_control, aim_controller
+
+        aim = aim_controller(scenario, dsg)
+        ep.run(counted(aim_control(aim)), forget=aim.forget, progress=progress, t_end_s=t_end)
+        extra["aim"] = aim.report()
     else:
         from simulator_bridge.baselines.drivers import human_controller
 
@@ -683,6 +690,7 @@ def summarize(res: RunResult) -> dict[str, object]:
                 out[key] = int(out[key]) + int(link[key])  # type: ignore[call-overload]
     for key in (
         "signal_plan", "degree_of_saturation", "supervisor", "entry_meter", "slot_reservation",
+        "aim",
     ):
         if key in res.extra:
             out[key] = res.extra[key]
