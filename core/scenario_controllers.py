@@ -51,6 +51,18 @@ class BaselineSpec(FrozenSpec):
     min_green_s: float = Field(
         default=7.0, gt=0, le=120, description="Webster: shortest green of a phase [s]"
     )
+    search_min_cycle_s: float = Field(
+        default=30.0, gt=0, le=600, description="Plan search: shortest cycle tried [s]"
+    )
+    search_max_cycle_s: float = Field(
+        default=150.0,
+        gt=0,
+        le=600,
+        description="Plan search: longest cycle tried [s] (an oversaturated demand runs it)",
+    )
+    search_cycle_step_s: float = Field(
+        default=10.0, gt=0, le=120, description="Plan search: cycle grid step [s]"
+    )
     offset_step_s: float = Field(
         default=0.0,
         ge=0,
@@ -84,6 +96,11 @@ class BaselineSpec(FrozenSpec):
         if abs(total - self.cycle_s) > 1e-9:
             raise ValueError(
                 f"cycle_s={self.cycle_s} must equal 2*(green_s+amber_s+all_red_s)={total}"
+            )
+        if self.search_max_cycle_s < self.search_min_cycle_s:
+            raise ValueError(
+                f"search_max_cycle_s={self.search_max_cycle_s} must be >= "
+                f"search_min_cycle_s={self.search_min_cycle_s}"
             )
         if self.max_cycle_s < self.min_cycle_s:
             raise ValueError(

@@ -171,6 +171,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "best_baseline": best,
         "baselines": [c for c in controllers if c != "kuramoto"],
     }
+    if isinstance(runs.get("baseline"), dict) and "baseline_plan" in runs["baseline"]:  # type: ignore[operator]
+        summary["baseline_plan"] = runs["baseline"]["baseline_plan"]  # type: ignore[index]
     if "kuramoto" in runs and "baseline" in runs:
         summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
     if "kuramoto" in runs and best is not None:

@@ -75,11 +75,15 @@ def human_controller(
                 check_evaluation_seed(scenario)
             plan = baseline_signal_plan(scenario, plan_cache_dir)
         fixed = plan
+        from simulator_bridge.plan_search import plan_summary, plan_timing_spec
 
         def fixed_extra() -> dict[str, object]:
             return {
                 "signal_plan": fixed.as_dict(),
-                "degree_of_saturation": degree_of_saturation(fixed, flows, spec),
+                "degree_of_saturation": degree_of_saturation(
+                    fixed, flows, plan_timing_spec(spec, fixed)
+                ),
+                "baseline_plan": plan_summary(fixed),
             }
 
         ctrl = BaselineController(

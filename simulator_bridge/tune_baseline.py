@@ -2,17 +2,19 @@
 
 :func:`tune_signal_plan` (``kv2x tune-baseline``):
 
-1. cycle and splits by Webster's method for the scenario's demand
-   (:func:`simulator_bridge.signal_plan.webster_plan`);
-2. candidate offsets: the green wave along the horizontal roads at the speed limit, and the
-   optimum of a coordinate descent on the cyclic flow-profile model
-   (:func:`simulator_bridge.offset_search.search_offsets`) from all-zero offsets and from
-   that green wave;
+1. the saturation flow and lost time of the plant's own drivers are measured by a
+   queue-discharge test in the plant (:mod:`simulator_bridge.discharge`);
+2. Webster's cycle and splits at that flow, then a search over cycles, splits and offsets
+   (:mod:`simulator_bridge.plan_search`); an oversaturated demand gets the longest cycle of the
+   search range and is flagged;
 3. each candidate is simulated in the bundled plant on the **calibration seed**
    (``baseline.calibration_seed``, never an evaluation seed: :func:`check_evaluation_seed`)
    with ``baseline.calibration_duration_s`` of demand, and the one with the lowest mean delay
    against the speed limit [s/km] of the counted vehicles is the plan (a counted vehicle that
    has not left by the end counts with the run's end as its exit time).
+
+(:func:`legacy_webster_plan` is the plan before the discharge test: Webster at
+``baseline.saturation_flow_veh_h`` with searched offsets.)
 
 The plan depends on the scenario only through :func:`plan_key` (a content hash of the fields
 that shape the plan, not of the evaluation seed), so one tuning serves every evaluation seed.
@@ -45,6 +47,7 @@ __all__ = [
     "calibration_scenario",
     "check_evaluation_seed",
     "delay_vs_speed_limit_s_per_km",
+    "legacy_webster_plan",
     "plan_key",
     "tune_signal_plan",
 ]
@@ -53,6 +56,10 @@ __all__ = [
 BUNDLED_PLAN_DIR = Path(__file__).with_name("signal_plans")
 #: Default offset grid step when ``baseline.offset_step_s`` is 0 [s].
 DEFAULT_OFFSET_STEP_S = 2.0
+
+#: Version of the plan method in :func:`plan_key` (2: discharge test + search,
+#: simulator_bridge/plan_search.py; the drivers' code is part of the method).
+PLAN_VERSION = 2
 
 _MEMO: dict[str, SignalPlan] = {}
 
@@ -85,7 +92,7 @@ def plan_key(scenario: Scenario) -> str:
         "baseline": d["baseline"],
         "speed_limit_mps": scenario.speed_limit_mps,
         "entry": [d["design"]["speed_mps"], d["design"]["safety_distance_m"]],
-        "version": 1,
+        "version": PLAN_VERSION,
     }
     text = json.dumps(parts, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -118,7 +125,33 @@ def delay_vs_speed_limit_s_per_km(res: object) -> float:
 def tune_signal_plan(
     scenario: Scenario, progress: Callable[[str], None] | None = None
 ) -> SignalPlan:
-    """Webster cycle/splits and the best of the candidate offsets on the calibration seed."""
+    """The plan timed for the plant's own drivers: discharge test, Webster at the measured flow,
+    cycle/split/offset search on the calibration seed
+    (:func:`simulator_bridge.plan_search.search_signal_plan`)."""
+    from simulator_bridge.plan_search import search_signal_plan
+    from simulator_bridge.simulate import run
+
+    cal = calibration_scenario(scenario)
+
+    def evaluate(plan: SignalPlan) -> float:
+        res = run(cal, "baseline", plan=plan, record=False)
+        return delay_vs_speed_limit_s_per_km(res)
+
+    plan = search_signal_plan(scenario, evaluate, progress)
+    return plan.with_offsets(
+        np.asarray(plan.offsets_s),
+        method=plan.method,
+        plan_key=plan_key(scenario),
+        calibration_seed=scenario.baseline.calibration_seed,
+        calibration_duration_s=cal.demand.duration_s,
+    )
+
+
+def legacy_webster_plan(
+    scenario: Scenario, progress: Callable[[str], None] | None = None
+) -> SignalPlan:
+    """Webster cycle/splits at ``baseline.saturation_flow_veh_h`` and the best of the candidate
+    offsets on the calibration seed (the plan before the discharge test; kept for comparison)."""
     from simulator_bridge.simulate import run
 
     say = progress or (lambda _msg: None)

@@ -1,0 +1,317 @@
+"""The fixed-time baseline's plan timed for its own drivers: Webster at the measured flow, then search.
+
+:func:`search_signal_plan` (called by :func:`simulator_bridge.tune_baseline.tune_signal_plan`):
+
+1. **Measure** the drivers' saturation flow ``s`` and lost time per phase ``l`` in the plant
+   (:func:`simulator_bridge.discharge.measure_discharge`, on the calibration seeds).
+2. **Webster at the measured flow**: flow ratios ``y = q / s``, ``C0 = (1.5 L + 5) / (1 - Y)``
+   with ``L = 2 l`` (:func:`simulator_bridge.signal_plan.webster_cycle_s`), clipped to the search
+   range ``[baseline.search_min_cycle_s, baseline.search_max_cycle_s]``. Where the demand exceeds
+   the capacity at this flow (``Y >= 1`` at some intersection) no cycle serves it: the plan runs
+   the longest cycle of the range with greens in proportion to the flow ratios and is flagged
+   ``oversaturated`` (the method text says so).
+3. **Cycle search** (not oversaturated): every cycle of the range on a grid of
+   ``baseline.search_cycle_step_s``, plus Webster's ``C0``, each with Webster's splits for that
+   cycle (:func:`split_plan`) and offsets from the flow-profile model
+   (:func:`model_offsets`), is simulated in the bundled plant on the calibration seed; cycles
+   whose degree of saturation exceeds 1 at the measured flow are skipped (logged). The best
+   cycle is then refined by half and quarter grid steps on both sides.
+4. **Split search**: at the best cycle every intersection's horizontal green is moved by
+   ``+-SPLIT_STEPS_S`` (the vertical green takes the rest), both directions, in the plant.
+5. **Offset search**: the flow-profile coordinate descent from all-zero offsets and from the
+   horizontal green wave, and the green wave itself, in the plant.
+
+Every comparison is the mean delay of the counted vehicles against the speed limit [s/km] on
+the calibration seed (:func:`simulator_bridge.tune_baseline.delay_vs_speed_limit_s_per_km`),
+so the plan is never worse there than Webster's plan at the measured flow (one of the
+candidates). Evaluation seeds are never used.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from core.network import Network
+from core.scenario import Scenario
+from core.scenario_controllers import BaselineSpec
+from core.scenario_specs import DemandSpec
+from simulator_bridge.discharge import DischargeResult, measure_discharge
+from simulator_bridge.signal_plan import (
+    SignalPlan,
+    approach_flows_veh_h,
+    degree_of_saturation,
+    webster_cycle_s,
+)
+
+__all__ = [
+    "SPLIT_STEPS_S",
+    "measured_spec",
+    "model_offsets",
+    "search_signal_plan",
+    "split_plan",
+    "webster_measured_plan",
+]
+
+#: Green shifts [s] of the split search (horizontal green + shift, vertical green - shift).
+SPLIT_STEPS_S = (-4.0, -2.0, 2.0, 4.0)
+
+
+def measured_spec(spec: BaselineSpec, dis: DischargeResult) -> BaselineSpec:
+    """``spec`` with the measured saturation flow and lost time per phase."""
+    return spec.model_copy(
+        update={
+            "saturation_flow_veh_h": round(dis.saturation_flow_veh_h, 1),
+            "lost_time_per_phase_s": round(max(dis.lost_time_per_phase_s, 0.0), 3),
+        }
+    )
+
+
+def split_plan(
+    net: Network, demand: DemandSpec, spec: BaselineSpec, cycle_s: float, shift_s: float = 0.0
+) -> SignalPlan:
+    """A plan of cycle ``cycle_s`` with Webster's splits (effective greens in proportion to the
+    flow ratios at ``spec.saturation_flow_veh_h``), the horizontal greens moved by ``shift_s``,
+    offsets 0. Greens stay at least ``spec.min_green_s``."""
+    q = approach_flows_veh_h(net, demand)
+    y = q / spec.saturation_flow_veh_h
+    big_y = np.maximum(y.sum(axis=1), 1e-12)
+    lost = 2.0 * spec.lost_time_per_phase_s
+    inter = 2.0 * (spec.amber_s + spec.all_red_s)
+    avail = cycle_s - inter
+    if avail < 2.0 * spec.min_green_s:
+        raise ValueError(
+            f"cycle_s={cycle_s} leaves {avail} s of green, less than 2 * min_green_s="
+            f"{2.0 * spec.min_green_s}"
+        )
+    g_eff = max(cycle_s - lost, 0.0) * y / big_y[:, None]
+    green = g_eff + spec.lost_time_per_phase_s - spec.amber_s - spec.all_red_s
+    gh = np.clip(np.round(green[:, 0] + shift_s, 3), spec.min_green_s, avail - spec.min_green_s)
+    gv = avail - gh
+    return SignalPlan(
+        cycle_s=float(cycle_s),
+        amber_s=spec.amber_s,
+        all_red_s=spec.all_red_s,
+        intersections=tuple(i.id for i in net.intersections),
+        green_h_s=tuple(float(g) for g in gh),
+        green_v_s=tuple(float(g) for g in gv),
+        offsets_s=tuple(0.0 for _ in net.intersections),
+        method="Webster splits",
+        details={"split_shift_s": shift_s},
+    )
+
+
+def webster_measured_plan(
+    net: Network, demand: DemandSpec, spec: BaselineSpec
+) -> tuple[SignalPlan, bool, dict[str, object]]:
+    """Webster's cycle and splits at ``spec``'s (measured) flow, clipped to the search range.
+
+    Returns the plan (offsets 0), whether the demand is oversaturated (``Y >= 1`` somewhere:
+    then the longest cycle of the range) and the per-intersection ``C0`` / ``Y`` log."""
+    q = approach_flows_veh_h(net, demand)
+    big_y = (q / spec.saturation_flow_veh_h).sum(axis=1)
+    lost = 2.0 * spec.lost_time_per_phase_s
+    over = bool((big_y >= 1.0).any())
+    c0 = {
+        i.id: (round(webster_cycle_s(lost, float(yy)), 3) if yy < 1.0 else None)
+        for i, yy in zip(net.intersections, big_y, strict=True)
+    }
+    lo, hi = spec.search_min_cycle_s, spec.search_max_cycle_s
+    if over:
+        cycle = float(hi)
+    else:
+        cycle = float(math.ceil(min(max(max(v for v in c0.values() if v is not None), lo), hi)))
+    log: dict[str, object] = {
+        "webster_c0_s": c0,
+        "flow_ratio_sum": {
+            i.id: round(float(v), 4) for i, v in zip(net.intersections, big_y, strict=True)
+        },
+        "webster_cycle_s": cycle,
+        "oversaturated": over,
+    }
+    return split_plan(net, demand, spec, cycle), over, log
+
+
+def model_offsets(
+    net: Network, demand: DemandSpec, spec: BaselineSpec, plan: SignalPlan, speed_mps: float
+) -> dict[str, np.ndarray]:
+    """Offset candidates [s] of ``plan``: the horizontal green wave at ``speed_mps`` and the
+    flow-profile coordinate descent (:mod:`simulator_bridge.offset_search`) from zeros and
+    from that wave (duplicates dropped)."""
+    from simulator_bridge.baseline import horizontal_wave_offsets
+    from simulator_bridge.offset_search import FlowProfileModel, search_offsets
+
+    model = FlowProfileModel.build(net, demand, spec, plan, speed_mps)
+    step = spec.offset_step_s or max(1.0, round(plan.cycle_s / 12.0))
+    wave = horizontal_wave_offsets(net, plan.cycle_s, speed_mps)
+    out: dict[str, np.ndarray] = {"green wave": wave}
+    best_label, best_val = "", math.inf
+    for label, start in (("zeros", np.zeros(len(net.intersections))), ("green wave", wave)):
+        off, val, _ = search_offsets(model, start, step, spec.offset_sweeps)
+        if not any(np.allclose(off, c) for c in out.values()):
+            out[f"flow-profile descent from {label}"] = off
+        if val < best_val:
+            best_label, best_val = f"flow-profile descent from {label}", val
+    if best_label in out:
+        out = {"model best": out[best_label], **out}
+    return out
+
+
+def search_signal_plan(
+    scenario: Scenario,
+    evaluate: Callable[[SignalPlan], float],
+    progress: Callable[[str], None] | None = None,
+    discharge: DischargeResult | None = None,
+) -> SignalPlan:
+    """Measured flow -> Webster -> cycle, split and offset search (module note).
+
+    ``evaluate(plan)``: the plan's objective on the calibration seed (lower is better)."""
+    from core.design import design
+
+    say = progress or (lambda _msg: None)
+    net = design(scenario).network
+    dem = scenario.demand
+    v = scenario.speed_limit_mps
+    if discharge is None:
+        say("discharge test (saturation flow, lost time)")
+        discharge = measure_discharge(scenario)
+    spec = measured_spec(scenario.baseline, discharge)
+    flows = approach_flows_veh_h(net, dem)
+    base, over, wlog = webster_measured_plan(net, dem, spec)
+    tried: dict[str, dict[str, object]] = {}
+
+    def score(plan: SignalPlan, label: str) -> float:
+        say(f"calibration run: {label}")
+        val = evaluate(plan)
+        tried[label] = {
+            "cycle_s": plan.cycle_s,
+            "calibration_delay_s_per_km": round(val, 4) if math.isfinite(val) else None,
+        }
+        return val
+
+    def with_best_offsets(plan: SignalPlan, label: str) -> tuple[SignalPlan, float]:
+        off = model_offsets(net, dem, spec, plan, v)
+        first = next(iter(off))
+        p = plan.with_offsets(off[first], method=plan.method, offsets=first)
+        return p, score(p, f"{label}, offsets {first}")
+
+    best, best_val = with_best_offsets(base, f"Webster at the measured flow, C={base.cycle_s:g}")
+    webster_val = best_val
+    skipped: list[float] = []
+    if not over:
+        lo, hi = spec.search_min_cycle_s, spec.search_max_cycle_s
+        step = spec.search_cycle_step_s
+        grid = sorted({float(c) for c in np.arange(lo, hi + 1e-9, step)} - {base.cycle_s})
+
+        def cycle_try(c: float) -> None:
+            nonlocal best, best_val
+            if any(abs(c - float(t["cycle_s"])) < 1e-9 for t in tried.values()):  # type: ignore[arg-type]
+                return
+            try:
+                plan = split_plan(net, dem, spec, c)
+            except ValueError:
+                skipped.append(c)
+                return
+            if degree_of_saturation(plan, flows, spec)["max"] > 1.0:  # type: ignore[operator]
+                skipped.append(c)
+                return
+            p, val = with_best_offsets(plan, f"cycle {c:g}")
+            if val < best_val:
+                best, best_val = p, val
+
+        for c in grid:
+            cycle_try(c)
+        for frac in (0.5, 0.25):
+            centre = best.cycle_s
+            for c in (centre - frac * step, centre + frac * step):
+                if lo - 1e-9 <= c <= hi + 1e-9:
+                    cycle_try(float(round(c)))
+        # Splits, both directions, at the best cycle (offsets re-derived for each).
+        centre_plan = best
+        for shift in SPLIT_STEPS_S:
+            try:
+                plan = split_plan(net, dem, spec, centre_plan.cycle_s, shift)
+            except ValueError:
+                continue
+            p, val = with_best_offsets(plan, f"cycle {plan.cycle_s:g}, split shift {shift:+g} s")
+            if val < best_val:
+                best, best_val = p, val
+    # Offsets: every candidate of the final cycle and splits.
+    shift = float(best.details.get("split_shift_s", 0.0))  # type: ignore[arg-type]
+    final = split_plan(net, dem, spec, best.cycle_s, shift)
+    for label, off in model_offsets(net, dem, spec, final, v).items():
+        if label == "model best":
+            continue
+        p = final.with_offsets(off, method=final.method, offsets=label)
+        if np.allclose(np.asarray(p.offsets_s), np.asarray(best.offsets_s)):
+            continue
+        val = score(p, f"cycle {p.cycle_s:g}, split shift {shift:+g} s, offsets {label}")
+        if val < best_val:
+            best, best_val = p, val
+    how = (
+        "OVERSATURATED at the measured saturation flow (flow ratios sum to >= 1): the longest "
+        f"cycle of the search range ({spec.search_max_cycle_s:g} s), greens in proportion to "
+        "the flow ratios, offsets searched on the calibration seed"
+        if over
+        else "Webster at the measured saturation flow, then cycle, split and offset search on "
+        "the calibration seed (least mean delay)"
+    )
+    return best.with_offsets(
+        np.asarray(best.offsets_s),
+        method=how,
+        oversaturated=over,
+        saturation_flow_veh_h=spec.saturation_flow_veh_h,
+        lost_time_per_phase_s=spec.lost_time_per_phase_s,
+        measured=discharge.as_dict(),
+        webster=wlog,
+        webster_calibration_delay_s_per_km=round(webster_val, 4),
+        search={
+            "cycle_range_s": [spec.search_min_cycle_s, spec.search_max_cycle_s],
+            "cycle_step_s": spec.search_cycle_step_s,
+            "split_steps_s": list(SPLIT_STEPS_S),
+            "skipped_cycles_s (degree of saturation > 1)": skipped,
+            "candidates": tried,
+        },
+        objective="mean delay of the counted vehicles against the speed limit [s/km]",
+        objective_value=round(best_val, 4),
+    )
+
+
+def plan_timing_spec(spec: BaselineSpec, plan: SignalPlan) -> BaselineSpec:
+    """``spec`` with the saturation flow and lost time ``plan`` was timed with (if recorded)."""
+    upd = {
+        k: float(plan.details[k])  # type: ignore[arg-type]
+        for k in ("saturation_flow_veh_h", "lost_time_per_phase_s")
+        if isinstance(plan.details.get(k), int | float)
+    }
+    return spec.model_copy(update=upd) if upd else spec
+
+
+def plan_summary(plan: SignalPlan) -> dict[str, object]:
+    """The ``baseline_plan`` block of ``summary.json``: measured flow and lost time, the plan
+    (cycle, greens, offsets), whether it is oversaturated, and how it was tuned."""
+    d = plan.details
+    measured = d.get("measured") if isinstance(d.get("measured"), dict) else {}
+    assert isinstance(measured, dict)
+    search = d.get("search") if isinstance(d.get("search"), dict) else {}
+    assert isinstance(search, dict)
+    return {
+        "saturation_flow_veh_h_measured": measured.get("saturation_flow_veh_h_measured"),
+        "lost_time_s_measured": measured.get("lost_time_s_measured"),
+        "startup_lost_time_s_measured": measured.get("startup_lost_time_s_measured"),
+        "saturation_flow_veh_h_used": d.get("saturation_flow_veh_h"),
+        "lost_time_per_phase_s_used": d.get("lost_time_per_phase_s"),
+        "cycle_s": plan.cycle_s,
+        "green_h_s": list(plan.green_h_s),
+        "green_v_s": list(plan.green_v_s),
+        "offsets_s": list(plan.offsets_s),
+        "oversaturated": bool(d.get("oversaturated", False)),
+        "method": plan.method,
+        "webster": d.get("webster"),
+        "webster_calibration_delay_s_per_km": d.get("webster_calibration_delay_s_per_km"),
+        "calibration_seed": d.get("calibration_seed"),
+        "objective_value": d.get("objective_value"),
+        "candidates_tried": len(search.get("candidates", {}) or {}),
+    }
