@@ -80,6 +80,15 @@ class BaselineSpec(FrozenSpec):
             "demand.seed equal to it is refused)"
         ),
     )
+    calibration_seed_count: int = Field(
+        default=4,
+        ge=1,
+        le=50,
+        description=(
+            "Plan search: calibration seeds per comparison (calibration_seed, +1, ...); as many "
+            "again after them confirm the best candidates (held-out calibration seeds)"
+        ),
+    )
     calibration_duration_s: float | None = Field(
         default=None,
         gt=0,

@@ -23,7 +23,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from core.network import Axis, Network
+from core.network import Axis, MovementKind, Network
 from simulator_bridge import compiled as _compiled
 from simulator_bridge.gipps import GippsParams, gipps_speed, must_stop_for_amber, stop_line_speed
 from simulator_bridge.lights import FixedTimePlan, green_wave_offsets, state_codes
@@ -104,6 +104,15 @@ class BaselineController:
         self.gipps = gipps.with_desired_speed(float(v_des.max()))
         self.lights = lights
         self._down = np.array([s.downstream for s in net.segments], dtype=np.int64)
+        self._move_inter = np.array([m.intersection for m in net.movements], dtype=np.int64)
+        self._move_straight = np.array(
+            [m.kind == MovementKind.STRAIGHT for m in net.movements], dtype=bool
+        )
+        self._move_clear_m = np.array([
+            (m.to_conflict_m + width_m / 2.0 + gipps.vehicle_length_m)
+            if m.kind == MovementKind.STRAIGHT else 0.0
+            for m in net.movements
+        ])
         # Amber stop-or-go decisions, latched per vehicle id for one amber event: intersection
         # (-1: none), stop?, last time the vehicle saw this amber or drove on into its all-red
         # [s]. A vehicle that has not seen the light amber in the previous step meets a new
@@ -187,6 +196,23 @@ class BaselineController:
         states, _, crossing = self.lights.timing(t_s)
         return state_codes(states), np.ascontiguousarray(crossing, dtype=np.float64)
 
+    def box_occupied(self, obs: Observation) -> NDArray[np.int64]:
+        """``(I, 2)`` 1 where a vehicle on a straight movement of that axis has not yet cleared
+        the intersection's crossing conflict zone (its front past the stop line and short of
+        the conflict point + half a width + a body length, as
+        :class:`simulator_bridge.safety.SafetyMonitor` judges occupancy), else 0."""
+        occ = np.zeros((len(self.net.intersections), 2), dtype=np.int64)
+        if obs.ids.size == 0:
+            return occ
+        mv = np.maximum(obs.move, 0)
+        prog = obs.s_m + self.net.length_m[obs.seg] + self.net.move_length_m[mv]
+        inside = (obs.move >= 0) & self._move_straight[mv] & (prog >= 0.0)
+        inside &= prog < self._move_clear_m[mv]
+        if inside.any():
+            inter = self._move_inter[mv[inside]]
+            occ[inter, self.net.axis[obs.seg[inside]]] = 1
+        return occ
+
     def step(self, obs: Observation) -> FloatArray:
         """Acceleration command [m/s^2] per observed vehicle."""
         if not self.compiled:
@@ -196,10 +222,12 @@ class BaselineController:
         if n == 0:
             return np.zeros(0)
         net = self.net
+        n_on = np.bincount(obs.seg, minlength=len(net.segments)).astype(np.int64)
         args = (
             obs.t_s, self.dt_s, obs.ids, obs.seg, obs.s_m, obs.v_mps, obs.a_mps2, obs.leader,
             obs.leader_s_m, obs.leader_same_segment, obs.next_seg, self.desired_speed(obs.ids),
-            self._seg_table, net.length_m, self._box_m, net.move_length_m,
+            self._seg_table, net.length_m, self._box_m, net.move_length_m, n_on,
+            self.box_occupied(obs),
         )
         for _ in range(2):  # a second time only after growing the latch arrays
             latch = (self._latch_inter, self._latch_stop, self._latch_t, self._gp)
@@ -248,7 +276,10 @@ class BaselineController:
                 box = self._box_m[down[rows][amber]]
                 clear_m = box / 2.0 + self.width_m / 2.0 + g.vehicle_length_m
                 d_a, v_a = dist[amber], v[rows][amber]
-                can_stop = must_stop_for_amber(d_a, v_a, np.zeros_like(d_a), g)
+                # (judged for a stop STOP_MARGIN_M short of the line: a driver already within
+                # the margin goes on; stopping there left it nearer the crossing road than a
+                # right-turn merge point allows, and a merging vehicle came within the headway)
+                can_stop = must_stop_for_amber(d_a - STOP_MARGIN_M, v_a, np.zeros_like(d_a), g)
                 # Clearing is judged at the speed the driver can hold: its own, or its leader's
                 # when that is slower, and with AMBER_CLEAR_MARGIN of the time to spare.
                 lead_rows = obs.leader[rows][amber]
@@ -288,7 +319,17 @@ class BaselineController:
                         self._latch(vid, inter, False, obs.t_s)
             # Do not block the box: a driver does not pass the stop line while the next segment
             # will have no room for its whole body beyond the box, judged from where the leader
-            # there would stop braking at the driver's estimate of its deceleration.
+            # there would stop braking at the driver's estimate of its deceleration, or while the
+            # next segment is full (storage: every vehicle on it, its box included, standing one
+            # effective size behind the other, the first STOP_MARGIN_M short of its own line,
+            # leaves no room for this driver's body beyond the box; queue spillback into the box
+            # otherwise left a driver standing in it, and the crossing flow ran into it).
+            box = np.zeros_like(stop)
+            n_on = np.bincount(obs.seg, minlength=len(self.net.segments))
+            nxt_s = obs.next_seg[rows]
+            nx = np.maximum(nxt_s, 0)
+            need = n_on[nx] * g.effective_size_m + g.vehicle_length_m + STOP_MARGIN_M
+            box |= (nxt_s >= 0) & (need > self.net.length_m[nx])
             front = ~obs.leader_same_segment[rows] & (obs.leader[rows] >= 0)
             if front.any():
                 fr = rows[front]
@@ -301,18 +342,36 @@ class BaselineController:
                 # (accelerating) platoon ahead keeps moving.
                 slowing = (v_l < QUEUE_SPEED_MPS) | (obs.a_mps2[obs.leader[fr]] < BRAKING_MPS2)
                 blocked = (room < g.vehicle_length_m + g.min_gap_m) & slowing
-                stop[np.flatnonzero(front)[blocked]] = True
+                box[np.flatnonzero(front)[blocked]] = True
             # A stop the driver can no longer make even braking as in an emergency (the light
             # turned red after a "go", or the box filled up within its braking distance) is not
             # made: the driver goes on and follows its leader instead of braking beyond any
             # physical limit (formerly up to v/dt, 50+ m/s^2, which the follower could not match).
+            # A driver does not enter a box a vehicle of the crossing axis is still in (it
+            # yields to it as to a red light): a vehicle held in the box by the queue beyond it
+            # was run into by the crossing flow on its green (issue 21).
+            occ = self.box_occupied(obs)
+            stop |= occ[down[rows], 1 - axis] > 0
             stop &= v[rows] ** 2 <= 2.0 * -EMERGENCY_BRAKING_MPS2 * (dist + OVERSHOOT_M)
+            # A stop for the box is made only where the driver can still come to rest
+            # STOP_MARGIN_M short of the line (braking at most as in an emergency), and then at
+            # a constant deceleration to exactly there: stopping in the last metre (a late "box
+            # blocked") left drivers standing nearer the crossing road than a right-turn merge
+            # point there allows, and a merging vehicle came within the headway (issue 21).
+            short_m = np.maximum(dist - STOP_MARGIN_M, 0.0)
+            box &= v[rows] ** 2 <= 2.0 * -EMERGENCY_BRAKING_MPS2 * short_m
+            stop |= box
             if stop.any():
                 r2 = rows[stop]
+                d_stop = np.where(box, short_m, dist)[stop]
                 target[r2] = np.minimum(
-                    target[r2], stop_line_speed(v[r2], dist[stop], g, v_des[r2])
+                    target[r2], stop_line_speed(v[r2], d_stop, g, v_des[r2])
                 )
-        acc = np.clip((target - v) / g.reaction_time_s, g.max_braking_mps2, g.max_accel_mps2)
+        # Gipps' update never asks for more than b_n while its assumptions hold; when a standing
+        # obstacle comes into view closer than that allows (a queue in the box behind a leader
+        # that turned away), the driver brakes as in an emergency instead of running within the
+        # headway at b_n (issue 21).
+        acc = np.clip((target - v) / g.reaction_time_s, EMERGENCY_BRAKING_MPS2, g.max_accel_mps2)
         if on_road.any() and stop.any():
             # A driver stopping for the light never creeps over the line: over this step the
             # front bumper stays STOP_MARGIN_M short of it (braking harder when Gipps' asymptotic
@@ -324,4 +383,12 @@ class BaselineController:
             acc[r2] = np.minimum(
                 acc[r2], np.maximum(a_hold, np.maximum(-v[r2] / dt, EMERGENCY_BRAKING_MPS2))
             )
+            # A box stop harder than Gipps' b_n: the constant deceleration to the margin.
+            rb = rows[box]
+            if rb.size:
+                a_box = -(v[rb] ** 2) / (2.0 * np.maximum(short_m[box], 1e-6))
+                hard = a_box < g.max_braking_mps2
+                acc[rb[hard]] = np.minimum(
+                    acc[rb[hard]], np.maximum(a_box[hard], EMERGENCY_BRAKING_MPS2)
+                )
         return acc

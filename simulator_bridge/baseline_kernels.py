@@ -139,6 +139,8 @@ def baseline_accel(  # noqa: PLR0913, PLR0915 - the reference's inputs, flat
     length_m: FloatArray,
     box_m: FloatArray,
     move_length_m: FloatArray,
+    n_on_seg: IntArray,
+    box_occ: IntArray,
     states: IntArray,
     crossing: FloatArray,
     latch_inter: IntArray,
@@ -182,7 +184,9 @@ def baseline_accel(  # noqa: PLR0913, PLR0915 - the reference's inputs, flat
         sg = seg[i]
         down = down_of[sg]
         stop = False
+        box = False
         dist = 0.0
+        short_m = 0.0
         if down >= 0 and s_m[i] >= -length_m[sg]:
             ax = axis_of[sg]
             st = states[down, ax]
@@ -194,12 +198,14 @@ def baseline_accel(  # noqa: PLR0913, PLR0915 - the reference's inputs, flat
             new_event = li < 0 or li != down or t_s - latch_t[vid] > 1.5 * dt_s
             if st == 1:
                 clear_m = box_m[down] / 2.0 + width / 2.0 + veh_len
-                # must_stop_for_amber(dist, v, 0): comfortable stop possible, not already over.
+                # must_stop_for_amber(dist - margin, v, 0): comfortable stop possible short of
+                # the margin, not already within it.
                 vp = max(vi, 0.0)
-                before = dist > 0.0
-                safe_d = dist if before else 1.0
+                d_m = dist - stop_margin
+                before = d_m > 0.0
+                safe_d = d_m if before else 1.0
                 can_stop = before and (vp * vp / (2.0 * safe_d) <= -amber_b)
-                can_stop = can_stop and not (dist <= vp * 0.0)
+                can_stop = can_stop and not (d_m <= vp * 0.0)
                 v_hold = min(vi, v[ld]) if ld >= 0 else vi
                 can_clear = dist + clear_m <= v_hold * cross * clear_margin
                 fresh = can_stop and not can_clear
@@ -218,8 +224,12 @@ def baseline_accel(  # noqa: PLR0913, PLR0915 - the reference's inputs, flat
                     latch_inter[vid] = down
                     latch_stop[vid] = False
                     latch_t[vid] = t_s
+            # Do not block the box: storage, then the leader's room (see the reference).
+            nxs = next_seg[i]
+            nx = nxs if nxs > 0 else 0
+            need_m = n_on_seg[nx] * (veh_len + min_gap) + veh_len + stop_margin
+            box = nxs >= 0 and need_m > length_m[nx]
             if (not same_seg[i]) and ld >= 0:
-                # Do not block the box (see the reference).
                 nxt_mv = move_straight[sg] if next_straight[sg] == next_seg[i] else move_right[sg]
                 exit_m = move_length_m[nxt_mv]
                 v_l = v[ld]
@@ -227,18 +237,28 @@ def baseline_accel(  # noqa: PLR0913, PLR0915 - the reference's inputs, flat
                 room = leader_s[i] - veh_len + stop_l - exit_m
                 slowing = v_l < queue_v or a_obs[ld] < braking
                 if room < veh_len + min_gap and slowing:
-                    stop = True
-            stop = stop and vi * vi <= 2.0 * -emergency * (dist + overshoot)
+                    box = True
+            if box_occ[down, 1 - ax] > 0:
+                stop = True
+            stop = stop and vi**2 <= 2.0 * -emergency * (dist + overshoot)
+            short_m = max(dist - stop_margin, 0.0)
+            box = box and vi**2 <= 2.0 * -emergency * short_m
+            stop = stop or box
             if stop:
+                d_stop = short_m if box else dist
                 line = gipps_speed_1(
-                    vi, dist + min_gap, 0.0, v_des[i], a_max, b, b_hat, tau, min_gap
+                    vi, d_stop + min_gap, 0.0, v_des[i], a_max, b, b_hat, tau, min_gap
                 )
                 target = min(target, line)
-        ai = min(max((target - vi) / tau, b), a_max)
+        ai = min(max((target - vi) / tau, emergency), a_max)
         if stop:
             d = dist - stop_margin
             a_hold = 2.0 * (d - vi * dt_s) / (dt_s * dt_s)
             ai = min(ai, max(a_hold, max(-vi / dt_s, emergency)))
+            if box:
+                a_box = -(vi**2) / (2.0 * max(short_m, 1e-6))
+                if a_box < b:
+                    ai = min(ai, max(a_box, emergency))
         acc[i] = ai
     return acc, 0
 
@@ -261,6 +281,8 @@ def baseline_accel_fixed(  # noqa: PLR0913
     length_m: FloatArray,
     box_m: FloatArray,
     move_length_m: FloatArray,
+    n_on_seg: IntArray,
+    box_occ: IntArray,
     plan: FloatArray,
     latch_inter: IntArray,
     latch_stop: NDArray[np.bool_],
@@ -277,6 +299,7 @@ def baseline_accel_fixed(  # noqa: PLR0913
     )
     return baseline_accel(
         t_s, dt_s, ids, seg, s_m, v, a_obs, leader, leader_s, same_seg, next_seg, v_des,
-        seg_table, length_m, box_m, move_length_m, states, crossing, latch_inter, latch_stop,
+        seg_table, length_m, box_m, move_length_m, n_on_seg, box_occ, states, crossing, latch_inter,
+        latch_stop,
         latch_t, gp,
     )

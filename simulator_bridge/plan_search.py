@@ -20,11 +20,14 @@
    ``+-SPLIT_STEPS_S`` (the vertical green takes the rest), both directions, in the plant.
 5. **Offset search**: the flow-profile coordinate descent from all-zero offsets and from the
    horizontal green wave, and the green wave itself, in the plant.
+6. **Confirmation**: the ``CONFIRM_TOP`` best candidates and Webster's plan are re-run on
+   held-out calibration seeds; the least mean delay there is the plan (so it is never worse
+   there than Webster's plan at the measured flow, and the choice is not the luckiest of many
+   noisy draws).
 
-Every comparison is the mean delay of the counted vehicles against the speed limit [s/km] on
-the calibration seed (:func:`simulator_bridge.tune_baseline.delay_vs_speed_limit_s_per_km`),
-so the plan is never worse there than Webster's plan at the measured flow (one of the
-candidates). Evaluation seeds are never used.
+Every comparison is the mean delay of the counted vehicles against the speed limit [s/km] over
+calibration seeds (:func:`simulator_bridge.tune_baseline.delay_vs_speed_limit_s_per_km`,
+:func:`simulator_bridge.tune_baseline.calibration_seeds`). Evaluation seeds are never used.
 """
 
 from __future__ import annotations
@@ -55,6 +58,8 @@ __all__ = [
     "webster_measured_plan",
 ]
 
+#: Candidates of the search re-run on the held-out calibration seeds (with Webster's plan).
+CONFIRM_TOP = 3
 #: Green shifts [s] of the split search (horizontal green + shift, vertical green - shift).
 SPLIT_STEPS_S = (-4.0, -2.0, 2.0, 4.0)
 
@@ -164,10 +169,14 @@ def search_signal_plan(
     evaluate: Callable[[SignalPlan], float],
     progress: Callable[[str], None] | None = None,
     discharge: DischargeResult | None = None,
+    confirm: Callable[[SignalPlan], float] | None = None,
 ) -> SignalPlan:
     """Measured flow -> Webster -> cycle, split and offset search (module note).
 
-    ``evaluate(plan)``: the plan's objective on the calibration seed (lower is better)."""
+    ``evaluate(plan)``: the plan's objective on the calibration seeds (lower is better).
+    ``confirm(plan)``: the objective on held-out calibration seeds; when given, the
+    ``CONFIRM_TOP`` best candidates of the search and Webster's plan are run on them and the
+    least of those values decides (the minimum over many noisy candidates is biased low)."""
     from core.design import design
 
     say = progress or (lambda _msg: None)
@@ -182,6 +191,8 @@ def search_signal_plan(
     base, over, wlog = webster_measured_plan(net, dem, spec)
     tried: dict[str, dict[str, object]] = {}
 
+    scored: list[tuple[float, str, SignalPlan]] = []
+
     def score(plan: SignalPlan, label: str) -> float:
         say(f"calibration run: {label}")
         val = evaluate(plan)
@@ -189,6 +200,7 @@ def search_signal_plan(
             "cycle_s": plan.cycle_s,
             "calibration_delay_s_per_km": round(val, 4) if math.isfinite(val) else None,
         }
+        scored.append((val, label, plan))
         return val
 
     def with_best_offsets(plan: SignalPlan, label: str) -> tuple[SignalPlan, float]:
@@ -250,6 +262,21 @@ def search_signal_plan(
         val = score(p, f"cycle {p.cycle_s:g}, split shift {shift:+g} s, offsets {label}")
         if val < best_val:
             best, best_val = p, val
+    webster_label = scored[0][1]
+    confirmed: dict[str, float] = {}
+    if confirm is not None:
+        ranked = sorted(scored, key=lambda x: x[0])[:CONFIRM_TOP]
+        if all(lab != webster_label for _, lab, _ in ranked):
+            ranked.append(scored[0])
+        for _, lab, plan in ranked:
+            say(f"confirmation run: {lab}")
+            val = confirm(plan)
+            confirmed[lab] = val
+            tried[lab]["confirmation_delay_s_per_km"] = round(val, 4)
+        pick = min(confirmed, key=lambda k: confirmed[k])
+        best = next(p for _, lab, p in scored if lab == pick)
+        best_val = confirmed[pick]
+        webster_val = confirmed[webster_label]
     how = (
         "OVERSATURATED at the measured saturation flow (flow ratios sum to >= 1): the longest "
         f"cycle of the search range ({spec.search_max_cycle_s:g} s), greens in proportion to "
@@ -276,6 +303,8 @@ def search_signal_plan(
         },
         objective="mean delay of the counted vehicles against the speed limit [s/km]",
         objective_value=round(best_val, 4),
+        objective_seeds="held-out calibration seeds" if confirm is not None else "calibration seeds",
+        chosen=next(lab for _, lab, p in scored if p is best),
     )
 
 

@@ -45,6 +45,7 @@ __all__ = [
     "CalibrationSeedError",
     "baseline_signal_plan",
     "calibration_scenario",
+    "calibration_seeds",
     "check_evaluation_seed",
     "delay_vs_speed_limit_s_per_km",
     "legacy_webster_plan",
@@ -57,9 +58,9 @@ BUNDLED_PLAN_DIR = Path(__file__).with_name("signal_plans")
 #: Default offset grid step when ``baseline.offset_step_s`` is 0 [s].
 DEFAULT_OFFSET_STEP_S = 2.0
 
-#: Version of the plan method in :func:`plan_key` (2: discharge test + search,
+#: Version of the plan method in :func:`plan_key` (3: discharge test + search, drivers of issue 21,
 #: simulator_bridge/plan_search.py; the drivers' code is part of the method).
-PLAN_VERSION = 2
+PLAN_VERSION = 3
 
 _MEMO: dict[str, SignalPlan] = {}
 
@@ -68,13 +69,27 @@ class CalibrationSeedError(ValueError):
     """An evaluation run asked for the seed the baseline's offsets were tuned on."""
 
 
+def calibration_seeds(scenario: Scenario) -> tuple[list[int], list[int]]:
+    """The search's calibration seeds and the held-out calibration seeds that confirm it."""
+    b = scenario.baseline
+    n = b.calibration_seed_count
+    return (
+        [b.calibration_seed + k for k in range(n)],
+        [b.calibration_seed + n + k for k in range(n)],
+    )
+
+
 def check_evaluation_seed(scenario: Scenario) -> None:
-    """Refuse to evaluate on the calibration seed (one-line error naming both fields)."""
-    if scenario.demand.seed == scenario.baseline.calibration_seed:
+    """Refuse to evaluate on a calibration seed (one-line error naming the fields)."""
+    b = scenario.baseline
+    search, confirm = calibration_seeds(scenario)
+    seed = scenario.demand.seed
+    if seed in search or seed in confirm:
         raise CalibrationSeedError(
-            f"demand.seed={scenario.demand.seed} equals baseline.calibration_seed="
-            f"{scenario.baseline.calibration_seed}: the baseline's offsets are tuned on that "
-            "seed, evaluate on another one"
+            f"demand.seed={seed} is one of the calibration seeds baseline.calibration_seed="
+            f"{b.calibration_seed} .. +{2 * b.calibration_seed_count - 1} "
+            "(baseline.calibration_seed_count x 2): the baseline's plan is tuned on them, "
+            "evaluate on another one"
         )
 
 
@@ -132,17 +147,26 @@ def tune_signal_plan(
     from simulator_bridge.simulate import run
 
     cal = calibration_scenario(scenario)
+    search, confirm = calibration_seeds(scenario)
 
-    def evaluate(plan: SignalPlan) -> float:
-        res = run(cal, "baseline", plan=plan, record=False)
-        return delay_vs_speed_limit_s_per_km(res)
+    def on_seeds(seeds: list[int]) -> Callable[[SignalPlan], float]:
+        def evaluate(plan: SignalPlan) -> float:
+            vals = []
+            for seed in seeds:
+                sc = cal.model_copy(update={"demand": cal.demand.model_copy(update={"seed": seed})})
+                vals.append(delay_vs_speed_limit_s_per_km(run(sc, "baseline", plan=plan, record=False)))
+            return float(np.mean(vals))
 
-    plan = search_signal_plan(scenario, evaluate, progress)
+        return evaluate
+
+    plan = search_signal_plan(scenario, on_seeds(search), progress, confirm=on_seeds(confirm))
     return plan.with_offsets(
         np.asarray(plan.offsets_s),
         method=plan.method,
         plan_key=plan_key(scenario),
         calibration_seed=scenario.baseline.calibration_seed,
+        calibration_seeds_search=search,
+        calibration_seeds_confirm=confirm,
         calibration_duration_s=cal.demand.duration_s,
     )
 
