@@ -201,9 +201,11 @@ def discharge_run(
     *,
     red_s: float,
     green_s: float,
-) -> tuple[FloatArray, float]:
+    return_positions: bool = False,
+) -> tuple[FloatArray, float] | tuple[FloatArray, float, FloatArray]:
     """One repetition: stop-line crossing times [s] of the vehicles standing at the green onset
-    (queue order, NaN if they never crossed), and the green onset [s] (= ``red_s``).
+    (queue order, NaN if they never crossed), and the green onset [s] (= ``red_s``); with
+    ``return_positions`` also their positions [m] (front bumper, from the line, < 0) then.
 
     ``desired_speed_mps``: ``V_n`` [m/s] of the ``queue_vehicles`` drivers in entry order."""
     from simulator_bridge.human_drivers import human_gipps
@@ -232,11 +234,14 @@ def discharge_run(
     t_end = red_s + green_s + b.amber_s + b.all_red_s + 5.0
     crossing = np.full(n, math.nan)
     standing: NDArray[np.int64] | None = None
+    standing_s = np.zeros(0)
     while plant.t_s < t_end - 1e-9:
         obs = plant.observe()
         if standing is None and plant.t_s >= red_s - 1e-9:
             on = (obs.seg == e) & (obs.v_mps < STANDING_MPS)
-            standing = obs.ids[on][np.argsort(-obs.s_m[on])]
+            order = np.argsort(-obs.s_m[on])
+            standing = obs.ids[on][order]
+            standing_s = obs.s_m[on][order]
         acc = ctrl.step(obs) if obs.ids.size else np.zeros(0)
         before = (obs.seg == e) & (obs.s_m < 0.0)
         ids, s0, v0, a0 = obs.ids[before], obs.s_m[before], obs.v_mps[before], acc[before]
@@ -247,6 +252,8 @@ def discharge_run(
             crossing[vid] = t0 + _time_to_reach(-s, v, a, dt)
     if standing is None:
         raise ValueError(f"red_s={red_s} is beyond the test's end")
+    if return_positions:
+        return crossing[standing], red_s, standing_s
     return crossing[standing], red_s
 
 
@@ -291,7 +298,7 @@ def measure_discharge(
     crossings, onsets, greens = [], [], []
     for k, seed in enumerate(seeds):
         v_des = scenario.speed_limit_mps * driver_speed_factors(seed, n)
-        t, t0 = discharge_run(scenario, dsg, v_des, red_s=red_s, green_s=green_s + k)
+        t, t0 = discharge_run(scenario, dsg, v_des, red_s=red_s, green_s=green_s + k)[:2]
         crossings.append(t)
         onsets.append(t0)
         greens.append(green_s + k)

@@ -1,0 +1,98 @@
+"""The human drivers keep the safety invariant (issue 21): the causes of the actuated baseline's
+headway violations and box conflicts, one test each, and the whole paper-safe run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from core.design import design
+from core.network import MovementKind
+from core.scenario import PAPER, PAPER_SAFE
+from simulator_bridge.baseline import STOP_MARGIN_M
+from simulator_bridge.demand import generate_demand
+from simulator_bridge.plant import Observation
+from simulator_bridge.simulate import baseline_controller, run, summarize
+
+DSG = design(PAPER)
+NET = DSG.network
+DEM = generate_demand(NET, PAPER.demand)
+
+
+def _time_in(base, seg: int, state: str) -> float:  # type: ignore[no-untyped-def]
+    down, axis = NET.segments[seg].downstream, int(NET.axis[seg])
+    for t in np.arange(0.0, 2 * PAPER.baseline.cycle_s, 0.1):
+        if base.light_states(float(t))[0][down, axis] == state:
+            return float(t)
+    raise AssertionError(f"no {state} in two cycles")
+
+
+def _obs(t_s: float, rows: list[tuple[int, int, float, float]]) -> Observation:
+    """Vehicles 0, 1, ... as ``(segment, movement, s_m, v_mps)``, no leaders."""
+    n = len(rows)
+    seg = np.array([r[0] for r in rows])
+    return Observation(
+        t_s=t_s, ids=np.arange(n), seg=seg, move=np.array([r[1] for r in rows]),
+        s_m=np.array([r[2] for r in rows]), v_mps=np.array([r[3] for r in rows]),
+        a_mps2=np.zeros(n), entered=np.zeros(n, bool), leader=np.full(n, -1),
+        leader_s_m=np.full(n, np.inf), leader_same_segment=np.zeros(n, bool),
+        next_seg=np.array([NET.next_straight[s] for s in seg]),
+    )
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_driver_within_the_stop_margin_at_amber_goes_on(compiled: bool) -> None:
+    # Formerly it stopped wherever it was (here 0.3 m short of the line), nearer the crossing
+    # road than a right-turn merge point allows: the merging vehicle came within the headway.
+    base = baseline_controller(PAPER, DSG, DEM)
+    base.compiled = compiled
+    seg = int(NET.entries[0])
+    t = _time_in(base, seg, "amber")
+    acc = float(base.step(_obs(t, [(seg, -1, -0.3, 0.5)]))[0])
+    assert acc > 0.0 and not base._latch_stop[0]  # decided: go
+    # Further back the same slow driver stops (a comfortable stop short of the margin).
+    base2 = baseline_controller(PAPER, DSG, DEM)
+    base2.compiled = compiled
+    base2.step(_obs(t, [(seg, -1, -(STOP_MARGIN_M + 3.0), 2.0)]))
+    assert base2._latch_stop[0]  # decided: stop
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_driver_yields_to_a_crossing_vehicle_still_in_the_conflict_zone(compiled: bool) -> None:
+    # Formerly a green light was enough: a vehicle held in the box by the queue beyond it was
+    # driven into by the crossing flow (18 conflicts in paper-safe seed 1, actuated).
+    base = baseline_controller(PAPER, DSG, DEM)
+    base.compiled = compiled
+    seg = int(NET.entries[0])
+    inter = NET.segments[seg].downstream
+    cross = next(
+        s.index for s in NET.segments
+        if s.downstream == inter and int(NET.axis[s.index]) != int(NET.axis[seg])
+    )
+    mv = int(NET.move_straight[cross])
+    assert NET.movements[mv].kind == MovementKind.STRAIGHT
+    into = int(NET.next_straight[cross])
+    # Its front at the conflict point: in the zone.
+    s_box = -float(NET.length_m[into]) - float(NET.move_length_m[mv]) + NET.movements[mv].to_conflict_m
+    t = _time_in(base, seg, "green")
+    rows = [(seg, -1, -20.0, 10.0), (into, mv, s_box, 0.0)]
+    acc = float(base.step(_obs(t, rows))[0])
+    assert acc < -1.0  # it brakes for the line
+    # With the crossing vehicle out of the zone it drives on.
+    base2 = baseline_controller(PAPER, DSG, DEM)
+    base2.compiled = compiled
+    rows2 = [(seg, -1, -20.0, 10.0), (into, mv, -float(NET.length_m[into]) + 5.0, 0.0)]
+    assert float(base2.step(_obs(t, rows2))[0]) >= 0.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 2])
+def test_actuated_paper_safe_keeps_the_safety_invariant(seed: int) -> None:
+    # main 01ffcb3: seed 1 had 3 headway violations, 18 conflicts and a gridlock (220 vehicles
+    # never left); seed 2 had 5 headway violations.
+    sc = PAPER_SAFE.model_copy(
+        update={"demand": PAPER_SAFE.demand.model_copy(update={"seed": seed})}
+    )
+    d = summarize(run(sc, "actuated", record=False))
+    assert (d["collisions"], d["headway_violations"], d["conflicts"]) == (0, 0, 0)
+    assert d["vehicles_finished"] == d["vehicles_total"]
