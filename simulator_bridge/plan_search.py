@@ -280,10 +280,10 @@ def search_signal_plan(
     how = (
         "OVERSATURATED at the measured saturation flow (flow ratios sum to >= 1): the longest "
         f"cycle of the search range ({spec.search_max_cycle_s:g} s), greens in proportion to "
-        "the flow ratios, offsets searched on the calibration seed"
+        "the flow ratios, offsets searched on calibration seeds"
         if over
         else "Webster at the measured saturation flow, then cycle, split and offset search on "
-        "the calibration seed (least mean delay)"
+        "calibration seeds, the least mean delay on held-out calibration seeds"
     )
     return best.with_offsets(
         np.asarray(best.offsets_s),

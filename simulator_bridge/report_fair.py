@@ -127,6 +127,9 @@ def fair_section(summary: Mapping[str, Any]) -> list[str]:
             f"against the design gap g = {_f(dsg['safety_gap_s'])} s less one step "
             f"({dt} s): {'met' if ok else 'NOT met'}.",
         ]
+    from simulator_bridge.report_plans import plan_section
+
+    lines += ["", *plan_section(summary)]
     lines += ["", "### Why these numbers differ from the paper's", "", WHY_DIFFERENT, ""]
     return lines
 
