@@ -24,7 +24,7 @@ def short(**extra: object) -> Scenario:
         "demand": {"rate_veh_h": 600, "duration_s": 90, "seed": 4},
         "sim": {"drain_s": 150},
         "metrics": {"first_vehicle": 1, "last_vehicle": 60},
-        "baseline": {"offset_sweeps": 1},
+        "baseline": {"offset_sweeps": 1, "calibration_seed_count": 1, "search_cycle_step_s": 30},
     }
     data.update(extra)
     return scenario_from_mapping(data)
@@ -51,9 +51,16 @@ def test_short_run_is_safe_and_reports_plan_and_saturation(controller: str, cach
     if controller == "baseline":
         assert plan["calibration_seed"] == short().baseline.calibration_seed
         assert set(plan["intersections"]) == {f"I{r}{c}" for r in range(3) for c in range(3)}
-        assert plan["objective_value"] == min(
-            c["calibration_delay_s_per_km"] for c in plan["candidates"].values()
-        )
+        # The least delay on the held-out calibration seeds among the confirmed candidates,
+        # Webster's plan at the measured saturation flow one of them (issue 21).
+        cands = plan["search"]["candidates"].values()
+        confirmed = [c["confirmation_delay_s_per_km"] for c in cands if "confirmation_delay_s_per_km" in c]
+        assert plan["objective_value"] == min(confirmed)
+        assert plan["objective_value"] <= plan["webster_calibration_delay_s_per_km"]
+        bp = s["baseline_plan"]
+        assert 1500.0 < bp["saturation_flow_veh_h_measured"] < 3600.0
+        assert bp["saturation_flow_veh_h_used"] == plan["saturation_flow_veh_h"]
+        assert dos["saturation_flow_veh_h"] == plan["saturation_flow_veh_h"]
     else:
         assert plan["detector_distance_m"] == short().actuated.detector_distance_m
         greens = [v["greens_h"] for v in plan["intersections"].values()]
@@ -74,7 +81,7 @@ def test_calibration_seed_is_never_an_evaluation_seed(tmp_path: Path) -> None:
     sc = short()
     cal = sc.baseline.calibration_seed
     bad = sc.model_copy(update={"demand": sc.demand.model_copy(update={"seed": cal})})
-    with pytest.raises(CalibrationSeedError, match=f"demand.seed={cal} equals"):
+    with pytest.raises(CalibrationSeedError, match=f"demand.seed={cal} is one of the calibration"):
         run(bad, "baseline", record=False, plan_cache_dir=str(tmp_path))
     # The CLI refuses it with one line and exit code 2.
     assert (
@@ -92,15 +99,21 @@ def test_calibration_seed_is_never_an_evaluation_seed(tmp_path: Path) -> None:
         )
         == 2
     )
-    # The paper's calibration seed is far from the evaluation seeds 1..1000.
+    # So is every other calibration seed of the search and its confirmation.
+    last = sc.model_copy(update={"demand": sc.demand.model_copy(update={"seed": cal + 1})})
+    with pytest.raises(CalibrationSeedError, match="calibration_seed_count"):
+        run(last, "baseline", record=False, plan_cache_dir=str(tmp_path))
+    # The paper's calibration seeds are far from the evaluation seeds 1..1000.
     assert PAPER.baseline.calibration_seed > 1000
 
 
 def test_paper_preset_plan_ships_with_the_package() -> None:
     plan = baseline_signal_plan(PAPER, "/nonexistent/kv2x-test-cache")
-    assert plan.cycle_s == PAPER.baseline.max_cycle_s
+    b = PAPER.baseline
+    assert b.search_min_cycle_s <= plan.cycle_s <= b.search_max_cycle_s
     assert plan.details["calibration_seed"] == PAPER.baseline.calibration_seed
-    assert "calibration seed" in plan.method
+    assert "calibration seeds" in plan.method
+    assert plan.details["measured"]["saturation_flow_veh_h_measured"] > 2000.0  # not 1,800
 
 
 def test_paper_plan_option_reproduces_the_papers_timing(tmp_path: Path) -> None:
