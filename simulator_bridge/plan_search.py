@@ -1,4 +1,4 @@
-"""The fixed-time baseline's plan timed for its own drivers: Webster at the measured flow, then search.
+"""The fixed-time baseline's plan timed for its own drivers: Webster at the measured flow, search.
 
 :func:`search_signal_plan` (called by :func:`simulator_bridge.tune_baseline.tune_signal_plan`):
 
@@ -303,7 +303,9 @@ def search_signal_plan(
         },
         objective="mean delay of the counted vehicles against the speed limit [s/km]",
         objective_value=round(best_val, 4),
-        objective_seeds="held-out calibration seeds" if confirm is not None else "calibration seeds",
+        objective_seeds=(
+            "held-out calibration seeds" if confirm is not None else "calibration seeds"
+        ),
         chosen=next(lab for _, lab, p in scored if p is best),
     )
 

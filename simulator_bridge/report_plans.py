@@ -38,7 +38,8 @@ def plan_section(summary: Mapping[str, Any]) -> list[str]:
                 f"{_num(bp.get('saturation_flow_veh_h_used'), 0)} veh/h and "
                 f"{_num(bp.get('lost_time_per_phase_s_used'), 2)} s"
             )
-            web = bp.get("webster") if isinstance(bp.get("webster"), Mapping) else {}
+            web_raw = bp.get("webster")
+            web: Mapping[str, Any] = web_raw if isinstance(web_raw, Mapping) else {}
             lines.append(
                 f"- Webster's cycle at that flow: {_num(web.get('webster_cycle_s'), 0)} s; its "
                 f"delay on the held-out calibration seeds "

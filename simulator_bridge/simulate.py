@@ -525,7 +525,8 @@ def summarize(res: RunResult) -> dict[str, object]:
         )
     out.update(res.safety.as_dict())
     for key in (
-        "signal_plan", "degree_of_saturation", "baseline_plan", "supervisor", "entry_meter", "slot_reservation",
+        "signal_plan", "degree_of_saturation", "baseline_plan", "supervisor", "entry_meter",
+        "slot_reservation",
     ):
         if key in res.extra:
             out[key] = res.extra[key]

@@ -153,8 +153,10 @@ def tune_signal_plan(
         def evaluate(plan: SignalPlan) -> float:
             vals = []
             for seed in seeds:
-                sc = cal.model_copy(update={"demand": cal.demand.model_copy(update={"seed": seed})})
-                vals.append(delay_vs_speed_limit_s_per_km(run(sc, "baseline", plan=plan, record=False)))
+                dem = cal.demand.model_copy(update={"seed": seed})
+                sc = cal.model_copy(update={"demand": dem})
+                res = run(sc, "baseline", plan=plan, record=False)
+                vals.append(delay_vs_speed_limit_s_per_km(res))
             return float(np.mean(vals))
 
         return evaluate

@@ -85,7 +85,9 @@ def test_plant_discharge_matches_an_independent_gipps_platoon() -> None:
     dsg = design(PAPER)
     n = 12
     v_des = np.full(n, PAPER.speed_limit_mps)
-    t, t0, s0 = discharge_run(PAPER, dsg, v_des, red_s=90.0, green_s=40.0, return_positions=True)
+    out = discharge_run(PAPER, dsg, v_des, red_s=90.0, green_s=40.0, return_positions=True)
+    assert len(out) == 3
+    t, t0, s0 = out
     assert s0.size >= 10
     assert -1.0 - 1e-6 <= s0[0] < 0.0  # the first driver waits STOP_MARGIN_M short of the line
     expect = _platoon_crossings(s0, PAPER.speed_limit_mps, PAPER.sim.dt_s, t0)

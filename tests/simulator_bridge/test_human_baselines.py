@@ -54,10 +54,12 @@ def test_short_run_is_safe_and_reports_plan_and_saturation(controller: str, cach
         # The least delay on the held-out calibration seeds among the confirmed candidates,
         # Webster's plan at the measured saturation flow one of them (issue 21).
         cands = plan["search"]["candidates"].values()
-        confirmed = [c["confirmation_delay_s_per_km"] for c in cands if "confirmation_delay_s_per_km" in c]
+        key = "confirmation_delay_s_per_km"
+        confirmed = [c[key] for c in cands if key in c]
         assert plan["objective_value"] == min(confirmed)
         assert plan["objective_value"] <= plan["webster_calibration_delay_s_per_km"]
         bp = s["baseline_plan"]
+        assert isinstance(bp, dict)
         assert 1500.0 < bp["saturation_flow_veh_h_measured"] < 3600.0
         assert bp["saturation_flow_veh_h_used"] == plan["saturation_flow_veh_h"]
         assert dos["saturation_flow_veh_h"] == plan["saturation_flow_veh_h"]
@@ -113,7 +115,9 @@ def test_paper_preset_plan_ships_with_the_package() -> None:
     assert b.search_min_cycle_s <= plan.cycle_s <= b.search_max_cycle_s
     assert plan.details["calibration_seed"] == PAPER.baseline.calibration_seed
     assert "calibration seeds" in plan.method
-    assert plan.details["measured"]["saturation_flow_veh_h_measured"] > 2000.0  # not 1,800
+    measured = plan.details["measured"]
+    assert isinstance(measured, dict)
+    assert measured["saturation_flow_veh_h_measured"] > 2000.0  # not 1,800
 
 
 def test_paper_plan_option_reproduces_the_papers_timing(tmp_path: Path) -> None:

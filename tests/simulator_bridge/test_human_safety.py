@@ -19,10 +19,10 @@ NET = DSG.network
 DEM = generate_demand(NET, PAPER.demand)
 
 
-def _time_in(base, seg: int, state: str) -> float:  # type: ignore[no-untyped-def]
+def _time_in(base: object, seg: int, state: str) -> float:
     down, axis = NET.segments[seg].downstream, int(NET.axis[seg])
     for t in np.arange(0.0, 2 * PAPER.baseline.cycle_s, 0.1):
-        if base.light_states(float(t))[0][down, axis] == state:
+        if base.light_states(float(t))[0][down, axis] == state:  # type: ignore[attr-defined]
             return float(t)
     raise AssertionError(f"no {state} in two cycles")
 
@@ -73,7 +73,8 @@ def test_a_driver_yields_to_a_crossing_vehicle_still_in_the_conflict_zone(compil
     assert NET.movements[mv].kind == MovementKind.STRAIGHT
     into = int(NET.next_straight[cross])
     # Its front at the conflict point: in the zone.
-    s_box = -float(NET.length_m[into]) - float(NET.move_length_m[mv]) + NET.movements[mv].to_conflict_m
+    to_c = NET.movements[mv].to_conflict_m
+    s_box = -float(NET.length_m[into]) - float(NET.move_length_m[mv]) + to_c
     t = _time_in(base, seg, "green")
     rows = [(seg, -1, -20.0, 10.0), (into, mv, s_box, 0.0)]
     acc = float(base.step(_obs(t, rows))[0])

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import pytest
 
 from core.design import design
@@ -61,7 +63,8 @@ def test_an_oversaturated_demand_gets_the_longest_cycle_and_says_so() -> None:
     assert summary["oversaturated"] is True
     assert summary["saturation_flow_veh_h_used"] == 1300.0
     assert summary["cycle_s"] == 150.0
-    assert any(y >= 1.0 for y in plan.details["webster"]["flow_ratio_sum"].values())
+    web: Any = plan.details["webster"]
+    assert any(y >= 1.0 for y in web["flow_ratio_sum"].values())
 
 
 def test_search_finds_the_best_cycle_in_both_directions_and_confirms_it() -> None:
@@ -73,10 +76,11 @@ def test_search_finds_the_best_cycle_in_both_directions_and_confirms_it() -> Non
     plan = search_signal_plan(PAPER, evaluate, discharge=MEASURED, confirm=evaluate)
     assert abs(plan.cycle_s - 84.0) <= 3.0
     assert plan.details["oversaturated"] is False
-    assert plan.details["objective_value"] <= plan.details["webster_calibration_delay_s_per_km"]
-    cands = plan.details["search"]["candidates"]
+    d: Any = plan.details
+    assert d["objective_value"] <= d["webster_calibration_delay_s_per_km"]
+    cands = d["search"]["candidates"]
     tried = {c["cycle_s"] for c in cands.values()}
-    skipped = set(plan.details["search"]["skipped_cycles_s (degree of saturation > 1)"])
+    skipped = set(d["search"]["skipped_cycles_s (degree of saturation > 1)"])
     # Both ends of the range were looked at (tried, or skipped because x > 1 there).
     assert 150.0 in tried and 30.0 in tried | skipped
     assert any(c < 60.0 for c in tried) and any(c > 84.0 for c in tried)
