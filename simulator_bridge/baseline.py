@@ -3,9 +3,18 @@
 Each step a driver's target speed is Gipps' speed (:func:`simulator_bridge.gipps.gipps_speed`)
 towards the vehicle ahead, or towards a stationary virtual leader at the stop line when the light
 of its approach is red, or amber and the driver cannot clear it
-(:func:`simulator_bridge.gipps.must_stop_for_amber`). The Gipps update is formulated over one
-reaction time ``tau``; at the plant step ``dt < tau`` the driver applies the acceleration
-``(v_target - v) / tau`` (clipped to Gipps' own ``[b_n, a_n]`` envelope), recomputed every step.
+(:func:`simulator_bridge.gipps.must_stop_for_amber`, judged for a stop ``STOP_MARGIN_M`` short
+of the line: a driver already within the margin goes on). The Gipps update is formulated over
+one reaction time ``tau``; at the plant step ``dt < tau`` the driver applies the acceleration
+``(v_target - v) / tau``, recomputed every step, clipped to ``[EMERGENCY_BRAKING_MPS2, a_n]``
+(Gipps' update never asks for more than ``b_n`` while its assumptions hold).
+
+Do not block the box (issue 21): a driver does not pass its stop line while the next segment is
+full (every vehicle on it standing one effective size behind the other leaves no room for its
+body beyond the box) or its leader there would stop with no room behind it; such a stop is made
+only where the driver can still come to rest ``STOP_MARGIN_M`` short of the line. A driver also
+does not enter while a vehicle of the crossing axis is still in the crossing conflict zone
+(:meth:`BaselineController.box_occupied`).
 Every driver has its own desired speed ``V_n`` (the speed limit times a per-driver factor,
 :func:`simulator_bridge.gipps.driver_speed_factors`).
 

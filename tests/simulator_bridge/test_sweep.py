@@ -90,15 +90,28 @@ def test_sweep_bad_arguments(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["sweep", "--demands", "-5"]) == 2
 
 
-def test_oversaturated_fixed_time_baseline_is_recorded_not_a_crash(tmp_path: Path) -> None:
-    """At a demand where the flow ratios sum to Y >= 1 no Webster plan exists: the sweep keeps
-    going and records the cell as infeasible with the reason."""
-    row = sweep.run_task(Task("paper", 1000.0, 1, "baseline"), str(tmp_path))
-    assert row["status"] == "infeasible"
-    assert "baseline" in row["reason"] and "Y=" in row["reason"]
-    saved = json.loads((tmp_path / "runs" / f"{Task('paper', 1000.0, 1, 'baseline').key}.json")
-                       .read_text())
-    assert saved == row
+@pytest.mark.slow
+def test_oversaturated_fixed_time_baseline_gets_a_flagged_plan_and_runs(tmp_path: Path) -> None:
+    """At a demand where the flow ratios at the drivers' measured saturation flow sum to Y >= 1
+    the fixed-time baseline still gets a plan (the longest cycle of the search range, flagged
+    oversaturated) and the sweep records its run (issue 21; formerly "no Webster plan")."""
+    from core.scenario import scenario_from_mapping
+    from simulator_bridge.tune_baseline import baseline_signal_plan
+
+    data = {
+        "name": "short-oversaturated",
+        "demand": {"rate_veh_h": 1200, "duration_s": 120, "seed": 1},
+        "sim": {"drain_s": 120},
+        "metrics": {"first_vehicle": 1, "last_vehicle": 80},
+        "baseline": {"offset_sweeps": 1, "calibration_seed_count": 1},
+    }
+    scen = tmp_path / "over.json"
+    scen.write_text(json.dumps(data))
+    plan = baseline_signal_plan(scenario_from_mapping(data), tmp_path / "plans")
+    assert plan.details["oversaturated"] is True and "OVERSATURATED" in plan.method
+    assert plan.cycle_s == 150.0
+    row = sweep.run_task(Task(str(scen), 1200.0, 1, "baseline"), str(tmp_path))
+    assert row["status"] == "ok" and row["delay_s_per_km_mean"] is not None
 
 
 def test_a_changed_scenario_makes_its_finished_runs_stale(tmp_path: Path) -> None:
