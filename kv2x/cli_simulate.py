@@ -186,8 +186,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "(simulator_bridge/fuel.py); the paper's own fuel map is not public.",
         "Baselines: original Gipps (1981) drivers (the paper used Aimsun's modified Gipps) "
         "at the speed limit times a per-driver factor N(1, 0.1) clipped to [0.8, 1.2]. "
-        "baseline = fixed time, Webster cycle and splits, offsets searched on a calibration "
-        "seed (runs.baseline.signal_plan); actuated = gap-out/max-out lights "
+        "baseline = fixed time timed for these drivers: saturation flow and lost time measured "
+        "by a queue-discharge test in the plant (baseline_plan), Webster at that flow, then "
+        "cycle, splits and offsets searched on calibration seeds and confirmed on held-out "
+        "calibration seeds (runs.baseline.signal_plan); actuated = gap-out/max-out lights "
         "(runs.actuated.signal_plan). Both are checked against SUMO on the same plan and "
         "demand (`kv2x sumo run --controller all --compare`).",
         "The paper does not give v_d, S, K or the vehicle; ours are in the scenario. Delay is "
