@@ -52,6 +52,10 @@ OVERSHOOT_M = 0.5
 #: braking the driver *wishes* to use, and a follower expects b_hat = -3.2, so a stop this hard
 #: can bring its follower a little under the headway, never into a collision in our runs).
 EMERGENCY_BRAKING_MPS2 = -6.0
+#: A stop for the box must end at least this far short of the line [m]: a driver standing nearer
+#: (about 0.4 m on the paper's grid) is within the headway of a vehicle merging ahead of it from
+#: the crossing road's right turn, whose merge point lies inside the box (issue 21).
+BOX_STOP_CLEAR_M = 0.5
 #: A leader decelerating harder than this [m/s^2] is treated as stopping (do-not-block-the-box).
 BRAKING_MPS2 = -0.5
 #: Share of the time to the crossing green a driver going on amber plans to need (safety margin).
@@ -135,7 +139,7 @@ class BaselineController:
             g.max_accel_mps2, g.max_braking_mps2, g.leader_braking_estimate_mps2,
             g.reaction_time_s, g.vehicle_length_m, g.min_gap_m, g.amber_braking_mps2,
             width_m, AMBER_CLEAR_MARGIN, QUEUE_SPEED_MPS, BRAKING_MPS2, EMERGENCY_BRAKING_MPS2,
-            OVERSHOOT_M, STOP_MARGIN_M,
+            OVERSHOOT_M, STOP_MARGIN_M, BOX_STOP_CLEAR_M,
         ])
         self._seg_table = np.stack(
             [self._down, net.axis, net.next_straight, net.move_straight, net.move_right]
@@ -363,12 +367,15 @@ class BaselineController:
             stop |= occ[down[rows], 1 - axis] > 0
             stop &= v[rows] ** 2 <= 2.0 * -EMERGENCY_BRAKING_MPS2 * (dist + OVERSHOOT_M)
             # A stop for the box is made only where the driver can still come to rest
-            # STOP_MARGIN_M short of the line (braking at most as in an emergency), and then at
-            # a constant deceleration to exactly there: stopping in the last metre (a late "box
-            # blocked") left drivers standing nearer the crossing road than a right-turn merge
-            # point there allows, and a merging vehicle came within the headway (issue 21).
+            # BOX_STOP_CLEAR_M short of the line (braking at most as in an emergency), aiming at
+            # STOP_MARGIN_M (at a constant deceleration when Gipps' b_n is not enough): stopping
+            # in the last metre (a late "box blocked") left drivers standing nearer the crossing
+            # road than a right-turn merge point there allows, and a merging vehicle came within
+            # the headway (issue 21).
             short_m = np.maximum(dist - STOP_MARGIN_M, 0.0)
-            box &= v[rows] ** 2 <= 2.0 * -EMERGENCY_BRAKING_MPS2 * short_m
+            box &= v[rows] ** 2 <= 2.0 * -EMERGENCY_BRAKING_MPS2 * np.maximum(
+                dist - BOX_STOP_CLEAR_M, 0.0
+            )
             stop |= box
             if stop.any():
                 r2 = rows[stop]

@@ -155,13 +155,14 @@ def baseline_accel(  # noqa: PLR0913, PLR0915 - the reference's inputs, flat
     ``seg_table``: per segment (downstream intersection, axis, next straight segment,
     straight movement, right movement), shape (5, S). ``gp``: Gipps ``(a_n, b_n, b_hat, tau,
     length, min_gap, amber_braking)`` then ``(width, AMBER_CLEAR_MARGIN, QUEUE_SPEED,
-    BRAKING, EMERGENCY_BRAKING, OVERSHOOT, STOP_MARGIN)`` of :mod:`simulator_bridge.baseline`.
+    BRAKING, EMERGENCY_BRAKING, OVERSHOOT, STOP_MARGIN, BOX_STOP_CLEAR)`` of
+    :mod:`simulator_bridge.baseline`.
     ``states``/``crossing`` are the lights' ``(I, 2)`` codes and crossing-green times (only
     read for vehicles before a stop line). The latch arrays are updated in place."""
     a_max, b, b_hat, tau = gp[0], gp[1], gp[2], gp[3]
     veh_len, min_gap, amber_b = gp[4], gp[5], gp[6]
     width, clear_margin, queue_v, braking = gp[7], gp[8], gp[9], gp[10]
-    emergency, overshoot, stop_margin = gp[11], gp[12], gp[13]
+    emergency, overshoot, stop_margin, box_clear = gp[11], gp[12], gp[13], gp[14]
     n = ids.size
     need = 0
     for i in range(n):
@@ -242,7 +243,7 @@ def baseline_accel(  # noqa: PLR0913, PLR0915 - the reference's inputs, flat
                 stop = True
             stop = stop and vi**2 <= 2.0 * -emergency * (dist + overshoot)
             short_m = max(dist - stop_margin, 0.0)
-            box = box and vi**2 <= 2.0 * -emergency * short_m
+            box = box and vi**2 <= 2.0 * -emergency * max(dist - box_clear, 0.0)
             stop = stop or box
             if stop:
                 d_stop = short_m if box else dist

@@ -58,9 +58,9 @@ BUNDLED_PLAN_DIR = Path(__file__).with_name("signal_plans")
 #: Default offset grid step when ``baseline.offset_step_s`` is 0 [s].
 DEFAULT_OFFSET_STEP_S = 2.0
 
-#: Version of the plan method in :func:`plan_key` (3: discharge test + search, drivers of issue 21,
+#: Version of the plan method in :func:`plan_key` (4: discharge test + search, drivers of issue 21,
 #: simulator_bridge/plan_search.py; the drivers' code is part of the method).
-PLAN_VERSION = 3
+PLAN_VERSION = 4
 
 _MEMO: dict[str, SignalPlan] = {}
 
