@@ -432,6 +432,13 @@ def _add_comparison(
     best = best_baseline(runs)  # type: ignore[arg-type]
     summary["best_baseline"] = best
     summary["baselines"] = [c for c in controllers if c != "kuramoto"]
+    base = runs.get("baseline")
+    if isinstance(base, dict) and isinstance(base.get("signal_plan"), dict):
+        from simulator_bridge.plan_search import plan_summary
+
+        summary["baseline_plan"] = base.get("baseline_plan") or plan_summary(
+            base["signal_plan"]
+        )
     if "kuramoto" in runs and "baseline" in runs:
         summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
     if "kuramoto" in runs and best is not None:

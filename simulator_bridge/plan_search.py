@@ -33,7 +33,8 @@ calibration seeds (:func:`simulator_bridge.tune_baseline.delay_vs_speed_limit_s_
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -320,26 +321,28 @@ def plan_timing_spec(spec: BaselineSpec, plan: SignalPlan) -> BaselineSpec:
     return spec.model_copy(update=upd) if upd else spec
 
 
-def plan_summary(plan: SignalPlan) -> dict[str, object]:
+def plan_summary(plan: SignalPlan | Mapping[str, Any]) -> dict[str, object]:
     """The ``baseline_plan`` block of ``summary.json``: measured flow and lost time, the plan
-    (cycle, greens, offsets), whether it is oversaturated, and how it was tuned."""
-    d = plan.details
-    measured = d.get("measured") if isinstance(d.get("measured"), dict) else {}
-    assert isinstance(measured, dict)
-    search = d.get("search") if isinstance(d.get("search"), dict) else {}
-    assert isinstance(search, dict)
+    (cycle, greens, offsets), whether it is oversaturated, and how it was tuned. ``plan``: the
+    plan or its ``as_dict()`` (``runs.baseline.signal_plan``)."""
+    d: Mapping[str, Any] = plan.as_dict() if isinstance(plan, SignalPlan) else plan
+    measured = d.get("measured") if isinstance(d.get("measured"), Mapping) else {}
+    search = d.get("search") if isinstance(d.get("search"), Mapping) else {}
+    inters = d.get("intersections") if isinstance(d.get("intersections"), Mapping) else {}
+    assert isinstance(measured, Mapping) and isinstance(search, Mapping)
+    assert isinstance(inters, Mapping)
     return {
         "saturation_flow_veh_h_measured": measured.get("saturation_flow_veh_h_measured"),
         "lost_time_s_measured": measured.get("lost_time_s_measured"),
         "startup_lost_time_s_measured": measured.get("startup_lost_time_s_measured"),
         "saturation_flow_veh_h_used": d.get("saturation_flow_veh_h"),
         "lost_time_per_phase_s_used": d.get("lost_time_per_phase_s"),
-        "cycle_s": plan.cycle_s,
-        "green_h_s": list(plan.green_h_s),
-        "green_v_s": list(plan.green_v_s),
-        "offsets_s": list(plan.offsets_s),
+        "cycle_s": d.get("cycle_s"),
+        "green_h_s": [g.get("green_h_s") for g in inters.values()],
+        "green_v_s": [g.get("green_v_s") for g in inters.values()],
+        "offsets_s": [g.get("offset_s") for g in inters.values()],
         "oversaturated": bool(d.get("oversaturated", False)),
-        "method": plan.method,
+        "method": d.get("method"),
         "webster": d.get("webster"),
         "webster_calibration_delay_s_per_km": d.get("webster_calibration_delay_s_per_km"),
         "calibration_seed": d.get("calibration_seed"),

@@ -169,9 +169,13 @@ def _signal_blocks(run: SumoRunResult) -> dict[str, object]:
         plan = SignalPlan.model_validate(tls["plan"])
         assert res.design is not None
         flows = approach_flows_veh_h(res.design.network, res.scenario.demand)
+        from simulator_bridge.plan_search import plan_summary, plan_timing_spec
+
+        spec = plan_timing_spec(res.scenario.baseline, plan)
         return {
             "signal_plan": plan.as_dict(),
-            "degree_of_saturation": degree_of_saturation(plan, flows, res.scenario.baseline),
+            "degree_of_saturation": degree_of_saturation(plan, flows, spec),
+            "baseline_plan": plan_summary(plan),
         }
     return {
         "signal_plan": {"method": "SUMO actuated tlLogic", **tls["actuated"]},
