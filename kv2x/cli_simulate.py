@@ -60,7 +60,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.set_defaults(func=_cmd_simulate)
     t = sub.add_parser(
         "tune-baseline",
-        help="compute (or show the cached) fixed-time baseline plan: Webster + tuned offsets",
+        help=(
+            "compute (or show the cached) fixed-time baseline plan: discharge test, Webster at "
+            "the measured flow, cycle/split/offset search"
+        ),
     )
     t.add_argument("--scenario", default="paper", help="'paper' or a .toml/.json scenario file")
     t.add_argument("--plan-cache", default=None, help="plan cache directory")
