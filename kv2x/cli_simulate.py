@@ -70,7 +70,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.set_defaults(func=_cmd_simulate)
     t = sub.add_parser(
         "tune-baseline",
-        help="compute (or show the cached) fixed-time baseline plan: Webster + tuned offsets",
+        help=(
+            "compute (or show the cached) fixed-time baseline plan: discharge test, Webster at "
+            "the measured flow, cycle/split/offset search"
+        ),
     )
     t.add_argument("--scenario", default="paper", help="'paper' or a .toml/.json scenario file")
     t.add_argument("--plan-cache", default=None, help="plan cache directory")
@@ -198,6 +201,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             scenario.baseline.calibration_seed,
         ),
     }
+    if isinstance(runs.get("baseline"), dict) and "baseline_plan" in runs["baseline"]:  # type: ignore[operator]
+        summary["baseline_plan"] = runs["baseline"]["baseline_plan"]  # type: ignore[index]
     if "kuramoto" in runs and "baseline" in runs:
         summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
     if "kuramoto" in runs and best is not None:
@@ -213,8 +218,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "(simulator_bridge/evaluation/fuel.py); the paper's own fuel map is not public.",
         "Baselines: original Gipps (1981) drivers (the paper used Aimsun's modified Gipps) "
         "at the speed limit times a per-driver factor N(1, 0.1) clipped to [0.8, 1.2]. "
-        "baseline = fixed time, Webster cycle and splits, offsets searched on a calibration "
-        "seed (runs.baseline.signal_plan); actuated = gap-out/max-out lights "
+        "baseline = fixed time timed for these drivers: saturation flow and lost time measured "
+        "by a queue-discharge test in the plant (baseline_plan), Webster at that flow, then "
+        "cycle, splits and offsets searched on calibration seeds and confirmed on held-out "
+        "calibration seeds (runs.baseline.signal_plan); actuated = gap-out/max-out lights "
         "(runs.actuated.signal_plan). Both are checked against SUMO on the same plan and "
         "demand (`kv2x sumo run --controller all --compare`).",
         "The paper does not give v_d, S, K or the vehicle; ours are in the scenario. Delay is "

@@ -129,6 +129,9 @@ def fair_section(summary: Mapping[str, Any]) -> list[str]:
             f"({k.get('pet_method', 'sampled')} zone entry and exit) against the design gap "
             f"g = {_f(g)} s, no allowance: {'met' if ok else 'NOT met'}.",
         ]
+    from simulator_bridge.report.plans import plan_section
+
+    lines += ["", *plan_section(summary)]
     lines += ["", "### Why these numbers differ from the paper's", "", WHY_DIFFERENT, ""]
     return lines
 

@@ -689,8 +689,8 @@ def summarize(res: RunResult) -> dict[str, object]:
             if isinstance(out.get(key), int):
                 out[key] = int(out[key]) + int(link[key])  # type: ignore[call-overload]
     for key in (
-        "signal_plan", "degree_of_saturation", "supervisor", "entry_meter", "slot_reservation",
-        "aim",
+        "signal_plan", "degree_of_saturation", "baseline_plan", "supervisor", "entry_meter",
+        "slot_reservation", "aim",
     ):
         if key in res.extra:
             out[key] = res.extra[key]

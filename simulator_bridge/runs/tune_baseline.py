@@ -2,18 +2,20 @@
 
 :func:`tune_signal_plan` (``kv2x tune-baseline``):
 
-1. cycle and splits by Webster's method for the scenario's demand
-   (:func:`simulator_bridge.baselines.signal_plan.webster_plan`);
-2. candidate offsets: the green wave along the horizontal roads at the speed limit, and the
-   optimum of a coordinate descent on the cyclic flow-profile model
-   (:func:`simulator_bridge.baselines.offset_search.search_offsets`) from all-zero offsets and from
-   that green wave;
+1. the saturation flow and lost time of the plant's own drivers are measured by a
+   queue-discharge test in the plant (:mod:`simulator_bridge.runs.discharge`);
+2. Webster's cycle and splits at that flow, then a search over cycles, splits and offsets
+   (:mod:`simulator_bridge.runs.plan_search`); an oversaturated demand gets the longest cycle of the
+   search range and is flagged;
 3. each candidate is simulated in the bundled plant on the **calibration seed**
    (``baseline.calibration_seed``, never an evaluation seed: :func:`check_evaluation_seed`)
    with ``baseline.calibration_duration_s`` of demand, and the one with the lowest mean delay
    against the speed limit [s/km] of the counted vehicles is the plan, by the evaluation's rule
    (an unfinished counted vehicle completed at the free speed,
    :func:`delay_vs_speed_limit_s_per_km`).
+
+(:func:`legacy_webster_plan` is the plan before the discharge test: Webster at
+``baseline.saturation_flow_veh_h`` with searched offsets.)
 
 The plan depends on the scenario only through :func:`plan_key` (a content hash of the fields
 that shape the plan, not of the evaluation seed), so one tuning serves every evaluation seed.
@@ -46,8 +48,10 @@ __all__ = [
     "baseline_signal_plan",
     "calibration_scenario",
     "check_calibration_seed",
+    "calibration_seeds",
     "check_evaluation_seed",
     "delay_vs_speed_limit_s_per_km",
+    "legacy_webster_plan",
     "plan_key",
     "tune_signal_plan",
 ]
@@ -57,6 +61,10 @@ BUNDLED_PLAN_DIR = Path(__file__).resolve().parents[1] / "signal_plans"
 #: Default offset grid step when ``baseline.offset_step_s`` is 0 [s].
 DEFAULT_OFFSET_STEP_S = 2.0
 
+#: Version of the plan method in :func:`plan_key` (4: discharge test + search, drivers of issue 21,
+#: simulator_bridge/runs/plan_search.py; the drivers' code is part of the method).
+PLAN_VERSION = 4
+
 _MEMO: dict[str, SignalPlan] = {}
 
 
@@ -64,13 +72,27 @@ class CalibrationSeedError(ValueError):
     """An evaluation run asked for the seed the baseline's offsets were tuned on."""
 
 
+def calibration_seeds(scenario: Scenario) -> tuple[list[int], list[int]]:
+    """The search's calibration seeds and the held-out calibration seeds that confirm it."""
+    b = scenario.baseline
+    n = b.calibration_seed_count
+    return (
+        [b.calibration_seed + k for k in range(n)],
+        [b.calibration_seed + n + k for k in range(n)],
+    )
+
+
 def check_evaluation_seed(scenario: Scenario) -> None:
-    """Refuse to evaluate on the calibration seed (one-line error naming both fields)."""
-    if scenario.demand.seed == scenario.baseline.calibration_seed:
+    """Refuse to evaluate on a calibration seed (one-line error naming the fields)."""
+    b = scenario.baseline
+    search, confirm = calibration_seeds(scenario)
+    seed = scenario.demand.seed
+    if seed in search or seed in confirm:
         raise CalibrationSeedError(
-            f"demand.seed={scenario.demand.seed} equals baseline.calibration_seed="
-            f"{scenario.baseline.calibration_seed}: the baseline's offsets are tuned on that "
-            "seed, evaluate on another one"
+            f"demand.seed={seed} is one of the calibration seeds baseline.calibration_seed="
+            f"{b.calibration_seed} .. +{2 * b.calibration_seed_count - 1} "
+            "(baseline.calibration_seed_count x 2): the baseline's plan is tuned on them, "
+            "evaluate on another one"
         )
 
 
@@ -100,7 +122,7 @@ def plan_key(scenario: Scenario) -> str:
         "baseline": d["baseline"],
         "speed_limit_mps": scenario.speed_limit_mps,
         "entry": [d["design"]["speed_mps"], d["design"]["safety_distance_m"]],
-        "version": 1,
+        "version": PLAN_VERSION,
     }
     text = json.dumps(parts, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -128,7 +150,44 @@ def delay_vs_speed_limit_s_per_km(res: object) -> float:
 def tune_signal_plan(
     scenario: Scenario, progress: Callable[[str], None] | None = None
 ) -> SignalPlan:
-    """Webster cycle/splits and the best of the candidate offsets on the calibration seed."""
+    """The plan timed for the plant's own drivers: discharge test, Webster at the measured flow,
+    cycle/split/offset search on the calibration seed
+    (:func:`simulator_bridge.runs.plan_search.search_signal_plan`)."""
+    from simulator_bridge.runs.plan_search import search_signal_plan
+    from simulator_bridge.runs.simulate import run
+
+    cal = calibration_scenario(scenario)
+    search, confirm = calibration_seeds(scenario)
+
+    def on_seeds(seeds: list[int]) -> Callable[[SignalPlan], float]:
+        def evaluate(plan: SignalPlan) -> float:
+            vals = []
+            for seed in seeds:
+                dem = cal.demand.model_copy(update={"seed": seed})
+                sc = cal.model_copy(update={"demand": dem})
+                res = run(sc, "baseline", plan=plan, record=False)
+                vals.append(delay_vs_speed_limit_s_per_km(res))
+            return float(np.mean(vals))
+
+        return evaluate
+
+    plan = search_signal_plan(scenario, on_seeds(search), progress, confirm=on_seeds(confirm))
+    return plan.with_offsets(
+        np.asarray(plan.offsets_s),
+        method=plan.method,
+        plan_key=plan_key(scenario),
+        calibration_seed=scenario.baseline.calibration_seed,
+        calibration_seeds_search=search,
+        calibration_seeds_confirm=confirm,
+        calibration_duration_s=cal.demand.duration_s,
+    )
+
+
+def legacy_webster_plan(
+    scenario: Scenario, progress: Callable[[str], None] | None = None
+) -> SignalPlan:
+    """Webster cycle/splits at ``baseline.saturation_flow_veh_h`` and the best of the candidate
+    offsets on the calibration seed (the plan before the discharge test; kept for comparison)."""
     from simulator_bridge.runs.simulate import run
 
     check_calibration_seed(scenario)
