@@ -84,11 +84,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def _cmd_tune(args: argparse.Namespace) -> int:
     from agent.design.network_design import DesignError
     from agent.scenario.model import ScenarioError, load_scenario
-    from simulator_bridge.runs.tune_baseline import baseline_signal_plan, plan_key
+    from simulator_bridge.runs.simulate import scenario_baseline_plan
+    from simulator_bridge.runs.tune_baseline import plan_key
 
     try:
         scenario = load_scenario(args.scenario)
-        plan = baseline_signal_plan(
+        plan = scenario_baseline_plan(
             scenario, args.plan_cache, progress=lambda m: print(m, file=sys.stderr)
         )
     except (ScenarioError, DesignError, ValueError) as err:
@@ -215,7 +216,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         )
     summary["notes"] = [
         "Fuel from a Willans-type optimal-line model of a 1.2 l gasoline engine "
-        "(simulator_bridge/evaluation/fuel.py); the paper's own fuel map is not public.",
+        "(simulator_bridge/plant/fuel.py); the paper's own fuel map is not public.",
         "Baselines: original Gipps (1981) drivers (the paper used Aimsun's modified Gipps) "
         "at the speed limit times a per-driver factor N(1, 0.1) clipped to [0.8, 1.2]. "
         "baseline = fixed time timed for these drivers: saturation flow and lost time measured "

@@ -436,7 +436,7 @@ def _add_comparison(
     summary["baselines"] = [c for c in controllers if c != "kuramoto"]
     base = runs.get("baseline")
     if isinstance(base, dict) and isinstance(base.get("signal_plan"), dict):
-        from simulator_bridge.runs.plan_search import plan_summary
+        from simulator_bridge.baselines.plan_search import plan_summary
 
         summary["baseline_plan"] = base.get("baseline_plan") or plan_summary(
             base["signal_plan"]

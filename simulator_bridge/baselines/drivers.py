@@ -4,7 +4,7 @@
 :func:`simulator_bridge.runs.tune_baseline.baseline_signal_plan` (Webster + tuned offsets, or the
 paper's plan). ``actuated``: :class:`simulator_bridge.baselines.actuated.ActuatedLights` with
 ``scenario.actuated``. Drivers: ``V_n = speed_limit_mps * f_n`` with the per-driver factors of
-:func:`simulator_bridge.baselines.gipps.driver_speed_factors` (demand seed, own stream).
+:func:`simulator_bridge.plant.gipps.driver_speed_factors` (demand seed, own stream).
 
 :func:`human_controller` also returns a callable giving, after the run, the blocks
 ``signal_plan`` and ``degree_of_saturation`` of ``summary.json["runs"][c]``.
@@ -13,14 +13,12 @@ paper's plan). ``actuated``: :class:`simulator_bridge.baselines.actuated.Actuate
 from __future__ import annotations
 
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 
 from agent.design.network_design import Design
 from agent.scenario.model import Scenario
 from simulator_bridge.baselines.actuated import ActuatedLights, ActuatedTiming
-from simulator_bridge.baselines.gipps import GIPPS_1981, GippsParams, driver_speed_factors
 from simulator_bridge.baselines.signal_plan import (
     FixedTimeLights,
     SignalPlan,
@@ -30,21 +28,14 @@ from simulator_bridge.baselines.signal_plan import (
 )
 from simulator_bridge.baselines.signalised import BaselineController
 from simulator_bridge.plant.demand import Demand
-from simulator_bridge.runs.tune_baseline import baseline_signal_plan, check_evaluation_seed
+from simulator_bridge.plant.gipps import (
+    desired_speeds_mps,
+    human_gipps,
+)
 
 __all__ = ["HUMAN_CONTROLLERS", "desired_speeds_mps", "human_controller", "human_gipps"]
 
 HUMAN_CONTROLLERS = ("baseline", "actuated")
-
-
-def human_gipps(scenario: Scenario) -> GippsParams:
-    """Gipps (1981) mean driver with the scenario's body length."""
-    return GIPPS_1981.model_copy(update={"vehicle_length_m": scenario.vehicle.length_m})
-
-
-def desired_speeds_mps(scenario: Scenario, n: int) -> np.ndarray:
-    """``V_n`` [m/s] of the ``n`` demand vehicles: speed limit times the per-driver factor."""
-    return scenario.speed_limit_mps * driver_speed_factors(scenario.demand.seed, n)
 
 
 def human_controller(
@@ -54,12 +45,11 @@ def human_controller(
     demand: Demand,
     *,
     plan: SignalPlan | None = None,
-    plan_cache_dir: str | Path | None = None,
 ) -> tuple[BaselineController, Callable[[], dict[str, object]]]:
     """The controller of ``baseline`` or ``actuated`` and its post-run summary blocks.
 
-    ``plan``: a fixed-time plan to use as is (the offset tuning's candidates); without it the
-    scenario's plan is looked up (and ``demand.seed`` must not be the calibration seed).
+    ``plan``: the fixed-time plan of ``baseline`` (the scenario's, looked up by
+    :func:`simulator_bridge.runs.simulate.scenario_baseline_plan`, or a tuning candidate).
     """
     if controller not in HUMAN_CONTROLLERS:
         raise ValueError(f"controller must be one of {HUMAN_CONTROLLERS}, got {controller!r}")
@@ -71,11 +61,10 @@ def human_controller(
     dt = scenario.sim.dt_s
     if controller == "baseline":
         if plan is None:
-            if spec.plan == "webster":
-                check_evaluation_seed(scenario)
-            plan = baseline_signal_plan(scenario, plan_cache_dir)
+            raise ValueError("human_controller('baseline') needs its signal plan "
+                             "(simulator_bridge.runs.simulate.scenario_baseline_plan)")
         fixed = plan
-        from simulator_bridge.runs.plan_search import plan_summary, plan_timing_spec
+        from simulator_bridge.baselines.plan_search import plan_summary, plan_timing_spec
 
         def fixed_extra() -> dict[str, object]:
             return {

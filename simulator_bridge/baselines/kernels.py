@@ -7,7 +7,7 @@ in one pass over the vehicles, and :func:`plan_codes` is
 (:data:`simulator_bridge.baselines.lights.STATE_CODES`). Both repeat the reference's floating-point
 operations in the same order, so results are bit-identical (tests/simulator_bridge/
 test_baseline_kernels.py checks them against the references on random inputs). The Gipps
-terms (:func:`gipps_speed_1`) are those of :mod:`simulator_bridge.baselines.gipps` for one vehicle.
+terms (:func:`gipps_speed_1`) are those of :mod:`simulator_bridge.plant.gipps` for one vehicle.
 
 The amber stop-or-go decisions are latched per vehicle id in three arrays (intersection,
 stop?, time last seen) instead of the reference's dict; intersection -1 means none.
@@ -106,7 +106,7 @@ def gipps_speed_1(
     tau: float,
     min_gap: float,
 ) -> float:
-    """:func:`simulator_bridge.baselines.gipps.gipps_speed` of one vehicle (same operations)."""
+    """:func:`simulator_bridge.plant.gipps.gipps_speed` of one vehicle (same operations)."""
     vp = max(v, 0.0)
     ratio = vp / v_des
     free = vp + 2.5 * a_max * tau * (1.0 - ratio) * math.sqrt(0.025 + ratio)

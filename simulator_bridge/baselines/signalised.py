@@ -1,10 +1,10 @@
 """Human-driver baselines: Gipps car following under signals (paper Section IV.B).
 
 Each step a driver's target speed is Gipps' speed
-(:func:`simulator_bridge.baselines.gipps.gipps_speed`)
+(:func:`simulator_bridge.plant.gipps.gipps_speed`)
 towards the vehicle ahead, or towards a stationary virtual leader at the stop line when the light
 of its approach is red, or amber and the driver cannot clear it
-(:func:`simulator_bridge.baselines.gipps.must_stop_for_amber`, judged for a stop ``STOP_MARGIN_M``
+(:func:`simulator_bridge.plant.gipps.must_stop_for_amber`, judged for a stop ``STOP_MARGIN_M``
 short
 of the line: a driver already within the margin goes on). The Gipps update is formulated over
 one reaction time ``tau``; at the plant step ``dt < tau`` the driver applies the acceleration
@@ -18,7 +18,7 @@ only where the driver can still come to rest ``STOP_MARGIN_M`` short of the line
 does not enter while a vehicle of the crossing axis is still in the crossing conflict zone
 (:meth:`BaselineController.box_occupied`).
 Every driver has its own desired speed ``V_n`` (the speed limit times a per-driver factor,
-:func:`simulator_bridge.baselines.gipps.driver_speed_factors`).
+:func:`simulator_bridge.plant.gipps.driver_speed_factors`).
 
 The lights are a :class:`Lights` object: fixed-time plans
 (:class:`simulator_bridge.baselines.signal_plan.FixedTimeLights`: Webster-timed with searched
@@ -37,14 +37,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from agent.design.network import Axis, MovementKind, Network
-from simulator_bridge.baselines.gipps import (
+from simulator_bridge.baselines.lights import FixedTimePlan, green_wave_offsets, state_codes
+from simulator_bridge.plant import compiled as _compiled
+from simulator_bridge.plant.gipps import (
     GippsParams,
     gipps_speed,
     must_stop_for_amber,
     stop_line_speed,
 )
-from simulator_bridge.baselines.lights import FixedTimePlan, green_wave_offsets, state_codes
-from simulator_bridge.plant import compiled as _compiled
 from simulator_bridge.plant.grid import Observation
 
 FloatArray = NDArray[np.float64]

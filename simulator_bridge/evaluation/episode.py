@@ -31,14 +31,14 @@ from numpy.typing import NDArray
 
 from agent.design.network_design import Design
 from agent.tracker.batch import TrackerPath
-from simulator_bridge.evaluation.fuel import (
+from simulator_bridge.evaluation.safety import SafetyMonitor
+from simulator_bridge.plant import compiled as _compiled
+from simulator_bridge.plant.fuel import (
     FuelModel,
     OptimalLineFuelModel,
     VehicleBodyParams,
     step_fuel_and_losses,
 )
-from simulator_bridge.evaluation.safety import SafetyMonitor
-from simulator_bridge.plant import compiled as _compiled
 from simulator_bridge.plant.grid import GridPlant, Observation, Plant
 
 FloatArray = NDArray[np.float64]
@@ -94,7 +94,7 @@ class EnergyLosses:
     """Per-vehicle fuel [g] and brake, drag and rolling losses [J] summed over the steps.
 
     :meth:`add` integrates one step's observation with the fuel model
-    (:func:`simulator_bridge.evaluation.fuel.step_fuel_and_losses`); :meth:`idle_fuel_g` is the fuel
+    (:func:`simulator_bridge.plant.fuel.step_fuel_and_losses`); :meth:`idle_fuel_g` is the fuel
     of an
     engine idling for ``wait_s`` (a vehicle waiting in an entry queue).
     """
@@ -154,7 +154,7 @@ class EnergyLosses:
 
     def add_reference(self, obs: Observation) -> None:
         """:meth:`add`'s sums in numpy
-        (:func:`simulator_bridge.evaluation.fuel.step_fuel_and_losses`)."""
+        (:func:`simulator_bridge.plant.fuel.step_fuel_and_losses`)."""
         if not obs.ids.size:
             return
         sf = step_fuel_and_losses(obs.v_mps, obs.a_mps2, self.dt_s, self.body, self.fuel_model)

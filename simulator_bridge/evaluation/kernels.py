@@ -10,8 +10,8 @@ random inputs:
   check_reference` (gaps, collision/headway candidates, conflict-zone occupancy); the rare
   events themselves (a violating pair, two crossing movements in one zone) are counted by the
   monitor in Python, as in the reference;
-* :func:`fuel_accumulate`: :func:`simulator_bridge.evaluation.fuel.step_fuel_and_losses` with the
-  :class:`~simulator_bridge.evaluation.fuel.OptimalLineFuelModel`, added into per-vehicle totals;
+* :func:`fuel_accumulate`: :func:`simulator_bridge.plant.fuel.step_fuel_and_losses` with the
+  :class:`~simulator_bridge.plant.fuel.OptimalLineFuelModel`, added into per-vehicle totals;
 * :func:`stop_hop_accumulate`:
 :meth:`simulator_bridge.evaluation.metrics.StopAndHopAccumulator.add`.
 """

@@ -13,7 +13,7 @@ Two corrections to the raw per-vehicle figures of a run (issue 21), used by the 
 
   with ``c_KE`` [g/J] the fuel model's own price of one joule of wheel work
   (:func:`wheel_work_fuel_g_per_j`): for the optimal-line model
-  (:class:`~simulator_bridge.evaluation.fuel.
+  (:class:`~simulator_bridge.plant.fuel.
   OptimalLineFuelModel`) ``c_KE = 1e3 / (eta_m LHV) / eta_t`` (its marginal fuel per engine joule
   divided by the transmission efficiency), i.e. 1e3 / (0.36 x 43.4e6 J/kg) / 0.90
   = 7.11e-5 g/J for the bundled car. The same price holds for a charge and a credit: on the
@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from simulator_bridge.evaluation.fuel import (
+from simulator_bridge.plant.fuel import (
     FuelModel,
     OptimalLineFuelModel,
     VehicleBodyParams,
@@ -63,7 +63,7 @@ __all__ = [
 def wheel_work_fuel_g_per_j(model: FuelModel, body: VehicleBodyParams) -> float:
     """Fuel [g] the model burns for one more joule at the wheels (module docstring).
 
-    :class:`~simulator_bridge.evaluation.fuel.OptimalLineFuelModel`: its ``marginal_fuel_gpj``
+    :class:`~simulator_bridge.plant.fuel.OptimalLineFuelModel`: its ``marginal_fuel_gpj``
     (exact, the
     line is affine); any other model: the secant of its fuel rate between
     :data:`SECANT_POWERS_W` of engine power. Divided by ``body.transmission_efficiency``."""
@@ -78,7 +78,7 @@ def wheel_work_fuel_g_per_j(model: FuelModel, body: VehicleBodyParams) -> float:
 
 def kinetic_energy_j(speed_mps: FloatArray, body: VehicleBodyParams) -> FloatArray:
     """Kinetic energy ``0.5 k_m m v^2`` [J] (``k_m`` the rotational mass factor, as in the
-    tractive force of :mod:`simulator_bridge.evaluation.fuel`)."""
+    tractive force of :mod:`simulator_bridge.plant.fuel`)."""
     v = np.asarray(speed_mps, dtype=np.float64)
     return 0.5 * body.rotational_mass_factor * body.mass_kg * v * v
 

@@ -8,7 +8,7 @@ idle fuel only, with no braking, no creeping and no acceleration. Here every veh
 its demand time at the upstream end of an entry link of length ``length_m`` (``-length_m``, in
 a frame whose 0 is the admission point = the start of the network's entry segment), at the entry
 speed, and drives along it under Gipps (1981) car following
-(:mod:`simulator_bridge.baselines.gipps`, the
+(:mod:`simulator_bridge.plant.gipps`, the
 project's human-driver law, at the entry speed as desired speed). Its leader is the vehicle
 ahead on the link, and for the head of the link the rearmost vehicle on the entry segment.
 
@@ -55,16 +55,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from simulator_bridge.baselines.gipps import GippsParams, gipps_speed, stop_line_speed
-from simulator_bridge.evaluation.fuel import FuelModel, VehicleBodyParams, step_fuel_and_losses
+from simulator_bridge.plant.fuel import FuelModel, VehicleBodyParams, step_fuel_and_losses
+from simulator_bridge.plant.gipps import GippsParams, gipps_speed, stop_line_speed
 
-if TYPE_CHECKING:
-    from simulator_bridge.plant.grid import GridPlant
+#: The bundled grid plant (:class:`simulator_bridge.plant.grid.GridPlant`, which holds the
+#: links: not imported here, it imports this module's users).
+GridPlant = Any
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

@@ -11,13 +11,13 @@ from numpy.typing import NDArray
 from agent.coordination.phase import TWO_PI
 from agent.design.network_design import Design
 from agent.scenario.model import Scenario, scenario_tracker_params
-from simulator_bridge.baselines.gipps import GIPPS_1981
-from simulator_bridge.evaluation.fuel import FuelModel, VehicleBodyParams
 from simulator_bridge.plant.demand import Demand
 from simulator_bridge.plant.entry_link import EntryLinks
+from simulator_bridge.plant.fuel import FuelModel, VehicleBodyParams
+from simulator_bridge.plant.gipps import GIPPS_1981
 
 if TYPE_CHECKING:
-    from simulator_bridge.runs.simulate import RunResult
+    pass
 
 FloatArray = NDArray[np.float64]
 
@@ -65,35 +65,4 @@ def scenario_entry_links(
     )
 
 
-def entry_summary(res: RunResult, counted: NDArray[np.bool_]) -> dict[str, object]:
-    """``entry_delay_s_mean`` (time lost before the first box, entry queue included: demand
-    time to the entry segment's stop line, less the link at the entry speed and the entry
-    segment at the delay reference speed), ``entry_queue_max_veh`` and the link's counters,
-    for any run (without a link the point queue is the whole entry)."""
-    out: dict[str, object] = {}
-    link = res.extra.get("entry_link")
-    if res.hop_time_s is None or res.design is None:
-        return out
-    net = res.design.network
-    entry_seg = res.demand.routes[:, 0]
-    t_line = res.admit_s + res.hop_time_s[:, 0]
-    free = net.length_m[entry_seg] / res.delay_reference_speed_mps
-    link_free = res.entry_free_s if res.entry_free_s is not None else 0.0
-    lost = t_line - res.arrival_s - free - link_free
-    ok = counted & np.isfinite(lost)
-    out["entry_delay_s_mean"] = round(float(lost[ok].mean()), 4) if ok.any() else None
-    fuel = res.extra.get("entry_link_fuel_g")
-    fin = counted & np.isfinite(res.exit_s)
-    if isinstance(fuel, np.ndarray) and fin.any():
-        # fuel burnt before the admission point beyond the link's cruise fuel (queueing,
-        # braking, idling, creeping; the spill-back queue's idling) [g], in fuel_g_mean
-        out["entry_fuel_g_mean"] = round(float(fuel[fin].mean()), 4)
-    if isinstance(link, dict):
-        out["entry_queue_max_veh"] = link["queue_max_veh"]
-        out["entry_link"] = link
-    else:
-        out["entry_queue_max_veh"] = int(res.queue[:, 1].max()) if res.queue.size else 0
-    return out
-
-
-__all__ = ["entry_summary", "scenario_entry_links"]
+__all__ = ["scenario_entry_links"]

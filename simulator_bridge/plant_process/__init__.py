@@ -1,5 +1,5 @@
 """The bundled plant as a Zenoh node (``kv2x plant``): lockstep parts and the roadside
 misbehaviour monitor.
 
-May import: agent, infrastructure, .plant, .baselines, .evaluation, .runs.
+May import: agent, infrastructure, .plant, .baselines, .evaluation, .competitors, .runs.
 """

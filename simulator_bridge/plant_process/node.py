@@ -62,8 +62,8 @@ from agent.safety.slot_reservation import SlotReservation
 from agent.scenario.controllers import in_process_only_rules
 from agent.scenario.model import PAPER, Scenario, load_scenario, scenario_tracker_params
 from simulator_bridge.evaluation.episode import Command, EnergyLosses, Episode, grid_entry_wait_s
-from simulator_bridge.evaluation.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.plant.demand import Demand, generate_demand
+from simulator_bridge.plant.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.plant.grid import GridPlant, Observation
 from simulator_bridge.plant_process.lockstep import (
     CommandGate,

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,6 +26,7 @@ from agent.safety.slot_reservation import SlotReservation
 from agent.safety.supervisor import FleetStep, Supervisor
 from agent.scenario.model import Scenario, scenario_tracker_params
 from agent.tracker.batch import TrackerParams
+from simulator_bridge.baselines.signal_plan import SignalPlan
 from simulator_bridge.baselines.signalised import BaselineController
 from simulator_bridge.evaluation.episode import (
     Command,
@@ -35,27 +36,27 @@ from simulator_bridge.evaluation.episode import (
     TrajectoryRecorder,
     grid_entry_wait_s,
 )
-from simulator_bridge.evaluation.fuel import (
-    SMALL_CAR_1L2_GASOLINE_LINE,
-    SMALL_HATCHBACK_1L2,
-    FuelModel,
-    VehicleBodyParams,
-)
 from simulator_bridge.evaluation.metrics import (
     STOP_SPEED_MPS,
     StopAndHopAccumulator,
     delay_by_approach,
 )
-from simulator_bridge.evaluation.safety import SafetyMonitor, SafetyReport
+from simulator_bridge.evaluation.safety import SafetyMonitor
 from simulator_bridge.evaluation.vehicle_outcomes import (
-    VehicleOutcomes,
     remaining_route_m,
-    vehicle_outcomes,
     wheel_work_fuel_g_per_j,
 )
+from simulator_bridge.plant.build import grid_plant
 from simulator_bridge.plant.demand import Demand, generate_demand
-from simulator_bridge.plant.entry_link_setup import entry_summary, scenario_entry_links
+from simulator_bridge.plant.fuel import (
+    SMALL_CAR_1L2_GASOLINE_LINE,
+    SMALL_HATCHBACK_1L2,
+    FuelModel,
+    VehicleBodyParams,
+)
 from simulator_bridge.plant.grid import GridPlant, Observation, Plant
+from simulator_bridge.runs.result import RunResult, entry_summary
+from simulator_bridge.runs.tune_baseline import baseline_signal_plan, check_evaluation_seed
 
 FloatArray = NDArray[np.float64]
 CONTROLLERS = ("kuramoto", "baseline", "actuated", "aim")
@@ -74,110 +75,6 @@ __all__ = [
     "safety_monitor",
     "summarize",
 ]
-
-
-@dataclass
-class RunResult:
-    """Everything one run produced."""
-
-    controller: str
-    scenario: Scenario
-    design: Design | None  # None: a run on an imported road network (no grid design)
-    demand: Demand
-    safety: SafetyReport
-    arrival_s: FloatArray
-    exit_s: FloatArray
-    admit_s: FloatArray
-    route_length_m: FloatArray
-    fuel_g: FloatArray
-    brake_j: FloatArray
-    drag_j: FloatArray
-    rolling_j: FloatArray
-    coherence: FloatArray  # (steps, 2): t_s, r
-    queue: FloatArray  # (steps, 2): t_s, vehicles waiting at entries
-    path_counts: dict[str, int]
-    trajectories: dict[str, np.ndarray]
-    wall_s: float
-    steps: int
-    vehicle_steps: int
-    stops: NDArray[np.int64] | None = None  # per vehicle (simulator_bridge.evaluation.metrics)
-    stopped_s: FloatArray | None = None
-    hop_time_s: FloatArray | None = None  # (V, hops): time on each route hop [s]
-    slot_misses: int = 0  # Kuramoto vehicles held before the stop line for a later wave
-    slot_miss_vehicles: int = 0
-    extra: dict[str, object] = field(default_factory=dict)
-    #: Per vehicle, the free travel time outside the measured section (the entry link at its
-    #: entry speed, :class:`simulator_bridge.plant.entry_link.EntryLinkResult`) [s]; None: no link.
-    entry_free_s: FloatArray | None = None
-    #: Per vehicle, its speed at the entry link's upstream end (the energy-neutral boundary's
-    #: entry) [m/s]; None: no link (the first speed observed in the network).
-    boundary_entry_speed_mps: FloatArray | None = None
-    #: first and last observed speed per vehicle [m/s] (NaN: never observed; None: unknown)
-    entry_speed_mps: FloatArray | None = None
-    exit_speed_mps: FloatArray | None = None
-    #: route left [m] and speed [m/s] of each vehicle at the end (None: the plant gives none)
-    end_remaining_m: FloatArray | None = None
-    end_speed_mps: FloatArray | None = None
-    body: VehicleBodyParams = SMALL_HATCHBACK_1L2
-    fuel_model: FuelModel = SMALL_CAR_1L2_GASOLINE_LINE
-
-    @property
-    def counted(self) -> NDArray[np.bool_]:
-        """Vehicles counted in the metrics (entry order window), finished or not."""
-        m = self.scenario.metrics
-        k = np.arange(self.arrival_s.size) + 1
-        return (k >= m.first_vehicle) & (k <= m.last_vehicle)
-
-    @property
-    def t_end_s(self) -> float:
-        """Simulated time at the end of the run [s]."""
-        return self.steps * self.scenario.sim.dt_s
-
-    def outcomes(self) -> VehicleOutcomes:
-        """Per-vehicle delay and fuel on the energy-neutral boundary, unfinished vehicles
-        completed at the free speed (:mod:`simulator_bridge.evaluation.vehicle_outcomes`)."""
-        return vehicle_outcomes(
-            counted=self.counted,
-            arrival_s=self.arrival_s,
-            exit_s=self.exit_s,
-            t_end_s=self.t_end_s,
-            route_length_m=self.route_length_m,
-            free_speed_mps=self.delay_reference_speed_mps,
-            fuel_g=self.fuel_g,
-            entry_speed_mps=self.entry_speed_mps,
-            exit_speed_mps=self.exit_speed_mps,
-            remaining_m=self.end_remaining_m,
-            speed_now_mps=self.end_speed_mps,
-            body=self.body,
-            model=self.fuel_model,
-            entry_free_s=self.entry_free_s,
-            boundary_entry_speed_mps=self.boundary_entry_speed_mps,
-        )
-
-    @property
-    def finished(self) -> NDArray[np.bool_]:
-        """Vehicles that left the network before the end of the run."""
-        return np.isfinite(self.exit_s)
-
-    @property
-    def travel_time_s(self) -> FloatArray:
-        """Exit time minus arrival time (entry queue included; less the entry link's free
-        time when there is one, so time lost on the link counts and its driving does not) [s]."""
-        if self.entry_free_s is not None:
-            return self.exit_s - self.arrival_s - self.entry_free_s
-        return self.exit_s - self.arrival_s
-
-    @property
-    def delay_reference_speed_mps(self) -> float:
-        """Free-flow speed of the delay metric: the road's speed limit [m/s], for every
-        controller (not the Kuramoto design speed v_d, which is a design choice)."""
-        return self.scenario.speed_limit_mps
-
-    @property
-    def delay_s_per_km(self) -> FloatArray:
-        """(travel time - free-flow time at the speed limit) / distance [s/km]."""
-        free = self.route_length_m / self.delay_reference_speed_mps
-        return (self.travel_time_s - free) / (self.route_length_m / 1000.0)
 
 
 def make_tracker_params(scenario: Scenario) -> TrackerParams:
@@ -200,10 +97,9 @@ def run(
     """Simulate ``scenario`` under ``controller`` ('kuramoto', 'baseline', 'actuated' or 'aim',
     the reservation competitor of :mod:`simulator_bridge.competitors.aim_control`).
 
-    ``plan``: a :class:`simulator_bridge.baselines.signal_plan.SignalPlan` for ``baseline`` used as
-    is
-    (the offset tuning's candidates); else the scenario's plan from the cache in
-    ``plan_cache_dir`` (:func:`simulator_bridge.runs.tune_baseline.baseline_signal_plan`)."""
+    ``plan``: a :class:`simulator_bridge.baselines.signal_plan.SignalPlan` for ``baseline`` used
+    as is (the tuning's candidates); else the scenario's plan (:func:`scenario_baseline_plan`:
+    cached, shipped, or tuned on the calibration seeds into ``plan_cache_dir``)."""
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
     t0 = time.perf_counter()
@@ -262,8 +158,10 @@ def run(
     else:
         from simulator_bridge.baselines.drivers import human_controller
 
+        if controller == "baseline" and plan is None:
+            plan = scenario_baseline_plan(scenario, plan_cache_dir, evaluation=True)
         base, human_extra = human_controller(
-            scenario, controller, dsg, dem, plan=plan, plan_cache_dir=plan_cache_dir  # type: ignore[arg-type]
+            scenario, controller, dsg, dem, plan=plan  # type: ignore[arg-type]
         )
 
         def drive(obs: Observation, step: int) -> Command:
@@ -353,32 +251,6 @@ def attach_slot_reservation(
     return reservation
 
 
-def grid_plant(
-    scenario: Scenario,
-    dsg: Design,
-    dem: Demand,
-    *,
-    entry_link: bool = False,
-    body: VehicleBodyParams = SMALL_HATCHBACK_1L2,
-    fuel_model: FuelModel = SMALL_CAR_1L2_GASOLINE_LINE,
-) -> GridPlant:
-    """The bundled plant of ``scenario`` (designed as ``dsg``) on the demand ``dem``; with
-    ``entry_link`` its entries are the scenario's upstream entry links
-    (:func:`simulator_bridge.plant.entry_link_setup.scenario_entry_links`, none if their length is
-    0)."""
-    links = scenario_entry_links(scenario, dsg, dem, body, fuel_model) if entry_link else None
-    return GridPlant(
-        dsg.network,
-        dem,
-        dt_s=scenario.sim.dt_s,
-        speed_mps=dsg.speed_mps,
-        entry_clearance_m=scenario.demand.entry_clearance_m,
-        headway_m=scenario.design.safety_distance_m,
-        vehicle_width_m=scenario.vehicle.width_m,
-        entry_link=links,
-    )
-
-
 def scenario_entry_meter(scenario: Scenario, dsg: Design) -> EntryMeter | None:
     """The Kuramoto run's entry meter (:mod:`agent.safety.entry_meter`), None when the scenario
     turns it
@@ -433,7 +305,29 @@ def baseline_controller(scenario: Scenario, dsg: Design, dem: Demand) -> Baselin
     paper = scenario.model_copy(
         update={"baseline": scenario.baseline.model_copy(update={"plan": "paper"})}
     )
-    return human_controller(paper, "baseline", dsg, dem)[0]
+    return human_controller(paper, "baseline", dsg, dem, plan=scenario_baseline_plan(paper))[0]
+
+
+def run_baseline_plan(scenario: Scenario, plan: SignalPlan) -> RunResult:
+    """``scenario``'s fixed-time baseline under ``plan``, without trajectories (a tuning
+    candidate's run)."""
+    return run(scenario, "baseline", plan=plan, record=False)
+
+
+def scenario_baseline_plan(
+    scenario: Scenario,
+    plan_cache_dir: str | Path | None = None,
+    progress: Callable[[str], None] | None = None,
+    *,
+    evaluation: bool = False,
+) -> SignalPlan:
+    """The fixed-time plan of ``scenario`` (:func:`simulator_bridge.runs.tune_baseline.
+    baseline_signal_plan`: the paper's, cached, shipped or tuned here with
+    :func:`run_baseline_plan`); ``evaluation``: the run is an evaluation, so its seed must not
+    be a calibration seed."""
+    if evaluation and scenario.baseline.plan == "webster":
+        check_evaluation_seed(scenario)
+    return baseline_signal_plan(scenario, plan_cache_dir, progress, run_baseline=run_baseline_plan)
 
 
 class SlotTally:

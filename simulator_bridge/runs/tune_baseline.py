@@ -3,19 +3,16 @@
 :func:`tune_signal_plan` (``kv2x tune-baseline``):
 
 1. the saturation flow and lost time of the plant's own drivers are measured by a
-   queue-discharge test in the plant (:mod:`simulator_bridge.runs.discharge`);
+   queue-discharge test in the plant (:mod:`simulator_bridge.baselines.discharge`);
 2. Webster's cycle and splits at that flow, then a search over cycles, splits and offsets
-   (:mod:`simulator_bridge.runs.plan_search`); an oversaturated demand gets the longest cycle of the
-   search range and is flagged;
+   (:mod:`simulator_bridge.baselines.plan_search`); an oversaturated demand gets the longest
+   cycle of the search range and is flagged;
 3. each candidate is simulated in the bundled plant on the **calibration seed**
    (``baseline.calibration_seed``, never an evaluation seed: :func:`check_evaluation_seed`)
    with ``baseline.calibration_duration_s`` of demand, and the one with the lowest mean delay
    against the speed limit [s/km] of the counted vehicles is the plan, by the evaluation's rule
    (an unfinished counted vehicle completed at the free speed,
    :func:`delay_vs_speed_limit_s_per_km`).
-
-(:func:`legacy_webster_plan` is the plan before the discharge test: Webster at
-``baseline.saturation_flow_veh_h`` with searched offsets.)
 
 The plan depends on the scenario only through :func:`plan_key` (a content hash of the fields
 that shape the plan, not of the evaluation seed), so one tuning serves every evaluation seed.
@@ -38,7 +35,6 @@ import numpy as np
 from agent.design.network_design import design
 from agent.scenario.model import Scenario
 from agent.scenario.seed_sets import CALIBRATION
-from simulator_bridge.baselines.offset_search import FlowProfileModel, search_offsets
 from simulator_bridge.baselines.signal_plan import SignalPlan, paper_plan, webster_plan
 from simulator_bridge.baselines.signalised import horizontal_wave_offsets
 
@@ -51,7 +47,6 @@ __all__ = [
     "calibration_seeds",
     "check_evaluation_seed",
     "delay_vs_speed_limit_s_per_km",
-    "legacy_webster_plan",
     "plan_key",
     "tune_signal_plan",
 ]
@@ -62,7 +57,7 @@ BUNDLED_PLAN_DIR = Path(__file__).resolve().parents[1] / "signal_plans"
 DEFAULT_OFFSET_STEP_S = 2.0
 
 #: Version of the plan method in :func:`plan_key` (4: discharge test + search, drivers of issue 21,
-#: simulator_bridge/runs/plan_search.py; the drivers' code is part of the method).
+#: simulator_bridge/baselines/plan_search.py; the drivers' code is part of the method).
 PLAN_VERSION = 4
 
 _MEMO: dict[str, SignalPlan] = {}
@@ -138,23 +133,27 @@ def calibration_scenario(scenario: Scenario) -> Scenario:
 
 def delay_vs_speed_limit_s_per_km(res: object) -> float:
     """Mean delay [s/km] against the speed limit of the counted vehicles of a run, by the rule of
-    the evaluation (:meth:`simulator_bridge.runs.simulate.RunResult.outcomes`): every vehicle of the
+    the evaluation (:meth:`simulator_bridge.runs.result.RunResult.outcomes`): every vehicle of the
     counting window, an unfinished one completed at the free speed (a lower bound)."""
-    from simulator_bridge.runs.simulate import RunResult
-
-    assert isinstance(res, RunResult)
-    out = res.outcomes()
+    out = res.outcomes()  # type: ignore[attr-defined]
     return float(out.delay_s_per_km[out.counted].mean()) if out.counted.any() else math.inf
 
 
+#: Runs the fixed-time baseline of a scenario under a candidate plan, without trajectories
+#: (:func:`simulator_bridge.runs.simulate.run_baseline_plan`; passed in, since the simulator
+#: itself asks this module for its plan).
+RunBaseline = Callable[[Scenario, SignalPlan], object]
+
+
 def tune_signal_plan(
-    scenario: Scenario, progress: Callable[[str], None] | None = None
+    scenario: Scenario,
+    run_baseline: RunBaseline,
+    progress: Callable[[str], None] | None = None,
 ) -> SignalPlan:
     """The plan timed for the plant's own drivers: discharge test, Webster at the measured flow,
     cycle/split/offset search on the calibration seed
-    (:func:`simulator_bridge.runs.plan_search.search_signal_plan`)."""
-    from simulator_bridge.runs.plan_search import search_signal_plan
-    from simulator_bridge.runs.simulate import run
+    (:func:`simulator_bridge.baselines.plan_search.search_signal_plan`)."""
+    from simulator_bridge.baselines.plan_search import search_signal_plan
 
     cal = calibration_scenario(scenario)
     search, confirm = calibration_seeds(scenario)
@@ -165,7 +164,7 @@ def tune_signal_plan(
             for seed in seeds:
                 dem = cal.demand.model_copy(update={"seed": seed})
                 sc = cal.model_copy(update={"demand": dem})
-                res = run(sc, "baseline", plan=plan, record=False)
+                res = run_baseline(sc, plan)
                 vals.append(delay_vs_speed_limit_s_per_km(res))
             return float(np.mean(vals))
 
@@ -183,64 +182,6 @@ def tune_signal_plan(
     )
 
 
-def legacy_webster_plan(
-    scenario: Scenario, progress: Callable[[str], None] | None = None
-) -> SignalPlan:
-    """Webster cycle/splits at ``baseline.saturation_flow_veh_h`` and the best of the candidate
-    offsets on the calibration seed (the plan before the discharge test; kept for comparison)."""
-    from simulator_bridge.runs.simulate import run
-
-    check_calibration_seed(scenario)
-    say = progress or (lambda _msg: None)
-    net = design(scenario).network
-    spec = scenario.baseline
-    base = webster_plan(net, scenario.demand, spec)
-    v = scenario.speed_limit_mps
-    model = FlowProfileModel.build(net, scenario.demand, spec, base, v)
-    step = spec.offset_step_s or DEFAULT_OFFSET_STEP_S
-    wave = horizontal_wave_offsets(net, base.cycle_s, v)
-    candidates: dict[str, tuple[np.ndarray, dict[str, object]]] = {
-        "horizontal green wave at the speed limit": (wave, {}),
-    }
-    for label, start in (("zeros", np.zeros(len(net.intersections))), ("green wave", wave)):
-        off, _, log = search_offsets(model, start, step, spec.offset_sweeps)
-        if not any(np.allclose(off, c[0]) for c in candidates.values()):
-            candidates[f"flow-profile coordinate descent from {label}"] = (off, log)
-    cal = calibration_scenario(scenario)
-    results: dict[str, dict[str, object]] = {}
-    best_label, best_val = "", math.inf
-    for label, (off, log) in candidates.items():
-        plan = base.with_offsets(off, method=label)
-        say(f"calibration run: {label}")
-        res = run(cal, "baseline", plan=plan, record=False)
-        val = delay_vs_speed_limit_s_per_km(res)
-        model_delay = float(model.mean_delay_s(np.round(plan.offsets_s)[None, :])[0])
-        results[label] = {
-            "offsets_s": [round(float(o), 3) for o in np.mod(off, base.cycle_s)],
-            "calibration_delay_s_per_km": round(val, 4),
-            "model_delay_s": round(model_delay, 4),
-            "safety": {k: res.safety.as_dict().get(k) for k in ("collisions", "conflicts")},
-            **({"search": log} if log else {}),
-        }
-        if val < best_val or not best_label:
-            best_label, best_val = label, val
-    off = candidates[best_label][0]
-    return base.with_offsets(
-        off,
-        method=(
-            "Webster cycle and splits; offsets: best of the candidates on the calibration seed ("
-            + best_label
-            + ")"
-        ),
-        plan_key=plan_key(scenario),
-        calibration_seed=spec.calibration_seed,
-        calibration_duration_s=cal.demand.duration_s,
-        objective="mean delay of the counted vehicles against the speed limit [s/km]",
-        objective_value=round(best_val, 4),
-        candidates=results,
-    )
-
-
 def _read(path: Path) -> SignalPlan | None:
     if not path.is_file():
         return None
@@ -253,11 +194,13 @@ def baseline_signal_plan(
     progress: Callable[[str], None] | None = None,
     *,
     tune: bool = True,
+    run_baseline: RunBaseline | None = None,
 ) -> SignalPlan:
     """The fixed-time baseline's plan of ``scenario`` (module note: paper, cached or tuned).
 
     ``tune=False``: without a cached plan return Webster's timing with all offsets 0 (not
-    cached; for exports whose fixed-time program is not run, e.g. SUMO's Kuramoto runs)."""
+    cached; for exports whose fixed-time program is not run, e.g. SUMO's Kuramoto runs).
+    Tuning runs the candidates with ``run_baseline`` (required when no plan is cached)."""
     spec = scenario.baseline
     if spec.plan == "paper":
         net = design(scenario).network
@@ -274,7 +217,10 @@ def baseline_signal_plan(
             np.zeros(len(net.intersections)), method="Webster cycle and splits; offsets not tuned"
         )
     if plan is None:
-        plan = tune_signal_plan(scenario, progress)
+        if run_baseline is None:
+            raise ValueError(f"no cached plan {key} for this scenario and no run_baseline to tune "
+                             "one (simulator_bridge.runs.simulate.scenario_baseline_plan tunes)")
+        plan = tune_signal_plan(scenario, run_baseline, progress)
         cache.mkdir(parents=True, exist_ok=True)
         (cache / f"{key}.json").write_text(plan.model_dump_json(indent=2) + "\n", "utf-8")
     _MEMO[key] = plan

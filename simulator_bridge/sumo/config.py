@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from simulator_bridge.baselines.gipps import GIPPS_1981
+from simulator_bridge.plant.gipps import GIPPS_1981
 
 
 class SumoExportConfig(BaseModel):

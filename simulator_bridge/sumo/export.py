@@ -18,7 +18,7 @@ Mapping of our grid (:mod:`agent.design.network`) onto SUMO
   time, route = our segment sequence. SUMO's insertion backlog plays our entry queue.
 * Drivers: Krauss with the Gipps driver's acceleration, braking and reaction time; every
   vehicle carries its own ``speedFactor`` (the bundled drivers' factor,
-  :func:`simulator_bridge.baselines.gipps.driver_speed_factors`) and the edges' speed is the
+  :func:`simulator_bridge.plant.gipps.driver_speed_factors`) and the edges' speed is the
   scenario's
   ``speed_limit_mps``, so SUMO's desired speed ``speedFactor * limit`` equals the bundled
   ``V_n``.
@@ -50,8 +50,8 @@ import numpy as np
 from agent.design.network import Network
 from agent.design.network_design import design
 from agent.scenario.model import Scenario
-from simulator_bridge.baselines.gipps import driver_speed_factors
 from simulator_bridge.plant.demand import Demand, generate_demand
+from simulator_bridge.plant.gipps import driver_speed_factors
 from simulator_bridge.sumo.config import SumoExportConfig
 from simulator_bridge.sumo.grid_net import (
     NET_PREFIX,

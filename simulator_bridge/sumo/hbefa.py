@@ -1,6 +1,6 @@
 """HBEFA4 fuel of recorded trajectories through SUMO's ``emissionsDrivingCycle``: an
 independent fuel model beside the paper's optimal-line model
-(:mod:`simulator_bridge.evaluation.fuel`).
+(:mod:`simulator_bridge.plant.fuel`).
 
 The trajectories (every vehicle's speed and acceleration at every step) are written as an
 Amitran trajectory file, the only input format of the tool that keeps the vehicle id and reads

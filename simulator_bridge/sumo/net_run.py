@@ -60,9 +60,9 @@ from infrastructure.roads.yield_rule import (
     crossing_jerk,
 )
 from simulator_bridge.evaluation.episode import Command, Control, EnergyLosses, Episode
-from simulator_bridge.evaluation.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.evaluation.metrics import STOP_SPEED_MPS, StopAndHopAccumulator
 from simulator_bridge.evaluation.net_safety import NetSafetyMonitor
+from simulator_bridge.plant.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.plant.grid import Observation
 from simulator_bridge.runs.simulate import (
     RunResult,

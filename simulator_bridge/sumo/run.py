@@ -19,7 +19,7 @@ vehicle
   right-of-way checks all off: safety is the controller's, SUMO only detects collisions).
 
 Metrics: per-vehicle travel time (SUMO arrival minus our demand's arrival, so SUMO's insertion
-backlog counts like our entry queue), our fuel model (:func:`simulator_bridge.evaluation.fuel.
+backlog counts like our entry queue), our fuel model (:func:`simulator_bridge.plant.fuel.
 step_fuel_and_losses`) on SUMO's per-step speed and acceleration plus idle fuel during the
 insertion delay, SUMO's HBEFA fuel from the emissions device (``fuel_abs`` [mg] of the
 tripinfo output), SUMO collisions (``--collision.action warn``, junctions checked, physical
@@ -174,7 +174,7 @@ def _signal_blocks(run: SumoRunResult) -> dict[str, object]:
         plan = SignalPlan.model_validate(tls["plan"])
         assert res.design is not None
         flows = approach_flows_veh_h(res.design.network, res.scenario.demand)
-        from simulator_bridge.runs.plan_search import plan_summary, plan_timing_spec
+        from simulator_bridge.baselines.plan_search import plan_summary, plan_timing_spec
 
         spec = plan_timing_spec(res.scenario.baseline, plan)
         return {

@@ -20,14 +20,14 @@ from numpy.typing import NDArray
 from agent.design.network_design import Design, design
 from agent.scenario.model import Scenario
 from simulator_bridge.evaluation.episode import Episode
-from simulator_bridge.evaluation.fuel import (
+from simulator_bridge.evaluation.safety import SafetyMonitor
+from simulator_bridge.plant.demand import Demand, generate_demand
+from simulator_bridge.plant.fuel import (
     SMALL_CAR_1L2_GASOLINE_LINE,
     SMALL_HATCHBACK_1L2,
     FuelModel,
     VehicleBodyParams,
 )
-from simulator_bridge.evaluation.safety import SafetyMonitor
-from simulator_bridge.plant.demand import Demand, generate_demand
 from simulator_bridge.runs.simulate import RunResult, episode_result, scenario_episode
 from simulator_bridge.sumo.config import SumoExportConfig
 from simulator_bridge.sumo.export import VTYPE_ID, SumoExport, export_scenario

@@ -26,8 +26,13 @@ ACTUATED_PROGRAM = "actuated"
 def baseline_plan(
     scenario: Scenario, plan_cache_dir: str | Path | None = None, *, tune: bool = True
 ) -> SignalPlan:
-    """The bundled fixed-time baseline's plan (cycle, greens, offsets per intersection)."""
-    return baseline_signal_plan(scenario, plan_cache_dir, tune=tune)
+    """The bundled fixed-time baseline's plan (cycle, greens, offsets per intersection);
+    ``tune=False``: Webster's untuned timing where no plan is cached."""
+    if tune:
+        from simulator_bridge.runs.simulate import scenario_baseline_plan
+
+        return scenario_baseline_plan(scenario, plan_cache_dir)
+    return baseline_signal_plan(scenario, plan_cache_dir, tune=False)
 
 
 def _axes_state(axes: list[int]) -> object:

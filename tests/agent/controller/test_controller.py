@@ -13,8 +13,9 @@ from agent.controller.kuramoto import CoordinationParams, KuramotoController
 from agent.coordination.phase import order_parameter
 from agent.design.network_design import design
 from agent.scenario.model import PAPER
+from simulator_bridge.plant.build import grid_plant
 from simulator_bridge.plant.demand import Demand, generate_demand
-from simulator_bridge.runs.simulate import grid_plant, make_tracker_params
+from simulator_bridge.runs.simulate import make_tracker_params
 
 DSG = design(PAPER)
 DT = PAPER.sim.dt_s

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from agent.design.network_design import DesignError, design
+from agent.design.network_design import design
 from agent.scenario.model import PAPER, scenario_from_mapping
 
 GRID_120 = {"grid": {"link_length_m": 120.0}}

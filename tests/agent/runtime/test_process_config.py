@@ -307,8 +307,7 @@ def test_router_security_of_configs(tmp_path: Path) -> None:
     import zenoh
 
     from agent.runtime.zenoh_io import make_config
-    from infrastructure.security import acl
-    from infrastructure.security import pki
+    from infrastructure.security import acl, pki
 
     fleet = pki.init_pki(tmp_path / "p", 1, zenoh_configs=False)
     secure = acl.router_config(fleet, tmp_path / "p", listen=["tls/127.0.0.1:7447"])

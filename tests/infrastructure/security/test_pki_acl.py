@@ -21,8 +21,7 @@ from typing import Any
 import pytest
 
 from agent import wire
-from infrastructure.security import acl
-from infrastructure.security import pki
+from infrastructure.security import acl, pki
 from tests.helpers import free_port
 
 NET = "kvsec"

@@ -13,12 +13,10 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pycrate_asn1dir import ITS_IS
 
-from agent.design.network_design import DesignError, design
 from agent.design.network import MovementKind, Network, build_grid
+from agent.design.network_design import DesignError, design
 from agent.scenario.model import PAPER
 from agent.scenario.specs import GridSpec
-from infrastructure.spat.signals import IntersectionSignalSpec
-from infrastructure.spat.plan import signal_specs
 from infrastructure.spat.etsi_its import EtsiDecodeError, EtsiEncodeError
 from infrastructure.spat.etsi_mapem import (
     LANE_EGRESS_H,
@@ -31,6 +29,8 @@ from infrastructure.spat.etsi_mapem import (
     latlon_of_xy,
     mapem_value,
 )
+from infrastructure.spat.plan import signal_specs
+from infrastructure.spat.signals import IntersectionSignalSpec
 
 GOLDEN = Path(__file__).parent / "golden" / "mapem_paper_I00.uper"
 DSG = design(PAPER)

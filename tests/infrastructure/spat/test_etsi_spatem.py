@@ -14,6 +14,14 @@ from pycrate_asn1dir import ITS_IS
 
 from agent.design.network_design import design
 from agent.scenario.model import PAPER
+from infrastructure.spat.etsi_its import EtsiDecodeError, EtsiEncodeError
+from infrastructure.spat.etsi_spatem import (
+    decode_spatem,
+    encode_spatem,
+    flags_from_status,
+    status_value,
+)
+from infrastructure.spat.plan import SpatNodeConfig, signal_specs, timing_params
 from infrastructure.spat.signals import (
     FAILSAFE_STATUS,
     IntersectionStatusFlag,
@@ -22,9 +30,6 @@ from infrastructure.spat.signals import (
     build_spat,
     failsafe_spat,
 )
-from infrastructure.spat.plan import SpatNodeConfig, signal_specs, timing_params
-from infrastructure.spat.etsi_its import EtsiDecodeError, EtsiEncodeError
-from infrastructure.spat.etsi_spatem import decode_spatem, encode_spatem, flags_from_status, status_value
 
 GOLDEN = Path(__file__).parent / "golden" / "spatem_paper_I00_t0.25s.uper"
 T0_UTC_S = datetime(2026, 1, 1, tzinfo=UTC).timestamp()

@@ -8,9 +8,9 @@ import numpy as np
 
 from agent.design.network_design import design
 from agent.scenario.model import PAPER
-from simulator_bridge.baselines.drivers import desired_speeds_mps
 from simulator_bridge.baselines.signalised import EMERGENCY_BRAKING_MPS2, STOP_MARGIN_M
 from simulator_bridge.plant.demand import Demand, generate_demand
+from simulator_bridge.plant.gipps import desired_speeds_mps
 from simulator_bridge.plant.grid import Observation
 from simulator_bridge.runs.simulate import baseline_controller, grid_plant
 

@@ -15,12 +15,11 @@ from hypothesis import strategies as st
 from agent.design.network_design import design
 from agent.scenario.model import PAPER
 from simulator_bridge.baselines import kernels as bk
-from simulator_bridge.baselines.drivers import desired_speeds_mps, human_gipps
-from simulator_bridge.baselines.gipps import gipps_speed
 from simulator_bridge.baselines.lights import STATE_NAMES, state_codes
 from simulator_bridge.baselines.signal_plan import FixedTimeLights, paper_plan, plan_signal_timing
 from simulator_bridge.baselines.signalised import BaselineController
 from simulator_bridge.plant.demand import generate_demand
+from simulator_bridge.plant.gipps import desired_speeds_mps, gipps_speed, human_gipps
 from tests.simulator_bridge.plant.test_plant_kernels import loaded, random_state
 
 DSG = design(PAPER)

@@ -10,10 +10,9 @@ import pytest
 
 from agent.scenario.model import PAPER, Scenario, scenario_from_mapping
 from kv2x.cli import main
-from simulator_bridge.baselines.drivers import desired_speeds_mps
-from simulator_bridge.baselines.gipps import SPEED_FACTOR_CLIP, driver_speed_factors
-from simulator_bridge.runs.simulate import run, summarize
-from simulator_bridge.runs.tune_baseline import CalibrationSeedError, baseline_signal_plan, plan_key
+from simulator_bridge.plant.gipps import SPEED_FACTOR_CLIP, desired_speeds_mps, driver_speed_factors
+from simulator_bridge.runs.simulate import run, scenario_baseline_plan, summarize
+from simulator_bridge.runs.tune_baseline import CalibrationSeedError, plan_key
 
 SAFETY_KEYS = ("collisions", "headway_violations", "conflicts")
 
@@ -73,8 +72,8 @@ def test_plan_is_cached_by_content_not_by_evaluation_seed(cache: Path) -> None:
     a = short()
     b = short(demand={"rate_veh_h": 600, "duration_s": 90, "seed": 9})
     assert plan_key(a) == plan_key(b)
-    assert (cache / f"{plan_key(a)}.json").is_file() or baseline_signal_plan(a, cache)
-    assert baseline_signal_plan(b, cache) == baseline_signal_plan(a, cache)
+    assert (cache / f"{plan_key(a)}.json").is_file() or scenario_baseline_plan(a, cache)
+    assert scenario_baseline_plan(b, cache) == scenario_baseline_plan(a, cache)
     c = short(demand={"rate_veh_h": 500, "duration_s": 90, "seed": 4})
     assert plan_key(c) != plan_key(a)
 
@@ -110,7 +109,7 @@ def test_calibration_seed_is_never_an_evaluation_seed(tmp_path: Path) -> None:
 
 
 def test_paper_preset_plan_ships_with_the_package() -> None:
-    plan = baseline_signal_plan(PAPER, "/nonexistent/kv2x-test-cache")
+    plan = scenario_baseline_plan(PAPER, "/nonexistent/kv2x-test-cache")
     b = PAPER.baseline
     assert b.search_min_cycle_s <= plan.cycle_s <= b.search_max_cycle_s
     assert plan.details["calibration_seed"] == PAPER.baseline.calibration_seed
@@ -122,7 +121,7 @@ def test_paper_preset_plan_ships_with_the_package() -> None:
 
 def test_paper_plan_option_reproduces_the_papers_timing(tmp_path: Path) -> None:
     sc = short(baseline={"plan": "paper"})
-    plan = baseline_signal_plan(sc, tmp_path)
+    plan = scenario_baseline_plan(sc, tmp_path)
     assert plan.cycle_s == 60.0 and set(plan.green_h_s) == {25.0} and set(plan.green_v_s) == {25.0}
     assert not any(tmp_path.iterdir())  # nothing tuned or cached
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agent.design.network_design import design
 from agent.design.network import MovementKind
+from agent.design.network_design import design
 from agent.scenario.model import PAPER, PAPER_SAFE
 from simulator_bridge.baselines.signalised import STOP_MARGIN_M
 from simulator_bridge.plant.demand import generate_demand

@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from simulator_bridge.competitors.aim_manager import AimParams, ReservationManager, TileMap
 from agent.design.network import build_grid
 from agent.scenario.specs import GridSpec
+from simulator_bridge.competitors.aim_manager import AimParams, ReservationManager, TileMap
 
 G_S = 1.0
 L_M, W_M = 4.0, 1.8

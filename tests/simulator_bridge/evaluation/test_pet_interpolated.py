@@ -13,12 +13,12 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from agent.design.network_design import design
 from agent.design.network import MovementKind
+from agent.design.network_design import design
 from agent.scenario.model import PAPER
-from simulator_bridge.plant.grid import Observation
 from simulator_bridge.evaluation.safety import SafetyMonitor
 from simulator_bridge.evaluation.zone_crossings import hermite_crossing_time, overlapping_pairs
+from simulator_bridge.plant.grid import Observation
 
 DSG = design(PAPER)
 NET = DSG.network

@@ -14,9 +14,9 @@ from hypothesis import strategies as st
 from agent.design.network_design import design
 from agent.scenario.model import PAPER
 from simulator_bridge.evaluation.episode import EnergyLosses
-from simulator_bridge.evaluation.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.evaluation.metrics import StopAndHopAccumulator
 from simulator_bridge.plant import compiled
+from simulator_bridge.plant.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.runs.simulate import run, safety_monitor, summarize
 from tests.simulator_bridge.plant.test_plant_kernels import loaded, random_state
 

@@ -9,15 +9,6 @@ import numpy as np
 import pytest
 
 from agent.scenario.model import PAPER_SAFE, Scenario
-from simulator_bridge.evaluation.fuel import (
-    GASOLINE_LHV_JPKG,
-    SMALL_CAR_1L2_GASOLINE_LINE,
-    SMALL_HATCHBACK_1L2,
-    TabulatedFuelModel,
-    integrate_fuel_g,
-)
-from simulator_bridge.runs.simulate import RunResult, run, summarize
-from simulator_bridge.runs.tune_baseline import delay_vs_speed_limit_s_per_km
 from simulator_bridge.evaluation.vehicle_outcomes import (
     free_speed_completion,
     kinetic_energy_j,
@@ -26,6 +17,15 @@ from simulator_bridge.evaluation.vehicle_outcomes import (
     vehicle_outcomes,
     wheel_work_fuel_g_per_j,
 )
+from simulator_bridge.plant.fuel import (
+    GASOLINE_LHV_JPKG,
+    SMALL_CAR_1L2_GASOLINE_LINE,
+    SMALL_HATCHBACK_1L2,
+    TabulatedFuelModel,
+    integrate_fuel_g,
+)
+from simulator_bridge.runs.simulate import RunResult, run, summarize
+from simulator_bridge.runs.tune_baseline import delay_vs_speed_limit_s_per_km
 
 BODY, MODEL = SMALL_HATCHBACK_1L2, SMALL_CAR_1L2_GASOLINE_LINE
 #: the bundled model's price of a wheel joule by hand: 1e3 g/kg / (eta_m LHV) / eta_t

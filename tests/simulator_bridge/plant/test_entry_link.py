@@ -14,7 +14,7 @@ from agent.design.network_design import design
 from agent.scenario.model import PAPER, Scenario, scenario_from_mapping
 from simulator_bridge.plant.demand import Demand, generate_demand
 from simulator_bridge.plant.entry_link import STOP_MARGIN_M, EntryLinks
-from simulator_bridge.evaluation.fuel import SMALL_CAR_1L2_GASOLINE_LINE
+from simulator_bridge.plant.fuel import SMALL_CAR_1L2_GASOLINE_LINE
 from simulator_bridge.plant.grid import GridPlant
 from simulator_bridge.runs.simulate import CONTROLLERS, grid_plant, run, summarize
 

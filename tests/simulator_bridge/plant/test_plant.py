@@ -8,9 +8,9 @@ import pytest
 
 from agent.design.network_design import design
 from agent.scenario.model import PAPER
+from simulator_bridge.plant.build import grid_plant
 from simulator_bridge.plant.demand import Demand, generate_demand
 from simulator_bridge.plant.grid import GridPlant
-from simulator_bridge.runs.simulate import grid_plant
 
 ATOL_M = 1e-9
 """Position/speed/acceleration tolerance of the exact integration (float rounding only)."""

@@ -13,9 +13,9 @@ from hypothesis import strategies as st
 from agent.design.network_design import design
 from agent.scenario.model import PAPER
 from simulator_bridge.plant import compiled
+from simulator_bridge.plant.build import grid_plant
 from simulator_bridge.plant.demand import generate_demand
 from simulator_bridge.plant.grid import GridPlant, Observation
-from simulator_bridge.runs.simulate import grid_plant
 
 DSG = design(PAPER)
 NET = DSG.network

@@ -96,7 +96,7 @@ def test_oversaturated_fixed_time_baseline_gets_a_flagged_plan_and_runs(tmp_path
     the fixed-time baseline still gets a plan (the longest cycle of the search range, flagged
     oversaturated) and the sweep records its run (issue 21; formerly "no Webster plan")."""
     from agent.scenario.model import scenario_from_mapping
-    from simulator_bridge.runs.tune_baseline import baseline_signal_plan
+    from simulator_bridge.runs.simulate import scenario_baseline_plan
 
     data = {
         "name": "short-oversaturated",
@@ -107,7 +107,7 @@ def test_oversaturated_fixed_time_baseline_gets_a_flagged_plan_and_runs(tmp_path
     }
     scen = tmp_path / "over.json"
     scen.write_text(json.dumps(data))
-    plan = baseline_signal_plan(scenario_from_mapping(data), tmp_path / "plans")
+    plan = scenario_baseline_plan(scenario_from_mapping(data), tmp_path / "plans")
     assert plan.details["oversaturated"] is True and "OVERSATURATED" in plan.method
     assert plan.cycle_s == 150.0
     row = sweep.run_task(Task(str(scen), 1200.0, 1, "baseline"), str(tmp_path))

@@ -147,7 +147,7 @@ def test_actuated_programs_are_exported(exported) -> None:  # type: ignore[no-un
     assert [float(ph.get("minDur", "nan")) for ph in greens] == [sc.actuated.min_green_s] * 2
     assert [float(ph.get("maxDur", "nan")) for ph in greens] == [sc.actuated.max_green_s] * 2
     # Every vehicle carries the bundled driver's speed factor.
-    from simulator_bridge.baselines.gipps import driver_speed_factors
+    from simulator_bridge.plant.gipps import driver_speed_factors
 
     vehs = ET.parse(exported.routes_file).getroot().findall("vehicle")
     f = driver_speed_factors(sc.demand.seed, len(vehs))
@@ -212,7 +212,7 @@ def test_short_baseline_run_is_safe(tmp_path: Path) -> None:
     assert s["delay_s_per_km_mean"] is not None and s["delay_s_per_km_mean"] > 0
     assert s["sumo_fuel_g_mean"] is not None and s["sumo_fuel_g_mean"] > 0
     # Travel time is at least the free-flow time of the route at the fastest desired speed.
-    from simulator_bridge.baselines.gipps import SPEED_FACTOR_CLIP
+    from simulator_bridge.plant.gipps import SPEED_FACTOR_CLIP
 
     r = res.result
     fin = r.finished

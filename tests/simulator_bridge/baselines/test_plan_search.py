@@ -1,4 +1,4 @@
-"""The baseline plan timed for its own drivers (simulator_bridge/runs/plan_search.py, issue 21)."""
+"""The baseline plan timed for its own drivers (simulator_bridge/baselines/plan_search.py, issue 21)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import pytest
 
 from agent.design.network_design import design
 from agent.scenario.model import PAPER
-from simulator_bridge.runs.discharge import DischargeResult
-from simulator_bridge.runs.plan_search import (
+from simulator_bridge.baselines.discharge import DischargeResult
+from simulator_bridge.baselines.plan_search import (
     measured_spec,
     plan_summary,
     search_signal_plan,

@@ -1,4 +1,4 @@
-"""Tests of simulator_bridge.evaluation.fuel against closed-form energy balances."""
+"""Tests of simulator_bridge.plant.fuel against closed-form energy balances."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 from pydantic import ValidationError
 
-from simulator_bridge.evaluation.fuel import (
+from simulator_bridge.plant.fuel import (
     GASOLINE_LHV_JPKG,
     SMALL_CAR_1L2_GASOLINE_LINE,
     SMALL_HATCHBACK_1L2,

@@ -3,7 +3,7 @@
 A signal plan is only as good as the saturation flow ``s`` and the lost time ``l`` it assumes.
 This module measures both for the plant's own Gipps drivers
 (:class:`simulator_bridge.baselines.signalised.BaselineController`, the speed-factor distribution of
-:func:`simulator_bridge.baselines.gipps.driver_speed_factors`) in the bundled plant itself
+:func:`simulator_bridge.plant.gipps.driver_speed_factors`) in the bundled plant itself
 (:class:`simulator_bridge.plant.grid.GridPlant`), under a fixed-time plan run by the same compiled
 kernels as the baseline.
 
@@ -48,10 +48,10 @@ from numpy.typing import NDArray
 from agent.design.network import Axis, Network
 from agent.design.network_design import Design, design
 from agent.scenario.model import Scenario
-from simulator_bridge.baselines.gipps import driver_speed_factors
 from simulator_bridge.baselines.signal_plan import FixedTimeLights, SignalPlan
 from simulator_bridge.baselines.signalised import BaselineController
 from simulator_bridge.plant.demand import Demand
+from simulator_bridge.plant.gipps import driver_speed_factors
 
 FloatArray = NDArray[np.float64]
 
@@ -98,7 +98,7 @@ class DischargeResult:
                     f"Gipps drivers; s = 3600 / mean headway from vehicle {HEADWAY_FROM} on; "
                     "start-up lost time = sum of the first headways' excess over it; lost time "
                     "per phase = G + A + AR - (vehicles across before the crossing green) * h_s "
-                    "(simulator_bridge/runs/discharge.py)"
+                    "(simulator_bridge/baselines/discharge.py)"
                 ),
                 "seeds": list(self.seeds),
                 "greens_s": list(self.greens_s),
@@ -208,8 +208,8 @@ def discharge_run(
     ``return_positions`` also their positions [m] (front bumper, from the line, < 0) then.
 
     ``desired_speed_mps``: ``V_n`` [m/s] of the ``queue_vehicles`` drivers in entry order."""
-    from simulator_bridge.baselines.drivers import human_gipps
-    from simulator_bridge.runs.simulate import grid_plant
+    from simulator_bridge.plant.build import grid_plant
+    from simulator_bridge.plant.gipps import human_gipps
 
     net = dsg.network
     n = int(desired_speed_mps.size)
@@ -286,7 +286,7 @@ def measure_discharge(
     dsg = design(scenario)
     net = dsg.network
     e, _, _, _ = _test_route(net)
-    from simulator_bridge.baselines.drivers import human_gipps
+    from simulator_bridge.plant.gipps import human_gipps
 
     g = human_gipps(scenario)
     room = float(net.length_m[e]) - scenario.demand.entry_clearance_m

@@ -40,6 +40,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
+from agent.scenario.model import Scenario
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
@@ -271,3 +273,13 @@ __all__ = [
     "safe_speed_mps",
     "stop_line_speed",
 ]
+
+
+def human_gipps(scenario: Scenario) -> GippsParams:
+    """Gipps (1981) mean driver with the scenario's body length."""
+    return GIPPS_1981.model_copy(update={"vehicle_length_m": scenario.vehicle.length_m})
+
+
+def desired_speeds_mps(scenario: Scenario, n: int) -> np.ndarray:
+    """``V_n`` [m/s] of the ``n`` demand vehicles: speed limit times the per-driver factor."""
+    return scenario.speed_limit_mps * driver_speed_factors(scenario.demand.seed, n)

@@ -3,7 +3,7 @@
 :func:`search_signal_plan` (called by :func:`simulator_bridge.runs.tune_baseline.tune_signal_plan`):
 
 1. **Measure** the drivers' saturation flow ``s`` and lost time per phase ``l`` in the plant
-   (:func:`simulator_bridge.runs.discharge.measure_discharge`, on the calibration seeds).
+   (:func:`simulator_bridge.baselines.discharge.measure_discharge`, on the calibration seeds).
 2. **Webster at the measured flow**: flow ratios ``y = q / s``, ``C0 = (1.5 L + 5) / (1 - Y)``
    with ``L = 2 l`` (:func:`simulator_bridge.baselines.signal_plan.webster_cycle_s`), clipped to the
    search
@@ -43,13 +43,13 @@ from agent.design.network import Network
 from agent.scenario.controllers import BaselineSpec
 from agent.scenario.model import Scenario
 from agent.scenario.specs import DemandSpec
+from simulator_bridge.baselines.discharge import DischargeResult, measure_discharge
 from simulator_bridge.baselines.signal_plan import (
     SignalPlan,
     approach_flows_veh_h,
     degree_of_saturation,
     webster_cycle_s,
 )
-from simulator_bridge.runs.discharge import DischargeResult, measure_discharge
 
 __all__ = [
     "SPLIT_STEPS_S",

@@ -1,4 +1,4 @@
-"""Queue-discharge test of the human drivers (simulator_bridge/runs/discharge.py, issue 21)."""
+"""Queue-discharge test of the human drivers (simulator_bridge/baselines/discharge.py, issue 21)."""
 
 from __future__ import annotations
 
@@ -9,15 +9,14 @@ import pytest
 
 from agent.design.network_design import design
 from agent.scenario.model import PAPER
-from simulator_bridge.baselines.signalised import EMERGENCY_BRAKING_MPS2
-from simulator_bridge.runs.discharge import (
+from simulator_bridge.baselines.discharge import (
     HEADWAY_FROM,
     _time_to_reach,
     discharge_from_crossings,
     discharge_run,
 )
-from simulator_bridge.baselines.gipps import gipps_speed
-from simulator_bridge.baselines.drivers import human_gipps
+from simulator_bridge.baselines.signalised import EMERGENCY_BRAKING_MPS2
+from simulator_bridge.plant.gipps import gipps_speed, human_gipps
 
 ATOL_S = 1e-9
 

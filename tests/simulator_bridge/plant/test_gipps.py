@@ -1,4 +1,4 @@
-"""Tests of simulator_bridge.baselines.gipps: closed forms and collision-free simulations."""
+"""Tests of simulator_bridge.plant.gipps: closed forms and collision-free simulations."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from simulator_bridge.baselines.gipps import (
+from simulator_bridge.plant.gipps import (
     GIPPS_1981,
     GippsParams,
     advance_position_m,
