@@ -1,6 +1,6 @@
 """The wire format of kuramoto-v2x: key expressions, message models, encode/decode, receive filter.
 
-Pure package (pydantic, numpy and ``core`` only; no zenoh import), so the agent core, the
+Pure package (msgspec, pydantic, numpy and ``core`` only; no zenoh import), so the agent core, the
 in-process simulator and the tests can use it where zenoh is absent. Modules: :mod:`wire.units`
 (bounds, ids, angles), one per message family (:mod:`wire.phase_msg`, :mod:`wire.lockstep_msgs`,
 :mod:`wire.aggregate_msg`, :mod:`wire.spat_msg`, :mod:`wire.proxy_msg`) over
@@ -56,7 +56,7 @@ Units are in the field names (``_m``, ``_mps``, ``_mps2``, ``_mps3``, ``_s``, ``
 from wire.aggregate_msg import AggregateMsg
 from wire.codec import REGISTRY, KeyBinding, Registry, decode, encode, key_for, register
 from wire.design import MAX_DESIGN_BYTES, DesignMsg
-from wire.errors import DropReason, WireError
+from wire.errors import DropReason, InvalidMessageError, WireError
 from wire.header import Message, MessageHeader, new_epoch
 from wire.keys import (
     ALIVE_ROLES,
@@ -134,6 +134,7 @@ __all__ = [
     "DropReason",
     "Id",
     "InvalidIdError",
+    "InvalidMessageError",
     "KeyBinding",
     "KeyKind",
     "Message",

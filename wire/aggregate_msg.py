@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import math
-from typing import Annotated
-
-from pydantic import Field, model_validator
+from typing import ClassVar
 
 from wire.header import MessageHeader
-from wire.units import Id, PhaseRad, StampNs, StepIndex
+from wire.struct_units import Count, Id, PhaseRad, StampNs, StepIndex, Unit, UnitSum
 
 
-class AggregateMsg(MessageHeader):
+class AggregateMsg(MessageHeader, frozen=True, kw_only=True):
     """Roadside order parameter of one intersection, key ``kv2x/<net>/aggregate/<I>``.
 
     ``sum_cos + i sum_sin = sum_j exp(i theta_j)`` over the ``n_vehicles`` phases of the
@@ -25,17 +23,19 @@ class AggregateMsg(MessageHeader):
     an aggregator publishes one message per intersection and step, also with no vehicles.
     """
 
+    PHASE_FIELDS: ClassVar[tuple[str, ...]] = ("psi_rad",)
+
     intersection_id: Id
-    r: Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=1.0)]
+    r: Unit
     """Coherence, 0..1."""
     psi_rad: PhaseRad
     """Mean phase [rad], wrapped to [0, 2pi)."""
-    n_vehicles: Annotated[int, Field(ge=0, le=1_000_000)]
+    n_vehicles: Count
     window_start_ns: StampNs
     window_end_ns: StampNs
-    sum_cos: Annotated[float, Field(allow_inf_nan=False, ge=-1_000_000, le=1_000_000)] = 0.0
+    sum_cos: UnitSum = 0.0
     """Sum of cos(theta_j) over the vehicles (dimensionless, |.| <= n_vehicles)."""
-    sum_sin: Annotated[float, Field(allow_inf_nan=False, ge=-1_000_000, le=1_000_000)] = 0.0
+    sum_sin: UnitSum = 0.0
     """Sum of sin(theta_j) over the vehicles (dimensionless, |.| <= n_vehicles)."""
     step: StepIndex | None = None
     """Plant step of the aggregated phases (lockstep); None outside lockstep."""
@@ -45,8 +45,7 @@ class AggregateMsg(MessageHeader):
     """Aggregator's wall clock at publish [ns since the Unix epoch], for latency measurement
     only (``stamp_ns`` is the simulation clock in lockstep)."""
 
-    @model_validator(mode="after")
-    def _window_consistent(self) -> AggregateMsg:
+    def _consistent(self) -> None:
         if self.window_start_ns > self.window_end_ns:
             raise ValueError(
                 f"window_start_ns={self.window_start_ns} is after "
@@ -60,4 +59,3 @@ class AggregateMsg(MessageHeader):
                 f"|(sum_cos, sum_sin)|={norm!r} exceeds n_vehicles={self.n_vehicles} "
                 "(each phase adds a unit vector)"
             )
-        return self

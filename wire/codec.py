@@ -1,5 +1,9 @@
 """One codec: the registry from key kind to model, complete at import (phase, state, cmd,
-aggregate, SPaT and proxy), :func:`key_for`, and the :func:`encode` / :func:`decode` pair."""
+aggregate, SPaT and proxy), :func:`key_for`, and the :func:`encode` / :func:`decode` pair.
+
+The models are frozen msgspec Structs (:class:`wire.MessageHeader`); encode and decode are
+msgspec JSON (:mod:`wire.struct_codec`), a failure mapped to its :class:`DropReason` by
+:mod:`wire.struct_errors`."""
 
 from __future__ import annotations
 
@@ -8,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Final
 
-import pydantic
+import msgspec
 
 from wire.aggregate_msg import AggregateMsg
 from wire.errors import DropReason, WireError
@@ -18,7 +22,10 @@ from wire.lockstep_msgs import CmdMsg, StateMsg
 from wire.phase_msg import PhaseMsg
 from wire.proxy_msg import ProxyMsg
 from wire.spat_msg import SpatWireMsg
-from wire.units import MAX_PAYLOAD_BYTES, SCHEMA_VERSION
+from wire.struct_base import decode_mode
+from wire.struct_codec import decoder, encoder
+from wire.struct_errors import error_of
+from wire.units import MAX_PAYLOAD_BYTES
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,7 +75,7 @@ class Registry:
         for chunk, attr in binding.fields.items():
             if chunk not in names:
                 raise ValueError(f"{kind.value} keys have no chunk {chunk!r} (have {names})")
-            if attr not in model.model_fields:
+            if attr not in model.__struct_fields__:
                 raise ValueError(f"{model.__name__} has no field {attr!r}")
         for named in (sender, subject):
             if named is not None and named not in names:
@@ -153,50 +160,14 @@ def key_for(network: str, msg: Message) -> str:
     return _key(network, kind, *ids)
 
 
-_RANGE_ERRORS: Final = frozenset(
-    {
-        "finite_number",
-        "greater_than",
-        "greater_than_equal",
-        "less_than",
-        "less_than_equal",
-        "too_long",
-        "too_short",
-    }
-)
-
-
 def encode(msg: Message) -> bytes:
     """Compact JSON bytes of ``msg`` (UTF-8, no whitespace)."""
-    return msg.model_dump_json().encode("utf-8")
+    return encoder().encode(msg)
 
 
 def _short(value: Any, limit: int = 60) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def _classify(model: type[Message], exc: pydantic.ValidationError) -> WireError:
-    errors = exc.errors(include_url=False)
-    parts = []
-    for err in errors[:3]:
-        loc = ".".join(str(p) for p in err["loc"]) or "<payload>"
-        if err["type"] == "json_invalid":
-            parts.append(f"payload: {err['msg']}")
-        else:
-            parts.append(f"field {loc}={_short(err.get('input'))}: {err['msg']}")
-    more = f" (+{len(errors) - 3} more)" if len(errors) > 3 else ""
-    detail = f"{model.__name__}: " + "; ".join(parts) + more
-    for err in errors:
-        if err["loc"] == ("schema_version",) and type(err.get("input")) is int:
-            return WireError(
-                DropReason.UNKNOWN_VERSION,
-                f"{model.__name__}: field schema_version={err.get('input')!r}, "
-                f"supported {SCHEMA_VERSION}",
-            )
-    if all(err["type"] in _RANGE_ERRORS for err in errors):
-        return WireError(DropReason.OUT_OF_RANGE, detail)
-    return WireError(DropReason.MALFORMED, detail)
 
 
 def decode(
@@ -232,9 +203,10 @@ def _decode(
             DropReason.UNKNOWN_KEY, f"no model registered for kind {parsed.kind.value!r}"
         )
     try:
-        msg = binding.model.model_validate_json(bytes(payload), strict=True)
-    except pydantic.ValidationError as exc:
-        raise _classify(binding.model, exc) from None
+        with decode_mode():
+            msg = decoder(binding.model).decode(payload)
+    except (msgspec.ValidationError, msgspec.DecodeError) as exc:
+        raise error_of(binding.model, exc, bytes(payload)) from None
     for chunk, attr in binding.fields.items():
         value = getattr(msg, attr)
         if value != parsed.ids[chunk]:

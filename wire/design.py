@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Annotated, Final
 
-from pydantic import Field, StringConstraints
+import msgspec
 
 from wire.codec import REGISTRY
 from wire.header import MessageHeader
@@ -23,21 +23,21 @@ MAX_DESIGN_BYTES: Final = 65_536
 """Payload limit of a design message (it carries a whole scenario; decode with
 ``max_bytes=MAX_DESIGN_BYTES``)."""
 
-Sha256Hex = Annotated[str, StringConstraints(pattern=r"^[0-9a-f]{64}$")]
+Sha256Hex = Annotated[str, msgspec.Meta(pattern=r"^[0-9a-f]{64}\Z")]
 
 
-class DesignMsg(MessageHeader):
+class DesignMsg(MessageHeader, frozen=True, kw_only=True):
     """The plant's scenario (plant -> every process, on query)."""
 
     scenario_sha256: Sha256Hex
     """Hex sha256 of the scenario's canonical JSON (:func:`core.scenario.scenario_sha256`),
     before the plant's vehicle cap and drain are applied."""
-    scenario_name: str = Field(min_length=1, max_length=100)
-    scenario_json: str = Field(min_length=2, max_length=MAX_DESIGN_BYTES - 1024)
+    scenario_name: Annotated[str, msgspec.Meta(min_length=1, max_length=100)]
+    scenario_json: Annotated[str, msgspec.Meta(min_length=2, max_length=MAX_DESIGN_BYTES - 1024)]
     """The scenario's canonical JSON (:func:`core.scenario.scenario_json`)."""
-    vehicles: int = Field(ge=1, le=1_000_000)
+    vehicles: Annotated[int, msgspec.Meta(ge=1, le=1_000_000)]
     """The plant's vehicle cap (the first N arrivals of the scenario's demand)."""
-    drain_s: float = Field(ge=0.0, le=86_400.0, allow_inf_nan=False)
+    drain_s: Annotated[float, msgspec.Meta(ge=0.0, le=86_400.0)]
     """The plant's drain after the last arrival [s]."""
 
 

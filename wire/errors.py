@@ -40,3 +40,9 @@ class WireError(Exception):
         super().__init__(f"{reason.value}: {detail}")
         self.reason = reason
         self.detail = detail
+
+
+class InvalidMessageError(WireError, ValueError):
+    """A message that cannot be built: the check a receiver would make failed on construction
+    (a ``ValueError``, as pydantic's ``ValidationError`` was); ``reason`` is the
+    :class:`DropReason` a receiver would count."""

@@ -1,13 +1,15 @@
-"""The header every wire message carries (:class:`MessageHeader`)."""
+"""The header every wire message carries (:class:`MessageHeader`), a frozen msgspec Struct."""
 
 from __future__ import annotations
 
 import secrets
-from typing import Literal
+from typing import ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict
+import msgspec
 
-from wire.units import SCHEMA_VERSION, Epoch, Id, Seq, StampNs
+from wire.struct_base import check_constructed, decoding
+from wire.struct_units import Epoch, Id, Seq, StampNs
+from wire.units import SCHEMA_VERSION, wrap_phase
 
 
 def new_epoch() -> int:
@@ -16,10 +18,18 @@ def new_epoch() -> int:
     return secrets.randbits(62)
 
 
-class MessageHeader(BaseModel):
-    """Common header of every message."""
+class MessageHeader(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """Common header of every message.
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    Every message is a frozen, keyword-only msgspec Struct that refuses unknown fields; its
+    field types carry the bounds (:mod:`wire.struct_units`). Construction checks what a
+    receiver's decode checks (:mod:`wire.struct_base`; :class:`wire.InvalidMessageError`), wraps
+    the fields named in ``PHASE_FIELDS`` to [0, 2pi) and runs :meth:`_consistent` (the checks
+    across fields), which decode runs too.
+    """
+
+    PHASE_FIELDS: ClassVar[tuple[str, ...]] = ()
+    """Fields wrapped to [0, 2pi) [rad] on construction and decode."""
 
     schema_version: Literal[2] = SCHEMA_VERSION
     sender_id: Id
@@ -31,6 +41,19 @@ class MessageHeader(BaseModel):
     """Per-stream sequence number, 0, 1, 2, ... (see module docstring)."""
     stamp_ns: StampNs
     """Sender's clock when the message was made [ns since the Unix epoch]."""
+
+    def __post_init__(self) -> None:
+        """Check (on construction only), wrap phases, check consistency (always)."""
+        if not decoding():
+            check_constructed(self)
+        for name in self.PHASE_FIELDS:
+            value = getattr(self, name)
+            if value is not None:
+                msgspec.structs.force_setattr(self, name, wrap_phase(value))
+        self._consistent()
+
+    def _consistent(self) -> None:
+        """Checks across fields; raise ValueError naming them (override in a message)."""
 
 
 Message = MessageHeader

@@ -4,15 +4,12 @@
 from __future__ import annotations
 
 from enum import StrEnum
-from typing import Annotated
+from typing import Annotated, ClassVar
 
-from pydantic import Field, model_validator
+import msgspec
 
 from wire.header import MessageHeader
-from wire.units import (
-    MAX_ACTIVE_IDS,
-    MAX_INT64,
-    MAX_T_S,
+from wire.struct_units import (
     AccelMps2,
     GapM,
     Id,
@@ -20,10 +17,13 @@ from wire.units import (
     PhaseRad,
     PositionM,
     SpeedMps,
+    StepIndex,
+    TimeS,
 )
+from wire.units import MAX_ACTIVE_IDS
 
 
-class StateMsg(MessageHeader):
+class StateMsg(MessageHeader, frozen=True, kw_only=True):
     """Sensed state of one vehicle (plant -> agent), key ``kv2x/<net>/state/<vehicle>``.
 
     Events are flags on the state of the step where they happen. State messages can be lost, so
@@ -31,9 +31,9 @@ class StateMsg(MessageHeader):
     """
 
     vehicle_id: Id
-    step: Annotated[int, Field(ge=0, le=MAX_INT64)]
+    step: StepIndex
     """Plant step index."""
-    t_s: Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=MAX_T_S)]
+    t_s: TimeS
     """Simulation time of this state [s]."""
     segment_id: Id
     s_m: PositionM
@@ -67,13 +67,12 @@ class StateMsg(MessageHeader):
     next_segment_id: Id | None = None
     """Next segment of the vehicle's route after the downstream box (None on an exit segment
     or not sent): with ``segment_id`` it names the movement the vehicle will take."""
-    active_ids: Annotated[tuple[Id, ...], Field(max_length=MAX_ACTIVE_IDS)] | None = None
+    active_ids: Annotated[tuple[Id, ...], msgspec.Meta(max_length=MAX_ACTIVE_IDS)] | None = None
     """Vehicles active at this step whose agents are alive, in the plant's order: the lockstep
     barrier (an agent computes step ``step`` with the phases of exactly these peers). None:
     no barrier."""
 
-    @model_validator(mode="after")
-    def _leader_consistent(self) -> StateMsg:
+    def _consistent(self) -> None:
         if (self.leader_id is None) != (self.leader_gap_m is None):
             raise ValueError(
                 f"leader_id={self.leader_id!r} and leader_gap_m={self.leader_gap_m!r} "
@@ -90,7 +89,6 @@ class StateMsg(MessageHeader):
             raise ValueError(f"leader_id={self.leader_id!r} is the vehicle itself")
         if self.entered_network and not self.entered_segment:
             raise ValueError("entered_network=True requires entered_segment=True")
-        return self
 
 
 class TrackerPath(StrEnum):
@@ -106,11 +104,13 @@ class TrackerPath(StrEnum):
     """No new solution: previous command held (e.g. no fresh state)."""
 
 
-class CmdMsg(MessageHeader):
+class CmdMsg(MessageHeader, frozen=True, kw_only=True):
     """Jerk command for one vehicle (agent -> plant), key ``kv2x/<net>/cmd/<vehicle>``."""
 
+    PHASE_FIELDS: ClassVar[tuple[str, ...]] = ("phase_next_rad",)
+
     vehicle_id: Id
-    step: Annotated[int, Field(ge=0, le=MAX_INT64)]
+    step: StepIndex
     """Plant step index of the state this command answers."""
     jerk_mps3: JerkMps3
     """Jerk to hold over the next step [m/s^3]."""

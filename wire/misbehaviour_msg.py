@@ -12,19 +12,19 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field, model_validator
+import msgspec
 
 from wire.codec import REGISTRY
 from wire.header import MessageHeader
 from wire.keys import KeyKind
-from wire.units import MAX_T_S, Id, StepIndex
+from wire.struct_units import Id, StepIndex, TimeS
 
 __all__ = ["MisbehaviourReport"]
 
 ReasonName = Literal["position", "rate"]
 
 
-class MisbehaviourReport(MessageHeader):
+class MisbehaviourReport(MessageHeader, frozen=True, kw_only=True):
     """Roadside verdict on one vehicle's phase claims (roadside -> every agent)."""
 
     vehicle_id: Id
@@ -33,22 +33,20 @@ class MisbehaviourReport(MessageHeader):
     state); False: cleared (its claims are consistent again)."""
     step: StepIndex
     """Plant step of the verdict."""
-    t_s: Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=MAX_T_S)]
+    t_s: TimeS
     """Simulation time of the verdict [s]."""
     since_step: StepIndex
     """First step of the run of failing (flagged) or passing (cleared) claims that decided it."""
-    reasons: Annotated[tuple[ReasonName, ...], Field(max_length=2)] = ()
+    reasons: Annotated[tuple[ReasonName, ...], msgspec.Meta(max_length=2)] = ()
     """Checks that failed during the run (``position``: claimed vs perceived phase; ``rate``:
     phase rate out of the kinematic band); empty for a clearing."""
 
-    @model_validator(mode="after")
-    def _consistent(self) -> MisbehaviourReport:
+    def _consistent(self) -> None:
         if self.since_step > self.step:
             raise ValueError(f"since_step={self.since_step} is after step={self.step}")
         if self.flagged != bool(self.reasons):
             raise ValueError(f"flagged={self.flagged} needs reasons, a clearing none "
                              f"(reasons={self.reasons!r})")
-        return self
 
 
 REGISTRY.register(

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, ClassVar
 
-from pydantic import Field, model_validator
+import msgspec
 
 from wire.header import MessageHeader
-from wire.units import (
-    MAX_PLAN_LEN,
-    TWO_PI,
+from wire.struct_units import (
     Id,
     OmegaRadS,
     PhaseRad,
@@ -18,17 +16,19 @@ from wire.units import (
     StampNs,
     StepIndex,
     UnwrappedRad,
-    wrap_phase,
 )
+from wire.units import MAX_PLAN_LEN, TWO_PI, wrap_phase
 
 
-class PhaseMsg(MessageHeader):
+class PhaseMsg(MessageHeader, frozen=True, kw_only=True):
     """Phase beacon of one vehicle (agent -> peers), key ``kv2x/<net>/phase/<I>/<vehicle>``.
 
     Carries what a peer needs for the order parameter (eq. r: ``phase_rad``), latency
     compensation (``omega_rad_s``) and the spacing reset (eq. resetting: the leader's unwrapped
     phase, whose nearest mean-phase projection Psi_j must be compared on the segment's axis).
     """
+
+    PHASE_FIELDS: ClassVar[tuple[str, ...]] = ("phase_rad",)
 
     vehicle_id: Id
     intersection_id: Id
@@ -49,7 +49,7 @@ class PhaseMsg(MessageHeader):
     step: StepIndex | None = None
     """Plant step this phase belongs to (lockstep barrier: the phase *at* that step, after the
     phase selection of eq. grDef and before the spacing reset); None outside lockstep."""
-    plan_s_m: Annotated[tuple[PositionM, ...], Field(max_length=MAX_PLAN_LEN)] | None = None
+    plan_s_m: Annotated[tuple[PositionM, ...], msgspec.Meta(max_length=MAX_PLAN_LEN)] | None = None
     """The vehicle's last applied plan: predicted positions at ``t + k dt``, k = 1..H, in its
     segment frame at planning time [m]; a follower predicts this vehicle as its leader with it
     (as the in-process controller does). None if the vehicle has not planned yet."""
@@ -61,8 +61,7 @@ class PhaseMsg(MessageHeader):
     """Sender's wall clock at publish [ns since the Unix epoch], for latency measurement only
     (``stamp_ns`` is the simulation clock in lockstep)."""
 
-    @model_validator(mode="after")
-    def _unwrapped_consistent(self) -> PhaseMsg:
+    def _consistent(self) -> None:
         if self.phase_unwrapped_rad is not None:
             wrapped = wrap_phase(self.phase_unwrapped_rad)
             diff = abs(wrapped - self.phase_rad)
@@ -73,4 +72,3 @@ class PhaseMsg(MessageHeader):
                 )
         if (self.x_m is None) != (self.y_m is None):
             raise ValueError(f"x_m={self.x_m!r} and y_m={self.y_m!r} must be both set or both None")
-        return self

@@ -11,12 +11,8 @@ the vehicle is orphaned (until its restarted agent takes it back, it is towed or
 from __future__ import annotations
 
 from enum import StrEnum
-from typing import Annotated
-
-from pydantic import Field, model_validator
-
 from wire.header import MessageHeader
-from wire.units import MAX_INT64, MAX_T_S, AccelMps2, Id, PositionM, SpeedMps
+from wire.struct_units import AccelMps2, Id, PositionM, SpeedMps, StepIndex, TimeS
 
 
 class ProxyReason(StrEnum):
@@ -28,7 +24,7 @@ class ProxyReason(StrEnum):
     """The agent is alive but missed too many deadlines in a row."""
 
 
-class ProxyMsg(MessageHeader):
+class ProxyMsg(MessageHeader, frozen=True, kw_only=True):
     """Perceived state of a non-cooperating vehicle (roadside -> all agents), key
     ``kv2x/<net>/proxy/<vehicle>``.
 
@@ -38,9 +34,9 @@ class ProxyMsg(MessageHeader):
     """
 
     vehicle_id: Id
-    step: Annotated[int, Field(ge=0, le=MAX_INT64)]
+    step: StepIndex
     """Plant step of this perceived state."""
-    t_s: Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=MAX_T_S)]
+    t_s: TimeS
     """Simulation time of this state [s]."""
     segment_id: Id
     s_m: PositionM
@@ -54,16 +50,14 @@ class ProxyMsg(MessageHeader):
     next_segment_id: Id | None = None
     """Next segment of its route after the downstream box (None on an exit segment)."""
     reason: ProxyReason
-    orphaned_step: Annotated[int, Field(ge=0, le=MAX_INT64)]
+    orphaned_step: StepIndex
     """Plant step at which the vehicle lost its agent."""
 
-    @model_validator(mode="after")
-    def _consistent(self) -> ProxyMsg:
+    def _consistent(self) -> None:
         if self.orphaned_step > self.step:
             raise ValueError(
                 f"orphaned_step={self.orphaned_step} is after step={self.step}"
             )
-        return self
 
 
 __all__ = ["ProxyMsg", "ProxyReason"]

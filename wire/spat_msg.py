@@ -5,26 +5,29 @@ without importing the broadcaster (:mod:`infrastructure.spat_node`)."""
 
 from __future__ import annotations
 
-from pydantic import Field
+from typing import ClassVar
 
 from core.spat import SpatMessage
 from wire.header import MessageHeader
-from wire.units import Id, PhaseRad
+from wire.struct_units import Count, Id, PhaseRad, Unit
 
 
-class SpatWireMsg(MessageHeader):
+class SpatWireMsg(MessageHeader, frozen=True, kw_only=True):
     """SPaT of one intersection on ``kv2x/<net>/spat/<intersection>``.
 
     ``spat`` holds exactly that intersection (J2735-style :class:`~core.spat.SpatMessage`); the
-    other fields are diagnostics of the mean field it was derived from."""
+    other fields are diagnostics of the mean field it was derived from. ``spat`` is a pydantic
+    model of ``core``: encoded from its JSON dump, validated by pydantic (strict) on decode."""
+
+    PHASE_FIELDS: ClassVar[tuple[str, ...]] = ("mean_phase_rad",)
 
     intersection_id: Id
     failsafe: bool
     """True when ``spat`` is the flashing-red failsafe."""
-    coherence_r: float = Field(allow_inf_nan=False, ge=0.0, le=1.0)
+    coherence_r: Unit
     """Network coherence r used (0 when no phase is valid)."""
     mean_phase_rad: PhaseRad
     """Network mean phase Psi at ``stamp_ns``, wrapped to [0, 2pi) [rad]."""
-    n_phases: int = Field(ge=0, le=1_000_000)
+    n_phases: Count
     """Vehicles whose phases formed the mean field."""
     spat: SpatMessage
