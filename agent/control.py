@@ -21,6 +21,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
+import msgspec
 import numpy as np
 
 import wire
@@ -385,10 +386,9 @@ class AgentRun:
             theta, omega = self._frozen, 0.0
         else:  # phase_plus_pi
             theta, omega = msg.phase_unwrapped_rad + math.pi, msg.omega_rad_s
-        return wire.PhaseMsg.model_validate({
-            **msg.model_dump(), "phase_rad": theta, "phase_unwrapped_rad": theta,
-            "omega_rad_s": omega,
-        })
+        return msgspec.structs.replace(
+            msg, phase_rad=theta, phase_unwrapped_rad=theta, omega_rad_s=omega
+        )
 
     def finish_step(self, st: wire.StateMsg) -> wire.CmdMsg:
         """Mean field, spacing reset, tracker and command for the step begun last.

@@ -11,6 +11,7 @@ the vehicle is orphaned (until its restarted agent takes it back, it is towed or
 from __future__ import annotations
 
 from enum import StrEnum
+
 from wire.header import MessageHeader
 from wire.struct_units import AccelMps2, Id, PositionM, SpeedMps, StepIndex, TimeS
 

@@ -18,7 +18,7 @@ CFG = AgentConfig(vehicle="0", connect=("tcp/127.0.0.1:1",), network=NET)
 
 
 def _state(run: AgentRun, step: int, s_m: float, **kw: object) -> wire.StateMsg:
-    return wire.StateMsg.model_validate(dict(
+    return wire.StateMsg(**dict(
         sender_id="plant", epoch=1, seq=step, stamp_ns=round(step * 0.1e9), vehicle_id="0",
         step=step, t_s=step * 0.1, segment_id=run.dsg.network.segments[0].id, s_m=s_m,
         speed_mps=8.0, accel_mps2=0.0, entered_network=step == 0, entered_segment=step == 0,

@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import pytest
 
 import wire
@@ -50,7 +51,7 @@ def test_agent_step_without_network() -> None:
         sender_id="1", epoch=1, seq=0, stamp_ns=st.stamp_ns, vehicle_id="1", intersection_id="x",
         segment_id=st.segment_id, phase_rad=1.0, omega_rad_s=3.14, speed_mps=10.0, s_m=-150.0,
     )
-    spoof = peer.model_copy(update={"vehicle_id": "2"})
+    spoof = msgspec.structs.replace(peer, vehicle_id="2")
     agent.take_phases(
         [
             (wire.phase_key(NET, "x", "1"), wire.encode(peer)),

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import pytest
 
 import wire
@@ -70,7 +71,7 @@ def _replay_far_oversize(node: Any, item: Any) -> wire.Message:
     msg = wire.decode(item.key_expr, item.payload)
     pub = node.publisher(item.key_expr)
     assert pub.wait_matching(10.0)
-    pub.publish(msg.model_copy(update={"seq": msg.seq + FAR}))
+    pub.publish(msgspec.structs.replace(msg, seq=msg.seq + FAR))
     pub.put(bytes(item.payload))
     pub.put(OVERSIZED)
     return msg
@@ -124,7 +125,7 @@ def test_forged_replayed_far_ahead_oversized_on_every_family(tmp_path: Path) -> 
             assert proxy.wait_matching(10.0)
             proxy.publish(forged)
             proxy.put(wire.encode(forged))  # replayed
-            proxy.publish(forged.model_copy(update={"seq": FAR}))
+            proxy.publish(msgspec.structs.replace(forged, seq=FAR))
             proxy.put(OVERSIZED)
             proxy.put(b"{not a proxy")
             # no receiver inside kv2x up: must change nothing

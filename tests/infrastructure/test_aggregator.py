@@ -12,6 +12,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import numpy as np
 import pytest
 
@@ -128,7 +129,7 @@ def test_hostile_aggregates_are_counted_and_dropped() -> None:
     assert filt.accept(wire.aggregate_key(NET, "I01"), payload, 0) is None  # key mismatch
     assert filt.counts["spoofed"] == 1
     # more coherence than vehicles: rejected by the model
-    data = msg.model_dump()
+    data = msgspec.to_builtins(msg)
     data.update(seq=5, sum_cos=3.0, n_vehicles=1)
     assert filt.accept(key, json.dumps(data).encode(), 0) is None
     assert filt.counts["malformed"] == 1
@@ -158,7 +159,7 @@ def test_agent_mean_field_from_aggregates_equals_all_to_all() -> None:
         entered_network=True, entered_segment=True, active_ids=("0", "1", "2", "3"),
     )
     peers = [_phase("1", 0, inter, 2.0), _phase("2", 0, "I22", 4.0), _phase("3", 0, "exit", 5.5)]
-    peers = [p.model_copy(update={"stamp_ns": 0, "segment_id": "elsewhere"}) for p in peers]
+    peers = [msgspec.structs.replace(p, stamp_ns=0, segment_id="elsewhere") for p in peers]
     a_all, a_agg = _agent_with("all"), _agent_with("aggregate")
     items = [(wire.phase_key(NET, p.intersection_id, p.vehicle_id), wire.encode(p)) for p in peers]
     a_all.take_phases(items, 0)
@@ -175,7 +176,7 @@ def test_agent_mean_field_from_aggregates_equals_all_to_all() -> None:
     assert core.ready(0)
     aggs = core.publish(0)
     # only the vehicle at the own intersection is needed locally; a foreign aggregate is ignored
-    foreign = aggs[0].model_copy(update={"sender_id": "evil"})
+    foreign = msgspec.structs.replace(aggs[0], sender_id="evil")
     a_agg.take_phases(
         [(wire.aggregate_key(NET, m.intersection_id), wire.encode(m)) for m in aggs]
         + [(wire.aggregate_key(NET, foreign.intersection_id), wire.encode(foreign))], 0
@@ -190,8 +191,8 @@ def test_agent_mean_field_from_aggregates_equals_all_to_all() -> None:
     assert a_agg.r_sum == pytest.approx(a_all.r_sum, abs=1e-12)
     assert cmd_agg.jerk_mps3 == pytest.approx(cmd_all.jerk_mps3, abs=1e-9)
     # no aggregate for the next step: coupling off (open loop), counted
-    st1 = st.model_copy(update={"step": 1, "seq": 1, "t_s": 0.1, "stamp_ns": 100_000_000,
-                                "entered_network": False, "entered_segment": False})
+    st1 = msgspec.structs.replace(st, step=1, seq=1, t_s=0.1, stamp_ns=100_000_000,
+                                  entered_network=False, entered_segment=False)
     a_agg.begin_step(st1)
     a_agg.finish_step(st1)
     assert a_agg.agg.misses == 1
@@ -258,8 +259,8 @@ def test_up_aggregate_reproduces_all_to_all_in_process(tmp_path: Path) -> None:
             pubs["I98"].put(b'{"schema_version": 1, "sender_id": ')
             pubs["I97"].put(first)  # payload says I00: spoofed key
             # a fresh aggregate from another sender (own key, so no real one supersedes it)
-            pubs["I01"].publish(latest.model_copy(
-                update={"sender_id": "evil", "seq": 0, "intersection_id": "I01"}
+            pubs["I01"].publish(msgspec.structs.replace(
+                latest, sender_id="evil", seq=0, intersection_id="I01"
             ))
             pubs["I00"].put(first)  # replay of an old aggregate: stale
             done.set()

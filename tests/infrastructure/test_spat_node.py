@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import numpy as np
 import pytest
 
@@ -222,7 +223,7 @@ def test_audit_counts_published_payloads_and_catches_conflicting_greens() -> Non
     assert all(c["messages"] == 2 for c in rep["per_intersection"].values())
     # a forged both-green message on I00's key is caught, named and counted
     spec = specs[0]
-    forged = bc.tick(NOW_NS)[0].model_copy(update={"spat": _both_green(spec), "failsafe": False})
+    forged = msgspec.structs.replace(bc.tick(NOW_NS)[0], spat=_both_green(spec), failsafe=False)
     found = audit.record(wire.spat_key(NET, spec.intersection_id), wire.encode(forged))
     assert [(f.signal_group_a, f.signal_group_b) for f in found] == [(sp.GROUP_H, sp.GROUP_V)]
     rep = audit.report()

@@ -16,6 +16,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import pytest
 
 import wire
@@ -231,7 +232,7 @@ def _forge(msg: sn.SpatWireMsg, approach: str, state_of: Any) -> sn.SpatWireMsg:
     )
     forged = ist.model_copy(update={"states": states})
     spat = msg.spat.model_copy(update={"intersections": (forged,)})
-    return msg.model_copy(update={"spat": spat})
+    return msgspec.structs.replace(msg, spat=spat)
 
 
 def test_independent_check_accepts_the_broadcaster_and_catches_forged_greens() -> None:

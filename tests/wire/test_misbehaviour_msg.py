@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-from pydantic import ValidationError
 
 import wire
 from wire import DropReason, WireError
@@ -16,7 +15,7 @@ def _report(**kw: object) -> wire.MisbehaviourReport:
                                    flagged=True, step=90, t_s=9.0, since_step=10,
                                    reasons=("position",))
     base.update(kw)
-    return wire.MisbehaviourReport.model_validate(base)
+    return wire.MisbehaviourReport(**base)  # type: ignore[arg-type]
 
 
 def test_roundtrip_on_its_key() -> None:
@@ -40,7 +39,7 @@ def test_vehicle_bound_to_the_key() -> None:
      dict(reasons=("speed",)), dict(extra=1)],
 )
 def test_inconsistent_reports_refused(bad: dict[str, object]) -> None:
-    with pytest.raises(ValidationError):
+    with pytest.raises((ValueError, TypeError)):
         _report(**bad)
 
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+
+import msgspec
 import pytest
 
 import wire
@@ -18,7 +21,7 @@ PROXY: dict[str, object] = {
 
 
 def _proxy(**kw: object) -> wire.ProxyMsg:
-    return wire.ProxyMsg.model_validate({**PROXY, **kw})
+    return wire.ProxyMsg(**{**PROXY, **kw})  # type: ignore[arg-type]
 
 
 def test_proxy_round_trips_on_its_key_and_is_registered() -> None:
@@ -33,8 +36,12 @@ def test_proxy_round_trips_on_its_key_and_is_registered() -> None:
 def test_proxy_refused_when_inconsistent_or_on_another_vehicles_key() -> None:
     with pytest.raises(ValueError, match="orphaned_step"):
         _proxy(orphaned_step=13)
-    with pytest.raises(ValueError, match="extra"):
+    with pytest.raises(TypeError, match="phase_rad"):
         _proxy(phase_rad=0.0)  # a proxy carries no phase
+    doc = {**msgspec.to_builtins(_proxy()), "phase_rad": 0.0}
+    with pytest.raises(wire.WireError, match="phase_rad") as info:
+        wire.decode(wire.proxy_key(NET, "3"), json.dumps(doc).encode())
+    assert info.value.reason is wire.DropReason.MALFORMED
     with pytest.raises(wire.WireError) as info:
         wire.decode(wire.proxy_key(NET, "4"), wire.encode(_proxy()))
     assert info.value.reason is wire.DropReason.SPOOFED

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from pydantic import ValidationError
 
 import wire
 from tests.conftest import assert_python_ok
@@ -127,10 +126,43 @@ def test_key_for_builtin_messages() -> None:
 
 def test_models_are_frozen_and_forbid_extra() -> None:
     msg = phase_msg()
-    with pytest.raises(ValidationError):
-        msg.seq = 3
-    with pytest.raises(ValidationError):
+    with pytest.raises(AttributeError):
+        msg.seq = 3  # type: ignore[misc]
+    with pytest.raises(TypeError, match="colour"):
         phase_msg(colour="red")
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "reason", "text"),
+    [
+        ("speed_mps", -1.0, DropReason.OUT_OF_RANGE, "greater than or equal to 0"),
+        ("phase_rad", float("nan"), DropReason.OUT_OF_RANGE, "finite"),
+        ("phase_rad", 2e6, DropReason.OUT_OF_RANGE, "less than or equal to 1000000"),
+        ("seq", "1", DropReason.MALFORMED, "Expected `int`, got `str`"),
+        ("vehicle_id", "a/b", DropReason.MALFORMED, "forbidden character"),
+        ("plan_s_m", (0.0,) * 201, DropReason.OUT_OF_RANGE, "at most 200"),
+    ],
+)
+def test_construction_checks_what_decode_checks(
+    field: str, value: object, reason: DropReason, text: str
+) -> None:
+    """A sender cannot build a message its receivers would drop: the same reason, naming the
+    field, the value and the limit."""
+    with pytest.raises(wire.InvalidMessageError) as info:
+        phase_msg(**{field: value})
+    assert isinstance(info.value, ValueError)
+    assert info.value.reason is reason
+    assert f"field {field}=" in info.value.detail and text in info.value.detail
+
+
+def test_construction_adopts_canonical_values() -> None:
+    msg = phase_msg(speed_mps=np.float32(12.5), seq=np.int64(3), plan_s_m=[1.0, 2])
+    assert type(msg.speed_mps) is float and msg.speed_mps == 12.5
+    assert type(msg.seq) is int and msg.seq == 3
+    assert msg.plan_s_m == (1.0, 2.0)
+    cmd = CmdMsg(sender_id="v1", epoch=1, seq=0, stamp_ns=NOW, vehicle_id="v1", step=0,
+                 jerk_mps3=0.0, tracker="qp")  # type: ignore[arg-type]
+    assert cmd.tracker is TrackerPath.QP
 
 
 def test_phase_is_wrapped_on_construction() -> None:
@@ -142,7 +174,7 @@ def test_phase_is_wrapped_on_construction() -> None:
 def test_unwrapped_phase_must_match_wrapped() -> None:
     ok = phase_msg(phase_rad=1.0, phase_unwrapped_rad=1.0 - 4 * math.pi)
     assert ok.phase_unwrapped_rad == pytest.approx(1.0 - 4 * math.pi)
-    with pytest.raises(ValidationError, match="phase_unwrapped_rad"):
+    with pytest.raises(ValueError, match="phase_unwrapped_rad"):
         phase_msg(phase_rad=1.0, phase_unwrapped_rad=2.0)
 
 
@@ -152,18 +184,18 @@ def test_state_leader_consistency() -> None:
         segment_id="S1", s_m=-100.0, speed_mps=10.0, accel_mps2=0.0,
     )  # fmt: skip
     StateMsg(**base, leader_id="v0", leader_gap_m=12.0)  # type: ignore[arg-type]
-    with pytest.raises(ValidationError, match="leader_gap_m"):
+    with pytest.raises(ValueError, match="leader_gap_m"):
         StateMsg(**base, leader_id="v0")  # type: ignore[arg-type]
-    with pytest.raises(ValidationError, match="itself"):
+    with pytest.raises(ValueError, match="itself"):
         StateMsg(**base, leader_id="v1", leader_gap_m=3.0)  # type: ignore[arg-type]
 
 
 def test_aggregate_window_and_empty() -> None:
     base = dict(sender_id="rsu", epoch=1, seq=0, stamp_ns=NOW, intersection_id="I1", psi_rad=0.0)
     AggregateMsg(**base, r=0.0, n_vehicles=0, window_start_ns=1, window_end_ns=2)  # type: ignore[arg-type]
-    with pytest.raises(ValidationError, match="window_start_ns"):
+    with pytest.raises(ValueError, match="window_start_ns"):
         AggregateMsg(**base, r=0.5, n_vehicles=2, window_start_ns=3, window_end_ns=2)  # type: ignore[arg-type]
-    with pytest.raises(ValidationError, match="n_vehicles=0"):
+    with pytest.raises(ValueError, match="n_vehicles=0"):
         AggregateMsg(**base, r=0.5, n_vehicles=0, window_start_ns=1, window_end_ns=2)  # type: ignore[arg-type]
 
 
@@ -559,7 +591,7 @@ payloads = st.one_of(
     st.binary(min_size=4090, max_size=4200),
     json_values.map(lambda v: json.dumps(v).encode()),
     st.dictionaries(
-        st.sampled_from(sorted(PhaseMsg.model_fields) + ["junk"]), json_values, max_size=3
+        st.sampled_from(sorted(PhaseMsg.__struct_fields__) + ["junk"]), json_values, max_size=3
     ).map(mutated_phase),
     phase_msgs().map(wire.encode),
 )
