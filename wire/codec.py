@@ -185,6 +185,30 @@ def decode(
     return _decode(key_expr, payload, registry, max_bytes)[0]
 
 
+def decode_as(
+    model: type[Message],
+    payload: bytes | bytearray | memoryview,
+    *,
+    max_bytes: int = MAX_PAYLOAD_BYTES,
+) -> Message:
+    """Parse ``payload`` as ``model`` without a key (no key or id binding checks): what
+    :func:`decode` does after the key; :class:`WireError` OVERSIZED, MALFORMED,
+    UNKNOWN_VERSION or OUT_OF_RANGE."""
+    size = len(payload)
+    if size > max_bytes:
+        raise WireError(DropReason.OVERSIZED, f"payload is {size} bytes, limit {max_bytes}")
+    return _decode_model(model, payload)
+
+
+def _decode_model(model: type[Message], payload: bytes | bytearray | memoryview) -> Message:
+    try:
+        with decode_mode():
+            msg: Message = decoder(model).decode(payload)
+    except (msgspec.ValidationError, msgspec.DecodeError) as exc:
+        raise error_of(model, exc, bytes(payload)) from None
+    return msg
+
+
 def _decode(
     key_expr: str,
     payload: bytes | bytearray | memoryview,
@@ -202,11 +226,7 @@ def _decode(
         raise WireError(
             DropReason.UNKNOWN_KEY, f"no model registered for kind {parsed.kind.value!r}"
         )
-    try:
-        with decode_mode():
-            msg = decoder(binding.model).decode(payload)
-    except (msgspec.ValidationError, msgspec.DecodeError) as exc:
-        raise error_of(binding.model, exc, bytes(payload)) from None
+    msg = _decode_model(binding.model, payload)
     for chunk, attr in binding.fields.items():
         value = getattr(msg, attr)
         if value != parsed.ids[chunk]:

@@ -109,6 +109,41 @@ def _dotted(path: list[str | int]) -> str:
     return ".".join(str(p) for p in path) or "<payload>"
 
 
+def _replace_non_finite(node: Any) -> Any:
+    if isinstance(node, float) and not math.isfinite(node):
+        return _NON_FINITE_STAND_IN
+    if isinstance(node, dict):
+        return {k: _replace_non_finite(v) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_replace_non_finite(v) for v in node]
+    return node
+
+
+_NON_FINITE_STAND_IN: Final = 1.0e308
+"""A finite float beyond every bound of the wire, standing in for a NaN/Infinity token so that
+the strict decoder says what pydantic said of it: out of range where a float may stand, the
+wrong type elsewhere."""
+
+
+def _non_finite_error(model: type, doc: Any, bad: list[str | int]) -> WireError:
+    from wire.struct_base import decode_mode
+    from wire.struct_codec import decoder
+
+    stand_in = msgspec.json.encode(_replace_non_finite(doc))
+    try:
+        with decode_mode():
+            decoder(model).decode(stand_in)
+    except (msgspec.ValidationError, msgspec.DecodeError) as exc:
+        err = error_of(model, exc, stand_in)
+        return WireError(
+            err.reason, err.detail.replace(repr(_NON_FINITE_STAND_IN), "nan or inf")
+        )
+    return WireError(
+        DropReason.OUT_OF_RANGE,
+        f"{model.__name__}: field {_dotted(bad)}: Input should be a finite number",
+    )
+
+
 def error_of(
     model: type,
     exc: msgspec.ValidationError | msgspec.DecodeError,
@@ -129,12 +164,10 @@ def error_of(
     if not isinstance(exc, msgspec.ValidationError):  # not JSON (or NaN/Infinity tokens)
         bad = _non_finite(doc, []) if doc is not _MISSING_VALUE else None
         if bad is not None:
-            value = _lookup(doc, bad, attrs=False)
-            return WireError(
-                DropReason.OUT_OF_RANGE,
-                f"{name}: field {_dotted(bad)}={value!r}: Input should be a finite number",
-            )
+            return _non_finite_error(model, doc, bad)
         return WireError(DropReason.MALFORMED, f"{name}: payload: {text}")
+    if doc is not _MISSING_VALUE and (bad := _non_finite(doc, [])) is not None:
+        return _non_finite_error(model, doc, bad)  # a literal beyond a double, e.g. 1e400
     match = _AT.match(text)
     msg, path = (match["msg"], _path(match["path"])) if match else (text, [])
     if value_of is not None and path:
@@ -151,7 +184,7 @@ def error_of(
     if nested is not None and path and path[0] == "spat":
         return WireError(nested, f"{name}: field {field}: {msg}")
     if (bound := _BOUND.match(msg)) is not None:
-        if isinstance(value, float) and not math.isfinite(value):
+        if isinstance(value, float) and (not math.isfinite(value) or value == _NON_FINITE_STAND_IN):
             return err(DropReason.OUT_OF_RANGE, "Input should be a finite number")
         return err(DropReason.OUT_OF_RANGE, f"Input should be {_OPS[bound['op']]} {bound['lim']}")
     if msg == "Number out of range":

@@ -24,6 +24,7 @@ from wire.errors import DropReason, WireError
 from wire.units import (
     MAX_ACTIVE_IDS,
     MAX_INT64,
+    MAX_PAYLOAD_BYTES,
     MAX_PLAN_LEN,
     MAX_T_S,
     SCHEMA_VERSION,
@@ -455,13 +456,21 @@ def _classify(model: type[Message], exc: pydantic.ValidationError) -> WireError:
     return WireError(DropReason.MALFORMED, detail)
 
 
-def decode(model: type[Message], payload: bytes) -> Message:
-    """Validate ``payload`` as ``model`` exactly as ``wire.decode`` did before msgspec (no
-    size or key checks); raises :class:`WireError`."""
+def decode(model: type[Message], payload: bytes, max_bytes: int = MAX_PAYLOAD_BYTES) -> Message:
+    """Validate ``payload`` as ``model`` exactly as ``wire.decode`` did before msgspec (size
+    checked first; no key checks); raises :class:`WireError` with ``errors``, the number of
+    faults pydantic found (0: oversized)."""
+    size = len(payload)
+    if size > max_bytes:
+        err = WireError(DropReason.OVERSIZED, f"payload is {size} bytes, limit {max_bytes}")
+        err.errors = 0  # type: ignore[attr-defined]
+        raise err
     try:
         return model.model_validate_json(bytes(payload), strict=True)
     except pydantic.ValidationError as exc:
-        raise _classify(model, exc) from None
+        err = _classify(model, exc)
+        err.errors = exc.error_count()  # type: ignore[attr-defined]
+        raise err from None
 
 
 MODELS: Final = {
