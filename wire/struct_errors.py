@@ -4,11 +4,12 @@ Only the failure path runs this (a valid payload never reaches it), so it may re
 payload. The reasons follow :class:`wire.DropReason`:
 
 * OUT_OF_RANGE: a number beyond its bound, a non-finite number (a ``NaN``/``Infinity`` token,
-  which is not JSON, or a literal that overflows a double), a tuple or string too long or short;
+  which is not JSON, or a literal that overflows a double) where a float may stand, a tuple too
+  long or short;
 * UNKNOWN_VERSION: ``schema_version`` is an int other than :data:`wire.SCHEMA_VERSION`
   (whatever else is wrong, as before);
 * MALFORMED: everything else (not JSON, truncated, wrong types, unknown or missing fields, a bad
-  id or enum value, inconsistent fields).
+  id or enum value, a string too long or short, inconsistent fields).
 
 msgspec stops at the first failing field (in payload order) where pydantic collected them all:
 for a payload with several faults the reason is that of the first (pydantic said OUT_OF_RANGE
@@ -166,6 +167,11 @@ def error_of(
         if bad is not None:
             return _non_finite_error(model, doc, bad)
         return WireError(DropReason.MALFORMED, f"{name}: payload: {text}")
+    if value_of is None and doc is _MISSING_VALUE:  # msgspec checks as it parses: a field
+        try:  # may fail before the end of a truncated payload; not JSON comes first
+            msgspec.json.decode(payload or b"")
+        except msgspec.DecodeError as not_json:
+            return WireError(DropReason.MALFORMED, f"{name}: payload: {not_json}")
     if doc is not _MISSING_VALUE and (bad := _non_finite(doc, [])) is not None:
         return _non_finite_error(model, doc, bad)  # a literal beyond a double, e.g. 1e400
     match = _AT.match(text)
@@ -191,8 +197,9 @@ def error_of(
         return err(DropReason.OUT_OF_RANGE, "Input should be a finite number")
     if (length := _LENGTH.match(msg)) is not None:
         most = "at most" if length["op"] == "<=" else "at least"
-        unit = "characters" if length["what"] == "str" else "items"
-        return err(DropReason.OUT_OF_RANGE, f"should have {most} {length['lim']} {unit}")
+        if length["what"] == "str":  # pydantic's string_too_long/short were not ranges
+            return err(DropReason.MALFORMED, f"should have {most} {length['lim']} characters")
+        return err(DropReason.OUT_OF_RANGE, f"should have {most} {length['lim']} items")
     if msg.startswith("Expected `str` matching regex"):
         if isinstance(value, str) and repr(ID_PATTERN)[1:-1] in msg:
             try:

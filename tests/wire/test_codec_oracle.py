@@ -33,6 +33,8 @@ BIG = "__1e400__"
 NASTY: list[Any] = [
     None, True, False, 0, -1, 1, 2, 3, 2**31, 2**63 - 1, 2**63, 2**64, -(2**63), 10**30, 1.5,
     -0.0, 1e-310, 100.0, 100.000001, 1e6, 1000000.0001, -1e6 - 1, 1e9 + 1, 1e308,
+    -1e-300, 1.0000001, -1.0, 30.000001, -30.000001, 100000.001, -100000.001, 1000001,
+    86400.001, 1000000000.001, 0.5, 7.0, -7.0, 2 * math.pi,
     math.nan, math.inf, -math.inf, BIG, "", "x", "1", "1.0", "a/b", "a b", "a\n", "a\u00a0",
     "x" * 64, "x" * 65, "qp", "hold", "bogus", "liveliness", "position", "rate", [], [0.0],
     [math.nan], ["a"], [1.0] * 201, ["v1", "v1"], ["x" * 65], {}, {"a": 1}, [[1]],
@@ -148,6 +150,24 @@ def test_old_and_new_codecs_agree_on_mutations(name: str, data: st.DataObject) -
     doc = json.loads(wire.encode(msg))
     how, payload = data.draw(mutated(doc))
     check_same(name, payload)
+
+
+@pytest.mark.parametrize("name", sorted(KWARGS))
+@settings(max_examples=4, deadline=None)
+@given(data=st.data())
+def test_old_and_new_codecs_agree_on_every_field_and_value(name: str, data: st.DataObject) -> None:
+    """Exhaustive: each field of a drawn message missing, and set to each value of NASTY."""
+    msg = getattr(wire, name)(**data.draw(KWARGS[name]))
+    doc = json.loads(wire.encode(msg))
+    check_same(name, dumps(doc))
+    for field in sorted(doc):
+        check_same(name, dumps({k: v for k, v in doc.items() if k != field}))
+        for value in NASTY:
+            check_same(name, dumps({**doc, field: value}))
+    check_same(name, dumps({**doc, "junk": 1}))
+    payload = dumps(doc)
+    for end in range(len(payload)):  # truncated anywhere
+        check_same(name, payload[:end])
 
 
 @pytest.mark.parametrize("name", sorted(KWARGS))
