@@ -22,7 +22,7 @@ from wire.lockstep_msgs import CmdMsg, StateMsg
 from wire.phase_msg import PhaseMsg
 from wire.proxy_msg import ProxyMsg
 from wire.spat_msg import SpatWireMsg
-from wire.struct_base import decode_mode
+from wire.struct_base import STATE
 from wire.struct_codec import decoder, encoder
 from wire.struct_errors import error_of
 from wire.units import MAX_PAYLOAD_BYTES
@@ -201,11 +201,13 @@ def decode_as(
 
 
 def _decode_model(model: type[Message], payload: bytes | bytearray | memoryview) -> Message:
+    STATE.decoding = True
     try:
-        with decode_mode():
-            msg: Message = decoder(model).decode(payload)
+        msg: Message = decoder(model).decode(payload)
     except (msgspec.ValidationError, msgspec.DecodeError) as exc:
         raise error_of(model, exc, bytes(payload)) from None
+    finally:
+        STATE.decoding = False
     return msg
 
 

@@ -7,7 +7,7 @@ from typing import ClassVar, Literal
 
 import msgspec
 
-from wire.struct_base import check_constructed, decoding
+from wire.struct_base import STATE, check_constructed
 from wire.struct_units import Epoch, Id, Seq, StampNs
 from wire.units import SCHEMA_VERSION, wrap_phase
 
@@ -44,7 +44,7 @@ class MessageHeader(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_
 
     def __post_init__(self) -> None:
         """Check (on construction only), wrap phases, check consistency (always)."""
-        if not decoding():
+        if not STATE.decoding:
             check_constructed(self)
         for name in self.PHASE_FIELDS:
             value = getattr(self, name)

@@ -20,55 +20,60 @@ from typing import TYPE_CHECKING, Any
 
 import msgspec
 
+from wire.errors import DropReason, InvalidMessageError
+from wire.struct_codec import NestedDecoder, decoder, encoder
+from wire.struct_errors import error_of
+
 if TYPE_CHECKING:
     from wire.header import MessageHeader
 
-_LOCAL = threading.local()
+
+class _State(threading.local):
+    decoding = False
+    """True while this thread decodes (construction checks off)."""
+
+
+STATE = _State()
+"""Per-thread codec state; the codec sets ``STATE.decoding`` around a decode."""
 
 
 def decoding() -> bool:
-    """True while :func:`decode_mode` is active on this thread."""
-    return getattr(_LOCAL, "decoding", False)
+    """True while this thread decodes."""
+    return STATE.decoding
 
 
 @contextmanager
 def decode_mode() -> Iterator[None]:
     """Mark this thread as decoding (construction checks off) for the ``with`` body."""
-    before = decoding()
-    _LOCAL.decoding = True
+    before = STATE.decoding
+    STATE.decoding = True
     try:
         yield
     finally:
-        _LOCAL.decoding = before
+        STATE.decoding = before
 
 
 def check_constructed(msg: MessageHeader) -> None:
     """Raise :class:`wire.InvalidMessageError` unless ``msg`` would pass a receiver's decode;
     else give its fields the decoded (canonical) values."""
-    from wire.struct_codec import decoder, encoder
-    from wire.struct_errors import error_of
-
     cls = type(msg)
     try:
         payload = encoder().encode(msg)
     except (TypeError, ValueError, OverflowError) as exc:
-        from wire.errors import DropReason, InvalidMessageError
-
         raise InvalidMessageError(
             DropReason.MALFORMED, f"{cls.__name__}: cannot encode: {exc}"
         ) from None
-    _LOCAL.decoding = True
+    STATE.decoding = True
     try:
-        copy = decoder(cls).decode(payload)
+        dec = decoder(cls)
+        copy = dec.decode(payload, msg) if isinstance(dec, NestedDecoder) else dec.decode(payload)
     except (msgspec.ValidationError, msgspec.DecodeError) as exc:
         err = error_of(cls, exc, payload, lambda name: getattr(msg, name, None))
-        from wire.errors import InvalidMessageError
-
         raise InvalidMessageError(err.reason, err.detail) from None
     finally:
-        _LOCAL.decoding = False
+        STATE.decoding = False
     for name in cls.__struct_fields__:
         mine: Any = getattr(msg, name)
         theirs: Any = getattr(copy, name)
-        if type(mine) is not type(theirs):
+        if mine.__class__ is not theirs.__class__:
             msgspec.structs.force_setattr(msg, name, theirs)

@@ -7,14 +7,15 @@ old and new processes understand each other. Measured against MessagePack with t
 by ``bench/bench_codec.py``; see the choice recorded there.
 
 A field typed with a pydantic model (SPaT's :class:`core.spat.SpatMessage`, a domain model of
-``core``) is encoded with its ``model_dump(mode="json")`` and validated on decode by pydantic
-in strict JSON mode, as before; the reason of a failure there is kept by
-:func:`nested_reason`.
+``core``) is encoded with its ``model_dump_json()`` and validated on decode by pydantic in
+strict JSON mode on the raw bytes of the value, as before (:class:`NestedDecoder`); the reason
+of a failure there is kept by :func:`nested_reason`.
 """
 
 from __future__ import annotations
 
 import threading
+import typing
 from typing import Any, Final
 
 import msgspec
@@ -39,7 +40,7 @@ _RANGE_TYPES: Final = frozenset(
 
 def _enc_hook(obj: Any) -> Any:
     if isinstance(obj, pydantic.BaseModel):
-        return obj.model_dump(mode="json")
+        return msgspec.Raw(obj.model_dump_json().encode())
     if isinstance(obj, np.generic):
         return obj.item()
     raise NotImplementedError(f"cannot encode {type(obj).__name__} {obj!r}")
@@ -53,24 +54,22 @@ class NestedModelError(ValueError):
         self.reason = reason
 
 
-def _dec_hook(tp: Any, obj: Any) -> Any:
-    if isinstance(tp, type) and issubclass(tp, pydantic.BaseModel):
-        try:
-            return tp.model_validate_json(msgspec.json.encode(obj), strict=True)
-        except pydantic.ValidationError as exc:
-            errors = exc.errors(include_url=False)
-            reason = (
-                DropReason.OUT_OF_RANGE
-                if all(e["type"] in _RANGE_TYPES for e in errors)
-                else DropReason.MALFORMED
-            )
-            first = errors[0]
-            loc = ".".join(str(p) for p in first["loc"]) or "<value>"
-            _LOCAL.nested = reason
-            raise NestedModelError(
-                reason, f"{tp.__name__}.{loc}={first.get('input')!r}: {first['msg']}"
-            ) from None
-    raise NotImplementedError(f"cannot decode {tp!r}")
+def _validate_nested(tp: type[pydantic.BaseModel], raw: bytes | msgspec.Raw) -> Any:
+    try:
+        return tp.model_validate_json(bytes(raw), strict=True)
+    except pydantic.ValidationError as exc:
+        errors = exc.errors(include_url=False)
+        reason = (
+            DropReason.OUT_OF_RANGE
+            if all(e["type"] in _RANGE_TYPES for e in errors)
+            else DropReason.MALFORMED
+        )
+        first = errors[0]
+        loc = ".".join(str(p) for p in first["loc"]) or "<value>"
+        _LOCAL.nested = reason
+        raise NestedModelError(
+            reason, f"{tp.__name__}.{loc}={first.get('input')!r}: {first['msg']}"
+        ) from None
 
 
 def nested_reason() -> DropReason | None:
@@ -80,8 +79,67 @@ def nested_reason() -> DropReason | None:
     return reason
 
 
+class NestedDecoder:
+    """Decoder of a model with pydantic-typed fields: the fields of the model are checked by a
+    twin struct whose pydantic fields are :class:`msgspec.Raw` (the bytes of the value), each
+    of which pydantic then validates (strict JSON) once, without a second parse."""
+
+    def __init__(self, model: type, nested: dict[str, type[pydantic.BaseModel]]) -> None:
+        hints = typing.get_type_hints(model, include_extras=True)
+        fields = []
+        for name in model.__struct_fields__:
+            default = _default_of(model, name)
+            tp = msgspec.Raw if name in nested else hints[name]
+            fields.append((name, tp) if default is msgspec.NODEFAULT else (name, tp, default))
+        self.model = model
+        self.nested = nested
+        self.twin = msgspec.defstruct(
+            f"{model.__name__}Wire", fields, kw_only=True, forbid_unknown_fields=True
+        )
+        self._dec = msgspec.json.Decoder(self.twin)
+
+    def decode(self, payload: bytes | bytearray | memoryview, reuse: Any = None) -> Any:
+        """Decode and validate; with ``reuse`` (a message being constructed) its pydantic
+        values, already validated models of the declared types, stand for themselves."""
+        twin = self._dec.decode(payload)
+        values = {name: getattr(twin, name) for name in self.model.__struct_fields__}
+        for name, tp in self.nested.items():
+            mine = getattr(reuse, name, None) if reuse is not None else None
+            if type(mine) is tp:
+                values[name] = mine
+            else:
+                try:
+                    values[name] = _validate_nested(tp, values[name])
+                except NestedModelError as exc:
+                    raise msgspec.ValidationError(f"{exc} - at `$.{name}`") from None
+        try:
+            return self.model(**values)
+        except (ValueError, TypeError) as exc:
+            raise msgspec.ValidationError(str(exc)) from None
+
+
+def _default_of(model: type, name: str) -> Any:
+    info = {f.name: f for f in msgspec.structs.fields(model)}[name]
+    if info.default is not msgspec.NODEFAULT:
+        return info.default
+    if info.default_factory is not msgspec.NODEFAULT:
+        return msgspec.field(default_factory=info.default_factory)
+    return msgspec.NODEFAULT
+
+
+def _nested_fields(model: type) -> dict[str, type[pydantic.BaseModel]]:
+    hints = typing.get_type_hints(model)
+    return {
+        name: tp
+        for name, tp in hints.items()
+        if name in model.__struct_fields__
+        and isinstance(tp, type)
+        and issubclass(tp, pydantic.BaseModel)
+    }
+
+
 _ENCODER: Final = msgspec.json.Encoder(enc_hook=_enc_hook)
-_DECODERS: dict[type, msgspec.json.Decoder[Any]] = {}
+_DECODERS: dict[type, Any] = {}
 
 
 def encoder() -> msgspec.json.Encoder:
@@ -89,9 +147,14 @@ def encoder() -> msgspec.json.Encoder:
     return _ENCODER
 
 
-def decoder(model: type) -> msgspec.json.Decoder[Any]:
-    """The strict JSON decoder of ``model`` (built once per model)."""
+def decoder(model: type) -> Any:
+    """The strict JSON decoder of ``model`` (built once per model): a
+    :class:`msgspec.json.Decoder`, or a :class:`NestedDecoder` for a model with pydantic
+    fields; both have ``decode(payload)``."""
     dec = _DECODERS.get(model)
     if dec is None:
-        dec = _DECODERS[model] = msgspec.json.Decoder(model, dec_hook=_dec_hook)
+        nested = _nested_fields(model)
+        dec = _DECODERS[model] = (
+            NestedDecoder(model, nested) if nested else msgspec.json.Decoder(model)
+        )
     return dec

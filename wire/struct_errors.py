@@ -27,7 +27,7 @@ from typing import Any, Final
 import msgspec
 
 from wire.errors import DropReason, WireError
-from wire.struct_codec import nested_reason
+from wire.struct_codec import decoder, nested_reason
 from wire.struct_units import ID_PATTERN
 from wire.units import SCHEMA_VERSION, InvalidIdError, validate_id
 
@@ -127,8 +127,7 @@ wrong type elsewhere."""
 
 
 def _non_finite_error(model: type, doc: Any, bad: list[str | int]) -> WireError:
-    from wire.struct_base import decode_mode
-    from wire.struct_codec import decoder
+    from wire.struct_base import decode_mode  # struct_base imports this module
 
     stand_in = msgspec.json.encode(_replace_non_finite(doc))
     try:
