@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import timeit
 from collections.abc import Callable
@@ -34,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import wire  # noqa: E402
 from tests.wire import pydantic_oracle as oracle  # noqa: E402
 from wire.codec import decode_as  # noqa: E402
-from wire.struct_base import decode_mode  # noqa: E402
+from wire.struct_base import STATE  # noqa: E402
 
 NOW_NS = 1_766_000_000_123_456_789
 
@@ -101,6 +102,38 @@ def best_us(fn: Callable[[], object], number: int, repeat: int) -> float:
     return min(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
 
 
+def time_case(
+    name: str, kwargs: dict[str, Any], mp_enc: msgspec.msgpack.Encoder, n: int, r: int
+) -> tuple[dict[str, float], str]:
+    """Times [us] of one message kind, and its payload sizes old/new/msgpack [bytes]."""
+    new_cls, old_cls = getattr(wire, name), oracle.MODELS[name]
+    new, old = new_cls(**kwargs), old_cls(**kwargs)
+    new_bytes, old_bytes, mp_bytes = wire.encode(new), oracle.encode(old), mp_enc.encode(new)
+    assert decode_as(new_cls, new_bytes) == new and oracle.decode(old_cls, old_bytes) == old
+    mp_dec = msgspec.msgpack.Decoder(new_cls, dec_hook=lambda t, o: t.model_validate(o))
+
+    def mp_decode() -> object:
+        STATE.decoding = True
+        try:
+            return mp_dec.decode(mp_bytes)
+        finally:
+            STATE.decoding = False
+
+    mp_decode()
+    times = {
+        "build_old": best_us(lambda: old_cls(**kwargs), n, r),
+        "build_new": best_us(lambda: new_cls(**kwargs), n, r),
+        "enc_old": best_us(lambda: oracle.encode(old), n, r),
+        "enc_new": best_us(lambda: wire.encode(new), n, r),
+        "enc_mp": best_us(lambda: mp_enc.encode(new), n, r),
+        "dec_old": best_us(lambda: oracle.decode(old_cls, old_bytes), n, r),
+        "dec_new": best_us(lambda: decode_as(new_cls, new_bytes), n, r),
+        "dec_mp": best_us(mp_decode, n, r),
+    }
+    assert all(math.isfinite(v) for v in times.values())
+    return times, f"{len(old_bytes)}/{len(new_bytes)}/{len(mp_bytes)}"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print the table; 0 on success."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -109,6 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     n, r = args.number, args.repeat
     mp_enc = msgspec.msgpack.Encoder(enc_hook=lambda o: o.model_dump(mode="json"))
+    print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
     print(f"msgspec {msgspec.__version__}; times in us per message, best of {r} x {n}")
     print(
         f"{'message':<19}{'bytes old/new/mp':>17} | {'build old':>9} {'new':>6} {'x':>5} | "
@@ -116,37 +150,13 @@ def main(argv: list[str] | None = None) -> int:
         f"{'decode old':>10} {'new':>6} {'mp':>6} {'x':>5}"
     )
     for name, kwargs in cases().items():
-        new_cls, old_cls = getattr(wire, name), oracle.MODELS[name]
-        new, old = new_cls(**kwargs), old_cls(**kwargs)
-        new_bytes, old_bytes, mp_bytes = wire.encode(new), oracle.encode(old), mp_enc.encode(new)
-        assert decode_as(new_cls, new_bytes) == new and oracle.decode(old_cls, old_bytes) == old
-        mp_dec = msgspec.msgpack.Decoder(
-            new_cls, dec_hook=lambda t, o: t.model_validate(o)
-        )
-
-        def mp_decode(dec: Any = mp_dec, data: bytes = mp_bytes) -> object:
-            with decode_mode():
-                return dec.decode(data)
-
-        mp_decode()
-        t = {
-            "build_old": best_us(lambda: old_cls(**kwargs), n, r),
-            "build_new": best_us(lambda: new_cls(**kwargs), n, r),
-            "enc_old": best_us(lambda: oracle.encode(old), n, r),
-            "enc_new": best_us(lambda: wire.encode(new), n, r),
-            "enc_mp": best_us(lambda: mp_enc.encode(new), n, r),
-            "dec_old": best_us(lambda: oracle.decode(old_cls, old_bytes), n, r),
-            "dec_new": best_us(lambda: decode_as(new_cls, new_bytes), n, r),
-            "dec_mp": best_us(mp_decode, n, r),
-        }
-        sizes = f"{len(old_bytes)}/{len(new_bytes)}/{len(mp_bytes)}"
+        t, sizes = time_case(name, kwargs, mp_enc, n, r)
         print(
             f"{name:<19}{sizes:>17} | {t['build_old']:9.2f} {t['build_new']:6.2f} "
             f"{t['build_old'] / t['build_new']:5.1f} | {t['enc_old']:10.2f} {t['enc_new']:6.2f} "
             f"{t['enc_mp']:6.2f} {t['enc_old'] / t['enc_new']:5.1f} | {t['dec_old']:10.2f} "
             f"{t['dec_new']:6.2f} {t['dec_mp']:6.2f} {t['dec_old'] / t['dec_new']:5.1f}"
         )
-        assert math.isfinite(sum(t.values()))
     return 0
 
 

@@ -87,7 +87,7 @@ class NestedDecoder:
     def __init__(self, model: type, nested: dict[str, type[pydantic.BaseModel]]) -> None:
         hints = typing.get_type_hints(model, include_extras=True)
         fields = []
-        for name in model.__struct_fields__:
+        for name in _fields(model):
             default = _default_of(model, name)
             tp = msgspec.Raw if name in nested else hints[name]
             fields.append((name, tp) if default is msgspec.NODEFAULT else (name, tp, default))
@@ -102,7 +102,7 @@ class NestedDecoder:
         """Decode and validate; with ``reuse`` (a message being constructed) its pydantic
         values, already validated models of the declared types, stand for themselves."""
         twin = self._dec.decode(payload)
-        values = {name: getattr(twin, name) for name in self.model.__struct_fields__}
+        values = {name: getattr(twin, name) for name in _fields(self.model)}
         for name, tp in self.nested.items():
             mine = getattr(reuse, name, None) if reuse is not None else None
             if type(mine) is tp:
@@ -116,6 +116,11 @@ class NestedDecoder:
             return self.model(**values)
         except (ValueError, TypeError) as exc:
             raise msgspec.ValidationError(str(exc)) from None
+
+
+def _fields(model: type) -> tuple[str, ...]:
+    names: tuple[str, ...] = model.__struct_fields__  # type: ignore[attr-defined]
+    return names
 
 
 def _default_of(model: type, name: str) -> Any:
@@ -132,7 +137,7 @@ def _nested_fields(model: type) -> dict[str, type[pydantic.BaseModel]]:
     return {
         name: tp
         for name, tp in hints.items()
-        if name in model.__struct_fields__
+        if name in _fields(model)
         and isinstance(tp, type)
         and issubclass(tp, pydantic.BaseModel)
     }

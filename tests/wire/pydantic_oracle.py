@@ -456,7 +456,7 @@ def _classify(model: type[Message], exc: pydantic.ValidationError) -> WireError:
     return WireError(DropReason.MALFORMED, detail)
 
 
-def decode(model: type[Message], payload: bytes, max_bytes: int = MAX_PAYLOAD_BYTES) -> Message:
+def decode(model: Any, payload: bytes, max_bytes: int = MAX_PAYLOAD_BYTES) -> Any:
     """Validate ``payload`` as ``model`` exactly as ``wire.decode`` did before msgspec (size
     checked first; no key checks); raises :class:`WireError` with ``errors``, the number of
     faults pydantic found (0: oversized)."""
@@ -473,7 +473,7 @@ def decode(model: type[Message], payload: bytes, max_bytes: int = MAX_PAYLOAD_BY
         raise err from None
 
 
-MODELS: Final = {
+MODELS: Final[dict[str, Any]] = {
     "PhaseMsg": PhaseMsg,
     "StateMsg": StateMsg,
     "CmdMsg": CmdMsg,
