@@ -9,7 +9,7 @@ import msgspec
 
 from wire.struct_base import STATE, check_constructed
 from wire.struct_units import Epoch, Id, Seq, StampNs
-from wire.units import SCHEMA_VERSION, wrap_phase
+from wire.units import SCHEMA_VERSION, TWO_PI, wrap_phase
 
 
 def new_epoch() -> int:
@@ -48,7 +48,7 @@ class MessageHeader(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_
             check_constructed(self)
         for name in self.PHASE_FIELDS:
             value = getattr(self, name)
-            if value is not None:
+            if value is not None and not 0.0 <= value < TWO_PI:  # NaN is caught by the bounds
                 msgspec.structs.force_setattr(self, name, wrap_phase(value))
         self._consistent()
 
