@@ -48,7 +48,7 @@ class MessageHeader(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_
             check_constructed(self)
         for name in self.PHASE_FIELDS:
             value = getattr(self, name)
-            if value is not None and not 0.0 <= value < TWO_PI:  # NaN is caught by the bounds
+            if value is not None and not 0.0 < value < TWO_PI:  # (-0.0 folds to 0.0)
                 msgspec.structs.force_setattr(self, name, wrap_phase(value))
         self._consistent()
 

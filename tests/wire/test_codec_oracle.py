@@ -181,6 +181,7 @@ def test_old_encoding_decodes_to_the_same_message(name: str, data: st.DataObject
     new = getattr(wire, name)(**kwargs)
     old = oracle.MODELS[name](**kwargs)
     assert decode_as(type(new), oracle.encode(old), max_bytes=LIMIT) == new
+    assert wire.encode(new) == oracle.encode(old)  # byte for byte
     assert json.loads(oracle.encode(oracle.decode(type(old), wire.encode(new), LIMIT))) == (
         json.loads(wire.encode(new))
     )
