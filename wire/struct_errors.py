@@ -186,7 +186,7 @@ def error_of(
     def err(reason: DropReason, why: str) -> WireError:
         return WireError(reason, f"{name}: field {field}{shown}: {why}")
 
-    if nested is not None and path and path[0] == "spat":
+    if nested is not None and path:  # a pydantic-typed field (SPaT) failed inside
         return WireError(nested, f"{name}: field {field}: {msg}")
     if (bound := _BOUND.match(msg)) is not None:
         if isinstance(value, float) and (not math.isfinite(value) or value == _NON_FINITE_STAND_IN):
