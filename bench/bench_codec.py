@@ -13,8 +13,9 @@ from one run, the time per message [us] of
 
 for the old codec (pydantic JSON), the new one (msgspec JSON, what ``wire`` uses) and, for the
 choice of encoding, MessagePack with the same msgspec structs (``mp``), with the payload sizes
-and the ratios old/new. Times are the best of ``repeat`` runs of ``number`` calls (the machine
-is shared: the best run is the least disturbed).
+and the ratios old/new. Times are process CPU time, the best of ``repeat`` runs of ``number``
+calls (the machine is shared: waiting for a core is not counted, and the best run is the least
+disturbed).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import argparse
 import math
 import os
 import sys
+import time
 import timeit
 from collections.abc import Callable
 from pathlib import Path
@@ -98,8 +100,10 @@ def cases() -> dict[str, dict[str, Any]]:
 
 
 def best_us(fn: Callable[[], object], number: int, repeat: int) -> float:
-    """Best time per call [us] over ``repeat`` runs of ``number`` calls."""
-    return min(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
+    """Best CPU time per call [us] over ``repeat`` runs of ``number`` calls (process CPU time,
+    not wall time: on a shared machine the time the process waits for a core is not counted)."""
+    runs = timeit.repeat(fn, number=number, repeat=repeat, timer=time.process_time)
+    return min(runs) / number * 1e6
 
 
 def time_case(
@@ -143,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     n, r = args.number, args.repeat
     mp_enc = msgspec.msgpack.Encoder(enc_hook=lambda o: o.model_dump(mode="json"))
     print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
-    print(f"msgspec {msgspec.__version__}; times in us per message, best of {r} x {n}")
+    print(f"msgspec {msgspec.__version__}; CPU us per message, best of {r} x {n}")
     print(
         f"{'message':<19}{'bytes old/new/mp':>17} | {'build old':>9} {'new':>6} {'x':>5} | "
         f"{'encode old':>10} {'new':>6} {'mp':>6} {'x':>5} | "
