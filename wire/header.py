@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import operator
 import secrets
-from typing import ClassVar, Literal
+import types
+import typing
+from collections.abc import Callable
+from typing import Any, ClassVar, Literal
 
 import msgspec
 
 from wire.struct_base import STATE, check_constructed
-from wire.struct_units import Epoch, Id, Seq, StampNs
-from wire.units import SCHEMA_VERSION, TWO_PI, wrap_phase
+from wire.struct_units import BAD_ID_CHAR, ID_MARK, Epoch, Id, Seq, StampNs
+from wire.units import SCHEMA_VERSION, TWO_PI, InvalidIdError, validate_id, wrap_phase
 
 
 def new_epoch() -> int:
@@ -50,10 +54,81 @@ class MessageHeader(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_
             value = getattr(self, name)
             if value is not None and not 0.0 < value < TWO_PI:  # (-0.0 folds to 0.0)
                 msgspec.structs.force_setattr(self, name, wrap_phase(value))
+        get_ids, id_tuples = _id_getter(type(self))
+        text = "".join(filter(None, get_ids(self)))
+        for name in id_tuples:
+            text += "".join(getattr(self, name) or ())
+        if BAD_ID_CHAR.search(text) is not None:
+            _refuse_id(self, *id_fields(type(self)))
         self._consistent()
 
     def _consistent(self) -> None:
         """Checks across fields; raise ValueError naming them (override in a message)."""
+
+
+def _refuse_id(msg: MessageHeader, ids: tuple[str, ...], id_tuples: tuple[str, ...]) -> None:
+    for name in ids:
+        value = getattr(msg, name)
+        if value is not None and BAD_ID_CHAR.search(value):
+            raise InvalidIdError(f"field {name}={value!r}: {_why(value)}")
+    for name in id_tuples:
+        for i, value in enumerate(getattr(msg, name) or ()):
+            if BAD_ID_CHAR.search(value):
+                raise InvalidIdError(f"field {name}.{i}={value!r}: {_why(value)}")
+
+
+def _why(value: str) -> str:
+    try:
+        validate_id(value, "id")
+    except InvalidIdError as exc:
+        return str(exc)
+    return "not an id"
+
+
+_ID_FIELDS: dict[type, tuple[tuple[str, ...], tuple[str, ...]]] = {}
+_ID_GETTERS: dict[type, tuple[Callable[[Any], tuple[str | None, ...]], tuple[str, ...]]] = {}
+
+
+def _id_getter(cls: type) -> tuple[Callable[[Any], tuple[str | None, ...]], tuple[str, ...]]:
+    found = _ID_GETTERS.get(cls)
+    if found is None:
+        ids, id_tuples = id_fields(cls)
+        get = operator.attrgetter(*ids, *ids[:1])  # one name more: always a tuple
+        found = _ID_GETTERS[cls] = (get, id_tuples)
+    return found
+
+
+def id_fields(cls: type) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The :data:`~wire.struct_units.Id` fields of a message class (ids or ``None``) and its
+    tuple-of-ids fields, from the type hints (found once per class)."""
+    found = _ID_FIELDS.get(cls)
+    if found is None:
+        hints = typing.get_type_hints(cls, include_extras=True)
+        names: tuple[str, ...] = cls.__struct_fields__  # type: ignore[attr-defined]
+        found = _ID_FIELDS[cls] = (
+            tuple(n for n in names if _is_id(hints[n])),
+            tuple(n for n in names if _is_id_tuple(hints[n])),
+        )
+    return found
+
+
+def _is_id(hint: Any) -> bool:
+    if typing.get_origin(hint) is typing.Annotated:
+        return ID_MARK in hint.__metadata__
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        return any(_is_id(arg) for arg in typing.get_args(hint) if arg is not type(None))
+    return False
+
+
+def _is_id_tuple(hint: Any) -> bool:
+    if typing.get_origin(hint) is typing.Annotated:
+        return _is_id_tuple(typing.get_args(hint)[0])
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        return any(_is_id_tuple(arg) for arg in typing.get_args(hint))
+    if typing.get_origin(hint) is tuple:
+        args = typing.get_args(hint)
+        return len(args) == 2 and args[1] is Ellipsis and _is_id(args[0])
+    return False
 
 
 Message = MessageHeader

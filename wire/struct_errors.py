@@ -144,6 +144,21 @@ def _non_finite_error(model: type, doc: Any, bad: list[str | int]) -> WireError:
     )
 
 
+def _id_names(model: type) -> frozenset[str]:
+    from wire.header import id_fields  # wire.header imports this module (via struct_base)
+
+    ids, id_tuples = id_fields(model) if hasattr(model, "__struct_fields__") else ((), ())
+    return frozenset(ids) | frozenset(id_tuples)
+
+
+def _why_id(value: str) -> str:
+    try:
+        validate_id(value, "id")
+    except InvalidIdError as exc:
+        return str(exc)
+    return "not an id"
+
+
 def error_of(
     model: type,
     exc: msgspec.ValidationError | msgspec.DecodeError,
@@ -197,6 +212,8 @@ def error_of(
     if (length := _LENGTH.match(msg)) is not None:
         most = "at most" if length["op"] == "<=" else "at least"
         if length["what"] == "str":  # pydantic's string_too_long/short were not ranges
+            if isinstance(value, str) and path and path[0] in _id_names(model):
+                return err(DropReason.MALFORMED, _why_id(value))
             return err(DropReason.MALFORMED, f"should have {most} {length['lim']} characters")
         return err(DropReason.OUT_OF_RANGE, f"should have {most} {length['lim']} items")
     if msg.startswith("Expected `str` matching regex"):

@@ -32,7 +32,15 @@ ID_PATTERN: Final = rf"^[^/*$#?\s]{{1,{MAX_ID_LEN}}}\Z"
 (``\\Z``, not ``$``: ``$`` would let a trailing newline through)."""
 ID_RE: Final = re.compile(ID_PATTERN)
 
-Id = Annotated[str, msgspec.Meta(pattern=ID_PATTERN)]
+ID_MARK: Final = object()
+"""Marks :data:`Id` fields: :class:`wire.MessageHeader` checks their characters (msgspec ignores
+metadata other than :class:`msgspec.Meta`)."""
+BAD_ID_CHAR: Final = re.compile(r"[/*$#?\s]")
+"""A character no id may hold; one search over all ids of a message (a ``pattern`` per id, run
+by Python's ``re`` for each field, cost about 0.26 us an id: most of a decode)."""
+
+Id = Annotated[str, msgspec.Meta(min_length=1, max_length=MAX_ID_LEN), ID_MARK]
+"""An id: the length checked by the decoder, the characters by the message (``ID_MARK``)."""
 Int64 = Annotated[int, msgspec.Meta(ge=0, le=MAX_INT64)]
 """A non-negative int64 (seq, epoch, stamp_ns, step)."""
 Seq = Int64
