@@ -1,6 +1,6 @@
 """The wire format of kuramoto-v2x: key expressions, message models, encode/decode, receive filter.
 
-Pure package (pydantic, numpy and ``core`` only; no zenoh import), so the agent core, the
+Pure package (msgspec, pydantic, numpy and ``core`` only; no zenoh import), so the agent core, the
 in-process simulator and the tests can use it where zenoh is absent. Modules:
 :mod:`agent.wire.units`
 (bounds, ids, angles), one per message family (:mod:`agent.wire.phase_msg`,
@@ -31,12 +31,7 @@ Key expression                                     Kind       Payload model     
 ``kv2x/<network>/misbehaviour/<vehicle>``          misbeh.    ``Misbehaviour``  roadside->all  V
                                                               ``Report``
 ``kv2x/<network>/alive/<role>/<id>``               alive      none (token)      liveliness     --
-``kv2x/<network>/etsi/spatem/<intersection>``      (etsi)     SPATEM (UPER)     SPaT->all      --
-``kv2x/<network>/etsi/mapem/<intersection>``       (etsi)     MAPEM (UPER)      SPaT->all      --
 =================================================  =========  ================  =============  =====
-
-The ``etsi`` keys carry ASN.1 UPER, not JSON models: they are outside :data:`REGISTRY` and
-:class:`KeyKind` (see :data:`ETSI_CHUNK`).
 
 Bound: S = ``sender_id`` must equal the vehicle id of the key; V = ``vehicle_id`` must equal it;
 I = ``intersection_id`` must equal the intersection of the key. A mismatch is
@@ -60,14 +55,12 @@ receive filter accepts a ``seq`` at most ``seq_window`` ahead of the stream's la
 
 Angles: every ``*_rad`` phase field is wrapped to ``[0, 2pi)`` on construction and decode.
 Units are in the field names (``_m``, ``_mps``, ``_mps2``, ``_mps3``, ``_s``, ``_ns``, ``_rad``).
-
-May import: nothing else of ours (pydantic, numpy).
 """
 
 from agent.wire.aggregate_msg import AggregateMsg
 from agent.wire.codec import REGISTRY, KeyBinding, Registry, decode, encode, key_for, register
 from agent.wire.design import MAX_DESIGN_BYTES, DesignMsg
-from agent.wire.errors import DropReason, WireError
+from agent.wire.errors import DropReason, InvalidMessageError, WireError
 from agent.wire.header import Message, MessageHeader, new_epoch
 from agent.wire.keys import (
     ALIVE_ROLES,
@@ -127,9 +120,13 @@ from agent.wire.units import (
 )
 
 __all__ = [
-    "ALIVE_ROLES",
     "ETSI_CHUNK",
     "EtsiMessage",
+    "etsi_key",
+    "etsi_subscription",
+    "mapem_key",
+    "spatem_key",
+    "ALIVE_ROLES",
     "DEFAULT_SEQ_WINDOW",
     "MAX_ABS_ACCEL_MPS2",
     "MAX_ABS_JERK_MPS3",
@@ -153,6 +150,7 @@ __all__ = [
     "DropReason",
     "Id",
     "InvalidIdError",
+    "InvalidMessageError",
     "KeyBinding",
     "KeyKind",
     "Message",
@@ -180,9 +178,6 @@ __all__ = [
     "cmd_key",
     "decode",
     "design_key",
-    "etsi_key",
-    "etsi_subscription",
-    "mapem_key",
     "encode",
     "key_for",
     "kind_subscription",
@@ -196,7 +191,6 @@ __all__ = [
     "proxy_subscription",
     "register",
     "spat_key",
-    "spatem_key",
     "state_key",
     "validate_id",
     "wrap_phase",

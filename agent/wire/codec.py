@@ -1,5 +1,9 @@
 """One codec: the registry from key kind to model, complete at import (phase, state, cmd,
-aggregate, SPaT and proxy), :func:`key_for`, and the :func:`encode` / :func:`decode` pair."""
+aggregate, SPaT and proxy), :func:`key_for`, and the :func:`encode` / :func:`decode` pair.
+
+The models are frozen msgspec Structs (:class:`wire.MessageHeader`); encode and decode are
+msgspec JSON (:mod:`agent.wire.struct_codec`), a failure mapped to its :class:`DropReason` by
+:mod:`agent.wire.struct_errors`."""
 
 from __future__ import annotations
 
@@ -8,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Final
 
-import pydantic
+import msgspec
 
 from agent.wire.aggregate_msg import AggregateMsg
 from agent.wire.errors import DropReason, WireError
@@ -19,7 +23,10 @@ from agent.wire.misbehaviour_msg import MisbehaviourReport
 from agent.wire.phase_msg import PhaseMsg
 from agent.wire.proxy_msg import ProxyMsg
 from agent.wire.spat_msg import SpatWireMsg
-from agent.wire.units import MAX_PAYLOAD_BYTES, SCHEMA_VERSION
+from agent.wire.struct_base import STATE
+from agent.wire.struct_codec import decoder, encoder
+from agent.wire.struct_errors import error_of
+from agent.wire.units import MAX_PAYLOAD_BYTES
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,7 +76,7 @@ class Registry:
         for chunk, attr in binding.fields.items():
             if chunk not in names:
                 raise ValueError(f"{kind.value} keys have no chunk {chunk!r} (have {names})")
-            if attr not in model.model_fields:
+            if attr not in model.__struct_fields__:
                 raise ValueError(f"{model.__name__} has no field {attr!r}")
         for named in (sender, subject):
             if named is not None and named not in names:
@@ -155,50 +162,14 @@ def key_for(network: str, msg: Message) -> str:
     return _key(network, kind, *ids)
 
 
-_RANGE_ERRORS: Final = frozenset(
-    {
-        "finite_number",
-        "greater_than",
-        "greater_than_equal",
-        "less_than",
-        "less_than_equal",
-        "too_long",
-        "too_short",
-    }
-)
-
-
 def encode(msg: Message) -> bytes:
     """Compact JSON bytes of ``msg`` (UTF-8, no whitespace)."""
-    return msg.model_dump_json().encode("utf-8")
+    return encoder().encode(msg)
 
 
 def _short(value: Any, limit: int = 60) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def _classify(model: type[Message], exc: pydantic.ValidationError) -> WireError:
-    errors = exc.errors(include_url=False)
-    parts = []
-    for err in errors[:3]:
-        loc = ".".join(str(p) for p in err["loc"]) or "<payload>"
-        if err["type"] == "json_invalid":
-            parts.append(f"payload: {err['msg']}")
-        else:
-            parts.append(f"field {loc}={_short(err.get('input'))}: {err['msg']}")
-    more = f" (+{len(errors) - 3} more)" if len(errors) > 3 else ""
-    detail = f"{model.__name__}: " + "; ".join(parts) + more
-    for err in errors:
-        if err["loc"] == ("schema_version",) and type(err.get("input")) is int:
-            return WireError(
-                DropReason.UNKNOWN_VERSION,
-                f"{model.__name__}: field schema_version={err.get('input')!r}, "
-                f"supported {SCHEMA_VERSION}",
-            )
-    if all(err["type"] in _RANGE_ERRORS for err in errors):
-        return WireError(DropReason.OUT_OF_RANGE, detail)
-    return WireError(DropReason.MALFORMED, detail)
 
 
 def decode(
@@ -214,6 +185,32 @@ def decode(
     UNKNOWN_KEY, MALFORMED, UNKNOWN_VERSION, OUT_OF_RANGE, SPOOFED.
     """
     return _decode(key_expr, payload, registry, max_bytes)[0]
+
+
+def decode_as(
+    model: type[Message],
+    payload: bytes | bytearray | memoryview,
+    *,
+    max_bytes: int = MAX_PAYLOAD_BYTES,
+) -> Message:
+    """Parse ``payload`` as ``model`` without a key (no key or id binding checks): what
+    :func:`decode` does after the key; :class:`WireError` OVERSIZED, MALFORMED,
+    UNKNOWN_VERSION or OUT_OF_RANGE."""
+    size = len(payload)
+    if size > max_bytes:
+        raise WireError(DropReason.OVERSIZED, f"payload is {size} bytes, limit {max_bytes}")
+    return _decode_model(model, payload)
+
+
+def _decode_model(model: type[Message], payload: bytes | bytearray | memoryview) -> Message:
+    STATE.decoding = True
+    try:
+        msg: Message = decoder(model).decode(payload)
+    except (msgspec.ValidationError, msgspec.DecodeError) as exc:
+        raise error_of(model, exc, bytes(payload)) from None
+    finally:
+        STATE.decoding = False
+    return msg
 
 
 def _decode(
@@ -233,10 +230,7 @@ def _decode(
         raise WireError(
             DropReason.UNKNOWN_KEY, f"no model registered for kind {parsed.kind.value!r}"
         )
-    try:
-        msg = binding.model.model_validate_json(bytes(payload), strict=True)
-    except pydantic.ValidationError as exc:
-        raise _classify(binding.model, exc) from None
+    msg = _decode_model(binding.model, payload)
     for chunk, attr in binding.fields.items():
         value = getattr(msg, attr)
         if value != parsed.ids[chunk]:

@@ -1,13 +1,19 @@
-"""The header every wire message carries (:class:`MessageHeader`)."""
+"""The header every wire message carries (:class:`MessageHeader`), a frozen msgspec Struct."""
 
 from __future__ import annotations
 
+import operator
 import secrets
-from typing import Literal
+import types
+import typing
+from collections.abc import Callable
+from typing import Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict
+import msgspec
 
-from agent.wire.units import SCHEMA_VERSION, Epoch, Id, Seq, StampNs
+from agent.wire.struct_base import STATE, check_constructed
+from agent.wire.struct_units import BAD_ID_CHAR, ID_MARK, Epoch, Id, Seq, StampNs
+from agent.wire.units import SCHEMA_VERSION, TWO_PI, InvalidIdError, validate_id, wrap_phase
 
 
 def new_epoch() -> int:
@@ -16,10 +22,19 @@ def new_epoch() -> int:
     return secrets.randbits(62)
 
 
-class MessageHeader(BaseModel):
-    """Common header of every message."""
+class MessageHeader(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """Common header of every message.
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    Every message is a frozen, keyword-only msgspec Struct that refuses unknown fields; its
+    field types carry the bounds (:mod:`agent.wire.struct_units`). Construction checks what a
+    receiver's decode checks (:mod:`agent.wire.struct_base`; :class:`wire.InvalidMessageError`),
+    wraps
+    the fields named in ``PHASE_FIELDS`` to [0, 2pi) and runs :meth:`_consistent` (the checks
+    across fields), which decode runs too.
+    """
+
+    PHASE_FIELDS: ClassVar[tuple[str, ...]] = ()
+    """Fields wrapped to [0, 2pi) [rad] on construction and decode."""
 
     schema_version: Literal[2] = SCHEMA_VERSION
     sender_id: Id
@@ -31,6 +46,90 @@ class MessageHeader(BaseModel):
     """Per-stream sequence number, 0, 1, 2, ... (see module docstring)."""
     stamp_ns: StampNs
     """Sender's clock when the message was made [ns since the Unix epoch]."""
+
+    def __post_init__(self) -> None:
+        """Check (on construction only), wrap phases, check consistency (always)."""
+        if not STATE.decoding:
+            check_constructed(self)
+        for name in self.PHASE_FIELDS:
+            value = getattr(self, name)
+            if value is not None and not 0.0 < value < TWO_PI:  # (-0.0 folds to 0.0)
+                msgspec.structs.force_setattr(self, name, wrap_phase(value))
+        get_ids, id_tuples = _id_getter(type(self))
+        text = "".join(filter(None, get_ids(self)))
+        for name in id_tuples:
+            text += "".join(getattr(self, name) or ())
+        if BAD_ID_CHAR.search(text) is not None:
+            _refuse_id(self, *id_fields(type(self)))
+        self._consistent()
+
+    def _consistent(self) -> None:
+        """Checks across fields; raise ValueError naming them (override in a message)."""
+
+
+def _refuse_id(msg: MessageHeader, ids: tuple[str, ...], id_tuples: tuple[str, ...]) -> None:
+    for name in ids:
+        value = getattr(msg, name)
+        if value is not None and BAD_ID_CHAR.search(value):
+            raise InvalidIdError(f"field {name}={value!r}: {_why(value)}")
+    for name in id_tuples:
+        for i, value in enumerate(getattr(msg, name) or ()):
+            if BAD_ID_CHAR.search(value):
+                raise InvalidIdError(f"field {name}.{i}={value!r}: {_why(value)}")
+
+
+def _why(value: str) -> str:
+    try:
+        validate_id(value, "id")
+    except InvalidIdError as exc:
+        return str(exc)
+    return "not an id"
+
+
+_ID_FIELDS: dict[type, tuple[tuple[str, ...], tuple[str, ...]]] = {}
+_ID_GETTERS: dict[type, tuple[Callable[[Any], tuple[str | None, ...]], tuple[str, ...]]] = {}
+
+
+def _id_getter(cls: type) -> tuple[Callable[[Any], tuple[str | None, ...]], tuple[str, ...]]:
+    found = _ID_GETTERS.get(cls)
+    if found is None:
+        ids, id_tuples = id_fields(cls)
+        get = operator.attrgetter(*ids, *ids[:1])  # one name more: always a tuple
+        found = _ID_GETTERS[cls] = (get, id_tuples)
+    return found
+
+
+def id_fields(cls: type) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The :data:`~agent.wire.struct_units.Id` fields of a message class (ids or ``None``) and its
+    tuple-of-ids fields, from the type hints (found once per class)."""
+    found = _ID_FIELDS.get(cls)
+    if found is None:
+        hints = typing.get_type_hints(cls, include_extras=True)
+        names: tuple[str, ...] = cls.__struct_fields__  # type: ignore[attr-defined]
+        found = _ID_FIELDS[cls] = (
+            tuple(n for n in names if _is_id(hints[n])),
+            tuple(n for n in names if _is_id_tuple(hints[n])),
+        )
+    return found
+
+
+def _is_id(hint: Any) -> bool:
+    if typing.get_origin(hint) is typing.Annotated:
+        return ID_MARK in hint.__metadata__
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        return any(_is_id(arg) for arg in typing.get_args(hint) if arg is not type(None))
+    return False
+
+
+def _is_id_tuple(hint: Any) -> bool:
+    if typing.get_origin(hint) is typing.Annotated:
+        return _is_id_tuple(typing.get_args(hint)[0])
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        return any(_is_id_tuple(arg) for arg in typing.get_args(hint))
+    if typing.get_origin(hint) is tuple:
+        args = typing.get_args(hint)
+        return len(args) == 2 and args[1] is Ellipsis and _is_id(args[0])
+    return False
 
 
 Message = MessageHeader
