@@ -34,9 +34,11 @@ sys.path.insert(0, str(ROOT))
 import zenoh  # noqa: E402
 
 from agent import wire  # noqa: E402
-from infrastructure.security import acl
-from infrastructure.security import pki  # noqa: E402
 from agent.runtime.zenoh_io import wait_matching  # noqa: E402
+from infrastructure.security import (
+    acl,
+    pki,  # noqa: E402
+)
 
 ACL_TARGET = "zenoh::net::routing::interceptor::access_control"
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")

@@ -35,9 +35,9 @@ import msgspec
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agent import wire  # noqa: E402
-from tests.wire import pydantic_oracle as oracle  # noqa: E402
 from agent.wire.codec import decode_as  # noqa: E402
-from agent.wire.struct_base import STATE  # noqa: E402
+from agent.wire.struct_state import STATE  # noqa: E402
+from tests.agent.wire import pydantic_oracle as oracle  # noqa: E402
 
 NOW_NS = 1_766_000_000_123_456_789
 
@@ -45,8 +45,8 @@ NOW_NS = 1_766_000_000_123_456_789
 def _spat_kwargs() -> dict[str, Any]:
     from agent.design.network_design import design
     from agent.scenario.model import PAPER
-    from infrastructure.spat.signals import build_spat
     from infrastructure.spat.plan import SpatNodeConfig, signal_specs, timing_params
+    from infrastructure.spat.signals import build_spat
 
     dsg = design(PAPER)
     specs = signal_specs(dsg)

@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 
-from agent.coordination import phase as ph
 from agent.coordination import communication as topo
+from agent.coordination import phase as ph
 
 
 def coordination_step(theta, seg, s, off, topology, omega, k_c, dt):  # type: ignore[no-untyped-def]

@@ -29,10 +29,9 @@ from typing import Any
 import zenoh
 
 from agent import wire
-from infrastructure.security import acl
-from infrastructure.security import pki
-from kv2x.up import free_port
 from agent.runtime.zenoh_io import declare_phase_publisher
+from infrastructure.security import acl, pki
+from kv2x.up import free_port
 
 NET = "bench"
 ROOT = Path(__file__).resolve().parents[1]

@@ -28,10 +28,10 @@ from collections.abc import Sequence  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from agent.tracker.dynamics import triple_integrator_step  # noqa: E402
 from agent.tracker.batch import BatchTracker, TrackerParams, TrackerPath  # noqa: E402
-from agent.tracker.plan import predict_leader_constant_accel, solve_min_jerk, time_grid  # noqa: E402
+from agent.tracker.dynamics import triple_integrator_step  # noqa: E402
 from agent.tracker.osqp_qp import VehicleQP  # noqa: E402
+from agent.tracker.plan import predict_leader_constant_accel, solve_min_jerk, time_grid  # noqa: E402
 from agent.tracker.qp_problem import QpStructure  # noqa: E402
 
 V_D = 10.0

@@ -19,8 +19,8 @@ import time
 from collections.abc import Sequence
 
 from agent import wire
-from infrastructure.roadside.router import run_router
 from agent.runtime.zenoh_io import ZenohNode, make_config
+from infrastructure.roadside.router import run_router
 
 NET = "bench"
 TIMEOUT_S = 5.0

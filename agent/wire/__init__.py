@@ -1,6 +1,6 @@
 """The wire format of kuramoto-v2x: key expressions, message models, encode/decode, receive filter.
 
-Pure package (msgspec, pydantic, numpy and ``core`` only; no zenoh import), so the agent core, the
+Pure package (msgspec, pydantic and numpy only; no zenoh import), so the agent core, the
 in-process simulator and the tests can use it where zenoh is absent. Modules:
 :mod:`agent.wire.units`
 (bounds, ids, angles), one per message family (:mod:`agent.wire.phase_msg`,
@@ -55,6 +55,8 @@ receive filter accepts a ``seq`` at most ``seq_window`` ahead of the stream's la
 
 Angles: every ``*_rad`` phase field is wrapped to ``[0, 2pi)`` on construction and decode.
 Units are in the field names (``_m``, ``_mps``, ``_mps2``, ``_mps3``, ``_s``, ``_ns``, ``_rad``).
+
+May import: nothing else of ours (msgspec, pydantic, numpy).
 """
 
 from agent.wire.aggregate_msg import AggregateMsg

@@ -23,9 +23,9 @@ from agent.wire.misbehaviour_msg import MisbehaviourReport
 from agent.wire.phase_msg import PhaseMsg
 from agent.wire.proxy_msg import ProxyMsg
 from agent.wire.spat_msg import SpatWireMsg
-from agent.wire.struct_base import STATE
 from agent.wire.struct_codec import decoder, encoder
 from agent.wire.struct_errors import error_of
+from agent.wire.struct_state import STATE
 from agent.wire.units import MAX_PAYLOAD_BYTES
 
 

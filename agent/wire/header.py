@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import operator
 import secrets
-import types
-import typing
 from collections.abc import Callable
 from typing import Any, ClassVar, Literal
 
 import msgspec
 
-from agent.wire.struct_base import STATE, check_constructed
-from agent.wire.struct_units import BAD_ID_CHAR, ID_MARK, Epoch, Id, Seq, StampNs
+from agent.wire.struct_base import check_constructed
+from agent.wire.struct_ids import id_fields
+from agent.wire.struct_state import STATE
+from agent.wire.struct_units import BAD_ID_CHAR, Epoch, Id, Seq, StampNs
 from agent.wire.units import SCHEMA_VERSION, TWO_PI, InvalidIdError, validate_id, wrap_phase
 
 
@@ -86,7 +86,6 @@ def _why(value: str) -> str:
     return "not an id"
 
 
-_ID_FIELDS: dict[type, tuple[tuple[str, ...], tuple[str, ...]]] = {}
 _ID_GETTERS: dict[type, tuple[Callable[[Any], tuple[str | None, ...]], tuple[str, ...]]] = {}
 
 
@@ -97,39 +96,6 @@ def _id_getter(cls: type) -> tuple[Callable[[Any], tuple[str | None, ...]], tupl
         get = operator.attrgetter(*ids, *ids[:1])  # one name more: always a tuple
         found = _ID_GETTERS[cls] = (get, id_tuples)
     return found
-
-
-def id_fields(cls: type) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """The :data:`~agent.wire.struct_units.Id` fields of a message class (ids or ``None``) and its
-    tuple-of-ids fields, from the type hints (found once per class)."""
-    found = _ID_FIELDS.get(cls)
-    if found is None:
-        hints = typing.get_type_hints(cls, include_extras=True)
-        names: tuple[str, ...] = cls.__struct_fields__  # type: ignore[attr-defined]
-        found = _ID_FIELDS[cls] = (
-            tuple(n for n in names if _is_id(hints[n])),
-            tuple(n for n in names if _is_id_tuple(hints[n])),
-        )
-    return found
-
-
-def _is_id(hint: Any) -> bool:
-    if typing.get_origin(hint) is typing.Annotated:
-        return ID_MARK in hint.__metadata__
-    if typing.get_origin(hint) in (typing.Union, types.UnionType):
-        return any(_is_id(arg) for arg in typing.get_args(hint) if arg is not type(None))
-    return False
-
-
-def _is_id_tuple(hint: Any) -> bool:
-    if typing.get_origin(hint) is typing.Annotated:
-        return _is_id_tuple(typing.get_args(hint)[0])
-    if typing.get_origin(hint) in (typing.Union, types.UnionType):
-        return any(_is_id_tuple(arg) for arg in typing.get_args(hint))
-    if typing.get_origin(hint) is tuple:
-        args = typing.get_args(hint)
-        return len(args) == 2 and args[1] is Ellipsis and _is_id(args[0])
-    return False
 
 
 Message = MessageHeader

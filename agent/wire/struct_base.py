@@ -13,47 +13,18 @@ has just checked the same things).
 
 from __future__ import annotations
 
-import threading
-from collections.abc import Iterator
-from contextlib import contextmanager
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import msgspec
 
 from agent.wire.errors import DropReason, InvalidMessageError
 from agent.wire.struct_codec import NestedDecoder, decoder, encoder
 from agent.wire.struct_errors import error_of
-
-if TYPE_CHECKING:
-    from agent.wire.header import MessageHeader
+from agent.wire.struct_state import STATE
 
 
-class _State(threading.local):
-    decoding = False
-    """True while this thread decodes (construction checks off)."""
-
-
-STATE = _State()
-"""Per-thread codec state; the codec sets ``STATE.decoding`` around a decode."""
-
-
-def decoding() -> bool:
-    """True while this thread decodes."""
-    return STATE.decoding
-
-
-@contextmanager
-def decode_mode() -> Iterator[None]:
-    """Mark this thread as decoding (construction checks off) for the ``with`` body."""
-    before = STATE.decoding
-    STATE.decoding = True
-    try:
-        yield
-    finally:
-        STATE.decoding = before
-
-
-def check_constructed(msg: MessageHeader) -> None:
+def check_constructed(msg: Any) -> None:
+    # ``msg``: a :class:`agent.wire.header.MessageHeader` (not imported: it imports this module)
     """Raise :class:`wire.InvalidMessageError` unless ``msg`` would pass a receiver's decode;
     else give its fields the decoded (canonical) values."""
     cls = type(msg)

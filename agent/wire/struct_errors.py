@@ -28,6 +28,8 @@ import msgspec
 
 from agent.wire.errors import DropReason, WireError
 from agent.wire.struct_codec import decoder, nested_reason
+from agent.wire.struct_ids import id_fields
+from agent.wire.struct_state import decode_mode
 from agent.wire.struct_units import ID_PATTERN
 from agent.wire.units import SCHEMA_VERSION, InvalidIdError, validate_id
 
@@ -127,8 +129,6 @@ wrong type elsewhere."""
 
 
 def _non_finite_error(model: type, doc: Any, bad: list[str | int]) -> WireError:
-    from agent.wire.struct_base import decode_mode  # struct_base imports this module
-
     stand_in = msgspec.json.encode(_replace_non_finite(doc))
     try:
         with decode_mode():
@@ -145,10 +145,6 @@ def _non_finite_error(model: type, doc: Any, bad: list[str | int]) -> WireError:
 
 
 def _id_names(model: type) -> frozenset[str]:
-    from agent.wire.header import (
-        id_fields,  # agent.wire.header imports this module (via struct_base)
-    )
-
     ids, id_tuples = id_fields(model) if hasattr(model, "__struct_fields__") else ((), ())
     return frozenset(ids) | frozenset(id_tuples)
 

@@ -3,7 +3,7 @@
 A frozen copy (as of main 01ffcb3) of ``wire/{header,phase_msg,lockstep_msgs,aggregate_msg,
 spat_msg,proxy_msg,misbehaviour_msg,design}.py`` and of the decode path of ``agent/wire/codec.py``,
 kept only so that tests can check that the msgspec codec refuses and accepts exactly what this
-one did (``tests/wire/test_codec_oracle.py``) and ``bench/bench_codec.py`` can time both. Not
+one did (``tests/agent/wire/test_codec_oracle.py``) and ``bench/bench_codec.py`` can time both. Not
 imported by any production module. ``decode`` here takes the model instead of a key (the key
 checks are shared code in :mod:`agent.wire.codec` and are not what this oracle is for).
 """

@@ -21,7 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from agent import wire
-from tests.wire import pydantic_oracle as oracle
+from tests.agent.wire import pydantic_oracle as oracle
 from tests.agent.wire.message_strategies import KWARGS
 from agent.wire.codec import decode_as
 
