@@ -79,6 +79,9 @@ class SlotRequest:
     t_s: float
     lane_key: float
     lane_key_is_slot: bool = False
+    #: Conflict separation [slots] at the first hop when the vehicle crosses it slower than
+    #: designed (its occupancy of the conflict zone is longer); None: the scheduler's.
+    first_conflict_sep_slots: int | None = None
     version: int = SCHEMA_VERSION
 
 
@@ -95,6 +98,7 @@ class Grant:
     lane_key_is_slot: bool
     issued_s: float
     expires_s: float
+    first_conflict_sep_slots: int | None = None
     version: int = SCHEMA_VERSION
 
 
@@ -173,8 +177,9 @@ class WaveSlotScheduler:
         self.headway_sep_slots = int(headway_sep_slots)
         self.grant_ttl_s = float(grant_ttl_s)
         self.max_checks = int(max_checks)
-        #: node -> slot -> [(vehicle, movement)]
-        self._nodes: dict[int, dict[int, list[tuple[int, int]]]] = {}
+        #: node -> slot -> [(vehicle, movement, conflict separation of that grant)]
+        self._nodes: dict[int, dict[int, list[tuple[int, int, int]]]] = {}
+        self._max_sep = self.conflict_sep_slots
         #: lane -> vehicle -> (order key, key is a slot, slot at the lane's stop line)
         self._lanes: dict[int, dict[int, tuple[float, bool, int]]] = {}
         self._held: dict[int, _Held] = {}
@@ -195,7 +200,7 @@ class WaveSlotScheduler:
 
     def holders(self, node: int, slot: int) -> list[tuple[int, int]]:
         """``(vehicle, movement)`` of every grant of ``slot`` at ``node``."""
-        return list(self._nodes.get(int(node), {}).get(int(slot), ()))
+        return [(v, m) for v, m, _c in self._nodes.get(int(node), {}).get(int(slot), ())]
 
     def lane_members(self, lane: int) -> list[tuple[int, float, int]]:
         """``(vehicle, order key, stop-line slot)`` of the grants on ``lane``, front first."""
@@ -223,6 +228,7 @@ class WaveSlotScheduler:
             grant_id=self._next_id, vehicle=vid, hops=req.hops, slots=tuple(slots),
             lane_key=float(req.lane_key), lane_key_is_slot=bool(req.lane_key_is_slot),
             issued_s=float(req.t_s), expires_s=float(req.t_s) + self.grant_ttl_s,
+            first_conflict_sep_slots=req.first_conflict_sep_slots,
         )
         self._next_id += 1
         self._take(g)
@@ -272,8 +278,10 @@ class WaveSlotScheduler:
 
     def _take(self, g: Grant) -> None:
         for i, (hop, j) in enumerate(zip(g.hops, g.slots, strict=True)):
+            sep = self._sep(g.first_conflict_sep_slots, i)
+            self._max_sep = max(self._max_sep, sep)
             self._nodes.setdefault(hop.node, {}).setdefault(j, []).append(
-                (g.vehicle, hop.movement)
+                (g.vehicle, hop.movement, sep)
             )
             key, is_slot = (g.lane_key, g.lane_key_is_slot) if i == 0 else (
                 float(g.slots[i - 1]), True)
@@ -291,16 +299,22 @@ class WaveSlotScheduler:
             if lane is not None:
                 lane.pop(g.vehicle, None)
 
-    def _feasible(self, hop: SlotHop, j: int, key: float, key_is_slot: bool) -> bool:
+    def _sep(self, first: int | None, i: int) -> int:
+        """Conflict separation of hop ``i`` of a request whose first hop asks ``first``."""
+        return max(self.conflict_sep_slots, first) if (i == 0 and first is not None) else (
+            self.conflict_sep_slots)
+
+    def _feasible(self, hop: SlotHop, j: int, key: float, key_is_slot: bool,
+                  sep: int) -> bool:
         """Slot ``j`` at ``hop`` against every grant held (conflict and lane rules)."""
         foes = self._conf.get(hop.movement)
         if foes:
             at = self._nodes.get(hop.node)
             if at:
-                c = self.conflict_sep_slots
+                c = max(sep, self._max_sep)
                 for jj in range(j - c + 1, j + c):
-                    for _v, mv in at.get(jj, ()):
-                        if mv in foes:
+                    for _v, mv, sep_o in at.get(jj, ()):
+                        if mv in foes and abs(jj - j) < max(sep, sep_o):
                             return False
         lane = self._lanes.get(hop.lane)
         if lane:
@@ -343,7 +357,8 @@ class WaveSlotScheduler:
                 return None
             key, is_slot = (req.lane_key, req.lane_key_is_slot) if i == 0 else (
                 float(out[i - 1]), True)
-            if not self._feasible(hops[i], j, key, is_slot):
+            if not self._feasible(hops[i], j, key, is_slot,
+                                  self._sep(req.first_conflict_sep_slots, i)):
                 failed.add(memo)
                 continue
             out[i] = j
@@ -368,6 +383,10 @@ def _check_request(req: SlotRequest) -> None:
         raise ValueError(f"request.t_s must be finite, got {req.t_s!r}")
     if not math.isfinite(req.lane_key):
         raise ValueError(f"request.lane_key must be finite, got {req.lane_key!r}")
+    if req.first_conflict_sep_slots is not None and req.first_conflict_sep_slots < 1:
+        raise ValueError(
+            f"request.first_conflict_sep_slots must be >= 1, got {req.first_conflict_sep_slots}"
+        )
     for i, hop in enumerate(req.hops):
         if i and hop.max_step < hop.min_step:
             raise ValueError(

@@ -190,7 +190,7 @@ CONFLICTS = [(10 + b, 20 + b) for b in range(4)] + [(30 + b, 20 + b) for b in ra
 
 request_st = st.tuples(
     st.integers(0, 1), st.integers(0, 1), st.sampled_from([None, 0, 1]),
-    st.integers(0, 40), st.integers(0, 12),
+    st.integers(0, 40), st.integers(0, 12), st.sampled_from([None, None, 2, 3]),
 )
 op_st = st.one_of(
     st.tuples(st.just("req"), request_st),
@@ -212,10 +212,10 @@ def test_random_streams_keep_gap_and_headway(ops: list, csep: int, hsep: int) ->
     for op in ops:
         kind, arg = op
         if kind == "req":
-            k, line, turn, earliest, window = arg
+            k, line, turn, earliest, window, first_sep = arg
             t += 0.01
             s.request(SlotRequest(vid, _route(k, line, turn if k == 0 else None), earliest,
-                                  earliest + window, t, t))
+                                  earliest + window, t, t, first_conflict_sep_slots=first_sep))
             vid += 1
         elif kind == "release":
             s.release(arg, t)
@@ -240,6 +240,9 @@ def test_random_streams_keep_gap_and_headway(ops: list, csep: int, hsep: int) ->
                             pet = abs(ja - jb) * HALF_PERIOD_S - OCCUPANCY_S
                             assert pet >= csep * HALF_PERIOD_S - OCCUPANCY_S - 1e-9
                             assert pet >= GAP_S - 1e-9
+                            wide = [g.first_conflict_sep_slots for g, n in ((a, i), (b, jb_i))
+                                    if n == 0 and g.first_conflict_sep_slots is not None]
+                            assert abs(ja - jb) >= max([csep, *wide])
                         if ha.lane == hb.lane:
                             assert abs(ja - jb) >= hsep
                             assert abs(ja - jb) * HALF_PERIOD_S >= HEADWAY_S
@@ -250,6 +253,19 @@ def test_random_streams_keep_gap_and_headway(ops: list, csep: int, hsep: int) ->
                             elif not i and not jb_i:  # entry lane: entry order
                                 assert (a.lane_key <= b.lane_key) == (ja < jb)
     assert math.isfinite(t)
+
+
+def test_slow_crossing_asks_a_wider_separation() -> None:
+    # A vehicle that will cross node 1 slowly (occupying the zone 2 slots) keeps 2 slots from
+    # both sides; others keep theirs from it too.
+    s = scheduler()
+    a = s.request(req(1, H_ROUTE, 4))
+    assert a is not None and a.slots[1] == 14
+    slow = SlotRequest(2, V_ROUTE, 14, 40, 0.1, 0.1, first_conflict_sep_slots=2)
+    b = s.request(slow)
+    assert b is not None and b.slots == (16, 22)
+    c = s.request(req(3, H_ROUTE, 7, t=0.2))  # wants 17 at node 1: within 2 of the slow one
+    assert c is not None and c.slots == (7, 18, 24)  # it slows one slot on its link
 
 
 def test_search_is_cut_at_max_checks() -> None:
