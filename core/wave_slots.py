@@ -12,7 +12,8 @@ A vehicle asks for one slot per node along its route (:class:`SlotRequest`, one
 :class:`SlotHop` per node). Continuity between nodes is a window on the slot increment: a
 vehicle granted slot ``k`` at one node is granted ``k + n`` at the next with
 ``min_step <= n <= max_step``, the increments of the travel times its speed bounds allow
-(computed by the caller, :mod:`core.wave_slot_plan` on the grid). The scheduler keeps
+(computed by the caller: ``core.wave_slot_admission`` on the grid, branch h7-integration).
+The scheduler keeps
 
 * **conflict**: two grants of *conflicting* movements at one node (the crossing straight flows
   of a box) at least ``conflict_sep_slots`` slots apart (the caller chooses it so that the
