@@ -1,0 +1,168 @@
+"""The in-process Kuramoto run's episode callback: the batched controller, its supervisor, the
+entry meter and the route slot reservation at the entries, stops and slot misses counted."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agent.controller.kuramoto import KuramotoController
+from agent.coordination.phase import order_parameter
+from agent.design.network_design import Design
+from agent.safety.entry_meter import EntryMeter, entry_meter
+from agent.safety.slot_reservation import SlotReservation
+from agent.safety.supervisor import FleetStep, Supervisor
+from agent.scenario.model import Scenario
+from simulator_bridge.evaluation.episode import (
+    Command,
+    Control,
+)
+from simulator_bridge.evaluation.metrics import (
+    StopAndHopAccumulator,
+)
+from simulator_bridge.plant.demand import Demand
+from simulator_bridge.plant.grid import GridPlant, Observation
+
+
+def counting_stops(
+    control: Control, stops: StopAndHopAccumulator,
+    hop_of: Callable[[NDArray[np.int64]], NDArray[np.int64]],
+) -> Control:
+    """``control`` with the observed vehicles' stops and hop times added to ``stops`` first
+    (``hop_of(ids)``: each vehicle's route hop)."""
+
+    def wrapped(obs: Observation, step: int) -> Command:
+        if obs.ids.size:
+            stops.add(obs.ids, obs.v_mps, hop_of(obs.ids))
+        return control(obs, step)
+
+    return wrapped
+
+
+def scenario_slot_reservation(scenario: Scenario, dsg: Design) -> SlotReservation | None:
+    """The route slot reservation of ``scenario`` (None unless ``supervisor.slot_reservation``;
+    in-process only; per-segment wavelengths of ``design.optimise`` too)."""
+    if not scenario.supervisor.slot_reservation:
+        return None
+    net = dsg.network
+    return SlotReservation(
+        dsg.offsets_rad, dsg.wavelengths_m, net.length_m, net.move_length_m, dsg.omega_rad_s,
+        scenario.sim.dt_s, scenario.supervisor.slot_reservation_defer_waves,
+    )
+
+
+def attach_slot_reservation(
+    plant: GridPlant, scenario: Scenario, dsg: Design, dem: Demand
+) -> SlotReservation | None:
+    """The scenario's route slot reservation (:func:`scenario_slot_reservation`), set as the
+    plant's ``entry_gate_vehicle`` (the head of an entry queue enters only into free slots);
+    None (and no gate) if the scenario has none. The in-process run and the plant node of
+    ``kv2x up`` gate their entries through this one function."""
+    reservation = scenario_slot_reservation(scenario, dsg)
+    if reservation is not None:
+        resv = reservation
+        plant.entry_gate_vehicle = lambda v, t: resv.admit(
+            v, dem.routes[v], dem.route_moves[v], t
+        )
+    return reservation
+
+
+def scenario_entry_meter(scenario: Scenario, dsg: Design) -> EntryMeter | None:
+    """The Kuramoto run's entry meter (:mod:`agent.safety.entry_meter`), None when the scenario
+    turns it
+    off (``supervisor.entry_metering``)."""
+    if not scenario.supervisor.entry_metering:
+        return None
+    net = dsg.network
+    return entry_meter(
+        dsg.offsets_rad, dsg.wavelengths_m, net.length_m, list(net.entries), dsg.omega_rad_s,
+        scenario.sim.dt_s,
+    )
+
+
+class SlotTally:
+    """Counts the Kuramoto controller's slot misses (vehicles held before the stop line for a
+    later wave, :func:`agent.controller.kuramoto.slot_miss_mask`): vehicle-steps and distinct
+    vehicles."""
+
+    def __init__(self) -> None:
+        self.misses = 0
+        self.vehicles: set[int] = set()
+
+    def add(self, ids: NDArray[np.int64], miss: NDArray[np.bool_] | None) -> None:
+        """Count the vehicles ``ids[miss]`` of one step."""
+        if miss is not None and miss.any():
+            self.misses += int(miss.sum())
+            self.vehicles.update(ids[miss].tolist())
+
+
+def kuramoto_control(
+    kur: KuramotoController,
+    slots: SlotTally | None = None,
+    supervisor: Supervisor | None = None,
+    meter: EntryMeter | None = None,
+    reservation: SlotReservation | None = None,
+    entry_phase_lag: Callable[[int], float] | None = None,
+) -> Control:
+    """The episode callback of the batched Kuramoto controller driving every observed vehicle
+    (jerk commands, the order parameter and the tracker paths of the step; slot misses into
+    ``slots`` if given). With a ``supervisor`` (:mod:`agent.safety.supervisor`) the tracker's jerk
+    passes
+    its box admission and car-following rule; a held vehicle moves to the next wave. A
+    ``meter`` (:mod:`agent.safety.entry_meter`) is told the step's mean phase.
+    ``entry_phase_lag(id)``
+    (an entry link's :meth:`~simulator_bridge.plant.entry_link.EntryLinks.take_phase_lag`): the
+    phase
+    [rad] by which a just admitted vehicle's crest lies behind its position."""
+
+    def control(obs: Observation, step: int) -> Command:
+        if not obs.ids.size:
+            return Command(jerk_mps3=np.zeros(0))
+        state = np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2])
+        out = kur.step(
+            obs.ids,
+            obs.seg,
+            state,
+            obs.entered,
+            obs.leader,
+            obs.leader_s_m,
+            obs.leader_same_segment,
+        )
+        if reservation is not None and obs.entered.any():
+            for j in np.flatnonzero(obs.entered).tolist():
+                d = reservation.take_deferral(int(obs.ids[j]))
+                if d:
+                    vid = int(obs.ids[j])
+                    kur.set_phase(vid, float(out.theta_rad[j]) - 2.0 * math.pi * d)
+        if entry_phase_lag is not None and obs.entered.any():
+            for j in np.flatnonzero(obs.entered).tolist():
+                lag = entry_phase_lag(int(obs.ids[j]))
+                if lag:
+                    vid = int(obs.ids[j])
+                    kur.set_phase(vid, kur.phases(np.array([vid]))[0] - lag)
+        if slots is not None:
+            slots.add(obs.ids, out.slot_miss)
+        jerk = out.jerk_mps3
+        if supervisor is not None:
+            # only box admission reads the plans (FleetStep.plans); none built without it
+            plan_of = kur.plan_of
+            plans = ([plan_of(i) for i in obs.ids.tolist()] if supervisor.params.admission
+                     else [])
+            fleet = FleetStep(
+                obs.t_s, kur.params.dt_s, obs.ids, obs.seg, obs.move, obs.next_seg, state,
+                obs.leader, obs.leader_s_m, plans,
+            )
+            jerk, held = supervisor.step(fleet, jerk)
+            for j in np.flatnonzero(held).tolist():
+                kur.defer(int(obs.ids[j]), int(obs.seg[j]))
+        r, psi = order_parameter(out.theta_rad)
+        if meter is not None:  # the phases after the update are those of the next step
+            meter.observe(obs.t_s + kur.params.dt_s, float(psi))
+        if reservation is not None:
+            reservation.observe(obs.t_s + kur.params.dt_s, float(psi))
+        return Command(jerk_mps3=jerk, r=float(r), path=out.path)
+
+    return control
