@@ -1,0 +1,111 @@
+"""The AIM vehicles' settings and plans: driver limits from the scenario, the intersection
+manager of a design, a reserved plan and the minimum-jerk arrival's first jerk."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field
+
+from agent.design.network_design import Design
+from agent.scenario.model import Scenario, scenario_tracker_params
+from simulator_bridge.competitors.aim_manager import AimParams, ReservationManager, TileMap
+
+FloatArray = NDArray[np.float64]
+
+#: ``(x0, x1, x2) = A^-1 (da, dv / T, ds / T^2)`` with ``u(t) = x0/T + x1 t/T^2 + x2 t^2/T^3``:
+#: the minimum-jerk plan's jerk as a quadratic in t for fixed initial and final states.
+_MIN_JERK_A = np.array([[1.0, 1 / 2, 1 / 3], [1 / 2, 1 / 6, 1 / 12], [1 / 6, 1 / 24, 1 / 60]])
+_MIN_JERK_ROW0 = np.linalg.inv(_MIN_JERK_A)[0]
+
+
+class AimDriverParams(BaseModel):
+    """Settings of the AIM driver agents (vehicle bounds come from the scenario)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    dt_s: float = Field(gt=0, le=1, description="Control step [s]")
+    cruise_speed_mps: float = Field(gt=0, le=40, description="Desired speed [m/s]")
+    v_max_mps: float = Field(gt=0, le=40, description="Speed bound [m/s]")
+    a_min_mps2: float = Field(lt=0, description="Acceleration bound, braking [m/s^2]")
+    a_max_mps2: float = Field(gt=0, description="Acceleration bound [m/s^2]")
+    jerk_min_mps3: float = Field(lt=0, description="Jerk bound [m/s^3]")
+    jerk_max_mps3: float = Field(gt=0, description="Jerk bound [m/s^3]")
+    comfort_decel_mps2: float = Field(gt=0, description="Braking curve to a stop line [m/s^2]")
+    comfort_jerk_mps3: float = Field(gt=0, description="Jerk of the braking curve [m/s^3]")
+    emergency_decel_mps2: float = Field(gt=0, description="Supervisor's emergency braking")
+    emergency_jerk_mps3: float = Field(gt=0, description="Supervisor's emergency jerk")
+    headway_m: float = Field(gt=0, description="Front-to-front safety distance S [m]")
+    headway_margin_m: float = Field(default=0.3, ge=0, description="Kept on top of S in plans")
+    hold_margin_m: float = Field(gt=0, description="A held vehicle stops this far before [m]")
+    request_distance_m: float = Field(default=60.0, gt=0, description="Ask from here on [m]")
+    retry_s: float = Field(default=0.5, gt=0, description="Back-off after a refusal [s]")
+    accel_plan_mps2: float = Field(default=1.5, gt=0, description="Planned acceleration [m/s^2]")
+    speed_gain_per_s: float = Field(default=1.0, gt=0, description="Speed law gain [1/s]")
+    accel_gain_per_s: float = Field(default=3.0, gt=0, description="Acceleration law gain [1/s]")
+    horizon_s: float = Field(default=40.0, gt=0, description="Longest trajectory rolled out [s]")
+    deviation_m: float = Field(default=0.05, gt=0, description="Off its plan beyond this [m]")
+    box_min_speed_mps: float = Field(
+        default=3.0, ge=0, description="A plan may not slow down in the box below this [m/s]"
+    )
+
+
+def aim_driver_params(scenario: Scenario) -> AimDriverParams:
+    """The driver settings of ``scenario``: the tracker's bounds (``v_max`` = speed limit), the
+    supervisor's braking limits and hold margin, the design's safety distance."""
+    tp = scenario_tracker_params(scenario)
+    sup = scenario.supervisor
+    return AimDriverParams(
+        dt_s=scenario.sim.dt_s,
+        cruise_speed_mps=tp.v_max_mps,
+        v_max_mps=tp.v_max_mps,
+        a_min_mps2=tp.a_min_mps2,
+        a_max_mps2=tp.a_max_mps2,
+        jerk_min_mps3=tp.jerk_min_mps3,
+        jerk_max_mps3=tp.jerk_max_mps3,
+        comfort_decel_mps2=sup.comfort_decel_mps2,
+        comfort_jerk_mps3=sup.comfort_jerk_mps3,
+        emergency_decel_mps2=sup.emergency_decel_mps2,
+        emergency_jerk_mps3=sup.emergency_jerk_mps3,
+        headway_m=scenario.design.safety_distance_m,
+        hold_margin_m=sup.hold_margin_m,
+        accel_plan_mps2=min(1.5, tp.a_max_mps2),
+    )
+
+
+def aim_manager(scenario: Scenario, dsg: Design) -> ReservationManager:
+    """The reservation manager of ``scenario``: the design's conflict gap ``g``, the time
+    buffer one plant step (the safety monitor samples occupancy once per step)."""
+    veh = scenario.vehicle
+    params = AimParams(
+        gap_s=dsg.safety_gap_s, time_buffer_s=scenario.sim.dt_s,
+        length_m=veh.length_m, width_m=veh.width_m,
+    )
+    return ReservationManager(TileMap(dsg.network, params))
+
+
+@dataclass
+class Plan:
+    """A granted trajectory: jerk per step from ``step0`` and the states it leads to (the
+    approach's frame: progress past its stop line) [m, m/s, m/s^2]."""
+
+    step0: int
+    intersection: int
+    move: int
+    approach: int
+    jerk: FloatArray  # (K,)
+    s: FloatArray  # (K + 1,)
+    v: FloatArray
+    a: FloatArray
+
+
+def min_jerk_u0(s: float, v: float, a: float, t_go: float, v_f: float, a_f: float) -> float:
+    """Initial jerk of the minimum-jerk plan from ``(s, v, a)`` to ``(0, v_f, a_f)`` in
+    ``t_go`` [s] (the closed form of :func:`agent.tracker.plan.solve_min_jerk`)."""
+    d_a = a_f - a
+    d_v = v_f - v - a * t_go
+    d_s = -s - v * t_go - 0.5 * a * t_go * t_go
+    r = _MIN_JERK_ROW0
+    return float(r[0] * d_a + r[1] * d_v / t_go + r[2] * d_s / t_go**2) / t_go
