@@ -5,12 +5,11 @@ segment) and returns the phase *at* step ``k`` to publish; once the peers' phase
 are in (:meth:`AgentRun.take_phases`, :meth:`AgentRun.barrier_complete`),
 :meth:`AgentRun.finish_step` forms the mean field over the peers the topology selects (or the
 roadside aggregates), applies the spacing reset (eq. resetting) against every peer ahead on
-its segment and runs :meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle (a
-batch
-of one, plus the leader as a second row seeded with the leader's broadcast phase and plan, and
-the leader's acceleration from the state, so that the tracker predicts the leader as the
-in-process controller does). The peer store and selection are :mod:`agent.onboard.peers`, the
-aggregate mode :mod:`agent.onboard.aggregate`, the latency series :mod:`agent.onboard.metrics`.
+its segment and runs :meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle
+(a batch of one, plus the leader as a second row seeded with its broadcast phase and plan and
+its acceleration from the state, so that the tracker predicts the leader as the in-process
+controller does). Peers: :mod:`agent.onboard.peers`; aggregates: :mod:`agent.onboard.aggregate`;
+proxies: :mod:`agent.onboard.proxies`; latencies: :mod:`agent.onboard.metrics`.
 """
 
 from __future__ import annotations
@@ -30,11 +29,12 @@ from agent.controller import factory
 from agent.coordination import phase as ph
 from agent.coordination.communication import ALL_TO_ALL, local_order_parameter
 from agent.design.network_design import design
+from agent.onboard.agent_report import agent_report
 from agent.onboard.aggregate import AggregateView
 from agent.onboard.metrics import Samples
 from agent.onboard.peers import PeerSelection, PeerStore, next_intersection_id, peer_phase
+from agent.onboard.proxies import ProxyView
 from agent.runtime.process_config import AgentConfig
-from agent.safety.noncooperative import NonCooperating, YieldGate, box_progress
 from agent.safety.supervisor import FleetStep, Supervisor, scenario_supervisor_params
 from agent.scenario.model import PAPER, Scenario
 from agent.tracker.batch import TrackerParams
@@ -63,8 +63,7 @@ _PATH_TO_WIRE = {
 
 
 def tracker_params(scenario: Scenario) -> TrackerParams:
-    """The scenario's tracker settings as the agent runs them
-    (:func:`agent.controller.factory.tracker_params` with ``onboard``)."""
+    """The agent's tracker settings (:func:`agent.controller.factory.tracker_params`)."""
     return factory.tracker_params(scenario, onboard=True)
 
 
@@ -97,15 +96,11 @@ class AgentRun:
         # screened; a stream silent for STATE_TTL_NS of this process's clock re-syncs.
         self.state_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=STATE_TTL_NS)
         self.store = PeerStore(self.vid, age_ns, 2 * self.dt_ns)
-        self.peers = self.store.peers
-        """Latest accepted phase per peer (the store's)."""
-        self.peer_steps = self.store.steps
-        """The last few lockstep phases per peer, by step (the store's)."""
+        # the store's latest accepted phase per peer, and its last few lockstep phases by step
+        self.peers, self.peer_steps = self.store.peers, self.store.steps
         self.aggregate = self.selection.kind == "aggregate"
-        self.agg = AggregateView(self.dsg, cfg.aggregator_id)
-        """Roadside aggregates (``--topology aggregate``)."""
-        self.epoch = wire.new_epoch()
-        """This process's session id, on every message it sends."""
+        self.agg = AggregateView(self.dsg, cfg.aggregator_id)  # --topology aggregate
+        self.epoch = wire.new_epoch()  # this process's session id, on every message it sends
         self.phase_seq = 0
         self.cmd_seq = 0
         self.steps = 0
@@ -126,33 +121,11 @@ class AgentRun:
             self.dsg.network, replace(sup, admission=False, merge_projection=False),
             scenario.vehicle.length_m, scenario.vehicle.width_m,
         )
-        #: Yielding to the non-cooperating vehicles the roadside's proxies announce (needs the
-        #: supervisor's car-following rule to hold the vehicle at its line).
-        self.yield_gate = None if sup is None else YieldGate(
-            self.dsg.network, sup, scenario.vehicle.length_m, scenario.vehicle.width_m,
-            scenario.speed_limit_mps,
+        #: The non-cooperating vehicles the roadside's proxies announce, and yielding to them.
+        self.px = ProxyView(
+            self.vid, self.dsg, self.seg_index, sup, scenario.vehicle.length_m,
+            scenario.vehicle.width_m, scenario.speed_limit_mps, stream_ttl_ns=STATE_TTL_NS,
         )
-        net = self.dsg.network
-        #: per segment, the segment whose straight movement leads into it (-1: none)
-        self._straight_from = np.full(len(net.segments), -1, dtype=np.int64)
-        for mv in net.movements:
-            if net.move_straight[mv.from_segment] == mv.index:
-                self._straight_from[mv.to_segment] = mv.from_segment
-        self.proxy_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=STATE_TTL_NS)
-        self.proxies: dict[str, wire.ProxyMsg] = {}
-        """Latest screened proxy per non-cooperating vehicle."""
-        self.proxy_ignored = {"active": 0, "foreign_sender": 0, "other_step": 0}
-        """Proxies not used: for a vehicle in the barrier (a cooperating one: never taken out
-        of the mean field by a proxy), from another sender than the states', or of another
-        step than the state's."""
-        self.proxy_vehicle_steps = 0
-        """Vehicle-steps planned around a proxy."""
-        self.proxy_vehicles: set[str] = set()
-        self._disrupted_seg: str | None = None
-        """Segment on which a non-cooperating vehicle held the own vehicle up (its leader, or
-        it stood still while one was announced): off its slot, it yields at that segment's
-        box to every crossing peer too (:meth:`_yield`)."""
-        self.disrupted_segments = 0
         self.barrier_misses = 0
         self.barrier_waits = 0
         self.peer_age_steps: dict[str, int] = {}
@@ -215,36 +188,12 @@ class AgentRun:
         return self.reports.excluded
 
     def take_proxies(self, items: Sequence[tuple[str, bytes]], rx_ns: int) -> None:
-        """Screen drained proxy payloads (``rx_ns``: this process's monotonic clock [ns]);
-        keep the latest per vehicle (used only with the state of the same step and sender,
-        :meth:`noncooperating`)."""
-        for key, payload in items:
-            msg = self.proxy_filter.accept(key, payload, rx_ns)
-            if not isinstance(msg, wire.ProxyMsg) or msg.vehicle_id == self.vid:
-                continue
-            old = self.proxies.get(msg.vehicle_id)
-            if old is None or msg.step >= old.step:
-                self.proxies[msg.vehicle_id] = msg
+        """Screen drained proxy payloads (:meth:`agent.onboard.proxies.ProxyView.take`)."""
+        self.px.take(items, rx_ns)
 
     def noncooperating(self, st: wire.StateMsg) -> list[wire.ProxyMsg]:
-        """The proxies of ``st``'s step from ``st``'s sender (the plant) for vehicles outside
-        its barrier list; the others are dropped and counted (:attr:`proxy_ignored`)."""
-        active = set(st.active_ids or ())
-        out = []
-        for vid, pm in sorted(self.proxies.items()):
-            if pm.step != st.step:
-                if pm.step < st.step:
-                    del self.proxies[vid]  # no longer announced: towed, left or rejoined
-                self.proxy_ignored["other_step"] += 1
-            elif pm.sender_id != st.sender_id:
-                self.proxy_ignored["foreign_sender"] += 1
-                del self.proxies[vid]
-            elif vid in active:
-                self.proxy_ignored["active"] += 1
-                del self.proxies[vid]
-            else:
-                out.append(pm)
-        return out
+        """The proxies that apply to ``st`` (:meth:`agent.onboard.proxies.ProxyView.for_state`)."""
+        return self.px.for_state(st)
 
     def local_intersections(self, segment_id: str | None) -> frozenset[str]:
         """``--topology aggregate``: the phase keys to subscribe to
@@ -438,8 +387,8 @@ class AgentRun:
         for pm in proxies:  # a non-cooperating vehicle: none of its phases is used
             self.store.peers.pop(pm.vehicle_id, None)
             self.store.steps.pop(pm.vehicle_id, None)
-            self.proxy_vehicles.add(pm.vehicle_id)
-        self.proxy_vehicle_steps += len(proxies)
+            self.px.vehicles.add(pm.vehicle_id)
+        self.px.vehicle_steps += len(proxies)
         phases, same_seg = self._gather(st, own, now_ns)
         if self.aggregate:
             agg = self.agg.mean_field(st.step)
@@ -533,14 +482,10 @@ class AgentRun:
             fleet = FleetStep(st.t_s, self.dt_s, ids_a, segs_a, none, none, rows_a, leader_a,
                               leader_s_a, [None] * n)
             hold = np.zeros(n, dtype=bool)
-            if proxies and (st.leader_id in {pm.vehicle_id for pm in proxies}
-                            or st.speed_mps < DISRUPTED_SPEED_MPS):
-                if self._disrupted_seg != st.segment_id:
-                    self.disrupted_segments += 1
-                self._disrupted_seg = st.segment_id
-            disrupted = self._disrupted_seg == st.segment_id
-            if (proxies or disrupted) and self.yield_gate is not None:
-                hold[0] = self._yield(st, seg, proxies, disrupted, now_ns)
+            disrupted = self.px.note_disruption(st, proxies, DISRUPTED_SPEED_MPS)
+            if (proxies or disrupted) and self.px.gate is not None:
+                hold[0] = self.px.must_yield(st, seg, proxies, disrupted, now_ns, self.store,
+                                             self.ctrl.plan_of(SELF), self.dt_s)
             jerk_rows, _held = self.supervisor.step(fleet, jerk_rows, hold)
         theta1 = float(out.theta_rad[0])
         self.theta_next = theta1 if math.isfinite(theta1) else None
@@ -550,92 +495,6 @@ class AgentRun:
         self.omega_rad_s = (theta1 - theta0) / self.dt_s
         return jerk, path
 
-    def _yield(
-        self, st: wire.StateMsg, seg: int, proxies: list[wire.ProxyMsg], disrupted: bool,
-        now_ns: int,
-    ) -> bool:
-        """Whether the own vehicle must hold at its stop line for a non-cooperating vehicle
-        (:class:`agent.safety.noncooperative.YieldGate`) or, ``disrupted`` (held up by one on this
-        segment, so off its slot), for a crossing peer (each predicted at constant speed from
-        its last phase message, a peer on the crossing approach or in the box taken as going
-        straight)."""
-        assert self.yield_gate is not None
-        net, idx = self.dsg.network, self.seg_index
-        nxt = idx.get(st.next_segment_id, -1) if st.next_segment_id is not None else -1
-        own_move, _prog = box_progress(net, seg, st.s_m, -1, nxt)
-        others = []
-        if disrupted and own_move >= 0:
-            for pid in st.active_ids or ():
-                m = None if pid == self.vid else self.store.for_step(pid, st.step, now_ns)
-                if m is None or m.segment_id not in idx:
-                    continue
-                p_seg = idx[m.segment_id]
-                frm = int(self._straight_from[p_seg])
-                mv, prog = box_progress(net, p_seg, m.s_m, frm, int(net.next_straight[p_seg]))
-                if mv >= 0:
-                    others.append(NonCooperating(pid, mv, prog, m.speed_mps, 0.0))
-        for pm in proxies:
-            if pm.segment_id not in idx:
-                continue
-            frm = idx.get(pm.from_segment_id, -1) if pm.from_segment_id is not None else -1
-            to = idx.get(pm.next_segment_id, -1) if pm.next_segment_id is not None else -1
-            p_mv, prog = box_progress(net, idx[pm.segment_id], pm.s_m, frm, to)
-            if p_mv >= 0:
-                others.append(NonCooperating(pm.vehicle_id, p_mv, prog, pm.speed_mps,
-                                             pm.accel_mps2))
-        return self.yield_gate.step(own_move, st.s_m, st.speed_mps, st.accel_mps2,
-                                    self.ctrl.plan_of(SELF), others, self.dt_s)
-
     def report(self) -> dict[str, Any]:
-        """Counters for the run summary."""
-        return {
-            "vehicle_id": self.vid,
-            "topology": str(self.selection),
-            "steps": self.steps,
-            "last_step": self.last_step,
-            "left_network": self.left,
-            "phases_sent": self.phase_seq,
-            "cmds_sent": self.cmd_seq,
-            "step_errors": self.step_errors,
-            "spacing_resets": self.resets,
-            "supervisor": None if self.supervisor is None else self.supervisor.report.as_dict(),
-            "proxy": {
-                "vehicle_steps": self.proxy_vehicle_steps,
-                "vehicles": sorted(self.proxy_vehicles),
-                "ignored": dict(self.proxy_ignored),
-                "disrupted_segments": self.disrupted_segments,
-                "yield": None if self.yield_gate is None else self.yield_gate.report.as_dict(),
-            },
-            "tracker_paths": dict(self.paths),
-            "control_s": round(self.control_s, 4),
-            "barrier_waits": self.barrier_waits,
-            "barrier_misses": self.barrier_misses,
-            "r_used_mean": round(self.r_sum / self.steps, 6) if self.steps else None,
-            "peers_used_mean": round(self.peers_used_sum / self.steps, 3) if self.steps else None,
-            "peer_last_step": dict(sorted(self.peer_last_step.items())),
-            "aggregate_misses": self.agg.misses,
-            "aggregate_incomplete": self.agg.incomplete,
-            "foreign_aggregates": self.agg.foreign,
-            "aggregator_losses": self.agg.losses,
-            "router_losses": self.router_losses,
-            "reconnects": self.reconnects,
-            "outage_s": round(self.outage_s, 3),
-            "peer_phase_age_steps": dict(sorted(self.peer_age_steps.items())),
-            "phase_latency_ms": self.latency_ns.quantiles_ms(),
-            "aggregate_latency_ms": self.agg.latency.quantiles_ms(),
-            "loop_latency_ms": self.loop_ns.quantiles_ms(),
-            "phase_rx": self.phase_filter.summary(),
-            "state_rx": self.state_filter.summary(),
-            "misbehaviour": {
-                **self.reports.report(),
-                "excluded_peer_steps": self.excluded_peer_steps,
-                "fault": self.cfg.fault if self.cfg.lies else "none",
-            },
-            "rx_drops_by_stream": {
-                "phase": self.phase_filter.stream_drops(),
-                "state": self.state_filter.stream_drops(),
-                "proxy": self.proxy_filter.stream_drops(),
-                "misbehaviour": self.reports.filter.stream_drops(),
-            },
-            "proxy_rx": self.proxy_filter.summary(),
-        }
+        """Counters for the run summary (:func:`agent.onboard.agent_report.agent_report`)."""
+        return agent_report(self)

@@ -60,7 +60,7 @@ def test_agent_step_without_network() -> None:
         ],
         st.stamp_ns,
     )
-    assert set(agent.onboard.peers) == {"1"}
+    assert set(agent.peers) == {"1"}
     assert agent.phase_filter.counts["malformed"] == 1
     assert agent.phase_filter.counts["spoofed"] == 1
     phase_msg, cmd = agent.on_state(st)
