@@ -174,9 +174,10 @@ def _register_extra(sub: LazySubParsersAction) -> None:
 #: tests/kv2x/test_cli_help.py; ``%%`` is argparse's ``%``).
 LAZY_COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("simulate", "kv2x.cli_simulate",
-     "run a scenario in-process (default: the paper; kuramoto, baseline, actuated)"),
+     "run a scenario in-process (default: the paper; kuramoto, baseline, actuated, aim)"),
     ("tune-baseline", "kv2x.cli_simulate",
-     "compute (or show the cached) fixed-time baseline plan: Webster + tuned offsets"),
+     "compute (or show the cached) fixed-time baseline plan: discharge test, Webster at "
+     "the measured flow, cycle/split/offset search"),
     ("sweep", "kv2x.cli_sweep",
      "demand sweep: demand levels x seeds x controllers (parallel, resumable, 95 %% CI)"),
     ("agent", "agent.onboard.node", "run one vehicle's onboard agent (Zenoh client)"),

@@ -20,7 +20,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``simulate`` subcommand."""
     p = sub.add_parser(
         "simulate",
-        help="run a scenario in-process (default: the paper; kuramoto, baseline, actuated)",
+        help="run a scenario in-process (default: the paper; kuramoto, baseline, actuated, aim)",
     )
     p.add_argument(
         "--scenario",
