@@ -25,8 +25,8 @@ COPY agent ./agent
 COPY infrastructure ./infrastructure
 COPY simulator_bridge ./simulator_bridge
 COPY kv2x ./kv2x
-# cryptography: for `kv2x pki` (until it is a declared dependency of the project)
-RUN pip install . "cryptography>=42" && kv2x --help > /dev/null
+# extras: sim (kernels, plots), roadside (kv2x pki, compose), etsi (SPATEM/MAPEM)
+RUN pip install ".[sim,roadside,etsi]" && kv2x --help > /dev/null
 
 USER kv2x
 WORKDIR /home/kv2x

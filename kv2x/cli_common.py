@@ -58,3 +58,14 @@ def sumo_summary_head(scenario: object, cfg: object, **first: object) -> dict[st
         "scenario": json.loads(scenario.model_dump_json()),  # type: ignore[attr-defined]
         "sumo_config": json.loads(cfg.model_dump_json()),  # type: ignore[attr-defined]
     }
+
+
+def missing_extra(module: str, extra: str, what: str) -> str | None:
+    """A one-line error when the optional ``module`` (of the ``extra``) is not installed, else
+    None: the base install is an onboard unit's, the simulator's pieces come as extras."""
+    from importlib.util import find_spec
+
+    if find_spec(module) is not None:
+        return None
+    return (f"{what} need(s) {module!r}, which is not installed: "
+            f"pip install 'kuramoto-v2x[{extra}]'")

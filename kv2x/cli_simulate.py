@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
-from kv2x.cli_common import out_dir_or_none, scenario_or_none
+from kv2x.cli_common import missing_extra, out_dir_or_none, scenario_or_none
 
 if TYPE_CHECKING:
     from simulator_bridge.runs.simulate import RunResult
@@ -125,6 +125,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     if args.seeds is not None and args.seeds < 1:
         print(f"kv2x simulate: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)
+        return 2
+    if not args.no_plots and (why := missing_extra("matplotlib", "sim", "the plots")):
+        print(f"kv2x simulate: {why}, or pass --no-plots", file=sys.stderr)
         return 2
     scenario = scenario_or_none("simulate", args.scenario)
     if scenario is None:

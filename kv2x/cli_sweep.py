@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from kv2x.cli_common import out_dir_or_none, scenario_or_none
+from kv2x.cli_common import missing_extra, out_dir_or_none, scenario_or_none
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -59,6 +59,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    if why := missing_extra("tqdm", "sim", "the sweep's progress bar"):
+        print(f"kv2x sweep: {why}", file=sys.stderr)
+        return 2
     from tqdm import tqdm
 
     from simulator_bridge.runs.executors import ExecutorError

@@ -354,7 +354,7 @@ def test_dockerfile_base_user_entrypoint_and_copies() -> None:
         assert pkg in copied, f"package {pkg} is not copied into the image"
     assert pyproject["project"]["readme"] in copied
     runs = [a for i, a in instrs if i == "RUN"]
-    assert any(re.search(r"pip install \.(\s|$)", r) for r in runs)
+    assert any(re.search(r"pip install (\.|\"\.\[[a-z,]+\]\")(\s|$)", r) for r in runs)
     assert any("kv2x --help" in r for r in runs), "the image build smoke-tests the CLI"
 
 

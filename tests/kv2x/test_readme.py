@@ -40,7 +40,7 @@ def test_readme_main_job_command_runs_the_simulate_entry_point() -> None:
     steps = [shlex.split(part) for part in main.split("&&")]
     assert steps[0] == ["python3", "-m", "venv", ".venv"]
     # with SUMO: the report's HBEFA fuel runs SUMO's emissionsDrivingCycle
-    assert steps[1][:3] == [".venv/bin/pip", "install", "-q"] and steps[1][-1] == ".[sumo]"
+    assert steps[1][:3] == [".venv/bin/pip", "install", "-q"] and steps[1][-1] == ".[sim,sumo]"
     exe, *argv = steps[2]
     assert exe == ".venv/bin/kv2x"
     assert PYPROJECT["project"]["scripts"]["kv2x"] == "kv2x.cli:main"

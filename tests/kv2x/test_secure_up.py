@@ -14,11 +14,10 @@ import logging
 from pathlib import Path
 from typing import Any
 
+import cryptography  # noqa: E402,F401 - the [roadside] extra, in [test]: fails loudly if missing
 import pytest
 
 from tests.helpers import capture_up_children, pid_alive
-
-pytest.importorskip("cryptography")
 
 NET = "kvsecup"
 N_AGENTS = 6

@@ -6,16 +6,12 @@ leader whose plan is uniform motion."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agent.controller import leader_kernel
 from agent.controller.kuramoto import CoordinationParams, KuramotoController
 from agent.design.network_design import design
 from agent.scenario.model import PAPER, scenario_tracker_params
-
-pytestmark = pytest.mark.skipif(not leader_kernel.AVAILABLE, reason="numba is not installed")
 
 DSG = design(PAPER)
 DT = PAPER.sim.dt_s

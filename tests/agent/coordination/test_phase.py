@@ -285,8 +285,7 @@ def test_coordination_step_equals_reset_project_arrival_kuramoto(sparse: bool) -
 def test_compiled_reset_equals_numpy_form() -> None:
     """The compiled cumulative minimum of the spacing reset moves the same vehicles to the same
     phases as the numpy form, for scalar and per-vehicle mean phases and many segments."""
-    if not phase_kernel.AVAILABLE:
-        pytest.skip("numba is a declared dependency")
+    assert phase_kernel.AVAILABLE, "numba (the [sim] extra, in [test]) is not installed"
     rng = np.random.default_rng(8)
     for n in (2, 17, 300):
         for per_vehicle in (False, True):

@@ -10,9 +10,6 @@ import pytest
 
 from agent.coordination import communication as topo
 from agent.coordination import phase as ph
-from agent.coordination import phase_kernel
-
-pytestmark = pytest.mark.skipif(not phase_kernel.AVAILABLE, reason="numba is a declared dependency")
 
 
 @pytest.mark.parametrize("n", [1, 2, 7, 60, 1000])

@@ -6,18 +6,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agent.design.network import build_grid
-from agent.jit import AVAILABLE
 from agent.safety.box_gate import FleetStep
 from agent.safety.safe_following import SupervisorParams, filter_jerk
 from agent.safety.supervisor import Supervisor
 from agent.scenario.specs import GridSpec
-
-pytestmark = pytest.mark.skipif(not AVAILABLE, reason="numba is not installed")
 
 NET = build_grid(GridSpec())
 P = SupervisorParams(headway_m=6.0, gap_s=0.3, admission=False)

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from agent.tracker import dense_qp as td
 from agent.tracker.batch import BatchTracker, TrackerParams, TrackerPath
@@ -14,8 +13,6 @@ from agent.tracker.osqp_qp import VehicleQP
 from agent.tracker.plan import plan_basis, sample_plan, solve_min_jerk, time_grid
 from agent.tracker.qp_problem import QpStructure
 from tests.agent.tracker.qp_problems import V_D, qp_problems
-
-pytestmark = pytest.mark.skipif(not td.AVAILABLE, reason="daqp is a declared dependency")
 
 #: DAQP returns the exact optimum, OSQP one to eps_abs = eps_rel = 1e-4: their first jerks agree
 #: to 2e-2 m/s^3 and their costs to 0.5 % (largest seen: 8e-3 m/s^3 and 0.25 %). Planned positions

@@ -5,13 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agent.tracker import fallback_kernel as tf
 from agent.tracker.batch import TrackerParams
 from agent.tracker.fallback import fallback_rollout, fallback_rollout_numpy
 
 V_D = 10.0
 
-pytestmark = pytest.mark.skipif(not tf.AVAILABLE, reason="numba is a declared dependency")
 
 
 def _cases(rng: np.random.Generator, n: int, h: int) -> tuple[np.ndarray, np.ndarray]:

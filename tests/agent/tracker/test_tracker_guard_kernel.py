@@ -4,15 +4,12 @@ NaN and infinities included, and keeps a + u dt and u within their bounds."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agent.tracker import guard_kernel as gk
 from agent.tracker.fallback import guard_jerk
 from agent.tracker.params import TrackerParams
-
-pytestmark = pytest.mark.skipif(not gk.AVAILABLE, reason="numba is not installed")
 
 P = TrackerParams()
 values = st.one_of(

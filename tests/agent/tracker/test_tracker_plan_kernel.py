@@ -11,8 +11,6 @@ from agent.tracker import plan as tp
 from agent.tracker import plan_kernel as tk
 from agent.tracker.batch import BatchTracker, TrackerParams
 
-pytestmark = pytest.mark.skipif(not tk.AVAILABLE, reason="numba is a declared dependency")
-
 
 @pytest.mark.parametrize("after", [False, True])
 @pytest.mark.parametrize("with_lead", [False, True])

@@ -19,8 +19,6 @@ from agent.tracker.qp_problem import QpStructure
 from tests.agent.tracker.qp_problems import V_D, qp_problems
 from tests.agent.tracker.test_tracker_dense import COST_RTOL, JERK_ATOL, _cost
 
-pytestmark = pytest.mark.skipif(not td.AVAILABLE, reason="daqp is a declared dependency")
-
 #: Real problems of a development-seed paper run (tests/agent/tracker/record_qp_problems.py, seed
 #: 11).
 RECORDED = Path(__file__).parent / "data" / "qp_recorded_seed11.npz"

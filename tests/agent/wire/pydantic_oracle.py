@@ -19,7 +19,6 @@ from typing import Annotated, Any, Final, Literal
 import pydantic
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
 
-from infrastructure.spat.signals import SpatMessage
 from agent.wire.errors import DropReason, WireError
 from agent.wire.units import (
     MAX_ACTIVE_IDS,
@@ -44,6 +43,7 @@ from agent.wire.units import (
     UnwrappedRad,
     wrap_phase,
 )
+from infrastructure.spat.signals import SpatMessage
 
 
 # --- was agent/wire/header.py ---------------------------------------------------------

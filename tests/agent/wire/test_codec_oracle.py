@@ -21,9 +21,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from agent import wire
+from agent.wire.codec import decode_as
 from tests.agent.wire import pydantic_oracle as oracle
 from tests.agent.wire.message_strategies import KWARGS
-from agent.wire.codec import decode_as
 
 LIMIT = 8192
 """Byte limit given to both codecs (above every valid message drawn, below some mutations)."""

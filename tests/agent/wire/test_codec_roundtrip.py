@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agent import wire
-from tests.agent.wire.message_strategies import HOT_PATH, KWARGS, messages
 from agent.wire.codec import decode_as
+from tests.agent.wire.message_strategies import HOT_PATH, KWARGS, messages
 
 LIMIT = wire.MAX_DESIGN_BYTES
 """Byte limit for these tests: a full 200-position plan or a scenario exceeds the default."""

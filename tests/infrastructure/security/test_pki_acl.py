@@ -29,7 +29,6 @@ FLEET = 3
 ROOT = Path(__file__).resolve().parents[3]
 TIMEOUT_S = 10.0
 
-cryptography = pytest.importorskip("cryptography")
 
 
 @pytest.fixture(scope="module")
