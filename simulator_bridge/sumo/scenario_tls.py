@@ -168,6 +168,11 @@ def _tool(script: str, args: list[str], cwd: Path, home: str | None) -> str:
     return proc.stdout
 
 
+def _offsets_in(path: Path) -> list[str]:
+    """Signals whose offset ``path`` (``tlsCoordinator.py``'s output) sets."""
+    return [el.attrib.get("id", "") for el in ET.parse(path).getroot().iter("tlLogic")]
+
+
 def retime(sc: SumoScenario, routes: Path, out_dir: Path, home: str | None = None,
            ) -> tuple[list[Path], dict[str, object]]:
     """Programs retimed for the demand of ``routes`` (vehicles with their routes, e.g. SUMO's
@@ -190,7 +195,9 @@ def retime(sc: SumoScenario, routes: Path, out_dir: Path, home: str | None = Non
                 "-n", str(sc.net_file), "-r", str(routes), "-a", str(cycle), "-o", str(coord),
             ], out_dir, home)
             files.append(coord)
-            info["offsets"] = "tlsCoordinator.py"
+            n_off = len(_offsets_in(coord))
+            info["offsets"] = (f"tlsCoordinator.py: {n_off} signals" if n_off
+                               else "tlsCoordinator.py: no coordinated pair")
         except SumoError as err:  # no coordinated pair (a single signal): cycles alone
             info["offsets"] = f"none ({err})"
     return files, info
