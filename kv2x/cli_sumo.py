@@ -87,7 +87,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="with --net: as kv2x design --lanes",
     )
     from kv2x.cli_sumo_flags import parser_defaults
+    from kv2x.cli_sumocfg import add_sumocfg_args
 
+    add_sumocfg_args(r)
     r.set_defaults(func=_cmd_run, run_flag_defaults=parser_defaults(r))
 
 
@@ -183,7 +185,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from simulator_bridge.sumo.run import run_sumo, summarize_sumo
     from simulator_bridge.sumo.tools import SumoError
 
-    problem = unapplied_flags(args, args.run_flag_defaults)
+    from kv2x.cli_sumocfg import run_sumocfg, sumocfg_flag_problem
+
+    if args.sumocfg is not None:
+        return run_sumocfg(args, _home(args))
+    problem = sumocfg_flag_problem(args, args.run_flag_defaults) or unapplied_flags(
+        args, args.run_flag_defaults)
     if problem is not None:
         print(f"kv2x sumo run: {problem}", file=sys.stderr)
         return 2

@@ -1,0 +1,147 @@
+"""``kv2x sumo run --sumocfg FILE [--begin S] [--end S] --controller baseline|kuramoto|both|all``:
+a SUMO scenario as given (its network, routes, trips or flows, vehicle types and additional
+files; :mod:`simulator_bridge.sumo.sumocfg`).
+
+``baseline`` runs the signal baselines (:mod:`simulator_bridge.sumo.scenario_baselines`: the
+scenario's own programs unless they are for a human player, SUMO's actuated control, programs
+retimed by SUMO's ``tlsCycleAdaptation.py`` and ``tlsCoordinator.py``) and names the best;
+``kuramoto`` the method where it can drive the scenario as given
+(:mod:`simulator_bridge.sumo.scenario_kuramoto`: today it cannot, and the summary and report
+say why); ``both`` and ``all`` run both. Writes ``OUT/summary.json``, ``OUT/report.md`` and
+each run's SUMO files under ``OUT/<controller>/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+#: --controller -> the parts run.
+SUMOCFG_CONTROLLERS: dict[str, tuple[str, ...]] = {
+    "baseline": ("baseline",), "kuramoto": ("kuramoto",),
+    "both": ("baseline", "kuramoto"), "all": ("baseline", "kuramoto"),
+}
+#: Flags (argparse dests) that apply with --sumocfg; any other flag set is refused.
+SUMOCFG_FLAGS = frozenset({"sumocfg", "begin", "end", "out", "sumo_home", "controller"})
+
+
+def add_sumocfg_args(p: argparse.ArgumentParser) -> None:
+    """``--sumocfg``, ``--begin`` and ``--end`` on ``kv2x sumo run``."""
+    p.add_argument("--sumocfg", default=None, metavar="FILE",
+                   help="run a SUMO scenario as given (controller baseline, kuramoto, both, all)")
+    p.add_argument("--begin", type=float, default=None,
+                   help="with --sumocfg: start [s] (default: the config's)")
+    p.add_argument("--end", type=float, default=None,
+                   help="with --sumocfg: end [s] (default: the config's)")
+
+
+def sumocfg_flag_problem(args: argparse.Namespace, defaults: dict[str, object]) -> str | None:
+    """The problem in words when a flag is set that ``--sumocfg`` does not apply, or
+    ``--begin``/``--end`` without ``--sumocfg``; else None."""
+    if args.sumocfg is None:
+        bad = [f for f, d in (("--begin", "begin"), ("--end", "end"))
+               if getattr(args, d, None) is not None]
+        return f"{', '.join(bad)}: applies only with --sumocfg; remove it" if bad else None
+    bad = sorted(
+        "--" + dest.replace("_", "-") for dest, default in defaults.items()
+        if dest not in SUMOCFG_FLAGS and hasattr(args, dest) and getattr(args, dest) != default
+    )
+    if bad:
+        return f"{', '.join(bad)}: not applied with --sumocfg (the scenario is run as given); " \
+               "remove " + ("it" if len(bad) == 1 else "them")
+    if args.controller not in SUMOCFG_CONTROLLERS:
+        return (f"--controller {args.controller} with --sumocfg: expected one of "
+                f"{', '.join(SUMOCFG_CONTROLLERS)} (actuated is one of the baselines)")
+    return None
+
+
+def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
+    """Run ``args.sumocfg`` under ``args.controller``; 0 when every part asked for ran, 2 on
+    bad input or a failed tool, 3 when ``kuramoto`` alone was asked for and cannot run."""
+    from kv2x.cli_common import out_dir_or_none
+    from simulator_bridge.report.sumocfg_markdown import COLUMNS, write_sumocfg_report
+    from simulator_bridge.sumo.scenario_baselines import BASELINES, best_of, run_baselines
+    from simulator_bridge.sumo.scenario_kuramoto import kuramoto_blockers
+    from simulator_bridge.sumo.scenario_tls import active_programs, scenario_programs
+    from simulator_bridge.sumo.sumocfg import SumocfgError, read_sumocfg
+    from simulator_bridge.sumo.tools import SumoError
+
+    def fail(msg: str, code: int = 2) -> int:
+        print(f"kv2x sumo run: {msg}", file=sys.stderr)
+        return code
+
+    problem = sumocfg_flag_problem(args, args.run_flag_defaults)
+    if problem is not None:
+        return fail(problem)
+    try:
+        sc = read_sumocfg(args.sumocfg, args.begin, args.end)
+    except SumocfgError as err:
+        return fail(str(err))
+    out = out_dir_or_none("sumo run", args.out)
+    if out is None:
+        return 2
+    parts = SUMOCFG_CONTROLLERS[args.controller]
+    runs: dict[str, dict[str, object]] = {}
+    not_run: dict[str, str] = {}
+    programs: dict[str, object] = {}
+    try:
+        if "baseline" in parts:
+            runs, not_run, programs = run_baselines(sc, out, home=home)
+        else:
+            programs = {"signals": len(active_programs(scenario_programs(sc)))}
+    except SumoError as err:
+        return fail(str(err))
+    blockers: dict[str, str] = {}
+    if "kuramoto" in parts:
+        blockers = kuramoto_blockers(sc)
+        if blockers:
+            not_run["kuramoto"] = "not run: " + "; ".join(blockers.values())
+    best = best_of(runs)
+    summary: dict[str, object] = {
+        "command": "sumo run --sumocfg",
+        "controller": args.controller,
+        "scenario": json.loads(sc.model_dump_json()),
+        "programs": programs,
+        "runs": runs,
+        "not_run": not_run,
+        "kuramoto_blockers": blockers,
+        "baselines": [b for b in BASELINES if b in runs],
+        "best_baseline": best,
+        "boundary": "every vehicle the demand inserts or tries to insert in [begin, end); "
+                    "delay = SUMO's timeLoss + departDelay up to arrival or end",
+        "notes": [
+            "SUMO's own drivers (the scenario's vehicle types) in every baseline; the "
+            "scenario's options are kept, its outputs are written under OUT instead.",
+            "delay_s_mean: per vehicle; delay_s_per_km_mean: total delay over total distance "
+            "driven (best_baseline: the least of it). fuel: SUMO's emissions device (HBEFA, "
+            "the scenario's emission classes), mean over arrived vehicles and total.",
+            "collisions: SUMO's (junctions checked); teleports from SUMO's statistics; "
+            "sumo_ssm: SUMO's SSM device on every vehicle (TTC < 3 s or PET < 2 s logged).",
+            "actuated: the active phase structure as SUMO actuated control (greens 5-50 s, "
+            "SUMO's own detectors); retimed: tlsCycleAdaptation.py on the routes SUMO gave "
+            "the vehicles in the actuated run, offsets by tlsCoordinator.py.",
+        ],
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    write_sumocfg_report(summary, out)
+    keys = [k for k, _ in COLUMNS]
+    print(f"{'':<26}" + "".join(f"{c:>12}" for c in runs))
+    for k in keys:
+        vals = []
+        for r in runs.values():
+            cur: object = r
+            for part in k.split("."):
+                cur = cur.get(part) if isinstance(cur, dict) else None
+            vals.append(cur)
+        print(f"{k:<26}" + "".join(f"{v!s:>12}" for v in vals))
+    for k, why in not_run.items():
+        print(f"{k}: {why}")
+    print(f"best_baseline: {best}")
+    print(f"results in {out}/ (summary.json, report.md)")
+    if parts == ("kuramoto",) and "kuramoto" in not_run:
+        return fail("--controller kuramoto: " + not_run["kuramoto"], 3)
+    return 0
+
+
+__all__ = ["SUMOCFG_CONTROLLERS", "add_sumocfg_args", "run_sumocfg", "sumocfg_flag_problem"]
