@@ -1,0 +1,193 @@
+"""``kv2x sumo run --sumocfg``: the scenario reader (both config forms, demand in a window,
+refusals), the manual-program check, and the signal baselines on the wheel's ``game/cross``.
+
+The run tests need Eclipse SUMO (``eclipse-sumo``); they fail, not skip, without it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from kv2x.cli import main
+from simulator_bridge.sumo.scenario_tls import manual_programs, scenario_programs
+from simulator_bridge.sumo.sumocfg import SumocfgError, read_sumocfg
+from simulator_bridge.sumo.sumocfg_demand import flow_in_window, parse_time
+
+ROUTES = """<routes>
+  <vType id="car" length="5"/>
+  <route id="r" edges="a b"/>
+  <vehicle id="v0" route="r" depart="5"/>
+  <vehicle id="late" route="r" depart="400"/>
+  <flow id="f" route="r" begin="0" end="100" period="10"/>
+  <flow id="g" route="r" begin="0" end="60" number="6"/>
+</routes>
+"""
+
+
+def _scenario(tmp: Path, cfg_text: str, routes: str = ROUTES) -> Path:
+    (tmp / "sub").mkdir(exist_ok=True)
+    (tmp / "sub" / "n.net.xml").write_text("<net/>")
+    (tmp / "sub" / "d.rou.xml").write_text(routes)
+    (tmp / "sub" / "x.add.xml").write_text("<additional/>")
+    cfg = tmp / "s.sumocfg"
+    cfg.write_text(cfg_text)
+    return cfg
+
+
+MODERN = """<configuration>
+  <input>
+    <net-file value="sub/n.net.xml"/>
+    <route-files value="sub/d.rou.xml"/>
+    <additional-files value="sub/x.add.xml"/>
+  </input>
+  <output><tripinfo-output value="trips.xml"/></output>
+  <time><begin value="30"/><end value="300"/><step-length value="0.5"/></time>
+  <processing><time-to-teleport value="120"/></processing>
+  <gui_only><gui-settings-file value="gui.xml"/></gui_only>
+</configuration>
+"""
+
+OLD = """<c>
+  <net value="sub/n.net.xml"/>
+  <route-files value="sub/d.rou.xml"/>
+  <additional-files value="sub/x.add.xml"/>
+  <log value="log.txt"/>
+</c>
+"""
+
+
+def test_modern_form_paths_options_and_demand(tmp_path: Path) -> None:
+    sc = read_sumocfg(_scenario(tmp_path, MODERN))
+    assert sc.config_form == "configuration"
+    assert sc.net_file == (tmp_path / "sub" / "n.net.xml").resolve()
+    assert sc.route_files == ((tmp_path / "sub" / "d.rou.xml").resolve(),)
+    assert sc.additional_files == ((tmp_path / "sub" / "x.add.xml").resolve(),)
+    assert (sc.begin_s, sc.end_s, sc.step_length_s) == (30.0, 300.0, 0.5)
+    assert ("time-to-teleport", "120") in sc.options
+    assert set(sc.dropped_options) == {"tripinfo-output", "gui-settings-file"}
+    # in [30, 300): flow f departs at 30, 40, ..., 90 (7), flow g every 10 s from 0 (30, 40,
+    # 50: 3), v0 (depart 5) and 'late' (400) fall outside
+    assert sc.vehicles_expected == 10.0
+
+
+def test_old_c_form_short_names_and_end_override(tmp_path: Path) -> None:
+    cfg = _scenario(tmp_path, OLD)
+    with pytest.raises(SumocfgError, match="no end time in the config: pass --end"):
+        read_sumocfg(cfg)
+    sc = read_sumocfg(cfg, end_s=500.0)
+    assert sc.config_form == "c"
+    assert sc.net_file.name == "n.net.xml" and sc.begin_s == 0.0
+    assert sc.dropped_options == ("log",)
+    # v0, late (400 < 500), f: 10 (0..90), g: 6
+    assert sc.vehicles_expected == 18.0
+
+
+def test_refusals_name_the_cause(tmp_path: Path) -> None:
+    with pytest.raises(SumocfgError, match="no such file"):
+        read_sumocfg(tmp_path / "absent.sumocfg")
+    no_net = _scenario(tmp_path, OLD.replace('<net value="sub/n.net.xml"/>', ""))
+    with pytest.raises(SumocfgError, match="names no network"):
+        read_sumocfg(no_net, end_s=100.0)
+    missing = _scenario(tmp_path, OLD.replace("d.rou.xml", "gone.rou.xml"))
+    with pytest.raises(SumocfgError, match=r"route-files .*gone\.rou\.xml: no such file"):
+        read_sumocfg(missing, end_s=100.0)
+    cfg = _scenario(tmp_path, OLD)
+    with pytest.raises(SumocfgError, match=r"produces no vehicle in \[200, 300\) s"):
+        read_sumocfg(cfg, begin_s=200.0, end_s=300.0)
+    with pytest.raises(SumocfgError, match="must be after begin"):
+        read_sumocfg(cfg, begin_s=50.0, end_s=50.0)
+
+
+def test_flow_forms_and_times() -> None:
+    import xml.etree.ElementTree as ET
+
+    def flow(attrs: str) -> ET.Element:
+        return ET.fromstring(f"<flow id='x' {attrs}/>")
+
+    assert flow_in_window(flow('begin="0" end="3600" vehsPerHour="360"'), 0, 60) == 6.0
+    assert flow_in_window(flow('begin="0" end="100" probability="0.1"'), 50, 300) == 5.0
+    assert flow_in_window(flow('begin="0" period="exp(0.5)" end="20"'), 0, 60) == 10.0
+    assert flow_in_window(flow('begin="10" period="5" number="3"'), 0, 60) == 3.0
+    with pytest.raises(ValueError, match="none of period"):
+        flow_in_window(flow('begin="0"'), 0, 60)
+    assert parse_time("1:00:00") == 3600.0 and parse_time("90.5") == 90.5
+
+
+def test_manual_programs_are_found(tmp_path: Path) -> None:
+    cfg = _scenario(tmp_path, MODERN)
+    (tmp_path / "sub" / "n.net.xml").write_text(
+        '<net><tlLogic id="J" programID="0" type="static"><phase duration="30" state="Gr"/>'
+        '<phase duration="30" state="rG"/></tlLogic></net>')
+    (tmp_path / "sub" / "x.add.xml").write_text(
+        '<additional><tlLogic id="J" programID="manual" type="static">'
+        '<phase duration="10000" state="Gr"/><phase duration="3" state="yr"/></tlLogic>'
+        "</additional>")
+    sc = read_sumocfg(cfg)
+    progs = scenario_programs(sc)
+    assert [p.program_id for p in progs] == ["0", "manual"]
+    assert manual_programs(progs) == ["J:manual"]  # the one loaded last is the one run
+    (tmp_path / "sub" / "x.add.xml").write_text("<additional/>")
+    assert manual_programs(scenario_programs(sc)) == []
+
+
+def _wheel_cross() -> Path:
+    import sumo
+
+    return Path(sumo.__file__).parent / "tools" / "game" / "cross.sumocfg"
+
+
+@pytest.mark.sumo
+def test_baselines_on_game_cross(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "out"
+    code = main(["sumo", "run", "--sumocfg", str(_wheel_cross()), "--end", "120",
+                 "--controller", "both", "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    s = json.loads((out / "summary.json").read_text())
+    # the game's own program is for a human player: reported, not run
+    assert "own" not in s["runs"] and "not a baseline (manual)" in s["not_run"]["own"]
+    assert set(s["runs"]) == {"actuated", "retimed"} == set(s["baselines"])
+    best = s["best_baseline"]
+    assert best in s["runs"]
+    assert s["runs"][best]["delay_s_per_km_mean"] == min(
+        r["delay_s_per_km_mean"] for r in s["runs"].values())
+    for r in s["runs"].values():
+        for key in ("vehicles_counted", "delay_s_mean", "delay_s_per_km_mean",
+                    "sumo_fuel_g_mean", "teleports", "collisions", "sumo_ssm",
+                    "junction_delay_s"):
+            assert key in r, key
+        assert r["vehicles_counted"] > 0 and r["delay_s_mean"] >= 0
+        assert r["collisions"] == 0 and r["teleports"] == 0
+        assert "conflicts_logged" in r["sumo_ssm"]
+    # the retimed run ran the retimed program (tlsCycleAdaptation.py's), not the manual one
+    assert s["programs"]["retimed"]["tls_retimed"] == ["0"]
+    assert "kv2x_retimed" in (out / "retimed" / "scenario_tlsstate.xml").read_text()
+    # kuramoto: said why, no number
+    assert "kuramoto" not in s["runs"] and "multi-lane" in s["not_run"]["kuramoto"]
+    assert "Not run" in (out / "report.md").read_text()
+
+
+@pytest.mark.sumo
+def test_kuramoto_alone_that_cannot_run_exits_nonzero(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main(["sumo", "run", "--sumocfg", str(_wheel_cross()), "--end", "60",
+                 "--controller", "kuramoto", "--out", str(tmp_path / "o")])
+    assert code == 3
+    assert "--controller kuramoto: not run" in capsys.readouterr().err
+
+
+def test_flags_it_does_not_apply_are_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cfg = str(_scenario(tmp_path, MODERN))
+    assert main(["sumo", "run", "--sumocfg", cfg, "--net", "x.net.xml"]) == 2
+    assert "--net: not applied with --sumocfg" in capsys.readouterr().err
+    assert main(["sumo", "run", "--sumocfg", cfg, "--controller", "mixed"]) == 2
+    assert "--controller mixed with --sumocfg" in capsys.readouterr().err
+    assert main(["sumo", "run", "--end", "60"]) == 2
+    assert "--end: applies only with --sumocfg" in capsys.readouterr().err
+    assert main(["sumo", "run", "--sumocfg", str(tmp_path / "no.sumocfg")]) == 2
+    assert "no such file" in capsys.readouterr().err
