@@ -179,13 +179,12 @@ def _cmd_export(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from agent.design.network_design import DesignError
     from kv2x.cli_sumo_flags import unapplied_flags
+    from kv2x.cli_sumocfg import run_sumocfg, sumocfg_flag_problem
     from simulator_bridge.report.markdown import write_report_md, write_trajectories_csv
     from simulator_bridge.report.plots import write_plots
     from simulator_bridge.runs.simulate import RunResult
     from simulator_bridge.sumo.run import run_sumo, summarize_sumo
     from simulator_bridge.sumo.tools import SumoError
-
-    from kv2x.cli_sumocfg import run_sumocfg, sumocfg_flag_problem
 
     if args.sumocfg is not None:
         return run_sumocfg(args, _home(args))

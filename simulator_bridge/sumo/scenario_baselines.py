@@ -66,7 +66,9 @@ def run_baselines(
     (ret_dir / "inputs").mkdir(parents=True, exist_ok=True)
     fixed = write_fixed(progs, ret_dir / "inputs" / "fixed.add.xml")
     files, ret_info = retime(sc, act_dir / "vehroutes.xml", ret_dir / "inputs", home)
-    left = sorted(set(active) - set(ret_info["tls_retimed"]))  # type: ignore[arg-type]
+    retimed_ids = ret_info["tls_retimed"]
+    assert isinstance(retimed_ids, list)
+    left = sorted(set(active) - set(retimed_ids))
     ret_info["tls_fixed_fallback"] = left
     info["retimed"] = ret_info
     runs["retimed"] = run_scenario(sc, [fixed, *files], ret_dir, home=home)

@@ -25,7 +25,7 @@ FLOW_END_DEFAULT_S = 86400.0
 def open_xml(path: Path) -> IO[bytes]:
     """``path`` opened for reading, through gzip when it ends in ``.gz``."""
     if path.suffix == ".gz":
-        return gzip.open(path, "rb")
+        return gzip.open(path, "rb")  # type: ignore[return-value]
     return path.open("rb")
 
 
