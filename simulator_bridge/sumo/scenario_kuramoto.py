@@ -26,6 +26,16 @@ OWN_DEMAND = "the scenario's departures and routes"
 
 def signal_approach_lanes(sc: SumoScenario) -> dict[str, int]:
     """Per signalised junction, the most lanes open to passenger cars on one incoming edge."""
+    return _lanes(sc)[0]
+
+
+def multi_lane_edges(sc: SumoScenario) -> list[str]:
+    """Normal edges with more than one lane open to passenger cars (``kv2x design --net
+    --lanes single`` refuses a network with any)."""
+    return _lanes(sc)[1]
+
+
+def _lanes(sc: SumoScenario) -> tuple[dict[str, int], list[str]]:
     signals: set[str] = set()
     lanes_of: dict[str, tuple[str, int]] = {}
     with open_xml(sc.net_file) as fh:
@@ -42,7 +52,8 @@ def signal_approach_lanes(sc: SumoScenario) -> dict[str, int]:
     for to, n in lanes_of.values():
         if to in out:
             out[to] = max(out[to], n)
-    return dict(sorted(out.items()))
+    multi = sorted(e for e, (_to, n) in lanes_of.items() if n > 1)
+    return dict(sorted(out.items())), multi
 
 
 def _allows_car(lane: ET.Element) -> bool:
@@ -65,6 +76,13 @@ def kuramoto_blockers(sc: SumoScenario) -> dict[str, str]:
             f"({shown}{more}); the --net path models one lane per edge (lane-level control "
             "is not built)"
         )
+    edges = multi_lane_edges(sc)
+    if edges and not multi:
+        out[MULTI_LANE] = (
+            f"{len(edges)} edges have several car lanes (e.g. {', '.join(edges[:4])}); the "
+            "--net design models single-lane roads (--lanes rightmost would drop lanes the "
+            "scenario's vehicles use)"
+        )
     out[OWN_DEMAND] = (
         "the --net path (simulator_bridge/sumo/net_run.py) draws its own Poisson arrivals per "
         "entry edge with one vehicle type (net_plant.net_demand) and takes no route file, so "
@@ -73,4 +91,5 @@ def kuramoto_blockers(sc: SumoScenario) -> dict[str, str]:
     return out
 
 
-__all__ = ["MULTI_LANE", "OWN_DEMAND", "kuramoto_blockers", "signal_approach_lanes"]
+__all__ = ["MULTI_LANE", "OWN_DEMAND", "kuramoto_blockers", "multi_lane_edges",
+           "signal_approach_lanes"]
