@@ -62,7 +62,6 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
     from kv2x.cli_common import out_dir_or_none
     from simulator_bridge.report.sumocfg_markdown import COLUMNS, write_sumocfg_report
     from simulator_bridge.sumo.scenario_baselines import BASELINES, best_of, run_baselines
-    from simulator_bridge.sumo.scenario_kuramoto import kuramoto_blockers
     from simulator_bridge.sumo.scenario_tls import active_programs, scenario_programs
     from simulator_bridge.sumo.sumocfg import SumocfgError, read_sumocfg
     from simulator_bridge.sumo.tools import SumoError
@@ -93,10 +92,18 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
     except SumoError as err:
         return fail(str(err))
     blockers: dict[str, str] = {}
+    kuramoto_info: dict[str, object] = {}
     if "kuramoto" in parts:
-        blockers = kuramoto_blockers(sc)
-        if blockers:
+        from kv2x.cli_sumocfg_kuramoto import run_kuramoto
+
+        try:
+            k_run, blockers, kuramoto_info = run_kuramoto(sc, out, home)
+        except SumoError as err:
+            return fail(str(err))
+        if k_run is None:
             not_run["kuramoto"] = "not run: " + "; ".join(blockers.values())
+        else:
+            runs["kuramoto"] = k_run
     best = best_of(runs)
     summary: dict[str, object] = {
         "command": "sumo run --sumocfg",
@@ -106,10 +113,12 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
         "runs": runs,
         "not_run": not_run,
         "kuramoto_blockers": blockers,
+        "kuramoto_checks": kuramoto_info,
         "baselines": [b for b in BASELINES if b in runs],
         "best_baseline": best,
         "boundary": "every vehicle the demand inserts or tries to insert in [begin, end); "
                     "delay = SUMO's timeLoss + departDelay up to arrival or end",
+        "reduction_vs_best": _reduction(runs, best),
         "notes": [
             "SUMO's own drivers (the scenario's vehicle types) in every baseline; the "
             "scenario's options are kept, its outputs are written under OUT instead.",
@@ -121,6 +130,12 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
             "actuated: the active phase structure as SUMO actuated control (greens 5-50 s, "
             "SUMO's own detectors); retimed: tlsCycleAdaptation.py on the routes SUMO gave "
             "the vehicles in the actuated run, offsets by tlsCoordinator.py.",
+            "kuramoto (where it runs): the --net path (kv2x design --net with the paper "
+            "scenario's design values, net_run.run_net) on the scenario's own vehicles "
+            "(planned departures and routes from the actuated run), one car type (the paper "
+            "scenario's vehicle), inserted at the design speed; delay on the same boundary "
+            "against the speed limits (SUMO's timeLoss uses each driver's desired speed); "
+            "no SSM device on that path.",
         ],
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
@@ -142,6 +157,20 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
     if parts == ("kuramoto",) and "kuramoto" in not_run:
         return fail("--controller kuramoto: " + not_run["kuramoto"], 3)
     return 0
+
+
+def _reduction(runs: dict[str, dict[str, object]], best: str | None) -> dict[str, float]:
+    """``1 - kuramoto / best`` of the mean delays (per vehicle and per km) and of the fuel."""
+    k = runs.get("kuramoto")
+    ref = runs.get(best) if best is not None else None
+    out: dict[str, float] = {}
+    if k is None or ref is None:
+        return out
+    for key in ("delay_s_mean", "delay_s_per_km_mean", "sumo_fuel_g_mean"):
+        a, b = k.get(key), ref.get(key)
+        if isinstance(a, (int, float)) and isinstance(b, (int, float)) and b:
+            out[key] = round(1.0 - float(a) / float(b), 4)
+    return out
 
 
 __all__ = ["SUMOCFG_CONTROLLERS", "add_sumocfg_args", "run_sumocfg", "sumocfg_flag_problem"]

@@ -63,6 +63,7 @@ from simulator_bridge.evaluation.episode import Command, Control, EnergyLosses, 
 from simulator_bridge.evaluation.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.evaluation.metrics import STOP_SPEED_MPS, StopAndHopAccumulator
 from simulator_bridge.evaluation.net_safety import NetSafetyMonitor
+from simulator_bridge.plant.demand import Demand
 from simulator_bridge.plant.grid import Observation
 from simulator_bridge.runs.simulate import (
     RunResult,
@@ -117,18 +118,20 @@ def _start(d: RoadDesign, scenario: Scenario, net_file: Path, controller: str, o
 
 def run_net(
     d: RoadDesign, scenario: Scenario, net_file: Path, *, controller: str, rate_veh_h: float,
-    out_dir: Path, sumo_home: str | None = None,
+    out_dir: Path, sumo_home: str | None = None, demand: Demand | None = None,
 ) -> tuple[RunResult, dict[str, object]]:
     """Run ``scenario``'s demand (its seed, duration, drain and turn share; ``rate_veh_h`` per
-    entry) on ``net_file`` under ``controller``; the :class:`RunResult` and the summary block
-    (:func:`simulate.summarize`'s keys, :func:`sumo_run.sumo_keys`' and ``fallback``)."""
+    entry), or the given ``demand`` (a SUMO scenario's own vehicles), on ``net_file`` under
+    ``controller``; the :class:`RunResult` and the summary block (:func:`simulate.summarize`'s
+    keys, :func:`sumo_run.sumo_keys`' and ``fallback``)."""
     if controller not in ("kuramoto", "baseline"):
         raise ValueError(f"controller {controller!r}: expected kuramoto or baseline")
     t0 = time.perf_counter()
     dt = scenario.sim.dt_s
     dm = scenario.demand
     t_end = dm.duration_s + scenario.sim.drain_s
-    dem = net_demand(d, rate_veh_h, dm.duration_s, dm.right_turn_share, dm.seed)
+    dem = demand if demand is not None else net_demand(
+        d, rate_veh_h, dm.duration_s, dm.right_turn_share, dm.seed)
     # every vehicle is counted (the scenario's window is the paper grid's 100th to 600th)
     scenario = scenario.model_copy(update={"metrics": scenario.metrics.model_copy(
         update={"first_vehicle": 1, "last_vehicle": max(dem.n, 1)})})

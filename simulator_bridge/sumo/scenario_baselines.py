@@ -22,6 +22,7 @@ from pathlib import Path
 from simulator_bridge.evaluation.compare import best_baseline
 from simulator_bridge.sumo.scenario_run import run_scenario
 from simulator_bridge.sumo.scenario_tls import (
+    Program,
     active_programs,
     manual_programs,
     retime,
@@ -60,8 +61,7 @@ def run_baselines(
     else:
         runs["own"] = run_scenario(sc, [], out_dir / "own", home=home)
     act_dir = out_dir / "actuated"
-    act_file = write_actuated(progs, act_dir / "inputs" / "actuated.add.xml")
-    runs["actuated"] = run_scenario(sc, [act_file], act_dir, home=home, vehroutes=True)
+    runs["actuated"] = expand_demand(sc, act_dir, home, progs)
     ret_dir = out_dir / "retimed"
     (ret_dir / "inputs").mkdir(parents=True, exist_ok=True)
     fixed = write_fixed(progs, ret_dir / "inputs" / "fixed.add.xml")
@@ -75,9 +75,19 @@ def run_baselines(
     return runs, not_run, info
 
 
+def expand_demand(
+    sc: SumoScenario, act_dir: Path, home: str | None, progs: list[Program] | None = None,
+) -> dict[str, object]:
+    """The actuated baseline's run into ``act_dir`` (its metrics); it records every vehicle's
+    route (``vehroutes.xml``) beside its trip information."""
+    progs = scenario_programs(sc) if progs is None else progs
+    act_file = write_actuated(progs, act_dir / "inputs" / "actuated.add.xml")
+    return run_scenario(sc, [act_file], act_dir, home=home, vehroutes=True)
+
+
 def best_of(runs: dict[str, dict[str, object]]) -> str | None:
     """The baseline with the least mean delay per kilometre (None if none ran)."""
     return best_baseline({k: v for k, v in runs.items() if k in BASELINES})
 
 
-__all__ = ["BASELINES", "best_of", "run_baselines"]
+__all__ = ["BASELINES", "best_of", "expand_demand", "run_baselines"]

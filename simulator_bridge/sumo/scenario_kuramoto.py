@@ -1,27 +1,37 @@
-"""Can the method drive a SUMO scenario as given? The check, in words, before any run.
+"""Can the method drive a SUMO scenario as given, and its measure on the baselines' boundary.
 
 The method's SUMO path on an imported network (``kv2x sumo run --net``:
 :func:`infrastructure.roads.design.design_road_graph` and
 :func:`simulator_bridge.sumo.net_run.run_net`) models one lane per edge (``--lanes single``
-refuses a multi-lane edge, ``rightmost`` drops the others) and draws its own demand
-(:func:`simulator_bridge.sumo.net_plant.net_demand`: Poisson arrivals at one rate per entry
-edge, routes along the designed movements, one vehicle type). Running a scenario *as given*
-needs both the scenario's lanes and its own departures, routes and vehicle types, so
-:func:`kuramoto_blockers` lists what stands in the way; a Kuramoto run is reported as not run,
-with these reasons, never replaced by a run on other demand.
+refuses a multi-lane edge, ``rightmost`` drops the others) and drives one car type. A scenario
+runs under it *as given* only when its network has single-lane roads and its own vehicles
+(SUMO's expansion of its demand: :mod:`simulator_bridge.sumo.scenario_demand`) are of one type
+and follow routes the design holds. :func:`kuramoto_blockers` lists what in the network stands
+in the way; a Kuramoto run that cannot happen is reported as not run, with the reasons, never
+replaced by a run on other demand. :func:`boundary_delays` measures a run that did happen on
+the baselines' boundary (:mod:`simulator_bridge.sumo.scenario_run`).
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
+import numpy as np
+
+from infrastructure.roads.design import RoadDesign
+from simulator_bridge.plant.demand import Demand
+from simulator_bridge.runs.simulate import RunResult
 from simulator_bridge.sumo.sumocfg import SumoScenario
 from simulator_bridge.sumo.sumocfg_demand import open_xml
 
 #: Lane-level approaches (parallel wave trains, turn pockets) are issue 23's second part.
 MULTI_LANE = "multi-lane approaches"
-#: The --net path has no input for a given demand.
-OWN_DEMAND = "the scenario's departures and routes"
+#: The --net path drives one car type.
+VEHICLE_TYPES = "vehicle types"
+#: A route of the scenario that the designed graph does not hold.
+ROUTES = "routes"
+#: The --net design refused the network.
+DESIGN = "design"
 
 
 def signal_approach_lanes(sc: SumoScenario) -> dict[str, int]:
@@ -64,7 +74,9 @@ def _allows_car(lane: ET.Element) -> bool:
 
 
 def kuramoto_blockers(sc: SumoScenario) -> dict[str, str]:
-    """What keeps the method from driving ``sc`` as given: cause -> explanation (empty: none)."""
+    """What in ``sc``'s network keeps the method from driving it as given: cause ->
+    explanation (empty: none). The demand's checks follow once SUMO has expanded it
+    (:mod:`kv2x.cli_sumocfg_kuramoto`)."""
     lanes = signal_approach_lanes(sc)
     multi = {j: n for j, n in lanes.items() if n > 1}
     out: dict[str, str] = {}
@@ -83,13 +95,63 @@ def kuramoto_blockers(sc: SumoScenario) -> dict[str, str]:
             "--net design models single-lane roads (--lanes rightmost would drop lanes the "
             "scenario's vehicles use)"
         )
-    out[OWN_DEMAND] = (
-        "the --net path (simulator_bridge/sumo/net_run.py) draws its own Poisson arrivals per "
-        "entry edge with one vehicle type (net_plant.net_demand) and takes no route file, so "
-        "it cannot drive the scenario's own vehicles (departures, routes, vehicle types)"
-    )
     return out
 
 
-__all__ = ["MULTI_LANE", "OWN_DEMAND", "kuramoto_blockers", "multi_lane_edges",
-           "signal_approach_lanes"]
+
+
+def free_time_s(d: RoadDesign, dem: Demand) -> np.ndarray:
+    """Per vehicle, its route's travel time at the speed limits [s] (a movement at its
+    approach's limit)."""
+    g = d.graph
+    out = np.zeros(dem.n)
+    for v in range(dem.n):
+        prev = -1
+        for h in range(dem.routes.shape[1]):
+            s = int(dem.routes[v, h])
+            if s < 0:
+                break
+            seg = g.segments[s]
+            out[v] += seg.length_m / seg.speed_limit_mps
+            m = int(dem.route_moves[v, h])
+            if m >= 0 and prev >= 0:
+                out[v] += g.movements[m].length_m / g.segments[prev].speed_limit_mps
+            prev = s
+    return out
+
+
+def boundary_delays(res: RunResult, d: RoadDesign, end_s: float) -> dict[str, object]:
+    """The baselines' boundary on a ``--net`` run (:mod:`simulator_bridge.sumo.scenario_run`):
+    every vehicle of the demand, its delay from its planned departure to its exit or to
+    ``end_s`` less its free travel time over the distance it drove (a vehicle never inserted:
+    the whole wait)."""
+    dem = res.demand
+    free = free_time_s(d, dem)
+    length = np.asarray(res.route_length_m, dtype=np.float64)
+    exit_s = np.asarray(res.exit_s, dtype=np.float64)
+    done = np.isfinite(exit_s)
+    if res.end_remaining_m is not None:
+        left = np.nan_to_num(np.asarray(res.end_remaining_m, dtype=np.float64), nan=0.0)
+    else:
+        left = np.zeros(dem.n)
+    admitted = np.isfinite(np.asarray(res.admit_s, dtype=np.float64)) & (res.admit_s <= end_s)
+    driven = np.where(done, length, np.where(admitted, np.clip(length - left, 0.0, None), 0.0))
+    share = np.divide(driven, length, out=np.zeros(dem.n), where=length > 0)
+    until = np.where(done, exit_s, end_s)
+    delay = np.maximum(until - res.arrival_s - free * share, 0.0)
+    n = int(dem.n)
+    km = float(driven.sum()) / 1000.0
+    return {
+        "vehicles_counted": n,
+        "vehicles_arrived": int(done.sum()),
+        "vehicles_unfinished": int((~done & admitted).sum()),
+        "vehicles_undeparted": int((~done & ~admitted).sum()),
+        "delay_s_mean": round(float(delay.mean()), 3) if n else None,
+        "delay_s_total": round(float(delay.sum()), 1),
+        "delay_s_per_km_mean": round(float(delay.sum()) / km, 3) if km > 0 else None,
+        "distance_km_total": round(km, 3),
+    }
+
+
+__all__ = ["DESIGN", "MULTI_LANE", "ROUTES", "VEHICLE_TYPES", "boundary_delays", "free_time_s", "kuramoto_blockers",
+           "multi_lane_edges", "signal_approach_lanes"]

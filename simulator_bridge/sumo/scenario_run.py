@@ -89,7 +89,8 @@ def sumo_command(
         *ssm_options(run_dir / "ssm.xml"),
     ]
     if vehroutes:
-        cmd += ["--vehroute-output", str(run_dir / "vehroutes.xml")]
+        cmd += ["--vehroute-output", str(run_dir / "vehroutes.xml"),
+                "--vehroute-output.write-unfinished", "true"]
     return cmd
 
 

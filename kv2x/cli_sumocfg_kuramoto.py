@@ -1,0 +1,97 @@
+"""``kv2x sumo run --sumocfg FILE --controller kuramoto|both|all``: the method on a SUMO scenario's
+own vehicles, where the ``--net`` path can drive them (:mod:`simulator_bridge.sumo.scenario_kuramoto`).
+
+Steps: the network's blockers (multi-lane roads); SUMO's expansion of the demand (the actuated
+baseline's run: planned departures and routes of every vehicle,
+:func:`simulator_bridge.sumo.scenario_demand.scenario_vehicles`); one vehicle type; the design
+of ``kv2x design --net`` (:func:`kv2x.cli_design_net.net_design`, the paper scenario's design
+values); every route on the designed graph; then :func:`simulator_bridge.sumo.net_run.run_net`
+with that demand over ``[begin, end)`` (no drain, as the baselines), measured on the baselines'
+boundary (:func:`~simulator_bridge.sumo.scenario_kuramoto.boundary_delays`). Any failed step
+is a reason in ``not_run``, and no number is given.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from simulator_bridge.sumo.sumocfg import SumoScenario
+
+#: Keys of the --net run's summary carried into the kuramoto run's block.
+NET_KEYS = ("sumo_fuel_g_mean", "fuel_g_mean", "collisions", "monitor_collisions",
+            "headway_violations", "conflicts", "teleports", "pet_s_min", "wall_s")
+
+
+def run_kuramoto(
+    sc: SumoScenario, out: Path, home: str | None,
+) -> tuple[dict[str, object] | None, dict[str, str], dict[str, object]]:
+    """The kuramoto run's block (None if it cannot run), the blockers (cause -> why) and
+    what was checked."""
+    from agent.design.milp import DesignOptError
+    from agent.scenario.model import load_scenario
+    from infrastructure.roads.graph import RoadGraphError
+    from kv2x.cli_design_net import net_design
+    from simulator_bridge.sumo.net_import import SumoImportError
+    from simulator_bridge.sumo.net_run import run_net
+    from simulator_bridge.sumo.scenario_baselines import expand_demand
+    from simulator_bridge.sumo.scenario_demand import scenario_demand, scenario_vehicles
+    from simulator_bridge.sumo.scenario_kuramoto import (
+        DESIGN,
+        ROUTES,
+        VEHICLE_TYPES,
+        boundary_delays,
+        kuramoto_blockers,
+    )
+
+    blockers = kuramoto_blockers(sc)
+    info: dict[str, object] = {}
+    if blockers:
+        return None, blockers, info
+    act = out / "actuated"
+    if not (act / "vehroutes.xml").is_file():
+        expand_demand(sc, act, home)
+    vehicles, never = scenario_vehicles(act / "tripinfo.xml", act / "vehroutes.xml")
+    types = sorted({v.type_id for v in vehicles})
+    info.update({"vehicles": len(vehicles), "never_inserted_in_actuated": never,
+                 "vehicle_types": types})
+    if len(types) > 1:
+        blockers[VEHICLE_TYPES] = (
+            f"the scenario's vehicles are of {len(types)} types ({', '.join(types[:6])}); the "
+            "--net path drives one car type (buses and trucks as mixed traffic are not built)"
+        )
+    if never:
+        blockers[ROUTES] = (f"{never} vehicles were never inserted in the actuated run, so "
+                            "their routes are not known")
+    scenario = load_scenario("paper")
+    scenario = scenario.model_copy(update={
+        "demand": scenario.demand.model_copy(update={"duration_s": sc.end_s - sc.begin_s}),
+        "sim": scenario.sim.model_copy(update={"drain_s": 0.0}),
+    })
+    try:
+        d = net_design(scenario, str(sc.net_file), "single")
+    except (SumoImportError, RoadGraphError, DesignOptError) as err:
+        blockers[DESIGN] = f"kv2x design --net refuses the network: {err}"
+        return None, blockers, info
+    dem, _ids, bad = scenario_demand(d, vehicles, sc.begin_s)
+    if bad:
+        blockers[ROUTES] = (f"{len(bad)} of {len(vehicles)} routes leave the designed graph "
+                            f"({'; '.join(bad[:3])})")
+    if blockers:
+        return None, blockers, info
+    if sc.begin_s != 0.0:
+        blockers[DESIGN] = "the --net path starts SUMO at 0 s: --begin must be 0"
+        return None, blockers, info
+    res, net_summary = run_net(
+        d, scenario, sc.net_file, controller="kuramoto", rate_veh_h=scenario.demand.rate_veh_h,
+        out_dir=out / "kuramoto", sumo_home=home, demand=dem,
+    )
+    run: dict[str, object] = {**boundary_delays(res, d, sc.end_s)}
+    run.update({k: net_summary.get(k) for k in NET_KEYS})
+    run["sumo_ssm"] = {"missing": "the --net path does not equip the SSM device"}
+    run["design_speed_mps"] = d.params.speed_mps
+    run["plant"] = "sumo"
+    info["design"] = {"wavelength_m": d.params.wavelength_m, "speed_mps": d.params.speed_mps}
+    return run, blockers, info
+
+
+__all__ = ["NET_KEYS", "run_kuramoto"]
