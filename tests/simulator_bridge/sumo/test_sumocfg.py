@@ -191,3 +191,52 @@ def test_flags_it_does_not_apply_are_refused(
     assert "--end: applies only with --sumocfg" in capsys.readouterr().err
     assert main(["sumo", "run", "--sumocfg", str(tmp_path / "no.sumocfg")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+@pytest.mark.sumo
+def test_kuramoto_drives_the_corridor_scenarios_own_vehicles(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cfg = _wheel_cross().parent / "corridor.sumocfg"  # single-lane roads, one vehicle type
+    out = tmp_path / "out"
+    code = main(["sumo", "run", "--sumocfg", str(cfg), "--end", "90", "--controller", "both",
+                 "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    s = json.loads((out / "summary.json").read_text())
+    k, act = s["runs"]["kuramoto"], s["runs"]["actuated"]
+    # the same vehicles: every one SUMO inserted (or tried to) in the actuated run
+    assert k["vehicles_counted"] == act["vehicles_counted"] == s["kuramoto_checks"]["vehicles"]
+    assert k["vehicles_counted"] > 10
+    for key in ("collisions", "monitor_collisions", "headway_violations", "conflicts",
+                "teleports"):
+        assert k[key] == 0, key
+    assert k["delay_s_mean"] is not None and k["delay_s_mean"] >= 0
+    assert set(s["reduction_vs_best"]) >= {"delay_s_mean", "delay_s_per_km_mean"}
+    assert s["best_baseline"] in ("actuated", "retimed")  # the method is never a baseline
+
+
+def test_boundary_delays_closed_form() -> None:
+    """One 100 m segment at 10 m/s (free time 10 s), end 30 s: a vehicle out at 15 s (delay
+    5 s), one inserted at 10 s with 40 m left at the end (60 m driven: 20 - 6 = 14 s) and one
+    never inserted from 25 s (5 s)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from simulator_bridge.sumo.scenario_kuramoto import boundary_delays
+
+    seg = SimpleNamespace(length_m=100.0, speed_limit_mps=10.0)
+    d = SimpleNamespace(graph=SimpleNamespace(segments=[seg], movements=[]))
+    dem = SimpleNamespace(n=3, routes=np.zeros((3, 1), dtype=np.int64),
+                          route_moves=np.full((3, 1), -1, dtype=np.int64))
+    res = SimpleNamespace(
+        demand=dem, route_length_m=np.full(3, 100.0), arrival_s=np.array([0.0, 10.0, 25.0]),
+        exit_s=np.array([15.0, np.nan, np.nan]), admit_s=np.array([0.0, 10.0, np.nan]),
+        end_remaining_m=np.array([0.0, 40.0, np.nan]),
+    )
+    got = boundary_delays(res, d, 30.0)  # type: ignore[arg-type]
+    assert (got["vehicles_arrived"], got["vehicles_unfinished"], got["vehicles_undeparted"]) \
+        == (1, 1, 1)
+    assert got["delay_s_total"] == pytest.approx(24.0)
+    assert got["delay_s_mean"] == pytest.approx(8.0)
+    assert got["delay_s_per_km_mean"] == pytest.approx(24.0 / 0.16)
