@@ -57,7 +57,7 @@ def run_kuramoto(
     if len(types) > 1:
         blockers[VEHICLE_TYPES] = (
             f"the scenario's vehicles are of {len(types)} types ({', '.join(types[:6])}); the "
-            "--net path drives one car type (buses and trucks as mixed traffic are not built)"
+            "--net path drives one car type (other vehicle types as mixed traffic are not built)"
         )
     if never:
         blockers[ROUTES] = (f"{never} vehicles were never inserted in the actuated run, so "
