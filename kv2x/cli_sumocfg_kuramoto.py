@@ -1,5 +1,6 @@
-"""``kv2x sumo run --sumocfg FILE --controller kuramoto|both|all``: the method on a SUMO scenario's
-own vehicles, where the ``--net`` path can drive them (:mod:`simulator_bridge.sumo.scenario_kuramoto`).
+"""``kv2x sumo run --sumocfg FILE --controller kuramoto|both|all``: the method on a SUMO
+scenario's own vehicles, where the ``--net`` path can drive them
+(:mod:`simulator_bridge.sumo.scenario_kuramoto`).
 
 Steps: the network's blockers (multi-lane roads); SUMO's expansion of the demand (the actuated
 baseline's run: planned departures and routes of every vehicle,

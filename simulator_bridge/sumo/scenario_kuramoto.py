@@ -153,5 +153,5 @@ def boundary_delays(res: RunResult, d: RoadDesign, end_s: float) -> dict[str, ob
     }
 
 
-__all__ = ["DESIGN", "MULTI_LANE", "ROUTES", "VEHICLE_TYPES", "boundary_delays", "free_time_s", "kuramoto_blockers",
-           "multi_lane_edges", "signal_approach_lanes"]
+__all__ = ["DESIGN", "MULTI_LANE", "ROUTES", "VEHICLE_TYPES", "boundary_delays", "free_time_s",
+           "kuramoto_blockers", "multi_lane_edges", "signal_approach_lanes"]
