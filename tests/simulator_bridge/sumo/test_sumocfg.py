@@ -159,6 +159,8 @@ def test_baselines_on_game_cross(tmp_path: Path, capsys: pytest.CaptureFixture[s
                     "junction_delay_s"):
             assert key in r, key
         assert r["vehicles_counted"] > 0 and r["delay_s_mean"] >= 0
+        # the reader's count of the (periodic) flows is SUMO's
+        assert r["vehicles_counted"] == s["scenario"]["vehicles_expected"]
         assert r["collisions"] == 0 and r["teleports"] == 0
         assert "conflicts_logged" in r["sumo_ssm"]
     # the retimed run ran the retimed program (tlsCycleAdaptation.py's), not the manual one
