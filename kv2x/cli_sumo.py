@@ -87,7 +87,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="with --net: as kv2x design --lanes",
     )
     from kv2x.cli_sumo_flags import parser_defaults
+    from kv2x.cli_sumocfg import add_sumocfg_args
 
+    add_sumocfg_args(r)
     r.set_defaults(func=_cmd_run, run_flag_defaults=parser_defaults(r))
 
 
@@ -177,13 +179,17 @@ def _cmd_export(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from agent.design.network_design import DesignError
     from kv2x.cli_sumo_flags import unapplied_flags
+    from kv2x.cli_sumocfg import run_sumocfg, sumocfg_flag_problem
     from simulator_bridge.report.markdown import write_report_md, write_trajectories_csv
     from simulator_bridge.report.plots import write_plots
     from simulator_bridge.runs.simulate import RunResult
     from simulator_bridge.sumo.run import run_sumo, summarize_sumo
     from simulator_bridge.sumo.tools import SumoError
 
-    problem = unapplied_flags(args, args.run_flag_defaults)
+    if args.sumocfg is not None:
+        return run_sumocfg(args, _home(args))
+    problem = sumocfg_flag_problem(args, args.run_flag_defaults) or unapplied_flags(
+        args, args.run_flag_defaults)
     if problem is not None:
         print(f"kv2x sumo run: {problem}", file=sys.stderr)
         return 2
