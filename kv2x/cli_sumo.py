@@ -235,7 +235,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except (SumoError, DesignError) as err:
         print(f"kv2x sumo run: {err}", file=sys.stderr)
         return 2
-    summary: dict[str, object] = {**sumo_summary_head(scenario, cfg), "runs": runs}
+    from agent.scenario.seed_sets import seed_sets_block
+
+    summary: dict[str, object] = {
+        **sumo_summary_head(scenario, cfg),
+        "seed_sets": seed_sets_block([scenario.demand.seed], scenario.baseline.calibration_seed),
+        "runs": runs,
+    }
     _add_comparison(summary, runs, results, controllers)
     if args.compare:
         from simulator_bridge.runs.simulate import run, summarize

@@ -85,9 +85,11 @@ def test_cli_sumo_run_net_writes_what_simulate_writes(
     assert summary["plant"] == "sumo" and "plant: sumo" in (out / "report.md").read_text()
     assert set(summary["runs"]) == {"baseline", "kuramoto"}
     # the keys of kv2x simulate's runs (delay_by needs the grid's approaches; the box
-    # supervisor and the slot reservation are the grid's gates, not run on a road network)
+    # supervisor and the slot reservation are the grid's gates, not run on a road network; SUMO
+    # inserts vehicles through its own insertion queue: the bundled plant's entry link is not in it)
     bundled = summarize(run(_short(30.0), "kuramoto", record=False))
-    want = set(bundled) - {"delay_by", "supervisor", "slot_reservation"}
+    entry_link = {"entry_delay_s_mean", "entry_queue_max_veh", "entry_link", "entry_fuel_g_mean"}
+    want = set(bundled) - {"delay_by", "supervisor", "slot_reservation"} - entry_link
     for c, r in summary["runs"].items():
         only_kuramoto = {"slot_misses", "slot_miss_vehicles"} if c == "baseline" else set()
         assert want - only_kuramoto - set(r) == set()
