@@ -299,7 +299,10 @@ def test_cli_run_both_writes_what_simulate_writes_from_sumo_trajectories(tmp_pat
         # the safety supervisor's counters are reported by the bundled run only; a SUMO
         # run has SUMO's own HBEFA fuel (sumo_fuel_g_mean, its emissions device) instead of the
         # bundled run's emissionsDrivingCycle block
-        only_bundled = {"delay_by", "supervisor", "hbefa"}
+        # bundled run's emissionsDrivingCycle block; SUMO inserts vehicles through its own
+        # insertion queue, so the bundled plant's entry-link keys are not in SUMO runs
+        only_bundled = {"delay_by", "delay_by_vehicles", "supervisor", "hbefa", "entry_link",
+                        "entry_delay_s_mean", "entry_queue_max_veh", "entry_fuel_g_mean"}
         assert set(sim["runs"][c]) - only_bundled <= set(sumo["runs"][c]), c
         assert "sumo_fuel_g_mean" in sumo["runs"][c]
         assert sumo["runs"][c]["collisions"] == 0 and sumo["runs"][c]["teleports"] == 0
