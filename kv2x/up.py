@@ -51,16 +51,14 @@ import argparse
 import logging
 import os
 import signal
-import socket
-import subprocess
+import subprocess  # noqa: F401  (tests replace ``kv2x.up.subprocess.Popen``)
 import sys
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
-from typing import IO, Any
+from typing import Any
 
 from pydantic import BaseModel
 
@@ -70,21 +68,23 @@ from agent.runtime.process_config import (
     SettingError,
 )
 from kv2x.cli_common import out_dir_problem
-from kv2x.up_children import (
-    ROLE,
-    PkiSetupError,
-    child_argv,
-    child_configs,
-    make_pki,
-    router_names,
-)
+from kv2x.up_children import PkiSetupError, child_argv, child_configs, make_pki, router_names
 from kv2x.up_config import UpConfig, add_up_arguments, up_config
+from kv2x.up_processes import (
+    ChildProcesses,
+    UpError,
+    UpInterrupted,
+    UpResult,
+    child_env,
+    free_port,
+    stop_children,
+)
 from kv2x.up_summary import build_summary, spat_problem
 
 __all__ = [
     "DEV_ONLY_NOTICE", "SECURITY_INSECURE", "SECURITY_MTLS_ACL", "UpConfig", "UpError",
-    "UpResult", "check_up", "child_argv", "child_configs", "free_port", "main", "register",
-    "run_up", "spat_problem",
+    "UpInterrupted", "UpResult", "check_up", "child_argv", "child_configs", "child_env",
+    "free_port", "main", "register", "run_up", "spat_problem",
 ]
 
 LOG = logging.getLogger("kv2x.up")
@@ -92,22 +92,6 @@ SECURITY_MTLS_ACL = "mTLS + ACL"
 SECURITY_INSECURE = "insecure (plain TCP)"
 DEV_ONLY_NOTICE = "plain TCP without mTLS is for development only"
 """Logged once (WARNING) when ``kv2x up`` starts without ``--secure``."""
-
-
-class UpError(RuntimeError):
-    """The run could not complete (a child failed, or a timeout). ``result``: the partial
-    summary written (None if the run stopped before its children started)."""
-
-    result: UpResult | None = None
-
-
-class UpInterrupted(UpError):
-    """The run was stopped by a signal (``signum``); the children were stopped and a summary
-    with ``"complete": false`` written."""
-
-    def __init__(self, reason: str, signum: int) -> None:
-        super().__init__(f"stopped by {reason}")
-        self.signum = signum
 
 
 class _Signalled(KeyboardInterrupt):
@@ -128,80 +112,55 @@ def _signal_name(exc: BaseException) -> str:
     return signal.Signals(signum).name
 
 
-@dataclass
-class _Child:
-    role: str
-    name: str
-    proc: subprocess.Popen[bytes]
-    log: IO[bytes]
+def _up_settings(config: UpConfig | int, out_dir: str | Path | None,
+                 settings: Mapping[str, Any]) -> UpConfig:
+    """``config`` itself, or the :class:`UpConfig` of ``config`` vehicles, ``out_dir`` and the
+    flat ``settings``; UpError on bad settings."""
+    if isinstance(config, UpConfig):
+        if out_dir is not None or settings:
+            raise TypeError("run_up(UpConfig) takes no out_dir or settings keywords")
+        return config
+    flat = {"vehicles": config, **settings}
+    if out_dir is not None:
+        flat["out"] = out_dir
+    try:
+        return UpConfig.from_flat(**flat)
+    except ValueError as exc:  # ValidationError included
+        raise UpError(f"bad settings: {exc}") from None
 
 
-@dataclass
-class UpResult:
-    """What :func:`run_up` produced."""
-
-    summary: dict[str, Any]
-    pids: list[int] = field(default_factory=list)
-    out_dir: Path = Path(".")
+def _router_ports(cfg: UpConfig, host: str) -> list[int]:
+    """One port per router: ``--port`` and the ones after it, else free ones."""
+    if cfg.port is None:
+        return [free_port(host) for _ in range(cfg.routers)]
+    return [cfg.port + k for k in range(cfg.routers)]
 
 
-def free_port(host: str = "127.0.0.1") -> int:
-    """A TCP port that was free a moment ago (bind to port 0)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
+def _identities(
+    cfg: UpConfig, out: Path, endpoints: Sequence[str], security: str
+) -> Callable[[str], Path | None]:
+    """Each client identity's zenoh config: with ``--secure`` from a new PKI in ``out/pki``
+    (UpError if it cannot be made), else none; logs the security of the run."""
+    if not cfg.secure:
+        LOG.warning("kv2x up: security: %s; router %s: %s (use --secure for mTLS + ACL)",
+                    security, endpoints[0], DEV_ONLY_NOTICE)
+        return lambda name: None
+    pki_dir = (out / "pki").resolve()
+    aggregate = cfg.agent.topology == "aggregate"  # type: ignore[attr-defined]
+    try:
+        conf_of = make_pki(pki_dir, cfg.vehicles, cfg.network, endpoints, rsu_client=aggregate)
+    except PkiSetupError as exc:
+        raise UpError(str(exc)) from exc
+    LOG.info("kv2x up: security: %s (PKI in %s, router %s)", security, pki_dir, endpoints[0])
+    return conf_of
 
 
-def child_env(env: Mapping[str, str]) -> dict[str, str]:
-    """The children's environment: ``env`` without ``KV2X_*`` (``kv2x up`` passes every
-    setting as a flag; a stray ``KV2X_ZENOH_CONFIG`` or ``KV2X_CONFIG_FILE`` of the shell must
-    not reach the processes)."""
-    return {k: v for k, v in env.items() if not k.startswith("KV2X_")}
-
-
-def _wait_listening(host: str, port: int, proc: subprocess.Popen[bytes], timeout_s: float) -> None:
-    pause = threading.Event()  # never set: a timed wait between connection probes
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if proc.poll() is not None:
-            raise UpError(f"router exited with code {proc.returncode} before listening")
-        try:
-            with socket.create_connection((host, port), timeout=0.2):
-                return
-        except OSError:
-            pause.wait(0.05)
-    raise UpError(f"router not listening on {host}:{port} after {timeout_s} s")
-
-
-def _stop_children(
-    children: Sequence[_Child], timeout_s: float = 5.0, *, together: bool = False
-) -> None:
-    """SIGTERM every live child (router last, unless ``together``: all at once, as after a
-    signal, when ``kv2x up`` must exit fast), wait up to ``timeout_s`` (half of it for the
-    router), then SIGKILL the stragglers."""
-    order = [c for c in children if c.role != "router"] + [
-        c for c in children if c.role == "router"
-    ]
-    split = not together and order and order[-1].role == "router"
-    groups = (order[:-1], order[-1:]) if split else (order,)
-    for i, group in enumerate(groups):
-        for c in group:
-            if c.proc.poll() is None:
-                c.proc.terminate()
-        # the router (last group) only has to close its sockets
-        end = time.monotonic() + (timeout_s if i == 0 else timeout_s / 2)
-        for c in group:
-            try:
-                c.proc.wait(timeout=max(0.01, end - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                pass
-        stragglers = [c for c in group if c.proc.poll() is None]
-        for c in stragglers:
-            c.proc.kill()
-        for c in stragglers:
-            c.proc.wait(timeout=timeout_s)
-    for c in children:
-        c.log.close()
+def _remove_stale_reports(out: Path, routers: Sequence[str]) -> None:
+    """Delete an earlier run's reports in ``out`` (never report an earlier run's children)."""
+    for stale in (out / "plant.json", out / "spat.json", out / "aggregator.json",
+                  *(out / f"{name}.json" for name in routers),
+                  out / "summary.json", *(out / "agents").glob("*.json")):
+        stale.unlink(missing_ok=True)
 
 
 def run_up(
@@ -235,151 +194,33 @@ def run_up(
     ``allow_roadside_failure``: an aggregator that exits does not fail the run (the aggregate
     agents run open loop without it).
     """
-    if isinstance(config, UpConfig):
-        if out_dir is not None or settings:
-            raise TypeError("run_up(UpConfig) takes no out_dir or settings keywords")
-        cfg = config
-    else:
-        flat = {"vehicles": config, **settings}
-        if out_dir is not None:
-            flat["out"] = out_dir
-        try:
-            cfg = UpConfig.from_flat(**flat)
-        except ValueError as exc:  # ValidationError included
-            raise UpError(f"bad settings: {exc}") from None
+    cfg = _up_settings(config, out_dir, settings)
     out = Path(cfg.out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     (out / "agents").mkdir(parents=True, exist_ok=True)
     host = "127.0.0.1"
-    if cfg.port is None:
-        ports = [free_port(host) for _ in range(cfg.routers)]
-    else:
-        ports = [cfg.port + k for k in range(cfg.routers)]
+    ports = _router_ports(cfg, host)
     endpoints = [f"{'tls' if cfg.secure else 'tcp'}/{host}:{p}" for p in ports]
     endpoint = endpoints[0]
     mesh = dict(zip(router_names(cfg.routers), ports, strict=True))  # router name -> port
     security = SECURITY_MTLS_ACL if cfg.secure else SECURITY_INSECURE
-    aggregate = cfg.agent.topology == "aggregate"  # type: ignore[attr-defined]
-
-    def identity(name: str) -> Path | None:
-        return None
-
-    if cfg.secure:
-        pki_dir = (out / "pki").resolve()
-        try:
-            conf_of = make_pki(pki_dir, cfg.vehicles, cfg.network, endpoints,
-                               rsu_client=aggregate)
-        except PkiSetupError as exc:
-            raise UpError(str(exc)) from exc
-
-        def identity(name: str) -> Path | None:
-            return conf_of(name)
-
-        LOG.info("kv2x up: security: %s (PKI in %s, router %s)", security, pki_dir, endpoint)
-    else:
-        LOG.warning("kv2x up: security: %s; router %s: %s (use --secure for mTLS + ACL)",
-                    security, endpoint, DEV_ONLY_NOTICE)
-    configs = child_configs(cfg, endpoints, out, identity)
-    children: list[_Child] = []
+    configs = child_configs(cfg, endpoints, out, _identities(cfg, out, endpoints, security))
+    fleet = ChildProcesses(
+        cfg, configs, mesh, out, python=python, host=host,
+        allow_agent_failures=allow_agent_failures, allow_roadside_failure=allow_roadside_failure,
+    )
     t0 = time.perf_counter()
-
-    def spawn(name: str, child: BaseModel) -> _Child:
-        log = open(out / "logs" / f"{name}.log", "wb")  # closed in _stop_children
-        proc = subprocess.Popen(
-            [python, "-m", *child_argv(child)], stdout=log, stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL, env=child_env(os.environ),
-        )
-        c = _Child(ROLE[type(child)], name, proc, log)
-        children.append(c)
-        return c
-
-    # never report an earlier run's children
-    for stale in (out / "plant.json", out / "spat.json", out / "aggregator.json",
-                  *(out / f"{name}.json" for name in mesh),
-                  out / "summary.json", *(out / "agents").glob("*.json")):
-        stale.unlink(missing_ok=True)
-    router_restarts = 0
-    restarts_of: dict[str, int] = dict.fromkeys(mesh, 0)
-    agent_restarts = {n: 0 for n in configs if n.startswith("agent-")}
+    _remove_stale_reports(out, list(mesh))
     stop_reason: str | None = None
     failure: UpError | None = None
     try:
-        routers = {name: spawn(name, configs[name]) for name in mesh}  # latest per router
-        for name, rport in mesh.items():
-            _wait_listening(host, rport, routers[name].proc, 30.0)
-        # the SPaT broadcaster and the aggregator before the agents (an aggregate-topology
-        # agent waits for the aggregator's token), the plant last
-        plant: _Child | None = None
-        for name, child in configs.items():
-            if name not in mesh:
-                plant = spawn(name, child)
-        assert plant is not None and plant.role == "plant"
-        agents_now = {c.name: c for c in children if c.role == "agent"}  # latest per vehicle
+        plant = fleet.start()
         if on_children is not None:
-            on_children({c.name: c.proc.pid for c in children})
+            on_children(fleet.pids())
         if on_started is not None:
             on_started(endpoint)
-        end = time.monotonic() + cfg.timeout_s
-        while True:
-            try:
-                plant.proc.wait(timeout=0.5)
-                break
-            except subprocess.TimeoutExpired:
-                pass
-            gone = [n for n, r in routers.items() if r.proc.poll() is not None]
-            if cfg.restart_router and gone:
-                for name in gone:
-                    router_restarts += 1
-                    restarts_of[name] += 1
-                    old = routers[name]
-                    LOG.warning("kv2x up: %s (pid %d) exited with code %s; starting it again on"
-                                " port %d", name, old.proc.pid, old.proc.returncode, mesh[name])
-                    # the first router's restarts keep their old names (router-1, router-2, ...)
-                    again = (f"router-{restarts_of[name]}" if name == "router"
-                             else f"{name}-r{restarts_of[name]}")
-                    routers[name] = spawn(again, configs[name])
-                    _wait_listening(host, mesh[name], routers[name].proc, 30.0)
-                continue
-            failed = [
-                c for c in children
-                if c.proc.poll() not in (None, 0)
-                and not (c.role == "agent" and (allow_agent_failures
-                                                or not cfg.fail_on_agent_exit))
-                and not (allow_roadside_failure and c.role == "roadside")
-                and not (cfg.restart_router and c.role == "router"
-                         and all(c is not r for r in routers.values()))
-                # a meshed router may go: the clients fail over to the others
-                and not (cfg.routers > 1 and c.role == "router")
-            ]
-            if failed:
-                c = failed[0]
-                raise UpError(
-                    f"{c.name} (pid {c.proc.pid}) exited with code {c.proc.returncode}"
-                    f"; see {out / 'logs' / (c.name + '.log')}"
-                )
-            if cfg.restart_agents and not cfg.fail_on_agent_exit:
-                for name, c in list(agents_now.items()):
-                    if c.proc.poll() in (None, 0) or agent_restarts[name] >= cfg.max_agent_restarts:
-                        continue
-                    agent_restarts[name] += 1
-                    LOG.warning("kv2x up: %s (pid %d) exited with code %s; starting it again"
-                                " (restart %d)", c.name, c.proc.pid, c.proc.returncode,
-                                agent_restarts[name])
-                    agents_now[name] = spawn(f"{name}-r{agent_restarts[name]}", configs[name])
-            if time.monotonic() > end:
-                raise UpError(f"run did not finish within {cfg.timeout_s} s")
-        if plant.proc.returncode != 0:
-            raise UpError(
-                f"plant exited with code {plant.proc.returncode}; see {out / 'logs' / 'plant.log'}"
-            )
-        # agents leave when their vehicle does, or when the plant's token disappears
-        grace = time.monotonic() + 15.0
-        for c in children:
-            if c.role == "agent":
-                try:
-                    c.proc.wait(timeout=max(0.05, grace - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    pass
+        fleet.watch(plant, cfg.timeout_s)
+        fleet.wait_agents_leave()
     except KeyboardInterrupt as exc:
         stop_reason = _signal_name(exc)
         LOG.warning("kv2x up: %s: stopping every child", stop_reason)
@@ -389,19 +230,16 @@ def run_up(
         failure = exc
     finally:
         # after a signal the children get STOP_GRACE_S to write their reports, then SIGKILL
-        _stop_children(children, STOP_GRACE_S if stop_reason else 5.0,
-                       together=failure is not None and isinstance(failure, UpInterrupted))
+        stop_children(fleet.children, STOP_GRACE_S if stop_reason else 5.0,
+                      together=isinstance(failure, UpInterrupted))
     summary = build_summary(
-        cfg, out, processes=[
-            {"pid": c.proc.pid, "role": c.role, "name": c.name, "returncode": c.proc.returncode}
-            for c in children
-        ],
-        configs=configs, endpoint=endpoint, security=security, router_restarts=router_restarts,
+        cfg, out, processes=fleet.processes(), configs=configs, endpoint=endpoint,
+        security=security, router_restarts=fleet.router_restarts,
         wall_s=time.perf_counter() - t0, stop_reason=stop_reason,
-        agent_restarts={n: k for n, k in agent_restarts.items() if k},
+        agent_restarts={n: k for n, k in fleet.agent_restarts.items() if k},
     )
     write_json_atomic(out / "summary.json", summary)
-    result = UpResult(summary, [c.proc.pid for c in children], out)
+    result = UpResult(summary, [c.proc.pid for c in fleet.children], out)
     if failure is not None:
         failure.result = result
         raise failure

@@ -302,44 +302,75 @@ def build_grid(spec: GridSpec) -> Network:
     right turn (from the road whose right-hand side is the other road's direction); alternating
     directions give every road both turning-in and turning-out flows, like a Manhattan grid.
     """
-    # Intersection ids "I<row><col>", the digits padded to the widest index so that ids stay
-    # unique on grids over 10 x 10 ("I0111" and "I1101", not "I111" twice); "I00".."I99" below.
-    width = len(str(max(spec.rows, spec.cols) - 1))
-    pitch = spec.link_length_m + spec.box_length_m
-    half = spec.box_length_m / 2.0
+    grid = _GridBuilder(spec)
+    grid.add_roads()
+    grid.add_intersections()
+    return grid.network()
 
-    def center(r: int, c: int) -> tuple[float, float]:
-        return (c * pitch, -r * pitch)
 
-    segments: list[Segment] = []
-    # intersection (r, c) -> approach / exit segment per axis
-    approach: dict[tuple[int, int, Axis], int] = {}
-    leaving: dict[tuple[int, int, Axis], int] = {}
+class _GridBuilder:
+    """The segments, intersections and movements of :func:`build_grid`, added road by road and
+    node by node."""
 
-    def add_road(road: str, axis: Axis, heading: str, nodes: list[tuple[int, int]]) -> None:
+    def __init__(self, spec: GridSpec) -> None:
+        self.spec = spec
+        # Intersection ids "I<row><col>", the digits padded to the widest index so that ids stay
+        # unique on grids over 10 x 10 ("I0111" and "I1101", not "I111" twice); "I00".."I99".
+        self.width = len(str(max(spec.rows, spec.cols) - 1))
+        self.pitch = spec.link_length_m + spec.box_length_m
+        self.half = spec.box_length_m / 2.0
+        self.segments: list[Segment] = []
+        # intersection (r, c) -> approach / exit segment per axis
+        self.approach: dict[tuple[int, int, Axis], int] = {}
+        self.leaving: dict[tuple[int, int, Axis], int] = {}
+        self.intersections: list[Intersection] = []
+        self.movements: list[Movement] = []
+        self.node_index: dict[tuple[int, int], int] = {}
+
+    def center(self, r: int, c: int) -> tuple[float, float]:
+        return (c * self.pitch, -r * self.pitch)
+
+    def add_roads(self) -> None:
+        """One road per row (east on even rows, or all for ``uniform``) and per column (south
+        on even columns, or all)."""
+        spec = self.spec
+        for r in range(spec.rows):
+            east = spec.directions == "uniform" or r % 2 == 0
+            cols = list(range(spec.cols)) if east else list(range(spec.cols - 1, -1, -1))
+            self.add_road(f"H{r}", Axis.HORIZONTAL, "E" if east else "W", [(r, c) for c in cols])
+        for c in range(spec.cols):
+            south = spec.directions == "uniform" or c % 2 == 0
+            rows = list(range(spec.rows)) if south else list(range(spec.rows - 1, -1, -1))
+            self.add_road(f"V{c}", Axis.VERTICAL, "S" if south else "N", [(r, c) for r in rows])
+
+    def _segment_kind(self, seg_id: str, k: int, n_nodes: int) -> tuple[SegmentKind, float]:
+        """Segment ``k`` of a road through ``n_nodes`` nodes: its kind and length [m]."""
+        spec = self.spec
+        if k == 0:
+            kind, default_len = SegmentKind.ENTRY, spec.entry_length_m
+        elif k == n_nodes:
+            kind, default_len = SegmentKind.EXIT, spec.exit_length_m
+        else:
+            kind, default_len = SegmentKind.LINK, spec.link_length_m
+        return kind, float(spec.link_length_overrides_m.get(seg_id, default_len))
+
+    def add_road(self, road: str, axis: Axis, heading: str, nodes: list[tuple[int, int]]) -> None:
+        """The segments of one road through ``nodes`` (in driving order), entry to exit."""
         hx, hy = HEADINGS[heading]
+        half = self.half
         n_nodes = len(nodes)
         for k in range(n_nodes + 1):
             seg_id = f"{road}-{k}"
-            if k == 0:
-                kind = SegmentKind.ENTRY
-                default_len = spec.entry_length_m
-            elif k == n_nodes:
-                kind = SegmentKind.EXIT
-                default_len = spec.exit_length_m
-            else:
-                kind = SegmentKind.LINK
-                default_len = spec.link_length_m
-            length = float(spec.link_length_overrides_m.get(seg_id, default_len))
+            kind, length = self._segment_kind(seg_id, k, n_nodes)
             if k < n_nodes:
-                cx, cy = center(*nodes[k])
+                cx, cy = self.center(*nodes[k])
                 stop = (cx - hx * half, cy - hy * half)
             else:
-                px, py = center(*nodes[-1])
+                px, py = self.center(*nodes[-1])
                 stop = (px + hx * (half + length), py + hy * (half + length))
             start = (stop[0] - hx * length, stop[1] - hy * length)
-            idx = len(segments)
-            segments.append(
+            idx = len(self.segments)
+            self.segments.append(
                 Segment(
                     index=idx,
                     id=seg_id,
@@ -350,91 +381,74 @@ def build_grid(spec: GridSpec) -> Network:
                     length_m=length,
                     start_xy=start,
                     stop_xy=stop,
-                    upstream=-1,  # filled below
+                    upstream=-1,  # filled in network()
                     downstream=-1,
                 )
             )
             if k < n_nodes:
-                approach[(*nodes[k], axis)] = idx
+                self.approach[(*nodes[k], axis)] = idx
             if k > 0:
-                leaving[(*nodes[k - 1], axis)] = idx
+                self.leaving[(*nodes[k - 1], axis)] = idx
 
-    for r in range(spec.rows):
-        east = spec.directions == "uniform" or r % 2 == 0
-        cols = list(range(spec.cols)) if east else list(range(spec.cols - 1, -1, -1))
-        add_road(f"H{r}", Axis.HORIZONTAL, "E" if east else "W", [(r, c) for c in cols])
-    for c in range(spec.cols):
-        south = spec.directions == "uniform" or c % 2 == 0
-        rows = list(range(spec.rows)) if south else list(range(spec.rows - 1, -1, -1))
-        add_road(f"V{c}", Axis.VERTICAL, "S" if south else "N", [(r, c) for r in rows])
+    def add_intersections(self) -> None:
+        """Every node's intersection with its two straight movements and its right turns."""
+        for r in range(self.spec.rows):
+            for c in range(self.spec.cols):
+                self.add_intersection(r, c)
 
-    intersections: list[Intersection] = []
-    movements: list[Movement] = []
-    node_index: dict[tuple[int, int], int] = {}
-    for r in range(spec.rows):
-        for c in range(spec.cols):
-            i_idx = len(intersections)
-            node_index[(r, c)] = i_idx
-            ah, av = approach[(r, c, Axis.HORIZONTAL)], approach[(r, c, Axis.VERTICAL)]
-            eh, ev = leaving[(r, c, Axis.HORIZONTAL)], leaving[(r, c, Axis.VERTICAL)]
-            mv: list[int] = []
-            for a_seg, e_seg in ((ah, eh), (av, ev)):
-                movements.append(
-                    Movement(
-                        len(movements),
-                        i_idx,
-                        MovementKind.STRAIGHT,
-                        a_seg,
-                        e_seg,
-                        spec.box_length_m,
-                        half,
-                    )
-                )
-                mv.append(movements[-1].index)
-            for a_seg, e_seg in ((ah, ev), (av, eh)):
-                if RIGHT_OF[segments[a_seg].heading] == segments[e_seg].heading:
-                    movements.append(
-                        Movement(
-                            len(movements),
-                            i_idx,
-                            MovementKind.RIGHT,
-                            a_seg,
-                            e_seg,
-                            math.pi / 2 * half,
-                            math.nan,
-                        )
-                    )
-                    mv.append(movements[-1].index)
-            intersections.append(
-                Intersection(
-                    i_idx,
-                    f"I{r:0{width}d}{c:0{width}d}",
-                    r,
-                    c,
-                    center(r, c),
-                    spec.box_length_m,
-                    ah,
-                    av,
-                    eh,
-                    ev,
-                    tuple(mv),
-                )
+    def _add_movement(self, i_idx: int, kind: MovementKind, a_seg: int, e_seg: int,
+                      length_m: float, to_conflict_m: float) -> int:
+        self.movements.append(
+            Movement(len(self.movements), i_idx, kind, a_seg, e_seg, length_m, to_conflict_m)
+        )
+        return self.movements[-1].index
+
+    def add_intersection(self, r: int, c: int) -> None:
+        spec, half, segments = self.spec, self.half, self.segments
+        i_idx = len(self.intersections)
+        self.node_index[(r, c)] = i_idx
+        ah, av = self.approach[(r, c, Axis.HORIZONTAL)], self.approach[(r, c, Axis.VERTICAL)]
+        eh, ev = self.leaving[(r, c, Axis.HORIZONTAL)], self.leaving[(r, c, Axis.VERTICAL)]
+        mv: list[int] = []
+        for a_seg, e_seg in ((ah, eh), (av, ev)):
+            mv.append(self._add_movement(i_idx, MovementKind.STRAIGHT, a_seg, e_seg,
+                                         spec.box_length_m, half))
+        for a_seg, e_seg in ((ah, ev), (av, eh)):
+            if RIGHT_OF[segments[a_seg].heading] == segments[e_seg].heading:
+                mv.append(self._add_movement(i_idx, MovementKind.RIGHT, a_seg, e_seg,
+                                             math.pi / 2 * half, math.nan))
+        self.intersections.append(
+            Intersection(
+                i_idx,
+                f"I{r:0{self.width}d}{c:0{self.width}d}",
+                r,
+                c,
+                self.center(r, c),
+                spec.box_length_m,
+                ah,
+                av,
+                eh,
+                ev,
+                tuple(mv),
             )
-    # Fill upstream/downstream intersection indices.
-    ups = {seg: node_index[(r, c)] for (r, c, _), seg in leaving.items()}
-    downs = {seg: node_index[(r, c)] for (r, c, _), seg in approach.items()}
-    segments = [
-        Segment(
-            **{**s.__dict__, "upstream": ups.get(s.index, -1), "downstream": downs.get(s.index, -1)}
         )
-        for s in segments
-    ]
-    unknown = sorted(set(spec.link_length_overrides_m) - {s.id for s in segments})
-    if unknown:
-        raise ValueError(
-            f"grid.link_length_overrides_m names unknown segment(s) {unknown}; "
-            f"known: {[s.id for s in segments]}"
-        )
-    net = Network(segments, intersections, movements)
-    net._build_geometry()
-    return net
+
+    def network(self) -> Network:
+        """The network, each segment given its upstream/downstream intersection; ValueError
+        if a length override names no segment."""
+        ups = {seg: self.node_index[(r, c)] for (r, c, _), seg in self.leaving.items()}
+        downs = {seg: self.node_index[(r, c)] for (r, c, _), seg in self.approach.items()}
+        segments = [
+            Segment(**{**s.__dict__, "upstream": ups.get(s.index, -1),
+                       "downstream": downs.get(s.index, -1)})
+            for s in self.segments
+        ]
+        unknown = sorted(set(self.spec.link_length_overrides_m) - {s.id for s in segments})
+        if unknown:
+            raise ValueError(
+                f"grid.link_length_overrides_m names unknown segment(s) {unknown}; "
+                f"known: {[s.id for s in segments]}"
+            )
+        net = Network(segments, self.intersections, self.movements)
+        net._build_geometry()
+        return net

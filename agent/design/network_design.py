@@ -253,35 +253,8 @@ def design(scenario: Scenario) -> Design:
     """
     d = scenario.design
     net = build_grid(scenario.grid)
-    lam, v = d.wavelength_m, d.speed_mps
-    if d.target_gap_s is not None:
-        op = operating_point(scenario, net)
-        lam, v = op.wavelength_m, op.speed_mps
-    if v > scenario.speed_limit_mps + 1e-9:
-        raise DesignError(
-            f"design speed v_d = {v} m/s must be <= speed_limit_mps = {scenario.speed_limit_mps}"
-        )
-    lams: np.ndarray | None = None
-    band: WavelengthBand | None = None
-    method = "fixed" if d.horizontal_offset_rad is not None and d.vertical_offset_rad is not None \
-        else "tree"
-    optimised = d.offsets == "optimise"
-    if not optimised:
-        offsets, res = _offsets(net, d, lam)
-        bad = [r for r in res if abs(r.residual_rad) > d.tolerance_rad]
-        if bad and d.offsets == "paper":
-            raise DesignError(_violation_message(bad, d.tolerance_rad, band, False))
-        optimised = bool(bad)  # auto: the paper's offsets fail, so the MILP designs
-    if optimised:
-        try:
-            od, band = _milp(net, scenario, lam, v)
-        except DesignOptError as err:
-            raise DesignError(f"design.offsets = {d.offsets!r}: {err}") from None
-        offsets, lams, method = od.offsets_rad, od.wavelengths_m, "milp"
-        res = milp_residuals(net, od)
-        bad = [r for r in res if abs(r.residual_rad) > d.tolerance_rad]
-        if bad:
-            raise DesignError(_violation_message(bad, d.tolerance_rad, band, True))
+    lam, v = _wavelength_and_speed(scenario, net)
+    offsets, res, lams, band, method = _designed_offsets(net, scenario, lam, v)
     occupied = scenario.vehicle.length_m + scenario.vehicle.width_m
     if d.safety_distance_m < occupied:
         raise DesignError(
@@ -289,15 +262,7 @@ def design(scenario: Scenario) -> Design:
             f"= {occupied} m (the occupied portion of the wave, paper Section III)"
         )
     capacity = 3600.0 * v / lam
-    gap = (lam / 2.0 - d.safety_distance_m) / v
-    if lams is not None:  # v_p = omega lambda_p / 2 pi: the smallest segment gap counts
-        gap = min(gap, float(np.min((lams / 2.0 - d.safety_distance_m) * lam / (v * lams))))
-    if gap <= 0.0:
-        raise DesignError(
-            f"safety gap g = (lambda/2 - S)/v_d = ({lam}/2 - {d.safety_distance_m})/{v} "
-            f"= {gap:.3f} s "
-            "must be > 0: raise design.wavelength_m or lower design.safety_distance_m"
-        )
+    gap = _safety_gap_s(d, lam, v, lams)
     seg_flow = max_segment_demand(net, scenario.demand.rate_veh_h, scenario.demand.right_turn_share)
     max_flow = float(seg_flow.max())
     if max_flow > capacity:
@@ -326,6 +291,67 @@ def design(scenario: Scenario) -> Design:
         safety_distance_m=d.safety_distance_m,
         segment_demand_veh_h=seg_flow,
     )
+
+
+def _wavelength_and_speed(scenario: Scenario, net: Network) -> tuple[float, float]:
+    """The nominal ``lambda`` [m] and ``v_d`` [m/s]: the scenario's, or the operating point's
+    for ``design.target_gap_s``; DesignError if ``v_d`` exceeds the speed limit."""
+    d = scenario.design
+    lam, v = d.wavelength_m, d.speed_mps
+    if d.target_gap_s is not None:
+        op = operating_point(scenario, net)
+        lam, v = op.wavelength_m, op.speed_mps
+    if v > scenario.speed_limit_mps + 1e-9:
+        raise DesignError(
+            f"design speed v_d = {v} m/s must be <= speed_limit_mps = {scenario.speed_limit_mps}"
+        )
+    return lam, v
+
+
+def _designed_offsets(
+    net: Network, scenario: Scenario, lam: float, v: float
+) -> tuple[np.ndarray, list[Residual], np.ndarray | None, WavelengthBand | None, str]:
+    """The offsets as ``design.offsets`` asks (the paper's, or the MILP's where ``auto`` finds
+    the paper's failing), with their residuals, the per-segment wavelengths (None: ``lam``
+    everywhere), the MILP's band and the method; DesignError on a residual over tolerance."""
+    d = scenario.design
+    lams: np.ndarray | None = None
+    band: WavelengthBand | None = None
+    method = "fixed" if d.horizontal_offset_rad is not None and d.vertical_offset_rad is not None \
+        else "tree"
+    optimised = d.offsets == "optimise"
+    if not optimised:
+        offsets, res = _offsets(net, d, lam)
+        bad = [r for r in res if abs(r.residual_rad) > d.tolerance_rad]
+        if bad and d.offsets == "paper":
+            raise DesignError(_violation_message(bad, d.tolerance_rad, band, False))
+        optimised = bool(bad)  # auto: the paper's offsets fail, so the MILP designs
+    if optimised:
+        try:
+            od, band = _milp(net, scenario, lam, v)
+        except DesignOptError as err:
+            raise DesignError(f"design.offsets = {d.offsets!r}: {err}") from None
+        offsets, lams, method = od.offsets_rad, od.wavelengths_m, "milp"
+        res = milp_residuals(net, od)
+        bad = [r for r in res if abs(r.residual_rad) > d.tolerance_rad]
+        if bad:
+            raise DesignError(_violation_message(bad, d.tolerance_rad, band, True))
+    return offsets, res, lams, band, method
+
+
+def _safety_gap_s(d: DesignSpec, lam: float, v: float, lams: np.ndarray | None) -> float:
+    """The safety gap ``(lambda/2 - S)/v_d`` [s], the smallest segment's with per-segment
+    wavelengths; DesignError unless it is positive."""
+    gap = (lam / 2.0 - d.safety_distance_m) / v
+    if lams is not None:  # v_p = omega lambda_p / 2 pi: the smallest segment gap counts
+        gap = min(gap, float(np.min((lams / 2.0 - d.safety_distance_m) * lam / (v * lams))))
+    if gap <= 0.0:
+        raise DesignError(
+            f"safety gap g = (lambda/2 - S)/v_d = ({lam}/2 - {d.safety_distance_m})/{v} "
+            f"= {gap:.3f} s "
+            "must be > 0: raise design.wavelength_m or lower design.safety_distance_m"
+        )
+    return gap
 
 
 def _milp(

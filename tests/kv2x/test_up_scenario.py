@@ -147,7 +147,7 @@ def _spawn(args: list[str], log: Path) -> subprocess.Popen[bytes]:
 
 @pytest.mark.network
 def test_agent_refuses_a_plant_with_another_scenario(grid_file: Path, tmp_path: Path) -> None:
-    from kv2x.up import _wait_listening, free_port
+    from kv2x.up_processes import free_port, wait_listening
 
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
@@ -156,7 +156,7 @@ def test_agent_refuses_a_plant_with_another_scenario(grid_file: Path, tmp_path: 
         router = _spawn(["infrastructure.roadside.router", "--listen", ep, "--insecure"],
                         tmp_path / "router.log")
         procs.append(router)
-        _wait_listening("127.0.0.1", port, router, 30.0)
+        wait_listening("127.0.0.1", port, router, 30.0)
         agent = _spawn(["agent.onboard.node", "--vehicle", "0", "--connect", ep, "--network", NET],
                        tmp_path / "agent.log")  # paper
         procs.append(agent)
