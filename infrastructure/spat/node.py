@@ -172,6 +172,97 @@ def _serve_queries(queries: queue.Queue[Any], store: _LatestStore, counts: dict[
             query.drop()
 
 
+class _SpatOutputs:
+    """What the broadcaster publishes: one JSON SPaT publisher per intersection and, with the
+    ETSI view, a SPATEM and a MAPEM publisher per intersection; every payload is also kept in
+    ``store`` for the late joiners' queries, and every JSON one re-checked by ``audit``."""
+
+    def __init__(self, node: Any, net: str, specs: Sequence[Any], etsi: EtsiView | None,
+                 store: _LatestStore) -> None:
+        import zenoh
+
+        self.net = net
+        self.etsi = etsi
+        self.store = store
+        self.audit = SpatAudit(specs)
+        self.sent = 0
+        self.pubs = {
+            s.intersection_id: node.publisher(
+                wire.spat_key(net, s.intersection_id),
+                congestion_control=zenoh.CongestionControl.DROP,
+                priority=zenoh.Priority.DATA_HIGH,
+            )
+            for s in specs
+        }
+        self.etsi_pubs: dict[str, Any] = {}
+        if etsi is not None:
+            for s in specs:
+                for key in (wire.spatem_key(net, s.intersection_id),
+                            wire.mapem_key(net, s.intersection_id)):
+                    self.etsi_pubs[key] = node.publisher(
+                        key, congestion_control=zenoh.CongestionControl.DROP,
+                        priority=zenoh.Priority.DATA_HIGH,
+                    )
+        self.next_mapem = time.monotonic()
+
+    def spat(self, msg: wire.SpatWireMsg) -> None:
+        """Publish one intersection's SPaT (and its SPATEM)."""
+        key = wire.spat_key(self.net, msg.intersection_id)
+        payload = wire.encode(msg)
+        self.pubs[msg.intersection_id].put(payload)
+        self.store.put(key, payload)
+        self.audit.record(key, payload)
+        self.sent += 1
+        if self.etsi is not None and (uper := self.etsi.spatem(msg)) is not None:
+            self._etsi(wire.spatem_key(self.net, msg.intersection_id), uper)
+
+    def mapem_if_due(self) -> None:
+        """Every ``MAPEM_PERIOD_S``: publish every intersection's MAPEM."""
+        if self.etsi is None or time.monotonic() < self.next_mapem:
+            return
+        for iid, uper in self.etsi.mapem.items():
+            self._etsi(wire.mapem_key(self.net, iid), uper)
+            self.etsi.counts["mapem"] += 1
+        self.next_mapem = time.monotonic() + MAPEM_PERIOD_S
+
+    def _etsi(self, key: str, uper: bytes) -> None:
+        self.etsi_pubs[key].put(uper)
+        self.store.put(key, uper)
+
+
+class _Period:
+    """The broadcaster's tick schedule: a wait for the time left in the period; an overrun
+    restarts the schedule (counted in ``late_ticks``) rather than bursting."""
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self.next_tick = time.monotonic()
+        self.late_ticks = 0
+
+    def start(self) -> None:
+        self.next_tick = time.monotonic()
+
+    def wait(self, stop: threading.Event) -> None:
+        self.next_tick += self.period_s
+        wait_s = self.next_tick - time.monotonic()
+        if wait_s < 0.0:  # overran: restart the schedule rather than burst
+            self.late_ticks += 1
+            self.next_tick = time.monotonic()
+            wait_s = 0.0
+        stop.wait(wait_s)
+
+
+def _declare_queryables(node: Any, net: str, queries: queue.Queue[Any], etsi: bool) -> list[Any]:
+    """The queryables of the latest SPaT (and, with ``etsi``, SPATEM/MAPEM) messages; each
+    query only goes into ``queries`` (answered by :func:`_serve_queries`)."""
+    out = [node.session.declare_queryable(f"kv2x/{net}/spat/*", queries.put, complete=True)]
+    if etsi:
+        out.append(node.session.declare_queryable(
+            wire.etsi_subscription(net), queries.put, complete=True
+        ))
+    return out
+
+
 def run_spat(
     opts: SpatConfig,
     stop: threading.Event,
@@ -184,8 +275,6 @@ def run_spat(
     raises :class:`agent.runtime.design_check.DesignMismatch` unless it has the own scenario's hash
     (the plant waits for the broadcaster before its step 0; without a plant, e.g. a feed of
     phases from elsewhere, there is no design to check)."""
-    import zenoh
-
     from agent.runtime.design_check import check_design, fetch_design
     from agent.runtime.session import session_config
     from agent.runtime.zenoh_io import ZenohNode
@@ -206,44 +295,20 @@ def run_spat(
         max_skew_ns=round(opts.max_skew_ms * 1e6),
         sender_id=opts.node_id,
     )
-    audit = SpatAudit(specs)
     clock = FeedClock(opts.clock)
     net = opts.network
-    period_s = 1.0 / opts.rate_hz
+    period = _Period(1.0 / opts.rate_hz)
     store = _LatestStore()
     queries: queue.Queue[Any] = queue.Queue()
     q_counts = {"queries": 0, "replies": 0, "query_errors": 0}
-    sent = 0
-    late_ticks = 0
     responder = threading.Thread(
         target=_serve_queries, args=(queries, store, q_counts), name="spat-queries", daemon=True
     )
     with ZenohNode(session_config(opts.connect, opts.zenoh_config)) as node:
         inbox = node.inbox(wire.phase_subscription(net), keep_all=True)  # the filter sees all
         plants = node.presence(wire.alive_subscription(net, "plant"))
-        pubs = {
-            s.intersection_id: node.publisher(
-                wire.spat_key(net, s.intersection_id),
-                congestion_control=zenoh.CongestionControl.DROP,
-                priority=zenoh.Priority.DATA_HIGH,
-            )
-            for s in specs
-        }
-        queryable = node.session.declare_queryable(f"kv2x/{net}/spat/*", queries.put, complete=True)
-        etsi_pubs: dict[str, Any] = {}
-        etsi_queryable = None
-        if etsi is not None:
-            for s in specs:
-                for key in (wire.spatem_key(net, s.intersection_id),
-                            wire.mapem_key(net, s.intersection_id)):
-                    etsi_pubs[key] = node.publisher(
-                        key, congestion_control=zenoh.CongestionControl.DROP,
-                        priority=zenoh.Priority.DATA_HIGH,
-                    )
-            etsi_queryable = node.session.declare_queryable(
-                wire.etsi_subscription(net), queries.put, complete=True
-            )
-        next_mapem = time.monotonic()
+        out = _SpatOutputs(node, net, specs, etsi, store)
+        queryables = _declare_queryables(node, net, queries, etsi is not None)
         responder.start()
         try:
             node.token(wire.alive_key(net, "spat", opts.node_id))
@@ -258,7 +323,7 @@ def run_spat(
             )
             if on_ready is not None:
                 on_ready()
-            next_tick = time.monotonic()
+            period.start()
             while not stop.is_set():
                 if not checked and plants.alive_ids("plant"):  # its design is served first
                     check_design(f"spat {opts.node_id}", scenario, opts.scenario,
@@ -272,43 +337,22 @@ def run_spat(
                 quiet_ns = clock.silence_ns(now_ns)
                 bc.take_phases(items, now_ns, silence_ns=quiet_ns)
                 for msg in bc.tick(now_ns, silence_ns=quiet_ns):
-                    key = wire.spat_key(net, msg.intersection_id)
-                    payload = wire.encode(msg)
-                    pubs[msg.intersection_id].put(payload)
-                    store.put(key, payload)
-                    audit.record(key, payload)
-                    sent += 1
-                    if etsi is not None and (uper := etsi.spatem(msg)) is not None:
-                        ekey = wire.spatem_key(net, msg.intersection_id)
-                        etsi_pubs[ekey].put(uper)
-                        store.put(ekey, uper)
-                if etsi is not None and time.monotonic() >= next_mapem:
-                    for iid, uper in etsi.mapem.items():
-                        ekey = wire.mapem_key(net, iid)
-                        etsi_pubs[ekey].put(uper)
-                        store.put(ekey, uper)
-                        etsi.counts["mapem"] += 1
-                    next_mapem = time.monotonic() + MAPEM_PERIOD_S
-                next_tick += period_s
-                wait_s = next_tick - time.monotonic()
-                if wait_s < 0.0:  # overran: restart the schedule rather than burst
-                    late_ticks += 1
-                    next_tick = time.monotonic()
-                    wait_s = 0.0
-                stop.wait(wait_s)
-            LOG.info("spat broadcaster stopping after %d messages", sent)
+                    out.spat(msg)
+                out.mapem_if_due()
+                period.wait(stop)
+            LOG.info("spat broadcaster stopping after %d messages", out.sent)
         finally:
-            queryable.undeclare()
-            if etsi_queryable is not None:
-                etsi_queryable.undeclare()
+            for queryable in queryables:
+                queryable.undeclare()
             queries.put(None)
             responder.join(timeout=5.0)
         rep = bc.report()
         rep["inbox"] = dict(inbox.counts)
-        rep["audit"] = audit.report()
+        rep["audit"] = out.audit.report()
         rep["etsi"] = None if etsi is None else dict(etsi.counts)
     rep.update(
-        sent=sent, late_ticks=late_ticks, clock=opts.clock, rate_hz=opts.rate_hz, **q_counts
+        sent=out.sent, late_ticks=period.late_ticks, clock=opts.clock, rate_hz=opts.rate_hz,
+        **q_counts,
     )
     return rep
 
