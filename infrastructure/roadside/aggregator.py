@@ -205,6 +205,129 @@ def _quantiles_ms(samples_ns: Sequence[int]) -> dict[str, float | int]:
             "p99": round(float(np.percentile(a, 99)), 4), "max": round(float(a.max()), 4)}
 
 
+class _AggregatorRun:
+    """The receiving and publishing of one :func:`run_aggregator` run around its
+    :class:`AggregatorCore`: the receive filters, each step's deadline, the design check on the
+    first state, the router and plant watch, and the timing samples."""
+
+    def __init__(self, opts: AggregatorConfig, scenario: Any, core: AggregatorCore, node: Any,
+                 pubs: dict[str, Any], plant: Any, stop: threading.Event) -> None:
+        self.opts = opts
+        self.scenario = scenario
+        self.core = core
+        self.node = node
+        self.pubs = pubs
+        self.plant = plant
+        self.stop = stop
+        dt_ns = round(scenario.sim.dt_s * 1e9)
+        self.phase_filter = wire.ReceiveFilter(max_age_ns=round(1e9), max_skew_ns=2 * dt_ns)
+        # States carry the plant's simulation time: seq order only, re-synced after 1 s of
+        # silence.
+        self.state_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=1_000_000_000)
+        self.checked = False
+        self.now_ns = 0
+        self.step_deadline: dict[int, float] = {}
+        self.first_seen: dict[int, int] = {}
+        self.publish_ns: list[int] = []
+        self.plant_presence = Absence(opts.plant_grace_s)
+        self.lost_at: float | None = None
+        self.outage = {"router_losses": 0, "reconnects": 0}
+
+    def wait_s(self) -> float:
+        """How long to wait for the next arrival: the idle timeout, or less to the pending
+        step's deadline."""
+        k = self.core.pending_step()
+        wait_s = self.opts.idle_timeout_s
+        if k is not None:
+            wait_s = max(0.0, min(wait_s, self.step_deadline[k] - time.monotonic()))
+        return wait_s
+
+    def take(self, items: Sequence[Any]) -> None:
+        """Screen and take drained states and phases."""
+        for item in items:
+            kind = item.key_expr.split("/")[2] if item.key_expr.count("/") >= 2 else ""
+            if kind == wire.KeyKind.STATE.value:
+                self._take_state(item)
+                continue
+            pm = self.phase_filter.accept(item.key_expr, item.payload, self.now_ns)
+            if isinstance(pm, wire.PhaseMsg):
+                self.core.take_phase(pm)
+
+    def _take_state(self, item: Any) -> None:
+        from agent.runtime.design_check import check_design, fetch_design
+
+        opts, net = self.opts, self.opts.network
+        st = self.state_filter.accept(item.key_expr, item.payload, time.monotonic_ns())
+        if not isinstance(st, wire.StateMsg):
+            return
+        if not self.checked:
+            check_design(f"aggregator {opts.node_id}", self.scenario, opts.scenario,
+                         fetch_design(self.node.session, net, opts.design_timeout_s, self.stop),
+                         net)
+            self.checked = True
+        self.now_ns = max(self.now_ns, round(st.t_s * 1e9))
+        self.core.take_state(st)
+        if st.step in self.core.active and st.step not in self.step_deadline:
+            self.step_deadline[st.step] = time.monotonic() + opts.deadline_s
+            self.first_seen[st.step] = time.perf_counter_ns()
+
+    def plant_gone(self) -> bool:
+        """While idle: count a lost and a regained router; whether the plant's token has been
+        gone for its grace (after it was seen)."""
+        up = self.node.connected()
+        if not up and self.lost_at is None:
+            self.lost_at = time.monotonic()
+            self.outage["router_losses"] += 1
+            LOG.warning("aggregator: lost the router after step %d; reconnecting",
+                        self.core.last_published)
+        elif up and self.lost_at is not None:
+            self.outage["reconnects"] += 1
+            LOG.warning("aggregator: reconnected after %.2f s", time.monotonic() - self.lost_at)
+            self.lost_at = None
+            self.plant_presence.restart()
+        return self.plant_presence.update(bool(self.plant.alive_ids("plant")), counting=up)
+
+    def publish_due(self) -> None:
+        """Publish every step that is complete, or whose deadline passed."""
+        core = self.core
+        while (k := core.pending_step()) is not None:
+            timed_out = time.monotonic() >= self.step_deadline[k]
+            if not (core.ready(k) or timed_out):
+                break
+            if not core.ready(k):
+                LOG.info("aggregator: deadline at step %d, missing %s", k, core.missing(k))
+            for msg in core.publish(k, wall_ns=time.time_ns()):
+                self.pubs[msg.intersection_id].publish(msg)
+            if len(self.publish_ns) < _MAX_SAMPLES:
+                self.publish_ns.append(time.perf_counter_ns() - self.first_seen[k])
+            for d in (self.step_deadline, self.first_seen):
+                for old in [s for s in d if s <= k]:
+                    del d[old]
+            self.plant_presence.seen = True
+
+    def report(self, ids: Sequence[str], inbox: dict[str, int],
+               exit_reason: str) -> dict[str, Any]:
+        core = self.core
+        return {
+            "aggregator_id": self.opts.node_id,
+            "intersections": list(ids),
+            **core.counts,
+            "last_step": core.last_published,
+            "state_to_publish_ms": _quantiles_ms(self.publish_ns),
+            "phase_rx": self.phase_filter.summary(),
+            "state_rx": self.state_filter.summary(),
+            "misbehaviour": core.reports.report(),
+            "rx_drops_by_stream": {
+                "phase": self.phase_filter.stream_drops(),
+                "state": self.state_filter.stream_drops(),
+                "misbehaviour": core.reports.filter.stream_drops(),
+            },
+            "inbox": inbox,
+            **self.outage,
+            "exit_reason": exit_reason,
+        }
+
+
 def run_aggregator(opts: AggregatorConfig, stop: threading.Event) -> dict[str, Any]:
     """Run until the plant's token disappears (after it was seen) or ``stop`` is set.
 
@@ -214,7 +337,6 @@ def run_aggregator(opts: AggregatorConfig, stop: threading.Event) -> dict[str, A
     import zenoh
 
     from agent.design.network_design import design
-    from agent.runtime.design_check import check_design, fetch_design
     from agent.runtime.session import session_config
     from agent.runtime.zenoh_io import ZenohNode
     from agent.scenario.model import load_scenario
@@ -223,12 +345,6 @@ def run_aggregator(opts: AggregatorConfig, stop: threading.Event) -> dict[str, A
     scenario = load_scenario(opts.scenario)
     ids = [*(i.id for i in design(scenario).network.intersections), EXIT_ID]
     core = AggregatorCore(ids, opts.node_id, opts.roadside_id)
-    dt_ns = round(scenario.sim.dt_s * 1e9)
-    checked = False
-    phase_filter = wire.ReceiveFilter(max_age_ns=round(1e9), max_skew_ns=2 * dt_ns)
-    # States carry the plant's simulation time: seq order only, re-synced after 1 s of silence.
-    state_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=1_000_000_000)
-    publish_ns: list[int] = []
     exit_reason = "stopped"
     with ZenohNode(session_config(opts.connect, opts.zenoh_config)) as node:
         box = node.inbox(wire.phase_subscription(net), keep_all=True)  # the filter sees every one
@@ -248,90 +364,22 @@ def run_aggregator(opts: AggregatorConfig, stop: threading.Event) -> dict[str, A
         node.token(wire.alive_key(net, ALIVE_ROLE, opts.node_id))
         LOG.info("aggregator %s: aggregating %d intersections of network %s",
                  opts.node_id, len(ids), net)
-        plant_presence = Absence(opts.plant_grace_s)
-        lost_at: float | None = None
-        outage = {"router_losses": 0, "reconnects": 0}
-        now_ns = 0
-        step_deadline: dict[int, float] = {}
-        first_seen: dict[int, int] = {}
+        run = _AggregatorRun(opts, scenario, core, node, pubs, plant, stop)
         while not stop.is_set():
             k = core.pending_step()
-            wait_s = opts.idle_timeout_s
-            if k is not None:
-                wait_s = max(0.0, min(wait_s, step_deadline[k] - time.monotonic()))
-            arrived = box.wait_for_arrival(wait_s)
+            arrived = box.wait_for_arrival(run.wait_s())
             reports = report_box.drain()
             if reports:
                 core.take_reports([(i.key_expr, i.payload) for i in reports],
                                   time.monotonic_ns())
             if arrived:
-                for item in box.drain():
-                    kind = item.key_expr.split("/")[2] if item.key_expr.count("/") >= 2 else ""
-                    if kind == wire.KeyKind.STATE.value:
-                        st = state_filter.accept(item.key_expr, item.payload, time.monotonic_ns())
-                        if isinstance(st, wire.StateMsg) and not checked:
-                            check_design(f"aggregator {opts.node_id}", scenario, opts.scenario,
-                                         fetch_design(node.session, net,
-                                                      opts.design_timeout_s, stop), net)
-                            checked = True
-                        if isinstance(st, wire.StateMsg):
-                            now_ns = max(now_ns, round(st.t_s * 1e9))
-                            core.take_state(st)
-                            if st.step in core.active and st.step not in step_deadline:
-                                step_deadline[st.step] = time.monotonic() + opts.deadline_s
-                                first_seen[st.step] = time.perf_counter_ns()
-                        continue
-                    pm = phase_filter.accept(item.key_expr, item.payload, now_ns)
-                    if isinstance(pm, wire.PhaseMsg):
-                        core.take_phase(pm)
-            elif k is None:
-                up = node.connected()
-                if not up and lost_at is None:
-                    lost_at = time.monotonic()
-                    outage["router_losses"] += 1
-                    LOG.warning("aggregator: lost the router after step %d; reconnecting",
-                                core.last_published)
-                elif up and lost_at is not None:
-                    outage["reconnects"] += 1
-                    LOG.warning("aggregator: reconnected after %.2f s", time.monotonic() - lost_at)
-                    lost_at = None
-                    plant_presence.restart()
-                if plant_presence.update(bool(plant.alive_ids("plant")), counting=up):
-                    exit_reason = "plant_gone"
-                    break
-            # publish every step that is complete, or whose deadline passed
-            while (k := core.pending_step()) is not None:
-                timed_out = time.monotonic() >= step_deadline[k]
-                if not (core.ready(k) or timed_out):
-                    break
-                if not core.ready(k):
-                    LOG.info("aggregator: deadline at step %d, missing %s", k, core.missing(k))
-                for msg in core.publish(k, wall_ns=time.time_ns()):
-                    pubs[msg.intersection_id].publish(msg)
-                if len(publish_ns) < _MAX_SAMPLES:
-                    publish_ns.append(time.perf_counter_ns() - first_seen[k])
-                for d in (step_deadline, first_seen):
-                    for old in [s for s in d if s <= k]:
-                        del d[old]
-                plant_presence.seen = True
+                run.take(box.drain())
+            elif k is None and run.plant_gone():
+                exit_reason = "plant_gone"
+                break
+            run.publish_due()
         inbox = dict(box.counts)
-    return {
-        "aggregator_id": opts.node_id,
-        "intersections": ids,
-        **core.counts,
-        "last_step": core.last_published,
-        "state_to_publish_ms": _quantiles_ms(publish_ns),
-        "phase_rx": phase_filter.summary(),
-        "state_rx": state_filter.summary(),
-        "misbehaviour": core.reports.report(),
-        "rx_drops_by_stream": {
-            "phase": phase_filter.stream_drops(), "state": state_filter.stream_drops(),
-            "misbehaviour": core.reports.filter.stream_drops(),
-        },
-        "inbox": inbox,
-        **outage,
-        "exit_reason": exit_reason,
-    }
+    return run.report(ids, inbox, exit_reason)
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
