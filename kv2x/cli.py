@@ -12,9 +12,15 @@ import contextlib
 import json
 import sys
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 from agent.runtime.process import ArgumentParser
 from kv2x.cli_lazy import LazySubParsersAction
+
+if TYPE_CHECKING:  # the parser imports none of these (``kv2x --help`` stays fast)
+    from agent.design.network_design import Design
+    from agent.design.operating_point import OperatingPoint
+    from agent.scenario.model import Scenario
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
@@ -49,6 +55,20 @@ def _cmd_design(args: argparse.Namespace) -> int:
         json.dump(report, sys.stdout, indent=2)
         sys.stdout.write("\n")
         return 0
+    _print_segments(dsg)
+    _print_design_figures(dsg)
+    if op is not None:
+        _print_operating_point(op, dsg, scenario)
+    elif dsg.safety_gap_s < 1.0:
+        print(
+            f"note: g = {dsg.safety_gap_s:.2f} s is below the ~1 s post-encroachment time that "
+            "practice treats as a serious conflict; try --target-gap-s 1.0 (preset paper-safe)"
+        )
+    return 0
+
+
+def _print_segments(dsg: Design) -> None:
+    """``kv2x design``'s network line and its table of segments."""
     net = dsg.network
     print(
         f"network: {len(net.intersections)} intersections, {len(net.segments)} segments, "
@@ -69,7 +89,12 @@ def _cmd_design(args: argparse.Namespace) -> int:
             f"{seg.id:<8} {seg.kind.name.lower():<6} {seg.heading:<4} {seg.length_m:>9.2f} "
             f"{off:>10.4f} {lam:>9.4f} {v:>6.3f} {gap:>6.3f}  {up} -> {dn}"
         )
-    turns = [m for m in net.movements if m.kind.name == "RIGHT"]
+
+
+def _print_design_figures(dsg: Design) -> None:
+    """``kv2x design``'s lines after the table: right turns, method, band, lambda, v_d, the
+    residuals, capacity and gap."""
+    turns = [m for m in dsg.network.movements if m.kind.name == "RIGHT"]
     if turns:
         print(
             f"right turns            {len(turns)} without a phase constraint; fallback: "
@@ -93,24 +118,21 @@ def _cmd_design(args: argparse.Namespace) -> int:
         f"(max expected segment demand {dsg.max_segment_demand_veh_h:.0f} veh/h)"
     )
     print(f"safety gap g           {dsg.safety_gap_s:.3f} s")
-    if op is not None:
+
+
+def _print_operating_point(op: OperatingPoint, dsg: Design, scenario: Scenario) -> None:
+    """The operating point's target and every candidate wavelength (the chosen one starred)."""
+    print(
+        f"operating point for G = {op.target_gap_s:g} s, capacity >= {op.capacity_margin:g} x "
+        f"{op.demand_veh_h:.0f} veh/h, v_d <= speed limit {scenario.speed_limit_mps:g} m/s"
+        f" / (1 + headroom {scenario.design.speed_headroom_ratio:g}):"
+    )
+    for c in op.candidates:
+        mark = "*" if c.wavelength_m == dsg.wavelength_m else " "
         print(
-            f"operating point for G = {op.target_gap_s:g} s, capacity >= {op.capacity_margin:g} x "
-            f"{op.demand_veh_h:.0f} veh/h, v_d <= speed limit {scenario.speed_limit_mps:g} m/s"
-            f" / (1 + headroom {scenario.design.speed_headroom_ratio:g}):"
+            f" {mark} lambda {c.wavelength_m:7.3f} m  v_d {c.speed_mps:6.2f} m/s  "
+            f"q {c.capacity_veh_h:6.0f} veh/h  g {c.gap_s:5.2f} s  {c.reason}"
         )
-        for c in op.candidates:
-            mark = "*" if c.wavelength_m == dsg.wavelength_m else " "
-            print(
-                f" {mark} lambda {c.wavelength_m:7.3f} m  v_d {c.speed_mps:6.2f} m/s  "
-                f"q {c.capacity_veh_h:6.0f} veh/h  g {c.gap_s:5.2f} s  {c.reason}"
-            )
-    elif dsg.safety_gap_s < 1.0:
-        print(
-            f"note: g = {dsg.safety_gap_s:.2f} s is below the ~1 s post-encroachment time that "
-            "practice treats as a serious conflict; try --target-gap-s 1.0 (preset paper-safe)"
-        )
-    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
