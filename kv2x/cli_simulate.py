@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any, cast
 from kv2x.cli_common import out_dir_or_none, scenario_or_none
 
 if TYPE_CHECKING:
+    from agent.scenario.model import Scenario
     from simulator_bridge.runs.simulate import RunResult
 
 
@@ -114,10 +115,7 @@ def _progress(label: str) -> object:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from agent.design.network_design import DesignError
-    from agent.scenario.seed_sets import SEED_SETS, seed_sets_block
-    from simulator_bridge.evaluation.compare import best_baseline, reductions_vs
-    from simulator_bridge.report.markdown import reductions, write_trajectories_csv
-    from simulator_bridge.runs.simulate import CONTROLLERS, run, summarize
+    from simulator_bridge.runs.simulate import CONTROLLERS
 
     if args.seeds is not None and args.seeds < 1:
         print(f"kv2x simulate: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)
@@ -125,25 +123,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     scenario = scenario_or_none("simulate", args.scenario)
     if scenario is None:
         return 2
-    if args.seed_set is not None:
-        if args.seed is not None:
-            print("kv2x simulate: give --seed or --seed-set, not both", file=sys.stderr)
-            return 2
-        try:
-            set_seeds = SEED_SETS[args.seed_set].take(args.seeds)
-        except ValueError as err:
-            print(f"kv2x simulate: --seed-set {args.seed_set}: {err}", file=sys.stderr)
-            return 2
-        args.seed, args.seeds = set_seeds[0], len(set_seeds)
-    if args.seeds is None:
-        args.seeds = 1
-    if args.seed is not None:
-        if args.seed < 0:
-            print(f"kv2x simulate: --seed must be >= 0, got {args.seed}", file=sys.stderr)
-            return 2
-        scenario = scenario.model_copy(
-            update={"demand": scenario.demand.model_copy(update={"seed": args.seed})}
-        )
+    scenario = _seeded(args, scenario)
+    if scenario is None:
+        return 2
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
     if jobs < 1:
         print(f"kv2x simulate: --jobs must be >= 1, got {jobs}", file=sys.stderr)
@@ -155,35 +137,103 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     out = out_dir_or_none("simulate", args.out)
     if out is None:
         return 2
-    results = {}
-    runs: dict[str, object] = {}
     try:
-        if jobs > 1 and len(controllers) > 1:
-            done = run_parallel(
-                [(scenario, c, True, args.plan_cache) for c in controllers], jobs
-            )
-            for c, res in zip(controllers, done, strict=True):
-                sys.stderr.write(f"  {c}: done in {res.wall_s:.1f} s\n")
-        else:
-            done = []
-            for c in controllers:
-                done.append(run(
-                    scenario,
-                    c,
-                    progress=_progress(c),  # type: ignore[arg-type]
-                    plan_cache_dir=args.plan_cache,
-                ))
-                if sys.stderr.isatty():
-                    sys.stderr.write("\n")
-        for c, res in zip(controllers, done, strict=True):
-            results[c] = res
-            runs[c] = summarize(res)
-            write_trajectories_csv(out / f"trajectories_{c}.csv.gz", res.trajectories)
-        if not args.no_hbefa:
-            _add_hbefa(results, runs)
+        results, runs = _run_controllers(scenario, controllers, args, jobs, out)
     except (DesignError, ValueError) as err:
         print(f"kv2x simulate: {err}", file=sys.stderr)
         return 2
+    summary = _summary(scenario, controllers, results, runs, args, jobs)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    plots = []
+    if not args.no_plots:
+        from simulator_bridge.report.plots import write_plots
+
+        plots = write_plots(results, out)
+    from simulator_bridge.report.markdown import write_report_md
+
+    write_report_md(summary, out, plots)
+    _print_table(runs, summary.get("reduction_vs_best"),
+                 cast("str | None", summary["best_baseline"]))
+    _print_seed_reductions(summary.get("seeds"))
+    print(f"results in {out}/ (summary.json, report.md, trajectories, plots)")
+    return 0
+
+
+def _seeded(args: argparse.Namespace, scenario: Scenario) -> Scenario | None:
+    """The scenario with the seed of ``--seed`` or the first of ``--seed-set`` (``args.seed``
+    and ``args.seeds`` set from the set, ``args.seeds`` 1 if not given); None after printing
+    the error of a bad combination or value."""
+    from agent.scenario.seed_sets import SEED_SETS
+
+    if args.seed_set is not None:
+        if args.seed is not None:
+            print("kv2x simulate: give --seed or --seed-set, not both", file=sys.stderr)
+            return None
+        try:
+            set_seeds = SEED_SETS[args.seed_set].take(args.seeds)
+        except ValueError as err:
+            print(f"kv2x simulate: --seed-set {args.seed_set}: {err}", file=sys.stderr)
+            return None
+        args.seed, args.seeds = set_seeds[0], len(set_seeds)
+    if args.seeds is None:
+        args.seeds = 1
+    if args.seed is not None:
+        if args.seed < 0:
+            print(f"kv2x simulate: --seed must be >= 0, got {args.seed}", file=sys.stderr)
+            return None
+        scenario = scenario.model_copy(
+            update={"demand": scenario.demand.model_copy(update={"seed": args.seed})}
+        )
+    return scenario
+
+
+def _run_controllers(
+    scenario: Scenario, controllers: list[str], args: argparse.Namespace, jobs: int, out: Path
+) -> tuple[dict[str, RunResult], dict[str, object]]:
+    """Run every controller on the base seed (in parallel with ``jobs`` > 1); their results
+    and summaries (with HBEFA unless ``--no-hbefa``); each run's trajectories written to
+    ``out``."""
+    from simulator_bridge.report.markdown import write_trajectories_csv
+    from simulator_bridge.runs.simulate import run, summarize
+
+    results = {}
+    runs: dict[str, object] = {}
+    if jobs > 1 and len(controllers) > 1:
+        done = run_parallel(
+            [(scenario, c, True, args.plan_cache) for c in controllers], jobs
+        )
+        for c, res in zip(controllers, done, strict=True):
+            sys.stderr.write(f"  {c}: done in {res.wall_s:.1f} s\n")
+    else:
+        done = []
+        for c in controllers:
+            done.append(run(
+                scenario,
+                c,
+                progress=_progress(c),  # type: ignore[arg-type]
+                plan_cache_dir=args.plan_cache,
+            ))
+            if sys.stderr.isatty():
+                sys.stderr.write("\n")
+    for c, res in zip(controllers, done, strict=True):
+        results[c] = res
+        runs[c] = summarize(res)
+        write_trajectories_csv(out / f"trajectories_{c}.csv.gz", res.trajectories)
+    if not args.no_hbefa:
+        _add_hbefa(results, runs)
+    return results, runs
+
+
+def _summary(
+    scenario: Scenario, controllers: list[str], results: dict[str, RunResult],
+    runs: dict[str, object], args: argparse.Namespace, jobs: int,
+) -> dict[str, object]:
+    """``summary.json``: the scenario, the design, the runs, the best baseline, the
+    reductions, the spread over seeds (``--seeds`` > 1) and the notes."""
+    from agent.scenario.seed_sets import seed_sets_block
+    from simulator_bridge.evaluation.compare import best_baseline, reductions_vs
+    from simulator_bridge.report.markdown import reductions
+
     dsg = next(iter(results.values())).design
     best = best_baseline(runs)  # type: ignore[arg-type]
     summary: dict[str, object] = {
@@ -208,7 +258,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         summary["seeds"] = _seed_spread(
             scenario, controllers, args.seeds, runs, jobs, hbefa=not args.no_hbefa
         )
-    summary["notes"] = [
+    summary["notes"] = _notes(scenario.speed_limit_mps)
+    return summary
+
+
+def _notes(speed_limit_mps: float) -> list[str]:
+    """``summary['notes']``: what the fuel model, the baselines and the delay are."""
+    return [
         "Fuel from a Willans-type optimal-line model of a 1.2 l gasoline engine "
         "(simulator_bridge/evaluation/fuel.py); the paper's own fuel map is not public.",
         "Baselines: original Gipps (1981) drivers (the paper used Aimsun's modified Gipps) "
@@ -218,7 +274,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "(runs.actuated.signal_plan). Both are checked against SUMO on the same plan and "
         "demand (`kv2x sumo run --controller all --compare`).",
         "The paper does not give v_d, S, K or the vehicle; ours are in the scenario. Delay is "
-        f"measured against the road's speed limit ({scenario.speed_limit_mps} m/s) for every "
+        f"measured against the road's speed limit ({speed_limit_mps} m/s) for every "
         "controller, not against the Kuramoto design speed v_d: a vehicle phase-locked at v_d "
         "has zero delay against v_d by construction.",
         "hbefa: the same trajectories driven through SUMO's emissionsDrivingCycle with "
@@ -228,17 +284,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "reduction = 1 - kuramoto/baseline (the `baseline` run); reduction_vs_best = 1 - "
         "kuramoto/best_baseline, the non-Kuramoto run with the lowest mean delay.",
     ]
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    plots = []
-    if not args.no_plots:
-        from simulator_bridge.report.plots import write_plots
 
-        plots = write_plots(results, out)
-    from simulator_bridge.report.markdown import write_report_md
 
-    write_report_md(summary, out, plots)
-    _print_table(runs, summary.get("reduction_vs_best"), best)
-    seeds_block = summary.get("seeds")
+def _print_seed_reductions(seeds_block: object) -> None:
+    """The reductions against the best baseline over the seeds, if there are some."""
     if isinstance(seeds_block, dict) and "reduction_vs_best" in seeds_block:
         for name, blk in seeds_block["reduction_vs_best"].items():
             print(
@@ -246,8 +295,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                 f"{seeds_block['seeds']}: mean {100 * blk['mean']:.1f} %, 95 % CI +/- "
                 f"{100 * (blk['ci95'] or 0):.1f} %"
             )
-    print(f"results in {out}/ (summary.json, report.md, trajectories, plots)")
-    return 0
 
 
 def _design_block(dsg: object) -> dict[str, object]:
