@@ -19,8 +19,12 @@ import os
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from kv2x.cli_common import out_dir_or_none, scenario_or_none, sumo_summary_head
+
+if TYPE_CHECKING:
+    from simulator_bridge.runs.simulate import RunResult
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -177,10 +181,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from agent.design.network_design import DesignError
     from kv2x.cli_sumo_flags import unapplied_flags
-    from simulator_bridge.report.markdown import write_report_md, write_trajectories_csv
+    from simulator_bridge.report.markdown import write_report_md
     from simulator_bridge.report.plots import write_plots
-    from simulator_bridge.runs.simulate import RunResult
-    from simulator_bridge.sumo.run import run_sumo, summarize_sumo
     from simulator_bridge.sumo.tools import SumoError
 
     problem = unapplied_flags(args, args.run_flag_defaults)
@@ -210,63 +212,92 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = out_dir_or_none("sumo run", args.out)
     if out is None:
         return 2
-    runs: dict[str, object] = {}
-    results: dict[str, RunResult] = {}
     try:
-        for c in controllers:
-            res = run_sumo(
-                scenario,  # type: ignore[arg-type]
-                c,
-                out,
-                cfg=cfg,  # type: ignore[arg-type]
-                sumo_home_dir=_home(args),
-                backend=args.backend,
-                record=True,
-            )
-            runs[c] = summarize_sumo(res)
-            results[c] = res.result
-            write_trajectories_csv(out / f"trajectories_{c}.csv.gz", res.result.trajectories)
+        runs, results = _run_on_sumo(args, scenario, cfg, controllers, out)
     except (SumoError, DesignError) as err:
         print(f"kv2x sumo run: {err}", file=sys.stderr)
         return 2
     summary: dict[str, object] = {**sumo_summary_head(scenario, cfg), "runs": runs}
     _add_comparison(summary, runs, results, controllers)
     if args.compare:
-        from simulator_bridge.runs.simulate import run, summarize
-
-        bundled = {}
-        for c in controllers:
-            b = summarize(run(scenario, c, record=False))  # type: ignore[arg-type]
-            bundled[c] = {
-                k: b.get(k)
-                for k in (
-                    "fuel_g_mean",
-                    "delay_s_per_km_mean",
-                    "travel_time_s_mean",
-                    "collisions",
-                    "conflicts",
-                    "vehicles_counted",
-                    "wall_s",
-                )
-            }
-        summary["bundled"] = bundled
-        summary["compare"] = compare_delays(runs, bundled)  # type: ignore[arg-type]
-    summary["notes"] = [
-        "SUMO Krauss drivers (sigma, tau in sumo_config; per-vehicle speedFactor = the bundled "
-        "drivers' factor) under the exported programs: baseline = the bundled baseline's plan "
-        "(cycle, greens, offsets), actuated = SUMO's actuated tlLogic with the bundled "
-        "parameters; lengths forced to the model's.",
-        "fuel_g_mean: our fuel model on SUMO's per-step speed/acceleration (+ idle fuel during "
-        "insertion delay); sumo_fuel_g_mean: SUMO's HBEFA fuel (emissions device).",
-        "collisions: SUMO's own detection (physical overlap, junctions checked); "
-        "monitor_collisions/headway_violations/conflicts: our safety monitors on SUMO states.",
-        "sumo_ssm: SUMO's SSM device on every vehicle (TTC < 3 s or PET < 2 s logged): the "
-        "independent check of our pet_s_min / pet_s_p01 (simulator_bridge/sumo/ssm.py).",
-    ]
+        summary["bundled"] = _bundled_runs(scenario, controllers)
+        summary["compare"] = compare_delays(runs, summary["bundled"])  # type: ignore[arg-type]
+    summary["notes"] = list(SUMO_RUN_NOTES)
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     plots = [] if args.no_plots else write_plots(results, out)
     write_report_md(summary, out, plots)
+    failed = _print_run_outcome(summary, runs)
+    print(f"results in {out}/ (summary.json, report.md, trajectories, {len(plots)} plots)")
+    if failed:
+        print(
+            f"kv2x sumo run: bundled and SUMO mean delay differ by more than "
+            f"{COMPARE_TOLERANCE:.0%} for {', '.join(failed)}",
+            file=sys.stderr,
+        )
+        return 3
+    return 0
+
+
+SUMO_RUN_NOTES = (
+    "SUMO Krauss drivers (sigma, tau in sumo_config; per-vehicle speedFactor = the bundled "
+    "drivers' factor) under the exported programs: baseline = the bundled baseline's plan "
+    "(cycle, greens, offsets), actuated = SUMO's actuated tlLogic with the bundled "
+    "parameters; lengths forced to the model's.",
+    "fuel_g_mean: our fuel model on SUMO's per-step speed/acceleration (+ idle fuel during "
+    "insertion delay); sumo_fuel_g_mean: SUMO's HBEFA fuel (emissions device).",
+    "collisions: SUMO's own detection (physical overlap, junctions checked); "
+    "monitor_collisions/headway_violations/conflicts: our safety monitors on SUMO states.",
+    "sumo_ssm: SUMO's SSM device on every vehicle (TTC < 3 s or PET < 2 s logged): the "
+    "independent check of our pet_s_min / pet_s_p01 (simulator_bridge/sumo/ssm.py).",
+)
+"""``summary['notes']`` of ``kv2x sumo run`` on the grid."""
+
+#: The keys of a bundled run that ``--compare`` keeps beside SUMO's.
+BUNDLED_KEYS = ("fuel_g_mean", "delay_s_per_km_mean", "travel_time_s_mean", "collisions",
+                "conflicts", "vehicles_counted", "wall_s")
+
+
+def _run_on_sumo(
+    args: argparse.Namespace, scenario: object, cfg: object, controllers: list[str], out: Path
+) -> tuple[dict[str, object], dict[str, RunResult]]:
+    """Run every controller in SUMO; their summaries and results (trajectories written to
+    ``out``)."""
+    from simulator_bridge.report.markdown import write_trajectories_csv
+    from simulator_bridge.sumo.run import run_sumo, summarize_sumo
+
+    runs: dict[str, object] = {}
+    results: dict[str, RunResult] = {}
+    for c in controllers:
+        res = run_sumo(
+            scenario,  # type: ignore[arg-type]
+            c,
+            out,
+            cfg=cfg,  # type: ignore[arg-type]
+            sumo_home_dir=_home(args),
+            backend=args.backend,
+            record=True,
+        )
+        runs[c] = summarize_sumo(res)
+        results[c] = res.result
+        write_trajectories_csv(out / f"trajectories_{c}.csv.gz", res.result.trajectories)
+    return runs, results
+
+
+def _bundled_runs(scenario: object, controllers: list[str]) -> dict[str, dict[str, object]]:
+    """``--compare``: every controller on the bundled plant, its :data:`BUNDLED_KEYS`."""
+    from simulator_bridge.runs.simulate import run, summarize
+
+    bundled = {}
+    for c in controllers:
+        b = summarize(run(scenario, c, record=False))  # type: ignore[arg-type]
+        bundled[c] = {k: b.get(k) for k in BUNDLED_KEYS}
+    return bundled
+
+
+def _print_run_outcome(summary: Mapping[str, object], runs: dict[str, object]) -> list[str]:
+    """Print the runs' table, the bundled runs, the reduction and the comparisons; the
+    controllers whose comparison failed."""
     _print_table(runs, [  # type: ignore[arg-type]
         "vehicles_counted", "fuel_g_mean", "sumo_fuel_g_mean", "delay_s_per_km_mean",
         "travel_time_s_mean", "collisions", "teleports", "pet_s_min", "sumo_ssm.pet_s_min",
@@ -290,15 +321,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         )
         if not chk["within_tolerance"]:
             failed.append(c)
-    print(f"results in {out}/ (summary.json, report.md, trajectories, {len(plots)} plots)")
-    if failed:
-        print(
-            f"kv2x sumo run: bundled and SUMO mean delay differ by more than "
-            f"{COMPARE_TOLERANCE:.0%} for {', '.join(failed)}",
-            file=sys.stderr,
-        )
-        return 3
-    return 0
+    return failed
 
 
 #: ``--compare``: a bundled human-driver baseline agrees with SUMO's when their mean delays

@@ -16,8 +16,12 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from agent.scenario.model import Scenario
+
+if TYPE_CHECKING:
+    from infrastructure.roads.design import RoadDesign
 
 NET_CONTROLLERS = {"kuramoto": ["kuramoto"], "baseline": ["baseline"],
                    "both": ["baseline", "kuramoto"]}
@@ -27,13 +31,10 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
     """Design ``args.net`` and run it under ``args.controller``; exit 2 on bad input."""
     from agent.design.milp import DesignOptError
     from infrastructure.roads.graph import RoadGraphError
-    from infrastructure.roads.report import road_design_report
-    from kv2x.cli_common import sumo_summary_head
     from kv2x.cli_design_net import net_design
-    from simulator_bridge.report.markdown import reductions, write_report_md
+    from simulator_bridge.report.markdown import write_report_md
     from simulator_bridge.report.plots import write_plots
     from simulator_bridge.runs.simulate import RunResult
-    from simulator_bridge.sumo.config import SumoExportConfig
     from simulator_bridge.sumo.net_import import SumoImportError
     from simulator_bridge.sumo.net_run import run_net as run_on_net
     from simulator_bridge.sumo.tools import SumoError
@@ -71,18 +72,41 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
             )
     except SumoError as err:
         return fail(str(err))
+    summary = _net_summary(d, scenario, str(args.net), rate, runs)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    plots = [] if args.no_plots else write_plots(results, out)
+    write_report_md(summary, out, plots)
+    _print_net_runs(runs)
+    print(f"results in {out}/ (summary.json, report.md, {len(plots)} plots)")
+    return 0
+
+
+#: The keys of the road design in the summary of a ``--net`` run.
+DESIGN_KEYS = (
+    "wavelength_m", "speed_mps", "segment_wavelengths_m", "max_servicing_residual_rad",
+    "max_continuity_residual_rad", "max_held_residual_rad", "violated_constraints",
+    "capacity_veh_h", "safety_gap_s", "max_segment_demand_veh_h", "fallback_movements",
+)
+
+
+def _net_summary(d: RoadDesign, scenario: Scenario, net: str, rate: float,
+                 runs: dict[str, object]) -> dict[str, object]:
+    """``summary.json`` of a ``--net`` run: the head, the demand, the design's figures, the
+    runs, the reduction (both controllers) and the notes."""
+    from infrastructure.roads.report import road_design_report
+    from kv2x.cli_common import sumo_summary_head
+    from simulator_bridge.report.markdown import reductions
+    from simulator_bridge.sumo.config import SumoExportConfig
+
     rep = road_design_report(d)
     summary: dict[str, object] = {
-        **sumo_summary_head(scenario, SumoExportConfig(), net=str(args.net)),
+        **sumo_summary_head(scenario, SumoExportConfig(), net=net),
         "rate_veh_h_per_entry": rate,
         "entry_edges": [seg.id for seg in d.graph.segments if seg.kind == "entry"],
         "seed": scenario.demand.seed,
         "duration_s": scenario.demand.duration_s,
-        "design": {k: rep[k] for k in (
-            "wavelength_m", "speed_mps", "segment_wavelengths_m", "max_servicing_residual_rad",
-            "max_continuity_residual_rad", "max_held_residual_rad", "violated_constraints",
-            "capacity_veh_h", "safety_gap_s", "max_segment_demand_veh_h", "fallback_movements",
-        ) if k in rep},
+        "design": {k: rep[k] for k in DESIGN_KEYS if k in rep},
         "runs": runs,
         "baselines": [c for c in runs if c != "kuramoto"],
     }
@@ -99,10 +123,11 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
         "monitor_collisions/headway_violations/conflicts: our safety monitors on SUMO states. "
         f"Delay is measured against the speed limit ({scenario.speed_limit_mps} m/s).",
     ]
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    plots = [] if args.no_plots else write_plots(results, out)
-    write_report_md(summary, out, plots)
+    return summary
+
+
+def _print_net_runs(runs: dict[str, object]) -> None:
+    """One line per controller: the safety and efficiency figures and the fallback block."""
     keys = ("vehicles_counted", "fuel_g_mean", "delay_s_per_km_mean", "collisions",
             "headway_violations", "conflicts", "teleports")
     print(f"{'controller':<10} " + " ".join(f"{k:>19}" for k in keys) + "  fallback")
@@ -114,5 +139,3 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
             f"{v:>19.2f}" if isinstance(v, float) else f"{v!s:>19}" for v in vals)
             + f"  {fb.get('fallback_released', fb['vehicles_routed'])} vehicles, wait mean "
             f"{fb.get('fallback_wait_s_mean')} s")
-    print(f"results in {out}/ (summary.json, report.md, {len(plots)} plots)")
-    return 0
