@@ -51,6 +51,7 @@ from agent.design.network import Network
 from agent.design.network_design import design
 from agent.scenario.model import Scenario
 from simulator_bridge.baselines.gipps import driver_speed_factors
+from simulator_bridge.baselines.signal_plan import SignalPlan
 from simulator_bridge.plant.demand import Demand, generate_demand
 from simulator_bridge.sumo.config import SumoExportConfig
 from simulator_bridge.sumo.grid_net import (
@@ -172,6 +173,49 @@ def sumocfg_xml(
     return root
 
 
+@dataclass(frozen=True)
+class _BuiltNet:
+    """The netconvert network of an export: its file, the length report of the plain
+    geometry (``geometric``) and of the final net (``final``), and the lane lengths forced to
+    the model's (segment id -> m, movement index -> m)."""
+
+    net_file: Path
+    geometric: dict[str, object]
+    final: dict[str, object]
+    seg_force: dict[str, float]
+    mv_force: dict[int, float]
+
+
+def _build_net(
+    net: Network, out: Path, ext: float, cfg: SumoExportConfig, v_lim: float,
+    sumo_home_dir: str | Path | None,
+) -> _BuiltNet:
+    """Write the plain XML network and run netconvert; where a lane's geometry differs from
+    the model by more than the tolerance, force the model's lengths and run it again."""
+    write_xml(out / f"{NET_PREFIX}.nod.xml", nodes_xml(net, ext))
+    write_xml(out / f"{NET_PREFIX}.edg.xml", edges_xml(net, ext, cfg, None, v_lim))
+    write_xml(out / f"{NET_PREFIX}.con.xml", connections_xml(net))
+    net_file = run_netconvert(out, sumo_home_dir)
+    geometric = length_report(net, net_file, ext)
+    seg_force = {
+        str(s["segment"]): float(s["model_m"])
+        for s in cast("list[dict[str, Any]]", geometric["segments"])
+        if abs(float(s["diff_m"])) > cfg.length_tolerance_m
+    }
+    mv_force = {
+        m_idx: net.movements[m_idx].length_m
+        for m_idx, m in enumerate(cast("list[dict[str, Any]]", geometric["movements"]))
+        if abs(float(m["diff_m"])) > cfg.length_tolerance_m
+    }
+    final = geometric
+    if seg_force or mv_force:
+        write_xml(out / f"{NET_PREFIX}.edg.xml", edges_xml(net, ext, cfg, seg_force, v_lim))
+        write_xml(out / f"{NET_PREFIX}.con.xml", connections_xml(net, mv_force))
+        net_file = run_netconvert(out, sumo_home_dir)
+        final = length_report(net, net_file, ext)
+    return _BuiltNet(net_file, geometric, final, seg_force, mv_force)
+
+
 def export_scenario(
     scenario: Scenario,
     out_dir: str | Path,
@@ -192,30 +236,8 @@ def export_scenario(
     net = dsg.network
     dem = demand if demand is not None else generate_demand(net, scenario.demand)
     ext = entry_extension_m(scenario)
-    write_xml(out / f"{NET_PREFIX}.nod.xml", nodes_xml(net, ext))
-    v_lim = scenario.speed_limit_mps
-    write_xml(out / f"{NET_PREFIX}.edg.xml", edges_xml(net, ext, cfg, None, v_lim))
-    write_xml(out / f"{NET_PREFIX}.con.xml", connections_xml(net))
-    net_file = run_netconvert(out, sumo_home_dir)
-    geometric = length_report(net, net_file, ext)
-    # Force lane lengths where the geometry differs from the model by more than the tolerance.
-    seg_force = {
-        str(s["segment"]): float(s["model_m"])
-        for s in cast("list[dict[str, Any]]", geometric["segments"])
-        if abs(float(s["diff_m"])) > cfg.length_tolerance_m
-    }
-    mv_force = {
-        m_idx: net.movements[m_idx].length_m
-        for m_idx, m in enumerate(cast("list[dict[str, Any]]", geometric["movements"]))
-        if abs(float(m["diff_m"])) > cfg.length_tolerance_m
-    }
-    final = geometric
-    if seg_force or mv_force:
-        write_xml(out / f"{NET_PREFIX}.edg.xml", edges_xml(net, ext, cfg, seg_force, v_lim))
-        write_xml(out / f"{NET_PREFIX}.con.xml", connections_xml(net, mv_force))
-        net_file = run_netconvert(out, sumo_home_dir)
-        final = length_report(net, net_file, ext)
-    link_axes = final["link_axes"]
+    built = _build_net(net, out, ext, cfg, scenario.speed_limit_mps, sumo_home_dir)
+    link_axes = built.final["link_axes"]
     assert isinstance(link_axes, dict)
     plan = baseline_plan(scenario, plan_cache_dir, tune=tune_baseline)
     tls_file = out / f"{NET_PREFIX}_{BASELINE_PROGRAM}.tls.xml"
@@ -227,7 +249,28 @@ def export_scenario(
     end_s = scenario.demand.duration_s + scenario.sim.drain_s
     config_file = out / f"{NET_PREFIX}.sumocfg"
     write_xml(config_file, sumocfg_xml(scenario, cfg, [act_file.name, tls_file.name], end_s))
-    report: dict[str, object] = {
+    report = _export_report(scenario, net, dem, cfg, ext, built, plan, link_axes)
+    report_file = out / "export.json"
+    report_file.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    return SumoExport(
+        out_dir=out,
+        net_file=built.net_file,
+        routes_file=routes_file,
+        tls_file=tls_file,
+        config_file=config_file,
+        report_file=report_file,
+        report=report,
+    )
+
+
+def _export_report(
+    scenario: Scenario, net: Network, dem: Demand, cfg: SumoExportConfig, ext: float,
+    built: _BuiltNet, plan: SignalPlan, link_axes: dict[str, Any],
+) -> dict[str, object]:
+    """``export.json``: the lengths of the geometry and of the final net against the model,
+    the forced lengths, the programs and the demand."""
+    geometric, final = built.geometric, built.final
+    return {
         "schema_version": 1,
         "scenario": scenario.name,
         "vehicles": dem.n,
@@ -240,11 +283,11 @@ def export_scenario(
             "movements": geometric["movements"],
         },
         "forced_lengths": {
-            "segments": seg_force,
+            "segments": built.seg_force,
             "movements": {
                 f"{net.segments[net.movements[k].from_segment].id}->"
                 f"{net.segments[net.movements[k].to_segment].id}": round(v, 4)
-                for k, v in mv_force.items()
+                for k, v in built.mv_force.items()
             },
         },
         "final": {
@@ -269,17 +312,6 @@ def export_scenario(
         },
         "movement_kinds": sorted({m.kind.name.lower() for m in net.movements}),
     }
-    report_file = out / "export.json"
-    report_file.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
-    return SumoExport(
-        out_dir=out,
-        net_file=net_file,
-        routes_file=routes_file,
-        tls_file=tls_file,
-        config_file=config_file,
-        report_file=report_file,
-        report=report,
-    )
 
 
 __all__ = [
