@@ -52,6 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agent.controller.factory import grid_coordination, kuramoto_controller
+from agent.controller.kuramoto import KuramotoController
 from agent.coordination import phase as ph
 from agent.coordination.phase import order_parameter
 from agent.scenario.model import Scenario
@@ -117,6 +118,96 @@ class MixedRunResult:
     extra: dict[str, object] = field(default_factory=dict)
 
 
+class _MixedControl:
+    """The controller callback of a mixed run: the agents' mean field with the roadside
+    pacemaker (its largest per-step jump kept), the lights set from it every step, and the
+    agents stepped as one batch with their human leaders (counted in ``behind_human``)."""
+
+    def __init__(self, kur: KuramotoController, lights: SpatLights, mod: Any, agent: BoolArray,
+                 offsets: FloatArray, lam: float, omega: float, dt: float,
+                 weight: float) -> None:
+        self.kur = kur
+        self.lights = lights
+        self.mod = mod
+        self.agent = agent
+        self.offsets = offsets
+        self.lam = lam
+        self.omega = omega
+        self.dt = dt
+        self.weight = weight
+        self.psi_prev: float | None = None
+        self.max_jump = 0.0
+        self.behind_human = 0
+
+    def __call__(self, obs: Observation, step: int) -> Command:
+        n = obs.ids.size
+        rows_a = np.flatnonzero(self.agent[obs.ids]) if n else np.zeros(0, dtype=np.int64)
+        r, psi = self._mean_field(obs, rows_a)
+        self.lights.apply(self.mod, obs.t_s, psi)
+        if not rows_a.size:
+            return Command()
+        return self._step_agents(obs, rows_a, r, psi)
+
+    def _mean_field(self, obs: Observation, rows_a: NDArray[np.int64]) -> tuple[float, float]:
+        """Mean field over the agents (phase of a new one taken from its position) + RSU."""
+        theta_a = self.kur.phases(obs.ids[rows_a])
+        theta_a = ph.select_phase_on_entry(
+            theta_a,
+            obs.entered[rows_a] | np.isnan(theta_a),
+            obs.s_m[rows_a],
+            self.offsets[obs.seg[rows_a]],
+            self.lam,
+        )
+        r, psi = pacemaker_mean_field(theta_a, self.omega * obs.t_s, self.weight)
+        if self.psi_prev is not None:
+            jump = abs(float(ph.wrap_pi(psi - self.psi_prev - self.omega * self.dt)))
+            self.max_jump = max(self.max_jump, jump)
+        self.psi_prev = psi
+        return r, psi
+
+    def _step_agents(self, obs: Observation, rows_a: NDArray[np.int64], r: float,
+                     psi: float) -> Command:
+        """One controller step of the agents, each human leader of an agent in the batch for
+        this tick only (its command discarded, forgotten right after)."""
+        agent, kur = self.agent, self.kur
+        n, na = obs.ids.size, rows_a.size
+        lead = obs.leader[rows_a]
+        has = lead >= 0
+        hum = lead[has][~agent[obs.ids[lead[has]]]]
+        rows_h = np.unique(hum)
+        self.behind_human += int(hum.size)
+        batch = np.concatenate([rows_a, rows_h])
+        nb = batch.size
+        pos = np.full(n, -1, dtype=np.int64)
+        pos[batch] = np.arange(nb)
+        leader_b = np.full(nb, -1, dtype=np.int64)
+        leader_b[:na] = np.where(has, pos[np.where(has, lead, 0)], -1)
+        leader_s_b = np.full(nb, np.inf)
+        leader_s_b[:na] = obs.leader_s_m[rows_a]
+        same_b = np.zeros(nb, dtype=bool)
+        same_b[:na] = obs.leader_same_segment[rows_a]
+        entered_b = np.ones(nb, dtype=bool)
+        entered_b[:na] = obs.entered[rows_a]
+        state = np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2])[batch]
+        ids_b = obs.ids[batch]
+        res = kur.step(
+            ids_b,
+            obs.seg[batch],
+            state,
+            entered_b,
+            leader_b,
+            leader_s_b,
+            same_b,
+            mean_field=(np.full(nb, r), np.full(nb, psi)),
+        )
+        for h in ids_b[na:].tolist():
+            kur.forget(h)  # a human has no phase and no plan beyond this tick
+        jerk = np.full(n, np.nan)
+        jerk[rows_a] = res.jerk_mps3[:na]
+        r_agents = float(order_parameter(res.theta_rad[:na])[0])
+        return Command(jerk_mps3=jerk, r=r_agents, path=res.path[:na])
+
+
 def run_mixed(
     scenario: Scenario,
     mixed: MixedConfig,
@@ -131,7 +222,6 @@ def run_mixed(
     name = run_key(mixed.penetration)
     ss = start_session(scenario, name, out_dir, **options)
     mod, plant, dsg = ss.backend, ss.plant, ss.design
-    dt = scenario.sim.dt_s
     agent = choose_agents(ss.demand.n, mixed.penetration, mixed.seed)
     tls = cast("dict[str, Any]", ss.export.report["tls"])
     link_axes = cast("dict[str, list[int]]", tls["link_axes"])
@@ -144,70 +234,8 @@ def run_mixed(
         raise_speed_limits(mod, tracker.v_max_mps, vehicle_type=False)
         coord = grid_coordination(scenario, dsg)
         kur = kuramoto_controller(scenario, coord, dsg.offsets_rad)
-        omega, lam, offsets = coord.omega_rad_s, coord.wavelength_m, dsg.offsets_rad
-        w = mixed.pacemaker_weight
-        psi_prev: float | None = None
-        max_jump = 0.0
-        behind_human = 0
-
-        def control(obs: Observation, step: int) -> Command:
-            nonlocal psi_prev, max_jump, behind_human
-            n = obs.ids.size
-            rows_a = np.flatnonzero(agent[obs.ids]) if n else np.zeros(0, dtype=np.int64)
-            na = rows_a.size
-            # Mean field over the agents (phase of a new one taken from its position) + RSU.
-            theta_a = kur.phases(obs.ids[rows_a])
-            theta_a = ph.select_phase_on_entry(
-                theta_a,
-                obs.entered[rows_a] | np.isnan(theta_a),
-                obs.s_m[rows_a],
-                offsets[obs.seg[rows_a]],
-                lam,
-            )
-            r, psi = pacemaker_mean_field(theta_a, omega * obs.t_s, w)
-            if psi_prev is not None:
-                jump = abs(float(ph.wrap_pi(psi - psi_prev - omega * dt)))
-                max_jump = max(max_jump, jump)
-            psi_prev = psi
-            lights.apply(mod, obs.t_s, psi)
-            if not na:
-                return Command()
-            lead = obs.leader[rows_a]
-            has = lead >= 0
-            hum = lead[has][~agent[obs.ids[lead[has]]]]
-            rows_h = np.unique(hum)
-            behind_human += int(hum.size)
-            batch = np.concatenate([rows_a, rows_h])
-            nb = batch.size
-            pos = np.full(n, -1, dtype=np.int64)
-            pos[batch] = np.arange(nb)
-            leader_b = np.full(nb, -1, dtype=np.int64)
-            leader_b[:na] = np.where(has, pos[np.where(has, lead, 0)], -1)
-            leader_s_b = np.full(nb, np.inf)
-            leader_s_b[:na] = obs.leader_s_m[rows_a]
-            same_b = np.zeros(nb, dtype=bool)
-            same_b[:na] = obs.leader_same_segment[rows_a]
-            entered_b = np.ones(nb, dtype=bool)
-            entered_b[:na] = obs.entered[rows_a]
-            state = np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2])[batch]
-            ids_b = obs.ids[batch]
-            res = kur.step(
-                ids_b,
-                obs.seg[batch],
-                state,
-                entered_b,
-                leader_b,
-                leader_s_b,
-                same_b,
-                mean_field=(np.full(nb, r), np.full(nb, psi)),
-            )
-            for h in ids_b[na:].tolist():
-                kur.forget(h)  # a human has no phase and no plan beyond this tick
-            jerk = np.full(n, np.nan)
-            jerk[rows_a] = res.jerk_mps3[:na]
-            r_agents = float(order_parameter(res.theta_rad[:na])[0])
-            return Command(jerk_mps3=jerk, r=r_agents, path=res.path[:na])
-
+        control = _MixedControl(kur, lights, mod, agent, dsg.offsets_rad, coord.wavelength_m,
+                                coord.omega_rad_s, scenario.sim.dt_s, mixed.pacemaker_weight)
         ss.episode.run(control, forget=kur.forget, progress=progress, t_end_s=ss.t_end_s)
         conf_pairs = set(ss.monitor._conf_pairs)  # the monitor keeps every pair it counted
         coll_pairs = set(ss.monitor._coll_pairs)
@@ -228,9 +256,9 @@ def run_mixed(
         conflicts_by_class=_classify(conf_pairs, agent),
         monitor_collisions_by_class=_classify(coll_pairs, agent),
         sumo_collisions_by_class=_classify(sumo_pairs, agent),
-        max_phase_jump_s=max_jump / omega,
+        max_phase_jump_s=control.max_jump / coord.omega_rad_s,
         agent_coherence_mean=round(float(coh.mean()), 6) if coh.size else None,
-        extra={"agent_steps_behind_human": behind_human},
+        extra={"agent_steps_behind_human": control.behind_human},
     )
 
 
