@@ -158,26 +158,7 @@ def start_session(
     dt = scenario.sim.dt_s
     t_end = scenario.demand.duration_s + scenario.sim.drain_s
     tripinfo = out / f"tripinfo_{controller}.xml"
-    cmd = [
-        str(sumo_binary("sumo", sumo_home_dir)),
-        "-c",
-        str(exp.config_file),
-        "--tripinfo-output",
-        str(tripinfo),
-        "--no-warnings",
-        "true",
-        "--no-step-log",
-        "true",
-        "--duration-log.statistics",
-        "false",
-        "--verbose",
-        "false",
-        "--end",
-        f"{t_end:g}",
-        "--log",
-        str(out / f"sumo_{controller}.log"),
-        *ssm_options(out / f"ssm_{controller}.xml"),
-    ]
+    cmd = sumo_command(exp, out, controller, t_end, sumo_home_dir)
     mod.start(cmd)
     try:
         plant = SumoPlant(
@@ -207,6 +188,34 @@ def start_session(
         t0_wall=t0,
         idle_fuel_gps=hbefa_idle_gps(cfg.emission_class),
     )
+
+
+def sumo_command(
+    exp: SumoExport, out: Path, controller: str, t_end_s: float,
+    sumo_home_dir: str | Path | None,
+) -> list[str]:
+    """SUMO's command line for a run of ``controller`` on the export: its tripinfo, log and SSM
+    files in ``out`` (named after the controller), quiet, ending at ``t_end_s``."""
+    return [
+        str(sumo_binary("sumo", sumo_home_dir)),
+        "-c",
+        str(exp.config_file),
+        "--tripinfo-output",
+        str(out / f"tripinfo_{controller}.xml"),
+        "--no-warnings",
+        "true",
+        "--no-step-log",
+        "true",
+        "--duration-log.statistics",
+        "false",
+        "--verbose",
+        "false",
+        "--end",
+        f"{t_end_s:g}",
+        "--log",
+        str(out / f"sumo_{controller}.log"),
+        *ssm_options(out / f"ssm_{controller}.xml"),
+    ]
 
 
 def raise_speed_limits(mod: ModuleType, v_max_mps: float, *, vehicle_type: bool) -> None:
@@ -276,6 +285,7 @@ def finish_session(session: SumoSession, *, with_paths: bool) -> SumoRunResult:
         ssm=read_ssm(ss.tripinfo.with_name(f"ssm_{ss.controller}.xml")),
     )
 
+
 __all__ = [
     "SessionOptions",
     "SumoRunResult",
@@ -283,5 +293,6 @@ __all__ = [
     "finish_session",
     "raise_speed_limits",
     "start_session",
+    "sumo_command",
     "tripinfo_times",
 ]
