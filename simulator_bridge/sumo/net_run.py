@@ -46,24 +46,14 @@ from typing import Any
 
 import numpy as np
 
-from agent.controller.factory import kuramoto_controller, road_coordination
-from agent.controller.kuramoto import KuramotoController
-from agent.coordination.phase import order_parameter
-from agent.safety.safe_following import SupervisorParams, filter_jerk, step_state, stop_distance_m
 from agent.scenario.model import Scenario, scenario_tracker_params
 from infrastructure.roads.design import RoadDesign
-from infrastructure.roads.yield_rule import (
-    Approach,
-    Candidate,
-    FallbackYield,
-    YieldParams,
-    crossing_jerk,
-)
+from infrastructure.roads.yield_rule import FallbackYield
 from simulator_bridge.evaluation.episode import Command, Control, EnergyLosses, Episode
 from simulator_bridge.evaluation.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
-from simulator_bridge.evaluation.metrics import STOP_SPEED_MPS, StopAndHopAccumulator
+from simulator_bridge.evaluation.metrics import StopAndHopAccumulator
 from simulator_bridge.evaluation.net_safety import NetSafetyMonitor
-from simulator_bridge.plant.grid import Observation
+from simulator_bridge.plant.demand import Demand
 from simulator_bridge.runs.simulate import (
     RunResult,
     SlotTally,
@@ -73,6 +63,11 @@ from simulator_bridge.runs.simulate import (
 )
 from simulator_bridge.sumo.config import SumoExportConfig
 from simulator_bridge.sumo.hbefa import hbefa_idle_gps
+from simulator_bridge.sumo.net_kuramoto import (
+    CANDIDATE_RANGE_M,
+    YIELD_HORIZON_S,
+    NetKuramotoControl,
+)
 from simulator_bridge.sumo.net_plant import NetSumoPlant, net_demand, served_movements
 from simulator_bridge.sumo.plant import load_backend
 from simulator_bridge.sumo.run import sumo_keys
@@ -81,10 +76,6 @@ from simulator_bridge.sumo.tools import sumo_binary
 
 #: The vehicle type of every vehicle of the run.
 NET_VTYPE = "kv2x_net_car"
-#: A held fallback vehicle is considered for release from this far before its stop line [m].
-CANDIDATE_RANGE_M = 30.0
-#: Other vehicles are considered by the yield rule up to this far (route distance) [s at v_max].
-YIELD_HORIZON_S = 30.0
 
 
 def _start(d: RoadDesign, scenario: Scenario, net_file: Path, controller: str, out_dir: Path,
@@ -151,15 +142,9 @@ def run_net(
         if controller == "kuramoto":
             plant.external_control = True
             plant.controlled_max_speed_mps = scenario_tracker_params(scenario).v_max_mps
-            kur, gate, control = _kuramoto(d, scenario, plant, slots)
-
-            def forget(vid: int) -> None:
-                kur.forget(vid)
-                assert gate is not None
-                gate.forget(vid)
-                gate.off_slot.pop(vid, None)
-
-            ep.run(counted(control), forget=forget, t_end_s=t_end)
+            ctl = NetKuramotoControl(d, scenario, plant, slots)
+            gate = ctl.gate
+            ep.run(counted(ctl), forget=ctl.forget, t_end_s=t_end)
         else:
             ep.run(counted(lambda obs, step: Command()), t_end_s=t_end)
         teleports, collisions = plant.teleports, len(plant.collision_pairs)
@@ -180,14 +165,26 @@ def run_net(
     out = summarize(res)
     out.update(sumo_keys(res, sumo_fuel, sumo_len, collisions, teleports,
                          plant.collision_events))
-    # like with like: our raw fuel over the same counted finished vehicles as SUMO's
+    out["sumo_fuel_idle_gps"] = idle_gps
+    out["sumo_fuel_ratio_to_model"] = _fuel_ratio(res, out["sumo_fuel_g_mean"])
+    out["fallback"] = _fallback_block(d, dem, gate)
+    out["teleports"] = teleports
+    return res, out
+
+
+def _fuel_ratio(res: RunResult, theirs: object) -> float | None:
+    """SUMO's mean fuel over our raw one, like with like: over the same counted finished
+    vehicles (None where either is missing)."""
     done = res.counted & res.finished
     ours = round(float(res.fuel_g[done].mean()), 4) if done.any() else None
-    theirs = out["sumo_fuel_g_mean"]
-    out["sumo_fuel_idle_gps"] = idle_gps
-    out["sumo_fuel_ratio_to_model"] = (
+    return (
         round(theirs / ours, 4) if isinstance(ours, float) and isinstance(theirs, float)
         and ours > 0 else None)
+
+
+def _fallback_block(d: RoadDesign, dem: Demand, gate: FallbackYield | None) -> dict[str, object]:
+    """``fallback``: how many vehicles the demand routes over a fallback movement, how many
+    such movements there are and, under Kuramoto, the yield rule's report."""
     fb_moves = {m.index for m in d.graph.movements} - served_movements(d)
     used = np.zeros(dem.n, dtype=bool)
     for v in range(dem.n):
@@ -196,158 +193,7 @@ def run_net(
                              "movements": len(fb_moves)}
     if gate is not None:
         fb.update(gate.report.as_dict(fb_moves))
-    out["fallback"] = fb
-    out["teleports"] = teleports
-    return res, out
-
-
-def _kuramoto(
-    d: RoadDesign, scenario: Scenario, plant: NetSumoPlant, slots: SlotTally
-) -> tuple[KuramotoController, FallbackYield, Control]:
-    """The Kuramoto controller, the yield rule of the fallback movements and the episode
-    callback that drives both through the car-following rule."""
-    dt = scenario.sim.dt_s
-    cp = road_coordination(
-        scenario, wavelength_m=d.params.wavelength_m, speed_mps=d.params.speed_mps,
-        omega_rad_s=d.omega_rad_s, segment_wavelengths_m=d.wavelengths_m,
-    )
-    kur = kuramoto_controller(scenario, cp, d.offsets_rad)
-    tp = kur.tracker.params
-    sup = SupervisorParams(headway_m=d.params.safety_distance_m)
-    g = d.graph
-    fallback = {m.index for m in g.movements} - served_movements(d)
-    v_cross = d.params.speed_mps
-    yp = YieldParams(
-        dt_s=dt, gap_s=d.safety_gap_s, v_max_mps=max(tp.v_max_mps, scenario.speed_limit_mps),
-        a_max_mps2=max(tp.a_max_mps2, SumoExportConfig().accel_mps2),
-        v_cross_mps=v_cross, a_cross_mps2=tp.a_max_mps2, jerk_mps3=tp.jerk_max_mps3,
-        length_m=scenario.vehicle.length_m, width_m=scenario.vehicle.width_m,
-        headway_m=d.params.safety_distance_m, hold_margin_m=sup.hold_margin_m,
-    )
-    d_stop = float(stop_distance_m(np.array([v_cross]), np.array([0.0]),
-                                   sup.emergency_decel_mps2, sup.emergency_jerk_mps3)[0])
-    gate = FallbackYield(g, fallback, yp, d_stop)
-    move_of = {(m.from_segment, m.to_segment): m.index for m in g.movements}
-    seg_len, box = plant.length_m, plant.box_m
-    dem = plant.demand
-    horizon_m = yp.v_max_mps * YIELD_HORIZON_S
-    #: phased vehicles pushed off their slot (the car-following rule braked them on the
-    #: approach): vehicle -> the movement at whose stop line they yield as a fallback vehicle
-    off_slot: dict[int, int] = {}
-    gate.off_slot = off_slot
-
-    def control(obs: Observation, step: int) -> Command:
-        n = obs.ids.size
-        if not n:
-            return Command(jerk_mps3=np.zeros(0))
-        state = np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2])
-        out = kur.step(obs.ids, obs.seg, state, obs.entered, obs.leader, obs.leader_s_m,
-                       obs.leader_same_segment)
-        slots.add(obs.ids, out.slot_miss)
-        jerk = np.asarray(out.jerk_mps3, dtype=np.float64).copy()
-        hold = np.full(n, math.inf)
-        cross = np.zeros(n, dtype=bool)
-        cands: list[tuple[int, Candidate]] = []
-        for k in range(n):
-            vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
-            m = int(obs.move[k])
-            in_box = m >= 0 and s < -seg_len[sg]
-            if in_box and gate.crossing(vid, m, s + seg_len[sg] + box[m]):
-                cross[k] = True
-                continue
-            if in_box and off_slot.get(vid) == m:
-                off_slot.pop(vid)  # crossed
-            nx = int(obs.next_seg[k])
-            mn = move_of.get((sg, nx), -1) if nx >= 0 else -1
-            if mn < 0 or (mn not in fallback and off_slot.get(vid) != mn):
-                continue
-            if gate.crossing(vid, mn, s):
-                cross[k] = True
-                continue
-            hold[k] = gate.hold_position_m(mn)
-            if s >= -CANDIDATE_RANGE_M:
-                lead = int(obs.leader[k])
-                cands.append((k, Candidate(
-                    vid, mn, s, float(obs.v_mps[k]), float(obs.a_mps2[k]),
-                    float(obs.leader_s_m[k]), float(obs.v_mps[lead]) if lead >= 0 else 0.0,
-                )))
-        if cands:
-            released = gate.step(obs.t_s, [c for _, c in cands], _others(obs, hold))
-            for k, c in cands:
-                if c.vehicle_id in released:
-                    hold[k], cross[k] = math.inf, True
-        if cross.any():
-            jerk[cross] = crossing_jerk(obs.v_mps[cross], obs.a_mps2[cross], yp)
-        jerk, braked = _car_following(state, jerk, obs.leader, obs.leader_s_m, hold, sup, dt)
-        # a phased vehicle braked by the rule, or standing (a queue, a hold for a later wave:
-        # from a standstill it crosses too slowly for its slot), before its stop line has lost
-        # its slot: from now on it yields at that box, if it can still stop before it
-        d_em = stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
-                               sup.emergency_jerk_mps3)
-        lost = braked | (obs.v_mps < STOP_SPEED_MPS)
-        for k in np.flatnonzero(lost & ~cross & ~np.isfinite(hold)).tolist():
-            nx = int(obs.next_seg[k])
-            mn = move_of.get((int(obs.seg[k]), nx), -1) if nx >= 0 else -1
-            if mn >= 0 and obs.s_m[k] + d_em[k] <= gate.hold_position_m(mn):
-                off_slot[int(obs.ids[k])] = mn
-        r, _ = order_parameter(out.theta_rad)
-        return Command(jerk_mps3=jerk, r=float(r), path=out.path)
-
-    def _others(obs: Observation, hold: np.ndarray) -> list[Approach]:
-        """Every vehicle's passages of the boxes ahead within the horizon, and the vehicles
-        the demand inserts within it."""
-        res: list[Approach] = []
-        routes, rmoves = dem.routes, dem.route_moves
-        for k in range(obs.ids.size):
-            vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
-            v, a = float(obs.v_mps[k]), float(obs.a_mps2[k])
-            m = int(obs.move[k])
-            if m >= 0 and s < -seg_len[sg]:
-                res.append(Approach(vid, m, s + seg_len[sg] + box[m], v, a))
-            h, prog = int(plant.hop[vid]), s
-            first = True
-            while h + 1 < routes.shape[1] and routes[vid, h + 1] >= 0 and prog > -horizon_m:
-                mn = int(rmoves[vid, h + 1])
-                res.append(Approach(vid, mn, prog, v, a, held=first and math.isfinite(hold[k])))
-                first = False
-                h += 1
-                prog -= box[mn] + seg_len[int(routes[vid, h])]
-        t = obs.t_s
-        for vid in np.flatnonzero(~np.isfinite(plant.depart_s)
-                                  & (dem.arrival_s < t + YIELD_HORIZON_S)).tolist():
-            if routes.shape[1] < 2 or routes[vid, 1] < 0:
-                continue
-            e = int(routes[vid, 0])
-            lag = max(0.0, float(dem.arrival_s[vid]) - t)
-            res.append(Approach(vid, int(rmoves[vid, 1]), -seg_len[e] - yp.v_max_mps * lag,
-                                d.params.speed_mps, 0.0))
-        return res
-
-    return kur, gate, control
-
-
-def _car_following(
-    state: np.ndarray, jerk: np.ndarray, leader: np.ndarray, lead_s: np.ndarray,
-    hold_m: np.ndarray, p: SupervisorParams, dt: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The stopping invariant towards the leader and the hold position (``inf``: none); the
-    jerk and the mask of the vehicles it braked."""
-    n = state.shape[0]
-    obstacle = hold_m.copy()
-    limit = hold_m.copy()
-    has = leader >= 0
-    if has.any():
-        lr = leader[has]
-        s_hw = p.headway_m + p.headway_margin_m
-        d_l = stop_distance_m(state[lr, 1], state[lr, 2], p.emergency_decel_mps2,
-                              p.emergency_jerk_mps3)
-        obstacle[has] = np.minimum(obstacle[has], lead_s[has] + d_l - s_hw)
-        s1, _, _ = step_state(lead_s[has], state[lr, 1], state[lr, 2],
-                              np.full(lr.size, -p.emergency_jerk_mps3), dt)
-        limit[has] = np.minimum(limit[has], np.maximum(s1, lead_s[has]) - s_hw)
-    assert obstacle.size == n
-    out, changed = filter_jerk(state, jerk, obstacle, dt, p, position_limit_m=limit)
-    return np.asarray(out, dtype=np.float64), np.asarray(changed, dtype=bool)
+    return fb
 
 
 __all__ = ["CANDIDATE_RANGE_M", "NET_VTYPE", "YIELD_HORIZON_S", "run_net"]

@@ -1,0 +1,217 @@
+"""The Kuramoto control of ``kv2x sumo run --net`` (:class:`NetKuramotoControl`): the batched
+:class:`~agent.controller.kuramoto.KuramotoController` on the road design, the yield rule of the
+fallback movements (:class:`infrastructure.roads.yield_rule.FallbackYield`: a vehicle about to
+take one is held at its stop line until its crossing keeps the gap), the vehicles that lost
+their slot yielding the same way, and the car-following rule over it all
+(:func:`agent.safety.safe_following.filter_jerk`)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from agent.controller.factory import kuramoto_controller, road_coordination
+from agent.coordination.phase import order_parameter
+from agent.safety.safe_following import SupervisorParams, filter_jerk, step_state, stop_distance_m
+from agent.scenario.model import Scenario
+from infrastructure.roads.design import RoadDesign
+from infrastructure.roads.yield_rule import (
+    Approach,
+    Candidate,
+    FallbackYield,
+    YieldParams,
+    crossing_jerk,
+)
+from simulator_bridge.evaluation.episode import Command
+from simulator_bridge.evaluation.metrics import STOP_SPEED_MPS
+from simulator_bridge.plant.grid import Observation
+from simulator_bridge.runs.simulate import SlotTally
+from simulator_bridge.sumo.config import SumoExportConfig
+from simulator_bridge.sumo.net_plant import NetSumoPlant, served_movements
+
+__all__ = ["CANDIDATE_RANGE_M", "YIELD_HORIZON_S", "NetKuramotoControl"]
+
+#: A held fallback vehicle is considered for release from this far before its stop line [m].
+CANDIDATE_RANGE_M = 30.0
+#: Other vehicles are considered by the yield rule up to this far (route distance) [s at v_max].
+YIELD_HORIZON_S = 30.0
+
+
+class NetKuramotoControl:
+    """The Kuramoto controller, the yield rule of the fallback movements and the episode
+    callback (the instance itself) that drives both through the car-following rule."""
+
+    def __init__(
+        self, d: RoadDesign, scenario: Scenario, plant: NetSumoPlant, slots: SlotTally
+    ) -> None:
+        self.d = d
+        self.plant = plant
+        self.slots = slots
+        self.dt = scenario.sim.dt_s
+        cp = road_coordination(
+            scenario, wavelength_m=d.params.wavelength_m, speed_mps=d.params.speed_mps,
+            omega_rad_s=d.omega_rad_s, segment_wavelengths_m=d.wavelengths_m,
+        )
+        self.kur = kuramoto_controller(scenario, cp, d.offsets_rad)
+        tp = self.kur.tracker.params
+        self.sup = sup = SupervisorParams(headway_m=d.params.safety_distance_m)
+        g = d.graph
+        self.fallback = {m.index for m in g.movements} - served_movements(d)
+        v_cross = d.params.speed_mps
+        self.yp = yp = YieldParams(
+            dt_s=self.dt, gap_s=d.safety_gap_s,
+            v_max_mps=max(tp.v_max_mps, scenario.speed_limit_mps),
+            a_max_mps2=max(tp.a_max_mps2, SumoExportConfig().accel_mps2),
+            v_cross_mps=v_cross, a_cross_mps2=tp.a_max_mps2, jerk_mps3=tp.jerk_max_mps3,
+            length_m=scenario.vehicle.length_m, width_m=scenario.vehicle.width_m,
+            headway_m=d.params.safety_distance_m, hold_margin_m=sup.hold_margin_m,
+        )
+        d_stop = float(stop_distance_m(np.array([v_cross]), np.array([0.0]),
+                                       sup.emergency_decel_mps2, sup.emergency_jerk_mps3)[0])
+        self.gate = FallbackYield(g, self.fallback, yp, d_stop)
+        self.move_of = {(m.from_segment, m.to_segment): m.index for m in g.movements}
+        self.seg_len, self.box = plant.length_m, plant.box_m
+        self.horizon_m = yp.v_max_mps * YIELD_HORIZON_S
+        #: phased vehicles pushed off their slot (the car-following rule braked them on the
+        #: approach): vehicle -> the movement at whose stop line they yield as a fallback vehicle
+        self.off_slot: dict[int, int] = {}
+        self.gate.off_slot = self.off_slot
+
+    def forget(self, vid: int) -> None:
+        """A vehicle left: the controller, the yield rule and the off-slot list forget it."""
+        self.kur.forget(vid)
+        self.gate.forget(vid)
+        self.off_slot.pop(vid, None)
+
+    def __call__(self, obs: Observation, step: int) -> Command:
+        n = obs.ids.size
+        if not n:
+            return Command(jerk_mps3=np.zeros(0))
+        state = np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2])
+        out = self.kur.step(obs.ids, obs.seg, state, obs.entered, obs.leader, obs.leader_s_m,
+                            obs.leader_same_segment)
+        self.slots.add(obs.ids, out.slot_miss)
+        jerk = np.asarray(out.jerk_mps3, dtype=np.float64).copy()
+        hold, cross = self._yield_at_boxes(obs)
+        if cross.any():
+            jerk[cross] = crossing_jerk(obs.v_mps[cross], obs.a_mps2[cross], self.yp)
+        jerk, braked = _car_following(state, jerk, obs.leader, obs.leader_s_m, hold, self.sup,
+                                      self.dt)
+        self._mark_off_slot(obs, braked, cross, hold)
+        r, _ = order_parameter(out.theta_rad)
+        return Command(jerk_mps3=jerk, r=float(r), path=out.path)
+
+    def _next_move(self, obs: Observation, k: int) -> int:
+        """The movement vehicle row ``k`` takes at its next box (-1: none)."""
+        nx = int(obs.next_seg[k])
+        return self.move_of.get((int(obs.seg[k]), nx), -1) if nx >= 0 else -1
+
+    def _yield_at_boxes(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+        """The hold position of every vehicle (``inf``: none) and the mask of those crossing
+        by their profile: a fallback (or off-slot) vehicle near its stop line is held unless
+        the yield rule releases it."""
+        gate, off_slot, seg_len, box = self.gate, self.off_slot, self.seg_len, self.box
+        n = obs.ids.size
+        hold = np.full(n, math.inf)
+        cross = np.zeros(n, dtype=bool)
+        cands: list[tuple[int, Candidate]] = []
+        for k in range(n):
+            vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
+            m = int(obs.move[k])
+            in_box = m >= 0 and s < -seg_len[sg]
+            if in_box and gate.crossing(vid, m, s + seg_len[sg] + box[m]):
+                cross[k] = True
+                continue
+            if in_box and off_slot.get(vid) == m:
+                off_slot.pop(vid)  # crossed
+            mn = self._next_move(obs, k)
+            if mn < 0 or (mn not in self.fallback and off_slot.get(vid) != mn):
+                continue
+            if gate.crossing(vid, mn, s):
+                cross[k] = True
+                continue
+            hold[k] = gate.hold_position_m(mn)
+            if s >= -CANDIDATE_RANGE_M:
+                lead = int(obs.leader[k])
+                cands.append((k, Candidate(
+                    vid, mn, s, float(obs.v_mps[k]), float(obs.a_mps2[k]),
+                    float(obs.leader_s_m[k]), float(obs.v_mps[lead]) if lead >= 0 else 0.0,
+                )))
+        if cands:
+            released = gate.step(obs.t_s, [c for _, c in cands], self._others(obs, hold))
+            for k, c in cands:
+                if c.vehicle_id in released:
+                    hold[k], cross[k] = math.inf, True
+        return hold, cross
+
+    def _mark_off_slot(self, obs: Observation, braked: np.ndarray, cross: np.ndarray,
+                       hold: np.ndarray) -> None:
+        """A phased vehicle braked by the rule, or standing (a queue, a hold for a later wave:
+        from a standstill it crosses too slowly for its slot), before its stop line has lost
+        its slot: from now on it yields at that box, if it can still stop before it."""
+        sup = self.sup
+        d_em = stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
+                               sup.emergency_jerk_mps3)
+        lost = braked | (obs.v_mps < STOP_SPEED_MPS)
+        for k in np.flatnonzero(lost & ~cross & ~np.isfinite(hold)).tolist():
+            mn = self._next_move(obs, k)
+            if mn >= 0 and obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
+                self.off_slot[int(obs.ids[k])] = mn
+
+    def _others(self, obs: Observation, hold: np.ndarray) -> list[Approach]:
+        """Every vehicle's passages of the boxes ahead within the horizon, and the vehicles
+        the demand inserts within it."""
+        plant, seg_len, box = self.plant, self.seg_len, self.box
+        dem = plant.demand
+        res: list[Approach] = []
+        routes, rmoves = dem.routes, dem.route_moves
+        for k in range(obs.ids.size):
+            vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
+            v, a = float(obs.v_mps[k]), float(obs.a_mps2[k])
+            m = int(obs.move[k])
+            if m >= 0 and s < -seg_len[sg]:
+                res.append(Approach(vid, m, s + seg_len[sg] + box[m], v, a))
+            h, prog = int(plant.hop[vid]), s
+            first = True
+            while (h + 1 < routes.shape[1] and routes[vid, h + 1] >= 0
+                   and prog > -self.horizon_m):
+                mn = int(rmoves[vid, h + 1])
+                res.append(Approach(vid, mn, prog, v, a, held=first and math.isfinite(hold[k])))
+                first = False
+                h += 1
+                prog -= box[mn] + seg_len[int(routes[vid, h])]
+        t = obs.t_s
+        for vid in np.flatnonzero(~np.isfinite(plant.depart_s)
+                                  & (dem.arrival_s < t + YIELD_HORIZON_S)).tolist():
+            if routes.shape[1] < 2 or routes[vid, 1] < 0:
+                continue
+            e = int(routes[vid, 0])
+            lag = max(0.0, float(dem.arrival_s[vid]) - t)
+            res.append(Approach(vid, int(rmoves[vid, 1]), -seg_len[e] - self.yp.v_max_mps * lag,
+                                self.d.params.speed_mps, 0.0))
+        return res
+
+
+def _car_following(
+    state: np.ndarray, jerk: np.ndarray, leader: np.ndarray, lead_s: np.ndarray,
+    hold_m: np.ndarray, p: SupervisorParams, dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The stopping invariant towards the leader and the hold position (``inf``: none); the
+    jerk and the mask of the vehicles it braked."""
+    n = state.shape[0]
+    obstacle = hold_m.copy()
+    limit = hold_m.copy()
+    has = leader >= 0
+    if has.any():
+        lr = leader[has]
+        s_hw = p.headway_m + p.headway_margin_m
+        d_l = stop_distance_m(state[lr, 1], state[lr, 2], p.emergency_decel_mps2,
+                              p.emergency_jerk_mps3)
+        obstacle[has] = np.minimum(obstacle[has], lead_s[has] + d_l - s_hw)
+        s1, _, _ = step_state(lead_s[has], state[lr, 1], state[lr, 2],
+                              np.full(lr.size, -p.emergency_jerk_mps3), dt)
+        limit[has] = np.minimum(limit[has], np.maximum(s1, lead_s[has]) - s_hw)
+    assert obstacle.size == n
+    out, changed = filter_jerk(state, jerk, obstacle, dt, p, position_limit_m=limit)
+    return np.asarray(out, dtype=np.float64), np.asarray(changed, dtype=bool)
