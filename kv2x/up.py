@@ -129,11 +129,15 @@ def _up_settings(config: UpConfig | int, out_dir: str | Path | None,
         raise UpError(f"bad settings: {exc}") from None
 
 
-def _router_ports(cfg: UpConfig, host: str) -> list[int]:
-    """One port per router: ``--port`` and the ones after it, else free ones."""
+def _router_endpoints(cfg: UpConfig, host: str) -> tuple[list[str], dict[str, int]]:
+    """One endpoint per router (``tls/`` with ``--secure``, else ``tcp/``) on ``--port`` and
+    the ports after it, else on free ones; and the port by router name."""
     if cfg.port is None:
-        return [free_port(host) for _ in range(cfg.routers)]
-    return [cfg.port + k for k in range(cfg.routers)]
+        ports = [free_port(host) for _ in range(cfg.routers)]
+    else:
+        ports = [cfg.port + k for k in range(cfg.routers)]
+    endpoints = [f"{'tls' if cfg.secure else 'tcp'}/{host}:{p}" for p in ports]
+    return endpoints, dict(zip(router_names(cfg.routers), ports, strict=True))
 
 
 def _identities(
@@ -199,10 +203,8 @@ def run_up(
     (out / "logs").mkdir(parents=True, exist_ok=True)
     (out / "agents").mkdir(parents=True, exist_ok=True)
     host = "127.0.0.1"
-    ports = _router_ports(cfg, host)
-    endpoints = [f"{'tls' if cfg.secure else 'tcp'}/{host}:{p}" for p in ports]
+    endpoints, mesh = _router_endpoints(cfg, host)  # mesh: router name -> port
     endpoint = endpoints[0]
-    mesh = dict(zip(router_names(cfg.routers), ports, strict=True))  # router name -> port
     security = SECURITY_MTLS_ACL if cfg.secure else SECURITY_INSECURE
     configs = child_configs(cfg, endpoints, out, _identities(cfg, out, endpoints, security))
     fleet = ChildProcesses(

@@ -94,20 +94,13 @@ def build_summary(
     summary["stop_reason"] = stop_reason if stop_reason else (
         None if summary["complete"] else "the plant wrote no summary"
     )
-    agents: dict[str, Any] = {}
-    totals: dict[str, int] = {}
-    for i in range(cfg.vehicles):
-        rep = read_json(out / "agents" / f"{i}.json")
-        agents[str(i)] = rep if isinstance(rep, dict) else None
-        for k, v in (agents[str(i)] or {}).get("phase_rx", {}).items():
-            totals[k] = totals.get(k, 0) + int(v)
+    agents, totals = _agent_reports(cfg.vehicles, out)
     summary["processes"] = [dict(p) for p in processes]
     summary["agents"] = agents
     summary["phase_rx_total"] = totals
     lock = summary.get("lockstep") or {}
     summary["missed_deadlines"] = lock.get("missed_deadlines")
     summary["missed_deadline_fraction"] = lock.get("missed_deadline_fraction")
-    agent0 = configs.get("agent-0")
     topology = cfg.agent.topology  # type: ignore[attr-defined]
     summary["topology"] = topology
     if topology == "aggregate":
@@ -127,8 +120,37 @@ def build_summary(
         else {n: read_json(out / f"{n}.json") for n in names}
     )
     summary["rx_drops_by_stream"] = _drops_by_process(summary, agents)
+    summary["up"] = _up_block(
+        cfg, configs, endpoint=endpoint, security=security, router_restarts=router_restarts,
+        agent_restarts=agent_restarts, wall_s=wall_s,
+        agent_reports=sum(r is not None for r in agents.values()),
+    )
+    return summary
+
+
+def _agent_reports(vehicles: int, out: Path) -> tuple[dict[str, Any], dict[str, int]]:
+    """Every agent's report by vehicle id (None where it wrote none) and their ``phase_rx``
+    counters summed."""
+    agents: dict[str, Any] = {}
+    totals: dict[str, int] = {}
+    for i in range(vehicles):
+        rep = read_json(out / "agents" / f"{i}.json")
+        agents[str(i)] = rep if isinstance(rep, dict) else None
+        for k, v in (agents[str(i)] or {}).get("phase_rx", {}).items():
+            totals[k] = totals.get(k, 0) + int(v)
+    return agents, totals
+
+
+def _up_block(
+    cfg: UpConfig, configs: Mapping[str, Any], *, endpoint: str, security: str,
+    router_restarts: int, agent_restarts: Mapping[str, int] | None, wall_s: float,
+    agent_reports: int,
+) -> dict[str, Any]:
+    """``summary["up"]``: how ``kv2x up`` ran the system (routers, security, the agents' and
+    the plant's settings, the restarts, the wall time)."""
+    agent0 = configs.get("agent-0")
     agg_cfg = configs.get("aggregator")
-    summary["up"] = {
+    return {
         "vehicles": cfg.vehicles,
         "endpoint": endpoint,
         "routers": [
@@ -141,7 +163,7 @@ def build_summary(
         "latency_ms": cfg.agent.latency_ms,  # type: ignore[attr-defined]
         "loss": cfg.agent.loss,  # type: ignore[attr-defined]
         "barrier_ms": agent0.barrier_ms if isinstance(agent0, AgentConfig) else None,
-        "topology": topology,
+        "topology": cfg.agent.topology,  # type: ignore[attr-defined]
         "clock": cfg.plant.clock,  # type: ignore[attr-defined]
         "rate_hz": cfg.plant.rate_hz,  # type: ignore[attr-defined]
         "router_restarts": router_restarts,
@@ -150,10 +172,9 @@ def build_summary(
             agg_cfg.deadline_ms if isinstance(agg_cfg, AggregatorConfig) else None
         ),
         "wall_s": round(wall_s, 3),
-        "agent_reports": sum(r is not None for r in agents.values()),
+        "agent_reports": agent_reports,
         "spat": cfg.spat,
     }
-    return summary
 
 
 def spat_problem(report: dict[str, Any] | None) -> str | None:

@@ -289,11 +289,8 @@ def run_spat(
     etsi = (EtsiView.create(dsg.network, specs, speed_limit_mps=scenario.speed_limit_mps)
             if opts.etsi else None)
     bc = SpatBroadcaster(
-        specs,
-        timing,
-        feed_timeout_ns=round(opts.feed_timeout_ms * 1e6),
-        max_skew_ns=round(opts.max_skew_ms * 1e6),
-        sender_id=opts.node_id,
+        specs, timing, feed_timeout_ns=round(opts.feed_timeout_ms * 1e6),
+        max_skew_ns=round(opts.max_skew_ms * 1e6), sender_id=opts.node_id,
     )
     clock = FeedClock(opts.clock)
     net = opts.network
@@ -312,15 +309,9 @@ def run_spat(
         responder.start()
         try:
             node.token(wire.alive_key(net, "spat", opts.node_id))
-            LOG.info(
-                "spat broadcaster up: network %s, %d intersections, %.3g Hz, feed timeout %g ms, "
-                "clock %s",
-                net,
-                len(specs),
-                opts.rate_hz,
-                opts.feed_timeout_ms,
-                opts.clock,
-            )
+            LOG.info("spat broadcaster up: network %s, %d intersections, %.3g Hz, feed timeout "
+                     "%g ms, clock %s", net, len(specs), opts.rate_hz, opts.feed_timeout_ms,
+                     opts.clock)
             if on_ready is not None:
                 on_ready()
             period.start()
@@ -330,15 +321,8 @@ def run_spat(
                                  fetch_design(node.session, net, opts.design_timeout_s, stop),
                                  net)
                     checked = True
-                items = [(i.key_expr, i.payload) for i in inbox.drain()]
-                if opts.clock == "sim":
-                    _observe_stamps(clock, items)
-                now_ns = clock.now_ns()
-                quiet_ns = clock.silence_ns(now_ns)
-                bc.take_phases(items, now_ns, silence_ns=quiet_ns)
-                for msg in bc.tick(now_ns, silence_ns=quiet_ns):
-                    out.spat(msg)
-                out.mapem_if_due()
+                _tick(bc, clock, [(i.key_expr, i.payload) for i in inbox.drain()], out,
+                      sim_clock=opts.clock == "sim")
                 period.wait(stop)
             LOG.info("spat broadcaster stopping after %d messages", out.sent)
         finally:
@@ -355,6 +339,20 @@ def run_spat(
         **q_counts,
     )
     return rep
+
+
+def _tick(bc: SpatBroadcaster, clock: FeedClock, items: Sequence[tuple[str, bytes]],
+          out: _SpatOutputs, *, sim_clock: bool) -> None:
+    """One period: take the drained phases (with the sim clock, first move the feed clock to
+    their stamps), publish every SPaT message due, and the MAPEMs when due."""
+    if sim_clock:
+        _observe_stamps(clock, items)
+    now_ns = clock.now_ns()
+    quiet_ns = clock.silence_ns(now_ns)
+    bc.take_phases(items, now_ns, silence_ns=quiet_ns)
+    for msg in bc.tick(now_ns, silence_ns=quiet_ns):
+        out.spat(msg)
+    out.mapem_if_due()
 
 
 def _observe_stamps(clock: FeedClock, items: Sequence[tuple[str, bytes]]) -> None:
