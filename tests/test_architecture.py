@@ -7,14 +7,16 @@
   package and everything below it; ``.x`` is relative to the top-level package).
 - No import circles between files (module-level, function-level and ``TYPE_CHECKING`` imports all
   count).
-- Sizes: no package module over 500 lines.
+- Sizes: no package module over 500 lines; at most :data:`MAX_LONG_FUNCTIONS` functions over
+  :data:`LONG_FUNCTION_LINES` lines (each ``def`` by its span in the syntax tree), so the count
+  cannot grow back.
 """
 
 from __future__ import annotations
 
 import ast
 import re
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import pytest
@@ -23,6 +25,10 @@ REPO = Path(__file__).resolve().parents[1]
 #: top-level package -> layer (higher imports lower)
 LAYER = {"agent": 0, "infrastructure": 1, "simulator_bridge": 2, "kv2x": 3}
 MAX_MODULE_LINES = 500
+LONG_FUNCTION_LINES = 80
+#: The functions over LONG_FUNCTION_LINES lines in package modules today (issue 20's target is
+#: 5): lower it as functions are split, never raise it.
+MAX_LONG_FUNCTIONS = 21
 
 
 def module_name(path: Path) -> str:
@@ -200,6 +206,53 @@ def test_no_package_module_over_the_size_limit() -> None:
         if (n := len(p.read_text(encoding="utf-8").splitlines())) > MAX_MODULE_LINES
     ]
     assert not big, "\n".join(big)
+
+
+def long_functions(paths: Iterable[Path]) -> list[str]:
+    """Every function (``def`` or ``async def``, methods and nested ones included) over
+    :data:`LONG_FUNCTION_LINES` lines in ``paths``, by its span in the syntax tree
+    (``end_lineno - lineno + 1``), as ``path:line name: N lines``."""
+    out = []
+    for path in paths:
+        tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                assert node.end_lineno is not None
+                n = node.end_lineno - node.lineno + 1
+                if n > LONG_FUNCTION_LINES:
+                    out.append(f"{path.relative_to(REPO)}:{node.lineno} {node.name}: {n} lines")
+    return out
+
+
+def test_functions_over_80_lines_do_not_grow_in_number() -> None:
+    long = long_functions(package_files())
+    assert len(long) <= MAX_LONG_FUNCTIONS, (
+        f"{len(long)} functions over {LONG_FUNCTION_LINES} lines (limit {MAX_LONG_FUNCTIONS}); "
+        "split the new one into well-named helpers:\n" + "\n".join(sorted(long))
+    )
+
+
+def test_the_long_function_count_sees_every_def_by_its_span() -> None:
+    n = LONG_FUNCTION_LINES
+
+    def body(indent: int, lines: int) -> str:
+        return "".join(f"{' ' * indent}x{k} = {k}\n" for k in range(lines))
+
+    src = REPO / "agent" / "_probe_for_test.py"
+    src.write_text(
+        "def short():\n" + body(4, n - 1)  # n lines: not counted
+        + "\n\nclass C:\n    async def long(self):\n" + body(8, 1)
+        + "        def inner():\n" + body(12, n)  # n + 1 lines
+        + "        return 1\n"  # long: 1 + 1 + (n + 1) + 1 lines
+    )
+    try:
+        found = long_functions([src])
+    finally:
+        src.unlink()
+    rel = src.relative_to(REPO)
+    assert sorted(found) == sorted([
+        f"{rel}:{n + 4} long: {n + 4} lines", f"{rel}:{n + 6} inner: {n + 1} lines",
+    ])
 
 
 def test_loading_a_scenario_imports_no_solver_network_or_simulator() -> None:
