@@ -12,7 +12,7 @@ import subprocess
 import threading
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
@@ -130,6 +130,7 @@ def stop_children(
         c.log.close()
 
 
+@dataclass
 class ChildProcesses:
     """The children of one run, every one started kept in start order (restarted ones
     appended), the latest per router and per vehicle, and the restart counters.
@@ -139,25 +140,27 @@ class ChildProcesses:
     aggregator's exit does not fail the run.
     """
 
-    def __init__(
-        self, cfg: UpConfig, configs: Mapping[str, BaseModel], mesh: Mapping[str, int],
-        out: Path, *, python: str, host: str, allow_agent_failures: bool,
-        allow_roadside_failure: bool,
-    ) -> None:
-        self.cfg = cfg
-        self.configs = configs
-        self.mesh = mesh
-        self.out = out
-        self.python = python
-        self.host = host
-        self.allow_agent_failures = allow_agent_failures
-        self.allow_roadside_failure = allow_roadside_failure
-        self.children: list[Child] = []
-        self.routers: dict[str, Child] = {}  # latest per router
-        self.agents: dict[str, Child] = {}  # latest per vehicle
-        self.router_restarts = 0
-        self._restarts_of: dict[str, int] = dict.fromkeys(mesh, 0)
-        self.agent_restarts = {n: 0 for n in configs if n.startswith("agent-")}
+    cfg: UpConfig
+    configs: Mapping[str, BaseModel]
+    mesh: Mapping[str, int]
+    out: Path
+    _: KW_ONLY
+    python: str
+    host: str
+    allow_agent_failures: bool
+    allow_roadside_failure: bool
+    children: list[Child] = field(default_factory=list, init=False)
+    routers: dict[str, Child] = field(default_factory=dict, init=False)
+    """The latest process per router."""
+    agents: dict[str, Child] = field(default_factory=dict, init=False)
+    """The latest process per vehicle."""
+    router_restarts: int = field(default=0, init=False)
+    agent_restarts: dict[str, int] = field(default_factory=dict, init=False)
+    _restarts_of: dict[str, int] = field(default_factory=dict, init=False)
+
+    def __post_init__(self) -> None:
+        self._restarts_of = dict.fromkeys(self.mesh, 0)
+        self.agent_restarts = {n: 0 for n in self.configs if n.startswith("agent-")}
 
     def spawn(self, name: str, child: BaseModel) -> Child:
         """Start ``python -m <child's module> <flags>`` with its output in ``logs/<name>.log``."""

@@ -54,13 +54,13 @@ from numpy.typing import NDArray
 from agent.controller.factory import grid_coordination, kuramoto_controller
 from agent.controller.kuramoto import KuramotoController
 from agent.coordination import phase as ph
-from agent.coordination.phase import order_parameter
+from agent.coordination.phase import FloatArray, order_parameter
 from agent.scenario.model import Scenario
 from simulator_bridge.evaluation.episode import Command
 from simulator_bridge.plant.grid import Observation
 from simulator_bridge.runs.simulate import RunResult, make_tracker_params
 from simulator_bridge.sumo.lights import SpatLights
-from simulator_bridge.sumo.mixed_config import MixedConfig, choose_agents, run_key
+from simulator_bridge.sumo.mixed_config import BoolArray, MixedConfig, choose_agents, run_key
 from simulator_bridge.sumo.run import (
     SumoRunResult,
     finish_session,
@@ -69,9 +69,6 @@ from simulator_bridge.sumo.run import (
     summarize_sumo,
 )
 from simulator_bridge.sumo.session import SessionOptions
-
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
 
 def pacemaker_mean_field(
