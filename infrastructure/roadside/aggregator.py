@@ -46,7 +46,8 @@ import os
 import threading
 import time
 from collections.abc import Sequence
-from typing import Any
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -58,6 +59,9 @@ from agent.runtime.process_config import (
     add_config_arguments,
     load_config,
 )
+
+if TYPE_CHECKING:
+    from agent.scenario.model import Scenario
 
 __all__ = [
     "AggregatorCore", "build_parser", "main", "register", "run_aggregator",
@@ -205,33 +209,39 @@ def _quantiles_ms(samples_ns: Sequence[int]) -> dict[str, float | int]:
             "p99": round(float(np.percentile(a, 99)), 4), "max": round(float(a.max()), 4)}
 
 
+@dataclass
 class _AggregatorRun:
     """The receiving and publishing of one :func:`run_aggregator` run around its
     :class:`AggregatorCore`: the receive filters, each step's deadline, the design check on the
     first state, the router and plant watch, and the timing samples."""
 
-    def __init__(self, opts: AggregatorConfig, scenario: Any, core: AggregatorCore, node: Any,
-                 pubs: dict[str, Any], plant: Any, stop: threading.Event) -> None:
-        self.opts = opts
-        self.scenario = scenario
-        self.core = core
-        self.node = node
-        self.pubs = pubs
-        self.plant = plant
-        self.stop = stop
-        dt_ns = round(scenario.sim.dt_s * 1e9)
+    opts: AggregatorConfig
+    scenario: Scenario
+    core: AggregatorCore
+    node: Any
+    pubs: dict[str, Any]
+    plant: Any
+    stop: threading.Event
+    phase_filter: wire.ReceiveFilter = field(init=False)
+    state_filter: wire.ReceiveFilter = field(init=False)
+    plant_presence: Absence = field(init=False)
+    checked: bool = field(default=False, init=False)
+    now_ns: int = field(default=0, init=False)
+    step_deadline: dict[int, float] = field(default_factory=dict, init=False)
+    first_seen: dict[int, int] = field(default_factory=dict, init=False)
+    publish_ns: list[int] = field(default_factory=list, init=False)
+    lost_at: float | None = field(default=None, init=False)
+    outage: dict[str, int] = field(
+        default_factory=lambda: {"router_losses": 0, "reconnects": 0}, init=False
+    )
+
+    def __post_init__(self) -> None:
+        dt_ns = round(self.scenario.sim.dt_s * 1e9)
         self.phase_filter = wire.ReceiveFilter(max_age_ns=round(1e9), max_skew_ns=2 * dt_ns)
         # States carry the plant's simulation time: seq order only, re-synced after 1 s of
         # silence.
         self.state_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=1_000_000_000)
-        self.checked = False
-        self.now_ns = 0
-        self.step_deadline: dict[int, float] = {}
-        self.first_seen: dict[int, int] = {}
-        self.publish_ns: list[int] = []
-        self.plant_presence = Absence(opts.plant_grace_s)
-        self.lost_at: float | None = None
-        self.outage = {"router_losses": 0, "reconnects": 0}
+        self.plant_presence = Absence(self.opts.plant_grace_s)
 
     def wait_s(self) -> float:
         """How long to wait for the next arrival: the idle timeout, or less to the pending

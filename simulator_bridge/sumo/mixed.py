@@ -115,26 +115,24 @@ class MixedRunResult:
     extra: dict[str, object] = field(default_factory=dict)
 
 
+@dataclass
 class _MixedControl:
     """The controller callback of a mixed run: the agents' mean field with the roadside
     pacemaker (its largest per-step jump kept), the lights set from it every step, and the
     agents stepped as one batch with their human leaders (counted in ``behind_human``)."""
 
-    def __init__(self, kur: KuramotoController, lights: SpatLights, mod: Any, agent: BoolArray,
-                 offsets: FloatArray, lam: float, omega: float, dt: float,
-                 weight: float) -> None:
-        self.kur = kur
-        self.lights = lights
-        self.mod = mod
-        self.agent = agent
-        self.offsets = offsets
-        self.lam = lam
-        self.omega = omega
-        self.dt = dt
-        self.weight = weight
-        self.psi_prev: float | None = None
-        self.max_jump = 0.0
-        self.behind_human = 0
+    kur: KuramotoController
+    lights: SpatLights
+    mod: Any
+    agent: BoolArray
+    offsets: FloatArray
+    lam: float
+    omega: float
+    dt: float
+    weight: float
+    psi_prev: float | None = field(default=None, init=False)
+    max_jump: float = field(default=0.0, init=False)
+    behind_human: int = field(default=0, init=False)
 
     def __call__(self, obs: Observation, step: int) -> Command:
         n = obs.ids.size
