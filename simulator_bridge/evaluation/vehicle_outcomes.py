@@ -192,17 +192,11 @@ def vehicle_outcomes(
     completion = "none unfinished"
     if unfinished.any():
         if remaining_m is not None and speed_now_mps is not None:
-            u = np.flatnonzero(unfinished)
-            never = ~np.isfinite(v_in[u])  # never entered: whole route from standstill
-            rem = np.where(never, route_length_m[u], np.asarray(remaining_m)[u])
-            v_now = np.where(never, 0.0, np.nan_to_num(np.asarray(speed_now_mps)[u]))
-            dt_rest, fuel_rest = free_speed_completion(rem, v_now, free_speed_mps, body, model)
-            t_exit[u] += dt_rest
-            fuel_raw[u] += fuel_rest
-            v_out[u] = free_speed_mps
-            if entry_speed_mps is not None:
-                v_in = v_in.copy()
-                v_in[u[never]] = 0.0
+            v_in = _complete_at_free_speed(
+                np.flatnonzero(unfinished), route_length_m, remaining_m, speed_now_mps,
+                free_speed_mps, body, model, t_exit, fuel_raw, v_in, v_out,
+                entry_speed_mps is not None,
+            )
             completion = ("time and fuel so far plus the rest of the route at the free speed "
                           "(a lower bound)")
         else:
@@ -233,3 +227,24 @@ def vehicle_outcomes(
         exit_speed_mps=v_out,
         completion=completion,
     )
+
+
+def _complete_at_free_speed(
+    u: IntArray, route_length_m: FloatArray, remaining_m: FloatArray, speed_now_mps: FloatArray,
+    free_speed_mps: float, body: VehicleBodyParams, model: FuelModel, t_exit: FloatArray,
+    fuel_raw: FloatArray, v_in: FloatArray, v_out: FloatArray, entry_tracked: bool,
+) -> FloatArray:
+    """Complete the unfinished vehicles ``u`` at the free speed in place (exit time, raw fuel,
+    exit speed); one never admitted drives its whole route from standstill. Returns the entry
+    speeds (a never-admitted vehicle's is 0 where entry speeds are tracked)."""
+    never = ~np.isfinite(v_in[u])
+    rem = np.where(never, route_length_m[u], np.asarray(remaining_m)[u])
+    v_now = np.where(never, 0.0, np.nan_to_num(np.asarray(speed_now_mps)[u]))
+    dt_rest, fuel_rest = free_speed_completion(rem, v_now, free_speed_mps, body, model)
+    t_exit[u] += dt_rest
+    fuel_raw[u] += fuel_rest
+    v_out[u] = free_speed_mps
+    if entry_tracked:
+        v_in = v_in.copy()
+        v_in[u[never]] = 0.0
+    return v_in

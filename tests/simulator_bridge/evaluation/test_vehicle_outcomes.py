@@ -158,7 +158,9 @@ def test_every_counted_vehicle_enters_the_means(controller: str) -> None:
                                                      abs=1e-4)
     # the unfinished ones are completed, never dropped: the mean is above that of finished ones
     # with their time so far only (a lower bound on a lower bound)
-    so_far = (np.where(res.finished, res.exit_s, res.t_end_s) - res.arrival_s)[c]
+    # (travel times exclude the entry link's free time: it lies outside the measured section)
+    link_free = res.entry_free_s if res.entry_free_s is not None else 0.0
+    so_far = (np.where(res.finished, res.exit_s, res.t_end_s) - res.arrival_s - link_free)[c]
     assert float(out.travel_time_s[c].mean()) > float(so_far.mean())
     # the baseline tuning uses the same rule
     assert delay_vs_speed_limit_s_per_km(res) == pytest.approx(float(out.delay_s_per_km[c].mean()))
