@@ -1,0 +1,329 @@
+"""Measure every numba kernel against its numpy twin: compile, cache load, runtime, episode share.
+
+Run: ``.venv/bin/python bench/bench_kernels.py [--repeat R] [--episode-s S] [--no-episode]``.
+
+1. **Compile and load** (agent-side kernels): a child process with a fresh ``NUMBA_CACHE_DIR``
+   (a temp dir) calls each operation's compiled form once at n=1 and once at n=150; the time of
+   those first calls is the compile (plus numba's own first import); a second child on the same
+   cache dir gives the cache-load time. numba's ``numba:compile`` events give the compile seconds
+   per dispatcher (top-level only), so the simulator kernels are covered by the episode child.
+2. **Runtime**: per operation, the compiled and the numpy form on the same input at n=1 and
+   n=150, the minimum over ``R`` repeats of the mean per call (the host is shared: minima).
+3. **Share**: a paper episode of ``S`` seconds (fresh cache again) under the compile recorder and
+   cProfile: each operation's Python caller's cumulative time as a share of the episode.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import json
+import os
+import pstats
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SIZES = (1, 150)
+
+
+# ---------------------------------------------------------------------------------------------
+# The operations, each as (compiled form, numpy form) on one input of n vehicles
+# ---------------------------------------------------------------------------------------------
+
+
+def _ops(n: int) -> dict[str, tuple[Callable[[], Any], Callable[[], Any]]]:
+    from agent.controller.kuramoto import CoordinationParams, KuramotoController
+    from agent.coordination import phase as ph
+    from agent.design.network_design import design
+    from agent.safety import safe_following as sf
+    from agent.scenario.model import PAPER, scenario_tracker_params
+    from agent.tracker import dense_qp as td
+    from agent.tracker import fallback as fb
+    from agent.tracker import plan as tp
+    from agent.tracker.batch import BatchTracker, TrackerParams
+    from agent.tracker.qp_batch import BatchDenseQp
+    from agent.tracker.qp_problem import QpStructure
+
+    rng = np.random.default_rng(7)
+    p_c, p_n = TrackerParams(), TrackerParams(compiled_kernels=False)
+    ops: dict[str, tuple[Callable[[], Any], Callable[[], Any]]] = {}
+
+    # tracker.plan_kernel: analytic min-jerk plan, samples, admissibility
+    bt = BatchTracker(p_c)
+    t = rng.uniform(0.3, 12.0, n)
+    x = np.column_stack([-t * 10.0 + rng.uniform(-6, 6, n), 10.0 + rng.uniform(-4, 4, n),
+                         rng.uniform(-1.5, 1.5, n)])
+    lead = x[:, :1] + rng.uniform(5.0, 25.0, (n, 1)) + 9.0 * bt._t_state[None, :]
+    from agent.tracker import plan_kernel as tk
+
+    def plan_numpy() -> Any:
+        plan = tp.solve_min_jerk(x, t, 10.0)
+        st, u = tp.sample_plan(plan, bt._basis, bt._t_state, bt._t_jerk)
+        return tp.check_plan_constraints(st, u, t, 10.0, lead, p_c)
+
+    ops["tracker.plan"] = (
+        lambda: tk.analytic_path(x, t, 10.0, lead, bt._basis, bt._t_state, bt._t_jerk, p_c),
+        plan_numpy,
+    )
+
+    # tracker.guard_kernel
+    from agent.tracker import guard_kernel as gk
+
+    u = rng.uniform(-5, 5, n)
+    a = rng.uniform(-3, 2, n)
+    ops["tracker.guard"] = (
+        lambda: gk.guard_jerk_rows(u, a, p_c.a_max_mps2, p_c.a_min_mps2, p_c.dt_s,
+                                   p_c.jerk_min_mps3, p_c.jerk_max_mps3),
+        lambda: fb.guard_jerk(u, a, p_c),
+    )
+
+    # tracker.fallback_kernel: the fallback law rolled out over the horizon
+    h = p_c.horizon_steps
+    state = np.column_stack([rng.uniform(-150, 0, n), rng.uniform(0, 14, n),
+                             rng.uniform(-3, 2, n)])
+    leader = state[:, 0] + rng.uniform(5.0, 50.0, n)
+    leader_path = leader[:, None] + 8.0 * p_c.dt_s * np.arange(1, h + 1)[None, :]
+    ops["tracker.fallback"] = (
+        lambda: fb.fallback_rollout(state, 10.0, leader_path, p_c),
+        lambda: fb.fallback_rollout_numpy(state, 10.0, leader_path, p_n),
+    )
+
+    # tracker.qp_batch_kernel: set-up of the batched dense QPs
+    sys.path.insert(0, str(ROOT))
+    from tests.agent.tracker.qp_problems import V_D, qp_problems
+
+    st = QpStructure.build(p_c.horizon_steps, p_c.dt_s)
+    probs = [(x0, tt, ld, rel) for x0, tt, ld, rel in qp_problems(p_c, max(n, 45))][:n]
+    b_c = BatchDenseQp(st, p_c, td.DenseQpCache(st, p_c))
+    b_n = BatchDenseQp(st, p_n, td.DenseQpCache(st, p_n))
+    x0 = np.array([pr[0] for pr in probs])
+    tq_go = np.array([pr[1] for pr in probs])
+    leads = np.array([np.full(h, np.nan) if pr[2] is None else pr[2] for pr in probs])
+    rel = np.array([pr[3] for pr in probs])
+    start = rng.uniform(-2, 2, (len(probs), h))
+    has = rng.random(len(probs)) < 0.6
+    tq = np.array([np.eye(3) * (k + 1.0) for k in range(len(probs))])
+    xi = rng.uniform(-50, 10, (len(probs), 3))
+    ops["tracker.qp_batch(prepare)"] = (
+        lambda: b_c._prepare_compiled(x0, tq_go, V_D, leads, rel, start, has, tq, xi),
+        lambda: b_n._prepare_numpy(x0, tq_go, V_D, leads, rel, start, has, tq, xi),
+    )
+
+    # coordination.phase_kernel: the all-to-all coordination step
+    grp = rng.integers(0, max(1, n // 6), n)
+    s = rng.uniform(-200, 0, n)
+    theta = rng.uniform(-np.pi, np.pi, n)
+    off = rng.uniform(-np.pi, np.pi, n)
+    ops["coordination.step"] = (
+        lambda: ph.coordination_step_all_to_all(theta, grp, s, off, 0.6, 0.3, 0.1, compiled=True),
+        lambda: ph.coordination_step_all_to_all(theta, grp, s, off, 0.6, 0.3, 0.1,
+                                                compiled=False),
+    )
+
+    # coordination.phase_kernel.reset_targets: the spacing reset's cascade (n >= 16 compiled)
+    def reset(min_n: int) -> Callable[[], Any]:
+        def go() -> Any:
+            old = ph.COMPILED_RESET_MIN_N
+            ph.COMPILED_RESET_MIN_N = min_n
+            try:
+                return ph.spacing_reset(theta, 0.2, grp, s)
+            finally:
+                ph.COMPILED_RESET_MIN_N = old
+        return go
+
+    ops["coordination.reset"] = (reset(0), reset(10**9))
+
+    # controller.leader_kernel: leaders' shifted plans
+    dsg = design(PAPER)
+    ctrls = []
+    for c in (True, False):
+        tpp = scenario_tracker_params(PAPER).model_copy(update={"compiled_kernels": c})
+        ctrls.append(KuramotoController(CoordinationParams.from_design(dsg, PAPER.sim.dt_s),
+                                        tpp, dsg.offsets_rad))
+    hh = ctrls[0].tracker_params.horizon_steps
+    ids = np.arange(n, dtype=np.int64)
+    for i in range(n):
+        plan_i = rng.uniform(-100.0, 0.0) + np.cumsum(rng.uniform(0.0, 1.5, hh))
+        for c in ctrls:
+            c.seed_plan(i, plan_i)
+    lsel = np.where(np.arange(n) > 0, np.arange(n) - 1, -1).astype(np.int64) if n > 1 else \
+        np.array([0], dtype=np.int64)
+    ops["controller.leader"] = (
+        lambda: ctrls[0]._predict_leaders(ids, state, lsel, leader),
+        lambda: ctrls[1]._predict_leaders(ids, state, lsel, leader),
+    )
+
+    # safety.safe_following_kernel: the supervisor's car-following filter
+    sp = sf.SupervisorParams()
+    jerk = rng.uniform(-2, 2, n)
+    obst = state[:, 0] + rng.uniform(2.0, 30.0, n)
+    ops["safety.filter"] = (
+        lambda: sf.filter_jerk(state, jerk, obst, 0.1, sp, compiled=True),
+        lambda: sf.filter_jerk(state, jerk, obst, 0.1, sp, compiled=False),
+    )
+    return ops
+
+
+def _time(fn: Callable[[], Any], repeat: int, budget_s: float = 0.05) -> float:
+    """Minimum over ``repeat`` rounds of the mean seconds per call (rounds of ~budget_s)."""
+    fn()
+    t0 = time.perf_counter()
+    fn()
+    one = max(time.perf_counter() - t0, 1e-7)
+    k = max(1, min(2000, int(budget_s / one)))
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(k):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / k)
+    return float(best)
+
+
+# ---------------------------------------------------------------------------------------------
+# Children
+# ---------------------------------------------------------------------------------------------
+
+
+def _recorder() -> Any:
+    from numba.core import event
+
+    return event.install_recorder("numba:compile")
+
+
+def _compile_seconds(buffer: list[Any]) -> dict[str, float]:
+    """Top-level compile seconds per dispatcher (nested compiles counted in their caller)."""
+    out: dict[str, float] = {}
+    counts: dict[str, int] = {}
+    stack: list[tuple[str, float]] = []
+    for ts, ev in buffer:
+        disp = ev.data["dispatcher"]
+        name = f"{disp.py_func.__module__}.{disp.py_func.__name__}"
+        if ev.is_start:
+            stack.append((name, ts))
+        else:
+            nm, t0 = stack.pop()
+            if not stack:
+                out[nm] = out.get(nm, 0.0) + (ts - t0)
+                counts[nm] = counts.get(nm, 0) + 1
+    return {f"{k} (x{counts[k]})": v for k, v in out.items()}
+
+
+def child_compile() -> None:
+    t0 = time.perf_counter()
+    import numba  # noqa: F401
+
+    t_numba = time.perf_counter() - t0
+    first: dict[str, float] = {}
+    with _recorder() as rec:
+        for n in SIZES:
+            ops = _ops(n)
+            for name, (comp, _) in ops.items():
+                t0 = time.perf_counter()
+                comp()
+                first[name] = first.get(name, 0.0) + time.perf_counter() - t0
+    print(json.dumps({"import_numba_s": t_numba, "first_call_s": first,
+                      "compile_s": _compile_seconds(rec.buffer)}))
+
+
+def child_episode(duration_s: float, prof_path: str) -> None:
+    from agent.scenario.model import PAPER
+    from simulator_bridge.runs.simulate import run
+
+    dem = PAPER.demand.model_copy(update={"duration_s": duration_s})
+    scen = PAPER.model_copy(update={"demand": dem})
+    prof = cProfile.Profile()
+    t0 = time.perf_counter()
+    with _recorder() as rec:
+        prof.enable()
+        run(scen, "kuramoto", record=False)
+        prof.disable()
+    wall = time.perf_counter() - t0
+    prof.dump_stats(prof_path)
+    print(json.dumps({"wall_s": wall, "compile_s": _compile_seconds(rec.buffer)}))
+
+
+def _child(args: list[str], cache: str) -> dict[str, Any]:
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    out = subprocess.run([sys.executable, __file__, *args], env=env, check=True,
+                         capture_output=True, text=True, cwd=ROOT).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+#: Python callers of each operation (their cumulative time in the episode's profile)
+CALLERS = {
+    "tracker.plan": ("batch.py", "_analytic"),
+    "tracker.fallback": ("fallback.py", "fallback_rollout"),
+    "tracker.qp_batch(prepare)": ("qp_batch.py", "_prepare_compiled"),
+    "tracker.qp_batch(finish)": ("qp_batch.py", "_finish_compiled"),
+    "coordination.step": ("phase.py", "coordination_step_all_to_all"),
+    "coordination.reset": ("phase.py", "_apply_reset"),
+    "controller.leader": ("kuramoto.py", "_predict_leaders"),
+    "safety.filter": ("safe_following.py", "filter_jerk"),
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--episode-s", type=float, default=300.0)
+    ap.add_argument("--no-episode", action="store_true")
+    ap.add_argument("--_child", choices=("compile", "episode"), help=argparse.SUPPRESS)
+    ap.add_argument("--_prof", default="", help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a._child == "compile":
+        return child_compile()
+    if a._child == "episode":
+        return child_episode(a.episode_s, a._prof)
+
+    with tempfile.TemporaryDirectory() as cache:
+        fresh = _child(["--_child", "compile"], cache)
+        warm = _child(["--_child", "compile"], cache)
+    print(f"numba import: {fresh['import_numba_s']:.2f} s (fresh) {warm['import_numba_s']:.2f} s")
+    print("\n== agent kernels: first calls at n=1 and n=150 (fresh cache = compile; warm = load)")
+    print(f"{'operation':28s} {'fresh s':>8s} {'warm s':>8s}")
+    for k, v in fresh["first_call_s"].items():
+        print(f"{k:28s} {v:8.2f} {warm['first_call_s'][k]:8.3f}")
+    print("compile seconds per dispatcher (numba events):")
+    for k, v in sorted(fresh["compile_s"].items(), key=lambda kv: -kv[1]):
+        print(f"  {k:60s} {v:6.2f}")
+
+    print(f"\n== runtime per call, min over {a.repeat} rounds (us)")
+    print(f"{'operation':28s} " + " ".join(f"{'jit n=' + str(n):>11s} {'np n=' + str(n):>11s}"
+                                            for n in SIZES))
+    rows: dict[str, list[float]] = {}
+    for n in SIZES:
+        for k, (comp, nump) in _ops(n).items():
+            rows.setdefault(k, []).extend([_time(comp, a.repeat), _time(nump, a.repeat)])
+    for k, r in rows.items():
+        print(f"{k:28s} " + " ".join(f"{x * 1e6:11.1f}" for x in r))
+
+    if a.no_episode:
+        return
+    with tempfile.TemporaryDirectory() as cache:
+        prof = str(Path(cache) / "ep.prof")
+        ep = _child(["--_child", "episode", "--episode-s", str(a.episode_s), "--_prof", prof],
+                    cache)
+        stats = pstats.Stats(prof)
+    print(f"\n== paper episode of {a.episode_s:.0f} s (fresh cache): {ep['wall_s']:.1f} s wall, "
+          f"compile {sum(ep['compile_s'].values()):.1f} s")
+    for k, v in sorted(ep["compile_s"].items(), key=lambda kv: -kv[1]):
+        print(f"  compile {k:60s} {v:6.2f}")
+    total = max(st[3] for st in stats.stats.values())  # type: ignore[attr-defined]
+    print(f"share of the profiled episode ({total:.1f} s cumulative, compile included):")
+    for op, (fname, func) in CALLERS.items():
+        cum = sum(v[3] for (f, _, fn), v in stats.stats.items()  # type: ignore[attr-defined]
+                  if f.endswith(fname) and fn == func)
+        print(f"  {op:28s} {cum:7.2f} s {100 * cum / total:5.1f} %")
+
+
+if __name__ == "__main__":
+    main()
