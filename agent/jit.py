@@ -1,24 +1,44 @@
-"""Optional numba for the compiled kernels (:mod:`agent.coordination.phase_kernel`,
-:mod:`agent.tracker.fallback_kernel`).
+"""Optional numba for the compiled kernels, and the one rule that chooses a kernel by batch size.
 
-Imported only by those kernels, themselves imported only when a compiled path is taken, so the
-rest of ``core`` never imports numba.
+A hot operation with a compiled kernel (:mod:`agent.tracker.plan_kernel`,
+:mod:`agent.tracker.fallback_kernel`, :mod:`agent.tracker.qp_batch_kernel`,
+:mod:`agent.safety.safe_following_kernel`) keeps its numpy form beside it for one reason: the
+onboard agent steers one vehicle (a batch of one or two), and importing numba costs it ~0.3 s and
+~60 MB of resident memory (llvmlite), more than the whole agent otherwise needs. So every such
+operation asks :func:`compiled_for` with its batch size: a fleet (the simulator) runs the kernel,
+one vehicle runs numpy and never imports numba. There is no configuration switch between them.
+
+Kernels are compiled lazily and cached on disk (``cache=True``): next to the sources when that
+directory is writable (an editable install), else numba's user-wide cache (``~/.cache/numba``,
+:mod:`numba.core.caching` ``UserWideCacheLocator``), so an installed package caches too;
+``NUMBA_CACHE_DIR`` overrides both. Importing this module does not import numba.
 """
 
 from __future__ import annotations
 
+from importlib.util import find_spec
 from typing import Any
 
-try:  # numba is a declared dependency; without it the callers use their numpy forms
-    import numba as _numba
-except ImportError:  # pragma: no cover - exercised only where numba is absent
-    _numba = None  # type: ignore[assignment]
+#: Whether numba is installed (the compiled forms can be used); found without importing it.
+AVAILABLE: bool = find_spec("numba") is not None
 
-#: Whether numba is installed (the compiled forms can be used).
-AVAILABLE = _numba is not None
+#: Largest batch run by the numpy forms: the onboard agent's own vehicle and one more (its
+#: controller's batch), which must not import numba; a larger batch is a fleet.
+ONBOARD_MAX_N = 2
+
+
+def compiled_for(n_vehicles: int) -> bool:
+    """Whether a batch of ``n_vehicles`` runs the compiled kernels: a fleet (more than
+    :data:`ONBOARD_MAX_N`) where numba is installed; one vehicle runs numpy."""
+    return AVAILABLE and n_vehicles > ONBOARD_MAX_N
 
 
 def jit(fn: Any) -> Any:
     """numba's ``njit`` (lazy: compiled, or loaded from the cache, on the first call); ``fn``
-    itself where numba is absent."""
-    return fn if _numba is None else _numba.njit(cache=True, nogil=True)(fn)
+    itself where numba is absent. Imports numba: call it only from a kernel module, itself
+    imported only on a compiled path."""
+    if not AVAILABLE:  # pragma: no cover - exercised only where numba is absent
+        return fn
+    import numba
+
+    return numba.njit(cache=True, nogil=True)(fn)

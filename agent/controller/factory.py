@@ -54,32 +54,27 @@ def road_coordination(
     )
 
 
-def tracker_params(scenario: Scenario, *, onboard: bool = False) -> TrackerParams:
-    """The scenario's tracker settings; ``onboard``: one agent's batch of one or two vehicles,
-    with the compiled roll-out off (compiling or loading the kernel costs a second and ~100 MiB
-    per process for nothing)."""
-    tp = scenario_tracker_params(scenario)
-    return tp.model_copy(update={"compiled_kernels": False}) if onboard else tp
+def tracker_params(scenario: Scenario) -> TrackerParams:
+    """The scenario's tracker settings, the same for the simulator and the onboard agent (which
+    kernel form runs is chosen by batch size: :func:`agent.jit.compiled_for`)."""
+    return scenario_tracker_params(scenario)
 
 
 def kuramoto_controller(
     scenario: Scenario,
     coord: CoordinationParams,
     offsets_rad: np.ndarray,
-    *,
-    onboard: bool = False,
 ) -> KuramotoController:
     """The Kuramoto controller of ``scenario`` with coordination parameters ``coord``."""
-    return KuramotoController(coord, tracker_params(scenario, onboard=onboard), offsets_rad)
+    return KuramotoController(coord, tracker_params(scenario), offsets_rad)
 
 
 def grid_controller(
-    scenario: Scenario, dsg: Design, *, onboard: bool = False
+    scenario: Scenario, dsg: Design
 ) -> tuple[KuramotoController, Supervisor | None]:
     """The controller and supervisor of ``scenario`` on its grid design ``dsg``."""
-    kur = kuramoto_controller(scenario, grid_coordination(scenario, dsg), dsg.offsets_rad,
-                              onboard=onboard)
-    return kur, scenario_supervisor(scenario, dsg, compiled=False if onboard else None)
+    kur = kuramoto_controller(scenario, grid_coordination(scenario, dsg), dsg.offsets_rad)
+    return kur, scenario_supervisor(scenario, dsg)
 
 
 __all__ = [

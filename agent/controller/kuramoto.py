@@ -17,7 +17,6 @@ process passes the phases it received from its peers).
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -152,14 +151,6 @@ class KuramotoController:
         # Last applied plan of each vehicle: predicted positions at t + k dt, k = 1..H, in the
         # vehicle's own frame at planning time (used to predict it as somebody's leader).
         self._plan = PlanBank(tracker.horizon_steps)
-        #: The leaders' shifted plans as one compiled loop (agent.controller.leader_kernel) with
-        #: compiled_kernels and numba; None: numpy (no numba import).
-        self._leader_kernel: Callable[..., None] | None = None
-        if tracker.compiled_kernels:
-            from agent.controller import leader_kernel
-
-            if leader_kernel.AVAILABLE:
-                self._leader_kernel = leader_kernel.shifted_plans
 
     def forget(self, vehicle_id: int) -> None:
         """Drop a vehicle that left the network."""
@@ -217,9 +208,7 @@ class KuramotoController:
         lead_ids = ids[lead_rows]
         prow = self._plan.rows(lead_ids.tolist())
         with_plan = prow >= 0
-        if with_plan.all() and self._leader_kernel is not None:
-            self._leader_kernel(out, rows, self._plan.take(prow), leader_s_m, dt)
-        elif with_plan.any():
+        if with_plan.any():
             pl = self._plan.take(prow[with_plan])
             disp = np.empty_like(pl)
             np.subtract(pl[:, 1:], pl[:, :1], out=disp[:, :-1])
@@ -271,7 +260,7 @@ class KuramotoController:
         if mean_field is None and isinstance(topology, AllToAll):
             r, psi, co = ph.coordination_step_all_to_all(
                 theta, seg, s, off, p.omega_rad_s, p.coupling_rad_s, p.dt_s,
-                p.reset_epsilon_rad, compiled=self.tracker_params.compiled_kernels,
+                p.reset_epsilon_rad,
             )
         else:
             r, psi = topology_mean_field(theta, topology) if mean_field is None else mean_field

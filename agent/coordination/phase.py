@@ -271,7 +271,6 @@ def _apply_reset(
 ) -> IntArray:
     """Reset ``theta`` in place (eq. resetting) given its projections ``psi_i``; return who moved.
     """
-    n = theta.size
     grp = np.asarray(group, dtype=np.int64)
     s = np.asarray(s_m, dtype=np.float64)
     # Beacon index in a common reference: Psi_i = ref_i + 2 pi k_i with ref_i = wrap(Psi) per
@@ -287,22 +286,7 @@ def _apply_reset(
         order = np.argsort(grp * w + (s_max - s))
     else:  # non-finite positions: the exact two-key sort
         order = np.lexsort((-s, grp))
-    if n >= COMPILED_RESET_MIN_N:
-        from agent.coordination import phase_kernel  # numba is imported only for large batches
-
-        if phase_kernel.AVAILABLE:
-            idx, allowed_c = phase_kernel.reset_targets(order, grp, k)
-            if idx.size:
-                ref_idx = ref if ref.ndim == 0 else ref[idx]
-                theta[idx] = ref_idx + TWO_PI * (allowed_c + 1) - math.pi - epsilon_rad
-            return idx
     return _reset_numpy(theta, ref, grp, k, order, epsilon_rad)
-
-
-#: From this batch size on, the reset's cumulative minimum runs as one compiled loop
-#: (:mod:`agent.coordination.phase_kernel`); below it numpy's per-call cost is small and numba is
-#: not imported.
-COMPILED_RESET_MIN_N = 16
 
 
 def _reset_numpy(
@@ -421,13 +405,6 @@ def select_phase_on_entry(
     return np.where(np.asarray(entered, dtype=bool), mapped, theta)
 
 
-#: Batch size up to which :func:`coordination_step_all_to_all` runs compiled: beyond it numpy's
-#: vectorised sort and transcendental functions win over the scalar compiled loop (measured
-#: here: compiled 173 us vs numpy 319 us at 2,000 vehicles, 568 vs 548 at 4,000, 1,621 vs 1,277
-#: at 10,000).
-COMPILED_STEP_MAX_N = 3000
-
-
 def coordination_step_all_to_all(
     theta_rad: ArrayLike,
     group: ArrayLike,
@@ -437,15 +414,11 @@ def coordination_step_all_to_all(
     coupling_rad_s: float,
     dt_s: float,
     epsilon_rad: float = RESET_EPSILON_RAD,
-    *,
-    compiled: bool = True,
 ) -> tuple[float, float, CoordinationStep]:
     """The all-to-all order parameter (eq. r) then :func:`coordination_step`: ``(r, Psi, step)``.
 
-    With ``compiled`` (and numba installed) one compiled loop
-    (:mod:`agent.coordination.phase_kernel`) does it
-    all, in place of some thirty numpy calls, up to :data:`COMPILED_STEP_MAX_N` vehicles; else, or
-    for non-finite positions, the numpy forms. The two agree to rounding (tested).
+    numpy only: a compiled form of this step saved ~40 us per tick at 150 vehicles for ~2-5 s of
+    compile on a first run (bench/bench_kernels.py), so it was dropped.
     """
     if dt_s < 0.0 or not math.isfinite(dt_s):
         raise ValueError(f"dt_s must be finite and >= 0, got {dt_s!r}")
@@ -453,15 +426,6 @@ def coordination_step_all_to_all(
     n = theta.size
     s = np.asarray(s_m, dtype=np.float64)
     off = np.broadcast_to(np.asarray(offset_rad, dtype=np.float64), (n,))
-    if compiled and 1 <= n <= COMPILED_STEP_MAX_N and bool(np.isfinite(s).all()):
-        from agent.coordination import phase_kernel  # numba is imported only on the compiled path
-
-        if phase_kernel.AVAILABLE:
-            r, psi, th, psi_i, t_go, reset = phase_kernel.coordination_all_to_all(
-                theta, np.asarray(group, dtype=np.int64), s, off, omega_n_rad_s,
-                coupling_rad_s, dt_s, epsilon_rad,
-            )
-            return r, psi, CoordinationStep(th, psi_i, t_go, reset)
     if n == 0:
         r, psi = 0.0, 0.0
     else:

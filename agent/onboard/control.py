@@ -62,9 +62,10 @@ _PATH_TO_WIRE = {
 
 
 def tracker_params(scenario: Scenario) -> TrackerParams:
-    """The scenario's tracker settings as the agent runs them
-    (:func:`agent.controller.factory.tracker_params` with ``onboard``)."""
-    return factory.tracker_params(scenario, onboard=True)
+    """The scenario's tracker settings as the agent runs them: the simulator's
+    (:func:`agent.controller.factory.tracker_params`); its batch of one vehicle runs the numpy
+    forms (:func:`agent.jit.compiled_for`)."""
+    return factory.tracker_params(scenario)
 
 
 class AgentRun:
@@ -87,7 +88,6 @@ class AgentRun:
         self.selection = PeerSelection.parse(cfg.topology)
         self.ctrl = factory.kuramoto_controller(
             scenario, factory.grid_coordination(scenario, self.dsg), self.dsg.offsets_rad,
-            onboard=True,
         )
         age_ns = round((cfg.peer_timeout_s + cfg.latency_ms / 1000.0) * 1e9)
         # A peer may run one step ahead when this agent missed the plant's deadline.

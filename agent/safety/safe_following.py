@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.jit import compiled_for
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
@@ -112,7 +114,6 @@ def filter_jerk(
     params: SupervisorParams,
     iterations: int = FILTER_ITERATIONS,
     position_limit_m: FloatArray | None = None,
-    compiled: bool = False,
 ) -> tuple[FloatArray, BoolArray]:
     """The largest jerk ``<= jerk_mps3`` keeping ``s' + D(v', a') <= obstacle_m`` (and
     ``s' <= position_limit_m`` if given) one step on.
@@ -121,8 +122,9 @@ def filter_jerk(
     frame (``+inf``: none); ``position_limit_m`` the position its front must not pass during the
     step (the leader's least position after it, less the headway). The emergency jerk is the
     floor: a vehicle already past its invariant brakes as hard as it can. Returns the jerk and a
-    mask of the vehicles whose jerk changed. ``compiled``: the same operations as one numba loop
-    (:func:`agent.safety.safe_following_kernel.filter_jerk_rows`, equal to the bit).
+    mask of the vehicles whose jerk changed. A fleet (:func:`agent.jit.compiled_for`) runs the
+    same operations as one numba loop (:func:`agent.safety.safe_following_kernel.
+    filter_jerk_rows`, equal to the bit), one vehicle numpy (no numba import).
     """
     s, v, a = state[:, 0], state[:, 1], state[:, 2]
     u = np.asarray(jerk_mps3, dtype=np.float64).copy()
@@ -133,7 +135,7 @@ def filter_jerk(
         np.full(u.size, math.inf) if position_limit_m is None
         else np.asarray(position_limit_m, dtype=np.float64)
     )
-    if compiled:
+    if compiled_for(u.size):
         from agent.safety.safe_following_kernel import filter_jerk_rows
 
         return filter_jerk_rows(

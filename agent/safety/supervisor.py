@@ -50,6 +50,7 @@ from numpy.typing import NDArray
 
 from agent.design.network import Network
 from agent.design.network_design import Design
+from agent.jit import compiled_for
 from agent.safety.box_gate import BoxGate, FleetStep, GateReport, GateStep, merge_projection
 from agent.safety.safe_following import (
     FILTER_ITERATIONS,
@@ -58,7 +59,7 @@ from agent.safety.safe_following import (
     step_state,
     stop_distance_m,
 )
-from agent.scenario.model import Scenario, scenario_tracker_params
+from agent.scenario.model import Scenario
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -68,20 +69,8 @@ BoolArray = NDArray[np.bool_]
 class Supervisor:
     """Box admission plus the car-following rule for one batch of vehicles per step."""
 
-    def __init__(
-        self, net: Network, params: SupervisorParams, length_m: float, width_m: float,
-        compiled: bool = False,
-    ):
+    def __init__(self, net: Network, params: SupervisorParams, length_m: float, width_m: float):
         self.params = params
-        #: The car-following rule as compiled loops (:mod:`agent.safety.safe_following_kernel`,
-        #: equal to
-        #: the bit to the numpy form); False keeps numba out of the process (the agents).
-        self.compiled = compiled
-        self._kernel: ModuleType | None = None
-        if compiled:
-            from agent.safety import safe_following_kernel
-
-            self._kernel = safe_following_kernel
         self.net = net
         self.length_m = length_m
         self.gate = BoxGate(net, params, length_m, width_m)
@@ -120,7 +109,11 @@ class Supervisor:
             )
             return np.maximum(s1, lead_s)  # a stopped vehicle does not roll back
 
-        kernel = self._kernel
+        # A fleet runs the car-following rule as compiled loops (agent.safety.safe_following_
+        # kernel, equal to the bit to the numpy form); one vehicle numpy (no numba import).
+        kernel: ModuleType | None = None
+        if compiled_for(ids.size):
+            from agent.safety import safe_following_kernel as kernel
         if kernel is not None:
             state = np.ascontiguousarray(state, dtype=np.float64)
             obstacle, limit = kernel.leader_bounds(
@@ -196,21 +189,13 @@ def scenario_supervisor_params(scenario: Scenario, dsg: Design) -> SupervisorPar
     )
 
 
-def scenario_supervisor(
-    scenario: Scenario, dsg: Design, compiled: bool | None = None
-) -> Supervisor | None:
-    """The safety supervisor of ``scenario`` on ``dsg`` (None when the scenario turns it off);
-    ``compiled`` (default: the scenario tracker's ``compiled_kernels``) runs the car-following
-    rule as compiled loops."""
+def scenario_supervisor(scenario: Scenario, dsg: Design) -> Supervisor | None:
+    """The safety supervisor of ``scenario`` on ``dsg`` (None when the scenario turns it off)."""
     params = scenario_supervisor_params(scenario, dsg)
     if params is None:
         return None
-    if compiled is None:
-        compiled = scenario_tracker_params(scenario).compiled_kernels
-        if compiled:
-            from agent.jit import AVAILABLE as compiled
     veh = scenario.vehicle
-    return Supervisor(dsg.network, params, veh.length_m, veh.width_m, compiled=compiled)
+    return Supervisor(dsg.network, params, veh.length_m, veh.width_m)
 
 
 __all__ = [

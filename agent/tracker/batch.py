@@ -29,13 +29,14 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from enum import IntEnum
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from agent.jit import compiled_for
 from agent.tracker import plan as tracker_plan
 from agent.tracker.dense_qp import DenseQpCache, DenseVehicleQP
 from agent.tracker.dynamics import StateIndex
@@ -192,14 +193,6 @@ class BatchTracker:
         self._qp: dict[int, VehicleQP | DenseMemory] = {}
         self._prefer_relaxed: dict[int, bool] = {}
         self._tick = 0
-        #: The jerk guard as one compiled loop (agent.tracker.guard_kernel) with
-        #: compiled_kernels and numba; None: numpy's guard_jerk (no numba import).
-        self._guard: Callable[..., FloatArray] | None = None
-        if params.compiled_kernels:
-            from agent.tracker import guard_kernel as gk
-
-            if gk.AVAILABLE:
-                self._guard = gk.guard_jerk_rows
 
     @property
     def n_solvers(self) -> int:
@@ -270,7 +263,7 @@ class BatchTracker:
         xg = x[gi]
         tg = t_go[gi]
         lg = None if lead is None else lead[gi]
-        st_g, u_g, ok = self._analytic(xg, tg, v_d, lg)
+        st_g, u_g, ok = self._analytic(xg, tg, v_d, lg, n)
         if all_good:
             traj = st_g  # the analytic samples themselves, no copy
             jerk[:] = u_g[:, 0]
@@ -309,7 +302,7 @@ class BatchTracker:
         if fb_mask.any():
             fi = np.flatnonzero(fb_mask)
             u_fb, traj_fb = fallback_rollout(
-                x[fi], v_d, None if lead is None else lead[fi], p
+                x[fi], v_d, None if lead is None else lead[fi], p, batch_n=n
             )
             jerk[fi] = u_fb
             traj[fi] = traj_fb
@@ -317,13 +310,7 @@ class BatchTracker:
             term_err[fi] = np.nan
 
         a_now = x[:, 2] if all_good else np.where(np.isfinite(x[:, 2]), x[:, 2], 0.0)
-        if self._guard is None:
-            jerk = guard_jerk(jerk, a_now, p)
-        else:
-            jerk = self._guard(
-                jerk, np.ascontiguousarray(a_now), p.a_max_mps2, p.a_min_mps2, p.dt_s,
-                p.jerk_min_mps3, p.jerk_max_mps3,
-            )
+        jerk = guard_jerk(jerk, a_now, p)
         if n and need_qp.size == 0 and all_good:
             solve_time[:] = t_analytic / n
         elif n - need_qp.size - (n - good_idx.size) > 0:
@@ -339,17 +326,17 @@ class BatchTracker:
         )
 
     def _analytic(
-        self, x: FloatArray, t_go: FloatArray, v_d: float, lead: FloatArray | None
+        self, x: FloatArray, t_go: FloatArray, v_d: float, lead: FloatArray | None, batch_n: int
     ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
-        """Analytic plans sampled on the grid and their admissibility: one compiled loop
-        (:mod:`agent.tracker.plan_kernel`) with ``compiled_kernels`` and numba, else numpy."""
-        if self.params.compiled_kernels:
+        """Analytic plans sampled on the grid and their admissibility: for a fleet of
+        ``batch_n`` (:func:`agent.jit.compiled_for`) one compiled loop
+        (:mod:`agent.tracker.plan_kernel`), for one vehicle numpy (no numba import)."""
+        if compiled_for(batch_n):
             from agent.tracker import plan_kernel as tk  # numba is imported only here
 
-            if tk.AVAILABLE:
-                return tk.analytic_path(
-                    x, t_go, v_d, lead, self._basis, self._t_state, self._t_jerk, self.params
-                )
+            return tk.analytic_path(
+                x, t_go, v_d, lead, self._basis, self._t_state, self._t_jerk, self.params
+            )
         plan = tracker_plan.solve_min_jerk(x, t_go, v_d)
         st, u = tracker_plan.sample_plan(plan, self._basis, self._t_state, self._t_jerk)
         return st, u, tracker_plan.check_plan_constraints(st, u, t_go, v_d, lead, self.params)
@@ -383,7 +370,7 @@ class BatchTracker:
             cap = np.where(can_relax[pending] & ~relaxed, p.qp_max_iter_hard, 0)
             res = self._batch.solve(
                 [mems[j] for j in pending], x[r], t_go[r], v_d, None if lead is None else lead[r],
-                relaxed, cap, self._tick,
+                relaxed, cap, self._tick, batch_n=x.shape[0],
             )
             total[pending] += res.solve_time_s
             status[r] = res.status

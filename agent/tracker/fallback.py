@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.jit import compiled_for
 from agent.tracker.dynamics import triple_integrator_step
 from agent.tracker.params import TrackerParams
 
@@ -74,22 +75,19 @@ def guard_jerk(u: FloatArray, a: FloatArray, p: TrackerParams) -> FloatArray:
 
 
 def fallback_rollout(
-    state: FloatArray, v_d_mps: float, leader_s_m: FloatArray | None, params: TrackerParams
+    state: FloatArray, v_d_mps: float, leader_s_m: FloatArray | None, params: TrackerParams,
+    batch_n: int | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Jerk now (N,) and predicted states (N, H, 3) of the fallback law rolled out over H.
 
-    One compiled loop over all fallback vehicles and steps (:mod:`agent.tracker.fallback_kernel`)
-    when
-    numba is installed, else :func:`fallback_rollout_numpy`; the two agree to rounding.
+    ``batch_n``: the size of the batch these vehicles were planned in (default N). A fleet
+    (:func:`agent.jit.compiled_for`) runs one compiled loop over all fallback vehicles and steps
+    (:mod:`agent.tracker.fallback_kernel`), one vehicle :func:`fallback_rollout_numpy` (no numba
+    import); the two agree to rounding (tests/agent/tracker/test_tracker_fallback.py).
     """
-    if not params.compiled_kernels:
+    if not compiled_for(state.shape[0] if batch_n is None else batch_n):
         return fallback_rollout_numpy(state, v_d_mps, leader_s_m, params)
-    from agent.tracker import (
-        fallback_kernel as tf,  # numba is imported only once a vehicle falls back
-    )
-
-    if not tf.AVAILABLE:
-        return fallback_rollout_numpy(state, v_d_mps, leader_s_m, params)
+    from agent.tracker import fallback_kernel as tf  # numba is imported only here
     p = params
     prm = tf.law_params(
         v_d_mps,

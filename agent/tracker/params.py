@@ -84,14 +84,6 @@ class TrackerParams(BaseModel):
             "(one needing more is, in practice, nearly infeasible; the relaxed solve takes over)"
         ),
     )
-    compiled_kernels: bool = Field(
-        default=True,
-        description=(
-            "Use the numba-compiled fallback roll-out (agent.tracker.fallback_kernel) when numba "
-            "is "
-            "installed; false: the numpy roll-out (same law, equal to rounding; no numba import)"
-        ),
-    )
     qp_solver: Literal["osqp", "daqp"] = Field(
         default="daqp",
         description=(
@@ -116,6 +108,19 @@ class TrackerParams(BaseModel):
     fallback_time_gap_s: float = Field(
         default=1.0, ge=0.0, description="Fallback desired time gap on top of headway [s]"
     )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _removed_fields(cls, data: object) -> object:
+        """A scenario written for the kernel switch gets a message saying it is gone, not
+        pydantic's generic extra-field error."""
+        if isinstance(data, dict) and "compiled_kernels" in data:
+            raise ValueError(
+                f"tracker.compiled_kernels = {data['compiled_kernels']!r} is no longer a setting: "
+                "the numba kernels run for a fleet and numpy for one vehicle, chosen by batch "
+                "size (agent.jit.compiled_for); delete the field"
+            )
+        return data
 
     @model_validator(mode="after")
     def _check_ordering(self) -> TrackerParams:

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.jit import compiled_for
 from agent.tracker.dense_qp import (
     _ACTIVE_LOWER,
     _ACTIVE_UPPER,
@@ -94,11 +95,6 @@ class BatchDenseQp:
         self._gamma_stack = np.ascontiguousarray(structure.gamma_stack)  # (3H, H)
         self._relax_diag = np.diag(cache.relax_w)
         self._no_lead = np.empty((0, h))
-        self._compiled = False
-        if params.compiled_kernels:
-            from agent.tracker import qp_batch_kernel as kq  # numba is imported only here
-
-            self._compiled = kq.AVAILABLE
 
     def solve(
         self,
@@ -110,11 +106,15 @@ class BatchDenseQp:
         relaxed: NDArray[np.bool_],
         max_iter: IntArray | None,
         tick: int,
+        batch_n: int | None = None,
     ) -> BatchQpResult:
         """One attempt for ``m`` vehicles: ``x0`` (m, 3), ``time_to_go_s`` (m,), ``leader_s_m``
         (m, H) in each vehicle's frame (NaN: none) or None, ``relaxed`` (m,) which terminal form
         (only where ``T <= horizon``), ``max_iter`` (m,) a lower iteration cap (<= 0: none).
-        Accepted solutions update the vehicles' ``memories``. Never raises for a bad solve."""
+        Accepted solutions update the vehicles' ``memories``. Never raises for a bad solve.
+        ``batch_n``: the size of the tracker batch these rows come from (default ``m``); a fleet
+        (:func:`agent.jit.compiled_for`) sets up and checks with the compiled loops
+        (:mod:`agent.tracker.qp_batch_kernel`), one vehicle with numpy (no numba import)."""
         t0 = time.perf_counter()
         p, c, h = self._p, self._c, self._h
         m = x0.shape[0]
@@ -153,7 +153,8 @@ class BatchDenseQp:
             else:
                 start[i, :-1] = u[1:]
         lead = leader_s_m
-        if self._compiled:
+        compiled = compiled_for(m if batch_n is None else batch_n)
+        if compiled:
             bu, bl, sense, warm_sense, f, k_t, target = self._prepare_compiled(
                 x0, time_to_go_s, v_d_mps, lead, relaxed, start, has_start, tail_q, tail_xi
             )
@@ -180,7 +181,7 @@ class BatchDenseQp:
 
         t1 = time.perf_counter()
         ok = status == 1
-        if self._compiled:
+        if compiled:
             jerk, states, accepted, term = self._finish_compiled(
                 x0, u_out, ok, time_to_go_s, v_d_mps, lead, k_t, target
             )
