@@ -26,7 +26,7 @@ def test_a_zero_coupling_stays_zero_on_the_grid_and_on_a_road_network() -> None:
     dsg = design(sc)
     assert dsg.coupling_rad_s == 0.0
     assert factory.grid_coordination(sc, dsg).coupling_rad_s == 0.0
-    kur, _ = factory.grid_controller(sc, dsg, onboard=True)
+    kur, _ = factory.grid_controller(sc, dsg)
     assert kur.params.coupling_rad_s == 0.0
     road = factory.road_coordination(sc, wavelength_m=20.0, speed_mps=10.0, omega_rad_s=3.14)
     assert road.coupling_rad_s == 0.0

@@ -12,10 +12,6 @@ from scipy.integrate import solve_ivp
 
 from agent.coordination import communication as topo
 from agent.coordination import phase as ph
-from agent.coordination import phase_kernel
-
-if phase_kernel.AVAILABLE:  # load the compiled reset once, outside hypothesis' per-example deadline
-    phase_kernel.reset_targets(np.arange(2), np.zeros(2, np.int64), np.zeros(2, np.int64))
 
 ATOL = 1e-9
 finite = st.floats(-1e4, 1e4, allow_nan=False, allow_infinity=False)
@@ -280,35 +276,6 @@ def test_coordination_step_equals_reset_project_arrival_kuramoto(sparse: bool) -
     np.testing.assert_allclose(
         co.theta_rad, ph.kuramoto_step(th_r, r, psi, omega, k_c, dt), atol=1e-12
     )
-
-
-def test_compiled_reset_equals_numpy_form() -> None:
-    """The compiled cumulative minimum of the spacing reset moves the same vehicles to the same
-    phases as the numpy form, for scalar and per-vehicle mean phases and many segments."""
-    if not phase_kernel.AVAILABLE:
-        pytest.skip("numba is a declared dependency")
-    rng = np.random.default_rng(8)
-    for n in (2, 17, 300):
-        for per_vehicle in (False, True):
-            grp = rng.integers(0, 7, n)
-            s = -rng.uniform(0, 120, n)
-            theta = ph.position_to_phase(s, 0.0, 20.0) + rng.normal(0, 2.0, n)
-            psi = rng.uniform(-np.pi, np.pi, n) if per_vehicle else np.asarray(0.4)
-            psi_i = ph.project_mean_phase(psi, theta)
-            ref = ph.wrap_pi(psi) if per_vehicle else np.asarray(ph._wrap_pi_scalar(0.4))
-            k = np.rint((psi_i - ref) / ph.TWO_PI).astype(np.int64)
-            order = np.lexsort((-s, grp))
-            th_ref = theta.copy()
-            idx_ref = ph._reset_numpy(th_ref, ref, grp, k, order, 1e-3)
-            idx, allowed = phase_kernel.reset_targets(order, grp, k)
-            th = theta.copy()
-            if idx.size:
-                r_i = ref if ref.ndim == 0 else ref[idx]
-                th[idx] = r_i + ph.TWO_PI * (allowed + 1) - np.pi - 1e-3
-            np.testing.assert_array_equal(idx, idx_ref)
-            np.testing.assert_array_equal(th, th_ref)
-            if n >= 17:
-                assert idx.size > 0  # the case exercises resets
 
 
 def test_continuity_and_servicing_separations_closed_form() -> None:

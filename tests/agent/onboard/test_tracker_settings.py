@@ -1,22 +1,37 @@
 """The agent process tracks with the in-process simulator's settings (a regression: the agent
-once kept v_max = 15 m/s while the simulator used the speed limit), without numba."""
+once kept v_max = 15 m/s while the simulator used the speed limit); its batch of one vehicle runs
+the numpy forms and never imports numba, a fleet runs the compiled kernels (agent.jit.compiled_for),
+and the removed kernel switch is refused by name."""
 
 from __future__ import annotations
 
+import pytest
+from agent.jit import AVAILABLE, ONBOARD_MAX_N, compiled_for
 from agent.onboard.control import tracker_params
-from agent.scenario.model import PAPER
+from agent.scenario.model import PAPER, ScenarioError, scenario_from_mapping
 from simulator_bridge.runs.simulate import make_tracker_params
 from tests.helpers import assert_python_ok
 
 
-def test_agent_tracker_settings_equal_the_simulator_s_but_the_kernel_switch() -> None:
+def test_agent_tracker_settings_equal_the_simulator_s() -> None:
     agent, sim = tracker_params(PAPER), make_tracker_params(PAPER)
     assert agent.v_max_mps == PAPER.speed_limit_mps == sim.v_max_mps
-    assert agent.model_copy(update={"compiled_kernels": True}) == sim
-    assert sim.compiled_kernels and not agent.compiled_kernels
+    assert agent == sim
 
 
-def test_fallback_without_compiled_kernels_imports_no_numba() -> None:
+def test_the_form_is_chosen_by_batch_size() -> None:
+    assert AVAILABLE  # numba is a declared dependency
+    assert not any(compiled_for(n) for n in range(ONBOARD_MAX_N + 1))
+    assert compiled_for(ONBOARD_MAX_N + 1) and compiled_for(150)
+
+
+@pytest.mark.parametrize("value", [True, False])
+def test_a_scenario_with_the_removed_kernel_switch_is_refused_by_name(value: bool) -> None:
+    with pytest.raises(ScenarioError, match=r"tracker\.compiled_kernels .*no longer a setting"):
+        scenario_from_mapping({"tracker": {"compiled_kernels": value}})
+
+
+def test_fallback_of_one_vehicle_imports_no_numba() -> None:
     code = (
         "import sys\n"
         "import numpy as np\n"
@@ -31,10 +46,24 @@ def test_fallback_without_compiled_kernels_imports_no_numba() -> None:
     assert_python_ok(code)
 
 
+def test_a_fleet_runs_the_compiled_kernels() -> None:
+    code = (
+        "import sys\n"
+        "import numpy as np\n"
+        "from agent.tracker.batch import BatchTracker, TrackerParams\n"
+        "n = 12\n"
+        "t = np.linspace(0.5, 10.0, n)\n"
+        "x = np.column_stack([-t * 10.0, np.full(n, 10.0), np.zeros(n)])\n"
+        "BatchTracker(TrackerParams()).step(np.arange(n), x, t, 10.0)\n"
+        "assert 'agent.tracker.plan_kernel' in sys.modules and 'numba' in sys.modules\n"
+    )
+    assert_python_ok(code)
+
+
 def test_agent_controller_and_supervisor_step_without_numba() -> None:
     """The agent's stack (its tracker settings, a Supervisor built as agent.onboard.control builds
-    it)
-    runs a controller step with a leader and the car-following rule without importing numba."""
+    it) runs a controller step with a leader (a batch of two) and the car-following rule without
+    importing numba."""
     code = (
         "import sys\n"
         "import numpy as np\n"

@@ -1,4 +1,5 @@
-"""The compiled fallback roll-out (agent.tracker.fallback_kernel) against the numpy reference."""
+"""The compiled fallback roll-out (agent.tracker.fallback_kernel, a fleet's) against the numpy form
+(one vehicle's, agent.jit.compiled_for)."""
 
 from __future__ import annotations
 
@@ -37,7 +38,7 @@ def test_compiled_rollout_equals_numpy(horizon_s: float) -> None:
             lead[4] = x[4, 0] + 1.0  # inside the headway: brake at a_min
         for ld in (lead, None):
             ref_u, ref_traj = fallback_rollout_numpy(x, V_D, ld, p)
-            u, traj = fallback_rollout(x, V_D, ld, p)
+            u, traj = fallback_rollout(x, V_D, ld, p, batch_n=100)  # a fleet: compiled
             np.testing.assert_array_equal(np.isnan(traj), np.isnan(ref_traj))
             np.testing.assert_allclose(u, ref_u, rtol=0, atol=1e-12)
             np.testing.assert_allclose(traj, ref_traj, rtol=1e-12, atol=1e-9, equal_nan=True)
@@ -48,7 +49,7 @@ def test_compiled_rollout_respects_bounds() -> None:
     p = TrackerParams()
     rng = np.random.default_rng(5)
     x, lead = _cases(rng, 200, p.horizon_steps)
-    u0, traj = fallback_rollout(x, V_D, lead, p)
+    u0, traj = fallback_rollout(x, V_D, lead, p)  # 200 vehicles: compiled
     a = traj[:, :, 2]
     assert np.all(a >= p.a_min_mps2 - 1e-12) and np.all(a <= p.a_max_mps2 + 1e-12)
     jerk = np.diff(np.concatenate([x[:, None, 2], a], axis=1), axis=1) / p.dt_s

@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+from unittest.mock import patch
+
 import numpy as np
 import pytest
 
@@ -45,15 +47,16 @@ def test_kernel_equals_numpy_plan_samples_and_check(after: bool, with_lead: bool
 
 
 def test_tracker_compiled_and_numpy_analytic_paths_agree() -> None:
-    """BatchTracker.step with compiled_kernels on and off: the same paths and jerks."""
+    """BatchTracker.step of a fleet with the compiled plan and with numpy's (the rule of
+    agent.jit.compiled_for patched): the same paths and jerks."""
     rng = np.random.default_rng(13)
     n = 60
     t = rng.uniform(0.5, 10.0, n)
     x = np.column_stack([-t * 10.0 + rng.uniform(-4, 4, n), 10.0 + rng.uniform(-2, 2, n),
                          np.zeros(n)])
-    out = [
-        BatchTracker(TrackerParams(compiled_kernels=c)).step(np.arange(n), x, t, 10.0)
-        for c in (True, False)
-    ]
+    out = []
+    for c in (True, False):
+        with patch("agent.tracker.batch.compiled_for", lambda _n, c=c: c):
+            out.append(BatchTracker(TrackerParams()).step(np.arange(n), x, t, 10.0))
     np.testing.assert_array_equal(out[0].path, out[1].path)
     np.testing.assert_allclose(out[0].jerk_mps3, out[1].jerk_mps3, atol=1e-9)

@@ -39,13 +39,13 @@ def _recorded() -> list[tuple[np.ndarray, float, float, np.ndarray, bool]]:
 
 def _batch_solve(
     probs: list[tuple[np.ndarray, float, float, np.ndarray | None, bool]], v_d: float,
-    batch: BatchDenseQp, mems: list[DenseMemory], tick: int,
+    batch: BatchDenseQp, mems: list[DenseMemory], tick: int, batch_n: int | None = None,
 ) -> object:
     h = TrackerParams().horizon_steps
     lead = np.array([np.full(h, np.nan) if pr[3] is None else pr[3] for pr in probs])
     return batch.solve(
         mems, np.array([pr[0] for pr in probs]), np.array([pr[1] for pr in probs]), v_d, lead,
-        np.array([pr[4] for pr in probs]), None, tick,
+        np.array([pr[4] for pr in probs]), None, tick, batch_n=batch_n,
     )
 
 
@@ -174,12 +174,11 @@ def test_compiled_and_numpy_set_up_agree() -> None:
     """The compiled set-up and check (agent.tracker.qp_batch_kernel) against the numpy form: the
     same bounds, types, warm starts and costs, then the same solutions, over three ticks of the
     built problems (leaders, tail costs, hard and relaxed terminals)."""
-    p_c, p_n = TrackerParams(), TrackerParams(compiled_kernels=False)
+    p_c = p_n = TrackerParams()
     st = QpStructure.build(p_c.horizon_steps, p_c.dt_s)
     probs = [(x0, t, V_D, lead, rel) for x0, t, lead, rel in qp_problems(p_c, 45)]
     b_c = BatchDenseQp(st, p_c, td.DenseQpCache(st, p_c))
     b_n = BatchDenseQp(st, p_n, td.DenseQpCache(st, p_n))
-    assert b_c._compiled and not b_n._compiled
     m_c = [DenseMemory() for _ in probs]
     m_n = [DenseMemory() for _ in probs]
     h = p_c.horizon_steps
@@ -198,8 +197,8 @@ def test_compiled_and_numpy_set_up_agree() -> None:
         for got, ref in zip(a, b, strict=True):
             np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-9)
     for tick in (1, 2, 3):
-        r_c = _batch_solve(probs, V_D, b_c, m_c, tick)
-        r_n = _batch_solve(probs, V_D, b_n, m_n, tick)
+        r_c = _batch_solve(probs, V_D, b_c, m_c, tick)  # 45 rows: a fleet, compiled
+        r_n = _batch_solve(probs, V_D, b_n, m_n, tick, batch_n=1)  # as for one vehicle: numpy
         np.testing.assert_array_equal(r_c.accepted, r_n.accepted)  # type: ignore[attr-defined]
         np.testing.assert_array_equal(r_c.status, r_n.status)  # type: ignore[attr-defined]
         for name in ("jerk_mps3", "states", "terminal_error"):
