@@ -6,6 +6,7 @@ and the removed kernel switch is refused by name."""
 from __future__ import annotations
 
 import pytest
+
 from agent.jit import AVAILABLE, ONBOARD_MAX_N, compiled_for
 from agent.onboard.control import tracker_params
 from agent.scenario.model import PAPER, ScenarioError, scenario_from_mapping
