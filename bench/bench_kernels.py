@@ -27,6 +27,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+from unittest.mock import patch
 
 import numpy as np
 
@@ -40,11 +41,7 @@ SIZES = (1, 150)
 
 
 def _ops(n: int) -> dict[str, tuple[Callable[[], Any], Callable[[], Any]]]:
-    from agent.controller.kuramoto import CoordinationParams, KuramotoController
-    from agent.coordination import phase as ph
-    from agent.design.network_design import design
     from agent.safety import safe_following as sf
-    from agent.scenario.model import PAPER, scenario_tracker_params
     from agent.tracker import dense_qp as td
     from agent.tracker import fallback as fb
     from agent.tracker import plan as tp
@@ -53,7 +50,7 @@ def _ops(n: int) -> dict[str, tuple[Callable[[], Any], Callable[[], Any]]]:
     from agent.tracker.qp_problem import QpStructure
 
     rng = np.random.default_rng(7)
-    p_c, p_n = TrackerParams(), TrackerParams(compiled_kernels=False)
+    p_c = TrackerParams()
     ops: dict[str, tuple[Callable[[], Any], Callable[[], Any]]] = {}
 
     # tracker.plan_kernel: analytic min-jerk plan, samples, admissibility
@@ -74,17 +71,6 @@ def _ops(n: int) -> dict[str, tuple[Callable[[], Any], Callable[[], Any]]]:
         plan_numpy,
     )
 
-    # tracker.guard_kernel
-    from agent.tracker import guard_kernel as gk
-
-    u = rng.uniform(-5, 5, n)
-    a = rng.uniform(-3, 2, n)
-    ops["tracker.guard"] = (
-        lambda: gk.guard_jerk_rows(u, a, p_c.a_max_mps2, p_c.a_min_mps2, p_c.dt_s,
-                                   p_c.jerk_min_mps3, p_c.jerk_max_mps3),
-        lambda: fb.guard_jerk(u, a, p_c),
-    )
-
     # tracker.fallback_kernel: the fallback law rolled out over the horizon
     h = p_c.horizon_steps
     state = np.column_stack([rng.uniform(-150, 0, n), rng.uniform(0, 14, n),
@@ -92,8 +78,8 @@ def _ops(n: int) -> dict[str, tuple[Callable[[], Any], Callable[[], Any]]]:
     leader = state[:, 0] + rng.uniform(5.0, 50.0, n)
     leader_path = leader[:, None] + 8.0 * p_c.dt_s * np.arange(1, h + 1)[None, :]
     ops["tracker.fallback"] = (
-        lambda: fb.fallback_rollout(state, 10.0, leader_path, p_c),
-        lambda: fb.fallback_rollout_numpy(state, 10.0, leader_path, p_n),
+        lambda: fb.fallback_rollout(state, 10.0, leader_path, p_c, batch_n=100),
+        lambda: fb.fallback_rollout_numpy(state, 10.0, leader_path, p_c),
     )
 
     # tracker.qp_batch_kernel: set-up of the batched dense QPs
@@ -102,8 +88,7 @@ def _ops(n: int) -> dict[str, tuple[Callable[[], Any], Callable[[], Any]]]:
 
     st = QpStructure.build(p_c.horizon_steps, p_c.dt_s)
     probs = [(x0, tt, ld, rel) for x0, tt, ld, rel in qp_problems(p_c, max(n, 45))][:n]
-    b_c = BatchDenseQp(st, p_c, td.DenseQpCache(st, p_c))
-    b_n = BatchDenseQp(st, p_n, td.DenseQpCache(st, p_n))
+    b_c = b_n = BatchDenseQp(st, p_c, td.DenseQpCache(st, p_c))
     x0 = np.array([pr[0] for pr in probs])
     tq_go = np.array([pr[1] for pr in probs])
     leads = np.array([np.full(h, np.nan) if pr[2] is None else pr[2] for pr in probs])
@@ -117,57 +102,22 @@ def _ops(n: int) -> dict[str, tuple[Callable[[], Any], Callable[[], Any]]]:
         lambda: b_n._prepare_numpy(x0, tq_go, V_D, leads, rel, start, has, tq, xi),
     )
 
-    # coordination.phase_kernel: the all-to-all coordination step
-    grp = rng.integers(0, max(1, n // 6), n)
-    s = rng.uniform(-200, 0, n)
-    theta = rng.uniform(-np.pi, np.pi, n)
-    off = rng.uniform(-np.pi, np.pi, n)
-    ops["coordination.step"] = (
-        lambda: ph.coordination_step_all_to_all(theta, grp, s, off, 0.6, 0.3, 0.1, compiled=True),
-        lambda: ph.coordination_step_all_to_all(theta, grp, s, off, 0.6, 0.3, 0.1,
-                                                compiled=False),
-    )
-
-    # coordination.phase_kernel.reset_targets: the spacing reset's cascade (n >= 16 compiled)
-    def reset(min_n: int) -> Callable[[], Any]:
-        def go() -> Any:
-            old = ph.COMPILED_RESET_MIN_N
-            ph.COMPILED_RESET_MIN_N = min_n
-            try:
-                return ph.spacing_reset(theta, 0.2, grp, s)
-            finally:
-                ph.COMPILED_RESET_MIN_N = old
-        return go
-
-    ops["coordination.reset"] = (reset(0), reset(10**9))
-
-    # controller.leader_kernel: leaders' shifted plans
-    dsg = design(PAPER)
-    ctrls = []
-    for c in (True, False):
-        tpp = scenario_tracker_params(PAPER).model_copy(update={"compiled_kernels": c})
-        ctrls.append(KuramotoController(CoordinationParams.from_design(dsg, PAPER.sim.dt_s),
-                                        tpp, dsg.offsets_rad))
-    hh = ctrls[0].tracker_params.horizon_steps
-    ids = np.arange(n, dtype=np.int64)
-    for i in range(n):
-        plan_i = rng.uniform(-100.0, 0.0) + np.cumsum(rng.uniform(0.0, 1.5, hh))
-        for c in ctrls:
-            c.seed_plan(i, plan_i)
-    lsel = np.where(np.arange(n) > 0, np.arange(n) - 1, -1).astype(np.int64) if n > 1 else \
-        np.array([0], dtype=np.int64)
-    ops["controller.leader"] = (
-        lambda: ctrls[0]._predict_leaders(ids, state, lsel, leader),
-        lambda: ctrls[1]._predict_leaders(ids, state, lsel, leader),
-    )
-
     # safety.safe_following_kernel: the supervisor's car-following filter
     sp = sf.SupervisorParams()
     jerk = rng.uniform(-2, 2, n)
     obst = state[:, 0] + rng.uniform(2.0, 30.0, n)
+    from agent.safety.safe_following_kernel import filter_jerk_rows
+
+    inf = np.full(n, np.inf)
+
+    def filter_numpy() -> Any:
+        with patch("agent.safety.safe_following.compiled_for", lambda _n: False):
+            return sf.filter_jerk(state, jerk, obst, 0.1, sp)
+
     ops["safety.filter"] = (
-        lambda: sf.filter_jerk(state, jerk, obst, 0.1, sp, compiled=True),
-        lambda: sf.filter_jerk(state, jerk, obst, 0.1, sp, compiled=False),
+        lambda: filter_jerk_rows(state, jerk.copy(), obst, inf, 0.1, 1e-3, sp.emergency_decel_mps2,
+                                 sp.emergency_jerk_mps3, sf.FILTER_ITERATIONS),
+        filter_numpy,
     )
     return ops
 
@@ -235,6 +185,7 @@ def child_compile() -> None:
 
 
 def child_episode(duration_s: float, prof_path: str) -> None:
+    """One paper episode of ``duration_s`` demand under the compile recorder and cProfile."""
     from agent.scenario.model import PAPER
     from simulator_bridge.runs.simulate import run
 
@@ -264,10 +215,13 @@ CALLERS = {
     "tracker.fallback": ("fallback.py", "fallback_rollout"),
     "tracker.qp_batch(prepare)": ("qp_batch.py", "_prepare_compiled"),
     "tracker.qp_batch(finish)": ("qp_batch.py", "_finish_compiled"),
-    "coordination.step": ("phase.py", "coordination_step_all_to_all"),
-    "coordination.reset": ("phase.py", "_apply_reset"),
-    "controller.leader": ("kuramoto.py", "_predict_leaders"),
-    "safety.filter": ("safe_following.py", "filter_jerk"),
+    "tracker.guard (numpy)": ("fallback.py", "guard_jerk"),
+    "coordination.step (numpy)": ("phase.py", "coordination_step_all_to_all"),
+    "coordination.reset (numpy)": ("phase.py", "_apply_reset"),
+    "controller.leader (numpy)": ("kuramoto.py", "_predict_leaders"),
+    "safety.supervisor step": ("supervisor.py", "step"),
+    "tracker step (all)": ("batch.py", "step"),
+    "controller step (all)": ("kuramoto.py", "step"),
 }
 
 
@@ -310,15 +264,17 @@ def main() -> None:
         return
     with tempfile.TemporaryDirectory() as cache:
         prof = str(Path(cache) / "ep.prof")
-        ep = _child(["--_child", "episode", "--episode-s", str(a.episode_s), "--_prof", prof],
-                    cache)
+        args = ["--_child", "episode", "--episode-s", str(a.episode_s), "--_prof", prof]
+        ep = _child(args, cache)
+        warm_ep = _child(args, cache)
         stats = pstats.Stats(prof)
-    print(f"\n== paper episode of {a.episode_s:.0f} s (fresh cache): {ep['wall_s']:.1f} s wall, "
-          f"compile {sum(ep['compile_s'].values()):.1f} s")
+    print(f"\n== paper episode of {a.episode_s:.0f} s demand: {ep['wall_s']:.1f} s wall with a "
+          f"fresh cache (compile {sum(ep['compile_s'].values()):.1f} s), "
+          f"{warm_ep['wall_s']:.1f} s warm (compile {sum(warm_ep['compile_s'].values()):.1f} s)")
     for k, v in sorted(ep["compile_s"].items(), key=lambda kv: -kv[1]):
         print(f"  compile {k:60s} {v:6.2f}")
     total = max(st[3] for st in stats.stats.values())  # type: ignore[attr-defined]
-    print(f"share of the profiled episode ({total:.1f} s cumulative, compile included):")
+    print(f"share of the warm episode ({total:.1f} s cumulative under cProfile):")
     for op, (fname, func) in CALLERS.items():
         cum = sum(v[3] for (f, _, fn), v in stats.stats.items()  # type: ignore[attr-defined]
                   if f.endswith(fname) and fn == func)

@@ -112,9 +112,9 @@ def _rollout(
                     u = 0.0
                 elif has_lead:
                     v_l = (lead[i, k + 2] - lead[i, k + 1]) / dt if k + 2 < h else v
-                    u = _law(s, v, a, lead[i, k + 1], v_l, True, prm)
-                else:
-                    u = _law(s, v, a, math.nan, math.nan, False, prm)
+                    u = _law(s, v, a, lead[i, k + 1], v_l, has_lead, prm)
+                else:  # has_lead, not a literal: one specialisation of _law, not three
+                    u = _law(s, v, a, math.nan, math.nan, has_lead, prm)
         if not finite:
             for k in range(h):
                 traj[i, k, 0] = math.nan
