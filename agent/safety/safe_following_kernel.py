@@ -3,7 +3,7 @@ the leaders' stop points and least next positions, and the jerk filter's bisecti
 time. The same operations in the same order as the numpy forms of :mod:`agent.safety.safe_following`
 and :meth:`agent.safety.supervisor.Supervisor.step` (tested equal), so the supervised jerk is the
 same
-to the bit; used only when the supervisor is built with ``compiled=True``.
+to the bit; used for a fleet (:func:`agent.jit.compiled_for`), one vehicle runs numpy.
 """
 
 from __future__ import annotations

@@ -158,7 +158,7 @@ class Supervisor:
             np.minimum.at(limit, fr, least_next(lr, gs.merge_leader_s_m) - s_hw)
         if held.any():
             obstacle[held] = np.minimum(obstacle[held], -p.hold_margin_m)
-        if kernel is not None:  # filter_jerk(..., compiled=True) without its argument checks
+        if kernel is not None:  # filter_jerk's compiled form without its argument checks
             jerk, changed = kernel.filter_jerk_rows(
                 state, np.asarray(jerk_mps3, dtype=np.float64), obstacle, limit, dt_s, dt_s**3,
                 p.emergency_decel_mps2, p.emergency_jerk_mps3, FILTER_ITERATIONS,
