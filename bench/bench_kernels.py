@@ -11,6 +11,18 @@ Run: ``.venv/bin/python bench/bench_kernels.py [--repeat R] [--episode-s S] [--n
    n=150, the minimum over ``R`` repeats of the mean per call (the host is shared: minima).
 3. **Share**: a paper episode of ``S`` seconds (fresh cache again) under the compile recorder and
    cProfile: each operation's Python caller's cumulative time as a share of the episode.
+
+The choice made from it (2026-12-24, this loaded 2-core host; the dropped kernels were measured by
+this script on main 43081f8, before they went): compile seconds on a first run against the time
+saved per paper episode (~7,200 ticks). Kept, chosen by batch size (agent.jit.compiled_for): the
+fallback roll-out (2,000 calls, numpy ~1.3-1.7 ms vs ~5 us: saves ~2.6 s for ~0.9 s of compile),
+the supervisor's filter (6,900 calls, numpy ~0.9 ms vs ~60 us: saves ~6 s for ~0.8 s), the QP
+set-up and checks (saves ~0.7 s warm for ~1.5-2 s) and the analytic plan (~0.4 s for ~0.6 s):
+the last two do not pay on the first run alone and are kept for the warm runs (dropping both costs
+a warm run +1.07 s CPU, +15%). Dropped, numpy being the one form: the coordination step with the
+spacing reset (~40 us a tick saved for ~2-5 s of compile, np.argsort compiled inside), the
+leaders' shifted plans (~16 us at 150 vehicles, slower than numpy at n=1) and the jerk guard
+(~5 us). NUMBA_OPT=0 compiles slower (12.1 s vs 10.3 s for these kernels) and cannot cache some.
 """
 
 from __future__ import annotations
