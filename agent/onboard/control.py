@@ -63,9 +63,8 @@ _PATH_TO_WIRE = {
 
 
 def tracker_params(scenario: Scenario) -> TrackerParams:
-    """The scenario's tracker settings as the agent runs them: the simulator's
-    (:func:`agent.controller.factory.tracker_params`); its batch of one vehicle runs the numpy
-    forms (:func:`agent.jit.compiled_for`)."""
+    """The simulator's tracker settings (:func:`agent.controller.factory.tracker_params`); a
+    batch of one vehicle runs the numpy forms (:func:`agent.jit.compiled_for`)."""
     return factory.tracker_params(scenario)
 
 
