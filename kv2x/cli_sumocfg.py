@@ -60,7 +60,7 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
     """Run ``args.sumocfg`` under ``args.controller``; 0 when every part asked for ran, 2 on
     bad input or a failed tool, 3 when ``kuramoto`` alone was asked for and cannot run."""
     from kv2x.cli_common import out_dir_or_none
-    from simulator_bridge.report.markdown.sumocfg_markdown import COLUMNS, write_sumocfg_report
+    from simulator_bridge.report.sumocfg_markdown import COLUMNS, write_sumocfg_report
     from simulator_bridge.sumo.scenario_baselines import BASELINES, best_of, run_baselines
     from simulator_bridge.sumo.scenario_tls import active_programs, scenario_programs
     from simulator_bridge.sumo.sumocfg import SumocfgError, read_sumocfg
