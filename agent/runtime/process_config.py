@@ -279,6 +279,14 @@ class PlantConfig(ProcessConfig):
     """What the plant's fallback driver does with a vehicle whose agent is gone: stop (brake
     to a stop before its next stop line, then tow it) or cruise (fault injection: keep its
     speed through every box, a non-cooperating vehicle the others must yield to)."""
+    fallback_plan_steps: int = Field(2, ge=0, le=100)
+    """A vehicle without a fresh command keeps its agent's last jerk this many steps in a row,
+    then brakes towards its next stop line (unless committed to the box); always bounded by
+    the supervisor's car-following law (simulator_bridge.plant_process.fallback)."""
+    drop_command_share: float = Field(0.0, ge=0.0, le=1.0, allow_inf_nan=False)
+    """TEST/FAULT INJECTION: drop this share of the commands that arrived (seeded by
+    drop_command_seed), so the vehicles' fallback law drives them; 0: none."""
+    drop_command_seed: int = Field(0, ge=0)
     proxies: bool = True
     """Publish a roadside proxy (kv2x/<net>/proxy/<vehicle>) of every vehicle without its
     agent, so that the other agents plan around it as a non-cooperating vehicle."""

@@ -24,7 +24,10 @@ state publisher has a subscriber, then per step ``k``:
 2. waits (on a condition, no sleeps) until it holds every active vehicle's
    :class:`~wire.CmdMsg` with ``step == k`` or the deadline passes (vehicles whose agent's
    liveliness token is gone are not waited for); a missing command is a *missed deadline* and
-   the vehicle's previous command is held. With ``--clock realtime`` step ``k`` starts at
+   the vehicle's own fallback law drives it (its last command while still valid, then braking
+   towards its next stop line unless committed to the box, always within the car-following
+   law: :mod:`~simulator_bridge.plant_process.fallback`; counted in the summary's
+   ``fallback``). With ``--clock realtime`` step ``k`` starts at
    ``k / rate`` on the wall clock (``--rate-hz``, default ``1 / dt``) and the wait ends at the
    start of the next step at the latest (``--deadline-ms`` still caps it): the plant never waits
    beyond the step period, a late step is counted as an ``overrun``,
@@ -42,7 +45,6 @@ import math
 import os
 import threading
 import time
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -51,16 +53,10 @@ from agent import wire
 from agent.coordination.phase import order_parameter
 from agent.design.network_design import design
 from agent.runtime.process import Subcommand
-from agent.runtime.process_config import (
-    PlantConfig,
-    SettingError,
-    add_config_arguments,
-    load_config,
-)
-from agent.safety.misbehaviour import MisbehaviourParams
+from agent.runtime.process_config import PlantConfig, add_config_arguments
 from agent.safety.slot_reservation import SlotReservation
 from agent.scenario.controllers import in_process_only_rules
-from agent.scenario.model import PAPER, Scenario, load_scenario, scenario_tracker_params
+from agent.scenario.model import PAPER, Scenario, load_scenario
 from simulator_bridge.evaluation.episode import Command, EnergyLosses, Episode, grid_entry_wait_s
 from simulator_bridge.evaluation.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.plant.demand import Demand, generate_demand
@@ -74,6 +70,13 @@ from simulator_bridge.plant_process.lockstep import (
     StepClock,
 )
 from simulator_bridge.plant_process.roadside_monitor import RoadsideMonitor
+from simulator_bridge.plant_process.settings import (
+    check_misbehaviour,
+    check_rate,
+    misbehaviour_params,
+    options,
+    vehicle_fallback,
+)
 from simulator_bridge.runs.simulate import (
     attach_slot_reservation,
     episode_result,
@@ -83,8 +86,8 @@ from simulator_bridge.runs.simulate import (
 )
 
 __all__ = [
-    "OrphanPolicy", "build_parser", "main", "register", "run_plant",
-    "small_scenario",
+    "OrphanPolicy", "build_parser", "check_misbehaviour", "check_rate", "main", "options",
+    "register", "run_plant", "small_scenario",
 ]
 
 LOG = logging.getLogger("kv2x.plant")
@@ -178,6 +181,8 @@ class _Lockstep:
         self.orphans = Orphans(
             orphan, vids, net, veh.length_m, scenario.design.safety_distance_m, dt
         )
+        self.fallback = vehicle_fallback(opts, scenario, dsg, vids)
+        """The vehicles' own law for a step without a fresh command (late, lost, dropped)."""
         realtime = opts.clock == "realtime"
         self.clock = StepClock((opts.rate_hz or 1.0 / dt) if realtime else opts.pace_hz, realtime)
         self.last_jerk = np.zeros(len(vids))
@@ -269,6 +274,7 @@ class _Lockstep:
         waitable = {v for v in need if v in alive}
         timeout = self.clock.cmd_timeout_s(step, self.opts.deadline_ms / 1000.0)
         got = self.gate.collect(step, need, waitable, now_ns, timeout, self.stop)
+        got = self.fallback.drop(got, need, self.counters)  # fault injection (share 0: none)
         orphans.count_misses(need, got)
         for v, msg in got.items():
             self.last_jerk[need[v]] = msg.jerk_mps3
@@ -280,8 +286,11 @@ class _Lockstep:
             if ph:
                 _, psi = order_parameter(np.asarray(ph))
                 self.reservation.observe(obs.t_s + self.plant.dt_s, float(psi))
-        # the plant's fallback driver for orphans (after holding their last command)
+        # the plant's fallback driver for orphans (after holding their last command), then the
+        # vehicles' fallback law for every missing command, the car-following bound on orphans
         orphans.drive(obs, step, self.last_jerk)
+        self.fallback.drive(obs, need, got, orphans.step_of, self.last_jerk,
+                            orphans.misses_in_row)
         # coherence over this step's phases (the barrier's), in the plant's order
         claims: list[wire.PhaseMsg] = []
         for item in self.phase_box.drain():
@@ -437,6 +446,7 @@ def run_plant(
         np.savez(opts.trajectories, **res.trajectories)  # type: ignore[arg-type]
     out = summarize(res)
     out["orphans"] = ls.orphans.report
+    out["fallback"] = ls.fallback.report()
     if ls.monitor is not None:
         out["misbehaviour"] = ls.monitor.report()
     out["proxy"] = {"enabled": opts.proxies, **ls.proxy_out.report()}
@@ -452,45 +462,8 @@ def run_plant(
     return out
 
 
-def misbehaviour_params(opts: PlantConfig, scenario: Scenario) -> MisbehaviourParams:
-    """The roadside detector's settings: the plant's fields, the scenario's tracker speed
-    bound as the fastest a vehicle can drive."""
-    return MisbehaviourParams(
-        phase_tolerance_rad=opts.phase_tolerance_rad,
-        release_tolerance_rad=opts.release_tolerance_rad,
-        rate_tolerance_rad_s=opts.rate_tolerance_rad_s, detect_after_s=opts.detect_after_s,
-        clear_after_s=opts.clear_after_s, sensing_noise_m=opts.sensing_noise_m,
-        seed=opts.sensing_seed, v_max_mps=scenario_tracker_params(scenario).v_max_mps,
-    )
-
-
 def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_config_arguments(p, PlantConfig)  # the flags are PlantConfig's fields
-
-
-def check_rate(cfg: PlantConfig) -> None:
-    """Config check: a ``rate_hz`` only with ``clock = realtime``; SettingError."""
-    if cfg.rate_hz and cfg.clock != "realtime":
-        raise SettingError("rate_hz", f"a rate needs clock 'realtime', not {cfg.clock!r}")
-
-
-def check_misbehaviour(cfg: PlantConfig) -> None:
-    """Config check: the release tolerance within the phase tolerance; SettingError."""
-    if cfg.release_tolerance_rad > cfg.phase_tolerance_rad:
-        raise SettingError("release_tolerance_rad", f"{cfg.release_tolerance_rad} must be at most "
-                           f"phase_tolerance_rad={cfg.phase_tolerance_rad}")
-
-
-def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> PlantConfig:
-    """Resolve the plant's settings (flags > ``KV2X_*`` > file > defaults, see
-    :mod:`agent.runtime.process_config`); ConfigError naming a bad one."""
-    from agent.runtime.design_check import scenario_loads
-    from agent.runtime.session import zenoh_config_loads
-
-    return load_config(
-        PlantConfig, cli=args, env=env,
-        checks=(zenoh_config_loads, check_rate, check_misbehaviour, scenario_loads),
-    )
 
 
 def _run(args: argparse.Namespace) -> int:
