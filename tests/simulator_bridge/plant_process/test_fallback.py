@@ -11,8 +11,8 @@ import pytest
 
 from agent.design.network_design import design
 from agent.safety.safe_following import SupervisorParams, step_state, stop_distance_m
-from agent.tracker.dynamics import triple_integrator_step
 from agent.scenario.model import PAPER
+from agent.tracker.dynamics import triple_integrator_step
 from simulator_bridge.plant.grid import Observation
 from simulator_bridge.plant_process.fallback import (
     CommandDropper,
