@@ -163,6 +163,11 @@ def bench(
         ) if reps else None,
         "barrier_misses": s["barrier_misses"],
         "collisions": s["collisions"],
+        "conflicts": s["conflicts"],
+        # steps the plant's vehicle-side fallback drove for a late or missing command
+        "fallback_steps": (s.get("fallback") or {}).get("steps"),
+        "fallback_vehicles": (s.get("fallback") or {}).get("vehicles"),
+        "orphaned": len(s.get("orphans") or {}),
         **proc,
     }
 

@@ -208,3 +208,29 @@ def test_latency_50ms_and_10pct_loss_collision_free(tmp_path: Path) -> None:
             ages[int(age)] = ages.get(int(age), 0) + count
     assert max(ages) >= 1  # phases were used late (latency), yet no collision
     assert [p for p in res.pids if pid_alive(p)] == []
+
+
+def test_commands_dropped_at_random_never_cost_a_collision(tmp_path: Path) -> None:
+    """A third of the agents' commands dropped at random on arrival (``drop_command_share``,
+    seeded): the vehicles' fallback law drives each step without a command (the last command
+    for up to two steps, then braking towards the stop line unless committed, always within
+    the car-following law). No collision, conflict or headway violation; every vehicle gets
+    through; the fallback ran, and its counts agree with the missed deadlines."""
+    from kv2x.up import run_up
+
+    res = run_up(
+        N_AGENTS, tmp_path / "run", network=NET + "drop", timeout_s=RUN_TIMEOUT_S,
+        trajectories=False, drop_command_share=0.35, drop_command_seed=3,
+    )
+    s = res.summary
+    assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
+    assert s["vehicles_finished"] == N_AGENTS
+    fb, lock = s["fallback"], s["lockstep"]
+    assert fb["dropped_cmds"] == lock["dropped_cmds"] > 0
+    assert 0.25 < fb["dropped_cmds"] / lock["cmds_expected"] < 0.45  # the fault was really on
+    # every missing command of a non-orphan was driven by the law, and only those
+    assert fb["steps"] == lock["missed_deadlines"] > 0
+    assert fb["steps"] == sum(fb["per_vehicle"].values())
+    assert fb["braking_steps"] + fb["committed_steps"] > 0  # plans expired, the law drove on
+    assert fb["max_misses_in_row"] > fb["plan_valid_steps"]
+    assert [p for p in res.pids if pid_alive(p)] == []
