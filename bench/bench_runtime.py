@@ -167,6 +167,7 @@ def bench(
         # steps the plant's vehicle-side fallback drove for a late or missing command
         "fallback_steps": (s.get("fallback") or {}).get("steps"),
         "fallback_vehicles": (s.get("fallback") or {}).get("vehicles"),
+        "fallback_orphan_bounded": (s.get("fallback") or {}).get("orphan_bounded_steps"),
         "orphaned": len(s.get("orphans") or {}),
         **proc,
     }
