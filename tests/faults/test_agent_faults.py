@@ -201,7 +201,7 @@ def test_latency_50ms_and_10pct_loss_collision_free(tmp_path: Path) -> None:
     lost = sum(int(rep["phase_inbox"]["lost"]) for rep in s["agents"].values())
     received = sum(int(rep["phase_inbox"]["received"]) for rep in s["agents"].values())
     assert 0.05 < lost / received < 0.15  # the impairment was really on
-    ages = {}
+    ages: dict[int, int] = {}
     for rep in s["agents"].values():
         assert rep["step_errors"] == 0
         for age, count in rep["peer_phase_age_steps"].items():
