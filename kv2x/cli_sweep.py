@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Sequence
 
 from kv2x.cli_common import missing_extra, out_dir_or_none, scenario_or_none
 
@@ -75,38 +76,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         write_csv,
     )
 
-    if args.seeds < 2:
-        print(f"kv2x sweep: --seeds must be >= 2 for a CI, got {args.seeds}", file=sys.stderr)
-        return 2
-    if args.jobs is not None and args.jobs < 1:
-        print(f"kv2x sweep: --jobs must be >= 1, got {args.jobs}", file=sys.stderr)
-        return 2
-    if args.address is not None and args.executor == "local":
-        print(
-            f"kv2x sweep: --address {args.address!r} is not applied with --executor local "
-            "(give --executor dask or ray)",
-            file=sys.stderr,
-        )
-        return 2
-    if args.address is not None and args.jobs is not None:
-        print(
-            f"kv2x sweep: --jobs {args.jobs} is not applied with --address (the cluster at "
-            f"{args.address!r} has its own workers)",
-            file=sys.stderr,
-        )
-        return 2
-    bad = [d for d in args.demands if not 0 < d <= 10000]
-    if bad:
-        print(f"kv2x sweep: --demands must be in (0, 10000] veh/h, got {bad}", file=sys.stderr)
+    problem = _flag_problem(args, CONTROLLERS)
+    if problem:
+        print(f"kv2x sweep: {problem}", file=sys.stderr)
         return 2
     controllers = args.controllers or list(CONTROLLERS)
-    unknown = [c for c in controllers if c not in CONTROLLERS]
-    if unknown:
-        print(
-            f"kv2x sweep: unknown controller(s) {unknown}; known: {', '.join(CONTROLLERS)}",
-            file=sys.stderr,
-        )
-        return 2
     scenario = scenario_or_none("sweep", args.scenario)
     if scenario is None:
         return 2
@@ -146,3 +120,24 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             print(f"{e['rate_veh_h']:>7g} veh/h: {e.get('note')}")
     print(f"table {csv_path}, reductions {out / 'sweep_reductions.json'}, figure {fig}")
     return 0
+
+
+def _flag_problem(args: argparse.Namespace, known: Sequence[str]) -> str | None:
+    """What is wrong with the sweep's flags (one line), or None."""
+    if args.seeds < 2:
+        return f"--seeds must be >= 2 for a CI, got {args.seeds}"
+    if args.jobs is not None and args.jobs < 1:
+        return f"--jobs must be >= 1, got {args.jobs}"
+    if args.address is not None and args.executor == "local":
+        return (f"--address {args.address!r} is not applied with --executor local "
+                "(give --executor dask or ray)")
+    if args.address is not None and args.jobs is not None:
+        return (f"--jobs {args.jobs} is not applied with --address (the cluster at "
+                f"{args.address!r} has its own workers)")
+    bad = [d for d in args.demands if not 0 < d <= 10000]
+    if bad:
+        return f"--demands must be in (0, 10000] veh/h, got {bad}"
+    unknown = [c for c in (args.controllers or []) if c not in known]
+    if unknown:
+        return f"unknown controller(s) {unknown}; known: {', '.join(known)}"
+    return None
