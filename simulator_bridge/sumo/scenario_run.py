@@ -75,9 +75,7 @@ def sumo_command(
         cmd += ["-r", ",".join(str(p) for p in sc.route_files)]
     if additional:
         cmd += ["-a", ",".join(str(p) for p in additional)]
-    for name, val in sc.options:
-        cmd += [f"--{name}", val]
-    cmd += [
+    ours = [
         "--begin", fmt_num(sc.begin_s), "--end", fmt_num(sc.end_s),
         "--tripinfo-output", str(run_dir / "tripinfo.xml"),
         "--tripinfo-output.write-unfinished", "true",
@@ -88,6 +86,13 @@ def sumo_command(
         "--no-step-log", "true", "--log", str(run_dir / "sumo.log"),
         *ssm_options(run_dir / "ssm.xml"),
     ]
+    # the scenario's own options, except those the measurement sets itself (SUMO refuses an
+    # option given twice)
+    taken = {o[2:] for o in ours if o.startswith("--")}
+    for name, val in sc.options:
+        if name not in taken:
+            cmd += [f"--{name}", val]
+    cmd += ours
     if vehroutes:
         cmd += ["--vehroute-output", str(run_dir / "vehroutes.xml"),
                 "--vehroute-output.write-unfinished", "true"]

@@ -242,3 +242,26 @@ def test_boundary_delays_closed_form() -> None:
     assert got["delay_s_total"] == pytest.approx(24.0)
     assert got["delay_s_mean"] == pytest.approx(8.0)
     assert got["delay_s_per_km_mean"] == pytest.approx(24.0 / 0.16)
+
+
+def test_an_option_the_measurement_sets_is_not_given_twice(tmp_path: Path) -> None:
+    """A scenario that sets an option the run sets too (our own `kv2x sumo export` sets
+    collision and emission options) runs: the measurement's value is the one given."""
+    from simulator_bridge.sumo.scenario_run import sumo_command
+    from simulator_bridge.sumo.sumocfg import read_sumocfg
+
+    net = tmp_path / "n.net.xml"
+    net.write_text("<net/>")
+    cfg = tmp_path / "s.sumocfg"
+    (tmp_path / "r.rou.xml").write_text(
+        '<routes><vehicle id="v0" depart="1"><route edges="a b"/></vehicle></routes>')
+    cfg.write_text(
+        '<configuration><input><net-file value="n.net.xml"/><route-files value="r.rou.xml"/>'
+        '</input><time><begin value="0"/><end value="10"/></time>'
+        '<processing><collision.action value="teleport"/><seed value="3"/></processing>'
+        '</configuration>'
+    )
+    cmd = sumo_command(read_sumocfg(cfg), [], tmp_path, home=None)
+    names = [c for c in cmd if c.startswith("--")]
+    assert len(names) == len(set(names)), names
+    assert cmd[cmd.index("--collision.action") + 1] == "warn" and "--seed" in cmd
