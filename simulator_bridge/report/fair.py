@@ -23,8 +23,10 @@ from agent.design.operating_point import capacity_veh_h, safety_gap_s
 #: Why the fair numbers differ from the paper's (also in the README).
 WHY_DIFFERENT = (
     "The paper's -57 % delay and our earlier -97.7 % compare a controller whose vehicles cruise "
-    "at the design speed v_d against drivers held to the same v_d, with delay measured against "
-    "v_d itself, so a phase-locked vehicle has zero delay by construction, and against one "
+    "at the design speed v_d against Gipps drivers (Aimsun's) given the desired speed of the "
+    "road, with delay measured against 'the minimum travel time had it cruised at the desired "
+    "speed of the road' (paper, Section IV), i.e. v_d, so a phase-locked vehicle has zero "
+    "delay by construction, and against one "
     "fixed-time green wave that served only the horizontal roads. Here delay is measured "
     "against the road's speed limit for every controller, the tracker may not exceed it, and "
     "Kuramoto is compared with the best (lowest-delay) of the baselines that exist in this "
