@@ -237,16 +237,17 @@ def test_commands_dropped_at_random_never_cost_a_collision(tmp_path: Path) -> No
 
 
 def test_agents_starved_by_a_fast_realtime_clock_never_collide(tmp_path: Path) -> None:
-    """The plant steps on the wall clock at 50 Hz (5x real time, a 20 ms period) while each
-    agent needs milliseconds of CPU per step on two shared cores: the agents cannot keep up,
-    commands come late or never and vehicles are orphaned (measured at 40 Hz: 6 % of the
-    commands late, 4 of 8 vehicles orphaned). The fallback law and the bounded orphan driver
-    keep every vehicle apart and out of conflicting boxes."""
+    """The plant steps on the wall clock at 100 Hz (10x real time, a 10 ms period) while each
+    agent needs milliseconds of CPU per step on two shared cores, and a seeded fifth of the
+    commands that do arrive is dropped as well (so deadlines are missed however fast this
+    machine is): commands come late or never and vehicles are orphaned. The fallback law and
+    the bounded orphan driver keep every vehicle apart and out of conflicting boxes."""
     from kv2x.up import run_up
 
     res = run_up(
         N_AGENTS, tmp_path / "run", network=NET + "fast", timeout_s=RUN_TIMEOUT_S,
-        trajectories=False, clock="realtime", rate_hz=50.0, max_steps=600,
+        trajectories=False, clock="realtime", rate_hz=100.0, max_steps=600,
+        drop_command_share=0.2, drop_command_seed=7,
     )
     s = res.summary
     assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
