@@ -19,8 +19,7 @@ from numpy.typing import NDArray
 
 from agent.controller.factory import grid_controller
 from agent.design.network_design import Design, design
-from agent.scenario.model import Scenario, scenario_tracker_params
-from agent.tracker.batch import TrackerParams
+from agent.scenario.model import Scenario
 from simulator_bridge.baselines.signal_plan import SignalPlan
 from simulator_bridge.baselines.signalised import BaselineController
 from simulator_bridge.evaluation.episode import (
@@ -70,16 +69,10 @@ __all__ = [
     "episode_result",
     "grid_plant",
     "kuramoto_control",
-    "make_tracker_params",
     "run",
     "safety_monitor",
     "summarize",
 ]
-
-
-def make_tracker_params(scenario: Scenario) -> TrackerParams:
-    """The scenario's tracker settings (:func:`agent.scenario.model.scenario_tracker_params`)."""
-    return scenario_tracker_params(scenario)
 
 
 def run(

@@ -52,13 +52,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agent.controller.factory import grid_coordination, kuramoto_controller
+from agent.controller.factory import tracker_params as factory_tracker_params
 from agent.controller.kuramoto import KuramotoController
 from agent.coordination import phase as ph
 from agent.coordination.phase import FloatArray, order_parameter
 from agent.scenario.model import Scenario
 from simulator_bridge.evaluation.episode import Command
 from simulator_bridge.plant.grid import Observation
-from simulator_bridge.runs.simulate import RunResult, make_tracker_params
+from simulator_bridge.runs.simulate import RunResult
 from simulator_bridge.sumo.lights import SpatLights
 from simulator_bridge.sumo.mixed_config import BoolArray, MixedConfig, choose_agents, run_key
 from simulator_bridge.sumo.run import (
@@ -222,7 +223,7 @@ def run_mixed(
     link_axes = cast("dict[str, list[int]]", tls["link_axes"])
     try:
         lights = SpatLights(dsg, scenario, link_axes, mixed)
-        tracker = make_tracker_params(scenario)
+        tracker = factory_tracker_params(scenario)
         plant.external_control = True
         plant.controlled = agent
         plant.controlled_max_speed_mps = tracker.v_max_mps + 1.0

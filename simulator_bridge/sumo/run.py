@@ -37,6 +37,7 @@ from typing import Unpack
 import numpy as np
 
 from agent.controller.factory import grid_controller
+from agent.controller.factory import tracker_params as factory_tracker_params
 from agent.controller.kuramoto import KuramotoController
 from agent.scenario.controllers import in_process_only_rules
 from agent.scenario.model import Scenario
@@ -44,7 +45,6 @@ from simulator_bridge.evaluation.episode import Command
 from simulator_bridge.runs.simulate import (
     RunResult,
     kuramoto_control,
-    make_tracker_params,
     summarize,
 )
 from simulator_bridge.sumo.session import (
@@ -87,7 +87,7 @@ def run_sumo(
             plant.external_control = True
             for tls in mod.trafficlight.getIDList():
                 mod.trafficlight.setProgram(tls, "off")  # unsignalised
-            raise_speed_limits(mod, make_tracker_params(scenario).v_max_mps, vehicle_type=True)
+            raise_speed_limits(mod, factory_tracker_params(scenario).v_max_mps, vehicle_type=True)
             # The same controller stack as the bundled run: the supervisor's car-following rule
             # (and box admission when the scenario turns it on) after the tracker.
             kur, sup = grid_controller(scenario, dsg)

@@ -9,13 +9,13 @@ import math
 import numpy as np
 import pytest
 
+from agent.controller.factory import tracker_params as factory_tracker_params
 from agent.controller.kuramoto import CoordinationParams, KuramotoController
 from agent.coordination.phase import order_parameter
 from agent.design.network_design import design
 from agent.scenario.model import PAPER
 from simulator_bridge.plant.build import grid_plant
 from simulator_bridge.plant.demand import Demand, generate_demand
-from simulator_bridge.runs.simulate import make_tracker_params
 
 DSG = design(PAPER)
 DT = PAPER.sim.dt_s
@@ -23,7 +23,7 @@ DT = PAPER.sim.dt_s
 
 def controller() -> KuramotoController:
     return KuramotoController(
-        CoordinationParams.from_design(DSG, DT), make_tracker_params(PAPER), DSG.offsets_rad
+        CoordinationParams.from_design(DSG, DT), factory_tracker_params(PAPER), DSG.offsets_rad
     )
 
 

@@ -7,15 +7,15 @@ from __future__ import annotations
 
 import pytest
 
+from agent.controller.factory import tracker_params as factory_tracker_params
 from agent.jit import AVAILABLE, ONBOARD_MAX_N, compiled_for
 from agent.onboard.control import tracker_params
 from agent.scenario.model import PAPER, ScenarioError, scenario_from_mapping
-from simulator_bridge.runs.simulate import make_tracker_params
 from tests.helpers import assert_python_ok
 
 
 def test_agent_tracker_settings_equal_the_simulator_s() -> None:
-    agent, sim = tracker_params(PAPER), make_tracker_params(PAPER)
+    agent, sim = tracker_params(PAPER), factory_tracker_params(PAPER)
     assert agent.v_max_mps == PAPER.speed_limit_mps == sim.v_max_mps
     assert agent == sim
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from agent.controller.factory import tracker_params as factory_tracker_params
 from agent.design.network_design import design
 from agent.scenario.model import PAPER, Scenario, scenario_from_mapping
 from simulator_bridge.plant.demand import Demand, generate_demand
@@ -201,7 +202,6 @@ def test_a_kuramoto_vehicle_admitted_from_rest_reaches_its_slot() -> None:
         SlotTally,
         attach_slot_reservation,
         kuramoto_control,
-        make_tracker_params,
     )
 
     scen = SCEN.model_copy(update={"supervisor": SCEN.supervisor.model_copy(
@@ -215,7 +215,7 @@ def test_a_kuramoto_vehicle_admitted_from_rest_reaches_its_slot() -> None:
     t_open = 60.0
     plant.entry_gate = lambda e, t: plant.t_s >= t_open  # (t: the crest time)
     kur = KuramotoController(CoordinationParams.from_design(dsg, plant.dt_s),
-                             make_tracker_params(scen), dsg.offsets_rad)
+                             factory_tracker_params(scen), dsg.offsets_rad)
     slots = SlotTally()
     ctrl = kuramoto_control(kur, slots, None, None, reservation, link.take_phase_lag)
     e = int(dem.entry[0])
