@@ -13,7 +13,7 @@ from agent.wire.struct_base import check_constructed
 from agent.wire.struct_ids import id_fields
 from agent.wire.struct_state import STATE
 from agent.wire.struct_units import BAD_ID_CHAR, Epoch, Id, Seq, StampNs
-from agent.wire.units import SCHEMA_VERSION, TWO_PI, InvalidIdError, validate_id, wrap_phase
+from agent.wire.units import SCHEMA_VERSION, TWO_PI, InvalidIdError, id_problem, wrap_phase
 
 
 def new_epoch() -> int:
@@ -71,19 +71,11 @@ def _refuse_id(msg: MessageHeader, ids: tuple[str, ...], id_tuples: tuple[str, .
     for name in ids:
         value = getattr(msg, name)
         if value is not None and BAD_ID_CHAR.search(value):
-            raise InvalidIdError(f"field {name}={value!r}: {_why(value)}")
+            raise InvalidIdError(f"field {name}={value!r}: {id_problem(value)}")
     for name in id_tuples:
         for i, value in enumerate(getattr(msg, name) or ()):
             if BAD_ID_CHAR.search(value):
-                raise InvalidIdError(f"field {name}.{i}={value!r}: {_why(value)}")
-
-
-def _why(value: str) -> str:
-    try:
-        validate_id(value, "id")
-    except InvalidIdError as exc:
-        return str(exc)
-    return "not an id"
+                raise InvalidIdError(f"field {name}.{i}={value!r}: {id_problem(value)}")
 
 
 _ID_GETTERS: dict[type, tuple[Callable[[Any], tuple[str | None, ...]], tuple[str, ...]]] = {}

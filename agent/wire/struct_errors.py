@@ -31,7 +31,7 @@ from agent.wire.struct_codec import decoder, nested_reason
 from agent.wire.struct_ids import id_fields
 from agent.wire.struct_state import decode_mode
 from agent.wire.struct_units import ID_PATTERN
-from agent.wire.units import SCHEMA_VERSION, InvalidIdError, validate_id
+from agent.wire.units import SCHEMA_VERSION, InvalidIdError, id_problem, validate_id
 
 _AT: Final = re.compile(r"^(?P<msg>.*?) - at `\$(?P<path>[^`]*)`$", re.S)
 _BOUND: Final = re.compile(r"^Expected `(?:float|int)` (?P<op>>=|<=|>|<) (?P<lim>\S+)$")
@@ -149,14 +149,6 @@ def _id_names(model: type) -> frozenset[str]:
     return frozenset(ids) | frozenset(id_tuples)
 
 
-def _why_id(value: str) -> str:
-    try:
-        validate_id(value, "id")
-    except InvalidIdError as exc:
-        return str(exc)
-    return "not an id"
-
-
 def error_of(
     model: type,
     exc: msgspec.ValidationError | msgspec.DecodeError,
@@ -211,7 +203,7 @@ def error_of(
         most = "at most" if length["op"] == "<=" else "at least"
         if length["what"] == "str":  # pydantic's string_too_long/short were not ranges
             if isinstance(value, str) and path and path[0] in _id_names(model):
-                return err(DropReason.MALFORMED, _why_id(value))
+                return err(DropReason.MALFORMED, id_problem(value))
             return err(DropReason.MALFORMED, f"should have {most} {length['lim']} characters")
         return err(DropReason.OUT_OF_RANGE, f"should have {most} {length['lim']} items")
     if msg.startswith("Expected `str` matching regex"):

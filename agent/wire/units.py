@@ -65,6 +65,16 @@ def validate_id(value: str, what: str = "id") -> str:
     return value
 
 
+def id_problem(value: str) -> str:
+    """Why ``value`` is not a valid id (the message of :func:`validate_id`), or ``"not an id"``
+    where it passes that check but a stricter pattern refused it."""
+    try:
+        validate_id(value, "id")
+    except InvalidIdError as exc:
+        return str(exc)
+    return "not an id"
+
+
 def _id_field(value: str) -> str:
     return validate_id(value, "id")
 
