@@ -59,12 +59,17 @@ def phase_key(network: str, intersection_id: str, vehicle_id: str) -> str:
     )
 
 
+def _two_level_subscription(network: str, chunk: str, second: str | None) -> str:
+    """``kv2x/<network>/<chunk>/<second>/*``, or ``kv2x/<network>/<chunk>/**`` for ``None``."""
+    base = f"{PREFIX}/{validate_id(network, 'network id')}/{chunk}"
+    return base + "/**" if second is None else f"{base}/{second}/*"
+
+
 def phase_subscription(network: str, intersection_id: str | None = None) -> str:
     """Phase subscription: one intersection's approaching vehicles, or all (``None``)."""
-    base = f"{PREFIX}/{validate_id(network, 'network id')}/{KeyKind.PHASE.value}"
-    if intersection_id is None:
-        return base + "/**"
-    return f"{base}/{validate_id(intersection_id, 'intersection id')}/*"
+    if intersection_id is not None:
+        intersection_id = validate_id(intersection_id, "intersection id")
+    return _two_level_subscription(network, KeyKind.PHASE.value, intersection_id)
 
 
 def state_key(network: str, vehicle_id: str) -> str:
@@ -130,10 +135,8 @@ def mapem_key(network: str, intersection_id: str) -> str:
 def etsi_subscription(network: str, message: EtsiMessage | None = None) -> str:
     """Every intersection's SPATEM or MAPEM (``kv2x/<network>/etsi/<message>/*``), or both
     (``None``: ``kv2x/<network>/etsi/**``)."""
-    base = f"{PREFIX}/{validate_id(network, 'network id')}/{ETSI_CHUNK}"
-    if message is None:
-        return base + "/**"
-    return f"{base}/{EtsiMessage(message).value}/*"
+    chunk = None if message is None else EtsiMessage(message).value
+    return _two_level_subscription(network, ETSI_CHUNK, chunk)
 
 
 def aggregate_key(network: str, intersection_id: str) -> str:
