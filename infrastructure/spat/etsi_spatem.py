@@ -93,6 +93,11 @@ def _name(path: str, name: str) -> str:
     return name
 
 
+def _optional_name(path: str, component: str, name: str | None) -> dict[str, Any]:
+    """The OPTIONAL DescriptiveName ``component`` of the value at ``path``: ``{}`` if absent."""
+    return {} if name is None else {component: _name(f"{path}.{component}", name)}
+
+
 def _count(path: str, n: int, limit: int) -> None:
     if n > limit:
         raise EtsiEncodeError(f"{path} has {n} entries, the standard allows at most {limit}")
@@ -109,9 +114,7 @@ def _timing(t: TimeChangeDetails) -> dict[str, int]:
 
 def _movement(path: str, ms: MovementState) -> dict[str, Any]:
     _count(f"{path}.state-time-speed", len(ms.state_time_speed), MAX_EVENTS)
-    out: dict[str, Any] = {}
-    if ms.movement_name is not None:
-        out["movementName"] = _name(f"{path}.movementName", ms.movement_name)
+    out = _optional_name(path, "movementName", ms.movement_name)
     out["signalGroup"] = ms.signal_group
     events = []
     for ev in ms.state_time_speed:
@@ -125,9 +128,7 @@ def _movement(path: str, ms: MovementState) -> dict[str, Any]:
 
 def _intersection(path: str, ist: IntersectionState) -> dict[str, Any]:
     _count(f"{path}.states", len(ist.states), MAX_MOVEMENTS)
-    out: dict[str, Any] = {}
-    if ist.name is not None:
-        out["name"] = _name(f"{path}.name", ist.name)
+    out = _optional_name(path, "name", ist.name)
     ref: dict[str, int] = {"id": ist.id.id}
     if ist.id.region is not None:
         ref = {"region": ist.id.region, "id": ist.id.id}
@@ -148,8 +149,7 @@ def spatem_value(msg: SpatMessage, *, station_id: int) -> dict[str, Any]:
     spat: dict[str, Any] = {}
     if msg.moy is not None:
         spat["timeStamp"] = msg.moy
-    if msg.name is not None:
-        spat["name"] = _name("spat.name", msg.name)
+    spat.update(_optional_name("spat", "name", msg.name))
     spat["intersections"] = [
         _intersection(f"spat.intersections[{k}]", ist) for k, ist in enumerate(msg.intersections)
     ]
