@@ -268,6 +268,23 @@ def _vehicle(pki_dir: Path, router: RouterProc, vid: str) -> Any:
                                      connect=[router.endpoint]))
 
 
+def _reliable_publisher(session: Any, key: str) -> Any:
+    import zenoh
+
+    # Reliable puts (BLOCK): these tests are about access control, not about congestion drops.
+    return session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
+
+
+def _matched_publishers(session: Any, *keys: str) -> list[Any]:
+    """A reliable publisher on each key, each matched by a subscriber before it returns."""
+    from agent.runtime.zenoh_io import wait_matching
+
+    publishers = [_reliable_publisher(session, key) for key in keys]
+    for key, publisher in zip(keys, publishers, strict=True):
+        assert wait_matching(publisher, TIMEOUT_S), f"no subscriber matched {key}"
+    return publishers
+
+
 class _Collector:
     def __init__(self) -> None:
         self.keys: list[str] = []
@@ -287,13 +304,7 @@ class _Collector:
 def test_acl_denies_a_vehicle_publishing_on_another_vehicles_key(
     pki_dir: Path, tls_router: RouterProc
 ) -> None:
-    import zenoh
-
     from agent.runtime.zenoh_io import wait_matching
-
-    def declare_phase_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
-        # Reliable puts (BLOCK): this test is about access control, not about congestion drops.
-        return session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
 
     own, foreign = wire.phase_key(NET, "I11", "1"), wire.phase_key(NET, "I11", "2")
     watcher = _vehicle(pki_dir, tls_router, "0")
@@ -301,8 +312,8 @@ def test_acl_denies_a_vehicle_publishing_on_another_vehicles_key(
     try:
         got = _Collector()
         sub = watcher.declare_subscriber(wire.phase_subscription(NET), got)
-        p_foreign = declare_phase_publisher(intruder, foreign)
-        p_own = declare_phase_publisher(intruder, own)
+        p_foreign = _reliable_publisher(intruder, foreign)
+        p_own = _reliable_publisher(intruder, own)
         assert wait_matching(p_own, TIMEOUT_S)
         # same session, link and priority: the denied put is sent first and would arrive first
         for k in range(3):
@@ -426,22 +437,14 @@ def test_acl_denies_a_vehicle_forging_a_misbehaviour_report(
 ) -> None:
     """Vehicle 1 (valid certificate) puts a report on vehicle 2: the router drops it; its own
     phase put after it on the same link arrives."""
-    import zenoh
-
-    from agent.runtime.zenoh_io import wait_matching
-
     watcher = _vehicle(pki_dir, tls_router, "0")
     intruder = _vehicle(pki_dir, tls_router, "1")
     try:
         reports, phases = _Collector(), _Collector()
         s1 = watcher.declare_subscriber(wire.misbehaviour_subscription(NET), reports)
         s2 = watcher.declare_subscriber(wire.phase_subscription(NET), phases)
-        block = zenoh.CongestionControl.BLOCK
-        p_report = intruder.declare_publisher(wire.misbehaviour_key(NET, "2"),
-                                              congestion_control=block)
         own = wire.phase_key(NET, "I11", "1")
-        p_own = intruder.declare_publisher(own, congestion_control=block)
-        assert wait_matching(p_report, TIMEOUT_S) and wait_matching(p_own, TIMEOUT_S)
+        p_report, p_own = _matched_publishers(intruder, wire.misbehaviour_key(NET, "2"), own)
         p_report.put(b"forged report")
         p_own.put(b"marker")
         assert phases.wait_for(own, TIMEOUT_S)
@@ -460,10 +463,6 @@ def test_router_logs_every_denied_put_with_identity_key_and_action(
     """The router reads zenoh's access-control trace (its default filter, RUST_LOG unset) and
     logs each denied message; vehicle-1's 5 puts on vehicle 0's state key are 5 denials in its
     report, its allowed phase puts none."""
-    import zenoh
-
-    from agent.runtime.zenoh_io import wait_matching
-
     fleet = pki.load_fleet(pki_dir)
     endpoint = f"tls/127.0.0.1:{free_port()}"
     report = tmp_path / "router.json"
@@ -477,12 +476,8 @@ def test_router_logs_every_denied_put_with_identity_key_and_action(
             phases = _Collector()
             s1 = watcher.declare_subscriber(wire.phase_subscription(NET), phases)
             s2 = watcher.declare_subscriber(wire.state_key(NET, "0"), _Collector())
-            block = zenoh.CongestionControl.BLOCK
-            forged = intruder.declare_publisher(wire.state_key(NET, "0"),
-                                                congestion_control=block)
             own = wire.phase_key(NET, "I11", "1")
-            p_own = intruder.declare_publisher(own, congestion_control=block)
-            assert wait_matching(p_own, TIMEOUT_S) and wait_matching(forged, TIMEOUT_S)
+            forged, p_own = _matched_publishers(intruder, wire.state_key(NET, "0"), own)
             for k in range(5):
                 forged.put(b"forged %d" % k)
                 p_own.put(b"own %d" % k)
