@@ -107,15 +107,8 @@ class BaselineSpec(FrozenSpec):
             raise ValueError(
                 f"cycle_s={self.cycle_s} must equal 2*(green_s+amber_s+all_red_s)={total}"
             )
-        if self.search_max_cycle_s < self.search_min_cycle_s:
-            raise ValueError(
-                f"search_max_cycle_s={self.search_max_cycle_s} must be >= "
-                f"search_min_cycle_s={self.search_min_cycle_s}"
-            )
-        if self.max_cycle_s < self.min_cycle_s:
-            raise ValueError(
-                f"max_cycle_s={self.max_cycle_s} must be >= min_cycle_s={self.min_cycle_s}"
-            )
+        self._require_not_below("search_max_cycle_s", "search_min_cycle_s")
+        self._require_not_below("max_cycle_s", "min_cycle_s")
         return self
 
 
@@ -139,10 +132,7 @@ class ActuatedSpec(FrozenSpec):
 
     @model_validator(mode="after")
     def _greens(self) -> ActuatedSpec:
-        if self.max_green_s < self.min_green_s:
-            raise ValueError(
-                f"max_green_s={self.max_green_s} must be >= min_green_s={self.min_green_s}"
-            )
+        self._require_not_below("max_green_s", "min_green_s")
         return self
 
 
@@ -215,11 +205,7 @@ class SupervisorSpec(FrozenSpec):
 
     @model_validator(mode="after")
     def _decels(self) -> SupervisorSpec:
-        if self.comfort_decel_mps2 > self.emergency_decel_mps2:
-            raise ValueError(
-                f"comfort_decel_mps2={self.comfort_decel_mps2} must be <= "
-                f"emergency_decel_mps2={self.emergency_decel_mps2}"
-            )
+        self._require_not_below("emergency_decel_mps2", "comfort_decel_mps2")
         return self
 
 

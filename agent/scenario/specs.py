@@ -18,6 +18,12 @@ class FrozenSpec(BaseModel):
     # "20" or true); an int is still a valid float.
     model_config = ConfigDict(frozen=True, extra="forbid", strict=True, allow_inf_nan=False)
 
+    def _require_not_below(self, high: str, low: str) -> None:
+        """Refuse ``self.<high> < self.<low>``, naming both fields and their values."""
+        high_value, low_value = getattr(self, high), getattr(self, low)
+        if high_value < low_value:
+            raise ValueError(f"{high}={high_value} must be >= {low}={low_value}")
+
 
 class GridSpec(FrozenSpec):
     """Grid of one-way single-lane roads (paper Section IV, Fig. networkDiagram)."""
@@ -220,9 +226,6 @@ class MetricsSpec(FrozenSpec):
 
     @model_validator(mode="after")
     def _order(self) -> MetricsSpec:
-        if self.last_vehicle < self.first_vehicle:
-            raise ValueError(
-                f"last_vehicle={self.last_vehicle} must be >= first_vehicle={self.first_vehicle}"
-            )
+        self._require_not_below("last_vehicle", "first_vehicle")
         return self
 

@@ -1,5 +1,5 @@
-"""The development, calibration and evaluation seed sets (agent/scenario/seed_sets.py) are disjoint, and
-every place that tunes or evaluates keeps to them."""
+"""The development, calibration and evaluation seed sets (agent/scenario/seed_sets.py) are
+disjoint, and every place that tunes or evaluates keeps to them."""
 
 from __future__ import annotations
 
