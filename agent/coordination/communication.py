@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-FloatArray = NDArray[np.float64]
+from agent.arrays import FloatArray, IntArray
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ class SparseTopology:
 Topology = AllToAll | SparseTopology
 
 
-def _with_self_loops(rows: NDArray[np.int64], cols: NDArray[np.int64], n: int) -> SparseTopology:
+def _with_self_loops(rows: IntArray, cols: IntArray, n: int) -> SparseTopology:
     r = np.concatenate([rows, np.arange(n)])
     c = np.concatenate([cols, np.arange(n)])
     a = sp.csr_matrix((np.ones(r.size), (r, c)), shape=(n, n))
@@ -166,7 +166,7 @@ def mean_field(
 
 def phase_sums(
     theta_rad: ArrayLike, group: ArrayLike, n_groups: int
-) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
+) -> tuple[FloatArray, FloatArray, IntArray]:
     """Per-group sums ``(sum cos theta, sum sin theta, count)`` of the phases [rad].
 
     ``group[j]`` in ``[0, n_groups)`` is the group of phase ``j`` (roadside aggregation: the

@@ -20,10 +20,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+from agent.arrays import BoolArray, FloatArray, IntArray
 
 TWO_PI = 2.0 * math.pi
 #: Margin ``epsilon`` of eq. resetting [rad]: a reset phase sits this far inside its new basin.
@@ -240,7 +239,7 @@ def spacing_reset(
     group: ArrayLike,
     s_m: ArrayLike,
     epsilon_rad: float = RESET_EPSILON_RAD,
-) -> tuple[FloatArray, NDArray[np.bool_]]:
+) -> tuple[FloatArray, BoolArray]:
     """Apply eq. resetting so no two vehicles of one segment track the same beacon.
 
     ``group`` (int, e.g. segment index) says which vehicles share a road segment, ``s_m`` orders
@@ -332,7 +331,7 @@ class CoordinationStep:
     """Projection ``Psi_i`` of the mean phase after the spacing reset (eq. MeanPhaseProjection)."""
     time_to_go_s: FloatArray
     """Arrival time ``T_i = (phi_p - Psi_i) / omega_n`` [s]."""
-    reset: NDArray[np.bool_]
+    reset: BoolArray
     """Vehicles whose phase the spacing reset moved."""
 
 

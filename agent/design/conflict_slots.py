@@ -34,7 +34,8 @@ import numpy as np
 from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import coo_matrix
 
-from agent.coordination.phase import TWO_PI, FloatArray, wrap_2pi, wrap_pi
+from agent.arrays import FloatArray
+from agent.coordination.phase import TWO_PI, wrap_2pi, wrap_pi
 from agent.design.milp import PhaseConstraint
 
 

@@ -35,7 +35,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.sparse import coo_matrix
 
-from agent.coordination.phase import TWO_PI, FloatArray, wrap_2pi, wrap_pi
+from agent.arrays import FloatArray
+from agent.coordination.phase import TWO_PI, wrap_2pi, wrap_pi
 from agent.design.network import MovementKind, Network
 
 if TYPE_CHECKING:

@@ -24,12 +24,9 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 
 import numpy as np
-from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.scenario.specs import GridSpec
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 HEADINGS: dict[str, tuple[float, float]] = {
     "E": (1.0, 0.0),

@@ -39,13 +39,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
+from agent.arrays import FloatArray
 from agent.safety.box_gate import occupancy_interval
 from agent.safety.noncooperative import NonCooperating, occupancy_bounds
 from infrastructure.roads.graph import RoadGraph
-
-FloatArray = NDArray[np.float64]
 
 #: Longest crossing plan [steps].
 PLAN_STEPS = 600
