@@ -15,7 +15,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import TYPE_CHECKING
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from agent.scenario.model import Scenario
@@ -50,18 +51,38 @@ def design_net(args: argparse.Namespace) -> int:
     except (ScenarioError, SumoImportError, RoadGraphError, DesignOptError) as err:
         print(f"kv2x design: {err}", file=sys.stderr)
         return 2
-    graph, params = dsg.graph, dsg.params
     report = road_design_report(dsg)
     if args.json:
         json.dump(report, sys.stdout, indent=2)
         sys.stdout.write("\n")
         return 0
+    print_road_design(dsg, report)
+    return 0
+
+
+def print_road_design(dsg: RoadDesign, report: Mapping[str, Any]) -> None:
+    """The text report of ``kv2x design --net``: the road graph, the constraints, the design
+    values and what the design leaves out (``report``: :func:`infrastructure.roads.report.
+    road_design_report` of ``dsg``)."""
+    _print_graph(dsg)
+    _print_constraints(dsg, report)
+    _print_design_values(dsg)
+    _print_left_out(dsg, report)
+
+
+def _print_graph(dsg: RoadDesign) -> None:
+    graph = dsg.graph
     phased = sum(1 for m in graph.movements if m.phased)
     print(
         f"network {graph.source}: {len(graph.junctions)} junctions, {len(graph.segments)} "
         f"segments, {len(graph.movements)} movements ({phased} phased), "
         f"{len(graph.conflicts)} conflicts (lanes: {graph.lane_policy})"
     )
+
+
+def _print_constraints(dsg: RoadDesign, report: Mapping[str, Any]) -> None:
+    """Held and violated constraint rows, a MILP time limit hit, the residuals."""
+    graph, params = dsg.graph, dsg.params
     held = sum(1 for r in dsg.rows if r.held)
     print(f"constraints            {len(dsg.rows)}: {held} held, {dsg.violated_rows} violated")
     if dsg.time_limited_stages:
@@ -86,10 +107,14 @@ def design_net(args: argparse.Namespace) -> int:
     print(f"max servicing residual {report['max_servicing_residual_rad']:.3e} rad")
     print(f"max continuity resid.  {report['max_continuity_residual_rad']:.3e} rad")
     print(f"max held residual      {report['max_held_residual_rad']:.3e} rad")
+
+
+def _print_design_values(dsg: RoadDesign) -> None:
+    """Wavelengths, capacity, safety gap and the junctions with more than two slots."""
     lams = dsg.wavelengths_m
     print(
         f"wavelengths            {lams.min():.4g}..{lams.max():.4g} m (nominal "
-        f"{params.wavelength_m:g} m, band [{dsg.band.min_m:.4g}, {dsg.band.max_m:.4g}] m)"
+        f"{dsg.params.wavelength_m:g} m, band [{dsg.band.min_m:.4g}, {dsg.band.max_m:.4g}] m)"
     )
     print(f"capacity q             {dsg.capacity_veh_h:.0f} veh/h per segment")
     print(f"safety gap g           {dsg.safety_gap_s:.3f} s")
@@ -97,14 +122,17 @@ def design_net(args: argparse.Namespace) -> int:
         if int(s["k"]) > 2:
             print(f"slots at {j:<13} k = {s['k']}: {float(s['slot_rad']):.4f} rad, "
                   f"gap {float(s['gap_s']):.3f} s")
+
+
+def _print_left_out(dsg: RoadDesign, report: Mapping[str, Any]) -> None:
+    """Fallback movements, links not modelled and segments whose demand exceeds capacity."""
     print(f"fallback movements     {len(dsg.fallbacks)}")
     for f in dsg.fallbacks:
         print(f"  {f.junction} {f.movement} ({f.direction}): {f.fallback}: {f.reason}")
-    if graph.links_not_modelled:
-        print(f"links not modelled     {len(graph.links_not_modelled)} (other lanes)")
+    if dsg.graph.links_not_modelled:
+        print(f"links not modelled     {len(dsg.graph.links_not_modelled)} (other lanes)")
     if report["demand_exceeds_capacity"]:
         print(f"demand exceeds capacity on {report['demand_exceeds_capacity']}")
-    return 0
 
 
 def net_design(scenario: Scenario, net_file: str, lanes: str) -> RoadDesign:
