@@ -261,11 +261,29 @@ def write_report_md(summary: dict[str, Any], out_dir: Path, plots: list[Path]) -
     names = [n for n in ("baseline", "kuramoto") if n in runs] + [
         n for n in runs if n not in ("baseline", "kuramoto")
     ]
+    from simulator_bridge.report.fair import fair_section
+
+    lines: list[str] = [
+        *_title_lines(summary, names),
+        *_runs_lines(runs, names),
+        *_reduction_lines(summary),
+        *_seed_spread_lines(summary.get("seeds")),
+        "", *fair_section(summary),
+        *_notes_lines(summary.get("notes")),
+        *_plot_lines(plots, out_dir),
+    ]
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
+    return path
+
+
+def _title_lines(summary: Mapping[str, Any], names: Sequence[str]) -> list[str]:
+    """The title, the warnings of the head and the run's settings (scenario, demand, plant)."""
     scenario = summary.get("scenario")
     scen_name = scenario.get("name") if isinstance(scenario, Mapping) else scenario
     head = _head_lines(summary, names)
     warn = [x for x in head if x.startswith(">")]
-    lines: list[str] = [
+    return [
         "# kuramoto-v2x simulation report",
         "",
         *([*warn, ""] if warn else []),
@@ -275,9 +293,12 @@ def write_report_md(summary: dict[str, Any], out_dir: Path, plots: list[Path]) -
         f"- summary schema version: {_fmt(summary.get('schema_version'))}",
         *[x for x in head if x.startswith("- ")],
         "",
-        "## Runs",
-        "",
     ]
+
+
+def _runs_lines(runs: Mapping[str, Any], names: Sequence[str]) -> list[str]:
+    """``## Runs``: one column per run, the rows of :data:`_ROWS`."""
+    lines = ["## Runs", ""]
     if names:
         lines.append("| metric | " + " | ".join(names) + " |")
         lines.append("|---|" + "---:|" * len(names))
@@ -286,7 +307,12 @@ def write_report_md(summary: dict[str, Any], out_dir: Path, plots: list[Path]) -
             lines.append(f"| {label} | " + " | ".join(cells) + " |")
     else:
         lines.append("_No runs in the summary._")
-    lines += ["", "## Kuramoto vs baseline", ""]
+    return lines
+
+
+def _reduction_lines(summary: Mapping[str, Any]) -> list[str]:
+    """``## Kuramoto vs baseline``: the fuel and delay reductions beside the paper's."""
+    lines = ["", "## Kuramoto vs baseline", ""]
     red = _reductions(summary)
     lines += [
         "| metric | reduction 1 − K/B | change K/B − 1 | paper change |",
@@ -308,8 +334,12 @@ def write_report_md(summary: dict[str, Any], out_dir: Path, plots: list[Path]) -
         "(Section IV.B, Fig. FuelAndDelay).",
         "",
     ]
-    seeds = summary.get("seeds")
-    lines += ["## Seed spread", ""]
+    return lines
+
+
+def _seed_spread_lines(seeds: object) -> list[str]:
+    """``## Seed spread``: per-seed values, mean and std of every metric (``summary["seeds"]``)."""
+    lines = ["## Seed spread", ""]
     seed_rows = _seed_rows(seeds) if isinstance(seeds, Mapping) else []
     if seed_rows:
         seed_list = _numbers(seeds.get("seeds")) if isinstance(seeds, Mapping) else None
@@ -319,21 +349,26 @@ def write_report_md(summary: dict[str, Any], out_dir: Path, plots: list[Path]) -
         lines += [f"| {m} | {v} | {mu} | {sd} |" for m, v, mu, sd in seed_rows if m != "seeds"]
     else:
         lines.append("_Single seed: no seed spread in this summary._")
-    from simulator_bridge.report.fair import fair_section
+    return lines
 
-    lines += ["", *fair_section(summary)]
-    lines += ["", "## Notes", ""]
-    notes = summary.get("notes") or []
+
+def _notes_lines(notes: Any) -> list[str]:
+    """``## Notes``: ``summary["notes"]`` (a string or a list), one bullet each."""
+    lines = ["", "## Notes", ""]
+    notes = notes or []
     if isinstance(notes, str):
         notes = [notes]
     lines += [f"- {n}" for n in notes] if notes else ["_No notes._"]
-    lines += ["", "## Plots", ""]
+    return lines
+
+
+def _plot_lines(plots: Sequence[Path], out_dir: Path) -> list[str]:
+    """``## Plots``: each plot embedded by its path relative to ``out_dir``."""
+    lines = ["", "## Plots", ""]
     if plots:
         for p in plots:
             rel = Path(os.path.relpath(Path(p), out_dir)).as_posix()
             lines += [f"### {Path(p).stem}", "", f"![{Path(p).stem}]({rel})", ""]
     else:
         lines += ["_No plots._", ""]
-    path = out_dir / "report.md"
-    path.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
-    return path
+    return lines
