@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import math
 import os
 import threading
 import time
@@ -55,11 +54,8 @@ from agent.design.network_design import design
 from agent.runtime.process import Subcommand
 from agent.runtime.process_config import PlantConfig, add_config_arguments
 from agent.safety.slot_reservation import SlotReservation
-from agent.scenario.controllers import in_process_only_rules
-from agent.scenario.model import PAPER, Scenario, load_scenario
-from simulator_bridge.evaluation.episode import Command, EnergyLosses, Episode, grid_entry_wait_s
-from simulator_bridge.plant.demand import Demand, generate_demand
-from simulator_bridge.plant.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
+from agent.scenario.model import Scenario
+from simulator_bridge.evaluation.episode import Command, grid_entry_wait_s
 from simulator_bridge.plant.grid import GridPlant, Observation
 from simulator_bridge.plant_process.lockstep import (
     CommandGate,
@@ -69,6 +65,7 @@ from simulator_bridge.plant_process.lockstep import (
     StateOutbox,
     StepClock,
 )
+from simulator_bridge.plant_process.plant_run import PlantRun, plant_run, small_scenario
 from simulator_bridge.plant_process.roadside_monitor import RoadsideMonitor
 from simulator_bridge.plant_process.settings import (
     check_misbehaviour,
@@ -77,13 +74,8 @@ from simulator_bridge.plant_process.settings import (
     options,
     vehicle_fallback,
 )
-from simulator_bridge.runs.simulate import (
-    attach_slot_reservation,
-    episode_result,
-    grid_plant,
-    safety_monitor,
-    summarize,
-)
+from simulator_bridge.runs.result import RunResult
+from simulator_bridge.runs.simulate import episode_result, summarize
 
 __all__ = [
     "OrphanPolicy", "build_parser", "check_misbehaviour", "check_rate", "main", "options",
@@ -91,40 +83,6 @@ __all__ = [
 ]
 
 LOG = logging.getLogger("kv2x.plant")
-
-
-def small_scenario(
-    n_vehicles: int, drain_s: float = 200.0, scenario: Scenario = PAPER
-) -> tuple[Scenario, Demand]:
-    """``scenario`` (default the paper's) with its seeded demand cut to the first
-    ``n_vehicles`` arrivals (generated over a longer horizon if it has fewer), its drain set
-    to ``drain_s`` and its metrics counting every vehicle: what ``kv2x plant --vehicles N
-    --drain-s D --scenario S`` runs."""
-    if n_vehicles < 1:
-        raise ValueError(f"n_vehicles={n_vehicles} must be >= 1")
-    net = design(scenario).network
-    duration = 1.0
-    while True:
-        dem = generate_demand(net, scenario.demand.model_copy(update={"duration_s": duration}))
-        if dem.n >= n_vehicles or duration > 86_000:
-            break
-        duration *= 1.3
-    n = min(n_vehicles, dem.n)
-    dem = Demand(
-        dem.arrival_s[:n], dem.entry[:n], dem.routes[:n], dem.route_moves[:n],
-        dem.route_length_m[:n],
-    )
-    capped = scenario.model_copy(
-        update={
-            # no entry link across processes yet: the phase lag of a vehicle admitted slower
-            # than the crests (simulator_bridge.plant.entry_link) does not reach the agents
-            "demand": scenario.demand.model_copy(
-                update={"duration_s": duration, "entry_link_length_m": 0.0}),
-            "sim": scenario.sim.model_copy(update={"drain_s": drain_s}),
-            "metrics": scenario.metrics.model_copy(update={"first_vehicle": 1, "last_vehicle": n}),
-        }
-    )
-    return capped, dem
 
 
 class _Lockstep:
@@ -366,99 +324,86 @@ def run_plant(
     ``scenario`` (default: ``opts.scenario`` loaded) is capped to ``opts.vehicles`` and
     ``opts.drain_s`` (:func:`small_scenario`); the plant serves it on the design key
     (:mod:`agent.runtime.design_check`) from before its token until the end."""
-    import zenoh
-
     from agent.runtime.design_check import design_msg, serve_design
     from agent.runtime.session import session_config
     from agent.runtime.zenoh_io import ZenohNode
 
     t_wall0 = time.perf_counter()
-    base = load_scenario(opts.scenario) if scenario is None else scenario
-    # the plant runs the slot reservation itself, except its deferral onto the entry road
-    missing = [r for r in in_process_only_rules(base.supervisor)
-               if r != "slot_reservation" or base.supervisor.slot_reservation_defer_waves > 0]
-    if missing:
-        LOG.warning("plant: scenario %r turns on supervisor.%s, which only the in-process "
-                    "simulator runs (kv2x simulate); this distributed run goes without",
-                    base.name, ", supervisor.".join(missing))
-    scenario, dem = small_scenario(opts.vehicles, opts.drain_s, base)
-    dsg = design(scenario)
-    dt = scenario.sim.dt_s
-    plant = grid_plant(scenario, dsg, dem)
-    # the route slot reservation (supervisor.slot_reservation) gates the entries as in-process;
-    # it follows the mean phase from the agents' commands (CmdMsg.phase_next_rad)
-    reservation = attach_slot_reservation(plant, scenario, dsg, dem)
-    vids = [str(i) for i in range(dem.n)]
-    pol = OrphanPolicy(
-        tow_after_s=opts.orphan_tow_after_s, cruise=opts.orphan_driver == "cruise"
-    ) if orphan is None else orphan
-    t_end = scenario.demand.duration_s + scenario.sim.drain_s
-    n_steps_max = int(math.ceil(t_end / dt))
-    if opts.max_steps is not None:
-        n_steps_max = min(n_steps_max, opts.max_steps)
-    ep = Episode(
-        plant,
-        safety_monitor(scenario, dsg),
-        EnergyLosses(dem.n, dt, SMALL_HATCHBACK_1L2, SMALL_CAR_1L2_GASOLINE_LINE),
-        n_steps=n_steps_max,
-        record=opts.trajectories is not None,
-        queue_lengths=lambda: sum(plant.queue_lengths().values()),
-    )
+    run = plant_run(opts, orphan, scenario)
     with ZenohNode(session_config(opts.connect, opts.zenoh_config)) as node:
-        pubs = {
-            v: node.publisher(
-                wire.state_key(opts.network, v),
-                congestion_control=zenoh.CongestionControl.BLOCK,
-                # same priority as phases: one FIFO lane, so a state never overtakes the
-                # phases the peers made before answering the previous step
-                priority=zenoh.Priority.REAL_TIME,
-                express=True,
-            )
-            for v in vids
-        }
+        pubs, proxy_pubs = _state_publishers(node, opts, run.vids)
         design_q = serve_design(node.session, opts.network, design_msg(  # noqa: F841 (kept)
-            base, vehicles=opts.vehicles, drain_s=opts.drain_s, sender_id=opts.plant_id))
-        proxy_pubs = {
-            v: node.publisher(
-                wire.proxy_key(opts.network, v),
-                congestion_control=zenoh.CongestionControl.BLOCK,
-                priority=zenoh.Priority.REAL_TIME,  # the states' lane: ahead of them
-                express=True,
-            )
-            for v in vids
-        } if opts.proxies else None
-        ls = _Lockstep(opts, stop, node, pubs, scenario, plant, vids, pol, proxy_pubs)
-        ls.reservation = reservation
+            run.base, vehicles=opts.vehicles, drain_s=opts.drain_s, sender_id=opts.plant_id))
+        ls = _Lockstep(opts, stop, node, pubs, run.scenario, run.plant, run.vids, run.orphan,
+                       proxy_pubs)
+        ls.reservation = run.reservation
         node.token(wire.alive_key(opts.network, "plant", opts.plant_id))
         ls.wait_for_peers()
+        ep = run.episode
         ep.run(ls.control, before_step=ls.before_step, after_step=ls.after_step, stop=stop)
         loop_s = time.perf_counter() - ls.clock.t0
         ls.say_goodbye(ep.step)
         cmd_inbox = dict(ls.cmd_box.counts)
     res = episode_result(
-        ep, controller="kuramoto-zenoh", scenario=scenario, design=dsg, demand=dem,
-        exit_s=plant.t_exit.copy(), admit_s=plant.t_admit.copy(),
-        idle_wait_s=grid_entry_wait_s(plant, dem.arrival_s), path_counts=ls.paths,
+        ep, controller="kuramoto-zenoh", scenario=run.scenario, design=run.design,
+        demand=run.demand, exit_s=run.plant.t_exit.copy(), admit_s=run.plant.t_admit.copy(),
+        idle_wait_s=grid_entry_wait_s(run.plant, run.demand.arrival_s), path_counts=ls.paths,
         t0_wall=t_wall0,
     )
     if opts.trajectories is not None and res.trajectories:
         opts.trajectories.parent.mkdir(parents=True, exist_ok=True)
         np.savez(opts.trajectories, **res.trajectories)  # type: ignore[arg-type]
     out = summarize(res)
-    out["orphans"] = ls.orphans.report
-    out["fallback"] = ls.fallback.report()
+    out.update(_lockstep_summary(opts, run, ls, res))
+    out["lockstep"] = ls.report(ep.step, loop_s, cmd_inbox)
+    return out
+
+
+def _state_publishers(
+    node: Any, opts: PlantConfig, vids: list[str]
+) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """One state publisher per vehicle, and one proxy publisher each (None: proxies off)."""
+    import zenoh
+
+    pubs = {
+        v: node.publisher(
+            wire.state_key(opts.network, v),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            # same priority as phases: one FIFO lane, so a state never overtakes the
+            # phases the peers made before answering the previous step
+            priority=zenoh.Priority.REAL_TIME,
+            express=True,
+        )
+        for v in vids
+    }
+    proxy_pubs = {
+        v: node.publisher(
+            wire.proxy_key(opts.network, v),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            priority=zenoh.Priority.REAL_TIME,  # the states' lane: ahead of them
+            express=True,
+        )
+        for v in vids
+    } if opts.proxies else None
+    return pubs, proxy_pubs
+
+
+def _lockstep_summary(
+    opts: PlantConfig, run: PlantRun, ls: _Lockstep, res: RunResult
+) -> dict[str, Any]:
+    """The blocks the distributed run adds to :func:`summarize`'s (``lockstep`` aside)."""
+    out: dict[str, Any] = {"orphans": ls.orphans.report, "fallback": ls.fallback.report()}
     if ls.monitor is not None:
         out["misbehaviour"] = ls.monitor.report()
     out["proxy"] = {"enabled": opts.proxies, **ls.proxy_out.report()}
-    if reservation is not None:
-        out["slot_reservation"] = reservation.report()
+    if run.reservation is not None:
+        out["slot_reservation"] = run.reservation.report()
     # every 10th step: [t_s, r] over the step's phases (the barrier's); NaN rows: steps whose
     # phases trailed their commands (other priority lane)
     out["coherence_over_time"] = [
         [round(float(t), 2), round(float(r), 5)] for t, r in res.coherence[::10]
         if np.isfinite(r)
     ]
-    out["lockstep"] = ls.report(ep.step, loop_s, cmd_inbox)
     return out
 
 

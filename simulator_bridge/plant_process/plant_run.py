@@ -1,0 +1,117 @@
+"""What one ``kv2x plant`` run drives, built from its settings before any Zenoh session opens:
+the scenario cut to the run's vehicles (:func:`small_scenario`), its design and demand, the
+bundled plant with its slot reservation, and the episode that steps it (:func:`plant_run`)."""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+from agent.design.network_design import Design, design
+from agent.runtime.process_config import PlantConfig
+from agent.safety.slot_reservation import SlotReservation
+from agent.scenario.controllers import in_process_only_rules
+from agent.scenario.model import PAPER, Scenario, load_scenario
+from simulator_bridge.evaluation.episode import EnergyLosses, Episode
+from simulator_bridge.plant.demand import Demand, generate_demand
+from simulator_bridge.plant.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
+from simulator_bridge.plant.grid import GridPlant
+from simulator_bridge.plant_process.lockstep import OrphanPolicy
+from simulator_bridge.runs.simulate import attach_slot_reservation, grid_plant, safety_monitor
+
+__all__ = ["PlantRun", "plant_run", "small_scenario"]
+
+LOG = logging.getLogger("kv2x.plant")
+
+
+def small_scenario(
+    n_vehicles: int, drain_s: float = 200.0, scenario: Scenario = PAPER
+) -> tuple[Scenario, Demand]:
+    """``scenario`` (default the paper's) with its seeded demand cut to the first
+    ``n_vehicles`` arrivals (generated over a longer horizon if it has fewer), its drain set
+    to ``drain_s`` and its metrics counting every vehicle: what ``kv2x plant --vehicles N
+    --drain-s D --scenario S`` runs."""
+    if n_vehicles < 1:
+        raise ValueError(f"n_vehicles={n_vehicles} must be >= 1")
+    net = design(scenario).network
+    duration = 1.0
+    while True:
+        dem = generate_demand(net, scenario.demand.model_copy(update={"duration_s": duration}))
+        if dem.n >= n_vehicles or duration > 86_000:
+            break
+        duration *= 1.3
+    n = min(n_vehicles, dem.n)
+    dem = Demand(
+        dem.arrival_s[:n], dem.entry[:n], dem.routes[:n], dem.route_moves[:n],
+        dem.route_length_m[:n],
+    )
+    capped = scenario.model_copy(
+        update={
+            # no entry link across processes yet: the phase lag of a vehicle admitted slower
+            # than the crests (simulator_bridge.plant.entry_link) does not reach the agents
+            "demand": scenario.demand.model_copy(
+                update={"duration_s": duration, "entry_link_length_m": 0.0}),
+            "sim": scenario.sim.model_copy(update={"drain_s": drain_s}),
+            "metrics": scenario.metrics.model_copy(update={"first_vehicle": 1, "last_vehicle": n}),
+        }
+    )
+    return capped, dem
+
+
+@dataclass(frozen=True)
+class PlantRun:
+    """The parts of one lockstep run that need no Zenoh."""
+
+    base: Scenario
+    """The scenario as given (served on the design key with the run's cuts)."""
+    scenario: Scenario
+    """``base`` cut to the run's vehicles and drain (:func:`small_scenario`)."""
+    demand: Demand
+    design: Design
+    plant: GridPlant
+    reservation: SlotReservation | None
+    """The route slot reservation gating the entries (``supervisor.slot_reservation``)."""
+    vids: list[str]
+    """The vehicle ids ``"0"..."N-1"``, one agent each."""
+    orphan: OrphanPolicy
+    episode: Episode
+
+
+def plant_run(
+    opts: PlantConfig, orphan: OrphanPolicy | None = None, scenario: Scenario | None = None
+) -> PlantRun:
+    """The run of ``opts`` (``scenario`` default: ``opts.scenario`` loaded; ``orphan``
+    default: from ``opts``); warns of the supervisor rules only the in-process simulator runs."""
+    base = load_scenario(opts.scenario) if scenario is None else scenario
+    # the plant runs the slot reservation itself, except its deferral onto the entry road
+    missing = [r for r in in_process_only_rules(base.supervisor)
+               if r != "slot_reservation" or base.supervisor.slot_reservation_defer_waves > 0]
+    if missing:
+        LOG.warning("plant: scenario %r turns on supervisor.%s, which only the in-process "
+                    "simulator runs (kv2x simulate); this distributed run goes without",
+                    base.name, ", supervisor.".join(missing))
+    capped, dem = small_scenario(opts.vehicles, opts.drain_s, base)
+    dsg = design(capped)
+    dt = capped.sim.dt_s
+    plant = grid_plant(capped, dsg, dem)
+    # the route slot reservation (supervisor.slot_reservation) gates the entries as in-process;
+    # it follows the mean phase from the agents' commands (CmdMsg.phase_next_rad)
+    reservation = attach_slot_reservation(plant, capped, dsg, dem)
+    pol = OrphanPolicy(
+        tow_after_s=opts.orphan_tow_after_s, cruise=opts.orphan_driver == "cruise"
+    ) if orphan is None else orphan
+    t_end = capped.demand.duration_s + capped.sim.drain_s
+    n_steps_max = int(math.ceil(t_end / dt))
+    if opts.max_steps is not None:
+        n_steps_max = min(n_steps_max, opts.max_steps)
+    ep = Episode(
+        plant,
+        safety_monitor(capped, dsg),
+        EnergyLosses(dem.n, dt, SMALL_HATCHBACK_1L2, SMALL_CAR_1L2_GASOLINE_LINE),
+        n_steps=n_steps_max,
+        record=opts.trajectories is not None,
+        queue_lengths=lambda: sum(plant.queue_lengths().values()),
+    )
+    return PlantRun(base, capped, dem, dsg, plant, reservation, [str(i) for i in range(dem.n)],
+                    pol, ep)
