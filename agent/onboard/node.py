@@ -80,7 +80,7 @@ import os
 import threading
 import time
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from agent import wire
 from agent.onboard.control import AgentRun
@@ -97,6 +97,11 @@ from agent.runtime.process_config import (
 from agent.runtime.session import session_config, zenoh_config_loads
 from agent.scenario.model import Scenario, load_scenario
 
+if TYPE_CHECKING:
+    from agent.runtime.zenoh_inbox import LinkImpairment
+    from agent.runtime.zenoh_io import ZenohNode
+    from agent.runtime.zenoh_presence import PresenceTracker
+
 __all__ = [
     "AgentRun", "PeerSelection", "build_parser", "main", "options", "register", "run_agent",
 ]
@@ -112,54 +117,60 @@ def run_agent(
     ``scenario`` defaults to ``cfg.scenario`` loaded; before its first step the agent checks
     that the plant's design has its hash (:class:`agent.runtime.design_check.DesignMismatch`
     otherwise, raised before any command is sent)."""
-    import zenoh
-
     from agent.runtime.zenoh_inbox import LinkImpairment
     from agent.runtime.zenoh_io import ZenohNode
 
     scenario = load_scenario(cfg.scenario) if scenario is None else scenario
     agent = AgentRun(cfg, scenario)
-    checked = False
-    net, vid = cfg.network, agent.vid
     impairment = None
     if cfg.latency_ms > 0 or cfg.loss > 0:
         impairment = LinkImpairment(
             fixed_latency_ns=round(cfg.latency_ms * 1e6), loss_prob=cfg.loss, seed=cfg.seed
         )
-    inbox_counts: dict[str, Any] = {}
-    exit_reason = "stopped"
-    pause = threading.Event()  # never set: bounded waits for impaired (delayed) phases
     with ZenohNode(session_config(cfg.connect, cfg.zenoh_config)) as node:
+        links = _AgentLinks(cfg, agent, node, impairment)
+        exit_reason = _AgentLoop(cfg, stop, scenario, agent, node, links).run()
+        inbox_counts = links.inbox_counts()
+    rep = agent.report()
+    rep.update(inbox_counts)
+    rep["exit_reason"] = exit_reason
+    return rep
+
+
+class _AgentLinks:
+    """The agent's subscriptions, presence trackers, publishers and token on one Zenoh node,
+    declared in this order (the token last: the plant waits for it)."""
+
+    def __init__(
+        self, cfg: AgentConfig, agent: AgentRun, node: ZenohNode,
+        impairment: LinkImpairment | None,
+    ) -> None:
+        import zenoh
+
+        net, vid = cfg.network, agent.vid
+        self.cfg, self.agent, self.node, self.impaired = cfg, agent, node, impairment is not None
         # keep_all (as for phases below): a state forged on the own key must not replace the
         # plant's genuine state before the receive filter has screened both
-        state_box = node.inbox(wire.state_key(net, vid), keep_all=True)
+        self.state_box = node.inbox(wire.state_key(net, vid), keep_all=True)
         # the roadside's misbehaviour reports (keep_all: a forged report must not hide one)
-        report_box = node.inbox(wire.misbehaviour_subscription(net), keep_all=True)
+        self.report_box = node.inbox(wire.misbehaviour_subscription(net), keep_all=True)
         # the roadside's proxies of vehicles without their agent (published before the states
         # of their step); keep_all as for states
-        proxy_box = node.inbox(wire.proxy_subscription(net), keep_all=True)
-        local: frozenset[str] = frozenset()
+        self.proxy_box = node.inbox(wire.proxy_subscription(net), keep_all=True)
+        self.local: frozenset[str] = frozenset()
+        """``--topology aggregate``: the intersections whose phases are subscribed to."""
+        self.roadside: PresenceTracker | None = None
         if agent.aggregate:
             # O(1) in N: every intersection's aggregate, plus the phases of the intersections
             # around the vehicle for the local terms (re-subscribed on segment changes)
             # (keep_all: another sender on an aggregate key must not replace the aggregator's
             # message of the step before the receive filter has screened both)
-            phase_box = node.inbox(
+            self.phase_box = node.inbox(
                 wire.aggregate_subscription(net), impairment=impairment, keep_all=True
             )
-
-            def follow(segment_id: str | None) -> None:
-                nonlocal local
-                want = agent.local_intersections(segment_id)
-                for inter in sorted(want - local):
-                    phase_box.subscribe(node.session, wire.phase_subscription(net, inter))
-                for inter in sorted(local - want):
-                    phase_box.unsubscribe(wire.phase_subscription(net, inter))
-                local = want
-
-            follow(None)
-            roadside = node.presence(wire.alive_subscription(net, "rsu"))
-            if not roadside.wait_until(
+            self.follow(None)
+            self.roadside = node.presence(wire.alive_subscription(net, "rsu"))
+            if not self.roadside.wait_until(
                 lambda keys: any(k.endswith("/" + cfg.aggregator_id) for k in keys),
                 timeout_s=cfg.aggregator_wait_s,
             ):
@@ -169,27 +180,11 @@ def run_agent(
         else:
             # keep_all: a phase forged on a peer's key must not replace the peer's own message
             # of the step before the receive filter has screened both (as for aggregates)
-            phase_box = node.inbox(
+            self.phase_box = node.inbox(
                 wire.phase_subscription(net), impairment=impairment, keep_all=True
             )
-
-        def watch_aggregator() -> None:
-            """Follow the aggregator's token (a vanished aggregator's steps run open loop)."""
-            if not agent.aggregate:
-                return
-            alive = cfg.aggregator_id in roadside.alive_ids("rsu")
-            if agent.agg.alive and not alive:
-                agent.agg.losses += 1
-                LOG.warning("agent %s: roadside aggregator %r gone at step %d; coupling off "
-                            "(open loop at omega_n) until it is back", vid, cfg.aggregator_id,
-                            agent.last_step)
-            elif alive and not agent.agg.alive:
-                LOG.warning("agent %s: roadside aggregator %r back at step %d", vid,
-                            cfg.aggregator_id, agent.last_step)
-            agent.agg.alive = alive
-
-        plant = node.presence(wire.alive_subscription(net, "plant"))
-        cmd_pub = node.publisher(
+        self.plant = node.presence(wire.alive_subscription(net, "plant"))
+        self.cmd_pub = node.publisher(
             wire.cmd_key(net, vid),
             congestion_control=zenoh.CongestionControl.BLOCK,
             priority=zenoh.Priority.INTERACTIVE_HIGH,
@@ -197,134 +192,200 @@ def run_agent(
         )
         # One publisher per phase key, declared up front: a publisher declared on the fly when
         # the vehicle moves to the next intersection can deliver its first sample late.
-        # With the barrier a lost phase costs every peer a timeout, so phases block under
-        # congestion (lockstep); without it they are beacons that drop (a newer one follows).
-        def phase_publisher(key: str) -> Any:
-            if cfg.barrier_timeout_s > 0:
-                return node.publisher(
-                    key,
-                    congestion_control=zenoh.CongestionControl.BLOCK,
-                    priority=zenoh.Priority.REAL_TIME,
-                    express=True,
-                )
-            return node.phase_publisher(key)
-
-        phase_pubs: dict[str, Any] = {}
+        self.phase_pubs: dict[str, Any] = {}
         for inter in [*(i.id for i in agent.dsg.network.intersections), EXIT_ID]:
             key = wire.phase_key(net, inter, vid)
-            phase_pubs[key] = phase_publisher(key)
+            self.phase_pubs[key] = self._phase_publisher(key)
         node.token(wire.alive_key(net, "agent", vid))
-        plant_presence = Absence(cfg.plant_grace_s)
-        lost_at: float | None = None
 
-        def router_ok() -> bool:
-            """Track the link to the router; log a loss and a reconnection once each."""
-            nonlocal lost_at
-            up = node.connected()
-            if not up and lost_at is None:
-                lost_at = time.monotonic()
-                agent.router_losses += 1
-                LOG.warning("agent %s: lost the router at step %d; no states, so the lockstep "
-                            "waits (held phase, it advances at omega_n once steps resume); "
-                            "reconnecting", vid, agent.last_step)
-            elif up and lost_at is not None:
-                gone = time.monotonic() - lost_at
-                agent.outage_s += gone
-                agent.reconnects += 1
-                lost_at = None
-                plant_presence.restart()
-                LOG.warning("agent %s: reconnected to the router after %.2f s", vid, gone)
-            return up
+    def _phase_publisher(self, key: str) -> Any:
+        """With the barrier a lost phase costs every peer a timeout, so phases block under
+        congestion (lockstep); without it they are beacons that drop (a newer one follows)."""
+        import zenoh
 
-        def check() -> None:
-            """The plant's design must carry the own scenario's hash (DesignMismatch)."""
-            check_design(f"agent {vid}", scenario, cfg.scenario,
-                         fetch_design(node.session, net, cfg.design_timeout_s, stop), net)
+        if self.cfg.barrier_timeout_s > 0:
+            return self.node.publisher(
+                key,
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                priority=zenoh.Priority.REAL_TIME,
+                express=True,
+            )
+        return self.node.phase_publisher(key)
 
-        def take(now_ns: int) -> None:
-            drained = phase_box.drain()
-            if drained:
-                agent.take_phases(
-                    [(i.key_expr, i.payload) for i in drained], now_ns, rx_wall_ns=time.time_ns()
-                )
+    def publish_phase(self, msg: wire.PhaseMsg) -> None:
+        """Publish ``msg`` on its key (a publisher declared on the fly if not up front)."""
+        key = wire.key_for(self.cfg.network, msg)
+        pub = self.phase_pubs.get(key)
+        if pub is None:
+            pub = self.phase_pubs[key] = self._phase_publisher(key)
+        pub.publish(msg)
 
-        while not stop.is_set():
-            if not state_box.wait_for_arrival(cfg.idle_timeout_s):
-                if not router_ok():
-                    continue
-                if not checked and plant.alive_ids("plant"):
-                    # the plant serves its design before its token: check it while the plant
-                    # waits for the other agents, not in step 0's deadline
-                    check()
-                    checked = True
-                if plant_presence.update(bool(plant.alive_ids("plant"))):
-                    exit_reason = "plant_gone"
-                    break
+    def follow(self, segment_id: str | None) -> None:
+        """``--topology aggregate``: subscribe to the phases of the intersections around the
+        vehicle on ``segment_id`` (:meth:`AgentRun.local_intersections`), drop the others."""
+        net, phase_box = self.cfg.network, self.phase_box
+        want = self.agent.local_intersections(segment_id)
+        for inter in sorted(want - self.local):
+            phase_box.subscribe(self.node.session, wire.phase_subscription(net, inter))
+        for inter in sorted(self.local - want):
+            phase_box.unsubscribe(wire.phase_subscription(net, inter))
+        self.local = want
+
+    def inbox_counts(self) -> dict[str, Any]:
+        """The subscriptions and the inboxes' counters, for the report."""
+        return {
+            "phase_subscriptions": sorted(self.local) if self.agent.aggregate else ["**"],
+            "phase_inbox": dict(self.phase_box.counts),
+            "state_inbox": dict(self.state_box.counts),
+            "report_inbox": dict(self.report_box.counts),
+            "proxy_inbox": dict(self.proxy_box.counts),
+        }
+
+
+class _AgentLoop:
+    """The lockstep loop over :class:`_AgentLinks`: wait for the own state, check the plant's
+    design once, run the step (phase, barrier, reports and proxies, command); watch the
+    router, the plant and (``--topology aggregate``) the aggregator meanwhile."""
+
+    def __init__(
+        self, cfg: AgentConfig, stop: threading.Event, scenario: Scenario, agent: AgentRun,
+        node: ZenohNode, links: _AgentLinks,
+    ) -> None:
+        self.cfg, self.stop, self.scenario, self.agent, self.node, self.links = (
+            cfg, stop, scenario, agent, node, links
+        )
+        self.checked = False
+        """Whether the plant's design was checked against the own scenario."""
+        self.plant_presence = Absence(cfg.plant_grace_s)
+        self.lost_at: float | None = None
+        """When the router was lost (monotonic clock) while it is lost."""
+        self.pause = threading.Event()  # never set: bounded waits for impaired (delayed) phases
+
+    def run(self) -> str:
+        """Step until the vehicle leaves, the plant is gone or ``stop``; the exit reason."""
+        agent, state_box = self.agent, self.links.state_box
+        while not self.stop.is_set():
+            if not state_box.wait_for_arrival(self.cfg.idle_timeout_s):
+                if self._idle():
+                    return "plant_gone"
                 continue
-            router_ok()
+            self._router_ok()
             st: wire.StateMsg | None = None
             for item in state_box.drain():
                 st = agent.take_state(item.key_expr, item.payload, time.monotonic_ns()) or st
             if st is None:
                 continue
-            if not checked:  # the plant is up (it sent a state): its design must be ours
-                check()
-                checked = True
+            if not self.checked:  # the plant is up (it sent a state): its design must be ours
+                self._check_design()
             t_loop = time.perf_counter_ns()
-            plant_presence.seen = True
+            self.plant_presence.seen = True
             if st.left_network:
                 agent.left = True
-                exit_reason = "left_network"
-                break
-            now_ns = round(st.t_s * 1e9)
-            if agent.aggregate:
-                follow(st.segment_id)
-                watch_aggregator()
-            phase_msg = agent.begin_step(st)
-            key = wire.key_for(net, phase_msg)
-            pub = phase_pubs.get(key)
-            if pub is None:
-                pub = phase_pubs[key] = phase_publisher(key)
-            pub.publish(phase_msg)
-            take(now_ns)
-            if cfg.barrier_timeout_s > 0 and st.active_ids is not None:
-                # lockstep barrier: wait for every active peer's phase of this step
-                agent.barrier_waits += 1
-                end = time.monotonic() + cfg.barrier_timeout_s
-                while not agent.barrier_complete(st) and not stop.is_set():
-                    left = end - time.monotonic()
-                    if left <= 0:
-                        agent.barrier_misses += 1
-                        LOG.info("agent %s: barrier timeout at step %d, missing %s", vid,
-                                 st.step, agent.barrier_missing(st))
-                        break
-                    if impairment is not None and phase_box.pending():
-                        pause.wait(min(left, 0.001))  # delayed items are not signalled
-                    else:
-                        phase_box.wait_for_arrival(left)
-                    take(now_ns)
-            reports = report_box.drain()
-            if reports:
-                agent.take_reports([(i.key_expr, i.payload) for i in reports],
-                                   time.monotonic_ns())
-            proxied = proxy_box.drain()
-            if proxied:
-                agent.take_proxies([(i.key_expr, i.payload) for i in proxied],
-                                   time.monotonic_ns())
-            cmd = agent.finish_step(st)
-            cmd_pub.publish(cmd)
+                return "left_network"
+            self._step(st)
             agent.loop_ns.add(time.perf_counter_ns() - t_loop)
-        inbox_counts = {
-            "phase_subscriptions": sorted(local) if agent.aggregate else ["**"],
-            "phase_inbox": dict(phase_box.counts),
-            "state_inbox": dict(state_box.counts),
-            "report_inbox": dict(report_box.counts),
-            "proxy_inbox": dict(proxy_box.counts),
-        }
-    rep = agent.report()
-    rep.update(inbox_counts)
-    rep["exit_reason"] = exit_reason
-    return rep
+        return "stopped"
+
+    def _idle(self) -> bool:
+        """No state within ``idle_timeout_s``: watch the router, check the design once the
+        plant's token is up; True when the plant is gone (after ``plant_grace_s``)."""
+        if not self._router_ok():
+            return False
+        plant = self.links.plant
+        if not self.checked and plant.alive_ids("plant"):
+            # the plant serves its design before its token: check it while the plant
+            # waits for the other agents, not in step 0's deadline
+            self._check_design()
+        return self.plant_presence.update(bool(plant.alive_ids("plant")))
+
+    def _check_design(self) -> None:
+        """The plant's design must carry the own scenario's hash (DesignMismatch)."""
+        cfg, net = self.cfg, self.cfg.network
+        check_design(f"agent {self.agent.vid}", self.scenario, cfg.scenario,
+                     fetch_design(self.node.session, net, cfg.design_timeout_s, self.stop), net)
+        self.checked = True
+
+    def _router_ok(self) -> bool:
+        """Track the link to the router; log a loss and a reconnection once each."""
+        agent = self.agent
+        up = self.node.connected()
+        if not up and self.lost_at is None:
+            self.lost_at = time.monotonic()
+            agent.router_losses += 1
+            LOG.warning("agent %s: lost the router at step %d; no states, so the lockstep "
+                        "waits (held phase, it advances at omega_n once steps resume); "
+                        "reconnecting", agent.vid, agent.last_step)
+        elif up and self.lost_at is not None:
+            gone = time.monotonic() - self.lost_at
+            agent.outage_s += gone
+            agent.reconnects += 1
+            self.lost_at = None
+            self.plant_presence.restart()
+            LOG.warning("agent %s: reconnected to the router after %.2f s", agent.vid, gone)
+        return up
+
+    def _watch_aggregator(self) -> None:
+        """Follow the aggregator's token (a vanished aggregator's steps run open loop)."""
+        agent, cfg, roadside = self.agent, self.cfg, self.links.roadside
+        assert roadside is not None
+        alive = cfg.aggregator_id in roadside.alive_ids("rsu")
+        if agent.agg.alive and not alive:
+            agent.agg.losses += 1
+            LOG.warning("agent %s: roadside aggregator %r gone at step %d; coupling off "
+                        "(open loop at omega_n) until it is back", agent.vid, cfg.aggregator_id,
+                        agent.last_step)
+        elif alive and not agent.agg.alive:
+            LOG.warning("agent %s: roadside aggregator %r back at step %d", agent.vid,
+                        cfg.aggregator_id, agent.last_step)
+        agent.agg.alive = alive
+
+    def _step(self, st: wire.StateMsg) -> None:
+        """One lockstep step on the own state ``st``: the phase out, the peers' in (barrier),
+        the roadside's reports and proxies, the command out."""
+        agent, links = self.agent, self.links
+        now_ns = round(st.t_s * 1e9)
+        if agent.aggregate:
+            links.follow(st.segment_id)
+            self._watch_aggregator()
+        links.publish_phase(agent.begin_step(st))
+        self._take_phases(now_ns)
+        if self.cfg.barrier_timeout_s > 0 and st.active_ids is not None:
+            self._barrier(st, now_ns)
+        reports = links.report_box.drain()
+        if reports:
+            agent.take_reports([(i.key_expr, i.payload) for i in reports],
+                               time.monotonic_ns())
+        proxied = links.proxy_box.drain()
+        if proxied:
+            agent.take_proxies([(i.key_expr, i.payload) for i in proxied],
+                               time.monotonic_ns())
+        links.cmd_pub.publish(agent.finish_step(st))
+
+    def _take_phases(self, now_ns: int) -> None:
+        drained = self.links.phase_box.drain()
+        if drained:
+            self.agent.take_phases(
+                [(i.key_expr, i.payload) for i in drained], now_ns, rx_wall_ns=time.time_ns()
+            )
+
+    def _barrier(self, st: wire.StateMsg, now_ns: int) -> None:
+        """Lockstep barrier: wait (at most ``barrier_timeout_s``) for every active peer's
+        phase of this step; a timeout is a barrier miss."""
+        agent, phase_box = self.agent, self.links.phase_box
+        agent.barrier_waits += 1
+        end = time.monotonic() + self.cfg.barrier_timeout_s
+        while not agent.barrier_complete(st) and not self.stop.is_set():
+            left = end - time.monotonic()
+            if left <= 0:
+                agent.barrier_misses += 1
+                LOG.info("agent %s: barrier timeout at step %d, missing %s", agent.vid,
+                         st.step, agent.barrier_missing(st))
+                break
+            if self.links.impaired and phase_box.pending():
+                self.pause.wait(min(left, 0.001))  # delayed items are not signalled
+            else:
+                phase_box.wait_for_arrival(left)
+            self._take_phases(now_ns)
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
