@@ -27,7 +27,6 @@ columns follow :class:`agent.tracker.dynamics.StateIndex`. Times on the predicti
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -38,8 +37,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from agent.jit import compiled_for
 from agent.tracker import plan as tracker_plan
+from agent.tracker.batch_inputs import (
+    StepInput,
+    TrackerStatus,
+    classify_inputs,
+    step_input,
+    validate_inputs,
+)
 from agent.tracker.dense_qp import DenseQpCache, DenseVehicleQP
-from agent.tracker.dynamics import StateIndex
 from agent.tracker.fallback import fallback_rollout, guard_jerk
 from agent.tracker.osqp_qp import QpSolverPool, VehicleQP
 from agent.tracker.params import COMFORT_TRACKER_PARAMS, TrackerParams
@@ -60,85 +65,6 @@ class TrackerPath(IntEnum):
 
 
 _ANALYTIC = int(TrackerPath.ANALYTIC)  # a plain int: an array compare with the enum is slow
-
-
-class TrackerStatus(IntEnum):
-    """Non-OSQP status codes. QP paths report the ``osqp.SolverStatus`` value (1..11) instead."""
-
-    ANALYTIC_OK = 0
-    NONFINITE_STATE = -1
-    NONFINITE_TIME_TO_GO = -2
-    TIME_TO_GO_TOO_SHORT = -3  # includes negative time to go
-    PAST_STOP_LINE = -4
-    QP_REJECTED = -5  # OSQP "solved" but the exact roll-out broke a bound
-    SOLVER_EXCEPTION = -10
-
-
-# --------------------------------------------------------------------------------------------
-# Input validation
-# --------------------------------------------------------------------------------------------
-
-
-def classify_inputs(
-    state: FloatArray, time_to_go_s: FloatArray, params: TrackerParams
-) -> IntArray:
-    """Per-vehicle input check, vectorised, never raises: ``TrackerStatus`` codes (0 = valid)."""
-    code = np.zeros(state.shape[0], dtype=np.int64)
-    code[time_to_go_s < params.min_time_to_go_s] = TrackerStatus.TIME_TO_GO_TOO_SHORT
-    code[state[:, StateIndex.S] > 0.0] = TrackerStatus.PAST_STOP_LINE
-    code[~np.isfinite(time_to_go_s)] = TrackerStatus.NONFINITE_TIME_TO_GO
-    code[~np.all(np.isfinite(state), axis=1)] = TrackerStatus.NONFINITE_STATE
-    return code
-
-
-def validate_inputs(
-    state: ArrayLike, time_to_go_s: ArrayLike, params: TrackerParams
-) -> None:
-    """Raise ``ValueError`` naming every vehicle index and value the tracker cannot plan for.
-
-    Checks shapes, finiteness of the state and of ``T``, ``T >= min_time_to_go_s`` (so also
-    ``T > 0``) and ``s <= 0`` (not past the stop line). Meant for the control loop before
-    :meth:`BatchTracker.step`; ``step`` itself never raises for a bad vehicle, it marks it
-    ``FALLBACK`` with the matching :class:`TrackerStatus`.
-    """
-    x, t = _as_batch(state, time_to_go_s)
-    code = classify_inputs(x, t, params)
-    bad = np.flatnonzero(code != 0)
-    if bad.size == 0:
-        return
-    msgs = []
-    for i in bad[:10]:
-        c = TrackerStatus(int(code[i]))
-        if c is TrackerStatus.NONFINITE_STATE:
-            msgs.append(f"vehicle {i}: non-finite state (s_m, v_mps, a_mps2)={tuple(x[i])}")
-        elif c is TrackerStatus.NONFINITE_TIME_TO_GO:
-            msgs.append(f"vehicle {i}: non-finite time_to_go_s={t[i]}")
-        elif c is TrackerStatus.PAST_STOP_LINE:
-            msgs.append(f"vehicle {i}: s_m={x[i, 0]} > 0, already past the stop line")
-        else:
-            msgs.append(
-                f"vehicle {i}: time_to_go_s={t[i]} < min_time_to_go_s={params.min_time_to_go_s}"
-            )
-    more = f" (and {bad.size - 10} more)" if bad.size > 10 else ""
-    raise ValueError("invalid tracker input: " + "; ".join(msgs) + more)
-
-
-def _as_batch(state: ArrayLike, time_to_go_s: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    x = np.asarray(state, dtype=np.float64)
-    t = np.asarray(time_to_go_s, dtype=np.float64)
-    if x.ndim != 2 or x.shape[1] != 3:
-        raise ValueError(f"state must have shape (N, 3), got {x.shape}")
-    if t.shape != (x.shape[0],):
-        raise ValueError(f"time_to_go_s must have shape ({x.shape[0]},), got {t.shape}")
-    return x, t
-
-
-def _check_v_d(v_d_mps: float, params: TrackerParams) -> None:
-    if not (math.isfinite(v_d_mps) and params.v_min_mps <= v_d_mps <= params.v_max_mps):
-        raise ValueError(
-            f"v_d_mps={v_d_mps} must be finite and within "
-            f"[v_min_mps={params.v_min_mps}, v_max_mps={params.v_max_mps}]"
-        )
 
 
 # --------------------------------------------------------------------------------------------
@@ -167,6 +93,33 @@ class TrackerBatchResult:
     solve_time_s: FloatArray
     trajectory: FloatArray
     terminal_error: FloatArray
+
+
+@dataclass(frozen=True)
+class _AnalyticPlans:
+    """The analytic plans of the valid vehicles (rows ``good_idx`` of the batch)."""
+
+    states: FloatArray
+    jerk: FloatArray
+    ok: NDArray[np.bool_]
+    """Admissible (the vehicle applies its plan's first jerk)."""
+    good_idx: IntArray
+    """The batch rows with valid inputs."""
+    all_good: bool
+
+
+@dataclass(frozen=True)
+class _StepOutput:
+    """The step's per-vehicle outputs (row order of the inputs), written path by path."""
+
+    jerk: FloatArray
+    path: IntArray
+    status: IntArray
+    solve_time: FloatArray
+    term_err: FloatArray
+    traj: FloatArray
+    fb_mask: NDArray[np.bool_]
+    """Rows that take the fallback law."""
 
 
 class BatchTracker:
@@ -226,103 +179,112 @@ class BatchTracker:
         """
         t_start = time.perf_counter()
         self._tick += 1
-        p = self.params
-        h = p.horizon_steps
-        x, t_go = _as_batch(state, time_to_go_s)
-        ids = np.asarray(vehicle_ids, dtype=np.int64).reshape(-1)
-        n = x.shape[0]
-        if ids.shape != (n,):
-            raise ValueError(f"vehicle_ids must have shape ({n},), got {ids.shape}")
-        if len(set(ids.tolist())) != n:
-            raise ValueError("vehicle_ids must be unique within a batch")
-        _check_v_d(float(v_d_mps), p)
-        v_d = float(v_d_mps)
-        lead: FloatArray | None = None
-        if leader_s_m is not None:
-            lead = np.asarray(leader_s_m, dtype=np.float64)
-            if lead.shape != (n, h):
-                raise ValueError(f"leader_s_m must have shape ({n}, {h}), got {lead.shape}")
-            if not np.any(np.isfinite(lead)):
-                lead = None
+        inp = step_input(vehicle_ids, state, time_to_go_s, v_d_mps, leader_s_m, self.params)
+        out, plans = self._analytic_step(inp)
+        t_analytic = time.perf_counter() - t_start
+        need_qp = plans.good_idx[~plans.ok]
+        if need_qp.size and self._batch is not None:
+            self._solve_qp_batch(need_qp, inp, out)
+        if self._batch is None:
+            self._solve_qp_each(inp, plans, out)
+        self._fallback(inp, out)
+        return self._finish(inp, out, plans, need_qp.size, t_analytic)
 
+    def _analytic_step(self, inp: StepInput) -> tuple[_StepOutput, _AnalyticPlans]:
+        """Screen the inputs (:func:`classify_inputs`, skipped when every input is valid) and
+        plan the valid vehicles analytically: the outputs as if every plan were admissible
+        (path ``ANALYTIC``, invalid rows to fall back), and the plans with their admissibility."""
+        p, x, t_go, n = self.params, inp.x, inp.t_go, inp.n
         # every input valid (the usual case): skip the per-reason classification
-        all_good = n > 0 and bool(
+        all_valid = n > 0 and bool(
             np.isfinite(x).all() and np.isfinite(t_go).all()
             and t_go.min() >= p.min_time_to_go_s and x[:, 0].max() <= 0.0
         )
-        code = np.zeros(n, dtype=np.int64) if all_good else classify_inputs(x, t_go, p)
-        jerk = np.zeros(n)
-        path = np.zeros(n, dtype=np.int64)  # TrackerPath.ANALYTIC
-        status = code.copy()
-        solve_time = np.zeros(n)
-        term_err = np.zeros((n, 3))
-
+        code = np.zeros(n, dtype=np.int64) if all_valid else classify_inputs(x, t_go, p)
         good = code == 0
         all_good = bool(good.all())
         gi = slice(None) if all_good else np.flatnonzero(good)
-        xg = x[gi]
-        tg = t_go[gi]
-        lg = None if lead is None else lead[gi]
-        st_g, u_g, ok = self._analytic(xg, tg, v_d, lg, n)
+        lg = None if inp.lead is None else inp.lead[gi]
+        st_g, u_g, ok = self._analytic(x[gi], t_go[gi], inp.v_d, lg, n)
+        jerk = np.zeros(n)
         if all_good:
             traj = st_g  # the analytic samples themselves, no copy
             jerk[:] = u_g[:, 0]
         else:
-            traj = np.empty((n, h, 3))
+            traj = np.empty((n, p.horizon_steps, 3))
             traj[gi] = st_g
             jerk[gi] = u_g[:, 0]
-        t_analytic = time.perf_counter() - t_start
+        out = _StepOutput(
+            jerk=jerk,
+            path=np.zeros(n, dtype=np.int64),  # TrackerPath.ANALYTIC
+            status=code.copy(),
+            solve_time=np.zeros(n),
+            term_err=np.zeros((n, 3)),
+            traj=traj,
+            fb_mask=~good,
+        )
+        return out, _AnalyticPlans(st_g, u_g, ok, np.flatnonzero(good), all_good)
 
-        good_idx = np.flatnonzero(good)
-        need_qp = good_idx[~ok]
-        fb_mask = ~good
-        if need_qp.size and self._batch is not None:
-            self._solve_qp_batch(
-                need_qp, ids, x, t_go, v_d, lead, path, jerk, traj, status, solve_time,
-                term_err, fb_mask,
-            )
-        for j_local in np.flatnonzero(~ok) if self._batch is None else ():
-            i = int(good_idx[j_local])
-            warm = np.concatenate([st_g[j_local].ravel(), u_g[j_local]])
+    def _solve_qp_each(self, inp: StepInput, plans: _AnalyticPlans, out: _StepOutput) -> None:
+        """The OSQP vehicles whose analytic plan is not admissible, one :meth:`_solve_qp` each
+        (warm-started from the plan); a rejected solve falls back."""
+        x, lead = inp.x, inp.lead
+        for j_local in np.flatnonzero(~plans.ok):
+            i = int(plans.good_idx[j_local])
+            warm = np.concatenate([plans.states[j_local].ravel(), plans.jerk[j_local]])
             sol, relaxed = self._solve_qp(
-                int(ids[i]), x[i], float(t_go[i]), v_d, None if lead is None else lead[i], warm
+                int(inp.ids[i]), x[i], float(inp.t_go[i]), inp.v_d,
+                None if lead is None else lead[i], warm,
             )
-            solve_time[i] = sol.solve_time_s
-            status[i] = sol.status
+            out.solve_time[i] = sol.solve_time_s
+            out.status[i] = sol.status
             if sol.accepted:
-                path[i] = TrackerPath.RELAXED if relaxed else TrackerPath.QP
-                jerk[i] = sol.jerk_mps3[0]
-                traj[i] = sol.states
-                term_err[i] = sol.terminal_error
+                out.path[i] = TrackerPath.RELAXED if relaxed else TrackerPath.QP
+                out.jerk[i] = sol.jerk_mps3[0]
+                out.traj[i] = sol.states
+                out.term_err[i] = sol.terminal_error
             else:
                 if _is_solved(sol.status):
-                    status[i] = TrackerStatus.QP_REJECTED
-                fb_mask[i] = True
+                    out.status[i] = TrackerStatus.QP_REJECTED
+                out.fb_mask[i] = True
 
-        if fb_mask.any():
-            fi = np.flatnonzero(fb_mask)
-            u_fb, traj_fb = fallback_rollout(
-                x[fi], v_d, None if lead is None else lead[fi], p, batch_n=n
-            )
-            jerk[fi] = u_fb
-            traj[fi] = traj_fb
-            path[fi] = TrackerPath.FALLBACK
-            term_err[fi] = np.nan
+    def _fallback(self, inp: StepInput, out: _StepOutput) -> None:
+        """The explicit safe law (:func:`agent.tracker.fallback.fallback_rollout`) for every
+        vehicle marked to fall back."""
+        if not out.fb_mask.any():
+            return
+        fi = np.flatnonzero(out.fb_mask)
+        u_fb, traj_fb = fallback_rollout(
+            inp.x[fi], inp.v_d, None if inp.lead is None else inp.lead[fi], self.params,
+            batch_n=inp.n,
+        )
+        out.jerk[fi] = u_fb
+        out.traj[fi] = traj_fb
+        out.path[fi] = TrackerPath.FALLBACK
+        out.term_err[fi] = np.nan
 
-        a_now = x[:, 2] if all_good else np.where(np.isfinite(x[:, 2]), x[:, 2], 0.0)
-        jerk = guard_jerk(jerk, a_now, p)
-        if n and need_qp.size == 0 and all_good:
+    def _finish(
+        self, inp: StepInput, out: _StepOutput, plans: _AnalyticPlans, n_qp: int,
+        t_analytic: float,
+    ) -> TrackerBatchResult:
+        """The jerk guarded against the acceleration bounds, the analytic time shared by the
+        analytic vehicles, the result."""
+        x, n = inp.x, inp.n
+        a_now = x[:, 2] if plans.all_good else np.where(np.isfinite(x[:, 2]), x[:, 2], 0.0)
+        jerk = guard_jerk(out.jerk, a_now, self.params)
+        solve_time = out.solve_time
+        if n and n_qp == 0 and plans.all_good:
             solve_time[:] = t_analytic / n
-        elif n - need_qp.size - (n - good_idx.size) > 0:
-            solve_time[path == _ANALYTIC] = t_analytic / max(n, 1)
+        elif n - n_qp - (n - plans.good_idx.size) > 0:
+            solve_time[out.path == _ANALYTIC] = t_analytic / max(n, 1)
         return TrackerBatchResult(
-            vehicle_ids=ids,
+            vehicle_ids=inp.ids,
             jerk_mps3=jerk,
-            path=path,
-            solver_status=status,
+            path=out.path,
+            solver_status=out.status,
             solve_time_s=solve_time,
-            trajectory=traj,
-            terminal_error=term_err,
+            trajectory=out.traj,
+            terminal_error=out.term_err,
         )
 
     def _analytic(
@@ -341,16 +303,15 @@ class BatchTracker:
         st, u = tracker_plan.sample_plan(plan, self._basis, self._t_state, self._t_jerk)
         return st, u, tracker_plan.check_plan_constraints(st, u, t_go, v_d, lead, self.params)
 
-    def _solve_qp_batch(
-        self, rows: IntArray, ids: IntArray, x: FloatArray, t_go: FloatArray, v_d: float,
-        lead: FloatArray | None, path: IntArray, jerk: FloatArray, traj: FloatArray,
-        status: IntArray, solve_time: FloatArray, term_err: FloatArray, fb_mask: NDArray[np.bool_],
-    ) -> None:
+    def _solve_qp_batch(self, rows: IntArray, inp: StepInput, out: _StepOutput) -> None:
         """The DAQP vehicles ``rows`` of this tick as one batch (:mod:`agent.tracker.qp_batch`):
         hard terminal first, relaxed if that fails (or first if it failed last tick), as
         :meth:`_solve_qp`; the outputs are written into the step's arrays at ``rows``."""
         assert self._batch is not None
         p = self.params
+        ids, x, t_go, v_d, lead = inp.ids, inp.x, inp.t_go, inp.v_d, inp.lead
+        path, jerk, traj, status = out.path, out.jerk, out.traj, out.status
+        solve_time, term_err, fb_mask = out.solve_time, out.term_err, out.fb_mask
         mems: list[DenseMemory] = []
         first_relaxed = np.zeros(rows.size, dtype=bool)
         can_relax = t_go[rows] <= p.horizon_s + 1e-9
