@@ -10,6 +10,7 @@ following the lifecycle of osqp-python's ``examples/update_vectors.py``. This mo
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -38,6 +39,17 @@ _SOLVED_INACCURATE = int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 
 #: OSQP's infinity: bounds beyond it are treated as absent (``osqp.constant("OSQP_INFTY")``).
 OSQP_INFTY = 1e30
+
+
+@dataclass(frozen=True)
+class _Terminal:
+    """How a solve ends: the pool key of its ``P``, the arrival step ``k_t`` (-1: tail cost)
+    and its target state, the tail cost matrix (tail cost only)."""
+
+    key: tuple[int, int]
+    k_t: int
+    target: FloatArray
+    q_tail: FloatArray | None
 
 
 class _OsqpHandle:
@@ -223,10 +235,23 @@ class VehicleQP:
         ``max_iter`` lowers the iteration cap of this solve (e.g. ``qp_max_iter_hard``).
         """
         t0 = time.perf_counter()
-        st, p = self._st, self._p
-        h, dt, nx = self._h, st.dt_s, self._nx
-        l_vec, u_vec, q = self._l, self._u, self._q
+        self._set_bounds(x0, time_to_go_s, v_d_mps, leader_s_m)
+        term = self._terminal(time_to_go_s, v_d_mps, relaxed)
+        status, jerk, states, z, y = self._run(term, x0, warm_z, tick, max_iter)
+        sol = self._result(status, jerk, states, leader_s_m, time_to_go_s, v_d_mps, term.k_t,
+                           term.target, t0)
+        if sol.accepted:
+            self._last_z, self._last_y, self._last_tick = z, y, tick
+        return sol
 
+    def _set_bounds(
+        self, x0: FloatArray, time_to_go_s: float, v_d_mps: float, leader_s_m: FloatArray | None
+    ) -> None:
+        """The dynamics rows and the state box (tightened bounds, the headway to the leader)
+        of ``l`` and ``u`` for a solve from ``x0``."""
+        st, p = self._st, self._p
+        h, nx = self._h, self._nx
+        l_vec, u_vec = self._l, self._u
         # Dynamics: x_1 - B u_0 = A x_0.
         ax0 = st.a_d @ x0
         l_vec[0:3] = ax0
@@ -246,32 +271,40 @@ class VehicleQP:
         box_l[:] = self._box_l0
         box_u[:] = self._box_u0
 
+    def _terminal(self, time_to_go_s: float, v_d_mps: float, relaxed: bool) -> _Terminal:
+        """The arrival condition: hard (its rows of ``l``, ``u`` pinned to the target) or
+        relaxed (a penalty in ``q``) when arriving within the horizon, else the tail cost."""
+        h, dt, nx = self._h, self._st.dt_s, self._nx
+        q = self._q
         q[:] = 0.0
-        k_t = -1
-        q_tail: FloatArray | None = None
-        target = np.zeros(3)
         horizon_s = h * dt
         if time_to_go_s <= horizon_s + 1e-9:
             k_t, target = arrival_target(time_to_go_s, v_d_mps, h, dt)
             lo = 3 * (k_t - 1)
             if relaxed:
-                key = (_KEY_RELAXED, k_t)
                 q[lo : lo + 3] = -self._relax_w * target
-            else:
-                key = (_KEY_HARD, 0)
-                l_vec[nx + lo : nx + lo + 3] = target
-                u_vec[nx + lo : nx + lo + 3] = target
-        else:
-            grid_i, q_tail, xi = tail_cost(time_to_go_s, v_d_mps, horizon_s, p)
-            key = (_KEY_TAIL, grid_i)
-            q[nx - 3 : nx] = -(q_tail @ xi)
+                return _Terminal((_KEY_RELAXED, k_t), k_t, target, None)
+            self._l[nx + lo : nx + lo + 3] = target
+            self._u[nx + lo : nx + lo + 3] = target
+            return _Terminal((_KEY_HARD, 0), k_t, target, None)
+        grid_i, q_tail, xi = tail_cost(time_to_go_s, v_d_mps, horizon_s, self._p)
+        q[nx - 3 : nx] = -(q_tail @ xi)
+        return _Terminal((_KEY_TAIL, grid_i), -1, np.zeros(3), q_tail)
 
-        jerk = np.full(h, np.nan)
-        states = np.full((h, 3), np.nan)
+    def _run(
+        self, term: _Terminal, x0: FloatArray, warm_z: FloatArray | None, tick: int,
+        max_iter: int | None,
+    ) -> tuple[int, FloatArray, FloatArray, FloatArray | None, FloatArray | None]:
+        """OSQP on the pooled solver of ``term.key``, warm-started from the last solution (or
+        ``warm_z``): status, clipped jerk and its exact roll-out (NaN unless solved), the primal
+        and dual solution. Never raises."""
+        st, p, nx = self._st, self._p, self._nx
+        jerk = np.full(self._h, np.nan)
+        states = np.full((self._h, 3), np.nan)
         status = SOLVER_EXCEPTION_STATUS
         z = y = None
         try:
-            handle = self._pool.get(key, self._p_data(key, k_t, q_tail))
+            handle = self._pool.get(term.key, self._p_data(term.key, term.k_t, term.q_tail))
             previous = self._previous_solution(tick)
             handle.set_max_iter(self._iteration_cap(previous is not None, max_iter))
             if previous is not None:
@@ -280,7 +313,7 @@ class VehicleQP:
                 wx, wy = warm_z, self._y0
             else:
                 wx, wy = np.zeros(st.n_var), self._y0
-            status, iters, z, y = handle.solve(q, l_vec, u_vec, wx, wy)
+            status, iters, z, y = handle.solve(self._q, self._l, self._u, wx, wy)
             self.last_iterations = iters
             self.n_solves += 1
             if status == _SOLVED or status == _SOLVED_INACCURATE:
@@ -288,11 +321,7 @@ class VehicleQP:
                 states = st.rollout(x0, jerk)
         except Exception:  # noqa: BLE001 - the control loop must never see a solver exception
             status = SOLVER_EXCEPTION_STATUS
-
-        sol = self._result(status, jerk, states, leader_s_m, time_to_go_s, v_d_mps, k_t, target, t0)
-        if sol.accepted:
-            self._last_z, self._last_y, self._last_tick = z, y, tick
-        return sol
+        return status, jerk, states, z, y
 
     def _iteration_cap(self, warm: bool, max_iter: int | None) -> int:
         """Iteration cap of a solve: ``qp_max_iter`` warm-started from the last tick, else
