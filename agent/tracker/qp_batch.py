@@ -71,6 +71,36 @@ class BatchQpResult:
     solve_time_s: FloatArray  # (m,)
 
 
+@dataclass(frozen=True)
+class _RowProblems:
+    """The problem kind of every row of a batch: its DAQP model key and cached Hessian, and
+    the tail cost's ``Q`` (m, 3, 3) and target ``xi`` (m, 3) (zero within the horizon)."""
+
+    keys: list[tuple[int, int]]
+    hess: list[FloatArray]
+    tail_q: FloatArray
+    tail_xi: FloatArray
+
+
+def _warm_starts(
+    memories: list[DenseMemory], tick: int, m: int, h: int
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Warm start of each row: the vehicle's last plan, shifted one step if from the
+    previous tick (none if older); the plans (m, H) and which rows have one."""
+    start = np.zeros((m, h))
+    has_start = np.zeros(m, dtype=bool)
+    for i, mem in enumerate(memories):
+        u = mem.last_u
+        if u is None or mem.last_tick not in (tick, tick - 1):
+            continue
+        has_start[i] = True
+        if mem.last_tick == tick:
+            start[i] = u
+        else:
+            start[i, :-1] = u[1:]
+    return start, has_start
+
+
 class BatchDenseQp:
     """Solves the condensed QP of many vehicles in one call (hard or relaxed terminal per row)."""
 
@@ -116,10 +146,43 @@ class BatchDenseQp:
         (:func:`agent.jit.compiled_for`) sets up and checks with the compiled loops
         (:mod:`agent.tracker.qp_batch_kernel`), one vehicle with numpy (no numba import)."""
         t0 = time.perf_counter()
-        p, c, h = self._p, self._c, self._h
         m = x0.shape[0]
+        rows = self._row_problems(time_to_go_s, v_d_mps, relaxed)
+        start, has_start = _warm_starts(memories, tick, m, self._h)
+        lead = leader_s_m
+        compiled = compiled_for(m if batch_n is None else batch_n)
+        prepare = self._prepare_compiled if compiled else self._prepare_numpy
+        bu, bl, sense, warm_sense, f, k_t, target = prepare(
+            x0, time_to_go_s, v_d_mps, lead, relaxed, start, has_start, rows.tail_q, rows.tail_xi
+        )
+        t_prep = time.perf_counter() - t0
+        u_out, status, t_solve = self._solve_rows(
+            rows, f, bu, bl, sense, warm_sense, has_start, k_t, memories, max_iter
+        )
+
+        t1 = time.perf_counter()
+        ok = status == 1
+        finish = self._finish_compiled if compiled else self._finish_numpy
+        jerk, states, accepted, term = finish(
+            x0, u_out, ok, time_to_go_s, v_d_mps, lead, k_t, target
+        )
+        for i in np.flatnonzero(accepted).tolist():
+            memories[i].last_u = jerk[i]
+            memories[i].last_tick = tick
+        share = (t_prep + time.perf_counter() - t1) / max(m, 1)
+        return BatchQpResult(
+            status=status, accepted=accepted, jerk_mps3=jerk, states=states,
+            terminal_error=term, solve_time_s=t_solve + share,
+        )
+
+    def _row_problems(
+        self, time_to_go_s: FloatArray, v_d_mps: float, relaxed: NDArray[np.bool_]
+    ) -> _RowProblems:
+        """Per row: the cached Hessian (and DAQP model key) of its problem kind (hard or relaxed
+        terminal within the horizon, tail cost beyond it) and the tail cost's data."""
+        p, c, h = self._p, self._c, self._h
+        m = time_to_go_s.shape[0]
         dt = self._st.dt_s
-        # per row: the cached Hessian (and DAQP model key) of its problem kind, tail cost data
         inside = time_to_go_s <= h * dt + 1e-9
         kt_py = np.clip(np.ceil(time_to_go_s / dt - 1e-9), 1, h).astype(np.int64).tolist()
         keys: list[tuple[int, int]] = [(0, 0)] * m
@@ -140,63 +203,31 @@ class BatchDenseQp:
                 )
                 hess[i] = c.hessian((2, grid_i), tail_q[i], h)
                 keys[i] = (-1, id(hess[i]))
-        # warm start: the last plan, shifted one step if from the previous tick
-        start = np.zeros((m, h))
-        has_start = np.zeros(m, dtype=bool)
-        for i, mem in enumerate(memories):
-            u = mem.last_u
-            if u is None or mem.last_tick not in (tick, tick - 1):
-                continue
-            has_start[i] = True
-            if mem.last_tick == tick:
-                start[i] = u
-            else:
-                start[i, :-1] = u[1:]
-        lead = leader_s_m
-        compiled = compiled_for(m if batch_n is None else batch_n)
-        if compiled:
-            bu, bl, sense, warm_sense, f, k_t, target = self._prepare_compiled(
-                x0, time_to_go_s, v_d_mps, lead, relaxed, start, has_start, tail_q, tail_xi
-            )
-        else:
-            bu, bl, sense, warm_sense, f, k_t, target = self._prepare_numpy(
-                x0, time_to_go_s, v_d_mps, lead, relaxed, start, has_start, tail_q, tail_xi
-            )
+        return _RowProblems(keys, hess, tail_q, tail_xi)
 
-        u_out = np.full((m, h), np.nan)
+    def _solve_rows(
+        self, rows: _RowProblems, f: FloatArray, bu: FloatArray, bl: FloatArray,
+        sense: NDArray[np.int32], warm_sense: NDArray[np.int32], has_start: NDArray[np.bool_],
+        k_t: IntArray, memories: list[DenseMemory], max_iter: IntArray | None,
+    ) -> tuple[FloatArray, IntArray, FloatArray]:
+        """One native DAQP solve per row (:meth:`_native`): jerks (NaN unless solved),
+        statuses and solve times."""
+        m = f.shape[0]
+        u_out = np.full((m, self._h), np.nan)
         status = np.full(m, SOLVER_EXCEPTION_STATUS, dtype=np.int64)
         t_solve = np.zeros(m)
-        t_prep = time.perf_counter() - t0
         kt_list = k_t.tolist()
         for i in range(m):
             ts = time.perf_counter()
             status[i], u_i = self._native(
-                i, keys[i], hess[i], f[i], bu[i], bl[i], sense[i],
+                i, rows.keys[i], rows.hess[i], f[i], bu[i], bl[i], sense[i],
                 warm_sense[i] if has_start[i] else None, kt_list[i],
                 memories[i], None if max_iter is None else int(max_iter[i]),
             )
             if u_i is not None:
                 u_out[i] = u_i
             t_solve[i] = time.perf_counter() - ts
-
-        t1 = time.perf_counter()
-        ok = status == 1
-        if compiled:
-            jerk, states, accepted, term = self._finish_compiled(
-                x0, u_out, ok, time_to_go_s, v_d_mps, lead, k_t, target
-            )
-        else:
-            jerk, states, accepted, term = self._finish_numpy(
-                x0, u_out, ok, time_to_go_s, v_d_mps, lead, k_t, target
-            )
-        for i in np.flatnonzero(accepted).tolist():
-            memories[i].last_u = jerk[i]
-            memories[i].last_tick = tick
-        share = (t_prep + time.perf_counter() - t1) / max(m, 1)
-        return BatchQpResult(
-            status=status, accepted=accepted, jerk_mps3=jerk, states=states,
-            terminal_error=term, solve_time_s=t_solve + share,
-        )
+        return u_out, status, t_solve
 
     def _prepare_compiled(
         self, x0: FloatArray, t_go: FloatArray, v_d: float, lead: FloatArray | None,
