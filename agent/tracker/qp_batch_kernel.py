@@ -39,97 +39,140 @@ def prepare(
     ``cst``: jerk max, jerk min, headway + margin, v low, v high, a low, a high (tightened)."""
     m = x0.shape[0]
     h = t_grid.size
-    nrow = 4 * h + 3
     free = np.empty(3 * h)
     dev = np.empty(3)
     for i in range(m):
-        for r in range(3 * h):
-            free[r] = x0[i, 0] * phi_rows_t[0, r] + x0[i, 1] * phi_rows_t[1, r] + (
-                x0[i, 2] * phi_rows_t[2, r]
-            )
-        for k in range(h):
-            bu[i, k] = cst[0]
-            bl[i, k] = cst[1]
-            if has_lead:
-                ub = lead[i, k] - cst[2]
-                if math.isnan(ub) or (not check_after and t_grid[k] > t_go[i] + 1e-9):
-                    ub = _INF
-                bu[i, h + k] = min(ub, _INF) - free[k]
-            else:
-                bu[i, h + k] = _INF
-            bl[i, h + k] = -_INF
-            bl[i, 2 * h + k] = cst[3] - free[h + k]
-            bu[i, 2 * h + k] = cst[4] - free[h + k]
-            bl[i, 3 * h + k] = cst[5] - free[2 * h + k]
-            bu[i, 3 * h + k] = cst[6] - free[2 * h + k]
-        for r in range(nrow):
-            sense[i, r] = _INEQ
+        _box_rows(i, x0, t_go, lead, has_lead, phi_rows_t, cst, check_after, t_grid, free,
+                  bu, bl)
+        kk = _terminal_rows(i, x0, t_go, v_d, relaxed, tail_q, tail_xi, phi_k, gamma_k,
+                            relax_w, dt, h, dev, bu, bl, sense, f, k_t, target)
+        _warm_active_set(i, start, has_start, a_base_t, gamma_k, kk, h, bu, bl, sense, warm)
+
+
+@_jit
+def _box_rows(
+    i: int, x0: FloatArray, t_go: FloatArray, lead: FloatArray, has_lead: bool,
+    phi_rows_t: FloatArray, cst: FloatArray, check_after: bool, t_grid: FloatArray,
+    free: FloatArray, bu: FloatArray, bl: FloatArray,
+) -> None:
+    """Row ``i``'s box rows ``0..4H-1``: jerk, headway to the leader, speed and acceleration,
+    the state bounds less the zero-jerk response (``free``, overwritten)."""
+    h = t_grid.size
+    for r in range(3 * h):
+        free[r] = x0[i, 0] * phi_rows_t[0, r] + x0[i, 1] * phi_rows_t[1, r] + (
+            x0[i, 2] * phi_rows_t[2, r]
+        )
+    for k in range(h):
+        bu[i, k] = cst[0]
+        bl[i, k] = cst[1]
+        if has_lead:
+            ub = lead[i, k] - cst[2]
+            if math.isnan(ub) or (not check_after and t_grid[k] > t_go[i] + 1e-9):
+                ub = _INF
+            bu[i, h + k] = min(ub, _INF) - free[k]
+        else:
+            bu[i, h + k] = _INF
+        bl[i, h + k] = -_INF
+        bl[i, 2 * h + k] = cst[3] - free[h + k]
+        bu[i, 2 * h + k] = cst[4] - free[h + k]
+        bl[i, 3 * h + k] = cst[5] - free[2 * h + k]
+        bu[i, 3 * h + k] = cst[6] - free[2 * h + k]
+
+
+@_jit
+def _terminal_rows(
+    i: int, x0: FloatArray, t_go: FloatArray, v_d: float, relaxed: NDArray[np.bool_],
+    tail_q: FloatArray, tail_xi: FloatArray, phi_k: FloatArray, gamma_k: FloatArray,
+    relax_w: FloatArray, dt: float, h: int, dev: FloatArray,
+    bu: FloatArray, bl: FloatArray, sense: NDArray[np.int32], f: FloatArray, k_t: IntArray,
+    target: FloatArray,
+) -> int:
+    """Row ``i``'s constraint types, terminal rows ``4H..4H+2`` and linear cost: the hard
+    terminal condition (replacing the box at ``k_T``) or its relaxed penalty when arriving
+    within the horizon, else the tail cost. The step whose terminal rows the warm start
+    checks (``k_T``, or ``H``)."""
+    nrow = 4 * h + 3
+    for r in range(nrow):
+        sense[i, r] = _INEQ
+    for j in range(3):
+        bu[i, 4 * h + j] = _INF
+        bl[i, 4 * h + j] = -_INF
+        target[i, j] = 0.0
+    for c in range(h):
+        f[i, c] = 0.0
+    kk = h
+    if t_go[i] <= h * dt + 1e-9:  # arrival step and target (arrival_target)
+        kt = min(h, max(1, int(math.ceil(t_go[i] / dt - 1e-9))))
+        k_t[i] = kt
+        kk = kt
+        target[i, 0] = v_d * (kt * dt - t_go[i])
+        target[i, 1] = v_d
         for j in range(3):
-            bu[i, 4 * h + j] = _INF
-            bl[i, 4 * h + j] = -_INF
-            target[i, j] = 0.0
-        for c in range(h):
-            f[i, c] = 0.0
-        kk = h
-        if t_go[i] <= h * dt + 1e-9:  # arrival step and target (arrival_target)
-            kt = min(h, max(1, int(math.ceil(t_go[i] / dt - 1e-9))))
-            k_t[i] = kt
-            kk = kt
-            target[i, 0] = v_d * (kt * dt - t_go[i])
-            target[i, 1] = v_d
-            for j in range(3):
-                dev[j] = (
-                    phi_k[kt - 1, j, 0] * x0[i, 0] + phi_k[kt - 1, j, 1] * x0[i, 1]
-                    + phi_k[kt - 1, j, 2] * x0[i, 2]
-                ) - target[i, j]
-            if relaxed[i]:
-                for c in range(h):
-                    acc = 0.0
-                    for j in range(3):
-                        acc += gamma_k[kt - 1, j, c] * (relax_w[j] * dev[j])
-                    f[i, c] = acc
-            else:  # the terminal condition replaces the box at k_T
-                for j in range(3):
-                    bu[i, h + j * h + kt - 1] = _INF
-                    bl[i, h + j * h + kt - 1] = -_INF
-                    bu[i, 4 * h + j] = -dev[j]
-                    bl[i, 4 * h + j] = -dev[j]
-                    sense[i, 4 * h + j] = _EQ
-        else:  # tail cost
-            k_t[i] = -1
-            for j in range(3):
-                dev[j] = (
-                    phi_k[h - 1, j, 0] * x0[i, 0] + phi_k[h - 1, j, 1] * x0[i, 1]
-                    + phi_k[h - 1, j, 2] * x0[i, 2]
-                ) - tail_xi[i, j]
+            dev[j] = (
+                phi_k[kt - 1, j, 0] * x0[i, 0] + phi_k[kt - 1, j, 1] * x0[i, 1]
+                + phi_k[kt - 1, j, 2] * x0[i, 2]
+            ) - target[i, j]
+        if relaxed[i]:
             for c in range(h):
                 acc = 0.0
                 for j in range(3):
-                    qd = tail_q[i, j, 0] * dev[0] + tail_q[i, j, 1] * dev[1] + (
-                        tail_q[i, j, 2] * dev[2]
-                    )
-                    acc += gamma_k[h - 1, j, c] * qd
+                    acc += gamma_k[kt - 1, j, c] * (relax_w[j] * dev[j])
                 f[i, c] = acc
-        for r in range(nrow):
-            warm[i, r] = sense[i, r]
-        if has_start[i]:
-            for r in range(nrow):
-                if sense[i, r] != _INEQ:
-                    continue
-                if r < h:
-                    val = start[i, r]
-                elif r < 4 * h:
-                    val = 0.0
-                    for c in range(h):
-                        val += a_base_t[c, r - h] * start[i, c]
-                else:
-                    val = 0.0
-                    for c in range(h):
-                        val += gamma_k[kk - 1, r - 4 * h, c] * start[i, c]
-                if val <= bl[i, r] + 1e-7:
-                    warm[i, r] = _ACTIVE_LOWER
-                elif val >= bu[i, r] - 1e-7:
-                    warm[i, r] = _ACTIVE_UPPER
+        else:  # the terminal condition replaces the box at k_T
+            for j in range(3):
+                bu[i, h + j * h + kt - 1] = _INF
+                bl[i, h + j * h + kt - 1] = -_INF
+                bu[i, 4 * h + j] = -dev[j]
+                bl[i, 4 * h + j] = -dev[j]
+                sense[i, 4 * h + j] = _EQ
+    else:  # tail cost
+        k_t[i] = -1
+        for j in range(3):
+            dev[j] = (
+                phi_k[h - 1, j, 0] * x0[i, 0] + phi_k[h - 1, j, 1] * x0[i, 1]
+                + phi_k[h - 1, j, 2] * x0[i, 2]
+            ) - tail_xi[i, j]
+        for c in range(h):
+            acc = 0.0
+            for j in range(3):
+                qd = tail_q[i, j, 0] * dev[0] + tail_q[i, j, 1] * dev[1] + (
+                    tail_q[i, j, 2] * dev[2]
+                )
+                acc += gamma_k[h - 1, j, c] * qd
+            f[i, c] = acc
+    return kk
+
+
+@_jit
+def _warm_active_set(
+    i: int, start: FloatArray, has_start: NDArray[np.bool_], a_base_t: FloatArray,
+    gamma_k: FloatArray, kk: int, h: int, bu: FloatArray, bl: FloatArray,
+    sense: NDArray[np.int32], warm: NDArray[np.int32],
+) -> None:
+    """Row ``i``'s warm-start constraint types: ``sense``, with the inequalities active at the
+    last plan (``start``, if it has one) marked active at their bound."""
+    nrow = 4 * h + 3
+    for r in range(nrow):
+        warm[i, r] = sense[i, r]
+    if not has_start[i]:
+        return
+    for r in range(nrow):
+        if sense[i, r] != _INEQ:
+            continue
+        if r < h:
+            val = start[i, r]
+        elif r < 4 * h:
+            val = 0.0
+            for c in range(h):
+                val += a_base_t[c, r - h] * start[i, c]
+        else:
+            val = 0.0
+            for c in range(h):
+                val += gamma_k[kk - 1, r - 4 * h, c] * start[i, c]
+        if val <= bl[i, r] + 1e-7:
+            warm[i, r] = _ACTIVE_LOWER
+        elif val >= bu[i, r] - 1e-7:
+            warm[i, r] = _ACTIVE_UPPER
 
 
 @_jit
