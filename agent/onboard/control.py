@@ -23,6 +23,7 @@ from typing import Any
 
 import msgspec
 import numpy as np
+from numpy.typing import NDArray
 
 from agent import wire
 from agent.controller import factory
@@ -31,6 +32,7 @@ from agent.coordination.communication import ALL_TO_ALL, local_order_parameter
 from agent.design.network_design import design
 from agent.onboard.agent_report import agent_report
 from agent.onboard.aggregate import AggregateView
+from agent.onboard.control_rows import GHOST, SELF, ControlRows, control_rows
 from agent.onboard.metrics import Samples
 from agent.onboard.peers import PeerSelection, PeerStore, next_intersection_id, peer_phase
 from agent.onboard.proxies import ProxyView
@@ -43,11 +45,6 @@ from agent.tracker.batch import TrackerPath as CorePath
 __all__ = ["GHOST", "SELF", "AgentRun", "tracker_params"]
 
 LOG = logging.getLogger("kv2x.agent")
-
-SELF = 0
-"""Controller-local id of the agent's own vehicle."""
-GHOST = 1
-"""Controller-local id of the leader row (forgotten after every step)."""
 
 DISRUPTED_SPEED_MPS = 1.0
 """Standing (below this speed) while a non-cooperating vehicle is announced: held up by it."""
@@ -377,116 +374,29 @@ class AgentRun:
         return phase_msg, self.finish_step(st)
 
     def _control(self, st: wire.StateMsg, now_ns: int) -> tuple[float, wire.TrackerPath]:
-        dsg = self.dsg
-        p = self.ctrl.params
+        """The step begun last: mean field, spacing reset, the controller on the own row and
+        the leader's ghost row, the supervisor; the jerk and the tracker path."""
         own = self._own
         assert own is not None and own.step == st.step, "finish_step without begin_step"
         seg = self.seg_index[st.segment_id]
         theta0 = self._theta0
-        proxies = self.noncooperating(st)
-        for pm in proxies:  # a non-cooperating vehicle: none of its phases is used
-            self.store.peers.pop(pm.vehicle_id, None)
-            self.store.steps.pop(pm.vehicle_id, None)
-            self.px.vehicles.add(pm.vehicle_id)
-        self.px.vehicle_steps += len(proxies)
+        proxies = self._drop_proxied(st)
         phases, same_seg = self._gather(st, own, now_ns)
-        if self.aggregate:
-            agg = self.agg.mean_field(st.step)
-            if agg is None:
-                # no aggregate of this step: coupling off, the phase advances at omega_n
-                self.agg.misses += 1
-                r, psi = 0.0, theta0
-            else:
-                r, psi = agg
-                self.peers_used_sum += self.agg.vehicles(st.step) - 1
-        else:
-            r_a, psi_a = local_order_parameter(np.asarray(phases), ALL_TO_ALL)
-            r, psi = float(r_a[0]), float(psi_a[0])
-            self.peers_used_sum += len(phases) - 1
+        r, psi = self._coupling(st, phases, theta0)
         self.r_sum += r
-        # 3. spacing reset against every vehicle ahead on the segment (as the batch does)
-        theta = theta0
-        if same_seg:
-            th_all = np.asarray([theta0] + [t for t, _ in same_seg])
-            s_all = np.asarray([st.s_m] + [s for _, s in same_seg])
-            th_r, reset = ph.spacing_reset(
-                th_all, np.full(th_all.size, psi), np.zeros(th_all.size, dtype=np.int64), s_all,
-                p.reset_epsilon_rad,
-            )
-            theta = float(th_r[0])
-            if bool(reset[0]):
-                self.resets += 1
-        self.ctrl.set_phase(SELF, theta)
-
-        ids = [SELF]
-        segs = [seg]
-        rows = [(st.s_m, st.speed_mps, st.accel_mps2)]
-        leader = [-1]
-        leader_s = [math.inf]
-        same = [False]
-        if st.leader_id is not None and st.leader_gap_m is not None:
-            if st.leader_s_m is not None:
-                lead_s = st.leader_s_m
-            else:
-                lead_s = st.s_m + st.leader_gap_m + self.scenario.vehicle.length_m
-            # a reported leader is planned around from its perceived state (the plant's
-            # leader fields) alone: none of its claims (phase, plan) are used
-            lp = (None if st.leader_id in self.excluded
-                  else self.store.for_step(st.leader_id, st.step, now_ns))
-            lead_v = st.leader_speed_mps
-            if lead_v is None:
-                lead_v = lp.speed_mps if lp is not None else st.speed_mps
-            lead_a = st.leader_accel_mps2 if st.leader_accel_mps2 is not None else 0.0
-            on_seg = (
-                st.leader_same_segment if st.leader_same_segment is not None
-                else lp is not None and lp.segment_id == st.segment_id
-            )
-            seeded = (
-                on_seg and lp is not None and lp.step == st.step
-                and lp.phase_unwrapped_rad is not None
-            )
-            ids.append(GHOST)
-            # The ghost row takes part in the controller's spacing reset only with its true
-            # phase; the reset against all vehicles ahead was done above.
-            segs.append(seg if seeded else (seg + 1) % len(dsg.network.segments))
-            rows.append((lead_s, lead_v, lead_a))
-            leader[0] = 1
-            leader_s[0] = lead_s
-            same[0] = bool(on_seg)
-            leader.append(-1)
-            leader_s.append(math.inf)
-            same.append(False)
-            if seeded and lp is not None and lp.phase_unwrapped_rad is not None:
-                self.ctrl.set_phase(GHOST, lp.phase_unwrapped_rad)
-            if lp is not None and lp.plan_s_m is not None and lp.step == st.step:
-                self.ctrl.seed_plan(GHOST, lp.plan_s_m)
-        n = len(ids)
-        ids_a, segs_a = np.asarray(ids, dtype=np.int64), np.asarray(segs, dtype=np.int64)
-        rows_a = np.asarray(rows, dtype=np.float64)
-        leader_a, leader_s_a = np.asarray(leader, np.int64), np.asarray(leader_s, np.float64)
+        self.ctrl.set_phase(SELF, self._spacing_reset(st, theta0, psi, same_seg))
+        batch = self._batch_rows(st, seg, now_ns)
         try:
             out = self.ctrl.step(
-                ids_a, segs_a, rows_a,
-                np.zeros(n, dtype=bool),  # phase selected in begin_step
-                leader_a, leader_s_a, np.asarray(same, dtype=bool),
-                mean_field=(np.full(n, r), np.full(n, psi)),
+                batch.ids, batch.segments, batch.rows,
+                np.zeros(batch.n, dtype=bool),  # phase selected in begin_step
+                batch.leader, batch.leader_s_m, batch.same_segment,
+                mean_field=(np.full(batch.n, r), np.full(batch.n, psi)),
             )
         finally:
-            if n > 1:
+            if batch.n > 1:
                 self.ctrl.forget(GHOST)
-        jerk_rows = out.jerk_mps3
-        if self.supervisor is not None:
-            # The car-following rule of the bundled run, towards the leader's state as the
-            # plant reports it (the same inputs, so the same jerk).
-            none = np.full(n, -1, dtype=np.int64)
-            fleet = FleetStep(st.t_s, self.dt_s, ids_a, segs_a, none, none, rows_a, leader_a,
-                              leader_s_a, [None] * n)
-            hold = np.zeros(n, dtype=bool)
-            disrupted = self.px.note_disruption(st, proxies, DISRUPTED_SPEED_MPS)
-            if (proxies or disrupted) and self.px.gate is not None:
-                hold[0] = self.px.must_yield(st, seg, proxies, disrupted, now_ns, self.store,
-                                             self.ctrl.plan_of(SELF), self.dt_s)
-            jerk_rows, _held = self.supervisor.step(fleet, jerk_rows, hold)
+        jerk_rows = self._supervise(st, seg, batch, out.jerk_mps3, proxies, now_ns)
         theta1 = float(out.theta_rad[0])
         self.theta_next = theta1 if math.isfinite(theta1) else None
         jerk = float(np.clip(np.nan_to_num(jerk_rows[0]), -wire.MAX_ABS_JERK_MPS3,
@@ -494,6 +404,88 @@ class AgentRun:
         path = _PATH_TO_WIRE.get(int(out.path[0]), wire.TrackerPath.FALLBACK)
         self.omega_rad_s = (theta1 - theta0) / self.dt_s
         return jerk, path
+
+    def _drop_proxied(self, st: wire.StateMsg) -> list[wire.ProxyMsg]:
+        """The proxies that apply to ``st``; none of their vehicles' phases is used."""
+        proxies = self.noncooperating(st)
+        for pm in proxies:
+            self.store.peers.pop(pm.vehicle_id, None)
+            self.store.steps.pop(pm.vehicle_id, None)
+            self.px.vehicles.add(pm.vehicle_id)
+        self.px.vehicle_steps += len(proxies)
+        return proxies
+
+    def _coupling(
+        self, st: wire.StateMsg, phases: list[float], theta0: float
+    ) -> tuple[float, float]:
+        """The mean field ``(r, Psi)``: the roadside's aggregates (coupling off without this
+        step's: the phase advances at omega_n) or the gathered phases."""
+        if self.aggregate:
+            agg = self.agg.mean_field(st.step)
+            if agg is None:
+                self.agg.misses += 1
+                return 0.0, theta0
+            self.peers_used_sum += self.agg.vehicles(st.step) - 1
+            return agg
+        r_a, psi_a = local_order_parameter(np.asarray(phases), ALL_TO_ALL)
+        self.peers_used_sum += len(phases) - 1
+        return float(r_a[0]), float(psi_a[0])
+
+    def _spacing_reset(
+        self, st: wire.StateMsg, theta0: float, psi: float, same_seg: list[tuple[float, float]]
+    ) -> float:
+        """The own phase after the spacing reset (eq. resetting) against every vehicle ahead
+        on the segment, as the batch does."""
+        if not same_seg:
+            return theta0
+        th_all = np.asarray([theta0] + [t for t, _ in same_seg])
+        s_all = np.asarray([st.s_m] + [s for _, s in same_seg])
+        th_r, reset = ph.spacing_reset(
+            th_all, np.full(th_all.size, psi), np.zeros(th_all.size, dtype=np.int64), s_all,
+            self.ctrl.params.reset_epsilon_rad,
+        )
+        if bool(reset[0]):
+            self.resets += 1
+        return float(th_r[0])
+
+    def _batch_rows(self, st: wire.StateMsg, seg: int, now_ns: int) -> ControlRows:
+        """The own row and the leader's ghost row (:func:`agent.onboard.control_rows.
+        control_rows`), the ghost seeded with the leader's phase and plan of this step."""
+        lp = None
+        if st.leader_id is not None and st.leader_gap_m is not None:
+            # a reported leader is planned around from its perceived state (the plant's
+            # leader fields) alone: none of its claims (phase, plan) are used
+            lp = (None if st.leader_id in self.excluded
+                  else self.store.for_step(st.leader_id, st.step, now_ns))
+        batch = control_rows(st, seg, len(self.dsg.network.segments),
+                             self.scenario.vehicle.length_m, lp)
+        if batch.n > 1 and lp is not None:
+            if batch.seeded and lp.phase_unwrapped_rad is not None:
+                self.ctrl.set_phase(GHOST, lp.phase_unwrapped_rad)
+            if lp.plan_s_m is not None and lp.step == st.step:
+                self.ctrl.seed_plan(GHOST, lp.plan_s_m)
+        return batch
+
+    def _supervise(
+        self, st: wire.StateMsg, seg: int, batch: ControlRows, jerk_rows: NDArray[np.float64],
+        proxies: list[wire.ProxyMsg], now_ns: int,
+    ) -> NDArray[np.float64]:
+        """The supervisor's car-following rule of the bundled run, towards the leader's state
+        as the plant reports it (the same inputs, so the same jerk); held for an announced
+        non-cooperating vehicle it must yield to."""
+        if self.supervisor is None:
+            return jerk_rows
+        n = batch.n
+        none = np.full(n, -1, dtype=np.int64)
+        fleet = FleetStep(st.t_s, self.dt_s, batch.ids, batch.segments, none, none, batch.rows,
+                          batch.leader, batch.leader_s_m, [None] * n)
+        hold = np.zeros(n, dtype=bool)
+        disrupted = self.px.note_disruption(st, proxies, DISRUPTED_SPEED_MPS)
+        if (proxies or disrupted) and self.px.gate is not None:
+            hold[0] = self.px.must_yield(st, seg, proxies, disrupted, now_ns, self.store,
+                                         self.ctrl.plan_of(SELF), self.dt_s)
+        jerk_rows, _held = self.supervisor.step(fleet, jerk_rows, hold)
+        return jerk_rows
 
     def report(self) -> dict[str, Any]:
         """Counters for the run summary (:func:`agent.onboard.agent_report.agent_report`)."""
