@@ -33,7 +33,7 @@ from agent.design.network_design import design
 from agent.onboard.agent_report import agent_report
 from agent.onboard.aggregate import AggregateView
 from agent.onboard.control_rows import GHOST, SELF, ControlRows, control_rows
-from agent.onboard.metrics import Samples
+from agent.onboard.metrics import LoopCounters, Samples
 from agent.onboard.peers import PeerSelection, PeerStore, next_intersection_id, peer_phase
 from agent.onboard.proxies import ProxyView
 from agent.runtime.process_config import AgentConfig
@@ -123,8 +123,6 @@ class AgentRun:
             self.vid, self.dsg, self.seg_index, sup, scenario.vehicle.length_m,
             scenario.vehicle.width_m, scenario.speed_limit_mps, stream_ttl_ns=STATE_TTL_NS,
         )
-        self.barrier_misses = 0
-        self.barrier_waits = 0
         self.peer_age_steps: dict[str, int] = {}
         """How old (in steps of simulation time) the peer phases used in mean fields were."""
         self.peer_last_step: dict[str, int] = {}
@@ -133,13 +131,8 @@ class AgentRun:
         self.peers_used_sum = 0
         self.latency_ns = Samples()
         """Phase publish (sender wall clock) to this control loop taking it [ns]."""
-        self.loop_ns = Samples()
-        """State taken to command published, barrier wait included [ns]."""
-        self.router_losses = 0
-        """Times the link to the router was lost (lockstep paused: no states arrive)."""
-        self.reconnects = 0
-        self.outage_s = 0.0
-        """Wall time without a router [s]."""
+        self.loop = LoopCounters()
+        """The Zenoh loop's barrier, router link and latency counters."""
         self._own: wire.PhaseMsg | None = None
         self._theta0 = math.nan
         self.reports = wire.ReportScreen(f"agent {self.vid}", cfg.roadside_id)

@@ -1,12 +1,14 @@
-"""Latency samples of the agent (bounded) and their quantiles for the report."""
+"""Latency samples of the agent (bounded) and their quantiles for the report; the counters of
+its Zenoh loop (:class:`LoopCounters`)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["MAX_SAMPLES", "Samples", "quantiles_ms"]
+__all__ = ["MAX_SAMPLES", "LoopCounters", "Samples", "quantiles_ms"]
 
 MAX_SAMPLES = 200_000
 """Samples kept per series (later ones are not recorded)."""
@@ -37,3 +39,19 @@ class Samples(list[int]):
     def quantiles_ms(self) -> dict[str, float | int]:
         """:func:`quantiles_ms` of the series."""
         return quantiles_ms(self)
+
+
+@dataclass
+class LoopCounters:
+    """What the agent's Zenoh loop (:mod:`agent.onboard.node`) counts: the lockstep barrier,
+    the link to the router and the loop's latency."""
+
+    barrier_waits: int = 0
+    barrier_misses: int = 0
+    router_losses: int = 0
+    """Times the link to the router was lost (lockstep paused: no states arrive)."""
+    reconnects: int = 0
+    outage_s: float = 0.0
+    """Wall time without a router [s]."""
+    loop_ns: Samples = field(default_factory=Samples)
+    """State taken to command published, barrier wait included [ns]."""

@@ -283,7 +283,7 @@ class _AgentLoop:
                 agent.left = True
                 return "left_network"
             self._step(st)
-            agent.loop_ns.add(time.perf_counter_ns() - t_loop)
+            agent.loop.loop_ns.add(time.perf_counter_ns() - t_loop)
         return "stopped"
 
     def _idle(self) -> bool:
@@ -311,14 +311,14 @@ class _AgentLoop:
         up = self.node.connected()
         if not up and self.lost_at is None:
             self.lost_at = time.monotonic()
-            agent.router_losses += 1
+            agent.loop.router_losses += 1
             LOG.warning("agent %s: lost the router at step %d; no states, so the lockstep "
                         "waits (held phase, it advances at omega_n once steps resume); "
                         "reconnecting", agent.vid, agent.last_step)
         elif up and self.lost_at is not None:
             gone = time.monotonic() - self.lost_at
-            agent.outage_s += gone
-            agent.reconnects += 1
+            agent.loop.outage_s += gone
+            agent.loop.reconnects += 1
             self.lost_at = None
             self.plant_presence.restart()
             LOG.warning("agent %s: reconnected to the router after %.2f s", agent.vid, gone)
@@ -372,12 +372,12 @@ class _AgentLoop:
         """Lockstep barrier: wait (at most ``barrier_timeout_s``) for every active peer's
         phase of this step; a timeout is a barrier miss."""
         agent, phase_box = self.agent, self.links.phase_box
-        agent.barrier_waits += 1
+        agent.loop.barrier_waits += 1
         end = time.monotonic() + self.cfg.barrier_timeout_s
         while not agent.barrier_complete(st) and not self.stop.is_set():
             left = end - time.monotonic()
             if left <= 0:
-                agent.barrier_misses += 1
+                agent.loop.barrier_misses += 1
                 LOG.info("agent %s: barrier timeout at step %d, missing %s", agent.vid,
                          st.step, agent.barrier_missing(st))
                 break
