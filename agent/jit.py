@@ -42,3 +42,15 @@ def jit(fn: Any) -> Any:
     import numba
 
     return numba.njit(cache=True, nogil=True)(fn)
+
+
+def jit_inline(fn: Any) -> Any:
+    """A part of a kernel: inlined into its caller in numba's IR (``inline="always"``), so the
+    kernel is compiled as one function; splitting a kernel into separately compiled parts
+    costs compile time (about 0.1-0.3 s of CPU a part). Called from Python it compiles (and
+    caches) a function of its own."""
+    if not AVAILABLE:  # pragma: no cover - exercised only where numba is absent
+        return fn
+    import numba
+
+    return numba.njit(cache=True, nogil=True, inline="always")(fn)

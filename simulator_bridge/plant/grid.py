@@ -88,6 +88,7 @@ class GridPlant:
         #: numpy reference (same results, bit for bit).
         self.compiled = _compiled.AVAILABLE
         self._k: Any = _compiled.kernels("plant.kernels") if self.compiled else None
+        self._seg_scratch = np.empty((2, len(net.segments)), dtype=np.int64)  # observe_state's
         #: The upstream entry links (:mod:`simulator_bridge.plant.entry_link`); None: the point
         #: queue.
         self.entry_link = entry_link
@@ -109,9 +110,15 @@ class GridPlant:
             return self.observe_reference()
         idx = self._active_idx
         net, d = self.net, self.demand
-        ints, floats, flags = self._k.observe_state(
-            idx, self.seg, self.x, self.move, self.hop, self.entered, d.routes, d.route_moves,
-            net.length_m, net.move_length_m, self._merge_m, len(net.segments),
+        m = idx.size
+        order = np.lexsort((self.x[idx, 0], self.seg[idx]))  # by segment, then back to front
+        ints = np.empty((6, m), dtype=np.int64)
+        floats = np.empty((5, m))
+        flags = np.empty((5, m), dtype=np.bool_)
+        self._k.observe_state(
+            order, idx, self.seg, self.x, self.move, self.hop, self.entered, d.routes,
+            d.route_moves, net.length_m, net.move_length_m, self._merge_m, ints, floats, flags,
+            self._seg_scratch,
         )
         self._obs = Observation(
             t_s=self.t_s,

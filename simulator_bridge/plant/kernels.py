@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from agent.jit import AVAILABLE as AVAILABLE
 from agent.jit import jit as _jit
+from agent.jit import jit_inline as _jit_inline
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -27,102 +28,136 @@ _BIG = np.iinfo(np.int64).max
 _FMAX = float(np.finfo(np.float64).max)  # what np.nan_to_num puts for +inf
 
 
-@_jit
-def observe_leaders(  # noqa: PLR0913 - flat arrays are what a compiled kernel takes
+@_jit_inline
+def _lanes(  # noqa: PLR0913
+    seg: IntArray,
+    s: FloatArray,
+    move: IntArray,
+    length_m: FloatArray,
+    move_length_m: FloatArray,
+    merge_m: FloatArray,
+    in_box: NDArray[np.bool_],
+    prog: FloatArray,
+    on_lane: NDArray[np.bool_],
+) -> None:
+    """Per row: in the box of its movement, progress along the movement, on its new lane
+    (a turning vehicle joins the new lane only when its body reaches it)."""
+    for i in range(seg.size):
+        mv0 = move[i] if move[i] > 0 else 0
+        in_box[i] = move[i] >= 0 and s[i] < -length_m[seg[i]]
+        prog[i] = s[i] + length_m[seg[i]] + move_length_m[mv0]
+        on_lane[i] = (not in_box[i]) or prog[i] >= merge_m[mv0]
+
+
+@_jit_inline
+def _same_segment_leaders(  # noqa: PLR0913
+    order: IntArray,
+    seg: IntArray,
+    s: FloatArray,
+    move: IntArray,
+    in_box: NDArray[np.bool_],
+    prog: FloatArray,
+    on_lane: NDArray[np.bool_],
+    merge_m: FloatArray,
+    nxt_on_incl: IntArray,
+    leader: IntArray,
+    lead_s: FloatArray,
+    same_seg: NDArray[np.bool_],
+    merging: NDArray[np.bool_],
+) -> None:
+    """Leader on the follower's own segment (the next vehicle ahead, or the next on-lane one
+    ahead), its position and the merging flag; ``nxt_on_incl``: per sorted position, the
+    next on-lane position ahead, inclusive (``_BIG``: none)."""
+    m = order.size
+    best = _BIG
+    for p in range(m - 1, -1, -1):
+        if on_lane[order[p]]:
+            best = p
+        nxt_on_incl[p] = best
+    for p in range(m):
+        r = order[p]
+        res = -1
+        if p + 1 < m:
+            ra = order[p + 1]
+            if seg[ra] == seg[r] and (on_lane[ra] or move[ra] == move[r]):
+                res = ra
+            if res < 0:
+                q_on = nxt_on_incl[p + 1]
+                if q_on < m and seg[order[q_on]] == seg[r]:
+                    res = order[q_on]
+        leader[r] = res
+    for r in range(m):
+        c = leader[r]
+        same_seg[r] = c >= 0
+        merging[r] = False
+        lead_s[r] = math.inf
+        if c >= 0:
+            merging[r] = move[r] != move[c] and in_box[r] and prog[r] < merge_m[move[r]]
+            lead_s[r] = s[c]
+
+
+@_jit_inline
+def _front_leaders(  # noqa: PLR0913
     order: IntArray,
     idx: IntArray,
     seg: IntArray,
     s: FloatArray,
     move: IntArray,
+    on_lane: NDArray[np.bool_],
+    nxt_on_incl: IntArray,
     hop_all: IntArray,
     routes: IntArray,
     route_moves: IntArray,
     length_m: FloatArray,
     move_length_m: FloatArray,
     merge_m: FloatArray,
-    n_seg: int,
-) -> tuple[IntArray, FloatArray, NDArray[np.bool_], NDArray[np.bool_], IntArray]:
-    """Leader row, leader position in the follower's frame, same-segment and merging flags
-    and next route segment of the active vehicles ``idx`` (rows sorted by ``order``, the
-    ``lexsort((s, seg))``), as :meth:`GridPlant.observe_reference`."""
-    m = idx.size
-    big = _BIG
+    rear_any: IntArray,
+    rear_on: IntArray,
+    leader: IntArray,
+    lead_s: FloatArray,
+    same_seg: NDArray[np.bool_],
+    merging: NDArray[np.bool_],
+    nxt: IntArray,
+) -> None:
+    """Next route segment of every row and, for a row without a leader on its own segment,
+    the rearmost usable vehicle on that next segment (``rear_any``/``rear_on``: scratch of one
+    slot per segment)."""
+    m = order.size
     n_hops = routes.shape[1]
-    in_box = np.zeros(m, dtype=np.bool_)
-    prog = np.empty(m)
-    on_lane = np.empty(m, dtype=np.bool_)
-    for i in range(m):
-        mv0 = move[i] if move[i] > 0 else 0
-        in_box[i] = move[i] >= 0 and s[i] < -length_m[seg[i]]
-        prog[i] = s[i] + length_m[seg[i]] + move_length_m[mv0]
-        on_lane[i] = (not in_box[i]) or prog[i] >= merge_m[mv0]
-    # Next on-lane vehicle ahead (inclusive) per sorted position.
-    nxt_on_incl = np.empty(m, dtype=np.int64)
-    best = big
-    for p in range(m - 1, -1, -1):
-        if on_lane[order[p]]:
-            best = p
-        nxt_on_incl[p] = best
-    leader = np.full(m, -1, dtype=np.int64)
-    for p in range(m):
-        r = order[p]
-        sp = seg[r]
-        res = -1
-        if p + 1 < m:
-            ra = order[p + 1]
-            if seg[ra] == sp and (on_lane[ra] or move[ra] == move[r]):
-                res = ra
-        if res < 0 and p + 1 < m:
-            q_on = nxt_on_incl[p + 1]
-            if q_on < m and seg[order[q_on]] == sp:
-                res = order[q_on]
-        leader[r] = res
-    same_seg = leader >= 0
-    merging = np.zeros(m, dtype=np.bool_)
-    lead_s = np.full(m, math.inf)
-    for r in range(m):
-        c = leader[r]
-        if c >= 0:
-            merging[r] = move[r] != move[c] and in_box[r] and prog[r] < merge_m[move[r]]
-            lead_s[r] = s[c]
-    # Rearmost sorted position of every segment (any vehicle, and first on-lane one).
-    rear_any = np.full(n_seg, big, dtype=np.int64)
-    rear_on = np.full(n_seg, big, dtype=np.int64)
+    for k in range(rear_any.size):
+        rear_any[k] = _BIG
+        rear_on[k] = _BIG
     for p in range(m):
         if p == 0 or seg[order[p]] != seg[order[p - 1]]:
             rear_any[seg[order[p]]] = p
             rear_on[seg[order[p]]] = nxt_on_incl[p]
-    nxt = np.full(m, -1, dtype=np.int64)
     for r in range(m):
         vid = idx[r]
         h1 = hop_all[vid] + 1
         hop_next = h1 if h1 < n_hops - 1 else n_hops - 1
-        if h1 < n_hops:
-            nxt[r] = routes[vid, hop_next]
+        nxt[r] = routes[vid, hop_next] if h1 < n_hops else -1
         if same_seg[r] or nxt[r] < 0:
             continue
         ns = nxt[r]
         mv = route_moves[vid, hop_next]
-        q_any = rear_any[ns]
-        q_on = rear_on[ns]
         c = -1
-        if q_any < m:
-            ra = order[q_any]
+        if rear_any[ns] < m:
+            ra = order[rear_any[ns]]
             if on_lane[ra] or move[ra] == mv:
                 c = ra
-        if c < 0 and q_on < m:
-            ro = order[q_on]
+        if c < 0 and rear_on[ns] < m:
+            ro = order[rear_on[ns]]
             if seg[ro] == ns:
                 c = ro
         if c >= 0:
             leader[r] = c
             lead_s[r] = s[c] + length_m[ns] + move_length_m[mv]
             merging[r] = move[c] != mv and merge_m[mv] > 0
-    return leader, lead_s, same_seg, merging, nxt
 
 
 @_jit
 def observe_state(  # noqa: PLR0913
+    order: IntArray,
     idx: IntArray,
     seg_all: IntArray,
     x_all: FloatArray,
@@ -134,44 +169,38 @@ def observe_state(  # noqa: PLR0913
     length_m: FloatArray,
     move_length_m: FloatArray,
     merge_m: FloatArray,
-    n_seg: int,
-) -> tuple[IntArray, FloatArray, NDArray[np.bool_]]:
-    """The whole observation of the vehicles ``idx`` in three row-stacked arrays (one
-    allocation each; the rows are the observation's fields): ints ``(ids, seg, move, leader,
-    next_seg)``, floats ``(s, v, a, leader_s)``, flags ``(entered, same_seg, merging)``. The
-    leaders are :func:`observe_leaders`' (rows sorted as ``lexsort((s, seg))``: two stable
-    sorts)."""
-    m = idx.size
-    ints = np.empty((5, m), dtype=np.int64)
-    floats = np.empty((4, m))
-    flags = np.empty((3, m), dtype=np.bool_)
-    seg = ints[1]
-    move = ints[2]
-    s = floats[0]
-    for r in range(m):
+    ints: IntArray,
+    floats: FloatArray,
+    flags: NDArray[np.bool_],
+    scratch: IntArray,
+) -> None:
+    """The whole observation of the vehicles ``idx``, written into three row-stacked arrays
+    (the rows are the observation's fields): ints ``(ids, seg, move, leader, next_seg,
+    nxt_on_incl)``, floats ``(s, v, a, leader_s, prog)``, flags ``(entered, same_seg,
+    merging, in_box, on_lane)`` (the last row of each is scratch), each of ``idx.size``
+    columns; ``scratch``: ``(2, n_segments)``. ``order`` sorts the rows as
+    ``np.lexsort((s, seg))`` (by segment, then back to front), computed by the caller: a sort
+    compiled here costs seconds of compile. As :func:`simulator_bridge.plant.reference.
+    observe_numpy`, bit for bit."""
+    for r in range(idx.size):
         i = idx[r]
         ints[0, r] = i
-        seg[r] = seg_all[i]
-        move[r] = move_all[i]
-        s[r] = x_all[i, 0]
+        ints[1, r] = seg_all[i]
+        ints[2, r] = move_all[i]
+        floats[0, r] = x_all[i, 0]
         floats[1, r] = x_all[i, 1]
         floats[2, r] = x_all[i, 2]
         flags[0, r] = entered_all[i]
-    by_s = np.argsort(s, kind="mergesort")
-    order = by_s[np.argsort(seg[by_s], kind="mergesort")]
-    leader, lead_s, same_seg, merging, nxt = observe_leaders(
-        order, idx, seg, s, move, hop_all, routes, route_moves, length_m, move_length_m,
-        merge_m, n_seg,
-    )
-    ints[3] = leader
-    ints[4] = nxt
-    floats[3] = lead_s
-    flags[1] = same_seg
-    flags[2] = merging
-    return ints, floats, flags
+    seg, move, s = ints[1], ints[2], floats[0]
+    _lanes(seg, s, move, length_m, move_length_m, merge_m, flags[3], floats[4], flags[4])
+    _same_segment_leaders(order, seg, s, move, flags[3], floats[4], flags[4], merge_m, ints[5],
+                          ints[3], floats[3], flags[1], flags[2])
+    _front_leaders(order, idx, seg, s, move, flags[4], ints[5], hop_all, routes, route_moves,
+                   length_m, move_length_m, merge_m, scratch[0], scratch[1], ints[3], floats[3],
+                   flags[1], flags[2], ints[4])
 
 
-@_jit
+@_jit_inline
 def advance_accel(x: FloatArray, idx: IntArray, acc: FloatArray, dt: float) -> None:
     """Double-integrator step of the rows ``idx`` of ``x`` (position, speed, acceleration) in
     place under ``acc`` (non-finite values as ``np.nan_to_num``), speed saturated at 0 (as the
@@ -193,7 +222,7 @@ def advance_accel(x: FloatArray, idx: IntArray, acc: FloatArray, dt: float) -> N
             x[i, 2] = max(x[i, 2], 0.0)
 
 
-@_jit
+@_jit_inline
 def advance_jerk(x: FloatArray, idx: IntArray, u: FloatArray, dt: float, c2: float,
                  c3: float) -> None:
     """Exact triple-integrator step of the rows ``idx`` of ``x`` in place under the jerks
@@ -218,7 +247,7 @@ def advance_jerk(x: FloatArray, idx: IntArray, u: FloatArray, dt: float, c2: flo
             x[i, 2] = max(x[i, 2], 0.0)
 
 
-@_jit
+@_jit_inline
 def transitions(  # noqa: PLR0913
     x: FloatArray,
     idx: IntArray,
@@ -290,7 +319,8 @@ def advance_and_move(  # noqa: PLR0913
         advance_jerk(x, idx, acc, dt, c2, c3)
     else:
         advance_accel(x, idx, acc, dt)
-    entered[:] = False
+    for i in range(entered.size):
+        entered[i] = False
     return transitions(
         x, idx, status, seg, move, hop, entered, t_exit, routes, route_moves, length_m,
         move_length_m, t_s, done,
