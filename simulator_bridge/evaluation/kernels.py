@@ -43,11 +43,17 @@ def safety_scan(  # noqa: PLR0913
     mv_table: IntArray,
     mv_conf: FloatArray,
     sizes: FloatArray,
-    n_inter: int,
-) -> tuple[float, FloatArray, NDArray[np.int8], NDArray[np.bool_], int, int, bool]:
-    """Minimum front gap (inf: no pair), front gap per row, flags per row (1: closer than a
-    body length, 2: closer than the headway), conflict-zone occupancy per row, how many rows
-    are flagged and occupy a zone, and whether some zone holds vehicles of both axes.
+    gap: FloatArray,
+    flags: NDArray[np.int8],
+    occ: NDArray[np.bool_],
+    axes: NDArray[np.int8],
+) -> tuple[float, int, int, bool]:
+    """Minimum front gap (inf: no pair), how many rows are flagged and occupy a zone, and
+    whether some zone holds vehicles of both axes; written per row (arrays of the rows' size,
+    filled here): the front gap ``gap``, ``flags`` (1: closer than a body length, 2: closer
+    than the headway) and the conflict-zone occupancy ``occ``. ``axes``: scratch of one slot
+    per intersection. (Outputs in the caller's arrays: arrays made and returned here cost
+    compile time.)
 
     ``mv_table``: per movement (straight?, intersection, axis of its approach), shape (3, M);
     ``sizes``: (vehicle length, width, headway) [m]."""
@@ -56,13 +62,14 @@ def safety_scan(  # noqa: PLR0913
     n_flag = 0
     n_occ = 0
     min_gap = math.inf
-    gap = np.full(n, math.inf)
-    flags = np.zeros(n, dtype=np.int8)
-    occ = np.zeros(n, dtype=np.bool_)
-    axes = np.zeros(n_inter, dtype=np.int8)
+    for i in range(axes.size):
+        axes[i] = 0
     both = False
     half_w = width / 2
     for r in range(n):
+        gap[r] = math.inf
+        flags[r] = 0
+        occ[r] = False
         if leader[r] >= 0 and not merging[r]:
             g = leader_s[r] - s_m[r]
             gap[r] = g
@@ -85,7 +92,7 @@ def safety_scan(  # noqa: PLR0913
                 axes[i] |= 1 << mv_table[2, m]
                 if axes[i] == 3:
                     both = True
-    return min_gap, gap, flags, occ, n_flag, n_occ, both
+    return min_gap, n_flag, n_occ, both
 
 
 @_jit

@@ -106,6 +106,7 @@ class SafetyMonitor:
         self._occ: dict[int, tuple[int, int, float]] = {}
         self._intervals: list[tuple[int, int, float, float]] = []
         self._n_inter = len(net.intersections)
+        self._axes = np.zeros(self._n_inter, dtype=np.int8)  # safety_scan's scratch
         self._mv_table = np.stack(
             [self._mv_straight.astype(np.int64), self._mv_inter, self._mv_axis]
         )
@@ -145,9 +146,14 @@ class SafetyMonitor:
                 self._no_merging = np.zeros(obs.ids.size, dtype=bool)
             merging = self._no_merging
         net = self.net
-        min_gap, gap, flags, occ, n_flag, n_occ, both = self._k.safety_scan(
+        n = obs.ids.size
+        gap = np.empty(n)
+        flags = np.empty(n, dtype=np.int8)
+        occ = np.empty(n, dtype=np.bool_)
+        min_gap, n_flag, n_occ, both = self._k.safety_scan(
             obs.leader, merging, obs.leader_s_m, obs.s_m, obs.move, obs.seg, net.length_m,
-            net.move_length_m, self._mv_table, self._mv_conf, self._sizes, self._n_inter,
+            net.move_length_m, self._mv_table, self._mv_conf, self._sizes, gap, flags, occ,
+            self._axes,
         )
         rep = self.report
         if min_gap < rep.min_front_gap_m:

@@ -166,10 +166,14 @@ class ZoneCrossings:
             self.add_reference(obs)
             return
         net = self.net
-        near, n_near, row, flag, t_in, t_out, n_ev = self._k.zone_scan(
+        n = ids.size
+        near, row = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        flag = np.empty(n, dtype=np.int8)
+        t_in, t_out = np.empty(n), np.empty(n)
+        n_near, n_ev = self._k.zone_scan(
             ids, obs.seg, obs.move, obs.s_m, obs.v_mps, float(obs.t_s), self._straight,
             self._from, self._lo, self._hi, net.length_m, net.move_length_m, self._t, self._seg,
-            self._move, self._s, self._v, BISECTION_STEPS,
+            self._move, self._s, self._v, BISECTION_STEPS, near, row, flag, t_in, t_out,
         )
         if self._open:
             self._close_unseen(obs.t_s, near[:n_near])

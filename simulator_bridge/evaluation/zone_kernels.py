@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from agent.jit import AVAILABLE as AVAILABLE
 from agent.jit import jit as _jit
+from agent.jit import jit_inline as _jit_inline
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -26,7 +27,7 @@ IntArray = NDArray[np.int64]
 ENTER, LEAVE, BRACKETED = 1, 2, 4
 
 
-@_jit
+@_jit_inline
 def _hermite(s: float, p0: float, v0h: float, p1: float, v1h: float) -> float:
     s2 = s * s
     s3 = s2 * s
@@ -34,7 +35,7 @@ def _hermite(s: float, p0: float, v0h: float, p1: float, v1h: float) -> float:
             + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * v1h)
 
 
-@_jit
+@_jit_inline
 def hermite_cross(t0: float, p0: float, v0: float, t1: float, p1: float, v1: float,
                   thr: float, steps: int) -> float:
     """Scalar :func:`simulator_bridge.evaluation.zone_crossings.hermite_crossing_time`."""
@@ -72,17 +73,19 @@ def zone_scan(  # noqa: PLR0913
     prev_s: FloatArray,
     prev_v: FloatArray,
     steps: int,
-) -> tuple[IntArray, int, IntArray, NDArray[np.int8], FloatArray, FloatArray, int]:
-    """One sample: the ids of the vehicles in or crossing a zone (``n_near`` of them), and the
-    events (``n_ev``): row, flags (:data:`ENTER`, :data:`LEAVE`, :data:`BRACKETED`), entry and
-    exit times (interpolated where bracketed). The previous-sample arrays (indexed by vehicle id)
-    are updated in place."""
+    near: IntArray,
+    ev_row: IntArray,
+    ev_flag: NDArray[np.int8],
+    ev_in: FloatArray,
+    ev_out: FloatArray,
+) -> tuple[int, int]:
+    """One sample: how many vehicles are in or crossing a zone (``n_near``; their ids written
+    into ``near``) and how many events there are (``n_ev``; written into ``ev_row``, ``ev_flag``
+    (:data:`ENTER`, :data:`LEAVE`, :data:`BRACKETED`), ``ev_in`` and ``ev_out``: the entry and
+    exit times, interpolated where bracketed); the output arrays have at least the rows' size
+    (arrays made and returned here cost compile time). The previous-sample arrays (indexed by
+    vehicle id) are updated in place."""
     n = ids.size
-    near = np.empty(n, dtype=np.int64)
-    ev_row = np.empty(n, dtype=np.int64)
-    ev_flag = np.zeros(n, dtype=np.int8)
-    ev_in = np.empty(n)
-    ev_out = np.empty(n)
     n_near = 0
     n_ev = 0
     for r in range(n):
@@ -119,4 +122,4 @@ def zone_scan(  # noqa: PLR0913
         prev_move[i] = m
         prev_s[i] = s_m[r]
         prev_v[i] = v_mps[r]
-    return near, n_near, ev_row, ev_flag, ev_in, ev_out, n_ev
+    return n_near, n_ev
