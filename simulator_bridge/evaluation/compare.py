@@ -15,7 +15,6 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 #: summary key of each compared metric
 METRICS: dict[str, str] = {"fuel": "fuel_g_mean", "delay": "delay_s_per_km_mean"}
@@ -77,6 +76,8 @@ def mean_ci95(values: Sequence[float]) -> tuple[float, float | None]:
     mean = float(arr.mean())
     if arr.size < 2:
         return mean, None
+    from scipy import stats  # here: importing scipy.stats costs about a second
+
     half = float(stats.t.ppf(0.975, arr.size - 1) * arr.std(ddof=1) / math.sqrt(arr.size))
     return mean, half
 

@@ -42,11 +42,16 @@ def write_trajectories_csv(path: Path, traj: Mapping[str, Any]) -> Path:
     cols = [c for c, _ in TRAJECTORY_CSV_COLUMNS]
     fmt = [f for _, f in TRAJECTORY_CSV_COLUMNS]
     path = Path(path)
+    row = ",".join(fmt) + "\n"
     with gzip.open(path, "wt", compresslevel=3) as fh:
         fh.write(",".join(cols) + "\n")
         if traj and np.asarray(traj["t_s"]).size:
             data = np.column_stack([np.asarray(traj[c]).astype(np.float64) for c in cols])
-            np.savetxt(fh, data, fmt=fmt, delimiter=",")
+            # np.savetxt's text (``row % tuple(line)``), formatted a block of lines per call:
+            # the same bytes in about half the time
+            for i in range(0, data.shape[0], 2000):
+                blk = data[i : i + 2000]
+                fh.write((row * blk.shape[0]) % tuple(blk.ravel().tolist()))
     return path
 
 
