@@ -131,6 +131,69 @@ def _ops(n: int) -> dict[str, tuple[Callable[[], Any], Callable[[], Any]]]:
                                  sp.emergency_jerk_mps3, sf.FILTER_ITERATIONS),
         filter_numpy,
     )
+    ops.update(_sim_ops(n))
+    return ops
+
+
+def _sim_ops(n: int) -> dict[str, tuple[Callable[[], Any], Callable[[], Any]]]:
+    """The simulator's kernels (plant step and observation, the episode's bookkeeping), each
+    against the numpy form the plant or monitor runs without numba, on a random state of ``n``
+    active vehicles on the paper network (tests/simulator_bridge/plant/test_plant_kernels.py).
+    The safety check includes the zone scan and the monitor's Python counting of the random
+    state's (many) violations, the same in both forms."""
+    sys.path.insert(0, str(ROOT))
+    from agent.scenario.model import PAPER
+    from simulator_bridge.evaluation.episode import EnergyLosses
+    from simulator_bridge.evaluation.metrics import StopAndHopAccumulator
+    from simulator_bridge.plant.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
+    from simulator_bridge.runs.simulate import safety_monitor
+    from tests.simulator_bridge.plant.test_plant_kernels import DSG, loaded, random_state
+
+    state = random_state(7, n, False)
+    ops: dict[str, tuple[Callable[[], Any], Callable[[], Any]]] = {}
+    plants = [loaded(state, compiled=c) for c in (True, False)]
+
+    def observe(p: Any) -> Callable[[], Any]:
+        def f() -> Any:
+            p._obs = None
+            return p.observe() if p.compiled else p.observe_reference()
+        return f
+
+    ops["plant.observe_state"] = (observe(plants[0]), observe(plants[1]))
+    ops["plant.rearmost"] = (plants[0].rearmost, plants[1].rearmost)
+
+    def apply(compiled: bool) -> Callable[[], Any]:
+        """One jerk step (the state restored before it: ~5 us in both forms; admission off)."""
+        p = loaded(state, compiled=compiled)
+        p._admit = lambda: None  # type: ignore[method-assign]
+        names = ("x", "seg", "move", "hop", "status", "entered", "t_exit")
+        snap = {k: getattr(p, k).copy() for k in names}
+        act, step = p._active_idx.copy(), p.step_index
+        u = np.random.default_rng(3).normal(0.0, 2.0, n)
+
+        def f() -> None:
+            for k, v in snap.items():
+                np.copyto(getattr(p, k), v)
+            p._active_idx, p.step_index = act, step
+            p.apply(jerk_mps3=u)
+        return f
+
+    ops["plant.advance_and_move"] = (apply(True), apply(False))
+    obs = loaded(state, compiled=False).observe_reference()  # the same as the kernel's
+    zc = [safety_monitor(PAPER, DSG).crossings for _ in range(2)]
+    zc[1].compiled = False
+    ops["evaluation.zone_scan"] = (lambda: zc[0].add(obs), lambda: zc[1].add(obs))
+    mons = [safety_monitor(PAPER, DSG) for _ in range(2)]
+    mons[1].compiled = False
+    ops["evaluation.safety_scan(+zone)"] = (lambda: mons[0].check(obs),
+                                               lambda: mons[1].check(obs))
+    el = EnergyLosses(plants[0].demand.n, 0.1, SMALL_HATCHBACK_1L2,
+                      SMALL_CAR_1L2_GASOLINE_LINE)
+    ops["evaluation.fuel_accumulate"] = (lambda: el.add(obs), lambda: el.add_reference(obs))
+    sh = StopAndHopAccumulator(plants[0].demand.n, 8, 0.1)
+    hop = np.zeros(n, dtype=np.int64)
+    ops["evaluation.stop_hop_accumulate"] = (lambda: sh.add(obs.ids, obs.v_mps, hop),
+                                             lambda: sh.add_reference(obs.ids, obs.v_mps, hop))
     return ops
 
 
@@ -234,6 +297,13 @@ CALLERS = {
     "safety.supervisor step": ("supervisor.py", "step"),
     "tracker step (all)": ("batch.py", "step"),
     "controller step (all)": ("kuramoto.py", "step"),
+    "plant.observe_state": ("grid.py", "observe"),
+    "plant.advance_and_move": ("grid.py", "apply"),
+    "plant.rearmost": ("grid.py", "rearmost"),
+    "evaluation.safety_scan(+zone)": ("safety.py", "check"),
+    "evaluation.zone_scan": ("zone_crossings.py", "add"),
+    "evaluation.fuel_accumulate": ("episode.py", "add"),
+    "evaluation.stop_hop_accumulate": ("metrics.py", "add"),
 }
 
 
@@ -254,7 +324,7 @@ def main() -> None:
         fresh = _child(["--_child", "compile"], cache)
         warm = _child(["--_child", "compile"], cache)
     print(f"numba import: {fresh['import_numba_s']:.2f} s (fresh) {warm['import_numba_s']:.2f} s")
-    print("\n== agent kernels: first calls at n=1 and n=150 (fresh cache = compile; warm = load)")
+    print("\n== kernels: first calls at n=1 and n=150 (fresh cache = compile; warm = load)")
     print(f"{'operation':28s} {'fresh s':>8s} {'warm s':>8s}")
     for k, v in fresh["first_call_s"].items():
         print(f"{k:28s} {v:8.2f} {warm['first_call_s'][k]:8.3f}")
