@@ -2,7 +2,7 @@
 
 Run: ``.venv/bin/python bench/bench_kernels.py [--repeat R] [--episode-s S] [--no-episode]``.
 
-1. **Compile and load** (agent-side kernels): a child process with a fresh ``NUMBA_CACHE_DIR``
+1. **Compile and load** (every kernel): a child process with a fresh ``NUMBA_CACHE_DIR``
    (a temp dir) calls each operation's compiled form once at n=1 and once at n=150; the time of
    those first calls is the compile (plus numba's own first import); a second child on the same
    cache dir gives the cache-load time. numba's ``numba:compile`` events give the compile seconds
@@ -23,6 +23,14 @@ a warm run +1.07 s CPU, +15%). Dropped, numpy being the one form: the coordinati
 spacing reset (~40 us a tick saved for ~2-5 s of compile, np.argsort compiled inside), the
 leaders' shifted plans (~16 us at 150 vehicles, slower than numpy at n=1) and the jerk guard
 (~5 us). NUMBA_OPT=0 compiles slower (12.1 s vs 10.3 s for these kernels) and cannot cache some.
+
+The simulator's kernels (2026-12-24, same host, CPU seconds of compile in one process of the
+paper run): all kept, their numpy forms costing 2-100x more per call at 150 vehicles (observe
+~205 vs ~26 us, the step ~108 vs ~11, rearmost ~240 vs ~2.5, the zone scan ~47 vs ~12, fuel ~54
+vs ~8, stops ~24 vs ~1). Their compile was cut from ~7.9 s to ~2.3 s of CPU instead: the
+observation's two mergesort argsorts moved out of the kernel (np.lexsort by the caller) and its
+outputs written into caller-allocated rows (5.4 s -> 0.7 s), the step's parts inlined (0.8 ->
+0.35 s), the safety and zone scans writing into caller arrays (0.6 -> 0.3-0.45 s each).
 """
 
 from __future__ import annotations
