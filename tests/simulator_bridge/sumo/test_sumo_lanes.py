@@ -1,0 +1,112 @@
+"""Lane-level control on SUMO networks (issue 23): the conflict graph per lane connection from
+SUMO's foe matrix (:mod:`simulator_bridge.sumo.lane_graph`), and a route's lanes fixed before
+the box.
+
+These tests need Eclipse SUMO (``eclipse-sumo``) and ``sumolib``; they fail, not skip, without
+them.
+"""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from infrastructure.roads.graph import road_graph
+from simulator_bridge.sumo.lane_graph import (
+    LANE_LEVEL,
+    lane_conflicts,
+    plan_lanes,
+    read_lane_graph,
+)
+from simulator_bridge.sumo.net_import import read_sumo_net
+from simulator_bridge.sumo.tools import sumo_binary
+
+pytestmark = pytest.mark.sumo
+
+
+def t_net(tmp: Path) -> Path:
+    """A priority junction C: the major road W-E (W->C two lanes, the others one), the minor
+    road S->C and C->N (one lane each); built by netconvert from the nodes and edges here."""
+    (tmp / "t.nod.xml").write_text(
+        '<nodes><node id="C" x="0" y="0" type="priority"/>'
+        '<node id="N" x="0" y="100" type="dead_end"/><node id="S" x="0" y="-100" type="dead_end"/>'
+        '<node id="E" x="100" y="0" type="dead_end"/><node id="W" x="-100" y="0" type="dead_end"/>'
+        "</nodes>"
+    )
+    edges = "".join(
+        f'<edge id="{i}" from="{a}" to="{b}" numLanes="{n}" priority="{p}"/>'
+        for i, a, b, n, p in (("WC", "W", "C", 2, 2), ("CE", "C", "E", 1, 2),
+                              ("EC", "E", "C", 1, 2), ("CW", "C", "W", 1, 2),
+                              ("SC", "S", "C", 1, 1), ("CN", "C", "N", 1, 1))
+    )
+    (tmp / "t.edg.xml").write_text(f"<edges>{edges}</edges>")
+    subprocess.run(
+        [str(sumo_binary("netconvert")), "--node-files", "t.nod.xml", "--edge-files",
+         "t.edg.xml", "--no-turnarounds", "true", "-o", "t.net.xml"],
+        cwd=tmp, check=True, capture_output=True,
+    )
+    return tmp / "t.net.xml"
+
+
+# The junction as netconvert (eclipse-sumo 1.29) writes it, read off t.net.xml by hand:
+#   link 0 EC_0->CN_0 (r)  foes 1001000  response 0000000
+#   link 1 EC_0->CW_0 (s)  foes 1011000  response 0000000
+#   link 2 SC_0->CE_0 (r)  foes 0100000  response 0100000
+#   link 3 SC_0->CN_0 (s)  foes 1100011  response 1100011
+#   link 4 SC_0->CW_0 (l)  foes 1100010  response 1100010
+#   link 5 WC_0->CE_0 (s)  foes 0011100  response 0000000
+#   link 6 WC_1->CN_0 (l)  foes 0011011  response 0000011
+# (bit k from the right: link k). Foe pairs: 0-3 0-6 1-3 1-4 1-6 2-5 3-5 3-6 4-5 4-6; a pair
+# into the same exit lane merges, the others cross; the yielder is the link whose response
+# row has the other's bit. The two lanes of WC (links 5, 6) are not foes: parallel trains.
+HAND_CONFLICTS = {
+    ("EC_0->CN_0", "SC_0->CN_0"): ("merging", "SC_0->CN_0"),   # 0-3
+    ("EC_0->CN_0", "WC_1->CN_0"): ("merging", "WC_1->CN_0"),   # 0-6
+    ("EC_0->CW_0", "SC_0->CN_0"): ("crossing", "SC_0->CN_0"),  # 1-3
+    ("EC_0->CW_0", "SC_0->CW_0"): ("merging", "SC_0->CW_0"),   # 1-4
+    ("EC_0->CW_0", "WC_1->CN_0"): ("crossing", "WC_1->CN_0"),  # 1-6
+    ("SC_0->CE_0", "WC_0->CE_0"): ("merging", "SC_0->CE_0"),   # 2-5
+    ("SC_0->CN_0", "WC_0->CE_0"): ("crossing", "SC_0->CN_0"),  # 3-5
+    ("SC_0->CN_0", "WC_1->CN_0"): ("merging", "SC_0->CN_0"),   # 3-6
+    ("SC_0->CW_0", "WC_0->CE_0"): ("crossing", "SC_0->CW_0"),  # 4-5
+    ("SC_0->CW_0", "WC_1->CN_0"): ("crossing", "SC_0->CW_0"),  # 4-6
+}
+
+
+@pytest.fixture(scope="module")
+def net(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return t_net(tmp_path_factory.mktemp("lanes"))
+
+
+def test_lane_conflict_graph_is_the_hand_read_foe_matrix(net: Path) -> None:
+    g = read_lane_graph(net)
+    assert g.lane_policy == LANE_LEVEL
+    assert {s.lane_id for s in g.segments} == {"WC_0", "WC_1", "CE_0", "EC_0", "CW_0", "SC_0",
+                                               "CN_0"}
+    assert len(g.movements) == 7
+    assert lane_conflicts(g, "C") == HAND_CONFLICTS
+    # every connection's link index is SUMO's
+    names = {m.link_index: (g.segments[m.from_segment].lane_id,
+                            g.segments[m.to_segment].lane_id) for m in g.movements}
+    assert names[6] == ("WC_1", "CN_0") and names[5] == ("WC_0", "CE_0")
+
+
+def test_edge_level_model_drops_the_left_turn_lane(net: Path) -> None:
+    """Against the edge-level model (rightmost lane): the left-turn lane's connection and its
+    four conflicts are missing there, which is what the lane-level graph adds."""
+    g = road_graph(read_sumo_net(net), "rightmost")
+    assert len(g.movements) == 6 and len(g.conflicts) == 6
+    assert g.links_not_modelled == ("WC_1->CN_0",)
+
+
+def test_route_lane_is_fixed_before_the_box(net: Path) -> None:
+    g = read_lane_graph(net)
+    lane = [s.lane_id for s in g.segments]
+    left = plan_lanes(g, ("WC", "CN"))
+    straight = plan_lanes(g, ("WC", "CE"))
+    assert left is not None and [lane[s] for s in left] == ["WC_1", "CN_0"]
+    assert straight is not None and [lane[s] for s in straight] == ["WC_0", "CE_0"]
+    assert plan_lanes(g, ("WC", "CW")) is None  # no U-turn connection
+    assert plan_lanes(g, ("WC", "nowhere")) is None
