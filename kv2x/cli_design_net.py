@@ -114,7 +114,12 @@ def net_design(scenario: Scenario, net_file: str, lanes: str) -> RoadDesign:
     from infrastructure.roads.graph import road_graph
     from simulator_bridge.sumo.net_import import read_sumo_net
 
-    graph = road_graph(read_sumo_net(net_file), lanes)
+    if lanes == "lanes":  # every car lane its own wave train (kv2x sumo run --sumocfg)
+        from simulator_bridge.sumo.lane_graph import lane_road_graph
+
+        graph = lane_road_graph(read_sumo_net(net_file))
+    else:
+        graph = road_graph(read_sumo_net(net_file), lanes)
     d = scenario.design
     lam = d.wavelength_m
     if d.target_gap_s is not None:

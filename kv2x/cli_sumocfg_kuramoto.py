@@ -42,6 +42,7 @@ def run_kuramoto(
         VEHICLE_TYPES,
         boundary_delays,
         kuramoto_blockers,
+        scenario_vtypes,
     )
 
     blockers = kuramoto_blockers(sc)
@@ -52,13 +53,17 @@ def run_kuramoto(
     if not (act / "vehroutes.xml").is_file():
         expand_demand(sc, act, home)
     vehicles, never = scenario_vehicles(act / "tripinfo.xml", act / "vehroutes.xml")
+    vtype_file = out / "kuramoto" / "vtypes.add.xml"
+    classes = scenario_vtypes(sc, vtype_file)
     types = sorted({v.type_id for v in vehicles})
     info.update({"vehicles": len(vehicles), "never_inserted_in_actuated": never,
                  "vehicle_types": types})
-    if len(types) > 1:
+    other = sorted(t for t in types if classes.get(t, "passenger") != "passenger")
+    if other:
         blockers[VEHICLE_TYPES] = (
-            f"the scenario's vehicles are of {len(types)} types ({', '.join(types[:6])}); the "
-            "--net path drives one car type (other vehicle types as mixed traffic are not built)"
+            f"{sum(v.type_id in other for v in vehicles)} vehicles are of a class other than "
+            f"passenger ({', '.join(f'{t}: {classes[t]}' for t in other[:6])}); vehicles the "
+            "method does not drive, as mixed traffic, are not built on this path"
         )
     if never:
         blockers[ROUTES] = (f"{never} vehicles were never inserted in the actuated run, so "
@@ -69,29 +74,34 @@ def run_kuramoto(
         "sim": scenario.sim.model_copy(update={"drain_s": 0.0}),
     })
     try:
-        d = net_design(scenario, str(sc.net_file), "single")
+        d = net_design(scenario, str(sc.net_file), "lanes")
     except (SumoImportError, RoadGraphError, DesignOptError) as err:
         blockers[DESIGN] = f"kv2x design --net refuses the network: {err}"
         return None, blockers, info
-    dem, _ids, bad = scenario_demand(d, vehicles, sc.begin_s)
+    dem, ids, bad = scenario_demand(d, vehicles, sc.begin_s)
     if bad:
         blockers[ROUTES] = (f"{len(bad)} of {len(vehicles)} routes leave the designed graph "
                             f"({'; '.join(bad[:3])})")
     if blockers:
         return None, blockers, info
+    type_of = {v.id: v.type_id for v in vehicles}
     if sc.begin_s != 0.0:
         blockers[DESIGN] = "the --net path starts SUMO at 0 s: --begin must be 0"
         return None, blockers, info
     res, net_summary = run_net(
         d, scenario, sc.net_file, controller="kuramoto", rate_veh_h=scenario.demand.rate_veh_h,
         out_dir=out / "kuramoto", sumo_home=home, demand=dem,
+        type_ids=[type_of[i] for i in ids], vtype_file=vtype_file,
     )
     run: dict[str, object] = {**boundary_delays(res, d, sc.end_s)}
     run.update({k: net_summary.get(k) for k in NET_KEYS})
     run["sumo_ssm"] = {"missing": "the --net path does not equip the SSM device"}
     run["design_speed_mps"] = d.params.speed_mps
     run["plant"] = "sumo"
-    info["design"] = {"wavelength_m": d.params.wavelength_m, "speed_mps": d.params.speed_mps}
+    info["design"] = {"wavelength_m": d.params.wavelength_m, "speed_mps": d.params.speed_mps,
+                      "lane_segments": len(d.graph.segments),
+                      "lane_connections": len(d.graph.movements),
+                      "conflicts": len(d.graph.conflicts)}
     return run, blockers, info
 
 

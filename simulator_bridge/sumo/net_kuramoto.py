@@ -64,7 +64,9 @@ class NetKuramotoControl:
             v_max_mps=max(tp.v_max_mps, scenario.speed_limit_mps),
             a_max_mps2=max(tp.a_max_mps2, SumoExportConfig().accel_mps2),
             v_cross_mps=v_cross, a_cross_mps2=tp.a_max_mps2, jerk_mps3=tp.jerk_max_mps3,
-            length_m=scenario.vehicle.length_m, width_m=scenario.vehicle.width_m,
+            # the longest vehicle of the demand clears a box last
+            length_m=scenario.vehicle.length_m + float(plant.extra_length_m.max(initial=0.0)),
+            width_m=scenario.vehicle.width_m,
             headway_m=d.params.safety_distance_m, hold_margin_m=sup.hold_margin_m,
         )
         d_stop = float(stop_distance_m(np.array([v_cross]), np.array([0.0]),

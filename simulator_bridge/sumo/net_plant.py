@@ -15,6 +15,7 @@ teleports are :class:`~simulator_bridge.sumo.plant.SumoStepper`'s.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from types import ModuleType
 
@@ -24,6 +25,7 @@ from numpy.typing import NDArray
 from infrastructure.roads.design import RoadDesign
 from simulator_bridge.plant.demand import Demand
 from simulator_bridge.plant.grid import Observation
+from simulator_bridge.sumo.lane_graph import LANE_LEVEL, lane_edge
 from simulator_bridge.sumo.plant import SumoStepper
 
 #: Longest route [segments].
@@ -117,6 +119,7 @@ class NetSumoPlant(SumoStepper):
     def __init__(
         self, backend: ModuleType, d: RoadDesign, demand: Demand, dt_s: float,
         depart_speed_mps: float, type_id: str = "DEFAULT_VEHTYPE",
+        type_ids: Sequence[str] | None = None, nominal_length_m: float | None = None,
     ) -> None:
         self._init_stepper(backend, demand.n, dt_s)
         self.d = d
@@ -124,7 +127,12 @@ class NetSumoPlant(SumoStepper):
         g = d.graph
         self.length_m = np.array([s.length_m for s in g.segments])
         self.box_m = np.array([m.length_m for m in g.movements])
-        self._seg_of_edge = {s.id: s.index for s in g.segments}
+        #: lane-level graph (:mod:`~simulator_bridge.sumo.lane_graph`): segments are lanes,
+        #: a vehicle departs on its route's first lane and keeps its planned lanes
+        self.lane_level = g.lane_policy == LANE_LEVEL
+        self._seg_of_edge = {(s.lane_id if self.lane_level else s.id): s.index
+                             for s in g.segments}
+        edge_of = [lane_edge(s.lane_id)[0] if self.lane_level else s.id for s in g.segments]
         self._from_seg = [m.from_segment for m in g.movements]
         self._internal: dict[str, _Internal] = {}
         lane = backend.lane
@@ -145,14 +153,23 @@ class NetSumoPlant(SumoStepper):
                 self._merge[(c.move_a, c.move_b)] = c.dist_a_m
                 self._merge[(c.move_b, c.move_a)] = c.dist_b_m
         self._last_seg: dict[int, int] = {}
+        types = list(type_ids) if type_ids is not None else [type_id] * demand.n
         for v in range(demand.n):
-            route = [g.segments[int(s)].id for s in demand.routes[v] if s >= 0]
+            route = [edge_of[int(s)] for s in demand.routes[v] if s >= 0]
+            first = g.segments[int(demand.routes[v, 0])].lane_id
             backend.route.add(f"r{v}", route)
             backend.vehicle.add(
-                str(v), f"r{v}", typeID=type_id, depart=f"{demand.arrival_s[v]:.1f}",
-                departLane="0",
+                str(v), f"r{v}", typeID=types[v], depart=f"{demand.arrival_s[v]:.1f}",
+                departLane=str(lane_edge(first)[1]) if self.lane_level else "0",
                 departPos="base", departSpeed=f"{depart_speed_mps:.3f}",
             )
+        #: per vehicle, its length beyond the nominal one [m] (a leader's rear is that much
+        #: nearer than a nominal car's: the leaders' positions are shifted by it)
+        self.extra_length_m = np.zeros(demand.n)
+        if nominal_length_m is not None:
+            tl = {t: float(backend.vehicletype.getLength(t)) for t in set(types)}
+            self.extra_length_m = np.maximum(
+                np.array([tl[t] for t in types]) - nominal_length_m, 0.0)
         self.hop = np.zeros(demand.n, dtype=np.int64)
 
     def observe(self) -> Observation:
@@ -178,7 +195,7 @@ class NetSumoPlant(SumoStepper):
                 sg, mv = int(routes[i, h]), il.movement
                 s = -(self.length_m[sg] + self.box_m[mv]) + il.offset_m + pos
             else:
-                sg = self._seg_of_edge.get(road, -1)
+                sg = self._seg_of_edge.get(r[c.VAR_LANE_ID] if self.lane_level else road, -1)
                 if sg < 0 or ri < 0:
                     continue
                 h, mv = ri, int(rmoves[i, ri])
@@ -202,6 +219,8 @@ class NetSumoPlant(SumoStepper):
                             for i, sg in zip(ids, seg, strict=True)], dtype=bool)
         self._last_seg = {int(i): int(sg) for i, sg in zip(ids, seg, strict=True)}
         leader, lead_s, same, merging = self._leaders(ids, seg, move, s_m, next_seg)
+        has = leader >= 0
+        lead_s[has] -= self.extra_length_m[ids[leader[has]]]
         self._obs = Observation(
             t_s=self.t_s, ids=ids, seg=seg, move=move, s_m=s_m, v_mps=v, a_mps2=a,
             entered=entered, leader=leader, leader_s_m=lead_s, leader_same_segment=same,

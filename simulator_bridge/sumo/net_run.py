@@ -79,12 +79,13 @@ NET_VTYPE = "kv2x_net_car"
 
 
 def _start(d: RoadDesign, scenario: Scenario, net_file: Path, controller: str, out_dir: Path,
-           t_end: float, home: str | None) -> tuple[Any, Path]:
+           t_end: float, home: str | None, vtype_file: Path | None = None) -> tuple[Any, Path]:
     mod = load_backend("libsumo")
     out_dir.mkdir(parents=True, exist_ok=True)
     tripinfo = out_dir / f"tripinfo_net_{controller}.xml"
+    extra = ["-a", str(vtype_file)] if vtype_file is not None else []
     mod.start([
-        str(sumo_binary("sumo", home)), "-n", str(net_file),
+        str(sumo_binary("sumo", home)), "-n", str(net_file), *extra,
         "--step-length", f"{scenario.sim.dt_s:g}", "--end", f"{t_end:g}",
         "--collision.action", "warn", "--collision.check-junctions", "true",
         "--collision.mingap-factor", "0", "--time-to-teleport", "300",
@@ -109,11 +110,14 @@ def _start(d: RoadDesign, scenario: Scenario, net_file: Path, controller: str, o
 def run_net(
     d: RoadDesign, scenario: Scenario, net_file: Path, *, controller: str, rate_veh_h: float,
     out_dir: Path, sumo_home: str | None = None, demand: Demand | None = None,
+    type_ids: list[str] | None = None, vtype_file: Path | None = None,
 ) -> tuple[RunResult, dict[str, object]]:
     """Run ``scenario``'s demand (its seed, duration, drain and turn share; ``rate_veh_h`` per
-    entry), or the given ``demand`` (a SUMO scenario's own vehicles), on ``net_file`` under
-    ``controller``; the :class:`RunResult` and the summary block (:func:`simulate.summarize`'s
-    keys, :func:`sumo_run.sumo_keys`' and ``fallback``)."""
+    entry), or the given ``demand`` (a SUMO scenario's own vehicles, of the vehicle types
+    ``type_ids`` defined in ``vtype_file``: each keeps its length and emission class, the
+    leaders' positions are shifted by their length beyond the scenario's car), on ``net_file``
+    under ``controller``; the :class:`RunResult` and the summary block
+    (:func:`simulate.summarize`'s keys, :func:`sumo_run.sumo_keys`' and ``fallback``)."""
     if controller not in ("kuramoto", "baseline"):
         raise ValueError(f"controller {controller!r}: expected kuramoto or baseline")
     t0 = time.perf_counter()
@@ -125,9 +129,12 @@ def run_net(
     # every vehicle is counted (the scenario's window is the paper grid's 100th to 600th)
     scenario = scenario.model_copy(update={"metrics": scenario.metrics.model_copy(
         update={"first_vehicle": 1, "last_vehicle": max(dem.n, 1)})})
-    mod, tripinfo = _start(d, scenario, net_file, controller, out_dir, t_end, sumo_home)
+    mod, tripinfo = _start(d, scenario, net_file, controller, out_dir, t_end, sumo_home,
+                           vtype_file)
     try:
-        plant = NetSumoPlant(mod, d, dem, dt, d.params.speed_mps, NET_VTYPE)
+        plant = NetSumoPlant(
+            mod, d, dem, dt, d.params.speed_mps, NET_VTYPE, type_ids=type_ids,
+            nominal_length_m=scenario.vehicle.length_m if type_ids is not None else None)
         veh = scenario.vehicle
         ep = Episode(
             plant, NetSafetyMonitor(d.graph, veh.length_m, veh.width_m, d.params.safety_distance_m),
@@ -144,6 +151,8 @@ def run_net(
         if controller == "kuramoto":
             plant.external_control = True
             plant.controlled_max_speed_mps = scenario_tracker_params(scenario).v_max_mps
+            if plant.lane_level:
+                plant.controlled_lane_change_mode = 0  # the planned lanes are kept
             ctl = NetKuramotoControl(d, scenario, plant, slots)
             gate = ctl.gate
             ep.run(counted(ctl), forget=ctl.forget, t_end_s=t_end)

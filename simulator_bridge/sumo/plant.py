@@ -87,6 +87,9 @@ class SumoStepper:
         self.controlled: NDArray[np.bool_] | None = None
         #: maxSpeed [m/s] set on an externally driven vehicle when it departs (None: its type's).
         self.controlled_max_speed_mps: float | None = None
+        #: laneChangeMode set on an externally driven vehicle when it departs (None: SUMO's
+        #: default; 0: no lane change of its own, the route's planned lanes are kept).
+        self.controlled_lane_change_mode: int | None = None
 
     def observe(self) -> Observation:
         """The active vehicles (implemented by the plant)."""
@@ -139,6 +142,8 @@ class SumoStepper:
                 self.sumo.vehicle.setSpeedMode(vid, KURAMOTO_SPEED_MODE)
                 if self.controlled_max_speed_mps is not None:
                     self.sumo.vehicle.setMaxSpeed(vid, self.controlled_max_speed_mps)
+                if self.controlled_lane_change_mode is not None:
+                    self.sumo.vehicle.setLaneChangeMode(vid, self.controlled_lane_change_mode)
                 self._accel_state[int(vid)] = 0.0
         for vid in sim.getArrivedIDList():
             self._active.discard(vid)

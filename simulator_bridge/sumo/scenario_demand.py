@@ -4,7 +4,8 @@
 SUMO expands the scenario's flows, trips and vehicles in a run (the actuated baseline's):
 each vehicle's planned departure is its trip information's ``depart - departDelay`` and its
 route the edges of its ``--vehroute-output`` entry. :func:`scenario_demand` maps every route
-onto the design's segments and movements; a vehicle whose route leaves the modelled graph (an
+onto the design's segments and movements (on a lane-level graph, its lanes by
+:func:`~simulator_bridge.sumo.lane_graph.plan_lanes`); a vehicle whose route leaves the modelled graph (an
 edge not modelled, a turn with no movement) cannot be driven by the method and is reported.
 """
 
@@ -18,6 +19,7 @@ import numpy as np
 
 from infrastructure.roads.design import RoadDesign
 from simulator_bridge.plant.demand import Demand
+from simulator_bridge.sumo.lane_graph import LANE_LEVEL, plan_lanes
 
 
 @dataclass(frozen=True)
@@ -67,12 +69,21 @@ def scenario_demand(
     """The demand of ``vehicles`` on ``d`` (arrivals from ``begin_s``), the ids of the
     vehicles it holds (in demand order) and one line per vehicle it cannot hold."""
     g = d.graph
+    lanes = g.lane_policy == LANE_LEVEL
     seg_of = {s.id: s.index for s in g.segments}
     move_of = {(m.from_segment, m.to_segment): m for m in g.movements}
     rows: list[tuple[float, list[int], list[int], float, str]] = []
     bad: list[str] = []
     for v in vehicles:
-        segs = [seg_of.get(e, -1) for e in v.edges]
+        if lanes:
+            # the lane on every edge fixed before its box (a chain of lane connections)
+            plan = plan_lanes(g, v.edges)
+            if plan is None:
+                bad.append(f"{v.id}: no chain of lane connections along {' '.join(v.edges)}")
+                continue
+            segs = plan
+        else:
+            segs = [seg_of.get(e, -1) for e in v.edges]
         if -1 in segs:
             bad.append(f"{v.id}: edge {v.edges[segs.index(-1)]} is not modelled")
             continue

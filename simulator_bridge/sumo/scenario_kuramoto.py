@@ -1,20 +1,23 @@
 """Can the method drive a SUMO scenario as given, and its measure on the baselines' boundary.
 
-The method's SUMO path on an imported network (``kv2x sumo run --net``:
-:func:`infrastructure.roads.design.design_road_graph` and
-:func:`simulator_bridge.sumo.net_run.run_net`) models one lane per edge (``--lanes single``
-refuses a multi-lane edge, ``rightmost`` drops the others) and drives one car type. A scenario
-runs under it *as given* only when its network has single-lane roads and its own vehicles
-(SUMO's expansion of its demand: :mod:`simulator_bridge.sumo.scenario_demand`) are of one type
-and follow routes the design holds. :func:`kuramoto_blockers` lists what in the network stands
-in the way; a Kuramoto run that cannot happen is reported as not run, with the reasons, never
-replaced by a run on other demand. :func:`boundary_delays` measures a run that did happen on
-the baselines' boundary (:mod:`simulator_bridge.sumo.scenario_run`).
+The method's SUMO path on a scenario's network: the lane-level graph
+(:mod:`simulator_bridge.sumo.lane_graph`: every car lane a wave train, every lane connection a
+movement, the conflicts from SUMO's foe matrix), designed by
+:func:`infrastructure.roads.design.design_road_graph` and driven by
+:func:`simulator_bridge.sumo.net_run.run_net`. A scenario runs under it *as given* when its
+own vehicles (SUMO's expansion of its demand: :mod:`simulator_bridge.sumo.scenario_demand`)
+are cars (vClass ``passenger``; each keeps its vehicle type: length, emission class, from
+:func:`scenario_vtypes`) and follow routes along which a chain of lane connections exists.
+:func:`kuramoto_blockers` lists what in the network stands in the way; a Kuramoto run that
+cannot happen is reported as not run, with the reasons, never replaced by a run on other
+demand. :func:`boundary_delays` measures a run that did happen on the baselines' boundary
+(:mod:`simulator_bridge.sumo.scenario_run`).
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 
@@ -75,29 +78,30 @@ def _allows_car(lane: ET.Element) -> bool:
 
 def kuramoto_blockers(sc: SumoScenario) -> dict[str, str]:
     """What in ``sc``'s network keeps the method from driving it as given: cause ->
-    explanation (empty: none). The demand's checks follow once SUMO has expanded it
-    (:mod:`kv2x.cli_sumocfg_kuramoto`)."""
-    lanes = signal_approach_lanes(sc)
-    multi = {j: n for j, n in lanes.items() if n > 1}
-    out: dict[str, str] = {}
-    if multi:
-        shown = ", ".join(f"{j} ({n} lanes)" for j, n in list(multi.items())[:8])
-        more = f", and {len(multi) - 8} more" if len(multi) > 8 else ""
-        out[MULTI_LANE] = (
-            f"{len(multi)} of {len(lanes)} signalised junctions have multi-lane approaches "
-            f"({shown}{more}); the --net path models one lane per edge (lane-level control "
-            "is not built)"
-        )
-    edges = multi_lane_edges(sc)
-    if edges and not multi:
-        out[MULTI_LANE] = (
-            f"{len(edges)} edges have several car lanes (e.g. {', '.join(edges[:4])}); the "
-            "--net design models single-lane roads (--lanes rightmost would drop lanes the "
-            "scenario's vehicles use)"
-        )
-    return out
+    explanation (empty: none). Multi-lane roads are driven lane by lane
+    (:mod:`simulator_bridge.sumo.lane_graph`); the demand's checks follow once SUMO has
+    expanded it (:mod:`kv2x.cli_sumocfg_kuramoto`)."""
+    del sc  # nothing in a network that sumolib reads stands in the way today
+    return {}
 
 
+def scenario_vtypes(sc: SumoScenario, out_file: Path) -> dict[str, str]:
+    """Copy every ``<vType>`` of ``sc``'s route and additional files (also those inside a
+    ``vTypeDistribution``, without their ``probability``) into ``out_file``, an additional
+    file for SUMO; returns type id -> vClass (SUMO's default ``passenger`` where unset)."""
+    root = ET.Element("additional")
+    classes: dict[str, str] = {}
+    for path in (*sc.route_files, *sc.additional_files):
+        with open_xml(path) as fh:
+            for _ev, el in ET.iterparse(fh, events=("end",)):
+                if el.tag != "vType" or el.attrib.get("id") in classes:
+                    continue
+                el.attrib.pop("probability", None)
+                classes[el.attrib["id"]] = el.attrib.get("vClass", "passenger")
+                root.append(el)
+    out_file.parent.mkdir(parents=True, exist_ok=True)
+    ET.ElementTree(root).write(out_file, encoding="unicode")
+    return classes
 
 
 def free_time_s(d: RoadDesign, dem: Demand) -> np.ndarray:
@@ -154,4 +158,4 @@ def boundary_delays(res: RunResult, d: RoadDesign, end_s: float) -> dict[str, ob
 
 
 __all__ = ["DESIGN", "MULTI_LANE", "ROUTES", "VEHICLE_TYPES", "boundary_delays", "free_time_s",
-           "kuramoto_blockers", "multi_lane_edges", "signal_approach_lanes"]
+           "kuramoto_blockers", "multi_lane_edges", "scenario_vtypes", "signal_approach_lanes"]
