@@ -20,7 +20,8 @@ from simulator_bridge.sumo.sumocfg import SumoScenario
 
 #: Keys of the --net run's summary carried into the kuramoto run's block.
 NET_KEYS = ("sumo_fuel_g_mean", "fuel_g_mean", "collisions", "monitor_collisions",
-            "headway_violations", "conflicts", "teleports", "pet_s_min", "wall_s")
+            "headway_violations", "conflicts", "teleports", "pet_s_min", "slot_misses",
+            "fallback", "wall_s")
 
 
 def run_kuramoto(
@@ -44,6 +45,7 @@ def run_kuramoto(
         kuramoto_blockers,
         scenario_vtypes,
     )
+    from simulator_bridge.sumo.ssm import read_ssm
 
     blockers = kuramoto_blockers(sc)
     info: dict[str, object] = {}
@@ -92,10 +94,11 @@ def run_kuramoto(
         d, scenario, sc.net_file, controller="kuramoto", rate_veh_h=scenario.demand.rate_veh_h,
         out_dir=out / "kuramoto", sumo_home=home, demand=dem,
         type_ids=[type_of[i] for i in ids], vtype_file=vtype_file,
+        ssm_file=out / "kuramoto" / "ssm.xml",
     )
     run: dict[str, object] = {**boundary_delays(res, d, sc.end_s)}
     run.update({k: net_summary.get(k) for k in NET_KEYS})
-    run["sumo_ssm"] = {"missing": "the --net path does not equip the SSM device"}
+    run["sumo_ssm"] = read_ssm(out / "kuramoto" / "ssm.xml")
     run["design_speed_mps"] = d.params.speed_mps
     run["plant"] = "sumo"
     info["design"] = {"wavelength_m": d.params.wavelength_m, "speed_mps": d.params.speed_mps,

@@ -72,6 +72,7 @@ from simulator_bridge.sumo.net_plant import NetSumoPlant, net_demand, served_mov
 from simulator_bridge.sumo.plant import load_backend
 from simulator_bridge.sumo.run import sumo_keys
 from simulator_bridge.sumo.session import tripinfo_times
+from simulator_bridge.sumo.ssm import ssm_options
 from simulator_bridge.sumo.tools import sumo_binary
 
 #: The vehicle type of every vehicle of the run.
@@ -79,11 +80,14 @@ NET_VTYPE = "kv2x_net_car"
 
 
 def _start(d: RoadDesign, scenario: Scenario, net_file: Path, controller: str, out_dir: Path,
-           t_end: float, home: str | None, vtype_file: Path | None = None) -> tuple[Any, Path]:
+           t_end: float, home: str | None, vtype_file: Path | None = None,
+           ssm_file: Path | None = None) -> tuple[Any, Path]:
     mod = load_backend("libsumo")
     out_dir.mkdir(parents=True, exist_ok=True)
     tripinfo = out_dir / f"tripinfo_net_{controller}.xml"
     extra = ["-a", str(vtype_file)] if vtype_file is not None else []
+    if ssm_file is not None:
+        extra += ssm_options(ssm_file)
     mod.start([
         str(sumo_binary("sumo", home)), "-n", str(net_file), *extra,
         "--step-length", f"{scenario.sim.dt_s:g}", "--end", f"{t_end:g}",
@@ -111,13 +115,15 @@ def run_net(
     d: RoadDesign, scenario: Scenario, net_file: Path, *, controller: str, rate_veh_h: float,
     out_dir: Path, sumo_home: str | None = None, demand: Demand | None = None,
     type_ids: list[str] | None = None, vtype_file: Path | None = None,
+    ssm_file: Path | None = None,
 ) -> tuple[RunResult, dict[str, object]]:
     """Run ``scenario``'s demand (its seed, duration, drain and turn share; ``rate_veh_h`` per
     entry), or the given ``demand`` (a SUMO scenario's own vehicles, of the vehicle types
     ``type_ids`` defined in ``vtype_file``: each keeps its length and emission class, the
     leaders' positions are shifted by their length beyond the scenario's car), on ``net_file``
     under ``controller``; the :class:`RunResult` and the summary block
-    (:func:`simulate.summarize`'s keys, :func:`sumo_run.sumo_keys`' and ``fallback``)."""
+    (:func:`simulate.summarize`'s keys, :func:`sumo_run.sumo_keys`' and ``fallback``). With
+    ``ssm_file`` every vehicle carries SUMO's SSM device writing it."""
     if controller not in ("kuramoto", "baseline"):
         raise ValueError(f"controller {controller!r}: expected kuramoto or baseline")
     t0 = time.perf_counter()
@@ -130,7 +136,7 @@ def run_net(
     scenario = scenario.model_copy(update={"metrics": scenario.metrics.model_copy(
         update={"first_vehicle": 1, "last_vehicle": max(dem.n, 1)})})
     mod, tripinfo = _start(d, scenario, net_file, controller, out_dir, t_end, sumo_home,
-                           vtype_file)
+                           vtype_file, ssm_file)
     try:
         plant = NetSumoPlant(
             mod, d, dem, dt, d.params.speed_mps, NET_VTYPE, type_ids=type_ids,

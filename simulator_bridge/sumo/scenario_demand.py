@@ -5,8 +5,9 @@ SUMO expands the scenario's flows, trips and vehicles in a run (the actuated bas
 each vehicle's planned departure is its trip information's ``depart - departDelay`` and its
 route the edges of its ``--vehroute-output`` entry. :func:`scenario_demand` maps every route
 onto the design's segments and movements (on a lane-level graph, its lanes by
-:func:`~simulator_bridge.sumo.lane_graph.plan_lanes`); a vehicle whose route leaves the modelled graph (an
-edge not modelled, a turn with no movement) cannot be driven by the method and is reported.
+:func:`~simulator_bridge.sumo.lane_graph.plan_lanes`); a vehicle whose route leaves the
+modelled graph (an edge not modelled, a turn with no movement, no chain of lane connections)
+cannot be driven by the method and is reported.
 """
 
 from __future__ import annotations
