@@ -6,8 +6,8 @@ files; :mod:`simulator_bridge.sumo.sumocfg`).
 scenario's own programs unless they are for a human player, SUMO's actuated control, programs
 retimed by SUMO's ``tlsCycleAdaptation.py`` and ``tlsCoordinator.py``) and names the best;
 ``kuramoto`` the method where it can drive the scenario as given
-(:mod:`simulator_bridge.sumo.scenario_kuramoto`: today it cannot, and the summary and report
-say why); ``both`` and ``all`` run both. Writes ``OUT/summary.json``, ``OUT/report.md`` and
+(:mod:`simulator_bridge.sumo.scenario_kuramoto`; where it cannot, the summary and report say
+why); ``both`` and ``all`` run both. Writes ``OUT/summary.json``, ``OUT/report.md`` and
 each run's SUMO files under ``OUT/<controller>/``.
 """
 
@@ -16,6 +16,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from simulator_bridge.sumo.sumocfg import SumoScenario
 
 #: --controller -> the parts run.
 SUMOCFG_CONTROLLERS: dict[str, tuple[str, ...]] = {
@@ -60,8 +65,8 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
     """Run ``args.sumocfg`` under ``args.controller``; 0 when every part asked for ran, 2 on
     bad input or a failed tool, 3 when ``kuramoto`` alone was asked for and cannot run."""
     from kv2x.cli_common import out_dir_or_none
-    from simulator_bridge.report.sumocfg_markdown import COLUMNS, write_sumocfg_report
-    from simulator_bridge.sumo.scenario_baselines import BASELINES, best_of, run_baselines
+    from simulator_bridge.report.sumocfg_markdown import write_sumocfg_report
+    from simulator_bridge.sumo.scenario_baselines import best_of, run_baselines
     from simulator_bridge.sumo.scenario_tls import active_programs, scenario_programs
     from simulator_bridge.sumo.sumocfg import SumocfgError, read_sumocfg
     from simulator_bridge.sumo.tools import SumoError
@@ -105,9 +110,27 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
         else:
             runs["kuramoto"] = k_run
     best = best_of(runs)
+    summary = _summary(args.controller, sc, programs, runs, not_run, blockers, kuramoto_info,
+                       best)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    write_sumocfg_report(summary, out)
+    _print_runs(runs, not_run, best, out)
+    if parts == ("kuramoto",) and "kuramoto" in not_run:
+        return fail("--controller kuramoto: " + not_run["kuramoto"], 3)
+    return 0
+
+
+def _summary(
+    controller: str, sc: SumoScenario, programs: dict[str, object],
+    runs: dict[str, dict[str, object]], not_run: dict[str, str], blockers: dict[str, str],
+    kuramoto_info: dict[str, object], best: str | None,
+) -> dict[str, object]:
+    """The ``summary.json`` of a ``--sumocfg`` run."""
+    from simulator_bridge.sumo.scenario_baselines import BASELINES
+
     summary: dict[str, object] = {
         "command": "sumo run --sumocfg",
-        "controller": args.controller,
+        "controller": controller,
         "scenario": json.loads(sc.model_dump_json()),
         "programs": programs,
         "runs": runs,
@@ -130,16 +153,23 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
             "actuated: the active phase structure as SUMO actuated control (greens 5-50 s, "
             "SUMO's own detectors); retimed: tlsCycleAdaptation.py on the routes SUMO gave "
             "the vehicles in the actuated run, offsets by tlsCoordinator.py.",
-            "kuramoto (where it runs): the --net path (kv2x design --net with the paper "
-            "scenario's design values, net_run.run_net) on the scenario's own vehicles "
-            "(planned departures and routes from the actuated run), one car type (the paper "
-            "scenario's vehicle), inserted at the design speed; delay on the same boundary "
-            "against the speed limits (SUMO's timeLoss uses each driver's desired speed); "
-            "no SSM device on that path.",
+            "kuramoto (where it runs): kv2x design --net on the lane-level graph (every car "
+            "lane a wave train, the conflicts from SUMO's foe matrix; the paper scenario's "
+            "design values) and net_run.run_net on the scenario's own vehicles (planned "
+            "departures and routes from the actuated run, lanes fixed before every box, each "
+            "vehicle of its own type), inserted at the design speed; delay on the same "
+            "boundary against the speed limits (SUMO's timeLoss uses each driver's desired "
+            "speed).",
         ],
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    write_sumocfg_report(summary, out)
+    return summary
+
+
+def _print_runs(runs: dict[str, dict[str, object]], not_run: dict[str, str], best: str | None,
+                out: Path) -> None:
+    """The runs' main keys as a table on stdout, the runs not made and where the files are."""
+    from simulator_bridge.report.sumocfg_markdown import COLUMNS
+
     keys = [k for k, _ in COLUMNS]
     print(f"{'':<26}" + "".join(f"{c:>12}" for c in runs))
     for k in keys:
@@ -154,9 +184,6 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
         print(f"{k}: {why}")
     print(f"best_baseline: {best}")
     print(f"results in {out}/ (summary.json, report.md)")
-    if parts == ("kuramoto",) and "kuramoto" in not_run:
-        return fail("--controller kuramoto: " + not_run["kuramoto"], 3)
-    return 0
 
 
 def _reduction(runs: dict[str, dict[str, object]], best: str | None) -> dict[str, float]:

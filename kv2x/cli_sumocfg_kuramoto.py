@@ -15,8 +15,12 @@ is a reason in ``not_run``, and no number is given.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from simulator_bridge.sumo.sumocfg import SumoScenario
+
+if TYPE_CHECKING:
+    from simulator_bridge.sumo.scenario_demand import ScenarioVehicle
 
 #: Keys of the --net run's summary carried into the kuramoto run's block.
 NET_KEYS = ("sumo_fuel_g_mean", "fuel_g_mean", "collisions", "monitor_collisions",
@@ -60,13 +64,9 @@ def run_kuramoto(
     types = sorted({v.type_id for v in vehicles})
     info.update({"vehicles": len(vehicles), "never_inserted_in_actuated": never,
                  "vehicle_types": types})
-    other = sorted(t for t in types if classes.get(t, "passenger") != "passenger")
-    if other:
-        blockers[VEHICLE_TYPES] = (
-            f"{sum(v.type_id in other for v in vehicles)} vehicles are of a class other than "
-            f"passenger ({', '.join(f'{t}: {classes[t]}' for t in other[:6])}); vehicles the "
-            "method does not drive, as mixed traffic, are not built on this path"
-        )
+    why = _class_problem(vehicles, classes)
+    if why:
+        blockers[VEHICLE_TYPES] = why
     if never:
         blockers[ROUTES] = (f"{never} vehicles were never inserted in the actuated run, so "
                             "their routes are not known")
@@ -106,6 +106,19 @@ def run_kuramoto(
                       "lane_connections": len(d.graph.movements),
                       "conflicts": len(d.graph.conflicts)}
     return run, blockers, info
+
+
+def _class_problem(vehicles: list[ScenarioVehicle], classes: dict[str, str]) -> str:
+    """Why vehicles of another class than ``passenger`` stop the run ("" when none)."""
+    other = sorted({v.type_id for v in vehicles
+                    if classes.get(v.type_id, "passenger") != "passenger"})
+    if not other:
+        return ""
+    return (
+        f"{sum(v.type_id in other for v in vehicles)} vehicles are of a class other than "
+        f"passenger ({', '.join(f'{t}: {classes[t]}' for t in other[:6])}); vehicles the "
+        "method does not drive, as mixed traffic, are not built on this path"
+    )
 
 
 __all__ = ["NET_KEYS", "run_kuramoto"]
