@@ -110,3 +110,45 @@ def test_route_lane_is_fixed_before_the_box(net: Path) -> None:
     assert straight is not None and [lane[s] for s in straight] == ["WC_0", "CE_0"]
     assert plan_lanes(g, ("WC", "CW")) is None  # no U-turn connection
     assert plan_lanes(g, ("WC", "nowhere")) is None
+
+
+def test_planned_lanes_are_kept_in_sumo_to_the_box(net: Path) -> None:
+    """Two vehicles from W, one turning left (its lane WC_1), one straight (WC_0), on the
+    plant of the method's run (externally driven, laneChangeMode 0): each departs on its
+    planned lane and is on it at every step on WC, then crosses by that lane's connection
+    (SUMO's internal lane of link 6, resp. 5)."""
+    import numpy as np
+
+    from agent.scenario.model import load_scenario
+    from kv2x.cli_design_net import net_design
+    from simulator_bridge.sumo.net_plant import NetSumoPlant
+    from simulator_bridge.sumo.plant import load_backend
+    from simulator_bridge.sumo.scenario_demand import ScenarioVehicle, scenario_demand
+
+    d = net_design(load_scenario("paper"), str(net), "lanes")
+    vehicles = [ScenarioVehicle("left", 0.0, ("WC", "CN"), "DEFAULT_VEHTYPE"),
+                ScenarioVehicle("straight", 0.0, ("WC", "CE"), "DEFAULT_VEHTYPE")]
+    dem, ids, bad = scenario_demand(d, vehicles, 0.0)
+    assert bad == [] and ids == ["left", "straight"]
+    mod = load_backend("libsumo")
+    mod.start([str(sumo_binary("sumo")), "-n", str(net), "--step-length", "0.1",
+               "--no-step-log", "true", "--no-warnings", "true"])
+    try:
+        plant = NetSumoPlant(mod, d, dem, 0.1, 8.0)
+        plant.external_control = True
+        plant.controlled_lane_change_mode = 0
+        seen: dict[int, set[str]] = {0: set(), 1: set()}
+        for _ in range(300):
+            obs = plant.observe()
+            plant.apply(jerk_mps3=np.zeros(obs.ids.size))
+            for v in (0, 1):
+                if str(v) in plant._active:
+                    seen[v].add(mod.vehicle.getLaneID(str(v)))
+            if plant.finished:
+                break
+    finally:
+        mod.close()
+    on_wc = {v: {ln for ln in lanes if ln.startswith("WC_")} for v, lanes in seen.items()}
+    assert on_wc == {0: {"WC_1"}, 1: {"WC_0"}}
+    assert ":C_6_0" in seen[0] and ":C_5_0" in seen[1]
+    assert "CN_0" in seen[0] and "CE_0" in seen[1]

@@ -148,12 +148,13 @@ def test_baselines_on_game_cross(tmp_path: Path, capsys: pytest.CaptureFixture[s
     s = json.loads((out / "summary.json").read_text())
     # the game's own program is for a human player: reported, not run
     assert "own" not in s["runs"] and "not a baseline (manual)" in s["not_run"]["own"]
-    assert set(s["runs"]) == {"actuated", "retimed"} == set(s["baselines"])
+    assert set(s["runs"]) == {"actuated", "retimed", "kuramoto"}
+    assert set(s["baselines"]) == {"actuated", "retimed"}
     best = s["best_baseline"]
-    assert best in s["runs"]
+    assert best in s["baselines"]
     assert s["runs"][best]["delay_s_per_km_mean"] == min(
-        r["delay_s_per_km_mean"] for r in s["runs"].values())
-    for r in s["runs"].values():
+        s["runs"][b]["delay_s_per_km_mean"] for b in s["baselines"])
+    for r in (s["runs"][b] for b in s["baselines"]):
         for key in ("vehicles_counted", "delay_s_mean", "delay_s_per_km_mean",
                     "sumo_fuel_g_mean", "teleports", "collisions", "sumo_ssm",
                     "junction_delay_s"):
@@ -166,19 +167,30 @@ def test_baselines_on_game_cross(tmp_path: Path, capsys: pytest.CaptureFixture[s
     # the retimed run ran the retimed program (tlsCycleAdaptation.py's), not the manual one
     assert s["programs"]["retimed"]["tls_retimed"] == ["0"]
     assert "kv2x_retimed" in (out / "retimed" / "scenario_tlsstate.xml").read_text()
-    # kuramoto: said why, no number
-    assert "kuramoto" not in s["runs"] and "multi-lane" in s["not_run"]["kuramoto"]
-    assert "Not run" in (out / "report.md").read_text()
+    # kuramoto on the three-lane approaches, lane by lane, the scenario's vehicles as given
+    k = s["runs"]["kuramoto"]
+    assert k["vehicles_counted"] == s["runs"]["actuated"]["vehicles_counted"]
+    for key in ("collisions", "monitor_collisions", "headway_violations", "conflicts",
+                "teleports"):
+        assert k[key] == 0, key
+    assert "conflicts_logged" in k["sumo_ssm"]
+    assert s["kuramoto_checks"]["vehicle_types"] == ["bus", "passenger", "truck/trailer"]
+    assert s["kuramoto_checks"]["design"]["lane_segments"] == 22
+    assert "Not run" in (out / "report.md").read_text()  # the own programs
 
 
 @pytest.mark.sumo
 def test_kuramoto_alone_that_cannot_run_exits_nonzero(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    code = main(["sumo", "run", "--sumocfg", str(_wheel_cross()), "--end", "60",
+    # the square's emergency vehicles (vClass emergency) are not driven by the method, and
+    # mixed traffic is not built on this path: said, with the count, not ignored
+    cfg = _wheel_cross().parent / "square.sumocfg"
+    code = main(["sumo", "run", "--sumocfg", str(cfg), "--end", "60",
                  "--controller", "kuramoto", "--out", str(tmp_path / "o")])
-    assert code == 3
-    assert "--controller kuramoto: not run" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert code == 3, err
+    assert "--controller kuramoto: not run" in err and "ev1: emergency" in err
 
 
 def test_flags_it_does_not_apply_are_refused(
