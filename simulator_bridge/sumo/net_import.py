@@ -12,6 +12,7 @@ it conflicts with) and ``response`` (the links it must yield to).
 
 from __future__ import annotations
 
+import gzip
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
@@ -26,17 +27,20 @@ class SumoImportError(ValueError):
 def _check_file(path: Path) -> None:
     if not path.is_file():
         raise SumoImportError(f"--net {path}: no such file")
+    opener = gzip.open if path.suffix == ".gz" else open  # SUMO reads .net.xml.gz too
     try:
-        for _, elem in ET.iterparse(path, events=("start",)):
-            if elem.tag != "net":
-                raise SumoImportError(
-                    f"--net {path}: not a SUMO network (root element <{elem.tag}>, expected <net>)"
-                )
-            break
+        with opener(path, "rb") as fh:
+            elem = next(ET.iterparse(fh, events=("start",)))[1]
     except ET.ParseError as err:
         raise SumoImportError(f"--net {path}: not XML ({err})") from None
     except UnicodeDecodeError as err:
         raise SumoImportError(f"--net {path}: not XML ({err.reason})") from None
+    except (OSError, EOFError, StopIteration) as err:
+        raise SumoImportError(f"--net {path}: not XML ({err or 'empty'})") from None
+    if elem.tag != "net":
+        raise SumoImportError(
+            f"--net {path}: not a SUMO network (root element <{elem.tag}>, expected <net>)"
+        )
 
 
 def _lane(lane: Any) -> RawLane:
