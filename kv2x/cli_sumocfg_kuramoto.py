@@ -40,7 +40,11 @@ def run_kuramoto(
     from simulator_bridge.sumo.net_import import SumoImportError
     from simulator_bridge.sumo.net_run import run_net
     from simulator_bridge.sumo.scenario_baselines import expand_demand
-    from simulator_bridge.sumo.scenario_demand import scenario_demand, scenario_vehicles
+    from simulator_bridge.sumo.scenario_demand import (
+        scenario_demand,
+        scenario_vehicles,
+        undeparted_waits,
+    )
     from simulator_bridge.sumo.scenario_kuramoto import (
         DESIGN,
         ROUTES,
@@ -67,9 +71,7 @@ def run_kuramoto(
     why = _class_problem(vehicles, classes)
     if why:
         blockers[VEHICLE_TYPES] = why
-    if never:
-        blockers[ROUTES] = (f"{never} vehicles were never inserted in the actuated run, so "
-                            "their routes are not known")
+    unrouted = undeparted_waits(act / "tripinfo.xml") if never else ()
     scenario = load_scenario("paper")
     scenario = scenario.model_copy(update={
         "demand": scenario.demand.model_copy(update={"duration_s": sc.end_s - sc.begin_s}),
@@ -96,7 +98,7 @@ def run_kuramoto(
         type_ids=[type_of[i] for i in ids], vtype_file=vtype_file,
         ssm_file=out / "kuramoto" / "ssm.xml",
     )
-    run: dict[str, object] = {**boundary_delays(res, d, sc.end_s)}
+    run: dict[str, object] = {**boundary_delays(res, d, sc.end_s, unrouted)}
     run.update({k: net_summary.get(k) for k in NET_KEYS})
     run["sumo_ssm"] = read_ssm(out / "kuramoto" / "ssm.xml")
     run["design_speed_mps"] = d.params.speed_mps

@@ -64,6 +64,18 @@ def scenario_vehicles(tripinfo: Path, vehroutes: Path) -> tuple[list[ScenarioVeh
     return out, never
 
 
+def undeparted_waits(tripinfo: Path) -> tuple[float, ...]:
+    """The waits [s] (SUMO's ``departDelay`` up to the end) of the vehicles a run never
+    inserted (``depart="-1"``)."""
+    out: list[float] = []
+    for _ev, el in ET.iterparse(tripinfo, events=("end",)):
+        if el.tag == "tripinfo":
+            if float(el.attrib.get("depart", "-1")) < 0:
+                out.append(max(float(el.attrib.get("departDelay", "0")), 0.0))
+            el.clear()
+    return tuple(out)
+
+
 def scenario_demand(
     d: RoadDesign, vehicles: list[ScenarioVehicle], begin_s: float,
 ) -> tuple[Demand, list[str], list[str]]:
@@ -114,4 +126,4 @@ def scenario_demand(
     return dem, [r[4] for r in rows], bad
 
 
-__all__ = ["ScenarioVehicle", "scenario_demand", "scenario_vehicles"]
+__all__ = ["ScenarioVehicle", "scenario_demand", "scenario_vehicles", "undeparted_waits"]

@@ -124,11 +124,14 @@ def free_time_s(d: RoadDesign, dem: Demand) -> np.ndarray:
     return out
 
 
-def boundary_delays(res: RunResult, d: RoadDesign, end_s: float) -> dict[str, object]:
+def boundary_delays(res: RunResult, d: RoadDesign, end_s: float,
+                    unrouted_wait_s: tuple[float, ...] = ()) -> dict[str, object]:
     """The baselines' boundary on a ``--net`` run (:mod:`simulator_bridge.sumo.scenario_run`):
     every vehicle of the demand, its delay from its planned departure to its exit or to
     ``end_s`` less its free travel time over the distance it drove (a vehicle never inserted:
-    the whole wait)."""
+    the whole wait). ``unrouted_wait_s``: vehicles of the scenario that SUMO never inserted in
+    the actuated run, so their routes are unknown; each counted never inserted with the wait
+    it had there (from its planned departure to the end), the most it can have."""
     dem = res.demand
     free = free_time_s(d, dem)
     length = np.asarray(res.route_length_m, dtype=np.float64)
@@ -143,13 +146,16 @@ def boundary_delays(res: RunResult, d: RoadDesign, end_s: float) -> dict[str, ob
     share = np.divide(driven, length, out=np.zeros(dem.n), where=length > 0)
     until = np.where(done, exit_s, end_s)
     delay = np.maximum(until - res.arrival_s - free * share, 0.0)
-    n = int(dem.n)
+    unrouted = np.asarray(unrouted_wait_s, dtype=np.float64)
+    delay = np.concatenate([delay, unrouted])
+    n = int(dem.n) + unrouted.size
     km = float(driven.sum()) / 1000.0
     return {
         "vehicles_counted": n,
         "vehicles_arrived": int(done.sum()),
         "vehicles_unfinished": int((~done & admitted).sum()),
-        "vehicles_undeparted": int((~done & ~admitted).sum()),
+        "vehicles_undeparted": int((~done & ~admitted).sum()) + unrouted.size,
+        "vehicles_unrouted": unrouted.size,
         "delay_s_mean": round(float(delay.mean()), 3) if n else None,
         "delay_s_total": round(float(delay.sum()), 1),
         "delay_s_per_km_mean": round(float(delay.sum()) / km, 3) if km > 0 else None,

@@ -254,6 +254,12 @@ def test_boundary_delays_closed_form() -> None:
     assert got["delay_s_total"] == pytest.approx(24.0)
     assert got["delay_s_mean"] == pytest.approx(8.0)
     assert got["delay_s_per_km_mean"] == pytest.approx(24.0 / 0.16)
+    # a vehicle never inserted in the actuated run (its route unknown) with 4 s of wait there
+    got = boundary_delays(res, d, 30.0, (4.0,))  # type: ignore[arg-type]
+    assert (got["vehicles_counted"], got["vehicles_undeparted"], got["vehicles_unrouted"]) \
+        == (4, 2, 1)
+    assert got["delay_s_total"] == pytest.approx(28.0)
+    assert got["delay_s_mean"] == pytest.approx(7.0)
 
 
 def test_an_option_the_measurement_sets_is_not_given_twice(tmp_path: Path) -> None:
