@@ -33,6 +33,8 @@ def run_kuramoto(
 ) -> tuple[dict[str, object] | None, dict[str, str], dict[str, object]]:
     """The kuramoto run's block (None if it cannot run), the blockers (cause -> why) and
     what was checked."""
+    import numpy as np
+
     from agent.design.milp import DesignOptError
     from agent.scenario.model import load_scenario
     from infrastructure.roads.graph import RoadGraphError
@@ -48,7 +50,6 @@ def run_kuramoto(
     from simulator_bridge.sumo.scenario_kuramoto import (
         DESIGN,
         ROUTES,
-        VEHICLE_TYPES,
         boundary_delays,
         kuramoto_blockers,
         scenario_vtypes,
@@ -68,9 +69,7 @@ def run_kuramoto(
     types = sorted({v.type_id for v in vehicles})
     info.update({"vehicles": len(vehicles), "never_inserted_in_actuated": never,
                  "vehicle_types": types})
-    why = _class_problem(vehicles, classes)
-    if why:
-        blockers[VEHICLE_TYPES] = why
+    info["not_driven_by_class"] = _not_driven(vehicles, classes)
     unrouted = undeparted_waits(act / "tripinfo.xml") if never else ()
     scenario = load_scenario("paper")
     scenario = scenario.model_copy(update={
@@ -88,15 +87,19 @@ def run_kuramoto(
                             f"({'; '.join(bad[:3])})")
     if blockers:
         return None, blockers, info
-    type_of = {v.id: v.type_id for v in vehicles}
     if sc.begin_s != 0.0:
         blockers[DESIGN] = "the --net path starts SUMO at 0 s: --begin must be 0"
         return None, blockers, info
+    by_id = {v.id: v for v in vehicles}
+    held = [by_id[i] for i in ids]
     res, net_summary = run_net(
         d, scenario, sc.net_file, controller="kuramoto", rate_veh_h=scenario.demand.rate_veh_h,
         out_dir=out / "kuramoto", sumo_home=home, demand=dem,
-        type_ids=[type_of[i] for i in ids], vtype_file=vtype_file,
+        type_ids=[v.type_id for v in held], vtype_file=vtype_file,
         ssm_file=out / "kuramoto" / "ssm.xml",
+        controlled=np.array([classes.get(v.type_id, "passenger") == "passenger"
+                             for v in held], dtype=bool),
+        route_stops=[v.stops for v in held],
     )
     run: dict[str, object] = {**boundary_delays(res, d, sc.end_s, unrouted)}
     run.update({k: net_summary.get(k) for k in NET_KEYS})
@@ -110,17 +113,15 @@ def run_kuramoto(
     return run, blockers, info
 
 
-def _class_problem(vehicles: list[ScenarioVehicle], classes: dict[str, str]) -> str:
-    """Why vehicles of another class than ``passenger`` stop the run ("" when none)."""
-    other = sorted({v.type_id for v in vehicles
-                    if classes.get(v.type_id, "passenger") != "passenger"})
-    if not other:
-        return ""
-    return (
-        f"{sum(v.type_id in other for v in vehicles)} vehicles are of a class other than "
-        f"passenger ({', '.join(f'{t}: {classes[t]}' for t in other[:6])}); vehicles the "
-        "method does not drive, as mixed traffic, are not built on this path"
-    )
+def _not_driven(vehicles: list[ScenarioVehicle], classes: dict[str, str]) -> dict[str, int]:
+    """Vehicles of a class other than ``passenger`` (SUMO drives them in mixed traffic), by
+    class."""
+    out: dict[str, int] = {}
+    for v in vehicles:
+        c = classes.get(v.type_id, "passenger")
+        if c != "passenger":
+            out[c] = out.get(c, 0) + 1
+    return dict(sorted(out.items()))
 
 
 __all__ = ["NET_KEYS", "run_kuramoto"]

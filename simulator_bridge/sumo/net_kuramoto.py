@@ -79,6 +79,11 @@ class NetKuramotoControl:
         #: approach): vehicle -> the movement at whose stop line they yield as a fallback vehicle
         self.off_slot: dict[int, int] = {}
         self.gate.off_slot = self.off_slot
+        #: movement -> the movements in conflict with it (the foe matrix)
+        self.foes: dict[int, set[int]] = {}
+        for c in g.conflicts:
+            self.foes.setdefault(c.move_a, set()).add(c.move_b)
+            self.foes.setdefault(c.move_b, set()).add(c.move_a)
 
     def forget(self, vid: int) -> None:
         """A vehicle left: the controller, the yield rule and the off-slot list forget it."""
@@ -95,7 +100,10 @@ class NetKuramotoControl:
                             obs.leader_same_segment)
         self.slots.add(obs.ids, out.slot_miss)
         jerk = np.asarray(out.jerk_mps3, dtype=np.float64).copy()
-        hold, cross = self._yield_at_boxes(obs)
+        mine = np.array([self.plant.is_controlled(int(i)) for i in obs.ids], dtype=bool)
+        if not mine.all():
+            self._yield_to_others(obs, mine)
+        hold, cross = self._yield_at_boxes(obs, mine)
         if cross.any():
             jerk[cross] = crossing_jerk(obs.v_mps[cross], obs.a_mps2[cross], self.yp)
         jerk, braked = _car_following(state, jerk, obs.leader, obs.leader_s_m, hold, self.sup,
@@ -109,16 +117,41 @@ class NetKuramotoControl:
         nx = int(obs.next_seg[k])
         return self.move_of.get((int(obs.seg[k]), nx), -1) if nx >= 0 else -1
 
-    def _yield_at_boxes(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+    def _yield_to_others(self, obs: Observation, mine: np.ndarray) -> None:
+        """Mixed traffic: a vehicle the method does not drive (SUMO's driver: a bus, another
+        class) keeps SUMO's rules; every one of ours whose next movement conflicts with the
+        movement such a vehicle is on or takes next yields at its stop line (off its slot),
+        if it can still stop there."""
+        theirs: set[int] = set()
+        for k in np.flatnonzero(~mine).tolist():
+            theirs.add(int(obs.move[k]))
+            theirs.add(self._next_move(obs, k))
+        theirs.discard(-1)
+        sup = self.sup
+        d_em = stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
+                               sup.emergency_jerk_mps3)
+        for k in np.flatnonzero(mine).tolist():
+            mn = self._next_move(obs, k)
+            vid = int(obs.ids[k])
+            if (mn < 0 or vid in self.off_slot or mn in self.fallback
+                    or not self.foes.get(mn, set()) & theirs):
+                continue
+            if obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
+                self.off_slot[vid] = mn
+
+    def _yield_at_boxes(self, obs: Observation,
+                        mine: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The hold position of every vehicle (``inf``: none) and the mask of those crossing
         by their profile: a fallback (or off-slot) vehicle near its stop line is held unless
-        the yield rule releases it."""
+        the yield rule releases it (vehicles SUMO drives, ``~mine``, are never held)."""
         gate, off_slot, seg_len, box = self.gate, self.off_slot, self.seg_len, self.box
         n = obs.ids.size
         hold = np.full(n, math.inf)
         cross = np.zeros(n, dtype=bool)
         cands: list[tuple[int, Candidate]] = []
         for k in range(n):
+            if not mine[k]:
+                continue
             vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
             m = int(obs.move[k])
             in_box = m >= 0 and s < -seg_len[sg]

@@ -120,6 +120,7 @@ class NetSumoPlant(SumoStepper):
         self, backend: ModuleType, d: RoadDesign, demand: Demand, dt_s: float,
         depart_speed_mps: float, type_id: str = "DEFAULT_VEHTYPE",
         type_ids: Sequence[str] | None = None, nominal_length_m: float | None = None,
+        stops: Sequence[Sequence[Sequence[tuple[str, str]]]] | None = None,
     ) -> None:
         self._init_stepper(backend, demand.n, dt_s)
         self.d = d
@@ -163,6 +164,8 @@ class NetSumoPlant(SumoStepper):
                 departLane=str(lane_edge(first)[1]) if self.lane_level else "0",
                 departPos="base", departSpeed=f"{depart_speed_mps:.3f}",
             )
+            for st in stops[v] if stops is not None else ():
+                _add_stop(backend, str(v), dict(st))
         #: per vehicle, its length beyond the nominal one [m] (a leader's rear is that much
         #: nearer than a nominal car's: the leaders' positions are shifted by it)
         self.extra_length_m = np.zeros(demand.n)
@@ -281,6 +284,22 @@ class NetSumoPlant(SumoStepper):
                         leader[k], lead_s[k] = j, ls
                     break
         return leader, lead_s, same, merging
+
+
+def _add_stop(backend: ModuleType, vid: str, st: dict[str, str]) -> None:
+    """One stop of a scenario vehicle's route (as SUMO's vehroute output wrote it) on the
+    vehicle added by TraCI: at a bus stop, or at a lane position."""
+    duration = float(st.get("duration", "-1"))
+    until = float(st.get("until", "-1"))
+    if "busStop" in st:
+        backend.vehicle.setBusStop(vid, st["busStop"], duration=duration, until=until)
+    elif "lane" in st:
+        edge, idx = lane_edge(st["lane"])
+        backend.vehicle.setStop(vid, edge, pos=float(st.get("endPos", "1")), laneIndex=idx,
+                                duration=duration, until=until)
+    else:
+        raise ValueError(f"vehicle {vid}: stop {st} is neither at a busStop nor on a lane "
+                         "(other stopping places are not set on this path)")
 
 
 __all__ = ["LEADER_RANGE_M", "MAX_HOPS", "NetSumoPlant", "net_demand", "served_movements"]

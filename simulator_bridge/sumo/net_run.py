@@ -115,7 +115,8 @@ def run_net(
     d: RoadDesign, scenario: Scenario, net_file: Path, *, controller: str, rate_veh_h: float,
     out_dir: Path, sumo_home: str | None = None, demand: Demand | None = None,
     type_ids: list[str] | None = None, vtype_file: Path | None = None,
-    ssm_file: Path | None = None,
+    ssm_file: Path | None = None, controlled: np.ndarray | None = None,
+    route_stops: list[tuple[tuple[tuple[str, str], ...], ...]] | None = None,
 ) -> tuple[RunResult, dict[str, object]]:
     """Run ``scenario``'s demand (its seed, duration, drain and turn share; ``rate_veh_h`` per
     entry), or the given ``demand`` (a SUMO scenario's own vehicles, of the vehicle types
@@ -123,7 +124,11 @@ def run_net(
     leaders' positions are shifted by their length beyond the scenario's car), on ``net_file``
     under ``controller``; the :class:`RunResult` and the summary block
     (:func:`simulate.summarize`'s keys, :func:`sumo_run.sumo_keys`' and ``fallback``). With
-    ``ssm_file`` every vehicle carries SUMO's SSM device writing it."""
+    ``ssm_file`` every vehicle carries SUMO's SSM device writing it. Under ``kuramoto``,
+    ``controlled`` (per demand vehicle; None: all) names the vehicles the method drives; the
+    others are SUMO's drivers in mixed traffic (the signals off, SUMO's right of way; ours
+    yield to them: :class:`~simulator_bridge.sumo.net_kuramoto.NetKuramotoControl`).
+    ``route_stops``: per demand vehicle, its stops (SUMO's vehroute attributes)."""
     if controller not in ("kuramoto", "baseline"):
         raise ValueError(f"controller {controller!r}: expected kuramoto or baseline")
     t0 = time.perf_counter()
@@ -140,7 +145,8 @@ def run_net(
     try:
         plant = NetSumoPlant(
             mod, d, dem, dt, d.params.speed_mps, NET_VTYPE, type_ids=type_ids,
-            nominal_length_m=scenario.vehicle.length_m if type_ids is not None else None)
+            nominal_length_m=scenario.vehicle.length_m if type_ids is not None else None,
+            stops=route_stops)
         veh = scenario.vehicle
         ep = Episode(
             plant, NetSafetyMonitor(d.graph, veh.length_m, veh.width_m, d.params.safety_distance_m),
@@ -159,6 +165,9 @@ def run_net(
             plant.controlled_max_speed_mps = scenario_tracker_params(scenario).v_max_mps
             if plant.lane_level:
                 plant.controlled_lane_change_mode = 0  # the planned lanes are kept
+            plant.controlled = controlled
+            for tls in mod.trafficlight.getIDList():  # the method runs the junctions
+                mod.trafficlight.setProgram(tls, "off")
             ctl = NetKuramotoControl(d, scenario, plant, slots)
             gate = ctl.gate
             ep.run(counted(ctl), forget=ctl.forget, t_end_s=t_end)

@@ -25,12 +25,15 @@ from simulator_bridge.sumo.lane_graph import LANE_LEVEL, plan_lanes
 
 @dataclass(frozen=True)
 class ScenarioVehicle:
-    """One vehicle of the scenario: id, planned departure [s], route edges, vehicle type."""
+    """One vehicle of the scenario: id, planned departure [s], route edges, vehicle type and
+    its stops (the attributes of each ``<stop>`` of its route: ``busStop``, ``duration``,
+    ``until``, ...)."""
 
     id: str
     depart_s: float
     edges: tuple[str, ...]
     type_id: str
+    stops: tuple[tuple[tuple[str, str], ...], ...] = ()
 
 
 def scenario_vehicles(tripinfo: Path, vehroutes: Path) -> tuple[list[ScenarioVehicle], int]:
@@ -57,8 +60,9 @@ def scenario_vehicles(tripinfo: Path, vehroutes: Path) -> tuple[list[ScenarioVeh
                 route = dist.find("route") if dist is not None else None
             if vid in planned and route is not None:
                 dep, typ = planned[vid]
+                stops = tuple(tuple(sorted(st.attrib.items())) for st in el.iter("stop"))
                 out.append(ScenarioVehicle(vid, dep, tuple(route.attrib["edges"].split()),
-                                           el.attrib.get("type", typ)))
+                                           el.attrib.get("type", typ), stops))
             el.clear()
     out.sort(key=lambda v: (v.depart_s, v.id))
     return out, never

@@ -31,6 +31,9 @@ from simulator_bridge.sumo.sumocfg_demand import open_xml
 MULTI_LANE = "multi-lane approaches"
 #: The --net path drives one car type.
 VEHICLE_TYPES = "vehicle types"
+#: The additional elements that a vehicle's ``<stop>`` may name.
+STOPPING_PLACES = frozenset({"busStop", "trainStop", "containerStop", "parkingArea",
+                             "chargingStation"})
 #: A route of the scenario that the designed graph does not hold.
 ROUTES = "routes"
 #: The --net design refused the network.
@@ -87,13 +90,17 @@ def kuramoto_blockers(sc: SumoScenario) -> dict[str, str]:
 
 def scenario_vtypes(sc: SumoScenario, out_file: Path) -> dict[str, str]:
     """Copy every ``<vType>`` of ``sc``'s route and additional files (also those inside a
-    ``vTypeDistribution``, without their ``probability``) into ``out_file``, an additional
+    ``vTypeDistribution``, without their ``probability``) and every stopping place (bus stop,
+    parking area, ...: the vehicles' stops refer to them) into ``out_file``, an additional
     file for SUMO; returns type id -> vClass (SUMO's default ``passenger`` where unset)."""
     root = ET.Element("additional")
     classes: dict[str, str] = {}
     for path in (*sc.route_files, *sc.additional_files):
         with open_xml(path) as fh:
             for _ev, el in ET.iterparse(fh, events=("end",)):
+                if el.tag in STOPPING_PLACES:
+                    root.append(el)
+                    continue
                 if el.tag != "vType" or el.attrib.get("id") in classes:
                     continue
                 el.attrib.pop("probability", None)

@@ -152,3 +152,69 @@ def test_planned_lanes_are_kept_in_sumo_to_the_box(net: Path) -> None:
     assert on_wc == {0: {"WC_1"}, 1: {"WC_0"}}
     assert ":C_6_0" in seen[0] and ":C_5_0" in seen[1]
     assert "CN_0" in seen[0] and "CE_0" in seen[1]
+
+
+def bus_scenario(tmp: Path) -> Path:
+    """The junction of :func:`t_net` signalised, cars on every movement and a bus line W->E
+    (vClass bus, SUMO's driver) serving a stop on WC; a .sumocfg of 150 s."""
+    (tmp / "t.nod.xml").write_text(
+        '<nodes><node id="C" x="0" y="0" type="traffic_light"/>'
+        '<node id="N" x="0" y="100" type="dead_end"/><node id="S" x="0" y="-100" type="dead_end"/>'
+        '<node id="E" x="100" y="0" type="dead_end"/><node id="W" x="-200" y="0" type="dead_end"/>'
+        "</nodes>"
+    )
+    t_net_edges = (tmp / "t.edg.xml")
+    t_net_edges.write_text("<edges>" + "".join(
+        f'<edge id="{i}" from="{a}" to="{b}" numLanes="{n}" priority="{p}"/>'
+        for i, a, b, n, p in (("WC", "W", "C", 2, 2), ("CE", "C", "E", 1, 2),
+                              ("EC", "E", "C", 1, 2), ("CW", "C", "W", 1, 2),
+                              ("SC", "S", "C", 1, 1), ("CN", "C", "N", 1, 1))) + "</edges>")
+    subprocess.run(
+        [str(sumo_binary("netconvert")), "--node-files", "t.nod.xml", "--edge-files",
+         "t.edg.xml", "--no-turnarounds", "true", "-o", "t.net.xml"],
+        cwd=tmp, check=True, capture_output=True,
+    )
+    (tmp / "stops.add.xml").write_text(
+        '<additional><busStop id="halt" lane="WC_0" startPos="60" endPos="80"/></additional>')
+    flows = "".join(
+        f'<flow id="{fid}" from="{a}" to="{b}" begin="0" end="100" period="{p}"/>'
+        for fid, a, b, p in (("we", "WC", "CE", 12), ("wn", "WC", "CN", 20),
+                             ("sw", "SC", "CW", 25), ("ew", "EC", "CW", 15)))
+    (tmp / "t.rou.xml").write_text(
+        '<routes><vType id="bus" vClass="bus"/>' + flows +
+        '<flow id="line" type="bus" from="WC" to="CE" begin="5" end="100" period="40">'
+        '<stop busStop="halt" duration="10"/></flow></routes>')
+    (tmp / "t.sumocfg").write_text(
+        '<configuration><input><net-file value="t.net.xml"/><route-files value="t.rou.xml"/>'
+        '<additional-files value="stops.add.xml"/></input>'
+        '<time><begin value="0"/><end value="150"/></time></configuration>')
+    return tmp / "t.sumocfg"
+
+
+def test_a_bus_line_is_served_in_mixed_traffic(tmp_path: Path) -> None:
+    """Buses are SUMO's drivers among the method's cars: they reach the end of their line
+    and serve their stop (SUMO's stop time at least the stop's duration), with no collision;
+    the method drives the cars (the buses are not counted as driven)."""
+    import json
+    import xml.etree.ElementTree as ET
+
+    from kv2x.cli import main
+
+    cfg = bus_scenario(tmp_path)
+    out = tmp_path / "out"
+    assert main(["sumo", "run", "--sumocfg", str(cfg), "--controller", "both",
+                 "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert "kuramoto" in s["runs"], s["not_run"]
+    k = s["runs"]["kuramoto"]
+    assert s["kuramoto_checks"]["not_driven_by_class"] == {"bus": 3}
+    for key in ("collisions", "teleports"):
+        assert k[key] == 0, key
+    trips = ET.parse(out / "kuramoto" / "tripinfo_net_kuramoto.xml").getroot()
+    buses = [t.attrib for t in trips if t.attrib["vType"] == "bus"]
+    assert len(buses) == 3
+    for b in buses:
+        assert float(b["arrival"]) > 0 and b["arrivalLane"] == "CE_0"
+        assert float(b["stopTime"]) >= 10.0
+    cars = [t.attrib for t in trips if t.attrib["vType"] != "bus"]
+    assert len(cars) > 20

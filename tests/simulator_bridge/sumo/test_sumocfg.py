@@ -183,14 +183,12 @@ def test_baselines_on_game_cross(tmp_path: Path, capsys: pytest.CaptureFixture[s
 def test_kuramoto_alone_that_cannot_run_exits_nonzero(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    # the square's emergency vehicles (vClass emergency) are not driven by the method, and
-    # mixed traffic is not built on this path: said, with the count, not ignored
-    cfg = _wheel_cross().parent / "square.sumocfg"
-    code = main(["sumo", "run", "--sumocfg", str(cfg), "--end", "60",
-                 "--controller", "kuramoto", "--out", str(tmp_path / "o")])
+    # the method's path starts SUMO at 0 s: a later --begin is refused, with the reason
+    code = main(["sumo", "run", "--sumocfg", str(_wheel_cross()), "--begin", "30", "--end",
+                 "60", "--controller", "kuramoto", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert code == 3, err
-    assert "--controller kuramoto: not run" in err and "ev1: emergency" in err
+    assert "--controller kuramoto: not run" in err and "--begin must be 0" in err
 
 
 def test_flags_it_does_not_apply_are_refused(
