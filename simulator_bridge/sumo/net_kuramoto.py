@@ -74,6 +74,7 @@ class NetKuramotoControl:
         self.gate = FallbackYield(g, self.fallback, yp, d_stop)
         self.move_of = {(m.from_segment, m.to_segment): m.index for m in g.movements}
         self.seg_len, self.box = plant.length_m, plant.box_m
+        self.length_m = scenario.vehicle.length_m
         self.horizon_m = yp.v_max_mps * YIELD_HORIZON_S
         #: phased vehicles pushed off their slot (the car-following rule braked them on the
         #: approach): vehicle -> the movement at whose stop line they yield as a fallback vehicle
@@ -188,11 +189,33 @@ class NetKuramotoControl:
         sup = self.sup
         d_em = stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
                                sup.emergency_jerk_mps3)
-        lost = braked | (obs.v_mps < STOP_SPEED_MPS)
+        lost = braked | (obs.v_mps < STOP_SPEED_MPS) | self._exit_blocked(obs)
         for k in np.flatnonzero(lost & ~cross & ~np.isfinite(hold)).tolist():
             mn = self._next_move(obs, k)
             if mn >= 0 and obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
                 self.off_slot[int(obs.ids[k])] = mn
+
+    def _exit_blocked(self, obs: Observation) -> np.ndarray:
+        """The vehicles on an approach whose leader, beyond the stop line, would stop (from
+        its state now, at the emergency deceleration) so near that they would stand with their
+        rear still in the box: the box is kept clear, they yield at the stop line instead
+        (a queue reaching back from the exit)."""
+        n = obs.ids.size
+        out = np.zeros(n, dtype=bool)
+        k = np.flatnonzero((obs.leader >= 0) & ~obs.leader_same_segment
+                           & (obs.s_m < 0.0))
+        if not k.size:
+            return out
+        sup, plant = self.sup, self.plant
+        lr = obs.leader[k]
+        d_l = stop_distance_m(obs.v_mps[lr], obs.a_mps2[lr], sup.emergency_decel_mps2,
+                              sup.emergency_jerk_mps3)
+        free_m = obs.leader_s_m[k] + d_l - (sup.headway_m + sup.headway_margin_m)
+        nxt = np.array([self._next_move(obs, int(i)) for i in k], dtype=np.int64)
+        own = self.length_m + plant.extra_length_m[obs.ids[k]]
+        need = np.where(nxt >= 0, self.box[np.maximum(nxt, 0)], -np.inf) + own
+        out[k] = (nxt >= 0) & (free_m < need)
+        return out
 
     def _others(self, obs: Observation, hold: np.ndarray) -> list[Approach]:
         """Every vehicle's passages of the boxes ahead within the horizon, and the vehicles
