@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 #: Keys of the --net run's summary carried into the kuramoto run's block.
 NET_KEYS = ("sumo_fuel_g_mean", "fuel_g_mean", "collisions", "monitor_collisions",
             "headway_violations", "conflicts", "teleports", "pet_s_min", "slot_misses",
-            "fallback", "wall_s")
+            "fallback", "vehicles_not_driven", "wall_s")
 
 
 def run_kuramoto(

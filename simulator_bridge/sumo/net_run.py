@@ -125,8 +125,9 @@ def run_net(
     under ``controller``; the :class:`RunResult` and the summary block
     (:func:`simulate.summarize`'s keys, :func:`sumo_run.sumo_keys`' and ``fallback``). With
     ``ssm_file`` every vehicle carries SUMO's SSM device writing it. Under ``kuramoto``,
-    ``controlled`` (per demand vehicle; None: all) names the vehicles the method drives; the
-    others are SUMO's drivers in mixed traffic (the signals off, SUMO's right of way; ours
+    ``controlled`` (per demand vehicle; None: all) names the vehicles the method may drive (it
+    drives those no longer than the design's safety distance); the others are SUMO's drivers
+    in mixed traffic (the signals off, SUMO's right of way; ours
     yield to them: :class:`~simulator_bridge.sumo.net_kuramoto.NetKuramotoControl`).
     ``route_stops``: per demand vehicle, its stops (SUMO's vehroute attributes)."""
     if controller not in ("kuramoto", "baseline"):
@@ -165,7 +166,8 @@ def run_net(
             plant.controlled_max_speed_mps = scenario_tracker_params(scenario).v_max_mps
             if plant.lane_level:
                 plant.controlled_lane_change_mode = 0  # the planned lanes are kept
-            plant.controlled = controlled
+            plant.controlled = _driven(plant, controlled, scenario.vehicle.length_m,
+                                       d.params.safety_distance_m)
             for tls in mod.trafficlight.getIDList():  # the method runs the junctions
                 mod.trafficlight.setProgram(tls, "off")
             ctl = NetKuramotoControl(d, scenario, plant, slots)
@@ -195,7 +197,20 @@ def run_net(
     out["sumo_fuel_ratio_to_model"] = _fuel_ratio(res, out["sumo_fuel_g_mean"])
     out["fallback"] = _fallback_block(d, dem, gate)
     out["teleports"] = teleports
+    if plant.controlled is not None:
+        out["vehicles_not_driven"] = int((~plant.controlled).sum())
     return res, out
+
+
+def _driven(plant: NetSumoPlant, controlled: np.ndarray | None, nominal_m: float,
+            safety_m: float) -> np.ndarray | None:
+    """The vehicles the method drives: those of ``controlled`` (None: all) no longer than the
+    design's safety distance (the slots keep vehicles of up to that length apart; a longer
+    one, a bus or a truck, is SUMO's driver in mixed traffic)."""
+    fits = plant.extra_length_m + nominal_m <= safety_m
+    if controlled is None and bool(fits.all()):
+        return None
+    return fits if controlled is None else np.asarray(controlled, dtype=bool) & fits
 
 
 def _fuel_ratio(res: RunResult, theirs: object) -> float | None:
