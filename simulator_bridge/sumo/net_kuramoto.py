@@ -105,6 +105,8 @@ class NetKuramotoControl:
         if not mine.all():
             self._yield_to_others(obs, mine)
         hold, cross = self._yield_at_boxes(obs, mine)
+        if not mine.all():
+            self.plant.ignored_by_others(obs.ids[np.isfinite(hold)].tolist())
         if cross.any():
             jerk[cross] = crossing_jerk(obs.v_mps[cross], obs.a_mps2[cross], self.yp)
         jerk, braked = _car_following(state, jerk, obs.leader, obs.leader_s_m, hold, self.sup,
@@ -219,11 +221,16 @@ class NetKuramotoControl:
 
     def _others(self, obs: Observation, hold: np.ndarray) -> list[Approach]:
         """Every vehicle's passages of the boxes ahead within the horizon, and the vehicles
-        the demand inserts within it."""
+        the demand inserts within it. A vehicle behind a held one on its lane (not in the box)
+        cannot reach that box before it and counts as held there too."""
         plant, seg_len, box = self.plant, self.seg_len, self.box
         dem = plant.demand
         res: list[Approach] = []
         routes, rmoves = dem.routes, dem.route_moves
+        held_front: dict[int, float] = {}  # segment -> the foremost held vehicle's position
+        for k in np.flatnonzero(np.isfinite(hold)).tolist():
+            sg = int(obs.seg[k])
+            held_front[sg] = max(held_front.get(sg, -math.inf), float(obs.s_m[k]))
         for k in range(obs.ids.size):
             vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
             v, a = float(obs.v_mps[k]), float(obs.a_mps2[k])
@@ -235,7 +242,9 @@ class NetKuramotoControl:
             while (h + 1 < routes.shape[1] and routes[vid, h + 1] >= 0
                    and prog > -self.horizon_m):
                 mn = int(rmoves[vid, h + 1])
-                res.append(Approach(vid, mn, prog, v, a, held=first and math.isfinite(hold[k])))
+                queued = s < held_front.get(sg, -math.inf) and s >= -seg_len[sg]
+                res.append(Approach(vid, mn, prog, v, a,
+                                    held=first and (math.isfinite(hold[k]) or queued)))
                 first = False
                 h += 1
                 prog -= box[mn] + seg_len[int(routes[vid, h])]

@@ -174,6 +174,17 @@ class NetSumoPlant(SumoStepper):
             self.extra_length_m = np.maximum(
                 np.array([tl[t] for t in types]) - nominal_length_m, 0.0)
         self.hop = np.zeros(demand.n, dtype=np.int64)
+        self._ignored: dict[str, str] = {}  # SUMO driver -> the ids it ignores
+
+    def ignored_by_others(self, vehicle_ids: Sequence[int]) -> None:
+        """SUMO's drivers (the vehicles not externally driven) do not wait at a junction for
+        ``vehicle_ids`` (SUMO's ``junctionModel.ignoreIDs``): ours held at their stop lines,
+        which wait for them."""
+        ids = " ".join(str(v) for v in sorted(vehicle_ids))
+        for vid in self._active:
+            if not self.is_controlled(int(vid)) and self._ignored.get(vid) != ids:
+                self.sumo.vehicle.setParameter(vid, "junctionModel.ignoreIDs", ids)
+                self._ignored[vid] = ids
 
     def observe(self) -> Observation:
         """SUMO's active vehicles in the segment frame, with leaders along their routes."""
