@@ -20,6 +20,8 @@ from typing import TYPE_CHECKING
 from simulator_bridge.sumo.sumocfg import SumoScenario
 
 if TYPE_CHECKING:
+    from agent.scenario.model import Scenario
+    from infrastructure.roads.design import RoadDesign
     from simulator_bridge.sumo.scenario_demand import ScenarioVehicle
 
 #: Keys of the --net run's summary carried into the kuramoto run's block.
@@ -36,7 +38,6 @@ def run_kuramoto(
     import numpy as np
 
     from agent.design.milp import DesignOptError
-    from agent.scenario.model import load_scenario
     from infrastructure.roads.graph import RoadGraphError
     from kv2x.cli_design_net import net_design
     from simulator_bridge.sumo.net_import import SumoImportError
@@ -71,11 +72,7 @@ def run_kuramoto(
                  "vehicle_types": types})
     info["not_driven_by_class"] = _not_driven(vehicles, classes)
     unrouted = undeparted_waits(act / "tripinfo.xml") if never else ()
-    scenario = load_scenario("paper")
-    scenario = scenario.model_copy(update={
-        "demand": scenario.demand.model_copy(update={"duration_s": sc.end_s - sc.begin_s}),
-        "sim": scenario.sim.model_copy(update={"drain_s": 0.0}),
-    })
+    scenario = _paper_scenario(sc)
     try:
         d = net_design(scenario, str(sc.net_file), "lanes")
     except (SumoImportError, RoadGraphError, DesignOptError) as err:
@@ -106,11 +103,26 @@ def run_kuramoto(
     run["sumo_ssm"] = read_ssm(out / "kuramoto" / "ssm.xml")
     run["design_speed_mps"] = d.params.speed_mps
     run["plant"] = "sumo"
-    info["design"] = {"wavelength_m": d.params.wavelength_m, "speed_mps": d.params.speed_mps,
-                      "lane_segments": len(d.graph.segments),
-                      "lane_connections": len(d.graph.movements),
-                      "conflicts": len(d.graph.conflicts)}
+    info["design"] = _design_info(d)
     return run, blockers, info
+
+
+def _paper_scenario(sc: SumoScenario) -> Scenario:
+    """The paper scenario's design values over ``sc``'s window (no drain, as the baselines)."""
+    from agent.scenario.model import load_scenario
+
+    scenario = load_scenario("paper")
+    return scenario.model_copy(update={
+        "demand": scenario.demand.model_copy(update={"duration_s": sc.end_s - sc.begin_s}),
+        "sim": scenario.sim.model_copy(update={"drain_s": 0.0}),
+    })
+
+
+def _design_info(d: RoadDesign) -> dict[str, object]:
+    """What was designed: the design values and the lane-level graph's size."""
+    return {"wavelength_m": d.params.wavelength_m, "speed_mps": d.params.speed_mps,
+            "lane_segments": len(d.graph.segments), "lane_connections": len(d.graph.movements),
+            "conflicts": len(d.graph.conflicts)}
 
 
 def _not_driven(vehicles: list[ScenarioVehicle], classes: dict[str, str]) -> dict[str, int]:

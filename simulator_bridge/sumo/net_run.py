@@ -125,10 +125,8 @@ def run_net(
     under ``controller``; the :class:`RunResult` and the summary block
     (:func:`simulate.summarize`'s keys, :func:`sumo_run.sumo_keys`' and ``fallback``). With
     ``ssm_file`` every vehicle carries SUMO's SSM device writing it. Under ``kuramoto``,
-    ``controlled`` (per demand vehicle; None: all) names the vehicles the method may drive (it
-    drives those no longer than the design's safety distance); the others are SUMO's drivers
-    in mixed traffic (the signals off, SUMO's right of way; ours
-    yield to them: :class:`~simulator_bridge.sumo.net_kuramoto.NetKuramotoControl`).
+    ``controlled`` (per demand vehicle; None: all) names the vehicles the method may drive
+    (:func:`_driven`); the others are SUMO's drivers in mixed traffic (:func:`_take_over`).
     ``route_stops``: per demand vehicle, its stops (SUMO's vehroute attributes)."""
     if controller not in ("kuramoto", "baseline"):
         raise ValueError(f"controller {controller!r}: expected kuramoto or baseline")
@@ -162,14 +160,7 @@ def run_net(
             return counting_stops(control, stops, lambda ids: plant.hop[ids])
 
         if controller == "kuramoto":
-            plant.external_control = True
-            plant.controlled_max_speed_mps = scenario_tracker_params(scenario).v_max_mps
-            if plant.lane_level:
-                plant.controlled_lane_change_mode = 0  # the planned lanes are kept
-            plant.controlled = _driven(plant, controlled, scenario.vehicle.length_m,
-                                       d.params.safety_distance_m)
-            for tls in mod.trafficlight.getIDList():  # the method runs the junctions
-                mod.trafficlight.setProgram(tls, "off")
+            _take_over(plant, mod, scenario, d, controlled)
             ctl = NetKuramotoControl(d, scenario, plant, slots)
             gate = ctl.gate
             ep.run(counted(ctl), forget=ctl.forget, t_end_s=t_end)
@@ -195,11 +186,24 @@ def run_net(
                          plant.collision_events))
     out["sumo_fuel_idle_gps"] = idle_gps
     out["sumo_fuel_ratio_to_model"] = _fuel_ratio(res, out["sumo_fuel_g_mean"])
-    out["fallback"] = _fallback_block(d, dem, gate)
-    out["teleports"] = teleports
+    out.update({"fallback": _fallback_block(d, dem, gate), "teleports": teleports})
     if plant.controlled is not None:
         out["vehicles_not_driven"] = int((~plant.controlled).sum())
     return res, out
+
+
+def _take_over(plant: NetSumoPlant, mod: Any, scenario: Scenario, d: RoadDesign,
+               controlled: np.ndarray | None) -> None:
+    """The method drives its vehicles (speedMode 0, the tracker's top speed, their planned
+    lanes kept on a lane-level graph) and runs the junctions (SUMO's signals off)."""
+    plant.external_control = True
+    plant.controlled_max_speed_mps = scenario_tracker_params(scenario).v_max_mps
+    if plant.lane_level:
+        plant.controlled_lane_change_mode = 0
+    plant.controlled = _driven(plant, controlled, scenario.vehicle.length_m,
+                               d.params.safety_distance_m)
+    for tls in mod.trafficlight.getIDList():
+        mod.trafficlight.setProgram(tls, "off")
 
 
 def _driven(plant: NetSumoPlant, controlled: np.ndarray | None, nominal_m: float,
