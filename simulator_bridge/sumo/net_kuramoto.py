@@ -177,16 +177,25 @@ class NetKuramotoControl:
                     float(obs.leader_s_m[k]), float(obs.v_mps[lead]) if lead >= 0 else 0.0,
                 )))
         if cands:
-            # one release per junction and step: a vehicle queued behind a held one counts as
-            # held there (:meth:`_others`), which is true only while that one stays held
+            # at most one release per junction and step, the longest held first: a vehicle
+            # queued behind a held one counts as held there (:meth:`_others`), which is true
+            # only while that one stays held
             since = gate.report.held_since_s  # every candidate's wait counts from now on
             for _, c in cands:
                 since.setdefault(c.vehicle_id, obs.t_s)
-            first: dict[str, Candidate] = {}
+            by_junction: dict[str, list[Candidate]] = {}
             for _, c in sorted(cands, key=lambda kc: (since[kc[1].vehicle_id],
                                                       kc[1].vehicle_id)):
-                first.setdefault(self.d.graph.movements[c.move].junction, c)
-            released = gate.step(obs.t_s, list(first.values()), self._others(obs, hold))
+                j = self.d.graph.movements[c.move].junction
+                by_junction.setdefault(j, []).append(c)
+            others = self._others(obs, hold)
+            released: set[int] = set()
+            for cs in by_junction.values():
+                for c in cs:
+                    got = gate.step(obs.t_s, [c], others)
+                    if got:
+                        released |= got
+                        break
             for k, c in cands:
                 if c.vehicle_id in released:
                     hold[k], cross[k] = math.inf, True
