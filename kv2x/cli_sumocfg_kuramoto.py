@@ -15,12 +15,19 @@ is a reason in ``not_run``, and no number is given.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from simulator_bridge.sumo.sumocfg import SumoScenario
 
+if TYPE_CHECKING:
+    from agent.scenario.model import Scenario
+    from infrastructure.roads.design import RoadDesign
+    from simulator_bridge.sumo.scenario_demand import ScenarioVehicle
+
 #: Keys of the --net run's summary carried into the kuramoto run's block.
 NET_KEYS = ("sumo_fuel_g_mean", "fuel_g_mean", "collisions", "monitor_collisions",
-            "headway_violations", "conflicts", "teleports", "pet_s_min", "wall_s")
+            "headway_violations", "conflicts", "teleports", "pet_s_min", "slot_misses",
+            "fallback", "vehicles_not_driven", "wall_s")
 
 
 def run_kuramoto(
@@ -28,21 +35,27 @@ def run_kuramoto(
 ) -> tuple[dict[str, object] | None, dict[str, str], dict[str, object]]:
     """The kuramoto run's block (None if it cannot run), the blockers (cause -> why) and
     what was checked."""
+    import numpy as np
+
     from agent.design.milp import DesignOptError
-    from agent.scenario.model import load_scenario
     from infrastructure.roads.graph import RoadGraphError
     from kv2x.cli_design_net import net_design
     from simulator_bridge.sumo.net_import import SumoImportError
     from simulator_bridge.sumo.net_run import run_net
     from simulator_bridge.sumo.scenario_baselines import expand_demand
-    from simulator_bridge.sumo.scenario_demand import scenario_demand, scenario_vehicles
+    from simulator_bridge.sumo.scenario_demand import (
+        scenario_demand,
+        scenario_vehicles,
+        undeparted_waits,
+    )
     from simulator_bridge.sumo.scenario_kuramoto import (
         DESIGN,
         ROUTES,
-        VEHICLE_TYPES,
         boundary_delays,
         kuramoto_blockers,
+        scenario_vtypes,
     )
+    from simulator_bridge.sumo.ssm import read_ssm
 
     blockers = kuramoto_blockers(sc)
     info: dict[str, object] = {}
@@ -52,28 +65,20 @@ def run_kuramoto(
     if not (act / "vehroutes.xml").is_file():
         expand_demand(sc, act, home)
     vehicles, never = scenario_vehicles(act / "tripinfo.xml", act / "vehroutes.xml")
+    vtype_file = out / "kuramoto" / "vtypes.add.xml"
+    classes = scenario_vtypes(sc, vtype_file)
     types = sorted({v.type_id for v in vehicles})
     info.update({"vehicles": len(vehicles), "never_inserted_in_actuated": never,
                  "vehicle_types": types})
-    if len(types) > 1:
-        blockers[VEHICLE_TYPES] = (
-            f"the scenario's vehicles are of {len(types)} types ({', '.join(types[:6])}); the "
-            "--net path drives one car type (other vehicle types as mixed traffic are not built)"
-        )
-    if never:
-        blockers[ROUTES] = (f"{never} vehicles were never inserted in the actuated run, so "
-                            "their routes are not known")
-    scenario = load_scenario("paper")
-    scenario = scenario.model_copy(update={
-        "demand": scenario.demand.model_copy(update={"duration_s": sc.end_s - sc.begin_s}),
-        "sim": scenario.sim.model_copy(update={"drain_s": 0.0}),
-    })
+    info["not_driven_by_class"] = _not_driven(vehicles, classes)
+    unrouted = undeparted_waits(act / "tripinfo.xml") if never else ()
+    scenario = _paper_scenario(sc)
     try:
-        d = net_design(scenario, str(sc.net_file), "single")
+        d = net_design(scenario, str(sc.net_file), "lanes")
     except (SumoImportError, RoadGraphError, DesignOptError) as err:
         blockers[DESIGN] = f"kv2x design --net refuses the network: {err}"
         return None, blockers, info
-    dem, _ids, bad = scenario_demand(d, vehicles, sc.begin_s)
+    dem, ids, bad = scenario_demand(d, vehicles, sc.begin_s)
     if bad:
         blockers[ROUTES] = (f"{len(bad)} of {len(vehicles)} routes leave the designed graph "
                             f"({'; '.join(bad[:3])})")
@@ -82,17 +87,53 @@ def run_kuramoto(
     if sc.begin_s != 0.0:
         blockers[DESIGN] = "the --net path starts SUMO at 0 s: --begin must be 0"
         return None, blockers, info
+    by_id = {v.id: v for v in vehicles}
+    held = [by_id[i] for i in ids]
     res, net_summary = run_net(
         d, scenario, sc.net_file, controller="kuramoto", rate_veh_h=scenario.demand.rate_veh_h,
         out_dir=out / "kuramoto", sumo_home=home, demand=dem,
+        type_ids=[v.type_id for v in held], vtype_file=vtype_file,
+        ssm_file=out / "kuramoto" / "ssm.xml",
+        controlled=np.array([classes.get(v.type_id, "passenger") == "passenger"
+                             for v in held], dtype=bool),
+        route_stops=[v.stops for v in held],
     )
-    run: dict[str, object] = {**boundary_delays(res, d, sc.end_s)}
+    run: dict[str, object] = {**boundary_delays(res, d, sc.end_s, unrouted)}
     run.update({k: net_summary.get(k) for k in NET_KEYS})
-    run["sumo_ssm"] = {"missing": "the --net path does not equip the SSM device"}
+    run["sumo_ssm"] = read_ssm(out / "kuramoto" / "ssm.xml")
     run["design_speed_mps"] = d.params.speed_mps
     run["plant"] = "sumo"
-    info["design"] = {"wavelength_m": d.params.wavelength_m, "speed_mps": d.params.speed_mps}
+    info["design"] = _design_info(d)
     return run, blockers, info
+
+
+def _paper_scenario(sc: SumoScenario) -> Scenario:
+    """The paper scenario's design values over ``sc``'s window (no drain, as the baselines)."""
+    from agent.scenario.model import load_scenario
+
+    scenario = load_scenario("paper")
+    return scenario.model_copy(update={
+        "demand": scenario.demand.model_copy(update={"duration_s": sc.end_s - sc.begin_s}),
+        "sim": scenario.sim.model_copy(update={"drain_s": 0.0}),
+    })
+
+
+def _design_info(d: RoadDesign) -> dict[str, object]:
+    """What was designed: the design values and the lane-level graph's size."""
+    return {"wavelength_m": d.params.wavelength_m, "speed_mps": d.params.speed_mps,
+            "lane_segments": len(d.graph.segments), "lane_connections": len(d.graph.movements),
+            "conflicts": len(d.graph.conflicts)}
+
+
+def _not_driven(vehicles: list[ScenarioVehicle], classes: dict[str, str]) -> dict[str, int]:
+    """Vehicles of a class other than ``passenger`` (SUMO drives them in mixed traffic), by
+    class."""
+    out: dict[str, int] = {}
+    for v in vehicles:
+        c = classes.get(v.type_id, "passenger")
+        if c != "passenger":
+            out[c] = out.get(c, 0) + 1
+    return dict(sorted(out.items()))
 
 
 __all__ = ["NET_KEYS", "run_kuramoto"]

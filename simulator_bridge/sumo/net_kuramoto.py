@@ -64,7 +64,9 @@ class NetKuramotoControl:
             v_max_mps=max(tp.v_max_mps, scenario.speed_limit_mps),
             a_max_mps2=max(tp.a_max_mps2, SumoExportConfig().accel_mps2),
             v_cross_mps=v_cross, a_cross_mps2=tp.a_max_mps2, jerk_mps3=tp.jerk_max_mps3,
-            length_m=scenario.vehicle.length_m, width_m=scenario.vehicle.width_m,
+            # the longest vehicle of the demand clears a box last
+            length_m=scenario.vehicle.length_m + float(plant.extra_length_m.max(initial=0.0)),
+            width_m=scenario.vehicle.width_m,
             headway_m=d.params.safety_distance_m, hold_margin_m=sup.hold_margin_m,
         )
         d_stop = float(stop_distance_m(np.array([v_cross]), np.array([0.0]),
@@ -72,11 +74,17 @@ class NetKuramotoControl:
         self.gate = FallbackYield(g, self.fallback, yp, d_stop)
         self.move_of = {(m.from_segment, m.to_segment): m.index for m in g.movements}
         self.seg_len, self.box = plant.length_m, plant.box_m
+        self.length_m = scenario.vehicle.length_m
         self.horizon_m = yp.v_max_mps * YIELD_HORIZON_S
         #: phased vehicles pushed off their slot (the car-following rule braked them on the
         #: approach): vehicle -> the movement at whose stop line they yield as a fallback vehicle
         self.off_slot: dict[int, int] = {}
         self.gate.off_slot = self.off_slot
+        #: movement -> the movements in conflict with it (the foe matrix)
+        self.foes: dict[int, set[int]] = {}
+        for c in g.conflicts:
+            self.foes.setdefault(c.move_a, set()).add(c.move_b)
+            self.foes.setdefault(c.move_b, set()).add(c.move_a)
 
     def forget(self, vid: int) -> None:
         """A vehicle left: the controller, the yield rule and the off-slot list forget it."""
@@ -93,7 +101,12 @@ class NetKuramotoControl:
                             obs.leader_same_segment)
         self.slots.add(obs.ids, out.slot_miss)
         jerk = np.asarray(out.jerk_mps3, dtype=np.float64).copy()
-        hold, cross = self._yield_at_boxes(obs)
+        mine = np.array([self.plant.is_controlled(int(i)) for i in obs.ids], dtype=bool)
+        if not mine.all():
+            self._yield_to_others(obs, mine)
+        hold, cross = self._yield_at_boxes(obs, mine)
+        if not mine.all():
+            self.plant.ignored_by_others(obs.ids[np.isfinite(hold)].tolist())
         if cross.any():
             jerk[cross] = crossing_jerk(obs.v_mps[cross], obs.a_mps2[cross], self.yp)
         jerk, braked = _car_following(state, jerk, obs.leader, obs.leader_s_m, hold, self.sup,
@@ -107,16 +120,41 @@ class NetKuramotoControl:
         nx = int(obs.next_seg[k])
         return self.move_of.get((int(obs.seg[k]), nx), -1) if nx >= 0 else -1
 
-    def _yield_at_boxes(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+    def _yield_to_others(self, obs: Observation, mine: np.ndarray) -> None:
+        """Mixed traffic: a vehicle the method does not drive (SUMO's driver: a bus, another
+        class) keeps SUMO's rules; every one of ours whose next movement conflicts with the
+        movement such a vehicle is on or takes next yields at its stop line (off its slot),
+        if it can still stop there."""
+        theirs: set[int] = set()
+        for k in np.flatnonzero(~mine).tolist():
+            theirs.add(int(obs.move[k]))
+            theirs.add(self._next_move(obs, k))
+        theirs.discard(-1)
+        sup = self.sup
+        d_em = stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
+                               sup.emergency_jerk_mps3)
+        for k in np.flatnonzero(mine).tolist():
+            mn = self._next_move(obs, k)
+            vid = int(obs.ids[k])
+            if (mn < 0 or vid in self.off_slot or mn in self.fallback
+                    or not self.foes.get(mn, set()) & theirs):
+                continue
+            if obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
+                self.off_slot[vid] = mn
+
+    def _yield_at_boxes(self, obs: Observation,
+                        mine: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The hold position of every vehicle (``inf``: none) and the mask of those crossing
         by their profile: a fallback (or off-slot) vehicle near its stop line is held unless
-        the yield rule releases it."""
+        the yield rule releases it (vehicles SUMO drives, ``~mine``, are never held)."""
         gate, off_slot, seg_len, box = self.gate, self.off_slot, self.seg_len, self.box
         n = obs.ids.size
         hold = np.full(n, math.inf)
         cross = np.zeros(n, dtype=bool)
         cands: list[tuple[int, Candidate]] = []
         for k in range(n):
+            if not mine[k]:
+                continue
             vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
             m = int(obs.move[k])
             in_box = m >= 0 and s < -seg_len[sg]
@@ -139,7 +177,25 @@ class NetKuramotoControl:
                     float(obs.leader_s_m[k]), float(obs.v_mps[lead]) if lead >= 0 else 0.0,
                 )))
         if cands:
-            released = gate.step(obs.t_s, [c for _, c in cands], self._others(obs, hold))
+            # at most one release per junction and step, the longest held first: a vehicle
+            # queued behind a held one counts as held there (:meth:`_others`), which is true
+            # only while that one stays held
+            since = gate.report.held_since_s  # every candidate's wait counts from now on
+            for _, c in cands:
+                since.setdefault(c.vehicle_id, obs.t_s)
+            by_junction: dict[str, list[Candidate]] = {}
+            for _, c in sorted(cands, key=lambda kc: (since[kc[1].vehicle_id],
+                                                      kc[1].vehicle_id)):
+                j = self.d.graph.movements[c.move].junction
+                by_junction.setdefault(j, []).append(c)
+            others = self._others(obs, hold)
+            released: set[int] = set()
+            for cs in by_junction.values():
+                for c in cs:
+                    got = gate.step(obs.t_s, [c], others)
+                    if got:
+                        released |= got
+                        break
             for k, c in cands:
                 if c.vehicle_id in released:
                     hold[k], cross[k] = math.inf, True
@@ -153,19 +209,46 @@ class NetKuramotoControl:
         sup = self.sup
         d_em = stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
                                sup.emergency_jerk_mps3)
-        lost = braked | (obs.v_mps < STOP_SPEED_MPS)
+        lost = braked | (obs.v_mps < STOP_SPEED_MPS) | self._exit_blocked(obs)
         for k in np.flatnonzero(lost & ~cross & ~np.isfinite(hold)).tolist():
             mn = self._next_move(obs, k)
             if mn >= 0 and obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
                 self.off_slot[int(obs.ids[k])] = mn
 
+    def _exit_blocked(self, obs: Observation) -> np.ndarray:
+        """The vehicles on an approach whose leader, beyond the stop line, would stop (from
+        its state now, at the emergency deceleration) so near that they would stand with their
+        rear still in the box: the box is kept clear, they yield at the stop line instead
+        (a queue reaching back from the exit)."""
+        n = obs.ids.size
+        out = np.zeros(n, dtype=bool)
+        k = np.flatnonzero((obs.leader >= 0) & ~obs.leader_same_segment
+                           & (obs.s_m < 0.0))
+        if not k.size:
+            return out
+        sup, plant = self.sup, self.plant
+        lr = obs.leader[k]
+        d_l = stop_distance_m(obs.v_mps[lr], obs.a_mps2[lr], sup.emergency_decel_mps2,
+                              sup.emergency_jerk_mps3)
+        free_m = obs.leader_s_m[k] + d_l - (sup.headway_m + sup.headway_margin_m)
+        nxt = np.array([self._next_move(obs, int(i)) for i in k], dtype=np.int64)
+        own = self.length_m + plant.extra_length_m[obs.ids[k]]
+        need = np.where(nxt >= 0, self.box[np.maximum(nxt, 0)], -np.inf) + own
+        out[k] = (nxt >= 0) & (free_m < need)
+        return out
+
     def _others(self, obs: Observation, hold: np.ndarray) -> list[Approach]:
         """Every vehicle's passages of the boxes ahead within the horizon, and the vehicles
-        the demand inserts within it."""
+        the demand inserts within it. A vehicle behind a held one on its lane (not in the box)
+        cannot reach that box before it and counts as held there too."""
         plant, seg_len, box = self.plant, self.seg_len, self.box
         dem = plant.demand
         res: list[Approach] = []
         routes, rmoves = dem.routes, dem.route_moves
+        held_front: dict[int, float] = {}  # segment -> the foremost held vehicle's position
+        for k in np.flatnonzero(np.isfinite(hold)).tolist():
+            sg = int(obs.seg[k])
+            held_front[sg] = max(held_front.get(sg, -math.inf), float(obs.s_m[k]))
         for k in range(obs.ids.size):
             vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
             v, a = float(obs.v_mps[k]), float(obs.a_mps2[k])
@@ -177,7 +260,9 @@ class NetKuramotoControl:
             while (h + 1 < routes.shape[1] and routes[vid, h + 1] >= 0
                    and prog > -self.horizon_m):
                 mn = int(rmoves[vid, h + 1])
-                res.append(Approach(vid, mn, prog, v, a, held=first and math.isfinite(hold[k])))
+                queued = s < held_front.get(sg, -math.inf) and s >= -seg_len[sg]
+                res.append(Approach(vid, mn, prog, v, a,
+                                    held=first and (math.isfinite(hold[k]) or queued)))
                 first = False
                 h += 1
                 prog -= box[mn] + seg_len[int(routes[vid, h])]

@@ -72,6 +72,7 @@ from simulator_bridge.sumo.net_plant import NetSumoPlant, net_demand, served_mov
 from simulator_bridge.sumo.plant import load_backend
 from simulator_bridge.sumo.run import sumo_keys
 from simulator_bridge.sumo.session import tripinfo_times
+from simulator_bridge.sumo.ssm import ssm_options
 from simulator_bridge.sumo.tools import sumo_binary
 
 #: The vehicle type of every vehicle of the run.
@@ -79,12 +80,16 @@ NET_VTYPE = "kv2x_net_car"
 
 
 def _start(d: RoadDesign, scenario: Scenario, net_file: Path, controller: str, out_dir: Path,
-           t_end: float, home: str | None) -> tuple[Any, Path]:
+           t_end: float, home: str | None, vtype_file: Path | None = None,
+           ssm_file: Path | None = None) -> tuple[Any, Path]:
     mod = load_backend("libsumo")
     out_dir.mkdir(parents=True, exist_ok=True)
     tripinfo = out_dir / f"tripinfo_net_{controller}.xml"
+    extra = ["-a", str(vtype_file)] if vtype_file is not None else []
+    if ssm_file is not None:
+        extra += ssm_options(ssm_file)
     mod.start([
-        str(sumo_binary("sumo", home)), "-n", str(net_file),
+        str(sumo_binary("sumo", home)), "-n", str(net_file), *extra,
         "--step-length", f"{scenario.sim.dt_s:g}", "--end", f"{t_end:g}",
         "--collision.action", "warn", "--collision.check-junctions", "true",
         "--collision.mingap-factor", "0", "--time-to-teleport", "300",
@@ -109,11 +114,20 @@ def _start(d: RoadDesign, scenario: Scenario, net_file: Path, controller: str, o
 def run_net(
     d: RoadDesign, scenario: Scenario, net_file: Path, *, controller: str, rate_veh_h: float,
     out_dir: Path, sumo_home: str | None = None, demand: Demand | None = None,
+    type_ids: list[str] | None = None, vtype_file: Path | None = None,
+    ssm_file: Path | None = None, controlled: np.ndarray | None = None,
+    route_stops: list[tuple[tuple[tuple[str, str], ...], ...]] | None = None,
 ) -> tuple[RunResult, dict[str, object]]:
     """Run ``scenario``'s demand (its seed, duration, drain and turn share; ``rate_veh_h`` per
-    entry), or the given ``demand`` (a SUMO scenario's own vehicles), on ``net_file`` under
-    ``controller``; the :class:`RunResult` and the summary block (:func:`simulate.summarize`'s
-    keys, :func:`sumo_run.sumo_keys`' and ``fallback``)."""
+    entry), or the given ``demand`` (a SUMO scenario's own vehicles, of the vehicle types
+    ``type_ids`` defined in ``vtype_file``: each keeps its length and emission class, the
+    leaders' positions are shifted by their length beyond the scenario's car), on ``net_file``
+    under ``controller``; the :class:`RunResult` and the summary block
+    (:func:`simulate.summarize`'s keys, :func:`sumo_run.sumo_keys`' and ``fallback``). With
+    ``ssm_file`` every vehicle carries SUMO's SSM device writing it. Under ``kuramoto``,
+    ``controlled`` (per demand vehicle; None: all) names the vehicles the method may drive
+    (:func:`_driven`); the others are SUMO's drivers in mixed traffic (:func:`_take_over`).
+    ``route_stops``: per demand vehicle, its stops (SUMO's vehroute attributes)."""
     if controller not in ("kuramoto", "baseline"):
         raise ValueError(f"controller {controller!r}: expected kuramoto or baseline")
     t0 = time.perf_counter()
@@ -125,9 +139,13 @@ def run_net(
     # every vehicle is counted (the scenario's window is the paper grid's 100th to 600th)
     scenario = scenario.model_copy(update={"metrics": scenario.metrics.model_copy(
         update={"first_vehicle": 1, "last_vehicle": max(dem.n, 1)})})
-    mod, tripinfo = _start(d, scenario, net_file, controller, out_dir, t_end, sumo_home)
+    mod, tripinfo = _start(d, scenario, net_file, controller, out_dir, t_end, sumo_home,
+                           vtype_file, ssm_file)
     try:
-        plant = NetSumoPlant(mod, d, dem, dt, d.params.speed_mps, NET_VTYPE)
+        plant = NetSumoPlant(
+            mod, d, dem, dt, d.params.speed_mps, NET_VTYPE, type_ids=type_ids,
+            nominal_length_m=scenario.vehicle.length_m if type_ids is not None else None,
+            stops=route_stops)
         veh = scenario.vehicle
         ep = Episode(
             plant, NetSafetyMonitor(d.graph, veh.length_m, veh.width_m, d.params.safety_distance_m),
@@ -142,8 +160,7 @@ def run_net(
             return counting_stops(control, stops, lambda ids: plant.hop[ids])
 
         if controller == "kuramoto":
-            plant.external_control = True
-            plant.controlled_max_speed_mps = scenario_tracker_params(scenario).v_max_mps
+            _take_over(plant, mod, scenario, d, controlled)
             ctl = NetKuramotoControl(d, scenario, plant, slots)
             gate = ctl.gate
             ep.run(counted(ctl), forget=ctl.forget, t_end_s=t_end)
@@ -169,9 +186,35 @@ def run_net(
                          plant.collision_events))
     out["sumo_fuel_idle_gps"] = idle_gps
     out["sumo_fuel_ratio_to_model"] = _fuel_ratio(res, out["sumo_fuel_g_mean"])
-    out["fallback"] = _fallback_block(d, dem, gate)
-    out["teleports"] = teleports
+    out.update({"fallback": _fallback_block(d, dem, gate), "teleports": teleports})
+    if plant.controlled is not None:
+        out["vehicles_not_driven"] = int((~plant.controlled).sum())
     return res, out
+
+
+def _take_over(plant: NetSumoPlant, mod: Any, scenario: Scenario, d: RoadDesign,
+               controlled: np.ndarray | None) -> None:
+    """The method drives its vehicles (speedMode 0, the tracker's top speed, their planned
+    lanes kept on a lane-level graph) and runs the junctions (SUMO's signals off)."""
+    plant.external_control = True
+    plant.controlled_max_speed_mps = scenario_tracker_params(scenario).v_max_mps
+    if plant.lane_level:
+        plant.controlled_lane_change_mode = 0
+    plant.controlled = _driven(plant, controlled, scenario.vehicle.length_m,
+                               d.params.safety_distance_m)
+    for tls in mod.trafficlight.getIDList():
+        mod.trafficlight.setProgram(tls, "off")
+
+
+def _driven(plant: NetSumoPlant, controlled: np.ndarray | None, nominal_m: float,
+            safety_m: float) -> np.ndarray | None:
+    """The vehicles the method drives: those of ``controlled`` (None: all) no longer than the
+    design's safety distance (the slots keep vehicles of up to that length apart; a longer
+    one, a bus or a truck, is SUMO's driver in mixed traffic)."""
+    fits = plant.extra_length_m + nominal_m <= safety_m
+    if controlled is None and bool(fits.all()):
+        return None
+    return fits if controlled is None else np.asarray(controlled, dtype=bool) & fits
 
 
 def _fuel_ratio(res: RunResult, theirs: object) -> float | None:
