@@ -248,7 +248,7 @@ def baseline_accel(  # noqa: PLR0913, PLR0915 - the reference's inputs, flat
             box = box and vi**2 <= 2.0 * -emergency * max(dist - box_clear, 0.0)
             stop = stop or box
             if stop:
-                d_stop = short_m if box else dist
+                d_stop = short_m
                 line = gipps_speed_1(
                     vi, d_stop + min_gap, 0.0, v_des[i], a_max, b, b_hat, tau, min_gap
                 )

@@ -2,8 +2,8 @@
 
 Each step a driver's target speed is Gipps' speed
 (:func:`simulator_bridge.plant.gipps.gipps_speed`)
-towards the vehicle ahead, or towards a stationary virtual leader at the stop line when the light
-of its approach is red, or amber and the driver cannot clear it
+towards the vehicle ahead, or towards a stationary virtual leader ``STOP_MARGIN_M`` short of the
+stop line when the light of its approach is red, or amber and the driver cannot clear it
 (:func:`simulator_bridge.plant.gipps.must_stop_for_amber`, judged for a stop ``STOP_MARGIN_M``
 short
 of the line: a driver already within the margin goes on). The Gipps update is formulated over
@@ -386,9 +386,12 @@ class BaselineController:
                 dist - BOX_STOP_CLEAR_M, 0.0
             )
             stop |= box
+            # Every stop (red, amber, yield, box) aims STOP_MARGIN_M short of the line: a red
+            # stop aimed at the line left late stoppers 0.07-0.37 m short of it, within the
+            # headway of a right-turner merging 5.6 m past the line (issue 21).
             if stop.any():
                 r2 = rows[stop]
-                d_stop = np.where(box, short_m, dist)[stop]
+                d_stop = short_m[stop]
                 target[r2] = np.minimum(
                     target[r2], stop_line_speed(v[r2], d_stop, g, v_des[r2])
                 )

@@ -3,13 +3,16 @@ headway violations and box conflicts, one test each, and the whole paper-safe ru
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from agent.design.network import MovementKind
 from agent.design.network_design import design
+from agent.safety.conflict_zones import merge_progress_m
 from agent.scenario.model import PAPER, PAPER_SAFE
-from simulator_bridge.baselines.signalised import STOP_MARGIN_M
+from simulator_bridge.baselines.signalised import EMERGENCY_BRAKING_MPS2, STOP_MARGIN_M
 from simulator_bridge.plant.demand import generate_demand
 from simulator_bridge.plant.grid import Observation
 from simulator_bridge.runs.simulate import baseline_controller, run, summarize
@@ -84,6 +87,55 @@ def test_a_driver_yields_to_a_crossing_vehicle_still_in_the_conflict_zone(compil
     base2.compiled = compiled
     rows2 = [(seg, -1, -20.0, 10.0), (into, mv, -float(NET.length_m[into]) + 5.0, 0.0)]
     assert float(base2.step(_obs(t, rows2))[0]) >= 0.0
+
+
+def _rest_at_red(compiled: bool, seg: int, s_m: float, v_mps: float) -> float:
+    """Distance [m] short of the red line at which a lone driver starting at ``s_m``, ``v_mps``
+    comes to rest (the plant's double integrator, 0.1 s steps)."""
+    base = baseline_controller(PAPER, DSG, DEM)
+    base.compiled = compiled
+    t, s, v, dt = _time_in(base, seg, "red"), s_m, v_mps, PAPER.sim.dt_s
+    for _ in range(300):
+        a = float(base.step(_obs(t, [(seg, -1, s, v)]))[0])
+        s, v, t = s + v * dt + 0.5 * a * dt * dt, v + a * dt, t + dt
+        if v <= 1e-9:
+            return -s
+    raise AssertionError("the driver did not stop")
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_driver_held_at_red_stays_clear_of_a_right_turn_merging_ahead(compiled: bool) -> None:
+    # Seed 107 of `paper` (actuated, 8 headway violations over the evaluation seeds): a driver
+    # stopped 7 cm short of its red line, and right-turners from the crossing road merged into
+    # its exit lane 5.6 m past the line, 5.70-5.99 m ahead of it against the 6 m headway. The
+    # red stop aimed at the line; it aims STOP_MARGIN_M short of it now, as the box stop does.
+    seg = int(NET.entries[0])
+    mv_s = int(NET.move_straight[seg])
+    turn = next(m for m in NET.movements if m.kind == MovementKind.RIGHT)
+    # Hand: a right turn through the 10 m box is a quarter circle of R = 2 * 7.854 / pi = 5 m;
+    # its body of width W = 1.8 m reaches the new lane at alpha = asin(1 - W / R) = 0.6945
+    # rad, after R alpha = 3.4725 m of its 7.854 m path; that lane position is
+    # 3.4725 - 7.854 + 10 = 5.6185 m past the straight driver's stop line.
+    r = 2.0 * turn.length_m / math.pi
+    assert r == pytest.approx(5.0)
+    merge_m = r * math.asin(1.0 - PAPER.vehicle.width_m / r)
+    assert merge_m == pytest.approx(3.4725, abs=1e-4)
+    assert merge_progress_m(NET, PAPER.vehicle.width_m)[turn.index] == pytest.approx(merge_m)
+    ahead_m = merge_m - turn.length_m + float(NET.move_length_m[mv_s])
+    assert ahead_m == pytest.approx(5.6185, abs=1e-4)
+    headway = PAPER.design.safety_distance_m
+    # A driver must stand at least 6 - 5.6185 = 0.3815 m short of its line.
+    # Comfortable stop from 40 m at 10 m/s: at rest within a few cm of STOP_MARGIN_M (it came
+    # to rest 0.73 m short aiming at the line).
+    d = _rest_at_red(compiled, seg, -40.0, 10.0)
+    assert STOP_MARGIN_M - 0.05 <= d <= STOP_MARGIN_M
+    # Late stop at 9.5 m/s, 8 m short: an emergency stop ends 8 - 9.5**2 / 12 = 0.479 m short at
+    # best (continuous braking); aiming at the line it ended 0.332 m short, 5.95 m behind the
+    # merging vehicle; aiming at the margin it ends 0.437 m short, beyond the 0.3815 m needed.
+    d = _rest_at_red(compiled, seg, -8.0, 9.5)
+    assert d <= 8.0 - 9.5**2 / (2.0 * -EMERGENCY_BRAKING_MPS2) + 1e-9
+    assert d + ahead_m >= headway
+    assert d == pytest.approx(0.437, abs=0.005)
 
 
 @pytest.mark.slow

@@ -1,4 +1,5 @@
-"""The baseline plan timed for its own drivers (simulator_bridge/baselines/plan_search.py, issue 21)."""
+"""The baseline plan timed for its own drivers (simulator_bridge/baselines/plan_search.py,
+issue 21)."""
 
 from __future__ import annotations
 
