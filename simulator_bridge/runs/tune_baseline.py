@@ -57,8 +57,10 @@ BUNDLED_PLAN_DIR = Path(__file__).resolve().parents[1] / "signal_plans"
 DEFAULT_OFFSET_STEP_S = 2.0
 
 #: Version of the plan method in :func:`plan_key` (4: discharge test + search, drivers of issue 21,
-#: simulator_bridge/baselines/plan_search.py; the drivers' code is part of the method).
-PLAN_VERSION = 4
+#: simulator_bridge/baselines/plan_search.py; the drivers' code is part of the method. 5: the red
+#: stop aims STOP_MARGIN_M short of the line; the key holds the designed entry speed and the
+#: network's geometry).
+PLAN_VERSION = 5
 
 _MEMO: dict[str, SignalPlan] = {}
 
@@ -104,10 +106,24 @@ def check_calibration_seed(scenario: Scenario) -> None:
 
 
 def plan_key(scenario: Scenario) -> str:
-    """Content hash (16 hex digits) of everything the tuned plan depends on."""
+    """Content hash (16 hex digits) of everything the tuned plan depends on.
+
+    Besides the scenario's fields that shape the baseline's runs, the design's resolved values
+    the plant takes from it: the entry speed ``v_d`` at which vehicles enter the upstream links
+    (chosen by the operating point, so ``paper`` and ``paper-safe`` differ: 10 and 10.67 m/s) and
+    the network's segment, movement and box lengths."""
     d = scenario.model_dump(mode="json")
     demand = {k: v for k, v in d["demand"].items() if k != "seed"}
+    dsg = design(scenario)
+    net = dsg.network
     parts = {
+        "entry_speed_mps": round(float(dsg.speed_mps), 9),
+        "network": {
+            "segment_length_m": [round(float(x), 9) for x in net.length_m],
+            "movement_length_m": [round(float(x), 9) for x in net.move_length_m],
+            "box_m": [round(float(i.box_m), 9) for i in net.intersections],
+            "entries": [int(e) for e in net.entries],
+        },
         "grid": d["grid"],
         "demand": demand,
         "vehicle": d["vehicle"],

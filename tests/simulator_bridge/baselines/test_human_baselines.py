@@ -78,6 +78,19 @@ def test_plan_is_cached_by_content_not_by_evaluation_seed(cache: Path) -> None:
     assert plan_key(c) != plan_key(a)
 
 
+def test_plan_key_holds_the_designed_entry_speed() -> None:
+    # paper and paper-safe share grid, demand and baseline but not the operating point: their
+    # vehicles enter the upstream links at v_d = 10 and 10.67 m/s, so their plans differ.
+    from agent.design.network_design import design
+    from agent.scenario.model import PAPER, PAPER_SAFE
+
+    assert design(PAPER).speed_mps != pytest.approx(design(PAPER_SAFE).speed_mps)
+    assert plan_key(PAPER) != plan_key(PAPER_SAFE)
+    # The evaluation seed is not part of it.
+    other = PAPER.model_copy(update={"demand": PAPER.demand.model_copy(update={"seed": 7})})
+    assert plan_key(other) == plan_key(PAPER)
+
+
 def test_calibration_seed_is_never_an_evaluation_seed(tmp_path: Path) -> None:
     sc = short()
     cal = sc.baseline.calibration_seed
