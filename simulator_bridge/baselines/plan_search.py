@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -166,6 +167,134 @@ def model_offsets(
     return out
 
 
+@dataclass
+class _Trials:
+    """The candidates of one search: each scored on the calibration seeds, in order."""
+
+    net: Network
+    demand: DemandSpec
+    spec: BaselineSpec
+    speed_mps: float
+    evaluate: Callable[[SignalPlan], float]
+    say: Callable[[str], None]
+    tried: dict[str, dict[str, object]] = field(default_factory=dict)
+    scored: list[tuple[float, str, SignalPlan]] = field(default_factory=list)
+
+    def score(self, plan: SignalPlan, label: str) -> float:
+        """The plan's objective on the calibration seeds, logged under ``label``."""
+        self.say(f"calibration run: {label}")
+        val = self.evaluate(plan)
+        self.tried[label] = {
+            "cycle_s": plan.cycle_s,
+            "calibration_delay_s_per_km": round(val, 4) if math.isfinite(val) else None,
+        }
+        self.scored.append((val, label, plan))
+        return val
+
+    def offsets(self, plan: SignalPlan) -> dict[str, np.ndarray]:
+        """The offset candidates of ``plan`` (:func:`model_offsets`)."""
+        return model_offsets(self.net, self.demand, self.spec, plan, self.speed_mps)
+
+    def with_best_offsets(self, plan: SignalPlan, label: str) -> tuple[SignalPlan, float]:
+        """``plan`` with the flow-profile model's best offsets, scored."""
+        off = self.offsets(plan)
+        first = next(iter(off))
+        p = plan.with_offsets(off[first], method=plan.method, offsets=first)
+        return p, self.score(p, f"{label}, offsets {first}")
+
+    def tried_cycle(self, c: float) -> bool:
+        return any(abs(c - float(t["cycle_s"])) < 1e-9 for t in self.tried.values())  # type: ignore[arg-type]
+
+
+def _search_cycles_and_splits(
+    trials: _Trials, best: SignalPlan, best_val: float, base_cycle_s: float,
+    flows: np.ndarray, skipped: list[float],
+) -> tuple[SignalPlan, float]:
+    """Steps 3 and 4 of the module note: every cycle of the grid (Webster's splits, model
+    offsets), refined by half and quarter steps around the best, then the split shifts at it."""
+    net, dem, spec = trials.net, trials.demand, trials.spec
+    lo, hi = spec.search_min_cycle_s, spec.search_max_cycle_s
+    step = spec.search_cycle_step_s
+    grid = sorted({float(c) for c in np.arange(lo, hi + 1e-9, step)} - {base_cycle_s})
+
+    def cycle_try(c: float) -> None:
+        nonlocal best, best_val
+        if trials.tried_cycle(c):
+            return
+        try:
+            plan = split_plan(net, dem, spec, c)
+        except ValueError:
+            skipped.append(c)
+            return
+        if degree_of_saturation(plan, flows, spec)["max"] > 1.0:  # type: ignore[operator]
+            skipped.append(c)
+            return
+        p, val = trials.with_best_offsets(plan, f"cycle {c:g}")
+        if val < best_val:
+            best, best_val = p, val
+
+    for c in grid:
+        cycle_try(c)
+    for frac in (0.5, 0.25):
+        centre = best.cycle_s
+        for c in (centre - frac * step, centre + frac * step):
+            if lo - 1e-9 <= c <= hi + 1e-9:
+                cycle_try(float(round(c)))
+    # Splits, both directions, at the best cycle (offsets re-derived for each).
+    centre_plan = best
+    for shift in SPLIT_STEPS_S:
+        try:
+            plan = split_plan(net, dem, spec, centre_plan.cycle_s, shift)
+        except ValueError:
+            continue
+        p, val = trials.with_best_offsets(
+            plan, f"cycle {plan.cycle_s:g}, split shift {shift:+g} s"
+        )
+        if val < best_val:
+            best, best_val = p, val
+    return best, best_val
+
+
+def _search_offsets(
+    trials: _Trials, best: SignalPlan, best_val: float
+) -> tuple[SignalPlan, float]:
+    """Step 5: every offset candidate of the final cycle and splits."""
+    shift = float(best.details.get("split_shift_s", 0.0))  # type: ignore[arg-type]
+    final = split_plan(trials.net, trials.demand, trials.spec, best.cycle_s, shift)
+    for label, off in trials.offsets(final).items():
+        if label == "model best":
+            continue
+        p = final.with_offsets(off, method=final.method, offsets=label)
+        if np.allclose(np.asarray(p.offsets_s), np.asarray(best.offsets_s)):
+            continue
+        val = trials.score(p, f"cycle {p.cycle_s:g}, split shift {shift:+g} s, offsets {label}")
+        if val < best_val:
+            best, best_val = p, val
+    return best, best_val
+
+
+def _confirm_best(
+    trials: _Trials, confirm: Callable[[SignalPlan], float]
+) -> tuple[SignalPlan, float, float]:
+    """Step 6: the ``CONFIRM_TOP`` best candidates and Webster's plan (the first scored) on
+    the held-out calibration seeds; the least there is the plan. Returns it, its value there
+    and Webster's."""
+    scored = trials.scored
+    webster_label = scored[0][1]
+    ranked = sorted(scored, key=lambda x: x[0])[:CONFIRM_TOP]
+    if all(lab != webster_label for _, lab, _ in ranked):
+        ranked.append(scored[0])
+    confirmed: dict[str, float] = {}
+    for _, lab, plan in ranked:
+        trials.say(f"confirmation run: {lab}")
+        val = confirm(plan)
+        confirmed[lab] = val
+        trials.tried[lab]["confirmation_delay_s_per_km"] = round(val, 4)
+    pick = min(confirmed, key=lambda k: confirmed[k])
+    best = next(p for _, lab, p in scored if lab == pick)
+    return best, confirmed[pick], confirmed[webster_label]
+
+
 def search_signal_plan(
     scenario: Scenario,
     evaluate: Callable[[SignalPlan], float],
@@ -184,101 +313,38 @@ def search_signal_plan(
     say = progress or (lambda _msg: None)
     net = design(scenario).network
     dem = scenario.demand
-    v = scenario.speed_limit_mps
     if discharge is None:
         say("discharge test (saturation flow, lost time)")
         discharge = measure_discharge(scenario)
     spec = measured_spec(scenario.baseline, discharge)
     flows = approach_flows_veh_h(net, dem)
     base, over, wlog = webster_measured_plan(net, dem, spec)
-    tried: dict[str, dict[str, object]] = {}
-
-    scored: list[tuple[float, str, SignalPlan]] = []
-
-    def score(plan: SignalPlan, label: str) -> float:
-        say(f"calibration run: {label}")
-        val = evaluate(plan)
-        tried[label] = {
-            "cycle_s": plan.cycle_s,
-            "calibration_delay_s_per_km": round(val, 4) if math.isfinite(val) else None,
-        }
-        scored.append((val, label, plan))
-        return val
-
-    def with_best_offsets(plan: SignalPlan, label: str) -> tuple[SignalPlan, float]:
-        off = model_offsets(net, dem, spec, plan, v)
-        first = next(iter(off))
-        p = plan.with_offsets(off[first], method=plan.method, offsets=first)
-        return p, score(p, f"{label}, offsets {first}")
-
-    best, best_val = with_best_offsets(base, f"Webster at the measured flow, C={base.cycle_s:g}")
+    trials = _Trials(net, dem, spec, scenario.speed_limit_mps, evaluate, say)
+    best, best_val = trials.with_best_offsets(
+        base, f"Webster at the measured flow, C={base.cycle_s:g}"
+    )
     webster_val = best_val
     skipped: list[float] = []
     if not over:
-        lo, hi = spec.search_min_cycle_s, spec.search_max_cycle_s
-        step = spec.search_cycle_step_s
-        grid = sorted({float(c) for c in np.arange(lo, hi + 1e-9, step)} - {base.cycle_s})
-
-        def cycle_try(c: float) -> None:
-            nonlocal best, best_val
-            if any(abs(c - float(t["cycle_s"])) < 1e-9 for t in tried.values()):  # type: ignore[arg-type]
-                return
-            try:
-                plan = split_plan(net, dem, spec, c)
-            except ValueError:
-                skipped.append(c)
-                return
-            if degree_of_saturation(plan, flows, spec)["max"] > 1.0:  # type: ignore[operator]
-                skipped.append(c)
-                return
-            p, val = with_best_offsets(plan, f"cycle {c:g}")
-            if val < best_val:
-                best, best_val = p, val
-
-        for c in grid:
-            cycle_try(c)
-        for frac in (0.5, 0.25):
-            centre = best.cycle_s
-            for c in (centre - frac * step, centre + frac * step):
-                if lo - 1e-9 <= c <= hi + 1e-9:
-                    cycle_try(float(round(c)))
-        # Splits, both directions, at the best cycle (offsets re-derived for each).
-        centre_plan = best
-        for shift in SPLIT_STEPS_S:
-            try:
-                plan = split_plan(net, dem, spec, centre_plan.cycle_s, shift)
-            except ValueError:
-                continue
-            p, val = with_best_offsets(plan, f"cycle {plan.cycle_s:g}, split shift {shift:+g} s")
-            if val < best_val:
-                best, best_val = p, val
-    # Offsets: every candidate of the final cycle and splits.
-    shift = float(best.details.get("split_shift_s", 0.0))  # type: ignore[arg-type]
-    final = split_plan(net, dem, spec, best.cycle_s, shift)
-    for label, off in model_offsets(net, dem, spec, final, v).items():
-        if label == "model best":
-            continue
-        p = final.with_offsets(off, method=final.method, offsets=label)
-        if np.allclose(np.asarray(p.offsets_s), np.asarray(best.offsets_s)):
-            continue
-        val = score(p, f"cycle {p.cycle_s:g}, split shift {shift:+g} s, offsets {label}")
-        if val < best_val:
-            best, best_val = p, val
-    webster_label = scored[0][1]
-    confirmed: dict[str, float] = {}
+        best, best_val = _search_cycles_and_splits(
+            trials, best, best_val, base.cycle_s, flows, skipped
+        )
+    best, best_val = _search_offsets(trials, best, best_val)
     if confirm is not None:
-        ranked = sorted(scored, key=lambda x: x[0])[:CONFIRM_TOP]
-        if all(lab != webster_label for _, lab, _ in ranked):
-            ranked.append(scored[0])
-        for _, lab, plan in ranked:
-            say(f"confirmation run: {lab}")
-            val = confirm(plan)
-            confirmed[lab] = val
-            tried[lab]["confirmation_delay_s_per_km"] = round(val, 4)
-        pick = min(confirmed, key=lambda k: confirmed[k])
-        best = next(p for _, lab, p in scored if lab == pick)
-        best_val = confirmed[pick]
-        webster_val = confirmed[webster_label]
+        best, best_val, webster_val = _confirm_best(trials, confirm)
+    return _searched_plan(
+        best, best_val, webster_val, trials, over, spec, discharge, wlog, skipped,
+        confirmed=confirm is not None,
+    )
+
+
+def _searched_plan(  # noqa: PLR0913 - the search's record, flat
+    best: SignalPlan, best_val: float, webster_val: float, trials: _Trials, over: bool,
+    spec: BaselineSpec, discharge: DischargeResult, wlog: dict[str, object],
+    skipped: list[float], *, confirmed: bool,
+) -> SignalPlan:
+    """The chosen plan with the record of how it was found (method, measured flow, Webster's
+    log and value, every candidate, the objective)."""
     how = (
         "OVERSATURATED at the measured saturation flow (flow ratios sum to >= 1): the longest "
         f"cycle of the search range ({spec.search_max_cycle_s:g} s), greens in proportion to "
@@ -301,14 +367,12 @@ def search_signal_plan(
             "cycle_step_s": spec.search_cycle_step_s,
             "split_steps_s": list(SPLIT_STEPS_S),
             "skipped_cycles_s (degree of saturation > 1)": skipped,
-            "candidates": tried,
+            "candidates": trials.tried,
         },
         objective="mean delay of the counted vehicles against the speed limit [s/km]",
         objective_value=round(best_val, 4),
-        objective_seeds=(
-            "held-out calibration seeds" if confirm is not None else "calibration seeds"
-        ),
-        chosen=next(lab for _, lab, p in scored if p is best),
+        objective_seeds="held-out calibration seeds" if confirmed else "calibration seeds",
+        chosen=next(lab for _, lab, p in trials.scored if p is best),
     )
 
 

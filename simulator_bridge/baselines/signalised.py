@@ -281,111 +281,11 @@ class BaselineController:
         # Lights: vehicles before their stop line (on the road part of an approach segment).
         down = self._down[obs.seg]
         on_road = (down >= 0) & (obs.s_m >= -self.net.length_m[obs.seg])
+        held: tuple[NDArray[np.int64], NDArray[np.bool_], NDArray[np.bool_], FloatArray] | None
+        held = None
         if on_road.any():
-            states, _, crossing = self.lights.timing(obs.t_s)
             rows = np.flatnonzero(on_road)
-            axis = self.net.axis[obs.seg[rows]]
-            st = states[down[rows], axis]
-            cross = crossing[down[rows], axis]
-            dist = -obs.s_m[rows]
-            stop = st == "red"
-            amber = st == "amber"
-            if amber.any():
-                # Stop-or-go at amber (Gipps module rule, latched per vehicle and amber event):
-                # stop when a comfortable stop at the line is possible, unless the vehicle can
-                # clear the crossing conflict zone (box centre + half a width + a body length
-                # past the line) before the crossing flow's green (remaining amber + all-red).
-                box = self._box_m[down[rows][amber]]
-                clear_m = box / 2.0 + self.width_m / 2.0 + g.vehicle_length_m
-                d_a, v_a = dist[amber], v[rows][amber]
-                # (judged for a stop STOP_MARGIN_M short of the line: a driver already within
-                # the margin goes on; stopping there left it nearer the crossing road than a
-                # right-turn merge point allows, and a merging vehicle came within the headway)
-                can_stop = must_stop_for_amber(d_a - STOP_MARGIN_M, v_a, np.zeros_like(d_a), g)
-                # Clearing is judged at the speed the driver can hold: its own, or its leader's
-                # when that is slower, and with AMBER_CLEAR_MARGIN of the time to spare.
-                lead_rows = obs.leader[rows][amber]
-                v_hold = np.where(lead_rows >= 0, np.minimum(v_a, v[np.maximum(lead_rows, 0)]), v_a)
-                can_clear = d_a + clear_m <= v_hold * cross[amber] * AMBER_CLEAR_MARGIN
-                fresh = can_stop & ~can_clear
-                a_rows = np.flatnonzero(amber)
-                t_now = obs.t_s
-                self._ensure_latch(obs.ids)
-                for k, r_local in enumerate(a_rows):
-                    vid = int(obs.ids[rows[r_local]])
-                    inter = int(down[rows[r_local]])
-                    latched = self._latched(vid)
-                    if self._new_event(latched, inter, t_now):
-                        decision = bool(fresh[k])
-                    else:
-                        assert latched is not None
-                        decision = latched[1]
-                    self._latch(vid, inter, decision, t_now)
-                    stop[r_local] = decision
-            red = np.flatnonzero(st == "red")
-            if red.size:
-                # A driver who decided to go on amber keeps going into the all-red, but only
-                # while it can still clear the conflict zone before the crossing green.
-                all_red_left = cross[red]
-                clear_m = self._box_m[down[rows][red]] / 2.0 + self.width_m / 2.0
-                clear_m = clear_m + g.vehicle_length_m
-                can_clear = dist[red] + clear_m <= v[rows][red] * np.maximum(all_red_left, 0.0)
-                for k, r_local in enumerate(red):
-                    vid = int(obs.ids[rows[r_local]])
-                    inter = int(down[rows[r_local]])
-                    latched = self._latched(vid)
-                    if self._new_event(latched, inter, obs.t_s) or latched is None:
-                        continue
-                    if not latched[1] and can_clear[k]:
-                        stop[r_local] = False
-                        self._latch(vid, inter, False, obs.t_s)
-            # Do not block the box: a driver does not pass the stop line while the next segment
-            # will have no room for its whole body beyond the box, judged from where the leader
-            # there would stop braking at the driver's estimate of its deceleration, or while the
-            # next segment is full (storage: every vehicle on it, its box included, standing one
-            # effective size behind the other, the first STOP_MARGIN_M short of its own line,
-            # leaves no room for this driver's body beyond the box; queue spillback into the box
-            # otherwise left a driver standing in it, and the crossing flow ran into it).
-            box = np.zeros_like(stop)
-            n_on = np.bincount(obs.seg, minlength=len(self.net.segments))
-            nxt_s = obs.next_seg[rows]
-            nx = np.maximum(nxt_s, 0)
-            need = n_on[nx] * g.effective_size_m + g.vehicle_length_m + STOP_MARGIN_M
-            box |= (nxt_s >= 0) & (need > self.net.length_m[nx])
-            front = ~obs.leader_same_segment[rows] & (obs.leader[rows] >= 0)
-            if front.any():
-                fr = rows[front]
-                nxt_mv = self._next_move(obs.ids[fr], obs.next_seg[fr], obs.seg[fr])
-                exit_m = self.net.move_length_m[nxt_mv]
-                v_l = v[obs.leader[fr]]
-                stop_l = v_l * v_l / (2.0 * -g.leader_braking_estimate_mps2)
-                room = obs.leader_s_m[fr] - g.vehicle_length_m + stop_l - exit_m
-                # Only a standing/crawling queue or a braking leader blocks: a discharging
-                # (accelerating) platoon ahead keeps moving.
-                slowing = (v_l < QUEUE_SPEED_MPS) | (obs.a_mps2[obs.leader[fr]] < BRAKING_MPS2)
-                blocked = (room < g.vehicle_length_m + g.min_gap_m) & slowing
-                box[np.flatnonzero(front)[blocked]] = True
-            # A stop the driver can no longer make even braking as in an emergency (the light
-            # turned red after a "go", or the box filled up within its braking distance) is not
-            # made: the driver goes on and follows its leader instead of braking beyond any
-            # physical limit (formerly up to v/dt, 50+ m/s^2, which the follower could not match).
-            # A driver does not enter a box a vehicle of the crossing axis is still in (it
-            # yields to it as to a red light): a vehicle held in the box by the queue beyond it
-            # was run into by the crossing flow on its green (issue 21).
-            occ = self.box_occupied(obs)
-            stop |= occ[down[rows], 1 - axis] > 0
-            stop &= v[rows] ** 2 <= 2.0 * -EMERGENCY_BRAKING_MPS2 * (dist + OVERSHOOT_M)
-            # A stop for the box is made only where the driver can still come to rest
-            # BOX_STOP_CLEAR_M short of the line (braking at most as in an emergency), aiming at
-            # STOP_MARGIN_M (at a constant deceleration when Gipps' b_n is not enough): stopping
-            # in the last metre (a late "box blocked") left drivers standing nearer the crossing
-            # road than a right-turn merge point there allows, and a merging vehicle came within
-            # the headway (issue 21).
-            short_m = np.maximum(dist - STOP_MARGIN_M, 0.0)
-            box &= v[rows] ** 2 <= 2.0 * -EMERGENCY_BRAKING_MPS2 * np.maximum(
-                dist - BOX_STOP_CLEAR_M, 0.0
-            )
-            stop |= box
+            stop, box, dist, short_m = self._line_stops(obs, rows, down)
             # Every stop (red, amber, yield, box) aims STOP_MARGIN_M short of the line: a red
             # stop aimed at the line left late stoppers 0.07-0.37 m short of it, within the
             # headway of a right-turner merging 5.6 m past the line (issue 21).
@@ -395,28 +295,172 @@ class BaselineController:
                 target[r2] = np.minimum(
                     target[r2], stop_line_speed(v[r2], d_stop, g, v_des[r2])
                 )
+                held = (rows, stop, box, dist)
         # Gipps' update never asks for more than b_n while its assumptions hold; when a standing
         # obstacle comes into view closer than that allows (a queue in the box behind a leader
         # that turned away), the driver brakes as in an emergency instead of running within the
         # headway at b_n (issue 21).
         acc = np.clip((target - v) / g.reaction_time_s, EMERGENCY_BRAKING_MPS2, g.max_accel_mps2)
-        if on_road.any() and stop.any():
-            # A driver stopping for the light never creeps over the line: over this step the
-            # front bumper stays STOP_MARGIN_M short of it (braking harder when Gipps' asymptotic
-            # approach would overshoot within one step).
-            dt = self.dt_s
-            d = dist[stop] - STOP_MARGIN_M
-            a_hold = 2.0 * (d - v[r2] * dt) / (dt * dt)
-            # (never harder than an emergency stop, EMERGENCY_BRAKING_MPS2)
-            acc[r2] = np.minimum(
-                acc[r2], np.maximum(a_hold, np.maximum(-v[r2] / dt, EMERGENCY_BRAKING_MPS2))
-            )
-            # A box stop harder than Gipps' b_n: the constant deceleration to the margin.
-            rb = rows[box]
-            if rb.size:
-                a_box = -(v[rb] ** 2) / (2.0 * np.maximum(short_m[box], 1e-6))
-                hard = a_box < g.max_braking_mps2
-                acc[rb[hard]] = np.minimum(
-                    acc[rb[hard]], np.maximum(a_box[hard], EMERGENCY_BRAKING_MPS2)
-                )
+        if held is not None:
+            self._hold_short_of_line(acc, v, *held)
         return acc
+
+    def _line_stops(
+        self, obs: Observation, rows: NDArray[np.int64], down: NDArray[np.int64]
+    ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], FloatArray, FloatArray]:
+        """For the vehicles ``rows`` before their stop line: whether each stops (light, yield
+        or box), whether for the box, its distance to the line and to STOP_MARGIN_M short of
+        it [m] (>= 0)."""
+        v = obs.v_mps
+        states, _, crossing = self.lights.timing(obs.t_s)
+        axis = self.net.axis[obs.seg[rows]]
+        st = states[down[rows], axis]
+        cross = crossing[down[rows], axis]
+        dist = -obs.s_m[rows]
+        stop = st == "red"
+        amber = st == "amber"
+        if amber.any():
+            self._amber_decisions(obs, rows, down, dist, cross, amber, stop)
+        red = np.flatnonzero(st == "red")
+        if red.size:
+            self._go_on_into_all_red(obs, rows, down, dist, cross, red, stop)
+        box = self._box_blocked(obs, rows)
+        # A stop the driver can no longer make even braking as in an emergency (the light
+        # turned red after a "go", or the box filled up within its braking distance) is not
+        # made: the driver goes on and follows its leader instead of braking beyond any
+        # physical limit (formerly up to v/dt, 50+ m/s^2, which the follower could not match).
+        # A driver does not enter a box a vehicle of the crossing axis is still in (it
+        # yields to it as to a red light): a vehicle held in the box by the queue beyond it
+        # was run into by the crossing flow on its green (issue 21).
+        occ = self.box_occupied(obs)
+        stop |= occ[down[rows], 1 - axis] > 0
+        stop &= v[rows] ** 2 <= 2.0 * -EMERGENCY_BRAKING_MPS2 * (dist + OVERSHOOT_M)
+        # A stop for the box is made only where the driver can still come to rest
+        # BOX_STOP_CLEAR_M short of the line (braking at most as in an emergency), aiming at
+        # STOP_MARGIN_M (at a constant deceleration when Gipps' b_n is not enough): stopping
+        # in the last metre (a late "box blocked") left drivers standing nearer the crossing
+        # road than a right-turn merge point there allows, and a merging vehicle came within
+        # the headway (issue 21).
+        short_m = np.maximum(dist - STOP_MARGIN_M, 0.0)
+        box &= v[rows] ** 2 <= 2.0 * -EMERGENCY_BRAKING_MPS2 * np.maximum(
+            dist - BOX_STOP_CLEAR_M, 0.0
+        )
+        stop |= box
+        return stop, box, dist, short_m
+
+    def _amber_decisions(
+        self, obs: Observation, rows: NDArray[np.int64], down: NDArray[np.int64],
+        dist: FloatArray, cross: FloatArray, amber: NDArray[np.bool_], stop: NDArray[np.bool_],
+    ) -> None:
+        """Stop-or-go at amber (Gipps module rule, latched per vehicle and amber event), into
+        ``stop`` in place: stop when a comfortable stop at the line is possible, unless the
+        vehicle can clear the crossing conflict zone (box centre + half a width + a body length
+        past the line) before the crossing flow's green (remaining amber + all-red)."""
+        g = self.gipps
+        v = obs.v_mps
+        box = self._box_m[down[rows][amber]]
+        clear_m = box / 2.0 + self.width_m / 2.0 + g.vehicle_length_m
+        d_a, v_a = dist[amber], v[rows][amber]
+        # (judged for a stop STOP_MARGIN_M short of the line: a driver already within
+        # the margin goes on; stopping there left it nearer the crossing road than a
+        # right-turn merge point allows, and a merging vehicle came within the headway)
+        can_stop = must_stop_for_amber(d_a - STOP_MARGIN_M, v_a, np.zeros_like(d_a), g)
+        # Clearing is judged at the speed the driver can hold: its own, or its leader's
+        # when that is slower, and with AMBER_CLEAR_MARGIN of the time to spare.
+        lead_rows = obs.leader[rows][amber]
+        v_hold = np.where(lead_rows >= 0, np.minimum(v_a, v[np.maximum(lead_rows, 0)]), v_a)
+        can_clear = d_a + clear_m <= v_hold * cross[amber] * AMBER_CLEAR_MARGIN
+        fresh = can_stop & ~can_clear
+        a_rows = np.flatnonzero(amber)
+        t_now = obs.t_s
+        self._ensure_latch(obs.ids)
+        for k, r_local in enumerate(a_rows):
+            vid = int(obs.ids[rows[r_local]])
+            inter = int(down[rows[r_local]])
+            latched = self._latched(vid)
+            if self._new_event(latched, inter, t_now):
+                decision = bool(fresh[k])
+            else:
+                assert latched is not None
+                decision = latched[1]
+            self._latch(vid, inter, decision, t_now)
+            stop[r_local] = decision
+
+    def _go_on_into_all_red(
+        self, obs: Observation, rows: NDArray[np.int64], down: NDArray[np.int64],
+        dist: FloatArray, cross: FloatArray, red: NDArray[np.int64], stop: NDArray[np.bool_],
+    ) -> None:
+        """A driver who decided to go on amber keeps going into the all-red, but only while it
+        can still clear the conflict zone before the crossing green (``stop`` in place)."""
+        g = self.gipps
+        v = obs.v_mps
+        all_red_left = cross[red]
+        clear_m = self._box_m[down[rows][red]] / 2.0 + self.width_m / 2.0
+        clear_m = clear_m + g.vehicle_length_m
+        can_clear = dist[red] + clear_m <= v[rows][red] * np.maximum(all_red_left, 0.0)
+        for k, r_local in enumerate(red):
+            vid = int(obs.ids[rows[r_local]])
+            inter = int(down[rows[r_local]])
+            latched = self._latched(vid)
+            if self._new_event(latched, inter, obs.t_s) or latched is None:
+                continue
+            if not latched[1] and can_clear[k]:
+                stop[r_local] = False
+                self._latch(vid, inter, False, obs.t_s)
+
+    def _box_blocked(self, obs: Observation, rows: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """Do not block the box: True for the vehicles ``rows`` whose next segment will have no
+        room for their whole body beyond the box, judged from where the leader there would stop
+        braking at the driver's estimate of its deceleration, or whose next segment is full
+        (storage: every vehicle on it, its box included, standing one effective size behind the
+        other, the first STOP_MARGIN_M short of its own line, leaves no room for this driver's
+        body beyond the box; queue spillback into the box otherwise left a driver standing in
+        it, and the crossing flow ran into it)."""
+        g = self.gipps
+        v = obs.v_mps
+        box = np.zeros(rows.size, dtype=bool)
+        n_on = np.bincount(obs.seg, minlength=len(self.net.segments))
+        nxt_s = obs.next_seg[rows]
+        nx = np.maximum(nxt_s, 0)
+        need = n_on[nx] * g.effective_size_m + g.vehicle_length_m + STOP_MARGIN_M
+        box |= (nxt_s >= 0) & (need > self.net.length_m[nx])
+        front = ~obs.leader_same_segment[rows] & (obs.leader[rows] >= 0)
+        if front.any():
+            fr = rows[front]
+            nxt_mv = self._next_move(obs.ids[fr], obs.next_seg[fr], obs.seg[fr])
+            exit_m = self.net.move_length_m[nxt_mv]
+            v_l = v[obs.leader[fr]]
+            stop_l = v_l * v_l / (2.0 * -g.leader_braking_estimate_mps2)
+            room = obs.leader_s_m[fr] - g.vehicle_length_m + stop_l - exit_m
+            # Only a standing/crawling queue or a braking leader blocks: a discharging
+            # (accelerating) platoon ahead keeps moving.
+            slowing = (v_l < QUEUE_SPEED_MPS) | (obs.a_mps2[obs.leader[fr]] < BRAKING_MPS2)
+            blocked = (room < g.vehicle_length_m + g.min_gap_m) & slowing
+            box[np.flatnonzero(front)[blocked]] = True
+        return box
+
+    def _hold_short_of_line(
+        self, acc: FloatArray, v: FloatArray, rows: NDArray[np.int64], stop: NDArray[np.bool_],
+        box: NDArray[np.bool_], dist: FloatArray,
+    ) -> None:
+        """A driver stopping for the light never creeps over the line: over this step the front
+        bumper stays STOP_MARGIN_M short of it (braking harder when Gipps' asymptotic approach
+        would overshoot within one step; ``acc`` in place)."""
+        g = self.gipps
+        dt = self.dt_s
+        r2 = rows[stop]
+        d = dist[stop] - STOP_MARGIN_M
+        a_hold = 2.0 * (d - v[r2] * dt) / (dt * dt)
+        # (never harder than an emergency stop, EMERGENCY_BRAKING_MPS2)
+        acc[r2] = np.minimum(
+            acc[r2], np.maximum(a_hold, np.maximum(-v[r2] / dt, EMERGENCY_BRAKING_MPS2))
+        )
+        # A box stop harder than Gipps' b_n: the constant deceleration to the margin.
+        rb = rows[box]
+        if rb.size:
+            short_m = np.maximum(dist - STOP_MARGIN_M, 0.0)
+            a_box = -(v[rb] ** 2) / (2.0 * np.maximum(short_m[box], 1e-6))
+            hard = a_box < g.max_braking_mps2
+            acc[rb[hard]] = np.minimum(
+                acc[rb[hard]], np.maximum(a_box[hard], EMERGENCY_BRAKING_MPS2)
+            )
