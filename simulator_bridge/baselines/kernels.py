@@ -145,16 +145,16 @@ def _light_stop_1(  # noqa: PLR0913 - one vehicle's light decision, flat
     reference's ``_amber_decisions`` and ``_go_on_into_all_red``); the latch is updated in
     place. ``v_hold``: the speed it can hold (its own, or its leader's when slower)."""
     veh_len, amber_b = gp[4], gp[6]
-    width, clear_margin, stop_margin = gp[7], gp[8], gp[13]
+    width, clear_margin, emergency, box_clear = gp[7], gp[8], gp[11], gp[14]
     stop = st == 2
     li = latch_inter[vid]
     new_event = li < 0 or li != down or t_s - latch_t[vid] > 1.5 * dt_s
     if st == 1:
         clear_m = box_m / 2.0 + width / 2.0 + veh_len
-        # must_stop_for_amber(dist - margin, v, 0): comfortable stop possible short of
-        # the margin, not already within it.
+        # must_stop_for_amber(dist - box_clear, v, 0): comfortable stop possible
+        # BOX_STOP_CLEAR_M short of the line, not already nearer.
         vp = max(vi, 0.0)
-        d_m = dist - stop_margin
+        d_m = dist - box_clear
         before = d_m > 0.0
         safe_d = d_m if before else 1.0
         can_stop = before and (vp * vp / (2.0 * safe_d) <= -amber_b)
@@ -167,11 +167,13 @@ def _light_stop_1(  # noqa: PLR0913 - one vehicle's light decision, flat
         latch_t[vid] = t_s
         stop = decision
     elif st == 2 and not new_event:
-        # A driver who went on amber keeps going into the all-red while it can clear.
+        # A driver who went on amber keeps going into the all-red while it can clear, or
+        # while it can no longer rest BOX_STOP_CLEAR_M short of the line.
         clear_m = box_m / 2.0 + width / 2.0
         clear_m = clear_m + veh_len
         can_clear = dist + clear_m <= vi * max(cross, 0.0)
-        if not latch_stop[vid] and can_clear:
+        no_stop = vi**2 > 2.0 * -emergency * max(dist - box_clear, 0.0)
+        if not latch_stop[vid] and (can_clear or no_stop):
             stop = False
             latch_inter[vid] = down
             latch_stop[vid] = False

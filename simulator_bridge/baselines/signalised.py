@@ -4,9 +4,9 @@ Each step a driver's target speed is Gipps' speed
 (:func:`simulator_bridge.plant.gipps.gipps_speed`)
 towards the vehicle ahead, or towards a stationary virtual leader ``STOP_MARGIN_M`` short of the
 stop line when the light of its approach is red, or amber and the driver cannot clear it
-(:func:`simulator_bridge.plant.gipps.must_stop_for_amber`, judged for a stop ``STOP_MARGIN_M``
-short
-of the line: a driver already within the margin goes on). The Gipps update is formulated over
+(:func:`simulator_bridge.plant.gipps.must_stop_for_amber`, judged for a stop ``BOX_STOP_CLEAR_M``
+short of the line: a driver already nearer goes on, and keeps going into the all-red while it
+can clear or can no longer rest that far short). The Gipps update is formulated over
 one reaction time ``tau``; at the plant step ``dt < tau`` the driver applies the acceleration
 ``(v_target - v) / tau``, recomputed every step, clipped to ``[EMERGENCY_BRAKING_MPS2, a_n]``
 (Gipps' update never asks for more than ``b_n`` while its assumptions hold).
@@ -361,10 +361,12 @@ class BaselineController:
         box = self._box_m[down[rows][amber]]
         clear_m = box / 2.0 + self.width_m / 2.0 + g.vehicle_length_m
         d_a, v_a = dist[amber], v[rows][amber]
-        # (judged for a stop STOP_MARGIN_M short of the line: a driver already within
-        # the margin goes on; stopping there left it nearer the crossing road than a
-        # right-turn merge point allows, and a merging vehicle came within the headway)
-        can_stop = must_stop_for_amber(d_a - STOP_MARGIN_M, v_a, np.zeros_like(d_a), g)
+        # (judged for a stop BOX_STOP_CLEAR_M short of the line: a driver already nearer
+        # goes on; stopping there left it nearer the crossing road than a right-turn merge
+        # point allows, and a merging vehicle came within the headway. Judged for
+        # STOP_MARGIN_M, a driver just moving off its stop line 1 m short went on at amber,
+        # could not clear in the all-red and stopped a few cm short of the line instead.)
+        can_stop = must_stop_for_amber(d_a - BOX_STOP_CLEAR_M, v_a, np.zeros_like(d_a), g)
         # Clearing is judged at the speed the driver can hold: its own, or its leader's
         # when that is slower, and with AMBER_CLEAR_MARGIN of the time to spare.
         lead_rows = obs.leader[rows][amber]
@@ -390,21 +392,28 @@ class BaselineController:
         self, obs: Observation, rows: NDArray[np.int64], down: NDArray[np.int64],
         dist: FloatArray, cross: FloatArray, red: NDArray[np.int64], stop: NDArray[np.bool_],
     ) -> None:
-        """A driver who decided to go on amber keeps going into the all-red, but only while it
-        can still clear the conflict zone before the crossing green (``stop`` in place)."""
+        """A driver who decided to go on amber keeps going into the all-red while it can still
+        clear the conflict zone before the crossing green, or while it can no longer come to
+        rest BOX_STOP_CLEAR_M short of the line braking as in an emergency (a stop nearer the
+        line is within the headway of a right-turn merge; the crossing flow yields to it in
+        the box, :meth:`box_occupied`); ``stop`` in place."""
         g = self.gipps
         v = obs.v_mps
         all_red_left = cross[red]
         clear_m = self._box_m[down[rows][red]] / 2.0 + self.width_m / 2.0
         clear_m = clear_m + g.vehicle_length_m
-        can_clear = dist[red] + clear_m <= v[rows][red] * np.maximum(all_red_left, 0.0)
+        v_r = v[rows][red]
+        can_clear = dist[red] + clear_m <= v_r * np.maximum(all_red_left, 0.0)
+        no_stop = v_r**2 > 2.0 * -EMERGENCY_BRAKING_MPS2 * np.maximum(
+            dist[red] - BOX_STOP_CLEAR_M, 0.0
+        )
         for k, r_local in enumerate(red):
             vid = int(obs.ids[rows[r_local]])
             inter = int(down[rows[r_local]])
             latched = self._latched(vid)
             if self._new_event(latched, inter, obs.t_s) or latched is None:
                 continue
-            if not latched[1] and can_clear[k]:
+            if not latched[1] and (can_clear[k] or no_stop[k]):
                 stop[r_local] = False
                 self._latch(vid, inter, False, obs.t_s)
 

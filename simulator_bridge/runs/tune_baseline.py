@@ -59,8 +59,9 @@ DEFAULT_OFFSET_STEP_S = 2.0
 #: Version of the plan method in :func:`plan_key` (4: discharge test + search, drivers of issue 21,
 #: simulator_bridge/baselines/plan_search.py; the drivers' code is part of the method. 5: the red
 #: stop aims STOP_MARGIN_M short of the line; the key holds the designed entry speed and the
-#: network's geometry).
-PLAN_VERSION = 5
+#: network's geometry. 6: amber stop-or-go judged for a stop BOX_STOP_CLEAR_M short, and a driver
+#: gone on amber that can no longer rest that far short goes on into the all-red).
+PLAN_VERSION = 6
 
 _MEMO: dict[str, SignalPlan] = {}
 

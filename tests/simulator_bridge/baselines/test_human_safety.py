@@ -12,7 +12,11 @@ from agent.design.network import MovementKind
 from agent.design.network_design import design
 from agent.safety.conflict_zones import merge_progress_m
 from agent.scenario.model import PAPER, PAPER_SAFE
-from simulator_bridge.baselines.signalised import EMERGENCY_BRAKING_MPS2, STOP_MARGIN_M
+from simulator_bridge.baselines.signalised import (
+    BOX_STOP_CLEAR_M,
+    EMERGENCY_BRAKING_MPS2,
+    STOP_MARGIN_M,
+)
 from simulator_bridge.plant.demand import generate_demand
 from simulator_bridge.plant.grid import Observation
 from simulator_bridge.runs.simulate import baseline_controller, run, summarize
@@ -58,6 +62,56 @@ def test_a_driver_within_the_stop_margin_at_amber_goes_on(compiled: bool) -> Non
     base2.compiled = compiled
     base2.step(_obs(t, [(seg, -1, -(STOP_MARGIN_M + 3.0), 2.0)]))
     assert base2._latch_stop[0]  # decided: stop
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_driver_moving_off_its_line_at_amber_stops_clear_of_the_merge(compiled: bool) -> None:
+    # Development seed 11 of `paper` (actuated): a driver moving off its line (0.9 m short, 0.5
+    # m/s) met amber, went on (judged for a stop STOP_MARGIN_M short it was "within the
+    # margin"), could not clear in the all-red and stopped 0.10 m short of the line, where a
+    # right-turner merged 5.93 m ahead of it. Judged for BOX_STOP_CLEAR_M it stops at once:
+    # 0.5**2 / (2 * 0.4) = 0.31 m/s^2 is a comfortable stop.
+    base = baseline_controller(PAPER, DSG, DEM)
+    base.compiled = compiled
+    seg = int(NET.entries[0])
+    t = _time_in(base, seg, "amber")
+    s, v, dt = -0.9, 0.5, PAPER.sim.dt_s
+    for _ in range(20):
+        a = float(base.step(_obs(t, [(seg, -1, s, v)]))[0])
+        s, v, t = s + v * dt + 0.5 * a * dt * dt, v + a * dt, t + dt
+    assert base._latch_stop[0]  # decided: stop
+    # at rest within one step's travel v dt / 2 = 0.025 m of where it met the amber
+    assert v == pytest.approx(0.0, abs=1e-9)
+    assert -s >= 0.9 - 0.5 * 0.5 * dt - 1e-9 > BOX_STOP_CLEAR_M
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_driver_gone_on_amber_does_not_stop_at_the_line_in_the_all_red(compiled: bool) -> None:
+    # A driver that went on amber and can no longer rest BOX_STOP_CLEAR_M short of the line
+    # (here 0.3 m short at 1.3 m/s) goes on into the all-red instead of stopping a few cm short
+    # of it; the crossing flow yields to it in the box.
+    base = baseline_controller(PAPER, DSG, DEM)
+    base.compiled = compiled
+    seg = int(NET.entries[0])
+    t_amber = _time_in(base, seg, "amber")
+    base.step(_obs(t_amber, [(seg, -1, -0.45, 1.3)]))  # within BOX_STOP_CLEAR_M: go
+    assert not base._latch_stop[0]
+    t = t_amber
+    while base.light_states(t)[0][NET.segments[seg].downstream, int(NET.axis[seg])] == "amber":
+        t = round(t + PAPER.sim.dt_s, 6)
+        base.step(_obs(t, [(seg, -1, -0.45, 1.3)]))  # (held in place: the latch is refreshed)
+    acc = float(base.step(_obs(t, [(seg, -1, -0.3, 1.3)]))[0])
+    assert acc > 0.0 and not base._latch_stop[0]
+    # Where it can still rest BOX_STOP_CLEAR_M short (3 m short at 3 m/s) it stops: Gipps'
+    # speed for a stop 2 m ahead is -3.4 * 2/3 + sqrt(3.4**2 * 4/9 + 3.4 * (4 - 2)) = 1.19 m/s.
+    base2 = baseline_controller(PAPER, DSG, DEM)
+    base2.compiled = compiled
+    base2.step(_obs(t_amber, [(seg, -1, -0.45, 1.3)]))
+    t2 = t_amber
+    while base2.light_states(t2)[0][NET.segments[seg].downstream, int(NET.axis[seg])] == "amber":
+        t2 = round(t2 + PAPER.sim.dt_s, 6)
+        base2.step(_obs(t2, [(seg, -1, -0.45, 1.3)]))
+    assert float(base2.step(_obs(t2, [(seg, -1, -3.0, 3.0)]))[0]) < -1.0
 
 
 @pytest.mark.parametrize("compiled", [False, True])
