@@ -91,6 +91,30 @@ def test_plan_key_holds_the_designed_entry_speed() -> None:
     assert plan_key(other) == plan_key(PAPER)
 
 
+@pytest.mark.parametrize("name", ["paper", "paper-safe"])
+def test_the_presets_plans_are_shipped_so_a_fresh_install_does_not_tune(
+    name: str, tmp_path: Path
+) -> None:
+    from agent.scenario.model import PRESETS
+    from simulator_bridge.baselines.signal_plan import SignalPlan
+    from simulator_bridge.runs.tune_baseline import BUNDLED_PLAN_DIR, baseline_signal_plan
+
+    sc = PRESETS[name]
+    key = plan_key(sc)
+    path = BUNDLED_PLAN_DIR / f"{key}.json"
+    assert path.is_file(), f"no shipped plan {key} for {name}: kv2x tune-baseline --scenario {name}"
+    shipped = SignalPlan.model_validate_json(path.read_text(encoding="utf-8"))
+    assert shipped.details["plan_key"] == key
+
+    def no_tuning(_sc: Scenario, _plan: SignalPlan) -> object:
+        raise AssertionError("tuned although the plan is shipped")
+
+    empty = tmp_path / "empty-cache"
+    plan = baseline_signal_plan(sc, empty, run_baseline=no_tuning)
+    assert plan == shipped
+    assert not empty.exists()  # nothing written
+
+
 def test_calibration_seed_is_never_an_evaluation_seed(tmp_path: Path) -> None:
     sc = short()
     cal = sc.baseline.calibration_seed
