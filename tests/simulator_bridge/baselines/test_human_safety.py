@@ -203,4 +203,6 @@ def test_actuated_paper_safe_keeps_the_safety_invariant(seed: int) -> None:
     d = summarize(run(sc, "actuated", record=False))
     assert (d["collisions"], d["headway_violations"], d["conflicts"]) == (0, 0, 0)
     # No gridlock: (seed 2: one vehicle of 826 is still on its way at the end of the drain)
-    assert d["vehicles_finished"] >= 0.99 * d["vehicles_total"]
+    finished, total = d["vehicles_finished"], d["vehicles_total"]
+    assert isinstance(finished, int) and isinstance(total, int)
+    assert finished >= 0.99 * total
