@@ -78,6 +78,43 @@ def test_plan_is_cached_by_content_not_by_evaluation_seed(cache: Path) -> None:
     assert plan_key(c) != plan_key(a)
 
 
+def test_plan_key_holds_the_designed_entry_speed() -> None:
+    # paper and paper-safe share grid, demand and baseline but not the operating point: their
+    # vehicles enter the upstream links at v_d = 10 and 10.67 m/s, so their plans differ.
+    from agent.design.network_design import design
+    from agent.scenario.model import PAPER, PAPER_SAFE
+
+    assert design(PAPER).speed_mps != pytest.approx(design(PAPER_SAFE).speed_mps)
+    assert plan_key(PAPER) != plan_key(PAPER_SAFE)
+    # The evaluation seed is not part of it.
+    other = PAPER.model_copy(update={"demand": PAPER.demand.model_copy(update={"seed": 7})})
+    assert plan_key(other) == plan_key(PAPER)
+
+
+@pytest.mark.parametrize("name", ["paper", "paper-safe"])
+def test_the_presets_plans_are_shipped_so_a_fresh_install_does_not_tune(
+    name: str, tmp_path: Path
+) -> None:
+    from agent.scenario.model import PRESETS
+    from simulator_bridge.baselines.signal_plan import SignalPlan
+    from simulator_bridge.runs.tune_baseline import BUNDLED_PLAN_DIR, baseline_signal_plan
+
+    sc = PRESETS[name]
+    key = plan_key(sc)
+    path = BUNDLED_PLAN_DIR / f"{key}.json"
+    assert path.is_file(), f"no shipped plan {key} for {name}: kv2x tune-baseline --scenario {name}"
+    shipped = SignalPlan.model_validate_json(path.read_text(encoding="utf-8"))
+    assert shipped.details["plan_key"] == key
+
+    def no_tuning(_sc: Scenario, _plan: SignalPlan) -> object:
+        raise AssertionError("tuned although the plan is shipped")
+
+    empty = tmp_path / "empty-cache"
+    plan = baseline_signal_plan(sc, empty, run_baseline=no_tuning)
+    assert plan == shipped
+    assert not empty.exists()  # nothing written
+
+
 def test_calibration_seed_is_never_an_evaluation_seed(tmp_path: Path) -> None:
     sc = short()
     cal = sc.baseline.calibration_seed
