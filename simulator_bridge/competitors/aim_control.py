@@ -46,13 +46,18 @@ from simulator_bridge.competitors.aim_plans import (
     Plan,
     aim_driver_params,
     aim_manager,
+    bounded_f,
+    free_v_ref,
     min_jerk_u0,
+    speed_law_f,
 )
+from simulator_bridge.competitors.aim_predict import Forecast
 from simulator_bridge.evaluation.episode import Command, Control
 from simulator_bridge.plant.grid import Observation
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
 
 
 
@@ -79,7 +84,8 @@ class AimController:
         self._down = np.array([s.downstream for s in net.segments], dtype=np.int64)
         self._exit = np.array([s.kind == SegmentKind.EXIT for s in net.segments])
         self.counters = {"deviations_cancelled": 0, "deviations_kept": 0,
-                         "requests_blocked_downstream": 0, "plans_rejected_locally": 0}
+                         "rechecks_cancelled": 0, "requests_blocked_downstream": 0,
+                         "plans_rejected_locally": 0}
         p = params
         self._queue_stop_m = float(stop_distance_m(
             np.array([p.cruise_speed_mps]), np.array([0.0]), p.comfort_decel_mps2,
@@ -119,23 +125,6 @@ class AimController:
         u = np.clip(u, p.jerk_min_mps3, p.jerk_max_mps3)
         return np.asarray(u, dtype=np.float64)
 
-    def _bounded_f(self, v: float, a: float, u: float) -> float:
-        """:meth:`_bounded` of one vehicle in float arithmetic (the same operations)."""
-        p = self.p
-        dt = p.dt_s
-        u = min(max(u, (p.a_min_mps2 - a) / dt), (p.a_max_mps2 - a) / dt)
-        if v + a * dt + 0.5 * u * dt * dt > p.v_max_mps:
-            u = 2.0 * (p.v_max_mps - v - a * dt) / (dt * dt)
-        u = max(u, -2.0 * (v + a * dt) / (dt * dt))
-        return min(max(u, p.jerk_min_mps3), p.jerk_max_mps3)
-
-    def _speed_law_f(self, v: float, a: float, v_ref: float) -> float:
-        """:meth:`_speed_law` of one vehicle in float arithmetic (the same operations)."""
-        p = self.p
-        a_ref = min(max(p.speed_gain_per_s * (v_ref - v), -p.comfort_decel_mps2), p.a_max_mps2)
-        u = min(max(p.accel_gain_per_s * (a_ref - a), p.jerk_min_mps3), p.jerk_max_mps3)
-        return self._bounded_f(v, a, u)
-
     def rollout(
         self, s0: float, v0: float, a0: float, clear_m: float,
         target: tuple[float, float, float] | None = None,
@@ -159,9 +148,9 @@ class AimController:
                     u0 = min_jerk_u0(s, v, a, t_left, v_f, a_f)
                 else:
                     u0 = p.accel_gain_per_s * (a_f - a)
-                u = self._bounded_f(v, a, u0)
+                u = bounded_f(p, v, a, u0)
             else:
-                u = self._speed_law_f(v, a, v_c)
+                u = speed_law_f(p, v, a, v_c)
             s_n = s + v * dt + a * (dt * dt / 2.0) + u * (dt**3 / 6.0)
             v_n = v + a * dt + u * (dt * dt / 2.0)
             a_n = a + u * dt
@@ -176,83 +165,11 @@ class AimController:
                 return np.array(js), np.array(ss), np.array(vs), np.array(as_)
         return None
 
-    def _leader_ok(
-        self, obs: Observation, row: int, step: int, s_f: FloatArray, v_f: FloatArray,
-        a_f: FloatArray,
-    ) -> bool:
-        """The plan keeps the stopping invariant ``s + D(v, a) <= s_l + D(v_l, a_l) - S`` and
-        the headway ``s <= s_l - S`` to the lane leader's predicted motion (its plan, else
-        constant speed)."""
-        lr = int(obs.leader[row])
-        if lr < 0:
-            return True
-        p = self.p
-        n = s_f.size
-        dt = p.dt_s
-        lead_id = int(obs.ids[lr])
-        lp = self.plans.get(lead_id)
-        s_now = float(obs.leader_s_m[row])
-        if lp is not None:
-            k = step - lp.step0
-            idx = np.arange(k, k + n)
-            inside = idx < lp.s.size
-            last = lp.s.size - 1
-            ic = np.minimum(idx, last)
-            extra = (idx - last).clip(0) * dt
-            s_l = lp.s[ic] + lp.v[last] * extra * ~inside + (s_now - lp.s[min(k, last)])
-            v_l = lp.v[ic]
-            a_l = np.where(inside, lp.a[ic], 0.0)
-        else:
-            v0 = float(obs.v_mps[lr])
-            s_l = s_now + v0 * dt * np.arange(n)
-            v_l = np.full(n, v0)
-            a_l = np.zeros(n)
-        e_dec, e_jk = p.emergency_decel_mps2, p.emergency_jerk_mps3
-        s_hw = p.headway_m + p.headway_margin_m
-        lhs = s_f + stop_distance_m(v_f, a_f, e_dec, e_jk)
-        rhs = s_l + stop_distance_m(v_l, a_l, e_dec, e_jk) - s_hw
-        return bool(np.all(lhs <= rhs) and np.all(s_f <= s_l - s_hw))
-
-    def _merge_ok(self, step: int, seg: int, move: int, s_f: FloatArray, v_f: FloatArray,
-                  a_f: FloatArray) -> bool:
-        """The plan and every granted plan of the other approach into the same exit keep the
-        stopping invariant and the headway on the exit lane, in both orders (the tiles keep
-        them ``g`` apart in time, which at low speed is less than the headway), from when the
-        one ahead is in the box."""
-        net = self.net
-        p = self.p
-        to = net.movements[move].to_segment
-        len_f = float(net.move_length_m[move])
-        e_f = s_f - len_f  # position relative to the box's exit edge [m]
-        n = s_f.size
-        e_dec, e_jk = p.emergency_decel_mps2, p.emergency_jerk_mps3
-        d_f = stop_distance_m(v_f, a_f, e_dec, e_jk)
-        s_hw = p.headway_m + p.headway_margin_m
-        for pl in self.plans.values():
-            if pl.approach == seg or net.movements[pl.move].to_segment != to:
-                continue
-            k = step - pl.step0
-            idx = np.arange(k, k + n)
-            last = pl.s.size - 1
-            ic = np.clip(idx, 0, last)
-            past = (idx - last).clip(0) * p.dt_s
-            len_o = float(net.move_length_m[pl.move])
-            e_o = pl.s[ic] + pl.v[last] * past - len_o
-            d_o = stop_distance_m(pl.v[ic], np.where(idx <= last, pl.a[ic], 0.0), e_dec, e_jk)
-            f_behind = e_f <= e_o
-            # from when the one ahead is in the box (the plant's lane leader of the one behind,
-            # even while that one is still before its stop line)
-            both = np.where(f_behind, e_o >= -len_o, e_f >= -len_f) & (idx >= 0)
-            if not both.any():
-                continue
-            ok_f = (e_f + d_f <= e_o + d_o - s_hw) & (e_f <= e_o - s_hw)
-            ok_o = (e_o + d_o <= e_f + d_f - s_hw) & (e_o <= e_f - s_hw)
-            if not np.all(np.where(f_behind, ok_f, ok_o)[both]):
-                return False
-        return True
-
-    def _room_downstream(self, obs: Observation, move: int) -> bool:
-        """The downstream link can take one more vehicle stopping behind those bound there."""
+    def _room_downstream(self, obs: Observation, seg: int, move: int) -> bool:
+        """The downstream link can take one more vehicle stopping behind those bound there;
+        a vehicle entering the network from an entry road leaves one more place free (the
+        links' last places are kept for the vehicles already inside, so the internal links
+        of a cycle cannot all fill up and lock: gridlock avoidance)."""
         net = self.net
         to = net.movements[move].to_segment
         if self._exit[to]:
@@ -263,152 +180,162 @@ class AimController:
             if net.movements[pl.move].to_segment == to
             and vid in self._seg_of and self._seg_of[vid] != to
         )
+        spare = 1 if net.segments[seg].kind == SegmentKind.ENTRY else 0
         p = self.p
-        room = net.length_m[to] - (on + coming + 1) * (p.headway_m + p.hold_margin_m)
+        room = net.length_m[to] - (on + coming + 1 + spare) * (p.headway_m + p.hold_margin_m)
         return bool(room >= self._queue_stop_m)
-
-    def _leader_stop_m(self, obs: Observation) -> FloatArray:
-        """Per row the leader's emergency stop point less the headway and margin [m] (+inf
-        without a leader): where the braking curve of the speed law ends."""
-        p = self.p
-        out = np.full(obs.ids.size, np.inf)
-        has = obs.leader >= 0
-        if has.any():
-            lr = obs.leader[has]
-            d_l = stop_distance_m(obs.v_mps[lr], obs.a_mps2[lr], p.emergency_decel_mps2,
-                                  p.emergency_jerk_mps3)
-            out[has] = obs.leader_s_m[has] + d_l - p.headway_m - p.headway_margin_m
-        return out
 
     # ------------------------------------------------------------------ the step
     def control(self, obs: Observation, step: int) -> Command:
-        """One step: follow plans, ask for reservations, supervise (module docstring)."""
+        """One step: follow plans (re-checking them), ask for reservations, supervise (module
+        docstring)."""
         n = obs.ids.size
         if not n:
             return Command(jerk_mps3=np.zeros(0))
         p = self.p
-        t = obs.t_s
-        net = self.net
-        self.manager.expire(t)
+        self.manager.expire(obs.t_s)
         self._seg_of = dict(zip(obs.ids.tolist(), obs.seg.tolist(), strict=True))
-        down = self._down[obs.seg]
-        has_box = obs.next_seg >= 0
-        reserved = np.zeros(n, dtype=bool)
-        planned = np.zeros(n, dtype=bool)
+        fc = Forecast(self.net, p, obs, step, self.plans, self.committed, self._exit)
         jerk = np.zeros(n)
-        # plans: replay, or cancel when pushed off before the stop line
+        planned = np.zeros(n, dtype=bool)
+        reserved = np.zeros(n, dtype=bool)
         for j, vid in enumerate(obs.ids.tolist()):
-            pl = self.plans.get(vid)
-            if pl is None:
-                continue
-            k = step - pl.step0
-            if k >= pl.jerk.size:
-                del self.plans[vid]
-                continue
-            seg = int(obs.seg[j])
-            before = seg == pl.approach
-            q = float(obs.s_m[j]) if before else (
-                float(obs.s_m[j]) + net.length_m[seg] + net.move_length_m[pl.move])
-            off = abs(q - pl.s[k]) > p.deviation_m or abs(obs.v_mps[j] - pl.v[k]) > 0.1
-            if off:
-                stop = float(stop_distance_m(np.array([obs.v_mps[j]]), np.array([obs.a_mps2[j]]),
-                                             p.emergency_decel_mps2, p.emergency_jerk_mps3)[0])
-                if before and q + stop <= -p.hold_margin_m:
-                    self.manager.cancel(vid, pl.intersection)
-                    del self.plans[vid]
-                    self.counters["deviations_cancelled"] += 1
-                    continue
-                self.counters["deviations_kept"] += 1
-                del self.plans[vid]  # keeps its reservation; drives the speed law across
-                if before:
-                    self.committed[vid] = pl.approach
-                continue
-            jerk[j] = pl.jerk[k]
-            planned[j] = True
-            if before:
-                reserved[j] = True
-        for j, vid in enumerate(obs.ids.tolist()):
-            c = self.committed.get(vid)
-            if c is not None:
-                if c == int(obs.seg[j]):
-                    reserved[j] = True
-                else:
-                    del self.committed[vid]
-        # requests
-        ids_l = obs.ids.tolist()
-        for j in np.flatnonzero(~planned & has_box & ~reserved).tolist():
-            vid = ids_l[j]
-            s = float(obs.s_m[j])
-            seg = int(obs.seg[j])
-            d_req = min(p.request_distance_m, float(net.length_m[seg]))
-            if s < -d_req or t < self.next_request_s.get(vid, -math.inf):
-                continue
-            lr = int(obs.leader[j])
-            if lr >= 0 and bool(obs.leader_same_segment[j]):
-                lead = self.plans.get(int(obs.ids[lr]))
-                if lead is None or lead.approach != seg:
-                    continue  # its leader has not got this box yet: ask after it
-            move = self._move_of(seg, int(obs.next_seg[j]))
-            if not self._room_downstream(obs, move):
-                self.counters["requests_blocked_downstream"] += 1
-                self.next_request_s[vid] = t + p.retry_s
-                continue
-            self.next_request_s[vid] = t + p.retry_s
-            plan = self._plan(obs, j, step, seg, move)
-            if plan is None:
-                self.counters["plans_rejected_locally"] += 1
-                continue
-            times = t + p.dt_s * np.arange(plan.s.size)
-            arrival = float(np.interp(0.0, plan.s, times))
-            if self.manager.request(vid, move, times, plan.s, arrival) is not None:
-                self.plans[vid] = plan
-                jerk[j] = plan.jerk[0]
-                planned[j] = True
-                reserved[j] = True
-        # vehicles without a plan: cruise, or brake to the stop line without a reservation
+            self._follow(fc, j, vid, jerk, planned, reserved)
+        for j in np.flatnonzero(~planned & (obs.next_seg >= 0) & ~reserved).tolist():
+            self._maybe_request(fc, j, jerk, planned, reserved)
+        has_box = obs.next_seg >= 0
+        down = self._down[obs.seg]
         free = ~planned
         if free.any():
             x_stop = np.where(has_box & ~reserved & (down >= 0), -p.hold_margin_m, np.inf)
-            x_stop = np.minimum(x_stop, self._leader_stop_m(obs))
-            # room to the stop point less the distance covered while the braking builds up
-            # (the law reaches the comfortable deceleration in about its jerk time)
-            lag_s = p.comfort_decel_mps2 / p.comfort_jerk_mps3
-            room = np.where(np.isfinite(x_stop),
-                            np.maximum(x_stop - obs.s_m - obs.v_mps * lag_s, 0.0), 1e9)
-            v_ref = np.minimum(p.cruise_speed_mps, np.sqrt(2.0 * p.comfort_decel_mps2 * room))
+            x_stop = np.minimum(x_stop, fc.lead_stop)
+            v_ref = free_v_ref(p, obs.s_m, obs.v_mps, x_stop)
             jerk[free] = self._speed_law(obs.v_mps[free], obs.a_mps2[free], v_ref[free])
         hold = has_box & ~reserved & (down >= 0)
         state = np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2])
-        fleet = FleetStep(t, p.dt_s, obs.ids, obs.seg, obs.move, obs.next_seg, state,
+        fleet = FleetStep(obs.t_s, p.dt_s, obs.ids, obs.seg, obs.move, obs.next_seg, state,
                           obs.leader, obs.leader_s_m, [])
         out, _held = self.sup.step(fleet, jerk, hold=hold)
         return Command(jerk_mps3=out)
 
-    def _plan(self, obs: Observation, j: int, step: int, seg: int, move: int) -> Plan | None:
+    def _drop(self, vid: int, pl: Plan, t_s: float, counter: str) -> None:
+        """Cancel ``vid``'s reservation and plan (it can still stop): it stops at its line and
+        asks again after ``retry_s``."""
+        self.manager.cancel(vid, pl.intersection)
+        del self.plans[vid]
+        self.next_request_s[vid] = t_s + self.p.retry_s
+        self.counters[counter] += 1
+
+    def _follow(self, fc: Forecast, j: int, vid: int, jerk: FloatArray, planned: BoolArray,
+                reserved: BoolArray) -> None:
+        """Row ``j``: replay its plan; before its stop line re-check it against the forecast
+        every ``recheck_s`` and at its last comfortable stopping point, and give it up if it
+        fails or if the vehicle was pushed off it while it can still stop; a vehicle committed
+        to its box (kept reservation, no plan) stays reserved until it has entered."""
+        obs, p, net = fc.obs, self.p, self.net
+        seg = int(obs.seg[j])
+        c = self.committed.get(vid)
+        if c is not None:
+            if c == seg:
+                reserved[j] = True
+            else:
+                del self.committed[vid]
+        pl = self.plans.get(vid)
+        if pl is None:
+            return
+        k = fc.step - pl.step0
+        if k >= pl.jerk.size:
+            del self.plans[vid]
+            return
+        before = seg == pl.approach
+        q = float(obs.s_m[j]) if before else (
+            float(obs.s_m[j]) + net.length_m[seg] + net.move_length_m[pl.move])
+        if abs(q - pl.s[k]) > p.deviation_m or abs(obs.v_mps[j] - pl.v[k]) > 0.1:
+            stop = float(stop_distance_m(np.array([obs.v_mps[j]]), np.array([obs.a_mps2[j]]),
+                                         p.emergency_decel_mps2, p.emergency_jerk_mps3)[0])
+            if before and q + stop <= -p.hold_margin_m:
+                self._drop(vid, pl, obs.t_s, "deviations_cancelled")
+                return
+            self.counters["deviations_kept"] += 1
+            del self.plans[vid]  # keeps its reservation; drives the speed law across
+            if before:
+                self.committed[vid] = pl.approach
+                reserved[j] = True
+            return
+        every = max(1, round(p.recheck_s / p.dt_s))
+        if before and k <= pl.k_commit and (k == pl.k_commit or k % every == 0):
+            rest = (pl.s[k:], pl.v[k:], pl.a[k:])
+            if not fc.plan_ok(j, vid, seg, pl.move, rest):
+                self._drop(vid, pl, obs.t_s, "rechecks_cancelled")
+                return
+        jerk[j] = pl.jerk[k]
+        planned[j] = True
+        reserved[j] = before
+
+    def _maybe_request(self, fc: Forecast, j: int, jerk: FloatArray, planned: BoolArray,
+                       reserved: BoolArray) -> None:
+        """Row ``j`` (no plan, next box not reserved) asks for its passage when it is near
+        the line, its retry time has come, its lane leader holds this box and the exit link
+        has storage for it."""
+        obs, p, net = fc.obs, self.p, self.net
+        vid = int(obs.ids[j])
+        t = obs.t_s
+        seg = int(obs.seg[j])
+        d_req = min(p.request_distance_m, float(net.length_m[seg]))
+        if float(obs.s_m[j]) < -d_req or t < self.next_request_s.get(vid, -math.inf):
+            return
+        lr = int(obs.leader[j])
+        if lr >= 0 and bool(obs.leader_same_segment[j]):
+            lead = self.plans.get(int(obs.ids[lr]))
+            if lead is None or lead.approach != seg:
+                return  # its leader has not got this box yet: ask after it
+        move = self._move_of(seg, int(obs.next_seg[j]))
+        self.next_request_s[vid] = t + p.retry_s
+        if not self._room_downstream(obs, seg, move):
+            self.counters["requests_blocked_downstream"] += 1
+            return
+        plan = self._plan(fc, j, seg, move)
+        if plan is None:
+            self.counters["plans_rejected_locally"] += 1
+            return
+        times = t + p.dt_s * np.arange(plan.s.size)
+        arrival = float(np.interp(0.0, plan.s, times))
+        if self.manager.request(vid, move, times, plan.s, arrival) is not None:
+            self.plans[vid] = plan
+            jerk[j] = plan.jerk[0]
+            planned[j] = True
+            reserved[j] = True
+
+    def _plan(self, fc: Forecast, j: int, seg: int, move: int) -> Plan | None:
         """The vehicle's request: its earliest arrival (the speed law to cruise speed), else,
-        when that breaks the invariant to its leader, the minimum-jerk plan to the same stop
-        line ``retry_s``, 2 ``retry_s``, 3 ``retry_s`` later at the same speed."""
-        p = self.p
+        when that fails the forecast checks, the minimum-jerk plan to the same stop line
+        ``retry_s``, 2 ``retry_s``, 3 ``retry_s`` later at the same speed."""
+        p, obs = self.p, fc.obs
+        vid = int(obs.ids[j])
         s, v, a = float(obs.s_m[j]), float(obs.v_mps[j]), float(obs.a_mps2[j])
         clear = self.manager.tiles.movements[move].clear_m
-        inter = self.net.movements[move].intersection
         first = self.rollout(s, v, a, clear)
         if first is None:
             return None
-        js, ss, vs, as_ = first
-        if self._leader_ok(obs, j, step, ss, vs, as_) and self._merge_ok(
-            step, seg, move, ss, vs, as_
-        ):
-            return Plan(step, inter, move, seg, js, ss, vs, as_)
-        k0 = int(np.searchsorted(ss, 0.0))
+        k0 = int(np.searchsorted(first[1], 0.0))
         t_go0 = k0 * p.dt_s
-        for extra in range(1, 4):
-            out = self.rollout(s, v, a, clear, (t_go0 + extra * p.retry_s, float(vs[k0]),
-                                                float(as_[k0])))
-            if (out is not None and self._leader_ok(obs, j, step, *out[1:])
-                    and self._merge_ok(step, seg, move, *out[1:])):
-                return Plan(step, inter, move, seg, *out)
+        for extra in range(4):
+            out = first if extra == 0 else self.rollout(
+                s, v, a, clear, (t_go0 + extra * p.retry_s, float(first[2][k0]),
+                                 float(first[3][k0])))
+            if out is not None and fc.plan_ok(j, vid, seg, move, out[1:]):
+                js, ss, vs, as_ = out
+                return Plan(fc.step, self.net.movements[move].intersection, move, seg,
+                            js, ss, vs, as_, k_commit=self._commit_index(ss, vs, as_))
         return None
+
+    def _commit_index(self, s: FloatArray, v: FloatArray, a: FloatArray) -> int:
+        """The last plan index from which the vehicle can still stop before its line with
+        the comfortable braking curve (-1: none)."""
+        p = self.p
+        d = stop_distance_m(v, a, p.comfort_decel_mps2, p.comfort_jerk_mps3)
+        can = np.flatnonzero(s + d <= -p.hold_margin_m)
+        return int(can[-1]) if can.size else -1
 
     def report(self) -> dict[str, object]:
         """JSON-ready counters of the manager and the drivers."""

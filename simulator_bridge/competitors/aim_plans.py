@@ -3,6 +3,7 @@ manager of a design, a reserved plan and the minimum-jerk arrival's first jerk."
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +43,9 @@ class AimDriverParams(BaseModel):
     hold_margin_m: float = Field(gt=0, description="A held vehicle stops this far before [m]")
     request_distance_m: float = Field(default=60.0, gt=0, description="Ask from here on [m]")
     retry_s: float = Field(default=0.5, gt=0, description="Back-off after a refusal [s]")
+    recheck_s: float = Field(
+        default=0.5, gt=0, description="A granted plan is re-checked this often before the line [s]"
+    )
     accel_plan_mps2: float = Field(default=1.5, gt=0, description="Planned acceleration [m/s^2]")
     speed_gain_per_s: float = Field(default=1.0, gt=0, description="Speed law gain [1/s]")
     accel_gain_per_s: float = Field(default=3.0, gt=0, description="Acceleration law gain [1/s]")
@@ -99,6 +103,9 @@ class Plan:
     s: FloatArray  # (K + 1,)
     v: FloatArray
     a: FloatArray
+    #: last plan index at which the vehicle can still stop comfortably before its stop line
+    #: (its re-check point; -1: committed when granted)
+    k_commit: int = -1
 
 
 def min_jerk_u0(s: float, v: float, a: float, t_go: float, v_f: float, a_f: float) -> float:
@@ -109,3 +116,50 @@ def min_jerk_u0(s: float, v: float, a: float, t_go: float, v_f: float, a_f: floa
     d_s = -s - v * t_go - 0.5 * a * t_go * t_go
     r = _MIN_JERK_ROW0
     return float(r[0] * d_a + r[1] * d_v / t_go + r[2] * d_s / t_go**2) / t_go
+
+
+def bounded_f(p: AimDriverParams, v: float, a: float, u: float) -> float:
+    """Jerk ``u`` clipped so that the next acceleration and speed stay inside the bounds of
+    ``p`` (speed >= 0, <= ``v_max``), one vehicle in float arithmetic."""
+    dt = p.dt_s
+    u = min(max(u, (p.a_min_mps2 - a) / dt), (p.a_max_mps2 - a) / dt)
+    if v + a * dt + 0.5 * u * dt * dt > p.v_max_mps:
+        u = 2.0 * (p.v_max_mps - v - a * dt) / (dt * dt)
+    u = max(u, -2.0 * (v + a * dt) / (dt * dt))
+    return min(max(u, p.jerk_min_mps3), p.jerk_max_mps3)
+
+
+def speed_law_f(p: AimDriverParams, v: float, a: float, v_ref: float) -> float:
+    """The jerk-limited speed law towards ``v_ref`` (one vehicle, float)."""
+    a_ref = min(max(p.speed_gain_per_s * (v_ref - v), -p.comfort_decel_mps2), p.a_max_mps2)
+    u = min(max(p.accel_gain_per_s * (a_ref - a), p.jerk_min_mps3), p.jerk_max_mps3)
+    return bounded_f(p, v, a, u)
+
+
+def free_v_ref(p: AimDriverParams, s: FloatArray, v: FloatArray, x_stop: FloatArray) -> FloatArray:
+    """Reference speed of a vehicle without a plan: the cruise speed, capped by the braking
+    curve to its stop point ``x_stop`` [m] (+inf: none) less the distance covered while the
+    braking builds up (the law reaches the comfortable deceleration in about its jerk time)."""
+    lag_s = p.comfort_decel_mps2 / p.comfort_jerk_mps3
+    room = np.where(np.isfinite(x_stop), np.maximum(x_stop - s - v * lag_s, 0.0), 1e9)
+    return np.minimum(p.cruise_speed_mps, np.sqrt(2.0 * p.comfort_decel_mps2 * room))
+
+
+def free_rollout(
+    p: AimDriverParams, s: float, v: float, a: float, x_stop: float, n: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``n`` states (the first is ``(s, v, a)``) of a vehicle driving the law of a vehicle
+    without a plan towards the stop point ``x_stop`` [m] on the plant's step."""
+    dt = p.dt_s
+    lag_s = p.comfort_decel_mps2 / p.comfort_jerk_mps3
+    out = np.empty((3, n))
+    for k in range(n):
+        out[0, k], out[1, k], out[2, k] = s, v, a
+        room = max(x_stop - s - v * lag_s, 0.0) if math.isfinite(x_stop) else 1e9
+        v_ref = min(p.cruise_speed_mps, math.sqrt(2.0 * p.comfort_decel_mps2 * room))
+        u = speed_law_f(p, v, a, v_ref)
+        s_n = s + v * dt + a * (dt * dt / 2.0) + u * (dt**3 / 6.0)
+        v = max(v + a * dt + u * (dt * dt / 2.0), 0.0)
+        a = a + u * dt
+        s = max(s_n, s)
+    return out[0], out[1], out[2]

@@ -1,0 +1,160 @@
+"""What an AIM driver agent expects of the vehicles around it, and the checks of its plan
+against them (pure numpy, no I/O).
+
+A vehicle's predicted motion (:meth:`Forecast.motion`): its granted plan while it lasts, then
+the law of a vehicle without a plan (:func:`simulator_bridge.competitors.aim_plans.free_rollout`)
+towards its *stop point*: the next stop line it holds no reservation of (less the hold margin),
+or its own leader's emergency stop point less the headway, whichever comes first. A vehicle on
+the link past a box that has not got the next box yet therefore brakes for the line, or for the
+queue ahead of it, in the forecast as in the plant: the case the old constant-speed forecast
+missed (a reserved vehicle that assumed its leader kept going braked through the box behind it).
+
+A plan is accepted (:meth:`Forecast.plan_ok`) when, at every step until its front has cleared
+the box, it keeps the supervisor's stopping invariant ``s + D(v, a) <= s_l + D(v_l, a_l) - S``
+and the headway ``s <= s_l - S`` to its lane leader's forecast (``D``: the emergency stop
+distance, so the supervisor never cuts the plan while the leader drives as forecast) and to
+every granted plan of another approach into the same exit, in both orders. With the forecast's
+final stop point, the first condition is the exit-lane storage rule: the vehicle's own stop
+point stays behind the leader's stop point less the headway, so it clears the box into free
+space or is not granted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agent.design.network import Network
+from agent.safety.safe_following import stop_distance_m
+from simulator_bridge.competitors.aim_plans import AimDriverParams, Plan, free_rollout
+from simulator_bridge.plant.protocol import Observation
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+Motion = tuple[FloatArray, FloatArray, FloatArray]
+
+
+@dataclass
+class Forecast:
+    """The forecasts of one step (module docstring); ``plans`` and ``committed`` are the
+    controller's (vehicle -> plan, vehicle -> approach of a kept reservation)."""
+
+    net: Network
+    p: AimDriverParams
+    obs: Observation
+    step: int
+    plans: dict[int, Plan]
+    committed: dict[int, int]
+    exit_seg: BoolArray  # per segment: an exit (no stop line at its end)
+
+    def __post_init__(self) -> None:
+        p, obs = self.p, self.obs
+        self.row_of = {int(v): j for j, v in enumerate(obs.ids.tolist())}
+        self.s_hw = p.headway_m + p.headway_margin_m
+        self.lead_stop = np.full(obs.ids.size, np.inf)
+        has = obs.leader >= 0
+        if has.any():
+            lr = obs.leader[has]
+            d_l = stop_distance_m(obs.v_mps[lr], obs.a_mps2[lr], p.emergency_decel_mps2,
+                                  p.emergency_jerk_mps3)
+            self.lead_stop[has] = obs.leader_s_m[has] + d_l - self.s_hw
+
+    def _line_past_box_m(self, move: int) -> float:
+        """Stop point of the line after movement ``move``'s exit link in the frame of its
+        approach (+inf past an exit)."""
+        net = self.net
+        to = net.movements[move].to_segment
+        if self.exit_seg[to]:
+            return np.inf
+        return float(net.move_length_m[move] + net.length_m[to]) - self.p.hold_margin_m
+
+    def motion(self, row: int, n: int) -> tuple[Motion, float]:
+        """The forecast ``(s, v, a)`` of vehicle ``row`` for ``n`` steps from now, and the
+        offset [m] that takes those positions into the vehicle's current frame."""
+        obs, net = self.obs, self.net
+        vid = int(obs.ids[row])
+        seg = int(obs.seg[row])
+        pl = self.plans.get(vid)
+        if pl is not None:
+            before = seg == pl.approach
+            off = 0.0 if before else -float(net.length_m[seg] + net.move_length_m[pl.move])
+            k = self.step - pl.step0
+            x_stop = min(self._line_past_box_m(pl.move), float(self.lead_stop[row]) - off)
+            k = min(k, pl.s.size - 1)
+            ks = slice(k, min(k + n, pl.s.size))
+            s, v, a = pl.s[ks], pl.v[ks], pl.a[ks]
+            if s.size < n:
+                rest = free_rollout(self.p, float(pl.s[-1]), float(pl.v[-1]), float(pl.a[-1]),
+                                    x_stop, n - s.size + 1)
+                s, v, a = (np.concatenate([x, r[1:]]) for x, r in zip((s, v, a), rest,
+                                                                      strict=True))
+            return (s, v, a), off
+        nxt = int(obs.next_seg[row])
+        if self.committed.get(vid) == seg:
+            move = int(net.move_straight[seg]) if net.next_straight[seg] == nxt else int(
+                net.move_right[seg])
+            x_line = self._line_past_box_m(move)
+        elif nxt >= 0 and not self.exit_seg[seg]:
+            x_line = -self.p.hold_margin_m
+        else:
+            x_line = np.inf
+        x_stop = min(x_line, float(self.lead_stop[row]))
+        motion = free_rollout(self.p, float(obs.s_m[row]), float(obs.v_mps[row]),
+                              float(obs.a_mps2[row]), x_stop, n)
+        return motion, 0.0
+
+    def _invariant_ok(self, f: Motion, lead: Motion) -> BoolArray:
+        """Per step: the follower ``f`` keeps the stopping invariant and the headway to
+        ``lead`` (both in one frame)."""
+        p = self.p
+        e_dec, e_jk = p.emergency_decel_mps2, p.emergency_jerk_mps3
+        lhs = f[0] + stop_distance_m(f[1], f[2], e_dec, e_jk)
+        rhs = lead[0] + stop_distance_m(lead[1], lead[2], e_dec, e_jk) - self.s_hw
+        return np.asarray((lhs <= rhs) & (f[0] <= lead[0] - self.s_hw))
+
+    def leader_ok(self, row: int, f: Motion) -> bool:
+        """The plan ``f`` (the vehicle's current frame) against its lane leader's forecast."""
+        lr = int(self.obs.leader[row])
+        if lr < 0:
+            return True
+        (s_l, v_l, a_l), off = self.motion(lr, f[0].size)
+        shift = float(self.obs.leader_s_m[row]) - float(self.obs.s_m[lr]) + off
+        return bool(np.all(self._invariant_ok(f, (s_l + shift, v_l, a_l))))
+
+    def merge_ok(self, vid: int, seg: int, move: int, f: Motion) -> bool:
+        """The plan ``f`` (approach frame of ``move``) and every granted plan of another
+        approach into the same exit keep the invariant and the headway on the exit lane, in
+        both orders, from when the one ahead is in the box."""
+        net = self.net
+        to = net.movements[move].to_segment
+        len_f = float(net.move_length_m[move])
+        e_f = f[0] - len_f  # position relative to the box's exit edge [m]
+        n = e_f.size
+        for oid, pl in self.plans.items():
+            if oid == vid or pl.approach == seg or net.movements[pl.move].to_segment != to:
+                continue
+            row = self.row_of.get(oid)
+            if row is None:
+                continue
+            (s_o, v_o, a_o), _off = self.motion(row, n)  # a plan holder's: its plan frame
+            len_o = float(net.move_length_m[pl.move])
+            e_o = s_o - len_o
+            f_behind = e_f <= e_o
+            both = np.where(f_behind, e_o >= -len_o, e_f >= -len_f)
+            if not both.any():
+                continue
+            ok_f = self._invariant_ok((e_f, f[1], f[2]), (e_o, v_o, a_o))
+            ok_o = self._invariant_ok((e_o, v_o, a_o), (e_f, f[1], f[2]))
+            if not np.all(np.where(f_behind, ok_f, ok_o)[both]):
+                return False
+        return True
+
+    def plan_ok(self, row: int, vid: int, seg: int, move: int, f: Motion) -> bool:
+        """Both checks of the module docstring."""
+        return self.leader_ok(row, f) and self.merge_ok(vid, seg, move, f)
+
+
+__all__ = ["Forecast", "Motion"]
