@@ -145,21 +145,50 @@ def free_v_ref(p: AimDriverParams, s: FloatArray, v: FloatArray, x_stop: FloatAr
     return np.minimum(p.cruise_speed_mps, np.sqrt(2.0 * p.comfort_decel_mps2 * room))
 
 
+def stop_distance_f(v: float, a: float, decel: float, jerk: float) -> float:
+    """:func:`agent.safety.safe_following.stop_distance_m` of one vehicle (float)."""
+    v = max(v, 0.0)
+    a0 = max(a, -decel)
+    t1 = (a0 + decel) / jerk
+    v1 = v + a0 * t1 - 0.5 * jerk * t1 * t1
+    if v1 > 0.0:
+        return v * t1 + 0.5 * a0 * t1 * t1 - jerk * t1**3 / 6.0 + v1 * v1 / (2.0 * decel)
+    ts = (a0 + math.sqrt(max(a0 * a0 + 2.0 * jerk * v, 0.0))) / jerk
+    return max(v * ts + 0.5 * a0 * ts * ts - jerk * ts**3 / 6.0, 0.0)
+
+
 def free_rollout(
-    p: AimDriverParams, s: float, v: float, a: float, x_stop: float, n: int
+    p: AimDriverParams, s: float, v: float, a: float, x_stop: float, n: int,
+    x_hard: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """``n`` states (the first is ``(s, v, a)``) of a vehicle driving the law of a vehicle
-    without a plan towards the stop point ``x_stop`` [m] on the plant's step."""
+    without a plan on the plant's step (as :meth:`AimController.control` drives it): towards
+    ``min(x_stop, x_hard[k])`` [m] (its line; per step its leader's stop point less the
+    headway, or its held stop line), and where that would take its emergency stop point past
+    ``x_hard`` it brakes with the emergency profile, as the supervisor would make it."""
     dt = p.dt_s
     lag_s = p.comfort_decel_mps2 / p.comfort_jerk_mps3
+    e_dec, e_jk = p.emergency_decel_mps2, p.emergency_jerk_mps3
     out = np.empty((3, n))
     for k in range(n):
         out[0, k], out[1, k], out[2, k] = s, v, a
-        room = max(x_stop - s - v * lag_s, 0.0) if math.isfinite(x_stop) else 1e9
+        hard = math.inf if x_hard is None else float(x_hard[min(k + 1, n - 1)])
+        x_law = min(x_stop, math.inf if x_hard is None else float(x_hard[k]))
+        room = max(x_law - s - v * lag_s, 0.0) if math.isfinite(x_law) else 1e9
         v_ref = min(p.cruise_speed_mps, math.sqrt(2.0 * p.comfort_decel_mps2 * room))
-        u = speed_law_f(p, v, a, v_ref)
-        s_n = s + v * dt + a * (dt * dt / 2.0) + u * (dt**3 / 6.0)
-        v = max(v + a * dt + u * (dt * dt / 2.0), 0.0)
-        a = a + u * dt
-        s = max(s_n, s)
+        for emergency in (False, True):
+            u = speed_law_f(p, v, a, v_ref)
+            if emergency:
+                u = max(-e_jk, min((-e_dec - a) / dt, u))
+                u = max(u, -2.0 * (v + a * dt) / (dt * dt))
+            s_n = s + v * dt + a * (dt * dt / 2.0) + u * (dt**3 / 6.0)
+            v_n = v + a * dt + u * (dt * dt / 2.0)
+            a_n = a + u * dt
+            if v_n < 0.0:  # the plant's stop clamp
+                v_n, a_n = 0.0, max(a_n, 0.0)
+            if not math.isfinite(hard) or s_n + stop_distance_f(
+                v_n, a_n, e_dec, e_jk
+            ) <= hard + 1e-9:
+                break
+        s, v, a = s_n, v_n, a_n
     return out[0], out[1], out[2]

@@ -4,7 +4,9 @@ against them (pure numpy, no I/O).
 A vehicle's predicted motion (:meth:`Forecast.motion`): its granted plan while it lasts, then
 the law of a vehicle without a plan (:func:`simulator_bridge.competitors.aim_plans.free_rollout`)
 towards its *stop point*: the next stop line it holds no reservation of (less the hold margin),
-or its own leader's emergency stop point less the headway, whichever comes first. A vehicle on
+or its own leader's emergency stop point less the headway, whichever comes first (it brakes
+with the emergency profile where the law would pass it: the supervisor's hold at the line and
+its car-following rule make it so in the plant). A vehicle on
 the link past a box that has not got the next box yet therefore brakes for the line, or for the
 queue ahead of it, in the forecast as in the plant: the case the old constant-speed forecast
 missed (a reserved vehicle that assumed its leader kept going braked through the box behind it).
@@ -71,24 +73,49 @@ class Forecast:
             return np.inf
         return float(net.move_length_m[move] + net.length_m[to]) - self.p.hold_margin_m
 
-    def motion(self, row: int, n: int) -> tuple[Motion, float]:
+    def _plan_states(self, row: int, n: int) -> tuple[Motion, float] | None:
+        """The next ``n`` states of ``row``'s granted plan (fewer where it ends; its frame)
+        and the offset into the vehicle's current frame; None without a plan."""
+        net = self.net
+        pl = self.plans.get(int(self.obs.ids[row]))
+        if pl is None:
+            return None
+        seg = int(self.obs.seg[row])
+        off = 0.0 if seg == pl.approach else -float(net.length_m[seg] + net.move_length_m[pl.move])
+        k = min(self.step - pl.step0, pl.s.size - 1)
+        ks = slice(k, min(k + n, pl.s.size))
+        return (pl.s[ks], pl.v[ks], pl.a[ks]), off
+
+    def hard_stop(self, row: int, n: int, depth: int = 2) -> FloatArray:
+        """Per step of the next ``n``, the furthest point [m, ``row``'s current frame] its front
+        may reach stopping: its leader's emergency stop point less the headway, the leader
+        taken along its own forecast (``depth`` leaders deep), beyond that held where it is."""
+        p, obs = self.p, self.obs
+        lr = int(obs.leader[row])
+        if lr < 0 or depth <= 0:
+            return np.full(n, float(self.lead_stop[row]))
+        (s_l, v_l, a_l), off = self.motion(lr, n, depth - 1)
+        shift = float(obs.leader_s_m[row]) - float(obs.s_m[lr]) + off
+        return np.asarray(s_l + shift + stop_distance_m(
+            v_l, a_l, p.emergency_decel_mps2, p.emergency_jerk_mps3) - self.s_hw)
+
+    def motion(self, row: int, n: int, depth: int = 2) -> tuple[Motion, float]:
         """The forecast ``(s, v, a)`` of vehicle ``row`` for ``n`` steps from now, and the
-        offset [m] that takes those positions into the vehicle's current frame."""
+        offset [m] that takes those positions into the vehicle's current frame (its leaders
+        forecast ``depth`` deep, :meth:`hard_stop`)."""
         obs, net = self.obs, self.net
         vid = int(obs.ids[row])
         seg = int(obs.seg[row])
-        pl = self.plans.get(vid)
-        if pl is not None:
-            before = seg == pl.approach
-            off = 0.0 if before else -float(net.length_m[seg] + net.move_length_m[pl.move])
-            k = self.step - pl.step0
-            x_stop = min(self._line_past_box_m(pl.move), float(self.lead_stop[row]) - off)
-            k = min(k, pl.s.size - 1)
-            ks = slice(k, min(k + n, pl.s.size))
-            s, v, a = pl.s[ks], pl.v[ks], pl.a[ks]
+        got = self._plan_states(row, n)
+        if got is not None:
+            (s, v, a), off = got
+            pl = self.plans[vid]
             if s.size < n:
-                rest = free_rollout(self.p, float(pl.s[-1]), float(pl.v[-1]), float(pl.a[-1]),
-                                    x_stop, n - s.size + 1)
+                x_line = self._line_past_box_m(pl.move)
+                m = n - s.size + 1
+                x_hard = np.minimum(self.hard_stop(row, n, depth)[s.size - 1:] - off, x_line)
+                rest = free_rollout(self.p, float(s[-1]), float(v[-1]), float(a[-1]),
+                                    x_line, m, x_hard)
                 s, v, a = (np.concatenate([x, r[1:]]) for x, r in zip((s, v, a), rest,
                                                                       strict=True))
             return (s, v, a), off
@@ -101,9 +128,9 @@ class Forecast:
             x_line = -self.p.hold_margin_m
         else:
             x_line = np.inf
-        x_stop = min(x_line, float(self.lead_stop[row]))
         motion = free_rollout(self.p, float(obs.s_m[row]), float(obs.v_mps[row]),
-                              float(obs.a_mps2[row]), x_stop, n)
+                              float(obs.a_mps2[row]), x_line, n,
+                              np.minimum(self.hard_stop(row, n, depth), x_line))
         return motion, 0.0
 
     def _invariant_ok(self, f: Motion, lead: Motion) -> BoolArray:
