@@ -1,5 +1,5 @@
-"""The ``aim`` controller (simulator_bridge/competitors/aim_control.py): its arrival plan, its rollouts'
-bounds, and a short simulation on the grid plant with zero safety violations."""
+"""The ``aim`` controller (simulator_bridge/competitors/aim_control.py): its arrival plan, its
+rollouts' bounds, and a short simulation on the grid plant with zero safety violations."""
 
 from __future__ import annotations
 
@@ -66,7 +66,7 @@ def test_aim_is_registered_with_the_other_controllers() -> None:
 @pytest.mark.slow
 def test_short_aim_run_is_safe_and_near_free_flow() -> None:
     """150 s of 250 veh/h per entry on paper-safe: everyone leaves, no collision, conflict or
-    headway violation, every crossing pair at least g apart (less one sampling step), and the
+    headway violation, every crossing pair at least g apart (interpolated PET), and the
     mean travel time within 20 % of free flow at the speed limit."""
     sc = short_paper_safe()
     res = run(sc, "aim", record=False)
@@ -77,7 +77,7 @@ def test_short_aim_run_is_safe_and_near_free_flow() -> None:
     assert summ["headway_violations"] == 0
     g = design(sc).safety_gap_s
     pet = summ["pet_s_min"]
-    assert isinstance(pet, float) and pet >= g - sc.sim.dt_s
+    assert isinstance(pet, float) and pet >= g
     free = res.route_length_m / sc.speed_limit_mps
     assert float(np.mean(res.travel_time_s / free)) <= 1.2
     aim = summ["aim"]

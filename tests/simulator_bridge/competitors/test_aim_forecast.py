@@ -93,7 +93,8 @@ def test_leader_stopping_for_a_queue_past_the_box_refuses_the_request(
     x_hard = -0.5 - 10 * S_HW
     assert fc.lead_stop[0] == pytest.approx(x_hard)
     # stopped at its stop point, not rolling back (both to the plant's stop clamp)
-    assert v_b[-1] == 0.0 and s_b[-1] <= x_hard + STOP_ATOL_M and np.all(np.diff(s_b) >= -STOP_ATOL_M)
+    assert v_b[-1] == 0.0 and s_b[-1] <= x_hard + STOP_ATOL_M
+    assert np.all(np.diff(s_b) >= -STOP_ATOL_M)
     move = int(ctrl.net.move_straight[ENTRY])
     clear = ctrl.manager.tiles.movements[move].clear_m
     out = ctrl.rollout(-25.0, 10.0, 0.0, clear)
@@ -146,7 +147,7 @@ def test_a_granted_vehicle_whose_leader_stops_cancels_stops_and_asks_again(
     fc = forecast(ctrl, obs_of([stopped_b, a_on_plan, *queue], t_s=0.1 * k), k)
     (s_a, v_a, _), _ = fc.motion(1, 300)
     assert v_a[-1] == 0.0 and s_a[-1] <= -ctrl.p.hold_margin_m + STOP_ATOL_M
-    assert np.isfinite(cmd.jerk_mps3).all()
+    assert cmd.jerk_mps3 is not None and np.isfinite(cmd.jerk_mps3).all()
     # later: A stopped at its line, B gone; after the back-off it asks again and is granted
     granted = ctrl.manager.report.granted
     a_stopped = {"id": 1, "seg": ENTRY, "s": -0.5, "v": 0.0, "a": 0.0, "next": 1, "leader": -1}

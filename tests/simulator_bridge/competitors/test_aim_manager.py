@@ -1,5 +1,5 @@
-"""The AIM-style reservation manager (simulator_bridge/competitors/aim_manager.py): refusal of a hand-computed overlap, FCFS
-order, buffers that keep the conflict gap g, cancel / expire."""
+"""The AIM-style reservation manager (simulator_bridge/competitors/aim_manager.py): refusal of a
+hand-computed overlap, FCFS order, buffers that keep the conflict gap g, cancel / expire."""
 
 from __future__ import annotations
 
