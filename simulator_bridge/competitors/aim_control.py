@@ -1,30 +1,39 @@
 """The ``aim`` controller: automated vehicles that reserve their passage through every box from
 an AIM-style intersection manager (:mod:`simulator_bridge.competitors.aim_manager`), on the same
-plant, dynamics, bounds and
-safe-following supervisor as the Kuramoto controller.
+plant, dynamics, bounds and safe-following supervisor as the Kuramoto controller.
 
 Each vehicle (a driver agent in Dresner & Stone's terms):
 
 * **cruises** at ``cruise_speed_mps`` (the road's speed limit, the tracker's ``v_max``) with a
   jerk-limited speed law, and without a reservation of its next box it follows a comfortable
-  braking curve to its stop line; the supervisor (:class:`agent.safety.supervisor.Supervisor`) holds
-  it
-  there as well (a virtual obstacle ``hold_margin_m`` before the line) and keeps every headway;
+  braking curve to its stop line; the supervisor (:class:`agent.safety.supervisor.Supervisor`)
+  holds it there as well (a virtual obstacle ``hold_margin_m`` before the line) and keeps every
+  headway;
 * **asks** once its front is within ``request_distance_m`` of the next stop line, when its lane
   leader (same segment) already holds a reservation of that box (it cannot pass it) and the
-  downstream link has room for it to stop behind the vehicles bound there (no waiting in a box).
+  downstream link has storage for it behind the vehicles bound there (no waiting in a box); a
+  vehicle coming from an entry road leaves one more place free, so the links' last places are
+  kept for the vehicles already inside and a cycle of links cannot fill up and lock (gridlock).
   The request is the vehicle's own trajectory: from its state, the earliest arrival it can make
   at the stop line (accelerating at ``accel_plan_mps2`` up to the cruise speed), reached by the
   minimum-jerk arrival plan (the closed form of :func:`agent.tracker.plan.solve_min_jerk`, with
   the terminal acceleration ``accel_plan_mps2`` when it arrives below cruise speed) re-planned
   each step, jerk, acceleration and speed clipped to the scenario's bounds; through the box it
-  accelerates to cruise speed. The trajectory is rolled out on the plant's own step and integrator,
-  checked against its lane leader's planned motion with the supervisor's stopping invariant, and
-  sent; the manager grants it first come, first served, or refuses;
+  accelerates to cruise speed. The trajectory is rolled out on the plant's own step and
+  integrator and checked with the supervisor's stopping invariant against the forecast of its
+  lane leader and of the granted vehicles merging into its exit
+  (:class:`simulator_bridge.competitors.aim_predict.Forecast`: their plans, then the drivers'
+  law, braking for their next line or the queue ahead); so a passage is asked for only if the
+  vehicle clears the box into free space. The manager grants it first come, first served, or
+  refuses;
 * **drives** a granted trajectory by replaying its jerk (the plant integrates it exactly, so the
-  vehicle is where it reserved to be); if it is pushed off it (the supervisor brakes it) while it
-  can still stop before the line, it cancels and asks again; refused, it asks again after
-  ``retry_s`` (meanwhile it slows down on its braking curve).
+  vehicle is where it reserved to be). Before its line it re-checks the rest of the plan
+  against a fresh forecast every ``recheck_s`` and at the last point where it can still stop
+  comfortably before the line; if the check fails, or if it is pushed off its plan (the
+  supervisor brakes it) while it can still stop, it cancels, stops at the line and asks again
+  after ``retry_s``. Refused, it asks again after ``retry_s`` (meanwhile it slows down on its
+  braking curve). A vehicle pushed off its plan too late to stop keeps its reservation
+  (counted: ``deviations_kept``).
 """
 
 from __future__ import annotations
