@@ -82,3 +82,18 @@ def test_short_aim_run_is_safe_and_near_free_flow() -> None:
     assert float(np.mean(res.travel_time_s / free)) <= 1.2
     aim = summ["aim"]
     assert isinstance(aim, dict) and aim["granted"] > 0
+
+
+@pytest.mark.slow
+def test_development_seed_that_gridlocked_now_drains_safely() -> None:
+    """paper-safe at 750 veh/h per entry, development seed 11: before the entry storage rule
+    and the forecast (commit e750923) the internal links of a cycle filled up and locked, 112
+    vehicles unfinished; now every vehicle leaves, with no collision, conflict or headway
+    violation and every crossing pair at least g apart."""
+    sc = PAPER_SAFE.model_copy(update={"demand": PAPER_SAFE.demand.model_copy(update={"seed": 11})})
+    summ = summarize(run(sc, "aim", record=False))
+    assert summ["vehicles_unfinished"] == 0
+    assert summ["collisions"] == 0 and summ["conflicts"] == 0
+    assert summ["headway_violations"] == 0
+    pet = summ["pet_s_min"]
+    assert isinstance(pet, float) and pet >= design(sc).safety_gap_s
