@@ -1,7 +1,7 @@
 """Runtime benchmark of the lockstep Zenoh system (``kv2x up``) with N agent processes.
 
 ``python bench/bench_runtime.py [--agents 10 25] [--steps 300] [--pace-hz 10] [--secure]
-[--compare] [--no-spat] [--clock lockstep|realtime] [--topology all aggregate]``
+[--compare] [--no-spat] [--clock lockstep|realtime] [--topology all aggregate] [--no-floor]``
 
 ``--clock realtime`` runs the plant on the wall clock at ``--pace-hz`` (``kv2x up --clock
 realtime --rate-hz``): a command later than the period is a missed deadline; the last lines
@@ -25,13 +25,22 @@ processes on 127.0.0.1 (``kv2x up``), the plant paced at
 * missed-deadline fraction: commands the plant did not have by the deadline (realtime: by the
   end of the step period) over the commands it needed,
 * plant step wall time p50/p99 (states out to every command in) [ms],
-* CPU [% of one core] and RSS (VmRSS at the last sample, VmHWM peak) per agent process, read
-  from ``/proc/<pid>/stat`` and ``/proc/<pid>/status`` every 0.5 s.
+* CPU [% of one core] and RSS (VmRSS at the last sample, VmHWM peak) per agent process, and
+  the CPU and VmHWM of the plant, router, SPaT broadcaster and aggregator processes
+  (``plant_cpu_pct`` ...), read from ``/proc/<pid>/stat`` and ``/proc/<pid>/status`` every
+  0.5 s.
+
+The floor (not with ``--no-floor``; plain TCP runs only): after each run, the same traffic with
+nothing but Zenoh (``bench/zenoh_floor.py``: router, plant, N agents, SPaT and aggregator
+stand-ins; every agent active over the same steps as in the run, at the same rate, with the
+payload sizes a client of the run measured per family), what the transport alone costs here.
+Three lines per run: ``kv2x`` (ours), ``floor`` and ``ratio`` (ours / floor).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import sys
@@ -64,26 +73,36 @@ def _proc_sample(pid: int) -> tuple[float, int, int] | None:
     return cpu_s, mem.get("VmRSS", 0), mem.get("VmHWM", 0)
 
 
+def role_of(name: str) -> str:
+    """A child's role from its name: ``agent-3`` -> agent, ``router-b`` -> router."""
+    return name.split("-", 1)[0]
+
+
 class ProcSampler:
-    """Samples /proc for a set of pids every ``period_s`` in a thread (first and last kept)."""
+    """Samples /proc for a set of named pids every ``period_s`` in a thread (first and last
+    kept): CPU [% of one core] and memory per process, summarised per role."""
 
     def __init__(self, period_s: float = 0.5) -> None:
         self.period_s = period_s
         self.stop = threading.Event()
         self.first: dict[int, tuple[float, float]] = {}
         self.last: dict[int, tuple[float, float, int, int]] = {}
-        self._pids: list[int] = []
+        self._pids: dict[int, str] = {}
         self._thread: threading.Thread | None = None
 
     def start(self, pids_by_name: dict[str, int]) -> None:
-        self._pids = [pid for name, pid in pids_by_name.items() if name.startswith("agent-")]
+        self._pids = {pid: role_of(name) for name, pid in pids_by_name.items()}
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
+
+    def add(self, pids_by_name: dict[str, int]) -> None:
+        """More processes to sample (started after :meth:`start`)."""
+        self._pids = {**self._pids, **{pid: role_of(n) for n, pid in pids_by_name.items()}}
 
     def _run(self) -> None:
         while not self.stop.is_set():
             now = time.monotonic()
-            for pid in self._pids:
+            for pid in list(self._pids):
                 got = _proc_sample(pid)
                 if got is None:
                     continue
@@ -95,50 +114,116 @@ class ProcSampler:
             self.stop.wait(self.period_s)
 
     def finish(self) -> dict[str, float]:
+        """Agents: CPU median and max over the agent processes, VmRSS median, VmHWM max;
+        every other role: its processes' CPU summed (``<role>_cpu_pct``) and VmHWM max."""
         self.stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
-        cpu, rss, hwm = [], [], []
+        cpu: dict[str, list[float]] = {}
+        rss: dict[str, list[float]] = {}
+        hwm: dict[str, list[float]] = {}
         for pid, (t1, c1, r, h) in self.last.items():
+            role = self._pids.get(pid, "?")
             t0, c0 = self.first[pid]
             if t1 > t0:
-                cpu.append(100.0 * (c1 - c0) / (t1 - t0))
-            rss.append(r / 1024.0)
-            hwm.append(h / 1024.0)
+                cpu.setdefault(role, []).append(100.0 * (c1 - c0) / (t1 - t0))
+            rss.setdefault(role, []).append(r / 1024.0)
+            hwm.setdefault(role, []).append(h / 1024.0)
         med = statistics.median
-        return {
-            "cpu_pct_median": round(med(cpu), 1) if cpu else float("nan"),
-            "cpu_pct_max": round(max(cpu), 1) if cpu else float("nan"),
-            "rss_mb_median": round(med(rss), 1) if rss else float("nan"),
-            "hwm_mb_max": round(max(hwm), 1) if hwm else float("nan"),
+        nan = float("nan")
+        a_cpu, a_rss, a_hwm = cpu.get("agent", []), rss.get("agent", []), hwm.get("agent", [])
+        out = {
+            "cpu_pct_median": round(med(a_cpu), 2) if a_cpu else nan,
+            "cpu_pct_max": round(max(a_cpu), 2) if a_cpu else nan,
+            "rss_mb_median": round(med(a_rss), 1) if a_rss else nan,
+            "hwm_mb_max": round(max(a_hwm), 1) if a_hwm else nan,
         }
+        for role in sorted(set(cpu) - {"agent"}):
+            out[f"{role}_cpu_pct"] = round(sum(cpu[role]), 2)
+            out[f"{role}_hwm_mb"] = round(max(hwm[role]), 1)
+        return out
+
+
+FAMILIES = ("state", "phase", "cmd", "aggregate", "spat")
+
+
+class SizeSniffer:
+    """A client of the measured run (plain TCP only) that records the payload sizes of each
+    family for ``window_s`` after the first state, then leaves (so that it loads the router
+    only briefly). ``sizes()``: the median size per family; ``keys()``: distinct keys."""
+
+    def __init__(self, network: str, window_s: float = 4.0) -> None:
+        self.network = network
+        self.window_s = window_s
+        self.lengths: dict[str, list[int]] = {f: [] for f in FAMILIES}
+        self.seen_keys: dict[str, set[str]] = {f: set() for f in FAMILIES}
+        self.stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def start(self, endpoint: str) -> None:
+        self._thread = threading.Thread(target=self._run, args=(endpoint,), daemon=True)
+        self._thread.start()
+
+    def _run(self, endpoint: str) -> None:
+        from agent.runtime.zenoh_io import ZenohNode, make_config
+
+        net = self.network
+        with ZenohNode(make_config("client", connect=[endpoint])) as node:
+            boxes = {f: node.inbox(f"kv2x/{net}/{f}/{'**' if f == 'phase' else '*'}",
+                                   keep_all=True) for f in FAMILIES}
+            end: float | None = None
+            while not self.stop.is_set() and (end is None or time.monotonic() < end):
+                boxes["state"].wait_for_arrival(0.2)
+                for fam, box in boxes.items():
+                    for item in box.drain():
+                        self.lengths[fam].append(len(item.payload))
+                        self.seen_keys[fam].add(item.key_expr)
+                if end is None and self.lengths["state"]:
+                    end = time.monotonic() + self.window_s
+
+    def finish(self) -> None:
+        self.stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=10.0)
+
+    def sizes(self) -> dict[str, int]:
+        return {f: int(statistics.median(v)) for f, v in self.lengths.items() if v}
+
+    def keys(self, family: str) -> int:
+        return len(self.seen_keys[family])
 
 
 def bench(
     n_agents: int, steps: int, pace_hz: float, secure: bool = False,
     clock: str = "lockstep", topology: str = "all", spat: bool = True,
-) -> dict[str, Any]:
-    """One paced (or realtime) run; the numbers to print."""
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """One paced (or realtime) run: the numbers to print, and what the floor needs (the
+    active schedule, the message sizes, the intersections)."""
     realtime = clock == "realtime"
     sampler = ProcSampler()
+    net = f"bench{n_agents}"
+    sniffer = None if secure else SizeSniffer(net)
     with tempfile.TemporaryDirectory(prefix=f"kv2x-bench-{n_agents}-") as tmp:
         try:
             res = run_up(
-                n_agents, Path(tmp) / "run", network=f"bench{n_agents}",
+                n_agents, Path(tmp) / "run", network=net,
                 pace_hz=0.0 if realtime else pace_hz, clock=clock,
                 rate_hz=pace_hz if realtime else 0.0, topology=topology,
                 max_steps=steps, trajectories=False, timeout_s=steps / max(pace_hz, 1) + 180,
                 on_children=sampler.start, secure=secure, spat=spat,
+                on_started=None if sniffer is None else sniffer.start,
             )
         finally:
             proc = sampler.finish()
+            if sniffer is not None:
+                sniffer.finish()
     s = res.summary
     reps = [r for r in s["agents"].values() if r]
     lat = [r["phase_latency_ms"] for r in reps if r["phase_latency_ms"]["n"]]
     loop = [r["loop_latency_ms"] for r in reps if r["loop_latency_ms"]["n"]]
     agg = [r["aggregate_latency_ms"] for r in reps if r.get("aggregate_latency_ms", {}).get("n")]
     med = statistics.median
-    return {
+    out = {
         "agents": n_agents,
         "security": "mtls+acl" if secure else "tcp",
         "clock": clock,
@@ -171,6 +256,99 @@ def bench(
         "orphaned": len(s.get("orphans") or {}),
         **proc,
     }
+    # the floor replays each agent's active steps (entered .. left, as its report counts them)
+    schedule = []
+    for i in range(n_agents):
+        rep = s["agents"].get(str(i)) or {}
+        k, last = int(rep.get("steps") or 0), rep.get("last_step")
+        schedule.append((int(last) - k + 1, int(last)) if k and last is not None else (1, 0))
+    floor_in = {
+        "schedule": schedule, "steps": s["steps"],
+        "sizes": sniffer.sizes() if sniffer is not None else {},
+        "n_aggregates": (sniffer.keys("aggregate") or sniffer.keys("spat") or 10)
+        if sniffer is not None else 10,
+    }
+    return out, floor_in
+
+
+FLOOR = Path(__file__).resolve().parent / "zenoh_floor.py"
+
+
+def floor(n_agents: int, topology: str, spat: bool, rate_hz: float,
+          floor_in: dict[str, Any]) -> dict[str, Any]:
+    """The bare-Zenoh floor of one run (:mod:`zenoh_floor`): the same processes, rate, active
+    schedule and message sizes with nothing but Zenoh; missed deadlines, CPU and memory."""
+    import subprocess
+
+    from kv2x.up_processes import free_port, wait_listening
+
+    sizes = {f: floor_in["sizes"].get(f, 256) for f in FAMILIES}
+    sizes_arg = json.dumps(sizes)
+    n_agg = int(floor_in["n_aggregates"])
+    sampler = ProcSampler()
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    py = [sys.executable, str(FLOOR)]
+    with tempfile.TemporaryDirectory(prefix=f"kv2x-floor-{n_agents}-") as tmp:
+        port = free_port("127.0.0.1")
+        ep = f"tcp/127.0.0.1:{port}"
+        common = ["--connect", ep, "--sizes", sizes_arg, "--n-aggregates", str(n_agg)]
+        try:
+            procs["router"] = subprocess.Popen([*py, "router", "--port", str(port)],
+                                               stdin=subprocess.PIPE,
+                                               stdout=subprocess.DEVNULL)
+            wait_listening("127.0.0.1", port, procs["router"], 60.0)
+            roadside = (["spat"] if spat else []) + (["aggregator"] if topology == "aggregate"
+                                                      else [])
+            for role in roadside:
+                procs[role] = subprocess.Popen([*py, role, *common])
+            for i in range(n_agents):
+                procs[f"agent-{i}"] = subprocess.Popen(
+                    [*py, "agent", "--id", str(i), "--topology", topology, *common])
+            sched = Path(tmp) / "schedule.json"
+            sched.write_text(json.dumps(floor_in["schedule"]))
+            report = Path(tmp) / "plant.json"
+            procs["plant"] = subprocess.Popen([
+                *py, "plant", *common, "--schedule", str(sched), "--steps",
+                str(floor_in["steps"]), "--rate-hz", str(rate_hz), "--expect-alive",
+                str(n_agents + len(roadside)), "--report", str(report)])
+            sampler.start({name: p.pid for name, p in procs.items()})
+            procs["plant"].wait(timeout=floor_in["steps"] / rate_hz + 240)
+            for name, p in procs.items():
+                if name != "router":
+                    try:
+                        p.wait(timeout=10.0)
+                    except subprocess.TimeoutExpired:
+                        p.kill()
+            plant = json.loads(report.read_text()) if report.is_file() else {}
+        finally:
+            proc = sampler.finish()
+            router = procs.get("router")
+            if router is not None and router.stdin is not None:
+                router.stdin.close()
+            for p in procs.values():
+                try:
+                    p.wait(timeout=5.0)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait(timeout=5.0)
+    return {"missed_fraction": plant.get("missed_fraction"),
+            "plant_step_p50_ms": plant.get("step_wall_ms_p50"),
+            "plant_step_p99_ms": plant.get("step_wall_ms_p99"),
+            "sizes": "/".join(f"{f}:{sizes[f]}" for f in FAMILIES), **proc}
+
+
+RATIO_KEYS = ("cpu_pct_median", "cpu_pct_max", "hwm_mb_max", "plant_cpu_pct",
+              "router_cpu_pct", "spat_cpu_pct", "aggregator_cpu_pct", "plant_step_p50_ms")
+
+
+def ratios(ours: dict[str, Any], base: dict[str, Any]) -> dict[str, Any]:
+    """ours / floor for the keys both have (None where the floor is 0 or missing)."""
+    out: dict[str, Any] = {}
+    for key in RATIO_KEYS:
+        a, b = ours.get(key), base.get(key)
+        if isinstance(a, (int, float)) and isinstance(b, (int, float)) and b > 0:
+            out[key] = round(a / b, 2)
+    return out
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -185,14 +363,22 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="without the SPaT broadcaster (kv2x up --no-spat)")
     p.add_argument("--clock", choices=["lockstep", "realtime"], default="lockstep")
     p.add_argument("--topology", nargs="+", default=["all"], choices=["all", "aggregate"])
+    p.add_argument("--no-floor", dest="floor", action="store_false",
+                   help="without the bare-Zenoh floor run after each N (bench/zenoh_floor.py)")
     args = p.parse_args(argv)
     modes = [False, True] if args.compare else [args.secure]
     best: dict[str, int | None] = dict.fromkeys(args.topology)
     for n in args.agents:
         for topo in args.topology:
             for secure in modes:
-                out = bench(n, args.steps, args.pace_hz, secure, args.clock, topo, args.spat)
-                print(" ".join(f"{k}={v}" for k, v in out.items()), flush=True)
+                out, floor_in = bench(n, args.steps, args.pace_hz, secure, args.clock, topo,
+                                      args.spat)
+                print("kv2x  " + " ".join(f"{k}={v}" for k, v in out.items()), flush=True)
+                if args.floor and floor_in["sizes"]:
+                    base = floor(n, topo, args.spat, args.pace_hz, floor_in)
+                    print("floor " + " ".join(f"{k}={v}" for k, v in base.items()), flush=True)
+                    print("ratio " + " ".join(f"{k}={v}" for k, v in ratios(out, base).items()),
+                          flush=True)
                 frac = out["missed_fraction"]
                 if frac is not None and frac < 0.01 and n > (best[topo] or 0):
                     best[topo] = n

@@ -65,16 +65,73 @@ def _genuine(node: Any, key: str) -> Any:
     raise AssertionError(f"no {SETTLED_SAMPLES} genuine messages on {key} ({heard} heard)")
 
 
+def _publisher(node: Any, key: str) -> Any:
+    """A forger's publisher on ``key``: BLOCK (a loaded router or sender must not drop a
+    forgery: the test counts every one) on the REAL_TIME lane of the plant's states, so that
+    a forgery the router forwarded reaches each receiver before the states that follow it."""
+    import zenoh
+
+    return node.publisher(key, congestion_control=zenoh.CongestionControl.BLOCK,
+                          priority=zenoh.Priority.REAL_TIME)
+
+
 def _replay_far_oversize(node: Any, item: Any) -> wire.Message:
     """Publish, on the genuine sample's key: a copy at seq + FAR (genuine epoch), the genuine
     payload again (a replay) and an oversized payload. Returns the genuine message."""
     msg = wire.decode(item.key_expr, item.payload)
-    pub = node.publisher(item.key_expr)
+    pub = _publisher(node, item.key_expr)
     assert pub.wait_matching(10.0)
     pub.publish(msgspec.structs.replace(msg, seq=msg.seq + FAR))
     pub.put(bytes(item.payload))
     pub.put(OVERSIZED)
     return msg
+
+
+class _Witness:
+    """A second session that sees what the router forwarded: the last forgery, and the
+    plant's states (one session, so one FIFO lane for both)."""
+
+    def __init__(self, endpoint: str) -> None:
+        from agent.runtime.zenoh_io import ZenohNode, make_config
+
+        self.node = ZenohNode(make_config("client", connect=[endpoint]))
+        self.states = self.node.inbox(f"kv2x/{NET}/state/*", keep_all=True)
+        self.proxies = self.node.inbox(wire.proxy_key(NET, "4"), keep_all=True)
+        self.last_step = -1
+
+    def _take_states(self) -> None:
+        for item in self.states.drain():
+            try:
+                msg = wire.decode(item.key_expr, item.payload)
+            except wire.WireError:
+                continue
+            if isinstance(msg, wire.StateMsg):
+                self.last_step = max(self.last_step, msg.step)
+
+    def wait_proxy(self, payload: bytes, timeout_s: float) -> bool:
+        """Until the router forwarded ``payload`` on ``proxy/4`` (so every forgery before it
+        is queued to every receiver); states taken on the way."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if not self.proxies.wait_for_arrival(max(0.0, end - time.monotonic())):
+                break
+            if any(i.payload == payload for i in self.proxies.drain()):
+                self._take_states()
+                return True
+        return False
+
+    def wait_steps_after(self, steps: int, timeout_s: float) -> bool:
+        """Until a state of step >= (last step seen) + ``steps``: the plant published a step
+        whose commands came from agents that took the earlier forgeries first."""
+        want = self.last_step + steps
+        end = time.monotonic() + timeout_s
+        while self.last_step < want and time.monotonic() < end:
+            self.states.wait_for_arrival(max(0.0, end - time.monotonic()))
+            self._take_states()
+        return self.last_step >= want
+
+    def close(self) -> None:
+        self.node.close()
 
 
 def _replayed(drops: dict[str, int]) -> int:
@@ -90,11 +147,12 @@ def test_forged_replayed_far_ahead_oversized_on_every_family(tmp_path: Path) -> 
     def inject(endpoint: str) -> None:
         # Runs in the test process while the system starts: wait until every agent and the
         # plant are alive (their subscriptions are declared before their tokens), then publish.
+        witness = _Witness(endpoint)
         with ZenohNode(make_config("client", connect=[endpoint])) as node:
             injected["ready"] = _wait_all_alive(node, N_AGENTS)
-            malformed = node.publisher(wire.phase_key(NET, "I99", "intruder"))
-            spoofed = node.publisher(wire.phase_key(NET, "I99", "3"))
-            bad_cmd = node.publisher(wire.cmd_key(NET, "intruder"))
+            malformed = _publisher(node, wire.phase_key(NET, "I99", "intruder"))
+            spoofed = _publisher(node, wire.phase_key(NET, "I99", "3"))
+            bad_cmd = _publisher(node, wire.cmd_key(NET, "intruder"))
             for pub in (malformed, spoofed, bad_cmd):
                 assert pub.wait_matching(10.0)
             malformed.put(b'{"schema_version": 1, "sender_id": ')
@@ -121,7 +179,7 @@ def test_forged_replayed_far_ahead_oversized_on_every_family(tmp_path: Path) -> 
                 next_segment_id=st.next_segment_id, reason=wire.ProxyReason.LIVELINESS,
                 orphaned_step=st.step,
             )
-            proxy = node.publisher(wire.proxy_key(NET, "4"))
+            proxy = _publisher(node, wire.proxy_key(NET, "4"))
             assert proxy.wait_matching(10.0)
             proxy.publish(forged)
             proxy.put(wire.encode(forged))  # replayed
@@ -129,9 +187,21 @@ def test_forged_replayed_far_ahead_oversized_on_every_family(tmp_path: Path) -> 
             proxy.put(OVERSIZED)
             proxy.put(b"{not a proxy")
             # no receiver inside kv2x up: must change nothing
-            node.publisher(wire.spat_key(NET, "I11")).put(OVERSIZED)
-            node.publisher(wire.spat_key(NET, "I11")).put(b"{not spat")
-            node.publisher(wire.design_key(NET)).put(b"{not a design")
+            _publisher(node, wire.spat_key(NET, "I11")).put(OVERSIZED)
+            _publisher(node, wire.spat_key(NET, "I11")).put(b"{not spat")
+            _publisher(node, wire.design_key(NET)).put(b"{not a design")
+            # The receivers count a forgery only once their loop has taken it (the flake:
+            # agents that stopped before taking the oversized proxy counted none). Wait for
+            # the router to have forwarded the last forgery (every earlier one of this session
+            # is then queued to its receivers), then for three more plant steps: step p + 1
+            # (p: the last state the witness had when the forgery passed, at least the plant's
+            # latest then) reaches every agent after the forgeries on the same lane, and the
+            # plant publishes step p + 2 with the commands of p + 1 (or at their deadline),
+            # which the agents send after taking their proxies, states and phases of p + 1;
+            # one step more for a deadline.
+            injected["forwarded"] = witness.wait_proxy(b"{not a proxy", 30.0)
+            injected["settled"] = witness.wait_steps_after(3, 60.0)
+            witness.close()
             injected["done"] = True
 
     res = run_up(
@@ -140,6 +210,7 @@ def test_forged_replayed_far_ahead_oversized_on_every_family(tmp_path: Path) -> 
     )
     s = res.summary
     assert injected.get("ready") is True and injected.get("done") is True
+    assert injected.get("forwarded") is True and injected.get("settled") is True, injected
     assert (tmp_path / "run" / "summary.json").is_file() and s["complete"] is True
     assert s["collisions"] == 0 and s["conflicts"] == 0
     assert s["vehicles_total"] == N_AGENTS
