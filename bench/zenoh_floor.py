@@ -48,6 +48,8 @@ HEADER = struct.Struct("<qiiI")
 LEAVE = 1
 """Flag of an agent's last state (and of the end state, step -1)."""
 RING = 4096
+BARRIER_S = 0.3
+"""The agents' barrier timeout (kv2x's ``barrier_ms`` default)."""
 
 
 def payload(size: int, step: int, active: int, sender: int, flags: int = 0) -> bytes:
@@ -132,7 +134,7 @@ def run_agent(connect: str, me: int, topology: str, sizes: dict[str, int],
             # all: every active agent's phase of the step, the own one included (delivered
             # to the own session's subscription, as in kv2x)
             need = active if topology == "all" else n_aggregates
-            end = time.monotonic() + 1.0  # a dead peer must not hang the floor
+            end = time.monotonic() + BARRIER_S
             while seen[step] < need and time.monotonic() < end:
                 for s in peers.wait(end):
                     seen[header(s)[0]] += 1
@@ -157,18 +159,25 @@ def run_roadside(connect: str, role: str, sizes: dict[str, int], n_aggregates: i
     end_sub = Ring(session, waker, "floor/end")
     token = session.liveliness().declare_token(f"floor/alive/{role}/0")
     count: dict[int, int] = defaultdict(int)
+    active_of: dict[int, int] = {}
     done = -1
     try:
         while not end_sub.take():
             for s in phases.wait(time.monotonic() + 0.25):
                 step, active, _sender, _flags = header(s)
+                if step <= done:
+                    continue  # late: its step went out without it
                 count[step] += 1
-                if step > done and count[step] >= active:
-                    for pub in pubs:
-                        pub.put(payload(sizes[out], step, active, 0))
-                    done = step
-                    for old in [k for k in count if k <= step]:
-                        del count[old]
+                active_of[step] = active
+                # a step goes out once complete, or once a later step began (an agent that
+                # skipped it, as kv2x's aggregator publishes at its deadline)
+                for k in sorted(count):
+                    if count[k] >= active_of[k] or k < step:
+                        for pub in pubs:
+                            pub.put(payload(sizes[out], k, active_of[k], 0))
+                        done = k
+                for k in [k for k in count if k <= done]:
+                    del count[k], active_of[k]
             if states is not None:
                 states.take()
     finally:
