@@ -256,11 +256,14 @@ def bench(
         "orphaned": len(s.get("orphans") or {}),
         **proc,
     }
-    # the floor replays each agent's active steps (entered .. left, as its report counts them)
+    # the floor replays each agent's active steps: the plant sent it a state per step from its
+    # entry on (until it left or was orphaned), the last one of step ``last_step`` (an agent
+    # that fell behind skips states but takes the newest: its own ``steps`` undercount)
     schedule = []
     for i in range(n_agents):
         rep = s["agents"].get(str(i)) or {}
-        k, last = int(rep.get("steps") or 0), rep.get("last_step")
+        k = int((rep.get("state_inbox") or {}).get("received") or 0)
+        last = rep.get("last_step")
         schedule.append((int(last) - k + 1, int(last)) if k and last is not None else (1, 0))
     floor_in = {
         "schedule": schedule, "steps": s["steps"],
