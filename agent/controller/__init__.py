@@ -2,5 +2,6 @@
 per-segment speeds and the leader prediction.
 
 May import: agent.coordination, agent.tracker, agent.design, agent.scenario, agent.safety,
+agent.arrays,
 agent.jit.
 """

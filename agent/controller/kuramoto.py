@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.controller.plan_bank import PlanBank
 from agent.controller.segment_speeds import track_by_speed
 from agent.coordination import phase as ph
@@ -34,8 +35,6 @@ from agent.tracker.plan import predict_leader_constant_accel
 if TYPE_CHECKING:
     from agent.design.network_design import Design
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True)

@@ -11,10 +11,9 @@ write and handed out read-only, so a plan read with :meth:`PlanBank.get` stays w
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+from agent.arrays import FloatArray, IntArray
 
 
 class PlanBank:

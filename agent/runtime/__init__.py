@@ -1,5 +1,5 @@
 """Process runtime: lifecycle, one config model per process, the Zenoh adapter and the
 session helpers.
 
-May import: agent.wire, agent.scenario, agent.jit; zenoh.
+May import: agent.wire, agent.scenario, agent.jit, agent.arrays; zenoh.
 """

@@ -2,5 +2,6 @@
 admission, yielding to non-cooperating vehicles, entry metering, slot reservation, misbehaviour
 detection.
 
-May import: agent.coordination, agent.tracker, agent.design, agent.scenario, agent.jit.
+May import: agent.coordination, agent.tracker, agent.design, agent.scenario, agent.jit,
+agent.arrays.
 """

@@ -11,8 +11,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
+from agent.arrays import BoolArray, FloatArray, IntArray
 from agent.design.network import Network
 from agent.safety.conflict_zones import (
     ConflictZone,
@@ -22,11 +22,6 @@ from agent.safety.conflict_zones import (
     occupancy_interval,
 )
 from agent.safety.safe_following import SupervisorParams, stop_distance_m
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
-
 
 # ---------------------------------------------------------------------------------------------
 # Conflict points of a box and admission

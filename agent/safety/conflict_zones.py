@@ -7,12 +7,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.design.network import MovementKind, Network
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 def merge_progress_m(net: Network, vehicle_width_m: float) -> FloatArray:

@@ -25,13 +25,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
+from agent.arrays import FloatArray
 from agent.design.network import Network
 from agent.safety.box_gate import conflict_zones, movement_between, occupancy_interval
 from agent.safety.safe_following import SupervisorParams, stop_distance_m
-
-FloatArray = NDArray[np.float64]
 
 HORIZON_STEPS = 80
 """Steps of the kinematic predictions of a non-cooperating vehicle."""

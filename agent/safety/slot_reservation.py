@@ -47,15 +47,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.coordination.phase import TWO_PI
 from agent.coordination.phase import (
     _wrap_pi_scalar as wrap_pi_scalar,  # wrap_pi of one float, same result
 )
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 def next_slot(k_p: int, phi_p_rad: float, phi_r_rad: float, dist_m: float,

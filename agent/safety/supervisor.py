@@ -46,8 +46,8 @@ import math
 from types import ModuleType
 
 import numpy as np
-from numpy.typing import NDArray
 
+from agent.arrays import BoolArray, FloatArray, IntArray
 from agent.design.network import Network
 from agent.design.network_design import Design
 from agent.jit import compiled_for
@@ -60,10 +60,6 @@ from agent.safety.safe_following import (
     stop_distance_m,
 )
 from agent.scenario.model import Scenario
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
 
 
 class Supervisor:

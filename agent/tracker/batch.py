@@ -35,6 +35,7 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.jit import compiled_for
 from agent.tracker import plan as tracker_plan
 from agent.tracker.batch_inputs import (
@@ -50,9 +51,6 @@ from agent.tracker.osqp_qp import QpSolverPool, VehicleQP
 from agent.tracker.params import COMFORT_TRACKER_PARAMS, TrackerParams
 from agent.tracker.qp_batch import BatchDenseQp, DenseMemory
 from agent.tracker.qp_problem import QpSolution, QpStructure
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 class TrackerPath(IntEnum):

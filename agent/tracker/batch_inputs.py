@@ -9,13 +9,11 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from agent.arrays import FloatArray, IntArray
 from agent.tracker.dynamics import StateIndex
 from agent.tracker.params import TrackerParams
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 __all__ = ["StepInput", "TrackerStatus", "classify_inputs", "step_input", "validate_inputs"]
 

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray
 from agent.tracker.osqp_qp import VehicleQP
 from agent.tracker.qp_problem import (
     SOLVER_EXCEPTION_STATUS,
@@ -41,7 +42,6 @@ try:
 except ImportError:  # pragma: no cover - daqp is a declared dependency
     _daqp = None
 
-FloatArray = NDArray[np.float64]
 
 #: Whether the DAQP backend can be used.
 AVAILABLE = _daqp is not None

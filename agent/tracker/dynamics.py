@@ -11,9 +11,8 @@ from __future__ import annotations
 from enum import IntEnum
 
 import numpy as np
-from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+from agent.arrays import FloatArray
 
 
 class StateIndex(IntEnum):

@@ -5,13 +5,11 @@
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
+from agent.arrays import FloatArray
 from agent.jit import compiled_for
 from agent.tracker.dynamics import triple_integrator_step
 from agent.tracker.params import TrackerParams
-
-FloatArray = NDArray[np.float64]
 
 
 def fallback_jerk(

@@ -18,12 +18,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 
+from agent.arrays import FloatArray
 from agent.jit import AVAILABLE as AVAILABLE  # whether the compiled roll-out can be used
 from agent.jit import jit as _jit
-
-FloatArray = NDArray[np.float64]
 
 
 @_jit

@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import osqp
 import scipy.sparse as spa
-from numpy.typing import NDArray
 
+from agent.arrays import FloatArray
 from agent.tracker.qp_problem import (
     POST_CHECK_TOL,
     SOLVER_EXCEPTION_STATUS,
@@ -31,7 +31,6 @@ from agent.tracker.qp_problem import (
 if TYPE_CHECKING:
     from agent.tracker.params import TrackerParams
 
-FloatArray = NDArray[np.float64]
 
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
 _SOLVED_INACCURATE = int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)

@@ -13,10 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from agent.arrays import FloatArray
 from agent.tracker.dynamics import StateIndex
 from agent.tracker.params import TrackerParams
-
-FloatArray = NDArray[np.float64]
 
 # Scaled inverse of the 3x3 system that maps a jerk polynomial u = alpha + beta t + gamma t^2 to the
 # terminal-state deficit (see solve_min_jerk). Exact integers.

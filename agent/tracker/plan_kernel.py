@@ -16,12 +16,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray
 from agent.jit import AVAILABLE as AVAILABLE  # whether the compiled loop can be used
 from agent.jit import jit as _jit
 from agent.tracker.params import TrackerParams
 from agent.tracker.plan import _MIN_JERK_INV
-
-FloatArray = NDArray[np.float64]
 
 
 @_jit

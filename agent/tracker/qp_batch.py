@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.jit import compiled_for
 from agent.tracker.dense_qp import (
     _ACTIVE_LOWER,
@@ -43,8 +44,6 @@ if TYPE_CHECKING:
     from agent.tracker.params import TrackerParams
     from agent.tracker.qp_problem import QpStructure
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 _INF = 1e30
 

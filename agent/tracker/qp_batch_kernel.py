@@ -15,11 +15,9 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.jit import AVAILABLE as AVAILABLE  # whether the compiled loops can be used
 from agent.jit import jit as _jit
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 _INF = 1e30
 _INEQ, _ACTIVE_UPPER, _ACTIVE_LOWER, _EQ = 0, 1, 3, 5

@@ -53,12 +53,12 @@ import numpy as np
 import scipy.sparse as spa
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray
 from agent.tracker.dynamics import discrete_matrices
 
 if TYPE_CHECKING:
     from agent.tracker.params import TrackerParams
 
-FloatArray = NDArray[np.float64]
 
 #: Status code used when the solver raised instead of returning a status (never seen in practice).
 SOLVER_EXCEPTION_STATUS = -10

@@ -36,15 +36,11 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
+from agent.arrays import BoolArray, FloatArray, IntArray
 from agent.design.network import Network
 from agent.scenario.model import Scenario
 from simulator_bridge.baselines.lights import SignalState
 from simulator_bridge.plant.grid import Observation
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
-
 
 H_GREEN, H_AMBER, H_ALL_RED, V_GREEN, V_AMBER, V_ALL_RED = range(6)
 _N_PHASES = 6

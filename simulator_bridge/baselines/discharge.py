@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray
 from agent.design.network import Axis, Network
 from agent.design.network_design import Design, design
 from agent.scenario.model import Scenario
@@ -52,8 +53,6 @@ from simulator_bridge.baselines.signal_plan import FixedTimeLights, SignalPlan
 from simulator_bridge.baselines.signalised import BaselineController
 from simulator_bridge.plant.demand import Demand
 from simulator_bridge.plant.gipps import driver_speed_factors
-
-FloatArray = NDArray[np.float64]
 
 __all__ = [
     "HEADWAY_FROM",

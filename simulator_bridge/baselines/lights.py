@@ -28,7 +28,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-FloatArray = NDArray[np.float64]
+from agent.arrays import FloatArray
+
 StrArray = NDArray[np.str_]
 
 

@@ -37,13 +37,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.design.network import Network
 from agent.scenario.controllers import BaselineSpec
 from agent.scenario.specs import DemandSpec
 from simulator_bridge.baselines.signal_plan import SignalPlan
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 __all__ = ["FlowProfileModel", "search_offsets"]
 

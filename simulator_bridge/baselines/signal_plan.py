@@ -43,13 +43,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from agent.arrays import FloatArray
 from agent.design.network import Network
 from agent.scenario.controllers import BaselineSpec
 from agent.scenario.specs import DemandSpec
 from simulator_bridge.baselines.lights import SignalState
 from simulator_bridge.plant import compiled as _compiled
-
-FloatArray = NDArray[np.float64]
 
 __all__ = [
     "FixedTimeLights",

@@ -36,6 +36,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from agent.arrays import FloatArray
 from agent.design.network import Axis, MovementKind, Network
 from simulator_bridge.baselines.lights import FixedTimePlan, green_wave_offsets, state_codes
 from simulator_bridge.plant import compiled as _compiled
@@ -46,8 +47,6 @@ from simulator_bridge.plant.gipps import (
     stop_line_speed,
 )
 from simulator_bridge.plant.grid import Observation
-
-FloatArray = NDArray[np.float64]
 
 #: Distance [m] a stopped driver keeps between the front bumper and the stop line.
 STOP_MARGIN_M = 1.0

@@ -42,8 +42,8 @@ import math
 from dataclasses import replace
 
 import numpy as np
-from numpy.typing import NDArray
 
+from agent.arrays import BoolArray, FloatArray
 from agent.design.network import Network, SegmentKind
 from agent.design.network_design import Design
 from agent.safety.safe_following import stop_distance_m
@@ -63,11 +63,6 @@ from simulator_bridge.competitors.aim_plans import (
 from simulator_bridge.competitors.aim_predict import Forecast
 from simulator_bridge.evaluation.episode import Command, Control
 from simulator_bridge.plant.grid import Observation
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
-
 
 
 class AimController:

@@ -7,14 +7,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
+from agent.arrays import FloatArray
 from agent.design.network_design import Design
 from agent.scenario.model import Scenario, scenario_tracker_params
 from simulator_bridge.competitors.aim_manager import AimParams, ReservationManager, TileMap
-
-FloatArray = NDArray[np.float64]
 
 #: ``(x0, x1, x2) = A^-1 (da, dv / T, ds / T^2)`` with ``u(t) = x0/T + x1 t/T^2 + x2 t^2/T^3``:
 #: the minimum-jerk plan's jerk as a quadratic in t for fixed initial and final states.

@@ -26,15 +26,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from agent.arrays import BoolArray, FloatArray
 from agent.design.network import Network
 from agent.safety.safe_following import stop_distance_m
 from simulator_bridge.competitors.aim_plans import AimDriverParams, Plan, free_rollout
 from simulator_bridge.plant.protocol import Observation
-
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
 Motion = tuple[FloatArray, FloatArray, FloatArray]
 

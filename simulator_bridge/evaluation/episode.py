@@ -27,8 +27,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.design.network_design import Design
 from agent.tracker.batch import TrackerPath
 from simulator_bridge.evaluation.safety import SafetyMonitor
@@ -40,9 +40,6 @@ from simulator_bridge.plant.fuel import (
     step_fuel_and_losses,
 )
 from simulator_bridge.plant.grid import GridPlant, Observation, Plant
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 class TrajectoryRecorder:

@@ -23,11 +23,9 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.jit import AVAILABLE as AVAILABLE
 from agent.jit import jit as _jit
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 @_jit

@@ -19,11 +19,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.design.network import MovementKind, Network
 from simulator_bridge.plant import compiled as _compiled
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 #: Speed [m/s] below which a vehicle counts as stopped.
 STOP_SPEED_MPS = 0.5

@@ -34,15 +34,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from simulator_bridge.plant.fuel import (
     FuelModel,
     OptimalLineFuelModel,
     VehicleBodyParams,
     engine_power_w,
 )
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 #: Engine powers [W] between which the marginal fuel price of a model other than the optimal line
 #: is read (a secant of its fuel-rate line; part load of a small car).

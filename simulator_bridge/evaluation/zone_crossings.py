@@ -29,12 +29,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.design.network import MovementKind, Network
 from simulator_bridge.plant import compiled as _compiled
 from simulator_bridge.plant.grid import Observation
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 #: Bisection steps of :func:`hermite_crossing_time` (2^-50 of a step: far below a nanosecond).
 BISECTION_STEPS = 50

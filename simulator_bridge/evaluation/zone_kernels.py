@@ -16,12 +16,10 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.jit import AVAILABLE as AVAILABLE
 from agent.jit import jit as _jit
 from agent.jit import jit_inline as _jit_inline
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 #: Event flags of :func:`zone_scan`.
 ENTER, LEAVE, BRACKETED = 1, 2, 4

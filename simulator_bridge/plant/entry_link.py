@@ -58,8 +58,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from simulator_bridge.plant.fuel import FuelModel, VehicleBodyParams, step_fuel_and_losses
 from simulator_bridge.plant.gipps import GippsParams, gipps_speed, stop_line_speed
 
@@ -67,8 +67,6 @@ from simulator_bridge.plant.gipps import GippsParams, gipps_speed, stop_line_spe
 #: links: not imported here, it imports this module's users).
 GridPlant = Any
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 #: A vehicle on the link slower than this [m/s] counts as queued (the baseline drivers' own
 #: standing-queue threshold, :data:`simulator_bridge.baselines.signalised.QUEUE_SPEED_MPS`).

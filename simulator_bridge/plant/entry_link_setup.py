@@ -6,7 +6,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
 from agent.coordination.phase import TWO_PI
 from agent.design.network_design import Design
@@ -19,7 +18,6 @@ from simulator_bridge.plant.gipps import GIPPS_1981
 if TYPE_CHECKING:
     pass
 
-FloatArray = NDArray[np.float64]
 
 #: A vehicle admitted slower than the crests is given the crest it reaches accelerating at this
 #: share of the tracker's maximum acceleration (at the full maximum, from rest on ``paper-safe``'s

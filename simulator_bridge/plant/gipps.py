@@ -37,13 +37,11 @@ from the plain seed, are unchanged.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from pydantic import BaseModel, ConfigDict, Field
 
+from agent.arrays import BoolArray, FloatArray
 from agent.scenario.model import Scenario
-
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
 
 class GippsParams(BaseModel):

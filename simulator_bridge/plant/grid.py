@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.design.network import Network
 from agent.safety.box_gate import merge_progress_m
 from agent.tracker.dynamics import triple_integrator_step
@@ -26,8 +27,6 @@ from simulator_bridge.plant.protocol import Observation, Plant
 if TYPE_CHECKING:
     from simulator_bridge.plant.entry_link import EntryLinks
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 __all__ = ["ACTIVE", "DONE", "PENDING", "GridPlant", "Observation", "Plant"]
 
 PENDING, ACTIVE, DONE = 0, 1, 2

@@ -17,12 +17,10 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.jit import AVAILABLE as AVAILABLE
 from agent.jit import jit as _jit
 from agent.jit import jit_inline as _jit_inline
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 _BIG = np.iinfo(np.int64).max
 _FMAX = float(np.finfo(np.float64).max)  # what np.nan_to_num puts for +inf

@@ -9,10 +9,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from simulator_bridge.plant.protocol import Observation
-
-IntArray = NDArray[np.int64]
-FloatArray = NDArray[np.float64]
 
 _BIG = np.iinfo(np.int64).max
 

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray, IntArray
 from agent.design.network import Network
 from agent.safety.safe_following import (
     SupervisorParams,
@@ -47,9 +48,6 @@ from agent.safety.safe_following import (
     stop_distance_m,
 )
 from simulator_bridge.plant.grid import Observation
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 __all__ = ["CommandDropper", "FallbackLaw", "FallbackPolicy", "VehicleFallback", "leader_bounds"]
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray
 from agent.design.network_design import Design
 from agent.scenario.model import Scenario
 from simulator_bridge.evaluation.safety import SafetyReport
@@ -22,8 +23,6 @@ from simulator_bridge.plant.fuel import (
     FuelModel,
     VehicleBodyParams,
 )
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass

@@ -15,8 +15,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
+from agent.arrays import FloatArray
 from agent.controller.factory import grid_controller
 from agent.design.network_design import Design, design
 from agent.scenario.model import Scenario
@@ -57,7 +57,6 @@ from simulator_bridge.runs.result import RunResult
 from simulator_bridge.runs.summary import coherence_after_transient, summarize
 from simulator_bridge.runs.tune_baseline import baseline_signal_plan, check_evaluation_seed
 
-FloatArray = NDArray[np.float64]
 CONTROLLERS = ("kuramoto", "baseline", "actuated", "aim")
 __all__ = [
     "CONTROLLERS",

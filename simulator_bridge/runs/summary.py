@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray
 from simulator_bridge.evaluation.metrics import (
     STOP_SPEED_MPS,
     delay_by_approach,
@@ -17,8 +18,6 @@ from simulator_bridge.evaluation.vehicle_outcomes import (
     wheel_work_fuel_g_per_j,
 )
 from simulator_bridge.runs.result import RunResult, entry_summary
-
-FloatArray = NDArray[np.float64]
 
 
 def coherence_after_transient(coherence: FloatArray) -> float | None:

@@ -6,10 +6,9 @@ import math
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
-BoolArray = NDArray[np.bool_]
+from agent.arrays import BoolArray
 
 #: The mixed-traffic scenario (lambda = 100 m), default of the penetration sweep.
 MIXED_SCENARIO_FILE = Path(__file__).resolve().parents[1] / "scenarios" / "mixed.toml"

@@ -20,13 +20,13 @@ from types import ModuleType
 import numpy as np
 from numpy.typing import NDArray
 
+from agent.arrays import FloatArray
 from agent.design.network import Network
 from simulator_bridge.plant.demand import Demand
 from simulator_bridge.plant.grid import GridPlant, Observation
 from simulator_bridge.sumo.grid_net import internal_chain, read_net
 from simulator_bridge.sumo.tools import SumoError
 
-FloatArray = NDArray[np.float64]
 #: speedMode for externally driven vehicles: every SUMO check off (bits 0-5 cleared).
 KURAMOTO_SPEED_MODE = 0
 

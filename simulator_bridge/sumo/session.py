@@ -15,8 +15,8 @@ from types import ModuleType
 from typing import TypedDict, cast
 
 import numpy as np
-from numpy.typing import NDArray
 
+from agent.arrays import FloatArray
 from agent.design.network_design import Design, design
 from agent.scenario.model import Scenario
 from simulator_bridge.evaluation.episode import Episode
@@ -35,8 +35,6 @@ from simulator_bridge.sumo.hbefa import hbefa_idle_gps
 from simulator_bridge.sumo.plant import SumoPlant, SumoStepper, load_backend
 from simulator_bridge.sumo.ssm import read_ssm, ssm_options
 from simulator_bridge.sumo.tools import sumo_binary
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass
