@@ -35,9 +35,9 @@ import zenoh  # noqa: E402
 
 from agent import wire  # noqa: E402
 from agent.runtime.zenoh_io import wait_matching  # noqa: E402
-from infrastructure.security import (
+from infrastructure.security import (  # noqa: E402
     acl,
-    pki,  # noqa: E402
+    pki,
 )
 
 ACL_TARGET = "zenoh::net::routing::interceptor::access_control"

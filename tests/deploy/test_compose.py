@@ -385,8 +385,9 @@ def test_dockerfile_install_builds_from_the_copied_files(tmp_path: Path) -> None
     (info,) = meta.glob("*.egg-info")
     assert "kv2x = kv2x.cli:main" in (info / "entry_points.txt").read_text()
     sources = (info / "SOURCES.txt").read_text().split()
-    for mod in ("agent/onboard/node.py", "simulator_bridge/plant_process/node.py", "infrastructure/roadside/router.py",
-                "kv2x/cli.py", "infrastructure/security/pki.py", "infrastructure/security/acl.py"):
+    for mod in ("agent/onboard/node.py", "simulator_bridge/plant_process/node.py",
+                "infrastructure/roadside/router.py", "kv2x/cli.py",
+                "infrastructure/security/pki.py", "infrastructure/security/acl.py"):
         assert mod in sources, mod
     try:
         import wheel  # noqa: F401

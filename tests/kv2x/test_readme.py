@@ -60,7 +60,9 @@ def test_ci_names_only_existing_files_and_packages() -> None:
             pkgs = [w for w in shlex.split(line)[1:] if not w.startswith("-") and w != "check"]
             assert pkgs, line
             for pkg in pkgs:
-                assert (REPO / pkg / "__init__.py").is_file(), f"{pkg} is no package"
+                # a package, or (ruff only) the folders of scripts and tests
+                folder = line.startswith(".venv/bin/ruff") and pkg in {"bench", "tests"}
+                assert folder or (REPO / pkg / "__init__.py").is_file(), f"{pkg} is no package"
             named.update(pkgs)
     for comment in re.findall(r"tests/[\w/]+\.py", CI):
         named.add(comment)

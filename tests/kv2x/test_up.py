@@ -269,8 +269,10 @@ def test_up_starts_spat_on_the_router_with_sim_clock_unless_no_spat(
 
     argv = _captured_argv(tmp_path, monkeypatch)
     modules = [a[2] for a in argv]
-    assert modules == ["infrastructure.roadside.router", "infrastructure.spat.node", "agent.onboard.node",
-                       "agent.onboard.node", "simulator_bridge.plant_process.node"]
+    assert modules == [
+        "infrastructure.roadside.router", "infrastructure.spat.node", "agent.onboard.node",
+        "agent.onboard.node", "simulator_bridge.plant_process.node",
+    ]
     router, spat = argv[0], argv[1]
     endpoint = router[router.index("--listen") + 1]
     assert spat[spat.index("--connect") + 1] == endpoint

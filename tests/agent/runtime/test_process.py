@@ -77,7 +77,8 @@ def test_entry_points_under_python_m_run_main_and_exit(monkeypatch: pytest.Monke
 
 
 @pytest.mark.parametrize(
-    ("module", "code"), [("infrastructure.security.acl", 2), ("agent.onboard.node", 2), ("kv2x.compose", 0)]
+    ("module", "code"),
+    [("infrastructure.security.acl", 2), ("agent.onboard.node", 2), ("kv2x.compose", 0)],
 )
 def test_python_m_entry_exit_codes(module: str, code: int) -> None:
     argv = ["--check"] if module == "kv2x.compose" else []

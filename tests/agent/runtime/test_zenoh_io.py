@@ -397,7 +397,9 @@ def test_router_process_with_config_file(tmp_path: Path) -> None:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     conf_file = tmp_path / "router.json5"
     conf_file.write_text(f'{{ mode: "router", listen: {{ endpoints: ["{endpoint}"] }} }}\n')
-    proc, log = spawn_module(["infrastructure.roadside.router", "--config", str(conf_file), "--insecure"])
+    proc, log = spawn_module(
+        ["infrastructure.roadside.router", "--config", str(conf_file), "--insecure"]
+    )
     try:
         assert log.wait_for(f"router listening on {endpoint}"), "".join(log.lines)
         with ZenohNode(make_config("client", connect=[endpoint])) as node:

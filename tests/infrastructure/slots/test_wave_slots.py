@@ -1,4 +1,5 @@
-"""The wave-slot scheduler (infrastructure/slots/wave_slots.py) against schedules computed by hand, plus a
+"""The wave-slot scheduler (infrastructure/slots/wave_slots.py) against schedules computed by
+hand, plus a
 property test over random request streams.
 
 Hand geometry (paper grid at lambda = 20 m, v_d = 10 m/s): a slot is half a wave, T/2 = 1 s;

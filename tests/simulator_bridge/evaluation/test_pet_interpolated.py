@@ -1,4 +1,5 @@
-"""Continuous conflict-zone occupancy (simulator_bridge/evaluation/zone_crossings.py) against closed forms.
+"""Continuous conflict-zone occupancy (simulator_bridge/evaluation/zone_crossings.py) against
+closed forms.
 
 Two vehicles cross one intersection on crossing straight movements with known motions (constant
 speed, constant acceleration); the observation stream is what the plant would give at every

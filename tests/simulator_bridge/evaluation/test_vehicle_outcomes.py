@@ -1,4 +1,5 @@
-"""Energy-neutral fuel and unfinished vehicles (simulator_bridge/evaluation/vehicle_outcomes.py) against
+"""Energy-neutral fuel and unfinished vehicles (simulator_bridge/evaluation/vehicle_outcomes.py)
+against
 closed forms, and on a short run: every counted vehicle enters the means."""
 
 from __future__ import annotations

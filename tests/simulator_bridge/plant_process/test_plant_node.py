@@ -42,9 +42,9 @@ def test_plant_with_wait_spat_times_out_without_a_broadcaster(
             log = tmp_path / "plant.log"
             with open(log, "wb") as fh:
                 plant = subprocess.Popen(
-                    [sys.executable, "-m", "simulator_bridge.plant_process.node", "--connect", endpoint,
-                     "--network", NET, "--vehicles", "1", "--startup-timeout-s",
-                     str(STARTUP_TIMEOUT_S), "--wait-spat"],
+                    [sys.executable, "-m", "simulator_bridge.plant_process.node",
+                     "--connect", endpoint, "--network", NET, "--vehicles", "1",
+                     "--startup-timeout-s", str(STARTUP_TIMEOUT_S), "--wait-spat"],
                     stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                 )
                 procs.append(plant)
