@@ -193,10 +193,14 @@ def _reduction(runs: dict[str, dict[str, object]], best: str | None) -> dict[str
     out: dict[str, float] = {}
     if k is None or ref is None:
         return out
+    from simulator_bridge.evaluation.compare import reduction
+
     for key in ("delay_s_mean", "delay_s_per_km_mean", "sumo_fuel_g_mean"):
         a, b = k.get(key), ref.get(key)
-        if isinstance(a, (int, float)) and isinstance(b, (int, float)) and b:
-            out[key] = round(1.0 - float(a) / float(b), 4)
+        if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+            red = reduction(a, b)
+            if red is not None:
+                out[key] = round(red, 4)
     return out
 
 

@@ -27,10 +27,6 @@ from simulator_bridge.runs.simulate import RunResult
 from simulator_bridge.sumo.sumocfg import SumoScenario
 from simulator_bridge.sumo.sumocfg_demand import open_xml
 
-#: Lane-level approaches (parallel wave trains, turn pockets) are issue 23's second part.
-MULTI_LANE = "multi-lane approaches"
-#: The --net path drives one car type.
-VEHICLE_TYPES = "vehicle types"
 #: The additional elements that a vehicle's ``<stop>`` may name.
 STOPPING_PLACES = frozenset({"busStop", "trainStop", "containerStop", "parkingArea",
                              "chargingStation"})
@@ -38,45 +34,6 @@ STOPPING_PLACES = frozenset({"busStop", "trainStop", "containerStop", "parkingAr
 ROUTES = "routes"
 #: The --net design refused the network.
 DESIGN = "design"
-
-
-def signal_approach_lanes(sc: SumoScenario) -> dict[str, int]:
-    """Per signalised junction, the most lanes open to passenger cars on one incoming edge."""
-    return _lanes(sc)[0]
-
-
-def multi_lane_edges(sc: SumoScenario) -> list[str]:
-    """Normal edges with more than one lane open to passenger cars (``kv2x design --net
-    --lanes single`` refuses a network with any)."""
-    return _lanes(sc)[1]
-
-
-def _lanes(sc: SumoScenario) -> tuple[dict[str, int], list[str]]:
-    signals: set[str] = set()
-    lanes_of: dict[str, tuple[str, int]] = {}
-    with open_xml(sc.net_file) as fh:
-        for _ev, el in ET.iterparse(fh, events=("end",)):
-            if el.tag == "edge" and el.attrib.get("function", "normal") == "normal":
-                n = sum(1 for ln in el.iter("lane") if _allows_car(ln))
-                lanes_of[el.attrib["id"]] = (el.attrib.get("to", ""), n)
-                el.clear()
-            elif el.tag == "junction":
-                if el.attrib.get("type", "").startswith("traffic_light"):
-                    signals.add(el.attrib["id"])
-                el.clear()
-    out: dict[str, int] = {j: 0 for j in signals}
-    for to, n in lanes_of.values():
-        if to in out:
-            out[to] = max(out[to], n)
-    multi = sorted(e for e, (_to, n) in lanes_of.items() if n > 1)
-    return dict(sorted(out.items())), multi
-
-
-def _allows_car(lane: ET.Element) -> bool:
-    allow = lane.attrib.get("allow")
-    if allow is not None:
-        return "passenger" in allow.split() or allow == "all"
-    return "passenger" not in lane.attrib.get("disallow", "").split()
 
 
 def kuramoto_blockers(sc: SumoScenario) -> dict[str, str]:
@@ -170,5 +127,5 @@ def boundary_delays(res: RunResult, d: RoadDesign, end_s: float,
     }
 
 
-__all__ = ["DESIGN", "MULTI_LANE", "ROUTES", "VEHICLE_TYPES", "boundary_delays", "free_time_s",
-           "kuramoto_blockers", "multi_lane_edges", "scenario_vtypes", "signal_approach_lanes"]
+__all__ = ["DESIGN", "ROUTES", "boundary_delays", "free_time_s", "kuramoto_blockers",
+           "scenario_vtypes"]
