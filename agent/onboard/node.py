@@ -149,6 +149,16 @@ class _AgentLinks:
 
         net, vid = cfg.network, agent.vid
         self.cfg, self.agent, self.node, self.impaired = cfg, agent, node, impairment is not None
+        self.sim_now_ns = 0
+        """The simulation time of the step being run [ns] (set by the loop)."""
+        # Without the barrier the lockstep does not wait for phases, so it may run many steps
+        # per wall-clock millisecond: an injected latency counted on the wall clock would then
+        # be many steps long on one machine and none on another. It is counted on the
+        # simulation clock instead (a phase of step k is visible from t_k + latency on); with
+        # the barrier the lockstep waits out a wall-clock latency.
+        phase_clock: dict[str, Any] = {}
+        if impairment is not None and cfg.barrier_timeout_s <= 0:
+            phase_clock["clock_ns"] = lambda: self.sim_now_ns
         # keep_all (as for phases below): a state forged on the own key must not replace the
         # plant's genuine state before the receive filter has screened both
         self.state_box = node.inbox(wire.state_key(net, vid), keep_all=True)
@@ -166,7 +176,8 @@ class _AgentLinks:
             # (keep_all: another sender on an aggregate key must not replace the aggregator's
             # message of the step before the receive filter has screened both)
             self.phase_box = node.inbox(
-                wire.aggregate_subscription(net), impairment=impairment, keep_all=True
+                wire.aggregate_subscription(net), impairment=impairment, keep_all=True,
+                **phase_clock,
             )
             self.follow(None)
             self.roadside = node.presence(wire.alive_subscription(net, "rsu"))
@@ -181,7 +192,8 @@ class _AgentLinks:
             # keep_all: a phase forged on a peer's key must not replace the peer's own message
             # of the step before the receive filter has screened both (as for aggregates)
             self.phase_box = node.inbox(
-                wire.phase_subscription(net), impairment=impairment, keep_all=True
+                wire.phase_subscription(net), impairment=impairment, keep_all=True,
+                **phase_clock,
             )
         self.plant = node.presence(wire.alive_subscription(net, "plant"))
         self.cmd_pub = node.publisher(
@@ -344,6 +356,7 @@ class _AgentLoop:
         the roadside's reports and proxies, the command out."""
         agent, links = self.agent, self.links
         now_ns = round(st.t_s * 1e9)
+        links.sim_now_ns = now_ns
         if agent.aggregate:
             links.follow(st.segment_id)
             self._watch_aggregator()

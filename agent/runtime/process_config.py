@@ -181,7 +181,8 @@ class AgentConfig(ProcessConfig):
     vehicle: str = Field(strict=False)
     """Vehicle id (the plant's ids are ``0..N-1``)."""
     latency_ms: float = Field(0.0, ge=0.0, allow_inf_nan=False)
-    """Injected receive latency on peer phases [ms]."""
+    """Injected receive latency on peer phases [ms]: wall-clock with the barrier on (the
+    lockstep waits for it), simulation time with it off (``barrier_ms=0``)."""
     loss: float = Field(0.0, ge=0.0, le=1.0)
     """Injected receive loss probability."""
     seed: int = 0
