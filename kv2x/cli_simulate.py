@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument(
         "--controller",
-        choices=["kuramoto", "baseline", "actuated", "aim", "both", "all"],
+        choices=["kuramoto", "kuramoto-slots", "baseline", "actuated", "aim", "both", "all"],
         default="all",
         help="all (default): kuramoto, baseline, actuated, aim (FCFS reservations, "
         "Dresner & Stone); both: kuramoto, baseline",

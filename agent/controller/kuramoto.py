@@ -168,6 +168,11 @@ class KuramotoController:
         self._theta[vid] -= ph.TWO_PI
         return True
 
+    def release_hold(self, vehicle_id: int) -> None:
+        """Forget that the vehicle was held on its segment, so that the slot check may flag it
+        again (its slot was re-granted by a scheduler)."""
+        self._held.pop(int(vehicle_id), None)
+
     def phases(self, ids: IntArray) -> FloatArray:
         """Current phases (segment frame) of known vehicles, NaN for unknown ones."""
         ids = np.asarray(ids, dtype=np.int64).reshape(-1)

@@ -15,6 +15,11 @@ from agent.design.network_design import Design
 from agent.safety.entry_meter import EntryMeter, entry_meter
 from agent.safety.slot_reservation import SlotReservation
 from agent.safety.supervisor import FleetStep, Supervisor
+from agent.safety.wave_slot_reservation import (
+    WaveSlotReservation,
+    half_wave_design,
+    lane_separation,
+)
 from agent.scenario.model import Scenario
 from simulator_bridge.evaluation.episode import (
     Command,
@@ -70,6 +75,34 @@ def attach_slot_reservation(
     return reservation
 
 
+#: Share by which ``kuramoto-slots`` lowers the design speed on its half-wave clock, so that
+#: the crossing gap ``(lambda/2 - S)/v`` has a tracking margin over ``g`` (interpolated PET of
+#: granted crossings fell to 0.993 s against g = 1.0 s without it; chosen on calibration seeds,
+#: docs/results/wave_slots.md).
+WAVE_SLOT_SPEED_MARGIN = 0.02
+
+
+def wave_slot_design(scenario: Scenario, dsg: Design) -> Design:
+    """``dsg`` on the half-wave clock of ``kuramoto-slots``
+    (:func:`agent.safety.wave_slot_reservation.half_wave_design`, with the speed margin)."""
+    return half_wave_design(dsg, WAVE_SLOT_SPEED_MARGIN)
+
+
+def wave_slot_reservation(scenario: Scenario, dsg_half: Design) -> WaveSlotReservation:
+    """The half-wave slot scheduler of ``scenario`` on its half-wave design ``dsg_half``: one
+    vehicle per :func:`~agent.safety.wave_slot_reservation.lane_separation` crests on a lane."""
+    net = dsg_half.network
+    veh = scenario.vehicle
+    sep = lane_separation(
+        dsg_half.wavelength_m, veh.length_m, scenario.design.safety_distance_m,
+        dsg_half.safety_gap_s, dsg_half.speed_mps,
+    )
+    return WaveSlotReservation(
+        net, dsg_half.offsets_rad, dsg_half.wavelengths_m, dsg_half.omega_rad_s,
+        scenario.sim.dt_s, lane_sep=sep,
+    )
+
+
 def scenario_entry_meter(scenario: Scenario, dsg: Design) -> EntryMeter | None:
     """The Kuramoto run's entry meter (:mod:`agent.safety.entry_meter`), None when the scenario
     turns it
@@ -97,6 +130,34 @@ class SlotTally:
         if miss is not None and miss.any():
             self.misses += int(miss.sum())
             self.vehicles.update(ids[miss].tolist())
+
+
+def follow_grants(
+    kur: KuramotoController, wave: WaveSlotReservation, obs: Observation,
+    slot_miss: NDArray[np.bool_] | None,
+) -> None:
+    """Keep every vehicle on the crest granted to it (:mod:`agent.safety.wave_slot_reservation`):
+    a vehicle entering a segment takes its granted crest there, not the nearest one; a vehicle
+    that missed its crest (the controller's slot check) is re-granted with the vehicles after it
+    on its lane, and each of them on that segment takes its new crest now."""
+    t_next = obs.t_s + kur.params.dt_s
+    seg_of = dict(zip(obs.ids.tolist(), obs.seg.tolist(), strict=True))
+    moved: list[int] = []
+    if obs.entered.any():
+        for j in np.flatnonzero(obs.entered).tolist():
+            wave.enter(int(obs.ids[j]), int(obs.seg[j]))
+            moved.append(int(obs.ids[j]))
+    if slot_miss is not None and slot_miss.any():
+        for j in np.flatnonzero(slot_miss).tolist():
+            moved.extend(wave.regrant(int(obs.ids[j]), int(obs.seg[j])))
+    for vid in dict.fromkeys(moved):
+        seg = seg_of.get(vid)
+        if seg is None:
+            continue
+        theta = wave.phase(vid, seg, t_next)
+        if theta is not None:
+            kur.set_phase(vid, theta)
+            kur.release_hold(vid)
 
 
 def kuramoto_control(
@@ -143,6 +204,8 @@ def kuramoto_control(
                 if lag:
                     vid = int(obs.ids[j])
                     kur.set_phase(vid, kur.phases(np.array([vid]))[0] - lag)
+        if isinstance(reservation, WaveSlotReservation):
+            follow_grants(kur, reservation, obs, out.slot_miss)
         if slots is not None:
             slots.add(obs.ids, out.slot_miss)
         jerk = out.jerk_mps3

@@ -52,12 +52,14 @@ from simulator_bridge.runs.kuramoto_episode import (
     counting_stops,
     kuramoto_control,
     scenario_entry_meter,
+    wave_slot_design,
+    wave_slot_reservation,
 )
 from simulator_bridge.runs.result import RunResult
 from simulator_bridge.runs.summary import coherence_after_transient, summarize
 from simulator_bridge.runs.tune_baseline import baseline_signal_plan, check_evaluation_seed
 
-CONTROLLERS = ("kuramoto", "baseline", "actuated", "aim")
+CONTROLLERS = ("kuramoto", "kuramoto-slots", "baseline", "actuated", "aim")
 __all__ = [
     "CONTROLLERS",
     "RunResult",
@@ -99,7 +101,10 @@ def run(
     net = dsg.network
     dem = demand if demand is not None else generate_demand(net, scenario.demand)
     dt = scenario.sim.dt_s
-    plant = grid_plant(scenario, dsg, dem, entry_link=True, body=body, fuel_model=fuel_model)
+    # kuramoto-slots runs on the half-wave clock; its plant's entry gates follow that clock
+    # (the entry links, their drivers and speeds are those of every controller)
+    dsg_run = wave_slot_design(scenario, dsg) if controller == "kuramoto-slots" else dsg
+    plant = grid_plant(scenario, dsg_run, dem, entry_link=True, body=body, fuel_model=fuel_model)
     # the drain starts when the last vehicle reaches the network: the link's free time later
     link_s = plant.entry_link.length_m / plant.entry_link.v_in if plant.entry_link else 0.0
     t_end = scenario.demand.duration_s + scenario.sim.drain_s + link_s
@@ -141,6 +146,25 @@ def run(
             extra["slot_reservation"] = reservation.report()
         if meter is not None:
             extra["entry_meter"] = {"closed_entry_steps": meter.closed_entry_steps}
+    elif controller == "kuramoto-slots":
+        kur, sup = grid_controller(scenario, dsg_run)
+        wave = wave_slot_reservation(scenario, dsg_run)
+        plant.entry_gate_vehicle = lambda v, t: wave.admit(
+            v, dem.routes[v], dem.route_moves[v], t
+        )
+        lag = plant.entry_link.take_phase_lag if plant.entry_link is not None else None
+        ctrl = counted(kuramoto_control(kur, slots, sup, None, wave, lag))
+
+        def forget_slots(vid: int) -> None:
+            kur.forget(vid)
+            wave.forget(vid)
+            if sup is not None:
+                sup.forget(vid)
+
+        ep.run(ctrl, forget=forget_slots, progress=progress, t_end_s=t_end)
+        if sup is not None:
+            extra["supervisor"] = sup.report.as_dict()
+        extra["slot_reservation"] = wave.report()
     elif controller == "aim":
         from simulator_bridge.competitors.aim_control import aim_control, aim_controller
 
@@ -178,7 +202,7 @@ def run(
         exit_s=plant.t_exit.copy(),
         admit_s=plant.t_admit.copy(),
         idle_wait_s=idle_wait_s,
-        path_counts=ep.path_counts() if controller == "kuramoto" else {},
+        path_counts=ep.path_counts() if controller.startswith("kuramoto") else {},
         t0_wall=t0,
     )
     res.end_remaining_m = remaining_route_m(

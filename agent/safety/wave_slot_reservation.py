@@ -1,0 +1,378 @@
+"""Half-wave slots as a resource (pure numpy): the scheduler of ``--controller kuramoto-slots``.
+
+The paper's servicing offsets (0 for one road, pi for the crossing one) split the instants of a
+box half a wave apart into a fixed alternation: a road may use every other one, even while the
+crossing road is idle. Here every half-wave instant is a slot that any approach may take.
+
+The clock. The controller runs the paper's Kuramoto lock on the *half-wave clock*
+(:func:`half_wave_design`): wavelength ``lambda / 2``, natural frequency ``2 omega_n``, offsets
+``2 phi_p`` (so a road's 0 and the crossing road's pi both become 0). Its crests at a stop line
+are the half-wave instants of the paper's design, a vehicle per crest is a vehicle every half
+wave, and two vehicles on consecutive crests of crossing roads are exactly the paper's crossing
+pair: ``lambda / 2`` apart, so their post-encroachment time is the design gap
+``g = (lambda/2 - S)/v_d`` (eq. grDef). Nothing in the phase design separates crossing flows any
+more; the scheduler does.
+
+The scheduler: **earliest feasible entry crest, first come first served**. A vehicle at the head
+of an entry queue asks when a crest passes its entry point; its slots along the route follow from
+the controller's own rules (:func:`agent.safety.slot_reservation.route_slots`, on the half-wave
+clock). It is granted the earliest shift ``d = d0 .. max_defer_waves`` of that sequence such that
+
+* **segment**: no other grant holds a slot of a segment of its route within ``lane_sep - 1``
+  slots (one vehicle per ``lane_sep`` crests on a lane, :func:`lane_separation`: the headway,
+  and a bumper-to-bumper time gap of at least ``g``);
+* **box**: no other grant crosses a box of its route at the same instant (every pair of
+  movements of a grid box but two right turns conflicts, so an instant is exclusive);
+* **order**: on its entry segment it comes after every vehicle admitted there before
+  (``d0``: a single lane cannot be overtaken).
+
+Granted with ``d > 0`` the vehicle enters now and falls ``d`` crests back on its entry segment
+(the tracker slows it); :meth:`take_entry_phase` gives the controller the phase of the granted
+crest, so the vehicle rides the crest it was granted, not the one nearest to it (a slow vehicle
+entering behind a slow leader would otherwise be reset onto a later, ungranted crest). With no
+shift feasible it waits outside (counted).
+
+What it knows: the mean phase the controller used each step, each vehicle's route and the grants
+(entry gate of the in-process plant, as :class:`~agent.safety.slot_reservation.SlotReservation`).
+A grant is held for good (slots are instants: a slot in the past frees itself).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from agent.arrays import IntArray
+from agent.coordination.phase import TWO_PI
+from agent.design.network import Network
+from agent.design.network_design import Design
+from agent.safety.slot_reservation import SlotReservation, route_slots
+
+#: Shifts of the entry crest tried before a vehicle waits outside (the default of
+#: ``kv2x simulate --controller kuramoto-slots``; chosen on calibration seeds, see
+#: docs/results/wave_slots.md).
+MAX_DEFER_WAVES = 5
+#: Extra crests a vehicle may be granted on a link by slowing on it (0: none).
+MAX_LINK_WAVES = 0
+
+
+def half_wave_design(dsg: Design, speed_margin: float = 0.0) -> Design:
+    """``dsg`` on the half-wave clock: wavelengths halved, ``omega_n`` doubled, offsets doubled
+    (mod 2 pi); with ``speed_margin`` > 0 the design speed (and ``omega_n``) lowered by that
+    share, which widens the crossing gap ``(lambda/2 - S)/v`` by ``1/(1 - margin)``."""
+    if not (0.0 <= speed_margin < 0.5):
+        raise ValueError(f"speed_margin must be in [0, 0.5), got {speed_margin!r}")
+    lams = None if dsg.segment_wavelengths_m is None else dsg.segment_wavelengths_m / 2.0
+    scale = 1.0 - speed_margin
+    return dataclasses.replace(
+        dsg,
+        wavelength_m=dsg.wavelength_m / 2.0,
+        speed_mps=dsg.speed_mps * scale,
+        omega_rad_s=2.0 * dsg.omega_rad_s * scale,
+        offsets_rad=np.mod(2.0 * np.asarray(dsg.offsets_rad, dtype=np.float64), TWO_PI),
+        segment_wavelengths_m=lams,
+    )
+
+
+def lane_separation(
+    half_wavelength_m: float, vehicle_length_m: float, headway_m: float, gap_s: float,
+    speed_mps: float,
+) -> int:
+    """Crests between two vehicles of one lane: the fewest ``k`` whose spacing ``k lambda/2``
+    (front to front) keeps the headway ``headway_m`` and a bumper-to-bumper time gap of at least
+    the design gap at the design speed (``k lambda/2 - length >= g v_d``)."""
+    if half_wavelength_m <= 0:
+        raise ValueError(f"half_wavelength_m must be > 0, got {half_wavelength_m!r}")
+    need = max(headway_m, vehicle_length_m + gap_s * speed_mps)
+    return max(1, math.ceil(need / half_wavelength_m - 1e-9))
+
+
+class WaveSlotReservation(SlotReservation):
+    """The half-wave slot scheduler (module docstring). Built on the half-wave design's
+    offsets, wavelengths and ``omega_n``; ``observe`` and ``psi_at`` as its base.
+
+    Each held slot is a lane record ``(order key, slot)`` on its segment (the order key says
+    who is ahead on a single lane: the admission count on an entry segment, the box instant at
+    which the vehicle enters any other segment) and, if the segment ends at a box, that box's
+    instant."""
+
+    def __init__(
+        self,
+        network: Network,
+        offsets_rad: np.ndarray,
+        wavelength_m: float | np.ndarray,
+        omega_rad_s: float,
+        dt_s: float,
+        *,
+        lane_sep: int = 1,
+        max_defer_waves: int = MAX_DEFER_WAVES,
+        max_link_waves: int = MAX_LINK_WAVES,
+        max_checks: int = 20_000,
+    ) -> None:
+        super().__init__(
+            offsets_rad, wavelength_m, network.length_m, network.move_length_m, omega_rad_s,
+            dt_s, max_defer_waves,
+        )
+        if lane_sep < 1:
+            raise ValueError(f"lane_sep must be >= 1, got {lane_sep!r}")
+        if max_link_waves < 0:
+            raise ValueError(f"max_link_waves must be >= 0, got {max_link_waves!r}")
+        self.lane_sep = int(lane_sep)
+        self.max_link_waves = int(max_link_waves)
+        self.max_checks = int(max_checks)
+        self._downstream = np.array([s.downstream for s in network.segments], dtype=np.int64)
+        #: segment -> (vehicle, hop) -> (order key, slot)
+        self._lane: dict[int, dict[tuple[int, int], tuple[float, int]]] = {}
+        #: (box, instant) -> (vehicle, hop)
+        self._box: dict[tuple[int, int], tuple[int, int]] = {}
+        #: vehicle id -> its granted (segment, slot) sequence
+        self.grants: dict[int, list[tuple[int, int]]] = {}
+        #: vehicle id -> the nominal slot increments of its route (0 first)
+        self._incs: dict[int, list[int]] = {}
+        #: vehicle id -> the segments of its route
+        self._segs: dict[int, list[int]] = {}
+        #: vehicle id -> the hop of its route it is on (from :meth:`enter`)
+        self._hop: dict[int, int] = {}
+        self._admissions = 0
+        self.regrants = 0
+        self.regranted_vehicles: set[int] = set()
+        self.link_waits = 0
+        self._last_prune = -math.inf
+
+    # ------------------------------------------------------------------ queries
+    def instant(self, segment: int, slot: int) -> int:
+        """The box instant (crest count of the half-wave clock) at which slot ``slot`` of
+        ``segment`` crosses its stop line."""
+        return int(round(float(self.offsets_rad[segment]) / TWO_PI + slot))
+
+    @property
+    def box_taken(self) -> set[tuple[int, int]]:
+        """The held ``(box, instant)`` pairs."""
+        return set(self._box)
+
+    def slot_of(self, vehicle_id: int, segment: int) -> int | None:
+        """The slot granted to the vehicle on ``segment`` at its current hop or the next visit
+        of ``segment`` after it (a route may pass a segment twice; None if none)."""
+        h = self._hop_on(int(vehicle_id), segment)
+        return None if h is None else self.grants[int(vehicle_id)][h][1]
+
+    def _hop_on(self, vid: int, segment: int) -> int | None:
+        segs = self._segs.get(vid)
+        if segs is None:
+            return None
+        start = self._hop.get(vid, 0)
+        for h in range(start, len(segs)):
+            if segs[h] == segment:
+                return h if h < len(self.grants.get(vid, ())) else None
+        return None
+
+    def enter(self, vehicle_id: int, segment: int) -> None:
+        """The vehicle entered ``segment``: its next hop (the entry segment is hop 0)."""
+        vid = int(vehicle_id)
+        segs = self._segs.get(vid)
+        if segs is None:
+            return
+        h = 0 if vid not in self._hop else self._hop[vid] + 1
+        while h < len(segs) and segs[h] != segment:  # never seen; stay on the route's count
+            h += 1
+        self._hop[vid] = min(h, len(segs) - 1)
+
+    def phase(self, vehicle_id: int, segment: int, t_s: float) -> float | None:
+        """The phase [rad] (segment frame, unwrapped) at ``t_s`` of the crest granted to the
+        vehicle on ``segment``: ``Psi(t) - 2 pi k`` (None without a grant there)."""
+        k = self.slot_of(vehicle_id, segment)
+        psi = self.psi_at(t_s)
+        if k is None or psi is None:
+            return None
+        return psi - TWO_PI * k
+
+    def ok(self, vehicle_id: int, segment: int, order: float, slot: int) -> bool:
+        """Whether ``slot`` on ``segment`` (entered with order key ``order``) keeps the lane
+        rules (``lane_sep`` crests to every other vehicle, in order) and a free box instant."""
+        sep = self.lane_sep
+        for (u, _h), (q_u, k_u) in self._lane.get(segment, {}).items():
+            if u == vehicle_id:
+                continue
+            if q_u <= order:
+                if k_u + sep > slot:
+                    return False
+            elif slot + sep > k_u:
+                return False
+        b = int(self._downstream[segment])
+        if b >= 0:
+            holder = self._box.get((b, self.instant(segment, slot)))
+            if holder is not None and holder[0] != vehicle_id:
+                return False
+        return True
+
+    # ------------------------------------------------------------------ search
+    def _search(
+        self, vid: int, segs: list[int], incs: list[int], h0: int, lo: int, hi: int,
+        order0: float, link_waves: int | None = None,
+    ) -> list[int] | None:
+        """The lexicographically earliest slots of ``segs[h0:]``: hop ``h0`` in ``[lo, hi]``
+        with order key ``order0``, each next hop ``incs[h]`` to ``incs[h] + max_link_waves``
+        after the one before (depth first, backtracking, at most ``max_checks`` tries)."""
+        seq: list[int] = []
+        budget = [self.max_checks]
+        extra = self.max_link_waves if link_waves is None else link_waves
+
+        def dfs(h: int, a: int, b: int, order: float) -> bool:
+            for k in range(a, b + 1):
+                budget[0] -= 1
+                if budget[0] < 0:
+                    return False
+                if not self.ok(vid, segs[h], order, k):
+                    continue
+                seq.append(k)
+                if h == len(segs) - 1:
+                    return True
+                nxt = k + incs[h + 1]
+                if dfs(h + 1, nxt, nxt + extra, float(self.instant(segs[h], k))):
+                    return True
+                seq.pop()
+            return False
+
+        return seq if dfs(h0, lo, hi, order0) else None
+
+    def _take(self, vid: int, segs: list[int], slots: list[int], h0: int, order0: float) -> None:
+        grant = self.grants.get(vid, [])[:h0]
+        for h in range(h0, len(segs)):
+            seg, k = segs[h], slots[h - h0]
+            order = order0 if h == h0 else float(self.instant(segs[h - 1], grant[-1][1]))
+            self._lane.setdefault(seg, {})[(vid, h)] = (order, k)
+            b = int(self._downstream[seg])
+            if b >= 0:
+                self._box[(b, self.instant(seg, k))] = (vid, h)
+            grant.append((seg, k))
+        self.grants[vid] = grant
+
+    def _release_from(self, vid: int, h0: int) -> None:
+        for h, (seg, k) in enumerate(self.grants.get(vid, [])):
+            if h < h0:
+                continue
+            self._lane.get(seg, {}).pop((vid, h), None)
+            key = (int(self._downstream[seg]), self.instant(seg, k))
+            if key[0] >= 0 and self._box.get(key) == (vid, h):
+                del self._box[key]
+        if vid in self.grants:
+            self.grants[vid] = self.grants[vid][:h0]
+
+    # ------------------------------------------------------------------ lifecycle
+    def admit(self, vehicle_id: int, route: IntArray, route_moves: IntArray, t_s: float) -> bool:
+        """Whether the vehicle of ``route`` may enter now (a crest passes its entry point and
+        the search finds slots with an entry shift up to ``max_defer_waves``); if so they are
+        held and :meth:`phase` gives its crests."""
+        entry = int(route[0])
+        vid = int(vehicle_id)
+        if self._psi is None:  # the first vehicle sets the clock: its own phase is the mean
+            phi = float(self.offsets_rad[entry])
+            self._psi = phi - TWO_PI * float(self.segment_length_m[entry]) / float(
+                self.wavelengths_m[entry])
+            self._t_psi = float(t_s)
+        k = self.entry_slot(entry, t_s)
+        if k is None:
+            self.no_crest += 1
+            return False
+        base = route_slots(
+            k, route, route_moves, self.offsets_rad, self.wavelengths_m,
+            self.segment_length_m, self.move_length_m,
+        )
+        segs = [seg for seg, _ in base]
+        incs = [0] + [b[1] - a[1] for a, b in zip(base, base[1:], strict=False)]
+        order = float(self._admissions)
+        slots = self._search(vid, segs, incs, 0, k, k + self.max_defer_waves, order)
+        if slots is None:
+            self.slot_taken += 1
+            return False
+        self._admissions += 1
+        self._incs[vid] = incs
+        self._segs[vid] = segs
+        self.grants.pop(vid, None)
+        self._take(vid, segs, slots, 0, order)
+        self.admitted += 1
+        if slots[0] > k:
+            self.deferred += 1
+        if any(b - a > i for a, b, i in zip(slots, slots[1:], incs[1:], strict=False)):
+            self.link_waits += 1
+        self._prune(t_s)
+        return True
+
+    def regrant(self, vehicle_id: int, segment: int) -> list[int]:
+        """The vehicle missed its crest on ``segment``: it and every vehicle after it on that
+        lane (in lane order) give back their slots from ``segment`` on and take the earliest
+        ones again, the vehicle's at least one crest later, each follower's no earlier than
+        before (a single lane: none may overtake). Returns the re-granted vehicles, in order."""
+        vid = int(vehicle_id)
+        lane = self._lane.get(segment, {})
+        h_v = self._hop_on(vid, segment)
+        if h_v is None or (vid, h_v) not in lane:
+            return []
+        q0, k0 = lane[(vid, h_v)]
+        todo = [(vid, h_v, q0, k0 + 1)]
+        seen = {vid}
+        for q, u, h in sorted((q, u, h) for (u, h), (q, _k) in lane.items() if q > q0):
+            if u not in seen:  # a route through the segment twice: its first visit after
+                seen.add(u)
+                todo.append((u, h, q, lane[(u, h)][1]))
+        for u, h, _q, _k in todo:
+            self._release_from(u, h)
+        out = []
+        for u, h, q, lo in todo:
+            segs, incs = self._segs[u], self._incs[u]
+            slots = self._search(u, segs, incs, h, lo, lo + 400, q)
+            if slots is None:  # the branching search ran out of tries: the linear one
+                slots = self._search(u, segs, incs, h, lo, lo + 400, q, link_waves=0)
+            if slots is None:  # 400 crests (10 min) of taken slots: never seen; stated loudly
+                raise RuntimeError(f"no slots for vehicle {u} on segment {segment} from {lo}")
+            self._take(u, segs, slots, h, q)
+            out.append(u)
+        self.regrants += 1
+        self.regranted_vehicles.add(vid)
+        return out
+
+    def forget(self, vehicle_id: int) -> None:
+        """The vehicle left the network: its records go (its slots are in the past)."""
+        vid = int(vehicle_id)
+        self._release_from(vid, 0)
+        self.grants.pop(vid, None)
+        self._incs.pop(vid, None)
+        self._segs.pop(vid, None)
+        self._hop.pop(vid, None)
+
+    def _prune(self, t_s: float) -> None:
+        """Drop lane records far in the past (every 60 s)."""
+        if t_s - self._last_prune < 60.0:
+            return
+        self._last_prune = t_s
+        psi = self.psi_at(t_s)
+        if psi is None:
+            return
+        horizon = psi / TWO_PI - 200.0
+        for lane in self._lane.values():
+            for key in [key for key, (_q, k) in lane.items() if k < horizon]:
+                del lane[key]
+        for key in [key for key in self._box if key[1] < horizon]:
+            del self._box[key]
+
+    def take_deferral(self, vehicle_id: int) -> int:
+        """Always 0: the granted crest is set whole by :meth:`phase`."""
+        return 0
+
+    def report(self) -> dict[str, int]:
+        """The counters of the summary's ``slot_reservation`` block."""
+        out = super().report()
+        out.update({
+            "lane_sep": self.lane_sep, "max_defer_waves": self.max_defer_waves,
+            "max_link_waves": self.max_link_waves, "link_waits": self.link_waits,
+            "regrants": self.regrants, "regranted_vehicles": len(self.regranted_vehicles),
+        })
+        return out
+
+
+__all__ = [
+    "MAX_DEFER_WAVES", "MAX_LINK_WAVES", "WaveSlotReservation", "half_wave_design",
+    "lane_separation",
+]

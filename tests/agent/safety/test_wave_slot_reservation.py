@@ -1,0 +1,238 @@
+"""The half-wave slot scheduler (agent/safety/wave_slot_reservation.py) against hand-computed
+schedules on the paper-safe grid.
+
+Half-wave clock of paper-safe: lambda/2 = 50/3 m, so the 200 m entry segment is 12 waves, a
+straight hop (10 m box + 90 m link) 6 waves and a right turn (7.854 m + 90 m) 5.871, nearest 6;
+every offset doubles to 0 (mod 2 pi), so a slot k on a segment crosses its box at instant k.
+Road H0 is segments 0 -> 1 -> 2 -> 3 (boxes 0, 1, 2), road V0 is 12 -> 13 -> 14 -> 15 (boxes 0,
+3, 6); they cross in box 0."""
+
+from __future__ import annotations
+
+import functools
+import math
+import random
+
+import numpy as np
+import pytest
+
+from agent.coordination.phase import TWO_PI
+from agent.design.network_design import Design, design
+from agent.safety.wave_slot_reservation import (
+    WaveSlotReservation,
+    half_wave_design,
+    lane_separation,
+)
+from agent.scenario.model import PAPER, PAPER_SAFE
+
+H0 = np.array([0, 1, 2, 3])
+H0_MOVES = np.array([-1, 0, 3, 6])
+V0 = np.array([12, 13, 14, 15])
+
+
+@functools.cache
+def _half() -> Design:
+    return half_wave_design(design(PAPER_SAFE))
+
+
+def _moves(route: np.ndarray) -> np.ndarray:
+    net = _half().network
+    out = [-1]
+    for p, r in zip(route[:-1].tolist(), route[1:].tolist(), strict=True):
+        m = [mv.index for mv in net.movements if mv.from_segment == p and mv.to_segment == r]
+        out.append(m[0])
+    return np.array(out)
+
+
+def _gate(lane_sep: int = 1, defer: int = 5) -> WaveSlotReservation:
+    h = _half()
+    g = WaveSlotReservation(h.network, h.offsets_rad, h.wavelengths_m, h.omega_rad_s, 0.1,
+                            lane_sep=lane_sep, max_defer_waves=defer)
+    g.observe(0.0, 0.0)
+    return g
+
+
+def _block(g: WaveSlotReservation, *keys: tuple[int, int]) -> None:
+    """Box instants held by a vehicle that is not in the test (id -1)."""
+    for key in keys:
+        g._box[key] = (-1, 0)
+
+
+def test_half_wave_design_halves_the_wave_and_doubles_the_clock() -> None:
+    d = design(PAPER_SAFE)
+    h = half_wave_design(d)
+    assert h.wavelength_m == pytest.approx(d.wavelength_m / 2)
+    assert h.omega_rad_s == pytest.approx(2 * d.omega_rad_s)
+    assert h.speed_mps == pytest.approx(d.speed_mps)  # omega lambda / 2 pi unchanged
+    assert set(np.round(d.offsets_rad, 9).tolist()) == {0.0, round(math.pi, 9)}
+    assert np.all(h.offsets_rad == 0.0)  # 0 and pi both double to 0 (mod 2 pi)
+    assert h.safety_gap_s == d.safety_gap_s  # the design gap g stays the measure
+    m = half_wave_design(d, 0.02)
+    assert m.speed_mps == pytest.approx(0.98 * d.speed_mps)
+    # the crossing gap (lambda/2 - S)/v widens by 1/0.98: 1.0 s -> 1.0204 s
+    assert (m.wavelength_m * 2 / 2 - 6.0) / m.speed_mps == pytest.approx(1.0 / 0.98)
+    with pytest.raises(ValueError, match="speed_margin"):
+        half_wave_design(d, 0.6)
+
+
+def test_lane_separation_closed_form() -> None:
+    # paper: lambda/2 = 10 m, need max(6, 4 + 0.4 * 10) = 8 m -> 1 crest
+    assert lane_separation(10.0, 4.0, 6.0, 0.4, 10.0) == 1
+    # paper-safe: lambda/2 = 16.67 m, need max(6, 4 + 1.0 * 10.67) = 14.67 m -> 1 crest
+    assert lane_separation(50.0 / 3.0, 4.0, 6.0, 1.0, 32.0 / 3.0) == 1
+    # a 2 s gap at 10 m/s: 24 m on 10 m crests -> 3
+    assert lane_separation(10.0, 4.0, 6.0, 2.0, 10.0) == 3
+    # exactly one crest of room is enough
+    assert lane_separation(10.0, 4.0, 10.0, 0.0, 10.0) == 1
+    with pytest.raises(ValueError, match="half_wavelength_m"):
+        lane_separation(0.0, 4.0, 6.0, 1.0, 10.0)
+
+
+def test_crossing_vehicle_takes_the_next_instant_of_the_box() -> None:
+    g = _gate()
+    # Psi = 0 at t = 0: a crest is at every entry start; entry slot 12 (200 m = 12 waves)
+    assert g.admit(0, H0, H0_MOVES, 0.0)
+    assert g.grants[0] == [(0, 12), (1, 18), (2, 24), (3, 30)]
+    assert g.box_taken == {(0, 12), (1, 18), (2, 24)}
+    g.enter(0, 0)
+    # V0 also reaches box 0 at instant 12: shifted by one crest, it crosses at 13
+    assert g.admit(1, V0, _moves(V0), 0.0)
+    assert g.grants[1] == [(12, 13), (13, 19), (14, 25), (15, 31)]
+    assert g.report()["deferred"] == 1
+    # the controller is given the granted crest: theta = Psi(t) - 2 pi k
+    g.enter(1, 12)
+    assert g.phase(1, 12, 0.1) == pytest.approx(g.omega_rad_s * 0.1 - TWO_PI * 13)
+    assert g.phase(1, 13, 0.1) == pytest.approx(g.omega_rad_s * 0.1 - TWO_PI * 19)
+    assert g.phase(1, 0, 0.1) is None  # not on its route
+
+
+def test_follower_on_an_entry_never_gets_a_crest_before_its_leader() -> None:
+    g = _gate()
+    for vid in (10, 11, 12):  # three V0 vehicles at t = 0: crests 12, 13, 14 (FIFO on V0-0)
+        assert g.admit(vid, V0, _moves(V0), 0.0)
+    assert [g.grants[v][0] for v in (10, 11, 12)] == [(12, 12), (12, 13), (12, 14)]
+    # an H0 vehicle finds box 0 taken at 12, 13 and 14: crest 15
+    assert g.admit(0, H0, H0_MOVES, 0.0)
+    assert g.grants[0][0] == (0, 15)
+    # the next H0 vehicle at the next crest (t = one crest period): its own crest 13 is taken
+    # in box 0; the first after its leader is 16
+    period = TWO_PI / g.omega_rad_s
+    g.observe(period, 0.0)  # Psi = 2 pi, wrapped
+    assert g.admit(1, H0, H0_MOVES, period)
+    assert g.grants[1][0] == (0, 16)
+
+
+def test_order_rule_stops_an_overtaking_grant() -> None:
+    # H0's leader was deferred to crest 15 by a busy box; a follower whose own crest (13) has
+    # segment 0 and box 0 free must still come after it (single lane): 16, not 13.
+    g = _gate()
+    _block(g, (0, 12), (0, 13), (0, 14))  # box 0 busy at 12-14
+    assert g.admit(0, H0, H0_MOVES, 0.0)
+    assert g.grants[0][0] == (0, 15)
+    del g._box[(0, 13)]  # instant 13 frees up (e.g. another route's grant ended)
+    period = TWO_PI / g.omega_rad_s
+    g.observe(period, 0.0)
+    assert g.admit(1, H0, H0_MOVES, period)
+    assert g.grants[1][0] == (0, 16)
+
+
+def test_no_free_shift_waits_outside() -> None:
+    g = _gate(defer=2)
+    _block(g, (0, 12), (0, 13), (0, 14))
+    assert not g.admit(0, H0, H0_MOVES, 0.0)
+    assert g.report()["refused_slot_taken"] == 1 and 0 not in g.grants
+    assert not g.admit(0, H0, H0_MOVES, 0.05)  # no crest half a step from t = 0.05 s
+    assert g.report()["refused_no_crest"] == 1
+
+
+def test_lane_separation_keeps_crests_apart_on_a_segment() -> None:
+    g = _gate(lane_sep=2)
+    assert g.admit(0, H0, H0_MOVES, 0.0)
+    period = TWO_PI / g.omega_rad_s
+    g.observe(period, 0.0)
+    assert g.admit(1, H0, H0_MOVES, period)  # own crest 13 is 1 after 12: shifted to 14
+    assert g.grants[1][0] == (0, 14)
+
+
+def test_random_request_streams_never_share_a_box_instant_or_break_the_lane_rules() -> None:
+    """Property over seeded random streams: every box instant is granted at most once (two
+    crossings of one box are at least one crest apart, i.e. the design gap g), segment slots of
+    one lane are at least ``lane_sep`` apart, and each entry grants its crests in arrival
+    order."""
+    from simulator_bridge.plant.demand import generate_demand
+
+    h = _half()
+    dem = generate_demand(h.network, PAPER_SAFE.demand)
+    period = TWO_PI / h.omega_rad_s
+    for seed, sep in ((1, 1), (2, 1), (3, 2)):
+        rng = random.Random(seed)
+        g = _gate(lane_sep=sep, defer=4)
+        order: dict[int, list[int]] = {}
+        for step in range(400):
+            t = step * period
+            g.observe(t, 0.0)
+            for v in rng.sample(range(dem.n), 4):
+                if v in g.grants:
+                    continue
+                if g.admit(v, dem.routes[v], dem.route_moves[v], t):
+                    order.setdefault(int(dem.routes[v][0]), []).append(v)
+        instants = [(int(g._downstream[s]), g.instant(s, k))
+                    for sl in g.grants.values() for s, k in sl if g._downstream[s] >= 0]
+        assert g.box_taken <= set(instants)  # less the records pruned as past
+        assert len(instants) == len(set(instants)) > 100
+        by_seg: dict[int, list[int]] = {}
+        for sl in g.grants.values():
+            for s, k in sl:
+                by_seg.setdefault(s, []).append(k)
+        for ks in by_seg.values():
+            ks.sort()
+            assert all(b - a >= sep for a, b in zip(ks, ks[1:], strict=False))
+        for entry, vids in order.items():
+            ks = [g.grants[v][0][1] for v in vids]
+            assert ks == sorted(ks) and ks[0] >= 0, entry
+
+
+def test_paper_half_clock_keeps_one_crest_lanes() -> None:
+    # the paper preset: lambda/2 = 10 m holds the 6 m headway and 4 m + 0.4 s x 10 m/s
+    d = half_wave_design(design(PAPER))
+    assert lane_separation(d.wavelength_m, PAPER.vehicle.length_m,
+                           PAPER.design.safety_distance_m, d.safety_gap_s, d.speed_mps) == 1
+
+
+def test_a_missed_crest_is_regranted_with_the_lane_behind_it() -> None:
+    """A (H0, crest 12) misses its crest on segment 0; B follows it on H0 (13) and C (V0)
+    holds box 0 at 14. A takes the next crest 13 (freed by B), B must stay behind A and
+    cannot have 14 (box 0 taken by C): 15; box instants stay unique and every later hop
+    moves with its first one (straight: +6 each)."""
+    g = _gate()
+    assert g.admit(0, H0, H0_MOVES, 0.0)
+    g.enter(0, 0)
+    period = TWO_PI / g.omega_rad_s
+    g.observe(period, 0.0)
+    assert g.admit(1, H0, H0_MOVES, period)
+    g.enter(1, 0)
+    _block(g, (0, 14))
+    assert [k for _, k in g.grants[1]] == [13, 19, 25, 31]
+    assert g.regrant(0, 0) == [0, 1]
+    assert [k for _, k in g.grants[0]] == [13, 19, 25, 31]
+    assert [k for _, k in g.grants[1]] == [15, 21, 27, 33]
+    assert g.box_taken == {(0, 13), (1, 19), (2, 25), (0, 15), (1, 21), (2, 27), (0, 14)}
+    assert g.report()["regrants"] == 1 and g.report()["regranted_vehicles"] == 1
+    # the new crest is what the controller is given: one period later than before
+    assert g.phase(0, 0, period) == pytest.approx(-TWO_PI * 13 + TWO_PI)
+    # a segment not on the vehicle's route: nothing to re-grant
+    assert g.regrant(0, 12) == []
+
+
+def test_hops_follow_segment_entries_and_forget_frees_the_records() -> None:
+    g = _gate()
+    assert g.admit(0, H0, H0_MOVES, 0.0)
+    g.enter(0, 0)
+    assert g.slot_of(0, 0) == 12
+    g.enter(0, 1)
+    assert g.slot_of(0, 0) is None  # behind it now
+    assert g.slot_of(0, 1) == 18 and g.slot_of(0, 3) == 30
+    g.forget(0)
+    assert g.box_taken == set() and g.grants == {}
+    assert g.admit(5, V0, _moves(V0), 0.0)  # box 0 at 12 is free again
+    assert g.grants[5][0] == (12, 12)
