@@ -238,7 +238,7 @@ def _summary(
     """``summary.json``: the scenario, the design, the runs, the best baseline, the
     reductions, the spread over seeds (``--seeds`` > 1) and the notes."""
     from agent.scenario.seed_sets import seed_sets_block
-    from simulator_bridge.evaluation.compare import best_baseline, reductions_vs
+    from simulator_bridge.evaluation.compare import NOT_BASELINES, best_baseline, reductions_vs
     from simulator_bridge.report.markdown import reductions
 
     dsg = next(iter(results.values())).design
@@ -249,7 +249,7 @@ def _summary(
         "design": _design_block(dsg),
         "runs": runs,
         "best_baseline": best,
-        "baselines": [c for c in controllers if c not in ("kuramoto", "aim")],
+        "baselines": [c for c in controllers if c not in NOT_BASELINES],
         "seed_sets": seed_sets_block(
             list(range(scenario.demand.seed, scenario.demand.seed + args.seeds)),
             scenario.baseline.calibration_seed,
@@ -263,6 +263,12 @@ def _summary(
         summary["reduction_vs_best"] = reductions_vs(runs, best)  # type: ignore[arg-type]
     if "kuramoto" in runs and "aim" in runs:
         summary["reduction_vs_aim"] = reductions_vs(runs, "aim")  # type: ignore[arg-type]
+    if "kuramoto-slots" in runs:  # the scheduler against the same references
+        slot_refs = {"best": best, "aim": "aim", "kuramoto": "kuramoto"}
+        summary["kuramoto_slots_reduction_vs"] = {
+            name: reductions_vs(runs, ref, "kuramoto-slots")  # type: ignore[arg-type]
+            for name, ref in slot_refs.items() if ref is not None and ref in runs
+        }
     if args.seeds > 1:
         summary["seeds"] = _seed_spread(
             scenario, controllers, args.seeds, runs, jobs, hbefa=not args.no_hbefa
@@ -293,7 +299,9 @@ def _notes(speed_limit_mps: float) -> list[str]:
         "its "
         "idle rate: an independent fuel model beside ours (reduction_vs_best.hbefa_fuel).",
         "reduction = 1 - kuramoto/baseline (the `baseline` run); reduction_vs_best = 1 - "
-        "kuramoto/best_baseline, the non-Kuramoto run with the lowest mean delay.",
+        "kuramoto/best_baseline, the signal-controlled run with the lowest mean delay; "
+        "kuramoto_slots_reduction_vs the same for kuramoto-slots (the half-wave slot scheduler) "
+        "against the best baseline, aim and the paper's method.",
     ]
 
 

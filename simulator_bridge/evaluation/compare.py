@@ -20,9 +20,10 @@ import numpy as np
 METRICS: dict[str, str] = {"fuel": "fuel_g_mean", "delay": "delay_s_per_km_mean"}
 
 
-#: Runs that are not baselines: the method and the reservation competitor ``aim``, which is
-#: compared on its own (``reduction_vs_aim``), not taken as the best signal baseline.
-NOT_BASELINES = ("kuramoto", "aim")
+#: Runs that are not baselines: the method (the paper's, ``kuramoto``, and with half-wave slots,
+#: ``kuramoto-slots``) and the reservation competitor ``aim``, which is compared on its own
+#: (``reduction_vs_aim``), not taken as the best signal baseline.
+NOT_BASELINES = ("kuramoto", "kuramoto-slots", "aim")
 
 
 def best_baseline(runs: Mapping[str, Mapping[str, Any]]) -> str | None:
@@ -43,9 +44,11 @@ def reduction(kuramoto: float | None, reference: float | None) -> float | None:
     return 1.0 - float(kuramoto) / float(reference)
 
 
-def reductions_vs(runs: Mapping[str, Mapping[str, Any]], reference: str | None) -> dict[str, float]:
-    """Fuel and delay reduction of ``runs['kuramoto']`` against ``runs[reference]`` (rounded)."""
-    k = runs.get("kuramoto")
+def reductions_vs(
+    runs: Mapping[str, Mapping[str, Any]], reference: str | None, method: str = "kuramoto",
+) -> dict[str, float]:
+    """Fuel and delay reduction of ``runs[method]`` against ``runs[reference]`` (rounded)."""
+    k = runs.get(method)
     ref = runs.get(reference) if reference is not None else None
     out: dict[str, float] = {}
     if k is None or ref is None:
