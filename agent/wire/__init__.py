@@ -31,10 +31,18 @@ Key expression                                     Kind       Payload model     
 ``kv2x/<network>/misbehaviour/<vehicle>``          misbeh.    ``Misbehaviour``  roadside->all  V
                                                               ``Report``
 ``kv2x/<network>/alive/<role>/<id>``               alive      none (token)      liveliness     --
+``kv2x/<network>/slot_request/<manager>/<vehicle>`` slot_req. ``SlotRequestMsg``  agent->manager S V M
+``kv2x/<network>/slot_confirm/<manager>/<vehicle>`` (same)    ``SlotConfirmMsg``  agent->manager S V M
+``kv2x/<network>/slot_release/<manager>/<vehicle>`` (same)    ``SlotReleaseMsg``  agent->manager S V M
+``kv2x/<network>/slot_grant/<manager>/<vehicle>``  slot_grant ``SlotGrantMsg``   manager->agent R V M
+``kv2x/<network>/slot_deny/<manager>/<vehicle>``   slot_deny  ``SlotDenyMsg``    manager->agent R V M
+``kv2x/<network>/slot_revoke/<manager>/<vehicle>`` slot_rev.  ``SlotRevokeMsg``  manager->agent R V M
 =================================================  =========  ================  =============  =====
 
 Bound: S = ``sender_id`` must equal the vehicle id of the key; V = ``vehicle_id`` must equal it;
-I = ``intersection_id`` must equal the intersection of the key. A mismatch is
+I = ``intersection_id`` must equal the intersection of the key; M = ``manager_id`` must equal
+the manager of the key, R = ``sender_id`` must equal it (the slot family,
+:mod:`agent.wire.slot_msgs`). A mismatch is
 :attr:`DropReason.SPOOFED`. The registry (:data:`REGISTRY`) is complete at import: every model
 above is bound when ``wire`` is imported, the design key's :class:`DesignMsg` (the plant's
 scenario and its hash) and the misbehaviour key's :class:`MisbehaviourReport` included.
@@ -66,6 +74,9 @@ from agent.wire.errors import DropReason, InvalidMessageError, WireError
 from agent.wire.header import Message, MessageHeader, new_epoch
 from agent.wire.keys import (
     ALIVE_ROLES,
+    SLOT_KINDS,
+    SLOT_TO_AGENT,
+    SLOT_TO_MANAGER,
     ETSI_CHUNK,
     EtsiMessage,
     KeyKind,
@@ -87,6 +98,9 @@ from agent.wire.keys import (
     phase_subscription,
     proxy_key,
     proxy_subscription,
+    slot_key,
+    slot_manager_subscription,
+    slot_vehicle_subscription,
     spat_key,
     spatem_key,
     state_key,
@@ -98,6 +112,17 @@ from agent.wire.phase_msg import PhaseMsg
 from agent.wire.proxy_msg import ProxyMsg, ProxyReason
 from agent.wire.receive import DEFAULT_SEQ_WINDOW, ReceiveFilter
 from agent.wire.report_screen import REPORT_TTL_NS, ReportScreen
+from agent.wire.slot_msgs import (
+    SlotConfirmMsg,
+    SlotDenyMsg,
+    SlotDenyReason,
+    SlotGrantMsg,
+    SlotHopWire,
+    SlotReleaseMsg,
+    SlotRequestMsg,
+    SlotRevokeMsg,
+    SlotRevokeReason,
+)
 from agent.wire.spat_msg import SpatWireMsg
 from agent.wire.units import (
     MAX_ABS_ACCEL_MPS2,
@@ -167,6 +192,18 @@ __all__ = [
     "ReceiveFilter",
     "ReportScreen",
     "Registry",
+    "SLOT_KINDS",
+    "SLOT_TO_AGENT",
+    "SLOT_TO_MANAGER",
+    "SlotConfirmMsg",
+    "SlotDenyMsg",
+    "SlotDenyReason",
+    "SlotGrantMsg",
+    "SlotHopWire",
+    "SlotReleaseMsg",
+    "SlotRequestMsg",
+    "SlotRevokeMsg",
+    "SlotRevokeReason",
     "SpatWireMsg",
     "StateMsg",
     "TrackerPath",
@@ -192,6 +229,9 @@ __all__ = [
     "proxy_key",
     "proxy_subscription",
     "register",
+    "slot_key",
+    "slot_manager_subscription",
+    "slot_vehicle_subscription",
     "spat_key",
     "state_key",
     "validate_id",

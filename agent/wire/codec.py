@@ -1,5 +1,5 @@
 """One codec: the registry from key kind to model, complete at import (phase, state, cmd,
-aggregate, SPaT and proxy), :func:`key_for`, and the :func:`encode` / :func:`decode` pair.
+aggregate, SPaT, proxy, misbehaviour and the slot family), :func:`key_for`, and the :func:`encode` / :func:`decode` pair.
 
 The models are frozen msgspec Structs (:class:`wire.MessageHeader`); encode and decode are
 msgspec JSON (:mod:`agent.wire.struct_codec`), a failure mapped to its :class:`DropReason` by
@@ -22,6 +22,14 @@ from agent.wire.lockstep_msgs import CmdMsg, StateMsg
 from agent.wire.misbehaviour_msg import MisbehaviourReport
 from agent.wire.phase_msg import PhaseMsg
 from agent.wire.proxy_msg import ProxyMsg
+from agent.wire.slot_msgs import (
+    SlotConfirmMsg,
+    SlotDenyMsg,
+    SlotGrantMsg,
+    SlotReleaseMsg,
+    SlotRequestMsg,
+    SlotRevokeMsg,
+)
 from agent.wire.spat_msg import SpatWireMsg
 from agent.wire.struct_codec import decoder, encoder
 from agent.wire.struct_errors import error_of
@@ -134,6 +142,20 @@ REGISTRY.register(KeyKind.PROXY, ProxyMsg, fields={"vehicle": "vehicle_id"}, sub
 REGISTRY.register(
     KeyKind.MISBEHAVIOUR, MisbehaviourReport, fields={"vehicle": "vehicle_id"}, subject="vehicle"
 )
+
+_SLOT_IDS: Final = {"manager": "manager_id", "vehicle": "vehicle_id"}
+for _kind, _model in (
+    (KeyKind.SLOT_REQUEST, SlotRequestMsg),
+    (KeyKind.SLOT_CONFIRM, SlotConfirmMsg),
+    (KeyKind.SLOT_RELEASE, SlotReleaseMsg),
+):  # agent -> manager: the vehicle sends, one stream per manager
+    REGISTRY.register(_kind, _model, fields=_SLOT_IDS, sender="vehicle", subject="manager")
+for _kind, _model in (
+    (KeyKind.SLOT_GRANT, SlotGrantMsg),
+    (KeyKind.SLOT_DENY, SlotDenyMsg),
+    (KeyKind.SLOT_REVOKE, SlotRevokeMsg),
+):  # manager -> agent: the manager sends, one stream per vehicle
+    REGISTRY.register(_kind, _model, fields=_SLOT_IDS, sender="manager", subject="vehicle")
 
 
 def register(kind: KeyKind | str, model: type[Message], **kwargs: Any) -> KeyBinding:

@@ -24,6 +24,12 @@ class KeyKind(StrEnum):
     ALIVE = "alive"
     MISBEHAVIOUR = "misbehaviour"
     PROXY = "proxy"
+    SLOT_REQUEST = "slot_request"
+    SLOT_CONFIRM = "slot_confirm"
+    SLOT_RELEASE = "slot_release"
+    SLOT_GRANT = "slot_grant"
+    SLOT_DENY = "slot_deny"
+    SLOT_REVOKE = "slot_revoke"
 
 
 _KEY_FIELDS: Final[Mapping[KeyKind, tuple[str, ...]]] = {
@@ -36,10 +42,18 @@ _KEY_FIELDS: Final[Mapping[KeyKind, tuple[str, ...]]] = {
     KeyKind.ALIVE: ("role", "id"),
     KeyKind.MISBEHAVIOUR: ("vehicle",),
     KeyKind.PROXY: ("vehicle",),
+    KeyKind.SLOT_REQUEST: ("manager", "vehicle"),
+    KeyKind.SLOT_CONFIRM: ("manager", "vehicle"),
+    KeyKind.SLOT_RELEASE: ("manager", "vehicle"),
+    KeyKind.SLOT_GRANT: ("manager", "vehicle"),
+    KeyKind.SLOT_DENY: ("manager", "vehicle"),
+    KeyKind.SLOT_REVOKE: ("manager", "vehicle"),
 }
 """Id chunks after ``kv2x/<network>/<kind>`` for every kind."""
 
-ALIVE_ROLES: Final = frozenset({"agent", "plant", "router", "spat", "roadside", "design"})
+ALIVE_ROLES: Final = frozenset(
+    {"agent", "plant", "router", "spat", "roadside", "design", "slots"}
+)
 """Conventional liveliness roles (any valid id is accepted)."""
 
 
@@ -157,6 +171,43 @@ def misbehaviour_key(network: str, vehicle_id: str) -> str:
 def misbehaviour_subscription(network: str) -> str:
     """``kv2x/<network>/misbehaviour/*``: the roadside's reports on every vehicle."""
     return kind_subscription(network, KeyKind.MISBEHAVIOUR)
+
+
+SLOT_KINDS: Final = frozenset(
+    {KeyKind.SLOT_REQUEST, KeyKind.SLOT_CONFIRM, KeyKind.SLOT_RELEASE, KeyKind.SLOT_GRANT,
+     KeyKind.SLOT_DENY, KeyKind.SLOT_REVOKE}
+)
+"""The kinds of the slot family (:mod:`agent.wire.slot_msgs`); their keys are
+``kv2x/<network>/<kind>/<manager>/<vehicle>``."""
+SLOT_TO_MANAGER: Final = (KeyKind.SLOT_REQUEST, KeyKind.SLOT_CONFIRM, KeyKind.SLOT_RELEASE)
+"""The slot kinds an agent sends to a manager."""
+SLOT_TO_AGENT: Final = (KeyKind.SLOT_GRANT, KeyKind.SLOT_DENY, KeyKind.SLOT_REVOKE)
+"""The slot kinds a manager sends to an agent."""
+
+
+def _slot_kind(kind: KeyKind | str) -> KeyKind:
+    kind = KeyKind(kind)
+    if kind not in SLOT_KINDS:
+        raise ValueError(f"kind {kind.value!r} is not a slot kind "
+                         f"({', '.join(sorted(k.value for k in SLOT_KINDS))})")
+    return kind
+
+
+def slot_key(network: str, kind: KeyKind | str, manager_id: str, vehicle_id: str) -> str:
+    """``kv2x/<network>/<slot kind>/<manager>/<vehicle>``."""
+    return _key(network, _slot_kind(kind), ("manager id", manager_id), ("vehicle id", vehicle_id))
+
+
+def slot_manager_subscription(network: str, kind: KeyKind | str, manager_id: str) -> str:
+    """``kv2x/<network>/<slot kind>/<manager>/*``: what every vehicle sends one manager."""
+    base = f"{PREFIX}/{validate_id(network, 'network id')}/{_slot_kind(kind).value}"
+    return f"{base}/{validate_id(manager_id, 'manager id')}/*"
+
+
+def slot_vehicle_subscription(network: str, kind: KeyKind | str, vehicle_id: str) -> str:
+    """``kv2x/<network>/<slot kind>/*/<vehicle>``: what every manager sends one vehicle."""
+    base = f"{PREFIX}/{validate_id(network, 'network id')}/{_slot_kind(kind).value}"
+    return f"{base}/*/{validate_id(vehicle_id, 'vehicle id')}"
 
 
 def design_key(network: str) -> str:

@@ -1,0 +1,278 @@
+"""The slot family: an agent's requests for wave slots and a roadside slot manager's answers.
+
+The slot manager (:mod:`infrastructure.slots.manager_core`) owns the slots of a set of nodes
+(boxes, or the virtual stop lines at the ends of exit segments) and runs the earliest-feasible-
+sequence scheduler (:mod:`infrastructure.slots.wave_slots`) on them. Every key is
+``kv2x/<network>/<kind>/<manager>/<vehicle>`` (:func:`wire.slot_key`):
+
+=================  =====================  ===============  ======================================
+Kind               Model                  Direction        Meaning
+=================  =====================  ===============  ======================================
+``slot_request``   :class:`SlotRequestMsg` agent->manager   one slot per hop, earliest sequence
+``slot_confirm``   :class:`SlotConfirmMsg` agent->manager   take a tentative grant (hold it)
+``slot_release``   :class:`SlotReleaseMsg` agent->manager   give a grant back
+``slot_grant``     :class:`SlotGrantMsg`   manager->agent   the slots; ``confirmed`` once held
+``slot_deny``      :class:`SlotDenyMsg`    manager->agent   a request refused, with its reason
+``slot_revoke``    :class:`SlotRevokeMsg`  manager->agent   a grant ended (released, expired, ...)
+=================  =====================  ===============  ======================================
+
+Bound (a mismatch is :attr:`DropReason.SPOOFED`): ``vehicle_id`` and ``manager_id`` equal the key's
+chunks; ``sender_id`` equals the vehicle (agent->manager) or the manager (manager->agent).
+
+Lifecycle: a grant is *tentative* until the vehicle confirms it; the manager drops a tentative
+grant at ``expires_s`` (a :class:`SlotRevokeMsg` with reason ``expired``), so an agent that dies
+between two managers' answers frees its slots. A confirmed grant is held until the vehicle
+releases it or the manager revokes it. A repeated request (same ``request_id``) or confirm gets
+the same answer again (idempotent), so an agent may resend on a timeout.
+
+Slots are indices on the Kuramoto clock (slot ``j`` of a node is the instant the unwrapped mean
+phase reads ``Phi_node + j pi``); nodes, movements and lanes are the scheduler's integer indices
+of the design (the same in every process of a run: the design travels with its hash). Times
+``*_s`` are the manager's clock [s]: wall time or simulation time (the manager's ``clock``).
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Annotated, Final
+
+import msgspec
+
+from agent.wire.header import MessageHeader
+from agent.wire.struct_units import Id, Int64, TimeS
+
+__all__ = [
+    "MAX_ABS_SLOT",
+    "MAX_DETAIL_LEN",
+    "MAX_INDEX",
+    "MAX_LANE_KEY",
+    "MAX_SEP_SLOTS",
+    "MAX_SLOT_HOPS",
+    "MAX_SLOT_STEP",
+    "MAX_SLOT_WINDOW",
+    "SlotConfirmMsg",
+    "SlotDenyMsg",
+    "SlotDenyReason",
+    "SlotGrantMsg",
+    "SlotHopWire",
+    "SlotReleaseMsg",
+    "SlotRequestMsg",
+    "SlotRevokeMsg",
+    "SlotRevokeReason",
+]
+
+MAX_SLOT_HOPS: Final = 32
+"""Most hops (nodes) one request may ask for (a route across a 5 x 5 grid has 6)."""
+MAX_ABS_SLOT: Final = 1_000_000_000
+"""Largest slot index magnitude (half waves of about 1 s: 30 years)."""
+MAX_SLOT_WINDOW: Final = 4096
+"""Most candidate first-hop slots of a request, ``latest_slot - earliest_slot`` (bounds the
+scheduler's search with its ``max_checks``)."""
+MAX_SLOT_STEP: Final = 4096
+"""Largest slot increment between two hops (``max_step``; a link of 4 km at 1 m/s)."""
+MAX_INDEX: Final = 1_000_000
+"""Largest node, movement or lane index."""
+MAX_LANE_KEY: Final = 1.0e12
+"""Largest lane-order key magnitude (an entry time [s] or a slot index)."""
+MAX_SEP_SLOTS: Final = 1000
+"""Largest conflict separation a request may ask for [slots]."""
+MAX_DETAIL_LEN: Final = 240
+"""Longest free-text detail of a refusal [characters]."""
+
+Slot = Annotated[int, msgspec.Meta(ge=-MAX_ABS_SLOT, le=MAX_ABS_SLOT)]
+"""A slot index on the Kuramoto clock [half waves]."""
+Step = Annotated[int, msgspec.Meta(ge=0, le=MAX_SLOT_STEP)]
+"""A slot increment between two hops [half waves]."""
+NodeIndex = Annotated[int, msgspec.Meta(ge=0, le=MAX_INDEX)]
+MovementIndex = Annotated[int, msgspec.Meta(ge=-1, le=MAX_INDEX)]
+"""A movement index; -1: none (the end of an exit segment)."""
+LaneKey = Annotated[float, msgspec.Meta(ge=-MAX_LANE_KEY, le=MAX_LANE_KEY)]
+SepSlots = Annotated[int, msgspec.Meta(ge=1, le=MAX_SEP_SLOTS)]
+RequestId = Int64
+"""A vehicle's request counter (increasing per vehicle and manager)."""
+GrantId = Annotated[int, msgspec.Meta(ge=1, le=2**63 - 1)]
+"""A manager's grant number (from 1, unique per manager run)."""
+Detail = Annotated[str, msgspec.Meta(max_length=MAX_DETAIL_LEN)]
+
+
+class SlotHopWire(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """One hop of a request (:class:`infrastructure.slots.wave_slots.SlotHop` on the wire): the
+    slot at ``node`` is when the front crosses the stop line of ``lane`` (the segment ending
+    there) and starts ``movement`` through the box; ``min_step``..``max_step`` bound the slot
+    increment from the previous hop (the travel times the vehicle's speed bounds allow; 0 on the
+    first hop)."""
+
+    node: NodeIndex
+    movement: MovementIndex
+    lane: NodeIndex
+    min_step_slots: Step = 0
+    max_step_slots: Step = 0
+
+
+Hops = Annotated[tuple[SlotHopWire, ...], msgspec.Meta(min_length=1, max_length=MAX_SLOT_HOPS)]
+Slots = Annotated[tuple[Slot, ...], msgspec.Meta(min_length=1, max_length=MAX_SLOT_HOPS)]
+
+
+def _check_hops(hops: tuple[SlotHopWire, ...]) -> None:
+    for i, hop in enumerate(hops):
+        if i == 0:
+            continue
+        if hop.min_step_slots < 1:
+            raise ValueError(f"hops[{i}].min_step_slots={hop.min_step_slots}: must be >= 1 "
+                             "after the first hop")
+        if hop.max_step_slots < hop.min_step_slots:
+            raise ValueError(f"hops[{i}].max_step_slots={hop.max_step_slots}: must be >= "
+                             f"min_step_slots={hop.min_step_slots}")
+    nodes = [h.node for h in hops]
+    if len(set(nodes)) != len(nodes):
+        raise ValueError(f"hops nodes={nodes}: a route visits each node once")
+
+
+class SlotRequestMsg(MessageHeader, frozen=True, kw_only=True):
+    """A vehicle asks one manager for one slot per hop (agent -> manager), key
+    ``kv2x/<net>/slot_request/<manager>/<vehicle>``.
+
+    The first hop's slot lies in ``[earliest_slot, latest_slot]``; ``lane_key`` orders the
+    vehicle on the first hop's lane (larger: further back): a slot index at the lane's upstream
+    node when ``lane_key_is_slot`` (the vehicle's slot there, granted by the manager upstream),
+    else e.g. its entry time [s]."""
+
+    vehicle_id: Id
+    manager_id: Id
+    request_id: RequestId
+    hops: Hops
+    earliest_slot: Slot
+    latest_slot: Slot
+    t_s: TimeS
+    """The agent's clock when it asked [s] (the manager's clock domain)."""
+    lane_key: LaneKey
+    lane_key_is_slot: bool = False
+    first_conflict_sep_slots: SepSlots | None = None
+    """Conflict separation at the first hop when the vehicle crosses it slower than designed;
+    None: the manager's."""
+
+    def _consistent(self) -> None:
+        window = self.latest_slot - self.earliest_slot
+        if window < 0:
+            raise ValueError(f"latest_slot={self.latest_slot}: must be >= "
+                             f"earliest_slot={self.earliest_slot}")
+        if window > MAX_SLOT_WINDOW:
+            raise ValueError(f"latest_slot - earliest_slot={window}: limit {MAX_SLOT_WINDOW}")
+        _check_hops(self.hops)
+
+
+class SlotGrantMsg(MessageHeader, frozen=True, kw_only=True):
+    """The slots a manager granted (manager -> agent), key
+    ``kv2x/<net>/slot_grant/<manager>/<vehicle>``: ``slots[i]`` at ``hops[i]``.
+
+    Tentative (``confirmed`` false) until the vehicle confirms it, and dropped at ``expires_s``
+    if it does not; sent again with ``confirmed`` true when the confirmation arrived (the
+    vehicle holds the slots from then on, until it releases them or the manager revokes them).
+    """
+
+    vehicle_id: Id
+    manager_id: Id
+    request_id: RequestId
+    grant_id: GrantId
+    hops: Hops
+    slots: Slots
+    issued_s: TimeS
+    expires_s: TimeS
+    """A tentative grant ends here unless confirmed [s, manager clock]."""
+    confirmed: bool = False
+
+    def _consistent(self) -> None:
+        if len(self.slots) != len(self.hops):
+            raise ValueError(f"slots has {len(self.slots)} items, hops {len(self.hops)}: "
+                             "one slot per hop")
+        if self.expires_s < self.issued_s:
+            raise ValueError(f"expires_s={self.expires_s}: must be >= issued_s={self.issued_s}")
+        _check_hops(self.hops)
+        for i in range(1, len(self.slots)):
+            step, hop = self.slots[i] - self.slots[i - 1], self.hops[i]
+            if not hop.min_step_slots <= step <= hop.max_step_slots:
+                raise ValueError(
+                    f"slots[{i}] - slots[{i - 1}]={step}: must be in [{hop.min_step_slots}, "
+                    f"{hop.max_step_slots}] (hops[{i}] continuity)")
+
+
+class SlotDenyReason(StrEnum):
+    """Why a manager refused a request."""
+
+    NO_SLOTS = "no_slots"
+    """No feasible sequence in the request's window (the scheduler's refusal)."""
+    SEARCH_CUT = "search_cut"
+    """The search hit its bound before finding a sequence (ask with a smaller window)."""
+    NOT_MY_NODE = "not_my_node"
+    """A hop's node belongs to another manager."""
+    ALREADY_HOLDS = "already_holds"
+    """The vehicle holds a grant of this manager: release it before asking anew."""
+    STALE_REQUEST = "stale_request"
+    """A request id below the vehicle's last one (a late duplicate)."""
+    GRANT_ENDED = "grant_ended"
+    """A repeated request whose grant has ended since (released, revoked or expired)."""
+    BAD_REQUEST = "bad_request"
+    """The scheduler refused the request's values (``detail`` says which)."""
+    OVERLOADED = "overloaded"
+    """The manager holds its most vehicles."""
+
+
+class SlotDenyMsg(MessageHeader, frozen=True, kw_only=True):
+    """A refused request (manager -> agent), key ``kv2x/<net>/slot_deny/<manager>/<vehicle>``."""
+
+    vehicle_id: Id
+    manager_id: Id
+    request_id: RequestId
+    reason: SlotDenyReason
+    detail: Detail = ""
+    t_s: TimeS
+    """Manager clock when it refused [s]."""
+
+
+class SlotConfirmMsg(MessageHeader, frozen=True, kw_only=True):
+    """The vehicle takes its tentative grant (agent -> manager), key
+    ``kv2x/<net>/slot_confirm/<manager>/<vehicle>``."""
+
+    vehicle_id: Id
+    manager_id: Id
+    grant_id: GrantId
+    t_s: TimeS
+
+
+class SlotReleaseMsg(MessageHeader, frozen=True, kw_only=True):
+    """The vehicle gives its grant back (it left the boxes, or asks anew), key
+    ``kv2x/<net>/slot_release/<manager>/<vehicle>``."""
+
+    vehicle_id: Id
+    manager_id: Id
+    grant_id: GrantId
+    t_s: TimeS
+
+
+class SlotRevokeReason(StrEnum):
+    """Why a grant ended (or is not held)."""
+
+    RELEASED = "released"
+    """The vehicle released it (the acknowledgement of a :class:`SlotReleaseMsg`)."""
+    EXPIRED = "expired"
+    """Tentative and not confirmed by ``expires_s``."""
+    HELD_TOO_LONG = "held_too_long"
+    """Confirmed, but held longer than the manager's hold limit."""
+    AGENT_GONE = "agent_gone"
+    """The vehicle's agent disappeared (liveliness token withdrawn)."""
+    REVOKED = "revoked"
+    """Taken back by the manager (e.g. an operator, or a missed slot)."""
+    UNKNOWN_GRANT = "unknown_grant"
+    """A confirm or release of a grant this vehicle does not hold here."""
+
+
+class SlotRevokeMsg(MessageHeader, frozen=True, kw_only=True):
+    """A grant ended (manager -> agent), key ``kv2x/<net>/slot_revoke/<manager>/<vehicle>``;
+    its slots are free again."""
+
+    vehicle_id: Id
+    manager_id: Id
+    grant_id: GrantId
+    reason: SlotRevokeReason
+    t_s: TimeS
+    """Manager clock when the grant ended [s]."""
