@@ -31,18 +31,14 @@ Key expression                                     Kind       Payload model     
 ``kv2x/<network>/misbehaviour/<vehicle>``          misbeh.    ``Misbehaviour``  roadside->all  V
                                                               ``Report``
 ``kv2x/<network>/alive/<role>/<id>``               alive      none (token)      liveliness     --
-``kv2x/<network>/slot_request/<manager>/<vehicle>`` slot_req. ``SlotRequestMsg``  agent->manager S V M
-``kv2x/<network>/slot_confirm/<manager>/<vehicle>`` (same)    ``SlotConfirmMsg``  agent->manager S V M
-``kv2x/<network>/slot_release/<manager>/<vehicle>`` (same)    ``SlotReleaseMsg``  agent->manager S V M
-``kv2x/<network>/slot_grant/<manager>/<vehicle>``  slot_grant ``SlotGrantMsg``   manager->agent R V M
-``kv2x/<network>/slot_deny/<manager>/<vehicle>``   slot_deny  ``SlotDenyMsg``    manager->agent R V M
-``kv2x/<network>/slot_revoke/<manager>/<vehicle>`` slot_rev.  ``SlotRevokeMsg``  manager->agent R V M
+``kv2x/<network>/slot_<k>/<manager>/<vehicle>``   slot_<k>   ``Slot<K>Msg``    both ways      SRVM
 =================================================  =========  ================  =============  =====
 
 Bound: S = ``sender_id`` must equal the vehicle id of the key; V = ``vehicle_id`` must equal it;
 I = ``intersection_id`` must equal the intersection of the key; M = ``manager_id`` must equal
-the manager of the key, R = ``sender_id`` must equal it (the slot family,
-:mod:`agent.wire.slot_msgs`). A mismatch is
+the manager of the key, R = ``sender_id`` must equal it. The slot family
+(:mod:`agent.wire.slot_msgs`): ``<k>`` = request, confirm, release (agent->manager, S) and
+grant, deny, revoke (manager->agent, R). A mismatch is
 :attr:`DropReason.SPOOFED`. The registry (:data:`REGISTRY`) is complete at import: every model
 above is bound when ``wire`` is imported, the design key's :class:`DesignMsg` (the plant's
 scenario and its hash) and the misbehaviour key's :class:`MisbehaviourReport` included.
@@ -74,10 +70,10 @@ from agent.wire.errors import DropReason, InvalidMessageError, WireError
 from agent.wire.header import Message, MessageHeader, new_epoch
 from agent.wire.keys import (
     ALIVE_ROLES,
+    ETSI_CHUNK,
     SLOT_KINDS,
     SLOT_TO_AGENT,
     SLOT_TO_MANAGER,
-    ETSI_CHUNK,
     EtsiMessage,
     KeyKind,
     ParsedKey,

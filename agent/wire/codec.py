@@ -1,5 +1,6 @@
 """One codec: the registry from key kind to model, complete at import (phase, state, cmd,
-aggregate, SPaT, proxy, misbehaviour and the slot family), :func:`key_for`, and the :func:`encode` / :func:`decode` pair.
+aggregate, SPaT, proxy, misbehaviour and the slot family), :func:`key_for`, and the
+:func:`encode` / :func:`decode` pair.
 
 The models are frozen msgspec Structs (:class:`wire.MessageHeader`); encode and decode are
 msgspec JSON (:mod:`agent.wire.struct_codec`), a failure mapped to its :class:`DropReason` by
@@ -144,6 +145,7 @@ REGISTRY.register(
 )
 
 _SLOT_IDS: Final = {"manager": "manager_id", "vehicle": "vehicle_id"}
+_model: type[Message]
 for _kind, _model in (
     (KeyKind.SLOT_REQUEST, SlotRequestMsg),
     (KeyKind.SLOT_CONFIRM, SlotConfirmMsg),

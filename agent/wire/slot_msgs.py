@@ -39,10 +39,11 @@ from typing import Annotated, Final
 import msgspec
 
 from agent.wire.header import MessageHeader
-from agent.wire.struct_units import Id, Int64, TimeS
+from agent.wire.struct_units import Id, Int64
 
 __all__ = [
     "MAX_ABS_SLOT",
+    "MAX_CLOCK_S",
     "MAX_DETAIL_LEN",
     "MAX_INDEX",
     "MAX_LANE_KEY",
@@ -78,6 +79,8 @@ MAX_SEP_SLOTS: Final = 1000
 """Largest conflict separation a request may ask for [slots]."""
 MAX_DETAIL_LEN: Final = 240
 """Longest free-text detail of a refusal [characters]."""
+MAX_CLOCK_S: Final = 1.0e10
+"""Largest manager-clock time [s]: simulation time, or Unix time (about 1.8e9 s today)."""
 
 Slot = Annotated[int, msgspec.Meta(ge=-MAX_ABS_SLOT, le=MAX_ABS_SLOT)]
 """A slot index on the Kuramoto clock [half waves]."""
@@ -93,6 +96,8 @@ RequestId = Int64
 GrantId = Annotated[int, msgspec.Meta(ge=1, le=2**63 - 1)]
 """A manager's grant number (from 1, unique per manager run)."""
 Detail = Annotated[str, msgspec.Meta(max_length=MAX_DETAIL_LEN)]
+ClockS = Annotated[float, msgspec.Meta(ge=0.0, le=MAX_CLOCK_S)]
+"""A time on the manager's clock [s]: simulation time or Unix time (module docstring)."""
 
 
 class SlotHopWire(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
@@ -143,7 +148,7 @@ class SlotRequestMsg(MessageHeader, frozen=True, kw_only=True):
     hops: Hops
     earliest_slot: Slot
     latest_slot: Slot
-    t_s: TimeS
+    t_s: ClockS
     """The agent's clock when it asked [s] (the manager's clock domain)."""
     lane_key: LaneKey
     lane_key_is_slot: bool = False
@@ -176,8 +181,8 @@ class SlotGrantMsg(MessageHeader, frozen=True, kw_only=True):
     grant_id: GrantId
     hops: Hops
     slots: Slots
-    issued_s: TimeS
-    expires_s: TimeS
+    issued_s: ClockS
+    expires_s: ClockS
     """A tentative grant ends here unless confirmed [s, manager clock]."""
     confirmed: bool = False
 
@@ -225,7 +230,7 @@ class SlotDenyMsg(MessageHeader, frozen=True, kw_only=True):
     request_id: RequestId
     reason: SlotDenyReason
     detail: Detail = ""
-    t_s: TimeS
+    t_s: ClockS
     """Manager clock when it refused [s]."""
 
 
@@ -236,7 +241,7 @@ class SlotConfirmMsg(MessageHeader, frozen=True, kw_only=True):
     vehicle_id: Id
     manager_id: Id
     grant_id: GrantId
-    t_s: TimeS
+    t_s: ClockS
 
 
 class SlotReleaseMsg(MessageHeader, frozen=True, kw_only=True):
@@ -246,7 +251,7 @@ class SlotReleaseMsg(MessageHeader, frozen=True, kw_only=True):
     vehicle_id: Id
     manager_id: Id
     grant_id: GrantId
-    t_s: TimeS
+    t_s: ClockS
 
 
 class SlotRevokeReason(StrEnum):
@@ -274,5 +279,5 @@ class SlotRevokeMsg(MessageHeader, frozen=True, kw_only=True):
     manager_id: Id
     grant_id: GrantId
     reason: SlotRevokeReason
-    t_s: TimeS
+    t_s: ClockS
     """Manager clock when the grant ended [s]."""
