@@ -19,12 +19,13 @@ raised) and answers with wire messages for the adapter to publish:
   ``expires_s`` and (``held_too_long``) for every confirmed grant held over ``max_hold_s``;
   :meth:`SlotManagerCore.agent_gone` -> a revoke (``agent_gone``) of that vehicle's grant.
 
-Clock (``clock``): ``"wall"``, the caller's Unix time [s] (the agents' ``t_s`` on the same,
-e.g. GNSS-disciplined, clock); or ``"sim"``, simulation time, which the manager follows from the
-``t_s`` of the messages it accepts (never backwards; a message more than ``max_skew_s`` ahead of
-it does not move it and is refused). A request older than ``max_request_age_s`` or more than
-``max_skew_s`` ahead of the clock is refused as stale. The scheduler's grant times are on the
-manager's clock, never the agent's.
+Clock: the manager's clock [s] is what the caller says it is (:meth:`SlotManagerCore.advance`,
+or ``now_s`` of :meth:`~SlotManagerCore.take` and :meth:`~SlotManagerCore.tick`; never
+backwards): Unix time for a deployment (the agents' ``t_s`` on the same, e.g. GNSS-disciplined,
+clock), or the plant's simulation time in a lockstep run (the adapter follows the plant's
+states). A request older than ``max_request_age_s`` or more than ``max_skew_s`` ahead of the
+clock, or one before the clock started, is refused as stale. The scheduler's grant times are on
+the manager's clock, never the agent's.
 
 What the manager knows: its nodes' slots and the grants on them (which vehicle holds which slot
 at which node, each lane's order), and per vehicle its last request and answer. It knows nothing
@@ -37,7 +38,7 @@ from __future__ import annotations
 from collections import Counter, OrderedDict
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any, Final, Literal
+from typing import Any, Final
 
 import msgspec
 
@@ -45,9 +46,7 @@ from agent import wire
 from agent.wire.slot_msgs import MAX_DETAIL_LEN
 from infrastructure.slots.wave_slots import SlotHop, SlotRequest, WaveSlotScheduler
 
-__all__ = ["ClockMode", "SlotManagerCore"]
-
-ClockMode = Literal["wall", "sim"]
+__all__ = ["SlotManagerCore"]
 
 _RECORDS_FACTOR: Final = 2
 """Vehicles remembered (their last request and answer) per vehicle allowed a grant."""
@@ -82,7 +81,6 @@ class SlotManagerCore:
         nodes: Iterable[int],
         scheduler: WaveSlotScheduler,
         *,
-        clock: ClockMode = "wall",
         max_hold_s: float | None = None,
         max_request_age_s: float = 5.0,
         max_skew_s: float = 1.0,
@@ -94,8 +92,6 @@ class SlotManagerCore:
         self.nodes = frozenset(int(n) for n in nodes)
         if not self.nodes:
             raise ValueError("nodes must name at least one node index, got none")
-        if clock not in ("wall", "sim"):
-            raise ValueError(f"clock={clock!r} must be 'wall' or 'sim'")
         for name, value in (("max_request_age_s", max_request_age_s), ("max_skew_s", max_skew_s)):
             if not value >= 0.0 or value == float("inf"):
                 raise ValueError(f"{name}={value!r} must be finite and >= 0")
@@ -104,7 +100,6 @@ class SlotManagerCore:
         if max_vehicles < 1:
             raise ValueError(f"max_vehicles={max_vehicles} must be >= 1")
         self.scheduler = scheduler
-        self.clock: ClockMode = clock
         self.max_hold_s = max_hold_s
         self.max_request_age_s = float(max_request_age_s)
         self.max_skew_s = float(max_skew_s)
@@ -113,7 +108,7 @@ class SlotManagerCore:
         self.filter = rx_filter or wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=60 * 10**9)
         self.epoch = wire.new_epoch() if epoch is None else int(epoch)
         self.now_s: float | None = None
-        """The manager clock [s] (None in ``sim`` mode until the first message)."""
+        """The manager clock [s] (None until :meth:`advance` first ran)."""
         self._vehicles: OrderedDict[str, _Vehicle] = OrderedDict()
         self._names: dict[int, str] = {}
         self._next_vid = 1
@@ -125,21 +120,32 @@ class SlotManagerCore:
 
     # -- input ---------------------------------------------------------------------------
 
-    def take(self, key_expr: str, payload: bytes, *, wall_s: float,
+    def advance(self, now_s: float) -> None:
+        """Move the manager clock to ``now_s`` [s] (never backwards; a non-finite or negative
+        time is ignored and counted)."""
+        if not 0.0 <= now_s < float("inf"):
+            self.counts["bad_clock"] += 1
+            return
+        self.now_s = max(self.now_s or 0.0, float(now_s))
+
+    def take(self, key_expr: str, payload: bytes, *, now_s: float | None,
              stamp_ns: int) -> list[wire.Message]:
-        """Screen one received payload and answer it; never raises (a bad payload is counted
-        in :attr:`filter` or :attr:`counts` and answered with nothing)."""
+        """Screen one received payload and answer it (after :meth:`advance` to ``now_s`` if
+        given); never raises (a bad payload is counted in :attr:`filter` or :attr:`counts` and
+        answered with nothing). ``stamp_ns`` stamps the answers (and is the filter's clock)."""
         try:
+            if now_s is not None:
+                self.advance(now_s)
             msg = self.filter.accept(key_expr, payload, stamp_ns)
             if msg is None:
                 return []
-            return self.handle(msg, wall_s=wall_s, stamp_ns=stamp_ns)
+            return self.handle(msg, stamp_ns=stamp_ns)
         except Exception as exc:  # the manager's loop must never die on one message
             self.counts["handler_errors"] += 1
             self.last_error = f"{type(exc).__name__}: {exc}"
             return []
 
-    def handle(self, msg: wire.Message, *, wall_s: float, stamp_ns: int) -> list[wire.Message]:
+    def handle(self, msg: wire.Message, *, stamp_ns: int) -> list[wire.Message]:
         """Answer one screened message (see module docstring)."""
         if not isinstance(msg, wire.SlotRequestMsg | wire.SlotConfirmMsg | wire.SlotReleaseMsg):
             self.counts["not_for_manager"] += 1
@@ -147,13 +153,12 @@ class SlotManagerCore:
         if msg.manager_id != self.manager_id:
             self.counts["wrong_manager"] += 1
             return []
-        if not self._clock_takes(msg.t_s, wall_s):
+        stale = self._stale(msg.t_s)
+        if stale is not None:
             self.counts["stale"] += 1
             if isinstance(msg, wire.SlotRequestMsg):
-                return [self._deny(msg, wire.SlotDenyReason.STALE_REQUEST,
-                                   f"t_s={msg.t_s} outside [{self._now() - self.max_request_age_s}"
-                                   f", {self._now() + self.max_skew_s}] of the manager clock",
-                                   stamp_ns, remember=False)]
+                return [self._deny(msg, wire.SlotDenyReason.STALE_REQUEST, stale, stamp_ns,
+                                   remember=False)]
             return []
         out = self._expire(stamp_ns)
         if isinstance(msg, wire.SlotRequestMsg):
@@ -164,10 +169,10 @@ class SlotManagerCore:
             out.extend(self._release(msg, stamp_ns))
         return out
 
-    def tick(self, *, wall_s: float, stamp_ns: int) -> list[wire.Message]:
-        """Advance the clock (``wall`` mode) and end the grants whose time is up."""
-        if self.clock == "wall":
-            self.now_s = max(self.now_s or 0.0, float(wall_s))
+    def tick(self, *, now_s: float | None, stamp_ns: int) -> list[wire.Message]:
+        """Advance the clock to ``now_s`` (if given) and end the grants whose time is up."""
+        if now_s is not None:
+            self.advance(now_s)
         return self._expire(stamp_ns) if self.now_s is not None else []
 
     def agent_gone(self, vehicle_id: str, *, stamp_ns: int) -> list[wire.Message]:
@@ -206,14 +211,14 @@ class SlotManagerCore:
     def _now(self) -> float:
         return 0.0 if self.now_s is None else self.now_s
 
-    def _clock_takes(self, t_s: float, wall_s: float) -> bool:
-        """Advance the clock for a message stamped ``t_s``; whether ``t_s`` is fresh."""
-        if self.clock == "wall":
-            self.now_s = max(self.now_s or 0.0, float(wall_s))
-        elif self.now_s is None or self.now_s < t_s <= self.now_s + self.max_skew_s:
-            self.now_s = float(t_s)
-        now = self._now()
-        return now - self.max_request_age_s <= t_s <= now + self.max_skew_s
+    def _stale(self, t_s: float) -> str | None:
+        """Why a message stamped ``t_s`` is stale on the manager clock, None if fresh."""
+        if self.now_s is None:
+            return f"t_s={t_s}: the manager clock has not started"
+        lo, hi = self.now_s - self.max_request_age_s, self.now_s + self.max_skew_s
+        if not lo <= t_s <= hi:
+            return f"t_s={t_s} outside [{lo}, {hi}] of the manager clock"
+        return None
 
     # -- handlers ------------------------------------------------------------------------
 
