@@ -217,6 +217,8 @@ LAZY_COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("aggregate", "infrastructure.roadside.aggregator",
      "run the roadside aggregator (per-intersection order parameters for --topology "
      "aggregate)"),
+    ("slots", "infrastructure.slots.manager_node",
+     "run a roadside slot manager (grants wave slots of its boxes to the agents' requests)"),
 )
 
 

@@ -224,6 +224,7 @@ def test_random_streams_never_grant_conflicting_slots_closer_than_the_separation
     separation of 2 slots for conflicts and headway: after every step no two grants held at
     node 1 by the crossing movements, and no two stop-line slots of one lane, are under 2 slots
     apart, and every grant held is in the scheduler's holders."""
+    granted = crossings_held = 0
     for seed in range(20):
         rng = random.Random(seed)
         core = manager(ttl_s=2.0, sep=SEP)
@@ -243,14 +244,17 @@ def test_random_streams_never_grant_conflicting_slots_closer_than_the_separation
             else:
                 msg = ag.release(held.grant_id, t)
             send(core, msg)
-            _check_no_conflict(core)
+            crossings_held += _check_no_conflict(core)
         assert core.counts["handler_errors"] == 0
+        granted += core.scheduler.counters.granted
+    # not vacuous: many grants, and often both crossing movements held at node 1 at once
+    assert granted > 500 and crossings_held > 1000, (granted, crossings_held)
 
 
 SEP = 2
 
 
-def _check_no_conflict(core: object) -> None:
+def _check_no_conflict(core: object) -> bool:
     from infrastructure.slots.manager_core import SlotManagerCore
 
     assert isinstance(core, SlotManagerCore)
@@ -270,3 +274,4 @@ def _check_no_conflict(core: object) -> None:
     for lane, slots in by_lane.items():
         slots.sort()
         assert all(b - a >= SEP for a, b in zip(slots, slots[1:], strict=False)), (lane, slots)
+    return {m for _s, m in crossing} == {1, 2}
