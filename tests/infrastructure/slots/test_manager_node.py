@@ -6,9 +6,12 @@ everything started is stopped."""
 
 from __future__ import annotations
 
+import contextlib
+import json
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -18,7 +21,7 @@ from agent.runtime.zenoh_io import ZenohNode, make_config
 from infrastructure.slots.manager_config import SlotsConfig
 from infrastructure.slots.manager_core import SlotManagerCore
 from infrastructure.slots.manager_node import run_slot_manager
-from tests.helpers import RouterProc
+from tests.helpers import RouterProc, spawn_module, stop_process
 from tests.infrastructure.slots.slot_helpers import MANAGER, V_ROUTE, Agent
 
 NET = "kvslots"
@@ -71,30 +74,40 @@ class Client:
         self.node.close()
 
 
+@contextlib.contextmanager
+def _manager(endpoint: str, **settings: Any) -> Iterator[tuple[SlotManagerCore, dict[str, Any]]]:
+    """A slot manager owning nodes 1 and 3 in a thread of this process, stopped on exit."""
+    base: dict[str, Any] = dict(connect=(endpoint,), network=NET, node_id=MANAGER,
+                                nodes=("1", "3"), conflicts=("1:2",), grant_ttl_s=30.0,
+                                idle_timeout_s=0.02, revoke_on_agent_loss=False)
+    opts = SlotsConfig(**{**base, **settings})
+    stop, ready = threading.Event(), threading.Event()
+    result: dict[str, Any] = {}
+    cores: list[SlotManagerCore] = []
+
+    def on_ready(core: SlotManagerCore) -> None:
+        cores.append(core)
+        ready.set()
+
+    def body() -> None:
+        result.update(run_slot_manager(opts, stop, on_ready=on_ready))
+
+    thread = threading.Thread(target=body, name="slot-manager", daemon=True)
+    thread.start()
+    try:
+        assert ready.wait(WAIT_S), "slot manager did not start"
+        yield cores[0], result
+    finally:
+        stop.set()
+        thread.join(WAIT_S)
+        assert not thread.is_alive(), "slot manager did not stop"
+
+
 @pytest.fixture
 def manager_proc() -> Iterator[tuple[str, SlotManagerCore, dict[str, Any]]]:
     """A router and a slot manager (a thread of this process) owning nodes 1 and 3."""
-    with RouterProc() as router:
-        opts = SlotsConfig(connect=(router.endpoint,), network=NET, node_id=MANAGER,
-                           nodes=("1", "3"), conflicts=("1:2",), grant_ttl_s=30.0,
-                           idle_timeout_s=0.02, revoke_on_agent_loss=False)
-        stop, ready = threading.Event(), threading.Event()
-        result: dict[str, Any] = {}
-        cores: list[SlotManagerCore] = []
-
-        def body() -> None:
-            result.update(run_slot_manager(opts, stop, on_ready=lambda c: (cores.append(c),
-                                                                           ready.set())))
-
-        thread = threading.Thread(target=body, name="slot-manager", daemon=True)
-        thread.start()
-        try:
-            assert ready.wait(WAIT_S), "slot manager did not start"
-            yield router.endpoint, cores[0], result
-        finally:
-            stop.set()
-            thread.join(WAIT_S)
-            assert not thread.is_alive(), "slot manager did not stop"
+    with RouterProc() as router, _manager(router.endpoint) as (core, result):
+        yield router.endpoint, core, result
 
 
 def test_request_grant_release_then_a_second_client_gets_the_freed_slot(
@@ -127,3 +140,59 @@ def test_request_grant_release_then_a_second_client_gets_the_freed_slot(
     finally:
         a.close()
         b.close()
+
+
+def test_sim_clock_follows_the_plant_and_a_lost_agent_loses_its_grant(router: RouterProc) -> None:
+    with _manager(router.endpoint, clock="sim", revoke_on_agent_loss=True,
+                  grant_ttl_s=2.0) as (core, result):
+        plant = ZenohNode(make_config("client", connect=[router.endpoint]))
+        a = Client(router.endpoint, "a")
+        try:
+            token = a.node.token(wire.alive_key(NET, "agent", "a"))
+            state_pub = plant.publisher(wire.state_key(NET, "a"))
+            assert state_pub.wait_matching(WAIT_S)
+            state_pub.publish(wire.StateMsg(
+                sender_id="plant", epoch=1, seq=0, stamp_ns=0, vehicle_id="a", step=123,
+                t_s=12.3, segment_id="S", s_m=-50.0, speed_mps=10.0, accel_mps2=0.0))
+            # the request is stamped on the plant's clock: it waits until the manager has it
+            deadline = time.monotonic() + WAIT_S
+            while core.now_s != 12.3:
+                assert time.monotonic() < deadline, "manager never took the plant's clock"
+                time.sleep(0.01)
+            a.send(a.agent.request(V_ROUTE, 14, 12.3, window=0))
+            ga = a.answer(wire.SlotGrantMsg)
+            assert (ga.issued_s, ga.expires_s) == (12.3, 14.3)
+            a.send(a.agent.confirm(ga.grant_id, 12.4))
+            assert a.answer(wire.SlotGrantMsg).confirmed
+            token.undeclare()  # the agent process is gone: its grant goes with it
+            rev = a.answer(wire.SlotRevokeMsg)
+            assert rev.reason is wire.SlotRevokeReason.AGENT_GONE and rev.grant_id == ga.grant_id
+            assert core.held() == {}
+        finally:
+            a.close()
+            plant.close()
+    assert result["ended_agent_gone"] == 1 and result["state_rx"]["accepted"] == 1
+
+
+def test_kv2x_slots_process_serves_and_writes_its_report(router: RouterProc,
+                                                          tmp_path: Path) -> None:
+    report = tmp_path / "slots.json"
+    proc, log = spawn_module([
+        "kv2x.cli", "slots", "--connect", router.endpoint, "--network", NET, "--id", MANAGER,
+        "--nodes", "1", "--nodes", "3", "--conflicts", "1:2", "--report", str(report),
+    ])
+    a = None
+    try:
+        assert log.wait_for(f"slot manager {MANAGER}: nodes [1, 3]", WAIT_S), log.text()
+        a = Client(router.endpoint, "a")
+        a.send(a.agent.request(V_ROUTE, 14, time.time(), window=0))
+        assert a.answer(wire.SlotGrantMsg).slots == (14, 20)
+    finally:
+        if a is not None:
+            a.close()
+        rc = stop_process(proc)
+        log.join()
+    assert rc == 0, log.text()
+    rep = json.loads(report.read_text())
+    assert rep["manager_id"] == MANAGER and rep["granted"] == 1 and rep["held"] == 1
+    assert rep["scheduler"]["granted"] == 1 and rep["answers"] == 1
