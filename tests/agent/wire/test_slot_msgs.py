@@ -105,7 +105,7 @@ def test_the_largest_request_and_grant_fit_the_payload_limit() -> None:
                                   min_step_slots=MAX_SLOT_STEP, max_step_slots=MAX_SLOT_STEP)
                  for i in range(MAX_SLOT_HOPS))
     big, top = "x" * wire.MAX_ID_LEN, 2**63 - 1
-    head = dict(sender_id=big, epoch=top, seq=top, stamp_ns=top, vehicle_id=big,
+    head: dict[str, Any] = dict(sender_id=big, epoch=top, seq=top, stamp_ns=top, vehicle_id=big,
                 manager_id=big, request_id=top, hops=hops)
     req = wire.SlotRequestMsg(
         **head, earliest_slot=-MAX_ABS_SLOT, latest_slot=-MAX_ABS_SLOT + MAX_SLOT_WINDOW,
@@ -134,7 +134,7 @@ def test_key_layout_and_subscriptions() -> None:
 
 HOP0 = wire.SlotHopWire(node=0, movement=0, lane=0)
 HOP1 = wire.SlotHopWire(node=1, movement=1, lane=1, min_step_slots=10, max_step_slots=20)
-GRANT = dict(sender_id="m1", epoch=1, seq=0, stamp_ns=0, vehicle_id="v", manager_id="m1",
+GRANT: dict[str, Any] = dict(sender_id="m1", epoch=1, seq=0, stamp_ns=0, vehicle_id="v", manager_id="m1",
              request_id=1, grant_id=3, hops=(HOP0, HOP1), slots=(4, 14), issued_s=0.0,
              expires_s=1.0)
 
@@ -151,9 +151,9 @@ GRANT = dict(sender_id="m1", epoch=1, seq=0, stamp_ns=0, vehicle_id="v", manager
 def test_bad_grant_is_refused_on_construction_and_on_decode(change: dict[str, Any],
                                                             text: str) -> None:
     with pytest.raises(wire.InvalidMessageError) as built:
-        wire.SlotGrantMsg(**{**GRANT, **change})  # type: ignore[arg-type]
+        wire.SlotGrantMsg(**{**GRANT, **change})
     assert text in str(built.value)
-    good = wire.SlotGrantMsg(**GRANT)  # type: ignore[arg-type]
+    good = wire.SlotGrantMsg(**GRANT)
     doc = json.loads(wire.encode(good))
     doc.update({k: list(v) if isinstance(v, tuple) else v for k, v in change.items()})
     with pytest.raises(wire.WireError) as decoded:
@@ -163,7 +163,7 @@ def test_bad_grant_is_refused_on_construction_and_on_decode(change: dict[str, An
 
 
 def test_grant_from_another_sender_than_the_manager_is_spoofed() -> None:
-    good = wire.SlotGrantMsg(**GRANT)  # type: ignore[arg-type]
+    good = wire.SlotGrantMsg(**GRANT)
     doc = json.loads(wire.encode(good))
     doc["sender_id"] = "v"  # the vehicle forging its own grant
     with pytest.raises(wire.WireError, match="spoofed: field sender_id='v' differs from manager"):

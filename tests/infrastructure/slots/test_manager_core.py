@@ -68,6 +68,7 @@ def test_tentative_grant_expires_and_frees_its_slots() -> None:
     out = send(core, b.request(V_ROUTE, 14, 0.6))
     assert [type(m) for m in out] == [wire.SlotRevokeMsg, wire.SlotGrantMsg]
     rev, gb = out
+    assert isinstance(rev, wire.SlotRevokeMsg) and isinstance(gb, wire.SlotGrantMsg)
     assert rev.vehicle_id == "a" and rev.reason is wire.SlotRevokeReason.EXPIRED
     assert gb.slots == (14, 20)  # node 1 slot 14 was a's
     # a confirming too late learns how its grant ended
