@@ -134,9 +134,9 @@ def test_key_layout_and_subscriptions() -> None:
 
 HOP0 = wire.SlotHopWire(node=0, movement=0, lane=0)
 HOP1 = wire.SlotHopWire(node=1, movement=1, lane=1, min_step_slots=10, max_step_slots=20)
-GRANT: dict[str, Any] = dict(sender_id="m1", epoch=1, seq=0, stamp_ns=0, vehicle_id="v", manager_id="m1",
-             request_id=1, grant_id=3, hops=(HOP0, HOP1), slots=(4, 14), issued_s=0.0,
-             expires_s=1.0)
+GRANT: dict[str, Any] = dict(
+    sender_id="m1", epoch=1, seq=0, stamp_ns=0, vehicle_id="v", manager_id="m1", request_id=1,
+    grant_id=3, hops=(HOP0, HOP1), slots=(4, 14), issued_s=0.0, expires_s=1.0)
 
 
 @pytest.mark.parametrize(("change", "text"), [
