@@ -9,6 +9,8 @@ import json
 import random
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from agent import wire
 from tests.infrastructure.slots.slot_helpers import (
@@ -253,6 +255,44 @@ def test_random_streams_never_grant_conflicting_slots_closer_than_the_separation
 
 
 SEP = 2
+
+OPS = st.lists(st.tuples(st.integers(0, 7), st.booleans(), st.integers(0, 40),
+                         st.integers(0, 10), st.floats(0.0, 0.5), st.integers(0, 2)),
+               min_size=1, max_size=120)
+"""(agent, horizontal route, earliest slot, window, time step [s], action when holding:
+0 confirm, 1 release, 2 repeat its request)."""
+
+
+@settings(max_examples=150, deadline=None)
+@given(OPS)
+def test_property_no_two_held_grants_closer_than_the_separation(
+    ops: list[tuple[int, bool, int, int, float, int]],
+) -> None:
+    """Hypothesis streams of requests, confirms, releases and repeated requests (the clock
+    moving on, grants expiring): the invariants of the seeded test hold after every message,
+    every reply is a wire message of the slot family and nothing raises."""
+    core = manager(ttl_s=1.5, sep=SEP)
+    agents = [Agent(f"v{i}") for i in range(8)]
+    last: dict[int, wire.SlotRequestMsg] = {}
+    t = 0.0
+    for who, horizontal, earliest, window, dt, action in ops:
+        t += dt
+        ag = agents[who]
+        held = core.grant_of(ag.vehicle_id)
+        if held is None or (action == 2 and who in last):
+            prev = last.get(who)
+            req = ag.request(H_ROUTE if horizontal else V_ROUTE, earliest, t, window=window,
+                             request_id=prev.request_id if held is not None and prev else None)
+            last[who] = req
+            msg: wire.Message = req
+        elif action == 0:
+            msg = ag.confirm(held.grant_id, t)
+        else:
+            msg = ag.release(held.grant_id, t)
+        for reply in send(core, msg):
+            assert wire.parse_key(wire.key_for("net", reply)).kind in wire.SLOT_TO_AGENT
+        _check_no_conflict(core)
+    assert core.counts["handler_errors"] == 0 and core.filter.summary()["accepted"] == len(ops)
 
 
 def _check_no_conflict(core: object) -> bool:
