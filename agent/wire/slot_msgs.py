@@ -5,16 +5,16 @@ The slot manager (:mod:`infrastructure.slots.manager_core`) owns the slots of a 
 sequence scheduler (:mod:`infrastructure.slots.wave_slots`) on them. Every key is
 ``kv2x/<network>/<kind>/<manager>/<vehicle>`` (:func:`wire.slot_key`):
 
-=================  =====================  ===============  ======================================
-Kind               Model                  Direction        Meaning
-=================  =====================  ===============  ======================================
-``slot_request``   :class:`SlotRequestMsg` agent->manager   one slot per hop, earliest sequence
-``slot_confirm``   :class:`SlotConfirmMsg` agent->manager   take a tentative grant (hold it)
-``slot_release``   :class:`SlotReleaseMsg` agent->manager   give a grant back
-``slot_grant``     :class:`SlotGrantMsg`   manager->agent   the slots; ``confirmed`` once held
-``slot_deny``      :class:`SlotDenyMsg`    manager->agent   a request refused, with its reason
-``slot_revoke``    :class:`SlotRevokeMsg`  manager->agent   a grant ended (released, expired, ...)
-=================  =====================  ===============  ======================================
+================  =======================  ==============  ====================================
+Kind              Model                    Direction       Meaning
+================  =======================  ==============  ====================================
+``slot_request``  :class:`SlotRequestMsg`  agent->manager  one slot per hop, earliest sequence
+``slot_confirm``  :class:`SlotConfirmMsg`  agent->manager  take a tentative grant (hold it)
+``slot_release``  :class:`SlotReleaseMsg`  agent->manager  give a grant back
+``slot_grant``    :class:`SlotGrantMsg`    manager->agent  the slots; ``confirmed`` once held
+``slot_deny``     :class:`SlotDenyMsg`     manager->agent  a request refused, with its reason
+``slot_revoke``   :class:`SlotRevokeMsg`   manager->agent  a grant ended (released, expired...)
+================  =======================  ==============  ====================================
 
 Bound (a mismatch is :attr:`DropReason.SPOOFED`): ``vehicle_id`` and ``manager_id`` equal the key's
 chunks; ``sender_id`` equals the vehicle (agent->manager) or the manager (manager->agent).
