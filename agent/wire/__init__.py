@@ -31,10 +31,14 @@ Key expression                                     Kind       Payload model     
 ``kv2x/<network>/misbehaviour/<vehicle>``          misbeh.    ``Misbehaviour``  roadside->all  V
                                                               ``Report``
 ``kv2x/<network>/alive/<role>/<id>``               alive      none (token)      liveliness     --
+``kv2x/<network>/slot_<k>/<manager>/<vehicle>``   slot_<k>   ``Slot<K>Msg``    both ways      SRVM
 =================================================  =========  ================  =============  =====
 
 Bound: S = ``sender_id`` must equal the vehicle id of the key; V = ``vehicle_id`` must equal it;
-I = ``intersection_id`` must equal the intersection of the key. A mismatch is
+I = ``intersection_id`` must equal the intersection of the key; M = ``manager_id`` must equal
+the manager of the key, R = ``sender_id`` must equal it. The slot family
+(:mod:`agent.wire.slot_msgs`): ``<k>`` = request, confirm, release (agent->manager, S) and
+grant, deny, revoke (manager->agent, R). A mismatch is
 :attr:`DropReason.SPOOFED`. The registry (:data:`REGISTRY`) is complete at import: every model
 above is bound when ``wire`` is imported, the design key's :class:`DesignMsg` (the plant's
 scenario and its hash) and the misbehaviour key's :class:`MisbehaviourReport` included.
@@ -67,6 +71,9 @@ from agent.wire.header import Message, MessageHeader, new_epoch
 from agent.wire.keys import (
     ALIVE_ROLES,
     ETSI_CHUNK,
+    SLOT_KINDS,
+    SLOT_TO_AGENT,
+    SLOT_TO_MANAGER,
     EtsiMessage,
     KeyKind,
     ParsedKey,
@@ -87,6 +94,9 @@ from agent.wire.keys import (
     phase_subscription,
     proxy_key,
     proxy_subscription,
+    slot_key,
+    slot_manager_subscription,
+    slot_vehicle_subscription,
     spat_key,
     spatem_key,
     state_key,
@@ -98,6 +108,17 @@ from agent.wire.phase_msg import PhaseMsg
 from agent.wire.proxy_msg import ProxyMsg, ProxyReason
 from agent.wire.receive import DEFAULT_SEQ_WINDOW, ReceiveFilter
 from agent.wire.report_screen import REPORT_TTL_NS, ReportScreen
+from agent.wire.slot_msgs import (
+    SlotConfirmMsg,
+    SlotDenyMsg,
+    SlotDenyReason,
+    SlotGrantMsg,
+    SlotHopWire,
+    SlotReleaseMsg,
+    SlotRequestMsg,
+    SlotRevokeMsg,
+    SlotRevokeReason,
+)
 from agent.wire.spat_msg import SpatWireMsg
 from agent.wire.units import (
     MAX_ABS_ACCEL_MPS2,
@@ -167,6 +188,18 @@ __all__ = [
     "ReceiveFilter",
     "ReportScreen",
     "Registry",
+    "SLOT_KINDS",
+    "SLOT_TO_AGENT",
+    "SLOT_TO_MANAGER",
+    "SlotConfirmMsg",
+    "SlotDenyMsg",
+    "SlotDenyReason",
+    "SlotGrantMsg",
+    "SlotHopWire",
+    "SlotReleaseMsg",
+    "SlotRequestMsg",
+    "SlotRevokeMsg",
+    "SlotRevokeReason",
     "SpatWireMsg",
     "StateMsg",
     "TrackerPath",
@@ -192,6 +225,9 @@ __all__ = [
     "proxy_key",
     "proxy_subscription",
     "register",
+    "slot_key",
+    "slot_manager_subscription",
+    "slot_vehicle_subscription",
     "spat_key",
     "state_key",
     "validate_id",
