@@ -54,6 +54,10 @@ from agent.safety.slot_reservation import SlotReservation, route_slots
 #: ``kv2x simulate --controller kuramoto-slots``; chosen on calibration seeds, see
 #: docs/results/wave_slots.md).
 MAX_DEFER_WAVES = 5
+#: Least bumper-to-bumper time gap of two vehicles of one lane at the design speed [s]: a
+#: follower at 0.55 s (the paper's lambda/2 = 10 m at 10 m/s) is slowed by the car-following
+#: rule whenever its leader slows, and misses its crest.
+LANE_TIME_GAP_S = 1.0
 #: Extra crests a vehicle may be granted on a link by slowing on it (0: none).
 MAX_LINK_WAVES = 0
 
@@ -81,11 +85,12 @@ def lane_separation(
     speed_mps: float,
 ) -> int:
     """Crests between two vehicles of one lane: the fewest ``k`` whose spacing ``k lambda/2``
-    (front to front) keeps the headway ``headway_m`` and a bumper-to-bumper time gap of at least
-    the design gap at the design speed (``k lambda/2 - length >= g v_d``)."""
+    (front to front) keeps the headway ``headway_m`` and a bumper-to-bumper time gap at the
+    design speed of at least :data:`LANE_TIME_GAP_S` and the design gap
+    (``k lambda/2 - length >= max(1 s, g) v_d``)."""
     if half_wavelength_m <= 0:
         raise ValueError(f"half_wavelength_m must be > 0, got {half_wavelength_m!r}")
-    need = max(headway_m, vehicle_length_m + gap_s * speed_mps)
+    need = max(headway_m, vehicle_length_m + max(LANE_TIME_GAP_S, gap_s) * speed_mps)
     return max(1, math.ceil(need / half_wavelength_m - 1e-9))
 
 
@@ -300,18 +305,40 @@ class WaveSlotReservation(SlotReservation):
         self._prune(t_s)
         return True
 
-    def regrant(self, vehicle_id: int, segment: int) -> list[int]:
+    def earliest_slot(
+        self, segment: int, t_s: float, dist_m: float, v_mps: float, accel_mps2: float,
+        v_max_mps: float,
+    ) -> int | None:
+        """The first crest of ``segment`` that a vehicle ``dist_m`` before its stop line at
+        ``v_mps`` can reach: accelerating at ``accel_mps2`` up to ``v_max_mps`` (None before
+        the clock has started)."""
+        if accel_mps2 <= 0 or v_max_mps <= 0:
+            raise ValueError(f"accel_mps2={accel_mps2!r} and v_max_mps={v_max_mps!r} must be > 0")
+        d, v = max(0.0, float(dist_m)), min(max(0.0, float(v_mps)), v_max_mps)
+        d_acc = (v_max_mps**2 - v**2) / (2.0 * accel_mps2)
+        if d_acc >= d:
+            t_go = (-v + math.sqrt(v * v + 2.0 * accel_mps2 * d)) / accel_mps2
+        else:
+            t_go = (v_max_mps - v) / accel_mps2 + (d - d_acc) / v_max_mps
+        psi = self.psi_at(t_s + t_go)
+        if psi is None:
+            return None
+        return math.ceil((psi - float(self.offsets_rad[segment])) / TWO_PI - 1e-9)
+
+    def regrant(self, vehicle_id: int, segment: int, earliest: int | None = None) -> list[int]:
         """The vehicle missed its crest on ``segment``: it and every vehicle after it on that
         lane (in lane order) give back their slots from ``segment`` on and take the earliest
-        ones again, the vehicle's at least one crest later, each follower's no earlier than
-        before (a single lane: none may overtake). Returns the re-granted vehicles, in order."""
+        ones again, the vehicle's at least one crest later and not before ``earliest`` (what it
+        can still reach, :meth:`earliest_slot`), each follower's no earlier than before (a
+        single lane: none may overtake). Returns the re-granted vehicles, in order."""
         vid = int(vehicle_id)
         lane = self._lane.get(segment, {})
         h_v = self._hop_on(vid, segment)
         if h_v is None or (vid, h_v) not in lane:
             return []
         q0, k0 = lane[(vid, h_v)]
-        todo = [(vid, h_v, q0, k0 + 1)]
+        lo = k0 + 1 if earliest is None else max(k0 + 1, int(earliest))
+        todo = [(vid, h_v, q0, lo)]
         seen = {vid}
         for q, u, h in sorted((q, u, h) for (u, h), (q, _k) in lane.items() if q > q0):
             if u not in seen:  # a route through the segment twice: its first visit after

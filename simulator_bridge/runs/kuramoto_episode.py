@@ -148,8 +148,14 @@ def follow_grants(
             wave.enter(int(obs.ids[j]), int(obs.seg[j]))
             moved.append(int(obs.ids[j]))
     if slot_miss is not None and slot_miss.any():
+        tp = kur.tracker_params
         for j in np.flatnonzero(slot_miss).tolist():
-            moved.extend(wave.regrant(int(obs.ids[j]), int(obs.seg[j])))
+            seg = int(obs.seg[j])
+            # what it can still reach: half its acceleration limit (jerk and comfort),
+            # at most the tracker's top speed
+            first = wave.earliest_slot(seg, obs.t_s, -float(obs.s_m[j]), float(obs.v_mps[j]),
+                                       0.5 * tp.a_max_mps2, tp.v_max_mps)
+            moved.extend(wave.regrant(int(obs.ids[j]), seg, first))
     for vid in dict.fromkeys(moved):
         seg = seg_of.get(vid)
         if seg is None:

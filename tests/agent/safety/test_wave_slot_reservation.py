@@ -76,14 +76,14 @@ def test_half_wave_design_halves_the_wave_and_doubles_the_clock() -> None:
 
 
 def test_lane_separation_closed_form() -> None:
-    # paper: lambda/2 = 10 m, need max(6, 4 + 0.4 * 10) = 8 m -> 1 crest
-    assert lane_separation(10.0, 4.0, 6.0, 0.4, 10.0) == 1
+    # paper: lambda/2 = 10 m, need max(6, 4 + max(1, 0.4) * 10) = 14 m -> 2 crests
+    assert lane_separation(10.0, 4.0, 6.0, 0.4, 10.0) == 2
     # paper-safe: lambda/2 = 16.67 m, need max(6, 4 + 1.0 * 10.67) = 14.67 m -> 1 crest
     assert lane_separation(50.0 / 3.0, 4.0, 6.0, 1.0, 32.0 / 3.0) == 1
     # a 2 s gap at 10 m/s: 24 m on 10 m crests -> 3
     assert lane_separation(10.0, 4.0, 6.0, 2.0, 10.0) == 3
-    # exactly one crest of room is enough
-    assert lane_separation(10.0, 4.0, 10.0, 0.0, 10.0) == 1
+    # exactly one crest of room is enough (slow: the 6 m headway binds)
+    assert lane_separation(10.0, 4.0, 10.0, 0.0, 6.0) == 1
     with pytest.raises(ValueError, match="half_wavelength_m"):
         lane_separation(0.0, 4.0, 6.0, 1.0, 10.0)
 
@@ -192,11 +192,12 @@ def test_random_request_streams_never_share_a_box_instant_or_break_the_lane_rule
             assert ks == sorted(ks) and ks[0] >= 0, entry
 
 
-def test_paper_half_clock_keeps_one_crest_lanes() -> None:
-    # the paper preset: lambda/2 = 10 m holds the 6 m headway and 4 m + 0.4 s x 10 m/s
+def test_paper_half_clock_keeps_the_papers_lane_spacing() -> None:
+    # the paper preset: lambda/2 = 10 m is short of 4 m + 1 s x 10 m/s: one vehicle per two
+    # crests on a lane (the paper's one per wave), while boxes still take every crest
     d = half_wave_design(design(PAPER))
     assert lane_separation(d.wavelength_m, PAPER.vehicle.length_m,
-                           PAPER.design.safety_distance_m, d.safety_gap_s, d.speed_mps) == 1
+                           PAPER.design.safety_distance_m, d.safety_gap_s, d.speed_mps) == 2
 
 
 def test_a_missed_crest_is_regranted_with_the_lane_behind_it() -> None:
