@@ -30,7 +30,7 @@ from simulator_bridge.runs.simulate import SlotTally
 from simulator_bridge.sumo.config import SumoExportConfig
 from simulator_bridge.sumo.net_plant import NetSumoPlant, served_movements
 
-__all__ = ["CANDIDATE_RANGE_M", "YIELD_HORIZON_S", "NetKuramotoControl"]
+__all__ = ["CANDIDATE_RANGE_M", "YIELD_HORIZON_S", "NetKuramotoControl", "latest_accel_mps2"]
 
 #: A held fallback vehicle is considered for release from this far before its stop line [m].
 CANDIDATE_RANGE_M = 30.0
@@ -252,6 +252,8 @@ class NetKuramotoControl:
         for k in range(obs.ids.size):
             vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
             v, a = float(obs.v_mps[k]), float(obs.a_mps2[k])
+            if not plant.is_controlled(vid):
+                a = latest_accel_mps2(a, float(plant.decel_mps2[vid]))
             m = int(obs.move[k])
             if m >= 0 and s < -seg_len[sg]:
                 res.append(Approach(vid, m, s + seg_len[sg] + box[m], v, a))
@@ -276,6 +278,19 @@ class NetKuramotoControl:
             res.append(Approach(vid, int(rmoves[vid, 1]), -seg_len[e] - self.yp.v_max_mps * lag,
                                 self.d.params.speed_mps, 0.0))
         return res
+
+
+def latest_accel_mps2(a_mps2: float, sumo_decel_mps2: float | None) -> float:
+    """The acceleration an :class:`Approach` carries for the yield rule, whose latest exit
+    from a zone holds ``min(a, 0)`` (never, if the vehicle could stop before leaving it):
+    one of ours (``sumo_decel_mps2`` None) its own; one of SUMO's drivers ``-decel`` of its
+    type or its own if that is harder (it may brake at any time: with the lights off its
+    link has no priority, and SUMO's driver slows down on the approach to such a link, or
+    for a foe it sees; a bound that held its speed let one of ours be released behind a
+    15 m lorry that then braked, and drive into its path: RiLSA 1, 288.9 s)."""
+    if sumo_decel_mps2 is None:
+        return a_mps2
+    return min(a_mps2, -abs(sumo_decel_mps2))
 
 
 def _car_following(

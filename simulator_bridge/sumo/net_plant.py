@@ -166,13 +166,19 @@ class NetSumoPlant(SumoStepper):
             )
             for st in stops[v] if stops is not None else ():
                 _add_stop(backend, str(v), dict(st))
+        vt = backend.vehicletype
+        tl = {t: float(vt.getLength(t)) for t in set(types)}
+        #: per vehicle, its vehicle type's length [m]
+        self.vehicle_length_m = np.array([tl[t] for t in types], dtype=np.float64)
+        #: per vehicle, its vehicle type's deceleration [m/s^2] (the most SUMO's driver
+        #: brakes outside an emergency)
+        td = {t: float(vt.getDecel(t)) for t in set(types)}
+        self.decel_mps2 = np.array([td[t] for t in types], dtype=np.float64)
         #: per vehicle, its length beyond the nominal one [m] (a leader's rear is that much
         #: nearer than a nominal car's: the leaders' positions are shifted by it)
         self.extra_length_m = np.zeros(demand.n)
         if nominal_length_m is not None:
-            tl = {t: float(backend.vehicletype.getLength(t)) for t in set(types)}
-            self.extra_length_m = np.maximum(
-                np.array([tl[t] for t in types]) - nominal_length_m, 0.0)
+            self.extra_length_m = np.maximum(self.vehicle_length_m - nominal_length_m, 0.0)
         self.hop = np.zeros(demand.n, dtype=np.int64)
         self._ignored: dict[str, str] = {}  # SUMO driver -> the ids it ignores
 
