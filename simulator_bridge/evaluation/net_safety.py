@@ -10,13 +10,23 @@ more); a vehicle
 occupies it from its front reaching ``d - h`` until its rear passes ``d + h`` (box progress
 ``d`` of its movement). The post-encroachment times are per conflict between its
 two movements (:func:`simulator_bridge.evaluation.safety.post_encroachment_times`).
+
+With a :class:`VehicleGeometry` (a SUMO run whose vehicles have their own vehicle types) every
+vehicle is checked with its own length (following, and its stay in a conflict zone) and each
+follower against its own standstill gap (bumper to bumper): a collision is a gap below 0, a
+headway violation a gap below the follower's ``gap_m``. A leader in the box on another movement
+that merges into the follower's path is on that path only from the merge point on: its rear
+counts no nearer than that point (a 15 m lorry just through the merge is not behind a car
+waiting at its stop line).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from infrastructure.roads.graph import RoadGraph
 from infrastructure.roads.yield_rule import zone_half_m
@@ -24,14 +34,33 @@ from simulator_bridge.evaluation.safety import SafetyMonitor, SafetyReport, post
 from simulator_bridge.plant.grid import Observation
 
 
+@dataclass(frozen=True)
+class VehicleGeometry:
+    """Per vehicle id: its own length [m], the least bumper-to-bumper gap it must keep to its
+    leader [m], and by how much the observation's ``leader_s_m`` is nearer than its front
+    when it is the leader [m] (the plant's shift for long vehicles; zeros: none)."""
+
+    length_m: NDArray[np.float64]
+    gap_m: NDArray[np.float64]
+    leader_shift_m: NDArray[np.float64]
+
+
 class NetSafetyMonitor(SafetyMonitor):
     """:class:`SafetyMonitor` on a road graph (module docstring)."""
 
     def __init__(
-        self, graph: RoadGraph, length_m: float, width_m: float, headway_m: float
+        self, graph: RoadGraph, length_m: float, width_m: float, headway_m: float,
+        geometry: VehicleGeometry | None = None,
     ) -> None:
         self.graph = graph
         self._init_counters(length_m, width_m, headway_m)
+        self.geometry = geometry
+        # (movement, foe movement) -> the merge point's box progress along the movement [m]
+        self._merge_at: dict[tuple[int, int], float] = {}
+        for c in graph.conflicts:
+            if c.kind == "merging":
+                self._merge_at[(c.move_a, c.move_b)] = c.dist_a_m
+                self._merge_at[(c.move_b, c.move_a)] = c.dist_b_m
         self._seg_len = np.array([s.length_m for s in graph.segments])
         self._box = np.array([m.length_m for m in graph.movements])
         self._move_of = {(m.from_segment, m.to_segment): m.index for m in graph.movements}
@@ -49,20 +78,22 @@ class NetSafetyMonitor(SafetyMonitor):
         t = obs.t_s
         half = zone_half_m(self.width_m)
         inside: dict[int, list[tuple[int, int]]] = {}  # conflict -> [(vehicle, side)]
+        geo = self.geometry
         for k in range(obs.ids.size):
             vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
+            own = self.length_m if geo is None else float(geo.length_m[vid])
             cands = []
             m = int(obs.move[k])
             if m >= 0:  # progress along the movement that led into the segment
                 cands.append((m, s + self._seg_len[sg] + self._box[m]))
             nx = int(obs.next_seg[k])
-            if nx >= 0 and s > -half - self.length_m:  # near or past its stop line
+            if nx >= 0 and s > -half - own:  # near or past its stop line
                 mn = self._move_of.get((sg, nx), -1)
                 if mn >= 0:
                     cands.append((mn, s))
             for mm, x in cands:
                 for c, side, dist in self._zones.get(mm, []):
-                    if dist - half <= x <= dist + half + self.length_m:
+                    if dist - half <= x <= dist + half + own:
                         inside.setdefault(c, []).append((vid, side))
         rep = self.report
         now = {(vid, c): side for c, rows in inside.items() for vid, side in rows}
@@ -91,6 +122,49 @@ class NetSafetyMonitor(SafetyMonitor):
                                 "junction": cf.junction, "movements": [cf.move_a, cf.move_b],
                             })
 
+    def _check_following(self, obs: Observation) -> None:
+        """Collisions and headway violations of every vehicle and its leader: with a
+        :class:`VehicleGeometry`, bumper to bumper with the leader's own length against the
+        follower's own gap (the events' ``value``: that gap [m]; ``min_front_gap_m``: the
+        least gap plus the nominal length, the front gap for a nominal leader)."""
+        geo = self.geometry
+        if geo is None:
+            super()._check_following(obs)
+            return
+        has = obs.leader >= 0
+        if obs.leader_merging is not None:
+            has &= ~obs.leader_merging
+        if not has.any():
+            return
+        rows = np.flatnonzero(has)
+        lr = obs.leader[rows]
+        lid, fid = obs.ids[lr], obs.ids[rows]
+        rear = obs.leader_s_m[rows] + geo.leader_shift_m[lid] - geo.length_m[lid]
+        gap = np.maximum(rear, self._merge_floor_m(obs, rows, lr)) - obs.s_m[rows]
+        rep = self.report
+        rep.min_front_gap_m = min(rep.min_front_gap_m, float(gap.min()) + self.length_m)
+        for mask, pairs, kind in (
+            (gap < 0.0, self._coll_pairs, "collision"),
+            (gap < geo.gap_m[fid] - 1e-9, self._head_pairs, "headway"),
+        ):
+            if mask.any():
+                self._count_pairs(obs, rows[mask], gap[mask], pairs, kind)
+
+    def _merge_floor_m(self, obs: Observation, rows: NDArray[np.int64],
+                       lr: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Per follower row: the merge point in its frame where its leader, come by another
+        movement merging into its path, joins that path (``-inf``: no such leader). Past the
+        merge point the two frames agree, so a rear beyond it is unaffected by the floor."""
+        out = np.full(rows.size, -math.inf)
+        for i, (k, j) in enumerate(zip(rows.tolist(), lr.tolist(), strict=True)):
+            ml, sl = int(obs.move[j]), int(obs.seg[j])
+            if obs.leader_same_segment[k] or ml < 0:
+                continue
+            mf = self._move_of.get((int(obs.seg[k]), sl), -1)
+            if mf >= 0 and mf != ml:
+                out[i] = self._merge_at.get((mf, ml), -math.inf)
+        return out
+
     def finish(self, t_end_s: float) -> SafetyReport:
         """Close open intervals and compute the post-encroachment times."""
         for (_vid, c), (side, t_in) in self._in.items():
@@ -102,4 +176,4 @@ class NetSafetyMonitor(SafetyMonitor):
         return self.report
 
 
-__all__ = ["NetSafetyMonitor"]
+__all__ = ["NetSafetyMonitor", "VehicleGeometry"]

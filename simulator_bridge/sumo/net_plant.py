@@ -174,6 +174,9 @@ class NetSumoPlant(SumoStepper):
         #: brakes outside an emergency)
         td = {t: float(vt.getDecel(t)) for t in set(types)}
         self.decel_mps2 = np.array([td[t] for t in types], dtype=np.float64)
+        #: per vehicle, its vehicle type's standstill gap to its leader [m] (SUMO's minGap)
+        tg = {t: float(vt.getMinGap(t)) for t in set(types)}
+        self.min_gap_m = np.array([tg[t] for t in types], dtype=np.float64)
         #: per vehicle, its length beyond the nominal one [m] (a leader's rear is that much
         #: nearer than a nominal car's: the leaders' positions are shifted by it)
         self.extra_length_m = np.zeros(demand.n)

@@ -34,7 +34,8 @@ ratio (HBEFA4 ``PC_petrol_Euro-4`` burns about 3x the paper's small car: 0.58 ag
 * **Safety**: SUMO's collisions (junctions checked) and teleports; our monitors
   (:class:`~simulator_bridge.evaluation.net_safety.NetSafetyMonitor`): headway violations,
   collisions and
-  conflicts of every pair of foe movements.
+  conflicts of every pair of foe movements, every vehicle with its own vehicle type's length
+  and gap (:func:`vehicle_geometry`).
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ from infrastructure.roads.design import RoadDesign
 from infrastructure.roads.yield_rule import FallbackYield
 from simulator_bridge.evaluation.episode import Command, Control, EnergyLosses, Episode
 from simulator_bridge.evaluation.metrics import StopAndHopAccumulator
-from simulator_bridge.evaluation.net_safety import NetSafetyMonitor
+from simulator_bridge.evaluation.net_safety import NetSafetyMonitor, VehicleGeometry
 from simulator_bridge.plant.demand import Demand
 from simulator_bridge.plant.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.runs.simulate import (
@@ -146,9 +147,10 @@ def run_net(
             mod, d, dem, dt, d.params.speed_mps, NET_VTYPE, type_ids=type_ids,
             nominal_length_m=scenario.vehicle.length_m if type_ids is not None else None,
             stops=route_stops)
-        veh = scenario.vehicle
+        if controller == "kuramoto":
+            _take_over(plant, mod, scenario, d, controlled)
         ep = Episode(
-            plant, NetSafetyMonitor(d.graph, veh.length_m, veh.width_m, d.params.safety_distance_m),
+            plant, _monitor(plant, d, scenario),
             EnergyLosses(dem.n, dt, SMALL_HATCHBACK_1L2, SMALL_CAR_1L2_GASOLINE_LINE),
             n_steps=int(math.ceil(t_end / dt)),
         )
@@ -160,7 +162,6 @@ def run_net(
             return counting_stops(control, stops, lambda ids: plant.hop[ids])
 
         if controller == "kuramoto":
-            _take_over(plant, mod, scenario, d, controlled)
             ctl = NetKuramotoControl(d, scenario, plant, slots)
             gate = ctl.gate
             ep.run(counted(ctl), forget=ctl.forget, t_end_s=t_end)
@@ -190,6 +191,25 @@ def run_net(
     if plant.controlled is not None:
         out["vehicles_not_driven"] = int((~plant.controlled).sum())
     return res, out
+
+
+def _monitor(plant: NetSumoPlant, d: RoadDesign, scenario: Scenario) -> NetSafetyMonitor:
+    """The run's safety monitor, every vehicle with its own geometry."""
+    veh, headway = scenario.vehicle, d.params.safety_distance_m
+    return NetSafetyMonitor(d.graph, veh.length_m, veh.width_m, headway,
+                            geometry=vehicle_geometry(plant, veh.length_m, headway))
+
+
+def vehicle_geometry(plant: NetSumoPlant, nominal_m: float, headway_m: float
+                     ) -> VehicleGeometry:
+    """Every vehicle's own geometry for the safety monitor: its vehicle type's length; the
+    gap it must keep, bumper to bumper: one of ours the design's (headway less the nominal
+    length), one of SUMO's drivers its type's ``minGap`` if that is less (SUMO's driver keeps
+    its own standstill gap, never held to more than ours); as a leader the plant's shift."""
+    design_gap = headway_m - nominal_m
+    ours = np.array([plant.is_controlled(v) for v in range(plant.demand.n)], dtype=bool)
+    gap = np.where(ours, design_gap, np.minimum(plant.min_gap_m, design_gap))
+    return VehicleGeometry(plant.vehicle_length_m.copy(), gap, plant.extra_length_m.copy())
 
 
 def _take_over(plant: NetSumoPlant, mod: Any, scenario: Scenario, d: RoadDesign,
@@ -241,4 +261,4 @@ def _fallback_block(d: RoadDesign, dem: Demand, gate: FallbackYield | None) -> d
     return fb
 
 
-__all__ = ["CANDIDATE_RANGE_M", "NET_VTYPE", "YIELD_HORIZON_S", "run_net"]
+__all__ = ["CANDIDATE_RANGE_M", "NET_VTYPE", "YIELD_HORIZON_S", "run_net", "vehicle_geometry"]

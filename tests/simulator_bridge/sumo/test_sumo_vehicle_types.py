@@ -1,0 +1,168 @@
+"""Vehicles of their own types on the ``--net`` path (issue 23): the safety monitor with each
+vehicle's own length and gap, and the yield rule's bound on a vehicle SUMO drives. Hand-built
+box, hand-computed gaps and times."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from agent.safety.box_gate import occupancy_interval
+from infrastructure.roads.graph import RoadConflict, RoadGraph, RoadMovement, RoadSegment
+from infrastructure.roads.yield_rule import (
+    Approach,
+    Candidate,
+    FallbackYield,
+    YieldParams,
+    crossing_plan,
+)
+from simulator_bridge.evaluation.net_safety import NetSafetyMonitor, VehicleGeometry
+from simulator_bridge.plant.grid import Observation
+from simulator_bridge.sumo.net_kuramoto import latest_accel_mps2
+
+CAR_M, LORRY_M, WIDTH_M, HEADWAY_M = 4.0, 15.0, 1.8, 6.0  # the design: S = 6 m front to front
+
+
+def _graph(kind: str) -> RoadGraph:
+    """Entries e0, e1 (100 m) into one box; movement 0: e0 -> e2, movement 1: e1 -> e2
+    (``merging``, both 8 m to the merge point) or e1 -> e3 (``crossing``, 5 m)."""
+    segs = tuple(
+        RoadSegment(i, f"e{i}", f"e{i}_0", 100.0, 13.89, "entry" if i < 2 else "exit", "a", "b")
+        for i in range(4)
+    )
+    to_b, dist = (2, 8.0) if kind == "merging" else (3, 5.0)
+    moves = (
+        RoadMovement(0, "J", 0, 0, 2, "s", 0.0, 10.0, True),
+        RoadMovement(1, "J", 1, 1, to_b, "r", -90.0, 10.0, False),
+    )
+    conf = (RoadConflict("J", 0, 1, dist, dist, kind, 1),)
+    return RoadGraph("hand", "lanes", segs, moves, conf, ("J",))
+
+
+def _obs(rows: list[tuple[int, int, int, float, int, float, bool]]) -> Observation:
+    """Rows (id, segment, movement, s, leader row, leader_s, leader on the same segment)."""
+    n = len(rows)
+    col = list(zip(*rows, strict=True))
+    nxt = [2 if sg == 1 else -1 for sg in col[1]]
+    return Observation(
+        t_s=1.0, ids=np.array(col[0]), seg=np.array(col[1]), move=np.array(col[2]),
+        s_m=np.array(col[3], dtype=float), v_mps=np.zeros(n), a_mps2=np.zeros(n),
+        entered=np.zeros(n, dtype=bool), leader=np.array(col[4]),
+        leader_s_m=np.array(col[5], dtype=float), leader_same_segment=np.array(col[6]),
+        next_seg=np.array(nxt), leader_merging=np.zeros(n, dtype=bool),
+    )
+
+
+# ids: 0 car (ours), 1 lorry (SUMO's, minGap 0.5 m), 2 car (ours), 3 car (ours), 4 lorry
+LENGTH = np.array([CAR_M, LORRY_M, CAR_M, CAR_M, LORRY_M])
+SHIFT = np.maximum(LENGTH - CAR_M, 0.0)  # the plant's shift of a long leader: 11 m
+GAP = np.array([2.0, 0.5, 2.0, 2.0, 0.5])  # ours: S - L = 2 m; SUMO's lorry: its minGap
+
+
+def _following_rows() -> list[tuple[int, int, int, float, int, float, bool]]:
+    # on e2 (came by movement 0): car 0 front at -50 m; lorry 1 behind it, front at -55.5 m:
+    # bumper gap -50 - 4 + 55.5 = 1.5 m (below our 2 m, above the lorry's own 0.5 m);
+    # lorry 4 front at -20 m, car 2 behind it at -36.5 m: bumper gap -20 - 15 + 36.5 = 1.5 m
+    # (the observation shows the lorry 11 m nearer: -31 m); car 3 waits at e1's stop line
+    # (s = -1 m) behind lorry 4 seen on its path: front 80 m into e2 plus the 10 m box ->
+    # 90 m in car 3's frame, shifted: 79 m (far, a plain following pair)
+    return [
+        (0, 2, 0, -50.0, -1, math.inf, False),
+        (1, 2, 0, -55.5, 0, -50.0, True),
+        (4, 2, 0, -20.0, -1, math.inf, False),
+        (2, 2, 0, -36.5, 2, -20.0 - 11.0, True),
+        (3, 1, -1, -1.0, 2, 79.0, False),
+    ]
+
+
+def test_monitor_gaps_with_each_vehicles_own_length_and_gap() -> None:
+    geo = VehicleGeometry(LENGTH, GAP, SHIFT)
+    mon = NetSafetyMonitor(_graph("merging"), CAR_M, WIDTH_M, HEADWAY_M, geometry=geo)
+    mon.check(_obs(_following_rows()))
+    rep = mon.report
+    # only car 2 behind lorry 4 is closer than its own gap (1.5 < 2); the lorry behind car 0
+    # keeps more than its own 0.5 m
+    assert (rep.collisions, rep.headway_violations) == (0, 1)
+    ev = [e for e in rep.events if e["kind"] == "headway"]
+    assert ev[0]["vehicles"] == [2, 4] and ev[0]["value"] == 1.5
+    # the least bumper gap 1.5 m plus the nominal length: a nominal leader's front gap
+    assert rep.min_front_gap_m == 1.5 + CAR_M
+    # the scalar design-car check counts the lorry's 1.5 m against our 2 m as well
+    old = NetSafetyMonitor(_graph("merging"), CAR_M, WIDTH_M, HEADWAY_M)
+    old.check(_obs(_following_rows()))
+    assert (old.report.collisions, old.report.headway_violations) == (0, 2)
+
+
+def test_a_long_leader_merging_ahead_is_on_the_path_only_past_the_merge_point() -> None:
+    # lorry 4 came by movement 0 and its front is 1 m into e2 (s = -99 m): 1 + 10 = 11 m past
+    # car 3's stop line on car 3's path; its rear 15 m behind, -4 m, is still on movement 0's
+    # path before the merge point (8 m into the box). Car 3 waits 1 m before its stop line:
+    # its gap is to the merge point, 8 + 1 = 9 m, not -4 + 1 = -3 m (no collision)
+    rows = [(4, 2, 0, -99.0, -1, math.inf, False), (3, 1, -1, -1.0, 0, 11.0 - 11.0, False)]
+    mon = NetSafetyMonitor(_graph("merging"), CAR_M, WIDTH_M, HEADWAY_M,
+                           geometry=VehicleGeometry(LENGTH, GAP, SHIFT))
+    mon.check(_obs(rows))
+    assert (mon.report.collisions, mon.report.headway_violations) == (0, 0)
+    assert mon.report.min_front_gap_m == 9.0 + CAR_M
+    # once the lorry's rear is past the merge point the rear counts: front 30 m into e2 ->
+    # 40 m in car 3's frame, rear 25 m; car 3 at 23.5 m (in the box's exit lane): 1.5 m
+    rows = [(4, 2, 0, -70.0, -1, math.inf, False), (3, 1, -1, 23.5, 0, 40.0 - 11.0, False)]
+    mon = NetSafetyMonitor(_graph("merging"), CAR_M, WIDTH_M, HEADWAY_M,
+                           geometry=VehicleGeometry(LENGTH, GAP, SHIFT))
+    mon.check(_obs(rows))
+    assert (mon.report.collisions, mon.report.headway_violations) == (0, 1)
+    assert mon.report.events[0]["value"] == 1.5
+
+
+def test_a_lorry_occupies_a_conflict_zone_for_its_own_length() -> None:
+    # crossing at 5 m on both movements, zone 5 +- W = [3.2, 6.8], occupied until the rear
+    # passes 6.8: lorry 4's front at 16.8 m into movement 0 (s = -100 - 10 + 16.8 on e2):
+    # rear 1.8 m, inside; car 3 of movement 1 at 5 m (in the box into e3)
+    rows = [(4, 2, 0, -93.2, -1, math.inf, False), (3, 3, 1, -105.0, -1, math.inf, False)]
+    geo = VehicleGeometry(LENGTH, GAP, SHIFT)
+    mon = NetSafetyMonitor(_graph("crossing"), CAR_M, WIDTH_M, HEADWAY_M, geometry=geo)
+    mon.check(_obs(rows))
+    assert mon.report.conflicts == 1
+    # a 4 m car at the lorry's place has left the zone (16.8 - 4 > 6.8)
+    old = NetSafetyMonitor(_graph("crossing"), CAR_M, WIDTH_M, HEADWAY_M)
+    old.check(_obs(rows))
+    assert old.report.conflicts == 0
+
+
+# the yield rule as NetKuramotoControl sets it up: the zone's length is the longest vehicle's
+P = YieldParams(dt_s=0.1, gap_s=0.5, v_max_mps=15.0, a_max_mps2=2.0, v_cross_mps=10.0,
+                a_cross_mps2=2.0, jerk_mps3=3.0, length_m=LORRY_M, width_m=WIDTH_M,
+                headway_m=HEADWAY_M)
+LORRY_DECEL = 4.5  # RiLSA's LKW
+
+
+def _released(lorry_a_mps2: float) -> bool:
+    gate = FallbackYield(_graph("crossing"), {0}, P, stop_distance_m=10.0)
+    own = Candidate(7, 0, -0.5, 0.0, 0.0, math.inf, 0.0)
+    lorry = Approach(8, 1, 3.0, 14.0, lorry_a_mps2)
+    return 7 in gate.step(0.0, [own], [lorry])
+
+
+def test_a_sumo_driver_may_brake_so_ours_is_not_released_behind_it() -> None:
+    # own car from rest at the stop line (-0.5 m) enters the zone (3.2 m) at a0; the lorry,
+    # 14 m/s, 3 m into its box, leaves the zone when its rear passes 5 + 1.8 + 15 = 21.8 m:
+    # holding its speed after 18.8 / 14 = 1.34 s; braking at 4.5 m/s^2 (it cannot stop in
+    # 14^2 / 9 = 21.8 > 18.8 m) after t with 18.8 = 14 t - 2.25 t^2: 1.96 s
+    gate = FallbackYield(_graph("crossing"), {0}, P, stop_distance_m=10.0)
+    z = gate.zones[0][0]
+    assert (z.foe_enter_m, z.foe_leave_m) == (5.0 - WIDTH_M, 5.0 + WIDTH_M + LORRY_M)
+    plan = crossing_plan(-0.5, 0.0, 0.0, P, gate.clear_m(0))
+    a0, _ = occupancy_interval(plan, -0.5, z.enter_m, z.leave_m, P.dt_s)
+    t_hold = 18.8 / 14.0
+    t_brake = (14.0 - math.sqrt(14.0**2 - 4.0 * 2.25 * 18.8)) / 4.5
+    margin = P.gap_s + P.dt_s
+    assert t_hold + margin + P.dt_s < a0 < t_brake + margin - P.dt_s
+    # the lorry holding its speed: ours would be released into the gap behind it
+    assert _released(0.0)
+    # SUMO's driver may brake at its type's decel: ours stays
+    a = latest_accel_mps2(0.0, LORRY_DECEL)
+    assert a == -LORRY_DECEL and not _released(a)
+    # ours keep their own acceleration; a harder braking SUMO driver keeps its own
+    assert latest_accel_mps2(0.3, None) == 0.3
+    assert latest_accel_mps2(-6.0, LORRY_DECEL) == -6.0
