@@ -28,6 +28,7 @@ from simulator_bridge.evaluation.metrics import STOP_SPEED_MPS
 from simulator_bridge.plant.grid import Observation
 from simulator_bridge.runs.simulate import SlotTally
 from simulator_bridge.sumo.config import SumoExportConfig
+from simulator_bridge.sumo.lane_graph import lane_edge
 from simulator_bridge.sumo.net_plant import NetSumoPlant, served_movements
 
 __all__ = ["CANDIDATE_RANGE_M", "YIELD_HORIZON_S", "NetKuramotoControl", "latest_accel_mps2"]
@@ -80,6 +81,14 @@ class NetKuramotoControl:
         #: approach): vehicle -> the movement at whose stop line they yield as a fallback vehicle
         self.off_slot: dict[int, int] = {}
         self.gate.off_slot = self.off_slot
+        #: movement -> every lane connection between the same two edges: the movements a
+        #: vehicle SUMO drives may take instead (it changes lanes by SUMO's rules)
+        edge = [lane_edge(sg.lane_id)[0] if plant.lane_level else sg.id for sg in g.segments]
+        by_edges: dict[tuple[str, str], list[int]] = {}
+        for m in g.movements:
+            by_edges.setdefault((edge[m.from_segment], edge[m.to_segment]), []).append(m.index)
+        self.siblings = {m.index: tuple(by_edges[(edge[m.from_segment], edge[m.to_segment])])
+                         for m in g.movements}
         #: movement -> the movements in conflict with it (the foe matrix)
         self.foes: dict[int, set[int]] = {}
         for c in g.conflicts:
@@ -126,9 +135,12 @@ class NetKuramotoControl:
         movement such a vehicle is on or takes next yields at its stop line (off its slot),
         if it can still stop there."""
         theirs: set[int] = set()
+        rmoves, hop = self.plant.demand.route_moves, self.plant.hop
         for k in np.flatnonzero(~mine).tolist():
             theirs.add(int(obs.move[k]))
-            theirs.add(self._next_move(obs, k))
+            vid = int(obs.ids[k])
+            if hop[vid] + 1 < rmoves.shape[1] and rmoves[vid, hop[vid] + 1] >= 0:
+                theirs.update(self.siblings[int(rmoves[vid, hop[vid] + 1])])
         theirs.discard(-1)
         sup = self.sup
         d_em = stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
@@ -252,7 +264,8 @@ class NetKuramotoControl:
         for k in range(obs.ids.size):
             vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
             v, a = float(obs.v_mps[k]), float(obs.a_mps2[k])
-            if not plant.is_controlled(vid):
+            ours = plant.is_controlled(vid)
+            if not ours:
                 a = latest_accel_mps2(a, float(plant.decel_mps2[vid]))
             m = int(obs.move[k])
             if m >= 0 and s < -seg_len[sg]:
@@ -263,8 +276,10 @@ class NetKuramotoControl:
                    and prog > -self.horizon_m):
                 mn = int(rmoves[vid, h + 1])
                 queued = s < held_front.get(sg, -math.inf) and s >= -seg_len[sg]
-                res.append(Approach(vid, mn, prog, v, a,
-                                    held=first and (math.isfinite(hold[k]) or queued)))
+                held = first and (math.isfinite(hold[k]) or queued)
+                # SUMO's driver may take any lane connection between its edges
+                for mm in (mn,) if ours else self.siblings[mn]:
+                    res.append(Approach(vid, mm, prog, v, a, held=held))
                 first = False
                 h += 1
                 prog -= box[mn] + seg_len[int(routes[vid, h])]
