@@ -385,3 +385,52 @@ def write_plots(results: dict[str, RunResult], out_dir: Path) -> list[Path]:
 
     written += write_fair_plots(results, out_dir)
     return written
+
+
+def plot_capacity(report: Mapping[str, Any], path: Path, title: str) -> Path | None:
+    """Delay [s/km] against demand per controller (mean, error bars one sample standard
+    deviation over the seeds) from a sweep's capacity block
+    (:func:`simulator_bridge.runs.capacity.capacity_report`), each controller's capacity
+    marked by a ring (a ring with an arrow when it is only a lower bound) and its limit
+    (twice its delay at the reference level) as a dotted line; None when nothing ran."""
+    ctrls = report.get("controllers") or {}
+    if not any(lv["status"] == "ok" for blk in ctrls.values() for lv in blk["levels"]):
+        return None
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    factor = float(report.get("delay_factor", 2.0))
+    for k, (c, blk) in enumerate(ctrls.items()):
+        colour = _colour(c, k)
+        pts = [lv for lv in blk["levels"] if lv["delay_s_per_km_mean"]["mean"] is not None]
+        if not pts:
+            continue
+        x = [lv["rate_veh_h"] for lv in pts]
+        y = [lv["delay_s_per_km_mean"]["mean"] for lv in pts]
+        err = [lv["delay_s_per_km_mean"]["std"] or 0.0 for lv in pts]
+        cap = blk.get("capacity_veh_h")
+        label = c + (" (capacity below the reference)" if cap is None else
+                     f" (capacity {'>= ' if blk.get('capacity_lower_bound') else ''}{cap:g})")
+        ax.errorbar(x, y, yerr=err, marker="o", ms=4, capsize=3, color=colour, label=label)
+        over = [lv for lv in pts if not lv["undersaturated"]]
+        if over:
+            ax.scatter([lv["rate_veh_h"] for lv in over],
+                       [lv["delay_s_per_km_mean"]["mean"] for lv in over],
+                       marker="x", s=50, color=colour, zorder=4)
+        ref = blk.get("reference_delay_s_per_km")
+        if ref is not None:
+            ax.hlines(factor * ref, min(x), max(x), colors=colour, linestyles=":", lw=0.9)
+        if cap is not None:
+            y_cap = next(lv["delay_s_per_km_mean"]["mean"] for lv in pts
+                         if lv["rate_veh_h"] == cap)
+            ax.scatter([cap], [y_cap], s=180, facecolors="none", edgecolors=colour,
+                       linewidths=1.8, zorder=5)
+            if blk.get("capacity_lower_bound"):
+                ax.annotate("", xy=(cap + 60, y_cap), xytext=(cap + 8, y_cap),
+                            arrowprops={"arrowstyle": "->", "color": colour})
+    ax.set_xlabel("demand per entry [veh/h]")
+    ax.set_ylabel("delay [s/km]")
+    ax.set_title(f"{title}: ring = capacity, x = over it, dotted = "
+                 f"{factor:g} x delay at {report.get('reference_rate_veh_h', 0):g} veh/h",
+                 fontsize=8)
+    ax.legend(fontsize=7)
+    return _save(fig, path)

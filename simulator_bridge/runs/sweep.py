@@ -10,6 +10,15 @@ pairs each Kuramoto run with the best baseline of its demand level (lowest mean 
 seeds) on the same seed and gives the mean and 95 % t-interval of the reductions per level.
 A demand level the designed operating point cannot serve (``DesignError``) is recorded as
 ``status = "infeasible"`` with the reason, not dropped.
+
+The fixed-time baseline is re-timed for each demand level: its plan is keyed by
+:func:`simulator_bridge.runs.tune_baseline.plan_key`, which hashes the demand (rate, duration,
+turn share; not the seed), so every level has its own plan, tuned on the calibration seeds at
+that level's demand (or read from the cache or the shipped plans). :func:`level_plans` tunes or
+reads them once per level in the calling process before the runs are dispatched (workers would
+otherwise tune the same plan side by side), and each baseline task carries its plan; the row
+names it (``signal_plan_key``, ``signal_plan_cycle_s``, ``signal_plan_oversaturated``).
+:mod:`simulator_bridge.runs.capacity` turns the rows into each controller's capacity.
 """
 
 from __future__ import annotations
@@ -24,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from agent.scenario.model import Scenario
+    from simulator_bridge.baselines.signal_plan import SignalPlan
 
 from simulator_bridge.evaluation.compare import METRICS, best_baseline, ci_block, reduction
 
@@ -49,6 +59,10 @@ ROW_METRICS = (
     "pet_s_p01",
     "pet_share_lt_1s",
     "slot_misses",
+    "vehicles_total",
+    "vehicles_finished",
+    "entry_delay_s_mean",
+    "entry_queue_max_veh",
     "wall_s",
 )
 
@@ -101,13 +115,16 @@ def run_task(task: Task, out_dir: str) -> dict[str, Any]:
     return row
 
 
-def compute_row(task: Task, sc: Scenario) -> dict[str, Any]:
+def compute_row(task: Task, sc: Scenario, plan: SignalPlan | None = None) -> dict[str, Any]:
     """The result row of one task on its scenario ``sc`` (:func:`task_scenario`); no I/O, so
-    any executor's worker can run it (the entry point of every executor's tasks)."""
+    any executor's worker can run it (the entry point of every executor's tasks). ``plan``:
+    the fixed-time baseline's plan of the task's level (:func:`level_plans`); None: the run
+    finds it itself (:func:`simulator_bridge.runs.simulate.scenario_baseline_plan`)."""
     from agent.design.network_design import DesignError, design
     from agent.scenario.model import scenario_sha256
     from simulator_bridge.baselines.signal_plan import WebsterError
     from simulator_bridge.runs.simulate import run, summarize
+    from simulator_bridge.runs.tune_baseline import check_evaluation_seed
 
     row: dict[str, Any] = {
         "scenario": sc.name,
@@ -124,8 +141,19 @@ def compute_row(task: Task, sc: Scenario) -> dict[str, Any]:
             design_speed_mps=dsg.speed_mps,
             safety_gap_s=dsg.safety_gap_s,
         )
-        summ = summarize(run(sc, task.controller, record=False))
+        if plan is not None and task.controller == "baseline" and sc.baseline.plan == "webster":
+            check_evaluation_seed(sc)  # as run() does when it finds the plan itself
+        summ = summarize(run(sc, task.controller, record=False,
+                             plan=plan if task.controller == "baseline" else None))
         row.update({k: summ.get(k) for k in ROW_METRICS})
+        bp = summ.get("baseline_plan")
+        if task.controller == "baseline" and isinstance(bp, dict):
+            sp = summ.get("signal_plan")
+            row.update(
+                signal_plan_key=sp.get("plan_key") if isinstance(sp, dict) else None,
+                signal_plan_cycle_s=bp.get("cycle_s"),
+                signal_plan_oversaturated=bp.get("oversaturated"),
+            )
     except DesignError as err:
         row.update(status="infeasible", reason=str(err).splitlines()[0][:300])
     except WebsterError as err:
@@ -180,13 +208,16 @@ def run_sweep(
     executor: str = "local",
     address: str | None = None,
     progress: Callable[[int], Any] | None = None,
+    plan_progress: Callable[[str], Any] | None = None,
 ) -> list[dict[str, Any]]:
     """Run the pending tasks on ``executor`` (:func:`simulator_bridge.runs.executors.open_executor`:
     ``local`` with ``jobs`` processes, default all cores; ``dask`` or ``ray``, at ``address``
     or started here) and return every row, in task order whatever the executor.
 
-    The workers compute rows (:func:`compute_row`, scenarios sent with the task); this process
-    writes each row as soon as its task finishes, so an interrupted sweep resumes from them."""
+    The workers compute rows (:func:`compute_row`, scenarios and the baseline's plan of each
+    level, :func:`level_plans`, sent with the task); this process writes each row as soon as its
+    task finishes, so an interrupted sweep resumes from them. ``plan_progress`` hears the
+    plan tuning's steps."""
     from simulator_bridge.runs.executors import open_executor
 
     todo = pending(all_tasks, out_dir)
@@ -196,13 +227,56 @@ def run_sweep(
             k = (t.scenario, t.rate_veh_h, t.seed)
             if k not in scenarios:
                 scenarios[k] = task_scenario(t)
-        calls = [(t, scenarios[(t.scenario, t.rate_veh_h, t.seed)]) for t in todo]
+        plans = level_plans(todo, plan_progress)
+        calls = [
+            (t, scenarios[(t.scenario, t.rate_veh_h, t.seed)],
+             plans.get((t.scenario, t.rate_veh_h)) if t.controller == "baseline" else None)
+            for t in todo
+        ]
         with open_executor(executor, jobs=jobs, address=address) as run_all:
-            for (t, _), row in run_all(compute_row, calls):
+            for (t, *_), row in run_all(compute_row, calls):
                 write_row(t, row, out_dir)
                 if progress is not None:
                     progress(1)
     return load_rows(all_tasks, out_dir)
+
+
+def level_plans(
+    todo: Sequence[Task], progress: Callable[[str], Any] | None = None
+) -> dict[tuple[str, float], SignalPlan]:
+    """The fixed-time baseline's plan of each (scenario, level) of the baseline tasks in
+    ``todo``, read or tuned here once (module note); a level without a plan (the design refuses
+    its demand, or Webster has none) is left out, and its tasks record why."""
+    from agent.design.network_design import DesignError
+    from simulator_bridge.baselines.signal_plan import WebsterError
+    from simulator_bridge.runs.simulate import scenario_baseline_plan
+
+    plans: dict[tuple[str, float], SignalPlan] = {}
+    seen: set[tuple[str, float]] = set()
+    for t in todo:
+        k = (t.scenario, t.rate_veh_h)
+        if t.controller != "baseline" or k in seen:
+            continue
+        seen.add(k)
+        try:
+            plans[k] = scenario_baseline_plan(task_scenario(t), progress=_tagged(progress, t))
+        except (DesignError, WebsterError):
+            continue
+    return plans
+
+
+def _tagged(
+    progress: Callable[[str], Any] | None, task: Task
+) -> Callable[[str], None] | None:
+    """``progress`` with each message prefixed by the task's level."""
+    if progress is None:
+        return None
+    say = progress
+
+    def tagged(msg: str) -> None:
+        say(f"{task.rate_veh_h:g} veh/h plan: {msg}")
+
+    return tagged
 
 
 def load_rows(all_tasks: Sequence[Task], out_dir: Path) -> list[dict[str, Any]]:
