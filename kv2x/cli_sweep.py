@@ -63,6 +63,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="with --executor dask: a running scheduler tcp://HOST:PORT (default: a local "
         "cluster on 127.0.0.1, closed at the end); with ray: a Ray cluster address",
     )
+    p.add_argument(
+        "--plan-cache",
+        default=None,
+        help="directory of cached baseline signal plans, one per demand level (default "
+        "~/.cache/kv2x/signal_plans)",
+    )
     p.add_argument("--out", default="out/sweep", help="output directory (resumes if it exists)")
     p.set_defaults(func=_cmd_sweep)
 
@@ -102,7 +108,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         with tqdm(total=len(todo), unit="run", disable=not todo) as bar:
             rows = run_sweep(
                 all_tasks, out, jobs=args.jobs, executor=args.executor, address=args.address,
-                progress=bar.update, plan_progress=bar.write,
+                progress=bar.update, plan_progress=bar.write, plan_cache_dir=args.plan_cache,
             )
     except ExecutorError as err:
         print(f"kv2x sweep: {err}", file=sys.stderr)

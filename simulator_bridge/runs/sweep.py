@@ -209,6 +209,7 @@ def run_sweep(
     address: str | None = None,
     progress: Callable[[int], Any] | None = None,
     plan_progress: Callable[[str], Any] | None = None,
+    plan_cache_dir: str | Path | None = None,
 ) -> list[dict[str, Any]]:
     """Run the pending tasks on ``executor`` (:func:`simulator_bridge.runs.executors.open_executor`:
     ``local`` with ``jobs`` processes, default all cores; ``dask`` or ``ray``, at ``address``
@@ -217,7 +218,8 @@ def run_sweep(
     The workers compute rows (:func:`compute_row`, scenarios and the baseline's plan of each
     level, :func:`level_plans`, sent with the task); this process writes each row as soon as its
     task finishes, so an interrupted sweep resumes from them. ``plan_progress`` hears the
-    plan tuning's steps."""
+    plan tuning's steps; ``plan_cache_dir``: where plans are cached (default
+    ``~/.cache/kv2x/signal_plans``)."""
     from simulator_bridge.runs.executors import open_executor
 
     todo = pending(all_tasks, out_dir)
@@ -227,7 +229,7 @@ def run_sweep(
             k = (t.scenario, t.rate_veh_h, t.seed)
             if k not in scenarios:
                 scenarios[k] = task_scenario(t)
-        plans = level_plans(todo, plan_progress)
+        plans = level_plans(todo, plan_progress, plan_cache_dir)
         calls = [
             (t, scenarios[(t.scenario, t.rate_veh_h, t.seed)],
              plans.get((t.scenario, t.rate_veh_h)) if t.controller == "baseline" else None)
@@ -242,7 +244,9 @@ def run_sweep(
 
 
 def level_plans(
-    todo: Sequence[Task], progress: Callable[[str], Any] | None = None
+    todo: Sequence[Task],
+    progress: Callable[[str], Any] | None = None,
+    plan_cache_dir: str | Path | None = None,
 ) -> dict[tuple[str, float], SignalPlan]:
     """The fixed-time baseline's plan of each (scenario, level) of the baseline tasks in
     ``todo``, read or tuned here once (module note); a level without a plan (the design refuses
@@ -259,7 +263,9 @@ def level_plans(
             continue
         seen.add(k)
         try:
-            plans[k] = scenario_baseline_plan(task_scenario(t), progress=_tagged(progress, t))
+            plans[k] = scenario_baseline_plan(
+                task_scenario(t), plan_cache_dir, progress=_tagged(progress, t)
+            )
         except (DesignError, WebsterError):
             continue
     return plans
