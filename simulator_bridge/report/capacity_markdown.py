@@ -50,6 +50,15 @@ def capacity_markdown(report: Mapping[str, Any], title: str) -> str:
                 f"| {lv['counted_unfinished_total']} | {safety} | {_num(lv['pet_s_min'], '.2f')} "
                 f"| {'yes' if lv['undersaturated'] else 'no: ' + str(lv['why_not'])} |"
             )
+    points = []
+    first: Mapping[str, Any] = next(iter(report["controllers"].values()), {})
+    for lv in first.get("levels", []):
+        if lv.get("wavelength_m") is not None:
+            points.append(f"{lv['rate_veh_h']:g} veh/h: lambda = {lv['wavelength_m']:.1f} m, "
+                          f"v_d = {lv['design_speed_mps']:.2f} m/s, g = {lv['safety_gap_s']:.2f} s")
+    if points:
+        lines += ["", "Designed operating point per level (chosen from the demand): "
+                  + "; ".join(points) + "."]
     lines += ["", f"Capacity (reference level {ref:g} veh/h per entry):", "",
               "| controller | capacity [veh/h per entry] | first level over | why |",
               "|---|---:|---:|---|"]

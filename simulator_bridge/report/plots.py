@@ -11,6 +11,9 @@ controller name, the counterparts of the paper's figures:
 * ``energy_losses.png``: mean brake / drag / rolling energy losses (Fig. EnergyExp);
 * ``coherence.png``: the Kuramoto order parameter r(t).
 
+:func:`plot_capacity` draws a demand sweep's ``sweep_capacity.png`` (``kv2x sweep``): delay
+against demand per controller with each controller's capacity marked.
+
 ``kv2x simulate`` and ``kv2x sumo run`` (SUMO as the plant, trajectories observed from SUMO) both
 draw their plots with it. matplotlib (Agg backend) is imported lazily inside the plotting
 functions, so importing this module stays cheap.

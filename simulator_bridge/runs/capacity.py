@@ -52,6 +52,8 @@ MEAN_METRICS = (
 SAFETY_COUNTERS = ("collisions", "headway_violations", "conflicts")
 #: Gaps whose minimum over the seeds is reported [s].
 MIN_GAPS = ("min_conflict_gap_s", "pet_s_min")
+#: The designed operating point of the level (chosen from the demand).
+DESIGN_KEYS = ("wavelength_m", "design_speed_mps", "safety_gap_s")
 
 
 def throughput_share(row: Mapping[str, Any]) -> float | None:
@@ -103,6 +105,8 @@ def level_stats(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     for key in MIN_GAPS:
         gaps = [float(r[key]) for r in ok if r.get(key) is not None]
         out[key] = min(gaps) if gaps else None
+    for key in DESIGN_KEYS:  # the level's operating point (the same on every seed)
+        out[key] = next((r[key] for r in rows if r.get(key) is not None), None)
     return out
 
 
