@@ -394,8 +394,9 @@ def plot_capacity(report: Mapping[str, Any], path: Path, title: str) -> Path | N
     """Delay [s/km] against demand per controller (mean, error bars one sample standard
     deviation over the seeds) from a sweep's capacity block
     (:func:`simulator_bridge.runs.capacity.capacity_report`), each controller's capacity
-    marked by a ring (a ring with an arrow when it is only a lower bound) and its limit
-    (twice its delay at the reference level) as a dotted line; None when nothing ran."""
+    marked by a ring (a ring with an arrow when it is only a lower bound), its limit
+    (twice its delay at the reference level) as a dotted line, and a level where no
+    controller ran (the design refused its demand) as a dashed line; None when nothing ran."""
     ctrls = report.get("controllers") or {}
     if not any(lv["status"] == "ok" for blk in ctrls.values() for lv in blk["levels"]):
         return None
@@ -430,6 +431,12 @@ def plot_capacity(report: Mapping[str, Any], path: Path, title: str) -> Path | N
             if blk.get("capacity_lower_bound"):
                 ax.annotate("", xy=(cap + 60, y_cap), xytext=(cap + 8, y_cap),
                             arrowprops={"arrowstyle": "->", "color": colour})
+    for rate in report.get("rates_veh_h") or []:  # levels where no controller ran
+        if all(lv["status"] != "ok" for blk in ctrls.values() for lv in blk["levels"]
+               if lv["rate_veh_h"] == rate):
+            ax.axvline(rate, color="grey", linestyle="--", lw=0.8)
+            ax.text(rate, 0.5, " not run (no design)", transform=ax.get_xaxis_transform(),
+                    rotation=90, ha="right", va="center", fontsize=7, color="grey")
     ax.set_xlabel("demand per entry [veh/h]")
     ax.set_ylabel("delay [s/km]")
     ax.set_title(f"{title}: ring = capacity, x = over it, dotted = "

@@ -205,3 +205,16 @@ def test_sweep_seed_set_flags(capsys: pytest.CaptureFixture[str]) -> None:
     assert "--seed-set evaluation" in capsys.readouterr().err
     with pytest.raises(SystemExit):  # not a sweep's set (argparse refuses the choice)
         main(["sweep", "--seed-set", "calibration"])
+
+
+def test_capacity_plot_draws_what_ran_and_nothing_when_nothing_ran(tmp_path: Path) -> None:
+    from simulator_bridge.report.plots import plot_capacity
+
+    rep = capacity_report(_sweep({"baseline": {250: 20.0, 500: 50.0, 1000: "X"},
+                                  "kuramoto": {250: 10.0, 500: 12.0, 1000: "X"}}))
+    path = plot_capacity(rep, tmp_path / "cap.png", "hand-made")
+    assert path is not None and path.stat().st_size > 1000
+    none_ran = capacity_report(_sweep({"kuramoto": {250: "X"}}))
+    assert none_ran["controllers"]["kuramoto"]["capacity_veh_h"] is None
+    assert plot_capacity(none_ran, tmp_path / "none.png", "none") is None
+    assert not (tmp_path / "none.png").exists()
