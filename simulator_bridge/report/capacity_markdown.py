@@ -26,19 +26,20 @@ def capacity_markdown(report: Mapping[str, Any], title: str) -> str:
         f"# {title}: demand sweep and capacity",
         "",
         f"Rule: {report['rule']}. Mean ± sample standard deviation over the seeds; "
-        "throughput = counted vehicles that finished / counted vehicles; safety counters "
+        "throughput = counted vehicles that finished / counted vehicles; entry delay = time "
+        "lost before the first box, entry queue included; safety counters "
         "summed over the seeds (collisions / headway violations / conflicts); min PET over "
         "the seeds.",
         "",
         "| controller | veh/h | seeds | delay [s/km] | / ref | fuel [g] | throughput [%] "
-        "| unfinished | coll / hw / confl | min PET [s] | undersaturated |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---|",
+        "| entry delay [s] | unfinished | coll / hw / confl | min PET [s] | undersaturated |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---|",
     ]
     for c, blk in report["controllers"].items():
         for lv in blk["levels"]:
             if lv["status"] != "ok":
                 lines.append(f"| {c} | {lv['rate_veh_h']:g} | 0 | {lv['status']}: "
-                             f"{str(lv.get('reason'))[:80]} | | | | | | | no |")
+                             f"{str(lv.get('reason'))[:80]} | | | | | | | | no |")
                 continue
             safety = " / ".join(_num(lv.get(k), "d") for k in
                                 ("collisions", "headway_violations", "conflicts"))
@@ -47,6 +48,7 @@ def capacity_markdown(report: Mapping[str, Any], title: str) -> str:
                 f"| {_mean_sd(lv['delay_s_per_km_mean'])} | {_num(lv['delay_ratio'], '.2f')} "
                 f"| {_mean_sd(lv['fuel_g_mean'])} "
                 f"| {_mean_sd(lv['throughput_share'], '.1f', 100.0)} "
+                f"| {_mean_sd(lv['entry_delay_s_mean'])} "
                 f"| {lv['counted_unfinished_total']} | {safety} | {_num(lv['pet_s_min'], '.2f')} "
                 f"| {'yes' if lv['undersaturated'] else 'no: ' + str(lv['why_not'])} |"
             )
