@@ -50,15 +50,17 @@ from agent.design.network import Network
 from agent.design.network_design import Design
 from agent.safety.slot_reservation import SlotReservation, route_slots
 
-#: Shifts of the entry crest tried before a vehicle waits outside (the default of
-#: ``kv2x simulate --controller kuramoto-slots``; chosen on calibration seeds, see
-#: docs/results/wave_slots.md).
+#: Shifts of the entry crest tried before a vehicle waits outside. Chosen on calibration seeds
+#: 1000003-1000006 of paper-safe (``bench/tune_wave_slots.py``, docs/results/wave_slots.md): mean
+#: delay 41.1-41.5 / 40.1-41.1 / 40.1-40.8 s/km at 3 / 5 / 8; 5 (8 gained nothing).
 MAX_DEFER_WAVES = 5
 #: Least bumper-to-bumper time gap of two vehicles of one lane at the design speed [s]: a
 #: follower at 0.55 s (the paper's lambda/2 = 10 m at 10 m/s) is slowed by the car-following
 #: rule whenever its leader slows, and misses its crest.
 LANE_TIME_GAP_S = 1.0
-#: Extra crests a vehicle may be granted on a link by slowing on it (0: none).
+#: Extra crests a vehicle may be granted on a link by slowing on it (0: none). Up to 2 cut the
+#: mean delay by 1.5-2.5 s/km on the calibration seeds but cost 0.8 g of fuel per vehicle and
+#: brought the least PET to 0.95-0.98 s (slower crossings occupy the box longer), so 0.
 MAX_LINK_WAVES = 0
 
 

@@ -76,10 +76,12 @@ def attach_slot_reservation(
 
 
 #: Share by which ``kuramoto-slots`` lowers the design speed on its half-wave clock, so that
-#: the crossing gap ``(lambda/2 - S)/v`` has a tracking margin over ``g`` (interpolated PET of
-#: granted crossings fell to 0.993 s against g = 1.0 s without it; chosen on calibration seeds,
-#: docs/results/wave_slots.md).
-WAVE_SLOT_SPEED_MARGIN = 0.02
+#: the crossing gap ``(lambda/2 - S)/v`` has a tracking margin over ``g``. Chosen on
+#: calibration seeds 1000003-1000006 (``bench/tune_wave_slots.py``, docs/results/wave_slots.md):
+#: least interpolated PET 1.016 / 1.031 / 1.030 s at 0.02 / 0.03 / 0.04 on paper-safe (g = 1 s;
+#: 0.99 s on some seeds at 0.01-0.02), 0.399 / 0.408 / 0.411 s at 0 / 0.02 / 0.03 on paper
+#: (g = 0.4 s); the smallest margin that kept g with room on both.
+WAVE_SLOT_SPEED_MARGIN = 0.03
 
 
 def wave_slot_design(scenario: Scenario, dsg: Design) -> Design:
@@ -150,12 +152,12 @@ def follow_grants(
     if slot_miss is not None and slot_miss.any():
         tp = kur.tracker_params
         for j in np.flatnonzero(slot_miss).tolist():
-            seg = int(obs.seg[j])
+            miss_seg = int(obs.seg[j])
             # what it can still reach: half its acceleration limit (jerk and comfort),
             # at most the tracker's top speed
-            first = wave.earliest_slot(seg, obs.t_s, -float(obs.s_m[j]), float(obs.v_mps[j]),
-                                       0.5 * tp.a_max_mps2, tp.v_max_mps)
-            moved.extend(wave.regrant(int(obs.ids[j]), seg, first))
+            first = wave.earliest_slot(miss_seg, obs.t_s, -float(obs.s_m[j]),
+                                       float(obs.v_mps[j]), 0.5 * tp.a_max_mps2, tp.v_max_mps)
+            moved.extend(wave.regrant(int(obs.ids[j]), miss_seg, first))
     for vid in dict.fromkeys(moved):
         seg = seg_of.get(vid)
         if seg is None:
