@@ -297,7 +297,7 @@ CALLERS = {
     "tracker.plan": ("batch.py", "_analytic"),
     "tracker.fallback": ("fallback.py", "fallback_rollout"),
     "tracker.qp_batch(prepare)": ("qp_batch.py", "_prepare_compiled"),
-    "tracker.qp_batch(finish)": ("qp_batch.py", "_finish_compiled"),
+    "tracker.qp_batch(finish)": ("qp_batch.py", "_finish"),
     "tracker.guard (numpy)": ("fallback.py", "guard_jerk"),
     "coordination.step (numpy)": ("phase.py", "coordination_step_all_to_all"),
     "coordination.reset (numpy)": ("phase.py", "_apply_reset"),

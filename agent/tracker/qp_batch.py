@@ -161,9 +161,8 @@ class BatchDenseQp:
 
         t1 = time.perf_counter()
         ok = status == 1
-        finish = self._finish_compiled if compiled else self._finish_numpy
-        jerk, states, accepted, term = finish(
-            x0, u_out, ok, time_to_go_s, v_d_mps, lead, k_t, target
+        jerk, states, accepted, term = self._finish(
+            compiled, x0, u_out, ok, time_to_go_s, v_d_mps, lead, k_t, target
         )
         for i in np.flatnonzero(accepted).tolist():
             memories[i].last_u = jerk[i]
@@ -260,29 +259,6 @@ class BatchDenseQp:
         )
         return bu, bl, sense, warm, f, k_t, target
 
-    def _finish_compiled(
-        self, x0: FloatArray, u: FloatArray, solved: NDArray[np.bool_], t_go: FloatArray,
-        v_d: float, lead: FloatArray | None, k_t: IntArray, target: FloatArray,
-    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], FloatArray]:
-        """:meth:`_finish_numpy` as one compiled loop (:mod:`agent.tracker.qp_batch_kernel`)."""
-        from agent.tracker import qp_batch_kernel as kq
-
-        p, h, m = self._p, self._h, x0.shape[0]
-        tol = POST_CHECK_TOL
-        cst = np.array([
-            p.jerk_min_mps3, p.jerk_max_mps3, min(p.v_min_mps, v_d) - tol,
-            max(p.v_max_mps, v_d) + tol, p.a_min_mps2 - tol, p.a_max_mps2 + tol, p.headway_m, tol,
-        ])
-        jerk, states = np.empty((m, h)), np.empty((m, h, 3))
-        accepted, term = np.empty(m, dtype=np.bool_), np.empty((m, 3))
-        kq.finish(
-            np.ascontiguousarray(x0), u, solved, np.ascontiguousarray(t_go),
-            self._no_lead if lead is None else np.ascontiguousarray(lead), lead is not None,
-            k_t, target, self._phi_stack, self._gamma_stack, cst,
-            bool(p.check_headway_after_arrival), self._t_grid, jerk, states, accepted, term,
-        )
-        return jerk, states, accepted, term
-
     def _prepare_numpy(
         self, x0: FloatArray, time_to_go_s: FloatArray, v_d_mps: float,
         leader_s_m: FloatArray | None, relaxed: NDArray[np.bool_], start: FloatArray,
@@ -364,12 +340,33 @@ class BatchDenseQp:
             warm_sense[wi] = ws
         return bu, bl, sense, warm_sense, f, k_t, target
 
-    def _finish_numpy(
-        self, x0: FloatArray, u_out: FloatArray, ok: NDArray[np.bool_], time_to_go_s: FloatArray,
-        v_d_mps: float, leader_s_m: FloatArray | None, k_t: IntArray, target: FloatArray,
+    def _finish(
+        self, compiled: bool, x0: FloatArray, u_out: FloatArray, ok: NDArray[np.bool_],
+        time_to_go_s: FloatArray, v_d_mps: float, leader_s_m: FloatArray | None, k_t: IntArray,
+        target: FloatArray,
     ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], FloatArray]:
-        """Clipped jerks, exact roll-outs (NaN where not solved), acceptance and terminal errors."""
+        """Clipped jerks, exact roll-outs (NaN where not solved), acceptance and terminal errors;
+        as array ops, or with ``compiled`` as one compiled loop
+        (:mod:`agent.tracker.qp_batch_kernel`, the same results)."""
         p, h, m = self._p, self._h, x0.shape[0]
+        if compiled:
+            from agent.tracker import qp_batch_kernel as kq
+
+            tol = POST_CHECK_TOL
+            cst = np.array([
+                p.jerk_min_mps3, p.jerk_max_mps3, min(p.v_min_mps, v_d_mps) - tol,
+                max(p.v_max_mps, v_d_mps) + tol, p.a_min_mps2 - tol, p.a_max_mps2 + tol,
+                p.headway_m, tol,
+            ])
+            jerk, states = np.empty((m, h)), np.empty((m, h, 3))
+            accepted, term = np.empty(m, dtype=np.bool_), np.empty((m, 3))
+            kq.finish(
+                np.ascontiguousarray(x0), u_out, ok, np.ascontiguousarray(time_to_go_s),
+                self._no_lead if leader_s_m is None else np.ascontiguousarray(leader_s_m),
+                leader_s_m is not None, k_t, target, self._phi_stack, self._gamma_stack, cst,
+                bool(p.check_headway_after_arrival), self._t_grid, jerk, states, accepted, term,
+            )
+            return jerk, states, accepted, term
         jerk = np.where(ok[:, None], np.clip(u_out, p.jerk_min_mps3, p.jerk_max_mps3), np.nan)
         flat = x0 @ self._phi_t + np.nan_to_num(jerk) @ self._gamma_t
         states = flat.reshape(m, h, 3)

@@ -271,7 +271,7 @@ def baseline_accel(  # noqa: PLR0913 - the reference's inputs, flat
     a_obs: FloatArray, leader: IntArray, leader_s: FloatArray, same_seg: NDArray[np.bool_],
     next_seg: IntArray, v_des: FloatArray, seg_table: IntArray, length_m: FloatArray,
     box_m: FloatArray, move_length_m: FloatArray, n_on_seg: IntArray, box_occ: IntArray,
-    states: IntArray, crossing: FloatArray, latch_inter: IntArray,
+    plan: FloatArray, states: IntArray, crossing: FloatArray, latch_inter: IntArray,
     latch_stop: NDArray[np.bool_], latch_t: FloatArray, gp: FloatArray,
 ) -> tuple[FloatArray, int]:
     """Acceleration command [m/s^2] per observed vehicle (see the module docstring), and 0;
@@ -284,7 +284,11 @@ def baseline_accel(  # noqa: PLR0913 - the reference's inputs, flat
     BRAKING, EMERGENCY_BRAKING, OVERSHOOT, STOP_MARGIN, BOX_STOP_CLEAR)`` of
     :mod:`simulator_bridge.baselines.signalised`.
     ``states``/``crossing`` are the lights' ``(I, 2)`` codes and crossing-green times (only
-    read for vehicles before a stop line). The latch arrays are updated in place."""
+    read for vehicles before a stop line); or, where ``plan`` is not empty, a fixed-time plan
+    whose states :func:`plan_codes` gives in the same call (``plan``: ``(cycle, amber,
+    all_red)`` then the horizontal greens, vertical greens and offsets of the ``I``
+    intersections [s], shape ``(3 + 3 I,)``; ``states``/``crossing`` are then not read). The
+    latch arrays are updated in place."""
     a_max, b, b_hat, tau, veh_len, min_gap = gp[0], gp[1], gp[2], gp[3], gp[4], gp[5]
     emergency, stop_margin = gp[11], gp[13]
     n = ids.size
@@ -294,6 +298,12 @@ def baseline_accel(  # noqa: PLR0913 - the reference's inputs, flat
             need = ids[i] + 1
     if need:
         return np.empty(0), need
+    if plan.size:
+        n_i = (plan.size - 3) // 3
+        states, _, crossing = plan_codes(
+            t_s, plan[0], plan[1], plan[2], plan[3 : 3 + n_i], plan[3 + n_i : 3 + 2 * n_i],
+            plan[3 + 2 * n_i :],
+        )
     down_of = seg_table[0]
     acc = np.empty(n)
     for i in range(n):
@@ -330,45 +340,3 @@ def baseline_accel(  # noqa: PLR0913 - the reference's inputs, flat
             ai = _hold_short_1(ai, vi, dist, short_m, box, dt_s, gp)
         acc[i] = ai
     return acc, 0
-
-
-@_jit
-def baseline_accel_fixed(  # noqa: PLR0913
-    t_s: float,
-    dt_s: float,
-    ids: IntArray,
-    seg: IntArray,
-    s_m: FloatArray,
-    v: FloatArray,
-    a_obs: FloatArray,
-    leader: IntArray,
-    leader_s: FloatArray,
-    same_seg: NDArray[np.bool_],
-    next_seg: IntArray,
-    v_des: FloatArray,
-    seg_table: IntArray,
-    length_m: FloatArray,
-    box_m: FloatArray,
-    move_length_m: FloatArray,
-    n_on_seg: IntArray,
-    box_occ: IntArray,
-    plan: FloatArray,
-    latch_inter: IntArray,
-    latch_stop: NDArray[np.bool_],
-    latch_t: FloatArray,
-    gp: FloatArray,
-) -> tuple[FloatArray, int]:
-    """:func:`baseline_accel` under a fixed-time plan, its states from :func:`plan_codes` in
-    the same call. ``plan``: ``(cycle, amber, all_red)`` then the horizontal greens, vertical
-    greens and offsets of the ``I`` intersections [s], shape ``(3 + 3 I,)``."""
-    n_i = (plan.size - 3) // 3
-    states, _, crossing = plan_codes(
-        t_s, plan[0], plan[1], plan[2], plan[3 : 3 + n_i], plan[3 + n_i : 3 + 2 * n_i],
-        plan[3 + 2 * n_i :],
-    )
-    return baseline_accel(
-        t_s, dt_s, ids, seg, s_m, v, a_obs, leader, leader_s, same_seg, next_seg, v_des,
-        seg_table, length_m, box_m, move_length_m, n_on_seg, box_occ, states, crossing, latch_inter,
-        latch_stop,
-        latch_t, gp,
-    )

@@ -69,6 +69,12 @@ BRAKING_MPS2 = -0.5
 #: Share of the time to the crossing green a driver going on amber plans to need (safety margin).
 AMBER_CLEAR_MARGIN = 0.85
 
+# The compiled step's unused inputs: no fixed-time plan (the lights' codes are passed), or no
+# codes (the plan is evaluated in the kernel).
+_NO_PLAN = np.empty(0)
+_NO_CODES = np.empty((0, 2), dtype=np.int64)
+_NO_TIMES = np.empty((0, 2))
+
 
 def arterial_offsets(net: Network, plan: FixedTimePlan, speed_mps: float) -> FloatArray:
     """Per-intersection offsets [s]: green wave along every horizontal road's direction."""
@@ -253,10 +259,10 @@ class BaselineController:
         for _ in range(2):  # a second time only after growing the latch arrays
             latch = (self._latch_inter, self._latch_stop, self._latch_t, self._gp)
             if self._plan is not None:
-                acc, need = self._k.baseline_accel_fixed(*args, self._plan, *latch)
+                plan, states, crossing = self._plan, _NO_CODES, _NO_TIMES
             else:
-                states, crossing = self._light_codes(obs.t_s)
-                acc, need = self._k.baseline_accel(*args, states, crossing, *latch)
+                plan, (states, crossing) = _NO_PLAN, self._light_codes(obs.t_s)
+            acc, need = self._k.baseline_accel(*args, plan, states, crossing, *latch)
             if not need:
                 break
             self._ensure_latch(obs.ids)

@@ -152,17 +152,25 @@ class ZoneCrossings:
             i_id, ax, start = self._open.pop(v)
             self.intervals.append((i_id, ax, start, max(t_s, start), v))
 
-    def add(self, obs: Observation) -> None:
-        """Time the zone entries and exits between the previous observation and ``obs``."""
+    def _begin(self, obs: Observation) -> bool:
+        """Whether ``obs`` has vehicles to scan (the buffers then sized for its ids); without
+        any, the open visits are closed at its time."""
         ids = obs.ids
         if not ids.size:
             if self._open:
                 self._close_unseen(obs.t_s, ids)
-            return
+            return False
         self._grow(int(ids.max()) + 1)
+        return True
+
+    def add(self, obs: Observation) -> None:
+        """Time the zone entries and exits between the previous observation and ``obs``."""
         if not self.compiled:
             self.add_reference(obs)
             return
+        if not self._begin(obs):
+            return
+        ids = obs.ids
         net = self.net
         n = ids.size
         near, row = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
@@ -180,12 +188,9 @@ class ZoneCrossings:
 
     def add_reference(self, obs: Observation) -> None:
         """:meth:`add` in numpy (the reference the compiled scan is tested against)."""
-        ids = obs.ids
-        if not ids.size:
-            if self._open:
-                self._close_unseen(obs.t_s, ids)
+        if not self._begin(obs):
             return
-        self._grow(int(ids.max()) + 1)
+        ids = obs.ids
         mv = obs.move
         net = self.net
         t1 = float(obs.t_s)

@@ -240,19 +240,8 @@ class GridPlant:
 
     # ------------------------------------------------------------------ internals
     def _transitions(self) -> None:
-        if self.compiled:
-            idx = self._active_idx
-            if idx.size:
-                net, d = self.net, self.demand
-                left = self._k.transitions(
-                    self.x, idx, self.status, self.seg, self.move, self.hop, self.entered,
-                    self.t_exit, d.routes, d.route_moves, net.length_m, net.move_length_m,
-                    self.t_s, DONE,
-                )
-                if left:
-                    self._active_idx = np.flatnonzero(self.status == ACTIVE)
-            self._obs = None
-            return
+        # The compiled step does this inside its kernel (advance_and_move): this numpy form
+        # runs for the numpy step, and for the compiled plant only when no vehicle is active.
         for _ in range(4):  # at most a few stop lines per step (segments are >> v dt)
             idx = self._active_idx
             if idx.size == 0:

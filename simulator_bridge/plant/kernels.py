@@ -199,56 +199,23 @@ def observe_state(  # noqa: PLR0913
 
 
 @_jit_inline
-def advance_accel(x: FloatArray, idx: IntArray, acc: FloatArray, dt: float) -> None:
-    """Double-integrator step of the rows ``idx`` of ``x`` (position, speed, acceleration) in
-    place under ``acc`` (non-finite values as ``np.nan_to_num``), speed saturated at 0 (as the
-    numpy branch of :meth:`GridPlant.apply`)."""
-    for k in range(idx.size):
-        i = idx[k]
-        a = acc[k]
-        if np.isnan(a):
-            a = 0.0
-        elif a == math.inf:
-            a = _FMAX
-        elif a == -math.inf:
-            a = -_FMAX
-        x[i, 0] += x[i, 1] * dt + 0.5 * a * dt * dt
-        x[i, 1] += a * dt
-        x[i, 2] = a
-        if x[i, 1] < 0.0:
-            x[i, 1] = 0.0
-            x[i, 2] = max(x[i, 2], 0.0)
+def _finite(c: float) -> float:
+    """``c`` as ``np.nan_to_num`` puts it (NaN 0, infinities the largest finite floats)."""
+    if np.isnan(c):
+        return 0.0
+    if c == math.inf:
+        return _FMAX
+    if c == -math.inf:
+        return -_FMAX
+    return c
 
 
-@_jit_inline
-def advance_jerk(x: FloatArray, idx: IntArray, u: FloatArray, dt: float, c2: float,
-                 c3: float) -> None:
-    """Exact triple-integrator step of the rows ``idx`` of ``x`` in place under the jerks
-    ``u`` (non-finite values as ``np.nan_to_num``), as :func:`agent.tracker.dynamics.
-    triple_integrator_step` with ``c2 = dt**2 / 2`` and ``c3 = dt**3 / 6``; speed saturated
-    at 0 (the acceleration then no lower than 0), as :meth:`GridPlant.apply`."""
-    for k in range(idx.size):
-        i = idx[k]
-        j = u[k]
-        if np.isnan(j):
-            j = 0.0
-        elif j == math.inf:
-            j = _FMAX
-        elif j == -math.inf:
-            j = -_FMAX
-        s, v, a = x[i, 0], x[i, 1], x[i, 2]
-        x[i, 0] = s + v * dt + a * c2 + j * c3
-        x[i, 1] = v + a * dt + j * c2
-        x[i, 2] = a + j * dt
-        if x[i, 1] < 0.0:
-            x[i, 1] = 0.0
-            x[i, 2] = max(x[i, 2], 0.0)
-
-
-@_jit_inline
-def transitions(  # noqa: PLR0913
+@_jit
+def advance_and_move(  # noqa: PLR0913
     x: FloatArray,
     idx: IntArray,
+    cmd: FloatArray,
+    dt: float,
     status: NDArray[np.int8],
     seg: IntArray,
     move: IntArray,
@@ -261,9 +228,36 @@ def transitions(  # noqa: PLR0913
     move_length_m: FloatArray,
     t_s: float,
     done: int,
+    jerk: bool,
+    c2: float,
+    c3: float,
 ) -> int:
-    """Move the vehicles ``idx`` past their stop line onto their next segment (at most four
-    stop lines per step) or out of the network; returns how many left."""
+    """One plant step of the rows ``idx`` of ``x`` (position, speed, acceleration) in place,
+    as :meth:`GridPlant.apply` and its stop-line transitions; returns how many vehicles left.
+
+    ``cmd`` (non-finite values as ``np.nan_to_num``) are accelerations held over the step (a
+    double integrator), or with ``jerk`` jerks (the exact triple-integrator step of
+    :func:`agent.tracker.dynamics.triple_integrator_step`, ``c2 = dt**2 / 2``, ``c3 = dt**3 /
+    6``); the speed saturates at 0 (the acceleration then no lower than 0). Then the entered
+    flags are cleared and the vehicles past their stop line move onto their next segment (at
+    most four stop lines per step) or out of the network at the new time ``t_s``."""
+    for k in range(idx.size):
+        i = idx[k]
+        c = _finite(cmd[k])
+        if jerk:
+            s, v, a = x[i, 0], x[i, 1], x[i, 2]
+            x[i, 0] = s + v * dt + a * c2 + c * c3
+            x[i, 1] = v + a * dt + c * c2
+            x[i, 2] = a + c * dt
+        else:
+            x[i, 0] += x[i, 1] * dt + 0.5 * c * dt * dt
+            x[i, 1] += c * dt
+            x[i, 2] = c
+        if x[i, 1] < 0.0:
+            x[i, 1] = 0.0
+            x[i, 2] = max(x[i, 2], 0.0)
+    for i in range(entered.size):
+        entered[i] = False
     n_hops = routes.shape[1]
     left = 0
     for k in range(idx.size):
@@ -286,43 +280,6 @@ def transitions(  # noqa: PLR0913
             hop[j] += 1
             entered[j] = True
     return left
-
-
-@_jit
-def advance_and_move(  # noqa: PLR0913
-    x: FloatArray,
-    idx: IntArray,
-    acc: FloatArray,
-    dt: float,
-    status: NDArray[np.int8],
-    seg: IntArray,
-    move: IntArray,
-    hop: IntArray,
-    entered: NDArray[np.bool_],
-    t_exit: FloatArray,
-    routes: IntArray,
-    route_moves: IntArray,
-    length_m: FloatArray,
-    move_length_m: FloatArray,
-    t_s: float,
-    done: int,
-    jerk: bool,
-    c2: float,
-    c3: float,
-) -> int:
-    """:func:`advance_accel` (or, with ``jerk``, :func:`advance_jerk` with ``acc`` the jerks),
-    the entered flags cleared, then :func:`transitions` at the new time ``t_s``, in one call;
-    returns how many vehicles left."""
-    if jerk:
-        advance_jerk(x, idx, acc, dt, c2, c3)
-    else:
-        advance_accel(x, idx, acc, dt)
-    for i in range(entered.size):
-        entered[i] = False
-    return transitions(
-        x, idx, status, seg, move, hop, entered, t_exit, routes, route_moves, length_m,
-        move_length_m, t_s, done,
-    )
 
 
 @_jit

@@ -16,7 +16,7 @@ def qp_problems(p: TrackerParams, n: int) -> list[Problem]:
     """Bound-active problems of all three kinds: hard terminal, relaxed terminal, tail cost."""
     rng = np.random.default_rng(11)
     h = p.horizon_steps
-    out = []
+    out: list[Problem] = []
     for k in range(n):
         kind = k % 3
         if kind == 0:  # speed cap binds: arrive early from far away (hard terminal)

@@ -20,6 +20,7 @@ from simulator_bridge.baselines.signal_plan import FixedTimeLights, paper_plan, 
 from simulator_bridge.baselines.signalised import BaselineController
 from simulator_bridge.plant.demand import generate_demand
 from simulator_bridge.plant.gipps import desired_speeds_mps, gipps_speed, human_gipps
+from simulator_bridge.plant.grid import Observation
 from tests.simulator_bridge.plant.test_plant_kernels import loaded, random_state
 
 DSG = design(PAPER)
@@ -80,6 +81,21 @@ def controller(lights: FixedTimeLights, compiled: bool) -> BaselineController:
     return ctrl
 
 
+def assert_same_step(ctrls: list[BaselineController], obs: Observation, latch_inter: np.ndarray,
+                     latch_stop: np.ndarray, latch_t: np.ndarray) -> None:
+    """The numpy controller ``ctrls[0]`` and the compiled ``ctrls[1]``, both given the same
+    latched amber decisions, give the same commands and leave the same latches."""
+    for c in ctrls:
+        c._latch_inter[:] = latch_inter
+        c._latch_stop[:] = latch_stop
+        c._latch_t[:] = latch_t
+    ref = ctrls[0].step(obs)
+    got = ctrls[1].step(obs)
+    np.testing.assert_array_equal(got, ref)
+    for name in ("_latch_inter", "_latch_stop", "_latch_t"):
+        np.testing.assert_array_equal(getattr(ctrls[1], name), getattr(ctrls[0], name))
+
+
 @settings(max_examples=80, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.integers(0, 160), st.integers(0, 600))
 def test_baseline_step_kernel_equals_the_reference(seed: int, n: int, k: int) -> None:
@@ -96,15 +112,7 @@ def test_baseline_step_kernel_equals_the_reference(seed: int, n: int, k: int) ->
     latch_inter = np.where(rng.random(DEM.n) < 0.5, rng.integers(-1, N_INTER, DEM.n), -1)
     latch_stop = rng.random(DEM.n) < 0.5
     latch_t = t - rng.choice([0.1, 0.1, 0.3], DEM.n)
-    for c in ctrls:
-        c._latch_inter[:] = latch_inter
-        c._latch_stop[:] = latch_stop
-        c._latch_t[:] = latch_t
-    ref = ctrls[0].step(obs)
-    got = ctrls[1].step(obs)
-    np.testing.assert_array_equal(got, ref)
-    for name in ("_latch_inter", "_latch_stop", "_latch_t"):
-        np.testing.assert_array_equal(getattr(ctrls[1], name), getattr(ctrls[0], name))
+    assert_same_step(ctrls, obs, latch_inter, latch_stop, latch_t)
 
 
 @settings(max_examples=80, deadline=None)
@@ -137,15 +145,7 @@ def test_baseline_step_kernel_near_the_lines_in_the_clearance(seed: int, n: int,
     latch_inter[obs.ids[mine]] = down[mine]
     latch_stop = rng.random(DEM.n) < 0.5
     latch_t = t - rng.choice([0.1, 0.1, 0.1, 0.3], DEM.n)  # 0.3 s: an older event
-    for c in ctrls:
-        c._latch_inter[:] = latch_inter
-        c._latch_stop[:] = latch_stop
-        c._latch_t[:] = latch_t
-    ref = ctrls[0].step(obs)
-    got = ctrls[1].step(obs)
-    np.testing.assert_array_equal(got, ref)
-    for name in ("_latch_inter", "_latch_stop", "_latch_t"):
-        np.testing.assert_array_equal(getattr(ctrls[1], name), getattr(ctrls[0], name))
+    assert_same_step(ctrls, obs, latch_inter, latch_stop, latch_t)
 
 
 def test_latch_arrays_grow_to_the_vehicle_ids() -> None:
