@@ -5,11 +5,29 @@ from __future__ import annotations
 import json
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ParamSpec, TypeVar
 
 if TYPE_CHECKING:
     from agent.scenario.model import Scenario
+
+_P = ParamSpec("_P")
+_T = TypeVar("_T")
+
+
+def reported(
+    command: str, errors: tuple[type[Exception], ...], fn: Callable[_P, _T],
+    *args: _P.args, **kwargs: _P.kwargs,
+) -> _T | None:
+    """``fn(*args, **kwargs)``, or ``None`` once one of the ``errors`` it raised is reported as
+    ``kv2x <command>: <error>`` on stderr (the command then exits with status 2); ``fn`` itself
+    never returns None."""
+    try:
+        return fn(*args, **kwargs)
+    except errors as err:
+        print(f"kv2x {command}: {err}", file=sys.stderr)
+        return None
 
 
 def scenario_or_none(command: str, name: str) -> Scenario | None:
@@ -17,11 +35,7 @@ def scenario_or_none(command: str, name: str) -> Scenario | None:
     reported as ``kv2x <command>: <error>`` on stderr."""
     from agent.scenario.model import ScenarioError, load_scenario
 
-    try:
-        return load_scenario(name)
-    except ScenarioError as err:
-        print(f"kv2x {command}: {err}", file=sys.stderr)
-        return None
+    return reported(command, (ScenarioError,), load_scenario, name)
 
 
 def out_dir_problem(path: Path) -> str | None:

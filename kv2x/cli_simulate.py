@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
-from kv2x.cli_common import missing_extra, out_dir_or_none, scenario_or_none
+from kv2x.cli_common import missing_extra, out_dir_or_none, reported, scenario_or_none
 
 if TYPE_CHECKING:
     from agent.scenario.model import Scenario
@@ -144,11 +144,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     out = out_dir_or_none("simulate", args.out)
     if out is None:
         return 2
-    try:
-        results, runs = _run_controllers(scenario, controllers, args, jobs, out)
-    except (DesignError, ValueError) as err:
-        print(f"kv2x simulate: {err}", file=sys.stderr)
+    done = reported(
+        "simulate", (DesignError, ValueError), _run_controllers, scenario, controllers, args,
+        jobs, out,
+    )
+    if done is None:
         return 2
+    results, runs = done
     summary = _summary(scenario, controllers, results, runs, args, jobs)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     plots = []

@@ -21,7 +21,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from kv2x.cli_common import out_dir_or_none, scenario_or_none, sumo_summary_head
+from kv2x.cli_common import out_dir_or_none, reported, scenario_or_none, sumo_summary_head
 
 if TYPE_CHECKING:
     from simulator_bridge.runs.simulate import RunResult
@@ -159,10 +159,11 @@ def _cmd_export(args: argparse.Namespace) -> int:
     if loaded is None:
         return 2
     scenario, cfg = loaded
-    try:
-        exp = export_scenario(scenario, args.out, cfg=cfg, sumo_home_dir=_home(args))  # type: ignore[arg-type]
-    except (SumoError, DesignError) as err:
-        print(f"kv2x sumo export: {err}", file=sys.stderr)
+    exp = reported(
+        "sumo export", (SumoError, DesignError), export_scenario, scenario,  # type: ignore[arg-type]
+        args.out, cfg=cfg, sumo_home_dir=_home(args),  # type: ignore[arg-type]
+    )
+    if exp is None:
         return 2
     rep = exp.report
     geo = rep["geometry_vs_model"]
@@ -218,11 +219,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = out_dir_or_none("sumo run", args.out)
     if out is None:
         return 2
-    try:
-        runs, results = _run_on_sumo(args, scenario, cfg, controllers, out)
-    except (SumoError, DesignError) as err:
-        print(f"kv2x sumo run: {err}", file=sys.stderr)
+    done = reported(
+        "sumo run", (SumoError, DesignError), _run_on_sumo, args, scenario, cfg, controllers, out
+    )
+    if done is None:
         return 2
+    runs, results = done
     from agent.scenario.seed_sets import seed_sets_block
 
     summary: dict[str, object] = {
@@ -399,18 +401,17 @@ def _run_mixed(args: argparse.Namespace, scenario: object, cfg: object) -> int:
     out = out_dir_or_none("sumo run", args.out)
     if out is None:
         return 2
-    try:
-        runs = penetration_sweep(
-            scenario,  # type: ignore[arg-type]
-            pens,
-            out,
-            cfg=cfg,  # type: ignore[arg-type]
-            base=base,
-            sumo_home_dir=_home(args),
-            backend=args.backend,
-        )
-    except (SumoError, DesignError) as err:
-        print(f"kv2x sumo run: {err}", file=sys.stderr)
+    runs = reported(
+        "sumo run", (SumoError, DesignError), penetration_sweep,
+        scenario,  # type: ignore[arg-type]
+        pens,
+        out,
+        cfg=cfg,  # type: ignore[arg-type]
+        base=base,
+        sumo_home_dir=_home(args),
+        backend=args.backend,
+    )
+    if runs is None:
         return 2
     summary: dict[str, object] = {
         **sumo_summary_head(scenario, cfg, controller="mixed"),
