@@ -16,6 +16,7 @@ from simulator_bridge.baselines.signalised import (
     BOX_STOP_CLEAR_M,
     EMERGENCY_BRAKING_MPS2,
     STOP_MARGIN_M,
+    BaselineController,
 )
 from simulator_bridge.plant.demand import generate_demand
 from simulator_bridge.plant.grid import Observation
@@ -24,6 +25,13 @@ from simulator_bridge.runs.simulate import baseline_controller, run, summarize
 DSG = design(PAPER)
 NET = DSG.network
 DEM = generate_demand(NET, PAPER.demand)
+
+
+def _baseline(compiled: bool) -> BaselineController:
+    """The paper's baseline drivers, stepped by the compiled kernel or by the numpy reference."""
+    base = baseline_controller(PAPER, DSG, DEM)
+    base.compiled = compiled
+    return base
 
 
 def _time_in(base: object, seg: int, state: str) -> float:
@@ -51,15 +59,13 @@ def _obs(t_s: float, rows: list[tuple[int, int, float, float]]) -> Observation:
 def test_a_driver_within_the_stop_margin_at_amber_goes_on(compiled: bool) -> None:
     # Formerly it stopped wherever it was (here 0.3 m short of the line), nearer the crossing
     # road than a right-turn merge point allows: the merging vehicle came within the headway.
-    base = baseline_controller(PAPER, DSG, DEM)
-    base.compiled = compiled
+    base = _baseline(compiled)
     seg = int(NET.entries[0])
     t = _time_in(base, seg, "amber")
     acc = float(base.step(_obs(t, [(seg, -1, -0.3, 0.5)]))[0])
     assert acc > 0.0 and not base._latch_stop[0]  # decided: go
     # Further back the same slow driver stops (a comfortable stop short of the margin).
-    base2 = baseline_controller(PAPER, DSG, DEM)
-    base2.compiled = compiled
+    base2 = _baseline(compiled)
     base2.step(_obs(t, [(seg, -1, -(STOP_MARGIN_M + 3.0), 2.0)]))
     assert base2._latch_stop[0]  # decided: stop
 
@@ -71,8 +77,7 @@ def test_a_driver_moving_off_its_line_at_amber_stops_clear_of_the_merge(compiled
     # margin"), could not clear in the all-red and stopped 0.10 m short of the line, where a
     # right-turner merged 5.93 m ahead of it. Judged for BOX_STOP_CLEAR_M it stops at once:
     # 0.5**2 / (2 * 0.4) = 0.31 m/s^2 is a comfortable stop.
-    base = baseline_controller(PAPER, DSG, DEM)
-    base.compiled = compiled
+    base = _baseline(compiled)
     seg = int(NET.entries[0])
     t = _time_in(base, seg, "amber")
     s, v, dt = -0.9, 0.5, PAPER.sim.dt_s
@@ -90,8 +95,7 @@ def test_a_driver_gone_on_amber_does_not_stop_at_the_line_in_the_all_red(compile
     # A driver that went on amber and can no longer rest BOX_STOP_CLEAR_M short of the line
     # (here 0.3 m short at 1.3 m/s) goes on into the all-red instead of stopping a few cm short
     # of it; the crossing flow yields to it in the box.
-    base = baseline_controller(PAPER, DSG, DEM)
-    base.compiled = compiled
+    base = _baseline(compiled)
     seg = int(NET.entries[0])
     t_amber = _time_in(base, seg, "amber")
     base.step(_obs(t_amber, [(seg, -1, -0.45, 1.3)]))  # within BOX_STOP_CLEAR_M: go
@@ -104,8 +108,7 @@ def test_a_driver_gone_on_amber_does_not_stop_at_the_line_in_the_all_red(compile
     assert acc > 0.0 and not base._latch_stop[0]
     # Where it can still rest BOX_STOP_CLEAR_M short (3 m short at 3 m/s) it stops: Gipps'
     # speed for a stop 2 m ahead is -3.4 * 2/3 + sqrt(3.4**2 * 4/9 + 3.4 * (4 - 2)) = 1.19 m/s.
-    base2 = baseline_controller(PAPER, DSG, DEM)
-    base2.compiled = compiled
+    base2 = _baseline(compiled)
     base2.step(_obs(t_amber, [(seg, -1, -0.45, 1.3)]))
     t2 = t_amber
     while base2.light_states(t2)[0][NET.segments[seg].downstream, int(NET.axis[seg])] == "amber":
@@ -118,8 +121,7 @@ def test_a_driver_gone_on_amber_does_not_stop_at_the_line_in_the_all_red(compile
 def test_a_driver_yields_to_a_crossing_vehicle_still_in_the_conflict_zone(compiled: bool) -> None:
     # Formerly a green light was enough: a vehicle held in the box by the queue beyond it was
     # driven into by the crossing flow (18 conflicts in paper-safe seed 1, actuated).
-    base = baseline_controller(PAPER, DSG, DEM)
-    base.compiled = compiled
+    base = _baseline(compiled)
     seg = int(NET.entries[0])
     inter = NET.segments[seg].downstream
     cross = next(
@@ -137,8 +139,7 @@ def test_a_driver_yields_to_a_crossing_vehicle_still_in_the_conflict_zone(compil
     acc = float(base.step(_obs(t, rows))[0])
     assert acc < -1.0  # it brakes for the line
     # With the crossing vehicle out of the zone it drives on.
-    base2 = baseline_controller(PAPER, DSG, DEM)
-    base2.compiled = compiled
+    base2 = _baseline(compiled)
     rows2 = [(seg, -1, -20.0, 10.0), (into, mv, -float(NET.length_m[into]) + 5.0, 0.0)]
     assert float(base2.step(_obs(t, rows2))[0]) >= 0.0
 
@@ -146,8 +147,7 @@ def test_a_driver_yields_to_a_crossing_vehicle_still_in_the_conflict_zone(compil
 def _rest_at_red(compiled: bool, seg: int, s_m: float, v_mps: float) -> float:
     """Distance [m] short of the red line at which a lone driver starting at ``s_m``, ``v_mps``
     comes to rest (the plant's double integrator, 0.1 s steps)."""
-    base = baseline_controller(PAPER, DSG, DEM)
-    base.compiled = compiled
+    base = _baseline(compiled)
     t, s, v, dt = _time_in(base, seg, "red"), s_m, v_mps, PAPER.sim.dt_s
     for _ in range(300):
         a = float(base.step(_obs(t, [(seg, -1, s, v)]))[0])
