@@ -34,24 +34,36 @@ TRAJECTORY_CSV_COLUMNS: tuple[tuple[str, str], ...] = (
 )
 
 
+def _decimals(fmt: str) -> int:
+    """Decimals of a ``%.<d>f`` format, 0 for ``%d``."""
+    return int(fmt[2:-1]) if fmt.endswith("f") else 0
+
+
 def write_trajectories_csv(path: Path, traj: Mapping[str, Any]) -> Path:
     """Write a run's ``trajectories`` (:class:`~simulator_bridge.runs.simulate.RunResult`) as a
     gzipped CSV with :data:`TRAJECTORY_CSV_COLUMNS` (header only if nothing was recorded)."""
     import gzip
 
+    from simulator_bridge.report.csv_text import fixed_csv_bytes
+
     cols = [c for c, _ in TRAJECTORY_CSV_COLUMNS]
     fmt = [f for _, f in TRAJECTORY_CSV_COLUMNS]
+    decimals = [_decimals(f) for f in fmt]
     path = Path(path)
     row = ",".join(fmt) + "\n"
-    with gzip.open(path, "wt", compresslevel=3) as fh:
-        fh.write(",".join(cols) + "\n")
+    with gzip.open(path, "wb", compresslevel=1) as fh:
+        fh.write((",".join(cols) + "\n").encode("ascii"))
         if traj and np.asarray(traj["t_s"]).size:
             data = np.column_stack([np.asarray(traj[c]).astype(np.float64) for c in cols])
-            # np.savetxt's text (``row % tuple(line)``), formatted a block of lines per call:
-            # the same bytes in about half the time
-            for i in range(0, data.shape[0], 2000):
-                blk = data[i : i + 2000]
-                fh.write((row * blk.shape[0]) % tuple(blk.ravel().tolist()))
+            # np.savetxt's text (``row % tuple(line)``), a block of lines at a time: as array
+            # operations (simulator_bridge.report.csv_text), or with ``%`` where a block has a
+            # value those do not format
+            for i in range(0, data.shape[0], 20000):
+                blk = data[i : i + 20000]
+                text = fixed_csv_bytes(blk, decimals)
+                if text is None:
+                    text = ((row * blk.shape[0]) % tuple(blk.ravel().tolist())).encode("ascii")
+                fh.write(text)
     return path
 
 
