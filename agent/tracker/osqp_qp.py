@@ -4,7 +4,8 @@ OSQP solvers shared by all vehicles, one per value of the cost matrix ``P`` (:cl
 each built once with a fixed sparsity pattern and then only updated (``update(q=, l=, u=)``, never
 a matrix, and ``warm_start(x=, y=)`` from the vehicle's own last solution) each control tick,
 following the lifecycle of osqp-python's ``examples/update_vectors.py``. This module is used by
-:mod:`agent.tracker.batch`; it does no I/O and imports numpy/scipy/osqp only.
+:mod:`agent.tracker.batch`; it does no I/O and imports numpy/scipy and (when it sets up a solver)
+osqp only.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-import osqp
 import scipy.sparse as spa
 
 from agent.arrays import FloatArray
@@ -32,8 +32,10 @@ if TYPE_CHECKING:
     from agent.tracker.params import TrackerParams
 
 
-_SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
-_SOLVED_INACCURATE = int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+#: ``osqp.SolverStatus.OSQP_SOLVED`` and ``OSQP_SOLVED_INACCURATE`` (osqp is imported when a
+#: solver is first set up, not with this module: the DAQP path never needs it).
+_SOLVED = 1
+_SOLVED_INACCURATE = 2
 
 
 #: OSQP's infinity: bounds beyond it are treated as absent (``osqp.constant("OSQP_INFTY")``).
@@ -61,6 +63,8 @@ class _OsqpHandle:
     """
 
     def __init__(self, p_matrix: spa.csc_matrix, structure: QpStructure, params: TrackerParams):
+        import osqp
+
         n_con = structure.n_con
         self.solver = osqp.OSQP()
         # P, q, A, l, u (all bounds absent until the first solve), then the settings

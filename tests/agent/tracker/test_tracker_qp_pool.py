@@ -44,3 +44,32 @@ def test_pooled_solvers_match_fresh_osqp_objects() -> None:
                 assert np.max(np.abs(got.states[:, 0] - ref.states[:, 0])) < S_ATOL, k
     assert n_ok >= 30
     assert len(pool) < len(probs)
+
+
+def test_osqp_statuses_and_lazy_import() -> None:
+    """The solved statuses the pool accepts are osqp's own, and the DAQP tracker (the default)
+    steps a batch without importing osqp (it is imported when an OSQP solver is set up)."""
+    import osqp
+
+    from agent.tracker import osqp_qp
+
+    assert osqp_qp._SOLVED == int(osqp.SolverStatus.OSQP_SOLVED)
+    assert osqp_qp._SOLVED_INACCURATE == int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+    from tests.helpers import assert_python_ok
+
+    assert_python_ok(
+        "import sys\n"
+        "import numpy as np\n"
+        "from agent.tracker.batch import BatchTracker, TrackerParams, TrackerPath\n"
+        "from tests.agent.tracker.qp_problems import V_D, qp_problems\n"
+        "p = TrackerParams()\n"
+        "assert p.qp_solver == 'daqp'\n"
+        "probs = qp_problems(p, 6)\n"
+        "h = p.horizon_steps\n"
+        "x0 = np.array([pr[0] for pr in probs])\n"
+        "t = np.array([pr[1] for pr in probs])\n"
+        "lead = np.array([np.full(h, np.nan) if pr[2] is None else pr[2] for pr in probs])\n"
+        "out = BatchTracker(p).step(np.arange(len(probs)), x0, t, V_D, lead)\n"
+        "assert (out.path == int(TrackerPath.QP)).any(), out.path\n"
+        "assert 'osqp' not in sys.modules, 'osqp imported'\n"
+    )
