@@ -30,10 +30,11 @@ TIE_MARGIN = 1e-6
 _POW10 = 10 ** np.arange(10, dtype=np.int64)  # 2**31 has 10 digits
 
 
-def _field(x: FloatArray, decimals: int) -> tuple[NDArray[np.uint8], NDArray[np.bool_]] | None:
-    """One column's characters, right-aligned in a ``(m, width)`` byte matrix, and the mask of
-    those it has (sign, integer digits without leading zeros, point, decimals); None if a value
-    is not formatted here."""
+def _digits(
+    x: FloatArray, decimals: int
+) -> tuple[NDArray[np.bool_], NDArray[np.uint32], NDArray[np.uint32], int] | None:
+    """One column as its signs, integer parts, decimals (an integer of ``decimals`` digits) and
+    the integer digits of the widest; None if a value is not formatted here."""
     with np.errstate(invalid="ignore"):
         y = x * float(10**decimals) if decimals else np.trunc(x)
         if not np.all(np.abs(y) < LIMIT):  # also false for NaN
@@ -44,25 +45,8 @@ def _field(x: FloatArray, decimals: int) -> tuple[NDArray[np.uint8], NDArray[np.
     mag = np.abs(n).astype(np.uint32)
     neg = np.signbit(x) if decimals else n < 0
     whole, frac = np.divmod(mag, np.uint32(10**decimals))
-    m = x.shape[0]
-    wide = len(str(int(whole.max()))) if m else 1  # integer digits of the widest
-    width = 1 + wide + (1 + decimals if decimals else 0)
-    chars = np.empty((m, width), dtype=np.uint8)
-    mask = np.ones((m, width), dtype=np.bool_)
-    chars[:, 0] = ord("-")
-    mask[:, 0] = neg
-    rest = whole
-    for p in range(wide):  # integer digit p (0: units) in column wide - p
-        rest, digit = np.divmod(rest, np.uint32(10))
-        chars[:, wide - p] = digit + ord("0")
-        if p:
-            mask[:, wide - p] = whole >= _POW10[p]  # no leading zeros
-    if decimals:
-        chars[:, wide + 1] = ord(".")
-        for q in range(decimals):  # the last decimal first
-            frac, digit = np.divmod(frac, np.uint32(10))
-            chars[:, width - 1 - q] = digit + ord("0")
-    return chars, mask
+    wide = len(str(int(whole.max()))) if x.size else 1
+    return neg, whole, frac, wide
 
 
 def fixed_csv_bytes(data: FloatArray, decimals: Sequence[int]) -> bytes | None:
@@ -72,15 +56,31 @@ def fixed_csv_bytes(data: FloatArray, decimals: Sequence[int]) -> bytes | None:
     m, k = data.shape
     if k != len(decimals):
         raise ValueError(f"data has {k} columns, decimals {len(decimals)}")
-    chars: list[NDArray[np.uint8]] = []
-    masks: list[NDArray[np.bool_]] = []
-    sep = np.full((m, 1), ord(","), dtype=np.uint8)
-    always = np.ones((m, 1), dtype=np.bool_)
+    cols = []
     for j, d in enumerate(decimals):
-        got = _field(np.ascontiguousarray(data[:, j]), d)
+        got = _digits(np.ascontiguousarray(data[:, j]), d)
         if got is None:
             return None
-        chars += [got[0], sep if j < k - 1 else np.full((m, 1), ord("\n"), dtype=np.uint8)]
-        masks += [got[1], always]
-    matrix = np.concatenate(chars, axis=1)
-    return matrix[np.concatenate(masks, axis=1)].tobytes()
+        cols.append(got)
+    # a field: sign, integer digits (right-aligned), point and decimals, then "," or a newline
+    widths = [1 + c[3] + (1 + d if d else 0) + 1 for c, d in zip(cols, decimals, strict=True)]
+    chars = np.empty((m, sum(widths)), dtype=np.uint8)
+    mask = np.ones((m, sum(widths)), dtype=np.bool_)
+    at = 0
+    for (neg, whole, frac, wide), d, w in zip(cols, decimals, widths, strict=True):
+        chars[:, at] = ord("-")
+        mask[:, at] = neg
+        rest = whole
+        for p in range(wide):  # integer digit p (0: units)
+            rest, digit = np.divmod(rest, np.uint32(10))
+            chars[:, at + wide - p] = digit + ord("0")
+            if p:
+                mask[:, at + wide - p] = whole >= _POW10[p]  # no leading zeros
+        if d:
+            chars[:, at + wide + 1] = ord(".")
+            for q in range(d):  # the last decimal first
+                frac, digit = np.divmod(frac, np.uint32(10))
+                chars[:, at + w - 2 - q] = digit + ord("0")
+        at += w
+        chars[:, at - 1] = ord(",") if at < chars.shape[1] else ord("\n")
+    return chars[mask].tobytes()
