@@ -8,10 +8,10 @@ has picks them out in row order (``matrix[mask]``).
 
 Exactly the text of ``%``, by construction: for ``|x * 10**d| < 2**31`` the product's rounding
 error is below ``2**-22`` of a last digit, so ``rint`` of it is the correctly rounded value unless
-the exact product lies within ``TIE_MARGIN`` of a half (a possible tie): such values, non-finite
-values and larger ones make :func:`fixed_csv_bytes` return None, and the caller formats those
-rows with ``%``. The sign is that of ``x`` (``"%.3f" % -0.0001 == "-0.000"``); ``"%d"`` truncates
-towards zero as ``int()`` does.
+the exact product lies within ``TIE_MARGIN`` of a half (a possible tie): the rows with such a
+value, a non-finite or a larger one are formatted by ``%`` itself and spliced in. The sign is
+that of ``x`` (``"%.3f" % -0.0001 == "-0.000"``); ``"%d"`` truncates towards zero as ``int()``
+does.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from agent.arrays import FloatArray
+from agent.arrays import FloatArray, IntArray
 
 #: Largest magnitude of ``x * 10**d`` formatted here (above it ``%`` formats the row).
 LIMIT = float(2**31)
@@ -32,42 +32,44 @@ _POW10 = 10 ** np.arange(10, dtype=np.int64)  # 2**31 has 10 digits
 
 def _digits(
     x: FloatArray, decimals: int
-) -> tuple[NDArray[np.bool_], NDArray[np.uint32], NDArray[np.uint32], int] | None:
-    """One column as its signs, integer parts, decimals (an integer of ``decimals`` digits) and
-    the integer digits of the widest; None if a value is not formatted here."""
-    with np.errstate(invalid="ignore"):
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.uint32], NDArray[np.uint32], int]:
+    """One column as the values formatted here (the others are set to 0), their signs, integer
+    parts, decimals (an integer of ``decimals`` digits) and the integer digits of the widest."""
+    with np.errstate(invalid="ignore", over="ignore"):
         y = x * float(10**decimals) if decimals else np.trunc(x)
-        if not np.all(np.abs(y) < LIMIT):  # also false for NaN
-            return None
+        ok = np.abs(y) < LIMIT  # also false for NaN
+        if decimals:
+            ok &= np.abs(np.abs(y - np.floor(y)) - 0.5) >= TIE_MARGIN
+        if not ok.all():
+            y = np.where(ok, y, 0.0)
         n = np.rint(y)
-        if decimals and np.any(np.abs(np.abs(y - np.floor(y)) - 0.5) < TIE_MARGIN):
-            return None
     mag = np.abs(n).astype(np.uint32)
-    neg = np.signbit(x) if decimals else n < 0
+    neg = (np.signbit(x) & ok) if decimals else n < 0
     whole, frac = np.divmod(mag, np.uint32(10**decimals))
     wide = len(str(int(whole.max()))) if x.size else 1
-    return neg, whole, frac, wide
+    return ok, neg, whole, frac, wide
 
 
-def fixed_csv_bytes(data: FloatArray, decimals: Sequence[int]) -> bytes | None:
+def _percent(data: FloatArray, decimals: Sequence[int]) -> bytes:
+    row = ",".join(f"%.{d}f" if d else "%d" for d in decimals) + "\n"
+    return ((row * data.shape[0]) % tuple(data.ravel().tolist())).encode("ascii")
+
+
+def fixed_csv_bytes(data: FloatArray, decimals: Sequence[int]) -> bytes:
     """The rows of ``data`` (m, k) as ASCII CSV lines, column ``j`` formatted as
     ``"%.<decimals[j]>f"`` (``"%d"`` where ``decimals[j]`` is 0): the bytes of
-    ``(row * m) % tuple(data.ravel())``; None if a value needs ``%`` (module docstring)."""
+    ``(row * m) % tuple(data.ravel())``, a row with a value not formatted here by ``%`` itself
+    (module docstring)."""
     m, k = data.shape
     if k != len(decimals):
         raise ValueError(f"data has {k} columns, decimals {len(decimals)}")
-    cols = []
-    for j, d in enumerate(decimals):
-        got = _digits(np.ascontiguousarray(data[:, j]), d)
-        if got is None:
-            return None
-        cols.append(got)
+    cols = [_digits(np.ascontiguousarray(data[:, j]), d) for j, d in enumerate(decimals)]
     # a field: sign, integer digits (right-aligned), point and decimals, then "," or a newline
-    widths = [1 + c[3] + (1 + d if d else 0) + 1 for c, d in zip(cols, decimals, strict=True)]
+    widths = [1 + c[4] + (1 + d if d else 0) + 1 for c, d in zip(cols, decimals, strict=True)]
     chars = np.empty((m, sum(widths)), dtype=np.uint8)
     mask = np.ones((m, sum(widths)), dtype=np.bool_)
     at = 0
-    for (neg, whole, frac, wide), d, w in zip(cols, decimals, widths, strict=True):
+    for (_, neg, whole, frac, wide), d, w in zip(cols, decimals, widths, strict=True):
         chars[:, at] = ord("-")
         mask[:, at] = neg
         rest = whole
@@ -83,4 +85,19 @@ def fixed_csv_bytes(data: FloatArray, decimals: Sequence[int]) -> bytes | None:
                 chars[:, at + w - 2 - q] = digit + ord("0")
         at += w
         chars[:, at - 1] = ord(",") if at < chars.shape[1] else ord("\n")
-    return chars[mask].tobytes()
+    ok = np.logical_and.reduce([c[0] for c in cols]) if k else np.ones(m, dtype=np.bool_)
+    bad: IntArray = np.flatnonzero(~ok)
+    if not bad.size:
+        return chars[mask].tobytes()
+    # rows with a value formatted by ``%``: left out of the matrix, spliced in at their place
+    mask[bad] = False
+    text = chars[mask].tobytes()
+    start = np.concatenate([[0], np.cumsum(mask.sum(axis=1))])
+    pieces: list[bytes] = []
+    prev = 0
+    for r in bad.tolist():
+        pos = int(start[r])
+        pieces += [text[prev:pos], _percent(data[r : r + 1], decimals)]
+        prev = pos
+    pieces.append(text[prev:])
+    return b"".join(pieces)

@@ -47,23 +47,16 @@ def write_trajectories_csv(path: Path, traj: Mapping[str, Any]) -> Path:
     from simulator_bridge.report.csv_text import fixed_csv_bytes
 
     cols = [c for c, _ in TRAJECTORY_CSV_COLUMNS]
-    fmt = [f for _, f in TRAJECTORY_CSV_COLUMNS]
-    decimals = [_decimals(f) for f in fmt]
+    decimals = [_decimals(f) for _, f in TRAJECTORY_CSV_COLUMNS]
     path = Path(path)
-    row = ",".join(fmt) + "\n"
     with gzip.open(path, "wb", compresslevel=1) as fh:
         fh.write((",".join(cols) + "\n").encode("ascii"))
         if traj and np.asarray(traj["t_s"]).size:
             data = np.column_stack([np.asarray(traj[c]).astype(np.float64) for c in cols])
-            # np.savetxt's text (``row % tuple(line)``), a block of lines at a time: as array
-            # operations (simulator_bridge.report.csv_text), or with ``%`` where a block has a
-            # value those do not format
+            # np.savetxt's text (``row % tuple(line)``) as array operations
+            # (simulator_bridge.report.csv_text), a block of lines at a time
             for i in range(0, data.shape[0], 20000):
-                blk = data[i : i + 20000]
-                text = fixed_csv_bytes(blk, decimals)
-                if text is None:
-                    text = ((row * blk.shape[0]) % tuple(blk.ravel().tolist())).encode("ascii")
-                fh.write(text)
+                fh.write(fixed_csv_bytes(data[i : i + 20000], decimals))
     return path
 
 
