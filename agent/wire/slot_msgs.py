@@ -33,6 +33,7 @@ of the design (the same in every process of a run: the design travels with its h
 
 from __future__ import annotations
 
+import math
 from enum import StrEnum
 from typing import Annotated, Final
 
@@ -42,6 +43,7 @@ from agent.wire.header import MessageHeader
 from agent.wire.struct_units import Id, Int64
 
 __all__ = [
+    "MAX_ABS_CLOCK_PSI_RAD",
     "MAX_ABS_SLOT",
     "MAX_CLOCK_S",
     "MAX_DETAIL_LEN",
@@ -82,6 +84,9 @@ MAX_DETAIL_LEN: Final = 240
 MAX_CLOCK_S: Final = 1.0e10
 """Largest manager-clock time [s]: simulation time, or Unix time (about 1.8e9 s today)."""
 
+MAX_ABS_CLOCK_PSI_RAD: Final = 2.0 * math.pi * (MAX_ABS_SLOT + 1)
+"""Largest magnitude of an unwrapped mean phase on a grant [rad] (:data:`MAX_ABS_SLOT` waves)."""
+
 Slot = Annotated[int, msgspec.Meta(ge=-MAX_ABS_SLOT, le=MAX_ABS_SLOT)]
 """A slot index on the Kuramoto clock [half waves]."""
 Step = Annotated[int, msgspec.Meta(ge=0, le=MAX_SLOT_STEP)]
@@ -96,6 +101,12 @@ RequestId = Int64
 GrantId = Annotated[int, msgspec.Meta(ge=1, le=2**63 - 1)]
 """A manager's grant number (from 1, unique per manager run)."""
 Detail = Annotated[str, msgspec.Meta(max_length=MAX_DETAIL_LEN)]
+HopIndex = Annotated[int, msgspec.Meta(ge=0, le=MAX_SLOT_HOPS - 1)]
+"""A hop of a grant (0: the first)."""
+ClockPsiRad = Annotated[
+    float, msgspec.Meta(ge=-MAX_ABS_CLOCK_PSI_RAD, le=MAX_ABS_CLOCK_PSI_RAD)
+]
+"""An unwrapped mean phase of the manager's clock [rad]."""
 ClockS = Annotated[float, msgspec.Meta(ge=0.0, le=MAX_CLOCK_S)]
 """A time on the manager's clock [s]: simulation time or Unix time (module docstring)."""
 
@@ -155,6 +166,11 @@ class SlotRequestMsg(MessageHeader, frozen=True, kw_only=True):
     first_conflict_sep_slots: SepSlots | None = None
     """Conflict separation at the first hop when the vehicle crosses it slower than designed;
     None: the manager's."""
+    regrant: bool = False
+    """The vehicle missed its granted slot at ``hops[0]`` (the hop it is on; its controller's
+    slot check held it): give it a later one there, and the vehicles behind it on that lane
+    new ones (``kuramoto-slots``, :meth:`agent.safety.wave_slot_reservation.
+    WaveSlotReservation.regrant`; ``earliest_slot`` is its missed slot plus one)."""
 
     def _consistent(self) -> None:
         window = self.latest_slot - self.earliest_slot
@@ -185,8 +201,23 @@ class SlotGrantMsg(MessageHeader, frozen=True, kw_only=True):
     expires_s: ClockS
     """A tentative grant ends here unless confirmed [s, manager clock]."""
     confirmed: bool = False
+    take_hop: HopIndex | None = None
+    """``kuramoto-slots``: the hop the vehicle is on, whose granted crest it takes now; its
+    phase there is ``Psi(t) - 2 pi slots[take_hop]`` with ``Psi`` the manager's clock below
+    (None: a plain grant)."""
+    clock_t_s: ClockS | None = None
+    """The time of ``clock_psi_rad`` [s, manager clock] (with ``take_hop``)."""
+    clock_psi_rad: ClockPsiRad | None = None
+    """The manager's unwrapped mean phase at ``clock_t_s`` [rad], on which the slots are
+    counted; it advances at ``omega_n`` of the design."""
 
     def _consistent(self) -> None:
+        clock = (self.take_hop, self.clock_t_s, self.clock_psi_rad)
+        if any(x is None for x in clock) and any(x is not None for x in clock):
+            raise ValueError(f"take_hop={self.take_hop}, clock_t_s={self.clock_t_s}, "
+                             f"clock_psi_rad={self.clock_psi_rad}: give all three or none")
+        if self.take_hop is not None and self.take_hop >= len(self.hops):
+            raise ValueError(f"take_hop={self.take_hop}: must be < len(hops)={len(self.hops)}")
         if len(self.slots) != len(self.hops):
             raise ValueError(f"slots has {len(self.slots)} items, hops {len(self.hops)}: "
                              "one slot per hop")
