@@ -78,6 +78,8 @@ def child_configs(
             "connect": preferred(endpoints, k), "network": cfg.network, "scenario": cfg.scenario,
         }
 
+    method = {"controller": cfg.controller}
+
     out_cfgs: dict[str, ProcessConfig | RouterConfig] = {
         name: RouterConfig.model_validate({
             "listen": (ep,), "connect": tuple(e for e in endpoints if e != ep),
@@ -98,13 +100,14 @@ def child_configs(
         })
     for i in range(cfg.vehicles):
         out_cfgs[f"agent-{i}"] = AgentConfig.model_validate({
-            **agent, **common(i), "seed": agent["seed"] + i, "vehicle": str(i),
+            **agent, **common(i), **method, "seed": agent["seed"] + i, "vehicle": str(i),
             "aggregator_id": aggregator["node_id"], "roadside_id": plant["plant_id"],
             "report": out / "agents" / f"{i}.json",
             "zenoh_config": identity(f"vehicle-{i}"),
         })
     out_cfgs["plant"] = PlantConfig.model_validate({
-        **plant, **common(0), "vehicles": cfg.vehicles, "summary": out / "plant.json",
+        **plant, **common(0), **method, "vehicles": cfg.vehicles,
+        "summary": out / "plant.json",
         "trajectories": out / "trajectories.npz" if cfg.trajectories else None,
         "wait_spat": cfg.spat, "zenoh_config": identity("plant"),
     })

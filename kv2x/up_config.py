@@ -18,7 +18,7 @@ import argparse
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import (
     BaseModel,
@@ -57,9 +57,12 @@ class Child:
 
 
 _WIRED = ("connect", "zenoh_config", "network", "scenario", "log_level", "report")
+_METHOD = ("controller",)
+"""Fields of both the agents and the plant that ``kv2x up`` sets from its own one."""
 CHILDREN: dict[str, Child] = {
-    "agent": Child(AgentConfig, "", (*_WIRED, "vehicle", "aggregator_id", "roadside_id")),
-    "plant": Child(PlantConfig, "", (*_WIRED, "vehicles", "summary", "trajectories",
+    "agent": Child(AgentConfig, "", (*_WIRED, *_METHOD, "vehicle", "aggregator_id",
+                                     "roadside_id")),
+    "plant": Child(PlantConfig, "", (*_WIRED, *_METHOD, "vehicles", "summary", "trajectories",
                                      "wait_spat")),
     "spat": Child(SpatConfig, "spat-", (*_WIRED, "clock")),
     "aggregator": Child(AggregatorConfig, "aggregator-", _WIRED),
@@ -130,6 +133,9 @@ class UpConfig(BaseModel):
     scenario: str = Field("paper", strict=False)
     """'paper' or a scenario file (.toml/.json): every child runs it (the plant capped to
     --vehicles and --drain-s)."""
+    controller: Literal["kuramoto", "kuramoto-slots"] = "kuramoto"
+    """The method of the plant and every agent: kuramoto, or kuramoto-slots (the half-wave
+    clock; the plant node's slot scheduler grants each vehicle its crests, SlotGrantMsg)."""
     agent: AgentSettings = Field(default_factory=AgentSettings)  # type: ignore[valid-type]
     plant: PlantSettings = Field(default_factory=PlantSettings)  # type: ignore[valid-type]
     spat_node: SpatSettings = Field(  # type: ignore[valid-type]

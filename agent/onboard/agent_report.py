@@ -53,4 +53,6 @@ def agent_report(self: Any) -> dict[str, Any]:
             "misbehaviour": self.reports.filter.stream_drops(),
         },
         "proxy_rx": self.px.filter.summary(),
+        "controller": self.cfg.controller,
+        "crest_grants": None if self.crests is None else self.crests.report(),
     }

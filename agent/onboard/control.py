@@ -33,11 +33,13 @@ from agent.design.network_design import design
 from agent.onboard.agent_report import agent_report
 from agent.onboard.aggregate import AggregateView
 from agent.onboard.control_rows import GHOST, SELF, ControlRows, control_rows
+from agent.onboard.crest_grants import CrestGrants
 from agent.onboard.metrics import LoopCounters, Samples
 from agent.onboard.peers import PeerSelection, PeerStore, next_intersection_id, peer_phase
 from agent.onboard.proxies import ProxyView
 from agent.runtime.process_config import AgentConfig
 from agent.safety.supervisor import FleetStep, Supervisor, scenario_supervisor_params
+from agent.safety.wave_slot_reservation import WAVE_SLOT_SPEED_MARGIN, half_wave_design
 from agent.scenario.model import PAPER, Scenario
 from agent.tracker.batch import TrackerParams
 from agent.tracker.batch import TrackerPath as CorePath
@@ -78,7 +80,10 @@ class AgentRun:
         self.cfg = cfg
         self.vid = wire.validate_id(cfg.vehicle, "vehicle id")
         self.scenario = scenario
-        self.dsg = design(scenario)
+        # kuramoto-slots: the half-wave clock, its crests granted (agent.onboard.crest_grants)
+        slots = cfg.controller == "kuramoto-slots"
+        base = design(scenario)
+        self.dsg = half_wave_design(base, WAVE_SLOT_SPEED_MARGIN) if slots else base
         self.seg_index = {s.id: s.index for s in self.dsg.network.segments}
         self.dt_s = scenario.sim.dt_s
         self.dt_ns = round(self.dt_s * 1e9)
@@ -141,6 +146,14 @@ class AgentRun:
         self.excluded_peer_steps = 0
         """Peer phases of steps left out because their sender was reported."""
         self._frozen: float | None = None
+        self.crests = CrestGrants(self.vid, cfg.roadside_id, self.dsg.omega_rad_s,
+                                  self.seg_index, self.epoch) if slots else None
+        """``kuramoto-slots``: the crests the slot scheduler granted this vehicle."""
+        self.slot_request: wire.SlotRequestMsg | None = None
+        """A re-grant request of the last step, to publish before its command."""
+        if slots and self.supervisor is None:
+            raise ValueError("controller 'kuramoto-slots' needs the supervisor (it holds a "
+                             "vehicle without a granted crest): scenario supervisor.enabled")
 
     @property
     def agg_ids(self) -> tuple[str, ...]:
@@ -260,23 +273,15 @@ class AgentRun:
             phases.append(th)
         return phases, same_seg
 
-    def mean_field(self, own_theta: float, now_ns: int) -> tuple[float, float]:
-        """Order parameter over the own phase and the latest peers' phases moved to ``now_ns``
-        (no barrier, every peer)."""
-        phases = [own_theta]
-        for pid in sorted(self.peers):
-            p = self.peers[pid]
-            if not self.store.fresh(p, now_ns):
-                del self.peers[pid]
-                continue
-            phases.append(peer_phase(p, now_ns))
-        return ph.order_parameter(np.asarray(phases))
-
     def begin_step(self, st: wire.StateMsg) -> wire.PhaseMsg:
         """Phase selection for the state's step; the phase *at* this step, to publish."""
         dsg = self.dsg
         seg = self.seg_index[st.segment_id]
         off = float(dsg.offsets_rad[seg])
+        crest = None if self.crests is None else self.crests.apply(st, st.t_s)
+        if crest is not None:  # the granted crest (follow_grants of the in-process run)
+            self.ctrl.set_phase(SELF, crest)
+            self.ctrl.release_hold(SELF)
         theta0 = float(self.ctrl.phases(np.array([SELF]))[0])
         if st.entered_segment or math.isnan(theta0):
             lam = float(dsg.wavelengths_m[seg])  # lambda_p (== wavelength_m unless design.optimise)
@@ -390,6 +395,8 @@ class AgentRun:
             if batch.n > 1:
                 self.ctrl.forget(GHOST)
         jerk_rows = self._supervise(st, seg, batch, out.jerk_mps3, proxies, now_ns)
+        if self.crests is not None and out.slot_miss is not None and bool(out.slot_miss[0]):
+            self.slot_request = self.crests.regrant_request(st)
         theta1 = float(out.theta_rad[0])
         self.theta_next = theta1 if math.isfinite(theta1) else None
         jerk = float(np.clip(np.nan_to_num(jerk_rows[0]), -wire.MAX_ABS_JERK_MPS3,
@@ -473,6 +480,9 @@ class AgentRun:
         fleet = FleetStep(st.t_s, self.dt_s, batch.ids, batch.segments, none, none, batch.rows,
                           batch.leader, batch.leader_s_m, [None] * n)
         hold = np.zeros(n, dtype=bool)
+        if self.crests is not None and self.crests.ungranted:  # no granted crest: wait
+            hold[0] = True
+            self.crests.count_hold()
         disrupted = self.px.note_disruption(st, proxies, DISRUPTED_SPEED_MPS)
         if (proxies or disrupted) and self.px.gate is not None:
             hold[0] = self.px.must_yield(st, seg, proxies, disrupted, now_ns, self.store,

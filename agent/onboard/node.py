@@ -196,6 +196,19 @@ class _AgentLinks:
                 **phase_clock,
             )
         self.plant = node.presence(wire.alive_subscription(net, "plant"))
+        self.grant_box: Any = None
+        self.request_pub: Any = None
+        if agent.crests is not None:
+            # kuramoto-slots: the slot scheduler's grants (the plant node's; keep_all as for
+            # states) and the re-grant requests, on the commands' lane (ahead of the command)
+            self.grant_box = node.inbox(
+                wire.slot_vehicle_subscription(net, wire.KeyKind.SLOT_GRANT, vid), keep_all=True)
+            self.request_pub = node.publisher(
+                wire.slot_key(net, wire.KeyKind.SLOT_REQUEST, cfg.roadside_id, vid),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                priority=zenoh.Priority.INTERACTIVE_HIGH,
+                express=True,
+            )
         self.cmd_pub = node.publisher(
             wire.cmd_key(net, vid),
             congestion_control=zenoh.CongestionControl.BLOCK,
@@ -251,6 +264,7 @@ class _AgentLinks:
             "state_inbox": dict(self.state_box.counts),
             "report_inbox": dict(self.report_box.counts),
             "proxy_inbox": dict(self.proxy_box.counts),
+            **({} if self.grant_box is None else {"grant_inbox": dict(self.grant_box.counts)}),
         }
 
 
@@ -360,6 +374,11 @@ class _AgentLoop:
         if agent.aggregate:
             links.follow(st.segment_id)
             self._watch_aggregator()
+        if links.grant_box is not None and agent.crests is not None:
+            # the grants of the last step: sent before this state on its lane, so in
+            grants = links.grant_box.drain()
+            if grants:
+                agent.crests.take([(i.key_expr, i.payload) for i in grants], now_ns)
         links.publish_phase(agent.begin_step(st))
         self._take_phases(now_ns)
         if self.cfg.barrier_timeout_s > 0 and st.active_ids is not None:
@@ -372,7 +391,11 @@ class _AgentLoop:
         if proxied:
             agent.take_proxies([(i.key_expr, i.payload) for i in proxied],
                                time.monotonic_ns())
-        links.cmd_pub.publish(agent.finish_step(st))
+        cmd = agent.finish_step(st)
+        if agent.slot_request is not None and links.request_pub is not None:
+            links.request_pub.publish(agent.slot_request)  # before the command: in by then
+            agent.slot_request = None
+        links.cmd_pub.publish(cmd)
 
     def _take_phases(self, now_ns: int) -> None:
         drained = self.links.phase_box.drain()

@@ -214,6 +214,10 @@ class AgentConfig(ProcessConfig):
     roadside_id: str = Field("plant", strict=False)
     """Sender id of the roadside misbehaviour detector (the plant node): reports from any
     other sender are dropped and counted."""
+    controller: Literal["kuramoto", "kuramoto-slots"] = "kuramoto"
+    """The method: kuramoto (the paper's Kuramoto lock, with the scenario's protections) or
+    kuramoto-slots (the lock on the half-wave clock, every crest a slot granted by the plant's
+    half-wave slot scheduler, agent.safety.wave_slot_reservation; as kv2x simulate)."""
     fault: Literal["none", "frozen_phase", "phase_plus_pi"] = "none"
     """TEST/FAULT INJECTION: make this agent lie in its phase beacons (frozen_phase: the phase
     of fault_start_s held, rate 0; phase_plus_pi: its phase shifted by pi); it still drives
@@ -239,6 +243,10 @@ class AgentConfig(ProcessConfig):
 class PlantConfig(ProcessConfig):
     """``kv2x plant``."""
 
+    controller: Literal["kuramoto", "kuramoto-slots"] = "kuramoto"
+    """The method: kuramoto (the paper's Kuramoto lock, with the scenario's protections) or
+    kuramoto-slots (the lock on the half-wave clock, every crest a slot granted by the plant's
+    half-wave slot scheduler, agent.safety.wave_slot_reservation; as kv2x simulate)."""
     vehicles: int = Field(12, ge=1)
     """Vehicle cap: the first N arrivals of the scenario's seeded demand (ids 0..N-1; the
     demand is generated over a longer horizon if it has fewer); the plant waits for that many

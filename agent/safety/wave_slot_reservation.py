@@ -56,6 +56,11 @@ from agent.safety.slot_reservation import SlotReservation, route_slots
 MAX_DEFER_WAVES = 5
 #: Extra crests a vehicle may be granted on a link by slowing on it (0: none).
 MAX_LINK_WAVES = 0
+#: Share by which ``kuramoto-slots`` lowers the design speed on its half-wave clock, so that
+#: the crossing gap ``(lambda/2 - S)/v`` has a tracking margin over ``g`` (interpolated PET of
+#: granted crossings fell to 0.993 s against g = 1.0 s without it; chosen on calibration seeds,
+#: docs/results/wave_slots.md). Here so that the agent process builds the same clock.
+WAVE_SLOT_SPEED_MARGIN = 0.02
 
 
 def half_wave_design(dsg: Design, speed_margin: float = 0.0) -> Design:
@@ -373,6 +378,7 @@ class WaveSlotReservation(SlotReservation):
 
 
 __all__ = [
-    "MAX_DEFER_WAVES", "MAX_LINK_WAVES", "WaveSlotReservation", "half_wave_design",
+    "MAX_DEFER_WAVES", "MAX_LINK_WAVES", "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
+    "half_wave_design",
     "lane_separation",
 ]

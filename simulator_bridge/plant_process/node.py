@@ -50,7 +50,7 @@ import numpy as np
 
 from agent import wire
 from agent.coordination.phase import order_parameter
-from agent.design.network_design import design
+from agent.design.network_design import Design, design
 from agent.runtime.process import Subcommand
 from agent.runtime.process_config import PlantConfig, add_config_arguments
 from agent.safety.slot_reservation import SlotReservation
@@ -74,6 +74,7 @@ from simulator_bridge.plant_process.settings import (
     options,
     vehicle_fallback,
 )
+from simulator_bridge.plant_process.wave_grants import WaveGrantDesk
 from simulator_bridge.runs.result import RunResult
 from simulator_bridge.runs.simulate import episode_result, summarize
 
@@ -92,9 +93,11 @@ class _Lockstep:
     def __init__(
         self, opts: PlantConfig, stop: threading.Event, node: Any, pubs: dict[str, Any],
         scenario: Scenario, plant: GridPlant, vids: list[str], orphan: OrphanPolicy,
-        proxy_pubs: dict[str, Any] | None = None,
+        proxy_pubs: dict[str, Any] | None = None, clock_design: Design | None = None,
+        grants: WaveGrantDesk | None = None,
     ) -> None:
-        dsg = design(scenario)
+        # the design the controllers run on (kuramoto-slots: the half-wave clock)
+        dsg = design(scenario) if clock_design is None else clock_design
         net = dsg.network
         dt = scenario.sim.dt_s
         veh = scenario.vehicle
@@ -103,6 +106,12 @@ class _Lockstep:
         )
         self.reservation: SlotReservation | None = None
         """The route slot reservation whose mean phase :meth:`control` keeps up to date."""
+        self.grants = grants
+        """``kuramoto-slots``: the slot scheduler's wire side (grants out, re-grants in)."""
+        self.grant_pubs: dict[str, Any] = {}
+        self.request_box: Any = None
+        if grants is not None:
+            self._open_grant_links(opts, node, vids)
         self.agents = node.presence(wire.alive_subscription(opts.network, "agent"))
         self.spats = node.presence(wire.alive_subscription(opts.network, "spat"))
         # keep_all: every payload reaches the receive filter (a forged one cannot replace a
@@ -148,6 +157,32 @@ class _Lockstep:
         self.alive_prev: frozenset[str] = frozenset()
         self.step_wall_ms: list[float] = []
         self._t_step0 = 0.0
+
+    def _open_grant_links(self, opts: PlantConfig, node: Any, vids: list[str]) -> None:
+        """The re-grant requests' inbox and one grant publisher per vehicle (the states'
+        lane: a grant sent in step ``k`` is in before the state of ``k + 1``)."""
+        import zenoh
+
+        self.request_box = node.inbox(wire.slot_manager_subscription(
+            opts.network, wire.KeyKind.SLOT_REQUEST, opts.plant_id), keep_all=True)
+        self.grant_pubs = {
+            v: node.publisher(
+                wire.slot_key(opts.network, wire.KeyKind.SLOT_GRANT, opts.plant_id, v),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                priority=zenoh.Priority.REAL_TIME, express=True,
+            )
+            for v in vids
+        }
+
+    def _serve_grants(self, obs: Observation, now_ns: int) -> None:
+        """``kuramoto-slots``: segment entries and the step's re-grant requests through the
+        scheduler, the new grants out (:meth:`WaveGrantDesk.step`), before the mean phase of
+        the next step is observed."""
+        assert self.grants is not None and self.request_box is not None
+        items = [(i.key_expr, i.payload) for i in self.request_box.drain()]
+        regrants = self.grants.requests(items, now_ns)
+        for vid, msg in self.grants.step(obs, regrants):
+            self.grant_pubs[vid].publish(msg)
 
     def wait_for_peers(self) -> None:
         """Wait for every agent (and with ``wait_spat`` a SPaT broadcaster) and for a
@@ -237,6 +272,8 @@ class _Lockstep:
         for v, msg in got.items():
             self.last_jerk[need[v]] = msg.jerk_mps3
             self.paths[msg.tracker.value] += 1
+        if self.grants is not None:
+            self._serve_grants(obs, now_ns)
         if self.reservation is not None:
             # the mean phase after this step's update, in the plant's order (as in-process)
             nxt = [got[v].phase_next_rad for v in need if v in got]
@@ -335,12 +372,14 @@ def run_plant(
         design_q = serve_design(node.session, opts.network, design_msg(  # noqa: F841 (kept)
             run.base, vehicles=opts.vehicles, drain_s=opts.drain_s, sender_id=opts.plant_id))
         ls = _Lockstep(opts, stop, node, pubs, run.scenario, run.plant, run.vids, run.orphan,
-                       proxy_pubs)
+                       proxy_pubs, run.clock_design, run.grants)
         ls.reservation = run.reservation
         node.token(wire.alive_key(opts.network, "plant", opts.plant_id))
         ls.wait_for_peers()
         ep = run.episode
-        ep.run(ls.control, before_step=ls.before_step, after_step=ls.after_step, stop=stop)
+        forget = None if run.grants is None else run.grants.wave.forget
+        ep.run(ls.control, before_step=ls.before_step, after_step=ls.after_step, stop=stop,
+               forget=forget)
         loop_s = time.perf_counter() - ls.clock.t0
         ls.say_goodbye(ep.step)
         cmd_inbox = dict(ls.cmd_box.counts)
@@ -396,7 +435,9 @@ def _lockstep_summary(
     if ls.monitor is not None:
         out["misbehaviour"] = ls.monitor.report()
     out["proxy"] = {"enabled": opts.proxies, **ls.proxy_out.report()}
-    if run.reservation is not None:
+    if run.grants is not None:
+        out["slot_reservation"] = run.grants.report()
+    elif run.reservation is not None:
         out["slot_reservation"] = run.reservation.report()
     # every 10th step: [t_s, r] over the step's phases (the barrier's); NaN rows: steps whose
     # phases trailed their commands (other priority lane)

@@ -18,6 +18,8 @@ from simulator_bridge.plant.demand import Demand, generate_demand
 from simulator_bridge.plant.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.plant.grid import GridPlant
 from simulator_bridge.plant_process.lockstep import OrphanPolicy
+from simulator_bridge.plant_process.wave_grants import WaveGrantDesk
+from simulator_bridge.runs.kuramoto_episode import wave_slot_design, wave_slot_reservation
 from simulator_bridge.runs.simulate import attach_slot_reservation, grid_plant, safety_monitor
 
 __all__ = ["PlantRun", "plant_run", "small_scenario"]
@@ -71,11 +73,17 @@ class PlantRun:
     design: Design
     plant: GridPlant
     reservation: SlotReservation | None
-    """The route slot reservation gating the entries (``supervisor.slot_reservation``)."""
+    """The route slot reservation gating the entries (``supervisor.slot_reservation``), or the
+    half-wave slot scheduler of ``kuramoto-slots`` (``grants.wave``)."""
     vids: list[str]
     """The vehicle ids ``"0"..."N-1"``, one agent each."""
     orphan: OrphanPolicy
     episode: Episode
+    clock_design: Design
+    """The design the controllers run on: ``design``, or its half-wave clock
+    (:func:`~simulator_bridge.runs.kuramoto_episode.wave_slot_design`) for ``kuramoto-slots``."""
+    grants: WaveGrantDesk | None = None
+    """``kuramoto-slots``: the scheduler's wire side (:mod:`.wave_grants`)."""
 
 
 def plant_run(
@@ -84,9 +92,12 @@ def plant_run(
     """The run of ``opts`` (``scenario`` default: ``opts.scenario`` loaded; ``orphan``
     default: from ``opts``); warns of the supervisor rules only the in-process simulator runs."""
     base = load_scenario(opts.scenario) if scenario is None else scenario
+    slots = opts.controller == "kuramoto-slots"
     # the plant runs the slot reservation itself, except its deferral onto the entry road
+    # (kuramoto-slots: its half-wave scheduler replaces it, as in kv2x simulate)
     missing = [r for r in in_process_only_rules(base.supervisor)
-               if r != "slot_reservation" or base.supervisor.slot_reservation_defer_waves > 0]
+               if not (r == "slot_reservation" and (
+                   slots or base.supervisor.slot_reservation_defer_waves == 0))]
     if missing:
         LOG.warning("plant: scenario %r turns on supervisor.%s, which only the in-process "
                     "simulator runs (kv2x simulate); this distributed run goes without",
@@ -94,10 +105,21 @@ def plant_run(
     capped, dem = small_scenario(opts.vehicles, opts.drain_s, base)
     dsg = design(capped)
     dt = capped.sim.dt_s
-    plant = grid_plant(capped, dsg, dem)
-    # the route slot reservation (supervisor.slot_reservation) gates the entries as in-process;
-    # it follows the mean phase from the agents' commands (CmdMsg.phase_next_rad)
-    reservation = attach_slot_reservation(plant, capped, dsg, dem)
+    # kuramoto-slots runs on the half-wave clock, its plant's entry gates too (as in-process)
+    clock = wave_slot_design(capped, dsg) if slots else dsg
+    plant = grid_plant(capped, clock, dem)
+    # the route slot reservation (supervisor.slot_reservation) or kuramoto-slots' scheduler
+    # gates the entries as in-process; it follows the mean phase from the agents' commands
+    # (CmdMsg.phase_next_rad)
+    grants: WaveGrantDesk | None = None
+    reservation: SlotReservation | None
+    if slots:
+        grants = WaveGrantDesk(wave_slot_reservation(capped, clock), dem,
+                               [str(i) for i in range(dem.n)], opts.plant_id)
+        grants.attach(plant)
+        reservation = grants.wave
+    else:
+        reservation = attach_slot_reservation(plant, capped, dsg, dem)
     pol = OrphanPolicy(
         tow_after_s=opts.orphan_tow_after_s, cruise=opts.orphan_driver == "cruise"
     ) if orphan is None else orphan
@@ -114,4 +136,4 @@ def plant_run(
         queue_lengths=lambda: sum(plant.queue_lengths().values()),
     )
     return PlantRun(base, capped, dem, dsg, plant, reservation, [str(i) for i in range(dem.n)],
-                    pol, ep)
+                    pol, ep, clock, grants)

@@ -16,6 +16,7 @@ from agent.safety.entry_meter import EntryMeter, entry_meter
 from agent.safety.slot_reservation import SlotReservation
 from agent.safety.supervisor import FleetStep, Supervisor
 from agent.safety.wave_slot_reservation import (
+    WAVE_SLOT_SPEED_MARGIN,
     WaveSlotReservation,
     half_wave_design,
     lane_separation,
@@ -75,11 +76,6 @@ def attach_slot_reservation(
     return reservation
 
 
-#: Share by which ``kuramoto-slots`` lowers the design speed on its half-wave clock, so that
-#: the crossing gap ``(lambda/2 - S)/v`` has a tracking margin over ``g`` (interpolated PET of
-#: granted crossings fell to 0.993 s against g = 1.0 s without it; chosen on calibration seeds,
-#: docs/results/wave_slots.md).
-WAVE_SLOT_SPEED_MARGIN = 0.02
 
 
 def wave_slot_design(scenario: Scenario, dsg: Design) -> Design:
