@@ -13,11 +13,16 @@ agent asks for a re-grant (:meth:`CrestGrants.regrant_request`, a
 :class:`~agent.wire.slot_msgs.SlotRequestMsg` with ``regrant``) and takes the new grant when it
 arrives.
 
+Each state names the newest grant sent before it (``StateMsg.grant_id``): the agent waits for
+that grant (at most its barrier timeout) before the step, so the lockstep run takes every grant
+in the step the in-process run does, whatever the delivery order of the two subscriptions.
+
 Safety without the messages: a vehicle rides only a crest it was granted. From the step after it
-entered a segment, and from a re-grant request on, until a grant for the segment it is on has
-been taken, :attr:`CrestGrants.ungranted` is True and the agent holds the vehicle before its stop
-line (the supervisor's hold); a grant lost for good leaves it standing there (counted in
-``hold_steps``), never crossing on a crest nobody granted. A grant for another segment than the
+entered a segment, from a re-grant request on, and while its state names a grant it has not
+received, until a grant for the segment it is on has been taken, :attr:`CrestGrants.ungranted`
+is True and the agent holds the vehicle before its stop line (the supervisor's hold); a grant
+lost for good leaves it standing there (counted in ``hold_steps``), never crossing on a crest
+nobody granted. A grant for another segment than the
 one it is on (late) is dropped and counted.
 """
 
@@ -57,9 +62,12 @@ class CrestGrants:
         self._granted: int | None = None
         """The segment whose granted crest the vehicle rides (None: none yet on this visit)."""
         self._entry_step = True
+        self.newest_id = 0
+        """The newest grant id received (0: none)."""
         self.request_seq = 0
         self.counters: dict[str, int] = {
-            "grants": 0, "taken": 0, "stale": 0, "regrant_requests": 0, "hold_steps": 0,
+            "grants": 0, "taken": 0, "stale": 0, "missing": 0, "regrant_requests": 0,
+            "hold_steps": 0,
         }
 
     def take(self, items: Sequence[tuple[str, bytes]], now_ns: int) -> None:
@@ -70,8 +78,13 @@ class CrestGrants:
                     or msg.manager_id != self.manager_id or msg.take_hop is None:
                 continue
             self.counters["grants"] += 1
+            self.newest_id = max(self.newest_id, msg.grant_id)
             if self._pending is None or msg.grant_id > self._pending.grant_id:
                 self._pending = msg
+
+    def waiting_for(self, st: wire.StateMsg) -> bool:
+        """The state names a newer grant (``st.grant_id``, sent before it) than any received."""
+        return st.grant_id is not None and self.newest_id < st.grant_id
 
     def apply(self, st: wire.StateMsg, t_s: float) -> float | None:
         """At the start of the step of ``st`` (time ``t_s``): the phase of the granted crest to
@@ -82,6 +95,10 @@ class CrestGrants:
         else:
             self._entry_step = False
         msg, self._pending = self._pending, None
+        if self.waiting_for(st):  # a newer grant than any in is lost or late: not its crest
+            self.counters["missing"] += 1
+            self._granted = None
+            return None
         if msg is None:
             return None
         assert msg.take_hop is not None and msg.clock_t_s is not None

@@ -374,11 +374,8 @@ class _AgentLoop:
         if agent.aggregate:
             links.follow(st.segment_id)
             self._watch_aggregator()
-        if links.grant_box is not None and agent.crests is not None:
-            # the grants of the last step: sent before this state on its lane, so in
-            grants = links.grant_box.drain()
-            if grants:
-                agent.crests.take([(i.key_expr, i.payload) for i in grants], now_ns)
+        if links.grant_box is not None:
+            self._take_grants(st, now_ns)
         links.publish_phase(agent.begin_step(st))
         self._take_phases(now_ns)
         if self.cfg.barrier_timeout_s > 0 and st.active_ids is not None:
@@ -396,6 +393,22 @@ class _AgentLoop:
             links.request_pub.publish(agent.slot_request)  # before the command: in by then
             agent.slot_request = None
         links.cmd_pub.publish(cmd)
+
+    def _take_grants(self, st: wire.StateMsg, now_ns: int) -> None:
+        """``kuramoto-slots``: take the grants in, waiting (at most ``barrier_timeout_s``) for
+        the one the state names (sent before it, on another subscription); without it the
+        agent holds its vehicle (:mod:`agent.onboard.crest_grants`)."""
+        crests, box = self.agent.crests, self.links.grant_box
+        assert crests is not None and box is not None
+        end = time.monotonic() + self.cfg.barrier_timeout_s
+        while True:
+            items = box.drain()
+            if items:
+                crests.take([(i.key_expr, i.payload) for i in items], now_ns)
+            left = end - time.monotonic()
+            if not crests.waiting_for(st) or left <= 0 or self.stop.is_set():
+                return
+            box.wait_for_arrival(left)
 
     def _take_phases(self, now_ns: int) -> None:
         drained = self.links.phase_box.drain()

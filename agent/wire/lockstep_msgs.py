@@ -9,6 +9,7 @@ from typing import Annotated, ClassVar
 import msgspec
 
 from agent.wire.header import MessageHeader
+from agent.wire.slot_msgs import GrantId
 from agent.wire.struct_units import (
     AccelMps2,
     GapM,
@@ -71,6 +72,10 @@ class StateMsg(MessageHeader, frozen=True, kw_only=True):
     """Vehicles active at this step whose agents are alive, in the plant's order: the lockstep
     barrier (an agent computes step ``step`` with the phases of exactly these peers). None:
     no barrier."""
+    grant_id: GrantId | None = None
+    """``kuramoto-slots``: the newest :class:`~agent.wire.slot_msgs.SlotGrantMsg` the plant's
+    slot manager sent this vehicle (sent before this state); the agent waits for it before the
+    step and holds its vehicle while it lacks it. None: no grant yet, or no slot manager."""
 
     def _consistent(self) -> None:
         if (self.leader_id is None) != (self.leader_gap_m is None):

@@ -111,6 +111,9 @@ class StateOutbox:
         self.epoch = wire.new_epoch()
         self._seq: dict[str, int] = {}
         """Next seq per vehicle: each ``state/<vehicle>`` stream counts 0, 1, 2, ..."""
+        self.grant_ids: Mapping[int, int] = {}
+        """Vehicle -> the id of the newest slot grant sent to it (``kuramoto-slots``; carried
+        on its states as ``grant_id``)."""
         self._seen: set[int] = set()
         self._last: dict[int, tuple[int, float, float]] = {}
 
@@ -196,6 +199,7 @@ class StateOutbox:
                         x_m=clip(float(xy[row, 0]), wire.MAX_ABS_S_M),
                         y_m=clip(float(xy[row, 1]), wire.MAX_ABS_S_M),
                         active_ids=barrier,
+                        grant_id=self.grant_ids.get(vid),
                         **kw,
                     ),
                 )

@@ -142,6 +142,8 @@ class _Lockstep:
             }
         self.paths: dict[str, int] = {p.value: 0 for p in wire.TrackerPath}
         self.outbox = StateOutbox(net, vids, opts.plant_id, veh.length_m)
+        if grants is not None:
+            self.outbox.grant_ids = grants.last_grant
         self.proxy_pubs = proxy_pubs
         """Proxy publisher per vehicle (None: ``proxies`` off, orphans are not announced)."""
         self.proxy_out = ProxyOutbox(net, vids, opts.plant_id)
@@ -377,7 +379,7 @@ def run_plant(
         node.token(wire.alive_key(opts.network, "plant", opts.plant_id))
         ls.wait_for_peers()
         ep = run.episode
-        forget = None if run.grants is None else run.grants.wave.forget
+        forget = None if run.grants is None else run.grants.forget_one
         ep.run(ls.control, before_step=ls.before_step, after_step=ls.after_step, stop=stop,
                forget=forget)
         loop_s = time.perf_counter() - ls.clock.t0

@@ -62,6 +62,8 @@ class WaveGrantDesk:
         self.epoch = wire.new_epoch()
         self.seq = 0
         self.grant_id = 0
+        self.last_grant: dict[int, int] = {}
+        """Vehicle -> the id of the newest grant sent to it (on its states: ``grant_id``)."""
         self.request_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=10**18)
         self.counters: dict[str, int] = {
             "grants_sent": 0, "regrant_requests": 0, "regrants_served": 0,
@@ -75,10 +77,10 @@ class WaveGrantDesk:
             v, dem.routes[v], dem.route_moves[v], t
         )
 
-    def forget(self, vids: Iterable[int]) -> None:
-        """The vehicles left the network: their records go."""
-        for v in vids:
-            self.wave.forget(int(v))
+    def forget_one(self, vid: int) -> None:
+        """The vehicle left the network: its records go."""
+        self.wave.forget(int(vid))
+        self.last_grant.pop(int(vid), None)
 
     def requests(self, items: Iterable[tuple[str, bytes]], now_ns: int) -> dict[int, int]:
         """The screened re-grant requests: plant index -> segment it missed its slot on."""
@@ -157,6 +159,7 @@ class WaveGrantDesk:
             return None
         self.seq += 1
         self.counters["grants_sent"] += 1
+        self.last_grant[vid] = self.grant_id
         return msg
 
     def report(self) -> dict[str, Any]:
