@@ -121,3 +121,46 @@ def test_up_local_topologies_collision_free(tmp_path: Path, topology: str) -> No
     used = [rep["peers_used_mean"] for rep in s["agents"].values()]
     assert max(used) < N_AGENTS - 1
     assert [p for p in res.pids if pid_alive(p)] == []
+
+
+SLOTS_AGENTS = 8
+"""Vehicles of the kuramoto-slots run: the first 8 arrivals of paper-safe include a vehicle
+granted a later entry crest (``deferred``), whose phase only the grant sets."""
+
+
+@pytest.mark.network
+@pytest.mark.slow
+def test_up_kuramoto_slots_reproduces_in_process(tmp_path: Path) -> None:
+    """``kv2x up --scenario paper-safe --controller kuramoto-slots``: the plant node's half-wave
+    scheduler grants the crests, each agent takes its own (SlotGrantMsg); the run is the
+    in-process ``kuramoto-slots`` run step for step (so its delay too), safe."""
+    from agent.scenario.model import PAPER_SAFE
+    from kv2x.up import run_up
+    from simulator_bridge.plant_process.plant_run import small_scenario
+    from simulator_bridge.runs.simulate import run, summarize
+    from tests.helpers import assert_same_trajectories
+
+    res = run_up(
+        SLOTS_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S,
+        scenario="paper-safe", controller="kuramoto-slots", spat=False, **GENEROUS_WAITS,
+    )
+    s = res.summary
+    assert [p for p in res.pids if pid_alive(p)] == []
+    assert s["barrier_misses"] == 0 and s["missed_deadlines"] == 0
+    assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
+    assert s["vehicles_finished"] == SLOTS_AGENTS
+    wave = s["slot_reservation"]
+    assert wave["admitted"] == SLOTS_AGENTS and wave["deferred"] >= 1, wave
+    assert wave["wire"]["grants_sent"] > SLOTS_AGENTS and wave["wire"]["grants_unsendable"] == 0
+    for vid, rep in s["agents"].items():
+        grants = rep["crest_grants"]
+        assert rep["controller"] == "kuramoto-slots" and rep["step_errors"] == 0, vid
+        assert grants["taken"] == grants["grants"] > 0, (vid, grants)
+        assert grants["hold_steps"] == 0 and grants["missing"] == 0, (vid, grants)
+    scenario, dem = small_scenario(SLOTS_AGENTS, scenario=PAPER_SAFE)
+    ref = run(scenario, "kuramoto-slots", demand=dem)
+    want = summarize(ref)
+    assert s["delay_s_per_km_mean"] == pytest.approx(want["delay_s_per_km_mean"], rel=0.02)
+    assert wave["admitted"] == ref.extra["slot_reservation"]["admitted"]  # type: ignore[index]
+    assert wave["deferred"] == ref.extra["slot_reservation"]["deferred"]  # type: ignore[index]
+    assert_same_trajectories(tmp_path / "run" / "trajectories.npz", ref.trajectories)
