@@ -90,10 +90,9 @@ class CrestGrants:
         """At the start of the step of ``st`` (time ``t_s``): the phase of the granted crest to
         take now (segment frame, unwrapped), or None (no new grant for the segment it is on)."""
         seg = self.seg_index[st.segment_id]
-        if st.entered_segment or self._visit != seg:
-            self._visit, self._granted, self._entry_step = seg, None, True
-        else:
-            self._entry_step = False
+        if st.entered_segment or self._visit != seg:  # a new visit (its entry state lost too)
+            self._visit, self._granted = seg, None
+        self._entry_step = st.entered_segment
         msg, self._pending = self._pending, None
         if self.waiting_for(st):  # a newer grant than any in is lost or late: not its crest
             self.counters["missing"] += 1
