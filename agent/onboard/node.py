@@ -199,16 +199,7 @@ class _AgentLinks:
         self.grant_box: Any = None
         self.request_pub: Any = None
         if agent.crests is not None:
-            # kuramoto-slots: the slot scheduler's grants (the plant node's; keep_all as for
-            # states) and the re-grant requests, on the commands' lane (ahead of the command)
-            self.grant_box = node.inbox(
-                wire.slot_vehicle_subscription(net, wire.KeyKind.SLOT_GRANT, vid), keep_all=True)
-            self.request_pub = node.publisher(
-                wire.slot_key(net, wire.KeyKind.SLOT_REQUEST, cfg.roadside_id, vid),
-                congestion_control=zenoh.CongestionControl.BLOCK,
-                priority=zenoh.Priority.INTERACTIVE_HIGH,
-                express=True,
-            )
+            self._slot_links()
         self.cmd_pub = node.publisher(
             wire.cmd_key(net, vid),
             congestion_control=zenoh.CongestionControl.BLOCK,
@@ -222,6 +213,22 @@ class _AgentLinks:
             key = wire.phase_key(net, inter, vid)
             self.phase_pubs[key] = self._phase_publisher(key)
         node.token(wire.alive_key(net, "agent", vid))
+
+    def _slot_links(self) -> None:
+        """``kuramoto-slots``: the slot scheduler's grants (the plant node's, manager
+        ``roadside_id``; keep_all as for states) and the re-grant requests, on the commands'
+        lane (ahead of the command)."""
+        import zenoh
+
+        net, vid, node = self.cfg.network, self.agent.vid, self.node
+        self.grant_box = node.inbox(
+            wire.slot_vehicle_subscription(net, wire.KeyKind.SLOT_GRANT, vid), keep_all=True)
+        self.request_pub = node.publisher(
+            wire.slot_key(net, wire.KeyKind.SLOT_REQUEST, self.cfg.roadside_id, vid),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            priority=zenoh.Priority.INTERACTIVE_HIGH,
+            express=True,
+        )
 
     def _phase_publisher(self, key: str) -> Any:
         """With the barrier a lost phase costs every peer a timeout, so phases block under

@@ -182,6 +182,8 @@ class StateMsg(MessageHeader):
     """Vehicles active at this step whose agents are alive, in the plant's order: the lockstep
     barrier (an agent computes step ``step`` with the phases of exactly these peers). None:
     no barrier."""
+    grant_id: Annotated[int, Field(ge=1, le=2**63 - 1)] | None = None
+    """The newest slot grant sent to this vehicle before this state (kuramoto-slots)."""
 
     @model_validator(mode="after")
     def _leader_consistent(self) -> StateMsg:
