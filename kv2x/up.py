@@ -13,6 +13,12 @@ serves it with its hash, which the others check before their first step.
 caps the agents' barrier at half the step period and the aggregator's wait at a third of it,
 so that a step's commands can make it within the period; misses are counted.
 
+``--controller kuramoto-slots`` runs the plant and every agent on the half-wave clock of
+``kv2x simulate --controller kuramoto-slots``: the plant node hosts the half-wave slot scheduler
+(:mod:`simulator_bridge.plant_process.wave_grants`) at its entry gate and sends each vehicle
+its grants; the agents take their granted crests (:mod:`agent.onboard.crest_grants`). Not with
+``--secure`` yet (the fleet's ACL has no slot keys).
+
 ``--topology aggregate`` also starts the roadside aggregator (``python -m
 infrastructure.roadside.aggregator``, role ``roadside``) before the agents and stops it with the
 others;
@@ -199,6 +205,9 @@ def run_up(
     agents run open loop without it).
     """
     cfg = _up_settings(config, out_dir, settings)
+    problem = method_problem(cfg)
+    if problem is not None:
+        raise UpError(f"bad settings: {problem}")
     out = Path(cfg.out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     (out / "agents").mkdir(parents=True, exist_ok=True)
@@ -252,6 +261,16 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_up_arguments(p)  # UpConfig's fields and the children's settings
 
 
+def method_problem(cfg: UpConfig) -> str | None:
+    """Why ``cfg``'s ``controller`` cannot run with its other settings (None: it can):
+    ``kuramoto-slots`` sends slot grants and requests, keys the fleet's ACL of ``--secure``
+    does not open yet (:mod:`infrastructure.security.acl`)."""
+    if cfg.controller == "kuramoto-slots" and cfg.secure:
+        return ("--controller kuramoto-slots with --secure: the fleet's ACL has no slot_grant/"
+                "slot_request keys yet; run it without --secure (loopback only)")
+    return None
+
+
 def check_up(cfg: UpConfig) -> None:
     """The checks the children make on their settings (scenario, rate, topology), made on
     ``cfg`` before any child starts; ConfigError naming the ``kv2x up`` flag."""
@@ -273,6 +292,9 @@ def check_up(cfg: UpConfig) -> None:
             value = getattr(child, exc.setting, None)
             flag = f"--{exc.setting.replace('_', '-')}"
             raise ConfigError(exc.setting, f"flag {flag}={value!r}", str(exc)) from None
+    problem = method_problem(cfg)
+    if problem is not None:
+        raise ConfigError("controller", f"flag --controller={cfg.controller!r}", problem)
     problem = out_dir_problem(out / "logs")  # writable before anything starts
     if problem is not None:
         raise ConfigError("out", f"flag --out={str(out)!r}", problem)

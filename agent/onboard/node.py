@@ -55,6 +55,14 @@ counts and the leader's phase; the mean field is the sum over all intersections,
 included, which is the paper's all-to-all mean field (tested against the in-process run). A
 step without every aggregate runs with the coupling off (open loop, ``aggregate_misses``).
 
+``--controller kuramoto-slots`` (the half-wave clock of :mod:`agent.safety.wave_slot_reservation`):
+the agent also subscribes to its slot grants (``slot_grant/<roadside_id>/<vehicle>``, from the
+plant node's scheduler); before each step it takes the grant its state names
+(``StateMsg.grant_id``, waiting at most ``--barrier-ms`` for it) and rides the granted crest;
+after a slot miss it publishes a re-grant request (``slot_request``) before its command; without
+a grant for its segment it holds its vehicle before the stop line (:mod:`agent.onboard.
+crest_grants`).
+
 Router loss: while the session has no router (``ZenohNode.connected``) no state arrives, so
 the lockstep waits; the agent logs the loss and the reconnection (zenoh retries the endpoint
 every 0.25-1 s and re-declares subscribers and tokens) and counts them in its report; it

@@ -33,6 +33,12 @@ state publisher has a subscriber, then per step ``k``:
    beyond the step period, a late step is counted as an ``overrun``,
 3. runs the :class:`~simulator_bridge.evaluation.safety.SafetyMonitor` and advances the plant.
 
+``--controller kuramoto-slots``: the plant runs on the half-wave clock and hosts the half-wave
+slot scheduler (:mod:`simulator_bridge.plant_process.wave_grants`): it gates the entries, and in
+step 2, once the commands are in, it moves the vehicles that entered a segment to their next hop,
+answers the re-grant requests and publishes the new grants (``slot_grant/<plant>/<vehicle>``)
+before the next states, which name the newest grant (``StateMsg.grant_id``).
+
 At the end it writes the same metrics as :func:`simulator_bridge.runs.simulate.summarize` plus the
 lockstep counters to ``--summary``.
 """
@@ -386,7 +392,7 @@ def run_plant(
         ls.say_goodbye(ep.step)
         cmd_inbox = dict(ls.cmd_box.counts)
     res = episode_result(
-        ep, controller="kuramoto-zenoh", scenario=run.scenario, design=run.design,
+        ep, controller=f"{opts.controller}-zenoh", scenario=run.scenario, design=run.design,
         demand=run.demand, exit_s=run.plant.t_exit.copy(), admit_s=run.plant.t_admit.copy(),
         idle_wait_s=grid_entry_wait_s(run.plant, run.demand.arrival_s), path_counts=ls.paths,
         t0_wall=t_wall0,
