@@ -395,8 +395,10 @@ class AgentRun:
             if batch.n > 1:
                 self.ctrl.forget(GHOST)
         jerk_rows = self._supervise(st, seg, batch, out.jerk_mps3, proxies, now_ns)
-        if self.crests is not None and out.slot_miss is not None and bool(out.slot_miss[0]):
-            self.slot_request = self.crests.regrant_request(st)
+        if self.crests is not None:
+            miss = out.slot_miss is not None and bool(out.slot_miss[0])
+            self.slot_request = (self.crests.regrant_request(st) if miss
+                                 else self.crests.resend_request(st))
         theta1 = float(out.theta_rad[0])
         self.theta_next = theta1 if math.isfinite(theta1) else None
         jerk = float(np.clip(np.nan_to_num(jerk_rows[0]), -wire.MAX_ABS_JERK_MPS3,

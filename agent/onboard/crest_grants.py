@@ -11,7 +11,8 @@ as :func:`simulator_bridge.runs.kuramoto_episode.follow_grants` does in-process.
 When its controller's slot check flags a miss (it cannot make its crest and can still stop), the
 agent asks for a re-grant (:meth:`CrestGrants.regrant_request`, a
 :class:`~agent.wire.slot_msgs.SlotRequestMsg` with ``regrant``) and takes the new grant when it
-arrives.
+arrives. Held for want of a grant, it asks for its current grant again now and then
+(:meth:`CrestGrants.resend_request`).
 
 Each state names the newest grant sent before it (``StateMsg.grant_id``): the agent waits for
 that grant (at most its barrier timeout) before the step, so the lockstep run takes every grant
@@ -40,6 +41,9 @@ __all__ = ["REGRANT_WINDOW_SLOTS", "CrestGrants"]
 
 REGRANT_WINDOW_SLOTS = 400
 """Crests after the missed one a re-grant may land in (the scheduler's own search bound)."""
+RESEND_EVERY_STEPS = 10
+"""A vehicle held for want of a grant asks for its grant again this often [steps] (a plain
+request, ``regrant`` false: the manager sends its current grant once more)."""
 
 
 class CrestGrants:
@@ -64,10 +68,11 @@ class CrestGrants:
         self._entry_step = True
         self.newest_id = 0
         """The newest grant id received (0: none)."""
+        self._asked_step: int | None = None
         self.request_seq = 0
         self.counters: dict[str, int] = {
             "grants": 0, "taken": 0, "stale": 0, "missing": 0, "regrant_requests": 0,
-            "hold_steps": 0,
+            "resend_requests": 0, "hold_steps": 0,
         }
 
     def take(self, items: Sequence[tuple[str, bytes]], now_ns: int) -> None:
@@ -142,6 +147,25 @@ class CrestGrants:
         )
         self.request_seq += 1
         self.counters["regrant_requests"] += 1
+        return msg
+
+    def resend_request(self, st: wire.StateMsg) -> SlotRequestMsg | None:
+        """While held for want of a grant, every :data:`RESEND_EVERY_STEPS` steps: ask the
+        manager to send the current grant for the segment of ``st`` again (a grant lost, or an
+        agent restarted mid-run); None otherwise."""
+        if not self.ungranted or (self._asked_step is not None
+                                  and st.step - self._asked_step < RESEND_EVERY_STEPS):
+            return None
+        self._asked_step = st.step
+        seg = self.seg_index[st.segment_id]
+        msg = SlotRequestMsg(
+            sender_id=self.vid, epoch=self.epoch, seq=self.request_seq,
+            stamp_ns=round(st.t_s * 1e9), vehicle_id=self.vid, manager_id=self.manager_id,
+            request_id=self.request_seq, hops=(SlotHopWire(node=seg, movement=-1, lane=seg),),
+            earliest_slot=0, latest_slot=0, t_s=max(0.0, st.t_s), lane_key=0.0,
+        )
+        self.request_seq += 1
+        self.counters["resend_requests"] += 1
         return msg
 
     def report(self) -> dict[str, Any]:

@@ -188,8 +188,8 @@ class _Lockstep:
         the next step is observed."""
         assert self.grants is not None and self.request_box is not None
         items = [(i.key_expr, i.payload) for i in self.request_box.drain()]
-        regrants = self.grants.requests(items, now_ns)
-        for vid, msg in self.grants.step(obs, regrants):
+        requests = self.grants.requests(items, now_ns)
+        for vid, msg in self.grants.step(obs, requests):
             self.grant_pubs[vid].publish(msg)
 
     def wait_for_peers(self) -> None:

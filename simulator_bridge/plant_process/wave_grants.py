@@ -66,7 +66,7 @@ class WaveGrantDesk:
         """Vehicle -> the id of the newest grant sent to it (on its states: ``grant_id``)."""
         self.request_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=10**18)
         self.counters: dict[str, int] = {
-            "grants_sent": 0, "regrant_requests": 0, "regrants_served": 0,
+            "grants_sent": 0, "regrant_requests": 0, "regrants_served": 0, "resend_requests": 0,
             "requests_dropped": 0, "grants_unsendable": 0,
         }
 
@@ -82,23 +82,31 @@ class WaveGrantDesk:
         self.wave.forget(int(vid))
         self.last_grant.pop(int(vid), None)
 
-    def requests(self, items: Iterable[tuple[str, bytes]], now_ns: int) -> dict[int, int]:
-        """The screened re-grant requests: plant index -> segment it missed its slot on."""
-        out: dict[int, int] = {}
+    def requests(
+        self, items: Iterable[tuple[str, bytes]], now_ns: int
+    ) -> dict[int, tuple[int, bool]]:
+        """The screened requests: plant index -> (segment, ``regrant``): a re-grant after a
+        slot miss there, or (``regrant`` false) the current grant sent again."""
+        out: dict[int, tuple[int, bool]] = {}
         for key, payload in items:
             msg = self.request_filter.accept(key, payload, now_ns)
-            if not isinstance(msg, SlotRequestMsg) or not msg.regrant \
-                    or msg.manager_id != self.plant_id or msg.vehicle_id not in self.index:
+            if not isinstance(msg, SlotRequestMsg) or msg.manager_id != self.plant_id \
+                    or msg.vehicle_id not in self.index:
                 self.counters["requests_dropped"] += 1
                 continue
-            self.counters["regrant_requests"] += 1
-            out[self.index[msg.vehicle_id]] = int(msg.hops[0].lane)
+            self.counters["regrant_requests" if msg.regrant else "resend_requests"] += 1
+            vid = self.index[msg.vehicle_id]
+            seen = out.get(vid)
+            out[vid] = (int(msg.hops[0].lane), msg.regrant or (seen is not None and seen[1]))
         return out
 
-    def step(self, obs: Observation, regrants: Mapping[int, int]) -> list[tuple[str, SlotGrantMsg]]:
+    def step(
+        self, obs: Observation, requests: Mapping[int, tuple[int, bool]]
+    ) -> list[tuple[str, SlotGrantMsg]]:
         """Steps 1-3 of the module docstring for the observation of step ``k``; the grants to
         send as ``(vehicle id, message)``. A request for a segment the vehicle is not on (late)
-        is dropped: its agent holds it before the stop line until its next grant."""
+        is dropped: its agent holds it before the stop line until its next grant. A plain
+        request (``regrant`` false) gets the current grant again."""
         wave = self.wave
         t_next = obs.t_s + self.wave.dt_s
         seg_of = dict(zip(obs.ids.tolist(), obs.seg.tolist(), strict=True))
@@ -107,22 +115,26 @@ class WaveGrantDesk:
             wave.enter(int(obs.ids[j]), int(obs.seg[j]))
             moved.append(int(obs.ids[j]))
         for vid in obs.ids.tolist():  # the plant's order, as the in-process slot-miss mask
-            seg = regrants.get(int(vid))
-            if seg is None:
+            req = requests.get(int(vid))
+            if req is None:
                 continue
+            seg, regrant = req
             if seg_of.get(int(vid)) != seg:
                 self.counters["requests_dropped"] += 1
                 continue
-            moved.extend(wave.regrant(int(vid), seg))
-            self.counters["regrants_served"] += 1
+            if regrant:
+                moved.extend(wave.regrant(int(vid), seg))
+                self.counters["regrants_served"] += 1
+            else:
+                moved.append(int(vid))
         psi = wave.psi_at(t_next)
         out: list[tuple[str, SlotGrantMsg]] = []
         for vid in dict.fromkeys(moved):
-            seg = seg_of.get(vid)
-            k = None if seg is None else wave.slot_of(vid, seg)
-            if k is None or psi is None:
+            on = seg_of.get(vid)
+            k = None if on is None else wave.slot_of(vid, on)
+            if on is None or k is None or psi is None:
                 continue
-            msg = self._grant(vid, int(seg), k, obs.t_s, t_next, psi)  # type: ignore[arg-type]
+            msg = self._grant(vid, int(on), k, obs.t_s, t_next, psi)
             if msg is not None:
                 out.append((self.vids[vid], msg))
         return out

@@ -111,7 +111,7 @@ def test_regrant_moves_the_vehicle_and_its_follower() -> None:
     key = wire.slot_key(NET, wire.KeyKind.SLOT_REQUEST, PLANT, str(a))
     forged = wire.slot_key(NET, wire.KeyKind.SLOT_REQUEST, PLANT, str(b))  # sender is not b
     regrants = desk.requests([(key, wire.encode(req)), (forged, wire.encode(req))], 0)
-    assert regrants == {a: entry} and desk.counters["requests_dropped"] == 1
+    assert regrants == {a: (entry, True)} and desk.counters["requests_dropped"] == 1
     obs1 = _Obs(t1, np.array([a, b]), np.array([entry, entry]), np.array([False, False]))
     out = dict(desk.step(obs1, regrants))  # type: ignore[arg-type]
     assert twin.regrant(a, entry) == [a, b]  # what the in-process run does
@@ -131,7 +131,7 @@ def test_regrant_moves_the_vehicle_and_its_follower() -> None:
     # a late request (the vehicle is on another segment by now) is dropped, nothing moves
     other = int(desk.demand.routes[a][1])
     obs2 = _Obs(t2, np.array([a]), np.array([other]), np.array([False]))
-    assert desk.step(obs2, {a: entry}) == []  # type: ignore[arg-type]
+    assert desk.step(obs2, {a: (entry, True)}) == []  # type: ignore[arg-type]
     assert desk.counters["requests_dropped"] == 2
 
 
@@ -190,4 +190,43 @@ def test_agent_run_holds_its_vehicle_without_a_grant() -> None:
         assert math.isfinite(cmd.jerk_mps3)
     assert agent.step_errors == 0
     assert agent.crests.counters["hold_steps"] == 2  # steps 1 and 2: no grant taken
+    assert agent.crests.counters["resend_requests"] == 1  # asked again at step 1
+    assert agent.slot_request is None or not agent.slot_request.regrant
     assert agent.report()["crest_grants"]["hold_steps"] == 2
+
+
+def test_a_held_vehicle_asks_for_its_grant_again() -> None:
+    """A restarted agent (or one whose grant was lost) holds and asks for its grant anew; the
+    manager sends the current one again and the vehicle rides it."""
+    from agent.onboard.crest_grants import RESEND_EVERY_STEPS
+
+    desk, (a, _b), period, seg_index, seg_ids = _setup()
+    entry = int(desk.demand.routes[a][0])
+    seg = seg_ids[entry]
+    obs = _Obs(period, np.array([a]), np.array([entry]), np.array([True]))
+    sent = desk.step(obs, {})  # type: ignore[arg-type]  # its grant: never received
+    crests = CrestGrants(str(a), PLANT, desk.wave.omega_rad_s, seg_index, epoch=9)
+    gid = sent[0][1].grant_id
+    asks = []
+    for step in range(1, RESEND_EVERY_STEPS + 2):
+        t = period + 0.1 * step
+        crests.apply(_state(str(a), step, t, seg, entered=False, grant_id=gid), t)
+        assert crests.ungranted
+        asks.append(crests.resend_request(_state(str(a), step, t, seg, entered=False)))
+    assert [m is not None for m in asks] == [True] + [False] * (RESEND_EVERY_STEPS - 1) + [True]
+    req = asks[0]
+    assert req is not None and not req.regrant
+    key = wire.slot_key(NET, wire.KeyKind.SLOT_REQUEST, PLANT, str(a))
+    requests = desk.requests([(key, wire.encode(req))], 0)
+    assert requests == {a: (entry, False)} and desk.counters["resend_requests"] == 1
+    t = period + 0.1 * (RESEND_EVERY_STEPS + 1)
+    before = list(desk.wave.grants[a])
+    again = desk.step(_Obs(t, np.array([a]), np.array([entry]), np.array([False])),  # type: ignore[arg-type]
+                      requests)
+    assert [v for v, _ in again] == [str(a)] and desk.wave.grants[a] == before  # no new slots
+    crests.take(_payloads(again, str(a)), 0)
+    t2 = t + 0.1
+    theta = crests.apply(
+        _state(str(a), 99, t2, seg, entered=False, grant_id=again[0][1].grant_id), t2)
+    assert theta == pytest.approx(desk.wave.phase(a, entry, t2), abs=1e-9)
+    assert not crests.ungranted
