@@ -121,18 +121,23 @@ def _signal_name(exc: BaseException) -> str:
 def _up_settings(config: UpConfig | int, out_dir: str | Path | None,
                  settings: Mapping[str, Any]) -> UpConfig:
     """``config`` itself, or the :class:`UpConfig` of ``config`` vehicles, ``out_dir`` and the
-    flat ``settings``; UpError on bad settings."""
+    flat ``settings``; UpError on bad settings (:func:`method_problem` included)."""
     if isinstance(config, UpConfig):
         if out_dir is not None or settings:
             raise TypeError("run_up(UpConfig) takes no out_dir or settings keywords")
-        return config
-    flat = {"vehicles": config, **settings}
-    if out_dir is not None:
-        flat["out"] = out_dir
-    try:
-        return UpConfig.from_flat(**flat)
-    except ValueError as exc:  # ValidationError included
-        raise UpError(f"bad settings: {exc}") from None
+        cfg = config
+    else:
+        flat = {"vehicles": config, **settings}
+        if out_dir is not None:
+            flat["out"] = out_dir
+        try:
+            cfg = UpConfig.from_flat(**flat)
+        except ValueError as exc:  # ValidationError included
+            raise UpError(f"bad settings: {exc}") from None
+    problem = method_problem(cfg)
+    if problem is not None:
+        raise UpError(f"bad settings: {problem}")
+    return cfg
 
 
 def _router_endpoints(cfg: UpConfig, host: str) -> tuple[list[str], dict[str, int]]:
@@ -205,9 +210,6 @@ def run_up(
     agents run open loop without it).
     """
     cfg = _up_settings(config, out_dir, settings)
-    problem = method_problem(cfg)
-    if problem is not None:
-        raise UpError(f"bad settings: {problem}")
     out = Path(cfg.out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     (out / "agents").mkdir(parents=True, exist_ok=True)

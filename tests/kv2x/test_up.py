@@ -353,3 +353,18 @@ def test_up_settings_layer_flags_over_env_over_file(tmp_path: Path) -> None:
     bad.write_text("vehicle = 3\n")
     with pytest.raises(ConfigError, match=r"'vehicle' \(file .*bad.toml\): kv2x up has no"):
         up_config(p.parse_args(["--config-file", str(bad)]), {})
+
+
+def test_kuramoto_slots_is_refused_with_secure(tmp_path: Path) -> None:
+    """The fleet's ACL opens no slot keys yet: refused before any child starts, naming why."""
+    from agent.runtime.process_config import ConfigError
+    from kv2x.up import UpConfig, UpError, check_up, run_up
+
+    with pytest.raises(UpError, match="ACL has no slot_grant"):
+        run_up(2, tmp_path / "run", secure=True, controller="kuramoto-slots")
+    assert not (tmp_path / "run").exists()
+    cfg = UpConfig.from_flat(vehicles=2, out=tmp_path / "run", secure=True,
+                             controller="kuramoto-slots")
+    with pytest.raises(ConfigError, match="controller"):
+        check_up(cfg)
+    check_up(UpConfig.from_flat(vehicles=2, out=tmp_path / "run", controller="kuramoto-slots"))
