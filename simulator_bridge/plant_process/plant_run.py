@@ -8,6 +8,7 @@ import logging
 import math
 from dataclasses import dataclass
 
+from agent.controller.factory import tracker_params
 from agent.design.network_design import Design, design
 from agent.runtime.process_config import PlantConfig
 from agent.safety.slot_reservation import SlotReservation
@@ -115,7 +116,8 @@ def plant_run(
     reservation: SlotReservation | None
     if slots:
         grants = WaveGrantDesk(wave_slot_reservation(capped, clock), dem,
-                               [str(i) for i in range(dem.n)], opts.plant_id)
+                               [str(i) for i in range(dem.n)], opts.plant_id,
+                               tracker_params(capped))
         grants.attach(plant)
         reservation = grants.wave
     else:

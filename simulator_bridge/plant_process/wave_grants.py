@@ -35,6 +35,7 @@ import numpy as np
 
 from agent import wire
 from agent.safety.wave_slot_reservation import WaveSlotReservation
+from agent.tracker.params import TrackerParams
 from agent.wire.slot_msgs import (
     MAX_SLOT_HOPS,
     MAX_SLOT_STEP,
@@ -44,6 +45,7 @@ from agent.wire.slot_msgs import (
 )
 from simulator_bridge.plant.demand import Demand
 from simulator_bridge.plant.grid import GridPlant, Observation
+from simulator_bridge.runs.kuramoto_episode import regrant_missed
 
 __all__ = ["WaveGrantDesk"]
 
@@ -55,9 +57,12 @@ class WaveGrantDesk:
     each plant index, ``plant_id``: the manager id (and sender) of the grants."""
 
     def __init__(
-        self, wave: WaveSlotReservation, demand: Demand, vids: list[str], plant_id: str
+        self, wave: WaveSlotReservation, demand: Demand, vids: list[str], plant_id: str,
+        tracker: TrackerParams,
     ) -> None:
         self.wave, self.demand, self.vids, self.plant_id = wave, demand, vids, plant_id
+        self.tracker = tracker
+        """The vehicles' tracker limits (a re-grant starts at the first crest it can reach)."""
         self.index = {v: i for i, v in enumerate(vids)}
         self.epoch = wire.new_epoch()
         self.seq = 0
@@ -114,7 +119,7 @@ class WaveGrantDesk:
         for j in np.flatnonzero(obs.entered).tolist():
             wave.enter(int(obs.ids[j]), int(obs.seg[j]))
             moved.append(int(obs.ids[j]))
-        for vid in obs.ids.tolist():  # the plant's order, as the in-process slot-miss mask
+        for j, vid in enumerate(obs.ids.tolist()):  # the plant's order, as the slot-miss mask
             req = requests.get(int(vid))
             if req is None:
                 continue
@@ -123,7 +128,7 @@ class WaveGrantDesk:
                 self.counters["requests_dropped"] += 1
                 continue
             if regrant:
-                moved.extend(wave.regrant(int(vid), seg))
+                moved.extend(regrant_missed(wave, self.tracker, obs, j))
                 self.counters["regrants_served"] += 1
             else:
                 moved.append(int(vid))

@@ -22,6 +22,7 @@ from agent.safety.wave_slot_reservation import (
     lane_separation,
 )
 from agent.scenario.model import Scenario
+from agent.tracker.params import TrackerParams
 from simulator_bridge.evaluation.episode import (
     Command,
     Control,
@@ -76,8 +77,6 @@ def attach_slot_reservation(
     return reservation
 
 
-
-
 def wave_slot_design(scenario: Scenario, dsg: Design) -> Design:
     """``dsg`` on the half-wave clock of ``kuramoto-slots``
     (:func:`agent.safety.wave_slot_reservation.half_wave_design`, with the speed margin)."""
@@ -128,6 +127,20 @@ class SlotTally:
             self.vehicles.update(ids[miss].tolist())
 
 
+def regrant_missed(
+    wave: WaveSlotReservation, tp: TrackerParams, obs: Observation, j: int
+) -> list[int]:
+    """Re-grant the vehicle of row ``j`` of ``obs``, which missed its crest on its segment,
+    from the first crest it can still reach (:meth:`WaveSlotReservation.earliest_slot`); the
+    re-granted vehicles. The in-process run and the plant node of ``kv2x up`` both call it."""
+    miss_seg = int(obs.seg[j])
+    # what it can still reach: half its acceleration limit (jerk and comfort),
+    # at most the tracker's top speed
+    first = wave.earliest_slot(miss_seg, obs.t_s, -float(obs.s_m[j]),
+                               float(obs.v_mps[j]), 0.5 * tp.a_max_mps2, tp.v_max_mps)
+    return wave.regrant(int(obs.ids[j]), miss_seg, first)
+
+
 def follow_grants(
     kur: KuramotoController, wave: WaveSlotReservation, obs: Observation,
     slot_miss: NDArray[np.bool_] | None,
@@ -145,7 +158,7 @@ def follow_grants(
             moved.append(int(obs.ids[j]))
     if slot_miss is not None and slot_miss.any():
         for j in np.flatnonzero(slot_miss).tolist():
-            moved.extend(wave.regrant(int(obs.ids[j]), int(obs.seg[j])))
+            moved.extend(regrant_missed(wave, kur.tracker_params, obs, j))
     for vid in dict.fromkeys(moved):
         seg = seg_of.get(vid)
         if seg is None:

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from agent import wire
+from agent.controller.factory import tracker_params
 from agent.coordination.phase import TWO_PI
 from agent.design.network_design import design
 from agent.onboard.crest_grants import CrestGrants
@@ -19,7 +20,11 @@ from agent.scenario.model import PAPER_SAFE
 from agent.wire.slot_msgs import SlotGrantMsg
 from simulator_bridge.plant_process.plant_run import small_scenario
 from simulator_bridge.plant_process.wave_grants import WaveGrantDesk
-from simulator_bridge.runs.kuramoto_episode import wave_slot_design, wave_slot_reservation
+from simulator_bridge.runs.kuramoto_episode import (
+    regrant_missed,
+    wave_slot_design,
+    wave_slot_reservation,
+)
 
 NET = "kvwave"
 PLANT = "plant"
@@ -33,6 +38,16 @@ class _Obs:
     ids: np.ndarray
     seg: np.ndarray
     entered: np.ndarray
+    s_m: np.ndarray | None = None
+    """Positions [m] (default: 150 m before the stop line)."""
+    v_mps: np.ndarray | None = None
+    """Speeds [m/s] (default: 10 m/s)."""
+
+    def __post_init__(self) -> None:
+        if self.s_m is None:
+            self.s_m = np.full(self.ids.size, -150.0)
+        if self.v_mps is None:
+            self.v_mps = np.full(self.ids.size, 10.0)
 
 
 def _setup() -> tuple[WaveGrantDesk, list[int], float, dict[str, int], list[str]]:
@@ -41,7 +56,8 @@ def _setup() -> tuple[WaveGrantDesk, list[int], float, dict[str, int], list[str]
     scenario, dem = small_scenario(16, scenario=PAPER_SAFE)
     clock = wave_slot_design(scenario, design(scenario))
     vids = [str(i) for i in range(dem.n)]
-    desk = WaveGrantDesk(wave_slot_reservation(scenario, clock), dem, vids, PLANT)
+    desk = WaveGrantDesk(wave_slot_reservation(scenario, clock), dem, vids, PLANT,
+                         tracker_params(scenario))
     first = 0
     second = next(i for i in range(1, dem.n) if np.array_equal(dem.routes[i], dem.routes[0]))
     period = TWO_PI / desk.wave.omega_rad_s
@@ -114,7 +130,8 @@ def test_regrant_moves_the_vehicle_and_its_follower() -> None:
     assert regrants == {a: (entry, True)} and desk.counters["requests_dropped"] == 1
     obs1 = _Obs(t1, np.array([a, b]), np.array([entry, entry]), np.array([False, False]))
     out = dict(desk.step(obs1, regrants))  # type: ignore[arg-type]
-    assert twin.regrant(a, entry) == [a, b]  # what the in-process run does
+    # what the in-process run does (follow_grants)
+    assert regrant_missed(twin, tracker_params(PAPER_SAFE), obs1, 0) == [a, b]  # type: ignore[arg-type]
     assert set(out) == {str(a), str(b)}
     for vid, msg in out.items():
         assert [(h.lane, k) for h, k in zip(msg.hops, msg.slots, strict=True)] == \
