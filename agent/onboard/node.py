@@ -55,6 +55,14 @@ counts and the leader's phase; the mean field is the sum over all intersections,
 included, which is the paper's all-to-all mean field (tested against the in-process run). A
 step without every aggregate runs with the coupling off (open loop, ``aggregate_misses``).
 
+``--controller kuramoto-slots`` (the half-wave clock of :mod:`agent.safety.wave_slot_reservation`):
+the agent also subscribes to its slot grants (``slot_grant/<roadside_id>/<vehicle>``, from the
+plant node's scheduler); before each step it takes the grant its state names
+(``StateMsg.grant_id``, waiting at most ``--barrier-ms`` for it) and rides the granted crest;
+after a slot miss it publishes a re-grant request (``slot_request``) before its command; without
+a grant for its segment it holds its vehicle before the stop line (:mod:`agent.onboard.
+crest_grants`).
+
 Router loss: while the session has no router (``ZenohNode.connected``) no state arrives, so
 the lockstep waits; the agent logs the loss and the reconnection (zenoh retries the endpoint
 every 0.25-1 s and re-declares subscribers and tokens) and counts them in its report; it
@@ -196,6 +204,10 @@ class _AgentLinks:
                 **phase_clock,
             )
         self.plant = node.presence(wire.alive_subscription(net, "plant"))
+        self.grant_box: Any = None
+        self.request_pub: Any = None
+        if agent.crests is not None:
+            self._slot_links()
         self.cmd_pub = node.publisher(
             wire.cmd_key(net, vid),
             congestion_control=zenoh.CongestionControl.BLOCK,
@@ -209,6 +221,22 @@ class _AgentLinks:
             key = wire.phase_key(net, inter, vid)
             self.phase_pubs[key] = self._phase_publisher(key)
         node.token(wire.alive_key(net, "agent", vid))
+
+    def _slot_links(self) -> None:
+        """``kuramoto-slots``: the slot scheduler's grants (the plant node's, manager
+        ``roadside_id``; keep_all as for states) and the re-grant requests, on the commands'
+        lane (ahead of the command)."""
+        import zenoh
+
+        net, vid, node = self.cfg.network, self.agent.vid, self.node
+        self.grant_box = node.inbox(
+            wire.slot_vehicle_subscription(net, wire.KeyKind.SLOT_GRANT, vid), keep_all=True)
+        self.request_pub = node.publisher(
+            wire.slot_key(net, wire.KeyKind.SLOT_REQUEST, self.cfg.roadside_id, vid),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            priority=zenoh.Priority.INTERACTIVE_HIGH,
+            express=True,
+        )
 
     def _phase_publisher(self, key: str) -> Any:
         """With the barrier a lost phase costs every peer a timeout, so phases block under
@@ -251,6 +279,7 @@ class _AgentLinks:
             "state_inbox": dict(self.state_box.counts),
             "report_inbox": dict(self.report_box.counts),
             "proxy_inbox": dict(self.proxy_box.counts),
+            **({} if self.grant_box is None else {"grant_inbox": dict(self.grant_box.counts)}),
         }
 
 
@@ -360,6 +389,8 @@ class _AgentLoop:
         if agent.aggregate:
             links.follow(st.segment_id)
             self._watch_aggregator()
+        if links.grant_box is not None:
+            self._take_grants(st, now_ns)
         links.publish_phase(agent.begin_step(st))
         self._take_phases(now_ns)
         if self.cfg.barrier_timeout_s > 0 and st.active_ids is not None:
@@ -372,7 +403,27 @@ class _AgentLoop:
         if proxied:
             agent.take_proxies([(i.key_expr, i.payload) for i in proxied],
                                time.monotonic_ns())
-        links.cmd_pub.publish(agent.finish_step(st))
+        cmd = agent.finish_step(st)
+        if agent.slot_request is not None and links.request_pub is not None:
+            links.request_pub.publish(agent.slot_request)  # before the command: in by then
+            agent.slot_request = None
+        links.cmd_pub.publish(cmd)
+
+    def _take_grants(self, st: wire.StateMsg, now_ns: int) -> None:
+        """``kuramoto-slots``: take the grants in, waiting (at most ``barrier_timeout_s``) for
+        the one the state names (sent before it, on another subscription); without it the
+        agent holds its vehicle (:mod:`agent.onboard.crest_grants`)."""
+        crests, box = self.agent.crests, self.links.grant_box
+        assert crests is not None and box is not None
+        end = time.monotonic() + self.cfg.barrier_timeout_s
+        while True:
+            items = box.drain()
+            if items:
+                crests.take([(i.key_expr, i.payload) for i in items], now_ns)
+            left = end - time.monotonic()
+            if not crests.waiting_for(st) or left <= 0 or self.stop.is_set():
+                return
+            box.wait_for_arrival(left)
 
     def _take_phases(self, now_ns: int) -> None:
         drained = self.links.phase_box.drain()

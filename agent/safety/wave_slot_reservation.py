@@ -62,6 +62,14 @@ LANE_TIME_GAP_S = 1.0
 #: mean delay by 1.5-2.5 s/km on the calibration seeds but cost 0.8 g of fuel per vehicle and
 #: brought the least PET to 0.95-0.98 s (slower crossings occupy the box longer), so 0.
 MAX_LINK_WAVES = 0
+#: Share by which ``kuramoto-slots`` lowers the design speed on its half-wave clock, so that
+#: the crossing gap ``(lambda/2 - S)/v`` has a tracking margin over ``g``. Chosen on
+#: calibration seeds 1000003-1000006 (``bench/tune_wave_slots.py``, docs/results/wave_slots.md):
+#: least interpolated PET 1.016 / 1.031 / 1.030 s at 0.02 / 0.03 / 0.04 on paper-safe (g = 1 s;
+#: 0.99 s on some seeds at 0.01-0.02), 0.399 / 0.408 / 0.411 s at 0 / 0.02 / 0.03 on paper
+#: (g = 0.4 s); the smallest margin that kept g with room on both. Here (not in
+#: simulator_bridge.runs.kuramoto_episode) so that the agent process builds the same clock.
+WAVE_SLOT_SPEED_MARGIN = 0.03
 
 
 def half_wave_design(dsg: Design, speed_margin: float = 0.0) -> Design:
@@ -402,6 +410,7 @@ class WaveSlotReservation(SlotReservation):
 
 
 __all__ = [
-    "MAX_DEFER_WAVES", "MAX_LINK_WAVES", "WaveSlotReservation", "half_wave_design",
+    "MAX_DEFER_WAVES", "MAX_LINK_WAVES", "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
+    "half_wave_design",
     "lane_separation",
 ]

@@ -16,11 +16,13 @@ from agent.safety.entry_meter import EntryMeter, entry_meter
 from agent.safety.slot_reservation import SlotReservation
 from agent.safety.supervisor import FleetStep, Supervisor
 from agent.safety.wave_slot_reservation import (
+    WAVE_SLOT_SPEED_MARGIN,
     WaveSlotReservation,
     half_wave_design,
     lane_separation,
 )
 from agent.scenario.model import Scenario
+from agent.tracker.params import TrackerParams
 from simulator_bridge.evaluation.episode import (
     Command,
     Control,
@@ -75,15 +77,6 @@ def attach_slot_reservation(
     return reservation
 
 
-#: Share by which ``kuramoto-slots`` lowers the design speed on its half-wave clock, so that
-#: the crossing gap ``(lambda/2 - S)/v`` has a tracking margin over ``g``. Chosen on
-#: calibration seeds 1000003-1000006 (``bench/tune_wave_slots.py``, docs/results/wave_slots.md):
-#: least interpolated PET 1.016 / 1.031 / 1.030 s at 0.02 / 0.03 / 0.04 on paper-safe (g = 1 s;
-#: 0.99 s on some seeds at 0.01-0.02), 0.399 / 0.408 / 0.411 s at 0 / 0.02 / 0.03 on paper
-#: (g = 0.4 s); the smallest margin that kept g with room on both.
-WAVE_SLOT_SPEED_MARGIN = 0.03
-
-
 def wave_slot_design(scenario: Scenario, dsg: Design) -> Design:
     """``dsg`` on the half-wave clock of ``kuramoto-slots``
     (:func:`agent.safety.wave_slot_reservation.half_wave_design`, with the speed margin)."""
@@ -134,6 +127,20 @@ class SlotTally:
             self.vehicles.update(ids[miss].tolist())
 
 
+def regrant_missed(
+    wave: WaveSlotReservation, tp: TrackerParams, obs: Observation, j: int
+) -> list[int]:
+    """Re-grant the vehicle of row ``j`` of ``obs``, which missed its crest on its segment,
+    from the first crest it can still reach (:meth:`WaveSlotReservation.earliest_slot`); the
+    re-granted vehicles. The in-process run and the plant node of ``kv2x up`` both call it."""
+    miss_seg = int(obs.seg[j])
+    # what it can still reach: half its acceleration limit (jerk and comfort),
+    # at most the tracker's top speed
+    first = wave.earliest_slot(miss_seg, obs.t_s, -float(obs.s_m[j]),
+                               float(obs.v_mps[j]), 0.5 * tp.a_max_mps2, tp.v_max_mps)
+    return wave.regrant(int(obs.ids[j]), miss_seg, first)
+
+
 def follow_grants(
     kur: KuramotoController, wave: WaveSlotReservation, obs: Observation,
     slot_miss: NDArray[np.bool_] | None,
@@ -150,14 +157,8 @@ def follow_grants(
             wave.enter(int(obs.ids[j]), int(obs.seg[j]))
             moved.append(int(obs.ids[j]))
     if slot_miss is not None and slot_miss.any():
-        tp = kur.tracker_params
         for j in np.flatnonzero(slot_miss).tolist():
-            miss_seg = int(obs.seg[j])
-            # what it can still reach: half its acceleration limit (jerk and comfort),
-            # at most the tracker's top speed
-            first = wave.earliest_slot(miss_seg, obs.t_s, -float(obs.s_m[j]),
-                                       float(obs.v_mps[j]), 0.5 * tp.a_max_mps2, tp.v_max_mps)
-            moved.extend(wave.regrant(int(obs.ids[j]), miss_seg, first))
+            moved.extend(regrant_missed(wave, kur.tracker_params, obs, j))
     for vid in dict.fromkeys(moved):
         seg = seg_of.get(vid)
         if seg is None:
