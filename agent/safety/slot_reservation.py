@@ -167,6 +167,28 @@ class SlotReservation:
         psi_cross = psi + (phi - psi_i)
         return int(round((psi_cross - phi) / TWO_PI))
 
+    def crest_slots(
+        self, route: IntArray, route_moves: IntArray, t_s: float
+    ) -> tuple[int, list[tuple[int, int]]] | None:
+        """The entry slot of a crest passing the start of ``route[0]`` now and the route's slots
+        from it (:func:`route_slots`), or None (counted in ``no_crest``) when none passes. Before
+        the controller has seen any vehicle, the first one sets the wave: its own phase is the
+        mean."""
+        entry = int(route[0])
+        if self._psi is None:
+            phi = float(self.offsets_rad[entry])
+            self._psi = phi - TWO_PI * float(self.segment_length_m[entry]) / float(
+                self.wavelengths_m[entry])
+            self._t_psi = float(t_s)
+        k = self.entry_slot(entry, t_s)
+        if k is None:
+            self.no_crest += 1
+            return None
+        return k, route_slots(
+            k, route, route_moves, self.offsets_rad, self.wavelengths_m,
+            self.segment_length_m, self.move_length_m,
+        )
+
     def admit(self, vehicle_id: int, route: IntArray, route_moves: IntArray, t_s: float) -> bool:
         """Whether the vehicle of ``route`` may enter now; if so its slots are taken. Before the
         controller has seen any vehicle, the first one enters at once (its phase sets the wave).
@@ -175,20 +197,10 @@ class SlotReservation:
         max_defer_waves`` waves are tried: the vehicle enters now with its phase ``d`` waves back
         (:meth:`take_deferral`, applied by the caller after the controller selected its phase),
         losing ``d`` periods on its entry road instead of waiting outside."""
-        entry = int(route[0])
-        if self._psi is None:  # the first vehicle sets the wave: its own phase is the mean
-            phi = float(self.offsets_rad[entry])
-            self._psi = phi - TWO_PI * float(self.segment_length_m[entry]) / float(
-                self.wavelengths_m[entry])
-            self._t_psi = float(t_s)
-        k = self.entry_slot(entry, t_s)
-        if k is None:
-            self.no_crest += 1
+        crest = self.crest_slots(route, route_moves, t_s)
+        if crest is None:
             return False
-        slots = route_slots(
-            k, route, route_moves, self.offsets_rad, self.wavelengths_m,
-            self.segment_length_m, self.move_length_m,
-        )
+        _k, slots = crest
         for d in range(self.max_defer_waves + 1):
             cand = [(seg, kk + d) for seg, kk in slots]
             if not any(sl in self.taken for sl in cand):

@@ -48,7 +48,7 @@ from agent.arrays import IntArray
 from agent.coordination.phase import TWO_PI
 from agent.design.network import Network
 from agent.design.network_design import Design
-from agent.safety.slot_reservation import SlotReservation, route_slots
+from agent.safety.slot_reservation import SlotReservation
 
 #: Shifts of the entry crest tried before a vehicle waits outside. Chosen on calibration seeds
 #: 1000003-1000006 of paper-safe (``bench/tune_wave_slots.py``, docs/results/wave_slots.md): mean
@@ -280,21 +280,11 @@ class WaveSlotReservation(SlotReservation):
         """Whether the vehicle of ``route`` may enter now (a crest passes its entry point and
         the search finds slots with an entry shift up to ``max_defer_waves``); if so they are
         held and :meth:`phase` gives its crests."""
-        entry = int(route[0])
         vid = int(vehicle_id)
-        if self._psi is None:  # the first vehicle sets the clock: its own phase is the mean
-            phi = float(self.offsets_rad[entry])
-            self._psi = phi - TWO_PI * float(self.segment_length_m[entry]) / float(
-                self.wavelengths_m[entry])
-            self._t_psi = float(t_s)
-        k = self.entry_slot(entry, t_s)
-        if k is None:
-            self.no_crest += 1
+        crest = self.crest_slots(route, route_moves, t_s)
+        if crest is None:
             return False
-        base = route_slots(
-            k, route, route_moves, self.offsets_rad, self.wavelengths_m,
-            self.segment_length_m, self.move_length_m,
-        )
+        k, base = crest
         segs = [seg for seg, _ in base]
         incs = [0] + [b[1] - a[1] for a, b in zip(base, base[1:], strict=False)]
         order = float(self._admissions)
