@@ -181,3 +181,43 @@ def test_entry_vehicles_leave_the_last_place_of_a_link_free(ctrl: AimController)
     assert ctrl._room_downstream(with_on(to, 6), LINK, link_on)
     assert not ctrl._room_downstream(with_on(LINK, 6), ENTRY, into_link)
     assert ctrl._room_downstream(with_on(LINK, 5), ENTRY, into_link)
+
+
+def test_a_plan_accepted_behind_a_discharging_leader_is_never_cut_by_the_supervisor(
+    ctrl: AimController,
+) -> None:
+    """A queue discharging: the leader L starts from its hold point (-0.5 m, at rest) on the
+    law to cruise speed, its follower F from rest ``gap`` behind on the same law (the same
+    profile, shifted). The forecast accepts F's plan only if the supervisor
+    (:meth:`agent.safety.supervisor.Supervisor.step`, the plant's car-following rule) leaves
+    F's jerk unchanged at every step while L drives its plan: the supervisor compares F's
+    next state with L's state now, and a check at equal times (the old rule) accepted gaps
+    just over S + 0.3 m at which the supervisor braked F after its commit point (paper, dev
+    seed 17: F crossed late, PET 0.46 s against >= 0.6 s reserved). A wide gap is accepted."""
+    from agent.safety.supervisor import FleetStep
+
+    p = ctrl.p
+    clear = ctrl.manager.tiles.movements[0].clear_m
+    lead = ctrl.rollout(-0.5, 0.0, 0.0, clear)
+    assert lead is not None
+    js_l, s_l, v_l, a_l = lead
+    accepted = []
+    for gap in np.arange(S_HW, S_HW + 3.0, 0.1):
+        s_f = s_l - gap  # the same law from rest: the same profile, shifted
+        fc = forecast(ctrl, obs_of([
+            {"id": 0, "seg": ENTRY, "s": -0.5, "v": 0.0, "a": 0.0, "next": 1, "leader": -1},
+            {"id": 1, "seg": ENTRY, "s": -0.5 - gap, "v": 0.0, "a": 0.0, "next": 1,
+             "leader": 0}]))
+        ok = bool(np.all(fc._invariant_ok((s_f, v_l, a_l), (s_l, v_l, a_l))))
+        if not ok:
+            continue
+        accepted.append(gap)
+        for k in range(js_l.size):
+            state = np.array([[s_l[k], v_l[k], a_l[k]], [s_f[k], v_l[k], a_l[k]]])
+            fleet = FleetStep(0.1 * k, p.dt_s, np.array([0, 1]), np.array([ENTRY, ENTRY]),
+                              np.array([-1, -1]), np.array([1, 1]), state, np.array([-1, 0]),
+                              np.array([np.inf, s_l[k]]), [])
+            jerk = np.array([js_l[k], js_l[k]])
+            out, _held = ctrl.sup.step(fleet, jerk)
+            assert out[1] == pytest.approx(jerk[1], abs=1e-9), (gap, k)
+    assert accepted and accepted[0] < S_HW + 2.0  # the rule is not a blanket refusal
