@@ -10,6 +10,7 @@ from agent.design.network_design import design
 from agent.scenario.model import PAPER_SAFE, Scenario
 from agent.tracker.plan import solve_min_jerk
 from simulator_bridge.competitors.aim_control import aim_controller, min_jerk_u0
+from simulator_bridge.plant.demand import Demand, generate_demand
 from simulator_bridge.runs.simulate import CONTROLLERS, run, summarize
 
 
@@ -97,3 +98,40 @@ def test_development_seed_that_gridlocked_now_drains_safely() -> None:
     assert summ["headway_violations"] == 0
     pet = summ["pet_s_min"]
     assert isinstance(pet, float) and pet >= design(sc).safety_gap_s
+
+
+def alone(dem: Demand, gap_s: float) -> tuple[Demand, list[tuple[int, ...]]]:
+    """One vehicle of each distinct route of ``dem``, ``gap_s`` apart (each drives alone), and
+    the routes in that order."""
+    keys = [tuple(r) for r in dem.routes.tolist()]
+    uniq = sorted(set(keys))
+    idx = np.array([keys.index(k) for k in uniq])
+    return Demand(gap_s * (1 + np.arange(idx.size)), dem.entry[idx], dem.routes[idx],
+                  dem.route_moves[idx], dem.route_length_m[idx]), uniq
+
+
+@pytest.mark.slow
+def test_aim_at_250_veh_h_is_within_20_percent_of_free_flow() -> None:
+    """Fairness of the competitor (issue 22): at 250 veh/h per entry on paper-safe the mean
+    travel time of aim's vehicles is within 20 % of free flow, the travel time of the same
+    routes driven alone under aim (each vehicle alone in the network), and every vehicle is
+    within 60 %. The delay against the speed limit is near 0 at free flow (a vehicle alone
+    accelerates from its entry speed), so the comparison is on travel times."""
+    sc = short_paper_safe()
+    sc = sc.model_copy(update={"demand": sc.demand.model_copy(update={"entry_link_length_m": 0.0})})
+    dem = generate_demand(design(sc).network, sc.demand)
+    res = run(sc, "aim", demand=dem, record=False)
+    gap_s = 60.0  # longer than a crossing of the grid (about 45 s)
+    solo, routes = alone(dem, gap_s)
+    sc1 = sc.model_copy(update={
+        "demand": sc.demand.model_copy(update={"duration_s": gap_s * (solo.n + 1)})})
+    res1 = run(sc1, "aim", demand=solo, record=False)
+    assert res1.finished.all() and res.finished.all()
+    assert res1.travel_time_s.max() < gap_s - 5.0  # alone indeed: gone before the next one
+    free = dict(zip(routes, res1.travel_time_s.tolist(), strict=True))
+    keys = [tuple(r) for r in dem.routes.tolist()]
+    tt_free = np.array([free[k] for k in keys])
+    ratio = res.travel_time_s / tt_free
+    assert float(res.travel_time_s.mean() / tt_free.mean()) <= 1.2
+    assert float(ratio.max()) <= 1.6
+    assert summarize(res)["pet_s_min"] >= design(sc).safety_gap_s
