@@ -106,7 +106,8 @@ def alone(dem: Demand, gap_s: float) -> tuple[Demand, list[tuple[int, ...]]]:
     keys = [tuple(r) for r in dem.routes.tolist()]
     uniq = sorted(set(keys))
     idx = np.array([keys.index(k) for k in uniq])
-    return Demand(gap_s * (1 + np.arange(idx.size)), dem.entry[idx], dem.routes[idx],
+    arrival = gap_s * (1.0 + np.arange(idx.size, dtype=np.float64))
+    return Demand(arrival, dem.entry[idx], dem.routes[idx],
                   dem.route_moves[idx], dem.route_length_m[idx]), uniq
 
 
@@ -134,4 +135,5 @@ def test_aim_at_250_veh_h_is_within_20_percent_of_free_flow() -> None:
     ratio = res.travel_time_s / tt_free
     assert float(res.travel_time_s.mean() / tt_free.mean()) <= 1.2
     assert float(ratio.max()) <= 1.6
-    assert summarize(res)["pet_s_min"] >= design(sc).safety_gap_s
+    pet = summarize(res)["pet_s_min"]
+    assert isinstance(pet, float) and pet >= design(sc).safety_gap_s
