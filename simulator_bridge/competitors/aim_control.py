@@ -59,6 +59,7 @@ from simulator_bridge.competitors.aim_plans import (
     free_v_ref,
     min_jerk_u0,
     speed_law_f,
+    stop_distance_f,
 )
 from simulator_bridge.competitors.aim_predict import Forecast
 from simulator_bridge.evaluation.episode import Command, Control
@@ -84,12 +85,15 @@ class AimController:
         #: vehicles pushed off their plan too late to stop: they keep their reservation and
         #: cross on the speed law (vehicle -> approach segment)
         self.committed: dict[int, int] = {}
+        #: vehicles pushed off their plan too late to stop, until their body has left the box
+        #: (vehicle -> movement): their reservation follows their forecast (:meth:`_amend_kept`)
+        self.kept: dict[int, int] = {}
         self._seg_of: dict[int, int] = {}
         self._down = np.array([s.downstream for s in net.segments], dtype=np.int64)
         self._exit = np.array([s.kind == SegmentKind.EXIT for s in net.segments])
         self.counters = {"deviations_cancelled": 0, "deviations_kept": 0,
                          "rechecks_cancelled": 0, "requests_blocked_downstream": 0,
-                         "plans_rejected_locally": 0}
+                         "plans_rejected_locally": 0, "revoked": 0, "revoke_failed": 0}
         p = params
         self._queue_stop_m = float(stop_distance_m(
             np.array([p.cruise_speed_mps]), np.array([0.0]), p.comfort_decel_mps2,
@@ -107,6 +111,7 @@ class AimController:
         self.plans.pop(vehicle_id, None)
         self.next_request_s.pop(vehicle_id, None)
         self.committed.pop(vehicle_id, None)
+        self.kept.pop(vehicle_id, None)
         self.manager.release(vehicle_id)
         self.sup.forget(vehicle_id)
 
@@ -205,6 +210,8 @@ class AimController:
         reserved = np.zeros(n, dtype=bool)
         for j, vid in enumerate(obs.ids.tolist()):
             self._follow(fc, j, vid, jerk, planned, reserved)
+        if self.kept:
+            self._amend_kept(fc, planned, reserved)
         for j in np.flatnonzero(~planned & (obs.next_seg >= 0) & ~reserved).tolist():
             self._maybe_request(fc, j, jerk, planned, reserved)
         has_box = obs.next_seg >= 0
@@ -262,6 +269,7 @@ class AimController:
                 return
             self.counters["deviations_kept"] += 1
             del self.plans[vid]  # keeps its reservation; drives the speed law across
+            self.kept[vid] = pl.move
             if before:
                 self.committed[vid] = pl.approach
                 reserved[j] = True
@@ -275,6 +283,49 @@ class AimController:
         jerk[j] = pl.jerk[k]
         planned[j] = True
         reserved[j] = before
+
+    def _amend_kept(self, fc: Forecast, planned: BoolArray, reserved: BoolArray) -> None:
+        """Every vehicle pushed off its plan too late to stop (``kept``) holds, until its body
+        has left the box, the union of its reservation and its forecast passage from its state
+        now (:meth:`ReservationManager.amend`); a conflicting reservation whose holder can
+        still stop before its line (emergency braking) is revoked (it stops and asks again),
+        else counted (``revoke_failed``)."""
+        obs, p, net = fc.obs, self.p, self.net
+        n = int(math.ceil(p.horizon_s / p.dt_s))
+        for vid, move in list(self.kept.items()):
+            j = fc.row_of.get(vid)
+            if j is None:
+                del self.kept[vid]
+                continue
+            approach = net.movements[move].from_segment
+            seg = int(obs.seg[j])
+            off = 0.0 if seg == approach else float(net.length_m[seg] + net.move_length_m[move])
+            if float(obs.s_m[j]) + off >= self.manager.tiles.movements[move].clear_m:
+                del self.kept[vid]
+                continue
+            (s, _v, _a), m_off = fc.motion(j, n)
+            q = np.maximum.accumulate(s + m_off + off)
+            times = obs.t_s + p.dt_s * np.arange(q.size)
+            arrival = float(np.interp(0.0, q, times)) if q[0] < 0.0 else obs.t_s
+            for other in self.manager.amend(vid, move, times, q, arrival):
+                self._revoke(fc, other, planned, reserved)
+
+    def _revoke(self, fc: Forecast, vid: int, planned: BoolArray, reserved: BoolArray) -> None:
+        """Take ``vid``'s reservation back if it can still stop before its line."""
+        obs, p = fc.obs, self.p
+        pl = self.plans.get(vid)
+        j = fc.row_of.get(vid)
+        if pl is None or j is None or int(obs.seg[j]) != pl.approach:
+            self.counters["revoke_failed"] += 1
+            return
+        stop = stop_distance_f(float(obs.v_mps[j]), float(obs.a_mps2[j]),
+                               p.emergency_decel_mps2, p.emergency_jerk_mps3)
+        if float(obs.s_m[j]) + stop > -p.hold_margin_m:
+            self.counters["revoke_failed"] += 1
+            return
+        self._drop(vid, pl, obs.t_s, "revoked")
+        planned[j] = False  # this step already: the law of a vehicle without a plan
+        reserved[j] = False
 
     def _maybe_request(self, fc: Forecast, j: int, jerk: FloatArray, planned: BoolArray,
                        reserved: BoolArray) -> None:

@@ -200,12 +200,13 @@ class AimReport:
     granted: int = 0
     refused: int = 0
     cancelled: int = 0
+    amended: int = 0
     by_box: dict[int, int] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, object]:
         """JSON-ready counters."""
         return {"requests": self.requests, "granted": self.granted, "refused": self.refused,
-                "cancelled": self.cancelled}
+                "cancelled": self.cancelled, "amended": self.amended}
 
 
 class ReservationManager:
@@ -273,6 +274,29 @@ class ReservationManager:
         self._table[cand.intersection][vehicle] = cand
         self.report.granted += 1
         return cand
+
+    def amend(
+        self, vehicle: int, move: int, t_s: FloatArray, q_m: FloatArray, arrival_s: float
+    ) -> list[int]:
+        """A vehicle that cannot keep its granted trajectory and can no longer stop before its
+        line: its reservation of the box becomes the union, tile by tile, of the one held and
+        the passage ``(t_s, q_m)`` it is now expected to drive (tiles the passage has not
+        cleared by its end are held to +inf), without a check (it is coming anyway). Returns
+        the vehicles whose reservations now conflict with it (to be revoked)."""
+        mt = self.tiles.movements[move]
+        if q_m.size == 0 or q_m[-1] < mt.clear_m:
+            last = float(q_m[-1]) if q_m.size else mt.clear_m
+            t_s = np.append(t_s, np.inf)
+            q_m = np.append(q_m, max(mt.clear_m, last))
+        cand = self.candidate(vehicle, move, t_s, q_m, arrival_s)
+        old = self._table[cand.intersection].get(vehicle)
+        if old is not None and old.movement == move:
+            cand.start_s = np.minimum(cand.start_s, old.start_s)
+            cand.end_s = np.maximum(cand.end_s, old.end_s)
+            cand.arrival_s = min(cand.arrival_s, old.arrival_s)
+        self._table[cand.intersection][vehicle] = cand
+        self.report.amended += 1
+        return self.conflicts(cand)
 
     def cancel(self, vehicle: int, intersection: int) -> None:
         """Give a reservation back (the vehicle cannot keep it); no error if none."""

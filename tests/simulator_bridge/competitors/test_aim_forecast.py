@@ -221,3 +221,36 @@ def test_a_plan_accepted_behind_a_discharging_leader_is_never_cut_by_the_supervi
             out, _held = ctrl.sup.step(fleet, jerk)
             assert out[1] == pytest.approx(jerk[1], abs=1e-9), (gap, k)
     assert accepted and accepted[0] < S_HW + 2.0  # the rule is not a blanket refusal
+
+
+def test_a_vehicle_pushed_off_its_plan_too_late_to_stop_amends_and_revokes(
+    ctrl: AimController,
+) -> None:
+    """H (id 1) is granted 3 m before box 0 at 10 m/s (its tiles until 1.8 s), V (id 2, the
+    crossing entry 12) 45 m before it at 10 m/s, after H (tiles from 3.4 s, 1.6 s later, more
+    than g + 2 buffers). Next step H is seen 0.3 m before its line at 2 m/s, far off its plan
+    and past the point where it can stop: it keeps its reservation, which now covers its
+    forecast passage (a slow crossing, its tiles until 3.6 s); V's reservation then
+    conflicts and V, which can still stop, loses it: no plan, no reservation, held at its
+    line, asking again after the back-off."""
+    vert = 12
+    h = {"id": 1, "seg": ENTRY, "s": -3.0, "v": 10.0, "a": 0.0, "next": 1, "leader": -1}
+    v = {"id": 2, "seg": vert, "s": -45.0, "v": 10.0, "a": 0.0, "next": 13, "leader": -1}
+    ctrl.control(obs_of([h, v]), 0)
+    assert ctrl.manager.holds(1, 0) and ctrl.manager.holds(2, 0)
+    pl_v = ctrl.plans[2]
+    h1 = {**h, "s": -0.3, "v": 2.0}
+    v1 = {**v, "s": float(pl_v.s[1]), "v": float(pl_v.v[1]), "a": float(pl_v.a[1])}
+    ctrl.control(obs_of([h1, v1], t_s=0.1), 1)
+    assert ctrl.counters["deviations_kept"] == 1 and 1 in ctrl.kept
+    assert ctrl.manager.holds(1, 0) and ctrl.manager.report.amended == 1
+    assert ctrl.counters["revoked"] == 1 and ctrl.counters["revoke_failed"] == 0
+    assert not ctrl.manager.holds(2, 0) and 2 not in ctrl.plans
+    assert ctrl.next_request_s[2] == pytest.approx(0.1 + ctrl.p.retry_s)
+    (s_v, v_v, _), _ = forecast(ctrl, obs_of([h1, v1], t_s=0.1), 1).motion(1, 300)
+    assert v_v[-1] == 0.0 and s_v[-1] <= -ctrl.p.hold_margin_m + STOP_ATOL_M  # V stops
+    # H's body leaves the box: it stops amending
+    clear = ctrl.manager.tiles.movements[0].clear_m
+    h2 = {**h, "seg": 1, "s": clear - 10.0 - 90.0 + 0.5, "v": 10.0, "next": 2}
+    ctrl.control(obs_of([h2], t_s=0.2), 2)
+    assert 1 not in ctrl.kept

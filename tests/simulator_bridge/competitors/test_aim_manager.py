@@ -110,6 +110,41 @@ def test_cancel_and_expire_free_the_tiles(tiles: TileMap) -> None:
     assert not mgr.holds(2, 0)
 
 
+def test_an_amended_reservation_covers_the_late_passage_and_names_the_conflicts(
+    tiles: TileMap,
+) -> None:
+    """H granted at the line at t = 0 (10 m/s), V after it at t_b = 2.3 s (the least gap of
+    the hand-computed test). H is pushed off its plan too late to stop and will cross at 5 m/s:
+    the amended reservation (the union of both passages) conflicts with V's, which is named;
+    a request that H's 10 m/s passage allowed (V at 2.3 s) is now refused, and the bound moves
+    by the hand-computed 1.098 s (the 10 m/s test's 1.996 / 2.216 s). A passage that does
+    not clear the box (H stops in it) holds the tiles it has not left to +inf: no later
+    crossing is granted until H is amended again."""
+    mgr = ReservationManager(tiles)
+    assert request(mgr, 1, 0, 0.0, 10.0)
+    assert request(mgr, 2, 1, 2.3, 10.0)
+    held = mgr.reservations(0)[0]
+    clear = tiles.movements[0].clear_m
+    t, q = constant_speed(0.0, 5.0, clear)
+    assert mgr.amend(1, 0, t, q, 0.0) == [2]
+    res = next(r for r in mgr.reservations(0) if r.vehicle == 1)
+    assert np.all(res.start_s <= held.start_s) and np.all(res.end_s >= held.end_s)
+    assert np.any(res.end_s > held.end_s + 1.0)  # the 5 m/s passage leaves the tiles later
+    mgr.cancel(2, 0)
+    # at 5 m/s H leaves the binding tile at (1.9814 + 9) / 5 = 2.1963 s, 1.0981 s later than
+    # at 10 m/s: V is refused for t_b < 1.996 + 1.098 = 3.094 s, granted from 3.314 s
+    assert not request(mgr, 2, 1, 2.3, 10.0)
+    assert not request(mgr, 2, 1, 3.0, 10.0)
+    assert request(mgr, 2, 1, 3.4, 10.0)
+    mgr2 = ReservationManager(tiles)
+    assert request(mgr2, 1, 0, 0.0, 10.0)
+    t, q = constant_speed(0.0, 10.0, clear)
+    inside = q <= 6.0  # stopped 6 m past its line, in the box
+    assert mgr2.amend(1, 0, t[inside], q[inside], 0.0) == []
+    assert not request(mgr2, 2, 1, 100.0, 10.0)
+    assert mgr2.report.amended == 1
+
+
 def test_a_trajectory_that_does_not_clear_the_box_is_an_error(tiles: TileMap) -> None:
     mgr = ReservationManager(tiles)
     t = np.arange(5, dtype=np.float64) * DT_S
