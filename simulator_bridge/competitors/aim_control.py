@@ -364,9 +364,7 @@ class AimController:
     def _plan(self, fc: Forecast, j: int, seg: int, move: int) -> Plan | None:
         """The vehicle's request: its earliest arrival (the speed law to cruise speed), else,
         when that fails the forecast checks, the minimum-jerk plan to the same stop line
-        one, two, three plant steps later (a follower of a discharging queue, just too close to
-        keep the supervisor's rule behind its leader, loses a step, not a back-off), then
-        ``retry_s``, 2 ``retry_s``, 3 ``retry_s`` later, at the same speed."""
+        ``retry_s``, 2 ``retry_s``, 3 ``retry_s`` later at the same speed."""
         p, obs = self.p, fc.obs
         vid = int(obs.ids[j])
         s, v, a = float(obs.s_m[j]), float(obs.v_mps[j]), float(obs.a_mps2[j])
@@ -376,10 +374,9 @@ class AimController:
             return None
         k0 = int(np.searchsorted(first[1], 0.0))
         t_go0 = k0 * p.dt_s
-        delays = (0.0, p.dt_s, 2 * p.dt_s, 3 * p.dt_s, p.retry_s, 2 * p.retry_s, 3 * p.retry_s)
-        for extra in delays:
-            out = first if extra == 0.0 else self.rollout(
-                s, v, a, clear, (t_go0 + extra, float(first[2][k0]),
+        for extra in range(4):
+            out = first if extra == 0 else self.rollout(
+                s, v, a, clear, (t_go0 + extra * p.retry_s, float(first[2][k0]),
                                  float(first[3][k0])))
             if out is not None and fc.plan_ok(j, vid, seg, move, out[1:]):
                 js, ss, vs, as_ = out
