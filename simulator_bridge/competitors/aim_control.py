@@ -33,7 +33,13 @@ Each vehicle (a driver agent in Dresner & Stone's terms):
   supervisor brakes it) while it can still stop, it cancels, stops at the line and asks again
   after ``retry_s``. Refused, it asks again after ``retry_s`` (meanwhile it slows down on its
   braking curve). A vehicle pushed off its plan too late to stop keeps its reservation
-  (counted: ``deviations_kept``).
+  (counted: ``deviations_kept``), and until its body has left the box that reservation is
+  amended every step to cover its forecast passage as well
+  (:meth:`~simulator_bridge.competitors.aim_manager.ReservationManager.amend`); a crossing
+  vehicle whose reservation then conflicts loses it if it can still stop before its line
+  (``revoked``; ``revoke_failed`` counts the others). With the forecast checked by the
+  supervisor's own rule (:meth:`Forecast._invariant_ok`) no development run pushes a granted
+  vehicle off its plan; this is the net under it.
 """
 
 from __future__ import annotations

@@ -12,9 +12,10 @@ queue ahead of it, in the forecast as in the plant: the case the old constant-sp
 missed (a reserved vehicle that assumed its leader kept going braked through the box behind it).
 
 A plan is accepted (:meth:`Forecast.plan_ok`) when, at every step until its front has cleared
-the box, it keeps the supervisor's stopping invariant ``s + D(v, a) <= s_l + D(v_l, a_l) - S``
-and the headway ``s <= s_l - S`` to its lane leader's forecast (``D``: the emergency stop
-distance, so the supervisor never cuts the plan while the leader drives as forecast) and to
+the box, it keeps the headway ``s <= s_l - S`` and the supervisor's rule, next state against the
+leader's state now (the stopping invariant ``s' + D(v', a') <= s_l + D(v_l, a_l) - S`` and the
+one-step position limit), to its lane leader's forecast (``D``: the emergency stop distance, so
+the supervisor never cuts the plan while the leader drives as forecast) and to
 every granted plan of another approach into the same exit, in both orders. With the forecast's
 final stop point, the first condition is the exit-lane storage rule: the vehicle's own stop
 point stays behind the leader's stop point less the headway, so it clears the box into free
