@@ -171,7 +171,9 @@ class AimController:
             a_n = a + u * dt
             if v_n < -1e-9 or (s_n >= 0.0 and v_n < p.box_min_speed_mps and a_n < 0.0):
                 return None  # no rolling back, no slowing to a crawl in the box
-            s, v, a = max(s_n, s), max(v_n, 0.0), a_n  # (within the plant's stop clamp)
+            if v_n < 0.0:  # the plant's stop clamp (GridPlant.apply): speed 0, accel >= 0
+                v_n, a_n = 0.0, max(a_n, 0.0)
+            s, v, a = s_n, v_n, a_n  # the plant's state exactly, so replaying the jerk stays on it
             js.append(u)
             ss.append(s)
             vs.append(v)
@@ -360,8 +362,9 @@ class AimController:
             self.counters["plans_rejected_locally"] += 1
             return
         times = t + p.dt_s * np.arange(plan.s.size)
-        arrival = float(np.interp(0.0, plan.s, times))
-        if self.manager.request(vid, move, times, plan.s, arrival) is not None:
+        q = np.maximum.accumulate(plan.s)  # (at rest the plant's front may slip back a hair)
+        arrival = float(np.interp(0.0, q, times))
+        if self.manager.request(vid, move, times, q, arrival) is not None:
             self.plans[vid] = plan
             jerk[j] = plan.jerk[0]
             planned[j] = True

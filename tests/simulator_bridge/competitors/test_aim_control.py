@@ -45,10 +45,47 @@ def test_rollouts_respect_the_scenario_bounds() -> None:
         assert out is not None, (s, v, a, target)
         js, ss, vs, as_ = out
         assert ss[-1] >= clear
-        assert np.all(np.diff(ss) >= 0)
+        assert np.all(np.diff(ss) >= -1e-3)  # at rest the front may slip back a hair (plant)
         assert js.min() >= p.jerk_min_mps3 - 1e-9 and js.max() <= p.jerk_max_mps3 + 1e-9
         assert as_.min() >= p.a_min_mps2 - 1e-9 and as_.max() <= p.a_max_mps2 + 1e-9
         assert vs.min() >= 0.0 and vs.max() <= p.v_max_mps + 1e-6
+
+
+def test_a_rollout_is_the_plants_own_trajectory_from_rest() -> None:
+    """Replaying a rollout's jerk on the plant's integrator and stop clamp
+    (:func:`agent.tracker.dynamics.triple_integrator_step`; speed below 0 set to 0 and the
+    acceleration then to at least 0, as :meth:`GridPlant.apply`) gives the rollout's states to
+    the bit. Vehicles at rest asked for a later arrival (the minimum-jerk plan first wants to
+    back up: the speed bound holds it at 0 with a negative acceleration, which the plant's
+    clamp resets): the old rollout kept the negative acceleration, the vehicle drifted ahead
+    of its plan until it was pushed off it past its commit point (paper-safe, dev seed 13),
+    i.e. it would enter the box early."""
+    from agent.tracker.dynamics import triple_integrator_step
+
+    sc = short_paper_safe()
+    ctrl = aim_controller(sc, design(sc))
+    clear = ctrl.manager.tiles.movements[0].clear_m
+    rng = np.random.default_rng(13)
+    clamped = 0
+    for _ in range(40):
+        s0, a0 = -rng.uniform(0.6, 20.0), -rng.uniform(0.0, 0.05)
+        first = ctrl.rollout(s0, 0.0, a0, clear)
+        assert first is not None
+        k0 = int(np.searchsorted(first[1], 0.0))
+        target = (k0 * ctrl.p.dt_s + rng.uniform(0.5, 2.0), float(first[2][k0]),
+                  float(first[3][k0]))
+        out = ctrl.rollout(s0, 0.0, a0, clear, target)
+        if out is None:
+            continue
+        js, ss, vs, as_ = out
+        x = np.array([[s0, 0.0, a0]])
+        for k, u in enumerate(js.tolist()):
+            x = triple_integrator_step(x, np.array([u]), ctrl.p.dt_s)
+            if x[0, 1] < 0.0:
+                x[0, 1], x[0, 2] = 0.0, max(x[0, 2], 0.0)
+                clamped += 1
+            assert (x[0, 0], x[0, 1], x[0, 2]) == (ss[k + 1], vs[k + 1], as_[k + 1]), k
+    assert clamped > 0  # the clamp was exercised
 
 
 def test_aim_is_registered_with_the_other_controllers() -> None:
