@@ -161,8 +161,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from simulator_bridge.report.markdown import write_report_md
 
     write_report_md(summary, out, plots)
+    slots = summary.get("kuramoto_slots_reduction_vs")
     _print_table(runs, summary.get("reduction_vs_best"),
-                 cast("str | None", summary["best_baseline"]))
+                 cast("str | None", summary["best_baseline"]),
+                 slots.get("best") if isinstance(slots, dict) else None)
     _print_seed_reductions(summary.get("seeds"))
     print(f"results in {out}/ (summary.json, report.md, trajectories, plots)")
     return 0
@@ -434,7 +436,10 @@ def _seed_spread(
     return out
 
 
-def _print_table(runs: dict[str, object], reduction: object, best: str | None = None) -> None:
+def _print_table(
+    runs: dict[str, object], reduction: object, best: str | None = None,
+    slots_reduction: object = None,
+) -> None:
     keys = [
         ("vehicles_in_window", "vehicles in window"),
         ("vehicles_counted", "vehicles counted"),
@@ -457,7 +462,7 @@ def _print_table(runs: dict[str, object], reduction: object, best: str | None = 
         ("wall_s", "wall [s]"),
     ]
     names = list(runs)
-    print(f"{'':<22}" + "".join(f"{n:>14}" for n in names))
+    print(f"{'':<22}" + "".join(f"{n:>16}" for n in names))
     for key, label in keys:
         row = []
         for n in names:
@@ -466,11 +471,16 @@ def _print_table(runs: dict[str, object], reduction: object, best: str | None = 
             val = r.get(key)
             if isinstance(val, dict):  # the hbefa block
                 val = val.get("fuel_g_mean", "skipped")
-            row.append(f"{str(val):>14}")
+            row.append(f"{str(val):>16}")
         print(f"{label:<22}" + "".join(row))
     if isinstance(reduction, dict) and reduction:
         print(
             f"reduction (1 - kuramoto/{best}, the best baseline): "
             + ", ".join(f"{k} {100 * v:.1f}%" for k, v in reduction.items())
             + "   (paper: fuel 48%, delay 57%)"
+        )
+    if isinstance(slots_reduction, dict) and slots_reduction:
+        print(
+            f"reduction (1 - kuramoto-slots/{best}): "
+            + ", ".join(f"{k} {100 * v:.1f}%" for k, v in slots_reduction.items())
         )
