@@ -16,10 +16,10 @@ Processes on 127.0.0.1, each ``python bench/zenoh_floor.py ROLE ...``:
 * ``spat``: takes ``floor/phase/**`` (the SPaT broadcaster's subscription) and puts one
   spat-sized payload per intersection and step.
 
-Every subscription is a ``RingChannel`` taken with ``recv``/``try_recv``; every publisher is
-declared once; waits with a deadline use :class:`agent.runtime.zenoh_wake.Waker` (as the kv2x
-processes do). A payload starts with ``(step, active count, sender, flags)`` and is padded to
-the size measured in the kv2x run. The plant writes its counts to ``--report``.
+Every subscription is a callback that only enqueues (a deque under a condition), taken by the
+process's loop with a deadline, as the kv2x inboxes (``agent.runtime.zenoh_inbox``) do; every
+publisher is declared once. A payload starts with ``(step, active count, sender, flags)`` and
+is padded to the size measured in the kv2x run. The plant writes its counts to ``--report``.
 """
 
 from __future__ import annotations
@@ -29,19 +29,18 @@ import json
 import math
 import struct
 import sys
+import threading
 import time
-from collections import defaultdict
+from collections import defaultdict, deque
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import zenoh
-from zenoh import handlers
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # script: the repo's packages
 
 from agent.runtime.zenoh_config import make_config  # noqa: E402
-from agent.runtime.zenoh_wake import Waker, wake_key  # noqa: E402
 
 HEADER = struct.Struct("<qiiI")
 """step, active agents at the step, sender, flags."""
@@ -63,39 +62,51 @@ def header(sample: Any) -> tuple[int, int, int, int]:
     return HEADER.unpack_from(sample.payload.to_bytes())
 
 
+class Waker:
+    """Nothing to wake: the callback inboxes wait on a condition with a timeout (kept so that
+    the roles below read as before; :meth:`close` does nothing)."""
+
+    def close(self) -> None:
+        """Nothing to stop."""
+
+
 class Ring:
-    """A ring-handler subscription with a deadline wait (the kv2x inboxes' way)."""
+    """A callback subscription that only enqueues, with a deadline wait (the kv2x inboxes'
+    way)."""
 
     def __init__(self, session: zenoh.Session, waker: Waker, key_expr: str) -> None:
-        self.sub = session.declare_subscriber(key_expr, handlers.RingChannel(RING))
-        self.waker = waker
-        self.wake = wake_key(key_expr)
+        self._cv = threading.Condition(threading.Lock())
+        self._q: deque[Any] = deque(maxlen=RING)
+
+        def on_sample(sample: Any) -> None:
+            with self._cv:
+                self._q.append(sample)
+                self._cv.notify_all()
+
+        self.sub = session.declare_subscriber(key_expr, on_sample)
 
     def take(self) -> list[Any]:
-        out = []
-        while (s := self.sub.try_recv()) is not None:
-            if not self.waker.is_wake(s):
-                out.append(s)
+        with self._cv:
+            out = list(self._q)
+            self._q.clear()
         return out
 
     def wait(self, deadline: float) -> list[Any]:
         """Samples available now, or the next ones before ``deadline`` (monotonic); [] at it."""
-        got = self.take()
-        while not got and time.monotonic() < deadline:
-            ticket = self.waker.arm(self.wake, deadline)
-            try:
-                s = self.sub.recv()
-            finally:
-                self.waker.disarm(ticket)
-            if not self.waker.is_wake(s):
-                got.append(s)
-            got.extend(self.take())
-        return got
+        with self._cv:
+            while not self._q:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return []
+                self._cv.wait(left)
+            out = list(self._q)
+            self._q.clear()
+        return out
 
 
 def _session(connect: str) -> tuple[zenoh.Session, Waker]:
     session = zenoh.open(make_config("client", connect=[connect]))
-    return session, Waker(session)
+    return session, Waker()
 
 
 def _pub(session: zenoh.Session, key: str) -> zenoh.Publisher:
