@@ -150,7 +150,6 @@ def follow_grants(
     that missed its crest (the controller's slot check) is re-granted with the vehicles after it
     on its lane, and each of them on that segment takes its new crest now."""
     t_next = obs.t_s + kur.params.dt_s
-    seg_of = dict(zip(obs.ids.tolist(), obs.seg.tolist(), strict=True))
     moved: list[int] = []
     if obs.entered.any():
         for j in np.flatnonzero(obs.entered).tolist():
@@ -159,6 +158,9 @@ def follow_grants(
     if slot_miss is not None and slot_miss.any():
         for j in np.flatnonzero(slot_miss).tolist():
             moved.extend(regrant_missed(wave, kur.tracker_params, obs, j))
+    if not moved:  # the usual step: nobody entered a segment or missed a crest
+        return
+    seg_of = dict(zip(obs.ids.tolist(), obs.seg.tolist(), strict=True))
     for vid in dict.fromkeys(moved):
         seg = seg_of.get(vid)
         if seg is None:

@@ -24,9 +24,9 @@ def _short(sc: Scenario) -> Scenario:
 
 
 @functools.cache
-def _run(name: str) -> tuple[RunResult, dict[str, object]]:
-    """One 150 s Kuramoto run per preset, shared by the tests below."""
-    res = run(_short(PRESETS[name]), "kuramoto", record=False)
+def _run(name: str, controller: str = "kuramoto") -> tuple[RunResult, dict[str, object]]:
+    """One 150 s run per preset and controller, shared by the tests below."""
+    res = run(_short(PRESETS[name]), controller, record=False)
     return res, summarize(res)
 
 
@@ -80,20 +80,13 @@ def test_kuramoto_gap_at_least_design_gap(preset: Scenario) -> None:
         assert g >= 1.0 - 1e-9
 
 
-@functools.cache
-def _run_slots(name: str) -> tuple[RunResult, dict[str, object]]:
-    """One 150 s kuramoto-slots run per preset (agent/safety/wave_slot_reservation.py)."""
-    res = run(_short(PRESETS[name]), "kuramoto-slots", record=False)
-    return res, summarize(res)
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", [PAPER, PAPER_SAFE], ids=["paper", "paper-safe"])
 def test_kuramoto_slots_keeps_the_design_gap_and_every_lane_rule(preset: Scenario) -> None:
     """The half-wave slot scheduler keeps g at every crossing on interpolated PET, with no
     allowance: two granted crossings of a box are a crest apart, the design speed is lowered by
     the tracking margin (runs.kuramoto_episode.WAVE_SLOT_SPEED_MARGIN)."""
-    res, s = _run_slots(preset.name)
+    res, s = _run(preset.name, "kuramoto-slots")
     g = res.design.safety_gap_s
     assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
     assert s["conflicts_sampled"] == 0 and s["pet_method"] == "interpolated"
