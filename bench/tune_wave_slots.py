@@ -1,13 +1,14 @@
 """The settings of ``kuramoto-slots`` tried on calibration seeds (issue 22): the entry shift
-``MAX_DEFER_WAVES`` (D), the tracking margin on the design speed ``WAVE_SLOT_SPEED_MARGIN`` (M)
-and the extra crests a vehicle may take on a link ``MAX_LINK_WAVES`` (E).
+``MAX_DEFER_WAVES`` (D), the tracking margin on the design speed ``WAVE_SLOT_SPEED_MARGIN`` (M),
+the extra crests a vehicle may take on a link ``MAX_LINK_WAVES`` (E) and the clock's speed
+headroom below the limit ``WAVE_SLOT_SPEED_HEADROOM`` (H; scenarios with a target gap).
 
 Run: ``.venv/bin/python bench/tune_wave_slots.py --scenario paper-safe --seeds 1000003 1000004
-1000005 1000006 --defer 3 5 8 --margin 0.01 0.02 0.03 --link 0 2``. Prints, per combination, the
-mean delay [s/km], fuel [g], entry delay [s] over the seeds, the least interpolated PET, the
-summed collisions + conflicts + headway violations, unfinished vehicles, re-grants and link
-waits. Seeds must be calibration seeds (1000 and up): the shipped settings are chosen here
-(docs/results/wave_slots.md), never on development or evaluation seeds.
+1000005 1000006 --defer 3 5 8 --margin 0.01 0.02 0.03 --link 0 2 --headroom 0 0.1``. Prints,
+per combination, the mean delay [s/km], fuel [g], entry delay [s] over the seeds, the least
+interpolated PET, the summed collisions + conflicts + headway violations, unfinished vehicles,
+re-grants and link waits. Seeds must be calibration seeds (1000 and up): the shipped settings
+are chosen here (docs/results/wave_slots.md), never on development or evaluation seeds.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+import agent.safety.wave_slot_reservation as wsr
 import simulator_bridge.runs.kuramoto_episode as episode
 import simulator_bridge.runs.simulate as simulate
 from agent.safety.wave_slot_reservation import WaveSlotReservation
@@ -33,13 +35,16 @@ def main() -> None:
     p.add_argument("--defer", type=int, nargs="+", default=[5])
     p.add_argument("--margin", type=float, nargs="+", default=[0.03])
     p.add_argument("--link", type=int, nargs="+", default=[0])
+    p.add_argument("--headroom", type=float, nargs="+", default=[wsr.WAVE_SLOT_SPEED_HEADROOM])
     args = p.parse_args()
     bad = [s for s in args.seeds if s not in CALIBRATION]
     if bad:
         p.error(f"--seeds {bad}: not calibration seeds (1000 and up)")
     base = PRESETS[args.scenario]
     build = episode.wave_slot_reservation
-    for defer, margin, link in itertools.product(args.defer, args.margin, args.link):
+    for defer, margin, link, head in itertools.product(
+        args.defer, args.margin, args.link, args.headroom
+    ):
         made: list[WaveSlotReservation] = []
 
         def reservation(sc: Any, dsg: Any, defer: int = defer, link: int = link,
@@ -50,7 +55,7 @@ def main() -> None:
             return r
 
         simulate.wave_slot_reservation = reservation  # type: ignore[assignment]
-        episode.WAVE_SLOT_SPEED_MARGIN = margin
+        wsr.WAVE_SLOT_SPEED_MARGIN, wsr.WAVE_SLOT_SPEED_HEADROOM = margin, head
         rows = []
         for seed in args.seeds:
             sc = base.model_copy(update={"demand": base.demand.model_copy(update={"seed": seed})})
@@ -60,7 +65,7 @@ def main() -> None:
                       for r in rows], dtype=float)
         unsafe = sum(int(r["collisions"]) + int(r["conflicts"]) + int(r["headway_violations"])
                      for r in rows)
-        print(f"D={defer} M={margin} E={link}: delay {a[:, 0].mean():.1f} fuel "
+        print(f"D={defer} M={margin} E={link} H={head}: delay {a[:, 0].mean():.1f} fuel "
               f"{a[:, 1].mean():.2f} entry {a[:, 2].mean():.1f} pet_min "
               f"{min(float(r['pet_s_min']) for r in rows):.3f} unsafe {unsafe} unfinished "
               f"{sum(int(r['counted_unfinished']) for r in rows)} regrants "

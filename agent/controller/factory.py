@@ -8,6 +8,7 @@ rule of :func:`agent.safety.supervisor.scenario_supervisor_params`.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
@@ -70,10 +71,14 @@ def kuramoto_controller(
 
 
 def grid_controller(
-    scenario: Scenario, dsg: Design
+    scenario: Scenario, dsg: Design, *, launch_on_time: bool = False
 ) -> tuple[KuramotoController, Supervisor | None]:
-    """The controller and supervisor of ``scenario`` on its grid design ``dsg``."""
-    kur = kuramoto_controller(scenario, grid_coordination(scenario, dsg), dsg.offsets_rad)
+    """The controller and supervisor of ``scenario`` on its grid design ``dsg``
+    (``launch_on_time``: :attr:`CoordinationParams.launch_on_time`, for ``kuramoto-slots``)."""
+    coord = grid_coordination(scenario, dsg)
+    if launch_on_time:
+        coord = dataclasses.replace(coord, launch_on_time=True)
+    kur = kuramoto_controller(scenario, coord, dsg.offsets_rad)
     return kur, scenario_supervisor(scenario, dsg)
 
 

@@ -56,6 +56,11 @@ class CoordinationParams:
     slot_check: bool = True
     slot_tolerance_s: float = 0.1
     slot_tolerance_mps: float = 0.5
+    #: Judge a vehicle that cannot reach ``v_d`` by its stop line even at the tracker's
+    #: maximum acceleration (one launching from a queue) on its arrival time alone: its speed
+    #: error is physics, and holding it for a later wave would hold it for ever
+    #: (``kuramoto-slots``, whose scheduler grants such a launch the box instants it needs).
+    launch_on_time: bool = False
     #: Wavelength lambda_p of every segment [m] (a design_opt design); None = wavelength_m on
     #: every segment. The segment's desired speed is then v_p = omega_n lambda_p / 2 pi.
     segment_wavelengths_m: tuple[float, ...] | None = None
@@ -96,6 +101,32 @@ class ControlOutput:
 _RELAXED = int(TrackerPath.RELAXED)
 
 
+#: Share of the tracker's maximum acceleration with which a launching vehicle is planned to
+#: reach its stop line (:func:`launch_speeds`; the scheduler of ``kuramoto-slots`` grants it
+#: with the same share).
+LAUNCH_ACCEL_SHARE = 0.5
+#: Launch speeds are rounded down to this step [m/s] (fewer tracker batches).
+LAUNCH_SPEED_STEP_MPS = 0.25
+
+
+def launch_speeds(
+    state: FloatArray, speed_mps: float | FloatArray, accel_mps2: float
+) -> float | FloatArray:
+    """The terminal speed of each vehicle's plan: ``speed_mps``, or for a vehicle that cannot
+    reach it by its stop line accelerating at ``accel_mps2`` (``v^2 + 2 a |s|``, one launching
+    from a queue) that reachable speed, rounded down to :data:`LAUNCH_SPEED_STEP_MPS` (at
+    least one step). ``speed_mps`` itself when every vehicle reaches it."""
+    s, v = state[:, 0], state[:, 1]
+    reach = np.sqrt(v * v + 2.0 * accel_mps2 * np.maximum(-s, 0.0))
+    target = np.broadcast_to(np.asarray(speed_mps, dtype=np.float64), reach.shape)
+    short = reach < target
+    if not short.any():
+        return speed_mps
+    step = LAUNCH_SPEED_STEP_MPS
+    slow = np.maximum(np.floor(reach / step) * step, step)
+    return np.where(short, np.minimum(slow, target), target)
+
+
 def slot_miss_mask(
     state: FloatArray,
     time_to_go_s: FloatArray,
@@ -107,6 +138,7 @@ def slot_miss_mask(
     tolerance_s: float,
     tolerance_mps: float,
     brake_mps2: float,
+    launch_accel_mps2: float | None = None,
 ) -> NDArray[np.bool_]:
     """Vehicles whose plan cannot reach the slot and that can still stop before the stop line.
 
@@ -115,15 +147,19 @@ def slot_miss_mask(
     ``tolerance_s`` of travel at ``v_d`` (``|s(T)| > v_d tolerance_s``) or ``tolerance_mps`` of
     speed. It can still be held if it is before the stop line and its braking distance at
     ``brake_mps2`` ends there: ``s + v^2 / (2 b) < 0``. Past that point it is committed.
+    With ``launch_accel_mps2`` the speed error does not count for a vehicle that cannot reach
+    ``v_d - tolerance_mps`` by the stop line accelerating at it (``v^2 + 2 a |s|``).
     """
     relaxed = path == _RELAXED
     if not relaxed.any():  # the usual step: no relaxed plan, no miss
         return np.zeros(path.shape, dtype=bool)
     s, v = state[:, 0], state[:, 1]
     err = terminal_error  # NaN only on FALLBACK rows, which the RELAXED test excludes
-    off = relaxed & (
-        (np.abs(err[:, 0]) > speed_mps * tolerance_s) | (np.abs(err[:, 1]) > tolerance_mps)
-    )
+    slow = np.abs(err[:, 1]) > tolerance_mps
+    if launch_accel_mps2 is not None:
+        reach = v * v + 2.0 * launch_accel_mps2 * np.maximum(-s, 0.0)
+        slow &= reach >= np.maximum(np.asarray(speed_mps) - tolerance_mps, 0.0) ** 2
+    off = relaxed & ((np.abs(err[:, 0]) > speed_mps * tolerance_s) | slow)
     can_stop = (s < 0.0) & (s + v * v / (2.0 * brake_mps2) < 0.0)
     return off & can_stop & (time_to_go_s <= horizon_s + 1e-9)
 
@@ -275,13 +311,13 @@ class KuramotoController:
         reset, t_go = co.reset, co.time_to_go_s
         # 5.-6. tracker, with the leader predicted by its own last plan.
         lead_pred = self._predict_leaders(ids, state, leader, leader_s_m)
-        if self._v_p is None:
-            v_d: float | FloatArray = p.speed_mps
-            res = self.tracker.step(ids, state, t_go, p.speed_mps, lead_pred)
+        v_d: float | FloatArray = p.speed_mps if self._v_p is None else self._v_p[seg]
+        if p.launch_on_time:
+            v_d = launch_speeds(state, v_d, LAUNCH_ACCEL_SHARE * self.tracker_params.a_max_mps2)
+        if isinstance(v_d, float):
+            res = self.tracker.step(ids, state, t_go, v_d, lead_pred)
         else:
-            v_seg = self._v_p[seg]
-            v_d = v_seg
-            res = track_by_speed(self.tracker, ids, state, t_go, v_seg, lead_pred)
+            res = track_by_speed(self.tracker, ids, state, t_go, v_d, lead_pred)
         self._plan.set_many(ids.tolist(), res.trajectory[:, :, 0])
         # 7. Kuramoto update.
         theta = co.theta_rad
@@ -296,6 +332,7 @@ class KuramotoController:
                 tolerance_s=p.slot_tolerance_s,
                 tolerance_mps=p.slot_tolerance_mps,
                 brake_mps2=-self.tracker_params.a_min_mps2,
+                launch_accel_mps2=self.tracker_params.a_max_mps2 if p.launch_on_time else None,
             )
             if miss.any():
                 # At most one hold per vehicle and segment: a vehicle already held on this
@@ -338,5 +375,5 @@ __all__ = [
     "CoordinationParams",
     "KuramotoController",
     "TrackerPath",
-    "slot_miss_mask",
+    "slot_miss_mask", "launch_speeds", "LAUNCH_ACCEL_SHARE",
 ]

@@ -39,7 +39,7 @@ from agent.onboard.peers import PeerSelection, PeerStore, next_intersection_id, 
 from agent.onboard.proxies import ProxyView
 from agent.runtime.process_config import AgentConfig
 from agent.safety.supervisor import FleetStep, Supervisor, scenario_supervisor_params
-from agent.safety.wave_slot_reservation import WAVE_SLOT_SPEED_MARGIN, half_wave_design
+from agent.safety.wave_slot_reservation import slot_clock
 from agent.scenario.model import PAPER, Scenario
 from agent.tracker.batch import TrackerParams
 from agent.tracker.batch import TrackerPath as CorePath
@@ -83,13 +83,16 @@ class AgentRun:
         # kuramoto-slots: the half-wave clock, its crests granted (agent.onboard.crest_grants)
         slots = cfg.controller == "kuramoto-slots"
         base = design(scenario)
-        self.dsg = half_wave_design(base, WAVE_SLOT_SPEED_MARGIN) if slots else base
+        self.dsg = slot_clock(scenario, base) if slots else base
         self.seg_index = {s.id: s.index for s in self.dsg.network.segments}
         self.dt_s = scenario.sim.dt_s
         self.dt_ns = round(self.dt_s * 1e9)
         self.selection = PeerSelection.parse(cfg.topology)
+        coord = factory.grid_coordination(scenario, self.dsg)
+        if slots:  # as in-process (factory.grid_controller(..., launch_on_time=True))
+            coord = replace(coord, launch_on_time=True)
         self.ctrl = factory.kuramoto_controller(
-            scenario, factory.grid_coordination(scenario, self.dsg), self.dsg.offsets_rad,
+            scenario, coord, self.dsg.offsets_rad,
         )
         age_ns = round((cfg.peer_timeout_s + cfg.latency_ms / 1000.0) * 1e9)
         # A peer may run one step ahead when this agent missed the plant's deadline.

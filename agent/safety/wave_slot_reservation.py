@@ -47,8 +47,9 @@ import numpy as np
 from agent.arrays import IntArray
 from agent.coordination.phase import TWO_PI
 from agent.design.network import Network
-from agent.design.network_design import Design
+from agent.design.network_design import Design, mapping_origin_spacing_m
 from agent.safety.slot_reservation import SlotReservation
+from agent.scenario.model import Scenario
 
 #: Shifts of the entry crest tried before a vehicle waits outside. Chosen on calibration seeds
 #: 1000003-1000006 of paper-safe (``bench/tune_wave_slots.py``, docs/results/wave_slots.md): mean
@@ -90,6 +91,91 @@ def half_wave_design(dsg: Design, speed_margin: float = 0.0) -> Design:
     )
 
 
+#: Speed headroom of the ``kuramoto-slots`` clock below the speed limit, when the scenario asks
+#: the design for a gap (``design.target_gap_s``): the clock's speed is at most
+#: ``limit / (1 + headroom)`` before :data:`WAVE_SLOT_SPEED_MARGIN`. Chosen on calibration seeds
+#: (``bench/tune_wave_slots.py --headroom``, docs/results/wave_slots.md).
+WAVE_SLOT_SPEED_HEADROOM = 0.0
+#: Clock speeds this close (relative) to the fastest admissible one are ties, won by the shorter
+#: slot period ``(lambda/2) / v``: more crests per second at about the same travel time.
+CLOCK_SPEED_TIE_RATIO = 0.01
+
+
+def _rescalable(dsg: Design) -> bool:
+    """The half-wave clock of ``dsg`` may take another wavelength: one wavelength everywhere
+    and every doubled offset 0 (mod 2 pi), as on a grid with the paper's 0 / pi offsets, so
+    continuity asks only that a whole number of half waves fit between mapping origins."""
+    if not dsg.uniform_wavelength:
+        return False
+    doubled = np.mod(2.0 * np.asarray(dsg.offsets_rad, dtype=np.float64), TWO_PI)
+    return bool(np.all(np.minimum(doubled, TWO_PI - doubled) <= 1e-9))
+
+
+def fastest_half_wave_design(
+    dsg: Design, *, speed_limit_mps: float, target_gap_s: float, spacing_m: float,
+    speed_margin: float = 0.0, headroom_ratio: float = 0.0,
+) -> Design:
+    """The fastest half-wave clock for the gap ``target_gap_s`` (issue 22: ``g`` is a design
+    input, the gap formula fixes only the ratio of wave and speed): the half wavelength
+    ``spacing_m / n`` (whole half waves between mapping origins) whose speed
+    ``min(limit / (1 + headroom), (lambda/2 - S) / g)`` is the highest, ties
+    (:data:`CLOCK_SPEED_TIE_RATIO`) to the shortest slot period; then lowered by
+    ``speed_margin`` as :func:`half_wave_design`. Designs whose half-wave clock cannot be
+    rescaled (per-segment wavelengths, offsets other than 0 / pi) get :func:`half_wave_design`.
+    Raises ValueError when no half wave is longer than ``S``."""
+    for name, val in (("speed_limit_mps", speed_limit_mps), ("target_gap_s", target_gap_s),
+                      ("spacing_m", spacing_m)):
+        if not (math.isfinite(val) and val > 0):
+            raise ValueError(f"{name} must be finite and > 0, got {val!r}")
+    if not (math.isfinite(headroom_ratio) and headroom_ratio >= 0):
+        raise ValueError(f"headroom_ratio must be finite and >= 0, got {headroom_ratio!r}")
+    if not _rescalable(dsg):
+        return half_wave_design(dsg, speed_margin)
+    s_m = dsg.safety_distance_m
+    v_top = speed_limit_mps / (1.0 + headroom_ratio)
+    cands = []  # (speed, half wavelength)
+    for n in range(1, 1000):
+        half = spacing_m / n
+        if half <= s_m:
+            break
+        cands.append((min(v_top, (half - s_m) / target_gap_s), half))
+    if not cands:
+        raise ValueError(
+            f"no half wave spacing_m / n = {spacing_m} / n is longer than S = {s_m} m"
+        )
+    v_best = max(v for v, _ in cands)
+    v, half = min(((v, h) for v, h in cands if v >= v_best * (1 - CLOCK_SPEED_TIE_RATIO) - 1e-12),
+                  key=lambda c: c[1] / c[0])
+    base = half_wave_design(dsg, speed_margin)
+    speed = v * (1.0 - speed_margin)
+    return dataclasses.replace(
+        base,
+        wavelength_m=half,
+        speed_mps=speed,
+        omega_rad_s=TWO_PI * speed / half,
+        capacity_veh_h=3600.0 * speed / half,
+        # the gap the design guarantees (the supervisor keeps it less a step), not the wider
+        # crest gap (lambda/2 - S)/v: the difference is the tracking margin
+        safety_gap_s=target_gap_s,
+    )
+
+
+def slot_clock(scenario: Scenario, dsg: Design) -> Design:
+    """The half-wave clock ``kuramoto-slots`` runs on, in-process and in every agent process:
+    for a scenario that asks the design for a gap (``design.target_gap_s``) the fastest one
+    (:func:`fastest_half_wave_design`, :data:`WAVE_SLOT_SPEED_HEADROOM`), else the design's own
+    wave halved (:func:`half_wave_design`: the paper preset keeps the paper's lambda and
+    ``v_d``); both lowered by :data:`WAVE_SLOT_SPEED_MARGIN`."""
+    gap = scenario.design.target_gap_s
+    if gap is None:
+        return half_wave_design(dsg, WAVE_SLOT_SPEED_MARGIN)
+    return fastest_half_wave_design(
+        dsg, speed_limit_mps=scenario.speed_limit_mps, target_gap_s=gap,
+        spacing_m=mapping_origin_spacing_m(dsg.network), speed_margin=WAVE_SLOT_SPEED_MARGIN,
+        headroom_ratio=WAVE_SLOT_SPEED_HEADROOM,
+    )
+
+
 def lane_separation(
     half_wavelength_m: float, vehicle_length_m: float, headway_m: float, gap_s: float,
     speed_mps: float,
@@ -125,6 +211,7 @@ class WaveSlotReservation(SlotReservation):
         max_defer_waves: int = MAX_DEFER_WAVES,
         max_link_waves: int = MAX_LINK_WAVES,
         max_checks: int = 20_000,
+        vehicle_length_m: float = 0.0,
     ) -> None:
         super().__init__(
             offsets_rad, wavelength_m, network.length_m, network.move_length_m, omega_rad_s,
@@ -137,7 +224,15 @@ class WaveSlotReservation(SlotReservation):
         self.lane_sep = int(lane_sep)
         self.max_link_waves = int(max_link_waves)
         self.max_checks = int(max_checks)
+        self.vehicle_length_m = float(vehicle_length_m)
         self._downstream = np.array([s.downstream for s in network.segments], dtype=np.int64)
+        #: segment -> the longest movement out of it through its box [m] (0: none)
+        self._box_len_m = np.zeros(len(network.segments))
+        for mv in network.movements:
+            self._box_len_m[mv.from_segment] = max(self._box_len_m[mv.from_segment],
+                                                   float(mv.length_m))
+        #: (vehicle, hop) -> the further box instants held for a slow crossing (a launch)
+        self._after: dict[tuple[int, int], list[tuple[int, int]]] = {}
         #: segment -> (vehicle, hop) -> (order key, slot)
         self._lane: dict[int, dict[tuple[int, int], tuple[float, int]]] = {}
         #: (box, instant) -> (vehicle, hop)
@@ -223,13 +318,27 @@ class WaveSlotReservation(SlotReservation):
         return True
 
     # ------------------------------------------------------------------ search
+    def _free_after(self, vid: int, segment: int, slot: int, after: int) -> bool:
+        """Whether the ``after`` box instants following slot ``slot`` of ``segment`` are free
+        (or the vehicle's own)."""
+        b = int(self._downstream[segment])
+        if b < 0 or after <= 0:
+            return True
+        i0 = self.instant(segment, slot)
+        for i in range(i0 + 1, i0 + after + 1):
+            holder = self._box.get((b, i))
+            if holder is not None and holder[0] != vid:
+                return False
+        return True
+
     def _search(
         self, vid: int, segs: list[int], incs: list[int], h0: int, lo: int, hi: int,
-        order0: float, link_waves: int | None = None,
+        order0: float, link_waves: int | None = None, after: int = 0,
     ) -> list[int] | None:
         """The lexicographically earliest slots of ``segs[h0:]``: hop ``h0`` in ``[lo, hi]``
-        with order key ``order0``, each next hop ``incs[h]`` to ``incs[h] + max_link_waves``
-        after the one before (depth first, backtracking, at most ``max_checks`` tries)."""
+        with order key ``order0`` (and its ``after`` next box instants free), each next hop
+        ``incs[h]`` to ``incs[h] + max_link_waves`` after the one before (depth first,
+        backtracking, at most ``max_checks`` tries)."""
         seq: list[int] = []
         budget = [self.max_checks]
         extra = self.max_link_waves if link_waves is None else link_waves
@@ -240,6 +349,8 @@ class WaveSlotReservation(SlotReservation):
                 if budget[0] < 0:
                     return False
                 if not self.ok(vid, segs[h], order, k):
+                    continue
+                if h == h0 and not self._free_after(vid, segs[h], k, after):
                     continue
                 seq.append(k)
                 if h == len(segs) - 1:
@@ -252,8 +363,18 @@ class WaveSlotReservation(SlotReservation):
 
         return seq if dfs(h0, lo, hi, order0) else None
 
-    def _take(self, vid: int, segs: list[int], slots: list[int], h0: int, order0: float) -> None:
+    def _take(
+        self, vid: int, segs: list[int], slots: list[int], h0: int, order0: float,
+        after: int = 0,
+    ) -> None:
         grant = self.grants.get(vid, [])[:h0]
+        b0 = int(self._downstream[segs[h0]])
+        if after > 0 and b0 >= 0:
+            i0 = self.instant(segs[h0], slots[0])
+            keys = [(b0, i) for i in range(i0 + 1, i0 + after + 1)]
+            for key in keys:
+                self._box[key] = (vid, h0)
+            self._after[(vid, h0)] = keys
         for h in range(h0, len(segs)):
             seg, k = segs[h], slots[h - h0]
             order = order0 if h == h0 else float(self.instant(segs[h - 1], grant[-1][1]))
@@ -272,6 +393,9 @@ class WaveSlotReservation(SlotReservation):
             key = (int(self._downstream[seg]), self.instant(seg, k))
             if key[0] >= 0 and self._box.get(key) == (vid, h):
                 del self._box[key]
+            for key in self._after.pop((vid, h), ()):
+                if self._box.get(key) == (vid, h):
+                    del self._box[key]
         if vid in self.grants:
             self.grants[vid] = self.grants[vid][:h0]
 
@@ -325,12 +449,36 @@ class WaveSlotReservation(SlotReservation):
             return None
         return math.ceil((psi - float(self.offsets_rad[segment])) / TWO_PI - 1e-9)
 
-    def regrant(self, vehicle_id: int, segment: int, earliest: int | None = None) -> list[int]:
+    def launch_instants(
+        self, segment: int, dist_m: float, v_mps: float, accel_mps2: float
+    ) -> int:
+        """Further box instants a vehicle ``dist_m`` before the stop line of ``segment`` at
+        ``v_mps`` needs beyond its own when it cannot reach the clock's speed on ``segment`` by
+        the line accelerating at ``accel_mps2`` (a launch from a queue): its crossing of the
+        longest movement plus its length, accelerating from the speed it reaches at the line,
+        takes longer than at the clock's speed; the excess in slot periods, rounded up (0 when
+        it reaches that speed)."""
+        if accel_mps2 <= 0:
+            raise ValueError(f"accel_mps2={accel_mps2!r} must be > 0")
+        speed_mps = self.omega_rad_s * float(self.wavelengths_m[segment]) / TWO_PI
+        v_line = math.sqrt(max(0.0, v_mps) ** 2 + 2.0 * accel_mps2 * max(0.0, dist_m))
+        if v_line >= speed_mps:
+            return 0
+        d = float(self._box_len_m[segment]) + self.vehicle_length_m
+        t_slow = (-v_line + math.sqrt(v_line * v_line + 2.0 * accel_mps2 * d)) / accel_mps2
+        period = TWO_PI / self.omega_rad_s
+        return max(0, math.ceil((t_slow - d / speed_mps) / period - 1e-9))
+
+    def regrant(
+        self, vehicle_id: int, segment: int, earliest: int | None = None, after: int = 0
+    ) -> list[int]:
         """The vehicle missed its crest on ``segment``: it and every vehicle after it on that
         lane (in lane order) give back their slots from ``segment`` on and take the earliest
         ones again, the vehicle's at least one crest later and not before ``earliest`` (what it
-        can still reach, :meth:`earliest_slot`), each follower's no earlier than before (a
-        single lane: none may overtake). Returns the re-granted vehicles, in order."""
+        can still reach, :meth:`earliest_slot`) with the ``after`` box instants that follow
+        it held too (a slow crossing, :meth:`launch_instants`), each follower's no earlier
+        than before (a single lane: none may overtake). Returns the re-granted vehicles, in
+        order."""
         vid = int(vehicle_id)
         lane = self._lane.get(segment, {})
         h_v = self._hop_on(vid, segment)
@@ -349,12 +497,13 @@ class WaveSlotReservation(SlotReservation):
         out = []
         for u, h, q, lo in todo:
             segs, incs = self._segs[u], self._incs[u]
-            slots = self._search(u, segs, incs, h, lo, lo + 400, q)
+            aft = after if u == vid else 0
+            slots = self._search(u, segs, incs, h, lo, lo + 400, q, after=aft)
             if slots is None:  # the branching search ran out of tries: the linear one
-                slots = self._search(u, segs, incs, h, lo, lo + 400, q, link_waves=0)
+                slots = self._search(u, segs, incs, h, lo, lo + 400, q, link_waves=0, after=aft)
             if slots is None:  # 400 crests (10 min) of taken slots: never seen; stated loudly
                 raise RuntimeError(f"no slots for vehicle {u} on segment {segment} from {lo}")
-            self._take(u, segs, slots, h, q)
+            self._take(u, segs, slots, h, q, after=aft)
             out.append(u)
         self.regrants += 1
         self.regranted_vehicles.add(vid)
@@ -401,6 +550,7 @@ class WaveSlotReservation(SlotReservation):
 
 __all__ = [
     "MAX_DEFER_WAVES", "MAX_LINK_WAVES", "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
-    "half_wave_design",
+    "WAVE_SLOT_SPEED_HEADROOM", "fastest_half_wave_design", "half_wave_design",
+    "slot_clock",
     "lane_separation",
 ]

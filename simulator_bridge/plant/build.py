@@ -24,12 +24,14 @@ def grid_plant(
     entry_link: bool = False,
     body: VehicleBodyParams = SMALL_HATCHBACK_1L2,
     fuel_model: FuelModel = SMALL_CAR_1L2_GASOLINE_LINE,
+    entry_speed_mps: float | None = None,
 ) -> GridPlant:
     """The bundled plant of ``scenario`` (designed as ``dsg``) on the demand ``dem``; with
     ``entry_link`` its entries are the scenario's upstream entry links
     (:func:`simulator_bridge.plant.entry_link_setup.scenario_entry_links`, none if their length is
-    0)."""
-    links = scenario_entry_links(scenario, dsg, dem, body, fuel_model) if entry_link else None
+    0), whose vehicles arrive at ``entry_speed_mps`` (default ``dsg``'s ``v_d``)."""
+    links = (scenario_entry_links(scenario, dsg, dem, body, fuel_model, entry_speed_mps)
+             if entry_link else None)
     return GridPlant(
         dsg.network,
         dem,

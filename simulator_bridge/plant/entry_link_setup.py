@@ -27,13 +27,14 @@ CATCH_UP_SHARE = 0.5
 
 def scenario_entry_links(
     scenario: Scenario, dsg: Design, dem: Demand, body: VehicleBodyParams,
-    fuel_model: FuelModel,
+    fuel_model: FuelModel, entry_speed_mps: float | None = None,
 ) -> EntryLinks | None:
     """The upstream entry links of ``scenario`` (None when ``demand.entry_link_length_m`` is 0).
 
-    Vehicles enter them at the design speed ``v_d`` (the speed at which the plant admitted
-    them before, for every controller) and follow Gipps' mean driver (Gipps 1981) at that
-    desired speed. A gated entry's admission zone is one wavelength of the entry segment (a
+    Vehicles enter them at ``entry_speed_mps`` (default: the design speed ``v_d`` of ``dsg``;
+    a run gives every controller the scenario design's ``v_d``, so that all start from one
+    boundary) and follow Gipps' mean driver (Gipps 1981) at that desired speed. A gated
+    entry's admission zone is one wavelength of the entry segment (a
     crest position always lies in it) and its crests move at that segment's wave speed
     ``omega_n lambda_e / 2 pi``."""
     length = scenario.demand.entry_link_length_m
@@ -48,7 +49,7 @@ def scenario_entry_links(
     return EntryLinks(
         dem.n, entries,
         length_m=length,
-        entry_speed_mps=dsg.speed_mps,
+        entry_speed_mps=dsg.speed_mps if entry_speed_mps is None else entry_speed_mps,
         gipps=gipps,
         headway_m=scenario.design.safety_distance_m,
         clearance_m=scenario.demand.entry_clearance_m,

@@ -9,17 +9,16 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from agent.controller.kuramoto import KuramotoController
+from agent.controller.kuramoto import LAUNCH_ACCEL_SHARE, KuramotoController
 from agent.coordination.phase import order_parameter
 from agent.design.network_design import Design
 from agent.safety.entry_meter import EntryMeter, entry_meter
 from agent.safety.slot_reservation import SlotReservation
 from agent.safety.supervisor import FleetStep, Supervisor
 from agent.safety.wave_slot_reservation import (
-    WAVE_SLOT_SPEED_MARGIN,
     WaveSlotReservation,
-    half_wave_design,
     lane_separation,
+    slot_clock,
 )
 from agent.scenario.model import Scenario
 from agent.tracker.params import TrackerParams
@@ -79,8 +78,8 @@ def attach_slot_reservation(
 
 def wave_slot_design(scenario: Scenario, dsg: Design) -> Design:
     """``dsg`` on the half-wave clock of ``kuramoto-slots``
-    (:func:`agent.safety.wave_slot_reservation.half_wave_design`, with the speed margin)."""
-    return half_wave_design(dsg, WAVE_SLOT_SPEED_MARGIN)
+    (:func:`agent.safety.wave_slot_reservation.slot_clock`)."""
+    return slot_clock(scenario, dsg)
 
 
 def wave_slot_reservation(scenario: Scenario, dsg_half: Design) -> WaveSlotReservation:
@@ -94,7 +93,7 @@ def wave_slot_reservation(scenario: Scenario, dsg_half: Design) -> WaveSlotReser
     )
     return WaveSlotReservation(
         net, dsg_half.offsets_rad, dsg_half.wavelengths_m, dsg_half.omega_rad_s,
-        scenario.sim.dt_s, lane_sep=sep,
+        scenario.sim.dt_s, lane_sep=sep, vehicle_length_m=veh.length_m,
     )
 
 
@@ -136,9 +135,12 @@ def regrant_missed(
     miss_seg = int(obs.seg[j])
     # what it can still reach: half its acceleration limit (jerk and comfort),
     # at most the tracker's top speed
-    first = wave.earliest_slot(miss_seg, obs.t_s, -float(obs.s_m[j]),
-                               float(obs.v_mps[j]), 0.5 * tp.a_max_mps2, tp.v_max_mps)
-    return wave.regrant(int(obs.ids[j]), miss_seg, first)
+    accel = LAUNCH_ACCEL_SHARE * tp.a_max_mps2
+    dist, v = -float(obs.s_m[j]), float(obs.v_mps[j])
+    first = wave.earliest_slot(miss_seg, obs.t_s, dist, v, accel, tp.v_max_mps)
+    # one that cannot reach the clock's speed by the line (a launch) holds the box longer
+    after = wave.launch_instants(miss_seg, dist, v, accel)
+    return wave.regrant(int(obs.ids[j]), miss_seg, first, after)
 
 
 def follow_grants(

@@ -102,9 +102,11 @@ def run(
     dem = demand if demand is not None else generate_demand(net, scenario.demand)
     dt = scenario.sim.dt_s
     # kuramoto-slots runs on the half-wave clock; its plant's entry gates follow that clock
-    # (the entry links, their drivers and speeds are those of every controller)
+    # (the entry links, their drivers and their arrival speed, the scenario design's v_d, are
+    # those of every controller)
     dsg_run = wave_slot_design(scenario, dsg) if controller == "kuramoto-slots" else dsg
-    plant = grid_plant(scenario, dsg_run, dem, entry_link=True, body=body, fuel_model=fuel_model)
+    plant = grid_plant(scenario, dsg_run, dem, entry_link=True, body=body, fuel_model=fuel_model,
+                       entry_speed_mps=dsg.speed_mps)
     # the drain starts when the last vehicle reaches the network: the link's free time later
     link_s = plant.entry_link.length_m / plant.entry_link.v_in if plant.entry_link else 0.0
     t_end = scenario.demand.duration_s + scenario.sim.drain_s + link_s
@@ -147,7 +149,7 @@ def run(
         if meter is not None:
             extra["entry_meter"] = {"closed_entry_steps": meter.closed_entry_steps}
     elif controller == "kuramoto-slots":
-        kur, sup = grid_controller(scenario, dsg_run)
+        kur, sup = grid_controller(scenario, dsg_run, launch_on_time=True)
         wave = wave_slot_reservation(scenario, dsg_run)
         plant.entry_gate_vehicle = lambda v, t: wave.admit(
             v, dem.routes[v], dem.route_moves[v], t

@@ -78,3 +78,30 @@ def test_controller_holds_a_missing_vehicle_for_the_next_wave() -> None:
         assert out.slot_miss is not None and bool(out.slot_miss[0]) is check
     # held: phase one whole cycle back, so T grows by 2 pi / omega_n = lambda / v_d = 2 s
     assert thetas[True] == pytest.approx(thetas[False] - 2 * np.pi)
+
+
+def test_a_launch_is_judged_on_time_not_on_speed() -> None:
+    """A vehicle 5 m before the line at rest reaches sqrt(2 x 1 x 5) = 3.16 m/s there at
+    1 m/s^2, short of v_d = 10 m/s: with ``launch_accel_mps2`` its speed error is no miss (it
+    would be held for ever), its timing error still is; one 40 m back reaches 9.1 m/s < 9.5:
+    also a launch; at 10 m/s 40 m back it reaches v_d, so the speed error counts."""
+    r = int(TrackerPath.RELAXED)
+    state = np.array([[-5.0, 0.0, 0.0], [-5.0, 0.0, 0.0], [-40.0, 3.0, 0.0],
+                      [-40.0, 10.0, 0.0]])
+    err = np.array([[0.0, -6.8, 0], [-2.0, -6.8, 0], [0.0, -1.0, 0], [0.0, -1.0, 0]])
+    args = (np.full(4, 3.0), np.full(4, r), err)
+    assert slot_miss_mask(state, *args, **KW).tolist() == [True, True, True, True]
+    got = slot_miss_mask(state, *args, **KW, launch_accel_mps2=1.0)
+    assert got.tolist() == [False, True, False, True]
+
+
+def test_launch_speeds_closed_form() -> None:
+    from agent.controller.kuramoto import LAUNCH_SPEED_STEP_MPS, launch_speeds
+
+    # 5 m at rest, 1 m/s^2: 3.162 m/s -> 3.0 (0.25 steps); 1 cm: 0.14 -> one step 0.25;
+    # 200 m back reaches v_d: v_d
+    state = np.array([[-5.0, 0.0, 0.0], [-0.01, 0.0, 0.0], [-200.0, 8.0, 0.0]])
+    got = launch_speeds(state, 11.0, 1.0)
+    assert isinstance(got, np.ndarray)
+    assert got.tolist() == [3.0, LAUNCH_SPEED_STEP_MPS, 11.0]
+    assert launch_speeds(state[2:], 11.0, 1.0) == 11.0  # nobody launches: the scalar

@@ -19,9 +19,12 @@ import pytest
 from agent.coordination.phase import TWO_PI
 from agent.design.network_design import Design, design
 from agent.safety.wave_slot_reservation import (
+    WAVE_SLOT_SPEED_MARGIN,
     WaveSlotReservation,
+    fastest_half_wave_design,
     half_wave_design,
     lane_separation,
+    slot_clock,
 )
 from agent.scenario.model import PAPER, PAPER_SAFE
 
@@ -73,6 +76,42 @@ def test_half_wave_design_halves_the_wave_and_doubles_the_clock() -> None:
     assert (m.wavelength_m * 2 / 2 - 6.0) / m.speed_mps == pytest.approx(1.0 / 0.98)
     with pytest.raises(ValueError, match="speed_margin"):
         half_wave_design(d, 0.6)
+
+
+def test_fastest_half_wave_design_hand_computed() -> None:
+    # paper-safe: S = 6 m, g = 1 s, limit 13.89 m/s, 100 m between mapping origins. Half waves
+    # 100/n: n = 4 (25 m) and 5 (20 m) both allow the limit ((25-6)/1 = 19, (20-6)/1 = 14 m/s),
+    # n = 6 (16.67 m) only 10.67 m/s; the tie goes to the shorter slot period 20 m / 13.89 m/s.
+    d = design(PAPER_SAFE)
+    limit = PAPER_SAFE.speed_limit_mps
+    f = fastest_half_wave_design(d, speed_limit_mps=limit, target_gap_s=1.0, spacing_m=100.0)
+    assert f.wavelength_m == pytest.approx(20.0)
+    assert f.speed_mps == pytest.approx(limit)
+    assert f.omega_rad_s == pytest.approx(TWO_PI * limit / 20.0)
+    assert f.safety_gap_s == 1.0  # the guaranteed gap; crests are (20 - 6)/13.89 = 1.008 s apart
+    assert np.all(f.offsets_rad == 0.0)
+    # a margin lowers the speed as half_wave_design does; a headroom caps it below the limit
+    m = fastest_half_wave_design(d, speed_limit_mps=limit, target_gap_s=1.0, spacing_m=100.0,
+                                 speed_margin=0.03, headroom_ratio=0.2)
+    assert m.wavelength_m == pytest.approx(20.0)  # 16.67 m gives 10.67 < 11.57 m/s
+    assert m.speed_mps == pytest.approx(0.97 * limit / 1.2)
+    # g = 2 s: 20 m allows 7 m/s, 25 m 9.5, 33.3 m 13.67 (under the limit), 50 m the limit
+    two = fastest_half_wave_design(d, speed_limit_mps=limit, target_gap_s=2.0, spacing_m=100.0)
+    assert two.wavelength_m == pytest.approx(50.0)
+    assert two.speed_mps == pytest.approx(limit)
+    with pytest.raises(ValueError, match="target_gap_s"):
+        fastest_half_wave_design(d, speed_limit_mps=limit, target_gap_s=0.0, spacing_m=100.0)
+    with pytest.raises(ValueError, match="longer than S"):
+        fastest_half_wave_design(d, speed_limit_mps=limit, target_gap_s=1.0, spacing_m=5.0)
+
+
+def test_slot_clock_keeps_the_paper_wave_and_speeds_up_paper_safe() -> None:
+    paper = slot_clock(PAPER, design(PAPER))
+    assert paper.wavelength_m == pytest.approx(10.0)  # the paper's lambda = 20 m, halved
+    assert paper.speed_mps == pytest.approx(10.0 * (1 - WAVE_SLOT_SPEED_MARGIN))
+    safe = slot_clock(PAPER_SAFE, design(PAPER_SAFE))
+    assert safe.speed_mps > design(PAPER_SAFE).speed_mps  # the gap fixes only lambda/v
+    assert (safe.wavelength_m - 6.0) / safe.speed_mps >= 1.0
 
 
 def test_lane_separation_closed_form() -> None:
@@ -223,6 +262,34 @@ def test_a_missed_crest_is_regranted_with_the_lane_behind_it() -> None:
     assert g.phase(0, 0, period) == pytest.approx(-TWO_PI * 13 + TWO_PI)
     # a segment not on the vehicle's route: nothing to re-grant
     assert g.regrant(0, 12) == []
+
+
+def test_launch_instants_hand_computed() -> None:
+    """paper-safe half clock (16.67 m, 10.67 m/s, period 1.5625 s; grid box movements up to
+    10 m). At rest 5 m before the line at 1 m/s^2 a vehicle reaches sqrt(10) = 3.162 m/s
+    there and crosses 10 m + 5 m of length in (-3.162 + sqrt(10 + 30))/1 = 3.162 s, against
+    15/10.667 = 1.406 s at the clock's speed: 1.756 s more, 1.12 periods -> 2 instants."""
+    g = _gate()
+    g.vehicle_length_m = 5.0
+    assert g.launch_instants(0, 5.0, 0.0, 1.0) == 2
+    assert g.launch_instants(0, 200.0, 5.0, 1.0) == 0  # it reaches the clock's speed
+    with pytest.raises(ValueError, match="accel_mps2"):
+        g.launch_instants(0, 5.0, 0.0, 0.0)
+
+
+def test_a_launch_regrant_holds_the_box_instants_after_its_crest() -> None:
+    """A (H0) misses crest 12 and re-granted from 13 with 2 further instants: instant 13 is
+    free but 14 is held by C (V0): the first crest whose next two instants are free is 15
+    (15, 16, 17). Its release frees all three."""
+    g = _gate()
+    assert g.admit(0, H0, H0_MOVES, 0.0)
+    g.enter(0, 0)
+    _block(g, (0, 14))
+    assert g.regrant(0, 0, 13, after=2) == [0]
+    assert [k for _, k in g.grants[0]] == [15, 21, 27, 33]
+    assert {(0, 15), (0, 16), (0, 17)} <= g.box_taken
+    g.forget(0)
+    assert g.box_taken == {(0, 14)}
 
 
 def test_hops_follow_segment_entries_and_forget_frees_the_records() -> None:
