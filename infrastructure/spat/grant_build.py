@@ -1,0 +1,179 @@
+"""SPaT messages that follow the slot grants (:mod:`infrastructure.spat.grant_windows`): the
+message of one instant (:func:`build_grant_spat`, pure) and :class:`GrantSpatBroadcaster`, the
+broadcaster's state for ``kuramoto-slots`` without Zenoh: each tick one checked
+:class:`wire.SpatWireMsg` per intersection, re-checked by the audit
+(:class:`~infrastructure.spat.audit.SpatAudit`) as a receiver would.
+
+Times: the clock's seconds (the simulation time in-process) plus ``utc_offset_s`` are the UTC
+seconds of the TimeMarks (as the ``sim`` clock of ``kv2x spat`` reads simulation time as
+seconds after the Unix epoch).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from agent import wire
+from agent.wire.spat_model import (
+    FAILSAFE_STATUS,
+    NORMAL_STATUS,
+    IntersectionState,
+    MovementEvent,
+    MovementState,
+    SpatMessage,
+    TimeChangeDetails,
+    dsecond,
+    minute_of_year,
+)
+from infrastructure.spat.audit import SpatAudit
+from infrastructure.spat.build import _intersection_state, _mark_or_unknown, failsafe_spat
+from infrastructure.spat.check import ConflictingGreensError, assert_no_conflicting_greens
+from infrastructure.spat.grant_windows import BoxClock, GrantTiming, grant_schedule
+from infrastructure.spat.windows import IntersectionSignalSpec, ScheduledEvent
+
+LOG = logging.getLogger("kv2x.spat")
+
+__all__ = ["GrantSpatBroadcaster", "build_grant_spat"]
+
+
+def _movement_state(
+    events: Sequence[ScheduledEvent], name: str, offset_s: float
+) -> MovementState:
+    out = []
+    for ev in events:
+        out.append(
+            MovementEvent(
+                event_state=ev.state,
+                timing=TimeChangeDetails(
+                    start_time=_mark_or_unknown(ev.start_s + offset_s),
+                    min_end_time=_mark_or_unknown(ev.end_min_s + offset_s),
+                    max_end_time=_mark_or_unknown(ev.end_max_s + offset_s),
+                    likely_time=_mark_or_unknown(ev.end_s + offset_s),
+                ),
+            )
+        )
+    return MovementState(
+        signal_group=events[0].signal_group_id, movement_name=name, state_time_speed=tuple(out)
+    )
+
+
+def build_grant_spat(
+    specs: Sequence[IntersectionSignalSpec],
+    timing: GrantTiming,
+    held: Mapping[str, Mapping[int, int]],
+    clock: Mapping[str, BoxClock],
+    now_s: float,
+    revision: int,
+    *,
+    utc_offset_s: float = 0.0,
+) -> SpatMessage:
+    """SPaT of every intersection of ``specs`` at ``now_s`` from its held instants
+    (``held[intersection_id]``: instant -> signal group; missing: none held) on its clock
+    (``clock[intersection_id]``; missing: the failsafe for that intersection)."""
+    utc = now_s + utc_offset_s
+    moy, ts = minute_of_year(utc), dsecond(utc)
+    out: list[IntersectionState] = []
+    for spec in specs:
+        iid = spec.intersection_id
+        if iid not in clock:
+            out.extend(failsafe_spat([spec], utc, revision).intersections)
+            continue
+        sched = grant_schedule(spec, timing, held.get(iid, {}), clock[iid], now_s)
+        states = tuple(
+            _movement_state(sched[g.signal_group_id], g.approach, utc_offset_s)
+            for g in spec.signal_groups
+        )
+        out.append(_intersection_state(spec, revision, NORMAL_STATUS, moy, ts, states))
+    return SpatMessage(moy=moy, intersections=tuple(out))
+
+
+class GrantSpatBroadcaster:
+    """Grant-derived SPaT of every intersection, one :class:`wire.SpatWireMsg` each per tick.
+
+    Each candidate message is checked (:func:`assert_no_conflicting_greens`); one that fails,
+    or whose derivation raises, is refused (counted) and replaced by the flashing-red failsafe,
+    as :class:`~infrastructure.spat.broadcast.SpatBroadcaster` does. Every published payload is
+    encoded, decoded again and counted by a :class:`SpatAudit` (``audit``)."""
+
+    def __init__(
+        self,
+        specs: Sequence[IntersectionSignalSpec],
+        timing: GrantTiming,
+        *,
+        network: str = "grid",
+        sender_id: str = "spat",
+        utc_offset_s: float = 0.0,
+    ) -> None:
+        if not math.isfinite(utc_offset_s):
+            raise ValueError(f"utc_offset_s={utc_offset_s!r} must be finite")
+        self.specs = tuple(specs)
+        self.timing = timing
+        self.network = wire.validate_id(network, "network")
+        self.sender_id = wire.validate_id(sender_id, "sender id")
+        self.utc_offset_s = float(utc_offset_s)
+        self.epoch = wire.new_epoch()
+        self.seq = {s.intersection_id: 0 for s in self.specs}
+        self.audit = SpatAudit(self.specs)
+        self.counts: dict[str, int] = dict.fromkeys(
+            ("ticks", "normal", "failsafe", "refused", "errors"), 0
+        )
+        self.first_error: str | None = None
+
+    def tick(
+        self,
+        now_s: float,
+        held: Mapping[str, Mapping[int, int]],
+        clock: Mapping[str, BoxClock],
+        *,
+        coherence_r: float = 1.0,
+    ) -> list[wire.SpatWireMsg]:
+        """The checked, audited messages of every intersection at ``now_s`` (clock seconds)."""
+        self.counts["ticks"] += 1
+        utc = now_s + self.utc_offset_s
+        stamp_ns = max(0, int(round(utc * 1e9)))
+        out = []
+        for spec in self.specs:
+            iid = spec.intersection_id
+            msg = failsafe_spat([spec], utc, 0)
+            psi = 0.0
+            if iid in clock:
+                c = clock[iid]
+                psi = c.psi_ref_rad + c.omega_rad_s * (now_s - c.t_ref_s)
+                try:
+                    cand = build_grant_spat(
+                        [spec], self.timing, held, clock, now_s, 0, utc_offset_s=self.utc_offset_s
+                    )
+                    assert_no_conflicting_greens(cand, [spec])
+                except ConflictingGreensError as exc:
+                    self.counts["refused"] += 1
+                    self._note(f"{iid} at {now_s:.2f} s: refused, conflicting greens ({exc})")
+                except Exception as exc:  # the loop keeps broadcasting (the failsafe)
+                    self.counts["errors"] += 1
+                    self._note(f"{iid} at {now_s:.2f} s: derivation failed: {exc}")
+                else:
+                    msg = cand
+            failsafe = msg.intersections[0].status == FAILSAFE_STATUS
+            self.counts["failsafe" if failsafe else "normal"] += 1
+            wmsg = wire.SpatWireMsg(
+                sender_id=self.sender_id, epoch=self.epoch, seq=self.seq[iid],
+                stamp_ns=stamp_ns, intersection_id=iid, failsafe=failsafe,
+                coherence_r=min(1.0, max(0.0, coherence_r)),
+                mean_phase_rad=wire.wrap_phase(psi), n_phases=0, spat=msg,
+            )
+            self.seq[iid] += 1
+            self.audit.record(wire.spat_key(self.network, iid), wire.encode(wmsg))
+            out.append(wmsg)
+        return out
+
+    def _note(self, text: str) -> None:
+        LOG.error("grant SPaT %s; failsafe", text)
+        if self.first_error is None:
+            self.first_error = text
+
+    def report(self) -> dict[str, Any]:
+        """Counters and the audit (JSON-ready)."""
+        return {"counts": dict(self.counts), "first_error": self.first_error,
+                "audit": self.audit.report()}
