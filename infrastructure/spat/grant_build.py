@@ -74,7 +74,6 @@ def build_grant_spat(
     (``held[intersection_id]``: instant -> signal group; missing: none held) on its clock
     (``clock[intersection_id]``; missing: the failsafe for that intersection)."""
     utc = now_s + utc_offset_s
-    moy, ts = minute_of_year(utc), dsecond(utc)
     out: list[IntersectionState] = []
     for spec in specs:
         iid = spec.intersection_id
@@ -82,12 +81,25 @@ def build_grant_spat(
             out.extend(failsafe_spat([spec], utc, revision).intersections)
             continue
         sched = grant_schedule(spec, timing, held.get(iid, {}), clock[iid], now_s)
-        states = tuple(
-            _movement_state(sched[g.signal_group_id], g.approach, utc_offset_s)
-            for g in spec.signal_groups
-        )
-        out.append(_intersection_state(spec, revision, NORMAL_STATUS, moy, ts, states))
-    return SpatMessage(moy=moy, intersections=tuple(out))
+        out.extend(_spat_of(spec, sched, now_s, utc_offset_s, revision).intersections)
+    return SpatMessage(moy=minute_of_year(utc), intersections=tuple(out))
+
+
+def _spat_of(
+    spec: IntersectionSignalSpec, sched: Mapping[int, Sequence[ScheduledEvent]], now_s: float,
+    utc_offset_s: float, revision: int = 0,
+) -> SpatMessage:
+    """The message of one intersection from its schedule."""
+    utc = now_s + utc_offset_s
+    moy, ts = minute_of_year(utc), dsecond(utc)
+    states = tuple(
+        _movement_state(sched[g.signal_group_id], g.approach, utc_offset_s)
+        for g in spec.signal_groups
+    )
+    return SpatMessage(
+        moy=moy,
+        intersections=(_intersection_state(spec, revision, NORMAL_STATUS, moy, ts, states),),
+    )
 
 
 class GrantSpatBroadcaster:
@@ -121,6 +133,8 @@ class GrantSpatBroadcaster:
             ("ticks", "normal", "failsafe", "refused", "errors"), 0
         )
         self.first_error: str | None = None
+        #: intersection id -> signal group -> the events of the last normal message
+        self.last_schedule: dict[str, dict[int, tuple[ScheduledEvent, ...]]] = {}
 
     def tick(
         self,
@@ -143,9 +157,8 @@ class GrantSpatBroadcaster:
                 c = clock[iid]
                 psi = c.psi_ref_rad + c.omega_rad_s * (now_s - c.t_ref_s)
                 try:
-                    cand = build_grant_spat(
-                        [spec], self.timing, held, clock, now_s, 0, utc_offset_s=self.utc_offset_s
-                    )
+                    sched = grant_schedule(spec, self.timing, held.get(iid, {}), c, now_s)
+                    cand = _spat_of(spec, sched, now_s, self.utc_offset_s)
                     assert_no_conflicting_greens(cand, [spec])
                 except ConflictingGreensError as exc:
                     self.counts["refused"] += 1
@@ -155,6 +168,7 @@ class GrantSpatBroadcaster:
                     self._note(f"{iid} at {now_s:.2f} s: derivation failed: {exc}")
                 else:
                     msg = cand
+                    self.last_schedule[iid] = sched
             failsafe = msg.intersections[0].status == FAILSAFE_STATUS
             self.counts["failsafe" if failsafe else "normal"] += 1
             wmsg = wire.SpatWireMsg(

@@ -19,6 +19,7 @@ import numpy as np
 from agent.arrays import FloatArray
 from agent.controller.factory import grid_controller
 from agent.design.network_design import Design, design
+from agent.safety.wave_slot_reservation import WaveSlotReservation
 from agent.scenario.model import Scenario
 from simulator_bridge.baselines.signal_plan import SignalPlan
 from simulator_bridge.baselines.signalised import BaselineController
@@ -87,13 +88,16 @@ def run(
     progress: Callable[[float, float], None] | None = None,
     plan: object | None = None,
     plan_cache_dir: str | None = None,
+    wave_tap: Callable[[WaveSlotReservation, Control], Control] | None = None,
 ) -> RunResult:
     """Simulate ``scenario`` under ``controller`` ('kuramoto', 'baseline', 'actuated' or 'aim',
     the reservation competitor of :mod:`simulator_bridge.competitors.aim_control`).
 
     ``plan``: a :class:`simulator_bridge.baselines.signal_plan.SignalPlan` for ``baseline`` used
     as is (the tuning's candidates); else the scenario's plan (:func:`scenario_baseline_plan`:
-    cached, shipped, or tuned on the calibration seeds into ``plan_cache_dir``)."""
+    cached, shipped, or tuned on the calibration seeds into ``plan_cache_dir``).
+    ``wave_tap(scheduler, control)`` (``kuramoto-slots`` only) wraps the episode callback with
+    read access to the slot scheduler (the grant-derived SPaT of ``kv2x spat-export``)."""
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
     t0 = time.perf_counter()
@@ -154,6 +158,8 @@ def run(
         )
         lag = plant.entry_link.take_phase_lag if plant.entry_link is not None else None
         ctrl = counted(kuramoto_control(kur, slots, sup, None, wave, lag))
+        if wave_tap is not None:
+            ctrl = wave_tap(wave, ctrl)
 
         def forget_slots(vid: int) -> None:
             kur.forget(vid)

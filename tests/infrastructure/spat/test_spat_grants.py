@@ -1,0 +1,194 @@
+"""SPaT that follows the slot grants (infrastructure/spat/grant_windows.py, grant_build.py)
+against hand-computed windows.
+
+Clock of the tests: slot period P = 2 s (omega_h = pi rad/s, Psi_h = 0 at t = 0), so instant n
+crosses the stop line at t = 2 n s; v = 10 m/s, S = 6 m (the conflict point is held S/v =
+0.6 s); A_pC = 5 m for both groups, amber 0.1 s. An isolated grant shows green + amber of half
+width h = P/2 - S/(2 v) = 0.7 s around its stop-line instant; two crossing grants at
+consecutive instants are separated by the all-red S/v = 0.6 s."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from pydantic import ValidationError
+
+from agent import wire
+from infrastructure.spat.grant_build import GrantSpatBroadcaster, build_grant_spat
+from infrastructure.spat.grant_windows import (
+    MAX_EVENTS,
+    BoxClock,
+    GrantTiming,
+    grant_events,
+    grant_schedule,
+    grant_windows,
+)
+from infrastructure.spat.signals import (
+    AMBER,
+    FLASHING_RED,
+    GREEN,
+    RED,
+    IntersectionSignalSpec,
+    SignalGroupSpec,
+    conflicting_green_pairs,
+    to_time_mark,
+)
+
+ATOL_S = 1e-9
+"""Absolute tolerance on derived times [s]."""
+UTC0 = 1_700_000_000.0
+"""UTC of clock time 0 [s]: 800 s into the hour (TimeMark 8000)."""
+H = 0.7
+"""Half width of an isolated window [s]."""
+
+SPEC = IntersectionSignalSpec(
+    intersection_id="I0",
+    j2735_id=1,
+    signal_groups=(
+        SignalGroupSpec(signal_group_id=1, approach="h", service_phase_rad=0.0,
+                        stop_line_to_conflict_m=5.0, conflicting_groups=(2,)),
+        SignalGroupSpec(signal_group_id=2, approach="v", service_phase_rad=math.pi,
+                        stop_line_to_conflict_m=5.0, conflicting_groups=(1,)),
+    ),
+)
+TIMING = GrantTiming(slot_period_s=2.0, speed_mps=10.0, safety_distance_m=6.0, amber_s=0.1,
+                     min_green_s=0.1, horizon_s=60.0)
+CLOCK = BoxClock(psi_ref_rad=0.0, t_ref_s=0.0, omega_rad_s=math.pi)
+
+
+def _bounds(w: object) -> tuple[float, float, float]:
+    return (w.green_start_s, w.amber_start_s, w.red_start_s)  # type: ignore[attr-defined]
+
+
+def test_crossing_grants_at_consecutive_instants_do_not_overlap() -> None:
+    wins = grant_windows(SPEC, TIMING, {5: 1, 6: 2}, CLOCK)
+    (w1,), (w2,) = wins[1], wins[2]
+    assert _bounds(w1) == pytest.approx((10.0 - H, 10.0 + H - 0.1, 10.0 + H), abs=ATOL_S)
+    assert _bounds(w2) == pytest.approx((12.0 - H, 12.0 + H - 0.1, 12.0 + H), abs=ATOL_S)
+    # the all-red between them is the clearance S / v of the fixed windows
+    assert w2.green_start_s - w1.red_start_s == pytest.approx(0.6, abs=ATOL_S)
+    # green + amber of an isolated grant: the gap P - S/v (the design gap on this clock)
+    assert w1.red_start_s - w1.green_start_s == pytest.approx(2.0 - 0.6, abs=ATOL_S)
+
+
+def test_consecutive_grants_of_one_movement_show_one_merged_green() -> None:
+    wins = grant_windows(SPEC, TIMING, {5: 1, 6: 1, 7: 1, 9: 2}, CLOCK)
+    (w1,) = wins[1]
+    assert (w1.first_instant, w1.last_instant) == (5, 7)
+    assert _bounds(w1) == pytest.approx((10.0 - H, 14.0 + H - 0.1, 14.0 + H), abs=ATOL_S)
+    ev = grant_events(SPEC, TIMING, {5: 1, 6: 1, 7: 1, 9: 2}, CLOCK, 1, wins[1], 11.0)
+    assert [e.state for e in ev] == [GREEN, AMBER, RED]
+    assert ev[0].end_s == pytest.approx(14.6, abs=ATOL_S)  # one green, to the end of 7
+    # instant 8 is free and 9 held by the crossing group: the green could last through 8
+    assert ev[0].end_max_s == pytest.approx(16.0 + H - 0.1, abs=ATOL_S)
+
+
+def test_an_idle_approach_stays_red() -> None:
+    held = {5: 1, 6: 1}
+    sched = grant_schedule(SPEC, TIMING, held, CLOCK, 9.0)
+    (red,) = sched[2]
+    assert red.state == RED and red.end_s == math.inf and red.end_max_s == math.inf
+    # the earliest a later grant could turn it green: instant 7 (5 and 6 are held), at 14 - h
+    assert red.end_min_s == pytest.approx(14.0 - H, abs=ATOL_S)
+    assert grant_windows(SPEC, TIMING, {}, CLOCK) == {1: (), 2: ()}
+    (only,) = grant_schedule(SPEC, TIMING, {}, CLOCK, 3.0)[1]
+    assert only.state == RED and only.start_s == -math.inf
+
+
+def test_a_green_only_inside_the_reserved_slots() -> None:
+    # instants 5 and 7 for group 1, 6 free: two windows, red around the free instant
+    wins = grant_windows(SPEC, TIMING, {5: 1, 7: 1}, CLOCK)
+    assert [(w.first_instant, w.last_instant) for w in wins[1]] == [(5, 5), (7, 7)]
+    ev = grant_events(SPEC, TIMING, {5: 1, 7: 1}, CLOCK, 1, wins[1], 9.0)
+    assert [e.state for e in ev] == [RED, GREEN, AMBER, RED, GREEN, AMBER, RED]
+    red_between = ev[3]
+    assert (red_between.start_s, red_between.end_s) == pytest.approx((10.7, 13.3), abs=ATOL_S)
+    # a grant of 6 would merge with 5 (red starts later), not end this red: min = likely
+    assert red_between.end_min_s == pytest.approx(13.3, abs=ATOL_S)
+    assert red_between.end_max_s == pytest.approx(13.3, abs=ATOL_S)
+    # nothing held by the crossing group up to the horizon: the green's latest end is unknown
+    assert ev[1].end_max_s == math.inf
+
+
+@pytest.mark.parametrize(
+    ("t", "s1", "s2"),
+    [(9.2, RED, RED), (9.3, GREEN, RED), (10.65, AMBER, RED), (11.0, RED, RED),
+     (11.3, RED, GREEN), (12.65, RED, AMBER), (12.7, RED, RED)],
+)
+def test_states_of_two_crossing_grants_over_time(t: float, s1: object, s2: object) -> None:
+    sched = grant_schedule(SPEC, TIMING, {5: 1, 6: 2}, CLOCK, t)
+    assert (sched[1][0].state, sched[2][0].state) == (s1, s2)
+
+
+def test_message_timing_fields() -> None:
+    msg = build_grant_spat([SPEC], TIMING, {"I0": {5: 1, 6: 2}}, {"I0": CLOCK}, 10.0, 3,
+                           utc_offset_s=UTC0)
+    (ist,) = msg.intersections
+    assert ist.revision == 3
+    g1, g2 = ist.states
+    green, amber, _red = g1.state_time_speed
+    assert green.event_state == GREEN
+    assert green.timing.min_end_time == to_time_mark(UTC0 + 10.6)  # type: ignore[union-attr]
+    assert green.timing.likely_time == to_time_mark(UTC0 + 10.6)  # type: ignore[union-attr]
+    assert green.timing.start_time == to_time_mark(UTC0 + 9.3)  # type: ignore[union-attr]
+    # 6 is held by the crossing group: no extension, max = min = likely
+    assert green.timing.max_end_time == to_time_mark(UTC0 + 10.6)  # type: ignore[union-attr]
+    assert amber.timing.min_end_time == to_time_mark(UTC0 + 10.7)  # type: ignore[union-attr]
+    assert [e.event_state for e in g2.state_time_speed] == [RED, GREEN, AMBER, RED]
+    assert g2.state_time_speed[0].timing.likely_time == to_time_mark(  # type: ignore[union-attr]
+        UTC0 + 11.3)
+    assert conflicting_green_pairs(msg, [SPEC]) == []
+
+
+def test_many_grants_stay_within_the_event_limit_and_pass_the_check() -> None:
+    held = {n: 1 + (n % 3 == 0) for n in range(0, 60)}
+    sched = grant_schedule(SPEC, TIMING, held, CLOCK, 1.0)
+    assert all(len(v) <= MAX_EVENTS for v in sched.values())
+    msg = build_grant_spat([SPEC], TIMING, {"I0": held}, {"I0": CLOCK}, 1.0, 0)
+    assert conflicting_green_pairs(msg, [SPEC]) == []
+
+
+def test_windows_follow_the_clock_reference_and_lag() -> None:
+    # Psi_h = 3 pi at t = 100 s: instant 1 crossed at 99 s; group 2 lags by -0.2 pi (0.2 s)
+    clock = BoxClock(psi_ref_rad=3 * math.pi, t_ref_s=100.0, omega_rad_s=math.pi,
+                     lag_rad={2: -0.2 * math.pi})
+    assert clock.stop_line_time_s(1, 1) == pytest.approx(99.0, abs=ATOL_S)
+    assert clock.stop_line_time_s(2, 2) == pytest.approx(100.8, abs=ATOL_S)
+    wins = grant_windows(SPEC, TIMING, {1: 1, 2: 2}, clock)
+    (w1,), (w2,) = wins[1], wins[2]
+    # half the 1.8 s between the two conflict-point times, minus S/(2 v): 0.9 - 0.3 = 0.6 s
+    assert w1.red_start_s == pytest.approx(99.6, abs=ATOL_S)
+    assert w2.green_start_s == pytest.approx(100.2, abs=ATOL_S)
+
+
+def test_bad_inputs_name_the_field() -> None:
+    with pytest.raises(ValidationError, match="slot_period_s"):
+        GrantTiming(slot_period_s=0.5, speed_mps=10.0, safety_distance_m=6.0, amber_s=0.1,
+                    min_green_s=0.1)
+    with pytest.raises(ValueError, match="signal group 7"):
+        grant_windows(SPEC, TIMING, {4: 7}, CLOCK)
+    with pytest.raises(ValueError, match="omega_rad_s"):
+        BoxClock(psi_ref_rad=0.0, t_ref_s=0.0, omega_rad_s=0.0)
+    with pytest.raises(ValueError, match="min_green_s"):
+        grant_windows(SPEC, TIMING.model_copy(update={"amber_s": 1.35}), {4: 1}, CLOCK)
+
+
+def test_broadcaster_audits_its_messages_and_falls_back_to_the_failsafe() -> None:
+    b = GrantSpatBroadcaster([SPEC], TIMING, utc_offset_s=UTC0)
+    for k in range(60):
+        t = 0.1 * k + 9.0
+        (m,) = b.tick(t, {"I0": {5: 1, 6: 2, 7: 2}}, {"I0": CLOCK})
+        assert not m.failsafe
+        wire.decode(wire.spat_key("grid", "I0"), wire.encode(m))
+    (m,) = b.tick(20.0, {"I0": {5: 1}}, {})  # no clock: the failsafe
+    assert m.failsafe
+    assert m.spat.intersections[0].states[0].state_time_speed[0].event_state == FLASHING_RED
+    (m,) = b.tick(20.0, {"I0": {5: 9}}, {"I0": CLOCK})  # a bad grant: counted, failsafe
+    assert m.failsafe
+    rep = b.report()
+    assert rep["counts"] == {"ticks": 62, "normal": 60, "failsafe": 2, "refused": 0, "errors": 1}
+    assert "signal group 9" in rep["first_error"]
+    audit = rep["audit"]
+    assert audit["messages"] == 62 and audit["conflicting_green_messages"] == 0
+    assert audit["all_red_flash"] == 2 and audit["undecodable"] == 0
