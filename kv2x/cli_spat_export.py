@@ -6,6 +6,11 @@ per intersection, a SPATEM and its JSON per intersection and instant, see
 The schedule is the one the broadcaster (``kv2x spat``) announces once the vehicles are locked
 (r = 1): a static program per intersection whose phases follow the windows derived from the mean
 phase, anchored so that the mean phase is ``--psi-ref`` at ``t = 0``.
+
+``--controller kuramoto-slots``: the lights follow the slot grants, which depend on the traffic;
+the scenario is run in-process (``--seed``, ``--duration-s``) and the grant-derived SPaT of every
+intersection is built, checked and audited at ``--rate-hz``; CSV timetables of what the lights
+showed and ``spat_grants.json`` (:mod:`kv2x.cli_spat_export_slots`).
 """
 
 from __future__ import annotations
@@ -33,6 +38,17 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="etsi: latitude of the grid origin [deg] (default 48.0)")
     p.add_argument("--ref-lon-deg", type=float, default=None,
                    help="etsi: longitude of the grid origin [deg] (default 11.0)")
+    p.add_argument("--controller", choices=("kuramoto", "kuramoto-slots"), default="kuramoto",
+                   help="kuramoto: the static windows of the mean phase; kuramoto-slots: run the "
+                   "scenario and export the SPaT that follows the slot grants")
+    p.add_argument("--seed", type=int, default=None,
+                   help="kuramoto-slots: demand seed (overrides the scenario)")
+    p.add_argument("--duration-s", type=float, default=None,
+                   help="kuramoto-slots: demand duration [s] (overrides the scenario)")
+    p.add_argument("--rate-hz", type=float, default=10.0,
+                   help="kuramoto-slots: SPaT messages per second (0.1 .. 100)")
+    p.add_argument("--horizon-s", type=float, default=60.0,
+                   help="kuramoto-slots: announced events reach this far ahead [s]")
     p.set_defaults(func=_cmd)
 
 
@@ -59,6 +75,10 @@ def _cmd(args: argparse.Namespace) -> int:
         return 2
     try:
         scenario = load_scenario(args.scenario)
+        if args.controller == "kuramoto-slots":
+            from kv2x.cli_spat_export_slots import write_slots
+
+            return write_slots(args, scenario)
         dsg = design(scenario)
         timing = timing_params(dsg, scenario, SpatNodeConfig())
     except (ScenarioError, DesignError, ValueError) as err:

@@ -75,7 +75,7 @@ __all__ = [
 _EPS_S = 1e-9
 """Tolerance on derived times [s]."""
 MAX_EVENTS = 16
-"""Events announced per signal group (J2735 / ETSI ``MovementEventList`` is 1..16)."""
+"""Events per signal group the standard allows (J2735 / ETSI ``MovementEventList`` is 1..16)."""
 
 
 class GrantTiming(_Frozen):
@@ -90,7 +90,12 @@ class GrantTiming(_Frozen):
     min_green_s: float = Field(ge=0.0, allow_inf_nan=False, description="Minimum green [s]")
     horizon_s: float = Field(
         default=60.0, gt=0.0, le=1800.0, allow_inf_nan=False,
-        description="Announced events reach at least this far ahead when granted [s]",
+        description="Announced events reach at most this far ahead when granted [s]",
+    )
+    max_events: int = Field(
+        default=8, ge=2, le=MAX_EVENTS,
+        description="Events announced per signal group (8: a two-group intersection's JSON "
+        "message stays under the wire's 4096-byte payload limit; 16 exceeds it)",
     )
 
     @model_validator(mode="after")
@@ -281,8 +286,8 @@ def grant_events(
     clock: BoxClock, group: int, windows: tuple[GrantWindow, ...], now_s: float,
 ) -> tuple[ScheduledEvent, ...]:
     """The current state of ``group`` at ``now_s`` and the following ones (at most
-    :data:`MAX_EVENTS`, reaching ``timing.horizon_s`` when granted), with the timing of the
-    module docstring. ``windows`` are the group's :func:`grant_windows`."""
+    ``timing.max_events``, up to ``timing.horizon_s`` ahead when granted), with the timing of
+    the module docstring. ``windows`` are the group's :func:`grant_windows`."""
     if not math.isfinite(now_s):
         raise ValueError(f"now_s={now_s!r} must be finite")
     inf = math.inf
@@ -310,13 +315,16 @@ def grant_events(
             n0 = n + 1
 
     prev_end, prev_last = -inf, None
+    cap, until = timing.max_events, now_s + timing.horizon_s
     for w in windows:
         if w.red_start_s <= now_s:
             prev_end, prev_last = w.red_start_s, w.last_instant
             continue
-        if w.green_start_s > now_s or events:  # a red before this window
+        if w.green_start_s > now_s or events:  # a red before this window: its end is granted
             add(RED, prev_end, w.green_start_s,
                 red_min_end(prev_last, w.first_instant, w.green_start_s), w.green_start_s)
+        if len(events) >= cap or w.green_start_s >= until:
+            return tuple(events[:cap])
         ext = _extended_last(held, group, w.last_instant, max_instant)
         if ext is None:
             green_max = amber_max = inf
@@ -329,11 +337,11 @@ def grant_events(
         else:
             add(AMBER, w.amber_start_s, w.red_start_s, w.red_start_s, w.red_start_s)
         prev_end, prev_last = w.red_start_s, w.last_instant
-        if len(events) >= MAX_EVENTS - 3 or w.red_start_s >= now_s + timing.horizon_s:
-            break
-    # the red after the last window (or the only state): its end unknown unless min-bounded
+        if len(events) >= cap:
+            return tuple(events[:cap])
+    # the red after the last window (or the only state): no granted end
     add(RED, prev_end, inf, red_min_end(prev_last, None, inf), inf)
-    return tuple(events[:MAX_EVENTS])
+    return tuple(events[:cap])
 
 
 def grant_schedule(

@@ -141,12 +141,23 @@ def test_message_timing_fields() -> None:
     assert conflicting_green_pairs(msg, [SPEC]) == []
 
 
-def test_many_grants_stay_within_the_event_limit_and_pass_the_check() -> None:
+@pytest.mark.parametrize("max_events", [2, 3, 8, MAX_EVENTS])
+def test_many_grants_stay_within_the_event_limit_and_pass_the_check(max_events: int) -> None:
     held = {n: 1 + (n % 3 == 0) for n in range(0, 60)}
-    sched = grant_schedule(SPEC, TIMING, held, CLOCK, 1.0)
-    assert all(len(v) <= MAX_EVENTS for v in sched.values())
-    msg = build_grant_spat([SPEC], TIMING, {"I0": held}, {"I0": CLOCK}, 1.0, 0)
+    timing = TIMING.model_copy(update={"max_events": max_events})
+    sched = grant_schedule(SPEC, timing, held, CLOCK, 1.0)
+    assert all(1 <= len(v) <= max_events for v in sched.values())
+    assert max(len(v) for v in sched.values()) == max_events
+    msg = build_grant_spat([SPEC], timing, {"I0": held}, {"I0": CLOCK}, 1.0, 0)
     assert conflicting_green_pairs(msg, [SPEC]) == []
+
+
+def test_default_message_fits_the_wire_payload_limit() -> None:
+    held = {n: 1 + (n % 3 == 0) for n in range(0, 60)}
+    b = GrantSpatBroadcaster([SPEC], TIMING, utc_offset_s=UTC0)
+    (m,) = b.tick(1.0, {"I0": held}, {"I0": CLOCK})
+    assert len(wire.encode(m)) <= wire.MAX_PAYLOAD_BYTES
+    assert b.report()["audit"]["undecodable"] == 0
 
 
 def test_windows_follow_the_clock_reference_and_lag() -> None:
