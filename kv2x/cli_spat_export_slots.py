@@ -12,9 +12,9 @@ conflicting greens, published payloads decoded again and audited). It writes
   signal_group, state`` (simulation seconds; the columns of the static export);
 * ``spat_grants.json``: the broadcaster's counts and audit, the check that every automated
   vehicle crossed its stop line inside a green or amber of its own signal group
-  (``stop_line_crossings``), the display's consistency (``display``: a state that ended before
-  its announced minEndTime, or a change out of the green-amber-red order) and the run's
-  safety counts.
+  (``stop_line_crossings``, with the least margin to a window edge), the display's
+  consistency (``display``: a state that ended before its announced minEndTime, or a change
+  out of the green-amber-red order), the scheduler's counters and the run's safety counts.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ class GrantSpatTap:
             s.intersection_id: {g.signal_group_id: [] for g in s.signal_groups} for s in self.specs
         }
         self.crossings: dict[str, Any] = {"in_window": 0, "outside": 0, "worst_outside_s": 0.0,
-                                          "first_outside": None}
+                                          "first_outside": None, "min_margin_s": math.inf}
         self.display: dict[str, Any] = {"early_end": 0, "bad_transition": 0,
                                           "examples": []}
         self._prev: dict[tuple[str, int], tuple[str, float]] = {}
@@ -101,6 +101,9 @@ class GrantSpatTap:
                        for w in wins_of[iid][gid]), default=math.inf)
             if gap <= 0.0:
                 self.crossings["in_window"] += 1
+                margin = max(min(t_c - w.green_start_s, w.red_start_s - t_c)
+                             for w in wins_of[iid][gid])
+                self.crossings["min_margin_s"] = min(self.crossings["min_margin_s"], margin)
                 continue
             self.crossings["outside"] += 1
             self.crossings["worst_outside_s"] = max(self.crossings["worst_outside_s"], gap)
@@ -153,7 +156,12 @@ class GrantSpatTap:
             (out / f"timetable_{iid}.csv").write_text("\n".join(lines) + "\n")
 
     def report(self) -> dict[str, Any]:
-        return {"broadcaster": self.broadcaster.report(), "stop_line_crossings": self.crossings,
+        """The JSON-ready report (``min_margin_s``: how far inside its window the closest
+        crossing was [s]; null without crossings)."""
+        crossings = dict(self.crossings)
+        if not math.isfinite(crossings["min_margin_s"]):
+            crossings["min_margin_s"] = None
+        return {"broadcaster": self.broadcaster.report(), "stop_line_crossings": crossings,
                 "display": self.display, "rate_steps": self.every,
                 "timing": self.timing.model_dump()}
 
@@ -197,6 +205,7 @@ def write_slots(args: argparse.Namespace, scenario: Any) -> int:
               "seed": scenario.demand.seed, "duration_s": scenario.demand.duration_s,
               "safety": {k: getattr(res.safety, k) for k in
                          ("collisions", "conflicts", "headway_violations")},
+              "slot_reservation": res.extra.get("slot_reservation"),
               **tap.report()}
     (out / "spat_grants.json").write_text(json.dumps(report, indent=2, default=str) + "\n")
     b = report["broadcaster"]
