@@ -56,6 +56,9 @@ class GrantSpatTap:
         self.display: dict[str, Any] = {"early_end": 0, "bad_transition": 0,
                                           "examples": []}
         self._prev: dict[tuple[str, int], tuple[str, float]] = {}
+        self.clock: dict[str, Any] = {"max_jump_s": 0.0, "jumps_over_50ms": 0, "examples": []}
+        self._clock: Any = None
+        self._regrants = self._regrant_delta = 0
 
     def wrap(self, wave: Any, control: Any) -> Any:
         """The episode callback ``control`` followed by this tap's look at ``wave``."""
@@ -78,8 +81,27 @@ class GrantSpatTap:
         if crossing.any() and clocks:
             self._crossings(obs, crossing, held, clocks)
         if k % self.every == 0:
+            self._clock_jitter(clocks)
+            regrants = int(getattr(wave, "regrants", 0))
+            self._regrant_delta, self._regrants = regrants - self._regrants, regrants
             self.broadcaster.tick(obs.t_s, held, clocks)
             self._record(obs.t_s)
+
+    def _clock_jitter(self, clocks: Any) -> None:
+        """How far the stop-line time of the next instant moved since the last tick [s] (the
+        clock is the controller's observed mean phase, which moves as vehicles come and go)."""
+        if not clocks:
+            return
+        c = next(iter(clocks.values()))
+        if self._clock is not None:
+            n = round(c.instant_at(c.t_ref_s)) + 1
+            jump = abs(c.stop_line_time_s(n, 0) - self._clock.stop_line_time_s(n, 0))
+            self.clock["max_jump_s"] = max(self.clock["max_jump_s"], jump)
+            if jump > 0.05:
+                self.clock["jumps_over_50ms"] += 1
+                if len(self.clock["examples"]) < 10:
+                    self.clock["examples"].append([round(c.t_ref_s, 2), round(jump, 4)])
+        self._clock = c
 
     def _crossings(self, obs: Any, crossing: Any, held: Any, clocks: Any) -> None:
         """Each vehicle that crossed a stop line in the last step: inside a window of its own
@@ -145,7 +167,9 @@ class GrantSpatTap:
             self.display["bad_transition"] += 1
             what = f"{prev[0]} -> {state} at {t_s:.2f} s"
         if what is not None and len(self.display["examples"]) < 5:
-            self.display["examples"].append(f"{iid} group {gid}: {what}")
+            self.display["examples"].append(
+                f"{iid} group {gid}: {what} (re-grants since the last tick: "
+                f"{self._regrant_delta})")
 
     def write(self, out: Path) -> None:
         """The timetables (CSV per intersection)."""
@@ -162,7 +186,7 @@ class GrantSpatTap:
         if not math.isfinite(crossings["min_margin_s"]):
             crossings["min_margin_s"] = None
         return {"broadcaster": self.broadcaster.report(), "stop_line_crossings": crossings,
-                "display": self.display, "rate_steps": self.every,
+                "display": self.display, "clock": self.clock, "rate_steps": self.every,
                 "timing": self.timing.model_dump()}
 
 

@@ -11,6 +11,7 @@ seconds after the Unix epoch).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Mapping, Sequence
@@ -31,7 +32,16 @@ from agent.wire.spat_model import (
 from infrastructure.spat.audit import SpatAudit
 from infrastructure.spat.build import _intersection_state, _mark_or_unknown, failsafe_spat
 from infrastructure.spat.check import ConflictingGreensError, assert_no_conflicting_greens
-from infrastructure.spat.grant_windows import BoxClock, GrantTiming, grant_schedule
+from infrastructure.spat.grant_commit import CommitCounts, current_windows, hold_committed
+from infrastructure.spat.grant_windows import (
+    BoxClock,
+    GrantTiming,
+    GrantWindow,
+    check_disjoint,
+    grant_events,
+    grant_schedule,
+    grant_windows,
+)
 from infrastructure.spat.windows import IntersectionSignalSpec, ScheduledEvent
 
 LOG = logging.getLogger("kv2x.spat")
@@ -105,10 +115,12 @@ def _spat_of(
 class GrantSpatBroadcaster:
     """Grant-derived SPaT of every intersection, one :class:`wire.SpatWireMsg` each per tick.
 
-    Each candidate message is checked (:func:`assert_no_conflicting_greens`); one that fails,
-    or whose derivation raises, is refused (counted) and replaced by the flashing-red failsafe,
-    as :class:`~infrastructure.spat.broadcast.SpatBroadcaster` does. Every published payload is
-    encoded, decoded again and counted by a :class:`SpatAudit` (``audit``)."""
+    A green or amber already shown is held to its end (:func:`hold_committed`, counted in
+    ``commit``). Each candidate message is checked (:func:`assert_no_conflicting_greens`); one
+    that fails, or whose derivation raises, is refused (counted) and replaced by the
+    flashing-red failsafe, as :class:`~infrastructure.spat.broadcast.SpatBroadcaster` does.
+    Every published payload is encoded, decoded again and counted by a :class:`SpatAudit`
+    (``audit``)."""
 
     def __init__(
         self,
@@ -135,6 +147,9 @@ class GrantSpatBroadcaster:
         self.first_error: str | None = None
         #: intersection id -> signal group -> the events of the last normal message
         self.last_schedule: dict[str, dict[int, tuple[ScheduledEvent, ...]]] = {}
+        #: intersection id -> signal group -> the window shown green or amber at the last tick
+        self.committed: dict[str, dict[int, GrantWindow]] = {}
+        self.commit = CommitCounts()
 
     def tick(
         self,
@@ -157,7 +172,7 @@ class GrantSpatBroadcaster:
                 c = clock[iid]
                 psi = c.psi_ref_rad + c.omega_rad_s * (now_s - c.t_ref_s)
                 try:
-                    sched = grant_schedule(spec, self.timing, held.get(iid, {}), c, now_s)
+                    sched, shown = self._schedule(spec, held.get(iid, {}), c, now_s)
                     cand = _spat_of(spec, sched, now_s, self.utc_offset_s)
                     assert_no_conflicting_greens(cand, [spec])
                 except ConflictingGreensError as exc:
@@ -169,6 +184,9 @@ class GrantSpatBroadcaster:
                 else:
                     msg = cand
                     self.last_schedule[iid] = sched
+                    self.committed[iid] = current_windows(shown, now_s)
+            if msg.intersections[0].status == FAILSAFE_STATUS:
+                self.committed.pop(iid, None)  # flashing red: nothing shown is held
             failsafe = msg.intersections[0].status == FAILSAFE_STATUS
             self.counts["failsafe" if failsafe else "normal"] += 1
             wmsg = wire.SpatWireMsg(
@@ -182,6 +200,24 @@ class GrantSpatBroadcaster:
             out.append(wmsg)
         return out
 
+    def _schedule(
+        self, spec: IntersectionSignalSpec, held: Mapping[int, int], clock: BoxClock,
+        now_s: float,
+    ) -> tuple[dict[int, tuple[ScheduledEvent, ...]], dict[int, tuple[GrantWindow, ...]]]:
+        """The events of every group and the windows shown (the committed ones held)."""
+        wins = grant_windows(spec, self.timing, held, clock)
+        committed = self.committed.get(spec.intersection_id, {})
+        if committed:
+            wins = hold_committed(spec, self.timing, clock, wins, committed, now_s, self.commit)
+            check_disjoint(spec, wins)
+        sched = {
+            g.signal_group_id: grant_events(
+                spec, self.timing, held, clock, g.signal_group_id, wins[g.signal_group_id], now_s
+            )
+            for g in spec.signal_groups
+        }
+        return sched, wins
+
     def _note(self, text: str) -> None:
         LOG.error("grant SPaT %s; failsafe", text)
         if self.first_error is None:
@@ -190,4 +226,4 @@ class GrantSpatBroadcaster:
     def report(self) -> dict[str, Any]:
         """Counters and the audit (JSON-ready)."""
         return {"counts": dict(self.counts), "first_error": self.first_error,
-                "audit": self.audit.report()}
+                "commit": dataclasses.asdict(self.commit), "audit": self.audit.report()}

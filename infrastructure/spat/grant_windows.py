@@ -67,9 +67,11 @@ __all__ = [
     "BoxClock",
     "GrantTiming",
     "GrantWindow",
+    "check_disjoint",
     "grant_events",
     "grant_schedule",
     "grant_windows",
+    "window_bounds",
 ]
 
 _EPS_S = 1e-9
@@ -155,11 +157,12 @@ class GrantWindow(_Frozen):
     red_start_s: float
 
 
-def _bounds(
+def window_bounds(
     spec: IntersectionSignalSpec, timing: GrantTiming, clock: BoxClock, group: int,
     first: int, last: int,
 ) -> tuple[float, float]:
-    """``(green start, red start)`` of the window of ``first..last`` (module docstring)."""
+    """``(green start, red start)`` of the window of ``first..last`` of ``group`` (module
+    docstring); ValueError when a neighbour is too close or the green too short."""
     g = spec.group(group)
     v, half_occ = timing.speed_mps, 0.5 * timing.occupancy_s
     s_f = clock.stop_line_time_s(first, group)
@@ -224,7 +227,7 @@ def grant_windows(
             continue
         wins = []
         for first, last in _runs(sorted(per[gid])):
-            start, end = _bounds(spec, timing, clock, gid, first, last)
+            start, end = window_bounds(spec, timing, clock, gid, first, last)
             wins.append(
                 GrantWindow(
                     signal_group_id=gid, first_instant=first, last_instant=last,
@@ -232,13 +235,14 @@ def grant_windows(
                 )
             )
         out[gid] = tuple(wins)
-    _check_disjoint(spec, out)
+    check_disjoint(spec, out)
     return out
 
 
-def _check_disjoint(
+def check_disjoint(
     spec: IntersectionSignalSpec, windows: Mapping[int, tuple[GrantWindow, ...]]
 ) -> None:
+    """ValueError naming both groups and instants if windows of conflicting groups overlap."""
     for g in spec.signal_groups:
         for q in g.conflicting_groups:
             if q <= g.signal_group_id:
@@ -309,7 +313,7 @@ def grant_events(
             n = _earliest_free(held, group, n0, stop)
             if n is None:
                 return likely
-            start, _end = _bounds(spec, timing, clock, group, n, n)
+            start, _end = window_bounds(spec, timing, clock, group, n, n)
             if start >= now_s:
                 return min(start, likely)
             n0 = n + 1
@@ -329,7 +333,7 @@ def grant_events(
         if ext is None:
             green_max = amber_max = inf
         else:
-            _s, amber_max = _bounds(spec, timing, clock, group, w.first_instant, ext)
+            _s, amber_max = window_bounds(spec, timing, clock, group, w.first_instant, ext)
             green_max = amber_max - timing.amber_s
         if w.amber_start_s > now_s:
             add(GREEN, w.green_start_s, w.amber_start_s, w.amber_start_s, green_max)
