@@ -16,10 +16,12 @@ from pydantic import ValidationError
 
 from agent import wire
 from infrastructure.spat.grant_build import GrantSpatBroadcaster, build_grant_spat
+from infrastructure.spat.grant_commit import CommitCounts, hold_committed
 from infrastructure.spat.grant_windows import (
     MAX_EVENTS,
     BoxClock,
     GrantTiming,
+    GrantWindow,
     grant_events,
     grant_schedule,
     grant_windows,
@@ -203,3 +205,54 @@ def test_broadcaster_audits_its_messages_and_falls_back_to_the_failsafe() -> Non
     audit = rep["audit"]
     assert audit["messages"] == 62 and audit["conflicting_green_messages"] == 0
     assert audit["all_red_flash"] == 2 and audit["undecodable"] == 0
+
+
+# --------------------------------------------------------------------------- a shown green is held
+
+
+def _win(gid: int, first: int, last: int) -> GrantWindow:
+    return GrantWindow(signal_group_id=gid, first_instant=first, last_instant=last,
+                       green_start_s=2.0 * first - H, amber_start_s=2.0 * last + H - 0.1,
+                       red_start_s=2.0 * last + H)
+
+
+def test_a_released_green_is_kept_and_a_conflicting_regrant_is_suppressed() -> None:
+    cw = _win(1, 5, 5)
+    counts = CommitCounts()
+    fresh = grant_windows(SPEC, TIMING, {}, CLOCK)  # the grant of instant 5 was released
+    shown = hold_committed(SPEC, TIMING, CLOCK, fresh, {1: cw}, 10.0, counts)
+    assert shown == {1: (cw,), 2: ()} and counts.kept == 1
+    fresh = grant_windows(SPEC, TIMING, {5: 2}, CLOCK)  # ... and given to the crossing group
+    shown = hold_committed(SPEC, TIMING, CLOCK, fresh, {1: cw}, 10.0, counts)
+    assert shown == {1: (cw,), 2: ()} and counts.suppressed == 1
+    # a committed window that has ended holds nothing
+    shown = hold_committed(SPEC, TIMING, CLOCK, fresh, {1: cw}, 10.7, CommitCounts())
+    assert shown == fresh
+
+
+def test_a_green_extends_but_an_amber_never_turns_green_again() -> None:
+    cw = _win(1, 5, 5)
+    fresh = grant_windows(SPEC, TIMING, {5: 1, 6: 1}, CLOCK)  # instant 6 granted later
+    shown = hold_committed(SPEC, TIMING, CLOCK, fresh, {1: cw}, 10.0, CommitCounts())
+    assert [_bounds(w) for w in shown[1]] == [pytest.approx((9.3, 12.6, 12.7), abs=ATOL_S)]
+    # in its amber at 10.65 s: it ends as shown, instant 6 gets its own window after S / v
+    shown = hold_committed(SPEC, TIMING, CLOCK, fresh, {1: cw}, 10.65, CommitCounts())
+    assert [_bounds(w) for w in shown[1]] == [
+        pytest.approx((9.3, 10.6, 10.7), abs=ATOL_S), pytest.approx((11.3, 12.6, 12.7), abs=ATOL_S)
+    ]
+
+
+def test_broadcaster_ends_a_released_green_through_its_amber() -> None:
+    b = GrantSpatBroadcaster([SPEC], TIMING, utc_offset_s=UTC0)
+    states = []
+    for k, held in enumerate([{5: 1}] * 5 + [{5: 2}] * 20):  # released at 10.0 s, re-granted
+        t = 9.5 + 0.1 * k
+        (m,) = b.tick(t, {"I0": held}, {"I0": CLOCK})
+        states.append(tuple(ms.state_time_speed[0].event_state for ms in m.spat.intersections[0]
+                            .states))
+    assert states[4] == (GREEN, RED) and states[10] == (GREEN, RED)  # 10.5 s: still green
+    assert states[11] == (AMBER, RED) and states[12] == (RED, RED)  # 10.6 amber, 10.7 red
+    assert all(s2 == RED for _s1, s2 in states)  # the conflicting re-grant is never shown
+    # held on the 7 ticks 10.0 .. 10.6 s, the crossing group's window dropped on each
+    assert b.report()["commit"] == {"kept": 7, "stretched": 0, "suppressed": 7}
+    assert b.report()["audit"]["conflicting_green_messages"] == 0
