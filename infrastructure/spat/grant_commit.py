@@ -27,7 +27,11 @@ from dataclasses import dataclass
 from infrastructure.spat.grant_windows import BoxClock, GrantTiming, GrantWindow, window_bounds
 from infrastructure.spat.windows import IntersectionSignalSpec
 
-__all__ = ["CommitCounts", "current_windows", "hold_committed"]
+__all__ = ["STRETCH_TOL_S", "CommitCounts", "current_windows", "hold_committed"]
+
+STRETCH_TOL_S = 0.01
+"""A committed window moved by less than this [s] (the clock's tick-to-tick drift, far below
+the 0.1 s TimeMark) is not counted as stretched."""
 
 
 @dataclass
@@ -37,7 +41,10 @@ class CommitCounts:
     kept: int = 0
     """Committed windows shown although the grants no longer give them."""
     stretched: int = 0
-    """Committed windows that the fresh grants would have ended earlier."""
+    """Ticks on which the fresh grants would have ended a committed window more than
+    :data:`STRETCH_TOL_S` earlier than shown."""
+    max_stretch_s: float = 0.0
+    """The most by which they would have [s]."""
     suppressed: int = 0
     """Windows of conflicting groups dropped because they overlap a committed one."""
 
@@ -58,8 +65,10 @@ def _shown(
         return sorted([*rest, cw], key=lambda w: w.green_start_s)
     lo = min([cw, *hit], key=lambda w: w.green_start_s)
     hi = max([cw, *hit], key=lambda w: w.red_start_s)
-    if any(w.red_start_s < cw.red_start_s for w in hit):
+    short = cw.red_start_s - max(w.red_start_s for w in hit)
+    if short > STRETCH_TOL_S:
         counts.stretched += 1
+        counts.max_stretch_s = max(counts.max_stretch_s, short)
     out = list(rest)
     if now_s < cw.amber_start_s or hi is cw:  # still green: the union
         out.append(GrantWindow(

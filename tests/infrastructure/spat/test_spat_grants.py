@@ -254,5 +254,15 @@ def test_broadcaster_ends_a_released_green_through_its_amber() -> None:
     assert states[11] == (AMBER, RED) and states[12] == (RED, RED)  # 10.6 amber, 10.7 red
     assert all(s2 == RED for _s1, s2 in states)  # the conflicting re-grant is never shown
     # held on the 7 ticks 10.0 .. 10.6 s, the crossing group's window dropped on each
-    assert b.report()["commit"] == {"kept": 7, "stretched": 0, "suppressed": 7}
+    assert b.report()["commit"] == {"kept": 7, "stretched": 0, "max_stretch_s": 0.0,
+                                    "suppressed": 7}
     assert b.report()["audit"]["conflicting_green_messages"] == 0
+
+
+def test_a_shortened_green_is_shown_to_its_announced_end() -> None:
+    cw = _win(1, 5, 6)  # shown green for instants 5 and 6; 6 is then released
+    counts = CommitCounts()
+    fresh = grant_windows(SPEC, TIMING, {5: 1}, CLOCK)
+    shown = hold_committed(SPEC, TIMING, CLOCK, fresh, {1: cw}, 10.0, counts)
+    assert [_bounds(w) for w in shown[1]] == [pytest.approx((9.3, 12.6, 12.7), abs=ATOL_S)]
+    assert counts.stretched == 1 and counts.max_stretch_s == pytest.approx(2.0, abs=ATOL_S)
