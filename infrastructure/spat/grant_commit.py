@@ -78,12 +78,12 @@ def _shown(
         ))
     else:  # in amber: it ends as shown; the later instants get a window of their own
         out.append(cw)
-        first = max(cw.last_instant, lo.first_instant) + 1
+        first = max(cw.last_instant + 1, min(w.first_instant for w in hit))
         if first <= hi.last_instant:
             start, end = window_bounds(spec, timing, clock, cw.signal_group_id, first,
                                        hi.last_instant)
-            if start < cw.red_start_s:  # the clock moved: keep the clearance after cw
-                start = cw.red_start_s + timing.occupancy_s
+            # a red of at least S / v after the amber (the clock may have moved)
+            start = max(start, cw.red_start_s + timing.occupancy_s)
             if end - timing.amber_s > start:
                 out.append(GrantWindow(
                     signal_group_id=cw.signal_group_id, first_instant=first,

@@ -40,6 +40,8 @@ def test_every_message_passes_the_audit(export: tuple[Path, dict[str, Any]]) -> 
     assert audit["messages"] == b["counts"]["ticks"] * 9
     assert audit["conflicting_green_messages"] == 0 and audit["undecodable"] == 0
     assert b["counts"]["refused"] == 0 and b["counts"]["errors"] == 0
+    # no instant shown green to one movement was re-granted to a conflicting one
+    assert b["commit"]["suppressed"] == 0
     assert audit["normal"] > 0.4 * audit["messages"]  # the clock starts with the first vehicle
     assert rep["safety"] == {"collisions": 0, "conflicts": 0, "headway_violations": 0}
 

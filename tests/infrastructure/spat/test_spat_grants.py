@@ -266,3 +266,19 @@ def test_a_shortened_green_is_shown_to_its_announced_end() -> None:
     shown = hold_committed(SPEC, TIMING, CLOCK, fresh, {1: cw}, 10.0, counts)
     assert [_bounds(w) for w in shown[1]] == [pytest.approx((9.3, 12.6, 12.7), abs=ATOL_S)]
     assert counts.stretched == 1 and counts.max_stretch_s == pytest.approx(2.0, abs=ATOL_S)
+
+
+def test_an_amber_after_a_clock_jump_keeps_the_next_instant() -> None:
+    # shown: instant 5 [9.3, 10.7), in amber at 10.65 s; the clock then jumps 0.6 s early, so
+    # the fresh window of instant 6 (group 1 too) overlaps it: 6 keeps a window, after S / v
+    cw = _win(1, 5, 5)
+    jumped = BoxClock(psi_ref_rad=0.6 * math.pi, t_ref_s=0.0, omega_rad_s=math.pi)
+    fresh = grant_windows(SPEC, TIMING, {6: 1}, jumped)
+    assert fresh[1][0].green_start_s == pytest.approx(10.7, abs=ATOL_S)
+    jumped2 = BoxClock(psi_ref_rad=0.8 * math.pi, t_ref_s=0.0, omega_rad_s=math.pi)
+    fresh = grant_windows(SPEC, TIMING, {6: 1}, jumped2)  # 0.8 s early: [10.5, 11.9)
+    shown = hold_committed(SPEC, TIMING, jumped2, fresh, {1: cw}, 10.65, CommitCounts())
+    assert [_bounds(w) for w in shown[1]] == [
+        pytest.approx((9.3, 10.6, 10.7), abs=ATOL_S), pytest.approx((11.3, 11.8, 11.9), abs=ATOL_S)
+    ]
+    assert [w.first_instant for w in shown[1]] == [5, 6]
