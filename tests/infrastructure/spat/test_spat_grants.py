@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from agent import wire
@@ -282,3 +284,31 @@ def test_an_amber_after_a_clock_jump_keeps_the_next_instant() -> None:
         pytest.approx((9.3, 10.6, 10.7), abs=ATOL_S), pytest.approx((11.3, 11.8, 11.9), abs=ATOL_S)
     ]
     assert [w.first_instant for w in shown[1]] == [5, 6]
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    held=st.dictionaries(st.integers(0, 40), st.sampled_from([1, 2]), max_size=30),
+    lag2=st.floats(-0.3, 0.3),
+    now=st.floats(0.0, 90.0),
+)
+def test_property_greens_only_around_own_instants(
+    held: dict[int, int], lag2: float, now: float
+) -> None:
+    """Random grants (group 2's stop line up to 0.3 rad off the instant): conflicting windows
+    never overlap, each held instant's stop-line time is inside its group's green or amber, no
+    window covers the stop-line time of an instant held by the other group, and the message
+    passes the conflicting-green check."""
+    clock = BoxClock(psi_ref_rad=0.0, t_ref_s=0.0, omega_rad_s=math.pi, lag_rad={2: lag2})
+    wins = grant_windows(SPEC, TIMING, held, clock)
+    for n, gid in held.items():
+        t = clock.stop_line_time_s(n, gid)
+        assert any(w.green_start_s < t < w.red_start_s for w in wins[gid])
+        other = 3 - gid
+        assert not any(w.green_start_s <= clock.stop_line_time_s(n, other) < w.red_start_s
+                       for w in wins[other])
+    for a in wins[1]:
+        for b in wins[2]:
+            assert min(a.red_start_s, b.red_start_s) <= max(a.green_start_s, b.green_start_s)
+    msg = build_grant_spat([SPEC], TIMING, {"I0": held}, {"I0": clock}, now, 0)
+    assert conflicting_green_pairs(msg, [SPEC]) == []
