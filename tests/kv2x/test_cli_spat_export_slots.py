@@ -20,8 +20,6 @@ PROCEED = frozenset({"protected-Movement-Allowed", "protected-clearance"})
 SEED = 0
 """A development seed (agent/scenario/seed_sets.py)."""
 
-pytestmark = pytest.mark.slow  # one whole-scenario run (about 10 s)
-
 
 @pytest.fixture(scope="module")
 def export(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
@@ -33,6 +31,7 @@ def export(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, An
     return out, report
 
 
+@pytest.mark.slow  # one whole-scenario run (about 10 s)
 def test_every_message_passes_the_audit(export: tuple[Path, dict[str, Any]]) -> None:
     _out, rep = export
     b = rep["broadcaster"]
@@ -46,6 +45,7 @@ def test_every_message_passes_the_audit(export: tuple[Path, dict[str, Any]]) -> 
     assert rep["safety"] == {"collisions": 0, "conflicts": 0, "headway_violations": 0}
 
 
+@pytest.mark.slow  # one whole-scenario run (about 10 s)
 def test_vehicles_cross_inside_their_own_green(export: tuple[Path, dict[str, Any]]) -> None:
     _out, rep = export
     c = rep["stop_line_crossings"]
@@ -55,6 +55,7 @@ def test_vehicles_cross_inside_their_own_green(export: tuple[Path, dict[str, Any
     assert d["early_end"] == 0 and d["bad_transition"] == 0, d
 
 
+@pytest.mark.slow  # one whole-scenario run (about 10 s)
 def test_timetables_never_show_conflicting_proceed_states(
     export: tuple[Path, dict[str, Any]]
 ) -> None:
@@ -75,9 +76,15 @@ def test_timetables_never_show_conflicting_proceed_states(
     assert greens_seen > 50
 
 
-def test_etsi_format_is_refused_with_the_slots_controller(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+@pytest.mark.parametrize(
+    ("flags", "needle"),
+    [(["--format", "etsi"], "--format etsi"), (["--rate-hz", "0"], "--rate-hz"),
+     (["--duration-s", "0.5"], "--duration-s"), (["--horizon-s", "0"], "horizon_s")],
+)
+def test_bad_flags_are_refused_before_the_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], flags: list[str], needle: str
 ) -> None:
-    assert main(["spat-export", "--controller", "kuramoto-slots", "--format", "etsi",
+    assert main(["spat-export", "--controller", "kuramoto-slots", *flags,
                  "--out", str(tmp_path)]) == 2
-    assert "--format etsi" in capsys.readouterr().err
+    assert needle in capsys.readouterr().err
+    assert not (tmp_path / "spat_grants.json").exists()
