@@ -12,6 +12,10 @@ half-wave design the controller runs on.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Sequence
+
+import numpy as np
+
 from agent.coordination.phase import TWO_PI
 from agent.design.network import Network
 from agent.design.network_design import Design
@@ -20,7 +24,10 @@ from agent.scenario.model import Scenario
 from infrastructure.spat.grant_windows import BoxClock, GrantTiming
 from infrastructure.spat.plan import GROUP_H, GROUP_V, SpatNodeConfig
 
-__all__ = ["box_clocks", "grant_timing", "held_instants", "segment_groups"]
+__all__ = [
+    "box_clocks", "grant_timing", "group_lags", "held_from_sequences", "held_instants",
+    "segment_groups",
+]
 
 
 def segment_groups(network: Network) -> dict[int, tuple[str, int]]:
@@ -40,23 +47,48 @@ def held_instants(
 
     Raises ValueError if one box instant is held twice (the scheduler never grants that) or a
     grant's segment ends at a box but is none of its approaches."""
+    return held_from_sequences(network, wave.grants.items(), wave.instant)
+
+
+def held_from_sequences(
+    network: Network,
+    sequences: Iterable[tuple[object, Sequence[tuple[int, int]]]],
+    instant: Callable[[int, int], int],
+) -> dict[str, dict[int, int]]:
+    """:func:`held_instants` of ``(vehicle, [(segment, slot), ...])`` sequences, the box
+    instant of a slot given by ``instant(segment, slot)``."""
     groups = segment_groups(network)
     out: dict[str, dict[int, int]] = {i.id: {} for i in network.intersections}
-    holder: dict[tuple[str, int], int] = {}
-    for vid, seq in wave.grants.items():
+    holder: dict[tuple[str, int], object] = {}
+    for vid, seq in sequences:
         for seg, slot in seq:
             if network.segments[seg].downstream < 0:
                 continue
             if seg not in groups:
                 raise ValueError(f"vehicle {vid}: segment {seg} ends at a box it is no approach of")
             iid, gid = groups[seg]
-            n = wave.instant(seg, slot)
+            n = instant(seg, slot)
             other = holder.setdefault((iid, n), vid)
             if other != vid:
                 raise ValueError(
                     f"{iid}: box instant {n} held by vehicles {other} and {vid} (limit: one)"
                 )
             out[iid][n] = gid
+    return out
+
+
+def group_lags(
+    network: Network, offsets_rad: Sequence[float] | np.ndarray
+) -> dict[str, dict[int, float]]:
+    """Per intersection id, each group's lag [rad]: its approach's half-wave offset folded to
+    [-pi, pi] (:meth:`WaveSlotReservation.instant` rounds it to the nearest instant)."""
+    out = {}
+    for inter in network.intersections:
+        lags = {}
+        for seg, gid in ((inter.approach_h, GROUP_H), (inter.approach_v, GROUP_V)):
+            off = float(offsets_rad[seg])
+            lags[gid] = off - TWO_PI * round(off / TWO_PI)
+        out[inter.id] = lags
     return out
 
 
@@ -69,15 +101,11 @@ def box_clocks(
     psi = wave.psi_at(t_s)
     if psi is None:
         return {}
-    out = {}
-    for inter in network.intersections:
-        lags = {}
-        for seg, gid in ((inter.approach_h, GROUP_H), (inter.approach_v, GROUP_V)):
-            off = float(wave.offsets_rad[seg])
-            lags[gid] = off - TWO_PI * round(off / TWO_PI)
-        out[inter.id] = BoxClock(psi_ref_rad=psi, t_ref_s=float(t_s),
-                                 omega_rad_s=wave.omega_rad_s, lag_rad=lags)
-    return out
+    return {
+        iid: BoxClock(psi_ref_rad=psi, t_ref_s=float(t_s), omega_rad_s=wave.omega_rad_s,
+                      lag_rad=lags)
+        for iid, lags in group_lags(network, wave.offsets_rad).items()
+    }
 
 
 def grant_timing(

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 
+import msgspec
 import numpy as np
 import pytest
 
@@ -15,7 +16,9 @@ from agent.coordination.phase import TWO_PI
 from agent.design.network_design import Design, design
 from agent.safety.wave_slot_reservation import WaveSlotReservation, half_wave_design
 from agent.scenario.model import PAPER_SAFE
+from agent.wire.slot_msgs import SlotGrantMsg, SlotHopWire, SlotRevokeMsg, SlotRevokeReason
 from infrastructure.spat.grant_build import build_grant_spat
+from infrastructure.spat.grant_ledger import GrantLedger
 from infrastructure.spat.grant_windows import grant_schedule, grant_windows
 from infrastructure.spat.plan import GROUP_H, GROUP_V, SpatNodeConfig, signal_specs
 from infrastructure.spat.signals import GREEN, RED, conflicting_green_pairs
@@ -109,3 +112,60 @@ def test_one_box_instant_held_twice_is_refused() -> None:
     g.grants[7] = [(12, 12)]  # a V0 record at box 0's instant 12, already H0's (never granted)
     with pytest.raises(ValueError, match="instant 12 held by vehicles 0 and 7"):
         held_instants(g, h.network)
+
+
+# --------------------------------------------------------------------------- grants on the wire
+
+
+def _grant_msg(g: WaveSlotReservation, vid: int, grant_id: int, t_s: float,
+               slots: list[int] | None = None) -> SlotGrantMsg:
+    """The plant node's message of ``vid``'s grant (simulator_bridge/plant_process/wave_grants)."""
+    seq = g.grants[vid]
+    hops = tuple(SlotHopWire(node=s, movement=-1 if h == 0 else 0, lane=s,
+                             min_step_slots=0 if h == 0 else 1, max_step_slots=0 if h == 0 else 99)
+                 for h, (s, _k) in enumerate(seq))
+    return SlotGrantMsg(
+        sender_id="plant", epoch=1, seq=grant_id, stamp_ns=round(t_s * 1e9),
+        vehicle_id=f"v{vid}", manager_id="plant", request_id=0, grant_id=grant_id, hops=hops,
+        slots=tuple(slots or [k for _s, k in seq]), issued_s=t_s, expires_s=t_s,
+        confirmed=True, take_hop=0, clock_t_s=t_s, clock_psi_rad=g.psi_at(t_s),
+    )
+
+
+def test_ledger_of_wire_grants_agrees_with_the_scheduler() -> None:
+    h = _designs()[1]
+    net = h.network
+    g = _gate()
+    led = GrantLedger(net, h.offsets_rad, h.omega_rad_s)
+    assert led.held(0.0) == {i.id: {} for i in net.intersections} and led.clocks(0.0) == {}
+    assert led.take(_grant_msg(g, 0, 1, 0.0)) and led.take(_grant_msg(g, 1, 2, 0.0))
+    assert led.held(1.0) == held_instants(g, net)
+    assert led.clocks(3.0) == box_clocks(g, net, 3.0)
+    # an older grant of a vehicle is ignored, a newer one (a re-grant) replaces it
+    assert not led.take(_grant_msg(g, 0, 1, 0.0))
+    later = [k + 2 for _s, k in g.grants[0]]
+    assert led.take(_grant_msg(g, 0, 3, 0.5, later))
+    i0 = net.intersections[0].id
+    assert led.held(1.0)[i0] == {14: GROUP_H, 13: GROUP_V}
+    # a revoke of another grant id does nothing; of the held one drops it
+    revoke = SlotRevokeMsg(sender_id="plant", epoch=1, seq=9, stamp_ns=10**9, vehicle_id="v1",
+                           manager_id="plant", grant_id=1, reason=SlotRevokeReason.REVOKED,
+                           t_s=1.0)
+    assert not led.revoke(revoke)
+    assert led.revoke(msgspec.structs.replace(revoke, grant_id=2))
+    assert led.held(1.0)[i0] == {14: GROUP_H}
+    # forgotten once its last box instant is keep_s in the past
+    period = TWO_PI / h.omega_rad_s
+    assert led.held(later[-2] * period + 59.0)[i0] == {14: GROUP_H}
+    assert led.held(later[-2] * period + 61.0)[i0] == {}
+    assert led.counts == {"grants": 3, "stale": 1, "revoked": 1, "refused": 0, "forgotten": 1}
+
+
+def test_ledger_refuses_hops_that_are_not_segments() -> None:
+    h = _designs()[1]
+    g = _gate()
+    led = GrantLedger(h.network, h.offsets_rad, h.omega_rad_s)
+    msg = _grant_msg(g, 0, 1, 0.0)
+    bad = msgspec.structs.replace(
+        msg, hops=(msgspec.structs.replace(msg.hops[0], node=5), *msg.hops[1:]))
+    assert not led.take(bad) and led.counts["refused"] == 1
