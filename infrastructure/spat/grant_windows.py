@@ -334,6 +334,8 @@ def grant_events(
             green_max = amber_max = inf
         else:
             _s, amber_max = window_bounds(spec, timing, clock, group, w.first_instant, ext)
+            # a window held as shown (grant_commit) may end later than its grants now say
+            amber_max = max(amber_max, w.red_start_s)
             green_max = amber_max - timing.amber_s
         if w.amber_start_s > now_s:
             add(GREEN, w.green_start_s, w.amber_start_s, w.amber_start_s, green_max)
