@@ -1,5 +1,5 @@
-"""SPaT that follows the slot grants (infrastructure/spat/grant_windows.py, grant_build.py)
-against hand-computed windows.
+"""SPaT that follows the slot grants (infrastructure/spat/grant_windows.py, grant_commit.py,
+grant_build.py) against hand-computed windows, and a property test over random grants.
 
 Clock of the tests: slot period P = 2 s (omega_h = pi rad/s, Psi_h = 0 at t = 0), so instant n
 crosses the stop line at t = 2 n s; v = 10 m/s, S = 6 m (the conflict point is held S/v =
