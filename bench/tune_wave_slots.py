@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-import agent.safety.wave_slot_reservation as wsr
+import agent.safety.wave_clock as wsr
 import simulator_bridge.runs.kuramoto_episode as episode
 import simulator_bridge.runs.simulate as simulate
 from agent.safety.wave_slot_reservation import WaveSlotReservation

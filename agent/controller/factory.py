@@ -27,10 +27,14 @@ def coupling_rad_s(scenario: Scenario, omega_rad_s: float) -> float:
     return float(omega_rad_s) if k is None else float(k)
 
 
-def grid_coordination(scenario: Scenario, dsg: Design) -> CoordinationParams:
+def grid_coordination(
+    scenario: Scenario, dsg: Design, *, launch_on_time: bool = False
+) -> CoordinationParams:
     """The coordination parameters of a grid design (``dsg.coupling_rad_s`` already follows
-    :func:`coupling_rad_s`)."""
-    return CoordinationParams.from_design(dsg, scenario.sim.dt_s)
+    :func:`coupling_rad_s`; ``launch_on_time``: :attr:`CoordinationParams.launch_on_time`, for
+    ``kuramoto-slots``)."""
+    coord = CoordinationParams.from_design(dsg, scenario.sim.dt_s)
+    return dataclasses.replace(coord, launch_on_time=True) if launch_on_time else coord
 
 
 def road_coordination(
@@ -75,9 +79,7 @@ def grid_controller(
 ) -> tuple[KuramotoController, Supervisor | None]:
     """The controller and supervisor of ``scenario`` on its grid design ``dsg``
     (``launch_on_time``: :attr:`CoordinationParams.launch_on_time`, for ``kuramoto-slots``)."""
-    coord = grid_coordination(scenario, dsg)
-    if launch_on_time:
-        coord = dataclasses.replace(coord, launch_on_time=True)
+    coord = grid_coordination(scenario, dsg, launch_on_time=launch_on_time)
     kur = kuramoto_controller(scenario, coord, dsg.offsets_rad)
     return kur, scenario_supervisor(scenario, dsg)
 

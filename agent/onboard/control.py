@@ -88,11 +88,9 @@ class AgentRun:
         self.dt_s = scenario.sim.dt_s
         self.dt_ns = round(self.dt_s * 1e9)
         self.selection = PeerSelection.parse(cfg.topology)
-        coord = factory.grid_coordination(scenario, self.dsg)
-        if slots:  # as in-process (factory.grid_controller(..., launch_on_time=True))
-            coord = replace(coord, launch_on_time=True)
         self.ctrl = factory.kuramoto_controller(
-            scenario, coord, self.dsg.offsets_rad,
+            scenario, factory.grid_coordination(scenario, self.dsg, launch_on_time=slots),
+            self.dsg.offsets_rad,
         )
         age_ns = round((cfg.peer_timeout_s + cfg.latency_ms / 1000.0) * 1e9)
         # A peer may run one step ahead when this agent missed the plant's deadline.

@@ -39,7 +39,6 @@ A grant is held for good (slots are instants: a slot in the past frees itself).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -47,147 +46,24 @@ import numpy as np
 from agent.arrays import IntArray
 from agent.coordination.phase import TWO_PI
 from agent.design.network import Network
-from agent.design.network_design import Design, mapping_origin_spacing_m
 from agent.safety.slot_reservation import SlotReservation
-from agent.scenario.model import Scenario
+from agent.safety.wave_clock import (  # re-exported: the clock and its scheduler, one name
+    WAVE_SLOT_SPEED_HEADROOM,
+    WAVE_SLOT_SPEED_MARGIN,
+    fastest_half_wave_design,
+    half_wave_design,
+    lane_separation,
+    slot_clock,
+)
 
 #: Shifts of the entry crest tried before a vehicle waits outside. Chosen on calibration seeds
 #: 1000003-1000006 of paper-safe (``bench/tune_wave_slots.py``, docs/results/wave_slots.md): mean
 #: delay 41.1-41.5 / 40.1-41.1 / 40.1-40.8 s/km at 3 / 5 / 8; 5 (8 gained nothing).
 MAX_DEFER_WAVES = 5
-#: Least bumper-to-bumper time gap of two vehicles of one lane at the design speed [s]: a
-#: follower at 0.55 s (the paper's lambda/2 = 10 m at 10 m/s) is slowed by the car-following
-#: rule whenever its leader slows, and misses its crest.
-LANE_TIME_GAP_S = 1.0
 #: Extra crests a vehicle may be granted on a link by slowing on it (0: none). Up to 2 cut the
 #: mean delay by 1.5-2.5 s/km on the calibration seeds but cost 0.8 g of fuel per vehicle and
 #: brought the least PET to 0.95-0.98 s (slower crossings occupy the box longer), so 0.
 MAX_LINK_WAVES = 0
-#: Share by which ``kuramoto-slots`` lowers the design speed on its half-wave clock, so that
-#: the crossing gap ``(lambda/2 - S)/v`` has a tracking margin over ``g``. Chosen on
-#: calibration seeds 1000003-1000006 (``bench/tune_wave_slots.py``, docs/results/wave_slots.md):
-#: least interpolated PET 1.016 / 1.031 / 1.030 s at 0.02 / 0.03 / 0.04 on paper-safe (g = 1 s;
-#: 0.99 s on some seeds at 0.01-0.02), 0.399 / 0.408 / 0.411 s at 0 / 0.02 / 0.03 on paper
-#: (g = 0.4 s); the smallest margin that kept g with room on both. Here (not in
-#: simulator_bridge.runs.kuramoto_episode) so that the agent process builds the same clock.
-WAVE_SLOT_SPEED_MARGIN = 0.03
-
-
-def half_wave_design(dsg: Design, speed_margin: float = 0.0) -> Design:
-    """``dsg`` on the half-wave clock: wavelengths halved, ``omega_n`` doubled, offsets doubled
-    (mod 2 pi); with ``speed_margin`` > 0 the design speed (and ``omega_n``) lowered by that
-    share, which widens the crossing gap ``(lambda/2 - S)/v`` by ``1/(1 - margin)``."""
-    if not (0.0 <= speed_margin < 0.5):
-        raise ValueError(f"speed_margin must be in [0, 0.5), got {speed_margin!r}")
-    lams = None if dsg.segment_wavelengths_m is None else dsg.segment_wavelengths_m / 2.0
-    scale = 1.0 - speed_margin
-    return dataclasses.replace(
-        dsg,
-        wavelength_m=dsg.wavelength_m / 2.0,
-        speed_mps=dsg.speed_mps * scale,
-        omega_rad_s=2.0 * dsg.omega_rad_s * scale,
-        offsets_rad=np.mod(2.0 * np.asarray(dsg.offsets_rad, dtype=np.float64), TWO_PI),
-        segment_wavelengths_m=lams,
-    )
-
-
-#: Speed headroom of the ``kuramoto-slots`` clock below the speed limit, when the scenario asks
-#: the design for a gap (``design.target_gap_s``): the clock's speed is at most
-#: ``limit / (1 + headroom)`` before :data:`WAVE_SLOT_SPEED_MARGIN`. Chosen on calibration seeds
-#: (``bench/tune_wave_slots.py --headroom``, docs/results/wave_slots.md).
-WAVE_SLOT_SPEED_HEADROOM = 0.0
-#: Clock speeds this close (relative) to the fastest admissible one are ties, won by the shorter
-#: slot period ``(lambda/2) / v``: more crests per second at about the same travel time.
-CLOCK_SPEED_TIE_RATIO = 0.01
-
-
-def _rescalable(dsg: Design) -> bool:
-    """The half-wave clock of ``dsg`` may take another wavelength: one wavelength everywhere
-    and every doubled offset 0 (mod 2 pi), as on a grid with the paper's 0 / pi offsets, so
-    continuity asks only that a whole number of half waves fit between mapping origins."""
-    if not dsg.uniform_wavelength:
-        return False
-    doubled = np.mod(2.0 * np.asarray(dsg.offsets_rad, dtype=np.float64), TWO_PI)
-    return bool(np.all(np.minimum(doubled, TWO_PI - doubled) <= 1e-9))
-
-
-def fastest_half_wave_design(
-    dsg: Design, *, speed_limit_mps: float, target_gap_s: float, spacing_m: float,
-    speed_margin: float = 0.0, headroom_ratio: float = 0.0,
-) -> Design:
-    """The fastest half-wave clock for the gap ``target_gap_s`` (issue 22: ``g`` is a design
-    input, the gap formula fixes only the ratio of wave and speed): the half wavelength
-    ``spacing_m / n`` (whole half waves between mapping origins) whose speed
-    ``min(limit / (1 + headroom), (lambda/2 - S) / g)`` is the highest, ties
-    (:data:`CLOCK_SPEED_TIE_RATIO`) to the shortest slot period; then lowered by
-    ``speed_margin`` as :func:`half_wave_design`. Designs whose half-wave clock cannot be
-    rescaled (per-segment wavelengths, offsets other than 0 / pi) get :func:`half_wave_design`.
-    Raises ValueError when no half wave is longer than ``S``."""
-    for name, val in (("speed_limit_mps", speed_limit_mps), ("target_gap_s", target_gap_s),
-                      ("spacing_m", spacing_m)):
-        if not (math.isfinite(val) and val > 0):
-            raise ValueError(f"{name} must be finite and > 0, got {val!r}")
-    if not (math.isfinite(headroom_ratio) and headroom_ratio >= 0):
-        raise ValueError(f"headroom_ratio must be finite and >= 0, got {headroom_ratio!r}")
-    if not _rescalable(dsg):
-        return half_wave_design(dsg, speed_margin)
-    s_m = dsg.safety_distance_m
-    v_top = speed_limit_mps / (1.0 + headroom_ratio)
-    cands = []  # (speed, half wavelength)
-    for n in range(1, 1000):
-        half = spacing_m / n
-        if half <= s_m:
-            break
-        cands.append((min(v_top, (half - s_m) / target_gap_s), half))
-    if not cands:
-        raise ValueError(
-            f"no half wave spacing_m / n = {spacing_m} / n is longer than S = {s_m} m"
-        )
-    v_best = max(v for v, _ in cands)
-    v, half = min(((v, h) for v, h in cands if v >= v_best * (1 - CLOCK_SPEED_TIE_RATIO) - 1e-12),
-                  key=lambda c: c[1] / c[0])
-    base = half_wave_design(dsg, speed_margin)
-    speed = v * (1.0 - speed_margin)
-    return dataclasses.replace(
-        base,
-        wavelength_m=half,
-        speed_mps=speed,
-        omega_rad_s=TWO_PI * speed / half,
-        capacity_veh_h=3600.0 * speed / half,
-        # the gap the design guarantees (the supervisor keeps it less a step), not the wider
-        # crest gap (lambda/2 - S)/v: the difference is the tracking margin
-        safety_gap_s=target_gap_s,
-    )
-
-
-def slot_clock(scenario: Scenario, dsg: Design) -> Design:
-    """The half-wave clock ``kuramoto-slots`` runs on, in-process and in every agent process:
-    for a scenario that asks the design for a gap (``design.target_gap_s``) the fastest one
-    (:func:`fastest_half_wave_design`, :data:`WAVE_SLOT_SPEED_HEADROOM`), else the design's own
-    wave halved (:func:`half_wave_design`: the paper preset keeps the paper's lambda and
-    ``v_d``); both lowered by :data:`WAVE_SLOT_SPEED_MARGIN`."""
-    gap = scenario.design.target_gap_s
-    if gap is None:
-        return half_wave_design(dsg, WAVE_SLOT_SPEED_MARGIN)
-    return fastest_half_wave_design(
-        dsg, speed_limit_mps=scenario.speed_limit_mps, target_gap_s=gap,
-        spacing_m=mapping_origin_spacing_m(dsg.network), speed_margin=WAVE_SLOT_SPEED_MARGIN,
-        headroom_ratio=WAVE_SLOT_SPEED_HEADROOM,
-    )
-
-
-def lane_separation(
-    half_wavelength_m: float, vehicle_length_m: float, headway_m: float, gap_s: float,
-    speed_mps: float,
-) -> int:
-    """Crests between two vehicles of one lane: the fewest ``k`` whose spacing ``k lambda/2``
-    (front to front) keeps the headway ``headway_m`` and a bumper-to-bumper time gap at the
-    design speed of at least :data:`LANE_TIME_GAP_S` and the design gap
-    (``k lambda/2 - length >= max(1 s, g) v_d``)."""
-    if half_wavelength_m <= 0:
-        raise ValueError(f"half_wavelength_m must be > 0, got {half_wavelength_m!r}")
-    need = max(headway_m, vehicle_length_m + max(LANE_TIME_GAP_S, gap_s) * speed_mps)
-    return max(1, math.ceil(need / half_wavelength_m - 1e-9))
 
 
 class WaveSlotReservation(SlotReservation):
