@@ -8,7 +8,6 @@ them.
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import pytest
@@ -21,33 +20,9 @@ from simulator_bridge.sumo.lane_graph import (
     read_lane_graph,
 )
 from simulator_bridge.sumo.net_import import read_sumo_net
-from simulator_bridge.sumo.tools import sumo_binary
+from tests.simulator_bridge.sumo.t_junction import t_junction_plant, t_net, write_t_net
 
 pytestmark = pytest.mark.sumo
-
-
-def t_net(tmp: Path) -> Path:
-    """A priority junction C: the major road W-E (W->C two lanes, the others one), the minor
-    road S->C and C->N (one lane each); built by netconvert from the nodes and edges here."""
-    (tmp / "t.nod.xml").write_text(
-        '<nodes><node id="C" x="0" y="0" type="priority"/>'
-        '<node id="N" x="0" y="100" type="dead_end"/><node id="S" x="0" y="-100" type="dead_end"/>'
-        '<node id="E" x="100" y="0" type="dead_end"/><node id="W" x="-100" y="0" type="dead_end"/>'
-        "</nodes>"
-    )
-    edges = "".join(
-        f'<edge id="{i}" from="{a}" to="{b}" numLanes="{n}" priority="{p}"/>'
-        for i, a, b, n, p in (("WC", "W", "C", 2, 2), ("CE", "C", "E", 1, 2),
-                              ("EC", "E", "C", 1, 2), ("CW", "C", "W", 1, 2),
-                              ("SC", "S", "C", 1, 1), ("CN", "C", "N", 1, 1))
-    )
-    (tmp / "t.edg.xml").write_text(f"<edges>{edges}</edges>")
-    subprocess.run(
-        [str(sumo_binary("netconvert")), "--node-files", "t.nod.xml", "--edge-files",
-         "t.edg.xml", "--no-turnarounds", "true", "-o", "t.net.xml"],
-        cwd=tmp, check=True, capture_output=True,
-    )
-    return tmp / "t.net.xml"
 
 
 # The junction as netconvert (eclipse-sumo 1.29) writes it, read off t.net.xml by hand:
@@ -120,22 +95,9 @@ def test_planned_lanes_are_kept_in_sumo_to_the_box(net: Path) -> None:
     import numpy as np
 
     from agent.scenario.model import load_scenario
-    from kv2x.cli_design_net import net_design
-    from simulator_bridge.sumo.net_plant import NetSumoPlant
-    from simulator_bridge.sumo.plant import load_backend
-    from simulator_bridge.sumo.scenario_demand import ScenarioVehicle, scenario_demand
 
-    d = net_design(load_scenario("paper"), str(net), "lanes")
-    vehicles = [ScenarioVehicle("left", 0.0, ("WC", "CN"), "DEFAULT_VEHTYPE"),
-                ScenarioVehicle("straight", 0.0, ("WC", "CE"), "DEFAULT_VEHTYPE")]
-    dem, ids, bad = scenario_demand(d, vehicles, 0.0)
-    assert bad == [] and ids == ["left", "straight"]
-    mod = load_backend("libsumo")
-    mod.start([str(sumo_binary("sumo")), "-n", str(net), "--step-length", "0.1",
-               "--no-step-log", "true", "--no-warnings", "true"])
-    try:
-        plant = NetSumoPlant(mod, d, dem, 0.1, 8.0)
-        plant.external_control = True
+    routes = {"left": ("WC", "CN"), "straight": ("WC", "CE")}
+    with t_junction_plant(net, load_scenario("paper"), routes) as (mod, _, plant):
         plant.controlled_lane_change_mode = 0
         seen: dict[int, set[str]] = {0: set(), 1: set()}
         for _ in range(300):
@@ -146,8 +108,6 @@ def test_planned_lanes_are_kept_in_sumo_to_the_box(net: Path) -> None:
                     seen[v].add(mod.vehicle.getLaneID(str(v)))
             if plant.finished:
                 break
-    finally:
-        mod.close()
     on_wc = {v: {ln for ln in lanes if ln.startswith("WC_")} for v, lanes in seen.items()}
     assert on_wc == {0: {"WC_1"}, 1: {"WC_0"}}
     assert ":C_6_0" in seen[0] and ":C_5_0" in seen[1]
@@ -157,23 +117,7 @@ def test_planned_lanes_are_kept_in_sumo_to_the_box(net: Path) -> None:
 def bus_scenario(tmp: Path) -> Path:
     """The junction of :func:`t_net` signalised, cars on every movement and a bus line W->E
     (vClass bus, SUMO's driver) serving a stop on WC; a .sumocfg of 150 s."""
-    (tmp / "t.nod.xml").write_text(
-        '<nodes><node id="C" x="0" y="0" type="traffic_light"/>'
-        '<node id="N" x="0" y="100" type="dead_end"/><node id="S" x="0" y="-100" type="dead_end"/>'
-        '<node id="E" x="100" y="0" type="dead_end"/><node id="W" x="-200" y="0" type="dead_end"/>'
-        "</nodes>"
-    )
-    t_net_edges = (tmp / "t.edg.xml")
-    t_net_edges.write_text("<edges>" + "".join(
-        f'<edge id="{i}" from="{a}" to="{b}" numLanes="{n}" priority="{p}"/>'
-        for i, a, b, n, p in (("WC", "W", "C", 2, 2), ("CE", "C", "E", 1, 2),
-                              ("EC", "E", "C", 1, 2), ("CW", "C", "W", 1, 2),
-                              ("SC", "S", "C", 1, 1), ("CN", "C", "N", 1, 1))) + "</edges>")
-    subprocess.run(
-        [str(sumo_binary("netconvert")), "--node-files", "t.nod.xml", "--edge-files",
-         "t.edg.xml", "--no-turnarounds", "true", "-o", "t.net.xml"],
-        cwd=tmp, check=True, capture_output=True,
-    )
+    write_t_net(tmp, junction_type="traffic_light", west_x_m=-200.0)
     (tmp / "stops.add.xml").write_text(
         '<additional><busStop id="halt" lane="WC_0" startPos="60" endPos="80"/></additional>')
     flows = "".join(

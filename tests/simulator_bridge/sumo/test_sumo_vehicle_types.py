@@ -176,28 +176,13 @@ def test_the_yield_rule_sees_sumos_drivers_braking_at_their_decel(tmp_path: Path
     vehicle SUMO drives carries ``-decel`` of its type (SUMO's default type: 4.5 m/s^2),
     ours their own acceleration."""
     from agent.scenario.model import load_scenario
-    from kv2x.cli_design_net import net_design
     from simulator_bridge.runs.simulate import SlotTally
     from simulator_bridge.sumo.net_kuramoto import NetKuramotoControl
-    from simulator_bridge.sumo.net_plant import NetSumoPlant
-    from simulator_bridge.sumo.plant import load_backend
-    from simulator_bridge.sumo.scenario_demand import ScenarioVehicle, scenario_demand
-    from simulator_bridge.sumo.tools import sumo_binary
-    from tests.simulator_bridge.sumo.test_sumo_lanes import t_net
+    from tests.simulator_bridge.sumo.t_junction import t_junction_plant, t_net
 
-    net = t_net(tmp_path)
     scenario = load_scenario("paper")
-    d = net_design(scenario, str(net), "lanes")
-    vehicles = [ScenarioVehicle("ours", 0.0, ("SC", "CN"), "DEFAULT_VEHTYPE"),
-                ScenarioVehicle("theirs", 0.0, ("WC", "CE"), "DEFAULT_VEHTYPE")]
-    dem, ids, bad = scenario_demand(d, vehicles, 0.0)
-    assert bad == [] and ids == ["ours", "theirs"]
-    mod = load_backend("libsumo")
-    mod.start([str(sumo_binary("sumo")), "-n", str(net), "--step-length", "0.1",
-               "--no-step-log", "true", "--no-warnings", "true"])
-    try:
-        plant = NetSumoPlant(mod, d, dem, 0.1, 8.0)
-        plant.external_control = True
+    routes = {"ours": ("SC", "CN"), "theirs": ("WC", "CE")}
+    with t_junction_plant(t_net(tmp_path), scenario, routes) as (mod, d, plant):
         plant.controlled = np.array([True, False])
         ctl = NetKuramotoControl(d, scenario, plant, SlotTally())
         for _ in range(20):
@@ -207,8 +192,6 @@ def test_the_yield_rule_sees_sumos_drivers_braking_at_their_decel(tmp_path: Path
         assert sorted(obs.ids.tolist()) == [0, 1]
         decel = float(mod.vehicletype.getDecel("DEFAULT_VEHTYPE"))
         got = ctl._others(obs, np.full(obs.ids.size, math.inf))
-    finally:
-        mod.close()
     assert decel == 4.5 and plant.decel_mps2.tolist() == [4.5, 4.5]
     a_now = dict(zip(obs.ids.tolist(), obs.a_mps2.tolist(), strict=True))
     theirs = [o for o in got if o.vehicle_id == 1]
