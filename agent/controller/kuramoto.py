@@ -29,7 +29,7 @@ from agent.controller.segment_speeds import track_by_speed
 from agent.coordination import phase as ph
 from agent.coordination.communication import ALL_TO_ALL, AllToAll, Topology
 from agent.coordination.communication import mean_field as topology_mean_field
-from agent.tracker.batch import BatchTracker, TrackerParams, TrackerPath
+from agent.tracker.batch import BatchTracker, TrackerBatchResult, TrackerParams, TrackerPath
 from agent.tracker.plan import predict_leader_constant_accel
 
 if TYPE_CHECKING:
@@ -295,59 +295,15 @@ class KuramotoController:
         # 2. order parameter.
         # 3. spacing reset against the vehicles ahead on the same segment.
         # 4. arrival time; 7. the Kuramoto update (its result is kept after the tracker).
-        r: float | FloatArray
-        psi: float | FloatArray
-        if mean_field is None and isinstance(topology, AllToAll):
-            r, psi, co = ph.coordination_step_all_to_all(
-                theta, seg, s, off, p.omega_rad_s, p.coupling_rad_s, p.dt_s,
-                p.reset_epsilon_rad,
-            )
-        else:
-            r, psi = topology_mean_field(theta, topology) if mean_field is None else mean_field
-            co = ph.coordination_step(
-                theta, r, psi, seg, s, off, p.omega_rad_s, p.coupling_rad_s, p.dt_s,
-                p.reset_epsilon_rad,
-            )
+        r, psi, co = self._coordinate(theta, seg, s, off, topology, mean_field)
         reset, t_go = co.reset, co.time_to_go_s
         # 5.-6. tracker, with the leader predicted by its own last plan.
-        lead_pred = self._predict_leaders(ids, state, leader, leader_s_m)
-        v_d: float | FloatArray = p.speed_mps if self._v_p is None else self._v_p[seg]
-        if p.launch_on_time:
-            v_d = launch_speeds(state, v_d, LAUNCH_ACCEL_SHARE * self.tracker_params.a_max_mps2)
-        if isinstance(v_d, float):
-            res = self.tracker.step(ids, state, t_go, v_d, lead_pred)
-        else:
-            res = track_by_speed(self.tracker, ids, state, t_go, v_d, lead_pred)
-        self._plan.set_many(ids.tolist(), res.trajectory[:, :, 0])
+        v_d, res = self._track(ids, seg, state, t_go, leader, leader_s_m)
         # 7. Kuramoto update.
         theta = co.theta_rad
         miss = np.zeros(n, dtype=bool)
         if p.slot_check:
-            # Slot check before the stop line: a vehicle that cannot make its slot waits for the
-            # next wave (its phase one cycle back); the tracker replans towards it next tick.
-            miss = slot_miss_mask(
-                state, t_go, res.path, res.terminal_error,
-                speed_mps=v_d,
-                horizon_s=self.tracker_params.horizon_s,
-                tolerance_s=p.slot_tolerance_s,
-                tolerance_mps=p.slot_tolerance_mps,
-                brake_mps2=-self.tracker_params.a_min_mps2,
-                launch_accel_mps2=self.tracker_params.a_max_mps2 if p.launch_on_time else None,
-            )
-            if miss.any():
-                # At most one hold per vehicle and segment: a vehicle already held on this
-                # approach keeps its (later) slot and is left to the tracker; pushing it back
-                # again every tick cascades through its followers into a growing queue.
-                held = self._held
-                seg_l = seg.tolist()
-                for j in np.flatnonzero(miss).tolist():
-                    if held.get(int(ids[j])) == seg_l[j]:
-                        miss[j] = False
-                    else:
-                        held[int(ids[j])] = seg_l[j]
-            if miss.any():
-                theta = theta.copy()
-                theta[miss] -= ph.TWO_PI
+            theta, miss = self._hold_slot_misses(ids, seg, state, t_go, res, v_d, theta)
         self._theta.update(zip(ids.tolist(), theta.tolist(), strict=True))
         # 8. command.
         return ControlOutput(
@@ -362,6 +318,96 @@ class KuramotoController:
             slot_miss=miss,
         )
 
+
+    def _coordinate(
+        self,
+        theta: FloatArray,
+        seg: IntArray,
+        s: FloatArray,
+        off: FloatArray,
+        topology: Topology,
+        mean_field: tuple[FloatArray, FloatArray] | None,
+    ) -> tuple[float | FloatArray, float | FloatArray, ph.CoordinationStep]:
+        """Steps 2-4 and 7: the order parameter (the batch's own, all-to-all or by
+        ``topology``, or ``mean_field`` when given), the spacing reset, the arrival time and
+        the Kuramoto update, as ``(r, psi, step)``."""
+        p = self.params
+        if mean_field is None and isinstance(topology, AllToAll):
+            r, psi, co = ph.coordination_step_all_to_all(
+                theta, seg, s, off, p.omega_rad_s, p.coupling_rad_s, p.dt_s,
+                p.reset_epsilon_rad,
+            )
+            return r, psi, co
+        r_v, psi_v = topology_mean_field(theta, topology) if mean_field is None else mean_field
+        co = ph.coordination_step(
+            theta, r_v, psi_v, seg, s, off, p.omega_rad_s, p.coupling_rad_s, p.dt_s,
+            p.reset_epsilon_rad,
+        )
+        return r_v, psi_v, co
+
+    def _track(
+        self,
+        ids: IntArray,
+        seg: IntArray,
+        state: FloatArray,
+        t_go: FloatArray,
+        leader: IntArray,
+        leader_s_m: FloatArray,
+    ) -> tuple[float | FloatArray, TrackerBatchResult]:
+        """Steps 5-6: the tracker towards the arrival times ``t_go``, the leaders predicted by
+        their own last plans; records each vehicle's plan and returns ``(v_d, result)`` (the
+        desired speed: the scenario's or per segment, a launch's reachable one with
+        ``launch_on_time``)."""
+        p = self.params
+        lead_pred = self._predict_leaders(ids, state, leader, leader_s_m)
+        v_d: float | FloatArray = p.speed_mps if self._v_p is None else self._v_p[seg]
+        if p.launch_on_time:
+            v_d = launch_speeds(state, v_d, LAUNCH_ACCEL_SHARE * self.tracker_params.a_max_mps2)
+        if isinstance(v_d, float):
+            res = self.tracker.step(ids, state, t_go, v_d, lead_pred)
+        else:
+            res = track_by_speed(self.tracker, ids, state, t_go, v_d, lead_pred)
+        self._plan.set_many(ids.tolist(), res.trajectory[:, :, 0])
+        return v_d, res
+
+    def _hold_slot_misses(
+        self,
+        ids: IntArray,
+        seg: IntArray,
+        state: FloatArray,
+        t_go: FloatArray,
+        res: TrackerBatchResult,
+        v_d: float | FloatArray,
+        theta: FloatArray,
+    ) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """The slot check before the stop line: a vehicle that cannot make its slot waits for
+        the next wave (its phase one cycle back); the tracker replans towards it next tick.
+        Returns the phases and the mask of vehicles held this step."""
+        p = self.params
+        miss = slot_miss_mask(
+            state, t_go, res.path, res.terminal_error,
+            speed_mps=v_d,
+            horizon_s=self.tracker_params.horizon_s,
+            tolerance_s=p.slot_tolerance_s,
+            tolerance_mps=p.slot_tolerance_mps,
+            brake_mps2=-self.tracker_params.a_min_mps2,
+            launch_accel_mps2=self.tracker_params.a_max_mps2 if p.launch_on_time else None,
+        )
+        if miss.any():
+            # At most one hold per vehicle and segment: a vehicle already held on this
+            # approach keeps its (later) slot and is left to the tracker; pushing it back
+            # again every tick cascades through its followers into a growing queue.
+            held = self._held
+            seg_l = seg.tolist()
+            for j in np.flatnonzero(miss).tolist():
+                if held.get(int(ids[j])) == seg_l[j]:
+                    miss[j] = False
+                else:
+                    held[int(ids[j])] = seg_l[j]
+        if miss.any():
+            theta = theta.copy()
+            theta[miss] -= ph.TWO_PI
+        return theta, miss
 
 def _per_vehicle(x: float | FloatArray, n: int) -> FloatArray:
     """``x`` (a scalar or an (n,) array) as a fresh (n,) float array."""

@@ -196,125 +196,129 @@ class BoxGate:
         its passage no longer fits (the others were slowed). Returns the held mask and the
         merge pairs whose follower must keep the car-following invariant to its leader-to-be.
         """
-        t_s, dt_s, ids, seg, move = fleet.t_s, fleet.dt_s, fleet.ids, fleet.seg, fleet.move
-        next_seg, state, plans = fleet.next_seg, fleet.state, fleet.plans
-        leader, leader_s_m = fleet.leader, fleet.leader_s_m
-        p = self.params
-        net = self.net
-        n = ids.size
+        n = fleet.ids.size
         held = np.zeros(n, dtype=bool)
         if n == 0:
             return GateStep(held, np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
-        s, v, a = state[:, 0], state[:, 1], state[:, 2]
-        length = net.length_m[seg]
-        in_box = (move >= 0) & (s < -length)
-        approach = (~in_box) & (next_seg >= 0)
-        nxt_move = movement_between(net, seg, next_seg)
-        # Box progress and movement of every vehicle near a box: approaching (frame of its
-        # approach), or past its stop line (frame of the segment it entered by ``move``).
-        row_of = {int(i): j for j, i in enumerate(ids.tolist())}
-        cur_move = np.where(move >= 0, move, -1)
-        prog_past = s + length + net.move_length_m[np.maximum(cur_move, 0)]
-        d_em = stop_distance_m(v, a, p.emergency_decel_mps2, p.emergency_jerk_mps3)
-        d_comf = stop_distance_m(v, a, p.comfort_decel_mps2, p.comfort_jerk_mps3)
-        # Refresh the passages of the vehicles inside a box (forced: they cannot stop).
-        for j in np.flatnonzero(in_box).tolist():
+        fr = _GateFrame.of(fleet, self.net, self.params, self._merge_at)
+        self._refresh_in_box(fleet, fr)
+        for _key, j, m, pas in self._requests(fleet, fr):
+            self._decide(fleet, fr, j, m, pas, held)
+        fol, led, pos = self._merge_pairs(fleet, fr)
+        return GateStep(
+            held, np.asarray(fol, np.int64), np.asarray(led, np.int64), np.asarray(pos)
+        )
+
+    def _refresh_in_box(self, fleet: FleetStep, fr: _GateFrame) -> None:
+        """Refresh the passages of the vehicles inside a box (forced: they cannot stop)."""
+        ids, move, plans = fleet.ids, fleet.move, fleet.plans
+        for j in np.flatnonzero(fr.in_box).tolist():
             m = int(move[j])
-            off = float(length[j] + net.move_length_m[m])
+            off = float(fr.length[j] + self.net.move_length_m[m])
             pl = plans[j]
             old = self.admitted.get(int(ids[j]))
             self.admitted[int(ids[j])] = self._passage(
-                m, None if pl is None else pl + off, float(s[j]) + off, float(v[j]), t_s, dt_s,
+                m, None if pl is None else pl + off, float(fr.s[j]) + off, float(fr.v[j]),
+                fleet.t_s, fleet.dt_s,
                 order=old.order if old is not None and old.move == m else self._next_order(),
             )
-        # Requests: approaching vehicles about to lose a comfortable stop before the line.
+
+    def _requests(
+        self, fleet: FleetStep, fr: _GateFrame
+    ) -> list[tuple[float, int, int, Passage]]:
+        """Requests: approaching vehicles about to lose a comfortable stop before the line, as
+        ``(key, row, movement, passage)``; admitted ones first (in admission order), then new
+        requests by predicted entry."""
+        p = self.params
+        s, v = fr.s, fr.v
         x_hold = -p.hold_margin_m
-        reach = s + d_comf + v * (p.admission_lead_steps * dt_s)
-        asking = approach & (nxt_move >= 0) & (reach >= x_hold)
+        reach = s + fr.d_comf + v * (p.admission_lead_steps * fleet.dt_s)
+        asking = fr.approach & (fr.nxt_move >= 0) & (reach >= x_hold)
         reqs: list[tuple[float, int, int, Passage]] = []
         for j in np.flatnonzero(asking).tolist():
-            vid = int(ids[j])
-            m = int(nxt_move[j])
+            vid = int(fleet.ids[j])
+            m = int(fr.nxt_move[j])
             got = self.admitted.get(vid)
             keep = got is not None and got.move == m
             pas = self._passage(
-                m, plans[j], float(s[j]), float(v[j]), t_s, dt_s,
+                m, fleet.plans[j], float(s[j]), float(v[j]), fleet.t_s, fleet.dt_s,
                 order=got.order if keep and got is not None else -1,
             )
             first = min((t0 for t0, _ in pas.intervals.values()), default=math.inf)
             reqs.append((-1.0 if keep else first, j, m, pas))
-        # Admitted ones first (in admission order), then new requests by predicted entry.
         reqs.sort(key=lambda r: (r[3].order < 0, r[3].order if r[3].order >= 0 else r[0]))
+        return reqs
 
-        def y_of(j: int, pt: int) -> float | None:
-            """Position of row ``j`` along the shared lane of merge point ``pt`` (0 = merge)."""
-            inter = pt // 2
-            mn = int(nxt_move[j])
-            if approach[j] and mn >= 0 and net.movements[mn].intersection == inter:
-                return float(s[j]) - self._merge_at.get((pt, mn), math.nan)
-            m = int(cur_move[j])
-            if m >= 0 and net.movements[m].intersection == inter:
-                return float(prog_past[j]) - self._merge_at.get((pt, m), math.nan)
-            return None
+    def _room_ok(self, fleet: FleetStep, fr: _GateFrame, j: int, m: int) -> bool:
+        """Whether row ``j``'s leader leaves it room to clear the conflict zones of ``m``."""
+        p = self.params
+        lj = int(fleet.leader[j])
+        if lj >= 0 and int(fleet.seg[lj]) == int(fleet.seg[j]) and not fr.in_box[lj]:
+            # Its leader is before the same stop line: the leader asked for room itself.
+            got_l = self.admitted.get(int(fleet.ids[lj]))
+            return got_l is not None and got_l.move == int(fr.nxt_move[lj])
+        if lj >= 0:
+            # Room: the leader lets it clear its conflict zones. While it could still stop
+            # later, a leader moving on (not a queue) or already beyond is enough; at its
+            # last chance to stop, the leader's emergency stop point must be beyond.
+            s, v, d_em = fr.s, fr.v, fr.d_em
+            clear = self._clear_m[m]
+            room_l = float(fleet.leader_s_m[j]) - p.headway_m
+            if float(s[j] + d_em[j] + 2.0 * v[j] * fleet.dt_s) > 0.0:
+                return room_l + float(d_em[lj]) >= clear
+            return room_l >= clear or float(v[lj]) >= p.room_speed_mps
+        return True
 
-        for _key, j, m, pas in reqs:
-            vid = int(ids[j])
-            was = pas.order >= 0
-            room_ok = True
-            lj = int(leader[j])
-            if lj >= 0 and int(seg[lj]) == int(seg[j]) and not in_box[lj]:
-                # Its leader is before the same stop line: the leader asked for room itself.
-                got_l = self.admitted.get(int(ids[lj]))
-                room_ok = got_l is not None and got_l.move == int(nxt_move[lj])
-            elif lj >= 0:
-                # Room: the leader lets it clear its conflict zones. While it could still stop
-                # later, a leader moving on (not a queue) or already beyond is enough; at its
-                # last chance to stop, the leader's emergency stop point must be beyond.
-                clear = self._clear_m[m]
-                room_l = float(leader_s_m[j]) - p.headway_m
-                if float(s[j] + d_em[j] + 2.0 * v[j] * dt_s) > 0.0:
-                    room_ok = room_l + float(d_em[lj]) >= clear
-                else:
-                    room_ok = room_l >= clear or float(v[lj]) >= p.room_speed_mps
-            ok = room_ok and not self._conflicts(vid, pas, y_of, row_of, d_em)
-            # (to the stop line itself: a vehicle already held keeps its invariant to x_hold only
-            # up to rounding)
-            can_stop = float(s[j] + d_em[j]) <= 0.0
-            if ok or not can_stop:
-                if not ok and not was:
-                    self.report.forced_admissions += 1
-                self.admitted[vid] = pas if was else Passage(
-                    pas.move, pas.intervals, pas.t_s, pas.dt_s, pas.prog_m, self._next_order()
-                )
-            else:
-                if was:
-                    self.report.revoked += 1
-                self.admitted.pop(vid, None)
-                held[j] = True
-                self.report.holds += 1
-                self.report.held_vehicles.add(vid)
-                if not room_ok:
-                    self.report.spillback_holds += 1
-        # Merge pairs: the later of two admitted vehicles of one merge point keeps the
-        # car-following invariant to the earlier one until the plant has them in one lane.
+    def _decide(
+        self, fleet: FleetStep, fr: _GateFrame, j: int, m: int, pas: Passage, held: BoolArray
+    ) -> None:
+        """Admit row ``j``'s request ``pas`` (or keep its admission), or hold it (``held[j]``)
+        while it can still stop before the line; count what was done."""
+        vid = int(fleet.ids[j])
+        was = pas.order >= 0
+        room_ok = self._room_ok(fleet, fr, j, m)
+        ok = room_ok and not self._conflicts(vid, pas, fr.y_of, fr.row_of, fr.d_em)
+        # (to the stop line itself: a vehicle already held keeps its invariant to x_hold only
+        # up to rounding)
+        can_stop = float(fr.s[j] + fr.d_em[j]) <= 0.0
+        if ok or not can_stop:
+            if not ok and not was:
+                self.report.forced_admissions += 1
+            self.admitted[vid] = pas if was else Passage(
+                pas.move, pas.intervals, pas.t_s, pas.dt_s, pas.prog_m, self._next_order()
+            )
+        else:
+            if was:
+                self.report.revoked += 1
+            self.admitted.pop(vid, None)
+            held[j] = True
+            self.report.holds += 1
+            self.report.held_vehicles.add(vid)
+            if not room_ok:
+                self.report.spillback_holds += 1
+
+    def _merge_pairs(
+        self, fleet: FleetStep, fr: _GateFrame
+    ) -> tuple[list[int], list[int], list[float]]:
+        """Merge pairs: the later of two admitted vehicles of one merge point keeps the
+        car-following invariant to the earlier one until the plant has them in one lane."""
         fol: list[int] = []
         led: list[int] = []
         pos: list[float] = []
+        row_of = fr.row_of
         for pt, members in self._merge_members().items():
             rows = [(pas.order, row_of[vid], pas.move) for vid, pas in members if vid in row_of]
             rows.sort()
             for (_o1, r1, m1), (_o2, r2, m2) in zip(rows, rows[1:], strict=False):
-                if m1 == m2 or int(leader[r2]) == r1:
+                if m1 == m2 or int(fleet.leader[r2]) == r1:
                     continue
-                y1, y2 = y_of(r1, pt), y_of(r2, pt)
+                y1, y2 = fr.y_of(r1, pt), fr.y_of(r2, pt)
                 if y1 is None or y2 is None or not (math.isfinite(y1) and math.isfinite(y2)):
                     continue
                 fol.append(r2)
                 led.append(r1)
-                pos.append(float(s[r2]) + (y1 - y2))
-        return GateStep(
-            held, np.asarray(fol, np.int64), np.asarray(led, np.int64), np.asarray(pos)
-        )
+                pos.append(float(fr.s[r2]) + (y1 - y2))
+        return fol, led, pos
 
     def _next_order(self) -> int:
         self._order += 1
@@ -327,6 +331,69 @@ class BoxGate:
                 if not self._crossing[pt] and t1 != -math.inf:
                     out.setdefault(pt, []).append((vid, pas))
         return out
+
+
+@dataclass(frozen=True)
+class _GateFrame:
+    """What :meth:`BoxGate.step` derives from a :class:`FleetStep` once per step: the state
+    columns, box and approach masks, the movement each row takes next, the box progress of
+    rows past their stop line (frame of the segment entered by ``move``), the emergency and
+    comfortable stop distances, and the row of each vehicle id."""
+
+    net: Network
+    merge_at: dict[tuple[int, int], float]
+    s: FloatArray
+    v: FloatArray
+    length: FloatArray
+    in_box: BoolArray
+    approach: BoolArray
+    nxt_move: IntArray
+    cur_move: IntArray
+    prog_past: FloatArray
+    d_em: FloatArray
+    d_comf: FloatArray
+    row_of: dict[int, int]
+
+    @classmethod
+    def of(
+        cls,
+        fleet: FleetStep,
+        net: Network,
+        p: SupervisorParams,
+        merge_at: dict[tuple[int, int], float],
+    ) -> _GateFrame:
+        seg, move, state = fleet.seg, fleet.move, fleet.state
+        s, v, a = state[:, 0], state[:, 1], state[:, 2]
+        length = net.length_m[seg]
+        in_box = (move >= 0) & (s < -length)
+        cur_move = np.where(move >= 0, move, -1)
+        return cls(
+            net=net,
+            merge_at=merge_at,
+            s=s,
+            v=v,
+            length=length,
+            in_box=in_box,
+            approach=(~in_box) & (fleet.next_seg >= 0),
+            nxt_move=movement_between(net, seg, fleet.next_seg),
+            cur_move=cur_move,
+            prog_past=s + length + net.move_length_m[np.maximum(cur_move, 0)],
+            d_em=stop_distance_m(v, a, p.emergency_decel_mps2, p.emergency_jerk_mps3),
+            d_comf=stop_distance_m(v, a, p.comfort_decel_mps2, p.comfort_jerk_mps3),
+            row_of={int(i): j for j, i in enumerate(fleet.ids.tolist())},
+        )
+
+    def y_of(self, j: int, pt: int) -> float | None:
+        """Position of row ``j`` along the shared lane of merge point ``pt`` (0 = merge)."""
+        inter = pt // 2
+        movements = self.net.movements
+        mn = int(self.nxt_move[j])
+        if self.approach[j] and mn >= 0 and movements[mn].intersection == inter:
+            return float(self.s[j]) - self.merge_at.get((pt, mn), math.nan)
+        m = int(self.cur_move[j])
+        if m >= 0 and movements[m].intersection == inter:
+            return float(self.prog_past[j]) - self.merge_at.get((pt, m), math.nan)
+        return None
 
 
 @dataclass(frozen=True)

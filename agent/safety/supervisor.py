@@ -87,71 +87,20 @@ class Supervisor:
         ``hold``: rows held at their stop line on top of box admission (e.g. yielding to a
         non-cooperating vehicle, :class:`agent.safety.noncooperative.YieldGate`)."""
         p = self.params
-        dt_s, ids, seg, move, next_seg = (
-            fleet.dt_s, fleet.ids, fleet.seg, fleet.move, fleet.next_seg
-        )
-        state, leader, leader_s_m = fleet.state, fleet.leader, fleet.leader_s_m
+        dt_s = fleet.dt_s
         gs = self.gate.step(fleet) if p.admission else None
-        held = np.zeros(ids.size, dtype=bool) if gs is None else gs.held
+        held = np.zeros(fleet.ids.size, dtype=bool) if gs is None else gs.held
         if hold is not None:
             held = held | hold
-        s_hw = p.headway_m + p.headway_margin_m
-
-        def least_next(lr: IntArray, lead_s: FloatArray) -> FloatArray:
-            """A leader's least position after one step (braking with the emergency jerk)."""
-            s1, _v1, _a1 = step_state(
-                lead_s, state[lr, 1], state[lr, 2],
-                np.full(lr.size, -p.emergency_jerk_mps3), dt_s,
-            )
-            return np.maximum(s1, lead_s)  # a stopped vehicle does not roll back
-
         # A fleet runs the car-following rule as compiled loops (agent.safety.safe_following_
         # kernel, equal to the bit to the numpy form); one vehicle numpy (no numba import).
         kernel: ModuleType | None = None
-        if compiled_for(ids.size):
+        if compiled_for(fleet.ids.size):
             from agent.safety import safe_following_kernel as kernel
-        if kernel is not None:
-            state = np.ascontiguousarray(state, dtype=np.float64)
-            obstacle, limit = kernel.leader_bounds(
-                state,
-                np.ascontiguousarray(leader, dtype=np.int64),
-                np.ascontiguousarray(leader_s_m, dtype=np.float64),
-                p.emergency_decel_mps2, p.emergency_jerk_mps3, s_hw, dt_s, dt_s**3,
-            )
-        else:
-            obstacle = np.full(ids.size, math.inf)
-            limit = np.full(ids.size, math.inf)
-            has = leader >= 0
-            if has.any():
-                lr = leader[has]
-                d_l = stop_distance_m(
-                    state[lr, 1], state[lr, 2], p.emergency_decel_mps2, p.emergency_jerk_mps3
-                )
-                obstacle[has] = leader_s_m[has] + d_l - s_hw
-                limit[has] = least_next(lr, leader_s_m[has]) - s_hw
-        if p.merge_projection:
-            fr_p, lr_p, pos_p = merge_projection(
-                self.net, self.gate._merge_at, seg, move, next_seg, state[:, 0], leader,
-                p.merge_window_m, p.headway_m + self.length_m,
-            )
-        else:
-            fr_p = np.zeros(0, np.int64)
-        if gs is not None and fr_p.size:
-            gs = GateStep(
-                gs.held,
-                np.concatenate([gs.merge_follower, fr_p]),
-                np.concatenate([gs.merge_leader, lr_p]),
-                np.concatenate([gs.merge_leader_s_m, pos_p]),
-            )
-        elif fr_p.size:
-            gs = GateStep(held, fr_p, lr_p, pos_p)
+        state, obstacle, limit = self._leader_bounds(fleet, kernel)
+        gs = self._with_merge_projection(fleet, state, gs, held)
         if gs is not None and gs.merge_follower.size:
-            fr, lr = gs.merge_follower, gs.merge_leader
-            d_l = stop_distance_m(
-                state[lr, 1], state[lr, 2], p.emergency_decel_mps2, p.emergency_jerk_mps3
-            )
-            np.minimum.at(obstacle, fr, gs.merge_leader_s_m + d_l - s_hw)
-            np.minimum.at(limit, fr, least_next(lr, gs.merge_leader_s_m) - s_hw)
+            self._bound_by_merge_leaders(gs, state, dt_s, obstacle, limit)
         if held.any():
             obstacle[held] = np.minimum(obstacle[held], -p.hold_margin_m)
         if kernel is not None:  # filter_jerk's compiled form without its argument checks
@@ -163,6 +112,83 @@ class Supervisor:
             jerk, changed = filter_jerk(state, jerk_mps3, obstacle, dt_s, p, position_limit_m=limit)
         self.gate.report.interventions += int(changed.sum())
         return jerk, held
+
+    def _least_next(
+        self, state: FloatArray, lr: IntArray, lead_s: FloatArray, dt_s: float
+    ) -> FloatArray:
+        """A leader's least position after one step (braking with the emergency jerk)."""
+        s1, _v1, _a1 = step_state(
+            lead_s, state[lr, 1], state[lr, 2],
+            np.full(lr.size, -self.params.emergency_jerk_mps3), dt_s,
+        )
+        return np.maximum(s1, lead_s)  # a stopped vehicle does not roll back
+
+    def _leader_bounds(
+        self, fleet: FleetStep, kernel: ModuleType | None
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Each row's stop point of its plant leader less the headway (``obstacle``) and the
+        leader's least position after one step less the headway (``limit``), inf without a
+        leader; with the state the car-following rule reads (contiguous for ``kernel``)."""
+        p = self.params
+        dt_s, state, leader, leader_s_m = fleet.dt_s, fleet.state, fleet.leader, fleet.leader_s_m
+        s_hw = p.headway_m + p.headway_margin_m
+        if kernel is not None:
+            state = np.ascontiguousarray(state, dtype=np.float64)
+            obstacle, limit = kernel.leader_bounds(
+                state,
+                np.ascontiguousarray(leader, dtype=np.int64),
+                np.ascontiguousarray(leader_s_m, dtype=np.float64),
+                p.emergency_decel_mps2, p.emergency_jerk_mps3, s_hw, dt_s, dt_s**3,
+            )
+            return state, obstacle, limit
+        obstacle = np.full(fleet.ids.size, math.inf)
+        limit = np.full(fleet.ids.size, math.inf)
+        has = leader >= 0
+        if has.any():
+            lr = leader[has]
+            d_l = stop_distance_m(
+                state[lr, 1], state[lr, 2], p.emergency_decel_mps2, p.emergency_jerk_mps3
+            )
+            obstacle[has] = leader_s_m[has] + d_l - s_hw
+            limit[has] = self._least_next(state, lr, leader_s_m[has], dt_s) - s_hw
+        return state, obstacle, limit
+
+    def _with_merge_projection(
+        self, fleet: FleetStep, state: FloatArray, gs: GateStep | None, held: BoolArray
+    ) -> GateStep | None:
+        """The gate's step with the merge projection's pairs added (when it is on)."""
+        p = self.params
+        if not p.merge_projection:
+            return gs
+        fr_p, lr_p, pos_p = merge_projection(
+            self.net, self.gate._merge_at, fleet.seg, fleet.move, fleet.next_seg, state[:, 0],
+            fleet.leader, p.merge_window_m, p.headway_m + self.length_m,
+        )
+        if not fr_p.size:
+            return gs
+        if gs is None:
+            return GateStep(held, fr_p, lr_p, pos_p)
+        return GateStep(
+            gs.held,
+            np.concatenate([gs.merge_follower, fr_p]),
+            np.concatenate([gs.merge_leader, lr_p]),
+            np.concatenate([gs.merge_leader_s_m, pos_p]),
+        )
+
+    def _bound_by_merge_leaders(
+        self, gs: GateStep, state: FloatArray, dt_s: float, obstacle: FloatArray,
+        limit: FloatArray,
+    ) -> None:
+        """Lower ``obstacle`` and ``limit`` (in place) of each merge follower to its
+        leader-to-be's stop point and least next position, less the headway."""
+        p = self.params
+        s_hw = p.headway_m + p.headway_margin_m
+        fr, lr = gs.merge_follower, gs.merge_leader
+        d_l = stop_distance_m(
+            state[lr, 1], state[lr, 2], p.emergency_decel_mps2, p.emergency_jerk_mps3
+        )
+        np.minimum.at(obstacle, fr, gs.merge_leader_s_m + d_l - s_hw)
+        np.minimum.at(limit, fr, self._least_next(state, lr, gs.merge_leader_s_m, dt_s) - s_hw)
 
 
 def scenario_supervisor_params(scenario: Scenario, dsg: Design) -> SupervisorParams | None:
