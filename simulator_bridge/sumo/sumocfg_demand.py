@@ -14,7 +14,7 @@ from __future__ import annotations
 import gzip
 import math
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO
 
@@ -40,28 +40,27 @@ def parse_time(value: str) -> float:
     return total
 
 
-def _t(el: ET.Element, name: str, default: float) -> float:
-    raw = el.attrib.get(name)
-    if raw is None:
-        return default
-    try:
-        return parse_time(raw)
-    except ValueError:
-        raise ValueError(
-            f"<{el.tag} id={el.attrib.get('id', '?')!r}> {name}={raw!r} is not a time"
-        ) from None
-
-
-def _float(el: ET.Element, name: str) -> float | None:
+def _attr(el: ET.Element, name: str, parse: Callable[[str], float], what: str) -> float | None:
+    """Attribute ``name`` of ``el`` read by ``parse`` (None when absent); a value ``parse``
+    refuses raises a one-line error naming the element, the attribute and ``what`` it is not."""
     raw = el.attrib.get(name)
     if raw is None:
         return None
     try:
-        return float(raw)
+        return parse(raw)
     except ValueError:
         raise ValueError(
-            f"<{el.tag} id={el.attrib.get('id', '?')!r}> {name}={raw!r} is not a number"
+            f"<{el.tag} id={el.attrib.get('id', '?')!r}> {name}={raw!r} is not {what}"
         ) from None
+
+
+def _t(el: ET.Element, name: str, default: float) -> float:
+    got = _attr(el, name, parse_time, "a time")
+    return default if got is None else got
+
+
+def _float(el: ET.Element, name: str) -> float | None:
+    return _attr(el, name, float, "a number")
 
 
 def _evenly(first: float, period: float, end: float, cap: float, b: float, e: float) -> float:

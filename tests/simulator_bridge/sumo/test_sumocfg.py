@@ -114,6 +114,11 @@ def test_flow_forms_and_times() -> None:
     with pytest.raises(ValueError, match="none of period"):
         flow_in_window(flow('begin="0"'), 0, 60)
     assert parse_time("1:00:00") == 3600.0 and parse_time("90.5") == 90.5
+    # a bad value: one line naming the element, the attribute, the value and what it is not
+    with pytest.raises(ValueError, match=r"^<flow id='x'> begin='soon' is not a time$"):
+        flow_in_window(flow('begin="soon" period="5"'), 0, 60)
+    with pytest.raises(ValueError, match=r"^<flow id='x'> number='six' is not a number$"):
+        flow_in_window(flow('begin="0" period="5" number="six"'), 0, 60)
 
 
 def test_manual_programs_are_found(tmp_path: Path) -> None:
