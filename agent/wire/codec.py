@@ -146,19 +146,17 @@ REGISTRY.register(
 
 _SLOT_IDS: Final = {"manager": "manager_id", "vehicle": "vehicle_id"}
 _model: type[Message]
-for _kind, _model in (
-    (KeyKind.SLOT_REQUEST, SlotRequestMsg),
-    (KeyKind.SLOT_CONFIRM, SlotConfirmMsg),
-    (KeyKind.SLOT_RELEASE, SlotReleaseMsg),
-):  # agent -> manager: the vehicle sends, one stream per manager
-    REGISTRY.register(_kind, _model, fields=_SLOT_IDS, sender="vehicle", subject="manager")
-for _kind, _model in (
-    (KeyKind.SLOT_GRANT, SlotGrantMsg),
-    (KeyKind.SLOT_DENY, SlotDenyMsg),
-    (KeyKind.SLOT_REVOKE, SlotRevokeMsg),
-):  # manager -> agent: the manager sends, one stream per vehicle
-    REGISTRY.register(_kind, _model, fields=_SLOT_IDS, sender="manager", subject="vehicle")
-
+for _kind, _model, _sender, _subject in (
+    # agent -> manager: the vehicle sends, one stream per manager
+    (KeyKind.SLOT_REQUEST, SlotRequestMsg, "vehicle", "manager"),
+    (KeyKind.SLOT_CONFIRM, SlotConfirmMsg, "vehicle", "manager"),
+    (KeyKind.SLOT_RELEASE, SlotReleaseMsg, "vehicle", "manager"),
+    # manager -> agent: the manager sends, one stream per vehicle
+    (KeyKind.SLOT_GRANT, SlotGrantMsg, "manager", "vehicle"),
+    (KeyKind.SLOT_DENY, SlotDenyMsg, "manager", "vehicle"),
+    (KeyKind.SLOT_REVOKE, SlotRevokeMsg, "manager", "vehicle"),
+):
+    REGISTRY.register(_kind, _model, fields=_SLOT_IDS, sender=_sender, subject=_subject)
 
 def register(kind: KeyKind | str, model: type[Message], **kwargs: Any) -> KeyBinding:
     """Register ``model`` for ``kind`` in the default :data:`REGISTRY` (see
