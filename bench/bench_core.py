@@ -18,10 +18,8 @@ from agent.coordination import phase as ph
 
 
 def coordination_step(theta, seg, s, off, topology, omega, k_c, dt):  # type: ignore[no-untyped-def]
-    """Order parameter, then reset, projection, arrival time and Kuramoto update: all-to-all as
-    one compiled pass (what the in-process controller runs), sparse with the numpy forms."""
-    if isinstance(topology, topo.AllToAll):
-        return ph.coordination_step_all_to_all(theta, seg, s, off, omega, k_c, dt)[2]
+    """Order parameter (all-to-all or sparse), then reset, projection, arrival time and
+    Kuramoto update: what the in-process controller runs."""
     r, psi = topo.mean_field(theta, topology)
     return ph.coordination_step(theta, r, psi, seg, s, off, omega, k_c, dt)
 

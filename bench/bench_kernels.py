@@ -299,7 +299,7 @@ CALLERS = {
     "tracker.qp_batch(prepare)": ("qp_batch.py", "_prepare_compiled"),
     "tracker.qp_batch(finish)": ("qp_batch.py", "_finish"),
     "tracker.guard (numpy)": ("fallback.py", "guard_jerk"),
-    "coordination.step (numpy)": ("phase.py", "coordination_step_all_to_all"),
+    "coordination.step (numpy)": ("phase.py", "coordination_step"),
     "coordination.reset (numpy)": ("phase.py", "_apply_reset"),
     "controller.leader (numpy)": ("kuramoto.py", "_predict_leaders"),
     "safety.supervisor step": ("supervisor.py", "step"),

@@ -27,7 +27,7 @@ from agent.arrays import FloatArray, IntArray
 from agent.controller.plan_bank import PlanBank
 from agent.controller.segment_speeds import track_by_speed
 from agent.coordination import phase as ph
-from agent.coordination.communication import ALL_TO_ALL, AllToAll, Topology
+from agent.coordination.communication import ALL_TO_ALL, Topology
 from agent.coordination.communication import mean_field as topology_mean_field
 from agent.tracker.batch import BatchTracker, TrackerBatchResult, TrackerParams, TrackerPath
 from agent.tracker.plan import predict_leader_constant_accel
@@ -332,18 +332,12 @@ class KuramotoController:
         ``topology``, or ``mean_field`` when given), the spacing reset, the arrival time and
         the Kuramoto update, as ``(r, psi, step)``."""
         p = self.params
-        if mean_field is None and isinstance(topology, AllToAll):
-            r, psi, co = ph.coordination_step_all_to_all(
-                theta, seg, s, off, p.omega_rad_s, p.coupling_rad_s, p.dt_s,
-                p.reset_epsilon_rad,
-            )
-            return r, psi, co
-        r_v, psi_v = topology_mean_field(theta, topology) if mean_field is None else mean_field
+        r, psi = topology_mean_field(theta, topology) if mean_field is None else mean_field
         co = ph.coordination_step(
-            theta, r_v, psi_v, seg, s, off, p.omega_rad_s, p.coupling_rad_s, p.dt_s,
+            theta, r, psi, seg, s, off, p.omega_rad_s, p.coupling_rad_s, p.dt_s,
             p.reset_epsilon_rad,
         )
-        return r_v, psi_v, co
+        return r, psi, co
 
     def _track(
         self,

@@ -352,6 +352,8 @@ def coordination_step(
     The same as :func:`spacing_reset`, then :func:`project_mean_phase`, :func:`arrival_time` and
     :func:`kuramoto_step`, with each vehicle's projection computed once (the reset moves a
     vehicle by whole beacons plus ``pi + epsilon``, so only the moved vehicles are re-projected).
+    numpy only: a compiled form of the all-to-all step saved ~40 us per tick at 150 vehicles for
+    ~2-5 s of compile on a first run (bench/bench_kernels.py), so it was dropped.
     """
     theta = np.asarray(theta_rad, dtype=np.float64).copy()
     psi = np.asarray(psi_rad, dtype=np.float64)
@@ -402,34 +404,3 @@ def select_phase_on_entry(
     theta = np.asarray(theta_rad, dtype=np.float64)
     mapped = position_to_phase(s_m, offset_rad, wavelength_m)
     return np.where(np.asarray(entered, dtype=bool), mapped, theta)
-
-
-def coordination_step_all_to_all(
-    theta_rad: ArrayLike,
-    group: ArrayLike,
-    s_m: ArrayLike,
-    offset_rad: ArrayLike,
-    omega_n_rad_s: float,
-    coupling_rad_s: float,
-    dt_s: float,
-    epsilon_rad: float = RESET_EPSILON_RAD,
-) -> tuple[float, float, CoordinationStep]:
-    """The all-to-all order parameter (eq. r) then :func:`coordination_step`: ``(r, Psi, step)``.
-
-    numpy only: a compiled form of this step saved ~40 us per tick at 150 vehicles for ~2-5 s of
-    compile on a first run (bench/bench_kernels.py), so it was dropped.
-    """
-    if dt_s < 0.0 or not math.isfinite(dt_s):
-        raise ValueError(f"dt_s must be finite and >= 0, got {dt_s!r}")
-    theta = np.asarray(theta_rad, dtype=np.float64)
-    n = theta.size
-    s = np.asarray(s_m, dtype=np.float64)
-    off = np.broadcast_to(np.asarray(offset_rad, dtype=np.float64), (n,))
-    if n == 0:
-        r, psi = 0.0, 0.0
-    else:
-        zm = np.exp(1j * theta).mean()
-        r, psi = min(1.0, float(abs(zm))), float(np.angle(zm))
-    return r, psi, coordination_step(
-        theta, r, psi, group, s, off, omega_n_rad_s, coupling_rad_s, dt_s, epsilon_rad
-    )
