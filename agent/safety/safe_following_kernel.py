@@ -1,9 +1,9 @@
 """The supervisor's car-following rule as compiled loops (numba through :mod:`agent.jit`):
 the leaders' stop points and least next positions, and the jerk filter's bisection, one row at a
 time. The same operations in the same order as the numpy forms of :mod:`agent.safety.safe_following`
-and :meth:`agent.safety.supervisor.Supervisor.step` (tested equal), so the supervised jerk is the
-same
-to the bit; used for a fleet (:func:`agent.jit.compiled_for`), one vehicle runs numpy.
+and :meth:`agent.safety.supervisor.Supervisor._leader_bounds` (tested equal), so the
+supervised jerk is the same to the bit; used for a fleet (:func:`agent.jit.compiled_for`),
+one vehicle runs numpy.
 """
 
 from __future__ import annotations
