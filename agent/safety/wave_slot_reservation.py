@@ -104,6 +104,47 @@ def lane_separation(
     return max(1, math.ceil(need / half_wavelength_m - 1e-9))
 
 
+def speed_up_distance_m(
+    v_from_mps: float, v_to_mps: float, accel_mps2: float, jerk_mps3: float
+) -> float:
+    """Shortest distance [m] in which a vehicle at ``v_from_mps`` with no acceleration reaches
+    ``v_to_mps`` with no acceleration again (the tracker's terminal state at a stop line, ``a =
+    0``): acceleration ramped up at ``jerk_mps3`` to at most ``accel_mps2``, held, ramped down
+    (0 if it is already that fast)."""
+    if accel_mps2 <= 0 or jerk_mps3 <= 0:
+        raise ValueError(f"accel_mps2={accel_mps2!r} and jerk_mps3={jerk_mps3!r} must be > 0")
+    v0, dv = max(0.0, float(v_from_mps)), float(v_to_mps) - max(0.0, float(v_from_mps))
+    if dv <= 0.0:
+        return 0.0
+    a_p = min(float(accel_mps2), math.sqrt(dv * jerk_mps3))  # each ramp gains a_p^2 / 2j
+    t_r = a_p / jerk_mps3
+    t_h = (dv - a_p * t_r) / a_p
+    t = 2.0 * t_r + t_h  # the speed is symmetric about the middle of the profile
+    return (v0 + 0.5 * dv) * t
+
+
+def slow_crossing_extra(
+    dist_m: float, v_mps: float, accel_mps2: float, clear_m: float, speed_mps: float,
+    period_s: float,
+) -> int:
+    """Box instants after its own that a vehicle ``dist_m`` before its stop line at ``v_mps``,
+    too close to reach the design speed ``speed_mps`` there, must hold too. It is taken to
+    start from ``v_mps`` and accelerate at ``accel_mps2`` all the way (the same comfortable
+    half limit as :meth:`WaveSlotReservation.earliest_slot`); it then needs ``t`` to clear
+    ``clear_m`` past its stop line (the box and a vehicle length) instead of ``clear_m /
+    speed_mps``, and a crossing vehicle ``j`` instants later keeps the design gap while ``j``
+    periods ``period_s`` cover the difference; at least one (its arrival is off its crest:
+    the slot check flagged it)."""
+    if accel_mps2 <= 0 or speed_mps <= 0 or period_s <= 0:
+        raise ValueError(f"accel_mps2={accel_mps2!r}, speed_mps={speed_mps!r} and "
+                         f"period_s={period_s!r} must be > 0")
+    d, v = max(0.0, float(dist_m)), max(0.0, float(v_mps))
+    v_e = min(float(speed_mps), math.sqrt(v * v + 2.0 * accel_mps2 * d))
+    t = (-v_e + math.sqrt(v_e * v_e + 2.0 * accel_mps2 * float(clear_m))) / accel_mps2
+    late = t - float(clear_m) / float(speed_mps)
+    return max(1, math.ceil(late / float(period_s) - 1e-9))
+
+
 class WaveSlotReservation(SlotReservation):
     """The half-wave slot scheduler (module docstring). Built on the half-wave design's
     offsets, wavelengths and ``omega_n``; ``observe`` and ``psi_at`` as its base.
@@ -142,6 +183,8 @@ class WaveSlotReservation(SlotReservation):
         self._lane: dict[int, dict[tuple[int, int], tuple[float, int]]] = {}
         #: (box, instant) -> (vehicle, hop)
         self._box: dict[tuple[int, int], tuple[int, int]] = {}
+        #: (vehicle, hop) -> box instants it holds after its own (a slow crossing, :meth:`regrant`)
+        self._extra: dict[tuple[int, int], int] = {}
         #: vehicle id -> its granted (segment, slot) sequence
         self.grants: dict[int, list[tuple[int, int]]] = {}
         #: vehicle id -> the nominal slot increments of its route (0 first)
@@ -154,6 +197,10 @@ class WaveSlotReservation(SlotReservation):
         self.regrants = 0
         self.regranted_vehicles: set[int] = set()
         self.link_waits = 0
+        #: Re-grants of a slow crossing (:meth:`regrant` with ``extra``), and repeated misses of
+        #: one that kept its crest
+        self.slow_crossings = 0
+        self.slow_kept = 0
         self._last_prune = -math.inf
 
     # ------------------------------------------------------------------ queries
@@ -166,6 +213,10 @@ class WaveSlotReservation(SlotReservation):
     def box_taken(self) -> set[tuple[int, int]]:
         """The held ``(box, instant)`` pairs."""
         return set(self._box)
+
+    def design_speed_mps(self, segment: int) -> float:
+        """The design speed on ``segment``, ``omega_n lambda_p / 2 pi`` [m/s]."""
+        return self.omega_rad_s * float(self.wavelengths_m[segment]) / TWO_PI
 
     def slot_of(self, vehicle_id: int, segment: int) -> int | None:
         """The slot granted to the vehicle on ``segment`` at its current hop or the next visit
@@ -203,9 +254,12 @@ class WaveSlotReservation(SlotReservation):
             return None
         return psi - TWO_PI * k
 
-    def ok(self, vehicle_id: int, segment: int, order: float, slot: int) -> bool:
+    def ok(
+        self, vehicle_id: int, segment: int, order: float, slot: int, extra: int = 0
+    ) -> bool:
         """Whether ``slot`` on ``segment`` (entered with order key ``order``) keeps the lane
-        rules (``lane_sep`` crests to every other vehicle, in order) and a free box instant."""
+        rules (``lane_sep`` crests to every other vehicle, in order) and a free box instant
+        (and the ``extra`` instants after it)."""
         sep = self.lane_sep
         for (u, _h), (q_u, k_u) in self._lane.get(segment, {}).items():
             if u == vehicle_id:
@@ -217,19 +271,22 @@ class WaveSlotReservation(SlotReservation):
                 return False
         b = int(self._downstream[segment])
         if b >= 0:
-            holder = self._box.get((b, self.instant(segment, slot)))
-            if holder is not None and holder[0] != vehicle_id:
-                return False
+            at = self.instant(segment, slot)
+            for i in range(extra + 1):
+                holder = self._box.get((b, at + i))
+                if holder is not None and holder[0] != vehicle_id:
+                    return False
         return True
 
     # ------------------------------------------------------------------ search
     def _search(
         self, vid: int, segs: list[int], incs: list[int], h0: int, lo: int, hi: int,
-        order0: float, link_waves: int | None = None,
+        order0: float, link_waves: int | None = None, extra0: int = 0,
     ) -> list[int] | None:
         """The lexicographically earliest slots of ``segs[h0:]``: hop ``h0`` in ``[lo, hi]``
-        with order key ``order0``, each next hop ``incs[h]`` to ``incs[h] + max_link_waves``
-        after the one before (depth first, backtracking, at most ``max_checks`` tries)."""
+        with order key ``order0`` (and ``extra0`` free box instants after its own), each next
+        hop ``incs[h]`` to ``incs[h] + max_link_waves`` after the one before (depth first,
+        backtracking, at most ``max_checks`` tries)."""
         seq: list[int] = []
         budget = [self.max_checks]
         extra = self.max_link_waves if link_waves is None else link_waves
@@ -239,7 +296,7 @@ class WaveSlotReservation(SlotReservation):
                 budget[0] -= 1
                 if budget[0] < 0:
                     return False
-                if not self.ok(vid, segs[h], order, k):
+                if not self.ok(vid, segs[h], order, k, extra0 if h == h0 else 0):
                     continue
                 seq.append(k)
                 if h == len(segs) - 1:
@@ -252,7 +309,10 @@ class WaveSlotReservation(SlotReservation):
 
         return seq if dfs(h0, lo, hi, order0) else None
 
-    def _take(self, vid: int, segs: list[int], slots: list[int], h0: int, order0: float) -> None:
+    def _take(
+        self, vid: int, segs: list[int], slots: list[int], h0: int, order0: float,
+        extra0: int = 0,
+    ) -> None:
         grant = self.grants.get(vid, [])[:h0]
         for h in range(h0, len(segs)):
             seg, k = segs[h], slots[h - h0]
@@ -260,7 +320,11 @@ class WaveSlotReservation(SlotReservation):
             self._lane.setdefault(seg, {})[(vid, h)] = (order, k)
             b = int(self._downstream[seg])
             if b >= 0:
-                self._box[(b, self.instant(seg, k))] = (vid, h)
+                extra = extra0 if h == h0 else 0
+                for i in range(extra + 1):
+                    self._box[(b, self.instant(seg, k) + i)] = (vid, h)
+                if extra:
+                    self._extra[(vid, h)] = extra
             grant.append((seg, k))
         self.grants[vid] = grant
 
@@ -269,9 +333,10 @@ class WaveSlotReservation(SlotReservation):
             if h < h0:
                 continue
             self._lane.get(seg, {}).pop((vid, h), None)
-            key = (int(self._downstream[seg]), self.instant(seg, k))
-            if key[0] >= 0 and self._box.get(key) == (vid, h):
-                del self._box[key]
+            b, at = int(self._downstream[seg]), self.instant(seg, k)
+            for i in range(self._extra.pop((vid, h), 0) + 1):
+                if b >= 0 and self._box.get((b, at + i)) == (vid, h):
+                    del self._box[(b, at + i)]
         if vid in self.grants:
             self.grants[vid] = self.grants[vid][:h0]
 
@@ -325,39 +390,57 @@ class WaveSlotReservation(SlotReservation):
             return None
         return math.ceil((psi - float(self.offsets_rad[segment])) / TWO_PI - 1e-9)
 
-    def regrant(self, vehicle_id: int, segment: int, earliest: int | None = None) -> list[int]:
+    def regrant(
+        self, vehicle_id: int, segment: int, earliest: int | None = None, *, extra: int = 0,
+        reach: int | None = None,
+    ) -> list[int]:
         """The vehicle missed its crest on ``segment``: it and every vehicle after it on that
         lane (in lane order) give back their slots from ``segment`` on and take the earliest
         ones again, the vehicle's at least one crest later and not before ``earliest`` (what it
         can still reach, :meth:`earliest_slot`), each follower's no earlier than before (a
-        single lane: none may overtake). Returns the re-granted vehicles, in order."""
+        single lane: none may overtake). Returns the re-granted vehicles, in order.
+
+        A *slow crossing* (``extra`` > 0: the vehicle is too close to its stop line to reach the
+        design speed there, :func:`slow_crossing_extra`) holds the ``extra`` box instants after
+        its own too. It misses every crest (the controller's slot check asks for the design
+        speed at the line), so a slow crossing that already holds as many and whose crest it
+        can still reach (``reach``: the first at full acceleration) keeps its grant: it returns
+        ``[vehicle]`` unchanged. Re-granting it one crest later on every miss held it before its
+        stop line for good, and its lane behind it (development seed 2, 600 veh/h per entry)."""
         vid = int(vehicle_id)
         lane = self._lane.get(segment, {})
         h_v = self._hop_on(vid, segment)
         if h_v is None or (vid, h_v) not in lane:
             return []
         q0, k0 = lane[(vid, h_v)]
+        extra = max(0, int(extra))
+        if extra and self._extra.get((vid, h_v), 0) >= extra and reach is not None \
+                and k0 >= int(reach):
+            self.slow_kept += 1
+            return [vid]
         lo = k0 + 1 if earliest is None else max(k0 + 1, int(earliest))
-        todo = [(vid, h_v, q0, lo)]
+        todo = [(vid, h_v, q0, lo, extra)]
         seen = {vid}
         for q, u, h in sorted((q, u, h) for (u, h), (q, _k) in lane.items() if q > q0):
             if u not in seen:  # a route through the segment twice: its first visit after
                 seen.add(u)
-                todo.append((u, h, q, lane[(u, h)][1]))
-        for u, h, _q, _k in todo:
+                todo.append((u, h, q, lane[(u, h)][1], self._extra.get((u, h), 0)))
+        for u, h, _q, _k, _x in todo:
             self._release_from(u, h)
         out = []
-        for u, h, q, lo in todo:
+        for u, h, q, lo, x in todo:
             segs, incs = self._segs[u], self._incs[u]
-            slots = self._search(u, segs, incs, h, lo, lo + 400, q)
+            slots = self._search(u, segs, incs, h, lo, lo + 400, q, extra0=x)
             if slots is None:  # the branching search ran out of tries: the linear one
-                slots = self._search(u, segs, incs, h, lo, lo + 400, q, link_waves=0)
+                slots = self._search(u, segs, incs, h, lo, lo + 400, q, link_waves=0, extra0=x)
             if slots is None:  # 400 crests (10 min) of taken slots: never seen; stated loudly
                 raise RuntimeError(f"no slots for vehicle {u} on segment {segment} from {lo}")
-            self._take(u, segs, slots, h, q)
+            self._take(u, segs, slots, h, q, x)
             out.append(u)
         self.regrants += 1
         self.regranted_vehicles.add(vid)
+        if extra:
+            self.slow_crossings += 1
         return out
 
     def forget(self, vehicle_id: int) -> None:
@@ -395,6 +478,7 @@ class WaveSlotReservation(SlotReservation):
             "lane_sep": self.lane_sep, "max_defer_waves": self.max_defer_waves,
             "max_link_waves": self.max_link_waves, "link_waits": self.link_waits,
             "regrants": self.regrants, "regranted_vehicles": len(self.regranted_vehicles),
+            "slow_crossings": self.slow_crossings, "slow_crossings_kept": self.slow_kept,
         })
         return out
 
@@ -403,4 +487,6 @@ __all__ = [
     "MAX_DEFER_WAVES", "MAX_LINK_WAVES", "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
     "half_wave_design",
     "lane_separation",
+    "slow_crossing_extra",
+    "speed_up_distance_m",
 ]

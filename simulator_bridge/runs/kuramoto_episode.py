@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agent.controller.kuramoto import KuramotoController
-from agent.coordination.phase import order_parameter
+from agent.coordination.phase import TWO_PI, order_parameter
 from agent.design.network_design import Design
 from agent.safety.entry_meter import EntryMeter, entry_meter
 from agent.safety.slot_reservation import SlotReservation
@@ -20,6 +20,8 @@ from agent.safety.wave_slot_reservation import (
     WaveSlotReservation,
     half_wave_design,
     lane_separation,
+    slow_crossing_extra,
+    speed_up_distance_m,
 )
 from agent.scenario.model import Scenario
 from agent.tracker.params import TrackerParams
@@ -132,13 +134,26 @@ def regrant_missed(
 ) -> list[int]:
     """Re-grant the vehicle of row ``j`` of ``obs``, which missed its crest on its segment,
     from the first crest it can still reach (:meth:`WaveSlotReservation.earliest_slot`); the
-    re-granted vehicles. The in-process run and the plant node of ``kv2x up`` both call it."""
+    re-granted vehicles. The in-process run and the plant node of ``kv2x up`` both call it.
+
+    A vehicle too close to its stop line to reach the design speed there (it stopped behind
+    a slow leader: :func:`~agent.safety.wave_slot_reservation.speed_up_distance_m` at the
+    tracker's limits) can never make the slot check; it is granted a slow crossing
+    (:func:`~agent.safety.wave_slot_reservation.slow_crossing_extra` box instants more, the
+    box and a headway to clear) and keeps it while it can still reach its crest."""
     miss_seg = int(obs.seg[j])
+    dist, v = -float(obs.s_m[j]), float(obs.v_mps[j])
     # what it can still reach: half its acceleration limit (jerk and comfort),
     # at most the tracker's top speed
-    first = wave.earliest_slot(miss_seg, obs.t_s, -float(obs.s_m[j]),
-                               float(obs.v_mps[j]), 0.5 * tp.a_max_mps2, tp.v_max_mps)
-    return wave.regrant(int(obs.ids[j]), miss_seg, first)
+    half = 0.5 * tp.a_max_mps2
+    first = wave.earliest_slot(miss_seg, obs.t_s, dist, v, half, tp.v_max_mps)
+    v_d = wave.design_speed_mps(miss_seg)
+    if dist >= speed_up_distance_m(v, v_d, tp.a_max_mps2, tp.jerk_max_mps3):
+        return wave.regrant(int(obs.ids[j]), miss_seg, first)
+    clear_m = float(np.max(wave.move_length_m)) + tp.headway_m
+    extra = slow_crossing_extra(dist, v, half, clear_m, v_d, TWO_PI / wave.omega_rad_s)
+    reach = wave.earliest_slot(miss_seg, obs.t_s, dist, v, tp.a_max_mps2, tp.v_max_mps)
+    return wave.regrant(int(obs.ids[j]), miss_seg, first, extra=extra, reach=reach)
 
 
 def follow_grants(
