@@ -22,6 +22,8 @@ from agent.safety.wave_slot_reservation import (
     WaveSlotReservation,
     half_wave_design,
     lane_separation,
+    slow_crossing_extra,
+    speed_up_distance_m,
 )
 from agent.scenario.model import PAPER, PAPER_SAFE
 
@@ -237,3 +239,53 @@ def test_hops_follow_segment_entries_and_forget_frees_the_records() -> None:
     assert g.box_taken == set() and g.grants == {}
     assert g.admit(5, V0, _moves(V0), 0.0)  # box 0 at 12 is free again
     assert g.grants[5][0] == (12, 12)
+
+
+def test_speed_up_distance_closed_form() -> None:
+    # 0 -> 10 m/s, a <= 2 m/s^2, jerk 3 m/s^3, a = 0 at both ends: ramps of 2/3 s, a hold of
+    # (10 - 4/3)/2 s, 17/3 s in all at a mean speed of 5 m/s (the profile is symmetric): 85/3 m
+    assert speed_up_distance_m(0.0, 10.0, 2.0, 3.0) == pytest.approx(85.0 / 3.0)
+    # 1 m/s more never reaches the limit: a peak of sqrt(3), two ramps of 1/sqrt(3) s at 0.5 m/s
+    assert speed_up_distance_m(0.0, 1.0, 2.0, 3.0) == pytest.approx(1.0 / math.sqrt(3.0))
+    assert speed_up_distance_m(4.0, 5.0, 2.0, 3.0) == pytest.approx(9.0 / math.sqrt(3.0))
+    assert speed_up_distance_m(11.0, 10.0, 2.0, 3.0) == 0.0  # already that fast
+    with pytest.raises(ValueError, match="jerk_mps3"):
+        speed_up_distance_m(0.0, 10.0, 2.0, 0.0)
+
+
+def test_slow_crossing_extra_closed_form() -> None:
+    # from standstill 16 m before the line at 1 m/s^2: sqrt(32) m/s at the line, 8 - sqrt(32)
+    # = 2.343 s to clear 16 m more against 16/10 = 1.6 s at 10 m/s: 0.743 s late, one period
+    # of 1.6 s covers it
+    assert slow_crossing_extra(16.0, 0.0, 1.0, 16.0, 10.0, 1.6) == 1
+    # from standstill at the line: sqrt(32) = 5.657 s, 4.057 s late: three periods
+    assert slow_crossing_extra(0.0, 0.0, 1.0, 16.0, 10.0, 1.6) == 3
+    # never fewer than one (its arrival is off its crest)
+    assert slow_crossing_extra(100.0, 9.0, 1.0, 16.0, 10.0, 1.6) == 1
+
+
+def test_a_slow_crossing_holds_the_next_instant_and_keeps_its_crest() -> None:
+    """A (H0, crest 12) is too close to its stop line to reach the design speed: re-granted
+    with one extra instant it takes 13 and holds box 0 at 13 and 14, so C (V0), asking for a
+    crest whose box-0 instant is 14, is shifted to 15. Missing again while it can still reach
+    13 it keeps it (the stall: a re-grant one crest later on every miss); once it cannot, it
+    moves on with both instants; forget frees them."""
+    g = _gate()
+    assert g.admit(0, H0, H0_MOVES, 0.0)
+    g.enter(0, 0)
+    assert g.regrant(0, 0, None, extra=1, reach=12) == [0]
+    assert g.grants[0][0] == (0, 13) and {(0, 13), (0, 14)} <= g.box_taken
+    period = TWO_PI / g.omega_rad_s
+    g.observe(2 * period, 0.0)  # the crest passing V0's entry start now: box-0 instant 14
+    assert g.admit(5, V0, _moves(V0), 2 * period)
+    assert g.grants[5][0] == (12, 15)
+    for _ in range(5):  # flagged again and again: the same grant, nothing re-granted
+        assert g.regrant(0, 0, 13, extra=1, reach=13) == [0]
+    assert g.grants[0][0] == (0, 13) and g.report()["regrants"] == 1
+    assert g.report()["slow_crossings_kept"] == 5
+    # more extra instants than it holds, or its crest out of reach: a real re-grant
+    assert g.regrant(0, 0, 14, extra=1, reach=14) == [0]
+    assert g.grants[0][0] == (0, 16)  # 14 and 15 are C's, 16 and 17 free
+    assert (0, 13) not in g.box_taken and {(0, 16), (0, 17)} <= g.box_taken
+    g.forget(0)
+    assert not {(0, 16), (0, 17)} & g.box_taken
