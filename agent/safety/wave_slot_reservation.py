@@ -318,13 +318,11 @@ class WaveSlotReservation(SlotReservation):
             seg, k = segs[h], slots[h - h0]
             order = order0 if h == h0 else float(self.instant(segs[h - 1], grant[-1][1]))
             self._lane.setdefault(seg, {})[(vid, h)] = (order, k)
-            b = int(self._downstream[seg])
-            if b >= 0:
-                extra = extra0 if h == h0 else 0
-                for i in range(extra + 1):
-                    self._box[(b, self.instant(seg, k) + i)] = (vid, h)
-                if extra:
-                    self._extra[(vid, h)] = extra
+            b, extra = int(self._downstream[seg]), extra0 if h == h0 else 0
+            if extra:  # kept without a box too (an exit segment): regrant() reads it
+                self._extra[(vid, h)] = extra
+            for i in range(extra + 1 if b >= 0 else 0):
+                self._box[(b, self.instant(seg, k) + i)] = (vid, h)
             grant.append((seg, k))
         self.grants[vid] = grant
 

@@ -289,3 +289,18 @@ def test_a_slow_crossing_holds_the_next_instant_and_keeps_its_crest() -> None:
     assert (0, 13) not in g.box_taken and {(0, 16), (0, 17)} <= g.box_taken
     g.forget(0)
     assert not {(0, 16), (0, 17)} & g.box_taken
+
+
+def test_a_slow_crossing_on_an_exit_segment_is_kept_too() -> None:
+    """Segment 3 (H0's last) ends at the network's edge, no box: nothing more to hold, but a
+    repeated miss keeps the grant all the same (else the re-grant loop of the stall)."""
+    g = _gate()
+    assert g.admit(0, H0, H0_MOVES, 0.0)
+    for seg in H0.tolist():
+        g.enter(0, seg)
+    assert g.slot_of(0, 3) == 30
+    before = set(g.box_taken)
+    assert g.regrant(0, 3, None, extra=2, reach=30) == [0]
+    assert g.slot_of(0, 3) == 31 and g.box_taken == before
+    assert g.regrant(0, 3, 31, extra=2, reach=31) == [0]
+    assert g.slot_of(0, 3) == 31 and g.report()["slow_crossings_kept"] == 1
