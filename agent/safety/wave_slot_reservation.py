@@ -132,16 +132,16 @@ def slow_crossing_extra(
     start from ``v_mps`` and accelerate at ``accel_mps2`` all the way (the same comfortable
     half limit as :meth:`WaveSlotReservation.earliest_slot`); it then needs ``t`` to clear
     ``clear_m`` past its stop line (the box and a vehicle length) instead of ``clear_m /
-    speed_mps``, and a crossing vehicle ``j`` instants later keeps the design gap while ``j``
-    periods ``period_s`` cover the difference; at least one (its arrival is off its crest:
-    the slot check flagged it)."""
+    speed_mps``, and it may reach its line up to one period ``period_s`` late (it keeps its
+    crest while it can reach the one after, :meth:`WaveSlotReservation.regrant`): a crossing
+    vehicle ``j`` instants later keeps the design gap while ``j`` periods cover both."""
     if accel_mps2 <= 0 or speed_mps <= 0 or period_s <= 0:
         raise ValueError(f"accel_mps2={accel_mps2!r}, speed_mps={speed_mps!r} and "
                          f"period_s={period_s!r} must be > 0")
     d, v = max(0.0, float(dist_m)), max(0.0, float(v_mps))
     v_e = min(float(speed_mps), math.sqrt(v * v + 2.0 * accel_mps2 * d))
     t = (-v_e + math.sqrt(v_e * v_e + 2.0 * accel_mps2 * float(clear_m))) / accel_mps2
-    late = t - float(clear_m) / float(speed_mps)
+    late = t - float(clear_m) / float(speed_mps) + float(period_s)
     return max(1, math.ceil(late / float(period_s) - 1e-9))
 
 
@@ -401,8 +401,9 @@ class WaveSlotReservation(SlotReservation):
         A *slow crossing* (``extra`` > 0: the vehicle is too close to its stop line to reach the
         design speed there, :func:`slow_crossing_extra`) holds the ``extra`` box instants after
         its own too. It misses every crest (the controller's slot check asks for the design
-        speed at the line), so a slow crossing that already holds as many and whose crest it
-        can still reach (``reach``: the first at full acceleration) keeps its grant: it returns
+        speed at the line), so a slow crossing that already holds as many and can still reach
+        its stop line by the crest after its own (``reach``: the first crest at full
+        acceleration; its extra instants cover that period) keeps its grant: it returns
         ``[vehicle]`` unchanged. Re-granting it one crest later on every miss held it before its
         stop line for good, and its lane behind it (development seed 2, 600 veh/h per entry)."""
         vid = int(vehicle_id)
@@ -413,7 +414,7 @@ class WaveSlotReservation(SlotReservation):
         q0, k0 = lane[(vid, h_v)]
         extra = max(0, int(extra))
         if extra and self._extra.get((vid, h_v), 0) >= extra and reach is not None \
-                and k0 >= int(reach):
+                and k0 + 1 >= int(reach):
             self.slow_kept += 1
             return [vid]
         lo = k0 + 1 if earliest is None else max(k0 + 1, int(earliest))

@@ -255,12 +255,13 @@ def test_speed_up_distance_closed_form() -> None:
 
 def test_slow_crossing_extra_closed_form() -> None:
     # from standstill 16 m before the line at 1 m/s^2: sqrt(32) m/s at the line, 8 - sqrt(32)
-    # = 2.343 s to clear 16 m more against 16/10 = 1.6 s at 10 m/s: 0.743 s late, one period
-    # of 1.6 s covers it
-    assert slow_crossing_extra(16.0, 0.0, 1.0, 16.0, 10.0, 1.6) == 1
-    # from standstill at the line: sqrt(32) = 5.657 s, 4.057 s late: three periods
-    assert slow_crossing_extra(0.0, 0.0, 1.0, 16.0, 10.0, 1.6) == 3
-    # never fewer than one (its arrival is off its crest)
+    # = 2.343 s to clear 16 m more against 16/10 = 1.6 s at 10 m/s: 0.743 s late, plus one
+    # period of 1.6 s of lateness at the line: two periods cover 2.343 s
+    assert slow_crossing_extra(16.0, 0.0, 1.0, 16.0, 10.0, 1.6) == 2
+    # from standstill at the line: sqrt(32) = 5.657 s, 4.057 s + 1.6 s late: four periods
+    assert slow_crossing_extra(0.0, 0.0, 1.0, 16.0, 10.0, 1.6) == 4
+    # at 10 m/s at the line and accelerating it clears 16 m in sqrt(132) - 10 = 1.489 s, early;
+    # the period of lateness: one
     assert slow_crossing_extra(100.0, 9.0, 1.0, 16.0, 10.0, 1.6) == 1
 
 
@@ -268,8 +269,8 @@ def test_a_slow_crossing_holds_the_next_instant_and_keeps_its_crest() -> None:
     """A (H0, crest 12) is too close to its stop line to reach the design speed: re-granted
     with one extra instant it takes 13 and holds box 0 at 13 and 14, so C (V0), asking for a
     crest whose box-0 instant is 14, is shifted to 15. Missing again while it can still reach
-    13 it keeps it (the stall: a re-grant one crest later on every miss); once it cannot, it
-    moves on with both instants; forget frees them."""
+    its line by 14 it keeps 13 (the stall: a re-grant one crest later on every miss); once it
+    cannot, it moves on with both instants; forget frees them."""
     g = _gate()
     assert g.admit(0, H0, H0_MOVES, 0.0)
     g.enter(0, 0)
@@ -279,12 +280,12 @@ def test_a_slow_crossing_holds_the_next_instant_and_keeps_its_crest() -> None:
     g.observe(2 * period, 0.0)  # the crest passing V0's entry start now: box-0 instant 14
     assert g.admit(5, V0, _moves(V0), 2 * period)
     assert g.grants[5][0] == (12, 15)
-    for _ in range(5):  # flagged again and again: the same grant, nothing re-granted
-        assert g.regrant(0, 0, 13, extra=1, reach=13) == [0]
+    for reach in (12, 13, 13, 14, 14):  # flagged again and again: it can reach 13 or 14
+        assert g.regrant(0, 0, 13, extra=1, reach=reach) == [0]
     assert g.grants[0][0] == (0, 13) and g.report()["regrants"] == 1
     assert g.report()["slow_crossings_kept"] == 5
-    # more extra instants than it holds, or its crest out of reach: a real re-grant
-    assert g.regrant(0, 0, 14, extra=1, reach=14) == [0]
+    # not even the crest after its own within reach: a real re-grant
+    assert g.regrant(0, 0, 14, extra=1, reach=15) == [0]
     assert g.grants[0][0] == (0, 16)  # 14 and 15 are C's, 16 and 17 free
     assert (0, 13) not in g.box_taken and {(0, 16), (0, 17)} <= g.box_taken
     g.forget(0)
@@ -302,5 +303,5 @@ def test_a_slow_crossing_on_an_exit_segment_is_kept_too() -> None:
     before = set(g.box_taken)
     assert g.regrant(0, 3, None, extra=2, reach=30) == [0]
     assert g.slot_of(0, 3) == 31 and g.box_taken == before
-    assert g.regrant(0, 3, 31, extra=2, reach=31) == [0]
+    assert g.regrant(0, 3, 31, extra=2, reach=32) == [0]
     assert g.slot_of(0, 3) == 31 and g.report()["slow_crossings_kept"] == 1

@@ -41,7 +41,7 @@ def test_a_vehicle_stopped_near_its_stop_line_keeps_one_slow_crossing() -> None:
     """A vehicle admitted on H0 stands 20 m before its stop line (30 m are needed to reach
     v_d = 10.35 m/s from standstill at the tracker's 2 m/s^2 and 3 m/s^3 with a = 0 at the
     line); its slot check flags it on every step. The first miss re-grants it once, with the
-    next box instant held too; the next 20 steps (2 s, its crest still reachable) keep that
+    next box instants held too; the next 14 steps (1.4 s, its crest still reachable) keep that
     grant. Before the fix each of them moved it a crest later, so it never crossed."""
     tp = tracker_params(PAPER_SAFE)
     wave = wave_slot_reservation(PAPER_SAFE, wave_slot_design(PAPER_SAFE, design(PAPER_SAFE)))
