@@ -140,7 +140,7 @@ def regrant_missed(
     a slow leader: :func:`~agent.safety.wave_slot_reservation.speed_up_distance_m` at the
     tracker's limits) can never make the slot check; it is granted a slow crossing
     (:func:`~agent.safety.wave_slot_reservation.slow_crossing_extra` box instants more, the
-    box and a headway to clear) and keeps it while it can still reach its crest."""
+    box and a headway to clear) and keeps it while it can reach its line by the next crest."""
     miss_seg = int(obs.seg[j])
     dist, v = -float(obs.s_m[j]), float(obs.v_mps[j])
     # what it can still reach: half its acceleration limit (jerk and comfort),
