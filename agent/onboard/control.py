@@ -89,8 +89,7 @@ class AgentRun:
         self.dt_ns = round(self.dt_s * 1e9)
         self.selection = PeerSelection.parse(cfg.topology)
         self.ctrl = factory.kuramoto_controller(
-            scenario, factory.grid_coordination(scenario, self.dsg, launch_on_time=slots),
-            self.dsg.offsets_rad,
+            scenario, factory.grid_coordination(scenario, self.dsg), self.dsg.offsets_rad,
         )
         age_ns = round((cfg.peer_timeout_s + cfg.latency_ms / 1000.0) * 1e9)
         # A peer may run one step ahead when this agent missed the plant's deadline.

@@ -50,11 +50,17 @@ def half_wave_design(dsg: Design, speed_margin: float = 0.0) -> Design:
     )
 
 
-#: Speed headroom of the ``kuramoto-slots`` clock below the speed limit, when the scenario asks
-#: the design for a gap (``design.target_gap_s``): the clock's speed is at most
-#: ``limit / (1 + headroom)`` before :data:`WAVE_SLOT_SPEED_MARGIN`. Chosen on calibration seeds
-#: (``bench/tune_wave_slots.py --headroom``, docs/results/wave_slots.md).
-WAVE_SLOT_SPEED_HEADROOM = 0.0
+#: Speed headroom of a faster ``kuramoto-slots`` clock below the speed limit, for a scenario
+#: that asks the design for a gap (``design.target_gap_s``): with a value the clock is
+#: :func:`fastest_half_wave_design` at most ``limit / (1 + headroom)`` (before
+#: :data:`WAVE_SLOT_SPEED_MARGIN`); None: the design's own wave halved. None, as measured on
+#: calibration seeds 1000003-1000006 of paper-safe (``bench/tune_wave_slots.py --headroom 0
+#: 0.05 0.1 0.2 0.3``, docs/results/wave_slots.md): 0 / 0.05 / 0.1 (lambda/2 = 20 m at 13.5 /
+#: 12.8 / 12.2 m/s) had 85 / 70 / 8 collisions, conflicts and headway violations, 0.2 (11.2
+#: m/s) none but a least PET of 0.30 s and more delay (46.6 s/km against 44.1); 0.3 gives the
+#: design's own clock (16.7 m at 10.35 m/s). The tracker's 13.89 m/s top speed leaves a
+#: faster clock too little room to catch a crest.
+WAVE_SLOT_SPEED_HEADROOM: float | None = None
 #: Clock speeds this close (relative) to the fastest admissible one are ties, won by the shorter
 #: slot period ``(lambda/2) / v``: more crests per second at about the same travel time.
 CLOCK_SPEED_TIE_RATIO = 0.01
@@ -121,12 +127,12 @@ def fastest_half_wave_design(
 
 def slot_clock(scenario: Scenario, dsg: Design) -> Design:
     """The half-wave clock ``kuramoto-slots`` runs on, in-process and in every agent process:
-    for a scenario that asks the design for a gap (``design.target_gap_s``) the fastest one
-    (:func:`fastest_half_wave_design`, :data:`WAVE_SLOT_SPEED_HEADROOM`), else the design's own
-    wave halved (:func:`half_wave_design`: the paper preset keeps the paper's lambda and
-    ``v_d``); both lowered by :data:`WAVE_SLOT_SPEED_MARGIN`."""
+    the design's own wave halved (:func:`half_wave_design`; the paper preset keeps the paper's
+    lambda and ``v_d``), or with :data:`WAVE_SLOT_SPEED_HEADROOM` set and a scenario that asks
+    the design for a gap (``design.target_gap_s``) the fastest one at that headroom
+    (:func:`fastest_half_wave_design`); both lowered by :data:`WAVE_SLOT_SPEED_MARGIN`."""
     gap = scenario.design.target_gap_s
-    if gap is None:
+    if gap is None or WAVE_SLOT_SPEED_HEADROOM is None:
         return half_wave_design(dsg, WAVE_SLOT_SPEED_MARGIN)
     return fastest_half_wave_design(
         dsg, speed_limit_mps=scenario.speed_limit_mps, target_gap_s=gap,

@@ -66,6 +66,47 @@ MAX_DEFER_WAVES = 5
 MAX_LINK_WAVES = 0
 
 
+def speed_up_distance_m(
+    v_from_mps: float, v_to_mps: float, accel_mps2: float, jerk_mps3: float
+) -> float:
+    """Shortest distance [m] in which a vehicle at ``v_from_mps`` with no acceleration reaches
+    ``v_to_mps`` with no acceleration again (the tracker's terminal state at a stop line, ``a =
+    0``): acceleration ramped up at ``jerk_mps3`` to at most ``accel_mps2``, held, ramped down
+    (0 if it is already that fast)."""
+    if accel_mps2 <= 0 or jerk_mps3 <= 0:
+        raise ValueError(f"accel_mps2={accel_mps2!r} and jerk_mps3={jerk_mps3!r} must be > 0")
+    v0, dv = max(0.0, float(v_from_mps)), float(v_to_mps) - max(0.0, float(v_from_mps))
+    if dv <= 0.0:
+        return 0.0
+    a_p = min(float(accel_mps2), math.sqrt(dv * jerk_mps3))  # each ramp gains a_p^2 / 2j
+    t_r = a_p / jerk_mps3
+    t_h = (dv - a_p * t_r) / a_p
+    t = 2.0 * t_r + t_h  # the speed is symmetric about the middle of the profile
+    return (v0 + 0.5 * dv) * t
+
+
+def slow_crossing_extra(
+    dist_m: float, v_mps: float, accel_mps2: float, clear_m: float, speed_mps: float,
+    period_s: float,
+) -> int:
+    """Box instants after its own that a vehicle ``dist_m`` before its stop line at ``v_mps``,
+    too close to reach the design speed ``speed_mps`` there, must hold too. It is taken to
+    start from ``v_mps`` and accelerate at ``accel_mps2`` all the way (the same comfortable
+    half limit as :meth:`WaveSlotReservation.earliest_slot`); it then needs ``t`` to clear
+    ``clear_m`` past its stop line (the box and a vehicle length) instead of ``clear_m /
+    speed_mps``, and it may reach its line up to one period ``period_s`` late (it keeps its
+    crest while it can reach the one after, :meth:`WaveSlotReservation.regrant`): a crossing
+    vehicle ``j`` instants later keeps the design gap while ``j`` periods cover both."""
+    if accel_mps2 <= 0 or speed_mps <= 0 or period_s <= 0:
+        raise ValueError(f"accel_mps2={accel_mps2!r}, speed_mps={speed_mps!r} and "
+                         f"period_s={period_s!r} must be > 0")
+    d, v = max(0.0, float(dist_m)), max(0.0, float(v_mps))
+    v_e = min(float(speed_mps), math.sqrt(v * v + 2.0 * accel_mps2 * d))
+    t = (-v_e + math.sqrt(v_e * v_e + 2.0 * accel_mps2 * float(clear_m))) / accel_mps2
+    late = t - float(clear_m) / float(speed_mps) + float(period_s)
+    return max(1, math.ceil(late / float(period_s) - 1e-9))
+
+
 class WaveSlotReservation(SlotReservation):
     """The half-wave slot scheduler (module docstring). Built on the half-wave design's
     offsets, wavelengths and ``omega_n``; ``observe`` and ``psi_at`` as its base.
@@ -87,7 +128,6 @@ class WaveSlotReservation(SlotReservation):
         max_defer_waves: int = MAX_DEFER_WAVES,
         max_link_waves: int = MAX_LINK_WAVES,
         max_checks: int = 20_000,
-        vehicle_length_m: float = 0.0,
     ) -> None:
         super().__init__(
             offsets_rad, wavelength_m, network.length_m, network.move_length_m, omega_rad_s,
@@ -100,19 +140,13 @@ class WaveSlotReservation(SlotReservation):
         self.lane_sep = int(lane_sep)
         self.max_link_waves = int(max_link_waves)
         self.max_checks = int(max_checks)
-        self.vehicle_length_m = float(vehicle_length_m)
         self._downstream = np.array([s.downstream for s in network.segments], dtype=np.int64)
-        #: segment -> the longest movement out of it through its box [m] (0: none)
-        self._box_len_m = np.zeros(len(network.segments))
-        for mv in network.movements:
-            self._box_len_m[mv.from_segment] = max(self._box_len_m[mv.from_segment],
-                                                   float(mv.length_m))
-        #: (vehicle, hop) -> the further box instants held for a slow crossing (a launch)
-        self._after: dict[tuple[int, int], list[tuple[int, int]]] = {}
         #: segment -> (vehicle, hop) -> (order key, slot)
         self._lane: dict[int, dict[tuple[int, int], tuple[float, int]]] = {}
         #: (box, instant) -> (vehicle, hop)
         self._box: dict[tuple[int, int], tuple[int, int]] = {}
+        #: (vehicle, hop) -> box instants it holds after its own (a slow crossing, :meth:`regrant`)
+        self._extra: dict[tuple[int, int], int] = {}
         #: vehicle id -> its granted (segment, slot) sequence
         self.grants: dict[int, list[tuple[int, int]]] = {}
         #: vehicle id -> the nominal slot increments of its route (0 first)
@@ -125,6 +159,10 @@ class WaveSlotReservation(SlotReservation):
         self.regrants = 0
         self.regranted_vehicles: set[int] = set()
         self.link_waits = 0
+        #: Re-grants of a slow crossing (:meth:`regrant` with ``extra``), and repeated misses of
+        #: one that kept its crest
+        self.slow_crossings = 0
+        self.slow_kept = 0
         self._last_prune = -math.inf
 
     # ------------------------------------------------------------------ queries
@@ -137,6 +175,10 @@ class WaveSlotReservation(SlotReservation):
     def box_taken(self) -> set[tuple[int, int]]:
         """The held ``(box, instant)`` pairs."""
         return set(self._box)
+
+    def design_speed_mps(self, segment: int) -> float:
+        """The design speed on ``segment``, ``omega_n lambda_p / 2 pi`` [m/s]."""
+        return self.omega_rad_s * float(self.wavelengths_m[segment]) / TWO_PI
 
     def slot_of(self, vehicle_id: int, segment: int) -> int | None:
         """The slot granted to the vehicle on ``segment`` at its current hop or the next visit
@@ -174,9 +216,12 @@ class WaveSlotReservation(SlotReservation):
             return None
         return psi - TWO_PI * k
 
-    def ok(self, vehicle_id: int, segment: int, order: float, slot: int) -> bool:
+    def ok(
+        self, vehicle_id: int, segment: int, order: float, slot: int, extra: int = 0
+    ) -> bool:
         """Whether ``slot`` on ``segment`` (entered with order key ``order``) keeps the lane
-        rules (``lane_sep`` crests to every other vehicle, in order) and a free box instant."""
+        rules (``lane_sep`` crests to every other vehicle, in order) and a free box instant
+        (and the ``extra`` instants after it)."""
         sep = self.lane_sep
         for (u, _h), (q_u, k_u) in self._lane.get(segment, {}).items():
             if u == vehicle_id:
@@ -188,32 +233,21 @@ class WaveSlotReservation(SlotReservation):
                 return False
         b = int(self._downstream[segment])
         if b >= 0:
-            holder = self._box.get((b, self.instant(segment, slot)))
-            if holder is not None and holder[0] != vehicle_id:
-                return False
+            at = self.instant(segment, slot)
+            for i in range(extra + 1):
+                holder = self._box.get((b, at + i))
+                if holder is not None and holder[0] != vehicle_id:
+                    return False
         return True
 
     # ------------------------------------------------------------------ search
-    def _free_after(self, vid: int, segment: int, slot: int, after: int) -> bool:
-        """Whether the ``after`` box instants following slot ``slot`` of ``segment`` are free
-        (or the vehicle's own)."""
-        b = int(self._downstream[segment])
-        if b < 0 or after <= 0:
-            return True
-        i0 = self.instant(segment, slot)
-        for i in range(i0 + 1, i0 + after + 1):
-            holder = self._box.get((b, i))
-            if holder is not None and holder[0] != vid:
-                return False
-        return True
-
     def _search(
         self, vid: int, segs: list[int], incs: list[int], h0: int, lo: int, hi: int,
-        order0: float, link_waves: int | None = None, after: int = 0,
+        order0: float, link_waves: int | None = None, extra0: int = 0,
     ) -> list[int] | None:
         """The lexicographically earliest slots of ``segs[h0:]``: hop ``h0`` in ``[lo, hi]``
-        with order key ``order0`` (and its ``after`` next box instants free), each next hop
-        ``incs[h]`` to ``incs[h] + max_link_waves`` after the one before (depth first,
+        with order key ``order0`` (and ``extra0`` free box instants after its own), each next
+        hop ``incs[h]`` to ``incs[h] + max_link_waves`` after the one before (depth first,
         backtracking, at most ``max_checks`` tries)."""
         seq: list[int] = []
         budget = [self.max_checks]
@@ -224,9 +258,7 @@ class WaveSlotReservation(SlotReservation):
                 budget[0] -= 1
                 if budget[0] < 0:
                     return False
-                if not self.ok(vid, segs[h], order, k):
-                    continue
-                if h == h0 and not self._free_after(vid, segs[h], k, after):
+                if not self.ok(vid, segs[h], order, k, extra0 if h == h0 else 0):
                     continue
                 seq.append(k)
                 if h == len(segs) - 1:
@@ -241,23 +273,18 @@ class WaveSlotReservation(SlotReservation):
 
     def _take(
         self, vid: int, segs: list[int], slots: list[int], h0: int, order0: float,
-        after: int = 0,
+        extra0: int = 0,
     ) -> None:
         grant = self.grants.get(vid, [])[:h0]
-        b0 = int(self._downstream[segs[h0]])
-        if after > 0 and b0 >= 0:
-            i0 = self.instant(segs[h0], slots[0])
-            keys = [(b0, i) for i in range(i0 + 1, i0 + after + 1)]
-            for key in keys:
-                self._box[key] = (vid, h0)
-            self._after[(vid, h0)] = keys
         for h in range(h0, len(segs)):
             seg, k = segs[h], slots[h - h0]
             order = order0 if h == h0 else float(self.instant(segs[h - 1], grant[-1][1]))
             self._lane.setdefault(seg, {})[(vid, h)] = (order, k)
-            b = int(self._downstream[seg])
-            if b >= 0:
-                self._box[(b, self.instant(seg, k))] = (vid, h)
+            b, extra = int(self._downstream[seg]), extra0 if h == h0 else 0
+            if extra:  # kept without a box too (an exit segment): regrant() reads it
+                self._extra[(vid, h)] = extra
+            for i in range(extra + 1 if b >= 0 else 0):
+                self._box[(b, self.instant(seg, k) + i)] = (vid, h)
             grant.append((seg, k))
         self.grants[vid] = grant
 
@@ -266,12 +293,10 @@ class WaveSlotReservation(SlotReservation):
             if h < h0:
                 continue
             self._lane.get(seg, {}).pop((vid, h), None)
-            key = (int(self._downstream[seg]), self.instant(seg, k))
-            if key[0] >= 0 and self._box.get(key) == (vid, h):
-                del self._box[key]
-            for key in self._after.pop((vid, h), ()):
-                if self._box.get(key) == (vid, h):
-                    del self._box[key]
+            b, at = int(self._downstream[seg]), self.instant(seg, k)
+            for i in range(self._extra.pop((vid, h), 0) + 1):
+                if b >= 0 and self._box.get((b, at + i)) == (vid, h):
+                    del self._box[(b, at + i)]
         if vid in self.grants:
             self.grants[vid] = self.grants[vid][:h0]
 
@@ -325,64 +350,58 @@ class WaveSlotReservation(SlotReservation):
             return None
         return math.ceil((psi - float(self.offsets_rad[segment])) / TWO_PI - 1e-9)
 
-    def launch_instants(
-        self, segment: int, dist_m: float, v_mps: float, accel_mps2: float
-    ) -> int:
-        """Further box instants a vehicle ``dist_m`` before the stop line of ``segment`` at
-        ``v_mps`` needs beyond its own when it cannot reach the clock's speed on ``segment`` by
-        the line accelerating at ``accel_mps2`` (a launch from a queue): its crossing of the
-        longest movement plus its length, accelerating from the speed it reaches at the line,
-        takes longer than at the clock's speed; the excess in slot periods, rounded up (0 when
-        it reaches that speed)."""
-        if accel_mps2 <= 0:
-            raise ValueError(f"accel_mps2={accel_mps2!r} must be > 0")
-        speed_mps = self.omega_rad_s * float(self.wavelengths_m[segment]) / TWO_PI
-        v_line = math.sqrt(max(0.0, v_mps) ** 2 + 2.0 * accel_mps2 * max(0.0, dist_m))
-        if v_line >= speed_mps:
-            return 0
-        d = float(self._box_len_m[segment]) + self.vehicle_length_m
-        t_slow = (-v_line + math.sqrt(v_line * v_line + 2.0 * accel_mps2 * d)) / accel_mps2
-        period = TWO_PI / self.omega_rad_s
-        return max(0, math.ceil((t_slow - d / speed_mps) / period - 1e-9))
-
     def regrant(
-        self, vehicle_id: int, segment: int, earliest: int | None = None, after: int = 0
+        self, vehicle_id: int, segment: int, earliest: int | None = None, *, extra: int = 0,
+        reach: int | None = None,
     ) -> list[int]:
         """The vehicle missed its crest on ``segment``: it and every vehicle after it on that
         lane (in lane order) give back their slots from ``segment`` on and take the earliest
         ones again, the vehicle's at least one crest later and not before ``earliest`` (what it
-        can still reach, :meth:`earliest_slot`) with the ``after`` box instants that follow
-        it held too (a slow crossing, :meth:`launch_instants`), each follower's no earlier
-        than before (a single lane: none may overtake). Returns the re-granted vehicles, in
-        order."""
+        can still reach, :meth:`earliest_slot`), each follower's no earlier than before (a
+        single lane: none may overtake). Returns the re-granted vehicles, in order.
+
+        A *slow crossing* (``extra`` > 0: the vehicle is too close to its stop line to reach the
+        design speed there, :func:`slow_crossing_extra`) holds the ``extra`` box instants after
+        its own too. It misses every crest (the controller's slot check asks for the design
+        speed at the line), so a slow crossing that already holds as many and can still reach
+        its stop line by the crest after its own (``reach``: the first crest at full
+        acceleration; its extra instants cover that period) keeps its grant: it returns
+        ``[vehicle]`` unchanged. Re-granting it one crest later on every miss held it before its
+        stop line for good, and its lane behind it (development seed 2, 600 veh/h per entry)."""
         vid = int(vehicle_id)
         lane = self._lane.get(segment, {})
         h_v = self._hop_on(vid, segment)
         if h_v is None or (vid, h_v) not in lane:
             return []
         q0, k0 = lane[(vid, h_v)]
+        extra = max(0, int(extra))
+        if extra and self._extra.get((vid, h_v), 0) >= extra and reach is not None \
+                and k0 + 1 >= int(reach):
+            self.slow_kept += 1
+            return [vid]
         lo = k0 + 1 if earliest is None else max(k0 + 1, int(earliest))
-        todo = [(vid, h_v, q0, lo)]
+        todo = [(vid, h_v, q0, lo, extra)]
         seen = {vid}
         for q, u, h in sorted((q, u, h) for (u, h), (q, _k) in lane.items() if q > q0):
             if u not in seen:  # a route through the segment twice: its first visit after
                 seen.add(u)
-                todo.append((u, h, q, lane[(u, h)][1]))
-        for u, h, _q, _k in todo:
+                todo.append((u, h, q, lane[(u, h)][1], self._extra.get((u, h), 0)))
+        for u, h, _q, _k, _x in todo:
             self._release_from(u, h)
         out = []
-        for u, h, q, lo in todo:
+        for u, h, q, lo, x in todo:
             segs, incs = self._segs[u], self._incs[u]
-            aft = after if u == vid else 0
-            slots = self._search(u, segs, incs, h, lo, lo + 400, q, after=aft)
+            slots = self._search(u, segs, incs, h, lo, lo + 400, q, extra0=x)
             if slots is None:  # the branching search ran out of tries: the linear one
-                slots = self._search(u, segs, incs, h, lo, lo + 400, q, link_waves=0, after=aft)
+                slots = self._search(u, segs, incs, h, lo, lo + 400, q, link_waves=0, extra0=x)
             if slots is None:  # 400 crests (10 min) of taken slots: never seen; stated loudly
                 raise RuntimeError(f"no slots for vehicle {u} on segment {segment} from {lo}")
-            self._take(u, segs, slots, h, q, after=aft)
+            self._take(u, segs, slots, h, q, x)
             out.append(u)
         self.regrants += 1
         self.regranted_vehicles.add(vid)
+        if extra:
+            self.slow_crossings += 1
         return out
 
     def forget(self, vehicle_id: int) -> None:
@@ -420,6 +439,7 @@ class WaveSlotReservation(SlotReservation):
             "lane_sep": self.lane_sep, "max_defer_waves": self.max_defer_waves,
             "max_link_waves": self.max_link_waves, "link_waits": self.link_waits,
             "regrants": self.regrants, "regranted_vehicles": len(self.regranted_vehicles),
+            "slow_crossings": self.slow_crossings, "slow_crossings_kept": self.slow_kept,
         })
         return out
 
@@ -427,6 +447,7 @@ class WaveSlotReservation(SlotReservation):
 __all__ = [
     "MAX_DEFER_WAVES", "MAX_LINK_WAVES", "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
     "WAVE_SLOT_SPEED_HEADROOM", "fastest_half_wave_design", "half_wave_design",
-    "slot_clock",
-    "lane_separation",
+    "lane_separation", "slot_clock",
+    "slow_crossing_extra",
+    "speed_up_distance_m",
 ]

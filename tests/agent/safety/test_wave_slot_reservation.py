@@ -25,6 +25,8 @@ from agent.safety.wave_slot_reservation import (
     half_wave_design,
     lane_separation,
     slot_clock,
+    slow_crossing_extra,
+    speed_up_distance_m,
 )
 from agent.scenario.model import PAPER, PAPER_SAFE
 
@@ -105,13 +107,23 @@ def test_fastest_half_wave_design_hand_computed() -> None:
         fastest_half_wave_design(d, speed_limit_mps=limit, target_gap_s=1.0, spacing_m=5.0)
 
 
-def test_slot_clock_keeps_the_paper_wave_and_speeds_up_paper_safe() -> None:
+def test_slot_clock_halves_the_design_wave_unless_a_headroom_is_set(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import agent.safety.wave_clock as wave_clock
+
     paper = slot_clock(PAPER, design(PAPER))
     assert paper.wavelength_m == pytest.approx(10.0)  # the paper's lambda = 20 m, halved
     assert paper.speed_mps == pytest.approx(10.0 * (1 - WAVE_SLOT_SPEED_MARGIN))
-    safe = slot_clock(PAPER_SAFE, design(PAPER_SAFE))
-    assert safe.speed_mps > design(PAPER_SAFE).speed_mps  # the gap fixes only lambda/v
-    assert (safe.wavelength_m - 6.0) / safe.speed_mps >= 1.0
+    d = design(PAPER_SAFE)
+    safe = slot_clock(PAPER_SAFE, d)
+    assert safe.wavelength_m == pytest.approx(d.wavelength_m / 2)
+    assert safe.speed_mps == pytest.approx(d.speed_mps * (1 - WAVE_SLOT_SPEED_MARGIN))
+    monkeypatch.setattr(wave_clock, "WAVE_SLOT_SPEED_HEADROOM", 0.2)
+    fast = slot_clock(PAPER_SAFE, d)  # 13.89/1.2 = 11.57 m/s on lambda/2 = 20 m, less 3 %
+    assert fast.wavelength_m == pytest.approx(20.0)
+    assert fast.speed_mps == pytest.approx(PAPER_SAFE.speed_limit_mps / 1.2 * 0.97)
+    assert slot_clock(PAPER, design(PAPER)).wavelength_m == pytest.approx(10.0)  # no target
 
 
 def test_lane_separation_closed_form() -> None:
@@ -264,34 +276,6 @@ def test_a_missed_crest_is_regranted_with_the_lane_behind_it() -> None:
     assert g.regrant(0, 12) == []
 
 
-def test_launch_instants_hand_computed() -> None:
-    """paper-safe half clock (16.67 m, 10.67 m/s, period 1.5625 s; grid box movements up to
-    10 m). At rest 5 m before the line at 1 m/s^2 a vehicle reaches sqrt(10) = 3.162 m/s
-    there and crosses 10 m + 5 m of length in (-3.162 + sqrt(10 + 30))/1 = 3.162 s, against
-    15/10.667 = 1.406 s at the clock's speed: 1.756 s more, 1.12 periods -> 2 instants."""
-    g = _gate()
-    g.vehicle_length_m = 5.0
-    assert g.launch_instants(0, 5.0, 0.0, 1.0) == 2
-    assert g.launch_instants(0, 200.0, 5.0, 1.0) == 0  # it reaches the clock's speed
-    with pytest.raises(ValueError, match="accel_mps2"):
-        g.launch_instants(0, 5.0, 0.0, 0.0)
-
-
-def test_a_launch_regrant_holds_the_box_instants_after_its_crest() -> None:
-    """A (H0) misses crest 12 and re-granted from 13 with 2 further instants: instant 13 is
-    free but 14 is held by C (V0): the first crest whose next two instants are free is 15
-    (15, 16, 17). Its release frees all three."""
-    g = _gate()
-    assert g.admit(0, H0, H0_MOVES, 0.0)
-    g.enter(0, 0)
-    _block(g, (0, 14))
-    assert g.regrant(0, 0, 13, after=2) == [0]
-    assert [k for _, k in g.grants[0]] == [15, 21, 27, 33]
-    assert {(0, 15), (0, 16), (0, 17)} <= g.box_taken
-    g.forget(0)
-    assert g.box_taken == {(0, 14)}
-
-
 def test_hops_follow_segment_entries_and_forget_frees_the_records() -> None:
     g = _gate()
     assert g.admit(0, H0, H0_MOVES, 0.0)
@@ -304,3 +288,69 @@ def test_hops_follow_segment_entries_and_forget_frees_the_records() -> None:
     assert g.box_taken == set() and g.grants == {}
     assert g.admit(5, V0, _moves(V0), 0.0)  # box 0 at 12 is free again
     assert g.grants[5][0] == (12, 12)
+
+
+def test_speed_up_distance_closed_form() -> None:
+    # 0 -> 10 m/s, a <= 2 m/s^2, jerk 3 m/s^3, a = 0 at both ends: ramps of 2/3 s, a hold of
+    # (10 - 4/3)/2 s, 17/3 s in all at a mean speed of 5 m/s (the profile is symmetric): 85/3 m
+    assert speed_up_distance_m(0.0, 10.0, 2.0, 3.0) == pytest.approx(85.0 / 3.0)
+    # 1 m/s more never reaches the limit: a peak of sqrt(3), two ramps of 1/sqrt(3) s at 0.5 m/s
+    assert speed_up_distance_m(0.0, 1.0, 2.0, 3.0) == pytest.approx(1.0 / math.sqrt(3.0))
+    assert speed_up_distance_m(4.0, 5.0, 2.0, 3.0) == pytest.approx(9.0 / math.sqrt(3.0))
+    assert speed_up_distance_m(11.0, 10.0, 2.0, 3.0) == 0.0  # already that fast
+    with pytest.raises(ValueError, match="jerk_mps3"):
+        speed_up_distance_m(0.0, 10.0, 2.0, 0.0)
+
+
+def test_slow_crossing_extra_closed_form() -> None:
+    # from standstill 16 m before the line at 1 m/s^2: sqrt(32) m/s at the line, 8 - sqrt(32)
+    # = 2.343 s to clear 16 m more against 16/10 = 1.6 s at 10 m/s: 0.743 s late, plus one
+    # period of 1.6 s of lateness at the line: two periods cover 2.343 s
+    assert slow_crossing_extra(16.0, 0.0, 1.0, 16.0, 10.0, 1.6) == 2
+    # from standstill at the line: sqrt(32) = 5.657 s, 4.057 s + 1.6 s late: four periods
+    assert slow_crossing_extra(0.0, 0.0, 1.0, 16.0, 10.0, 1.6) == 4
+    # at 10 m/s at the line and accelerating it clears 16 m in sqrt(132) - 10 = 1.489 s, early;
+    # the period of lateness: one
+    assert slow_crossing_extra(100.0, 9.0, 1.0, 16.0, 10.0, 1.6) == 1
+
+
+def test_a_slow_crossing_holds_the_next_instant_and_keeps_its_crest() -> None:
+    """A (H0, crest 12) is too close to its stop line to reach the design speed: re-granted
+    with one extra instant it takes 13 and holds box 0 at 13 and 14, so C (V0), asking for a
+    crest whose box-0 instant is 14, is shifted to 15. Missing again while it can still reach
+    its line by 14 it keeps 13 (the stall: a re-grant one crest later on every miss); once it
+    cannot, it moves on with both instants; forget frees them."""
+    g = _gate()
+    assert g.admit(0, H0, H0_MOVES, 0.0)
+    g.enter(0, 0)
+    assert g.regrant(0, 0, None, extra=1, reach=12) == [0]
+    assert g.grants[0][0] == (0, 13) and {(0, 13), (0, 14)} <= g.box_taken
+    period = TWO_PI / g.omega_rad_s
+    g.observe(2 * period, 0.0)  # the crest passing V0's entry start now: box-0 instant 14
+    assert g.admit(5, V0, _moves(V0), 2 * period)
+    assert g.grants[5][0] == (12, 15)
+    for reach in (12, 13, 13, 14, 14):  # flagged again and again: it can reach 13 or 14
+        assert g.regrant(0, 0, 13, extra=1, reach=reach) == [0]
+    assert g.grants[0][0] == (0, 13) and g.report()["regrants"] == 1
+    assert g.report()["slow_crossings_kept"] == 5
+    # not even the crest after its own within reach: a real re-grant
+    assert g.regrant(0, 0, 14, extra=1, reach=15) == [0]
+    assert g.grants[0][0] == (0, 16)  # 14 and 15 are C's, 16 and 17 free
+    assert (0, 13) not in g.box_taken and {(0, 16), (0, 17)} <= g.box_taken
+    g.forget(0)
+    assert not {(0, 16), (0, 17)} & g.box_taken
+
+
+def test_a_slow_crossing_on_an_exit_segment_is_kept_too() -> None:
+    """Segment 3 (H0's last) ends at the network's edge, no box: nothing more to hold, but a
+    repeated miss keeps the grant all the same (else the re-grant loop of the stall)."""
+    g = _gate()
+    assert g.admit(0, H0, H0_MOVES, 0.0)
+    for seg in H0.tolist():
+        g.enter(0, seg)
+    assert g.slot_of(0, 3) == 30
+    before = set(g.box_taken)
+    assert g.regrant(0, 3, None, extra=2, reach=30) == [0]
+    assert g.slot_of(0, 3) == 31 and g.box_taken == before
+    assert g.regrant(0, 3, 31, extra=2, reach=32) == [0]
+    assert g.slot_of(0, 3) == 31 and g.report()["slow_crossings_kept"] == 1
