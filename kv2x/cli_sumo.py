@@ -55,9 +55,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     common(r)
     r.add_argument(
         "--controller",
-        choices=["baseline", "actuated", "kuramoto", "both", "all", "mixed"],
+        choices=["baseline", "actuated", "kuramoto", "aim", "both", "all", "mixed"],
         default="baseline",
-        help="both: baseline + kuramoto; all: baseline, actuated, kuramoto",
+        help="both: baseline + kuramoto; all: baseline, actuated, kuramoto, aim (with --net: "
+        "baseline, kuramoto, aim); aim: FCFS reservation of the boxes (Dresner & Stone)",
     )
     r.add_argument(
         "--penetration",
@@ -214,7 +215,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return _run_mixed(args, scenario, cfg)
     controllers = {
         "both": ["baseline", "kuramoto"],
-        "all": ["baseline", "actuated", "kuramoto"],
+        "all": ["baseline", "actuated", "kuramoto", "aim"],
     }.get(args.controller, [args.controller])
     out = out_dir_or_none("sumo run", args.out)
     if out is None:
@@ -472,7 +473,7 @@ def _add_comparison(
         summary["design"] = _design_block(next(iter(results.values())).design)  # type: ignore[attr-defined]
     best = best_baseline(runs)  # type: ignore[arg-type]
     summary["best_baseline"] = best
-    summary["baselines"] = [c for c in controllers if c != "kuramoto"]
+    summary["baselines"] = [c for c in controllers if c not in ("kuramoto", "aim")]
     base = runs.get("baseline")
     if isinstance(base, dict) and isinstance(base.get("signal_plan"), dict):
         from simulator_bridge.baselines.plan_search import plan_summary

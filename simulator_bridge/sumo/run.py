@@ -50,13 +50,14 @@ from simulator_bridge.runs.simulate import (
 from simulator_bridge.sumo.session import (
     SessionOptions,
     SumoRunResult,
+    SumoSession,
     finish_session,
     raise_speed_limits,
     start_session,
 )
 from simulator_bridge.sumo.tls import ACTUATED_PROGRAM
 
-SUMO_CONTROLLERS = ("baseline", "actuated", "kuramoto")
+SUMO_CONTROLLERS = ("baseline", "actuated", "kuramoto", "aim")
 
 
 def run_sumo(
@@ -110,12 +111,35 @@ def run_sumo(
                 kuramoto_control(kur, supervisor=sup), forget=forget, progress=progress,
                 t_end_s=ss.t_end_s,
             )
+        elif controller == "aim":
+            _run_aim(ss, scenario, progress)
         else:  # SUMO's own drivers: no commands
             ss.episode.run(lambda obs, step: Command(), progress=progress, t_end_s=ss.t_end_s)
     except BaseException:
         mod.close()
         raise
-    return finish_session(ss, with_paths=kur is not None)
+    out = finish_session(ss, with_paths=kur is not None)
+    if controller == "aim":
+        out.result.extra["aim"] = ss.extra.get("aim", {})
+    return out
+
+
+def _run_aim(ss: SumoSession, scenario: Scenario,
+             progress: Callable[[float, float], None] | None) -> None:
+    """``aim`` on the SUMO grid: the bundled plant's AIM drivers and intersection manager
+    (:func:`simulator_bridge.competitors.aim_control.aim_controller`, tiles of the grid's boxes,
+    buffers keeping the design gap g) drive every vehicle through the same bridge as Kuramoto's
+    (speedMode 0, lights off, the tracker's top speed); their counters go to ``extra.aim``."""
+    from simulator_bridge.competitors.aim_control import aim_control, aim_controller
+
+    mod, plant = ss.backend, ss.plant
+    plant.external_control = True
+    for tls in mod.trafficlight.getIDList():
+        mod.trafficlight.setProgram(tls, "off")  # unsignalised: the manager runs the boxes
+    raise_speed_limits(mod, factory_tracker_params(scenario).v_max_mps, vehicle_type=True)
+    aim = aim_controller(scenario, ss.design)
+    ss.episode.run(aim_control(aim), forget=aim.forget, progress=progress, t_end_s=ss.t_end_s)
+    ss.extra["aim"] = aim.report()
 
 
 def summarize_sumo(run: SumoRunResult) -> dict[str, object]:

@@ -111,6 +111,8 @@ class SumoSession:
     idle_fuel_gps: float
     """SUMO's emission class at idle [g/s]: its fuel of the insertion wait (see
     :func:`tripinfo_times`)."""
+    #: what a run's controller reports beside the episode (e.g. ``aim``'s counters)
+    extra: dict[str, object] = field(default_factory=dict)
 
     @property
     def monitor(self) -> SafetyMonitor:
