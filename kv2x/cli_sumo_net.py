@@ -23,8 +23,8 @@ from agent.scenario.model import Scenario
 if TYPE_CHECKING:
     from infrastructure.roads.design import RoadDesign
 
-NET_CONTROLLERS = {"kuramoto": ["kuramoto"], "baseline": ["baseline"],
-                   "both": ["baseline", "kuramoto"]}
+NET_CONTROLLERS = {"kuramoto": ["kuramoto"], "baseline": ["baseline"], "aim": ["aim"],
+                   "both": ["baseline", "kuramoto"], "all": ["baseline", "kuramoto", "aim"]}
 
 
 def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None) -> int:
@@ -108,7 +108,7 @@ def _net_summary(d: RoadDesign, scenario: Scenario, net: str, rate: float,
         "duration_s": scenario.demand.duration_s,
         "design": {k: rep[k] for k in DESIGN_KEYS if k in rep},
         "runs": runs,
-        "baselines": [c for c in runs if c != "kuramoto"],
+        "baselines": [c for c in runs if c not in ("kuramoto", "aim")],
     }
     if "kuramoto" in runs and "baseline" in runs:
         summary["reduction"] = reductions(runs)  # type: ignore[arg-type]

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -72,6 +73,55 @@ class MovementTiles:
     q_in_m: FloatArray  # (k,) front progress from which the tile may be touched [m]
     q_out_m: FloatArray  # (k,) front progress after which it is not [m]
     clear_m: float  # front progress at which the body (with buffer) has left the box [m]
+
+
+def movement_intervals(
+    mt: MovementTiles, t_s: FloatArray, q_m: FloatArray
+) -> tuple[IntArray, FloatArray, FloatArray]:
+    """The resources (tiles, or conflict zones on another plant) of ``mt`` touched by its
+    movement driving front progress ``q_m`` [m] at times ``t_s`` [s] (non-decreasing; it must
+    reach :attr:`MovementTiles.clear_m`), and their occupancy intervals (start, end) [s],
+    without the time buffer: from the last sample strictly before ``q_in`` (``-inf`` when the
+    trajectory starts inside) to the first sample at or after ``q_out`` (module note). Pure:
+    the scheduling core that every plant's resource map shares."""
+    move = mt.movement
+    if q_m.size == 0 or q_m[-1] < mt.clear_m:
+        raise ValueError(
+            f"trajectory of movement {move} ends at progress "
+            f"{float(q_m[-1]) if q_m.size else math.nan:.3f} m, before the box is clear "
+            f"({mt.clear_m:.3f} m)"
+        )
+    if q_m.size > 1 and np.any(np.diff(q_m) < -1e-9):
+        raise ValueError(f"trajectory of movement {move}: front progress must not decrease")
+    # last sample strictly before q_in (the first one if none), first sample at/after q_out
+    i_in = np.searchsorted(q_m, mt.q_in_m, side="left") - 1
+    i_out = np.searchsorted(q_m, mt.q_out_m, side="left")
+    start = t_s[np.clip(i_in, 0, q_m.size - 1)]
+    start = np.where(i_in < 0, -np.inf, start)  # touched from before the trajectory began
+    end = t_s[np.clip(i_out, 0, q_m.size - 1)]
+    return mt.tiles, start, end
+
+
+class ResourceMap(Protocol):
+    """What :class:`ReservationManager` needs of a plant's geometry: per movement its
+    :class:`MovementTiles` (box, approach, resources and their front-progress ranges), the
+    number of boxes and of resources per box, and the gap and time buffer (``params``)."""
+
+    movements: list[MovementTiles]
+
+    @property
+    def params(self) -> AimParams:
+        """The gap ``g`` and the time buffer (its ``gap_s``, ``time_buffer_s``)."""
+        ...
+
+    @property
+    def n_boxes(self) -> int:
+        """Number of boxes (one reservation table each)."""
+        ...
+
+    def n_resources(self, box: int) -> int:
+        """Number of resources (tiles, zones) of box ``box``."""
+        ...
 
 
 def _path_xy(net: Network, move: int, q: FloatArray) -> FloatArray:
@@ -149,28 +199,21 @@ class TileMap:
                 clear_m=clear,
             ))
 
+    @property
+    def n_boxes(self) -> int:
+        """Number of boxes of the network."""
+        return len(self.net.intersections)
+
+    def n_resources(self, box: int) -> int:
+        """Number of tiles of box ``box``."""
+        return self.n_side[box] ** 2
+
     def intervals(
         self, move: int, t_s: FloatArray, q_m: FloatArray
     ) -> tuple[IntArray, FloatArray, FloatArray]:
         """Tiles touched by movement ``move`` driving front progress ``q_m`` at times ``t_s``
-        (non-decreasing; it must reach :attr:`MovementTiles.clear_m`) and their occupancy
-        intervals (start, end) [s], without the time buffer."""
-        mt = self.movements[move]
-        if q_m.size == 0 or q_m[-1] < mt.clear_m:
-            raise ValueError(
-                f"trajectory of movement {move} ends at progress "
-                f"{float(q_m[-1]) if q_m.size else math.nan:.3f} m, before the box is clear "
-                f"({mt.clear_m:.3f} m)"
-            )
-        if q_m.size > 1 and np.any(np.diff(q_m) < -1e-9):
-            raise ValueError(f"trajectory of movement {move}: front progress must not decrease")
-        # last sample strictly before q_in (the first one if none), first sample at/after q_out
-        i_in = np.searchsorted(q_m, mt.q_in_m, side="left") - 1
-        i_out = np.searchsorted(q_m, mt.q_out_m, side="left")
-        start = t_s[np.clip(i_in, 0, q_m.size - 1)]
-        start = np.where(i_in < 0, -np.inf, start)  # touched from before the trajectory began
-        end = t_s[np.clip(i_out, 0, q_m.size - 1)]
-        return mt.tiles, start, end
+        and their occupancy intervals (:func:`movement_intervals`)."""
+        return movement_intervals(self.movements[move], t_s, q_m)
 
 
 @dataclass
@@ -212,10 +255,10 @@ class AimReport:
 class ReservationManager:
     """The reservation tables of every box (one per intersection), FCFS on request order."""
 
-    def __init__(self, tiles: TileMap) -> None:
+    def __init__(self, tiles: ResourceMap) -> None:
         self.tiles = tiles
         self.params = tiles.params
-        self._table: list[dict[int, Reservation]] = [{} for _ in tiles.net.intersections]
+        self._table: list[dict[int, Reservation]] = [{} for _ in range(tiles.n_boxes)]
         self.report = AimReport()
 
     def reservations(self, intersection: int) -> list[Reservation]:
@@ -231,7 +274,7 @@ class ReservationManager:
     ) -> Reservation:
         """The reservation that the trajectory ``(t_s, q_m)`` of ``move`` would take."""
         mt = self.tiles.movements[move]
-        tiles, start, end = self.tiles.intervals(move, t_s, q_m)
+        tiles, start, end = movement_intervals(mt, t_s, q_m)
         b = self.params.time_buffer_s
         return Reservation(vehicle, mt.intersection, mt.approach, move, tiles,
                            start - b, end + b, arrival_s)
@@ -240,7 +283,7 @@ class ReservationManager:
         """Vehicles whose reservations of the box conflict with ``cand`` (module note)."""
         g = self.params.gap_s
         out = []
-        n_tiles = self.tiles.n_side[cand.intersection] ** 2
+        n_tiles = self.tiles.n_resources(cand.intersection)
         c_start = np.full(n_tiles, np.nan)
         c_end = np.full(n_tiles, np.nan)
         c_start[cand.tiles] = cand.start_s
@@ -319,5 +362,6 @@ class ReservationManager:
 
 
 __all__ = [
-    "AimParams", "AimReport", "MovementTiles", "Reservation", "ReservationManager", "TileMap",
+    "AimParams", "AimReport", "MovementTiles", "Reservation", "ReservationManager",
+    "ResourceMap", "TileMap", "movement_intervals",
 ]

@@ -37,6 +37,29 @@ from simulator_bridge.plant.protocol import Observation
 Motion = tuple[FloatArray, FloatArray, FloatArray]
 
 
+def invariant_ok(p: AimDriverParams, s_hw: float, f: Motion, lead: Motion) -> BoolArray:
+    """Per step ``k``: the follower ``f`` keeps the headway ``s_hw`` [m] to ``lead`` (both in
+    one frame) and its next state keeps the supervisor's rule against the leader's state now
+    (as :meth:`agent.safety.supervisor.Supervisor.step` checks it: the stopping invariant
+    ``s[k+1] + D(v[k+1], a[k+1]) <= s_l[k] + D(v_l[k], a_l[k]) - S`` and the position limit
+    ``s[k+1] <= s_l`` after one step of emergency jerk from ``k``, less ``S``). Comparing
+    equal times instead misses the one-step lag, ``(v + dD/dt) dt``, more than the plans'
+    headway margin in a discharging platoon: the supervisor then cut the follower's
+    granted plan after its commit point and the vehicle crossed late (PET under g)."""
+    e_dec, e_jk = p.emergency_decel_mps2, p.emergency_jerk_mps3
+    head = np.asarray(f[0] <= lead[0] - s_hw)
+    if f[0].size < 2:
+        return head
+    lhs = f[0][1:] + stop_distance_m(f[1][1:], f[2][1:], e_dec, e_jk)
+    s_l, v_l, a_l = lead[0][:-1], lead[1][:-1], lead[2][:-1]
+    rhs = s_l + stop_distance_m(v_l, a_l, e_dec, e_jk) - s_hw
+    least, _v, _a = step_state(s_l, v_l, a_l, np.full(s_l.size, -e_jk), p.dt_s)
+    limit = np.maximum(least, s_l) - s_hw
+    nxt = np.ones(f[0].size, dtype=bool)
+    nxt[:-1] = (lhs <= rhs) & (f[0][1:] <= limit)
+    return np.asarray(head & nxt)
+
+
 @dataclass
 class Forecast:
     """The forecasts of one step (module docstring); ``plans`` and ``committed`` are the
@@ -132,27 +155,8 @@ class Forecast:
         return motion, 0.0
 
     def _invariant_ok(self, f: Motion, lead: Motion) -> BoolArray:
-        """Per step ``k``: the follower ``f`` keeps the headway to ``lead`` (both in one frame)
-        and its next state keeps the supervisor's rule against the leader's state now (as
-        :meth:`agent.safety.supervisor.Supervisor.step` checks it: the stopping invariant
-        ``s[k+1] + D(v[k+1], a[k+1]) <= s_l[k] + D(v_l[k], a_l[k]) - S`` and the position limit
-        ``s[k+1] <= s_l`` after one step of emergency jerk from ``k``, less ``S``). Comparing
-        equal times instead misses the one-step lag, ``(v + dD/dt) dt``, more than the plans'
-        headway margin in a discharging platoon: the supervisor then cut the follower's
-        granted plan after its commit point and the vehicle crossed late (PET under g)."""
-        p = self.p
-        e_dec, e_jk = p.emergency_decel_mps2, p.emergency_jerk_mps3
-        head = np.asarray(f[0] <= lead[0] - self.s_hw)
-        if f[0].size < 2:
-            return head
-        lhs = f[0][1:] + stop_distance_m(f[1][1:], f[2][1:], e_dec, e_jk)
-        s_l, v_l, a_l = lead[0][:-1], lead[1][:-1], lead[2][:-1]
-        rhs = s_l + stop_distance_m(v_l, a_l, e_dec, e_jk) - self.s_hw
-        least, _v, _a = step_state(s_l, v_l, a_l, np.full(s_l.size, -e_jk), p.dt_s)
-        limit = np.maximum(least, s_l) - self.s_hw
-        nxt = np.ones(f[0].size, dtype=bool)
-        nxt[:-1] = (lhs <= rhs) & (f[0][1:] <= limit)
-        return np.asarray(head & nxt)
+        """:func:`invariant_ok` with this forecast's settings."""
+        return invariant_ok(self.p, self.s_hw, f, lead)
 
     def leader_ok(self, row: int, f: Motion) -> bool:
         """The plan ``f`` (the vehicle's current frame) against its lane leader's forecast."""
@@ -196,4 +200,4 @@ class Forecast:
         return self.leader_ok(row, f) and self.merge_ok(vid, seg, move, f)
 
 
-__all__ = ["Forecast", "Motion"]
+__all__ = ["Forecast", "Motion", "invariant_ok"]

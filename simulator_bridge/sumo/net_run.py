@@ -129,8 +129,8 @@ def run_net(
     ``controlled`` (per demand vehicle; None: all) names the vehicles the method may drive
     (:func:`_driven`); the others are SUMO's drivers in mixed traffic (:func:`_take_over`).
     ``route_stops``: per demand vehicle, its stops (SUMO's vehroute attributes)."""
-    if controller not in ("kuramoto", "baseline"):
-        raise ValueError(f"controller {controller!r}: expected kuramoto or baseline")
+    if controller not in ("kuramoto", "baseline", "aim"):
+        raise ValueError(f"controller {controller!r}: expected kuramoto, baseline or aim")
     t0 = time.perf_counter()
     dt = scenario.sim.dt_s
     dm = scenario.demand
@@ -147,7 +147,7 @@ def run_net(
             mod, d, dem, dt, d.params.speed_mps, NET_VTYPE, type_ids=type_ids,
             nominal_length_m=scenario.vehicle.length_m if type_ids is not None else None,
             stops=route_stops)
-        if controller == "kuramoto":
+        if controller in ("kuramoto", "aim"):
             _take_over(plant, mod, scenario, d, controlled)
         ep = Episode(
             plant, _monitor(plant, d, scenario),
@@ -155,6 +155,7 @@ def run_net(
             n_steps=int(math.ceil(t_end / dt)),
         )
         gate: FallbackYield | None = None
+        aim_report: dict[str, object] | None = None
         stops = StopAndHopAccumulator(dem.n, dem.routes.shape[1], dt)
         slots = SlotTally()
 
@@ -165,6 +166,12 @@ def run_net(
             ctl = NetKuramotoControl(d, scenario, plant, slots)
             gate = ctl.gate
             ep.run(counted(ctl), forget=ctl.forget, t_end_s=t_end)
+        elif controller == "aim":
+            from simulator_bridge.sumo.net_aim import NetAimControl
+
+            aim = NetAimControl(d, scenario, plant)
+            ep.run(counted(aim), forget=aim.forget, t_end_s=t_end)
+            aim_report = aim.report()
         else:
             ep.run(counted(lambda obs, step: Command()), t_end_s=t_end)
         teleports, collisions = plant.teleports, len(plant.collision_pairs)
@@ -188,6 +195,8 @@ def run_net(
     out["sumo_fuel_idle_gps"] = idle_gps
     out["sumo_fuel_ratio_to_model"] = _fuel_ratio(res, out["sumo_fuel_g_mean"])
     out.update({"fallback": _fallback_block(d, dem, gate), "teleports": teleports})
+    if aim_report is not None:
+        out["aim"] = aim_report
     if plant.controlled is not None:
         out["vehicles_not_driven"] = int((~plant.controlled).sum())
     return res, out
