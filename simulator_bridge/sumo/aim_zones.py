@@ -52,8 +52,8 @@ class ZoneMap:
         zones: dict[int, list[tuple[int, float, float]]] = {}
         for c in graph.conflicts:
             r = self._res[box_of[c.junction]][(min(c.move_a, c.move_b), max(c.move_a, c.move_b))]
-            for m, dist in ((c.move_a, c.dist_a_m), (c.move_b, c.dist_b_m)):
-                zones.setdefault(m, []).append(
+            for mv, dist in ((c.move_a, c.dist_a_m), (c.move_b, c.dist_b_m)):
+                zones.setdefault(mv, []).append(
                     (r, dist - half - sb, dist + half + params.length_m + sb))
         self.movements: list[MovementTiles] = []
         for m in graph.movements:
