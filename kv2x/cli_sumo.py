@@ -81,7 +81,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     r.add_argument(
         "--net", default=None, metavar="FILE.net.xml",
         help="run on a SUMO network designed as kv2x design --net does (controller kuramoto, "
-        "baseline or both)",
+        "baseline, aim, both or all)",
     )
     r.add_argument(
         "--rate-veh-h", type=float, default=None,

@@ -3,7 +3,8 @@
 The design is ``kv2x design --net``'s (:func:`kv2x.cli_design_net.net_design`); the run is
 :func:`simulator_bridge.sumo.net_run.run_net` (the shared episode loop on SUMO; routes along
 the movements served by phase and the fallback movements, Poisson demand per entry, SUMO's
-drivers or the Kuramoto controller with the yield rule of the fallback movements). Writes what
+drivers, the Kuramoto controller with the yield rule of the fallback movements, or the AIM
+reservation competitor, :mod:`simulator_bridge.sumo.net_aim`). Writes what
 ``kv2x simulate`` writes: ``OUT/summary.json`` (the design's residuals and fallbacks, and per
 controller :func:`simulator_bridge.runs.simulate.summarize`'s keys with SUMO's collisions, fuel and
 teleports and the ``fallback`` block), ``report.md`` and the plots that need no grid (fuel
@@ -123,6 +124,12 @@ def _net_summary(d: RoadDesign, scenario: Scenario, net: str, rate: float,
         "monitor_collisions/headway_violations/conflicts: our safety monitors on SUMO states. "
         f"Delay is measured against the speed limit ({scenario.speed_limit_mps} m/s).",
     ]
+    if "aim" in runs:
+        summary["notes"].append(  # type: ignore[attr-defined]
+            "aim: AIM drivers (cruise at the tracker's v_max) reserve every junction's conflict "
+            "zones first come, first served (simulator_bridge/sumo/net_aim.py); runs.aim.aim "
+            "counts the requests, refusals, deviations and revocations (revoke_failed: an "
+            "amended reservation conflicted with one whose holder could no longer stop).")
     return summary
 
 
@@ -139,3 +146,8 @@ def _print_net_runs(runs: dict[str, object]) -> None:
             f"{v:>19.2f}" if isinstance(v, float) else f"{v!s:>19}" for v in vals)
             + f"  {fb.get('fallback_released', fb['vehicles_routed'])} vehicles, wait mean "
             f"{fb.get('fallback_wait_s_mean')} s")
+        aim = r.get("aim")
+        if isinstance(aim, dict):
+            print("aim: " + ", ".join(f"{k} {aim[k]}" for k in (
+                "requests", "granted", "refused", "deviations_kept", "revoked", "revoke_failed",
+                "unreserved_entries", "no_foe_grants")))

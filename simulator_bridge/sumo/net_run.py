@@ -31,6 +31,9 @@ ratio (HBEFA4 ``PC_petrol_Euro-4`` burns about 3x the paper's small car: 0.58 ag
   by its profile; so does a vehicle of a phased movement that the car-following rule braked,
   or that stood still, before its stop line (it has lost its slot; ``off_slot``). The summary
   counts both and their waits (``fallback``).
+  ``aim``: every vehicle driven by :class:`~simulator_bridge.sumo.net_aim.NetAimControl` (AIM
+  drivers reserving each junction's conflict zones first come, first served from the bundled
+  plant's manager, the design gap g between foe reservations; ``aim`` block of the summary).
 * **Safety**: SUMO's collisions (junctions checked) and teleports; our monitors
   (:class:`~simulator_bridge.evaluation.net_safety.NetSafetyMonitor`): headway violations,
   collisions and
@@ -154,26 +157,9 @@ def run_net(
             EnergyLosses(dem.n, dt, SMALL_HATCHBACK_1L2, SMALL_CAR_1L2_GASOLINE_LINE),
             n_steps=int(math.ceil(t_end / dt)),
         )
-        gate: FallbackYield | None = None
-        aim_report: dict[str, object] | None = None
         stops = StopAndHopAccumulator(dem.n, dem.routes.shape[1], dt)
         slots = SlotTally()
-
-        def counted(control: Control) -> Control:
-            return counting_stops(control, stops, lambda ids: plant.hop[ids])
-
-        if controller == "kuramoto":
-            ctl = NetKuramotoControl(d, scenario, plant, slots)
-            gate = ctl.gate
-            ep.run(counted(ctl), forget=ctl.forget, t_end_s=t_end)
-        elif controller == "aim":
-            from simulator_bridge.sumo.net_aim import NetAimControl
-
-            aim = NetAimControl(d, scenario, plant)
-            ep.run(counted(aim), forget=aim.forget, t_end_s=t_end)
-            aim_report = aim.report()
-        else:
-            ep.run(counted(lambda obs, step: Command()), t_end_s=t_end)
+        gate, aim_report = _drive(controller, d, scenario, plant, ep, stops, slots, t_end)
         teleports, collisions = plant.teleports, len(plant.collision_pairs)
     finally:
         mod.close()
@@ -200,6 +186,30 @@ def run_net(
     if plant.controlled is not None:
         out["vehicles_not_driven"] = int((~plant.controlled).sum())
     return res, out
+
+
+def _drive(
+    controller: str, d: RoadDesign, scenario: Scenario, plant: NetSumoPlant, ep: Episode,
+    stops: StopAndHopAccumulator, slots: SlotTally, t_end: float,
+) -> tuple[FallbackYield | None, dict[str, object] | None]:
+    """Step the episode under ``controller``; the yield rule (``kuramoto``) and the AIM
+    counters (``aim``), None for the others."""
+
+    def counted(control: Control) -> Control:
+        return counting_stops(control, stops, lambda ids: plant.hop[ids])
+
+    if controller == "kuramoto":
+        ctl = NetKuramotoControl(d, scenario, plant, slots)
+        ep.run(counted(ctl), forget=ctl.forget, t_end_s=t_end)
+        return ctl.gate, None
+    if controller == "aim":
+        from simulator_bridge.sumo.net_aim import NetAimControl
+
+        aim = NetAimControl(d, scenario, plant)
+        ep.run(counted(aim), forget=aim.forget, t_end_s=t_end)
+        return None, aim.report()
+    ep.run(counted(lambda obs, step: Command()), t_end_s=t_end)
+    return None, None
 
 
 def _monitor(plant: NetSumoPlant, d: RoadDesign, scenario: Scenario) -> NetSafetyMonitor:

@@ -4,7 +4,7 @@
 (SUMO's vehicles in our segment frame, leaders by the bundled plant's rule; one SUMO step per
 ``apply``); :mod:`simulator_bridge.sumo.session` starts and finishes a run around it.
 
-Two controllers:
+The controllers:
 
 * ``baseline``: SUMO's own Krauss drivers under the exported fixed-time programs (the bundled
   baseline's plan, :func:`simulator_bridge.runs.tune_baseline.baseline_signal_plan`); ``apply()``
@@ -17,6 +17,13 @@ vehicle
   (triple integrator) to the speed at the end of the step, applied with
   ``vehicle.setSpeed`` under ``speedMode 0`` (SUMO's safe-speed, acceleration bounds and
   right-of-way checks all off: safety is the controller's, SUMO only detects collisions).
+
+* ``aim``: the reservation competitor of the bundled plant
+  (:mod:`simulator_bridge.competitors.aim_control`: FCFS reservation of the boxes' tiles in the
+  style of Dresner & Stone, buffers keeping the design gap g, the same supervisor) drives every
+  vehicle through the same bridge as ``kuramoto`` (lights off, speedMode 0); its counters are
+  ``runs.aim.aim``. On an imported network (``--net``) it is
+  :class:`simulator_bridge.sumo.net_aim.NetAimControl`.
 
 Metrics: per-vehicle travel time (SUMO arrival minus our demand's arrival, so SUMO's insertion
 backlog counts like our entry queue), our fuel model (:func:`simulator_bridge.plant.fuel.
