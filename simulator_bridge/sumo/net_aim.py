@@ -208,7 +208,7 @@ class NetAimControl:
         for k in range(n):
             self._follow(obs, k, jerk, planned)
         if self.kept:
-            self._amend_kept(obs)
+            self._amend_kept(obs, planned)
         cands = [k for k in range(n) if not planned[k] and self._wants(obs, k)]
         cands.sort(key=lambda k: (self.first_request_s.setdefault(int(obs.ids[k]), obs.t_s),
                                   int(obs.ids[k])))
@@ -372,7 +372,7 @@ class NetAimControl:
                 return False
         return True
 
-    def _amend_kept(self, obs: Observation) -> None:
+    def _amend_kept(self, obs: Observation, planned: BoolArray) -> None:
         """Every vehicle off its plan too late to stop holds, until its body has left the
         junction, the union of its reservation and its forecast passage; conflicting holders
         that can still stop are revoked, the others counted (``revoke_failed``)."""
@@ -397,9 +397,10 @@ class NetAimControl:
             times = obs.t_s + p.dt_s * np.arange(q.size)
             arrival = float(np.interp(0.0, q, times)) if q[0] < 0.0 else obs.t_s
             for other in self.manager.amend(vid, move, times, q, arrival):
-                self._revoke(obs, row_of.get(other), other, vid)
+                self._revoke(obs, row_of.get(other), other, vid, planned)
 
-    def _revoke(self, obs: Observation, k: int | None, vid: int, by: int) -> None:
+    def _revoke(self, obs: Observation, k: int | None, vid: int, by: int,
+                planned: BoolArray) -> None:
         """Take ``vid``'s reservation back (it conflicts with ``by``'s amended one) if it can
         still stop before its hold point; else count the pair once (``revoke_failed``)."""
         pl = self.plans.get(vid)
@@ -418,15 +419,19 @@ class NetAimControl:
         self.granted.pop(vid, None)
         self.next_request_s[vid] = obs.t_s + p.retry_s
         self.counters["revoked"] += 1
+        planned[k] = False  # this step already: held, the law of a vehicle without a plan
 
     def _count_unreserved(self, obs: Observation) -> None:
-        """A vehicle past its hold point without a reservation of that junction (the hold
+        """A vehicle past its line (or first zone) without a reservation of that junction (the hold
         failed): counted, and a reservation of its forecast passage is forced in so the later
         requests keep g to it."""
         for k in range(obs.ids.size):
             mn = self._next_move(obs, k)
             vid = int(obs.ids[k])
-            if mn < 0 or float(obs.s_m[k]) <= self.hold_m[mn] or vid in self.kept:
+            # past the line or its first zone (the hold point plus the hold margin; a held
+            # vehicle creeps up to its hold point itself)
+            if mn < 0 or vid in self.kept or float(obs.s_m[k]) <= (
+                    self.hold_m[mn] + self.p.hold_margin_m):
                 continue
             if self.granted.get(vid) != mn:
                 self.counters["unreserved_entries"] += 1
