@@ -27,7 +27,7 @@ that reserve their passage through every junction from an AIM-style intersection
   body has left the junction is amended every step to cover its forecast passage as well; a
   conflicting reservation whose holder can still stop is revoked (``revoked``), the others are
   counted (``revoke_failed``).
-* **Safety**: the car-following rule (:func:`simulator_bridge.sumo.net_kuramoto`'s, the
+* **Safety**: the car-following rule (:func:`simulator_bridge.sumo.net_kuramoto.car_following`, the
   stopping invariant towards the leader) over every command; the run's monitors
   (:class:`simulator_bridge.evaluation.net_safety.NetSafetyMonitor`, SUMO's collisions, the SSM
   device) as for every controller. A movement without a foe has no zone to reserve: its request
@@ -59,7 +59,7 @@ from simulator_bridge.competitors.aim_predict import Motion, invariant_ok
 from simulator_bridge.evaluation.episode import Command
 from simulator_bridge.plant.grid import Observation
 from simulator_bridge.sumo.aim_zones import ZoneMap
-from simulator_bridge.sumo.net_kuramoto import _car_following
+from simulator_bridge.sumo.net_kuramoto import car_following
 from simulator_bridge.sumo.net_plant import NetSumoPlant
 
 __all__ = ["NetAimControl", "NetPlan", "euler_rollout"]
@@ -229,7 +229,7 @@ class NetAimControl:
                         p.jerk_max_mps3)
             jerk[free] = u[free]
         state = np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2])
-        out, _braked = _car_following(state, jerk, obs.leader, obs.leader_s_m, hold, self.sup,
+        out, _braked = car_following(state, jerk, obs.leader, obs.leader_s_m, hold, self.sup,
                                       p.dt_s)
         self._count_unreserved(obs)
         return Command(jerk_mps3=out)

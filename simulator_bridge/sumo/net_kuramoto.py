@@ -31,7 +31,8 @@ from simulator_bridge.sumo.config import SumoExportConfig
 from simulator_bridge.sumo.lane_graph import lane_edge
 from simulator_bridge.sumo.net_plant import NetSumoPlant, served_movements
 
-__all__ = ["CANDIDATE_RANGE_M", "YIELD_HORIZON_S", "NetKuramotoControl", "latest_accel_mps2"]
+__all__ = ["CANDIDATE_RANGE_M", "YIELD_HORIZON_S", "NetKuramotoControl", "car_following",
+           "latest_accel_mps2"]
 
 #: A held fallback vehicle is considered for release from this far before its stop line [m].
 CANDIDATE_RANGE_M = 30.0
@@ -118,7 +119,7 @@ class NetKuramotoControl:
             self.plant.ignored_by_others(obs.ids[np.isfinite(hold)].tolist())
         if cross.any():
             jerk[cross] = crossing_jerk(obs.v_mps[cross], obs.a_mps2[cross], self.yp)
-        jerk, braked = _car_following(state, jerk, obs.leader, obs.leader_s_m, hold, self.sup,
+        jerk, braked = car_following(state, jerk, obs.leader, obs.leader_s_m, hold, self.sup,
                                       self.dt)
         self._mark_off_slot(obs, braked, cross, hold)
         r, _ = order_parameter(out.theta_rad)
@@ -308,7 +309,7 @@ def latest_accel_mps2(a_mps2: float, sumo_decel_mps2: float | None) -> float:
     return min(a_mps2, -abs(sumo_decel_mps2))
 
 
-def _car_following(
+def car_following(
     state: np.ndarray, jerk: np.ndarray, leader: np.ndarray, lead_s: np.ndarray,
     hold_m: np.ndarray, p: SupervisorParams, dt: float,
 ) -> tuple[np.ndarray, np.ndarray]:
