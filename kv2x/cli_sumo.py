@@ -485,3 +485,5 @@ def _add_comparison(
         summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
     if "kuramoto" in runs and best is not None:
         summary["reduction_vs_best"] = reductions_vs(runs, best)  # type: ignore[arg-type]
+    if "kuramoto" in runs and "aim" in runs:
+        summary["reduction_vs_aim"] = reductions_vs(runs, "aim")  # type: ignore[arg-type]

@@ -113,6 +113,10 @@ def _net_summary(d: RoadDesign, scenario: Scenario, net: str, rate: float,
     }
     if "kuramoto" in runs and "baseline" in runs:
         summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
+    if "kuramoto" in runs and "aim" in runs:
+        from simulator_bridge.evaluation.compare import reductions_vs
+
+        summary["reduction_vs_aim"] = reductions_vs(runs, "aim")  # type: ignore[arg-type]
     summary["notes"] = [
         "Routes take the movement served by phase, or with demand.right_turn_share a fallback "
         "movement; under Kuramoto a vehicle on a fallback movement yields at its stop line to "
