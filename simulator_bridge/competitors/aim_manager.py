@@ -19,6 +19,11 @@ A trajectory (front progress at increasing times, non-decreasing) then touches t
 last sample time before ``q_in`` to the first sample time after ``q_out``: conservative to the
 trajectory's sampling.
 
+The manager itself (:class:`ReservationManager`, with :func:`movement_intervals`) needs only a
+:class:`ResourceMap`: per movement its box, approach and resources with their front-progress
+ranges. :class:`TileMap` is the bundled grid's; a SUMO network's conflict zones are another
+(:class:`simulator_bridge.sumo.aim_zones.ZoneMap`), so one FCFS core serves both plants.
+
 Conflicts: reservations of different approaches of one box (the grid's boxes have two; their
 movements cross or merge inside the box) conflict on a tile they both touch. Two vehicles of one
 approach share a lane and are kept apart by the car-following rule (:mod:`agent.safety.supervisor`),
