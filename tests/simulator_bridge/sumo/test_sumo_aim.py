@@ -37,13 +37,14 @@ def test_aim_on_the_random_network_is_collision_free_and_keeps_g(tmp_path: Path)
     net = example_net("rand-seed11")
     d = net_design(sc, str(net), "single")
     _res, out = run_net(d, sc, net, controller="aim", rate_veh_h=600.0, out_dir=tmp_path)
-    assert out["vehicles_total"] > 50
+    total = out["vehicles_total"]
+    assert isinstance(total, int) and total > 50
     assert out["collisions"] == 0 and out["monitor_collisions"] == 0
     assert out["conflicts"] == 0 and out["headway_violations"] == 0
     assert out["teleports"] == 0
     assert out["vehicles_finished"] == out["vehicles_total"]
     pet = out["pet_s_min"]
-    assert pet is None or pet >= d.safety_gap_s
+    assert pet is None or (isinstance(pet, float) and pet >= d.safety_gap_s)
     aim = out["aim"]
     assert isinstance(aim, dict) and aim["granted"] > 0 and aim["revoke_failed"] == 0
 
@@ -52,7 +53,8 @@ def test_aim_on_the_sumo_grid_is_collision_free(tmp_path: Path) -> None:
     sc = _short("paper-safe", 60.0, 5, 600.0)
     run = run_sumo(sc, "aim", tmp_path)
     out = summarize_sumo(run)
-    assert out["vehicles_total"] > 30
+    total = out["vehicles_total"]
+    assert isinstance(total, int) and total > 30
     assert out["collisions"] == 0 and out["monitor_collisions"] == 0
     assert out["conflicts"] == 0 and out["headway_violations"] == 0
     assert out["teleports"] == 0
