@@ -31,6 +31,9 @@ ratio (HBEFA4 ``PC_petrol_Euro-4`` burns about 3x the paper's small car: 0.58 ag
   by its profile; so does a vehicle of a phased movement that the car-following rule braked,
   or that stood still, before its stop line (it has lost its slot; ``off_slot``). The summary
   counts both and their waits (``fallback``).
+  ``aim``: every vehicle driven by :class:`~simulator_bridge.sumo.net_aim.NetAimControl` (AIM
+  drivers reserving each junction's conflict zones first come, first served from the bundled
+  plant's manager, the design gap g between foe reservations; ``aim`` block of the summary).
 * **Safety**: SUMO's collisions (junctions checked) and teleports; our monitors
   (:class:`~simulator_bridge.evaluation.net_safety.NetSafetyMonitor`): headway violations,
   collisions and
@@ -129,8 +132,8 @@ def run_net(
     ``controlled`` (per demand vehicle; None: all) names the vehicles the method may drive
     (:func:`_driven`); the others are SUMO's drivers in mixed traffic (:func:`_take_over`).
     ``route_stops``: per demand vehicle, its stops (SUMO's vehroute attributes)."""
-    if controller not in ("kuramoto", "baseline"):
-        raise ValueError(f"controller {controller!r}: expected kuramoto or baseline")
+    if controller not in ("kuramoto", "baseline", "aim"):
+        raise ValueError(f"controller {controller!r}: expected kuramoto, baseline or aim")
     t0 = time.perf_counter()
     dt = scenario.sim.dt_s
     dm = scenario.demand
@@ -147,26 +150,16 @@ def run_net(
             mod, d, dem, dt, d.params.speed_mps, NET_VTYPE, type_ids=type_ids,
             nominal_length_m=scenario.vehicle.length_m if type_ids is not None else None,
             stops=route_stops)
-        if controller == "kuramoto":
+        if controller in ("kuramoto", "aim"):
             _take_over(plant, mod, scenario, d, controlled)
         ep = Episode(
             plant, _monitor(plant, d, scenario),
             EnergyLosses(dem.n, dt, SMALL_HATCHBACK_1L2, SMALL_CAR_1L2_GASOLINE_LINE),
             n_steps=int(math.ceil(t_end / dt)),
         )
-        gate: FallbackYield | None = None
         stops = StopAndHopAccumulator(dem.n, dem.routes.shape[1], dt)
         slots = SlotTally()
-
-        def counted(control: Control) -> Control:
-            return counting_stops(control, stops, lambda ids: plant.hop[ids])
-
-        if controller == "kuramoto":
-            ctl = NetKuramotoControl(d, scenario, plant, slots)
-            gate = ctl.gate
-            ep.run(counted(ctl), forget=ctl.forget, t_end_s=t_end)
-        else:
-            ep.run(counted(lambda obs, step: Command()), t_end_s=t_end)
+        gate, aim_report = _drive(controller, d, scenario, plant, ep, stops, slots, t_end)
         teleports, collisions = plant.teleports, len(plant.collision_pairs)
     finally:
         mod.close()
@@ -188,9 +181,35 @@ def run_net(
     out["sumo_fuel_idle_gps"] = idle_gps
     out["sumo_fuel_ratio_to_model"] = _fuel_ratio(res, out["sumo_fuel_g_mean"])
     out.update({"fallback": _fallback_block(d, dem, gate), "teleports": teleports})
+    if aim_report is not None:
+        out["aim"] = aim_report
     if plant.controlled is not None:
         out["vehicles_not_driven"] = int((~plant.controlled).sum())
     return res, out
+
+
+def _drive(
+    controller: str, d: RoadDesign, scenario: Scenario, plant: NetSumoPlant, ep: Episode,
+    stops: StopAndHopAccumulator, slots: SlotTally, t_end: float,
+) -> tuple[FallbackYield | None, dict[str, object] | None]:
+    """Step the episode under ``controller``; the yield rule (``kuramoto``) and the AIM
+    counters (``aim``), None for the others."""
+
+    def counted(control: Control) -> Control:
+        return counting_stops(control, stops, lambda ids: plant.hop[ids])
+
+    if controller == "kuramoto":
+        ctl = NetKuramotoControl(d, scenario, plant, slots)
+        ep.run(counted(ctl), forget=ctl.forget, t_end_s=t_end)
+        return ctl.gate, None
+    if controller == "aim":
+        from simulator_bridge.sumo.net_aim import NetAimControl
+
+        aim = NetAimControl(d, scenario, plant)
+        ep.run(counted(aim), forget=aim.forget, t_end_s=t_end)
+        return None, aim.report()
+    ep.run(counted(lambda obs, step: Command()), t_end_s=t_end)
+    return None, None
 
 
 def _monitor(plant: NetSumoPlant, d: RoadDesign, scenario: Scenario) -> NetSafetyMonitor:

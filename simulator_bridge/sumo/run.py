@@ -4,7 +4,7 @@
 (SUMO's vehicles in our segment frame, leaders by the bundled plant's rule; one SUMO step per
 ``apply``); :mod:`simulator_bridge.sumo.session` starts and finishes a run around it.
 
-Two controllers:
+The controllers:
 
 * ``baseline``: SUMO's own Krauss drivers under the exported fixed-time programs (the bundled
   baseline's plan, :func:`simulator_bridge.runs.tune_baseline.baseline_signal_plan`); ``apply()``
@@ -17,6 +17,13 @@ vehicle
   (triple integrator) to the speed at the end of the step, applied with
   ``vehicle.setSpeed`` under ``speedMode 0`` (SUMO's safe-speed, acceleration bounds and
   right-of-way checks all off: safety is the controller's, SUMO only detects collisions).
+
+* ``aim``: the reservation competitor of the bundled plant
+  (:mod:`simulator_bridge.competitors.aim_control`: FCFS reservation of the boxes' tiles in the
+  style of Dresner & Stone, buffers keeping the design gap g, the same supervisor) drives every
+  vehicle through the same bridge as ``kuramoto`` (lights off, speedMode 0); its counters are
+  ``runs.aim.aim``. On an imported network (``--net``) it is
+  :class:`simulator_bridge.sumo.net_aim.NetAimControl`.
 
 Metrics: per-vehicle travel time (SUMO arrival minus our demand's arrival, so SUMO's insertion
 backlog counts like our entry queue), our fuel model (:func:`simulator_bridge.plant.fuel.
@@ -50,13 +57,14 @@ from simulator_bridge.runs.simulate import (
 from simulator_bridge.sumo.session import (
     SessionOptions,
     SumoRunResult,
+    SumoSession,
     finish_session,
     raise_speed_limits,
     start_session,
 )
 from simulator_bridge.sumo.tls import ACTUATED_PROGRAM
 
-SUMO_CONTROLLERS = ("baseline", "actuated", "kuramoto")
+SUMO_CONTROLLERS = ("baseline", "actuated", "kuramoto", "aim")
 
 
 def run_sumo(
@@ -110,12 +118,35 @@ def run_sumo(
                 kuramoto_control(kur, supervisor=sup), forget=forget, progress=progress,
                 t_end_s=ss.t_end_s,
             )
+        elif controller == "aim":
+            _run_aim(ss, scenario, progress)
         else:  # SUMO's own drivers: no commands
             ss.episode.run(lambda obs, step: Command(), progress=progress, t_end_s=ss.t_end_s)
     except BaseException:
         mod.close()
         raise
-    return finish_session(ss, with_paths=kur is not None)
+    out = finish_session(ss, with_paths=kur is not None)
+    if controller == "aim":
+        out.result.extra["aim"] = ss.extra.get("aim", {})
+    return out
+
+
+def _run_aim(ss: SumoSession, scenario: Scenario,
+             progress: Callable[[float, float], None] | None) -> None:
+    """``aim`` on the SUMO grid: the bundled plant's AIM drivers and intersection manager
+    (:func:`simulator_bridge.competitors.aim_control.aim_controller`, tiles of the grid's boxes,
+    buffers keeping the design gap g) drive every vehicle through the same bridge as Kuramoto's
+    (speedMode 0, lights off, the tracker's top speed); their counters go to ``extra.aim``."""
+    from simulator_bridge.competitors.aim_control import aim_control, aim_controller
+
+    mod, plant = ss.backend, ss.plant
+    plant.external_control = True
+    for tls in mod.trafficlight.getIDList():
+        mod.trafficlight.setProgram(tls, "off")  # unsignalised: the manager runs the boxes
+    raise_speed_limits(mod, factory_tracker_params(scenario).v_max_mps, vehicle_type=True)
+    aim = aim_controller(scenario, ss.design)
+    ss.episode.run(aim_control(aim), forget=aim.forget, progress=progress, t_end_s=ss.t_end_s)
+    ss.extra["aim"] = aim.report()
 
 
 def summarize_sumo(run: SumoRunResult) -> dict[str, object]:
