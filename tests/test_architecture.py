@@ -28,7 +28,7 @@ MAX_MODULE_LINES = 500
 LONG_FUNCTION_LINES = 80
 #: The functions over LONG_FUNCTION_LINES lines in package modules today (issue 20's target is
 #: 5): lower it as functions are split, never raise it.
-MAX_LONG_FUNCTIONS = 2
+MAX_LONG_FUNCTIONS = 0
 
 
 def module_name(path: Path) -> str:

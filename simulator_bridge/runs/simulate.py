@@ -12,13 +12,16 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from agent.arrays import FloatArray
 from agent.controller.factory import grid_controller
+from agent.controller.kuramoto import KuramotoController
 from agent.design.network_design import Design, design
+from agent.safety.supervisor import Supervisor
 from agent.safety.wave_slot_reservation import WaveSlotReservation
 from agent.scenario.model import Scenario
 from simulator_bridge.baselines.signal_plan import SignalPlan
@@ -46,7 +49,7 @@ from simulator_bridge.plant.fuel import (
     FuelModel,
     VehicleBodyParams,
 )
-from simulator_bridge.plant.grid import Observation, Plant
+from simulator_bridge.plant.grid import GridPlant, Observation, Plant
 from simulator_bridge.runs.kuramoto_episode import (
     SlotTally,
     attach_slot_reservation,
@@ -125,74 +128,131 @@ def run(
     )
     stops = StopAndHopAccumulator(dem.n, dem.routes.shape[1], dt)
     slots = SlotTally()
-    extra: dict[str, object] = {}
-
-    def counted(control: Control) -> Control:
-        return counting_stops(control, stops, lambda ids: plant.hop[ids])
-
+    ctx = _Drive(scenario, dsg, dsg_run, dem, plant, ep, stops, slots, progress, t_end)
     if controller == "kuramoto":
-        kur, sup = grid_controller(scenario, dsg)
-        meter = scenario_entry_meter(scenario, dsg)
-        plant.entry_gate = None if meter is None else meter.open
-        reservation = attach_slot_reservation(plant, scenario, dsg, dem)
-        lag = plant.entry_link.take_phase_lag if plant.entry_link is not None else None
-        ctrl = counted(kuramoto_control(kur, slots, sup, meter, reservation, lag))
+        extra = _drive_kuramoto(ctx)
+    elif controller == "kuramoto-slots":
+        extra = _drive_kuramoto_slots(ctx, wave_tap)
+    elif controller == "aim":
+        extra = _drive_aim(ctx)
+    else:
+        extra = _drive_humans(ctx, controller, plan, plan_cache_dir)
+    return _result(ctx, controller, extra, t0)
+
+
+@dataclass
+class _Drive:
+    """What one run's controller branch drives and reports into (:func:`run`)."""
+
+    scenario: Scenario
+    dsg: Design
+    dsg_run: Design
+    dem: Demand
+    plant: GridPlant
+    ep: Episode
+    stops: StopAndHopAccumulator
+    slots: SlotTally
+    progress: Callable[[float, float], None] | None
+    t_end: float
+
+    def counted(self, control: Control) -> Control:
+        """``control`` with every observed vehicle's stops and hops counted first."""
+        plant = self.plant
+        return counting_stops(control, self.stops, lambda ids: plant.hop[ids])
+
+    def lag(self) -> Callable[[int], float] | None:
+        """The entry links' phase lag of a just admitted vehicle (None without links)."""
+        link = self.plant.entry_link
+        return link.take_phase_lag if link is not None else None
+
+    def run_kuramoto(
+        self, ctrl: Control, kur: KuramotoController, sup: Supervisor | None,
+        also: Callable[[int], None] | None = None,
+    ) -> dict[str, object]:
+        """Run the episode under a Kuramoto callback; a left vehicle is forgotten by ``kur``,
+        ``sup`` and ``also``; the supervisor's report if any."""
 
         def forget(vid: int) -> None:
             kur.forget(vid)
+            if also is not None:
+                also(vid)
             if sup is not None:
                 sup.forget(vid)
 
-        ep.run(ctrl, forget=forget, progress=progress, t_end_s=t_end)
-        if sup is not None:
-            extra["supervisor"] = sup.report.as_dict()
-        if reservation is not None:
-            extra["slot_reservation"] = reservation.report()
-        if meter is not None:
-            extra["entry_meter"] = {"closed_entry_steps": meter.closed_entry_steps}
-    elif controller == "kuramoto-slots":
-        kur, sup = grid_controller(scenario, dsg_run)
-        wave = wave_slot_reservation(scenario, dsg_run)
-        plant.entry_gate_vehicle = lambda v, t: wave.admit(
-            v, dem.routes[v], dem.route_moves[v], t
-        )
-        lag = plant.entry_link.take_phase_lag if plant.entry_link is not None else None
-        ctrl = counted(kuramoto_control(kur, slots, sup, None, wave, lag))
-        if wave_tap is not None:
-            ctrl = wave_tap(wave, ctrl)
+        self.ep.run(ctrl, forget=forget, progress=self.progress, t_end_s=self.t_end)
+        return {} if sup is None else {"supervisor": sup.report.as_dict()}
 
-        def forget_slots(vid: int) -> None:
-            kur.forget(vid)
-            wave.forget(vid)
-            if sup is not None:
-                sup.forget(vid)
 
-        ep.run(ctrl, forget=forget_slots, progress=progress, t_end_s=t_end)
-        if sup is not None:
-            extra["supervisor"] = sup.report.as_dict()
-        extra["slot_reservation"] = wave.report()
-    elif controller == "aim":
-        from simulator_bridge.competitors.aim_control import aim_control, aim_controller
+def _drive_kuramoto(ctx: _Drive) -> dict[str, object]:
+    """The paper's method with the scenario's protections (meter, route slot reservation)."""
+    scenario, dsg, plant = ctx.scenario, ctx.dsg, ctx.plant
+    kur, sup = grid_controller(scenario, dsg)
+    meter = scenario_entry_meter(scenario, dsg)
+    plant.entry_gate = None if meter is None else meter.open
+    reservation = attach_slot_reservation(plant, scenario, dsg, ctx.dem)
+    ctrl = ctx.counted(kuramoto_control(kur, ctx.slots, sup, meter, reservation, ctx.lag()))
+    extra = ctx.run_kuramoto(ctrl, kur, sup)
+    if reservation is not None:
+        extra["slot_reservation"] = reservation.report()
+    if meter is not None:
+        extra["entry_meter"] = {"closed_entry_steps": meter.closed_entry_steps}
+    return extra
 
-        aim = aim_controller(scenario, dsg)
-        ep.run(counted(aim_control(aim)), forget=aim.forget, progress=progress, t_end_s=t_end)
-        extra["aim"] = aim.report()
-    else:
-        from simulator_bridge.baselines.drivers import human_controller
 
-        if controller == "baseline" and plan is None:
-            plan = scenario_baseline_plan(scenario, plan_cache_dir, evaluation=True)
-        base, human_extra = human_controller(
-            scenario, controller, dsg, dem, plan=plan  # type: ignore[arg-type]
-        )
+def _drive_kuramoto_slots(
+    ctx: _Drive, wave_tap: Callable[[WaveSlotReservation, Control], Control] | None
+) -> dict[str, object]:
+    """``kuramoto-slots``: the half-wave clock, its scheduler gating the entries."""
+    dem = ctx.dem
+    kur, sup = grid_controller(ctx.scenario, ctx.dsg_run)
+    wave = wave_slot_reservation(ctx.scenario, ctx.dsg_run)
+    ctx.plant.entry_gate_vehicle = lambda v, t: wave.admit(
+        v, dem.routes[v], dem.route_moves[v], t
+    )
+    ctrl = ctx.counted(kuramoto_control(kur, ctx.slots, sup, None, wave, ctx.lag()))
+    if wave_tap is not None:
+        ctrl = wave_tap(wave, ctrl)
+    extra = ctx.run_kuramoto(ctrl, kur, sup, also=wave.forget)
+    extra["slot_reservation"] = wave.report()
+    return extra
 
-        def drive(obs: Observation, step: int) -> Command:
-            if not obs.ids.size:
-                return Command(jerk_mps3=np.zeros(0))
-            return Command(accel_mps2=base.step(obs))
 
-        ep.run(counted(drive), forget=base.forget, progress=progress, t_end_s=t_end)
-        extra = human_extra()
+def _drive_aim(ctx: _Drive) -> dict[str, object]:
+    """The reservation competitor (:mod:`simulator_bridge.competitors.aim_control`)."""
+    from simulator_bridge.competitors.aim_control import aim_control, aim_controller
+
+    aim = aim_controller(ctx.scenario, ctx.dsg)
+    ctx.ep.run(ctx.counted(aim_control(aim)), forget=aim.forget, progress=ctx.progress,
+               t_end_s=ctx.t_end)
+    return {"aim": aim.report()}
+
+
+def _drive_humans(
+    ctx: _Drive, controller: str, plan: object | None, plan_cache_dir: str | None
+) -> dict[str, object]:
+    """The human drivers of ``baseline`` (its tuned signal plan) or ``actuated``."""
+    from simulator_bridge.baselines.drivers import human_controller
+
+    if controller == "baseline" and plan is None:
+        plan = scenario_baseline_plan(ctx.scenario, plan_cache_dir, evaluation=True)
+    base, human_extra = human_controller(
+        ctx.scenario, controller, ctx.dsg, ctx.dem, plan=plan  # type: ignore[arg-type]
+    )
+
+    def drive(obs: Observation, step: int) -> Command:
+        if not obs.ids.size:
+            return Command(jerk_mps3=np.zeros(0))
+        return Command(accel_mps2=base.step(obs))
+
+    ctx.ep.run(ctx.counted(drive), forget=base.forget, progress=ctx.progress, t_end_s=ctx.t_end)
+    return human_extra()
+
+
+def _result(ctx: _Drive, controller: str, extra: dict[str, object], t0: float) -> RunResult:
+    """The run's result at the common boundary: the entry links' queueing fuel, braking and
+    spill-back waits added, the unfinished vehicles' remaining routes, the stop counts."""
+    plant, ep, dem, dsg = ctx.plant, ctx.ep, ctx.dem, ctx.dsg
+    net = dsg.network
     idle_wait_s = grid_entry_wait_s(plant, dem.arrival_s)
     link = plant.entry_link.result(dem.arrival_s) if plant.entry_link is not None else None
     if link is not None:  # the link's queueing fuel and braking; its spill-back waits idling
@@ -202,7 +262,7 @@ def run(
     res = episode_result(
         ep,
         controller=controller,
-        scenario=scenario,
+        scenario=ctx.scenario,
         design=dsg,
         demand=dem,
         exit_s=plant.t_exit.copy(),
@@ -215,11 +275,12 @@ def run(
         dem.routes, dem.route_moves, plant.hop, plant.x[:, 0], net.length_m, net.move_length_m
     )
     res.end_speed_mps = plant.x[:, 1].copy()
+    stops = ctx.stops
     res.stops = stops.stops
     res.stopped_s = stops.stopped_s
     res.hop_time_s = stops.hop_time_s
-    res.slot_misses = slots.misses
-    res.slot_miss_vehicles = len(slots.vehicles)
+    res.slot_misses = ctx.slots.misses
+    res.slot_miss_vehicles = len(ctx.slots.vehicles)
     res.extra = extra
     if link is not None and plant.entry_link is not None:
         res.entry_free_s = link.free_s
