@@ -36,18 +36,24 @@ def _mark_or_unknown(t_s: float) -> TimeMark:
     return to_time_mark(t_s) if math.isfinite(t_s) else TIME_MARK_UNKNOWN
 
 
-def _movement_state(events: Sequence[ScheduledEvent], name: str, cycle_s: float) -> MovementState:
+def movement_state(
+    events: Sequence[ScheduledEvent], name: str, cycle_s: float | None, offset_s: float = 0.0
+) -> MovementState:
+    """One movement's SPaT state from its scheduled events, their times shifted by
+    ``offset_s`` (the grant-derived SPaT: simulation to UTC time); with a cycle ``cycle_s``
+    each event's ``next_time`` is one cycle after its start (none without a cycle)."""
     out = []
     for ev in events:
+        nxt = None if cycle_s is None else _mark_or_unknown(ev.start_s + cycle_s)
         out.append(
             MovementEvent(
                 event_state=ev.state,
                 timing=TimeChangeDetails(
-                    start_time=_mark_or_unknown(ev.start_s),
-                    min_end_time=_mark_or_unknown(ev.end_min_s),
-                    max_end_time=_mark_or_unknown(ev.end_max_s),
-                    likely_time=_mark_or_unknown(ev.end_s),
-                    next_time=_mark_or_unknown(ev.start_s + cycle_s),
+                    start_time=_mark_or_unknown(ev.start_s + offset_s),
+                    min_end_time=_mark_or_unknown(ev.end_min_s + offset_s),
+                    max_end_time=_mark_or_unknown(ev.end_max_s + offset_s),
+                    likely_time=_mark_or_unknown(ev.end_s + offset_s),
+                    next_time=nxt,
                 ),
             )
         )
@@ -87,7 +93,7 @@ def build_spat(
     for spec in specs:
         schedule = intersection_schedule(spec, timing, psi_rad, now_utc_s, band_s=band_s)
         states = tuple(
-            _movement_state(schedule[g.signal_group_id], g.approach, timing.cycle_s)
+            movement_state(schedule[g.signal_group_id], g.approach, timing.cycle_s)
             for g in spec.signal_groups
         )
         intersections.append(_intersection_state(spec, revision, NORMAL_STATUS, moy, ts, states))

@@ -22,15 +22,12 @@ from agent.wire.spat_model import (
     FAILSAFE_STATUS,
     NORMAL_STATUS,
     IntersectionState,
-    MovementEvent,
-    MovementState,
     SpatMessage,
-    TimeChangeDetails,
     dsecond,
     minute_of_year,
 )
 from infrastructure.spat.audit import SpatAudit
-from infrastructure.spat.build import _intersection_state, _mark_or_unknown, failsafe_spat
+from infrastructure.spat.build import _intersection_state, failsafe_spat, movement_state
 from infrastructure.spat.check import ConflictingGreensError, assert_no_conflicting_greens
 from infrastructure.spat.grant_commit import CommitCounts, current_windows, hold_committed
 from infrastructure.spat.grant_windows import (
@@ -47,27 +44,6 @@ from infrastructure.spat.windows import IntersectionSignalSpec, ScheduledEvent
 LOG = logging.getLogger("kv2x.spat")
 
 __all__ = ["GrantSpatBroadcaster", "build_grant_spat"]
-
-
-def _movement_state(
-    events: Sequence[ScheduledEvent], name: str, offset_s: float
-) -> MovementState:
-    out = []
-    for ev in events:
-        out.append(
-            MovementEvent(
-                event_state=ev.state,
-                timing=TimeChangeDetails(
-                    start_time=_mark_or_unknown(ev.start_s + offset_s),
-                    min_end_time=_mark_or_unknown(ev.end_min_s + offset_s),
-                    max_end_time=_mark_or_unknown(ev.end_max_s + offset_s),
-                    likely_time=_mark_or_unknown(ev.end_s + offset_s),
-                ),
-            )
-        )
-    return MovementState(
-        signal_group=events[0].signal_group_id, movement_name=name, state_time_speed=tuple(out)
-    )
 
 
 def build_grant_spat(
@@ -103,7 +79,7 @@ def _spat_of(
     utc = now_s + utc_offset_s
     moy, ts = minute_of_year(utc), dsecond(utc)
     states = tuple(
-        _movement_state(sched[g.signal_group_id], g.approach, utc_offset_s)
+        movement_state(sched[g.signal_group_id], g.approach, None, utc_offset_s)
         for g in spec.signal_groups
     )
     return SpatMessage(
