@@ -16,8 +16,9 @@ so that a step's commands can make it within the period; misses are counted.
 ``--controller kuramoto-slots`` runs the plant and every agent on the half-wave clock of
 ``kv2x simulate --controller kuramoto-slots``: the plant node hosts the half-wave slot scheduler
 (:mod:`simulator_bridge.plant_process.wave_grants`) at its entry gate and sends each vehicle
-its grants; the agents take their granted crests (:mod:`agent.onboard.crest_grants`). Not with
-``--secure`` yet (the fleet's ACL has no slot keys).
+its grants; the agents take their granted crests (:mod:`agent.onboard.crest_grants`). With
+``--secure`` the fleet's ACL lets each agent put only its own slot requests and the plant alone
+put grants, under its own name as the manager id (``--plant-id`` must stay ``plant``).
 
 ``--topology aggregate`` also starts the roadside aggregator (``python -m
 infrastructure.roadside.aggregator``, role ``roadside``) before the agents and stops it with the
@@ -95,6 +96,8 @@ __all__ = [
 
 LOG = logging.getLogger("kv2x.up")
 SECURITY_MTLS_ACL = "mTLS + ACL"
+PLANT_IDENTITY = "plant"
+"""The plant's identity in the fleet's PKI (:func:`infrastructure.security.fleet.make_fleet`)."""
 SECURITY_INSECURE = "insecure (plain TCP)"
 DEV_ONLY_NOTICE = "plain TCP without mTLS is for development only"
 """Logged once (WARNING) when ``kv2x up`` starts without ``--secure``."""
@@ -265,11 +268,14 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 def method_problem(cfg: UpConfig) -> str | None:
     """Why ``cfg``'s ``controller`` cannot run with its other settings (None: it can):
-    ``kuramoto-slots`` sends slot grants and requests, keys the fleet's ACL of ``--secure``
-    does not open yet (:mod:`infrastructure.security.acl`)."""
-    if cfg.controller == "kuramoto-slots" and cfg.secure:
-        return ("--controller kuramoto-slots with --secure: the fleet's ACL has no slot_grant/"
-                "slot_request keys yet; run it without --secure (loopback only)")
+    with ``--secure`` the fleet's ACL (:mod:`infrastructure.security.acl`) lets the plant
+    identity answer ``kuramoto-slots``' slot requests only under its own name (``plant``) as
+    the manager id, so ``--plant-id`` must be that name."""
+    plant_id = cfg.settings("plant")["plant_id"]
+    if cfg.controller == "kuramoto-slots" and cfg.secure and plant_id != PLANT_IDENTITY:
+        return (f"--controller kuramoto-slots with --secure: the fleet's ACL lets the plant "
+                f"send slot grants only under its identity's name {PLANT_IDENTITY!r} as the "
+                f"manager id, not --plant-id={plant_id!r}")
     return None
 
 

@@ -11,18 +11,36 @@ Policy (``default_permission: deny``; ``P = kv2x/<network>``):
 =============  ===========================================================================
 identity       may put (ingress)                     may subscribe to (and receive)
 =============  ===========================================================================
-vehicle-<v>    ``P/phase/*/<v>``, ``P/cmd/<v>``      ``P/state/<v>``, ``P/phase/**``,
-                                                     ``P/spat/**``, ``P/aggregate/**``,
-                                                     ``P/misbehaviour/*``, ``P/proxy/*``,
-                                                     ``P/etsi/**`` (SPATEM, MAPEM)
-plant          ``P/state/*``, ``P/misbehaviour/*``,  ``P/cmd/*``, ``P/phase/**``
-               ``P/proxy/*``
+vehicle-<v>    ``P/phase/*/<v>``, ``P/cmd/<v>``,     ``P/state/<v>``, ``P/phase/**``,
+               ``P/slot_request/*/<v>``,             ``P/spat/**``, ``P/aggregate/**``,
+               ``P/slot_confirm/*/<v>``,             ``P/misbehaviour/*``, ``P/proxy/*``,
+               ``P/slot_release/*/<v>``              ``P/etsi/**`` (SPATEM, MAPEM),
+                                                     ``P/slot_grant/*/<v>``,
+                                                     ``P/slot_deny/*/<v>``,
+                                                     ``P/slot_revoke/*/<v>``
+plant          ``P/state/*``, ``P/misbehaviour/*``,  ``P/cmd/*``, ``P/phase/**``,
+               ``P/proxy/*``, ``P/slot_grant/plant/*``  ``P/slot_request/plant/*``
 spat           ``P/spat/*``, ``P/etsi/*/*`` (and     ``P/phase/**``, ``P/aggregate/**``
                replies to queries on ``P/spat/**``,
                ``P/etsi/**``)
-rsu            ``P/aggregate/*`` (and the ``P/design``  ``P/phase/**``, ``P/spat/**``,
-               queryable)                            ``P/state/*``, ``P/misbehaviour/*``
+rsu            ``P/aggregate/*``,                    ``P/phase/**``, ``P/spat/**``,
+               ``P/slot_grant/*/*``,                 ``P/state/*``, ``P/misbehaviour/*``,
+               ``P/slot_deny/*/*``,                  ``P/slot_request/*/*``,
+               ``P/slot_revoke/*/*`` (and the        ``P/slot_confirm/*/*``,
+               ``P/design`` queryable)               ``P/slot_release/*/*``
 =============  ===========================================================================
+
+Slot keys are ``P/<kind>/<manager>/<vehicle>`` (:func:`agent.wire.slot_key`). A vehicle may
+send requests, confirms and releases only under its own vehicle id and hears only the answers
+(grants, denials, revocations) addressed to it; no vehicle may put an answer. The plant node
+(the half-wave scheduler of ``kuramoto-slots``, :mod:`simulator_bridge.plant_process.wave_grants`)
+sends only grants, only under its own name as the manager id (``plant``:
+``PlantConfig.plant_id`` must be the identity's name under the ACL), and hears only the
+requests to it (it neither denies nor revokes, nor takes confirms or releases: its grants are
+sent confirmed and dropped when the vehicle leaves). The roadside slot managers
+(``kv2x slots``, :mod:`infrastructure.slots.manager_node`) run as ``rsu``, the one roadside
+identity, which holds no per-manager name: it may answer under any manager id (and declare the
+managers' tokens ``P/alive/slots/*``).
 
 Everyone known may declare its own liveliness token ``P/alive/<role>/<id>`` (a vehicle only
 ``P/alive/agent/<v>``), watch ``P/alive/**``, query ``P/design``, ``P/spat/**`` and
@@ -44,6 +62,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from agent.runtime.process import Subcommand
+from agent.wire.keys import SLOT_TO_AGENT, SLOT_TO_MANAGER, KeyKind
 from infrastructure.security.fleet import Fleet, Identity, PkiError, Role, load_fleet, make_fleet
 
 __all__ = [
@@ -62,6 +81,8 @@ DEFAULT_PORT = 7447
 Mode = Literal["cert", "usrpwd"]
 
 _ALIVE_ROLE = {Role.VEHICLE: "agent", Role.PLANT: "plant", Role.SPAT: "spat", Role.RSU: "rsu"}
+SLOT_MANAGER_ALIVE_ROLE = "slots"
+"""The liveliness role of a roadside slot manager (``infrastructure.slots.manager_node``)."""
 
 
 def _rule(
@@ -84,6 +105,13 @@ def _serves(n: str, key_expr: str) -> list[dict[str, Any]]:
     ]
 
 
+def _slot_keys(
+    p: str, kinds: Sequence[KeyKind], manager: str, vehicle: str
+) -> list[str]:
+    """``P/<kind>/<manager>/<vehicle>`` for each slot ``kind`` (chunks may be ``*``)."""
+    return [f"{p}/{k.value}/{manager}/{vehicle}" for k in kinds]
+
+
 def _own_rules(ident: Identity, p: str) -> list[dict[str, Any]]:
     """Rules specific to one identity (what it may put, subscribe to and receive)."""
     n = ident.name
@@ -93,14 +121,19 @@ def _own_rules(ident: Identity, p: str) -> list[dict[str, Any]]:
     alive = f"{p}/alive/{_ALIVE_ROLE[ident.role]}/{v if ident.role is Role.VEHICLE else '*'}"
     rules = [_rule(f"{n}:token", ["liveliness_token"], ["ingress"], [alive])]
     if ident.role is Role.VEHICLE:
-        puts = [f"{p}/phase/*/{v}", f"{p}/cmd/{v}"]
+        assert v is not None
+        puts = [f"{p}/phase/*/{v}", f"{p}/cmd/{v}", *_slot_keys(p, SLOT_TO_MANAGER, "*", v)]
         subs = [f"{p}/state/{v}", f"{p}/phase/**", f"{p}/spat/**", f"{p}/aggregate/**",
-                f"{p}/misbehaviour/*", f"{p}/proxy/*", f"{p}/etsi/**"]
+                f"{p}/misbehaviour/*", f"{p}/proxy/*", f"{p}/etsi/**",
+                *_slot_keys(p, SLOT_TO_AGENT, "*", v)]
     elif ident.role is Role.PLANT:
         # the plant hosts the roadside misbehaviour detector and publishes the proxies of
-        # vehicles without their agent (only it perceives them): only it may put either
-        puts = [f"{p}/state/*", f"{p}/misbehaviour/*", f"{p}/proxy/*"]
-        subs = [f"{p}/cmd/*", f"{p}/phase/**"]
+        # vehicles without their agent (only it perceives them): only it may put either;
+        # it hosts kuramoto-slots' scheduler: answers under its own name as the manager id
+        # (grants out, requests in: nothing else of the slot family)
+        puts = [f"{p}/state/*", f"{p}/misbehaviour/*", f"{p}/proxy/*",
+                *_slot_keys(p, (KeyKind.SLOT_GRANT,), n, "*")]
+        subs = [f"{p}/cmd/*", f"{p}/phase/**", *_slot_keys(p, (KeyKind.SLOT_REQUEST,), n, "*")]
         # the plant serves the run's design (scenario + hash) that every process checks
         rules += _serves(n, f"{p}/design")
     elif ident.role is Role.SPAT:
@@ -108,10 +141,15 @@ def _own_rules(ident: Identity, p: str) -> list[dict[str, Any]]:
         subs = [f"{p}/phase/**", f"{p}/aggregate/**"]
         rules += _serves(n, f"{p}/spat/**") + _serves(f"{n}-etsi", f"{p}/etsi/**")
     else:  # RSU
-        puts = [f"{p}/aggregate/*"]
-        # the aggregator reads the plant's states for the step's active vehicles
-        subs = [f"{p}/phase/**", f"{p}/spat/**", f"{p}/state/*", f"{p}/misbehaviour/*"]
+        # the aggregator; the roadside slot managers (kv2x slots), under any manager id
+        puts = [f"{p}/aggregate/*", *_slot_keys(p, SLOT_TO_AGENT, "*", "*")]
+        # the aggregator reads the plant's states for the step's active vehicles (and a slot
+        # manager on the simulation clock the states' times)
+        subs = [f"{p}/phase/**", f"{p}/spat/**", f"{p}/state/*", f"{p}/misbehaviour/*",
+                *_slot_keys(p, SLOT_TO_MANAGER, "*", "*")]
         rules += _serves(n, f"{p}/design")
+        rules.append(_rule(f"{n}:slots-token", ["liveliness_token"], ["ingress"],
+                           [f"{p}/alive/{SLOT_MANAGER_ALIVE_ROLE}/*"]))
     rules.append(_rule(f"{n}:put", ["put", "delete"], ["ingress"], puts))
     rules.append(_rule(f"{n}:sub", ["declare_subscriber"], ["ingress"], subs))
     rules.append(_rule(f"{n}:rx", ["put", "delete"], ["egress"], subs))

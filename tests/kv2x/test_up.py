@@ -355,16 +355,25 @@ def test_up_settings_layer_flags_over_env_over_file(tmp_path: Path) -> None:
         up_config(p.parse_args(["--config-file", str(bad)]), {})
 
 
-def test_kuramoto_slots_is_refused_with_secure(tmp_path: Path) -> None:
-    """The fleet's ACL opens no slot keys yet: refused before any child starts, naming why."""
+def test_kuramoto_slots_with_secure_needs_the_plant_identitys_manager_id(tmp_path: Path) -> None:
+    """Under the fleet's ACL the plant sends slot grants only as manager ``plant`` (its
+    identity's name): another ``--plant-id`` is refused before any child starts, naming why;
+    the default passes the checks, with or without ``--secure``."""
     from agent.runtime.process_config import ConfigError
-    from kv2x.up import UpConfig, UpError, check_up, run_up
+    from kv2x.up import UpConfig, UpError, check_up, method_problem, run_up
 
-    with pytest.raises(UpError, match="ACL has no slot_grant"):
-        run_up(2, tmp_path / "run", secure=True, controller="kuramoto-slots")
+    with pytest.raises(UpError, match="--plant-id='rsu-7'"):
+        run_up(2, tmp_path / "run", secure=True, controller="kuramoto-slots", plant_id="rsu-7")
     assert not (tmp_path / "run").exists()
     cfg = UpConfig.from_flat(vehicles=2, out=tmp_path / "run", secure=True,
-                             controller="kuramoto-slots")
+                             controller="kuramoto-slots", plant_id="rsu-7")
     with pytest.raises(ConfigError, match="controller"):
         check_up(cfg)
-    check_up(UpConfig.from_flat(vehicles=2, out=tmp_path / "run", controller="kuramoto-slots"))
+    for secure in (False, True):
+        ok = UpConfig.from_flat(vehicles=2, out=tmp_path / "run", secure=secure,
+                                controller="kuramoto-slots")
+        assert method_problem(ok) is None
+        check_up(ok)
+    # without the slot scheduler another plant id is fine under the ACL too
+    assert method_problem(UpConfig.from_flat(vehicles=2, out=tmp_path / "run", secure=True,
+                                             plant_id="rsu-7")) is None

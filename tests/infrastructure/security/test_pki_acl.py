@@ -522,3 +522,92 @@ def test_acl_denial_log_parses_zenoh_trace_lines() -> None:
     assert log.feed(head + allowed) is None
     assert log.feed("some other zenoh line\n") is None
     assert log.report()["denied"] == 1 and log.report()["acl_log_lines"] == 3
+
+
+def test_acl_slot_keys_least_privilege() -> None:
+    """Slot keys (``P/<kind>/<manager>/<vehicle>``): a vehicle sends requests, confirms and
+    releases only as itself and hears only the answers to it; the plant alone sends grants, only
+    as manager ``plant``, and hears only the requests to it; the roadside (``rsu``, the slot
+    managers of ``kv2x slots``) answers under any manager id; spat nothing of the family."""
+    from infrastructure.slots.manager_node import ALIVE_ROLE
+
+    fleet = pki.make_fleet(3, NET)
+    conf = acl.access_control(fleet)
+    k = wire.KeyKind
+    for ident in fleet.identities:
+        n, role = ident.name, ident.role
+        for kind in wire.SLOT_TO_AGENT:  # grant, deny, revoke: the managers' answers
+            for mgr in ("plant", "slots-1"):
+                ok = _allowed(conf, n, "put", "ingress", wire.slot_key(NET, kind, mgr, "1"))
+                want = role is pki.Role.RSU or (
+                    role is pki.Role.PLANT and mgr == "plant" and kind is k.SLOT_GRANT)
+                assert ok is want, (n, kind, mgr)
+        for kind in wire.SLOT_TO_MANAGER:  # request, confirm, release: the vehicles' asks
+            for vid in ("0", "1"):
+                ok = _allowed(conf, n, "put", "ingress", wire.slot_key(NET, kind, "plant", vid))
+                assert ok is (role is pki.Role.VEHICLE and ident.vehicle_id == vid), (n, kind)
+    for v in ("0", "1", "2"):
+        me = pki.vehicle_name(v)
+        for kind in wire.SLOT_TO_AGENT:
+            assert _allowed(conf, me, "declare_subscriber", "ingress",
+                            wire.slot_vehicle_subscription(NET, kind, v))
+            assert not _allowed(conf, me, "declare_subscriber", "ingress",
+                                wire.slot_vehicle_subscription(NET, kind, "9"))
+            assert _allowed(conf, me, "put", "egress", wire.slot_key(NET, kind, "plant", v))
+            assert not _allowed(conf, me, "put", "egress", wire.slot_key(NET, kind, "plant", "9"))
+        assert not _allowed(conf, me, "declare_subscriber", "ingress",
+                            wire.slot_manager_subscription(NET, k.SLOT_REQUEST, "plant"))
+    # the plant hears the requests to it, not those to another manager, and nothing else
+    sub = wire.slot_manager_subscription
+    assert _allowed(conf, "plant", "declare_subscriber", "ingress",
+                    sub(NET, k.SLOT_REQUEST, "plant"))
+    assert _allowed(conf, "plant", "put", "egress",
+                    wire.slot_key(NET, k.SLOT_REQUEST, "plant", "2"))
+    assert not _allowed(conf, "plant", "declare_subscriber", "ingress",
+                        sub(NET, k.SLOT_REQUEST, "slots-1"))
+    assert not _allowed(conf, "plant", "declare_subscriber", "ingress",
+                        sub(NET, k.SLOT_CONFIRM, "plant"))
+    for kind in wire.SLOT_TO_MANAGER:
+        assert _allowed(conf, "rsu", "declare_subscriber", "ingress", sub(NET, kind, "slots-1"))
+    assert _allowed(conf, "rsu", "liveliness_token", "ingress",
+                    wire.alive_key(NET, ALIVE_ROLE, "slots-1"))
+    assert not _allowed(conf, "plant", "liveliness_token", "ingress",
+                        wire.alive_key(NET, ALIVE_ROLE, "slots-1"))
+
+
+@pytest.mark.network
+def test_acl_denies_a_vehicle_forging_a_slot_grant_or_anothers_request(
+    pki_dir: Path, tls_router: RouterProc
+) -> None:
+    """Vehicle 1 (valid certificate) puts a grant to vehicle 0 under the plant's manager id and
+    a re-grant request as vehicle 2: the router drops both; the plant's own grant to vehicle 0
+    and vehicle 1's own request arrive (each sent after the denied put on the same link)."""
+    fleet = pki.load_fleet(pki_dir)
+    plant = _client(acl.client_config(fleet, "plant", pki_dir, connect=[tls_router.endpoint]))
+    victim = _vehicle(pki_dir, tls_router, "0")
+    intruder = _vehicle(pki_dir, tls_router, "1")
+    k = wire.KeyKind
+    try:
+        grants, requests = _Collector(), _Collector()
+        s1 = victim.declare_subscriber(wire.slot_vehicle_subscription(NET, k.SLOT_GRANT, "0"),
+                                       grants)
+        s2 = plant.declare_subscriber(wire.slot_manager_subscription(NET, k.SLOT_REQUEST, "plant"),
+                                      requests)
+        grant_0 = wire.slot_key(NET, k.SLOT_GRANT, "plant", "0")
+        req_2, req_1 = (wire.slot_key(NET, k.SLOT_REQUEST, "plant", v) for v in ("2", "1"))
+        p_forged, p_req2, p_req1 = _matched_publishers(intruder, grant_0, req_2, req_1)
+        (p_grant,) = _matched_publishers(plant, grant_0)
+        p_forged.put(b"forged grant")
+        p_req2.put(b"forged request")
+        p_req1.put(b"own request")
+        assert requests.wait_for(req_1, TIMEOUT_S)
+        p_grant.put(b"genuine grant")
+        assert grants.wait_for(grant_0, TIMEOUT_S)
+        assert requests.keys == [req_1]
+        assert grants.keys == [grant_0]  # the plant's only: the forged one (sent first) is gone
+        s1.undeclare()
+        s2.undeclare()
+    finally:
+        intruder.close()
+        victim.close()
+        plant.close()
