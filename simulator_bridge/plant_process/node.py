@@ -138,8 +138,10 @@ class _Lockstep:
         if opts.misbehaviour_detection:
             import zenoh
 
+            # kuramoto-slots: a granted vehicle's honest claim is its granted crest
             self.monitor = RoadsideMonitor(
-                dsg, vids, misbehaviour_params(opts, scenario), dt, opts.plant_id
+                dsg, vids, misbehaviour_params(opts, scenario), dt, opts.plant_id,
+                expected_phase=None if grants is None else grants.wave.phase,
             )
             self.mb_pubs = {
                 v: node.publisher(wire.misbehaviour_key(opts.network, v),

@@ -8,15 +8,25 @@ every phase beacon it accepts is checked against the perception of the beacon's 
 that trails its command by a step is checked in the next one). A verdict becomes a
 :class:`wire.MisbehaviourReport` (on a report or a clearing, and every ``repeat_steps`` while a
 vehicle stays reported, so a restarted agent learns it).
+
+``kuramoto-slots``: a vehicle rides the crest the scheduler granted it, which may lie whole
+crests behind its position while its tracker falls back onto it (a later entry crest, a
+re-grant), so its honest claim is the granted crest's phase ``Psi(t) - 2 pi k``, not its
+position's. The plant hosts the scheduler and knows that phase (``expected_phase``): a vehicle
+holding a grant on the segment it is perceived on is checked against it (its perceived
+position moved by the distance between its position's phase and the granted crest's), one
+without a grant there against its position.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from agent import wire
+from agent.coordination.phase import TWO_PI, position_to_phase
 from agent.design.network_design import Design
 from agent.safety.misbehaviour import MisbehaviourDetector, MisbehaviourEvent, MisbehaviourParams
 from simulator_bridge.plant.grid import Observation
@@ -36,8 +46,12 @@ class RoadsideMonitor:
     def __init__(
         self, dsg: Design, vids: list[str], params: MisbehaviourParams, dt_s: float,
         sender_id: str, repeat_steps: int = 10,
+        expected_phase: Callable[[int, int, float], float | None] | None = None,
     ) -> None:
         self.dsg = dsg
+        self.expected_phase = expected_phase
+        """``(vehicle, segment, t_s)`` -> the unwrapped phase its grant gives it there (None:
+        no grant; ``kuramoto-slots``, module docstring)."""
         self.vids = vids
         self.index = {v: i for i, v in enumerate(vids)}
         self.params = params
@@ -88,11 +102,12 @@ class RoadsideMonitor:
             r = np.asarray([rows[v] for v in vs], dtype=np.int64)
             seg = seg_of[r]
             msgs = [by_step[step][v] for v in vs]
+            off, lam = self.dsg.offsets_rad[seg], self.dsg.wavelengths_m[seg]
             res = self.detector.check(
                 step, vs, [m.phase_rad for m in msgs],
                 [np.nan if m.phase_unwrapped_rad is None else m.phase_unwrapped_rad
                  for m in msgs],
-                s_of[r], self.dsg.offsets_rad[seg], self.dsg.wavelengths_m[seg],
+                self._reference_s(vs, seg, s_of[r], off, lam, t_s), off, lam,
             )
             b = np.minimum((np.abs(res.residual_rad) / RESIDUAL_BIN_RAD).astype(np.int64),
                            RESIDUAL_BINS - 1)
@@ -100,6 +115,22 @@ class RoadsideMonitor:
             for ev in res.events:
                 out.append(self._report(ev, t_s))
                 self._record(ev, t_s)
+        return out
+
+    def _reference_s(
+        self, vs: list[int], seg: np.ndarray, s_m: np.ndarray, off: np.ndarray,
+        lam: np.ndarray, t_s: float,
+    ) -> np.ndarray:
+        """The positions the claims are checked against: the perceived ones, each moved onto
+        the vehicle's granted crest where :attr:`expected_phase` gives one (module docstring)."""
+        if self.expected_phase is None:
+            return s_m
+        out = np.array(s_m, dtype=np.float64)
+        implied = position_to_phase(out, off, lam)
+        for j, v in enumerate(vs):
+            want = self.expected_phase(v, int(seg[j]), t_s)
+            if want is not None:
+                out[j] += (want - float(implied[j])) * float(lam[j]) / TWO_PI
         return out
 
     def flagged(self) -> set[str]:

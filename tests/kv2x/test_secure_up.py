@@ -207,3 +207,43 @@ def test_up_without_secure_warns_once_that_plain_tcp_is_for_development(
         assert notices[0].levelno == logging.WARNING
         assert notices[0].name == "kv2x.up"
         assert "--secure" in notices[0].getMessage()
+
+
+SLOTS_AGENTS = 6
+"""The first 6 arrivals of paper-safe (grants at every segment entry)."""
+
+
+@pytest.mark.network
+@pytest.mark.slow
+def test_secure_up_runs_kuramoto_slots_under_the_acl(tmp_path: Path) -> None:
+    """``kv2x up --secure --controller kuramoto-slots``: the plant's grants and the agents'
+    requests pass the fleet's ACL (no denial at the router), every agent rides its granted
+    crests and the run is the insecure one's (the in-process run's) delay, safe."""
+    from agent.scenario.model import PAPER_SAFE
+    from kv2x.up import run_up
+    from simulator_bridge.plant_process.plant_run import small_scenario
+    from simulator_bridge.runs.simulate import run, summarize
+    from tests.helpers import GENEROUS_WAITS
+
+    res = run_up(
+        SLOTS_AGENTS, tmp_path / "run", network=NET, timeout_s=2 * RUN_TIMEOUT_S, secure=True,
+        scenario="paper-safe", controller="kuramoto-slots", spat=False, trajectories=False,
+        **GENEROUS_WAITS,
+    )
+    s = res.summary
+    assert [pid for pid in res.pids if pid_alive(pid)] == []
+    assert s["up"]["security"] == "mTLS + ACL"
+    assert s["router"]["acl"]["denied"] == 0, s["router"]["acl"]
+    assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
+    assert s["vehicles_finished"] == SLOTS_AGENTS
+    assert s["lockstep"]["missed_deadlines"] == 0
+    wave = s["slot_reservation"]
+    assert wave["admitted"] == SLOTS_AGENTS, wave
+    assert wave["wire"]["grants_sent"] > SLOTS_AGENTS and wave["wire"]["grants_unsendable"] == 0
+    for vid, rep in s["agents"].items():
+        grants = rep["crest_grants"]
+        assert grants["taken"] == grants["grants"] > 0, (vid, grants)
+        assert grants["hold_steps"] == 0 and grants["missing"] == 0, (vid, grants)
+    scenario, dem = small_scenario(SLOTS_AGENTS, scenario=PAPER_SAFE)
+    want = summarize(run(scenario, "kuramoto-slots", demand=dem, record=False))
+    assert s["delay_s_per_km_mean"] == pytest.approx(want["delay_s_per_km_mean"], rel=1e-6)
