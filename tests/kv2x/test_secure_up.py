@@ -226,7 +226,7 @@ def test_secure_up_runs_kuramoto_slots_under_the_acl(tmp_path: Path) -> None:
     from tests.helpers import GENEROUS_WAITS
 
     res = run_up(
-        SLOTS_AGENTS, tmp_path / "run", network=NET, timeout_s=2 * RUN_TIMEOUT_S, secure=True,
+        SLOTS_AGENTS, tmp_path / "run", network=NET, timeout_s=600.0, secure=True,
         scenario="paper-safe", controller="kuramoto-slots", spat=False, trajectories=False,
         **GENEROUS_WAITS,
     )
