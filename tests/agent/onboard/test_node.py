@@ -152,6 +152,8 @@ def test_up_kuramoto_slots_reproduces_in_process(tmp_path: Path) -> None:
     wave = s["slot_reservation"]
     assert wave["admitted"] == SLOTS_AGENTS and wave["deferred"] >= 1, wave
     assert wave["wire"]["grants_sent"] > SLOTS_AGENTS and wave["wire"]["grants_unsendable"] == 0
+    # honest agents riding crests granted behind their positions: the roadside reports none
+    assert s["misbehaviour"]["detected"] == {}, s["misbehaviour"]["detected"]
     for vid, rep in s["agents"].items():
         grants = rep["crest_grants"]
         assert rep["controller"] == "kuramoto-slots" and rep["step_errors"] == 0, vid
