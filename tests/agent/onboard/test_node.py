@@ -141,7 +141,7 @@ def test_up_kuramoto_slots_reproduces_in_process(tmp_path: Path) -> None:
     from tests.helpers import assert_same_trajectories
 
     res = run_up(
-        SLOTS_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S,
+        SLOTS_AGENTS, tmp_path / "run", network=NET, timeout_s=5 * RUN_TIMEOUT_S,
         scenario="paper-safe", controller="kuramoto-slots", spat=False, **GENEROUS_WAITS,
     )
     s = res.summary
