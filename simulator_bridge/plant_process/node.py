@@ -71,7 +71,13 @@ from simulator_bridge.plant_process.lockstep import (
     StateOutbox,
     StepClock,
 )
-from simulator_bridge.plant_process.plant_run import PlantRun, plant_run, small_scenario
+from simulator_bridge.plant_process.plant_run import (
+    PlantRun,
+    complete_result,
+    plant_run,
+    plant_stops,
+    small_scenario,
+)
 from simulator_bridge.plant_process.roadside_monitor import RoadsideMonitor
 from simulator_bridge.plant_process.settings import (
     check_misbehaviour,
@@ -81,6 +87,7 @@ from simulator_bridge.plant_process.settings import (
     vehicle_fallback,
 )
 from simulator_bridge.plant_process.wave_grants import WaveGrantDesk
+from simulator_bridge.runs.kuramoto_episode import counting_stops
 from simulator_bridge.runs.result import RunResult
 from simulator_bridge.runs.simulate import episode_result, summarize
 
@@ -388,7 +395,9 @@ def run_plant(
         ls.wait_for_peers()
         ep = run.episode
         forget = None if run.grants is None else run.grants.forget_one
-        ep.run(ls.control, before_step=ls.before_step, after_step=ls.after_step, stop=stop,
+        stops = plant_stops(run)
+        control = counting_stops(ls.control, stops, lambda ids: run.plant.hop[ids])
+        ep.run(control, before_step=ls.before_step, after_step=ls.after_step, stop=stop,
                forget=forget)
         loop_s = time.perf_counter() - ls.clock.t0
         ls.say_goodbye(ep.step)
@@ -399,6 +408,7 @@ def run_plant(
         idle_wait_s=grid_entry_wait_s(run.plant, run.demand.arrival_s), path_counts=ls.paths,
         t0_wall=t_wall0,
     )
+    complete_result(run, res, stops)  # as simulate.run: remaining routes, stops, hop times
     if opts.trajectories is not None and res.trajectories:
         opts.trajectories.parent.mkdir(parents=True, exist_ok=True)
         np.savez(opts.trajectories, **res.trajectories)  # type: ignore[arg-type]

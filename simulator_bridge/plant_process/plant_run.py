@@ -15,15 +15,18 @@ from agent.safety.slot_reservation import SlotReservation
 from agent.scenario.controllers import in_process_only_rules
 from agent.scenario.model import PAPER, Scenario, load_scenario
 from simulator_bridge.evaluation.episode import EnergyLosses, Episode
+from simulator_bridge.evaluation.metrics import StopAndHopAccumulator
+from simulator_bridge.evaluation.vehicle_outcomes import remaining_route_m
 from simulator_bridge.plant.demand import Demand, generate_demand
 from simulator_bridge.plant.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.plant.grid import GridPlant
 from simulator_bridge.plant_process.lockstep import OrphanPolicy
 from simulator_bridge.plant_process.wave_grants import WaveGrantDesk
 from simulator_bridge.runs.kuramoto_episode import wave_slot_design, wave_slot_reservation
+from simulator_bridge.runs.result import RunResult
 from simulator_bridge.runs.simulate import attach_slot_reservation, grid_plant, safety_monitor
 
-__all__ = ["PlantRun", "plant_run", "small_scenario"]
+__all__ = ["PlantRun", "complete_result", "plant_run", "plant_stops", "small_scenario"]
 
 LOG = logging.getLogger("kv2x.plant")
 
@@ -139,3 +142,24 @@ def plant_run(
     )
     return PlantRun(base, capped, dem, dsg, plant, reservation, [str(i) for i in range(dem.n)],
                     pol, ep, clock, grants)
+
+
+def plant_stops(run: PlantRun) -> StopAndHopAccumulator:
+    """The stop and hop counter of ``run`` (fed by
+    :func:`simulator_bridge.runs.kuramoto_episode.counting_stops`, as in-process)."""
+    dem = run.demand
+    return StopAndHopAccumulator(dem.n, dem.routes.shape[1], run.scenario.sim.dt_s)
+
+
+def complete_result(run: PlantRun, res: RunResult, stops: StopAndHopAccumulator) -> None:
+    """What :func:`simulator_bridge.runs.simulate.run` adds to the episode's result, added to
+    ``res``: the unfinished vehicles' remaining route and speed (completed at the free speed in
+    the metrics), the stops and the hop times (``entry_delay_s_mean``, ``stops_mean``)."""
+    dem, plant, net = run.demand, run.plant, run.design.network
+    res.end_remaining_m = remaining_route_m(
+        dem.routes, dem.route_moves, plant.hop, plant.x[:, 0], net.length_m, net.move_length_m
+    )
+    res.end_speed_mps = plant.x[:, 1].copy()
+    res.stops = stops.stops
+    res.stopped_s = stops.stopped_s
+    res.hop_time_s = stops.hop_time_s

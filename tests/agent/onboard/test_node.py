@@ -163,6 +163,9 @@ def test_up_kuramoto_slots_reproduces_in_process(tmp_path: Path) -> None:
     ref = run(scenario, "kuramoto-slots", demand=dem)
     want = summarize(ref)
     assert s["delay_s_per_km_mean"] == pytest.approx(want["delay_s_per_km_mean"], rel=0.02)
+    # the plant counts stops and hop times as simulate.run does: the same entry delay
+    for key in ("entry_delay_s_mean", "stops_mean", "travel_time_s_mean", "fuel_g_mean"):
+        assert s[key] is not None and s[key] == pytest.approx(want[key], rel=1e-6), key
     assert wave["admitted"] == ref.extra["slot_reservation"]["admitted"]  # type: ignore[index]
     assert wave["deferred"] == ref.extra["slot_reservation"]["deferred"]  # type: ignore[index]
     assert_same_trajectories(tmp_path / "run" / "trajectories.npz", ref.trajectories)
