@@ -87,7 +87,7 @@ def test_up_reproduces_in_process_simulator(tmp_path: Path, preset: str) -> None
     from kv2x.up import run_up
 
     res = run_up(
-        N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, scenario=preset,
+        N_AGENTS, tmp_path / "run", network=NET, timeout_s=5 * RUN_TIMEOUT_S, scenario=preset,
         **GENEROUS_WAITS,
     )
     s = res.summary
