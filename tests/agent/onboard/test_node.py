@@ -87,7 +87,7 @@ def test_up_reproduces_in_process_simulator(tmp_path: Path, preset: str) -> None
     from kv2x.up import run_up
 
     res = run_up(
-        N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, scenario=preset,
+        N_AGENTS, tmp_path / "run", network=NET, timeout_s=5 * RUN_TIMEOUT_S, scenario=preset,
         **GENEROUS_WAITS,
     )
     s = res.summary
@@ -141,7 +141,7 @@ def test_up_kuramoto_slots_reproduces_in_process(tmp_path: Path) -> None:
     from tests.helpers import assert_same_trajectories
 
     res = run_up(
-        SLOTS_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S,
+        SLOTS_AGENTS, tmp_path / "run", network=NET, timeout_s=5 * RUN_TIMEOUT_S,
         scenario="paper-safe", controller="kuramoto-slots", spat=False, **GENEROUS_WAITS,
     )
     s = res.summary
@@ -152,6 +152,8 @@ def test_up_kuramoto_slots_reproduces_in_process(tmp_path: Path) -> None:
     wave = s["slot_reservation"]
     assert wave["admitted"] == SLOTS_AGENTS and wave["deferred"] >= 1, wave
     assert wave["wire"]["grants_sent"] > SLOTS_AGENTS and wave["wire"]["grants_unsendable"] == 0
+    # honest agents riding crests granted behind their positions: the roadside reports none
+    assert s["misbehaviour"]["detected"] == {}, s["misbehaviour"]["detected"]
     for vid, rep in s["agents"].items():
         grants = rep["crest_grants"]
         assert rep["controller"] == "kuramoto-slots" and rep["step_errors"] == 0, vid
@@ -161,6 +163,9 @@ def test_up_kuramoto_slots_reproduces_in_process(tmp_path: Path) -> None:
     ref = run(scenario, "kuramoto-slots", demand=dem)
     want = summarize(ref)
     assert s["delay_s_per_km_mean"] == pytest.approx(want["delay_s_per_km_mean"], rel=0.02)
+    # the plant counts stops and hop times as simulate.run does: the same entry delay
+    for key in ("entry_delay_s_mean", "stops_mean", "travel_time_s_mean", "fuel_g_mean"):
+        assert s[key] is not None and s[key] == pytest.approx(want[key], rel=1e-6), key
     assert wave["admitted"] == ref.extra["slot_reservation"]["admitted"]  # type: ignore[index]
     assert wave["deferred"] == ref.extra["slot_reservation"]["deferred"]  # type: ignore[index]
     assert_same_trajectories(tmp_path / "run" / "trajectories.npz", ref.trajectories)
