@@ -90,7 +90,8 @@ def child_configs(
     }
     if cfg.spat:
         out_cfgs["spat"] = SpatConfig.model_validate({
-            **cfg.settings("spat"), **common(1), "clock": "sim", "report": out / "spat.json",
+            **cfg.settings("spat"), **common(1), **method, "clock": "sim",
+            "plant_id": plant["plant_id"], "report": out / "spat.json",
             "zenoh_config": identity("spat"),
         })
     if agent["topology"] == "aggregate":  # the aggregator runs as the roadside unit (rsu)

@@ -58,13 +58,14 @@ class Child:
 
 _WIRED = ("connect", "zenoh_config", "network", "scenario", "log_level", "report")
 _METHOD = ("controller",)
-"""Fields of both the agents and the plant that ``kv2x up`` sets from its own one."""
+"""Fields of the agents, the plant and the SPaT broadcaster that ``kv2x up`` sets from its own
+one."""
 CHILDREN: dict[str, Child] = {
     "agent": Child(AgentConfig, "", (*_WIRED, *_METHOD, "vehicle", "aggregator_id",
                                      "roadside_id")),
     "plant": Child(PlantConfig, "", (*_WIRED, *_METHOD, "vehicles", "summary", "trajectories",
                                      "wait_spat")),
-    "spat": Child(SpatConfig, "spat-", (*_WIRED, "clock")),
+    "spat": Child(SpatConfig, "spat-", (*_WIRED, *_METHOD, "clock", "plant_id")),
     "aggregator": Child(AggregatorConfig, "aggregator-", _WIRED),
 }
 """The children whose settings ``kv2x up`` passes on (the router's are all wired)."""

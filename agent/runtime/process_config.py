@@ -353,6 +353,27 @@ class SpatConfig(ProcessConfig):
     etsi: bool = True
     """Also publish each SPaT as an ETSI SPATEM and every intersection's MAPEM (UPER) on
     kv2x/<net>/etsi/... (needs the etsi extra, pycrate; without it: JSON only, logged)."""
+    controller: Literal["kuramoto", "kuramoto-slots"] = "kuramoto"
+    """The run's method: kuramoto (lights from the vehicles' mean phase) or kuramoto-slots
+    (lights from the plant's half-wave slot grants, kv2x/<net>/slot_grant/<plant_id>/*; needs
+    clock sim, the grants' times being simulation time)."""
+    plant_id: str = Field("plant", strict=False)
+    """kuramoto-slots: the manager id (and sender) of the grants the lights follow."""
+
+    @field_validator("controller")
+    @classmethod
+    def _slots_on_sim_clock(cls, v: str, info: ValidationInfo) -> str:
+        if v == "kuramoto-slots" and info.data.get("clock", "sim") != "sim":
+            raise ValueError(
+                f"controller 'kuramoto-slots' needs clock 'sim' (the grants' clock_t_s is "
+                f"simulation time), got clock {info.data['clock']!r}"
+            )
+        return v
+
+    @field_validator("plant_id")
+    @classmethod
+    def _plant_id(cls, v: str) -> str:
+        return _check_id(v, "plant id")
 
 
 class AggregatorConfig(ProcessConfig):

@@ -20,9 +20,9 @@ vehicle-<v>    ``P/phase/*/<v>``, ``P/cmd/<v>``,     ``P/state/<v>``, ``P/phase/
                                                      ``P/slot_revoke/*/<v>``
 plant          ``P/state/*``, ``P/misbehaviour/*``,  ``P/cmd/*``, ``P/phase/**``,
                ``P/proxy/*``, ``P/slot_grant/plant/*``  ``P/slot_request/plant/*``
-spat           ``P/spat/*``, ``P/etsi/*/*`` (and     ``P/phase/**``, ``P/aggregate/**``
-               replies to queries on ``P/spat/**``,
-               ``P/etsi/**``)
+spat           ``P/spat/*``, ``P/etsi/*/*`` (and     ``P/phase/**``, ``P/aggregate/**``,
+               replies to queries on ``P/spat/**``,  ``P/slot_grant/plant/*``,
+               ``P/etsi/**``)                        ``P/slot_revoke/plant/*``
 rsu            ``P/aggregate/*``,                    ``P/phase/**``, ``P/spat/**``,
                ``P/slot_grant/*/*``,                 ``P/state/*``, ``P/misbehaviour/*``,
                ``P/slot_deny/*/*``,                  ``P/slot_request/*/*``,
@@ -112,8 +112,9 @@ def _slot_keys(
     return [f"{p}/{k.value}/{manager}/{vehicle}" for k in kinds]
 
 
-def _own_rules(ident: Identity, p: str) -> list[dict[str, Any]]:
-    """Rules specific to one identity (what it may put, subscribe to and receive)."""
+def _own_rules(ident: Identity, p: str, plants: Sequence[str] = ()) -> list[dict[str, Any]]:
+    """Rules specific to one identity (what it may put, subscribe to and receive); ``plants``:
+    the plant identities' names (the managers whose grants the SPaT broadcaster hears)."""
     n = ident.name
     v = ident.vehicle_id
     if ident.role is Role.VEHICLE and not v:
@@ -138,7 +139,10 @@ def _own_rules(ident: Identity, p: str) -> list[dict[str, Any]]:
         rules += _serves(n, f"{p}/design")
     elif ident.role is Role.SPAT:
         puts = [f"{p}/spat/*", f"{p}/etsi/*/*"]  # JSON SPaT; SPATEM and MAPEM (UPER)
-        subs = [f"{p}/phase/**", f"{p}/aggregate/**"]
+        # kuramoto-slots: the lights follow the plant's grants (hears them, puts none)
+        subs = [f"{p}/phase/**", f"{p}/aggregate/**",
+                *(k for m in plants
+                  for k in _slot_keys(p, (KeyKind.SLOT_GRANT, KeyKind.SLOT_REVOKE), m, "*"))]
         rules += _serves(n, f"{p}/spat/**") + _serves(f"{n}-etsi", f"{p}/etsi/**")
     else:  # RSU
         # the aggregator; the roadside slot managers (kv2x slots), under any manager id
@@ -203,7 +207,7 @@ def access_control(fleet: Fleet, mode: Mode = "cert", *, mesh: bool = False) -> 
     policies: list[dict[str, Any]] = []
     common_ids = [r["id"] for r in rules]
     for ident in fleet.identities:
-        own = _own_rules(ident, p)
+        own = _own_rules(ident, p, [i.name for i in fleet.by_role(Role.PLANT)])
         if mesh and ident.role is Role.RSU:
             own.append(_rule(f"{ident.name}:mesh", MESH_MESSAGES, ["ingress", "egress"],
                              [f"{p}/**"]))

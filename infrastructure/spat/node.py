@@ -87,6 +87,7 @@ from agent.runtime.process_config import (
 from infrastructure.spat.audit import SpatAudit
 from infrastructure.spat.broadcast import FeedClock, SpatBroadcaster
 from infrastructure.spat.etsi_view import MAPEM_PERIOD_S, EtsiView
+from infrastructure.spat.grant_feed import GrantFeed, grant_subscriptions
 from infrastructure.spat.plan import SpatNodeConfig, signal_specs, timing_params
 from infrastructure.spat.signals import (
     derive_windows,
@@ -292,6 +293,9 @@ def run_spat(
         specs, timing, feed_timeout_ns=round(opts.feed_timeout_ms * 1e6),
         max_skew_ns=round(opts.max_skew_ms * 1e6), sender_id=opts.node_id,
     )
+    grants = None if opts.controller != "kuramoto-slots" else GrantFeed(
+        scenario, dsg, specs, node_cfg, network=opts.network, plant_id=opts.plant_id,
+        sender_id=opts.node_id)
     clock = FeedClock(opts.clock)
     net = opts.network
     period = _Period(1.0 / opts.rate_hz)
@@ -304,14 +308,17 @@ def run_spat(
     with ZenohNode(session_config(opts.connect, opts.zenoh_config)) as node:
         inbox = node.inbox(wire.phase_subscription(net), keep_all=True)  # the filter sees all
         plants = node.presence(wire.alive_subscription(net, "plant"))
+        grant_boxes = [] if grants is None else [
+            node.inbox(k, keep_all=True) for k in grant_subscriptions(net, opts.plant_id)]
         out = _SpatOutputs(node, net, specs, etsi, store)
         queryables = _declare_queryables(node, net, queries, etsi is not None)
         responder.start()
         try:
             node.token(wire.alive_key(net, "spat", opts.node_id))
             LOG.info("spat broadcaster up: network %s, %d intersections, %.3g Hz, feed timeout "
-                     "%g ms, clock %s", net, len(specs), opts.rate_hz, opts.feed_timeout_ms,
-                     opts.clock)
+                     "%g ms, clock %s, lights from the %s", net, len(specs), opts.rate_hz,
+                     opts.feed_timeout_ms, opts.clock, "mean phase" if grants is None else
+                     f"grants of {opts.plant_id}")
             if on_ready is not None:
                 on_ready()
             period.start()
@@ -322,7 +329,9 @@ def run_spat(
                                  net)
                     checked = True
                 _tick(bc, clock, [(i.key_expr, i.payload) for i in inbox.drain()], out,
-                      sim_clock=opts.clock == "sim")
+                      sim_clock=opts.clock == "sim", grants=grants,
+                      grant_items=[(i.key_expr, i.payload) for b in grant_boxes
+                                   for i in b.drain()])
                 period.wait(stop)
             LOG.info("spat broadcaster stopping after %d messages", out.sent)
         finally:
@@ -333,6 +342,11 @@ def run_spat(
         rep = bc.report()
         rep["inbox"] = dict(inbox.counts)
         rep["audit"] = out.audit.report()
+        rep["source"] = "phases" if grants is None else "grants"
+        if grants is not None:
+            rep["grants"] = {**grants.report(), "inbox": [dict(b.counts) for b in grant_boxes]}
+            rep["counts"] = dict(grants.broadcaster.counts)  # what was published
+            rep["failsafe_reason"] = None  # the phase side's; the grants decide the lights
         rep["etsi"] = None if etsi is None else dict(etsi.counts)
     rep.update(
         sent=out.sent, late_ticks=period.late_ticks, clock=opts.clock, rate_hz=opts.rate_hz,
@@ -342,15 +356,29 @@ def run_spat(
 
 
 def _tick(bc: SpatBroadcaster, clock: FeedClock, items: Sequence[tuple[str, bytes]],
-          out: _SpatOutputs, *, sim_clock: bool) -> None:
+          out: _SpatOutputs, *, sim_clock: bool, grants: GrantFeed | None = None,
+          grant_items: Sequence[tuple[str, bytes]] = ()) -> None:
     """One period: take the drained phases (with the sim clock, first move the feed clock to
-    their stamps), publish every SPaT message due, and the MAPEMs when due."""
+    their stamps and the grants'), publish every SPaT message due (with ``grants``: the
+    grant-derived ones, the phases only telling whether the feed is alive), and the MAPEMs when
+    due."""
     if sim_clock:
         _observe_stamps(clock, items)
+        if grants is not None:
+            for stamp_ns in grants.grant_stamps(grant_items):
+                clock.observe(stamp_ns)
     now_ns = clock.now_ns()
     quiet_ns = clock.silence_ns(now_ns)
     bc.take_phases(items, now_ns, silence_ns=quiet_ns)
-    for msg in bc.tick(now_ns, silence_ns=quiet_ns):
+    if grants is None:
+        msgs = bc.tick(now_ns, silence_ns=quiet_ns)
+    else:
+        grants.take(grant_items, now_ns)
+        feed_ok = (bc.last_valid_ns is not None
+                   and quiet_ns - bc.last_valid_ns <= bc.feed_timeout_ns)
+        r, _psi, _n = bc.mean_field(now_ns)
+        msgs = grants.tick(now_ns * 1e-9, feed_ok=feed_ok, coherence_r=r)
+    for msg in msgs:
         out.spat(msg)
     out.mapem_if_due()
 
@@ -424,8 +452,9 @@ def _run(args: argparse.Namespace) -> int:
 
 
 COMMAND = Subcommand(
-    "spat", "Broadcast SPaT from the mean phase.",
-    "broadcast SPaT derived from the vehicles' mean phase",
+    "spat", "Broadcast SPaT from the mean phase (or the slot grants).",
+    "broadcast SPaT derived from the vehicles' mean phase, or with --controller "
+    "kuramoto-slots from the plant's slot grants",
     _add_arguments, _run, fast_exit=True,
 )
 build_parser, register, main = COMMAND.entry_points(__name__)
