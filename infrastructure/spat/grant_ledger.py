@@ -14,10 +14,11 @@ message when a vehicle leaves). The clock is the newest one heard, advanced at t
 (:meth:`~agent.safety.wave_slot_reservation.WaveSlotReservation.instant`):
 ``round(offset / 2 pi + slot)`` on the half-wave offsets.
 
-What is not here: the Zenoh subscription of ``kv2x/<net>/slot_grant/**`` and
-``slot_revoke/**`` in ``kv2x spat`` (the broadcaster process still derives its SPaT from the
-mean phase); grants of the roadside slot managers (:mod:`infrastructure.slots`), whose nodes and
-slots count differently (a box index, and ``pi`` steps of the full clock).
+What is not here: the Zenoh subscription of ``kv2x/<net>/slot_grant/<plant>/*`` and
+``slot_revoke/<plant>/*`` (``kv2x spat --controller kuramoto-slots``,
+:mod:`infrastructure.spat.grant_feed`); grants of the roadside slot managers
+(:mod:`infrastructure.slots`), whose nodes and slots count differently (a box index, and ``pi``
+steps of the full clock).
 """
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
 """SPaT broadcaster process: ``kv2x spat``.
 
 ``kv2x spat --connect tcp/HOST:PORT --network NAME [--rate-hz 10] [--feed-timeout-ms 500]
-[--clock wall|sim] [--scenario paper] [--report FILE.json] [--zenoh-config FILE.json5]``
+[--clock wall|sim] [--scenario paper] [--report FILE.json] [--zenoh-config FILE.json5]
+[--controller kuramoto|kuramoto-slots] [--plant-id plant]``
 
 The flags are the fields of :class:`agent.runtime.process_config.SpatConfig`; each may also
 come from ``KV2X_<FIELD>`` (``KV2X_CONNECT``, ``KV2X_CLOCK``, ...) or a TOML/JSON5 file
@@ -36,6 +37,19 @@ the
    ``kv2x/<net>/etsi/spatem/<intersection>`` and, every second, each intersection's MAPEM on
    ``kv2x/<net>/etsi/mapem/<intersection>``; ``get()`` on ``kv2x/<net>/etsi/**`` answers
    the latest of each (:mod:`infrastructure.spat.etsi_view`).
+
+``--controller kuramoto-slots`` (``kv2x up --controller kuramoto-slots`` passes it, with
+``--plant-id``; needs ``--clock sim``): the lights follow the plant's half-wave slot grants
+instead of the mean phase. The broadcaster also subscribes to ``kv2x/<net>/slot_grant/<plant>/*``
+and ``slot_revoke/<plant>/*`` and a :class:`~infrastructure.spat.grant_feed.GrantFeed` screens
+them (malformed, spoofed, duplicated, stale ones and other managers' counted and dropped), keeps
+the newest grant per vehicle (:class:`~infrastructure.spat.grant_ledger.GrantLedger`) and builds
+every intersection's SPaT with the
+:class:`~infrastructure.spat.grant_build.GrantSpatBroadcaster` (each checked for conflicting
+greens; the failsafe before a grant's clock, while the phase feed is silent, or when one box
+instant is held twice). The phases then only keep the feed alive (and give ``coherence_r``);
+the grants' stamps move the sim clock too. The same :class:`SpatAudit` re-checks what is
+published; the report says ``source: grants`` and holds the feed's counters (``grants``).
 
 Failsafe: when no valid phase arrived for more than ``--feed-timeout-ms`` or the coherence ``r``
 is below the timing's ``min_coherence``, every intersection broadcasts the flashing-red
@@ -285,17 +299,10 @@ def run_spat(
     dsg = design(scenario)
     node_cfg = _node_config(opts)
     specs = signal_specs(dsg, region=node_cfg.region)
-    timing = timing_params(dsg, scenario, node_cfg)
     checked = False
     etsi = (EtsiView.create(dsg.network, specs, speed_limit_mps=scenario.speed_limit_mps)
             if opts.etsi else None)
-    bc = SpatBroadcaster(
-        specs, timing, feed_timeout_ns=round(opts.feed_timeout_ms * 1e6),
-        max_skew_ns=round(opts.max_skew_ms * 1e6), sender_id=opts.node_id,
-    )
-    grants = None if opts.controller != "kuramoto-slots" else GrantFeed(
-        scenario, dsg, specs, node_cfg, network=opts.network, plant_id=opts.plant_id,
-        sender_id=opts.node_id)
+    bc, grants = _broadcasters(opts, scenario, dsg, specs, node_cfg)
     clock = FeedClock(opts.clock)
     net = opts.network
     period = _Period(1.0 / opts.rate_hz)
@@ -339,19 +346,41 @@ def run_spat(
                 queryable.undeclare()
             queries.put(None)
             responder.join(timeout=5.0)
-        rep = bc.report()
-        rep["inbox"] = dict(inbox.counts)
-        rep["audit"] = out.audit.report()
-        rep["source"] = "phases" if grants is None else "grants"
-        if grants is not None:
-            rep["grants"] = {**grants.report(), "inbox": [dict(b.counts) for b in grant_boxes]}
-            rep["counts"] = dict(grants.broadcaster.counts)  # what was published
-            rep["failsafe_reason"] = None  # the phase side's; the grants decide the lights
-        rep["etsi"] = None if etsi is None else dict(etsi.counts)
+        rep = _report(bc, inbox, out, grants, grant_boxes)
     rep.update(
         sent=out.sent, late_ticks=period.late_ticks, clock=opts.clock, rate_hz=opts.rate_hz,
         **q_counts,
     )
+    return rep
+
+
+def _broadcasters(
+    opts: SpatConfig, scenario: Any, dsg: Any, specs: Sequence[Any], node_cfg: SpatNodeConfig
+) -> tuple[SpatBroadcaster, GrantFeed | None]:
+    """The phase broadcaster and, under ``kuramoto-slots``, the grant feed."""
+    bc = SpatBroadcaster(
+        specs, timing_params(dsg, scenario, node_cfg),
+        feed_timeout_ns=round(opts.feed_timeout_ms * 1e6),
+        max_skew_ns=round(opts.max_skew_ms * 1e6), sender_id=opts.node_id,
+    )
+    grants = None if opts.controller != "kuramoto-slots" else GrantFeed(
+        scenario, dsg, specs, node_cfg, network=opts.network, plant_id=opts.plant_id,
+        sender_id=opts.node_id)
+    return bc, grants
+
+
+def _report(bc: SpatBroadcaster, inbox: Any, out: _SpatOutputs, grants: GrantFeed | None,
+            grant_boxes: Sequence[Any]) -> dict[str, Any]:
+    """The counters of the run (``source``: what the lights followed)."""
+    rep = bc.report()
+    rep["inbox"] = dict(inbox.counts)
+    rep["audit"] = out.audit.report()
+    rep["source"] = "phases" if grants is None else "grants"
+    if grants is not None:
+        rep["grants"] = {**grants.report(), "inbox": [dict(b.counts) for b in grant_boxes]}
+        rep["counts"] = dict(grants.broadcaster.counts)  # what was published
+        rep["failsafe_reason"] = None  # the phase side's; the grants decide the lights
+    rep["etsi"] = None if out.etsi is None else dict(out.etsi.counts)
     return rep
 
 

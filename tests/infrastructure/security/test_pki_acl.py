@@ -611,3 +611,26 @@ def test_acl_denies_a_vehicle_forging_a_slot_grant_or_anothers_request(
         intruder.close()
         victim.close()
         plant.close()
+
+
+def test_acl_spat_hears_the_plants_grants_and_revokes_and_puts_none() -> None:
+    """``kv2x spat --controller kuramoto-slots`` subscribes to the plant's grants and revokes
+    (``P/slot_grant/plant/*``, ``P/slot_revoke/plant/*``): allowed, and received; another
+    manager's answers, the vehicles' asks and any put of the slot family are not."""
+    from infrastructure.spat.grant_feed import grant_subscriptions
+
+    conf = acl.access_control(pki.make_fleet(2, NET))
+    k = wire.KeyKind
+    for sub in grant_subscriptions(NET, "plant"):
+        assert _allowed(conf, "spat", "declare_subscriber", "ingress", sub)
+    for kind in (k.SLOT_GRANT, k.SLOT_REVOKE):
+        assert _allowed(conf, "spat", "put", "egress", wire.slot_key(NET, kind, "plant", "1"))
+        assert not _allowed(conf, "spat", "put", "egress",
+                            wire.slot_key(NET, kind, "slots-1", "1"))
+    for sub in grant_subscriptions(NET, "slots-1"):
+        assert not _allowed(conf, "spat", "declare_subscriber", "ingress", sub)
+    for kind in (k.SLOT_DENY, *wire.SLOT_TO_MANAGER):
+        assert not _allowed(conf, "spat", "declare_subscriber", "ingress",
+                            wire.slot_manager_subscription(NET, kind, "plant"))
+    for kind in wire.SLOT_KINDS:
+        assert not _allowed(conf, "spat", "put", "ingress", wire.slot_key(NET, kind, "plant", "1"))

@@ -14,7 +14,6 @@ route crosses never green (under the phase windows every approach turns green ea
 from __future__ import annotations
 
 import functools
-import math
 from pathlib import Path
 from typing import Any
 
@@ -119,19 +118,21 @@ def test_grant_feed_counts_and_drops_bad_grants_and_shows_the_granted_green() ->
 
 
 def test_grant_feed_a_box_instant_held_twice_is_the_failsafe_not_a_crash() -> None:
+    """Intersection 0's two approaches both have half-wave offset 0 on paper-safe, so slot 12
+    of each is box instant 12: two vehicles granted it (the scheduler never does; e.g. two
+    re-grants heard out of order) make that tick the failsafe, counted, and the loop goes on."""
     _d, h = _designs()
     inter = h.network.intersections[0]
     feed = _feed()
+    assert feed.ledger.instant(inter.approach_h, 12) == feed.ledger.instant(inter.approach_v, 12)
     feed.take([_grant("0", 1, 1, [inter.approach_h], [12], 0.0, 0.0),
                _grant("1", 2, 2, [inter.approach_v], [12], 0.0, 0.0)], 0)
-    held_v = round(12 + float(h.offsets_rad[inter.approach_v]) / (2 * math.pi))
-    held_h = round(12 + float(h.offsets_rad[inter.approach_h]) / (2 * math.pi))
-    msgs = feed.tick(1.0, feed_ok=True)
-    if held_v == held_h:  # the two grants name one box instant: refused for the tick
-        assert all(m.failsafe for m in msgs) and feed.report()["held_errors"] == 1
-        assert "held by vehicles" in (feed.report()["first_held_error"] or "")
-    else:
-        assert not any(m.failsafe for m in msgs) and feed.report()["held_errors"] == 0
+    assert all(m.failsafe for m in feed.tick(1.0, feed_ok=True))
+    assert feed.report()["held_errors"] == 1
+    assert "held by vehicles" in (feed.report()["first_held_error"] or "")
+    feed.take([_grant("1", 3, 3, [inter.approach_v], [13], 0.5, 0.0)], 0)  # re-granted
+    assert not any(m.failsafe for m in feed.tick(1.5, feed_ok=True))
+    assert feed.report()["held_errors"] == 1
 
 
 def test_spat_config_controller_names_its_values_and_needs_the_sim_clock() -> None:
@@ -206,7 +207,8 @@ def test_up_kuramoto_slots_spat_follows_the_grants(tmp_path: Path) -> None:
     try:
         res = run_up(N_AGENTS, tmp_path / "run", network=NET, timeout_s=300.0,
                      scenario="paper-safe", controller="kuramoto-slots", on_started=listen,
-                     trajectories=False, **GENEROUS_WAITS)
+                     trajectories=False, barrier_ms=GENEROUS_WAITS["barrier_ms"],
+                     deadline_ms=GENEROUS_WAITS["deadline_ms"])
     finally:
         for obj in reversed(nodes):
             if hasattr(obj, "undeclare"):
@@ -245,7 +247,7 @@ def test_up_kuramoto_slots_spat_follows_the_grants(tmp_path: Path) -> None:
         assert isinstance(msg, wire.SpatWireMsg)
         _check_message(msg, conflicts)  # never two conflicting greens, now or announced
         (ist,) = msg.spat.intersections
-        green_seen |= {ms.movement_name for ms in ist.states
+        green_seen |= {str(ms.movement_name) for ms in ist.states
                        if ms.state_time_speed[0].event_state in GREEN_STATES}
     all_approaches = set().union(*(p for ps in conflicts.values() for p in ps))
     print(f"kv2x up --controller kuramoto-slots {N_AGENTS} vehicles: SPaT {len(samples)} "
