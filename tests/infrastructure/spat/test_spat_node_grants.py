@@ -188,7 +188,10 @@ def _route_approaches(n: int) -> set[str]:
 
 @pytest.mark.network
 @pytest.mark.slow
-def test_up_kuramoto_slots_spat_follows_the_grants(tmp_path: Path) -> None:
+@pytest.mark.parametrize("secure", [False, True], ids=["insecure", "secure"])
+def test_up_kuramoto_slots_spat_follows_the_grants(tmp_path: Path, secure: bool) -> None:
+    """With ``secure`` the run is under mTLS and the fleet's ACL: the broadcaster's grant
+    subscriptions pass it (the router denies nothing) and the test listens as ``vehicle-0``."""
     from agent.runtime.zenoh_io import ZenohNode, make_config
     from kv2x.up import run_up, spat_problem
     from tests.helpers import GENEROUS_WAITS
@@ -198,7 +201,12 @@ def test_up_kuramoto_slots_spat_follows_the_grants(tmp_path: Path) -> None:
     listening: dict[str, bool] = {}
 
     def listen(endpoint: str) -> None:
-        node = ZenohNode(make_config("client", connect=[endpoint]))
+        conf = make_config("client", connect=[endpoint])
+        if secure:  # a vehicle identity may subscribe to the SPaT
+            from agent.runtime.session import session_config
+
+            conf = session_config((endpoint,), tmp_path / "run" / "pki" / "vehicle-0.json5")
+        node = ZenohNode(conf)
         nodes.append(node)
         nodes.append(node.session.declare_subscriber(f"kv2x/{NET}/spat/*", rec))
         presence = node.presence(wire.alive_subscription(NET, "spat"))
@@ -207,7 +215,7 @@ def test_up_kuramoto_slots_spat_follows_the_grants(tmp_path: Path) -> None:
     try:
         res = run_up(N_AGENTS, tmp_path / "run", network=NET, timeout_s=300.0,
                      scenario="paper-safe", controller="kuramoto-slots", on_started=listen,
-                     trajectories=False, barrier_ms=GENEROUS_WAITS["barrier_ms"],
+                     trajectories=False, secure=secure, barrier_ms=GENEROUS_WAITS["barrier_ms"],
                      deadline_ms=GENEROUS_WAITS["deadline_ms"])
     finally:
         for obj in reversed(nodes):
@@ -220,6 +228,9 @@ def test_up_kuramoto_slots_spat_follows_the_grants(tmp_path: Path) -> None:
     assert [p for p in res.pids if pid_alive(p)] == []
     assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
     assert s["vehicles_finished"] == N_AGENTS
+    if secure:
+        assert s["up"]["security"] == "mTLS + ACL"
+        assert s["router"]["acl"]["denied"] == 0, s["router"]["acl"]
     assert [p["returncode"] for p in s["processes"] if p["role"] == "spat"] == [0]
     rep = s["spat"]
     assert spat_problem(rep) is None and rep["source"] == "grants"
