@@ -207,7 +207,9 @@ LAZY_COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("up", "kv2x.up",
      "run router, SPaT broadcaster, plant node and one agent process per vehicle"),
     ("compose", "kv2x.compose", "write the Docker compose file from the process config models"),
-    ("spat", "infrastructure.spat.node", "broadcast SPaT derived from the vehicles' mean phase"),
+    ("spat", "infrastructure.spat.node",
+     "broadcast SPaT derived from the vehicles' mean phase, or with --controller kuramoto-slots "
+     "from the plant's slot grants"),
     ("sumo", "kv2x.cli_sumo", "export the scenario to SUMO and run it there"),
     ("pki", "infrastructure.security.pki", "create the CA and certificates for mutual TLS"),
     ("acl", "infrastructure.security.acl",
