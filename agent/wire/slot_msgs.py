@@ -140,8 +140,10 @@ def _check_hops(hops: tuple[SlotHopWire, ...]) -> None:
             raise ValueError(f"hops[{i}].max_step_slots={hop.max_step_slots}: must be >= "
                              f"min_step_slots={hop.min_step_slots}")
     nodes = [h.node for h in hops]
-    if len(set(nodes)) != len(nodes):
-        raise ValueError(f"hops nodes={nodes}: a route visits each node once")
+    # a route may pass a node twice (a loop of right turns round a block), never twice running
+    for i in range(1, len(nodes)):
+        if nodes[i] == nodes[i - 1]:
+            raise ValueError(f"hops nodes={nodes}: hops[{i}] repeats the node of hops[{i - 1}]")
 
 
 class SlotRequestMsg(MessageHeader, frozen=True, kw_only=True):

@@ -244,6 +244,11 @@ class SlotManagerCore:
             return [self._deny(msg, wire.SlotDenyReason.NOT_MY_NODE,
                                f"hops nodes {foreign} are not among this manager's "
                                f"{len(self.nodes)} nodes", stamp_ns)]
+        nodes = [h.node for h in msg.hops]
+        if len(set(nodes)) != len(nodes):  # its lanes and slots are keyed once per route
+            return [self._deny(msg, wire.SlotDenyReason.BAD_REQUEST,
+                               f"hops nodes {nodes} visit a node twice: this manager takes a "
+                               "route through each of its nodes once", stamp_ns)]
         if rec is not None and rec.grant is not None:
             return [self._deny(msg, wire.SlotDenyReason.ALREADY_HOLDS,
                                f"holds grant {rec.grant.grant_id}: release it first", stamp_ns)]

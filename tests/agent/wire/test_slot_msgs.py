@@ -168,3 +168,15 @@ def test_grant_from_another_sender_than_the_manager_is_spoofed() -> None:
     doc["sender_id"] = "v"  # the vehicle forging its own grant
     with pytest.raises(wire.WireError, match="spoofed: field sender_id='v' differs from manager"):
         wire.decode(wire.key_for(NET, good), json.dumps(doc).encode())
+
+
+def test_a_grant_may_pass_a_node_twice_but_not_twice_running() -> None:
+    """A route of four right turns round a block passes its first segment again (the plant's
+    wave-slot grants name segments): the grant is valid and round-trips; a hop on the node of
+    the hop before it is refused, by name, on construction and on decode."""
+    hop2 = wire.SlotHopWire(node=0, movement=2, lane=0, min_step_slots=10, max_step_slots=20)
+    loop = wire.SlotGrantMsg(**{**GRANT, "hops": (HOP0, HOP1, hop2), "slots": (4, 14, 24)})
+    assert wire.decode(wire.key_for(NET, loop), wire.encode(loop)) == loop
+    again = wire.SlotHopWire(node=1, movement=2, lane=1, min_step_slots=10, max_step_slots=20)
+    with pytest.raises(wire.InvalidMessageError, match=r"hops\[2\] repeats the node of hops\[1\]"):
+        wire.SlotGrantMsg(**{**GRANT, "hops": (HOP0, HOP1, again), "slots": (4, 14, 24)})

@@ -182,8 +182,8 @@ HOSTILE = {
                         "latest_slot - earliest_slot=999996: limit 4096"),
     "broken_continuity": (_mutated(lambda d: d["hops"][1].update(max_step_slots=3)),
                           "malformed", "hops[1].max_step_slots=3: must be >= min_step_slots=10"),
-    "repeated_node": (_mutated(lambda d: d["hops"][2].update(node=0)), "malformed",
-                      "visits each node once"),
+    "repeated_node": (_mutated(lambda d: d["hops"][2].update(node=d["hops"][1]["node"])),
+                      "malformed", "hops[2] repeats the node of hops[1]"),
     "future_version": (_mutated(lambda d: d.update(schema_version=3)), "unknown_version",
                        "schema_version=3"),
     "spoofed_sender": (_mutated(lambda d: d.update(sender_id="b")), "spoofed",
@@ -204,6 +204,18 @@ def test_hostile_payload_is_refused_counted_and_named(name: str) -> None:
     assert core.filter.counts[reason] == 1, core.filter.last_drop
     assert core.filter.last_drop is not None and text in core.filter.last_drop.detail
     # the manager still serves the next (valid) request
+    only(send(core, Agent("z").request(H_ROUTE, 4, 0.0)), wire.SlotGrantMsg)
+
+
+def test_a_route_through_a_node_twice_is_denied_by_name() -> None:
+    """The wire takes a route that passes a node twice (a loop round a block, as the plant's
+    wave-slot grants carry); this manager keys a route's lanes once per node, so it denies it
+    with the reason named, and serves the next request."""
+    key, _ = _valid_request_bytes()
+    payload = _mutated(lambda d: d["hops"][2].update(node=d["hops"][0]["node"]))
+    core = manager()
+    deny = only(core.take(key, payload, now_s=0.0, stamp_ns=5), wire.SlotDenyMsg)
+    assert deny.reason == wire.SlotDenyReason.BAD_REQUEST and "visit a node twice" in deny.detail
     only(send(core, Agent("z").request(H_ROUTE, 4, 0.0)), wire.SlotGrantMsg)
 
 
