@@ -141,6 +141,13 @@ def slot_clock(scenario: Scenario, dsg: Design) -> Design:
     )
 
 
+def box_instant(offset_rad: float, slot: int) -> int:
+    """The box instant (crest count of the half-wave clock) at which slot ``slot`` of a segment
+    whose offset is ``offset_rad`` crosses its stop line: ``round(offset / 2 pi + slot)``. The
+    scheduler and every reader of its grants (the grant-derived SPaT) count instants with it."""
+    return int(round(float(offset_rad) / TWO_PI + slot))
+
+
 def lane_separation(
     half_wavelength_m: float, vehicle_length_m: float, headway_m: float, gap_s: float,
     speed_mps: float,
@@ -157,6 +164,6 @@ def lane_separation(
 
 __all__ = [
     "CLOCK_SPEED_TIE_RATIO", "LANE_TIME_GAP_S", "WAVE_SLOT_SPEED_HEADROOM",
-    "WAVE_SLOT_SPEED_MARGIN", "fastest_half_wave_design", "half_wave_design",
+    "WAVE_SLOT_SPEED_MARGIN", "box_instant", "fastest_half_wave_design", "half_wave_design",
     "lane_separation", "slot_clock",
 ]

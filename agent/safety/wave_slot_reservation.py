@@ -50,6 +50,7 @@ from agent.safety.slot_reservation import SlotReservation
 from agent.safety.wave_clock import (  # re-exported: the clock and its scheduler, one name
     WAVE_SLOT_SPEED_HEADROOM,
     WAVE_SLOT_SPEED_MARGIN,
+    box_instant,
     fastest_half_wave_design,
     half_wave_design,
     lane_separation,
@@ -169,7 +170,7 @@ class WaveSlotReservation(SlotReservation):
     def instant(self, segment: int, slot: int) -> int:
         """The box instant (crest count of the half-wave clock) at which slot ``slot`` of
         ``segment`` crosses its stop line."""
-        return int(round(float(self.offsets_rad[segment]) / TWO_PI + slot))
+        return box_instant(float(self.offsets_rad[segment]), slot)
 
     @property
     def box_taken(self) -> set[tuple[int, int]]:

@@ -30,6 +30,7 @@ import numpy as np
 
 from agent.coordination.phase import TWO_PI
 from agent.design.network import Network
+from agent.safety.wave_clock import box_instant
 from agent.wire.slot_msgs import SlotGrantMsg, SlotRevokeMsg
 from infrastructure.spat.grant_windows import BoxClock
 from infrastructure.spat.slot_grants import group_lags, held_from_sequences
@@ -64,7 +65,7 @@ class GrantLedger:
 
     def instant(self, segment: int, slot: int) -> int:
         """The box instant of ``slot`` on ``segment``."""
-        return int(round(float(self.offsets_rad[segment]) / TWO_PI + slot))
+        return box_instant(float(self.offsets_rad[segment]), slot)
 
     def take(self, msg: SlotGrantMsg) -> bool:
         """Keep ``msg`` if it is the vehicle's newest grant and names segments of the network
