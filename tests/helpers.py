@@ -168,6 +168,16 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
+def close_zenoh_objects(objs: list[object]) -> None:
+    """Undeclare (subscribers, liveliness tokens) or close (sessions) ``objs`` in reverse
+    order of their making: what a test declared on its own Zenoh session, stopped."""
+    for obj in reversed(objs):
+        if hasattr(obj, "undeclare"):
+            obj.undeclare()
+        else:
+            obj.close()  # type: ignore[attr-defined]
+
+
 class CapturedStart(Exception):
     """Raised from ``on_started`` to end a captured ``run_up`` (carries the router endpoint)."""
 

@@ -25,7 +25,7 @@ from agent.scenario.model import PAPER
 from infrastructure.spat import node as sn
 from infrastructure.spat import plan as sp
 from infrastructure.spat.signals import TIME_MARK_UNKNOWN, MovementPhaseState
-from tests.helpers import capture_up_children, pid_alive
+from tests.helpers import capture_up_children, close_zenoh_objects, pid_alive
 
 NET = "kvupspat"
 N_AGENTS = 8
@@ -147,11 +147,7 @@ def test_up_spat_never_greens_two_conflicting_movements(tmp_path: Path) -> None:
         res = run_up(N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S,
                      on_started=listen, trajectories=False)
     finally:
-        for obj in reversed(nodes):
-            if hasattr(obj, "undeclare"):
-                obj.undeclare()
-            else:
-                obj.close()
+        close_zenoh_objects(nodes)
     s = res.summary
     assert listening == {"spat_alive": True}
     assert s["collisions"] == 0 and s["conflicts"] == 0

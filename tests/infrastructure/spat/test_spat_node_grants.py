@@ -29,7 +29,7 @@ from infrastructure.spat import node as sn
 from infrastructure.spat.grant_feed import GrantFeed, grant_subscriptions
 from infrastructure.spat.plan import GROUP_H, GROUP_V, SpatNodeConfig, signal_specs
 from infrastructure.spat.signals import MovementPhaseState
-from tests.helpers import pid_alive
+from tests.helpers import close_zenoh_objects, pid_alive
 from tests.kv2x.test_up import SPAT_REGISTRY, _check_message, _Recorder
 
 NET = "kvspatgrants"
@@ -218,11 +218,7 @@ def test_up_kuramoto_slots_spat_follows_the_grants(tmp_path: Path, secure: bool)
                      trajectories=False, secure=secure, barrier_ms=GENEROUS_WAITS["barrier_ms"],
                      deadline_ms=GENEROUS_WAITS["deadline_ms"])
     finally:
-        for obj in reversed(nodes):
-            if hasattr(obj, "undeclare"):
-                obj.undeclare()
-            else:
-                obj.close()
+        close_zenoh_objects(nodes)
     s = res.summary
     assert listening == {"spat_alive": True}
     assert [p for p in res.pids if pid_alive(p)] == []
