@@ -15,6 +15,11 @@ import numpy as np
 
 from agent.coordination.phase import TWO_PI
 from agent.design.network_design import Design, mapping_origin_spacing_m
+from agent.design.operating_point import (
+    SPEED_TIE_RATIO,
+    candidate_wavelengths,
+    max_speed_for_gap,
+)
 from agent.scenario.model import Scenario
 
 #: Least bumper-to-bumper time gap of two vehicles of one lane at the design speed [s]: a
@@ -61,9 +66,6 @@ def half_wave_design(dsg: Design, speed_margin: float = 0.0) -> Design:
 #: design's own clock (16.7 m at 10.35 m/s). The tracker's 13.89 m/s top speed leaves a
 #: faster clock too little room to catch a crest.
 WAVE_SLOT_SPEED_HEADROOM: float | None = None
-#: Clock speeds this close (relative) to the fastest admissible one are ties, won by the shorter
-#: slot period ``(lambda/2) / v``: more crests per second at about the same travel time.
-CLOCK_SPEED_TIE_RATIO = 0.01
 
 
 def _rescalable(dsg: Design) -> bool:
@@ -83,8 +85,9 @@ def fastest_half_wave_design(
     """The fastest half-wave clock for the gap ``target_gap_s`` (issue 22: ``g`` is a design
     input, the gap formula fixes only the ratio of wave and speed): the half wavelength
     ``spacing_m / n`` (whole half waves between mapping origins) whose speed
-    ``min(limit / (1 + headroom), (lambda/2 - S) / g)`` is the highest, ties
-    (:data:`CLOCK_SPEED_TIE_RATIO`) to the shortest slot period; then lowered by
+    ``min(limit / (1 + headroom), (lambda/2 - S) / g)`` is the highest, ties (the operating
+    point's :data:`~agent.design.operating_point.SPEED_TIE_RATIO`) to the shortest slot period
+    ``(lambda/2) / v``; then lowered by
     ``speed_margin`` as :func:`half_wave_design`. Designs whose half-wave clock cannot be
     rescaled (per-segment wavelengths, offsets other than 0 / pi) get :func:`half_wave_design`.
     Raises ValueError when no half wave is longer than ``S``."""
@@ -98,18 +101,17 @@ def fastest_half_wave_design(
         return half_wave_design(dsg, speed_margin)
     s_m = dsg.safety_distance_m
     v_top = speed_limit_mps / (1.0 + headroom_ratio)
-    cands = []  # (speed, half wavelength)
-    for n in range(1, 1000):
-        half = spacing_m / n
-        if half <= s_m:
-            break
-        cands.append((min(v_top, (half - s_m) / target_gap_s), half))
+    # (speed, half wavelength) of every half wave spacing/n longer than S; a half wave is the
+    # full wave 2 lambda/2 of the operating point's gap formula
+    cands = [(min(v_top, max_speed_for_gap(2.0 * half, s_m, target_gap_s)), half)
+             for half in candidate_wavelengths(spacing_m, s_m, spacing_m, max_divisor=999)
+             if half > s_m]
     if not cands:
         raise ValueError(
             f"no half wave spacing_m / n = {spacing_m} / n is longer than S = {s_m} m"
         )
     v_best = max(v for v, _ in cands)
-    v, half = min(((v, h) for v, h in cands if v >= v_best * (1 - CLOCK_SPEED_TIE_RATIO) - 1e-12),
+    v, half = min(((v, h) for v, h in cands if v >= v_best * (1 - SPEED_TIE_RATIO) - 1e-12),
                   key=lambda c: c[1] / c[0])
     base = half_wave_design(dsg, speed_margin)
     speed = v * (1.0 - speed_margin)
@@ -163,7 +165,7 @@ def lane_separation(
 
 
 __all__ = [
-    "CLOCK_SPEED_TIE_RATIO", "LANE_TIME_GAP_S", "WAVE_SLOT_SPEED_HEADROOM",
+    "LANE_TIME_GAP_S", "WAVE_SLOT_SPEED_HEADROOM",
     "WAVE_SLOT_SPEED_MARGIN", "box_instant", "fastest_half_wave_design", "half_wave_design",
     "lane_separation", "slot_clock",
 ]
