@@ -33,7 +33,7 @@ from agent.design.network import Network
 from agent.safety.wave_clock import box_instant
 from agent.wire.slot_msgs import SlotGrantMsg, SlotRevokeMsg
 from infrastructure.spat.grant_windows import BoxClock
-from infrastructure.spat.slot_grants import group_lags, held_from_sequences
+from infrastructure.spat.slot_grants import clocks_at, group_lags, held_from_sequences
 
 __all__ = ["GrantLedger"]
 
@@ -118,11 +118,4 @@ class GrantLedger:
 
     def clocks(self, now_s: float) -> dict[str, BoxClock]:
         """Per intersection id, the clock at ``now_s`` (empty before one was heard)."""
-        psi = self.psi_at(now_s)
-        if psi is None:
-            return {}
-        return {
-            iid: BoxClock(psi_ref_rad=psi, t_ref_s=float(now_s), omega_rad_s=self.omega_rad_s,
-                          lag_rad=lags)
-            for iid, lags in self._lags.items()
-        }
+        return clocks_at(self.psi_at(now_s), now_s, self.omega_rad_s, self._lags)

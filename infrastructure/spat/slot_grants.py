@@ -12,7 +12,7 @@ half-wave design the controller runs on.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -25,7 +25,7 @@ from infrastructure.spat.grant_windows import BoxClock, GrantTiming
 from infrastructure.spat.plan import GROUP_H, GROUP_V, SpatNodeConfig
 
 __all__ = [
-    "box_clocks", "grant_timing", "group_lags", "held_from_sequences", "held_instants",
+    "box_clocks", "clocks_at", "grant_timing", "group_lags", "held_from_sequences", "held_instants",
     "segment_groups",
 ]
 
@@ -98,13 +98,22 @@ def box_clocks(
     """Per intersection id, the half-wave clock at ``t_s`` from the scheduler's mean phase
     (empty before it has observed one: no clock, the failsafe). The lag of a group is its
     approach's half-wave offset folded to (-pi, pi] (:meth:`WaveSlotReservation.instant`)."""
-    psi = wave.psi_at(t_s)
-    if psi is None:
+    return clocks_at(wave.psi_at(t_s), t_s, wave.omega_rad_s,
+                     group_lags(network, wave.offsets_rad))
+
+
+def clocks_at(
+    psi_rad: float | None, t_s: float, omega_rad_s: float,
+    lags: Mapping[str, Mapping[int, float]],
+) -> dict[str, BoxClock]:
+    """Per intersection id of ``lags`` (its groups' lags, :func:`group_lags`), the half-wave
+    clock whose mean phase at ``t_s`` is ``psi_rad`` (empty when there is none yet)."""
+    if psi_rad is None:
         return {}
     return {
-        iid: BoxClock(psi_ref_rad=psi, t_ref_s=float(t_s), omega_rad_s=wave.omega_rad_s,
-                      lag_rad=lags)
-        for iid, lags in group_lags(network, wave.offsets_rad).items()
+        iid: BoxClock(psi_ref_rad=psi_rad, t_ref_s=float(t_s), omega_rad_s=omega_rad_s,
+                      lag_rad=lg)
+        for iid, lg in lags.items()
     }
 
 
