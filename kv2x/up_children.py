@@ -5,6 +5,7 @@ services from the same models."""
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -73,9 +74,11 @@ def child_configs(
     if not endpoints:
         raise ValueError("child_configs: no router endpoint")
 
+    scenario = seeded_scenario(cfg, out)
+
     def common(k: int) -> dict[str, Any]:
         return {
-            "connect": preferred(endpoints, k), "network": cfg.network, "scenario": cfg.scenario,
+            "connect": preferred(endpoints, k), "network": cfg.network, "scenario": scenario,
         }
 
     method = {"controller": cfg.controller}
@@ -163,3 +166,22 @@ def make_pki(
     except (PkiError, OSError, ValueError) as exc:
         raise PkiSetupError(f"cannot create the PKI in {pki_dir}: {exc}") from exc
     return lambda name: pki_dir / f"{name}.json5"
+
+
+def seeded_scenario(cfg: UpConfig, out: Path) -> str:
+    """The scenario every child runs: ``cfg.scenario`` itself, or with ``--demand-seed`` the
+    same scenario with ``demand.seed = cfg.demand_seed``, written to ``out/scenario.json``
+    (canonical JSON, validated again, so a seed the scenario refuses is an error naming it)."""
+    if cfg.demand_seed is None:
+        return cfg.scenario
+    from agent.scenario.model import load_scenario, scenario_from_mapping, scenario_json
+
+    base = load_scenario(cfg.scenario)
+    data = json.loads(scenario_json(base))
+    data["demand"]["seed"] = cfg.demand_seed
+    seeded = scenario_from_mapping(data, f"{cfg.scenario} with --demand-seed "
+                                   f"{cfg.demand_seed}")
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "scenario.json"
+    path.write_text(scenario_json(seeded) + "\n", encoding="utf-8")
+    return str(path)

@@ -134,6 +134,10 @@ class UpConfig(BaseModel):
     scenario: str = Field("paper", strict=False)
     """'paper' or a scenario file (.toml/.json): every child runs it (the plant capped to
     --vehicles and --drain-s)."""
+    demand_seed: int | None = Field(None, ge=0)
+    """Demand seed (overrides the scenario's ``demand.seed``, as ``kv2x simulate --seed``):
+    ``kv2x up`` writes the seeded scenario to OUT/scenario.json and hands that file to every
+    child."""
     controller: Literal["kuramoto", "kuramoto-slots"] = "kuramoto"
     """The method of the plant and every agent: kuramoto, or kuramoto-slots (the half-wave
     clock; the plant node's slot scheduler grants each vehicle its crests, SlotGrantMsg)."""

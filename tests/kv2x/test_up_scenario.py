@@ -108,6 +108,51 @@ def test_up_passes_the_scenario_to_every_child(
     assert seen == set(parsers)
 
 
+def test_up_demand_seed_hands_every_child_the_seeded_scenario(
+    grid_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--demand-seed N`` writes OUT/scenario.json, the scenario with only ``demand.seed`` changed,
+    and every child is given that file (as ``kv2x simulate --seed`` changes the demand)."""
+    from agent.runtime import process_config as pc
+    from simulator_bridge.plant_process.node import build_parser as plant_parser
+
+    out = tmp_path / "up"
+    _, _, spawned = capture_up_children(
+        monkeypatch, 3, out, network=NET, scenario=str(grid_file), demand_seed=41,
+    )
+    seeded = out / "scenario.json"
+    got = load_scenario(str(seeded))
+    want = scenario_from_mapping(GRID)
+    assert got.demand.seed == 41 and want.demand.seed == 7
+    assert got.model_copy(update={"demand": want.demand}) == want
+    children = [argv for argv in spawned[1:]]
+    assert children and all(str(seeded) in argv for argv in children)
+    plant = next(a for a in children if a[2] == "simulator_bridge.plant_process.node")
+    cfg = pc.load_config(pc.PlantConfig, cli=plant_parser().parse_args(plant[3:]))
+    assert cfg.scenario == str(seeded)
+
+
+def test_up_without_demand_seed_passes_the_scenario_as_given(
+    grid_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "up"
+    _, _, spawned = capture_up_children(monkeypatch, 2, out, network=NET,
+                                        scenario=str(grid_file))
+    assert not (out / "scenario.json").exists()
+    assert all(str(grid_file) in argv for argv in spawned[1:])
+
+
+def test_up_refuses_a_negative_demand_seed_naming_the_flag(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "kv2x.cli", "up", "--demand-seed", "-1",
+         "--out", str(tmp_path / "o")],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert "demand-seed" in proc.stderr or "demand_seed" in proc.stderr and "-1" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
 # --------------------------------------------------------------------------------------------
 # over Zenoh
 # --------------------------------------------------------------------------------------------
