@@ -118,6 +118,8 @@ def _print_design_figures(dsg: Design) -> None:
         f"(max expected segment demand {dsg.max_segment_demand_veh_h:.0f} veh/h)"
     )
     print(f"safety gap g           {dsg.safety_gap_s:.3f} s")
+    if dsg.over_capacity_note is not None:
+        print(f"warning                {dsg.over_capacity_note}")
 
 
 def _print_operating_point(op: OperatingPoint, dsg: Design, scenario: Scenario) -> None:

@@ -303,6 +303,7 @@ def _design_block(dsg: object) -> dict[str, object]:
         "safety_gap_s": round(dsg.safety_gap_s, 6),  # type: ignore[attr-defined]
         "target_gap_s": dsg.target_gap_s,  # type: ignore[attr-defined]
         "max_segment_demand_veh_h": round(dsg.max_segment_demand_veh_h, 3),  # type: ignore[attr-defined]
+        "over_capacity": dsg.over_capacity,  # type: ignore[attr-defined]
         "design_method": dsg.method,  # type: ignore[attr-defined]
         # per-segment lambda_p (design.optimise), None when every segment has wavelength_m
         "segment_wavelengths_m": None

@@ -73,6 +73,24 @@ class Design:
     segment_demand_veh_h: np.ndarray | None = None  # expected flow of every segment [veh/h]
 
     @property
+    def over_capacity(self) -> bool:
+        """The busiest segment expects more than ``capacity_veh_h`` (one vehicle per wave): the
+        design runs, and the entry admission holds the excess back (entry queue, counted)."""
+        return self.max_segment_demand_veh_h > self.capacity_veh_h + 1e-9
+
+    @property
+    def over_capacity_note(self) -> str | None:
+        """Why the design is over capacity (None: it is not), for reports and warnings."""
+        if not self.over_capacity:
+            return None
+        worst = self.network.segments[int(np.argmax(self.segment_demand_veh_h))].id \
+            if self.segment_demand_veh_h is not None else "?"
+        return (f"demand exceeds capacity: segment {worst} expects "
+                f"{self.max_segment_demand_veh_h:.0f} veh/h but the capacity q = 3600 v_d / "
+                f"lambda = {self.capacity_veh_h:.0f} veh/h; the entry admission holds the "
+                "excess back (entry queue)")
+
+    @property
     def wavelengths_m(self) -> np.ndarray:
         """Wavelength of every segment [m]."""
         if self.segment_wavelengths_m is None:
@@ -237,9 +255,16 @@ def operating_point(scenario: Scenario, net: Network | None = None) -> Operating
     try:
         if d.offsets == "auto":  # the paper's offsets where some wavelength admits them
             try:
-                return choose(False)
+                paper = choose(False)
             except OperatingPointError:
-                pass
+                return choose(True)
+            if not paper.over_capacity:
+                return paper
+            try:  # the paper's offsets are over capacity: the MILP's only if it is not
+                milp = choose(True)
+            except OperatingPointError:
+                return paper
+            return paper if milp.over_capacity else milp
         return choose(d.offsets != "paper")
     except OperatingPointError as err:
         raise DesignError(f"design.target_gap_s = {d.target_gap_s}: {err}") from None
@@ -265,13 +290,6 @@ def design(scenario: Scenario) -> Design:
     gap = _safety_gap_s(d, lam, v, lams)
     seg_flow = max_segment_demand(net, scenario.demand.rate_veh_h, scenario.demand.right_turn_share)
     max_flow = float(seg_flow.max())
-    if max_flow > capacity:
-        worst_seg = net.segments[int(seg_flow.argmax())].id
-        raise DesignError(
-            f"demand exceeds capacity: segment {worst_seg} expects {max_flow:.0f} veh/h "
-            f"(demand.rate_veh_h = {scenario.demand.rate_veh_h}) but the capacity "
-            f"q = 3600 v_d / lambda = {capacity:.0f} veh/h"
-        )
     return Design(
         network=net,
         offsets_rad=offsets,
@@ -438,6 +456,7 @@ def design_report(dsg: Design) -> dict[str, object]:
         "safety_gap_s": dsg.safety_gap_s,
         "target_gap_s": dsg.target_gap_s,
         "max_segment_demand_veh_h": dsg.max_segment_demand_veh_h,
+        "over_capacity": dsg.over_capacity,
         "residuals": [r.__dict__ for r in dsg.residuals],
         "movements_without_phase_constraint": unphased_movements(net),
         "design_method": dsg.method,

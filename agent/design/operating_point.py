@@ -12,8 +12,10 @@ mapping origins must be a multiple of ``lambda``, i.e. ``lambda = 100/n``) and p
 pairs with ``g >= G`` and ``q >= margin x`` the busiest segment's expected demand, the fastest
 ``v_d <= speed limit / (1 + headroom)``; for a wavelength the fastest admissible speed is
 ``min(speed limit / (1 + headroom), (lambda/2 - S)/G)``. Speeds within :data:`SPEED_TIE_RATIO`
-of the fastest are ties, won by the larger capacity. No admissible pair raises
-:class:`OperatingPointError` with the numbers.
+of the fastest are ties, won by the larger capacity. A demand above every admissible pair's
+capacity gets the pair of the largest capacity, marked ``over_capacity`` (the run goes on and the
+entry admission holds the excess back, counted as entry queue); no pair meeting the gap on an
+admissible wavelength raises :class:`OperatingPointError` with the numbers.
 
 The headroom keeps the tracker's ``v_max`` (the speed limit) above ``v_d``: a vehicle behind its
 slot must be able to catch up. Without it (``v_d`` = the speed limit) ``paper-safe``'s own
@@ -95,6 +97,8 @@ class OperatingPoint:
     demand_veh_h: float
     capacity_margin: float
     candidates: tuple[Candidate, ...]
+    #: No admissible pair has ``capacity_margin x demand``: this is the largest capacity.
+    over_capacity: bool = False
 
 
 def choose_operating_point(
@@ -109,8 +113,9 @@ def choose_operating_point(
     admissible: Callable[[float], bool] | None = None,
 ) -> OperatingPoint:
     """The fastest ``v_d <= speed_limit_mps / (1 + speed_headroom_ratio)`` over ``wavelengths_m``
-    with ``g >= target_gap_s`` and ``q >= capacity_margin * demand_veh_h``; ``admissible(lambda)``
-    filters wavelengths that break a network constraint. Raises :class:`OperatingPointError`
+    with ``g >= target_gap_s`` and ``q >= capacity_margin * demand_veh_h`` (none: the largest
+    capacity, ``over_capacity``); ``admissible(lambda)`` filters wavelengths that break a
+    network constraint. Raises :class:`OperatingPointError`
     listing every candidate."""
     if target_gap_s <= 0:
         raise OperatingPointError(f"target gap G must be > 0 s, got {target_gap_s}")
@@ -134,6 +139,11 @@ def choose_operating_point(
         else:
             cands.append(Candidate(lam, v, q, g, True, "ok"))
     ok = [c for c in cands if c.ok]
+    over = not ok
+    if over:  # the demand exceeds every admissible capacity: the largest capacity, then speed
+        short = [c for c in cands if c.reason.startswith("capacity")]
+        if short:
+            ok = [max(short, key=lambda c: (round(c.capacity_veh_h, 6), c.speed_mps))]
     if not ok:
         rows = "; ".join(
             f"lambda={c.wavelength_m:.3g} m: v_d={c.speed_mps:.2f} m/s, q={c.capacity_veh_h:.0f}"
@@ -159,4 +169,5 @@ def choose_operating_point(
         demand_veh_h=demand_veh_h,
         capacity_margin=capacity_margin,
         candidates=tuple(cands),
+        over_capacity=over,
     )

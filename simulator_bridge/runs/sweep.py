@@ -140,6 +140,7 @@ def compute_row(task: Task, sc: Scenario, plan: SignalPlan | None = None) -> dic
             wavelength_m=dsg.wavelength_m,
             design_speed_mps=dsg.speed_mps,
             safety_gap_s=dsg.safety_gap_s,
+            design_over_capacity=dsg.over_capacity,
         )
         if plan is not None and task.controller == "baseline" and sc.baseline.plan == "webster":
             check_evaluation_seed(sc)  # as run() does when it finds the plan itself

@@ -43,9 +43,20 @@ def test_design_target_gap_json_and_refusal(capsys: pytest.CaptureFixture[str]) 
     rep = json.loads(capsys.readouterr().out)
     assert rep["safety_gap_s"] >= 1.0 - 1e-9 and rep["target_gap_s"] == 1.0
     assert any(c["ok"] for c in rep["operating_point"]["candidates"])
-    assert main(["design", "--target-gap-s", "3"]) == 2
+    assert main(["design", "--target-gap-s", "3"]) == 0  # over capacity: designed, warned
+    out = capsys.readouterr().out
+    assert "warning                demand exceeds capacity: segment" in out
+    assert "* lambda  50.000 m  v_d   6.33 m/s  q    456 veh/h" in out
+
+
+def test_design_refuses_a_gap_no_wavelength_meets(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    f = tmp_path / "big_s.toml"
+    f.write_text("[design]\ntarget_gap_s = 1.0\nsafety_distance_m = 60.0\n", encoding="utf-8")
+    assert main(["design", "--scenario", str(f)]) == 2
     err = capsys.readouterr().err
-    assert "no operating point with gap >= 3.0 s" in err and "lambda=100 m" in err
+    assert "no operating point with gap >= 1.0 s" in err and "candidates: none" in err
 
 
 def test_design_paper_notes_small_gap(capsys: pytest.CaptureFixture[str]) -> None:

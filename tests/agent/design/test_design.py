@@ -64,12 +64,14 @@ def test_unknown_override_refused() -> None:
         build_grid(GridSpec(link_length_overrides_m={"X9-9": 90.0}))
 
 
-def test_gap_and_capacity_refusals() -> None:
+def test_gap_refusals_and_over_capacity() -> None:
     with pytest.raises(DesignError, match="safety gap"):
         design(Scenario(design=DesignSpec(wavelength_m=10.0, safety_distance_m=6.0,
                                           horizontal_offset_rad=None, vertical_offset_rad=None)))
-    with pytest.raises(DesignError, match="capacity"):
-        design(Scenario(demand={"rate_veh_h": 1700.0}))  # type: ignore[arg-type]
+    busy = design(Scenario(demand={"rate_veh_h": 1700.0}))  # type: ignore[arg-type]
+    assert busy.over_capacity and busy.capacity_veh_h == pytest.approx(1800.0)  # 3600 x 10/20
+    assert busy.max_segment_demand_veh_h > 1800.0
+    assert "exceeds capacity" in (busy.over_capacity_note or "")
     with pytest.raises(DesignError, match="length \\+ width"):
         design(Scenario(design=DesignSpec(safety_distance_m=5.0)))
 

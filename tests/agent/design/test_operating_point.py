@@ -103,8 +103,11 @@ def test_speed_headroom_keeps_v_d_below_the_limit() -> None:
     busy = choose_operating_point([100.0, 50.0, 100 / 3], demand_veh_h=930.0,
                                   speed_headroom_ratio=0.3, **kw)
     assert busy.speed_mps == pytest.approx(32 / 3)
-    with pytest.raises(OperatingPointError, match="headroom 2.0"):
-        choose_operating_point([100 / 3], demand_veh_h=930.0, speed_headroom_ratio=2.0, **kw)
+    # headroom 2.0 caps v_d at 4.63 m/s: 500 veh/h < 1023 needed, the largest capacity there is
+    slow = choose_operating_point([100 / 3], demand_veh_h=930.0, speed_headroom_ratio=2.0, **kw)
+    assert slow.over_capacity and slow.speed_mps == pytest.approx(13.89 / 3.0)
+    assert slow.capacity_veh_h == pytest.approx(3600 * 13.89 / 3.0 / (100 / 3))
+    assert not busy.over_capacity
 
 
 def test_inadmissible_wavelengths_are_skipped() -> None:
@@ -120,16 +123,31 @@ def test_inadmissible_wavelengths_are_skipped() -> None:
     assert op.wavelength_m == pytest.approx(100 / 3)
 
 
+def test_over_capacity_takes_the_largest_capacity() -> None:
+    """G = 3 s at 930 veh/h (1023 needed): lambda = 100 m runs at 13.89 m/s (its gap-bound speed
+    44/3 = 14.67 is over the limit), q = 3600 x 13.89 / 100 = 500 veh/h; lambda = 50 m at
+    19/3 = 6.33 m/s gives q = 456: neither has the capacity, the larger one is chosen and marked."""
+    op = choose_operating_point(
+        [100.0, 50.0],
+        safety_distance_m=6.0,
+        speed_limit_mps=13.89,
+        target_gap_s=3.0,
+        demand_veh_h=930.0,
+        capacity_margin=1.1,
+    )
+    assert op.over_capacity and op.wavelength_m == 100.0
+    assert op.capacity_veh_h == pytest.approx(500.04) and op.gap_s == pytest.approx(44 / 13.89)
+    assert [c.ok for c in op.candidates] == [False, False]
+
+
 def test_refuses_with_the_numbers() -> None:
-    with pytest.raises(OperatingPointError, match=r"gap >= 3.0 s.*1023 veh/h.*lambda=100 m"):
-        choose_operating_point(
-            [100.0, 50.0],
-            safety_distance_m=6.0,
-            speed_limit_mps=13.89,
-            target_gap_s=3.0,
-            demand_veh_h=930.0,
-            capacity_margin=1.1,
-        )
+    """No wavelength meets the gap (lambda/2 <= S) or the network: an error listing each."""
+    kw = dict(speed_limit_mps=13.89, target_gap_s=1.0, demand_veh_h=930.0, capacity_margin=1.1)
+    with pytest.raises(OperatingPointError, match=r"gap >= 1.0 s.*lambda=100 m.*lambda/2 <= S"):
+        choose_operating_point([100.0, 50.0], safety_distance_m=60.0, **kw)  # type: ignore[arg-type]
+    with pytest.raises(OperatingPointError, match=r"lambda=50 m.*breaks servicing"):
+        choose_operating_point([50.0], safety_distance_m=6.0, admissible=lambda lam: False,
+                               **kw)  # type: ignore[arg-type]
 
 
 def test_paper_safe_preset() -> None:
@@ -149,8 +167,22 @@ def test_paper_preset_keeps_its_small_gap() -> None:
     assert dsg.safety_gap_s == pytest.approx(0.4)
 
 
-def test_target_gap_infeasible_demand_is_a_design_error() -> None:
+def test_target_gap_over_capacity_demand_runs_at_the_largest_capacity() -> None:
+    """paper-safe's gap at 1,000 veh/h per entry (1,240 on the busiest segment): no wavelength
+    has 1.1 x that, so the design is lambda = 100/3 m at 10.67 m/s (1,152 veh/h, the most any
+    admissible wavelength gives), marked over capacity with the numbers."""
     sc = scenario_from_mapping({"design": {"target_gap_s": 1.0}, "demand": {"rate_veh_h": 1000}})
+    dsg = design(sc)
+    assert dsg.wavelength_m == pytest.approx(100 / 3) and dsg.speed_mps == pytest.approx(32 / 3)
+    assert dsg.over_capacity and dsg.max_segment_demand_veh_h > dsg.capacity_veh_h
+    note = dsg.over_capacity_note
+    assert note is not None and "1152 veh/h" in note and "exceeds capacity" in note
+    assert not design(load_scenario("paper-safe")).over_capacity
+    assert design(load_scenario("paper-safe")).over_capacity_note is None
+
+
+def test_target_gap_no_wavelength_is_a_design_error() -> None:
+    sc = scenario_from_mapping({"design": {"target_gap_s": 1.0, "safety_distance_m": 60.0}})
     with pytest.raises(DesignError, match="design.target_gap_s = 1.0: no operating point"):
         design(sc)
 
