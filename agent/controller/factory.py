@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from agent.controller.kuramoto import CoordinationParams, KuramotoController
-from agent.design.network_design import Design
+from agent.design.network_design import Design, DesignError
 from agent.safety.supervisor import Supervisor, scenario_supervisor
 from agent.scenario.model import Scenario, scenario_tracker_params
 from agent.tracker.params import TrackerParams
@@ -69,6 +69,18 @@ def kuramoto_controller(
     return KuramotoController(coord, tracker_params(scenario), offsets_rad)
 
 
+def refuse_over_capacity(dsg: Design) -> None:
+    """DesignError if ``dsg`` is over capacity (:attr:`Design.over_capacity`), for the paper's
+    method (``kuramoto``): its entry admission does not keep the crossing flows apart there (a
+    conflict, PET -0.02 s, at paper-safe 1,000 veh/h per entry, development seed 3; 4
+    collisions at the paper's 1,700 veh/h), so it is refused; ``kuramoto-slots`` (its wave-slot
+    admission held the excess back at the entry, 0 unsafe events, on the same seed), ``aim``
+    and the signal baselines run."""
+    if dsg.over_capacity:
+        raise DesignError(f"kuramoto is refused over capacity: {dsg.over_capacity_note}; "
+                          "kuramoto-slots, aim and the signal baselines run at this demand")
+
+
 def grid_controller(
     scenario: Scenario, dsg: Design
 ) -> tuple[KuramotoController, Supervisor | None]:
@@ -79,5 +91,5 @@ def grid_controller(
 
 __all__ = [
     "coupling_rad_s", "grid_controller", "grid_coordination", "kuramoto_controller",
-    "road_coordination", "tracker_params",
+    "refuse_over_capacity", "road_coordination", "tracker_params",
 ]

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from agent.arrays import FloatArray
-from agent.controller.factory import grid_controller
+from agent.controller.factory import grid_controller, refuse_over_capacity
 from agent.controller.kuramoto import KuramotoController
 from agent.design.network_design import Design, design
 from agent.safety.supervisor import Supervisor
@@ -105,6 +105,8 @@ def run(
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
     t0 = time.perf_counter()
     dsg = design(scenario)
+    if controller == "kuramoto":
+        refuse_over_capacity(dsg)
     net = dsg.network
     dem = demand if demand is not None else generate_demand(net, scenario.demand)
     dt = scenario.sim.dt_s

@@ -38,3 +38,22 @@ def test_parallel_runs_equal_the_sequential_ones() -> None:
         a, b = summarize(res), summarize(seq)
         for key in ("fuel_g_mean", "delay_s_per_km_mean", "collisions", "vehicles_finished"):
             assert a.get(key) == b.get(key), key
+
+
+def test_kuramoto_over_capacity_is_refused_before_any_run(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """paper-safe's gap at 1,000 veh/h per entry is over the wave capacity: ``kv2x simulate``
+    with ``kuramoto`` among its controllers exits 2 at once, naming the capacity and what runs
+    there; nothing is written."""
+    scen = tmp_path / "busy.json"
+    scen.write_text('{"design": {"target_gap_s": 1.0}, "demand": {"rate_veh_h": 1000}}')
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "kv2x.cli", "simulate", "--scenario", str(scen), "--controller",
+         "both", "--no-plots", "--no-hbefa", "--out", str(out)],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert "kuramoto is refused over capacity" in proc.stderr
+    assert "1240 veh/h" in proc.stderr and "1152 veh/h" in proc.stderr
+    assert "kuramoto-slots" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (out / "summary.json").exists()

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
-from agent.design.network_design import DesignError
+from agent.design.network_design import DesignError, design
 from agent.scenario.model import PAPER, Scenario, scenario_from_mapping
 from kv2x.cli import main
 from simulator_bridge.plant.demand import generate_demand
@@ -111,10 +112,29 @@ def test_demand_statistics() -> None:
     assert 0.15 < share < 0.25
 
 
-def test_capacity_refused() -> None:
-    sc = scenario_from_mapping({"demand": {"rate_veh_h": 1700}})
-    with pytest.raises(DesignError, match="capacity"):
-        run(sc, "kuramoto")
+def test_over_capacity_refuses_kuramoto_and_queues_slots_at_the_entry() -> None:
+    """1,000 veh/h per entry at paper-safe's gap (1,240 veh/h on the busiest segment against a
+    wave capacity of 1,152): the design is marked over capacity; the paper's method is refused
+    by name (it had a conflict there), kuramoto-slots runs on its own clock and its entry
+    admission holds the excess back: a longer entry wait than at 300 veh/h, no vehicle lost,
+    nothing unsafe."""
+    def short(rate: float) -> Any:
+        return scenario_from_mapping({
+            "design": {"target_gap_s": 1.0}, "demand": {"rate_veh_h": rate, "duration_s": 90},
+            "sim": {"drain_s": 120}, "metrics": {"first_vehicle": 1, "last_vehicle": 40},
+        })
+
+    busy, calm = short(1000), short(300)
+    assert design(busy).over_capacity and not design(calm).over_capacity
+    with pytest.raises(DesignError, match="kuramoto is refused over capacity: demand exceeds"):
+        run(busy, "kuramoto", record=False)
+    got = {rate: summarize(run(sc, "kuramoto-slots", record=False))
+           for rate, sc in ((1000, busy), (300, calm))}
+    for rate, summ in got.items():
+        assert (summ["collisions"], summ["conflicts"], summ["headway_violations"]) == (0, 0, 0), \
+            rate
+        assert summ["vehicles_counted"] >= 30 and summ["counted_unfinished"] == 0, rate
+    assert got[1000]["entry_delay_s_mean"] > got[300]["entry_delay_s_mean"] + 1.0
     with pytest.raises(ValueError, match="controller"):
         run(PAPER, "magic")
 
