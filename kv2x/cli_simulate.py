@@ -117,24 +117,8 @@ def _progress(label: str) -> object:
     return cb
 
 
-def _kuramoto_refused(scenario: object) -> str | None:
-    """Why ``kuramoto`` cannot run ``scenario`` (over capacity), None if it can; a design
-    error of the scenario itself is left to the run, which reports it."""
-    from agent.controller.factory import refuse_over_capacity
-    from agent.design.network_design import DesignError, design
-
-    try:
-        dsg = design(scenario)  # type: ignore[arg-type]
-    except DesignError:
-        return None
-    try:
-        refuse_over_capacity(dsg)
-    except DesignError as err:
-        return str(err)
-    return None
-
-
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from agent.controller.factory import kuramoto_refusal
     from agent.design.network_design import DesignError
     from simulator_bridge.runs.simulate import CONTROLLERS
 
@@ -158,7 +142,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "both": ["kuramoto", "baseline"],
         "all": list(CONTROLLERS),
     }.get(args.controller, [args.controller])
-    if "kuramoto" in controllers and (why := _kuramoto_refused(scenario)):
+    if "kuramoto" in controllers and (why := kuramoto_refusal(scenario)):
         print(f"kv2x simulate: {why}", file=sys.stderr)  # before any run starts
         return 2
     out = out_dir_or_none("simulate", args.out)

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from agent.controller.kuramoto import CoordinationParams, KuramotoController
-from agent.design.network_design import Design, DesignError
+from agent.design.network_design import Design, DesignError, design
 from agent.safety.supervisor import Supervisor, scenario_supervisor
 from agent.scenario.model import Scenario, scenario_tracker_params
 from agent.tracker.params import TrackerParams
@@ -81,6 +81,20 @@ def refuse_over_capacity(dsg: Design) -> None:
                           "kuramoto-slots, aim and the signal baselines run at this demand")
 
 
+def kuramoto_refusal(scenario: Scenario) -> str | None:
+    """Why ``kuramoto`` cannot run ``scenario`` (:func:`refuse_over_capacity`), None if it can;
+    a design error of the scenario itself is left to the run, which reports it."""
+    try:
+        dsg = design(scenario)
+    except DesignError:
+        return None
+    try:
+        refuse_over_capacity(dsg)
+    except DesignError as err:
+        return str(err)
+    return None
+
+
 def grid_controller(
     scenario: Scenario, dsg: Design
 ) -> tuple[KuramotoController, Supervisor | None]:
@@ -91,5 +105,6 @@ def grid_controller(
 
 __all__ = [
     "coupling_rad_s", "grid_controller", "grid_coordination", "kuramoto_controller",
+    "kuramoto_refusal",
     "refuse_over_capacity", "road_coordination", "tracker_params",
 ]
