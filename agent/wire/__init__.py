@@ -63,6 +63,7 @@ Units are in the field names (``_m``, ``_mps``, ``_mps2``, ``_mps3``, ``_s``, ``
 May import: nothing else of ours (msgspec, pydantic, numpy).
 """
 
+from agent.wire import slot_msgs
 from agent.wire.aggregate_msg import AggregateMsg
 from agent.wire.codec import REGISTRY, KeyBinding, Registry, decode, encode, key_for, register
 from agent.wire.design import MAX_DESIGN_BYTES, DesignMsg
@@ -108,17 +109,7 @@ from agent.wire.phase_msg import PhaseMsg
 from agent.wire.proxy_msg import ProxyMsg, ProxyReason
 from agent.wire.receive import DEFAULT_SEQ_WINDOW, ReceiveFilter
 from agent.wire.report_screen import REPORT_TTL_NS, ReportScreen
-from agent.wire.slot_msgs import (
-    SlotConfirmMsg,
-    SlotDenyMsg,
-    SlotDenyReason,
-    SlotGrantMsg,
-    SlotHopWire,
-    SlotReleaseMsg,
-    SlotRequestMsg,
-    SlotRevokeMsg,
-    SlotRevokeReason,
-)
+from agent.wire.slot_msgs import *  # noqa: F403 (its __all__ is part of ours)
 from agent.wire.spat_msg import SpatWireMsg
 from agent.wire.units import (
     MAX_ABS_ACCEL_MPS2,
@@ -191,15 +182,6 @@ __all__ = [
     "SLOT_KINDS",
     "SLOT_TO_AGENT",
     "SLOT_TO_MANAGER",
-    "SlotConfirmMsg",
-    "SlotDenyMsg",
-    "SlotDenyReason",
-    "SlotGrantMsg",
-    "SlotHopWire",
-    "SlotReleaseMsg",
-    "SlotRequestMsg",
-    "SlotRevokeMsg",
-    "SlotRevokeReason",
     "SpatWireMsg",
     "StateMsg",
     "TrackerPath",
@@ -233,3 +215,4 @@ __all__ = [
     "validate_id",
     "wrap_phase",
 ]
+__all__ += slot_msgs.__all__
