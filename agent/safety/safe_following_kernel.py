@@ -14,6 +14,7 @@ import numpy as np
 
 from agent.arrays import BoolArray, FloatArray, IntArray
 from agent.jit import jit
+from agent.safety.stop_distance import stop_distance_one_m
 
 
 @jit
@@ -36,20 +37,8 @@ def _min(x: float, y: float) -> float:
     return x if x <= y else y
 
 
-@jit
-def _stop_distance(v: float, a: float, decel: float, jerk: float) -> float:
-    """:func:`agent.safety.safe_following.stop_distance_m` of one vehicle."""
-    v = _max(v, 0.0)
-    a0 = _max(a, -decel)
-    t1 = (a0 + decel) / jerk
-    v1 = v + a0 * t1 - 0.5 * jerk * t1 * t1
-    if v1 > 0.0:
-        d1 = v * t1 + 0.5 * a0 * t1 * t1 - jerk * math.pow(t1, 3.0) / 6.0
-        m = _max(v1, 0.0)
-        return d1 + m * m / (2.0 * decel)
-    ts = (a0 + math.sqrt(_max(a0 * a0 + 2.0 * jerk * v, 0.0))) / jerk
-    d_early = v * ts + 0.5 * a0 * ts * ts - jerk * math.pow(ts, 3.0) / 6.0
-    return _max(d_early, 0.0)
+_stop_distance = jit(stop_distance_one_m)
+"""The compiled :func:`agent.safety.stop_distance.stop_distance_one_m`."""
 
 
 @jit

@@ -53,6 +53,7 @@ from agent.arrays import BoolArray, FloatArray
 from agent.design.network import Network, SegmentKind
 from agent.design.network_design import Design
 from agent.safety.safe_following import stop_distance_m
+from agent.safety.stop_distance import stop_distance_one_m
 from agent.safety.supervisor import FleetStep, Supervisor, scenario_supervisor_params
 from agent.scenario.model import Scenario
 from simulator_bridge.competitors.aim_manager import ReservationManager
@@ -65,7 +66,6 @@ from simulator_bridge.competitors.aim_plans import (
     free_v_ref,
     min_jerk_u0,
     speed_law_f,
-    stop_distance_f,
 )
 from simulator_bridge.competitors.aim_predict import Forecast
 from simulator_bridge.evaluation.episode import Command, Control
@@ -326,8 +326,8 @@ class AimController:
         if pl is None or j is None or int(obs.seg[j]) != pl.approach:
             self.counters["revoke_failed"] += 1
             return
-        stop = stop_distance_f(float(obs.v_mps[j]), float(obs.a_mps2[j]),
-                               p.emergency_decel_mps2, p.emergency_jerk_mps3)
+        stop = stop_distance_one_m(float(obs.v_mps[j]), float(obs.a_mps2[j]),
+                                   p.emergency_decel_mps2, p.emergency_jerk_mps3)
         if float(obs.s_m[j]) + stop > -p.hold_margin_m:
             self.counters["revoke_failed"] += 1
             return

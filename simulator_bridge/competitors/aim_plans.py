@@ -11,6 +11,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from agent.arrays import FloatArray
 from agent.design.network_design import Design
+from agent.safety.stop_distance import stop_distance_one_m
 from agent.scenario.model import Scenario, scenario_tracker_params
 from simulator_bridge.competitors.aim_manager import AimParams, ReservationManager, TileMap
 
@@ -143,18 +144,6 @@ def free_v_ref(p: AimDriverParams, s: FloatArray, v: FloatArray, x_stop: FloatAr
     return np.minimum(p.cruise_speed_mps, np.sqrt(2.0 * p.comfort_decel_mps2 * room))
 
 
-def stop_distance_f(v: float, a: float, decel: float, jerk: float) -> float:
-    """:func:`agent.safety.safe_following.stop_distance_m` of one vehicle (float)."""
-    v = max(v, 0.0)
-    a0 = max(a, -decel)
-    t1 = (a0 + decel) / jerk
-    v1 = v + a0 * t1 - 0.5 * jerk * t1 * t1
-    if v1 > 0.0:
-        return v * t1 + 0.5 * a0 * t1 * t1 - jerk * t1**3 / 6.0 + v1 * v1 / (2.0 * decel)
-    ts = (a0 + math.sqrt(max(a0 * a0 + 2.0 * jerk * v, 0.0))) / jerk
-    return max(v * ts + 0.5 * a0 * ts * ts - jerk * ts**3 / 6.0, 0.0)
-
-
 def free_rollout(
     p: AimDriverParams, s: float, v: float, a: float, x_stop: float, n: int,
     x_hard: FloatArray | None = None,
@@ -184,7 +173,7 @@ def free_rollout(
             a_n = a + u * dt
             if v_n < 0.0:  # the plant's stop clamp
                 v_n, a_n = 0.0, max(a_n, 0.0)
-            if not math.isfinite(hard) or s_n + stop_distance_f(
+            if not math.isfinite(hard) or s_n + stop_distance_one_m(
                 v_n, a_n, e_dec, e_jk
             ) <= hard + 1e-9:
                 break

@@ -44,6 +44,7 @@ import numpy as np
 
 from agent.arrays import BoolArray, FloatArray
 from agent.safety.safe_following import SupervisorParams
+from agent.safety.stop_distance import stop_distance_one_m
 from agent.scenario.model import Scenario
 from infrastructure.roads.design import RoadDesign
 from simulator_bridge.competitors.aim_manager import AimParams, ReservationManager
@@ -53,7 +54,6 @@ from simulator_bridge.competitors.aim_plans import (
     free_rollout,
     free_v_ref,
     speed_law_f,
-    stop_distance_f,
 )
 from simulator_bridge.competitors.aim_predict import Motion, invariant_ok
 from simulator_bridge.evaluation.episode import Command
@@ -129,8 +129,8 @@ class NetAimControl:
         self.hold_m = np.array([min(-p.hold_margin_m, self.zones.first_zone_m(m.index)
                                     - p.hold_margin_m) for m in g.movements])
         self.s_hw = p.headway_m + p.headway_margin_m
-        self._queue_stop_m = stop_distance_f(p.cruise_speed_mps, 0.0, p.comfort_decel_mps2,
-                                             p.comfort_jerk_mps3)
+        self._queue_stop_m = stop_distance_one_m(p.cruise_speed_mps, 0.0, p.comfort_decel_mps2,
+                                                p.comfort_jerk_mps3)
         self.plans: dict[int, NetPlan] = {}
         #: vehicle -> the movement whose junction it holds (from the grant until its front has
         #: cleared it; the manager's table may expire a reservation of no zone earlier)
@@ -261,8 +261,8 @@ class NetAimControl:
                 self.deviation_events.append({
                     "t_s": round(obs.t_s, 2), "vehicle": vid, "movement": pl.move,
                     "off_plan_m": round(q - float(pl.s[i]), 3), "front_m": round(q, 2)})
-            stop = stop_distance_f(float(obs.v_mps[k]), float(obs.a_mps2[k]),
-                                   p.comfort_decel_mps2, p.comfort_jerk_mps3)
+            stop = stop_distance_one_m(float(obs.v_mps[k]), float(obs.a_mps2[k]),
+                                      p.comfort_decel_mps2, p.comfort_jerk_mps3)
             del self.plans[vid]
             if before and q + stop <= self.hold_m[pl.move]:
                 self.manager.cancel(vid, self.zones.movements[pl.move].intersection)
@@ -405,7 +405,7 @@ class NetAimControl:
         still stop before its hold point; else count the pair once (``revoke_failed``)."""
         pl = self.plans.get(vid)
         p = self.p
-        stop = math.inf if k is None else stop_distance_f(
+        stop = math.inf if k is None else stop_distance_one_m(
             float(obs.v_mps[k]), float(obs.a_mps2[k]), p.emergency_decel_mps2,
             p.emergency_jerk_mps3)
         if pl is None or k is None or int(obs.seg[k]) != pl.approach or (
