@@ -65,6 +65,7 @@ from simulator_bridge.competitors.aim_plans import (
     bounded_f,
     free_v_ref,
     min_jerk_u0,
+    roll_until_clear,
     speed_law_f,
 )
 from simulator_bridge.competitors.aim_predict import Forecast
@@ -151,11 +152,9 @@ class AimController:
         would crawl in the box or takes longer than the horizon."""
         p = self.p
         dt = p.dt_s
-        n_max = int(math.ceil(p.horizon_s / dt))
-        js, ss, vs, as_ = [], [s0], [v0], [a0]
-        s, v, a = s0, v0, a0
         v_c = p.cruise_speed_mps
-        for k in range(n_max):
+
+        def step(k: int, s: float, v: float, a: float) -> tuple[float, float, float, float] | None:
             if target is not None and s < 0.0:
                 t_go, v_f, a_f = target
                 t_left = t_go - k * dt
@@ -173,14 +172,9 @@ class AimController:
                 return None  # no rolling back, no slowing to a crawl in the box
             if v_n < 0.0:  # the plant's stop clamp (GridPlant.apply): speed 0, accel >= 0
                 v_n, a_n = 0.0, max(a_n, 0.0)
-            s, v, a = s_n, v_n, a_n  # the plant's state exactly, so replaying the jerk stays on it
-            js.append(u)
-            ss.append(s)
-            vs.append(v)
-            as_.append(a)
-            if s >= clear_m:
-                return np.array(js), np.array(ss), np.array(vs), np.array(as_)
-        return None
+            return u, s_n, v_n, a_n  # the plant's state exactly, so replaying the jerk stays on it
+
+        return roll_until_clear(step, s0, v0, a0, clear_m, int(math.ceil(p.horizon_s / dt)))
 
     def _room_downstream(self, obs: Observation, seg: int, move: int) -> bool:
         """The downstream link can take one more vehicle stopping behind those bound there;

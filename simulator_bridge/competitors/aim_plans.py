@@ -4,6 +4,7 @@ manager of a design, a reserved plan and the minimum-jerk arrival's first jerk."
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -142,6 +143,32 @@ def free_v_ref(p: AimDriverParams, s: FloatArray, v: FloatArray, x_stop: FloatAr
     lag_s = p.comfort_decel_mps2 / p.comfort_jerk_mps3
     room = np.where(np.isfinite(x_stop), np.maximum(x_stop - s - v * lag_s, 0.0), 1e9)
     return np.minimum(p.cruise_speed_mps, np.sqrt(2.0 * p.comfort_decel_mps2 * room))
+
+
+#: One step of a rollout: from the step index and the state ``(s, v, a)`` the jerk and the
+#: next state ``(u, s, v, a)``, or None where the rollout fails there.
+RolloutStep = Callable[[int, float, float, float], tuple[float, float, float, float] | None]
+
+
+def roll_until_clear(
+    step: RolloutStep, s0: float, v0: float, a0: float, clear_m: float, n_max: int
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None:
+    """Steps ``step`` from ``(s0, v0, a0)`` until the front reaches ``clear_m`` [m]: jerk (K,),
+    s, v, a (K + 1,). None if ``step`` fails or ``n_max`` steps do not reach ``clear_m``."""
+    js, ss, vs, as_ = [], [s0], [v0], [a0]
+    s, v, a = s0, v0, a0
+    for k in range(n_max):
+        nxt = step(k, s, v, a)
+        if nxt is None:
+            return None
+        u, s, v, a = nxt
+        js.append(u)
+        ss.append(s)
+        vs.append(v)
+        as_.append(a)
+        if s >= clear_m:
+            return np.array(js), np.array(ss), np.array(vs), np.array(as_)
+    return None
 
 
 def free_rollout(

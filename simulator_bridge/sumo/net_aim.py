@@ -53,6 +53,7 @@ from simulator_bridge.competitors.aim_plans import (
     aim_driver_params,
     free_rollout,
     free_v_ref,
+    roll_until_clear,
     speed_law_f,
 )
 from simulator_bridge.competitors.aim_predict import Motion, invariant_ok
@@ -82,22 +83,16 @@ def euler_rollout(p: AimDriverParams, s0: float, v0: float, a0: float, clear_m: 
     ``a' = a + u dt``, then SUMO's Euler step ``s' = s + v' dt``), until the front reaches
     ``clear_m``; jerk (K,), s, v, a (K + 1,). None beyond the horizon."""
     dt = p.dt_s
-    js, ss, vs, as_ = [], [s0], [v0], [a0]
-    s, v, a = s0, v0, a0
-    for _ in range(int(math.ceil(p.horizon_s / dt))):
+
+    def step(_k: int, s: float, v: float, a: float) -> tuple[float, float, float, float]:
         u = speed_law_f(p, v, a, p.cruise_speed_mps)
         v_n = v + a * dt + 0.5 * u * dt * dt
         a_n = a + u * dt
         if v_n < 0.0:
             v_n, a_n = 0.0, max(a_n, 0.0)
-        s, v, a = s + v_n * dt, v_n, a_n
-        js.append(u)
-        ss.append(s)
-        vs.append(v)
-        as_.append(a)
-        if s >= clear_m:
-            return np.array(js), np.array(ss), np.array(vs), np.array(as_)
-    return None
+        return u, s + v_n * dt, v_n, a_n
+
+    return roll_until_clear(step, s0, v0, a0, clear_m, int(math.ceil(p.horizon_s / dt)))
 
 
 class NetAimControl:
