@@ -9,7 +9,6 @@ import math
 import numpy as np
 
 from agent.safety.box_gate import occupancy_interval
-from infrastructure.roads.graph import RoadConflict, RoadGraph, RoadMovement, RoadSegment
 from infrastructure.roads.yield_rule import (
     Approach,
     Candidate,
@@ -19,22 +18,10 @@ from infrastructure.roads.yield_rule import (
     crossing_plan,
     road_zones,
 )
+from tests.hand_built import crossing_box_graph
 
 P = YieldParams(dt_s=0.1, gap_s=0.5, v_max_mps=15.0, a_max_mps2=2.0, v_cross_mps=10.0,
                 a_cross_mps2=2.0, jerk_mps3=3.0, length_m=4.5, width_m=1.8, headway_m=6.0)
-
-
-def _graph() -> RoadGraph:
-    segs = tuple(
-        RoadSegment(i, f"e{i}", f"e{i}_0", 100.0, 13.89, "entry" if i < 2 else "exit", "a", "b")
-        for i in range(4)
-    )
-    moves = (
-        RoadMovement(0, "J", 0, 0, 2, "s", 0.0, 10.0, True),
-        RoadMovement(1, "J", 1, 1, 3, "s", 0.0, 10.0, True),
-    )
-    conf = (RoadConflict("J", 0, 1, 5.0, 5.0, "crossing", 1),)
-    return RoadGraph("hand", "single", segs, moves, conf, ("J",))
 
 
 def test_crossing_profile_levels_off_at_v_cross_within_the_limits() -> None:
@@ -49,12 +36,12 @@ def test_crossing_profile_levels_off_at_v_cross_within_the_limits() -> None:
 
 
 def test_zones_are_the_conflict_point_plus_minus_w_over_l_plus_2w() -> None:
-    z = road_zones(_graph(), P)[0][0]
+    z = road_zones(crossing_box_graph(), P)[0][0]
     assert (z.foe, z.enter_m, z.leave_m) == (1, 5.0 - 1.8, 5.0 + 1.8 + 4.5)
 
 
 def _decide(foe_prog_m: float) -> tuple[bool, float, float]:
-    gate = FallbackYield(_graph(), {0}, P, stop_distance_m=10.0)
+    gate = FallbackYield(crossing_box_graph(), {0}, P, stop_distance_m=10.0)
     own = Candidate(7, 0, -0.5, 0.0, 0.0, math.inf, 0.0)
     foe = Approach(8, 1, foe_prog_m, 10.0, 0.0)
     released = gate.step(0.0, [own], [foe])
@@ -75,7 +62,7 @@ def test_released_only_when_it_clears_before_the_earliest_foe_arrival() -> None:
 
 
 def test_room_on_the_exit_and_a_released_vehicle_blocks_the_next() -> None:
-    gate = FallbackYield(_graph(), {0, 1}, P, stop_distance_m=10.0)
+    gate = FallbackYield(crossing_box_graph(), {0, 1}, P, stop_distance_m=10.0)
     near = Candidate(7, 0, -0.5, 0.0, 0.0, 15.0, 0.0)  # leader 15 m ahead: no room
     assert gate.step(0.0, [near], []) == set()
     a = Candidate(7, 0, -0.5, 0.0, 0.0, math.inf, 0.0)

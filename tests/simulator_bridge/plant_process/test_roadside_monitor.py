@@ -5,7 +5,6 @@ reported, while a claim half a wave off its grant is (no zenoh)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -16,18 +15,11 @@ from agent.safety.misbehaviour import MisbehaviourParams
 from agent.scenario.model import PAPER_SAFE
 from simulator_bridge.plant_process.roadside_monitor import RoadsideMonitor
 from simulator_bridge.runs.kuramoto_episode import wave_slot_design
+from tests.hand_built import ObservationStub
 
 DT = 0.1
 STEPS = 160
 """16 s: beyond the detector's 10 s of failing claims."""
-
-
-@dataclass
-class _Obs:
-    t_s: float
-    ids: np.ndarray
-    seg: np.ndarray
-    s_m: np.ndarray
 
 
 def _run(expected: bool, lie_rad: float) -> RoadsideMonitor:
@@ -47,7 +39,8 @@ def _run(expected: bool, lie_rad: float) -> RoadsideMonitor:
     )
     for k in range(STEPS):
         t = k * DT
-        mon.perceive(_Obs(t, np.array([0]), np.array([seg]), np.array([s0 + v * t])), k, set())
+        obs = ObservationStub(t, np.array([0]), np.array([seg]), np.array([s0 + v * t]))
+        mon.perceive(obs, k, set())  # type: ignore[arg-type]
         th = granted(t) + lie_rad
         mon.check([wire.PhaseMsg(
             sender_id="0", epoch=1, seq=k, stamp_ns=round(t * 1e9), vehicle_id="0",

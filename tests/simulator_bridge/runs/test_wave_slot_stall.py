@@ -7,8 +7,6 @@ reach its crest."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pytest
 
@@ -21,20 +19,10 @@ from simulator_bridge.runs.kuramoto_episode import (
     wave_slot_design,
     wave_slot_reservation,
 )
+from tests.hand_built import ObservationStub
 
 H0 = np.array([0, 1, 2, 3])
 H0_MOVES = np.array([-1, 0, 3, 6])
-
-
-@dataclass
-class _Obs:
-    """The fields of a plant observation :func:`regrant_missed` reads: one vehicle."""
-
-    t_s: float
-    ids: np.ndarray
-    seg: np.ndarray
-    s_m: np.ndarray
-    v_mps: np.ndarray
 
 
 def test_a_vehicle_stopped_near_its_stop_line_keeps_one_slow_crossing() -> None:
@@ -53,7 +41,7 @@ def test_a_vehicle_stopped_near_its_stop_line_keeps_one_slow_crossing() -> None:
     for step in range(15):
         t = 10.0 * period + step * dt
         wave.observe(t, (wave.omega_rad_s * t + np.pi) % TWO_PI - np.pi)
-        obs = _Obs(t, np.array([0]), np.array([0]), np.array([-20.0]), np.array([0.0]))
+        obs = ObservationStub(t, np.array([0]), np.array([0]), np.array([-20.0]), np.array([0.0]))
         assert regrant_missed(wave, tp, obs, 0) == [0]  # type: ignore[arg-type]
         crests.append(wave.slot_of(0, 0))
     assert len(set(crests)) == 1, crests
@@ -74,7 +62,7 @@ def test_a_vehicle_that_can_still_reach_the_design_speed_is_regranted_as_before(
     wave.observe(0.0, 0.0)
     assert wave.admit(0, H0, H0_MOVES, 0.0)
     wave.enter(0, 0)
-    obs = _Obs(0.0, np.array([0]), np.array([0]), np.array([-150.0]), np.array([10.0]))
+    obs = ObservationStub(0.0, np.array([0]), np.array([0]), np.array([-150.0]), np.array([10.0]))
     assert regrant_missed(wave, tp, obs, 0) == [0]  # type: ignore[arg-type]
     k = wave.slot_of(0, 0)
     assert k == 13 and (0, 14) not in wave.box_taken  # no extra instant

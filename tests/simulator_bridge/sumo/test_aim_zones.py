@@ -21,26 +21,12 @@ import math
 import numpy as np
 import pytest
 
-from infrastructure.roads.graph import RoadConflict, RoadGraph, RoadMovement, RoadSegment
 from simulator_bridge.competitors.aim_manager import AimParams, ReservationManager
 from simulator_bridge.sumo.aim_zones import ZoneMap
+from tests.hand_built import crossing_box_graph
 
 DT = 0.1
 P = AimParams(gap_s=1.0, length_m=5.0, width_m=2.0, static_buffer_m=0.2, time_buffer_s=0.1)
-
-
-def _graph() -> RoadGraph:
-    segs = tuple(
-        RoadSegment(i, f"e{i}", f"e{i}_0", 100.0, 13.89, "entry" if i < 3 else "exit", "a", "b")
-        for i in range(6)
-    )
-    moves = (
-        RoadMovement(0, "J", 0, 0, 3, "s", 0.0, 10.0, True),
-        RoadMovement(1, "J", 1, 1, 4, "s", 0.0, 10.0, True),
-        RoadMovement(2, "J", 2, 2, 5, "r", -90.0, 6.0, True),  # no foe
-    )
-    conf = (RoadConflict("J", 0, 1, 5.0, 5.0, "crossing", 1),)
-    return RoadGraph("hand", "single", segs, moves, conf, ("J",))
 
 
 def _trajectory(t0_s: float, clear_m: float = 15.0) -> tuple[np.ndarray, np.ndarray]:
@@ -49,7 +35,7 @@ def _trajectory(t0_s: float, clear_m: float = 15.0) -> tuple[np.ndarray, np.ndar
 
 
 def test_zone_geometry_is_the_monitors_zone_with_the_static_buffer() -> None:
-    zm = ZoneMap(_graph(), P)
+    zm = ZoneMap(crossing_box_graph(free_right_turn=True), P)
     assert zm.n_boxes == 1 and zm.n_resources(0) == 1
     for m in (0, 1):
         mt = zm.movements[m]
@@ -62,7 +48,7 @@ def test_zone_geometry_is_the_monitors_zone_with_the_static_buffer() -> None:
 
 
 def test_hand_computed_windows_and_the_first_foe_slot() -> None:
-    mgr = ReservationManager(ZoneMap(_graph(), P))
+    mgr = ReservationManager(ZoneMap(crossing_box_graph(free_right_turn=True), P))
     t, q = _trajectory(0.0)
     a = mgr.request(1, 0, t, q, arrival_s=2.0)
     assert a is not None
@@ -91,7 +77,7 @@ def test_hand_computed_windows_and_the_first_foe_slot() -> None:
 
 
 def test_first_come_first_served_and_a_movement_without_foe() -> None:
-    mgr = ReservationManager(ZoneMap(_graph(), P))
+    mgr = ReservationManager(ZoneMap(crossing_box_graph(free_right_turn=True), P))
     tb, qb = _trajectory(0.5)
     assert mgr.request(2, 1, tb, qb, arrival_s=2.5) is not None  # asked first: B keeps it
     t, q = _trajectory(0.0)
@@ -105,7 +91,7 @@ def test_first_come_first_served_and_a_movement_without_foe() -> None:
 
 
 def test_a_trajectory_that_ends_before_the_box_is_clear_is_an_error() -> None:
-    mgr = ReservationManager(ZoneMap(_graph(), P))
+    mgr = ReservationManager(ZoneMap(crossing_box_graph(free_right_turn=True), P))
     t, q = _trajectory(0.0, clear_m=10.0)
     with pytest.raises(ValueError, match="before the box is clear"):
         mgr.request(1, 0, t, q, arrival_s=2.0)

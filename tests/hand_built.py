@@ -1,0 +1,40 @@
+"""Hand-built inputs shared by the tests (``from tests.hand_built import ...``): a one-box road
+graph with two crossing movements (:func:`crossing_box_graph`) and the few fields of a plant
+observation that the roadside checks read (:class:`ObservationStub`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from infrastructure.roads.graph import RoadConflict, RoadGraph, RoadMovement, RoadSegment
+
+
+def crossing_box_graph(free_right_turn: bool = False) -> RoadGraph:
+    """One box ``J``: entries ``e0``, ``e1`` (100 m, 13.89 m/s) whose straight movements (box
+    paths 10 m) cross at right angles 5 m past each stop line, onto their exits; with
+    ``free_right_turn`` a third entry ``e2`` turns right (box path 6 m) without a foe.
+    Segments: the entries first, then one exit per entry in the same order."""
+    n_in = 3 if free_right_turn else 2
+    segs = tuple(
+        RoadSegment(i, f"e{i}", f"e{i}_0", 100.0, 13.89, "entry" if i < n_in else "exit", "a", "b")
+        for i in range(2 * n_in)
+    )
+    moves = [RoadMovement(i, "J", i, i, n_in + i, "s", 0.0, 10.0, True) for i in (0, 1)]
+    if free_right_turn:
+        moves.append(RoadMovement(2, "J", 2, 2, 5, "r", -90.0, 6.0, True))
+    conf = (RoadConflict("J", 0, 1, 5.0, 5.0, "crossing", 1),)
+    return RoadGraph("hand", "single", segs, tuple(moves), conf, ("J",))
+
+
+@dataclass
+class ObservationStub:
+    """The fields of a plant observation (:class:`simulator_bridge.plant.grid.Observation`)
+    that the roadside monitor and the slot re-grant read; ``v_mps`` only where it is read."""
+
+    t_s: float
+    ids: np.ndarray
+    seg: np.ndarray
+    s_m: np.ndarray
+    v_mps: np.ndarray | None = None
