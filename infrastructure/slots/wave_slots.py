@@ -66,8 +66,15 @@ class SlotHop:
     max_step: int = 0
 
 
+@dataclass(frozen=True, kw_only=True)
+class _Record:
+    """Base of the scheduler's records: the schema version, keyword-only (after every field)."""
+
+    version: int = SCHEMA_VERSION
+
+
 @dataclass(frozen=True)
-class SlotRequest:
+class SlotRequest(_Record):
     """A vehicle's request for one slot per hop. The first hop's slot lies in
     ``[earliest_slot, latest_slot]``; ``lane_key`` orders the vehicle on the first hop's lane
     (larger: further back), a slot index of the lane's upstream node when ``lane_key_is_slot``
@@ -83,11 +90,10 @@ class SlotRequest:
     #: Conflict separation [slots] at the first hop when the vehicle crosses it slower than
     #: designed (its occupancy of the conflict zone is longer); None: the scheduler's.
     first_conflict_sep_slots: int | None = None
-    version: int = SCHEMA_VERSION
 
 
 @dataclass(frozen=True)
-class Grant:
+class Grant(_Record):
     """Slots granted to ``vehicle``: ``slots[i]`` at ``hops[i]``. Held until released or
     revoked; dropped at ``expires_s`` unless confirmed first."""
 
@@ -100,28 +106,29 @@ class Grant:
     issued_s: float
     expires_s: float
     first_conflict_sep_slots: int | None = None
-    version: int = SCHEMA_VERSION
 
 
 @dataclass(frozen=True)
-class SlotRelease:
+class _GrantEvent(_Record):
+    """Base of the records that end a grant: whose grant."""
+
+    vehicle: int
+    grant_id: int
+
+
+@dataclass(frozen=True)
+class SlotRelease(_GrantEvent):
     """The vehicle gave its grant back (it left the network, or asks anew)."""
 
-    vehicle: int
-    grant_id: int
     t_s: float
-    version: int = SCHEMA_VERSION
 
 
 @dataclass(frozen=True)
-class SlotRevoke:
+class SlotRevoke(_GrantEvent):
     """The scheduler took a grant back (``reason``: e.g. ``"expired"``, ``"slot missed"``)."""
 
-    vehicle: int
-    grant_id: int
     reason: str
     t_s: float
-    version: int = SCHEMA_VERSION
 
 
 @dataclass
