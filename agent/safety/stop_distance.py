@@ -1,7 +1,8 @@
 """The jerk-limited stop distance of one vehicle in float arithmetic: the scalar form of
-:func:`agent.safety.safe_following.stop_distance_m`, the same operations in the same order (so
-the same to the bit). Plain Python, so the AIM competitor calls it as it is and the compiled
-car-following rule (:mod:`agent.safety.safe_following_kernel`) compiles it."""
+:func:`agent.safety.safe_following.stop_distance_m`, the same operations in the same order
+(equal to it within rounding: numpy's ``x**3`` and ``math.pow`` may differ in the last bit).
+Plain Python, so the AIM competitor calls it as it is and the compiled car-following rule
+(:mod:`agent.safety.safe_following_kernel`) compiles it, to the same bits."""
 
 from __future__ import annotations
 
