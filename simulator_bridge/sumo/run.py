@@ -64,7 +64,7 @@ from simulator_bridge.sumo.session import (
 )
 from simulator_bridge.sumo.tls import ACTUATED_PROGRAM
 
-SUMO_CONTROLLERS = ("baseline", "actuated", "kuramoto", "aim")
+SUMO_CONTROLLERS = ("baseline", "actuated", "kuramoto", "kuramoto-slots", "aim")
 
 
 def run_sumo(
@@ -120,14 +120,23 @@ def run_sumo(
             )
         elif controller == "aim":
             _run_aim(ss, scenario, progress)
+        elif controller == "kuramoto-slots":  # the half-wave slot scheduler (sumo/slots.py)
+            from simulator_bridge.sumo.slots import run_kuramoto_slots
+
+            ss.added_at_admission = True
+            run_kuramoto_slots(ss, scenario, progress)
         else:  # SUMO's own drivers: no commands
             ss.episode.run(lambda obs, step: Command(), progress=progress, t_end_s=ss.t_end_s)
     except BaseException:
         mod.close()
         raise
-    out = finish_session(ss, with_paths=kur is not None)
+    out = finish_session(ss, with_paths=kur is not None or controller == "kuramoto-slots")
     if controller == "aim":
         out.result.extra["aim"] = ss.extra.get("aim", {})
+    if controller == "kuramoto-slots":
+        from simulator_bridge.sumo.slots import slots_result_extra
+
+        slots_result_extra(out.result, ss.extra)
     return out
 
 
@@ -161,6 +170,8 @@ def summarize_sumo(run: SumoRunResult) -> dict[str, object]:
                          run.teleports, run.collision_events))
     out["sumo_ssm"] = run.ssm
     out["backend"] = run.backend
+    if "sumo_entry" in res.extra:  # kuramoto-slots: the scheduler's gate of SUMO's insertion
+        out["sumo_entry"] = res.extra["sumo_entry"]
     if res.controller in ("baseline", "actuated"):
         out.update(_signal_blocks(run))
     return out

@@ -113,6 +113,10 @@ class SumoSession:
     :func:`tripinfo_times`)."""
     #: what a run's controller reports beside the episode (e.g. ``aim``'s counters)
     extra: dict[str, object] = field(default_factory=dict)
+    #: the run adds its vehicles itself when it admits them (``kuramoto-slots``,
+    #: :mod:`simulator_bridge.sumo.slots`): their insertion wait is their departure minus the
+    #: demand's arrival, not SUMO's departDelay (counted from the add)
+    added_at_admission: bool = False
 
     @property
     def monitor(self) -> SafetyMonitor:
@@ -230,15 +234,19 @@ def raise_speed_limits(mod: ModuleType, v_max_mps: float, *, vehicle_type: bool)
 
 
 def tripinfo_times(
-    tripinfo: Path, plant: SumoStepper, dem: Demand, idle_fuel_gps: float
+    tripinfo: Path, plant: SumoStepper, dem: Demand, idle_fuel_gps: float,
+    *, added_at_admission: bool = False,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Exit time [s], insertion wait [s] (SUMO's departDelay, else departure or now minus the
     demand's arrival), SUMO's fuel [g] and route length [m] per vehicle of a closed SUMO run.
 
     SUMO's emissions device starts at the insertion, our fuel model's idle fuel at the demand's
     arrival: SUMO's fuel gets the insertion wait at its class's idle rate ``idle_fuel_gps``
-    [g/s], so both numbers cover the same span, arrival to exit."""
+    [g/s], so both numbers cover the same span, arrival to exit. ``added_at_admission``
+    (:attr:`SumoSession.added_at_admission`): the wait is the departure minus the arrival."""
     arrival, sumo_fuel, sumo_len, depart_delay = _parse_tripinfo(tripinfo, dem.n)
+    if added_at_admission:
+        depart_delay = np.full(dem.n, math.nan)
     exit_s = np.where(np.isfinite(arrival), arrival, plant.exit_s)
     admit = np.where(np.isfinite(plant.depart_s), plant.depart_s, math.nan)
     wait = np.where(
@@ -259,8 +267,8 @@ def finish_session(session: SumoSession, *, with_paths: bool) -> SumoRunResult:
     backend_name = ss.backend.__name__
     ss.backend.close()
     # Idle fuel while waiting for insertion (our entry queue), as the bundled simulation does.
-    exit_s, wait, sumo_fuel, sumo_len = tripinfo_times(ss.tripinfo, plant, dem,
-                                                       ss.idle_fuel_gps)
+    exit_s, wait, sumo_fuel, sumo_len = tripinfo_times(
+        ss.tripinfo, plant, dem, ss.idle_fuel_gps, added_at_admission=ss.added_at_admission)
     result = episode_result(
         ss.episode,
         controller=ss.controller,
