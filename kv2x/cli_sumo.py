@@ -55,10 +55,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     common(r)
     r.add_argument(
         "--controller",
-        choices=["baseline", "actuated", "kuramoto", "aim", "both", "all", "mixed"],
+        choices=["baseline", "actuated", "kuramoto", "kuramoto-slots", "aim", "both", "all",
+                 "mixed"],
         default="baseline",
-        help="both: baseline + kuramoto; all: baseline, actuated, kuramoto, aim (with --net: "
-        "baseline, kuramoto, aim); aim: FCFS reservation of the boxes (Dresner & Stone)",
+        help="both: baseline + kuramoto; all: baseline, actuated, kuramoto, kuramoto-slots, aim "
+        "(with --net: baseline, kuramoto, aim); aim: FCFS reservation of the boxes (Dresner & "
+        "Stone); kuramoto-slots: the half-wave slot scheduler (grid only)",
     )
     r.add_argument(
         "--penetration",
@@ -213,10 +215,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return 2
     if args.controller == "mixed":
         return _run_mixed(args, scenario, cfg)
-    controllers = {
-        "both": ["baseline", "kuramoto"],
-        "all": ["baseline", "actuated", "kuramoto", "aim"],
-    }.get(args.controller, [args.controller])
+    controllers = RUN_SETS.get(args.controller, [args.controller])
     out = out_dir_or_none("sumo run", args.out)
     if out is None:
         return 2
@@ -256,6 +255,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return 3
     return 0
 
+
+#: ``--controller both|all`` on the grid: the controllers run.
+RUN_SETS = {
+    "both": ["baseline", "kuramoto"],
+    "all": ["baseline", "actuated", "kuramoto", "kuramoto-slots", "aim"],
+}
 
 SUMO_RUN_NOTES = (
     "SUMO Krauss drivers (sigma, tau in sumo_config; per-vehicle speedFactor = the bundled "
@@ -466,14 +471,14 @@ def _add_comparison(
     ``best_baseline``, ``baselines``, ``reduction`` (vs ``baseline``) and
     ``reduction_vs_best``."""
     from kv2x.cli_simulate import _design_block
-    from simulator_bridge.evaluation.compare import best_baseline, reductions_vs
+    from simulator_bridge.evaluation.compare import NOT_BASELINES, best_baseline, reductions_vs
     from simulator_bridge.report.markdown import reductions
 
     if results:
         summary["design"] = _design_block(next(iter(results.values())).design)  # type: ignore[attr-defined]
     best = best_baseline(runs)  # type: ignore[arg-type]
     summary["best_baseline"] = best
-    summary["baselines"] = [c for c in controllers if c not in ("kuramoto", "aim")]
+    summary["baselines"] = [c for c in controllers if c not in NOT_BASELINES]
     base = runs.get("baseline")
     if isinstance(base, dict) and isinstance(base.get("signal_plan"), dict):
         from simulator_bridge.baselines.plan_search import plan_summary
@@ -487,3 +492,9 @@ def _add_comparison(
         summary["reduction_vs_best"] = reductions_vs(runs, best)  # type: ignore[arg-type]
     if "kuramoto" in runs and "aim" in runs:
         summary["reduction_vs_aim"] = reductions_vs(runs, "aim")  # type: ignore[arg-type]
+    if "kuramoto-slots" in runs:  # the scheduler against the same references (as simulate)
+        slot_refs = {"best": best, "aim": "aim", "kuramoto": "kuramoto"}
+        summary["kuramoto_slots_reduction_vs"] = {
+            name: reductions_vs(runs, ref, "kuramoto-slots")  # type: ignore[arg-type]
+            for name, ref in slot_refs.items() if ref is not None and ref in runs
+        }
