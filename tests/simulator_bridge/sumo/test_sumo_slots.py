@@ -31,7 +31,7 @@ def _small(name: str, rate_veh_h: float = 600.0, duration_s: float = 60.0) -> Sc
         "demand": sc.demand.model_copy(update={"duration_s": duration_s, "seed": 5,
                                                "rate_veh_h": rate_veh_h}),
         "sim": sc.sim.model_copy(update={"drain_s": 90.0}),
-        "metrics": sc.metrics.model_copy(update={"first_vehicle": 0, "last_vehicle": 10_000}),
+        "metrics": sc.metrics.model_copy(update={"first_vehicle": 1, "last_vehicle": 10_000}),
     })
 
 
@@ -66,16 +66,17 @@ def test_kuramoto_slots_on_a_small_sumo_grid_is_safe(tmp_path: Path, preset: str
     # the wait outside counts from the demand's arrival to the insertion
     wait = res.admit_s - res.arrival_s
     assert np.all(wait >= -1e-9) and float(wait.max()) > 0.0
-    # SUMO put each vehicle, front first, at our entry start at its admission
+    # SUMO put each vehicle at our entry start at its admission (its front 0.1 m past it:
+    # SUMO's departPos="base" puts the back at the lane start plus its position epsilon)
     tr = res.trajectories
     net = res.design.network
-    first = {}
+    first: dict[int, int] = {}
     for k in np.argsort(tr["t_s"], kind="stable").tolist():
         first.setdefault(int(tr["vehicle"][k]), k)
     for v, k in first.items():
-        assert int(tr["segment"][k]) == int(run.demand.entry[v])
+        assert int(tr["segment"][k]) == int(res.demand.entry[v])
         start = -float(net.length_m[int(tr["segment"][k])])
-        assert tr["s_m"][k] == pytest.approx(start, abs=0.05)
+        assert tr["s_m"][k] == pytest.approx(start, abs=0.15)
         assert tr["t_s"][k] == pytest.approx(res.admit_s[v], abs=1e-6)
 
 
