@@ -24,6 +24,9 @@ vehicle
   vehicle through the same bridge as ``kuramoto`` (lights off, speedMode 0); its counters are
   ``runs.aim.aim``. On an imported network (``--net``) it is
   :class:`simulator_bridge.sumo.net_aim.NetAimControl`.
+* ``kuramoto-slots``: the half-wave slot scheduler of the in-process run (its clock, scheduler
+  and controller stack unchanged) with SUMO's insertion gated by the scheduler
+  (:mod:`simulator_bridge.sumo.slots`); grid only.
 
 Metrics: per-vehicle travel time (SUMO arrival minus our demand's arrival, so SUMO's insertion
 backlog counts like our entry queue), our fuel model (:func:`simulator_bridge.plant.fuel.

@@ -125,3 +125,15 @@ def test_insertion_wait_of_added_vehicles_counts_from_the_arrival(tmp_path: Path
     assert fuel[0] == pytest.approx(100.0 + 0.5 * 7.5)
     _, wait_sumo, _, _ = tripinfo_times(info, plant, dem, 0.5)  # type: ignore[arg-type]
     assert wait_sumo[0] == 0.0  # SUMO's own departDelay when SUMO inserted it
+
+
+def test_kuramoto_slots_with_net_is_refused_naming_why(capsys: pytest.CaptureFixture[str]) -> None:
+    """The scheduler runs on the grid only: ``--net`` with it exits 2 naming the controllers
+    that run there."""
+    from kv2x.cli import main
+    from simulator_bridge.sumo.example_nets import example_net
+
+    net = example_net("rand-seed11")
+    assert main(["sumo", "run", "--net", str(net), "--controller", "kuramoto-slots"]) == 2
+    err = capsys.readouterr().err
+    assert "--controller kuramoto-slots with --net" in err and "'kuramoto'" in err
