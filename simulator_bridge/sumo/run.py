@@ -126,7 +126,6 @@ def run_sumo(
         elif controller == "kuramoto-slots":  # the half-wave slot scheduler (sumo/slots.py)
             from simulator_bridge.sumo.slots import run_kuramoto_slots
 
-            ss.added_at_admission = True
             run_kuramoto_slots(ss, scenario, progress)
         else:  # SUMO's own drivers: no commands
             ss.episode.run(lambda obs, step: Command(), progress=progress, t_end_s=ss.t_end_s)

@@ -42,13 +42,14 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable
+from typing import cast
 
 import numpy as np
 
 from agent.controller.factory import grid_controller
 from agent.controller.factory import tracker_params as factory_tracker_params
 from agent.design.network_design import Design
-from agent.safety.wave_slot_reservation import WaveSlotReservation
+from agent.safety.slot_reservation import SlotReservation
 from agent.scenario.model import Scenario
 from simulator_bridge.evaluation.episode import Command, Control
 from simulator_bridge.plant.grid import Observation
@@ -71,23 +72,33 @@ __all__ = ["ENTRY_BRAKE_MPS2", "SlotInsertion", "run_kuramoto_slots", "slots_res
 
 
 class SlotInsertion:
-    """SUMO's insertion gated by the slot scheduler ``wave`` (module docstring).
+    """SUMO's insertion gated as the bundled plant's entries (module docstring): by a slot
+    scheduler ``reservation`` (``admit(vehicle, route, route_moves, t_s)``: the half-wave
+    scheduler of ``kuramoto-slots`` or the route slot reservation of ``kuramoto``, None: none)
+    and a per-entry gate ``entry_open(entry, t_s)`` (the entry meter, None: none).
 
     :meth:`withdraw_loaded` (before the first step and after every step) takes the route file's
     vehicles out of SUMO as it loads them; :meth:`gate` (after the controller's step at
     ``obs.t_s``, whose mean phase the scheduler has just been told) adds the head of every entry
-    queue that the entry check and the scheduler let in at the next step."""
+    queue that the entry check, the entry gate and the scheduler let in at the next step."""
 
     def __init__(
-        self, ss: SumoSession, wave: WaveSlotReservation, speed_mps: float,
+        self, ss: SumoSession, reservation: SlotReservation | None, speed_mps: float,
         brake_mps2: float = ENTRY_BRAKE_MPS2,
+        entry_open: Callable[[int, float], bool] | None = None,
     ) -> None:
         if not (math.isfinite(speed_mps) and speed_mps > 0):
             raise ValueError(f"speed_mps must be finite and > 0, got {speed_mps!r}")
+        ext_m = ss.export.report.get("entry_extension_m")
+        ext, body = float(cast(float, ext_m)), float(ss.scenario.vehicle.length_m)
+        if abs(ext - body) > 1e-6:  # the scheduler's entry instant is the front at our start
+            raise SumoError(f"the entry gate needs entry edges extended by one vehicle length "
+                            f"({body} m, its front then at our entry start), got {ext} m")
         self._mod = ss.backend
         self._plant = ss.plant
         self._dem = ss.demand
-        self._wave = wave
+        self._wave = reservation
+        self._open = entry_open
         net = ss.design.network
         self._len = net.length_m
         self._edges = [s.id for s in net.segments]
@@ -107,6 +118,7 @@ class SlotInsertion:
         self.withdrawn = 0
         self.added = 0
         self.refused_clearance = 0
+        self.refused_closed = 0
         self.refused_scheduler = 0
         self.insertion_late = 0
         self.max_queue = 0
@@ -123,8 +135,8 @@ class SlotInsertion:
             self.withdrawn += 1
         for vid in mod.simulation.getDepartedIDList():
             if vid not in self._mine:
-                raise SumoError(f"SUMO inserted vehicle {vid} before the slot scheduler "
-                                "admitted it (its route-file entry was not withdrawn)")
+                raise SumoError(f"SUMO inserted vehicle {vid} before the entry gate admitted it "
+                                "(its route-file entry was not withdrawn)")
             v = int(vid)
             e = int(self._dem.entry[v])
             if self._pending.get(e) == v:
@@ -152,8 +164,12 @@ class SlotInsertion:
             if speed is None:
                 self.refused_clearance += 1
                 continue
+            if self._open is not None and not self._open(e, t_in):
+                self.refused_closed += 1
+                continue
             v = q[0]
-            if not self._wave.admit(v, dem.routes[v], dem.route_moves[v], t_in):
+            if self._wave is not None and not self._wave.admit(
+                    v, dem.routes[v], dem.route_moves[v], t_in):
                 self.refused_scheduler += 1
                 continue
             q.popleft()
@@ -189,11 +205,28 @@ class SlotInsertion:
         self._added_t[v] = t_s
         self.added += 1
 
+    def wrap(self, control: Control) -> Control:
+        """``control`` (which tells the scheduler the mean phase of the next step) followed by
+        :meth:`gate`; the route file's vehicles already loaded are withdrawn first."""
+        self.withdraw_loaded()
+
+        def gated(obs: Observation, step: int) -> Command:
+            cmd = control(obs, step)
+            self.gate(obs)
+            return cmd
+
+        return gated
+
+    def after_step(self, step: int) -> None:
+        """The episode's hook after each SUMO step: :meth:`withdraw_loaded`."""
+        self.withdraw_loaded()
+
     def report(self) -> dict[str, int]:
         """The counters of the summary's ``sumo_entry`` block."""
         return {
             "withdrawn_from_route_file": self.withdrawn, "added": self.added,
             "refused_clearance_steps": self.refused_clearance,
+            "refused_entry_closed_steps": self.refused_closed,
             "refused_scheduler_steps": self.refused_scheduler,
             "insertion_late": self.insertion_late, "max_queue": self.max_queue,
         }
@@ -215,14 +248,9 @@ def run_kuramoto_slots(
     kur, sup = grid_controller(scenario, dsg_half)
     wave = wave_slot_reservation(scenario, dsg_half)
     gate = SlotInsertion(ss, wave, float(dsg_half.speed_mps))
-    gate.withdraw_loaded()
+    ss.added_at_admission = True
     slots = SlotTally()
-    inner: Control = kuramoto_control(kur, slots, sup, None, wave, None)
-
-    def control(obs: Observation, step: int) -> Command:
-        cmd = inner(obs, step)  # tells the scheduler the mean phase of the next step
-        gate.gate(obs)
-        return cmd
+    control = gate.wrap(kuramoto_control(kur, slots, sup, None, wave, None))
 
     def forget(vid: int) -> None:
         kur.forget(vid)
@@ -230,8 +258,8 @@ def run_kuramoto_slots(
         if sup is not None:
             sup.forget(vid)
 
-    ss.episode.run(control, forget=forget, after_step=lambda _k: gate.withdraw_loaded(),
-                   progress=progress, t_end_s=ss.t_end_s)
+    ss.episode.run(control, forget=forget, after_step=gate.after_step, progress=progress,
+                   t_end_s=ss.t_end_s)
     ss.extra["slot_reservation"] = wave.report()
     ss.extra["sumo_entry"] = {**gate.report(), "queued_at_end": gate.queued()}
     ss.extra["slot_misses"] = (slots.misses, len(slots.vehicles))
