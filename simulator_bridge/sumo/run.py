@@ -39,7 +39,6 @@ TraCI/libsumo is imported only inside functions (no import-time side effects).
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Unpack
@@ -49,12 +48,10 @@ import numpy as np
 from agent.controller.factory import grid_controller
 from agent.controller.factory import tracker_params as factory_tracker_params
 from agent.controller.kuramoto import KuramotoController
-from agent.scenario.controllers import in_process_only_rules
 from agent.scenario.model import Scenario
 from simulator_bridge.evaluation.episode import Command
 from simulator_bridge.runs.simulate import (
     RunResult,
-    kuramoto_control,
     summarize,
 )
 from simulator_bridge.sumo.session import (
@@ -102,14 +99,10 @@ def run_sumo(
             # The same controller stack as the bundled run: the supervisor's car-following rule
             # (and box admission when the scenario turns it on) after the tracker.
             kur, sup = grid_controller(scenario, dsg)
-            gates = [r for r in in_process_only_rules(scenario.supervisor)
-                     if r in ("entry_metering", "slot_reservation")]
-            if gates:  # SUMO inserts the vehicles itself: no entry gate of ours applies
-                warnings.warn(
-                    f"scenario {scenario.name!r} turns on supervisor.{', supervisor.'.join(gates)}"
-                    ", which only the bundled plant runs (kv2x simulate); this SUMO run goes "
-                    "without", stacklevel=2,
-                )
+            # the scenario's entry meter and route slot reservation gate SUMO's insertion
+            from simulator_bridge.sumo.slots import kuramoto_entry_gates
+
+            gates = kuramoto_entry_gates(ss, scenario, kur, sup)
             k = kur
 
             def forget(vid: int) -> None:
@@ -118,9 +111,10 @@ def run_sumo(
                     sup.forget(vid)
 
             ss.episode.run(
-                kuramoto_control(kur, supervisor=sup), forget=forget, progress=progress,
+                gates.control, forget=forget, after_step=gates.after_step, progress=progress,
                 t_end_s=ss.t_end_s,
             )
+            ss.extra.update(gates.report())
         elif controller == "aim":
             _run_aim(ss, scenario, progress)
         elif controller == "kuramoto-slots":  # the half-wave slot scheduler (sumo/slots.py)
@@ -135,7 +129,7 @@ def run_sumo(
     out = finish_session(ss, with_paths=kur is not None or controller == "kuramoto-slots")
     if controller == "aim":
         out.result.extra["aim"] = ss.extra.get("aim", {})
-    if controller == "kuramoto-slots":
+    if controller in ("kuramoto", "kuramoto-slots"):
         from simulator_bridge.sumo.slots import slots_result_extra
 
         slots_result_extra(out.result, ss.extra)

@@ -42,20 +42,26 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import cast
 
 import numpy as np
 
 from agent.controller.factory import grid_controller
 from agent.controller.factory import tracker_params as factory_tracker_params
+from agent.controller.kuramoto import KuramotoController
 from agent.design.network_design import Design
+from agent.safety.entry_meter import EntryMeter
 from agent.safety.slot_reservation import SlotReservation
+from agent.safety.supervisor import Supervisor
 from agent.scenario.model import Scenario
 from simulator_bridge.evaluation.episode import Command, Control
 from simulator_bridge.plant.grid import Observation
 from simulator_bridge.runs.kuramoto_episode import (
     SlotTally,
     kuramoto_control,
+    scenario_entry_meter,
+    scenario_slot_reservation,
     wave_slot_design,
     wave_slot_reservation,
 )
@@ -68,7 +74,10 @@ from simulator_bridge.sumo.tools import SumoError
 #: (:class:`simulator_bridge.plant.grid.GridPlant` ``entry_brake_mps2``).
 ENTRY_BRAKE_MPS2 = 2.0
 
-__all__ = ["ENTRY_BRAKE_MPS2", "SlotInsertion", "run_kuramoto_slots", "slots_result_extra"]
+__all__ = [
+    "ENTRY_BRAKE_MPS2", "KuramotoEntryGates", "SlotInsertion", "kuramoto_entry_gates",
+    "run_kuramoto_slots", "slots_result_extra",
+]
 
 
 class SlotInsertion:
@@ -267,11 +276,61 @@ def run_kuramoto_slots(
         ss.extra["supervisor"] = sup.report.as_dict()
 
 
+@dataclass
+class KuramotoEntryGates:
+    """``kuramoto`` on the SUMO grid with the entry gates of the scenario, as the in-process run
+    (:func:`simulator_bridge.runs.simulate.run`) has them: the entry meter
+    (``supervisor.entry_metering``) and the route slot reservation
+    (``supervisor.slot_reservation``, on in ``paper`` and ``paper-safe``) gate SUMO's insertion
+    through :class:`SlotInsertion` (:func:`kuramoto_entry_gates`). ``control`` is the episode
+    callback, ``after_step`` the episode's hook (None without a gate: SUMO inserts the
+    vehicles itself, as before)."""
+
+    control: Control
+    after_step: Callable[[int], None] | None
+    gate: SlotInsertion | None
+    reservation: SlotReservation | None
+    meter: EntryMeter | None
+
+    def report(self) -> dict[str, object]:
+        """The gates' blocks of the run's summary (``slot_reservation``, ``entry_meter``,
+        ``sumo_entry``)."""
+        out: dict[str, object] = {}
+        if self.reservation is not None:
+            out["slot_reservation"] = self.reservation.report()
+        if self.meter is not None:
+            out["entry_meter"] = {"closed_entry_steps": self.meter.closed_entry_steps}
+        if self.gate is not None:
+            out["sumo_entry"] = {**self.gate.report(), "queued_at_end": self.gate.queued()}
+        return out
+
+
+def kuramoto_entry_gates(
+    ss: SumoSession, scenario: Scenario, kur: KuramotoController, sup: Supervisor | None,
+) -> KuramotoEntryGates:
+    """The episode callback of ``kuramoto`` (:func:`~simulator_bridge.runs.kuramoto_episode.
+    kuramoto_control` with the scenario's meter and route slot reservation, on the design
+    itself) and the gate of SUMO's insertion they need (:class:`KuramotoEntryGates`); a vehicle
+    enters at the design speed, as on the bundled plant. Without PET >= g is not kept on SUMO:
+    development seeds 3 and 5 of paper-safe at 750 veh/h, 300 s, had a least PET of -0.03 and
+    -0.10 s, a conflict and a SUMO collision (docs in the report of helper t15)."""
+    dsg = ss.design
+    meter = scenario_entry_meter(scenario, dsg)
+    reservation = scenario_slot_reservation(scenario, dsg)
+    control = kuramoto_control(kur, supervisor=sup, meter=meter, reservation=reservation)
+    if meter is None and reservation is None:
+        return KuramotoEntryGates(control, None, None, None, None)
+    gate = SlotInsertion(ss, reservation, float(dsg.speed_mps),
+                         entry_open=None if meter is None else meter.open)
+    ss.added_at_admission = True
+    return KuramotoEntryGates(gate.wrap(control), gate.after_step, gate, reservation, meter)
+
+
 def slots_result_extra(res: RunResult, extra: dict[str, object]) -> None:
     """Put what :func:`run_kuramoto_slots` left in the session's ``extra`` into the run's
     result: the scheduler's, the supervisor's and the gate's counters (``res.extra``) and the
     slot misses."""
-    for key in ("slot_reservation", "supervisor", "sumo_entry"):
+    for key in ("slot_reservation", "supervisor", "sumo_entry", "entry_meter"):
         if key in extra:
             res.extra[key] = extra[key]
     misses = extra.get("slot_misses")

@@ -82,6 +82,28 @@ def test_kuramoto_slots_on_a_small_sumo_grid_is_safe(tmp_path: Path, preset: str
 
 @pytest.mark.sumo
 @pytest.mark.slow
+def test_kuramoto_on_sumo_runs_the_scenarios_route_slot_reservation(tmp_path: Path) -> None:
+    """``kuramoto`` (the paper's method without the scheduler) on SUMO keeps the protection
+    the scenario turns on (``supervisor.slot_reservation`` in paper-safe) through the same gate
+    of SUMO's insertion: the design gap holds, every vehicle passed the reservation."""
+    sc = _small("paper-safe")
+    assert sc.supervisor.slot_reservation
+    out = summarize_sumo(run_sumo(sc, "kuramoto", tmp_path))
+    total = out["vehicles_total"]
+    assert isinstance(total, int) and total > 40
+    assert out["collisions"] == 0 and out["monitor_collisions"] == 0
+    assert out["conflicts"] == 0 and out["headway_violations"] == 0
+    assert out["teleports"] == 0 and out["counted_unfinished"] == 0
+    pet = out["pet_s_min"]
+    assert isinstance(pet, float) and pet >= 1.0  # paper-safe's g
+    resv, entry = out["slot_reservation"], out["sumo_entry"]
+    assert isinstance(resv, dict) and isinstance(entry, dict)
+    assert resv["admitted"] == total == entry["added"]
+    assert resv["refused_no_crest"] > 0
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
 def test_cli_sumo_run_kuramoto_slots_writes_its_run(tmp_path: Path) -> None:
     from kv2x.cli import main
 
