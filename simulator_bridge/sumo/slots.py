@@ -169,12 +169,13 @@ class SlotInsertion:
         for e, q in self._queues.items():
             if not q or e in self._pending:
                 continue
+            # the bundled plant's order: entry gate, clearance, scheduler
+            if self._open is not None and not self._open(e, t_in):
+                self.refused_closed += 1
+                continue
             speed = self._entry_speed(obs, e)
             if speed is None:
                 self.refused_clearance += 1
-                continue
-            if self._open is not None and not self._open(e, t_in):
-                self.refused_closed += 1
                 continue
             v = q[0]
             if self._wave is not None and not self._wave.admit(
