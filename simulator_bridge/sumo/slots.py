@@ -35,6 +35,23 @@ Lights are switched off and every vehicle is externally driven (``speedMode 0``)
 ``kuramoto``: SUMO only detects collisions; the episode's monitors check collisions, headway
 violations and conflicting box occupancy on the observed states. TraCI/libsumo is reached only
 through the session's backend module.
+
+``kuramoto`` on the SUMO grid gates its insertion the same way when the scenario turns on the
+entry meter or the route slot reservation (:func:`kuramoto_entry_gates`; both presets turn on
+the reservation). Before, SUMO inserted its vehicles itself, the run warned that it went
+without the reservation, and the vehicles entered at SUMO's ``departSpeed="max"`` (about 14 m/s
+after the raised limits) instead of the design speed: on ``paper-safe``, 300 s, development
+seeds 3 / 5, the least PET was -0.03 / -0.10 s at 750 veh/h per entry (a conflict on each, a
+SUMO collision on seed 5) and 0.86 / 0.84 s at 600 veh/h, below g = 1 s. Entering at the design
+speed alone (no reservation) left no conflict on seed 3 at 750 veh/h but a PET of 0.44 s; with
+the reservation it is 1.01 s on all four, at the reservation's price in waiting outside (mean
+delay 79 / 114 s/km at 750 veh/h, 33 / 51 s/km at 600 veh/h).
+
+Measured with ``kuramoto-slots`` (``kv2x sumo run --scenario paper-safe --controller all
+--duration 300``, development seeds 3 / 5): at 750 veh/h per entry 32.5 / 35.8 s/km, 9.7 /
+10.5 g (energy-neutral), least PET 1.05 s, no collision, conflict, headway violation, teleport
+or unfinished vehicle; most of the delay is the clock's design speed (10.35 m/s against the
+13.89 m/s limit of the delay metric: 24.6 s/km at free flow).
 """
 
 from __future__ import annotations
@@ -312,9 +329,8 @@ def kuramoto_entry_gates(
     """The episode callback of ``kuramoto`` (:func:`~simulator_bridge.runs.kuramoto_episode.
     kuramoto_control` with the scenario's meter and route slot reservation, on the design
     itself) and the gate of SUMO's insertion they need (:class:`KuramotoEntryGates`); a vehicle
-    enters at the design speed, as on the bundled plant. Without PET >= g is not kept on SUMO:
-    development seeds 3 and 5 of paper-safe at 750 veh/h, 300 s, had a least PET of -0.03 and
-    -0.10 s, a conflict and a SUMO collision (docs in the report of helper t15)."""
+    enters at the design speed, as on the bundled plant. Without them PET >= g is not kept on
+    SUMO (module docstring)."""
     dsg = ss.design
     meter = scenario_entry_meter(scenario, dsg)
     reservation = scenario_slot_reservation(scenario, dsg)
