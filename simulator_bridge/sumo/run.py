@@ -24,6 +24,9 @@ vehicle
   vehicle through the same bridge as ``kuramoto`` (lights off, speedMode 0); its counters are
   ``runs.aim.aim``. On an imported network (``--net``) it is
   :class:`simulator_bridge.sumo.net_aim.NetAimControl`.
+* ``kuramoto-slots``: the half-wave slot scheduler of the in-process run (its clock, scheduler
+  and controller stack unchanged) with SUMO's insertion gated by the scheduler
+  (:mod:`simulator_bridge.sumo.slots`); grid only.
 
 Metrics: per-vehicle travel time (SUMO arrival minus our demand's arrival, so SUMO's insertion
 backlog counts like our entry queue), our fuel model (:func:`simulator_bridge.plant.fuel.
@@ -36,7 +39,6 @@ TraCI/libsumo is imported only inside functions (no import-time side effects).
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Unpack
@@ -46,12 +48,10 @@ import numpy as np
 from agent.controller.factory import grid_controller, refuse_over_capacity
 from agent.controller.factory import tracker_params as factory_tracker_params
 from agent.controller.kuramoto import KuramotoController
-from agent.scenario.controllers import in_process_only_rules
 from agent.scenario.model import Scenario
 from simulator_bridge.evaluation.episode import Command
 from simulator_bridge.runs.simulate import (
     RunResult,
-    kuramoto_control,
     summarize,
 )
 from simulator_bridge.sumo.session import (
@@ -64,7 +64,7 @@ from simulator_bridge.sumo.session import (
 )
 from simulator_bridge.sumo.tls import ACTUATED_PROGRAM
 
-SUMO_CONTROLLERS = ("baseline", "actuated", "kuramoto", "aim")
+SUMO_CONTROLLERS = ("baseline", "actuated", "kuramoto", "kuramoto-slots", "aim")
 
 
 def run_sumo(
@@ -100,14 +100,10 @@ def run_sumo(
             # (and box admission when the scenario turns it on) after the tracker.
             refuse_over_capacity(dsg)
             kur, sup = grid_controller(scenario, dsg)
-            gates = [r for r in in_process_only_rules(scenario.supervisor)
-                     if r in ("entry_metering", "slot_reservation")]
-            if gates:  # SUMO inserts the vehicles itself: no entry gate of ours applies
-                warnings.warn(
-                    f"scenario {scenario.name!r} turns on supervisor.{', supervisor.'.join(gates)}"
-                    ", which only the bundled plant runs (kv2x simulate); this SUMO run goes "
-                    "without", stacklevel=2,
-                )
+            # the scenario's entry meter and route slot reservation gate SUMO's insertion
+            from simulator_bridge.sumo.slots import kuramoto_entry_gates
+
+            gates = kuramoto_entry_gates(ss, scenario, kur, sup)
             k = kur
 
             def forget(vid: int) -> None:
@@ -116,19 +112,28 @@ def run_sumo(
                     sup.forget(vid)
 
             ss.episode.run(
-                kuramoto_control(kur, supervisor=sup), forget=forget, progress=progress,
+                gates.control, forget=forget, after_step=gates.after_step, progress=progress,
                 t_end_s=ss.t_end_s,
             )
+            ss.extra.update(gates.report())
         elif controller == "aim":
             _run_aim(ss, scenario, progress)
+        elif controller == "kuramoto-slots":  # the half-wave slot scheduler (sumo/slots.py)
+            from simulator_bridge.sumo.slots import run_kuramoto_slots
+
+            run_kuramoto_slots(ss, scenario, progress)
         else:  # SUMO's own drivers: no commands
             ss.episode.run(lambda obs, step: Command(), progress=progress, t_end_s=ss.t_end_s)
     except BaseException:
         mod.close()
         raise
-    out = finish_session(ss, with_paths=kur is not None)
+    out = finish_session(ss, with_paths=kur is not None or controller == "kuramoto-slots")
     if controller == "aim":
         out.result.extra["aim"] = ss.extra.get("aim", {})
+    if controller in ("kuramoto", "kuramoto-slots"):
+        from simulator_bridge.sumo.slots import slots_result_extra
+
+        slots_result_extra(out.result, ss.extra)
     return out
 
 
@@ -162,6 +167,8 @@ def summarize_sumo(run: SumoRunResult) -> dict[str, object]:
                          run.teleports, run.collision_events))
     out["sumo_ssm"] = run.ssm
     out["backend"] = run.backend
+    if "sumo_entry" in res.extra:  # kuramoto-slots: the scheduler's gate of SUMO's insertion
+        out["sumo_entry"] = res.extra["sumo_entry"]
     if res.controller in ("baseline", "actuated"):
         out.update(_signal_blocks(run))
     return out
