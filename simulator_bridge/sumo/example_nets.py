@@ -42,6 +42,26 @@ EXAMPLES: dict[str, list[str]] = {
 }
 
 
+#: netgenerate ``--rand`` seeds of the held-out random networks (issue 22: "random networks you
+#: did not develop on"), fixed on 2026-12-24 before any run on them and never tuned on; built
+#: with ``rand-seed11``'s options and another seed (:func:`build_unseen`), not shipped.
+UNSEEN_RAND_SEEDS: tuple[int, ...] = (2027, 4242, 31337)
+
+
+def unseen_options(seed: int) -> list[str]:
+    """netgenerate options of the held-out random network of ``seed``: ``rand-seed11``'s with
+    ``--seed seed``."""
+    opts = list(EXAMPLES["rand-seed11"])
+    opts[opts.index("--seed") + 1] = str(int(seed))
+    return opts
+
+
+def build_unseen(seed: int, out_dir: str | Path, home: str | Path | None = None) -> Path:
+    """Run netgenerate for the held-out random network of ``seed``; returns
+    ``out_dir/rand-seed<seed>.net.xml``."""
+    return _netgenerate(f"rand-seed{int(seed)}", unseen_options(seed), out_dir, home)
+
+
 def example_net(name: str) -> Path:
     """Path of a shipped example network."""
     if name not in EXAMPLES:
@@ -51,10 +71,15 @@ def example_net(name: str) -> Path:
 
 def build_example(name: str, out_dir: str | Path, home: str | Path | None = None) -> Path:
     """Run netgenerate for example ``name``; returns ``out_dir/<name>.net.xml``."""
+    return _netgenerate(name, EXAMPLES[name], out_dir, home)
+
+
+def _netgenerate(name: str, options: list[str], out_dir: str | Path,
+                 home: str | Path | None) -> Path:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     file = f"{name}.net.xml"
-    cmd = [str(sumo_binary("netgenerate", home)), *EXAMPLES[name], "--output-file", file]
+    cmd = [str(sumo_binary("netgenerate", home)), *options, "--output-file", file]
     env = {**os.environ, "SUMO_HOME": str(sumo_home(home))}
     proc = subprocess.run(cmd, cwd=out, capture_output=True, text=True, check=False, env=env)
     if proc.returncode != 0 or not (out / file).is_file():
