@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     nets = [build_unseen(s, Path(args.out) / "nets") for s in args.net_seeds]
     tasks = [(n, r, c) for n in nets for r in args.rates for c in args.controllers]
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        rows = list(pool.map(lambda t: _run(*t, args), tasks))
+        rows = list(pool.map(lambda t: _run(t[0], t[1], t[2], args), tasks))
     head = ("net", "veh/h", "controller", *COLUMNS)
     print(" | ".join(head))
     for r in rows:
