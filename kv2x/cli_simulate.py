@@ -32,8 +32,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--controller",
         choices=["kuramoto", "kuramoto-slots", "baseline", "actuated", "aim", "both", "all"],
         default="all",
-        help="all (default): kuramoto, baseline, actuated, aim (FCFS reservations, "
-        "Dresner & Stone); both: kuramoto, baseline",
+        help="all (default): kuramoto, kuramoto-slots, baseline, actuated, aim (FCFS "
+        "reservations, Dresner & Stone); both: kuramoto, baseline",
     )
     p.add_argument(
         "--plan-cache",

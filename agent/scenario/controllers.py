@@ -180,7 +180,8 @@ class SupervisorSpec(FrozenSpec):
         default=False,
         description=(
             "Admit a vehicle at its entry only on a wave crest whose slots along its whole route "
-            "are free (agent.safety.slot_reservation; in-process only)"
+            "are free (agent.safety.slot_reservation; in-process, the plant node and the SUMO "
+            "grid)"
         ),
     )
     slot_reservation_defer_waves: int = Field(
@@ -214,8 +215,9 @@ IN_PROCESS_ONLY: tuple[str, ...] = (
 )
 """Supervisor rules that need every vehicle's plan or the entry queues in one place: the
 in-process simulator (``kv2x simulate``, ``kv2x sweep``) runs them; of the distributed runtime,
-the plant node runs the slot reservation (without its deferral), the SUMO bridge none of the
-entry gates."""
+the plant node runs the slot reservation (without its deferral); the SUMO grid run
+(``kv2x sumo run``) runs the entry meter and the slot reservation through its entry gate
+(:mod:`simulator_bridge.sumo.slots`), ``--net`` none of them."""
 
 
 def in_process_only_rules(spec: SupervisorSpec) -> list[str]:
