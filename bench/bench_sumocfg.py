@@ -1,76 +1,156 @@
-"""Wall time of ``kv2x sumo run --sumocfg`` with the signal baselines against plain SUMO on the
-same scenario (issue 23: within 3x).
+"""Wall time of ``kv2x sumo run --sumocfg`` with the signal baselines (and with Kuramoto)
+against plain SUMO on the same scenario, side by side in one run (issue 23: within 3x).
 
-Run: ``.venv/bin/python bench/bench_sumocfg.py CFG [CFG ...] [--end S] [--repeat N]``. For each
-scenario it times plain SUMO (``sumo -c CFG --end S``, the scenario's own outputs off, no Python
-in the loop) and ``kv2x sumo run --sumocfg CFG --end S --controller baseline`` (every signal
-baseline: SUMO with tripinfo, vehroute, statistics, emissions and SSM outputs, plus the
-retiming tools), and prints per scenario: plain SUMO's wall time, each baseline run's own wall
-time (``wall_s`` of its block: the SUMO run of that baseline with our outputs) and its ratio to
-plain SUMO, and the whole command's wall time and its ratio to plain SUMO times the number of
-baseline runs. The best of ``--repeat`` runs of each (the host is shared).
+Run: ``.venv/bin/python bench/bench_sumocfg.py [CFG ...] [--city] [--end S] [--repeat N]
+[--kuramoto]``. ``--city`` adds the city scenario (:mod:`simulator_bridge.sumo.scenario_city`,
+built into a temporary folder: the wheel's ``game/DRT/osm.net.xml``, signals on,
+``randomTrips.py --period 1.5 --seed 7 --end 900``). Without ``--end`` every run ends at the
+config's end. Each repeat times, one after the other on the same host:
+
+* ``plain``: ``sumo -c CFG`` as configured (the scenario's own signal programs), its outputs
+  off except a tripinfo file, no Python in the loop;
+* ``plain+ssm``: the same with SUMO's SSM device on every vehicle as ``kv2x`` sets it (the
+  device behind the SSM conflicts every controller reports; SUMO's own cost of that figure);
+* ``baseline``: ``kv2x sumo run --sumocfg CFG --controller baseline`` (every signal baseline:
+  SUMO with tripinfo, vehroute, statistics, emissions, SSM and edge-data outputs, plus the
+  retiming tools and reading the outputs);
+* ``kuramoto`` (``--kuramoto``): ``kv2x sumo run --sumocfg CFG --controller kuramoto``.
+
+Printed per scenario (one JSON object): the best of ``--repeat`` of each, wall [s] and CPU
+[s] (user + system of the command and every process it waited for: less sensitive than wall
+time to the other jobs on a shared host); each baseline run's own SUMO wall time (``wall_s``
+of its block) and its ratio to plain SUMO; the whole command's wall time over plain SUMO times
+the number of baseline runs (``command_ratio_per_run``), the same in CPU time; and the
+kuramoto command's wall and CPU ratio to one plain run (or why it did not run).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import resource
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
-from simulator_bridge.sumo.tools import sumo_binary
+from simulator_bridge.sumo.scenario_city import build_city_scenario
+from simulator_bridge.sumo.ssm import ssm_options
+from simulator_bridge.sumo.tools import fmt_num, sumo_binary
+
+Timing = tuple[float, float]
+"""(wall [s], CPU [s]) of one command."""
 
 
-def _timed(cmd: list[str], cwd: Path | None = None) -> float:
-    t0 = time.perf_counter()
-    subprocess.run(cmd, cwd=cwd, check=True, stdout=subprocess.DEVNULL,
+def _child_cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _timed(cmd: list[str], cwd: Path | None = None, check: bool = True) -> Timing:
+    cpu0, t0 = _child_cpu_s(), time.perf_counter()
+    subprocess.run(cmd, cwd=cwd, check=check, stdout=subprocess.DEVNULL,
                    stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, _child_cpu_s() - cpu0
 
 
-def plain_sumo_s(cfg: Path, end_s: float, work: Path) -> float:
-    """Plain SUMO on the scenario as configured, cut at ``end_s``, its outputs to ``work``."""
-    return _timed([str(sumo_binary("sumo")), "-c", str(cfg), "--end", f"{end_s:g}",
-                   "--no-step-log", "true", "--no-warnings", "true",
-                   "--tripinfo-output", str(work / "plain_tripinfo.xml")], cwd=cfg.parent)
+def _end(end_s: float | None) -> list[str]:
+    return [] if end_s is None else ["--end", fmt_num(end_s)]
 
 
-def kv2x_baselines(cfg: Path, end_s: float, out: Path) -> tuple[float, dict[str, float]]:
-    """The whole ``kv2x sumo run --controller baseline`` wall time and each baseline's."""
-    wall = _timed([sys.executable, "-m", "kv2x.cli", "sumo", "run", "--sumocfg", str(cfg),
-                   "--end", f"{end_s:g}", "--controller", "baseline", "--out", str(out)])
-    s = json.loads((out / "summary.json").read_text())
-    return wall, {b: float(s["runs"][b]["wall_s"]) for b in s["baselines"]}
+def plain_sumo(cfg: Path, end_s: float | None, work: Path, ssm: bool = False) -> Timing:
+    """Plain SUMO on the scenario as configured, cut at ``end_s`` (if given), a tripinfo
+    output to ``work``; with ``ssm`` SUMO's SSM device as ``kv2x`` equips every vehicle."""
+    cmd = [str(sumo_binary("sumo")), "-c", str(cfg), *_end(end_s),
+           "--no-step-log", "true", "--no-warnings", "true",
+           "--tripinfo-output", str(work / "plain_tripinfo.xml")]
+    if ssm:
+        cmd += ssm_options(work / "plain_ssm.xml")
+    return _timed(cmd, cwd=cfg.parent)
+
+
+def kv2x_run(cfg: Path, end_s: float | None, out: Path, controller: str,
+             ) -> tuple[Timing, dict[str, Any]]:
+    """``kv2x sumo run --sumocfg CFG --controller C``: its timing and its summary."""
+    t = _timed([sys.executable, "-m", "kv2x.cli", "sumo", "run", "--sumocfg", str(cfg),
+                *_end(end_s), "--controller", controller, "--out", str(out)], check=False)
+    path = out / "summary.json"
+    summary = json.loads(path.read_text()) if path.is_file() else {}
+    return t, summary
+
+
+def _best(ts: list[Timing]) -> Timing:
+    return min(t[0] for t in ts), min(t[1] for t in ts)
+
+
+def bench_one(cfg: Path, end_s: float | None, repeat: int, kuramoto: bool,
+              ) -> dict[str, object]:
+    """Every timing of one scenario (module docstring)."""
+    plain: list[Timing] = []
+    plain_ssm: list[Timing] = []
+    base: list[Timing] = []
+    kur: list[Timing] = []
+    per: dict[str, float] = {}
+    k_summary: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        for r in range(repeat):
+            plain.append(plain_sumo(cfg, end_s, work))
+            plain_ssm.append(plain_sumo(cfg, end_s, work, ssm=True))
+            t, s = kv2x_run(cfg, end_s, work / f"b{r}", "baseline")
+            base.append(t)
+            runs = s.get("runs", {})
+            for b in s.get("baselines", []):
+                per[b] = min(per.get(b, float("inf")), float(runs[b]["wall_s"]))
+            if kuramoto:
+                t, k_summary = kv2x_run(cfg, end_s, work / f"k{r}", "kuramoto")
+                kur.append(t)
+    (pw, pc), (sw, scpu), (bw, bc) = _best(plain), _best(plain_ssm), _best(base)
+    n = max(len(per), 1)
+    out: dict[str, object] = {
+        "scenario": str(cfg), "end_s": end_s, "repeat": repeat,
+        "plain_sumo_s": round(pw, 3), "plain_sumo_cpu_s": round(pc, 3),
+        "plain_ssm_s": round(sw, 3), "plain_ssm_cpu_s": round(scpu, 3),
+        "baseline_run_s": {b: round(w, 3) for b, w in per.items()},
+        "baseline_run_ratio": {b: round(w / pw, 2) for b, w in per.items()},
+        "baseline_run_ratio_to_plain_ssm": {b: round(w / sw, 2) for b, w in per.items()},
+        "command_s": round(bw, 3), "command_cpu_s": round(bc, 3), "baseline_runs": n,
+        "command_ratio_per_run": round(bw / (pw * n), 2),
+        "command_cpu_ratio_per_run": round(bc / (pc * n), 2),
+    }
+    if kuramoto:
+        kw, kc = _best(kur)
+        k_runs = k_summary.get("runs", {})
+        ran = isinstance(k_runs, dict) and "kuramoto" in k_runs
+        out["kuramoto"] = {
+            "ran": ran, "command_s": round(kw, 3), "command_cpu_s": round(kc, 3),
+            "ratio": round(kw / pw, 2), "cpu_ratio": round(kc / pc, 2),
+            **({} if ran else {"not_run": k_summary.get("not_run", {}).get(
+                "kuramoto", "no summary")}),
+        }
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
     """Time every scenario; print one JSON object per scenario."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("configs", nargs="+", type=Path)
-    p.add_argument("--end", type=float, default=300.0)
+    p.add_argument("configs", nargs="*", type=Path)
+    p.add_argument("--city", action="store_true",
+                   help="also the city scenario (bench/city_scenario.py's defaults)")
+    p.add_argument("--end", type=float, default=None, help="[s] (default: each config's)")
     p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--kuramoto", action="store_true", help="also time --controller kuramoto")
     a = p.parse_args(argv)
-    for cfg in a.configs:
-        with tempfile.TemporaryDirectory() as tmp:
-            work = Path(tmp)
-            plain = min(plain_sumo_s(cfg.resolve(), a.end, work) for _ in range(a.repeat))
-            best_wall = float("inf")
-            per: dict[str, float] = {}
-            for r in range(a.repeat):
-                wall, runs = kv2x_baselines(cfg.resolve(), a.end, work / f"k{r}")
-                if wall < best_wall:
-                    best_wall = wall
-                per = {b: min(per.get(b, float("inf")), w) for b, w in runs.items()}
-        print(json.dumps({
-            "scenario": str(cfg), "end_s": a.end, "plain_sumo_s": round(plain, 3),
-            "baseline_run_s": {b: round(w, 3) for b, w in per.items()},
-            "baseline_run_ratio": {b: round(w / plain, 2) for b, w in per.items()},
-            "command_s": round(best_wall, 3),
-            "command_ratio_per_run": round(best_wall / (plain * max(len(per), 1)), 2),
-        }))
+    if not a.configs and not a.city:
+        p.error("give a .sumocfg or --city")
+    with tempfile.TemporaryDirectory() as city_dir:
+        cfgs = [c.resolve() for c in a.configs]
+        if a.city:
+            cfgs.append(build_city_scenario(city_dir))
+        for cfg in cfgs:
+            print(json.dumps(bench_one(cfg, a.end, a.repeat, a.kuramoto)), flush=True)
     return 0
 
 
