@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from agent.scenario.model import Scenario
-    from infrastructure.roads.design import RoadDesign
+    from infrastructure.roads.design import RoadDesign, RoadDesignParams
 
 
 def design_net(args: argparse.Namespace) -> int:
@@ -138,7 +138,7 @@ def _print_left_out(dsg: RoadDesign, report: Mapping[str, Any]) -> None:
 def net_design(scenario: Scenario, net_file: str, lanes: str) -> RoadDesign:
     """Read, model and design ``net_file`` with ``scenario``'s design values (raises the
     readers' and the designer's one-line errors)."""
-    from infrastructure.roads.design import RoadDesignParams, design_road_graph
+    from infrastructure.roads.design import design_road_graph
     from infrastructure.roads.graph import road_graph
     from simulator_bridge.sumo.net_import import read_sumo_net
 
@@ -148,13 +148,20 @@ def net_design(scenario: Scenario, net_file: str, lanes: str) -> RoadDesign:
         graph = lane_road_graph(read_sumo_net(net_file))
     else:
         graph = road_graph(read_sumo_net(net_file), lanes)
+    return design_road_graph(graph, net_design_params(scenario))
+
+
+def net_design_params(scenario: Scenario) -> RoadDesignParams:
+    """The design values :func:`net_design` designs a network with (``scenario``'s)."""
+    from infrastructure.roads.design import RoadDesignParams
+
     d = scenario.design
     lam = d.wavelength_m
     if d.target_gap_s is not None:
         # the shortest wave with gap G at v_d: (lambda/2 - S)/v_d = G (the grid's operating
         # point search is not run on other networks)
         lam = 2.0 * (d.safety_distance_m + d.target_gap_s * d.speed_mps)
-    params = RoadDesignParams(
+    return RoadDesignParams(
         wavelength_m=lam,
         speed_mps=d.speed_mps,
         safety_distance_m=d.safety_distance_m,
@@ -166,4 +173,3 @@ def net_design(scenario: Scenario, net_file: str, lanes: str) -> RoadDesign:
         target_gap_s=d.target_gap_s,
         anchor_rad=d.horizontal_offset_rad or 0.0,
     )
-    return design_road_graph(graph, params)

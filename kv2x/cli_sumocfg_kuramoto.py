@@ -6,9 +6,12 @@ Steps: the network's blockers (multi-lane roads); SUMO's expansion of the demand
 baseline's run: planned departures and routes of every vehicle,
 :func:`simulator_bridge.sumo.scenario_demand.scenario_vehicles`); one vehicle type; the design
 of ``kv2x design --net`` (:func:`kv2x.cli_design_net.net_design`, the paper scenario's design
-values); every route on the designed graph; then :func:`simulator_bridge.sumo.net_run.run_net`
-with that demand over ``[begin, end)`` (no drain, as the baselines), measured on the baselines'
-boundary (:func:`~simulator_bridge.sumo.scenario_kuramoto.boundary_delays`). Any failed step
+values; a network with lanes whose speed limit is below the slowest wave those values can run
+is refused with every such lane counted:
+:func:`~simulator_bridge.sumo.scenario_kuramoto.speed_blocker`); every route on the designed
+graph; then :func:`simulator_bridge.sumo.net_run.run_net` with that demand over
+``[begin, end)`` (no drain, as the baselines), measured on the baselines' boundary
+(:func:`~simulator_bridge.sumo.scenario_kuramoto.boundary_delays`). Any failed step
 is a reason in ``not_run``, and no number is given.
 """
 
@@ -38,8 +41,10 @@ def run_kuramoto(
     import numpy as np
 
     from agent.design.milp import DesignOptError
+    from infrastructure.roads.design import design_road_graph
     from infrastructure.roads.graph import RoadGraphError
-    from kv2x.cli_design_net import net_design
+    from kv2x.cli_design_net import net_design_params
+    from simulator_bridge.sumo.lane_graph import read_lane_graph
     from simulator_bridge.sumo.net_import import SumoImportError
     from simulator_bridge.sumo.net_run import run_net
     from simulator_bridge.sumo.scenario_baselines import expand_demand
@@ -51,9 +56,12 @@ def run_kuramoto(
     from simulator_bridge.sumo.scenario_kuramoto import (
         DESIGN,
         ROUTES,
+        SPEED,
         boundary_delays,
         kuramoto_blockers,
         scenario_vtypes,
+        slowest_wave_mps,
+        speed_blocker,
     )
     from simulator_bridge.sumo.ssm import read_ssm
 
@@ -73,8 +81,14 @@ def run_kuramoto(
     info["not_driven_by_class"] = _not_driven(vehicles, classes)
     unrouted = undeparted_waits(act / "tripinfo.xml") if never else ()
     scenario = _paper_scenario(sc)
-    try:
-        d = net_design(scenario, str(sc.net_file), "lanes")
+    params = net_design_params(scenario)
+    try:  # kv2x design --net's design (net_design) on the lane-level graph
+        graph = read_lane_graph(sc.net_file)
+        slow = speed_blocker(graph, slowest_wave_mps(params), [v.edges for v in vehicles])
+        if slow is not None:  # every lane the design would refuse, not only the first
+            blockers[SPEED] = f"kv2x design --net refuses the network: {slow}"
+            return None, blockers, info
+        d = design_road_graph(graph, params)
     except (SumoImportError, RoadGraphError, DesignOptError) as err:
         blockers[DESIGN] = f"kv2x design --net refuses the network: {err}"
         return None, blockers, info

@@ -16,14 +16,19 @@ demand. :func:`boundary_delays` measures a run that did happen on the baselines'
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from infrastructure.roads.design import RoadDesign
+from agent.design.milp import wavelength_band
+from infrastructure.roads.design import RoadDesign, RoadDesignParams
+from infrastructure.roads.graph import RoadGraph
 from simulator_bridge.plant.demand import Demand
 from simulator_bridge.runs.simulate import RunResult
+from simulator_bridge.sumo.lane_graph import lane_edge
 from simulator_bridge.sumo.sumocfg import SumoScenario
 from simulator_bridge.sumo.sumocfg_demand import open_xml
 
@@ -34,6 +39,8 @@ STOPPING_PLACES = frozenset({"busStop", "trainStop", "containerStop", "parkingAr
 ROUTES = "routes"
 #: The --net design refused the network.
 DESIGN = "design"
+#: Lanes whose speed limit is below the slowest wave the design can run.
+SPEED = "speed"
 
 
 def kuramoto_blockers(sc: SumoScenario) -> dict[str, str]:
@@ -43,6 +50,51 @@ def kuramoto_blockers(sc: SumoScenario) -> dict[str, str]:
     expanded it (:mod:`kv2x.cli_sumocfg_kuramoto`)."""
     del sc  # nothing in a network that sumolib reads stands in the way today
     return {}
+
+
+def slowest_wave_mps(p: RoadDesignParams) -> float:
+    """The lowest speed limit [m/s] on which :func:`infrastructure.roads.design.design_road_graph`
+    can run a wave with the design values ``p``: its wavelength band's lower end
+    ``lambda_min`` at the network's common frequency, ``v_d lambda_min / lambda_0`` (the
+    design refuses a segment whose limit needs ``lambda_p < lambda_min``). The band is the
+    designer's own (:func:`agent.design.milp.wavelength_band`, the same arguments)."""
+    lam0, v0 = p.wavelength_m, p.speed_mps
+    gap = p.target_gap_s if p.target_gap_s is not None else (lam0 / 2.0 - p.safety_distance_m) / v0
+    band = wavelength_band(
+        nominal_m=lam0, omega_rad_s=2.0 * math.pi * v0 / lam0,
+        safety_distance_m=p.safety_distance_m, speed_limit_mps=p.speed_limit_mps,
+        gap_s=gap * (1.0 - 1e-12), band_ratio=p.band_ratio,
+    )
+    return v0 * band.min_m / lam0
+
+
+def speed_blocker(
+    g: RoadGraph, min_speed_mps: float, routes: Sequence[Sequence[str]] = (),
+) -> str | None:
+    """Why the design cannot run on ``g`` for its speed limits, every lane counted (None if
+    every lane's limit is at least ``min_speed_mps``, :func:`slowest_wave_mps`): the lanes and
+    edges below it by speed limit, an example, the junctions they touch and how many of the
+    edge ``routes`` use one."""
+
+    slow = [s for s in g.segments if s.speed_limit_mps < min_speed_mps * (1.0 - 1e-9)]
+    if not slow:
+        return None
+    edges = {lane_edge(s.lane_id)[0] for s in slow}
+    by_speed: dict[float, int] = {}
+    for s in slow:
+        by_speed[round(s.speed_limit_mps, 2)] = by_speed.get(round(s.speed_limit_mps, 2), 0) + 1
+    nodes = {n for s in slow for n in (s.from_node, s.to_node)}
+    junctions = {m.junction for m in g.movements}
+    touched = len(junctions & nodes)
+    used = sum(1 for r in routes if edges.intersection(r))
+    speeds = ", ".join(f"{n} at {v:g} m/s" for v, n in sorted(by_speed.items()))
+    text = (f"{len(slow)} of {len(g.segments)} car lanes ({len(edges)} edges; {speeds}) have "
+            f"a speed limit below {min_speed_mps:.4g} m/s, the slowest the design's wave can "
+            f"run at (e.g. {min(slow, key=lambda s: s.speed_limit_mps).lane_id}); they touch "
+            f"{touched} of the {len(junctions)} junctions with lane connections")
+    if routes:
+        text += f"; {used} of the {len(routes)} vehicles' routes use one"
+    return text
 
 
 def scenario_vtypes(sc: SumoScenario, out_file: Path) -> dict[str, str]:
@@ -127,5 +179,5 @@ def boundary_delays(res: RunResult, d: RoadDesign, end_s: float,
     }
 
 
-__all__ = ["DESIGN", "ROUTES", "boundary_delays", "free_time_s", "kuramoto_blockers",
-           "scenario_vtypes"]
+__all__ = ["DESIGN", "ROUTES", "SPEED", "boundary_delays", "free_time_s", "kuramoto_blockers",
+           "scenario_vtypes", "slowest_wave_mps", "speed_blocker"]
