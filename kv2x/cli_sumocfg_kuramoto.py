@@ -40,12 +40,6 @@ def run_kuramoto(
     what was checked."""
     import numpy as np
 
-    from agent.design.milp import DesignOptError
-    from infrastructure.roads.design import design_road_graph
-    from infrastructure.roads.graph import RoadGraphError
-    from kv2x.cli_design_net import net_design_params
-    from simulator_bridge.sumo.lane_graph import read_lane_graph
-    from simulator_bridge.sumo.net_import import SumoImportError
     from simulator_bridge.sumo.net_run import run_net
     from simulator_bridge.sumo.scenario_baselines import expand_demand
     from simulator_bridge.sumo.scenario_demand import (
@@ -56,12 +50,9 @@ def run_kuramoto(
     from simulator_bridge.sumo.scenario_kuramoto import (
         DESIGN,
         ROUTES,
-        SPEED,
         boundary_delays,
         kuramoto_blockers,
         scenario_vtypes,
-        slowest_wave_mps,
-        speed_blocker,
     )
     from simulator_bridge.sumo.ssm import read_ssm
 
@@ -81,16 +72,8 @@ def run_kuramoto(
     info["not_driven_by_class"] = _not_driven(vehicles, classes)
     unrouted = undeparted_waits(act / "tripinfo.xml") if never else ()
     scenario = _paper_scenario(sc)
-    params = net_design_params(scenario)
-    try:  # kv2x design --net's design (net_design) on the lane-level graph
-        graph = read_lane_graph(sc.net_file)
-        slow = speed_blocker(graph, slowest_wave_mps(params), [v.edges for v in vehicles])
-        if slow is not None:  # every lane the design would refuse, not only the first
-            blockers[SPEED] = f"kv2x design --net refuses the network: {slow}"
-            return None, blockers, info
-        d = design_road_graph(graph, params)
-    except (SumoImportError, RoadGraphError, DesignOptError) as err:
-        blockers[DESIGN] = f"kv2x design --net refuses the network: {err}"
+    d = _design(sc, scenario, vehicles, blockers)
+    if d is None:
         return None, blockers, info
     dem, ids, bad = scenario_demand(d, vehicles, sc.begin_s)
     if bad:
@@ -119,6 +102,40 @@ def run_kuramoto(
     run["plant"] = "sumo"
     info["design"] = _design_info(d)
     return run, blockers, info
+
+
+def _design(
+    sc: SumoScenario, scenario: Scenario, vehicles: list[ScenarioVehicle],
+    blockers: dict[str, str],
+) -> RoadDesign | None:
+    """``kv2x design --net``'s design (:func:`kv2x.cli_design_net.net_design`) of ``sc``'s
+    lane-level graph, or None with the reason added to ``blockers``: a network with lanes
+    slower than the design's wave is refused with every such lane counted, not only the first
+    the designer meets (:func:`~simulator_bridge.sumo.scenario_kuramoto.speed_blocker`)."""
+    from agent.design.milp import DesignOptError
+    from infrastructure.roads.design import design_road_graph
+    from infrastructure.roads.graph import RoadGraphError
+    from kv2x.cli_design_net import net_design_params
+    from simulator_bridge.sumo.lane_graph import read_lane_graph
+    from simulator_bridge.sumo.net_import import SumoImportError
+    from simulator_bridge.sumo.scenario_kuramoto import (
+        DESIGN,
+        SPEED,
+        slowest_wave_mps,
+        speed_blocker,
+    )
+
+    params = net_design_params(scenario)
+    try:
+        graph = read_lane_graph(sc.net_file)
+        slow = speed_blocker(graph, slowest_wave_mps(params), [v.edges for v in vehicles])
+        if slow is not None:
+            blockers[SPEED] = f"kv2x design --net refuses the network: {slow}"
+            return None
+        return design_road_graph(graph, params)
+    except (SumoImportError, RoadGraphError, DesignOptError) as err:
+        blockers[DESIGN] = f"kv2x design --net refuses the network: {err}"
+        return None
 
 
 def _paper_scenario(sc: SumoScenario) -> Scenario:

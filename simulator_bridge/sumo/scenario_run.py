@@ -17,6 +17,7 @@ before insertion: a queue outside the network is not a gain), up to its arrival 
 
 from __future__ import annotations
 
+import functools
 import math
 import subprocess
 import time
@@ -125,6 +126,25 @@ def run_scenario(
     return out
 
 
+@functools.lru_cache(maxsize=4)
+def _edge_ends(net_file: Path, mtime_ns: int, size: int) -> tuple[dict[str, str], frozenset[str]]:
+    """Each normal edge's end junction and the signalised junctions of ``net_file`` (read once
+    per file version: every baseline run of a scenario asks for the same network)."""
+    del mtime_ns, size  # the cache key: a changed file is read again
+    to_node: dict[str, str] = {}
+    signals: set[str] = set()
+    with open_xml(net_file) as fh:
+        for _ev, el in ET.iterparse(fh, events=("end",)):
+            if el.tag == "edge" and el.attrib.get("function") != "internal":
+                to_node[el.attrib["id"]] = el.attrib.get("to", "")
+                el.clear()
+            elif el.tag == "junction":
+                if el.attrib.get("type", "").startswith("traffic_light"):
+                    signals.add(el.attrib["id"])
+                el.clear()
+    return to_node, frozenset(signals)
+
+
 def _f(el: ET.Element, name: str) -> float:
     try:
         return float(el.attrib.get(name, "nan"))
@@ -198,17 +218,8 @@ def read_metrics(run_dir: Path, sc: SumoScenario) -> dict[str, object]:
 
 def junction_delays(edge_data: Path, net_file: Path) -> dict[str, float]:
     """Time loss [s, summed over vehicles] on the edges entering each signalised junction."""
-    to_node: dict[str, str] = {}
-    signals: set[str] = set()
-    with open_xml(net_file) as fh:
-        for _ev, el in ET.iterparse(fh, events=("end",)):
-            if el.tag == "edge" and el.attrib.get("function") != "internal":
-                to_node[el.attrib["id"]] = el.attrib.get("to", "")
-                el.clear()
-            elif el.tag == "junction":
-                if el.attrib.get("type", "").startswith("traffic_light"):
-                    signals.add(el.attrib["id"])
-                el.clear()
+    st = net_file.stat()
+    to_node, signals = _edge_ends(net_file.resolve(), st.st_mtime_ns, st.st_size)
     if not edge_data.is_file():
         return {}
     out: dict[str, float] = {}
