@@ -111,7 +111,9 @@ def _design(
     """``kv2x design --net``'s design (:func:`kv2x.cli_design_net.net_design`) of ``sc``'s
     lane-level graph, or None with the reason added to ``blockers``: a network with lanes
     slower than the design's wave is refused with every such lane counted, not only the first
-    the designer meets (:func:`~simulator_bridge.sumo.scenario_kuramoto.speed_blocker`)."""
+    the designer meets (:func:`~simulator_bridge.sumo.scenario_kuramoto.speed_blocker`), and
+    then with the routes that no chain of lane connections follows counted too
+    (:func:`~simulator_bridge.sumo.scenario_kuramoto.lane_chain_blocker`)."""
     from agent.design.milp import DesignOptError
     from infrastructure.roads.design import design_road_graph
     from infrastructure.roads.graph import RoadGraphError
@@ -120,7 +122,9 @@ def _design(
     from simulator_bridge.sumo.net_import import SumoImportError
     from simulator_bridge.sumo.scenario_kuramoto import (
         DESIGN,
+        ROUTES,
         SPEED,
+        lane_chain_blocker,
         slowest_wave_mps,
         speed_blocker,
     )
@@ -128,9 +132,13 @@ def _design(
     params = net_design_params(scenario)
     try:
         graph = read_lane_graph(sc.net_file)
-        slow = speed_blocker(graph, slowest_wave_mps(params), [v.edges for v in vehicles])
+        routes = [v.edges for v in vehicles]
+        slow = speed_blocker(graph, slowest_wave_mps(params), routes)
         if slow is not None:
             blockers[SPEED] = f"kv2x design --net refuses the network: {slow}"
+            chains = lane_chain_blocker(graph, routes)
+            if chains is not None:
+                blockers[ROUTES] = chains
             return None
         return design_road_graph(graph, params)
     except (SumoImportError, RoadGraphError, DesignOptError) as err:

@@ -28,7 +28,7 @@ from infrastructure.roads.design import RoadDesign, RoadDesignParams
 from infrastructure.roads.graph import RoadGraph
 from simulator_bridge.plant.demand import Demand
 from simulator_bridge.runs.simulate import RunResult
-from simulator_bridge.sumo.lane_graph import lane_edge
+from simulator_bridge.sumo.lane_graph import lane_edge, plan_lanes
 from simulator_bridge.sumo.sumocfg import SumoScenario
 from simulator_bridge.sumo.sumocfg_demand import open_xml
 
@@ -95,6 +95,20 @@ def speed_blocker(
     if routes:
         text += f"; {used} of the {len(routes)} vehicles' routes use one"
     return text
+
+
+def lane_chain_blocker(g: RoadGraph, routes: Sequence[Sequence[str]]) -> str | None:
+    """Why some of the edge ``routes`` cannot be driven lane by lane on the lane-level graph
+    ``g`` (None if every one can): the count of routes along which no chain of lane
+    connections exists (:func:`~simulator_bridge.sumo.lane_graph.plan_lanes`: a vehicle would
+    have to change lanes on an edge, which the method does not plan), with an example."""
+    bad = [k for k, r in enumerate(routes) if plan_lanes(g, tuple(r)) is None]
+    if not bad:
+        return None
+    r = routes[bad[0]]
+    return (f"{len(bad)} of the {len(routes)} vehicles' routes have no chain of lane "
+            f"connections (the vehicle would change lanes on an edge, which the method does "
+            f"not plan; e.g. the route {' '.join(r[:4])}{' ...' if len(r) > 4 else ''})")
 
 
 def scenario_vtypes(sc: SumoScenario, out_file: Path) -> dict[str, str]:
@@ -180,4 +194,4 @@ def boundary_delays(res: RunResult, d: RoadDesign, end_s: float,
 
 
 __all__ = ["DESIGN", "ROUTES", "SPEED", "boundary_delays", "free_time_s", "kuramoto_blockers",
-           "scenario_vtypes", "slowest_wave_mps", "speed_blocker"]
+           "lane_chain_blocker", "scenario_vtypes", "slowest_wave_mps", "speed_blocker"]

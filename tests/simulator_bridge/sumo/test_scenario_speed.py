@@ -1,7 +1,9 @@
-"""The Kuramoto path's speed check on a SUMO scenario's network
-(:func:`simulator_bridge.sumo.scenario_kuramoto.speed_blocker`): the slowest speed limit a
+"""The Kuramoto path's checks of a SUMO scenario's network before its design: the speed check
+(:func:`simulator_bridge.sumo.scenario_kuramoto.speed_blocker`: the slowest speed limit a
 wave of the design values can run on, against the closed form and against the designer's own
-refusal, and every slow lane counted (not only the first the designer meets)."""
+refusal, every slow lane counted, not only the first the designer meets) and the lane chains
+(:func:`~simulator_bridge.sumo.scenario_kuramoto.lane_chain_blocker`: a route that needs a lane
+change on an edge is counted)."""
 
 from __future__ import annotations
 
@@ -15,7 +17,11 @@ from infrastructure.roads.design import design_road_graph
 from infrastructure.roads.graph import RawEdge, RawLane, RawLink, RawNet, RoadGraph
 from kv2x.cli_design_net import net_design_params
 from simulator_bridge.sumo.lane_graph import lane_road_graph
-from simulator_bridge.sumo.scenario_kuramoto import slowest_wave_mps, speed_blocker
+from simulator_bridge.sumo.scenario_kuramoto import (
+    lane_chain_blocker,
+    slowest_wave_mps,
+    speed_blocker,
+)
 
 
 def _chain(speeds: tuple[float, float, float]) -> RoadGraph:
@@ -62,3 +68,29 @@ def test_speed_blocker_agrees_with_the_designer() -> None:
     assert why.startswith("3 of 3 car lanes (3 edges; 1 at 2.78 m/s,")
     assert "1 at 8.33 m/s" in why and "e.g. c_0" in why
     assert "3 of the 3 vehicles' routes use one" in why
+
+
+def test_lane_chain_blocker_counts_routes_needing_a_lane_change() -> None:
+    # x (one lane) feeds lane 0 of the two-lane edge a; a's lane 0 leads to b, its lane 1 to c:
+    # x a b is a chain of lane connections, x a c needs a lane change on a
+    def lane(i: str, x0: float, x1: float, y: float = 0.0) -> RawLane:
+        return RawLane(i, abs(x1 - x0), 13.89, ((x0, y), (x1, y)))
+
+    def link(idx: int, f: str, fl: int, t: str, tl: int, d: str) -> RawLink:
+        return RawLink("n2" if f == "a" else "n1", idx, f, fl, t, tl, d,
+                       (lane(f":{f}{t}_{idx}", 0.0, 5.0),), frozenset(), frozenset())
+
+    edges = (
+        RawEdge("x", "n0", "n1", (lane("x_0", 0.0, 200.0),)),
+        RawEdge("a", "n1", "n2", (lane("a_0", 200.0, 400.0), lane("a_1", 200.0, 400.0, 3.2))),
+        RawEdge("b", "n2", "n3", (lane("b_0", 400.0, 600.0),)),
+        RawEdge("c", "n2", "n4", (lane("c_0", 400.0, 400.0, 200.0),)),
+    )
+    links = (link(0, "x", 0, "a", 0, "s"), link(0, "a", 0, "b", 0, "s"),
+             link(1, "a", 1, "c", 0, "l"))
+    g = lane_road_graph(RawNet("fork", edges, links))
+    assert lane_chain_blocker(g, [("x", "a", "b"), ("a", "c")]) is None
+    why = lane_chain_blocker(g, [("x", "a", "b"), ("x", "a", "c"), ("a", "c")])
+    assert why is not None
+    assert why.startswith("1 of the 3 vehicles' routes have no chain of lane connections")
+    assert "e.g. the route x a c" in why
