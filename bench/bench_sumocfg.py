@@ -20,8 +20,11 @@ Printed per scenario (one JSON object): the best of ``--repeat`` of each, wall [
 [s] (user + system of the command and every process it waited for: less sensitive than wall
 time to the other jobs on a shared host); each baseline run's own SUMO wall time (``wall_s``
 of its block) and its ratio to plain SUMO; the whole command's wall time over plain SUMO times
-the number of baseline runs (``command_ratio_per_run``), the same in CPU time; and the
-kuramoto command's wall and CPU ratio to one plain run (or why it did not run).
+the number of baseline runs (``command_ratio_per_run``), the same in CPU time; the
+kuramoto command's wall and CPU ratio to one plain run (or why it did not run); and with
+``--devices`` plain SUMO with each group of the outputs and devices kv2x's baseline runs add
+(:func:`device_options`), alone and all together, against plain SUMO in the same loop (the
+profile of where a baseline run's time over plain SUMO goes).
 """
 
 from __future__ import annotations
@@ -71,6 +74,44 @@ def plain_sumo(cfg: Path, end_s: float | None, work: Path, ssm: bool = False) ->
     return _timed(cmd, cwd=cfg.parent)
 
 
+def device_options(work: Path) -> dict[str, list[str]]:
+    """The outputs and devices ``kv2x``'s baseline runs add to SUMO
+    (:func:`simulator_bridge.sumo.scenario_run.sumo_command`), in groups, for ``--devices``."""
+    groups = {
+        "tripinfo unfinished": ["--tripinfo-output.write-unfinished", "true",
+                                "--tripinfo-output.write-undeparted", "true"],
+        "emissions": ["--device.emissions.probability", "1"],
+        "ssm": ssm_options(work / "dev_ssm.xml"),
+        "statistics, junction collisions": [
+            "--statistic-output", str(work / "dev_stats.xml"), "--collision.action", "warn",
+            "--collision.check-junctions", "true"],
+        "vehroute": ["--vehroute-output", str(work / "dev_vehroutes.xml"),
+                     "--vehroute-output.write-unfinished", "true"],
+    }
+    groups["all of these"] = [o for g in list(groups.values()) for o in g]
+    return groups
+
+
+def device_costs(cfg: Path, end_s: float | None, work: Path, repeat: int) -> dict[str, object]:
+    """Plain SUMO with each group of :func:`device_options` added alone (and all together):
+    the best wall and CPU time of ``repeat`` and the ratio to plain SUMO (the same runs)."""
+    base = [str(sumo_binary("sumo")), "-c", str(cfg), *_end(end_s), "--no-step-log", "true",
+            "--no-warnings", "true", "--tripinfo-output", str(work / "dev_tripinfo.xml")]
+    runs: dict[str, list[Timing]] = {"plain": []}
+    groups = device_options(work)
+    for _ in range(repeat):
+        runs["plain"].append(_timed(base, cwd=cfg.parent))
+        for name, opts in groups.items():
+            runs.setdefault(name, []).append(_timed(base + opts, cwd=cfg.parent))
+    pw, pc = _best(runs["plain"])
+    out: dict[str, object] = {}
+    for name, ts in runs.items():
+        w, c = _best(ts)
+        out[name] = {"wall_s": round(w, 3), "cpu_s": round(c, 3),
+                     "ratio": round(w / pw, 2), "cpu_ratio": round(c / pc, 2)}
+    return out
+
+
 def kv2x_run(cfg: Path, end_s: float | None, out: Path, controller: str,
              ) -> tuple[Timing, dict[str, Any]]:
     """``kv2x sumo run --sumocfg CFG --controller C``: its timing and its summary."""
@@ -86,7 +127,7 @@ def _best(ts: list[Timing]) -> Timing:
 
 
 def bench_one(cfg: Path, end_s: float | None, repeat: int, kuramoto: bool,
-              ) -> dict[str, object]:
+              devices: bool = False) -> dict[str, object]:
     """Every timing of one scenario (module docstring)."""
     plain: list[Timing] = []
     plain_ssm: list[Timing] = []
@@ -107,6 +148,7 @@ def bench_one(cfg: Path, end_s: float | None, repeat: int, kuramoto: bool,
             if kuramoto:
                 t, k_summary = kv2x_run(cfg, end_s, work / f"k{r}", "kuramoto")
                 kur.append(t)
+        dev = device_costs(cfg, end_s, work, repeat) if devices else None
     (pw, pc), (sw, scpu), (bw, bc) = _best(plain), _best(plain_ssm), _best(base)
     n = max(len(per), 1)
     out: dict[str, object] = {
@@ -120,6 +162,8 @@ def bench_one(cfg: Path, end_s: float | None, repeat: int, kuramoto: bool,
         "command_ratio_per_run": round(bw / (pw * n), 2),
         "command_cpu_ratio_per_run": round(bc / (pc * n), 2),
     }
+    if dev is not None:
+        out["devices"] = dev
     if kuramoto:
         kw, kc = _best(kur)
         k_runs = k_summary.get("runs", {})
@@ -142,6 +186,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--end", type=float, default=None, help="[s] (default: each config's)")
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--kuramoto", action="store_true", help="also time --controller kuramoto")
+    p.add_argument("--devices", action="store_true",
+                   help="also time plain SUMO with each of kv2x's outputs and devices alone")
     a = p.parse_args(argv)
     if not a.configs and not a.city:
         p.error("give a .sumocfg or --city")
@@ -150,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
         if a.city:
             cfgs.append(build_city_scenario(city_dir))
         for cfg in cfgs:
-            print(json.dumps(bench_one(cfg, a.end, a.repeat, a.kuramoto)), flush=True)
+            print(json.dumps(bench_one(cfg, a.end, a.repeat, a.kuramoto, a.devices)), flush=True)
     return 0
 
 

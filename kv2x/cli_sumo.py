@@ -183,15 +183,16 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from kv2x.cli_sumocfg import run_sumocfg, sumocfg_flag_problem
+
+    if args.sumocfg is not None:  # before the grid path's imports (scipy: about 1 s)
+        return run_sumocfg(args, _home(args))
     from agent.design.network_design import DesignError
     from kv2x.cli_sumo_flags import unapplied_flags
-    from kv2x.cli_sumocfg import run_sumocfg, sumocfg_flag_problem
     from simulator_bridge.report.markdown import write_report_md
     from simulator_bridge.report.plots import write_plots
     from simulator_bridge.sumo.tools import SumoError
 
-    if args.sumocfg is not None:
-        return run_sumocfg(args, _home(args))
     problem = sumocfg_flag_problem(args, args.run_flag_defaults) or unapplied_flags(
         args, args.run_flag_defaults)
     if problem is not None:
