@@ -2,14 +2,19 @@
 against plain SUMO on the same scenario, side by side in one run (issue 23: within 3x).
 
 Run: ``.venv/bin/python bench/bench_sumocfg.py [CFG ...] [--city] [--end S] [--repeat N]
-[--kuramoto]``. ``--city`` adds the city scenario (:mod:`simulator_bridge.sumo.scenario_city`,
-built into a temporary folder: the wheel's ``game/DRT/osm.net.xml``, signals on,
-``randomTrips.py --period 1.5 --seed 7 --end 900``). Without ``--end`` every run ends at the
-config's end. Each repeat times, one after the other on the same host:
+[--kuramoto] [--devices]``. ``--city`` adds the city scenario
+(:mod:`simulator_bridge.sumo.scenario_city`, built into a temporary folder: the wheel's
+``game/DRT/osm.net.xml``, signals on, ``randomTrips.py --period 1.5 --seed 7 --end 900``).
+Without ``--end`` every run ends at the config's end. Each repeat times, one after the other
+on the same host:
 
 * ``plain``: ``sumo -c CFG`` as configured (the scenario's own signal programs), its outputs
   off except a tripinfo file, no Python in the loop;
-* ``plain+ssm``: the same with SUMO's SSM device on every vehicle as ``kv2x`` sets it (the
+* ``same programs``: after each kv2x baseline run, its own SUMO command without the outputs
+  and devices kv2x adds (:func:`same_programs_command`): plain SUMO with that baseline's
+  signal programs (the same traffic as the run, where ``plain`` runs the scenario's own
+  programs, which may be a human player's);
+* ``plain+ssm``: ``plain`` with SUMO's SSM device on every vehicle as ``kv2x`` sets it (the
   device behind the SSM conflicts every controller reports; SUMO's own cost of that figure);
 * ``baseline``: ``kv2x sumo run --sumocfg CFG --controller baseline`` (every signal baseline:
   SUMO with tripinfo, vehroute, statistics, emissions, SSM and edge-data outputs, plus the
@@ -19,7 +24,8 @@ config's end. Each repeat times, one after the other on the same host:
 Printed per scenario (one JSON object): the best of ``--repeat`` of each, wall [s] and CPU
 [s] (user + system of the command and every process it waited for: less sensitive than wall
 time to the other jobs on a shared host); each baseline run's own SUMO wall time (``wall_s``
-of its block) and its ratio to plain SUMO; the whole command's wall time over plain SUMO times
+of its block) and its ratio to plain SUMO, to plain SUMO with the SSM device and to the same
+programs run plain; the whole command's wall time over plain SUMO times
 the number of baseline runs (``command_ratio_per_run``), the same in CPU time; the
 kuramoto command's wall and CPU ratio to one plain run (or why it did not run); and with
 ``--devices`` plain SUMO with each group of the outputs and devices kv2x's baseline runs add
@@ -72,6 +78,41 @@ def plain_sumo(cfg: Path, end_s: float | None, work: Path, ssm: bool = False) ->
     if ssm:
         cmd += ssm_options(work / "plain_ssm.xml")
     return _timed(cmd, cwd=cfg.parent)
+
+
+#: Options of a kv2x baseline run's SUMO command that write its outputs or equip devices
+#: (:func:`simulator_bridge.sumo.scenario_run.sumo_command`), with their count of values.
+KV2X_OUTPUTS = {
+    "--tripinfo-output": 1, "--tripinfo-output.write-unfinished": 1,
+    "--tripinfo-output.write-undeparted": 1, "--device.emissions.probability": 1,
+    "--statistic-output": 1, "--collision.action": 1, "--collision.check-junctions": 1,
+    "--log": 1, "--device.ssm.probability": 1, "--device.ssm.measures": 2,
+    "--device.ssm.thresholds": 2, "--device.ssm.trajectories": 1, "--device.ssm.file": 1,
+    "--vehroute-output": 1, "--vehroute-output.write-unfinished": 1,
+}
+
+
+def same_programs_command(sumo_command: str) -> list[str]:
+    """A kv2x baseline run's SUMO command (its block's ``sumo_command``) without the outputs
+    and devices kv2x adds (:data:`KV2X_OUTPUTS`, and the edge-data additional file): plain SUMO
+    on the same scenario with the same signal programs. (The command is split at blanks: the
+    paths in it must have none.)"""
+    words = sumo_command.split()
+    out: list[str] = []
+    k = 0
+    while k < len(words):
+        w = words[k]
+        if w in KV2X_OUTPUTS:
+            k += 1 + KV2X_OUTPUTS[w]
+            continue
+        if out and out[-1] == "-a":
+            w = ",".join(f for f in w.split(",") if not f.endswith("kv2x_edgedata.add.xml"))
+        out.append(w)
+        k += 1
+    for opt in ("--no-step-log", "--no-warnings"):
+        if opt not in out:
+            out += [opt, "true"]
+    return out
 
 
 def device_options(work: Path) -> dict[str, list[str]]:
@@ -134,6 +175,7 @@ def bench_one(cfg: Path, end_s: float | None, repeat: int, kuramoto: bool,
     base: list[Timing] = []
     kur: list[Timing] = []
     per: dict[str, float] = {}
+    same: dict[str, list[Timing]] = {}
     k_summary: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
@@ -145,6 +187,8 @@ def bench_one(cfg: Path, end_s: float | None, repeat: int, kuramoto: bool,
             runs = s.get("runs", {})
             for b in s.get("baselines", []):
                 per[b] = min(per.get(b, float("inf")), float(runs[b]["wall_s"]))
+                same.setdefault(b, []).append(
+                    _timed(same_programs_command(runs[b]["sumo_command"])))
             if kuramoto:
                 t, k_summary = kv2x_run(cfg, end_s, work / f"k{r}", "kuramoto")
                 kur.append(t)
@@ -158,6 +202,10 @@ def bench_one(cfg: Path, end_s: float | None, repeat: int, kuramoto: bool,
         "baseline_run_s": {b: round(w, 3) for b, w in per.items()},
         "baseline_run_ratio": {b: round(w / pw, 2) for b, w in per.items()},
         "baseline_run_ratio_to_plain_ssm": {b: round(w / sw, 2) for b, w in per.items()},
+        "same_programs_s": {b: round(_best(ts)[0], 3) for b, ts in same.items()},
+        "same_programs_cpu_s": {b: round(_best(ts)[1], 3) for b, ts in same.items()},
+        "baseline_run_ratio_to_same_programs": {
+            b: round(w / _best(same[b])[0], 2) for b, w in per.items()},
         "command_s": round(bw, 3), "command_cpu_s": round(bc, 3), "baseline_runs": n,
         "command_ratio_per_run": round(bw / (pw * n), 2),
         "command_cpu_ratio_per_run": round(bc / (pc * n), 2),
