@@ -107,6 +107,10 @@ def same_programs_command(sumo_command: str) -> list[str]:
             continue
         if out and out[-1] == "-a":
             w = ",".join(f for f in w.split(",") if not f.endswith("kv2x_edgedata.add.xml"))
+            if not w:  # no additional file left
+                out.pop()
+                k += 1
+                continue
         out.append(w)
         k += 1
     for opt in ("--no-step-log", "--no-warnings"):
