@@ -29,8 +29,9 @@ programs run plain; the whole command's wall time over plain SUMO times
 the number of baseline runs (``command_ratio_per_run``), the same in CPU time; the
 kuramoto command's wall and CPU ratio to one plain run (or why it did not run); and with
 ``--devices`` plain SUMO with each group of the outputs and devices kv2x's baseline runs add
-(:func:`device_options`), alone and all together, against plain SUMO in the same loop (the
-profile of where a baseline run's time over plain SUMO goes).
+(:func:`device_options`), alone, all but the SSM device, and all together, against plain SUMO
+in the same loop (the profile of where a baseline run's time over plain SUMO goes;
+``--devices-only``: that alone).
 """
 
 from __future__ import annotations
@@ -133,7 +134,8 @@ def device_options(work: Path) -> dict[str, list[str]]:
         "vehroute": ["--vehroute-output", str(work / "dev_vehroutes.xml"),
                      "--vehroute-output.write-unfinished", "true"],
     }
-    groups["all of these"] = [o for g in list(groups.values()) for o in g]
+    groups["all but ssm"] = [o for n, g in list(groups.items()) if n != "ssm" for o in g]
+    groups["all of these"] = [o for g in list(groups.values())[:-1] for o in g]
     return groups
 
 
@@ -240,15 +242,26 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--kuramoto", action="store_true", help="also time --controller kuramoto")
     p.add_argument("--devices", action="store_true",
                    help="also time plain SUMO with each of kv2x's outputs and devices alone")
+    p.add_argument("--devices-only", action="store_true",
+                   help="only the --devices timings (no kv2x command)")
     a = p.parse_args(argv)
     if not a.configs and not a.city:
         p.error("give a .sumocfg or --city")
+    if a.devices_only and a.kuramoto:
+        p.error("--devices-only runs no kv2x command: drop --kuramoto")
     with tempfile.TemporaryDirectory() as city_dir:
         cfgs = [c.resolve() for c in a.configs]
         if a.city:
             cfgs.append(build_city_scenario(city_dir))
         for cfg in cfgs:
-            print(json.dumps(bench_one(cfg, a.end, a.repeat, a.kuramoto, a.devices)), flush=True)
+            if a.devices_only:
+                with tempfile.TemporaryDirectory() as tmp:
+                    row: dict[str, object] = {
+                        "scenario": str(cfg), "end_s": a.end, "repeat": a.repeat,
+                        "devices": device_costs(cfg, a.end, Path(tmp), a.repeat)}
+            else:
+                row = bench_one(cfg, a.end, a.repeat, a.kuramoto, a.devices)
+            print(json.dumps(row), flush=True)
     return 0
 
 
