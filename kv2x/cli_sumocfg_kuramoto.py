@@ -6,9 +6,12 @@ Steps: the network's blockers (multi-lane roads); SUMO's expansion of the demand
 baseline's run: planned departures and routes of every vehicle,
 :func:`simulator_bridge.sumo.scenario_demand.scenario_vehicles`); one vehicle type; the design
 of ``kv2x design --net`` (:func:`kv2x.cli_design_net.net_design`, the paper scenario's design
-values); every route on the designed graph; then :func:`simulator_bridge.sumo.net_run.run_net`
-with that demand over ``[begin, end)`` (no drain, as the baselines), measured on the baselines'
-boundary (:func:`~simulator_bridge.sumo.scenario_kuramoto.boundary_delays`). Any failed step
+values; a network with lanes whose speed limit is below the slowest wave those values can run
+is refused with every such lane counted:
+:func:`~simulator_bridge.sumo.scenario_kuramoto.speed_blocker`); every route on the designed
+graph; then :func:`simulator_bridge.sumo.net_run.run_net` with that demand over
+``[begin, end)`` (no drain, as the baselines), measured on the baselines' boundary
+(:func:`~simulator_bridge.sumo.scenario_kuramoto.boundary_delays`). Any failed step
 is a reason in ``not_run``, and no number is given.
 """
 
@@ -37,10 +40,6 @@ def run_kuramoto(
     what was checked."""
     import numpy as np
 
-    from agent.design.milp import DesignOptError
-    from infrastructure.roads.graph import RoadGraphError
-    from kv2x.cli_design_net import net_design
-    from simulator_bridge.sumo.net_import import SumoImportError
     from simulator_bridge.sumo.net_run import run_net
     from simulator_bridge.sumo.scenario_baselines import expand_demand
     from simulator_bridge.sumo.scenario_demand import (
@@ -73,10 +72,8 @@ def run_kuramoto(
     info["not_driven_by_class"] = _not_driven(vehicles, classes)
     unrouted = undeparted_waits(act / "tripinfo.xml") if never else ()
     scenario = _paper_scenario(sc)
-    try:
-        d = net_design(scenario, str(sc.net_file), "lanes")
-    except (SumoImportError, RoadGraphError, DesignOptError) as err:
-        blockers[DESIGN] = f"kv2x design --net refuses the network: {err}"
+    d = _design(sc, scenario, vehicles, blockers)
+    if d is None:
         return None, blockers, info
     dem, ids, bad = scenario_demand(d, vehicles, sc.begin_s)
     if bad:
@@ -105,6 +102,48 @@ def run_kuramoto(
     run["plant"] = "sumo"
     info["design"] = _design_info(d)
     return run, blockers, info
+
+
+def _design(
+    sc: SumoScenario, scenario: Scenario, vehicles: list[ScenarioVehicle],
+    blockers: dict[str, str],
+) -> RoadDesign | None:
+    """``kv2x design --net``'s design (:func:`kv2x.cli_design_net.net_design`) of ``sc``'s
+    lane-level graph, or None with the reason added to ``blockers``: a network with lanes
+    slower than the design's wave is refused with every such lane counted, not only the first
+    the designer meets (:func:`~simulator_bridge.sumo.scenario_kuramoto.speed_blocker`), and
+    then with the routes that no chain of lane connections follows counted too
+    (:func:`~simulator_bridge.sumo.scenario_kuramoto.lane_chain_blocker`)."""
+    from agent.design.milp import DesignOptError
+    from infrastructure.roads.design import design_road_graph
+    from infrastructure.roads.graph import RoadGraphError
+    from kv2x.cli_design_net import net_design_params
+    from simulator_bridge.sumo.lane_graph import read_lane_graph
+    from simulator_bridge.sumo.net_import import SumoImportError
+    from simulator_bridge.sumo.scenario_kuramoto import (
+        DESIGN,
+        ROUTES,
+        SPEED,
+        lane_chain_blocker,
+        slowest_wave_mps,
+        speed_blocker,
+    )
+
+    params = net_design_params(scenario)
+    try:
+        graph = read_lane_graph(sc.net_file)
+        routes = [v.edges for v in vehicles]
+        slow = speed_blocker(graph, slowest_wave_mps(params), routes)
+        if slow is not None:
+            blockers[SPEED] = f"kv2x design --net refuses the network: {slow}"
+            chains = lane_chain_blocker(graph, routes)
+            if chains is not None:
+                blockers[ROUTES] = chains
+            return None
+        return design_road_graph(graph, params)
+    except (SumoImportError, RoadGraphError, DesignOptError) as err:
+        blockers[DESIGN] = f"kv2x design --net refuses the network: {err}"
+        return None
 
 
 def _paper_scenario(sc: SumoScenario) -> Scenario:
