@@ -104,13 +104,11 @@ def _load(args: argparse.Namespace, cmd: str) -> tuple[object, object] | None:
     from simulator_bridge.sumo.config import SumoExportConfig
 
     name = args.scenario
-    if name is None:
-        if getattr(args, "controller", None) == "mixed":
-            from simulator_bridge.sumo.mixed_config import MIXED_SCENARIO_FILE
+    if name is None and getattr(args, "controller", None) == "mixed":
+        from simulator_bridge.sumo.mixed_config import MIXED_SCENARIO_FILE
 
-            name = str(MIXED_SCENARIO_FILE)
-        else:
-            name = "paper"
+        name = str(MIXED_SCENARIO_FILE)
+    name = "paper" if name is None else name
     scenario = scenario_or_none(f"sumo {cmd}", name)
     if scenario is None:
         return None
