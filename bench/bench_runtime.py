@@ -25,10 +25,18 @@ processes on 127.0.0.1 (``kv2x up``), the plant paced at
 * missed-deadline fraction: commands the plant did not have by the deadline (realtime: by the
   end of the step period) over the commands it needed,
 * plant step wall time p50/p99 (states out to every command in) [ms],
+* the agents' own CPU accounting (``cpu_ms_per_step`` of their reports, median over the
+  agents): process CPU per step from the first step on (``agent_cpu_ms_per_step``, all
+  threads), the loop thread's share (``agent_loop_cpu_ms_per_step``; the rest is Zenoh's
+  threads) and the CPU spent before the first step (``agent_cpu_start_s``),
 * CPU [% of one core] and RSS (VmRSS at the last sample, VmHWM peak) per agent process, and
   the CPU and VmHWM of the plant, router, SPaT broadcaster and aggregator processes
   (``plant_cpu_pct`` ...), read from ``/proc/<pid>/stat`` and ``/proc/<pid>/status`` every
   0.5 s.
+
+First line (``agent-import``): the agent entry module's import in a fresh interpreter
+(:func:`agent_import_footprint`): wall and CPU time, VmRSS and VmHWM after it, the heavy
+packages it loaded.
 
 The floor (not with ``--no-floor``; plain TCP runs only): after each run, the same traffic with
 nothing but Zenoh (``bench/zenoh_floor.py``: router, plant, N agents, SPaT and aggregator
@@ -144,6 +152,35 @@ class ProcSampler:
         return out
 
 
+_IMPORT_PROBE = """
+import re, sys, time
+t0, c0 = time.perf_counter(), time.process_time()
+import agent.onboard.node
+import zenoh
+t1, c1 = time.perf_counter(), time.process_time()
+st = open("/proc/self/status").read()
+mem = {k: int(re.search(k + r":\\s+(\\d+)", st).group(1)) for k in ("VmRSS", "VmHWM")}
+heavy = sorted({m.split(".")[0] for m in sys.modules} & {%s})
+print(round(t1 - t0, 3), round(c1 - c0, 3), mem["VmRSS"], mem["VmHWM"], ",".join(heavy) or "-")
+"""
+HEAVY = ("scipy", "numba", "llvmlite", "matplotlib", "osqp", "daqp", "pydantic", "numpy",
+         "msgspec", "sumolib", "traci", "libsumo", "pycrate", "yaml", "cryptography")
+
+
+def agent_import_footprint() -> dict[str, Any]:
+    """Import ``agent.onboard.node`` (and zenoh, which it opens its session with) in a fresh
+    interpreter: wall and CPU seconds, VmRSS and VmHWM after it [MB], the heavy packages
+    loaded (of :data:`HEAVY`)."""
+    import subprocess
+
+    code = _IMPORT_PROBE % ", ".join(repr(h) for h in HEAVY)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=120).stdout.split()
+    return {"import_wall_s": float(out[0]), "import_cpu_s": float(out[1]),
+            "rss_mb": round(int(out[2]) / 1024, 1), "hwm_mb": round(int(out[3]) / 1024, 1),
+            "heavy": out[4]}
+
+
 FAMILIES = ("state", "phase", "cmd", "aggregate", "spat")
 
 
@@ -223,6 +260,11 @@ def bench(
     loop = [r["loop_latency_ms"] for r in reps if r["loop_latency_ms"]["n"]]
     agg = [r["aggregate_latency_ms"] for r in reps if r.get("aggregate_latency_ms", {}).get("n")]
     med = statistics.median
+
+    def agents_median(key: str) -> float | None:
+        vals = [r[key] for r in reps if isinstance(r.get(key), (int, float))]
+        return round(med(vals), 3) if vals else None
+
     out = {
         "agents": n_agents,
         "security": "mtls+acl" if secure else "tcp",
@@ -254,6 +296,11 @@ def bench(
         "fallback_vehicles": (s.get("fallback") or {}).get("vehicles"),
         "fallback_orphan_bounded": (s.get("fallback") or {}).get("orphan_bounded_steps"),
         "orphaned": len(s.get("orphans") or {}),
+        # the agents' own CPU accounting (agent.onboard.metrics.LoopCounters): process CPU per
+        # step from the first step on (all threads), of which the loop's thread; CPU at start
+        "agent_cpu_ms_per_step": agents_median("cpu_ms_per_step"),
+        "agent_loop_cpu_ms_per_step": agents_median("loop_thread_cpu_ms_per_step"),
+        "agent_cpu_start_s": agents_median("cpu_start_s"),
         **proc,
     }
     # the floor replays each agent's active steps: the plant sent it a state per step from its
@@ -369,6 +416,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--no-floor", dest="floor", action="store_false",
                    help="without the bare-Zenoh floor run after each N (bench/zenoh_floor.py)")
     args = p.parse_args(argv)
+    print("agent-import " + " ".join(f"{k}={v}" for k, v in agent_import_footprint().items()),
+          flush=True)
     modes = [False, True] if args.compare else [args.secure]
     best: dict[str, int | None] = dict.fromkeys(args.topology)
     for n in args.agents:

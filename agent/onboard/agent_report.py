@@ -39,6 +39,7 @@ def agent_report(self: Any) -> dict[str, Any]:
         "phase_latency_ms": self.latency_ns.quantiles_ms(),
         "aggregate_latency_ms": self.agg.latency.quantiles_ms(),
         "loop_latency_ms": self.loop.loop_ns.quantiles_ms(),
+        **self.loop.cpu_report(self.steps),
         "phase_rx": self.phase_filter.summary(),
         "state_rx": self.state_filter.summary(),
         "misbehaviour": {

@@ -3,8 +3,10 @@ its Zenoh loop (:class:`LoopCounters`)."""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -55,3 +57,36 @@ class LoopCounters:
     """Wall time without a router [s]."""
     loop_ns: Samples = field(default_factory=Samples)
     """State taken to command published, barrier wait included [ns]."""
+    cpu_start_s: float | None = None
+    """Process CPU time (user + system, all threads) when the first step began [s]: imports,
+    session, subscriptions, design check."""
+    cpu_steps_s: float = 0.0
+    """Process CPU time from the first step's start to the last step's end [s]: the steps, the
+    waits between them and whatever the Zenoh threads did meanwhile."""
+    thread_start_s: float = 0.0
+    thread_steps_s: float = 0.0
+    """CPU time of the loop's own thread over the same span [s] (the rest of
+    :attr:`cpu_steps_s` is Zenoh's threads: transport and the inboxes' callbacks)."""
+
+    def step_began(self) -> None:
+        """Mark the start of a step (the first one starts the CPU accounting)."""
+        if self.cpu_start_s is None:
+            self.cpu_start_s = time.process_time()
+            self.thread_start_s = time.thread_time()
+
+    def step_ended(self) -> None:
+        """Mark the end of a step (the CPU accounting runs to the last one)."""
+        if self.cpu_start_s is not None:
+            self.cpu_steps_s = time.process_time() - self.cpu_start_s
+            self.thread_steps_s = time.thread_time() - self.thread_start_s
+
+    def cpu_report(self, steps: int) -> dict[str, Any]:
+        """The CPU accounting for the report: start-up CPU [s], CPU per step [ms] (process
+        and loop thread) over the steps run."""
+        per = 1e3 / steps if steps else float("nan")
+        return {
+            "cpu_start_s": None if self.cpu_start_s is None else round(self.cpu_start_s, 4),
+            "cpu_steps_s": round(self.cpu_steps_s, 4),
+            "cpu_ms_per_step": round(self.cpu_steps_s * per, 4) if steps else None,
+            "loop_thread_cpu_ms_per_step": round(self.thread_steps_s * per, 4) if steps else None,
+        }

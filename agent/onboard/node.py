@@ -318,6 +318,7 @@ class _AgentLoop:
                 continue
             if not self.checked:  # the plant is up (it sent a state): its design must be ours
                 self._check_design()
+            agent.loop.step_began()
             t_loop = time.perf_counter_ns()
             self.plant_presence.seen = True
             if st.left_network:
@@ -325,6 +326,7 @@ class _AgentLoop:
                 return "left_network"
             self._step(st)
             agent.loop.loop_ns.add(time.perf_counter_ns() - t_loop)
+            agent.loop.step_ended()
         return "stopped"
 
     def _idle(self) -> bool:
