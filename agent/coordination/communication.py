@@ -9,12 +9,15 @@ vehicle always hears itself), evaluated by one sparse mat-vec, i.e. in time line
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike
 
 from agent.arrays import FloatArray, IntArray
+
+if TYPE_CHECKING:  # scipy is imported where a sparse topology is built (not for all-to-all)
+    import scipy.sparse as sp
 
 
 @dataclass(frozen=True)
@@ -46,6 +49,8 @@ Topology = AllToAll | SparseTopology
 
 
 def _with_self_loops(rows: IntArray, cols: IntArray, n: int) -> SparseTopology:
+    import scipy.sparse as sp
+
     r = np.concatenate([rows, np.arange(n)])
     c = np.concatenate([cols, np.arange(n)])
     a = sp.csr_matrix((np.ones(r.size), (r, c)), shape=(n, n))
@@ -109,6 +114,8 @@ def from_groups(member_groups: list[ArrayLike], n: int) -> SparseTopology:
             labels.append(int(lab))
     if not rows_l:
         return _with_self_loops(np.zeros(0, np.int64), np.zeros(0, np.int64), n)
+    import scipy.sparse as sp
+
     rows = np.asarray(rows_l, dtype=np.int64)
     lab = np.asarray(labels, dtype=np.int64)
     _, inv = np.unique(lab, return_inverse=True)

@@ -33,13 +33,14 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.sparse import coo_matrix
 
 from agent.arrays import FloatArray
 from agent.coordination.phase import TWO_PI, wrap_2pi, wrap_pi
 from agent.design.network import MovementKind, Network
 
 if TYPE_CHECKING:
+    from scipy.sparse import coo_matrix
+
     from agent.design.constraints import Constraint
 
 #: Wavenumbers this close (relative) to nominal are set to nominal exactly after the MILP.
@@ -205,6 +206,8 @@ def _milp_matrices(
     ``expr_c = phi_b - phi_a - (2 pi / lam0)(d_a kappa_a + d_b kappa_b) - 2 pi n_c`` and the
     deviation rows ``d_p >= |kappa_p - 1|``. Variables: phi (N), kappa (N), n (M), t, d (N),
     e (M)."""
+    from scipy.sparse import coo_matrix
+
     m = len(cons)
     it = 2 * n_seg + m
     rows: list[int] = []

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as spa
 
 from agent.arrays import FloatArray
 from agent.tracker.qp_problem import (
@@ -29,6 +28,8 @@ from agent.tracker.qp_problem import (
 )
 
 if TYPE_CHECKING:
+    import scipy.sparse as spa
+
     from agent.tracker.params import TrackerParams
 
 

@@ -50,13 +50,14 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as spa
 from numpy.typing import NDArray
 
 from agent.arrays import FloatArray
 from agent.tracker.dynamics import discrete_matrices
 
 if TYPE_CHECKING:
+    import scipy.sparse as spa
+
     from agent.tracker.params import TrackerParams
 
 
@@ -101,12 +102,15 @@ def tail_curvature(t_s: float) -> FloatArray:
 
 @dataclass(frozen=True)
 class QpStructure:
-    """Fixed sparsity pattern and constant data shared by every vehicle's QP."""
+    """Fixed sparsity pattern and constant data shared by every vehicle's QP.
+
+    The sparse ``P`` and ``A`` of the OSQP path (:attr:`p_template`, :attr:`a_matrix`) are
+    built on first use, so that the DAQP path (and the onboard agent) never imports scipy."""
 
     horizon_steps: int
     dt_s: float
-    p_template: spa.csc_matrix
-    a_matrix: spa.csc_matrix
+    p_indices: NDArray[np.int64]  # CSC row indices of P's pattern
+    p_indptr: NDArray[np.int64]  # CSC column pointers of P's pattern
     p_diag_pos: NDArray[np.int64]  # data index of P[j, j] for state variable j (0..3H-1)
     p_tail_pos: NDArray[np.int64]  # (3, 3) data index of P[x_H block], upper triangle, -1 below
     phi_stack: FloatArray  # (3H, 3): x_k = Phi_k x0 + Gamma_k u
@@ -115,9 +119,45 @@ class QpStructure:
     n_var: int
     n_con: int
 
+    @functools.cached_property
+    def p_template(self) -> spa.csc_matrix:
+        """``P`` (upper triangle, explicit zeros kept): diagonal on every state (zero unless
+        relaxed), dense 3x3 on ``x_H``, ``dt`` on the jerks."""
+        import scipy.sparse as spa
+
+        n = self.n_var
+        data = np.zeros(self.p_indices.size)
+        data[-self.horizon_steps:] = self.dt_s
+        return spa.csc_matrix((data, self.p_indices, self.p_indptr), shape=(n, n))
+
+    @functools.cached_property
+    def a_matrix(self) -> spa.csc_matrix:
+        """``A``: dynamics, state box, jerk box (``7 H`` rows)."""
+        import scipy.sparse as spa
+
+        h = self.horizon_steps
+        nx = 3 * h
+        a_d, b_d = discrete_matrices(self.dt_s)
+        eye_h = spa.identity(h, format="csc")
+        shift = spa.diags([np.ones(h - 1)], [-1], shape=(h, h), format="csc")
+        dyn_x = spa.kron(eye_h, spa.identity(3)) - spa.kron(shift, spa.csc_matrix(a_d))
+        dyn_u = -spa.kron(eye_h, spa.csc_matrix(b_d.reshape(3, 1)))
+        a_matrix = spa.vstack(
+            [
+                spa.hstack([dyn_x, dyn_u]),
+                spa.hstack([spa.identity(nx), spa.csc_matrix((nx, h))]),
+                spa.hstack([spa.csc_matrix((h, nx)), eye_h]),
+            ],
+            format="csc",
+        )
+        a_matrix.sort_indices()
+        assert a_matrix.shape == (self.n_con, self.n_var)
+        return a_matrix
+
     @classmethod
     def build(cls, horizon_steps: int, dt_s: float) -> QpStructure:
-        """Build ``P`` (upper triangle, explicit zeros kept) and ``A`` for ``H`` steps."""
+        """The pattern of ``P`` and the roll-out matrices for ``H`` steps (``P`` and ``A``
+        themselves on first use)."""
         h = horizon_steps
         nx = 3 * h
         n = nx + h
@@ -141,27 +181,6 @@ class QpStructure:
                     tail_pos[r, c] = len(indices)
                     indices.append(nx - 3 + r)
             indptr.append(len(indices))
-        data = np.zeros(len(indices))
-        data[-h:] = dt_s
-        p_template = spa.csc_matrix(
-            (data, np.asarray(indices, dtype=np.int64), np.asarray(indptr, dtype=np.int64)),
-            shape=(n, n),
-        )
-
-        # ---- A: dynamics, state box, jerk box.
-        eye_h = spa.identity(h, format="csc")
-        shift = spa.diags([np.ones(h - 1)], [-1], shape=(h, h), format="csc")
-        dyn_x = spa.kron(eye_h, spa.identity(3)) - spa.kron(shift, spa.csc_matrix(a_d))
-        dyn_u = -spa.kron(eye_h, spa.csc_matrix(b_d.reshape(3, 1)))
-        a_matrix = spa.vstack(
-            [
-                spa.hstack([dyn_x, dyn_u]),
-                spa.hstack([spa.identity(nx), spa.csc_matrix((nx, h))]),
-                spa.hstack([spa.csc_matrix((h, nx)), eye_h]),
-            ],
-            format="csc",
-        )
-        a_matrix.sort_indices()
 
         # ---- Exact roll-out x_k = A^k x0 + sum_j A^{k-1-j} B u_j, for re-checking a solution.
         phi = np.zeros((h, 3, 3))
@@ -179,15 +198,15 @@ class QpStructure:
         return cls(
             horizon_steps=h,
             dt_s=dt_s,
-            p_template=p_template,
-            a_matrix=a_matrix,
+            p_indices=np.asarray(indices, dtype=np.int64),
+            p_indptr=np.asarray(indptr, dtype=np.int64),
             p_diag_pos=diag_pos,
             p_tail_pos=tail_pos,
             phi_stack=phi.reshape(3 * h, 3),
             gamma_stack=gamma.reshape(3 * h, h),
             a_d=a_d,
             n_var=n,
-            n_con=a_matrix.shape[0],
+            n_con=7 * h,  # dynamics (3H), state box (3H), jerk box (H): a_matrix's rows
         )
 
     def rollout(self, x0: FloatArray, jerk: FloatArray) -> FloatArray:

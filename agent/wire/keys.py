@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
+from types import MappingProxyType
 from typing import Final
 
 from agent.wire.errors import DropReason, WireError
@@ -238,8 +239,28 @@ class ParsedKey:
     """Id chunks by name (``intersection``, ``vehicle``, ``role``, ``id``)."""
 
 
+_PARSED: dict[str, ParsedKey] = {}
+"""Keys parsed before (a receiver sees the same few keys every step); cleared when full."""
+_PARSED_MAX: Final = 4096
+
+
 def parse_key(key_expr: str) -> ParsedKey:
-    """Split a concrete key expression; raise :class:`WireError` (UNKNOWN_KEY) if not ours."""
+    """Split a concrete key expression; raise :class:`WireError` (UNKNOWN_KEY) if not ours.
+
+    A key that parsed is remembered (at most :data:`_PARSED_MAX`; its ``ids`` read-only), so
+    the receive path checks each key's chunks once, not once per message."""
+    if key_expr.__class__ is str:
+        known = _PARSED.get(key_expr)
+        if known is not None:
+            return known
+    parsed = _parse_key(key_expr)
+    if len(_PARSED) >= _PARSED_MAX:
+        _PARSED.clear()
+    _PARSED[key_expr] = parsed
+    return parsed
+
+
+def _parse_key(key_expr: str) -> ParsedKey:
     if not isinstance(key_expr, str):
         raise WireError(DropReason.UNKNOWN_KEY, f"key expression {key_expr!r} is not a str")
     chunks = key_expr.split("/")
@@ -268,4 +289,4 @@ def parse_key(key_expr: str) -> ParsedKey:
             validate_id(value, f"{name} id")
     except InvalidIdError as exc:
         raise WireError(DropReason.UNKNOWN_KEY, f"key expression {key_expr!r}: {exc}") from None
-    return ParsedKey(chunks[1], kind, dict(zip(names, values, strict=True)))
+    return ParsedKey(chunks[1], kind, MappingProxyType(dict(zip(names, values, strict=True))))

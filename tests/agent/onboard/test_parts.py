@@ -6,6 +6,7 @@ no controller."""
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ from agent import wire
 from agent.coordination.phase import order_parameter
 from agent.design.network_design import design
 from agent.onboard.aggregate import AggregateView
-from agent.onboard.metrics import MAX_SAMPLES, Samples, quantiles_ms
+from agent.onboard.metrics import MAX_SAMPLES, LoopCounters, Samples, quantiles_ms
 from agent.onboard.peers import (
     EXIT_ID,
     HISTORY_STEPS,
@@ -118,3 +119,23 @@ def test_samples_are_bounded_and_summarised() -> None:
     assert quantiles_ms([]) == {"n": 0}
     q = quantiles_ms([1_000_000, 2_000_000, 3_000_000])
     assert q["n"] == 3 and q["p50"] == 2.0 and q["max"] == 3.0
+
+
+def test_loop_counters_cpu_accounting_spans_first_to_last_step() -> None:
+    loop = LoopCounters()
+    assert loop.cpu_report(0)["cpu_start_s"] is None
+    loop.step_ended()  # before any step: nothing counted
+    assert loop.cpu_steps_s == 0.0
+    loop.step_began()
+    start = loop.cpu_start_s
+    assert start is not None and start > 0.0
+    busy_until = time.process_time() + 0.05
+    while time.process_time() < busy_until:  # 50 ms of CPU on this thread
+        pass
+    loop.step_ended()
+    loop.step_began()  # later steps do not move the start
+    assert loop.cpu_start_s == start
+    rep = loop.cpu_report(10)
+    assert 0.05 <= rep["cpu_steps_s"] < 5.0
+    assert rep["cpu_ms_per_step"] == round(loop.cpu_steps_s * 100.0, 4)
+    assert 0.0 < rep["loop_thread_cpu_ms_per_step"] <= rep["cpu_ms_per_step"] + 1e-3

@@ -97,6 +97,23 @@ def test_parse_key_roundtrip() -> None:
     assert wire.parse_key(wire.design_key(NET)).ids == {}
 
 
+def test_parse_key_remembers_good_keys_only_and_stays_bounded() -> None:
+    from agent.wire import keys
+
+    first = wire.parse_key("kv2x/net/phase/I11/v9")
+    assert wire.parse_key("kv2x/net/phase/I11/v9") is first  # parsed once
+    with pytest.raises(TypeError):
+        first.ids["vehicle"] = "v1"  # type: ignore[index]  # shared: read-only
+    for _ in range(2):  # a bad key is refused every time, never remembered
+        with pytest.raises(wire.WireError):
+            wire.parse_key("kv2x/net/phase/I 1/v1")
+    assert "kv2x/net/phase/I 1/v1" not in keys._PARSED
+    for i in range(keys._PARSED_MAX + 10):
+        wire.parse_key(f"kv2x/net/state/v{i}")
+    assert len(keys._PARSED) <= keys._PARSED_MAX
+    assert wire.parse_key("kv2x/net/state/v3").ids == {"vehicle": "v3"}
+
+
 @pytest.mark.parametrize(
     "key",
     [
