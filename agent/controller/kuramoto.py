@@ -17,6 +17,7 @@ process passes the phases it received from its peers).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -178,6 +179,11 @@ class KuramotoController:
         ids = np.asarray(ids, dtype=np.int64).reshape(-1)
         get = self._theta.get
         return np.fromiter((get(i, np.nan) for i in ids.tolist()), np.float64, count=ids.size)
+
+    def phase_of(self, vehicle_id: int) -> float:
+        """Current phase (segment frame) of one vehicle, NaN if unknown (:meth:`phases` of
+        one id, without the arrays)."""
+        return self._theta.get(int(vehicle_id), math.nan)
 
     def set_phase(self, vehicle_id: int, theta_rad: float) -> None:
         """Seed a vehicle's phase (segment frame), e.g. a leader known only from its messages."""

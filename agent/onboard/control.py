@@ -61,6 +61,12 @@ _PATH_TO_WIRE = {
 }
 
 
+def _clip(x: float, limit: float) -> float:
+    """``x`` within ``[-limit, limit]`` (a NaN stays NaN), as ``float(np.clip(x, -limit,
+    limit))`` without the array machinery for one number."""
+    return min(max(x, -limit), limit)
+
+
 def tracker_params(scenario: Scenario) -> TrackerParams:
     """The simulator's tracker settings (:func:`agent.controller.factory.tracker_params`); a
     batch of one vehicle runs the numpy forms (:func:`agent.jit.compiled_for`)."""
@@ -222,7 +228,11 @@ class AgentRun:
 
     def barrier_complete(self, st: wire.StateMsg) -> bool:
         """True when every peer of ``st.active_ids`` sent its phase for ``st.step`` (or later)."""
-        return not self.barrier_missing(st)
+        if st.active_ids is None:
+            return True
+        if self.aggregate:
+            return not self.agg.missing(st, self._own, self.store)
+        return self.store.complete(st.active_ids, st.step)
 
     # ------------------------------------------------------------------ control
     def _gather(
@@ -282,7 +292,7 @@ class AgentRun:
         if crest is not None:  # the granted crest (follow_grants of the in-process run)
             self.ctrl.set_phase(SELF, crest)
             self.ctrl.release_hold(SELF)
-        theta0 = float(self.ctrl.phases(np.array([SELF]))[0])
+        theta0 = self.ctrl.phase_of(SELF)
         if st.entered_segment or math.isnan(theta0):
             lam = float(dsg.wavelengths_m[seg])  # lambda_p (== wavelength_m unless design.optimise)
             theta0 = float(ph.position_to_phase(np.array([st.s_m]), off, lam)[0])
@@ -299,14 +309,12 @@ class AgentRun:
             segment_id=st.segment_id,
             phase_rad=theta0,
             phase_unwrapped_rad=theta0,
-            omega_rad_s=float(
-                np.clip(self.omega_rad_s, -wire.MAX_ABS_OMEGA_RAD_S, wire.MAX_ABS_OMEGA_RAD_S)
-            ),
+            omega_rad_s=_clip(self.omega_rad_s, wire.MAX_ABS_OMEGA_RAD_S),
             speed_mps=st.speed_mps,
             s_m=st.s_m,
             step=st.step,
             plan_s_m=None if plan is None else tuple(
-                float(x) for x in np.clip(plan, -wire.MAX_ABS_S_M, wire.MAX_ABS_S_M)
+                np.clip(plan, -wire.MAX_ABS_S_M, wire.MAX_ABS_S_M).tolist()
             ),
             wall_ns=time.time_ns(),
             x_m=st.x_m if has_xy else None,
@@ -401,8 +409,8 @@ class AgentRun:
                                  else self.crests.resend_request(st))
         theta1 = float(out.theta_rad[0])
         self.theta_next = theta1 if math.isfinite(theta1) else None
-        jerk = float(np.clip(np.nan_to_num(jerk_rows[0]), -wire.MAX_ABS_JERK_MPS3,
-                             wire.MAX_ABS_JERK_MPS3))
+        jerk = float(jerk_rows[0])
+        jerk = _clip(0.0 if math.isnan(jerk) else jerk, wire.MAX_ABS_JERK_MPS3)
         path = _PATH_TO_WIRE.get(int(out.path[0]), wire.TrackerPath.FALLBACK)
         self.omega_rad_s = (theta1 - theta0) / self.dt_s
         return jerk, path

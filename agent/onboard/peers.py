@@ -163,6 +163,17 @@ class PeerStore:
                 out.append(pid)
         return out
 
+    def complete(self, active_ids: Iterable[str], step: int) -> bool:
+        """True when no peer of ``active_ids`` is :meth:`missing` (stops at the first one:
+        the barrier asks after every arrival)."""
+        own, steps = self.own_id, self.steps
+        for pid in active_ids:
+            if pid != own:
+                hist = steps.get(pid)
+                if not hist or max(hist) < step:
+                    return False
+        return True
+
     def count_at(self, intersection_id: str, step: int) -> int:
         """Peers whose phase of ``step`` approaches ``intersection_id``."""
         return sum(

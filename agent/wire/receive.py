@@ -150,7 +150,8 @@ class ReceiveFilter:
                     f"field stamp_ns={msg.stamp_ns} is {-age} ns ahead, limit {self.max_skew_ns}",
                 )
         subject = parsed.ids[binding.subject] if binding.subject else ""
-        stream = (parsed.kind.value, msg.sender_id, subject, msg.epoch)
+        # the kind itself (a StrEnum member: equal to, and hashed as, its value)
+        stream = (parsed.kind, msg.sender_id, subject, msg.epoch)
         state = self._streams.get(stream)
         if state is not None and self._expired(state, now_ns):
             state = None  # re-sync: nothing accepted for a while
