@@ -226,6 +226,12 @@ class AgentRun:
             return self.agg.missing(st, self._own, self.store)
         return self.store.missing(st.active_ids, st.step)
 
+    def barrier_wanted(self, st: wire.StateMsg) -> int:
+        """A lower bound of the messages the barrier of ``st`` still waits for (each missing
+        peer, aggregate or leader phase is one at least), so that the loop sleeps until that
+        many arrived (:meth:`agent.runtime.zenoh_inbox.PeerPhaseInbox.wait_for_count`)."""
+        return len(self.barrier_missing(st))
+
     def barrier_complete(self, st: wire.StateMsg) -> bool:
         """True when every peer of ``st.active_ids`` sent its phase for ``st.step`` (or later)."""
         if st.active_ids is None:

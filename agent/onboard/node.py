@@ -447,10 +447,13 @@ class _AgentLoop:
                 LOG.info("agent %s: barrier timeout at step %d, missing %s", agent.vid,
                          st.step, agent.barrier_missing(st))
                 break
-            if self.links.impaired and phase_box.pending():
-                self.pause.wait(min(left, 0.001))  # delayed items are not signalled
-            else:
-                phase_box.wait_for_arrival(left)
+            if self.links.impaired:
+                if phase_box.pending():
+                    self.pause.wait(min(left, 0.001))  # delayed items are not signalled
+                else:
+                    phase_box.wait_for_arrival(left)
+            else:  # one wake for the messages still missing, not one per message
+                phase_box.wait_for_count(agent.barrier_wanted(st), left)
             self._take_phases(now_ns)
 
 

@@ -104,6 +104,10 @@ class PeerPhaseInbox:
         self._lock = threading.Lock()
         self._arrived = threading.Condition(self._lock)
         self._pending: dict[str, deque[InboxItem]] = {}
+        self._stored = 0
+        """Items in :attr:`_pending` (released or in flight)."""
+        self._wake_at = 1
+        """Stored items at which an arrival wakes the waiter (:meth:`wait_for_count`)."""
         self.counts: dict[str, int] = dict.fromkeys(
             ("received", "lost", "superseded", "overflow", "callback_errors"), 0
         )
@@ -144,9 +148,12 @@ class PeerPhaseInbox:
                 queue = self._pending[key_expr] = deque()
             if len(queue) >= self._max_pending:
                 queue.popleft()
+                self._stored -= 1
                 self.counts["superseded"] += 1
             queue.append(InboxItem(key_expr, payload, arrival, release))
-            self._arrived.notify_all()
+            self._stored += 1
+            if self._stored >= self._wake_at:  # else the waiter wants more: let it sleep
+                self._arrived.notify_all()
 
     # -- control-loop thread -----------------------------------------------------------------
     def drain(self, now_ns: int | None = None) -> list[InboxItem]:
@@ -169,6 +176,7 @@ class PeerPhaseInbox:
                     del self._pending[key]
                 else:
                     self._pending[key] = deque(i for i in queue if i.release_ns > now)
+                self._stored -= len(released)
                 if self.keep_all:  # every one, in release order (ties: arrival order)
                     order = sorted(enumerate(released), key=lambda ie: (ie[1].release_ns, ie[0]))
                     out.extend(item for _, item in order)
@@ -191,6 +199,20 @@ class PeerPhaseInbox:
         """
         with self._arrived:
             return self._arrived.wait_for(lambda: bool(self._pending), timeout=timeout_s)
+
+    def wait_for_count(self, count: int, timeout_s: float) -> bool:
+        """Block until at least ``count`` items are stored (not drained yet); False on timeout.
+
+        Arrivals before the ``count``-th do not wake the waiter, so a loop that knows how many
+        messages it still needs (a lower bound: the lockstep barrier's missing peers) wakes
+        once for them, not once per message. ``count <= 1`` is :meth:`wait_for_arrival`."""
+        with self._arrived:
+            self._wake_at = max(1, int(count))
+            try:
+                return self._arrived.wait_for(lambda: self._stored >= self._wake_at,
+                                              timeout=timeout_s)
+            finally:
+                self._wake_at = 1
 
     def wait_received(self, count: int, timeout_s: float) -> bool:
         """Block until ``counts["received"] >= count`` (lost ones included); False on timeout."""

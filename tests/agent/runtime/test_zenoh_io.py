@@ -414,3 +414,30 @@ def test_router_bad_config_file_exit_2(tmp_path: Path, capsys: pytest.CaptureFix
     missing = tmp_path / "missing.json5"
     assert router.main(["--config", str(missing)]) == 2
     assert "--config" in capsys.readouterr().err
+
+
+def test_inbox_wait_for_count_wakes_once_the_count_is_stored() -> None:
+    box = PeerPhaseInbox(None, "k/**", keep_all=True)
+    assert not box.wait_for_count(1, 0.01)  # nothing stored: times out
+    box.offer("k/a", b"1")
+    assert box.wait_for_count(1, 0.01) and not box.wait_for_count(2, 0.01)
+    woke = threading.Event()
+
+    def waiter() -> None:
+        if box.wait_for_count(3, 10.0):
+            woke.set()
+
+    t = threading.Thread(target=waiter)
+    t.start()
+    box.offer("k/b", b"2")  # 2 of 3 stored: the waiter sleeps on
+    assert not woke.wait(0.2)
+    box.offer("k/a", b"3")  # keep_all: a second item of a key counts too
+    assert woke.wait(5.0)
+    t.join(5.0)
+    assert len(box.drain()) == 3
+    box.offer("k/c", b"4")  # the threshold is gone after the wait: any arrival counts
+    assert box.wait_for_count(1, 0.01) and box.pending() == 1
+    latest = PeerPhaseInbox(None, "k/**")  # latest value: a superseded item is not counted
+    latest.offer("k/a", b"1")
+    latest.offer("k/a", b"2")
+    assert not latest.wait_for_count(2, 0.01) and latest.pending() == 1
