@@ -34,7 +34,8 @@ processes on 127.0.0.1 (``kv2x up``), the plant paced at
   (``plant_cpu_pct`` ...), read from ``/proc/<pid>/stat`` and ``/proc/<pid>/status`` every
   0.5 s.
 
-First line (``agent-import``): the agent entry module's import in a fresh interpreter
+The project's packages are byte-compiled first (:func:`compile_project`). First line
+(``agent-import``): the agent entry module's import in a fresh interpreter
 (:func:`agent_import_footprint`): wall and CPU time, VmRSS and VmHWM after it, the heavy
 packages it loaded.
 
@@ -165,6 +166,20 @@ print(round(t1 - t0, 3), round(c1 - c0, 3), mem["VmRSS"], mem["VmHWM"], ",".join
 """
 HEAVY = ("scipy", "numba", "llvmlite", "matplotlib", "osqp", "daqp", "pydantic", "numpy",
          "msgspec", "sumolib", "traci", "libsumo", "pycrate", "yaml", "cryptography")
+
+
+def compile_project() -> None:
+    """Byte-compile the project's packages where they are imported from, as an installed
+    onboard unit has them: with ``PYTHONDONTWRITEBYTECODE`` set (as in some shells) every
+    process would otherwise compile its modules from source at each start (about 0.1 s of
+    CPU per agent here)."""
+    import compileall
+    import importlib.util
+
+    for pkg in ("agent", "infrastructure", "simulator_bridge", "kv2x"):
+        spec = importlib.util.find_spec(pkg)
+        for where in (spec.submodule_search_locations or []) if spec else []:
+            compileall.compile_dir(where, quiet=1)
 
 
 def agent_import_footprint() -> dict[str, Any]:
@@ -416,6 +431,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--no-floor", dest="floor", action="store_false",
                    help="without the bare-Zenoh floor run after each N (bench/zenoh_floor.py)")
     args = p.parse_args(argv)
+    compile_project()
     print("agent-import " + " ".join(f"{k}={v}" for k, v in agent_import_footprint().items()),
           flush=True)
     modes = [False, True] if args.compare else [args.secure]
