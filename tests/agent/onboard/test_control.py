@@ -36,3 +36,25 @@ def test_agent_brakes_as_the_supervisor_demands() -> None:
     assert jerk == -PAPER.supervisor.emergency_jerk_mps3
     assert run.report()["supervisor"]["interventions"] == 1
     assert run_off.report()["supervisor"] is None
+
+
+def test_barrier_counts_down_as_the_peers_phases_come_in() -> None:
+    run = AgentRun(CFG, PAPER)
+    seg = run.dsg.network.segments[0].id
+    st = wire.StateMsg(
+        sender_id="plant0", epoch=1, seq=0, stamp_ns=1, vehicle_id="0", step=3, t_s=0.3,
+        segment_id=seg, s_m=-150.0, speed_mps=10.0, accel_mps2=0.0, entered_network=True,
+        entered_segment=True, active_ids=("0", "1", "2"),
+    )
+    run.begin_step(st)
+    assert run.barrier_wanted(st) == 2 and not run.barrier_complete(st)
+    for n, vid in enumerate(("2", "1")):
+        peer = wire.PhaseMsg(
+            sender_id=vid, epoch=1, seq=0, stamp_ns=300_000_000, vehicle_id=vid,
+            intersection_id="I01", segment_id=seg, phase_rad=1.0, phase_unwrapped_rad=1.0,
+            omega_rad_s=0.5, speed_mps=10.0, s_m=-100.0, step=3,
+        )
+        run.take_phases([(wire.key_for("n", peer), wire.encode(peer))], 300_000_000)
+        assert run.barrier_wanted(st) == 1 - n
+        assert run.barrier_complete(st) == (n == 1)
+        assert run.barrier_complete(st) == (not run.barrier_missing(st))

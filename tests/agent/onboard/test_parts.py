@@ -81,6 +81,10 @@ def test_store_keeps_latest_and_steps_and_reports_missing() -> None:
     assert store.for_step("1", 99, latest + 1_001) is None  # too old
     assert store.for_step("1", 99, latest - 101) is None  # too far ahead
     assert store.count_at("I01", 3) == 1 and store.count_at("I11", 3) == 0
+    # complete() is "nothing missing", for every peer list and step
+    for ids in (["0"], ["0", "1"], ["1", "2"], ["2", "1"], [], ["0", "2"]):
+        for step in (0, HISTORY_STEPS + 1, HISTORY_STEPS + 2):
+            assert store.complete(ids, step) == (not store.missing(ids, step)), (ids, step)
 
 
 def test_aggregate_view_mean_field_is_the_all_to_all_one() -> None:
