@@ -21,7 +21,6 @@ from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
-import msgspec
 import numpy as np
 from numpy.typing import NDArray
 
@@ -34,6 +33,7 @@ from agent.onboard.agent_report import agent_report
 from agent.onboard.aggregate import AggregateView
 from agent.onboard.control_rows import GHOST, SELF, ControlRows, control_rows
 from agent.onboard.crest_grants import CrestGrants
+from agent.onboard.fault_beacon import lying_beacon
 from agent.onboard.metrics import LoopCounters, Samples
 from agent.onboard.peers import PeerSelection, PeerStore, next_intersection_id, peer_phase
 from agent.onboard.proxies import ProxyView
@@ -329,22 +329,9 @@ class AgentRun:
         self.phase_seq += 1
         self._own = msg
         if self.cfg.lies and st.t_s >= self.cfg.fault_start_s:
-            return self._lie(msg)
+            lie, self._frozen = lying_beacon(msg, self.cfg.fault, self._frozen)
+            return lie
         return msg
-
-    def _lie(self, msg: wire.PhaseMsg) -> wire.PhaseMsg:
-        """TEST/FAULT INJECTION (``cfg.fault``): the beacon this agent publishes instead of
-        ``msg``; its own control keeps the true phase."""
-        assert msg.phase_unwrapped_rad is not None
-        if self.cfg.fault == "frozen_phase":
-            if self._frozen is None:
-                self._frozen = msg.phase_unwrapped_rad
-            theta, omega = self._frozen, 0.0
-        else:  # phase_plus_pi
-            theta, omega = msg.phase_unwrapped_rad + math.pi, msg.omega_rad_s
-        return msgspec.structs.replace(
-            msg, phase_rad=theta, phase_unwrapped_rad=theta, omega_rad_s=omega
-        )
 
     def finish_step(self, st: wire.StateMsg) -> wire.CmdMsg:
         """Mean field, spacing reset, tracker and command for the step begun last.
