@@ -21,7 +21,6 @@ from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
-import msgspec
 import numpy as np
 from numpy.typing import NDArray
 
@@ -34,6 +33,7 @@ from agent.onboard.agent_report import agent_report
 from agent.onboard.aggregate import AggregateView
 from agent.onboard.control_rows import GHOST, SELF, ControlRows, control_rows
 from agent.onboard.crest_grants import CrestGrants
+from agent.onboard.fault_beacon import lying_beacon
 from agent.onboard.metrics import LoopCounters, Samples
 from agent.onboard.peers import PeerSelection, PeerStore, next_intersection_id, peer_phase
 from agent.onboard.proxies import ProxyView
@@ -59,6 +59,12 @@ _PATH_TO_WIRE = {
     int(CorePath.RELAXED): wire.TrackerPath.QP,
     int(CorePath.FALLBACK): wire.TrackerPath.FALLBACK,
 }
+
+
+def _clip(x: float, limit: float) -> float:
+    """``x`` within ``[-limit, limit]`` (a NaN stays NaN), as ``float(np.clip(x, -limit,
+    limit))`` without the array machinery for one number."""
+    return min(max(x, -limit), limit)
 
 
 def tracker_params(scenario: Scenario) -> TrackerParams:
@@ -220,9 +226,19 @@ class AgentRun:
             return self.agg.missing(st, self._own, self.store)
         return self.store.missing(st.active_ids, st.step)
 
+    def barrier_wanted(self, st: wire.StateMsg) -> int:
+        """A lower bound of the messages the barrier of ``st`` still waits for (each missing
+        peer, aggregate or leader phase is one at least), so that the loop sleeps until that
+        many arrived (:meth:`agent.runtime.zenoh_inbox.PeerPhaseInbox.wait_for_count`)."""
+        return len(self.barrier_missing(st))
+
     def barrier_complete(self, st: wire.StateMsg) -> bool:
         """True when every peer of ``st.active_ids`` sent its phase for ``st.step`` (or later)."""
-        return not self.barrier_missing(st)
+        if st.active_ids is None:
+            return True
+        if self.aggregate:
+            return not self.agg.missing(st, self._own, self.store)
+        return self.store.complete(st.active_ids, st.step)
 
     # ------------------------------------------------------------------ control
     def _gather(
@@ -282,7 +298,7 @@ class AgentRun:
         if crest is not None:  # the granted crest (follow_grants of the in-process run)
             self.ctrl.set_phase(SELF, crest)
             self.ctrl.release_hold(SELF)
-        theta0 = float(self.ctrl.phases(np.array([SELF]))[0])
+        theta0 = self.ctrl.phase_of(SELF)
         if st.entered_segment or math.isnan(theta0):
             lam = float(dsg.wavelengths_m[seg])  # lambda_p (== wavelength_m unless design.optimise)
             theta0 = float(ph.position_to_phase(np.array([st.s_m]), off, lam)[0])
@@ -299,14 +315,12 @@ class AgentRun:
             segment_id=st.segment_id,
             phase_rad=theta0,
             phase_unwrapped_rad=theta0,
-            omega_rad_s=float(
-                np.clip(self.omega_rad_s, -wire.MAX_ABS_OMEGA_RAD_S, wire.MAX_ABS_OMEGA_RAD_S)
-            ),
+            omega_rad_s=_clip(self.omega_rad_s, wire.MAX_ABS_OMEGA_RAD_S),
             speed_mps=st.speed_mps,
             s_m=st.s_m,
             step=st.step,
             plan_s_m=None if plan is None else tuple(
-                float(x) for x in np.clip(plan, -wire.MAX_ABS_S_M, wire.MAX_ABS_S_M)
+                np.clip(plan, -wire.MAX_ABS_S_M, wire.MAX_ABS_S_M).tolist()
             ),
             wall_ns=time.time_ns(),
             x_m=st.x_m if has_xy else None,
@@ -315,22 +329,9 @@ class AgentRun:
         self.phase_seq += 1
         self._own = msg
         if self.cfg.lies and st.t_s >= self.cfg.fault_start_s:
-            return self._lie(msg)
+            lie, self._frozen = lying_beacon(msg, self.cfg.fault, self._frozen)
+            return lie
         return msg
-
-    def _lie(self, msg: wire.PhaseMsg) -> wire.PhaseMsg:
-        """TEST/FAULT INJECTION (``cfg.fault``): the beacon this agent publishes instead of
-        ``msg``; its own control keeps the true phase."""
-        assert msg.phase_unwrapped_rad is not None
-        if self.cfg.fault == "frozen_phase":
-            if self._frozen is None:
-                self._frozen = msg.phase_unwrapped_rad
-            theta, omega = self._frozen, 0.0
-        else:  # phase_plus_pi
-            theta, omega = msg.phase_unwrapped_rad + math.pi, msg.omega_rad_s
-        return msgspec.structs.replace(
-            msg, phase_rad=theta, phase_unwrapped_rad=theta, omega_rad_s=omega
-        )
 
     def finish_step(self, st: wire.StateMsg) -> wire.CmdMsg:
         """Mean field, spacing reset, tracker and command for the step begun last.
@@ -401,8 +402,8 @@ class AgentRun:
                                  else self.crests.resend_request(st))
         theta1 = float(out.theta_rad[0])
         self.theta_next = theta1 if math.isfinite(theta1) else None
-        jerk = float(np.clip(np.nan_to_num(jerk_rows[0]), -wire.MAX_ABS_JERK_MPS3,
-                             wire.MAX_ABS_JERK_MPS3))
+        jerk = float(jerk_rows[0])
+        jerk = _clip(0.0 if math.isnan(jerk) else jerk, wire.MAX_ABS_JERK_MPS3)
         path = _PATH_TO_WIRE.get(int(out.path[0]), wire.TrackerPath.FALLBACK)
         self.omega_rad_s = (theta1 - theta0) / self.dt_s
         return jerk, path

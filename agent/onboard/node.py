@@ -318,6 +318,7 @@ class _AgentLoop:
                 continue
             if not self.checked:  # the plant is up (it sent a state): its design must be ours
                 self._check_design()
+            agent.loop.step_began()
             t_loop = time.perf_counter_ns()
             self.plant_presence.seen = True
             if st.left_network:
@@ -325,6 +326,7 @@ class _AgentLoop:
                 return "left_network"
             self._step(st)
             agent.loop.loop_ns.add(time.perf_counter_ns() - t_loop)
+            agent.loop.step_ended()
         return "stopped"
 
     def _idle(self) -> bool:
@@ -445,10 +447,13 @@ class _AgentLoop:
                 LOG.info("agent %s: barrier timeout at step %d, missing %s", agent.vid,
                          st.step, agent.barrier_missing(st))
                 break
-            if self.links.impaired and phase_box.pending():
-                self.pause.wait(min(left, 0.001))  # delayed items are not signalled
-            else:
-                phase_box.wait_for_arrival(left)
+            if self.links.impaired:
+                if phase_box.pending():
+                    self.pause.wait(min(left, 0.001))  # delayed items are not signalled
+                else:
+                    phase_box.wait_for_arrival(left)
+            else:  # one wake for the messages still missing, not one per message
+                phase_box.wait_for_count(agent.barrier_wanted(st), left)
             self._take_phases(now_ns)
 
 
