@@ -5,10 +5,18 @@ Run: ``.venv/bin/python bench/bench_sumo.py [--controller baseline|kuramoto|both
 (:func:`simulator_bridge.runs.simulate.run`) and the SUMO run (:func:`simulator_bridge.sumo.run.
 run_sumo`: export + netconvert + libsumo loop with our observation, fuel and safety monitors),
 and prints wall time, vehicle-steps per second, delay, fuel and safety counts side by side.
-Also times plain SUMO (``sumo -c``, no Python in the loop) on the same demand as the floor, and
-prints the issue-12 ratios measured in this run: bundled Kuramoto / plain SUMO (target <= 3.0,
-stretch 1.0) and bundled baseline / plain SUMO (target <= 1.0), in wall time and in CPU time
-(user + system of the run: the host is shared, CPU time is the steadier of the two).
+Also times plain SUMO (``sumo -c``, no Python in the loop) on the same scenario as the floor, and
+prints the ratios measured in this run: bundled Kuramoto / plain SUMO (issue 20: target <= 2.5,
+stretch 1.5) and bundled baseline / plain SUMO (issue 12: target <= 1.0), in wall time and in CPU
+time (user + system of the run: the host is shared, CPU time is the steadier of the two).
+
+Like for like: the bundled run drives every vehicle from its demand time along the scenario's
+upstream entry link (``demand.entry_link_length_m``, 1 km on ``paper``) and runs that link's free
+travel time longer (:func:`simulator_bridge.runs.simulate.run`); the plain SUMO floor gets the
+same link on its entry edges and the same end (``export_scenario(..., entry_link_m=...)``), so
+both sides simulate the same vehicles on the same road for the same time. (Before the entry
+links, plain SUMO and the bundled run had neither.) The ``sumo <controller>`` rows are the
+``kv2x sumo run`` bridge, which has no entry link.
 """
 
 from __future__ import annotations
@@ -20,7 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from agent.scenario.model import PAPER
+from agent.scenario.model import PAPER, Scenario
 from simulator_bridge.runs.simulate import run, summarize
 from simulator_bridge.sumo.export import export_scenario
 from simulator_bridge.sumo.run import run_sumo, summarize_sumo
@@ -38,6 +46,23 @@ KEYS = (
     "wall_s",
     "vehicle_steps_per_s",
 )
+
+
+def plain_sumo(scenario: Scenario, out: Path, entry_link_m: float) -> tuple[float, float]:
+    """Wall and CPU time [s] of ``sumo -c`` on ``scenario`` exported to ``out`` with upstream
+    entry links of ``entry_link_m`` (see the module note)."""
+    exp = export_scenario(scenario, out, entry_link_m=entry_link_m)
+    t0 = time.perf_counter()
+    with open(os.devnull, "wb") as devnull:
+        proc = subprocess.Popen(
+            [str(sumo_binary("sumo")), "-c", str(exp.config_file), "--no-step-log", "true"],
+            stdout=devnull,
+            stderr=devnull,
+        )
+        _, status, ru = os.wait4(proc.pid, 0)  # reap it here: its rusage is the plain run's own
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError(f"plain sumo failed with status {status}")
+    return time.perf_counter() - t0, ru.ru_utime + ru.ru_stime
 
 
 def main() -> None:
@@ -64,28 +89,19 @@ def main() -> None:
         cpu[c] = time.process_time() - c0
         if not args.no_bridge:
             rows[f"sumo {c}"] = summarize_sumo(run_sumo(scenario, c, out / c))
-    exp = export_scenario(scenario, out / "plain")
-    t0 = time.perf_counter()
-    with open(os.devnull, "wb") as devnull:
-        proc = subprocess.Popen(
-            [str(sumo_binary("sumo")), "-c", str(exp.config_file), "--no-step-log", "true"],
-            stdout=devnull,
-            stderr=devnull,
-        )
-        _, status, ru = os.wait4(proc.pid, 0)  # reap it here: its rusage is the plain run's own
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise RuntimeError(f"plain sumo failed with status {status}")
-    plain_s = time.perf_counter() - t0
-    plain_cpu_s = ru.ru_utime + ru.ru_stime
+    link_m = scenario.demand.entry_link_length_m
+    plain_s, plain_cpu_s = plain_sumo(scenario, out / "plain", link_m)
+    bare_s, bare_cpu_s = plain_sumo(scenario, out / "plain_no_link", 0.0)
     names = list(rows)
     print(f"{'':<22}" + "".join(f"{n:>18}" for n in names))
     for k in KEYS:
         print(f"{k:<22}" + "".join(f"{str(rows[n].get(k)):>18}" for n in names))
     print(
-        f"plain 'sumo -c' (no Python loop): wall {plain_s:.2f} s, CPU {plain_cpu_s:.2f} s; "
-        f"files in {out}"
+        f"plain 'sumo -c' (no Python loop, entry links of {link_m:g} m): wall {plain_s:.2f} s, "
+        f"CPU {plain_cpu_s:.2f} s; without them (the floor before the links): wall "
+        f"{bare_s:.2f} s, CPU {bare_cpu_s:.2f} s; files in {out}"
     )
-    targets = {"kuramoto": (3.0, 1.0), "baseline": (1.0, None)}
+    targets = {"kuramoto": (2.5, 1.5), "baseline": (1.0, None)}
     for c in controllers:
         wall = float(rows[f"bundled {c}"]["wall_s"])  # type: ignore[arg-type]
         goal, stretch = targets[c]

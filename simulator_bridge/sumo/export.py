@@ -40,6 +40,7 @@ environment variable is read), :mod:`simulator_bridge.sumo.config` (:class:`Sumo
 from __future__ import annotations
 
 import json
+import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -225,17 +226,25 @@ def export_scenario(
     sumo_home_dir: str | Path | None = None,
     plan_cache_dir: str | Path | None = None,
     tune_baseline: bool = True,
+    entry_link_m: float = 0.0,
 ) -> SumoExport:
     """Write the SUMO files of ``scenario`` to ``out_dir`` and build the net with netconvert.
 
-    ``tune_baseline=False``: a missing baseline plan is not tuned (its program is not run)."""
+    ``tune_baseline=False``: a missing baseline plan is not tuned (its program is not run).
+    ``entry_link_m`` [m]: every entry edge is that much longer upstream and the run ends that
+    link's free travel time at the design speed later (the in-process run's upstream entry
+    link, ``demand.entry_link_length_m``, :func:`simulator_bridge.runs.simulate.run`): plain
+    SUMO on the same road and duration as the bundled run (``bench/bench_sumo.py``); 0: SUMO's
+    vehicles start at the network's entries, as every ``kv2x sumo`` run's do."""
+    if not (math.isfinite(entry_link_m) and entry_link_m >= 0.0):
+        raise ValueError(f"entry_link_m must be finite and >= 0, got {entry_link_m!r}")
     cfg = cfg or SumoExportConfig()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     dsg = design(scenario)
     net = dsg.network
     dem = demand if demand is not None else generate_demand(net, scenario.demand)
-    ext = entry_extension_m(scenario)
+    ext = entry_extension_m(scenario) + entry_link_m
     built = _build_net(net, out, ext, cfg, scenario.speed_limit_mps, sumo_home_dir)
     link_axes = built.final["link_axes"]
     assert isinstance(link_axes, dict)
@@ -246,7 +255,7 @@ def export_scenario(
     write_xml(tls_file, baseline_tl_logics(dsg, plan, link_axes))
     routes_file = out / f"{NET_PREFIX}.rou.xml"
     write_xml(routes_file, routes_xml(net, dem, scenario, cfg))
-    end_s = scenario.demand.duration_s + scenario.sim.drain_s
+    end_s = scenario.demand.duration_s + scenario.sim.drain_s + entry_link_m / dsg.speed_mps
     config_file = out / f"{NET_PREFIX}.sumocfg"
     write_xml(config_file, sumocfg_xml(scenario, cfg, [act_file.name, tls_file.name], end_s))
     report = _export_report(scenario, net, dem, cfg, ext, built, plan, link_axes)
