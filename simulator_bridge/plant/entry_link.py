@@ -53,6 +53,7 @@ segment's rearmost vehicle included (the plant's monitor sees only admitted vehi
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -224,9 +225,9 @@ class EntryLinks:
         self._check(plant, rear)
         rep = self.report
         total = 0
-        for e in self.entries:
+        for e, on_queue in zip(self.entries, self._link_queues(), strict=True):
             spill = len(self._spill[e])
-            q = spill + self._link_queue(e)
+            q = spill + on_queue
             total += q
             rep.spillback_max_veh = max(rep.spillback_max_veh, spill)
             rep.queue_max_veh = max(rep.queue_max_veh, q)
@@ -236,7 +237,10 @@ class EntryLinks:
     def queue_lengths(self) -> dict[int, int]:
         """Vehicles queued at each entry now: on the link slower than :data:`QUEUE_SPEED_MPS`,
         plus the spill-back point queue."""
-        return {e: self._link_queue(e) + len(self._spill[e]) for e in self.entries}
+        return {
+            e: on_queue + len(self._spill[e])
+            for e, on_queue in zip(self.entries, self._link_queues(), strict=True)
+        }
 
     def on_link(self, entry: int) -> list[int]:
         """Vehicle ids on the link of ``entry``, front first."""
@@ -256,15 +260,29 @@ class EntryLinks:
             return 0.0
         return (crest_speed_mps - v_mps) ** 2 / (2.0 * a)
 
-    def _link_queue(self, e: int) -> int:
-        ids = self._on[e]
-        if not ids:
-            return 0
+    def _link_ids(self) -> tuple[IntArray, list[int]]:
+        """Every link vehicle (entries in order, front first) and the number on each link."""
+        sizes = [len(self._on[e]) for e in self.entries]
+        ids = np.fromiter(
+            itertools.chain.from_iterable(self._on[e] for e in self.entries), np.int64,
+            count=sum(sizes),
+        )
+        return ids, sizes
+
+    def _link_queues(self) -> list[int]:
+        """Vehicles on each entry's link (entries in order) slower than
+        :data:`QUEUE_SPEED_MPS`; the furthest upstream of them goes into the report."""
+        ids, sizes = self._link_ids()
+        if not ids.size:
+            return sizes
         slow = self.v[ids] < QUEUE_SPEED_MPS
-        if slow.any():
-            reach = -float(self.y[np.asarray(ids)[slow]].min())
-            self.report.queue_reach_max_m = max(self.report.queue_reach_max_m, reach)
-        return int(slow.sum())
+        if not slow.any():
+            return [0] * len(sizes)
+        reach = -float(self.y[ids[slow]].min())
+        self.report.queue_reach_max_m = max(self.report.queue_reach_max_m, reach)
+        ends = np.cumsum(sizes)
+        slow_before = np.concatenate(([0], np.cumsum(slow)))
+        return (slow_before[ends] - slow_before[ends - sizes]).tolist()
 
     def _network_leader(
         self, plant: GridPlant, rear: IntArray, e: int
@@ -280,28 +298,28 @@ class EntryLinks:
     ) -> tuple[IntArray, IntArray, FloatArray, FloatArray, IntArray]:
         """Every link vehicle (entries in order, front first): ids, leader ids (-1 none),
         leader front positions (+inf: none), leader speeds, and the rows of the link heads."""
-        parts = [np.asarray(self._on[e], dtype=np.int64) for e in self.entries]
-        ids = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
-        lead = np.full(ids.size, -1, dtype=np.int64)
-        lead_y = np.full(ids.size, math.inf)
-        lead_v = np.zeros(ids.size)
-        heads = []
-        k = 0
-        for e, part in zip(self.entries, parts, strict=True):
-            if part.size:
-                heads.append(k)
-                lead[k + 1:k + part.size] = part[:-1]
-                last = int(rear[e])
-                if last >= 0:
-                    lead[k] = last
-                    lead_y[k] = float(plant.x[last, 0]) + float(plant.net.length_m[e])
-                    lead_v[k] = float(plant.x[last, 1])
-            k += part.size
-        on = np.ones(ids.size, dtype=bool)
-        on[heads] = False
-        lead_y[on] = self.y[lead[on]]
-        lead_v[on] = self.v[lead[on]]
-        return ids, lead, lead_y, lead_v, np.asarray(heads, dtype=np.int64)
+        ids, sizes = self._link_ids()
+        n = ids.size
+        lead = np.empty(n, dtype=np.int64)
+        lead[1:] = ids[:-1]  # the vehicle ahead on the same link, except at the heads
+        lead_y = np.empty(n)
+        lead_v = np.empty(n)
+        if n:
+            lead_y[1:] = self.y[ids[:-1]]
+            lead_v[1:] = self.v[ids[:-1]]
+        size = np.asarray(sizes, dtype=np.int64)
+        on = size > 0
+        heads = (np.cumsum(size) - size)[on]
+        # the head's leader: the rearmost vehicle on the entry segment (+inf, 0: none)
+        head_seg = np.asarray(self.entries, dtype=np.int64)[on]
+        last = rear[head_seg]
+        net_lead = last >= 0
+        lead[heads] = last
+        lead_y[heads] = np.where(
+            net_lead, plant.x[last, 0] + plant.net.length_m[head_seg], math.inf
+        )
+        lead_v[heads] = np.where(net_lead, plant.x[last, 1], 0.0)
+        return ids, lead, lead_y, lead_v, heads
 
     def _advance(self, plant: GridPlant, rear: IntArray, gated: bool) -> None:
         dt = plant.dt_s
