@@ -10,6 +10,8 @@ write and handed out read-only, so a plan read with :meth:`PlanBank.get` stays w
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -25,7 +27,6 @@ class PlanBank:
         self._data = np.empty((max(1, capacity), self.h))
         self._data.flags.writeable = False
         self._row: dict[int, int] = {}
-        self._view: dict[int, FloatArray] = {}
         self._free: list[int] = []
         self._next = 0
 
@@ -50,8 +51,10 @@ class PlanBank:
         return r, data
 
     def get(self, vehicle_id: int) -> FloatArray | None:
-        """The vehicle's plan (a read-only snapshot), or None."""
-        return self._view.get(int(vehicle_id))
+        """The vehicle's plan (a read-only snapshot: the bank's array is never written after it
+        is stored, a write copies it), or None."""
+        r = self._row.get(int(vehicle_id))
+        return None if r is None else self._data[r]
 
     def set(self, vehicle_id: int, plan_s_m: ArrayLike) -> None:
         """Store one plan of shape ``(H,)``."""
@@ -63,16 +66,16 @@ class PlanBank:
     def set_many(self, ids: list[int], plans: FloatArray) -> None:
         """Store the plans ``(N, H)`` of the vehicles ``ids`` (one copy and one assignment)."""
         data = self._data.copy()
-        rows = []
-        for v in ids:
-            r, data = self._slot(v, data)
-            rows.append(r)
+        get = self._row.get
+        known = [get(v) for v in ids]
+        if None in known:  # new vehicles: rows of their own, in order
+            for k, v in enumerate(ids):
+                if known[k] is None:
+                    known[k], data = self._slot(v, data)
+        rows = cast("list[int]", known)
         data[rows] = plans
         data.flags.writeable = False
         self._data = data
-        snap = data[rows]
-        snap.flags.writeable = False
-        self._view.update(zip(ids, snap, strict=True))
 
     def rows(self, ids: list[int]) -> IntArray:
         """Bank rows of ``ids`` (-1: no plan), for :meth:`take`."""
@@ -86,6 +89,5 @@ class PlanBank:
     def forget(self, vehicle_id: int) -> None:
         """Drop a vehicle's plan (no error if unknown)."""
         r = self._row.pop(int(vehicle_id), None)
-        self._view.pop(int(vehicle_id), None)
         if r is not None:
             self._free.append(r)

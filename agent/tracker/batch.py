@@ -344,9 +344,11 @@ class BatchTracker:
                 self._prefer_relaxed[int(ids[r[j]])] = bool(relaxed[j] and big[j])
             retry = ~acc & can_relax[pending] if attempt == 0 else np.zeros(acc.size, bool)
             failed = ~acc & ~retry
-            f_rows = r[failed]
-            status[f_rows[np.isin(res.status[failed], (1, 2))]] = TrackerStatus.QP_REJECTED
-            fb_mask[f_rows] = True
+            if failed.any():
+                f_rows = r[failed]
+                f_status = res.status[failed]
+                status[f_rows[(f_status == 1) | (f_status == 2)]] = TrackerStatus.QP_REJECTED
+                fb_mask[f_rows] = True
             if not retry.any():
                 break
             pending = pending[retry]
