@@ -199,6 +199,8 @@ class EntryLinks:
         self._on: dict[int, list[int]] = {e: [] for e in self.entries}  # front first
         self._spill: dict[int, list[int]] = {e: [] for e in self.entries}
         self._next_arrival = 0
+        #: Queued vehicles of each entry (link + spill-back) after the last :meth:`update`.
+        self._queue_now = {e: 0 for e in self.entries}
         self._step = -1
         self.report = EntryLinkReport(length_m=self.length_m)
 
@@ -228,6 +230,7 @@ class EntryLinks:
         for e, on_queue in zip(self.entries, self._link_queues(), strict=True):
             spill = len(self._spill[e])
             q = spill + on_queue
+            self._queue_now[e] = q
             total += q
             rep.spillback_max_veh = max(rep.spillback_max_veh, spill)
             rep.queue_max_veh = max(rep.queue_max_veh, q)
@@ -237,10 +240,7 @@ class EntryLinks:
     def queue_lengths(self) -> dict[int, int]:
         """Vehicles queued at each entry now: on the link slower than :data:`QUEUE_SPEED_MPS`,
         plus the spill-back point queue."""
-        return {
-            e: on_queue + len(self._spill[e])
-            for e, on_queue in zip(self.entries, self._link_queues(), strict=True)
-        }
+        return dict(self._queue_now)  # the links change only in update(), which counts them
 
     def on_link(self, entry: int) -> list[int]:
         """Vehicle ids on the link of ``entry``, front first."""

@@ -20,7 +20,7 @@ from types import ModuleType
 import numpy as np
 from numpy.typing import NDArray
 
-from agent.arrays import FloatArray
+from agent.arrays import FloatArray, IntArray
 from agent.design.network import Network
 from simulator_bridge.plant.demand import Demand
 from simulator_bridge.plant.grid import GridPlant, Observation
@@ -203,6 +203,8 @@ class SumoPlant(SumoStepper):
                 self._internal[via] = _InternalLane(m.index, off)
                 off += float(lanes[via]["length_m"])
                 via = chain.get(via)
+        self._internal_move = {lane: il.movement for lane, il in self._internal.items()}
+        self._internal_offset = {lane: il.offset_m for lane, il in self._internal.items()}
         self._internal_total = np.zeros(len(net.movements))
         for lane_id, il in self._internal.items():
             end = il.offset_m + float(lanes[lane_id]["length_m"])
@@ -223,71 +225,71 @@ class SumoPlant(SumoStepper):
         """SUMO's active vehicles in our segment frame, with leaders along their routes."""
         if self._obs is not None:
             return self._obs
-        c = self.sumo.constants
-        # Only vehicles of this run (libsumo may keep results of an earlier run in the process).
-        allres = self.sumo.vehicle.getAllSubscriptionResults()
-        res = {vid: allres[vid] for vid in self._active if vid in allres}
-        n = len(res)
-        ids = np.empty(n, dtype=np.int64)
-        seg = np.empty(n, dtype=np.int64)
-        hop = np.empty(n, dtype=np.int64)
-        move = np.empty(n, dtype=np.int64)
-        s = np.empty(n)
-        v = np.empty(n)
-        a = np.empty(n)
-        keep = np.ones(n, dtype=bool)
-        routes = self.demand.routes
-        moves = self.demand.route_moves
-        for k, (vid, r) in enumerate(res.items()):
-            i = int(vid)
-            ids[k] = i
-            road = r[c.VAR_ROAD_ID]
-            pos = float(r[c.VAR_LANEPOSITION])
-            ri = int(r[c.VAR_ROUTE_INDEX])
-            v[k] = float(r[c.VAR_SPEED])
-            a[k] = float(r[c.VAR_ACCELERATION])
-            if road.startswith(":"):
-                il = self._internal.get(r[c.VAR_LANE_ID])
-                if il is None or ri + 1 >= routes.shape[1]:
-                    keep[k] = False  # teleporting or unknown internal lane
-                    continue
-                h = ri + 1
-                sg = int(routes[i, h])
-                mv = il.movement
-                scale = self.net.move_length_m[mv] / max(self._internal_total[mv], 1e-9)
-                s[k] = -(self.net.length_m[sg] + self.net.move_length_m[mv]) + scale * (
-                    il.offset_m + pos
-                )
-            else:
-                sg = self._seg_index.get(road, -1)
-                if sg < 0:
-                    keep[k] = False
-                    continue
-                h = ri
-                mv = int(moves[i, h])
-                s[k] = pos - self._edge_len[sg]
-            seg[k], hop[k], move[k] = sg, h, mv
-        order = np.flatnonzero(keep)
-        order = order[np.argsort(ids[order], kind="stable")]
-        ids, seg, hop, move = ids[order], seg[order], hop[order], move[order]
-        s, v, a = s[order], v[order], a[order]
+        ids, seg, hop, move, s, v, a = self._frame()
+        ids_l, seg_l = ids.tolist(), seg.tolist()
         if self.external_control:
             # Our triple-integrator acceleration state (SUMO reports the mean of the last step);
             # SUMO's own for vehicles SUMO drives.
-            a = np.array(
-                [self._accel_state.get(int(i), float(ak)) for i, ak in zip(ids, a, strict=True)],
-                dtype=np.float64,
-            )
-        entered = np.array(
-            [self._last_seg.get(int(i), -2) != int(sg) for i, sg in zip(ids, seg, strict=True)],
-            dtype=bool,
-        )
-        self._last_seg = {int(i): int(sg) for i, sg in zip(ids, seg, strict=True)}
+            acc = self._accel_state.get
+            a = np.fromiter((acc(i, ak) for i, ak in zip(ids_l, a.tolist(), strict=True)),
+                            np.float64, count=ids.size)
+        last = self._last_seg.get
+        entered = np.fromiter((last(i, -2) != sg for i, sg in zip(ids_l, seg_l, strict=True)),
+                              bool, count=ids.size)
+        self._last_seg = dict(zip(ids_l, seg_l, strict=True))
         # Leaders (and merge flags) by the bundled plant's own rule, on SUMO's state.
         sh = self._shadow
         sh.load_state(self.t_s, ids, seg, hop, move, np.column_stack([s, v, a]), entered)
         self._obs = sh.observe()
         return self._obs
+
+    def _frame(
+        self,
+    ) -> tuple[IntArray, IntArray, IntArray, IntArray, FloatArray, FloatArray, FloatArray]:
+        """SUMO's active vehicles (by id) in our frame: ids, segments, hops, movements,
+        positions ``s`` [m], speeds [m/s] and SUMO's accelerations [m/s^2]. A vehicle on a box's
+        internal lane is on its next segment at ``-(L_next + box path) + progress`` (the
+        internal lanes scaled to the movement's length); one teleporting or on an unknown lane
+        is left out."""
+        c = self.sumo.constants
+        # Only vehicles of this run (libsumo may keep results of an earlier run in the process).
+        allres = self.sumo.vehicle.getAllSubscriptionResults()
+        vids = [vid for vid in self._active if vid in allres]
+        rs = [allres[vid] for vid in vids]
+        n = len(rs)
+        k_road, k_lane, k_pos = c.VAR_ROAD_ID, c.VAR_LANE_ID, c.VAR_LANEPOSITION
+        k_ri, k_v, k_a = c.VAR_ROUTE_INDEX, c.VAR_SPEED, c.VAR_ACCELERATION
+        ids = np.fromiter(map(int, vids), np.int64, count=n)
+        pos = np.fromiter((r[k_pos] for r in rs), np.float64, count=n)
+        ri = np.fromiter((r[k_ri] for r in rs), np.int64, count=n)
+        v = np.fromiter((r[k_v] for r in rs), np.float64, count=n)
+        a = np.fromiter((r[k_a] for r in rs), np.float64, count=n)
+        roads = [r[k_road] for r in rs]
+        inside = np.fromiter((rd.startswith(":") for rd in roads), bool, count=n)
+        road_seg = self._seg_index.get
+        seg = np.fromiter((road_seg(rd, -1) for rd in roads), np.int64, count=n)
+        lanes = [r[k_lane] for r in rs]
+        il_move, il_off = self._internal_move.get, self._internal_offset.get
+        mv_in = np.fromiter((il_move(ln, -1) for ln in lanes), np.int64, count=n)
+        off_in = np.fromiter((il_off(ln, 0.0) for ln in lanes), np.float64, count=n)
+        routes = self.demand.routes
+        hop = np.where(inside, ri + 1, ri)
+        keep_in = inside & (mv_in >= 0) & (hop < routes.shape[1])
+        keep_edge = ~inside & (seg >= 0)
+        ii, jj = np.flatnonzero(keep_in), np.flatnonzero(keep_edge)
+        seg[ii] = routes[ids[ii], hop[ii]]
+        move = np.empty(n, dtype=np.int64)
+        move[ii] = mv_in[ii]
+        move[jj] = self.demand.route_moves[ids[jj], hop[jj]]
+        s = np.empty(n)
+        mv, sg = mv_in[ii], seg[ii]
+        box = self.net.move_length_m[mv]
+        scale = box / np.maximum(self._internal_total[mv], 1e-9)
+        s[ii] = -(self.net.length_m[sg] + box) + scale * (off_in[ii] + pos[ii])
+        s[jj] = pos[jj] - self._edge_len[seg[jj]]
+        order = np.flatnonzero(keep_in | keep_edge)
+        order = order[np.argsort(ids[order], kind="stable")]
+        return ids[order], seg[order], hop[order], move[order], s[order], v[order], a[order]
 
 
 __all__ = [
