@@ -18,6 +18,7 @@ process passes the phases it received from its peers).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import repeat
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -176,8 +177,8 @@ class KuramotoController:
     def phases(self, ids: IntArray) -> FloatArray:
         """Current phases (segment frame) of known vehicles, NaN for unknown ones."""
         ids = np.asarray(ids, dtype=np.int64).reshape(-1)
-        get = self._theta.get
-        return np.fromiter((get(i, np.nan) for i in ids.tolist()), np.float64, count=ids.size)
+        return np.fromiter(map(self._theta.get, ids.tolist(), repeat(np.nan, ids.size)),
+                           np.float64, count=ids.size)
 
     def set_phase(self, vehicle_id: int, theta_rad: float) -> None:
         """Seed a vehicle's phase (segment frame), e.g. a leader known only from its messages."""

@@ -10,6 +10,7 @@ write and handed out read-only, so a plan read with :meth:`PlanBank.get` stays w
 
 from __future__ import annotations
 
+from itertools import repeat
 from typing import cast
 
 import numpy as np
@@ -79,8 +80,8 @@ class PlanBank:
 
     def rows(self, ids: list[int]) -> IntArray:
         """Bank rows of ``ids`` (-1: no plan), for :meth:`take`."""
-        get = self._row.get
-        return np.fromiter((get(v, -1) for v in ids), np.int64, count=len(ids))
+        return np.fromiter(map(self._row.get, ids, repeat(-1, len(ids))), np.int64,
+                           count=len(ids))
 
     def take(self, rows: IntArray) -> FloatArray:
         """Plans ``(len(rows), H)`` at bank rows (all >= 0), a copy."""

@@ -313,14 +313,15 @@ class BatchTracker:
         mems: list[DenseMemory] = []
         first_relaxed = np.zeros(rows.size, dtype=bool)
         can_relax = t_go[rows] <= p.horizon_s + 1e-9
-        for j, i in enumerate(rows):
-            vid = int(ids[i])
+        prefer = self._prefer_relaxed.get
+        for j, (vid, relax_ok) in enumerate(zip(ids[rows].tolist(), can_relax.tolist(),
+                                                 strict=True)):
             mem = self._qp.get(vid)
             if not isinstance(mem, DenseMemory):
                 mem = DenseMemory()
                 self._qp[vid] = mem
             mems.append(mem)
-            first_relaxed[j] = bool(can_relax[j]) and self._prefer_relaxed.get(vid, False)
+            first_relaxed[j] = relax_ok and prefer(vid, False)
         pending = np.arange(rows.size)
         relaxed = first_relaxed
         total = np.zeros(rows.size)
@@ -340,8 +341,9 @@ class BatchTracker:
             traj[a_rows] = res.states[acc]
             term_err[a_rows] = res.terminal_error[acc]
             big = np.any(np.abs(res.terminal_error) > _RELAX_RECOVERY_TOL, axis=1)
-            for j in np.flatnonzero(acc).tolist():
-                self._prefer_relaxed[int(ids[r[j]])] = bool(relaxed[j] and big[j])
+            self._prefer_relaxed.update(
+                zip(ids[a_rows].tolist(), (relaxed & big)[acc].tolist(), strict=True)
+            )
             retry = ~acc & can_relax[pending] if attempt == 0 else np.zeros(acc.size, bool)
             failed = ~acc & ~retry
             if failed.any():
