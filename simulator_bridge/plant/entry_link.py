@@ -62,7 +62,7 @@ import numpy as np
 
 from agent.arrays import FloatArray, IntArray
 from simulator_bridge.plant.fuel import FuelModel, VehicleBodyParams, step_fuel_and_losses
-from simulator_bridge.plant.gipps import GippsParams, gipps_speed, stop_line_speed
+from simulator_bridge.plant.gipps import GippsParams, gipps_speed, stop_line_leader
 
 #: The bundled grid plant (:class:`simulator_bridge.plant.grid.GridPlant`, which holds the
 #: links: not imported here, it imports this module's users).
@@ -329,10 +329,18 @@ class EntryLinks:
             return
         y, v = self.y[ids], self.v[ids]
         gap = lead_y - y - g.vehicle_length_m
-        target = gipps_speed(v, gap, lead_v, g)
         if gated:  # the head stops at the admission point until admitted
             dist = np.maximum(-y[heads], 0.0)
-            target[heads] = np.minimum(target[heads], stop_line_speed(v[heads], dist, g))
+            # the heads' stop line (stop_line_speed) in the same Gipps call, as extra rows
+            line_gap, line_v = stop_line_leader(dist, g)
+            both = gipps_speed(
+                np.concatenate((v, v[heads])), np.concatenate((gap, line_gap)),
+                np.concatenate((lead_v, line_v)), g,
+            )
+            target = both[: ids.size]
+            target[heads] = np.minimum(target[heads], both[ids.size :])
+        else:
+            target = gipps_speed(v, gap, lead_v, g)
         acc = np.clip((target - v) / g.reaction_time_s, g.max_braking_mps2, g.max_accel_mps2)
         if gated:
             vh = v[heads]

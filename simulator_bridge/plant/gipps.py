@@ -211,9 +211,18 @@ def stop_line_speed(
     :func:`gipps_speed`; pass ``np.inf`` where the light does not stop the vehicle.
     ``desired_speed_mps``: optional per-vehicle ``V_n`` [m/s].
     """
+    gap, lead = stop_line_leader(distance_to_stop_m, params)
+    return gipps_speed(speed_mps, gap, lead, params, desired_speed_mps)
+
+
+def stop_line_leader(
+    distance_to_stop_m: ArrayLike, params: GippsParams
+) -> tuple[FloatArray, FloatArray]:
+    """The stop line as :func:`gipps_speed`'s leader (:func:`stop_line_speed`): the gap [m]
+    ``distance + min_gap_m`` (the margin waived) and the speed 0 [m/s], so that one
+    :func:`gipps_speed` call can serve drivers and stop lines together, row by row."""
     d = _as_float(distance_to_stop_m)
-    zero = np.zeros_like(d)
-    return gipps_speed(speed_mps, d + params.min_gap_m, zero, params, desired_speed_mps)
+    return d + params.min_gap_m, np.zeros_like(d)
 
 
 def advance_position_m(
@@ -269,6 +278,7 @@ __all__ = [
     "gipps_speed",
     "must_stop_for_amber",
     "safe_speed_mps",
+    "stop_line_leader",
     "stop_line_speed",
 ]
 
