@@ -210,21 +210,24 @@ class EntryLinks:
         one step, admit heads, insert arrivals, check safety and sample the queues."""
         gated = plant.entry_gate is not None or plant.entry_gate_vehicle is not None
         rear = plant.rearmost()
+        moved = None
         if self._step >= 0 and plant.step_index > self._step:
-            self._advance(plant, rear, gated)
+            moved = self._advance(plant, rear, gated)
         self._step = plant.step_index
         t = plant.t_s
+        changed = False  # a head admitted or a vehicle inserted: other vehicles on the links
         for e in self.entries:
             if self._admit_head(plant, rear, e, t, gated):
                 rear[e] = plant.rearmost()[e]
+                changed = True
         d = plant.demand
         while self._next_arrival < d.n and d.arrival_s[self._next_arrival] <= t + 1e-9:
             v = self._next_arrival
             self._spill[int(d.entry[v])].append(v)
             self._next_arrival += 1
         for e in self.entries:
-            self._insert(plant, rear, e, t)
-        self._check(plant, rear)
+            changed |= self._insert(plant, rear, e, t)
+        self._check(plant, rear, None if changed else moved)
         rep = self.report
         total = 0
         for e, on_queue in zip(self.entries, self._link_queues(), strict=True):
@@ -321,12 +324,16 @@ class EntryLinks:
         lead_v[heads] = np.where(net_lead, plant.x[last, 1], 0.0)
         return ids, lead, lead_y, lead_v, heads
 
-    def _advance(self, plant: GridPlant, rear: IntArray, gated: bool) -> None:
+    def _advance(
+        self, plant: GridPlant, rear: IntArray, gated: bool
+    ) -> tuple[IntArray, IntArray, FloatArray, IntArray] | None:
+        """One Gipps step of every link vehicle; its ids, leaders, leader positions (before
+        the step) and head rows (None: no vehicle on any link)."""
         dt = plant.dt_s
         g = self.gipps
-        ids, _, lead_y, lead_v, heads = self._all_leaders(plant, rear)
+        ids, lead, lead_y, lead_v, heads = self._all_leaders(plant, rear)
         if not ids.size:
-            return
+            return None
         y, v = self.y[ids], self.v[ids]
         gap = lead_y - y - g.vehicle_length_m
         if gated:  # the head stops at the admission point until admitted
@@ -360,6 +367,7 @@ class EntryLinks:
             v_new[stopped] = 0.0
             acc[stopped] = 0.0
         self.y[ids], self.v[ids], self.a[ids] = y_new, v_new, acc
+        return ids, lead, lead_y, heads
 
     def _admit_head(
         self, plant: GridPlant, rear: IntArray, e: int, t: float, gated: bool
@@ -392,10 +400,11 @@ class EntryLinks:
                        float(self.a[v]))
         return True
 
-    def _insert(self, plant: GridPlant, rear: IntArray, e: int, t: float) -> None:
+    def _insert(self, plant: GridPlant, rear: IntArray, e: int, t: float) -> bool:
+        """Insert the first vehicle of the spill-back queue of ``e`` if there is room."""
         q = self._spill[e]
         if not q:
-            return
+            return False
         start = -self.length_m
         on = self._on[e]
         if on:
@@ -407,7 +416,7 @@ class EntryLinks:
         speed = self.v_in
         if math.isfinite(gap):
             if gap < self.clearance_m:
-                return
+                return False
             # no faster than a speed from which it can match its leader's, braking at
             # entry_brake_mps2, before closing to the headway (the plant's own entry rule)
             room = max(gap - self.headway_m, 0.0)
@@ -420,10 +429,23 @@ class EntryLinks:
         self.y[v], self.v[v], self.a[v] = start, speed, 0.0
         self.t_link_in[v] = t
         on.append(v)
+        return True
 
-    def _check(self, plant: GridPlant, rear: IntArray) -> None:
+    def _check(
+        self, plant: GridPlant, rear: IntArray,
+        moved: tuple[IntArray, IntArray, FloatArray, IntArray] | None = None,
+    ) -> None:
+        """The links' safety counters. ``moved``: what :meth:`_advance` returned, when no
+        vehicle joined or left a link since: the same vehicles and leaders, those on the links
+        where their step took them and the heads' (network) leaders where they were."""
         rep = self.report
-        ids, lead, lead_y, _, _ = self._all_leaders(plant, rear)
+        if moved is None:
+            ids, lead, lead_y, _, _ = self._all_leaders(plant, rear)
+        else:
+            ids, lead, lead_y_before, heads = moved
+            lead_y = np.empty(ids.size)
+            lead_y[1:] = self.y[ids[:-1]]
+            lead_y[heads] = lead_y_before[heads]
         if not ids.size:
             return
         gap = lead_y - self.y[ids]
