@@ -85,6 +85,29 @@ def test_netconvert_accepts_export_and_lengths_match(exported) -> None:  # type:
     assert all(c["tl"] and c["link_index"] >= 0 for c in conns)
 
 
+def test_export_with_entry_links_lengthens_the_entries_and_the_run(tmp_path: Path) -> None:
+    """``entry_link_m`` (the bench's floor, like the bundled run's upstream links): every entry
+    edge is that much longer, the others unchanged, and the run ends the link's free travel
+    time at the design speed later."""
+    sc = short_scenario()
+    dsg = design(sc)
+    link_m = 250.0
+    exp = export_scenario(sc, tmp_path, entry_link_m=link_m, tune_baseline=False)
+    lanes = read_net(exp.net_file)["lanes"]
+    assert isinstance(lanes, dict)
+    for seg in dsg.network.segments:
+        extra = sc.vehicle.length_m + link_m if seg.upstream < 0 else 0.0
+        assert lanes[f"{seg.id}_0"]["length_m"] == pytest.approx(
+            seg.length_m + extra, abs=LENGTH_ATOL_M
+        ), seg.id
+    end = ET.parse(exp.config_file).getroot().find("time/end")
+    assert end is not None
+    expected = sc.demand.duration_s + sc.sim.drain_s + link_m / dsg.speed_mps
+    assert float(end.get("value", "nan")) == pytest.approx(expected, abs=1e-3)
+    with pytest.raises(ValueError, match="entry_link_m"):
+        export_scenario(sc, tmp_path / "bad", entry_link_m=-1.0, tune_baseline=False)
+
+
 def test_routes_replay_our_demand(exported) -> None:  # type: ignore[no-untyped-def]
     sc = short_scenario()
     net = design(sc).network
