@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from itertools import repeat
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -177,8 +178,8 @@ class KuramotoController:
     def phases(self, ids: IntArray) -> FloatArray:
         """Current phases (segment frame) of known vehicles, NaN for unknown ones."""
         ids = np.asarray(ids, dtype=np.int64).reshape(-1)
-        get = self._theta.get
-        return np.fromiter((get(i, np.nan) for i in ids.tolist()), np.float64, count=ids.size)
+        return np.fromiter(map(self._theta.get, ids.tolist(), repeat(np.nan, ids.size)),
+                           np.float64, count=ids.size)
 
     def phase_of(self, vehicle_id: int) -> float:
         """Current phase (segment frame) of one vehicle, NaN if unknown (:meth:`phases` of

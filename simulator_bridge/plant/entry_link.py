@@ -53,6 +53,7 @@ segment's rearmost vehicle included (the plant's monitor sees only admitted vehi
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -61,7 +62,7 @@ import numpy as np
 
 from agent.arrays import FloatArray, IntArray
 from simulator_bridge.plant.fuel import FuelModel, VehicleBodyParams, step_fuel_and_losses
-from simulator_bridge.plant.gipps import GippsParams, gipps_speed, stop_line_speed
+from simulator_bridge.plant.gipps import GippsParams, gipps_speed, stop_line_leader
 
 #: The bundled grid plant (:class:`simulator_bridge.plant.grid.GridPlant`, which holds the
 #: links: not imported here, it imports this module's users).
@@ -198,6 +199,8 @@ class EntryLinks:
         self._on: dict[int, list[int]] = {e: [] for e in self.entries}  # front first
         self._spill: dict[int, list[int]] = {e: [] for e in self.entries}
         self._next_arrival = 0
+        #: Queued vehicles of each entry (link + spill-back) after the last :meth:`update`.
+        self._queue_now = {e: 0 for e in self.entries}
         self._step = -1
         self.report = EntryLinkReport(length_m=self.length_m)
 
@@ -207,26 +210,30 @@ class EntryLinks:
         one step, admit heads, insert arrivals, check safety and sample the queues."""
         gated = plant.entry_gate is not None or plant.entry_gate_vehicle is not None
         rear = plant.rearmost()
+        moved = None
         if self._step >= 0 and plant.step_index > self._step:
-            self._advance(plant, rear, gated)
+            moved = self._advance(plant, rear, gated)
         self._step = plant.step_index
         t = plant.t_s
+        changed = False  # a head admitted or a vehicle inserted: other vehicles on the links
         for e in self.entries:
             if self._admit_head(plant, rear, e, t, gated):
                 rear[e] = plant.rearmost()[e]
+                changed = True
         d = plant.demand
         while self._next_arrival < d.n and d.arrival_s[self._next_arrival] <= t + 1e-9:
             v = self._next_arrival
             self._spill[int(d.entry[v])].append(v)
             self._next_arrival += 1
         for e in self.entries:
-            self._insert(plant, rear, e, t)
-        self._check(plant, rear)
+            changed |= self._insert(plant, rear, e, t)
+        self._check(plant, rear, None if changed else moved)
         rep = self.report
         total = 0
-        for e in self.entries:
+        for e, on_queue in zip(self.entries, self._link_queues(), strict=True):
             spill = len(self._spill[e])
-            q = spill + self._link_queue(e)
+            q = spill + on_queue
+            self._queue_now[e] = q
             total += q
             rep.spillback_max_veh = max(rep.spillback_max_veh, spill)
             rep.queue_max_veh = max(rep.queue_max_veh, q)
@@ -236,7 +243,7 @@ class EntryLinks:
     def queue_lengths(self) -> dict[int, int]:
         """Vehicles queued at each entry now: on the link slower than :data:`QUEUE_SPEED_MPS`,
         plus the spill-back point queue."""
-        return {e: self._link_queue(e) + len(self._spill[e]) for e in self.entries}
+        return dict(self._queue_now)  # the links change only in update(), which counts them
 
     def on_link(self, entry: int) -> list[int]:
         """Vehicle ids on the link of ``entry``, front first."""
@@ -256,15 +263,29 @@ class EntryLinks:
             return 0.0
         return (crest_speed_mps - v_mps) ** 2 / (2.0 * a)
 
-    def _link_queue(self, e: int) -> int:
-        ids = self._on[e]
-        if not ids:
-            return 0
+    def _link_ids(self) -> tuple[IntArray, list[int]]:
+        """Every link vehicle (entries in order, front first) and the number on each link."""
+        sizes = [len(self._on[e]) for e in self.entries]
+        ids = np.fromiter(
+            itertools.chain.from_iterable(self._on[e] for e in self.entries), np.int64,
+            count=sum(sizes),
+        )
+        return ids, sizes
+
+    def _link_queues(self) -> list[int]:
+        """Vehicles on each entry's link (entries in order) slower than
+        :data:`QUEUE_SPEED_MPS`; the furthest upstream of them goes into the report."""
+        ids, sizes = self._link_ids()
+        if not ids.size:
+            return sizes
         slow = self.v[ids] < QUEUE_SPEED_MPS
-        if slow.any():
-            reach = -float(self.y[np.asarray(ids)[slow]].min())
-            self.report.queue_reach_max_m = max(self.report.queue_reach_max_m, reach)
-        return int(slow.sum())
+        if not slow.any():
+            return [0] * len(sizes)
+        reach = -float(self.y[ids[slow]].min())
+        self.report.queue_reach_max_m = max(self.report.queue_reach_max_m, reach)
+        ends = np.cumsum(sizes)
+        slow_before = np.concatenate(([0], np.cumsum(slow)))
+        return (slow_before[ends] - slow_before[ends - sizes]).tolist()
 
     def _network_leader(
         self, plant: GridPlant, rear: IntArray, e: int
@@ -280,41 +301,53 @@ class EntryLinks:
     ) -> tuple[IntArray, IntArray, FloatArray, FloatArray, IntArray]:
         """Every link vehicle (entries in order, front first): ids, leader ids (-1 none),
         leader front positions (+inf: none), leader speeds, and the rows of the link heads."""
-        parts = [np.asarray(self._on[e], dtype=np.int64) for e in self.entries]
-        ids = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
-        lead = np.full(ids.size, -1, dtype=np.int64)
-        lead_y = np.full(ids.size, math.inf)
-        lead_v = np.zeros(ids.size)
-        heads = []
-        k = 0
-        for e, part in zip(self.entries, parts, strict=True):
-            if part.size:
-                heads.append(k)
-                lead[k + 1:k + part.size] = part[:-1]
-                last = int(rear[e])
-                if last >= 0:
-                    lead[k] = last
-                    lead_y[k] = float(plant.x[last, 0]) + float(plant.net.length_m[e])
-                    lead_v[k] = float(plant.x[last, 1])
-            k += part.size
-        on = np.ones(ids.size, dtype=bool)
-        on[heads] = False
-        lead_y[on] = self.y[lead[on]]
-        lead_v[on] = self.v[lead[on]]
-        return ids, lead, lead_y, lead_v, np.asarray(heads, dtype=np.int64)
+        ids, sizes = self._link_ids()
+        n = ids.size
+        lead = np.empty(n, dtype=np.int64)
+        lead[1:] = ids[:-1]  # the vehicle ahead on the same link, except at the heads
+        lead_y = np.empty(n)
+        lead_v = np.empty(n)
+        if n:
+            lead_y[1:] = self.y[ids[:-1]]
+            lead_v[1:] = self.v[ids[:-1]]
+        size = np.asarray(sizes, dtype=np.int64)
+        on = size > 0
+        heads = (np.cumsum(size) - size)[on]
+        # the head's leader: the rearmost vehicle on the entry segment (+inf, 0: none)
+        head_seg = np.asarray(self.entries, dtype=np.int64)[on]
+        last = rear[head_seg]
+        net_lead = last >= 0
+        lead[heads] = last
+        lead_y[heads] = np.where(
+            net_lead, plant.x[last, 0] + plant.net.length_m[head_seg], math.inf
+        )
+        lead_v[heads] = np.where(net_lead, plant.x[last, 1], 0.0)
+        return ids, lead, lead_y, lead_v, heads
 
-    def _advance(self, plant: GridPlant, rear: IntArray, gated: bool) -> None:
+    def _advance(
+        self, plant: GridPlant, rear: IntArray, gated: bool
+    ) -> tuple[IntArray, IntArray, FloatArray, IntArray] | None:
+        """One Gipps step of every link vehicle; its ids, leaders, leader positions (before
+        the step) and head rows (None: no vehicle on any link)."""
         dt = plant.dt_s
         g = self.gipps
-        ids, _, lead_y, lead_v, heads = self._all_leaders(plant, rear)
+        ids, lead, lead_y, lead_v, heads = self._all_leaders(plant, rear)
         if not ids.size:
-            return
+            return None
         y, v = self.y[ids], self.v[ids]
         gap = lead_y - y - g.vehicle_length_m
-        target = gipps_speed(v, gap, lead_v, g)
         if gated:  # the head stops at the admission point until admitted
             dist = np.maximum(-y[heads], 0.0)
-            target[heads] = np.minimum(target[heads], stop_line_speed(v[heads], dist, g))
+            # the heads' stop line (stop_line_speed) in the same Gipps call, as extra rows
+            line_gap, line_v = stop_line_leader(dist, g)
+            both = gipps_speed(
+                np.concatenate((v, v[heads])), np.concatenate((gap, line_gap)),
+                np.concatenate((lead_v, line_v)), g,
+            )
+            target = both[: ids.size]
+            target[heads] = np.minimum(target[heads], both[ids.size :])
+        else:
+            target = gipps_speed(v, gap, lead_v, g)
         acc = np.clip((target - v) / g.reaction_time_s, g.max_braking_mps2, g.max_accel_mps2)
         if gated:
             vh = v[heads]
@@ -334,6 +367,7 @@ class EntryLinks:
             v_new[stopped] = 0.0
             acc[stopped] = 0.0
         self.y[ids], self.v[ids], self.a[ids] = y_new, v_new, acc
+        return ids, lead, lead_y, heads
 
     def _admit_head(
         self, plant: GridPlant, rear: IntArray, e: int, t: float, gated: bool
@@ -366,10 +400,11 @@ class EntryLinks:
                        float(self.a[v]))
         return True
 
-    def _insert(self, plant: GridPlant, rear: IntArray, e: int, t: float) -> None:
+    def _insert(self, plant: GridPlant, rear: IntArray, e: int, t: float) -> bool:
+        """Insert the first vehicle of the spill-back queue of ``e`` if there is room."""
         q = self._spill[e]
         if not q:
-            return
+            return False
         start = -self.length_m
         on = self._on[e]
         if on:
@@ -381,7 +416,7 @@ class EntryLinks:
         speed = self.v_in
         if math.isfinite(gap):
             if gap < self.clearance_m:
-                return
+                return False
             # no faster than a speed from which it can match its leader's, braking at
             # entry_brake_mps2, before closing to the headway (the plant's own entry rule)
             room = max(gap - self.headway_m, 0.0)
@@ -394,10 +429,23 @@ class EntryLinks:
         self.y[v], self.v[v], self.a[v] = start, speed, 0.0
         self.t_link_in[v] = t
         on.append(v)
+        return True
 
-    def _check(self, plant: GridPlant, rear: IntArray) -> None:
+    def _check(
+        self, plant: GridPlant, rear: IntArray,
+        moved: tuple[IntArray, IntArray, FloatArray, IntArray] | None = None,
+    ) -> None:
+        """The links' safety counters. ``moved``: what :meth:`_advance` returned, when no
+        vehicle joined or left a link since: the same vehicles and leaders, those on the links
+        where their step took them and the heads' (network) leaders where they were."""
         rep = self.report
-        ids, lead, lead_y, _, _ = self._all_leaders(plant, rear)
+        if moved is None:
+            ids, lead, lead_y, _, _ = self._all_leaders(plant, rear)
+        else:
+            ids, lead, lead_y_before, heads = moved
+            lead_y = np.empty(ids.size)
+            lead_y[1:] = self.y[ids[:-1]]
+            lead_y[heads] = lead_y_before[heads]
         if not ids.size:
             return
         gap = lead_y - self.y[ids]
