@@ -46,7 +46,7 @@ import numpy as np
 from agent.arrays import IntArray
 from agent.coordination.phase import TWO_PI
 from agent.design.network import Network
-from agent.safety.slot_reservation import SlotReservation
+from agent.safety.slot_reservation import SlotReservation, route_slots
 from agent.safety.wave_clock import (  # re-exported: the clock and its scheduler, one name
     WAVE_SLOT_SPEED_HEADROOM,
     WAVE_SLOT_SPEED_MARGIN,
@@ -65,6 +65,11 @@ MAX_DEFER_WAVES = 5
 #: mean delay by 1.5-2.5 s/km on the calibration seeds but cost 0.8 g of fuel per vehicle and
 #: brought the least PET to 0.95-0.98 s (slower crossings occupy the box longer), so 0.
 MAX_LINK_WAVES = 0
+#: How the head of an entry link is admitted: ``"crest"``, only while a crest passes its
+#: position (a head driving at the crests' speed is passed by none, so it brakes for the
+#: admission point until one does); ``"wave"``, whenever it asks, onto the first crest that
+#: reaches the admission point after the crest at its position (at most one crest period back).
+ADMIT_RULE = "crest"
 
 
 def speed_up_distance_m(
@@ -129,6 +134,7 @@ class WaveSlotReservation(SlotReservation):
         max_defer_waves: int = MAX_DEFER_WAVES,
         max_link_waves: int = MAX_LINK_WAVES,
         max_checks: int = 20_000,
+        admit_rule: str | None = None,
     ) -> None:
         super().__init__(
             offsets_rad, wavelength_m, network.length_m, network.move_length_m, omega_rad_s,
@@ -139,6 +145,10 @@ class WaveSlotReservation(SlotReservation):
         if max_link_waves < 0:
             raise ValueError(f"max_link_waves must be >= 0, got {max_link_waves!r}")
         self.lane_sep = int(lane_sep)
+        rule = ADMIT_RULE if admit_rule is None else admit_rule
+        if rule not in ("crest", "wave"):
+            raise ValueError(f"admit_rule must be 'crest' or 'wave', got {rule!r}")
+        self.admit_rule = rule
         self.max_link_waves = int(max_link_waves)
         self.max_checks = int(max_checks)
         self._downstream = np.array([s.downstream for s in network.segments], dtype=np.int64)
@@ -307,7 +317,8 @@ class WaveSlotReservation(SlotReservation):
         the search finds slots with an entry shift up to ``max_defer_waves``); if so they are
         held and :meth:`phase` gives its crests."""
         vid = int(vehicle_id)
-        crest = self.crest_slots(route, route_moves, t_s)
+        crest = (self.crest_slots(route, route_moves, t_s) if self.admit_rule == "crest"
+                 else self.wave_slots(route, route_moves, t_s))
         if crest is None:
             return False
         k, base = crest
@@ -330,6 +341,27 @@ class WaveSlotReservation(SlotReservation):
             self.link_waits += 1
         self._prune(t_s)
         return True
+
+    def wave_slots(
+        self, route: IntArray, route_moves: IntArray, t_s: float
+    ) -> tuple[int, list[tuple[int, int]]]:
+        """The entry slot of the first crest that passes the start of ``route[0]`` at or after
+        ``t_s`` and the route's slots from it (:func:`route_slots`): for a vehicle asking at
+        ``t_s`` (the time the crest at its position reaches the admission point) the crest at or
+        just behind it. Before the controller has seen any vehicle the first one sets the wave
+        (as :meth:`crest_slots`)."""
+        entry = int(route[0])
+        theta = float(self.offsets_rad[entry]) - TWO_PI * float(
+            self.segment_length_m[entry]) / float(self.wavelengths_m[entry])
+        if self._psi is None:
+            self._psi, self._t_psi = theta, float(t_s)
+        psi = self.psi_at(t_s)
+        assert psi is not None
+        k = math.ceil((psi - theta) / TWO_PI - 1e-9)
+        return k, route_slots(
+            k, route, route_moves, self.offsets_rad, self.wavelengths_m,
+            self.segment_length_m, self.move_length_m,
+        )
 
     def earliest_slot(
         self, segment: int, t_s: float, dist_m: float, v_mps: float, accel_mps2: float,
@@ -439,6 +471,7 @@ class WaveSlotReservation(SlotReservation):
         out.update({
             "lane_sep": self.lane_sep, "max_defer_waves": self.max_defer_waves,
             "max_link_waves": self.max_link_waves, "link_waits": self.link_waits,
+            "admit_on_wave": int(self.admit_rule == "wave"),
             "regrants": self.regrants, "regranted_vehicles": len(self.regranted_vehicles),
             "slow_crossings": self.slow_crossings, "slow_crossings_kept": self.slow_kept,
         })
@@ -446,7 +479,7 @@ class WaveSlotReservation(SlotReservation):
 
 
 __all__ = [
-    "MAX_DEFER_WAVES", "MAX_LINK_WAVES", "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
+    "ADMIT_RULE", "MAX_DEFER_WAVES", "MAX_LINK_WAVES", "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
     "WAVE_SLOT_SPEED_HEADROOM", "fastest_half_wave_design", "half_wave_design",
     "lane_separation", "slot_clock",
     "slow_crossing_extra",

@@ -1,0 +1,223 @@
+"""Where ``kuramoto-slots``' entry delay and fuel go (issue 22), per calibration seed.
+
+Run: ``.venv/bin/python bench/decompose_wave_slots.py --seeds 1000003 1000004`` (calibration
+seeds only). For the counted vehicles it splits the summary's ``entry_delay_s_mean`` (time lost
+before the first box, :func:`simulator_bridge.runs.result.entry_summary`, recomputed here from
+the same arrays and checked against it) into
+
+* ``spill``: waiting before the link's upstream end (spill-back point queue),
+* ``link``: time on the entry link beyond driving it at the link speed (braking for the
+  admission point, queueing behind a held head),
+* ``speed``: the entry segment (and the part of the link after admission) driven at the design
+  speed ``v_d`` instead of the delay reference speed (the limit),
+* ``shift``: the granted entry shift (crests after the first one the scheduler looked at) times
+  the crest period,
+* ``rest``: the remainder (catching up a crest after a slow admission, re-grants).
+
+and the energy-neutral fuel (summary's ``fuel_g_mean``) into the link's fuel beyond its cruise
+(queue, braking, accelerating), the network fuel at a constant ``v_d`` over the route (cruise),
+the network fuel beyond it split by the sign of the acceleration (the positive-acceleration
+steps' fuel beyond cruise, the rest's) and the kinetic-energy boundary term. Nothing here
+changes the measurement: it reads the run's own arrays.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+
+import agent.safety.wave_clock as wsr
+import agent.safety.wave_slot_reservation as wsrv
+import simulator_bridge.runs.simulate as simulate
+from agent.coordination.phase import TWO_PI
+from agent.safety.wave_slot_reservation import WaveSlotReservation
+from agent.scenario.model import PRESETS
+from agent.scenario.seed_sets import CALIBRATION
+from simulator_bridge.evaluation.episode import Command, Control
+from simulator_bridge.plant.fuel import step_fuel_and_losses
+from simulator_bridge.plant.protocol import Observation
+from simulator_bridge.runs.summary import summarize
+
+
+def decompose(scenario: Any, controller: str = "kuramoto-slots") -> dict[str, float]:
+    """One run's decomposition (module docstring); means over the counted vehicles."""
+    shift_of: dict[int, int] = {}
+    plan_of: dict[int, float] = {}
+    acc_fuel: dict[str, np.ndarray] = {}
+    entry_v: dict[int, float] = {}
+    box: list[WaveSlotReservation] = []
+
+    def tap(wave: WaveSlotReservation, control: Control) -> Control:
+        box.append(wave)
+        admit = wave.admit
+
+        def admit_rec(vid: int, route: Any, moves: Any, t: float) -> bool:
+            k = (wave.entry_slot(int(route[0]), t) if wave.admit_rule == "crest" or
+                 wave.psi_at(t) is None else wave.wave_slots(route, moves, t)[0])
+            ok = admit(vid, route, moves, t)
+            if ok:
+                k0 = wave.grants[int(vid)][0][1]
+                if k is not None:
+                    shift_of[int(vid)] = k0 - k
+                psi = wave.psi_at(t)
+                phi = float(wave.offsets_rad[int(route[0])])
+                if psi is not None:
+                    plan_of[int(vid)] = t + (phi + TWO_PI * k0 - psi) / wave.omega_rad_s
+            return ok
+
+        wave.admit = admit_rec  # type: ignore[method-assign]
+
+        def wrapped(obs: Observation, step: int) -> Command:
+            cmd = control(obs, step)
+            if obs.ids.size:
+                n = int(obs.ids.max()) + 1
+                for key in ("pos", "neg", "all"):
+                    if key not in acc_fuel:
+                        acc_fuel[key] = np.zeros(200_000)
+                dt = scenario.sim.dt_s
+                f = step_fuel_and_losses(obs.v_mps, obs.a_mps2, dt, res_body[0],
+                                         res_model[0]).fuel_g
+                cr = step_fuel_and_losses(obs.v_mps, np.zeros_like(obs.v_mps), dt, res_body[0],
+                                          res_model[0]).fuel_g
+                pos = obs.a_mps2 > 1e-3
+                np.add.at(acc_fuel["all"], obs.ids, f)
+                np.add.at(acc_fuel["pos"], obs.ids[pos], (f - cr)[pos])
+                np.add.at(acc_fuel["neg"], obs.ids[~pos], (f - cr)[~pos])
+                for j in np.flatnonzero(obs.entered & (obs.move < 0)).tolist():
+                    entry_v.setdefault(int(obs.ids[j]), float(obs.v_mps[j]))
+                del n
+            return cmd
+
+        return wrapped
+
+    from simulator_bridge.plant.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
+
+    res_body, res_model = [SMALL_HATCHBACK_1L2], [SMALL_CAR_1L2_GASOLINE_LINE]
+    res = simulate.run(scenario, controller, record=False,
+                       wave_tap=tap if controller == "kuramoto-slots" else None)
+    s: dict[str, Any] = summarize(res)
+    c = res.counted & np.isfinite(res.exit_s)
+    net = res.design.network  # type: ignore[union-attr]
+    le = net.length_m[res.demand.routes[:, 0]]
+    v_ref = res.delay_reference_speed_mps
+    link = res.plant_link if hasattr(res, "plant_link") else None
+    del link
+    y = np.asarray(res.extra["entry_link_admit_pos_m"], dtype=float)
+    t_line = res.admit_s + res.hop_time_s[:, 0]  # type: ignore[index]
+    lost = t_line - res.arrival_s - le / v_ref - res.entry_free_s  # type: ignore[operator]
+    t_in = TL["t_link_in"]
+    v_in = TL["v_in"]
+    length = TL["length"]
+    spill = t_in - res.arrival_s
+    link_loss = (res.admit_s - t_in) - (length + y) / v_in
+    if box:
+        wave = box[0]
+        v_d = wave.design_speed_mps(int(res.demand.routes[0, 0]))
+        period = TWO_PI / wave.omega_rad_s
+    else:
+        v_d, period = float(res.design.speed_mps), 0.0  # type: ignore[union-attr]
+    seg_d = le - y  # entry segment plus the link after admission [m]
+    speed = seg_d / v_d - seg_d / v_ref
+    shift = np.array([shift_of.get(i, 0) for i in range(res.demand.n)], dtype=float) * period
+    rest = (t_line - res.admit_s) - seg_d / v_d - shift
+    # the granted crossing instant as planned at admission: the part of the entry segment's
+    # time beyond v_d and the shift (falling back onto the granted crest), and the lateness
+    plan = np.array([plan_of.get(i, np.nan) for i in range(res.demand.n)])
+    late = t_line - plan
+    fallback = (plan - res.admit_s) - seg_d / v_d - shift
+    out = {k: float(np.nanmean(v[c])) for k, v in (
+        ("lost", lost), ("spill", spill), ("link", link_loss), ("speed", speed),
+        ("shift", shift), ("rest", rest), ("fallback", fallback), ("late", late))}
+    out["late_over_1s_share"] = float(np.nanmean(late[c] > 1.0))
+    out["regrants"] = float(box[0].regrants) if box else 0.0
+    out["entry_delay_s_mean"] = float(s["entry_delay_s_mean"])
+    out["shifted_share"] = float(np.mean(shift[c] > 0))
+    out["v_admit_mean"] = float(np.mean([entry_v.get(i, np.nan) for i in np.flatnonzero(c)]))
+    # fuel
+    o = res.outcomes()
+    cruise_gpm = step_fuel_and_losses(np.full(1, v_d), np.zeros(1), 1.0, res.body,
+                                      res.fuel_model).fuel_g[0] / v_d
+    link_fuel = np.asarray(res.extra["entry_link_fuel_g"], dtype=float)
+    net_fuel = res.fuel_g - link_fuel
+    n = res.demand.n
+    out.update({
+        "fuel_neutral": float(o.fuel_g[c].mean()), "fuel_summary": float(s["fuel_g_mean"]),
+        "fuel_raw": float(res.fuel_g[c].mean()), "fuel_link_excess": float(link_fuel[c].mean()),
+        "fuel_network": float(net_fuel[c].mean()),
+        "fuel_cruise_vd_route": float((cruise_gpm * res.route_length_m)[c].mean()),
+        "fuel_net_tap": float(acc_fuel["all"][:n][c].mean()) if acc_fuel else float("nan"),
+        "fuel_net_accel_excess": float(acc_fuel["pos"][:n][c].mean()) if acc_fuel else 0.0,
+        "fuel_net_other_excess": float(acc_fuel["neg"][:n][c].mean()) if acc_fuel else 0.0,
+        "fuel_ke_term": float((o.fuel_g - o.fuel_g_raw)[c].mean()),
+        "v_exit_mean": float(np.nanmean(o.exit_speed_mps[c])),
+        "v_boundary_in": float(np.nanmean(o.entry_speed_mps[c])),
+        "delay_s_per_km": float(s["delay_s_per_km_mean"]), "pet_min": float(s["pet_s_min"]),
+        "unsafe": float(int(s["collisions"]) + int(s["conflicts"])
+                        + int(s["headway_violations"])),
+        "unfinished": float(s["counted_unfinished"]),
+        "route_m": float(res.route_length_m[c].mean()),
+    })
+    return out
+
+
+#: the link's per-vehicle times of the last run (set by the patched result hook)
+TL: dict[str, Any] = {}
+
+
+def _hook_link() -> None:
+    orig = simulate._result
+
+    def result(ctx: Any, controller: str, extra: dict[str, object], t0: float) -> Any:
+        link = ctx.plant.entry_link
+        TL.update(t_link_in=link.t_link_in.copy(), v_in=link.v_in, length=link.length_m)
+        return orig(ctx, controller, extra, t0)
+
+    simulate._result = result  # type: ignore[assignment]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scenario", choices=sorted(PRESETS), default="paper-safe")
+    p.add_argument("--seeds", type=int, nargs="+", default=[1000003, 1000004])
+    p.add_argument("--controller", default="kuramoto-slots")
+    p.add_argument("--margin", type=float, default=wsr.WAVE_SLOT_SPEED_MARGIN)
+    p.add_argument("--zone-m", type=float, default=None,
+                   help="the entry links' admission zone [m] (default: the plant's)")
+    p.add_argument("--link-speed", type=float, default=None,
+                   help="the entry links' speed [m/s] (default: the plant's, the clock's)")
+    p.add_argument("--admit", choices=["crest", "wave"], default=wsrv.ADMIT_RULE)
+    args = p.parse_args()
+    bad = [s for s in args.seeds if s not in CALIBRATION]
+    if bad:
+        p.error(f"--seeds {bad}: not calibration seeds (1000 and up)")
+    wsr.WAVE_SLOT_SPEED_MARGIN = args.margin
+    wsrv.ADMIT_RULE = args.admit
+    _hook_link()
+    if args.zone_m is not None or args.link_speed is not None:
+        import simulator_bridge.plant.entry_link as el
+
+        init = el.EntryLinks.__init__
+
+        def init_zone(self: Any, *a: Any, **kw: Any) -> None:
+            if args.zone_m is not None:
+                kw["gate_zone_m"] = {e: args.zone_m for e in kw["gate_zone_m"]}
+            if args.link_speed is not None:
+                kw["entry_speed_mps"] = args.link_speed
+            init(self, *a, **kw)
+
+        el.EntryLinks.__init__ = init_zone  # type: ignore[method-assign]
+    base = PRESETS[args.scenario]
+    rows = []
+    for seed in args.seeds:
+        sc = base.model_copy(update={"demand": base.demand.model_copy(update={"seed": seed})})
+        r = decompose(sc, args.controller)
+        rows.append(r)
+        print(seed, " ".join(f"{k}={v:.3f}" for k, v in r.items()), flush=True)
+    keys = rows[0].keys()
+    print("mean", " ".join(f"{k}={np.mean([r[k] for r in rows]):.3f}" for k in keys))
+
+
+if __name__ == "__main__":
+    main()
