@@ -68,8 +68,14 @@ MAX_LINK_WAVES = 0
 #: How the head of an entry link is admitted: ``"crest"``, only while a crest passes its
 #: position (a head driving at the crests' speed is passed by none, so it brakes for the
 #: admission point until one does); ``"wave"``, whenever it asks, onto the first crest that
-#: reaches the admission point after the crest at its position (at most one crest period back).
-ADMIT_RULE = "crest"
+#: reaches the admission point after the crest at its position (at most one crest period back;
+#: :meth:`WaveSlotReservation.wave_slots`). ``"wave"``, chosen on calibration seeds
+#: 1000003-1000010 of paper-safe (``bench/decompose_wave_slots.py --admit crest|wave``,
+#: docs/results/wave_slots.md): mean entry delay 13.15 -> 11.52 s, delay 41.5 -> 38.2 s/km,
+#: energy-neutral fuel 14.39 -> 12.99 g, least PET 1.024 -> 1.029 s, no unsafe event; with the
+#: entry links asked from the braking onset (``simulator_bridge.runs.kuramoto_episode.
+#: widen_entry_zone``) the fuel falls further (below).
+ADMIT_RULE = "wave"
 
 
 def speed_up_distance_m(

@@ -32,6 +32,8 @@ from simulator_bridge.evaluation.metrics import (
     StopAndHopAccumulator,
 )
 from simulator_bridge.plant.demand import Demand
+from simulator_bridge.plant.entry_link import EntryLinks
+from simulator_bridge.plant.gipps import stop_line_speed
 from simulator_bridge.plant.grid import GridPlant, Observation
 
 
@@ -97,6 +99,37 @@ def wave_slot_reservation(scenario: Scenario, dsg_half: Design) -> WaveSlotReser
         net, dsg_half.offsets_rad, dsg_half.wavelengths_m, dsg_half.omega_rad_s,
         scenario.sim.dt_s, lane_sep=sep,
     )
+
+
+def braking_onset_m(link: EntryLinks) -> float:
+    """Distance [m] before the admission point at which the link's driver at the link speed
+    starts braking for it while it is held (Gipps' stop-line speed falls below the link
+    speed), to 0.01 m by bisection."""
+    v = np.array([link.v_in])
+    lo, hi = 0.0, link.length_m
+    if float(stop_line_speed(v, np.array([hi]), link.gipps)[0]) < link.v_in - 1e-9:
+        return hi
+    while hi - lo > 0.01:
+        mid = 0.5 * (lo + hi)
+        if float(stop_line_speed(v, np.array([mid]), link.gipps)[0]) < link.v_in - 1e-9:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def widen_entry_zone(link: EntryLinks | None, dt_s: float) -> None:
+    """Ask ``kuramoto-slots``' scheduler for the head of an entry link from where its driver
+    would start braking for the admission point (:func:`braking_onset_m` plus a step at the
+    link speed), not only within one half wave of it (the plant's zone): under the scheduler's
+    ``"wave"`` admission (:data:`~agent.safety.wave_slot_reservation.ADMIT_RULE`) a head
+    granted there is admitted at the link speed instead of after braking. The zone only moves
+    the hand-over point; the link's accounting is that of every controller (the stretch after
+    admission counts at the delay reference speed). No-op without links."""
+    if link is None:
+        return
+    reach = min(braking_onset_m(link) + link.v_in * dt_s, 0.5 * link.length_m)
+    link.gate_zone_m = {e: max(z, reach) for e, z in link.gate_zone_m.items()}
 
 
 def scenario_entry_meter(scenario: Scenario, dsg: Design) -> EntryMeter | None:

@@ -58,6 +58,7 @@ from simulator_bridge.runs.kuramoto_episode import (
     scenario_entry_meter,
     wave_slot_design,
     wave_slot_reservation,
+    widen_entry_zone,
 )
 from simulator_bridge.runs.result import RunResult
 from simulator_bridge.runs.summary import coherence_after_transient, summarize
@@ -209,6 +210,8 @@ def _drive_kuramoto_slots(
     ctx.plant.entry_gate_vehicle = lambda v, t: wave.admit(
         v, dem.routes[v], dem.route_moves[v], t
     )
+    if wave.admit_rule == "wave":  # ask for a link head before it brakes for the gate
+        widen_entry_zone(ctx.plant.entry_link, ctx.scenario.sim.dt_s)
     ctrl = ctx.counted(kuramoto_control(kur, ctx.slots, sup, None, wave, ctx.lag()))
     if wave_tap is not None:
         ctrl = wave_tap(wave, ctrl)

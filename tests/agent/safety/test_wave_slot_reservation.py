@@ -49,10 +49,11 @@ def _moves(route: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
-def _gate(lane_sep: int = 1, defer: int = 5) -> WaveSlotReservation:
+def _gate(lane_sep: int = 1, defer: int = 5, admit_rule: str | None = None
+          ) -> WaveSlotReservation:
     h = _half()
     g = WaveSlotReservation(h.network, h.offsets_rad, h.wavelengths_m, h.omega_rad_s, 0.1,
-                            lane_sep=lane_sep, max_defer_waves=defer)
+                            lane_sep=lane_sep, max_defer_waves=defer, admit_rule=admit_rule)
     g.observe(0.0, 0.0)
     return g
 
@@ -188,12 +189,36 @@ def test_order_rule_stops_an_overtaking_grant() -> None:
 
 
 def test_no_free_shift_waits_outside() -> None:
-    g = _gate(defer=2)
+    g = _gate(defer=2, admit_rule="crest")
     _block(g, (0, 12), (0, 13), (0, 14))
     assert not g.admit(0, H0, H0_MOVES, 0.0)
     assert g.report()["refused_slot_taken"] == 1 and 0 not in g.grants
     assert not g.admit(0, H0, H0_MOVES, 0.05)  # no crest half a step from t = 0.05 s
     assert g.report()["refused_no_crest"] == 1
+
+
+def test_on_the_wave_a_head_between_crests_takes_the_crest_behind_it() -> None:
+    """``admit_rule="wave"``: asked at t = 0.3 periods (Psi = 0.6 pi), the crest at H0's entry
+    start is 0.3 of a wave past it; the first crest to reach it is the one behind, whose slot
+    is 12 + 1 = 13 (the 200 m segment is 12 waves); its route follows (+6 a straight hop). The
+    crest rule refuses the same ask (no crest within half a step of the start)."""
+    period = TWO_PI / _half().omega_rad_s
+    t = 0.3 * period
+    for rule, want in (("wave", [(0, 13), (1, 19), (2, 25), (3, 31)]), ("crest", None)):
+        g = _gate(admit_rule=rule)
+        g.observe(t, 0.6 * math.pi)
+        assert g.admit(0, H0, H0_MOVES, t) is (want is not None), rule
+        assert g.grants.get(0) == want, rule
+    # exactly on a crest both rules agree (t = 0: slot 12); just past it the wave rule moves on
+    g = _gate(admit_rule="wave")
+    assert g.wave_slots(H0, H0_MOVES, 0.0)[0] == 12
+    assert g.wave_slots(H0, H0_MOVES, 1e-3)[0] == 13
+    # a box instant taken: shifted as under the crest rule (13 -> 14)
+    _block(g, (0, 13))
+    g.observe(t, 0.6 * math.pi)
+    assert g.admit(1, H0, H0_MOVES, t) and g.grants[1][0] == (0, 14)
+    with pytest.raises(ValueError, match="admit_rule"):
+        _gate(admit_rule="nearest")
 
 
 def test_lane_separation_keeps_crests_apart_on_a_segment() -> None:
