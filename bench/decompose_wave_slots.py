@@ -1,9 +1,12 @@
 """Where ``kuramoto-slots``' entry delay and fuel go (issue 22), per calibration seed.
 
-Run: ``.venv/bin/python bench/decompose_wave_slots.py --seeds 1000003 1000004`` (calibration
-seeds only). For the counted vehicles it splits the summary's ``entry_delay_s_mean`` (time lost
-before the first box, :func:`simulator_bridge.runs.result.entry_summary`, recomputed here from
-the same arrays and checked against it) into
+Run: ``.venv/bin/python bench/decompose_wave_slots.py --seeds 1000003 1000004 [--admit crest|wave]
+[--zone-m Z] [--link-speed V]`` (calibration seeds only; ``--admit`` the scheduler's
+:data:`~agent.safety.wave_slot_reservation.ADMIT_RULE`, ``--zone-m`` the entry links'
+admission zone, ``--link-speed`` their speed, all default the shipped ones). For the counted
+vehicles it splits the summary's ``entry_delay_s_mean`` (time lost before the first box,
+:func:`simulator_bridge.runs.result.entry_summary`, recomputed here from the same arrays and
+printed beside it) into
 
 * ``spill``: waiting before the link's upstream end (spill-back point queue),
 * ``link``: time on the entry link beyond driving it at the link speed (braking for the
@@ -12,13 +15,17 @@ the same arrays and checked against it) into
   speed ``v_d`` instead of the delay reference speed (the limit),
 * ``shift``: the granted entry shift (crests after the first one the scheduler looked at) times
   the crest period,
-* ``rest``: the remainder (catching up a crest after a slow admission, re-grants).
+* ``fallback``: the rest of the time to the granted crossing as planned at admission (falling
+  back onto the crest behind the vehicle, catching up a crest after a slow admission),
+* ``late``: crossing the entry stop line after the planned instant (re-grants).
 
-and the energy-neutral fuel (summary's ``fuel_g_mean``) into the link's fuel beyond its cruise
-(queue, braking, accelerating), the network fuel at a constant ``v_d`` over the route (cruise),
-the network fuel beyond it split by the sign of the acceleration (the positive-acceleration
-steps' fuel beyond cruise, the rest's) and the kinetic-energy boundary term. Nothing here
-changes the measurement: it reads the run's own arrays.
+and the energy-neutral fuel (the summary's ``fuel_g_mean``) into the link's fuel beyond its
+cruise (``fuel_link_excess``), the fuel of cruising the route at ``v_d``
+(``fuel_cruise_vd_route``), the network fuel beyond cruise at each step's own speed on
+steps with a positive acceleration (``fuel_net_accel_excess``) and the others
+(``fuel_net_other_excess``), and the kinetic-energy boundary term (``fuel_ke_term``). Nothing
+here changes the measurement: it reads the run's own arrays (the default body and fuel
+model, those of every run).
 """
 
 from __future__ import annotations
@@ -67,12 +74,11 @@ def decompose(scenario: Any, controller: str = "kuramoto-slots") -> dict[str, fl
                     plan_of[int(vid)] = t + (phi + TWO_PI * k0 - psi) / wave.omega_rad_s
             return ok
 
-        wave.admit = admit_rec  # type: ignore[method-assign]
+        wave.admit = admit_rec  # type: ignore[method-assign,assignment]
 
         def wrapped(obs: Observation, step: int) -> Command:
             cmd = control(obs, step)
             if obs.ids.size:
-                n = int(obs.ids.max()) + 1
                 for key in ("pos", "neg", "all"):
                     if key not in acc_fuel:
                         acc_fuel[key] = np.zeros(200_000)
@@ -87,7 +93,6 @@ def decompose(scenario: Any, controller: str = "kuramoto-slots") -> dict[str, fl
                 np.add.at(acc_fuel["neg"], obs.ids[~pos], (f - cr)[~pos])
                 for j in np.flatnonzero(obs.entered & (obs.move < 0)).tolist():
                     entry_v.setdefault(int(obs.ids[j]), float(obs.v_mps[j]))
-                del n
             return cmd
 
         return wrapped
@@ -102,11 +107,9 @@ def decompose(scenario: Any, controller: str = "kuramoto-slots") -> dict[str, fl
     net = res.design.network  # type: ignore[union-attr]
     le = net.length_m[res.demand.routes[:, 0]]
     v_ref = res.delay_reference_speed_mps
-    link = res.plant_link if hasattr(res, "plant_link") else None
-    del link
     y = np.asarray(res.extra["entry_link_admit_pos_m"], dtype=float)
     t_line = res.admit_s + res.hop_time_s[:, 0]  # type: ignore[index]
-    lost = t_line - res.arrival_s - le / v_ref - res.entry_free_s  # type: ignore[operator]
+    lost = t_line - res.arrival_s - le / v_ref - res.entry_free_s
     t_in = TL["t_link_in"]
     v_in = TL["v_in"]
     length = TL["length"]
@@ -134,7 +137,8 @@ def decompose(scenario: Any, controller: str = "kuramoto-slots") -> dict[str, fl
     out["regrants"] = float(box[0].regrants) if box else 0.0
     out["entry_delay_s_mean"] = float(s["entry_delay_s_mean"])
     out["shifted_share"] = float(np.mean(shift[c] > 0))
-    out["v_admit_mean"] = float(np.mean([entry_v.get(i, np.nan) for i in np.flatnonzero(c)]))
+    out["v_admit_mean"] = float(np.nanmean(
+        [entry_v.get(int(i), np.nan) for i in np.flatnonzero(c)]))
     # fuel
     o = res.outcomes()
     cruise_gpm = step_fuel_and_losses(np.full(1, v_d), np.zeros(1), 1.0, res.body,
@@ -174,7 +178,7 @@ def _hook_link() -> None:
         TL.update(t_link_in=link.t_link_in.copy(), v_in=link.v_in, length=link.length_m)
         return orig(ctx, controller, extra, t0)
 
-    simulate._result = result  # type: ignore[assignment]
+    simulate._result = result
 
 
 def main() -> None:
@@ -187,7 +191,7 @@ def main() -> None:
                    help="the entry links' admission zone [m] (default: the plant's)")
     p.add_argument("--link-speed", type=float, default=None,
                    help="the entry links' speed [m/s] (default: the plant's, the clock's)")
-    p.add_argument("--admit", choices=["crest", "wave"], default=wsrv.ADMIT_RULE)
+    p.add_argument("--admit", choices=["crest", "wave", "nearest", "ahead"], default=wsrv.ADMIT_RULE)
     args = p.parse_args()
     bad = [s for s in args.seeds if s not in CALIBRATION]
     if bad:

@@ -152,8 +152,9 @@ class WaveSlotReservation(SlotReservation):
             raise ValueError(f"max_link_waves must be >= 0, got {max_link_waves!r}")
         self.lane_sep = int(lane_sep)
         rule = ADMIT_RULE if admit_rule is None else admit_rule
-        if rule not in ("crest", "wave"):
-            raise ValueError(f"admit_rule must be 'crest' or 'wave', got {rule!r}")
+        if rule not in ("crest", "wave", "nearest", "ahead"):
+            raise ValueError(
+                f"admit_rule must be 'crest', 'wave', 'nearest' or 'ahead', got {rule!r}")
         self.admit_rule = rule
         self.max_link_waves = int(max_link_waves)
         self.max_checks = int(max_checks)
@@ -363,7 +364,9 @@ class WaveSlotReservation(SlotReservation):
             self._psi, self._t_psi = theta, float(t_s)
         psi = self.psi_at(t_s)
         assert psi is not None
-        k = math.ceil((psi - theta) / TWO_PI - 1e-9)
+        u = (psi - theta) / TWO_PI  # crests past the start at t_s (fractional)
+        k = (round(u) if self.admit_rule == "nearest" else math.floor(u + 1e-9)
+             if self.admit_rule == "ahead" else math.ceil(u - 1e-9))
         return k, route_slots(
             k, route, route_moves, self.offsets_rad, self.wavelengths_m,
             self.segment_length_m, self.move_length_m,
@@ -485,7 +488,8 @@ class WaveSlotReservation(SlotReservation):
 
 
 __all__ = [
-    "ADMIT_RULE", "MAX_DEFER_WAVES", "MAX_LINK_WAVES", "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
+    "ADMIT_RULE", "MAX_DEFER_WAVES", "MAX_LINK_WAVES", "WAVE_SLOT_SPEED_MARGIN",
+    "WaveSlotReservation",
     "WAVE_SLOT_SPEED_HEADROOM", "fastest_half_wave_design", "half_wave_design",
     "lane_separation", "slot_clock",
     "slow_crossing_extra",

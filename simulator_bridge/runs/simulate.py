@@ -210,7 +210,7 @@ def _drive_kuramoto_slots(
     ctx.plant.entry_gate_vehicle = lambda v, t: wave.admit(
         v, dem.routes[v], dem.route_moves[v], t
     )
-    if wave.admit_rule == "wave":  # ask for a link head before it brakes for the gate
+    if wave.admit_rule != "crest":  # ask for a link head before it brakes for the gate
         widen_entry_zone(ctx.plant.entry_link, ctx.scenario.sim.dt_s)
     ctrl = ctx.counted(kuramoto_control(kur, ctx.slots, sup, None, wave, ctx.lag()))
     if wave_tap is not None:

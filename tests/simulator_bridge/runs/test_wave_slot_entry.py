@@ -19,6 +19,7 @@ from agent.scenario.model import PAPER_SAFE, Scenario
 from simulator_bridge.evaluation.episode import Command, Control
 from simulator_bridge.plant.build import grid_plant
 from simulator_bridge.plant.demand import generate_demand
+from simulator_bridge.plant.entry_link import EntryLinks
 from simulator_bridge.plant.gipps import stop_line_speed
 from simulator_bridge.plant.protocol import Observation
 from simulator_bridge.runs.kuramoto_episode import (
@@ -39,7 +40,7 @@ def _short(sc: Scenario) -> Scenario:
     )
 
 
-def _links():  # type: ignore[no-untyped-def]
+def _links() -> EntryLinks:
     dsg = design(PAPER_SAFE)
     clock = wave_slot_design(PAPER_SAFE, dsg)
     dem = generate_demand(dsg.network, PAPER_SAFE.demand)
@@ -97,5 +98,6 @@ def test_link_heads_enter_near_the_link_speed_and_every_rule_holds() -> None:
     assert ADMIT_RULE == "wave"
     assert v_mean >= 0.75 * v_in, (v_mean, v_in)
     assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
-    assert s["min_conflict_gap_s"] is not None and s["min_conflict_gap_s"] >= 1.0 - 1e-9
+    gap = s["min_conflict_gap_s"]
+    assert isinstance(gap, float) and gap >= 1.0 - 1e-9, gap
     assert s["counted_unfinished"] == 0
