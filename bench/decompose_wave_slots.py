@@ -191,13 +191,16 @@ def main() -> None:
                    help="the entry links' admission zone [m] (default: the plant's)")
     p.add_argument("--link-speed", type=float, default=None,
                    help="the entry links' speed [m/s] (default: the plant's, the clock's)")
-    p.add_argument("--admit", choices=["crest", "wave", "nearest", "ahead"], default=wsrv.ADMIT_RULE)
+    p.add_argument("--admit", choices=["crest", "wave"], default=wsrv.ADMIT_RULE)
+    p.add_argument("--lead", type=int, default=wsrv.ADMIT_LEAD_CRESTS,
+                   help="crests ahead of the crest at or ahead of the head (--admit wave; "
+                   "-1: the crest behind it)")
     args = p.parse_args()
     bad = [s for s in args.seeds if s not in CALIBRATION]
     if bad:
         p.error(f"--seeds {bad}: not calibration seeds (1000 and up)")
     wsr.WAVE_SLOT_SPEED_MARGIN = args.margin
-    wsrv.ADMIT_RULE = args.admit
+    wsrv.ADMIT_RULE, wsrv.ADMIT_LEAD_CRESTS = args.admit, args.lead
     _hook_link()
     if args.zone_m is not None or args.link_speed is not None:
         import simulator_bridge.plant.entry_link as el

@@ -76,6 +76,12 @@ MAX_LINK_WAVES = 0
 #: entry links asked from the braking onset (``simulator_bridge.runs.kuramoto_episode.
 #: widen_entry_zone``) the fuel falls further (below).
 ADMIT_RULE = "wave"
+#: Under the ``"wave"`` admission, the head's entry slot counted in crests ahead of the crest
+#: at or just ahead of it (whose passage at the entry start is the latest at or before the
+#: asking instant): 0, that crest (the vehicle catches up to ``lambda/2`` over its entry
+#: segment); 1, the one after it (up to ``lambda``); -1, the crest just behind it (it falls back
+#: up to ``lambda/2``). Chosen on calibration seeds (docs/results/wave_slots.md).
+ADMIT_LEAD_CRESTS = 0
 
 
 def speed_up_distance_m(
@@ -141,6 +147,7 @@ class WaveSlotReservation(SlotReservation):
         max_link_waves: int = MAX_LINK_WAVES,
         max_checks: int = 20_000,
         admit_rule: str | None = None,
+        admit_lead: int | None = None,
     ) -> None:
         super().__init__(
             offsets_rad, wavelength_m, network.length_m, network.move_length_m, omega_rad_s,
@@ -152,10 +159,13 @@ class WaveSlotReservation(SlotReservation):
             raise ValueError(f"max_link_waves must be >= 0, got {max_link_waves!r}")
         self.lane_sep = int(lane_sep)
         rule = ADMIT_RULE if admit_rule is None else admit_rule
-        if rule not in ("crest", "wave", "nearest", "ahead"):
-            raise ValueError(
-                f"admit_rule must be 'crest', 'wave', 'nearest' or 'ahead', got {rule!r}")
+        if rule not in ("crest", "wave"):
+            raise ValueError(f"admit_rule must be 'crest' or 'wave', got {rule!r}")
         self.admit_rule = rule
+        lead = ADMIT_LEAD_CRESTS if admit_lead is None else int(admit_lead)
+        if lead < -1:
+            raise ValueError(f"admit_lead must be >= -1, got {admit_lead!r}")
+        self.admit_lead = lead
         self.max_link_waves = int(max_link_waves)
         self.max_checks = int(max_checks)
         self._downstream = np.array([s.downstream for s in network.segments], dtype=np.int64)
@@ -352,11 +362,12 @@ class WaveSlotReservation(SlotReservation):
     def wave_slots(
         self, route: IntArray, route_moves: IntArray, t_s: float
     ) -> tuple[int, list[tuple[int, int]]]:
-        """The entry slot of the first crest that passes the start of ``route[0]`` at or after
-        ``t_s`` and the route's slots from it (:func:`route_slots`): for a vehicle asking at
-        ``t_s`` (the time the crest at its position reaches the admission point) the crest at or
-        just behind it. Before the controller has seen any vehicle the first one sets the wave
-        (as :meth:`crest_slots`)."""
+        """The entry slot of a head asking at ``t_s`` (the time the crest at its position reaches
+        the admission point: in that frame the head is at the entry start) and the route's
+        slots from it (:func:`route_slots`): the crest that passed the start last at or before
+        ``t_s`` (at or just ahead of the head), ``admit_lead`` crests further ahead (-1: the
+        crest just behind it). Before the controller has seen any vehicle the first one sets
+        the wave (as :meth:`crest_slots`)."""
         entry = int(route[0])
         theta = float(self.offsets_rad[entry]) - TWO_PI * float(
             self.segment_length_m[entry]) / float(self.wavelengths_m[entry])
@@ -365,8 +376,7 @@ class WaveSlotReservation(SlotReservation):
         psi = self.psi_at(t_s)
         assert psi is not None
         u = (psi - theta) / TWO_PI  # crests past the start at t_s (fractional)
-        k = (round(u) if self.admit_rule == "nearest" else math.floor(u + 1e-9)
-             if self.admit_rule == "ahead" else math.ceil(u - 1e-9))
+        k = math.floor(u + 1e-9) - self.admit_lead
         return k, route_slots(
             k, route, route_moves, self.offsets_rad, self.wavelengths_m,
             self.segment_length_m, self.move_length_m,
@@ -480,7 +490,7 @@ class WaveSlotReservation(SlotReservation):
         out.update({
             "lane_sep": self.lane_sep, "max_defer_waves": self.max_defer_waves,
             "max_link_waves": self.max_link_waves, "link_waits": self.link_waits,
-            "admit_on_wave": int(self.admit_rule == "wave"),
+            "admit_on_wave": int(self.admit_rule == "wave"), "admit_lead": self.admit_lead,
             "regrants": self.regrants, "regranted_vehicles": len(self.regranted_vehicles),
             "slow_crossings": self.slow_crossings, "slow_crossings_kept": self.slow_kept,
         })
@@ -488,8 +498,8 @@ class WaveSlotReservation(SlotReservation):
 
 
 __all__ = [
-    "ADMIT_RULE", "MAX_DEFER_WAVES", "MAX_LINK_WAVES", "WAVE_SLOT_SPEED_MARGIN",
-    "WaveSlotReservation",
+    "ADMIT_LEAD_CRESTS", "ADMIT_RULE", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
+    "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
     "WAVE_SLOT_SPEED_HEADROOM", "fastest_half_wave_design", "half_wave_design",
     "lane_separation", "slot_clock",
     "slow_crossing_extra",

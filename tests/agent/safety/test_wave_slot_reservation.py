@@ -49,11 +49,12 @@ def _moves(route: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
-def _gate(lane_sep: int = 1, defer: int = 5, admit_rule: str | None = None
-          ) -> WaveSlotReservation:
+def _gate(lane_sep: int = 1, defer: int = 5, admit_rule: str | None = None,
+          admit_lead: int | None = None) -> WaveSlotReservation:
     h = _half()
     g = WaveSlotReservation(h.network, h.offsets_rad, h.wavelengths_m, h.omega_rad_s, 0.1,
-                            lane_sep=lane_sep, max_defer_waves=defer, admit_rule=admit_rule)
+                            lane_sep=lane_sep, max_defer_waves=defer, admit_rule=admit_rule,
+                            admit_lead=admit_lead)
     g.observe(0.0, 0.0)
     return g
 
@@ -197,28 +198,46 @@ def test_no_free_shift_waits_outside() -> None:
     assert g.report()["refused_no_crest"] == 1
 
 
-def test_on_the_wave_a_head_between_crests_takes_the_crest_behind_it() -> None:
-    """``admit_rule="wave"``: asked at t = 0.3 periods (Psi = 0.6 pi), the crest at H0's entry
-    start is 0.3 of a wave past it; the first crest to reach it is the one behind, whose slot
-    is 12 + 1 = 13 (the 200 m segment is 12 waves); its route follows (+6 a straight hop). The
-    crest rule refuses the same ask (no crest within half a step of the start)."""
+def test_on_the_wave_a_head_between_crests_takes_the_crest_ahead_of_or_behind_it() -> None:
+    """``admit_rule="wave"``: asked at t = 0.3 periods (Psi = 0.6 pi), the crest that passed
+    H0's entry start last is 0.3 of a wave past it, just ahead of the head: slot 12 (the 200 m
+    segment is 12 waves); ``admit_lead`` counts crests from that one (1: 11 further ahead; -1:
+    13, the crest behind); the route follows (+6 a straight hop). The crest rule refuses the
+    same ask (no crest within half a step of the start)."""
     period = TWO_PI / _half().omega_rad_s
     t = 0.3 * period
-    for rule, want in (("wave", [(0, 13), (1, 19), (2, 25), (3, 31)]), ("crest", None)):
-        g = _gate(admit_rule=rule)
+    for rule, lead, want in (("wave", 0, 12), ("wave", 1, 11), ("wave", -1, 13),
+                             ("crest", 0, None)):
+        g = _gate(admit_rule=rule, admit_lead=lead)
         g.observe(t, 0.6 * math.pi)
         assert g.admit(0, H0, H0_MOVES, t) is (want is not None), rule
-        assert g.grants.get(0) == want, rule
-    # exactly on a crest both rules agree (t = 0: slot 12); just past it the wave rule moves on
-    g = _gate(admit_rule="wave")
+        got = g.grants.get(0)
+        assert got == (None if want is None else [(0, want), (1, want + 6), (2, want + 12),
+                                                  (3, want + 18)]), (rule, lead)
+    # exactly on a crest: that crest (t = 0: slot 12) for lead 0, as under the crest rule
+    g = _gate(admit_rule="wave", admit_lead=0)
     assert g.wave_slots(H0, H0_MOVES, 0.0)[0] == 12
-    assert g.wave_slots(H0, H0_MOVES, 1e-3)[0] == 13
-    # a box instant taken: shifted as under the crest rule (13 -> 14)
-    _block(g, (0, 13))
+    assert g.wave_slots(H0, H0_MOVES, -1e-3)[0] == 11  # just before it: the one ahead
+    # a box instant taken: shifted as under the crest rule (12 -> 13)
+    _block(g, (0, 12))
     g.observe(t, 0.6 * math.pi)
-    assert g.admit(1, H0, H0_MOVES, t) and g.grants[1][0] == (0, 14)
+    assert g.admit(1, H0, H0_MOVES, t) and g.grants[1][0] == (0, 13)
     with pytest.raises(ValueError, match="admit_rule"):
-        _gate(admit_rule="nearest")
+        _gate(admit_rule="behind")
+    with pytest.raises(ValueError, match="admit_lead"):
+        _gate(admit_lead=-2)
+
+
+def test_shipped_admission_is_on_the_wave_onto_the_crest_ahead() -> None:
+    """The shipped default (chosen on calibration seeds, docs/results/wave_slots.md): a head
+    asking between crests is admitted at once, onto the crest just ahead of it. The old rule
+    (only while a crest passes the head) refused it."""
+    period = TWO_PI / _half().omega_rad_s
+    g = _gate()
+    g.observe(0.3 * period, 0.6 * math.pi)
+    assert g.admit(0, H0, H0_MOVES, 0.3 * period)
+    assert g.grants[0][0] == (0, 12)
+    assert g.report()["admit_on_wave"] == 1 and g.report()["admit_lead"] == 0
 
 
 def test_lane_separation_keeps_crests_apart_on_a_segment() -> None:
