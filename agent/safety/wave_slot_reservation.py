@@ -67,20 +67,21 @@ MAX_DEFER_WAVES = 5
 MAX_LINK_WAVES = 0
 #: How the head of an entry link is admitted: ``"crest"``, only while a crest passes its
 #: position (a head driving at the crests' speed is passed by none, so it brakes for the
-#: admission point until one does); ``"wave"``, whenever it asks, onto the first crest that
-#: reaches the admission point after the crest at its position (at most one crest period back;
-#: :meth:`WaveSlotReservation.wave_slots`). ``"wave"``, chosen on calibration seeds
-#: 1000003-1000010 of paper-safe (``bench/decompose_wave_slots.py --admit crest|wave``,
-#: docs/results/wave_slots.md): mean entry delay 13.15 -> 11.52 s, delay 41.5 -> 38.2 s/km,
-#: energy-neutral fuel 14.39 -> 12.99 g, least PET 1.024 -> 1.029 s, no unsafe event; with the
-#: entry links asked from the braking onset (``simulator_bridge.runs.kuramoto_episode.
-#: widen_entry_zone``) the fuel falls further (below).
+#: admission point until one does); ``"wave"``, whenever it asks, from the crest
+#: :meth:`WaveSlotReservation.wave_slots` names (:data:`ADMIT_LEAD_CRESTS`). ``"wave"``, chosen
+#: on calibration seeds 1000003-1000010 of paper-safe (``bench/decompose_wave_slots.py``,
+#: docs/results/wave_slots.md), with the entry links asked from their drivers' braking onset
+#: (``simulator_bridge.runs.kuramoto_episode.widen_entry_zone``) and lead 0: mean entry delay
+#: 13.15 -> 9.97 s, delay 41.5 -> 35.0 s/km, energy-neutral fuel 14.39 -> 11.26 g, least PET
+#: 1.024 -> 1.027 s, no collision, conflict, headway violation or re-grant.
 ADMIT_RULE = "wave"
-#: Under the ``"wave"`` admission, the head's entry slot counted in crests ahead of the crest
-#: at or just ahead of it (whose passage at the entry start is the latest at or before the
-#: asking instant): 0, that crest (the vehicle catches up to ``lambda/2`` over its entry
-#: segment); 1, the one after it (up to ``lambda``); -1, the crest just behind it (it falls back
-#: up to ``lambda/2``). Chosen on calibration seeds (docs/results/wave_slots.md).
+#: Under the ``"wave"`` admission, the head's first candidate crest, counted ahead of the
+#: crest at or just ahead of it (the one whose passage at the entry start is the latest at or
+#: before the asking instant): 0, that crest (the vehicle catches up at most ``lambda/2`` over
+#: its entry segment); 1, the one after it (up to ``lambda``); -1, the crest just behind it (it
+#: falls back up to ``lambda/2``). 0, chosen on the calibration seeds above: -1 / 0 / 1 / 2 gave
+#: 38.3 / 35.0 / 31.7 / 58.0 s/km, 11.60 / 11.26 / 11.26 / 13.74 g, 0 / 0 / 0 / 61 re-grants
+#: (lead 2 on two seeds): 1 is one step from the cliff, so 0.
 ADMIT_LEAD_CRESTS = 0
 
 

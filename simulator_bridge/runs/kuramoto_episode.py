@@ -123,9 +123,10 @@ def widen_entry_zone(link: EntryLinks | None, dt_s: float) -> None:
     would start braking for the admission point (:func:`braking_onset_m` plus a step at the
     link speed), not only within one half wave of it (the plant's zone): under the scheduler's
     ``"wave"`` admission (:data:`~agent.safety.wave_slot_reservation.ADMIT_RULE`) a head
-    granted there is admitted at the link speed instead of after braking. The zone only moves
-    the hand-over point; the link's accounting is that of every controller (the stretch after
-    admission counts at the delay reference speed). No-op without links."""
+    granted there is admitted at the link speed instead of after braking (calibration seeds of
+    paper-safe: 9.1 m/s against 7.6 at the plant's zone; docs/results/wave_slots.md). The zone
+    only moves the hand-over point; the link's accounting is that of every controller (the
+    stretch after admission counts at the delay reference speed). No-op without links."""
     if link is None:
         return
     reach = min(braking_onset_m(link) + link.v_in * dt_s, 0.5 * link.length_m)
