@@ -2,7 +2,8 @@
 its wave (:func:`half_wave_design`), the fastest such clock for a design gap
 (:func:`fastest_half_wave_design`, :func:`slot_clock`: ``g`` is a design input and the gap
 formula fixes only the ratio of wave and speed) and how many crests apart two vehicles of one
-lane ride (:func:`lane_separation`). The scheduler on this clock is
+lane ride (:func:`lane_separation`), and the kinematics of a slow crossing
+(:func:`speed_up_distance_m`, :func:`slow_crossing_extra`). The scheduler on this clock is
 :mod:`agent.safety.wave_slot_reservation`; the agent process and the in-process run build the
 clock here alike."""
 
@@ -164,8 +165,49 @@ def lane_separation(
     return max(1, math.ceil(need / half_wavelength_m - 1e-9))
 
 
+def speed_up_distance_m(
+    v_from_mps: float, v_to_mps: float, accel_mps2: float, jerk_mps3: float
+) -> float:
+    """Shortest distance [m] in which a vehicle at ``v_from_mps`` with no acceleration reaches
+    ``v_to_mps`` with no acceleration again (the tracker's terminal state at a stop line, ``a =
+    0``): acceleration ramped up at ``jerk_mps3`` to at most ``accel_mps2``, held, ramped down
+    (0 if it is already that fast)."""
+    if accel_mps2 <= 0 or jerk_mps3 <= 0:
+        raise ValueError(f"accel_mps2={accel_mps2!r} and jerk_mps3={jerk_mps3!r} must be > 0")
+    v0, dv = max(0.0, float(v_from_mps)), float(v_to_mps) - max(0.0, float(v_from_mps))
+    if dv <= 0.0:
+        return 0.0
+    a_p = min(float(accel_mps2), math.sqrt(dv * jerk_mps3))  # each ramp gains a_p^2 / 2j
+    t_r = a_p / jerk_mps3
+    t_h = (dv - a_p * t_r) / a_p
+    t = 2.0 * t_r + t_h  # the speed is symmetric about the middle of the profile
+    return (v0 + 0.5 * dv) * t
+
+
+def slow_crossing_extra(
+    dist_m: float, v_mps: float, accel_mps2: float, clear_m: float, speed_mps: float,
+    period_s: float,
+) -> int:
+    """Box instants after its own that a vehicle ``dist_m`` before its stop line at ``v_mps``,
+    too close to reach the design speed ``speed_mps`` there, must hold too. It is taken to
+    start from ``v_mps`` and accelerate at ``accel_mps2`` all the way (the same comfortable
+    half limit as the scheduler's ``earliest_slot``); it then needs ``t`` to clear
+    ``clear_m`` past its stop line (the box and a vehicle length) instead of ``clear_m /
+    speed_mps``, and it may reach its line up to one period ``period_s`` late (it keeps its
+    crest while it can reach the one after, the scheduler's ``regrant``): a crossing
+    vehicle ``j`` instants later keeps the design gap while ``j`` periods cover both."""
+    if accel_mps2 <= 0 or speed_mps <= 0 or period_s <= 0:
+        raise ValueError(f"accel_mps2={accel_mps2!r}, speed_mps={speed_mps!r} and "
+                         f"period_s={period_s!r} must be > 0")
+    d, v = max(0.0, float(dist_m)), max(0.0, float(v_mps))
+    v_e = min(float(speed_mps), math.sqrt(v * v + 2.0 * accel_mps2 * d))
+    t = (-v_e + math.sqrt(v_e * v_e + 2.0 * accel_mps2 * float(clear_m))) / accel_mps2
+    late = t - float(clear_m) / float(speed_mps) + float(period_s)
+    return max(1, math.ceil(late / float(period_s) - 1e-9))
+
+
 __all__ = [
     "LANE_TIME_GAP_S", "WAVE_SLOT_SPEED_HEADROOM",
     "WAVE_SLOT_SPEED_MARGIN", "box_instant", "fastest_half_wave_design", "half_wave_design",
-    "lane_separation", "slot_clock",
+    "lane_separation", "slot_clock", "slow_crossing_extra", "speed_up_distance_m",
 ]

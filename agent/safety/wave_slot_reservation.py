@@ -55,6 +55,8 @@ from agent.safety.wave_clock import (  # re-exported: the clock and its schedule
     half_wave_design,
     lane_separation,
     slot_clock,
+    slow_crossing_extra,
+    speed_up_distance_m,
 )
 
 #: Shifts of the entry crest tried before a vehicle waits outside. Chosen on calibration seeds
@@ -83,47 +85,6 @@ ADMIT_RULE = "wave"
 #: 38.3 / 35.0 / 31.7 / 58.0 s/km, 11.60 / 11.26 / 11.26 / 13.74 g, 0 / 0 / 0 / 61 re-grants
 #: (lead 2 on two seeds): 1 is one step from the cliff, so 0.
 ADMIT_LEAD_CRESTS = 0
-
-
-def speed_up_distance_m(
-    v_from_mps: float, v_to_mps: float, accel_mps2: float, jerk_mps3: float
-) -> float:
-    """Shortest distance [m] in which a vehicle at ``v_from_mps`` with no acceleration reaches
-    ``v_to_mps`` with no acceleration again (the tracker's terminal state at a stop line, ``a =
-    0``): acceleration ramped up at ``jerk_mps3`` to at most ``accel_mps2``, held, ramped down
-    (0 if it is already that fast)."""
-    if accel_mps2 <= 0 or jerk_mps3 <= 0:
-        raise ValueError(f"accel_mps2={accel_mps2!r} and jerk_mps3={jerk_mps3!r} must be > 0")
-    v0, dv = max(0.0, float(v_from_mps)), float(v_to_mps) - max(0.0, float(v_from_mps))
-    if dv <= 0.0:
-        return 0.0
-    a_p = min(float(accel_mps2), math.sqrt(dv * jerk_mps3))  # each ramp gains a_p^2 / 2j
-    t_r = a_p / jerk_mps3
-    t_h = (dv - a_p * t_r) / a_p
-    t = 2.0 * t_r + t_h  # the speed is symmetric about the middle of the profile
-    return (v0 + 0.5 * dv) * t
-
-
-def slow_crossing_extra(
-    dist_m: float, v_mps: float, accel_mps2: float, clear_m: float, speed_mps: float,
-    period_s: float,
-) -> int:
-    """Box instants after its own that a vehicle ``dist_m`` before its stop line at ``v_mps``,
-    too close to reach the design speed ``speed_mps`` there, must hold too. It is taken to
-    start from ``v_mps`` and accelerate at ``accel_mps2`` all the way (the same comfortable
-    half limit as :meth:`WaveSlotReservation.earliest_slot`); it then needs ``t`` to clear
-    ``clear_m`` past its stop line (the box and a vehicle length) instead of ``clear_m /
-    speed_mps``, and it may reach its line up to one period ``period_s`` late (it keeps its
-    crest while it can reach the one after, :meth:`WaveSlotReservation.regrant`): a crossing
-    vehicle ``j`` instants later keeps the design gap while ``j`` periods cover both."""
-    if accel_mps2 <= 0 or speed_mps <= 0 or period_s <= 0:
-        raise ValueError(f"accel_mps2={accel_mps2!r}, speed_mps={speed_mps!r} and "
-                         f"period_s={period_s!r} must be > 0")
-    d, v = max(0.0, float(dist_m)), max(0.0, float(v_mps))
-    v_e = min(float(speed_mps), math.sqrt(v * v + 2.0 * accel_mps2 * d))
-    t = (-v_e + math.sqrt(v_e * v_e + 2.0 * accel_mps2 * float(clear_m))) / accel_mps2
-    late = t - float(clear_m) / float(speed_mps) + float(period_s)
-    return max(1, math.ceil(late / float(period_s) - 1e-9))
 
 
 class WaveSlotReservation(SlotReservation):
