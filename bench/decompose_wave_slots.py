@@ -191,6 +191,8 @@ def main() -> None:
                    help="the entry links' admission zone [m] (default: the plant's)")
     p.add_argument("--link-speed", type=float, default=None,
                    help="the entry links' speed [m/s] (default: the plant's, the clock's)")
+    p.add_argument("--rate", type=float, default=None,
+                   help="demand per entry [veh/h] (default: the scenario's)")
     p.add_argument("--admit", choices=["crest", "wave"], default=wsrv.ADMIT_RULE)
     p.add_argument("--lead", type=int, default=wsrv.ADMIT_LEAD_CRESTS,
                    help="crests ahead of the crest at or ahead of the head (--admit wave; "
@@ -218,7 +220,10 @@ def main() -> None:
     base = PRESETS[args.scenario]
     rows = []
     for seed in args.seeds:
-        sc = base.model_copy(update={"demand": base.demand.model_copy(update={"seed": seed})})
+        upd: dict[str, Any] = {"seed": seed}
+        if args.rate is not None:
+            upd["rate_veh_h"] = args.rate
+        sc = base.model_copy(update={"demand": base.demand.model_copy(update=upd)})
         r = decompose(sc, args.controller)
         rows.append(r)
         print(seed, " ".join(f"{k}={v:.3f}" for k, v in r.items()), flush=True)

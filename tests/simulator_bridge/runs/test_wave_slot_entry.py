@@ -64,7 +64,7 @@ def test_widen_entry_zone_asks_from_the_braking_onset_plus_one_step() -> None:
     link = _links()
     widen_entry_zone(link, 0.1)
     want = braking_onset_m(link) + link.v_in * 0.1
-    assert set(link.gate_zone_m.values()) == {pytest.approx(want)}
+    assert link.gate_zone_m and all(z == pytest.approx(want) for z in link.gate_zone_m.values())
     widen_entry_zone(None, 0.1)  # no links (a point queue): nothing to do
 
 
