@@ -83,7 +83,8 @@ ADMIT_RULE = "wave"
 #: its entry segment); 1, the one after it (up to ``lambda``); -1, the crest just behind it (it
 #: falls back up to ``lambda/2``). 0, chosen on the calibration seeds above: -1 / 0 / 1 / 2 gave
 #: 38.3 / 35.0 / 31.7 / 58.0 s/km, 11.60 / 11.26 / 11.26 / 13.74 g, 0 / 0 / 0 / 61 re-grants
-#: (lead 2 on two seeds): 1 is one step from the cliff, so 0.
+#: (lead 2 on two seeds); on development seeds 0-2 lead 1 fell under g once (seed 2: least
+#: PET 0.987 s, 68.3 s/km), so 0.
 ADMIT_LEAD_CRESTS = 0
 
 
