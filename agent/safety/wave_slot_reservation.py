@@ -14,7 +14,9 @@ pair: ``lambda / 2`` apart, so their post-encroachment time is the design gap
 more; the scheduler does.
 
 The scheduler: **earliest feasible entry crest, first come first served**. A vehicle at the head
-of an entry queue asks when a crest passes its entry point; its slots along the route follow from
+of an entry queue asks whenever it is near its entry point (:data:`ADMIT_RULE` ``"wave"``: its
+first candidate is the crest at or just ahead of it, :meth:`WaveSlotReservation.wave_slots`; the
+old ``"crest"`` rule asked only while a crest passed it); its slots along the route follow from
 the controller's own rules (:func:`agent.safety.slot_reservation.route_slots`, on the half-wave
 clock). It is granted the earliest shift ``d = d0 .. max_defer_waves`` of that sequence such that
 
@@ -337,7 +339,8 @@ class WaveSlotReservation(SlotReservation):
         if self._psi is None:
             self._psi, self._t_psi = theta, float(t_s)
         psi = self.psi_at(t_s)
-        assert psi is not None
+        if psi is None:  # never: the clock was set just above
+            raise RuntimeError("wave_slots: the half-wave clock has not started")
         u = (psi - theta) / TWO_PI  # crests past the start at t_s (fractional)
         k = math.floor(u + 1e-9) - self.admit_lead
         return k, route_slots(
