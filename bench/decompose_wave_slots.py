@@ -139,14 +139,20 @@ def decompose(scenario: Any, controller: str = "kuramoto-slots") -> dict[str, fl
     out["shifted_share"] = float(np.mean(shift[c] > 0))
     out["v_admit_mean"] = float(np.nanmean(
         [entry_v.get(int(i), np.nan) for i in np.flatnonzero(c)]))
-    # fuel
+    out.update(_fuel_parts(res, s, c, v_d, acc_fuel))
+    return out
+
+
+def _fuel_parts(res: Any, s: dict[str, Any], c: np.ndarray, v_d: float,
+                acc_fuel: dict[str, np.ndarray]) -> dict[str, float]:
+    """The fuel parts of the module docstring, the safety counts and the run's means."""
     o = res.outcomes()
     cruise_gpm = step_fuel_and_losses(np.full(1, v_d), np.zeros(1), 1.0, res.body,
                                       res.fuel_model).fuel_g[0] / v_d
     link_fuel = np.asarray(res.extra["entry_link_fuel_g"], dtype=float)
     net_fuel = res.fuel_g - link_fuel
     n = res.demand.n
-    out.update({
+    return {
         "fuel_neutral": float(o.fuel_g[c].mean()), "fuel_summary": float(s["fuel_g_mean"]),
         "fuel_raw": float(res.fuel_g[c].mean()), "fuel_link_excess": float(link_fuel[c].mean()),
         "fuel_network": float(net_fuel[c].mean()),
@@ -162,8 +168,7 @@ def decompose(scenario: Any, controller: str = "kuramoto-slots") -> dict[str, fl
                         + int(s["headway_violations"])),
         "unfinished": float(s["counted_unfinished"]),
         "route_m": float(res.route_length_m[c].mean()),
-    })
-    return out
+    }
 
 
 #: the link's per-vehicle times of the last run (set by the patched result hook)
