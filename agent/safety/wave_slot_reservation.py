@@ -14,7 +14,9 @@ pair: ``lambda / 2`` apart, so their post-encroachment time is the design gap
 more; the scheduler does.
 
 The scheduler: **earliest feasible entry crest, first come first served**. A vehicle at the head
-of an entry queue asks when a crest passes its entry point; its slots along the route follow from
+of an entry queue asks whenever it is near its entry point (:data:`ADMIT_RULE` ``"wave"``: its
+first candidate is the crest at or just ahead of it, :meth:`WaveSlotReservation.wave_slots`; the
+old ``"crest"`` rule asked only while a crest passed it); its slots along the route follow from
 the controller's own rules (:func:`agent.safety.slot_reservation.route_slots`, on the half-wave
 clock). It is granted the earliest shift ``d = d0 .. max_defer_waves`` of that sequence such that
 
@@ -46,7 +48,7 @@ import numpy as np
 from agent.arrays import IntArray
 from agent.coordination.phase import TWO_PI
 from agent.design.network import Network
-from agent.safety.slot_reservation import SlotReservation
+from agent.safety.slot_reservation import SlotReservation, route_slots
 from agent.safety.wave_clock import (  # re-exported: the clock and its scheduler, one name
     WAVE_SLOT_SPEED_HEADROOM,
     WAVE_SLOT_SPEED_MARGIN,
@@ -55,6 +57,8 @@ from agent.safety.wave_clock import (  # re-exported: the clock and its schedule
     half_wave_design,
     lane_separation,
     slot_clock,
+    slow_crossing_extra,
+    speed_up_distance_m,
 )
 
 #: Shifts of the entry crest tried before a vehicle waits outside. Chosen on calibration seeds
@@ -65,47 +69,25 @@ MAX_DEFER_WAVES = 5
 #: mean delay by 1.5-2.5 s/km on the calibration seeds but cost 0.8 g of fuel per vehicle and
 #: brought the least PET to 0.95-0.98 s (slower crossings occupy the box longer), so 0.
 MAX_LINK_WAVES = 0
-
-
-def speed_up_distance_m(
-    v_from_mps: float, v_to_mps: float, accel_mps2: float, jerk_mps3: float
-) -> float:
-    """Shortest distance [m] in which a vehicle at ``v_from_mps`` with no acceleration reaches
-    ``v_to_mps`` with no acceleration again (the tracker's terminal state at a stop line, ``a =
-    0``): acceleration ramped up at ``jerk_mps3`` to at most ``accel_mps2``, held, ramped down
-    (0 if it is already that fast)."""
-    if accel_mps2 <= 0 or jerk_mps3 <= 0:
-        raise ValueError(f"accel_mps2={accel_mps2!r} and jerk_mps3={jerk_mps3!r} must be > 0")
-    v0, dv = max(0.0, float(v_from_mps)), float(v_to_mps) - max(0.0, float(v_from_mps))
-    if dv <= 0.0:
-        return 0.0
-    a_p = min(float(accel_mps2), math.sqrt(dv * jerk_mps3))  # each ramp gains a_p^2 / 2j
-    t_r = a_p / jerk_mps3
-    t_h = (dv - a_p * t_r) / a_p
-    t = 2.0 * t_r + t_h  # the speed is symmetric about the middle of the profile
-    return (v0 + 0.5 * dv) * t
-
-
-def slow_crossing_extra(
-    dist_m: float, v_mps: float, accel_mps2: float, clear_m: float, speed_mps: float,
-    period_s: float,
-) -> int:
-    """Box instants after its own that a vehicle ``dist_m`` before its stop line at ``v_mps``,
-    too close to reach the design speed ``speed_mps`` there, must hold too. It is taken to
-    start from ``v_mps`` and accelerate at ``accel_mps2`` all the way (the same comfortable
-    half limit as :meth:`WaveSlotReservation.earliest_slot`); it then needs ``t`` to clear
-    ``clear_m`` past its stop line (the box and a vehicle length) instead of ``clear_m /
-    speed_mps``, and it may reach its line up to one period ``period_s`` late (it keeps its
-    crest while it can reach the one after, :meth:`WaveSlotReservation.regrant`): a crossing
-    vehicle ``j`` instants later keeps the design gap while ``j`` periods cover both."""
-    if accel_mps2 <= 0 or speed_mps <= 0 or period_s <= 0:
-        raise ValueError(f"accel_mps2={accel_mps2!r}, speed_mps={speed_mps!r} and "
-                         f"period_s={period_s!r} must be > 0")
-    d, v = max(0.0, float(dist_m)), max(0.0, float(v_mps))
-    v_e = min(float(speed_mps), math.sqrt(v * v + 2.0 * accel_mps2 * d))
-    t = (-v_e + math.sqrt(v_e * v_e + 2.0 * accel_mps2 * float(clear_m))) / accel_mps2
-    late = t - float(clear_m) / float(speed_mps) + float(period_s)
-    return max(1, math.ceil(late / float(period_s) - 1e-9))
+#: How the head of an entry link is admitted: ``"crest"``, only while a crest passes its
+#: position (a head driving at the crests' speed is passed by none, so it brakes for the
+#: admission point until one does); ``"wave"``, whenever it asks, from the crest
+#: :meth:`WaveSlotReservation.wave_slots` names (:data:`ADMIT_LEAD_CRESTS`). ``"wave"``, chosen
+#: on calibration seeds 1000003-1000010 of paper-safe (``bench/decompose_wave_slots.py``,
+#: docs/results/wave_slots.md), with the entry links asked from their drivers' braking onset
+#: (``simulator_bridge.runs.kuramoto_episode.widen_entry_zone``) and lead 0: mean entry delay
+#: 13.15 -> 9.97 s, delay 41.5 -> 35.0 s/km, energy-neutral fuel 14.39 -> 11.26 g, least PET
+#: 1.024 -> 1.027 s, no collision, conflict, headway violation or re-grant.
+ADMIT_RULE = "wave"
+#: Under the ``"wave"`` admission, the head's first candidate crest, counted ahead of the
+#: crest at or just ahead of it (the one whose passage at the entry start is the latest at or
+#: before the asking instant): 0, that crest (the vehicle catches up at most ``lambda/2`` over
+#: its entry segment); 1, the one after it (up to ``lambda``); -1, the crest just behind it (it
+#: falls back up to ``lambda/2``). 0, chosen on the calibration seeds above: -1 / 0 / 1 / 2 gave
+#: 38.3 / 35.0 / 31.7 / 58.0 s/km, 11.60 / 11.26 / 11.26 / 13.74 g, 0 / 0 / 0 / 61 re-grants
+#: (lead 2 on two seeds); on development seeds 0-2 lead 1 fell under g once (seed 2: least
+#: PET 0.987 s, 68.3 s/km), so 0.
+ADMIT_LEAD_CRESTS = 0
 
 
 class WaveSlotReservation(SlotReservation):
@@ -129,6 +111,8 @@ class WaveSlotReservation(SlotReservation):
         max_defer_waves: int = MAX_DEFER_WAVES,
         max_link_waves: int = MAX_LINK_WAVES,
         max_checks: int = 20_000,
+        admit_rule: str | None = None,
+        admit_lead: int | None = None,
     ) -> None:
         super().__init__(
             offsets_rad, wavelength_m, network.length_m, network.move_length_m, omega_rad_s,
@@ -139,6 +123,14 @@ class WaveSlotReservation(SlotReservation):
         if max_link_waves < 0:
             raise ValueError(f"max_link_waves must be >= 0, got {max_link_waves!r}")
         self.lane_sep = int(lane_sep)
+        rule = ADMIT_RULE if admit_rule is None else admit_rule
+        if rule not in ("crest", "wave"):
+            raise ValueError(f"admit_rule must be 'crest' or 'wave', got {rule!r}")
+        self.admit_rule = rule
+        lead = ADMIT_LEAD_CRESTS if admit_lead is None else int(admit_lead)
+        if lead < -1:
+            raise ValueError(f"admit_lead must be >= -1, got {admit_lead!r}")
+        self.admit_lead = lead
         self.max_link_waves = int(max_link_waves)
         self.max_checks = int(max_checks)
         self._downstream = np.array([s.downstream for s in network.segments], dtype=np.int64)
@@ -307,7 +299,8 @@ class WaveSlotReservation(SlotReservation):
         the search finds slots with an entry shift up to ``max_defer_waves``); if so they are
         held and :meth:`phase` gives its crests."""
         vid = int(vehicle_id)
-        crest = self.crest_slots(route, route_moves, t_s)
+        crest = (self.crest_slots(route, route_moves, t_s) if self.admit_rule == "crest"
+                 else self.wave_slots(route, route_moves, t_s))
         if crest is None:
             return False
         k, base = crest
@@ -330,6 +323,30 @@ class WaveSlotReservation(SlotReservation):
             self.link_waits += 1
         self._prune(t_s)
         return True
+
+    def wave_slots(
+        self, route: IntArray, route_moves: IntArray, t_s: float
+    ) -> tuple[int, list[tuple[int, int]]]:
+        """The entry slot of a head asking at ``t_s`` (the time the crest at its position reaches
+        the admission point: in that frame the head is at the entry start) and the route's
+        slots from it (:func:`route_slots`): the crest that passed the start last at or before
+        ``t_s`` (at or just ahead of the head), ``admit_lead`` crests further ahead (-1: the
+        crest just behind it). Before the controller has seen any vehicle the first one sets
+        the wave (as :meth:`crest_slots`)."""
+        entry = int(route[0])
+        theta = float(self.offsets_rad[entry]) - TWO_PI * float(
+            self.segment_length_m[entry]) / float(self.wavelengths_m[entry])
+        if self._psi is None:
+            self._psi, self._t_psi = theta, float(t_s)
+        psi = self.psi_at(t_s)
+        if psi is None:  # never: the clock was set just above
+            raise RuntimeError("wave_slots: the half-wave clock has not started")
+        u = (psi - theta) / TWO_PI  # crests past the start at t_s (fractional)
+        k = math.floor(u + 1e-9) - self.admit_lead
+        return k, route_slots(
+            k, route, route_moves, self.offsets_rad, self.wavelengths_m,
+            self.segment_length_m, self.move_length_m,
+        )
 
     def earliest_slot(
         self, segment: int, t_s: float, dist_m: float, v_mps: float, accel_mps2: float,
@@ -439,6 +456,7 @@ class WaveSlotReservation(SlotReservation):
         out.update({
             "lane_sep": self.lane_sep, "max_defer_waves": self.max_defer_waves,
             "max_link_waves": self.max_link_waves, "link_waits": self.link_waits,
+            "admit_on_wave": int(self.admit_rule == "wave"), "admit_lead": self.admit_lead,
             "regrants": self.regrants, "regranted_vehicles": len(self.regranted_vehicles),
             "slow_crossings": self.slow_crossings, "slow_crossings_kept": self.slow_kept,
         })
@@ -446,7 +464,8 @@ class WaveSlotReservation(SlotReservation):
 
 
 __all__ = [
-    "MAX_DEFER_WAVES", "MAX_LINK_WAVES", "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
+    "ADMIT_LEAD_CRESTS", "ADMIT_RULE", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
+    "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
     "WAVE_SLOT_SPEED_HEADROOM", "fastest_half_wave_design", "half_wave_design",
     "lane_separation", "slot_clock",
     "slow_crossing_extra",
