@@ -81,6 +81,9 @@ class NetKuramotoControl:
         #: phased vehicles pushed off their slot (the car-following rule braked them on the
         #: approach): vehicle -> the movement at whose stop line they yield as a fallback vehicle
         self.off_slot: dict[int, int] = {}
+        #: phased vehicles pushed back a wave too late to stop before their box: vehicle ->
+        #: that movement; they enter it off their slot, the others yield to them
+        self.committed: dict[int, int] = {}
         self.gate.off_slot = self.off_slot
         #: movement -> every lane connection between the same two edges: the movements a
         #: vehicle SUMO drives may take instead (it changes lanes by SUMO's rules)
@@ -97,10 +100,12 @@ class NetKuramotoControl:
             self.foes.setdefault(c.move_b, set()).add(c.move_a)
 
     def forget(self, vid: int) -> None:
-        """A vehicle left: the controller, the yield rule and the off-slot list forget it."""
+        """A vehicle left: the controller, the yield rule and the off-slot and committed lists
+        forget it."""
         self.kur.forget(vid)
         self.gate.forget(vid)
         self.off_slot.pop(vid, None)
+        self.committed.pop(vid, None)
 
     def __call__(self, obs: Observation, step: int) -> Command:
         n = obs.ids.size
@@ -112,8 +117,11 @@ class NetKuramotoControl:
         self.slots.add(obs.ids, out.slot_miss)
         jerk = np.asarray(out.jerk_mps3, dtype=np.float64).copy()
         mine = np.array([self.plant.is_controlled(int(i)) for i in obs.ids], dtype=bool)
-        if not mine.all():
-            self._yield_to_others(obs, mine)
+        if out.slot_miss is not None and out.slot_miss.any():
+            self._mark_slot_misses(obs, out.slot_miss & mine)
+        free = self._off_plan(obs, mine)
+        if free.any():
+            self._yield_to_others(obs, mine, free)
         hold, cross = self._yield_at_boxes(obs, mine)
         if not mine.all():
             self.plant.ignored_by_others(obs.ids[np.isfinite(hold)].tolist())
@@ -130,14 +138,53 @@ class NetKuramotoControl:
         nx = int(obs.next_seg[k])
         return self.move_of.get((int(obs.seg[k]), nx), -1) if nx >= 0 else -1
 
-    def _yield_to_others(self, obs: Observation, mine: np.ndarray) -> None:
+    def _mark_slot_misses(self, obs: Observation, miss: np.ndarray) -> None:
+        """A phased vehicle the controller pushed back a wave (its slot check, ``slot_miss``)
+        is off its slot from now on: it yields at its next box as a fallback vehicle, held
+        this very step (the push-back comes a few metres before the stop line; the tracker,
+        jerk-limited, may no longer reach the later wave and would enter the box between the
+        slots: rand-2027 junction 39 at 12.7 s, vehicle 1 pushed back 17 m before its stop
+        line at 9.3 m/s crossed it 3 s early into vehicle 0's slot). Only if it can still
+        stop before its hold position at the emergency limits; a committed one keeps its
+        slot plan and is *committed* (:meth:`_off_plan`): the others yield to it."""
+        sup = self.sup
+        d_em = stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
+                               sup.emergency_jerk_mps3)
+        for k in np.flatnonzero(miss).tolist():
+            mn = self._next_move(obs, k)
+            if mn < 0 or mn in self.fallback:
+                continue
+            if obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
+                self.off_slot[int(obs.ids[k])] = mn
+            else:
+                self.committed[int(obs.ids[k])] = mn
+
+    def _off_plan(self, obs: Observation, mine: np.ndarray) -> np.ndarray:
+        """The rows whose movements the others yield to: SUMO's drivers and the committed
+        vehicles still before or in their box (forgotten once out of it)."""
+        free = ~mine
+        if self.committed:
+            for k, vid in enumerate(obs.ids.tolist()):
+                m = self.committed.get(vid)
+                if m is None:
+                    continue
+                mk = int(obs.move[k])
+                in_box = mk >= 0 and obs.s_m[k] < -self.seg_len[int(obs.seg[k])]
+                if self._next_move(obs, k) == m or (in_box and mk == m):
+                    free[k] = True
+                else:
+                    del self.committed[vid]
+        return free
+
+    def _yield_to_others(self, obs: Observation, mine: np.ndarray, free: np.ndarray) -> None:
         """Mixed traffic: a vehicle the method does not drive (SUMO's driver: a bus, another
-        class) keeps SUMO's rules; every one of ours whose next movement conflicts with the
+        class) keeps SUMO's rules, a committed one (:meth:`_mark_slot_misses`) is off its
+        slot (rows ``free``); every one of ours whose next movement conflicts with the
         movement such a vehicle is on or takes next yields at its stop line (off its slot),
         if it can still stop there."""
         theirs: set[int] = set()
         rmoves, hop = self.plant.demand.route_moves, self.plant.hop
-        for k in np.flatnonzero(~mine).tolist():
+        for k in np.flatnonzero(free).tolist():
             theirs.add(int(obs.move[k]))
             vid = int(obs.ids[k])
             if hop[vid] + 1 < rmoves.shape[1] and rmoves[vid, hop[vid] + 1] >= 0:
@@ -146,7 +193,7 @@ class NetKuramotoControl:
         sup = self.sup
         d_em = stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
                                sup.emergency_jerk_mps3)
-        for k in np.flatnonzero(mine).tolist():
+        for k in np.flatnonzero(mine & ~free).tolist():
             mn = self._next_move(obs, k)
             vid = int(obs.ids[k])
             if (mn < 0 or vid in self.off_slot or mn in self.fallback
