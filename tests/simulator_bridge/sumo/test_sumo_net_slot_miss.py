@@ -28,7 +28,7 @@ from tests.simulator_bridge.sumo.t_junction import t_junction_plant, t_net
 pytestmark = pytest.mark.sumo
 
 ROUTES = {"a": ("WC", "CE"), "b": ("SC", "CN")}  # plant ids 0 and 1
-B = 1
+A, B = 0, 1
 
 
 def _push_back_b_at(ctl: NetKuramotoControl, s_m: float) -> dict[str, Any]:
@@ -74,6 +74,8 @@ def _drive(tmp_path: Path, push_at_m: float) -> tuple[NetKuramotoControl, dict[s
             if seen["state"] is not None and "off_slot" not in seen:
                 seen["off_slot"] = dict(ctl.off_slot)
                 seen["committed"] = dict(getattr(ctl, "committed", {}))
+            if seen["state"] is not None and A in ctl.off_slot:
+                seen["a_yielded"] = True
             for k in np.flatnonzero(obs.ids == B).tolist():
                 sg, m = int(obs.seg[k]), int(obs.move[k])
                 if m >= 0 and obs.s_m[k] < -plant.length_m[sg]:
@@ -100,11 +102,12 @@ def test_a_vehicle_pushed_back_a_wave_before_its_box_yields_there(tmp_path: Path
 
 def test_a_vehicle_pushed_back_too_late_to_stop_is_yielded_to(tmp_path: Path) -> None:
     """Pushed back 2 m before its stop line at about 8 m/s (it cannot stop before its box):
-    b is committed to it and is not held; a, the crossing straight, yields to it at its own
-    stop line if it can still stop there, else b's box is already behind it."""
+    b is committed to it and is not held; a, the crossing straight on its own slot and still
+    able to stop, yields to it at its stop line (off its slot)."""
     ctl, seen, in_box = _drive(tmp_path, -2.0)
     assert seen["state"] is not None
     assert B not in seen["off_slot"]
     assert seen["committed"] == {B: 3}, seen["committed"]
     assert in_box and not seen["released_at_entry"]
+    assert seen.get("a_yielded"), seen
     assert ctl.committed == {}  # forgotten once it left the box
