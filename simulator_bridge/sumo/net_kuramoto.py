@@ -2,7 +2,8 @@
 :class:`~agent.controller.kuramoto.KuramotoController` on the road design, the yield rule of the
 fallback movements (:class:`infrastructure.roads.yield_rule.FallbackYield`: a vehicle about to
 take one is held at its stop line until its crossing keeps the gap), the vehicles that lost
-their slot yielding the same way, and the car-following rule over it all
+their slot (braked, standing, or pushed back a wave by the slot check) yielding the same way,
+the others yielding to one pushed back too late to stop, and the car-following rule over it all
 (:func:`agent.safety.safe_following.filter_jerk`)."""
 
 from __future__ import annotations

@@ -29,7 +29,9 @@ ratio (HBEFA4 ``PC_petrol_Euro-4`` burns about 3x the paper's small car: 0.58 ag
   :class:`infrastructure.roads.yield_rule.FallbackYield` (to every vehicle of a conflicting
   movement) and crosses
   by its profile; so does a vehicle of a phased movement that the car-following rule braked,
-  or that stood still, before its stop line (it has lost its slot; ``off_slot``). The summary
+  or that stood still, before its stop line, or whose slot the controller pushed back a wave
+  while it can still stop there (it has lost its slot; ``off_slot``); one pushed back too
+  late to stop is yielded to by the vehicles of the movements in conflict with it. The summary
   counts both and their waits (``fallback``).
   ``aim``: every vehicle driven by :class:`~simulator_bridge.sumo.net_aim.NetAimControl` (AIM
   drivers reserving each junction's conflict zones first come, first served from the bundled
