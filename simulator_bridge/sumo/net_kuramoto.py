@@ -139,6 +139,12 @@ class NetKuramotoControl:
         nx = int(obs.next_seg[k])
         return self.move_of.get((int(obs.seg[k]), nx), -1) if nx >= 0 else -1
 
+    def _emergency_stop_m(self, obs: Observation) -> np.ndarray:
+        """Every vehicle's jerk-limited stopping distance at the emergency limits [m]."""
+        sup = self.sup
+        return np.asarray(stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
+                                          sup.emergency_jerk_mps3), dtype=np.float64)
+
     def _mark_slot_misses(self, obs: Observation, miss: np.ndarray) -> None:
         """A phased vehicle the controller pushed back a wave (its slot check, ``slot_miss``)
         is off its slot from now on: it yields at its next box as a fallback vehicle, held
@@ -148,9 +154,7 @@ class NetKuramotoControl:
         line at 9.3 m/s crossed it 3 s early into vehicle 0's slot). Only if it can still
         stop before its hold position at the emergency limits; a committed one keeps its
         slot plan and is *committed* (:meth:`_off_plan`): the others yield to it."""
-        sup = self.sup
-        d_em = stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
-                               sup.emergency_jerk_mps3)
+        d_em = self._emergency_stop_m(obs)
         for k in np.flatnonzero(miss).tolist():
             mn = self._next_move(obs, k)
             if mn < 0 or mn in self.fallback:
@@ -191,9 +195,7 @@ class NetKuramotoControl:
             if hop[vid] + 1 < rmoves.shape[1] and rmoves[vid, hop[vid] + 1] >= 0:
                 theirs.update(self.siblings[int(rmoves[vid, hop[vid] + 1])])
         theirs.discard(-1)
-        sup = self.sup
-        d_em = stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
-                               sup.emergency_jerk_mps3)
+        d_em = self._emergency_stop_m(obs)
         for k in np.flatnonzero(mine & ~free).tolist():
             mn = self._next_move(obs, k)
             vid = int(obs.ids[k])
@@ -267,9 +269,7 @@ class NetKuramotoControl:
         """A phased vehicle braked by the rule, or standing (a queue, a hold for a later wave:
         from a standstill it crosses too slowly for its slot), before its stop line has lost
         its slot: from now on it yields at that box, if it can still stop before it."""
-        sup = self.sup
-        d_em = stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
-                               sup.emergency_jerk_mps3)
+        d_em = self._emergency_stop_m(obs)
         lost = braked | (obs.v_mps < STOP_SPEED_MPS) | self._exit_blocked(obs)
         for k in np.flatnonzero(lost & ~cross & ~np.isfinite(hold)).tolist():
             mn = self._next_move(obs, k)
