@@ -199,7 +199,8 @@ class NetKuramotoControl:
         for k in np.flatnonzero(mine & ~free).tolist():
             mn = self._next_move(obs, k)
             vid = int(obs.ids[k])
-            if (mn < 0 or vid in self.off_slot or mn in self.fallback
+            # (an entry of an earlier box may outlive it: only one for this box counts)
+            if (mn < 0 or self.off_slot.get(vid) == mn or mn in self.fallback
                     or not self.foes.get(mn, set()) & theirs):
                 continue
             if obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
