@@ -76,7 +76,14 @@ from agent.runtime.process_config import (
 )
 from agent.scenario.model import ScenarioError
 from kv2x.cli_common import out_dir_problem
-from kv2x.up_children import PkiSetupError, child_argv, child_configs, make_pki, router_names
+from kv2x.up_children import (
+    PkiSetupError,
+    child_argv,
+    child_configs,
+    make_pki,
+    router_names,
+    seeded_scenario_text,
+)
 from kv2x.up_config import UpConfig, add_up_arguments, up_config
 from kv2x.up_processes import (
     ChildProcesses,
@@ -288,14 +295,13 @@ def check_up(cfg: UpConfig) -> None:
     from simulator_bridge.plant_process.node import check_misbehaviour, check_rate
 
     out = Path(cfg.out)
-    problem = out_dir_problem(out / "logs")  # writable before anything starts
-    if problem is not None:
-        raise ConfigError("out", f"flag --out={str(out)!r}", problem)
     try:
-        configs = child_configs(cfg, "tcp/127.0.0.1:1", out)
-    except ScenarioError as exc:  # only --demand-seed reads the scenario here
+        seeded_scenario_text(cfg)  # validated here, written by the run
+    except ScenarioError as exc:
         raise ConfigError("demand_seed", f"flag --demand-seed={cfg.demand_seed!r}",
                           str(exc)) from None
+    configs = child_configs(cfg.model_copy(update={"demand_seed": None}), "tcp/127.0.0.1:1",
+                            out)
     checks: list[tuple[Callable[[Any], None], BaseModel]] = [
         (scenario_loads, configs["plant"]), (check_rate, configs["plant"]),
         (check_misbehaviour, configs["plant"]),
@@ -311,6 +317,9 @@ def check_up(cfg: UpConfig) -> None:
     problem = method_problem(cfg)
     if problem is not None:
         raise ConfigError("controller", f"flag --controller={cfg.controller!r}", problem)
+    problem = out_dir_problem(out / "logs")  # writable before anything starts
+    if problem is not None:
+        raise ConfigError("out", f"flag --out={str(out)!r}", problem)
 
 
 def _interrupt_once() -> Callable[[int, FrameType | None], None]:

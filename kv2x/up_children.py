@@ -168,20 +168,29 @@ def make_pki(
     return lambda name: pki_dir / f"{name}.json5"
 
 
-def seeded_scenario(cfg: UpConfig, out: Path) -> str:
-    """The scenario every child runs: ``cfg.scenario`` itself, or with ``--demand-seed`` the
-    same scenario with ``demand.seed = cfg.demand_seed``, written to ``out/scenario.json``
-    (canonical JSON, validated again, so a seed the scenario refuses is an error naming it)."""
+def seeded_scenario_text(cfg: UpConfig) -> str | None:
+    """``cfg.scenario`` with ``demand.seed = cfg.demand_seed`` as canonical JSON (None without
+    ``--demand-seed``), validated again, so a seed the scenario refuses is a ScenarioError
+    naming it."""
     if cfg.demand_seed is None:
-        return cfg.scenario
+        return None
     from agent.scenario.model import load_scenario, scenario_from_mapping, scenario_json
 
-    base = load_scenario(cfg.scenario)
-    data = json.loads(scenario_json(base))
+    data = json.loads(scenario_json(load_scenario(cfg.scenario)))
     data["demand"]["seed"] = cfg.demand_seed
     seeded = scenario_from_mapping(data, f"{cfg.scenario} with --demand-seed "
                                    f"{cfg.demand_seed}")
+    return scenario_json(seeded) + "\n"
+
+
+def seeded_scenario(cfg: UpConfig, out: Path) -> str:
+    """The scenario every child runs: ``cfg.scenario`` itself, or with ``--demand-seed`` the
+    same scenario with ``demand.seed = cfg.demand_seed`` (:func:`seeded_scenario_text`),
+    written to ``out/scenario.json``."""
+    text = seeded_scenario_text(cfg)
+    if text is None:
+        return cfg.scenario
     out.mkdir(parents=True, exist_ok=True)
     path = out / "scenario.json"
-    path.write_text(scenario_json(seeded) + "\n", encoding="utf-8")
+    path.write_text(text, encoding="utf-8")
     return str(path)
