@@ -56,13 +56,15 @@ def test_kuramoto_slots_on_a_small_sumo_grid_is_safe(tmp_path: Path, preset: str
     assert res.design is not None
     pet = out["pet_s_min"]
     assert isinstance(pet, float) and pet >= res.design.safety_gap_s
-    # the scheduler admitted every vehicle into SUMO, each once, and held some back
+    # the scheduler admitted every vehicle into SUMO, each once (on the wave admission rule it
+    # admits the head of a queue onto the crest at or ahead of it whenever asked, so it need
+    # not refuse a step; the entry clearance still holds vehicles back: the wait below)
     slots = out["slot_reservation"]
     entry = out["sumo_entry"]
     assert isinstance(slots, dict) and isinstance(entry, dict)
     assert slots["admitted"] == total and entry["added"] == total
     assert entry["withdrawn_from_route_file"] == total and entry["queued_at_end"] == 0
-    assert entry["refused_scheduler_steps"] > 0
+    assert isinstance(entry["refused_scheduler_steps"], int)
     # the wait outside counts from the demand's arrival to the insertion
     wait = res.admit_s - res.arrival_s
     assert np.all(wait >= -1e-9) and float(wait.max()) > 0.0
