@@ -312,3 +312,15 @@ def assert_up_equals_in_process(
     scenario, dem = small_scenario(n_vehicles, scenario=PAPER if base is None else base)
     ref = run(scenario, "kuramoto", demand=dem).trajectories
     assert_same_trajectories(run_dir / "trajectories.npz", ref)
+
+
+def short_scenario(sc: Any) -> Any:
+    """``sc`` with 150 s of demand, a 120 s drain and vehicles 20-150 counted: a short run that
+    still fills the grid (the in-process slot and gap tests)."""
+    return sc.model_copy(
+        update={
+            "demand": sc.demand.model_copy(update={"duration_s": 150.0}),
+            "sim": sc.sim.model_copy(update={"drain_s": 120.0}),
+            "metrics": sc.metrics.model_copy(update={"first_vehicle": 20, "last_vehicle": 150}),
+        }
+    )

@@ -11,16 +11,12 @@ import pytest
 
 from agent.scenario.model import PAPER, PAPER_SAFE, PRESETS, Scenario
 from simulator_bridge.runs.simulate import RunResult, run, summarize
+from tests.helpers import short_scenario
 
 
 def _short(sc: Scenario) -> Scenario:
-    return sc.model_copy(
-        update={
-            "demand": sc.demand.model_copy(update={"duration_s": 150.0}),
-            "sim": sc.sim.model_copy(update={"drain_s": 120.0}),
-            "metrics": sc.metrics.model_copy(update={"first_vehicle": 20, "last_vehicle": 150}),
-        }
-    )
+    short: Scenario = short_scenario(sc)
+    return short
 
 
 @functools.cache
