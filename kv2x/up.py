@@ -278,7 +278,14 @@ def method_problem(cfg: UpConfig) -> str | None:
     """Why ``cfg``'s ``controller`` cannot run with its other settings (None: it can):
     with ``--secure`` the fleet's ACL (:mod:`infrastructure.security.acl`) lets the plant
     identity answer ``kuramoto-slots``' slot requests only under its own name (``plant``) as
-    the manager id, so ``--plant-id`` must be that name."""
+    the manager id, so ``--plant-id`` must be that name; the paper's method (``kuramoto``)
+    is refused over capacity (:func:`agent.controller.factory.kuramoto_refusal`: every agent
+    would refuse it at start)."""
+    if cfg.controller == "kuramoto":
+        from agent.controller.factory import kuramoto_refusal
+        from agent.scenario.model import load_scenario
+
+        return kuramoto_refusal(load_scenario(cfg.scenario))
     plant_id = cfg.settings("plant")["plant_id"]
     if cfg.controller == "kuramoto-slots" and cfg.secure and plant_id != PLANT_IDENTITY:
         return (f"--controller kuramoto-slots with --secure: the fleet's ACL lets the plant "

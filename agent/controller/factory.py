@@ -95,16 +95,33 @@ def kuramoto_refusal(scenario: Scenario) -> str | None:
     return None
 
 
+#: The grid methods built here: the paper's method and the half-wave slot scheduler's clock.
+GRID_METHODS = ("kuramoto", "kuramoto-slots")
+
+
+def grid_kuramoto(scenario: Scenario, dsg: Design, method: str) -> KuramotoController:
+    """The Kuramoto controller of ``scenario`` on its grid design ``dsg`` for ``method`` (one of
+    :data:`GRID_METHODS`); the paper's method (``kuramoto``) is refused over capacity
+    (:func:`refuse_over_capacity`, a DesignError), here, so that every caller (the in-process
+    run, the SUMO grid, the onboard agent of ``kv2x up``) refuses it alike."""
+    if method not in GRID_METHODS:
+        raise ValueError(f"method must be one of {GRID_METHODS}, got {method!r}")
+    if method == "kuramoto":
+        refuse_over_capacity(dsg)
+    return kuramoto_controller(scenario, grid_coordination(scenario, dsg), dsg.offsets_rad)
+
+
 def grid_controller(
-    scenario: Scenario, dsg: Design
+    scenario: Scenario, dsg: Design, method: str
 ) -> tuple[KuramotoController, Supervisor | None]:
-    """The controller and supervisor of ``scenario`` on its grid design ``dsg``."""
-    kur = kuramoto_controller(scenario, grid_coordination(scenario, dsg), dsg.offsets_rad)
-    return kur, scenario_supervisor(scenario, dsg)
+    """The controller (:func:`grid_kuramoto`) and supervisor of ``scenario`` on its grid
+    design ``dsg`` for ``method``."""
+    return grid_kuramoto(scenario, dsg, method), scenario_supervisor(scenario, dsg)
 
 
 __all__ = [
-    "coupling_rad_s", "grid_controller", "grid_coordination", "kuramoto_controller",
+    "GRID_METHODS", "coupling_rad_s", "grid_controller", "grid_coordination", "grid_kuramoto",
+    "kuramoto_controller",
     "kuramoto_refusal",
     "refuse_over_capacity", "road_coordination", "tracker_params",
 ]

@@ -94,9 +94,7 @@ class AgentRun:
         self.dt_s = scenario.sim.dt_s
         self.dt_ns = round(self.dt_s * 1e9)
         self.selection = PeerSelection.parse(cfg.topology)
-        self.ctrl = factory.kuramoto_controller(
-            scenario, factory.grid_coordination(scenario, self.dsg), self.dsg.offsets_rad,
-        )
+        self.ctrl = factory.grid_kuramoto(scenario, self.dsg, cfg.controller)
         age_ns = round((cfg.peer_timeout_s + cfg.latency_ms / 1000.0) * 1e9)
         # A peer may run one step ahead when this agent missed the plant's deadline.
         self.phase_filter = wire.ReceiveFilter(max_age_ns=age_ns, max_skew_ns=2 * self.dt_ns)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from agent.arrays import FloatArray
-from agent.controller.factory import grid_controller, refuse_over_capacity
+from agent.controller.factory import grid_controller
 from agent.controller.kuramoto import KuramotoController
 from agent.design.network_design import Design, design
 from agent.safety.supervisor import Supervisor
@@ -106,8 +106,6 @@ def run(
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
     t0 = time.perf_counter()
     dsg = design(scenario)
-    if controller == "kuramoto":
-        refuse_over_capacity(dsg)
     net = dsg.network
     dem = demand if demand is not None else generate_demand(net, scenario.demand)
     dt = scenario.sim.dt_s
@@ -189,7 +187,7 @@ class _Drive:
 def _drive_kuramoto(ctx: _Drive) -> dict[str, object]:
     """The paper's method with the scenario's protections (meter, route slot reservation)."""
     scenario, dsg, plant = ctx.scenario, ctx.dsg, ctx.plant
-    kur, sup = grid_controller(scenario, dsg)
+    kur, sup = grid_controller(scenario, dsg, "kuramoto")
     meter = scenario_entry_meter(scenario, dsg)
     plant.entry_gate = None if meter is None else meter.open
     reservation = attach_slot_reservation(plant, scenario, dsg, ctx.dem)
@@ -207,7 +205,7 @@ def _drive_kuramoto_slots(
 ) -> dict[str, object]:
     """``kuramoto-slots``: the half-wave clock, its scheduler gating the entries."""
     dem = ctx.dem
-    kur, sup = grid_controller(ctx.scenario, ctx.dsg_run)
+    kur, sup = grid_controller(ctx.scenario, ctx.dsg_run, "kuramoto-slots")
     wave = wave_slot_reservation(ctx.scenario, ctx.dsg_run)
     ctx.plant.entry_gate_vehicle = lambda v, t: wave.admit(
         v, dem.routes[v], dem.route_moves[v], t

@@ -45,7 +45,7 @@ from typing import Unpack
 
 import numpy as np
 
-from agent.controller.factory import grid_controller, refuse_over_capacity
+from agent.controller.factory import grid_controller
 from agent.controller.factory import tracker_params as factory_tracker_params
 from agent.controller.kuramoto import KuramotoController
 from agent.scenario.model import Scenario
@@ -98,8 +98,7 @@ def run_sumo(
             raise_speed_limits(mod, factory_tracker_params(scenario).v_max_mps, vehicle_type=True)
             # The same controller stack as the bundled run: the supervisor's car-following rule
             # (and box admission when the scenario turns it on) after the tracker.
-            refuse_over_capacity(dsg)
-            kur, sup = grid_controller(scenario, dsg)
+            kur, sup = grid_controller(scenario, dsg, "kuramoto")  # refused over capacity
             # the scenario's entry meter and route slot reservation gate SUMO's insertion
             from simulator_bridge.sumo.slots import kuramoto_entry_gates
 

@@ -272,7 +272,7 @@ def run_kuramoto_slots(
     for tls in mod.trafficlight.getIDList():
         mod.trafficlight.setProgram(tls, "off")  # unsignalised: the scheduler runs the boxes
     raise_speed_limits(mod, factory_tracker_params(scenario).v_max_mps, vehicle_type=True)
-    kur, sup = grid_controller(scenario, dsg_half)
+    kur, sup = grid_controller(scenario, dsg_half, "kuramoto-slots")
     wave = wave_slot_reservation(scenario, dsg_half)
     gate = SlotInsertion(ss, wave, float(dsg_half.speed_mps))
     ss.added_at_admission = True

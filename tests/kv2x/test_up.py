@@ -373,3 +373,26 @@ def test_kuramoto_slots_with_secure_needs_the_plant_identitys_manager_id(tmp_pat
     # without the slot scheduler another plant id is fine under the ACL too
     assert method_problem(UpConfig.from_flat(vehicles=2, out=tmp_path / "run", secure=True,
                                              plant_id="rsu-7")) is None
+
+
+def test_up_refuses_the_papers_method_over_capacity_before_any_child_starts(
+    tmp_path: Path,
+) -> None:
+    """Every agent would refuse ``kuramoto`` over capacity at start; ``kv2x up`` says so first,
+    naming the flag and the reason, and starts nothing; ``kuramoto-slots`` passes the check."""
+    import json
+
+    from agent.runtime.process_config import ConfigError
+    from kv2x.up import UpConfig, check_up, method_problem
+
+    scen = tmp_path / "busy.json"
+    scen.write_text(json.dumps({"design": {"target_gap_s": 1.0},
+                                "demand": {"rate_veh_h": 1000, "duration_s": 20.0}}))
+    cfg = UpConfig.from_flat(vehicles=2, out=tmp_path / "run", scenario=str(scen))
+    with pytest.raises(ConfigError, match="kuramoto is refused over capacity"):
+        check_up(cfg)
+    assert not (tmp_path / "run").exists()
+    slots = UpConfig.from_flat(vehicles=2, out=tmp_path / "run", scenario=str(scen),
+                               controller="kuramoto-slots")
+    assert method_problem(slots) is None
+    assert method_problem(UpConfig.from_flat(vehicles=2, out=tmp_path / "run")) is None

@@ -26,7 +26,7 @@ def test_a_zero_coupling_stays_zero_on_the_grid_and_on_a_road_network() -> None:
     dsg = design(sc)
     assert dsg.coupling_rad_s == 0.0
     assert factory.grid_coordination(sc, dsg).coupling_rad_s == 0.0
-    kur, _ = factory.grid_controller(sc, dsg)
+    kur, _ = factory.grid_controller(sc, dsg, "kuramoto")
     assert kur.params.coupling_rad_s == 0.0
     road = factory.road_coordination(sc, wavelength_m=20.0, speed_mps=10.0, omega_rad_s=3.14)
     assert road.coupling_rad_s == 0.0
@@ -72,3 +72,41 @@ def test_only_the_factory_assembles_a_controller() -> None:
                     if name in ("KuramotoController", "CoordinationParams"):
                         bad.append(f"{path.relative_to(REPO)}:{node.lineno} {name}(...)")
     assert not bad, "\n".join(bad)
+
+
+def over_capacity():  # type: ignore[no-untyped-def]
+    """1,000 veh/h per entry at paper-safe's gap: over the wave capacity (1,152 veh/h on a
+    segment against 1,240 on the busiest)."""
+    return scenario_from_mapping({"design": {"target_gap_s": 1.0},
+                                  "demand": {"rate_veh_h": 1000, "duration_s": 20.0}})
+
+
+def test_the_factory_refuses_the_papers_method_over_capacity_for_every_caller() -> None:
+    """The refusal sits in the factory (every runner, the onboard agent included, builds its
+    grid controller there): ``kuramoto`` over capacity is a DesignError naming why;
+    ``kuramoto-slots`` on the same design is built; an unknown method is refused by name."""
+    from agent.design.network_design import DesignError
+
+    sc = over_capacity()
+    dsg = design(sc)
+    assert dsg.over_capacity
+    with pytest.raises(DesignError, match="kuramoto is refused over capacity"):
+        factory.grid_controller(sc, dsg, "kuramoto")
+    with pytest.raises(DesignError, match="kuramoto is refused over capacity"):
+        factory.grid_kuramoto(sc, dsg, "kuramoto")
+    kur, _ = factory.grid_controller(sc, dsg, "kuramoto-slots")
+    assert kur.params.wavelength_m == pytest.approx(dsg.wavelength_m)
+    with pytest.raises(ValueError, match="method must be one of"):
+        factory.grid_kuramoto(sc, dsg, "magic")
+    assert factory.kuramoto_refusal(sc) is not None and factory.kuramoto_refusal(PAPER) is None
+
+
+def test_the_onboard_agent_refuses_the_papers_method_over_capacity() -> None:
+    """``kv2x up``'s agent builds its controller in the factory too, so it refuses alike."""
+    from agent.design.network_design import DesignError
+    from agent.onboard.control import AgentRun
+    from agent.runtime.process_config import AgentConfig
+
+    sc = over_capacity()
+    with pytest.raises(DesignError, match="kuramoto is refused over capacity"):
+        AgentRun(AgentConfig(vehicle="0", connect=("tcp/127.0.0.1:7447",)), sc)
