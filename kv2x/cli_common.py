@@ -1,4 +1,5 @@
-"""Argument handling shared by the in-process ``kv2x`` subcommands (simulate, sweep, sumo)."""
+"""Argument handling and summary blocks shared by the in-process ``kv2x`` subcommands (simulate,
+sweep, sumo)."""
 
 from __future__ import annotations
 
@@ -71,6 +72,24 @@ def sumo_summary_head(scenario: object, cfg: object, **first: object) -> dict[st
         **first,
         "scenario": json.loads(scenario.model_dump_json()),  # type: ignore[attr-defined]
         "sumo_config": json.loads(cfg.model_dump_json()),  # type: ignore[attr-defined]
+    }
+
+
+def design_block(dsg: object) -> dict[str, object]:
+    """``summary['design']``: the operating point actually simulated."""
+    return {
+        "wavelength_m": round(dsg.wavelength_m, 6),  # type: ignore[attr-defined]
+        "speed_mps": round(dsg.speed_mps, 6),  # type: ignore[attr-defined]
+        "capacity_veh_h": round(dsg.capacity_veh_h, 3),  # type: ignore[attr-defined]
+        "safety_gap_s": round(dsg.safety_gap_s, 6),  # type: ignore[attr-defined]
+        "target_gap_s": dsg.target_gap_s,  # type: ignore[attr-defined]
+        "max_segment_demand_veh_h": round(dsg.max_segment_demand_veh_h, 3),  # type: ignore[attr-defined]
+        "over_capacity": dsg.over_capacity,  # type: ignore[attr-defined]
+        "design_method": dsg.method,  # type: ignore[attr-defined]
+        # per-segment lambda_p (design.optimise), None when every segment has wavelength_m
+        "segment_wavelengths_m": None
+        if dsg.uniform_wavelength  # type: ignore[attr-defined]
+        else [round(float(x), 6) for x in dsg.wavelengths_m],  # type: ignore[attr-defined]
     }
 
 

@@ -10,7 +10,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
-from kv2x.cli_common import missing_extra, out_dir_or_none, reported, scenario_or_none
+from kv2x.cli_common import (
+    design_block,
+    missing_extra,
+    out_dir_or_none,
+    reported,
+    scenario_or_none,
+)
 
 if TYPE_CHECKING:
     from agent.scenario.model import Scenario
@@ -246,15 +252,18 @@ def _summary(
     """``summary.json``: the scenario, the design, the runs, the best baseline, the
     reductions, the spread over seeds (``--seeds`` > 1) and the notes."""
     from agent.scenario.seed_sets import seed_sets_block
-    from simulator_bridge.evaluation.compare import NOT_BASELINES, best_baseline, reductions_vs
-    from simulator_bridge.report.markdown import reductions
+    from simulator_bridge.evaluation.compare import (
+        NOT_BASELINES,
+        best_baseline,
+        summary_reductions,
+    )
 
     dsg = next(iter(results.values())).design
     best = best_baseline(runs)  # type: ignore[arg-type]
     summary: dict[str, object] = {
         "schema_version": 1,
         "scenario": json.loads(scenario.model_dump_json()),
-        "design": _design_block(dsg),
+        "design": design_block(dsg),
         "runs": runs,
         "best_baseline": best,
         "baselines": [c for c in controllers if c not in NOT_BASELINES],
@@ -265,18 +274,7 @@ def _summary(
     }
     if isinstance(runs.get("baseline"), dict) and "baseline_plan" in runs["baseline"]:  # type: ignore[operator]
         summary["baseline_plan"] = runs["baseline"]["baseline_plan"]  # type: ignore[index]
-    if "kuramoto" in runs and "baseline" in runs:
-        summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
-    if "kuramoto" in runs and best is not None:
-        summary["reduction_vs_best"] = reductions_vs(runs, best)  # type: ignore[arg-type]
-    if "kuramoto" in runs and "aim" in runs:
-        summary["reduction_vs_aim"] = reductions_vs(runs, "aim")  # type: ignore[arg-type]
-    if "kuramoto-slots" in runs:  # the scheduler against the same references
-        slot_refs = {"best": best, "aim": "aim", "kuramoto": "kuramoto"}
-        summary["kuramoto_slots_reduction_vs"] = {
-            name: reductions_vs(runs, ref, "kuramoto-slots")  # type: ignore[arg-type]
-            for name, ref in slot_refs.items() if ref is not None and ref in runs
-        }
+    summary.update(summary_reductions(runs, best))  # type: ignore[arg-type]
     if args.seeds > 1:
         summary["seeds"] = _seed_spread(
             scenario, controllers, args.seeds, runs, jobs, hbefa=not args.no_hbefa
@@ -296,24 +294,6 @@ def _print_seed_reductions(seeds_block: object) -> None:
                 f"{seeds_block['seeds']}: mean {100 * blk['mean']:.1f} %, 95 % CI +/- "
                 f"{100 * (blk['ci95'] or 0):.1f} %"
             )
-
-
-def _design_block(dsg: object) -> dict[str, object]:
-    """``summary['design']``: the operating point actually simulated."""
-    return {
-        "wavelength_m": round(dsg.wavelength_m, 6),  # type: ignore[attr-defined]
-        "speed_mps": round(dsg.speed_mps, 6),  # type: ignore[attr-defined]
-        "capacity_veh_h": round(dsg.capacity_veh_h, 3),  # type: ignore[attr-defined]
-        "safety_gap_s": round(dsg.safety_gap_s, 6),  # type: ignore[attr-defined]
-        "target_gap_s": dsg.target_gap_s,  # type: ignore[attr-defined]
-        "max_segment_demand_veh_h": round(dsg.max_segment_demand_veh_h, 3),  # type: ignore[attr-defined]
-        "over_capacity": dsg.over_capacity,  # type: ignore[attr-defined]
-        "design_method": dsg.method,  # type: ignore[attr-defined]
-        # per-segment lambda_p (design.optimise), None when every segment has wavelength_m
-        "segment_wavelengths_m": None
-        if dsg.uniform_wavelength  # type: ignore[attr-defined]
-        else [round(float(x), 6) for x in dsg.wavelengths_m],  # type: ignore[attr-defined]
-    }
 
 
 #: per-seed metrics of every run in ``summary['seeds']``

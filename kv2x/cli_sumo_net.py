@@ -97,7 +97,7 @@ def _net_summary(d: RoadDesign, scenario: Scenario, net: str, rate: float,
     runs, the reduction (both controllers) and the notes."""
     from infrastructure.roads.report import road_design_report
     from kv2x.cli_common import sumo_summary_head
-    from simulator_bridge.report.markdown import reductions
+    from simulator_bridge.evaluation.compare import reductions, reductions_vs
     from simulator_bridge.sumo.config import SumoExportConfig
 
     rep = road_design_report(d)
@@ -114,8 +114,6 @@ def _net_summary(d: RoadDesign, scenario: Scenario, net: str, rate: float,
     if "kuramoto" in runs and "baseline" in runs:
         summary["reduction"] = reductions(runs)  # type: ignore[arg-type]
     if "kuramoto" in runs and "aim" in runs:
-        from simulator_bridge.evaluation.compare import reductions_vs
-
         summary["reduction_vs_aim"] = reductions_vs(runs, "aim")  # type: ignore[arg-type]
     summary["notes"] = [
         "Routes take the movement served by phase, or with demand.right_turn_share a fallback "

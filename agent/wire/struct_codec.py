@@ -26,7 +26,7 @@ import pydantic
 from agent.wire.errors import DropReason
 
 _LOCAL = threading.local()
-_RANGE_TYPES: Final = frozenset(
+PYDANTIC_RANGE_ERRORS: Final = frozenset(
     {
         "finite_number",
         "greater_than",
@@ -37,6 +37,7 @@ _RANGE_TYPES: Final = frozenset(
         "too_short",
     }
 )
+"""The pydantic error types that make a refusal OUT_OF_RANGE (any other one: MALFORMED)."""
 
 
 def _enc_hook(obj: Any) -> Any:
@@ -62,7 +63,7 @@ def _validate_nested(tp: type[pydantic.BaseModel], raw: bytes | msgspec.Raw) -> 
         errors = exc.errors(include_url=False)
         reason = (
             DropReason.OUT_OF_RANGE
-            if all(e["type"] in _RANGE_TYPES for e in errors)
+            if all(e["type"] in PYDANTIC_RANGE_ERRORS for e in errors)
             else DropReason.MALFORMED
         )
         first = errors[0]

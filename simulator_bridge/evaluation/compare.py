@@ -2,7 +2,8 @@
 
 * :func:`best_baseline`: of the non-Kuramoto runs, the one with the lowest mean delay (the
   strongest human-driver comparison, not a chosen straw man).
-* :func:`reduction` ``= 1 - kuramoto / reference`` of a metric's means.
+* :func:`reduction` ``= 1 - kuramoto / reference`` of a metric's means; :func:`reductions_vs` of
+  the compared metrics, :func:`summary_reductions` the reduction blocks of a run summary.
 * :func:`mean_ci95`: the mean and the half width of its 95 % confidence interval from Student's
   t distribution over independent seeds, ``t_{0.975, n-1} s / sqrt(n)`` (``s`` the sample
   standard deviation, ``ddof = 1``); ``None`` for the half width with fewer than two values.
@@ -68,6 +69,34 @@ def reductions_vs(
         red = reduction(k_h.get("fuel_g_mean"), ref_h.get("fuel_g_mean"))
         if red is not None:
             out["hbefa_fuel"] = round(red, 4)
+    return out
+
+
+def reductions(runs: Mapping[str, Mapping[str, Any]]) -> dict[str, float]:
+    """``summary['reduction']``: ``1 - kuramoto/baseline`` of the fuel and delay means (rounded to
+    4 digits), for the metrics both runs have (empty if either run is missing)."""
+    return {k: v for k, v in reductions_vs(runs, "baseline").items() if k in METRICS}
+
+
+def summary_reductions(
+    runs: Mapping[str, Mapping[str, Any]], best: str | None
+) -> dict[str, object]:
+    """The reduction blocks of a run summary, for the runs present: ``reduction`` (kuramoto vs
+    baseline, :func:`reductions`), ``reduction_vs_best`` (vs ``best``), ``reduction_vs_aim`` and
+    ``kuramoto_slots_reduction_vs`` (the slot scheduler against best, aim and kuramoto)."""
+    out: dict[str, object] = {}
+    if "kuramoto" in runs and "baseline" in runs:
+        out["reduction"] = reductions(runs)
+    if "kuramoto" in runs and best is not None:
+        out["reduction_vs_best"] = reductions_vs(runs, best)
+    if "kuramoto" in runs and "aim" in runs:
+        out["reduction_vs_aim"] = reductions_vs(runs, "aim")
+    if "kuramoto-slots" in runs:
+        slot_refs = {"best": best, "aim": "aim", "kuramoto": "kuramoto"}
+        out["kuramoto_slots_reduction_vs"] = {
+            name: reductions_vs(runs, ref, "kuramoto-slots")
+            for name, ref in slot_refs.items() if ref is not None and ref in runs
+        }
     return out
 
 

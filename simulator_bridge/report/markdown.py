@@ -1,8 +1,8 @@
 """The data files and the Markdown report of simulation runs.
 
 :func:`write_report_md` turns the ``summary.json`` dict into ``report.md`` (the plots are
-:mod:`simulator_bridge.report.plots`'); :func:`reductions` is its ``reduction`` block and
-:func:`write_trajectories_csv` writes a run's ``trajectories_<controller>.csv.gz``.
+:mod:`simulator_bridge.report.plots`') and :func:`write_trajectories_csv` writes a run's
+``trajectories_<controller>.csv.gz``.
 ``kv2x simulate`` and ``kv2x sumo run`` (SUMO as the plant, trajectories observed from SUMO) both
 write their outputs with these functions.
 """
@@ -58,19 +58,6 @@ def write_trajectories_csv(path: Path, traj: Mapping[str, Any]) -> Path:
             for i in range(0, data.shape[0], 20000):
                 fh.write(fixed_csv_bytes(data[i : i + 20000], decimals))
     return path
-
-
-def reductions(runs: Mapping[str, Mapping[str, Any]]) -> dict[str, float]:
-    """``summary['reduction']``: ``1 - kuramoto/baseline`` of the fuel and delay means (rounded to
-    4 digits), for the metrics both runs have (empty if either run is missing)."""
-    k, b = runs.get("kuramoto"), runs.get("baseline")
-    red: dict[str, float] = {}
-    if k is None or b is None:
-        return red
-    for key, metric in (("fuel", "fuel_g_mean"), ("delay", "delay_s_per_km_mean")):
-        if k.get(metric) is not None and b.get(metric):
-            red[key] = round(1.0 - float(k[metric]) / float(b[metric]), 4)
-    return red
 
 
 # --------------------------------------------------------------------------- report.md

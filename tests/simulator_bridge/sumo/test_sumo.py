@@ -210,7 +210,7 @@ def test_compare_bundled_baselines_with_sumo(tmp_path: Path) -> None:
 
 
 def test_compare_verdict_closed_form() -> None:
-    from kv2x.cli_sumo import compare_delays
+    from kv2x.cli_sumo_report import compare_delays
 
     runs = {"baseline": {"delay_s_per_km_mean": 100.0}, "actuated": {"delay_s_per_km_mean": 80.0}}
     bundled = {
