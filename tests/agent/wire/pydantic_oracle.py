@@ -44,7 +44,7 @@ from agent.wire.struct_units import ID_MARK
 from agent.wire.units import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, Id, wrap_phase
 
 
-# --- the models: fields from the wire structs, checks across fields as the old models had them
+# --- the twins: fields and checks across fields from the wire structs, pydantic spelling
 def _old_type(tp: Any, phase: bool = False) -> Any:
     """The pydantic spelling of a wire field type, as the old models wrote it: an id is
     :data:`agent.wire.units.Id` (its characters and length checked by one validator), a float
@@ -99,7 +99,8 @@ def _model(struct: Any, base: type[BaseModel] | None = None) -> Any:
         struct._consistent(self)
         return self
 
-    return pydantic.create_model(
+    make: Any = pydantic.create_model  # (its overloads do not take a computed base)
+    return make(
         struct.__name__,
         __config__=None if base else ConfigDict(frozen=True, extra="forbid"),
         __base__=base,
@@ -109,11 +110,10 @@ def _model(struct: Any, base: type[BaseModel] | None = None) -> Any:
 
 
 MessageHeader: Final = _model(wire.MessageHeader)
-Message = MessageHeader
-"""Base type of every wire message."""
+"""Base of every twin (the header fields)."""
 
 
-def encode(msg: Message) -> bytes:
+def encode(msg: BaseModel) -> bytes:
     """Compact JSON bytes of ``msg`` (UTF-8, no whitespace)."""
     return msg.model_dump_json().encode("utf-8")
 
@@ -123,7 +123,7 @@ def _short(value: Any, limit: int = 60) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-def _classify(model: type[Message], exc: pydantic.ValidationError) -> WireError:
+def _classify(model: type[BaseModel], exc: pydantic.ValidationError) -> WireError:
     errors = exc.errors(include_url=False)
     parts = []
     for err in errors[:3]:
