@@ -11,7 +11,9 @@ from simulator_bridge.evaluation.compare import (
     ci_block,
     mean_ci95,
     reduction,
+    reductions,
     reductions_vs,
+    summary_reductions,
 )
 
 RUNS = {
@@ -30,6 +32,37 @@ def test_reductions_vs_best() -> None:
     assert reductions_vs(RUNS, "actuated") == {"fuel": 0.375, "delay": 0.6}
     assert reductions_vs(RUNS, None) == {}
     assert reduction(1.0, 0.0) is None
+
+
+def test_reduction_vs_baseline_keeps_fuel_and_delay_only() -> None:
+    runs = {
+        "kuramoto": {**RUNS["kuramoto"], "fuel_g_mean_raw": 12.0},
+        "baseline": {**RUNS["baseline"], "fuel_g_mean_raw": 24.0},
+    }
+    assert reductions_vs(runs, "baseline") == {"fuel": 0.5, "delay": 0.75, "fuel_raw": 0.5}
+    assert reductions(runs) == {"fuel": 0.5, "delay": 0.75}
+    assert reductions({"kuramoto": RUNS["kuramoto"], "baseline": {"fuel_g_mean": 0.0}}) == {}
+    assert reductions({"kuramoto": RUNS["kuramoto"]}) == {}
+
+
+def test_summary_reductions_name_the_blocks_of_the_runs_present() -> None:
+    runs = {
+        **RUNS,
+        "aim": {"fuel_g_mean": 12.5, "delay_s_per_km_mean": 40.0},
+        "kuramoto-slots": {"fuel_g_mean": 8.0, "delay_s_per_km_mean": 10.0},
+    }
+    assert summary_reductions(runs, "actuated") == {
+        "reduction": {"fuel": 0.5, "delay": 0.75},
+        "reduction_vs_best": {"fuel": 0.375, "delay": 0.6},
+        "reduction_vs_aim": {"fuel": 0.2, "delay": 0.5},
+        "kuramoto_slots_reduction_vs": {
+            "best": {"fuel": 0.5, "delay": 0.8},
+            "aim": {"fuel": 0.36, "delay": 0.75},
+            "kuramoto": {"fuel": 0.2, "delay": 0.5},
+        },
+    }
+    assert summary_reductions({"baseline": RUNS["baseline"]}, "baseline") == {}
+    assert summary_reductions({"kuramoto": RUNS["kuramoto"]}, None) == {}
 
 
 def test_ci_of_a_known_sample() -> None:
