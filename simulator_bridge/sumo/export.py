@@ -83,6 +83,10 @@ class SumoExport:
     out_dir: Path
     net_file: Path
     routes_file: Path
+    #: The vehicle type alone (no vehicle): the route file of a run whose entry gate adds every
+    #: vehicle itself (:class:`simulator_bridge.sumo.slots.SlotInsertion`), so that SUMO never
+    #: loads a route-file vehicle in the step it departs, before it can be withdrawn.
+    types_file: Path
     tls_file: Path
     config_file: Path
     report_file: Path
@@ -254,7 +258,12 @@ def export_scenario(
     write_xml(act_file, actuated_tl_logics(dsg, scenario, link_axes))
     write_xml(tls_file, baseline_tl_logics(dsg, plan, link_axes))
     routes_file = out / f"{NET_PREFIX}.rou.xml"
-    write_xml(routes_file, routes_xml(net, dem, scenario, cfg))
+    routes = routes_xml(net, dem, scenario, cfg)
+    write_xml(routes_file, routes)
+    types_file = out / f"{NET_PREFIX}_types.rou.xml"
+    types = ET.Element("routes")
+    types.extend(routes.findall("vType"))
+    write_xml(types_file, types)
     end_s = scenario.demand.duration_s + scenario.sim.drain_s + entry_link_m / dsg.speed_mps
     config_file = out / f"{NET_PREFIX}.sumocfg"
     write_xml(config_file, sumocfg_xml(scenario, cfg, [act_file.name, tls_file.name], end_s))
@@ -265,6 +274,7 @@ def export_scenario(
         out_dir=out,
         net_file=built.net_file,
         routes_file=routes_file,
+        types_file=types_file,
         tls_file=tls_file,
         config_file=config_file,
         report_file=report_file,

@@ -84,7 +84,10 @@ def run_sumo(
     :func:`simulator_bridge.sumo.mixed.run_mixed`."""
     if controller not in SUMO_CONTROLLERS:
         raise ValueError(f"controller must be one of {SUMO_CONTROLLERS}, got {controller!r}")
-    ss = start_session(scenario, controller, out_dir, **options)
+    from simulator_bridge.sumo.slots import insertion_gated
+
+    ss = start_session(scenario, controller, out_dir,
+                       gated=insertion_gated(scenario, controller), **options)
     mod, plant, dsg = ss.backend, ss.plant, ss.design
     try:
         kur: KuramotoController | None = None

@@ -117,6 +117,8 @@ class SumoSession:
     #: :mod:`simulator_bridge.sumo.slots`): their insertion wait is their departure minus the
     #: demand's arrival, not SUMO's departDelay (counted from the add)
     added_at_admission: bool = False
+    #: Started on the vehicle type alone (``start_session(gated=True)``): no route-file vehicle.
+    gated: bool = False
 
     @property
     def monitor(self) -> SafetyMonitor:
@@ -137,8 +139,14 @@ def start_session(
     fuel_model: FuelModel = SMALL_CAR_1L2_GASOLINE_LINE,
     record: bool = False,
     plan_cache_dir: str | Path | None = None,
+    gated: bool = False,
 ) -> SumoSession:
     """Export ``scenario`` to ``out_dir``, start SUMO on it and wrap it in a :class:`SumoPlant`.
+
+    ``gated``: an entry gate adds every vehicle itself (``kuramoto``, ``kuramoto-slots``:
+    :class:`simulator_bridge.sumo.slots.SlotInsertion`), so SUMO loads the vehicle type alone
+    (:attr:`SumoExport.types_file`), not the demand of the route file: SUMO loads a route-file
+    vehicle as late as the step in which it departs, too late to be withdrawn.
 
     ``controller`` only names the output files (``tripinfo_<controller>.xml``, ...); with
     ``record`` the run keeps SUMO's trajectories (``RunResult.trajectories``, as
@@ -163,6 +171,8 @@ def start_session(
     t_end = scenario.demand.duration_s + scenario.sim.drain_s
     tripinfo = out / f"tripinfo_{controller}.xml"
     cmd = sumo_command(exp, out, controller, t_end, sumo_home_dir)
+    if gated:
+        cmd += ["--route-files", str(exp.types_file)]
     mod.start(cmd)
     try:
         plant = SumoPlant(
@@ -191,6 +201,7 @@ def start_session(
         episode=episode,
         t0_wall=t0,
         idle_fuel_gps=hbefa_idle_gps(cfg.emission_class),
+        gated=gated,
     )
 
 

@@ -67,7 +67,7 @@ import numpy as np
 from agent.controller.factory import grid_controller
 from agent.controller.factory import tracker_params as factory_tracker_params
 from agent.controller.kuramoto import KuramotoController
-from agent.design.network_design import Design
+from agent.design.network_design import Design, design
 from agent.safety.entry_meter import EntryMeter
 from agent.safety.slot_reservation import SlotReservation
 from agent.safety.supervisor import Supervisor
@@ -92,7 +92,8 @@ from simulator_bridge.sumo.tools import SumoError
 ENTRY_BRAKE_MPS2 = 2.0
 
 __all__ = [
-    "ENTRY_BRAKE_MPS2", "KuramotoEntryGates", "SlotInsertion", "kuramoto_entry_gates",
+    "ENTRY_BRAKE_MPS2", "KuramotoEntryGates", "SlotInsertion", "insertion_gated",
+    "kuramoto_entry_gates",
     "run_kuramoto_slots", "slots_result_extra",
 ]
 
@@ -323,6 +324,20 @@ class KuramotoEntryGates:
         return out
 
 
+def insertion_gated(scenario: Scenario, controller: str) -> bool:
+    """Whether ``controller``'s SUMO grid run adds every vehicle through a
+    :class:`SlotInsertion` (``kuramoto-slots`` always; ``kuramoto`` when its scenario has an
+    entry meter or a route slot reservation): its session then starts gated
+    (:func:`simulator_bridge.sumo.session.start_session`)."""
+    if controller == "kuramoto-slots":
+        return True
+    if controller != "kuramoto":
+        return False
+    dsg = design(scenario)
+    return (scenario_entry_meter(scenario, dsg) is not None
+            or scenario_slot_reservation(scenario, dsg) is not None)
+
+
 def kuramoto_entry_gates(
     ss: SumoSession, scenario: Scenario, kur: KuramotoController, sup: Supervisor | None,
 ) -> KuramotoEntryGates:
@@ -336,6 +351,9 @@ def kuramoto_entry_gates(
     reservation = scenario_slot_reservation(scenario, dsg)
     control = kuramoto_control(kur, supervisor=sup, meter=meter, reservation=reservation)
     if meter is None and reservation is None:
+        if ss.gated:
+            raise SumoError("the session was started gated (no route-file vehicle) but "
+                            "kuramoto's scenario has no entry gate: see insertion_gated")
         return KuramotoEntryGates(control, None, None, None, None)
     gate = SlotInsertion(ss, reservation, float(dsg.speed_mps),
                          entry_open=None if meter is None else meter.open)

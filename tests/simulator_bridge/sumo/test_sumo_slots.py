@@ -63,7 +63,8 @@ def test_kuramoto_slots_on_a_small_sumo_grid_is_safe(tmp_path: Path, preset: str
     entry = out["sumo_entry"]
     assert isinstance(slots, dict) and isinstance(entry, dict)
     assert slots["admitted"] == total and entry["added"] == total
-    assert entry["withdrawn_from_route_file"] == total and entry["queued_at_end"] == 0
+    # SUMO loads no route-file vehicle: the gate adds each itself (the type-only route file)
+    assert entry["withdrawn_from_route_file"] == 0 and entry["queued_at_end"] == 0
     assert isinstance(entry["refused_scheduler_steps"], int)
     # the wait outside counts from the demand's arrival to the insertion
     wait = res.admit_s - res.arrival_s
@@ -161,3 +162,24 @@ def test_kuramoto_slots_with_net_is_refused_naming_why(capsys: pytest.CaptureFix
     assert main(["sumo", "run", "--net", str(net), "--controller", "kuramoto-slots"]) == 2
     err = capsys.readouterr().err
     assert "--controller kuramoto-slots with --net" in err and "'kuramoto'" in err
+
+
+@pytest.mark.sumo
+@pytest.mark.parametrize("controller", ["kuramoto", "kuramoto-slots"])
+def test_the_gated_runs_never_meet_a_route_file_vehicle(tmp_path: Path, controller: str) -> None:
+    """The paper grid's first arrivals come 1.001 s and 1.037 s into the run: SUMO used to load
+    the second from the route file in the step it departed, before the gate could withdraw it
+    (``kuramoto``: a SumoError; ``kuramoto-slots``: a TraCI error, the gate's own vehicle of
+    that id already there). A gated run loads only the vehicle type; the gate adds every
+    vehicle, each once."""
+    sc = load_scenario("paper")
+    sc = sc.model_copy(update={
+        "demand": sc.demand.model_copy(update={"duration_s": 20.0}),
+        "sim": sc.sim.model_copy(update={"drain_s": 40.0}),
+        "metrics": sc.metrics.model_copy(update={"first_vehicle": 1, "last_vehicle": 10_000}),
+    })
+    out = summarize_sumo(run_sumo(sc, controller, tmp_path))
+    entry = out["sumo_entry"]
+    assert isinstance(entry, dict)
+    assert entry["withdrawn_from_route_file"] == 0 and entry["added"] == out["vehicles_total"]
+    assert out["collisions"] == 0 and out["conflicts"] == 0 and out["headway_violations"] == 0
