@@ -36,17 +36,27 @@ def demand_problem(d: RoadDesign, scenario: Scenario, net_name: str) -> str | No
 
 
 def grid_demand_problem(scenario: Scenario) -> str | None:
-    """Why ``scenario``'s demand on its own grid produces no vehicle, in one line; None when
-    it produces one (``kv2x sumo run`` on the grid, before the export and SUMO start)."""
+    """Why ``scenario``'s demand on its own grid produces no vehicle, or none that its
+    metrics window counts, in one line; None when it does (``kv2x sumo run`` on the grid,
+    before the export and SUMO start)."""
     from agent.design.network import build_grid
     from simulator_bridge.plant.demand import generate_demand
 
     net = build_grid(scenario.grid)
     dm = scenario.demand
-    if generate_demand(net, dm).n == 0:
+    n = generate_demand(net, dm).n
+    if n == 0:
         return (
             f"the demand produces no vehicle: {dm.rate_veh_h:g} veh/h per entry on "
             f"{len(net.entries)} entries for {dm.duration_s:g} s (seed {dm.seed}) draws no "
             "arrival; raise the scenario's demand.rate_veh_h or --duration"
+        )
+    first = scenario.metrics.first_vehicle
+    if n < first:
+        return (
+            f"no vehicle would be counted: the demand draws {n} vehicles in "
+            f"{dm.duration_s:g} s (seed {dm.seed}), fewer than the scenario's first counted "
+            f"vehicle (metrics.first_vehicle = {first}); give a longer --duration or a "
+            "scenario whose metrics window starts earlier"
         )
     return None

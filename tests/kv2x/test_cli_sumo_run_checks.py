@@ -121,3 +121,17 @@ def test_the_report_names_the_network_and_demand_run(tmp_path: Path) -> None:
     md = (out / "report.md").read_text()
     assert f"- network: `{RAND}`" in md
     assert "- demand: 300 veh/h per entry on 7 entry edges for 20 s, seed 3" in md
+
+
+def test_a_grid_run_that_would_count_no_vehicle_is_an_error_naming_the_window(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The paper scenario counts vehicles 100 to 1,600: 60 s of its demand draws fewer, so the
+    run would report nothing (it exited 0 with ``vehicles_counted 0``); it says why instead."""
+    argv = ["sumo", "run", "--duration", "60", "--controller", "kuramoto",
+            "--out", str(tmp_path / "o")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("kv2x sumo run: no vehicle would be counted")
+    assert "metrics.first_vehicle = 100" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()

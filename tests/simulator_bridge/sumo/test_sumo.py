@@ -275,8 +275,11 @@ def test_cli_export_and_run(tmp_path: Path) -> None:
     args = parser.parse_args(["sumo", "export", "--duration", "30", "--out", str(out)])
     assert args.func(args) == 0
     assert (out / "kv2x.net.xml").is_file() and (out / "kv2x.sumocfg").is_file()
+    counted = tmp_path / "counted.json"  # the paper grid, counting from its first vehicle
+    counted.write_text(json.dumps({"metrics": {"first_vehicle": 1, "last_vehicle": 10_000}}))
     args = parser.parse_args(
-        ["sumo", "run", "--controller", "baseline", "--duration", "30", "--out", str(out)]
+        ["sumo", "run", "--controller", "baseline", "--duration", "30", "--scenario",
+         str(counted), "--out", str(out)]
     )
     assert args.func(args) == 0
     summary = json.loads((out / "summary.json").read_text())
@@ -363,6 +366,8 @@ def test_cli_run_no_plots(tmp_path: Path) -> None:
     from kv2x.cli import main
 
     out = tmp_path / "np"
+    counted = tmp_path / "counted.json"  # the paper grid, counting from its first vehicle
+    counted.write_text(json.dumps({"metrics": {"first_vehicle": 1, "last_vehicle": 10_000}}))
     assert (
         main(
             [
@@ -372,6 +377,8 @@ def test_cli_run_no_plots(tmp_path: Path) -> None:
                 "baseline",
                 "--duration",
                 "20",
+                "--scenario",
+                str(counted),
                 "--no-plots",
                 "--out",
                 str(out),
