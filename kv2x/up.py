@@ -55,6 +55,7 @@ listening on ``tls/127.0.0.1:<port>`` and every client with its own identity's c
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
 import signal
@@ -174,7 +175,8 @@ def _identities(
     pki_dir = (out / "pki").resolve()
     aggregate = cfg.agent.topology == "aggregate"  # type: ignore[attr-defined]
     try:
-        conf_of = make_pki(pki_dir, cfg.vehicles, cfg.network, endpoints, rsu_client=aggregate)
+        conf_of = make_pki(pki_dir, cfg.vehicles, cfg.network, endpoints,
+                           rsu_client=aggregate or cfg.controller == "kuramoto-slots")
     except PkiSetupError as exc:
         raise UpError(str(exc)) from exc
     LOG.info("kv2x up: security: %s (PKI in %s, router %s)", security, pki_dir, endpoints[0])
@@ -184,9 +186,27 @@ def _identities(
 def _remove_stale_reports(out: Path, routers: Sequence[str]) -> None:
     """Delete an earlier run's reports in ``out`` (never report an earlier run's children)."""
     for stale in (out / "plant.json", out / "spat.json", out / "aggregator.json",
+                  out / "wave-slots.json",
                   *(out / f"{name}.json" for name in routers),
                   out / "summary.json", *(out / "agents").glob("*.json")):
         stale.unlink(missing_ok=True)
+
+
+def merge_wave_slots(summary: dict[str, Any], out: Path) -> None:
+    """``kuramoto-slots``: the roadside wave-slot manager's report (``out/wave-slots.json``)
+    into the summary: its scheduler's counters as ``slot_reservation`` (the plant's side of
+    the link kept under ``slot_reservation.link``), its node's as ``wave_slots``."""
+    path = out / "wave-slots.json"
+    if not path.exists():
+        return
+    try:
+        rep = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        LOG.warning("kv2x up: wave-slot manager report %s unreadable: %s", path, exc)
+        return
+    link = (summary.get("slot_reservation") or {}).get("link")
+    summary["slot_reservation"] = {**rep.get("slot_reservation", {}), "link": link}
+    summary["wave_slots"] = rep.get("node", {})
 
 
 def run_up(
@@ -262,6 +282,7 @@ def run_up(
         wall_s=time.perf_counter() - t0, stop_reason=stop_reason,
         agent_restarts={n: k for n, k in fleet.agent_restarts.items() if k},
     )
+    merge_wave_slots(summary, out)
     write_json_atomic(out / "summary.json", summary)
     result = UpResult(summary, [c.proc.pid for c in fleet.children], out)
     if failure is not None:

@@ -21,6 +21,7 @@ from agent.runtime.process_config import (
     SpatConfig,
     config_argv,
 )
+from infrastructure.slots.wave_config import WaveSlotsConfig
 from kv2x.up_config import UpConfig
 
 __all__ = [
@@ -52,8 +53,8 @@ def child_configs(
     identity: Callable[[str], Path | None] = lambda name: None,
 ) -> dict[str, ProcessConfig | RouterConfig]:
     """The config model of every child of a run, by child name (the routers (:func:`router_names`),
-    ``spat``, ``aggregator``, ``agent-<i>``, ``plant``, in start order): the child's settings of
-    ``cfg`` plus what ``kv2x up`` wires (endpoints, network, scenario, ids, report paths,
+    ``spat``, ``aggregator``, ``wave-slots``, ``agent-<i>``, ``plant``, in start order): the
+    child's settings of ``cfg`` plus what ``kv2x up`` wires (endpoints, network, scenario, ids, report paths,
     ``identity(name)``: the zenoh config of a client identity with ``--secure``).
 
     ``endpoint``: the router endpoint, or one per router of a mesh (``--routers N``): router
@@ -102,6 +103,9 @@ def child_configs(
             **aggregator, **common(2), "report": out / "aggregator.json",
             "roadside_id": plant["plant_id"], "zenoh_config": identity("rsu"),
         })
+    wave = wave_slots_config(cfg, common(3), out, identity("rsu"), plant["plant_id"])
+    if wave is not None:
+        out_cfgs["wave-slots"] = wave
     for i in range(cfg.vehicles):
         out_cfgs[f"agent-{i}"] = AgentConfig.model_validate({
             **agent, **common(i), **method, "seed": agent["seed"] + i, "vehicle": str(i),
@@ -118,16 +122,32 @@ def child_configs(
     return out_cfgs
 
 
+def wave_slots_config(
+    cfg: UpConfig, common: dict[str, Any], out: Path, identity: Path | None, plant_id: str
+) -> WaveSlotsConfig | None:
+    """``kuramoto-slots``: the roadside wave-slot manager (role ``roadside``, identity ``rsu``
+    with ``--secure``), the half-wave slot scheduler for the whole grid, answering the plant
+    ``plant_id`` under that id as the manager id (the agents' ``roadside_id``); None for
+    another controller."""
+    if cfg.controller != "kuramoto-slots":
+        return None
+    return WaveSlotsConfig.model_validate({
+        **common, "node_id": plant_id, "plant_id": plant_id, "vehicles": cfg.vehicles,
+        "log_level": "WARNING", "report": out / "wave-slots.json", "zenoh_config": identity,
+    })
+
+
 _MODULE = {
     RouterConfig: "infrastructure.roadside.router",
     SpatConfig: "infrastructure.spat.node",
     AggregatorConfig: "infrastructure.roadside.aggregator",
     AgentConfig: "agent.onboard.node",
     PlantConfig: "simulator_bridge.plant_process.node",
+    WaveSlotsConfig: "infrastructure.slots.wave_node",
 }
 """The module (``python -m``) of each child's config model."""
 ROLE = {RouterConfig: "router", SpatConfig: "spat", AggregatorConfig: "roadside",
-         AgentConfig: "agent", PlantConfig: "plant"}
+         AgentConfig: "agent", PlantConfig: "plant", WaveSlotsConfig: "roadside"}
 
 
 def child_argv(cfg: BaseModel) -> list[str]:

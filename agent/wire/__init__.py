@@ -101,6 +101,7 @@ from agent.wire.keys import (
     spat_key,
     spatem_key,
     state_key,
+    wave_link_key,
 )
 from agent.wire.latency import advance_phase, advance_phases
 from agent.wire.lockstep_msgs import CmdMsg, StateMsg, TrackerPath
@@ -209,6 +210,7 @@ __all__ = [
     "register",
     "slot_key",
     "slot_manager_subscription",
+    "wave_link_key",
     "slot_vehicle_subscription",
     "spat_key",
     "state_key",

@@ -30,6 +30,9 @@ from agent.wire.slot_msgs import (
     SlotReleaseMsg,
     SlotRequestMsg,
     SlotRevokeMsg,
+    WaveAckMsg,
+    WaveAdmitMsg,
+    WaveTickMsg,
 )
 from agent.wire.spat_msg import SpatWireMsg
 from agent.wire.struct_codec import decoder, encoder
@@ -157,6 +160,14 @@ for _kind, _model, _sender, _subject in (
     (KeyKind.SLOT_REVOKE, SlotRevokeMsg, "manager", "vehicle"),
 ):
     REGISTRY.register(_kind, _model, fields=_SLOT_IDS, sender=_sender, subject=_subject)
+# the plant's lockstep link to the wave-slot manager: one stream per (manager, plant)
+_WAVE_IDS: Final = {"manager": "manager_id", "plant": "plant_id"}
+for _kind, _model, _sender in (
+    (KeyKind.WAVE_TICK, WaveTickMsg, "plant"),
+    (KeyKind.WAVE_ADMIT, WaveAdmitMsg, "plant"),
+    (KeyKind.WAVE_ACK, WaveAckMsg, "manager"),
+):
+    REGISTRY.register(_kind, _model, fields=_WAVE_IDS, sender=_sender, subject="manager")
 
 def register(kind: KeyKind | str, model: type[Message], **kwargs: Any) -> KeyBinding:
     """Register ``model`` for ``kind`` in the default :data:`REGISTRY` (see

@@ -31,6 +31,9 @@ class KeyKind(StrEnum):
     SLOT_GRANT = "slot_grant"
     SLOT_DENY = "slot_deny"
     SLOT_REVOKE = "slot_revoke"
+    WAVE_TICK = "wave_tick"
+    WAVE_ADMIT = "wave_admit"
+    WAVE_ACK = "wave_ack"
 
 
 _KEY_FIELDS: Final[Mapping[KeyKind, tuple[str, ...]]] = {
@@ -49,6 +52,9 @@ _KEY_FIELDS: Final[Mapping[KeyKind, tuple[str, ...]]] = {
     KeyKind.SLOT_GRANT: ("manager", "vehicle"),
     KeyKind.SLOT_DENY: ("manager", "vehicle"),
     KeyKind.SLOT_REVOKE: ("manager", "vehicle"),
+    KeyKind.WAVE_TICK: ("manager", "plant"),
+    KeyKind.WAVE_ADMIT: ("manager", "plant"),
+    KeyKind.WAVE_ACK: ("manager", "plant"),
 }
 """Id chunks after ``kv2x/<network>/<kind>`` for every kind."""
 
@@ -209,6 +215,18 @@ def slot_vehicle_subscription(network: str, kind: KeyKind | str, vehicle_id: str
     """``kv2x/<network>/<slot kind>/*/<vehicle>``: what every manager sends one vehicle."""
     base = f"{PREFIX}/{validate_id(network, 'network id')}/{_slot_kind(kind).value}"
     return f"{base}/*/{validate_id(vehicle_id, 'vehicle id')}"
+
+
+WAVE_LINK_KINDS: Final = (KeyKind.WAVE_TICK, KeyKind.WAVE_ADMIT, KeyKind.WAVE_ACK)
+"""The plant's lockstep link to the wave-slot manager (:mod:`agent.wire.slot_msgs`)."""
+
+
+def wave_link_key(network: str, kind: KeyKind | str, manager_id: str, plant_id: str) -> str:
+    """``kv2x/<network>/<wave_tick|wave_admit|wave_ack>/<manager>/<plant>``."""
+    kind = KeyKind(kind)
+    if kind not in WAVE_LINK_KINDS:
+        raise ValueError(f"kind {kind.value!r} is not a wave link kind")
+    return _key(network, kind, ("manager id", manager_id), ("plant id", plant_id))
 
 
 def design_key(network: str) -> str:

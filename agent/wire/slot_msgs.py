@@ -40,7 +40,7 @@ from typing import Annotated, Final
 import msgspec
 
 from agent.wire.header import MessageHeader
-from agent.wire.struct_units import Id, Int64
+from agent.wire.struct_units import Id, Int64, PositionM, SpeedMps, StepIndex, TimeS
 
 __all__ = [
     "MAX_ABS_CLOCK_PSI_RAD",
@@ -62,6 +62,11 @@ __all__ = [
     "SlotRequestMsg",
     "SlotRevokeMsg",
     "SlotRevokeReason",
+    "WaveAckMsg",
+    "WaveAdmitMsg",
+    "WaveTickMsg",
+    "MAX_WAVE_LINK_BYTES",
+    "MAX_WAVE_ROWS",
 ]
 
 MAX_SLOT_HOPS: Final = 32
@@ -314,3 +319,117 @@ class SlotRevokeMsg(MessageHeader, frozen=True, kw_only=True):
     reason: SlotRevokeReason
     t_s: ClockS
     """Manager clock when the grant ended [s]."""
+
+
+# --------------------------------------------------------------------------------------------
+# The plant's lockstep link to the roadside wave-slot manager (``kuramoto-slots``,
+# :mod:`infrastructure.slots.wave_node`): keys ``kv2x/<net>/<kind>/<manager>/<plant>``, the
+# plant sends ``wave_tick`` and ``wave_admit``, the manager answers each with one ``wave_ack``.
+
+MAX_WAVE_ROWS: Final = 4096
+"""Most vehicles one tick describes (the plant's active vehicles)."""
+MAX_WAVE_LINK_BYTES: Final = 1 << 20
+"""Largest tick payload [bytes] (a row is about 50 bytes; the receivers' limit)."""
+
+VehicleIndices = Annotated[
+    tuple[Annotated[int, msgspec.Meta(ge=0, le=MAX_INDEX)], ...],
+    msgspec.Meta(max_length=MAX_WAVE_ROWS),
+]
+SegmentIndices = Annotated[
+    tuple[Annotated[int, msgspec.Meta(ge=0, le=MAX_INDEX)], ...],
+    msgspec.Meta(max_length=MAX_WAVE_ROWS),
+]
+Positions = Annotated[tuple[PositionM, ...], msgspec.Meta(max_length=MAX_WAVE_ROWS)]
+Speeds = Annotated[tuple[SpeedMps, ...], msgspec.Meta(max_length=MAX_WAVE_ROWS)]
+RouteIndices = Annotated[
+    tuple[Annotated[int, msgspec.Meta(ge=-1, le=MAX_INDEX)], ...],
+    msgspec.Meta(min_length=1, max_length=MAX_SLOT_HOPS),
+]
+RowSlots = Annotated[tuple[Slot | None, ...], msgspec.Meta(max_length=MAX_WAVE_ROWS)]
+Granted = Annotated[tuple[tuple[Id, GrantId], ...], msgspec.Meta(max_length=MAX_WAVE_ROWS)]
+
+
+class WaveTickMsg(MessageHeader, frozen=True, kw_only=True):
+    """One lockstep step of the plant for the wave-slot manager (plant -> manager), key
+    ``kv2x/<net>/wave_tick/<manager>/<plant>``, sent once the agents' commands of ``step`` are
+    in: the vehicles that left since the last tick (``gone``, forgotten first), every observed
+    vehicle in the plant's order (parallel tuples: plant index, segment index, position [m],
+    speed [m/s]; ``entered``: the indices that entered a segment at this step) and the mean
+    phase of the step's commands at ``t_next_s`` (None: no command carried one). The manager
+    moves the entered vehicles on, answers the step's re-grant requests in the rows' order,
+    publishes the grants, observes ``psi_rad`` and acknowledges (:class:`WaveAckMsg`)."""
+
+    manager_id: Id
+    plant_id: Id
+    step: StepIndex
+    t_s: TimeS
+    t_next_s: TimeS
+    gone: VehicleIndices = ()
+    ids: VehicleIndices = ()
+    seg: SegmentIndices = ()
+    s_m: Positions = ()
+    v_mps: Speeds = ()
+    entered: VehicleIndices = ()
+    psi_rad: ClockPsiRad | None = None
+
+    def _consistent(self) -> None:
+        n = len(self.ids)
+        for name in ("seg", "s_m", "v_mps"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"{name} has {len(getattr(self, name))} items, ids {n}: one "
+                                 "per observed vehicle")
+        if self.t_next_s < self.t_s:
+            raise ValueError(f"t_next_s={self.t_next_s}: must be >= t_s={self.t_s}")
+        if not set(self.entered) <= set(self.ids):
+            raise ValueError(f"entered={list(self.entered)[:8]}: every one must be in ids")
+
+
+class WaveAdmitMsg(MessageHeader, frozen=True, kw_only=True):
+    """The plant's entry gate asks for the head of an entry queue (plant -> manager), key
+    ``kv2x/<net>/wave_admit/<manager>/<plant>``: may vehicle ``vehicle`` (plant index) of
+    ``route`` (segment indices) and ``route_moves`` (the movement into each; -1 on the entry
+    segment) enter now, at ``t_s``? The head has passed the plant's entry clearance; the
+    answer (:class:`WaveAckMsg` ``admitted``) holds its slots if true."""
+
+    manager_id: Id
+    plant_id: Id
+    step: StepIndex
+    t_s: TimeS
+    vehicle: Annotated[int, msgspec.Meta(ge=0, le=MAX_INDEX)]
+    route: RouteIndices
+    route_moves: RouteIndices
+
+    def _consistent(self) -> None:
+        if len(self.route) != len(self.route_moves):
+            raise ValueError(f"route has {len(self.route)} items, route_moves "
+                             f"{len(self.route_moves)}: one movement per segment")
+        if self.route[0] < 0:
+            raise ValueError(f"route[0]={self.route[0]}: the entry segment must be >= 0")
+
+
+class WaveAckMsg(MessageHeader, frozen=True, kw_only=True):
+    """The manager's answer to one :class:`WaveTickMsg` or :class:`WaveAdmitMsg` (manager ->
+    plant), key ``kv2x/<net>/wave_ack/<manager>/<plant>``; ``reply_seq`` is the ``seq`` of
+    the message answered (``admit`` true: a :class:`WaveAdmitMsg`), sent after every grant of
+    the step. A tick's answer names the grants it sent (``granted``: vehicle id, grant id),
+    the slot each row's vehicle holds on its segment (``slots``, one per tick row; None: none)
+    and the manager's clock after the step (``clock_t_s``, ``clock_psi_rad``; None before it
+    started); an admission's says ``admitted``."""
+
+    manager_id: Id
+    plant_id: Id
+    step: StepIndex
+    reply_seq: Int64
+    admit: bool = False
+    admitted: bool = False
+    granted: Granted = ()
+    slots: RowSlots = ()
+    clock_t_s: ClockS | None = None
+    clock_psi_rad: ClockPsiRad | None = None
+
+    def _consistent(self) -> None:
+        if (self.clock_t_s is None) != (self.clock_psi_rad is None):
+            raise ValueError(f"clock_t_s={self.clock_t_s}, clock_psi_rad="
+                             f"{self.clock_psi_rad}: give both or none")
+        if self.admit and (self.granted or self.slots):
+            raise ValueError("an admission's answer carries no grants or slots")

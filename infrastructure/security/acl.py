@@ -19,26 +19,28 @@ vehicle-<v>    ``P/phase/*/<v>``, ``P/cmd/<v>``,     ``P/state/<v>``, ``P/phase/
                                                      ``P/slot_deny/*/<v>``,
                                                      ``P/slot_revoke/*/<v>``
 plant          ``P/state/*``, ``P/misbehaviour/*``,  ``P/cmd/*``, ``P/phase/**``,
-               ``P/proxy/*``, ``P/slot_grant/plant/*``  ``P/slot_request/plant/*``
+               ``P/proxy/*``, ``P/wave_tick/*/plant``,  ``P/wave_ack/*/plant``
+               ``P/wave_admit/*/plant``
 spat           ``P/spat/*``, ``P/etsi/*/*`` (and     ``P/phase/**``, ``P/aggregate/**``,
                replies to queries on ``P/spat/**``,  ``P/slot_grant/plant/*``,
                ``P/etsi/**``)                        ``P/slot_revoke/plant/*``
 rsu            ``P/aggregate/*``,                    ``P/phase/**``, ``P/spat/**``,
                ``P/slot_grant/*/*``,                 ``P/state/*``, ``P/misbehaviour/*``,
                ``P/slot_deny/*/*``,                  ``P/slot_request/*/*``,
-               ``P/slot_revoke/*/*`` (and the        ``P/slot_confirm/*/*``,
-               ``P/design`` queryable)               ``P/slot_release/*/*``
+               ``P/slot_revoke/*/*``,                ``P/slot_confirm/*/*``,
+               ``P/wave_ack/*/*`` (and the           ``P/slot_release/*/*``,
+               ``P/design`` queryable)               ``P/wave_tick/*/*``, ``P/wave_admit/*/*``
 =============  ===========================================================================
 
 Slot keys are ``P/<kind>/<manager>/<vehicle>`` (:func:`agent.wire.slot_key`). A vehicle may
 send requests, confirms and releases only under its own vehicle id and hears only the answers
 (grants, denials, revocations) addressed to it; no vehicle may put an answer. The plant node
-(the half-wave scheduler of ``kuramoto-slots``, :mod:`simulator_bridge.plant_process.wave_grants`)
-sends only grants, only under its own name as the manager id (``plant``:
-``PlantConfig.plant_id`` must be the identity's name under the ACL), and hears only the
-requests to it (it neither denies nor revokes, nor takes confirms or releases: its grants are
-sent confirmed and dropped when the vehicle leaves). The roadside slot managers
-(``kv2x slots``, :mod:`infrastructure.slots.manager_node`) run as ``rsu``, the one roadside
+grants nothing: under ``kuramoto-slots`` it asks the roadside wave-slot manager in lockstep
+(:mod:`simulator_bridge.plant_process.wave_link`; keys ``P/wave_<tick|admit|ack>/<manager>/
+<plant>``), only under its own name as the plant id (``PlantConfig.plant_id`` must be the
+identity's name under the ACL), and hears only the answers to it. The roadside slot managers
+(``kv2x slots``, :mod:`infrastructure.slots.manager_node`, and the wave-slot manager,
+:mod:`infrastructure.slots.wave_node`) run as ``rsu``, the one roadside
 identity, which holds no per-manager name: it may answer under any manager id (and declare the
 managers' tokens ``P/alive/slots/*``).
 
@@ -130,11 +132,12 @@ def _own_rules(ident: Identity, p: str, plants: Sequence[str] = ()) -> list[dict
     elif ident.role is Role.PLANT:
         # the plant hosts the roadside misbehaviour detector and publishes the proxies of
         # vehicles without their agent (only it perceives them): only it may put either;
-        # it hosts kuramoto-slots' scheduler: answers under its own name as the manager id
-        # (grants out, requests in: nothing else of the slot family)
+        # kuramoto-slots: it asks the roadside wave-slot manager in lockstep under its own
+        # name as the plant id (ticks and admissions out, answers in); the grants are the
+        # manager's (rsu), not the plant's
         puts = [f"{p}/state/*", f"{p}/misbehaviour/*", f"{p}/proxy/*",
-                *_slot_keys(p, (KeyKind.SLOT_GRANT,), n, "*")]
-        subs = [f"{p}/cmd/*", f"{p}/phase/**", *_slot_keys(p, (KeyKind.SLOT_REQUEST,), n, "*")]
+                *_slot_keys(p, (KeyKind.WAVE_TICK, KeyKind.WAVE_ADMIT), "*", n)]
+        subs = [f"{p}/cmd/*", f"{p}/phase/**", *_slot_keys(p, (KeyKind.WAVE_ACK,), "*", n)]
         # the plant serves the run's design (scenario + hash) that every process checks
         rules += _serves(n, f"{p}/design")
     elif ident.role is Role.SPAT:
@@ -146,11 +149,14 @@ def _own_rules(ident: Identity, p: str, plants: Sequence[str] = ()) -> list[dict
         rules += _serves(n, f"{p}/spat/**") + _serves(f"{n}-etsi", f"{p}/etsi/**")
     else:  # RSU
         # the aggregator; the roadside slot managers (kv2x slots), under any manager id
-        puts = [f"{p}/aggregate/*", *_slot_keys(p, SLOT_TO_AGENT, "*", "*")]
+        # and the wave-slot manager of kuramoto-slots (answers the plant's lockstep questions)
+        puts = [f"{p}/aggregate/*", *_slot_keys(p, SLOT_TO_AGENT, "*", "*"),
+                *_slot_keys(p, (KeyKind.WAVE_ACK,), "*", "*")]
         # the aggregator reads the plant's states for the step's active vehicles (and a slot
         # manager on the simulation clock the states' times)
         subs = [f"{p}/phase/**", f"{p}/spat/**", f"{p}/state/*", f"{p}/misbehaviour/*",
-                *_slot_keys(p, SLOT_TO_MANAGER, "*", "*")]
+                *_slot_keys(p, SLOT_TO_MANAGER, "*", "*"),
+                *_slot_keys(p, (KeyKind.WAVE_TICK, KeyKind.WAVE_ADMIT), "*", "*")]
         rules += _serves(n, f"{p}/design")
         rules.append(_rule(f"{n}:slots-token", ["liveliness_token"], ["ingress"],
                            [f"{p}/alive/{SLOT_MANAGER_ALIVE_ROLE}/*"]))

@@ -33,11 +33,14 @@ state publisher has a subscriber, then per step ``k``:
    beyond the step period, a late step is counted as an ``overrun``,
 3. runs the :class:`~simulator_bridge.evaluation.safety.SafetyMonitor` and advances the plant.
 
-``--controller kuramoto-slots``: the plant runs on the half-wave clock and hosts the half-wave
-slot scheduler (:mod:`simulator_bridge.plant_process.wave_grants`): it gates the entries, and in
-step 2, once the commands are in, it moves the vehicles that entered a segment to their next hop,
-answers the re-grant requests and publishes the new grants (``slot_grant/<plant>/<vehicle>``)
-before the next states, which name the newest grant (``StateMsg.grant_id``).
+``--controller kuramoto-slots``: the plant runs on the half-wave clock; the half-wave slot
+scheduler runs in the roadside wave-slot manager (``python -m infrastructure.slots.wave_node``,
+manager id = ``--plant-id``), which the plant waits for at startup and asks, in lockstep
+(:mod:`simulator_bridge.plant_process.wave_link`): its entry gate asks for each head of an entry
+queue, and in step 2, once the commands are in, a tick lets the manager move the vehicles that
+entered a segment to their next hop, answer the re-grant requests and publish the new grants
+(``slot_grant/<manager>/<vehicle>``) before the plant's next states, which name the newest grant
+(``StateMsg.grant_id``). An unanswered question is counted and refused (safety first).
 
 At the end it writes the same metrics as :func:`simulator_bridge.runs.simulate.summarize` plus the
 lockstep counters to ``--summary``.
@@ -86,7 +89,7 @@ from simulator_bridge.plant_process.settings import (
     options,
     vehicle_fallback,
 )
-from simulator_bridge.plant_process.wave_grants import WaveGrantDesk
+from simulator_bridge.plant_process.wave_link import WaveLink
 from simulator_bridge.runs.kuramoto_episode import counting_stops
 from simulator_bridge.runs.result import RunResult
 from simulator_bridge.runs.simulate import episode_result, summarize
@@ -107,7 +110,7 @@ class _Lockstep:
         self, opts: PlantConfig, stop: threading.Event, node: Any, pubs: dict[str, Any],
         scenario: Scenario, plant: GridPlant, vids: list[str], orphan: OrphanPolicy,
         proxy_pubs: dict[str, Any] | None = None, clock_design: Design | None = None,
-        grants: WaveGrantDesk | None = None,
+        link: WaveLink | None = None,
     ) -> None:
         # the design the controllers run on (kuramoto-slots: the half-wave clock)
         dsg = design(scenario) if clock_design is None else clock_design
@@ -119,12 +122,8 @@ class _Lockstep:
         )
         self.reservation: SlotReservation | None = None
         """The route slot reservation whose mean phase :meth:`control` keeps up to date."""
-        self.grants = grants
-        """``kuramoto-slots``: the slot scheduler's wire side (grants out, re-grants in)."""
-        self.grant_pubs: dict[str, Any] = {}
-        self.request_box: Any = None
-        if grants is not None:
-            self._open_grant_links(opts, node, vids)
+        self.link = link
+        """``kuramoto-slots``: the questions to the roadside wave-slot manager."""
         self.agents = node.presence(wire.alive_subscription(opts.network, "agent"))
         self.spats = node.presence(wire.alive_subscription(opts.network, "spat"))
         # keep_all: every payload reaches the receive filter (a forged one cannot replace a
@@ -148,7 +147,7 @@ class _Lockstep:
             # kuramoto-slots: a granted vehicle's honest claim is its granted crest
             self.monitor = RoadsideMonitor(
                 dsg, vids, misbehaviour_params(opts, scenario), dt, opts.plant_id,
-                expected_phase=None if grants is None else grants.wave.phase,
+                expected_phase=None if link is None else link.expected_phase,
             )
             self.mb_pubs = {
                 v: node.publisher(wire.misbehaviour_key(opts.network, v),
@@ -157,8 +156,8 @@ class _Lockstep:
             }
         self.paths: dict[str, int] = {p.value: 0 for p in wire.TrackerPath}
         self.outbox = StateOutbox(net, vids, opts.plant_id, veh.length_m)
-        if grants is not None:
-            self.outbox.grant_ids = grants.last_grant
+        if link is not None:
+            self.outbox.grant_ids = link.last_grant
         self.proxy_pubs = proxy_pubs
         """Proxy publisher per vehicle (None: ``proxies`` off, orphans are not announced)."""
         self.proxy_out = ProxyOutbox(net, vids, opts.plant_id)
@@ -175,31 +174,16 @@ class _Lockstep:
         self.step_wall_ms: list[float] = []
         self._t_step0 = 0.0
 
-    def _open_grant_links(self, opts: PlantConfig, node: Any, vids: list[str]) -> None:
-        """The re-grant requests' inbox and one grant publisher per vehicle (the states'
-        lane: a grant sent in step ``k`` is in before the state of ``k + 1``)."""
-        import zenoh
-
-        self.request_box = node.inbox(wire.slot_manager_subscription(
-            opts.network, wire.KeyKind.SLOT_REQUEST, opts.plant_id), keep_all=True)
-        self.grant_pubs = {
-            v: node.publisher(
-                wire.slot_key(opts.network, wire.KeyKind.SLOT_GRANT, opts.plant_id, v),
-                congestion_control=zenoh.CongestionControl.BLOCK,
-                priority=zenoh.Priority.REAL_TIME, express=True,
-            )
-            for v in vids
-        }
-
-    def _serve_grants(self, obs: Observation, now_ns: int) -> None:
-        """``kuramoto-slots``: segment entries and the step's re-grant requests through the
-        scheduler, the new grants out (:meth:`WaveGrantDesk.step`), before the mean phase of
-        the next step is observed."""
-        assert self.grants is not None and self.request_box is not None
-        items = [(i.key_expr, i.payload) for i in self.request_box.drain()]
-        requests = self.grants.requests(items, now_ns)
-        for vid, msg in self.grants.step(obs, requests):
-            self.grant_pubs[vid].publish(msg)
+    def _tick_manager(
+        self, obs: Observation, step: int, got: dict[str, wire.CmdMsg], need: dict[str, int]
+    ) -> None:
+        """``kuramoto-slots``: the step's tick to the wave-slot manager with the mean phase
+        after this step's update, in the plant's order (as in-process), before that mean phase
+        of the next step is observed (:meth:`WaveLink.tick`)."""
+        assert self.link is not None
+        ph = [x for x in (got[v].phase_next_rad for v in need if v in got) if x is not None]
+        psi = float(order_parameter(np.asarray(ph))[1]) if ph else None
+        self.link.tick(obs, step, obs.t_s + self.plant.dt_s, psi)
 
     def wait_for_peers(self) -> None:
         """Wait for every agent (and with ``wait_spat`` a SPaT broadcaster) and for a
@@ -218,6 +202,8 @@ class _Lockstep:
         for v, pub in self.pubs.items():
             if not pub.wait_matching(max(0.1, deadline0 - time.monotonic())):
                 raise TimeoutError(f"no subscriber on {pub.key_expr!r} (agent {v})")
+        if self.link is not None:
+            self.link.wait_ready(max(0.1, deadline0 - time.monotonic()))
         self.clock.start()
 
     def _pause_for_router(self, step: int) -> None:
@@ -289,9 +275,9 @@ class _Lockstep:
         for v, msg in got.items():
             self.last_jerk[need[v]] = msg.jerk_mps3
             self.paths[msg.tracker.value] += 1
-        if self.grants is not None:
-            self._serve_grants(obs, now_ns)
-        if self.reservation is not None:
+        if self.link is not None:
+            self._tick_manager(obs, step, got, need)
+        elif self.reservation is not None:
             # the mean phase after this step's update, in the plant's order (as in-process)
             nxt = [got[v].phase_next_rad for v in need if v in got]
             ph = [x for x in nxt if x is not None]
@@ -388,13 +374,14 @@ def run_plant(
         pubs, proxy_pubs = _state_publishers(node, opts, run.vids)
         design_q = serve_design(node.session, opts.network, design_msg(  # noqa: F841 (kept)
             run.base, vehicles=opts.vehicles, drain_s=opts.drain_s, sender_id=opts.plant_id))
+        link = _wave_link(opts, node, run)
         ls = _Lockstep(opts, stop, node, pubs, run.scenario, run.plant, run.vids, run.orphan,
-                       proxy_pubs, run.clock_design, run.grants)
+                       proxy_pubs, run.clock_design, link)
         ls.reservation = run.reservation
         node.token(wire.alive_key(opts.network, "plant", opts.plant_id))
         ls.wait_for_peers()
         ep = run.episode
-        forget = None if run.grants is None else run.grants.forget_one
+        forget = None if link is None else link.forget_one
         stops = plant_stops(run)
         control = counting_stops(ls.control, stops, lambda ids: run.plant.hop[ids])
         ep.run(control, before_step=ls.before_step, after_step=ls.after_step, stop=stop,
@@ -416,6 +403,17 @@ def run_plant(
     out.update(_lockstep_summary(opts, run, ls, res))
     out["lockstep"] = ls.report(ep.step, loop_s, cmd_inbox)
     return out
+
+
+def _wave_link(opts: PlantConfig, node: Any, run: PlantRun) -> WaveLink | None:
+    """``kuramoto-slots``: the link to the wave-slot manager (its id: ``plant_id``), the
+    plant's entry gate through it; its answers are waited for at most ``deadline_ms``."""
+    if opts.controller != "kuramoto-slots":
+        return None
+    link = WaveLink(node, opts.network, opts.plant_id, opts.plant_id, run.vids,
+                    run.clock_design.omega_rad_s, opts.deadline_ms / 1000.0)
+    link.attach(run.plant, run.demand)
+    return link
 
 
 def _state_publishers(
@@ -455,8 +453,8 @@ def _lockstep_summary(
     if ls.monitor is not None:
         out["misbehaviour"] = ls.monitor.report()
     out["proxy"] = {"enabled": opts.proxies, **ls.proxy_out.report()}
-    if run.grants is not None:
-        out["slot_reservation"] = run.grants.report()
+    if ls.link is not None:  # the scheduler's counters are the manager's (its report)
+        out["slot_reservation"] = {"link": ls.link.report()}
     elif run.reservation is not None:
         out["slot_reservation"] = run.reservation.report()
     # every 10th step: [t_s, r] over the step's phases (the barrier's); NaN rows: steps whose

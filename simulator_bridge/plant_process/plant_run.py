@@ -8,7 +8,6 @@ import logging
 import math
 from dataclasses import dataclass
 
-from agent.controller.factory import tracker_params
 from agent.design.network_design import Design, design
 from agent.runtime.process_config import PlantConfig
 from agent.safety.slot_reservation import SlotReservation
@@ -21,8 +20,7 @@ from simulator_bridge.plant.demand import Demand, generate_demand
 from simulator_bridge.plant.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.plant.grid import GridPlant
 from simulator_bridge.plant_process.lockstep import OrphanPolicy
-from simulator_bridge.plant_process.wave_grants import WaveGrantDesk
-from simulator_bridge.runs.kuramoto_episode import wave_slot_design, wave_slot_reservation
+from simulator_bridge.runs.kuramoto_episode import wave_slot_design
 from simulator_bridge.runs.result import RunResult
 from simulator_bridge.runs.simulate import attach_slot_reservation, grid_plant, safety_monitor
 
@@ -77,8 +75,8 @@ class PlantRun:
     design: Design
     plant: GridPlant
     reservation: SlotReservation | None
-    """The route slot reservation gating the entries (``supervisor.slot_reservation``), or the
-    half-wave slot scheduler of ``kuramoto-slots`` (``grants.wave``)."""
+    """The route slot reservation gating the entries (``supervisor.slot_reservation``; None
+    for ``kuramoto-slots``: its scheduler runs in the roadside wave-slot manager)."""
     vids: list[str]
     """The vehicle ids ``"0"..."N-1"``, one agent each."""
     orphan: OrphanPolicy
@@ -86,8 +84,6 @@ class PlantRun:
     clock_design: Design
     """The design the controllers run on: ``design``, or its half-wave clock
     (:func:`~simulator_bridge.runs.kuramoto_episode.wave_slot_design`) for ``kuramoto-slots``."""
-    grants: WaveGrantDesk | None = None
-    """``kuramoto-slots``: the scheduler's wire side (:mod:`.wave_grants`)."""
 
 
 def plant_run(
@@ -112,19 +108,11 @@ def plant_run(
     # kuramoto-slots runs on the half-wave clock, its plant's entry gates too (as in-process)
     clock = wave_slot_design(capped, dsg) if slots else dsg
     plant = grid_plant(capped, clock, dem)
-    # the route slot reservation (supervisor.slot_reservation) or kuramoto-slots' scheduler
-    # gates the entries as in-process; it follows the mean phase from the agents' commands
-    # (CmdMsg.phase_next_rad)
-    grants: WaveGrantDesk | None = None
-    reservation: SlotReservation | None
-    if slots:
-        grants = WaveGrantDesk(wave_slot_reservation(capped, clock), dem,
-                               [str(i) for i in range(dem.n)], opts.plant_id,
-                               tracker_params(capped))
-        grants.attach(plant)
-        reservation = grants.wave
-    else:
-        reservation = attach_slot_reservation(plant, capped, dsg, dem)
+    # the route slot reservation (supervisor.slot_reservation) gates the entries as
+    # in-process; it follows the mean phase from the agents' commands (CmdMsg.phase_next_rad).
+    # kuramoto-slots: the roadside wave-slot manager's scheduler gates them (the node's
+    # WaveLink, simulator_bridge.plant_process.wave_link)
+    reservation = None if slots else attach_slot_reservation(plant, capped, dsg, dem)
     pol = OrphanPolicy(
         tow_after_s=opts.orphan_tow_after_s, cruise=opts.orphan_driver == "cruise"
     ) if orphan is None else orphan
@@ -141,7 +129,7 @@ def plant_run(
         queue_lengths=lambda: sum(plant.queue_lengths().values()),
     )
     return PlantRun(base, capped, dem, dsg, plant, reservation, [str(i) for i in range(dem.n)],
-                    pol, ep, clock, grants)
+                    pol, ep, clock)
 
 
 def plant_stops(run: PlantRun) -> StopAndHopAccumulator:
