@@ -54,8 +54,8 @@ def child_configs(
 ) -> dict[str, ProcessConfig | RouterConfig]:
     """The config model of every child of a run, by child name (the routers (:func:`router_names`),
     ``spat``, ``aggregator``, ``wave-slots``, ``agent-<i>``, ``plant``, in start order): the
-    child's settings of ``cfg`` plus what ``kv2x up`` wires (endpoints, network, scenario, ids, report paths,
-    ``identity(name)``: the zenoh config of a client identity with ``--secure``).
+    child's settings of ``cfg`` plus what ``kv2x up`` wires (endpoints, network, scenario, ids,
+    report paths, ``identity(name)``: the zenoh config of a client identity with ``--secure``).
 
     ``endpoint``: the router endpoint, or one per router of a mesh (``--routers N``): router
     ``k`` listens on the ``k``-th and connects to every other one; each client gets every
