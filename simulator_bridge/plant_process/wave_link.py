@@ -42,12 +42,84 @@ from agent.wire.slot_msgs import MAX_WAVE_LINK_BYTES, WaveAckMsg, WaveAdmitMsg, 
 from simulator_bridge.plant.demand import Demand
 from simulator_bridge.plant.grid import GridPlant, Observation
 
-__all__ = ["WAVE_MANAGER_ROLE", "WaveLink"]
+__all__ = ["WAVE_MANAGER_ROLE", "GrantMirror", "WaveLink", "admit_message", "tick_message"]
 
 LOG = logging.getLogger("kv2x.plant")
 
 WAVE_MANAGER_ROLE = "slots"
 """Liveliness role of the wave-slot manager (``alive/slots/<manager>``)."""
+
+
+def admit_message(
+    header: dict[str, Any], step: int, vid: int, route: np.ndarray, moves: np.ndarray,
+    t_s: float,
+) -> WaveAdmitMsg:
+    """The entry gate's question for head ``vid`` of ``route`` (padded with -1) at ``t_s``;
+    ``header``: the sender, epoch, seq, stamp and the two ids."""
+    keep = route >= 0
+    return WaveAdmitMsg(
+        **header, step=step, t_s=t_s, vehicle=int(vid),
+        route=tuple(int(x) for x in route[keep].tolist()),
+        route_moves=tuple(int(x) for x in moves[keep].tolist()),
+    )
+
+
+def tick_message(
+    header: dict[str, Any], obs: Observation, step: int, t_next_s: float,
+    psi_rad: float | None, gone: list[int],
+) -> WaveTickMsg:
+    """Step ``step``'s tick: the vehicles ``gone`` since the last one, the rows of ``obs``
+    (their floats as they are: JSON keeps them exactly) and the mean phase ``psi_rad`` of the
+    step's commands at ``t_next_s``."""
+    return WaveTickMsg(
+        **header, step=step, t_s=obs.t_s, t_next_s=t_next_s, gone=tuple(gone),
+        ids=tuple(obs.ids.tolist()), seg=tuple(obs.seg.tolist()), s_m=tuple(obs.s_m.tolist()),
+        v_mps=tuple(obs.v_mps.tolist()), entered=tuple(obs.ids[obs.entered].tolist()),
+        psi_rad=psi_rad,
+    )
+
+
+class GrantMirror:
+    """What the plant keeps of the manager's answers to its ticks (pure): the newest grant id
+    per vehicle (its states name it), the slot each vehicle holds on its segment and the
+    manager's clock; ``omega_rad_s``: the half-wave clock's natural frequency."""
+
+    def __init__(self, vids: list[str], omega_rad_s: float) -> None:
+        self.index = {v: i for i, v in enumerate(vids)}
+        self.omega_rad_s = omega_rad_s
+        self.last_grant: dict[int, int] = {}
+        """Vehicle -> the id of the newest grant the manager sent it."""
+        self._slots: dict[int, tuple[int, int | None]] = {}
+        self._clock: tuple[float, float] | None = None
+
+    def clear_slots(self) -> None:
+        """A new step: the slots of the last answer no longer hold."""
+        self._slots = {}
+
+    def take(self, ack: WaveAckMsg, ids: list[int], seg: list[int]) -> int:
+        """Keep a tick's answer (``ids``, ``seg``: the tick's rows); the grants it names."""
+        named = 0
+        for vid, gid in ack.granted:
+            if vid in self.index:
+                self.last_grant[self.index[vid]] = gid
+                named += 1
+        if len(ack.slots) == len(ids):
+            self._slots = {int(v): (int(s), k) for v, s, k in zip(ids, seg, ack.slots,
+                                                                   strict=True)}
+        if ack.clock_t_s is not None and ack.clock_psi_rad is not None:
+            self._clock = (ack.clock_t_s, ack.clock_psi_rad)
+        return named
+
+    def expected_phase(self, vid: int, segment: int, t_s: float) -> float | None:
+        """The unwrapped phase the vehicle's grant gives it on ``segment`` at ``t_s``
+        (``Psi(t) - 2 pi slot``, with the manager's clock of the last answer, as
+        :meth:`~agent.safety.wave_slot_reservation.WaveSlotReservation.phase`; None: no grant
+        there, or not known from the last answer)."""
+        held = self._slots.get(int(vid))
+        if held is None or held[0] != segment or held[1] is None or self._clock is None:
+            return None
+        t_psi, psi = self._clock
+        return psi + self.omega_rad_s * (t_s - t_psi) - TWO_PI * held[1]
 
 
 class WaveLink:
@@ -75,18 +147,19 @@ class WaveLink:
         self.ack_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=10**18,
                                              max_bytes=MAX_WAVE_LINK_BYTES)
         self.presence = node.presence(wire.alive_subscription(network, WAVE_MANAGER_ROLE))
-        self.last_grant: dict[int, int] = {}
+        self.mirror = GrantMirror(vids, omega_rad_s)
+        self.last_grant = self.mirror.last_grant
         """Vehicle -> the id of the newest grant the manager sent it (its states name it)."""
         self._gone: list[int] = []
-        self._slots: dict[int, tuple[int, int | None]] = {}
-        self._clock: tuple[float, float] | None = None
+        self.first_unanswered_step: int | None = None
         self.step = 0
         self.lost = False
+        self.lost_step: int | None = None
         self._unanswered_in_row = 0
         self.counters: dict[str, int] = {
             "ticks": 0, "admits": 0, "admitted": 0, "acks": 0, "ack_timeouts": 0,
             "admit_timeouts": 0, "stale_acks": 0, "steps_without_manager": 0,
-            "admits_refused_manager_lost": 0, "grants_named": 0,
+            "admits_refused_manager_lost": 0, "grants_named": 0, "unsendable": 0,
         }
         self.ack_wait_s = 0.0
 
@@ -121,7 +194,7 @@ class WaveLink:
         return self.lost
 
     def _lose(self, why: str) -> None:
-        self.lost = True
+        self.lost, self.lost_step = True, self.step
         LOG.error("plant: wave-slot manager %r lost at step %d (%s): no vehicle is admitted "
                   "from now on, the agents hold without grants", self.manager_id, self.step, why)
 
@@ -147,6 +220,8 @@ class WaveLink:
         if answer is None:
             self.counters["admit_timeouts" if admit else "ack_timeouts"] += 1
             self._unanswered_in_row += 1
+            if self.first_unanswered_step is None:
+                self.first_unanswered_step = msg.step
             LOG.warning("plant: wave-slot manager %r did not answer %s of step %d within "
                         "%.3f s", self.manager_id, "admission" if admit else "tick", msg.step,
                         self.timeout_s)
@@ -170,12 +245,13 @@ class WaveLink:
         if self._check_lost():
             self.counters["admits_refused_manager_lost"] += 1
             return False
-        keep = route >= 0
-        msg = WaveAdmitMsg(
-            **self._header("admit", t_s), step=self.step + 1, t_s=t_s, vehicle=int(vid),
-            route=tuple(int(x) for x in route[keep].tolist()),
-            route_moves=tuple(int(x) for x in moves[keep].tolist()),
-        )
+        try:
+            msg = admit_message(self._header("admit", t_s), self.step + 1, vid, route, moves,
+                                t_s)
+        except ValueError as exc:  # wire.InvalidMessageError too: the head waits outside
+            self.counters["unsendable"] += 1
+            LOG.warning("plant: admission of vehicle %d not sendable (%s); it waits", vid, exc)
+            return False
         self.counters["admits"] += 1
         ack = self._ask(self.admit_pub, msg)
         ok = ack is not None and ack.admitted
@@ -186,41 +262,29 @@ class WaveLink:
         """Step ``step``'s tick (module docstring); the answer's grant ids, slots and clock
         are kept for the states and the misbehaviour check."""
         self.step = step
-        self._slots = {}
+        self.mirror.clear_slots()
         if self._check_lost():
             self.counters["steps_without_manager"] += 1
             return
         gone, self._gone = self._gone, []
-        msg = WaveTickMsg(
-            **self._header("tick", obs.t_s), step=step, t_s=obs.t_s, t_next_s=t_next_s,
-            gone=tuple(gone), ids=tuple(obs.ids.tolist()), seg=tuple(obs.seg.tolist()),
-            s_m=tuple(obs.s_m.tolist()), v_mps=tuple(obs.v_mps.tolist()),
-            entered=tuple(obs.ids[obs.entered].tolist()), psi_rad=psi_rad,
-        )
+        try:
+            msg = tick_message(self._header("tick", obs.t_s), obs, step, t_next_s, psi_rad,
+                               gone)
+        except ValueError as exc:  # wire.InvalidMessageError too: no grants this step
+            self.counters["unsendable"] += 1
+            self._gone = gone + self._gone  # forgotten with the next tick
+            LOG.warning("plant: tick of step %d not sendable (%s); no grants", step, exc)
+            return
         self.counters["ticks"] += 1
         ack = self._ask(self.tick_pub, msg)
         if ack is None:
             return
-        index = {v: i for i, v in enumerate(self.vids)}
-        for vid, gid in ack.granted:
-            if vid in index:
-                self.last_grant[index[vid]] = gid
-                self.counters["grants_named"] += 1
-        if len(ack.slots) == obs.ids.size:
-            self._slots = {int(v): (int(s), k) for v, s, k in zip(
-                obs.ids.tolist(), obs.seg.tolist(), ack.slots, strict=True)}
-        if ack.clock_t_s is not None and ack.clock_psi_rad is not None:
-            self._clock = (ack.clock_t_s, ack.clock_psi_rad)
+        self.counters["grants_named"] += self.mirror.take(ack, obs.ids.tolist(),
+                                                          obs.seg.tolist())
 
     def expected_phase(self, vid: int, segment: int, t_s: float) -> float | None:
-        """The unwrapped phase the vehicle's grant gives it on ``segment`` at ``t_s``
-        (``Psi(t) - 2 pi slot``, with the manager's clock of the last answer; None: no grant
-        there, or not known from the last answer)."""
-        held = self._slots.get(int(vid))
-        if held is None or held[0] != segment or held[1] is None or self._clock is None:
-            return None
-        t_psi, psi = self._clock
-        return psi + self.omega_rad_s * (t_s - t_psi) - TWO_PI * held[1]
+        """:meth:`GrantMirror.expected_phase` (the roadside misbehaviour check's)."""
+        return self.mirror.expected_phase(vid, segment, t_s)
 
     @property
     def grant_ids(self) -> Mapping[int, int]:
@@ -229,5 +293,7 @@ class WaveLink:
 
     def report(self) -> dict[str, Any]:
         """The plant's side of the link (the summary's ``slot_reservation.link``)."""
-        return {**self.counters, "lost": self.lost, "manager_id": self.manager_id,
+        return {**self.counters, "lost": self.lost, "lost_step": self.lost_step,
+                "first_unanswered_step": self.first_unanswered_step,
+                "manager_id": self.manager_id,
                 "timeout_s": self.timeout_s, "ack_wait_s": round(self.ack_wait_s, 3)}
