@@ -526,9 +526,12 @@ def test_acl_denial_log_parses_zenoh_trace_lines() -> None:
 
 def test_acl_slot_keys_least_privilege() -> None:
     """Slot keys (``P/<kind>/<manager>/<vehicle>``): a vehicle sends requests, confirms and
-    releases only as itself and hears only the answers to it; the plant alone sends grants, only
-    as manager ``plant``, and hears only the requests to it; the roadside (``rsu``, the slot
-    managers of ``kv2x slots``) answers under any manager id; spat nothing of the family."""
+    releases only as itself and hears only the answers to it; the roadside (``rsu``, the slot
+    managers of ``kv2x slots`` and the wave-slot manager of ``kuramoto-slots``) answers under
+    any manager id; the plant and spat send nothing of the family, and the plant hears none of
+    the requests. The plant's lockstep link to the wave-slot manager
+    (``P/wave_<tick|admit|ack>/<manager>/<plant>``): only the plant asks, only under its own
+    name, and hears only the answers to it; only the roadside answers."""
     from infrastructure.slots.manager_node import ALIVE_ROLE
 
     fleet = pki.make_fleet(3, NET)
@@ -539,9 +542,7 @@ def test_acl_slot_keys_least_privilege() -> None:
         for kind in wire.SLOT_TO_AGENT:  # grant, deny, revoke: the managers' answers
             for mgr in ("plant", "slots-1"):
                 ok = _allowed(conf, n, "put", "ingress", wire.slot_key(NET, kind, mgr, "1"))
-                want = role is pki.Role.RSU or (
-                    role is pki.Role.PLANT and mgr == "plant" and kind is k.SLOT_GRANT)
-                assert ok is want, (n, kind, mgr)
+                assert ok is (role is pki.Role.RSU), (n, kind, mgr)
         for kind in wire.SLOT_TO_MANAGER:  # request, confirm, release: the vehicles' asks
             for vid in ("0", "1"):
                 ok = _allowed(conf, n, "put", "ingress", wire.slot_key(NET, kind, "plant", vid))
@@ -557,14 +558,33 @@ def test_acl_slot_keys_least_privilege() -> None:
             assert not _allowed(conf, me, "put", "egress", wire.slot_key(NET, kind, "plant", "9"))
         assert not _allowed(conf, me, "declare_subscriber", "ingress",
                             wire.slot_manager_subscription(NET, k.SLOT_REQUEST, "plant"))
-    # the plant hears the requests to it, not those to another manager, and nothing else
+    # the plant hears no requests (the wave-slot manager, rsu, answers them)
     sub = wire.slot_manager_subscription
-    assert _allowed(conf, "plant", "declare_subscriber", "ingress",
-                    sub(NET, k.SLOT_REQUEST, "plant"))
-    assert _allowed(conf, "plant", "put", "egress",
-                    wire.slot_key(NET, k.SLOT_REQUEST, "plant", "2"))
     assert not _allowed(conf, "plant", "declare_subscriber", "ingress",
-                        sub(NET, k.SLOT_REQUEST, "slots-1"))
+                        sub(NET, k.SLOT_REQUEST, "plant"))
+    assert not _allowed(conf, "plant", "put", "egress",
+                        wire.slot_key(NET, k.SLOT_REQUEST, "plant", "2"))
+    assert _allowed(conf, "rsu", "put", "egress", wire.slot_key(NET, k.SLOT_REQUEST, "plant", "2"))
+    # the plant's lockstep link: it asks as itself, hears the answers to it; rsu answers
+    link = wire.wave_link_key
+    for ident in fleet.identities:
+        n, role = ident.name, ident.role
+        for plant_id in ("plant", "plant-2"):
+            for kind in (k.WAVE_TICK, k.WAVE_ADMIT):
+                ok = _allowed(conf, n, "put", "ingress", link(NET, kind, "plant", plant_id))
+                assert ok is (role is pki.Role.PLANT and plant_id == n), (n, kind, plant_id)
+            ok = _allowed(conf, n, "put", "ingress", link(NET, k.WAVE_ACK, "plant", plant_id))
+            assert ok is (role is pki.Role.RSU), (n, plant_id)
+    assert _allowed(conf, "plant", "declare_subscriber", "ingress",
+                    link(NET, k.WAVE_ACK, "plant", "plant"))
+    assert not _allowed(conf, "plant", "declare_subscriber", "ingress",
+                        link(NET, k.WAVE_ACK, "plant", "plant-2"))
+    for kind in (k.WAVE_TICK, k.WAVE_ADMIT):
+        assert _allowed(conf, "rsu", "declare_subscriber", "ingress", link(NET, kind, "m", "plant"))
+        assert not _allowed(conf, "vehicle-1", "declare_subscriber", "ingress",
+                            link(NET, kind, "m", "plant"))
+        assert not _allowed(conf, "plant", "declare_subscriber", "ingress",
+                            link(NET, kind, "m", "plant"))
     assert not _allowed(conf, "plant", "declare_subscriber", "ingress",
                         sub(NET, k.SLOT_CONFIRM, "plant"))
     for kind in wire.SLOT_TO_MANAGER:
@@ -579,11 +599,12 @@ def test_acl_slot_keys_least_privilege() -> None:
 def test_acl_denies_a_vehicle_forging_a_slot_grant_or_anothers_request(
     pki_dir: Path, tls_router: RouterProc
 ) -> None:
-    """Vehicle 1 (valid certificate) puts a grant to vehicle 0 under the plant's manager id and
-    a re-grant request as vehicle 2: the router drops both; the plant's own grant to vehicle 0
-    and vehicle 1's own request arrive (each sent after the denied put on the same link)."""
+    """Vehicle 1 (valid certificate) puts a grant to vehicle 0 under the manager id ``plant``
+    and a re-grant request as vehicle 2: the router drops both; the roadside wave-slot
+    manager's (``rsu``) own grant to vehicle 0 and vehicle 1's own request arrive (each sent
+    after the denied put on the same link)."""
     fleet = pki.load_fleet(pki_dir)
-    plant = _client(acl.client_config(fleet, "plant", pki_dir, connect=[tls_router.endpoint]))
+    plant = _client(acl.client_config(fleet, "rsu", pki_dir, connect=[tls_router.endpoint]))
     victim = _vehicle(pki_dir, tls_router, "0")
     intruder = _vehicle(pki_dir, tls_router, "1")
     k = wire.KeyKind
@@ -604,7 +625,7 @@ def test_acl_denies_a_vehicle_forging_a_slot_grant_or_anothers_request(
         p_grant.put(b"genuine grant")
         assert grants.wait_for(grant_0, TIMEOUT_S)
         assert requests.keys == [req_1]
-        assert grants.keys == [grant_0]  # the plant's only: the forged one (sent first) is gone
+        assert grants.keys == [grant_0]  # the manager's only: the forged one (sent first) is gone
         s1.undeclare()
         s2.undeclare()
     finally:
