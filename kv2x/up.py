@@ -1,5 +1,5 @@
-"""``kv2x up``: router, SPaT broadcaster, plant node and one agent process per vehicle, lockstep,
-on loopback.
+"""``kv2x up``: router, SPaT broadcaster, plant node and one agent process per vehicle (and the
+roadside wave-slot manager of ``kuramoto-slots``), lockstep, on loopback.
 
 The settings are one :class:`~kv2x.up_config.UpConfig` (``kv2x up --help``): its own fields
 and every child's fields that ``kv2x up`` does not wire, derived from the child's config model
@@ -14,11 +14,15 @@ caps the agents' barrier at half the step period and the aggregator's wait at a 
 so that a step's commands can make it within the period; misses are counted.
 
 ``--controller kuramoto-slots`` runs the plant and every agent on the half-wave clock of
-``kv2x simulate --controller kuramoto-slots``: the plant node hosts the half-wave slot scheduler
-(:mod:`simulator_bridge.plant_process.wave_grants`) at its entry gate and sends each vehicle
-its grants; the agents take their granted crests (:mod:`agent.onboard.crest_grants`). With
-``--secure`` the fleet's ACL lets each agent put only its own slot requests and the plant alone
-put grants, under its own name as the manager id (``--plant-id`` must stay ``plant``).
+``kv2x simulate --controller kuramoto-slots``: the half-wave slot scheduler runs in the roadside
+wave-slot manager (``python -m infrastructure.slots.wave_node``, role ``roadside``, started
+before the agents and stopped with the others; its report in ``DIR/wave-slots.json``, merged
+into ``summary["slot_reservation"]`` and ``summary["wave_slots"]``), which the plant asks in
+lockstep (:mod:`simulator_bridge.plant_process.wave_link`: admissions at its entry gate, a tick
+per step) and which sends each vehicle its grants; the agents take their granted crests
+(:mod:`agent.onboard.crest_grants`). The manager id is the plant id. With ``--secure`` it runs as
+``rsu`` and the fleet's ACL lets each agent put only its own slot requests, the roadside alone
+put grants and the plant ask only under its own name (``--plant-id`` must stay ``plant``).
 
 ``--topology aggregate`` also starts the roadside aggregator (``python -m
 infrastructure.roadside.aggregator``, role ``roadside``) before the agents and stops it with the
@@ -298,13 +302,13 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 def method_problem(cfg: UpConfig) -> str | None:
     """Why ``cfg``'s ``controller`` cannot run with its other settings (None: it can):
     with ``--secure`` the fleet's ACL (:mod:`infrastructure.security.acl`) lets the plant
-    identity answer ``kuramoto-slots``' slot requests only under its own name (``plant``) as
-    the manager id, so ``--plant-id`` must be that name."""
+    identity ask ``kuramoto-slots``' wave-slot manager only under its own name (``plant``) as
+    the plant id, so ``--plant-id`` must be that name."""
     plant_id = cfg.settings("plant")["plant_id"]
     if cfg.controller == "kuramoto-slots" and cfg.secure and plant_id != PLANT_IDENTITY:
         return (f"--controller kuramoto-slots with --secure: the fleet's ACL lets the plant "
-                f"send slot grants only under its identity's name {PLANT_IDENTITY!r} as the "
-                f"manager id, not --plant-id={plant_id!r}")
+                f"ask the wave-slot manager only under its identity's name "
+                f"{PLANT_IDENTITY!r} as the plant id, not --plant-id={plant_id!r}")
     return None
 
 
