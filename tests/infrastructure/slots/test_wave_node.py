@@ -5,7 +5,9 @@ session that also serves the plant's design. An admission and a tick are answere
 plant-hosted desk answered them (the grant reaches the agent before the answer reaches the
 plant); hostile, unknown-field and replayed questions are counted and the manager keeps serving;
 a manager that does not answer is timed out, counted and, after three, lost: nobody is
-admitted. Every wait is on an event with a timeout; everything started is stopped."""
+admitted. A re-grant request an agent sends before its command is answered in the tick the
+plant sends once it has the command. Every wait is on an event with a timeout; everything
+started is stopped."""
 
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import zenoh
 
 from agent import wire
 from agent.controller.factory import tracker_params
@@ -47,6 +50,12 @@ class _Obs:
         self.entered = np.asarray(entered, dtype=bool)
         self.s_m = np.full(len(ids), -120.0)
         self.v_mps = np.full(len(ids), 10.0)
+
+
+def _twin_header(seq: int) -> dict[str, Any]:
+    """The header of a tick given to the test's own desk (not on the wire)."""
+    return {"sender_id": PLANT, "epoch": 1, "seq": seq, "stamp_ns": 0, "manager_id": PLANT,
+            "plant_id": PLANT}
 
 
 @contextlib.contextmanager
@@ -94,7 +103,7 @@ def test_the_manager_answers_as_the_desk_and_survives_hostile_questions() -> Non
             obs = _Obs(0.1, [0], [entry], [True])
             link.tick(obs, 1, 0.2, 0.7)  # type: ignore[arg-type]
             want, _fields = twin.tick(wire.WaveTickMsg(
-                **link._header("tick", 0.1), step=1, t_s=0.1, t_next_s=0.2, ids=(0,),
+                **_twin_header(1), step=1, t_s=0.1, t_next_s=0.2, ids=(0,),
                 seg=(entry,), s_m=(-120.0,), v_mps=(10.0,), entered=(0,), psi_rad=0.7), [], 0)
             # the grant is at the agent when the plant has the answer (it was sent first)
             assert grants.wait_for_arrival(WAIT_S)
@@ -104,12 +113,49 @@ def test_the_manager_answers_as_the_desk_and_survives_hostile_questions() -> Non
                 (want[0][1].hops, want[0][1].slots, want[0][1].clock_psi_rad)
             assert link.last_grant == {0: got[0].grant_id}
             assert link.expected_phase(0, entry, 0.1) == twin.wave.phase(0, entry, 0.1)
+            # a re-grant request (a slot miss) sent by the agent before its command, which the
+            # plant waits for before its tick: answered in that tick, as by the desk
+            with ZenohNode(make_config("client", connect=[router.endpoint])) as agent:
+                req_pub = agent.publisher(
+                    wire.slot_key(NET, wire.KeyKind.SLOT_REQUEST, PLANT, "0"),
+                    congestion_control=zenoh.CongestionControl.BLOCK,
+                    priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
+                cmd_pub = agent.publisher(
+                    wire.cmd_key(NET, "0"), congestion_control=zenoh.CongestionControl.BLOCK,
+                    priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
+                cmds = node.inbox(wire.cmd_key(NET, "0"), keep_all=True)
+                assert req_pub.wait_matching(WAIT_S) and cmd_pub.wait_matching(WAIT_S)
+                req = wire.SlotRequestMsg(
+                    sender_id="0", epoch=3, seq=0, stamp_ns=200_000_000, vehicle_id="0",
+                    manager_id=PLANT, request_id=0,
+                    hops=(wire.SlotHopWire(node=entry, movement=-1, lane=entry),),
+                    earliest_slot=got[0].slots[0] + 1, latest_slot=got[0].slots[0] + 400,
+                    t_s=0.2, lane_key=0.0, regrant=True)
+                req_pub.publish(req)
+                cmd_pub.publish(wire.CmdMsg(sender_id="0", epoch=3, seq=0, stamp_ns=200_000_000,
+                                            vehicle_id="0", step=2, jerk_mps3=0.0,
+                                            tracker=wire.TrackerPath.QP))
+                assert cmds.wait_for_arrival(WAIT_S)  # the plant has the command: tick
+                obs2 = _Obs(0.2, [0], [entry], [False])
+                link.tick(obs2, 2, 0.3, 0.8)  # type: ignore[arg-type]
+                key = wire.slot_key(NET, wire.KeyKind.SLOT_REQUEST, PLANT, "0")
+                want2, _f = twin.tick(wire.WaveTickMsg(
+                    **_twin_header(2), step=2, t_s=0.2, t_next_s=0.3, ids=(0,),
+                    seg=(entry,), s_m=(-120.0,), v_mps=(10.0,), entered=(), psi_rad=0.8),
+                    [(key, wire.encode(req))], 0)
+                assert twin.counters["regrants_served"] == 1
+                assert grants.wait_for_arrival(WAIT_S)
+                again = [wire.decode(i.key_expr, i.payload) for i in grants.drain()]
+                assert len(again) == 1 and isinstance(again[0], wire.SlotGrantMsg)
+                assert again[0].slots == want2[0][1].slots
+                assert again[0].slots[0] > got[0].slots[0]  # a later crest
+                assert link.last_grant == {0: again[0].grant_id}
             # a replayed question (the seq of the tick just answered) is dropped; the plant's
             # next one is still answered
             replay = wire.WaveTickMsg(**{**good, "seq": 1}, step=1, t_s=0.1, t_next_s=0.2)
             node.session.put(tick_key, wire.encode(replay))
-            assert link.admit(1, dem.routes[1], dem.route_moves[1], 0.2) == \
-                twin.admit(1, dem.routes[1], dem.route_moves[1], 0.2)
+            assert link.admit(1, dem.routes[1], dem.route_moves[1], 0.3) == \
+                twin.admit(1, dem.routes[1], dem.route_moves[1], 0.3)
             assert link.counters["ack_timeouts"] == 0 and link.counters["admit_timeouts"] == 0
             stop.set()
             # its token goes with it: the plant stops asking, admits nobody
@@ -119,7 +165,8 @@ def test_the_manager_answers_as_the_desk_and_survives_hostile_questions() -> Non
             assert link.lost and link.counters["admits_refused_manager_lost"] == 1
     rep = result["node"]
     assert rep["errors"] == 0
-    assert rep["ticks"] == 1 and rep["admits"] == 2
+    assert rep["ticks"] == 2 and rep["admits"] == 2
+    assert result["slot_reservation"]["wire"]["regrants_served"] == 1
     assert rep["dropped"] == 3, rep  # junk, the unknown field, the replay
     assert result["slot_reservation"]["admitted"] == twin.wave.admitted
 
