@@ -126,7 +126,7 @@ class WaveDesk:
         self.request_filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=10**18)
         self.counters: dict[str, int] = {
             "grants_sent": 0, "regrant_requests": 0, "regrants_served": 0, "resend_requests": 0,
-            "requests_dropped": 0, "grants_unsendable": 0,
+            "requests_dropped": 0, "grants_unsendable": 0, "requests_late": 0,
         }
 
     def moves_of(self, vid: int) -> Sequence[int]:
@@ -154,7 +154,9 @@ class WaveDesk:
         self, items: Iterable[tuple[str, bytes]], now_ns: int
     ) -> dict[int, tuple[int, bool]]:
         """The screened requests: plant index -> (segment, ``regrant``): a re-grant after a
-        slot miss there, or (``regrant`` false) the current grant sent again."""
+        slot miss there, or (``regrant`` false) the current grant sent again. ``now_ns``: the
+        step's time; a request stamped earlier (sent at an earlier step, in only after that
+        step's tick) is answered now and counted ``requests_late``."""
         out: dict[int, tuple[int, bool]] = {}
         for key, payload in items:
             msg = self.request_filter.accept(key, payload, now_ns)
@@ -163,6 +165,8 @@ class WaveDesk:
                 self.counters["requests_dropped"] += 1
                 continue
             self.counters["regrant_requests" if msg.regrant else "resend_requests"] += 1
+            if msg.stamp_ns < now_ns:  # sent at an earlier step: in after that step's tick
+                self.counters["requests_late"] += 1
             vid = self.index[msg.vehicle_id]
             seen = out.get(vid)
             out[vid] = (int(msg.hops[0].lane), msg.regrant or (seen is not None and seen[1]))

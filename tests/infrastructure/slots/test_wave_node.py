@@ -83,14 +83,25 @@ def test_the_manager_answers_as_the_desk_and_survives_hostile_questions() -> Non
     twin = WaveDesk(wave_slot_reservation(scenario, clock), [str(i) for i in range(N)], PLANT,
                     tracker_params(scenario))
     with RouterProc() as router, \
-            ZenohNode(make_config("client", connect=[router.endpoint])) as node:
+            ZenohNode(make_config("client", connect=[router.endpoint])) as node, \
+            ZenohNode(make_config("client", connect=[router.endpoint])) as agent:
         serve_design(node.session, NET, design_msg(PAPER_SAFE, vehicles=N, drain_s=200.0))
         grants = node.inbox(wire.slot_vehicle_subscription(NET, wire.KeyKind.SLOT_GRANT, "0"),
                             keep_all=True)
         link = WaveLink(node, NET, PLANT, PLANT, [str(i) for i in range(N)],
                         clock.omega_rad_s, timeout_s=WAIT_S)
+        # the agent's request and command publishers, declared up front (as an agent does)
+        req_pub = agent.publisher(
+            wire.slot_key(NET, wire.KeyKind.SLOT_REQUEST, PLANT, "0"),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
+        cmd_pub = agent.publisher(
+            wire.cmd_key(NET, "0"), congestion_control=zenoh.CongestionControl.BLOCK,
+            priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
+        cmds = node.inbox(wire.cmd_key(NET, "0"), keep_all=True)
         with _manager(router.endpoint) as (stop, result):
             link.wait_ready(WAIT_S)
+            assert req_pub.wait_matching(WAIT_S) and cmd_pub.wait_matching(WAIT_S)
             # hostile questions first: junk, an unknown field, a foreign plant's tick
             tick_key = wire.wave_link_key(NET, wire.KeyKind.WAVE_TICK, PLANT, PLANT)
             link.tick_pub.put(b'{"schema_version":2,"bad":1}')
@@ -115,41 +126,31 @@ def test_the_manager_answers_as_the_desk_and_survives_hostile_questions() -> Non
             assert link.expected_phase(0, entry, 0.1) == twin.wave.phase(0, entry, 0.1)
             # a re-grant request (a slot miss) sent by the agent before its command, which the
             # plant waits for before its tick: answered in that tick, as by the desk
-            with ZenohNode(make_config("client", connect=[router.endpoint])) as agent:
-                req_pub = agent.publisher(
-                    wire.slot_key(NET, wire.KeyKind.SLOT_REQUEST, PLANT, "0"),
-                    congestion_control=zenoh.CongestionControl.BLOCK,
-                    priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
-                cmd_pub = agent.publisher(
-                    wire.cmd_key(NET, "0"), congestion_control=zenoh.CongestionControl.BLOCK,
-                    priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
-                cmds = node.inbox(wire.cmd_key(NET, "0"), keep_all=True)
-                assert req_pub.wait_matching(WAIT_S) and cmd_pub.wait_matching(WAIT_S)
-                req = wire.SlotRequestMsg(
-                    sender_id="0", epoch=3, seq=0, stamp_ns=200_000_000, vehicle_id="0",
-                    manager_id=PLANT, request_id=0,
-                    hops=(wire.SlotHopWire(node=entry, movement=-1, lane=entry),),
-                    earliest_slot=got[0].slots[0] + 1, latest_slot=got[0].slots[0] + 400,
-                    t_s=0.2, lane_key=0.0, regrant=True)
-                req_pub.publish(req)
-                cmd_pub.publish(wire.CmdMsg(sender_id="0", epoch=3, seq=0, stamp_ns=200_000_000,
-                                            vehicle_id="0", step=2, jerk_mps3=0.0,
-                                            tracker=wire.TrackerPath.QP))
-                assert cmds.wait_for_arrival(WAIT_S)  # the plant has the command: tick
-                obs2 = _Obs(0.2, [0], [entry], [False])
-                link.tick(obs2, 2, 0.3, 0.8)  # type: ignore[arg-type]
-                key = wire.slot_key(NET, wire.KeyKind.SLOT_REQUEST, PLANT, "0")
-                want2, _f = twin.tick(wire.WaveTickMsg(
-                    **_twin_header(2), step=2, t_s=0.2, t_next_s=0.3, ids=(0,),
-                    seg=(entry,), s_m=(-120.0,), v_mps=(10.0,), entered=(), psi_rad=0.8),
-                    [(key, wire.encode(req))], 0)
-                assert twin.counters["regrants_served"] == 1
-                assert grants.wait_for_arrival(WAIT_S)
-                again = [wire.decode(i.key_expr, i.payload) for i in grants.drain()]
-                assert len(again) == 1 and isinstance(again[0], wire.SlotGrantMsg)
-                assert again[0].slots == want2[0][1].slots
-                assert again[0].slots[0] > got[0].slots[0]  # a later crest
-                assert link.last_grant == {0: again[0].grant_id}
+            req = wire.SlotRequestMsg(
+                sender_id="0", epoch=3, seq=0, stamp_ns=200_000_000, vehicle_id="0",
+                manager_id=PLANT, request_id=0,
+                hops=(wire.SlotHopWire(node=entry, movement=-1, lane=entry),),
+                earliest_slot=got[0].slots[0] + 1, latest_slot=got[0].slots[0] + 400,
+                t_s=0.2, lane_key=0.0, regrant=True)
+            req_pub.publish(req)
+            cmd_pub.publish(wire.CmdMsg(sender_id="0", epoch=3, seq=0, stamp_ns=200_000_000,
+                                        vehicle_id="0", step=2, jerk_mps3=0.0,
+                                        tracker=wire.TrackerPath.QP))
+            assert cmds.wait_for_arrival(WAIT_S)  # the plant has the command: tick
+            obs2 = _Obs(0.2, [0], [entry], [False])
+            link.tick(obs2, 2, 0.3, 0.8)  # type: ignore[arg-type]
+            key = wire.slot_key(NET, wire.KeyKind.SLOT_REQUEST, PLANT, "0")
+            want2, _f = twin.tick(wire.WaveTickMsg(
+                **_twin_header(2), step=2, t_s=0.2, t_next_s=0.3, ids=(0,),
+                seg=(entry,), s_m=(-120.0,), v_mps=(10.0,), entered=(), psi_rad=0.8),
+                [(key, wire.encode(req))], 0)
+            assert twin.counters["regrants_served"] == 1
+            assert grants.wait_for_arrival(WAIT_S)
+            again = [wire.decode(i.key_expr, i.payload) for i in grants.drain()]
+            assert len(again) == 1 and isinstance(again[0], wire.SlotGrantMsg)
+            assert again[0].slots == want2[0][1].slots
+            assert again[0].slots[0] > got[0].slots[0]  # a later crest
+            assert link.last_grant == {0: again[0].grant_id}
             # a replayed question (the seq of the tick just answered) is dropped; the plant's
             # next one is still answered
             replay = wire.WaveTickMsg(**{**good, "seq": 1}, step=1, t_s=0.1, t_next_s=0.2)
