@@ -103,7 +103,10 @@ def child_configs(
             **aggregator, **common(2), "report": out / "aggregator.json",
             "roadside_id": plant["plant_id"], "zenoh_config": identity("rsu"),
         })
-    wave = wave_slots_config(cfg, common(3), out, identity("rsu"), plant["plant_id"])
+    # on the plant's router: an agent's request, sent before its command, then reaches the
+    # manager before the plant's tick of that step on every mesh (one link from the agent's
+    # router to the plant's, FIFO per priority)
+    wave = wave_slots_config(cfg, common(0), out, identity("rsu"), plant["plant_id"])
     if wave is not None:
         out_cfgs["wave-slots"] = wave
     for i in range(cfg.vehicles):
