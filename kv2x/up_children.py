@@ -60,7 +60,8 @@ def child_configs(
     ``endpoint``: the router endpoint, or one per router of a mesh (``--routers N``): router
     ``k`` listens on the ``k``-th and connects to every other one; each client gets every
     endpoint, its preferred router first (:func:`preferred`: agent ``i`` router ``i`` mod N, the
-    plant router 0, the SPaT broadcaster router 1, the aggregator router 2).
+    plant and the wave-slot manager router 0, the SPaT broadcaster router 1, the aggregator
+    router 2).
 
     ``--clock realtime`` caps the agents' barrier at half the step period and the
     aggregator's wait at a third of it."""
