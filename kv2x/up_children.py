@@ -107,7 +107,8 @@ def child_configs(
     # on the plant's router: an agent's request, sent before its command, then reaches the
     # manager before the plant's tick of that step on every mesh (one link from the agent's
     # router to the plant's, FIFO per priority)
-    wave = wave_slots_config(cfg, common(0), out, identity("rsu"), plant["plant_id"])
+    wave = wave_slots_config(cfg, common(0), out, identity("rsu"), plant["plant_id"],
+                             plant["startup_timeout_s"])
     if wave is not None:
         out_cfgs["wave-slots"] = wave
     for i in range(cfg.vehicles):
@@ -127,17 +128,19 @@ def child_configs(
 
 
 def wave_slots_config(
-    cfg: UpConfig, common: dict[str, Any], out: Path, identity: Path | None, plant_id: str
+    cfg: UpConfig, common: dict[str, Any], out: Path, identity: Path | None, plant_id: str,
+    startup_timeout_s: float,
 ) -> WaveSlotsConfig | None:
     """``kuramoto-slots``: the roadside wave-slot manager (role ``roadside``, identity ``rsu``
     with ``--secure``), the half-wave slot scheduler for the whole grid, answering the plant
-    ``plant_id`` under that id as the manager id (the agents' ``roadside_id``); None for
-    another controller."""
+    ``plant_id`` under that id as the manager id (the agents' ``roadside_id``), waiting for the
+    plant's design as long as the plant waits for its peers; None for another controller."""
     if cfg.controller != "kuramoto-slots":
         return None
     return WaveSlotsConfig.model_validate({
         **common, "node_id": plant_id, "plant_id": plant_id, "vehicles": cfg.vehicles,
         "log_level": "WARNING", "report": out / "wave-slots.json", "zenoh_config": identity,
+        "startup_timeout_s": startup_timeout_s,
     })
 
 

@@ -25,7 +25,7 @@ class WaveSlotsConfig(ProcessConfig):
     """The plant whose lockstep questions it answers."""
     vehicles: int = Field(12, ge=1, le=100_000)
     """The run's vehicles (ids ``0`` .. ``N-1``, the plant's cap)."""
-    startup_timeout_s: float = Field(60.0, gt=0.0, le=3600.0, allow_inf_nan=False)
+    startup_timeout_s: float = Field(60.0, gt=0.0, allow_inf_nan=False)
     """How long to wait for the plant's design [s]."""
     idle_timeout_s: float = Field(0.2, gt=0.0, le=10.0, allow_inf_nan=False)
     """Wake-up period while nothing arrives (to see a stop) [s]."""
