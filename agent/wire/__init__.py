@@ -32,13 +32,16 @@ Key expression                                     Kind       Payload model     
                                                               ``Report``
 ``kv2x/<network>/alive/<role>/<id>``               alive      none (token)      liveliness     --
 ``kv2x/<network>/slot_<k>/<manager>/<vehicle>``   slot_<k>   ``Slot<K>Msg``    both ways      SRVM
+``kv2x/<network>/wave_<k>/<manager>/<plant>``      wave_<k>   ``Wave<K>Msg``    both ways      PRM
 =================================================  =========  ================  =============  =====
 
 Bound: S = ``sender_id`` must equal the vehicle id of the key; V = ``vehicle_id`` must equal it;
 I = ``intersection_id`` must equal the intersection of the key; M = ``manager_id`` must equal
 the manager of the key, R = ``sender_id`` must equal it. The slot family
 (:mod:`agent.wire.slot_msgs`): ``<k>`` = request, confirm, release (agent->manager, S) and
-grant, deny, revoke (manager->agent, R). A mismatch is
+grant, deny, revoke (manager->agent, R); the plant's lockstep link to the wave-slot manager:
+``<k>`` = tick, admit (plant->manager; P: ``plant_id`` and ``sender_id`` must equal the plant of
+the key) and ack (manager->plant, R). A mismatch is
 :attr:`DropReason.SPOOFED`. The registry (:data:`REGISTRY`) is complete at import: every model
 above is bound when ``wire`` is imported, the design key's :class:`DesignMsg` (the plant's
 scenario and its hash) and the misbehaviour key's :class:`MisbehaviourReport` included.
