@@ -223,6 +223,8 @@ LAZY_COMMANDS: tuple[tuple[str, str, str], ...] = (
      "aggregate)"),
     ("slots", "infrastructure.slots.manager_node",
      "run a roadside slot manager (grants wave slots of its boxes to the agents' requests)"),
+    ("wave-slots", "infrastructure.slots.wave_node",
+     "run the half-wave slot scheduler of kuramoto-slots as a roadside Zenoh node"),
 )
 
 
