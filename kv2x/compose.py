@@ -36,6 +36,7 @@ from agent.runtime.process_config import (
     env_text,
     env_var,
 )
+from infrastructure.slots.wave_config import WaveSlotsConfig
 from kv2x.up import child_configs
 from kv2x.up_children import router_names
 from kv2x.up_config import UpConfig
@@ -126,7 +127,8 @@ def compose_document(cfg: UpConfig | None = None) -> dict[str, Any]:
     for name, child in children.items():
         if isinstance(child, RouterConfig):
             continue
-        role = {AgentConfig: "agent", PlantConfig: "plant", SpatConfig: "spat"}.get(type(child))
+        role = {AgentConfig: "agent", PlantConfig: "plant", SpatConfig: "spat",
+                WaveSlotsConfig: "wave-slots"}.get(type(child))  # kuramoto-slots' manager
         if role is None:
             continue  # the aggregator runs with --topology aggregate only (not in compose)
         if isinstance(child, SpatConfig):
