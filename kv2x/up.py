@@ -1,5 +1,5 @@
-"""``kv2x up``: router, SPaT broadcaster, plant node and one agent process per vehicle, lockstep,
-on loopback.
+"""``kv2x up``: router, SPaT broadcaster, plant node and one agent process per vehicle (and the
+roadside wave-slot manager of ``kuramoto-slots``), lockstep, on loopback.
 
 The settings are one :class:`~kv2x.up_config.UpConfig` (``kv2x up --help``): its own fields
 and every child's fields that ``kv2x up`` does not wire, derived from the child's config model
@@ -14,11 +14,15 @@ caps the agents' barrier at half the step period and the aggregator's wait at a 
 so that a step's commands can make it within the period; misses are counted.
 
 ``--controller kuramoto-slots`` runs the plant and every agent on the half-wave clock of
-``kv2x simulate --controller kuramoto-slots``: the plant node hosts the half-wave slot scheduler
-(:mod:`simulator_bridge.plant_process.wave_grants`) at its entry gate and sends each vehicle
-its grants; the agents take their granted crests (:mod:`agent.onboard.crest_grants`). With
-``--secure`` the fleet's ACL lets each agent put only its own slot requests and the plant alone
-put grants, under its own name as the manager id (``--plant-id`` must stay ``plant``).
+``kv2x simulate --controller kuramoto-slots``: the half-wave slot scheduler runs in the roadside
+wave-slot manager (``python -m infrastructure.slots.wave_node``, role ``roadside``, started
+before the agents and stopped with the others; its report in ``DIR/wave-slots.json``, merged
+into ``summary["slot_reservation"]`` and ``summary["wave_slots"]``), which the plant asks in
+lockstep (:mod:`simulator_bridge.plant_process.wave_link`: admissions at its entry gate, a tick
+per step) and which sends each vehicle its grants; the agents take their granted crests
+(:mod:`agent.onboard.crest_grants`). The manager id is the plant id. With ``--secure`` it runs as
+``rsu`` and the fleet's ACL lets each agent put only its own slot requests, the roadside alone
+put grants and the plant ask only under its own name (``--plant-id`` must stay ``plant``).
 
 ``--topology aggregate`` also starts the roadside aggregator (``python -m
 infrastructure.roadside.aggregator``, role ``roadside``) before the agents and stops it with the
@@ -55,6 +59,7 @@ listening on ``tls/127.0.0.1:<port>`` and every client with its own identity's c
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
 import signal
@@ -174,7 +179,8 @@ def _identities(
     pki_dir = (out / "pki").resolve()
     aggregate = cfg.agent.topology == "aggregate"  # type: ignore[attr-defined]
     try:
-        conf_of = make_pki(pki_dir, cfg.vehicles, cfg.network, endpoints, rsu_client=aggregate)
+        conf_of = make_pki(pki_dir, cfg.vehicles, cfg.network, endpoints,
+                           rsu_client=aggregate or cfg.controller == "kuramoto-slots")
     except PkiSetupError as exc:
         raise UpError(str(exc)) from exc
     LOG.info("kv2x up: security: %s (PKI in %s, router %s)", security, pki_dir, endpoints[0])
@@ -184,9 +190,27 @@ def _identities(
 def _remove_stale_reports(out: Path, routers: Sequence[str]) -> None:
     """Delete an earlier run's reports in ``out`` (never report an earlier run's children)."""
     for stale in (out / "plant.json", out / "spat.json", out / "aggregator.json",
+                  out / "wave-slots.json",
                   *(out / f"{name}.json" for name in routers),
                   out / "summary.json", *(out / "agents").glob("*.json")):
         stale.unlink(missing_ok=True)
+
+
+def merge_wave_slots(summary: dict[str, Any], out: Path) -> None:
+    """``kuramoto-slots``: the roadside wave-slot manager's report (``out/wave-slots.json``)
+    into the summary: its scheduler's counters as ``slot_reservation`` (the plant's side of
+    the link kept under ``slot_reservation.link``), its node's as ``wave_slots``."""
+    path = out / "wave-slots.json"
+    if not path.exists():
+        return
+    try:
+        rep = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        LOG.warning("kv2x up: wave-slot manager report %s unreadable: %s", path, exc)
+        return
+    link = (summary.get("slot_reservation") or {}).get("link")
+    summary["slot_reservation"] = {**rep.get("slot_reservation", {}), "link": link}
+    summary["wave_slots"] = rep.get("node", {})
 
 
 def run_up(
@@ -262,6 +286,7 @@ def run_up(
         wall_s=time.perf_counter() - t0, stop_reason=stop_reason,
         agent_restarts={n: k for n, k in fleet.agent_restarts.items() if k},
     )
+    merge_wave_slots(summary, out)
     write_json_atomic(out / "summary.json", summary)
     result = UpResult(summary, [c.proc.pid for c in fleet.children], out)
     if failure is not None:
@@ -277,8 +302,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 def method_problem(cfg: UpConfig) -> str | None:
     """Why ``cfg``'s ``controller`` cannot run with its other settings (None: it can):
     with ``--secure`` the fleet's ACL (:mod:`infrastructure.security.acl`) lets the plant
-    identity answer ``kuramoto-slots``' slot requests only under its own name (``plant``) as
-    the manager id, so ``--plant-id`` must be that name; the paper's method (``kuramoto``)
+    identity ask ``kuramoto-slots``' wave-slot manager only under its own name (``plant``) as
+    the plant id, so ``--plant-id`` must be that name; the paper's method (``kuramoto``)
     is refused over capacity (:func:`agent.controller.factory.kuramoto_refusal`: every agent
     would refuse it at start)."""
     if cfg.controller == "kuramoto":
@@ -289,8 +314,8 @@ def method_problem(cfg: UpConfig) -> str | None:
     plant_id = cfg.settings("plant")["plant_id"]
     if cfg.controller == "kuramoto-slots" and cfg.secure and plant_id != PLANT_IDENTITY:
         return (f"--controller kuramoto-slots with --secure: the fleet's ACL lets the plant "
-                f"send slot grants only under its identity's name {PLANT_IDENTITY!r} as the "
-                f"manager id, not --plant-id={plant_id!r}")
+                f"ask the wave-slot manager only under its identity's name "
+                f"{PLANT_IDENTITY!r} as the plant id, not --plant-id={plant_id!r}")
     return None
 
 

@@ -21,6 +21,7 @@ from agent.runtime.process_config import (
     SpatConfig,
     config_argv,
 )
+from infrastructure.slots.wave_config import WaveSlotsConfig
 from kv2x.up_config import UpConfig
 
 __all__ = [
@@ -52,14 +53,15 @@ def child_configs(
     identity: Callable[[str], Path | None] = lambda name: None,
 ) -> dict[str, ProcessConfig | RouterConfig]:
     """The config model of every child of a run, by child name (the routers (:func:`router_names`),
-    ``spat``, ``aggregator``, ``agent-<i>``, ``plant``, in start order): the child's settings of
-    ``cfg`` plus what ``kv2x up`` wires (endpoints, network, scenario, ids, report paths,
-    ``identity(name)``: the zenoh config of a client identity with ``--secure``).
+    ``spat``, ``aggregator``, ``wave-slots``, ``agent-<i>``, ``plant``, in start order): the
+    child's settings of ``cfg`` plus what ``kv2x up`` wires (endpoints, network, scenario, ids,
+    report paths, ``identity(name)``: the zenoh config of a client identity with ``--secure``).
 
     ``endpoint``: the router endpoint, or one per router of a mesh (``--routers N``): router
     ``k`` listens on the ``k``-th and connects to every other one; each client gets every
     endpoint, its preferred router first (:func:`preferred`: agent ``i`` router ``i`` mod N, the
-    plant router 0, the SPaT broadcaster router 1, the aggregator router 2).
+    plant and the wave-slot manager router 0, the SPaT broadcaster router 1, the aggregator
+    router 2).
 
     ``--clock realtime`` caps the agents' barrier at half the step period and the
     aggregator's wait at a third of it."""
@@ -102,6 +104,13 @@ def child_configs(
             **aggregator, **common(2), "report": out / "aggregator.json",
             "roadside_id": plant["plant_id"], "zenoh_config": identity("rsu"),
         })
+    # on the plant's router: an agent's request, sent before its command, then reaches the
+    # manager before the plant's tick of that step on every mesh (one link from the agent's
+    # router to the plant's, FIFO per priority)
+    wave = wave_slots_config(cfg, common(0), out, identity("rsu"), plant["plant_id"],
+                             plant["startup_timeout_s"])
+    if wave is not None:
+        out_cfgs["wave-slots"] = wave
     for i in range(cfg.vehicles):
         out_cfgs[f"agent-{i}"] = AgentConfig.model_validate({
             **agent, **common(i), **method, "seed": agent["seed"] + i, "vehicle": str(i),
@@ -118,16 +127,34 @@ def child_configs(
     return out_cfgs
 
 
+def wave_slots_config(
+    cfg: UpConfig, common: dict[str, Any], out: Path, identity: Path | None, plant_id: str,
+    startup_timeout_s: float,
+) -> WaveSlotsConfig | None:
+    """``kuramoto-slots``: the roadside wave-slot manager (role ``roadside``, identity ``rsu``
+    with ``--secure``), the half-wave slot scheduler for the whole grid, answering the plant
+    ``plant_id`` under that id as the manager id (the agents' ``roadside_id``), waiting for the
+    plant's design as long as the plant waits for its peers; None for another controller."""
+    if cfg.controller != "kuramoto-slots":
+        return None
+    return WaveSlotsConfig.model_validate({
+        **common, "node_id": plant_id, "plant_id": plant_id, "vehicles": cfg.vehicles,
+        "log_level": "WARNING", "report": out / "wave-slots.json", "zenoh_config": identity,
+        "startup_timeout_s": startup_timeout_s,
+    })
+
+
 _MODULE = {
     RouterConfig: "infrastructure.roadside.router",
     SpatConfig: "infrastructure.spat.node",
     AggregatorConfig: "infrastructure.roadside.aggregator",
     AgentConfig: "agent.onboard.node",
     PlantConfig: "simulator_bridge.plant_process.node",
+    WaveSlotsConfig: "infrastructure.slots.wave_node",
 }
 """The module (``python -m``) of each child's config model."""
 ROLE = {RouterConfig: "router", SpatConfig: "spat", AggregatorConfig: "roadside",
-         AgentConfig: "agent", PlantConfig: "plant"}
+         AgentConfig: "agent", PlantConfig: "plant", WaveSlotsConfig: "roadside"}
 
 
 def child_argv(cfg: BaseModel) -> list[str]:
