@@ -58,6 +58,8 @@ def decompose(scenario: Any, controller: str = "kuramoto-slots") -> dict[str, fl
 
     def tap(wave: WaveSlotReservation, control: Control) -> Control:
         box.append(wave)
+        for key, val in OVERRIDE.items():
+            setattr(wave, key, val)
         admit = wave.admit
 
         def admit_rec(vid: int, route: Any, moves: Any, t: float) -> bool:
@@ -171,6 +173,8 @@ def _fuel_parts(res: Any, s: dict[str, Any], c: np.ndarray, v_d: float,
     }
 
 
+#: scheduler attributes set on every run's scheduler (``--link-waves``, ``--defer``)
+OVERRIDE: dict[str, int] = {}
 #: the link's per-vehicle times of the last run (set by the patched result hook)
 TL: dict[str, Any] = {}
 
@@ -202,12 +206,23 @@ def main() -> None:
     p.add_argument("--lead", type=int, default=wsrv.ADMIT_LEAD_CRESTS,
                    help="crests ahead of the crest at or ahead of the head (--admit wave; "
                    "-1: the crest behind it)")
+    p.add_argument("--reach-speed", type=float, default=wsrv.ADMIT_REACH_SPEED_MPS,
+                   help="cruise speed [m/s] of the reach admission (0: off, the --lead rule)")
+    p.add_argument("--reach-accel", type=float, default=wsrv.ADMIT_REACH_ACCEL_MPS2,
+                   help="its acceleration and braking [m/s^2]")
+    p.add_argument("--link-waves", type=int, default=wsrv.MAX_LINK_WAVES,
+                   help="extra crests a vehicle may take on a link by slowing")
+    p.add_argument("--defer", type=int, default=wsrv.MAX_DEFER_WAVES,
+                   help="entry shifts tried before a vehicle waits outside")
     args = p.parse_args()
     bad = [s for s in args.seeds if s not in CALIBRATION]
     if bad:
         p.error(f"--seeds {bad}: not calibration seeds (1000 and up)")
     wsr.WAVE_SLOT_SPEED_MARGIN = args.margin
     wsrv.ADMIT_RULE, wsrv.ADMIT_LEAD_CRESTS = args.admit, args.lead
+    wsrv.ADMIT_REACH_SPEED_MPS = args.reach_speed or None
+    wsrv.ADMIT_REACH_ACCEL_MPS2 = args.reach_accel
+    OVERRIDE.update(max_link_waves=args.link_waves, max_defer_waves=args.defer)
     _hook_link()
     if args.zone_m is not None or args.link_speed is not None:
         import simulator_bridge.plant.entry_link as el

@@ -48,6 +48,7 @@ import numpy as np
 from agent.arrays import IntArray
 from agent.coordination.phase import TWO_PI
 from agent.design.network import Network
+from agent.safety.entry_reach import reach_time_s
 from agent.safety.slot_reservation import SlotReservation, route_slots
 from agent.safety.wave_clock import (  # re-exported: the clock and its scheduler, one name
     WAVE_SLOT_SPEED_HEADROOM,
@@ -88,6 +89,13 @@ ADMIT_RULE = "wave"
 #: (lead 2 on two seeds); on development seeds 0-2 lead 1 fell under g once (seed 2: least
 #: PET 0.987 s, 68.3 s/km), so 0.
 ADMIT_LEAD_CRESTS = 0
+#: Under the ``"wave"`` admission, the head's first candidate is instead the first crest it can
+#: reach at its stop line driving its entry segment at up to this cruise speed [m/s] and
+#: accelerating and braking at :data:`ADMIT_REACH_ACCEL_MPS2`
+#: (:func:`agent.safety.entry_reach.reach_time_s`, from and back to ``v_d``); None: the
+#: :data:`ADMIT_LEAD_CRESTS` rule (as ``admit_reach_mps=0``).
+ADMIT_REACH_SPEED_MPS: float | None = None
+ADMIT_REACH_ACCEL_MPS2 = 1.0
 
 
 class WaveSlotReservation(SlotReservation):
@@ -113,6 +121,7 @@ class WaveSlotReservation(SlotReservation):
         max_checks: int = 20_000,
         admit_rule: str | None = None,
         admit_lead: int | None = None,
+        admit_reach_mps: float | None = None,
     ) -> None:
         super().__init__(
             offsets_rad, wavelength_m, network.length_m, network.move_length_m, omega_rad_s,
@@ -131,6 +140,11 @@ class WaveSlotReservation(SlotReservation):
         if lead < -1:
             raise ValueError(f"admit_lead must be >= -1, got {admit_lead!r}")
         self.admit_lead = lead
+        reach = ADMIT_REACH_SPEED_MPS if admit_reach_mps is None else float(admit_reach_mps)
+        if reach is not None and not reach >= 0.0:
+            raise ValueError(f"admit_reach_mps must be >= 0 (0: off), got {admit_reach_mps!r}")
+        #: (cruise speed [m/s], acceleration [m/s^2]) of the reach rule (None: the lead rule)
+        self.admit_reach = None if not reach else (reach, ADMIT_REACH_ACCEL_MPS2)
         self.max_link_waves = int(max_link_waves)
         self.max_checks = int(max_checks)
         self._downstream = np.array([s.downstream for s in network.segments], dtype=np.int64)
@@ -343,6 +357,12 @@ class WaveSlotReservation(SlotReservation):
             raise RuntimeError("wave_slots: the half-wave clock has not started")
         u = (psi - theta) / TWO_PI  # crests past the start at t_s (fractional)
         k = math.floor(u + 1e-9) - self.admit_lead
+        if self.admit_reach is not None:  # the first crest it reaches at its stop line
+            v_d = self.design_speed_mps(entry)
+            t_go = reach_time_s(float(self.segment_length_m[entry]), v_d, v_d,
+                                max(self.admit_reach[0], v_d), self.admit_reach[1])
+            at = (psi + self.omega_rad_s * t_go - float(self.offsets_rad[entry])) / TWO_PI
+            k = math.ceil(at - 1e-9)
         return k, route_slots(
             k, route, route_moves, self.offsets_rad, self.wavelengths_m,
             self.segment_length_m, self.move_length_m,
@@ -464,7 +484,8 @@ class WaveSlotReservation(SlotReservation):
 
 
 __all__ = [
-    "ADMIT_LEAD_CRESTS", "ADMIT_RULE", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
+    "ADMIT_LEAD_CRESTS", "ADMIT_REACH_ACCEL_MPS2", "ADMIT_REACH_SPEED_MPS", "ADMIT_RULE",
+    "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
     "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
     "WAVE_SLOT_SPEED_HEADROOM", "fastest_half_wave_design", "half_wave_design",
     "lane_separation", "slot_clock",
