@@ -64,8 +64,10 @@ from agent.safety.wave_clock import (  # re-exported: the clock and its schedule
 
 #: Shifts of the entry crest tried before a vehicle waits outside. Chosen on calibration seeds
 #: 1000003-1000006 of paper-safe (``bench/tune_wave_slots.py``, docs/results/wave_slots.md): mean
-#: delay 41.1-41.5 / 40.1-41.1 / 40.1-40.8 s/km at 3 / 5 / 8; 5 (8 gained nothing).
-MAX_DEFER_WAVES = 5
+#: delay 41.1-41.5 / 40.1-41.1 / 40.1-40.8 s/km at 3 / 5 / 8 (crest rule); 7 under the reach
+#: admission (:data:`ADMIT_REACH_SPEED_MPS`, whose first crest is about 2 crests earlier; seeds
+#: 1000003-1000010: entry delay 7.61 / 7.59 / 7.81 s, fuel 11.40 / 11.18 / 11.09 g at 5 / 7 / 10).
+MAX_DEFER_WAVES = 7
 #: Extra crests a vehicle may be granted on a link by slowing on it (0: none). Up to 2 cut the
 #: mean delay by 1.5-2.5 s/km on the calibration seeds but cost 0.8 g of fuel per vehicle and
 #: brought the least PET to 0.95-0.98 s (slower crossings occupy the box longer), so 0.
@@ -90,11 +92,14 @@ ADMIT_RULE = "wave"
 #: PET 0.987 s, 68.3 s/km), so 0.
 ADMIT_LEAD_CRESTS = 0
 #: Under the ``"wave"`` admission, the head's first candidate is instead the first crest it can
-#: reach at its stop line driving its entry segment at up to this cruise speed [m/s] and
-#: accelerating and braking at :data:`ADMIT_REACH_ACCEL_MPS2`
-#: (:func:`agent.safety.entry_reach.reach_time_s`, from and back to ``v_d``); None: the
-#: :data:`ADMIT_LEAD_CRESTS` rule (as ``admit_reach_mps=0``).
-ADMIT_REACH_SPEED_MPS: float | None = None
+#: reach at its stop line driving its entry segment at up to this cruise speed [m/s] (the
+#: presets' 50 km/h limit, the tracker's ``v_max``), speeding up from and braking back to
+#: ``v_d`` at :data:`ADMIT_REACH_ACCEL_MPS2` (:func:`agent.safety.entry_reach.reach_time_s`);
+#: None (or ``admit_reach_mps=0``): the :data:`ADMIT_LEAD_CRESTS` rule. Chosen on calibration
+#: seeds 1000003-1000010 of paper-safe (docs/results/wave_slots.md): 0.5 / 1 / 2 m/s^2 gave
+#: entry delays 8.55 / 7.61 / 7.16 s (lead rule 9.97), fuel 11.26 / 11.40 / 11.54 g (11.26);
+#: 1 m/s^2 at defer 7: 7.59 s, 30.1 s/km (35.0), 11.18 g, least PET 1.031 s (1.027).
+ADMIT_REACH_SPEED_MPS: float | None = 50.0 / 3.6
 ADMIT_REACH_ACCEL_MPS2 = 1.0
 
 

@@ -50,11 +50,13 @@ def _moves(route: np.ndarray) -> np.ndarray:
 
 
 def _gate(lane_sep: int = 1, defer: int = 5, admit_rule: str | None = None,
-          admit_lead: int | None = None) -> WaveSlotReservation:
+          admit_lead: int | None = None, reach: float | None = 0.0) -> WaveSlotReservation:
+    """The scheduler on the half-wave clock; ``reach`` 0 (the schedules below): the head's first
+    candidate is the crest at its position (``admit_lead``), None: the shipped reach rule."""
     h = _half()
     g = WaveSlotReservation(h.network, h.offsets_rad, h.wavelengths_m, h.omega_rad_s, 0.1,
                             lane_sep=lane_sep, max_defer_waves=defer, admit_rule=admit_rule,
-                            admit_lead=admit_lead)
+                            admit_lead=admit_lead, admit_reach_mps=reach)
     g.observe(0.0, 0.0)
     return g
 
@@ -228,15 +230,19 @@ def test_on_the_wave_a_head_between_crests_takes_the_crest_ahead_of_or_behind_it
         _gate(admit_lead=-2)
 
 
-def test_shipped_admission_is_on_the_wave_onto_the_crest_ahead() -> None:
+def test_shipped_admission_is_on_the_wave_onto_the_first_crest_it_reaches() -> None:
     """The shipped default (chosen on calibration seeds, docs/results/wave_slots.md): a head
-    asking between crests is admitted at once, onto the crest just ahead of it. The old rule
+    asking between crests is admitted at once, onto the first crest it reaches at its stop
+    line at up to the 13.89 m/s limit and 1 m/s^2 (tests/agent/safety/test_entry_reach.py):
+    from v_d = 32/3 m/s, 3.22 s up and 3.22 s down over 39.6 m each, 120.9 m at the limit (8.70 s),
+    15.148 s = 9.694 crest periods, so it reaches the line 0.3 + 9.694 = 9.994 crests on:
+    crest 10, two ahead of the crest at its position (12, the lead rule's). The old rule
     (only while a crest passes the head) refused it."""
     period = TWO_PI / _half().omega_rad_s
-    g = _gate()
+    g = _gate(reach=None)
     g.observe(0.3 * period, 0.6 * math.pi)
     assert g.admit(0, H0, H0_MOVES, 0.3 * period)
-    assert g.grants[0][0] == (0, 12)
+    assert g.grants[0][0] == (0, 10)
     assert g.report()["admit_on_wave"] == 1 and g.report()["admit_lead"] == 0
 
 
@@ -253,15 +259,15 @@ def test_random_request_streams_never_share_a_box_instant_or_break_the_lane_rule
     """Property over seeded random streams: every box instant is granted at most once (two
     crossings of one box are at least one crest apart, i.e. the design gap g), segment slots of
     one lane are at least ``lane_sep`` apart, and each entry grants its crests in arrival
-    order."""
+    order; under the lead rule and the reach admission alike."""
     from simulator_bridge.plant.demand import generate_demand
 
     h = _half()
     dem = generate_demand(h.network, PAPER_SAFE.demand)
     period = TWO_PI / h.omega_rad_s
-    for seed, sep in ((1, 1), (2, 1), (3, 2)):
+    for seed, sep, reach in ((1, 1, 0.0), (2, 1, 0.0), (3, 2, 0.0), (4, 1, None), (5, 2, None)):
         rng = random.Random(seed)
-        g = _gate(lane_sep=sep, defer=4)
+        g = _gate(lane_sep=sep, defer=4, reach=reach)  # None: the shipped reach admission
         order: dict[int, list[int]] = {}
         for step in range(400):
             t = step * period
