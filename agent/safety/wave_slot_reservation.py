@@ -96,11 +96,11 @@ ADMIT_LEAD_CRESTS = 0
 #: presets' 50 km/h limit, the tracker's ``v_max``), speeding up from and braking back to
 #: ``v_d`` at :data:`ADMIT_REACH_ACCEL_MPS2` (:func:`agent.safety.entry_reach.reach_time_s`);
 #: None (or ``admit_reach_mps=0``): the :data:`ADMIT_LEAD_CRESTS` rule. Chosen on calibration
-#: seeds 1000003-1000010 of paper-safe (docs/results/wave_slots.md): 0.5 / 1 / 2 m/s^2 gave
-#: entry delays 8.55 / 7.61 / 7.16 s (lead rule 9.97), fuel 11.26 / 11.40 / 11.54 g (11.26);
-#: 1 m/s^2 at defer 7: 7.59 s, 30.1 s/km (35.0), 11.18 g, least PET 1.031 s (1.027).
+#: seeds (docs/results/wave_slots.md): paper-safe 1000003-1000010, defer 7, 0.75 / 1 m/s^2:
+#: entry delay 7.69 / 7.59 s (lead rule 9.97), 30.3 / 30.1 s/km (35.0), fuel 11.10 / 11.18 g
+#: (11.26); paper 1000003-1000006: fuel 11.74 / 12.01 g (11.64), so 0.75.
 ADMIT_REACH_SPEED_MPS: float | None = 50.0 / 3.6
-ADMIT_REACH_ACCEL_MPS2 = 1.0
+ADMIT_REACH_ACCEL_MPS2 = 0.75
 
 
 class WaveSlotReservation(SlotReservation):

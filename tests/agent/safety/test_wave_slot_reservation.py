@@ -233,16 +233,16 @@ def test_on_the_wave_a_head_between_crests_takes_the_crest_ahead_of_or_behind_it
 def test_shipped_admission_is_on_the_wave_onto_the_first_crest_it_reaches() -> None:
     """The shipped default (chosen on calibration seeds, docs/results/wave_slots.md): a head
     asking between crests is admitted at once, onto the first crest it reaches at its stop
-    line at up to the 13.89 m/s limit and 1 m/s^2 (tests/agent/safety/test_entry_reach.py):
-    from v_d = 32/3 m/s, 3.22 s up and 3.22 s down over 39.6 m each, 120.9 m at the limit (8.70 s),
-    15.148 s = 9.694 crest periods, so it reaches the line 0.3 + 9.694 = 9.994 crests on:
-    crest 10, two ahead of the crest at its position (12, the lead rule's). The old rule
-    (only while a crest passes the head) refused it."""
+    line at up to the 13.89 m/s limit and 0.75 m/s^2 (tests/agent/safety/test_entry_reach.py):
+    from v_d = 32/3 m/s, 4.296 s up and 4.296 s down over 52.75 m each, 94.5 m at the limit
+    (6.804 s), 15.397 s = 9.854 crest periods, so it reaches the line 0.3 + 9.854 = 10.154
+    crests on: crest 11, one ahead of the crest at its position (12, the lead rule's). The old
+    rule (only while a crest passes the head) refused it."""
     period = TWO_PI / _half().omega_rad_s
     g = _gate(reach=None)
     g.observe(0.3 * period, 0.6 * math.pi)
     assert g.admit(0, H0, H0_MOVES, 0.3 * period)
-    assert g.grants[0][0] == (0, 10)
+    assert g.grants[0][0] == (0, 11)
     assert g.report()["admit_on_wave"] == 1 and g.report()["admit_lead"] == 0
 
 

@@ -62,10 +62,13 @@ def test_a_vehicle_that_can_still_reach_the_design_speed_is_regranted_as_before(
     wave.observe(0.0, 0.0)
     assert wave.admit(0, H0, H0_MOVES, 0.0)
     wave.enter(0, 0)
+    k0 = wave.slot_of(0, 0)  # the reach admission's crest (the lead rule's was 12)
+    assert k0 == 10
     obs = ObservationStub(0.0, np.array([0]), np.array([0]), np.array([-150.0]), np.array([10.0]))
     assert regrant_missed(wave, tp, obs, 0) == [0]  # type: ignore[arg-type]
     k = wave.slot_of(0, 0)
-    assert k == 13 and (0, 14) not in wave.box_taken  # no extra instant
+    # one crest later (it could reach crest 8: 11.3 s at 1 m/s^2 up to 13.89 m/s)
+    assert k == k0 + 1 and (0, k0 + 2) not in wave.box_taken  # no extra instant
     assert wave.report()["slow_crossings"] == 0
 
 
