@@ -15,7 +15,7 @@ more; the scheduler does.
 
 The scheduler: **earliest feasible entry crest, first come first served**. A vehicle at the head
 of an entry queue asks whenever it is near its entry point (:data:`ADMIT_RULE` ``"wave"``: its
-first candidate is the crest at or just ahead of it, :meth:`WaveSlotReservation.wave_slots`; the
+first candidate is the first crest it reaches at its stop line, :data:`ADMIT_REACH_SPEED_MPS`; the
 old ``"crest"`` rule asked only while a crest passed it); its slots along the route follow from
 the controller's own rules (:func:`agent.safety.slot_reservation.route_slots`, on the half-wave
 clock). It is granted the earliest shift ``d = d0 .. max_defer_waves`` of that sequence such that
@@ -350,8 +350,9 @@ class WaveSlotReservation(SlotReservation):
         the admission point: in that frame the head is at the entry start) and the route's
         slots from it (:func:`route_slots`): the crest that passed the start last at or before
         ``t_s`` (at or just ahead of the head), ``admit_lead`` crests further ahead (-1: the
-        crest just behind it). Before the controller has seen any vehicle the first one sets
-        the wave (as :meth:`crest_slots`)."""
+        crest just behind it); under ``admit_reach`` the first crest it reaches at its stop line
+        from ``v_d`` at the start (:func:`reach_time_s`). Before the controller has seen any
+        vehicle the first one sets the wave (as :meth:`crest_slots`)."""
         entry = int(route[0])
         theta = float(self.offsets_rad[entry]) - TWO_PI * float(
             self.segment_length_m[entry]) / float(self.wavelengths_m[entry])
