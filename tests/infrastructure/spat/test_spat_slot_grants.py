@@ -46,7 +46,9 @@ def _moves(route: np.ndarray) -> np.ndarray:
 
 def _gate() -> WaveSlotReservation:
     h = _designs()[1]
-    g = WaveSlotReservation(h.network, h.offsets_rad, h.wavelengths_m, h.omega_rad_s, 0.1)
+    # the crest at the head (the lead rule), not the reach admission: crests 12 and 13 below
+    g = WaveSlotReservation(h.network, h.offsets_rad, h.wavelengths_m, h.omega_rad_s, 0.1,
+                            admit_reach_mps=0.0)
     g.observe(0.0, 0.0)
     assert g.admit(0, H0, H0_MOVES, 0.0)
     assert g.admit(1, V0, _moves(V0), 0.0)
