@@ -1,7 +1,9 @@
 """Where ``kuramoto-slots``' entry delay and fuel go (issue 22), per calibration seed.
 
 Run: ``.venv/bin/python bench/decompose_wave_slots.py --seeds 1000003 1000004 [--admit crest|wave]
-[--zone-m Z] [--link-speed V]`` (calibration seeds only; ``--admit`` the scheduler's
+[--zone-m Z] [--link-speed V] [--reach-speed R] [--reach-accel A] [--defer D] [--link-waves E]``
+(calibration seeds only; ``--reach-*`` the reach admission, ``--reach-speed 0`` the lead rule;
+``--admit`` the scheduler's
 :data:`~agent.safety.wave_slot_reservation.ADMIT_RULE`, ``--zone-m`` the entry links'
 admission zone, ``--link-speed`` their speed, all default the shipped ones). For the counted
 vehicles it splits the summary's ``entry_delay_s_mean`` (time lost before the first box,
