@@ -15,7 +15,7 @@ more; the scheduler does.
 
 The scheduler: **earliest feasible entry crest, first come first served**. A vehicle at the head
 of an entry queue asks whenever it is near its entry point (:data:`ADMIT_RULE` ``"wave"``: its
-first candidate is the crest at or just ahead of it, :meth:`WaveSlotReservation.wave_slots`; the
+first candidate is the first crest it reaches at its stop line, :data:`ADMIT_REACH_SPEED_MPS`; the
 old ``"crest"`` rule asked only while a crest passed it); its slots along the route follow from
 the controller's own rules (:func:`agent.safety.slot_reservation.route_slots`, on the half-wave
 clock). It is granted the earliest shift ``d = d0 .. max_defer_waves`` of that sequence such that
@@ -48,6 +48,7 @@ import numpy as np
 from agent.arrays import IntArray
 from agent.coordination.phase import TWO_PI
 from agent.design.network import Network
+from agent.safety.entry_reach import reach_time_s
 from agent.safety.slot_reservation import SlotReservation, route_slots
 from agent.safety.wave_clock import (  # re-exported: the clock and its scheduler, one name
     WAVE_SLOT_SPEED_HEADROOM,
@@ -63,8 +64,10 @@ from agent.safety.wave_clock import (  # re-exported: the clock and its schedule
 
 #: Shifts of the entry crest tried before a vehicle waits outside. Chosen on calibration seeds
 #: 1000003-1000006 of paper-safe (``bench/tune_wave_slots.py``, docs/results/wave_slots.md): mean
-#: delay 41.1-41.5 / 40.1-41.1 / 40.1-40.8 s/km at 3 / 5 / 8; 5 (8 gained nothing).
-MAX_DEFER_WAVES = 5
+#: delay 41.1-41.5 / 40.1-41.1 / 40.1-40.8 s/km at 3 / 5 / 8 (crest rule); 7 under the reach
+#: admission (:data:`ADMIT_REACH_SPEED_MPS`, whose first crest is about 2 crests earlier; seeds
+#: 1000003-1000010: entry delay 7.61 / 7.59 / 7.81 s, fuel 11.40 / 11.18 / 11.09 g at 5 / 7 / 10).
+MAX_DEFER_WAVES = 7
 #: Extra crests a vehicle may be granted on a link by slowing on it (0: none). Up to 2 cut the
 #: mean delay by 1.5-2.5 s/km on the calibration seeds but cost 0.8 g of fuel per vehicle and
 #: brought the least PET to 0.95-0.98 s (slower crossings occupy the box longer), so 0.
@@ -88,6 +91,16 @@ ADMIT_RULE = "wave"
 #: (lead 2 on two seeds); on development seeds 0-2 lead 1 fell under g once (seed 2: least
 #: PET 0.987 s, 68.3 s/km), so 0.
 ADMIT_LEAD_CRESTS = 0
+#: Under the ``"wave"`` admission, the head's first candidate is instead the first crest it can
+#: reach at its stop line driving its entry segment at up to this cruise speed [m/s] (the
+#: presets' 50 km/h limit, the tracker's ``v_max``), speeding up from and braking back to
+#: ``v_d`` at :data:`ADMIT_REACH_ACCEL_MPS2` (:func:`agent.safety.entry_reach.reach_time_s`);
+#: None (or ``admit_reach_mps=0``): the :data:`ADMIT_LEAD_CRESTS` rule. Chosen on calibration
+#: seeds (docs/results/wave_slots.md): paper-safe 1000003-1000010, defer 7, 0.75 / 1 m/s^2:
+#: entry delay 7.69 / 7.59 s (lead rule 9.97), 30.3 / 30.1 s/km (35.0), fuel 11.10 / 11.18 g
+#: (11.26); paper 1000003-1000006: fuel 11.74 / 12.01 g (11.64), so 0.75.
+ADMIT_REACH_SPEED_MPS: float | None = 50.0 / 3.6
+ADMIT_REACH_ACCEL_MPS2 = 0.75
 
 
 class WaveSlotReservation(SlotReservation):
@@ -113,6 +126,7 @@ class WaveSlotReservation(SlotReservation):
         max_checks: int = 20_000,
         admit_rule: str | None = None,
         admit_lead: int | None = None,
+        admit_reach_mps: float | None = None,
     ) -> None:
         super().__init__(
             offsets_rad, wavelength_m, network.length_m, network.move_length_m, omega_rad_s,
@@ -131,6 +145,11 @@ class WaveSlotReservation(SlotReservation):
         if lead < -1:
             raise ValueError(f"admit_lead must be >= -1, got {admit_lead!r}")
         self.admit_lead = lead
+        reach = ADMIT_REACH_SPEED_MPS if admit_reach_mps is None else float(admit_reach_mps)
+        if reach is not None and not reach >= 0.0:
+            raise ValueError(f"admit_reach_mps must be >= 0 (0: off), got {admit_reach_mps!r}")
+        #: (cruise speed [m/s], acceleration [m/s^2]) of the reach rule (None: the lead rule)
+        self.admit_reach = None if not reach else (reach, ADMIT_REACH_ACCEL_MPS2)
         self.max_link_waves = int(max_link_waves)
         self.max_checks = int(max_checks)
         self._downstream = np.array([s.downstream for s in network.segments], dtype=np.int64)
@@ -331,8 +350,9 @@ class WaveSlotReservation(SlotReservation):
         the admission point: in that frame the head is at the entry start) and the route's
         slots from it (:func:`route_slots`): the crest that passed the start last at or before
         ``t_s`` (at or just ahead of the head), ``admit_lead`` crests further ahead (-1: the
-        crest just behind it). Before the controller has seen any vehicle the first one sets
-        the wave (as :meth:`crest_slots`)."""
+        crest just behind it); under ``admit_reach`` the first crest it reaches at its stop line
+        from ``v_d`` at the start (:func:`reach_time_s`). Before the controller has seen any
+        vehicle the first one sets the wave (as :meth:`crest_slots`)."""
         entry = int(route[0])
         theta = float(self.offsets_rad[entry]) - TWO_PI * float(
             self.segment_length_m[entry]) / float(self.wavelengths_m[entry])
@@ -343,6 +363,12 @@ class WaveSlotReservation(SlotReservation):
             raise RuntimeError("wave_slots: the half-wave clock has not started")
         u = (psi - theta) / TWO_PI  # crests past the start at t_s (fractional)
         k = math.floor(u + 1e-9) - self.admit_lead
+        if self.admit_reach is not None:  # the first crest it reaches at its stop line
+            v_d = self.design_speed_mps(entry)
+            t_go = reach_time_s(float(self.segment_length_m[entry]), v_d, v_d,
+                                max(self.admit_reach[0], v_d), self.admit_reach[1])
+            at = (psi + self.omega_rad_s * t_go - float(self.offsets_rad[entry])) / TWO_PI
+            k = math.ceil(at - 1e-9)
         return k, route_slots(
             k, route, route_moves, self.offsets_rad, self.wavelengths_m,
             self.segment_length_m, self.move_length_m,
@@ -464,7 +490,8 @@ class WaveSlotReservation(SlotReservation):
 
 
 __all__ = [
-    "ADMIT_LEAD_CRESTS", "ADMIT_RULE", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
+    "ADMIT_LEAD_CRESTS", "ADMIT_REACH_ACCEL_MPS2", "ADMIT_REACH_SPEED_MPS", "ADMIT_RULE",
+    "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
     "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
     "WAVE_SLOT_SPEED_HEADROOM", "fastest_half_wave_design", "half_wave_design",
     "lane_separation", "slot_clock",
