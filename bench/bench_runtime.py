@@ -65,8 +65,11 @@ from kv2x.up import run_up
 TICKS = os.sysconf("SC_CLK_TCK")
 
 
-def _proc_sample(pid: int) -> tuple[float, int, int] | None:
-    """(CPU seconds user+system, VmRSS kB, VmHWM kB) of a live process, None if gone."""
+def _proc_sample(pid: int) -> tuple[float, int, int, int, int] | None:
+    """(CPU seconds user+system, VmRSS kB, VmHWM kB, RssAnon kB, RssFile kB) of a live
+    process, None if gone. RssAnon is the process's own memory (heap, Python objects, stacks);
+    RssFile the pages of its code and libraries it has mapped (shared with every process
+    that maps the same files)."""
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
         status = Path(f"/proc/{pid}/status").read_text()
@@ -77,9 +80,10 @@ def _proc_sample(pid: int) -> tuple[float, int, int] | None:
     mem = {}
     for line in status.splitlines():
         key, _, val = line.partition(":")
-        if key in ("VmRSS", "VmHWM"):
+        if key in ("VmRSS", "VmHWM", "RssAnon", "RssFile"):
             mem[key] = int(val.split()[0])
-    return cpu_s, mem.get("VmRSS", 0), mem.get("VmHWM", 0)
+    return (cpu_s, mem.get("VmRSS", 0), mem.get("VmHWM", 0), mem.get("RssAnon", 0),
+            mem.get("RssFile", 0))
 
 
 def role_of(name: str) -> str:
@@ -95,7 +99,7 @@ class ProcSampler:
         self.period_s = period_s
         self.stop = threading.Event()
         self.first: dict[int, tuple[float, float]] = {}
-        self.last: dict[int, tuple[float, float, int, int]] = {}
+        self.last: dict[int, tuple[float, float, int, int, int, int]] = {}
         self._pids: dict[int, str] = {}
         self._thread: threading.Thread | None = None
 
@@ -115,29 +119,36 @@ class ProcSampler:
                 got = _proc_sample(pid)
                 if got is None:
                     continue
-                cpu_s, rss, hwm = got
+                cpu_s, rss, hwm, anon, file = got
                 if rss == 0:  # exiting (zombie): keep the last live sample
                     continue
                 self.first.setdefault(pid, (now, cpu_s))
-                self.last[pid] = (now, cpu_s, rss, hwm)
+                self.last[pid] = (now, cpu_s, rss, hwm, anon, file)
             self.stop.wait(self.period_s)
 
     def finish(self) -> dict[str, float]:
-        """Agents: CPU median and max over the agent processes, VmRSS median, VmHWM max;
-        every other role: its processes' CPU summed (``<role>_cpu_pct``) and VmHWM max."""
+        """Agents: CPU median and max over the agent processes, VmRSS median, VmHWM max, the
+        median of VmRSS's two parts at the last sample (RssAnon: the agent's own memory;
+        RssFile: mapped code and libraries); every other role: its processes' CPU summed
+        (``<role>_cpu_pct``) and VmHWM max."""
         self.stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
         cpu: dict[str, list[float]] = {}
         rss: dict[str, list[float]] = {}
         hwm: dict[str, list[float]] = {}
-        for pid, (t1, c1, r, h) in self.last.items():
+        anon: list[float] = []
+        file: list[float] = []
+        for pid, (t1, c1, r, h, a, f) in self.last.items():
             role = self._pids.get(pid, "?")
             t0, c0 = self.first[pid]
             if t1 > t0:
                 cpu.setdefault(role, []).append(100.0 * (c1 - c0) / (t1 - t0))
             rss.setdefault(role, []).append(r / 1024.0)
             hwm.setdefault(role, []).append(h / 1024.0)
+            if role == "agent":
+                anon.append(a / 1024.0)
+                file.append(f / 1024.0)
         med = statistics.median
         nan = float("nan")
         a_cpu, a_rss, a_hwm = cpu.get("agent", []), rss.get("agent", []), hwm.get("agent", [])
@@ -146,6 +157,8 @@ class ProcSampler:
             "cpu_pct_max": round(max(a_cpu), 2) if a_cpu else nan,
             "rss_mb_median": round(med(a_rss), 1) if a_rss else nan,
             "hwm_mb_max": round(max(a_hwm), 1) if a_hwm else nan,
+            "rss_anon_mb_median": round(med(anon), 1) if anon else nan,
+            "rss_file_mb_median": round(med(file), 1) if file else nan,
         }
         for role in sorted(set(cpu) - {"agent"}):
             out[f"{role}_cpu_pct"] = round(sum(cpu[role]), 2)

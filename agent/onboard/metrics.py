@@ -3,30 +3,49 @@ its Zenoh loop (:class:`LoopCounters`)."""
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
-__all__ = ["MAX_SAMPLES", "LoopCounters", "Samples", "quantiles_ms"]
+__all__ = ["MAX_SAMPLES", "LoopCounters", "Samples", "percentile", "quantiles_ms"]
 
 MAX_SAMPLES = 200_000
 """Samples kept per series (later ones are not recorded)."""
+
+
+def percentile(ordered: Sequence[float], q: float) -> float:
+    """The ``q``-th percentile (0..100) of the ascending ``ordered``, interpolated linearly
+    between the two nearest ranks: ``numpy.percentile``'s default method, to the bit (the same
+    virtual index ``q / 100 * (n - 1)`` and the same two-sided interpolation). Pure Python:
+    ``numpy.percentile`` imports ``numpy.ma`` (about 1 MB and 30 ms more for every agent at its
+    report)."""
+    if not ordered:
+        raise ValueError("percentile of no samples")
+    if not 0.0 <= q <= 100.0:
+        raise ValueError(f"percentile q={q} must be in [0, 100]")
+    last = len(ordered) - 1
+    virtual = (q / 100.0) * last
+    lo = min(max(math.floor(virtual), 0), last)
+    hi = min(lo + 1, last)
+    t = virtual - lo
+    a, b = ordered[lo], ordered[hi]
+    d = b - a
+    return b - d * (1.0 - t) if t >= 0.5 else a + d * t
 
 
 def quantiles_ms(samples_ns: Sequence[int]) -> dict[str, float | int]:
     """Count, p50, p90, p99 and max of ``samples_ns`` in milliseconds (``{"n": 0}`` if none)."""
     if not samples_ns:
         return {"n": 0}
-    a = np.asarray(samples_ns, dtype=np.float64) / 1e6
+    a = sorted(x / 1e6 for x in samples_ns)
     return {
-        "n": int(a.size),
-        "p50": round(float(np.percentile(a, 50)), 4),
-        "p90": round(float(np.percentile(a, 90)), 4),
-        "p99": round(float(np.percentile(a, 99)), 4),
-        "max": round(float(a.max()), 4),
+        "n": len(a),
+        "p50": round(percentile(a, 50), 4),
+        "p90": round(percentile(a, 90), 4),
+        "p99": round(percentile(a, 99), 4),
+        "max": round(a[-1], 4),
     }
 
 

@@ -185,7 +185,7 @@ class _AgentLinks:
             # message of the step before the receive filter has screened both)
             self.phase_box = node.inbox(
                 wire.aggregate_subscription(net), impairment=impairment, keep_all=True,
-                **phase_clock,
+                remote_only=True, **phase_clock,
             )
             self.follow(None)
             self.roadside = node.presence(wire.alive_subscription(net, "rsu"))
@@ -198,10 +198,11 @@ class _AgentLinks:
                             cfg.aggregator_wait_s)
         else:
             # keep_all: a phase forged on a peer's key must not replace the peer's own message
-            # of the step before the receive filter has screened both (as for aggregates)
+            # of the step before the receive filter has screened both (as for aggregates);
+            # remote_only: not the own phases, which the agent publishes on the same session
             self.phase_box = node.inbox(
                 wire.phase_subscription(net), impairment=impairment, keep_all=True,
-                **phase_clock,
+                remote_only=True, **phase_clock,
             )
         self.plant = node.presence(wire.alive_subscription(net, "plant"))
         self.grant_box: Any = None

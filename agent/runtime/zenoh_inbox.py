@@ -86,6 +86,7 @@ class PeerPhaseInbox:
         max_keys: int = 4096,
         max_pending_per_key: int = 64,
         keep_all: bool = False,
+        remote_only: bool = False,
     ) -> None:
         if max_keys <= 0 or max_pending_per_key <= 0:
             raise ValueError(
@@ -100,6 +101,10 @@ class PeerPhaseInbox:
         #: the latest: for keys on which another sender could publish, so that a forged
         #: message cannot replace the genuine one before the receiver has screened both.
         self.keep_all = keep_all
+        #: Only samples from other sessions (zenoh's ``allowed_origin=Locality.REMOTE``): an
+        #: agent's phase subscription then does not hand it back its own phase every step
+        #: (one callback, decode and screening per step that it would only discard).
+        self.remote_only = remote_only
         self._max_pending = max_pending_per_key if (impairment or keep_all) else 1
         self._lock = threading.Lock()
         self._arrived = threading.Condition(self._lock)
@@ -114,7 +119,13 @@ class PeerPhaseInbox:
         self._subscriber: zenoh.Subscriber[Any] | None = None
         self._extra: dict[str, zenoh.Subscriber[Any]] = {}
         if session is not None:
-            self._subscriber = session.declare_subscriber(key_expr, self._on_sample)
+            self._subscriber = self._declare(session, key_expr)
+
+    def _declare(self, session: zenoh.Session, key_expr: str) -> zenoh.Subscriber[Any]:
+        if self.remote_only:
+            return session.declare_subscriber(key_expr, self._on_sample,
+                                              allowed_origin=zenoh.Locality.REMOTE)
+        return session.declare_subscriber(key_expr, self._on_sample)
 
     # -- zenoh thread ------------------------------------------------------------------------
     def _on_sample(self, sample: _SampleLike) -> None:
@@ -227,7 +238,7 @@ class PeerPhaseInbox:
         only; undeclared by :meth:`unsubscribe` or :meth:`close`."""
         if key_expr in self._extra:
             return
-        self._extra[key_expr] = session.declare_subscriber(key_expr, self._on_sample)
+        self._extra[key_expr] = self._declare(session, key_expr)
 
     def unsubscribe(self, key_expr: str) -> None:
         """Undeclare a subscriber added by :meth:`subscribe` (no-op if absent); items already

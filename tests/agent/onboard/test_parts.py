@@ -10,12 +10,14 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from agent import wire
 from agent.coordination.phase import order_parameter
 from agent.design.network_design import design
 from agent.onboard.aggregate import AggregateView
-from agent.onboard.metrics import MAX_SAMPLES, LoopCounters, Samples, quantiles_ms
+from agent.onboard.metrics import MAX_SAMPLES, LoopCounters, Samples, percentile, quantiles_ms
 from agent.onboard.peers import (
     EXIT_ID,
     HISTORY_STEPS,
@@ -143,3 +145,20 @@ def test_loop_counters_cpu_accounting_spans_first_to_last_step() -> None:
     assert 0.05 <= rep["cpu_steps_s"] < 5.0
     assert rep["cpu_ms_per_step"] == round(loop.cpu_steps_s * 100.0, 4)
     assert 0.0 < rep["loop_thread_cpu_ms_per_step"] <= rep["cpu_ms_per_step"] + 1e-3
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.integers(min_value=0, max_value=10**12), min_size=1, max_size=300),
+       st.sampled_from([0.0, 1.0, 50.0, 90.0, 99.0, 99.9, 100.0]))
+def test_percentile_is_numpys_to_the_bit(samples_ns: list[int], q: float) -> None:
+    """The pure-Python percentile of the agent's report is numpy's default (linear) one."""
+    ordered = sorted(x / 1e6 for x in samples_ns)
+    want = float(np.percentile(np.asarray(samples_ns, dtype=np.float64) / 1e6, q))
+    assert percentile(ordered, q) == want
+
+
+def test_percentile_refuses_no_samples_and_bad_q() -> None:
+    with pytest.raises(ValueError, match="no samples"):
+        percentile([], 50.0)
+    with pytest.raises(ValueError, match=r"q=101"):
+        percentile([1.0], 101.0)

@@ -441,3 +441,31 @@ def test_inbox_wait_for_count_wakes_once_the_count_is_stored() -> None:
     latest.offer("k/a", b"1")
     latest.offer("k/a", b"2")
     assert not latest.wait_for_count(2, 0.01) and latest.pending() == 1
+
+
+@pytest.mark.network
+def test_remote_only_inbox_skips_the_own_session(make_client: Callable[[], ZenohNode]) -> None:
+    """An agent's phase inbox (``remote_only``) gets a peer's phases but not the ones its own
+    session publishes; a plain inbox on the same session gets both."""
+    me, peer = make_client(), make_client()
+    remote = me.inbox(wire.phase_subscription(NET), keep_all=True, remote_only=True)
+    every = me.inbox(wire.phase_subscription(NET), keep_all=True)
+    own_pub = me.phase_publisher(wire.phase_key(NET, "I11", "v1"))
+    peer_pub = peer.phase_publisher(wire.phase_key(NET, "I11", "v2"))
+    assert peer_pub.wait_matching(TIMEOUT_S)
+    own_pub.publish(phase(0))
+    peer_pub.publish(phase(0, sender_id="v2", vehicle_id="v2"))
+    assert every.wait_received(2, TIMEOUT_S)
+    assert remote.wait_received(1, TIMEOUT_S)
+    assert sorted(i.key_expr for i in every.drain()) == [
+        "kv2x/net/phase/I11/v1", "kv2x/net/phase/I11/v2"]
+    # the own sample reached the plain inbox of the same session first: none is on its way
+    assert [i.key_expr for i in remote.drain()] == ["kv2x/net/phase/I11/v2"]
+    assert remote.counts["received"] == 1
+    extra = "kv2x/net/phase/I12/*"
+    remote.subscribe(me.session, extra)
+    every.subscribe(me.session, extra)
+    own12 = me.phase_publisher(wire.phase_key(NET, "I12", "v1"))
+    own12.publish(phase(1, intersection_id="I12"))
+    assert every.wait_received(3 + 1, TIMEOUT_S)  # on "**" and on the extra subscription
+    assert remote.counts["received"] == 1
