@@ -29,10 +29,13 @@ processes on 127.0.0.1 (``kv2x up``), the plant paced at
   agents): process CPU per step from the first step on (``agent_cpu_ms_per_step``, all
   threads), the loop thread's share (``agent_loop_cpu_ms_per_step``; the rest is Zenoh's
   threads) and the CPU spent before the first step (``agent_cpu_start_s``),
-* CPU [% of one core] and RSS (VmRSS at the last sample, VmHWM peak) per agent process, and
+* CPU [% of one core] and RSS (VmRSS at the last sample, VmHWM peak) per agent process, the
+  agents' median RssAnon (their own memory) and RssFile (the code and library pages they
+  mapped, shared between processes that map the same files: ``rss_file_mb_median``), and
   the CPU and VmHWM of the plant, router, SPaT broadcaster and aggregator processes
   (``plant_cpu_pct`` ...), read from ``/proc/<pid>/stat`` and ``/proc/<pid>/status`` every
-  0.5 s.
+  0.5 s. The CPU share counts from the first sample (once every child is spawned), so it
+  includes most of an agent's start (imports, session): ``agent_cpu_ms_per_step`` does not.
 
 The project's packages are byte-compiled first (:func:`compile_project`). First line
 (``agent-import``): the agent entry module's import in a fresh interpreter
@@ -44,6 +47,9 @@ nothing but Zenoh (``bench/zenoh_floor.py``: router, plant, N agents, SPaT and a
 stand-ins; every agent active over the same steps as in the run, at the same rate, with the
 payload sizes a client of the run measured per family), what the transport alone costs here.
 Three lines per run: ``kv2x`` (ours), ``floor`` and ``ratio`` (ours / floor).
+
+Before / after a change: ``bench/bench_runtime_ab.py --baseline DIR`` runs this script from a
+baseline checkout and from this one, interleaved, and prints the ratios.
 """
 
 from __future__ import annotations
