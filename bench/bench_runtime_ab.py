@@ -3,11 +3,13 @@ side by side in one run, so that the noise of a shared machine falls on both ali
 
 ``python bench/bench_runtime_ab.py --baseline DIR [--repeat 2] [bench_runtime flags ...]``
 
-``DIR`` is another checkout of the project with its own virtual environment
-(``DIR/.venv/bin/python``, e.g. ``git worktree add DIR <commit>`` and an editable install
-there). For each repeat, N and topology it runs ``bench_runtime.py --no-floor`` once with A's
-interpreter and script and once with B's (each a fresh process with its own children; the
-order alternates between repeats: A B, B A, ...), and prints
+``DIR`` is another checkout of the project (e.g. ``git worktree add DIR <commit>``). Both arms
+run with this interpreter and its installed libraries (separate installs of the same wheels
+differ in how many of their pages the page cache holds, which shows in RSS), each with its
+checkout first on ``PYTHONPATH`` and as working directory, so that the arm's bench, launcher
+and children import that checkout's packages. For each repeat, N and topology it runs
+``bench_runtime.py --no-floor`` of A and of B (each a fresh process with its own children;
+the order alternates between repeats: A B, B A, ...), and prints
 
 * ``A`` / ``B``: the ``agent-import`` and ``kv2x`` figures of each arm (:data:`KEYS`),
 * ``B/A``: their ratios,
@@ -20,6 +22,7 @@ median of the ratios. The other flags (``--agents``, ``--steps``, ``--clock``, `
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -51,16 +54,16 @@ def parse_line(line: str) -> dict[str, Any]:
     return out
 
 
-def run_arm(python: str, script: Path, n: int, topology: str, flags: Sequence[str],
+def run_arm(root: Path, n: int, topology: str, flags: Sequence[str],
             timeout_s: float) -> dict[str, Any]:
-    """One ``bench_runtime.py`` run of one N and topology; its figures (empty on failure)."""
-    cmd = [python, str(script), "--agents", str(n), "--topology", topology, "--no-floor",
-           *flags]
+    """One ``bench_runtime.py`` run of the checkout ``root`` for one N and topology; its
+    figures (empty on failure)."""
+    cmd = [sys.executable, str(root / "bench" / "bench_runtime.py"), "--agents", str(n),
+           "--topology", topology, "--no-floor", *flags]
+    env = {**os.environ, "PYTHONPATH": str(root)}  # the children inherit it (kv2x up)
     try:
-        # in the arm's checkout: its children run ``python -m``, which puts the working
-        # directory first on their path
         res = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s,
-                             check=False, cwd=script.parents[1])
+                             check=False, cwd=root, env=env)
     except subprocess.TimeoutExpired:
         print(f"  timeout after {timeout_s:.0f} s: {' '.join(cmd)}", flush=True)
         return {}
@@ -110,7 +113,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the interleaved A/B and print it."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--baseline", type=Path, required=True,
-                   help="checkout of the baseline (A) with its own .venv")
+                   help="checkout of the baseline (A)")
     p.add_argument("--repeat", type=int, default=2)
     p.add_argument("--agents", type=int, nargs="+", default=[10])
     p.add_argument("--topology", nargs="+", default=["all"], choices=["all", "aggregate"])
@@ -119,13 +122,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--clock", choices=["lockstep", "realtime"], default="lockstep")
     p.add_argument("--no-spat", dest="spat", action="store_false")
     args = p.parse_args(argv)
-    base_python = args.baseline / ".venv" / "bin" / "python"
-    base_script = args.baseline / "bench" / "bench_runtime.py"
-    for path in (base_python, base_script):
-        if not path.exists():
-            p.error(f"--baseline {args.baseline}: {path} does not exist")
-    arms = {"A": (str(base_python), base_script), "B": (sys.executable, HERE.parent /
-                                                          "bench_runtime.py")}
+    base = args.baseline.resolve()
+    if not (base / "bench" / "bench_runtime.py").is_file():
+        p.error(f"--baseline {args.baseline}: no bench/bench_runtime.py there")
+    arms = {"A": base, "B": HERE.parents[1]}
     flags = ["--steps", str(args.steps), "--pace-hz", str(args.pace_hz), "--clock", args.clock,
              *([] if args.spat else ["--no-spat"])]
     timeout_s = args.steps / max(args.pace_hz, 1.0) + 600.0
@@ -134,7 +134,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         order = ("A", "B") if rep % 2 == 0 else ("B", "A")
         for n in args.agents:
             for topo in args.topology:
-                got = {arm: run_arm(*arms[arm], n, topo, flags, timeout_s) for arm in order}
+                got = {arm: run_arm(arms[arm], n, topo, flags, timeout_s) for arm in order}
                 print(f"repeat={rep} agents={n} topology={topo} order={''.join(order)}",
                       flush=True)
                 show("A", got["A"])
