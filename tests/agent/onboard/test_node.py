@@ -169,3 +169,38 @@ def test_up_kuramoto_slots_reproduces_in_process(tmp_path: Path) -> None:
     assert wave["admitted"] == ref.extra["slot_reservation"]["admitted"]  # type: ignore[index]
     assert wave["deferred"] == ref.extra["slot_reservation"]["deferred"]  # type: ignore[index]
     assert_same_trajectories(tmp_path / "run" / "trajectories.npz", ref.trajectories)
+
+
+class _RecordingNode:
+    """A stand-in for :class:`agent.runtime.zenoh_io.ZenohNode` that records the inboxes'
+    options (no Zenoh)."""
+
+    def __init__(self) -> None:
+        self.inboxes: dict[str, dict[str, Any]] = {}
+        self.session = None
+
+    def inbox(self, key_expr: str, **kwargs: Any) -> Any:
+        from unittest import mock
+
+        self.inboxes[key_expr] = kwargs
+        return mock.MagicMock()
+
+    def __getattr__(self, name: str) -> Any:  # presence, publisher, phase_publisher, token
+        from unittest import mock
+
+        return mock.MagicMock()
+
+
+def test_the_agents_phase_inbox_takes_only_other_sessions_samples() -> None:
+    """The agent publishes its phases on the session it subscribes with: its phase inbox is
+    ``remote_only`` (it does not get, decode and discard its own phase every step); the state,
+    report and proxy inboxes are not."""
+    from agent.onboard.node import _AgentLinks
+    from agent.scenario.model import PAPER
+
+    cfg = AgentConfig.model_validate({"vehicle": "3", "connect": ("tcp/127.0.0.1:1",),
+                                      "network": NET})
+    node = _RecordingNode()
+    _AgentLinks(cfg, AgentRun(cfg, PAPER), node, None)  # type: ignore[arg-type]
+    assert node.inboxes[wire.phase_subscription(NET)].get("remote_only") is True
+    assert not node.inboxes[wire.state_key(NET, "3")].get("remote_only")
