@@ -322,15 +322,30 @@ def _run_cell(cell: tuple[object, str, bool, str | None]) -> object:
     return run(sc, c, record=record, plan_cache_dir=cache)  # type: ignore[arg-type]
 
 
+#: The order in which the pool starts the runs, longest first: ``aim`` (about 3x the CPU of
+#: ``kuramoto`` on the paper scenario), then the Kuramoto runs, then the signal baselines. Longest
+#: first keeps the last run from finishing alone; and the first two runs need different kernels
+#: (``aim`` no tracker kernels, ``kuramoto`` the tracker's), so on a first run (nothing cached)
+#: the two workers compile the same kernels at the same time only for the plant and monitors.
+START_ORDER = ("aim", "kuramoto", "kuramoto-slots", "actuated", "baseline")
+
+
 def run_parallel(
     cells: Sequence[tuple[object, str, bool, str | None]], jobs: int
 ) -> list[Any]:
     """Run ``(scenario, controller, record, plan_cache)`` cells in up to ``jobs`` processes,
-    results in input order (each run is independent and deterministic given its seed)."""
+    started in :data:`START_ORDER` (stable; other controllers last), results in input order
+    (each run is independent and deterministic given its seed)."""
     from concurrent.futures import ProcessPoolExecutor
 
+    rank = {c: k for k, c in enumerate(START_ORDER)}
+    order = sorted(range(len(cells)), key=lambda i: rank.get(cells[i][1], len(rank)))
     with ProcessPoolExecutor(max_workers=min(jobs, len(cells))) as pool:
-        return list(pool.map(_run_cell, cells))
+        started = list(pool.map(_run_cell, [cells[i] for i in order]))
+    out: list[Any] = [None] * len(cells)
+    for i, res in zip(order, started, strict=True):
+        out[i] = res
+    return out
 
 
 def _add_hbefa(results: dict[str, RunResult], runs: dict[str, object]) -> None:

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from agent.arrays import FloatArray, IntArray
 from agent.jit import AVAILABLE as AVAILABLE  # whether the compiled loops can be used
 from agent.jit import jit as _jit
+from agent.jit import jit_inline as _jit_inline
 
 _INF = 1e30
 _INEQ, _ACTIVE_UPPER, _ACTIVE_LOWER, _EQ = 0, 1, 3, 5
@@ -47,7 +48,7 @@ def prepare(
         _warm_active_set(i, start, has_start, a_base_t, gamma_k, kk, h, bu, bl, sense, warm)
 
 
-@_jit
+@_jit_inline
 def _box_rows(
     i: int, x0: FloatArray, t_go: FloatArray, lead: FloatArray, has_lead: bool,
     phi_rows_t: FloatArray, cst: FloatArray, check_after: bool, t_grid: FloatArray,
@@ -77,7 +78,7 @@ def _box_rows(
         bu[i, 3 * h + k] = cst[6] - free[2 * h + k]
 
 
-@_jit
+@_jit_inline
 def _terminal_rows(
     i: int, x0: FloatArray, t_go: FloatArray, v_d: float, relaxed: NDArray[np.bool_],
     tail_q: FloatArray, tail_xi: FloatArray, phi_k: FloatArray, gamma_k: FloatArray,
@@ -141,7 +142,7 @@ def _terminal_rows(
     return kk
 
 
-@_jit
+@_jit_inline
 def _warm_active_set(
     i: int, start: FloatArray, has_start: NDArray[np.bool_], a_base_t: FloatArray,
     gamma_k: FloatArray, kk: int, h: int, bu: FloatArray, bl: FloatArray,

@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 from agent.arrays import FloatArray, IntArray
 from agent.jit import AVAILABLE as AVAILABLE
 from agent.jit import jit as _jit
+from agent.jit import jit_inline as _jit_inline
 
 
 @_jit
@@ -122,7 +123,7 @@ def gipps_speed_1(
     return max(min(free, safe), 0.0)
 
 
-@_jit
+@_jit_inline
 def _light_stop_1(  # noqa: PLR0913 - one vehicle's light decision, flat
     st: int,
     cross: float,
@@ -180,7 +181,7 @@ def _light_stop_1(  # noqa: PLR0913 - one vehicle's light decision, flat
     return stop
 
 
-@_jit
+@_jit_inline
 def _box_blocked_1(  # noqa: PLR0913 - one vehicle's do-not-block-the-box test, flat
     nxs: int,
     n_next: int,
@@ -210,7 +211,7 @@ def _box_blocked_1(  # noqa: PLR0913 - one vehicle's do-not-block-the-box test, 
     return box
 
 
-@_jit
+@_jit_inline
 def _hold_short_1(
     ai: float, vi: float, dist: float, short_m: float, box: bool, dt_s: float, gp: FloatArray
 ) -> float:
@@ -228,7 +229,7 @@ def _hold_short_1(
     return ai
 
 
-@_jit
+@_jit_inline
 def _stops_1(  # noqa: PLR0913 - the reference's inputs, flat
     i: int, t_s: float, dt_s: float, ids: IntArray, v: FloatArray, a_obs: FloatArray,
     leader: IntArray, leader_s: FloatArray, same_seg: NDArray[np.bool_], next_seg: IntArray,
