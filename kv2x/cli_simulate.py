@@ -6,7 +6,7 @@ import argparse
 import json
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
@@ -220,8 +220,11 @@ def _run_controllers(
     results = {}
     runs: dict[str, object] = {}
     if jobs > 1 and len(controllers) > 1:
+        from simulator_bridge.report.plots import warm_font_cache
+
         done = run_parallel(
-            [(scenario, c, True, args.plan_cache) for c in controllers], jobs
+            [(scenario, c, True, args.plan_cache) for c in controllers], jobs,
+            then=None if args.no_plots else warm_font_cache,
         )
         for c, res in zip(controllers, done, strict=True):
             sys.stderr.write(f"  {c}: done in {res.wall_s:.1f} s\n")
@@ -331,17 +334,23 @@ START_ORDER = ("aim", "kuramoto", "kuramoto-slots", "actuated", "baseline")
 
 
 def run_parallel(
-    cells: Sequence[tuple[object, str, bool, str | None]], jobs: int
+    cells: Sequence[tuple[object, str, bool, str | None]], jobs: int,
+    *, then: Callable[[], None] | None = None,
 ) -> list[Any]:
     """Run ``(scenario, controller, record, plan_cache)`` cells in up to ``jobs`` processes,
     started in :data:`START_ORDER` (stable; other controllers last), results in input order
-    (each run is independent and deterministic given its seed)."""
+    (each run is independent and deterministic given its seed). ``then`` (picklable, no
+    result) runs in the first worker left without a cell, before the pool closes."""
     from concurrent.futures import ProcessPoolExecutor
 
     rank = {c: k for k, c in enumerate(START_ORDER)}
     order = sorted(range(len(cells)), key=lambda i: rank.get(cells[i][1], len(rank)))
     with ProcessPoolExecutor(max_workers=min(jobs, len(cells))) as pool:
-        started = list(pool.map(_run_cell, [cells[i] for i in order]))
+        runs = pool.map(_run_cell, [cells[i] for i in order])
+        after = pool.submit(then) if then is not None else None  # queued behind every cell
+        started = list(runs)
+        if after is not None:
+            after.result()
     out: list[Any] = [None] * len(cells)
     for i, res in zip(order, started, strict=True):
         out[i] = res

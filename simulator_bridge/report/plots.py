@@ -58,6 +58,14 @@ def _pyplot() -> Any:
     return plt
 
 
+def warm_font_cache() -> None:
+    """Load matplotlib's font list, building its cache file (``fontlist-*.json`` in
+    matplotlib's cache directory, ~/.cache/matplotlib) if there is none: a few seconds of CPU
+    on a fresh home. ``kv2x simulate`` runs this in a pool worker that has no run left, so the
+    plots that follow load the cache instead of building it after the runs."""
+    import matplotlib.font_manager  # noqa: F401 - importing it loads (or builds) the cache
+
+
 def _colour(controller: str, order: int) -> str:
     return CONTROLLER_COLOURS.get(controller, _FALLBACK_COLOURS[order % len(_FALLBACK_COLOURS)])
 

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from functools import partial
+from pathlib import Path
 
 import pytest
 
 from agent.scenario.model import PAPER
-from kv2x.cli_simulate import run_parallel
+from kv2x.cli_simulate import START_ORDER, run_parallel
 from simulator_bridge.runs.simulate import run, summarize
 
 
@@ -23,7 +25,9 @@ def test_bad_count_flags_exit_2_naming_the_flag(flag: str, value: str) -> None:
     assert "Traceback" not in proc.stderr
 
 
-def test_parallel_runs_equal_the_sequential_ones() -> None:
+def test_parallel_runs_equal_the_sequential_ones(tmp_path: Path) -> None:
+    """Started in START_ORDER (here the reverse of the input), returned in input order, equal
+    to the runs in this process; ``then`` runs in a worker before ``run_parallel`` returns."""
     sc = PAPER.model_copy(
         update={
             "demand": PAPER.demand.model_copy(update={"duration_s": 40.0}),
@@ -31,8 +35,12 @@ def test_parallel_runs_equal_the_sequential_ones() -> None:
             "metrics": PAPER.metrics.model_copy(update={"first_vehicle": 1, "last_vehicle": 30}),
         }
     )
-    cells = [(sc, "kuramoto", False, None), (sc, "actuated", False, None)]
-    par = run_parallel(cells, 2)
+    cells = [(sc, "actuated", False, None), (sc, "kuramoto", False, None)]
+    assert START_ORDER.index("kuramoto") < START_ORDER.index("actuated")
+    marker = tmp_path / "then-ran"
+    par = run_parallel(cells, 2, then=partial(Path.touch, marker))
+    assert marker.exists()
+    assert [res.controller for res in par] == ["actuated", "kuramoto"]
     for (scen, c, _rec, _cache), res in zip(cells, par, strict=True):
         seq = run(scen, c, record=False)  # type: ignore[arg-type]
         a, b = summarize(res), summarize(seq)
