@@ -47,8 +47,12 @@ def jit(fn: Any) -> Any:
 def jit_inline(fn: Any) -> Any:
     """A part of a kernel: inlined into its caller in numba's IR (``inline="always"``), so the
     kernel is compiled as one function; splitting a kernel into separately compiled parts
-    costs compile time (about 0.1-0.3 s of CPU a part). Called from Python it compiles (and
-    caches) a function of its own."""
+    costs compile time (about 0.1-0.3 s of CPU a part). Only for a part called from one place:
+    each call site is inlined and typed again, so a part called from three places compiles
+    slower inlined (measured cold, the fallback roll-out with its law inlined at its 3 calls
+    0.7 -> 2.3 s, the jerk filter with its margin inlined at 3 calls 0.4 -> 0.9 s; the QP
+    set-up with its three one-call parts inlined 1.7 -> 1.4 s). Called from Python it compiles
+    (and caches) a function of its own."""
     if not AVAILABLE:  # pragma: no cover - exercised only where numba is absent
         return fn
     import numba
