@@ -42,13 +42,13 @@ def test_parallel_runs_equal_the_sequential_ones(tmp_path: Path) -> None:
     assert marker.exists()
     assert [res.controller for res in par] == ["actuated", "kuramoto"]
     for (scen, c, _rec, _cache), res in zip(cells, par, strict=True):
-        seq = run(scen, c, record=False)  # type: ignore[arg-type]
+        seq = run(scen, c, record=False)
         a, b = summarize(res), summarize(seq)
         for key in ("fuel_g_mean", "delay_s_per_km_mean", "collisions", "vehicles_finished"):
             assert a.get(key) == b.get(key), key
 
 
-def test_kuramoto_over_capacity_is_refused_before_any_run(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_kuramoto_over_capacity_is_refused_before_any_run(tmp_path: Path) -> None:
     """paper-safe's gap at 1,000 veh/h per entry is over the wave capacity: ``kv2x simulate``
     with ``kuramoto`` among its controllers exits 2 at once, naming the capacity and what runs
     there; nothing is written."""
