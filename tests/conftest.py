@@ -29,3 +29,18 @@ def module_router() -> Iterator[RouterProc]:
 def port() -> int:
     """A free loopback port."""
     return free_port()
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Under pytest-xdist (``-n 2 --dist loadgroup``, the README's test command): one group per
+    test file, so a module-scoped fixture (a shared simulation, a router) is built once, on one
+    worker; and one group for every file with a ``network`` test (routers, agents and plants
+    as child processes, with deadlines), so two of those never run at once on CI's two cores."""
+    if not config.pluginmanager.hasplugin("xdist"):
+        return
+    networked = {
+        item.nodeid.split("::")[0] for item in items if item.get_closest_marker("network")
+    }
+    for item in items:
+        file = item.nodeid.split("::")[0]
+        item.add_marker(pytest.mark.xdist_group("network" if file in networked else file))

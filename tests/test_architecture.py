@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import ast
+import os
 import re
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -189,8 +190,15 @@ def test_the_circle_check_finds_a_circle() -> None:
     assert circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 
+def probe_path() -> Path:
+    """A scratch module for the checks' own tests: in ``tests/`` (no package the checks scan,
+    so a test scanning ``agent/`` on another pytest-xdist worker never meets it), one per
+    process."""
+    return REPO / "tests" / f"_probe_for_test_{os.getpid()}.py"
+
+
 def test_the_check_sees_imports_inside_functions(tmp_path: Path) -> None:
-    src = REPO / "agent" / "_probe_for_test.py"
+    src = probe_path()
     src.write_text("def f():\n    from agent.onboard import node\n    import kv2x.cli\n")
     try:
         names = {n for n, _ in imported_names(src)}
@@ -238,7 +246,7 @@ def test_the_long_function_count_sees_every_def_by_its_span() -> None:
     def body(indent: int, lines: int) -> str:
         return "".join(f"{' ' * indent}x{k} = {k}\n" for k in range(lines))
 
-    src = REPO / "agent" / "_probe_for_test.py"
+    src = probe_path()
     src.write_text(
         "def short():\n" + body(4, n - 1)  # n lines: not counted
         + "\n\nclass C:\n    async def long(self):\n" + body(8, 1)

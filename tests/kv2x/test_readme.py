@@ -32,7 +32,10 @@ def ci_lines() -> list[str]:
 def test_readme_test_command_is_what_ci_runs() -> None:
     _, tests = two_commands()
     assert tests in ci_lines()
-    assert tests.endswith("-m pytest -q")
+    # two workers (CI's two cores), grouped by tests/conftest.py: the plugin is in the test extra
+    assert tests.endswith("-m pytest -q -n 2 --dist loadgroup")
+    extra = PYPROJECT["project"]["optional-dependencies"]["test"]
+    assert any(d.startswith("pytest-xdist") for d in extra), extra
 
 
 def test_readme_main_job_command_runs_the_simulate_entry_point() -> None:
