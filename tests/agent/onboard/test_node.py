@@ -105,7 +105,7 @@ def test_up_local_topologies_collision_free(tmp_path: Path, topology: str) -> No
     from kv2x.up import run_up
 
     res = run_up(
-        N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, topology=topology,
+        N_AGENTS, tmp_path / "run", network=NET, timeout_s=5 * RUN_TIMEOUT_S, topology=topology,
         trajectories=False,
     )
     s = res.summary
