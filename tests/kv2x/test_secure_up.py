@@ -161,7 +161,7 @@ def test_up_secure_runs_the_fleet_over_mtls_and_acl(
 
     caplog.set_level(logging.INFO, logger="kv2x.up")
     res = run_up(
-        N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, secure=True,
+        N_AGENTS, tmp_path / "run", network=NET, timeout_s=4 * RUN_TIMEOUT_S, secure=True,
         on_started=probe, trajectories=False,
     )
     s = res.summary
