@@ -31,6 +31,7 @@ from agent.controller.segment_speeds import track_by_speed
 from agent.coordination import phase as ph
 from agent.coordination.communication import ALL_TO_ALL, Topology
 from agent.coordination.communication import mean_field as topology_mean_field
+from agent.safety.safe_following import stop_distance_m
 from agent.tracker.batch import BatchTracker, TrackerBatchResult, TrackerParams, TrackerPath
 from agent.tracker.plan import predict_leader_constant_accel
 
@@ -93,9 +94,37 @@ class ControlOutput:
     solve_time_s: FloatArray
     #: Vehicles held this tick for a later wave (phase pushed back by 2 pi), see slot_miss_mask.
     slot_miss: NDArray[np.bool_] | None = None
+    #: Vehicles whose plan misses its slot (:func:`slot_off_mask`: the relaxed terminal error
+    #: beyond the tolerances) and that were not held for a later wave this tick (too late to
+    #: stop, or held once on this approach already): they will arrive off their slot.
+    slot_late: NDArray[np.bool_] | None = None
 
 
 _RELAXED = int(TrackerPath.RELAXED)
+
+
+def slot_off_mask(
+    time_to_go_s: FloatArray,
+    path: IntArray,
+    terminal_error: FloatArray,
+    *,
+    speed_mps: float | FloatArray,
+    horizon_s: float,
+    tolerance_s: float,
+    tolerance_mps: float,
+) -> NDArray[np.bool_]:
+    """Vehicles whose plan misses its slot: the tracker had to relax the terminal condition
+    (path RELAXED, only possible with ``T <= horizon``) and the planned arrival is off by more
+    than ``tolerance_s`` of travel at ``v_d`` (``|s(T)| > v_d tolerance_s``) or
+    ``tolerance_mps`` of speed."""
+    relaxed = path == _RELAXED
+    if not relaxed.any():  # the usual step: no relaxed plan, no miss
+        return np.zeros(path.shape, dtype=bool)
+    err = terminal_error  # NaN only on FALLBACK rows, which the RELAXED test excludes
+    off = relaxed & (
+        (np.abs(err[:, 0]) > speed_mps * tolerance_s) | (np.abs(err[:, 1]) > tolerance_mps)
+    )
+    return np.asarray(off & (time_to_go_s <= horizon_s + 1e-9), dtype=bool)
 
 
 def slot_miss_mask(
@@ -109,25 +138,27 @@ def slot_miss_mask(
     tolerance_s: float,
     tolerance_mps: float,
     brake_mps2: float,
+    jerk_mps3: float,
 ) -> NDArray[np.bool_]:
-    """Vehicles whose plan cannot reach the slot and that can still stop before the stop line.
+    """Vehicles whose plan cannot reach the slot (:func:`slot_off_mask`) and that can still
+    stop before the stop line.
 
-    A plan misses its slot when the tracker had to relax the terminal condition (path RELAXED,
-    only possible with ``T <= horizon``) and the planned arrival is off by more than
-    ``tolerance_s`` of travel at ``v_d`` (``|s(T)| > v_d tolerance_s``) or ``tolerance_mps`` of
-    speed. It can still be held if it is before the stop line and its braking distance at
-    ``brake_mps2`` ends there: ``s + v^2 / (2 b) < 0``. Past that point it is committed.
+    It can still be held if it is before the stop line and its jerk-limited stop from its
+    speed *and acceleration* now (jerk ``-jerk_mps3`` until ``-brake_mps2``, then
+    ``-brake_mps2``: :func:`agent.safety.safe_following.stop_distance_m`) ends there. Past
+    that point it is committed. (``s + v^2 / (2 b) < 0`` alone, the test before, took a
+    vehicle still accelerating, which needs the jerk limit's extra metres to start braking,
+    for one that can stop.)
     """
-    relaxed = path == _RELAXED
-    if not relaxed.any():  # the usual step: no relaxed plan, no miss
-        return np.zeros(path.shape, dtype=bool)
-    s, v = state[:, 0], state[:, 1]
-    err = terminal_error  # NaN only on FALLBACK rows, which the RELAXED test excludes
-    off = relaxed & (
-        (np.abs(err[:, 0]) > speed_mps * tolerance_s) | (np.abs(err[:, 1]) > tolerance_mps)
-    )
-    can_stop = (s < 0.0) & (s + v * v / (2.0 * brake_mps2) < 0.0)
-    return off & can_stop & (time_to_go_s <= horizon_s + 1e-9)
+    off = slot_off_mask(time_to_go_s, path, terminal_error, speed_mps=speed_mps,
+                        horizon_s=horizon_s, tolerance_s=tolerance_s,
+                        tolerance_mps=tolerance_mps)
+    if not off.any():
+        return off
+    s, v, a = state[:, 0], state[:, 1], state[:, 2]
+    d_stop = stop_distance_m(v, a, brake_mps2, jerk_mps3)
+    can_stop = (s < 0.0) & (s + d_stop < 0.0)
+    return np.asarray(off & can_stop, dtype=bool)
 
 
 class KuramotoController:
@@ -273,8 +304,9 @@ class KuramotoController:
         # 7. Kuramoto update.
         theta = co.theta_rad
         miss = np.zeros(n, dtype=bool)
+        late = np.zeros(n, dtype=bool)
         if p.slot_check:
-            theta, miss = self._hold_slot_misses(ids, seg, state, t_go, res, v_d, theta)
+            theta, miss, late = self._hold_slot_misses(ids, seg, state, t_go, res, v_d, theta)
         self._theta.update(zip(ids.tolist(), theta.tolist(), strict=True))
         # 8. command.
         return ControlOutput(
@@ -287,6 +319,7 @@ class KuramotoController:
             reset=reset,
             solve_time_s=res.solve_time_s,
             slot_miss=miss,
+            slot_late=late,
         )
 
 
@@ -341,18 +374,26 @@ class KuramotoController:
         res: TrackerBatchResult,
         v_d: float | FloatArray,
         theta: FloatArray,
-    ) -> tuple[FloatArray, NDArray[np.bool_]]:
+    ) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.bool_]]:
         """The slot check before the stop line: a vehicle that cannot make its slot waits for
         the next wave (its phase one cycle back); the tracker replans towards it next tick.
-        Returns the phases and the mask of vehicles held this step."""
+        Returns the phases, the mask of vehicles held this step and that of the vehicles off
+        their slot not held (``ControlOutput.slot_late``)."""
         p = self.params
+        tp = self.tracker_params
+        off = slot_off_mask(t_go, res.path, res.terminal_error, speed_mps=v_d,
+                            horizon_s=tp.horizon_s, tolerance_s=p.slot_tolerance_s,
+                            tolerance_mps=p.slot_tolerance_mps)
+        if not off.any():
+            return theta, off, off.copy()
         miss = slot_miss_mask(
             state, t_go, res.path, res.terminal_error,
             speed_mps=v_d,
-            horizon_s=self.tracker_params.horizon_s,
+            horizon_s=tp.horizon_s,
             tolerance_s=p.slot_tolerance_s,
             tolerance_mps=p.slot_tolerance_mps,
-            brake_mps2=-self.tracker_params.a_min_mps2,
+            brake_mps2=-tp.a_min_mps2,
+            jerk_mps3=-tp.jerk_min_mps3,
         )
         if miss.any():
             # At most one hold per vehicle and segment: a vehicle already held on this
@@ -368,7 +409,7 @@ class KuramotoController:
         if miss.any():
             theta = theta.copy()
             theta[miss] -= ph.TWO_PI
-        return theta, miss
+        return theta, miss, off & ~miss
 
 def _per_vehicle(x: float | FloatArray, n: int) -> FloatArray:
     """``x`` (a scalar or an (n,) array) as a fresh (n,) float array."""
@@ -383,4 +424,5 @@ __all__ = [
     "KuramotoController",
     "TrackerPath",
     "slot_miss_mask",
+    "slot_off_mask",
 ]

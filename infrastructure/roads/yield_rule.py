@@ -12,13 +12,15 @@ traffic under this rule:
 * it is *released* when its crossing, driven by :func:`crossing_jerk` (towards ``v_cross`` at
   ``a_cross``, jerk-limited) from its current state, keeps ``gap_s`` in time to every occupancy
   window of every conflicting movement, and the vehicle ahead on its exit leaves room for it;
-  the windows are bounds (:func:`agent.safety.noncooperative.occupancy_bounds`): another vehicle
-  enters
-  a zone no earlier than accelerating at ``a_max`` from its speed now up to ``v_max``, and
-  leaves it no later than holding
-  ``min(a, 0)`` (never, if it could stop inside). Held vehicles do not move past their hold
-  position, so they are left out; a released vehicle counts for the later ones of the same
-  step (releases are decided one at a time, longest wait first);
+  the windows are bounds: another vehicle enters a zone no earlier than accelerating at
+  ``a_max`` from its speed now up to ``v_max``
+  (:func:`agent.safety.noncooperative.occupancy_bounds`), and leaves it no later than under its
+  hardest jerk-limited brake (never, if that stops it inside, or if its braking is unbounded:
+  :func:`infrastructure.roads.foe_exit.latest_exit_s`); one that has left keeps counting until
+  ``gap_s`` after the latest instant it can have left
+  (:func:`~infrastructure.roads.foe_exit.left_at_least_s`). Held vehicles do not move past
+  their hold position, so they are left out; a released vehicle counts for the later ones of
+  the same step (releases are decided one at a time, longest wait first);
 * once released it is driven by :func:`crossing_jerk` (the car-following rule still applies)
   until its front is past the last zone of the movement; then its controller resumes.
 
@@ -43,6 +45,7 @@ import numpy as np
 from agent.arrays import FloatArray
 from agent.safety.box_gate import occupancy_interval
 from agent.safety.noncooperative import NonCooperating, occupancy_bounds
+from infrastructure.roads.foe_exit import latest_exit_s, left_at_least_s
 from infrastructure.roads.graph import RoadGraph
 
 #: Longest crossing plan [steps].
@@ -148,7 +151,10 @@ def crossing_plan(s_m: float, v_mps: float, a_mps2: float, p: YieldParams, until
 class Approach:
     """A vehicle that will pass (or is passing) ``move``: its front's box progress [m] (distance
     past the movement's stop line), speed [m/s] and acceleration [m/s^2]. ``held``: a fallback
-    vehicle held before this movement."""
+    vehicle held before this movement. ``brake_mps2`` and ``brake_jerk_mps3``: the hardest
+    braking it is capable of (its slowest progress, :func:`infrastructure.roads.foe_exit.
+    latest_exit_s`); ``inf`` (unbounded): it occupies a zone it may reach until it has
+    cleared it."""
 
     vehicle_id: int
     move: int
@@ -156,6 +162,8 @@ class Approach:
     v_mps: float
     a_mps2: float
     held: bool = False
+    brake_mps2: float = math.inf
+    brake_jerk_mps3: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -275,21 +283,27 @@ class FallbackYield:
         for z in zones:
             by_foe.setdefault(z.foe, []).append(z)
         margin = p.gap_s + p.dt_s
+        own = {id(z): occupancy_interval(plan, c.prog_m, z.enter_m, z.leave_m, p.dt_s)
+               for z in zones}
         for o in moving:
             if o.vehicle_id == c.vehicle_id or o.move not in by_foe:
                 continue
             bound = NonCooperating(str(o.vehicle_id), o.move, o.prog_m, o.v_mps, p.a_max_mps2)
-            late = NonCooperating(str(o.vehicle_id), o.move, o.prog_m, o.v_mps, o.a_mps2)
             for z in by_foe[o.move]:
+                a0, a1 = own[id(z)]
+                since = left_at_least_s(o.prog_m, z.foe_leave_m, p.v_max_mps)
+                if since >= 0.0:
+                    # it has left, at the latest ``since`` ago: the crossing still keeps the
+                    # gap after that instant
+                    if a0 + since < margin:
+                        return False
+                    continue
                 b0, _ = occupancy_bounds(bound, z.foe_enter_m, z.foe_leave_m, p.dt_s,
-                                         p.v_max_mps)
-                if b0 == -math.inf:
-                    continue  # it has left the zone
-                _, b1 = occupancy_bounds(late, z.foe_enter_m, z.foe_leave_m, p.dt_s,
                                          p.v_max_mps)
                 if o.prog_m >= z.foe_enter_m:
                     b0 = 0.0
-                a0, a1 = occupancy_interval(plan, c.prog_m, z.enter_m, z.leave_m, p.dt_s)
+                b1 = latest_exit_s(o.prog_m, o.v_mps, o.a_mps2, z.foe_leave_m, o.brake_mps2,
+                                   o.brake_jerk_mps3)
                 if not (a1 + margin <= b0 or b1 + margin <= a0):
                     return False
         return True

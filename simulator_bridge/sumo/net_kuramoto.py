@@ -75,6 +75,11 @@ class NetKuramotoControl:
         d_stop = float(stop_distance_m(np.array([v_cross]), np.array([0.0]),
                                        sup.emergency_decel_mps2, sup.emergency_jerk_mps3)[0])
         self.gate = FallbackYield(g, self.fallback, yp, d_stop)
+        #: movement -> box progress up to which a vehicle past it may have left one of its
+        #: zones less than the gap (plus two steps) ago at ``v_max`` [m]
+        self._recent_m = np.array([
+            self.gate.clear_m(m.index) + yp.v_max_mps * (yp.gap_s + 2.0 * yp.dt_s)
+            for m in g.movements])
         self.move_of = {(m.from_segment, m.to_segment): m.index for m in g.movements}
         self.seg_len, self.box = plant.length_m, plant.box_m
         self.length_m = scenario.vehicle.length_m
@@ -307,6 +312,8 @@ class NetKuramotoControl:
         dem = plant.demand
         res: list[Approach] = []
         routes, rmoves = dem.routes, dem.route_moves
+        sup = self.sup
+        recent = self._recent_m
         held_front: dict[int, float] = {}  # segment -> the foremost held vehicle's position
         for k in np.flatnonzero(np.isfinite(hold)).tolist():
             sg = int(obs.seg[k])
@@ -315,11 +322,17 @@ class NetKuramotoControl:
             vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
             v, a = float(obs.v_mps[k]), float(obs.a_mps2[k])
             ours = plant.is_controlled(vid)
+            # the hardest braking it can do: ours the car-following rule's emergency limits,
+            # SUMO's drivers unbounded (no jerk limit; they occupy a zone until clear of it)
+            brk = (sup.emergency_decel_mps2, sup.emergency_jerk_mps3) if ours else (
+                math.inf, math.inf)
             if not ours:
                 a = latest_accel_mps2(a, float(plant.decel_mps2[vid]))
             m = int(obs.move[k])
-            if m >= 0 and s < -seg_len[sg]:
-                res.append(Approach(vid, m, s + seg_len[sg] + box[m], v, a))
+            # in the box, or past it as long as it left one of its zones too recently for
+            # the gap (:func:`infrastructure.roads.foe_exit.left_at_least_s`)
+            if m >= 0 and (s < -seg_len[sg] or s + seg_len[sg] + box[m] <= recent[m]):
+                res.append(Approach(vid, m, s + seg_len[sg] + box[m], v, a, False, *brk))
             h, prog = int(plant.hop[vid]), s
             first = True
             while (h + 1 < routes.shape[1] and routes[vid, h + 1] >= 0
@@ -329,7 +342,7 @@ class NetKuramotoControl:
                 held = first and (math.isfinite(hold[k]) or queued)
                 # SUMO's driver may take any lane connection between its edges
                 for mm in (mn,) if ours else self.siblings[mn]:
-                    res.append(Approach(vid, mm, prog, v, a, held=held))
+                    res.append(Approach(vid, mm, prog, v, a, held, *brk))
                 first = False
                 h += 1
                 prog -= box[mn] + seg_len[int(routes[vid, h])]
