@@ -123,8 +123,15 @@ class NetKuramotoControl:
         self.slots.add(obs.ids, out.slot_miss)
         jerk = np.asarray(out.jerk_mps3, dtype=np.float64).copy()
         mine = np.array([self.plant.is_controlled(int(i)) for i in obs.ids], dtype=bool)
-        if out.slot_miss is not None and out.slot_miss.any():
-            self._mark_slot_misses(obs, out.slot_miss & mine)
+        # pushed back a wave, or off its slot and not pushed back (too late to stop for the
+        # controller's comfortable brake, or pushed back once on this approach already): it
+        # arrives off its slot, so it yields at its box or, committed, is yielded to
+        off = np.zeros(n, dtype=bool)
+        for m in (out.slot_miss, out.slot_late):
+            if m is not None:
+                off |= m
+        if off.any():
+            self._mark_slot_misses(obs, off & mine)
         free = self._off_plan(obs, mine)
         if free.any():
             self._yield_to_others(obs, mine, free)
@@ -151,8 +158,9 @@ class NetKuramotoControl:
                                           sup.emergency_jerk_mps3), dtype=np.float64)
 
     def _mark_slot_misses(self, obs: Observation, miss: np.ndarray) -> None:
-        """A phased vehicle the controller pushed back a wave (its slot check, ``slot_miss``)
-        is off its slot from now on: it yields at its next box as a fallback vehicle, held
+        """A phased vehicle the controller pushed back a wave (its slot check, ``slot_miss``),
+        or whose plan misses its slot without a push-back (``slot_late``), is off its slot
+        from now on: it yields at its next box as a fallback vehicle, held
         this very step (the push-back comes a few metres before the stop line; the tracker,
         jerk-limited, may no longer reach the later wave and would enter the box between the
         slots: rand-2027 junction 39 at 12.7 s, vehicle 1 pushed back 17 m before its stop

@@ -14,6 +14,7 @@ KW = {
     "tolerance_s": 0.1,
     "tolerance_mps": 0.5,
     "brake_mps2": 3.0,
+    "jerk_mps3": 3.0,
 }
 
 
@@ -21,7 +22,7 @@ def test_slot_miss_cases() -> None:
     r, q = int(TrackerPath.RELAXED), int(TrackerPath.QP)
     state = np.array(
         [
-            [-40.0, 10.0, 0.0],  # relaxed, 2 m short: held (braking distance 16.7 m < 40 m)
+            [-40.0, 10.0, 0.0],  # relaxed, 2 m short: held (jerk-limited stop 21.5 m < 40 m)
             [-40.0, 10.0, 0.0],  # relaxed, 0.5 m off: within v_d * 0.1 s = 1 m
             [-10.0, 10.0, 0.0],  # relaxed, 2 m off, cannot stop before the line: committed
             [-40.0, 10.0, 0.0],  # QP (hard terminal met): never held
@@ -36,6 +37,19 @@ def test_slot_miss_cases() -> None:
     )
     got = slot_miss_mask(state, t_go, path, err, **KW)
     assert got.tolist() == [True, False, False, False, True, False]
+
+
+def test_slot_miss_can_stop_counts_the_acceleration_and_the_jerk_limit() -> None:
+    """25 m before the line at 10 m/s, still accelerating at +1.5 m/s^2: v^2 / 2b = 16.7 m
+    said it could stop (the old test), but the jerk limit first needs t1 = (1.5 + 3) / 3 =
+    1.5 s to reach -3 m/s^2, covering 15 + 1.5 * 2.25 / 2 - 3 * 3.375 / 6 = 15 m and leaving
+    v1 = 10 + 2.25 - 3.375 = 8.875 m/s, then 8.875^2 / 6 = 13.1 m: 28.1 m > 25 m, committed."""
+    r = int(TrackerPath.RELAXED)
+    state = np.array([[-25.0, 10.0, 1.5], [-30.0, 10.0, 1.5], [-25.0, 10.0, 0.0]])
+    err = np.array([[-2.0, 0, 0]] * 3)
+    got = slot_miss_mask(state, np.full(3, 3.0), np.full(3, r), err, **KW)
+    # 30 m: room for the 28.1 m stop; at a = 0 the stop is 21.5 m
+    assert got.tolist() == [False, True, True]
 
 
 def _relaxed_result(n: int, h: int, miss_m: float):  # type: ignore[no-untyped-def]
