@@ -16,6 +16,7 @@ from agent.controller.factory import kuramoto_controller, road_coordination
 from agent.coordination.phase import order_parameter
 from agent.safety.safe_following import SupervisorParams, filter_jerk, step_state, stop_distance_m
 from agent.scenario.model import Scenario
+from infrastructure.roads.admission import AdmissionParams, EntryAdmission
 from infrastructure.roads.design import RoadDesign
 from infrastructure.roads.yield_rule import (
     Approach,
@@ -46,8 +47,11 @@ class NetKuramotoControl:
     callback (the instance itself) that drives both through the car-following rule."""
 
     def __init__(
-        self, d: RoadDesign, scenario: Scenario, plant: NetSumoPlant, slots: SlotTally
+        self, d: RoadDesign, scenario: Scenario, plant: NetSumoPlant, slots: SlotTally,
+        admission: AdmissionParams | None = None,
     ) -> None:
+        """``admission``: the entry admission's limits (None: :class:`AdmissionParams`'
+        defaults)."""
         self.d = d
         self.plant = plant
         self.slots = slots
@@ -91,6 +95,11 @@ class NetKuramotoControl:
         #: that movement; they enter it off their slot, the others yield to them
         self.committed: dict[int, int] = {}
         self.gate.off_slot = self.off_slot
+        #: the entry admission: a vehicle waits at its first stop line until the segments of
+        #: its route can take it (:mod:`infrastructure.roads.admission`)
+        self.admission = EntryAdmission(self.seg_len, d.speeds_mps, d.wavelengths_m,
+                                        d.params.safety_distance_m,
+                                        admission or AdmissionParams())
         #: movement -> every lane connection between the same two edges: the movements a
         #: vehicle SUMO drives may take instead (it changes lanes by SUMO's rules)
         edge = [lane_edge(sg.lane_id)[0] if plant.lane_level else sg.id for sg in g.segments]
@@ -110,6 +119,7 @@ class NetKuramotoControl:
         forget it."""
         self.kur.forget(vid)
         self.gate.forget(vid)
+        self.admission.forget(vid)
         self.off_slot.pop(vid, None)
         self.committed.pop(vid, None)
 
@@ -135,7 +145,7 @@ class NetKuramotoControl:
         free = self._off_plan(obs, mine)
         if free.any():
             self._yield_to_others(obs, mine, free)
-        hold, cross = self._yield_at_boxes(obs, mine)
+        hold, cross = self._yield_at_boxes(obs, mine, self._admit(obs, mine))
         if not mine.all():
             self.plant.ignored_by_others(obs.ids[np.isfinite(hold)].tolist())
         if cross.any():
@@ -219,11 +229,48 @@ class NetKuramotoControl:
             if obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
                 self.off_slot[vid] = mn
 
-    def _yield_at_boxes(self, obs: Observation,
-                        mine: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _admit(self, obs: Observation, mine: np.ndarray) -> np.ndarray:
+        """The entry admission's step: the mask of the rows it holds at their first stop
+        line (one of ours on its entry segment, not admitted yet, that can still stop
+        there; the others are admitted, those that can no longer stop regardless)."""
+        adm, dem, hop = self.admission, self.plant.demand, self.plant.hop
+        n = obs.ids.size
+        held = np.zeros(n, dtype=bool)
+        rows: dict[int, int] = {}
+        waiting: list[tuple[float, int, int, tuple[int, ...]]] = []
+        must: set[int] = set()
+        d_em: np.ndarray | None = None
+        for k in range(n):
+            vid, sg = int(obs.ids[k]), int(obs.seg[k])
+            if vid in adm.admitted:
+                adm.reached(vid, sg)
+                continue
+            mn = self._next_move(obs, k)
+            if not mine[k] or hop[vid] != 0 or mn < 0:
+                adm.admitted.add(vid)  # not ours, or past its entry already
+                continue
+            if d_em is None:
+                d_em = self._emergency_stop_m(obs)
+            if obs.s_m[k] + d_em[k] > self.gate.hold_position_m(mn):
+                must.add(vid)
+            route = tuple(int(x) for x in dem.routes[vid, 1:] if x >= 0)
+            waiting.append((float(dem.arrival_s[vid]), vid, sg, route))
+            rows[vid] = k
+        if not waiting:
+            return held
+        waiting.sort()
+        occ = np.bincount(obs.seg, minlength=self.seg_len.size)
+        got = adm.step(obs.t_s, occ, [(v, e, r) for _, v, e, r in waiting], must)
+        for vid, k in rows.items():
+            held[k] = vid not in got
+        return held
+
+    def _yield_at_boxes(self, obs: Observation, mine: np.ndarray,
+                        entry_held: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The hold position of every vehicle (``inf``: none) and the mask of those crossing
         by their profile: a fallback (or off-slot) vehicle near its stop line is held unless
-        the yield rule releases it (vehicles SUMO drives, ``~mine``, are never held)."""
+        the yield rule releases it (vehicles SUMO drives, ``~mine``, are never held); one
+        the entry admission holds (``entry_held``) is held there without a release."""
         gate, off_slot, seg_len, box = self.gate, self.off_slot, self.seg_len, self.box
         n = obs.ids.size
         hold = np.full(n, math.inf)
@@ -241,6 +288,9 @@ class NetKuramotoControl:
             if in_box and off_slot.get(vid) == m:
                 off_slot.pop(vid)  # crossed
             mn = self._next_move(obs, k)
+            if entry_held[k] and mn >= 0:
+                hold[k] = gate.hold_position_m(mn)
+                continue
             if mn < 0 or (mn not in self.fallback and off_slot.get(vid) != mn):
                 continue
             if gate.crossing(vid, mn, s):

@@ -161,7 +161,7 @@ def run_net(
         )
         stops = StopAndHopAccumulator(dem.n, dem.routes.shape[1], dt)
         slots = SlotTally()
-        gate, aim_report = _drive(controller, d, scenario, plant, ep, stops, slots, t_end)
+        gate, extra = _drive(controller, d, scenario, plant, ep, stops, slots, t_end)
         teleports, collisions = plant.teleports, len(plant.collision_pairs)
     finally:
         mod.close()
@@ -183,8 +183,7 @@ def run_net(
     out["sumo_fuel_idle_gps"] = idle_gps
     out["sumo_fuel_ratio_to_model"] = _fuel_ratio(res, out["sumo_fuel_g_mean"])
     out.update({"fallback": _fallback_block(d, dem, gate), "teleports": teleports})
-    if aim_report is not None:
-        out["aim"] = aim_report
+    out.update(extra)
     if plant.controlled is not None:
         out["vehicles_not_driven"] = int((~plant.controlled).sum())
     return res, out
@@ -193,9 +192,10 @@ def run_net(
 def _drive(
     controller: str, d: RoadDesign, scenario: Scenario, plant: NetSumoPlant, ep: Episode,
     stops: StopAndHopAccumulator, slots: SlotTally, t_end: float,
-) -> tuple[FallbackYield | None, dict[str, object] | None]:
-    """Step the episode under ``controller``; the yield rule (``kuramoto``) and the AIM
-    counters (``aim``), None for the others."""
+) -> tuple[FallbackYield | None, dict[str, object]]:
+    """Step the episode under ``controller``; the yield rule (``kuramoto``, None for the
+    others) and the summary blocks of the controller: ``admission`` (``kuramoto``: the entry
+    admission's counters), ``aim`` (the AIM counters)."""
 
     def counted(control: Control) -> Control:
         return counting_stops(control, stops, lambda ids: plant.hop[ids])
@@ -203,15 +203,15 @@ def _drive(
     if controller == "kuramoto":
         ctl = NetKuramotoControl(d, scenario, plant, slots)
         ep.run(counted(ctl), forget=ctl.forget, t_end_s=t_end)
-        return ctl.gate, None
+        return ctl.gate, {"admission": ctl.admission.report.as_dict()}
     if controller == "aim":
         from simulator_bridge.sumo.net_aim import NetAimControl
 
         aim = NetAimControl(d, scenario, plant)
         ep.run(counted(aim), forget=aim.forget, t_end_s=t_end)
-        return None, aim.report()
+        return None, {"aim": aim.report()}
     ep.run(counted(lambda obs, step: Command()), t_end_s=t_end)
-    return None, None
+    return None, {}
 
 
 def _monitor(plant: NetSumoPlant, d: RoadDesign, scenario: Scenario) -> NetSafetyMonitor:
