@@ -112,7 +112,7 @@ class EntryAdmission:
         """A vehicle left the network."""
         self._towards.pop(vehicle_id, None)
 
-    def step(self, t_s: float, occupancy: IntArray,
+    def step(self, t_s: float, occupancy: IntArray | Sequence[int],
              waiting: Sequence[tuple[int, int, Sequence[int]]],
              must_go: set[int] | None = None) -> set[int]:
         """This step's admissions among ``waiting`` (vehicle, its entry segment, the segments
