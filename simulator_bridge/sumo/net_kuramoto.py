@@ -33,13 +33,18 @@ from simulator_bridge.sumo.config import SumoExportConfig
 from simulator_bridge.sumo.lane_graph import lane_edge
 from simulator_bridge.sumo.net_plant import NetSumoPlant, served_movements
 
-__all__ = ["CANDIDATE_RANGE_M", "YIELD_HORIZON_S", "NetKuramotoControl", "car_following",
-           "latest_accel_mps2"]
+__all__ = ["CANDIDATE_RANGE_M", "STARVE_S", "YIELD_HORIZON_S", "NetKuramotoControl",
+           "car_following", "latest_accel_mps2"]
 
 #: A held fallback vehicle is considered for release from this far before its stop line [m].
 CANDIDATE_RANGE_M = 30.0
 #: Other vehicles are considered by the yield rule up to this far (route distance) [s at v_max].
 YIELD_HORIZON_S = 30.0
+#: A vehicle held this long at its stop line (a candidate of the yield rule, not released) is
+#: starved: the phased vehicles of its foe movements that can still stop yield to it [s]
+#: (a continuous phased flow leaves the yield rule no gap: fallback queues grew until SUMO
+#: teleported their vehicles).
+STARVE_S = 10.0
 
 
 class NetKuramotoControl:
@@ -95,6 +100,11 @@ class NetKuramotoControl:
         #: that movement; they enter it off their slot, the others yield to them
         self.committed: dict[int, int] = {}
         self.gate.off_slot = self.off_slot
+        #: movements at whose stop line a held vehicle has waited :data:`STARVE_S` or more
+        #: (the last step's): the phased vehicles of their foe movements yield to it
+        self._starved: set[int] = set()
+        #: (vehicle, movement) -> since when it is a held candidate there [s]
+        self._cand_since: dict[tuple[int, int], float] = {}
         #: the entry admission: a vehicle waits at its first stop line until the segments of
         #: its route can take it (:mod:`infrastructure.roads.admission`)
         self.admission = EntryAdmission(self.seg_len, d.speeds_mps, d.wavelengths_m,
@@ -143,7 +153,7 @@ class NetKuramotoControl:
         if off.any():
             self._mark_slot_misses(obs, off & mine)
         free = self._off_plan(obs, mine)
-        if free.any():
+        if free.any() or self._starved:
             self._yield_to_others(obs, mine, free)
         hold, cross = self._yield_at_boxes(obs, mine, self._admit(obs, mine))
         if not mine.all():
@@ -208,7 +218,8 @@ class NetKuramotoControl:
         """Mixed traffic: a vehicle the method does not drive (SUMO's driver: a bus, another
         class) keeps SUMO's rules, a committed one (:meth:`_mark_slot_misses`) is off its
         slot (rows ``free``); every one of ours whose next movement conflicts with the
-        movement such a vehicle is on or takes next yields at its stop line (off its slot),
+        movement such a vehicle is on or takes next, or with the movement of a vehicle
+        starved at its stop line (:data:`STARVE_S`), yields at its stop line (off its slot),
         if it can still stop there."""
         theirs: set[int] = set()
         rmoves, hop = self.plant.demand.route_moves, self.plant.hop
@@ -218,6 +229,8 @@ class NetKuramotoControl:
             if hop[vid] + 1 < rmoves.shape[1] and rmoves[vid, hop[vid] + 1] >= 0:
                 theirs.update(self.siblings[int(rmoves[vid, hop[vid] + 1])])
         theirs.discard(-1)
+        # a held vehicle starved at its stop line (:data:`STARVE_S`): its foes yield to it
+        theirs |= self._starved
         d_em = self._emergency_stop_m(obs)
         for k in np.flatnonzero(mine & ~free).tolist():
             mn = self._next_move(obs, k)
@@ -326,7 +339,20 @@ class NetKuramotoControl:
             for k, c in cands:
                 if c.vehicle_id in released:
                     hold[k], cross[k] = math.inf, True
+        self._starve(obs.t_s, [c for _, c in cands], released)
         return hold, cross
+
+    def _starve(self, t_s: float, cands: list[Candidate], released: set[int]) -> None:
+        """The movements of the candidates held :data:`STARVE_S` or more (for the next
+        step's :meth:`_yield_to_others`)."""
+        since = self._cand_since
+        now = {(c.vehicle_id, c.move) for c in cands if c.vehicle_id not in released}
+        for key in list(since):
+            if key not in now:
+                del since[key]
+        for key in now:
+            since.setdefault(key, t_s)
+        self._starved = {m for (_, m), t0 in since.items() if t_s - t0 >= STARVE_S}
 
     def _mark_off_slot(self, obs: Observation, braked: np.ndarray, cross: np.ndarray,
                        hold: np.ndarray) -> None:

@@ -139,10 +139,10 @@ P = YieldParams(dt_s=0.1, gap_s=0.5, v_max_mps=15.0, a_max_mps2=2.0, v_cross_mps
 LORRY_DECEL = 4.5  # RiLSA's LKW
 
 
-def _released(lorry_a_mps2: float) -> bool:
+def _released(lorry_a_mps2: float, brake: tuple[float, float] = (math.inf, math.inf)) -> bool:
     gate = FallbackYield(_graph("crossing"), {0}, P, stop_distance_m=10.0)
     own = Candidate(7, 0, -0.5, 0.0, 0.0, math.inf, 0.0)
-    lorry = Approach(8, 1, 3.0, 14.0, lorry_a_mps2)
+    lorry = Approach(8, 1, 3.0, 14.0, lorry_a_mps2, False, *brake)
     return 7 in gate.step(0.0, [own], [lorry])
 
 
@@ -160,9 +160,12 @@ def test_a_sumo_driver_may_brake_so_ours_is_not_released_behind_it() -> None:
     t_brake = (14.0 - math.sqrt(14.0**2 - 4.0 * 2.25 * 18.8)) / 4.5
     margin = P.gap_s + P.dt_s
     assert t_hold + margin + P.dt_s < a0 < t_brake + margin - P.dt_s
-    # the lorry holding its speed: ours would be released into the gap behind it
-    assert _released(0.0)
-    # SUMO's driver may brake at its type's decel: ours stays
+    # the lorry holding its speed (the bound before issue 22's fix) would have let ours go
+    # into the gap behind it; SUMO's driver has no jerk limit and its braking is unbounded
+    # for the yield rule (it occupies the zone until clear): ours stays, as it does for a
+    # lorry braking at its type's decel without a jerk limit (leaving after t_brake)
+    assert not _released(0.0)
+    assert not _released(0.0, (LORRY_DECEL, 1e9))
     a = latest_accel_mps2(0.0, LORRY_DECEL)
     assert a == -LORRY_DECEL and not _released(a)
     # ours keep their own acceleration; a harder braking SUMO driver keeps its own
