@@ -289,6 +289,7 @@ class NetKuramotoControl:
         hold = np.full(n, math.inf)
         cross = np.zeros(n, dtype=bool)
         cands: list[tuple[int, Candidate]] = []
+        released: set[int] = set()
         for k in range(n):
             if not mine[k]:
                 continue
@@ -329,7 +330,6 @@ class NetKuramotoControl:
                 j = self.d.graph.movements[c.move].junction
                 by_junction.setdefault(j, []).append(c)
             others = self._others(obs, hold)
-            released: set[int] = set()
             for cs in by_junction.values():
                 for c in cs:
                     got = gate.step(obs.t_s, [c], others)
