@@ -264,7 +264,10 @@ class NetKuramotoControl:
                 continue
             if d_em is None:
                 d_em = self._emergency_stop_m(obs)
-            if obs.s_m[k] + d_em[k] > self.gate.hold_position_m(mn):
+            # (one waiting since an earlier step was held there: the car-following rule keeps
+            # it able to stop, if on the edge of its emergency stop)
+            if (vid not in adm.report.held_since_s
+                    and obs.s_m[k] + d_em[k] > self.gate.hold_position_m(mn)):
                 must.add(vid)
             route = tuple(int(x) for x in dem.routes[vid, 1:] if x >= 0)
             waiting.append((float(dem.arrival_s[vid]), vid, sg, route))
