@@ -3,7 +3,10 @@
 fallback movements (:class:`infrastructure.roads.yield_rule.FallbackYield`: a vehicle about to
 take one is held at its stop line until its crossing keeps the gap), the vehicles that lost
 their slot (braked, standing, or pushed back a wave by the slot check) yielding the same way,
-the others yielding to one pushed back too late to stop, and the car-following rule over it all
+the others yielding to one pushed back too late to stop, the phased foes of a vehicle held
+:data:`STARVE_S` at its stop line yielding to it, the entry admission
+(:class:`infrastructure.roads.admission.EntryAdmission`: a vehicle waits at its first stop line
+while its route cannot take it) and the car-following rule over it all
 (:func:`agent.safety.safe_following.filter_jerk`)."""
 
 from __future__ import annotations
