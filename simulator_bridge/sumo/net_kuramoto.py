@@ -3,7 +3,10 @@
 fallback movements (:class:`infrastructure.roads.yield_rule.FallbackYield`: a vehicle about to
 take one is held at its stop line until its crossing keeps the gap), the vehicles that lost
 their slot (braked, standing, or pushed back a wave by the slot check) yielding the same way,
-the others yielding to one pushed back too late to stop, and the car-following rule over it all
+the others yielding to one pushed back too late to stop, the phased foes of a vehicle held
+:data:`STARVE_S` at its stop line yielding to it, the entry admission
+(:class:`infrastructure.roads.admission.EntryAdmission`: a vehicle waits at its first stop line
+while its route cannot take it) and the car-following rule over it all
 (:func:`agent.safety.safe_following.filter_jerk`)."""
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from agent.controller.factory import kuramoto_controller, road_coordination
 from agent.coordination.phase import order_parameter
 from agent.safety.safe_following import SupervisorParams, filter_jerk, step_state, stop_distance_m
 from agent.scenario.model import Scenario
+from infrastructure.roads.admission import AdmissionParams, EntryAdmission
 from infrastructure.roads.design import RoadDesign
 from infrastructure.roads.yield_rule import (
     Approach,
@@ -32,13 +36,18 @@ from simulator_bridge.sumo.config import SumoExportConfig
 from simulator_bridge.sumo.lane_graph import lane_edge
 from simulator_bridge.sumo.net_plant import NetSumoPlant, served_movements
 
-__all__ = ["CANDIDATE_RANGE_M", "YIELD_HORIZON_S", "NetKuramotoControl", "car_following",
-           "latest_accel_mps2"]
+__all__ = ["CANDIDATE_RANGE_M", "STARVE_S", "YIELD_HORIZON_S", "NetKuramotoControl",
+           "car_following", "latest_accel_mps2"]
 
 #: A held fallback vehicle is considered for release from this far before its stop line [m].
 CANDIDATE_RANGE_M = 30.0
 #: Other vehicles are considered by the yield rule up to this far (route distance) [s at v_max].
 YIELD_HORIZON_S = 30.0
+#: A vehicle held this long at its stop line (a candidate of the yield rule, not released) is
+#: starved: the phased vehicles of its foe movements that can still stop yield to it [s]
+#: (a continuous phased flow leaves the yield rule no gap: fallback queues grew until SUMO
+#: teleported their vehicles).
+STARVE_S = 10.0
 
 
 class NetKuramotoControl:
@@ -46,8 +55,11 @@ class NetKuramotoControl:
     callback (the instance itself) that drives both through the car-following rule."""
 
     def __init__(
-        self, d: RoadDesign, scenario: Scenario, plant: NetSumoPlant, slots: SlotTally
+        self, d: RoadDesign, scenario: Scenario, plant: NetSumoPlant, slots: SlotTally,
+        admission: AdmissionParams | None = None,
     ) -> None:
+        """``admission``: the entry admission's limits (None: :class:`AdmissionParams`'
+        defaults)."""
         self.d = d
         self.plant = plant
         self.slots = slots
@@ -75,6 +87,11 @@ class NetKuramotoControl:
         d_stop = float(stop_distance_m(np.array([v_cross]), np.array([0.0]),
                                        sup.emergency_decel_mps2, sup.emergency_jerk_mps3)[0])
         self.gate = FallbackYield(g, self.fallback, yp, d_stop)
+        #: movement -> box progress up to which a vehicle past it may have left one of its
+        #: zones less than the gap (plus two steps) ago at ``v_max`` [m]
+        self._recent_m = np.array([
+            self.gate.clear_m(m.index) + yp.v_max_mps * (yp.gap_s + 2.0 * yp.dt_s)
+            for m in g.movements])
         self.move_of = {(m.from_segment, m.to_segment): m.index for m in g.movements}
         self.seg_len, self.box = plant.length_m, plant.box_m
         self.length_m = scenario.vehicle.length_m
@@ -86,6 +103,16 @@ class NetKuramotoControl:
         #: that movement; they enter it off their slot, the others yield to them
         self.committed: dict[int, int] = {}
         self.gate.off_slot = self.off_slot
+        #: movements at whose stop line a held vehicle has waited :data:`STARVE_S` or more
+        #: (the last step's): the phased vehicles of their foe movements yield to it
+        self._starved: set[int] = set()
+        #: (vehicle, movement) -> since when it is a held candidate there [s]
+        self._cand_since: dict[tuple[int, int], float] = {}
+        #: the entry admission: a vehicle waits at its first stop line until the segments of
+        #: its route can take it (:mod:`infrastructure.roads.admission`)
+        self.admission = EntryAdmission(self.seg_len, d.speeds_mps, d.wavelengths_m,
+                                        d.params.safety_distance_m,
+                                        admission or AdmissionParams())
         #: movement -> every lane connection between the same two edges: the movements a
         #: vehicle SUMO drives may take instead (it changes lanes by SUMO's rules)
         edge = [lane_edge(sg.lane_id)[0] if plant.lane_level else sg.id for sg in g.segments]
@@ -105,6 +132,7 @@ class NetKuramotoControl:
         forget it."""
         self.kur.forget(vid)
         self.gate.forget(vid)
+        self.admission.forget(vid)
         self.off_slot.pop(vid, None)
         self.committed.pop(vid, None)
 
@@ -118,12 +146,19 @@ class NetKuramotoControl:
         self.slots.add(obs.ids, out.slot_miss)
         jerk = np.asarray(out.jerk_mps3, dtype=np.float64).copy()
         mine = np.array([self.plant.is_controlled(int(i)) for i in obs.ids], dtype=bool)
-        if out.slot_miss is not None and out.slot_miss.any():
-            self._mark_slot_misses(obs, out.slot_miss & mine)
+        # pushed back a wave, or off its slot and not pushed back (too late to stop for the
+        # controller's comfortable brake, or pushed back once on this approach already): it
+        # arrives off its slot, so it yields at its box or, committed, is yielded to
+        off = np.zeros(n, dtype=bool)
+        for m in (out.slot_miss, out.slot_late):
+            if m is not None:
+                off |= m
+        if off.any():
+            self._mark_slot_misses(obs, off & mine)
         free = self._off_plan(obs, mine)
-        if free.any():
+        if free.any() or self._starved:
             self._yield_to_others(obs, mine, free)
-        hold, cross = self._yield_at_boxes(obs, mine)
+        hold, cross = self._yield_at_boxes(obs, mine, self._admit(obs, mine))
         if not mine.all():
             self.plant.ignored_by_others(obs.ids[np.isfinite(hold)].tolist())
         if cross.any():
@@ -146,8 +181,9 @@ class NetKuramotoControl:
                                           sup.emergency_jerk_mps3), dtype=np.float64)
 
     def _mark_slot_misses(self, obs: Observation, miss: np.ndarray) -> None:
-        """A phased vehicle the controller pushed back a wave (its slot check, ``slot_miss``)
-        is off its slot from now on: it yields at its next box as a fallback vehicle, held
+        """A phased vehicle the controller pushed back a wave (its slot check, ``slot_miss``),
+        or whose plan misses its slot without a push-back (``slot_late``), is off its slot
+        from now on: it yields at its next box as a fallback vehicle, held
         this very step (the push-back comes a few metres before the stop line; the tracker,
         jerk-limited, may no longer reach the later wave and would enter the box between the
         slots: rand-2027 junction 39 at 12.7 s, vehicle 1 pushed back 17 m before its stop
@@ -185,7 +221,8 @@ class NetKuramotoControl:
         """Mixed traffic: a vehicle the method does not drive (SUMO's driver: a bus, another
         class) keeps SUMO's rules, a committed one (:meth:`_mark_slot_misses`) is off its
         slot (rows ``free``); every one of ours whose next movement conflicts with the
-        movement such a vehicle is on or takes next yields at its stop line (off its slot),
+        movement such a vehicle is on or takes next, or with the movement of a vehicle
+        starved at its stop line (:data:`STARVE_S`), yields at its stop line (off its slot),
         if it can still stop there."""
         theirs: set[int] = set()
         rmoves, hop = self.plant.demand.route_moves, self.plant.hop
@@ -195,6 +232,8 @@ class NetKuramotoControl:
             if hop[vid] + 1 < rmoves.shape[1] and rmoves[vid, hop[vid] + 1] >= 0:
                 theirs.update(self.siblings[int(rmoves[vid, hop[vid] + 1])])
         theirs.discard(-1)
+        # a held vehicle starved at its stop line (:data:`STARVE_S`): its foes yield to it
+        theirs |= self._starved
         d_em = self._emergency_stop_m(obs)
         for k in np.flatnonzero(mine & ~free).tolist():
             mn = self._next_move(obs, k)
@@ -206,16 +245,57 @@ class NetKuramotoControl:
             if obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
                 self.off_slot[vid] = mn
 
-    def _yield_at_boxes(self, obs: Observation,
-                        mine: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _admit(self, obs: Observation, mine: np.ndarray) -> np.ndarray:
+        """The entry admission's step: the mask of the rows it holds at their first stop
+        line (one of ours on its entry segment, not admitted yet, that can still stop
+        there; the others are admitted, those that can no longer stop regardless)."""
+        adm, dem, hop = self.admission, self.plant.demand, self.plant.hop
+        n = obs.ids.size
+        held = np.zeros(n, dtype=bool)
+        rows: dict[int, int] = {}
+        waiting: list[tuple[float, int, int, tuple[int, ...]]] = []
+        must: set[int] = set()
+        d_em: np.ndarray | None = None
+        for k in range(n):
+            vid, sg = int(obs.ids[k]), int(obs.seg[k])
+            if vid in adm.admitted:
+                adm.reached(vid, sg)
+                continue
+            mn = self._next_move(obs, k)
+            if not mine[k] or hop[vid] != 0 or mn < 0:
+                adm.admitted.add(vid)  # not ours, or past its entry already
+                continue
+            if d_em is None:
+                d_em = self._emergency_stop_m(obs)
+            # (one waiting since an earlier step was held there: the car-following rule keeps
+            # it able to stop, if on the edge of its emergency stop)
+            if (vid not in adm.report.held_since_s
+                    and obs.s_m[k] + d_em[k] > self.gate.hold_position_m(mn)):
+                must.add(vid)
+            route = tuple(int(x) for x in dem.routes[vid, 1:] if x >= 0)
+            waiting.append((float(dem.arrival_s[vid]), vid, sg, route))
+            rows[vid] = k
+        if not waiting:
+            return held
+        waiting.sort()
+        occ = np.bincount(obs.seg, minlength=self.seg_len.size)
+        got = adm.step(obs.t_s, occ, [(v, e, r) for _, v, e, r in waiting], must)
+        for vid, k in rows.items():
+            held[k] = vid not in got
+        return held
+
+    def _yield_at_boxes(self, obs: Observation, mine: np.ndarray,
+                        entry_held: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The hold position of every vehicle (``inf``: none) and the mask of those crossing
         by their profile: a fallback (or off-slot) vehicle near its stop line is held unless
-        the yield rule releases it (vehicles SUMO drives, ``~mine``, are never held)."""
+        the yield rule releases it (vehicles SUMO drives, ``~mine``, are never held); one
+        the entry admission holds (``entry_held``) is held there without a release."""
         gate, off_slot, seg_len, box = self.gate, self.off_slot, self.seg_len, self.box
         n = obs.ids.size
         hold = np.full(n, math.inf)
         cross = np.zeros(n, dtype=bool)
         cands: list[tuple[int, Candidate]] = []
+        released: set[int] = set()
         for k in range(n):
             if not mine[k]:
                 continue
@@ -228,6 +308,9 @@ class NetKuramotoControl:
             if in_box and off_slot.get(vid) == m:
                 off_slot.pop(vid)  # crossed
             mn = self._next_move(obs, k)
+            if entry_held[k] and mn >= 0:
+                hold[k] = gate.hold_position_m(mn)
+                continue
             if mn < 0 or (mn not in self.fallback and off_slot.get(vid) != mn):
                 continue
             if gate.crossing(vid, mn, s):
@@ -253,7 +336,6 @@ class NetKuramotoControl:
                 j = self.d.graph.movements[c.move].junction
                 by_junction.setdefault(j, []).append(c)
             others = self._others(obs, hold)
-            released: set[int] = set()
             for cs in by_junction.values():
                 for c in cs:
                     got = gate.step(obs.t_s, [c], others)
@@ -263,7 +345,20 @@ class NetKuramotoControl:
             for k, c in cands:
                 if c.vehicle_id in released:
                     hold[k], cross[k] = math.inf, True
+        self._starve(obs.t_s, [c for _, c in cands], released)
         return hold, cross
+
+    def _starve(self, t_s: float, cands: list[Candidate], released: set[int]) -> None:
+        """The movements of the candidates held :data:`STARVE_S` or more (for the next
+        step's :meth:`_yield_to_others`)."""
+        since = self._cand_since
+        now = {(c.vehicle_id, c.move) for c in cands if c.vehicle_id not in released}
+        for key in list(since):
+            if key not in now:
+                del since[key]
+        for key in now:
+            since.setdefault(key, t_s)
+        self._starved = {m for (_, m), t0 in since.items() if t_s - t0 >= STARVE_S}
 
     def _mark_off_slot(self, obs: Observation, braked: np.ndarray, cross: np.ndarray,
                        hold: np.ndarray) -> None:
@@ -307,6 +402,8 @@ class NetKuramotoControl:
         dem = plant.demand
         res: list[Approach] = []
         routes, rmoves = dem.routes, dem.route_moves
+        sup = self.sup
+        recent = self._recent_m
         held_front: dict[int, float] = {}  # segment -> the foremost held vehicle's position
         for k in np.flatnonzero(np.isfinite(hold)).tolist():
             sg = int(obs.seg[k])
@@ -315,11 +412,17 @@ class NetKuramotoControl:
             vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
             v, a = float(obs.v_mps[k]), float(obs.a_mps2[k])
             ours = plant.is_controlled(vid)
+            # the hardest braking it can do: ours the car-following rule's emergency limits,
+            # SUMO's drivers unbounded (no jerk limit; they occupy a zone until clear of it)
+            brk = (sup.emergency_decel_mps2, sup.emergency_jerk_mps3) if ours else (
+                math.inf, math.inf)
             if not ours:
                 a = latest_accel_mps2(a, float(plant.decel_mps2[vid]))
             m = int(obs.move[k])
-            if m >= 0 and s < -seg_len[sg]:
-                res.append(Approach(vid, m, s + seg_len[sg] + box[m], v, a))
+            # in the box, or past it as long as it left one of its zones too recently for
+            # the gap (:func:`infrastructure.roads.foe_exit.left_at_least_s`)
+            if m >= 0 and (s < -seg_len[sg] or s + seg_len[sg] + box[m] <= recent[m]):
+                res.append(Approach(vid, m, s + seg_len[sg] + box[m], v, a, False, *brk))
             h, prog = int(plant.hop[vid]), s
             first = True
             while (h + 1 < routes.shape[1] and routes[vid, h + 1] >= 0
@@ -329,7 +432,7 @@ class NetKuramotoControl:
                 held = first and (math.isfinite(hold[k]) or queued)
                 # SUMO's driver may take any lane connection between its edges
                 for mm in (mn,) if ours else self.siblings[mn]:
-                    res.append(Approach(vid, mm, prog, v, a, held=held))
+                    res.append(Approach(vid, mm, prog, v, a, held, *brk))
                 first = False
                 h += 1
                 prog -= box[mn] + seg_len[int(routes[vid, h])]
