@@ -1,6 +1,6 @@
 """One vehicle's granted crests under ``--controller kuramoto-slots`` (no zenoh).
 
-The slot scheduler (the plant node's, :mod:`simulator_bridge.plant_process.wave_grants`) sends
+The slot scheduler (the roadside manager's, :mod:`infrastructure.slots.wave_node`) sends
 the vehicle a :class:`~agent.wire.slot_msgs.SlotGrantMsg` whenever it enters a segment or its
 slots change (a re-grant of its own or of a vehicle ahead on its lane): its ``(segment, slot)``
 hops, the hop it is on and the scheduler's clock (unwrapped mean phase ``Psi`` at a time).

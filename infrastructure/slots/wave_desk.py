@@ -56,33 +56,20 @@ from agent.wire.slot_msgs import (
     WaveAdmitMsg,
     WaveTickMsg,
 )
-from infrastructure.slots.wave_assembly import regrant_missed
+from infrastructure.slots.wave_assembly import Rows, regrant_missed
 
 __all__ = ["TickRows", "WaveDesk", "WaveRows"]
 
 LOG = logging.getLogger("kv2x.slots")
 
 
-class WaveRows(Protocol):
-    """The fields of a plant observation the desk reads (one row per observed vehicle)."""
-
-    @property
-    def t_s(self) -> float: ...
-
-    @property
-    def ids(self) -> NDArray[np.int64]: ...
-
-    @property
-    def seg(self) -> NDArray[np.int64]: ...
+class WaveRows(Rows, Protocol):
+    """The fields of a plant observation the desk reads (one row per observed vehicle): the
+    re-grant's :class:`~infrastructure.slots.wave_assembly.Rows` and whether each row entered
+    its segment at this step."""
 
     @property
     def entered(self) -> NDArray[np.bool_]: ...
-
-    @property
-    def s_m(self) -> NDArray[np.float64]: ...
-
-    @property
-    def v_mps(self) -> NDArray[np.float64]: ...
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """The grant side of ``kv2x spat --controller kuramoto-slots`` (pure, no zenoh).
 
-Under ``kv2x up --controller kuramoto-slots`` the plant node's half-wave slot manager
-(:mod:`simulator_bridge.plant_process.wave_grants`) sends every vehicle its grant on
+Under ``kv2x up --controller kuramoto-slots`` the roadside half-wave slot manager
+(``kv2x wave-slots``, :mod:`infrastructure.slots.wave_node`) sends every vehicle its grant on
 ``kv2x/<net>/slot_grant/<plant>/<vehicle>`` (a :class:`~agent.wire.slot_msgs.SlotGrantMsg`;
 a :class:`~agent.wire.slot_msgs.SlotRevokeMsg` on ``slot_revoke/<plant>/<vehicle>`` drops one).
 :class:`GrantFeed` screens those payloads with a :class:`wire.ReceiveFilter` (malformed,

@@ -1,8 +1,8 @@
 """The grants a roadside SPaT broadcaster hears on the wire (pure, no zenoh): what
 :class:`~infrastructure.spat.grant_build.GrantSpatBroadcaster` needs under ``kv2x up
---controller kuramoto-slots``, where the plant node's half-wave slot manager
-(:mod:`simulator_bridge.plant_process.wave_grants`) sends every vehicle its whole sequence as a
-:class:`~agent.wire.slot_msgs.SlotGrantMsg` (hops name segments, ``node = lane = segment``;
+--controller kuramoto-slots``, where the roadside half-wave slot manager
+(``kv2x wave-slots``, :mod:`infrastructure.slots.wave_node`) sends every vehicle its whole
+sequence as a :class:`~agent.wire.slot_msgs.SlotGrantMsg` (hops name segments, ``node = lane = segment``;
 slots are crest counts of the half-wave clock; the manager's unwrapped mean phase
 ``clock_psi_rad`` at ``clock_t_s``).
 

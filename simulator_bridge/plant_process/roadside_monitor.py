@@ -12,7 +12,7 @@ vehicle stays reported, so a restarted agent learns it).
 ``kuramoto-slots``: a vehicle rides the crest the scheduler granted it, which may lie whole
 crests behind its position while its tracker falls back onto it (a later entry crest, a
 re-grant), so its honest claim is the granted crest's phase ``Psi(t) - 2 pi k``, not its
-position's. The plant hosts the scheduler and knows that phase (``expected_phase``): a vehicle
+position's. The plant learns that phase from the slot manager's acks (``expected_phase``): a vehicle
 holding a grant on the segment it is perceived on is checked against it (its perceived
 position moved by the distance between its position's phase and the granted crest's), one
 without a grant there against its position.
