@@ -3,8 +3,8 @@
 --controller kuramoto-slots``, where the roadside half-wave slot manager
 (``kv2x wave-slots``, :mod:`infrastructure.slots.wave_node`) sends every vehicle its whole
 sequence as a :class:`~agent.wire.slot_msgs.SlotGrantMsg` (hops name segments,
-``node = lane = segment``; slots are crest counts of the half-wave clock; the manager's unwrapped mean phase
-``clock_psi_rad`` at ``clock_t_s``).
+``node = lane = segment``; slots are crest counts of the half-wave clock; the manager's
+unwrapped mean phase ``clock_psi_rad`` at ``clock_t_s``).
 
 :class:`GrantLedger` keeps each vehicle's newest grant (by ``grant_id``; a re-grant replaces the
 sequence), drops it on a :class:`~agent.wire.slot_msgs.SlotRevokeMsg` of that grant, and forgets
