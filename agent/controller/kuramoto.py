@@ -128,20 +128,10 @@ def slot_off_mask(
 
 
 def slot_miss_mask(
-    state: FloatArray,
-    time_to_go_s: FloatArray,
-    path: IntArray,
-    terminal_error: FloatArray,
-    *,
-    speed_mps: float | FloatArray,
-    horizon_s: float,
-    tolerance_s: float,
-    tolerance_mps: float,
-    brake_mps2: float,
-    jerk_mps3: float,
+    off: NDArray[np.bool_], state: FloatArray, *, brake_mps2: float, jerk_mps3: float
 ) -> NDArray[np.bool_]:
-    """Vehicles whose plan cannot reach the slot (:func:`slot_off_mask`) and that can still
-    stop before the stop line.
+    """The vehicles of ``off`` (plans that cannot reach the slot, :func:`slot_off_mask`) that can
+    still stop before the stop line.
 
     It can still be held if it is before the stop line and its jerk-limited stop from its
     speed *and acceleration* now (jerk ``-jerk_mps3`` until ``-brake_mps2``, then
@@ -150,9 +140,6 @@ def slot_miss_mask(
     vehicle still accelerating, which needs the jerk limit's extra metres to start braking,
     for one that can stop.)
     """
-    off = slot_off_mask(time_to_go_s, path, terminal_error, speed_mps=speed_mps,
-                        horizon_s=horizon_s, tolerance_s=tolerance_s,
-                        tolerance_mps=tolerance_mps)
     if not off.any():
         return off
     s, v, a = state[:, 0], state[:, 1], state[:, 2]
@@ -386,15 +373,7 @@ class KuramotoController:
                             tolerance_mps=p.slot_tolerance_mps)
         if not off.any():
             return theta, off, off.copy()
-        miss = slot_miss_mask(
-            state, t_go, res.path, res.terminal_error,
-            speed_mps=v_d,
-            horizon_s=tp.horizon_s,
-            tolerance_s=p.slot_tolerance_s,
-            tolerance_mps=p.slot_tolerance_mps,
-            brake_mps2=-tp.a_min_mps2,
-            jerk_mps3=-tp.jerk_min_mps3,
-        )
+        miss = slot_miss_mask(off, state, brake_mps2=-tp.a_min_mps2, jerk_mps3=-tp.jerk_min_mps3)
         if miss.any():
             # At most one hold per vehicle and segment: a vehicle already held on this
             # approach keeps its (later) slot and is left to the tracker; pushing it back

@@ -19,7 +19,7 @@ from agent.safety.stop_distance import stop_distance_one_m
 
 @jit
 def _max(x: float, y: float) -> float:
-    """``np.maximum`` of two floats (NaN propagates)."""
+    """``np.maximum`` of two floats (NaN propagates; a tie gives ``x``)."""
     if x != x:
         return x
     if y != y:
@@ -29,12 +29,9 @@ def _max(x: float, y: float) -> float:
 
 @jit
 def _min(x: float, y: float) -> float:
-    """``np.minimum`` of two floats (NaN propagates)."""
-    if x != x:
-        return x
-    if y != y:
-        return y
-    return x if x <= y else y
+    """``np.minimum`` of two floats: ``-max(-x, -y)``, with :func:`_max`'s NaN and tie rules
+    (negation is exact, so the result is ``x`` or ``y`` to the bit)."""
+    return -_max(-x, -y)
 
 
 _stop_distance = jit(stop_distance_one_m)

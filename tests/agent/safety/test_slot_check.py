@@ -5,17 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agent.controller.kuramoto import slot_miss_mask
+from agent.controller.kuramoto import slot_miss_mask, slot_off_mask
 from agent.tracker.batch import TrackerPath
 
-KW = {
-    "speed_mps": 10.0,
-    "horizon_s": 5.0,
-    "tolerance_s": 0.1,
-    "tolerance_mps": 0.5,
-    "brake_mps2": 3.0,
-    "jerk_mps3": 3.0,
-}
+OFF_KW = {"speed_mps": 10.0, "horizon_s": 5.0, "tolerance_s": 0.1, "tolerance_mps": 0.5}
+STOP_KW = {"brake_mps2": 3.0, "jerk_mps3": 3.0}
+
+
+def _miss(state: np.ndarray, t_go: np.ndarray, path: np.ndarray, err: np.ndarray) -> list[bool]:
+    """Held for the next wave: off its slot (:func:`slot_off_mask`) and able to stop."""
+    off = slot_off_mask(t_go, path, err, **OFF_KW)
+    return slot_miss_mask(off, state, **STOP_KW).tolist()
 
 
 def test_slot_miss_cases() -> None:
@@ -35,8 +35,7 @@ def test_slot_miss_cases() -> None:
     err = np.array(
         [[-2.0, 0, 0], [0.5, 0, 0], [-2.0, 0, 0], [0, 0, 0], [0.0, -1.0, 0], [-2.0, 0, 0]]
     )
-    got = slot_miss_mask(state, t_go, path, err, **KW)
-    assert got.tolist() == [True, False, False, False, True, False]
+    assert _miss(state, t_go, path, err) == [True, False, False, False, True, False]
 
 
 def test_slot_miss_can_stop_counts_the_acceleration_and_the_jerk_limit() -> None:
@@ -47,9 +46,8 @@ def test_slot_miss_can_stop_counts_the_acceleration_and_the_jerk_limit() -> None
     r = int(TrackerPath.RELAXED)
     state = np.array([[-25.0, 10.0, 1.5], [-30.0, 10.0, 1.5], [-25.0, 10.0, 0.0]])
     err = np.array([[-2.0, 0, 0]] * 3)
-    got = slot_miss_mask(state, np.full(3, 3.0), np.full(3, r), err, **KW)
     # 30 m: room for the 28.1 m stop; at a = 0 the stop is 21.5 m
-    assert got.tolist() == [False, True, True]
+    assert _miss(state, np.full(3, 3.0), np.full(3, r), err) == [False, True, True]
 
 
 def _relaxed_result(n: int, h: int, miss_m: float):  # type: ignore[no-untyped-def]
