@@ -5,7 +5,7 @@ The fixtures that use them live in ``tests/conftest.py``. Helpers: :func:`free_p
 :class:`LineWatcher`,
 :func:`spawn_module`, :func:`spawn_python`, :func:`assert_python_ok`, :func:`stop_process`,
 :class:`RouterProc`, :func:`pid_alive`, :func:`capture_up_children`, :func:`client_nodes`,
-:func:`follow_steps`, :func:`assert_same_trajectories`.
+:func:`follow_steps`, :func:`assert_same_trajectories`, :class:`FakeObs`.
 """
 
 from __future__ import annotations
@@ -18,10 +18,14 @@ import sys
 import threading
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import pytest
+
+if TYPE_CHECKING:
+    import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 15.0
@@ -324,3 +328,26 @@ def short_scenario(sc: Any) -> Any:
             "metrics": sc.metrics.model_copy(update={"first_vehicle": 20, "last_vehicle": 150}),
         }
     )
+
+
+@dataclass
+class FakeObs:
+    """The fields of a plant observation that the wave-slot desks and the plant's link to them
+    read (a stand-in for :class:`simulator_bridge.plant.grid.Observation`)."""
+
+    t_s: float
+    ids: np.ndarray
+    seg: np.ndarray
+    entered: np.ndarray
+    s_m: np.ndarray | None = None
+    """Positions [m] (default: 150 m before the stop line)."""
+    v_mps: np.ndarray | None = None
+    """Speeds [m/s] (default: 10 m/s)."""
+
+    def __post_init__(self) -> None:
+        import numpy as np
+
+        if self.s_m is None:
+            self.s_m = np.full(self.ids.size, -150.0)
+        if self.v_mps is None:
+            self.v_mps = np.full(self.ids.size, 10.0)

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -25,29 +24,10 @@ from simulator_bridge.runs.kuramoto_episode import (
     wave_slot_design,
     wave_slot_reservation,
 )
+from tests.helpers import FakeObs
 
 NET = "kvwave"
 PLANT = "plant"
-
-
-@dataclass
-class _Obs:
-    """The fields of a plant observation the desk reads."""
-
-    t_s: float
-    ids: np.ndarray
-    seg: np.ndarray
-    entered: np.ndarray
-    s_m: np.ndarray | None = None
-    """Positions [m] (default: 150 m before the stop line)."""
-    v_mps: np.ndarray | None = None
-    """Speeds [m/s] (default: 10 m/s)."""
-
-    def __post_init__(self) -> None:
-        if self.s_m is None:
-            self.s_m = np.full(self.ids.size, -150.0)
-        if self.v_mps is None:
-            self.v_mps = np.full(self.ids.size, 10.0)
 
 
 def _setup() -> tuple[WaveGrantDesk, list[int], float, dict[str, int], list[str]]:
@@ -87,7 +67,7 @@ def test_entry_grants_give_the_in_process_crests() -> None:
     twin = copy.deepcopy(desk.wave)  # driven as follow_grants does in-process
     entry = int(desk.demand.routes[a][0])
     dt = desk.wave.dt_s
-    obs = _Obs(period, np.array([a, b]), np.array([entry, entry]), np.array([True, True]))
+    obs = FakeObs(period, np.array([a, b]), np.array([entry, entry]), np.array([True, True]))
     out = desk.step(obs, {})  # type: ignore[arg-type]
     assert [v for v, _ in out] == [str(a), str(b)]
     for vid in (a, b):
@@ -112,7 +92,7 @@ def test_entry_grants_give_the_in_process_crests() -> None:
 def test_regrant_moves_the_vehicle_and_its_follower() -> None:
     desk, (a, b), period, seg_index, seg_ids = _setup()
     entry = int(desk.demand.routes[a][0])
-    obs = _Obs(period, np.array([a, b]), np.array([entry, entry]), np.array([True, True]))
+    obs = FakeObs(period, np.array([a, b]), np.array([entry, entry]), np.array([True, True]))
     first = dict(desk.step(obs, {}))  # type: ignore[arg-type]
     twin = copy.deepcopy(desk.wave)
     crests = CrestGrants(str(a), PLANT, desk.wave.omega_rad_s, seg_index, epoch=7)
@@ -128,7 +108,7 @@ def test_regrant_moves_the_vehicle_and_its_follower() -> None:
     forged = wire.slot_key(NET, wire.KeyKind.SLOT_REQUEST, PLANT, str(b))  # sender is not b
     regrants = desk.requests([(key, wire.encode(req)), (forged, wire.encode(req))], 0)
     assert regrants == {a: (entry, True)} and desk.counters["requests_dropped"] == 1
-    obs1 = _Obs(t1, np.array([a, b]), np.array([entry, entry]), np.array([False, False]))
+    obs1 = FakeObs(t1, np.array([a, b]), np.array([entry, entry]), np.array([False, False]))
     out = dict(desk.step(obs1, regrants))  # type: ignore[arg-type]
     # what the in-process run does (follow_grants)
     assert regrant_missed(twin, tracker_params(PAPER_SAFE), obs1, 0) == [a, b]  # type: ignore[arg-type]
@@ -147,7 +127,7 @@ def test_regrant_moves_the_vehicle_and_its_follower() -> None:
     assert not crests.ungranted
     # a late request (the vehicle is on another segment by now) is dropped, nothing moves
     other = int(desk.demand.routes[a][1])
-    obs2 = _Obs(t2, np.array([a]), np.array([other]), np.array([False]))
+    obs2 = FakeObs(t2, np.array([a]), np.array([other]), np.array([False]))
     assert desk.step(obs2, {a: (entry, True)}) == []  # type: ignore[arg-type]
     assert desk.counters["requests_dropped"] == 2
 
@@ -163,7 +143,7 @@ def test_an_agent_without_its_grant_holds() -> None:
     crests.apply(_state(str(a), 1, 0.1, seg, entered=False, grant_id=3), 0.1)
     assert crests.ungranted and crests.counters["missing"] == 1
     # it arrives late (one step): taken at the next step, at the crest of that time
-    obs = _Obs(period, np.array([a]), np.array([entry]), np.array([True]))
+    obs = FakeObs(period, np.array([a]), np.array([entry]), np.array([True]))
     out = desk.step(obs, {})  # type: ignore[arg-type]
     crests.take(_payloads(out, str(a)), 0)
     gid = out[0][1].grant_id
@@ -220,7 +200,7 @@ def test_a_held_vehicle_asks_for_its_grant_again() -> None:
     desk, (a, _b), period, seg_index, seg_ids = _setup()
     entry = int(desk.demand.routes[a][0])
     seg = seg_ids[entry]
-    obs = _Obs(period, np.array([a]), np.array([entry]), np.array([True]))
+    obs = FakeObs(period, np.array([a]), np.array([entry]), np.array([True]))
     sent = desk.step(obs, {})  # type: ignore[arg-type]  # its grant: never received
     crests = CrestGrants(str(a), PLANT, desk.wave.omega_rad_s, seg_index, epoch=9)
     gid = sent[0][1].grant_id
@@ -238,7 +218,7 @@ def test_a_held_vehicle_asks_for_its_grant_again() -> None:
     assert requests == {a: (entry, False)} and desk.counters["resend_requests"] == 1
     t = period + 0.1 * (RESEND_EVERY_STEPS + 1)
     before = list(desk.wave.grants[a])
-    again = desk.step(_Obs(t, np.array([a]), np.array([entry]), np.array([False])),  # type: ignore[arg-type]
+    again = desk.step(FakeObs(t, np.array([a]), np.array([entry]), np.array([False])),  # type: ignore[arg-type]
                       requests)
     assert [v for v, _ in again] == [str(a)] and desk.wave.grants[a] == before  # no new slots
     crests.take(_payloads(again, str(a)), 0)

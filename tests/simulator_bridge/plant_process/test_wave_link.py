@@ -8,7 +8,6 @@ the same admissions, grants, scheduler state, and through the plant's mirror of 
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
@@ -22,21 +21,10 @@ from simulator_bridge.plant_process.plant_run import small_scenario
 from simulator_bridge.plant_process.wave_grants import WaveGrantDesk
 from simulator_bridge.plant_process.wave_link import GrantMirror, admit_message, tick_message
 from simulator_bridge.runs.kuramoto_episode import wave_slot_design, wave_slot_reservation
+from tests.helpers import FakeObs
 
 NET = "kvwavelink"
 PLANT = "plant"
-
-
-@dataclass
-class _Obs:
-    """The fields of a plant observation the link and the desks read."""
-
-    t_s: float
-    ids: np.ndarray
-    seg: np.ndarray
-    entered: np.ndarray
-    s_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    v_mps: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 class _Plant:
@@ -96,11 +84,11 @@ def test_the_wire_path_is_the_plant_hosted_desk_step_for_step() -> None:
                 on[v] = h
                 entered.append(v)
         ids = np.array(sorted(on), dtype=np.int64)
-        obs = _Obs(t, ids, np.array([dem.routes[v][on[v]] for v in ids], dtype=np.int64),
-                   np.isin(ids, np.array(entered + [v for v in ids if on[v] == 0
-                                                     and admitted.index(v) == step - 1]),
-                           assume_unique=True),
-                   np.linspace(-150.0, -20.0, ids.size), np.full(ids.size, 9.5))
+        obs = FakeObs(t, ids, np.array([dem.routes[v][on[v]] for v in ids], dtype=np.int64),
+                      np.isin(ids, np.array(entered + [v for v in ids if on[v] == 0
+                                                        and admitted.index(v) == step - 1]),
+                              assume_unique=True),
+                      np.linspace(-150.0, -20.0, ids.size), np.full(ids.size, 9.5))
         gone = [v for v in admitted if v not in on and v not in forgotten]
         for v in gone:  # the episode forgets them after the plant's step, the tick carries them
             local.forget_one(v)
@@ -163,14 +151,14 @@ def test_an_answer_names_one_slot_per_row_and_the_clock_once_started() -> None:
     desk = WaveDesk(wave_slot_reservation(scenario, clock), ["0", "1", "2", "3"], PLANT,
                     tracker_params(scenario))
     plant = _Plant()
-    obs = _Obs(0.0, np.array([0]), np.array([dem.routes[0][0]]), np.array([False]),
-               np.array([-100.0]), np.array([10.0]))
+    obs = FakeObs(0.0, np.array([0]), np.array([dem.routes[0][0]]), np.array([False]),
+                  np.array([-100.0]), np.array([10.0]))
     _grants, fields = desk.tick(tick_message(plant.header("tick", 0.0), obs, 0, 0.1, None, []),  # type: ignore[arg-type]
                                 [], 0)
     assert fields["slots"] == (None,) and fields["clock_t_s"] is None
     assert desk.admit(0, dem.routes[0], dem.route_moves[0], 0.1)
-    obs1 = _Obs(0.1, np.array([0]), np.array([dem.routes[0][0]]), np.array([True]),
-                np.array([-100.0]), np.array([10.0]))
+    obs1 = FakeObs(0.1, np.array([0]), np.array([dem.routes[0][0]]), np.array([True]),
+                   np.array([-100.0]), np.array([10.0]))
     grants, fields = desk.tick(tick_message(plant.header("tick", 0.1), obs1, 1, 0.2, 1.0, []),  # type: ignore[arg-type]
                                [], 0)
     assert [v for v, _ in grants] == ["0"]
