@@ -56,26 +56,28 @@ class AimDriverParams(BaseModel):
     )
 
 
+#: The driver's fields that are the tracker's bounds of the same names.
+_TRACKER_BOUNDS = ("v_max_mps", "a_min_mps2", "a_max_mps2", "jerk_min_mps3", "jerk_max_mps3")
+#: The driver's fields that are the supervisor's limits of the same names.
+_SUPERVISOR_LIMITS = (
+    "comfort_decel_mps2", "comfort_jerk_mps3", "emergency_decel_mps2", "emergency_jerk_mps3",
+    "hold_margin_m",
+)
+
+
 def aim_driver_params(scenario: Scenario) -> AimDriverParams:
     """The driver settings of ``scenario``: the tracker's bounds (``v_max`` = speed limit), the
     supervisor's braking limits and hold margin, the design's safety distance."""
     tp = scenario_tracker_params(scenario)
     sup = scenario.supervisor
+    same_named = {k: getattr(tp, k) for k in _TRACKER_BOUNDS}
+    same_named.update({k: getattr(sup, k) for k in _SUPERVISOR_LIMITS})
     return AimDriverParams(
         dt_s=scenario.sim.dt_s,
         cruise_speed_mps=tp.v_max_mps,
-        v_max_mps=tp.v_max_mps,
-        a_min_mps2=tp.a_min_mps2,
-        a_max_mps2=tp.a_max_mps2,
-        jerk_min_mps3=tp.jerk_min_mps3,
-        jerk_max_mps3=tp.jerk_max_mps3,
-        comfort_decel_mps2=sup.comfort_decel_mps2,
-        comfort_jerk_mps3=sup.comfort_jerk_mps3,
-        emergency_decel_mps2=sup.emergency_decel_mps2,
-        emergency_jerk_mps3=sup.emergency_jerk_mps3,
         headway_m=scenario.design.safety_distance_m,
-        hold_margin_m=sup.hold_margin_m,
         accel_plan_mps2=min(1.5, tp.a_max_mps2),
+        **same_named,
     )
 
 
