@@ -50,10 +50,6 @@ CASES: list[tuple[str, tuple[str, ...]]] = [
     ("agent --vehicle 0 --connect tcp/127.0.0.1:99999", ("--connect", "99999", "0..65535")),
     ("agent --vehicle 0 --connect " + NOWHERE + " --scenario {nonutf8}",
      ("scenario", "nonutf8.json", "not UTF-8")),
-    ("plant --connect " + NOWHERE, ("--connect", NOWHERE)),
-    ("aggregate --connect " + NOWHERE, ("--connect", NOWHERE)),
-    ("spat --connect " + NOWHERE, ("--connect", NOWHERE)),
-    ("up --out /dev/null/x", ("--out", "/dev/null/x", "Not a directory")),
     ("up --latency-ms nan --out {never}", ("--latency-ms", "nan", "finite")),
     ("up --port 99999 --out {never}", ("--port", "99999", "65535")),
     ("up --deadline-ms -1 --out {never}", ("--deadline-ms", "-1", "greater than 0")),
@@ -61,18 +57,21 @@ CASES: list[tuple[str, tuple[str, ...]]] = [
     ("up --timeout-s 0 --out {never}", ("--timeout-s", "0", "greater than 0")),
     ("up --vehicles abc --out {never}", ("--vehicles", "abc", "integer")),
     ("up --scenario {boolrows} --out {never}", ("scenario", "grid.rows", "True")),
-    ("compose --out /dev/null/x", ("--out", "/dev/null/x", "Not a directory")),
     ("tune-baseline --scenario {nonutf8}", ("nonutf8.json", "not UTF-8")),
     ("router --listen foo/1.2.3.4:7447", ("--listen", "foo/1.2.3.4:7447", "foo")),
-    ("simulate --out /dev/null/x", ("--out", "/dev/null/x", "Not a directory")),
-    ("sweep --out /dev/null/x", ("--out", "/dev/null/x", "Not a directory")),
-    ("spat-export --out /dev/null/x", ("--out", "/dev/null/x", "Not a directory")),
-    ("sumo run --out /dev/null/x", ("--out", "/dev/null/x", "Not a directory")),
     ("design --target-gap-s nan", ("target_gap_s", "nan", "finite number")),
     ("design --scenario {nan}", ("design.wavelength_m", "nan", "finite number")),
     ("simulate --controller foo", ("--controller", "'foo'", "invalid choice", "--help")),
     ("simulate --seed abc", ("--seed", "'abc'", "invalid int")),
     ("up --routers 9 --out {never}", ("--routers", "9", "less than or equal to 8")),
+]
+# a client that cannot reach its router, an output directory that cannot be made
+CASES += [
+    (f"{cmd} --connect {NOWHERE}", ("--connect", NOWHERE)) for cmd in ("plant", "aggregate", "spat")
+]
+CASES += [
+    (f"{cmd} --out /dev/null/x", ("--out", "/dev/null/x", "Not a directory"))
+    for cmd in ("up", "compose", "simulate", "sweep", "spat-export", "sumo run")
 ]
 
 
