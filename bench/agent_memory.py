@@ -207,7 +207,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--chains", action="store_true",
                    help="which import brings each heavy library in, and our pydantic importers")
     p.add_argument("--floor", action="store_true",
-                   help="the agent's libraries without pydantic with a session, and pydantic's price")
+                   help="the agent's libraries and a session without pydantic; pydantic's price")
     args = p.parse_args(argv)
     if args.chains:
         print(chains_report())
