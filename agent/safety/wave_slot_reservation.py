@@ -53,7 +53,6 @@ from agent.safety.slot_reservation import SlotReservation, route_slots
 from agent.safety.wave_clock import (  # re-exported: the clock and its scheduler, one name
     WAVE_SLOT_SPEED_HEADROOM,
     WAVE_SLOT_SPEED_MARGIN,
-    box_instant,
     fastest_half_wave_design,
     half_wave_design,
     lane_separation,
@@ -61,6 +60,7 @@ from agent.safety.wave_clock import (  # re-exported: the clock and its schedule
     slow_crossing_extra,
     speed_up_distance_m,
 )
+from agent.safety.wave_slot_book import WaveSlotBook
 
 #: Shifts of the entry crest tried before a vehicle waits outside. Chosen on calibration seeds
 #: 1000003-1000006 of paper-safe (``bench/tune_wave_slots.py``, docs/results/wave_slots.md): mean
@@ -103,7 +103,7 @@ ADMIT_REACH_SPEED_MPS: float | None = 50.0 / 3.6
 ADMIT_REACH_ACCEL_MPS2 = 0.75
 
 
-class WaveSlotReservation(SlotReservation):
+class WaveSlotReservation(WaveSlotBook, SlotReservation):
     """The half-wave slot scheduler (module docstring). Built on the half-wave design's
     offsets, wavelengths and ``omega_n``; ``observe`` and ``psi_at`` as its base.
 
@@ -132,11 +132,10 @@ class WaveSlotReservation(SlotReservation):
             offsets_rad, wavelength_m, network.length_m, network.move_length_m, omega_rad_s,
             dt_s, max_defer_waves,
         )
-        if lane_sep < 1:
-            raise ValueError(f"lane_sep must be >= 1, got {lane_sep!r}")
-        if max_link_waves < 0:
-            raise ValueError(f"max_link_waves must be >= 0, got {max_link_waves!r}")
-        self.lane_sep = int(lane_sep)
+        self._init_book(
+            np.array([s.downstream for s in network.segments], dtype=np.int64), lane_sep,
+            max_link_waves, max_checks,
+        )
         rule = ADMIT_RULE if admit_rule is None else admit_rule
         if rule not in ("crest", "wave"):
             raise ValueError(f"admit_rule must be 'crest' or 'wave', got {rule!r}")
@@ -150,23 +149,6 @@ class WaveSlotReservation(SlotReservation):
             raise ValueError(f"admit_reach_mps must be >= 0 (0: off), got {admit_reach_mps!r}")
         #: (cruise speed [m/s], acceleration [m/s^2]) of the reach rule (None: the lead rule)
         self.admit_reach = None if not reach else (reach, ADMIT_REACH_ACCEL_MPS2)
-        self.max_link_waves = int(max_link_waves)
-        self.max_checks = int(max_checks)
-        self._downstream = np.array([s.downstream for s in network.segments], dtype=np.int64)
-        #: segment -> (vehicle, hop) -> (order key, slot)
-        self._lane: dict[int, dict[tuple[int, int], tuple[float, int]]] = {}
-        #: (box, instant) -> (vehicle, hop)
-        self._box: dict[tuple[int, int], tuple[int, int]] = {}
-        #: (vehicle, hop) -> box instants it holds after its own (a slow crossing, :meth:`regrant`)
-        self._extra: dict[tuple[int, int], int] = {}
-        #: vehicle id -> its granted (segment, slot) sequence
-        self.grants: dict[int, list[tuple[int, int]]] = {}
-        #: vehicle id -> the nominal slot increments of its route (0 first)
-        self._incs: dict[int, list[int]] = {}
-        #: vehicle id -> the segments of its route
-        self._segs: dict[int, list[int]] = {}
-        #: vehicle id -> the hop of its route it is on (from :meth:`enter`)
-        self._hop: dict[int, int] = {}
         self._admissions = 0
         self.regrants = 0
         self.regranted_vehicles: set[int] = set()
@@ -177,47 +159,9 @@ class WaveSlotReservation(SlotReservation):
         self.slow_kept = 0
         self._last_prune = -math.inf
 
-    # ------------------------------------------------------------------ queries
-    def instant(self, segment: int, slot: int) -> int:
-        """The box instant (crest count of the half-wave clock) at which slot ``slot`` of
-        ``segment`` crosses its stop line."""
-        return box_instant(float(self.offsets_rad[segment]), slot)
-
-    @property
-    def box_taken(self) -> set[tuple[int, int]]:
-        """The held ``(box, instant)`` pairs."""
-        return set(self._box)
-
     def design_speed_mps(self, segment: int) -> float:
         """The design speed on ``segment``, ``omega_n lambda_p / 2 pi`` [m/s]."""
         return self.omega_rad_s * float(self.wavelengths_m[segment]) / TWO_PI
-
-    def slot_of(self, vehicle_id: int, segment: int) -> int | None:
-        """The slot granted to the vehicle on ``segment`` at its current hop or the next visit
-        of ``segment`` after it (a route may pass a segment twice; None if none)."""
-        h = self._hop_on(int(vehicle_id), segment)
-        return None if h is None else self.grants[int(vehicle_id)][h][1]
-
-    def _hop_on(self, vid: int, segment: int) -> int | None:
-        segs = self._segs.get(vid)
-        if segs is None:
-            return None
-        start = self._hop.get(vid, 0)
-        for h in range(start, len(segs)):
-            if segs[h] == segment:
-                return h if h < len(self.grants.get(vid, ())) else None
-        return None
-
-    def enter(self, vehicle_id: int, segment: int) -> None:
-        """The vehicle entered ``segment``: its next hop (the entry segment is hop 0)."""
-        vid = int(vehicle_id)
-        segs = self._segs.get(vid)
-        if segs is None:
-            return
-        h = 0 if vid not in self._hop else self._hop[vid] + 1
-        while h < len(segs) and segs[h] != segment:  # never seen; stay on the route's count
-            h += 1
-        self._hop[vid] = min(h, len(segs) - 1)
 
     def phase(self, vehicle_id: int, segment: int, t_s: float) -> float | None:
         """The phase [rad] (segment frame, unwrapped) at ``t_s`` of the crest granted to the
@@ -227,90 +171,6 @@ class WaveSlotReservation(SlotReservation):
         if k is None or psi is None:
             return None
         return psi - TWO_PI * k
-
-    def ok(
-        self, vehicle_id: int, segment: int, order: float, slot: int, extra: int = 0
-    ) -> bool:
-        """Whether ``slot`` on ``segment`` (entered with order key ``order``) keeps the lane
-        rules (``lane_sep`` crests to every other vehicle, in order) and a free box instant
-        (and the ``extra`` instants after it)."""
-        sep = self.lane_sep
-        for (u, _h), (q_u, k_u) in self._lane.get(segment, {}).items():
-            if u == vehicle_id:
-                continue
-            if q_u <= order:
-                if k_u + sep > slot:
-                    return False
-            elif slot + sep > k_u:
-                return False
-        b = int(self._downstream[segment])
-        if b >= 0:
-            at = self.instant(segment, slot)
-            for i in range(extra + 1):
-                holder = self._box.get((b, at + i))
-                if holder is not None and holder[0] != vehicle_id:
-                    return False
-        return True
-
-    # ------------------------------------------------------------------ search
-    def _search(
-        self, vid: int, segs: list[int], incs: list[int], h0: int, lo: int, hi: int,
-        order0: float, link_waves: int | None = None, extra0: int = 0,
-    ) -> list[int] | None:
-        """The lexicographically earliest slots of ``segs[h0:]``: hop ``h0`` in ``[lo, hi]``
-        with order key ``order0`` (and ``extra0`` free box instants after its own), each next
-        hop ``incs[h]`` to ``incs[h] + max_link_waves`` after the one before (depth first,
-        backtracking, at most ``max_checks`` tries)."""
-        seq: list[int] = []
-        budget = [self.max_checks]
-        extra = self.max_link_waves if link_waves is None else link_waves
-
-        def dfs(h: int, a: int, b: int, order: float) -> bool:
-            for k in range(a, b + 1):
-                budget[0] -= 1
-                if budget[0] < 0:
-                    return False
-                if not self.ok(vid, segs[h], order, k, extra0 if h == h0 else 0):
-                    continue
-                seq.append(k)
-                if h == len(segs) - 1:
-                    return True
-                nxt = k + incs[h + 1]
-                if dfs(h + 1, nxt, nxt + extra, float(self.instant(segs[h], k))):
-                    return True
-                seq.pop()
-            return False
-
-        return seq if dfs(h0, lo, hi, order0) else None
-
-    def _take(
-        self, vid: int, segs: list[int], slots: list[int], h0: int, order0: float,
-        extra0: int = 0,
-    ) -> None:
-        grant = self.grants.get(vid, [])[:h0]
-        for h in range(h0, len(segs)):
-            seg, k = segs[h], slots[h - h0]
-            order = order0 if h == h0 else float(self.instant(segs[h - 1], grant[-1][1]))
-            self._lane.setdefault(seg, {})[(vid, h)] = (order, k)
-            b, extra = int(self._downstream[seg]), extra0 if h == h0 else 0
-            if extra:  # kept without a box too (an exit segment): regrant() reads it
-                self._extra[(vid, h)] = extra
-            for i in range(extra + 1 if b >= 0 else 0):
-                self._box[(b, self.instant(seg, k) + i)] = (vid, h)
-            grant.append((seg, k))
-        self.grants[vid] = grant
-
-    def _release_from(self, vid: int, h0: int) -> None:
-        for h, (seg, k) in enumerate(self.grants.get(vid, [])):
-            if h < h0:
-                continue
-            self._lane.get(seg, {}).pop((vid, h), None)
-            b, at = int(self._downstream[seg]), self.instant(seg, k)
-            for i in range(self._extra.pop((vid, h), 0) + 1):
-                if b >= 0 and self._box.get((b, at + i)) == (vid, h):
-                    del self._box[(b, at + i)]
-        if vid in self.grants:
-            self.grants[vid] = self.grants[vid][:h0]
 
     # ------------------------------------------------------------------ lifecycle
     def admit(self, vehicle_id: int, route: IntArray, route_moves: IntArray, t_s: float) -> bool:
