@@ -176,7 +176,7 @@ def _fuel_parts(res: Any, s: dict[str, Any], c: np.ndarray, v_d: float,
 
 
 #: scheduler attributes set on every run's scheduler (``--link-waves``, ``--defer``)
-OVERRIDE: dict[str, int] = {}
+OVERRIDE: dict[str, int | float | None] = {}
 #: the link's per-vehicle times of the last run (set by the patched result hook)
 TL: dict[str, Any] = {}
 
@@ -214,6 +214,9 @@ def main() -> None:
                    help="its acceleration and braking [m/s^2]")
     p.add_argument("--link-waves", type=int, default=wsrv.MAX_LINK_WAVES,
                    help="extra crests a vehicle may take on a link by slowing")
+    p.add_argument("--link-cost", type=float, default=wsrv.LINK_WAVE_COST,
+                   help="the least-cost search's price of a crest waited on a link, in entry "
+                   "crests (default: the shipped rule; none: lexicographic)")
     p.add_argument("--defer", type=int, default=wsrv.MAX_DEFER_WAVES,
                    help="entry shifts tried before a vehicle waits outside")
     args = p.parse_args()
@@ -224,7 +227,8 @@ def main() -> None:
     wsrv.ADMIT_RULE, wsrv.ADMIT_LEAD_CRESTS = args.admit, args.lead
     wsrv.ADMIT_REACH_SPEED_MPS = args.reach_speed or None
     wsrv.ADMIT_REACH_ACCEL_MPS2 = args.reach_accel
-    OVERRIDE.update(max_link_waves=args.link_waves, max_defer_waves=args.defer)
+    OVERRIDE.update(max_link_waves=args.link_waves, max_defer_waves=args.defer,
+                    link_wave_cost=args.link_cost)
     _hook_link()
     if args.zone_m is not None or args.link_speed is not None:
         import simulator_bridge.plant.entry_link as el

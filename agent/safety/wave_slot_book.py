@@ -151,6 +151,28 @@ class WaveSlotBook:
 
         return seq if dfs(h0, lo, hi, order0) else None
 
+    def _least_cost(
+        self, vid: int, segs: list[int], incs: list[int], lo: int, hi: int, order0: float,
+        cost: float,
+    ) -> list[int] | None:
+        """The slots of the whole route whose entry shift (crests after ``lo``) plus ``cost``
+        times the crests waited on its links is least, entry slot in ``[lo, hi]``: for each
+        entry slot its lexicographically earliest completion (:meth:`_search`), the first of
+        the least total kept (ties to the earlier entry slot); stops once the shift alone
+        reaches the best total."""
+        best: tuple[float, list[int]] | None = None
+        for k in range(lo, hi + 1):
+            if best is not None and k - lo >= best[0]:
+                break
+            slots = self._search(vid, segs, incs, 0, k, k, order0)
+            if slots is None:
+                continue
+            waits = sum(b - a - i for a, b, i in zip(slots, slots[1:], incs[1:], strict=False))
+            total = (k - lo) + cost * waits
+            if best is None or total < best[0] - 1e-12:
+                best = (total, slots)
+        return None if best is None else best[1]
+
     def _take(
         self, vid: int, segs: list[int], slots: list[int], h0: int, order0: float,
         extra0: int = 0,

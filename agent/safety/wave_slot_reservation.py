@@ -72,6 +72,12 @@ MAX_DEFER_WAVES = 7
 #: mean delay by 1.5-2.5 s/km on the calibration seeds but cost 0.8 g of fuel per vehicle and
 #: brought the least PET to 0.95-0.98 s (slower crossings occupy the box longer), so 0.
 MAX_LINK_WAVES = 0
+#: How the admission search weighs a crest waited on a link against a crest of entry shift:
+#: None, the lexicographically earliest sequence (earliest entry crest, then the earliest at
+#: each next box: any link wait that saves an entry crest is taken); a number ``c``, the
+#: **least-cost sequence** (:meth:`~agent.safety.wave_slot_book.WaveSlotBook._least_cost`:
+#: least entry shift plus ``c`` times the link waits). Only read with ``max_link_waves > 0``.
+LINK_WAVE_COST: float | None = None
 #: How the head of an entry link is admitted: ``"crest"``, only while a crest passes its
 #: position (a head driving at the crests' speed is passed by none, so it brakes for the
 #: admission point until one does); ``"wave"``, whenever it asks, from the crest
@@ -124,6 +130,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
         max_defer_waves: int = MAX_DEFER_WAVES,
         max_link_waves: int = MAX_LINK_WAVES,
         max_checks: int = 20_000,
+        link_wave_cost: float | None = LINK_WAVE_COST,
         admit_rule: str | None = None,
         admit_lead: int | None = None,
         admit_reach_mps: float | None = None,
@@ -136,6 +143,11 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
             np.array([s.downstream for s in network.segments], dtype=np.int64), lane_sep,
             max_link_waves, max_checks,
         )
+        if link_wave_cost is not None and not (math.isfinite(link_wave_cost)
+                                               and link_wave_cost >= 0.0):
+            raise ValueError(f"link_wave_cost must be finite and >= 0 or None, "
+                             f"got {link_wave_cost!r}")
+        self.link_wave_cost = None if link_wave_cost is None else float(link_wave_cost)
         rule = ADMIT_RULE if admit_rule is None else admit_rule
         if rule not in ("crest", "wave"):
             raise ValueError(f"admit_rule must be 'crest' or 'wave', got {rule!r}")
@@ -186,7 +198,11 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
         segs = [seg for seg, _ in base]
         incs = [0] + [b[1] - a[1] for a, b in zip(base, base[1:], strict=False)]
         order = float(self._admissions)
-        slots = self._search(vid, segs, incs, 0, k, k + self.max_defer_waves, order)
+        hi = k + self.max_defer_waves
+        cost = self.link_wave_cost
+        slots = (self._search(vid, segs, incs, 0, k, hi, order)
+                 if cost is None or not self.max_link_waves
+                 else self._least_cost(vid, segs, incs, k, hi, order, cost))
         if slots is None:
             self.slot_taken += 1
             return False
@@ -351,7 +367,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
 
 __all__ = [
     "ADMIT_LEAD_CRESTS", "ADMIT_REACH_ACCEL_MPS2", "ADMIT_REACH_SPEED_MPS", "ADMIT_RULE",
-    "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
+    "LINK_WAVE_COST", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
     "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
     "WAVE_SLOT_SPEED_HEADROOM", "fastest_half_wave_design", "half_wave_design",
     "lane_separation", "slot_clock",
