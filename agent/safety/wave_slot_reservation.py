@@ -45,10 +45,10 @@ Where the entry wait comes from (issue 22; calibration seeds 1000003-1000010 of 
 exclusive and 1.61 s apart (``(lambda/2)/v_d`` against the least ``g + S/v_d`` = 1.58 s a
 crossing pair needs), and at 750 veh/h per entry 66-82 % of them are taken (seed 1000004),
 so even a vehicle free to wait up to 3 crests on every link waits 3.0 s (asking and shift; 5.1 s
-under the shipped rule) for its first box, whose instants the vehicles from upstream entries took 10-20 s before it asked;
-reserving each hop only on entering it (first boxes first; an experiment, not shipped) cut
-that to 1.0 s with 3.0 s waited on links instead, but in the plant it missed crests and
-re-granted in cascades (626 re-grants on seed 1000003).
+under the shipped rule) for its first box, whose instants the vehicles from upstream entries
+took 10-20 s before it asked; reserving each hop only on entering it (first boxes first; an
+experiment, not shipped) cut that to 1.0 s with 3.0 s waited on links instead, but in the
+plant it missed crests and re-granted in cascades (626 re-grants on seed 1000003).
 
 What it knows: the mean phase the controller used each step, each vehicle's route and the grants
 (entry gate of the in-process plant, as :class:`~agent.safety.slot_reservation.SlotReservation`).
