@@ -1,8 +1,10 @@
 """Where ``kuramoto-slots``' entry delay and fuel go (issue 22), per calibration seed.
 
 Run: ``.venv/bin/python bench/decompose_wave_slots.py --seeds 1000003 1000004 [--admit crest|wave]
-[--zone-m Z] [--link-speed V] [--reach-speed R] [--reach-accel A] [--defer D] [--link-waves E]``
+[--zone-m Z] [--link-speed V] [--reach-speed R] [--reach-accel A] [--defer D] [--link-waves E]
+[--link-cost C]``
 (calibration seeds only; ``--reach-*`` the reach admission, ``--reach-speed 0`` the lead rule;
+``--link-cost`` the least-cost search's price of a link wait,
 ``--admit`` the scheduler's
 :data:`~agent.safety.wave_slot_reservation.ADMIT_RULE`, ``--zone-m`` the entry links'
 admission zone, ``--link-speed`` their speed, all default the shipped ones). For the counted

@@ -87,12 +87,21 @@ MAX_DEFER_WAVES = 7
 #: Extra crests a vehicle may be granted on a link by slowing on it (0: none). Up to 2 cut the
 #: mean delay by 1.5-2.5 s/km on the calibration seeds but cost 0.8 g of fuel per vehicle and
 #: brought the least PET to 0.95-0.98 s (slower crossings occupy the box longer), so 0.
+#: Measured again under the reach admission (``bench/decompose_wave_slots.py --link-waves E``,
+#: seeds 1000003-1000010; entry delay / delay / fuel / least PET): 0: 7.69 s / 30.3 s/km /
+#: 11.10 g / 1.031 s; 1: 6.75 / 29.7 / 11.68 / 1.001; 2: 6.01 / 28.8 / 11.79 / 0.981; 3: 5.80
+#: / 28.7 / 11.82 / 0.977: still 0.
 MAX_LINK_WAVES = 0
 #: How the admission search weighs a crest waited on a link against a crest of entry shift:
 #: None, the lexicographically earliest sequence (earliest entry crest, then the earliest at
 #: each next box: any link wait that saves an entry crest is taken); a number ``c``, the
 #: **least-cost sequence** (:meth:`~agent.safety.wave_slot_book.WaveSlotBook._least_cost`:
 #: least entry shift plus ``c`` times the link waits). Only read with ``max_link_waves > 0``.
+#: Measured (``--link-waves E --link-cost 1.5``, seeds as above): E = 1: 7.44 s / 30.0 s/km /
+#: 11.12 g / 1.014 s; E = 2: 7.35 / 29.9 / 11.12 / 0.992 (under g). A link wait is taken only
+#: where it saves two entry crests, so few are (0.1 s per vehicle in
+#: ``bench/replay_wave_slots.py``, against 0.7 s lexicographic): a small gain for a thinner PET
+#: margin, so off (None, with no link waves).
 LINK_WAVE_COST: float | None = None
 #: How the head of an entry link is admitted: ``"crest"``, only while a crest passes its
 #: position (a head driving at the crests' speed is passed by none, so it brakes for the
