@@ -101,9 +101,11 @@ MAX_LINK_WAVES = 0
 #: 11.12 g / 1.014 s; E = 2: 7.35 / 29.9 / 11.12 / 0.992 (under g). A link wait is taken only
 #: where it saves two entry crests, so few are (0.1 s per vehicle in
 #: ``bench/replay_wave_slots.py``, against 0.7 s lexicographic): a small gain for a thinner PET
-#: margin; and on the paper preset (g = 0.4 s, development seeds 0-1) E = 1 brought the least
-#: PET to 0.357 s (0.417 without): a link wait is not safe by construction with today's
-#: tracker. So off (None, with no link waves).
+#: margin: on development seeds 0-9 of paper-safe E = 1 gave 7.19 s / 29.4 s/km / 11.02 g and
+#: a least PET of 0.999 s (7.60 / 30.1 / 11.00 / 1.030 without), and on the paper preset (g =
+#: 0.4 s, seeds 0-1) 0.357 s (0.417 without); the lowest pairs there mostly had no link wait
+#: of their own (vehicles near a slowing one). A link wait is not safe by construction with
+#: today's tracker, so off (None, with no link waves).
 LINK_WAVE_COST: float | None = None
 #: How the head of an entry link is admitted: ``"crest"``, only while a crest passes its
 #: position (a head driving at the crests' speed is passed by none, so it brakes for the
