@@ -1,8 +1,10 @@
 """Where ``kuramoto-slots``' entry delay and fuel go (issue 22), per calibration seed.
 
 Run: ``.venv/bin/python bench/decompose_wave_slots.py --seeds 1000003 1000004 [--admit crest|wave]
-[--zone-m Z] [--link-speed V] [--reach-speed R] [--reach-accel A] [--defer D] [--link-waves E]``
+[--zone-m Z] [--link-speed V] [--reach-speed R] [--reach-accel A] [--defer D] [--link-waves E]
+[--link-cost C]``
 (calibration seeds only; ``--reach-*`` the reach admission, ``--reach-speed 0`` the lead rule;
+``--link-cost`` the least-cost search's price of a link wait,
 ``--admit`` the scheduler's
 :data:`~agent.safety.wave_slot_reservation.ADMIT_RULE`, ``--zone-m`` the entry links'
 admission zone, ``--link-speed`` their speed, all default the shipped ones). For the counted
@@ -176,7 +178,7 @@ def _fuel_parts(res: Any, s: dict[str, Any], c: np.ndarray, v_d: float,
 
 
 #: scheduler attributes set on every run's scheduler (``--link-waves``, ``--defer``)
-OVERRIDE: dict[str, int] = {}
+OVERRIDE: dict[str, int | float | None] = {}
 #: the link's per-vehicle times of the last run (set by the patched result hook)
 TL: dict[str, Any] = {}
 
@@ -214,6 +216,9 @@ def main() -> None:
                    help="its acceleration and braking [m/s^2]")
     p.add_argument("--link-waves", type=int, default=wsrv.MAX_LINK_WAVES,
                    help="extra crests a vehicle may take on a link by slowing")
+    p.add_argument("--link-cost", type=float, default=wsrv.LINK_WAVE_COST,
+                   help="the least-cost search's price of a crest waited on a link, in entry "
+                   "crests (default: the shipped rule; none: lexicographic)")
     p.add_argument("--defer", type=int, default=wsrv.MAX_DEFER_WAVES,
                    help="entry shifts tried before a vehicle waits outside")
     args = p.parse_args()
@@ -224,7 +229,8 @@ def main() -> None:
     wsrv.ADMIT_RULE, wsrv.ADMIT_LEAD_CRESTS = args.admit, args.lead
     wsrv.ADMIT_REACH_SPEED_MPS = args.reach_speed or None
     wsrv.ADMIT_REACH_ACCEL_MPS2 = args.reach_accel
-    OVERRIDE.update(max_link_waves=args.link_waves, max_defer_waves=args.defer)
+    OVERRIDE.update(max_link_waves=args.link_waves, max_defer_waves=args.defer,
+                    link_wave_cost=args.link_cost)
     _hook_link()
     if args.zone_m is not None or args.link_speed is not None:
         import simulator_bridge.plant.entry_link as el
