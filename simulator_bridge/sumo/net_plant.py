@@ -225,7 +225,8 @@ class NetSumoPlant(SumoStepper):
                 s = pos - self.length_m[sg]
             self.hop[i] = h
             rows.append((i, sg, mv, s, float(r[c.VAR_SPEED]),
-                         self._accel_state.get(i, float(r[c.VAR_ACCELERATION]))))
+                         float(self._accel[i]) if self._driven[i]
+                         else float(r[c.VAR_ACCELERATION])))
         n = len(rows)
         ids = np.array([x[0] for x in rows], dtype=np.int64)
         seg = np.array([x[1] for x in rows], dtype=np.int64)

@@ -72,7 +72,11 @@ class SumoStepper:
         ]
         self._n = n_vehicles
         self._active: set[str] = set()
-        self._accel_state: dict[int, float] = {}
+        self._sid = [str(i) for i in range(n_vehicles)]  # SUMO's id of each demand vehicle
+        #: Per demand vehicle: externally driven now (set on departure, cleared on arrival) and
+        #: its triple-integrator acceleration state [m/s^2] (SUMO reports the step's mean).
+        self._driven = np.zeros(n_vehicles, dtype=bool)
+        self._accel = np.zeros(n_vehicles)
         self.exit_s = np.full(n_vehicles, math.nan)
         self.depart_s = np.full(n_vehicles, math.nan)
         self.collision_pairs: set[tuple[str, str]] = set()
@@ -126,11 +130,12 @@ class SumoStepper:
             stopped = v1 < 0.0
             v1 = np.where(stopped, 0.0, v1)
             a1 = np.where(stopped, np.maximum(a1, 0.0), a1)
-            veh = self.sumo.vehicle
-            for i, vi, ai in zip(obs.ids.tolist(), v1.tolist(), a1.tolist(), strict=True):
-                if i in self._accel_state:  # externally driven (set on departure)
-                    veh.setSpeed(str(i), vi)
-                    self._accel_state[i] = ai
+            rows = np.flatnonzero(self._driven[obs.ids])  # externally driven (on departure)
+            ids = obs.ids[rows]
+            self._accel[ids] = a1[rows]
+            set_speed, sid = self.sumo.vehicle.setSpeed, self._sid
+            for i, vi in zip(ids.tolist(), v1[rows].tolist(), strict=True):
+                set_speed(sid[i], vi)
         self.sumo.simulationStep()
         self.t_s = float(self.sumo.simulation.getTime())
         sim = self.sumo.simulation
@@ -144,12 +149,13 @@ class SumoStepper:
                     self.sumo.vehicle.setMaxSpeed(vid, self.controlled_max_speed_mps)
                 if self.controlled_lane_change_mode is not None:
                     self.sumo.vehicle.setLaneChangeMode(vid, self.controlled_lane_change_mode)
-                self._accel_state[int(vid)] = 0.0
+                self._driven[int(vid)] = True
+                self._accel[int(vid)] = 0.0
         for vid in sim.getArrivedIDList():
             self._active.discard(vid)
             self.exit_s[int(vid)] = self.t_s
             self._arrived += 1
-            self._accel_state.pop(int(vid), None)
+            self._driven[int(vid)] = False
         self.teleports += int(sim.getStartingTeleportNumber())
         for col in sim.getCollisions():
             key = (str(col.collider), str(col.victim))
@@ -209,7 +215,18 @@ class SumoPlant(SumoStepper):
         for lane_id, il in self._internal.items():
             end = il.offset_m + float(lanes[lane_id]["length_m"])
             self._internal_total[il.movement] = max(self._internal_total[il.movement], end)
-        self._last_seg: dict[int, int] = {}
+        # Per lane of the net file, its place in our frame (:meth:`_lane_row`), read once.
+        self._lane_rows: dict[str, int] = {}
+        self._lane_inside: list[bool] = []
+        self._lane_seg: list[int] = []
+        self._lane_move: list[int] = []
+        self._lane_offset: list[float] = []
+        self._lane_table: tuple[NDArray[np.bool_], IntArray, IntArray, FloatArray] | None = None
+        for lane_id, lane in lanes.items():
+            self._lane_row(lane_id, str(lane["edge"]))
+        #: Per demand vehicle, its segment at the last observation (-2: not observed then).
+        self._last_seg = np.full(demand.n, -2, dtype=np.int64)
+        self._last_ids = np.zeros(0, dtype=np.int64)
         # A bundled plant used only for its observation rule (leaders along routes, merges).
         self._shadow = GridPlant(
             net,
@@ -226,22 +243,35 @@ class SumoPlant(SumoStepper):
         if self._obs is not None:
             return self._obs
         ids, seg, hop, move, s, v, a = self._frame()
-        ids_l, seg_l = ids.tolist(), seg.tolist()
         if self.external_control:
             # Our triple-integrator acceleration state (SUMO reports the mean of the last step);
             # SUMO's own for vehicles SUMO drives.
-            acc = self._accel_state.get
-            a = np.fromiter((acc(i, ak) for i, ak in zip(ids_l, a.tolist(), strict=True)),
-                            np.float64, count=ids.size)
-        last = self._last_seg.get
-        entered = np.fromiter((last(i, -2) != sg for i, sg in zip(ids_l, seg_l, strict=True)),
-                              bool, count=ids.size)
-        self._last_seg = dict(zip(ids_l, seg_l, strict=True))
+            a = np.where(self._driven[ids], self._accel[ids], a)
+        entered = self._last_seg[ids] != seg
+        self._last_seg[self._last_ids] = -2
+        self._last_seg[ids] = seg
+        self._last_ids = ids
         # Leaders (and merge flags) by the bundled plant's own rule, on SUMO's state.
         sh = self._shadow
         sh.load_state(self.t_s, ids, seg, hop, move, np.column_stack([s, v, a]), entered)
         self._obs = sh.observe()
         return self._obs
+
+    def _lane_row(self, lane_id: str, road_id: str) -> int:
+        """The row of ``lane_id`` (on SUMO edge ``road_id``) in the lane table: inside a box
+        (an internal lane, ``:``), our segment of its edge (-1: none, or inside), the movement
+        of an internal lane (-1: an edge's lane or an unknown internal lane) and the internal
+        lane's start along its movement [m]."""
+        row = self._lane_rows.get(lane_id)
+        if row is None:
+            row = len(self._lane_rows)
+            self._lane_rows[lane_id] = row
+            self._lane_inside.append(road_id.startswith(":"))
+            self._lane_seg.append(self._seg_index.get(road_id, -1))
+            self._lane_move.append(self._internal_move.get(lane_id, -1))
+            self._lane_offset.append(self._internal_offset.get(lane_id, 0.0))
+            self._lane_table = None
+        return row
 
     def _frame(
         self,
@@ -254,24 +284,28 @@ class SumoPlant(SumoStepper):
         c = self.sumo.constants
         # Only vehicles of this run (libsumo may keep results of an earlier run in the process).
         allres = self.sumo.vehicle.getAllSubscriptionResults()
-        vids = [vid for vid in self._active if vid in allres]
-        rs = [allres[vid] for vid in vids]
+        vids = sorted(int(vid) for vid in self._active if vid in allres)
+        rs = [allres[str(vid)] for vid in vids]
         n = len(rs)
         k_road, k_lane, k_pos = c.VAR_ROAD_ID, c.VAR_LANE_ID, c.VAR_LANEPOSITION
         k_ri, k_v, k_a = c.VAR_ROUTE_INDEX, c.VAR_SPEED, c.VAR_ACCELERATION
-        ids = np.fromiter(map(int, vids), np.int64, count=n)
-        pos = np.fromiter((r[k_pos] for r in rs), np.float64, count=n)
-        ri = np.fromiter((r[k_ri] for r in rs), np.int64, count=n)
-        v = np.fromiter((r[k_v] for r in rs), np.float64, count=n)
-        a = np.fromiter((r[k_a] for r in rs), np.float64, count=n)
-        roads = [r[k_road] for r in rs]
-        inside = np.fromiter((rd.startswith(":") for rd in roads), bool, count=n)
-        road_seg = self._seg_index.get
-        seg = np.fromiter((road_seg(rd, -1) for rd in roads), np.int64, count=n)
-        lanes = [r[k_lane] for r in rs]
-        il_move, il_off = self._internal_move.get, self._internal_offset.get
-        mv_in = np.fromiter((il_move(ln, -1) for ln in lanes), np.int64, count=n)
-        off_in = np.fromiter((il_off(ln, 0.0) for ln in lanes), np.float64, count=n)
+        ids = np.array(vids, dtype=np.int64)
+        num = np.array([(r[k_pos], r[k_ri], r[k_v], r[k_a]) for r in rs],
+                       dtype=np.float64).reshape(n, 4)
+        pos, v, a = num[:, 0], num[:, 2], num[:, 3]
+        ri = num[:, 1].astype(np.int64)  # route indices: small integers, exact as floats
+        rows = self._lane_rows
+        try:
+            lrow = np.array([rows[r[k_lane]] for r in rs], dtype=np.int64)
+        except KeyError:  # a lane the net file did not list (not expected): add it
+            lrow = np.array([self._lane_row(r[k_lane], r[k_road]) for r in rs], dtype=np.int64)
+        if self._lane_table is None:
+            self._lane_table = (np.array(self._lane_inside, dtype=bool),
+                                np.array(self._lane_seg, dtype=np.int64),
+                                np.array(self._lane_move, dtype=np.int64),
+                                np.array(self._lane_offset, dtype=np.float64))
+        t_inside, t_seg, t_move, t_off = self._lane_table
+        inside, seg, mv_in, off_in = t_inside[lrow], t_seg[lrow], t_move[lrow], t_off[lrow]
         routes = self.demand.routes
         hop = np.where(inside, ri + 1, ri)
         keep_in = inside & (mv_in >= 0) & (hop < routes.shape[1])
@@ -287,8 +321,7 @@ class SumoPlant(SumoStepper):
         scale = box / np.maximum(self._internal_total[mv], 1e-9)
         s[ii] = -(self.net.length_m[sg] + box) + scale * (off_in[ii] + pos[ii])
         s[jj] = pos[jj] - self._edge_len[seg[jj]]
-        order = np.flatnonzero(keep_in | keep_edge)
-        order = order[np.argsort(ids[order], kind="stable")]
+        order = np.flatnonzero(keep_in | keep_edge)  # ids ascending already
         return ids[order], seg[order], hop[order], move[order], s[order], v[order], a[order]
 
 
