@@ -72,6 +72,7 @@ class SumoStepper:
         ]
         self._n = n_vehicles
         self._active: set[str] = set()
+        self._active_sorted: IntArray | None = None  # _active as ints, ascending (lazy)
         self._sid = [str(i) for i in range(n_vehicles)]  # SUMO's id of each demand vehicle
         #: Per demand vehicle: externally driven now (set on departure, cleared on arrival) and
         #: its triple-integrator acceleration state [m/s^2] (SUMO reports the step's mean).
@@ -98,6 +99,12 @@ class SumoStepper:
     def observe(self) -> Observation:
         """The active vehicles (implemented by the plant)."""
         raise NotImplementedError
+
+    def active_ids(self) -> IntArray:
+        """The ids of the vehicles departed and not arrived, ascending."""
+        if self._active_sorted is None:
+            self._active_sorted = np.array(sorted(map(int, self._active)), dtype=np.int64)
+        return self._active_sorted
 
     def is_controlled(self, vehicle_id: int) -> bool:
         """True if ``vehicle_id`` is driven by :meth:`apply`, not by SUMO's driver model."""
@@ -141,6 +148,7 @@ class SumoStepper:
         sim = self.sumo.simulation
         for vid in sim.getDepartedIDList():
             self._active.add(vid)
+            self._active_sorted = None
             self.sumo.vehicle.subscribe(vid, self._vars)
             self.depart_s[int(vid)] = self.t_s
             if self.is_controlled(int(vid)):
@@ -153,6 +161,7 @@ class SumoStepper:
                 self._accel[int(vid)] = 0.0
         for vid in sim.getArrivedIDList():
             self._active.discard(vid)
+            self._active_sorted = None
             self.exit_s[int(vid)] = self.t_s
             self._arrived += 1
             self._driven[int(vid)] = False
@@ -284,12 +293,16 @@ class SumoPlant(SumoStepper):
         c = self.sumo.constants
         # Only vehicles of this run (libsumo may keep results of an earlier run in the process).
         allres = self.sumo.vehicle.getAllSubscriptionResults()
-        vids = sorted(int(vid) for vid in self._active if vid in allres)
-        rs = [allres[str(vid)] for vid in vids]
+        ids = self.active_ids()
+        sid = self._sid
+        try:
+            rs = [allres[sid[i]] for i in ids.tolist()]
+        except KeyError:  # not subscribed yet (not expected): leave it out
+            ids = np.array([i for i in ids.tolist() if sid[i] in allres], dtype=np.int64)
+            rs = [allres[sid[i]] for i in ids.tolist()]
         n = len(rs)
         k_road, k_lane, k_pos = c.VAR_ROAD_ID, c.VAR_LANE_ID, c.VAR_LANEPOSITION
         k_ri, k_v, k_a = c.VAR_ROUTE_INDEX, c.VAR_SPEED, c.VAR_ACCELERATION
-        ids = np.array(vids, dtype=np.int64)
         num = np.array([(r[k_pos], r[k_ri], r[k_v], r[k_a]) for r in rs],
                        dtype=np.float64).reshape(n, 4)
         pos, v, a = num[:, 0], num[:, 2], num[:, 3]
