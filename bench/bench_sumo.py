@@ -9,6 +9,10 @@ Also times plain SUMO (``sumo -c``, no Python in the loop) on the same scenario 
 prints the ratios measured in this run: bundled Kuramoto / plain SUMO (issue 20: target <= 2.5,
 stretch 1.5) and bundled baseline / plain SUMO (issue 12: target <= 1.0), in wall time and in CPU
 time (user + system of the run: the host is shared, CPU time is the steadier of the two).
+It also prints each bridge run's ratio (``sumo <controller>``, CPU of this process) to plain
+SUMO on the bridge's own export (no entry links), without and with the bridge's SSM device
+(:func:`simulator_bridge.sumo.ssm.ssm_options`, which every bridge run carries): the bridge's
+cost of Python in the loop, beside the SUMO work it cannot avoid.
 
 Like for like: the bundled run drives every vehicle from its demand time along the scenario's
 upstream entry link (``demand.entry_link_length_m``, 1 km on ``paper``) and runs that link's free
@@ -32,6 +36,7 @@ from agent.scenario.model import PAPER, Scenario
 from simulator_bridge.runs.simulate import run, summarize
 from simulator_bridge.sumo.export import export_scenario
 from simulator_bridge.sumo.run import run_sumo, summarize_sumo
+from simulator_bridge.sumo.ssm import ssm_options
 from simulator_bridge.sumo.tools import sumo_binary
 
 KEYS = (
@@ -48,14 +53,19 @@ KEYS = (
 )
 
 
-def plain_sumo(scenario: Scenario, out: Path, entry_link_m: float) -> tuple[float, float]:
+def plain_sumo(
+    scenario: Scenario, out: Path, entry_link_m: float, *, ssm: bool = False
+) -> tuple[float, float]:
     """Wall and CPU time [s] of ``sumo -c`` on ``scenario`` exported to ``out`` with upstream
-    entry links of ``entry_link_m`` (see the module note)."""
+    entry links of ``entry_link_m`` (see the module note); ``ssm``: with the bridge's SSM
+    device on every vehicle."""
     exp = export_scenario(scenario, out, entry_link_m=entry_link_m)
+    extra = ssm_options(out / "ssm_plain.xml") if ssm else []
     t0 = time.perf_counter()
     with open(os.devnull, "wb") as devnull:
         proc = subprocess.Popen(
-            [str(sumo_binary("sumo")), "-c", str(exp.config_file), "--no-step-log", "true"],
+            [str(sumo_binary("sumo")), "-c", str(exp.config_file), "--no-step-log", "true",
+             *extra],
             stdout=devnull,
             stderr=devnull,
         )
@@ -88,10 +98,14 @@ def main() -> None:
         rows[f"bundled {c}"] = summarize(run(scenario, c, record=False))
         cpu[c] = time.process_time() - c0
         if not args.no_bridge:
+            c0 = time.process_time()
             rows[f"sumo {c}"] = summarize_sumo(run_sumo(scenario, c, out / c))
+            cpu[f"sumo {c}"] = time.process_time() - c0
     link_m = scenario.demand.entry_link_length_m
     plain_s, plain_cpu_s = plain_sumo(scenario, out / "plain", link_m)
     bare_s, bare_cpu_s = plain_sumo(scenario, out / "plain_no_link", 0.0)
+    ssm_s, ssm_cpu_s = (0.0, 0.0) if args.no_bridge else plain_sumo(
+        scenario, out / "plain_no_link_ssm", 0.0, ssm=True)
     names = list(rows)
     print(f"{'':<22}" + "".join(f"{n:>18}" for n in names))
     for k in KEYS:
@@ -101,6 +115,9 @@ def main() -> None:
         f"CPU {plain_cpu_s:.2f} s; without them (the floor before the links): wall "
         f"{bare_s:.2f} s, CPU {bare_cpu_s:.2f} s; files in {out}"
     )
+    if not args.no_bridge:
+        print(f"plain 'sumo -c' without entry links, with the bridge's SSM device: wall "
+              f"{ssm_s:.2f} s, CPU {ssm_cpu_s:.2f} s")
     targets = {"kuramoto": (2.5, 1.5), "baseline": (1.0, None)}
     for c in controllers:
         wall = float(rows[f"bundled {c}"]["wall_s"])  # type: ignore[arg-type]
@@ -111,6 +128,14 @@ def main() -> None:
         print(
             f"ratio bundled {c} / plain SUMO: wall {r_wall:.2f}, CPU {r_cpu:.2f} "
             f"(target <= {goal}{extra}: {verdict} on CPU)"
+        )
+    for c in controllers if not args.no_bridge else []:
+        wall = float(rows[f"sumo {c}"]["wall_s"])  # type: ignore[arg-type]
+        c_cpu = cpu[f"sumo {c}"]
+        print(
+            f"ratio sumo {c} (bridge) / plain SUMO without entry links: wall "
+            f"{wall / bare_s:.2f}, CPU {c_cpu / max(bare_cpu_s, 1e-9):.2f}; with its SSM "
+            f"device: wall {wall / ssm_s:.2f}, CPU {c_cpu / max(ssm_cpu_s, 1e-9):.2f}"
         )
 
 
