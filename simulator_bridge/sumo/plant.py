@@ -45,6 +45,12 @@ def load_backend(prefer: str = "libsumo") -> ModuleType:
     )
 
 
+def _lane_edge(lane_id: str) -> str:
+    """The edge of a SUMO lane id (``<edge>_<index>``: ``E3_0`` -> ``E3``, ``:I00_0_0`` ->
+    ``:I00_0``)."""
+    return lane_id.rsplit("_", 1)[0]
+
+
 @dataclass(frozen=True)
 class _InternalLane:
     movement: int
@@ -58,12 +64,16 @@ class SumoStepper:
     SUMO's collisions and teleports. A subclass sets the attributes of :meth:`_init_stepper` and
     implements :meth:`observe` (rows in the order :meth:`apply` gets its commands)."""
 
-    def _init_stepper(self, backend: ModuleType, n_vehicles: int, dt_s: float) -> None:
+    def _init_stepper(
+        self, backend: ModuleType, n_vehicles: int, dt_s: float, *, road_id: bool = True
+    ) -> None:
+        """``road_id``: subscribe each vehicle's edge too (a plant that reads its edge from
+        its lane's id needs it not)."""
         self.sumo = backend
         self.dt_s = dt_s
         self.t_s = 0.0
         self._vars = [
-            backend.constants.VAR_ROAD_ID,
+            *([backend.constants.VAR_ROAD_ID] if road_id else []),
             backend.constants.VAR_LANE_ID,
             backend.constants.VAR_LANEPOSITION,
             backend.constants.VAR_ROUTE_INDEX,
@@ -196,7 +206,7 @@ class SumoPlant(SumoStepper):
         extension_m: float,
         vehicle_width_m: float,
     ) -> None:
-        self._init_stepper(backend, demand.n, dt_s)
+        self._init_stepper(backend, demand.n, dt_s, road_id=False)  # edges from lane ids
         self.net = net
         self.demand = demand
         self._ext = extension_m
@@ -301,7 +311,7 @@ class SumoPlant(SumoStepper):
             ids = np.array([i for i in ids.tolist() if sid[i] in allres], dtype=np.int64)
             rs = [allres[sid[i]] for i in ids.tolist()]
         n = len(rs)
-        k_road, k_lane, k_pos = c.VAR_ROAD_ID, c.VAR_LANE_ID, c.VAR_LANEPOSITION
+        k_lane, k_pos = c.VAR_LANE_ID, c.VAR_LANEPOSITION
         k_ri, k_v, k_a = c.VAR_ROUTE_INDEX, c.VAR_SPEED, c.VAR_ACCELERATION
         num = np.array([(r[k_pos], r[k_ri], r[k_v], r[k_a]) for r in rs],
                        dtype=np.float64).reshape(n, 4)
@@ -311,7 +321,8 @@ class SumoPlant(SumoStepper):
         try:
             lrow = np.array([rows[r[k_lane]] for r in rs], dtype=np.int64)
         except KeyError:  # a lane the net file did not list (not expected): add it
-            lrow = np.array([self._lane_row(r[k_lane], r[k_road]) for r in rs], dtype=np.int64)
+            lrow = np.array([self._lane_row(r[k_lane], _lane_edge(r[k_lane])) for r in rs],
+                            dtype=np.int64)
         if self._lane_table is None:
             self._lane_table = (np.array(self._lane_inside, dtype=bool),
                                 np.array(self._lane_seg, dtype=np.int64),
