@@ -50,7 +50,8 @@ def test_sumo_kuramoto_matches_the_bundled_point_queue_run(tmp_path: Path) -> No
     sumo = summarize_sumo(run_sumo(sc, "kuramoto", tmp_path))
     assert sumo["vehicles_finished"] == sumo["vehicles_total"] == bundled["vehicles_total"]
     assert sumo["vehicles_counted"] == bundled["vehicles_counted"]
-    assert int(str(bundled["vehicles_counted"])) >= 100
+    counted = bundled["vehicles_counted"]
+    assert isinstance(counted, int) and counted >= 100
     for key in ("delay_s_per_km_mean", "travel_time_s_mean", "fuel_g_mean"):
         assert sumo[key] == pytest.approx(bundled[key], rel=MEAN_RTOL), key
     assert sumo["entry_wait_s_mean"] == pytest.approx(bundled["entry_wait_s_mean"],
