@@ -9,10 +9,13 @@ Also times plain SUMO (``sumo -c``, no Python in the loop) on the same scenario 
 prints the ratios measured in this run: bundled Kuramoto / plain SUMO (issue 20: target <= 2.5,
 stretch 1.5) and bundled baseline / plain SUMO (issue 12: target <= 1.0), in wall time and in CPU
 time (user + system of the run: the host is shared, CPU time is the steadier of the two).
-It also prints each bridge run's ratio (``sumo <controller>``, CPU of this process) to plain
-SUMO on the bridge's own export (no entry links), without and with the bridge's SSM device
-(:func:`simulator_bridge.sumo.ssm.ssm_options`, which every bridge run carries): the bridge's
-cost of Python in the loop, beside the SUMO work it cannot avoid.
+It also prints each bridge run's ratio (``sumo <controller>``, CPU of this process, the first
+bridge run's imports included) to plain SUMO on the bridge's own export (no entry links),
+without and with the SSM device that every bridge run carries
+(:func:`simulator_bridge.sumo.ssm.ssm_options`; on this grid it costs SUMO more than the rest
+of its step). Plain SUMO drives its own drivers under the exported fixed-time lights: for
+``kuramoto`` (lights off, gated insertion, fewer vehicles queued at once) it is a floor in kind,
+not the same traffic.
 
 Like for like: the bundled run drives every vehicle from its demand time along the scenario's
 upstream entry link (``demand.entry_link_length_m``, 1 km on ``paper``) and runs that link's free
