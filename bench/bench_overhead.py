@@ -1,0 +1,304 @@
+"""Where ``kv2x simulate --controller kuramoto --no-plots --no-hbefa`` spends its time outside
+the episode: imports, design, kernels, plant, writing, the rest.
+
+Run: ``.venv/bin/python bench/bench_overhead.py [--repeat N] [--scenario paper] [--seed 1]``
+(``--json`` for a machine-readable line; ``--keep DIR`` keeps the last run's output).
+
+Each repeat is one fresh process (``python bench/bench_overhead.py --child ...``) that runs the
+command's own code path, ``kv2x.cli.main([...])`` as the console script does, with timers around
+its parts. The parent measures the process as a whole: wall from spawn to exit, CPU (user +
+system) from ``os.wait4``. The child splits its time into *exclusive* phases (a phase nested in
+another is subtracted from the outer one):
+
+- ``startup``: the interpreter's start before the child's first line (CPU from ``getrusage``;
+  wall: the parent's spawn to that line); ``exit``: after ``main`` returned (the parent's
+  totals less the child's last reading: the interpreter's shutdown);
+- ``imports``: every module loaded, wherever (``importlib._bootstrap._find_and_load``, the
+  function the import statement calls for a module not yet in ``sys.modules``; outermost only);
+- ``imports_numba``: of those, the loads of numba or llvmlite modules, wherever, with what they
+  import in turn (such as numba's scipy.linalg, yaml, cffi): numba's price;
+- ``kernels``: numba kernels loaded from the on-disk cache or compiled, wherever
+  (``Dispatcher.compile``, which runs the cache look-up and, on a miss, the compiler);
+- ``design`` (``agent.design.network_design.design``, every call: the count is printed),
+  ``demand``, ``plant`` (``grid_plant``), ``controller`` (``grid_controller``),
+  ``episode`` (``Episode.run``: the stepping itself), ``result`` (the run's result, the
+  trajectories' columns), ``summarize``, ``write_csv`` (the trajectories' ``.csv.gz``),
+  ``write_summary`` (``summary.json``: the summary built and written), ``write_report``
+  (``report.md``);
+- ``other``: the rest of ``main`` (argument parsing, the scenario file, the table printed) and
+  the timers' own cost.
+
+"Outside the episode" is the total less ``episode``. Kernels loaded inside the episode are
+counted outside it (they are caches, not stepping); the table says how many of them ran there.
+The medians over the repeats are printed, with the load average of the host before and after.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: The phases, in the order of the table.
+PHASES = (
+    "startup", "exit", "imports", "imports_numba", "kernels", "design", "demand", "plant", "controller", "episode",
+    "result", "summarize", "write_csv", "write_summary", "write_report", "other",
+)
+
+
+# ---------------------------------------------------------------------------------------------
+# child: one run of the command with exclusive phase timers
+# ---------------------------------------------------------------------------------------------
+class _Clock:
+    """Exclusive wall and CPU time per phase: a stack of open phases; entering one charges the
+    time since the last event to the phase on top."""
+
+    def __init__(self) -> None:
+        self.wall: dict[str, float] = dict.fromkeys(PHASES, 0.0)
+        self.cpu: dict[str, float] = dict.fromkeys(PHASES, 0.0)
+        self.calls: dict[str, int] = dict.fromkeys(PHASES, 0)
+        self.stack = ["other"]
+        self.kernels_in_episode = 0
+        self._w, self._c = time.perf_counter(), time.process_time()
+
+    def _charge(self) -> None:
+        w, c = time.perf_counter(), time.process_time()
+        top = self.stack[-1]
+        self.wall[top] += w - self._w
+        self.cpu[top] += c - self._c
+        self._w, self._c = w, c
+
+    def enter(self, phase: str) -> None:
+        self._charge()
+        self.stack.append(phase)
+        self.calls[phase] += 1
+        if phase == "kernels" and "episode" in self.stack:
+            self.kernels_in_episode += 1
+
+    def leave(self) -> None:
+        self._charge()
+        self.stack.pop()
+
+    def timed(self, phase: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        """``fn`` charging its exclusive time to ``phase`` (the outermost such call only)."""
+
+        def wrapper(*a: Any, **kw: Any) -> Any:
+            if phase in self.stack:
+                return fn(*a, **kw)
+            self.enter(phase)
+            try:
+                return fn(*a, **kw)
+            finally:
+                self.leave()
+
+        wrapper.__wrapped__ = fn  # type: ignore[attr-defined]
+        return wrapper
+
+
+def _patch(clock: _Clock, module: Any, name: str, phase: str) -> None:
+    setattr(module, name, clock.timed(phase, getattr(module, name)))
+
+
+def _hook_imports(clock: _Clock) -> None:
+    """Time every module load; patch numba's dispatcher when numba.core.dispatcher loads."""
+    import importlib._bootstrap as boot
+
+    find_and_load = boot._find_and_load
+    timed = clock.timed("imports", find_and_load)
+    timed_numba = clock.timed("imports_numba", find_and_load)
+
+    def load(name: str, import_: Any) -> Any:
+        if "imports_numba" in clock.stack:  # what numba imports is numba's
+            mod = find_and_load(name, import_)
+        elif name.split(".")[0] in ("numba", "llvmlite"):
+            mod = timed_numba(name, import_)
+        else:
+            mod = timed(name, import_)
+        if name == "numba.core.dispatcher":
+            disp = mod.Dispatcher
+            disp.compile = clock.timed("kernels", disp.compile)
+        return mod
+
+    boot._find_and_load = load  # type: ignore[attr-defined]
+
+
+def _patch_command(clock: _Clock) -> None:
+    """Timers around the command's parts (modules imported under the ``imports`` timer)."""
+    clock.enter("imports")
+    import agent.controller.factory as factory
+    import agent.design.network_design as nd
+    import kv2x.cli_simulate as cs
+    import simulator_bridge.evaluation.episode as episode
+    import simulator_bridge.report.markdown as md
+    import simulator_bridge.runs.simulate as sim
+
+    clock.leave()
+    _patch(clock, nd, "design", "design")
+    _patch(clock, factory, "design", "design")  # kuramoto_refusal's
+    _patch(clock, sim, "design", "design")
+    _patch(clock, sim, "generate_demand", "demand")
+    _patch(clock, sim, "grid_plant", "plant")
+    _patch(clock, sim, "grid_controller", "controller")
+    _patch(clock, sim, "_result", "result")
+    _patch(clock, sim, "summarize", "summarize")
+    _patch(clock, episode.Episode, "run", "episode")
+    _patch(clock, md, "write_trajectories_csv", "write_csv")
+    _patch(clock, md, "write_report_md", "write_report")
+    _patch(clock, cs, "_summary", "write_summary")
+    # summary.json's own write: Path.write_text in _cmd_simulate (the summary is built in
+    # _summary above; json.dumps and the write are charged here)
+    real_dumps = cs.json.dumps
+
+    class _Json:
+        def __getattr__(self, name: str) -> Any:
+            return getattr(json, name)
+
+        @staticmethod
+        def dumps(*a: Any, **kw: Any) -> str:
+            return clock.timed("write_summary", real_dumps)(*a, **kw)
+
+    cs.json = _Json()  # type: ignore[assignment]
+
+
+def child(argv: list[str], report: str) -> int:
+    """Run ``kv2x`` with ``argv`` under the timers; the phases written to ``report`` (JSON)."""
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    start_cpu = ru.ru_utime + ru.ru_stime
+    start_wall = time.time()
+    clock = _Clock()
+    _hook_imports(clock)
+    _patch_command(clock)
+    clock.enter("imports")
+    from kv2x.cli import main
+
+    clock.leave()
+    with open(os.devnull, "w") as null:
+        out, sys.stdout = sys.stdout, null
+        try:
+            rc = main(argv)
+        finally:
+            sys.stdout = out
+    clock._charge()
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    Path(report).write_text(json.dumps({
+        "rc": rc, "start_cpu": start_cpu, "end_cpu": ru.ru_utime + ru.ru_stime, "start_wall": start_wall, "end_wall": time.time(),
+        "wall": clock.wall, "cpu": clock.cpu, "calls": clock.calls,
+        "kernels_in_episode": clock.kernels_in_episode,
+    }))
+    return rc
+
+
+# ---------------------------------------------------------------------------------------------
+# parent: N fresh processes, medians
+# ---------------------------------------------------------------------------------------------
+def one_run(cmd: list[str], out: Path, env: dict[str, str]) -> dict[str, Any]:
+    """One fresh child process: its phases, total wall and CPU."""
+    with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as fh:
+        report = fh.name
+    argv = [sys.executable, str(Path(__file__).resolve()), "--child", report, "--", *cmd,
+            "--out", str(out)]
+    t0 = time.time()
+    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    _, status, ru = os.wait4(proc.pid, 0)
+    t1 = time.time()
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    err = proc.stderr.read() if proc.stderr else ""
+    if proc.returncode != 0:
+        raise SystemExit(f"child failed ({proc.returncode}):\n{err}")
+    rep = json.loads(Path(report).read_text())
+    os.unlink(report)
+    total_cpu = ru.ru_utime + ru.ru_stime
+    wall, cpu = rep["wall"], rep["cpu"]
+    # the timers' set-up and the report: the child's CPU not charged to a phase
+    cpu["other"] += rep["end_cpu"] - rep["start_cpu"] - sum(cpu.values())
+    # startup: before the child's first line; exit: after main returned (and the report)
+    wall["startup"], wall["exit"] = rep["start_wall"] - t0, t1 - rep["end_wall"]
+    cpu["startup"], cpu["exit"] = rep["start_cpu"], total_cpu - rep["end_cpu"]
+    return {"wall": wall, "cpu": cpu, "total_wall": t1 - t0, "total_cpu": total_cpu,
+            "calls": rep["calls"], "kernels_in_episode": rep["kernels_in_episode"]}
+
+
+def _median(runs: list[dict[str, Any]], key: str, phase: str | None = None) -> float:
+    vals = [r[key] if phase is None else r[key][phase] for r in runs]
+    return statistics.median(vals)
+
+
+def _outside(r: dict[str, Any], kind: str) -> float:
+    return float(r[f"total_{kind}"] - r[kind]["episode"])
+
+
+def table(runs: list[dict[str, Any]]) -> str:
+    lines = [f"{'phase':<14}{'CPU [s]':>10}{'wall [s]':>10}   (median of {len(runs)})"]
+    for p in PHASES:
+        calls = runs[0]["calls"].get(p, 0)
+        note = f"   {calls} calls" if p in ("design", "kernels") else ""
+        if p == "kernels":
+            note += f", {runs[0]['kernels_in_episode']} in the episode"
+        lines.append(f"{p:<14}{_median(runs, 'cpu', p):>10.3f}{_median(runs, 'wall', p):>10.3f}"
+                     + note)
+    lines.append(f"{'total':<14}{_median(runs, 'total_cpu'):>10.3f}"
+                 f"{_median(runs, 'total_wall'):>10.3f}")
+    oc = statistics.median(_outside(r, "cpu") for r in runs)
+    ow = statistics.median(_outside(r, "wall") for r in runs)
+    lines.append(f"{'outside ep.':<14}{oc:>10.3f}{ow:>10.3f}   (total less episode)")
+    lines.append("outside, each run: CPU " + " ".join(f"{_outside(r, 'cpu'):.2f}" for r in runs)
+                 + " | wall " + " ".join(f"{_outside(r, 'wall'):.2f}" for r in runs))
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args_in = sys.argv[1:] if argv is None else argv
+    if args_in[:1] == ["--child"]:
+        return child(args_in[3:], args_in[1])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    ap.add_argument("--repeat", type=int, default=5, help="fresh processes (default 5)")
+    ap.add_argument("--scenario", default="paper")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--controller", default="kuramoto")
+    ap.add_argument("--warm", type=int, default=1,
+                    help="unreported runs first, to fill the kernel cache (default 1)")
+    ap.add_argument("--keep", default=None, help="keep the last run's output in this directory")
+    ap.add_argument("--json", action="store_true", help="also print the runs as one JSON line")
+    ap.add_argument("--env-bytecode", action="store_true",
+                    help="keep PYTHONDONTWRITEBYTECODE as the environment has it (default: "
+                    "unset for the children, so that the project's modules load from their "
+                    ".pyc as in an installed package or a normal shell)")
+    args = ap.parse_args(args_in)
+    env = dict(os.environ)
+    if not args.env_bytecode:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+    bytecode = "off" if env.get("PYTHONDONTWRITEBYTECODE") else "on"
+    cmd = ["simulate", "--scenario", args.scenario, "--seed", str(args.seed), "--seeds", "1",
+           "--controller", args.controller, "--no-plots", "--no-hbefa", "--jobs", "1"]
+    print("command: kv2x " + " ".join(cmd))
+    print(f"python {sys.version.split()[0]}, bytecode cache {bytecode}, "
+          f"{args.warm} warm-up run(s) not reported")
+    print(f"load before: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}")
+    runs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(args.warm + args.repeat):
+            out = Path(args.keep) if args.keep else Path(tmp) / f"run{i}"
+            r = one_run(cmd, out, env)
+            if i >= args.warm:
+                runs.append(r)
+    print(f"load after: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}")
+    print(table(runs))
+    if args.json:
+        print(json.dumps(runs))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
