@@ -52,8 +52,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: The phases, in the order of the table.
 PHASES = (
-    "startup", "exit", "imports", "imports_numba", "kernels", "design", "demand", "plant", "controller", "episode",
-    "result", "summarize", "write_csv", "write_summary", "write_report", "other",
+    "startup", "exit", "imports", "imports_numba", "kernels", "design", "demand", "plant",
+    "controller", "episode", "result", "summarize", "write_csv", "write_summary", "write_report", "other",
 )
 
 
@@ -192,7 +192,8 @@ def child(argv: list[str], report: str) -> int:
     clock._charge()
     ru = resource.getrusage(resource.RUSAGE_SELF)
     Path(report).write_text(json.dumps({
-        "rc": rc, "start_cpu": start_cpu, "end_cpu": ru.ru_utime + ru.ru_stime, "start_wall": start_wall, "end_wall": time.time(),
+        "rc": rc, "start_cpu": start_cpu, "end_cpu": ru.ru_utime + ru.ru_stime,
+        "start_wall": start_wall, "end_wall": time.time(),
         "wall": clock.wall, "cpu": clock.cpu, "calls": clock.calls,
         "kernels_in_episode": clock.kernels_in_episode,
     }))
