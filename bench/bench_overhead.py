@@ -53,7 +53,8 @@ ROOT = Path(__file__).resolve().parents[1]
 #: The phases, in the order of the table.
 PHASES = (
     "startup", "exit", "imports", "imports_numba", "kernels", "design", "demand", "plant",
-    "controller", "episode", "result", "summarize", "write_csv", "write_summary", "write_report", "other",
+    "controller", "episode", "result", "summarize", "write_csv", "write_summary", "write_report",
+    "other",
 )
 
 
