@@ -115,7 +115,7 @@ def _hook_imports(clock: _Clock) -> None:
     """Time every module load; patch numba's dispatcher when numba.core.dispatcher loads."""
     import importlib._bootstrap as boot
 
-    find_and_load = boot._find_and_load
+    find_and_load = boot._find_and_load  # type: ignore[attr-defined]
     timed = clock.timed("imports", find_and_load)
     timed_numba = clock.timed("imports_numba", find_and_load)
 
