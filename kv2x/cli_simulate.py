@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import atexit
+import gc
 import json
 import os
 import sys
@@ -124,6 +126,9 @@ def _progress(label: str) -> object:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    # at exit, all objects into gc's permanent generation: the shutdown's collections then skip
+    # the ~10^5 objects of numba, pydantic, numpy (~0.1-0.15 s of CPU); refcounts still free
+    atexit.register(gc.freeze)
     from agent.controller.factory import kuramoto_refusal
     from agent.design.network_design import DesignError
     from simulator_bridge.runs.simulate import CONTROLLERS

@@ -50,54 +50,62 @@ def _digits(
     return ok, neg, whole, frac, wide
 
 
-def _percent(data: FloatArray, decimals: Sequence[int]) -> bytes:
-    row = ",".join(f"%.{d}f" if d else "%d" for d in decimals) + "\n"
-    return ((row * data.shape[0]) % tuple(data.ravel().tolist())).encode("ascii")
+def _percent(row: Sequence[float], decimals: Sequence[int]) -> bytes:
+    fmt = ",".join(f"%.{d}f" if d else "%d" for d in decimals) + "\n"
+    return (fmt % tuple(float(v) for v in row)).encode("ascii")
 
 
-def fixed_csv_bytes(data: FloatArray, decimals: Sequence[int]) -> bytes:
-    """The rows of ``data`` (m, k) as ASCII CSV lines, column ``j`` formatted as
-    ``"%.<decimals[j]>f"`` (``"%d"`` where ``decimals[j]`` is 0): the bytes of
-    ``(row * m) % tuple(data.ravel())``, a row with a value not formatted here by ``%`` itself
-    (module docstring)."""
-    m, k = data.shape
-    if k != len(decimals):
-        raise ValueError(f"data has {k} columns, decimals {len(decimals)}")
-    cols = [_digits(np.ascontiguousarray(data[:, j]), d) for j, d in enumerate(decimals)]
-    # a field: sign, integer digits (right-aligned), point and decimals, then "," or a newline
+def fixed_csv_bytes(data: FloatArray | Sequence[FloatArray], decimals: Sequence[int]) -> bytes:
+    """The rows of ``data`` (an (m, k) array, or its ``k`` columns of ``m`` values each) as
+    ASCII CSV lines, column ``j`` formatted as ``"%.<decimals[j]>f"`` (``"%d"`` where
+    ``decimals[j]`` is 0): the bytes of ``(row * m) % tuple(data.ravel())``, a row with a value
+    not formatted here by ``%`` itself (module docstring)."""
+    columns = list(data.T) if isinstance(data, np.ndarray) and data.ndim == 2 else list(data)
+    if len(columns) != len(decimals):
+        raise ValueError(f"data has {len(columns)} columns, decimals {len(decimals)}")
+    if not columns:
+        return b""
+    m = np.shape(columns[0])[0]
+    cols = [
+        _digits(np.ascontiguousarray(c, dtype=np.float64), d)
+        for c, d in zip(columns, decimals, strict=True)
+    ]
+    # a field: sign, integer digits (right-aligned), point and decimals, then "," or a newline;
+    # the matrix holds a character position per row (contiguous writes), read out transposed
     widths = [1 + c[4] + (1 + d if d else 0) + 1 for c, d in zip(cols, decimals, strict=True)]
-    chars = np.empty((m, sum(widths)), dtype=np.uint8)
-    mask = np.ones((m, sum(widths)), dtype=np.bool_)
+    chars = np.empty((sum(widths), m), dtype=np.uint8)
+    mask = np.ones((sum(widths), m), dtype=np.bool_)
+    ten = np.uint32(10)
     at = 0
     for (_, neg, whole, frac, wide), d, w in zip(cols, decimals, widths, strict=True):
-        chars[:, at] = ord("-")
-        mask[:, at] = neg
+        chars[at] = ord("-")
+        mask[at] = neg
         rest = whole
         for p in range(wide):  # integer digit p (0: units)
-            rest, digit = np.divmod(rest, np.uint32(10))
-            chars[:, at + wide - p] = digit + ord("0")
+            rest, digit = np.divmod(rest, ten)
+            np.add(digit, ord("0"), out=chars[at + wide - p], casting="unsafe")
             if p:
-                mask[:, at + wide - p] = whole >= _POW10[p]  # no leading zeros
+                np.greater_equal(whole, _POW10[p], out=mask[at + wide - p])  # no leading 0s
         if d:
-            chars[:, at + wide + 1] = ord(".")
+            chars[at + wide + 1] = ord(".")
             for q in range(d):  # the last decimal first
-                frac, digit = np.divmod(frac, np.uint32(10))
-                chars[:, at + w - 2 - q] = digit + ord("0")
+                frac, digit = np.divmod(frac, ten)
+                np.add(digit, ord("0"), out=chars[at + w - 2 - q], casting="unsafe")
         at += w
-        chars[:, at - 1] = ord(",") if at < chars.shape[1] else ord("\n")
-    ok = np.logical_and.reduce([c[0] for c in cols]) if k else np.ones(m, dtype=np.bool_)
+        chars[at - 1] = ord(",") if at < chars.shape[0] else ord("\n")
+    ok = np.logical_and.reduce([c[0] for c in cols])
     bad: IntArray = np.flatnonzero(~ok)
     if not bad.size:
-        return chars[mask].tobytes()
+        return chars.T[mask.T].tobytes()
     # rows with a value formatted by ``%``: left out of the matrix, spliced in at their place
-    mask[bad] = False
-    text = chars[mask].tobytes()
-    start = np.concatenate([[0], np.cumsum(mask.sum(axis=1))])
+    mask[:, bad] = False
+    text = chars.T[mask.T].tobytes()
+    start = np.concatenate([[0], np.cumsum(mask.sum(axis=0))])
     pieces: list[bytes] = []
     prev = 0
     for r in bad.tolist():
         pos = int(start[r])
-        pieces += [text[prev:pos], _percent(data[r : r + 1], decimals)]
+        pieces += [text[prev:pos], _percent([c[r] for c in columns], decimals)]
         prev = pos
     pieces.append(text[prev:])
     return b"".join(pieces)

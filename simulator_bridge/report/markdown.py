@@ -39,25 +39,44 @@ def _decimals(fmt: str) -> int:
     return int(fmt[2:-1]) if fmt.endswith("f") else 0
 
 
+#: Rows of the trajectories' CSV formatted per call (the text of one block, ~1 MB, at a time).
+CSV_BLOCK_ROWS = 20000
+
+
 def write_trajectories_csv(path: Path, traj: Mapping[str, Any]) -> Path:
     """Write a run's ``trajectories`` (:class:`~simulator_bridge.runs.simulate.RunResult`) as a
-    gzipped CSV with :data:`TRAJECTORY_CSV_COLUMNS` (header only if nothing was recorded)."""
-    import gzip
-
+    gzipped CSV with :data:`TRAJECTORY_CSV_COLUMNS` (header only if nothing was recorded): the
+    text of ``np.savetxt``, formatted as array operations a block of rows at a time
+    (:mod:`simulator_bridge.report.csv_text`), compressed at the fastest level
+    (:func:`gzip_compressor`)."""
     from simulator_bridge.report.csv_text import fixed_csv_bytes
 
     cols = [c for c, _ in TRAJECTORY_CSV_COLUMNS]
     decimals = [_decimals(f) for _, f in TRAJECTORY_CSV_COLUMNS]
     path = Path(path)
-    with gzip.open(path, "wb", compresslevel=1) as fh:
-        fh.write((",".join(cols) + "\n").encode("ascii"))
+    gz = gzip_compressor()
+    with open(path, "wb") as fh:
+        fh.write(gz.compress((",".join(cols) + "\n").encode("ascii")))
         if traj and np.asarray(traj["t_s"]).size:
-            data = np.column_stack([np.asarray(traj[c]).astype(np.float64) for c in cols])
-            # np.savetxt's text (``row % tuple(line)``) as array operations
-            # (simulator_bridge.report.csv_text), a block of lines at a time
-            for i in range(0, data.shape[0], 20000):
-                fh.write(fixed_csv_bytes(data[i : i + 20000], decimals))
+            columns = [np.asarray(traj[c]) for c in cols]
+            for i in range(0, columns[0].shape[0], CSV_BLOCK_ROWS):
+                block = [c[i : i + CSV_BLOCK_ROWS] for c in columns]
+                fh.write(gz.compress(fixed_csv_bytes(block, decimals)))
+        fh.write(gz.flush())
     return path
+
+
+def gzip_compressor() -> Any:
+    """A compressor of one gzip member (``compress``/``flush``, header without file name or
+    time, so equal text gives an equal file) at the fastest level: ISA-L's (``isal``, about 3x
+    faster than zlib's level 1 and smaller) where installed, else zlib's level 1."""
+    try:
+        from isal import isal_zlib
+    except ImportError:
+        import zlib
+
+        return zlib.compressobj(1, zlib.DEFLATED, 31)
+    return isal_zlib.compressobj(1, isal_zlib.DEFLATED, 31)
 
 
 # --------------------------------------------------------------------------- report.md

@@ -35,13 +35,21 @@ def test_random_rows_are_the_bytes_of_percent(monkeypatch: pytest.MonkeyPatch) -
     calls: list[int] = []
     real = csv_text._percent
 
-    def counted(rows: np.ndarray, dec: tuple[int, ...]) -> bytes:
-        calls.append(len(rows))
-        return real(rows, dec)
+    def counted(row: list[float], dec: tuple[int, ...]) -> bytes:
+        calls.append(1)  # one row
+        return real(row, dec)
 
     monkeypatch.setattr(csv_text, "_percent", counted)
     assert fixed_csv_bytes(data, DECIMALS) == percent(data, DECIMALS)
     assert sum(calls) <= 2  # ordinary rows: formatted as arrays (a near tie is one in 1e5)
+
+
+def test_columns_are_the_rows_of_their_array() -> None:
+    data = random_rows(2000, 9)
+    data[[3, 1999], [4, 6]] = [np.nan, 0.00005]  # two rows formatted by ``%``
+    columns = [data[:, j].copy() for j in range(data.shape[1])]
+    columns[1] = columns[1].astype(np.int64)  # an integer column as it is recorded
+    assert fixed_csv_bytes(columns, DECIMALS) == percent(data, DECIMALS)
 
 
 @pytest.mark.parametrize(("x", "d", "text"), [

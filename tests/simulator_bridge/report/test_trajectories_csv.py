@@ -1,27 +1,40 @@
 """``write_trajectories_csv`` writes exactly the text ``np.savetxt`` writes (it formats a block of
 lines at a time, as array operations or, for a block with a value those decline, with ``%``),
-across block boundaries, and a header alone when nothing was recorded."""
+across block boundaries, with ISA-L's compressor or zlib's, and a header alone when nothing was
+recorded; equal text gives an equal file."""
 
 from __future__ import annotations
 
 import gzip
 import io
+import sys
+from importlib.util import find_spec
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from simulator_bridge.report.markdown import TRAJECTORY_CSV_COLUMNS, write_trajectories_csv
 
 
-def test_same_text_as_savetxt(tmp_path: Path) -> None:
+def random_trajectories(n: int) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(3)
-    n = 43210  # three blocks, the last one partial
-    traj = {
+    return {
         "t_s": np.round(rng.random(n) * 700.0, 1), "vehicle": rng.integers(0, 600, n),
         "segment": rng.integers(0, 40, n), "x_m": rng.normal(0.0, 400.0, n),
         "y_m": rng.normal(0.0, 400.0, n), "s_m": -rng.random(n) * 200.0,
         "speed_mps": rng.random(n) * 15.0, "accel_mps2": rng.normal(0.0, 1.0, n),
     }
+
+
+@pytest.mark.parametrize("isal", [True, False])
+def test_same_text_as_savetxt(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, isal: bool) -> None:
+    if isal:  # a test dependency (pyproject's test extra): missing, this fails
+        assert find_spec("isal") is not None
+    else:  # zlib's compressor (isal missing): the same text
+        monkeypatch.setitem(sys.modules, "isal", None)
+    n = 43210  # three blocks, the last one partial
+    traj = random_trajectories(n)
     traj["x_m"][25000] = np.nan  # the second block is formatted by ``%``
     traj["s_m"][30000] = -12.0005  # (and has a near tie)
     cols = [c for c, _ in TRAJECTORY_CSV_COLUMNS]
@@ -40,3 +53,12 @@ def test_nothing_recorded_is_a_header(tmp_path: Path) -> None:
     path = write_trajectories_csv(tmp_path / "t.csv.gz", {"t_s": np.zeros(0)})
     assert gzip.decompress(path.read_bytes()).decode() == (
         ",".join(c for c, _ in TRAJECTORY_CSV_COLUMNS) + "\n")
+
+
+def test_equal_text_equal_file(tmp_path: Path) -> None:
+    """No time or file name in the gzip header: a run's file is reproducible byte for byte."""
+    traj = random_trajectories(3000)
+    a = write_trajectories_csv(tmp_path / "a.csv.gz", traj).read_bytes()
+    b = write_trajectories_csv(tmp_path / "b.csv.gz", traj).read_bytes()
+    assert a == b
+    assert gzip.decompress(a).count(b"\n") == 3001
