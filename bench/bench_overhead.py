@@ -2,7 +2,9 @@
 the episode: imports, design, kernels, plant, writing, the rest.
 
 Run: ``.venv/bin/python bench/bench_overhead.py [--repeat N] [--scenario paper] [--seed 1]``
-(``--json`` for a machine-readable line; ``--keep DIR`` keeps the last run's output).
+(``--json`` for a machine-readable line; ``--keep DIR`` keeps the last run's output;
+``--against DIR`` measures another checkout too, e.g. ``git worktree add /tmp/main-wt main``, its
+runs interleaved with this tree's so that both see the same load).
 
 Each repeat is one fresh process (``python bench/bench_overhead.py --child ...``) that runs the
 command's own code path, ``kv2x.cli.main([...])`` as the console script does, with timers around
@@ -25,6 +27,8 @@ another is subtracted from the outer one):
   trajectories' columns), ``summarize``, ``write_csv`` (the trajectories' ``.csv.gz``),
   ``write_summary`` (``summary.json``: the summary built and written), ``write_report``
   (``report.md``);
+- ``gc``: the cyclic garbage collector's runs outside the episode (``gc.callbacks``), wherever
+  they fall (mostly in the imports);
 - ``other``: the rest of ``main`` (argument parsing, the scenario file, the table printed) and
   the timers' own cost.
 
@@ -54,7 +58,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PHASES = (
     "startup", "exit", "imports", "imports_numba", "kernels", "design", "demand", "plant",
     "controller", "episode", "result", "summarize", "write_csv", "write_summary", "write_report",
-    "other",
+    "gc", "other",
 )
 
 
@@ -107,8 +111,25 @@ class _Clock:
         return wrapper
 
 
+def _hook_gc(clock: _Clock) -> None:
+    """Charge the cyclic collector's own runs to ``gc`` (and count them), wherever they run;
+    those in the episode are the episode's."""
+    import gc
+
+    def on_gc(phase: str, info: dict[str, int]) -> None:
+        if "episode" in clock.stack and clock.stack[-1] != "gc":
+            return
+        if phase == "start":
+            clock.enter("gc")
+        elif clock.stack[-1] == "gc":
+            clock.leave()
+
+    gc.callbacks.append(on_gc)
+
+
 def _patch(clock: _Clock, module: Any, name: str, phase: str) -> None:
-    setattr(module, name, clock.timed(phase, getattr(module, name)))
+    if hasattr(module, name):  # (another checkout may not have it)
+        setattr(module, name, clock.timed(phase, getattr(module, name)))
 
 
 def _hook_imports(clock: _Clock) -> None:
@@ -178,6 +199,7 @@ def child(argv: list[str], report: str) -> int:
     start_cpu = ru.ru_utime + ru.ru_stime
     start_wall = time.time()
     clock = _Clock()
+    _hook_gc(clock)
     _hook_imports(clock)
     _patch_command(clock)
     clock.enter("imports")
@@ -245,7 +267,7 @@ def table(runs: list[dict[str, Any]]) -> str:
     lines = [f"{'phase':<14}{'CPU [s]':>10}{'wall [s]':>10}   (median of {len(runs)})"]
     for p in PHASES:
         calls = runs[0]["calls"].get(p, 0)
-        note = f"   {calls} calls" if p in ("design", "kernels") else ""
+        note = f"   {calls} calls" if p in ("design", "kernels", "gc") else ""
         if p == "kernels":
             note += f", {runs[0]['kernels_in_episode']} in the episode"
         lines.append(f"{p:<14}{_median(runs, 'cpu', p):>10.3f}{_median(runs, 'wall', p):>10.3f}"
@@ -277,30 +299,41 @@ def main(argv: list[str] | None = None) -> int:
                     help="keep PYTHONDONTWRITEBYTECODE as the environment has it (default: "
                     "unset for the children, so that the project's modules load from their "
                     ".pyc as in an installed package or a normal shell)")
+    ap.add_argument("--against", default=None, metavar="DIR",
+                    help="another checkout of the project (e.g. a git worktree of main) measured "
+                    "the same way, its runs interleaved with this tree's")
     args = ap.parse_args(args_in)
-    env = dict(os.environ)
-    if not args.env_bytecode:
-        env.pop("PYTHONDONTWRITEBYTECODE", None)
-    bytecode = "off" if env.get("PYTHONDONTWRITEBYTECODE") else "on"
+    trees = [ROOT] + ([Path(args.against).resolve()] if args.against else [])
+    envs = []
+    for tree in trees:
+        env = dict(os.environ)
+        # the code of that tree (imported ahead of the installed package)
+        env["PYTHONPATH"] = os.pathsep.join([str(tree), *filter(None, [env.get("PYTHONPATH")])])
+        if not args.env_bytecode:
+            env.pop("PYTHONDONTWRITEBYTECODE", None)
+        envs.append(env)
+    bytecode = "off" if envs[0].get("PYTHONDONTWRITEBYTECODE") else "on"
     cmd = ["simulate", "--scenario", args.scenario, "--seed", str(args.seed), "--seeds", "1",
            "--controller", args.controller, "--no-plots", "--no-hbefa", "--jobs", "1"]
     print("command: kv2x " + " ".join(cmd))
     print(f"python {sys.version.split()[0]}, bytecode cache {bytecode}, "
           f"{args.warm} warm-up run(s) not reported")
     print(f"load before: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}")
-    runs = []
+    runs: list[list[dict[str, Any]]] = [[] for _ in trees]
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.warm + args.repeat):
-            out = Path(args.keep) if args.keep else Path(tmp) / f"run{i}"
-            r = one_run(cmd, out, env)
-            if i >= args.warm:
-                runs.append(r)
+            for k, env in enumerate(envs):
+                out = Path(args.keep) / str(k) if args.keep else Path(tmp) / f"run{i}-{k}"
+                r = one_run(cmd, out, env)
+                if i >= args.warm:
+                    runs[k].append(r)
     print(f"load after: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}")
-    print(table(runs))
+    for tree, tree_runs in zip(trees, runs, strict=True):
+        print(f"\n{tree}")
+        print(table(tree_runs))
     if args.json:
         print(json.dumps(runs))
     return 0
-
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -9,9 +9,11 @@ per-vehicle metrics (delay, fuel, energy losses) plus the recorded trajectories.
 
 from __future__ import annotations
 
+import gc
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -112,7 +114,10 @@ def run(
     # kuramoto-slots runs on the half-wave clock; its plant's entry gates follow that clock
     # (the entry links and their drivers are those of every controller, at the clock's speed)
     dsg_run = wave_slot_design(scenario, dsg) if controller == "kuramoto-slots" else dsg
-    plant = grid_plant(scenario, dsg_run, dem, entry_link=True, body=body, fuel_model=fuel_model)
+    with collector_paused():  # a first plant imports numba and loads its kernels
+        plant = grid_plant(
+            scenario, dsg_run, dem, entry_link=True, body=body, fuel_model=fuel_model
+        )
     # the drain starts when the last vehicle reaches the network: the link's free time later
     link_s = plant.entry_link.length_m / plant.entry_link.v_in if plant.entry_link else 0.0
     t_end = scenario.demand.duration_s + scenario.sim.drain_s + link_s
@@ -139,6 +144,20 @@ def run(
     else:
         extra = _drive_humans(ctx, controller, plan, plan_cache_dir)
     return _result(ctx, controller, extra, t0)
+
+
+@contextmanager
+def collector_paused() -> Iterator[None]:
+    """The cyclic garbage collector paused (restored after): numba's first import and its
+    target's set-up create ~10^5 long-lived objects, and the collections they trigger on the
+    way (~350 of them, two full ones) cost ~0.1 s of CPU, for no garbage."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 @dataclass

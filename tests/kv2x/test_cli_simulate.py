@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import atexit
+import gc
 import subprocess
 import sys
+from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 
 import pytest
 
 from agent.scenario.model import PAPER
+from kv2x.cli import main
 from kv2x.cli_simulate import START_ORDER, run_parallel
 from simulator_bridge.runs.simulate import run, summarize
 
@@ -23,6 +27,15 @@ def test_bad_count_flags_exit_2_naming_the_flag(flag: str, value: str) -> None:
     assert proc.returncode == 2
     assert flag in proc.stderr and value in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_simulate_freezes_the_collector_at_exit(monkeypatch: pytest.MonkeyPatch) -> None:
+    """At exit every object goes to gc's permanent generation (the shutdown's collections skip
+    them), registered before anything else the command does."""
+    registered: list[Callable[[], None]] = []
+    monkeypatch.setattr(atexit, "register", lambda fn, *a, **kw: registered.append(fn))
+    assert main(["simulate", "--seeds", "0", "--no-plots"]) == 2
+    assert registered == [gc.freeze]
 
 
 def test_parallel_runs_equal_the_sequential_ones(tmp_path: Path) -> None:

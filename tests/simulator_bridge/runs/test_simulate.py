@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import json
 from pathlib import Path
 from typing import Any
@@ -13,7 +14,13 @@ from agent.design.network_design import DesignError, design
 from agent.scenario.model import PAPER, Scenario, scenario_from_mapping
 from kv2x.cli import main
 from simulator_bridge.plant.demand import generate_demand
-from simulator_bridge.runs.simulate import coherence_after_transient, run, summarize
+from simulator_bridge.runs import simulate
+from simulator_bridge.runs.simulate import (
+    coherence_after_transient,
+    collector_paused,
+    run,
+    summarize,
+)
 
 
 def light_scenario(seed: int = 1) -> Scenario:
@@ -295,3 +302,37 @@ def test_coherence_after_transient_skips_missing_rows() -> None:
     assert coherence_after_transient(long) == pytest.approx(1.0)  # from 60 s on
     assert coherence_after_transient(np.full((5, 2), np.nan)) is None
     assert coherence_after_transient(np.zeros((0, 2))) is None
+
+
+def test_collector_paused_restores_the_collector() -> None:
+    assert gc.isenabled()
+    with collector_paused():
+        assert not gc.isenabled()
+    assert gc.isenabled()
+    with pytest.raises(RuntimeError), collector_paused():
+        raise RuntimeError("inside")
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        with collector_paused():
+            pass
+        assert not gc.isenabled()  # left as it was found
+    finally:
+        gc.enable()
+
+
+def test_run_builds_its_plant_with_the_collector_paused(monkeypatch: pytest.MonkeyPatch) -> None:
+    """numba's first import (in the plant's kernels) runs without the collector's passes."""
+    seen: list[bool] = []
+    real = simulate.grid_plant
+
+    def plant(*a: Any, **kw: Any) -> Any:
+        seen.append(gc.isenabled())
+        return real(*a, **kw)
+
+    monkeypatch.setattr(simulate, "grid_plant", plant)
+    short = scenario_from_mapping({"name": "short", "demand": {"duration_s": 10, "seed": 1},
+                                   "sim": {"drain_s": 5}})
+    run(short, "kuramoto", record=False)
+    assert seen == [False]
+    assert gc.isenabled()
