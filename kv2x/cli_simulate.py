@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import atexit
-import gc
 import json
 import os
 import sys
@@ -19,6 +17,7 @@ from kv2x.cli_common import (
     reported,
     scenario_or_none,
 )
+from kv2x.cli_simulate_table import print_seed_reductions, print_table
 
 if TYPE_CHECKING:
     from agent.scenario.model import Scenario
@@ -126,12 +125,13 @@ def _progress(label: str) -> object:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    # at exit, all objects into gc's permanent generation: the shutdown's collections then skip
-    # the ~10^5 objects of numba, pydantic, numpy (~0.1-0.15 s of CPU); refcounts still free
-    atexit.register(gc.freeze)
-    from agent.controller.factory import kuramoto_refusal
-    from agent.design.network_design import DesignError
-    from simulator_bridge.runs.simulate import CONTROLLERS
+    from simulator_bridge.runs.collector import collector_paused, freeze_at_exit
+
+    freeze_at_exit()  # the shutdown's collections skip what start-up made
+    with collector_paused():  # the modules of a run, imported without collections
+        from agent.controller.factory import kuramoto_refusal
+        from agent.design.network_design import DesignError
+        from simulator_bridge.runs.simulate import CONTROLLERS
 
     if args.seeds is not None and args.seeds < 1:
         print(f"kv2x simulate: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)
@@ -177,10 +177,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     write_report_md(summary, out, plots)
     slots = summary.get("kuramoto_slots_reduction_vs")
-    _print_table(runs, summary.get("reduction_vs_best"),
+    print_table(runs, summary.get("reduction_vs_best"),
                  cast("str | None", summary["best_baseline"]),
                  slots.get("best") if isinstance(slots, dict) else None)
-    _print_seed_reductions(summary.get("seeds"))
+    print_seed_reductions(summary.get("seeds"))
     print(f"results in {out}/ (summary.json, report.md, trajectories, plots)")
     return 0
 
@@ -291,17 +291,6 @@ def _summary(
 
     summary["notes"] = summary_notes(scenario.speed_limit_mps)
     return summary
-
-
-def _print_seed_reductions(seeds_block: object) -> None:
-    """The reductions against the best baseline over the seeds, if there are some."""
-    if isinstance(seeds_block, dict) and "reduction_vs_best" in seeds_block:
-        for name, blk in seeds_block["reduction_vs_best"].items():
-            print(
-                f"{name} reduction vs {seeds_block['best_baseline']} over seeds "
-                f"{seeds_block['seeds']}: mean {100 * blk['mean']:.1f} %, 95 % CI +/- "
-                f"{100 * (blk['ci95'] or 0):.1f} %"
-            )
 
 
 #: per-seed metrics of every run in ``summary['seeds']``
@@ -448,53 +437,3 @@ def _seed_spread(
             red[name] = ci_block([v if v is not None else float("nan") for v in vals])
         out["reduction_vs_best"] = red
     return out
-
-
-def _print_table(
-    runs: dict[str, object], reduction: object, best: str | None = None,
-    slots_reduction: object = None,
-) -> None:
-    keys = [
-        ("vehicles_in_window", "vehicles in window"),
-        ("vehicles_counted", "vehicles counted"),
-        ("vehicles_unfinished", "of which unfinished"),
-        ("fuel_g_mean", "fuel neutral [g]"),
-        ("fuel_g_mean_raw", "fuel raw [g]"),
-        ("exit_speed_mps_mean", "exit speed [m/s]"),
-        ("hbefa", "HBEFA4 fuel [g] mean"),
-        ("delay_s_per_km_mean", "delay [s/km] mean"),
-        ("travel_time_s_mean", "travel time [s]"),
-        ("entry_delay_s_mean", "entry delay [s]"),
-        ("collisions", "collisions"),
-        ("headway_violations", "headway violations"),
-        ("conflicts", "conflicts"),
-        ("pet_s_min", "PET min [s] (interp.)"),
-        ("pet_s_p01", "PET 1% quantile [s]"),
-        ("pet_share_lt_1s", "share PET < 1 s"),
-        ("stops_mean", "stops per vehicle"),
-        ("slot_misses", "slot misses"),
-        ("wall_s", "wall [s]"),
-    ]
-    names = list(runs)
-    print(f"{'':<22}" + "".join(f"{n:>16}" for n in names))
-    for key, label in keys:
-        row = []
-        for n in names:
-            r = runs[n]
-            assert isinstance(r, dict)
-            val = r.get(key)
-            if isinstance(val, dict):  # the hbefa block
-                val = val.get("fuel_g_mean", "skipped")
-            row.append(f"{str(val):>16}")
-        print(f"{label:<22}" + "".join(row))
-    if isinstance(reduction, dict) and reduction:
-        print(
-            f"reduction (1 - kuramoto/{best}, the best baseline): "
-            + ", ".join(f"{k} {100 * v:.1f}%" for k, v in reduction.items())
-            + "   (paper: fuel 48%, delay 57%)"
-        )
-    if isinstance(slots_reduction, dict) and slots_reduction:
-        print(
-            f"reduction (1 - kuramoto-slots/{best}): "
-            + ", ".join(f"{k} {100 * v:.1f}%" for k, v in slots_reduction.items())
-        )

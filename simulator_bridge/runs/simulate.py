@@ -9,11 +9,9 @@ per-vehicle metrics (delay, fuel, energy losses) plus the recorded trajectories.
 
 from __future__ import annotations
 
-import gc
 import math
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -52,6 +50,7 @@ from simulator_bridge.plant.fuel import (
     VehicleBodyParams,
 )
 from simulator_bridge.plant.grid import GridPlant, Observation, Plant
+from simulator_bridge.runs.collector import collector_paused
 from simulator_bridge.runs.kuramoto_episode import (
     SlotTally,
     attach_slot_reservation,
@@ -144,20 +143,6 @@ def run(
     else:
         extra = _drive_humans(ctx, controller, plan, plan_cache_dir)
     return _result(ctx, controller, extra, t0)
-
-
-@contextmanager
-def collector_paused() -> Iterator[None]:
-    """The cyclic garbage collector paused (restored after): numba's first import and its
-    target's set-up create ~10^5 long-lived objects, and the collections they trigger on the
-    way (~350 of them, two full ones) cost ~0.1 s of CPU, for no garbage."""
-    was = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was:
-            gc.enable()
 
 
 @dataclass

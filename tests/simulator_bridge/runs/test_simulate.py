@@ -15,12 +15,8 @@ from agent.scenario.model import PAPER, Scenario, scenario_from_mapping
 from kv2x.cli import main
 from simulator_bridge.plant.demand import generate_demand
 from simulator_bridge.runs import simulate
-from simulator_bridge.runs.simulate import (
-    coherence_after_transient,
-    collector_paused,
-    run,
-    summarize,
-)
+from simulator_bridge.runs.collector import collector_paused
+from simulator_bridge.runs.simulate import coherence_after_transient, run, summarize
 
 
 def light_scenario(seed: int = 1) -> Scenario:
