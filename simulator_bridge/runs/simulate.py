@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,8 +25,6 @@ from agent.design.network_design import Design, design
 from agent.safety.supervisor import Supervisor
 from agent.safety.wave_slot_reservation import WaveSlotReservation
 from agent.scenario.model import Scenario
-from simulator_bridge.baselines.signal_plan import SignalPlan
-from simulator_bridge.baselines.signalised import BaselineController
 from simulator_bridge.evaluation.episode import (
     Command,
     Control,
@@ -63,7 +62,10 @@ from simulator_bridge.runs.kuramoto_episode import (
 )
 from simulator_bridge.runs.result import RunResult
 from simulator_bridge.runs.summary import coherence_after_transient, summarize
-from simulator_bridge.runs.tune_baseline import baseline_signal_plan, check_evaluation_seed
+
+if TYPE_CHECKING:  # the baselines' modules are imported by their runs only
+    from simulator_bridge.baselines.signal_plan import SignalPlan
+    from simulator_bridge.baselines.signalised import BaselineController
 
 CONTROLLERS = ("kuramoto", "kuramoto-slots", "baseline", "actuated", "aim")
 __all__ = [
@@ -359,6 +361,8 @@ def scenario_baseline_plan(
     baseline_signal_plan`: the paper's, cached, shipped or tuned here with
     :func:`run_baseline_plan`); ``evaluation``: the run is an evaluation, so its seed must not
     be a calibration seed."""
+    from simulator_bridge.runs.tune_baseline import baseline_signal_plan, check_evaluation_seed
+
     if evaluation and scenario.baseline.plan == "webster":
         check_evaluation_seed(scenario)
     return baseline_signal_plan(scenario, plan_cache_dir, progress, run_baseline=run_baseline_plan)
