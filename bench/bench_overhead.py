@@ -39,18 +39,17 @@ The medians over the repeats are printed, with the load average of the host befo
 
 from __future__ import annotations
 
-import argparse
-import json
+# only what Python's start-up has loaded already, and resource: the child's timers start before
+# the command imports anything else (the parent's modules are imported in its functions)
 import os
 import resource
-import statistics
-import subprocess
 import sys
-import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -132,8 +131,46 @@ def _patch(clock: _Clock, module: Any, name: str, phase: str) -> None:
         setattr(module, name, clock.timed(phase, getattr(module, name)))
 
 
+#: The timers put on the command's parts, by module: applied as each module finishes loading
+#: (where and when the command itself imports it, so that imports are measured as they run).
+PATCHES: dict[str, tuple[tuple[str, str], ...]] = {
+    "agent.design.network_design": (("design", "design"),),
+    "agent.controller.factory": (("design", "design"),),  # kuramoto_refusal's
+    "simulator_bridge.runs.simulate": (
+        ("design", "design"), ("generate_demand", "demand"), ("grid_plant", "plant"),
+        ("grid_controller", "controller"), ("_result", "result"), ("summarize", "summarize"),
+    ),
+    "simulator_bridge.evaluation.episode": (("Episode.run", "episode"),),
+    "simulator_bridge.report.markdown": (
+        ("write_trajectories_csv", "write_csv"), ("write_report_md", "write_report"),
+    ),
+    "kv2x.cli_simulate": (("_summary", "write_summary"),),
+    "numba.core.dispatcher": (("Dispatcher.compile", "kernels"),),
+}
+
+
+def _patch_module(clock: _Clock, name: str, mod: Any) -> None:
+    for path, phase in PATCHES.get(name, ()):
+        *owner, attr = path.split(".")
+        obj = getattr(mod, owner[0]) if owner else mod
+        _patch(clock, obj, attr, phase)
+    if name == "kv2x.cli_simulate":  # summary.json's json.dumps in _cmd_simulate
+        real_json = mod.json
+        real_dumps = real_json.dumps
+
+        class _Json:
+            def __getattr__(self, attr: str) -> Any:
+                return getattr(real_json, attr)
+
+            @staticmethod
+            def dumps(*a: Any, **kw: Any) -> str:
+                return str(clock.timed("write_summary", real_dumps)(*a, **kw))
+
+        mod.json = _Json()
+
+
 def _hook_imports(clock: _Clock) -> None:
-    """Time every module load; patch numba's dispatcher when numba.core.dispatcher loads."""
+    """Time every module load; put the timers of :data:`PATCHES` on a module once loaded."""
     import importlib._bootstrap as boot
 
     find_and_load = boot._find_and_load  # type: ignore[attr-defined]
@@ -147,50 +184,10 @@ def _hook_imports(clock: _Clock) -> None:
             mod = timed_numba(name, import_)
         else:
             mod = timed(name, import_)
-        if name == "numba.core.dispatcher":
-            disp = mod.Dispatcher
-            disp.compile = clock.timed("kernels", disp.compile)
+        _patch_module(clock, name, mod)
         return mod
 
     boot._find_and_load = load  # type: ignore[attr-defined]
-
-
-def _patch_command(clock: _Clock) -> None:
-    """Timers around the command's parts (modules imported under the ``imports`` timer)."""
-    clock.enter("imports")
-    import agent.controller.factory as factory
-    import agent.design.network_design as nd
-    import kv2x.cli_simulate as cs
-    import simulator_bridge.evaluation.episode as episode
-    import simulator_bridge.report.markdown as md
-    import simulator_bridge.runs.simulate as sim
-
-    clock.leave()
-    _patch(clock, nd, "design", "design")
-    _patch(clock, factory, "design", "design")  # kuramoto_refusal's
-    _patch(clock, sim, "design", "design")
-    _patch(clock, sim, "generate_demand", "demand")
-    _patch(clock, sim, "grid_plant", "plant")
-    _patch(clock, sim, "grid_controller", "controller")
-    _patch(clock, sim, "_result", "result")
-    _patch(clock, sim, "summarize", "summarize")
-    _patch(clock, episode.Episode, "run", "episode")
-    _patch(clock, md, "write_trajectories_csv", "write_csv")
-    _patch(clock, md, "write_report_md", "write_report")
-    _patch(clock, cs, "_summary", "write_summary")
-    # summary.json's own write: Path.write_text in _cmd_simulate (the summary is built in
-    # _summary above; json.dumps and the write are charged here)
-    real_dumps = cs.json.dumps
-
-    class _Json:
-        def __getattr__(self, name: str) -> Any:
-            return getattr(json, name)
-
-        @staticmethod
-        def dumps(*a: Any, **kw: Any) -> str:
-            return clock.timed("write_summary", real_dumps)(*a, **kw)
-
-    cs.json = _Json()  # type: ignore[assignment]
 
 
 def child(argv: list[str], report: str) -> int:
@@ -201,7 +198,6 @@ def child(argv: list[str], report: str) -> int:
     clock = _Clock()
     _hook_gc(clock)
     _hook_imports(clock)
-    _patch_command(clock)
     clock.enter("imports")
     from kv2x.cli import main
 
@@ -214,6 +210,8 @@ def child(argv: list[str], report: str) -> int:
             sys.stdout = out
     clock._charge()
     ru = resource.getrusage(resource.RUSAGE_SELF)
+    import json  # (loaded by the command already)
+
     Path(report).write_text(json.dumps({
         "rc": rc, "start_cpu": start_cpu, "end_cpu": ru.ru_utime + ru.ru_stime,
         "start_wall": start_wall, "end_wall": time.time(),
@@ -228,6 +226,10 @@ def child(argv: list[str], report: str) -> int:
 # ---------------------------------------------------------------------------------------------
 def one_run(cmd: list[str], out: Path, env: dict[str, str]) -> dict[str, Any]:
     """One fresh child process: its phases, total wall and CPU."""
+    import json
+    import subprocess
+    import tempfile
+
     with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as fh:
         report = fh.name
     argv = [sys.executable, str(Path(__file__).resolve()), "--child", report, "--", *cmd,
@@ -255,6 +257,8 @@ def one_run(cmd: list[str], out: Path, env: dict[str, str]) -> dict[str, Any]:
 
 
 def _median(runs: list[dict[str, Any]], key: str, phase: str | None = None) -> float:
+    import statistics
+
     vals = [r[key] if phase is None else r[key][phase] for r in runs]
     return statistics.median(vals)
 
@@ -274,6 +278,8 @@ def table(runs: list[dict[str, Any]]) -> str:
                      + note)
     lines.append(f"{'total':<14}{_median(runs, 'total_cpu'):>10.3f}"
                  f"{_median(runs, 'total_wall'):>10.3f}")
+    import statistics
+
     oc = statistics.median(_outside(r, "cpu") for r in runs)
     ow = statistics.median(_outside(r, "wall") for r in runs)
     lines.append(f"{'outside ep.':<14}{oc:>10.3f}{ow:>10.3f}   (total less episode)")
@@ -286,6 +292,10 @@ def main(argv: list[str] | None = None) -> int:
     args_in = sys.argv[1:] if argv is None else argv
     if args_in[:1] == ["--child"]:
         return child(args_in[3:], args_in[1])
+    import argparse
+    import json
+    import tempfile
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     ap.add_argument("--repeat", type=int, default=5, help="fresh processes (default 5)")
     ap.add_argument("--scenario", default="paper")

@@ -317,6 +317,22 @@ def test_collector_paused_restores_the_collector() -> None:
         gc.enable()
 
 
+def test_collector_paused_moves_what_it_made_to_the_oldest_generation() -> None:
+    with collector_paused():
+        made: list[object] = []
+        made.append(made)  # a cycle: tracked by the collector
+    assert any(o is made for o in gc.get_objects(generation=2))
+    assert gc.get_freeze_count() == 0  # none left frozen
+    gc.freeze()  # someone's frozen objects stay frozen
+    try:
+        frozen = gc.get_freeze_count()
+        with collector_paused():
+            pass
+        assert gc.get_freeze_count() == frozen
+    finally:
+        gc.unfreeze()
+
+
 def test_run_builds_its_plant_with_the_collector_paused(monkeypatch: pytest.MonkeyPatch) -> None:
     """numba's first import (in the plant's kernels) runs without the collector's passes."""
     seen: list[bool] = []
