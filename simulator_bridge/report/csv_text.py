@@ -3,8 +3,8 @@
 Python's ``%`` formats about ten million numbers a second, so the 3.6 million numbers of one
 run's trajectories took a third of a second. :func:`fixed_csv_bytes` writes the same bytes from
 numpy arrays: each number becomes an integer count of its last digit (``rint(x * 10**d)``), the
-digits of every field land in one byte matrix, and a mask of the characters each field really
-has picks them out in row order (``matrix[mask]``).
+digits of every field land in one byte matrix, the characters a field does not have (no sign,
+leading zeros) are NULs, and the matrix's bytes in row order less its NULs are the text.
 
 Exactly the text of ``%``, by construction: for ``|x * 10**d| < 2**31`` the product's rounding
 error is below ``2**-22`` of a last digit, so ``rint`` of it is the correctly rounded value unless
@@ -45,9 +45,19 @@ def _digits(
         n = np.rint(y)
     mag = np.abs(n).astype(np.uint32)
     neg = (np.signbit(x) & ok) if decimals else n < 0
-    whole, frac = np.divmod(mag, np.uint32(10**decimals))
+    whole = mag // np.uint32(10**decimals)  # (``//`` by a scalar is SIMD; divmod is not)
+    frac = mag - whole * np.uint32(10**decimals)
     wide = len(str(int(whole.max()))) if x.size else 1
     return ok, neg, whole, frac, wide
+
+
+def _digit(n: NDArray[np.uint32], out: NDArray[np.uint8]) -> NDArray[np.uint32]:
+    """The last decimal digit of each ``n`` written to ``out`` as its ASCII character; ``n``
+    without it (``n // 10``) returned."""
+    rest = n // np.uint32(10)
+    digit = n - rest * np.uint32(10)
+    np.add(digit, ord("0"), out=out, casting="unsafe")
+    return rest
 
 
 def _percent(row: Sequence[float], decimals: Sequence[int]) -> bytes:
@@ -71,36 +81,32 @@ def fixed_csv_bytes(data: FloatArray | Sequence[FloatArray], decimals: Sequence[
         for c, d in zip(columns, decimals, strict=True)
     ]
     # a field: sign, integer digits (right-aligned), point and decimals, then "," or a newline;
-    # the matrix holds a character position per row (contiguous writes), read out transposed
+    # the matrix holds a character position per row (contiguous writes); a character a field
+    # does not have (no sign, a leading zero) is a NUL, deleted from the text in row order
     widths = [1 + c[4] + (1 + d if d else 0) + 1 for c, d in zip(cols, decimals, strict=True)]
     chars = np.empty((sum(widths), m), dtype=np.uint8)
-    mask = np.ones((sum(widths), m), dtype=np.bool_)
-    ten = np.uint32(10)
     at = 0
     for (_, neg, whole, frac, wide), d, w in zip(cols, decimals, widths, strict=True):
-        chars[at] = ord("-")
-        mask[at] = neg
+        np.multiply(neg, ord("-"), out=chars[at], casting="unsafe")  # "-" or NUL
         rest = whole
         for p in range(wide):  # integer digit p (0: units)
-            rest, digit = np.divmod(rest, ten)
-            np.add(digit, ord("0"), out=chars[at + wide - p], casting="unsafe")
-            if p:
-                np.greater_equal(whole, _POW10[p], out=mask[at + wide - p])  # no leading 0s
+            rest = _digit(rest, chars[at + wide - p])
+            if p:  # no leading zeros
+                np.multiply(chars[at + wide - p], whole >= _POW10[p], out=chars[at + wide - p])
         if d:
             chars[at + wide + 1] = ord(".")
             for q in range(d):  # the last decimal first
-                frac, digit = np.divmod(frac, ten)
-                np.add(digit, ord("0"), out=chars[at + w - 2 - q], casting="unsafe")
+                frac = _digit(frac, chars[at + w - 2 - q])
         at += w
         chars[at - 1] = ord(",") if at < chars.shape[0] else ord("\n")
     ok = np.logical_and.reduce([c[0] for c in cols])
     bad: IntArray = np.flatnonzero(~ok)
     if not bad.size:
-        return chars.T[mask.T].tobytes()
+        return chars.T.tobytes().translate(None, b"\0")
     # rows with a value formatted by ``%``: left out of the matrix, spliced in at their place
-    mask[:, bad] = False
-    text = chars.T[mask.T].tobytes()
-    start = np.concatenate([[0], np.cumsum(mask.sum(axis=0))])
+    chars[:, bad] = 0
+    text = chars.T.tobytes().translate(None, b"\0")
+    start = np.concatenate([[0], np.cumsum(np.count_nonzero(chars, axis=0))])
     pieces: list[bytes] = []
     prev = 0
     for r in bad.tolist():
