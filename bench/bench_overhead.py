@@ -20,7 +20,8 @@ another is subtracted from the outer one):
 - ``imports_numba``: of those, the loads of numba or llvmlite modules, wherever, with what they
   import in turn (such as numba's scipy.linalg, yaml, cffi): numba's price;
 - ``kernels``: numba kernels loaded from the on-disk cache or compiled, wherever
-  (``Dispatcher.compile``, which runs the cache look-up and, on a miss, the compiler);
+  (``Dispatcher.compile``, which runs the cache look-up and, on a miss, the compiler; the first
+  one also sets numba's target up, ~0.2 s, whose imports count in ``imports_numba``);
 - ``design`` (``agent.design.network_design.design``, every call: the count is printed),
   ``demand``, ``plant`` (``grid_plant``), ``controller`` (``grid_controller``),
   ``episode`` (``Episode.run``: the stepping itself), ``result`` (the run's result, the
@@ -32,9 +33,12 @@ another is subtracted from the outer one):
 - ``other``: the rest of ``main`` (argument parsing, the scenario file, the table printed) and
   the timers' own cost.
 
-"Outside the episode" is the total less ``episode``. Kernels loaded inside the episode are
-counted outside it (they are caches, not stepping); the table says how many of them ran there.
-The medians over the repeats are printed, with the load average of the host before and after.
+"Outside the episode" is the total less ``episode``. Kernels loaded and modules imported inside
+the episode are counted outside it (they are caches, not stepping); the table says how many
+kernels loaded there. The medians over the repeats are printed, with the load average of the
+host before and after. The project's modules load from their ``.pyc`` as in an installed package
+(``PYTHONDONTWRITEBYTECODE`` is dropped for the children unless ``--env-bytecode``); run once
+before measuring so that the numba cache is warm (``--warm``, default 1 unreported run).
 """
 
 from __future__ import annotations
