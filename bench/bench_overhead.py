@@ -39,6 +39,15 @@ kernels loaded there. The medians over the repeats are printed, with the load av
 host before and after. The project's modules load from their ``.pyc`` as in an installed package
 (``PYTHONDONTWRITEBYTECODE`` is dropped for the children unless ``--env-bytecode``); run once
 before measuring so that the numba cache is warm (``--warm``, default 1 unreported run).
+
+Measured 2026-12-24 on this 2-core shared host, ``--repeat 5 --against`` a worktree of main
+55181c0 (load 8 -> 4 during the runs; CPU seconds, median; the host's CPU seconds for the same
+work vary by ~35% with its load, so compare within one interleaved run): outside the episode
+1.74 s -> 1.05 s (wall 1.72 -> 1.02), of which the exit 0.42 -> 0.05 (``gc.freeze`` at exit),
+the collector 0.18 -> 0.003 (paused while the modules load and numba sets up), the trajectories'
+CSV 0.39 -> 0.14 (ISA-L, NUL-deleted text, no stacked copy); numba's import, target set-up and
+13 cache loads (~0.4 s), the other imports (~0.3 s) and the trajectories' columns (~0.07 s) are
+what is left. Earlier the same day (load ~5, episode 3.6 s instead of 4.9 s) main measured 1.14 s.
 """
 
 from __future__ import annotations
