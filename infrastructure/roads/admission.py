@@ -67,6 +67,7 @@ class AdmissionReport:
     forced: int = 0  # admitted because they could no longer stop before the stop line
     refused_flow: int = 0  # vehicle-steps refused for want of a token
     refused_room: int = 0  # vehicle-steps refused for a congested segment
+    queue_max: int = 0  # most vehicles waiting (not admitted) after one step
 
     def as_dict(self) -> dict[str, object]:
         """JSON-ready counters."""
@@ -80,6 +81,7 @@ class AdmissionReport:
             "forced": self.forced,
             "refused_flow_steps": self.refused_flow,
             "refused_room_steps": self.refused_room,
+            "queue_max_veh": self.queue_max,
         }
 
 
@@ -114,11 +116,15 @@ class EntryAdmission:
 
     def step(self, t_s: float, occupancy: IntArray | Sequence[int],
              waiting: Sequence[tuple[int, int, Sequence[int]]],
-             must_go: set[int] | None = None) -> set[int]:
-        """This step's admissions among ``waiting`` (vehicle, its entry segment, the segments
-        of its route past the entry), in order of arrival; ``occupancy``: the vehicles on
+             must_go: set[int] | None = None,
+             closed_entries: set[int] | None = None) -> set[int]:
+        """This step's admissions among ``waiting`` (vehicle, its entry, the segments of its
+        route the admission checks), in order of arrival; ``occupancy``: the vehicles on
         each segment now (those admitted towards a segment are added); ``must_go``: vehicles
-        admitted regardless (they can no longer stop). Returns the vehicles admitted now."""
+        admitted regardless (they can no longer stop). ``closed_entries`` (a point queue
+        before the network, None: none): entries that admit nobody now (the one admitted
+        last has not entered yet), and each entry admits at most one vehicle per step.
+        Returns the vehicles admitted now."""
         if self._t_s is not None:
             self.tokens = np.minimum(self.tokens + self.rate_veh_s * (t_s - self._t_s),
                                      self.p.burst)
@@ -130,7 +136,7 @@ class EntryAdmission:
                 load[list(towards[:ahead])] += 1.0
         rep = self.report
         out: set[int] = set()
-        blocked_entries: set[int] = set()
+        blocked_entries: set[int] = set(closed_entries or ())
         for vid, entry, route in waiting:
             if vid in self.admitted:
                 continue
@@ -139,7 +145,7 @@ class EntryAdmission:
             forced = must_go is not None and vid in must_go
             if not forced:
                 if entry in blocked_entries:
-                    continue  # behind a refused one on its entry
+                    continue  # behind a refused one (or the one admitted now) on its entry
                 if segs and bool((self.tokens[segs] < 1.0).any()):
                     rep.refused_flow += 1
                     blocked_entries.add(entry)
@@ -157,6 +163,10 @@ class EntryAdmission:
             self._towards[vid] = tuple(segs)
             rep.wait_s[vid] = t_s - rep.held_since_s[vid]
             out.add(vid)
+            if closed_entries is not None:
+                blocked_entries.add(entry)
+        rep.queue_max = max(rep.queue_max, sum(
+            1 for vid, _, _ in waiting if vid not in self.admitted))
         return out
 
     def reached(self, vehicle_id: int, segment: int) -> None:

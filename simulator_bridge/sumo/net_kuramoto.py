@@ -5,9 +5,9 @@ take one is held at its stop line until its crossing keeps the gap), the vehicle
 their slot (braked, standing, or pushed back a wave by the slot check) yielding the same way,
 the others yielding to one pushed back too late to stop, the phased foes of a vehicle held
 :data:`STARVE_S` at its stop line yielding to it, the entry admission
-(:class:`infrastructure.roads.admission.EntryAdmission`: a vehicle waits at its first stop line
-while its route cannot take it) and the car-following rule over it all
-(:func:`agent.safety.safe_following.filter_jerk`)."""
+(:class:`infrastructure.roads.admission.EntryAdmission`: a vehicle waits in a point queue
+outside the network, SUMO not yet told of it, while its route cannot take it) and the
+car-following rule over it all (:func:`agent.safety.safe_following.filter_jerk`)."""
 
 from __future__ import annotations
 
@@ -108,11 +108,16 @@ class NetKuramotoControl:
         self._starved: set[int] = set()
         #: (vehicle, movement) -> since when it is a held candidate there [s]
         self._cand_since: dict[tuple[int, int], float] = {}
-        #: the entry admission: a vehicle waits at its first stop line until the segments of
-        #: its route can take it (:mod:`infrastructure.roads.admission`)
+        #: the entry admission: a vehicle waits outside the network until the segments of
+        #: its route can take it (:mod:`infrastructure.roads.admission`, :meth:`_admit`)
         self.admission = EntryAdmission(self.seg_len, d.speeds_mps, d.wavelengths_m,
                                         d.params.safety_distance_m,
                                         admission or AdmissionParams())
+        #: the point queue: arrived vehicles not yet added to SUMO, in order of arrival
+        self.queue: list[int] = []
+        self._order = np.argsort(plant.demand.arrival_s, kind="stable")
+        self._next = 0  # the next vehicle of ``_order`` not yet arrived
+        self._entering: dict[int, int] = {}  # entry -> vehicle added, not yet inserted
         #: movement -> every lane connection between the same two edges: the movements a
         #: vehicle SUMO drives may take instead (it changes lanes by SUMO's rules)
         edge = [lane_edge(sg.lane_id)[0] if plant.lane_level else sg.id for sg in g.segments]
@@ -137,6 +142,7 @@ class NetKuramotoControl:
         self.committed.pop(vid, None)
 
     def __call__(self, obs: Observation, step: int) -> Command:
+        self._admit(obs)
         n = obs.ids.size
         if not n:
             return Command(jerk_mps3=np.zeros(0))
@@ -158,7 +164,7 @@ class NetKuramotoControl:
         free = self._off_plan(obs, mine)
         if free.any() or self._starved:
             self._yield_to_others(obs, mine, free)
-        hold, cross = self._yield_at_boxes(obs, mine, self._admit(obs, mine))
+        hold, cross = self._yield_at_boxes(obs, mine)
         if not mine.all():
             self.plant.ignored_by_others(obs.ids[np.isfinite(hold)].tolist())
         if cross.any():
@@ -245,51 +251,51 @@ class NetKuramotoControl:
             if obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
                 self.off_slot[vid] = mn
 
-    def _admit(self, obs: Observation, mine: np.ndarray) -> np.ndarray:
-        """The entry admission's step: the mask of the rows it holds at their first stop
-        line (one of ours on its entry segment, not admitted yet, that can still stop
-        there; the others are admitted, those that can no longer stop regardless)."""
-        adm, dem, hop = self.admission, self.plant.demand, self.plant.hop
-        n = obs.ids.size
-        held = np.zeros(n, dtype=bool)
-        rows: dict[int, int] = {}
-        waiting: list[tuple[float, int, int, tuple[int, ...]]] = []
-        must: set[int] = set()
-        d_em: np.ndarray | None = None
-        for k in range(n):
-            vid, sg = int(obs.ids[k]), int(obs.seg[k])
+    def _admit(self, obs: Observation) -> None:
+        """The entry admission's step on a gated plant (:attr:`NetSumoPlant.gated`): the
+        vehicles the method drives wait, once arrived, in a point queue at their first segment
+        outside the network, in order of arrival, until the admission lets them in (its
+        segments' tokens and room over the whole route, one per entry and step, none while
+        the last one admitted there has not entered); then they are added to SUMO
+        (:meth:`NetSumoPlant.insert`). SUMO's drivers are added at their arrival. On a plant
+        that is not gated every vehicle is already in SUMO: none is held."""
+        adm, plant, dem = self.admission, self.plant, self.plant.demand
+        for vid, sg in zip(obs.ids.tolist(), obs.seg.tolist(), strict=True):
             if vid in adm.admitted:
                 adm.reached(vid, sg)
-                continue
-            mn = self._next_move(obs, k)
-            if not mine[k] or hop[vid] != 0 or mn < 0:
-                adm.admitted.add(vid)  # not ours, or past its entry already
-                continue
-            if d_em is None:
-                d_em = self._emergency_stop_m(obs)
-            # (one waiting since an earlier step was held there: the car-following rule keeps
-            # it able to stop, if on the edge of its emergency stop)
-            if (vid not in adm.report.held_since_s
-                    and obs.s_m[k] + d_em[k] > self.gate.hold_position_m(mn)):
-                must.add(vid)
-            route = tuple(int(x) for x in dem.routes[vid, 1:] if x >= 0)
-            waiting.append((float(dem.arrival_s[vid]), vid, sg, route))
-            rows[vid] = k
-        if not waiting:
-            return held
-        waiting.sort()
+            else:
+                adm.admitted.add(vid)  # in SUMO without the gate (a plant not gated)
+        if not plant.gated:
+            return
+        order, t = self._order, obs.t_s
+        while self._next < order.size and dem.arrival_s[order[self._next]] <= t + 1e-9:
+            v = int(order[self._next])
+            self._next += 1
+            if plant.is_controlled(v):
+                self.queue.append(v)
+            else:
+                plant.insert(v)
+                adm.admitted.add(v)
+        self._entering = {e: v for e, v in self._entering.items()
+                          if not math.isfinite(plant.depart_s[v])}
+        if not self.queue:
+            return
+        routes = dem.routes
+        waiting = [(v, int(routes[v, 0]), tuple(int(x) for x in routes[v] if x >= 0))
+                   for v in self.queue]
         occ = np.bincount(obs.seg, minlength=self.seg_len.size)
-        got = adm.step(obs.t_s, occ, [(v, e, r) for _, v, e, r in waiting], must)
-        for vid, k in rows.items():
-            held[k] = vid not in got
-        return held
+        got = adm.step(t, occ, waiting, closed_entries=set(self._entering))
+        for v, e, _ in waiting:
+            if v in got:
+                plant.insert(v)
+                self._entering[e] = v
+        self.queue = [v for v in self.queue if v not in got]
 
-    def _yield_at_boxes(self, obs: Observation, mine: np.ndarray,
-                        entry_held: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _yield_at_boxes(self, obs: Observation, mine: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
         """The hold position of every vehicle (``inf``: none) and the mask of those crossing
         by their profile: a fallback (or off-slot) vehicle near its stop line is held unless
-        the yield rule releases it (vehicles SUMO drives, ``~mine``, are never held); one
-        the entry admission holds (``entry_held``) is held there without a release."""
+        the yield rule releases it (vehicles SUMO drives, ``~mine``, are never held)."""
         gate, off_slot, seg_len, box = self.gate, self.off_slot, self.seg_len, self.box
         n = obs.ids.size
         hold = np.full(n, math.inf)
@@ -308,9 +314,6 @@ class NetKuramotoControl:
             if in_box and off_slot.get(vid) == m:
                 off_slot.pop(vid)  # crossed
             mn = self._next_move(obs, k)
-            if entry_held[k] and mn >= 0:
-                hold[k] = gate.hold_position_m(mn)
-                continue
             if mn < 0 or (mn not in self.fallback and off_slot.get(vid) != mn):
                 continue
             if gate.crossing(vid, mn, s):
@@ -437,8 +440,9 @@ class NetKuramotoControl:
                 h += 1
                 prog -= box[mn] + seg_len[int(routes[vid, h])]
         t = obs.t_s
-        for vid in np.flatnonzero(~np.isfinite(plant.depart_s)
-                                  & (dem.arrival_s < t + YIELD_HORIZON_S)).tolist():
+        soon = ~np.isfinite(plant.depart_s) & (dem.arrival_s < t + YIELD_HORIZON_S)
+        soon[self.queue] = False  # held in the entry admission's point queue
+        for vid in np.flatnonzero(soon).tolist():
             if routes.shape[1] < 2 or routes[vid, 1] < 0:
                 continue
             e = int(routes[vid, 0])

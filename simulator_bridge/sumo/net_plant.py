@@ -114,13 +114,15 @@ class _Internal:
 class NetSumoPlant(SumoStepper):
     """SUMO on an imported network behind the :class:`~simulator_bridge.plant.grid.Plant` protocol
     (module docstring). SUMO must be started on the network; the demand's vehicles are added
-    (``vehicle.add``, at the design speed) by the constructor."""
+    (``vehicle.add``, at the design speed) by the constructor at their arrival times or, with
+    ``gated``, one by one by :meth:`insert` when an entry gate admits them."""
 
     def __init__(
         self, backend: ModuleType, d: RoadDesign, demand: Demand, dt_s: float,
         depart_speed_mps: float, type_id: str = "DEFAULT_VEHTYPE",
         type_ids: Sequence[str] | None = None, nominal_length_m: float | None = None,
         stops: Sequence[Sequence[Sequence[tuple[str, str]]]] | None = None,
+        gated: bool = False,
     ) -> None:
         self._init_stepper(backend, demand.n, dt_s)
         self.d = d
@@ -155,17 +157,23 @@ class NetSumoPlant(SumoStepper):
                 self._merge[(c.move_b, c.move_a)] = c.dist_b_m
         self._last_seg: dict[int, int] = {}
         types = list(type_ids) if type_ids is not None else [type_id] * demand.n
+        #: an entry gate adds every vehicle (:meth:`insert`, when it admits it; until then it
+        #: waits in the gate's point queue outside the network): the constructor adds the
+        #: routes only
+        self.gated = gated
+        #: per vehicle: added to SUMO (by the constructor at its arrival, or by :meth:`insert`)
+        self.added = np.zeros(demand.n, dtype=bool)
+        self._depart_speed = f"{depart_speed_mps:.3f}"
+        self._add_args: list[tuple[str, str, tuple[dict[str, str], ...]]] = []
         for v in range(demand.n):
             route = [edge_of[int(s)] for s in demand.routes[v] if s >= 0]
             first = g.segments[int(demand.routes[v, 0])].lane_id
             backend.route.add(f"r{v}", route)
-            backend.vehicle.add(
-                str(v), f"r{v}", typeID=types[v], depart=f"{demand.arrival_s[v]:.1f}",
-                departLane=str(lane_edge(first)[1]) if self.lane_level else "0",
-                departPos="base", departSpeed=f"{depart_speed_mps:.3f}",
-            )
-            for st in stops[v] if stops is not None else ():
-                _add_stop(backend, str(v), dict(st))
+            self._add_args.append((
+                types[v], str(lane_edge(first)[1]) if self.lane_level else "0",
+                tuple(dict(st) for st in (stops[v] if stops is not None else ()))))
+            if not gated:
+                self._add(v, f"{demand.arrival_s[v]:.1f}")
         vt = backend.vehicletype
         tl = {t: float(vt.getLength(t)) for t in set(types)}
         #: per vehicle, its vehicle type's length [m]
@@ -184,6 +192,24 @@ class NetSumoPlant(SumoStepper):
             self.extra_length_m = np.maximum(self.vehicle_length_m - nominal_length_m, 0.0)
         self.hop = np.zeros(demand.n, dtype=np.int64)
         self._ignored: dict[str, str] = {}  # SUMO driver -> the ids it ignores
+
+    def insert(self, vehicle_id: int) -> None:
+        """Add a vehicle of a gated plant (:attr:`gated`) now: SUMO inserts it at the next
+        step (its back at its first lane's start, at the depart speed) if its own insertion
+        check finds room, else later (its insertion backlog)."""
+        if not self.gated or self.added[vehicle_id]:
+            raise ValueError(f"vehicle {vehicle_id}: insert() adds a vehicle of a gated plant "
+                             f"once (gated = {self.gated}, added = "
+                             f"{bool(self.added[vehicle_id])})")
+        self._add(vehicle_id, "now")
+
+    def _add(self, v: int, depart: str) -> None:
+        typ, lane, stops = self._add_args[v]
+        self.sumo.vehicle.add(str(v), f"r{v}", typeID=typ, depart=depart, departLane=lane,
+                              departPos="base", departSpeed=self._depart_speed)
+        for st in stops:
+            _add_stop(self.sumo, str(v), st)
+        self.added[v] = True
 
     def ignored_by_others(self, vehicle_ids: Sequence[int]) -> None:
         """SUMO's drivers (the vehicles not externally driven) do not wait at a junction for

@@ -151,7 +151,7 @@ def run_net(
         plant = NetSumoPlant(
             mod, d, dem, dt, d.params.speed_mps, NET_VTYPE, type_ids=type_ids,
             nominal_length_m=scenario.vehicle.length_m if type_ids is not None else None,
-            stops=route_stops)
+            stops=route_stops, gated=controller == "kuramoto")
         if controller in ("kuramoto", "aim"):
             _take_over(plant, mod, scenario, d, controlled)
         ep = Episode(
@@ -168,7 +168,10 @@ def run_net(
     # SUMO's fuel with the insertion wait at its class's idle rate: both numbers cover the same
     # vehicles (counted, finished) from arrival to exit
     idle_gps = hbefa_idle_gps(SumoExportConfig().emission_class)
-    exit_s, wait, sumo_fuel, sumo_len = tripinfo_times(tripinfo, plant, dem, idle_gps)
+    exit_s, wait, sumo_fuel, sumo_len = tripinfo_times(tripinfo, plant, dem, idle_gps,
+                                                       added_at_admission=plant.gated)
+    if plant.gated:
+        wait, sumo_fuel = _gated_wait(plant, dem, dt, wait, sumo_fuel, idle_gps)
     res = episode_result(
         ep, controller=controller, scenario=scenario, design=None, demand=dem, exit_s=exit_s,
         admit_s=dem.arrival_s + wait, idle_wait_s=wait,
@@ -212,6 +215,18 @@ def _drive(
         return None, {"aim": aim.report()}
     ep.run(counted(lambda obs, step: Command()), t_end_s=t_end)
     return None, {}
+
+
+def _gated_wait(plant: NetSumoPlant, dem: Demand, dt: float, wait: np.ndarray,
+                sumo_fuel: np.ndarray, idle_gps: float) -> tuple[np.ndarray, np.ndarray]:
+    """The insertion wait of a gated run at the baseline's boundary: SUMO's departDelay of
+    a vehicle added at its arrival is its insertion instant (the start of the step in which it
+    departs: the plant's departure time less one step) less its arrival, so a vehicle held in
+    the point queue counts the same, from its arrival to that instant (one still outside at
+    the end: to the end); SUMO's fuel gets the idle fuel of that wait."""
+    departed = np.isfinite(plant.depart_s)
+    out = np.where(departed, np.clip(plant.depart_s - dt - dem.arrival_s, 0.0, None), wait)
+    return out, sumo_fuel - idle_gps * (wait - out)
 
 
 def _monitor(plant: NetSumoPlant, d: RoadDesign, scenario: Scenario) -> NetSafetyMonitor:
