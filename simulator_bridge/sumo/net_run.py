@@ -178,6 +178,9 @@ def run_net(
         path_counts=ep.path_counts() if controller == "kuramoto" else {}, t0_wall=t0,
     )
     res.extra["design_gap_s"] = d.safety_gap_s
+    hold = extra.pop("admission_hold_s", None)
+    if hold is not None:  # per vehicle, its time in the point queue [s] (NaN: not admitted)
+        res.extra["admission_hold_s"] = hold
     res.stops, res.stopped_s = stops.stops, stops.stopped_s
     res.slot_misses, res.slot_miss_vehicles = slots.misses, len(slots.vehicles)
     out = summarize(res)
@@ -198,7 +201,8 @@ def _drive(
 ) -> tuple[FallbackYield | None, dict[str, object]]:
     """Step the episode under ``controller``; the yield rule (``kuramoto``, None for the
     others) and the summary blocks of the controller: ``admission`` (``kuramoto``: the entry
-    admission's counters), ``aim`` (the AIM counters)."""
+    admission's counters; ``admission_hold_s``, per vehicle its time in the point queue, for
+    the result), ``aim`` (the AIM counters)."""
 
     def counted(control: Control) -> Control:
         return counting_stops(control, stops, lambda ids: plant.hop[ids])
@@ -206,7 +210,10 @@ def _drive(
     if controller == "kuramoto":
         ctl = NetKuramotoControl(d, scenario, plant, slots)
         ep.run(counted(ctl), forget=ctl.forget, t_end_s=t_end)
-        return ctl.gate, {"admission": ctl.admission.report.as_dict()}
+        rep = ctl.admission.report
+        hold = np.full(plant.demand.n, math.nan)
+        hold[np.fromiter(rep.wait_s, np.int64)] = np.fromiter(rep.wait_s.values(), float)
+        return ctl.gate, {"admission": rep.as_dict(), "admission_hold_s": hold}
     if controller == "aim":
         from simulator_bridge.sumo.net_aim import NetAimControl
 

@@ -54,12 +54,13 @@ def t_net(tmp: Path) -> Path:
 
 @contextmanager
 def t_junction_plant(
-    net: Path, scenario: Scenario, routes: dict[str, tuple[str, str]]
+    net: Path, scenario: Scenario, routes: dict[str, tuple[str, str]], gated: bool = False,
 ) -> Iterator[tuple[Any, RoadDesign, NetSumoPlant]]:
     """Start libsumo on ``net`` (step 0.1 s) with one vehicle per ``routes`` entry (name ->
     edge route, all departing at 0 s, SUMO's default type) and yield ``(libsumo, design,
     plant)``: the lane-level design of ``scenario`` on the net and an externally driven
-    :class:`~simulator_bridge.sumo.net_plant.NetSumoPlant`; libsumo is closed on exit."""
+    :class:`~simulator_bridge.sumo.net_plant.NetSumoPlant` (``gated``: its vehicles added by
+    an entry gate); libsumo is closed on exit."""
     from kv2x.cli_design_net import net_design
     from simulator_bridge.sumo.net_plant import NetSumoPlant
     from simulator_bridge.sumo.plant import load_backend
@@ -74,7 +75,7 @@ def t_junction_plant(
     mod.start([str(sumo_binary("sumo")), "-n", str(net), "--step-length", "0.1",
                "--no-step-log", "true", "--no-warnings", "true"])
     try:
-        plant = NetSumoPlant(mod, d, dem, 0.1, 8.0)
+        plant = NetSumoPlant(mod, d, dem, 0.1, 8.0, gated=gated)
         plant.external_control = True
         yield mod, d, plant
     finally:
