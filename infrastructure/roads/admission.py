@@ -5,9 +5,8 @@ Without it every vehicle that arrives drives in: above what the boxes can serve 
 capacity, or less where movements fall back to the yield rule) queues grow inside the network
 until a ring of full segments blocks itself and SUMO teleports vehicles out (``rand-seed11`` at
 500 veh/h per entry: 110 of 252 vehicles finished, 35 teleports). :class:`EntryAdmission`
-holds a vehicle at the stop line of its first box (its entry segment is the entry queue;
-SUMO's insertion backlog behind it) until both of these hold for every segment ``p`` of its
-route past the entry:
+holds a vehicle at its entry until both of these hold for every segment ``p`` of its route
+that the caller names:
 
 * **flow**: ``p`` has a token. Each segment's tokens refill at ``utilisation`` times the
   design's capacity ``v_p / lambda_p`` (one vehicle per wave, :attr:`RoadDesign.
@@ -22,6 +21,12 @@ route past the entry:
 
 Vehicles are considered in the order they arrived; one refused waits, the ones behind it on
 its entry wait too (they cannot pass it), another entry's may go.
+
+Where it waits is the caller's: ``kv2x sumo run --net`` (:mod:`simulator_bridge.sumo.
+net_kuramoto`) keeps it in a point queue outside the network, its whole route checked (entry
+segment included), and adds it to SUMO when admitted (``closed_entries``: one per entry and
+step). Held at its first stop line instead, a vehicle stood there, and SUMO teleported it
+after its ``time-to-teleport`` (300 s): above capacity the run still jammed and teleported.
 """
 
 from __future__ import annotations

@@ -117,6 +117,7 @@ class NetKuramotoControl:
         self.queue: list[int] = []
         self._order = np.argsort(plant.demand.arrival_s, kind="stable")
         self._next = 0  # the next vehicle of ``_order`` not yet arrived
+        self._drivers_added = False  # SUMO's drivers (not held) added to SUMO
         self._entering: dict[int, int] = {}  # entry -> vehicle added, not yet inserted
         #: movement -> every lane connection between the same two edges: the movements a
         #: vehicle SUMO drives may take instead (it changes lanes by SUMO's rules)
@@ -268,14 +269,17 @@ class NetKuramotoControl:
         if not plant.gated:
             return
         order, t = self._order, obs.t_s
+        if not self._drivers_added:  # SUMO's drivers depart at their arrival, as ungated
+            self._drivers_added = True
+            for v in np.flatnonzero(~plant.added).tolist():
+                if not plant.is_controlled(v):
+                    plant.insert(v, at_arrival=True)
+                    adm.admitted.add(v)
         while self._next < order.size and dem.arrival_s[order[self._next]] <= t + 1e-9:
             v = int(order[self._next])
             self._next += 1
-            if plant.is_controlled(v):
+            if not plant.added[v]:
                 self.queue.append(v)
-            else:
-                plant.insert(v)
-                adm.admitted.add(v)
         self._entering = {e: v for e, v in self._entering.items()
                           if not math.isfinite(plant.depart_s[v])}
         if not self.queue:

@@ -193,15 +193,17 @@ class NetSumoPlant(SumoStepper):
         self.hop = np.zeros(demand.n, dtype=np.int64)
         self._ignored: dict[str, str] = {}  # SUMO driver -> the ids it ignores
 
-    def insert(self, vehicle_id: int) -> None:
-        """Add a vehicle of a gated plant (:attr:`gated`) now: SUMO inserts it at the next
-        step (its back at its first lane's start, at the depart speed) if its own insertion
-        check finds room, else later (its insertion backlog)."""
+    def insert(self, vehicle_id: int, at_arrival: bool = False) -> None:
+        """Add a vehicle of a gated plant (:attr:`gated`) now (``at_arrival``: departing at
+        its arrival time, one the gate does not hold): SUMO inserts it at the next step (at
+        that time; its back at its first lane's start, at the depart speed) if its own
+        insertion check finds room, else later (its insertion backlog)."""
         if not self.gated or self.added[vehicle_id]:
             raise ValueError(f"vehicle {vehicle_id}: insert() adds a vehicle of a gated plant "
                              f"once (gated = {self.gated}, added = "
                              f"{bool(self.added[vehicle_id])})")
-        self._add(vehicle_id, "now")
+        arrival = float(self.demand.arrival_s[vehicle_id])
+        self._add(vehicle_id, f"{arrival:.1f}" if at_arrival else "now")
 
     def _add(self, v: int, depart: str) -> None:
         typ, lane, stops = self._add_args[v]

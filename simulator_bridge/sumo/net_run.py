@@ -32,7 +32,13 @@ ratio (HBEFA4 ``PC_petrol_Euro-4`` burns about 3x the paper's small car: 0.58 ag
   or that stood still, before its stop line, or whose slot the controller pushed back a wave
   while it can still stop there (it has lost its slot; ``off_slot``); one pushed back too
   late to stop is yielded to by the vehicles of the movements in conflict with it. The summary
-  counts both and their waits (``fallback``).
+  counts both and their waits (``fallback``). The entry admission
+  (:class:`infrastructure.roads.admission.EntryAdmission`) holds an arrived vehicle in a point
+  queue outside the network until its route can take it, then adds it to SUMO (the plant is
+  gated: :meth:`NetSumoPlant.insert`); ``admission`` counts them (held, mean / max hold, still
+  held at the end, the longest queue). Its wait counts from its arrival to SUMO's insertion,
+  the boundary at which SUMO's ``departDelay`` counts the baseline's (a vehicle added at its
+  arrival): :func:`_gated_wait`; so do its delay and idle fuel.
   ``aim``: every vehicle driven by :class:`~simulator_bridge.sumo.net_aim.NetAimControl` (AIM
   drivers reserving each junction's conflict zones first come, first served from the bundled
   plant's manager, the design gap g between foe reservations; ``aim`` block of the summary).
