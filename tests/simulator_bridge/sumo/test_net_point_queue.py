@@ -51,7 +51,7 @@ def test_above_capacity_vehicles_wait_outside_counted_from_their_arrival(tmp_pat
     assert adm["forced"] == 0
     assert (s["collisions"], s["conflicts"], s["headway_violations"], s["teleports"]) == (
         0, 0, 0, 0)
-    assert s["vehicles_finished"] > 30
+    assert int(str(s["vehicles_finished"])) > 30
     # the boundary: SUMO's departDelay counts from the add, the wait from the arrival: for
     # every finished vehicle wait - departDelay is its time in the point queue
     hold = res.extra["admission_hold_s"]
