@@ -5,9 +5,8 @@ Without it every vehicle that arrives drives in: above what the boxes can serve 
 capacity, or less where movements fall back to the yield rule) queues grow inside the network
 until a ring of full segments blocks itself and SUMO teleports vehicles out (``rand-seed11`` at
 500 veh/h per entry: 110 of 252 vehicles finished, 35 teleports). :class:`EntryAdmission`
-holds a vehicle at the stop line of its first box (its entry segment is the entry queue;
-SUMO's insertion backlog behind it) until both of these hold for every segment ``p`` of its
-route past the entry:
+holds a vehicle at its entry until both of these hold for every segment ``p`` of its route
+that the caller names:
 
 * **flow**: ``p`` has a token. Each segment's tokens refill at ``utilisation`` times the
   design's capacity ``v_p / lambda_p`` (one vehicle per wave, :attr:`RoadDesign.
@@ -22,6 +21,12 @@ route past the entry:
 
 Vehicles are considered in the order they arrived; one refused waits, the ones behind it on
 its entry wait too (they cannot pass it), another entry's may go.
+
+Where it waits is the caller's: ``kv2x sumo run --net`` (:mod:`simulator_bridge.sumo.
+net_kuramoto`) keeps it in a point queue outside the network, its whole route checked (entry
+segment included), and adds it to SUMO when admitted (``closed_entries``: one per entry and
+step). Held at its first stop line instead, a vehicle stood there, and SUMO teleported it
+after its ``time-to-teleport`` (300 s): above capacity the run still jammed and teleported.
 """
 
 from __future__ import annotations
@@ -67,6 +72,7 @@ class AdmissionReport:
     forced: int = 0  # admitted because they could no longer stop before the stop line
     refused_flow: int = 0  # vehicle-steps refused for want of a token
     refused_room: int = 0  # vehicle-steps refused for a congested segment
+    queue_max: int = 0  # most vehicles waiting (not admitted) after one step
 
     def as_dict(self) -> dict[str, object]:
         """JSON-ready counters."""
@@ -80,6 +86,7 @@ class AdmissionReport:
             "forced": self.forced,
             "refused_flow_steps": self.refused_flow,
             "refused_room_steps": self.refused_room,
+            "queue_max_veh": self.queue_max,
         }
 
 
@@ -114,11 +121,15 @@ class EntryAdmission:
 
     def step(self, t_s: float, occupancy: IntArray | Sequence[int],
              waiting: Sequence[tuple[int, int, Sequence[int]]],
-             must_go: set[int] | None = None) -> set[int]:
-        """This step's admissions among ``waiting`` (vehicle, its entry segment, the segments
-        of its route past the entry), in order of arrival; ``occupancy``: the vehicles on
+             must_go: set[int] | None = None,
+             closed_entries: set[int] | None = None) -> set[int]:
+        """This step's admissions among ``waiting`` (vehicle, its entry, the segments of its
+        route the admission checks), in order of arrival; ``occupancy``: the vehicles on
         each segment now (those admitted towards a segment are added); ``must_go``: vehicles
-        admitted regardless (they can no longer stop). Returns the vehicles admitted now."""
+        admitted regardless (they can no longer stop). ``closed_entries`` (a point queue
+        before the network, None: none): entries that admit nobody now (the one admitted
+        last has not entered yet), and each entry admits at most one vehicle per step.
+        Returns the vehicles admitted now."""
         if self._t_s is not None:
             self.tokens = np.minimum(self.tokens + self.rate_veh_s * (t_s - self._t_s),
                                      self.p.burst)
@@ -130,7 +141,7 @@ class EntryAdmission:
                 load[list(towards[:ahead])] += 1.0
         rep = self.report
         out: set[int] = set()
-        blocked_entries: set[int] = set()
+        blocked_entries: set[int] = set(closed_entries or ())
         for vid, entry, route in waiting:
             if vid in self.admitted:
                 continue
@@ -139,7 +150,7 @@ class EntryAdmission:
             forced = must_go is not None and vid in must_go
             if not forced:
                 if entry in blocked_entries:
-                    continue  # behind a refused one on its entry
+                    continue  # behind a refused one (or the one admitted now) on its entry
                 if segs and bool((self.tokens[segs] < 1.0).any()):
                     rep.refused_flow += 1
                     blocked_entries.add(entry)
@@ -157,6 +168,10 @@ class EntryAdmission:
             self._towards[vid] = tuple(segs)
             rep.wait_s[vid] = t_s - rep.held_since_s[vid]
             out.add(vid)
+            if closed_entries is not None:
+                blocked_entries.add(entry)
+        rep.queue_max = max(rep.queue_max, sum(
+            1 for vid, _, _ in waiting if vid not in self.admitted))
         return out
 
     def reached(self, vehicle_id: int, segment: int) -> None:

@@ -32,7 +32,13 @@ ratio (HBEFA4 ``PC_petrol_Euro-4`` burns about 3x the paper's small car: 0.58 ag
   or that stood still, before its stop line, or whose slot the controller pushed back a wave
   while it can still stop there (it has lost its slot; ``off_slot``); one pushed back too
   late to stop is yielded to by the vehicles of the movements in conflict with it. The summary
-  counts both and their waits (``fallback``).
+  counts both and their waits (``fallback``). The entry admission
+  (:class:`infrastructure.roads.admission.EntryAdmission`) holds an arrived vehicle in a point
+  queue outside the network until its route can take it, then adds it to SUMO (the plant is
+  gated: :meth:`NetSumoPlant.insert`); ``admission`` counts them (held, mean / max hold, still
+  held at the end, the longest queue). Its wait counts from its arrival to SUMO's insertion,
+  the boundary at which SUMO's ``departDelay`` counts the baseline's (a vehicle added at its
+  arrival): :func:`_gated_wait`; so do its delay and idle fuel.
   ``aim``: every vehicle driven by :class:`~simulator_bridge.sumo.net_aim.NetAimControl` (AIM
   drivers reserving each junction's conflict zones first come, first served from the bundled
   plant's manager, the design gap g between foe reservations; ``aim`` block of the summary).
@@ -151,7 +157,7 @@ def run_net(
         plant = NetSumoPlant(
             mod, d, dem, dt, d.params.speed_mps, NET_VTYPE, type_ids=type_ids,
             nominal_length_m=scenario.vehicle.length_m if type_ids is not None else None,
-            stops=route_stops)
+            stops=route_stops, gated=controller == "kuramoto")
         if controller in ("kuramoto", "aim"):
             _take_over(plant, mod, scenario, d, controlled)
         ep = Episode(
@@ -168,13 +174,19 @@ def run_net(
     # SUMO's fuel with the insertion wait at its class's idle rate: both numbers cover the same
     # vehicles (counted, finished) from arrival to exit
     idle_gps = hbefa_idle_gps(SumoExportConfig().emission_class)
-    exit_s, wait, sumo_fuel, sumo_len = tripinfo_times(tripinfo, plant, dem, idle_gps)
+    exit_s, wait, sumo_fuel, sumo_len = tripinfo_times(tripinfo, plant, dem, idle_gps,
+                                                       added_at_admission=plant.gated)
+    if plant.gated:
+        wait, sumo_fuel = _gated_wait(plant, dem, dt, wait, sumo_fuel, idle_gps)
     res = episode_result(
         ep, controller=controller, scenario=scenario, design=None, demand=dem, exit_s=exit_s,
         admit_s=dem.arrival_s + wait, idle_wait_s=wait,
         path_counts=ep.path_counts() if controller == "kuramoto" else {}, t0_wall=t0,
     )
     res.extra["design_gap_s"] = d.safety_gap_s
+    hold = extra.pop("admission_hold_s", None)
+    if hold is not None:  # per vehicle, its time in the point queue [s] (NaN: not admitted)
+        res.extra["admission_hold_s"] = hold
     res.stops, res.stopped_s = stops.stops, stops.stopped_s
     res.slot_misses, res.slot_miss_vehicles = slots.misses, len(slots.vehicles)
     out = summarize(res)
@@ -195,7 +207,8 @@ def _drive(
 ) -> tuple[FallbackYield | None, dict[str, object]]:
     """Step the episode under ``controller``; the yield rule (``kuramoto``, None for the
     others) and the summary blocks of the controller: ``admission`` (``kuramoto``: the entry
-    admission's counters), ``aim`` (the AIM counters)."""
+    admission's counters; ``admission_hold_s``, per vehicle its time in the point queue, for
+    the result), ``aim`` (the AIM counters)."""
 
     def counted(control: Control) -> Control:
         return counting_stops(control, stops, lambda ids: plant.hop[ids])
@@ -203,7 +216,10 @@ def _drive(
     if controller == "kuramoto":
         ctl = NetKuramotoControl(d, scenario, plant, slots)
         ep.run(counted(ctl), forget=ctl.forget, t_end_s=t_end)
-        return ctl.gate, {"admission": ctl.admission.report.as_dict()}
+        rep = ctl.admission.report
+        hold = np.full(plant.demand.n, math.nan)
+        hold[np.fromiter(rep.wait_s, np.int64)] = np.fromiter(rep.wait_s.values(), float)
+        return ctl.gate, {"admission": rep.as_dict(), "admission_hold_s": hold}
     if controller == "aim":
         from simulator_bridge.sumo.net_aim import NetAimControl
 
@@ -212,6 +228,18 @@ def _drive(
         return None, {"aim": aim.report()}
     ep.run(counted(lambda obs, step: Command()), t_end_s=t_end)
     return None, {}
+
+
+def _gated_wait(plant: NetSumoPlant, dem: Demand, dt: float, wait: np.ndarray,
+                sumo_fuel: np.ndarray, idle_gps: float) -> tuple[np.ndarray, np.ndarray]:
+    """The insertion wait of a gated run at the baseline's boundary: SUMO's departDelay of
+    a vehicle added at its arrival is its insertion instant (the start of the step in which it
+    departs: the plant's departure time less one step) less its arrival, so a vehicle held in
+    the point queue counts the same, from its arrival to that instant (one still outside at
+    the end: to the end); SUMO's fuel gets the idle fuel of that wait."""
+    departed = np.isfinite(plant.depart_s)
+    out = np.where(departed, np.clip(plant.depart_s - dt - dem.arrival_s, 0.0, None), wait)
+    return out, sumo_fuel - idle_gps * (wait - out)
 
 
 def _monitor(plant: NetSumoPlant, d: RoadDesign, scenario: Scenario) -> NetSafetyMonitor:
