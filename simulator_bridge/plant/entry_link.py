@@ -55,12 +55,17 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from agent.arrays import FloatArray, IntArray
+from simulator_bridge.plant.entry_link_records import (
+    EntryLinkReport,
+    EntryLinkResult,
+    LinkLayout,
+    LinkStep,
+)
 from simulator_bridge.plant.fuel import FuelModel, VehicleBodyParams, step_fuel_and_losses
 from simulator_bridge.plant.gipps import GippsParams, gipps_speed, stop_line_leader
 
@@ -76,60 +81,6 @@ QUEUE_SPEED_MPS = 2.0
 STOP_MARGIN_M = 0.5
 #: Hardest braking [m/s^2] of the stop-line hold (as the baseline drivers' emergency stop).
 EMERGENCY_BRAKING_MPS2 = -6.0
-
-
-@dataclass
-class EntryLinkReport:
-    """Counters of the link (the summary's ``entry_link`` block)."""
-
-    length_m: float
-    collisions: int = 0
-    headway_violations: int = 0
-    min_front_gap_m: float = math.inf
-    queue_max_veh: int = 0  # largest queue of one entry (link + spill-back) [veh]
-    spillback_max_veh: int = 0  # largest spill-back point queue of one entry [veh]
-    #: Vehicles whose insertion at the link's upstream end waited more than a step (the
-    #: last vehicle closer than the insertion clearance: a Poisson arrival close behind the
-    #: previous one, or a queue reaching back to the link's start), and the longest wait [s].
-    insertion_wait_vehicles: int = 0
-    insertion_wait_s_max: float = 0.0
-    held_vehicles: int = 0  # vehicles refused at least once at a gated admission point
-    link_vehicles_max: int = 0  # most vehicles on one link at once
-    queue_reach_max_m: float = 0.0  # furthest upstream a queued vehicle stood [m]
-    _coll_pairs: set[tuple[int, int]] = field(default_factory=set)
-    _head_pairs: set[tuple[int, int]] = field(default_factory=set)
-
-    def as_dict(self) -> dict[str, object]:
-        """JSON-ready counters."""
-        gap = None if not math.isfinite(self.min_front_gap_m) else round(self.min_front_gap_m, 4)
-        return {
-            "length_m": self.length_m,
-            "collisions": self.collisions,
-            "headway_violations": self.headway_violations,
-            "min_front_gap_m": gap,
-            "queue_max_veh": self.queue_max_veh,
-            "spillback_max_veh": self.spillback_max_veh,
-            "insertion_wait_vehicles": self.insertion_wait_vehicles,
-            "insertion_wait_s_max": round(self.insertion_wait_s_max, 3),
-            "held_vehicles": self.held_vehicles,
-            "link_vehicles_max": self.link_vehicles_max,
-            "queue_reach_max_m": round(self.queue_reach_max_m, 2),
-        }
-
-
-@dataclass(frozen=True)
-class EntryLinkResult:
-    """Per-vehicle charges of the link (arrays over the demand's vehicles)."""
-
-    #: Free time outside the measured section [s]: the link distance actually driven at the
-    #: entry speed, minus (plus) what the vehicle drove before (after) the admission point at
-    #: the delay reference speed; subtract from ``exit - arrival`` for the section's travel time.
-    free_s: FloatArray
-    #: Link fuel minus the cruise fuel of the same distance at the entry speed [g].
-    fuel_excess_g: FloatArray
-    brake_j: FloatArray  # braking loss on the link [J]
-    spill_wait_s: FloatArray  # time in the spill-back point queue [s] (idle fuel)
-    admit_pos_m: FloatArray  # position at admission, link frame (0 = admission point) [m]
 
 
 class EntryLinks:
@@ -202,6 +153,7 @@ class EntryLinks:
         #: Queued vehicles of each entry (link + spill-back) after the last :meth:`update`.
         self._queue_now = {e: 0 for e in self.entries}
         self._step = -1
+        self._lay: LinkLayout | None = None  # see _layout()
         self.report = EntryLinkReport(length_m=self.length_m)
 
     # ------------------------------------------------------------------ plant hook
@@ -215,22 +167,31 @@ class EntryLinks:
             moved = self._advance(plant, rear, gated)
         self._step = plant.step_index
         t = plant.t_s
-        changed = False  # a head admitted or a vehicle inserted: other vehicles on the links
+        x = plant.x
         for e in self.entries:
-            if self._admit_head(plant, rear, e, t, gated):
-                rear[e] = plant.rearmost()[e]
-                changed = True
+            if not self._on[e]:
+                continue
+            v = self._admit_head(plant, e, t, gated)
+            if v >= 0:  # the admitted vehicle is the segment's rearmost unless one is behind
+                last = int(rear[e])  # it (the first id on a tie, as GridPlant.rearmost)
+                if last < 0 or x[v, 0] < x[last, 0] or (x[v, 0] == x[last, 0] and v < last):
+                    rear[e] = v
+                self._lay = None
         d = plant.demand
         while self._next_arrival < d.n and d.arrival_s[self._next_arrival] <= t + 1e-9:
             v = self._next_arrival
             self._spill[int(d.entry[v])].append(v)
             self._next_arrival += 1
         for e in self.entries:
-            changed |= self._insert(plant, rear, e, t)
-        self._check(plant, rear, None if changed else moved)
+            if self._spill[e] and self._insert(plant, rear, e, t):
+                self._lay = None
+        if self._lay is None:  # a head admitted or a vehicle inserted: others on the links
+            moved = None
+        self._check(plant, rear, moved)
         rep = self.report
         total = 0
-        for e, on_queue in zip(self.entries, self._link_queues(), strict=True):
+        queues = self._link_queues(None if moved is None else moved.v)
+        for e, on_queue in zip(self.entries, queues, strict=True):
             spill = len(self._spill[e])
             q = spill + on_queue
             self._queue_now[e] = q
@@ -263,29 +224,38 @@ class EntryLinks:
             return 0.0
         return (crest_speed_mps - v_mps) ** 2 / (2.0 * a)
 
-    def _link_ids(self) -> tuple[IntArray, list[int]]:
-        """Every link vehicle (entries in order, front first) and the number on each link."""
-        sizes = [len(self._on[e]) for e in self.entries]
-        ids = np.fromiter(
-            itertools.chain.from_iterable(self._on[e] for e in self.entries), np.int64,
-            count=sum(sizes),
-        )
-        return ids, sizes
+    def _layout(self) -> LinkLayout:
+        """Where each link's vehicles sit in the stacked arrays (kept until one joins or
+        leaves a link: :meth:`update` drops it then)."""
+        if self._lay is None:
+            sizes = [len(self._on[e]) for e in self.entries]
+            ids = np.fromiter(
+                itertools.chain.from_iterable(self._on[e] for e in self.entries), np.int64,
+                count=sum(sizes),
+            )
+            size = np.asarray(sizes, dtype=np.int64)
+            ends = np.cumsum(size)
+            on = size > 0
+            self._lay = LinkLayout(
+                ids, sizes, ends, (ends - size)[on], np.asarray(self.entries, dtype=np.int64)[on]
+            )
+        return self._lay
 
-    def _link_queues(self) -> list[int]:
+    def _link_queues(self, v: FloatArray | None = None) -> list[int]:
         """Vehicles on each entry's link (entries in order) slower than
-        :data:`QUEUE_SPEED_MPS`; the furthest upstream of them goes into the report."""
-        ids, sizes = self._link_ids()
+        :data:`QUEUE_SPEED_MPS`; the furthest upstream of them goes into the report. ``v``:
+        the link vehicles' speeds in layout order, if at hand."""
+        lay = self._layout()
+        ids, sizes = lay.ids, lay.sizes
         if not ids.size:
             return sizes
-        slow = self.v[ids] < QUEUE_SPEED_MPS
+        slow = (self.v[ids] if v is None else v) < QUEUE_SPEED_MPS
         if not slow.any():
             return [0] * len(sizes)
         reach = -float(self.y[ids[slow]].min())
         self.report.queue_reach_max_m = max(self.report.queue_reach_max_m, reach)
-        ends = np.cumsum(sizes)
         slow_before = np.concatenate(([0], np.cumsum(slow)))
-        return (slow_before[ends] - slow_before[ends - sizes]).tolist()
+        return (slow_before[lay.ends] - slow_before[lay.ends - sizes]).tolist()
 
     def _network_leader(
         self, plant: GridPlant, rear: IntArray, e: int
@@ -296,45 +266,35 @@ class EntryLinks:
             return None
         return float(plant.x[last, 0]) + float(plant.net.length_m[e]), float(plant.x[last, 1])
 
-    def _all_leaders(
-        self, plant: GridPlant, rear: IntArray
-    ) -> tuple[IntArray, IntArray, FloatArray, FloatArray, IntArray]:
-        """Every link vehicle (entries in order, front first): ids, leader ids (-1 none),
-        leader front positions (+inf: none), leader speeds, and the rows of the link heads."""
-        ids, sizes = self._link_ids()
-        n = ids.size
-        lead = np.empty(n, dtype=np.int64)
-        lead[1:] = ids[:-1]  # the vehicle ahead on the same link, except at the heads
-        lead_y = np.empty(n)
-        lead_v = np.empty(n)
-        if n:
-            lead_y[1:] = self.y[ids[:-1]]
-            lead_v[1:] = self.v[ids[:-1]]
-        size = np.asarray(sizes, dtype=np.int64)
-        on = size > 0
-        heads = (np.cumsum(size) - size)[on]
-        # the head's leader: the rearmost vehicle on the entry segment (+inf, 0: none)
-        head_seg = np.asarray(self.entries, dtype=np.int64)[on]
-        last = rear[head_seg]
+    @staticmethod
+    def _head_leaders(
+        plant: GridPlant, rear: IntArray, lay: LinkLayout
+    ) -> tuple[IntArray, FloatArray, FloatArray]:
+        """The link heads' leaders: the rearmost vehicle on their entry segment (-1: none),
+        its front position in the link frame (+inf: none) and its speed (0: none)."""
+        last = rear[lay.head_seg]
         net_lead = last >= 0
-        lead[heads] = last
-        lead_y[heads] = np.where(
-            net_lead, plant.x[last, 0] + plant.net.length_m[head_seg], math.inf
-        )
-        lead_v[heads] = np.where(net_lead, plant.x[last, 1], 0.0)
-        return ids, lead, lead_y, lead_v, heads
+        lead_y = np.where(net_lead, plant.x[last, 0] + plant.net.length_m[lay.head_seg], math.inf)
+        return last, lead_y, np.where(net_lead, plant.x[last, 1], 0.0)
 
-    def _advance(
-        self, plant: GridPlant, rear: IntArray, gated: bool
-    ) -> tuple[IntArray, IntArray, FloatArray, IntArray] | None:
-        """One Gipps step of every link vehicle; its ids, leaders, leader positions (before
-        the step) and head rows (None: no vehicle on any link)."""
+    def _advance(self, plant: GridPlant, rear: IntArray, gated: bool) -> LinkStep | None:
+        """One Gipps step of every link vehicle (None: no vehicle on any link)."""
         dt = plant.dt_s
         g = self.gipps
-        ids, lead, lead_y, lead_v, heads = self._all_leaders(plant, rear)
-        if not ids.size:
+        lay = self._layout()
+        ids, heads = lay.ids, lay.heads
+        n = ids.size
+        if not n:
             return None
         y, v = self.y[ids], self.v[ids]
+        # leaders: the vehicle ahead on the same link, at the heads the segment's rearmost
+        _, head_y, head_v = self._head_leaders(plant, rear, lay)
+        lead_y = np.empty(n)
+        lead_v = np.empty(n)
+        lead_y[1:] = y[:-1]
+        lead_v[1:] = v[:-1]
+        lead_y[heads] = head_y
+        lead_v[heads] = head_v
         gap = lead_y - y - g.vehicle_length_m
         if gated:  # the head stops at the admission point until admitted
             dist = np.maximum(-y[heads], 0.0)
@@ -344,8 +304,8 @@ class EntryLinks:
                 np.concatenate((v, v[heads])), np.concatenate((gap, line_gap)),
                 np.concatenate((lead_v, line_v)), g,
             )
-            target = both[: ids.size]
-            target[heads] = np.minimum(target[heads], both[ids.size :])
+            target = both[:n]
+            target[heads] = np.minimum(target[heads], both[n:])
         else:
             target = gipps_speed(v, gap, lead_v, g)
         acc = np.clip((target - v) / g.reaction_time_s, g.max_braking_mps2, g.max_accel_mps2)
@@ -367,38 +327,35 @@ class EntryLinks:
             v_new[stopped] = 0.0
             acc[stopped] = 0.0
         self.y[ids], self.v[ids], self.a[ids] = y_new, v_new, acc
-        return ids, lead, lead_y, heads
+        return LinkStep(head_y, y_new, v_new)
 
-    def _admit_head(
-        self, plant: GridPlant, rear: IntArray, e: int, t: float, gated: bool
-    ) -> bool:
+    def _admit_head(self, plant: GridPlant, e: int, t: float, gated: bool) -> int:
+        """Admit the head of the (non-empty) link of ``e`` if it may go: its id, else -1."""
         ids = self._on[e]
-        if not ids:
-            return False
         v = ids[0]
         y = float(self.y[v])
         if not gated:
             if y < 0.0:
-                return False
+                return -1
         else:
             if y < -self.gate_zone_m[e] - STOP_MARGIN_M - 1e-9:
-                return False
+                return -1
             v_c = self.crest_speed_mps[e]
             lag = self._lag_m(float(self.v[v]), v_c)
             t_eff = t + (max(-y, 0.0) + lag) / v_c
             if plant.entry_gate is not None and not plant.entry_gate(e, t_eff):
                 self.held[v] = True
-                return False
+                return -1
             if plant.entry_gate_vehicle is not None and not plant.entry_gate_vehicle(v, t_eff):
                 self.held[v] = True
-                return False
+                return -1
             if lag > 0.0 and e in self.wavelength_m:
                 self._phase_lag[v] = 2.0 * math.pi * lag / self.wavelength_m[e]
         ids.pop(0)
         self.admit_pos_m[v] = y
         plant.activate(v, e, y - float(plant.net.length_m[e]), float(self.v[v]),
                        float(self.a[v]))
-        return True
+        return v
 
     def _insert(self, plant: GridPlant, rear: IntArray, e: int, t: float) -> bool:
         """Insert the first vehicle of the spill-back queue of ``e`` if there is room."""
@@ -431,30 +388,35 @@ class EntryLinks:
         on.append(v)
         return True
 
-    def _check(
-        self, plant: GridPlant, rear: IntArray,
-        moved: tuple[IntArray, IntArray, FloatArray, IntArray] | None = None,
-    ) -> None:
+    def _check(self, plant: GridPlant, rear: IntArray, moved: LinkStep | None = None) -> None:
         """The links' safety counters. ``moved``: what :meth:`_advance` returned, when no
         vehicle joined or left a link since: the same vehicles and leaders, those on the links
         where their step took them and the heads' (network) leaders where they were."""
         rep = self.report
         if moved is None:
-            ids, lead, lead_y, _, _ = self._all_leaders(plant, rear)
-        else:
-            ids, lead, lead_y_before, heads = moved
-            lead_y = np.empty(ids.size)
-            lead_y[1:] = self.y[ids[:-1]]
-            lead_y[heads] = lead_y_before[heads]
+            self._lay = None  # rebuilt from the links as they are
+        lay = self._layout()
+        ids, heads = lay.ids, lay.heads
         if not ids.size:
             return
-        gap = lead_y - self.y[ids]
-        fin = np.isfinite(gap)
-        if not fin.any():
+        y = self.y[ids] if moved is None else moved.y
+        lead_y = np.empty(ids.size)
+        lead_y[1:] = y[:-1]
+        lead_y[heads] = (
+            self._head_leaders(plant, rear, lay)[1] if moved is None else moved.head_y
+        )
+        gap = lead_y - y  # +inf: a head without a leader
+        low = float(gap.min())
+        if not math.isfinite(low):
             return
-        rep.min_front_gap_m = min(rep.min_front_gap_m, float(gap[fin].min()))
+        rep.min_front_gap_m = min(rep.min_front_gap_m, low)
+        if low >= self.headway_m - 1e-9:
+            return
         length = self.gipps.vehicle_length_m
-        for j in np.flatnonzero(fin & (gap < self.headway_m - 1e-9)).tolist():
+        lead = np.empty(ids.size, dtype=np.int64)
+        lead[1:] = ids[:-1]
+        lead[heads] = rear[lay.head_seg]
+        for j in np.flatnonzero(gap < self.headway_m - 1e-9).tolist():
             pair = (int(lead[j]), int(ids[j]))
             if gap[j] < length and pair not in rep._coll_pairs:
                 rep._coll_pairs.add(pair)
@@ -493,8 +455,6 @@ class EntryLinks:
 
 
 __all__ = [
-    "EntryLinkReport",
-    "EntryLinkResult",
     "EntryLinks",
     "QUEUE_SPEED_MPS",
 ]
