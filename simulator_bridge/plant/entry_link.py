@@ -297,20 +297,23 @@ class EntryLinks:
         lead_v[heads] = head_v
         gap = lead_y - y - g.vehicle_length_m
         if gated:  # the head stops at the admission point until admitted
+            vh = v[heads]
             dist = np.maximum(-y[heads], 0.0)
             # the heads' stop line (stop_line_speed) in the same Gipps call, as extra rows
             line_gap, line_v = stop_line_leader(dist, g)
             both = gipps_speed(
-                np.concatenate((v, v[heads])), np.concatenate((gap, line_gap)),
+                np.concatenate((v, vh)), np.concatenate((gap, line_gap)),
                 np.concatenate((lead_v, line_v)), g,
             )
             target = both[:n]
             target[heads] = np.minimum(target[heads], both[n:])
         else:
             target = gipps_speed(v, gap, lead_v, g)
-        acc = np.clip((target - v) / g.reaction_time_s, g.max_braking_mps2, g.max_accel_mps2)
+        # np.clip's bounds, without its Python wrapper (the same values)
+        acc = np.minimum(
+            np.maximum((target - v) / g.reaction_time_s, g.max_braking_mps2), g.max_accel_mps2
+        )
         if gated:
-            vh = v[heads]
             a_hold = 2.0 * (dist - STOP_MARGIN_M - vh * dt) / (dt * dt)
             acc[heads] = np.minimum(
                 acc[heads], np.maximum(a_hold, np.maximum(-vh / dt, EMERGENCY_BRAKING_MPS2))

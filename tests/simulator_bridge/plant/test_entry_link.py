@@ -248,3 +248,43 @@ def test_a_kuramoto_vehicle_admitted_from_rest_reaches_its_slot() -> None:
     assert t_line == pytest.approx(t_slot, abs=0.1 + plant.dt_s)
     assert v_line == pytest.approx(dsg.speed_mps, abs=0.5)
     assert slots.misses == 0
+
+
+@pytest.mark.parametrize("controller", ["kuramoto", "baseline"])
+def test_the_kept_layout_and_rearmost_stay_those_of_the_links_as_they_are(
+    controller: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The update keeps the links' stacked layout between steps and updates the segments'
+    rearmost vehicles itself after an admission: after every update the kept layout is the
+    one rebuilt from the links, and the rearmost that an insertion sees is the plant's."""
+    checked = {"layouts": 0, "inserts": 0, "admitted": 0}
+    update, insert, admit = EntryLinks.update, EntryLinks._insert, EntryLinks._admit_head
+
+    def checked_update(self: EntryLinks, plant: GridPlant) -> None:
+        update(self, plant)
+        kept = self._lay
+        assert kept is not None  # the update's check leaves it built
+        self._lay = None
+        fresh = self._layout()
+        assert kept.sizes == fresh.sizes
+        for a, b in zip(kept[:1] + kept[2:], fresh[:1] + fresh[2:], strict=True):
+            np.testing.assert_array_equal(a, b)
+        checked["layouts"] += 1
+
+    def checked_insert(
+        self: EntryLinks, plant: GridPlant, rear: np.ndarray, e: int, t: float
+    ) -> bool:
+        assert int(rear[e]) == int(plant.rearmost()[e])
+        checked["inserts"] += 1
+        return insert(self, plant, rear, e, t)
+
+    def counted_admit(self: EntryLinks, plant: GridPlant, e: int, t: float, gated: bool) -> int:
+        v = admit(self, plant, e, t, gated)
+        checked["admitted"] += v >= 0
+        return v
+
+    monkeypatch.setattr(EntryLinks, "update", checked_update)
+    monkeypatch.setattr(EntryLinks, "_insert", checked_insert)
+    monkeypatch.setattr(EntryLinks, "_admit_head", counted_admit)
+    run(short(), controller, record=False, plan_cache_dir=str(tmp_path))
+    assert checked["layouts"] > 1000 and checked["inserts"] > 40 and checked["admitted"] >= 40
