@@ -351,3 +351,13 @@ class FakeObs:
             self.s_m = np.full(self.ids.size, -150.0)
         if self.v_mps is None:
             self.v_mps = np.full(self.ids.size, 10.0)
+
+
+def granted_crests_by_segment(grants: Mapping[int, Any]) -> dict[int, list[int]]:
+    """A wave-slot scheduler's grants (vehicle -> ``[(segment, crest), ...]``) as each segment's
+    granted crests, sorted: the lane order and separation checks of the scheduler tests."""
+    by_seg: dict[int, list[int]] = {}
+    for slots in grants.values():
+        for s, k in slots:
+            by_seg.setdefault(int(s), []).append(int(k))
+    return {s: sorted(ks) for s, ks in by_seg.items()}

@@ -19,6 +19,7 @@ from agent.coordination.phase import TWO_PI
 from agent.design.network_design import Design, design
 from agent.safety.wave_slot_reservation import WaveSlotReservation, half_wave_design
 from agent.scenario.model import PAPER_SAFE
+from tests.helpers import granted_crests_by_segment
 
 H0 = np.array([0, 1, 2, 3])
 H0_MOVES = np.array([-1, 0, 3, 6])
@@ -138,10 +139,5 @@ def test_random_streams_under_least_cost_never_share_an_instant() -> None:
             assert all(0 <= b - a - i <= lw
                        for a, b, i in zip(ks, ks[1:], incs[1:], strict=False))
         assert len(instants) == len(set(instants)) > 100
-        by_seg: dict[int, list[int]] = {}
-        for sl in g.grants.values():
-            for s, k in sl:
-                by_seg.setdefault(s, []).append(k)
-        for ks in by_seg.values():
-            ks.sort()
+        for ks in granted_crests_by_segment(g.grants).values():
             assert all(b - a >= 1 for a, b in zip(ks, ks[1:], strict=False))

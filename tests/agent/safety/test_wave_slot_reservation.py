@@ -29,6 +29,7 @@ from agent.safety.wave_slot_reservation import (
     speed_up_distance_m,
 )
 from agent.scenario.model import PAPER, PAPER_SAFE
+from tests.helpers import granted_crests_by_segment
 
 H0 = np.array([0, 1, 2, 3])
 H0_MOVES = np.array([-1, 0, 3, 6])
@@ -281,12 +282,7 @@ def test_random_request_streams_never_share_a_box_instant_or_break_the_lane_rule
                     for sl in g.grants.values() for s, k in sl if g._downstream[s] >= 0]
         assert g.box_taken <= set(instants)  # less the records pruned as past
         assert len(instants) == len(set(instants)) > 100
-        by_seg: dict[int, list[int]] = {}
-        for sl in g.grants.values():
-            for s, k in sl:
-                by_seg.setdefault(s, []).append(k)
-        for ks in by_seg.values():
-            ks.sort()
+        for ks in granted_crests_by_segment(g.grants).values():
             assert all(b - a >= sep for a, b in zip(ks, ks[1:], strict=False))
         for entry, vids in order.items():
             ks = [g.grants[v][0][1] for v in vids]
