@@ -64,7 +64,7 @@ from agent.runtime.process import Subcommand
 from agent.runtime.process_config import PlantConfig, add_config_arguments
 from agent.safety.slot_reservation import SlotReservation
 from agent.scenario.model import Scenario
-from simulator_bridge.evaluation.episode import Command, grid_entry_wait_s
+from simulator_bridge.evaluation.episode import Command
 from simulator_bridge.plant.grid import GridPlant, Observation
 from simulator_bridge.plant_process.lockstep import (
     CommandGate,
@@ -92,7 +92,12 @@ from simulator_bridge.plant_process.settings import (
 from simulator_bridge.plant_process.wave_link import WaveLink
 from simulator_bridge.runs.kuramoto_episode import counting_stops
 from simulator_bridge.runs.result import RunResult
-from simulator_bridge.runs.simulate import episode_result, summarize
+from simulator_bridge.runs.simulate import (
+    entry_link_boundary,
+    entry_link_charges,
+    episode_result,
+    summarize,
+)
 
 __all__ = [
     "OrphanPolicy", "build_parser", "check_misbehaviour", "check_rate", "main", "options",
@@ -389,13 +394,16 @@ def run_plant(
         loop_s = time.perf_counter() - ls.clock.t0
         ls.say_goodbye(ep.step)
         cmd_inbox = dict(ls.cmd_box.counts)
+    # as simulate.run: the entry links' charges and boundary, remaining routes, stops, hops
+    idle_wait_s, link_res = entry_link_charges(ep, run.plant, run.demand)
     res = episode_result(
         ep, controller=f"{opts.controller}-zenoh", scenario=run.scenario, design=run.design,
         demand=run.demand, exit_s=run.plant.t_exit.copy(), admit_s=run.plant.t_admit.copy(),
-        idle_wait_s=grid_entry_wait_s(run.plant, run.demand.arrival_s), path_counts=ls.paths,
-        t0_wall=t_wall0,
+        idle_wait_s=idle_wait_s, path_counts=ls.paths, t0_wall=t_wall0,
     )
-    complete_result(run, res, stops)  # as simulate.run: remaining routes, stops, hop times
+    complete_result(run, res, stops)
+    entry_link_boundary(res, ep, run.plant, link_res, idle_wait_s,
+                        float(run.design.speed_mps))
     if opts.trajectories is not None and res.trajectories:
         opts.trajectories.parent.mkdir(parents=True, exist_ok=True)
         np.savez(opts.trajectories, **res.trajectories)  # type: ignore[arg-type]
