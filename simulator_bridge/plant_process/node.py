@@ -163,6 +163,8 @@ class _Lockstep:
         self.outbox = StateOutbox(net, vids, opts.plant_id, veh.length_m)
         if link is not None:
             self.outbox.grant_ids = link.last_grant
+        if plant.entry_link is not None:
+            self.outbox.entry_phase_lag = plant.entry_link.take_phase_lag
         self.proxy_pubs = proxy_pubs
         """Proxy publisher per vehicle (None: ``proxies`` off, orphans are not announced)."""
         self.proxy_out = ProxyOutbox(net, vids, opts.plant_id)
