@@ -115,9 +115,10 @@ class StateOutbox:
         self.grant_ids: Mapping[int, int] = {}
         """Vehicle -> the id of the newest slot grant sent to it (``kuramoto-slots``; carried
         on its states as ``grant_id``)."""
-        self.entry_phase_lag: Callable[[int], float] | None = None
-        """The entry links' phase lag of a just admitted vehicle, taken once
-        (:meth:`~simulator_bridge.plant.entry_link.EntryLinks.take_phase_lag`; carried on its
+        self.entry_phase_lag: Callable[[int, int, float, float], float] | None = None
+        """``(vehicle, segment, s_m, t_s)`` of a vehicle's first state -> the entry links'
+        phase lag of the just admitted vehicle, taken once
+        (:meth:`simulator_bridge.plant_process.roadside_monitor.EntryLags.take`; carried on its
         first state as ``entry_phase_lag_rad``); None: no entry links."""
         self._seen: set[int] = set()
         self._last: dict[int, tuple[int, float, float]] = {}
@@ -184,7 +185,7 @@ class StateOutbox:
             if vid in skip:
                 continue  # nobody listens; the plant drives it
             if first and self.entry_phase_lag is not None:
-                lag = self.entry_phase_lag(vid)
+                lag = self.entry_phase_lag(vid, seg, float(obs.s_m[row]), obs.t_s)
                 if lag:
                     kw["entry_phase_lag_rad"] = clip(lag, MAX_ABS_PHASE_RAD)
             out.append(

@@ -24,11 +24,15 @@ from simulator_bridge.runs.kuramoto_episode import wave_slot_design, widen_entry
 from simulator_bridge.runs.result import RunResult
 from simulator_bridge.runs.simulate import (
     attach_slot_reservation,
+    entry_link_boundary,
+    entry_link_charges,
+    episode_result,
     grid_plant,
     scenario_episode,
 )
 
-__all__ = ["PlantRun", "complete_result", "plant_run", "plant_stops", "small_scenario"]
+__all__ = ["PlantRun", "complete_result", "plant_result", "plant_run", "plant_stops",
+           "small_scenario"]
 
 LOG = logging.getLogger("kv2x.plant")
 
@@ -138,6 +142,25 @@ def plant_stops(run: PlantRun) -> StopAndHopAccumulator:
     :func:`simulator_bridge.runs.kuramoto_episode.counting_stops`, as in-process)."""
     dem = run.demand
     return StopAndHopAccumulator(dem.n, dem.routes.shape[1], run.scenario.sim.dt_s)
+
+
+def plant_result(
+    run: PlantRun, controller: str, path_counts: dict[str, int],
+    stops: StopAndHopAccumulator, t0_wall: float,
+) -> RunResult:
+    """The result of ``run``'s finished episode, measured as
+    :func:`simulator_bridge.runs.simulate.run` measures it: the entry links' charges and
+    boundary, the remaining routes, the stops and hop times."""
+    ep = run.episode
+    idle_wait_s, link = entry_link_charges(ep, run.plant, run.demand)
+    res = episode_result(
+        ep, controller=controller, scenario=run.scenario, design=run.design, demand=run.demand,
+        exit_s=run.plant.t_exit.copy(), admit_s=run.plant.t_admit.copy(),
+        idle_wait_s=idle_wait_s, path_counts=path_counts, t0_wall=t0_wall,
+    )
+    complete_result(run, res, stops)
+    entry_link_boundary(res, ep, run.plant, link, idle_wait_s, float(run.design.speed_mps))
+    return res
 
 
 def complete_result(run: PlantRun, res: RunResult, stops: StopAndHopAccumulator) -> None:

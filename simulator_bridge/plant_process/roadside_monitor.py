@@ -16,6 +16,12 @@ position's. The plant learns that phase from the slot manager's acks (``expected
 holding a grant on the segment it is perceived on is checked against it (its perceived
 position moved by the distance between its position's phase and the granted crest's), one
 without a grant there against its position.
+
+Entry links (:mod:`simulator_bridge.plant.entry_link`): a vehicle admitted slower than the
+crests rides the crest its catch-up distance behind it (its agent sets its phase back by the
+lag its first state carries, ``StateMsg.entry_phase_lag_rad``), so on its entry segment its
+honest claim is that crest's phase, ``theta(t_0) - lag + omega_n (t - t_0)``, not its
+position's (:class:`EntryLags`, the ``expected_phase`` of the paper's method over processes).
 """
 
 from __future__ import annotations
@@ -31,13 +37,47 @@ from agent.design.network_design import Design
 from agent.safety.misbehaviour import MisbehaviourDetector, MisbehaviourEvent, MisbehaviourParams
 from simulator_bridge.plant.grid import Observation
 
-__all__ = ["RoadsideMonitor"]
+__all__ = ["EntryLags", "RoadsideMonitor"]
 
 HISTORY_STEPS = 4
 """Steps of perception kept for late beacons."""
 RESIDUAL_BIN_RAD = 0.05
 RESIDUAL_BINS = 128
 """Histogram of |residual| per vehicle (0 .. 6.4 rad; the last bin takes the rest)."""
+
+
+class EntryLags:
+    """The entry phase lags the plant hands out (``take``: popped from the entry links'
+    ``take_phase_lag`` at a vehicle's first state) and the phase each lag gives an honest
+    vehicle on its entry segment (``expected_phase``, module docstring); ``dsg``: the design
+    the controllers run on."""
+
+    def __init__(self, take_phase_lag: Callable[[int], float], dsg: Design) -> None:
+        self._take = take_phase_lag
+        self.dsg = dsg
+        self._crest: dict[int, tuple[int, float, float]] = {}
+        """Vehicle -> (entry segment, its crest's phase at t0, t0 [s])."""
+
+    def take(self, vid: int, seg: int, s_m: float, t_s: float) -> float:
+        """The lag [rad] of ``vid``, first seen on ``seg`` at ``s_m`` [m] at ``t_s`` [s] (0:
+        none); its crest is remembered."""
+        lag = self._take(vid)
+        if lag:
+            off, lam = self.dsg.offsets_rad[seg], self.dsg.wavelengths_m[seg]
+            theta = float(position_to_phase(np.array([s_m]), off, lam)[0])
+            self._crest[int(vid)] = (int(seg), theta - lag, float(t_s))
+        return lag
+
+    def expected_phase(self, vid: int, segment: int, t_s: float) -> float | None:
+        """The crest's phase of a lagged vehicle on its entry segment (None elsewhere, or
+        without a lag: the check uses its position)."""
+        held = self._crest.get(int(vid))
+        if held is None:
+            return None
+        if held[0] != segment:
+            del self._crest[int(vid)]  # a new segment: its phase follows its position again
+            return None
+        return held[1] + self.dsg.omega_rad_s * (t_s - held[2])
 
 
 class RoadsideMonitor:
