@@ -1,4 +1,5 @@
-"""The plant node runs the in-process plant's entry links (:mod:`simulator_bridge.plant.entry_link`):
+"""The plant node runs the in-process plant's entry links
+(:mod:`simulator_bridge.plant.entry_link`):
 vehicles queue on the road before the network, the entry gate asks for the head of each link
 (reach admission; ``kuramoto-slots``: from where its driver would brake, as
 :func:`simulator_bridge.runs.kuramoto_episode.widen_entry_zone`), a vehicle admitted slower than
@@ -28,7 +29,7 @@ from agent.scenario.model import PAPER, PAPER_SAFE, Scenario
 from simulator_bridge.plant_process.lockstep import StateOutbox
 from simulator_bridge.plant_process.plant_run import PlantRun, plant_run, small_scenario
 from simulator_bridge.plant_process.roadside_monitor import EntryLags
-from simulator_bridge.runs.kuramoto_episode import widen_entry_zone
+from simulator_bridge.runs.kuramoto_episode import wave_slot_design, widen_entry_zone
 from simulator_bridge.runs.simulate import grid_plant, run, summarize
 from tests.helpers import GENEROUS_WAITS, assert_same_trajectories, pid_alive
 
@@ -42,7 +43,8 @@ def _seeded(sc: Scenario, seed: int = SEED) -> Scenario:
 
 
 def _run(controller: str, n: int, base: Scenario) -> PlantRun:
-    opts = PlantConfig(vehicles=n, connect=CONNECT, controller=controller)  # type: ignore[arg-type]
+    opts = PlantConfig.model_validate({"vehicles": n, "connect": CONNECT,
+                                       "controller": controller})
     return plant_run(opts, scenario=base)
 
 
@@ -135,7 +137,8 @@ def test_agents_in_lockstep_drive_the_in_process_run_with_entry_lags() -> None:
 
     outbox = StateOutbox(pr.clock_design.network, vids, "plant", pr.scenario.vehicle.length_m)
     outbox.entry_phase_lag = EntryLags(take, pr.clock_design).take
-    agents = {v: AgentRun(AgentConfig(vehicle=v, connect=CONNECT), pr.base) for v in vids}
+    agents = {v: AgentRun(AgentConfig.model_validate({"vehicle": v, "connect": CONNECT}),
+                          pr.base) for v in vids}
     got: dict[tuple[int, int], float] = {}
     step = 0
     while step < pr.episode.n_steps and not (plant.finished and step > 0):
@@ -187,7 +190,8 @@ def test_up_paper_safe_kuramoto_slots_equals_simulate_with_entry_links(tmp_path:
     res = run_up(
         UP_VEHICLES, tmp_path / "run", network="kvupentry", timeout_s=600.0,
         scenario="paper-safe", controller="kuramoto-slots", demand_seed=SEED, spat=False,
-        clock="lockstep", drain_s=150.0, **GENEROUS_WAITS,
+        clock="lockstep", drain_s=150.0, barrier_ms=GENEROUS_WAITS["barrier_ms"],
+        deadline_ms=GENEROUS_WAITS["deadline_ms"],
     )
     s = res.summary
     assert [p for p in res.pids if pid_alive(p)] == []
@@ -198,9 +202,15 @@ def test_up_paper_safe_kuramoto_slots_equals_simulate_with_entry_links(tmp_path:
     sc, dem = small_scenario(UP_VEHICLES, 150.0, _seeded(PAPER_SAFE))
     ref = run(sc, "kuramoto-slots", demand=dem)
     want = summarize(ref)
-    # the entry links ran: vehicles were held on them, admitted before the network's start
+    # the entry links ran: every vehicle drove its link and was admitted on it, from where
+    # its driver would brake for the admission point (the widened zone), not at v_d at 0
     link = s["entry_link"]
-    assert link == want["entry_link"] and link["held_vehicles"] > 0, link
+    assert link == want["entry_link"] and link["link_vehicles_max"] >= 1, link
+    admit = ref.extra["entry_link_admit_pos_m"]
+    assert ref.design is not None and isinstance(admit, np.ndarray)
+    plain = grid_plant(sc, wave_slot_design(sc, ref.design), dem, entry_link=True).entry_link
+    assert plain is not None
+    assert np.all(admit < -max(plain.gate_zone_m.values())), admit
     assert link["collisions"] == 0 and link["headway_violations"] == 0
     assert s["delay_s_per_km_mean"] == pytest.approx(want["delay_s_per_km_mean"], rel=0.02)
     for key in ("delay_s_per_km_mean", "entry_delay_s_mean", "fuel_g_mean",
