@@ -148,12 +148,11 @@ class _Lockstep:
             import zenoh
 
             # kuramoto-slots: a granted vehicle's honest claim is its granted crest; kuramoto:
-            # its position's phase, less its entry lag on its entry segment
-            expected = (link.expected_phase if link is not None
-                        else None if lags is None else lags.expected_phase)
+            # on its entry segment the crest of its entry lag (whole waves free)
             self.monitor = RoadsideMonitor(
                 dsg, vids, misbehaviour_params(opts, scenario), dt, opts.plant_id,
-                expected_phase=expected,
+                expected_phase=None if link is None else link.expected_phase,
+                entry_crest=None if lags is None or link is not None else lags.expected_phase,
             )
             self.mb_pubs = {
                 v: node.publisher(wire.misbehaviour_key(opts.network, v),

@@ -21,7 +21,10 @@ Entry links (:mod:`simulator_bridge.plant.entry_link`): a vehicle admitted slowe
 crests rides the crest its catch-up distance behind it (its agent sets its phase back by the
 lag its first state carries, ``StateMsg.entry_phase_lag_rad``), so on its entry segment its
 honest claim is that crest's phase, ``theta(t_0) - lag + omega_n (t - t_0)``, not its
-position's (:class:`EntryLags`, the ``expected_phase`` of the paper's method over processes).
+position's (:class:`EntryLags`, the ``entry_crest`` of the monitor), up to whole waves: the
+supervisor moves a vehicle it holds (queued behind its leader on the entry road) one wave back
+(:meth:`agent.controller.kuramoto.KuramotoController.defer`), so the claim is checked against
+the crest of that family nearest to it (a lie of whole waves moves nobody's mean field).
 """
 
 from __future__ import annotations
@@ -69,8 +72,9 @@ class EntryLags:
         return lag
 
     def expected_phase(self, vid: int, segment: int, t_s: float) -> float | None:
-        """The crest's phase of a lagged vehicle on its entry segment (None elsewhere, or
-        without a lag: the check uses its position)."""
+        """The crest's phase of a lagged vehicle on its entry segment, up to whole waves
+        (:attr:`RoadsideMonitor.entry_crest`; None elsewhere, or without a lag: the check uses
+        its position)."""
         held = self._crest.get(int(vid))
         if held is None:
             return None
@@ -87,8 +91,12 @@ class RoadsideMonitor:
         self, dsg: Design, vids: list[str], params: MisbehaviourParams, dt_s: float,
         sender_id: str, repeat_steps: int = 10,
         expected_phase: Callable[[int, int, float], float | None] | None = None,
+        entry_crest: Callable[[int, int, float], float | None] | None = None,
     ) -> None:
         self.dsg = dsg
+        self.entry_crest = entry_crest
+        """``(vehicle, segment, t_s)`` -> the phase of the crest its entry lag gave it, up to
+        whole waves (None: none; the paper's method on entry links, module docstring)."""
         self.expected_phase = expected_phase
         """``(vehicle, segment, t_s)`` -> the unwrapped phase its grant gives it there (None:
         no grant; ``kuramoto-slots``, module docstring)."""
@@ -147,7 +155,7 @@ class RoadsideMonitor:
                 step, vs, [m.phase_rad for m in msgs],
                 [np.nan if m.phase_unwrapped_rad is None else m.phase_unwrapped_rad
                  for m in msgs],
-                self._reference_s(vs, seg, s_of[r], off, lam, t_s), off, lam,
+                self._reference_s(vs, seg, s_of[r], off, lam, t_s, msgs), off, lam,
             )
             b = np.minimum((np.abs(res.residual_rad) / RESIDUAL_BIN_RAD).astype(np.int64),
                            RESIDUAL_BINS - 1)
@@ -159,16 +167,25 @@ class RoadsideMonitor:
 
     def _reference_s(
         self, vs: list[int], seg: np.ndarray, s_m: np.ndarray, off: np.ndarray,
-        lam: np.ndarray, t_s: float,
+        lam: np.ndarray, t_s: float, msgs: list[wire.PhaseMsg],
     ) -> np.ndarray:
-        """The positions the claims are checked against: the perceived ones, each moved onto
-        the vehicle's granted crest where :attr:`expected_phase` gives one (module docstring)."""
-        if self.expected_phase is None:
+        """The positions the claims ``msgs`` are checked against: the perceived ones, each
+        moved onto the vehicle's granted crest where :attr:`expected_phase` gives one, or onto
+        the crest of its entry lag nearest its claim where :attr:`entry_crest` gives one
+        (module docstring)."""
+        if self.expected_phase is None and self.entry_crest is None:
             return s_m
         out = np.array(s_m, dtype=np.float64)
         implied = position_to_phase(out, off, lam)
         for j, v in enumerate(vs):
-            want = self.expected_phase(v, int(seg[j]), t_s)
+            want = None if self.expected_phase is None else self.expected_phase(
+                v, int(seg[j]), t_s)
+            if want is None and self.entry_crest is not None:
+                crest = self.entry_crest(v, int(seg[j]), t_s)
+                claim = msgs[j].phase_unwrapped_rad
+                if crest is not None:
+                    theta = msgs[j].phase_rad if claim is None else claim
+                    want = crest + TWO_PI * round((theta - crest) / TWO_PI)
             if want is not None:
                 out[j] += (want - float(implied[j])) * float(lam[j]) / TWO_PI
         return out
