@@ -24,11 +24,13 @@ import pytest
 from agent import wire
 from agent.coordination.phase import TWO_PI, order_parameter, position_to_phase
 from agent.onboard.control import AgentRun
+from agent.onboard.peers import next_intersection_id
 from agent.runtime.process_config import AgentConfig, PlantConfig
 from agent.scenario.model import PAPER, PAPER_SAFE, Scenario
 from simulator_bridge.plant_process.lockstep import StateOutbox
 from simulator_bridge.plant_process.plant_run import PlantRun, plant_run, small_scenario
-from simulator_bridge.plant_process.roadside_monitor import EntryLags
+from simulator_bridge.plant_process.roadside_monitor import EntryLags, RoadsideMonitor
+from simulator_bridge.plant_process.settings import misbehaviour_params
 from simulator_bridge.runs.kuramoto_episode import wave_slot_design, widen_entry_zone
 from simulator_bridge.runs.simulate import grid_plant, run, summarize
 from tests.helpers import GENEROUS_WAITS, assert_same_trajectories, pid_alive
@@ -111,6 +113,22 @@ def test_the_lag_rides_the_first_state_and_names_the_crest() -> None:
     other = int(net.next_straight[seg])
     assert entry_lags.expected_phase(0, other, t0 + 9.0) is None  # a new segment
     assert entry_lags.expected_phase(0, seg, t0 + 9.0) is None  # and forgotten
+    # the roadside checks a lagged vehicle against that crest, whole waves free
+    crest = {0: want}
+    mon = RoadsideMonitor(dsg, pr.vids, misbehaviour_params(
+        PlantConfig.model_validate({"connect": CONNECT}), pr.scenario), 0.1, "plant",
+        entry_crest=lambda v, sg, t: crest.get(v) if sg == seg else None)
+    for k, claim in enumerate((want - TWO_PI, want + 0.3, want + math.pi)):
+        step = 100 + 10 * k  # a second apart: the rates pass, the position decides
+        mon.perceive(obs, step, set())
+        pm = wire.PhaseMsg(
+            sender_id="0", epoch=1, seq=k, stamp_ns=0, vehicle_id="0",
+            intersection_id=next_intersection_id(dsg, seg), segment_id=net.segments[seg].id,
+            phase_rad=wire.wrap_phase(claim), phase_unwrapped_rad=claim, omega_rad_s=0.0,
+            speed_mps=5.0, s_m=s0, step=step)
+        mon.check([pm])
+    assert mon.detector.claims[0] == 3
+    assert mon.detector.failures[0] == 1  # only the claim half a wave off its crest
     # the wire refuses a lag on any state but the first
     with pytest.raises(ValueError, match="entry_phase_lag_rad"):
         wire.StateMsg(sender_id="plant", epoch=1, seq=0, stamp_ns=0, vehicle_id="0", step=0,
@@ -118,12 +136,15 @@ def test_the_lag_rides_the_first_state_and_names_the_crest() -> None:
                       accel_mps2=0.0, entry_phase_lag_rad=1.0)
 
 
-def test_agents_in_lockstep_drive_the_in_process_run_with_entry_lags() -> None:
-    """The plant node's outbox and lags and one agent per vehicle (their own code), exchanging
-    states, phases and commands in memory in the node's order: the in-process ``kuramoto`` run
-    with entry links, to rounding; some vehicles were admitted with a lag (not vacuous)."""
+@pytest.mark.parametrize("preset", [PAPER, PAPER_SAFE], ids=["paper", "paper-safe"])
+def test_agents_in_lockstep_drive_the_in_process_run_with_entry_lags(preset: Scenario) -> None:
+    """The plant node's outbox, lags and roadside monitor and one agent per vehicle (their own
+    code), exchanging states, phases and commands in memory in the node's order: the in-process
+    ``kuramoto`` run with entry links, to rounding; some vehicles were admitted with a lag (not
+    vacuous) and the roadside reports none of these honest vehicles (a report would take it
+    out of every mean field: before the entry crest's whole waves, paper-safe seed 1 had two)."""
     n = 12
-    base = _seeded(PAPER, 1)
+    base = _seeded(preset, 1)
     pr = _run("kuramoto", n, base)
     plant, vids = pr.plant, pr.vids
     assert plant.entry_link is not None
@@ -136,7 +157,12 @@ def test_agents_in_lockstep_drive_the_in_process_run_with_entry_lags() -> None:
         return lag
 
     outbox = StateOutbox(pr.clock_design.network, vids, "plant", pr.scenario.vehicle.length_m)
-    outbox.entry_phase_lag = EntryLags(take, pr.clock_design).take
+    lags = EntryLags(take, pr.clock_design)
+    outbox.entry_phase_lag = lags.take
+    monitor = RoadsideMonitor(pr.clock_design, vids, misbehaviour_params(
+        PlantConfig.model_validate({"connect": CONNECT}), pr.scenario), pr.scenario.sim.dt_s,
+        "plant", entry_crest=lags.expected_phase)
+    reports: list[wire.MisbehaviourReport] = []
     agents = {v: AgentRun(AgentConfig.model_validate({"vehicle": v, "connect": CONNECT}),
                           pr.base) for v in vids}
     got: dict[tuple[int, int], float] = {}
@@ -144,11 +170,14 @@ def test_agents_in_lockstep_drive_the_in_process_run_with_entry_lags() -> None:
     while step < pr.episode.n_steps and not (plant.finished and step > 0):
         obs = plant.observe()
         states = outbox.states(obs, step, tuple(vids[i] for i in obs.ids.tolist()), {})
-        beacons = []
+        beacons, claims = [], []
         for vid, st in states:
             pm = agents[vids[vid]].begin_step(st)
+            claims.append(pm)
             beacons.append((wire.phase_key("kv2x", pm.intersection_id, vids[vid]),
                             wire.encode(pm)))
+        monitor.perceive(obs, step, set())
+        reports += monitor.check(claims)
         jerk, nxt = np.zeros(obs.ids.size), []
         for row, (vid, st) in enumerate(states):
             agent = agents[vids[vid]]
@@ -167,6 +196,7 @@ def test_agents_in_lockstep_drive_the_in_process_run_with_entry_lags() -> None:
         step += 1
     assert sum(1 for g in given if g > 0) >= 3, given  # lagged entries happened
     assert max(given) > 0.5 * TWO_PI, given  # one of them by more than half a wave
+    assert reports == [] and monitor.detector.claims.sum() > 1000
     ref = run(pr.scenario, "kuramoto", demand=pr.demand).trajectories
     k = np.rint(ref["t_s"] / pr.scenario.sim.dt_s).astype(np.int64)
     mine = np.array([got.get((int(v), int(j)), np.nan) for v, j in zip(ref["vehicle"], k,
