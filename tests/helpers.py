@@ -324,3 +324,18 @@ def short_scenario(sc: Any) -> Any:
             "metrics": sc.metrics.model_copy(update={"first_vehicle": 20, "last_vehicle": 150}),
         }
     )
+
+
+def point_queue_scenario(tmp_path: Path, base: Any | None = None) -> str:
+    """``base`` (default the paper) without entry links (``demand.entry_link_length_m = 0``:
+    each vehicle appears at its entry at the design speed at its demand time, from about 1 s)
+    written to ``tmp_path/point-queue.json``; its path. For the ``kv2x up`` tests that look at
+    the first seconds of a run (with the 1 km links nobody enters the network for about 95 s)."""
+    from agent.scenario.model import PAPER, scenario_json
+
+    sc = PAPER if base is None else base
+    sc = sc.model_copy(update={"demand": sc.demand.model_copy(
+        update={"entry_link_length_m": 0.0})})
+    path = tmp_path / "point-queue.json"
+    path.write_text(scenario_json(sc), encoding="utf-8")
+    return str(path)

@@ -17,7 +17,7 @@ from typing import Any
 import pytest
 
 from agent import wire
-from tests.helpers import free_port_in, pid_alive
+from tests.helpers import free_port_in, pid_alive, point_queue_scenario
 
 NET = "kvfault"
 N_AGENTS = 8
@@ -247,6 +247,7 @@ def test_agents_starved_by_a_fast_realtime_clock_never_collide(tmp_path: Path) -
     res = run_up(
         N_AGENTS, tmp_path / "run", network=NET + "fast", timeout_s=RUN_TIMEOUT_S,
         trajectories=False, clock="realtime", rate_hz=100.0, max_steps=600,
+        scenario=point_queue_scenario(tmp_path),
         drop_command_share=0.2, drop_command_seed=7,
     )
     s = res.summary
