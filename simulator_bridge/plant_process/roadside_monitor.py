@@ -21,10 +21,10 @@ Entry links (:mod:`simulator_bridge.plant.entry_link`): a vehicle admitted slowe
 crests rides the crest its catch-up distance behind it (its agent sets its phase back by the
 lag its first state carries, ``StateMsg.entry_phase_lag_rad``), so on its entry segment its
 honest claim is that crest's phase, ``theta(t_0) - lag + omega_n (t - t_0)``, not its
-position's (:class:`EntryLags`, the ``entry_crest`` of the monitor), up to whole waves: the
-supervisor moves a vehicle it holds (queued behind its leader on the entry road) one wave back
-(:meth:`agent.controller.kuramoto.KuramotoController.defer`), so the claim is checked against
-the crest of that family nearest to it (a lie of whole waves moves nobody's mean field).
+position's (:class:`EntryLags`, the ``entry_crest`` of the monitor), or one wave behind it:
+the supervisor moves a vehicle it holds (queued behind its leader on the entry road) one wave
+back, once per segment (:meth:`agent.controller.kuramoto.KuramotoController.defer`), so a claim
+more than half a wave behind that crest is checked against the crest behind it.
 """
 
 from __future__ import annotations
@@ -72,9 +72,9 @@ class EntryLags:
         return lag
 
     def expected_phase(self, vid: int, segment: int, t_s: float) -> float | None:
-        """The crest's phase of a lagged vehicle on its entry segment, up to whole waves
-        (:attr:`RoadsideMonitor.entry_crest`; None elsewhere, or without a lag: the check uses
-        its position)."""
+        """The crest's phase of a lagged vehicle on its entry segment (the monitor also allows
+        the one behind it, :attr:`RoadsideMonitor.entry_crest`; None elsewhere, or without a
+        lag: the check uses its position)."""
         held = self._crest.get(int(vid))
         if held is None:
             return None
@@ -95,8 +95,8 @@ class RoadsideMonitor:
     ) -> None:
         self.dsg = dsg
         self.entry_crest = entry_crest
-        """``(vehicle, segment, t_s)`` -> the phase of the crest its entry lag gave it, up to
-        whole waves (None: none; the paper's method on entry links, module docstring)."""
+        """``(vehicle, segment, t_s)`` -> the phase of the crest its entry lag gave it (or
+        the one behind; None: none; the paper's method on entry links, module docstring)."""
         self.expected_phase = expected_phase
         """``(vehicle, segment, t_s)`` -> the unwrapped phase its grant gives it there (None:
         no grant; ``kuramoto-slots``, module docstring)."""
@@ -183,9 +183,9 @@ class RoadsideMonitor:
             if want is None and self.entry_crest is not None:
                 crest = self.entry_crest(v, int(seg[j]), t_s)
                 claim = msgs[j].phase_unwrapped_rad
-                if crest is not None:
+                if crest is not None:  # the crest, or the one behind it (held once)
                     theta = msgs[j].phase_rad if claim is None else claim
-                    want = crest + TWO_PI * round((theta - crest) / TWO_PI)
+                    want = crest - TWO_PI if theta < crest - 0.5 * TWO_PI else crest
             if want is not None:
                 out[j] += (want - float(implied[j])) * float(lam[j]) / TWO_PI
         return out

@@ -113,12 +113,12 @@ def test_the_lag_rides_the_first_state_and_names_the_crest() -> None:
     other = int(net.next_straight[seg])
     assert entry_lags.expected_phase(0, other, t0 + 9.0) is None  # a new segment
     assert entry_lags.expected_phase(0, seg, t0 + 9.0) is None  # and forgotten
-    # the roadside checks a lagged vehicle against that crest, whole waves free
+    # the roadside checks a lagged vehicle against that crest or the one behind it
     crest = {0: want}
     mon = RoadsideMonitor(dsg, pr.vids, misbehaviour_params(
         PlantConfig.model_validate({"connect": CONNECT}), pr.scenario), 0.1, "plant",
         entry_crest=lambda v, sg, t: crest.get(v) if sg == seg else None)
-    for k, claim in enumerate((want - TWO_PI, want + 0.3, want + math.pi)):
+    for k, claim in enumerate((want - TWO_PI, want + 0.3, want + math.pi, want - 2 * TWO_PI)):
         step = 100 + 10 * k  # a second apart: the rates pass, the position decides
         mon.perceive(obs, step, set())
         pm = wire.PhaseMsg(
@@ -127,8 +127,9 @@ def test_the_lag_rides_the_first_state_and_names_the_crest() -> None:
             phase_rad=wire.wrap_phase(claim), phase_unwrapped_rad=claim, omega_rad_s=0.0,
             speed_mps=5.0, s_m=s0, step=step)
         mon.check([pm])
-    assert mon.detector.claims[0] == 3
-    assert mon.detector.failures[0] == 1  # only the claim half a wave off its crest
+    assert mon.detector.claims[0] == 4
+    # the claims half a wave off its crest and two waves behind it (held once per segment)
+    assert mon.detector.failures[0] == 2
     # the wire refuses a lag on any state but the first
     with pytest.raises(ValueError, match="entry_phase_lag_rad"):
         wire.StateMsg(sender_id="plant", epoch=1, seq=0, stamp_ns=0, vehicle_id="0", step=0,
@@ -142,7 +143,8 @@ def test_agents_in_lockstep_drive_the_in_process_run_with_entry_lags(preset: Sce
     code), exchanging states, phases and commands in memory in the node's order: the in-process
     ``kuramoto`` run with entry links, to rounding; some vehicles were admitted with a lag (not
     vacuous) and the roadside reports none of these honest vehicles (a report would take it
-    out of every mean field: before the entry crest's whole waves, paper-safe seed 1 had two)."""
+    out of every mean field: before the entry crest (and the one behind), paper-safe seed 1
+    had two)."""
     n = 12
     base = _seeded(preset, 1)
     pr = _run("kuramoto", n, base)
