@@ -50,6 +50,7 @@ def test_killed_agent_never_restarted_gets_a_roadside_proxy(tmp_path: Path) -> N
         N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, trajectories=False,
         on_children=pids.update, restart_agents=False,
         on_started=lambda ep: _kill_at(NET, VICTIM, KILL_AT_STEP, pids, killed, ep),
+        scenario=point_queue_scenario(tmp_path),  # others on the network from the start
     )
     s = res.summary
     orphan = s["orphans"][VICTIM]
