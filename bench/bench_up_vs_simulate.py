@@ -10,7 +10,10 @@ to the scenario's first ``--vehicles`` arrivals of demand seed ``--seed``
 :func:`simulator_bridge.runs.simulate.run` (what ``kv2x simulate`` runs) on that same scenario
 and demand. Prints both summaries (delay, fuel, entry delay, safety), the relative delay
 difference (the issue's bound: 2 %) and the largest position and speed difference of the two
-trajectory sets, and writes ``OUT/bench.json``.
+trajectory sets, and writes ``OUT/bench.json``. The lockstep is deterministic while no wait
+expires: the deadline and barrier default to generous waits (8 s, 5 s); at the defaults (500 ms,
+300 ms) a 60-vehicle run on this shared 2-core machine missed deadlines, the wave-slot link
+declared its manager lost and most vehicles were never admitted.
 
 The whole ``paper-safe`` demand (about 750 vehicles over 600 s) is one agent process per
 vehicle, about 65 MB each (docs/experiments.md): some 50 GB, beyond a small machine; this
@@ -49,6 +52,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=3, help="demand seed (a development seed)")
     p.add_argument("--drain-s", type=float, default=200.0)
     p.add_argument("--out", type=Path, default=Path("bench-up-vs-simulate"))
+    p.add_argument("--deadline-ms", type=float, default=8000.0,
+                   help="the plant's lockstep deadline (and the wave-slot link's timeout)")
+    p.add_argument("--barrier-ms", type=float, default=5000.0,
+                   help="the agents' lockstep barrier")
     args = p.parse_args(argv)
     if args.seed in EVALUATION:
         p.error(f"--seed {args.seed} is an evaluation seed ({EVALUATION.label}): not for "
@@ -63,7 +70,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     t0 = time.perf_counter()
     res = run_up(args.vehicles, args.out, scenario=args.scenario, controller=args.controller,
                  demand_seed=args.seed, drain_s=args.drain_s, clock="lockstep", spat=False,
-                 timeout_s=3600.0)
+                 timeout_s=3600.0, deadline_ms=args.deadline_ms, barrier_ms=args.barrier_ms)
     t_up = time.perf_counter() - t0
     got = res.summary
     rows: dict[str, Any] = {k: {"simulate": want.get(k), "up": got.get(k)} for k in KEYS}
