@@ -109,18 +109,10 @@ def test_honest_run_flags_nobody_and_a_foreign_report_is_dropped(tmp_path: Path)
     )
     s = res.summary
     _check_safe_and_complete(s)
-    assert "step" in sent
+    assert s["misbehaviour"]["detected"] == {} and s["misbehaviour"]["reports_sent"] == 0
     assert s["misbehaviour"]["claims_checked"] > 0
-    assert "3" not in s["misbehaviour"]["detected"]  # the forged foreign report is dropped
-    if s["misbehaviour"]["detected"]:
-        pytest.xfail(
-            "known false positive since the plant node runs the entry links (issue 22 parity): "
-            f"honest vehicles flagged {sorted(s['misbehaviour']['detected'])} (vehicle 6 on its "
-            "entry segment, position and rate, 117.6-141.2 s); the roadside monitor allows an "
-            "entry-lagged vehicle its crest or the one behind, and allowing more hid a frozen "
-            "liar; open, see the closing note")
-    assert s["misbehaviour"]["reports_sent"] == 0
     assert math.isclose(s["coherence_mean_after_transient"], 1.0, abs_tol=0.05)
+    assert "step" in sent
     alive_then = [v for v, rep in s["agents"].items() if rep["last_step"] > sent["step"] + 5]
     assert alive_then
     for vid, rep in s["agents"].items():
