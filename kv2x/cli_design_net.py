@@ -81,7 +81,7 @@ def _print_graph(dsg: RoadDesign) -> None:
 
 
 def _print_constraints(dsg: RoadDesign, report: Mapping[str, Any]) -> None:
-    """Held and violated constraint rows, a MILP time limit hit, the residuals."""
+    """Held and violated constraint rows, a MILP node or time limit hit, the residuals."""
     graph, params = dsg.graph, dsg.params
     held = sum(1 for r in dsg.rows if r.held)
     print(f"constraints            {len(dsg.rows)}: {held} held, {dsg.violated_rows} violated")
@@ -92,7 +92,8 @@ def _print_constraints(dsg: RoadDesign, report: Mapping[str, Any]) -> None:
         )
         worst = max(dsg.max_residual_rad("servicing"), dsg.max_residual_rad("continuity"))
         print(
-            f"MILP time limit        {params.time_limit_s:g} s hit in stage {stages}: the best "
+            f"MILP limit             {params.node_limit} nodes or {params.time_limit_s:g} s hit "
+            f"in stage {stages}: the best "
             f"found, not proven optimal ({dsg.violated_rows} violated, worst residual "
             f"{worst:.6f} rad)"
         )

@@ -66,7 +66,11 @@ class RoadDesignParams:
     rate_veh_h: float
     turn_share: float
     target_gap_s: float | None = None
-    time_limit_s: float = 30.0
+    #: branch-and-bound nodes per MILP stage: the limit that ends a hard search, the same on a
+    #: quiet or a loaded machine (so the same network gets the same design)
+    node_limit: int = 10_000
+    #: wall-clock backstop per stage (a limit that depends on the machine's load; reported)
+    time_limit_s: float = 600.0
     anchor_rad: float = 0.0
 
 
@@ -87,8 +91,8 @@ class RoadDesign:
     status: str
     violated_rows: int = 0
     notes: list[str] = field(default_factory=list)
-    #: MILP stages (1: rows held, 2: worst residual) stopped by ``params.time_limit_s``: their
-    #: result is the best found, not proven optimal.
+    #: MILP stages (1: rows held, 2: worst residual) stopped by ``params.node_limit`` or
+    #: ``params.time_limit_s``: their result is the best found, not proven optimal.
     time_limited_stages: tuple[int, ...] = ()
 
     @property
@@ -311,7 +315,7 @@ def _polish(
 
 def _solve(
     rows: list[Row], n_seg: int, lam0: float, kap_lo: np.ndarray, kap_hi: np.ndarray,
-    anchor: float, time_limit_s: float,
+    anchor: float, node_limit: int, time_limit_s: float,
 ) -> tuple[np.ndarray, str, tuple[int, ...]]:
     from scipy.optimize import Bounds, LinearConstraint, milp
 
@@ -338,7 +342,8 @@ def _solve(
     integ[lay.turns : lay.turns + 2 * len(rows)] = 1  # turns and the binaries z
     a, lo, hi = _rows_matrix(rows, lay, lam0)
     cons = LinearConstraint(a.tocsr(), lo, hi)
-    opts = {"time_limit": time_limit_s, "mip_rel_gap": 1e-9, "presolve": True}
+    opts = {"node_limit": node_limit, "time_limit": time_limit_s, "mip_rel_gap": 1e-9,
+            "presolve": True}
     c1 = np.zeros(lay.size)
     c1[lay.z : lay.z + len(rows)] = 1.0
     c1[lay.dev : lay.dev + n_seg] = 1e-3 / max(n_seg, 1)
@@ -356,8 +361,12 @@ def _solve(
     s2 = milp(c2, integrality=integ, bounds=Bounds(lb2, ub2), constraints=cons, options=opts)
     x = s2.x if s2.x is not None else s1.x
     status = f"stage 1: {s1.message}; stage 2: {s2.message}"
-    # scipy's milp status 1: the iteration or time limit stopped HiGHS (best found, not proven)
-    limited = tuple(k for k, s in ((1, s1), (2, s2)) if s.status == 1)
+    # scipy's milp status 1 is HiGHS's time or iteration limit; its node limit comes back as
+    # status 4 with HiGHS status 16 ("Solution limit reached"): either is the best found,
+    # not proven optimal
+    limited = tuple(
+        k for k, s in ((1, s1), (2, s2)) if s.status == 1 or "limit reached" in s.message
+    )
     return np.asarray(x, dtype=np.float64), status, limited
 
 
@@ -383,7 +392,9 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
     anchor = float(wrap_2pi(p.anchor_rad))
     lay = _Layout(n_seg, len(rows))
     if rows:
-        x, status, limited = _solve(rows, n_seg, lam0, kap_lo, kap_hi, anchor, p.time_limit_s)
+        x, status, limited = _solve(
+            rows, n_seg, lam0, kap_lo, kap_hi, anchor, p.node_limit, p.time_limit_s
+        )
         held = np.rint(x[lay.z : lay.z + len(rows)]) == 0
         # HiGHS holds bounds to its feasibility tolerance: back into the band, and within
         # KAPPA_SNAP of nominal onto it

@@ -52,6 +52,7 @@ def road_design_report(d: RoadDesign) -> dict[str, object]:
         "links_not_modelled": list(g.links_not_modelled),
         "design_method": "milp",
         "milp_status": d.status,
+        "milp_node_limit": d.params.node_limit,
         "milp_time_limit_s": d.params.time_limit_s,
         "milp_time_limit_hit_stages": list(d.time_limited_stages),
     }

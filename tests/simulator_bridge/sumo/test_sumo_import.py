@@ -249,6 +249,21 @@ def test_example_nets_are_single_lane_and_designed() -> None:
             short.time_limited_stages)
 
 
+def test_node_limited_design_is_the_same_run_to_run() -> None:
+    # stage 1 needs about 100 branch-and-bound nodes on this net: a node limit of 2 stops it
+    # with its best found, which (unlike a wall-clock limit) does not depend on the machine's
+    # load, so two designs of the same net are the same, and the report names the limit
+    rand = road_graph(read_sumo_net(example_net("rand-seed11")))
+    params = dataclasses.replace(PAPER, node_limit=2)
+    first = design_road_graph(rand, params)
+    second = design_road_graph(rand, params)
+    assert 1 in first.time_limited_stages
+    assert first.time_limited_stages == second.time_limited_stages
+    assert np.array_equal(first.offsets_rad, second.offsets_rad)
+    assert first.violated_rows == second.violated_rows
+    assert road_design_report(first)["milp_node_limit"] == 2
+
+
 def test_road_graph_refuses_a_net_without_car_movements() -> None:
     from infrastructure.roads.graph import RawEdge, RawLane, RawNet
 
