@@ -267,6 +267,7 @@ class SizeSniffer:
 def bench(
     n_agents: int, steps: int, pace_hz: float, secure: bool = False,
     clock: str = "lockstep", topology: str = "all", spat: bool = True,
+    timeout_s: float | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """One paced (or realtime) run: the numbers to print, and what the floor needs (the
     active schedule, the message sizes, the intersections)."""
@@ -280,7 +281,8 @@ def bench(
                 n_agents, Path(tmp) / "run", network=net,
                 pace_hz=0.0 if realtime else pace_hz, clock=clock,
                 rate_hz=pace_hz if realtime else 0.0, topology=topology,
-                max_steps=steps, trajectories=False, timeout_s=steps / max(pace_hz, 1) + 180,
+                max_steps=steps, trajectories=False,
+                timeout_s=timeout_s or steps / max(pace_hz, 1) + 180 + 3.0 * n_agents,
                 on_children=sampler.start, secure=secure, spat=spat,
                 on_started=None if sniffer is None else sniffer.start,
             )
@@ -446,6 +448,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--no-spat", dest="spat", action="store_false",
                    help="without the SPaT broadcaster (kv2x up --no-spat)")
     p.add_argument("--clock", choices=["lockstep", "realtime"], default="lockstep")
+    p.add_argument("--timeout-s", type=float, default=None,
+                   help="give up a run after this long (default: its steps at the pace, plus "
+                        "180 s, plus 3 s per agent for the start-up of an overloaded machine)")
     p.add_argument("--topology", nargs="+", default=["all"], choices=["all", "aggregate"])
     p.add_argument("--no-floor", dest="floor", action="store_false",
                    help="without the bare-Zenoh floor run after each N (bench/zenoh_floor.py)")
@@ -459,7 +464,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for topo in args.topology:
             for secure in modes:
                 out, floor_in = bench(n, args.steps, args.pace_hz, secure, args.clock, topo,
-                                      args.spat)
+                                      args.spat, args.timeout_s)
                 print("kv2x  " + " ".join(f"{k}={v}" for k, v in out.items()), flush=True)
                 if args.floor and floor_in["sizes"]:
                     base = floor(n, topo, args.spat, args.pace_hz, floor_in)
