@@ -45,8 +45,8 @@ NOW_NS = 1_766_000_000_123_456_789
 def _spat_kwargs() -> dict[str, Any]:
     from agent.design.network_design import design
     from agent.scenario.model import PAPER
+    from infrastructure.spat.build import build_spat
     from infrastructure.spat.plan import SpatNodeConfig, signal_specs, timing_params
-    from infrastructure.spat.signals import build_spat
 
     dsg = design(PAPER)
     specs = signal_specs(dsg)

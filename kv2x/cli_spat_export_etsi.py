@@ -12,7 +12,7 @@ from pydantic import ValidationError
 
 from agent.design.network_design import Design
 from agent.scenario.model import Scenario
-from infrastructure.spat.signals import SpatTimingParams
+from infrastructure.spat.windows import SpatTimingParams
 from kv2x.cli_common import out_dir_or_none
 
 

@@ -6,7 +6,7 @@ byte-compatible in content with the pydantic codec it replaced, so a capture sta
 old and new processes understand each other. Measured against MessagePack with the same structs
 by ``bench/bench_codec.py``; see the choice recorded there.
 
-A field typed with a pydantic model (SPaT's :class:`infrastructure.spat.signals.SpatMessage`, a
+A field typed with a pydantic model (SPaT's :class:`agent.wire.spat_model.SpatMessage`, a
 domain model of
 ``core``) is encoded with its ``model_dump_json()`` and validated on decode by pydantic in
 strict JSON mode on the raw bytes of the value, as before (:class:`NestedDecoder`); the reason

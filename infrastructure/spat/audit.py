@@ -8,13 +8,9 @@ from collections.abc import Sequence
 from typing import Any
 
 from agent import wire
-from infrastructure.spat.signals import (
-    FAILSAFE_STATUS,
-    FLASHING_RED,
-    ConflictFinding,
-    IntersectionSignalSpec,
-    conflicting_green_pairs,
-)
+from agent.wire.spat_model import FAILSAFE_STATUS, FLASHING_RED
+from infrastructure.spat.check import ConflictFinding, conflicting_green_pairs
+from infrastructure.spat.windows import IntersectionSignalSpec
 
 LOG = logging.getLogger("kv2x.spat")
 SpatWireMsg = wire.SpatWireMsg
@@ -27,9 +23,9 @@ class SpatAudit:
     ``all_red_flash`` (failsafe status bits and every signal group's current event
     flashing red) and ``conflicting_green_messages``: messages in which two groups that conflict
     in ``specs`` (the design's conflict relation, :func:`signal_specs`) are announced in a
-    proceed state (:data:`~infrastructure.spat.signals.PROCEED_STATES`) over a common interval, now
+    proceed state (:data:`~agent.wire.spat_model.PROCEED_STATES`) over a common interval, now
     or
-    in a future event (:func:`~infrastructure.spat.signals.conflicting_green_pairs`). The
+    in a future event (:func:`~infrastructure.spat.check.conflicting_green_pairs`). The
     broadcaster
     refuses such a message before publishing it, so this count must stay 0; the first finding
     is kept for the report. A payload that does not decode is counted in ``undecodable``."""

@@ -12,16 +12,10 @@ from typing import Any, Literal
 
 from agent import wire
 from agent.coordination.phase import order_parameter
-from infrastructure.spat.signals import (
-    FAILSAFE_STATUS,
-    ConflictingGreensError,
-    IntersectionSignalSpec,
-    SpatTimingParams,
-    assert_no_conflicting_greens,
-    build_spat,
-    failsafe_spat,
-    next_revision,
-)
+from agent.wire.spat_model import FAILSAFE_STATUS, next_revision
+from infrastructure.spat.build import build_spat, failsafe_spat
+from infrastructure.spat.check import ConflictingGreensError, assert_no_conflicting_greens
+from infrastructure.spat.windows import IntersectionSignalSpec, SpatTimingParams
 
 LOG = logging.getLogger("kv2x.spat")
 SpatWireMsg = wire.SpatWireMsg

@@ -3,8 +3,8 @@ and, at evenly spaced instants, the SPATEM of every intersection beside its JSON
 
 The SPaT at each instant is the one the broadcaster (:class:`infrastructure.spat.broadcast.
 SpatBroadcaster`) publishes once the vehicles are locked (``r = 1``):
-:func:`infrastructure.spat.signals.build_spat`
-of one intersection, checked by :func:`infrastructure.spat.signals.assert_no_conflicting_greens`,
+:func:`infrastructure.spat.build.build_spat`
+of one intersection, checked by :func:`infrastructure.spat.check.assert_no_conflicting_greens`,
 with the mean
 phase ``Psi(t) = psi_ref + omega_n (t - t_start)``. Instant ``k`` is
 ``t_start + (k + 1/2) step`` (half a step in, so no instant falls on a switch of the 0.1 s
@@ -14,7 +14,7 @@ Files (all names hold the intersection id; ``kkkk`` is the instant, zero-padded)
 
 * ``mapem_<I>.uper``: :func:`infrastructure.spat.etsi_mapem.encode_mapem`, station id = J2735 id;
 * ``spatem_<I>_<kkkk>.uper``: :func:`infrastructure.spat.etsi_spatem.encode_spatem` of the message;
-* ``spat_<I>_<kkkk>.json``: the same :class:`~infrastructure.spat.signals.SpatMessage` as JSON (the
+* ``spat_<I>_<kkkk>.json``: the same :class:`~agent.wire.spat_model.SpatMessage` as JSON (the
 ``spat`` of
   the broadcaster's wire message);
 * ``etsi_index.json``: every instant (``k``, ``utc_s``, ``psi_rad``) and its files.
@@ -29,14 +29,11 @@ import math
 from collections.abc import Sequence
 
 from agent.design.network import Network
+from infrastructure.spat.build import build_spat
+from infrastructure.spat.check import assert_no_conflicting_greens
 from infrastructure.spat.etsi_mapem import MapemGeometry, encode_mapem
 from infrastructure.spat.etsi_spatem import encode_spatem
-from infrastructure.spat.signals import (
-    IntersectionSignalSpec,
-    SpatTimingParams,
-    assert_no_conflicting_greens,
-    build_spat,
-)
+from infrastructure.spat.windows import IntersectionSignalSpec, SpatTimingParams
 
 __all__ = ["etsi_export_files", "export_instants"]
 

@@ -53,7 +53,7 @@ from infrastructure.spat.etsi_its import (
     header,
     its_modules,
 )
-from infrastructure.spat.signals import IntersectionSignalSpec
+from infrastructure.spat.windows import IntersectionSignalSpec
 
 __all__ = [
     "DEFAULT_REF_LAT_DEG",

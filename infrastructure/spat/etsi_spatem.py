@@ -1,8 +1,8 @@
 """SPATEM (ETSI TS 103 301) from and to the broadcaster's SPaT
-(:class:`infrastructure.spat.signals.SpatMessage`).
+(:class:`agent.wire.spat_model.SpatMessage`).
 
 The conversion is lossless both ways: every field of
-:class:`~infrastructure.spat.signals.SpatMessage` except
+:class:`~agent.wire.spat_model.SpatMessage` except
 ``schema_version`` (ours, not in the standard) has its namesake in the ``SPAT`` of DSRC
 (the table in :mod:`agent.wire.spat_model`), already in the standard's units: TimeMarks in tenths
 of a second of the UTC hour (``minEndTime``, ``likelyTime``, ...), ``moy`` in minutes of the
@@ -21,16 +21,7 @@ from typing import Any, Final
 
 from pydantic import ValidationError
 
-from infrastructure.spat.etsi_its import (
-    MESSAGE_ID_SPATEM,
-    EtsiDecodeError,
-    EtsiEncodeError,
-    decode_uper,
-    encode_uper,
-    header,
-    its_modules,
-)
-from infrastructure.spat.signals import (
+from agent.wire.spat_model import (
     STATUS_BIT_INDEX,
     IntersectionReferenceId,
     IntersectionState,
@@ -40,6 +31,15 @@ from infrastructure.spat.signals import (
     MovementState,
     SpatMessage,
     TimeChangeDetails,
+)
+from infrastructure.spat.etsi_its import (
+    MESSAGE_ID_SPATEM,
+    EtsiDecodeError,
+    EtsiEncodeError,
+    decode_uper,
+    encode_uper,
+    header,
+    its_modules,
 )
 
 __all__ = ["decode_spatem", "encode_spatem", "spatem_value", "spat_from_value"]

@@ -18,7 +18,7 @@ from typing import Final
 
 from agent.design.network import Network
 from agent.wire.spat_msg import SpatWireMsg
-from infrastructure.spat.signals import IntersectionSignalSpec
+from infrastructure.spat.windows import IntersectionSignalSpec
 
 LOG = logging.getLogger("kv2x.spat")
 

@@ -1,7 +1,7 @@
 """Export the mean-phase signal schedule as a SUMO static ``tlLogic`` and as a CSV timetable.
 
-Both exports describe the same cycle as :mod:`infrastructure.spat.signals` (same
-:func:`~infrastructure.spat.signals.derive_windows`). Pure string building: no SUMO import, no I/O.
+Both exports describe the same cycle as :mod:`infrastructure.spat.windows` (same
+:func:`~infrastructure.spat.windows.derive_windows`). Pure string building: no SUMO import, no I/O.
 
 Time reference: the caller gives the mean phase ``psi_ref_rad`` at time ``t_ref_s`` (simulation
 seconds for SUMO, any clock for the CSV); the schedule assumes ``Psi`` advances at
@@ -23,15 +23,17 @@ from collections.abc import Sequence
 
 from pydantic import BaseModel, ConfigDict
 
-from infrastructure.spat.signals import (
+from agent.wire.spat_model import (
     STATE_BY_CODE,
     STATE_CODE_AMBER,
     STATE_CODE_GREEN,
     STATE_CODE_RED,
     TWO_PI,
+    MovementPhaseState,
+)
+from infrastructure.spat.windows import (
     GroupWindow,
     IntersectionSignalSpec,
-    MovementPhaseState,
     SpatTimingParams,
     derive_windows,
     state_codes,
@@ -55,7 +57,7 @@ class CyclePhase(BaseModel):
     """Mean phase at the start, relative to the cycle start [rad]."""
     duration_s: float
     codes: dict[int, int]
-    """State code (see :data:`infrastructure.spat.signals.STATE_BY_CODE`) per signal group id."""
+    """State code (see :data:`agent.wire.spat_model.STATE_BY_CODE`) per signal group id."""
 
 
 class TimetableRow(BaseModel):

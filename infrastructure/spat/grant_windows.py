@@ -16,7 +16,7 @@ Inputs
 * :class:`GrantTiming`: the slot period ``P = 2 pi / omega_h``, the clock's speed ``v``, the
   safety distance ``S``, amber and minimum green.
 
-Window rule (the clearance rule of :mod:`infrastructure.spat.signals`, in time)
+Window rule (the clearance rule of :mod:`infrastructure.spat.windows`, in time)
 -----------------------------------------------------------------------------
 A run of consecutive instants ``F..L`` held by group ``p`` is one window (consecutive grants
 show one merged green). Its neighbours ``F - 1`` and ``L + 1`` are held by another group or

@@ -20,11 +20,11 @@ The roadside unit that shows the Kuramoto schedule to human drivers. It
    dropped),
 2. at ``--rate-hz`` forms the network order parameter ``r exp(i Psi)`` over the latest phase of
    every vehicle, each moved to now by ``omega * (now - stamp)`` (latency compensation),
-3. derives the SPaT of every intersection with :func:`infrastructure.spat.signals.build_spat` from
+3. derives the SPaT of every intersection with :func:`infrastructure.spat.build.build_spat` from
 the
-   per-intersection :class:`~infrastructure.spat.signals.IntersectionSignalSpec` built by
+   per-intersection :class:`~infrastructure.spat.windows.IntersectionSignalSpec` built by
    :func:`signal_specs`, checks it with
-   :func:`~infrastructure.spat.signals.assert_no_conflicting_greens`
+   :func:`~infrastructure.spat.check.assert_no_conflicting_greens`
    (a message that fails is *refused*, counted, and replaced by the failsafe) and publishes one
    :class:`SpatWireMsg` per intersection on ``kv2x/<net>/spat/<intersection>``; every
    published payload is decoded again and re-checked by a :class:`SpatAudit` (counts per
@@ -53,7 +53,7 @@ published; the report says ``source: grants`` and holds the feed's counters (``g
 
 Failsafe: when no valid phase arrived for more than ``--feed-timeout-ms`` or the coherence ``r``
 is below the timing's ``min_coherence``, every intersection broadcasts the flashing-red
-:func:`~infrastructure.spat.signals.failsafe_spat` (``failureFlash`` + ``failureMode`` status bits)
+:func:`~infrastructure.spat.build.failsafe_spat` (``failureFlash`` + ``failureMode`` status bits)
 until the feed returns; both transitions are logged (WARNING on loss, INFO on recovery) and the
 intersection's ``revision`` is bumped.
 
@@ -103,9 +103,7 @@ from infrastructure.spat.broadcast import FeedClock, SpatBroadcaster
 from infrastructure.spat.etsi_view import MAPEM_PERIOD_S, EtsiView
 from infrastructure.spat.grant_feed import GrantFeed, grant_subscriptions
 from infrastructure.spat.plan import SpatNodeConfig, signal_specs, timing_params
-from infrastructure.spat.signals import (
-    derive_windows,
-)
+from infrastructure.spat.windows import derive_windows
 
 __all__ = [
     "FeedClock",

@@ -1,7 +1,7 @@
 """Signal plan of the SPaT broadcaster from a design (pure): the broadcaster's timing choices
-(:class:`SpatNodeConfig`), the network-wide :class:`~infrastructure.spat.signals.SpatTimingParams`
+(:class:`SpatNodeConfig`), the network-wide :class:`~infrastructure.spat.windows.SpatTimingParams`
 and one
-:class:`~infrastructure.spat.signals.IntersectionSignalSpec` per intersection. Shared by the Zenoh
+:class:`~infrastructure.spat.windows.IntersectionSignalSpec` per intersection. Shared by the Zenoh
 broadcaster
 (:mod:`infrastructure.spat.node`) and SUMO's mixed traffic (:mod:`simulator_bridge.sumo.mixed`)."""
 
@@ -11,7 +11,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from agent.design.network_design import Design
 from agent.scenario.model import Scenario
-from infrastructure.spat.signals import IntersectionSignalSpec, SignalGroupSpec, SpatTimingParams
+from infrastructure.spat.windows import IntersectionSignalSpec, SignalGroupSpec, SpatTimingParams
 
 __all__ = ["GROUP_H", "GROUP_V", "SpatNodeConfig", "signal_specs", "timing_params"]
 

@@ -1,6 +1,6 @@
 """SUMO signal states from the SPaT windows of the Kuramoto mean phase (mixed traffic).
 
-Group states come as :class:`~infrastructure.spat.signals.MovementPhaseState` string enums; SUMO's
+Group states come as :class:`~agent.wire.spat_model.MovementPhaseState` string enums; SUMO's
 ``rugGyYoO``
 letters are built here only (:data:`SUMO_LETTER`), one per SUMO link index from the approach
 axis of the link. Every state set is checked for two conflicting approaches both in a proceed
@@ -13,18 +13,9 @@ from types import ModuleType
 from agent.design.network import Axis
 from agent.design.network_design import Design
 from agent.scenario.model import Scenario
+from agent.wire.spat_model import AMBER, GREEN, RED, STATE_BY_CODE, MovementPhaseState
 from infrastructure.spat.plan import GROUP_H, GROUP_V, SpatNodeConfig, signal_specs, timing_params
-from infrastructure.spat.signals import (
-    AMBER,
-    GREEN,
-    RED,
-    STATE_BY_CODE,
-    GroupWindow,
-    MovementPhaseState,
-    SpatTimingParams,
-    derive_windows,
-    state_codes,
-)
+from infrastructure.spat.windows import GroupWindow, SpatTimingParams, derive_windows, state_codes
 from simulator_bridge.sumo.mixed_config import MIXED_SCENARIO_FILE, MixedConfig
 from simulator_bridge.sumo.tools import SumoError
 

@@ -5,7 +5,7 @@ penetration ``P``, the same demand with a seeded share ``P`` of its vehicles dri
 batched :class:`agent.controller.kuramoto.KuramotoController` (through :class:`SumoPlant`, as in the
 ``kuramoto`` run) and the rest left to SUMO's Krauss drivers, who obey traffic lights whose
 state is set *every step* from the SPaT schedule of the mean phase
-(:func:`infrastructure.spat.signals.derive_windows` of
+(:func:`infrastructure.spat.windows.derive_windows` of
 :func:`infrastructure.spat.plan.signal_specs`).
 
 Choices
@@ -26,7 +26,7 @@ Choices
   taken from its position, as a vehicle entering; its command discarded; forgotten right after),
   so the agent's tracker keeps its headway behind it (the human predicted at constant
   acceleration, having no plan) and the spacing reset keeps the agent off the human's beacon.
-* **Lights.** Group states come as :class:`~infrastructure.spat.signals.MovementPhaseState` string
+* **Lights.** Group states come as :class:`~agent.wire.spat_model.MovementPhaseState` string
 enums;
   SUMO's ``rugGyYoO`` letters are built here only (:data:`SUMO_LETTER`), one per SUMO link index
   from the approach axis of the link. Every state set is checked for two conflicting approaches

@@ -22,9 +22,9 @@ import pytest
 from agent import wire
 from agent.design.network_design import design
 from agent.scenario.model import PAPER
+from agent.wire.spat_model import TIME_MARK_UNKNOWN, MovementPhaseState
 from infrastructure.spat import node as sn
 from infrastructure.spat import plan as sp
-from infrastructure.spat.signals import TIME_MARK_UNKNOWN, MovementPhaseState
 from tests.helpers import capture_up_children, close_zenoh_objects, pid_alive
 
 NET = "kvupspat"

@@ -17,8 +17,8 @@ from agent import wire
 from agent.design.network_design import design
 from agent.scenario.model import PAPER, scenario_json, scenario_sha256
 from agent.wire.spat_model import SpatMessage
+from infrastructure.spat.build import build_spat, failsafe_spat
 from infrastructure.spat.plan import SpatNodeConfig, signal_specs, timing_params
-from infrastructure.spat.signals import build_spat, failsafe_spat
 
 MAX_I64 = 2**63 - 1
 id_chars = st.characters(

@@ -314,7 +314,7 @@ def test_spat_and_design_registered_at_import() -> None:
         from agent import wire
         from agent.design.network_design import design
         from agent.scenario.model import PAPER
-        from infrastructure.spat.signals import failsafe_spat
+        from infrastructure.spat.build import failsafe_spat
         from infrastructure.spat.plan import signal_specs
         spec = signal_specs(design(PAPER))[0]
         msg = wire.SpatWireMsg(sender_id='spat0', epoch=1, seq=0, stamp_ns=1, failsafe=True,

@@ -30,7 +30,7 @@ from infrastructure.spat.etsi_mapem import (
     mapem_value,
 )
 from infrastructure.spat.plan import signal_specs
-from infrastructure.spat.signals import IntersectionSignalSpec
+from infrastructure.spat.windows import IntersectionSignalSpec
 
 GOLDEN = Path(__file__).parent / "golden" / "mapem_paper_I00.uper"
 DSG = design(PAPER)

@@ -14,6 +14,13 @@ from pycrate_asn1dir import ITS_IS
 
 from agent.design.network_design import design
 from agent.scenario.model import PAPER
+from agent.wire.spat_model import (
+    FAILSAFE_STATUS,
+    IntersectionStatusFlag,
+    MovementEvent,
+    MovementState,
+)
+from infrastructure.spat.build import build_spat, failsafe_spat
 from infrastructure.spat.etsi_its import EtsiDecodeError, EtsiEncodeError
 from infrastructure.spat.etsi_spatem import (
     decode_spatem,
@@ -22,14 +29,6 @@ from infrastructure.spat.etsi_spatem import (
     status_value,
 )
 from infrastructure.spat.plan import SpatNodeConfig, signal_specs, timing_params
-from infrastructure.spat.signals import (
-    FAILSAFE_STATUS,
-    IntersectionStatusFlag,
-    MovementEvent,
-    MovementState,
-    build_spat,
-    failsafe_spat,
-)
 
 GOLDEN = Path(__file__).parent / "golden" / "spatem_paper_I00_t0.25s.uper"
 T0_UTC_S = datetime(2026, 1, 1, tzinfo=UTC).timestamp()

@@ -13,41 +13,44 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from infrastructure.spat.export import timetable_csv, timetable_rows, tl_logic_xml
-from infrastructure.spat.signals import (
+from agent.wire.spat_model import (
     AMBER,
     FLASHING_RED,
     GREEN,
     RED,
     TIME_MARK_UNKNOWN,
     TWO_PI,
-    ConflictingGreensError,
-    IntersectionSignalSpec,
     IntersectionStatusFlag,
     MovementEvent,
     MovementPhaseState,
     MovementState,
-    SignalGroupSpec,
     SpatMessage,
-    SpatTimingParams,
     TimeChangeDetails,
-    assert_no_conflicting_greens,
-    build_spat,
-    conflicting_green_pairs,
-    derive_windows,
     dsecond,
-    failsafe_spat,
     flags_from_bits,
     from_time_mark,
-    group_events,
     minute_of_year,
     next_revision,
+    status_bits,
+    to_time_mark,
+)
+from infrastructure.spat.build import build_spat, failsafe_spat
+from infrastructure.spat.check import (
+    ConflictingGreensError,
+    assert_no_conflicting_greens,
+    conflicting_green_pairs,
+)
+from infrastructure.spat.export import timetable_csv, timetable_rows, tl_logic_xml
+from infrastructure.spat.windows import (
+    IntersectionSignalSpec,
+    SignalGroupSpec,
+    SpatTimingParams,
+    derive_windows,
+    group_events,
     phase_uncertainty_rad,
     service_phase_rad,
     state_at,
     state_codes,
-    status_bits,
-    to_time_mark,
 )
 
 ATOL_S = 1e-9

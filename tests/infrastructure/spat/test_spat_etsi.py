@@ -12,10 +12,10 @@ from agent import wire
 from agent.design.network_design import design
 from agent.scenario.model import PAPER
 from infrastructure.spat import etsi_its
+from infrastructure.spat.build import build_spat
 from infrastructure.spat.etsi_spatem import decode_spatem
 from infrastructure.spat.etsi_view import EtsiView
 from infrastructure.spat.plan import SpatNodeConfig, signal_specs, timing_params
-from infrastructure.spat.signals import build_spat
 
 DSG = design(PAPER)
 SPECS = signal_specs(DSG)

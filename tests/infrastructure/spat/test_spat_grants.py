@@ -17,6 +17,8 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from agent import wire
+from agent.wire.spat_model import AMBER, FLASHING_RED, GREEN, RED, to_time_mark
+from infrastructure.spat.check import conflicting_green_pairs
 from infrastructure.spat.grant_build import GrantSpatBroadcaster, build_grant_spat
 from infrastructure.spat.grant_commit import CommitCounts, hold_committed
 from infrastructure.spat.grant_windows import (
@@ -28,16 +30,7 @@ from infrastructure.spat.grant_windows import (
     grant_schedule,
     grant_windows,
 )
-from infrastructure.spat.signals import (
-    AMBER,
-    FLASHING_RED,
-    GREEN,
-    RED,
-    IntersectionSignalSpec,
-    SignalGroupSpec,
-    conflicting_green_pairs,
-    to_time_mark,
-)
+from infrastructure.spat.windows import IntersectionSignalSpec, SignalGroupSpec
 
 ATOL_S = 1e-9
 """Absolute tolerance on derived times [s]."""

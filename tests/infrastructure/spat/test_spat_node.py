@@ -28,10 +28,7 @@ import pytest
 from agent import wire
 from agent.design.network_design import design
 from agent.scenario.model import PAPER
-from infrastructure.spat import broadcast as spat_broadcast
-from infrastructure.spat import node as sn
-from infrastructure.spat import plan as sp
-from infrastructure.spat.signals import (
+from agent.wire.spat_model import (
     FAILSAFE_STATUS,
     FLASHING_RED,
     GREEN,
@@ -42,11 +39,13 @@ from infrastructure.spat.signals import (
     MovementEvent,
     MovementState,
     SpatMessage,
-    build_spat,
-    conflicting_green_pairs,
-    derive_windows,
-    state_codes,
 )
+from infrastructure.spat import broadcast as spat_broadcast
+from infrastructure.spat import node as sn
+from infrastructure.spat import plan as sp
+from infrastructure.spat.build import build_spat
+from infrastructure.spat.check import conflicting_green_pairs
+from infrastructure.spat.windows import derive_windows, state_codes
 from tests.helpers import (
     TIMEOUT_S,
     LineWatcher,

@@ -25,10 +25,10 @@ from agent.runtime.process_config import SpatConfig
 from agent.safety.wave_clock import slot_clock
 from agent.scenario.model import PAPER_SAFE
 from agent.wire.slot_msgs import SlotGrantMsg, SlotHopWire
+from agent.wire.spat_model import MovementPhaseState
 from infrastructure.spat import node as sn
 from infrastructure.spat.grant_feed import GrantFeed, grant_subscriptions
 from infrastructure.spat.plan import GROUP_H, GROUP_V, SpatNodeConfig, signal_specs
-from infrastructure.spat.signals import MovementPhaseState
 from tests.helpers import close_zenoh_objects, pid_alive
 from tests.kv2x.test_up import SPAT_REGISTRY, _check_message, _Recorder
 

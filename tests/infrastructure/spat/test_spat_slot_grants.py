@@ -17,11 +17,12 @@ from agent.design.network_design import Design, design
 from agent.safety.wave_slot_reservation import WaveSlotReservation, half_wave_design
 from agent.scenario.model import PAPER_SAFE
 from agent.wire.slot_msgs import SlotGrantMsg, SlotHopWire, SlotRevokeMsg, SlotRevokeReason
+from agent.wire.spat_model import GREEN, RED
+from infrastructure.spat.check import conflicting_green_pairs
 from infrastructure.spat.grant_build import build_grant_spat
 from infrastructure.spat.grant_ledger import GrantLedger
 from infrastructure.spat.grant_windows import grant_schedule, grant_windows
 from infrastructure.spat.plan import GROUP_H, GROUP_V, SpatNodeConfig, signal_specs
-from infrastructure.spat.signals import GREEN, RED, conflicting_green_pairs
 from infrastructure.spat.slot_grants import box_clocks, grant_timing, held_instants
 
 ATOL_S = 1e-9
