@@ -23,14 +23,7 @@ from collections.abc import Sequence
 
 from pydantic import BaseModel, ConfigDict
 
-from agent.wire.spat_model import (
-    STATE_BY_CODE,
-    STATE_CODE_AMBER,
-    STATE_CODE_GREEN,
-    STATE_CODE_RED,
-    TWO_PI,
-    MovementPhaseState,
-)
+from agent.wire import spat_model
 from infrastructure.spat.windows import (
     GroupWindow,
     IntersectionSignalSpec,
@@ -41,9 +34,9 @@ from infrastructure.spat.windows import (
 )
 
 SUMO_LETTER_BY_CODE: dict[int, str] = {
-    STATE_CODE_GREEN: "G",
-    STATE_CODE_AMBER: "y",
-    STATE_CODE_RED: "r",
+    spat_model.STATE_CODE_GREEN: "G",
+    spat_model.STATE_CODE_AMBER: "y",
+    spat_model.STATE_CODE_RED: "r",
 }
 _MERGE_EPS_RAD = 1e-9
 
@@ -68,7 +61,7 @@ class TimetableRow(BaseModel):
     t_start_s: float
     t_end_s: float
     signal_group: int
-    state: MovementPhaseState
+    state: spat_model.MovementPhaseState
 
 
 def _cycle_start_rad(windows: Sequence[GroupWindow]) -> float:
@@ -96,9 +89,9 @@ def cycle_phases(
     ordered = sorted(cuts)
     merged = [ordered[0]]
     for c in ordered[1:]:
-        if c - merged[-1] > _MERGE_EPS_RAD and TWO_PI - c > _MERGE_EPS_RAD:
+        if c - merged[-1] > _MERGE_EPS_RAD and spat_model.TWO_PI - c > _MERGE_EPS_RAD:
             merged.append(c)
-    ends = [*merged[1:], TWO_PI]
+    ends = [*merged[1:], spat_model.TWO_PI]
     phases = []
     for a, b in zip(merged, ends, strict=True):
         mid = c0 + 0.5 * (a + b)
@@ -217,7 +210,10 @@ def timetable_rows(
 
 def _row(gid: int, current: tuple[int, float], end: float) -> TimetableRow:
     return TimetableRow(
-        t_start_s=current[1], t_end_s=end, signal_group=gid, state=STATE_BY_CODE[current[0]]
+        t_start_s=current[1],
+        t_end_s=end,
+        signal_group=gid,
+        state=spat_model.STATE_BY_CODE[current[0]],
     )
 
 

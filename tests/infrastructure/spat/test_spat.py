@@ -13,27 +13,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from agent.wire.spat_model import (
-    AMBER,
-    FLASHING_RED,
-    GREEN,
-    RED,
-    TIME_MARK_UNKNOWN,
-    TWO_PI,
-    IntersectionStatusFlag,
-    MovementEvent,
-    MovementPhaseState,
-    MovementState,
-    SpatMessage,
-    TimeChangeDetails,
-    dsecond,
-    flags_from_bits,
-    from_time_mark,
-    minute_of_year,
-    next_revision,
-    status_bits,
-    to_time_mark,
-)
+from agent.wire import spat_model as sm  # the SPaT message model
 from infrastructure.spat.build import build_spat, failsafe_spat
 from infrastructure.spat.check import (
     ConflictingGreensError,
@@ -113,8 +93,8 @@ def test_hand_computed_cycle_with_stop_line_5m_before_c() -> None:
     spec = two_way(5.0)
     w1, w2 = derive_windows(spec, timing)
     expected = {
-        1: [(0.0, 1.3, RED), (1.3, 1.6, GREEN), (1.6, 1.7, AMBER), (1.7, 2.0, RED)],
-        2: [(0.0, 0.3, RED), (0.3, 0.6, GREEN), (0.6, 0.7, AMBER), (0.7, 2.0, RED)],
+        1: [(0.0, 1.3, sm.RED), (1.3, 1.6, sm.GREEN), (1.6, 1.7, sm.AMBER), (1.7, 2.0, sm.RED)],
+        2: [(0.0, 0.3, sm.RED), (0.3, 0.6, sm.GREEN), (0.6, 0.7, sm.AMBER), (0.7, 2.0, sm.RED)],
     }
     for w in (w1, w2):
         assert (w.green_rad + w.amber_rad) / timing.omega_rad_s == pytest.approx(0.4)
@@ -124,11 +104,13 @@ def test_hand_computed_cycle_with_stop_line_5m_before_c() -> None:
             assert all(state_at(w, math.pi * t) == state for t in ts), (w.signal_group_id, a)
             assert len(set(codes.tolist())) == 1
     # Boundaries are half-open: at t = 1.3 group 1 is already green.
-    assert state_at(w1, math.pi * 1.3 + 1e-12) == GREEN
+    assert state_at(w1, math.pi * 1.3 + 1e-12) == sm.GREEN
     # Switch times announced at t = 0 (Psi = 0) for group 1: red until 1.3, green until 1.6 ...
     events = group_events(w1, timing, 0.0, 100.0)
     got = [(e.state, round(e.start_s - 100.0, 9), round(e.end_s - 100.0, 9)) for e in events]
-    assert got == [(RED, -0.3, 1.3), (GREEN, 1.3, 1.6), (AMBER, 1.6, 1.7), (RED, 1.7, 3.3)]
+    assert got == [
+        (sm.RED, -0.3, 1.3), (sm.GREEN, 1.3, 1.6), (sm.AMBER, 1.6, 1.7), (sm.RED, 1.7, 3.3)
+    ]
     assert all(e.end_min_s == e.end_s == e.end_max_s for e in events)
 
 
@@ -136,13 +118,13 @@ def test_hand_computed_cycle_stop_line_at_c_and_unwrapped_psi() -> None:
     """A_pC = 0: green+amber centred on the C instant: group 1 [-0.2, 0.2] s, group 2 [0.8, 1.2]."""
     timing = paper_timing()
     w1, w2 = derive_windows(two_way(0.0), timing)
-    psi_unwrapped = 1000 * TWO_PI  # same as Psi = 0
-    assert state_at(w1, psi_unwrapped) == GREEN
-    assert state_at(w1, psi_unwrapped + math.pi * 0.15) == AMBER
-    assert state_at(w1, psi_unwrapped + math.pi * 0.25) == RED
-    assert state_at(w1, psi_unwrapped - math.pi * 0.19) == GREEN
-    assert state_at(w2, psi_unwrapped + math.pi * 1.0) == GREEN
-    assert state_at(w2, psi_unwrapped + math.pi * 0.79) == RED
+    psi_unwrapped = 1000 * sm.TWO_PI  # same as Psi = 0
+    assert state_at(w1, psi_unwrapped) == sm.GREEN
+    assert state_at(w1, psi_unwrapped + math.pi * 0.15) == sm.AMBER
+    assert state_at(w1, psi_unwrapped + math.pi * 0.25) == sm.RED
+    assert state_at(w1, psi_unwrapped - math.pi * 0.19) == sm.GREEN
+    assert state_at(w2, psi_unwrapped + math.pi * 1.0) == sm.GREEN
+    assert state_at(w2, psi_unwrapped + math.pi * 0.79) == sm.RED
 
 
 def test_vehicle_entering_on_last_amber_clears_c_inside_its_half_cycle() -> None:
@@ -182,9 +164,9 @@ def test_no_conflict_group_is_always_green() -> None:
     )
     msg = build_spat([spec], paper_timing(), 0.3, 1.0, NOW, 0)
     (ms,) = msg.intersections[0].states
-    assert [e.event_state for e in ms.state_time_speed] == [GREEN]
+    assert [e.event_state for e in ms.state_time_speed] == [sm.GREEN]
     assert ms.state_time_speed[0].timing is not None
-    assert ms.state_time_speed[0].timing.likely_time == TIME_MARK_UNKNOWN
+    assert ms.state_time_speed[0].timing.likely_time == sm.TIME_MARK_UNKNOWN
 
 
 # --------------------------------------------------------------------------- validation
@@ -216,7 +198,7 @@ def test_spec_validation() -> None:
     with pytest.raises(ValidationError, match="duplicate"):
         IntersectionSignalSpec(intersection_id="x", j2735_id=1, signal_groups=(g1, g1))
     with pytest.raises(ValidationError, match="share service_phase_rad"):
-        two_way(5.0, 1.0, 1.0 + TWO_PI)
+        two_way(5.0, 1.0, 1.0 + sm.TWO_PI)
     with pytest.raises(ValidationError, match="less than or equal to 255"):
         SignalGroupSpec(
             signal_group_id=256,
@@ -245,7 +227,7 @@ def intersections(draw: st.DrawFn) -> tuple[SpatTimingParams, IntersectionSignal
     assume(length + width < 0.8 * wavelength / n)
     safety = draw(st.floats(length + width, 0.8 * wavelength / n))
     params = dict(
-        omega_rad_s=TWO_PI * speed / wavelength,
+        omega_rad_s=sm.TWO_PI * speed / wavelength,
         wavelength_m=wavelength,
         speed_mps=speed,
         safety_distance_m=safety,
@@ -258,7 +240,7 @@ def intersections(draw: st.DrawFn) -> tuple[SpatTimingParams, IntersectionSignal
         uncertainty_sigmas=2.0,
     )
     base = draw(st.floats(-20.0, 20.0))
-    jitter = 0.1 * TWO_PI / n
+    jitter = 0.1 * sm.TWO_PI / n
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
     edges = {p for p in pairs if draw(st.booleans())} | {(0, 1)}
     groups = []
@@ -267,7 +249,7 @@ def intersections(draw: st.DrawFn) -> tuple[SpatTimingParams, IntersectionSignal
             SignalGroupSpec(
                 signal_group_id=i + 1,
                 approach=f"a{i}",
-                service_phase_rad=base + i * TWO_PI / n + draw(st.floats(-jitter, jitter)),
+                service_phase_rad=base + i * sm.TWO_PI / n + draw(st.floats(-jitter, jitter)),
                 stop_line_to_conflict_m=draw(st.floats(0.0, 60.0)),
                 conflicting_groups=tuple(
                     sorted(
@@ -303,17 +285,17 @@ def test_never_two_conflicting_greens(
 ) -> None:
     timing, spec = case
     windows = {w.signal_group_id: w for w in derive_windows(spec, timing)}
-    grid = psi + np.linspace(0.0, TWO_PI, 4001)
+    grid = psi + np.linspace(0.0, sm.TWO_PI, 4001)
     moving = {g: state_codes(w, grid) != 2 for g, w in windows.items()}
     for g in spec.signal_groups:
         for c in g.conflicting_groups:
             assert not np.any(moving[g.signal_group_id] & moving[c])
     msg = build_spat([spec], timing, psi, r, now, 0)
     assert conflicting_green_pairs(msg, [spec]) == []
-    assert SpatMessage.model_validate_json(msg.model_dump_json()) == msg
+    assert sm.SpatMessage.model_validate_json(msg.model_dump_json()) == msg
     # Every announced group covers at least one cycle ahead.
     for ms in msg.intersections[0].states:
-        assert ms.state_time_speed[0].event_state in (GREEN, AMBER, RED)
+        assert ms.state_time_speed[0].event_state in (sm.GREEN, sm.AMBER, sm.RED)
 
 
 def test_checker_detects_conflicting_greens() -> None:
@@ -322,13 +304,14 @@ def test_checker_detects_conflicting_greens() -> None:
     good = build_spat([spec], timing, 0.0, 1.0, NOW, 0)
     assert_no_conflicting_greens(good, [spec])
     ist = good.intersections[0]
-    mark = to_time_mark(NOW)
-    green_now = MovementEvent(
-        event_state=GREEN, timing=TimeChangeDetails(min_end_time=mark + 5, likely_time=mark + 5)
+    mark = sm.to_time_mark(NOW)
+    green_now = sm.MovementEvent(
+        event_state=sm.GREEN,
+        timing=sm.TimeChangeDetails(min_end_time=mark + 5, likely_time=mark + 5),
     )
     bad_states = (
         ist.states[0].model_copy(update={"state_time_speed": (green_now,)}),
-        MovementState(signal_group=2, state_time_speed=(green_now,)),
+        sm.MovementState(signal_group=2, state_time_speed=(green_now,)),
     )
     bad = good.model_copy(
         update={"intersections": (ist.model_copy(update={"states": bad_states}),)}
@@ -362,7 +345,7 @@ def test_uncertainty_band_from_coherence() -> None:
     # Low coherence -> failsafe.
     low = build_spat([two_way()], timing, 0.0, 0.2, NOW, 4)
     assert low.intersections[0].status == frozenset(
-        {IntersectionStatusFlag.FAILURE_FLASH, IntersectionStatusFlag.FAILURE_MODE}
+        {sm.IntersectionStatusFlag.FAILURE_FLASH, sm.IntersectionStatusFlag.FAILURE_MODE}
     )
 
 
@@ -370,44 +353,46 @@ def test_uncertainty_band_from_coherence() -> None:
 
 
 def test_time_mark_examples_and_hour_wrap() -> None:
-    assert to_time_mark(NOW) == 8000
-    assert to_time_mark(3600.0 * 5 + 12.34) == 123
-    assert to_time_mark(3600.0 * 5 + 3599.9) == 35999
-    assert to_time_mark(3600.0 * 5 + 3599.97) == 0  # rounds up into the next hour
+    assert sm.to_time_mark(NOW) == 8000
+    assert sm.to_time_mark(3600.0 * 5 + 12.34) == 123
+    assert sm.to_time_mark(3600.0 * 5 + 3599.9) == 35999
+    assert sm.to_time_mark(3600.0 * 5 + 3599.97) == 0  # rounds up into the next hour
     # Near the end of the hour, a mark early in the next hour is in the next hour ...
     ref = 3600.0 * 5 + 3590.0
-    assert from_time_mark(50, ref) == pytest.approx(3600.0 * 6 + 5.0)
+    assert sm.from_time_mark(50, ref) == pytest.approx(3600.0 * 6 + 5.0)
     # ... and just after the hour, a late mark is in the previous hour.
-    assert from_time_mark(35990, 3600.0 * 6 + 2.0) == pytest.approx(3600.0 * 6 - 1.0)
-    assert from_time_mark(TIME_MARK_UNKNOWN, ref) is None
-    assert from_time_mark(36000, ref) == pytest.approx(3600.0 * 6)
+    assert sm.from_time_mark(35990, 3600.0 * 6 + 2.0) == pytest.approx(3600.0 * 6 - 1.0)
+    assert sm.from_time_mark(sm.TIME_MARK_UNKNOWN, ref) is None
+    assert sm.from_time_mark(36000, ref) == pytest.approx(3600.0 * 6)
     with pytest.raises(ValueError):
-        from_time_mark(36002, ref)
+        sm.from_time_mark(36002, ref)
 
 
 @given(t=st.floats(0.0, 4e9), dt=st.floats(-1700.0, 1700.0))
 def test_time_mark_round_trip(t: float, dt: float) -> None:
-    mark = to_time_mark(t)
+    mark = sm.to_time_mark(t)
     assert 0 <= mark <= 35999
-    back = from_time_mark(mark, t + dt)
+    back = sm.from_time_mark(mark, t + dt)
     assert back is not None
     assert abs(back - t) <= 0.05 + 1e-6
 
 
 def test_minute_of_year_and_dsecond() -> None:
     # 2023-01-01T00:00:00Z = 1672531200; 2023-02-01T00:01:02.345Z
-    assert minute_of_year(1672531200.0) == 0
+    assert sm.minute_of_year(1672531200.0) == 0
     t = 1672531200.0 + 31 * 86400 + 62.345
-    assert minute_of_year(t) == 31 * 1440 + 1
-    assert dsecond(t) == 2345
-    assert next_revision(127) == 0 and next_revision(5) == 6
+    assert sm.minute_of_year(t) == 31 * 1440 + 1
+    assert sm.dsecond(t) == 2345
+    assert sm.next_revision(127) == 0 and sm.next_revision(5) == 6
 
 
 def test_status_bits_round_trip() -> None:
-    flags = frozenset({IntersectionStatusFlag.FAILURE_FLASH, IntersectionStatusFlag.FAILURE_MODE})
-    bits = status_bits(flags)
+    flags = frozenset(
+        {sm.IntersectionStatusFlag.FAILURE_FLASH, sm.IntersectionStatusFlag.FAILURE_MODE}
+    )
+    bits = sm.status_bits(flags)
     assert bits == (1 << 2) | (1 << 8)
-    assert flags_from_bits(bits) == flags
+    assert sm.flags_from_bits(bits) == flags
 
 
 # --------------------------------------------------------------------------- messages
@@ -418,56 +403,56 @@ def test_json_round_trip_and_extra_field_rejected() -> None:
         [two_way(), two_way(3.0, 1.0, 1.0 + math.pi)], paper_timing(), 7.7, 0.9, NOW, 9
     )
     text = msg.model_dump_json()
-    assert SpatMessage.model_validate_json(text) == msg
+    assert sm.SpatMessage.model_validate_json(text) == msg
     data = msg.model_dump(mode="json")
     data["intersections"][0]["states"][0]["colour"] = "green"
     with pytest.raises(ValidationError, match="colour"):
-        SpatMessage.model_validate(data)
+        sm.SpatMessage.model_validate(data)
     data = msg.model_dump(mode="json")
     data["intersections"][0]["revision"] = 128
     with pytest.raises(ValidationError, match="revision"):
-        SpatMessage.model_validate(data)
+        sm.SpatMessage.model_validate(data)
     data = msg.model_dump(mode="json")
     data["intersections"][0]["states"][0]["state_time_speed"][0]["event_state"] = "green"
     with pytest.raises(ValidationError):
-        SpatMessage.model_validate(data)
+        sm.SpatMessage.model_validate(data)
 
 
 def test_state_enum_uses_standard_names() -> None:
-    assert MovementPhaseState.STOP_AND_REMAIN == "stop-And-Remain"
-    assert MovementPhaseState.STOP_THEN_PROCEED == "stop-Then-Proceed"
-    assert MovementPhaseState.PROTECTED_MOVEMENT_ALLOWED == "protected-Movement-Allowed"
-    assert MovementPhaseState.PROTECTED_CLEARANCE == "protected-clearance"
-    assert MovementPhaseState.CAUTION_CONFLICTING_TRAFFIC == "caution-Conflicting-Traffic"
-    assert len(MovementPhaseState) == 10
+    assert sm.MovementPhaseState.STOP_AND_REMAIN == "stop-And-Remain"
+    assert sm.MovementPhaseState.STOP_THEN_PROCEED == "stop-Then-Proceed"
+    assert sm.MovementPhaseState.PROTECTED_MOVEMENT_ALLOWED == "protected-Movement-Allowed"
+    assert sm.MovementPhaseState.PROTECTED_CLEARANCE == "protected-clearance"
+    assert sm.MovementPhaseState.CAUTION_CONFLICTING_TRAFFIC == "caution-Conflicting-Traffic"
+    assert len(sm.MovementPhaseState) == 10
 
 
 def test_failsafe_message() -> None:
     spec = two_way()
     msg = failsafe_spat([spec], NOW, 17)
     ist = msg.intersections[0]
-    assert IntersectionStatusFlag.FAILURE_FLASH in ist.status
-    assert IntersectionStatusFlag.FAILURE_MODE in ist.status
+    assert sm.IntersectionStatusFlag.FAILURE_FLASH in ist.status
+    assert sm.IntersectionStatusFlag.FAILURE_MODE in ist.status
     assert ist.revision == 17 and ist.id.id == 11
     for ms in ist.states:
         (ev,) = ms.state_time_speed
-        assert ev.event_state == FLASHING_RED
+        assert ev.event_state == sm.FLASHING_RED
         assert ev.timing is not None
-        assert ev.timing.min_end_time == ev.timing.max_end_time == TIME_MARK_UNKNOWN
-        assert ev.timing.likely_time == TIME_MARK_UNKNOWN
+        assert ev.timing.min_end_time == ev.timing.max_end_time == sm.TIME_MARK_UNKNOWN
+        assert ev.timing.likely_time == sm.TIME_MARK_UNKNOWN
     assert conflicting_green_pairs(msg, [spec]) == []
-    assert SpatMessage.model_validate_json(msg.model_dump_json()) == msg
+    assert sm.SpatMessage.model_validate_json(msg.model_dump_json()) == msg
 
 
 def test_message_timestamps_and_horizon() -> None:
     timing = paper_timing()
     msg = build_spat([two_way()], timing, 0.0, 1.0, NOW, 0)
     ist = msg.intersections[0]
-    assert ist.moy == minute_of_year(NOW) and ist.time_stamp == dsecond(NOW) == 20000
+    assert ist.moy == sm.minute_of_year(NOW) and ist.time_stamp == sm.dsecond(NOW) == 20000
     for ms in ist.states:
         last = ms.state_time_speed[-1].timing
         assert last is not None and last.likely_time is not None
-        assert last.likely_time - to_time_mark(NOW) >= 20  # >= one cycle (2 s) ahead
+        assert last.likely_time - sm.to_time_mark(NOW) >= 20  # >= one cycle (2 s) ahead
         marks = [e.timing.likely_time for e in ms.state_time_speed if e.timing is not None]
         assert marks == sorted(marks)  # type: ignore[type-var]
 
