@@ -39,7 +39,7 @@ from agent.onboard.peers import PeerSelection, PeerStore, next_intersection_id, 
 from agent.onboard.proxies import ProxyView
 from agent.runtime.process_config import AgentConfig
 from agent.safety.supervisor import FleetStep, Supervisor, scenario_supervisor_params
-from agent.safety.wave_slot_reservation import slot_clock
+from agent.safety.wave_clock import slot_clock
 from agent.scenario.model import PAPER, Scenario
 from agent.tracker.batch import TrackerParams
 from agent.tracker.batch import TrackerPath as CorePath

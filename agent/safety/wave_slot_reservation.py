@@ -66,16 +66,6 @@ from agent.coordination.phase import TWO_PI
 from agent.design.network import Network
 from agent.safety.entry_reach import reach_time_s
 from agent.safety.slot_reservation import SlotReservation, route_slots
-from agent.safety.wave_clock import (  # re-exported: the clock and its scheduler, one name
-    WAVE_SLOT_SPEED_HEADROOM,
-    WAVE_SLOT_SPEED_MARGIN,
-    fastest_half_wave_design,
-    half_wave_design,
-    lane_separation,
-    slot_clock,
-    slow_crossing_extra,
-    speed_up_distance_m,
-)
 from agent.safety.wave_slot_book import WaveSlotBook
 
 #: Shifts of the entry crest tried before a vehicle waits outside. Chosen on calibration seeds
@@ -397,9 +387,5 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
 __all__ = [
     "ADMIT_LEAD_CRESTS", "ADMIT_REACH_ACCEL_MPS2", "ADMIT_REACH_SPEED_MPS", "ADMIT_RULE",
     "LINK_WAVE_COST", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
-    "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
-    "WAVE_SLOT_SPEED_HEADROOM", "fastest_half_wave_design", "half_wave_design",
-    "lane_separation", "slot_clock",
-    "slow_crossing_extra",
-    "speed_up_distance_m",
+    "WaveSlotReservation",
 ]

@@ -12,12 +12,8 @@ from numpy.typing import NDArray
 
 from agent.coordination.phase import TWO_PI
 from agent.design.network_design import Design
-from agent.safety.wave_slot_reservation import (
-    WaveSlotReservation,
-    lane_separation,
-    slow_crossing_extra,
-    speed_up_distance_m,
-)
+from agent.safety.wave_clock import lane_separation, slow_crossing_extra, speed_up_distance_m
+from agent.safety.wave_slot_reservation import WaveSlotReservation
 from agent.scenario.model import Scenario
 from agent.tracker.params import TrackerParams
 

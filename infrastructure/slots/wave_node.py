@@ -36,7 +36,7 @@ from agent.controller.factory import tracker_params
 from agent.design.network_design import design
 from agent.runtime.process import Subcommand
 from agent.runtime.process_config import add_config_arguments, load_config
-from agent.safety.wave_slot_reservation import slot_clock
+from agent.safety.wave_clock import slot_clock
 from agent.wire.slot_msgs import MAX_WAVE_LINK_BYTES, WaveAdmitMsg, WaveTickMsg
 from infrastructure.slots.wave_assembly import wave_slot_reservation
 from infrastructure.slots.wave_config import WaveSlotsConfig

@@ -15,10 +15,8 @@ from agent.design.network_design import Design
 from agent.safety.entry_meter import EntryMeter, entry_meter
 from agent.safety.slot_reservation import SlotReservation
 from agent.safety.supervisor import FleetStep, Supervisor
-from agent.safety.wave_slot_reservation import (
-    WaveSlotReservation,
-    slot_clock,
-)
+from agent.safety.wave_clock import slot_clock
+from agent.safety.wave_slot_reservation import WaveSlotReservation
 from agent.scenario.model import Scenario
 from infrastructure.slots.wave_assembly import (  # noqa: F401 (re-exported: one implementation)
     regrant_missed,

@@ -29,7 +29,7 @@ PERIOD = (50.0 / 3.0) / V_D
 
 @functools.cache
 def _half() -> Design:
-    from agent.safety.wave_slot_reservation import half_wave_design
+    from agent.safety.wave_clock import half_wave_design
 
     return half_wave_design(design(PAPER_SAFE))
 

@@ -17,7 +17,8 @@ import pytest
 
 from agent.coordination.phase import TWO_PI
 from agent.design.network_design import Design, design
-from agent.safety.wave_slot_reservation import WaveSlotReservation, half_wave_design
+from agent.safety.wave_clock import half_wave_design
+from agent.safety.wave_slot_reservation import WaveSlotReservation
 from agent.scenario.model import PAPER_SAFE
 from tests.helpers import granted_crests_by_segment
 

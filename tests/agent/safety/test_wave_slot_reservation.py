@@ -18,9 +18,8 @@ import pytest
 
 from agent.coordination.phase import TWO_PI
 from agent.design.network_design import Design, design
-from agent.safety.wave_slot_reservation import (
+from agent.safety.wave_clock import (
     WAVE_SLOT_SPEED_MARGIN,
-    WaveSlotReservation,
     fastest_half_wave_design,
     half_wave_design,
     lane_separation,
@@ -28,6 +27,7 @@ from agent.safety.wave_slot_reservation import (
     slow_crossing_extra,
     speed_up_distance_m,
 )
+from agent.safety.wave_slot_reservation import WaveSlotReservation
 from agent.scenario.model import PAPER, PAPER_SAFE
 from tests.helpers import granted_crests_by_segment
 
