@@ -5,7 +5,7 @@ lights) and the Kuramoto vehicles' safety supervisor (parts of
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Final, Literal
 
 from pydantic import Field, model_validator
 
@@ -136,6 +136,14 @@ class ActuatedSpec(FrozenSpec):
         return self
 
 
+EMERGENCY_DECEL_MPS2: Final = 6.0
+"""The supervisor's emergency deceleration [m/s^2]: the default of
+:class:`SupervisorSpec` and :class:`agent.safety.safe_following.SupervisorParams`, and the
+hardest brake of the plant's orphan driver (``simulator_bridge.plant_process.lockstep``)."""
+EMERGENCY_JERK_MPS3: Final = 10.0
+"""The jerk [m/s^3] of the supervisor's emergency brake application (defaults as above)."""
+
+
 class SupervisorSpec(FrozenSpec):
     """The Kuramoto vehicles' safety supervisor (:mod:`agent.safety.supervisor`): box admission with
     the
@@ -150,10 +158,13 @@ class SupervisorSpec(FrozenSpec):
         ),
     )
     emergency_decel_mps2: float = Field(
-        default=6.0, gt=0, le=12, description="Emergency deceleration [m/s^2]"
+        default=EMERGENCY_DECEL_MPS2, gt=0, le=12, description="Emergency deceleration [m/s^2]"
     )
     emergency_jerk_mps3: float = Field(
-        default=10.0, gt=0, le=100, description="Jerk of an emergency brake application [m/s^3]"
+        default=EMERGENCY_JERK_MPS3,
+        gt=0,
+        le=100,
+        description="Jerk of an emergency brake application [m/s^3]",
     )
     comfort_decel_mps2: float = Field(
         default=3.0, gt=0, le=12, description="Deceleration of a comfortable hold [m/s^2]"

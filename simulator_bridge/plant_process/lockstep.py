@@ -25,6 +25,7 @@ import numpy as np
 
 from agent import wire
 from agent.design.network import Network
+from agent.scenario.controllers import EMERGENCY_DECEL_MPS2, EMERGENCY_JERK_MPS3
 from simulator_bridge.plant.grid import GridPlant, Observation
 
 LOG = logging.getLogger("kv2x.plant")
@@ -56,8 +57,8 @@ class OrphanPolicy:
     hold_steps: int = 3
     after_misses: int = 10
     brake_mps2: float = 2.0
-    max_brake_mps2: float = 6.0
-    jerk_mps3: float = 10.0
+    max_brake_mps2: float = EMERGENCY_DECEL_MPS2
+    jerk_mps3: float = EMERGENCY_JERK_MPS3
     tow_after_s: float = 1.0
     cruise: bool = False
 
