@@ -48,7 +48,11 @@ def write_trajectories_csv(path: Path, traj: Mapping[str, Any]) -> Path:
     gzipped CSV with :data:`TRAJECTORY_CSV_COLUMNS` (header only if nothing was recorded): the
     text of ``np.savetxt``, formatted as array operations a block of rows at a time
     (:mod:`simulator_bridge.report.csv_text`), compressed at the fastest level
-    (:func:`gzip_compressor`)."""
+    (:func:`gzip_compressor`). One worker thread compresses a block while the next is
+    formatted (the compressor releases the GIL; its calls run one at a time, in order, so the
+    file is the same as compressed inline)."""
+    from concurrent.futures import Future, ThreadPoolExecutor
+
     from simulator_bridge.report.csv_text import fixed_csv_bytes
 
     cols = [c for c, _ in TRAJECTORY_CSV_COLUMNS]
@@ -59,9 +63,17 @@ def write_trajectories_csv(path: Path, traj: Mapping[str, Any]) -> Path:
         fh.write(gz.compress((",".join(cols) + "\n").encode("ascii")))
         if traj and np.asarray(traj["t_s"]).size:
             columns = [np.asarray(traj[c]) for c in cols]
-            for i in range(0, columns[0].shape[0], CSV_BLOCK_ROWS):
-                block = [c[i : i + CSV_BLOCK_ROWS] for c in columns]
-                fh.write(gz.compress(fixed_csv_bytes(block, decimals)))
+            with ThreadPoolExecutor(max_workers=1) as worker:
+                pending: Future[bytes] | None = None
+                for i in range(0, columns[0].shape[0], CSV_BLOCK_ROWS):
+                    block = [c[i : i + CSV_BLOCK_ROWS] for c in columns]
+                    done, pending = pending, worker.submit(
+                        gz.compress, fixed_csv_bytes(block, decimals)
+                    )
+                    if done is not None:
+                        fh.write(done.result())
+                if pending is not None:
+                    fh.write(pending.result())
         fh.write(gz.flush())
     return path
 
