@@ -18,7 +18,8 @@ another is subtracted from the outer one):
 - ``imports``: every module loaded, wherever (``importlib._bootstrap._find_and_load``, the
   function the import statement calls for a module not yet in ``sys.modules``; outermost only);
 - ``imports_numba``: of those, the loads of numba or llvmlite modules, wherever, with what they
-  import in turn (such as numba's scipy.linalg, yaml, cffi): numba's price;
+  import in turn (such as yaml, cffi, scipy's BLAS module), and :func:`agent.jit.numba_module`
+  (numba's first import, after scipy's BLAS module for Cython loaded alone): numba's price;
 - ``kernels``: numba kernels loaded from the on-disk cache or compiled, wherever
   (``Dispatcher.compile``, which runs the cache look-up and, on a miss, the compiler; the first
   one also sets numba's target up, ~0.2 s, whose imports count in ``imports_numba``);
@@ -159,6 +160,7 @@ PATCHES: dict[str, tuple[tuple[str, str], ...]] = {
     ),
     "kv2x.cli_simulate": (("_summary", "write_summary"),),
     "numba.core.dispatcher": (("Dispatcher.compile", "kernels"),),
+    "agent.jit": (("numba_module", "imports_numba"),),  # numba's import, with its BLAS module
 }
 
 
