@@ -62,3 +62,22 @@ def test_equal_text_equal_file(tmp_path: Path) -> None:
     b = write_trajectories_csv(tmp_path / "b.csv.gz", traj).read_bytes()
     assert a == b
     assert gzip.decompress(a).count(b"\n") == 3001
+
+
+def test_worker_thread_gives_the_inline_file(tmp_path: Path) -> None:
+    """The blocks compressed on a worker thread while the next is formatted: the same bytes as
+    each block compressed in turn on the caller's thread."""
+    from simulator_bridge.report.csv_text import fixed_csv_bytes
+    from simulator_bridge.report.markdown import CSV_BLOCK_ROWS, _decimals, gzip_compressor
+
+    traj = random_trajectories(2 * CSV_BLOCK_ROWS + 777)  # three blocks
+    cols = [c for c, _ in TRAJECTORY_CSV_COLUMNS]
+    decimals = [_decimals(f) for _, f in TRAJECTORY_CSV_COLUMNS]
+    gz = gzip_compressor()
+    inline = [gz.compress((",".join(cols) + "\n").encode("ascii"))]
+    for i in range(0, 2 * CSV_BLOCK_ROWS + 777, CSV_BLOCK_ROWS):
+        inline.append(gz.compress(fixed_csv_bytes(
+            [traj[c][i : i + CSV_BLOCK_ROWS] for c in cols], decimals)))
+    inline.append(gz.flush())
+    path = write_trajectories_csv(tmp_path / "t.csv.gz", traj)
+    assert path.read_bytes() == b"".join(inline)
