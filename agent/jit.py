@@ -52,7 +52,10 @@ def _load_scipy_cython_blas() -> None:
     finds it, as numba's ``numba.np.linalg.ensure_blas`` and Cython's imports of its functions
     do). The module is the same either way: a compiled extension that only exports BLAS's
     addresses (``__pyx_capi__``) and imports nothing from its package; a later ``import
-    scipy.linalg`` imports the package as usual and uses this module. Nothing is done where
+    scipy.linalg`` imports the package as usual and uses this module (one difference: the
+    package then lacks the attribute ``cython_blas``; ``import scipy.linalg.cython_blas`` and
+    ``from scipy.linalg import cython_blas`` give the module, and nothing here reads the
+    attribute). Nothing is done where
     ``scipy.linalg`` is loaded already or the module is not a compiled extension of scipy's
     layout (then numba's own import runs, as before)."""
     if SCIPY_CYTHON_BLAS in sys.modules or "scipy.linalg" in sys.modules:
