@@ -49,6 +49,13 @@ the collector 0.18 -> 0.003 (paused while the modules load and numba sets up), t
 CSV 0.39 -> 0.14 (ISA-L, NUL-deleted text, no stacked copy); numba's import, target set-up and
 13 cache loads (~0.4 s), the other imports (~0.3 s) and the trajectories' columns (~0.07 s) are
 what is left. Earlier the same day (load ~5, episode 3.6 s instead of 4.9 s) main measured 1.14 s.
+
+Later that day, ``--repeat 5 --against`` a worktree of main 529a69c (load 45 -> 35: only the CPU
+seconds compare): outside the episode 1.48 -> 1.30 s, numba's import 0.45 -> 0.29 s, from
+loading scipy's BLAS module for Cython alone before numba (:func:`agent.jit.numba_module`)
+instead of the ``scipy.linalg`` package numba's set-up imports for it (its array-API layer
+clones numpy: ``numpy.f2py``, ``numpy.testing``, ``unittest``); the rest unchanged (the
+trajectories' blocks are now compressed on a worker thread, a saving of wall time only).
 """
 
 from __future__ import annotations
