@@ -18,7 +18,8 @@ another is subtracted from the outer one):
 - ``imports``: every module loaded, wherever (``importlib._bootstrap._find_and_load``, the
   function the import statement calls for a module not yet in ``sys.modules``; outermost only);
 - ``imports_numba``: of those, the loads of numba or llvmlite modules, wherever, with what they
-  import in turn (such as numba's scipy.linalg, yaml, cffi): numba's price;
+  import in turn (such as yaml, cffi, scipy's BLAS module), and :func:`agent.jit.numba_module`
+  (numba's first import, after scipy's BLAS module for Cython loaded alone): numba's price;
 - ``kernels``: numba kernels loaded from the on-disk cache or compiled, wherever
   (``Dispatcher.compile``, which runs the cache look-up and, on a miss, the compiler; the first
   one also sets numba's target up, ~0.2 s, whose imports count in ``imports_numba``);
@@ -48,6 +49,13 @@ the collector 0.18 -> 0.003 (paused while the modules load and numba sets up), t
 CSV 0.39 -> 0.14 (ISA-L, NUL-deleted text, no stacked copy); numba's import, target set-up and
 13 cache loads (~0.4 s), the other imports (~0.3 s) and the trajectories' columns (~0.07 s) are
 what is left. Earlier the same day (load ~5, episode 3.6 s instead of 4.9 s) main measured 1.14 s.
+
+Later that day, ``--repeat 5 --against`` a worktree of main 529a69c (load 45 -> 35: only the CPU
+seconds compare): outside the episode 1.48 -> 1.30 s, numba's import 0.45 -> 0.29 s, from
+loading scipy's BLAS module for Cython alone before numba (:func:`agent.jit.numba_module`)
+instead of the ``scipy.linalg`` package numba's set-up imports for it (its array-API layer
+clones numpy: ``numpy.f2py``, ``numpy.testing``, ``unittest``); the rest unchanged (the
+trajectories' blocks are now compressed on a worker thread, a saving of wall time only).
 """
 
 from __future__ import annotations
@@ -159,6 +167,7 @@ PATCHES: dict[str, tuple[tuple[str, str], ...]] = {
     ),
     "kv2x.cli_simulate": (("_summary", "write_summary"),),
     "numba.core.dispatcher": (("Dispatcher.compile", "kernels"),),
+    "agent.jit": (("numba_module", "imports_numba"),),  # numba's import, with its BLAS module
 }
 
 
