@@ -144,6 +144,27 @@ def slot_clock(scenario: Scenario, dsg: Design) -> Design:
     )
 
 
+def slot_arrival_tolerance_s(
+    half_wavelength_m: float, safety_distance_m: float, speed_mps: float, gap_s: float
+) -> float:
+    """How far off its instant [s] each vehicle of a crossing pair on consecutive half-wave
+    instants may cross and the pair still keep ``gap_s``. Consecutive instants are
+    ``(lambda/2)/v`` apart and a crossing at ``v`` holds the conflict zone for at most ``S/v``
+    (the zone is ``L + W <= S`` long), so the pair's PET is at least ``(lambda/2 - S)/v`` less
+    the first one's lateness and the second one's earliness: each may be off by half of
+    ``(lambda/2 - S)/v - g`` (paper-safe's clock: ``(16.667 - 6)/10.347 - 1 = 0.0309`` s, so
+    0.0155 s each). Raises ValueError for a clock whose crest gap is under ``gap_s``."""
+    for name, val in (("half_wavelength_m", half_wavelength_m), ("speed_mps", speed_mps),
+                      ("gap_s", gap_s), ("safety_distance_m", safety_distance_m)):
+        if not (math.isfinite(val) and val > 0):
+            raise ValueError(f"{name} must be finite and > 0, got {val!r}")
+    spare = (half_wavelength_m - safety_distance_m) / speed_mps - gap_s
+    if spare < 0:
+        raise ValueError(f"the crest gap (lambda/2 - S)/v = {spare + gap_s:.4f} s is under "
+                         f"gap_s = {gap_s} s")
+    return 0.5 * spare
+
+
 def box_instant(offset_rad: float, slot: int) -> int:
     """The box instant (crest count of the half-wave clock) at which slot ``slot`` of a segment
     whose offset is ``offset_rad`` crosses its stop line: ``round(offset / 2 pi + slot)``. The
@@ -209,5 +230,6 @@ def slow_crossing_extra(
 __all__ = [
     "LANE_TIME_GAP_S", "WAVE_SLOT_SPEED_HEADROOM",
     "WAVE_SLOT_SPEED_MARGIN", "box_instant", "fastest_half_wave_design", "half_wave_design",
-    "lane_separation", "slot_clock", "slow_crossing_extra", "speed_up_distance_m",
+    "lane_separation", "slot_arrival_tolerance_s", "slot_clock", "slow_crossing_extra",
+    "speed_up_distance_m",
 ]

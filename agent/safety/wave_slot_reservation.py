@@ -136,6 +136,11 @@ ADMIT_LEAD_CRESTS = 0
 #: (11.26); paper 1000003-1000006: fuel 11.74 / 12.01 g (11.64), so 0.75.
 ADMIT_REACH_SPEED_MPS: float | None = 50.0 / 3.6
 ADMIT_REACH_ACCEL_MPS2 = 0.75
+#: Whether a vehicle crosses its box without braking (:mod:`agent.safety.wave_slot_box`): from
+#: its stop line until its rear has left the box its acceleration is kept at or above 0, so
+#: that a vehicle granted a later crest on its next link (a link wait) slows on the link, not
+#: in the box, where it held the conflict zone up to 0.06 s longer than its slot allows.
+HOLD_THROUGH_BOX = True
 
 
 class WaveSlotReservation(WaveSlotBook, SlotReservation):
@@ -190,6 +195,8 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
             raise ValueError(f"admit_reach_mps must be >= 0 (0: off), got {admit_reach_mps!r}")
         #: (cruise speed [m/s], acceleration [m/s^2]) of the reach rule (None: the lead rule)
         self.admit_reach = None if not reach else (reach, ADMIT_REACH_ACCEL_MPS2)
+        #: the crossing rule of :data:`HOLD_THROUGH_BOX` (read by the episode's control)
+        self.hold_box = bool(HOLD_THROUGH_BOX)
         self._admissions = 0
         self.regrants = 0
         self.regranted_vehicles: set[int] = set()
@@ -396,6 +403,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
 
 __all__ = [
     "ADMIT_LEAD_CRESTS", "ADMIT_REACH_ACCEL_MPS2", "ADMIT_REACH_SPEED_MPS", "ADMIT_RULE",
+    "HOLD_THROUGH_BOX",
     "LINK_WAVE_COST", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
     "WAVE_SLOT_SPEED_MARGIN", "WaveSlotReservation",
     "WAVE_SLOT_SPEED_HEADROOM", "fastest_half_wave_design", "half_wave_design",

@@ -1,0 +1,76 @@
+"""The crossing of a granted half-wave slot at the design speed (pure numpy): no braking in the
+box (issue 22, ``kuramoto-slots``).
+
+A granted slot is an instant at a stop line, and the scheduler keeps crossing instants
+``(lambda/2)/v_d`` apart, so that two vehicles of crossing roads on consecutive instants are
+``g = (lambda/2 - S)/v_d`` apart *while both cross at* ``v_d``. The tracker brings a vehicle to
+``(0, v_d, 0)`` at its instant, but the moment its front passes the stop line it is on its next
+segment and plans for that segment's crest: a vehicle granted a later crest there (a *link
+wait*, :data:`~agent.safety.wave_slot_reservation.MAX_LINK_WAVES`) starts braking for it at
+once, inside the box. On calibration seed 1000003 of paper-safe with up to two link waves
+every crossing pair with a PET under 1.035 s had a leaving vehicle that waited two crests on
+its next link and crossed the conflict zone at 9.5-9.9 m/s instead of 10.35 (its exit up to
+0.064 s late: least PET 0.987 s, docs/results/wave_slots.md, "Link waits at the design
+speed").
+
+:func:`hold_through_box` is the fix: from its stop line until its rear has left the box
+(front ``box + tail_m`` past the line) a vehicle does not decelerate (its acceleration is kept
+at or above 0 through the jerk, within the jerk bound). It then crosses at least at the speed
+it reached its line with, and does its slowing on the link. The supervisor's car-following
+rule still runs after it: safety overrides.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from agent.arrays import FloatArray, IntArray
+
+#: Distance [m] past the far edge of the box over which a crossing vehicle keeps its speed: at
+#: least the vehicle length (4 m on every preset), so that its rear has left the box; the
+#: design's safety distance ``S`` = 6 m of both presets.
+BOX_HOLD_TAIL_M = 6.0
+
+
+def in_box_mask(
+    s_m: FloatArray, seg: IntArray, move: IntArray, segment_length_m: FloatArray,
+    move_length_m: FloatArray, tail_m: float = BOX_HOLD_TAIL_M,
+) -> np.ndarray:
+    """Vehicles whose front is past the stop line behind them and less than the box length plus
+    ``tail_m`` beyond it: the segment ``seg`` was entered by movement ``move`` (-1: an entry
+    segment, never in a box), and its front's progress from the stop line, ``s + L_seg +
+    L_move`` (``s_m`` signed, 0 at ``seg``'s own stop line), is under ``L_move + tail_m``."""
+    if not (np.isfinite(tail_m) and tail_m >= 0.0):
+        raise ValueError(f"tail_m must be finite and >= 0, got {tail_m!r}")
+    seg = np.asarray(seg, dtype=np.int64)
+    move = np.asarray(move, dtype=np.int64)
+    out = np.zeros(seg.shape, dtype=bool)
+    ok = (move >= 0) & (move < len(move_length_m)) & (seg >= 0) & (seg < len(segment_length_m))
+    if not ok.any():
+        return out
+    lm = np.asarray(move_length_m, dtype=np.float64)[move[ok]]
+    prog = np.asarray(s_m, dtype=np.float64)[ok] + np.asarray(
+        segment_length_m, dtype=np.float64)[seg[ok]] + lm
+    out[ok] = (prog >= 0.0) & (prog < lm + tail_m)
+    return out
+
+
+def hold_through_box(
+    jerk_mps3: FloatArray, a_mps2: FloatArray, hold: np.ndarray, dt_s: float,
+    jerk_max_mps3: float,
+) -> FloatArray:
+    """``jerk_mps3`` with the rows of ``hold`` kept from decelerating over the next step: the
+    jerk is raised to at least ``-a / dt`` (so ``a + j dt >= 0``), at most ``jerk_max_mps3``
+    (a vehicle already braking recovers at the jerk bound). Other rows unchanged."""
+    if not (dt_s > 0.0 and jerk_max_mps3 > 0.0):
+        raise ValueError(f"dt_s={dt_s!r} and jerk_max_mps3={jerk_max_mps3!r} must be > 0")
+    jerk = np.array(jerk_mps3, dtype=np.float64, copy=True)
+    if not np.any(hold):
+        return jerk
+    a = np.asarray(a_mps2, dtype=np.float64)[hold]
+    floor = np.minimum(-a / dt_s, jerk_max_mps3)
+    jerk[hold] = np.maximum(jerk[hold], floor)
+    return jerk
+
+
+__all__ = ["BOX_HOLD_TAIL_M", "hold_through_box", "in_box_mask"]
