@@ -219,8 +219,9 @@ def main() -> None:
     p.add_argument("--link-cost", type=float, default=wsrv.LINK_WAVE_COST,
                    help="the least-cost search's price of a crest waited on a link, in entry "
                    "crests (default: the shipped rule; none: lexicographic)")
-    p.add_argument("--hold-box", type=int, choices=[0, 1], default=int(wsrv.HOLD_THROUGH_BOX),
-                   help="1: no braking in the box (agent.safety.wave_slot_box), 0: off")
+    p.add_argument("--hold-box", type=int, choices=[0, 1], default=None,
+                   help="1: no braking in the box (agent.safety.wave_slot_box), 0: off "
+                   "(default: the shipped rule, on with link waves)")
     p.add_argument("--defer", type=int, default=wsrv.MAX_DEFER_WAVES,
                    help="entry shifts tried before a vehicle waits outside")
     args = p.parse_args()
@@ -232,7 +233,8 @@ def main() -> None:
     wsrv.ADMIT_REACH_SPEED_MPS = args.reach_speed or None
     wsrv.ADMIT_REACH_ACCEL_MPS2 = args.reach_accel
     OVERRIDE.update(max_link_waves=args.link_waves, max_defer_waves=args.defer,
-                    link_wave_cost=args.link_cost, hold_box=bool(args.hold_box))
+                    link_wave_cost=args.link_cost,
+                    hold_box=None if args.hold_box is None else bool(args.hold_box))
     _hook_link()
     if args.zone_m is not None or args.link_speed is not None:
         import simulator_bridge.plant.entry_link as el

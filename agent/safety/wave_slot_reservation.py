@@ -139,8 +139,11 @@ ADMIT_REACH_ACCEL_MPS2 = 0.75
 #: Whether a vehicle crosses its box without braking (:mod:`agent.safety.wave_slot_box`): from
 #: its stop line until its rear has left the box its acceleration is kept at or above 0, so
 #: that a vehicle granted a later crest on its next link (a link wait) slows on the link, not
-#: in the box, where it held the conflict zone up to 0.06 s longer than its slot allows.
-HOLD_THROUGH_BOX = True
+#: in the box, where it held the conflict zone up to 0.06 s longer than its slot allows (every
+#: crossing pair under 1.035 s on calibration seed 1000003 with two link waves). None: on
+#: whenever link waves are (``max_link_waves`` > 0: the protection comes with the feature
+#: that needs it); True / False: always / never (measurements).
+HOLD_THROUGH_BOX: bool | None = None
 
 
 class WaveSlotReservation(WaveSlotBook, SlotReservation):
@@ -195,8 +198,8 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
             raise ValueError(f"admit_reach_mps must be >= 0 (0: off), got {admit_reach_mps!r}")
         #: (cruise speed [m/s], acceleration [m/s^2]) of the reach rule (None: the lead rule)
         self.admit_reach = None if not reach else (reach, ADMIT_REACH_ACCEL_MPS2)
-        #: the crossing rule of :data:`HOLD_THROUGH_BOX` (read by the episode's control)
-        self.hold_box = bool(HOLD_THROUGH_BOX)
+        #: the crossing rule of :data:`HOLD_THROUGH_BOX` (:attr:`holds_box` reads it)
+        self.hold_box: bool | None = HOLD_THROUGH_BOX
         self._admissions = 0
         self.regrants = 0
         self.regranted_vehicles: set[int] = set()
@@ -206,6 +209,12 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
         self.slow_crossings = 0
         self.slow_kept = 0
         self._last_prune = -math.inf
+
+    @property
+    def holds_box(self) -> bool:
+        """Whether the episode's control keeps a crossing vehicle from braking in the box
+        (:data:`HOLD_THROUGH_BOX`; None: with link waves)."""
+        return self.max_link_waves > 0 if self.hold_box is None else bool(self.hold_box)
 
     def design_speed_mps(self, segment: int) -> float:
         """The design speed on ``segment``, ``omega_n lambda_p / 2 pi`` [m/s]."""

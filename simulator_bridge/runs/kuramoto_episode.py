@@ -227,7 +227,7 @@ def kuramoto_control(
         if slots is not None:
             slots.add(obs.ids, out.slot_miss)
         jerk = out.jerk_mps3
-        if isinstance(reservation, WaveSlotReservation) and reservation.hold_box:
+        if isinstance(reservation, WaveSlotReservation) and reservation.holds_box:
             jerk = hold_through_box(jerk, obs.a_mps2, in_box_mask(
                 obs.s_m, obs.seg, obs.move, reservation.segment_length_m,
                 reservation.move_length_m), kur.params.dt_s, kur.tracker_params.jerk_max_mps3)
