@@ -90,7 +90,14 @@ MAX_DEFER_WAVES = 7
 #: Measured again under the reach admission (``bench/decompose_wave_slots.py --link-waves E``,
 #: seeds 1000003-1000010; entry delay / delay / fuel / least PET): 0: 7.69 s / 30.3 s/km /
 #: 11.10 g / 1.031 s; 1: 6.75 / 29.7 / 11.68 / 1.001; 2: 6.01 / 28.8 / 11.79 / 0.981; 3: 5.80
-#: / 28.7 / 11.82 / 0.977: still 0.
+#: / 28.7 / 11.82 / 0.977: still 0. The sub-g pairs were vehicles braking *in the box* for a
+#: wait on their next link; with the box hold (:data:`HOLD_THROUGH_BOX`, on with link waves)
+#: 1 / 2 / 3 give 6.75 / 6.01 / 5.80 s, 29.7 / 28.8 / 28.7 s/km, 11.82 / 11.93 / 11.96 g and a
+#: least PET of 1.035 / 1.034 / 1.035 s (development seeds 0-9 at 3: 5.56 s, 28.2 s/km, 11.95
+#: g, 1.034 s; 0 unsafe events everywhere), but on the paper preset (g = 0.4 s, seeds 0-1) 3
+#: gives 0.388 s (followers braked by the car-following rule behind a leader slowing for its
+#: wait) and ``kv2x up``'s agents do not hold the box: still 0 (docs/results/wave_slots.md,
+#: "Link waits at the design speed").
 MAX_LINK_WAVES = 0
 #: How the admission search weighs a crest waited on a link against a crest of entry shift:
 #: None, the lexicographically earliest sequence (earliest entry crest, then the earliest at
