@@ -4,7 +4,7 @@ Run: ``.venv/bin/python bench/pet_pairs_wave_slots.py --seed 1000003 [--scenario
 [--link-waves E] [--hold-box 0|1] [--below T] [--top N]`` (calibration seeds, or development
 seeds 0-99 for checks; evaluation seeds refused). For every consecutive crossing pair of a
 conflict zone (the plant's own interpolated zone intervals, those of its PET) whose PET is
-under ``T`` (default ``g + 0.035`` s) it prints both vehicles, A leaving the zone and B
+under ``T`` (default the design's gap ``g`` + 0.035 s) it prints both vehicles, A leaving the zone and B
 entering it, each with: the hop ``h`` of its route whose box this is and its box instant
 ``n``; ``e_in`` / ``e_out``, its zone entry / exit against its granted instant crossed at the
 design speed ``v_d`` ([s], positive: late); ``vz``, its mean speed through the zone [m/s];
@@ -150,9 +150,8 @@ def main() -> None:
         p.error(f"--seed {args.seed}: not a calibration (1000 and up) or development (0-99) seed")
     base = PRESETS[args.scenario]
     sc = base.model_copy(update={"demand": base.demand.model_copy(update={"seed": args.seed})})
-    g = sc.design.target_gap_s
-    below = args.below if args.below is not None else (
-        (g if g is not None else 0.4) + 0.035)
+    g = float(simulate.design(sc).safety_gap_s)  # the design's gap
+    below = args.below if args.below is not None else g + 0.035
     hold = None if args.hold_box is None else bool(args.hold_box)
     rows, n = pairs(sc, args.link_waves, hold, below)
     print(f"{args.scenario} seed {args.seed}: {n} crossing pairs, {len(rows)} under {below:.3f} s"
