@@ -4,8 +4,8 @@ Run: ``.venv/bin/python bench/pet_pairs_wave_slots.py --seed 1000003 [--scenario
 [--link-waves E] [--hold-box 0|1] [--below T] [--top N]`` (calibration seeds, or development
 seeds 0-99 for checks; evaluation seeds refused). For every consecutive crossing pair of a
 conflict zone (the plant's own interpolated zone intervals, those of its PET) whose PET is
-under ``T`` (default the design's gap ``g`` + 0.035 s) it prints both vehicles, A leaving the zone and B
-entering it, each with: the hop ``h`` of its route whose box this is and its box instant
+under ``T`` (default the design's gap ``g`` + 0.035 s) it prints both vehicles, A leaving the
+zone and B entering it, each with: the hop ``h`` of its route whose box this is and its box instant
 ``n``; ``e_in`` / ``e_out``, its zone entry / exit against its granted instant crossed at the
 design speed ``v_d`` ([s], positive: late); ``vz``, its mean speed through the zone [m/s];
 ``wait``, the crests it was granted after the nominal one on the link into this box, and
