@@ -80,7 +80,14 @@ MAX_DEFER_WAVES = 7
 #: Measured again under the reach admission (``bench/decompose_wave_slots.py --link-waves E``,
 #: seeds 1000003-1000010; entry delay / delay / fuel / least PET): 0: 7.69 s / 30.3 s/km /
 #: 11.10 g / 1.031 s; 1: 6.75 / 29.7 / 11.68 / 1.001; 2: 6.01 / 28.8 / 11.79 / 0.981; 3: 5.80
-#: / 28.7 / 11.82 / 0.977: still 0.
+#: / 28.7 / 11.82 / 0.977: still 0. The sub-g pairs were vehicles braking *in the box* for a
+#: wait on their next link; with the box hold (:data:`HOLD_THROUGH_BOX`, on with link waves)
+#: 1 / 2 / 3 give 6.75 / 6.01 / 5.80 s, 29.7 / 28.8 / 28.7 s/km, 11.82 / 11.93 / 11.96 g and a
+#: least PET of 1.035 / 1.034 / 1.035 s (development seeds 0-9 at 3: 5.56 s, 28.2 s/km, 11.95
+#: g, 1.034 s; 0 unsafe events everywhere), but on the paper preset (g = 0.4 s, seeds 0-1) 3
+#: gives 0.388 s (followers braked by the car-following rule behind a leader slowing for its
+#: wait) and ``kv2x up``'s agents do not hold the box: still 0 (docs/results/wave_slots.md,
+#: "Link waits at the design speed").
 MAX_LINK_WAVES = 0
 #: How the admission search weighs a crest waited on a link against a crest of entry shift:
 #: None, the lexicographically earliest sequence (earliest entry crest, then the earliest at
@@ -126,6 +133,14 @@ ADMIT_LEAD_CRESTS = 0
 #: (11.26); paper 1000003-1000006: fuel 11.74 / 12.01 g (11.64), so 0.75.
 ADMIT_REACH_SPEED_MPS: float | None = 50.0 / 3.6
 ADMIT_REACH_ACCEL_MPS2 = 0.75
+#: Whether a vehicle crosses its box without braking (:mod:`agent.safety.wave_slot_box`): from
+#: its stop line until its rear has left the box its acceleration is kept at or above 0, so
+#: that a vehicle granted a later crest on its next link (a link wait) slows on the link, not
+#: in the box, where it held the conflict zone up to 0.06 s longer than its slot allows (every
+#: crossing pair under 1.035 s on calibration seed 1000003 with two link waves). None: on
+#: whenever link waves are (``max_link_waves`` > 0: the protection comes with the feature
+#: that needs it); True / False: always / never (measurements).
+HOLD_THROUGH_BOX: bool | None = None
 
 
 class WaveSlotReservation(WaveSlotBook, SlotReservation):
@@ -180,6 +195,8 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
             raise ValueError(f"admit_reach_mps must be >= 0 (0: off), got {admit_reach_mps!r}")
         #: (cruise speed [m/s], acceleration [m/s^2]) of the reach rule (None: the lead rule)
         self.admit_reach = None if not reach else (reach, ADMIT_REACH_ACCEL_MPS2)
+        #: the crossing rule of :data:`HOLD_THROUGH_BOX` (:attr:`holds_box` reads it)
+        self.hold_box: bool | None = HOLD_THROUGH_BOX
         self._admissions = 0
         self.regrants = 0
         self.regranted_vehicles: set[int] = set()
@@ -189,6 +206,12 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
         self.slow_crossings = 0
         self.slow_kept = 0
         self._last_prune = -math.inf
+
+    @property
+    def holds_box(self) -> bool:
+        """Whether the episode's control keeps a crossing vehicle from braking in the box
+        (:data:`HOLD_THROUGH_BOX`; None: with link waves)."""
+        return self.max_link_waves > 0 if self.hold_box is None else bool(self.hold_box)
 
     def design_speed_mps(self, segment: int) -> float:
         """The design speed on ``segment``, ``omega_n lambda_p / 2 pi`` [m/s]."""
@@ -386,6 +409,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
 
 __all__ = [
     "ADMIT_LEAD_CRESTS", "ADMIT_REACH_ACCEL_MPS2", "ADMIT_REACH_SPEED_MPS", "ADMIT_RULE",
+    "HOLD_THROUGH_BOX",
     "LINK_WAVE_COST", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
     "WaveSlotReservation",
 ]
