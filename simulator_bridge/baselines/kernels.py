@@ -7,7 +7,8 @@ in one pass over the vehicles, and :func:`plan_codes` is
 (:data:`simulator_bridge.baselines.lights.STATE_CODES`). Both repeat the reference's floating-point
 operations in the same order, so results are bit-identical (tests/simulator_bridge/
 test_baseline_kernels.py checks them against the references on random inputs). The Gipps
-terms (:func:`gipps_speed_1`) are those of :mod:`simulator_bridge.plant.gipps` for one vehicle.
+terms (:func:`simulator_bridge.plant.kernels.gipps_speed_1`) are those of
+:mod:`simulator_bridge.plant.gipps` for one vehicle.
 
 The amber stop-or-go decisions are latched per vehicle id in three arrays (intersection,
 stop?, time last seen) instead of the reference's dict; intersection -1 means none.
@@ -24,6 +25,7 @@ from agent.arrays import FloatArray, IntArray
 from agent.jit import AVAILABLE as AVAILABLE
 from agent.jit import jit as _jit
 from agent.jit import jit_inline as _jit_inline
+from simulator_bridge.plant.kernels import gipps_speed_1
 
 
 @_jit
@@ -92,35 +94,6 @@ def plan_codes(
                 remaining[i, k] = c - tc
                 crossing[i, k] = all_red_end - tc if tc < all_red_end else 0.0
     return state, remaining, crossing
-
-
-@_jit
-def gipps_speed_1(
-    v: float,
-    gap: float,
-    v_lead: float,
-    v_des: float,
-    a_max: float,
-    b: float,
-    b_hat: float,
-    tau: float,
-    min_gap: float,
-) -> float:
-    """:func:`simulator_bridge.plant.gipps.gipps_speed` of one vehicle (same operations)."""
-    vp = max(v, 0.0)
-    ratio = vp / v_des
-    free = vp + 2.5 * a_max * tau * (1.0 - ratio) * math.sqrt(0.025 + ratio)
-    if gap == math.inf:
-        safe = math.inf
-    else:
-        lead = max(v_lead, 0.0)
-        spacing = gap - min_gap
-        radicand = b * b * tau * tau - b * (2.0 * spacing - vp * tau - lead * lead / b_hat)
-        if radicand >= 0.0:
-            safe = max(b * tau + math.sqrt(radicand), 0.0)
-        else:
-            safe = 0.0
-    return max(min(free, safe), 0.0)
 
 
 @_jit_inline

@@ -60,6 +60,7 @@ from typing import Any
 import numpy as np
 
 from agent.arrays import FloatArray, IntArray
+from simulator_bridge.plant import compiled as _compiled
 from simulator_bridge.plant.entry_link_records import (
     EntryLinkReport,
     EntryLinkResult,
@@ -67,7 +68,7 @@ from simulator_bridge.plant.entry_link_records import (
     LinkStep,
 )
 from simulator_bridge.plant.fuel import FuelModel, VehicleBodyParams, step_fuel_and_losses
-from simulator_bridge.plant.gipps import GippsParams, gipps_speed, stop_line_leader
+from simulator_bridge.plant.gipps import GippsParams
 
 #: The bundled grid plant (:class:`simulator_bridge.plant.grid.GridPlant`, which holds the
 #: links: not imported here, it imports this module's users).
@@ -155,6 +156,22 @@ class EntryLinks:
         self._step = -1
         self._lay: LinkLayout | None = None  # see _layout()
         self.report = EntryLinkReport(length_m=self.length_m)
+        #: The link step's kernel (:func:`simulator_bridge.plant.kernels.link_step`), its
+        #: entries, its Gipps and hold parameters and its body's road loads as arrays.
+        self._k: Any = _compiled.kernels("plant.kernels")
+        self._entry_ids = np.asarray(self.entries, dtype=np.int64)
+        g = self.gipps
+        self._gp = np.array([
+            g.desired_speed_mps, g.max_accel_mps2, g.max_braking_mps2,
+            g.leader_braking_estimate_mps2, g.reaction_time_s, g.min_gap_m, g.vehicle_length_m,
+            STOP_MARGIN_M, EMERGENCY_BRAKING_MPS2,
+        ])
+        self._body = np.array([
+            0.5 * body.air_density_kgpm3 * body.drag_coefficient * body.frontal_area_m2,
+            body.rolling_resistance_coefficient * body.mass_kg * body.gravity_mps2,
+            body.rotational_mass_factor * body.mass_kg,
+            body.transmission_efficiency,
+        ])
 
     # ------------------------------------------------------------------ plant hook
     def update(self, plant: GridPlant) -> None:
@@ -190,7 +207,7 @@ class EntryLinks:
         self._check(plant, rear, moved)
         rep = self.report
         total = 0
-        queues = self._link_queues(None if moved is None else moved.v)
+        queues = self._link_queues(moved)
         for e, on_queue in zip(self.entries, queues, strict=True):
             spill = len(self._spill[e])
             q = spill + on_queue
@@ -241,15 +258,21 @@ class EntryLinks:
             )
         return self._lay
 
-    def _link_queues(self, v: FloatArray | None = None) -> list[int]:
+    def _link_queues(self, moved: LinkStep | None = None) -> list[int]:
         """Vehicles on each entry's link (entries in order) slower than
-        :data:`QUEUE_SPEED_MPS`; the furthest upstream of them goes into the report. ``v``:
-        the link vehicles' speeds in layout order, if at hand."""
+        :data:`QUEUE_SPEED_MPS`; the furthest upstream of them goes into the report.
+        ``moved``: what :meth:`_advance` returned, when no vehicle joined or left a link
+        since (its counts are those of the links now)."""
+        if moved is not None:
+            if math.isfinite(moved.slow_y_min):
+                reach = -moved.slow_y_min
+                self.report.queue_reach_max_m = max(self.report.queue_reach_max_m, reach)
+            return moved.slow_n
         lay = self._layout()
         ids, sizes = lay.ids, lay.sizes
         if not ids.size:
             return sizes
-        slow = (self.v[ids] if v is None else v) < QUEUE_SPEED_MPS
+        slow = self.v[ids] < QUEUE_SPEED_MPS
         if not slow.any():
             return [0] * len(sizes)
         reach = -float(self.y[ids[slow]].min())
@@ -278,59 +301,26 @@ class EntryLinks:
         return last, lead_y, np.where(net_lead, plant.x[last, 1], 0.0)
 
     def _advance(self, plant: GridPlant, rear: IntArray, gated: bool) -> LinkStep | None:
-        """One Gipps step of every link vehicle (None: no vehicle on any link)."""
-        dt = plant.dt_s
-        g = self.gipps
+        """One Gipps step of every link vehicle (None: no vehicle on any link), in one pass
+        (:func:`simulator_bridge.plant.kernels.link_step`): leaders (the vehicle ahead on the
+        same link, at the heads the segment's rearmost), the stop line of a gated head, the
+        step's fuel and braking sampled at its start, the new positions and speeds, and what
+        the same update's check and queue count need."""
         lay = self._layout()
-        ids, heads = lay.ids, lay.heads
-        n = ids.size
-        if not n:
+        ids = lay.ids
+        if not ids.size:
             return None
-        y, v = self.y[ids], self.v[ids]
-        # leaders: the vehicle ahead on the same link, at the heads the segment's rearmost
-        _, head_y, head_v = self._head_leaders(plant, rear, lay)
-        lead_y = np.empty(n)
-        lead_v = np.empty(n)
-        lead_y[1:] = y[:-1]
-        lead_v[1:] = v[:-1]
-        lead_y[heads] = head_y
-        lead_v[heads] = head_v
-        gap = lead_y - y - g.vehicle_length_m
-        if gated:  # the head stops at the admission point until admitted
-            vh = v[heads]
-            dist = np.maximum(-y[heads], 0.0)
-            # the heads' stop line (stop_line_speed) in the same Gipps call, as extra rows
-            line_gap, line_v = stop_line_leader(dist, g)
-            both = gipps_speed(
-                np.concatenate((v, vh)), np.concatenate((gap, line_gap)),
-                np.concatenate((lead_v, line_v)), g,
-            )
-            target = both[:n]
-            target[heads] = np.minimum(target[heads], both[n:])
-        else:
-            target = gipps_speed(v, gap, lead_v, g)
-        # np.clip's bounds, without its Python wrapper (the same values)
-        acc = np.minimum(
-            np.maximum((target - v) / g.reaction_time_s, g.max_braking_mps2), g.max_accel_mps2
+        dt = plant.dt_s
+        head_y = np.empty(len(self.entries))
+        slow_n = np.empty(len(self.entries), dtype=np.int64)
+        p_engine = np.empty(ids.size)
+        low, slow_y = self._k.link_step(
+            ids, lay.ends, self._entry_ids, rear, plant.x, plant.net.length_m, gated, dt,
+            self._gp, self._body, self.y, self.v, self.a, self.brake_j, p_engine, head_y,
+            slow_n, QUEUE_SPEED_MPS,
         )
-        if gated:
-            a_hold = 2.0 * (dist - STOP_MARGIN_M - vh * dt) / (dt * dt)
-            acc[heads] = np.minimum(
-                acc[heads], np.maximum(a_hold, np.maximum(-vh / dt, EMERGENCY_BRAKING_MPS2))
-            )
-        # energy of the step, sampled at its start (as the episode's accumulators)
-        sf = step_fuel_and_losses(v, acc, dt, self.body, self.fuel_model)
-        self.fuel_g[ids] += sf.fuel_g
-        self.brake_j[ids] += sf.brake_j
-        y_new = y + v * dt + 0.5 * acc * dt * dt
-        v_new = v + acc * dt
-        stopped = v_new < 0.0  # a vehicle does not roll backwards: it stops within the step
-        if stopped.any():
-            y_new[stopped] = y[stopped] - v[stopped] ** 2 / (2.0 * acc[stopped])
-            v_new[stopped] = 0.0
-            acc[stopped] = 0.0
-        self.y[ids], self.v[ids], self.a[ids] = y_new, v_new, acc
-        return LinkStep(head_y, y_new, v_new)
+        self.fuel_g[ids] += self.fuel_model.fuel_rate_gps(p_engine) * dt
+        return LinkStep(head_y, low, slow_n.tolist(), slow_y)
 
     def _admit_head(self, plant: GridPlant, e: int, t: float, gated: bool) -> int:
         """Admit the head of the (non-empty) link of ``e`` if it may go: its id, else -1."""
@@ -402,19 +392,28 @@ class EntryLinks:
         ids, heads = lay.ids, lay.heads
         if not ids.size:
             return
-        y = self.y[ids] if moved is None else moved.y
+        if moved is not None:  # the step's smallest gap, from the kernel
+            low = moved.low_gap_m
+            if not math.isfinite(low):
+                return
+            rep.min_front_gap_m = min(rep.min_front_gap_m, low)
+            if low >= self.headway_m - 1e-9:
+                return
+        y = self.y[ids]
         lead_y = np.empty(ids.size)
         lead_y[1:] = y[:-1]
         lead_y[heads] = (
-            self._head_leaders(plant, rear, lay)[1] if moved is None else moved.head_y
+            self._head_leaders(plant, rear, lay)[1] if moved is None
+            else moved.head_y[np.asarray(lay.sizes) > 0]
         )
         gap = lead_y - y  # +inf: a head without a leader
-        low = float(gap.min())
-        if not math.isfinite(low):
-            return
-        rep.min_front_gap_m = min(rep.min_front_gap_m, low)
-        if low >= self.headway_m - 1e-9:
-            return
+        if moved is None:
+            low = float(gap.min())
+            if not math.isfinite(low):
+                return
+            rep.min_front_gap_m = min(rep.min_front_gap_m, low)
+            if low >= self.headway_m - 1e-9:
+                return
         length = self.gipps.vehicle_length_m
         lead = np.empty(ids.size, dtype=np.int64)
         lead[1:] = ids[:-1]

@@ -77,11 +77,12 @@ class LinkLayout(NamedTuple):
 
 class LinkStep(NamedTuple):
     """What one Gipps step of the links leaves for the same update's check and queue count
-    (layout order)."""
+    (:func:`simulator_bridge.plant.kernels.link_step`)."""
 
-    head_y: FloatArray  # the heads' leaders' front positions before the step (+inf: none)
-    y: FloatArray  # positions after the step
-    v: FloatArray  # speeds after the step
+    head_y: FloatArray  # per entry, its head's leader's front before the step (+inf: none)
+    low_gap_m: float  # smallest front-to-front gap after the step [m] (+inf: none)
+    slow_n: list[int]  # per entry, the link vehicles now slower than the queue speed
+    slow_y_min: float  # the furthest upstream of those, link frame [m] (+inf: none)
 
 
 __all__ = ["EntryLinkReport", "EntryLinkResult", "LinkLayout", "LinkStep"]

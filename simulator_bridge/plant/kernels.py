@@ -293,3 +293,133 @@ def rearmost(act: IntArray, seg: IntArray, x: FloatArray, n_seg: int) -> IntArra
         if rear[sg] < 0 or x[i, 0] < x[rear[sg], 0]:
             rear[sg] = i
     return rear
+
+
+@_jit
+def gipps_speed_1(
+    v: float,
+    gap: float,
+    v_lead: float,
+    v_des: float,
+    a_max: float,
+    b: float,
+    b_hat: float,
+    tau: float,
+    min_gap: float,
+) -> float:
+    """:func:`simulator_bridge.plant.gipps.gipps_speed` of one vehicle (same operations)."""
+    vp = max(v, 0.0)
+    ratio = vp / v_des
+    free = vp + 2.5 * a_max * tau * (1.0 - ratio) * math.sqrt(0.025 + ratio)
+    if gap == math.inf:
+        safe = math.inf
+    else:
+        lead = max(v_lead, 0.0)
+        spacing = gap - min_gap
+        radicand = b * b * tau * tau - b * (2.0 * spacing - vp * tau - lead * lead / b_hat)
+        if radicand >= 0.0:
+            safe = max(b * tau + math.sqrt(radicand), 0.0)
+        else:
+            safe = 0.0
+    return max(min(free, safe), 0.0)
+
+
+@_jit
+def link_step(  # noqa: PLR0913
+    ids: IntArray,
+    ends: IntArray,
+    entries: IntArray,
+    rear: IntArray,
+    x: FloatArray,
+    seg_len_m: FloatArray,
+    gated: bool,
+    dt: float,
+    gp: FloatArray,
+    body: FloatArray,
+    y_all: FloatArray,
+    v_all: FloatArray,
+    a_all: FloatArray,
+    brake_all: FloatArray,
+    p_engine: FloatArray,
+    head_y: FloatArray,
+    slow_n: IntArray,
+    slow_v_mps: float,
+) -> tuple[float, float]:
+    """One Gipps step of every entry-link vehicle in place
+    (:meth:`simulator_bridge.plant.entry_link.EntryLinks.update`'s advance).
+
+    ``ids``: the link vehicles stacked (entries in order, front first), link ``k`` in the rows
+    ``[ends[k] - n_k, ends[k])``; the head of a link follows the rearmost vehicle ``rear[e]``
+    (-1: none) of its entry segment ``e = entries[k]`` (front ``x[., 0] + seg_len_m[e]`` in
+    the link frame), and with ``gated`` also stops for the admission point (front at 0). ``gp``:
+    Gipps ``(V_n, a_n, b_n, b_hat, tau, min_gap, length)`` and the hold's ``(stop margin [m],
+    emergency braking [m/s^2])``; ``body``: ``(0.5 rho C_d A,
+    C_r m g, k_m m, eta_t)``. Per row: speed target ``min(gipps, stop line)`` [m/s], the
+    acceleration clipped to ``[b_n, a_n]`` (and, held, to the stop-line hold, no harder than
+    the emergency braking unless stopping within the step), the step's braking loss added to
+    ``brake_all`` [J] and its engine power put in ``p_engine`` [W] (row order; the fuel is
+    the caller's model's), both sampled at the step's start; then position and speed (no
+    rolling backwards). Out: ``head_y`` per link the heads' leaders' front before the step
+    (+inf: none or empty link), ``slow_n`` per link the vehicles now slower than
+    ``slow_v_mps``; returned: the smallest front-to-front gap after the step (+inf: none) and
+    the smallest position of a slow vehicle (+inf: none)."""
+    v_des, a_max, b, b_hat, tau, min_gap, veh_len = (
+        gp[0], gp[1], gp[2], gp[3], gp[4], gp[5], gp[6]
+    )
+    stop_margin, emergency = gp[7], gp[8]
+    k_drag, f_roll, k_mass, eta = body[0], body[1], body[2], body[3]
+    low = math.inf
+    slow_y = math.inf
+    start = 0
+    for k in range(ends.size):
+        end = ends[k]
+        head_y[k] = math.inf
+        slow_n[k] = 0
+        ly_old = math.inf  # the leader's front before the step, and after it
+        lv_old = 0.0
+        ly_new = math.inf
+        if end > start:
+            e = entries[k]
+            last = rear[e]
+            if last >= 0:
+                ly_old = x[last, 0] + seg_len_m[e]
+                lv_old = x[last, 1]
+            head_y[k] = ly_old
+            ly_new = ly_old
+        for r in range(start, end):
+            i = ids[r]
+            y, v = y_all[i], v_all[i]
+            target = gipps_speed_1(
+                v, ly_old - y - veh_len, lv_old, v_des, a_max, b, b_hat, tau, min_gap
+            )
+            hold = gated and r == start
+            dist = 0.0
+            if hold:  # the head stops at the admission point until admitted
+                dist = max(-y, 0.0)
+                line = gipps_speed_1(v, dist + min_gap, 0.0, v_des, a_max, b, b_hat, tau,
+                                     min_gap)
+                target = min(target, line)
+            acc = min(max((target - v) / tau, b), a_max)
+            if hold:
+                a_hold = 2.0 * (dist - stop_margin - v * dt) / (dt * dt)
+                acc = min(acc, max(a_hold, max(-v / dt, emergency)))
+            # energy of the step at its start (step_fuel_and_losses of a present vehicle)
+            vp = max(v, 0.0)
+            force = k_mass * acc + k_drag * (vp * vp) + (f_roll if vp > 0.0 else 0.0)
+            p_wheel = force * vp
+            p_engine[r] = p_wheel / eta if p_wheel > 0.0 else 0.0
+            brake_all[i] += max(-force, 0.0) * (vp * dt)
+            y_new = y + v * dt + 0.5 * acc * dt * dt
+            v_new = v + acc * dt
+            if v_new < 0.0:  # it does not roll backwards: it stops within the step
+                y_new = y - v * v / (2.0 * acc)
+                v_new = 0.0
+                acc = 0.0
+            y_all[i], v_all[i], a_all[i] = y_new, v_new, acc
+            low = min(low, ly_new - y_new)
+            if v_new < slow_v_mps:
+                slow_n[k] += 1
+                slow_y = min(slow_y, y_new)
+            ly_old, lv_old, ly_new = y, v, y_new
+        start = end
+    return low, slow_y
