@@ -65,7 +65,6 @@ from simulator_bridge.plant.entry_link_records import (
     EntryLinkReport,
     EntryLinkResult,
     LinkLayout,
-    LinkStep,
 )
 from simulator_bridge.plant.fuel import FuelModel, VehicleBodyParams, step_fuel_and_losses
 from simulator_bridge.plant.gipps import GippsParams
@@ -179,9 +178,8 @@ class EntryLinks:
         one step, admit heads, insert arrivals, check safety and sample the queues."""
         gated = plant.entry_gate is not None or plant.entry_gate_vehicle is not None
         rear = plant.rearmost()
-        moved = None
         if self._step >= 0 and plant.step_index > self._step:
-            moved = self._advance(plant, rear, gated)
+            self._advance(plant, rear, gated)
         self._step = plant.step_index
         t = plant.t_s
         x = plant.x
@@ -202,12 +200,9 @@ class EntryLinks:
         for e in self.entries:
             if self._spill[e] and self._insert(plant, rear, e, t):
                 self._lay = None
-        if self._lay is None:  # a head admitted or a vehicle inserted: others on the links
-            moved = None
-        self._check(plant, rear, moved)
+        queues = self._check(plant, rear)
         rep = self.report
         total = 0
-        queues = self._link_queues(moved)
         for e, on_queue in zip(self.entries, queues, strict=True):
             spill = len(self._spill[e])
             q = spill + on_queue
@@ -258,28 +253,6 @@ class EntryLinks:
             )
         return self._lay
 
-    def _link_queues(self, moved: LinkStep | None = None) -> list[int]:
-        """Vehicles on each entry's link (entries in order) slower than
-        :data:`QUEUE_SPEED_MPS`; the furthest upstream of them goes into the report.
-        ``moved``: what :meth:`_advance` returned, when no vehicle joined or left a link
-        since (its counts are those of the links now)."""
-        if moved is not None:
-            if math.isfinite(moved.slow_y_min):
-                reach = -moved.slow_y_min
-                self.report.queue_reach_max_m = max(self.report.queue_reach_max_m, reach)
-            return moved.slow_n
-        lay = self._layout()
-        ids, sizes = lay.ids, lay.sizes
-        if not ids.size:
-            return sizes
-        slow = self.v[ids] < QUEUE_SPEED_MPS
-        if not slow.any():
-            return [0] * len(sizes)
-        reach = -float(self.y[ids[slow]].min())
-        self.report.queue_reach_max_m = max(self.report.queue_reach_max_m, reach)
-        slow_before = np.concatenate(([0], np.cumsum(slow)))
-        return (slow_before[lay.ends] - slow_before[lay.ends - sizes]).tolist()
-
     def _network_leader(
         self, plant: GridPlant, rear: IntArray, e: int
     ) -> tuple[float, float] | None:
@@ -300,27 +273,22 @@ class EntryLinks:
         lead_y = np.where(net_lead, plant.x[last, 0] + plant.net.length_m[lay.head_seg], math.inf)
         return last, lead_y, np.where(net_lead, plant.x[last, 1], 0.0)
 
-    def _advance(self, plant: GridPlant, rear: IntArray, gated: bool) -> LinkStep | None:
-        """One Gipps step of every link vehicle (None: no vehicle on any link), in one pass
+    def _advance(self, plant: GridPlant, rear: IntArray, gated: bool) -> None:
+        """One Gipps step of every link vehicle, in one pass
         (:func:`simulator_bridge.plant.kernels.link_step`): leaders (the vehicle ahead on the
         same link, at the heads the segment's rearmost), the stop line of a gated head, the
-        step's fuel and braking sampled at its start, the new positions and speeds, and what
-        the same update's check and queue count need."""
+        step's fuel and braking sampled at its start, the new positions and speeds."""
         lay = self._layout()
         ids = lay.ids
         if not ids.size:
-            return None
+            return
         dt = plant.dt_s
-        head_y = np.empty(len(self.entries))
-        slow_n = np.empty(len(self.entries), dtype=np.int64)
         p_engine = np.empty(ids.size)
-        low, slow_y = self._k.link_step(
+        self._k.link_step(
             ids, lay.ends, self._entry_ids, rear, plant.x, plant.net.length_m, gated, dt,
-            self._gp, self._body, self.y, self.v, self.a, self.brake_j, p_engine, head_y,
-            slow_n, QUEUE_SPEED_MPS,
+            self._gp, self._body, self.y, self.v, self.a, self.brake_j, p_engine,
         )
         self.fuel_g[ids] += self.fuel_model.fuel_rate_gps(p_engine) * dt
-        return LinkStep(head_y, low, slow_n.tolist(), slow_y)
 
     def _admit_head(self, plant: GridPlant, e: int, t: float, gated: bool) -> int:
         """Admit the head of the (non-empty) link of ``e`` if it may go: its id, else -1."""
@@ -381,39 +349,34 @@ class EntryLinks:
         on.append(v)
         return True
 
-    def _check(self, plant: GridPlant, rear: IntArray, moved: LinkStep | None = None) -> None:
-        """The links' safety counters. ``moved``: what :meth:`_advance` returned, when no
-        vehicle joined or left a link since: the same vehicles and leaders, those on the links
-        where their step took them and the heads' (network) leaders where they were."""
+    def _check(self, plant: GridPlant, rear: IntArray) -> list[int]:
+        """The links' safety counters (:func:`simulator_bridge.plant.kernels.link_scan`; the
+        pairs closer than the headway named in numpy), and per entry (in order) the vehicles on
+        its link slower than :data:`QUEUE_SPEED_MPS`, the furthest upstream of them into the
+        report."""
         rep = self.report
-        if moved is None:
-            self._lay = None  # rebuilt from the links as they are
         lay = self._layout()
         ids, heads = lay.ids, lay.heads
         if not ids.size:
-            return
-        if moved is not None:  # the step's smallest gap, from the kernel
-            low = moved.low_gap_m
-            if not math.isfinite(low):
-                return
-            rep.min_front_gap_m = min(rep.min_front_gap_m, low)
-            if low >= self.headway_m - 1e-9:
-                return
+            return lay.sizes
+        slow_n = np.empty(len(self.entries), dtype=np.int64)
+        low, slow_y = self._k.link_scan(
+            ids, lay.ends, self._entry_ids, rear, plant.x, plant.net.length_m, self.y, self.v,
+            QUEUE_SPEED_MPS, slow_n,
+        )
+        if math.isfinite(slow_y):
+            rep.queue_reach_max_m = max(rep.queue_reach_max_m, -slow_y)
+        queues: list[int] = slow_n.tolist()
+        if not math.isfinite(low):
+            return queues
+        rep.min_front_gap_m = min(rep.min_front_gap_m, low)
+        if low >= self.headway_m - 1e-9:
+            return queues
         y = self.y[ids]
         lead_y = np.empty(ids.size)
         lead_y[1:] = y[:-1]
-        lead_y[heads] = (
-            self._head_leaders(plant, rear, lay)[1] if moved is None
-            else moved.head_y[np.asarray(lay.sizes) > 0]
-        )
+        lead_y[heads] = self._head_leaders(plant, rear, lay)[1]
         gap = lead_y - y  # +inf: a head without a leader
-        if moved is None:
-            low = float(gap.min())
-            if not math.isfinite(low):
-                return
-            rep.min_front_gap_m = min(rep.min_front_gap_m, low)
-            if low >= self.headway_m - 1e-9:
-                return
         length = self.gipps.vehicle_length_m
         lead = np.empty(ids.size, dtype=np.int64)
         lead[1:] = ids[:-1]
@@ -426,6 +389,7 @@ class EntryLinks:
             if pair not in rep._head_pairs:
                 rep._head_pairs.add(pair)
                 rep.headway_violations += 1
+        return queues
 
     # ------------------------------------------------------------------ results
     def result(self, arrival_s: FloatArray) -> EntryLinkResult:

@@ -1,6 +1,6 @@
 """The records of :class:`simulator_bridge.plant.entry_link.EntryLinks`: its report counters
 (the summary's ``entry_link`` block), its per-vehicle charges, and the per-step layout of the
-link vehicles that its update shares between advance, admission, check and queue count."""
+link vehicles that its update shares between advance, check and queue count."""
 
 from __future__ import annotations
 
@@ -75,14 +75,4 @@ class LinkLayout(NamedTuple):
     head_seg: IntArray  # their entry segments
 
 
-class LinkStep(NamedTuple):
-    """What one Gipps step of the links leaves for the same update's check and queue count
-    (:func:`simulator_bridge.plant.kernels.link_step`)."""
-
-    head_y: FloatArray  # per entry, its head's leader's front before the step (+inf: none)
-    low_gap_m: float  # smallest front-to-front gap after the step [m] (+inf: none)
-    slow_n: list[int]  # per entry, the link vehicles now slower than the queue speed
-    slow_y_min: float  # the furthest upstream of those, link frame [m] (+inf: none)
-
-
-__all__ = ["EntryLinkReport", "EntryLinkResult", "LinkLayout", "LinkStep"]
+__all__ = ["EntryLinkReport", "EntryLinkResult", "LinkLayout"]

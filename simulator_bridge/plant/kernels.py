@@ -324,6 +324,30 @@ def gipps_speed_1(
     return max(min(free, safe), 0.0)
 
 
+@_jit_inline
+def _link_accel_1(
+    y: float, v: float, ly: float, lv: float, hold: bool, dt: float, gp: FloatArray
+) -> float:
+    """The acceleration [m/s^2] of one link vehicle at ``y`` [m] and ``v`` [m/s] behind a
+    leader with front ``ly`` [m] (+inf: none) and speed ``lv`` [m/s]: Gipps' speed after
+    ``tau`` as an acceleration clipped to ``[b_n, a_n]``; with ``hold`` (a gated head) also
+    stopping at the admission point, with the stop-line hold (``gp`` as :func:`link_step`)."""
+    v_des, a_max, b, b_hat, tau, min_gap, veh_len = (
+        gp[0], gp[1], gp[2], gp[3], gp[4], gp[5], gp[6]
+    )
+    target = gipps_speed_1(v, ly - y - veh_len, lv, v_des, a_max, b, b_hat, tau, min_gap)
+    dist = 0.0
+    if hold:  # the head stops at the admission point until admitted
+        dist = max(-y, 0.0)
+        line = gipps_speed_1(v, dist + min_gap, 0.0, v_des, a_max, b, b_hat, tau, min_gap)
+        target = min(target, line)
+    acc = min(max((target - v) / tau, b), a_max)
+    if hold:
+        a_hold = 2.0 * (dist - gp[7] - v * dt) / (dt * dt)
+        acc = min(acc, max(a_hold, max(-v / dt, gp[8])))
+    return acc
+
+
 @_jit
 def link_step(  # noqa: PLR0913
     ids: IntArray,
@@ -341,10 +365,7 @@ def link_step(  # noqa: PLR0913
     a_all: FloatArray,
     brake_all: FloatArray,
     p_engine: FloatArray,
-    head_y: FloatArray,
-    slow_n: IntArray,
-    slow_v_mps: float,
-) -> tuple[float, float]:
+) -> None:
     """One Gipps step of every entry-link vehicle in place
     (:meth:`simulator_bridge.plant.entry_link.EntryLinks.update`'s advance).
 
@@ -353,56 +374,28 @@ def link_step(  # noqa: PLR0913
     (-1: none) of its entry segment ``e = entries[k]`` (front ``x[., 0] + seg_len_m[e]`` in
     the link frame), and with ``gated`` also stops for the admission point (front at 0). ``gp``:
     Gipps ``(V_n, a_n, b_n, b_hat, tau, min_gap, length)`` and the hold's ``(stop margin [m],
-    emergency braking [m/s^2])``; ``body``: ``(0.5 rho C_d A,
-    C_r m g, k_m m, eta_t)``. Per row: speed target ``min(gipps, stop line)`` [m/s], the
-    acceleration clipped to ``[b_n, a_n]`` (and, held, to the stop-line hold, no harder than
-    the emergency braking unless stopping within the step), the step's braking loss added to
-    ``brake_all`` [J] and its engine power put in ``p_engine`` [W] (row order; the fuel is
-    the caller's model's), both sampled at the step's start; then position and speed (no
-    rolling backwards). Out: ``head_y`` per link the heads' leaders' front before the step
-    (+inf: none or empty link), ``slow_n`` per link the vehicles now slower than
-    ``slow_v_mps``; returned: the smallest front-to-front gap after the step (+inf: none) and
-    the smallest position of a slow vehicle (+inf: none)."""
-    v_des, a_max, b, b_hat, tau, min_gap, veh_len = (
-        gp[0], gp[1], gp[2], gp[3], gp[4], gp[5], gp[6]
-    )
-    stop_margin, emergency = gp[7], gp[8]
+    emergency braking [m/s^2])``; ``body``: ``(0.5 rho C_d A, C_r m g, k_m m, eta_t)``. Per
+    row: speed target ``min(gipps, stop line)`` [m/s], the acceleration clipped to
+    ``[b_n, a_n]`` (and, held, to the stop-line hold, no harder than the emergency braking
+    unless stopping within the step), the step's braking loss added to ``brake_all`` [J] and
+    its engine power put in ``p_engine`` [W] (row order; the fuel is the caller's model's),
+    both sampled at the step's start; then position and speed (no rolling backwards)."""
     k_drag, f_roll, k_mass, eta = body[0], body[1], body[2], body[3]
-    low = math.inf
-    slow_y = math.inf
     start = 0
     for k in range(ends.size):
         end = ends[k]
-        head_y[k] = math.inf
-        slow_n[k] = 0
-        ly_old = math.inf  # the leader's front before the step, and after it
-        lv_old = 0.0
-        ly_new = math.inf
+        ly = math.inf  # the leader's front and speed before the step
+        lv = 0.0
         if end > start:
             e = entries[k]
             last = rear[e]
             if last >= 0:
-                ly_old = x[last, 0] + seg_len_m[e]
-                lv_old = x[last, 1]
-            head_y[k] = ly_old
-            ly_new = ly_old
+                ly = x[last, 0] + seg_len_m[e]
+                lv = x[last, 1]
         for r in range(start, end):
             i = ids[r]
             y, v = y_all[i], v_all[i]
-            target = gipps_speed_1(
-                v, ly_old - y - veh_len, lv_old, v_des, a_max, b, b_hat, tau, min_gap
-            )
-            hold = gated and r == start
-            dist = 0.0
-            if hold:  # the head stops at the admission point until admitted
-                dist = max(-y, 0.0)
-                line = gipps_speed_1(v, dist + min_gap, 0.0, v_des, a_max, b, b_hat, tau,
-                                     min_gap)
-                target = min(target, line)
-            acc = min(max((target - v) / tau, b), a_max)
-            if hold:
-                a_hold = 2.0 * (dist - stop_margin - v * dt) / (dt * dt)
-                acc = min(acc, max(a_hold, max(-v / dt, emergency)))
+            acc = _link_accel_1(y, v, ly, lv, gated and r == start, dt, gp)
             # energy of the step at its start (step_fuel_and_losses of a present vehicle)
             vp = max(v, 0.0)
             force = k_mass * acc + k_drag * (vp * vp) + (f_roll if vp > 0.0 else 0.0)
@@ -416,10 +409,46 @@ def link_step(  # noqa: PLR0913
                 v_new = 0.0
                 acc = 0.0
             y_all[i], v_all[i], a_all[i] = y_new, v_new, acc
-            low = min(low, ly_new - y_new)
-            if v_new < slow_v_mps:
+            ly, lv = y, v
+        start = end
+
+
+@_jit
+def link_scan(  # noqa: PLR0913
+    ids: IntArray,
+    ends: IntArray,
+    entries: IntArray,
+    rear: IntArray,
+    x: FloatArray,
+    seg_len_m: FloatArray,
+    y_all: FloatArray,
+    v_all: FloatArray,
+    slow_v_mps: float,
+    slow_n: IntArray,
+) -> tuple[float, float]:
+    """The entry links as they are (layout as :func:`link_step`): the smallest front-to-front
+    gap [m] to the leader (the vehicle ahead, at a head the rearmost on its entry segment;
+    +inf: none), and the vehicles slower than ``slow_v_mps`` (``slow_n`` per link, and the
+    smallest position of one of them, +inf: none)."""
+    low = math.inf
+    slow_y = math.inf
+    start = 0
+    for k in range(ends.size):
+        end = ends[k]
+        slow_n[k] = 0
+        ly = math.inf
+        if end > start:
+            e = entries[k]
+            last = rear[e]
+            if last >= 0:
+                ly = x[last, 0] + seg_len_m[e]
+        for r in range(start, end):
+            i = ids[r]
+            y = y_all[i]
+            low = min(low, ly - y)
+            if v_all[i] < slow_v_mps:
                 slow_n[k] += 1
-                slow_y = min(slow_y, y_new)
-            ly_old, lv_old, ly_new = y, v, y_new
+                slow_y = min(slow_y, y)
+            ly = y
         start = end
     return low, slow_y

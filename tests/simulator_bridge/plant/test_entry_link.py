@@ -154,6 +154,7 @@ def test_the_link_checker_counts_a_collision_and_a_headway_violation() -> None:
     link = link_of(plant)
     e = int(plant.demand.entry[0])
     link._on[e] = [0, 1]
+    link._lay = None  # the links changed: the kept layout goes (as update() does)
     link.y[0], link.y[1] = -100.0, -103.0  # 3 m front to front: a 4 m body overlaps
     link._check(plant, plant.rearmost())
     link.y[1] = -105.0  # 5 m: no overlap, under the 6 m headway
