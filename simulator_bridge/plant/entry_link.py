@@ -83,6 +83,24 @@ STOP_MARGIN_M = 0.5
 EMERGENCY_BRAKING_MPS2 = -6.0
 
 
+def link_step_params(gipps: GippsParams, body: VehicleBodyParams) -> tuple[FloatArray, FloatArray]:
+    """The parameters of :func:`simulator_bridge.plant.kernels.link_step` as its arrays: the
+    drivers' Gipps terms and the stop-line hold, and the body's road loads."""
+    g = gipps
+    gp = np.array([
+        g.desired_speed_mps, g.max_accel_mps2, g.max_braking_mps2,
+        g.leader_braking_estimate_mps2, g.reaction_time_s, g.min_gap_m, g.vehicle_length_m,
+        STOP_MARGIN_M, EMERGENCY_BRAKING_MPS2,
+    ])
+    loads = np.array([
+        0.5 * body.air_density_kgpm3 * body.drag_coefficient * body.frontal_area_m2,
+        body.rolling_resistance_coefficient * body.mass_kg * body.gravity_mps2,
+        body.rotational_mass_factor * body.mass_kg,
+        body.transmission_efficiency,
+    ])
+    return gp, loads
+
+
 class EntryLinks:
     """The entry links of every entry of a plant (one lane each, FIFO, Gipps car following)."""
 
@@ -159,18 +177,7 @@ class EntryLinks:
         #: entries, its Gipps and hold parameters and its body's road loads as arrays.
         self._k: Any = _compiled.kernels("plant.kernels")
         self._entry_ids = np.asarray(self.entries, dtype=np.int64)
-        g = self.gipps
-        self._gp = np.array([
-            g.desired_speed_mps, g.max_accel_mps2, g.max_braking_mps2,
-            g.leader_braking_estimate_mps2, g.reaction_time_s, g.min_gap_m, g.vehicle_length_m,
-            STOP_MARGIN_M, EMERGENCY_BRAKING_MPS2,
-        ])
-        self._body = np.array([
-            0.5 * body.air_density_kgpm3 * body.drag_coefficient * body.frontal_area_m2,
-            body.rolling_resistance_coefficient * body.mass_kg * body.gravity_mps2,
-            body.rotational_mass_factor * body.mass_kg,
-            body.transmission_efficiency,
-        ])
+        self._gp, self._body = link_step_params(self.gipps, body)
 
     # ------------------------------------------------------------------ plant hook
     def update(self, plant: GridPlant) -> None:

@@ -7,6 +7,7 @@ accelerations, braking and fuel sums, then the smallest gap and the slow-vehicle
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from hypothesis import given, settings
@@ -14,7 +15,12 @@ from hypothesis import strategies as st
 
 from agent.scenario.model import PAPER
 from simulator_bridge.plant import compiled
-from simulator_bridge.plant.entry_link import EMERGENCY_BRAKING_MPS2, QUEUE_SPEED_MPS, STOP_MARGIN_M
+from simulator_bridge.plant.entry_link import (
+    EMERGENCY_BRAKING_MPS2,
+    QUEUE_SPEED_MPS,
+    STOP_MARGIN_M,
+    link_step_params,
+)
 from simulator_bridge.plant.fuel import (
     SMALL_CAR_1L2_GASOLINE_LINE,
     SMALL_HATCHBACK_1L2,
@@ -96,7 +102,7 @@ def numpy_link_step(  # noqa: PLR0913 - the old EntryLinks._advance, its check a
     return low, slow_n, slow_y
 
 
-def random_links(seed: int, n_veh: int) -> dict[str, object]:
+def random_links(seed: int, n_veh: int) -> dict[str, Any]:
     """Vehicles on up to four links (random sizes, some empty; front first, a quarter bunched
     at the jam spacing, some standing, some overlapping), network leaders on some entries."""
     rng = np.random.default_rng(seed)
@@ -140,14 +146,7 @@ def test_link_step_equals_the_numpy_step(seed: int, n_veh: int, gated: bool) -> 
         ids, sizes, entries, s["rear"], s["x"], s["seg_len"], gated, DT, GIPPS, BODY,
         ref["y"], ref["v"], ref["a"], ref["fuel"], ref["brake"],
     )
-    g = GIPPS
-    gp = np.array([g.desired_speed_mps, g.max_accel_mps2, g.max_braking_mps2,
-                   g.leader_braking_estimate_mps2, g.reaction_time_s, g.min_gap_m,
-                   g.vehicle_length_m, STOP_MARGIN_M, EMERGENCY_BRAKING_MPS2])
-    b = BODY
-    body = np.array([0.5 * b.air_density_kgpm3 * b.drag_coefficient * b.frontal_area_m2,
-                     b.rolling_resistance_coefficient * b.mass_kg * b.gravity_mps2,
-                     b.rotational_mass_factor * b.mass_kg, b.transmission_efficiency])
+    gp, body = link_step_params(GIPPS, BODY)
     ends = np.cumsum(np.asarray(sizes, dtype=np.int64))
     p_engine = np.empty(ids.size)
     K.link_step(
