@@ -6,6 +6,13 @@ numpy reference does (:meth:`GridPlant.observe_reference`, the numpy branch of
 :meth:`GridPlant.apply`), operation for operation, so results are bit-identical; the tests
 compare them on random states (tests/simulator_bridge/plant/test_plant_kernels.py).
 
+The entry links (:class:`simulator_bridge.plant.entry_link.EntryLinks`) step with
+:func:`link_step` (Gipps car following, :func:`gipps_speed_1` = :func:`simulator_bridge.plant.
+gipps.gipps_speed` for one vehicle, also the baseline drivers'; the stop-line hold; braking
+and engine power as :func:`simulator_bridge.plant.fuel.step_fuel_and_losses`) and check with
+:func:`link_scan`; those are their only form (the numpy step they replaced is the oracle of
+tests/simulator_bridge/plant/test_entry_link_kernel.py).
+
 Without numba (:data:`agent.jit.AVAILABLE` False) the functions run as plain Python
 (correct, slow); the plant then takes its numpy reference path instead.
 """
