@@ -60,14 +60,14 @@ from typing import Any
 import numpy as np
 
 from agent.arrays import FloatArray, IntArray
+from simulator_bridge.plant import compiled as _compiled
 from simulator_bridge.plant.entry_link_records import (
     EntryLinkReport,
     EntryLinkResult,
     LinkLayout,
-    LinkStep,
 )
 from simulator_bridge.plant.fuel import FuelModel, VehicleBodyParams, step_fuel_and_losses
-from simulator_bridge.plant.gipps import GippsParams, gipps_speed, stop_line_leader
+from simulator_bridge.plant.gipps import GippsParams
 
 #: The bundled grid plant (:class:`simulator_bridge.plant.grid.GridPlant`, which holds the
 #: links: not imported here, it imports this module's users).
@@ -81,6 +81,24 @@ QUEUE_SPEED_MPS = 2.0
 STOP_MARGIN_M = 0.5
 #: Hardest braking [m/s^2] of the stop-line hold (as the baseline drivers' emergency stop).
 EMERGENCY_BRAKING_MPS2 = -6.0
+
+
+def link_step_params(gipps: GippsParams, body: VehicleBodyParams) -> tuple[FloatArray, FloatArray]:
+    """The parameters of :func:`simulator_bridge.plant.kernels.link_step` as its arrays: the
+    drivers' Gipps terms and the stop-line hold, and the body's road loads."""
+    g = gipps
+    gp = np.array([
+        g.desired_speed_mps, g.max_accel_mps2, g.max_braking_mps2,
+        g.leader_braking_estimate_mps2, g.reaction_time_s, g.min_gap_m, g.vehicle_length_m,
+        STOP_MARGIN_M, EMERGENCY_BRAKING_MPS2,
+    ])
+    loads = np.array([
+        0.5 * body.air_density_kgpm3 * body.drag_coefficient * body.frontal_area_m2,
+        body.rolling_resistance_coefficient * body.mass_kg * body.gravity_mps2,
+        body.rotational_mass_factor * body.mass_kg,
+        body.transmission_efficiency,
+    ])
+    return gp, loads
 
 
 class EntryLinks:
@@ -155,6 +173,11 @@ class EntryLinks:
         self._step = -1
         self._lay: LinkLayout | None = None  # see _layout()
         self.report = EntryLinkReport(length_m=self.length_m)
+        #: The link step's kernel (:func:`simulator_bridge.plant.kernels.link_step`), its
+        #: entries, its Gipps and hold parameters and its body's road loads as arrays.
+        self._k: Any = _compiled.kernels("plant.kernels")
+        self._entry_ids = np.asarray(self.entries, dtype=np.int64)
+        self._gp, self._body = link_step_params(self.gipps, body)
 
     # ------------------------------------------------------------------ plant hook
     def update(self, plant: GridPlant) -> None:
@@ -162,9 +185,8 @@ class EntryLinks:
         one step, admit heads, insert arrivals, check safety and sample the queues."""
         gated = plant.entry_gate is not None or plant.entry_gate_vehicle is not None
         rear = plant.rearmost()
-        moved = None
         if self._step >= 0 and plant.step_index > self._step:
-            moved = self._advance(plant, rear, gated)
+            self._advance(plant, rear, gated)
         self._step = plant.step_index
         t = plant.t_s
         x = plant.x
@@ -185,12 +207,9 @@ class EntryLinks:
         for e in self.entries:
             if self._spill[e] and self._insert(plant, rear, e, t):
                 self._lay = None
-        if self._lay is None:  # a head admitted or a vehicle inserted: others on the links
-            moved = None
-        self._check(plant, rear, moved)
+        queues = self._check(plant, rear)
         rep = self.report
         total = 0
-        queues = self._link_queues(None if moved is None else moved.v)
         for e, on_queue in zip(self.entries, queues, strict=True):
             spill = len(self._spill[e])
             q = spill + on_queue
@@ -241,22 +260,6 @@ class EntryLinks:
             )
         return self._lay
 
-    def _link_queues(self, v: FloatArray | None = None) -> list[int]:
-        """Vehicles on each entry's link (entries in order) slower than
-        :data:`QUEUE_SPEED_MPS`; the furthest upstream of them goes into the report. ``v``:
-        the link vehicles' speeds in layout order, if at hand."""
-        lay = self._layout()
-        ids, sizes = lay.ids, lay.sizes
-        if not ids.size:
-            return sizes
-        slow = (self.v[ids] if v is None else v) < QUEUE_SPEED_MPS
-        if not slow.any():
-            return [0] * len(sizes)
-        reach = -float(self.y[ids[slow]].min())
-        self.report.queue_reach_max_m = max(self.report.queue_reach_max_m, reach)
-        slow_before = np.concatenate(([0], np.cumsum(slow)))
-        return (slow_before[lay.ends] - slow_before[lay.ends - sizes]).tolist()
-
     def _network_leader(
         self, plant: GridPlant, rear: IntArray, e: int
     ) -> tuple[float, float] | None:
@@ -277,60 +280,22 @@ class EntryLinks:
         lead_y = np.where(net_lead, plant.x[last, 0] + plant.net.length_m[lay.head_seg], math.inf)
         return last, lead_y, np.where(net_lead, plant.x[last, 1], 0.0)
 
-    def _advance(self, plant: GridPlant, rear: IntArray, gated: bool) -> LinkStep | None:
-        """One Gipps step of every link vehicle (None: no vehicle on any link)."""
-        dt = plant.dt_s
-        g = self.gipps
+    def _advance(self, plant: GridPlant, rear: IntArray, gated: bool) -> None:
+        """One Gipps step of every link vehicle, in one pass
+        (:func:`simulator_bridge.plant.kernels.link_step`): leaders (the vehicle ahead on the
+        same link, at the heads the segment's rearmost), the stop line of a gated head, the
+        step's fuel and braking sampled at its start, the new positions and speeds."""
         lay = self._layout()
-        ids, heads = lay.ids, lay.heads
-        n = ids.size
-        if not n:
-            return None
-        y, v = self.y[ids], self.v[ids]
-        # leaders: the vehicle ahead on the same link, at the heads the segment's rearmost
-        _, head_y, head_v = self._head_leaders(plant, rear, lay)
-        lead_y = np.empty(n)
-        lead_v = np.empty(n)
-        lead_y[1:] = y[:-1]
-        lead_v[1:] = v[:-1]
-        lead_y[heads] = head_y
-        lead_v[heads] = head_v
-        gap = lead_y - y - g.vehicle_length_m
-        if gated:  # the head stops at the admission point until admitted
-            vh = v[heads]
-            dist = np.maximum(-y[heads], 0.0)
-            # the heads' stop line (stop_line_speed) in the same Gipps call, as extra rows
-            line_gap, line_v = stop_line_leader(dist, g)
-            both = gipps_speed(
-                np.concatenate((v, vh)), np.concatenate((gap, line_gap)),
-                np.concatenate((lead_v, line_v)), g,
-            )
-            target = both[:n]
-            target[heads] = np.minimum(target[heads], both[n:])
-        else:
-            target = gipps_speed(v, gap, lead_v, g)
-        # np.clip's bounds, without its Python wrapper (the same values)
-        acc = np.minimum(
-            np.maximum((target - v) / g.reaction_time_s, g.max_braking_mps2), g.max_accel_mps2
+        ids = lay.ids
+        if not ids.size:
+            return
+        dt = plant.dt_s
+        p_engine = np.empty(ids.size)
+        self._k.link_step(
+            ids, lay.ends, self._entry_ids, rear, plant.x, plant.net.length_m, gated, dt,
+            self._gp, self._body, self.y, self.v, self.a, self.brake_j, p_engine,
         )
-        if gated:
-            a_hold = 2.0 * (dist - STOP_MARGIN_M - vh * dt) / (dt * dt)
-            acc[heads] = np.minimum(
-                acc[heads], np.maximum(a_hold, np.maximum(-vh / dt, EMERGENCY_BRAKING_MPS2))
-            )
-        # energy of the step, sampled at its start (as the episode's accumulators)
-        sf = step_fuel_and_losses(v, acc, dt, self.body, self.fuel_model)
-        self.fuel_g[ids] += sf.fuel_g
-        self.brake_j[ids] += sf.brake_j
-        y_new = y + v * dt + 0.5 * acc * dt * dt
-        v_new = v + acc * dt
-        stopped = v_new < 0.0  # a vehicle does not roll backwards: it stops within the step
-        if stopped.any():
-            y_new[stopped] = y[stopped] - v[stopped] ** 2 / (2.0 * acc[stopped])
-            v_new[stopped] = 0.0
-            acc[stopped] = 0.0
-        self.y[ids], self.v[ids], self.a[ids] = y_new, v_new, acc
-        return LinkStep(head_y, y_new, v_new)
+        self.fuel_g[ids] += self.fuel_model.fuel_rate_gps(p_engine) * dt
 
     def _admit_head(self, plant: GridPlant, e: int, t: float, gated: bool) -> int:
         """Admit the head of the (non-empty) link of ``e`` if it may go: its id, else -1."""
@@ -391,30 +356,34 @@ class EntryLinks:
         on.append(v)
         return True
 
-    def _check(self, plant: GridPlant, rear: IntArray, moved: LinkStep | None = None) -> None:
-        """The links' safety counters. ``moved``: what :meth:`_advance` returned, when no
-        vehicle joined or left a link since: the same vehicles and leaders, those on the links
-        where their step took them and the heads' (network) leaders where they were."""
+    def _check(self, plant: GridPlant, rear: IntArray) -> list[int]:
+        """The links' safety counters (:func:`simulator_bridge.plant.kernels.link_scan`; the
+        pairs closer than the headway named in numpy), and per entry (in order) the vehicles on
+        its link slower than :data:`QUEUE_SPEED_MPS`, the furthest upstream of them into the
+        report."""
         rep = self.report
-        if moved is None:
-            self._lay = None  # rebuilt from the links as they are
         lay = self._layout()
         ids, heads = lay.ids, lay.heads
         if not ids.size:
-            return
-        y = self.y[ids] if moved is None else moved.y
-        lead_y = np.empty(ids.size)
-        lead_y[1:] = y[:-1]
-        lead_y[heads] = (
-            self._head_leaders(plant, rear, lay)[1] if moved is None else moved.head_y
+            return lay.sizes
+        slow_n = np.empty(len(self.entries), dtype=np.int64)
+        low, slow_y = self._k.link_scan(
+            ids, lay.ends, self._entry_ids, rear, plant.x, plant.net.length_m, self.y, self.v,
+            QUEUE_SPEED_MPS, slow_n,
         )
-        gap = lead_y - y  # +inf: a head without a leader
-        low = float(gap.min())
+        if math.isfinite(slow_y):
+            rep.queue_reach_max_m = max(rep.queue_reach_max_m, -slow_y)
+        queues: list[int] = slow_n.tolist()
         if not math.isfinite(low):
-            return
+            return queues
         rep.min_front_gap_m = min(rep.min_front_gap_m, low)
         if low >= self.headway_m - 1e-9:
-            return
+            return queues
+        y = self.y[ids]
+        lead_y = np.empty(ids.size)
+        lead_y[1:] = y[:-1]
+        lead_y[heads] = self._head_leaders(plant, rear, lay)[1]
+        gap = lead_y - y  # +inf: a head without a leader
         length = self.gipps.vehicle_length_m
         lead = np.empty(ids.size, dtype=np.int64)
         lead[1:] = ids[:-1]
@@ -427,6 +396,7 @@ class EntryLinks:
             if pair not in rep._head_pairs:
                 rep._head_pairs.add(pair)
                 rep.headway_violations += 1
+        return queues
 
     # ------------------------------------------------------------------ results
     def result(self, arrival_s: FloatArray) -> EntryLinkResult:
