@@ -19,7 +19,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,12 +37,15 @@ from agent.onboard.fault_beacon import lying_beacon
 from agent.onboard.metrics import LoopCounters, Samples
 from agent.onboard.peers import PeerSelection, PeerStore, next_intersection_id, peer_phase
 from agent.onboard.proxies import ProxyView
-from agent.runtime.process_config import AgentConfig
+from agent.runtime.agent_settings import AgentSettings, agent_settings
 from agent.safety.supervisor import FleetStep, Supervisor, scenario_supervisor_params
 from agent.safety.wave_slot_reservation import slot_clock
 from agent.scenario.model import PAPER, Scenario
 from agent.tracker.batch import TrackerParams
 from agent.tracker.batch import TrackerPath as CorePath
+
+if TYPE_CHECKING:
+    from agent.runtime.process_config import AgentConfig
 
 __all__ = ["GHOST", "SELF", "AgentRun", "tracker_params"]
 
@@ -82,7 +85,8 @@ class AgentRun:
     both with the phases at hand.
     """
 
-    def __init__(self, cfg: AgentConfig, scenario: Scenario = PAPER) -> None:
+    def __init__(self, cfg: AgentSettings | AgentConfig, scenario: Scenario = PAPER) -> None:
+        cfg = agent_settings(cfg)  # the agent runs on the msgspec twin of its settings
         self.cfg = cfg
         self.vid = wire.validate_id(cfg.vehicle, "vehicle id")
         self.scenario = scenario

@@ -93,6 +93,7 @@ from typing import TYPE_CHECKING, Any
 from agent import wire
 from agent.onboard.control import AgentRun
 from agent.onboard.peers import EXIT_ID, PeerSelection
+from agent.runtime.agent_settings import AgentSettings, agent_settings
 from agent.runtime.design_check import check_design, fetch_design, scenario_loads
 from agent.runtime.node_main import run_node
 from agent.runtime.process import Absence, Subcommand
@@ -118,16 +119,19 @@ LOG = logging.getLogger("kv2x.agent")
 
 
 def run_agent(
-    cfg: AgentConfig, stop: threading.Event, scenario: Scenario | None = None
+    cfg: AgentSettings | AgentConfig, stop: threading.Event, scenario: Scenario | None = None
 ) -> dict[str, Any]:
     """Run the agent until its vehicle leaves, the plant disappears or ``stop`` is set.
 
+    ``cfg``: the validated settings (an ``AgentConfig`` is converted to its msgspec twin
+    :class:`~agent.runtime.agent_settings.AgentSettings`, which the loop runs on).
     ``scenario`` defaults to ``cfg.scenario`` loaded; before its first step the agent checks
     that the plant's design has its hash (:class:`agent.runtime.design_check.DesignMismatch`
     otherwise, raised before any command is sent)."""
     from agent.runtime.zenoh_inbox import LinkImpairment
     from agent.runtime.zenoh_io import ZenohNode
 
+    cfg = agent_settings(cfg)
     scenario = load_scenario(cfg.scenario) if scenario is None else scenario
     agent = AgentRun(cfg, scenario)
     impairment = None
@@ -150,7 +154,7 @@ class _AgentLinks:
     declared in this order (the token last: the plant waits for it)."""
 
     def __init__(
-        self, cfg: AgentConfig, agent: AgentRun, node: ZenohNode,
+        self, cfg: AgentSettings, agent: AgentRun, node: ZenohNode,
         impairment: LinkImpairment | None,
     ) -> None:
         import zenoh
@@ -290,7 +294,7 @@ class _AgentLoop:
     router, the plant and (``--topology aggregate``) the aggregator meanwhile."""
 
     def __init__(
-        self, cfg: AgentConfig, stop: threading.Event, scenario: Scenario, agent: AgentRun,
+        self, cfg: AgentSettings, stop: threading.Event, scenario: Scenario, agent: AgentRun,
         node: ZenohNode, links: _AgentLinks,
     ) -> None:
         self.cfg, self.stop, self.scenario, self.agent, self.node, self.links = (

@@ -56,6 +56,7 @@ from pydantic import (
     field_validator,
 )
 
+from agent.runtime.agent_settings import ID_PATTERN, AgentDerived
 from agent.runtime.config_resolve import (
     ENV_PREFIX,
     FILE_FIELD,
@@ -100,7 +101,7 @@ flags and variables, are parsed into the field's type first, see
 are ``strict=False`` so that a file may write ``vehicle = 7`` and code may pass a ``str`` for a
 ``Path``."""
 
-_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
+_ID = re.compile(ID_PATTERN)
 
 
 def _check_endpoints(values: tuple[str, ...]) -> tuple[str, ...]:
@@ -175,8 +176,10 @@ class ProcessConfig(BaseModel):
         return _check_id(v, _ID_LABELS[info.field_name or ""])
 
 
-class AgentConfig(ProcessConfig):
-    """``kv2x agent``."""
+class AgentConfig(ProcessConfig, AgentDerived):
+    """``kv2x agent``: the one declaration of its settings; the agent process runs on their
+    msgspec twin :class:`agent.runtime.agent_settings.AgentSettings` (``lies`` and
+    ``barrier_timeout_s`` from :class:`~agent.runtime.agent_settings.AgentDerived`)."""
 
     vehicle: str = Field(strict=False)
     """Vehicle id (the plant's ids are ``0..N-1``)."""
@@ -227,17 +230,6 @@ class AgentConfig(ProcessConfig):
     agent given a fault)."""
     fault_start_s: float = Field(0.0, ge=0.0, le=1.0e6, allow_inf_nan=False)
     """TEST/FAULT INJECTION: simulation time the lie starts [s]."""
-
-    @property
-    def lies(self) -> bool:
-        """This agent injects its ``fault``."""
-        return self.fault != "none" and (not self.fault_vehicles
-                                         or self.vehicle in self.fault_vehicles)
-
-    @property
-    def barrier_timeout_s(self) -> float:
-        """``barrier_ms`` in seconds (0: no barrier)."""
-        return self.barrier_ms / 1000.0
 
 
 class PlantConfig(ProcessConfig):
