@@ -17,7 +17,8 @@ imported (``-X importtime``), or that it is not imported; then every module of o
 path that imports pydantic itself (the work list of a pydantic-free agent process).
 
 ``python bench/agent_memory.py --floor`` measures the agent's libraries without pydantic (numpy,
-msgspec, zenoh, daqp and the standard library modules the agent uses) with a Zenoh session
+msgspec, zenoh, daqp and the standard library modules the agent uses) and its settings
+(:mod:`agent.runtime.agent_settings`, checked to load no pydantic) with a Zenoh session
 open (peer mode, no listener, no scouting), then what importing pydantic and building one
 model adds to that: the floor a pydantic-free agent process starts from, and pydantic's price.
 """
@@ -84,7 +85,7 @@ for name, mod in sorted(sys.modules.items()):
 """
 
 _FLOOR_PROBE = """
-import json, re, time
+import json, re, sys, time
 def mem():
     st = open("/proc/self/status").read()
     return {k: int(re.search(k + r":\\s+(\\d+)", st).group(1)) / 1024
@@ -93,6 +94,8 @@ def show(what, m):
     print(f"{what:44s} " + "  ".join(f"{k}={v:5.1f}" for k, v in m.items()) + " MB")
 import argparse, logging, random, signal, threading, tomllib
 import numpy, msgspec, daqp, zenoh
+import agent.runtime.agent_settings  # the agent's settings twin: no pydantic
+assert not any(m.split(".")[0] == "pydantic" for m in sys.modules)
 conf = zenoh.Config()
 conf.insert_json5("mode", json.dumps("peer"))
 conf.insert_json5("scouting/multicast/enabled", "false")
@@ -100,7 +103,7 @@ conf.insert_json5("listen/endpoints", "[]")
 session = zenoh.open(conf)
 time.sleep(0.5)
 lean = mem()
-show("numpy msgspec daqp zenoh + session", lean)
+show("numpy msgspec daqp zenoh settings + session", lean)
 import pydantic, pydantic.types
 class Probe(pydantic.BaseModel):
     model_config = pydantic.ConfigDict(frozen=True, extra="forbid", strict=True)
