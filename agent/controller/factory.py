@@ -9,14 +9,18 @@ rule of :func:`agent.safety.supervisor.scenario_supervisor_params`.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from agent.controller.kuramoto import CoordinationParams, KuramotoController
 from agent.design.network_design import Design, DesignError, design
 from agent.safety.supervisor import Supervisor, scenario_supervisor
-from agent.scenario.model import Scenario, scenario_tracker_params
-from agent.tracker.params import TrackerParams
+from agent.scenario.canonical import scenario_tracker_params
+
+if TYPE_CHECKING:
+    from agent.scenario.model import Scenario
+    from agent.tracker.params import TrackerParams
 
 
 def coupling_rad_s(scenario: Scenario, omega_rad_s: float) -> float:

@@ -32,11 +32,12 @@ from agent.coordination import phase as ph
 from agent.coordination.communication import ALL_TO_ALL, Topology
 from agent.coordination.communication import mean_field as topology_mean_field
 from agent.safety.safe_following import stop_distance_m
-from agent.tracker.batch import BatchTracker, TrackerBatchResult, TrackerParams, TrackerPath
+from agent.tracker.batch import BatchTracker, TrackerBatchResult, TrackerPath
 from agent.tracker.plan import predict_leader_constant_accel
 
 if TYPE_CHECKING:
     from agent.design.network_design import Design
+    from agent.tracker.params import TrackerParams
 
 
 

@@ -22,11 +22,15 @@ import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from enum import IntEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from agent.arrays import FloatArray, IntArray
-from agent.scenario.specs import GridSpec
+
+if TYPE_CHECKING:
+    from agent.scenario.specs import GridSpec
+
 
 HEADINGS: dict[str, tuple[float, float]] = {
     "E": (1.0, 0.0),

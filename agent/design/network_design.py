@@ -13,6 +13,7 @@ which names the intersection / segments of the worst violation.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -40,8 +41,10 @@ from agent.design.operating_point import (
     candidate_wavelengths,
     choose_operating_point,
 )
-from agent.scenario.model import Scenario
-from agent.scenario.specs import DesignSpec
+
+if TYPE_CHECKING:
+    from agent.scenario.model import Scenario
+    from agent.scenario.specs import DesignSpec
 
 
 class DesignError(ValueError):

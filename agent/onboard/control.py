@@ -40,12 +40,12 @@ from agent.onboard.proxies import ProxyView
 from agent.runtime.agent_settings import AgentSettings, agent_settings
 from agent.safety.supervisor import FleetStep, Supervisor, scenario_supervisor_params
 from agent.safety.wave_slot_reservation import slot_clock
-from agent.scenario.model import PAPER, Scenario
-from agent.tracker.batch import TrackerParams
 from agent.tracker.batch import TrackerPath as CorePath
 
 if TYPE_CHECKING:
     from agent.runtime.process_config import AgentConfig
+    from agent.scenario.model import Scenario
+    from agent.tracker.params import TrackerParams
 
 __all__ = ["GHOST", "SELF", "AgentRun", "tracker_params"]
 
@@ -85,8 +85,16 @@ class AgentRun:
     both with the phases at hand.
     """
 
-    def __init__(self, cfg: AgentSettings | AgentConfig, scenario: Scenario = PAPER) -> None:
+    def __init__(
+        self, cfg: AgentSettings | AgentConfig, scenario: Scenario | None = None
+    ) -> None:
+        """``scenario``: the pydantic model or its msgspec twin (what an agent process decodes);
+        None: the paper's."""
         cfg = agent_settings(cfg)  # the agent runs on the msgspec twin of its settings
+        if scenario is None:
+            from agent.scenario.model import PAPER
+
+            scenario = PAPER
         self.cfg = cfg
         self.vid = wire.validate_id(cfg.vehicle, "vehicle id")
         self.scenario = scenario

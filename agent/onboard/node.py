@@ -97,19 +97,15 @@ from agent.runtime.agent_settings import AgentSettings, agent_settings
 from agent.runtime.design_check import check_design, fetch_design, scenario_loads
 from agent.runtime.node_main import run_node
 from agent.runtime.process import Absence, Subcommand
-from agent.runtime.process_config import (
-    AgentConfig,
-    SettingError,
-    add_config_arguments,
-    load_config,
-)
 from agent.runtime.session import session_config, zenoh_config_loads
-from agent.scenario.model import Scenario, load_scenario
+from agent.runtime.settings_errors import SettingError
 
 if TYPE_CHECKING:
+    from agent.runtime.process_config import AgentConfig
     from agent.runtime.zenoh_inbox import LinkImpairment
     from agent.runtime.zenoh_io import ZenohNode
     from agent.runtime.zenoh_presence import PresenceTracker
+    from agent.scenario.model import Scenario
 
 __all__ = [
     "AgentRun", "PeerSelection", "build_parser", "main", "options", "register", "run_agent",
@@ -132,7 +128,10 @@ def run_agent(
     from agent.runtime.zenoh_io import ZenohNode
 
     cfg = agent_settings(cfg)
-    scenario = load_scenario(cfg.scenario) if scenario is None else scenario
+    if scenario is None:
+        from agent.scenario.model import load_scenario
+
+        scenario = load_scenario(cfg.scenario)
     agent = AgentRun(cfg, scenario)
     impairment = None
     if cfg.latency_ms > 0 or cfg.loss > 0:
@@ -463,6 +462,8 @@ class _AgentLoop:
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
+    from agent.runtime.process_config import AgentConfig, add_config_arguments
+
     add_config_arguments(p, AgentConfig)  # the flags are AgentConfig's fields
 
 
@@ -477,6 +478,8 @@ def check_topology(cfg: AgentConfig) -> None:
 def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> AgentConfig:
     """Resolve the agent's settings (flags > ``KV2X_*`` > file > defaults, see
     :mod:`agent.runtime.process_config`); ConfigError naming a bad one."""
+    from agent.runtime.process_config import AgentConfig, load_config
+
     return load_config(
         AgentConfig, cli=args, env=env, checks=(check_topology, scenario_loads, zenoh_config_loads)
     )

@@ -33,6 +33,8 @@ from typing import Any, Literal, TypeVar
 
 from pydantic import BaseModel, Strict, TypeAdapter, ValidationError
 
+from agent.runtime.settings_errors import ConfigError, SettingError
+
 __all__ = [
     "ENV_PREFIX", "FILE_FIELD", "Cli", "ConfigError", "SettingError", "add_config_arguments",
     "changed_fields", "config_argv", "config_env", "env_text", "env_var", "flag_of",
@@ -59,21 +61,6 @@ class Cli:
     help: str | None = None
 
 
-class ConfigError(ValueError):
-    """A setting is invalid; ``setting`` names it, ``source`` says where its value came from."""
-
-    def __init__(self, setting: str, source: str, message: str) -> None:
-        self.setting = setting
-        self.source = source
-        super().__init__(f"setting {setting!r} ({source}): {message}")
-
-
-class SettingError(ValueError):
-    """Raised by a ``checks`` callable of :func:`load_config`: ``setting`` is invalid."""
-
-    def __init__(self, setting: str, message: str) -> None:
-        self.setting = setting
-        super().__init__(message)
 
 
 

@@ -15,17 +15,15 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from agent import wire
-from agent.runtime.process_config import ProcessConfig, SettingError
-from agent.scenario.model import (
-    Scenario,
-    ScenarioError,
-    load_scenario,
-    scenario_json,
-    scenario_sha256,
-)
+from agent.runtime.settings_errors import SettingError
+from agent.scenario.canonical import scenario_json, scenario_sha256
+
+if TYPE_CHECKING:
+    from agent.runtime.process_config import ProcessConfig
+    from agent.scenario.model import Scenario
 
 __all__ = [
     "DesignMismatch", "check_design", "design_msg", "fetch_design", "scenario_loads",
@@ -36,6 +34,8 @@ __all__ = [
 def scenario_of(cfg: ProcessConfig) -> Scenario:
     """The scenario of a process config (``paper`` or a file); SettingError naming
     ``scenario`` if it does not load."""
+    from agent.scenario.model import ScenarioError, load_scenario
+
     try:
         return load_scenario(cfg.scenario)
     except (ScenarioError, OSError) as exc:

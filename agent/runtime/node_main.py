@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any, Protocol, TypeVar
 
 from agent.runtime.process import stop_on_signals, write_json_atomic
-from agent.runtime.process_config import ConfigError
+from agent.runtime.settings_errors import ConfigError
 
 LOG = logging.getLogger(__name__)
 

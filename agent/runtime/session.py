@@ -7,9 +7,12 @@ from __future__ import annotations
 import logging
 import os
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from agent.runtime.process_config import ProcessConfig, SettingError
+from agent.runtime.settings_errors import SettingError
+
+if TYPE_CHECKING:
+    from agent.runtime.process_config import ProcessConfig
 
 LOG = logging.getLogger("kv2x.session")
 

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import math
 from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -59,7 +60,9 @@ from agent.safety.safe_following import (
     step_state,
     stop_distance_m,
 )
-from agent.scenario.model import Scenario
+
+if TYPE_CHECKING:
+    from agent.scenario.model import Scenario
 
 
 class Supervisor:

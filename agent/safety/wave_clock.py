@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,7 +22,10 @@ from agent.design.operating_point import (
     candidate_wavelengths,
     max_speed_for_gap,
 )
-from agent.scenario.model import Scenario
+
+if TYPE_CHECKING:
+    from agent.scenario.model import Scenario
+
 
 #: Least bumper-to-bumper time gap of two vehicles of one lane at the design speed [s]: a
 #: follower at 0.55 s (the paper's lambda/2 = 10 m at 10 m/s) is slowed by the car-following

@@ -9,6 +9,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
+from agent.scenario.rules import check_actuated, check_baseline, check_supervisor
 from agent.scenario.specs import FrozenSpec
 
 
@@ -102,13 +103,7 @@ class BaselineSpec(FrozenSpec):
 
     @model_validator(mode="after")
     def _cycle(self) -> BaselineSpec:
-        total = 2 * (self.green_s + self.amber_s + self.all_red_s)
-        if abs(total - self.cycle_s) > 1e-9:
-            raise ValueError(
-                f"cycle_s={self.cycle_s} must equal 2*(green_s+amber_s+all_red_s)={total}"
-            )
-        self._require_not_below("search_max_cycle_s", "search_min_cycle_s")
-        self._require_not_below("max_cycle_s", "min_cycle_s")
+        check_baseline(self)
         return self
 
 
@@ -132,7 +127,7 @@ class ActuatedSpec(FrozenSpec):
 
     @model_validator(mode="after")
     def _greens(self) -> ActuatedSpec:
-        self._require_not_below("max_green_s", "min_green_s")
+        check_actuated(self)
         return self
 
 
@@ -206,7 +201,7 @@ class SupervisorSpec(FrozenSpec):
 
     @model_validator(mode="after")
     def _decels(self) -> SupervisorSpec:
-        self._require_not_below("emergency_decel_mps2", "comfort_decel_mps2")
+        check_supervisor(self)
         return self
 
 

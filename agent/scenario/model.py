@@ -7,7 +7,6 @@ The paper's scenario (Section IV) is the preset :data:`PAPER`.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import tomllib
 from pathlib import Path
@@ -15,7 +14,9 @@ from typing import Any, Literal
 
 from pydantic import Field, ValidationError, model_validator
 
+from agent.scenario.canonical import scenario_json, scenario_sha256, scenario_tracker_params
 from agent.scenario.controllers import ActuatedSpec, BaselineSpec, SupervisorSpec
+from agent.scenario.rules import check_scenario
 from agent.scenario.specs import (
     DemandSpec,
     DesignSpec,
@@ -26,6 +27,12 @@ from agent.scenario.specs import (
     VehicleSpec,
 )
 from agent.tracker.params import TrackerParams
+
+__all__ = [
+    "PAPER", "PAPER_SAFE", "PRESETS", "Scenario", "ScenarioError", "load_scenario",
+    "scenario_from_mapping", "scenario_json", "scenario_sha256", "scenario_tracker_params",
+    "with_target_gap",
+]
 
 
 class ScenarioError(ValueError):
@@ -59,11 +66,7 @@ class Scenario(FrozenSpec):
 
     @model_validator(mode="after")
     def _design_speed(self) -> Scenario:
-        if self.design.speed_mps > self.speed_limit_mps:
-            raise ValueError(
-                f"design.speed_mps={self.design.speed_mps} must be <= "
-                f"speed_limit_mps={self.speed_limit_mps}"
-            )
+        check_scenario(self)
         return self
 
 
@@ -164,30 +167,3 @@ def load_scenario(name_or_path: str) -> Scenario:
     if not isinstance(data, dict):
         raise ScenarioError(f"scenario file {path} must hold a table/object at the top level")
     return scenario_from_mapping(data, str(path))
-
-
-def scenario_json(scenario: Scenario) -> str:
-    """Canonical JSON of ``scenario``: every field (defaults included), keys sorted, no
-    whitespace; equal scenarios give equal text, and :func:`scenario_from_mapping` of its
-    ``json.loads`` gives ``scenario`` back."""
-    return json.dumps(
-        scenario.model_dump(mode="json"), sort_keys=True, separators=(",", ":"),
-        allow_nan=False,
-    )
-
-
-def scenario_sha256(scenario: Scenario) -> str:
-    """Content hash of ``scenario``: hex sha256 of :func:`scenario_json` (what the plant
-    publishes on the design key and every process compares before its first step)."""
-    return hashlib.sha256(scenario_json(scenario).encode("utf-8")).hexdigest()
-
-
-def scenario_tracker_params(scenario: Scenario) -> TrackerParams:
-    """The tracker settings a scenario runs with, in-process and in every agent process alike:
-    the scenario's ``tracker`` block with the design's safety distance as headway, the plant's
-    control step and ``v_max`` = the road's speed limit."""
-    data = scenario.tracker.model_dump()
-    data["headway_m"] = scenario.design.safety_distance_m
-    data["v_max_mps"] = scenario.speed_limit_mps
-    data["dt_s"] = scenario.sim.dt_s
-    return TrackerParams.model_validate(data)

@@ -10,6 +10,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from agent.scenario.rules import check_metrics
+
 
 class FrozenSpec(BaseModel):
     """Base of every scenario part: frozen, unknown keys refused, no type coercion."""
@@ -17,12 +19,6 @@ class FrozenSpec(BaseModel):
     # strict: a string or a boolean where a number is expected is refused (no coercion of
     # "20" or true); an int is still a valid float.
     model_config = ConfigDict(frozen=True, extra="forbid", strict=True, allow_inf_nan=False)
-
-    def _require_not_below(self, high: str, low: str) -> None:
-        """Refuse ``self.<high> < self.<low>``, naming both fields and their values."""
-        high_value, low_value = getattr(self, high), getattr(self, low)
-        if high_value < low_value:
-            raise ValueError(f"{high}={high_value} must be >= {low}={low_value}")
 
 
 class GridSpec(FrozenSpec):
@@ -226,6 +222,6 @@ class MetricsSpec(FrozenSpec):
 
     @model_validator(mode="after")
     def _order(self) -> MetricsSpec:
-        self._require_not_below("last_vehicle", "first_vehicle")
+        check_metrics(self)
         return self
 

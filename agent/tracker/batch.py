@@ -31,6 +31,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from enum import IntEnum
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -48,9 +49,11 @@ from agent.tracker.batch_inputs import (
 from agent.tracker.dense_qp import DenseQpCache, DenseVehicleQP
 from agent.tracker.fallback import fallback_rollout, guard_jerk
 from agent.tracker.osqp_qp import QpSolverPool, VehicleQP
-from agent.tracker.params import COMFORT_TRACKER_PARAMS, TrackerParams
 from agent.tracker.qp_batch import BatchDenseQp, DenseMemory
 from agent.tracker.qp_problem import QpSolution, QpStructure
+
+if TYPE_CHECKING:
+    from agent.tracker.params import COMFORT_TRACKER_PARAMS, TrackerParams
 
 
 class TrackerPath(IntEnum):
@@ -402,6 +405,18 @@ _RELAX_RECOVERY_TOL = 1e-3
 
 def _is_solved(status: int) -> bool:
     return status in (1, 2)
+
+
+def __getattr__(name: str) -> Any:
+    """``TrackerParams`` and ``COMFORT_TRACKER_PARAMS`` (re-exported from
+    :mod:`agent.tracker.params`), imported on first use: the tracker itself runs on any settings
+    object with their fields (the pydantic model or its msgspec twin), so importing it does not
+    import pydantic."""
+    if name in ("TrackerParams", "COMFORT_TRACKER_PARAMS"):
+        from agent.tracker import params
+
+        return getattr(params, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 __all__: Sequence[str] = (

@@ -7,13 +7,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from agent.arrays import FloatArray, IntArray
 from agent.tracker.dynamics import StateIndex
-from agent.tracker.params import TrackerParams
+
+if TYPE_CHECKING:
+    from agent.tracker.params import TrackerParams
+
 
 __all__ = ["StepInput", "TrackerStatus", "classify_inputs", "step_input", "validate_inputs"]
 

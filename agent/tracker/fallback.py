@@ -4,12 +4,16 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from agent.arrays import FloatArray
 from agent.jit import compiled_for
 from agent.tracker.dynamics import triple_integrator_step
-from agent.tracker.params import TrackerParams
+
+if TYPE_CHECKING:
+    from agent.tracker.params import TrackerParams
 
 
 def fallback_jerk(

@@ -7,10 +7,12 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from agent.tracker.param_rules import TrackerDerived, check_tracker_params
+
 __all__ = ["COMFORT_TRACKER_PARAMS", "TrackerParams"]
 
 
-class TrackerParams(BaseModel):
+class TrackerParams(BaseModel, TrackerDerived):
     """Configuration of the minimum-jerk arrival tracker (frozen).
 
     Defaults and their rationale:
@@ -124,33 +126,8 @@ class TrackerParams(BaseModel):
 
     @model_validator(mode="after")
     def _check_ordering(self) -> TrackerParams:
-        pairs = [
-            ("v_min_mps", "v_max_mps"),
-            ("a_min_mps2", "a_max_mps2"),
-            ("jerk_min_mps3", "jerk_max_mps3"),
-        ]
-        for lo, hi in pairs:
-            if not getattr(self, lo) < getattr(self, hi):
-                raise ValueError(
-                    f"{lo}={getattr(self, lo)} must be < {hi}={getattr(self, hi)}"
-                )
-        if self.horizon_s < self.dt_s:
-            raise ValueError(f"horizon_s={self.horizon_s} must be >= dt_s={self.dt_s}")
-        ratio = self.horizon_s / self.dt_s
-        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
-            raise ValueError(
-                f"horizon_s={self.horizon_s} must be an integer multiple of dt_s={self.dt_s}"
-            )
-        if self.margin_v_mps * 2 >= self.v_max_mps - self.v_min_mps:
-            raise ValueError(f"margin_v_mps={self.margin_v_mps} leaves no admissible speed")
-        if self.margin_a_mps2 >= min(-self.a_min_mps2, self.a_max_mps2):
-            raise ValueError(f"margin_a_mps2={self.margin_a_mps2} leaves no admissible accel")
+        check_tracker_params(self)
         return self
-
-    @property
-    def horizon_steps(self) -> int:
-        """Number of control steps ``H`` in the QP horizon."""
-        return int(round(self.horizon_s / self.dt_s))
 
 
 #: Comfort preset (the defaults).

@@ -9,13 +9,17 @@ Times on the prediction grid are ``t + k dt`` for ``k = 1..H`` (states) and ``k 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from agent.arrays import FloatArray
 from agent.tracker.dynamics import StateIndex
-from agent.tracker.params import TrackerParams
+
+if TYPE_CHECKING:
+    from agent.tracker.params import TrackerParams
+
 
 # Scaled inverse of the 3x3 system that maps a jerk polynomial u = alpha + beta t + gamma t^2 to the
 # terminal-state deficit (see solve_min_jerk). Exact integers.

@@ -13,13 +13,18 @@ Same formulas and the same basis products (to rounding; tested against the numpy
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import NDArray
 
 from agent.arrays import FloatArray
 from agent.jit import AVAILABLE as AVAILABLE  # whether the compiled loop can be used
 from agent.jit import jit as _jit
-from agent.tracker.params import TrackerParams
+
+if TYPE_CHECKING:
+    from agent.tracker.params import TrackerParams
+
 from agent.tracker.plan import _MIN_JERK_INV
 
 
