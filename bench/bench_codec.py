@@ -111,10 +111,10 @@ def time_case(
 ) -> tuple[dict[str, float], str]:
     """Times [us] of one message kind, and its payload sizes old/new/msgpack [bytes]."""
     new_cls, old_cls = getattr(wire, name), oracle.MODELS[name]
-    new, old = new_cls(**kwargs), old_cls(**kwargs)
+    new, old = new_cls(**kwargs), old_cls(**oracle.old_kwargs(kwargs))
     new_bytes, old_bytes, mp_bytes = wire.encode(new), oracle.encode(old), mp_enc.encode(new)
     assert decode_as(new_cls, new_bytes) == new and oracle.decode(old_cls, old_bytes) == old
-    mp_dec = msgspec.msgpack.Decoder(new_cls, dec_hook=lambda t, o: t.model_validate(o))
+    mp_dec = msgspec.msgpack.Decoder(new_cls)
 
     def mp_decode() -> object:
         STATE.decoding = True

@@ -115,6 +115,7 @@ from agent.wire.receive import DEFAULT_SEQ_WINDOW, ReceiveFilter
 from agent.wire.report_screen import REPORT_TTL_NS, ReportScreen
 from agent.wire.slot_msgs import *  # noqa: F403 (its __all__ is part of ours)
 from agent.wire.spat_msg import SpatWireMsg
+from agent.wire.struct_units import Id, PhaseRad
 from agent.wire.units import (
     MAX_ABS_ACCEL_MPS2,
     MAX_ABS_JERK_MPS3,
@@ -130,9 +131,7 @@ from agent.wire.units import (
     PREFIX,
     SCHEMA_VERSION,
     TWO_PI,
-    Id,
     InvalidIdError,
-    PhaseRad,
     validate_id,
     wrap_phase,
 )

@@ -46,9 +46,10 @@ import math
 from collections.abc import Iterable
 from datetime import UTC, datetime
 from enum import StrEnum
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_serializer
+import msgspec
+from msgspec import Meta
 
 TWO_PI = 2.0 * math.pi
 
@@ -64,8 +65,10 @@ _PHASE_EPS = 1e-9
 """Tolerance on phases [rad] when comparing arc boundaries."""
 
 
-class _Frozen(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+class _Frozen(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """Base of the SPaT structs: frozen, unknown fields refused. msgspec checks the types and
+    bounds when it decodes (the wire message :class:`agent.wire.spat_msg.SpatWireMsg` checks a
+    constructed one as a receiver would; :func:`validated` checks one standing alone)."""
 
 
 # --------------------------------------------------------------------------- enumerations
@@ -213,62 +216,81 @@ def next_revision(revision: int) -> int:
 # --------------------------------------------------------------------------- message
 
 
-TimeMark = int
+TimeMark = Annotated[int, Meta(ge=0, le=TIME_MARK_UNKNOWN)]
+"""A TimeMark [0.1 s within the UTC hour], 36000 a leap second, 36001 unknown."""
 
 
-class TimeChangeDetails(_Frozen):
+class TimeChangeDetails(_Frozen, frozen=True, kw_only=True):
     """Timing of one movement event, as TimeMarks (see module docstring)."""
 
-    start_time: TimeMark | None = Field(default=None, ge=0, le=TIME_MARK_UNKNOWN)
-    min_end_time: TimeMark = Field(ge=0, le=TIME_MARK_UNKNOWN)
-    max_end_time: TimeMark | None = Field(default=None, ge=0, le=TIME_MARK_UNKNOWN)
-    likely_time: TimeMark | None = Field(default=None, ge=0, le=TIME_MARK_UNKNOWN)
-    confidence: int | None = Field(
-        default=None, ge=0, le=15, description="Index into the standard's confidence table"
-    )
-    next_time: TimeMark | None = Field(default=None, ge=0, le=TIME_MARK_UNKNOWN)
+    start_time: TimeMark | None = None
+    min_end_time: TimeMark
+    max_end_time: TimeMark | None = None
+    likely_time: TimeMark | None = None
+    confidence: Annotated[int, Meta(ge=0, le=15)] | None = None
+    """Index into the standard's confidence table."""
+    next_time: TimeMark | None = None
 
 
-class MovementEvent(_Frozen):
+class MovementEvent(_Frozen, frozen=True, kw_only=True):
     """A state of one signal group and when it changes."""
 
     event_state: MovementPhaseState
     timing: TimeChangeDetails | None = None
 
 
-class MovementState(_Frozen):
+class MovementState(_Frozen, frozen=True, kw_only=True):
     """All announced events of one signal group; the first is the current state."""
 
-    signal_group: int = Field(ge=1, le=255)
+    signal_group: Annotated[int, Meta(ge=1, le=255)]
     movement_name: str | None = None
-    state_time_speed: tuple[MovementEvent, ...] = Field(min_length=1)
+    state_time_speed: Annotated[tuple[MovementEvent, ...], Meta(min_length=1)]
 
 
-class IntersectionReferenceId(_Frozen):
-    region: int | None = Field(default=None, ge=0, le=65535)
-    id: int = Field(ge=0, le=65535)
+class IntersectionReferenceId(_Frozen, frozen=True, kw_only=True):
+    """J2735 IntersectionReferenceID: the road regulator's region and the intersection id."""
+
+    region: Annotated[int, Meta(ge=0, le=65535)] | None = None
+    id: Annotated[int, Meta(ge=0, le=65535)]
 
 
-class IntersectionState(_Frozen):
-    """Signal state of one intersection."""
+class IntersectionState(_Frozen, frozen=True, kw_only=True):
+    """Signal state of one intersection. ``status`` is a set of flags, encoded as a JSON array
+    in sorted order (the wire encoder sorts sets)."""
 
     name: str | None = None
     id: IntersectionReferenceId
-    revision: int = Field(ge=0, le=MSG_COUNT_MAX)
+    revision: Annotated[int, Meta(ge=0, le=MSG_COUNT_MAX)]
     status: frozenset[IntersectionStatusFlag]
-    moy: int | None = Field(default=None, ge=0, le=MINUTE_OF_YEAR_MAX)
-    time_stamp: int | None = Field(default=None, ge=0, le=DSECOND_MAX)
-    states: tuple[MovementState, ...] = Field(min_length=1)
-
-    @field_serializer("status")
-    def _serialize_status(self, status: frozenset[IntersectionStatusFlag]) -> list[str]:
-        return [f.value for f in sorted(status, key=STATUS_BIT_INDEX.__getitem__)]
+    moy: Annotated[int, Meta(ge=0, le=MINUTE_OF_YEAR_MAX)] | None = None
+    time_stamp: Annotated[int, Meta(ge=0, le=DSECOND_MAX)] | None = None
+    states: Annotated[tuple[MovementState, ...], Meta(min_length=1)]
 
 
-class SpatMessage(_Frozen):
-    """SPaT message for one or more intersections (JSON via ``model_dump_json``)."""
+class SpatMessage(_Frozen, frozen=True, kw_only=True):
+    """SPaT message for one or more intersections (JSON via :func:`spat_json`)."""
 
     schema_version: Literal[1] = SPAT_SCHEMA_VERSION
-    moy: int | None = Field(default=None, ge=0, le=MINUTE_OF_YEAR_MAX)
+    moy: Annotated[int, Meta(ge=0, le=MINUTE_OF_YEAR_MAX)] | None = None
     name: str | None = None
-    intersections: tuple[IntersectionState, ...] = Field(min_length=1)
+    intersections: Annotated[tuple[IntersectionState, ...], Meta(min_length=1)]
+
+
+_ENCODER = msgspec.json.Encoder(order="deterministic")
+_DECODER = msgspec.json.Decoder(SpatMessage)
+
+
+def spat_json(msg: SpatMessage) -> bytes:
+    """Compact JSON of ``msg`` (fields in declaration order, ``status`` sorted)."""
+    return _ENCODER.encode(msg)
+
+
+def decode_spat_json(data: bytes | str) -> SpatMessage:
+    """Strictly decode one SPaT message from JSON (msgspec.ValidationError/DecodeError)."""
+    return _DECODER.decode(data)
+
+
+def validated(msg: SpatMessage) -> SpatMessage:
+    """``msg`` checked as a receiver would (types, bounds, unknown fields) and with canonical
+    values (tuples, enum members): raises :class:`msgspec.ValidationError` naming the path."""
+    return _DECODER.decode(_ENCODER.encode(msg))

@@ -18,7 +18,7 @@ from typing import Any
 import msgspec
 
 from agent.wire.errors import DropReason, InvalidMessageError
-from agent.wire.struct_codec import NestedDecoder, decoder, encoder
+from agent.wire.struct_codec import decoder, encoder
 from agent.wire.struct_errors import error_of
 from agent.wire.struct_state import STATE
 
@@ -36,8 +36,7 @@ def check_constructed(msg: Any) -> None:
         ) from None
     STATE.decoding = True
     try:
-        dec = decoder(cls)
-        copy = dec.decode(payload, msg) if isinstance(dec, NestedDecoder) else dec.decode(payload)
+        copy = decoder(cls).decode(payload)
     except (msgspec.ValidationError, msgspec.DecodeError) as exc:
         err = error_of(cls, exc, payload, lambda name: getattr(msg, name, None))
         raise InvalidMessageError(err.reason, err.detail) from None

@@ -27,7 +27,7 @@ from typing import Any, Final
 import msgspec
 
 from agent.wire.errors import DropReason, WireError
-from agent.wire.struct_codec import decoder, nested_reason
+from agent.wire.struct_codec import decoder
 from agent.wire.struct_ids import id_fields
 from agent.wire.struct_state import decode_mode
 from agent.wire.struct_units import ID_PATTERN
@@ -160,7 +160,6 @@ def error_of(
     ``value_of(field)`` gives a top-level value when checking a constructed message (then the
     values come from the object, not from re-reading ``payload``)."""
     name = model.__name__
-    nested = nested_reason()
     doc = _loose(payload) if value_of is None else _MISSING_VALUE
     version = _version_error(name, doc)
     if version is not None:
@@ -191,8 +190,6 @@ def error_of(
     def err(reason: DropReason, why: str) -> WireError:
         return WireError(reason, f"{name}: field {field}{shown}: {why}")
 
-    if nested is not None and path:  # a pydantic-typed field (SPaT) failed inside
-        return WireError(nested, f"{name}: field {field}: {msg}")
     if (bound := _BOUND.match(msg)) is not None:
         if isinstance(value, float) and (not math.isfinite(value) or value == _NON_FINITE_STAND_IN):
             return err(DropReason.OUT_OF_RANGE, "Input should be a finite number")

@@ -1,13 +1,12 @@
-"""Units, bounds and ids of the wire format: the constants every message field is checked
-against, id validation (:func:`validate_id`) and phase wrapping (:func:`wrap_phase`)."""
+"""Units, bounds and ids of the wire format (no pydantic): the constants every message field is
+checked against (spelt as msgspec types in :mod:`agent.wire.struct_units`), id validation
+(:func:`validate_id`) and phase wrapping (:func:`wrap_phase`)."""
 
 from __future__ import annotations
 
 import math
 import re
-from typing import Annotated, Final
-
-from pydantic import AfterValidator, Field
+from typing import Final
 
 SCHEMA_VERSION: Final = 2
 """Current wire schema version; messages carrying another version are UNKNOWN_VERSION
@@ -33,8 +32,6 @@ MAX_INT64: Final = 2**63 - 1
 
 _FORBIDDEN_ID_CHARS: Final = frozenset("/*$#?")
 _WHITESPACE = re.compile(r"\s")
-
-
 
 
 class InvalidIdError(ValueError):
@@ -75,10 +72,6 @@ def id_problem(value: str) -> str:
     return "not an id"
 
 
-def _id_field(value: str) -> str:
-    return validate_id(value, "id")
-
-
 def wrap_phase(phase_rad: float) -> float:
     """Wrap an angle to ``[0, 2pi)`` [rad]; never returns 2pi (float rounding is folded to 0)."""
     wrapped = math.fmod(phase_rad, TWO_PI)
@@ -89,32 +82,8 @@ def wrap_phase(phase_rad: float) -> float:
     return wrapped + 0.0  # folds -0.0 to 0.0
 
 
-Id = Annotated[str, AfterValidator(_id_field)]
-Seq = Annotated[int, Field(ge=0, le=MAX_INT64)]
-Epoch = Annotated[int, Field(ge=0, le=MAX_INT64)]
-StampNs = Annotated[int, Field(ge=0, le=MAX_INT64)]
-PhaseRad = Annotated[
-    float,
-    Field(allow_inf_nan=False, ge=-MAX_ABS_PHASE_RAD, le=MAX_ABS_PHASE_RAD),
-    AfterValidator(wrap_phase),
-]
-"""A finite phase [rad], wrapped to [0, 2pi) on validation."""
-UnwrappedRad = Annotated[
-    float, Field(allow_inf_nan=False, ge=-MAX_ABS_PHASE_RAD, le=MAX_ABS_PHASE_RAD)
-]
-SpeedMps = Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=MAX_SPEED_MPS)]
-PositionM = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_ABS_S_M, le=MAX_ABS_S_M)]
-AccelMps2 = Annotated[
-    float, Field(allow_inf_nan=False, ge=-MAX_ABS_ACCEL_MPS2, le=MAX_ABS_ACCEL_MPS2)
-]
-JerkMps3 = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_ABS_JERK_MPS3, le=MAX_ABS_JERK_MPS3)]
-OmegaRadS = Annotated[
-    float, Field(allow_inf_nan=False, ge=-MAX_ABS_OMEGA_RAD_S, le=MAX_ABS_OMEGA_RAD_S)
-]
-GapM = Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=MAX_GAP_M)]
 MAX_PLAN_LEN: Final = 200
 """Most positions a :attr:`PhaseMsg.plan_s_m` may carry (a 5 s horizon at 0.1 s is 50)."""
 MAX_ACTIVE_IDS: Final = 512
 """Most vehicle ids a :attr:`StateMsg.active_ids` may carry (the payload limit binds first for
 long ids)."""
-StepIndex = Annotated[int, Field(ge=0, le=MAX_INT64)]

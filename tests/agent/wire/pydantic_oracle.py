@@ -13,8 +13,8 @@ struct's own ``_consistent`` (run as a pydantic ``model_validator``, as the old 
 same rules): a field and a rule are written once, on the wire model. What this oracle checks is
 the codec: strict parsing, bounds, error classification, truncation and size (the rules across
 fields are tested by example in ``tests/agent/wire/test_consistency_rules.py``). Which pydantic
-error types count as range errors is :data:`agent.wire.struct_codec.PYDANTIC_RANGE_ERRORS` (the
-nested SPaT field is still decoded by pydantic in production too).
+error types count as range errors is :data:`PYDANTIC_RANGE_ERRORS`; the nested SPaT is the old
+pydantic model of :mod:`tests.agent.wire.pydantic_spat_oracle`.
 """
 
 # ruff: noqa: D101, D102, D105, D107, E501
@@ -39,9 +39,24 @@ from pydantic import (
 
 from agent import wire
 from agent.wire.errors import DropReason, WireError
-from agent.wire.struct_codec import PYDANTIC_RANGE_ERRORS
+from agent.wire.spat_model import SpatMessage as SpatStruct
 from agent.wire.struct_units import ID_MARK
-from agent.wire.units import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, Id, wrap_phase
+from agent.wire.units import MAX_PAYLOAD_BYTES, SCHEMA_VERSION, validate_id, wrap_phase
+from tests.agent.wire.pydantic_spat_oracle import SpatMessage as OldSpatMessage
+
+PYDANTIC_RANGE_ERRORS: Final = frozenset({
+    "finite_number", "greater_than", "greater_than_equal", "less_than", "less_than_equal",
+    "too_long", "too_short",
+})
+"""The pydantic error types that made a refusal OUT_OF_RANGE (any other one: MALFORMED)."""
+
+
+def _id_field(value: str) -> str:
+    return validate_id(value, "id")
+
+
+Id = Annotated[str, AfterValidator(_id_field)]
+"""The old pydantic id type (``agent.wire.units.Id`` before msgspec)."""
 
 
 # --- the twins: fields and checks across fields from the wire structs, pydantic spelling
@@ -71,6 +86,8 @@ def _old_type(tp: Any, phase: bool = False) -> Any:
         return functools.reduce(operator.or_, (_old_type(a, phase) for a in args))
     if origin is tuple:
         return tuple[_old_type(args[0]), ...]  # type: ignore[misc]
+    if tp is SpatStruct:  # the nested SPaT: the old pydantic model
+        return OldSpatMessage
     return tp
 
 
@@ -111,6 +128,13 @@ def _model(struct: Any, base: type[BaseModel] | None = None) -> Any:
 
 MessageHeader: Final = _model(wire.MessageHeader)
 """Base of every twin (the header fields)."""
+
+
+def old_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``kwargs`` of a wire message with each msgspec struct value (the nested SPaT) as the old
+    pydantic model."""
+    return {k: OldSpatMessage.model_validate(msgspec.to_builtins(v))
+            if isinstance(v, msgspec.Struct) else v for k, v in kwargs.items()}
 
 
 def encode(msg: BaseModel) -> bytes:

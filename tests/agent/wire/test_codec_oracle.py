@@ -179,7 +179,7 @@ def test_old_encoding_decodes_to_the_same_message(name: str, data: st.DataObject
     """Mixed fleets: what the pydantic codec wrote, the msgspec codec reads, and back."""
     kwargs = data.draw(KWARGS[name])
     new = getattr(wire, name)(**kwargs)
-    old = oracle.MODELS[name](**kwargs)
+    old = oracle.MODELS[name](**oracle.old_kwargs(kwargs))
     assert decode_as(type(new), oracle.encode(old), max_bytes=LIMIT) == new
     assert wire.encode(new) == oracle.encode(old)  # byte for byte
     assert json.loads(oracle.encode(oracle.decode(type(old), wire.encode(new), LIMIT))) == (
