@@ -13,8 +13,8 @@ from agent.wire.spat_model import (
     MovementPhaseState,
     MovementState,
     SpatMessage,
-    _Frozen,
 )
+from infrastructure.spat.frozen_model import _Frozen
 from infrastructure.spat.windows import IntersectionSignalSpec
 
 # --------------------------------------------------------------------------- safety check

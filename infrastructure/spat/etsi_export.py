@@ -29,6 +29,7 @@ import math
 from collections.abc import Sequence
 
 from agent.design.network import Network
+from agent.wire.spat_model import spat_json
 from infrastructure.spat.etsi_mapem import MapemGeometry, encode_mapem
 from infrastructure.spat.etsi_spatem import encode_spatem
 from infrastructure.spat.signals import (
@@ -97,7 +98,7 @@ def etsi_export_files(
             uper_name = f"spatem_{iid}_{k:04d}.uper"
             json_name = f"spat_{iid}_{k:04d}.json"
             files[uper_name] = encode_spatem(msg, station_id=spec.j2735_id)
-            files[json_name] = msg.model_dump_json().encode("utf-8")
+            files[json_name] = spat_json(msg)
             per[iid] = {"spatem": uper_name, "json": json_name}
         entry["files"] = per
         instants.append(entry)

@@ -19,8 +19,9 @@ from __future__ import annotations
 
 from typing import Any, Final
 
-from pydantic import ValidationError
+import msgspec
 
+from agent.wire.spat_model import validated
 from infrastructure.spat.etsi_its import (
     MESSAGE_ID_SPATEM,
     EtsiDecodeError,
@@ -213,21 +214,16 @@ def spat_from_value(value: dict[str, Any]) -> tuple[int, SpatMessage]:
     spat = value["spat"]
     try:
         _refuse_unmodelled("spat", spat, ("timeStamp", "name", "intersections"))
-        msg = SpatMessage(
+        msg = validated(SpatMessage(
             moy=spat.get("timeStamp"),
             name=spat.get("name"),
             intersections=tuple(
                 _intersection_from(f"spat.intersections[{k}]", ist)
                 for k, ist in enumerate(spat["intersections"])
             ),
-        )
-    except ValidationError as exc:
-        first = exc.errors()[0]
-        where = ".".join(str(p) for p in first["loc"])
-        raise EtsiDecodeError(
-            f"SPATEM: value outside our SPaT schema at {where}: {first['msg']} "
-            f"(input {first.get('input')!r})"
-        ) from None
+        ))
+    except msgspec.ValidationError as exc:
+        raise EtsiDecodeError(f"SPATEM: value outside our SPaT schema: {exc}") from None
     return int(value["header"]["stationID"]), msg
 
 

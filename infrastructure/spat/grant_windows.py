@@ -60,7 +60,8 @@ from typing import Self
 
 from pydantic import Field, model_validator
 
-from agent.wire.spat_model import AMBER, GREEN, RED, TWO_PI, MovementPhaseState, _Frozen
+from agent.wire.spat_model import AMBER, GREEN, RED, TWO_PI, MovementPhaseState
+from infrastructure.spat.frozen_model import _Frozen
 from infrastructure.spat.windows import IntersectionSignalSpec, ScheduledEvent
 
 __all__ = [

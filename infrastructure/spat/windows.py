@@ -22,8 +22,8 @@ from agent.wire.spat_model import (
     STATE_CODE_RED,
     TWO_PI,
     MovementPhaseState,
-    _Frozen,
 )
+from infrastructure.spat.frozen_model import _Frozen
 
 
 def wrap_2pi(x: ArrayLike) -> NDArray[np.float64]:

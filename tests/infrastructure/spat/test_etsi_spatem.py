@@ -7,6 +7,7 @@ import math
 from datetime import UTC, datetime
 from pathlib import Path
 
+import msgspec
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -200,15 +201,17 @@ def test_encoding_refuses_what_the_standard_cannot_hold() -> None:
     with pytest.raises(EtsiEncodeError, match=r"header.stationID=-1 outside 0..4294967295"):
         encode_spatem(msg, station_id=-1)
     ist = msg.intersections[0]
-    long_name = ist.model_copy(
-        update={"states": (ist.states[0].model_copy(update={"movement_name": "x" * 64}),)}
+    long_name = msgspec.structs.replace(
+        ist, states=(msgspec.structs.replace(ist.states[0], movement_name="x" * 64),)
     )
-    bad = msg.model_copy(update={"intersections": (long_name,)})
+    bad = msgspec.structs.replace(msg, intersections=(long_name,))
     with pytest.raises(EtsiEncodeError, match=r"states\[0\]\.movementName='x+': a Descr"):
         encode_spatem(bad, station_id=1)
     ev = ist.states[0].state_time_speed[0]
     many = MovementState(signal_group=1, state_time_speed=tuple([ev] * 17))
-    bad = msg.model_copy(update={"intersections": (ist.model_copy(update={"states": (many,)}),)})
+    bad = msgspec.structs.replace(
+        msg, intersections=(msgspec.structs.replace(ist, states=(many,)),)
+    )
     with pytest.raises(EtsiEncodeError, match="state-time-speed has 17 entries.*at most 16"):
         encode_spatem(bad, station_id=1)
     assert isinstance(ev, MovementEvent)

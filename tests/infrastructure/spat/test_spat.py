@@ -4,15 +4,18 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import xml.etree.ElementTree as ET
 
+import msgspec
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
+from agent.wire.spat_model import decode_spat_json, spat_json
 from infrastructure.spat.export import timetable_csv, timetable_rows, tl_logic_xml
 from infrastructure.spat.signals import (
     AMBER,
@@ -28,7 +31,6 @@ from infrastructure.spat.signals import (
     MovementPhaseState,
     MovementState,
     SignalGroupSpec,
-    SpatMessage,
     SpatTimingParams,
     TimeChangeDetails,
     assert_no_conflicting_greens,
@@ -307,7 +309,7 @@ def test_never_two_conflicting_greens(
             assert not np.any(moving[g.signal_group_id] & moving[c])
     msg = build_spat([spec], timing, psi, r, now, 0)
     assert conflicting_green_pairs(msg, [spec]) == []
-    assert SpatMessage.model_validate_json(msg.model_dump_json()) == msg
+    assert decode_spat_json(spat_json(msg)) == msg
     # Every announced group covers at least one cycle ahead.
     for ms in msg.intersections[0].states:
         assert ms.state_time_speed[0].event_state in (GREEN, AMBER, RED)
@@ -324,11 +326,11 @@ def test_checker_detects_conflicting_greens() -> None:
         event_state=GREEN, timing=TimeChangeDetails(min_end_time=mark + 5, likely_time=mark + 5)
     )
     bad_states = (
-        ist.states[0].model_copy(update={"state_time_speed": (green_now,)}),
+        msgspec.structs.replace(ist.states[0], state_time_speed=(green_now,)),
         MovementState(signal_group=2, state_time_speed=(green_now,)),
     )
-    bad = good.model_copy(
-        update={"intersections": (ist.model_copy(update={"states": bad_states}),)}
+    bad = msgspec.structs.replace(
+        good, intersections=(msgspec.structs.replace(ist, states=bad_states),)
     )
     (finding,) = conflicting_green_pairs(bad, [spec])
     assert (finding.signal_group_a, finding.signal_group_b) == (1, 2)
@@ -414,20 +416,20 @@ def test_json_round_trip_and_extra_field_rejected() -> None:
     msg = build_spat(
         [two_way(), two_way(3.0, 1.0, 1.0 + math.pi)], paper_timing(), 7.7, 0.9, NOW, 9
     )
-    text = msg.model_dump_json()
-    assert SpatMessage.model_validate_json(text) == msg
-    data = msg.model_dump(mode="json")
+    text = spat_json(msg)
+    assert decode_spat_json(text) == msg
+    data = msgspec.to_builtins(msg)
     data["intersections"][0]["states"][0]["colour"] = "green"
-    with pytest.raises(ValidationError, match="colour"):
-        SpatMessage.model_validate(data)
-    data = msg.model_dump(mode="json")
+    with pytest.raises(msgspec.ValidationError, match="colour"):
+        decode_spat_json(json.dumps(data))
+    data = msgspec.to_builtins(msg)
     data["intersections"][0]["revision"] = 128
-    with pytest.raises(ValidationError, match="revision"):
-        SpatMessage.model_validate(data)
-    data = msg.model_dump(mode="json")
+    with pytest.raises(msgspec.ValidationError, match=r"<= 127 - at `\$.intersections\[0\].rev"):
+        decode_spat_json(json.dumps(data))
+    data = msgspec.to_builtins(msg)
     data["intersections"][0]["states"][0]["state_time_speed"][0]["event_state"] = "green"
-    with pytest.raises(ValidationError):
-        SpatMessage.model_validate(data)
+    with pytest.raises(msgspec.ValidationError):
+        decode_spat_json(json.dumps(data))
 
 
 def test_state_enum_uses_standard_names() -> None:
@@ -453,7 +455,7 @@ def test_failsafe_message() -> None:
         assert ev.timing.min_end_time == ev.timing.max_end_time == TIME_MARK_UNKNOWN
         assert ev.timing.likely_time == TIME_MARK_UNKNOWN
     assert conflicting_green_pairs(msg, [spec]) == []
-    assert SpatMessage.model_validate_json(msg.model_dump_json()) == msg
+    assert decode_spat_json(spat_json(msg)) == msg
 
 
 def test_message_timestamps_and_horizon() -> None:
