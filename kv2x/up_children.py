@@ -25,7 +25,8 @@ from infrastructure.slots.wave_config import WaveSlotsConfig
 from kv2x.up_config import UpConfig
 
 __all__ = [
-    "ROLE", "PkiSetupError", "child_argv", "child_configs", "make_pki", "preferred", "router_names",
+    "ROLE", "PkiSetupError", "agent_argv", "child_argv", "child_configs", "make_pki", "preferred",
+    "router_names",
 ]
 
 
@@ -158,9 +159,25 @@ ROLE = {RouterConfig: "router", SpatConfig: "spat", AggregatorConfig: "roadside"
 
 
 def child_argv(cfg: BaseModel) -> list[str]:
-    """``-m <module> <flags>`` of a child: its module and its model's command line
-    (:func:`agent.runtime.process_config.config_argv`)."""
+    """``-m <module> <args>`` of a child: its module and its model's command line
+    (:func:`agent.runtime.process_config.config_argv`); an agent instead gets its settings and
+    scenario resolved, as one payload (:func:`agent_argv`)."""
+    if isinstance(cfg, AgentConfig):
+        return agent_argv(cfg)
     return [_MODULE[type(cfg)], *config_argv(cfg)]
+
+
+def agent_argv(cfg: AgentConfig) -> list[str]:
+    """``-m agent.onboard.resolved PAYLOAD`` of an agent: its validated settings and its
+    scenario (loaded and validated here, by the pydantic models) as the JSON payload of
+    :func:`agent.onboard.resolved.encode_payload`, which the agent process decodes strictly
+    without pydantic."""
+    from agent.onboard.resolved import encode_payload
+    from agent.runtime.design_check import scenario_of
+    from agent.scenario.model import scenario_json
+
+    payload = encode_payload(cfg.model_dump(mode="json"), scenario_json(scenario_of(cfg)))
+    return ["agent.onboard.resolved", payload]
 
 
 def make_pki(

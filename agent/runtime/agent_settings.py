@@ -155,11 +155,13 @@ def _refusal(exc: msgspec.ValidationError, doc: Any) -> SettingsError:
 
 
 def agent_settings(cfg: Any) -> AgentSettings:
-    """The settings of ``cfg``: an :class:`AgentSettings` as it is, or a validated
+    """The settings of ``cfg``: an :class:`AgentSettings` as it is, a validated
     ``AgentConfig`` (any object with pydantic's ``model_dump``) converted through its JSON
-    form; :class:`SettingsError` if that form is refused."""
+    form, or that JSON form (a dict); :class:`SettingsError` if that form is refused."""
     if isinstance(cfg, AgentSettings):
         return cfg
+    if isinstance(cfg, dict):  # the JSON form itself (e.g. from a resolved payload)
+        return _convert(cfg)
     return _convert(cfg.model_dump(mode="json"))
 
 
