@@ -5,6 +5,7 @@ so that a rule is written once."""
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 __all__ = ["TrackerDerived", "check_tracker_params"]
@@ -39,6 +40,8 @@ def check_tracker_params(p: object) -> None:
     if horizon_s < dt_s:
         raise ValueError(f"horizon_s={horizon_s} must be >= dt_s={dt_s}")
     ratio = horizon_s / dt_s
+    if not math.isfinite(ratio):  # a dt_s of 1e-310: round() would raise OverflowError
+        raise ValueError(f"horizon_s={horizon_s} / dt_s={dt_s} is not a finite number of steps")
     if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
         raise ValueError(f"horizon_s={horizon_s} must be an integer multiple of dt_s={dt_s}")
     v_min, v_max = getattr(p, "v_min_mps"), getattr(p, "v_max_mps")  # noqa: B009

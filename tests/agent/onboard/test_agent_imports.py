@@ -39,3 +39,58 @@ def test_agent_report_quantiles_do_not_import_numpy_ma() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=120).stdout.split()
     assert out == ["2.0", "False"]
+
+
+def _payload(scenario: str = "paper", **settings: object) -> str:
+    from agent.onboard.resolved import encode_payload
+    from agent.runtime.process_config import AgentConfig
+    from agent.scenario.model import load_scenario, scenario_json
+
+    cfg = AgentConfig.model_validate(
+        {"vehicle": "0", "connect": ("tcp/127.0.0.1:1",), "network": "n", **settings}
+    )
+    return encode_payload(cfg.model_dump(mode="json"), scenario_json(load_scenario(scenario)))
+
+
+def test_agent_process_imports_no_pydantic_and_steps_without_it() -> None:
+    """The agent process ``kv2x up`` starts (``python -m agent.onboard.resolved PAYLOAD``) and the
+    ``kv2x agent`` module import no pydantic (about 14 MB resident per agent: issue 24's 60 MB);
+    nor do decoding the resolved payload, building the agent's design, controller and supervisor
+    from the scenario twin, and one control step."""
+    code = (
+        "import sys\n"
+        "import agent.onboard.resolved, agent.onboard.node\n"
+        "assert 'pydantic' not in sys.modules, 'imported pydantic'\n"
+        "from agent import wire\n"
+        "from agent.onboard.control import AgentRun\n"
+        "from agent.onboard.resolved import decode_payload\n"
+        "cfg, scenario = decode_payload(sys.stdin.read())\n"
+        "run = AgentRun(cfg, scenario)\n"
+        "st = wire.StateMsg(sender_id='plant0', epoch=1, seq=0, stamp_ns=1, vehicle_id='0',\n"
+        "    step=0, t_s=0.0, segment_id=run.dsg.network.segments[0].id, s_m=-150.0,\n"
+        "    speed_mps=10.0, accel_mps2=0.0, leader_id='1', leader_gap_m=6.0,\n"
+        "    leader_speed_mps=0.0, leader_s_m=-140.0, leader_accel_mps2=0.0,\n"
+        "    entered_network=True, entered_segment=True)\n"
+        "phase, cmd = run.on_state(st)\n"
+        "print(type(scenario).__module__, cmd.jerk_mps3, 'pydantic' in sys.modules,\n"
+        "      'pydantic_core' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], input=_payload(), capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    module, jerk, pyd, pyd_core = out.stdout.split()
+    assert module == "agent.scenario.lean"  # the step ran on the msgspec twin
+    assert (pyd, pyd_core) == ("False", "False")
+    from agent.scenario.model import PAPER
+
+    # the same step in-process on the pydantic scenario: the emergency brake of test_control
+    assert float(jerk) == -PAPER.supervisor.emergency_jerk_mps3
+
+
+def test_pydantic_check_fails_when_pydantic_is_imported() -> None:
+    """The probe of the test above can fail: importing a module that imports pydantic trips it."""
+    code = ("import sys\nimport agent.onboard.resolved, agent.runtime.process_config\n"
+            "assert 'pydantic' not in sys.modules, 'imported pydantic'\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode != 0 and "imported pydantic" in out.stderr
