@@ -193,7 +193,8 @@ def capture_up_children(
 
     A real socket listens where the router would (the readiness probe connects to it), and
     ``on_started`` ends the run. Returns the router endpoint, its port and the argv of every
-    child in start order. ``kw`` goes to ``run_up`` (``port`` is picked here unless given).
+    child in start order (an agent's resolved payload as its flags: :func:`as_flag_argv`).
+    ``kw`` goes to ``run_up`` (``port`` is picked here unless given).
     """
     import kv2x.up as up
 
@@ -227,7 +228,29 @@ def capture_up_children(
         port = listener.getsockname()[1]
         with pytest.raises(CapturedStart) as info:
             up.run_up(n_vehicles, out_dir, port=port, on_started=stop, **kw)
-    return str(info.value), port, spawned
+    return str(info.value), port, [as_flag_argv(argv) for argv in spawned]
+
+
+def as_flag_argv(argv: list[str]) -> list[str]:
+    """An agent's argv as ``kv2x up`` gives it (``python -m agent.onboard.resolved PAYLOAD``)
+    written as the equivalent ``python -m agent.onboard.node <flags>`` of the same settings
+    (:func:`agent.runtime.process_config.config_argv`), after checking that the payload decodes
+    without pydantic's help and that its scenario is the one its settings name; any other argv
+    as it is."""
+    if argv[1:3] != ["-m", "agent.onboard.resolved"]:
+        return argv
+    import json
+
+    from agent.onboard.resolved import decode_payload
+    from agent.runtime.process_config import AgentConfig, config_argv
+    from agent.scenario.model import load_scenario, scenario_json
+
+    (payload,) = argv[3:]
+    doc = json.loads(payload)
+    cfg = AgentConfig.model_validate(doc["settings"])
+    _, scenario = decode_payload(payload)
+    assert scenario_json(scenario) == scenario_json(load_scenario(cfg.scenario)), argv[:3]
+    return [argv[0], "-m", "agent.onboard.node", *config_argv(cfg)]
 
 
 GENEROUS_WAITS: dict[str, float] = {

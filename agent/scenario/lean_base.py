@@ -85,6 +85,6 @@ def decode_lean(data: bytes | str, tp: type[S]) -> S:
             field = f"{path}.{unknown.group(1)}" if path else unknown.group(1)
             raise LeanScenarioError(field, f"unknown field (no field of {tp.__name__})") from None
         value = _value_at(doc, path)
-        shown = "" if value is ... else f" = {value!r}"
-        raise LeanScenarioError(path or "<root>", f"{shown.lstrip(' =') or '?'} refused: "
-                                f"{detail}") from None
+        if value is ... or isinstance(value, dict):  # a rule across the fields of a part
+            raise LeanScenarioError(path, detail) from None
+        raise LeanScenarioError(path, f"{value!r} refused: {detail}") from None
