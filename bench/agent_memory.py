@@ -2,7 +2,8 @@
 process.
 
 ``python bench/agent_memory.py`` imports, in a fresh interpreter, one stage after another
-(:data:`STAGES`: the libraries first, then our packages, the agent's entry module last) and
+(:data:`STAGES`: the libraries first, then our packages, the agent's entry module last; then
+whether pydantic came in) and
 prints after each the growth of VmRSS and of its two parts, RssAnon (the process's own memory:
 heap, Python objects) and RssFile (pages of code and libraries mapped from files, shared with
 every process mapping the same file).
@@ -14,7 +15,7 @@ file (``[anon]`` / ``[heap]`` for anonymous memory), largest first.
 ``python bench/agent_memory.py --chains`` says who brings what in: for each library of
 :data:`HEAVY`, the chain of imports that first loads it when the agent's entry module is
 imported (``-X importtime``), or that it is not imported; then every module of ours on that
-path that imports pydantic itself (the work list of a pydantic-free agent process).
+path that imports pydantic itself (none for the agent process: ``--entry MODULE`` for another).
 
 ``python bench/agent_memory.py --floor`` measures the agent's libraries without pydantic (numpy,
 msgspec, zenoh, daqp and the standard library modules the agent uses) and its settings
@@ -32,15 +33,15 @@ import sys
 from collections.abc import Sequence
 
 STAGES = (
-    "numpy", "pydantic", "pydantic.main", "pydantic.types", "msgspec", "zenoh", "daqp",
-    "agent.wire", "agent.scenario.model", "agent.design.network_design",
-    "agent.runtime.process_config", "agent.controller.factory", "agent.onboard.control",
-    "agent.onboard.node",
+    "numpy", "msgspec", "zenoh", "daqp", "agent.wire", "agent.scenario.lean",
+    "agent.design.network_design", "agent.runtime.agent_settings", "agent.controller.factory",
+    "agent.onboard.control", "agent.onboard.node", "agent.onboard.resolved",
 )
 """Import stages (each includes what it imports that is not loaded yet)."""
 
-ENTRY = "agent.onboard.node"
-"""The agent process's entry module (``python -m agent.onboard.node``, what ``kv2x up`` runs)."""
+ENTRY = "agent.onboard.resolved"
+"""The agent process's entry module (``python -m agent.onboard.resolved PAYLOAD``, what ``kv2x up``
+runs; ``kv2x agent`` is ``agent.onboard.node``, which imports pydantic only to parse its flags)."""
 
 HEAVY = (
     "pydantic", "pydantic_core", "importlib.metadata", "hashlib", "_hashlib", "secrets",
@@ -64,6 +65,7 @@ for name in sys.argv[1:]:
     print(f"{name:32s} rss={cur[0]:6.1f} MB  anon=+{cur[1] - prev[1]:4.1f}  "
           f"file=+{cur[2] - prev[2]:4.1f}")
     prev = cur
+print(f"{'pydantic imported':32s} {'yes' if 'pydantic' in sys.modules else 'no'}")
 """
 
 
@@ -209,11 +211,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--pid", type=int, nargs="+", help="live processes to break down")
     p.add_argument("--chains", action="store_true",
                    help="which import brings each heavy library in, and our pydantic importers")
+    p.add_argument("--entry", default=ENTRY,
+                   help=f"the entry module whose chains --chains reports (default {ENTRY})")
     p.add_argument("--floor", action="store_true",
                    help="the agent's libraries and a session without pydantic; pydantic's price")
     args = p.parse_args(argv)
     if args.chains:
-        print(chains_report())
+        print(chains_report(args.entry))
     elif args.floor:
         print(floor(), end="")
     elif args.pid:

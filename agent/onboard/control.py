@@ -5,12 +5,11 @@ segment) and returns the phase *at* step ``k`` to publish; once the peers' phase
 are in (:meth:`AgentRun.take_phases`, :meth:`AgentRun.barrier_complete`),
 :meth:`AgentRun.finish_step` forms the mean field over the peers the topology selects (or the
 roadside aggregates), applies the spacing reset (eq. resetting) against every peer ahead on
-its segment and runs :meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle
-(a batch of one, plus the leader as a second row seeded with its broadcast phase and plan and
-its acceleration from the state, so that the tracker predicts the leader as the in-process
-controller does). Peers: :mod:`agent.onboard.peers`; aggregates: :mod:`agent.onboard.aggregate`;
-proxies: :mod:`agent.onboard.proxies`; latencies: :mod:`agent.onboard.metrics`.
-"""
+its segment and runs :meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle (a
+batch of one, plus the leader as a second row seeded with its broadcast phase and plan and its
+acceleration from the state, so that the tracker predicts the leader as the in-process controller
+does). Peers: :mod:`agent.onboard.peers`; aggregates: :mod:`agent.onboard.aggregate`; proxies:
+:mod:`agent.onboard.proxies`; latencies: :mod:`agent.onboard.metrics`."""
 
 from __future__ import annotations
 
@@ -65,8 +64,7 @@ _PATH_TO_WIRE = {
 
 
 def _clip(x: float, limit: float) -> float:
-    """``x`` within ``[-limit, limit]`` (a NaN stays NaN), as ``float(np.clip(x, -limit,
-    limit))`` without the array machinery for one number."""
+    """``x`` within ``[-limit, limit]`` (NaN stays NaN): ``np.clip`` without arrays for one."""
     return min(max(x, -limit), limit)
 
 
@@ -85,16 +83,10 @@ class AgentRun:
     both with the phases at hand.
     """
 
-    def __init__(
-        self, cfg: AgentSettings | AgentConfig, scenario: Scenario | None = None
-    ) -> None:
-        """``scenario``: the pydantic model or its msgspec twin (what an agent process decodes);
-        None: the paper's."""
+    def __init__(self, cfg: AgentSettings | AgentConfig, scenario: Scenario | None = None) -> None:
         cfg = agent_settings(cfg)  # the agent runs on the msgspec twin of its settings
-        if scenario is None:
-            from agent.scenario.model import PAPER
-
-            scenario = PAPER
+        if scenario is None:  # the paper's
+            from agent.scenario.model import PAPER as scenario
         self.cfg = cfg
         self.vid = wire.validate_id(cfg.vehicle, "vehicle id")
         self.scenario = scenario

@@ -26,6 +26,7 @@ import threading
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any, Final
 
+from agent.onboard.node import run_agent
 from agent.runtime.agent_settings import AgentSettings, SettingsError, agent_settings
 from agent.runtime.settings_errors import ConfigError
 
@@ -90,8 +91,6 @@ def decode_payload(text: str | bytes) -> tuple[AgentSettings, Scenario]:
 
 def _body(scenario: Scenario) -> Any:
     def body(cfg: AgentSettings, stop: threading.Event) -> dict[str, Any]:
-        from agent.onboard.node import run_agent
-
         return run_agent(cfg, stop, scenario)
 
     return body

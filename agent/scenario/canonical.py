@@ -14,8 +14,12 @@ from typing import TYPE_CHECKING, Any
 import msgspec
 
 if TYPE_CHECKING:
-    from agent.scenario.model import Scenario
+    from agent.scenario import lean
     from agent.tracker.params import TrackerParams
+
+Scenario = Any
+"""A scenario: :class:`agent.scenario.model.Scenario` or its twin :class:`agent.scenario.lean.
+Scenario` (not imported: the model imports this module)."""
 
 __all__ = ["decode_scenario", "scenario_json", "scenario_sha256", "scenario_tracker_params"]
 
@@ -63,11 +67,11 @@ def scenario_tracker_params(scenario: Scenario) -> TrackerParams:
     return type(tracker).model_validate(data)  # type: ignore[no-any-return]
 
 
-def decode_scenario(data: bytes | str) -> Scenario:
+def decode_scenario(data: bytes | str) -> lean.Scenario:
     """The msgspec twin of a resolved scenario's JSON (e.g. :func:`scenario_json` of a validated
     scenario): strict, :class:`agent.scenario.lean_base.LeanScenarioError` naming the field, the
-    value and the limit. Typed as the pydantic model, whose fields it has (generated from it)."""
+    value and the limit."""
     from agent.scenario.lean import Scenario as LeanScenario
     from agent.scenario.lean_base import decode_lean
 
-    return decode_lean(data, LeanScenario)  # type: ignore[return-value]
+    return decode_lean(data, LeanScenario)
