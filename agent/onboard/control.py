@@ -56,10 +56,8 @@ DISRUPTED_SPEED_MPS = 1.0
 STATE_TTL_NS = 1_000_000_000
 """A state stream with nothing accepted for this long (agent's monotonic clock) re-syncs [ns]."""
 _PATH_TO_WIRE = {
-    int(CorePath.ANALYTIC): wire.TrackerPath.QUINTIC,
-    int(CorePath.QP): wire.TrackerPath.QP,
-    int(CorePath.RELAXED): wire.TrackerPath.QP,
-    int(CorePath.FALLBACK): wire.TrackerPath.FALLBACK,
+    int(CorePath.ANALYTIC): wire.TrackerPath.QUINTIC, int(CorePath.QP): wire.TrackerPath.QP,
+    int(CorePath.RELAXED): wire.TrackerPath.QP, int(CorePath.FALLBACK): wire.TrackerPath.FALLBACK,
 }
 
 
@@ -86,7 +84,8 @@ class AgentRun:
     def __init__(self, cfg: AgentSettings | AgentConfig, scenario: Scenario | None = None) -> None:
         cfg = agent_settings(cfg)  # the agent runs on the msgspec twin of its settings
         if scenario is None:  # the paper's
-            from agent.scenario.model import PAPER as scenario
+            from agent.scenario.model import PAPER
+            scenario = PAPER
         self.cfg = cfg
         self.vid = wire.validate_id(cfg.vehicle, "vehicle id")
         self.scenario = scenario

@@ -24,13 +24,14 @@ import json
 import sys
 import threading
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any, Final
+from typing import TYPE_CHECKING, Any, Final, cast
 
 from agent.onboard.node import run_agent
 from agent.runtime.agent_settings import AgentSettings, SettingsError, agent_settings
 from agent.runtime.settings_errors import ConfigError
 
 if TYPE_CHECKING:
+    from agent.scenario import lean
     from agent.scenario.model import Scenario
 
 __all__ = ["PAYLOAD_VERSION", "decode_payload", "encode_payload", "main"]
@@ -52,7 +53,7 @@ def encode_payload(settings: Mapping[str, Any], scenario_json: str) -> str:
     )
 
 
-def decode_payload(text: str | bytes) -> tuple[AgentSettings, Scenario]:
+def decode_payload(text: str | bytes) -> tuple[AgentSettings, lean.Scenario]:
     """The settings and scenario of a payload; :class:`ConfigError` naming the setting (or
     ``scenario.<field>``), the value and the limit of the first fault."""
     import msgspec
@@ -89,9 +90,11 @@ def decode_payload(text: str | bytes) -> tuple[AgentSettings, Scenario]:
     return cfg, scenario
 
 
-def _body(scenario: Scenario) -> Any:
+def _body(scenario: lean.Scenario) -> Any:
     def body(cfg: AgentSettings, stop: threading.Event) -> dict[str, Any]:
-        return run_agent(cfg, stop, scenario)
+        # the twin has the model's fields, types and rules (generated, tested): the maths
+        # reads only those
+        return run_agent(cfg, stop, cast("Scenario", scenario))
 
     return body
 

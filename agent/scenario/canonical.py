@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import msgspec
 
@@ -60,11 +60,10 @@ def scenario_tracker_params(scenario: Scenario) -> TrackerParams:
         from agent.scenario.lean_base import LeanScenarioError
 
         try:
-            out: TrackerParams = msgspec.convert(data, type(tracker), strict=True)
+            return cast("TrackerParams", msgspec.convert(data, type(tracker), strict=True))
         except msgspec.ValidationError as exc:
             raise LeanScenarioError("tracker", str(exc)) from None
-        return out
-    return type(tracker).model_validate(data)  # type: ignore[no-any-return]
+    return cast("TrackerParams", type(tracker).model_validate(data))
 
 
 def decode_scenario(data: bytes | str) -> lean.Scenario:
