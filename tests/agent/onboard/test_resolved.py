@@ -99,7 +99,12 @@ def test_up_starts_each_agent_on_its_resolved_payload(
     from tests import helpers
 
     raw: list[list[str]] = []
-    monkeypatch.setattr(helpers, "as_flag_argv", lambda argv: raw.append(argv) or argv)
+
+    def keep(argv: list[str]) -> list[str]:
+        raw.append(argv)
+        return argv
+
+    monkeypatch.setattr(helpers, "as_flag_argv", keep)
     helpers.capture_up_children(monkeypatch, 2, tmp_path / "up", network="n", latency_ms=1.5)
     agents = [a for a in raw if a[2] == "agent.onboard.resolved"]
     assert len(agents) == 2 and all(len(a) == 4 for a in agents)
