@@ -218,16 +218,16 @@ def _forge(msg: sn.SpatWireMsg, approach: str, state_of: Any) -> sn.SpatWireMsg:
     """``msg`` with the events of ``approach``'s group re-stated by ``state_of(i, state)``."""
     (ist,) = msg.spat.intersections
     states = tuple(
-        ms if ms.movement_name != approach else ms.model_copy(update={
-            "state_time_speed": tuple(
-                e.model_copy(update={"event_state": state_of(i, e.event_state)})
+        ms if ms.movement_name != approach else msgspec.structs.replace(
+            ms, state_time_speed=tuple(
+                msgspec.structs.replace(e, event_state=state_of(i, e.event_state))
                 for i, e in enumerate(ms.state_time_speed)
             )
-        })
+        )
         for ms in ist.states
     )
-    forged = ist.model_copy(update={"states": states})
-    spat = msg.spat.model_copy(update={"intersections": (forged,)})
+    forged = msgspec.structs.replace(ist, states=states)
+    spat = msgspec.structs.replace(msg.spat, intersections=(forged,))
     return msgspec.structs.replace(msg, spat=spat)
 
 
