@@ -5,12 +5,11 @@ segment) and returns the phase *at* step ``k`` to publish; once the peers' phase
 are in (:meth:`AgentRun.take_phases`, :meth:`AgentRun.barrier_complete`),
 :meth:`AgentRun.finish_step` forms the mean field over the peers the topology selects (or the
 roadside aggregates), applies the spacing reset (eq. resetting) against every peer ahead on
-its segment and runs :meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle
-(a batch of one, plus the leader as a second row seeded with its broadcast phase and plan and
-its acceleration from the state, so that the tracker predicts the leader as the in-process
-controller does). Peers: :mod:`agent.onboard.peers`; aggregates: :mod:`agent.onboard.aggregate`;
-proxies: :mod:`agent.onboard.proxies`; latencies: :mod:`agent.onboard.metrics`.
-"""
+its segment and runs :meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle (a
+batch of one, plus the leader as a second row seeded with its broadcast phase and plan and its
+acceleration from the state, so that the tracker predicts the leader as the in-process controller
+does). Peers: :mod:`agent.onboard.peers`; aggregates: :mod:`agent.onboard.aggregate`; proxies:
+:mod:`agent.onboard.proxies`; latencies: :mod:`agent.onboard.metrics`."""
 
 from __future__ import annotations
 
@@ -19,7 +18,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,12 +36,15 @@ from agent.onboard.fault_beacon import lying_beacon
 from agent.onboard.metrics import LoopCounters, Samples
 from agent.onboard.peers import PeerSelection, PeerStore, next_intersection_id, peer_phase
 from agent.onboard.proxies import ProxyView
-from agent.runtime.process_config import AgentConfig
+from agent.runtime.agent_settings import AgentSettings, agent_settings
 from agent.safety.supervisor import FleetStep, Supervisor, scenario_supervisor_params
 from agent.safety.wave_clock import slot_clock
-from agent.scenario.model import PAPER, Scenario
-from agent.tracker.batch import TrackerParams
 from agent.tracker.batch import TrackerPath as CorePath
+
+if TYPE_CHECKING:
+    from agent.runtime.process_config import AgentConfig
+    from agent.scenario.model import Scenario
+    from agent.tracker.params import TrackerParams
 
 __all__ = ["GHOST", "SELF", "AgentRun", "tracker_params"]
 
@@ -54,16 +56,13 @@ DISRUPTED_SPEED_MPS = 1.0
 STATE_TTL_NS = 1_000_000_000
 """A state stream with nothing accepted for this long (agent's monotonic clock) re-syncs [ns]."""
 _PATH_TO_WIRE = {
-    int(CorePath.ANALYTIC): wire.TrackerPath.QUINTIC,
-    int(CorePath.QP): wire.TrackerPath.QP,
-    int(CorePath.RELAXED): wire.TrackerPath.QP,
-    int(CorePath.FALLBACK): wire.TrackerPath.FALLBACK,
+    int(CorePath.ANALYTIC): wire.TrackerPath.QUINTIC, int(CorePath.QP): wire.TrackerPath.QP,
+    int(CorePath.RELAXED): wire.TrackerPath.QP, int(CorePath.FALLBACK): wire.TrackerPath.FALLBACK,
 }
 
 
 def _clip(x: float, limit: float) -> float:
-    """``x`` within ``[-limit, limit]`` (a NaN stays NaN), as ``float(np.clip(x, -limit,
-    limit))`` without the array machinery for one number."""
+    """``x`` within ``[-limit, limit]`` (NaN stays NaN): ``np.clip`` without arrays for one."""
     return min(max(x, -limit), limit)
 
 
@@ -82,7 +81,11 @@ class AgentRun:
     both with the phases at hand.
     """
 
-    def __init__(self, cfg: AgentConfig, scenario: Scenario = PAPER) -> None:
+    def __init__(self, cfg: AgentSettings | AgentConfig, scenario: Scenario | None = None) -> None:
+        cfg = agent_settings(cfg)  # the agent runs on the msgspec twin of its settings
+        if scenario is None:  # the paper's
+            from agent.scenario.model import PAPER
+            scenario = PAPER
         self.cfg = cfg
         self.vid = wire.validate_id(cfg.vehicle, "vehicle id")
         self.scenario = scenario

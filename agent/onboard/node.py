@@ -93,22 +93,19 @@ from typing import TYPE_CHECKING, Any
 from agent import wire
 from agent.onboard.control import AgentRun
 from agent.onboard.peers import EXIT_ID, PeerSelection
+from agent.runtime.agent_settings import AgentSettings, agent_settings
 from agent.runtime.design_check import check_design, fetch_design, scenario_loads
 from agent.runtime.node_main import run_node
 from agent.runtime.process import Absence, Subcommand
-from agent.runtime.process_config import (
-    AgentConfig,
-    SettingError,
-    add_config_arguments,
-    load_config,
-)
 from agent.runtime.session import session_config, zenoh_config_loads
-from agent.scenario.model import Scenario, load_scenario
+from agent.runtime.settings_errors import SettingError
 
 if TYPE_CHECKING:
+    from agent.runtime.process_config import AgentConfig
     from agent.runtime.zenoh_inbox import LinkImpairment
     from agent.runtime.zenoh_io import ZenohNode
     from agent.runtime.zenoh_presence import PresenceTracker
+    from agent.scenario.model import Scenario
 
 __all__ = [
     "AgentRun", "PeerSelection", "build_parser", "main", "options", "register", "run_agent",
@@ -118,17 +115,23 @@ LOG = logging.getLogger("kv2x.agent")
 
 
 def run_agent(
-    cfg: AgentConfig, stop: threading.Event, scenario: Scenario | None = None
+    cfg: AgentSettings | AgentConfig, stop: threading.Event, scenario: Scenario | None = None
 ) -> dict[str, Any]:
     """Run the agent until its vehicle leaves, the plant disappears or ``stop`` is set.
 
+    ``cfg``: the validated settings (an ``AgentConfig`` is converted to its msgspec twin
+    :class:`~agent.runtime.agent_settings.AgentSettings`, which the loop runs on).
     ``scenario`` defaults to ``cfg.scenario`` loaded; before its first step the agent checks
     that the plant's design has its hash (:class:`agent.runtime.design_check.DesignMismatch`
     otherwise, raised before any command is sent)."""
     from agent.runtime.zenoh_inbox import LinkImpairment
     from agent.runtime.zenoh_io import ZenohNode
 
-    scenario = load_scenario(cfg.scenario) if scenario is None else scenario
+    cfg = agent_settings(cfg)
+    if scenario is None:
+        from agent.scenario.model import load_scenario
+
+        scenario = load_scenario(cfg.scenario)
     agent = AgentRun(cfg, scenario)
     impairment = None
     if cfg.latency_ms > 0 or cfg.loss > 0:
@@ -150,7 +153,7 @@ class _AgentLinks:
     declared in this order (the token last: the plant waits for it)."""
 
     def __init__(
-        self, cfg: AgentConfig, agent: AgentRun, node: ZenohNode,
+        self, cfg: AgentSettings, agent: AgentRun, node: ZenohNode,
         impairment: LinkImpairment | None,
     ) -> None:
         import zenoh
@@ -290,7 +293,7 @@ class _AgentLoop:
     router, the plant and (``--topology aggregate``) the aggregator meanwhile."""
 
     def __init__(
-        self, cfg: AgentConfig, stop: threading.Event, scenario: Scenario, agent: AgentRun,
+        self, cfg: AgentSettings, stop: threading.Event, scenario: Scenario, agent: AgentRun,
         node: ZenohNode, links: _AgentLinks,
     ) -> None:
         self.cfg, self.stop, self.scenario, self.agent, self.node, self.links = (
@@ -459,6 +462,8 @@ class _AgentLoop:
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
+    from agent.runtime.process_config import AgentConfig, add_config_arguments
+
     add_config_arguments(p, AgentConfig)  # the flags are AgentConfig's fields
 
 
@@ -473,6 +478,8 @@ def check_topology(cfg: AgentConfig) -> None:
 def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> AgentConfig:
     """Resolve the agent's settings (flags > ``KV2X_*`` > file > defaults, see
     :mod:`agent.runtime.process_config`); ConfigError naming a bad one."""
+    from agent.runtime.process_config import AgentConfig, load_config
+
     return load_config(
         AgentConfig, cli=args, env=env, checks=(check_topology, scenario_loads, zenoh_config_loads)
     )

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import xml.etree.ElementTree as ET
 
+import msgspec
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -292,7 +294,7 @@ def test_never_two_conflicting_greens(
             assert not np.any(moving[g.signal_group_id] & moving[c])
     msg = build_spat([spec], timing, psi, r, now, 0)
     assert conflicting_green_pairs(msg, [spec]) == []
-    assert sm.SpatMessage.model_validate_json(msg.model_dump_json()) == msg
+    assert sm.decode_spat_json(sm.spat_json(msg)) == msg
     # Every announced group covers at least one cycle ahead.
     for ms in msg.intersections[0].states:
         assert ms.state_time_speed[0].event_state in (sm.GREEN, sm.AMBER, sm.RED)
@@ -310,11 +312,11 @@ def test_checker_detects_conflicting_greens() -> None:
         timing=sm.TimeChangeDetails(min_end_time=mark + 5, likely_time=mark + 5),
     )
     bad_states = (
-        ist.states[0].model_copy(update={"state_time_speed": (green_now,)}),
+        msgspec.structs.replace(ist.states[0], state_time_speed=(green_now,)),
         sm.MovementState(signal_group=2, state_time_speed=(green_now,)),
     )
-    bad = good.model_copy(
-        update={"intersections": (ist.model_copy(update={"states": bad_states}),)}
+    bad = msgspec.structs.replace(
+        good, intersections=(msgspec.structs.replace(ist, states=bad_states),)
     )
     (finding,) = conflicting_green_pairs(bad, [spec])
     assert (finding.signal_group_a, finding.signal_group_b) == (1, 2)
@@ -402,20 +404,20 @@ def test_json_round_trip_and_extra_field_rejected() -> None:
     msg = build_spat(
         [two_way(), two_way(3.0, 1.0, 1.0 + math.pi)], paper_timing(), 7.7, 0.9, NOW, 9
     )
-    text = msg.model_dump_json()
-    assert sm.SpatMessage.model_validate_json(text) == msg
-    data = msg.model_dump(mode="json")
+    text = sm.spat_json(msg)
+    assert sm.decode_spat_json(text) == msg
+    data = msgspec.to_builtins(msg)
     data["intersections"][0]["states"][0]["colour"] = "green"
-    with pytest.raises(ValidationError, match="colour"):
-        sm.SpatMessage.model_validate(data)
-    data = msg.model_dump(mode="json")
+    with pytest.raises(msgspec.ValidationError, match="colour"):
+        sm.decode_spat_json(json.dumps(data))
+    data = msgspec.to_builtins(msg)
     data["intersections"][0]["revision"] = 128
-    with pytest.raises(ValidationError, match="revision"):
-        sm.SpatMessage.model_validate(data)
-    data = msg.model_dump(mode="json")
+    with pytest.raises(msgspec.ValidationError, match=r"<= 127 - at `\$.intersections\[0\].rev"):
+        sm.decode_spat_json(json.dumps(data))
+    data = msgspec.to_builtins(msg)
     data["intersections"][0]["states"][0]["state_time_speed"][0]["event_state"] = "green"
-    with pytest.raises(ValidationError):
-        sm.SpatMessage.model_validate(data)
+    with pytest.raises(msgspec.ValidationError):
+        sm.decode_spat_json(json.dumps(data))
 
 
 def test_state_enum_uses_standard_names() -> None:
@@ -441,7 +443,7 @@ def test_failsafe_message() -> None:
         assert ev.timing.min_end_time == ev.timing.max_end_time == sm.TIME_MARK_UNKNOWN
         assert ev.timing.likely_time == sm.TIME_MARK_UNKNOWN
     assert conflicting_green_pairs(msg, [spec]) == []
-    assert sm.SpatMessage.model_validate_json(msg.model_dump_json()) == msg
+    assert sm.decode_spat_json(sm.spat_json(msg)) == msg
 
 
 def test_message_timestamps_and_horizon() -> None:
