@@ -361,3 +361,18 @@ def granted_crests_by_segment(grants: Mapping[int, Any]) -> dict[int, list[int]]
         for s, k in slots:
             by_seg.setdefault(int(s), []).append(int(k))
     return {s: sorted(ks) for s, ks in by_seg.items()}
+
+
+def point_queue_scenario(tmp_path: Path, base: Any | None = None) -> str:
+    """``base`` (default the paper) without entry links (``demand.entry_link_length_m = 0``:
+    each vehicle appears at its entry at the design speed at its demand time, from about 1 s)
+    written to ``tmp_path/point-queue.json``; its path. For the ``kv2x up`` tests that look at
+    the first seconds of a run (with the 1 km links nobody enters the network for about 95 s)."""
+    from agent.scenario.model import PAPER, scenario_json
+
+    sc = PAPER if base is None else base
+    sc = sc.model_copy(update={"demand": sc.demand.model_copy(
+        update={"entry_link_length_m": 0.0})})
+    path = tmp_path / "point-queue.json"
+    path.write_text(scenario_json(sc), encoding="utf-8")
+    return str(path)

@@ -400,6 +400,8 @@ class AgentRun:
                                  else self.crests.resend_request(st))
         theta1 = float(out.theta_rad[0])
         self.theta_next = theta1 if math.isfinite(theta1) else None
+        if st.entry_phase_lag_rad:  # admitted behind its crest: back to it (as in-process)
+            self.ctrl.set_phase(SELF, self.ctrl.phase_of(SELF) - st.entry_phase_lag_rad)
         jerk = float(jerk_rows[0])
         jerk = _clip(0.0 if math.isnan(jerk) else jerk, wire.MAX_ABS_JERK_MPS3)
         path = _PATH_TO_WIRE.get(int(out.path[0]), wire.TrackerPath.FALLBACK)

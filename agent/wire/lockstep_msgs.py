@@ -76,6 +76,11 @@ class StateMsg(MessageHeader, frozen=True, kw_only=True):
     """``kuramoto-slots``: the newest :class:`~agent.wire.slot_msgs.SlotGrantMsg` the plant's
     slot manager sent this vehicle (sent before this state); the agent waits for it before the
     step and holds its vehicle while it lacks it. None: no grant yet, or no slot manager."""
+    entry_phase_lag_rad: PhaseRad | None = None
+    """Only with ``entered_network``: the vehicle was admitted from an entry link slower than
+    the crests (:mod:`simulator_bridge.plant.entry_link`), so the crest its admission chose lies
+    this far [rad] behind its position; its agent sets its phase that far back after the entry
+    step, as the in-process controller does. None: no lag."""
 
     def _consistent(self) -> None:
         if (self.leader_id is None) != (self.leader_gap_m is None):
@@ -94,6 +99,10 @@ class StateMsg(MessageHeader, frozen=True, kw_only=True):
             raise ValueError(f"leader_id={self.leader_id!r} is the vehicle itself")
         if self.entered_network and not self.entered_segment:
             raise ValueError("entered_network=True requires entered_segment=True")
+        if self.entry_phase_lag_rad is not None and not self.entered_network:
+            raise ValueError(
+                f"entry_phase_lag_rad={self.entry_phase_lag_rad!r} requires entered_network=True"
+            )
 
 
 class TrackerPath(StrEnum):

@@ -17,7 +17,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -25,6 +25,7 @@ import numpy as np
 
 from agent import wire
 from agent.design.network import Network
+from agent.wire.units import MAX_ABS_PHASE_RAD
 from simulator_bridge.plant.grid import GridPlant, Observation
 
 LOG = logging.getLogger("kv2x.plant")
@@ -114,6 +115,11 @@ class StateOutbox:
         self.grant_ids: Mapping[int, int] = {}
         """Vehicle -> the id of the newest slot grant sent to it (``kuramoto-slots``; carried
         on its states as ``grant_id``)."""
+        self.entry_phase_lag: Callable[[int, int, float, float], float] | None = None
+        """``(vehicle, segment, s_m, t_s)`` of a vehicle's first state -> the entry links'
+        phase lag of the just admitted vehicle, taken once
+        (:meth:`simulator_bridge.plant_process.roadside_monitor.EntryLags.take`; carried on its
+        first state as ``entry_phase_lag_rad``); None: no entry links."""
         self._seen: set[int] = set()
         self._last: dict[int, tuple[int, float, float]] = {}
 
@@ -178,6 +184,10 @@ class StateOutbox:
             self._last[vid] = (seg, float(obs.s_m[row]), float(obs.v_mps[row]))
             if vid in skip:
                 continue  # nobody listens; the plant drives it
+            if first and self.entry_phase_lag is not None:
+                lag = self.entry_phase_lag(vid, seg, float(obs.s_m[row]), obs.t_s)
+                if lag:
+                    kw["entry_phase_lag_rad"] = clip(lag, MAX_ABS_PHASE_RAD)
             out.append(
                 (
                     vid,

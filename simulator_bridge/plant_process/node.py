@@ -64,7 +64,7 @@ from agent.runtime.process import Subcommand
 from agent.runtime.process_config import PlantConfig, add_config_arguments
 from agent.safety.slot_reservation import SlotReservation
 from agent.scenario.model import Scenario
-from simulator_bridge.evaluation.episode import Command, grid_entry_wait_s
+from simulator_bridge.evaluation.episode import Command
 from simulator_bridge.plant.grid import GridPlant, Observation
 from simulator_bridge.plant_process.lockstep import (
     CommandGate,
@@ -76,12 +76,12 @@ from simulator_bridge.plant_process.lockstep import (
 )
 from simulator_bridge.plant_process.plant_run import (
     PlantRun,
-    complete_result,
+    plant_result,
     plant_run,
     plant_stops,
     small_scenario,
 )
-from simulator_bridge.plant_process.roadside_monitor import RoadsideMonitor
+from simulator_bridge.plant_process.roadside_monitor import EntryLags, RoadsideMonitor
 from simulator_bridge.plant_process.settings import (
     check_misbehaviour,
     check_rate,
@@ -92,7 +92,7 @@ from simulator_bridge.plant_process.settings import (
 from simulator_bridge.plant_process.wave_link import WaveLink
 from simulator_bridge.runs.kuramoto_episode import counting_stops
 from simulator_bridge.runs.result import RunResult
-from simulator_bridge.runs.simulate import episode_result, summarize
+from simulator_bridge.runs.simulate import summarize
 
 __all__ = [
     "OrphanPolicy", "build_parser", "check_misbehaviour", "check_rate", "main", "options",
@@ -141,13 +141,18 @@ class _Lockstep:
         self.phases: dict[str, wire.PhaseMsg] = {}
         self.monitor: RoadsideMonitor | None = None
         self.mb_pubs: dict[str, Any] = {}
+        # the entry links' phase lags, handed to the agents on their first states
+        lags = None if plant.entry_link is None else EntryLags(
+            plant.entry_link.take_phase_lag, dsg)
         if opts.misbehaviour_detection:
             import zenoh
 
-            # kuramoto-slots: a granted vehicle's honest claim is its granted crest
+            # kuramoto-slots: a granted vehicle's honest claim is its granted crest; kuramoto:
+            # on its entry segment the crest of its entry lag (whole waves free)
             self.monitor = RoadsideMonitor(
                 dsg, vids, misbehaviour_params(opts, scenario), dt, opts.plant_id,
                 expected_phase=None if link is None else link.expected_phase,
+                entry_crest=None if lags is None or link is not None else lags.expected_phase,
             )
             self.mb_pubs = {
                 v: node.publisher(wire.misbehaviour_key(opts.network, v),
@@ -158,6 +163,8 @@ class _Lockstep:
         self.outbox = StateOutbox(net, vids, opts.plant_id, veh.length_m)
         if link is not None:
             self.outbox.grant_ids = link.last_grant
+        if lags is not None:
+            self.outbox.entry_phase_lag = lags.take
         self.proxy_pubs = proxy_pubs
         """Proxy publisher per vehicle (None: ``proxies`` off, orphans are not announced)."""
         self.proxy_out = ProxyOutbox(net, vids, opts.plant_id)
@@ -389,13 +396,7 @@ def run_plant(
         loop_s = time.perf_counter() - ls.clock.t0
         ls.say_goodbye(ep.step)
         cmd_inbox = dict(ls.cmd_box.counts)
-    res = episode_result(
-        ep, controller=f"{opts.controller}-zenoh", scenario=run.scenario, design=run.design,
-        demand=run.demand, exit_s=run.plant.t_exit.copy(), admit_s=run.plant.t_admit.copy(),
-        idle_wait_s=grid_entry_wait_s(run.plant, run.demand.arrival_s), path_counts=ls.paths,
-        t0_wall=t_wall0,
-    )
-    complete_result(run, res, stops)  # as simulate.run: remaining routes, stops, hop times
+    res = plant_result(run, f"{opts.controller}-zenoh", ls.paths, stops, t_wall0)
     if opts.trajectories is not None and res.trajectories:
         opts.trajectories.parent.mkdir(parents=True, exist_ok=True)
         np.savez(opts.trajectories, **res.trajectories)  # type: ignore[arg-type]

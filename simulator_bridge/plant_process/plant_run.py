@@ -5,26 +5,34 @@ bundled plant with its slot reservation, and the episode that steps it (:func:`p
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass
 
 from agent.design.network_design import Design, design
 from agent.runtime.process_config import PlantConfig
 from agent.safety.slot_reservation import SlotReservation
+from agent.safety.wave_slot_reservation import ADMIT_RULE
 from agent.scenario.controllers import in_process_only_rules
 from agent.scenario.model import PAPER, Scenario, load_scenario
-from simulator_bridge.evaluation.episode import EnergyLosses, Episode
+from simulator_bridge.evaluation.episode import Episode
 from simulator_bridge.evaluation.metrics import StopAndHopAccumulator
 from simulator_bridge.evaluation.vehicle_outcomes import remaining_route_m
 from simulator_bridge.plant.demand import Demand, generate_demand
 from simulator_bridge.plant.fuel import SMALL_CAR_1L2_GASOLINE_LINE, SMALL_HATCHBACK_1L2
 from simulator_bridge.plant.grid import GridPlant
 from simulator_bridge.plant_process.lockstep import OrphanPolicy
-from simulator_bridge.runs.kuramoto_episode import wave_slot_design
+from simulator_bridge.runs.kuramoto_episode import wave_slot_design, widen_entry_zone
 from simulator_bridge.runs.result import RunResult
-from simulator_bridge.runs.simulate import attach_slot_reservation, grid_plant, safety_monitor
+from simulator_bridge.runs.simulate import (
+    attach_slot_reservation,
+    entry_link_boundary,
+    entry_link_charges,
+    episode_result,
+    grid_plant,
+    scenario_episode,
+)
 
-__all__ = ["PlantRun", "complete_result", "plant_run", "plant_stops", "small_scenario"]
+__all__ = ["PlantRun", "complete_result", "plant_result", "plant_run", "plant_stops",
+           "small_scenario"]
 
 LOG = logging.getLogger("kv2x.plant")
 
@@ -52,10 +60,7 @@ def small_scenario(
     )
     capped = scenario.model_copy(
         update={
-            # no entry link across processes yet: the phase lag of a vehicle admitted slower
-            # than the crests (simulator_bridge.plant.entry_link) does not reach the agents
-            "demand": scenario.demand.model_copy(
-                update={"duration_s": duration, "entry_link_length_m": 0.0}),
+            "demand": scenario.demand.model_copy(update={"duration_s": duration}),
             "sim": scenario.sim.model_copy(update={"drain_s": drain_s}),
             "metrics": scenario.metrics.model_copy(update={"first_vehicle": 1, "last_vehicle": n}),
         }
@@ -107,7 +112,10 @@ def plant_run(
     dt = capped.sim.dt_s
     # kuramoto-slots runs on the half-wave clock, its plant's entry gates too (as in-process)
     clock = wave_slot_design(capped, dsg) if slots else dsg
-    plant = grid_plant(capped, clock, dem)
+    # the entry links of the in-process run (simulate.run): vehicles queue on the road
+    plant = grid_plant(capped, clock, dem, entry_link=True)
+    if slots and ADMIT_RULE != "crest":  # as in-process: ask for a head before it brakes
+        widen_entry_zone(plant.entry_link, dt)
     # the route slot reservation (supervisor.slot_reservation) gates the entries as
     # in-process; it follows the mean phase from the agents' commands (CmdMsg.phase_next_rad).
     # kuramoto-slots: the roadside wave-slot manager's scheduler gates them (the node's
@@ -116,18 +124,15 @@ def plant_run(
     pol = OrphanPolicy(
         tow_after_s=opts.orphan_tow_after_s, cruise=opts.orphan_driver == "cruise"
     ) if orphan is None else orphan
-    t_end = capped.demand.duration_s + capped.sim.drain_s
-    n_steps_max = int(math.ceil(t_end / dt))
-    if opts.max_steps is not None:
-        n_steps_max = min(n_steps_max, opts.max_steps)
-    ep = Episode(
-        plant,
-        safety_monitor(capped, dsg),
-        EnergyLosses(dem.n, dt, SMALL_HATCHBACK_1L2, SMALL_CAR_1L2_GASOLINE_LINE),
-        n_steps=n_steps_max,
+    # the drain starts when the last vehicle reaches the network (as in-process)
+    link_s = plant.entry_link.length_m / plant.entry_link.v_in if plant.entry_link else 0.0
+    ep = scenario_episode(
+        plant, capped, dsg, dem.n, SMALL_HATCHBACK_1L2, SMALL_CAR_1L2_GASOLINE_LINE,
         record=opts.trajectories is not None,
-        queue_lengths=lambda: sum(plant.queue_lengths().values()),
+        queue_lengths=lambda: sum(plant.queue_lengths().values()), extra_s=link_s,
     )
+    if opts.max_steps is not None:
+        ep.n_steps = min(ep.n_steps, opts.max_steps)
     return PlantRun(base, capped, dem, dsg, plant, reservation, [str(i) for i in range(dem.n)],
                     pol, ep, clock)
 
@@ -137,6 +142,25 @@ def plant_stops(run: PlantRun) -> StopAndHopAccumulator:
     :func:`simulator_bridge.runs.kuramoto_episode.counting_stops`, as in-process)."""
     dem = run.demand
     return StopAndHopAccumulator(dem.n, dem.routes.shape[1], run.scenario.sim.dt_s)
+
+
+def plant_result(
+    run: PlantRun, controller: str, path_counts: dict[str, int],
+    stops: StopAndHopAccumulator, t0_wall: float,
+) -> RunResult:
+    """The result of ``run``'s finished episode, measured as
+    :func:`simulator_bridge.runs.simulate.run` measures it: the entry links' charges and
+    boundary, the remaining routes, the stops and hop times."""
+    ep = run.episode
+    idle_wait_s, link = entry_link_charges(ep, run.plant, run.demand)
+    res = episode_result(
+        ep, controller=controller, scenario=run.scenario, design=run.design, demand=run.demand,
+        exit_s=run.plant.t_exit.copy(), admit_s=run.plant.t_admit.copy(),
+        idle_wait_s=idle_wait_s, path_counts=path_counts, t0_wall=t0_wall,
+    )
+    complete_result(run, res, stops)
+    entry_link_boundary(res, ep, run.plant, link, idle_wait_s, float(run.design.speed_mps))
+    return res
 
 
 def complete_result(run: PlantRun, res: RunResult, stops: StopAndHopAccumulator) -> None:

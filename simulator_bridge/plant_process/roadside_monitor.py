@@ -16,6 +16,15 @@ position's. The plant learns that phase from the slot manager's acks (``expected
 holding a grant on the segment it is perceived on is checked against it (its perceived
 position moved by the distance between its position's phase and the granted crest's), one
 without a grant there against its position.
+
+Entry links (:mod:`simulator_bridge.plant.entry_link`): a vehicle admitted slower than the
+crests rides the crest its catch-up distance behind it (its agent sets its phase back by the
+lag its first state carries, ``StateMsg.entry_phase_lag_rad``), so on its entry segment its
+honest claim is that crest's phase, ``theta(t_0) - lag + omega_n (t - t_0)``, not its
+position's (:class:`EntryLags`, the ``entry_crest`` of the monitor), or one wave behind it:
+the supervisor moves a vehicle it holds (queued behind its leader on the entry road) one wave
+back, once per segment (:meth:`agent.controller.kuramoto.KuramotoController.defer`), so a claim
+more than half a wave behind that crest is checked against the crest behind it.
 """
 
 from __future__ import annotations
@@ -31,13 +40,48 @@ from agent.design.network_design import Design
 from agent.safety.misbehaviour import MisbehaviourDetector, MisbehaviourEvent, MisbehaviourParams
 from simulator_bridge.plant.grid import Observation
 
-__all__ = ["RoadsideMonitor"]
+__all__ = ["EntryLags", "RoadsideMonitor"]
 
 HISTORY_STEPS = 4
 """Steps of perception kept for late beacons."""
 RESIDUAL_BIN_RAD = 0.05
 RESIDUAL_BINS = 128
 """Histogram of |residual| per vehicle (0 .. 6.4 rad; the last bin takes the rest)."""
+
+
+class EntryLags:
+    """The entry phase lags the plant hands out (``take``: popped from the entry links'
+    ``take_phase_lag`` at a vehicle's first state) and the phase each lag gives an honest
+    vehicle on its entry segment (``expected_phase``, module docstring); ``dsg``: the design
+    the controllers run on."""
+
+    def __init__(self, take_phase_lag: Callable[[int], float], dsg: Design) -> None:
+        self._take = take_phase_lag
+        self.dsg = dsg
+        self._crest: dict[int, tuple[int, float, float]] = {}
+        """Vehicle -> (entry segment, its crest's phase at t0, t0 [s])."""
+
+    def take(self, vid: int, seg: int, s_m: float, t_s: float) -> float:
+        """The lag [rad] of ``vid``, first seen on ``seg`` at ``s_m`` [m] at ``t_s`` [s] (0:
+        none); its crest is remembered."""
+        lag = self._take(vid)
+        if lag:
+            off, lam = self.dsg.offsets_rad[seg], self.dsg.wavelengths_m[seg]
+            theta = float(position_to_phase(np.array([s_m]), off, lam)[0])
+            self._crest[int(vid)] = (int(seg), theta - lag, float(t_s))
+        return lag
+
+    def expected_phase(self, vid: int, segment: int, t_s: float) -> float | None:
+        """The crest's phase of a lagged vehicle on its entry segment (the monitor also allows
+        the one behind it, :attr:`RoadsideMonitor.entry_crest`; None elsewhere, or without a
+        lag: the check uses its position)."""
+        held = self._crest.get(int(vid))
+        if held is None:
+            return None
+        if held[0] != segment:
+            del self._crest[int(vid)]  # a new segment: its phase follows its position again
+            return None
+        return held[1] + self.dsg.omega_rad_s * (t_s - held[2])
 
 
 class RoadsideMonitor:
@@ -47,8 +91,12 @@ class RoadsideMonitor:
         self, dsg: Design, vids: list[str], params: MisbehaviourParams, dt_s: float,
         sender_id: str, repeat_steps: int = 10,
         expected_phase: Callable[[int, int, float], float | None] | None = None,
+        entry_crest: Callable[[int, int, float], float | None] | None = None,
     ) -> None:
         self.dsg = dsg
+        self.entry_crest = entry_crest
+        """``(vehicle, segment, t_s)`` -> the phase of the crest its entry lag gave it (or
+        the one behind; None: none; the paper's method on entry links, module docstring)."""
         self.expected_phase = expected_phase
         """``(vehicle, segment, t_s)`` -> the unwrapped phase its grant gives it there (None:
         no grant; ``kuramoto-slots``, module docstring)."""
@@ -107,7 +155,7 @@ class RoadsideMonitor:
                 step, vs, [m.phase_rad for m in msgs],
                 [np.nan if m.phase_unwrapped_rad is None else m.phase_unwrapped_rad
                  for m in msgs],
-                self._reference_s(vs, seg, s_of[r], off, lam, t_s), off, lam,
+                self._reference_s(vs, seg, s_of[r], off, lam, t_s, msgs), off, lam,
             )
             b = np.minimum((np.abs(res.residual_rad) / RESIDUAL_BIN_RAD).astype(np.int64),
                            RESIDUAL_BINS - 1)
@@ -119,16 +167,25 @@ class RoadsideMonitor:
 
     def _reference_s(
         self, vs: list[int], seg: np.ndarray, s_m: np.ndarray, off: np.ndarray,
-        lam: np.ndarray, t_s: float,
+        lam: np.ndarray, t_s: float, msgs: list[wire.PhaseMsg],
     ) -> np.ndarray:
-        """The positions the claims are checked against: the perceived ones, each moved onto
-        the vehicle's granted crest where :attr:`expected_phase` gives one (module docstring)."""
-        if self.expected_phase is None:
+        """The positions the claims ``msgs`` are checked against: the perceived ones, each
+        moved onto the vehicle's granted crest where :attr:`expected_phase` gives one, or onto
+        the crest of its entry lag nearest its claim where :attr:`entry_crest` gives one
+        (module docstring)."""
+        if self.expected_phase is None and self.entry_crest is None:
             return s_m
         out = np.array(s_m, dtype=np.float64)
         implied = position_to_phase(out, off, lam)
         for j, v in enumerate(vs):
-            want = self.expected_phase(v, int(seg[j]), t_s)
+            want = None if self.expected_phase is None else self.expected_phase(
+                v, int(seg[j]), t_s)
+            if want is None and self.entry_crest is not None:
+                crest = self.entry_crest(v, int(seg[j]), t_s)
+                claim = msgs[j].phase_unwrapped_rad
+                if crest is not None:  # the crest, or the one behind it (held once)
+                    theta = msgs[j].phase_rad if claim is None else claim
+                    want = crest - TWO_PI if theta < crest - 0.5 * TWO_PI else crest
             if want is not None:
                 out[j] += (want - float(implied[j])) * float(lam[j]) / TWO_PI
         return out

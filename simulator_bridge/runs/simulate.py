@@ -42,6 +42,7 @@ from simulator_bridge.evaluation.vehicle_outcomes import (
 )
 from simulator_bridge.plant.build import grid_plant
 from simulator_bridge.plant.demand import Demand, generate_demand
+from simulator_bridge.plant.entry_link import EntryLinkResult
 from simulator_bridge.plant.fuel import (
     SMALL_CAR_1L2_GASOLINE_LINE,
     SMALL_HATCHBACK_1L2,
@@ -75,6 +76,8 @@ __all__ = [
     "baseline_controller",
     "coherence_after_transient",
     "counting_stops",
+    "entry_link_boundary",
+    "entry_link_charges",
     "episode_result",
     "grid_plant",
     "kuramoto_control",
@@ -262,12 +265,7 @@ def _result(ctx: _Drive, controller: str, extra: dict[str, object], t0: float) -
     spill-back waits added, the unfinished vehicles' remaining routes, the stop counts."""
     plant, ep, dem, dsg = ctx.plant, ctx.ep, ctx.dem, ctx.dsg
     net = dsg.network
-    idle_wait_s = grid_entry_wait_s(plant, dem.arrival_s)
-    link = plant.entry_link.result(dem.arrival_s) if plant.entry_link is not None else None
-    if link is not None:  # the link's queueing fuel and braking; its spill-back waits idling
-        ep.losses.fuel_g += link.fuel_excess_g
-        ep.losses.brake_j += link.brake_j
-        idle_wait_s = link.spill_wait_s
+    idle_wait_s, link = entry_link_charges(ep, plant, dem)
     res = episode_result(
         ep,
         controller=controller,
@@ -291,13 +289,40 @@ def _result(ctx: _Drive, controller: str, extra: dict[str, object], t0: float) -
     res.slot_misses = ctx.slots.misses
     res.slot_miss_vehicles = len(ctx.slots.vehicles)
     res.extra = extra
-    if link is not None and plant.entry_link is not None:
-        res.entry_free_s = link.free_s
-        res.boundary_entry_speed_mps = np.full(dem.n, float(dsg.speed_mps))
-        res.extra["entry_link"] = plant.entry_link.finish_report()
-        res.extra["entry_link_admit_pos_m"] = link.admit_pos_m  # per vehicle, link frame
-        res.extra["entry_link_fuel_g"] = link.fuel_excess_g + ep.losses.idle_fuel_g(idle_wait_s)
+    entry_link_boundary(res, ep, plant, link, idle_wait_s, float(dsg.speed_mps))
     return res
+
+
+def entry_link_charges(
+    ep: Episode, plant: GridPlant, dem: Demand
+) -> tuple[FloatArray, EntryLinkResult | None]:
+    """The idle waits [s] per vehicle of a finished episode on ``plant`` and its entry links'
+    result (None without links): with links, their queueing fuel and braking are added to
+    ``ep``'s losses and the waits are the spill-back waits (idle fuel), else the point queue's.
+    The in-process run and the plant node of ``kv2x up`` charge through this one function."""
+    idle_wait_s = grid_entry_wait_s(plant, dem.arrival_s)
+    link = plant.entry_link.result(dem.arrival_s) if plant.entry_link is not None else None
+    if link is not None:  # the link's queueing fuel and braking; its spill-back waits idling
+        ep.losses.fuel_g += link.fuel_excess_g
+        ep.losses.brake_j += link.brake_j
+        idle_wait_s = link.spill_wait_s
+    return idle_wait_s, link
+
+
+def entry_link_boundary(
+    res: RunResult, ep: Episode, plant: GridPlant, link: EntryLinkResult | None,
+    idle_wait_s: FloatArray, design_speed_mps: float,
+) -> None:
+    """Measure ``res`` at the entry links' boundary (no-op without links): their free time
+    out of the travel time, the design speed as the boundary speed, their report and per-vehicle
+    admission points and fuel in ``res.extra``."""
+    if link is None or plant.entry_link is None:
+        return
+    res.entry_free_s = link.free_s
+    res.boundary_entry_speed_mps = np.full(res.arrival_s.size, design_speed_mps)
+    res.extra["entry_link"] = plant.entry_link.finish_report()
+    res.extra["entry_link_admit_pos_m"] = link.admit_pos_m  # per vehicle, link frame
+    res.extra["entry_link_fuel_g"] = link.fuel_excess_g + ep.losses.idle_fuel_g(idle_wait_s)
 
 
 def safety_monitor(scenario: Scenario, dsg: Design) -> SafetyMonitor:

@@ -17,7 +17,7 @@ from typing import Any
 import pytest
 
 from agent import wire
-from tests.helpers import free_port_in, pid_alive
+from tests.helpers import free_port_in, pid_alive, point_queue_scenario
 
 NET = "kvfault"
 N_AGENTS = 8
@@ -50,6 +50,7 @@ def test_killed_agent_never_restarted_gets_a_roadside_proxy(tmp_path: Path) -> N
         N_AGENTS, tmp_path / "run", network=NET, timeout_s=RUN_TIMEOUT_S, trajectories=False,
         on_children=pids.update, restart_agents=False,
         on_started=lambda ep: _kill_at(NET, VICTIM, KILL_AT_STEP, pids, killed, ep),
+        scenario=point_queue_scenario(tmp_path),  # others on the network from the start
     )
     s = res.summary
     orphan = s["orphans"][VICTIM]
@@ -247,6 +248,7 @@ def test_agents_starved_by_a_fast_realtime_clock_never_collide(tmp_path: Path) -
     res = run_up(
         N_AGENTS, tmp_path / "run", network=NET + "fast", timeout_s=RUN_TIMEOUT_S,
         trajectories=False, clock="realtime", rate_hz=100.0, max_steps=600,
+        scenario=point_queue_scenario(tmp_path),
         drop_command_share=0.2, drop_command_seed=7,
     )
     s = res.summary

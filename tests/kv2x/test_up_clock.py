@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from tests.helpers import pid_alive
+from tests.helpers import pid_alive, point_queue_scenario
 
 NET = "kvclock"
 N_AGENTS = 6
@@ -58,7 +58,7 @@ def test_up_realtime_10hz_paces_on_the_wall_clock(tmp_path: Path) -> None:
     steps, rate = 60, 10.0
     res = run_up(
         N_AGENTS, tmp_path / "run", network=NET, timeout_s=120.0, clock="realtime",
-        rate_hz=rate, max_steps=steps, trajectories=False,
+        scenario=point_queue_scenario(tmp_path), rate_hz=rate, max_steps=steps, trajectories=False,
     )
     s = res.summary
     lock = s["lockstep"]
@@ -87,7 +87,8 @@ def test_up_realtime_too_fast_reports_missed_deadlines(tmp_path: Path) -> None:
     t0 = time.monotonic()
     res = run_up(
         N_AGENTS, tmp_path / "run", network=NET, timeout_s=120.0, clock="realtime",
-        rate_hz=rate, max_steps=steps, trajectories=False, allow_agent_failures=True,
+        scenario=point_queue_scenario(tmp_path), rate_hz=rate, max_steps=steps,
+        trajectories=False, allow_agent_failures=True,
     )
     s = res.summary
     lock = s["lockstep"]

@@ -206,7 +206,9 @@ def test_agent_refuses_a_plant_with_another_scenario(grid_file: Path, tmp_path: 
                        tmp_path / "agent.log")  # paper
         procs.append(agent)
         plant = _spawn(["simulator_bridge.plant_process.node", "--connect", ep, "--network", NET,
-                        "--vehicles", "1", "--scenario", str(grid_file), "--max-steps", "30"],
+                        "--vehicles", "1", "--scenario", str(grid_file),
+                        # its vehicle reaches the network after its 1 km entry link (~95 s)
+                        "--max-steps", "1200"],
                        tmp_path / "plant.log")
         procs.append(plant)
         assert agent.wait(timeout=60.0) == 2

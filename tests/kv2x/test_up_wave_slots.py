@@ -55,10 +55,10 @@ def test_the_wave_slot_manager_is_a_roadside_child_before_the_agents(tmp_path: P
     assert "wave-slots" not in child_configs(other, "tcp/127.0.0.1:7447", tmp_path)
 
 
-KILL_STEP = 20
-"""The step at which the test kills the manager (2 s: two of the 8 vehicles in, the others to
-come)."""
-MAX_STEPS = 450
+KILL_STEP = 960
+"""The step at which the test kills the manager (96 s: two of the 8 vehicles in, admitted at
+95.1 and 95.8 s at the end of their 1000 m entry links, the others to come from 96.4 s)."""
+MAX_STEPS = KILL_STEP + 430
 
 
 @pytest.mark.network

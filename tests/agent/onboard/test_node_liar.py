@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 
 from agent import wire
-from tests.helpers import free_port_in, pid_alive
+from tests.helpers import free_port_in, pid_alive, point_queue_scenario
 
 N_AGENTS = 8
 LIAR = "2"
@@ -48,6 +48,7 @@ def test_frozen_phase_liar_reported_and_excluded_by_every_agent(
         N_AGENTS, tmp_path / "run", network="kvliar", timeout_s=RUN_TIMEOUT_S,
         trajectories=False, port=free_port_in(27000, 27999, start=27611),
         fault="frozen_phase", fault_vehicles=(LIAR,), topology=topology,
+        scenario=point_queue_scenario(tmp_path),  # checked against its position from entry
     )
     s = res.summary
     _check_safe_and_complete(s)
