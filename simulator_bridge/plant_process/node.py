@@ -148,11 +148,13 @@ class _Lockstep:
             import zenoh
 
             # kuramoto-slots: a granted vehicle's honest claim is its granted crest; kuramoto:
-            # on its entry segment the crest of its entry lag (whole waves free)
+            # on its entry segment the crest of its entry lag (or the whole waves behind it that a
+            # hold and the resets it is seen to make allow)
             self.monitor = RoadsideMonitor(
                 dsg, vids, misbehaviour_params(opts, scenario), dt, opts.plant_id,
                 expected_phase=None if link is None else link.expected_phase,
                 entry_crest=None if lags is None or link is not None else lags.expected_phase,
+                entry_lag=None if lags is None else lags.lag_at,
             )
             self.mb_pubs = {
                 v: node.publisher(wire.misbehaviour_key(opts.network, v),

@@ -21,10 +21,26 @@ Entry links (:mod:`simulator_bridge.plant.entry_link`): a vehicle admitted slowe
 crests rides the crest its catch-up distance behind it (its agent sets its phase back by the
 lag its first state carries, ``StateMsg.entry_phase_lag_rad``), so on its entry segment its
 honest claim is that crest's phase, ``theta(t_0) - lag + omega_n (t - t_0)``, not its
-position's (:class:`EntryLags`, the ``entry_crest`` of the monitor), or one wave behind it:
-the supervisor moves a vehicle it holds (queued behind its leader on the entry road) one wave
-back, once per segment (:meth:`agent.controller.kuramoto.KuramotoController.defer`), so a claim
-more than half a wave behind that crest is checked against the crest behind it.
+position's (:class:`EntryLags`, the ``entry_crest`` of the monitor), or whole waves behind it,
+as many as the monitor has seen reasons for (:class:`EntryWaves`; a claim is checked against
+the allowed crest nearest it):
+
+- one: the slot check and the supervisor move a vehicle they hold (queued behind its leader
+  on the entry road) one wave back, together once per segment
+  (:meth:`agent.controller.kuramoto.KuramotoController.defer`);
+- more after a spacing reset (eq. resetting) the monitor sees: the claim jumps back by more
+  than half a wave from one step to the next while the vehicle was perceived behind a leader on
+  its segment whose claim the monitor holds. The reset sets the phase to at most
+  ``Psi_j - pi - eps`` with ``Psi_j`` within pi of the leader's phase ``theta_j``, and on the
+  entry step the agent takes its lag off after the reset (as the in-process controller does),
+  so the claim can drop no lower than ``theta_j - 2 pi - eps - lag``; the crests down to the
+  one nearest that floor (and one hold more) become allowed. Measured: ``paper``, 8 vehicles,
+  demand seed 1, vehicle 6 behind vehicle 3 (lag 5 pi) locks two waves behind its entry crest
+  without a hold; the former "its crest or one behind" reported it.
+
+So a frozen claim (its crest runs away at omega_n) and a claim whole waves further back than
+a hold and a reset against its perceived leader allow are reported; the allowance never grows
+without a perceived leader, and only up to what that leader's own claim allows.
 """
 
 from __future__ import annotations
@@ -40,7 +56,7 @@ from agent.design.network_design import Design
 from agent.safety.misbehaviour import MisbehaviourDetector, MisbehaviourEvent, MisbehaviourParams
 from simulator_bridge.plant.grid import Observation
 
-__all__ = ["EntryLags", "RoadsideMonitor"]
+__all__ = ["EntryLags", "EntryWaves", "RoadsideMonitor"]
 
 HISTORY_STEPS = 4
 """Steps of perception kept for late beacons."""
@@ -60,6 +76,8 @@ class EntryLags:
         self.dsg = dsg
         self._crest: dict[int, tuple[int, float, float]] = {}
         """Vehicle -> (entry segment, its crest's phase at t0, t0 [s])."""
+        self._lag: dict[int, tuple[float, float]] = {}
+        """Vehicle -> (t0 [s], its lag [rad])."""
 
     def take(self, vid: int, seg: int, s_m: float, t_s: float) -> float:
         """The lag [rad] of ``vid``, first seen on ``seg`` at ``s_m`` [m] at ``t_s`` [s] (0:
@@ -69,7 +87,14 @@ class EntryLags:
             off, lam = self.dsg.offsets_rad[seg], self.dsg.wavelengths_m[seg]
             theta = float(position_to_phase(np.array([s_m]), off, lam)[0])
             self._crest[int(vid)] = (int(seg), theta - lag, float(t_s))
+            self._lag[int(vid)] = (float(t_s), float(lag))
         return lag
+
+    def lag_at(self, vid: int, t_s: float) -> float:
+        """The lag [rad] its agent takes off after its step at ``t_s`` [s]: its lag at its
+        first sight, else 0."""
+        held = self._lag.get(int(vid))
+        return held[1] if held is not None and held[0] == t_s else 0.0
 
     def expected_phase(self, vid: int, segment: int, t_s: float) -> float | None:
         """The crest's phase of a lagged vehicle on its entry segment (the monitor also allows
@@ -84,6 +109,42 @@ class EntryLags:
         return held[1] + self.dsg.omega_rad_s * (t_s - held[2])
 
 
+class EntryWaves:
+    """How many whole waves behind its entry crest a lagged vehicle's claim may be (module
+    docstring): one (a hold) until the monitor sees a spacing reset against a leader."""
+
+    HOLDS = 1
+    """Holds per segment (slot check and supervisor together)."""
+
+    def __init__(self, eps_rad: float) -> None:
+        self.eps_rad = eps_rad
+        """The reset's margin epsilon [rad] (the design's)."""
+        self._waves: dict[int, int] = {}
+
+    def allowed(self, vid: int) -> int:
+        """Whole waves ``vid`` may claim behind its entry crest."""
+        return self._waves.get(int(vid), self.HOLDS)
+
+    def forget(self, vid: int) -> None:
+        """Off its entry segment (or gone): the next entry starts at one hold."""
+        self._waves.pop(int(vid), None)
+
+    def observe(self, vid: int, crest: float, claim: float, prev: float, lead_prev: float,
+                lag_prev: float, step_rad: float) -> None:
+        """The claim ``claim`` of ``vid`` at a step, its entry crest ``crest`` then, its claim
+        ``prev`` of the step before, its perceived leader's claim ``lead_prev`` then, the lag it
+        took off after that step ``lag_prev`` and ``step_rad`` = omega_n dt [rad]: a jump back
+        (beyond the lag) by more than half a wave is a spacing reset, which may put it as low as
+        ``lead_prev - 2 pi - eps - lag_prev`` (+ ``step_rad``), so every crest down to the one
+        nearest that floor becomes allowed (and one hold more)."""
+        if not claim < prev - lag_prev + step_rad - 0.5 * TWO_PI:
+            return
+        floor = lead_prev - TWO_PI - self.eps_rad - lag_prev + step_rad
+        waves = int(np.floor((crest - floor + 0.5 * TWO_PI) / TWO_PI))
+        if waves + self.HOLDS > self.allowed(vid):
+            self._waves[int(vid)] = waves + self.HOLDS
+
+
 class RoadsideMonitor:
     """Claims in, reports out, for the vehicles ``vids`` (index = plant vehicle id)."""
 
@@ -92,11 +153,18 @@ class RoadsideMonitor:
         sender_id: str, repeat_steps: int = 10,
         expected_phase: Callable[[int, int, float], float | None] | None = None,
         entry_crest: Callable[[int, int, float], float | None] | None = None,
+        entry_lag: Callable[[int, float], float] | None = None,
     ) -> None:
         self.dsg = dsg
         self.entry_crest = entry_crest
         """``(vehicle, segment, t_s)`` -> the phase of the crest its entry lag gave it (or
-        the one behind; None: none; the paper's method on entry links, module docstring)."""
+        whole waves behind, :attr:`waves`; None: none; the paper's method on entry links,
+        module docstring)."""
+        self.entry_lag = entry_lag
+        """``(vehicle, t_s)`` -> the lag its agent took off after its step at ``t_s``
+        (:meth:`EntryLags.lag_at`; None: none)."""
+        self.waves = EntryWaves(dsg.reset_epsilon_rad)
+        """Whole waves a lagged entry may claim behind its entry crest."""
         self.expected_phase = expected_phase
         """``(vehicle, segment, t_s)`` -> the unwrapped phase its grant gives it there (None:
         no grant; ``kuramoto-slots``, module docstring)."""
@@ -110,6 +178,10 @@ class RoadsideMonitor:
         self.epoch = wire.new_epoch()
         self._seq: dict[str, int] = {}
         self._perceived: dict[int, tuple[dict[int, int], np.ndarray, np.ndarray, float]] = {}
+        self._leader: dict[int, np.ndarray] = {}
+        """Step -> per row the vehicle perceived ahead on its segment (-1: none)."""
+        self._claimed: dict[int, dict[int, float]] = {}
+        """Step -> vehicle -> its claim (unwrapped where it was)."""
         self._last: dict[int, MisbehaviourEvent] = {}
         self.episodes: dict[str, list[dict[str, Any]]] = {}
         """Per vehicle: every report (detected and, once cleared, cleared step and time)."""
@@ -123,10 +195,16 @@ class RoadsideMonitor:
         left start afresh."""
         rows = {int(v): j for j, v in enumerate(obs.ids.tolist())}
         self._perceived[step] = (rows, obs.seg.copy(), obs.s_m.copy(), float(obs.t_s))
+        lead = np.asarray(obs.leader, dtype=np.int64)
+        ahead = (lead >= 0) & np.asarray(obs.leader_same_segment, dtype=bool)
+        self._leader[step] = np.where(ahead, obs.ids[np.maximum(lead, 0)], -1)
         for old in [k for k in self._perceived if k <= step - HISTORY_STEPS]:
             del self._perceived[old]
+            self._leader.pop(old, None)
+            self._claimed.pop(old, None)
         for v in gone:
             self.detector.forget(v)
+            self.waves.forget(v)
 
     def check(self, claims: list[wire.PhaseMsg]) -> list[wire.MisbehaviourReport]:
         """Check the claims (lockstep beacons); the reports to publish."""
@@ -150,12 +228,15 @@ class RoadsideMonitor:
             r = np.asarray([rows[v] for v in vs], dtype=np.int64)
             seg = seg_of[r]
             msgs = [by_step[step][v] for v in vs]
+            self._claimed.setdefault(step, {}).update(
+                (v, m.phase_rad if m.phase_unwrapped_rad is None else m.phase_unwrapped_rad)
+                for v, m in zip(vs, msgs, strict=True))
             off, lam = self.dsg.offsets_rad[seg], self.dsg.wavelengths_m[seg]
             res = self.detector.check(
                 step, vs, [m.phase_rad for m in msgs],
                 [np.nan if m.phase_unwrapped_rad is None else m.phase_unwrapped_rad
                  for m in msgs],
-                self._reference_s(vs, seg, s_of[r], off, lam, t_s, msgs), off, lam,
+                self._reference_s(step, vs, seg, s_of[r], off, lam, t_s), off, lam,
             )
             b = np.minimum((np.abs(res.residual_rad) / RESIDUAL_BIN_RAD).astype(np.int64),
                            RESIDUAL_BINS - 1)
@@ -166,29 +247,44 @@ class RoadsideMonitor:
         return out
 
     def _reference_s(
-        self, vs: list[int], seg: np.ndarray, s_m: np.ndarray, off: np.ndarray,
-        lam: np.ndarray, t_s: float, msgs: list[wire.PhaseMsg],
+        self, step: int, vs: list[int], seg: np.ndarray, s_m: np.ndarray, off: np.ndarray,
+        lam: np.ndarray, t_s: float,
     ) -> np.ndarray:
-        """The positions the claims ``msgs`` are checked against: the perceived ones, each
-        moved onto the vehicle's granted crest where :attr:`expected_phase` gives one, or onto
-        the crest of its entry lag nearest its claim where :attr:`entry_crest` gives one
+        """The positions the claims of ``step`` by ``vs`` are checked against: the perceived
+        ones, each moved onto the vehicle's granted crest where :attr:`expected_phase` gives one,
+        or onto the allowed entry crest nearest its claim where :attr:`entry_crest` gives one
         (module docstring)."""
         if self.expected_phase is None and self.entry_crest is None:
             return s_m
         out = np.array(s_m, dtype=np.float64)
         implied = position_to_phase(out, off, lam)
+        claimed = self._claimed[step]
         for j, v in enumerate(vs):
             want = None if self.expected_phase is None else self.expected_phase(
                 v, int(seg[j]), t_s)
             if want is None and self.entry_crest is not None:
                 crest = self.entry_crest(v, int(seg[j]), t_s)
-                claim = msgs[j].phase_unwrapped_rad
-                if crest is not None:  # the crest, or the one behind it (held once)
-                    theta = msgs[j].phase_rad if claim is None else claim
-                    want = crest - TWO_PI if theta < crest - 0.5 * TWO_PI else crest
+                if crest is None:
+                    self.waves.forget(v)
+                else:
+                    want = self._entry_reference(step, v, crest, claimed[v])
             if want is not None:
                 out[j] += (want - float(implied[j])) * float(lam[j]) / TWO_PI
         return out
+
+    def _entry_reference(self, step: int, v: int, crest: float, claim: float) -> float:
+        """The allowed crest (``crest`` or whole waves behind, :class:`EntryWaves`) nearest
+        the claim ``claim`` of lagged entry ``v`` at ``step``, after a reset the step shows."""
+        prev, lead = self._claimed.get(step - 1, {}), self._leader.get(step - 1)
+        seen = self._perceived.get(step - 1)
+        if seen is not None and lead is not None and v in prev and v in seen[0]:
+            ahead = int(lead[seen[0][v]])
+            if ahead in prev:
+                lag = 0.0 if self.entry_lag is None else self.entry_lag(v, seen[3])
+                self.waves.observe(v, crest, claim, prev[v], prev[ahead], lag,
+                                   self.dsg.omega_rad_s * self.dt_s)
+        back = round((crest - claim) / TWO_PI)
+        return crest - TWO_PI * min(max(back, 0), self.waves.allowed(v))
 
     def flagged(self) -> set[str]:
         """The vehicles reported now."""

@@ -163,7 +163,7 @@ def test_agents_in_lockstep_drive_the_in_process_run_with_entry_lags(preset: Sce
     outbox.entry_phase_lag = lags.take
     monitor = RoadsideMonitor(pr.clock_design, vids, misbehaviour_params(
         PlantConfig.model_validate({"connect": CONNECT}), pr.scenario), pr.scenario.sim.dt_s,
-        "plant", entry_crest=lags.expected_phase)
+        "plant", entry_crest=lags.expected_phase, entry_lag=lags.lag_at)
     reports: list[wire.MisbehaviourReport] = []
     agents = {v: AgentRun(AgentConfig.model_validate({"vehicle": v, "connect": CONNECT}),
                           pr.base) for v in vids}
