@@ -139,7 +139,11 @@ def test_a_follower_reset_behind_its_lagged_leader_is_not_reported() -> None:
 def test_a_frozen_liar_on_its_entry_segment_is_reported() -> None:
     om = math.pi
     for leader_seen, frozen_at in ((False, P0 - LAG + om * DT), (True, _reset_follower(1, DT))):
-        mon = _entry_run(lambda k, t, f=frozen_at: P0 if k == 0 else f, leader_seen)
+
+        def frozen(k: int, t: float, f: float = frozen_at) -> float:
+            return P0 if k == 0 else f
+
+        mon = _entry_run(frozen, leader_seen)
         assert mon.flagged() == {"1"}, leader_seen
         (ep,) = mon.report()["detected"]["1"]
         assert ep["reasons"] == ["position"]
