@@ -277,12 +277,16 @@ class RoadsideMonitor:
         the claim ``claim`` of lagged entry ``v`` at ``step``, after a reset the step shows."""
         prev, lead = self._claimed.get(step - 1, {}), self._leader.get(step - 1)
         seen = self._perceived.get(step - 1)
+        step_rad = self.dsg.omega_rad_s * self.dt_s
         if seen is not None and lead is not None and v in prev and v in seen[0]:
             ahead = int(lead[seen[0][v]])
-            if ahead in prev:
+            # the leader's claim of that step (or, had it not come, of this one a step back)
+            theta_j = prev.get(ahead)
+            if theta_j is None and ahead in self._claimed[step]:
+                theta_j = self._claimed[step][ahead] - step_rad
+            if theta_j is not None:
                 lag = 0.0 if self.entry_lag is None else self.entry_lag(v, seen[3])
-                self.waves.observe(v, crest, claim, prev[v], prev[ahead], lag,
-                                   self.dsg.omega_rad_s * self.dt_s)
+                self.waves.observe(v, crest, claim, prev[v], theta_j, lag, step_rad)
         back = round((crest - claim) / TWO_PI)
         return crest - TWO_PI * min(max(back, 0), self.waves.allowed(v))
 

@@ -84,10 +84,11 @@ ENTRY_STEPS = 200
 
 
 def _entry_run(follower: Callable[[int, float], float], leader_seen: bool = True,
-               ) -> RoadsideMonitor:
+               leader_silent_at: int = -1) -> RoadsideMonitor:
     """Leader ``0`` and follower ``1`` on one entry segment of ``paper``'s design, both
     admitted with a lag at ``t = 0`` (the follower's claims ``follower(k, t)``); the monitor
-    perceives the leader ahead of the follower on that segment (``leader_seen``) or not."""
+    perceives the leader ahead of the follower on that segment (``leader_seen``) or not; the
+    leader's claim of step ``leader_silent_at`` never comes."""
     dsg = design(PAPER)
     seg = int(dsg.network.entries[0])
     om = dsg.omega_rad_s
@@ -105,6 +106,8 @@ def _entry_run(follower: Callable[[int, float], float], leader_seen: bool = True
         mon.perceive(obs, k, set())  # type: ignore[arg-type]
         claims = []
         for v, th in ((0, THETA_L0 + om * t), (1, follower(k, t))):
+            if (v, k) == (0, leader_silent_at):
+                continue
             claims.append(wire.PhaseMsg(
                 sender_id=str(v), epoch=1, seq=k, stamp_ns=round(t * 1e9), vehicle_id=str(v),
                 intersection_id="x", segment_id=dsg.network.segments[seg].id,
@@ -132,6 +135,8 @@ def test_a_follower_reset_behind_its_lagged_leader_is_not_reported() -> None:
     assert mon.flagged() == set()
     # the entry claim (its position, a lag ahead of its crest) and the reset's jump back fail
     assert mon.report()["claims_failed_by_vehicle"] == {"1": 2}
+    # the leader's claim of the entry step lost: its claim of the next step, a step back
+    assert _entry_run(_reset_follower, leader_silent_at=0).flagged() == set()
     # the allowance comes from the leader it perceived: without it, two waves are too many
     assert _entry_run(_reset_follower, leader_seen=False).flagged() == {"1"}
 
