@@ -98,8 +98,8 @@ class EntryLags:
 
     def expected_phase(self, vid: int, segment: int, t_s: float) -> float | None:
         """The crest's phase of a lagged vehicle on its entry segment (the monitor also allows
-        the one behind it, :attr:`RoadsideMonitor.entry_crest`; None elsewhere, or without a
-        lag: the check uses its position)."""
+        whole waves behind it, :class:`EntryWaves`; None elsewhere, or without a lag: the check
+        uses its position)."""
         held = self._crest.get(int(vid))
         if held is None:
             return None
