@@ -137,15 +137,18 @@ def test_the_lag_rides_the_first_state_and_names_the_crest() -> None:
                       accel_mps2=0.0, entry_phase_lag_rad=1.0)
 
 
-@pytest.mark.parametrize("preset", [PAPER, PAPER_SAFE], ids=["paper", "paper-safe"])
-def test_agents_in_lockstep_drive_the_in_process_run_with_entry_lags(preset: Scenario) -> None:
+@pytest.mark.parametrize(("preset", "n"), [(PAPER, 12), (PAPER_SAFE, 12), (PAPER, 8)],
+                         ids=["paper", "paper-safe", "paper-8"])
+def test_agents_in_lockstep_drive_the_in_process_run_with_entry_lags(
+    preset: Scenario, n: int
+) -> None:
     """The plant node's outbox, lags and roadside monitor and one agent per vehicle (their own
     code), exchanging states, phases and commands in memory in the node's order: the in-process
     ``kuramoto`` run with entry links, to rounding; some vehicles were admitted with a lag (not
     vacuous) and the roadside reports none of these honest vehicles (a report would take it
     out of every mean field: before the entry crest (and the one behind), paper-safe seed 1
-    had two)."""
-    n = 12
+    had two; paper with 8 vehicles: vehicle 6, reset behind its lagged leader 3 onto the crest
+    two waves behind its own, was reported by "its crest or the one behind")."""
     base = _seeded(preset, 1)
     pr = _run("kuramoto", n, base)
     plant, vids = pr.plant, pr.vids
