@@ -28,7 +28,9 @@ from tests.helpers import (
 
 NET = "kvupscen"
 N_AGENTS = 8
-RUN_TIMEOUT_S = 150.0
+RUN_TIMEOUT_S = 600.0
+"""A guard against a hung run (the 1 km entry links lengthen every run: at 150 s the 2x3 grid
+run timed out on the shared machine at a load average of 40)."""
 GRID = {
     "name": "grid-2x3-k0.6",
     "grid": {"rows": 2, "cols": 3},
@@ -216,7 +218,8 @@ def test_agent_refuses_a_plant_with_another_scenario(grid_file: Path, tmp_path: 
                  if "error:" in ln]
         assert len(lines) == 1, lines
         assert "not the plant's 'grid-2x3-k0.6'" in lines[0] and "'paper'" in lines[0]
-        assert plant.wait(timeout=60.0) in (0, 1)  # it ran its steps without the agent
+        # it ran its steps without the agent (1200 steps: 60 s was too short at a load of 40)
+        assert plant.wait(timeout=300.0) in (0, 1)
     finally:
         for p in procs:
             if p.poll() is None:

@@ -69,7 +69,9 @@ def test_killing_the_wave_slot_manager_stops_admissions_and_grants_safely(
     import zenoh
 
     from agent import wire
+    from agent.design.network_design import design
     from agent.runtime.zenoh_io import make_config
+    from agent.scenario.model import PAPER_SAFE
     from kv2x.up import run_up
 
     pids: dict[str, int] = {}
@@ -126,6 +128,7 @@ def test_killing_the_wave_slot_manager_stops_admissions_and_grants_safely(
     # safety first: nothing collides, nobody is admitted after the manager is gone
     assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
     tr = np.load(tmp_path / "run" / "trajectories.npz")
+    net = design(PAPER_SAFE).network
     dt = 0.1
     step = np.rint(tr["t_s"] / dt).astype(np.int64)
     first = {int(v): int(step[tr["vehicle"] == v].min()) for v in np.unique(tr["vehicle"])}
@@ -138,9 +141,13 @@ def test_killing_the_wave_slot_manager_stops_admissions_and_grants_safely(
         seg = tr["segment"][mine][step[mine] > cut]
         changes = int(np.count_nonzero(np.diff(seg))) if seg.size else 0
         assert changes <= 1, (v, changes)
-        # ... and then stands before the next one, for want of a grant (none left)
+        # ... and then stands before the next one, for want of a grant (none left), unless
+        # that stop line was its last: then it left the network on a segment without a box
+        # ahead (measured at a load average of 40, where the kill landed later: vehicle 0)
         last = np.flatnonzero(mine)[-1]
-        assert step[last] == MAX_STEPS - 1, (v, step[last])
+        if step[last] < MAX_STEPS - 1:
+            assert net.segments[int(tr["segment"][last])].downstream == -1, (v, step[last])
+            continue
         assert tr["s_m"][last] < 0.0 and tr["speed_mps"][last] < 0.05, \
             (v, tr["s_m"][last], tr["speed_mps"][last])
     held = [rep["crest_grants"]["hold_steps"] for rep in s["agents"].values()
