@@ -1,6 +1,6 @@
 """The records of :class:`simulator_bridge.plant.entry_link.EntryLinks`: its report counters
 (the summary's ``entry_link`` block), its per-vehicle charges, and the per-step layout of the
-link vehicles that its update shares between advance, admission, check and queue count."""
+link vehicles that its update shares between advance, check and queue count."""
 
 from __future__ import annotations
 
@@ -75,13 +75,4 @@ class LinkLayout(NamedTuple):
     head_seg: IntArray  # their entry segments
 
 
-class LinkStep(NamedTuple):
-    """What one Gipps step of the links leaves for the same update's check and queue count
-    (layout order)."""
-
-    head_y: FloatArray  # the heads' leaders' front positions before the step (+inf: none)
-    y: FloatArray  # positions after the step
-    v: FloatArray  # speeds after the step
-
-
-__all__ = ["EntryLinkReport", "EntryLinkResult", "LinkLayout", "LinkStep"]
+__all__ = ["EntryLinkReport", "EntryLinkResult", "LinkLayout"]
