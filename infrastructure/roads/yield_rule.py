@@ -270,12 +270,17 @@ class FallbackYield:
                 moving.append(Approach(c.vehicle_id, c.move, c.prog_m, c.v_mps, c.a_mps2))
         return out
 
+    def room(self, c: Candidate) -> bool:
+        """Room on the exit: the vehicle ahead far enough that the car-following rule does not
+        slow the crossing down (a standing leader included)."""
+        p = self.p
+        return c.leader_prog_m >= (self._clear[c.move] + self.stop_distance_m + p.headway_m
+                                   + p.length_m)
+
     def _free(self, c: Candidate, moving: list[Approach]) -> bool:
         p = self.p
         clear = self._clear[c.move]
-        # room on the exit: the vehicle ahead far enough that the car-following rule does not
-        # slow the crossing down (a standing leader included)
-        if c.leader_prog_m < clear + self.stop_distance_m + p.headway_m + p.length_m:
+        if not self.room(c):
             return False
         plan = crossing_plan(c.prog_m, c.v_mps, c.a_mps2, p, clear)
         zones = self.zones.get(c.move, [])

@@ -34,6 +34,7 @@ from simulator_bridge.plant.grid import Observation
 from simulator_bridge.runs.simulate import SlotTally
 from simulator_bridge.sumo.config import SumoExportConfig
 from simulator_bridge.sumo.lane_graph import lane_edge
+from simulator_bridge.sumo.net_fallback_slots import NetFallbackSlots, latest_accel_mps2
 from simulator_bridge.sumo.net_plant import NetSumoPlant, served_movements
 
 __all__ = ["CANDIDATE_RANGE_M", "STARVE_S", "YIELD_HORIZON_S", "NetKuramotoControl",
@@ -56,10 +57,11 @@ class NetKuramotoControl:
 
     def __init__(
         self, d: RoadDesign, scenario: Scenario, plant: NetSumoPlant, slots: SlotTally,
-        admission: AdmissionParams | None = None,
+        admission: AdmissionParams | None = None, fallback_slots: bool = True,
     ) -> None:
         """``admission``: the entry admission's limits (None: :class:`AdmissionParams`'
-        defaults)."""
+        defaults); ``fallback_slots``: held vehicles take slots
+        (:mod:`~simulator_bridge.sumo.net_fallback_slots`; False: the yield rule alone)."""
         self.d = d
         self.plant = plant
         self.slots = slots
@@ -87,6 +89,8 @@ class NetKuramotoControl:
         d_stop = float(stop_distance_m(np.array([v_cross]), np.array([0.0]),
                                        sup.emergency_decel_mps2, sup.emergency_jerk_mps3)[0])
         self.gate = FallbackYield(g, self.fallback, yp, d_stop)
+        self.fb_slots = NetFallbackSlots(d, self.gate, yp) if fallback_slots else None
+        self._t_go = np.zeros(0)  # the controller's time to go of this step's rows [s]
         #: movement -> box progress up to which a vehicle past it may have left one of its
         #: zones less than the gap (plus two steps) ago at ``v_max`` [m]
         self._recent_m = np.array([
@@ -138,6 +142,8 @@ class NetKuramotoControl:
         forget it."""
         self.kur.forget(vid)
         self.gate.forget(vid)
+        if self.fb_slots is not None:
+            self.fb_slots.forget(vid)
         self.admission.forget(vid)
         self.off_slot.pop(vid, None)
         self.committed.pop(vid, None)
@@ -151,6 +157,10 @@ class NetKuramotoControl:
         out = self.kur.step(obs.ids, obs.seg, state, obs.entered, obs.leader, obs.leader_s_m,
                             obs.leader_same_segment)
         self.slots.add(obs.ids, out.slot_miss)
+        r, psi = order_parameter(out.theta_rad)
+        if self.fb_slots is not None:
+            self.fb_slots.clock(float(psi))
+            self._t_go = np.asarray(out.time_to_go_s, dtype=np.float64)
         jerk = np.asarray(out.jerk_mps3, dtype=np.float64).copy()
         mine = np.array([self.plant.is_controlled(int(i)) for i in obs.ids], dtype=bool)
         # pushed back a wave, or off its slot and not pushed back (too late to stop for the
@@ -173,7 +183,6 @@ class NetKuramotoControl:
         jerk, braked = car_following(state, jerk, obs.leader, obs.leader_s_m, hold, self.sup,
                                       self.dt)
         self._mark_off_slot(obs, braked, cross, hold)
-        r, _ = order_parameter(out.theta_rad)
         return Command(jerk_mps3=jerk, r=float(r), path=out.path)
 
     def _next_move(self, obs: Observation, k: int) -> int:
@@ -343,7 +352,11 @@ class NetKuramotoControl:
                 j = self.d.graph.movements[c.move].junction
                 by_junction.setdefault(j, []).append(c)
             others = self._others(obs, hold)
-            for cs in by_junction.values():
+            if self.fb_slots is not None:
+                released = self.fb_slots.releases(
+                    obs, mine, [self._next_move(obs, k) for k in range(n)], self._t_go,
+                    (self.fallback, self.off_slot, self.committed), by_junction, others)
+            for cs in by_junction.values() if self.fb_slots is None else ():
                 for c in cs:
                     got = gate.step(obs.t_s, [c], others)
                     if got:
@@ -352,6 +365,9 @@ class NetKuramotoControl:
             for k, c in cands:
                 if c.vehicle_id in released:
                     hold[k], cross[k] = math.inf, True
+                elif self.fb_slots is not None and self.fb_slots.pending(c.vehicle_id, obs.t_s):
+                    hold[k] = min(hold[k], c.prog_m)  # stands until its slot
+                    released.add(c.vehicle_id)  # granted: not starved (:meth:`_starve`)
         self._starve(obs.t_s, [c for _, c in cands], released)
         return hold, cross
 
@@ -454,19 +470,6 @@ class NetKuramotoControl:
             res.append(Approach(vid, int(rmoves[vid, 1]), -seg_len[e] - self.yp.v_max_mps * lag,
                                 self.d.params.speed_mps, 0.0))
         return res
-
-
-def latest_accel_mps2(a_mps2: float, sumo_decel_mps2: float | None) -> float:
-    """The acceleration an :class:`Approach` carries for the yield rule, whose latest exit
-    from a zone holds ``min(a, 0)`` (never, if the vehicle could stop before leaving it):
-    one of ours (``sumo_decel_mps2`` None) its own; one of SUMO's drivers ``-decel`` of its
-    type or its own if that is harder (it may brake at any time: with the lights off its
-    link has no priority, and SUMO's driver slows down on the approach to such a link, or
-    for a foe it sees; a bound that held its speed let one of ours be released behind a
-    15 m lorry that then braked, and drive into its path: RiLSA 1, 288.9 s)."""
-    if sumo_decel_mps2 is None:
-        return a_mps2
-    return min(a_mps2, -abs(sumo_decel_mps2))
 
 
 def car_following(
