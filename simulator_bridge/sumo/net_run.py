@@ -219,7 +219,10 @@ def _drive(
         rep = ctl.admission.report
         hold = np.full(plant.demand.n, math.nan)
         hold[np.fromiter(rep.wait_s, np.int64)] = np.fromiter(rep.wait_s.values(), float)
-        return ctl.gate, {"admission": rep.as_dict(), "admission_hold_s": hold}
+        out: dict[str, object] = {"admission": rep.as_dict(), "admission_hold_s": hold}
+        if ctl.fb_slots is not None:  # the fallback slots' grants
+            out["fallback_slots"] = ctl.fb_slots.book.report.as_dict()
+        return ctl.gate, out
     if controller == "aim":
         from simulator_bridge.sumo.net_aim import NetAimControl
 
