@@ -76,7 +76,8 @@ class NetFallbackSlots:
         out: list[tuple[int, Window]] = []
         book, yp = self.book, self.yp
         for o in others:
-            if o.held or o.vehicle_id in book.book:
+            b = book.book.get(o.vehicle_id)
+            if o.held or (b is not None and b.move == o.move):
                 continue
             zones = book.zones_of(o.move)
             if not zones:
