@@ -60,8 +60,7 @@ class NetKuramotoControl:
         admission: AdmissionParams | None = None, fallback_slots: bool = True,
     ) -> None:
         """``admission``: the entry admission's limits (None: :class:`AdmissionParams`'
-        defaults); ``fallback_slots``: held vehicles take slots
-        (:mod:`~simulator_bridge.sumo.net_fallback_slots`; False: the yield rule alone)."""
+        defaults); ``fallback_slots``: held vehicles take slots (False: the yield rule)."""
         self.d = d
         self.plant = plant
         self.slots = slots

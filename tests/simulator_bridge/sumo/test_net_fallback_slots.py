@@ -40,4 +40,4 @@ def test_fallback_vehicles_take_slots_and_the_run_stays_safe(tmp_path: Path) -> 
     fb = s["fallback"]
     assert isinstance(fb, dict) and fb["fallback_released"] > 0, fb
     pet = s["pet_s_min"]
-    assert pet is None or pet >= d.safety_gap_s - sc.sim.dt_s, pet
+    assert pet is None or (isinstance(pet, float) and pet >= d.safety_gap_s - sc.sim.dt_s), pet
