@@ -125,14 +125,14 @@ class NetFallbackSlots:
     def step(self, t_s: float, by_junction: dict[str, list[Candidate]],
              foes: list[tuple[int, Window]]) -> set[int]:
         """Every junction's candidates, longest held first: confirm a grant due now, or ask
-        (a standing vehicle for the earliest of the next slots, a moving one only for this
-        step's); the vehicles that start their crossing now (at most one per junction)."""
+        (a standing vehicle for the earliest of this step and the next half-wave instants, a
+        moving one only for this step); the vehicles that start their crossing now (at most
+        one per junction)."""
         book, gate = self.book, self.gate
         book.expire(t_s)
         rep = gate.report
         started: set[int] = set()
         now = slot_launches(t_s, self.psi_unwrapped, self.omega, self.yp.dt_s, MAX_SLOTS_AHEAD)
-        slot_now = now[0] <= t_s + 1e-9
         for cs in by_junction.values():
             one = False
             for c in cs:
@@ -150,7 +150,9 @@ class NetFallbackSlots:
                 state = (c.prog_m, c.v_mps, c.a_mps2)
                 if b is None and room:
                     standing = c.v_mps <= STANDING_MPS and c.a_mps2 <= STANDING_MPS
-                    launches = now if standing else ([t_s] if slot_now else [])
+                    # the current step, then the half-wave instants (a moving vehicle: only
+                    # now; made to wait for an instant it would stop and start slowly)
+                    launches = ([t_s] + [x for x in now if x > t_s + 1e-9]) if standing else [t_s]
                     if one:  # this junction's start of the step is taken
                         launches = [x for x in launches if x > t_s + 1e-9]
                     if standing:
