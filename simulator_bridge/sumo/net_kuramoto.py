@@ -57,7 +57,7 @@ class NetKuramotoControl:
 
     def __init__(
         self, d: RoadDesign, scenario: Scenario, plant: NetSumoPlant, slots: SlotTally,
-        admission: AdmissionParams | None = None, fallback_slots: bool = True,
+        admission: AdmissionParams | None = None, fallback_slots: bool = False,
     ) -> None:
         """``admission``: the entry admission's limits (None: :class:`AdmissionParams`'
         defaults); ``fallback_slots``: held vehicles take slots (False: the yield rule)."""

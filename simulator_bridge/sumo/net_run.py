@@ -129,6 +129,7 @@ def run_net(
     type_ids: list[str] | None = None, vtype_file: Path | None = None,
     ssm_file: Path | None = None, controlled: np.ndarray | None = None,
     route_stops: list[tuple[tuple[tuple[str, str], ...], ...]] | None = None,
+    fallback_slots: bool = False,
 ) -> tuple[RunResult, dict[str, object]]:
     """Run ``scenario``'s demand (its seed, duration, drain and turn share; ``rate_veh_h`` per
     entry), or the given ``demand`` (a SUMO scenario's own vehicles, of the vehicle types
@@ -139,7 +140,9 @@ def run_net(
     ``ssm_file`` every vehicle carries SUMO's SSM device writing it. Under ``kuramoto``,
     ``controlled`` (per demand vehicle; None: all) names the vehicles the method may drive
     (:func:`_driven`); the others are SUMO's drivers in mixed traffic (:func:`_take_over`).
-    ``route_stops``: per demand vehicle, its stops (SUMO's vehroute attributes)."""
+    ``route_stops``: per demand vehicle, its stops (SUMO's vehroute attributes).
+    ``fallback_slots`` (``kuramoto``): held vehicles take half-wave slots instead of the yield
+    rule alone (off by default: on a development net its least PET fell below g)."""
     if controller not in ("kuramoto", "baseline", "aim"):
         raise ValueError(f"controller {controller!r}: expected kuramoto, baseline or aim")
     t0 = time.perf_counter()
@@ -167,7 +170,8 @@ def run_net(
         )
         stops = StopAndHopAccumulator(dem.n, dem.routes.shape[1], dt)
         slots = SlotTally()
-        gate, extra = _drive(controller, d, scenario, plant, ep, stops, slots, t_end)
+        gate, extra = _drive(controller, d, scenario, plant, ep, stops, slots, t_end,
+                             fallback_slots)
         teleports, collisions = plant.teleports, len(plant.collision_pairs)
     finally:
         mod.close()
@@ -203,7 +207,7 @@ def run_net(
 
 def _drive(
     controller: str, d: RoadDesign, scenario: Scenario, plant: NetSumoPlant, ep: Episode,
-    stops: StopAndHopAccumulator, slots: SlotTally, t_end: float,
+    stops: StopAndHopAccumulator, slots: SlotTally, t_end: float, fallback_slots: bool = False,
 ) -> tuple[FallbackYield | None, dict[str, object]]:
     """Step the episode under ``controller``; the yield rule (``kuramoto``, None for the
     others) and the summary blocks of the controller: ``admission`` (``kuramoto``: the entry
@@ -214,7 +218,7 @@ def _drive(
         return counting_stops(control, stops, lambda ids: plant.hop[ids])
 
     if controller == "kuramoto":
-        ctl = NetKuramotoControl(d, scenario, plant, slots)
+        ctl = NetKuramotoControl(d, scenario, plant, slots, fallback_slots=fallback_slots)
         ep.run(counted(ctl), forget=ctl.forget, t_end_s=t_end)
         rep = ctl.admission.report
         hold = np.full(plant.demand.n, math.nan)

@@ -31,7 +31,8 @@ def test_fallback_vehicles_take_slots_and_the_run_stays_safe(tmp_path: Path) -> 
         "sim": sc.sim.model_copy(update={"drain_s": 60.0}),
     })
     d = net_design(sc, str(GRID), "single")
-    _, s = run_net(d, sc, GRID, controller="kuramoto", rate_veh_h=500.0, out_dir=tmp_path)
+    _, s = run_net(d, sc, GRID, controller="kuramoto", rate_veh_h=500.0, out_dir=tmp_path,
+                  fallback_slots=True)
     assert (s["collisions"], s["monitor_collisions"], s["conflicts"],
             s["headway_violations"]) == (0, 0, 0, 0)
     slots = s["fallback_slots"]
