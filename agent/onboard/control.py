@@ -1,15 +1,15 @@
 """One vehicle's control step over received messages (:class:`AgentRun`); no zenoh.
 
 Per plant step ``k``: :meth:`AgentRun.begin_step` selects the phase (eq. grDef on entering a
-segment) and returns the phase *at* step ``k`` to publish; once the peers' phases of the step
-are in (:meth:`AgentRun.take_phases`, :meth:`AgentRun.barrier_complete`),
-:meth:`AgentRun.finish_step` forms the mean field over the peers the topology selects (or the
-roadside aggregates), applies the spacing reset (eq. resetting) against every peer ahead on
-its segment and runs :meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle (a
-batch of one, plus the leader as a second row seeded with its broadcast phase and plan and its
-acceleration from the state, so that the tracker predicts the leader as the in-process controller
-does). Peers: :mod:`agent.onboard.peers`; aggregates: :mod:`agent.onboard.aggregate`; proxies:
-:mod:`agent.onboard.proxies`; latencies: :mod:`agent.onboard.metrics`."""
+segment) and returns the phase *at* step ``k`` to publish; once the peers' phases of the step are
+in (:meth:`AgentRun.take_phases`, :meth:`AgentRun.barrier_complete`), :meth:`AgentRun.finish_step`
+forms the mean field over the peers the topology selects (or the roadside aggregates), applies the
+spacing reset (eq. resetting) against every peer ahead on its segment and runs
+:meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle (a batch of one, plus the
+leader as a second row seeded with its broadcast phase and plan and its acceleration from the
+state, so that the tracker predicts the leader as the in-process controller does). Peers,
+aggregates, proxies, latencies: ``agent.onboard.peers``, ``.aggregate``, ``.proxies``,
+``.metrics``."""
 
 from __future__ import annotations
 
