@@ -8,7 +8,7 @@ spacing reset (eq. resetting) against every peer ahead on its segment and runs
 :meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle (a batch of one, plus the
 leader as a second row seeded with its broadcast phase and plan and its acceleration from the
 state, so that the tracker predicts the leader as the in-process controller does). Peers,
-aggregates, proxies, latencies: the ``agent.onboard`` modules of those names."""
+aggregates, proxies: the ``agent.onboard`` modules of those names; latencies: ``metrics``."""
 
 from __future__ import annotations
 
