@@ -7,9 +7,10 @@ come from it, and it validates them. :class:`AgentSettings` is its twin for the 
 the same fields, defaults, bounds and checks (tested field by field, and on the same good and
 bad documents, in ``tests/agent/runtime/test_agent_settings.py``), built from a validated
 config (:func:`agent_settings`) or decoded from its JSON (:func:`decode_agent_settings`)
-without pydantic. This module imports msgspec and the standard library only, so that an agent
-process that holds only these settings need not import pydantic (pydantic and its first model
-cost an agent about 14 MB resident: ``python bench/agent_memory.py --floor``).
+without pydantic. This module imports msgspec, the standard library and pydantic-free helpers
+only, so that an agent process that holds only these settings need not import pydantic
+(pydantic and its first model cost an agent about 14 MB resident: ``python
+bench/agent_memory.py --floor``).
 
 Strictness: unknown fields are refused, numbers must be finite and within their bounds, ids
 match ``[A-Za-z0-9_.-]{1,64}``, endpoints are checked as ``AgentConfig`` checks them; a text
@@ -29,6 +30,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Final, Literal
 import msgspec
 
 from agent.runtime.endpoints import validate_endpoint
+from agent.scenario.json_object import decode_json_object
 
 __all__ = ["AgentDerived", "AgentSettings", "SettingsError", "agent_settings",
            "decode_agent_settings"]
@@ -179,10 +181,4 @@ def _convert(doc: Any) -> AgentSettings:
 def decode_agent_settings(data: bytes | str) -> AgentSettings:
     """Decode a JSON object of settings (e.g. ``AgentConfig.model_dump_json()``);
     :class:`SettingsError` naming the field, the value and the limit of the first fault."""
-    try:
-        doc = msgspec.json.decode(data)
-    except msgspec.DecodeError as exc:
-        raise SettingsError("", f"not JSON: {exc}") from None
-    if not isinstance(doc, dict):
-        raise SettingsError("", f"expected a JSON object of settings, got {type(doc).__name__}")
-    return _convert(doc)
+    return _convert(decode_json_object(data, SettingsError, "a JSON object of settings"))

@@ -18,6 +18,7 @@ from typing import Any, TypeVar
 
 import msgspec
 
+from agent.scenario.json_object import decode_json_object
 from agent.scenario.rules import RULES
 
 __all__ = ["LeanScenarioError", "LeanSpec", "decode_lean"]
@@ -67,12 +68,7 @@ def _value_at(doc: Any, path: str) -> Any:
 def decode_lean(data: bytes | str, tp: type[S]) -> S:
     """Decode JSON ``data`` as ``tp`` (strict); :class:`LeanScenarioError` naming the field, its
     value and the limit."""
-    try:
-        doc = msgspec.json.decode(data)
-    except msgspec.DecodeError as exc:
-        raise LeanScenarioError("", f"not JSON: {exc}") from None
-    if not isinstance(doc, dict):
-        raise LeanScenarioError("", f"expected a JSON object, got {type(doc).__name__}")
+    doc = decode_json_object(data, LeanScenarioError)
     try:
         return msgspec.convert(doc, tp, strict=True)
     except msgspec.ValidationError as exc:
