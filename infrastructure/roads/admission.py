@@ -69,7 +69,6 @@ class AdmissionReport:
 
     held_since_s: dict[int, float] = field(default_factory=dict)
     wait_s: dict[int, float] = field(default_factory=dict)
-    forced: int = 0  # admitted because they could no longer stop before the stop line
     refused_flow: int = 0  # vehicle-steps refused for want of a token
     refused_room: int = 0  # vehicle-steps refused for a congested segment
     queue_max: int = 0  # most vehicles waiting (not admitted) after one step
@@ -83,7 +82,6 @@ class AdmissionReport:
             "still_held": len(self.held_since_s) - len(self.wait_s),
             "hold_s_mean": round(float(np.mean(waits)), 3) if waits else None,
             "hold_s_max": round(float(np.max(waits)), 3) if waits else None,
-            "forced": self.forced,
             "refused_flow_steps": self.refused_flow,
             "refused_room_steps": self.refused_room,
             "queue_max_veh": self.queue_max,
@@ -121,14 +119,12 @@ class EntryAdmission:
 
     def step(self, t_s: float, occupancy: IntArray | Sequence[int],
              waiting: Sequence[tuple[int, int, Sequence[int]]],
-             must_go: set[int] | None = None,
              closed_entries: set[int] | None = None) -> set[int]:
         """This step's admissions among ``waiting`` (vehicle, its entry, the segments of its
         route the admission checks), in order of arrival; ``occupancy``: the vehicles on
-        each segment now (those admitted towards a segment are added); ``must_go``: vehicles
-        admitted regardless (they can no longer stop). ``closed_entries`` (a point queue
-        before the network, None: none): entries that admit nobody now (the one admitted
-        last has not entered yet), and each entry admits at most one vehicle per step.
+        each segment now (those admitted towards a segment are added). ``closed_entries`` (a
+        point queue before the network, None: none): entries that admit nobody now (the one
+        admitted last has not entered yet), and each entry admits at most one vehicle per step.
         Returns the vehicles admitted now."""
         if self._t_s is not None:
             self.tokens = np.minimum(self.tokens + self.rate_veh_s * (t_s - self._t_s),
@@ -147,20 +143,16 @@ class EntryAdmission:
                 continue
             rep.held_since_s.setdefault(vid, t_s)
             segs = [int(s) for s in route]
-            forced = must_go is not None and vid in must_go
-            if not forced:
-                if entry in blocked_entries:
-                    continue  # behind a refused one (or the one admitted now) on its entry
-                if segs and bool((self.tokens[segs] < 1.0).any()):
-                    rep.refused_flow += 1
-                    blocked_entries.add(entry)
-                    continue
-                if segs and bool((load[segs] >= self.room[segs]).any()):
-                    rep.refused_room += 1
-                    blocked_entries.add(entry)
-                    continue
-            else:
-                rep.forced += 1
+            if entry in blocked_entries:
+                continue  # behind a refused one (or the one admitted now) on its entry
+            if segs and bool((self.tokens[segs] < 1.0).any()):
+                rep.refused_flow += 1
+                blocked_entries.add(entry)
+                continue
+            if segs and bool((load[segs] >= self.room[segs]).any()):
+                rep.refused_room += 1
+                blocked_entries.add(entry)
+                continue
             if segs:
                 self.tokens[segs] -= 1.0
                 load[segs[:ahead]] += 1.0

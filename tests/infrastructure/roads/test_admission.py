@@ -52,9 +52,9 @@ def test_the_ones_behind_a_refused_vehicle_on_its_entry_wait_others_may_go() -> 
     a = _adm(burst=10.0)
     got = a.step(0.0, [0, 5, 0], [(1, 0, (1,)), (2, 0, (2,)), (3, 9, (2,))])
     assert got == {3}  # 2 is behind 1 on entry 0; 3 comes from entry 9
-    # one that can no longer stop goes regardless
-    assert a.step(0.1, [0, 5, 0], [(1, 0, (1,))], must_go={1}) == {1}
-    assert a.report.forced == 1
+    # 1 still waits for room on segment 1, and so does 2 behind it
+    assert a.step(0.1, [0, 5, 0], [(1, 0, (1,)), (2, 0, (2,))]) == set()
+    assert a.report.refused_room == 2
 
 
 @pytest.mark.parametrize("kw", [{"utilisation": 0.0}, {"burst": 0.5}, {"fill_share": -1.0},

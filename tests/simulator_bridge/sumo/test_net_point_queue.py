@@ -48,7 +48,6 @@ def test_above_capacity_vehicles_wait_outside_counted_from_their_arrival(tmp_pat
     adm = s["admission"]
     assert isinstance(adm, dict)
     assert adm["vehicles_held"] > 10 and adm["queue_max_veh"] > 5, adm
-    assert adm["forced"] == 0
     assert (s["collisions"], s["conflicts"], s["headway_violations"], s["teleports"]) == (
         0, 0, 0, 0)
     assert int(str(s["vehicles_finished"])) > 30
