@@ -31,8 +31,9 @@ def crossing_box_graph(free_right_turn: bool = False) -> RoadGraph:
 @dataclass
 class ObservationStub:
     """The fields of a plant observation (:class:`simulator_bridge.plant.grid.Observation`)
-    that the roadside monitor and the slot re-grant read; ``v_mps`` only where it is read;
-    ``leader``/``leader_same_segment`` default to nobody ahead."""
+    that the roadside monitor, the slot re-grant and the wave-slot desks read (the last through
+    :func:`tests.helpers.FakeObs`); ``v_mps`` only where it is read; ``leader``/
+    ``leader_same_segment`` default to nobody ahead, ``entered`` to every vehicle in."""
 
     t_s: float
     ids: np.ndarray
@@ -41,9 +42,12 @@ class ObservationStub:
     v_mps: np.ndarray | None = None
     leader: np.ndarray | None = None
     leader_same_segment: np.ndarray | None = None
+    entered: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.leader is None:
             self.leader = np.full(self.ids.size, -1, dtype=np.int64)
         if self.leader_same_segment is None:
             self.leader_same_segment = self.leader >= 0
+        if self.entered is None:
+            self.entered = np.ones(self.ids.size, dtype=np.bool_)

@@ -5,7 +5,7 @@ The fixtures that use them live in ``tests/conftest.py``. Helpers: :func:`free_p
 :class:`LineWatcher`,
 :func:`spawn_module`, :func:`spawn_python`, :func:`assert_python_ok`, :func:`stop_process`,
 :class:`RouterProc`, :func:`pid_alive`, :func:`capture_up_children`, :func:`client_nodes`,
-:func:`follow_steps`, :func:`assert_same_trajectories`, :class:`FakeObs`.
+:func:`follow_steps`, :func:`assert_same_trajectories`, :func:`FakeObs`.
 """
 
 from __future__ import annotations
@@ -18,7 +18,6 @@ import sys
 import threading
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
@@ -26,6 +25,8 @@ import pytest
 
 if TYPE_CHECKING:
     import numpy as np
+
+    from tests.hand_built import ObservationStub
 
 REPO = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 15.0
@@ -353,27 +354,19 @@ def short_scenario(sc: Any) -> Any:
     )
 
 
-@dataclass
-class FakeObs:
-    """The fields of a plant observation that the wave-slot desks and the plant's link to them
-    read (a stand-in for :class:`simulator_bridge.plant.grid.Observation`)."""
+def FakeObs(t_s: float, ids: np.ndarray, seg: np.ndarray, entered: np.ndarray,
+            s_m: np.ndarray | None = None, v_mps: np.ndarray | None = None) -> ObservationStub:
+    """The observation stub (:class:`tests.hand_built.ObservationStub`) that the wave-slot desks
+    and the plant's link to them read: positions ``s_m`` [m] (default: 150 m before the stop
+    line) and speeds ``v_mps`` [m/s] (default: 10 m/s)."""
+    import numpy as np
 
-    t_s: float
-    ids: np.ndarray
-    seg: np.ndarray
-    entered: np.ndarray
-    s_m: np.ndarray | None = None
-    """Positions [m] (default: 150 m before the stop line)."""
-    v_mps: np.ndarray | None = None
-    """Speeds [m/s] (default: 10 m/s)."""
+    from tests.hand_built import ObservationStub
 
-    def __post_init__(self) -> None:
-        import numpy as np
-
-        if self.s_m is None:
-            self.s_m = np.full(self.ids.size, -150.0)
-        if self.v_mps is None:
-            self.v_mps = np.full(self.ids.size, 10.0)
+    return ObservationStub(
+        t_s, ids, seg, np.full(ids.size, -150.0) if s_m is None else s_m,
+        np.full(ids.size, 10.0) if v_mps is None else v_mps, entered=entered,
+    )
 
 
 def granted_crests_by_segment(grants: Mapping[int, Any]) -> dict[int, list[int]]:
