@@ -13,18 +13,27 @@ import numpy as np
 
 from agent.arrays import BoolArray, FloatArray, IntArray
 from agent.jit import compiled_for
+from agent.scenario.supervisor_limits import (
+    COMFORT_DECEL_MPS2,
+    COMFORT_JERK_MPS3,
+    EMERGENCY_DECEL_MPS2,
+    EMERGENCY_JERK_MPS3,
+    HOLD_MARGIN_M,
+)
 
 
 @dataclass(frozen=True)
 class SupervisorParams:
-    """Limits of the supervisor (positive magnitudes)."""
+    """Limits of the supervisor (positive magnitudes; the defaults the scenario's
+    :class:`agent.scenario.controllers.SupervisorSpec` shares are in
+    :mod:`agent.scenario.supervisor_limits`)."""
 
     #: Emergency braking: deceleration [m/s^2] and the jerk that reaches it [m/s^3].
-    emergency_decel_mps2: float = 6.0
-    emergency_jerk_mps3: float = 10.0
+    emergency_decel_mps2: float = EMERGENCY_DECEL_MPS2
+    emergency_jerk_mps3: float = EMERGENCY_JERK_MPS3
     #: Comfortable braking used to decide admission while a stop is still comfortable.
-    comfort_decel_mps2: float = 3.0
-    comfort_jerk_mps3: float = 3.0
+    comfort_decel_mps2: float = COMFORT_DECEL_MPS2
+    comfort_jerk_mps3: float = COMFORT_JERK_MPS3
     #: Front-to-front distance kept to a stopped obstacle [m] (the safety distance S).
     headway_m: float = 6.0
     #: Design gap between occupancies of one conflict point [s].
@@ -32,7 +41,7 @@ class SupervisorParams:
     #: Kept on top of the headway by the car-following rule (numerical margin) [m].
     headway_margin_m: float = 0.05
     #: Where a held vehicle's front stops: this far before the stop line [m].
-    hold_margin_m: float = 0.5
+    hold_margin_m: float = HOLD_MARGIN_M
     #: A leader past the stop line moving at least this fast is not a queue [m/s].
     room_speed_mps: float = 3.0
     #: Merging vehicles follow each other projected onto the exit lane from this far [m]

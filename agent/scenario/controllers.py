@@ -5,12 +5,19 @@ lights) and the Kuramoto vehicles' safety supervisor (parts of
 
 from __future__ import annotations
 
-from typing import Final, Literal
+from typing import Literal
 
 from pydantic import Field, model_validator
 
 from agent.scenario.rules import check_actuated, check_baseline, check_supervisor
 from agent.scenario.specs import FrozenSpec
+from agent.scenario.supervisor_limits import (
+    COMFORT_DECEL_MPS2,
+    COMFORT_JERK_MPS3,
+    EMERGENCY_DECEL_MPS2,
+    EMERGENCY_JERK_MPS3,
+    HOLD_MARGIN_M,
+)
 
 
 class BaselineSpec(FrozenSpec):
@@ -131,14 +138,6 @@ class ActuatedSpec(FrozenSpec):
         return self
 
 
-EMERGENCY_DECEL_MPS2: Final = 6.0
-"""The supervisor's emergency deceleration [m/s^2]: the default of
-:class:`SupervisorSpec` and :class:`agent.safety.safe_following.SupervisorParams`, and the
-hardest brake of the plant's orphan driver (``simulator_bridge.plant_process.lockstep``)."""
-EMERGENCY_JERK_MPS3: Final = 10.0
-"""The jerk [m/s^3] of the supervisor's emergency brake application (defaults as above)."""
-
-
 class SupervisorSpec(FrozenSpec):
     """The Kuramoto vehicles' safety supervisor (:mod:`agent.safety.supervisor`): box admission with
     the
@@ -162,10 +161,11 @@ class SupervisorSpec(FrozenSpec):
         description="Jerk of an emergency brake application [m/s^3]",
     )
     comfort_decel_mps2: float = Field(
-        default=3.0, gt=0, le=12, description="Deceleration of a comfortable hold [m/s^2]"
+        default=COMFORT_DECEL_MPS2, gt=0, le=12,
+        description="Deceleration of a comfortable hold [m/s^2]",
     )
     comfort_jerk_mps3: float = Field(
-        default=3.0, gt=0, le=100, description="Jerk of a comfortable hold [m/s^3]"
+        default=COMFORT_JERK_MPS3, gt=0, le=100, description="Jerk of a comfortable hold [m/s^3]"
     )
     merge_projection: bool = Field(
         default=False,
@@ -207,7 +207,8 @@ class SupervisorSpec(FrozenSpec):
         ),
     )
     hold_margin_m: float = Field(
-        default=0.5, ge=0, le=10, description="A held vehicle stops this far before the line [m]"
+        default=HOLD_MARGIN_M, ge=0, le=10,
+        description="A held vehicle stops this far before the line [m]",
     )
 
     @model_validator(mode="after")
