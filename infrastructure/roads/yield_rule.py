@@ -126,6 +126,20 @@ def crossing_jerk(v_mps: FloatArray, a_mps2: FloatArray, p: YieldParams) -> Floa
     return np.asarray(np.clip((a_tgt - a) / p.dt_s, -p.jerk_mps3, p.jerk_mps3), dtype=np.float64)
 
 
+def crossing_jerk_1(v_mps: float, a_mps2: float, p: YieldParams) -> float:
+    """:func:`crossing_jerk` of one vehicle in plain floats (the same operations in the same
+    order, so the same value to the bit; :func:`crossing_plan` calls it every step of a plan,
+    where one-element arrays cost ~30x the arithmetic)."""
+    lag = p.jerk_mps3 * p.dt_s
+
+    def level(dv: float) -> float:
+        return min(max(math.sqrt(2.0 * p.jerk_mps3 * max(dv, 0.0)) - lag, 0.0), p.a_cross_mps2)
+
+    room = p.v_cross_mps - v_mps
+    a_tgt = level(room) if room > 0.0 else -level(-room)
+    return min(max((a_tgt - a_mps2) / p.dt_s, -p.jerk_mps3), p.jerk_mps3)
+
+
 def crossing_plan(s_m: float, v_mps: float, a_mps2: float, p: YieldParams, until_m: float
                   ) -> FloatArray:
     """Positions at ``t + k dt`` (``k = 1..``) under :func:`crossing_jerk` until past
@@ -134,7 +148,7 @@ def crossing_plan(s_m: float, v_mps: float, a_mps2: float, p: YieldParams, until
     s, v, a = s_m, v_mps, a_mps2
     out = []
     for _ in range(PLAN_STEPS):
-        j = float(crossing_jerk(np.array([v]), np.array([a]), p)[0])
+        j = crossing_jerk_1(v, a, p)
         s += v * dt + 0.5 * a * dt * dt + j * dt**3 / 6.0
         v1 = v + a * dt + 0.5 * j * dt * dt
         a += j * dt
@@ -316,5 +330,5 @@ class FallbackYield:
 
 __all__ = [
     "Approach", "Candidate", "FallbackYield", "PLAN_STEPS", "YieldParams", "YieldReport", "Zone",
-    "crossing_jerk", "crossing_plan", "road_zones", "zone_half_m",
+    "crossing_jerk", "crossing_jerk_1", "crossing_plan", "road_zones", "zone_half_m",
 ]
