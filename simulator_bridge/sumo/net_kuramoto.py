@@ -350,7 +350,12 @@ class NetKuramotoControl:
                                                       kc[1].vehicle_id)):
                 j = self.d.graph.movements[c.move].junction
                 by_junction.setdefault(j, []).append(c)
-            others = self._others(obs, hold)
+            # the yield rule looks only at the foes of the candidates' movements (its zones'):
+            # the others' passages of any other movement are not built (the fallback slots
+            # read them all)
+            wanted = None if self.fb_slots is not None else {
+                z.foe for _, c in cands for z in gate.zones.get(c.move, ())}
+            others = self._others(obs, hold, wanted)
             if self.fb_slots is not None:
                 released = self.fb_slots.releases(
                     obs, mine, [self._next_move(obs, k) for k in range(n)], self._t_go,
@@ -416,10 +421,12 @@ class NetKuramotoControl:
         out[k] = (nxt >= 0) & (free_m < need)
         return out
 
-    def _others(self, obs: Observation, hold: np.ndarray) -> list[Approach]:
+    def _others(self, obs: Observation, hold: np.ndarray, moves: set[int] | None = None
+                ) -> list[Approach]:
         """Every vehicle's passages of the boxes ahead within the horizon, and the vehicles
-        the demand inserts within it. A vehicle behind a held one on its lane (not in the box)
-        cannot reach that box before it and counts as held there too."""
+        the demand inserts within it (only those of the movements ``moves``, None: all, in
+        the same order). A vehicle behind a held one on its lane (not in the box) cannot
+        reach that box before it and counts as held there too."""
         plant, seg_len, box = self.plant, self.seg_len, self.box
         dem = plant.demand
         res: list[Approach] = []
@@ -443,7 +450,8 @@ class NetKuramotoControl:
             m = int(obs.move[k])
             # in the box, or past it as long as it left one of its zones too recently for
             # the gap (:func:`infrastructure.roads.foe_exit.left_at_least_s`)
-            if m >= 0 and (s < -seg_len[sg] or s + seg_len[sg] + box[m] <= recent[m]):
+            if m >= 0 and (s < -seg_len[sg] or s + seg_len[sg] + box[m] <= recent[m]) and (
+                    moves is None or m in moves):
                 res.append(Approach(vid, m, s + seg_len[sg] + box[m], v, a, False, *brk))
             h, prog = int(plant.hop[vid]), s
             first = True
@@ -454,7 +462,8 @@ class NetKuramotoControl:
                 held = first and (math.isfinite(hold[k]) or queued)
                 # SUMO's driver may take any lane connection between its edges
                 for mm in (mn,) if ours else self.siblings[mn]:
-                    res.append(Approach(vid, mm, prog, v, a, held, *brk))
+                    if moves is None or mm in moves:
+                        res.append(Approach(vid, mm, prog, v, a, held, *brk))
                 first = False
                 h += 1
                 prog -= box[mn] + seg_len[int(routes[vid, h])]
@@ -466,6 +475,8 @@ class NetKuramotoControl:
                 continue
             e = int(routes[vid, 0])
             lag = max(0.0, float(dem.arrival_s[vid]) - t)
+            if moves is not None and int(rmoves[vid, 1]) not in moves:
+                continue
             res.append(Approach(vid, int(rmoves[vid, 1]), -seg_len[e] - self.yp.v_max_mps * lag,
                                 self.d.params.speed_mps, 0.0))
         return res
