@@ -35,6 +35,7 @@ from simulator_bridge.runs.simulate import SlotTally
 from simulator_bridge.sumo.config import SumoExportConfig
 from simulator_bridge.sumo.lane_graph import lane_edge
 from simulator_bridge.sumo.net_fallback_slots import NetFallbackSlots, latest_accel_mps2
+from simulator_bridge.sumo.net_passages import Passages
 from simulator_bridge.sumo.net_plant import NetSumoPlant, served_movements
 
 __all__ = ["CANDIDATE_RANGE_M", "STARVE_S", "YIELD_HORIZON_S", "NetKuramotoControl",
@@ -90,6 +91,8 @@ class NetKuramotoControl:
         self.gate = FallbackYield(g, self.fallback, yp, d_stop)
         self.fb_slots = NetFallbackSlots(d, self.gate, yp) if fallback_slots else None
         self._t_go = np.zeros(0)  # the controller's time to go of this step's rows [s]
+        self._stop_obs: Observation | None = None  # the observation of ``_stop_m``
+        self._stop_m = np.zeros(0)  # its rows' emergency stopping distances [m]
         #: movement -> box progress up to which a vehicle past it may have left one of its
         #: zones less than the gap (plus two steps) ago at ``v_max`` [m]
         self._recent_m = np.array([
@@ -124,12 +127,9 @@ class NetKuramotoControl:
         self._entering: dict[int, int] = {}  # entry -> vehicle added, not yet inserted
         #: movement -> every lane connection between the same two edges: the movements a
         #: vehicle SUMO drives may take instead (it changes lanes by SUMO's rules)
-        edge = [lane_edge(sg.lane_id)[0] if plant.lane_level else sg.id for sg in g.segments]
-        by_edges: dict[tuple[str, str], list[int]] = {}
-        for m in g.movements:
-            by_edges.setdefault((edge[m.from_segment], edge[m.to_segment]), []).append(m.index)
-        self.siblings = {m.index: tuple(by_edges[(edge[m.from_segment], edge[m.to_segment])])
-                         for m in g.movements}
+        self.siblings = _siblings(d, plant.lane_level)
+        self.passages = Passages(plant, sup, self.siblings, self._recent_m, self.horizon_m,
+                                 YIELD_HORIZON_S, yp.v_max_mps, d.params.speed_mps)
         #: movement -> the movements in conflict with it (the foe matrix)
         self.foes: dict[int, set[int]] = {}
         for c in g.conflicts:
@@ -190,10 +190,16 @@ class NetKuramotoControl:
         return self.move_of.get((int(obs.seg[k]), nx), -1) if nx >= 0 else -1
 
     def _emergency_stop_m(self, obs: Observation) -> np.ndarray:
-        """Every vehicle's jerk-limited stopping distance at the emergency limits [m]."""
+        """Every vehicle's jerk-limited stopping distance at the emergency limits [m] (computed
+        once per observation: three steps of the control read it)."""
+        if self._stop_obs is obs:
+            return self._stop_m
         sup = self.sup
-        return np.asarray(stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
-                                          sup.emergency_jerk_mps3), dtype=np.float64)
+        self._stop_m = np.asarray(stop_distance_m(obs.v_mps, obs.a_mps2,
+                                                  sup.emergency_decel_mps2,
+                                                  sup.emergency_jerk_mps3), dtype=np.float64)
+        self._stop_obs = obs
+        return self._stop_m
 
     def _mark_slot_misses(self, obs: Observation, miss: np.ndarray) -> None:
         """A phased vehicle the controller pushed back a wave (its slot check, ``slot_miss``),
@@ -425,61 +431,22 @@ class NetKuramotoControl:
                 ) -> list[Approach]:
         """Every vehicle's passages of the boxes ahead within the horizon, and the vehicles
         the demand inserts within it (only those of the movements ``moves``, None: all, in
-        the same order). A vehicle behind a held one on its lane (not in the box) cannot
-        reach that box before it and counts as held there too."""
-        plant, seg_len, box = self.plant, self.seg_len, self.box
-        dem = plant.demand
-        res: list[Approach] = []
-        routes, rmoves = dem.routes, dem.route_moves
-        sup = self.sup
-        recent = self._recent_m
-        held_front: dict[int, float] = {}  # segment -> the foremost held vehicle's position
-        for k in np.flatnonzero(np.isfinite(hold)).tolist():
-            sg = int(obs.seg[k])
-            held_front[sg] = max(held_front.get(sg, -math.inf), float(obs.s_m[k]))
-        for k in range(obs.ids.size):
-            vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
-            v, a = float(obs.v_mps[k]), float(obs.a_mps2[k])
-            ours = plant.is_controlled(vid)
-            # the hardest braking it can do: ours the car-following rule's emergency limits,
-            # SUMO's drivers unbounded (no jerk limit; they occupy a zone until clear of it)
-            brk = (sup.emergency_decel_mps2, sup.emergency_jerk_mps3) if ours else (
-                math.inf, math.inf)
-            if not ours:
-                a = latest_accel_mps2(a, float(plant.decel_mps2[vid]))
-            m = int(obs.move[k])
-            # in the box, or past it as long as it left one of its zones too recently for
-            # the gap (:func:`infrastructure.roads.foe_exit.left_at_least_s`)
-            if m >= 0 and (s < -seg_len[sg] or s + seg_len[sg] + box[m] <= recent[m]) and (
-                    moves is None or m in moves):
-                res.append(Approach(vid, m, s + seg_len[sg] + box[m], v, a, False, *brk))
-            h, prog = int(plant.hop[vid]), s
-            first = True
-            while (h + 1 < routes.shape[1] and routes[vid, h + 1] >= 0
-                   and prog > -self.horizon_m):
-                mn = int(rmoves[vid, h + 1])
-                queued = s < held_front.get(sg, -math.inf) and s >= -seg_len[sg]
-                held = first and (math.isfinite(hold[k]) or queued)
-                # SUMO's driver may take any lane connection between its edges
-                for mm in (mn,) if ours else self.siblings[mn]:
-                    if moves is None or mm in moves:
-                        res.append(Approach(vid, mm, prog, v, a, held, *brk))
-                first = False
-                h += 1
-                prog -= box[mn] + seg_len[int(routes[vid, h])]
-        t = obs.t_s
-        soon = ~np.isfinite(plant.depart_s) & (dem.arrival_s < t + YIELD_HORIZON_S)
-        soon[self.queue] = False  # held in the entry admission's point queue
-        for vid in np.flatnonzero(soon).tolist():
-            if routes.shape[1] < 2 or routes[vid, 1] < 0:
-                continue
-            e = int(routes[vid, 0])
-            lag = max(0.0, float(dem.arrival_s[vid]) - t)
-            if moves is not None and int(rmoves[vid, 1]) not in moves:
-                continue
-            res.append(Approach(vid, int(rmoves[vid, 1]), -seg_len[e] - self.yp.v_max_mps * lag,
-                                self.d.params.speed_mps, 0.0))
-        return res
+        the same order; :class:`~simulator_bridge.sumo.net_passages.Passages`). A vehicle
+        behind a held one on its lane (not in the box) cannot reach that box before it and
+        counts as held there too."""
+        return self.passages.approaches(obs, hold, self.queue, moves)
+
+
+def _siblings(d: RoadDesign, lane_level: bool) -> dict[int, tuple[int, ...]]:
+    """Movement -> every lane connection between the same two edges (of the lanes' edges on a
+    lane-level graph)."""
+    g = d.graph
+    edge = [lane_edge(sg.lane_id)[0] if lane_level else sg.id for sg in g.segments]
+    by_edges: dict[tuple[str, str], list[int]] = {}
+    for m in g.movements:
+        by_edges.setdefault((edge[m.from_segment], edge[m.to_segment]), []).append(m.index)
+    return {m.index: tuple(by_edges[(edge[m.from_segment], edge[m.to_segment])])
+            for m in g.movements}
 
 
 def car_following(
