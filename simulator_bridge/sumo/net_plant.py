@@ -130,6 +130,8 @@ class NetSumoPlant(SumoStepper):
         g = d.graph
         self.length_m = np.array([s.length_m for s in g.segments])
         self.box_m = np.array([m.length_m for m in g.movements])
+        self._length_list: list[float] = self.length_m.tolist()
+        self._box_list: list[float] = self.box_m.tolist()
         #: lane-level graph (:mod:`~simulator_bridge.sumo.lane_graph`): segments are lanes,
         #: a vehicle departs on its route's first lane and keeps its planned lanes
         self.lane_level = g.lane_policy == LANE_LEVEL
@@ -231,30 +233,36 @@ class NetSumoPlant(SumoStepper):
         allres = self.sumo.vehicle.getAllSubscriptionResults()
         rows = []
         routes, rmoves = self.demand.routes, self.demand.route_moves
-        for vid in sorted(self._active, key=int):
-            r = allres.get(vid)
+        n_cols = routes.shape[1]
+        # the subscription's keys and the per-segment lengths as locals and plain floats (the
+        # loop runs per vehicle and step)
+        k_road, k_lane, k_pos = c.VAR_ROAD_ID, c.VAR_LANE_ID, c.VAR_LANEPOSITION
+        k_ri, k_v, k_a = c.VAR_ROUTE_INDEX, c.VAR_SPEED, c.VAR_ACCELERATION
+        seg_len, box, internal = self._length_list, self._box_list, self._internal
+        seg_of, lane_level, sid = self._seg_of_edge, self.lane_level, self._sid
+        driven, accel, hop = self._driven, self._accel, self.hop
+        for i in self.active_ids().tolist():
+            r = allres.get(sid[i])
             if r is None:
                 continue
-            i = int(vid)
-            road, pos = r[c.VAR_ROAD_ID], float(r[c.VAR_LANEPOSITION])
-            ri = int(r[c.VAR_ROUTE_INDEX])
+            road, pos = r[k_road], float(r[k_pos])
+            ri = int(r[k_ri])
             if road.startswith(":"):
-                il = self._internal.get(r[c.VAR_LANE_ID])
+                il = internal.get(r[k_lane])
                 h = ri + 1
-                if il is None or h >= routes.shape[1] or routes[i, h] < 0:
+                if il is None or h >= n_cols or routes[i, h] < 0:
                     continue  # teleporting or an unknown internal lane
                 sg, mv = int(routes[i, h]), il.movement
-                s = -(self.length_m[sg] + self.box_m[mv]) + il.offset_m + pos
+                s = -(seg_len[sg] + box[mv]) + il.offset_m + pos
             else:
-                sg = self._seg_of_edge.get(r[c.VAR_LANE_ID] if self.lane_level else road, -1)
+                sg = seg_of.get(r[k_lane] if lane_level else road, -1)
                 if sg < 0 or ri < 0:
                     continue
                 h, mv = ri, int(rmoves[i, ri])
-                s = pos - self.length_m[sg]
-            self.hop[i] = h
-            rows.append((i, sg, mv, s, float(r[c.VAR_SPEED]),
-                         float(self._accel[i]) if self._driven[i]
-                         else float(r[c.VAR_ACCELERATION])))
+                s = pos - seg_len[sg]
+            hop[i] = h
+            rows.append((i, sg, mv, s, float(r[k_v]),
+                         float(accel[i]) if driven[i] else float(r[k_a])))
         n = len(rows)
         ids = np.array([x[0] for x in rows], dtype=np.int64)
         seg = np.array([x[1] for x in rows], dtype=np.int64)
