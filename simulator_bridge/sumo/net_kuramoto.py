@@ -91,8 +91,7 @@ class NetKuramotoControl:
         self.gate = FallbackYield(g, self.fallback, yp, d_stop)
         self.fb_slots = NetFallbackSlots(d, self.gate, yp) if fallback_slots else None
         self._t_go = np.zeros(0)  # the controller's time to go of this step's rows [s]
-        self._stop_obs: Observation | None = None  # the observation of ``_stop_m``
-        self._stop_m = np.zeros(0)  # its rows' emergency stopping distances [m]
+        self._per_obs()
         #: movement -> box progress up to which a vehicle past it may have left one of its
         #: zones less than the gap (plus two steps) ago at ``v_max`` [m]
         self._recent_m = np.array([
@@ -135,6 +134,13 @@ class NetKuramotoControl:
         for c in g.conflicts:
             self.foes.setdefault(c.move_a, set()).add(c.move_b)
             self.foes.setdefault(c.move_b, set()).add(c.move_a)
+
+    def _per_obs(self) -> None:
+        """What is computed once per observation: the rows' emergency stopping distances
+        [m] and next movements, and the observations they are of."""
+        self._stop_obs: Observation | None = None
+        self._moves_obs: Observation | None = None
+        self._stop_m, self._next_moves = np.zeros(0), list[int]()
 
     def forget(self, vid: int) -> None:
         """A vehicle left: the controller, the yield rule and the off-slot and committed lists
@@ -186,8 +192,12 @@ class NetKuramotoControl:
 
     def _next_move(self, obs: Observation, k: int) -> int:
         """The movement vehicle row ``k`` takes at its next box (-1: none)."""
-        nx = int(obs.next_seg[k])
-        return self.move_of.get((int(obs.seg[k]), nx), -1) if nx >= 0 else -1
+        if self._moves_obs is not obs:  # every row's, once per observation
+            move_of = self.move_of
+            self._next_moves = [move_of.get((sg, nx), -1) if nx >= 0 else -1 for sg, nx in
+                                zip(obs.seg.tolist(), obs.next_seg.tolist(), strict=True)]
+            self._moves_obs = obs
+        return self._next_moves[k]
 
     def _emergency_stop_m(self, obs: Observation) -> np.ndarray:
         """Every vehicle's jerk-limited stopping distance at the emergency limits [m] (computed
