@@ -91,7 +91,7 @@ class NetKuramotoControl:
         self.gate = FallbackYield(g, self.fallback, yp, d_stop)
         self.fb_slots = NetFallbackSlots(d, self.gate, yp) if fallback_slots else None
         self._t_go = np.zeros(0)  # the controller's time to go of this step's rows [s]
-        self._per_obs()
+        self._caches()
         #: movement -> box progress up to which a vehicle past it may have left one of its
         #: zones less than the gap (plus two steps) ago at ``v_max`` [m]
         self._recent_m = np.array([
@@ -135,12 +135,21 @@ class NetKuramotoControl:
             self.foes.setdefault(c.move_a, set()).add(c.move_b)
             self.foes.setdefault(c.move_b, set()).add(c.move_a)
 
-    def _per_obs(self) -> None:
-        """What is computed once per observation: the rows' emergency stopping distances
-        [m] and next movements, and the observations they are of."""
+    def _caches(self) -> None:
+        """What is computed once per observation (the rows' emergency stopping distances [m]
+        and next movements, and the observations they are of) and once per movement (the
+        yield rule's hold position, :meth:`_hold_m`)."""
         self._stop_obs: Observation | None = None
         self._moves_obs: Observation | None = None
         self._stop_m, self._next_moves = np.zeros(0), list[int]()
+        self._hold_at: dict[int, float] = {}
+
+    def _hold_m(self, move: int) -> float:
+        """The yield rule's hold position before ``move`` [m] (its zones are fixed)."""
+        got = self._hold_at.get(move)
+        if got is None:
+            got = self._hold_at[move] = self.gate.hold_position_m(move)
+        return got
 
     def forget(self, vid: int) -> None:
         """A vehicle left: the controller, the yield rule and the off-slot and committed lists
@@ -226,7 +235,7 @@ class NetKuramotoControl:
             mn = self._next_move(obs, k)
             if mn < 0 or mn in self.fallback:
                 continue
-            if obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
+            if obs.s_m[k] + d_em[k] <= self._hold_m(mn):
                 self.off_slot[int(obs.ids[k])] = mn
             else:
                 self.committed[int(obs.ids[k])] = mn
@@ -273,7 +282,7 @@ class NetKuramotoControl:
             if (mn < 0 or self.off_slot.get(vid) == mn or mn in self.fallback
                     or not self.foes.get(mn, set()) & theirs):
                 continue
-            if obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
+            if obs.s_m[k] + d_em[k] <= self._hold_m(mn):
                 self.off_slot[vid] = mn
 
     def _admit(self, obs: Observation) -> None:
@@ -347,7 +356,7 @@ class NetKuramotoControl:
             if gate.crossing(vid, mn, s):
                 cross[k] = True
                 continue
-            hold[k] = gate.hold_position_m(mn)
+            hold[k] = self._hold_m(mn)
             if s >= -CANDIDATE_RANGE_M:
                 lead = int(obs.leader[k])
                 cands.append((k, Candidate(
@@ -412,7 +421,7 @@ class NetKuramotoControl:
         lost = braked | (obs.v_mps < STOP_SPEED_MPS) | self._exit_blocked(obs)
         for k in np.flatnonzero(lost & ~cross & ~np.isfinite(hold)).tolist():
             mn = self._next_move(obs, k)
-            if mn >= 0 and obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
+            if mn >= 0 and obs.s_m[k] + d_em[k] <= self._hold_m(mn):
                 self.off_slot[int(obs.ids[k])] = mn
 
     def _exit_blocked(self, obs: Observation) -> np.ndarray:
