@@ -138,11 +138,13 @@ class NetKuramotoControl:
     def _caches(self) -> None:
         """What is computed once per observation (the rows' emergency stopping distances [m]
         and next movements, and the observations they are of) and once per movement (the
-        yield rule's hold position, :meth:`_hold_m`)."""
+        yield rule's hold position, :meth:`_hold_m`; and per vehicle its route for the
+        entry admission)."""
         self._stop_obs: Observation | None = None
         self._moves_obs: Observation | None = None
         self._stop_m, self._next_moves = np.zeros(0), list[int]()
         self._hold_at: dict[int, float] = {}
+        self._route_of: dict[int, tuple[int, int, tuple[int, ...]]] = {}  # :meth:`_waiting`
 
     def _hold_m(self, move: int) -> float:
         """The yield rule's hold position before ``move`` [m] (its zones are fixed)."""
@@ -317,9 +319,7 @@ class NetKuramotoControl:
                           if not math.isfinite(plant.depart_s[v])}
         if not self.queue:
             return
-        routes = dem.routes
-        waiting = [(v, int(routes[v, 0]), tuple(int(x) for x in routes[v] if x >= 0))
-                   for v in self.queue]
+        waiting = [self._waiting(v) for v in self.queue]
         occ = np.bincount(obs.seg, minlength=self.seg_len.size)
         got = adm.step(t, occ, waiting, closed_entries=set(self._entering))
         for v, e, _ in waiting:
@@ -327,6 +327,14 @@ class NetKuramotoControl:
                 plant.insert(v)
                 self._entering[e] = v
         self.queue = [v for v in self.queue if v not in got]
+
+    def _waiting(self, v: int) -> tuple[int, int, tuple[int, ...]]:
+        """A queued vehicle as the admission reads it (id, entry, route; made once)."""
+        got = self._route_of.get(v)
+        if got is None:
+            r = self.plant.demand.routes[v]
+            got = self._route_of[v] = (v, int(r[0]), tuple(int(x) for x in r if x >= 0))
+        return got
 
     def _yield_at_boxes(self, obs: Observation, mine: np.ndarray
                         ) -> tuple[np.ndarray, np.ndarray]:
