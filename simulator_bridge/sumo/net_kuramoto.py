@@ -35,6 +35,7 @@ from simulator_bridge.runs.simulate import SlotTally
 from simulator_bridge.sumo.config import SumoExportConfig
 from simulator_bridge.sumo.lane_graph import lane_edge
 from simulator_bridge.sumo.net_fallback_slots import NetFallbackSlots, latest_accel_mps2
+from simulator_bridge.sumo.net_passages import Passages
 from simulator_bridge.sumo.net_plant import NetSumoPlant, served_movements
 
 __all__ = ["CANDIDATE_RANGE_M", "STARVE_S", "YIELD_HORIZON_S", "NetKuramotoControl",
@@ -90,6 +91,7 @@ class NetKuramotoControl:
         self.gate = FallbackYield(g, self.fallback, yp, d_stop)
         self.fb_slots = NetFallbackSlots(d, self.gate, yp) if fallback_slots else None
         self._t_go = np.zeros(0)  # the controller's time to go of this step's rows [s]
+        self._caches()
         #: movement -> box progress up to which a vehicle past it may have left one of its
         #: zones less than the gap (plus two steps) ago at ``v_max`` [m]
         self._recent_m = np.array([
@@ -124,17 +126,32 @@ class NetKuramotoControl:
         self._entering: dict[int, int] = {}  # entry -> vehicle added, not yet inserted
         #: movement -> every lane connection between the same two edges: the movements a
         #: vehicle SUMO drives may take instead (it changes lanes by SUMO's rules)
-        edge = [lane_edge(sg.lane_id)[0] if plant.lane_level else sg.id for sg in g.segments]
-        by_edges: dict[tuple[str, str], list[int]] = {}
-        for m in g.movements:
-            by_edges.setdefault((edge[m.from_segment], edge[m.to_segment]), []).append(m.index)
-        self.siblings = {m.index: tuple(by_edges[(edge[m.from_segment], edge[m.to_segment])])
-                         for m in g.movements}
+        self.siblings = _siblings(d, plant.lane_level)
+        self.passages = Passages(plant, sup, self.siblings, self._recent_m, self.horizon_m,
+                                 YIELD_HORIZON_S, yp.v_max_mps, d.params.speed_mps)
         #: movement -> the movements in conflict with it (the foe matrix)
         self.foes: dict[int, set[int]] = {}
         for c in g.conflicts:
             self.foes.setdefault(c.move_a, set()).add(c.move_b)
             self.foes.setdefault(c.move_b, set()).add(c.move_a)
+
+    def _caches(self) -> None:
+        """What is computed once per observation (the rows' emergency stopping distances [m]
+        and next movements, and the observations they are of) and once per movement (the
+        yield rule's hold position, :meth:`_hold_m`; and per vehicle its route for the
+        entry admission)."""
+        self._stop_obs: Observation | None = None
+        self._moves_obs: Observation | None = None
+        self._stop_m, self._next_moves = np.zeros(0), list[int]()
+        self._hold_at: dict[int, float] = {}
+        self._route_of: dict[int, tuple[int, int, tuple[int, ...]]] = {}  # :meth:`_waiting`
+
+    def _hold_m(self, move: int) -> float:
+        """The yield rule's hold position before ``move`` [m] (its zones are fixed)."""
+        got = self._hold_at.get(move)
+        if got is None:
+            got = self._hold_at[move] = self.gate.hold_position_m(move)
+        return got
 
     def forget(self, vid: int) -> None:
         """A vehicle left: the controller, the yield rule and the off-slot and committed lists
@@ -186,14 +203,24 @@ class NetKuramotoControl:
 
     def _next_move(self, obs: Observation, k: int) -> int:
         """The movement vehicle row ``k`` takes at its next box (-1: none)."""
-        nx = int(obs.next_seg[k])
-        return self.move_of.get((int(obs.seg[k]), nx), -1) if nx >= 0 else -1
+        if self._moves_obs is not obs:  # every row's, once per observation
+            move_of = self.move_of
+            self._next_moves = [move_of.get((sg, nx), -1) if nx >= 0 else -1 for sg, nx in
+                                zip(obs.seg.tolist(), obs.next_seg.tolist(), strict=True)]
+            self._moves_obs = obs
+        return self._next_moves[k]
 
     def _emergency_stop_m(self, obs: Observation) -> np.ndarray:
-        """Every vehicle's jerk-limited stopping distance at the emergency limits [m]."""
+        """Every vehicle's jerk-limited stopping distance at the emergency limits [m] (computed
+        once per observation: three steps of the control read it)."""
+        if self._stop_obs is obs:
+            return self._stop_m
         sup = self.sup
-        return np.asarray(stop_distance_m(obs.v_mps, obs.a_mps2, sup.emergency_decel_mps2,
-                                          sup.emergency_jerk_mps3), dtype=np.float64)
+        self._stop_m = np.asarray(stop_distance_m(obs.v_mps, obs.a_mps2,
+                                                  sup.emergency_decel_mps2,
+                                                  sup.emergency_jerk_mps3), dtype=np.float64)
+        self._stop_obs = obs
+        return self._stop_m
 
     def _mark_slot_misses(self, obs: Observation, miss: np.ndarray) -> None:
         """A phased vehicle the controller pushed back a wave (its slot check, ``slot_miss``),
@@ -210,7 +237,7 @@ class NetKuramotoControl:
             mn = self._next_move(obs, k)
             if mn < 0 or mn in self.fallback:
                 continue
-            if obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
+            if obs.s_m[k] + d_em[k] <= self._hold_m(mn):
                 self.off_slot[int(obs.ids[k])] = mn
             else:
                 self.committed[int(obs.ids[k])] = mn
@@ -257,7 +284,7 @@ class NetKuramotoControl:
             if (mn < 0 or self.off_slot.get(vid) == mn or mn in self.fallback
                     or not self.foes.get(mn, set()) & theirs):
                 continue
-            if obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
+            if obs.s_m[k] + d_em[k] <= self._hold_m(mn):
                 self.off_slot[vid] = mn
 
     def _admit(self, obs: Observation) -> None:
@@ -292,9 +319,7 @@ class NetKuramotoControl:
                           if not math.isfinite(plant.depart_s[v])}
         if not self.queue:
             return
-        routes = dem.routes
-        waiting = [(v, int(routes[v, 0]), tuple(int(x) for x in routes[v] if x >= 0))
-                   for v in self.queue]
+        waiting = [self._waiting(v) for v in self.queue]
         occ = np.bincount(obs.seg, minlength=self.seg_len.size)
         got = adm.step(t, occ, waiting, closed_entries=set(self._entering))
         for v, e, _ in waiting:
@@ -302,6 +327,14 @@ class NetKuramotoControl:
                 plant.insert(v)
                 self._entering[e] = v
         self.queue = [v for v in self.queue if v not in got]
+
+    def _waiting(self, v: int) -> tuple[int, int, tuple[int, ...]]:
+        """A queued vehicle as the admission reads it (id, entry, route; made once)."""
+        got = self._route_of.get(v)
+        if got is None:
+            r = self.plant.demand.routes[v]
+            got = self._route_of[v] = (v, int(r[0]), tuple(int(x) for x in r if x >= 0))
+        return got
 
     def _yield_at_boxes(self, obs: Observation, mine: np.ndarray
                         ) -> tuple[np.ndarray, np.ndarray]:
@@ -331,7 +364,7 @@ class NetKuramotoControl:
             if gate.crossing(vid, mn, s):
                 cross[k] = True
                 continue
-            hold[k] = gate.hold_position_m(mn)
+            hold[k] = self._hold_m(mn)
             if s >= -CANDIDATE_RANGE_M:
                 lead = int(obs.leader[k])
                 cands.append((k, Candidate(
@@ -350,7 +383,12 @@ class NetKuramotoControl:
                                                       kc[1].vehicle_id)):
                 j = self.d.graph.movements[c.move].junction
                 by_junction.setdefault(j, []).append(c)
-            others = self._others(obs, hold)
+            # the yield rule looks only at the foes of the candidates' movements (its zones'):
+            # the others' passages of any other movement are not built (the fallback slots
+            # read them all)
+            wanted = None if self.fb_slots is not None else {
+                z.foe for _, c in cands for z in gate.zones.get(c.move, ())}
+            others = self._others(obs, hold, wanted)
             if self.fb_slots is not None:
                 released = self.fb_slots.releases(
                     obs, mine, [self._next_move(obs, k) for k in range(n)], self._t_go,
@@ -391,7 +429,7 @@ class NetKuramotoControl:
         lost = braked | (obs.v_mps < STOP_SPEED_MPS) | self._exit_blocked(obs)
         for k in np.flatnonzero(lost & ~cross & ~np.isfinite(hold)).tolist():
             mn = self._next_move(obs, k)
-            if mn >= 0 and obs.s_m[k] + d_em[k] <= self.gate.hold_position_m(mn):
+            if mn >= 0 and obs.s_m[k] + d_em[k] <= self._hold_m(mn):
                 self.off_slot[int(obs.ids[k])] = mn
 
     def _exit_blocked(self, obs: Observation) -> np.ndarray:
@@ -416,59 +454,26 @@ class NetKuramotoControl:
         out[k] = (nxt >= 0) & (free_m < need)
         return out
 
-    def _others(self, obs: Observation, hold: np.ndarray) -> list[Approach]:
+    def _others(self, obs: Observation, hold: np.ndarray, moves: set[int] | None = None
+                ) -> list[Approach]:
         """Every vehicle's passages of the boxes ahead within the horizon, and the vehicles
-        the demand inserts within it. A vehicle behind a held one on its lane (not in the box)
-        cannot reach that box before it and counts as held there too."""
-        plant, seg_len, box = self.plant, self.seg_len, self.box
-        dem = plant.demand
-        res: list[Approach] = []
-        routes, rmoves = dem.routes, dem.route_moves
-        sup = self.sup
-        recent = self._recent_m
-        held_front: dict[int, float] = {}  # segment -> the foremost held vehicle's position
-        for k in np.flatnonzero(np.isfinite(hold)).tolist():
-            sg = int(obs.seg[k])
-            held_front[sg] = max(held_front.get(sg, -math.inf), float(obs.s_m[k]))
-        for k in range(obs.ids.size):
-            vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
-            v, a = float(obs.v_mps[k]), float(obs.a_mps2[k])
-            ours = plant.is_controlled(vid)
-            # the hardest braking it can do: ours the car-following rule's emergency limits,
-            # SUMO's drivers unbounded (no jerk limit; they occupy a zone until clear of it)
-            brk = (sup.emergency_decel_mps2, sup.emergency_jerk_mps3) if ours else (
-                math.inf, math.inf)
-            if not ours:
-                a = latest_accel_mps2(a, float(plant.decel_mps2[vid]))
-            m = int(obs.move[k])
-            # in the box, or past it as long as it left one of its zones too recently for
-            # the gap (:func:`infrastructure.roads.foe_exit.left_at_least_s`)
-            if m >= 0 and (s < -seg_len[sg] or s + seg_len[sg] + box[m] <= recent[m]):
-                res.append(Approach(vid, m, s + seg_len[sg] + box[m], v, a, False, *brk))
-            h, prog = int(plant.hop[vid]), s
-            first = True
-            while (h + 1 < routes.shape[1] and routes[vid, h + 1] >= 0
-                   and prog > -self.horizon_m):
-                mn = int(rmoves[vid, h + 1])
-                queued = s < held_front.get(sg, -math.inf) and s >= -seg_len[sg]
-                held = first and (math.isfinite(hold[k]) or queued)
-                # SUMO's driver may take any lane connection between its edges
-                for mm in (mn,) if ours else self.siblings[mn]:
-                    res.append(Approach(vid, mm, prog, v, a, held, *brk))
-                first = False
-                h += 1
-                prog -= box[mn] + seg_len[int(routes[vid, h])]
-        t = obs.t_s
-        soon = ~np.isfinite(plant.depart_s) & (dem.arrival_s < t + YIELD_HORIZON_S)
-        soon[self.queue] = False  # held in the entry admission's point queue
-        for vid in np.flatnonzero(soon).tolist():
-            if routes.shape[1] < 2 or routes[vid, 1] < 0:
-                continue
-            e = int(routes[vid, 0])
-            lag = max(0.0, float(dem.arrival_s[vid]) - t)
-            res.append(Approach(vid, int(rmoves[vid, 1]), -seg_len[e] - self.yp.v_max_mps * lag,
-                                self.d.params.speed_mps, 0.0))
-        return res
+        the demand inserts within it (only those of the movements ``moves``, None: all, in
+        the same order; :class:`~simulator_bridge.sumo.net_passages.Passages`). A vehicle
+        behind a held one on its lane (not in the box) cannot reach that box before it and
+        counts as held there too."""
+        return self.passages.approaches(obs, hold, self.queue, moves)
+
+
+def _siblings(d: RoadDesign, lane_level: bool) -> dict[int, tuple[int, ...]]:
+    """Movement -> every lane connection between the same two edges (of the lanes' edges on a
+    lane-level graph)."""
+    g = d.graph
+    edge = [lane_edge(sg.lane_id)[0] if lane_level else sg.id for sg in g.segments]
+    by_edges: dict[tuple[str, str], list[int]] = {}
+    for m in g.movements:
+        by_edges.setdefault((edge[m.from_segment], edge[m.to_segment]), []).append(m.index)
+    return {m.index: tuple(by_edges[(edge[m.from_segment], edge[m.to_segment])])
+            for m in g.movements}
 
 
 def car_following(
