@@ -1,7 +1,26 @@
 """Runtime benchmark of the lockstep Zenoh system (``kv2x up``) with N agent processes.
 
 ``python bench/bench_runtime.py [--agents 10 25] [--steps 300] [--pace-hz 10] [--secure]
-[--compare] [--no-spat] [--clock lockstep|realtime] [--topology all aggregate] [--no-floor]``
+[--compare] [--no-spat] [--clock lockstep|realtime] [--topology all aggregate] [--no-floor]
+[--scenario bench|paper|FILE] [--min-active-share 0.7]``
+
+The load is the agents that drive a vehicle. The default scenario (``--scenario bench``,
+:func:`bench_scenario`) is the paper's with the point-queue entry
+(``demand.entry_link_length_m = 0``: a vehicle is admitted to the network at its demand time
+when its entry is clear, instead of driving the 1 km entry link first, about 100 s, so that
+with the paper's link no vehicle reaches the network within 300 steps and the run measures
+idle agents), a demand just under the segments' capacity (``rate_veh_h`` 1750 per entry
+of 1800: the 50 vehicles within about 20 s) and no right turns (every route crosses the
+grid, 500 m, about 50 s at the design speed). The entries admit the N vehicles over the
+first ~20 s, so each run first steps ``--warmup-steps`` (default 250) that are not
+measured, then the ``--steps`` measured ones: the missed deadlines, the commands and the
+active share are counted over the measured steps only (the plant's per-step counts,
+``lockstep.by_step``), and the process CPU shares from the warm-up's end on (the agents'
+own ``cpu_ms_per_step`` and the plant step wall times cover the whole run). The share of
+the measured agent-steps in which the agent drove a vehicle (``active_share``, with
+``vehicles_active_mean``) is printed; a run below ``--min-active-share`` (default 0.8) or
+without any vehicle step fails the bench (exit 3, a message naming the run), so that it
+never reports a figure of idle agents.
 
 ``--clock realtime`` runs the plant on the wall clock at ``--pace-hz`` (``kv2x up --clock
 realtime --rate-hz``): a command later than the period is a missed deadline; the last lines
@@ -108,6 +127,8 @@ class ProcSampler:
         self.last: dict[int, tuple[float, float, int, int, int, int]] = {}
         self._pids: dict[int, str] = {}
         self._thread: threading.Thread | None = None
+        self.reset_at: float | None = None
+        """Monotonic time from which the CPU shares count (:meth:`measure_from`)."""
 
     def start(self, pids_by_name: dict[str, int]) -> None:
         self._pids = {pid: role_of(name) for name, pid in pids_by_name.items()}
@@ -118,9 +139,17 @@ class ProcSampler:
         """More processes to sample (started after :meth:`start`)."""
         self._pids = {**self._pids, **{pid: role_of(n) for n, pid in pids_by_name.items()}}
 
+    def measure_from(self, t_mono: float) -> None:
+        """Count the CPU shares from ``t_mono`` (monotonic clock) on: the first samples are
+        taken again then (the end of a warm-up)."""
+        self.reset_at = t_mono
+
     def _run(self) -> None:
         while not self.stop.is_set():
             now = time.monotonic()
+            if self.reset_at is not None and now >= self.reset_at:
+                self.first.clear()
+                self.reset_at = None
             for pid in list(self._pids):
                 got = _proc_sample(pid)
                 if got is None:
@@ -217,15 +246,60 @@ def agent_import_footprint() -> dict[str, Any]:
 
 FAMILIES = ("state", "phase", "cmd", "aggregate", "spat")
 
+BENCH_DEMAND = {"entry_link_length_m": 0.0, "rate_veh_h": 1750.0, "right_turn_share": 0.0}
+"""The demand of ``--scenario bench`` over the paper's (module docstring)."""
+
+
+def bench_scenario(where: Path, name: str = "bench") -> str:
+    """The scenario a run gets (``kv2x up --scenario``): ``bench`` is the paper's with
+    :data:`BENCH_DEMAND`, written to ``where/bench_scenario.json``; any other name (a preset
+    or a file) as given."""
+    if name != "bench":
+        return name
+    from agent.scenario.model import PAPER, scenario_from_mapping
+
+    data = PAPER.model_dump(mode="json")
+    data["name"] = "bench"
+    data["demand"].update(BENCH_DEMAND)
+    path = where / "bench_scenario.json"
+    path.write_text(scenario_from_mapping(data, "bench").model_dump_json(), encoding="utf-8")
+    return str(path)
+
+
+class IdleAgentsError(RuntimeError):
+    """A run whose agents drove too few vehicle steps to be a measurement of agents."""
+
+
+def check_active(out: dict[str, Any], min_share: float) -> None:
+    """Raise :class:`IdleAgentsError` (naming the run) when the run had no vehicle step, or
+    its agents drove a vehicle in fewer than ``min_share`` of the agent-steps
+    (``vehicles_active_mean / agents``)."""
+    run = (f"run agents={out['agents']} topology={out['topology']} clock={out['clock']} "
+           f"security={out['security']} steps={out['steps']}")
+    vsteps, n, steps = out.get("vehicle_steps") or 0, int(out["agents"]), out.get("steps") or 0
+    if vsteps <= 0 or steps <= 0:
+        raise IdleAgentsError(f"{run}: no vehicle step (vehicle_steps={vsteps}): every agent "
+                              "idled, the figures measure nothing; check the scenario's entry "
+                              "(demand.entry_link_length_m) and --steps")
+    share = vsteps / (n * steps)
+    if share < min_share:
+        raise IdleAgentsError(
+            f"{run}: agents drove a vehicle in {share:.1%} of the agent-steps (vehicle_steps="
+            f"{vsteps}, vehicles_active_mean={vsteps / steps:.2f} of {n}), below "
+            f"--min-active-share {min_share:g}: the figures are of idle agents")
+
 
 class SizeSniffer:
     """A client of the measured run (plain TCP only) that records the payload sizes of each
     family for ``window_s`` after the first state, then leaves (so that it loads the router
     only briefly). ``sizes()``: the median size per family; ``keys()``: distinct keys."""
 
-    def __init__(self, network: str, window_s: float = 4.0) -> None:
+    def __init__(self, network: str, window_s: float = 4.0,
+                 on_first_state: Any = None) -> None:
         self.network = network
         self.window_s = window_s
+        self.on_first_state = on_first_state
+        """Called with the monotonic time of the first state seen."""
         self.lengths: dict[str, list[int]] = {f: [] for f in FAMILIES}
         self.seen_keys: dict[str, set[str]] = {f: set() for f in FAMILIES}
         self.stop = threading.Event()
@@ -251,6 +325,8 @@ class SizeSniffer:
                         self.seen_keys[fam].add(item.key_expr)
                 if end is None and self.lengths["state"]:
                     end = time.monotonic() + self.window_s
+                    if self.on_first_state is not None:
+                        self.on_first_state(time.monotonic())
 
     def finish(self) -> None:
         self.stop.set()
@@ -267,24 +343,29 @@ class SizeSniffer:
 def bench(
     n_agents: int, steps: int, pace_hz: float, secure: bool = False,
     clock: str = "lockstep", topology: str = "all", spat: bool = True,
-    timeout_s: float | None = None,
+    timeout_s: float | None = None, scenario: str = "bench", warmup_steps: int = 0,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """One paced (or realtime) run: the numbers to print, and what the floor needs (the
-    active schedule, the message sizes, the intersections)."""
+    """One paced (or realtime) run of ``warmup_steps`` + ``steps`` steps: the numbers to
+    print (the missed deadlines and active share of the measured steps), and what the floor
+    needs (the active schedule, the message sizes, the intersections)."""
     realtime = clock == "realtime"
     sampler = ProcSampler()
     net = f"bench{n_agents}"
-    sniffer = None if secure else SizeSniffer(net)
+    warm_s = warmup_steps / max(pace_hz, 1e-9)
+    sniffer = None if secure else SizeSniffer(
+        net, on_first_state=lambda t: sampler.measure_from(t + warm_s))
     with tempfile.TemporaryDirectory(prefix=f"kv2x-bench-{n_agents}-") as tmp:
         try:
             res = run_up(
                 n_agents, Path(tmp) / "run", network=net,
                 pace_hz=0.0 if realtime else pace_hz, clock=clock,
                 rate_hz=pace_hz if realtime else 0.0, topology=topology,
-                max_steps=steps, trajectories=False,
-                timeout_s=timeout_s or steps / max(pace_hz, 1) + 180 + 3.0 * n_agents,
+                max_steps=warmup_steps + steps, trajectories=False,
+                timeout_s=timeout_s or (warmup_steps + steps) / max(pace_hz, 1) + 180
+                + 3.0 * n_agents,
                 on_children=sampler.start, secure=secure, spat=spat,
                 on_started=None if sniffer is None else sniffer.start,
+                scenario=bench_scenario(Path(tmp), scenario),
             )
         finally:
             proc = sampler.finish()
@@ -301,15 +382,20 @@ def bench(
         vals = [r[key] for r in reps if isinstance(r.get(key), (int, float))]
         return round(med(vals), 3) if vals else None
 
+    win = measured_window(s["lockstep"], warmup_steps)
     out = {
         "agents": n_agents,
         "security": "mtls+acl" if secure else "tcp",
         "clock": clock,
         "topology": topology,
-        "steps": s["steps"],
-        "vehicle_steps": s["vehicle_steps"],
+        "warmup_steps": warmup_steps,
+        "steps": win["steps"],
+        "steps_total": s["steps"],
+        "vehicle_steps": win["cmds_expected"],
+        "vehicle_steps_total": s["vehicle_steps"],
         # agents whose vehicle has not entered yet only wait: this is the load that matters
-        "vehicles_active_mean": round(s["vehicle_steps"] / max(s["steps"], 1), 2),
+        "vehicles_active_mean": round(win["cmds_expected"] / max(win["steps"], 1), 2),
+        "active_share": round(win["cmds_expected"] / max(win["steps"] * n_agents, 1), 3),
         "phase_lat_p50_ms": round(med(x["p50"] for x in lat), 3) if lat else None,
         "phase_lat_p99_ms_median": round(med(x["p99"] for x in lat), 3) if lat else None,
         "phase_lat_p99_ms_max": round(max(x["p99"] for x in lat), 3) if lat else None,
@@ -319,8 +405,10 @@ def bench(
         "loop_p99_ms_max": round(max(x["p99"] for x in loop), 3) if loop else None,
         "plant_step_p50_ms": s["lockstep"]["step_wall_ms_p50"],
         "plant_step_p99_ms": s["lockstep"]["step_wall_ms_p99"],
-        "missed_deadlines": s["missed_deadlines"],
-        "missed_fraction": s.get("missed_deadline_fraction"),
+        "missed_deadlines": win["missed"],
+        "missed_fraction": round(win["missed"] / win["cmds_expected"], 5)
+        if win["cmds_expected"] else None,
+        "missed_deadlines_total": s["missed_deadlines"],
         "msgs_rx_per_agent_per_plant_step": round(
             med(r["phase_inbox"]["received"] for r in reps) / max(s["steps"], 1), 2
         ) if reps else None,
@@ -349,12 +437,21 @@ def bench(
         last = rep.get("last_step")
         schedule.append((int(last) - k + 1, int(last)) if k and last is not None else (1, 0))
     floor_in = {
-        "schedule": schedule, "steps": s["steps"],
+        "schedule": schedule, "steps": s["steps"], "measure_from": warmup_steps,
         "sizes": sniffer.sizes() if sniffer is not None else {},
         "n_aggregates": (sniffer.keys("aggregate") or sniffer.keys("spat") or 10)
         if sniffer is not None else 10,
     }
     return out, floor_in
+
+
+def measured_window(lock: dict[str, Any], warmup_steps: int) -> dict[str, int]:
+    """The plant's per-step counts (``lockstep.by_step``) summed over the steps from
+    ``warmup_steps`` on: steps, commands needed (= vehicle steps of agents), missed."""
+    by = lock.get("by_step") or {"step": [], "cmds_expected": [], "missed": []}
+    keep = [i for i, k in enumerate(by["step"]) if k >= warmup_steps]
+    return {"steps": len(keep), "cmds_expected": sum(by["cmds_expected"][i] for i in keep),
+            "missed": sum(by["missed"][i] for i in keep)}
 
 
 FLOOR = Path(__file__).resolve().parent / "zenoh_floor.py"
@@ -395,9 +492,11 @@ def floor(n_agents: int, topology: str, spat: bool, rate_hz: float,
             report = Path(tmp) / "plant.json"
             procs["plant"] = subprocess.Popen([
                 *py, "plant", *common, "--schedule", str(sched), "--steps",
-                str(floor_in["steps"]), "--rate-hz", str(rate_hz), "--expect-alive",
+                str(floor_in["steps"]), "--measure-from", str(floor_in.get("measure_from", 0)),
+                "--rate-hz", str(rate_hz), "--expect-alive",
                 str(n_agents + len(roadside)), "--report", str(report)])
             sampler.start({name: p.pid for name, p in procs.items()})
+            sampler.measure_from(time.monotonic() + floor_in.get("measure_from", 0) / rate_hz)
             procs["plant"].wait(timeout=floor_in["steps"] / rate_hz + 240)
             for name, p in procs.items():
                 if name != "router":
@@ -418,6 +517,7 @@ def floor(n_agents: int, topology: str, spat: bool, rate_hz: float,
                     p.kill()
                     p.wait(timeout=5.0)
     return {"missed_fraction": plant.get("missed_fraction"),
+            "vehicle_steps": plant.get("cmds_expected"),
             "plant_step_p50_ms": plant.get("step_wall_ms_p50"),
             "plant_step_p99_ms": plant.get("step_wall_ms_p99"),
             "sizes": "/".join(f"{f}:{sizes[f]}" for f in FAMILIES), **proc}
@@ -452,6 +552,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="give up a run after this long (default: its steps at the pace, plus "
                         "180 s, plus 3 s per agent for the start-up of an overloaded machine)")
     p.add_argument("--topology", nargs="+", default=["all"], choices=["all", "aggregate"])
+    p.add_argument("--scenario", default="bench",
+                   help="'bench' (the paper's with the point-queue entry and a dense demand: "
+                        "module docstring), a preset or a scenario file")
+    p.add_argument("--warmup-steps", type=int, default=250,
+                   help="steps before the measured ones, not measured (the entries admitting "
+                        "the vehicles)")
+    p.add_argument("--min-active-share", type=float, default=0.8,
+                   help="fail a run whose agents drove a vehicle in fewer of the agent-steps")
     p.add_argument("--no-floor", dest="floor", action="store_false",
                    help="without the bare-Zenoh floor run after each N (bench/zenoh_floor.py)")
     args = p.parse_args(argv)
@@ -464,8 +572,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         for topo in args.topology:
             for secure in modes:
                 out, floor_in = bench(n, args.steps, args.pace_hz, secure, args.clock, topo,
-                                      args.spat, args.timeout_s)
+                                      args.spat, args.timeout_s, args.scenario,
+                                      args.warmup_steps)
                 print("kv2x  " + " ".join(f"{k}={v}" for k, v in out.items()), flush=True)
+                try:
+                    check_active(out, args.min_active_share)
+                except IdleAgentsError as err:
+                    print(f"bench_runtime: FAILED: {err}", file=sys.stderr, flush=True)
+                    return 3
                 if args.floor and floor_in["sizes"]:
                     base = floor(n, topo, args.spat, args.pace_hz, floor_in)
                     print("floor " + " ".join(f"{k}={v}" for k, v in base.items()), flush=True)

@@ -7,7 +7,8 @@ Processes on 127.0.0.1, each ``python bench/zenoh_floor.py ROLE ...``:
 * ``plant``: at ``--rate-hz`` on the wall clock, tick ``k`` puts one state-sized payload on
   ``floor/state/<i>`` for every agent active at ``k`` (the schedule of the measured run), then
   waits until the end of the period for their cmd-sized answers on ``floor/cmd/*``; an answer
-  missing then is a missed deadline (the measured run's definition);
+  missing then is a missed deadline (the measured run's definition), counted from tick
+  ``--measure-from`` on (the run's warm-up);
 * ``agent``: waits for its state, puts a phase-sized payload on ``floor/phase/<i>``, waits for
   the step's phases of every active peer (``--topology all``) or for the step's aggregates
   (``aggregate``), then puts its command; it exits after its last state;
@@ -208,7 +209,10 @@ def _wait_alive(session: zenoh.Session, want: int, timeout_s: float) -> bool:
 
 
 def run_plant(connect: str, schedule: list[tuple[int, int]], steps: int, rate_hz: float,
-              sizes: dict[str, int], expect_alive: int, report: Path) -> int:
+              sizes: dict[str, int], expect_alive: int, report: Path,
+              measure_from: int = 0) -> int:
+    """Tick the schedule; the commands needed and missed counted from step ``measure_from``
+    on (the measured run's warm-up is not counted)."""
     session, waker = _session(connect)
     cmds = Ring(session, waker, "floor/cmd/*")
     pubs = [_pub(session, f"floor/state/{i}") for i in range(len(schedule))]
@@ -238,8 +242,9 @@ def run_plant(connect: str, schedule: list[tuple[int, int]], steps: int, rate_hz
                 if step == k:
                     want.discard(sender)
         wall.append(time.monotonic() - t_step)
-        expected += len(active)
-        missed += len(want)
+        if k >= measure_from:
+            expected += len(active)
+            missed += len(want)
     for i, (lo, hi) in enumerate(schedule):
         if hi < lo:  # never active: tell it to stop
             pubs[i].put(payload(sizes["state"], -1, 0, -1, LEAVE))
@@ -268,6 +273,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--n-aggregates", type=int, default=10)
     p.add_argument("--schedule", type=Path)
     p.add_argument("--steps", type=int, default=300)
+    p.add_argument("--measure-from", type=int, default=0)
     p.add_argument("--rate-hz", type=float, default=10.0)
     p.add_argument("--expect-alive", type=int, default=0)
     p.add_argument("--report", type=Path)
@@ -280,7 +286,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return run_roadside(a.connect, a.role, a.sizes, a.n_aggregates)
     schedule = [tuple(x) for x in json.loads(a.schedule.read_text())]
     return run_plant(a.connect, schedule, a.steps, a.rate_hz, a.sizes, a.expect_alive,
-                     a.report)
+                     a.report, a.measure_from)
 
 
 if __name__ == "__main__":

@@ -367,6 +367,9 @@ class CommandGate:
         self.counters = counters
         self.filter = wire.ReceiveFilter(max_age_ns=round(10 * 1e9), max_skew_ns=round(1e9))
         self.wait_s_total = 0.0
+        self.by_step: dict[str, list[int]] = {"step": [], "cmds_expected": [], "missed": []}
+        """Per collected step: its number, the commands it needed and those it missed (a
+        benchmark's measured window: bench/bench_runtime.py ``--warmup-steps``)."""
 
     def collect(
         self,
@@ -402,6 +405,8 @@ class CommandGate:
         self.wait_s_total += time.monotonic() - t_wait
         missing = len(need) - len(got)
         lock["cmds_expected"] += len(need)
+        for key, val in zip(self.by_step, (step, len(need), missing), strict=True):
+            self.by_step[key].append(val)
         if missing:
             lock["missed_deadlines"] += missing
             lock["steps_with_miss"] += 1

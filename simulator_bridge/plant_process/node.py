@@ -352,6 +352,7 @@ class _Lockstep:
             "step_wall_ms_p50": round(float(np.percentile(sw, 50)), 3),
             "step_wall_ms_p99": round(float(np.percentile(sw, 99)), 3),
             "cmd_wait_s_total": round(self.gate.wait_s_total, 3),
+            "by_step": self.gate.by_step,
             "states_sent": self.outbox.seq,
             "cmd_rx": self.gate.filter.summary(),
             "phase_rx": self.phase_filter.summary(),
