@@ -344,6 +344,7 @@ def bench(
     n_agents: int, steps: int, pace_hz: float, secure: bool = False,
     clock: str = "lockstep", topology: str = "all", spat: bool = True,
     timeout_s: float | None = None, scenario: str = "bench", warmup_steps: int = 0,
+    profile: Path | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """One paced (or realtime) run of ``warmup_steps`` + ``steps`` steps: the numbers to
     print (the missed deadlines and active share of the measured steps), and what the floor
@@ -352,8 +353,20 @@ def bench(
     sampler = ProcSampler()
     net = f"bench{n_agents}"
     warm_s = warmup_steps / max(pace_hz, 1e-9)
-    sniffer = None if secure else SizeSniffer(
-        net, on_first_state=lambda t: sampler.measure_from(t + warm_s))
+    spy = None if profile is None else AgentProfile(
+        profile, f"agent-{n_agents // 2}", steps / max(pace_hz, 1e-9))
+
+    def measured_from(t_first: float) -> None:
+        sampler.measure_from(t_first + warm_s)
+        if spy is not None:
+            spy.start_at(t_first + warm_s)
+
+    def children(pids: dict[str, int]) -> None:
+        sampler.start(pids)
+        if spy is not None:
+            spy.pid = pids.get(spy.name)
+
+    sniffer = None if secure else SizeSniffer(net, on_first_state=measured_from)
     with tempfile.TemporaryDirectory(prefix=f"kv2x-bench-{n_agents}-") as tmp:
         try:
             res = run_up(
@@ -363,7 +376,7 @@ def bench(
                 max_steps=warmup_steps + steps, trajectories=False,
                 timeout_s=timeout_s or (warmup_steps + steps) / max(pace_hz, 1) + 180
                 + 3.0 * n_agents,
-                on_children=sampler.start, secure=secure, spat=spat,
+                on_children=children, secure=secure, spat=spat,
                 on_started=None if sniffer is None else sniffer.start,
                 scenario=bench_scenario(Path(tmp), scenario),
             )
@@ -371,6 +384,8 @@ def bench(
             proc = sampler.finish()
             if sniffer is not None:
                 sniffer.finish()
+            if spy is not None:
+                spy.finish()
     s = res.summary
     reps = [r for r in s["agents"].values() if r]
     lat = [r["phase_latency_ms"] for r in reps if r["phase_latency_ms"]["n"]]
@@ -443,6 +458,50 @@ def bench(
         if sniffer is not None else 10,
     }
     return out, floor_in
+
+
+class AgentProfile:
+    """``--py-spy OUT``: py-spy samples one agent process (``name``, its pid set once spawned)
+    for ``duration_s`` from the warm-up's end on, every thread on its own
+    (``py-spy record --threads --format raw``: collapsed stacks, a line per stack with its
+    count, to ``OUT.<name>.txt``); on-CPU samples only (py-spy's default without ``--idle``)."""
+
+    def __init__(self, out: Path, name: str, duration_s: float) -> None:
+        self.out = out.with_name(f"{out.name}.{name}.txt")
+        self.name = name
+        self.duration_s = duration_s
+        self.pid: int | None = None
+        self._timer: threading.Timer | None = None
+        self._proc: Any = None
+
+    def start_at(self, t_mono: float) -> None:
+        self._timer = threading.Timer(max(0.0, t_mono - time.monotonic()), self._record)
+        self._timer.daemon = True
+        self._timer.start()
+
+    def _record(self) -> None:
+        import shutil
+        import subprocess
+
+        exe = shutil.which("py-spy") or str(Path(sys.executable).with_name("py-spy"))
+        if self.pid is None:
+            return
+        self._proc = subprocess.Popen(
+            [exe, "record", "--pid", str(self.pid), "--threads", "--format", "raw",
+             "--rate", "200", "--duration", str(max(1, round(self.duration_s))),
+             "--output", str(self.out), "--nonblocking"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def finish(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+        if self._proc is not None:
+            try:
+                self._proc.wait(timeout=30.0)
+            except Exception:  # noqa: BLE001 - a stuck profiler must not fail the bench
+                self._proc.kill()
+        print(f"py-spy {self.name}: {self.out}" if self.out.is_file()
+              else f"py-spy {self.name}: no profile", flush=True)
 
 
 def measured_window(lock: dict[str, Any], warmup_steps: int) -> dict[str, int]:
@@ -555,6 +614,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--scenario", default="bench",
                    help="'bench' (the paper's with the point-queue entry and a dense demand: "
                         "module docstring), a preset or a scenario file")
+    p.add_argument("--py-spy", type=Path, default=None, metavar="OUT",
+                   help="profile the middle agent over the measured steps with py-spy "
+                        "(collapsed stacks per thread to OUT.agent-K.txt)")
     p.add_argument("--warmup-steps", type=int, default=250,
                    help="steps before the measured ones, not measured (the entries admitting "
                         "the vehicles)")
@@ -573,7 +635,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             for secure in modes:
                 out, floor_in = bench(n, args.steps, args.pace_hz, secure, args.clock, topo,
                                       args.spat, args.timeout_s, args.scenario,
-                                      args.warmup_steps)
+                                      args.warmup_steps,
+                                      None if args.py_spy is None
+                                      else args.py_spy.with_name(
+                                          f"{args.py_spy.name}.{topo}"))
                 print("kv2x  " + " ".join(f"{k}={v}" for k, v in out.items()), flush=True)
                 try:
                     check_active(out, args.min_active_share)

@@ -4,10 +4,14 @@ side by side in one run, so that the noise of a shared machine falls on both ali
 ``python bench/bench_runtime_ab.py --baseline DIR [--repeat 2] [bench_runtime flags ...]``
 
 ``DIR`` is another checkout of the project (e.g. ``git worktree add DIR <commit>``). Both arms
-run with this interpreter and its installed libraries (separate installs of the same wheels
-differ in how many of their pages the page cache holds, which shows in RSS), each with its
-checkout first on ``PYTHONPATH`` and as working directory, so that the arm's bench, launcher
-and children import that checkout's packages. For each repeat, N and topology it runs
+run this checkout's ``bench_runtime.py`` (one measurement for both: its scenario, warm-up and
+idle-agent check), each on its own packages, with this interpreter and its installed
+libraries (separate installs of the same wheels differ in how many of their pages the page
+cache holds, which shows in RSS), each with its checkout first on ``PYTHONPATH`` and as
+working directory, so that the arm's launcher and children import that checkout's packages.
+The baseline's plant must report its per-step command counts (``lockstep.by_step``, on main
+since the bench measured a warm-up): for an older commit, apply that change to it first.
+For each repeat, N and topology it runs
 ``bench_runtime.py --no-floor`` of A and of B (each a fresh process with its own children;
 the order alternates between repeats: A B, B A, ...), and prints
 
@@ -33,7 +37,8 @@ from typing import Any
 HERE = Path(__file__).resolve()
 
 KEYS = (
-    "import_cpu_s", "import_rss_mb", "agent_cpu_ms_per_step", "agent_loop_cpu_ms_per_step",
+    "active_share", "import_cpu_s", "import_rss_mb", "agent_cpu_ms_per_step",
+    "agent_loop_cpu_ms_per_step",
     "agent_cpu_start_s", "cpu_pct_median", "hwm_mb_max", "rss_mb_median", "missed_fraction",
     "plant_step_p99_ms", "collisions", "conflicts", "fallback_steps", "orphaned",
 )
@@ -58,7 +63,7 @@ def run_arm(root: Path, n: int, topology: str, flags: Sequence[str],
             timeout_s: float) -> dict[str, Any]:
     """One ``bench_runtime.py`` run of the checkout ``root`` for one N and topology; its
     figures (empty on failure)."""
-    cmd = [sys.executable, str(root / "bench" / "bench_runtime.py"), "--agents", str(n),
+    cmd = [sys.executable, str(HERE.parent / "bench_runtime.py"), "--agents", str(n),
            "--topology", topology, "--no-floor", *flags]
     env = {**os.environ, "PYTHONPATH": str(root)}  # the children inherit it (kv2x up)
     try:
