@@ -175,6 +175,8 @@ class PeerPhaseInbox:
         several released items of one key, the one released last wins (the others count as
         ``superseded``), as a receiver's latest-value store would see them.
         """
+        if self._impairment is None and now_ns is None:
+            return self._drain_all()
         now = self._clock_ns() if now_ns is None else now_ns
         out: list[InboxItem] = []
         with self._lock:
@@ -196,6 +198,25 @@ class PeerPhaseInbox:
                 latest = max(enumerate(released), key=lambda ie: (ie[1].release_ns, ie[0]))[1]
                 self.counts["superseded"] += len(released) - 1
                 out.append(latest)
+        return out
+
+    def _drain_all(self) -> list[InboxItem]:
+        """:meth:`drain` without an impairment: every stored item was released when it was
+        stored (release = arrival), so all of them go, per key in the order the callback
+        stored them (its arrival order; with ``keep_all`` every one, else the one a key
+        holds, the others superseded on arrival), without the time comparisons and sorts of
+        the delayed path (the control loop drains after each wake)."""
+        with self._lock:
+            pending = self._pending
+            if not pending:
+                return []
+            self._pending = {}
+            self._stored = 0
+        if not self.keep_all:  # one item per key (max_pending 1)
+            return [queue[-1] for queue in pending.values()]
+        out: list[InboxItem] = []
+        for queue in pending.values():
+            out.extend(queue)
         return out
 
     def pending(self) -> int:

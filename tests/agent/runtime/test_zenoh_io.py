@@ -143,6 +143,30 @@ def test_inbox_keep_all_delivers_a_forged_and_the_genuine_message() -> None:
     assert box.counts["superseded"] == 2
 
 
+def test_inbox_drain_fast_path_equals_the_timed_path() -> None:
+    """Without an impairment :meth:`drain` takes every item at once (no time comparisons or
+    sorts); it must hand out what the timed path (``drain(now_ns)``) does, in the same order,
+    with the same counters, for latest-value and keep-all inboxes."""
+    import random
+
+    rng = random.Random(7)
+    for keep_all in (False, True):
+        clock = FakeClock()
+        fast = PeerPhaseInbox(None, "k/**", clock_ns=clock, keep_all=keep_all,
+                              max_pending_per_key=4)
+        timed = PeerPhaseInbox(None, "k/**", clock_ns=clock, keep_all=keep_all,
+                               max_pending_per_key=4)
+        for _round in range(50):
+            for _ in range(rng.randrange(0, 12)):
+                key, payload = f"k/{rng.randrange(5)}", bytes([rng.randrange(256)])
+                clock.t += rng.randrange(0, 3)
+                fast.offer(key, payload)
+                timed.offer(key, payload)
+            assert fast.drain() == timed.drain(now_ns=clock.t)
+            assert fast.counts == timed.counts
+            assert fast.pending() == timed.pending() == 0
+
+
 def test_inbox_latency_release_and_jitter() -> None:
     clock = FakeClock()
     imp = LinkImpairment(fixed_latency_ns=100, jitter_ns=50, seed=3)
