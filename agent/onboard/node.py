@@ -63,10 +63,11 @@ after a slot miss it publishes a re-grant request (``slot_request``) before its 
 a grant for its segment it holds its vehicle before the stop line (:mod:`agent.onboard.
 crest_grants`).
 
-Router loss: while the session has no router (``ZenohNode.connected``) no state arrives, so
-the lockstep waits; the agent logs the loss and the reconnection (zenoh retries the endpoint
-every 0.25-1 s and re-declares subscribers and tokens) and counts them in its report; it
-exits on a vanished plant token only after ``plant_grace_s`` with the router connected.
+Router loss: without a router no state arrives, so the lockstep waits; the agent takes loss
+and reconnection as zenoh's transport events (``ZenohNode.router_link``: an outage shorter
+than a step counts too; zenoh retries every 0.25-1 s and re-declares subscribers and tokens),
+logs and counts both; it exits on a vanished plant token only after ``plant_grace_s`` with the
+router connected.
 
 Zenoh callbacks only enqueue (:class:`agent.runtime.zenoh_inbox.PeerPhaseInbox`); this loop owns its
 thread. The agent exits when its vehicle leaves the network, when the plant's liveliness token
@@ -302,8 +303,8 @@ class _AgentLoop:
         self.checked = False
         """Whether the plant's design was checked against the own scenario."""
         self.plant_presence = Absence(cfg.plant_grace_s)
-        self.lost_at: float | None = None
-        """When the router was lost (monotonic clock) while it is lost."""
+        self.router = node.router_link()
+        self.link_seen = self.router.state()  # its counters at the last look (_router_ok)
         self.pause = threading.Event()  # never set: bounded waits for impaired (delayed) phases
 
     def run(self) -> str:
@@ -353,23 +354,22 @@ class _AgentLoop:
         self.checked = True
 
     def _router_ok(self) -> bool:
-        """Track the link to the router; log a loss and a reconnection once each."""
-        agent = self.agent
-        up = self.node.connected()
-        if not up and self.lost_at is None:
-            self.lost_at = time.monotonic()
-            agent.loop.router_losses += 1
+        """Take the router link's events (:class:`agent.runtime.zenoh_link.RouterLink`: every
+        outage counted, however short); log each loss and reconnection."""
+        agent, st, seen = self.agent, self.router.state(), self.link_seen
+        if st.outages > seen.outages:
+            agent.loop.router_losses += st.outages - seen.outages
             LOG.warning("agent %s: lost the router at step %d; no states, so the lockstep "
                         "waits (held phase, it advances at omega_n once steps resume); "
                         "reconnecting", agent.vid, agent.last_step)
-        elif up and self.lost_at is not None:
-            gone = time.monotonic() - self.lost_at
-            agent.loop.outage_s += gone
-            agent.loop.reconnects += 1
-            self.lost_at = None
+        if st.recoveries > seen.recoveries:
+            agent.loop.reconnects += st.recoveries - seen.recoveries
+            agent.loop.outage_s += st.outage_s - seen.outage_s
             self.plant_presence.restart()
-            LOG.warning("agent %s: reconnected to the router after %.2f s", agent.vid, gone)
-        return up
+            LOG.warning("agent %s: reconnected to the router after %.2f s", agent.vid,
+                        st.last_outage_s)
+        self.link_seen = st
+        return st.up
 
     def _watch_aggregator(self) -> None:
         """Follow the aggregator's token (a vanished aggregator's steps run open loop)."""

@@ -3,8 +3,8 @@ it, and closes all before the session (clean shutdown).
 
 The other pieces live in one module each and are re-exported here: configs
 (:mod:`agent.runtime.zenoh_config`), inboxes (:mod:`agent.runtime.zenoh_inbox`), publishers
-(:mod:`agent.runtime.zenoh_publish`) and liveliness (:mod:`agent.runtime.zenoh_presence`). Together
-with
+(:mod:`agent.runtime.zenoh_publish`), liveliness (:mod:`agent.runtime.zenoh_presence`) and the
+router link's events (:mod:`agent.runtime.zenoh_link`). Together with
 :mod:`agent.runtime.session` they are the only runtime modules that import zenoh. Rules they follow
 (CONVENTIONS.md, Zenoh):
 
@@ -41,16 +41,19 @@ from agent.runtime.endpoints import validate_endpoint
 from agent.runtime.process import SessionOpenError
 from agent.runtime.zenoh_config import make_config
 from agent.runtime.zenoh_inbox import InboxItem, LinkImpairment, PeerPhaseInbox
+from agent.runtime.zenoh_link import LinkState, RouterLink
 from agent.runtime.zenoh_presence import PresenceToken, PresenceTracker, declare_presence
 from agent.runtime.zenoh_publish import MessagePublisher, declare_phase_publisher, wait_matching
 
 __all__ = [  # with the re-exported names of the modules above
     "InboxItem",
     "LinkImpairment",
+    "LinkState",
     "MessagePublisher",
     "PeerPhaseInbox",
     "PresenceToken",
     "PresenceTracker",
+    "RouterLink",
     "ZenohNode",
     "declare_phase_publisher",
     "declare_presence",
@@ -87,6 +90,7 @@ class ZenohNode:
             raise SessionOpenError("connect", _session_error(conf, exc)) from None
         self._owned: list[Any] = []
         self._closed = False
+        self._router_link: RouterLink | None = None
 
     def __enter__(self) -> ZenohNode:
         return self
@@ -144,6 +148,14 @@ class ZenohNode:
         router); False while a lost router is being retried."""
         self._check_open()
         return bool(self.session.info.routers_zid())
+
+    def router_link(self) -> RouterLink:
+        """The link to the routers as events (:class:`RouterLink`: outages counted when zenoh
+        closes the transport, however short); declared once, owned by this node."""
+        self._check_open()
+        if self._router_link is None:
+            self._router_link = self._own(RouterLink(self.session))
+        return self._router_link
 
     def token(self, key_expr: str) -> PresenceToken:
         """Declare a liveliness token, undeclared on close (or earlier by the caller)."""
