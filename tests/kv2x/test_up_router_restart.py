@@ -54,19 +54,15 @@ def test_router_restart_mid_run_agents_reconnect_and_resynchronise(tmp_path: Pat
     lock = s["lockstep"]
     assert lock["router_losses"] == 1 and lock["outage_s"] > 0
     assert s["orphans"] == {}  # nobody was given up for the outage
-    # the agents running at the kill finished their vehicles; an agent polls its link to the
-    # router between steps, so one whose poll fell outside a short outage does not see it (one
-    # of 8 in one CI run): most saw it, and each that lost the router reconnected and said so
+    # the agents running at the kill finished their vehicles, and every one of them saw the
+    # outage (the router link's transport events, agent.runtime.zenoh_link: no poll to miss
+    # a short one), reconnected and said so
     running = [vid for vid, r in s["agents"].items() if r["last_step"] > info["kill_step"]]
     assert running
-    saw = [vid for vid in running if s["agents"][vid]["router_losses"] >= 1]
-    assert 2 * len(saw) >= len(running), (saw, running)
     for vid in running:
         rep = s["agents"][vid]
         assert rep["exit_reason"] == "left_network", vid
-        if vid not in saw:
-            continue
-        assert rep["reconnects"] >= 1, vid
+        assert rep["router_losses"] >= 1 and rep["reconnects"] >= 1, (vid, rep["router_losses"])
         log = (tmp_path / "run" / "logs" / f"agent-{vid}.log").read_text()
         assert "lost the router" in log and "reconnected to the router" in log, vid
     # coherence recovers: the second half of the run (after the outage) is synchronised
