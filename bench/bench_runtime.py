@@ -176,7 +176,7 @@ class ProcSampler:
         file: list[float] = []
         for pid, (t1, c1, r, h, a, f) in self.last.items():
             role = self._pids.get(pid, "?")
-            t0, c0 = self.first[pid]
+            t0, c0 = self.first.get(pid, (t1, c1))  # gone before a sample after the reset
             if t1 > t0:
                 cpu.setdefault(role, []).append(100.0 * (c1 - c0) / (t1 - t0))
             rss.setdefault(role, []).append(r / 1024.0)

@@ -85,3 +85,15 @@ def test_a_real_run_with_the_paper_entry_link_fails() -> None:
     rc = br.main(["--agents", "2", "--steps", "30", "--warmup-steps", "0", "--scenario", "paper",
                   "--no-floor", "--no-spat", "--pace-hz", "50"])
     assert rc == 3
+
+
+def test_sampler_keeps_a_process_that_exited_before_the_measured_window() -> None:
+    """A process sampled before the warm-up's end and gone before the next sample has no CPU
+    share of the window, but its memory is still reported (it once raised KeyError)."""
+    sampler = br.ProcSampler()
+    sampler._pids = {1: "agent", 2: "agent"}
+    sampler.first = {2: (0.0, 0.0)}  # 1's first sample was dropped at the reset
+    sampler.last = {1: (5.0, 1.0, 1024, 2048, 512, 512), 2: (10.0, 0.5, 1024, 4096, 512, 512)}
+    out = sampler.finish()
+    assert out["cpu_pct_median"] == 5.0  # process 2 only: 0.5 s of CPU over 10 s
+    assert out["hwm_mb_max"] == 4.0
