@@ -103,9 +103,9 @@ class Registry:
         return binding
 
     def get(self, kind: KeyKind) -> KeyBinding | None:
-        """The binding of ``kind``, or None."""
-        with self._lock:
-            return self._bindings.get(kind)
+        """The binding of ``kind``, or None (a dict read, atomic: the receive path calls this
+        once per message; :meth:`register` writes under the lock)."""
+        return self._bindings.get(kind)
 
     def binding_of(self, model: type[Message]) -> tuple[KeyKind, KeyBinding] | None:
         """The kind and binding registered for exactly ``model`` (None if none)."""
