@@ -2,7 +2,7 @@
 
 ``python bench/bench_runtime.py [--agents 10 25] [--steps 300] [--pace-hz 10] [--secure]
 [--compare] [--no-spat] [--clock lockstep|realtime] [--topology all aggregate] [--no-floor]
-[--scenario bench|paper|FILE] [--min-active-share 0.7]``
+[--scenario bench|paper|FILE] [--warmup-steps 250] [--min-active-share 0.8] [--py-spy OUT]``
 
 The load is the agents that drive a vehicle. The default scenario (``--scenario bench``,
 :func:`bench_scenario`) is the paper's with the point-queue entry
@@ -21,6 +21,11 @@ the measured agent-steps in which the agent drove a vehicle (``active_share``, w
 ``vehicles_active_mean``) is printed; a run below ``--min-active-share`` (default 0.8) or
 without any vehicle step fails the bench (exit 3, a message naming the run), so that it
 never reports a figure of idle agents.
+
+``--py-spy OUT`` profiles the middle agent (``agent-<N//2>``) over the measured steps with
+py-spy (``pip install py-spy``; every thread apart, collapsed stacks to
+``OUT.<topology>.agent-K.txt``). On a loaded machine py-spy counts a thread that waits for a
+core as active: read the loop thread's and the agents' own CPU figures beside it.
 
 ``--clock realtime`` runs the plant on the wall clock at ``--pace-hz`` (``kv2x up --clock
 realtime --rate-hz``): a command later than the period is a missed deadline; the last lines
