@@ -282,15 +282,19 @@ def check_active(out: dict[str, Any], min_share: float) -> None:
     run = (f"run agents={out['agents']} topology={out['topology']} clock={out['clock']} "
            f"security={out['security']} steps={out['steps']}")
     vsteps, n, steps = out.get("vehicle_steps") or 0, int(out["agents"]), out.get("steps") or 0
+    whole = (f" (whole run: vehicle_steps_total={out.get('vehicle_steps_total')}, "
+             f"orphaned={out.get('orphaned')}, missed_deadlines_total="
+             f"{out.get('missed_deadlines_total')})")
     if vsteps <= 0 or steps <= 0:
-        raise IdleAgentsError(f"{run}: no vehicle step (vehicle_steps={vsteps}): every agent "
-                              "idled, the figures measure nothing; check the scenario's entry "
-                              "(demand.entry_link_length_m) and --steps")
+        raise IdleAgentsError(f"{run}: no vehicle step (vehicle_steps={vsteps}){whole}: every "
+                              "agent idled, the figures measure nothing; check the scenario's "
+                              "entry (demand.entry_link_length_m), --steps and --warmup-steps, "
+                              "and whether the vehicles were orphaned (towed) before")
     share = vsteps / (n * steps)
     if share < min_share:
         raise IdleAgentsError(
             f"{run}: agents drove a vehicle in {share:.1%} of the agent-steps (vehicle_steps="
-            f"{vsteps}, vehicles_active_mean={vsteps / steps:.2f} of {n}), below "
+            f"{vsteps}, vehicles_active_mean={vsteps / steps:.2f} of {n}){whole}, below "
             f"--min-active-share {min_share:g}: the figures are of idle agents")
 
 
