@@ -19,8 +19,9 @@ active share are counted over the measured steps only (the plant's per-step coun
 own ``cpu_ms_per_step`` and the plant step wall times cover the whole run). The share of
 the measured agent-steps in which the agent drove a vehicle (``active_share``, with
 ``vehicles_active_mean``) is printed; a run below ``--min-active-share`` (default 0.8) or
-without any vehicle step fails the bench (exit 3, a message naming the run), so that it
-never reports a figure of idle agents.
+without any vehicle step fails the bench (a message naming the run, no floor and no "largest
+N" from it; the other runs go on, then exit 3), so that it never reports a figure of idle
+agents as a measurement.
 
 ``--py-spy OUT`` profiles the middle agent (``agent-<N//2>``) over the measured steps with
 py-spy (``pip install py-spy``; every thread apart, collapsed stacks to
@@ -639,6 +640,7 @@ def main(argv: Sequence[str] | None = None) -> int:
           flush=True)
     modes = [False, True] if args.compare else [args.secure]
     best: dict[str, int | None] = dict.fromkeys(args.topology)
+    failed: list[str] = []
     for n in args.agents:
         for topo in args.topology:
             for secure in modes:
@@ -653,7 +655,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     check_active(out, args.min_active_share)
                 except IdleAgentsError as err:
                     print(f"bench_runtime: FAILED: {err}", file=sys.stderr, flush=True)
-                    return 3
+                    failed.append(str(err).split(":", 1)[0])
+                    continue  # no floor, no "largest N" from a run of idle agents
                 if args.floor and floor_in["sizes"]:
                     base = floor(n, topo, args.spat, args.pace_hz, floor_in)
                     print("floor " + " ".join(f"{k}={v}" for k, v in base.items()), flush=True)
@@ -666,6 +669,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         for topo, n in best.items():
             print(f"largest N with < 1% missed deadlines at {args.pace_hz:g} Hz, topology {topo}:"
                   f" {n if n is not None else 'none of ' + str(args.agents)}", flush=True)
+    if failed:
+        print(f"bench_runtime: FAILED {len(failed)} run(s) of idle agents: " + "; ".join(failed),
+              file=sys.stderr, flush=True)
+        return 3
     return 0
 
 

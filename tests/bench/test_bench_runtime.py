@@ -71,10 +71,12 @@ def test_main_exits_non_zero_on_a_run_of_idle_agents(
 
     monkeypatch.setattr(br, "bench", idle_run)
     rc = br.main(["--agents", "3", "4", "--clock", "realtime", "--no-floor"])
-    err = capsys.readouterr().err
+    out = capsys.readouterr()
     assert rc == 3
-    assert runs == [3]  # stops at the first idle run, reports no "largest N"
-    assert "FAILED" in err and "agents=3" in err
+    assert runs == [3, 4]  # every run is made and printed ...
+    err = out.err
+    assert "FAILED" in err and "agents=3" in err and "agents=4" in err
+    assert "largest N" in out.out and "none of [3, 4]" in out.out  # ... none counts as a figure
 
 
 @pytest.mark.network
