@@ -1,7 +1,32 @@
 """Runtime benchmark of the lockstep Zenoh system (``kv2x up``) with N agent processes.
 
 ``python bench/bench_runtime.py [--agents 10 25] [--steps 300] [--pace-hz 10] [--secure]
-[--compare] [--no-spat] [--clock lockstep|realtime] [--topology all aggregate] [--no-floor]``
+[--compare] [--no-spat] [--clock lockstep|realtime] [--topology all aggregate] [--no-floor]
+[--scenario bench|paper|FILE] [--warmup-steps 250] [--min-active-share 0.8] [--py-spy OUT]``
+
+The load is the agents that drive a vehicle. The default scenario (``--scenario bench``,
+:func:`bench_scenario`) is the paper's with the point-queue entry
+(``demand.entry_link_length_m = 0``: a vehicle is admitted to the network at its demand time
+when its entry is clear, instead of driving the 1 km entry link first, about 100 s, so that
+with the paper's link no vehicle reaches the network within 300 steps and the run measures
+idle agents), a demand just under the segments' capacity (``rate_veh_h`` 1750 per entry
+of 1800: the 50 vehicles within about 20 s) and no right turns (every route crosses the
+grid, 500 m, about 50 s at the design speed). The entries admit the N vehicles over the
+first ~20 s, so each run first steps ``--warmup-steps`` (default 250) that are not
+measured, then the ``--steps`` measured ones: the missed deadlines, the commands and the
+active share are counted over the measured steps only (the plant's per-step counts,
+``lockstep.by_step``), and the process CPU shares from the warm-up's end on (the agents'
+own ``cpu_ms_per_step`` and the plant step wall times cover the whole run). The share of
+the measured agent-steps in which the agent drove a vehicle (``active_share``, with
+``vehicles_active_mean``) is printed; a run below ``--min-active-share`` (default 0.8) or
+without any vehicle step fails the bench (a message naming the run, no floor and no "largest
+N" from it; the other runs go on, then exit 3), so that it never reports a figure of idle
+agents as a measurement.
+
+``--py-spy OUT`` profiles the middle agent (``agent-<N//2>``) over the measured steps with
+py-spy (``pip install py-spy``; every thread apart, collapsed stacks to
+``OUT.<topology>.agent-K.txt``). On a loaded machine py-spy counts a thread that waits for a
+core as active: read the loop thread's and the agents' own CPU figures beside it.
 
 ``--clock realtime`` runs the plant on the wall clock at ``--pace-hz`` (``kv2x up --clock
 realtime --rate-hz``): a command later than the period is a missed deadline; the last lines
@@ -56,121 +81,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from kv2x.up import run_up
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # its sibling: bench/runtime_probes.py
 
-TICKS = os.sysconf("SC_CLK_TCK")
+from runtime_probes import FAMILIES, AgentProfile, ProcSampler, SizeSniffer  # noqa: E402
 
-
-def _proc_sample(pid: int) -> tuple[float, int, int, int, int] | None:
-    """(CPU seconds user+system, VmRSS kB, VmHWM kB, RssAnon kB, RssFile kB) of a live
-    process, None if gone. RssAnon is the process's own memory (heap, Python objects, stacks);
-    RssFile the pages of its code and libraries it has mapped (shared with every process
-    that maps the same files)."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-        status = Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return None
-    fields = stat.rsplit(")", 1)[1].split()
-    cpu_s = (int(fields[11]) + int(fields[12])) / TICKS
-    mem = {}
-    for line in status.splitlines():
-        key, _, val = line.partition(":")
-        if key in ("VmRSS", "VmHWM", "RssAnon", "RssFile"):
-            mem[key] = int(val.split()[0])
-    return (cpu_s, mem.get("VmRSS", 0), mem.get("VmHWM", 0), mem.get("RssAnon", 0),
-            mem.get("RssFile", 0))
-
-
-def role_of(name: str) -> str:
-    """A child's role from its name: ``agent-3`` -> agent, ``router-b`` -> router."""
-    return name.split("-", 1)[0]
-
-
-class ProcSampler:
-    """Samples /proc for a set of named pids every ``period_s`` in a thread (first and last
-    kept): CPU [% of one core] and memory per process, summarised per role."""
-
-    def __init__(self, period_s: float = 0.5) -> None:
-        self.period_s = period_s
-        self.stop = threading.Event()
-        self.first: dict[int, tuple[float, float]] = {}
-        self.last: dict[int, tuple[float, float, int, int, int, int]] = {}
-        self._pids: dict[int, str] = {}
-        self._thread: threading.Thread | None = None
-
-    def start(self, pids_by_name: dict[str, int]) -> None:
-        self._pids = {pid: role_of(name) for name, pid in pids_by_name.items()}
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
-
-    def add(self, pids_by_name: dict[str, int]) -> None:
-        """More processes to sample (started after :meth:`start`)."""
-        self._pids = {**self._pids, **{pid: role_of(n) for n, pid in pids_by_name.items()}}
-
-    def _run(self) -> None:
-        while not self.stop.is_set():
-            now = time.monotonic()
-            for pid in list(self._pids):
-                got = _proc_sample(pid)
-                if got is None:
-                    continue
-                cpu_s, rss, hwm, anon, file = got
-                if rss == 0:  # exiting (zombie): keep the last live sample
-                    continue
-                self.first.setdefault(pid, (now, cpu_s))
-                self.last[pid] = (now, cpu_s, rss, hwm, anon, file)
-            self.stop.wait(self.period_s)
-
-    def finish(self) -> dict[str, float]:
-        """Agents: CPU median and max over the agent processes, VmRSS median, VmHWM max, the
-        median of VmRSS's two parts at the last sample (RssAnon: the agent's own memory;
-        RssFile: mapped code and libraries); every other role: its processes' CPU summed
-        (``<role>_cpu_pct``) and VmHWM max."""
-        self.stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-        cpu: dict[str, list[float]] = {}
-        rss: dict[str, list[float]] = {}
-        hwm: dict[str, list[float]] = {}
-        anon: list[float] = []
-        file: list[float] = []
-        for pid, (t1, c1, r, h, a, f) in self.last.items():
-            role = self._pids.get(pid, "?")
-            t0, c0 = self.first[pid]
-            if t1 > t0:
-                cpu.setdefault(role, []).append(100.0 * (c1 - c0) / (t1 - t0))
-            rss.setdefault(role, []).append(r / 1024.0)
-            hwm.setdefault(role, []).append(h / 1024.0)
-            if role == "agent":
-                anon.append(a / 1024.0)
-                file.append(f / 1024.0)
-        med = statistics.median
-        nan = float("nan")
-        a_cpu, a_rss, a_hwm = cpu.get("agent", []), rss.get("agent", []), hwm.get("agent", [])
-        out = {
-            "cpu_pct_median": round(med(a_cpu), 2) if a_cpu else nan,
-            "cpu_pct_max": round(max(a_cpu), 2) if a_cpu else nan,
-            "rss_mb_median": round(med(a_rss), 1) if a_rss else nan,
-            "hwm_mb_max": round(max(a_hwm), 1) if a_hwm else nan,
-            "rss_anon_mb_median": round(med(anon), 1) if anon else nan,
-            "rss_file_mb_median": round(med(file), 1) if file else nan,
-        }
-        for role in sorted(set(cpu) - {"agent"}):
-            out[f"{role}_cpu_pct"] = round(sum(cpu[role]), 2)
-            out[f"{role}_hwm_mb"] = round(max(hwm[role]), 1)
-        return out
-
+from kv2x.up import run_up  # noqa: E402
 
 _IMPORT_PROBE = """
 import re, sys, time
@@ -215,81 +138,99 @@ def agent_import_footprint() -> dict[str, Any]:
             "heavy": out[4]}
 
 
-FAMILIES = ("state", "phase", "cmd", "aggregate", "spat")
+BENCH_DEMAND = {"entry_link_length_m": 0.0, "rate_veh_h": 1750.0, "right_turn_share": 0.0}
+"""The demand of ``--scenario bench`` over the paper's (module docstring)."""
 
 
-class SizeSniffer:
-    """A client of the measured run (plain TCP only) that records the payload sizes of each
-    family for ``window_s`` after the first state, then leaves (so that it loads the router
-    only briefly). ``sizes()``: the median size per family; ``keys()``: distinct keys."""
+def bench_scenario(where: Path, name: str = "bench") -> str:
+    """The scenario a run gets (``kv2x up --scenario``): ``bench`` is the paper's with
+    :data:`BENCH_DEMAND`, written to ``where/bench_scenario.json``; any other name (a preset
+    or a file) as given."""
+    if name != "bench":
+        return name
+    from agent.scenario.model import PAPER, scenario_from_mapping
 
-    def __init__(self, network: str, window_s: float = 4.0) -> None:
-        self.network = network
-        self.window_s = window_s
-        self.lengths: dict[str, list[int]] = {f: [] for f in FAMILIES}
-        self.seen_keys: dict[str, set[str]] = {f: set() for f in FAMILIES}
-        self.stop = threading.Event()
-        self._thread: threading.Thread | None = None
+    data = PAPER.model_dump(mode="json")
+    data["name"] = "bench"
+    data["demand"].update(BENCH_DEMAND)
+    path = where / "bench_scenario.json"
+    path.write_text(scenario_from_mapping(data, "bench").model_dump_json(), encoding="utf-8")
+    return str(path)
 
-    def start(self, endpoint: str) -> None:
-        self._thread = threading.Thread(target=self._run, args=(endpoint,), daemon=True)
-        self._thread.start()
 
-    def _run(self, endpoint: str) -> None:
-        from agent.runtime.zenoh_io import ZenohNode, make_config
+class IdleAgentsError(RuntimeError):
+    """A run whose agents drove too few vehicle steps to be a measurement of agents."""
 
-        net = self.network
-        with ZenohNode(make_config("client", connect=[endpoint])) as node:
-            boxes = {f: node.inbox(f"kv2x/{net}/{f}/{'**' if f == 'phase' else '*'}",
-                                   keep_all=True) for f in FAMILIES}
-            end: float | None = None
-            while not self.stop.is_set() and (end is None or time.monotonic() < end):
-                boxes["state"].wait_for_arrival(0.2)
-                for fam, box in boxes.items():
-                    for item in box.drain():
-                        self.lengths[fam].append(len(item.payload))
-                        self.seen_keys[fam].add(item.key_expr)
-                if end is None and self.lengths["state"]:
-                    end = time.monotonic() + self.window_s
 
-    def finish(self) -> None:
-        self.stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=10.0)
-
-    def sizes(self) -> dict[str, int]:
-        return {f: int(statistics.median(v)) for f, v in self.lengths.items() if v}
-
-    def keys(self, family: str) -> int:
-        return len(self.seen_keys[family])
+def check_active(out: dict[str, Any], min_share: float) -> None:
+    """Raise :class:`IdleAgentsError` (naming the run) when the run had no vehicle step, or
+    its agents drove a vehicle in fewer than ``min_share`` of the agent-steps
+    (``vehicles_active_mean / agents``)."""
+    run = (f"run agents={out['agents']} topology={out['topology']} clock={out['clock']} "
+           f"security={out['security']} steps={out['steps']}")
+    vsteps, n, steps = out.get("vehicle_steps") or 0, int(out["agents"]), out.get("steps") or 0
+    whole = (f" (whole run: vehicle_steps_total={out.get('vehicle_steps_total')}, "
+             f"orphaned={out.get('orphaned')}, missed_deadlines_total="
+             f"{out.get('missed_deadlines_total')})")
+    if vsteps <= 0 or steps <= 0:
+        raise IdleAgentsError(f"{run}: no vehicle step (vehicle_steps={vsteps}){whole}: every "
+                              "agent idled, the figures measure nothing; check the scenario's "
+                              "entry (demand.entry_link_length_m), --steps and --warmup-steps, "
+                              "and whether the vehicles were orphaned (towed) before")
+    share = vsteps / (n * steps)
+    if share < min_share:
+        raise IdleAgentsError(
+            f"{run}: agents drove a vehicle in {share:.1%} of the agent-steps (vehicle_steps="
+            f"{vsteps}, vehicles_active_mean={vsteps / steps:.2f} of {n}){whole}, below "
+            f"--min-active-share {min_share:g}: the figures are of idle agents")
 
 
 def bench(
     n_agents: int, steps: int, pace_hz: float, secure: bool = False,
     clock: str = "lockstep", topology: str = "all", spat: bool = True,
-    timeout_s: float | None = None,
+    timeout_s: float | None = None, scenario: str = "bench", warmup_steps: int = 0,
+    profile: Path | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """One paced (or realtime) run: the numbers to print, and what the floor needs (the
-    active schedule, the message sizes, the intersections)."""
+    """One paced (or realtime) run of ``warmup_steps`` + ``steps`` steps: the numbers to
+    print (the missed deadlines and active share of the measured steps), and what the floor
+    needs (the active schedule, the message sizes, the intersections)."""
     realtime = clock == "realtime"
     sampler = ProcSampler()
     net = f"bench{n_agents}"
-    sniffer = None if secure else SizeSniffer(net)
+    warm_s = warmup_steps / max(pace_hz, 1e-9)
+    spy = None if profile is None else AgentProfile(
+        profile, f"agent-{n_agents // 2}", steps / max(pace_hz, 1e-9))
+
+    def measured_from(t_first: float) -> None:
+        sampler.measure_from(t_first + warm_s)
+        if spy is not None:
+            spy.start_at(t_first + warm_s)
+
+    def children(pids: dict[str, int]) -> None:
+        sampler.start(pids)
+        if spy is not None:
+            spy.pid = pids.get(spy.name)
+
+    sniffer = None if secure else SizeSniffer(net, on_first_state=measured_from)
     with tempfile.TemporaryDirectory(prefix=f"kv2x-bench-{n_agents}-") as tmp:
         try:
             res = run_up(
                 n_agents, Path(tmp) / "run", network=net,
                 pace_hz=0.0 if realtime else pace_hz, clock=clock,
                 rate_hz=pace_hz if realtime else 0.0, topology=topology,
-                max_steps=steps, trajectories=False,
-                timeout_s=timeout_s or steps / max(pace_hz, 1) + 180 + 3.0 * n_agents,
-                on_children=sampler.start, secure=secure, spat=spat,
+                max_steps=warmup_steps + steps, trajectories=False,
+                timeout_s=timeout_s or (warmup_steps + steps) / max(pace_hz, 1) + 180
+                + 3.0 * n_agents,
+                on_children=children, secure=secure, spat=spat,
                 on_started=None if sniffer is None else sniffer.start,
+                scenario=bench_scenario(Path(tmp), scenario),
             )
         finally:
             proc = sampler.finish()
             if sniffer is not None:
                 sniffer.finish()
+            if spy is not None:
+                spy.finish()
     s = res.summary
     reps = [r for r in s["agents"].values() if r]
     lat = [r["phase_latency_ms"] for r in reps if r["phase_latency_ms"]["n"]]
@@ -301,15 +242,20 @@ def bench(
         vals = [r[key] for r in reps if isinstance(r.get(key), (int, float))]
         return round(med(vals), 3) if vals else None
 
+    win = measured_window(s["lockstep"], warmup_steps)
     out = {
         "agents": n_agents,
         "security": "mtls+acl" if secure else "tcp",
         "clock": clock,
         "topology": topology,
-        "steps": s["steps"],
-        "vehicle_steps": s["vehicle_steps"],
+        "warmup_steps": warmup_steps,
+        "steps": win["steps"],
+        "steps_total": s["steps"],
+        "vehicle_steps": win["cmds_expected"],
+        "vehicle_steps_total": s["vehicle_steps"],
         # agents whose vehicle has not entered yet only wait: this is the load that matters
-        "vehicles_active_mean": round(s["vehicle_steps"] / max(s["steps"], 1), 2),
+        "vehicles_active_mean": round(win["cmds_expected"] / max(win["steps"], 1), 2),
+        "active_share": round(win["cmds_expected"] / max(win["steps"] * n_agents, 1), 3),
         "phase_lat_p50_ms": round(med(x["p50"] for x in lat), 3) if lat else None,
         "phase_lat_p99_ms_median": round(med(x["p99"] for x in lat), 3) if lat else None,
         "phase_lat_p99_ms_max": round(max(x["p99"] for x in lat), 3) if lat else None,
@@ -319,8 +265,10 @@ def bench(
         "loop_p99_ms_max": round(max(x["p99"] for x in loop), 3) if loop else None,
         "plant_step_p50_ms": s["lockstep"]["step_wall_ms_p50"],
         "plant_step_p99_ms": s["lockstep"]["step_wall_ms_p99"],
-        "missed_deadlines": s["missed_deadlines"],
-        "missed_fraction": s.get("missed_deadline_fraction"),
+        "missed_deadlines": win["missed"],
+        "missed_fraction": round(win["missed"] / win["cmds_expected"], 5)
+        if win["cmds_expected"] else None,
+        "missed_deadlines_total": s["missed_deadlines"],
         "msgs_rx_per_agent_per_plant_step": round(
             med(r["phase_inbox"]["received"] for r in reps) / max(s["steps"], 1), 2
         ) if reps else None,
@@ -349,12 +297,21 @@ def bench(
         last = rep.get("last_step")
         schedule.append((int(last) - k + 1, int(last)) if k and last is not None else (1, 0))
     floor_in = {
-        "schedule": schedule, "steps": s["steps"],
+        "schedule": schedule, "steps": s["steps"], "measure_from": warmup_steps,
         "sizes": sniffer.sizes() if sniffer is not None else {},
         "n_aggregates": (sniffer.keys("aggregate") or sniffer.keys("spat") or 10)
         if sniffer is not None else 10,
     }
     return out, floor_in
+
+
+def measured_window(lock: dict[str, Any], warmup_steps: int) -> dict[str, int]:
+    """The plant's per-step counts (``lockstep.by_step``) summed over the steps from
+    ``warmup_steps`` on: steps, commands needed (= vehicle steps of agents), missed."""
+    by = lock.get("by_step") or {"step": [], "cmds_expected": [], "missed": []}
+    keep = [i for i, k in enumerate(by["step"]) if k >= warmup_steps]
+    return {"steps": len(keep), "cmds_expected": sum(by["cmds_expected"][i] for i in keep),
+            "missed": sum(by["missed"][i] for i in keep)}
 
 
 FLOOR = Path(__file__).resolve().parent / "zenoh_floor.py"
@@ -395,9 +352,11 @@ def floor(n_agents: int, topology: str, spat: bool, rate_hz: float,
             report = Path(tmp) / "plant.json"
             procs["plant"] = subprocess.Popen([
                 *py, "plant", *common, "--schedule", str(sched), "--steps",
-                str(floor_in["steps"]), "--rate-hz", str(rate_hz), "--expect-alive",
+                str(floor_in["steps"]), "--measure-from", str(floor_in.get("measure_from", 0)),
+                "--rate-hz", str(rate_hz), "--expect-alive",
                 str(n_agents + len(roadside)), "--report", str(report)])
             sampler.start({name: p.pid for name, p in procs.items()})
+            sampler.measure_from(time.monotonic() + floor_in.get("measure_from", 0) / rate_hz)
             procs["plant"].wait(timeout=floor_in["steps"] / rate_hz + 240)
             for name, p in procs.items():
                 if name != "router":
@@ -418,6 +377,7 @@ def floor(n_agents: int, topology: str, spat: bool, rate_hz: float,
                     p.kill()
                     p.wait(timeout=5.0)
     return {"missed_fraction": plant.get("missed_fraction"),
+            "vehicle_steps": plant.get("cmds_expected"),
             "plant_step_p50_ms": plant.get("step_wall_ms_p50"),
             "plant_step_p99_ms": plant.get("step_wall_ms_p99"),
             "sizes": "/".join(f"{f}:{sizes[f]}" for f in FAMILIES), **proc}
@@ -452,6 +412,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="give up a run after this long (default: its steps at the pace, plus "
                         "180 s, plus 3 s per agent for the start-up of an overloaded machine)")
     p.add_argument("--topology", nargs="+", default=["all"], choices=["all", "aggregate"])
+    p.add_argument("--scenario", default="bench",
+                   help="'bench' (the paper's with the point-queue entry and a dense demand: "
+                        "module docstring), a preset or a scenario file")
+    p.add_argument("--py-spy", type=Path, default=None, metavar="OUT",
+                   help="profile the middle agent over the measured steps with py-spy "
+                        "(collapsed stacks per thread to OUT.agent-K.txt)")
+    p.add_argument("--warmup-steps", type=int, default=250,
+                   help="steps before the measured ones, not measured (the entries admitting "
+                        "the vehicles)")
+    p.add_argument("--min-active-share", type=float, default=0.8,
+                   help="fail a run whose agents drove a vehicle in fewer of the agent-steps")
     p.add_argument("--no-floor", dest="floor", action="store_false",
                    help="without the bare-Zenoh floor run after each N (bench/zenoh_floor.py)")
     args = p.parse_args(argv)
@@ -460,12 +431,23 @@ def main(argv: Sequence[str] | None = None) -> int:
           flush=True)
     modes = [False, True] if args.compare else [args.secure]
     best: dict[str, int | None] = dict.fromkeys(args.topology)
+    failed: list[str] = []
     for n in args.agents:
         for topo in args.topology:
             for secure in modes:
                 out, floor_in = bench(n, args.steps, args.pace_hz, secure, args.clock, topo,
-                                      args.spat, args.timeout_s)
+                                      args.spat, args.timeout_s, args.scenario,
+                                      args.warmup_steps,
+                                      None if args.py_spy is None
+                                      else args.py_spy.with_name(
+                                          f"{args.py_spy.name}.{topo}"))
                 print("kv2x  " + " ".join(f"{k}={v}" for k, v in out.items()), flush=True)
+                try:
+                    check_active(out, args.min_active_share)
+                except IdleAgentsError as err:
+                    print(f"bench_runtime: FAILED: {err}", file=sys.stderr, flush=True)
+                    failed.append(str(err).split(":", 1)[0])
+                    continue  # no floor, no "largest N" from a run of idle agents
                 if args.floor and floor_in["sizes"]:
                     base = floor(n, topo, args.spat, args.pace_hz, floor_in)
                     print("floor " + " ".join(f"{k}={v}" for k, v in base.items()), flush=True)
@@ -478,6 +460,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         for topo, n in best.items():
             print(f"largest N with < 1% missed deadlines at {args.pace_hz:g} Hz, topology {topo}:"
                   f" {n if n is not None else 'none of ' + str(args.agents)}", flush=True)
+    if failed:
+        print(f"bench_runtime: FAILED {len(failed)} run(s) of idle agents: " + "; ".join(failed),
+              file=sys.stderr, flush=True)
+        return 3
     return 0
 
 
