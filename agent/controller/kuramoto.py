@@ -228,25 +228,25 @@ class KuramotoController:
         entered) is predicted at constant acceleration, clipped to the speed bounds.
         """
         has = leader >= 0
-        if not has.any():
+        rows = np.flatnonzero(has)
+        if not rows.size:
             return None
-        h = self.tracker_params.horizon_steps
+        h = self._plan.h
         dt = self.params.dt_s
         out = np.full((ids.size, h), np.nan)
-        rows = np.flatnonzero(has)
         lead_rows = leader[rows]
-        lead_ids = ids[lead_rows]
-        prow = self._plan.rows(lead_ids.tolist())
+        prow = self._plan.rows(ids[lead_rows].tolist())
         with_plan = prow >= 0
-        if with_plan.any():
-            pl = self._plan.take(prow[with_plan])
+        all_plan = bool(with_plan.all())  # the usual step: every leader planned last tick
+        if all_plan or with_plan.any():
+            pl = self._plan.take(prow if all_plan else prow[with_plan])
             disp = np.empty_like(pl)
             np.subtract(pl[:, 1:], pl[:, :1], out=disp[:, :-1])
             v_last = (pl[:, -1] - pl[:, -2]) / dt
             disp[:, -1] = disp[:, -2] + v_last * dt
-            r = rows[with_plan]
+            r = rows if all_plan else rows[with_plan]
             out[r] = leader_s_m[r, None] + disp
-        if (~with_plan).any():
+        if not all_plan:
             r = rows[~with_plan]
             lead_state = np.column_stack([leader_s_m[r], state[leader[r], 1], state[leader[r], 2]])
             out[r] = predict_leader_constant_accel(lead_state, self.tracker_params)

@@ -49,7 +49,7 @@ from agent.tracker.batch_inputs import (
 from agent.tracker.dense_qp import DenseQpCache, DenseVehicleQP
 from agent.tracker.fallback import fallback_rollout, guard_jerk
 from agent.tracker.osqp_qp import QpSolverPool, VehicleQP
-from agent.tracker.qp_batch import BatchDenseQp, DenseMemory
+from agent.tracker.qp_batch import BatchDenseQp, BatchQpResult, DenseMemory
 from agent.tracker.qp_problem import QpSolution, QpStructure
 
 if TYPE_CHECKING:
@@ -66,6 +66,8 @@ class TrackerPath(IntEnum):
 
 
 _ANALYTIC = int(TrackerPath.ANALYTIC)  # a plain int: an array compare with the enum is slow
+_QP_PATH = int(TrackerPath.QP)
+_RELAXED_PATH = int(TrackerPath.RELAXED)
 
 
 # --------------------------------------------------------------------------------------------
@@ -311,43 +313,38 @@ class BatchTracker:
         assert self._batch is not None
         p = self.params
         ids, x, t_go, v_d, lead = inp.ids, inp.x, inp.t_go, inp.v_d, inp.lead
-        path, jerk, traj, status = out.path, out.jerk, out.traj, out.status
-        solve_time, term_err, fb_mask = out.solve_time, out.term_err, out.fb_mask
+        status, fb_mask = out.status, out.fb_mask
+        qp, prefer = self._qp, self._prefer_relaxed
         mems: list[DenseMemory] = []
-        first_relaxed = np.zeros(rows.size, dtype=bool)
+        first: list[bool] = []
         can_relax = t_go[rows] <= p.horizon_s + 1e-9
-        prefer = self._prefer_relaxed.get
-        for j, (vid, relax_ok) in enumerate(zip(ids[rows].tolist(), can_relax.tolist(),
-                                                 strict=True)):
-            mem = self._qp.get(vid)
+        for vid, relax_ok in zip(ids[rows].tolist(), can_relax.tolist(), strict=True):
+            mem = qp.get(vid)
             if not isinstance(mem, DenseMemory):
                 mem = DenseMemory()
-                self._qp[vid] = mem
+                qp[vid] = mem
             mems.append(mem)
-            first_relaxed[j] = relax_ok and prefer(vid, False)
+            first.append(relax_ok and prefer.get(vid, False))
+        relaxed = np.array(first, dtype=bool)
         pending = np.arange(rows.size)
-        relaxed = first_relaxed
         total = np.zeros(rows.size)
         for attempt in range(2):
-            r = rows[pending]
-            cap = np.where(can_relax[pending] & ~relaxed, p.qp_max_iter_hard, 0)
+            whole = pending.size == rows.size  # the first attempt: every row, in order
+            r = rows if whole else rows[pending]
+            cr = can_relax if whole else can_relax[pending]
+            cap = np.where(cr & ~relaxed, p.qp_max_iter_hard, 0)
             res = self._batch.solve(
-                [mems[j] for j in pending], x[r], t_go[r], v_d, None if lead is None else lead[r],
-                relaxed, cap, self._tick, batch_n=x.shape[0],
+                mems if whole else [mems[j] for j in pending.tolist()], x[r], t_go[r], v_d,
+                None if lead is None else lead[r], relaxed, cap, self._tick, batch_n=x.shape[0],
             )
             total[pending] += res.solve_time_s
             status[r] = res.status
             acc = res.accepted
-            a_rows = r[acc]
-            path[a_rows] = np.where(relaxed[acc], TrackerPath.RELAXED, TrackerPath.QP)
-            jerk[a_rows] = res.jerk_mps3[acc, 0]
-            traj[a_rows] = res.states[acc]
-            term_err[a_rows] = res.terminal_error[acc]
-            big = np.any(np.abs(res.terminal_error) > _RELAX_RECOVERY_TOL, axis=1)
-            self._prefer_relaxed.update(
-                zip(ids[a_rows].tolist(), (relaxed & big)[acc].tolist(), strict=True)
-            )
-            retry = ~acc & can_relax[pending] if attempt == 0 else np.zeros(acc.size, bool)
+            all_acc = bool(acc.all())
+            self._accept(ids, r if all_acc else r[acc], res, None if all_acc else acc, relaxed, out)
+            if all_acc:
+                break
+            retry = ~acc & cr if attempt == 0 else np.zeros(acc.size, bool)
             failed = ~acc & ~retry
             if failed.any():
                 f_rows = r[failed]
@@ -358,7 +355,28 @@ class BatchTracker:
                 break
             pending = pending[retry]
             relaxed = ~relaxed[retry]
-        solve_time[rows] = total
+        out.solve_time[rows] = total
+
+    def _accept(
+        self, ids: IntArray, a_rows: IntArray, res: BatchQpResult, acc: NDArray[np.bool_] | None,
+        relaxed: NDArray[np.bool_], out: _StepOutput,
+    ) -> None:
+        """Write the accepted solutions of one QP attempt (``acc`` of its rows; None: all) into
+        the step's arrays at the batch rows ``a_rows``, and whether each vehicle starts relaxed
+        next tick (relaxed with a terminal error beyond :data:`_RELAX_RECOVERY_TOL`)."""
+        if acc is None:
+            rel, jerk0, states, term = relaxed, res.jerk_mps3[:, 0], res.states, res.terminal_error
+        else:
+            rel, jerk0 = relaxed[acc], res.jerk_mps3[acc, 0]
+            states, term = res.states[acc], res.terminal_error[acc]
+        if not a_rows.size:
+            return
+        out.path[a_rows] = np.where(rel, _RELAXED_PATH, _QP_PATH)
+        out.jerk[a_rows] = jerk0
+        out.traj[a_rows] = states
+        out.term_err[a_rows] = term
+        big = np.any(np.abs(term) > _RELAX_RECOVERY_TOL, axis=1)
+        self._prefer_relaxed.update(zip(ids[a_rows].tolist(), (rel & big).tolist(), strict=True))
 
     def _solve_qp(
         self,

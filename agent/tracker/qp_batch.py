@@ -19,6 +19,7 @@ match. OSQP (:mod:`agent.tracker.osqp_qp`) stays the reference it is tested agai
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -124,6 +125,11 @@ class BatchDenseQp:
         self._gamma_stack = np.ascontiguousarray(structure.gamma_stack)  # (3H, H)
         self._relax_diag = np.diag(cache.relax_w)
         self._no_lead = np.empty((0, h))
+        #: (relaxed, arrival step) -> (DAQP model key, Hessian) of a row arriving within the
+        #: horizon (the cache's entries, looked up once per kind instead of once per row)
+        self._inside_kinds: dict[tuple[bool, int], tuple[tuple[int, int], FloatArray]] = {}
+        #: v_d -> the bound constants of the compiled set-up and check (one scenario, one v_d)
+        self._cst: dict[tuple[str, float], FloatArray] = {}
 
     def solve(
         self,
@@ -181,26 +187,31 @@ class BatchDenseQp:
         p, c, h = self._p, self._c, self._h
         m = time_to_go_s.shape[0]
         dt = self._st.dt_s
-        inside = time_to_go_s <= h * dt + 1e-9
-        kt_py = np.clip(np.ceil(time_to_go_s / dt - 1e-9), 1, h).astype(np.int64).tolist()
-        keys: list[tuple[int, int]] = [(0, 0)] * m
-        hess: list[FloatArray] = [c.dt_eye] * m
+        horizon = h * dt + 1e-9
+        keys: list[tuple[int, int]] = []
+        hess: list[FloatArray] = []
         tail_q = np.zeros((m, 3, 3))
         tail_xi = np.zeros((m, 3))
-        for i in range(m):
-            if inside[i]:
-                kti = kt_py[i]
-                if relaxed[i]:
-                    hess[i] = c.hessian((1, kti), self._relax_diag, kti)
-                else:
-                    hess[i] = c.hessian((0, 0), None, h)
-                keys[i] = (kti, id(hess[i]))
+        kinds = self._inside_kinds
+        for i, (t_i, rel) in enumerate(zip(time_to_go_s.tolist(), relaxed.tolist(), strict=True)):
+            if t_i <= horizon:
+                # the arrival step, as np.clip(np.ceil(T / dt - 1e-9), 1, H) (finite T)
+                kti = min(max(math.ceil(t_i / dt - 1e-9), 1), h)
+                kind = kinds.get((rel, kti))
+                if kind is None:
+                    if rel:
+                        hm = c.hessian((1, kti), self._relax_diag, kti)
+                    else:
+                        hm = c.hessian((0, 0), None, h)
+                    kind = ((kti, id(hm)), hm)
+                    kinds[(rel, kti)] = kind
+                keys.append(kind[0])
+                hess.append(kind[1])
             else:
-                grid_i, tail_q[i], tail_xi[i] = tail_cost(
-                    float(time_to_go_s[i]), v_d_mps, h * dt, p
-                )
-                hess[i] = c.hessian((2, grid_i), tail_q[i], h)
-                keys[i] = (-1, id(hess[i]))
+                grid_i, tail_q[i], tail_xi[i] = tail_cost(t_i, v_d_mps, h * dt, p)
+                hm = c.hessian((2, grid_i), tail_q[i], h)
+                keys.append((-1, id(hm)))
+                hess.append(hm)
         return _RowProblems(keys, hess, tail_q, tail_xi)
 
     def _solve_rows(
@@ -208,23 +219,39 @@ class BatchDenseQp:
         sense: NDArray[np.int32], warm_sense: NDArray[np.int32], has_start: NDArray[np.bool_],
         k_t: IntArray, memories: list[DenseMemory], max_iter: IntArray | None,
     ) -> tuple[FloatArray, IntArray, FloatArray]:
-        """One native DAQP solve per row (:meth:`_native`): jerks (NaN unless solved),
-        statuses and solve times."""
+        """One native DAQP solve per row on the cached model of its key (vectors only): jerks
+        (NaN unless solved), statuses and solve times. A solver exception is a failed solve."""
+        c, p, h = self._c, self._p, self._h
         m = f.shape[0]
-        u_out = np.full((m, self._h), np.nan)
+        u_out = np.full((m, h), np.nan)
         status = np.full(m, SOLVER_EXCEPTION_STATUS, dtype=np.int64)
         t_solve = np.zeros(m)
-        kt_list = k_t.tolist()
-        for i in range(m):
-            ts = time.perf_counter()
-            status[i], u_i = self._native(
-                i, rows.keys[i], rows.hess[i], f[i], bu[i], bl[i], sense[i],
-                warm_sense[i] if has_start[i] else None, kt_list[i],
-                memories[i], None if max_iter is None else int(max_iter[i]),
-            )
-            if u_i is not None:
-                u_out[i] = u_i
-            t_solve[i] = time.perf_counter() - ts
+        caps = [0] * m if max_iter is None else max_iter.tolist()
+        warm_ok = has_start.tolist()
+        perf = time.perf_counter
+        for i, (k_ti, cap_i, warm_i, mem) in enumerate(
+            zip(k_t.tolist(), caps, warm_ok, memories, strict=True)
+        ):
+            ts = perf()
+            try:
+                cap = p.qp_max_iter if warm_i else p.qp_max_iter_cold
+                if cap_i > 0:
+                    cap = min(cap, cap_i)
+                flag, u, info = solve_cached(
+                    c, rows.keys[i], rows.hess[i], f[i], c.a_matrix(k_ti if k_ti > 0 else h),
+                    bu[i], bl[i], sense[i], warm_sense[i] if warm_i else None, cap,
+                )
+                mem.n_solves += 1
+                mem.last_iterations = (
+                    int(info.get("iterations", 0)) if isinstance(info, dict) else 0
+                )
+                st = _STATUS.get(flag, SOLVER_EXCEPTION_STATUS)
+                if st == 1:
+                    u_out[i] = np.asarray(u, dtype=np.float64)
+                status[i] = st
+            except Exception:  # noqa: BLE001 - the control loop must never see a solver exception
+                status[i] = SOLVER_EXCEPTION_STATUS
+            t_solve[i] = perf() - ts
         return u_out, status, t_solve
 
     def _prepare_compiled(
@@ -244,11 +271,14 @@ class BatchDenseQp:
         f = np.empty((m, h))
         k_t = np.full(m, -1, dtype=np.int64)
         target = np.zeros((m, 3))
-        cst = np.array([
-            p.jerk_max_mps3, p.jerk_min_mps3, p.headway_m + p.margin_headway_m,
-            min(p.v_min_mps + p.margin_v_mps, v_d), max(p.v_max_mps - p.margin_v_mps, v_d),
-            p.a_min_mps2 + p.margin_a_mps2, p.a_max_mps2 - p.margin_a_mps2,
-        ])
+        cst = self._cst.get(("prepare", v_d))
+        if cst is None:
+            cst = np.array([
+                p.jerk_max_mps3, p.jerk_min_mps3, p.headway_m + p.margin_headway_m,
+                min(p.v_min_mps + p.margin_v_mps, v_d), max(p.v_max_mps - p.margin_v_mps, v_d),
+                p.a_min_mps2 + p.margin_a_mps2, p.a_max_mps2 - p.margin_a_mps2,
+            ])
+            self._cst[("prepare", v_d)] = cst
         kq.prepare(
             np.ascontiguousarray(x0), np.ascontiguousarray(t_go), float(v_d),
             self._no_lead if lead is None else np.ascontiguousarray(lead), lead is not None,
@@ -352,12 +382,15 @@ class BatchDenseQp:
         if compiled:
             from agent.tracker import qp_batch_kernel as kq
 
-            tol = POST_CHECK_TOL
-            cst = np.array([
-                p.jerk_min_mps3, p.jerk_max_mps3, min(p.v_min_mps, v_d_mps) - tol,
-                max(p.v_max_mps, v_d_mps) + tol, p.a_min_mps2 - tol, p.a_max_mps2 + tol,
-                p.headway_m, tol,
-            ])
+            cst = self._cst.get(("finish", v_d_mps))
+            if cst is None:
+                tol = POST_CHECK_TOL
+                cst = np.array([
+                    p.jerk_min_mps3, p.jerk_max_mps3, min(p.v_min_mps, v_d_mps) - tol,
+                    max(p.v_max_mps, v_d_mps) + tol, p.a_min_mps2 - tol, p.a_max_mps2 + tol,
+                    p.headway_m, tol,
+                ])
+                self._cst[("finish", v_d_mps)] = cst
             jerk, states = np.empty((m, h)), np.empty((m, h, 3))
             accepted, term = np.empty(m, dtype=np.bool_), np.empty((m, 3))
             kq.finish(
@@ -377,26 +410,6 @@ class BatchDenseQp:
         if ii.size:
             term[ii] = states[ii, k_t[ii] - 1] - target[ii]
         return jerk, states, accepted, term
-
-    def _native(
-        self, i: int, key: tuple[int, int], hess: FloatArray, f: FloatArray, bu: FloatArray,
-        bl: FloatArray, sense: NDArray[np.int32], warm: NDArray[np.int32] | None, k_t: int,
-        mem: DenseMemory, max_iter: int | None,
-    ) -> tuple[int, FloatArray | None]:
-        """One DAQP solve on the cached model of ``key`` (vectors only): status and jerk."""
-        c, p = self._c, self._p
-        try:
-            cap = p.qp_max_iter if warm is not None else p.qp_max_iter_cold
-            if max_iter is not None and max_iter > 0:
-                cap = min(cap, max_iter)
-            flag, u, info = solve_cached(c, key, hess, f, c.a_matrix(k_t if k_t > 0 else self._h),
-                                         bu, bl, sense, warm, cap)
-            mem.n_solves += 1
-            mem.last_iterations = int(info.get("iterations", 0)) if isinstance(info, dict) else 0
-            status = _STATUS.get(flag, SOLVER_EXCEPTION_STATUS)
-            return status, (np.asarray(u, dtype=np.float64) if status == 1 else None)
-        except Exception:  # noqa: BLE001 - the control loop must never see a solver exception
-            return SOLVER_EXCEPTION_STATUS, None
 
     def _post_check(
         self, states: FloatArray, leader_s_m: FloatArray | None, time_to_go_s: FloatArray,
