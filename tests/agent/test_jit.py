@@ -9,6 +9,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
+
 KERNEL_MODULE = textwrap.dedent(
     """
     import numpy as np
@@ -85,3 +87,116 @@ def test_numba_module_leaves_a_loaded_scipy_linalg_alone() -> None:
                          timeout=600)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["True", "True"]
+
+
+CALLEE_V1 = textwrap.dedent(
+    """
+    from agent.jit import jit
+
+
+    @jit
+    def bump(x):
+        return x + 1.0
+    """
+)
+CALLEE_V2 = CALLEE_V1.replace("x + 1.0", "x + 100.0")
+CALLER = textwrap.dedent(
+    """
+    import dep_callee
+    from dep_callee import bump
+
+    from agent.jit import jit, jit_inline
+
+
+    @jit
+    def via_name(x):
+        return 2.0 * bump(x)
+
+
+    @jit
+    def via_module(x):
+        return 3.0 * dep_callee.bump(x)
+
+
+    @jit_inline
+    def _part(x):
+        return bump(x)
+
+
+    @jit
+    def via_inlined_part(x):
+        return 4.0 * _part(x)
+    """
+)
+DEP_PROBE = textwrap.dedent(
+    """
+    import dep_caller
+    for f in (dep_caller.via_name, dep_caller.via_module, dep_caller.via_inlined_part):
+        print(f.py_func.__name__, f(1.0), len(f.stats.cache_hits))
+    """
+)
+
+
+def _run_dep_probe(tmp_path: Path) -> dict[str, tuple[float, int]]:
+    env = dict(os.environ)
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba-cache")
+    env["PYTHONPATH"] = os.pathsep.join(
+        [str(tmp_path), str(Path(__file__).resolve().parents[2]),
+         *filter(None, [env.get("PYTHONPATH")])]
+    )
+    out = subprocess.run([sys.executable, "-c", DEP_PROBE], capture_output=True, text=True,
+                         env=env, cwd=tmp_path, timeout=600)
+    assert out.returncode == 0, out.stderr
+    rows = (line.split() for line in out.stdout.splitlines())
+    return {name: (float(val), int(hits)) for name, val, hits in rows}
+
+
+def test_cached_kernel_is_recompiled_when_only_a_callee_file_changes(tmp_path: Path) -> None:
+    """numba stamps a cache entry with its own file only; agent.jit adds the callees' files, so
+    a kernel calling a kernel of another module (by name, as a module attribute, or through an
+    inlined part) runs the new callee after only the callee's file changed, and a second run
+    with nothing changed loads every kernel from the cache."""
+    callee = tmp_path / "dep_callee.py"
+    callee.write_text(CALLEE_V1)
+    (tmp_path / "dep_caller.py").write_text(CALLER)
+    first = _run_dep_probe(tmp_path)
+    assert first == {"via_name": (4.0, 0), "via_module": (6.0, 0), "via_inlined_part": (8.0, 0)}
+    again = _run_dep_probe(tmp_path)  # nothing changed: every kernel from the cache
+    assert again == {"via_name": (4.0, 1), "via_module": (6.0, 1), "via_inlined_part": (8.0, 1)}
+    callee.write_text(CALLEE_V2)
+    st = callee.stat()
+    os.utime(callee, ns=(st.st_atime_ns, st.st_mtime_ns + 2_000_000_000))  # a later stamp
+    changed = _run_dep_probe(tmp_path)
+    assert changed == {
+        "via_name": (202.0, 0), "via_module": (303.0, 0), "via_inlined_part": (404.0, 0)
+    }
+
+
+def test_callee_files_follows_callees_across_files_transitively(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A kernel's dependency files: those of the kernels it calls and, through them, theirs
+    (not its own file, not numpy's or math's)."""
+    from agent import jit as agent_jit
+
+    (tmp_path / "chain_c.py").write_text(
+        "import math\nfrom agent.jit import jit\n\n@jit\ndef base(x):\n    return math.sqrt(x)\n"
+    )
+    (tmp_path / "chain_b.py").write_text(
+        "from chain_c import base\nfrom agent.jit import jit\n\n"
+        "@jit\ndef helper(x):\n    return x\n\n"
+        "@jit\ndef mid(x):\n    return base(x) + helper(x)\n"
+    )
+    (tmp_path / "chain_a.py").write_text(
+        "import numpy as np\nimport chain_b\nfrom agent.jit import jit\n\n"
+        "@jit\ndef top(x):\n    return np.abs(chain_b.mid(x))\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import chain_a
+    import chain_b
+    import chain_c
+
+    b, c = str(tmp_path / "chain_b.py"), str(tmp_path / "chain_c.py")
+    assert agent_jit.callee_files(chain_a.top.py_func) == sorted([b, c])
+    assert agent_jit.callee_files(chain_b.mid.py_func) == [c]  # helper: its own file
+    assert agent_jit.callee_files(chain_c.base.py_func) == []
