@@ -3,7 +3,8 @@
 Run: ``.venv/bin/python bench/decompose_wave_slots.py --seeds 1000003 1000004 [--admit crest|wave]
 [--zone-m Z] [--link-speed V] [--reach-speed R] [--reach-accel A] [--defer D] [--link-waves E]
 [--link-cost C]``
-(calibration seeds only; ``--reach-*`` the reach admission, ``--reach-speed 0`` the lead rule;
+(calibration seeds for tuning, development seeds 0-99 for checks, evaluation seeds refused;
+``--reach-*`` the reach admission, ``--reach-speed 0`` the lead rule;
 ``--link-cost`` the least-cost search's price of a link wait,
 ``--admit`` the scheduler's
 :data:`~agent.safety.wave_slot_reservation.ADMIT_RULE`, ``--zone-m`` the entry links'
@@ -222,12 +223,15 @@ def main() -> None:
     p.add_argument("--hold-box", type=int, choices=[0, 1], default=None,
                    help="1: no braking in the box (agent.safety.wave_slot_box), 0: off "
                    "(default: the shipped rule, on with link waves)")
+    p.add_argument("--hold-follow", type=int, choices=[0, 1], default=None,
+                   help="1: the box hold lasts lane_sep half waves longer (until the follower "
+                   "has left its box), 0: the box alone (default: the shipped rule)")
     p.add_argument("--defer", type=int, default=wsrv.MAX_DEFER_WAVES,
                    help="entry shifts tried before a vehicle waits outside")
     args = p.parse_args()
-    bad = [s for s in args.seeds if s not in CALIBRATION]
+    bad = [s for s in args.seeds if s not in CALIBRATION and not 0 <= s <= 99]
     if bad:
-        p.error(f"--seeds {bad}: not calibration seeds (1000 and up)")
+        p.error(f"--seeds {bad}: not calibration (1000 and up) or development (0-99) seeds")
     wsr.WAVE_SLOT_SPEED_MARGIN = args.margin
     wsrv.ADMIT_RULE, wsrv.ADMIT_LEAD_CRESTS = args.admit, args.lead
     wsrv.ADMIT_REACH_SPEED_MPS = args.reach_speed or None
@@ -235,6 +239,8 @@ def main() -> None:
     OVERRIDE.update(max_link_waves=args.link_waves, max_defer_waves=args.defer,
                     link_wave_cost=args.link_cost,
                     hold_box=None if args.hold_box is None else bool(args.hold_box))
+    if args.hold_follow is not None:
+        OVERRIDE["hold_for_follower"] = bool(args.hold_follow)
     _hook_link()
     if args.zone_m is not None or args.link_speed is not None:
         import simulator_bridge.plant.entry_link as el

@@ -1,16 +1,16 @@
 """Which crossing pairs give ``kuramoto-slots`` its least PET (issue 22): one run, its pairs.
 
 Run: ``.venv/bin/python bench/pet_pairs_wave_slots.py --seed 1000003 [--scenario paper-safe]
-[--link-waves E] [--hold-box 0|1] [--below T] [--top N]`` (calibration seeds, or development
-seeds 0-99 for checks; evaluation seeds refused). For every consecutive crossing pair of a
-conflict zone (the plant's own interpolated zone intervals, those of its PET) whose PET is
-under ``T`` (default the design's gap ``g`` + 0.035 s) it prints both vehicles, A leaving the
-zone and B entering it, each with: the hop ``h`` of its route whose box this is and its box instant
-``n``; ``e_in`` / ``e_out``, its zone entry / exit against its granted instant crossed at the
-design speed ``v_d`` ([s], positive: late); ``vz``, its mean speed through the zone [m/s];
-``wait``, the crests it was granted after the nominal one on the link into this box, and
-``wnext`` on the link after it; ``rg``, whether it was ever re-granted. The granted instant is
-timed on the scheduler's own mean phase, logged every step.
+[--link-waves E] [--hold-box 0|1] [--hold-follow 0|1] [--space-entries 0|1] [--below T] [--top N]``
+(calibration seeds, or development seeds 0-99 for checks; evaluation seeds refused). For every
+consecutive crossing pair of a conflict zone (the plant's own interpolated zone intervals, those of
+its PET) whose PET is under ``T`` (default the design's gap ``g`` + 0.035 s) it prints both
+vehicles, A leaving the zone and B entering it, each with: the hop ``h`` of its route whose box
+this is and its box instant ``n``; ``e_in`` / ``e_out``, its zone entry / exit against its granted
+instant crossed at the design speed ``v_d`` ([s], positive: late); ``vz``, its mean speed through
+the zone [m/s]; ``wait``, the crests it was granted after the nominal one on the link into this
+box, and ``wnext`` on the link after it; ``rg``, whether it was ever re-granted. The granted
+instant is timed on the scheduler's own mean phase, logged every step.
 """
 
 from __future__ import annotations
@@ -31,9 +31,13 @@ from agent.scenario.seed_sets import CALIBRATION
 from simulator_bridge.evaluation.episode import Command, Control
 from simulator_bridge.plant.protocol import Observation
 
+#: --space-entries (None: the shipped rule)
+SPACE: bool | None = None
+
 
 def pairs(scenario: Any, link_waves: int | None, hold_box: bool | None,
-          below_s: float) -> tuple[list[tuple[float, int, dict[str, Any], dict[str, Any]]], int]:
+          below_s: float, hold_follow: bool | None = None,
+          ) -> tuple[list[tuple[float, int, dict[str, Any], dict[str, Any]]], int]:
     """The run's crossing pairs under ``below_s`` (module docstring), least first, and the
     number of pairs."""
     grants: dict[int, tuple[list[tuple[int, int]], list[int]]] = {}
@@ -53,6 +57,10 @@ def pairs(scenario: Any, link_waves: int | None, hold_box: bool | None,
         if link_waves is not None:
             wave.max_link_waves = link_waves
         wave.hold_box = hold_box
+        if hold_follow is not None:
+            wave.hold_for_follower = hold_follow
+        if SPACE is not None:
+            wave.space_entries = SPACE
         take, regrant = wave._take, wave.regrant
 
         def take_log(vid: int, segs: list[int], slots: list[int], h0: int, order0: float,
@@ -143,6 +151,10 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=1000003)
     p.add_argument("--link-waves", type=int, default=None)
     p.add_argument("--hold-box", type=int, choices=[0, 1], default=None)
+    p.add_argument("--hold-follow", type=int, choices=[0, 1], default=None,
+                   help="the box hold lasts lane_sep half waves longer (default: shipped)")
+    p.add_argument("--space-entries", type=int, choices=[0, 1], default=None,
+                   help="entries into one link lane_sep box instants apart (default: shipped)")
     p.add_argument("--below", type=float, default=None, help="PET threshold [s]")
     p.add_argument("--top", type=int, default=25)
     args = p.parse_args()
@@ -153,7 +165,10 @@ def main() -> None:
     g = float(simulate.design(sc).safety_gap_s)  # the design's gap
     below = args.below if args.below is not None else g + 0.035
     hold = None if args.hold_box is None else bool(args.hold_box)
-    rows, n = pairs(sc, args.link_waves, hold, below)
+    global SPACE
+    SPACE = None if args.space_entries is None else bool(args.space_entries)
+    follow = None if args.hold_follow is None else bool(args.hold_follow)
+    rows, n = pairs(sc, args.link_waves, hold, below, follow)
     print(f"{args.scenario} seed {args.seed}: {n} crossing pairs, {len(rows)} under {below:.3f} s"
           + (f", least {rows[0][0]:.3f} s" if rows else ""))
     for pet, inter, a, b in rows[: args.top]:

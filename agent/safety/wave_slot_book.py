@@ -22,6 +22,16 @@ import numpy as np
 
 from agent.safety.wave_clock import box_instant
 
+#: Whether two vehicles entering one segment from its box must cross into it ``lane_sep``
+#: box instants apart, as they do without link waits (a lane's slots ``lane_sep`` apart are
+#: then its entry instants ``lane_sep`` apart). With link waits the slots alone allowed a
+#: vehicle one instant behind another, from the crossing approach, into the same link: on the
+#: paper preset (``lane_sep`` 2, lambda/2 = 10 m) it entered 16 m behind a leader slower than
+#: ``v_d``, the car-following rule braked it at its stop line and it crossed late (least PET
+#: 0.387 s against g = 0.4 s, development seed 0, three link waves; docs/results/
+#: wave_slots.md). Where ``lane_sep`` is 1 (paper-safe) box instants are exclusive anyway.
+SPACE_ENTRIES = True
+
 
 class WaveSlotBook:
     """The held slots and box instants, and the search over them (module docstring). A mixin:
@@ -31,11 +41,13 @@ class WaveSlotBook:
     offsets_rad: np.ndarray
 
     def _init_book(
-        self, downstream: np.ndarray, lane_sep: int, max_link_waves: int, max_checks: int
+        self, downstream: np.ndarray, lane_sep: int, max_link_waves: int, max_checks: int,
+        upstream: np.ndarray | None = None,
     ) -> None:
         """The empty book: ``downstream[seg]`` the box a segment ends at (-1: none), one
         vehicle per ``lane_sep`` crests on a lane, up to ``max_link_waves`` crests waited on
-        a link, at most ``max_checks`` slots tried per search."""
+        a link, at most ``max_checks`` slots tried per search; ``upstream[seg]`` the box a
+        segment starts at (-1: an entry segment), for :attr:`space_entries` (None: off)."""
         if lane_sep < 1:
             raise ValueError(f"lane_sep must be >= 1, got {lane_sep!r}")
         if max_link_waves < 0:
@@ -44,6 +56,11 @@ class WaveSlotBook:
         self.max_link_waves = int(max_link_waves)
         self.max_checks = int(max_checks)
         self._downstream = np.asarray(downstream, dtype=np.int64)
+        #: segments that start at a box (their order key is the box instant of entering)
+        self._inner = (None if upstream is None
+                       else np.asarray(upstream, dtype=np.int64) >= 0)
+        #: :data:`SPACE_ENTRIES`
+        self.space_entries = SPACE_ENTRIES
         #: segment -> (vehicle, hop) -> (order key, slot)
         self._lane: dict[int, dict[tuple[int, int], tuple[float, int]]] = {}
         #: (box, instant) -> (vehicle, hop)
@@ -103,6 +120,8 @@ class WaveSlotBook:
         rules (``lane_sep`` crests to every other vehicle, in order) and a free box instant
         (and the ``extra`` instants after it)."""
         sep = self.lane_sep
+        spaced = (self.space_entries and self._inner is not None
+                  and bool(self._inner[segment]))
         for (u, _h), (q_u, k_u) in self._lane.get(segment, {}).items():
             if u == vehicle_id:
                 continue
@@ -110,6 +129,8 @@ class WaveSlotBook:
                 if k_u + sep > slot:
                     return False
             elif slot + sep > k_u:
+                return False
+            if spaced and abs(order - q_u) < sep:  # entering too close behind or ahead
                 return False
         b = int(self._downstream[segment])
         if b >= 0:
@@ -203,4 +224,4 @@ class WaveSlotBook:
             self.grants[vid] = self.grants[vid][:h0]
 
 
-__all__ = ["WaveSlotBook"]
+__all__ = ["SPACE_ENTRIES", "WaveSlotBook"]

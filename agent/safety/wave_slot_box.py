@@ -34,14 +34,19 @@ BOX_HOLD_TAIL_M = 6.0
 
 def in_box_mask(
     s_m: FloatArray, seg: IntArray, move: IntArray, segment_length_m: FloatArray,
-    move_length_m: FloatArray, tail_m: float = BOX_HOLD_TAIL_M,
+    move_length_m: FloatArray, tail_m: float | FloatArray = BOX_HOLD_TAIL_M,
 ) -> np.ndarray:
     """Vehicles whose front is past the stop line behind them and less than the box length plus
     ``tail_m`` beyond it: the segment ``seg`` was entered by movement ``move`` (-1: an entry
     segment, never in a box), and its front's progress from the stop line, ``s + L_seg +
-    L_move`` (``s_m`` signed, 0 at ``seg``'s own stop line), is under ``L_move + tail_m``."""
-    if not (np.isfinite(tail_m) and tail_m >= 0.0):
-        raise ValueError(f"tail_m must be finite and >= 0, got {tail_m!r}")
+    L_move`` (``s_m`` signed, 0 at ``seg``'s own stop line), is under ``L_move + tail_m``.
+    ``tail_m``: one distance, or one per segment (indexed by ``seg``, :func:`hold_tail_m`)."""
+    tails = np.asarray(tail_m, dtype=np.float64)
+    if tails.ndim > 1 or not (np.all(np.isfinite(tails)) and np.all(tails >= 0.0)):
+        raise ValueError(f"tail_m must be finite and >= 0 (one or one per segment), "
+                         f"got {tail_m!r}")
+    if tails.ndim == 1 and tails.size != len(segment_length_m):
+        raise ValueError(f"tail_m has {tails.size} entries for {len(segment_length_m)} segments")
     seg = np.asarray(seg, dtype=np.int64)
     move = np.asarray(move, dtype=np.int64)
     out = np.zeros(seg.shape, dtype=bool)
@@ -51,8 +56,37 @@ def in_box_mask(
     lm = np.asarray(move_length_m, dtype=np.float64)[move[ok]]
     prog = np.asarray(s_m, dtype=np.float64)[ok] + np.asarray(
         segment_length_m, dtype=np.float64)[seg[ok]] + lm
-    out[ok] = (prog >= 0.0) & (prog < lm + tail_m)
+    tail = tails if tails.ndim == 0 else tails[seg[ok]]
+    out[ok] = (prog >= 0.0) & (prog < lm + tail)
     return out
+
+
+def hold_tail_m(
+    half_wavelength_m: FloatArray, lane_sep: int, tail_m: float = BOX_HOLD_TAIL_M
+) -> FloatArray:
+    """The distance past the far edge of the box [m], per segment, over which a crossing
+    vehicle keeps from decelerating: ``tail_m`` plus ``lane_sep`` half waves of the segment.
+
+    Why the half waves: the lane rule keeps every vehicle on a segment ``lane_sep`` crests
+    (``lane_sep lambda/2``) behind the one ahead of it there, whatever box approach it came
+    from. A vehicle ``L`` that starts slowing for a link wait while its front is ``tail_m``
+    past the box has its follower ``F`` on the same path ``lane_sep lambda/2`` behind it,
+    still at (or before) its own stop line, and the car-following rule, which runs after the
+    hold, brakes ``F`` there: ``F`` reaches its line late and crosses slower, taking time
+    from the crossing pair after it (the paper preset, g = 0.4 s, whose clock leaves each
+    vehicle 6 ms: least PET 0.388 s with three link waves, docs/results/wave_slots.md). Held
+    until its front is ``tail_m + lane_sep lambda/2`` past the box, ``L`` starts slowing only
+    when ``F``, on its crest, is itself ``tail_m`` past its box: its rear has left the box
+    (``tail_m`` >= the vehicle length), so the follower crosses as with no link wait, and so,
+    by the same rule, does every vehicle behind it."""
+    if lane_sep < 0:
+        raise ValueError(f"lane_sep must be >= 0, got {lane_sep!r}")
+    if not (np.isfinite(tail_m) and tail_m >= 0.0):
+        raise ValueError(f"tail_m must be finite and >= 0, got {tail_m!r}")
+    half = np.asarray(half_wavelength_m, dtype=np.float64)
+    if not (np.all(np.isfinite(half)) and np.all(half > 0.0)):
+        raise ValueError(f"half_wavelength_m must be finite and > 0, got {half_wavelength_m!r}")
+    return tail_m + lane_sep * half
 
 
 def hold_through_box(
@@ -73,4 +107,4 @@ def hold_through_box(
     return jerk
 
 
-__all__ = ["BOX_HOLD_TAIL_M", "hold_through_box", "in_box_mask"]
+__all__ = ["BOX_HOLD_TAIL_M", "hold_tail_m", "hold_through_box", "in_box_mask"]

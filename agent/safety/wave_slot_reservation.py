@@ -61,12 +61,13 @@ import math
 
 import numpy as np
 
-from agent.arrays import IntArray
+from agent.arrays import FloatArray, IntArray
 from agent.coordination.phase import TWO_PI
 from agent.design.network import Network
 from agent.safety.entry_reach import reach_time_s
 from agent.safety.slot_reservation import SlotReservation, route_slots
 from agent.safety.wave_slot_book import WaveSlotBook
+from agent.safety.wave_slot_box import BOX_HOLD_TAIL_M, hold_tail_m, in_box_mask
 
 #: Shifts of the entry crest tried before a vehicle waits outside. Chosen on calibration seeds
 #: 1000003-1000006 of paper-safe (``bench/tune_wave_slots.py``, docs/results/wave_slots.md): mean
@@ -141,6 +142,11 @@ ADMIT_REACH_ACCEL_MPS2 = 0.75
 #: whenever link waves are (``max_link_waves`` > 0: the protection comes with the feature
 #: that needs it); True / False: always / never (measurements).
 HOLD_THROUGH_BOX: bool | None = None
+#: Whether the box hold lasts ``lane_sep`` half waves longer (:func:`~agent.safety.
+#: wave_slot_box.hold_tail_m`): until the vehicle behind on the same path, on its crest, has
+#: left its box too, so that the car-following rule never brakes it at its line or in its box
+#: for a leader's link wait. Without it the paper preset (g = 0.4 s) lost g with link waves.
+HOLD_FOR_FOLLOWER = True
 
 
 class WaveSlotReservation(WaveSlotBook, SlotReservation):
@@ -176,6 +182,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
         self._init_book(
             np.array([s.downstream for s in network.segments], dtype=np.int64), lane_sep,
             max_link_waves, max_checks,
+            upstream=np.array([s.upstream for s in network.segments], dtype=np.int64),
         )
         if link_wave_cost is not None and not (math.isfinite(link_wave_cost)
                                                and link_wave_cost >= 0.0):
@@ -197,6 +204,8 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
         self.admit_reach = None if not reach else (reach, ADMIT_REACH_ACCEL_MPS2)
         #: the crossing rule of :data:`HOLD_THROUGH_BOX` (:attr:`holds_box` reads it)
         self.hold_box: bool | None = HOLD_THROUGH_BOX
+        #: the longer hold of :data:`HOLD_FOR_FOLLOWER` (:meth:`box_hold_mask` reads it)
+        self.hold_for_follower = HOLD_FOR_FOLLOWER
         self._admissions = 0
         self.regrants = 0
         self.regranted_vehicles: set[int] = set()
@@ -212,6 +221,17 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
         """Whether the episode's control keeps a crossing vehicle from braking in the box
         (:data:`HOLD_THROUGH_BOX`; None: with link waves)."""
         return self.max_link_waves > 0 if self.hold_box is None else bool(self.hold_box)
+
+    def box_hold_mask(self, s_m: FloatArray, seg: IntArray, move: IntArray) -> np.ndarray:
+        """The vehicles (front at ``s_m`` on ``seg``, entered by movement ``move``) the box
+        hold keeps from decelerating this step (:func:`~agent.safety.wave_slot_box.
+        in_box_mask`, over :func:`~agent.safety.wave_slot_box.hold_tail_m` with
+        :data:`HOLD_FOR_FOLLOWER`); none unless :attr:`holds_box`."""
+        if not self.holds_box:
+            return np.zeros(np.shape(seg), dtype=bool)
+        tail = (hold_tail_m(self.wavelengths_m, self.lane_sep) if self.hold_for_follower
+                else BOX_HOLD_TAIL_M)
+        return in_box_mask(s_m, seg, move, self.segment_length_m, self.move_length_m, tail)
 
     def design_speed_mps(self, segment: int) -> float:
         """The design speed on ``segment``, ``omega_n lambda_p / 2 pi`` [m/s]."""
@@ -409,7 +429,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
 
 __all__ = [
     "ADMIT_LEAD_CRESTS", "ADMIT_REACH_ACCEL_MPS2", "ADMIT_REACH_SPEED_MPS", "ADMIT_RULE",
-    "HOLD_THROUGH_BOX",
+    "HOLD_FOR_FOLLOWER", "HOLD_THROUGH_BOX",
     "LINK_WAVE_COST", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
     "WaveSlotReservation",
 ]

@@ -16,7 +16,7 @@ from agent.safety.entry_meter import EntryMeter, entry_meter
 from agent.safety.slot_reservation import SlotReservation
 from agent.safety.supervisor import FleetStep, Supervisor
 from agent.safety.wave_clock import slot_clock
-from agent.safety.wave_slot_box import hold_through_box, in_box_mask
+from agent.safety.wave_slot_box import hold_through_box
 from agent.safety.wave_slot_reservation import WaveSlotReservation
 from agent.scenario.model import Scenario
 from infrastructure.slots.wave_assembly import (  # noqa: F401 (re-exported: one implementation)
@@ -226,9 +226,8 @@ def kuramoto_control(
             slots.add(obs.ids, out.slot_miss)
         jerk = out.jerk_mps3
         if isinstance(reservation, WaveSlotReservation) and reservation.holds_box:
-            jerk = hold_through_box(jerk, obs.a_mps2, in_box_mask(
-                obs.s_m, obs.seg, obs.move, reservation.segment_length_m,
-                reservation.move_length_m), kur.params.dt_s, kur.tracker_params.jerk_max_mps3)
+            jerk = hold_through_box(jerk, obs.a_mps2, reservation.box_hold_mask(
+                obs.s_m, obs.seg, obs.move), kur.params.dt_s, kur.tracker_params.jerk_max_mps3)
         if supervisor is not None:
             # only box admission reads the plans (FleetStep.plans); none built without it
             plan_of = kur.plan_of
