@@ -190,6 +190,15 @@ def lane_separation(
     return max(1, math.ceil(need / half_wavelength_m - 1e-9))
 
 
+def scenario_lane_sep(scenario: Scenario, dsg_half: Design) -> int:
+    """:func:`lane_separation` of ``scenario`` on its half-wave clock ``dsg_half``: the
+    scheduler's (``infrastructure.slots.wave_assembly``) and the agents' box hold alike."""
+    return lane_separation(
+        dsg_half.wavelength_m, scenario.vehicle.length_m, scenario.design.safety_distance_m,
+        dsg_half.safety_gap_s, dsg_half.speed_mps,
+    )
+
+
 def speed_up_distance_m(
     v_from_mps: float, v_to_mps: float, accel_mps2: float, jerk_mps3: float
 ) -> float:
@@ -234,6 +243,6 @@ def slow_crossing_extra(
 __all__ = [
     "LANE_TIME_GAP_S", "WAVE_SLOT_SPEED_HEADROOM",
     "WAVE_SLOT_SPEED_MARGIN", "box_instant", "fastest_half_wave_design", "half_wave_design",
-    "lane_separation", "slot_arrival_tolerance_s", "slot_clock", "slow_crossing_extra",
-    "speed_up_distance_m",
+    "lane_separation", "scenario_lane_sep", "slot_arrival_tolerance_s", "slot_clock",
+    "slow_crossing_extra", "speed_up_distance_m",
 ]

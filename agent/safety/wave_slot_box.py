@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from agent.arrays import FloatArray, IntArray
+from agent.design.network import Network
 
 #: Distance [m] past the far edge of the box over which a crossing vehicle keeps its speed: at
 #: least the vehicle length (4 m on every preset), so that its rear has left the box; the
@@ -107,4 +108,43 @@ def hold_through_box(
     return jerk
 
 
-__all__ = ["BOX_HOLD_TAIL_M", "hold_tail_m", "hold_through_box", "in_box_mask"]
+class BoxHold:
+    """The box hold of one network (:func:`in_box_mask` over :func:`hold_tail_m` and
+    :func:`hold_through_box`) for a reader that knows a vehicle's movement only by the segment
+    it came from: an agent process, whose state names ``from_segment_id``
+    (:class:`~agent.wire.lockstep_msgs.StateMsg`). ``half_wavelength_m`` per segment,
+    ``lane_sep`` crests on a lane (0: the box and ``tail_m`` alone); ``dt_s`` and
+    ``jerk_max_mps3`` the step and the tracker's jerk bound."""
+
+    def __init__(
+        self, network: Network, half_wavelength_m: FloatArray, lane_sep: int, dt_s: float,
+        jerk_max_mps3: float, tail_m: float = BOX_HOLD_TAIL_M,
+    ) -> None:
+        if not (dt_s > 0.0 and jerk_max_mps3 > 0.0):
+            raise ValueError(f"dt_s={dt_s!r} and jerk_max_mps3={jerk_max_mps3!r} must be > 0")
+        self.segment_length_m = np.asarray(network.length_m, dtype=np.float64)
+        self.move_length_m = np.asarray(network.move_length_m, dtype=np.float64)
+        self.tail_m = hold_tail_m(np.broadcast_to(np.asarray(
+            half_wavelength_m, dtype=np.float64), self.segment_length_m.shape), lane_sep, tail_m)
+        self.dt_s, self.jerk_max_mps3 = float(dt_s), float(jerk_max_mps3)
+        self._move_of = {(m.from_segment, m.to_segment): m.index for m in network.movements}
+
+    def movement(self, from_segment: int, segment: int) -> int:
+        """The movement from ``from_segment`` into ``segment`` (-1: none, an entry segment)."""
+        return self._move_of.get((int(from_segment), int(segment)), -1)
+
+    def mask(self, s_m: FloatArray, seg: IntArray, move: IntArray) -> np.ndarray:
+        """The rows the hold keeps from decelerating (:func:`in_box_mask`)."""
+        return in_box_mask(s_m, seg, move, self.segment_length_m, self.move_length_m,
+                           self.tail_m)
+
+    def jerk(
+        self, jerk_mps3: FloatArray, a_mps2: FloatArray, s_m: FloatArray, seg: IntArray,
+        move: IntArray,
+    ) -> FloatArray:
+        """``jerk_mps3`` with the held rows kept from decelerating (:func:`hold_through_box`)."""
+        return hold_through_box(jerk_mps3, a_mps2, self.mask(s_m, seg, move), self.dt_s,
+                                self.jerk_max_mps3)
+
+
+__all__ = ["BOX_HOLD_TAIL_M", "BoxHold", "hold_tail_m", "hold_through_box", "in_box_mask"]

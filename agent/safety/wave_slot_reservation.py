@@ -58,6 +58,7 @@ A grant is held for good (slots are instants: a slot in the past frees itself).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -66,8 +67,13 @@ from agent.coordination.phase import TWO_PI
 from agent.design.network import Network
 from agent.safety.entry_reach import reach_time_s
 from agent.safety.slot_reservation import SlotReservation, route_slots
+from agent.safety.wave_clock import scenario_lane_sep
 from agent.safety.wave_slot_book import WaveSlotBook
-from agent.safety.wave_slot_box import BOX_HOLD_TAIL_M, hold_tail_m, in_box_mask
+from agent.safety.wave_slot_box import BOX_HOLD_TAIL_M, BoxHold, hold_tail_m, in_box_mask
+
+if TYPE_CHECKING:
+    from agent.design.network_design import Design
+    from agent.scenario.model import Scenario
 
 #: Shifts of the entry crest tried before a vehicle waits outside. Chosen on calibration seeds
 #: 1000003-1000006 of paper-safe (``bench/tune_wave_slots.py``, docs/results/wave_slots.md): mean
@@ -149,6 +155,27 @@ HOLD_THROUGH_BOX: bool | None = None
 HOLD_FOR_FOLLOWER = True
 
 
+def holds_box(max_link_waves: int, hold_box: bool | None = HOLD_THROUGH_BOX) -> bool:
+    """Whether a scheduler with ``max_link_waves`` keeps crossing vehicles from braking in the
+    box (:data:`HOLD_THROUGH_BOX`; None: with link waves)."""
+    return max_link_waves > 0 if hold_box is None else bool(hold_box)
+
+
+def scenario_box_hold(
+    scenario: Scenario, dsg_half: Design, jerk_max_mps3: float,
+    max_link_waves: int = MAX_LINK_WAVES,
+) -> BoxHold | None:
+    """The box hold an agent process applies to its own vehicle under ``kuramoto-slots``
+    (:class:`~agent.safety.wave_slot_box.BoxHold`, the rule of :meth:`WaveSlotReservation.
+    box_hold_mask` that the in-process run applies to every vehicle): None unless the shipped
+    scheduler (:func:`holds_box` at ``max_link_waves``) holds the box."""
+    if not holds_box(max_link_waves):
+        return None
+    sep = scenario_lane_sep(scenario, dsg_half) if HOLD_FOR_FOLLOWER else 0
+    return BoxHold(dsg_half.network, dsg_half.wavelengths_m, sep, scenario.sim.dt_s,
+                   jerk_max_mps3)
+
+
 class WaveSlotReservation(WaveSlotBook, SlotReservation):
     """The half-wave slot scheduler (module docstring). Built on the half-wave design's
     offsets, wavelengths and ``omega_n``; ``observe`` and ``psi_at`` as its base.
@@ -220,7 +247,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
     def holds_box(self) -> bool:
         """Whether the episode's control keeps a crossing vehicle from braking in the box
         (:data:`HOLD_THROUGH_BOX`; None: with link waves)."""
-        return self.max_link_waves > 0 if self.hold_box is None else bool(self.hold_box)
+        return holds_box(self.max_link_waves, self.hold_box)
 
     def box_hold_mask(self, s_m: FloatArray, seg: IntArray, move: IntArray) -> np.ndarray:
         """The vehicles (front at ``s_m`` on ``seg``, entered by movement ``move``) the box
@@ -431,5 +458,5 @@ __all__ = [
     "ADMIT_LEAD_CRESTS", "ADMIT_REACH_ACCEL_MPS2", "ADMIT_REACH_SPEED_MPS", "ADMIT_RULE",
     "HOLD_FOR_FOLLOWER", "HOLD_THROUGH_BOX",
     "LINK_WAVE_COST", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
-    "WaveSlotReservation",
+    "WaveSlotReservation", "holds_box", "scenario_box_hold",
 ]

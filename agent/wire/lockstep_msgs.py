@@ -68,6 +68,10 @@ class StateMsg(MessageHeader, frozen=True, kw_only=True):
     next_segment_id: Id | None = None
     """Next segment of the vehicle's route after the downstream box (None on an exit segment
     or not sent): with ``segment_id`` it names the movement the vehicle will take."""
+    from_segment_id: Id | None = None
+    """The segment it left through the box behind it into ``segment_id`` (None on an entry
+    segment or not sent): with ``segment_id`` it names the movement it is crossing that box
+    on (``kuramoto-slots``' box hold, :class:`agent.safety.wave_slot_box.BoxHold`)."""
     active_ids: Annotated[tuple[Id, ...], msgspec.Meta(max_length=MAX_ACTIVE_IDS)] | None = None
     """Vehicles active at this step whose agents are alive, in the plant's order: the lockstep
     barrier (an agent computes step ``step`` with the phases of exactly these peers). None:
@@ -97,6 +101,8 @@ class StateMsg(MessageHeader, frozen=True, kw_only=True):
             raise ValueError(f"x_m={self.x_m!r} and y_m={self.y_m!r} must be both set or both None")
         if self.leader_id == self.vehicle_id:
             raise ValueError(f"leader_id={self.leader_id!r} is the vehicle itself")
+        if self.from_segment_id is not None and self.from_segment_id == self.segment_id:
+            raise ValueError(f"from_segment_id={self.from_segment_id!r} is segment_id itself")
         if self.entered_network and not self.entered_segment:
             raise ValueError("entered_network=True requires entered_segment=True")
         if self.entry_phase_lag_rad is not None and not self.entered_network:

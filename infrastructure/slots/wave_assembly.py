@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from agent.coordination.phase import TWO_PI
 from agent.design.network_design import Design
-from agent.safety.wave_clock import lane_separation, slow_crossing_extra, speed_up_distance_m
+from agent.safety.wave_clock import scenario_lane_sep, slow_crossing_extra, speed_up_distance_m
 from agent.safety.wave_slot_reservation import WaveSlotReservation
 from agent.scenario.model import Scenario
 from agent.tracker.params import TrackerParams
@@ -42,16 +42,10 @@ class Rows(Protocol):
 
 def wave_slot_reservation(scenario: Scenario, dsg_half: Design) -> WaveSlotReservation:
     """The half-wave slot scheduler of ``scenario`` on its half-wave design ``dsg_half``: one
-    vehicle per :func:`~agent.safety.wave_slot_reservation.lane_separation` crests on a lane."""
-    net = dsg_half.network
-    veh = scenario.vehicle
-    sep = lane_separation(
-        dsg_half.wavelength_m, veh.length_m, scenario.design.safety_distance_m,
-        dsg_half.safety_gap_s, dsg_half.speed_mps,
-    )
+    vehicle per :func:`~agent.safety.wave_clock.scenario_lane_sep` crests on a lane."""
     return WaveSlotReservation(
-        net, dsg_half.offsets_rad, dsg_half.wavelengths_m, dsg_half.omega_rad_s,
-        scenario.sim.dt_s, lane_sep=sep,
+        dsg_half.network, dsg_half.offsets_rad, dsg_half.wavelengths_m, dsg_half.omega_rad_s,
+        scenario.sim.dt_s, lane_sep=scenario_lane_sep(scenario, dsg_half),
     )
 
 

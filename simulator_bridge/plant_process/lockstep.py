@@ -207,6 +207,11 @@ class StateOutbox:
                             self.net.segments[int(obs.next_seg[row])].id
                             if int(obs.next_seg[row]) >= 0 else None
                         ),
+                        from_segment_id=(  # the movement into seg (kuramoto-slots' box hold)
+                            self.net.segments[self.net.movements[int(obs.move[row])]
+                                              .from_segment].id
+                            if int(obs.move[row]) >= 0 else None
+                        ),
                         x_m=clip(float(xy[row, 0]), wire.MAX_ABS_S_M),
                         y_m=clip(float(xy[row, 1]), wire.MAX_ABS_S_M),
                         active_ids=barrier,

@@ -70,9 +70,10 @@ def state_kwargs(draw: st.DrawFn) -> dict[str, Any]:
     led = leader is not None
     xy = draw(st.booleans())
     entered_net = draw(st.booleans())
+    seg = draw(ids)
     return dict(
         header(draw), vehicle_id=vid, step=draw(i64), t_s=draw(bounded(1e9, 0.0)),
-        segment_id=draw(ids), s_m=draw(bounded(1e5)), speed_mps=draw(bounded(100.0, 0.0)),
+        segment_id=seg, s_m=draw(bounded(1e5)), speed_mps=draw(bounded(100.0, 0.0)),
         accel_mps2=draw(bounded(30.0)), leader_id=leader,
         leader_gap_m=draw(bounded(1e5, 0.0)) if led else None,
         leader_speed_mps=opt(draw, bounded(100.0, 0.0)) if led else None,
@@ -82,7 +83,7 @@ def state_kwargs(draw: st.DrawFn) -> dict[str, Any]:
         leader_accel_mps2=opt(draw, bounded(30.0)) if led else None,
         leader_same_segment=opt(draw, st.booleans()) if led else None,
         x_m=draw(bounded(1e5)) if xy else None, y_m=draw(bounded(1e5)) if xy else None,
-        next_segment_id=opt(draw, ids),
+        next_segment_id=opt(draw, ids), from_segment_id=opt(draw, ids.filter(lambda x: x != seg)),
         active_ids=opt(draw, st.lists(ids, max_size=20).map(tuple)),
     )  # fmt: skip
 

@@ -55,6 +55,7 @@ BROKEN: list[tuple[str, dict[str, Any], str]] = [
     ("StateMsg", {"x_m": 1.0}, "y_m"),
     ("StateMsg", {"leader_id": "v1", "leader_gap_m": 3.0}, "itself"),
     ("StateMsg", {"entered_network": True}, "entered_segment"),
+    ("StateMsg", {"from_segment_id": "S1"}, "from_segment_id"),
     ("AggregateMsg", {"window_start_ns": 3}, "window_start_ns"),
     ("AggregateMsg", {"n_vehicles": 0, "sum_cos": 0.0}, "n_vehicles=0"),
     ("AggregateMsg", {"sum_cos": 1.5, "sum_sin": 1.5}, "exceeds n_vehicles"),
