@@ -30,7 +30,7 @@ from agent.design.network_design import design
 from agent.onboard.agent_report import agent_report
 from agent.onboard.aggregate import AggregateView
 from agent.onboard.control_rows import GHOST, SELF, ControlRows, control_rows
-from agent.onboard.crest_grants import CrestGrants
+from agent.onboard.crest_grants import CrestGrants, scenario_box_hold
 from agent.onboard.fault_beacon import lying_beacon
 from agent.onboard.metrics import LoopCounters, Samples
 from agent.onboard.peers import PeerSelection, PeerStore, next_intersection_id, peer_phase
@@ -152,8 +152,9 @@ class AgentRun:
         self.excluded_peer_steps = 0
         """Peer phases of steps left out because their sender was reported."""
         self._frozen: float | None = None
-        self.crests = CrestGrants(self.vid, cfg.roadside_id, self.dsg.omega_rad_s,
-                                  self.seg_index, self.epoch) if slots else None
+        self.crests = CrestGrants(self.vid, cfg.roadside_id, self.dsg.omega_rad_s, self.seg_index,
+                                  self.epoch, scenario_box_hold(scenario, self.dsg, self.ctrl
+                                  .tracker_params.jerk_max_mps3)) if slots else None
         """``kuramoto-slots``: the crests the slot scheduler granted this vehicle."""
         self.slot_request: wire.SlotRequestMsg | None = None
         """A re-grant request of the last step, to publish before its command."""
@@ -395,11 +396,10 @@ class AgentRun:
         finally:
             if batch.n > 1:
                 self.ctrl.forget(GHOST)
-        jerk_rows = self._supervise(st, seg, batch, out.jerk_mps3, proxies, now_ns)
+        jerk_rows = self._supervise(st, seg, batch, out.jerk_mps3 if self.crests is None
+                                    else self.crests.hold_box(st, out.jerk_mps3), proxies, now_ns)
         if self.crests is not None:
-            miss = out.slot_miss is not None and bool(out.slot_miss[0])
-            self.slot_request = (self.crests.regrant_request(st) if miss
-                                 else self.crests.resend_request(st))
+            self.slot_request = self.crests.next_request(st, out.slot_miss)
         theta1 = float(out.theta_rad[0])
         self.theta_next = theta1 if math.isfinite(theta1) else None
         if st.entry_phase_lag_rad:  # admitted behind its crest: back to it (as in-process)

@@ -33,11 +33,16 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from agent import wire
 from agent.coordination.phase import TWO_PI
+from agent.safety.wave_slot_box import BoxHold
+from agent.safety.wave_slot_reservation import scenario_box_hold
 from agent.wire.slot_msgs import SlotGrantMsg, SlotHopWire, SlotRequestMsg
 
-__all__ = ["REGRANT_WINDOW_SLOTS", "CrestGrants"]
+__all__ = ["REGRANT_WINDOW_SLOTS", "CrestGrants", "scenario_box_hold"]
 
 REGRANT_WINDOW_SLOTS = 400
 """Crests after the missed one a re-grant may land in (the scheduler's own search bound)."""
@@ -53,9 +58,12 @@ class CrestGrants:
 
     def __init__(
         self, vid: str, manager_id: str, omega_rad_s: float, seg_index: dict[str, int],
-        epoch: int,
+        epoch: int, hold: BoxHold | None = None,
     ) -> None:
         self.vid, self.manager_id, self.omega_rad_s = vid, manager_id, float(omega_rad_s)
+        self.hold = hold
+        """The box hold of the run's scheduler (:func:`~agent.safety.wave_slot_reservation.
+        scenario_box_hold`; None: off), applied by :meth:`hold_box`."""
         self.seg_index, self.epoch = seg_index, epoch
         self.filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=10**18)
         self.grant: SlotGrantMsg | None = None
@@ -116,6 +124,20 @@ class CrestGrants:
         psi = msg.clock_psi_rad + self.omega_rad_s * (t_s - msg.clock_t_s)
         return psi - TWO_PI * msg.slots[msg.take_hop]
 
+    def hold_box(self, st: wire.StateMsg, jerk_rows: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``jerk_rows`` with the own row (0) kept from decelerating while the vehicle crosses
+        its box (the movement from ``st.from_segment_id`` into its segment), as the in-process
+        run holds every vehicle (``simulator_bridge.runs.kuramoto_episode.kuramoto_control``),
+        before the supervisor; unchanged without a hold."""
+        h = self.hold
+        if h is None or st.from_segment_id is None:
+            return jerk_rows
+        seg = self.seg_index[st.segment_id]
+        move = h.movement(self.seg_index.get(st.from_segment_id, -1), seg)
+        own = h.jerk(jerk_rows[:1], np.array([st.accel_mps2]), np.array([st.s_m]),
+                     np.array([seg]), np.array([move]))
+        return np.concatenate([own, jerk_rows[1:]])
+
     @property
     def ungranted(self) -> bool:
         """The vehicle rides no granted crest on its segment (past its entry step): hold it."""
@@ -148,6 +170,15 @@ class CrestGrants:
         self.request_seq += 1
         self.counters["regrant_requests"] += 1
         return msg
+
+    def next_request(
+        self, st: wire.StateMsg, slot_miss: NDArray[np.bool_] | None
+    ) -> SlotRequestMsg | None:
+        """After the step of ``st``: the re-grant request when the controller's slot check
+        flagged its own row (0) a miss (:meth:`regrant_request`), else :meth:`resend_request`."""
+        if slot_miss is not None and bool(slot_miss[0]):
+            return self.regrant_request(st)
+        return self.resend_request(st)
 
     def resend_request(self, st: wire.StateMsg) -> SlotRequestMsg | None:
         """While held for want of a grant, every :data:`RESEND_EVERY_STEPS` steps: ask the

@@ -163,13 +163,15 @@ def holds_box(max_link_waves: int, hold_box: bool | None = HOLD_THROUGH_BOX) -> 
 
 def scenario_box_hold(
     scenario: Scenario, dsg_half: Design, jerk_max_mps3: float,
-    max_link_waves: int = MAX_LINK_WAVES,
+    max_link_waves: int | None = None,
 ) -> BoxHold | None:
     """The box hold an agent process applies to its own vehicle under ``kuramoto-slots``
     (:class:`~agent.safety.wave_slot_box.BoxHold`, the rule of :meth:`WaveSlotReservation.
     box_hold_mask` that the in-process run applies to every vehicle): None unless the shipped
-    scheduler (:func:`holds_box` at ``max_link_waves``) holds the box."""
-    if not holds_box(max_link_waves):
+    scheduler (:func:`holds_box` at ``max_link_waves``, None: :data:`MAX_LINK_WAVES`, and
+    :data:`HOLD_THROUGH_BOX`) holds the box."""
+    if not holds_box(MAX_LINK_WAVES if max_link_waves is None else max_link_waves,
+                     HOLD_THROUGH_BOX):
         return None
     sep = scenario_lane_sep(scenario, dsg_half) if HOLD_FOR_FOLLOWER else 0
     return BoxHold(dsg_half.network, dsg_half.wavelengths_m, sep, scenario.sim.dt_s,
