@@ -30,7 +30,7 @@ from agent.design.network_design import design
 from agent.onboard.agent_report import agent_report
 from agent.onboard.aggregate import AggregateView
 from agent.onboard.control_rows import GHOST, SELF, ControlRows, control_rows
-from agent.onboard.crest_grants import CrestGrants, scenario_box_hold
+from agent.onboard.crest_grants import CrestGrants, box_hold_for
 from agent.onboard.fault_beacon import lying_beacon
 from agent.onboard.metrics import LoopCounters, Samples
 from agent.onboard.peers import PeerSelection, PeerStore, next_intersection_id, peer_phase
@@ -153,8 +153,7 @@ class AgentRun:
         """Peer phases of steps left out because their sender was reported."""
         self._frozen: float | None = None
         self.crests = CrestGrants(self.vid, cfg.roadside_id, self.dsg.omega_rad_s, self.seg_index,
-                                  self.epoch, scenario_box_hold(scenario, self.dsg, self.ctrl
-                                  .tracker_params.jerk_max_mps3)) if slots else None
+                                  self.epoch, box_hold_for(scenario, self.dsg)) if slots else None
         """``kuramoto-slots``: the crests the slot scheduler granted this vehicle."""
         self.slot_request: wire.SlotRequestMsg | None = None
         """A re-grant request of the last step, to publish before its command."""

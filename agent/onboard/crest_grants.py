@@ -39,10 +39,10 @@ from numpy.typing import NDArray
 from agent import wire
 from agent.coordination.phase import TWO_PI
 from agent.safety.wave_slot_box import BoxHold
-from agent.safety.wave_slot_reservation import scenario_box_hold
+from agent.safety.wave_slot_reservation import box_hold_for
 from agent.wire.slot_msgs import SlotGrantMsg, SlotHopWire, SlotRequestMsg
 
-__all__ = ["REGRANT_WINDOW_SLOTS", "CrestGrants", "scenario_box_hold"]
+__all__ = ["REGRANT_WINDOW_SLOTS", "CrestGrants", "box_hold_for"]
 
 REGRANT_WINDOW_SLOTS = 400
 """Crests after the missed one a re-grant may land in (the scheduler's own search bound)."""
@@ -63,7 +63,7 @@ class CrestGrants:
         self.vid, self.manager_id, self.omega_rad_s = vid, manager_id, float(omega_rad_s)
         self.hold = hold
         """The box hold of the run's scheduler (:func:`~agent.safety.wave_slot_reservation.
-        scenario_box_hold`; None: off), applied by :meth:`hold_box`."""
+        box_hold_for`; None: off), applied by :meth:`hold_box`."""
         self.seg_index, self.epoch = seg_index, epoch
         self.filter = wire.ReceiveFilter(max_age_ns=None, stream_ttl_ns=10**18)
         self.grant: SlotGrantMsg | None = None

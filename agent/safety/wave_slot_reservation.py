@@ -70,6 +70,7 @@ from agent.safety.slot_reservation import SlotReservation, route_slots
 from agent.safety.wave_clock import scenario_lane_sep
 from agent.safety.wave_slot_book import WaveSlotBook
 from agent.safety.wave_slot_box import BOX_HOLD_TAIL_M, BoxHold, hold_tail_m, in_box_mask
+from agent.scenario.canonical import scenario_tracker_params
 
 if TYPE_CHECKING:
     from agent.design.network_design import Design
@@ -150,9 +151,15 @@ ADMIT_REACH_ACCEL_MPS2 = 0.75
 HOLD_THROUGH_BOX: bool | None = None
 #: Whether the box hold lasts ``lane_sep`` half waves longer (:func:`~agent.safety.
 #: wave_slot_box.hold_tail_m`): until the vehicle behind on the same path, on its crest, has
-#: left its box too, so that the car-following rule never brakes it at its line or in its box
-#: for a leader's link wait. Without it the paper preset (g = 0.4 s) lost g with link waves.
-HOLD_FOR_FOLLOWER = True
+#: left its box too, so that the car-following rule cannot brake it at its line for a
+#: leader's link wait. Off: the paper preset's sub-g pairs were followers entering a link one
+#: instant behind a slower leader, which the book's entry spacing
+#: (:data:`~agent.safety.wave_slot_book.SPACE_ENTRIES`) rules out (development seed 0, three
+#: link waves: no pair under 0.405 s with the spacing alone), and the longer hold leaves a
+#: vehicle too little link to slow on: calibration seed 1000003 of paper-safe, three link waves
+#: and a 2 m/s^2 reach admission, 291 re-grants and 9 unsafe events with it, none without
+#: (docs/results/wave_slots.md, "Link waits on every preset").
+HOLD_FOR_FOLLOWER = False
 
 
 def holds_box(max_link_waves: int, hold_box: bool | None = HOLD_THROUGH_BOX) -> bool:
@@ -161,21 +168,21 @@ def holds_box(max_link_waves: int, hold_box: bool | None = HOLD_THROUGH_BOX) -> 
     return max_link_waves > 0 if hold_box is None else bool(hold_box)
 
 
-def scenario_box_hold(
-    scenario: Scenario, dsg_half: Design, jerk_max_mps3: float,
-    max_link_waves: int | None = None,
+def box_hold_for(
+    scenario: Scenario, dsg_half: Design, max_link_waves: int | None = None
 ) -> BoxHold | None:
     """The box hold an agent process applies to its own vehicle under ``kuramoto-slots``
     (:class:`~agent.safety.wave_slot_box.BoxHold`, the rule of :meth:`WaveSlotReservation.
     box_hold_mask` that the in-process run applies to every vehicle): None unless the shipped
     scheduler (:func:`holds_box` at ``max_link_waves``, None: :data:`MAX_LINK_WAVES`, and
-    :data:`HOLD_THROUGH_BOX`) holds the box."""
+    :data:`HOLD_THROUGH_BOX`) holds the box. The jerk bound is the scenario's tracker's, the
+    one the in-process run's controller uses."""
     if not holds_box(MAX_LINK_WAVES if max_link_waves is None else max_link_waves,
                      HOLD_THROUGH_BOX):
         return None
     sep = scenario_lane_sep(scenario, dsg_half) if HOLD_FOR_FOLLOWER else 0
     return BoxHold(dsg_half.network, dsg_half.wavelengths_m, sep, scenario.sim.dt_s,
-                   jerk_max_mps3)
+                   scenario_tracker_params(scenario).jerk_max_mps3)
 
 
 class WaveSlotReservation(WaveSlotBook, SlotReservation):
@@ -460,5 +467,5 @@ __all__ = [
     "ADMIT_LEAD_CRESTS", "ADMIT_REACH_ACCEL_MPS2", "ADMIT_REACH_SPEED_MPS", "ADMIT_RULE",
     "HOLD_FOR_FOLLOWER", "HOLD_THROUGH_BOX",
     "LINK_WAVE_COST", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
-    "WaveSlotReservation", "holds_box", "scenario_box_hold",
+    "WaveSlotReservation", "holds_box", "box_hold_for",
 ]
