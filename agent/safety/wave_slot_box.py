@@ -18,6 +18,11 @@ speed").
 at or above 0 through the jerk, within the jerk bound). It then crosses at least at the speed
 it reached its line with, and does its slowing on the link. The supervisor's car-following
 rule still runs after it: safety overrides.
+
+:class:`BoxHold` is the same rule for an agent process (``kv2x up``), which knows the movement
+it is crossing on only from the segment its state says it came from (``from_segment_id``).
+:func:`hold_tail_m` may lengthen the hold by the lane separation (until the follower has left
+its box too; off by default, :data:`~agent.safety.wave_slot_reservation.HOLD_FOR_FOLLOWER`).
 """
 
 from __future__ import annotations

@@ -26,7 +26,10 @@ clock). It is granted the earliest shift ``d = d0 .. max_defer_waves`` of that s
 * **box**: no other grant crosses a box of its route at the same instant (every pair of
   movements of a grid box but two right turns conflicts, so an instant is exclusive);
 * **order**: on its entry segment it comes after every vehicle admitted there before
-  (``d0``: a single lane cannot be overtaken).
+  (``d0``: a single lane cannot be overtaken);
+* **entry spacing** (:data:`~agent.safety.wave_slot_book.SPACE_ENTRIES`): on a segment that
+  starts at a box it enters ``lane_sep`` box instants or more from every other vehicle there
+  (with link waves the slot rule alone let a vehicle in one instant behind another).
 
 Granted with ``d > 0`` the vehicle enters now and falls ``d`` crests back on its entry segment
 (the tracker slows it); :meth:`take_entry_phase` gives the controller the phase of the granted
@@ -95,7 +98,12 @@ MAX_DEFER_WAVES = 7
 #: g, 1.034 s; 0 unsafe events everywhere), but on the paper preset (g = 0.4 s, seeds 0-1) 3
 #: gives 0.388 s (followers braked by the car-following rule behind a leader slowing for its
 #: wait) and ``kv2x up``'s agents do not hold the box: still 0 (docs/results/wave_slots.md,
-#: "Link waits at the design speed").
+#: "Link waits at the design speed"). Since then both are fixed (the book's entry spacing,
+#: :data:`~agent.safety.wave_slot_book.SPACE_ENTRIES`: paper, three link waves, least PET
+#: 0.417-0.421 s on development seeds 0-1 and calibration seeds 1000003-1000004; the agents'
+#: :func:`box_hold_for`), but no setting met both the 5 s entry-delay and the 0.6x fuel target
+#: on calibration seeds (paper-safe 1000003-1000006: three link waves and a 2 m/s^2 reach
+#: admission 5.61 s and 12.42 g; "Link waits on every preset"): still 0.
 MAX_LINK_WAVES = 0
 #: How the admission search weighs a crest waited on a link against a crest of entry shift:
 #: None, the lexicographically earliest sequence (earliest entry crest, then the earliest at

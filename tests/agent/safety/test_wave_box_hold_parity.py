@@ -1,7 +1,7 @@
 """Link waits safe by construction (issue 22, docs/results/wave_slots.md "Link waits on every
 preset"): the entry spacing of the scheduler's book (:data:`agent.safety.wave_slot_book.
-SPACE_ENTRIES`), the box hold lasting until the follower has left its box
-(:func:`agent.safety.wave_slot_box.hold_tail_m`), both against hand-computed cases, and the
+SPACE_ENTRIES`) and the optional longer box hold (:func:`agent.safety.wave_slot_box.
+hold_tail_m`, off by default), both against hand-computed cases, and the
 agents of ``kv2x up`` holding exactly as the in-process run: the plant's state messages
 (:class:`simulator_bridge.plant_process.lockstep.StateOutbox`, ``from_segment_id``) give an
 agent's :class:`agent.onboard.crest_grants.CrestGrants` the mask and the jerk that
