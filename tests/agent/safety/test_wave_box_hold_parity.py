@@ -79,7 +79,8 @@ def test_agents_build_the_hold_only_with_link_waits(monkeypatch: pytest.MonkeyPa
     from agent.onboard.control import AgentRun
     from agent.runtime.process_config import AgentConfig
 
-    cfg = AgentConfig(vehicle="0", connect=("tcp/127.0.0.1:7447",), controller="kuramoto-slots")
+    cfg = AgentConfig.model_validate({"vehicle": "0", "connect": ("tcp/127.0.0.1:7447",),
+                                      "controller": "kuramoto-slots"})
     if wsr.MAX_LINK_WAVES == 0:
         crests = AgentRun(cfg, PAPER_SAFE).crests
         assert crests is not None and crests.hold is None
@@ -119,8 +120,7 @@ def test_agent_hold_matches_the_in_process_hold_on_a_run() -> None:
                                     tracker_params(scenario).jerk_max_mps3)
             msgs = dict(outbox.states(obs, step, (), {}))
             for row in range(obs.ids.size):
-                st = msgs[int(obs.ids[row])]
-                st = decode_as(wire.StateMsg, wire.encode(st))  # what the agent receives
+                st = decode_as(wire.StateMsg, wire.encode(msgs[int(obs.ids[row])]))  # received
                 assert isinstance(st, wire.StateMsg)
                 crests = CrestGrants(st.vehicle_id, "plant", 1.0, seg_index, 1, hold)
                 got = crests.hold_box(st, np.array([-3.0, 7.0]))
