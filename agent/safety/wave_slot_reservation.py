@@ -26,7 +26,10 @@ clock). It is granted the earliest shift ``d = d0 .. max_defer_waves`` of that s
 * **box**: no other grant crosses a box of its route at the same instant (every pair of
   movements of a grid box but two right turns conflicts, so an instant is exclusive);
 * **order**: on its entry segment it comes after every vehicle admitted there before
-  (``d0``: a single lane cannot be overtaken).
+  (``d0``: a single lane cannot be overtaken);
+* **entry spacing** (:data:`~agent.safety.wave_slot_book.SPACE_ENTRIES`): on a segment that
+  starts at a box it enters ``lane_sep`` box instants or more from every other vehicle there
+  (with link waves the slot rule alone let a vehicle in one instant behind another).
 
 Granted with ``d > 0`` the vehicle enters now and falls ``d`` crests back on its entry segment
 (the tracker slows it); :meth:`take_entry_phase` gives the controller the phase of the granted
@@ -58,15 +61,23 @@ A grant is held for good (slots are instants: a slot in the past frees itself).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agent.arrays import IntArray
+from agent.arrays import FloatArray, IntArray
 from agent.coordination.phase import TWO_PI
 from agent.design.network import Network
 from agent.safety.entry_reach import reach_time_s
 from agent.safety.slot_reservation import SlotReservation, route_slots
+from agent.safety.wave_clock import scenario_lane_sep
 from agent.safety.wave_slot_book import WaveSlotBook
+from agent.safety.wave_slot_box import BOX_HOLD_TAIL_M, BoxHold, hold_tail_m, in_box_mask
+from agent.scenario.canonical import scenario_tracker_params
+
+if TYPE_CHECKING:
+    from agent.design.network_design import Design
+    from agent.scenario.model import Scenario
 
 #: Shifts of the entry crest tried before a vehicle waits outside. Chosen on calibration seeds
 #: 1000003-1000006 of paper-safe (``bench/tune_wave_slots.py``, docs/results/wave_slots.md): mean
@@ -87,7 +98,12 @@ MAX_DEFER_WAVES = 7
 #: g, 1.034 s; 0 unsafe events everywhere), but on the paper preset (g = 0.4 s, seeds 0-1) 3
 #: gives 0.388 s (followers braked by the car-following rule behind a leader slowing for its
 #: wait) and ``kv2x up``'s agents do not hold the box: still 0 (docs/results/wave_slots.md,
-#: "Link waits at the design speed").
+#: "Link waits at the design speed"). Since then both are fixed (the book's entry spacing,
+#: :data:`~agent.safety.wave_slot_book.SPACE_ENTRIES`: paper, three link waves, least PET
+#: 0.417-0.421 s on development seeds 0-1 and calibration seeds 1000003-1000004; the agents'
+#: :func:`box_hold_for`), but no setting met both the 5 s entry-delay and the 0.6x fuel target
+#: on calibration seeds (paper-safe 1000003-1000006: three link waves and a 2 m/s^2 reach
+#: admission 5.61 s and 12.42 g; "Link waits on every preset"): still 0.
 MAX_LINK_WAVES = 0
 #: How the admission search weighs a crest waited on a link against a crest of entry shift:
 #: None, the lexicographically earliest sequence (earliest entry crest, then the earliest at
@@ -141,6 +157,40 @@ ADMIT_REACH_ACCEL_MPS2 = 0.75
 #: whenever link waves are (``max_link_waves`` > 0: the protection comes with the feature
 #: that needs it); True / False: always / never (measurements).
 HOLD_THROUGH_BOX: bool | None = None
+#: Whether the box hold lasts ``lane_sep`` half waves longer (:func:`~agent.safety.
+#: wave_slot_box.hold_tail_m`): until the vehicle behind on the same path, on its crest, has
+#: left its box too, so that the car-following rule cannot brake it at its line for a
+#: leader's link wait. Off: the paper preset's sub-g pairs were followers entering a link one
+#: instant behind a slower leader, which the book's entry spacing
+#: (:data:`~agent.safety.wave_slot_book.SPACE_ENTRIES`) rules out (development seed 0, three
+#: link waves: no pair under 0.405 s with the spacing alone), and the longer hold leaves a
+#: vehicle too little link to slow on: calibration seed 1000003 of paper-safe, three link waves
+#: and a 2 m/s^2 reach admission, 291 re-grants and 9 unsafe events with it, none without
+#: (docs/results/wave_slots.md, "Link waits on every preset").
+HOLD_FOR_FOLLOWER = False
+
+
+def holds_box(max_link_waves: int, hold_box: bool | None = HOLD_THROUGH_BOX) -> bool:
+    """Whether a scheduler with ``max_link_waves`` keeps crossing vehicles from braking in the
+    box (:data:`HOLD_THROUGH_BOX`; None: with link waves)."""
+    return max_link_waves > 0 if hold_box is None else bool(hold_box)
+
+
+def box_hold_for(
+    scenario: Scenario, dsg_half: Design, max_link_waves: int | None = None
+) -> BoxHold | None:
+    """The box hold an agent process applies to its own vehicle under ``kuramoto-slots``
+    (:class:`~agent.safety.wave_slot_box.BoxHold`, the rule of :meth:`WaveSlotReservation.
+    box_hold_mask` that the in-process run applies to every vehicle): None unless the shipped
+    scheduler (:func:`holds_box` at ``max_link_waves``, None: :data:`MAX_LINK_WAVES`, and
+    :data:`HOLD_THROUGH_BOX`) holds the box. The jerk bound is the scenario's tracker's, the
+    one the in-process run's controller uses."""
+    if not holds_box(MAX_LINK_WAVES if max_link_waves is None else max_link_waves,
+                     HOLD_THROUGH_BOX):
+        return None
+    sep = scenario_lane_sep(scenario, dsg_half) if HOLD_FOR_FOLLOWER else 0
+    return BoxHold(dsg_half.network, dsg_half.wavelengths_m, sep, scenario.sim.dt_s,
+                   scenario_tracker_params(scenario).jerk_max_mps3)
 
 
 class WaveSlotReservation(WaveSlotBook, SlotReservation):
@@ -176,6 +226,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
         self._init_book(
             np.array([s.downstream for s in network.segments], dtype=np.int64), lane_sep,
             max_link_waves, max_checks,
+            upstream=np.array([s.upstream for s in network.segments], dtype=np.int64),
         )
         if link_wave_cost is not None and not (math.isfinite(link_wave_cost)
                                                and link_wave_cost >= 0.0):
@@ -197,6 +248,8 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
         self.admit_reach = None if not reach else (reach, ADMIT_REACH_ACCEL_MPS2)
         #: the crossing rule of :data:`HOLD_THROUGH_BOX` (:attr:`holds_box` reads it)
         self.hold_box: bool | None = HOLD_THROUGH_BOX
+        #: the longer hold of :data:`HOLD_FOR_FOLLOWER` (:meth:`box_hold_mask` reads it)
+        self.hold_for_follower = HOLD_FOR_FOLLOWER
         self._admissions = 0
         self.regrants = 0
         self.regranted_vehicles: set[int] = set()
@@ -211,7 +264,18 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
     def holds_box(self) -> bool:
         """Whether the episode's control keeps a crossing vehicle from braking in the box
         (:data:`HOLD_THROUGH_BOX`; None: with link waves)."""
-        return self.max_link_waves > 0 if self.hold_box is None else bool(self.hold_box)
+        return holds_box(self.max_link_waves, self.hold_box)
+
+    def box_hold_mask(self, s_m: FloatArray, seg: IntArray, move: IntArray) -> np.ndarray:
+        """The vehicles (front at ``s_m`` on ``seg``, entered by movement ``move``) the box
+        hold keeps from decelerating this step (:func:`~agent.safety.wave_slot_box.
+        in_box_mask`, over :func:`~agent.safety.wave_slot_box.hold_tail_m` with
+        :data:`HOLD_FOR_FOLLOWER`); none unless :attr:`holds_box`."""
+        if not self.holds_box:
+            return np.zeros(np.shape(seg), dtype=bool)
+        tail = (hold_tail_m(self.wavelengths_m, self.lane_sep) if self.hold_for_follower
+                else BOX_HOLD_TAIL_M)
+        return in_box_mask(s_m, seg, move, self.segment_length_m, self.move_length_m, tail)
 
     def design_speed_mps(self, segment: int) -> float:
         """The design speed on ``segment``, ``omega_n lambda_p / 2 pi`` [m/s]."""
@@ -409,7 +473,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
 
 __all__ = [
     "ADMIT_LEAD_CRESTS", "ADMIT_REACH_ACCEL_MPS2", "ADMIT_REACH_SPEED_MPS", "ADMIT_RULE",
-    "HOLD_THROUGH_BOX",
+    "HOLD_FOR_FOLLOWER", "HOLD_THROUGH_BOX",
     "LINK_WAVE_COST", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
-    "WaveSlotReservation",
+    "WaveSlotReservation", "holds_box", "box_hold_for",
 ]
