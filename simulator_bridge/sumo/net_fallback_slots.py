@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+from agent.safety.noncooperative import NonCooperating, occupancy_bounds
 from infrastructure.roads.design import RoadDesign
 from infrastructure.roads.fallback_slots import (
     MAX_SLOTS_AHEAD,
@@ -31,7 +32,7 @@ from infrastructure.roads.yield_rule import Approach, Candidate, FallbackYield, 
 from simulator_bridge.plant.grid import Observation
 
 __all__ = ["CREST_TOL_S", "CREST_TOL_MPS", "STANDING_MPS", "NetFallbackSlots",
-           "latest_accel_mps2"]
+           "crest_or_bounds", "earliest_reach_s", "latest_accel_mps2"]
 
 #: A phased vehicle on its slot crosses its stop line within this of its crest [s] (the
 #: controller's slot tolerance, 0.1 s, plus a step each side).
@@ -85,9 +86,8 @@ class NetFallbackSlots:
             bounds = bound_windows(zones, o, yp, t_s)
             c = crest.get((o.vehicle_id, o.move))
             if c is not None and o.prog_m < 0.0:
-                ws = crest_windows(zones, *c, CREST_TOL_S)
-                bounds = [(ci, max(b0, w0), w1)
-                          for (ci, b0, _), (_, w0, w1) in zip(bounds, ws, strict=True)]
+                bounds = crest_or_bounds(bounds, crest_windows(zones, *c, CREST_TOL_S),
+                                         t_s + earliest_reach_s(o, yp), c[0])
             out.extend((o.move, w) for w in bounds)
         return out
 
@@ -173,6 +173,29 @@ class NetFallbackSlots:
                 gate.released[vid] = c.move
                 rep.wait_s[vid] = t_s - rep.held_since_s.setdefault(vid, t_s)
         return started
+
+
+def crest_or_bounds(bounds: list[Window], crest: list[Window], reach_s: float,
+                    t_cross_s: float) -> list[Window]:
+    """A phased vehicle's zones by its crest (``crest``, zone for zone with its worst-case
+    ``bounds``; entering no earlier than the bound) if the crest is still within its reach:
+    its earliest crossing of the stop line (``reach_s``, at its hardest acceleration) no later
+    than the latest the crest allows (``t_cross_s + CREST_TOL_S``). Otherwise it is late for
+    its crest (a stale time to go, held up by its leader): the crest's end says nothing, and
+    the bounds stand (the crest window cut off by the later entry would end before it begins,
+    or just after, and let a grant through the vehicle's real crossing)."""
+    if reach_s > t_cross_s + CREST_TOL_S:
+        return bounds
+    return [(ci, max(b0, w0), w1) for (ci, b0, _), (_, w0, w1) in zip(bounds, crest, strict=True)]
+
+
+def earliest_reach_s(o: Approach, p: YieldParams) -> float:
+    """The earliest ``o`` can reach its stop line (box progress 0) from now, accelerating at
+    ``a_max`` up to ``v_max`` (the yield rule's bound) [s]; 0 if it is there."""
+    if o.prog_m >= 0.0:
+        return 0.0
+    bound = NonCooperating(str(o.vehicle_id), o.move, o.prog_m, o.v_mps, p.a_max_mps2)
+    return occupancy_bounds(bound, 0.0, 1.0, p.dt_s, p.v_max_mps)[0]
 
 
 def latest_accel_mps2(a_mps2: float, sumo_decel_mps2: float | None) -> float:
