@@ -29,6 +29,8 @@ The granted crossings a request keeps apart from (absolute times, per conflict z
 At the granted instant the caller checks again from the vehicle's state then
 (:meth:`FallbackSlots.confirm`): still free, it crosses and its booking is replaced by the
 plan from that state; otherwise the grant is revoked (counted) and the vehicle asks again.
+While it crosses, every step's state extends its booking to the plan from there
+(:meth:`FallbackSlots.track`): one held up is booked until it really leaves.
 A booking is dropped ``g`` after its last zone is left (:meth:`FallbackSlots.expire`) or when
 its vehicle leaves. PET >= g between two granted crossings holds by construction as long as
 each follows its crossing plan (the caller keeps room on the exit) or its crest.
@@ -231,6 +233,21 @@ class FallbackSlots:
             return True
         self.revoke(vehicle_id)
         return False
+
+    def track(self, vehicle_id: int, state: tuple[float, float, float], t_s: float) -> None:
+        """A started crossing, observed at ``t_s`` in ``state``: its booking grows to cover
+        the plan from that state (a crossing held up, behind its leader or by a hold, leaves
+        its zones later than booked; a later request or confirmation sees the real end), and
+        a zone it has left ends no later than now (never later than it really did)."""
+        b = self.book.get(vehicle_id)
+        if b is None or b.start_s > t_s + 1e-9:
+            return
+        now = own_windows(self.zones_of(b.move), self.p, *state, t_s)
+        ws: list[Window] = []
+        for (ci, a0, a1), (_, n0, n1) in zip(b.windows, now, strict=True):
+            ws.append((ci, a0, min(a1, t_s)) if n1 == -math.inf
+                      else (ci, min(a0, n0), max(a1, n1)))
+        self.book[vehicle_id] = Booking(vehicle_id, b.move, b.start_s, tuple(ws))
 
     def revoke(self, vehicle_id: int) -> None:
         """Drop a grant not used (counted)."""

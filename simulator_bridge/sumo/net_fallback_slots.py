@@ -115,12 +115,28 @@ class NetFallbackSlots:
         ``others``: the rows ``mine`` before a movement (``nxt``) that is not a fallback one,
         neither off their slot nor committed (``skip``), are foes by their crest (their time to
         go ``t_go_s``)."""
+        self.track(obs)
         fallback, off_slot, committed = skip
         on = mine & np.array([m >= 0 and m not in fallback and vid not in off_slot
                               and vid not in committed
                               for vid, m in zip(obs.ids.tolist(), nxt, strict=True)], dtype=bool)
         crest = self.crest(obs, t_go_s, on, nxt)
         return self.step(obs.t_s, by_junction, self.foes(others, crest, obs.t_s))
+
+    def track(self, obs: Observation) -> None:
+        """Every started crossing's booking from its state now (:meth:`FallbackSlots.track`):
+        box progress along its movement, on its approach or (in the box and beyond) on the
+        segment it entered by that movement."""
+        rows = {vid: k for k, vid in enumerate(obs.ids.tolist())}
+        g = self.d.graph
+        for vid, mv in self.gate.released.items():
+            k = rows.get(vid)
+            if k is None:
+                continue
+            s = float(obs.s_m[k])
+            if int(obs.move[k]) == mv:
+                s += g.segments[int(obs.seg[k])].length_m + g.movements[mv].length_m
+            self.book.track(vid, (s, float(obs.v_mps[k]), float(obs.a_mps2[k])), obs.t_s)
 
     def step(self, t_s: float, by_junction: dict[str, list[Candidate]],
              foes: list[tuple[int, Window]]) -> set[int]:

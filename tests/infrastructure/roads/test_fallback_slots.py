@@ -101,3 +101,30 @@ def test_slot_launches_are_the_half_wave_instants_rounded_to_steps() -> None:
     assert slot_launches(10.0, 2.0 * math.pi, omega, 0.1, 2) == pytest.approx([10.0, 11.5])
     with pytest.raises(ValueError, match="omega_rad_s"):
         slot_launches(0.0, 0.0, 0.0, 0.1, 1)
+
+
+def test_a_crossing_held_up_in_its_zone_stays_booked_until_it_leaves() -> None:
+    # A starts at 0 from its stop line at 10 m/s: A-B booked [0.8, 1.6]. At 1.0 s it stands at
+    # 8 m (held up: the zone [8, 16] entered, not left): from a standstill it needs at least
+    # sqrt(2 * 8 / 1.5) = 3.27 s (a_cross = 1.5 m/s^2) to leave it, so its booking now ends
+    # no earlier than 4.27 s, and B (the old end allowed its launch at 3.0: [3.8, 4.6]) gets
+    # only a launch whose entry is 1.1 s after that end.
+    book = _book()
+    a = book.request(1, A, (0.0, 10.0, 0.0), [0.0], [])
+    assert a is not None and a.windows[0][1:] == (pytest.approx(0.8), pytest.approx(1.6))
+    book.track(1, (8.0, 0.0, 0.0), 1.0)
+    t0, t1 = book.book[1].windows[0][1:]
+    assert t0 == pytest.approx(0.8) and t1 >= 1.0 + math.sqrt(2 * 8 / 1.5)
+    b = book.request(2, B, (0.0, 10.0, 0.0), LAUNCHES[2:], [])
+    assert b is not None and b.start_s > 3.0 and b.windows[0][1] >= t1 + 1.1
+    # A observed past the zone at 5.0 s: its booking of A-B ends then, not at the plan's end
+    book.track(1, (17.0, 5.0, 0.0), 5.0)
+    assert book.book[1].windows[0][1:] == (pytest.approx(0.8), pytest.approx(min(t1, 5.0)))
+
+
+def test_tracking_a_grant_not_yet_started_changes_nothing() -> None:
+    book = _book()
+    a = book.request(1, A, (0.0, 0.0, 0.0), [4.5], [])
+    assert a is not None
+    book.track(1, (0.0, 0.0, 0.0), 1.0)
+    assert book.book[1] == a
