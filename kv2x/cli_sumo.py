@@ -92,6 +92,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--lanes", choices=["single", "rightmost"], default="single",
         help="with --net: as kv2x design --lanes",
     )
+    r.add_argument(
+        "--fallback-slots", action=argparse.BooleanOptionalAction, default=None,
+        help="with --net or --sumocfg, kuramoto: vehicles held at a stop line (fallback "
+        "movements, phased ones off their slot) take half-wave slots of the clock; "
+        "--no-fallback-slots: the worst-case yield rule alone (default: off)",
+    )
     from kv2x.cli_sumo_flags import parser_defaults
     from kv2x.cli_sumocfg import add_sumocfg_args
 

@@ -17,6 +17,7 @@ from collections.abc import Mapping
 RUN_FLAG_MODES: dict[str, tuple[str, frozenset[str]]] = {
     "rate_veh_h": ("--rate-veh-h", frozenset({"net"})),
     "lanes": ("--lanes", frozenset({"net"})),
+    "fallback_slots": ("--fallback-slots/--no-fallback-slots", frozenset({"net"})),
     "penetration": ("--penetration", frozenset({"mixed"})),
     "agent_seed": ("--agent-seed", frozenset({"mixed"})),
     "pacemaker_weight": ("--pacemaker-weight", frozenset({"mixed"})),

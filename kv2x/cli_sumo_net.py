@@ -37,6 +37,7 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
     from simulator_bridge.report.plots import write_plots
     from simulator_bridge.runs.simulate import RunResult
     from simulator_bridge.sumo.net_import import SumoImportError
+    from simulator_bridge.sumo.net_run import FALLBACK_SLOTS_DEFAULT
     from simulator_bridge.sumo.net_run import run_net as run_on_net
     from simulator_bridge.sumo.tools import SumoError
 
@@ -63,13 +64,15 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
     if problem is not None:
         return fail(problem)
     out = Path(args.out)
+    given = getattr(args, "fallback_slots", None)
+    slots = FALLBACK_SLOTS_DEFAULT if given is None else bool(given)
     runs: dict[str, object] = {}
     results: dict[str, RunResult] = {}
     try:
         for c in NET_CONTROLLERS[args.controller]:
             results[c], runs[c] = run_on_net(
                 d, scenario, Path(args.net), controller=c, rate_veh_h=rate, out_dir=out,
-                sumo_home=sumo_home,
+                sumo_home=sumo_home, fallback_slots=slots,
             )
     except SumoError as err:
         return fail(str(err))

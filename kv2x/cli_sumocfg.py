@@ -28,7 +28,8 @@ SUMOCFG_CONTROLLERS: dict[str, tuple[str, ...]] = {
     "both": ("baseline", "kuramoto"), "all": ("baseline", "kuramoto"),
 }
 #: Flags (argparse dests) that apply with --sumocfg; any other flag set is refused.
-SUMOCFG_FLAGS = frozenset({"sumocfg", "begin", "end", "out", "sumo_home", "controller"})
+SUMOCFG_FLAGS = frozenset({"sumocfg", "begin", "end", "out", "sumo_home", "controller",
+                           "fallback_slots"})
 
 
 def add_sumocfg_args(p: argparse.ArgumentParser) -> None:
@@ -102,7 +103,8 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
         from kv2x.cli_sumocfg_kuramoto import run_kuramoto
 
         try:
-            k_run, blockers, kuramoto_info = run_kuramoto(sc, out, home)
+            k_run, blockers, kuramoto_info = run_kuramoto(
+                sc, out, home, fallback_slots=getattr(args, "fallback_slots", None))
         except SumoError as err:
             return fail(str(err))
         if k_run is None:

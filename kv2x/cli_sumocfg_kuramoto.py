@@ -34,13 +34,14 @@ NET_KEYS = ("sumo_fuel_g_mean", "fuel_g_mean", "collisions", "monitor_collisions
 
 
 def run_kuramoto(
-    sc: SumoScenario, out: Path, home: str | None,
+    sc: SumoScenario, out: Path, home: str | None, fallback_slots: bool | None = None,
 ) -> tuple[dict[str, object] | None, dict[str, str], dict[str, object]]:
     """The kuramoto run's block (None if it cannot run), the blockers (cause -> why) and
-    what was checked."""
+    what was checked; ``fallback_slots`` (None: :data:`~simulator_bridge.sumo.net_run.
+    FALLBACK_SLOTS_DEFAULT`) as ``kv2x sumo run --fallback-slots``."""
     import numpy as np
 
-    from simulator_bridge.sumo.net_run import run_net
+    from simulator_bridge.sumo.net_run import FALLBACK_SLOTS_DEFAULT, run_net
     from simulator_bridge.sumo.scenario_baselines import expand_demand
     from simulator_bridge.sumo.scenario_demand import (
         scenario_demand,
@@ -94,6 +95,7 @@ def run_kuramoto(
         controlled=np.array([classes.get(v.type_id, "passenger") == "passenger"
                              for v in held], dtype=bool),
         route_stops=[v.stops for v in held],
+        fallback_slots=FALLBACK_SLOTS_DEFAULT if fallback_slots is None else fallback_slots,
     )
     run: dict[str, object] = {**boundary_delays(res, d, sc.end_s, unrouted)}
     run.update({k: net_summary.get(k) for k in NET_KEYS})

@@ -123,13 +123,19 @@ def _start(d: RoadDesign, scenario: Scenario, net_file: Path, controller: str, o
     return mod, tripinfo
 
 
+#: Whether ``kuramoto`` on ``--net`` (and ``--sumocfg``) gives held vehicles fallback slots
+#: (:mod:`simulator_bridge.sumo.net_fallback_slots`) by default; ``--no-fallback-slots``
+#: (or ``run_net(..., fallback_slots=False)``) runs the yield rule alone.
+FALLBACK_SLOTS_DEFAULT = False
+
+
 def run_net(
     d: RoadDesign, scenario: Scenario, net_file: Path, *, controller: str, rate_veh_h: float,
     out_dir: Path, sumo_home: str | None = None, demand: Demand | None = None,
     type_ids: list[str] | None = None, vtype_file: Path | None = None,
     ssm_file: Path | None = None, controlled: np.ndarray | None = None,
     route_stops: list[tuple[tuple[tuple[str, str], ...], ...]] | None = None,
-    fallback_slots: bool = False,
+    fallback_slots: bool = FALLBACK_SLOTS_DEFAULT,
 ) -> tuple[RunResult, dict[str, object]]:
     """Run ``scenario``'s demand (its seed, duration, drain and turn share; ``rate_veh_h`` per
     entry), or the given ``demand`` (a SUMO scenario's own vehicles, of the vehicle types
@@ -142,7 +148,7 @@ def run_net(
     (:func:`_driven`); the others are SUMO's drivers in mixed traffic (:func:`_take_over`).
     ``route_stops``: per demand vehicle, its stops (SUMO's vehroute attributes).
     ``fallback_slots`` (``kuramoto``): held vehicles take half-wave slots instead of the yield
-    rule alone (off by default: on a development net its least PET fell below g)."""
+    rule alone (default :data:`FALLBACK_SLOTS_DEFAULT`)."""
     if controller not in ("kuramoto", "baseline", "aim"):
         raise ValueError(f"controller {controller!r}: expected kuramoto, baseline or aim")
     t0 = time.perf_counter()
@@ -224,6 +230,7 @@ def _drive(
         hold = np.full(plant.demand.n, math.nan)
         hold[np.fromiter(rep.wait_s, np.int64)] = np.fromiter(rep.wait_s.values(), float)
         out: dict[str, object] = {"admission": rep.as_dict(), "admission_hold_s": hold}
+        out["fallback_slots_on"] = ctl.fb_slots is not None
         if ctl.fb_slots is not None:  # the fallback slots' grants
             out["fallback_slots"] = ctl.fb_slots.book.report.as_dict()
         return ctl.gate, out
