@@ -9,7 +9,9 @@ vehicle held at its stop line may start its crossing. A vehicle asks for the **e
 whose crossing keeps every conflict zone it shares with a foe movement at least ``g`` (plus
 one step) apart from every granted crossing of that foe** (:meth:`FallbackSlots.request`;
 first come, first served: the caller asks longest held first). Its crossing is the yield rule's
-profile (:func:`~infrastructure.roads.yield_rule.crossing_plan`) from its state: a vehicle
+profile (:func:`~infrastructure.roads.yield_rule.crossing_plan`) from its state, each zone from
+its earliest entry to its latest exit however the plant integrates the commanded speeds
+(:func:`plant_plans`: SUMO's default Euler step runs ahead of the exact plan): a vehicle
 standing at its stop line may take any later slot (it stands until then, so its occupancy is
 known); one still moving only the slot of the current step.
 
@@ -47,7 +49,14 @@ from agent.safety.box_gate import occupancy_interval
 from agent.safety.noncooperative import NonCooperating, occupancy_bounds
 from infrastructure.roads.foe_exit import latest_exit_s, left_at_least_s
 from infrastructure.roads.graph import RoadGraph
-from infrastructure.roads.yield_rule import Approach, YieldParams, Zone, crossing_plan, road_zones
+from infrastructure.roads.yield_rule import (
+    PLAN_STEPS,
+    Approach,
+    YieldParams,
+    Zone,
+    crossing_jerk,
+    road_zones,
+)
 
 #: A zone's occupancy: (conflict index, from [s], to [s]), absolute times.
 Window = tuple[int, float, float]
@@ -84,18 +93,49 @@ def conflict_zones(graph: RoadGraph, p: YieldParams) -> dict[int, list[tuple[int
     return out
 
 
+def plant_plans(s_m: float, v_mps: float, a_mps2: float, p: YieldParams, until_m: float
+                ) -> tuple[np.ndarray, ...]:
+    """The positions at ``t + k dt`` (``k = 1..``) of the crossing profile
+    (:func:`~infrastructure.roads.yield_rule.crossing_jerk`, the speeds of
+    :func:`~infrastructure.roads.yield_rule.crossing_plan`) as a plant integrates them from the
+    commanded speeds: exactly (the plan), ballistically (the mean of the step's two speeds:
+    SUMO with ``--step-method.ballistic``) and by Euler (the step's new speed: SUMO's
+    default, ahead of the plan by half the step's speed gain, about 0.4 m at 8 m/s from a
+    standstill), each until past ``until_m`` (at most :data:`PLAN_STEPS`) [m]."""
+    dt = p.dt_s
+    s, v, a = s_m, v_mps, a_mps2
+    xs: tuple[list[float], list[float], list[float]] = ([], [], [])
+    x_b = x_e = s_m
+    for _ in range(PLAN_STEPS):
+        j = float(crossing_jerk(np.array([v]), np.array([a]), p)[0])
+        s += v * dt + 0.5 * a * dt * dt + j * dt**3 / 6.0
+        v1 = v + a * dt + 0.5 * j * dt * dt
+        a += j * dt
+        if v1 < 0.0:
+            v1, a = 0.0, max(a, 0.0)
+        x_b += 0.5 * (v + v1) * dt
+        x_e += v1 * dt
+        v = v1
+        for x, out in zip((s, x_b, x_e), xs, strict=True):
+            out.append(x)
+        if min(s, x_b, x_e) > until_m:
+            break
+    return tuple(np.asarray(x, dtype=np.float64) for x in xs)
+
+
 def own_windows(zones: list[tuple[int, Zone]], p: YieldParams, prog_m: float, v_mps: float,
                 a_mps2: float, t0_s: float) -> list[Window]:
     """The zones' occupancy of a crossing that starts at ``t0_s`` from ``(prog, v, a)`` along
-    :func:`~infrastructure.roads.yield_rule.crossing_plan`."""
+    the crossing profile, however the plant integrates it (:func:`plant_plans`): from the
+    earliest entry to the latest exit of the three."""
     if not zones:
         return []
     clear = max(z.leave_m for _, z in zones)
-    plan = crossing_plan(prog_m, v_mps, a_mps2, p, clear)
+    plans = plant_plans(prog_m, v_mps, a_mps2, p, clear)
     out: list[Window] = []
     for ci, z in zones:
-        a0, a1 = occupancy_interval(plan, prog_m, z.enter_m, z.leave_m, p.dt_s)
-        out.append((ci, t0_s + a0, t0_s + a1))
+        ws = [occupancy_interval(x, prog_m, z.enter_m, z.leave_m, p.dt_s) for x in plans]
+        out.append((ci, t0_s + min(w[0] for w in ws), t0_s + max(w[1] for w in ws)))
     return out
 
 
@@ -267,4 +307,5 @@ class FallbackSlots:
 
 
 __all__ = ["MAX_SLOTS_AHEAD", "Booking", "FallbackSlots", "SlotReport", "Window",
-           "bound_windows", "conflict_zones", "crest_windows", "own_windows", "slot_launches"]
+           "bound_windows", "conflict_zones", "crest_windows", "own_windows", "plant_plans",
+           "slot_launches"]

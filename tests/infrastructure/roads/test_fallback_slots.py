@@ -22,7 +22,13 @@ import math
 
 import pytest
 
-from infrastructure.roads.fallback_slots import FallbackSlots, crest_windows, slot_launches
+from agent.safety.box_gate import occupancy_interval
+from infrastructure.roads.fallback_slots import (
+    FallbackSlots,
+    crest_windows,
+    plant_plans,
+    slot_launches,
+)
 from infrastructure.roads.graph import RoadConflict, RoadGraph, RoadMovement
 from infrastructure.roads.yield_rule import Approach, YieldParams
 
@@ -128,3 +134,34 @@ def test_tracking_a_grant_not_yet_started_changes_nothing() -> None:
     assert a is not None
     book.track(1, (0.0, 0.0, 0.0), 1.0)
     assert book.book[1] == a
+
+
+def test_the_euler_plant_runs_ahead_of_the_plan_by_half_the_speed_gained() -> None:
+    # from a standstill to v_cross = 10 m/s's profile (a_cross 1.5, jerk 3): an Euler plant
+    # (SUMO's default: x += v_new dt) leads the exact plan by sum(dv dt / 2 + j dt^3 / 12) =
+    # v dt / 2 plus at most (2 a / j) / dt = 10 jerk steps of 3 * 0.001 / 12 m; the
+    # ballistic plant only by the jerk terms
+    book = _book()
+    exact, ballistic, euler = plant_plans(0.0, 0.0, 0.0, book.p, 26.0)
+    n = min(exact.size, euler.size)
+    v = (exact[n - 1] - exact[n - 2]) / 0.1
+    assert v * 0.05 <= euler[n - 1] - exact[n - 1] <= v * 0.05 + 0.01
+    assert 0.0 <= ballistic[n - 1] - exact[n - 1] <= 0.01
+
+
+def test_a_standing_start_is_granted_by_its_earliest_entry_of_any_plant() -> None:
+    # The failing pair of rand-seed11 at 300 veh/h (helper u4: PET 1.0 s against a margin of
+    # 1.1 s; at 500 veh/h 0.9 s): a vehicle standing at its stop line was granted by the exact
+    # plan; SUMO integrates by Euler and it entered a step earlier. Here A crosses at 10 m/s
+    # from 0.9 s: A-B [1.7, 2.5]. B from a standstill at 0 m enters [8, 16] at 3.6 s on the
+    # exact plan (2.5 + 1.1 = 3.6: the old rule granted launch 0) but at 3.5 s by Euler (1.0 s
+    # after A: PET = g, not g + dt); it is granted launch 0.1 s, entering at 3.6 s by Euler.
+    book = _book()
+    a = book.request(1, A, (0.0, 10.0, 0.0), [0.9], [])
+    assert a is not None and a.windows[0][1:] == (pytest.approx(1.7), pytest.approx(2.5))
+    exact, _, euler = plant_plans(0.0, 0.0, 0.0, book.p, 16.0)
+    assert occupancy_interval(exact, 0.0, 8.0, 16.0, 0.1)[0] == pytest.approx(3.6)
+    assert occupancy_interval(euler, 0.0, 8.0, 16.0, 0.1)[0] == pytest.approx(3.5)
+    b = book.request(2, B, (0.0, 0.0, 0.0), [round(0.1 * k, 1) for k in range(10)], [])
+    assert b is not None and b.start_s == pytest.approx(0.1)
+    assert b.windows[0][1] == pytest.approx(3.6) and b.windows[0][1] - 2.5 >= 1.1 - 1e-9
