@@ -22,7 +22,13 @@ import math
 
 import pytest
 
-from infrastructure.roads.fallback_slots import FallbackSlots, crest_windows, slot_launches
+from agent.safety.box_gate import occupancy_interval
+from infrastructure.roads.fallback_slots import (
+    FallbackSlots,
+    crest_windows,
+    plant_plans,
+    slot_launches,
+)
 from infrastructure.roads.graph import RoadConflict, RoadGraph, RoadMovement
 from infrastructure.roads.yield_rule import Approach, YieldParams
 
@@ -101,3 +107,61 @@ def test_slot_launches_are_the_half_wave_instants_rounded_to_steps() -> None:
     assert slot_launches(10.0, 2.0 * math.pi, omega, 0.1, 2) == pytest.approx([10.0, 11.5])
     with pytest.raises(ValueError, match="omega_rad_s"):
         slot_launches(0.0, 0.0, 0.0, 0.1, 1)
+
+
+def test_a_crossing_held_up_in_its_zone_stays_booked_until_it_leaves() -> None:
+    # A starts at 0 from its stop line at 10 m/s: A-B booked [0.8, 1.6]. At 1.0 s it stands at
+    # 8 m (held up: the zone [8, 16] entered, not left): from a standstill it needs at least
+    # sqrt(2 * 8 / 1.5) = 3.27 s (a_cross = 1.5 m/s^2) to leave it, so its booking now ends
+    # no earlier than 4.27 s, and B (the old end allowed its launch at 3.0: [3.8, 4.6]) gets
+    # only a launch whose entry is 1.1 s after that end.
+    book = _book()
+    a = book.request(1, A, (0.0, 10.0, 0.0), [0.0], [])
+    assert a is not None and a.windows[0][1:] == (pytest.approx(0.8), pytest.approx(1.6))
+    book.track(1, (8.0, 0.0, 0.0), 1.0)
+    t0, t1 = book.book[1].windows[0][1:]
+    assert t0 == pytest.approx(0.8) and t1 >= 1.0 + math.sqrt(2 * 8 / 1.5)
+    b = book.request(2, B, (0.0, 10.0, 0.0), LAUNCHES[2:], [])
+    assert b is not None and b.start_s > 3.0 and b.windows[0][1] >= t1 + 1.1
+    # A observed past the zone at 5.0 s: its booking of A-B ends then, not at the plan's end
+    book.track(1, (17.0, 5.0, 0.0), 5.0)
+    assert book.book[1].windows[0][1:] == (pytest.approx(0.8), pytest.approx(min(t1, 5.0)))
+
+
+def test_tracking_a_grant_not_yet_started_changes_nothing() -> None:
+    book = _book()
+    a = book.request(1, A, (0.0, 0.0, 0.0), [4.5], [])
+    assert a is not None
+    book.track(1, (0.0, 0.0, 0.0), 1.0)
+    assert book.book[1] == a
+
+
+def test_the_euler_plant_runs_ahead_of_the_plan_by_half_the_speed_gained() -> None:
+    # from a standstill to v_cross = 10 m/s's profile (a_cross 1.5, jerk 3): an Euler plant
+    # (SUMO's default: x += v_new dt) leads the exact plan by sum(dv dt / 2 + j dt^3 / 12) =
+    # v dt / 2 plus at most (2 a / j) / dt = 10 jerk steps of 3 * 0.001 / 12 m; the
+    # ballistic plant only by the jerk terms
+    book = _book()
+    exact, ballistic, euler = plant_plans(0.0, 0.0, 0.0, book.p, 26.0)
+    n = min(exact.size, euler.size)
+    v = (exact[n - 1] - exact[n - 2]) / 0.1
+    assert v * 0.05 <= euler[n - 1] - exact[n - 1] <= v * 0.05 + 0.01
+    assert 0.0 <= ballistic[n - 1] - exact[n - 1] <= 0.01
+
+
+def test_a_standing_start_is_granted_by_its_earliest_entry_of_any_plant() -> None:
+    # The failing pair of rand-seed11 at 300 veh/h (helper u4: PET 1.0 s against a margin of
+    # 1.1 s; at 500 veh/h 0.9 s): a vehicle standing at its stop line was granted by the exact
+    # plan; SUMO integrates by Euler and it entered a step earlier. Here A crosses at 10 m/s
+    # from 0.9 s: A-B [1.7, 2.5]. B from a standstill at 0 m enters [8, 16] at 3.6 s on the
+    # exact plan (2.5 + 1.1 = 3.6: the old rule granted launch 0) but at 3.5 s by Euler (1.0 s
+    # after A: PET = g, not g + dt); it is granted launch 0.1 s, entering at 3.6 s by Euler.
+    book = _book()
+    a = book.request(1, A, (0.0, 10.0, 0.0), [0.9], [])
+    assert a is not None and a.windows[0][1:] == (pytest.approx(1.7), pytest.approx(2.5))
+    exact, _, euler = plant_plans(0.0, 0.0, 0.0, book.p, 16.0)
+    assert occupancy_interval(exact, 0.0, 8.0, 16.0, 0.1)[0] == pytest.approx(3.6)
+    assert occupancy_interval(euler, 0.0, 8.0, 16.0, 0.1)[0] == pytest.approx(3.5)
+    b = book.request(2, B, (0.0, 0.0, 0.0), [round(0.1 * k, 1) for k in range(10)], [])
+    assert b is not None and b.start_s == pytest.approx(0.1)
+    assert b.windows[0][1] == pytest.approx(3.6) and b.windows[0][1] - 2.5 >= 1.1 - 1e-9
