@@ -81,6 +81,7 @@ from agent.runtime.process_config import (
 )
 from agent.scenario.model import ScenarioError
 from kv2x.cli_common import out_dir_problem
+from kv2x.up_agents import agents_problem, available_memory_mb
 from kv2x.up_children import (
     PkiSetupError,
     child_argv,
@@ -150,7 +151,7 @@ def _up_settings(config: UpConfig | int, out_dir: str | Path | None,
             cfg = UpConfig.from_flat(**flat)
         except ValueError as exc:  # ValidationError included
             raise UpError(f"bad settings: {exc}") from None
-    problem = method_problem(cfg)
+    problem = method_problem(cfg) or agents_problem(cfg, available_memory_mb())
     if problem is not None:
         raise UpError(f"bad settings: {problem}")
     return cfg
@@ -287,6 +288,7 @@ def run_up(
         agent_restarts={n: k for n, k in fleet.agent_restarts.items() if k},
     )
     merge_wave_slots(summary, out)
+    summary["up"]["agent_lifecycle"] = fleet.lifecycle_report()
     write_json_atomic(out / "summary.json", summary)
     result = UpResult(summary, [c.proc.pid for c in fleet.children], out)
     if failure is not None:
@@ -349,6 +351,9 @@ def check_up(cfg: UpConfig) -> None:
     problem = method_problem(cfg)
     if problem is not None:
         raise ConfigError("controller", f"flag --controller={cfg.controller!r}", problem)
+    problem = agents_problem(cfg, available_memory_mb())
+    if problem is not None:
+        raise ConfigError("max_agents", f"flag --max-agents={cfg.max_agents!r}", problem)
     problem = out_dir_problem(out / "logs")  # writable before anything starts
     if problem is not None:
         raise ConfigError("out", f"flag --out={str(out)!r}", problem)

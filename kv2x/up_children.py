@@ -25,9 +25,14 @@ from infrastructure.slots.wave_config import WaveSlotsConfig
 from kv2x.up_config import UpConfig
 
 __all__ = [
-    "ROLE", "PkiSetupError", "agent_argv", "child_argv", "child_configs", "make_pki", "preferred",
-    "router_names",
+    "AGENT_REQUESTS", "ROLE", "PkiSetupError", "agent_argv", "child_argv", "child_configs",
+    "make_pki", "preferred", "router_names",
 ]
+
+
+AGENT_REQUESTS = "agent-requests.txt"
+"""``--agents on-admission``: the file in ``--out`` where the plant asks for agents, one vehicle
+id a line (:mod:`simulator_bridge.plant_process.agent_lifecycle`)."""
 
 
 class PkiSetupError(RuntimeError):
@@ -124,6 +129,7 @@ def child_configs(
         "summary": out / "plant.json",
         "trajectories": out / "trajectories.npz" if cfg.trajectories else None,
         "wait_spat": cfg.spat, "zenoh_config": identity("plant"),
+        "agent_requests": out / AGENT_REQUESTS if cfg.agents == "on-admission" else None,
     })
     return out_cfgs
 

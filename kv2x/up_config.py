@@ -64,7 +64,7 @@ CHILDREN: dict[str, Child] = {
     "agent": Child(AgentConfig, "", (*_WIRED, *_METHOD, "vehicle", "aggregator_id",
                                      "roadside_id")),
     "plant": Child(PlantConfig, "", (*_WIRED, *_METHOD, "vehicles", "summary", "trajectories",
-                                     "wait_spat")),
+                                     "wait_spat", "agent_requests")),
     "spat": Child(SpatConfig, "spat-", (*_WIRED, *_METHOD, "clock", "plant_id")),
     "aggregator": Child(AggregatorConfig, "aggregator-", _WIRED),
 }
@@ -98,8 +98,19 @@ class UpConfig(BaseModel):
 
     model_config = ProcessConfig.model_config
 
-    vehicles: int = Field(12, ge=1, le=512)
-    """Vehicles = agent processes (the plant's cap on the scenario's demand)."""
+    vehicles: int = Field(12, ge=1, le=5000)
+    """Vehicles (the plant's cap on the scenario's demand: its first N arrivals), one agent
+    process each (with --agents all at once, at most --max-agents)."""
+    agents: Literal["all", "on-admission"] = "all"
+    """all: every vehicle's agent is started before the first step and lives until its vehicle
+    has left; on-admission: the plant asks for a vehicle's agent a few vehicles ahead of its
+    admission (the first 3 of each entry queue) and waits for it before the step that may
+    admit it, and the agent stops when its vehicle has left, so only the vehicles on the
+    network and near admission have a process (the same run: the lockstep waits for them)."""
+    max_agents: int = Field(160, ge=1, le=4096)
+    """Agent processes alive at once at most: with --agents all --vehicles must not exceed
+    it; with on-admission a request beyond it fails the run (naming it). Checked against the
+    host's available memory (about 70 MB per agent) before anything starts."""
     out: Path = Field(Path("kv2x-up"), strict=False)
     """Output directory (summary.json, logs/, agents/, pki/)."""
     port: int | None = Field(None, ge=1, le=65535)

@@ -18,7 +18,8 @@ from typing import IO, Any
 
 from pydantic import BaseModel
 
-from kv2x.up_children import ROLE, child_argv
+from kv2x.up_agents import RequestReader, available_memory_mb, spawn_problem
+from kv2x.up_children import AGENT_REQUESTS, ROLE, child_argv
 from kv2x.up_config import UpConfig
 
 __all__ = [
@@ -157,10 +158,18 @@ class ChildProcesses:
     router_restarts: int = field(default=0, init=False)
     agent_restarts: dict[str, int] = field(default_factory=dict, init=False)
     _restarts_of: dict[str, int] = field(default_factory=dict, init=False)
+    requests: RequestReader | None = field(default=None, init=False)
+    """``--agents on-admission``: the plant's requests for agents."""
+    live: set[str] = field(default_factory=set, init=False)
+    """The vehicles (child names) whose latest agent process has not exited yet."""
+    agents_alive_max: int = field(default=0, init=False)
 
     def __post_init__(self) -> None:
         self._restarts_of = dict.fromkeys(self.mesh, 0)
         self.agent_restarts = {n: 0 for n in self.configs if n.startswith("agent-")}
+        if self.cfg.agents == "on-admission":
+            self.requests = RequestReader(self.out / AGENT_REQUESTS)
+            (self.out / AGENT_REQUESTS).unlink(missing_ok=True)  # never an earlier run's
 
     def spawn(self, name: str, child: BaseModel) -> Child:
         """Start ``python -m <child's module> <flags>`` with its output in ``logs/<name>.log``."""
@@ -183,11 +192,48 @@ class ChildProcesses:
             wait_listening(self.host, rport, self.routers[name].proc, ROUTER_LISTEN_TIMEOUT_S)
         plant: Child | None = None
         for name, child in self.configs.items():
-            if name not in self.mesh:
-                plant = self.spawn(name, child)
+            if name in self.mesh or (self.requests is not None and name.startswith("agent-")):
+                continue  # on-admission: the agents when the plant asks for them
+            plant = self.spawn(name, child)
         assert plant is not None and plant.role == "plant"
         self.agents = {c.name: c for c in self.children if c.role == "agent"}
+        self.live = set(self.agents)
+        self.agents_alive_max = len(self.live)
         return plant
+
+    def serve_requests(self) -> None:
+        """``--agents on-admission``: start the agent of every vehicle the plant asked for
+        since the last call (each once); UpError when ``--max-agents`` are alive or the host
+        has no room for another (:func:`kv2x.up_agents.spawn_problem`)."""
+        assert self.requests is not None
+        self._reap()
+        for vid in self.requests.new():
+            name = f"agent-{vid}"
+            if name in self.agents:
+                continue
+            if name not in self.configs:
+                raise UpError(f"the plant asked for the agent of vehicle {vid!r}, which this "
+                              "run does not have")
+            problem = spawn_problem(len(self.live), self.cfg.max_agents, vid,
+                                    available_memory_mb())
+            if problem is not None:
+                raise UpError(problem)
+            self.agents[name] = self.spawn(name, self.configs[name])
+            self.live.add(name)
+            self.agents_alive_max = max(self.agents_alive_max, len(self.live))
+
+    def _reap(self) -> None:
+        """Forget the agents that exited (their log closed: a run of many vehicles must not
+        keep a file open per vehicle)."""
+        for name in [n for n in self.live if self.agents[n].proc.poll() is not None]:
+            self.live.discard(name)
+            self.agents[name].log.close()
+
+    def lifecycle_report(self) -> dict[str, Any]:
+        """``summary["up"]["agent_lifecycle"]``: how the agents were started and bounded."""
+        return {"mode": self.cfg.agents, "max_agents": self.cfg.max_agents,
+                "started": sum(c.role == "agent" for c in self.children),
+                "vehicles_with_agent": len(self.agents), "alive_max": self.agents_alive_max}
 
     def pids(self) -> dict[str, int]:
         """Every started child's pid by name."""
@@ -198,9 +244,12 @@ class ChildProcesses:
         UpError on a failing child, a failing plant or after ``timeout_s``."""
         cfg = self.cfg
         end = time.monotonic() + timeout_s
+        period = 0.5 if self.requests is None else 0.05  # on-admission: answer the plant fast
         while True:
+            if self.requests is not None:
+                self.serve_requests()
             try:
-                plant.proc.wait(timeout=0.5)
+                plant.proc.wait(timeout=period)
                 break
             except subprocess.TimeoutExpired:
                 pass
@@ -268,6 +317,7 @@ class ChildProcesses:
                         self.agent_restarts[name])
             self.agents[name] = self.spawn(f"{name}-r{self.agent_restarts[name]}",
                                            self.configs[name])
+            self.live.add(name)
 
     def wait_agents_leave(self, grace_s: float = AGENT_LEAVE_GRACE_S) -> None:
         """Give the agents up to ``grace_s`` in all to exit: they leave when their vehicle

@@ -250,6 +250,11 @@ class PlantConfig(ProcessConfig):
     """Lockstep deadline per step [ms]."""
     startup_timeout_s: float = Field(60.0, gt=0.0, allow_inf_nan=False)
     """Wait for the agents at most this long [s]."""
+    agent_requests: Annotated[Path | None, Cli(metavar="FILE")] = Field(None, strict=False)
+    """Agents on demand (kv2x up --agents on-admission): do not wait for every agent at
+    start; append a line ``<vehicle>`` to this file for each vehicle whose agent must be
+    started (a few ahead of admission), and before a step wait for the agents of the vehicles
+    that step may admit (simulator_bridge.plant_process.agent_lifecycle)."""
     summary: Annotated[Path | None, Cli(metavar="FILE.json")] = Field(None, strict=False)
     """Write the run summary here."""
     trajectories: Annotated[Path | None, Cli(metavar="FILE.npz")] = Field(None, strict=False)

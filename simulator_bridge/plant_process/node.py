@@ -66,6 +66,7 @@ from agent.safety.slot_reservation import SlotReservation
 from agent.scenario.model import Scenario
 from simulator_bridge.evaluation.episode import Command
 from simulator_bridge.plant.grid import GridPlant, Observation
+from simulator_bridge.plant_process.agent_lifecycle import AgentRequests
 from simulator_bridge.plant_process.lockstep import (
     CommandGate,
     OrphanPolicy,
@@ -125,6 +126,8 @@ class _Lockstep:
         self.link = link
         """``kuramoto-slots``: the questions to the roadside wave-slot manager."""
         self.agents = node.presence(wire.alive_subscription(opts.network, "agent"))
+        self.lifecycle = None if opts.agent_requests is None else AgentRequests(
+            plant, vids, opts.agent_requests)  # agents on demand: none waited for at start
         self.spats = node.presence(wire.alive_subscription(opts.network, "spat"))
         # keep_all: every payload reaches the receive filter (a forged one cannot replace a
         # genuine one of the step unseen)
@@ -197,7 +200,8 @@ class _Lockstep:
     def wait_for_peers(self) -> None:
         """Wait for every agent (and with ``wait_spat`` a SPaT broadcaster) and for a
         subscriber on every state key; :class:`TimeoutError` after ``startup_timeout_s``."""
-        opts, n_v, agents = self.opts, len(self.vids), self.agents
+        opts, agents = self.opts, self.agents
+        n_v = len(self.vids) if self.lifecycle is None else 0
         deadline0 = time.monotonic() + opts.startup_timeout_s
         if not agents.wait_until(lambda keys: len(keys) >= n_v, timeout_s=opts.startup_timeout_s):
             raise TimeoutError(
@@ -208,7 +212,7 @@ class _Lockstep:
             lambda keys: len(keys) >= 1, timeout_s=max(0.1, deadline0 - time.monotonic())
         ):
             raise TimeoutError(f"no SPaT broadcaster alive after {opts.startup_timeout_s} s")
-        for v, pub in self.pubs.items():
+        for v, pub in self.pubs.items() if self.lifecycle is None else ():
             if not pub.wait_matching(max(0.1, deadline0 - time.monotonic())):
                 raise TimeoutError(f"no subscriber on {pub.key_expr!r} (agent {v})")
         if self.link is not None:
@@ -246,6 +250,9 @@ class _Lockstep:
         """Wait out a router outage, then for the wall-clock start of ``step``."""
         if not self.node.connected():
             self._pause_for_router(step)
+        if self.lifecycle is not None:
+            self.lifecycle.before_step(self.agents, self.pubs, self.opts.startup_timeout_s,
+                                       self.stop.is_set)
         self.clock.wait_for(step)
         self._t_step0 = time.perf_counter()
         return True
@@ -456,6 +463,8 @@ def _lockstep_summary(
     if ls.monitor is not None:
         out["misbehaviour"] = ls.monitor.report()
     out["proxy"] = {"enabled": opts.proxies, **ls.proxy_out.report()}
+    if ls.lifecycle is not None:
+        out["agent_lifecycle"] = ls.lifecycle.report
     if ls.link is not None:  # the scheduler's counters are the manager's (its report)
         out["slot_reservation"] = {"link": ls.link.report()}
     elif run.reservation is not None:
