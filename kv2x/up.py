@@ -228,9 +228,8 @@ def run_up(
     """Run the whole system once; return the merged summary (also in ``out/summary.json``).
 
     ``config``: the :class:`~kv2x.up_config.UpConfig`, or the number of vehicles with the
-    other settings as keywords (``out_dir`` and the flat names of
-    :meth:`~kv2x.up_config.UpConfig.from_flat`: ``latency_ms``, ``barrier_ms``, ``topology``,
-    ``deadline_ms``, ``max_steps``, ``aggregator_deadline_ms``, ``scenario``, ...).
+    other settings as keywords (``out_dir`` and the flat names of :meth:`UpConfig.from_flat`:
+    ``latency_ms``, ``barrier_ms``, ``deadline_ms``, ``agents``, ``scenario``, ...).
 
     ``on_children(pids by name)`` is called once every process is spawned and
     ``on_started(endpoint)`` after it (tests inject traffic or kill an agent). Raises

@@ -121,8 +121,8 @@ def _lifecycle_run(tmp_path: Path, duration_s: float, entry_links: bool) -> dict
     if not entry_links:
         base = base.model_copy(update={"demand": base.demand.model_copy(
             update={"entry_link_length_m": 0.0})})
-    from simulator_bridge.plant.demand import generate_demand
     from agent.design.network_design import design
+    from simulator_bridge.plant.demand import generate_demand
 
     n = generate_demand(design(base).network, base.demand).n
     opts = PlantConfig.model_validate({"vehicles": n, "connect": CONNECT,
