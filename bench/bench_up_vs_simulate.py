@@ -22,9 +22,11 @@ to the scenario's first ``--vehicles`` arrivals of demand seed ``--seed``
 and demand. Prints both summaries (delay, fuel, entry delay, safety), the relative delay
 difference (the issue's bound: 2 %) and the largest position and speed difference of the two
 trajectory sets, and writes ``OUT/bench.json``. The lockstep is deterministic while no wait
-expires: the deadline and barrier default to generous waits (8 s, 5 s); at the defaults (500 ms,
-300 ms) a 60-vehicle run on this shared 2-core machine missed deadlines, the wave-slot link
-declared its manager lost and most vehicles were never admitted.
+expires: the deadline and barrier default to generous waits (60 s, 30 s); at the defaults
+(500 ms, 300 ms) a 60-vehicle run on this shared 2-core machine missed deadlines, the wave-slot
+link declared its manager lost and most vehicles were never admitted, and at a load average of
+about 100 on 2 cores (67 agents alive) an 8 s deadline was missed in 3 steps (step wall p99
+7.2 s).
 
 The whole ``paper-safe`` demand (about 750 vehicles over 600 s) is one agent process per
 vehicle, about 65 MB each (docs/experiments.md): with ``--agents all`` some 50 GB, beyond a
@@ -115,9 +117,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--agents", default="on-admission", choices=("on-admission", "all"))
     p.add_argument("--max-agents", type=int, default=160)
     p.add_argument("--out", type=Path, default=Path("bench-up-vs-simulate"))
-    p.add_argument("--deadline-ms", type=float, default=8000.0,
+    p.add_argument("--deadline-ms", type=float, default=60000.0,
                    help="the plant's lockstep deadline (and the wave-slot link's timeout)")
-    p.add_argument("--barrier-ms", type=float, default=5000.0,
+    p.add_argument("--barrier-ms", type=float, default=30000.0,
                    help="the agents' lockstep barrier")
     p.add_argument("--timeout-s", type=float, default=3 * 3600.0)
     args = p.parse_args(argv)
