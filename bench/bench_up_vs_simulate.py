@@ -25,8 +25,8 @@ trajectory sets, and writes ``OUT/bench.json``. The lockstep is deterministic wh
 expires: the deadline and barrier default to generous waits (60 s, 30 s); at the defaults
 (500 ms, 300 ms) a 60-vehicle run on this shared 2-core machine missed deadlines, the wave-slot
 link declared its manager lost and most vehicles were never admitted, and at a load average of
-about 100 on 2 cores (67 agents alive) an 8 s deadline was missed in 3 steps (step wall p99
-7.2 s).
+about 100 on 2 cores (67 agents alive) a run with an 8 s deadline had 3 steps with missed
+commands (84 in all; the last step was the one its stop interrupted; step wall p99 7.2 s).
 
 The whole ``paper-safe`` demand (about 750 vehicles over 600 s) is one agent process per
 vehicle, about 65 MB each (docs/experiments.md): with ``--agents all`` some 50 GB, beyond a
