@@ -81,6 +81,7 @@ from agent.runtime.process_config import (
 )
 from agent.scenario.model import ScenarioError
 from kv2x.cli_common import out_dir_problem
+from kv2x.up_agents import agents_problem, available_memory_mb
 from kv2x.up_children import (
     PkiSetupError,
     child_argv,
@@ -150,7 +151,7 @@ def _up_settings(config: UpConfig | int, out_dir: str | Path | None,
             cfg = UpConfig.from_flat(**flat)
         except ValueError as exc:  # ValidationError included
             raise UpError(f"bad settings: {exc}") from None
-    problem = method_problem(cfg)
+    problem = method_problem(cfg) or agents_problem(cfg, available_memory_mb())
     if problem is not None:
         raise UpError(f"bad settings: {problem}")
     return cfg
@@ -227,9 +228,8 @@ def run_up(
     """Run the whole system once; return the merged summary (also in ``out/summary.json``).
 
     ``config``: the :class:`~kv2x.up_config.UpConfig`, or the number of vehicles with the
-    other settings as keywords (``out_dir`` and the flat names of
-    :meth:`~kv2x.up_config.UpConfig.from_flat`: ``latency_ms``, ``barrier_ms``, ``topology``,
-    ``deadline_ms``, ``max_steps``, ``aggregator_deadline_ms``, ``scenario``, ...).
+    other settings as keywords (``out_dir`` and the flat names of :meth:`UpConfig.from_flat`:
+    ``latency_ms``, ``barrier_ms``, ``deadline_ms``, ``agents``, ``scenario``, ...).
 
     ``on_children(pids by name)`` is called once every process is spawned and
     ``on_started(endpoint)`` after it (tests inject traffic or kill an agent). Raises
@@ -287,6 +287,7 @@ def run_up(
         agent_restarts={n: k for n, k in fleet.agent_restarts.items() if k},
     )
     merge_wave_slots(summary, out)
+    summary["up"]["agent_lifecycle"] = fleet.lifecycle_report()
     write_json_atomic(out / "summary.json", summary)
     result = UpResult(summary, [c.proc.pid for c in fleet.children], out)
     if failure is not None:
@@ -349,6 +350,9 @@ def check_up(cfg: UpConfig) -> None:
     problem = method_problem(cfg)
     if problem is not None:
         raise ConfigError("controller", f"flag --controller={cfg.controller!r}", problem)
+    problem = agents_problem(cfg, available_memory_mb())
+    if problem is not None:
+        raise ConfigError("max_agents", f"flag --max-agents={cfg.max_agents!r}", problem)
     problem = out_dir_problem(out / "logs")  # writable before anything starts
     if problem is not None:
         raise ConfigError("out", f"flag --out={str(out)!r}", problem)
