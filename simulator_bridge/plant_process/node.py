@@ -118,9 +118,8 @@ class _Lockstep:
         net = dsg.network
         dt = scenario.sim.dt_s
         veh = scenario.vehicle
-        self.opts, self.stop, self.node, self.pubs, self.plant, self.vids = (
-            opts, stop, node, pubs, plant, vids
-        )
+        self.opts, self.stop, self.node = opts, stop, node
+        self.pubs, self.plant, self.vids = pubs, plant, vids
         self.reservation: SlotReservation | None = None
         """The route slot reservation whose mean phase :meth:`control` keeps up to date."""
         self.link = link
