@@ -54,7 +54,7 @@ from infrastructure.roads.yield_rule import (
     Approach,
     YieldParams,
     Zone,
-    crossing_jerk,
+    crossing_step,
     road_zones,
 )
 
@@ -96,7 +96,7 @@ def conflict_zones(graph: RoadGraph, p: YieldParams) -> dict[int, list[tuple[int
 def plant_plans(s_m: float, v_mps: float, a_mps2: float, p: YieldParams, until_m: float
                 ) -> tuple[np.ndarray, ...]:
     """The positions at ``t + k dt`` (``k = 1..``) of the crossing profile
-    (:func:`~infrastructure.roads.yield_rule.crossing_jerk`, the speeds of
+    (:func:`~infrastructure.roads.yield_rule.crossing_step`, the steps of
     :func:`~infrastructure.roads.yield_rule.crossing_plan`) as a plant integrates them from the
     commanded speeds: exactly (the plan), ballistically (the mean of the step's two speeds:
     SUMO with ``--step-method.ballistic``) and by Euler (the step's new speed: SUMO's
@@ -107,12 +107,7 @@ def plant_plans(s_m: float, v_mps: float, a_mps2: float, p: YieldParams, until_m
     xs: tuple[list[float], list[float], list[float]] = ([], [], [])
     x_b = x_e = s_m
     for _ in range(PLAN_STEPS):
-        j = float(crossing_jerk(np.array([v]), np.array([a]), p)[0])
-        s += v * dt + 0.5 * a * dt * dt + j * dt**3 / 6.0
-        v1 = v + a * dt + 0.5 * j * dt * dt
-        a += j * dt
-        if v1 < 0.0:
-            v1, a = 0.0, max(a, 0.0)
+        s, v1, a = crossing_step(s, v, a, p)
         x_b += 0.5 * (v + v1) * dt
         x_e += v1 * dt
         v = v1

@@ -140,21 +140,30 @@ def crossing_jerk_1(v_mps: float, a_mps2: float, p: YieldParams) -> float:
     return min(max((a_tgt - a_mps2) / p.dt_s, -p.jerk_mps3), p.jerk_mps3)
 
 
+def crossing_step(s_m: float, v_mps: float, a_mps2: float, p: YieldParams
+                  ) -> tuple[float, float, float]:
+    """One step ``dt`` of the crossing profile from position [m], speed [m/s] and acceleration
+    [m/s^2]: the new ones, the jerk of :func:`crossing_jerk_1` held over the step (exact
+    triple-integrator update; a speed that would turn negative stops at 0, the acceleration
+    no longer below 0)."""
+    dt = p.dt_s
+    j = crossing_jerk_1(v_mps, a_mps2, p)
+    s = s_m + (v_mps * dt + 0.5 * a_mps2 * dt * dt + j * dt**3 / 6.0)
+    v = v_mps + a_mps2 * dt + 0.5 * j * dt * dt
+    a = a_mps2 + j * dt
+    if v < 0.0:
+        v, a = 0.0, max(a, 0.0)
+    return s, v, a
+
+
 def crossing_plan(s_m: float, v_mps: float, a_mps2: float, p: YieldParams, until_m: float
                   ) -> FloatArray:
-    """Positions at ``t + k dt`` (``k = 1..``) under :func:`crossing_jerk` until past
+    """Positions at ``t + k dt`` (``k = 1..``) under :func:`crossing_step` until past
     ``until_m`` (at most :data:`PLAN_STEPS`) [m]."""
-    dt = p.dt_s
     s, v, a = s_m, v_mps, a_mps2
     out = []
     for _ in range(PLAN_STEPS):
-        j = crossing_jerk_1(v, a, p)
-        s += v * dt + 0.5 * a * dt * dt + j * dt**3 / 6.0
-        v1 = v + a * dt + 0.5 * j * dt * dt
-        a += j * dt
-        if v1 < 0.0:
-            v1, a = 0.0, max(a, 0.0)
-        v = v1
+        s, v, a = crossing_step(s, v, a, p)
         out.append(s)
         if s > until_m:
             break
@@ -330,5 +339,6 @@ class FallbackYield:
 
 __all__ = [
     "Approach", "Candidate", "FallbackYield", "PLAN_STEPS", "YieldParams", "YieldReport", "Zone",
-    "crossing_jerk", "crossing_jerk_1", "crossing_plan", "road_zones", "zone_half_m",
+    "crossing_jerk", "crossing_jerk_1", "crossing_plan", "crossing_step", "road_zones",
+    "zone_half_m",
 ]

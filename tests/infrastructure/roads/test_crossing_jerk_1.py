@@ -1,17 +1,20 @@
 """The scalar crossing jerk (infrastructure/roads/yield_rule.crossing_jerk_1) that the crossing
-plan steps with is the array form's value to the bit, so the plan (and every yield decision)
-is unchanged by it (issue 23: the --sumocfg run's wall time)."""
+step (``crossing_step``: ``crossing_plan``, ``plant_plans``) steps with is the array form's value
+to the bit, so the plans (and every yield decision) are unchanged by it (issue 23: the
+--sumocfg run's wall time)."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from infrastructure.roads.fallback_slots import plant_plans
 from infrastructure.roads.yield_rule import (
     PLAN_STEPS,
     YieldParams,
     crossing_jerk,
     crossing_jerk_1,
     crossing_plan,
+    crossing_step,
 )
 
 P = YieldParams(dt_s=0.1, gap_s=0.4, v_max_mps=15.0, a_max_mps2=2.6, v_cross_mps=10.0,
@@ -29,9 +32,13 @@ def test_scalar_jerk_is_the_array_jerk_to_the_bit() -> None:
     assert (np.abs(want) == P.jerk_mps3).any() and (np.abs(want) < P.jerk_mps3).any()
 
 
-def _plan_by_arrays(s: float, v: float, a: float, until_m: float) -> np.ndarray:
-    """The crossing plan as it was stepped before: one-element arrays per step."""
-    dt, out = P.dt_s, []
+def _plans_by_arrays(s: float, v: float, a: float, until_m: float, *, all_three: bool
+                     ) -> tuple[np.ndarray, ...]:
+    """The crossing plan as it was stepped before (one-element arrays per step, the update
+    written out in place), with the ballistic and Euler tracks of ``plant_plans``; until the
+    plan (``all_three``: every track) is past ``until_m``."""
+    dt, out = P.dt_s, ([], [], [])
+    x_b = x_e = s
     for _ in range(PLAN_STEPS):
         j = float(crossing_jerk(np.array([v]), np.array([a]), P)[0])
         s += v * dt + 0.5 * a * dt * dt + j * dt**3 / 6.0
@@ -39,16 +46,37 @@ def _plan_by_arrays(s: float, v: float, a: float, until_m: float) -> np.ndarray:
         a += j * dt
         if v1 < 0.0:
             v1, a = 0.0, max(a, 0.0)
+        x_b += 0.5 * (v + v1) * dt
+        x_e += v1 * dt
         v = v1
-        out.append(s)
-        if s > until_m:
+        for x, track in zip((s, x_b, x_e), out, strict=True):
+            track.append(x)
+        if (min(s, x_b, x_e) if all_three else s) > until_m:
             break
-    return np.asarray(out)
+    return tuple(np.asarray(track) for track in out)
+
+
+CASES = ((-2.0, 0.0, 0.0, 25.0), (-10.0, 8.0, -3.0, 30.0), (-1.0, 13.0, 1.0, 18.0),
+         (-0.5, 0.3, -4.0, 5.0))
 
 
 def test_crossing_plan_is_unchanged() -> None:
-    for s, v, a, until in ((-2.0, 0.0, 0.0, 25.0), (-10.0, 8.0, -3.0, 30.0),
-                           (-1.0, 13.0, 1.0, 18.0), (-0.5, 0.3, -4.0, 5.0)):
-        got, want = crossing_plan(s, v, a, P, until), _plan_by_arrays(s, v, a, until)
+    for s, v, a, until in CASES:
+        got = crossing_plan(s, v, a, P, until)
+        want = _plans_by_arrays(s, v, a, until, all_three=False)[0]
         assert got.shape == want.shape and np.array_equal(got, want)
         assert got[-1] > until
+
+
+def test_plant_plans_are_unchanged() -> None:
+    for s, v, a, until in CASES:
+        got = plant_plans(s, v, a, P, until)
+        want = _plans_by_arrays(s, v, a, until, all_three=True)
+        assert len(got) == 3
+        for g, w in zip(got, want, strict=True):
+            assert g.shape == w.shape and np.array_equal(g, w)
+        assert min(g[-1] for g in got) > until
+    # case 4 steps through the clamp: its first step would turn the speed negative
+    s, v, a, _ = CASES[3]
+    assert v + a * P.dt_s + 0.5 * P.jerk_mps3 * P.dt_s**2 < 0.0
+    assert crossing_step(s, v, a, P)[1:] == (0.0, 0.0)
