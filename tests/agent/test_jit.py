@@ -48,20 +48,26 @@ PROBE = textwrap.dedent(
 )
 
 
-def test_numba_set_up_skips_the_scipy_linalg_package_and_blas_still_works(
-    tmp_path: Path,
-) -> None:
-    (tmp_path / "probe_kernel.py").write_text(KERNEL_MODULE)
+def _run_in(tmp_path: Path, code: str) -> str:
+    """The stdout of ``python -c code`` in ``tmp_path`` (its modules importable, numba's cache
+    there too, so runs of one test share it and tests do not), which must exit 0."""
     env = dict(os.environ)
     env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba-cache")
     env["PYTHONPATH"] = os.pathsep.join(
         [str(tmp_path), str(Path(__file__).resolve().parents[2]),
          *filter(None, [env.get("PYTHONPATH")])]
     )
-    out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True,
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env=env, cwd=tmp_path, timeout=600)
     assert out.returncode == 0, out.stderr
-    seen = dict(line.split(" ", 1) for line in out.stdout.splitlines())
+    return out.stdout
+
+
+def test_numba_set_up_skips_the_scipy_linalg_package_and_blas_still_works(
+    tmp_path: Path,
+) -> None:
+    (tmp_path / "probe_kernel.py").write_text(KERNEL_MODULE)
+    seen = dict(line.split(" ", 1) for line in _run_in(tmp_path, PROBE).splitlines())
     assert seen == {
         "package_loaded": "False",  # numba's BLAS check did not import the package
         "f2py_loaded": "False",  # (what the package's array-API layer loads)
@@ -138,16 +144,7 @@ DEP_PROBE = textwrap.dedent(
 
 
 def _run_dep_probe(tmp_path: Path) -> dict[str, tuple[float, int]]:
-    env = dict(os.environ)
-    env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba-cache")
-    env["PYTHONPATH"] = os.pathsep.join(
-        [str(tmp_path), str(Path(__file__).resolve().parents[2]),
-         *filter(None, [env.get("PYTHONPATH")])]
-    )
-    out = subprocess.run([sys.executable, "-c", DEP_PROBE], capture_output=True, text=True,
-                         env=env, cwd=tmp_path, timeout=600)
-    assert out.returncode == 0, out.stderr
-    rows = (line.split() for line in out.stdout.splitlines())
+    rows = (line.split() for line in _run_in(tmp_path, DEP_PROBE).splitlines())
     return {name: (float(val), int(hits)) for name, val, hits in rows}
 
 
