@@ -7,9 +7,8 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field
 
-from agent.scenario.rules import check_actuated, check_baseline, check_supervisor
 from agent.scenario.specs import FrozenSpec
 from agent.scenario.supervisor_limits import (
     COMFORT_DECEL_MPS2,
@@ -108,11 +107,6 @@ class BaselineSpec(FrozenSpec):
         ),
     )
 
-    @model_validator(mode="after")
-    def _cycle(self) -> BaselineSpec:
-        check_baseline(self)
-        return self
-
 
 class ActuatedSpec(FrozenSpec):
     """Vehicle-actuated two-phase lights (gap-out / max-out), bundled plant and SUMO.
@@ -131,11 +125,6 @@ class ActuatedSpec(FrozenSpec):
     )
     min_green_s: float = Field(default=7.0, gt=0, le=120, description="Minimum green [s]")
     max_green_s: float = Field(default=45.0, gt=0, le=300, description="Maximum green [s]")
-
-    @model_validator(mode="after")
-    def _greens(self) -> ActuatedSpec:
-        check_actuated(self)
-        return self
 
 
 class SupervisorSpec(FrozenSpec):
@@ -210,11 +199,6 @@ class SupervisorSpec(FrozenSpec):
         default=HOLD_MARGIN_M, ge=0, le=10,
         description="A held vehicle stops this far before the line [m]",
     )
-
-    @model_validator(mode="after")
-    def _decels(self) -> SupervisorSpec:
-        check_supervisor(self)
-        return self
 
 
 IN_PROCESS_ONLY: tuple[str, ...] = (

@@ -19,7 +19,7 @@ from typing import Any, TypeVar
 import msgspec
 
 from agent.scenario.json_object import decode_json_object
-from agent.scenario.rules import RULES
+from agent.scenario.rules import check_rule
 
 __all__ = ["LeanScenarioError", "LeanSpec", "decode_lean"]
 
@@ -46,9 +46,7 @@ class LeanSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=
             for v in values:
                 if isinstance(v, float) and not math.isfinite(v):
                     raise ValueError(f"{name} = {v!r}: not a finite number")
-        rule = RULES.get(type(self).__name__)
-        if rule is not None:
-            rule(self)
+        check_rule(self)
 
 
 S = TypeVar("S", bound=msgspec.Struct)

@@ -12,11 +12,10 @@ import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, ValidationError
 
 from agent.scenario.canonical import scenario_json, scenario_sha256, scenario_tracker_params
 from agent.scenario.controllers import ActuatedSpec, BaselineSpec, SupervisorSpec
-from agent.scenario.rules import check_scenario
 from agent.scenario.specs import (
     DemandSpec,
     DesignSpec,
@@ -63,11 +62,6 @@ class Scenario(FrozenSpec):
     baseline: BaselineSpec = BaselineSpec()
     actuated: ActuatedSpec = ActuatedSpec()
     supervisor: SupervisorSpec = SupervisorSpec()
-
-    @model_validator(mode="after")
-    def _design_speed(self) -> Scenario:
-        check_scenario(self)
-        return self
 
 
 #: The paper's scenario: 3x3 grid, 24 one-way segments, lambda = 20 m, offsets 0 / pi,

@@ -1,7 +1,8 @@
-"""The scenario parts' rules across fields, without pydantic: each is called by its pydantic
-model's validator (:mod:`agent.scenario.specs`, :mod:`agent.scenario.controllers`,
-:mod:`agent.scenario.model`) and by the model's msgspec twin in :mod:`agent.scenario.lean`
-(:data:`RULES`), so that a rule is written once. Each raises ValueError naming the fields, their
+"""The scenario parts' rules across fields, without pydantic: :func:`check_rule` runs a part's
+rule (:data:`RULES`) for its pydantic model (the validator of
+:class:`agent.scenario.specs.FrozenSpec`) and for the model's msgspec twin in
+:mod:`agent.scenario.lean` (:class:`agent.scenario.lean_base.LeanSpec`), so that a rule is
+written once and found one way. Each raises ValueError naming the fields, their
 values and the rule."""
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from typing import Any, Final
 
 from agent.tracker.param_rules import check_tracker_params
 
-__all__ = ["RULES", "require_not_below"]
+__all__ = ["RULES", "check_rule", "require_not_below"]
 
 
 def require_not_below(spec: Any, high: str, low: str) -> None:
@@ -63,3 +64,11 @@ RULES: Final[dict[str, Callable[[Any], None]]] = {
     "TrackerParams": check_tracker_params,
 }
 """The rule across fields of each scenario part, by class name (a part without one is absent)."""
+
+
+def check_rule(spec: Any) -> None:
+    """Run the rule across fields of ``spec``'s part (:data:`RULES`, by its class name), if it
+    has one: what a pydantic model's validator and its msgspec twin's decode both call."""
+    rule = RULES.get(type(spec).__name__)
+    if rule is not None:
+        rule(spec)

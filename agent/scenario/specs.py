@@ -6,11 +6,11 @@ the counted vehicles (frozen pydantic models, ``extra="forbid"``; parts of
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from agent.scenario.rules import check_metrics
+from agent.scenario.rules import check_rule
 
 
 class FrozenSpec(BaseModel):
@@ -19,6 +19,13 @@ class FrozenSpec(BaseModel):
     # strict: a string or a boolean where a number is expected is refused (no coercion of
     # "20" or true); an int is still a valid float.
     model_config = ConfigDict(frozen=True, extra="forbid", strict=True, allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _rule_across_fields(self) -> Self:
+        """The part's rule across fields (:func:`agent.scenario.rules.check_rule`), the one its
+        msgspec twin runs."""
+        check_rule(self)
+        return self
 
 
 class GridSpec(FrozenSpec):
@@ -219,9 +226,4 @@ class MetricsSpec(FrozenSpec):
     last_vehicle: int = Field(
         default=600, ge=1, description="Last counted vehicle (1-based, inclusive)"
     )
-
-    @model_validator(mode="after")
-    def _order(self) -> MetricsSpec:
-        check_metrics(self)
-        return self
 

@@ -9,6 +9,8 @@ import pytest
 from pydantic import ValidationError
 
 from agent.scenario.controllers import ActuatedSpec, BaselineSpec, SupervisorSpec
+from agent.scenario.lean_gen import models
+from agent.scenario.rules import RULES
 from agent.scenario.specs import FrozenSpec, MetricsSpec
 
 ORDER_RULES = [
@@ -35,3 +37,11 @@ def test_equal_high_and_low_fields_are_accepted(
 ) -> None:
     spec = model(**{high: large, low: large})
     assert getattr(spec, high) == getattr(spec, low) == large
+
+
+def test_every_rule_names_a_part_of_the_scenario() -> None:
+    """A part's rule is found by its class name (:func:`agent.scenario.rules.check_rule`), for
+    the model and its twin: a renamed part must not silently lose its rule."""
+    names = {m.__name__ for m in models()}
+    assert set(RULES) <= names, sorted(set(RULES) - names)
+    assert {"Scenario", "BaselineSpec", "MetricsSpec"} <= set(RULES)
