@@ -117,11 +117,12 @@ ClockS = Annotated[float, msgspec.Meta(ge=0.0, le=MAX_CLOCK_S)]
 
 
 class SlotHopWire(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
-    """One hop of a request (:class:`infrastructure.slots.wave_slots.SlotHop` on the wire): the
-    slot at ``node`` is when the front crosses the stop line of ``lane`` (the segment ending
-    there) and starts ``movement`` through the box; ``min_step``..``max_step`` bound the slot
-    increment from the previous hop (the travel times the vehicle's speed bounds allow; 0 on the
-    first hop)."""
+    """One hop of a request, on the wire and in the slot scheduler's records
+    (:mod:`infrastructure.slots.wave_slots`): the slot at ``node`` is when the front crosses the
+    stop line of ``lane`` (the segment ending there) and starts ``movement`` through the box
+    (-1: none, the end of an exit segment); ``min_step_slots``..``max_step_slots`` bound the
+    slot increment from the previous hop (the travel times the vehicle's speed bounds allow; 0
+    on the first hop)."""
 
     node: NodeIndex
     movement: MovementIndex

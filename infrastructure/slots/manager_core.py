@@ -29,8 +29,8 @@ the manager's clock, never the agent's.
 
 What the manager knows: its nodes' slots and the grants on them (which vehicle holds which slot
 at which node, each lane's order), and per vehicle its last request and answer. It knows nothing
-of the vehicles' positions or speeds: the continuity windows (``min_step``/``max_step``) and the
-lane key come from the request.
+of the vehicles' positions or speeds: the continuity windows (``min_step_slots``/
+``max_step_slots``) and the lane key come from the request.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ import msgspec
 
 from agent import wire
 from agent.wire.slot_msgs import MAX_DETAIL_LEN
-from infrastructure.slots.wave_slots import SlotHop, SlotRequest, WaveSlotScheduler
+from infrastructure.slots.wave_slots import SlotRequest, WaveSlotScheduler
 
 __all__ = ["SlotManagerCore"]
 
@@ -389,12 +389,8 @@ class SlotManagerCore:
 
 def _scheduler_request(vid: int, msg: wire.SlotRequestMsg, now_s: float) -> SlotRequest:
     """The scheduler's request for ``msg`` (its times on the manager clock ``now_s``)."""
-    hops = tuple(
-        SlotHop(h.node, h.movement, h.lane, h.min_step_slots, h.max_step_slots)
-        for h in msg.hops
-    )
     return SlotRequest(
-        vehicle=vid, hops=hops, earliest_slot=msg.earliest_slot, latest_slot=msg.latest_slot,
+        vehicle=vid, hops=msg.hops, earliest_slot=msg.earliest_slot, latest_slot=msg.latest_slot,
         t_s=now_s, lane_key=msg.lane_key, lane_key_is_slot=msg.lane_key_is_slot,
         first_conflict_sep_slots=msg.first_conflict_sep_slots,
     )

@@ -9,9 +9,10 @@ are a resource that vehicles ask for and a scheduler grants, so one flow may tak
 slots while the crossing flow is idle.
 
 A vehicle asks for one slot per node along its route (:class:`SlotRequest`, one
-:class:`SlotHop` per node). Continuity between nodes is a window on the slot increment: a
-vehicle granted slot ``k`` at one node is granted ``k + n`` at the next with
-``min_step <= n <= max_step``, the increments of the travel times its speed bounds allow
+:class:`agent.wire.slot_msgs.SlotHopWire` per node, the hop type of the wire and of the
+scheduler). Continuity between nodes is a window on the slot increment: a vehicle granted slot
+``k`` at one node is granted ``k + n`` at the next with
+``min_step_slots <= n <= max_step_slots``, the increments of the travel times its speed bounds allow
 (computed by the caller: ``core.wave_slot_admission`` on the grid, branch h7-integration).
 The scheduler keeps
 
@@ -38,8 +39,8 @@ sequence in the window). A grant not confirmed (:meth:`~WaveSlotScheduler.confir
 ``expires_s`` is dropped by :meth:`~WaveSlotScheduler.expire` (called on every request too), and
 its slots are free again. :meth:`~WaveSlotScheduler.release` (the vehicle's side: it left, or asks
 anew) and :meth:`~WaveSlotScheduler.revoke` (the manager's side) free the slots and return the
-record of it. The records are plain frozen dataclasses with a schema version; the wire messages
-are built from them elsewhere.
+record of it. The records are plain frozen dataclasses with a schema version (their hops the
+wire's); the wire messages are built from them elsewhere.
 """
 
 from __future__ import annotations
@@ -48,22 +49,10 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+from agent.wire.slot_msgs import SlotHopWire
+
 #: Schema version of the request / grant / release / revoke records.
 SCHEMA_VERSION = 1
-
-
-@dataclass(frozen=True)
-class SlotHop:
-    """One node of a route: the slot asked for is the instant the vehicle's front crosses the
-    stop line of ``lane`` (the segment ending at ``node``) and starts ``movement`` through the
-    node's box (-1: none, e.g. the end of an exit segment). ``min_step`` / ``max_step`` bound the
-    slot increment from the previous hop (ignored on the first hop)."""
-
-    node: int
-    movement: int
-    lane: int
-    min_step: int = 0
-    max_step: int = 0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -81,7 +70,7 @@ class SlotRequest(_Record):
     (a request from a vehicle already on an inner lane), else e.g. its entry time."""
 
     vehicle: int
-    hops: tuple[SlotHop, ...]
+    hops: tuple[SlotHopWire, ...]
     earliest_slot: int
     latest_slot: int
     t_s: float
@@ -99,7 +88,7 @@ class Grant(_Record):
 
     grant_id: int
     vehicle: int
-    hops: tuple[SlotHop, ...]
+    hops: tuple[SlotHopWire, ...]
     slots: tuple[int, ...]
     lane_key: float
     lane_key_is_slot: bool
@@ -312,7 +301,7 @@ class WaveSlotScheduler:
         return max(self.conflict_sep_slots, first) if (i == 0 and first is not None) else (
             self.conflict_sep_slots)
 
-    def _feasible(self, hop: SlotHop, j: int, key: float, key_is_slot: bool,
+    def _feasible(self, hop: SlotHopWire, j: int, key: float, key_is_slot: bool,
                   sep: int) -> bool:
         """Slot ``j`` at ``hop`` against every grant held (conflict and lane rules)."""
         foes = self._conf.get(hop.movement)
@@ -373,7 +362,7 @@ class WaveSlotScheduler:
             if i == n - 1:
                 return out
             nxt = hops[i + 1]
-            stack.append([i + 1, j + nxt.min_step, j + nxt.max_step])
+            stack.append([i + 1, j + nxt.min_step_slots, j + nxt.max_step_slots])
         return None
 
 
@@ -396,20 +385,21 @@ def _check_request(req: SlotRequest) -> None:
             f"request.first_conflict_sep_slots must be >= 1, got {req.first_conflict_sep_slots}"
         )
     for i, hop in enumerate(req.hops):
-        if i and hop.max_step < hop.min_step:
+        if i and hop.max_step_slots < hop.min_step_slots:
             raise ValueError(
-                f"request.hops[{i}].max_step={hop.max_step} must be >= "
-                f"min_step={hop.min_step}"
+                f"request.hops[{i}].max_step_slots={hop.max_step_slots} must be >= "
+                f"min_step_slots={hop.min_step_slots}"
             )
-        if i and hop.min_step < 1:
-            raise ValueError(f"request.hops[{i}].min_step must be >= 1, got {hop.min_step}")
+        if i and hop.min_step_slots < 1:
+            raise ValueError(
+                f"request.hops[{i}].min_step_slots must be >= 1, got {hop.min_step_slots}"
+            )
 
 
 __all__ = [
     "SCHEMA_VERSION",
     "Grant",
     "SchedulerCounters",
-    "SlotHop",
     "SlotRelease",
     "SlotRequest",
     "SlotRevoke",

@@ -3,9 +3,9 @@ hand, plus a
 property test over random request streams.
 
 Hand geometry (paper grid at lambda = 20 m, v_d = 10 m/s): a slot is half a wave, T/2 = 1 s;
-100 m from one stop line to the next is 10 half waves at v_d (``min_step = 10``), 20 at half
-of it (``max_step = 20``). A crossing occupies the conflict zone for S / v_d = 0.6 s, so the
-design gap g = 0.4 s needs crossings of conflicting movements one slot apart
+100 m from one stop line to the next is 10 half waves at v_d (``min_step_slots = 10``), 20
+at half of it (``max_step_slots = 20``). A crossing occupies the conflict zone for S / v_d =
+0.6 s, so the design gap g = 0.4 s needs crossings of conflicting movements one slot apart
 (``conflict_sep_slots = 1``: 1 s - 0.6 s = 0.4 s), and one slot (10 m) keeps the 6 m headway.
 """
 
@@ -17,7 +17,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from infrastructure.slots.wave_slots import SlotHop, SlotRequest, WaveSlotScheduler
+from agent.wire.slot_msgs import SlotHopWire
+from infrastructure.slots.wave_slots import SlotRequest, WaveSlotScheduler
 
 HALF_PERIOD_S = 1.0
 OCCUPANCY_S = 0.6
@@ -28,14 +29,20 @@ HEADWAY_S = 0.6  # 6 m at 10 m/s
 # Crossing flow at node 1: lane 3 (entry) -> node 1 -> lane 4 (exit) -> node 3.
 # Movements: 0 = node 0 straight, 1 = node 1 horizontal straight, 2 = node 1 vertical straight.
 H_ROUTE = (
-    SlotHop(node=0, movement=0, lane=0),
-    SlotHop(node=1, movement=1, lane=1, min_step=10, max_step=20),
-    SlotHop(node=2, movement=-1, lane=2, min_step=6, max_step=12),
+    SlotHopWire(node=0, movement=0, lane=0),
+    SlotHopWire(node=1, movement=1, lane=1, min_step_slots=10, max_step_slots=20),
+    SlotHopWire(node=2, movement=-1, lane=2, min_step_slots=6, max_step_slots=12),
 )
 V_ROUTE = (
-    SlotHop(node=1, movement=2, lane=3),
-    SlotHop(node=3, movement=-1, lane=4, min_step=6, max_step=12),
+    SlotHopWire(node=1, movement=2, lane=3),
+    SlotHopWire(node=3, movement=-1, lane=4, min_step_slots=6, max_step_slots=12),
 )
+
+
+def hop(node: int, movement: int, lane: int, lo: int = 0, hi: int = 0) -> SlotHopWire:
+    """A hop of ``node``, ``movement`` and ``lane`` with the step window ``lo``..``hi``."""
+    return SlotHopWire(node=node, movement=movement, lane=lane, min_step_slots=lo,
+                       max_step_slots=hi)
 
 
 def scheduler(ttl_s: float = 1.0) -> WaveSlotScheduler:
@@ -43,7 +50,7 @@ def scheduler(ttl_s: float = 1.0) -> WaveSlotScheduler:
                              grant_ttl_s=ttl_s)
 
 
-def req(vid: int, hops: tuple[SlotHop, ...], earliest: int, t: float = 0.0,
+def req(vid: int, hops: tuple[SlotHopWire, ...], earliest: int, t: float = 0.0,
         window: int = 30, key: float | None = None) -> SlotRequest:
     return SlotRequest(vid, hops, earliest, earliest + window, t, t if key is None else key)
 
@@ -85,8 +92,8 @@ def test_merge_into_one_lane_keeps_headway_at_the_box() -> None:
     # Two movements of node 0 into lane 5 (a straight one from lane 0, a right turn from
     # lane 6): they do not cross, but they may not enter lane 5 in the same slot.
     s = scheduler()
-    r1 = (SlotHop(0, 0, 0), SlotHop(7, -1, 5, 10, 20))
-    r2 = (SlotHop(0, 3, 6), SlotHop(7, -1, 5, 10, 20))
+    r1 = (hop(0, 0, 0), hop(7, -1, 5, 10, 20))
+    r2 = (hop(0, 3, 6), hop(7, -1, 5, 10, 20))
     a = s.request(req(1, r1, 4))
     b = s.request(req(2, r2, 4, t=0.1))
     assert a is not None and b is not None
@@ -144,8 +151,8 @@ def test_bad_requests_name_the_field() -> None:
     s = scheduler()
     with pytest.raises(ValueError, match="latest_slot"):
         s.request(SlotRequest(1, H_ROUTE, 5, 4, 0.0, 0.0))
-    with pytest.raises(ValueError, match=r"hops\[1\].max_step"):
-        s.request(SlotRequest(1, (SlotHop(0, 0, 0), SlotHop(1, 1, 1, 5, 4)), 0, 1, 0.0, 0.0))
+    with pytest.raises(ValueError, match=r"hops\[1\].max_step_slots"):
+        s.request(SlotRequest(1, (hop(0, 0, 0), hop(1, 1, 1, 5, 4)), 0, 1, 0.0, 0.0))
     with pytest.raises(ValueError, match="hops must"):
         s.request(SlotRequest(1, (), 0, 1, 0.0, 0.0))
     s.request(req(1, H_ROUTE, 4))
@@ -161,27 +168,27 @@ def test_bad_requests_name_the_field() -> None:
 # 200 + node; exit lanes 300 + k end at exit nodes 10 + k.
 
 
-def _route(kind: int, line: int, turn_at: int | None) -> tuple[SlotHop, ...]:
-    hops: list[SlotHop] = []
+def _route(kind: int, line: int, turn_at: int | None) -> tuple[SlotHopWire, ...]:
+    hops: list[SlotHopWire] = []
     if kind == 0:  # horizontal along row ``line``
         boxes = [2 * line, 2 * line + 1]
         for i, b in enumerate(boxes):
             if turn_at == i:
-                hops.append(SlotHop(b, 30 + b, 100 + b, 10, 20) if hops
-                            else SlotHop(b, 30 + b, 100 + b))
+                hops.append(hop(b, 30 + b, 100 + b, 10, 20) if hops
+                            else hop(b, 30 + b, 100 + b))
                 col = b % 2
                 below = [n for n in (b + 2,) if n < 4]
                 for n in below:
-                    hops.append(SlotHop(n, 20 + n, 200 + n, 10, 20))
-                hops.append(SlotHop(10 + 4 + col, -1, 300 + 4 + col, 10, 20))
+                    hops.append(hop(n, 20 + n, 200 + n, 10, 20))
+                hops.append(hop(10 + 4 + col, -1, 300 + 4 + col, 10, 20))
                 return tuple(hops)
-            hops.append(SlotHop(b, 10 + b, 100 + b, 10, 20) if hops
-                        else SlotHop(b, 10 + b, 100 + b))
-        hops.append(SlotHop(10 + line, -1, 300 + line, 10, 20))
+            hops.append(hop(b, 10 + b, 100 + b, 10, 20) if hops
+                        else hop(b, 10 + b, 100 + b))
+        hops.append(hop(10 + line, -1, 300 + line, 10, 20))
     else:  # vertical down column ``line``
         for i, b in enumerate([line, line + 2]):
-            hops.append(SlotHop(b, 20 + b, 200 + b, 10, 20) if i else SlotHop(b, 20 + b, 200 + b))
-        hops.append(SlotHop(10 + 4 + line, -1, 300 + 4 + line, 10, 20))
+            hops.append(hop(b, 20 + b, 200 + b, 10, 20) if i else hop(b, 20 + b, 200 + b))
+        hops.append(hop(10 + 4 + line, -1, 300 + 4 + line, 10, 20))
     return tuple(hops)
 
 
@@ -231,8 +238,8 @@ def test_random_streams_keep_gap_and_headway(ops: list, csep: int, hsep: int) ->
             s.expire(t)
         grants = [g for g in (s.grant_of(v) for v in range(vid)) if g is not None]
         for g in grants:  # continuity windows respected
-            for i in range(1, len(g.hops)):
-                assert g.hops[i].min_step <= g.slots[i] - g.slots[i - 1] <= g.hops[i].max_step
+            for i, h in enumerate(g.hops[1:], start=1):
+                assert h.min_step_slots <= g.slots[i] - g.slots[i - 1] <= h.max_step_slots
         for ia, a in enumerate(grants):
             for b in grants[ia + 1:]:
                 for i, (ha, ja) in enumerate(zip(a.hops, a.slots, strict=True)):
