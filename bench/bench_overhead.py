@@ -81,6 +81,17 @@ PHASES = (
     "gc", "other",
 )
 
+#: The phases grouped as the command's parts: loading code, numba's kernels, setting the run up,
+#: the episode, writing the results, and the rest (the collector, the exit, the argument parsing).
+GROUPS: dict[str, tuple[str, ...]] = {
+    "import": ("startup", "imports", "imports_numba"),
+    "kernels": ("kernels",),
+    "setup": ("design", "demand", "plant", "controller"),
+    "episode": ("episode",),
+    "output": ("result", "summarize", "write_csv", "write_summary", "write_report"),
+    "rest": ("gc", "exit", "other"),
+}
+
 
 # ---------------------------------------------------------------------------------------------
 # child: one run of the command with exclusive phase timers
@@ -278,36 +289,61 @@ def one_run(cmd: list[str], out: Path, env: dict[str, str]) -> dict[str, Any]:
             "calls": rep["calls"], "kernels_in_episode": rep["kernels_in_episode"]}
 
 
-def _median(runs: list[dict[str, Any]], key: str, phase: str | None = None) -> float:
+def _stat(runs: list[dict[str, Any]], key: str, phase: str | None = None,
+          how: str = "median") -> float:
+    """The median (``how="median"``) or the least (``"best"``) of one quantity over the runs."""
     import statistics
 
     vals = [r[key] if phase is None else r[key][phase] for r in runs]
-    return statistics.median(vals)
+    return float(min(vals) if how == "best" else statistics.median(vals))
 
 
 def _outside(r: dict[str, Any], kind: str) -> float:
     return float(r[f"total_{kind}"] - r[kind]["episode"])
 
 
+def outside(runs: list[dict[str, Any]], kind: str, how: str = "median") -> float:
+    """The seconds outside the episode (``kind`` "cpu" or "wall"), median or best of the runs."""
+    import statistics
+
+    vals = [_outside(r, kind) for r in runs]
+    return float(min(vals) if how == "best" else statistics.median(vals))
+
+
 def table(runs: list[dict[str, Any]]) -> str:
-    lines = [f"{'phase':<14}{'CPU [s]':>10}{'wall [s]':>10}   (median of {len(runs)})"]
-    for p in PHASES:
-        calls = runs[0]["calls"].get(p, 0)
+    """Each phase's CPU and wall seconds, median and best (least) of the runs (a row's best is
+    that phase's least over the runs, so the bests do not add up; the outside line's best is the
+    run with the least time outside)."""
+    lines = [f"{'phase':<14}{'CPU med':>9}{'best':>8}{'wall med':>10}{'best':>8}"
+             f"   (of {len(runs)} runs)"]
+    for p in (*PHASES, None):
+        key_c, key_w = ("cpu", "wall") if p is not None else ("total_cpu", "total_wall")
+        calls = runs[0]["calls"].get(p, 0) if p is not None else 0
         note = f"   {calls} calls" if p in ("design", "kernels", "gc") else ""
         if p == "kernels":
             note += f", {runs[0]['kernels_in_episode']} in the episode"
-        lines.append(f"{p:<14}{_median(runs, 'cpu', p):>10.3f}{_median(runs, 'wall', p):>10.3f}"
-                     + note)
-    lines.append(f"{'total':<14}{_median(runs, 'total_cpu'):>10.3f}"
-                 f"{_median(runs, 'total_wall'):>10.3f}")
-    import statistics
-
-    oc = statistics.median(_outside(r, "cpu") for r in runs)
-    ow = statistics.median(_outside(r, "wall") for r in runs)
-    lines.append(f"{'outside ep.':<14}{oc:>10.3f}{ow:>10.3f}   (total less episode)")
+        lines.append(f"{p or 'total':<14}{_stat(runs, key_c, p):>9.3f}"
+                     f"{_stat(runs, key_c, p, 'best'):>8.3f}{_stat(runs, key_w, p):>10.3f}"
+                     f"{_stat(runs, key_w, p, 'best'):>8.3f}" + note)
+    for g, members in GROUPS.items():
+        grouped = [{"cpu": {g: sum(r["cpu"][p] for p in members)},
+                    "wall": {g: sum(r["wall"][p] for p in members)}} for r in runs]
+        lines.append(f"{'= ' + g:<14}{_stat(grouped, 'cpu', g):>9.3f}"
+                     f"{_stat(grouped, 'cpu', g, 'best'):>8.3f}"
+                     f"{_stat(grouped, 'wall', g):>10.3f}{_stat(grouped, 'wall', g, 'best'):>8.3f}")
+    lines.append(f"{'outside ep.':<14}{outside(runs, 'cpu'):>9.3f}"
+                 f"{outside(runs, 'cpu', 'best'):>8.3f}{outside(runs, 'wall'):>10.3f}"
+                 f"{outside(runs, 'wall', 'best'):>8.3f}   (total less episode)")
     lines.append("outside, each run: CPU " + " ".join(f"{_outside(r, 'cpu'):.2f}" for r in runs)
                  + " | wall " + " ".join(f"{_outside(r, 'wall'):.2f}" for r in runs))
     return "\n".join(lines)
+
+
+def ratios(this: list[dict[str, Any]], other: list[dict[str, Any]]) -> str:
+    """This tree's seconds outside the episode over the other tree's (runs interleaved)."""
+    parts = [f"{kind} {how} {outside(this, kind, how) / outside(other, kind, how):.3f}"
+             for kind in ("cpu", "wall") for how in ("median", "best")]
+    return "outside the episode, this tree / --against: " + ", ".join(parts)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -363,6 +399,8 @@ def main(argv: list[str] | None = None) -> int:
     for tree, tree_runs in zip(trees, runs, strict=True):
         print(f"\n{tree}")
         print(table(tree_runs))
+    if len(runs) > 1:
+        print("\n" + ratios(runs[0], runs[1]))
     if args.json:
         print(json.dumps(runs))
     return 0
