@@ -178,9 +178,8 @@ class Network:
         seg = np.asarray(seg, dtype=np.int64)
         s = np.asarray(s_m, dtype=np.float64)
         out = np.empty((seg.size, 2))
-        stop = self._stop_xy[seg]
-        head = self._heading[seg]
-        out[:] = stop + head * s[:, None]
+        for j in (0, 1):  # per coordinate, stop + heading * s (no (N, 2) temporaries)
+            np.add(self._stop_xy[:, j][seg], self._heading[:, j][seg] * s, out=out[:, j])
         in_box = (s < -self.length_m[seg]) & (move >= 0)
         if in_box.any():
             idx = np.flatnonzero(in_box)

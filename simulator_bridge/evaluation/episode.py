@@ -52,8 +52,12 @@ class TrajectoryRecorder:
 
     def __init__(self) -> None:
         self._rec: dict[str, list[np.ndarray]] = {
-            k: [] for k in ("t_s", "vehicle", "seg", "move", "s_m", "v", "a")
+            k: [] for k in ("vehicle", "seg", "move", "s_m", "v", "a")
         }
+        #: Each recorded step's time [s] and number of vehicles (its ``t_s`` column, expanded
+        #: once in :meth:`arrays`).
+        self._t_s: list[float] = []
+        self._n: list[int] = []
 
     def add(self, obs: Observation) -> None:
         """Record one step's observation (nothing if no vehicle is active)."""
@@ -61,7 +65,8 @@ class TrajectoryRecorder:
         if not n:
             return
         rec = self._rec
-        rec["t_s"].append(np.full(n, obs.t_s))
+        self._t_s.append(obs.t_s)
+        self._n.append(n)
         rec["vehicle"].append(obs.ids)
         rec["seg"].append(obs.seg)
         rec["move"].append(obs.move)
@@ -71,9 +76,10 @@ class TrajectoryRecorder:
 
     def arrays(self, dsg: Design) -> dict[str, np.ndarray]:
         """The recorded columns (empty dict if nothing was recorded)."""
-        if not self._rec["t_s"]:
+        if not self._n:
             return {}
         cat = {k: np.concatenate(v) for k, v in self._rec.items()}
+        cat["t_s"] = np.repeat(np.asarray(self._t_s), self._n)
         xy = dsg.network.xy(cat["seg"], cat["s_m"], cat["move"])
         return {
             "t_s": cat["t_s"],
