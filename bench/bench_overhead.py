@@ -36,8 +36,12 @@ another is subtracted from the outer one):
 
 "Outside the episode" is the total less ``episode``. Kernels loaded and modules imported inside
 the episode are counted outside it (they are caches, not stepping); the table says how many
-kernels loaded there. The medians over the repeats are printed, with the load average of the
-host before and after. The project's modules load from their ``.pyc`` as in an installed package
+kernels loaded there. The median and the best (least) of the repeats are printed, each phase and
+the phases grouped as the command's parts (``import``: startup, imports and numba's import;
+``kernels``; ``setup``: design, demand, plant, controller; ``episode``; ``output``: result,
+summarize and the files; ``rest``: the collector, the exit and ``other``), with the load average
+of the host before and after; with ``--against``, this tree's seconds outside the episode over the
+other's. The project's modules load from their ``.pyc`` as in an installed package
 (``PYTHONDONTWRITEBYTECODE`` is dropped for the children unless ``--env-bytecode``); run once
 before measuring so that the numba cache is warm (``--warm``, default 1 unreported run).
 
@@ -56,6 +60,16 @@ loading scipy's BLAS module for Cython alone before numba (:func:`agent.jit.numb
 instead of the ``scipy.linalg`` package numba's set-up imports for it (its array-API layer
 clones numpy: ``numpy.f2py``, ``numpy.testing``, ``unittest``); the rest unchanged (the
 trajectories' blocks are now compressed on a worker thread, a saving of wall time only).
+
+Late that day, ``--repeat 5 --warm 1 --against`` a worktree of main 2921666 (load 23 -> 22;
+CPU seconds, median / best of 5): outside the episode 0.98 / 0.95 s (main 1.00 / 0.97; ratio
+0.98), from the run's result 0.076 -> 0.062 (the trajectories' time column expanded once, their
+plane positions per coordinate). What is left, medians: the imports 0.30 (numpy ~0.08,
+pydantic-core's first validator ~0.02, the scenario's models, the project's modules and their
+dataclasses, the 33 kernel dispatchers ~0.02-0.04), numba 0.35 (its import 0.25; its typing and
+target set-up on the first kernel loaded from the cache ~0.07, then ~3 ms a kernel for 15), the
+files 0.14 (CSV text ~0.06 and ISA-L ~0.06 for 23 MB), the result 0.06, the exit 0.045 (numba's
+libraries finalised), the rest ~0.06. The design is 2 ms (a cache of it would not show).
 """
 
 from __future__ import annotations
