@@ -36,8 +36,12 @@ another is subtracted from the outer one):
 
 "Outside the episode" is the total less ``episode``. Kernels loaded and modules imported inside
 the episode are counted outside it (they are caches, not stepping); the table says how many
-kernels loaded there. The medians over the repeats are printed, with the load average of the
-host before and after. The project's modules load from their ``.pyc`` as in an installed package
+kernels loaded there. The median and the best (least) of the repeats are printed, each phase and
+the phases grouped as the command's parts (``import``: startup, imports and numba's import;
+``kernels``; ``setup``: design, demand, plant, controller; ``episode``; ``output``: result,
+summarize and the files; ``rest``: the collector, the exit and ``other``), with the load average
+of the host before and after; with ``--against``, this tree's seconds outside the episode over the
+other's. The project's modules load from their ``.pyc`` as in an installed package
 (``PYTHONDONTWRITEBYTECODE`` is dropped for the children unless ``--env-bytecode``); run once
 before measuring so that the numba cache is warm (``--warm``, default 1 unreported run).
 
@@ -56,6 +60,16 @@ loading scipy's BLAS module for Cython alone before numba (:func:`agent.jit.numb
 instead of the ``scipy.linalg`` package numba's set-up imports for it (its array-API layer
 clones numpy: ``numpy.f2py``, ``numpy.testing``, ``unittest``); the rest unchanged (the
 trajectories' blocks are now compressed on a worker thread, a saving of wall time only).
+
+Late that day, ``--repeat 5 --warm 1 --against`` a worktree of main 2921666 (load 23 -> 22;
+CPU seconds, median / best of 5): outside the episode 0.98 / 0.95 s (main 1.00 / 0.97; ratio
+0.98), from the run's result 0.076 -> 0.062 (the trajectories' time column expanded once, their
+plane positions per coordinate). What is left, medians: the imports 0.30 (numpy ~0.08,
+pydantic-core's first validator ~0.02, the scenario's models, the project's modules and their
+dataclasses, the 33 kernel dispatchers ~0.02-0.04), numba 0.35 (its import 0.25; its typing and
+target set-up on the first kernel loaded from the cache ~0.07, then ~3 ms a kernel for 15), the
+files 0.14 (CSV text ~0.06 and ISA-L ~0.06 for 23 MB), the result 0.06, the exit 0.045 (numba's
+libraries finalised), the rest ~0.06. The design is 2 ms (a cache of it would not show).
 """
 
 from __future__ import annotations
@@ -80,6 +94,17 @@ PHASES = (
     "controller", "episode", "result", "summarize", "write_csv", "write_summary", "write_report",
     "gc", "other",
 )
+
+#: The phases grouped as the command's parts: loading code, numba's kernels, setting the run up,
+#: the episode, writing the results, and the rest (the collector, the exit, the argument parsing).
+GROUPS: dict[str, tuple[str, ...]] = {
+    "import": ("startup", "imports", "imports_numba"),
+    "kernels": ("kernels",),
+    "setup": ("design", "demand", "plant", "controller"),
+    "episode": ("episode",),
+    "output": ("result", "summarize", "write_csv", "write_summary", "write_report"),
+    "rest": ("gc", "exit", "other"),
+}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -278,36 +303,61 @@ def one_run(cmd: list[str], out: Path, env: dict[str, str]) -> dict[str, Any]:
             "calls": rep["calls"], "kernels_in_episode": rep["kernels_in_episode"]}
 
 
-def _median(runs: list[dict[str, Any]], key: str, phase: str | None = None) -> float:
+def _stat(runs: list[dict[str, Any]], key: str, phase: str | None = None,
+          how: str = "median") -> float:
+    """The median (``how="median"``) or the least (``"best"``) of one quantity over the runs."""
     import statistics
 
     vals = [r[key] if phase is None else r[key][phase] for r in runs]
-    return statistics.median(vals)
+    return float(min(vals) if how == "best" else statistics.median(vals))
 
 
 def _outside(r: dict[str, Any], kind: str) -> float:
     return float(r[f"total_{kind}"] - r[kind]["episode"])
 
 
+def outside(runs: list[dict[str, Any]], kind: str, how: str = "median") -> float:
+    """The seconds outside the episode (``kind`` "cpu" or "wall"), median or best of the runs."""
+    import statistics
+
+    vals = [_outside(r, kind) for r in runs]
+    return float(min(vals) if how == "best" else statistics.median(vals))
+
+
 def table(runs: list[dict[str, Any]]) -> str:
-    lines = [f"{'phase':<14}{'CPU [s]':>10}{'wall [s]':>10}   (median of {len(runs)})"]
-    for p in PHASES:
-        calls = runs[0]["calls"].get(p, 0)
+    """Each phase's CPU and wall seconds, median and best (least) of the runs (a row's best is
+    that phase's least over the runs, so the bests do not add up; the outside line's best is the
+    run with the least time outside)."""
+    lines = [f"{'phase':<14}{'CPU med':>9}{'best':>8}{'wall med':>10}{'best':>8}"
+             f"   (of {len(runs)} runs)"]
+    for p in (*PHASES, None):
+        key_c, key_w = ("cpu", "wall") if p is not None else ("total_cpu", "total_wall")
+        calls = runs[0]["calls"].get(p, 0) if p is not None else 0
         note = f"   {calls} calls" if p in ("design", "kernels", "gc") else ""
         if p == "kernels":
             note += f", {runs[0]['kernels_in_episode']} in the episode"
-        lines.append(f"{p:<14}{_median(runs, 'cpu', p):>10.3f}{_median(runs, 'wall', p):>10.3f}"
-                     + note)
-    lines.append(f"{'total':<14}{_median(runs, 'total_cpu'):>10.3f}"
-                 f"{_median(runs, 'total_wall'):>10.3f}")
-    import statistics
-
-    oc = statistics.median(_outside(r, "cpu") for r in runs)
-    ow = statistics.median(_outside(r, "wall") for r in runs)
-    lines.append(f"{'outside ep.':<14}{oc:>10.3f}{ow:>10.3f}   (total less episode)")
+        lines.append(f"{p or 'total':<14}{_stat(runs, key_c, p):>9.3f}"
+                     f"{_stat(runs, key_c, p, 'best'):>8.3f}{_stat(runs, key_w, p):>10.3f}"
+                     f"{_stat(runs, key_w, p, 'best'):>8.3f}" + note)
+    for g, members in GROUPS.items():
+        grouped = [{"cpu": {g: sum(r["cpu"][p] for p in members)},
+                    "wall": {g: sum(r["wall"][p] for p in members)}} for r in runs]
+        lines.append(f"{'= ' + g:<14}{_stat(grouped, 'cpu', g):>9.3f}"
+                     f"{_stat(grouped, 'cpu', g, 'best'):>8.3f}"
+                     f"{_stat(grouped, 'wall', g):>10.3f}{_stat(grouped, 'wall', g, 'best'):>8.3f}")
+    lines.append(f"{'outside ep.':<14}{outside(runs, 'cpu'):>9.3f}"
+                 f"{outside(runs, 'cpu', 'best'):>8.3f}{outside(runs, 'wall'):>10.3f}"
+                 f"{outside(runs, 'wall', 'best'):>8.3f}   (total less episode)")
     lines.append("outside, each run: CPU " + " ".join(f"{_outside(r, 'cpu'):.2f}" for r in runs)
                  + " | wall " + " ".join(f"{_outside(r, 'wall'):.2f}" for r in runs))
     return "\n".join(lines)
+
+
+def ratios(this: list[dict[str, Any]], other: list[dict[str, Any]]) -> str:
+    """This tree's seconds outside the episode over the other tree's (runs interleaved)."""
+    parts = [f"{kind} {how} {outside(this, kind, how) / outside(other, kind, how):.3f}"
+             for kind in ("cpu", "wall") for how in ("median", "best")]
+    return "outside the episode, this tree / --against: " + ", ".join(parts)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -363,6 +413,8 @@ def main(argv: list[str] | None = None) -> int:
     for tree, tree_runs in zip(trees, runs, strict=True):
         print(f"\n{tree}")
         print(table(tree_runs))
+    if len(runs) > 1:
+        print("\n" + ratios(runs[0], runs[1]))
     if args.json:
         print(json.dumps(runs))
     return 0
