@@ -263,12 +263,17 @@ class KuramotoController:
         leader_same_segment: NDArray[np.bool_],
         topology: Topology = ALL_TO_ALL,
         mean_field: tuple[FloatArray, FloatArray] | None = None,
+        tracked: int | None = None,
     ) -> ControlOutput:
         """Run steps 1-8 for every vehicle of the batch.
 
         ``state`` is (N, 3) ``(s_m, v_mps, a_mps2)``; ``leader`` indexes rows of the batch (-1:
         none) and ``leader_s_m`` is the leader's position in the follower's frame.
         ``mean_field`` (r, Psi per vehicle) replaces the batch's own order parameter when given.
+        ``tracked`` (default N): the rows after the first ``tracked`` are context whose command
+        nobody applies (the onboard agent's leader ghost row): the tracker does not roll the
+        fallback law out for them (:meth:`agent.tracker.batch.BatchTracker.step` ``context``:
+        their jerk is then NaN); everything else runs as for any row.
         """
         p = self.params
         n = ids.size
@@ -288,7 +293,10 @@ class KuramotoController:
         r, psi, co = self._coordinate(theta, seg, s, off, topology, mean_field)
         reset, t_go = co.reset, co.time_to_go_s
         # 5.-6. tracker, with the leader predicted by its own last plan.
-        v_d, res = self._track(ids, seg, state, t_go, leader, leader_s_m)
+        if tracked is not None and not 0 < tracked <= n:
+            raise ValueError(f"tracked={tracked} must be in 1..{n} (the batch's rows)")
+        context = None if tracked is None or tracked == n else np.arange(n) >= tracked
+        v_d, res = self._track(ids, seg, state, t_go, leader, leader_s_m, context)
         # 7. Kuramoto update.
         theta = co.theta_rad
         miss = np.zeros(n, dtype=bool)
@@ -339,17 +347,19 @@ class KuramotoController:
         t_go: FloatArray,
         leader: IntArray,
         leader_s_m: FloatArray,
+        context: NDArray[np.bool_] | None = None,
     ) -> tuple[float | FloatArray, TrackerBatchResult]:
         """Steps 5-6: the tracker towards the arrival times ``t_go``, the leaders predicted by
-        their own last plans; records each vehicle's plan and returns ``(v_d, result)`` (the
-        desired speed: the scenario's or per segment)."""
+        their own last plans (``context``: rows not rolled out on falling back, see
+        :meth:`step`); records each vehicle's plan and returns ``(v_d, result)`` (the desired
+        speed: the scenario's or per segment)."""
         p = self.params
         lead_pred = self._predict_leaders(ids, state, leader, leader_s_m)
         v_d: float | FloatArray = p.speed_mps if self._v_p is None else self._v_p[seg]
         if isinstance(v_d, float):
-            res = self.tracker.step(ids, state, t_go, v_d, lead_pred)
+            res = self.tracker.step(ids, state, t_go, v_d, lead_pred, context)
         else:
-            res = track_by_speed(self.tracker, ids, state, t_go, v_d, lead_pred)
+            res = track_by_speed(self.tracker, ids, state, t_go, v_d, lead_pred, context)
         self._plan.set_many(ids.tolist(), res.trajectory[:, :, 0])
         return v_d, res
 

@@ -12,6 +12,7 @@ terminal speed per call; :func:`track_by_speed` calls it once per distinct speed
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from agent.coordination.phase import FloatArray, IntArray
 from agent.tracker.batch import BatchTracker, TrackerBatchResult
@@ -24,11 +25,13 @@ def track_by_speed(
     time_to_go_s: FloatArray,
     speed_mps: FloatArray,
     leader_s_m: FloatArray | None,
+    context: NDArray[np.bool_] | None = None,
 ) -> TrackerBatchResult:
-    """:meth:`BatchTracker.step` with a terminal speed per vehicle ``speed_mps`` (N,)."""
+    """:meth:`BatchTracker.step` with a terminal speed per vehicle ``speed_mps`` (N,)
+    (``context``: its rows not rolled out on falling back, see there)."""
     speeds, group = np.unique(np.asarray(speed_mps, dtype=np.float64), return_inverse=True)
     if speeds.size == 1:
-        return tracker.step(ids, state, time_to_go_s, float(speeds[0]), leader_s_m)
+        return tracker.step(ids, state, time_to_go_s, float(speeds[0]), leader_s_m, context)
     n = ids.size
     h = tracker.params.horizon_steps
     jerk = np.zeros(n)
@@ -45,6 +48,7 @@ def track_by_speed(
             time_to_go_s[rows],
             v,
             None if leader_s_m is None else leader_s_m[rows],
+            None if context is None else context[rows],
         )
         jerk[rows] = res.jerk_mps3
         path[rows] = res.path

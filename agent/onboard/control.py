@@ -390,8 +390,8 @@ class AgentRun:
                 batch.ids, batch.segments, batch.rows,
                 np.zeros(batch.n, dtype=bool),  # phase selected in begin_step
                 batch.leader, batch.leader_s_m, batch.same_segment,
-                mean_field=(np.full(batch.n, r), np.full(batch.n, psi)),
-            )
+                mean_field=(np.full(batch.n, r), np.full(batch.n, psi)), tracked=1,
+            )  # the ghost row's command is not applied: no fallback roll-out for it
         finally:
             if batch.n > 1:
                 self.ctrl.forget(GHOST)

@@ -172,6 +172,7 @@ class BatchTracker:
         time_to_go_s: ArrayLike,
         v_d_mps: float,
         leader_s_m: ArrayLike | None = None,
+        context: NDArray[np.bool_] | None = None,
     ) -> TrackerBatchResult:
         """Plan all vehicles for one control tick and return the jerk to apply now.
 
@@ -179,6 +180,12 @@ class BatchTracker:
         finite or outside the speed bounds). A bad vehicle (non-finite state or ``T``,
         ``T < min_time_to_go_s``, ``s > 0``) is marked ``FALLBACK`` with the reason in
         ``solver_status``; call :func:`validate_inputs` beforehand to get an exception instead.
+
+        ``context`` (N,) marks rows whose command nobody applies (the onboard agent's leader
+        ghost row, :meth:`agent.controller.kuramoto.KuramotoController.step` ``tracked``): they
+        are planned with the others (analytic plans and QP in the same batch, so the other
+        rows' arithmetic is the batch's), but a context row that falls back is not rolled out
+        (the fallback law runs row by row): its jerk, trajectory and terminal error are NaN.
         """
         t_start = time.perf_counter()
         self._tick += 1
@@ -190,7 +197,7 @@ class BatchTracker:
             self._solve_qp_batch(need_qp, inp, out)
         if self._batch is None:
             self._solve_qp_each(inp, plans, out)
-        self._fallback(inp, out)
+        self._fallback(inp, out, context)
         return self._finish(inp, out, plans, need_qp.size, t_analytic)
 
     def _analytic_step(self, inp: StepInput) -> tuple[_StepOutput, _AnalyticPlans]:
@@ -251,12 +258,24 @@ class BatchTracker:
                     out.status[i] = TrackerStatus.QP_REJECTED
                 out.fb_mask[i] = True
 
-    def _fallback(self, inp: StepInput, out: _StepOutput) -> None:
+    def _fallback(
+        self, inp: StepInput, out: _StepOutput, context: NDArray[np.bool_] | None = None
+    ) -> None:
         """The explicit safe law (:func:`agent.tracker.fallback.fallback_rollout`) for every
-        vehicle marked to fall back."""
-        if not out.fb_mask.any():
+        vehicle marked to fall back, but the ``context`` rows (NaN outputs, see :meth:`step`)."""
+        fb = out.fb_mask
+        if not fb.any():
             return
-        fi = np.flatnonzero(out.fb_mask)
+        if context is not None and (fb & context).any():
+            skip = fb & context
+            out.jerk[skip] = np.nan
+            out.traj[skip] = np.nan
+            out.term_err[skip] = np.nan
+            out.path[skip] = TrackerPath.FALLBACK
+            fb = fb & ~context
+            if not fb.any():
+                return
+        fi = np.flatnonzero(fb)
         u_fb, traj_fb = fallback_rollout(
             inp.x[fi], inp.v_d, None if inp.lead is None else inp.lead[fi], self.params,
             batch_n=inp.n,

@@ -94,3 +94,25 @@ def test_identical_vehicles_on_one_beacon_stay_locked() -> None:
         # cruise at v_d: the positions of the next tick
         state = state + np.column_stack([np.full(2, DSG.speed_mps * DT), np.zeros(2), np.zeros(2)])
         entered = np.array([False, False])
+
+
+def test_tracked_rows_get_the_untracked_batch_commands_and_context_rows_no_rollout() -> None:
+    """``step(tracked=1)`` (the onboard agent's own row and its leader's ghost row): the own
+    row's command, phase and plan are those of the same step without ``tracked``, to the bit;
+    the ghost row, past its stop line in the follower's frame (the leader across the box), is
+    not rolled out (NaN jerk). ``tracked`` outside 1..N is refused."""
+    seg = DSG.network.entries[0]
+    ids, segs = np.array([0, 1]), np.full(2, seg)
+    state = np.array([[-80.0, 9.0, 0.0], [3.0, 10.0, 0.0]])
+    args = (ids, segs, state, np.array([True, True]), np.array([1, -1]),
+            np.array([3.0, np.inf]), np.array([False, False]))
+    ref_kur, kur = controller(), controller()
+    ref = ref_kur.step(*args)
+    got = kur.step(*args, tracked=1)
+    assert np.isfinite(ref.jerk_mps3[1]) and np.isnan(got.jerk_mps3[1])
+    for name in ("jerk_mps3", "theta_rad", "time_to_go_s", "path"):
+        assert getattr(got, name)[0] == getattr(ref, name)[0], name
+    np.testing.assert_array_equal(kur.plan_of(0), ref_kur.plan_of(0))
+    for bad in (0, 3):
+        with pytest.raises(ValueError, match="tracked"):
+            controller().step(*args, tracked=bad)

@@ -53,3 +53,28 @@ def test_compiled_rollout_respects_bounds() -> None:
     jerk = np.diff(np.concatenate([x[:, None, 2], a], axis=1), axis=1) / p.dt_s
     assert np.all(jerk >= p.jerk_min_mps3 - 1e-9) and np.all(jerk <= p.jerk_max_mps3 + 1e-9)
     assert np.all(np.abs(u0 - jerk[:, 0]) < 1e-9)
+
+
+def test_context_rows_are_not_rolled_out_and_leave_the_others_alone() -> None:
+    """``BatchTracker.step(context=...)``: a context row that falls back (past its stop line)
+    gets NaN jerk and trajectory and path FALLBACK; a context row that plans keeps its plan; the
+    other rows' outputs are those of the same batch without ``context``, to the bit (own-row
+    fallback included)."""
+    from agent.tracker.batch import BatchTracker, TrackerPath
+
+    p = TrackerParams()
+    x = np.array([[-60.0, 9.0, 0.0], [4.0, 8.0, 0.0], [-2.0, 10.0, 1.0], [-90.0, 10.0, 0.0]])
+    t_go = np.array([6.0, 5.0, 0.05, 9.0])  # rows 1 (past the line) and 2 (too late) fall back
+    ids = np.arange(4)
+    ref = BatchTracker(p).step(ids, x, t_go, V_D)
+    assert ref.path.tolist()[1:3] == [TrackerPath.FALLBACK] * 2
+    context = np.array([False, True, False, True])
+    got = BatchTracker(p).step(ids, x, t_go, V_D, context=context)
+    own = ~context
+    np.testing.assert_array_equal(got.jerk_mps3[own], ref.jerk_mps3[own])
+    np.testing.assert_array_equal(got.trajectory[own], ref.trajectory[own])
+    np.testing.assert_array_equal(got.path, ref.path)
+    assert np.isnan(got.jerk_mps3[1]) and np.isnan(got.trajectory[1]).all()
+    assert np.isnan(got.terminal_error[1]).all()
+    np.testing.assert_array_equal(got.jerk_mps3[3], ref.jerk_mps3[3])  # planned: kept
+    np.testing.assert_array_equal(got.trajectory[3], ref.trajectory[3])
