@@ -404,6 +404,8 @@ class KuramotoController:
 def _per_vehicle(x: float | FloatArray, n: int) -> FloatArray:
     """``x`` (a scalar or an (n,) array) as a fresh (n,) float array."""
     if isinstance(x, np.ndarray) and x.ndim:
+        if x.shape == (n,):  # the usual case, without broadcast_to's cost (~5 us)
+            return np.array(x, dtype=np.float64)
         return np.broadcast_to(np.asarray(x, dtype=np.float64), (n,)).copy()
     return np.full(n, float(x))
 

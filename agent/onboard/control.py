@@ -244,48 +244,49 @@ class AgentRun:
     def _gather(
         self, st: wire.StateMsg, own: wire.PhaseMsg, now_ns: int
     ) -> tuple[list[float], list[tuple[float, float]]]:
-        """Mean-field phases (own first position as in the plant's order) and the
-        (theta, s) of every peer on the own segment (for the spacing reset)."""
+        """Mean-field phases (the own in the plant's order); (theta, s) of same-segment peers."""
+        vid, step, peers = self.vid, st.step, self.peers  # locals: loops over every peer
         if st.active_ids is not None:
-            order = [v for v in st.active_ids if v == self.vid or v in self.peers]
-            if self.vid not in order:
-                order.append(self.vid)
+            order = [v for v in st.active_ids if v == vid or v in peers]
+            if vid not in order:
+                order.append(vid)
         else:
-            order = [self.vid, *sorted(self.peers)]
+            order = [vid, *sorted(peers)]
+        excluded, for_step = self.excluded, self.store.for_step
         msgs: dict[str, wire.PhaseMsg] = {}
         for pid in order:
-            if pid == self.vid:
+            if pid == vid:
                 continue
-            if pid in self.excluded:  # reported by the roadside: its claims are not used
+            if pid in excluded:  # reported by the roadside: its claims are not used
                 self.excluded_peer_steps += 1
                 continue
-            m = self.store.for_step(pid, st.step, now_ns)
+            m = for_step(pid, step, now_ns)
             if m is None:
-                self.peers.pop(pid, None)
+                peers.pop(pid, None)
                 continue
             msgs[pid] = m
         chosen = self.selection.select(own, list(msgs.values()))
         phases: list[float] = []
         same_seg: list[tuple[float, float]] = []
+        ages, last, dt_ns = self.peer_age_steps, self.peer_last_step, self.dt_ns
         for pid in order:
-            if pid == self.vid:
+            if pid == vid:
                 phases.append(self._theta0)
                 continue
             m = msgs.get(pid)
             if m is None:
                 continue
-            exact = m.step == st.step
             if m.phase_unwrapped_rad is not None:
-                th = m.phase_unwrapped_rad if exact else peer_phase(m, now_ns, True)
+                th = m.phase_unwrapped_rad if m.step == step else peer_phase(m, now_ns, True)
+                if m.segment_id == st.segment_id:
+                    same_seg.append((th, m.s_m))
             else:
                 th = peer_phase(m, now_ns)
-            if m.segment_id == st.segment_id and m.phase_unwrapped_rad is not None:
-                same_seg.append((th, m.s_m))
             if pid not in chosen:
                 continue
-            age = round((now_ns - m.stamp_ns) / self.dt_ns) if self.dt_ns else 0
-            self.peer_age_steps[str(age)] = self.peer_age_steps.get(str(age), 0) + 1
-            self.peer_last_step[pid] = st.step
+            age = str(round((now_ns - m.stamp_ns) / dt_ns) if dt_ns else 0)
+            ages[age] = ages.get(age, 0) + 1
+            last[pid] = step
             phases.append(th)
         return phases, same_seg
 
@@ -320,7 +321,7 @@ class AgentRun:
             s_m=st.s_m,
             step=st.step,
             plan_s_m=None if plan is None else tuple(
-                np.clip(plan, -wire.MAX_ABS_S_M, wire.MAX_ABS_S_M).tolist()
+                np.minimum(np.maximum(plan, -wire.MAX_ABS_S_M), wire.MAX_ABS_S_M).tolist()
             ),
             wall_ns=time.time_ns(),
             x_m=st.x_m if has_xy else None,

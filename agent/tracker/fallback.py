@@ -63,17 +63,19 @@ def _fallback_law(
         a_gap = np.minimum(a_gap, a_stop)
         a_gap = np.where(gap <= 0.0, p.a_min_mps2, a_gap)
         a_des = np.where(np.isfinite(a_gap), np.minimum(a_des, a_gap), a_des)
-    a_des = np.clip(a_des, p.a_min_mps2, p.a_max_mps2)
+    a_des = np.minimum(np.maximum(a_des, p.a_min_mps2), p.a_max_mps2)  # np.clip, cheaper
     a_des = np.maximum(a_des, -p.fallback_gain_v_per_s * 4.0 * (v - p.v_min_mps))
     u = p.fallback_gain_a_per_s * (a_des - a)
     return guard_jerk(u, a, p)
 
 
 def guard_jerk(u: FloatArray, a: FloatArray, p: TrackerParams) -> FloatArray:
-    """Saturate jerk so that ``a + u dt`` stays in the acceleration bounds, then to jerk bounds."""
+    """Saturate jerk so that ``a + u dt`` stays in the acceleration bounds, then to jerk bounds
+    (``np.clip``'s values, as two ufuncs: its Python wrapper costs more than the work for the
+    onboard agent's one or two rows, every step)."""
     u = np.minimum(u, (p.a_max_mps2 - a) / p.dt_s)
     u = np.maximum(u, (p.a_min_mps2 - a) / p.dt_s)
-    return np.clip(u, p.jerk_min_mps3, p.jerk_max_mps3)
+    return np.minimum(np.maximum(u, p.jerk_min_mps3), p.jerk_max_mps3)
 
 
 def fallback_rollout(

@@ -194,11 +194,11 @@ def check_plan_constraints(
     p = params
     v_lo = min(p.v_min_mps + p.margin_v_mps, v_d_mps)
     v_hi = max(p.v_max_mps - p.margin_v_mps, v_d_mps)
-    v = states[:, :, 1]
-    a = states[:, :, 2]
-    ok = (v.min(axis=1) >= v_lo) & (v.max(axis=1) <= v_hi)
-    ok &= (a.min(axis=1) >= p.a_min_mps2 + p.margin_a_mps2)
-    ok &= (a.max(axis=1) <= p.a_max_mps2 - p.margin_a_mps2)
+    lo = states[:, :, 1:].min(axis=1)  # (N, 2): speed, acceleration (one reduction for both)
+    hi = states[:, :, 1:].max(axis=1)
+    ok = (lo[:, 0] >= v_lo) & (hi[:, 0] <= v_hi)
+    ok &= (lo[:, 1] >= p.a_min_mps2 + p.margin_a_mps2)
+    ok &= (hi[:, 1] <= p.a_max_mps2 - p.margin_a_mps2)
     ok &= (jerk.min(axis=1) >= p.jerk_min_mps3) & (jerk.max(axis=1) <= p.jerk_max_mps3)
     if leader_s_m is not None:
         gap = leader_s_m - states[:, :, 0]
