@@ -74,6 +74,8 @@ class ProxyView:
     def for_state(self, st: wire.StateMsg) -> list[wire.ProxyMsg]:
         """The proxies of ``st``'s step from ``st``'s sender (the plant) for vehicles outside
         its barrier list; the others are dropped and counted (:attr:`ignored`)."""
+        if not self.latest:  # the usual step: no proxy announced (no set of the active ids)
+            return []
         active = set(st.active_ids or ())
         out = []
         for vid, pm in sorted(self.latest.items()):
