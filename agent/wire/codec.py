@@ -178,21 +178,50 @@ def register(kind: KeyKind | str, model: type[Message], **kwargs: Any) -> KeyBin
 def key_for(network: str, msg: Message) -> str:
     """The key expression a registered message is published on: its kind's key chunks
     (``kv2x/<network>/<kind>/<ids...>``) filled from the payload fields the registry binds to
-    them (:class:`KeyBinding` ``fields``)."""
-    found = REGISTRY.binding_of(type(msg))
+    them (:class:`KeyBinding` ``fields``).
+
+    A sender asks for the same few keys every step: each key built (its ids checked) is
+    remembered (at most :data:`_KEYS_MAX`), as the receive path remembers parsed keys."""
+    plan = _KEY_PLANS.get(type(msg))
+    if plan is None or REGISTRY.get(plan[0]) is not plan[1]:  # new, or the kind re-registered
+        plan = _key_plan(type(msg))
+    kind, _binding, chunks, attrs = plan
+    values = tuple(str(getattr(msg, attr)) for attr in attrs)
+    if network.__class__ is not str:  # validate_id refuses it
+        return _key(network, kind, *zip(chunks, values, strict=True))
+    cached = _KEYS.get((network, kind, values))
+    if cached is None:
+        cached = _key(network, kind, *zip(chunks, values, strict=True))
+        if len(_KEYS) >= _KEYS_MAX:
+            _KEYS.clear()
+        _KEYS[(network, kind, values)] = cached
+    return cached
+
+
+_KEYS_MAX: Final = 4096
+_KEYS: dict[tuple[str, KeyKind, tuple[str, ...]], str] = {}
+"""Keys built by :func:`key_for` by network, kind and ids (cleared when full)."""
+_KEY_PLANS: dict[type, tuple[KeyKind, KeyBinding, tuple[str, ...], tuple[str, ...]]] = {}
+"""Per model: its kind and binding, the key chunks' labels and the fields that fill them."""
+
+
+def _key_plan(model: type) -> tuple[KeyKind, KeyBinding, tuple[str, ...], tuple[str, ...]]:
+    found = REGISTRY.binding_of(model)
     if found is None:
         raise TypeError(
-            f"no built-in key for {type(msg).__name__}; build it with the *_key helpers"
+            f"no built-in key for {model.__name__}; build it with the *_key helpers"
         )
     kind, binding = found
-    ids = []
+    attrs = []
     for chunk in _KEY_FIELDS[kind]:
         attr = binding.fields.get(chunk)
         if attr is None:
-            raise TypeError(f"{type(msg).__name__}: key chunk {chunk!r} of {kind.value!r} is "
+            raise TypeError(f"{model.__name__}: key chunk {chunk!r} of {kind.value!r} is "
                             "bound to no payload field; build the key with the *_key helpers")
-        ids.append((f"{chunk} id", str(getattr(msg, attr))))
-    return _key(network, kind, *ids)
+        attrs.append(attr)
+    plan = (kind, binding, tuple(f"{c} id" for c in _KEY_FIELDS[kind]), tuple(attrs))
+    _KEY_PLANS[model] = plan
+    return plan
 
 
 def encode(msg: Message) -> bytes:
