@@ -46,3 +46,21 @@ def test_construction_keeps_values_exactly(name: str, data: st.DataObject) -> No
             assert got == wire.wrap_phase(given_value)
         else:
             assert got == given_value, field
+
+
+def test_key_for_remembers_keys_and_still_refuses_bad_ids() -> None:
+    """``key_for`` gives the key helper's key, the same one again from its memory, per
+    network and ids; a bad network id is refused (named) before and after a good one."""
+    def phase(vid: str) -> wire.PhaseMsg:
+        return wire.PhaseMsg(sender_id=vid, epoch=1, seq=0, stamp_ns=0, vehicle_id=vid,
+                             intersection_id="I1", segment_id="S1", phase_rad=1.0,
+                             omega_rad_s=0.5, speed_mps=10.0, s_m=-50.0)
+
+    first = wire.key_for("net", phase("7"))
+    assert first == wire.phase_key("net", "I1", "7")
+    assert wire.key_for("net", phase("7")) is first  # remembered
+    assert wire.key_for("other", phase("7")) == wire.phase_key("other", "I1", "7")
+    assert wire.key_for("net", phase("8")) == wire.phase_key("net", "I1", "8")
+    for bad in ("ne/t", "", 5):
+        with pytest.raises(wire.InvalidIdError, match="network id"):
+            wire.key_for(bad, phase("7"))  # type: ignore[arg-type]
