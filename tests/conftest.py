@@ -1,14 +1,22 @@
 """Fixtures shared by the tests: ``router`` (an insecure ``infrastructure.roadside.router`` on a
 free loopback port, stopped after the test), ``module_router`` (the same, once per module),
-``port`` (a free port). Helpers are in :mod:`tests.helpers`."""
+``port`` (a free port). Helpers are in :mod:`tests.helpers`.
+
+Hypothesis runs without its per-example deadline (200 ms by default): the tests check what a
+function returns, never how fast (speed lives in ``bench/``), and on a loaded two-core host
+one example of a property test can take longer than that without anything being wrong."""
 
 from __future__ import annotations
 
 from collections.abc import Iterator
 
 import pytest
+from hypothesis import settings
 
 from tests.helpers import RouterProc, free_port
+
+settings.register_profile("kv2x", deadline=None)
+settings.load_profile("kv2x")
 
 
 @pytest.fixture
