@@ -54,8 +54,9 @@ def agents_problem(cfg: UpConfig, available_mb: float | None) -> str | None:
     need = n * AGENT_RSS_MB
     if available_mb is not None and need > available_mb - HOST_RESERVE_MB:
         fit = max(0, int((available_mb - HOST_RESERVE_MB) // AGENT_RSS_MB))
-        flag = "--vehicles" if cfg.agents == "all" else "--max-agents"
-        return (f"{n} agent processes alive at once (limit {flag}={n}) need about "
+        flag = (f"--vehicles={cfg.vehicles}" if cfg.agents == "all" else
+                f"--max-agents={cfg.max_agents} and --vehicles={cfg.vehicles}")
+        return (f"{n} agent processes alive at once (limit {flag}) need about "
                 f"{need:.0f} MB ({AGENT_RSS_MB:.0f} MB each), but the host has "
                 f"{available_mb:.0f} MB available and keeps {HOST_RESERVE_MB:.0f} MB for the "
                 f"other processes: at most {fit} agents fit")
