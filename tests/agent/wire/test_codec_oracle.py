@@ -122,7 +122,20 @@ def stricter_by_design(payload: bytes) -> str | None:
     version = doc.get("schema_version") if isinstance(doc, dict) else None
     if type(version) is float and version == wire.SCHEMA_VERSION:
         return "schema_version 2.0: pydantic's Literal[2] compared by equality"
+    if any(type(v) is bool or (type(v) is float and v.is_integer())
+           for v in _nested_versions(doc)):
+        return "a nested schema_version true or 1.0: pydantic's lax int takes it as 1"
     return None
+
+
+def _nested_versions(node: Any, top: bool = True) -> list[Any]:
+    """Every ``schema_version`` value below the top level of ``node`` (e.g. ``spat``'s)."""
+    if isinstance(node, list):
+        return [v for item in node for v in _nested_versions(item, False)]
+    if not isinstance(node, dict):
+        return []
+    own = [node["schema_version"]] if "schema_version" in node and not top else []
+    return own + [v for item in node.values() for v in _nested_versions(item, False)]
 
 
 def check_same(name: str, payload: bytes) -> None:
