@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from agent.arrays import FloatArray, IntArray
 from agent.jit import AVAILABLE as AVAILABLE
 from agent.jit import jit as _jit
+from simulator_bridge.plant.kernels import box_progress
 
 
 @_jit
@@ -80,8 +81,8 @@ def safety_scan(  # noqa: PLR0913
             if flags[r]:
                 n_flag += 1
         m = move[r]
-        if m >= 0 and s_m[r] < -length_m[seg[r]] and mv_table[0, m]:
-            prog = s_m[r] + length_m[seg[r]] + move_length_m[m]
+        in_box, prog = box_progress(s_m[r], seg[r], m, length_m, move_length_m)
+        if in_box and mv_table[0, m]:
             c = mv_conf[m]
             if prog >= c - half_w and prog <= c + half_w + veh_length:
                 occ[r] = True

@@ -34,6 +34,18 @@ _FMAX = float(np.finfo(np.float64).max)  # what np.nan_to_num puts for +inf
 
 
 @_jit_inline
+def box_progress(
+    s_m: float, seg: int, move: int, length_m: FloatArray, move_length_m: FloatArray
+) -> tuple[bool, float]:
+    """Of one vehicle at ``s_m`` on segment ``seg`` with movement ``move`` (-1: none): whether
+    it is in the box of its movement, and its progress along the movement [m] (for ``move``
+    -1, along movement 0: meaningless outside the box). The plant's lanes (:func:`_lanes`)
+    and the safety scan (:func:`simulator_bridge.evaluation.kernels.safety_scan`) both use it."""
+    mv0 = move if move > 0 else 0
+    return move >= 0 and s_m < -length_m[seg], s_m + length_m[seg] + move_length_m[mv0]
+
+
+@_jit_inline
 def _lanes(  # noqa: PLR0913
     seg: IntArray,
     s: FloatArray,
@@ -48,10 +60,8 @@ def _lanes(  # noqa: PLR0913
     """Per row: in the box of its movement, progress along the movement, on its new lane
     (a turning vehicle joins the new lane only when its body reaches it)."""
     for i in range(seg.size):
-        mv0 = move[i] if move[i] > 0 else 0
-        in_box[i] = move[i] >= 0 and s[i] < -length_m[seg[i]]
-        prog[i] = s[i] + length_m[seg[i]] + move_length_m[mv0]
-        on_lane[i] = (not in_box[i]) or prog[i] >= merge_m[mv0]
+        in_box[i], prog[i] = box_progress(s[i], seg[i], move[i], length_m, move_length_m)
+        on_lane[i] = (not in_box[i]) or prog[i] >= merge_m[move[i] if move[i] > 0 else 0]
 
 
 @_jit_inline

@@ -39,6 +39,16 @@ def test_safety_scan_equals_the_reference(seed: int, n: int, steps: int) -> None
     assert monitors[1]._occ == monitors[0]._occ
 
 
+def test_safety_scan_cache_is_stamped_with_the_plant_kernels_file() -> None:
+    """safety_scan inlines the plant's box_progress: its cached machine code must go stale when
+    only simulator_bridge/plant/kernels.py changes (agent.jit's dependency stamp)."""
+    from agent.jit import callee_files
+    from simulator_bridge.evaluation import kernels as ek
+    from simulator_bridge.plant import kernels as pk
+
+    assert callee_files(ek.safety_scan.py_func) == [pk.__file__]
+
+
 def test_random_states_collide_and_conflict() -> None:
     """The random states above do overlap and cross, so the comparison counts events."""
     m = safety_monitor(PAPER, DSG)
