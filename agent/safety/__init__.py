@@ -3,5 +3,5 @@ admission, yielding to non-cooperating vehicles, entry metering, slot reservatio
 slot scheduler (``kuramoto-slots``), misbehaviour detection.
 
 May import: agent.coordination, agent.tracker, agent.design, agent.scenario, agent.jit,
-agent.arrays.
+agent.arrays, agent.counters.
 """

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agent.arrays import BoolArray, FloatArray, IntArray
+from agent.counters import Counters
 from agent.design.network import Network
 from agent.safety.conflict_zones import (
     ConflictZone,
@@ -78,7 +79,7 @@ class Passage:
 
 
 @dataclass
-class GateReport:
+class GateReport(Counters):
     """Counters of the supervisor over a run."""
 
     holds: int = 0  # vehicle-steps held before a stop line
@@ -87,17 +88,6 @@ class GateReport:
     interventions: int = 0  # vehicle-steps whose jerk the car-following rule lowered
     forced_admissions: int = 0  # vehicles admitted although in conflict (could not stop)
     revoked: int = 0  # admissions withdrawn (the passage no longer fitted; it could still stop)
-
-    def as_dict(self) -> dict[str, int]:
-        """JSON-ready counters."""
-        return {
-            "holds": self.holds,
-            "held_vehicles": len(self.held_vehicles),
-            "spillback_holds": self.spillback_holds,
-            "interventions": self.interventions,
-            "forced_admissions": self.forced_admissions,
-            "revoked": self.revoked,
-        }
 
 
 class BoxGate:

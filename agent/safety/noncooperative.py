@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agent.arrays import FloatArray
+from agent.counters import Counters
 from agent.design.network import Network
 from agent.safety.box_gate import conflict_zones, movement_between, occupancy_interval
 from agent.safety.safe_following import SupervisorParams, stop_distance_m
@@ -95,7 +96,7 @@ def occupancy_bounds(
 
 
 @dataclass
-class YieldReport:
+class YieldReport(Counters):
     """Counters of a :class:`YieldGate` over a run."""
 
     holds: int = 0
@@ -104,13 +105,8 @@ class YieldReport:
     """Holds begun (one per non-cooperating vehicle and approach)."""
     too_late: int = 0
     """Steps with a conflict the own vehicle could no longer stop for."""
-    seen: set[str] = field(default_factory=set)
+    vehicles: set[str] = field(default_factory=set)
     """Non-cooperating vehicles whose window met the own vehicle's passage."""
-
-    def as_dict(self) -> dict[str, int]:
-        """JSON-ready counters."""
-        return {"holds": self.holds, "yields": self.yields, "too_late": self.too_late,
-                "vehicles": len(self.seen)}
 
 
 class YieldGate:
@@ -181,7 +177,7 @@ class YieldGate:
                 z = zone[pt]
                 a0, a1 = occupancy_interval(plan, own_s_m, z.enter_m, z.leave_m, dt_s)
                 if a0 < b1 + p.gap_s and b0 < a1 + p.gap_s:
-                    self.report.seen.add(other.vehicle_id)
+                    self.report.vehicles.add(other.vehicle_id)
                     if can_stop:
                         self._yielding.add(other.vehicle_id)
                         self.report.yields += 1

@@ -49,6 +49,7 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+from agent.counters import Counters
 from agent.wire.slot_msgs import SlotHopWire
 
 #: Schema version of the request / grant / release / revoke records.
@@ -127,7 +128,7 @@ class _Held:
 
 
 @dataclass
-class SchedulerCounters:
+class SchedulerCounters(Counters):
     """What the scheduler did, for a run's summary."""
 
     granted: int = 0
@@ -136,10 +137,6 @@ class SchedulerCounters:
     released: int = 0
     revoked: int = 0
     expired: int = 0
-
-    def as_dict(self) -> dict[str, int]:
-        """JSON-ready counters."""
-        return dict(vars(self))
 
 
 class WaveSlotScheduler:

@@ -36,13 +36,14 @@ the plant's sampling); a vehicle that drives the trajectory it reserved keeps it
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from agent.arrays import FloatArray, IntArray
+from agent.counters import Counters
 from agent.design.network import HEADINGS, Network
 
 
@@ -241,7 +242,7 @@ class Reservation:
 
 
 @dataclass
-class AimReport:
+class AimReport(Counters):
     """Counters of the manager."""
 
     requests: int = 0
@@ -249,12 +250,6 @@ class AimReport:
     refused: int = 0
     cancelled: int = 0
     amended: int = 0
-    by_box: dict[int, int] = field(default_factory=dict)
-
-    def as_dict(self) -> dict[str, object]:
-        """JSON-ready counters."""
-        return {"requests": self.requests, "granted": self.granted, "refused": self.refused,
-                "cancelled": self.cancelled, "amended": self.amended}
 
 
 class ReservationManager:
