@@ -65,6 +65,8 @@ __all__ = [
     "WaveAckMsg",
     "WaveAdmitMsg",
     "WaveTickMsg",
+    "check_hops",
+    "check_slot_window",
     "MAX_WAVE_LINK_BYTES",
     "MAX_WAVE_ROWS",
 ]
@@ -135,21 +137,37 @@ Hops = Annotated[tuple[SlotHopWire, ...], msgspec.Meta(min_length=1, max_length=
 Slots = Annotated[tuple[Slot, ...], msgspec.Meta(min_length=1, max_length=MAX_SLOT_HOPS)]
 
 
-def _check_hops(hops: tuple[SlotHopWire, ...]) -> None:
+def check_hops(hops: tuple[SlotHopWire, ...], where: str = "") -> None:
+    """The hops of a request or grant (on the wire, and in the slot scheduler): after the
+    first, a slot step of at least one with ``min_step_slots <= max_step_slots``, and no node
+    twice running. ``where`` prefixes the field in the error (``"request."``)."""
     for i, hop in enumerate(hops):
         if i == 0:
             continue
         if hop.min_step_slots < 1:
-            raise ValueError(f"hops[{i}].min_step_slots={hop.min_step_slots}: must be >= 1 "
-                             "after the first hop")
+            raise ValueError(f"{where}hops[{i}].min_step_slots={hop.min_step_slots}: must be "
+                             ">= 1 after the first hop")
         if hop.max_step_slots < hop.min_step_slots:
-            raise ValueError(f"hops[{i}].max_step_slots={hop.max_step_slots}: must be >= "
-                             f"min_step_slots={hop.min_step_slots}")
+            raise ValueError(f"{where}hops[{i}].max_step_slots={hop.max_step_slots}: must be "
+                             f">= min_step_slots={hop.min_step_slots}")
     nodes = [h.node for h in hops]
     # a route may pass a node twice (a loop of right turns round a block), never twice running
     for i in range(1, len(nodes)):
         if nodes[i] == nodes[i - 1]:
-            raise ValueError(f"hops nodes={nodes}: hops[{i}] repeats the node of hops[{i - 1}]")
+            raise ValueError(f"{where}hops nodes={nodes}: hops[{i}] repeats the node of "
+                             f"hops[{i - 1}]")
+
+
+def check_slot_window(earliest_slot: int, latest_slot: int, where: str = "") -> None:
+    """A request's first-hop window: ``earliest_slot <= latest_slot``, at most
+    :data:`MAX_SLOT_WINDOW` slots wide (on the wire, and in the slot scheduler). ``where``
+    prefixes the field in the error (``"request."``)."""
+    window = latest_slot - earliest_slot
+    if window < 0:
+        raise ValueError(f"{where}latest_slot={latest_slot}: must be >= "
+                         f"earliest_slot={earliest_slot}")
+    if window > MAX_SLOT_WINDOW:
+        raise ValueError(f"{where}latest_slot - earliest_slot={window}: limit {MAX_SLOT_WINDOW}")
 
 
 class SlotRequestMsg(MessageHeader, frozen=True, kw_only=True):
@@ -181,13 +199,8 @@ class SlotRequestMsg(MessageHeader, frozen=True, kw_only=True):
     WaveSlotReservation.regrant`; ``earliest_slot`` is its missed slot plus one)."""
 
     def _consistent(self) -> None:
-        window = self.latest_slot - self.earliest_slot
-        if window < 0:
-            raise ValueError(f"latest_slot={self.latest_slot}: must be >= "
-                             f"earliest_slot={self.earliest_slot}")
-        if window > MAX_SLOT_WINDOW:
-            raise ValueError(f"latest_slot - earliest_slot={window}: limit {MAX_SLOT_WINDOW}")
-        _check_hops(self.hops)
+        check_slot_window(self.earliest_slot, self.latest_slot)
+        check_hops(self.hops)
 
 
 class SlotGrantMsg(MessageHeader, frozen=True, kw_only=True):
@@ -231,7 +244,7 @@ class SlotGrantMsg(MessageHeader, frozen=True, kw_only=True):
                              "one slot per hop")
         if self.expires_s < self.issued_s:
             raise ValueError(f"expires_s={self.expires_s}: must be >= issued_s={self.issued_s}")
-        _check_hops(self.hops)
+        check_hops(self.hops)
         for i in range(1, len(self.slots)):
             step, hop = self.slots[i] - self.slots[i - 1], self.hops[i]
             if not hop.min_step_slots <= step <= hop.max_step_slots:

@@ -50,7 +50,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from agent.counters import Counters
-from agent.wire.slot_msgs import SlotHopWire
+from agent.wire.slot_msgs import SlotHopWire, check_hops, check_slot_window
 
 #: Schema version of the request / grant / release / revoke records.
 SCHEMA_VERSION = 1
@@ -369,10 +369,7 @@ def _check_request(req: SlotRequest) -> None:
         raise ValueError(f"request.version must be {SCHEMA_VERSION}, got {req.version!r}")
     if not req.hops:
         raise ValueError("request.hops must hold at least one hop, got 0")
-    if req.latest_slot < req.earliest_slot:
-        raise ValueError(
-            f"request.latest_slot={req.latest_slot} must be >= earliest_slot={req.earliest_slot}"
-        )
+    check_slot_window(req.earliest_slot, req.latest_slot, "request.")
     if not math.isfinite(req.t_s):
         raise ValueError(f"request.t_s must be finite, got {req.t_s!r}")
     if not math.isfinite(req.lane_key):
@@ -381,16 +378,7 @@ def _check_request(req: SlotRequest) -> None:
         raise ValueError(
             f"request.first_conflict_sep_slots must be >= 1, got {req.first_conflict_sep_slots}"
         )
-    for i, hop in enumerate(req.hops):
-        if i and hop.max_step_slots < hop.min_step_slots:
-            raise ValueError(
-                f"request.hops[{i}].max_step_slots={hop.max_step_slots} must be >= "
-                f"min_step_slots={hop.min_step_slots}"
-            )
-        if i and hop.min_step_slots < 1:
-            raise ValueError(
-                f"request.hops[{i}].min_step_slots must be >= 1, got {hop.min_step_slots}"
-            )
+    check_hops(req.hops, "request.")
 
 
 __all__ = [

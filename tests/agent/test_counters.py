@@ -20,7 +20,7 @@ class _Probe(Counters):
 
 
 def test_counts_as_they_are_and_sets_by_their_size_in_field_order() -> None:
-    p = _Probe(steps=7, vehicles={3, 5, 3, 9}, refused=2)
+    p = _Probe(steps=7, vehicles={3, 5, 9}, refused=2)
     assert list(p.as_dict().items()) == [("steps", 7), ("vehicles", 3), ("refused", 2)]
     p.vehicles.add(11)
     assert p.as_dict()["vehicles"] == 4

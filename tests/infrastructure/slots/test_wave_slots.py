@@ -155,6 +155,13 @@ def test_bad_requests_name_the_field() -> None:
         s.request(SlotRequest(1, (hop(0, 0, 0), hop(1, 1, 1, 5, 4)), 0, 1, 0.0, 0.0))
     with pytest.raises(ValueError, match="hops must"):
         s.request(SlotRequest(1, (), 0, 1, 0.0, 0.0))
+    # the wire's own checks (agent.wire.slot_msgs.check_hops, check_slot_window), one form
+    with pytest.raises(ValueError, match=r"request\.hops\[1\]\.min_step_slots=0"):
+        s.request(SlotRequest(1, (hop(0, 0, 0), hop(1, 1, 1, 0, 4)), 0, 1, 0.0, 0.0))
+    with pytest.raises(ValueError, match=r"request\.hops nodes=\[0, 0\]"):
+        s.request(SlotRequest(1, (hop(0, 0, 0), hop(0, 1, 1, 1, 4)), 0, 1, 0.0, 0.0))
+    with pytest.raises(ValueError, match="request.latest_slot - earliest_slot=4097: limit 4096"):
+        s.request(SlotRequest(1, H_ROUTE, 0, 4097, 0.0, 0.0))
     s.request(req(1, H_ROUTE, 4))
     with pytest.raises(ValueError, match="already holds"):
         s.request(req(1, H_ROUTE, 4))
