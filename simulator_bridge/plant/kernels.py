@@ -33,14 +33,16 @@ _BIG = np.iinfo(np.int64).max
 _FMAX = float(np.finfo(np.float64).max)  # what np.nan_to_num puts for +inf
 
 
-@_jit_inline
+@_jit
 def box_progress(
     s_m: float, seg: int, move: int, length_m: FloatArray, move_length_m: FloatArray
 ) -> tuple[bool, float]:
     """Of one vehicle at ``s_m`` on segment ``seg`` with movement ``move`` (-1: none): whether
     it is in the box of its movement, and its progress along the movement [m] (for ``move``
     -1, along movement 0: meaningless outside the box). The plant's lanes (:func:`_lanes`)
-    and the safety scan (:func:`simulator_bridge.evaluation.kernels.safety_scan`) both use it."""
+    and the safety scan (:func:`simulator_bridge.evaluation.kernels.safety_scan`) both call
+    it; compiled once for both rather than inlined into each (inlined, each kernel's cold
+    compile took ~0.15-0.2 s of CPU more; called, the scan at 150 vehicles ~0.1 us more)."""
     mv0 = move if move > 0 else 0
     return move >= 0 and s_m < -length_m[seg], s_m + length_m[seg] + move_length_m[mv0]
 
