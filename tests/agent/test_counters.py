@@ -1,5 +1,5 @@
 """The one ``as_dict`` of the run counters (:class:`agent.counters.Counters`): every field in
-order, counts as they are, sets by their size; and the counters that use it keep their keys."""
+order, counts as they are, sets by their size; and the safety layers' counters keep their keys."""
 
 from __future__ import annotations
 
@@ -8,8 +8,6 @@ from dataclasses import dataclass, field
 from agent.counters import Counters
 from agent.safety.box_gate import GateReport
 from agent.safety.noncooperative import YieldReport
-from infrastructure.slots.wave_slots import SchedulerCounters
-from simulator_bridge.competitors.aim_manager import AimReport
 
 
 @dataclass
@@ -32,7 +30,3 @@ def test_the_summaries_keys_are_unchanged() -> None:
                               "interventions": 0, "forced_admissions": 0, "revoked": 1}
     yld = YieldReport(holds=3, yields=1, vehicles={"h0", "h1"})
     assert yld.as_dict() == {"holds": 3, "yields": 1, "too_late": 0, "vehicles": 2}
-    assert list(SchedulerCounters(granted=5).as_dict()) == [
-        "granted", "refused", "search_cut", "released", "revoked", "expired"]
-    assert AimReport(requests=2, granted=1).as_dict() == {
-        "requests": 2, "granted": 1, "refused": 0, "cancelled": 0, "amended": 0}

@@ -18,7 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agent.wire.slot_msgs import SlotHopWire
-from infrastructure.slots.wave_slots import SlotRequest, WaveSlotScheduler
+from infrastructure.slots.wave_slots import SchedulerCounters, SlotRequest, WaveSlotScheduler
 
 HALF_PERIOD_S = 1.0
 OCCUPANCY_S = 0.6
@@ -289,3 +289,10 @@ def test_search_is_cut_at_max_checks() -> None:
         assert s.request(req(v, V_ROUTE, 14, t=0.1 * v)) is not None or v
     assert s.request(req(9, V_ROUTE, 14, t=1.0, window=100)) is None
     assert s.counters.search_cut >= 1
+
+
+def test_counter_keys_are_the_summarys() -> None:
+    """The scheduler's counters in the manager's summary (agent.counters.Counters)."""
+    c = SchedulerCounters(granted=5, expired=1)
+    assert list(c.as_dict().items()) == [("granted", 5), ("refused", 0), ("search_cut", 0),
+                                         ("released", 0), ("revoked", 0), ("expired", 1)]

@@ -12,7 +12,12 @@ from hypothesis import strategies as st
 
 from agent.design.network import build_grid
 from agent.scenario.specs import GridSpec
-from simulator_bridge.competitors.aim_manager import AimParams, ReservationManager, TileMap
+from simulator_bridge.competitors.aim_manager import (
+    AimParams,
+    AimReport,
+    ReservationManager,
+    TileMap,
+)
 
 G_S = 1.0
 L_M, W_M = 4.0, 1.8
@@ -178,3 +183,9 @@ def test_granted_straight_crossings_keep_gap_g(
             a, b = zone_interval(t1, v1), zone_interval(t2, v2)
             pet = max(b[0] - a[1], a[0] - b[1])
             assert pet >= G_S - 1e-9, (a, b)
+
+
+def test_report_keys_are_the_summarys() -> None:
+    """The manager's counters in the summary (agent.counters.Counters: every field, in order)."""
+    assert AimReport(requests=2, granted=1).as_dict() == {
+        "requests": 2, "granted": 1, "refused": 0, "cancelled": 0, "amended": 0}
