@@ -126,6 +126,8 @@ class Network:
     move_straight: IntArray = field(init=False)  # movement index or -1
     move_right: IntArray = field(init=False)
     axis: IntArray = field(init=False)
+    upstream: IntArray = field(init=False)  # intersection at the segment's start, -1 none
+    downstream: IntArray = field(init=False)  # intersection at the segment's end, -1 none
     move_length_m: FloatArray = field(init=False)  # indexed by movement
 
     def __post_init__(self) -> None:
@@ -133,6 +135,8 @@ class Network:
         n = len(self.segments)
         self.length_m = np.array([s.length_m for s in self.segments])
         self.axis = np.array([int(s.axis) for s in self.segments], dtype=np.int64)
+        self.upstream = np.array([s.upstream for s in self.segments], dtype=np.int64)
+        self.downstream = np.array([s.downstream for s in self.segments], dtype=np.int64)
         self.next_straight = np.full(n, -1, dtype=np.int64)
         self.next_right = np.full(n, -1, dtype=np.int64)
         self.move_straight = np.full(n, -1, dtype=np.int64)

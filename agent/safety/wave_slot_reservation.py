@@ -223,11 +223,8 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
             offsets_rad, wavelength_m, network.length_m, network.move_length_m, omega_rad_s,
             dt_s, max_defer_waves,
         )
-        self._init_book(
-            np.array([s.downstream for s in network.segments], dtype=np.int64), lane_sep,
-            max_link_waves, max_checks,
-            upstream=np.array([s.upstream for s in network.segments], dtype=np.int64),
-        )
+        self._init_book(network.downstream, lane_sep, max_link_waves, max_checks,
+                        upstream=network.upstream)
         if link_wave_cost is not None and not (math.isfinite(link_wave_cost)
                                                and link_wave_cost >= 0.0):
             raise ValueError(f"link_wave_cost must be finite and >= 0 or None, "

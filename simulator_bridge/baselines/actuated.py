@@ -147,20 +147,12 @@ def detector_occupancy(
     obs: Observation,
     detector_distance_m: float,
     vehicle_length_m: float,
-    downstream: IntArray | None = None,
 ) -> BoolArray:
-    """``(I, 2)``: a vehicle body covers the detector point of the approach (module note).
-
-    ``downstream``: per segment its downstream intersection (-1 none), precomputed by callers
-    that ask every step."""
+    """``(I, 2)``: a vehicle body covers the detector point of the approach (module note)."""
     occ = np.zeros((len(net.intersections), 2), dtype=bool)
     if obs.ids.size == 0:
         return occ
-    down = (
-        np.array([s.downstream for s in net.segments], dtype=np.int64)
-        if downstream is None
-        else downstream
-    )
+    down = net.downstream
     d = down[obs.seg]
     s = obs.s_m
     on = (d >= 0) & (s >= -net.length_m[obs.seg]) & (s >= -detector_distance_m)
@@ -186,7 +178,6 @@ class ActuatedLights:
         self.vehicle_length_m = vehicle_length_m
         self.state = initial_state(len(net.intersections))
         self._t_s: float | None = None
-        self._down = np.array([s.downstream for s in net.segments], dtype=np.int64)
 
     @property
     def t_s(self) -> float:
@@ -199,9 +190,7 @@ class ActuatedLights:
             return
         dt = 0.0 if self._t_s is None else obs.t_s - self._t_s
         self._t_s = obs.t_s
-        occ = detector_occupancy(
-            self.net, obs, self.detector_distance_m, self.vehicle_length_m, self._down
-        )
+        occ = detector_occupancy(self.net, obs, self.detector_distance_m, self.vehicle_length_m)
         if dt == 0.0:
             self.state = replace(self.state, gap_s=np.where(occ, 0.0, self.state.gap_s))
             return

@@ -130,7 +130,6 @@ class BaselineController:
         self._v_des = v_des
         self.gipps = gipps.with_desired_speed(float(v_des.max()))
         self.lights = lights
-        self._down = np.array([s.downstream for s in net.segments], dtype=np.int64)
         self._move_inter = np.array([m.intersection for m in net.movements], dtype=np.int64)
         self._move_straight = np.array(
             [m.kind == MovementKind.STRAIGHT for m in net.movements], dtype=bool
@@ -156,7 +155,7 @@ class BaselineController:
             OVERSHOOT_M, STOP_MARGIN_M, BOX_STOP_CLEAR_M,
         ])
         self._seg_table = np.stack(
-            [self._down, net.axis, net.next_straight, net.move_straight, net.move_right]
+            [net.downstream, net.axis, net.next_straight, net.move_straight, net.move_right]
         ).astype(np.int64)
         # A fixed-time plan (lights.plan, read here once) is evaluated inside the compiled step.
         plan = getattr(lights, "plan", None)
@@ -284,7 +283,7 @@ class BaselineController:
         v_lead[has] = v[obs.leader[has]]
         target = gipps_speed(v, gap, v_lead, g, v_des)
         # Lights: vehicles before their stop line (on the road part of an approach segment).
-        down = self._down[obs.seg]
+        down = self.net.downstream[obs.seg]
         on_road = (down >= 0) & (obs.s_m >= -self.net.length_m[obs.seg])
         held: tuple[NDArray[np.int64], NDArray[np.bool_], NDArray[np.bool_], FloatArray] | None
         held = None

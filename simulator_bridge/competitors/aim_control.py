@@ -96,7 +96,6 @@ class AimController:
         #: (vehicle -> movement): their reservation follows their forecast (:meth:`_amend_kept`)
         self.kept: dict[int, int] = {}
         self._seg_of: dict[int, int] = {}
-        self._down = np.array([s.downstream for s in net.segments], dtype=np.int64)
         self._exit = np.array([s.kind == SegmentKind.EXIT for s in net.segments])
         self.counters = {"deviations_cancelled": 0, "deviations_kept": 0,
                          "rechecks_cancelled": 0, "requests_blocked_downstream": 0,
@@ -217,7 +216,7 @@ class AimController:
         for j in np.flatnonzero(~planned & (obs.next_seg >= 0) & ~reserved).tolist():
             self._maybe_request(fc, j, jerk, planned, reserved)
         has_box = obs.next_seg >= 0
-        down = self._down[obs.seg]
+        down = self.net.downstream[obs.seg]
         free = ~planned
         if free.any():
             x_stop = np.where(has_box & ~reserved & (down >= 0), -p.hold_margin_m, np.inf)
