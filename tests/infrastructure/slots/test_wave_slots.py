@@ -18,7 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agent.wire.slot_msgs import SlotHopWire
-from infrastructure.slots.wave_slots import SlotRequest, WaveSlotScheduler
+from infrastructure.slots.wave_slots import SchedulerCounters, SlotRequest, WaveSlotScheduler
 
 HALF_PERIOD_S = 1.0
 OCCUPANCY_S = 0.6
@@ -155,6 +155,13 @@ def test_bad_requests_name_the_field() -> None:
         s.request(SlotRequest(1, (hop(0, 0, 0), hop(1, 1, 1, 5, 4)), 0, 1, 0.0, 0.0))
     with pytest.raises(ValueError, match="hops must"):
         s.request(SlotRequest(1, (), 0, 1, 0.0, 0.0))
+    # the wire's own checks (agent.wire.slot_msgs.check_hops, check_slot_window), one form
+    with pytest.raises(ValueError, match=r"request\.hops\[1\]\.min_step_slots=0"):
+        s.request(SlotRequest(1, (hop(0, 0, 0), hop(1, 1, 1, 0, 4)), 0, 1, 0.0, 0.0))
+    with pytest.raises(ValueError, match=r"request\.hops nodes=\[0, 0\]"):
+        s.request(SlotRequest(1, (hop(0, 0, 0), hop(0, 1, 1, 1, 4)), 0, 1, 0.0, 0.0))
+    with pytest.raises(ValueError, match="request.latest_slot - earliest_slot=4097: limit 4096"):
+        s.request(SlotRequest(1, H_ROUTE, 0, 4097, 0.0, 0.0))
     s.request(req(1, H_ROUTE, 4))
     with pytest.raises(ValueError, match="already holds"):
         s.request(req(1, H_ROUTE, 4))
@@ -282,3 +289,10 @@ def test_search_is_cut_at_max_checks() -> None:
         assert s.request(req(v, V_ROUTE, 14, t=0.1 * v)) is not None or v
     assert s.request(req(9, V_ROUTE, 14, t=1.0, window=100)) is None
     assert s.counters.search_cut >= 1
+
+
+def test_counter_keys_are_the_summarys() -> None:
+    """The scheduler's counters in the manager's summary (agent.counters.Counters)."""
+    c = SchedulerCounters(granted=5, expired=1)
+    assert list(c.as_dict().items()) == [("granted", 5), ("refused", 0), ("search_cut", 0),
+                                         ("released", 0), ("revoked", 0), ("expired", 1)]
