@@ -200,7 +200,11 @@ def main() -> None:
     p.add_argument("--scenario", choices=sorted(PRESETS), default="paper-safe")
     p.add_argument("--seeds", type=int, nargs="+", default=[1000003, 1000004])
     p.add_argument("--controller", default="kuramoto-slots")
-    p.add_argument("--margin", type=float, default=wsr.WAVE_SLOT_SPEED_MARGIN)
+    p.add_argument("--margin", type=float, default=None,
+                   help="the clock's speed margin (default: the scenario's, "
+                   "agent.safety.wave_clock.scenario_speed_margin)")
+    p.add_argument("--headroom", type=float, default=wsr.WAVE_SLOT_SPEED_HEADROOM,
+                   help="the clock's speed headroom below the limit (default: the shipped)")
     p.add_argument("--zone-m", type=float, default=None,
                    help="the entry links' admission zone [m] (default: the plant's)")
     p.add_argument("--link-speed", type=float, default=None,
@@ -213,10 +217,11 @@ def main() -> None:
                    "-1: the crest behind it)")
     p.add_argument("--reach-speed", type=float, default=wsrv.ADMIT_REACH_SPEED_MPS,
                    help="cruise speed [m/s] of the reach admission (0: off, the --lead rule)")
-    p.add_argument("--reach-accel", type=float, default=wsrv.ADMIT_REACH_ACCEL_MPS2,
-                   help="its acceleration and braking [m/s^2]")
-    p.add_argument("--link-waves", type=int, default=wsrv.MAX_LINK_WAVES,
-                   help="extra crests a vehicle may take on a link by slowing")
+    p.add_argument("--reach-accel", type=float, default=None,
+                   help="its acceleration and braking [m/s^2] (default: the scenario's)")
+    p.add_argument("--link-waves", type=int, default=None,
+                   help="extra crests a vehicle may take on a link by slowing (default: the "
+                   "scenario's, agent.safety.wave_slot_reservation.scenario_link_waves)")
     p.add_argument("--link-cost", type=float, default=wsrv.LINK_WAVE_COST,
                    help="the least-cost search's price of a crest waited on a link, in entry "
                    "crests (default: the shipped rule; none: lexicographic)")
@@ -232,11 +237,16 @@ def main() -> None:
     bad = [s for s in args.seeds if s not in CALIBRATION and not 0 <= s <= 99]
     if bad:
         p.error(f"--seeds {bad}: not calibration (1000 and up) or development (0-99) seeds")
-    wsr.WAVE_SLOT_SPEED_MARGIN = args.margin
+    if args.margin is not None:
+        wsr.WAVE_SLOT_SPEED_MARGIN = wsr.GAP_DESIGN_SPEED_MARGIN = args.margin
+    wsr.WAVE_SLOT_SPEED_HEADROOM = args.headroom
     wsrv.ADMIT_RULE, wsrv.ADMIT_LEAD_CRESTS = args.admit, args.lead
     wsrv.ADMIT_REACH_SPEED_MPS = args.reach_speed or None
-    wsrv.ADMIT_REACH_ACCEL_MPS2 = args.reach_accel
-    OVERRIDE.update(max_link_waves=args.link_waves, max_defer_waves=args.defer,
+    if args.reach_accel is not None:
+        wsrv.ADMIT_REACH_ACCEL_MPS2 = wsrv.GAP_DESIGN_REACH_ACCEL_MPS2 = args.reach_accel
+    if args.link_waves is not None:
+        OVERRIDE["max_link_waves"] = args.link_waves
+    OVERRIDE.update(max_defer_waves=args.defer,
                     link_wave_cost=args.link_cost,
                     hold_box=None if args.hold_box is None else bool(args.hold_box))
     if args.hold_follow is not None:

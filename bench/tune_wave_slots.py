@@ -33,8 +33,10 @@ def main() -> None:
     p.add_argument("--scenario", choices=sorted(PRESETS), default="paper-safe")
     p.add_argument("--seeds", type=int, nargs="+", default=[1000003, 1000004, 1000005, 1000006])
     p.add_argument("--defer", type=int, nargs="+", default=[5])
-    p.add_argument("--margin", type=float, nargs="+", default=[0.03])
-    p.add_argument("--link", type=int, nargs="+", default=[0])
+    p.add_argument("--margin", type=float, nargs="+", default=[None],
+                   help="the clock's speed margin (default: the scenario's)")
+    p.add_argument("--link", type=int, nargs="+", default=[None],
+                   help="link waves (default: the scenario's)")
     p.add_argument("--headroom", type=float, nargs="+", default=[wsr.WAVE_SLOT_SPEED_HEADROOM])
     args = p.parse_args()
     bad = [s for s in args.seeds if s not in CALIBRATION]
@@ -47,15 +49,19 @@ def main() -> None:
     ):
         made: list[WaveSlotReservation] = []
 
-        def reservation(sc: Any, dsg: Any, defer: int = defer, link: int = link,
+        def reservation(sc: Any, dsg: Any, defer: int = defer, link: int | None = link,
                         made: list[WaveSlotReservation] = made) -> WaveSlotReservation:
             r = build(sc, dsg)
-            r.max_defer_waves, r.max_link_waves = defer, link
+            r.max_defer_waves = defer
+            if link is not None:
+                r.max_link_waves = link
             made.append(r)
             return r
 
         simulate.wave_slot_reservation = reservation  # type: ignore[assignment]
-        wsr.WAVE_SLOT_SPEED_MARGIN, wsr.WAVE_SLOT_SPEED_HEADROOM = margin, head
+        if margin is not None:
+            wsr.WAVE_SLOT_SPEED_MARGIN = wsr.GAP_DESIGN_SPEED_MARGIN = margin
+        wsr.WAVE_SLOT_SPEED_HEADROOM = head
         rows = []
         for seed in args.seeds:
             sc = base.model_copy(update={"demand": base.demand.model_copy(update={"seed": seed})})

@@ -40,6 +40,21 @@ LANE_TIME_GAP_S = 1.0
 #: (g = 0.4 s); the smallest margin that kept g with room on both. Here (not in
 #: simulator_bridge.runs.kuramoto_episode) so that the agent process builds the same clock.
 WAVE_SLOT_SPEED_MARGIN = 0.03
+#: The margin for a scenario that asks the design for a gap (``design.target_gap_s``, as
+#: paper-safe): 0.005 (crest gap 1.0052 s at g = 1 s, so 2.6 ms per vehicle of a crossing pair,
+#: :func:`slot_arrival_tolerance_s`). Chosen with the link waits and reach of
+#: :data:`~agent.safety.wave_slot_reservation.GAP_DESIGN_LINK_WAVES` on calibration seeds
+#: 1000003-1000010 of paper-safe (``bench/decompose_wave_slots.py``, docs/results/
+#: wave_slots.md, tenth session): least interpolated PET 1.008 / 1.011 / 1.014 s at 0.005 /
+#: 0.0075 / 0.01, 1.031 s at 0.03; the paper preset keeps :data:`WAVE_SLOT_SPEED_MARGIN`.
+GAP_DESIGN_SPEED_MARGIN = 0.005
+
+
+def scenario_speed_margin(scenario: Scenario) -> float:
+    """The tracking margin of ``scenario``'s half-wave clock: :data:`GAP_DESIGN_SPEED_MARGIN`
+    if it asks the design for a gap, else :data:`WAVE_SLOT_SPEED_MARGIN`."""
+    gap = scenario.design.target_gap_s
+    return WAVE_SLOT_SPEED_MARGIN if gap is None else GAP_DESIGN_SPEED_MARGIN
 
 
 def half_wave_design(dsg: Design, speed_margin: float = 0.0) -> Design:
@@ -137,13 +152,14 @@ def slot_clock(scenario: Scenario, dsg: Design) -> Design:
     the design's own wave halved (:func:`half_wave_design`; the paper preset keeps the paper's
     lambda and ``v_d``), or with :data:`WAVE_SLOT_SPEED_HEADROOM` set and a scenario that asks
     the design for a gap (``design.target_gap_s``) the fastest one at that headroom
-    (:func:`fastest_half_wave_design`); both lowered by :data:`WAVE_SLOT_SPEED_MARGIN`."""
+    (:func:`fastest_half_wave_design`); both lowered by :func:`scenario_speed_margin`."""
     gap = scenario.design.target_gap_s
+    margin = scenario_speed_margin(scenario)
     if gap is None or WAVE_SLOT_SPEED_HEADROOM is None:
-        return half_wave_design(dsg, WAVE_SLOT_SPEED_MARGIN)
+        return half_wave_design(dsg, margin)
     return fastest_half_wave_design(
         dsg, speed_limit_mps=scenario.speed_limit_mps, target_gap_s=gap,
-        spacing_m=mapping_origin_spacing_m(dsg.network), speed_margin=WAVE_SLOT_SPEED_MARGIN,
+        spacing_m=mapping_origin_spacing_m(dsg.network), speed_margin=margin,
         headroom_ratio=WAVE_SLOT_SPEED_HEADROOM,
     )
 
@@ -241,8 +257,9 @@ def slow_crossing_extra(
 
 
 __all__ = [
-    "LANE_TIME_GAP_S", "WAVE_SLOT_SPEED_HEADROOM",
+    "GAP_DESIGN_SPEED_MARGIN", "LANE_TIME_GAP_S", "WAVE_SLOT_SPEED_HEADROOM",
     "WAVE_SLOT_SPEED_MARGIN", "box_instant", "fastest_half_wave_design", "half_wave_design",
-    "lane_separation", "scenario_lane_sep", "slot_arrival_tolerance_s", "slot_clock",
+    "lane_separation", "scenario_lane_sep", "scenario_speed_margin", "slot_arrival_tolerance_s",
+    "slot_clock",
     "slow_crossing_extra", "speed_up_distance_m",
 ]

@@ -85,26 +85,26 @@ if TYPE_CHECKING:
 #: admission (:data:`ADMIT_REACH_SPEED_MPS`, whose first crest is about 2 crests earlier; seeds
 #: 1000003-1000010: entry delay 7.61 / 7.59 / 7.81 s, fuel 11.40 / 11.18 / 11.09 g at 5 / 7 / 10).
 MAX_DEFER_WAVES = 7
-#: Extra crests a vehicle may be granted on a link by slowing on it (0: none). Up to 2 cut the
-#: mean delay by 1.5-2.5 s/km on the calibration seeds but cost 0.8 g of fuel per vehicle and
-#: brought the least PET to 0.95-0.98 s (slower crossings occupy the box longer), so 0.
-#: Measured again under the reach admission (``bench/decompose_wave_slots.py --link-waves E``,
-#: seeds 1000003-1000010; entry delay / delay / fuel / least PET): 0: 7.69 s / 30.3 s/km /
-#: 11.10 g / 1.031 s; 1: 6.75 / 29.7 / 11.68 / 1.001; 2: 6.01 / 28.8 / 11.79 / 0.981; 3: 5.80
-#: / 28.7 / 11.82 / 0.977: still 0. The sub-g pairs were vehicles braking *in the box* for a
-#: wait on their next link; with the box hold (:data:`HOLD_THROUGH_BOX`, on with link waves)
-#: 1 / 2 / 3 give 6.75 / 6.01 / 5.80 s, 29.7 / 28.8 / 28.7 s/km, 11.82 / 11.93 / 11.96 g and a
-#: least PET of 1.035 / 1.034 / 1.035 s (development seeds 0-9 at 3: 5.56 s, 28.2 s/km, 11.95
-#: g, 1.034 s; 0 unsafe events everywhere), but on the paper preset (g = 0.4 s, seeds 0-1) 3
-#: gives 0.388 s (followers braked by the car-following rule behind a leader slowing for its
-#: wait) and ``kv2x up``'s agents do not hold the box: still 0 (docs/results/wave_slots.md,
-#: "Link waits at the design speed"). Since then both are fixed (the book's entry spacing,
-#: :data:`~agent.safety.wave_slot_book.SPACE_ENTRIES`: paper, three link waves, least PET
-#: 0.417-0.421 s on development seeds 0-1 and calibration seeds 1000003-1000004; the agents'
-#: :func:`box_hold_for`), but no setting met both the 5 s entry-delay and the 0.6x fuel target
-#: on calibration seeds (paper-safe 1000003-1000006: three link waves and a 2 m/s^2 reach
-#: admission 5.61 s and 12.42 g; "Link waits on every preset"): still 0.
+#: Extra crests a vehicle may be granted on a link by slowing on it (0: none), for a scenario
+#: without a design gap (the paper preset). Without the box hold (:data:`HOLD_THROUGH_BOX`)
+#: link waits brought the least PET under g (vehicles braking *in the box* for a wait on their
+#: next link); with it, the book's entry spacing
+#: (:data:`~agent.safety.wave_slot_book.SPACE_ENTRIES`) and the agents' :func:`box_hold_for`
+#: they keep g on both presets (paper, three link waves: least PET 0.417-0.421 s on
+#: development seeds 0-1 and calibration seeds 1000003-1000004), but cost the paper preset
+#: about 0.7 g of fuel for 1 s/km: 0 there (docs/results/wave_slots.md, "Link waits at the
+#: design speed", "Link waits on every preset"). Scenarios with a design gap:
+#: :data:`GAP_DESIGN_LINK_WAVES`.
 MAX_LINK_WAVES = 0
+#: Link waves and reach acceleration of a scenario that asks the design for a gap
+#: (``design.target_gap_s``, as paper-safe), with its clock's
+#: :data:`~agent.safety.wave_clock.GAP_DESIGN_SPEED_MARGIN`: chosen on calibration seeds
+#: 1000003-1000010 of paper-safe (docs/results/wave_slots.md, tenth session; entry delay /
+#: fuel / least PET): 3 waves, 1 m/s^2: 4.90 s / 11.82 g / 1.008 s (shipped before 7.69 /
+#: 11.10 / 1.031; 2 waves 5.05 / 11.76, 3 at 0.75 m/s^2 5.29 / 11.76). The paper preset keeps
+#: :data:`MAX_LINK_WAVES` and :data:`ADMIT_REACH_ACCEL_MPS2`.
+GAP_DESIGN_LINK_WAVES = 3
+GAP_DESIGN_REACH_ACCEL_MPS2 = 1.0
 #: How the admission search weighs a crest waited on a link against a crest of entry shift:
 #: None, the lexicographically earliest sequence (earliest entry crest, then the earliest at
 #: each next box: any link wait that saves an entry crest is taken); a number ``c``, the
@@ -170,6 +170,19 @@ HOLD_THROUGH_BOX: bool | None = None
 HOLD_FOR_FOLLOWER = False
 
 
+def scenario_link_waves(scenario: Scenario) -> int:
+    """:data:`GAP_DESIGN_LINK_WAVES` for a scenario with a design gap, else
+    :data:`MAX_LINK_WAVES`."""
+    return MAX_LINK_WAVES if scenario.design.target_gap_s is None else GAP_DESIGN_LINK_WAVES
+
+
+def scenario_reach_accel_mps2(scenario: Scenario) -> float:
+    """:data:`GAP_DESIGN_REACH_ACCEL_MPS2` for a scenario with a design gap, else
+    :data:`ADMIT_REACH_ACCEL_MPS2`."""
+    gap = scenario.design.target_gap_s
+    return ADMIT_REACH_ACCEL_MPS2 if gap is None else GAP_DESIGN_REACH_ACCEL_MPS2
+
+
 def holds_box(max_link_waves: int, hold_box: bool | None = HOLD_THROUGH_BOX) -> bool:
     """Whether a scheduler with ``max_link_waves`` keeps crossing vehicles from braking in the
     box (:data:`HOLD_THROUGH_BOX`; None: with link waves)."""
@@ -182,11 +195,11 @@ def box_hold_for(
     """The box hold an agent process applies to its own vehicle under ``kuramoto-slots``
     (:class:`~agent.safety.wave_slot_box.BoxHold`, the rule of :meth:`WaveSlotReservation.
     box_hold_mask` that the in-process run applies to every vehicle): None unless the shipped
-    scheduler (:func:`holds_box` at ``max_link_waves``, None: :data:`MAX_LINK_WAVES`, and
+    scheduler (:func:`holds_box` at ``max_link_waves``, None: :func:`scenario_link_waves`, and
     :data:`HOLD_THROUGH_BOX`) holds the box. The jerk bound is the scenario's tracker's, the
     one the in-process run's controller uses."""
-    if not holds_box(MAX_LINK_WAVES if max_link_waves is None else max_link_waves,
-                     HOLD_THROUGH_BOX):
+    waves = scenario_link_waves(scenario) if max_link_waves is None else max_link_waves
+    if not holds_box(waves, HOLD_THROUGH_BOX):
         return None
     sep = scenario_lane_sep(scenario, dsg_half) if HOLD_FOR_FOLLOWER else 0
     return BoxHold(dsg_half.network, dsg_half.wavelengths_m, sep, scenario.sim.dt_s,
@@ -218,6 +231,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
         admit_rule: str | None = None,
         admit_lead: int | None = None,
         admit_reach_mps: float | None = None,
+        admit_reach_accel_mps2: float | None = None,
     ) -> None:
         super().__init__(
             offsets_rad, wavelength_m, network.length_m, network.move_length_m, omega_rad_s,
@@ -245,7 +259,12 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
         if reach is not None and not reach >= 0.0:
             raise ValueError(f"admit_reach_mps must be >= 0 (0: off), got {admit_reach_mps!r}")
         #: (cruise speed [m/s], acceleration [m/s^2]) of the reach rule (None: the lead rule)
-        self.admit_reach = None if not reach else (reach, ADMIT_REACH_ACCEL_MPS2)
+        acc = ADMIT_REACH_ACCEL_MPS2 if admit_reach_accel_mps2 is None \
+            else float(admit_reach_accel_mps2)
+        if not (math.isfinite(acc) and acc > 0.0):
+            raise ValueError(f"admit_reach_accel_mps2 must be finite and > 0, "
+                             f"got {admit_reach_accel_mps2!r}")
+        self.admit_reach = None if not reach else (reach, acc)
         #: the crossing rule of :data:`HOLD_THROUGH_BOX` (:attr:`holds_box` reads it)
         self.hold_box: bool | None = HOLD_THROUGH_BOX
         #: the longer hold of :data:`HOLD_FOR_FOLLOWER` (:meth:`box_hold_mask` reads it)
@@ -475,5 +494,6 @@ __all__ = [
     "ADMIT_LEAD_CRESTS", "ADMIT_REACH_ACCEL_MPS2", "ADMIT_REACH_SPEED_MPS", "ADMIT_RULE",
     "HOLD_FOR_FOLLOWER", "HOLD_THROUGH_BOX",
     "LINK_WAVE_COST", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
-    "WaveSlotReservation", "holds_box", "box_hold_for",
+    "GAP_DESIGN_LINK_WAVES", "GAP_DESIGN_REACH_ACCEL_MPS2", "WaveSlotReservation", "holds_box",
+    "box_hold_for", "scenario_link_waves", "scenario_reach_accel_mps2",
 ]

@@ -13,7 +13,11 @@ from numpy.typing import NDArray
 from agent.coordination.phase import TWO_PI
 from agent.design.network_design import Design
 from agent.safety.wave_clock import scenario_lane_sep, slow_crossing_extra, speed_up_distance_m
-from agent.safety.wave_slot_reservation import WaveSlotReservation
+from agent.safety.wave_slot_reservation import (
+    WaveSlotReservation,
+    scenario_link_waves,
+    scenario_reach_accel_mps2,
+)
 from agent.scenario.model import Scenario
 from agent.tracker.params import TrackerParams
 
@@ -42,10 +46,14 @@ class Rows(Protocol):
 
 def wave_slot_reservation(scenario: Scenario, dsg_half: Design) -> WaveSlotReservation:
     """The half-wave slot scheduler of ``scenario`` on its half-wave design ``dsg_half``: one
-    vehicle per :func:`~agent.safety.wave_clock.scenario_lane_sep` crests on a lane."""
+    vehicle per :func:`~agent.safety.wave_clock.scenario_lane_sep` crests on a lane, the
+    scenario's link waves and reach acceleration (a scenario with a design gap has its own:
+    :func:`~agent.safety.wave_slot_reservation.scenario_link_waves`)."""
     return WaveSlotReservation(
         dsg_half.network, dsg_half.offsets_rad, dsg_half.wavelengths_m, dsg_half.omega_rad_s,
         scenario.sim.dt_s, lane_sep=scenario_lane_sep(scenario, dsg_half),
+        max_link_waves=scenario_link_waves(scenario),
+        admit_reach_accel_mps2=scenario_reach_accel_mps2(scenario),
     )
 
 

@@ -314,12 +314,16 @@ def entry_link_boundary(
     idle_wait_s: FloatArray, design_speed_mps: float,
 ) -> None:
     """Measure ``res`` at the entry links' boundary (no-op without links): their free time
-    out of the travel time, the design speed as the boundary speed, their report and per-vehicle
-    admission points and fuel in ``res.extra``."""
+    out of the travel time, the design speed as the boundary speed (the links' own speed where
+    that is faster: a clock faster than the design, :data:`~agent.safety.wave_clock.
+    WAVE_SLOT_SPEED_HEADROOM`, puts its vehicles on the link at its speed, and the kinetic
+    energy they start with is charged, not given), their report and per-vehicle admission
+    points and fuel in ``res.extra``."""
     if link is None or plant.entry_link is None:
         return
     res.entry_free_s = link.free_s
-    res.boundary_entry_speed_mps = np.full(res.arrival_s.size, design_speed_mps)
+    v_in = max(float(design_speed_mps), float(plant.entry_link.v_in))
+    res.boundary_entry_speed_mps = np.full(res.arrival_s.size, v_in)
     res.extra["entry_link"] = plant.entry_link.finish_report()
     res.extra["entry_link_admit_pos_m"] = link.admit_pos_m  # per vehicle, link frame
     res.extra["entry_link_fuel_g"] = link.fuel_excess_g + ep.losses.idle_fuel_g(idle_wait_s)
