@@ -41,13 +41,15 @@ LANE_TIME_GAP_S = 1.0
 #: simulator_bridge.runs.kuramoto_episode) so that the agent process builds the same clock.
 WAVE_SLOT_SPEED_MARGIN = 0.03
 #: The margin for a scenario that asks the design for a gap (``design.target_gap_s``, as
-#: paper-safe): 0.005 (crest gap 1.0052 s at g = 1 s, so 2.6 ms per vehicle of a crossing pair,
-#: :func:`slot_arrival_tolerance_s`). Chosen with the link waits and reach of
-#: :data:`~agent.safety.wave_slot_reservation.GAP_DESIGN_LINK_WAVES` on calibration seeds
-#: 1000003-1000010 of paper-safe (``bench/decompose_wave_slots.py``, docs/results/
-#: wave_slots.md, tenth session): least interpolated PET 1.008 / 1.011 / 1.014 s at 0.005 /
-#: 0.0075 / 0.01, 1.031 s at 0.03; the paper preset keeps :data:`WAVE_SLOT_SPEED_MARGIN`.
-GAP_DESIGN_SPEED_MARGIN = 0.005
+#: paper-safe), apart from the paper preset's so that either can change without the other.
+#: Measured on calibration seeds 1000003-1000010 of paper-safe with three link waves and a
+#: 1 m/s^2 reach (docs/results/wave_slots.md, "The 5 s target at a smaller margin"): least PET
+#: 1.008 / 1.014 / 1.016 s at 0.005 / 0.01 / 0.0125, but a link wait's tracked arrival fits
+#: its slot (:func:`slot_arrival_tolerance_s`, tests/agent/safety/test_wave_slot_box.py) only
+#: from 0.0125 on (2.6 / 5.1 / 6.3 ms against the tracker's 5.7 / 5.7 / 4.6 ms); 0.0125 there
+#: gives 5.11 s of entry delay and 11.92 g (0.6005x the evaluation baseline's 19.85 g), which
+#: misses both targets: so the shipped margin, as the paper preset's.
+GAP_DESIGN_SPEED_MARGIN = 0.03
 
 
 def scenario_speed_margin(scenario: Scenario) -> float:

@@ -76,20 +76,30 @@ def test_hold_tail_covers_the_follower_hand_computed() -> None:
 
 
 def test_agents_build_the_hold_only_with_link_waits(monkeypatch: pytest.MonkeyPatch) -> None:
+    """An agent holds the box exactly when its scenario's scheduler has link waves: the paper
+    preset (no design gap) reads MAX_LINK_WAVES, paper-safe (a design gap)
+    GAP_DESIGN_LINK_WAVES, each without the other."""
     from agent.onboard.control import AgentRun
     from agent.runtime.process_config import AgentConfig
 
     cfg = AgentConfig.model_validate({"vehicle": "0", "connect": ("tcp/127.0.0.1:7447",),
                                       "controller": "kuramoto-slots"})
-    if wsr.MAX_LINK_WAVES == 0:
-        crests = AgentRun(cfg, PAPER_SAFE).crests
-        assert crests is not None and crests.hold is None
-    monkeypatch.setattr(wsr, "MAX_LINK_WAVES", 3)
-    crests = AgentRun(cfg, PAPER_SAFE).crests
-    assert crests is not None and isinstance(crests.hold, BoxHold)
     clock = wave_slot_design(PAPER_SAFE, design(PAPER_SAFE))
     sep = 1 if wsr.HOLD_FOR_FOLLOWER else 0  # paper-safe's lane separation is one crest
-    assert crests.hold.tail_m == pytest.approx(hold_tail_m(clock.wavelengths_m, sep))
+    for paper_waves, safe_waves in ((0, 0), (0, 3), (3, 0)):
+        monkeypatch.setattr(wsr, "MAX_LINK_WAVES", paper_waves)
+        monkeypatch.setattr(wsr, "GAP_DESIGN_LINK_WAVES", safe_waves)
+        assert wsr.scenario_link_waves(PAPER) == paper_waves
+        assert wsr.scenario_link_waves(PAPER_SAFE) == safe_waves
+        assert wave_slot_reservation(PAPER_SAFE, clock).max_link_waves == safe_waves
+        for sc, waves in ((PAPER, paper_waves), (PAPER_SAFE, safe_waves)):
+            crests = AgentRun(cfg, sc).crests
+            assert crests is not None
+            assert (crests.hold is not None) == (waves > 0)
+        if safe_waves:
+            hold = AgentRun(cfg, PAPER_SAFE).crests
+            assert hold is not None and isinstance(hold.hold, BoxHold)
+            assert hold.hold.tail_m == pytest.approx(hold_tail_m(clock.wavelengths_m, sep))
 
 
 @pytest.mark.slow

@@ -23,6 +23,7 @@ from agent.safety.wave_clock import (
     fastest_half_wave_design,
     half_wave_design,
     lane_separation,
+    scenario_speed_margin,
     slot_clock,
     slow_crossing_extra,
     speed_up_distance_m,
@@ -123,11 +124,15 @@ def test_slot_clock_halves_the_design_wave_unless_a_headroom_is_set(
     d = design(PAPER_SAFE)
     safe = slot_clock(PAPER_SAFE, d)
     assert safe.wavelength_m == pytest.approx(d.wavelength_m / 2)
-    assert safe.speed_mps == pytest.approx(d.speed_mps * (1 - WAVE_SLOT_SPEED_MARGIN))
+    assert safe.speed_mps == pytest.approx(d.speed_mps * (1 - scenario_speed_margin(PAPER_SAFE)))
+    # the paper preset (no design gap) and paper-safe (a design gap) have a margin each
+    monkeypatch.setattr(wave_clock, "GAP_DESIGN_SPEED_MARGIN", 0.0125)
+    assert slot_clock(PAPER_SAFE, d).speed_mps == pytest.approx(d.speed_mps * (1 - 0.0125))
+    assert slot_clock(PAPER, design(PAPER)).speed_mps == pytest.approx(paper.speed_mps)
     monkeypatch.setattr(wave_clock, "WAVE_SLOT_SPEED_HEADROOM", 0.2)
-    fast = slot_clock(PAPER_SAFE, d)  # 13.89/1.2 = 11.57 m/s on lambda/2 = 20 m, less 3 %
+    fast = slot_clock(PAPER_SAFE, d)  # 13.89/1.2 = 11.57 m/s on lambda/2 = 20 m, less 1.25 %
     assert fast.wavelength_m == pytest.approx(20.0)
-    assert fast.speed_mps == pytest.approx(PAPER_SAFE.speed_limit_mps / 1.2 * 0.97)
+    assert fast.speed_mps == pytest.approx(PAPER_SAFE.speed_limit_mps / 1.2 * (1 - 0.0125))
     assert slot_clock(PAPER, design(PAPER)).wavelength_m == pytest.approx(10.0)  # no target
 
 
@@ -400,3 +405,21 @@ def test_a_slow_crossing_on_an_exit_segment_is_kept_too() -> None:
     assert g.slot_of(0, 3) == 31 and g.box_taken == before
     assert g.regrant(0, 3, 31, extra=2, reach=32) == [0]
     assert g.slot_of(0, 3) == 31 and g.report()["slow_crossings_kept"] == 1
+
+
+def test_reach_acceleration_is_the_scenarios_and_checked() -> None:
+    """The scheduler takes its reach acceleration from the scenario (paper: the module's,
+    paper-safe: the design-gap one) and refuses a non-positive one, naming the field."""
+    from agent.safety import wave_slot_reservation as wsrv
+    from infrastructure.slots.wave_assembly import wave_slot_reservation
+
+    for sc, want in ((PAPER, wsrv.ADMIT_REACH_ACCEL_MPS2),
+                     (PAPER_SAFE, wsrv.GAP_DESIGN_REACH_ACCEL_MPS2)):
+        half = slot_clock(sc, design(sc))
+        wave = wave_slot_reservation(sc, half)
+        assert wave.admit_reach is not None and wave.admit_reach[1] == pytest.approx(want)
+        assert wsrv.scenario_reach_accel_mps2(sc) == pytest.approx(want)
+    half = slot_clock(PAPER_SAFE, design(PAPER_SAFE))
+    with pytest.raises(ValueError, match="admit_reach_accel_mps2"):
+        WaveSlotReservation(half.network, half.offsets_rad, half.wavelengths_m,
+                            half.omega_rad_s, 0.1, admit_reach_accel_mps2=0.0)
