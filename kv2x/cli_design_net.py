@@ -4,10 +4,11 @@ The network comes from :mod:`simulator_bridge.sumo.net_import` (sumolib), its mo
 :func:`infrastructure.roads.graph.road_graph`, the design from
 :func:`infrastructure.roads.design.design_road_graph`;
 the scenario (``--scenario``, default ``paper``) gives the nominal ``lambda`` and ``v_d`` (with
-``design.target_gap_s = G``: ``lambda = 2 (S + G v_d)``, the shortest wave with gap ``G``), the
-safety distance, the wavelength band, the tolerance and the demand (every entry edge gets
-``demand.rate_veh_h``, ``demand.right_turn_share`` leaves each approach by its unphased
-movements).
+``design.target_gap_s = G``: ``lambda = 2 (2 W + L + (G + dt) v_d)``, the shortest wave with
+gap ``G`` as the safety monitor reads it: a crossing car occupies ``2 W + L`` of a conflict
+zone, and the monitor samples every step ``dt``), the vehicle's size, the safety distance,
+the wavelength band, the tolerance and the demand (every entry edge gets ``demand.rate_veh_h``,
+``demand.right_turn_share`` leaves each approach by its unphased movements).
 """
 
 from __future__ import annotations
@@ -118,7 +119,12 @@ def _print_design_values(dsg: RoadDesign) -> None:
         f"{dsg.params.wavelength_m:g} m, band [{dsg.band.min_m:.4g}, {dsg.band.max_m:.4g}] m)"
     )
     print(f"capacity q             {dsg.capacity_veh_h:.0f} veh/h per segment")
-    print(f"safety gap g           {dsg.safety_gap_s:.3f} s")
+    p = dsg.params
+    print(f"safety gap g           {dsg.safety_gap_s:.3f} s (as the monitor measures it: "
+          f"zone {p.zone_occupancy_m:g} m = 2 W + L; design gap {p.gap_s:.3f} s)")
+    if dsg.rows_below_gap:
+        print(f"rows below the gap     {dsg.rows_below_gap} (not held: their yielders are "
+              "fallback movements)")
     for j, s in sorted(dsg.slots.items()):
         if int(s["k"]) > 2:
             print(f"slots at {j:<13} k = {s['k']}: {float(s['slot_rad']):.4f} rad, "
@@ -155,13 +161,17 @@ def net_design(scenario: Scenario, net_file: str, lanes: str) -> RoadDesign:
 def net_design_params(scenario: Scenario) -> RoadDesignParams:
     """The design values :func:`net_design` designs a network with (``scenario``'s)."""
     from infrastructure.roads.design import RoadDesignParams
+    from infrastructure.roads.yield_rule import zone_extent_m
 
-    d = scenario.design
+    d, veh = scenario.design, scenario.vehicle
     lam = d.wavelength_m
     if d.target_gap_s is not None:
-        # the shortest wave with gap G at v_d: (lambda/2 - S)/v_d = G (the grid's operating
-        # point search is not run on other networks)
-        lam = 2.0 * (d.safety_distance_m + d.target_gap_s * d.speed_mps)
+        # the shortest wave with gap G at v_d as the safety monitor reads it: a crossing
+        # vehicle occupies 2 W + L of a conflict zone (not S) and the monitor samples every
+        # dt, (lambda/2 - (2 W + L))/v_d = G + dt (the grid's operating point search is not
+        # run on other networks)
+        occupancy = sum(zone_extent_m(veh.width_m, veh.length_m))
+        lam = 2.0 * (occupancy + (d.target_gap_s + scenario.sim.dt_s) * d.speed_mps)
     return RoadDesignParams(
         wavelength_m=lam,
         speed_mps=d.speed_mps,
@@ -171,6 +181,9 @@ def net_design_params(scenario: Scenario) -> RoadDesignParams:
         tolerance_rad=d.tolerance_rad,
         rate_veh_h=scenario.demand.rate_veh_h,
         turn_share=scenario.demand.right_turn_share,
+        vehicle_length_m=veh.length_m,
+        vehicle_width_m=veh.width_m,
+        sample_s=scenario.sim.dt_s,
         target_gap_s=d.target_gap_s,
         anchor_rad=d.horizontal_offset_rad or 0.0,
     )

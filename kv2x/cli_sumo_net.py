@@ -90,7 +90,8 @@ def run_net(args: argparse.Namespace, scenario: Scenario, sumo_home: str | None)
 DESIGN_KEYS = (
     "wavelength_m", "speed_mps", "segment_wavelengths_m", "max_servicing_residual_rad",
     "max_continuity_residual_rad", "max_held_residual_rad", "violated_constraints",
-    "capacity_veh_h", "safety_gap_s", "max_segment_demand_veh_h", "fallback_movements",
+    "capacity_veh_h", "safety_gap_s", "target_gap_s", "zone_occupancy_m",
+    "servicing_rows_below_gap", "max_segment_demand_veh_h", "fallback_movements",
 )
 
 

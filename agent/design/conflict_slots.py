@@ -154,6 +154,34 @@ def slot_gap_s(
     return (separation_rad * wavelength_m / TWO_PI - safety_distance_m) / speed_mps
 
 
+def crossing_gap_s(
+    lag_rad: float, omega_rad_s: float, lead_speed_mps: float, follow_speed_mps: float,
+    entry_m: float, exit_m: float,
+) -> float:
+    """Post-encroachment time [s] at a conflict zone between a vehicle of one flow and the
+    next of the crossing flow, whose service phase (its front at the conflict point) comes
+    ``lag_rad`` later on the mean phase: ``lag / omega - exit / v_lead - entry / v_follow``.
+    The zone is occupied from the front ``entry_m`` before the point until the front is
+    ``exit_m`` past it (the rear has left); with ``entry = h``, ``exit = h + L`` and equal
+    speeds this is ``(lag lambda / 2 pi - (2 h + L)) / v``, :func:`slot_gap_s` with ``S = 2 h
+    + L``."""
+    return (lag_rad / omega_rad_s - exit_m / lead_speed_mps - entry_m / follow_speed_mps)
+
+
+def pair_gap_s(
+    separation_rad: float, omega_rad_s: float, speed_a_mps: float, speed_b_mps: float,
+    entry_m: float, exit_m: float,
+) -> float:
+    """The smaller :func:`crossing_gap_s` of the two orders of a pair whose service phases
+    are ``separation_rad = psi_b - psi_a`` apart (any turn): ``b`` follows ``a`` after
+    ``sep mod 2 pi``, ``a`` follows ``b`` after the rest of the turn."""
+    lag = float(separation_rad) % TWO_PI
+    return min(
+        crossing_gap_s(lag, omega_rad_s, speed_a_mps, speed_b_mps, entry_m, exit_m),
+        crossing_gap_s(TWO_PI - lag, omega_rad_s, speed_b_mps, speed_a_mps, entry_m, exit_m),
+    )
+
+
 def slot_capacity_veh_h(
     separation_rad: float, safety_distance_m: float, speed_mps: float, gap_s: float
 ) -> float:

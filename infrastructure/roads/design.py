@@ -12,7 +12,26 @@ The model of :mod:`agent.design.milp` on a network that is no grid. With one ``o
   kappa_p d / lambda_0`` (``d``: the approach's stop line to the conflict point, ``p``: the
   approach) separated on the circle by at least the box's slot ``delta = 2 pi / k``, ``k`` the
   largest set of mutually conflicting phased movements at that box (``pi`` for two crossing
-  flows: then the row is the paper's servicing equality).
+  flows: then the row is the paper's servicing equality), and at least the separation that
+  keeps the design's gap ``g`` (:func:`~infrastructure.roads.rows.gap_separation_rad`).
+
+**The gap as the monitor measures it.** A crossing vehicle occupies a conflict zone over ``2 h
++ L`` of its path (``h = W``, :func:`infrastructure.roads.yield_rule.zone_extent_m`, the safety
+monitor's zone), not over the safety distance ``S``: two vehicles on their slots a separation
+``delta`` apart are ``delta / omega - (h + L) / v_lead - h / v_follow`` apart in time
+(:func:`agent.design.conflict_slots.pair_gap_s`). The monitor samples the zones every step
+``dt`` (``sample_s``), so it may read a gap up to a step short: the pairs keep ``g + dt`` in
+continuous time (:attr:`RoadDesignParams.nominal_gap_s`) and the design states ``g`` (its
+``safety_gap_s``: the least continuous gap less ``dt``). ``g`` is the scenario's
+``target_gap_s``, or without one its own crossing gap ``(lambda / 2 - (2 h + L)) / v_d - dt``
+(the paper's two flows half a wave apart); the band's shortest wave keeps ``g + dt`` on it at
+``delta = pi``. After the solve every held servicing row's gap is computed so, on the final
+offsets and wavelengths; a row below ``g + dt`` (to :data:`GAP_TOL_S`) is not held
+(``below_gap``): its
+yielding movement becomes a fallback movement (the yield rule or the fallback slots, which
+keep ``g`` by their own book), never two phased flows closer than ``g``. At ``g = 1 s`` this
+means that three mutually conflicting phased flows cannot all be served by phase (each pair
+needs ``pi``): at least one row of every such triangle is violated.
 
 On a network with cycles not every row can hold. Stage 1 (a MILP, :func:`scipy.optimize.milp`,
 HiGHS) minimises the *number* of rows that do not hold (one binary per row, big-M = the row's
@@ -30,12 +49,12 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse import coo_matrix
 
 from agent.coordination.phase import TWO_PI, wrap_2pi, wrap_pi
 from agent.design.conflict_slots import slot_capacity_veh_h, slot_gap_s
 from agent.design.milp import DesignOptError, WavelengthBand, wavelength_band
 from infrastructure.roads.graph import RoadGraph
+from infrastructure.roads.road_milp import Layout, polish, solve_rows
 from infrastructure.roads.rows import (
     FALLBACK_REPHASE,
     FALLBACK_UNPHASED,
@@ -43,14 +62,18 @@ from infrastructure.roads.rows import (
     Row,
     RowResult,
     design_rows,
+    gap_separation_rad,
     movement_fallbacks,
+    row_gaps_s,
     segment_demand,
 )
+from infrastructure.roads.yield_rule import zone_extent_m
 
-#: Stage 1 holds a satisfied row to this [rad] (HiGHS' feasibility tolerance is 1e-7).
-MILP_TOL_RAD = 1e-7
 #: A wavenumber ratio this close to 1 is set to exactly 1 (lambda_p = lambda_0) after the MILP.
 KAPPA_SNAP = 1e-6
+#: A held servicing row's gap may fall below ``g`` by this much [s] (the MILP's and the
+#: polish's tolerances, 1e-7 rad at omega ~ 2 rad/s, are far below it).
+GAP_TOL_S = 1e-6
 
 
 @dataclass(frozen=True)
@@ -65,6 +88,14 @@ class RoadDesignParams:
     tolerance_rad: float
     rate_veh_h: float
     turn_share: float
+    #: the vehicle's length and width [m]: its conflict zones (the safety monitor's)
+    vehicle_length_m: float
+    vehicle_width_m: float
+    #: the safety monitor's sampling step (the simulation step) [s]: a zone interval it
+    #: records begins and ends up to a step late, so a gap it reads can be a step short
+    sample_s: float
+    #: the gap g every pair served by phase keeps as the monitor measures it [s] (None: the
+    #: scenario's own, :attr:`gap_s`)
     target_gap_s: float | None = None
     #: branch-and-bound nodes per MILP stage: the limit that ends a hard search, the same on a
     #: quiet or a loaded machine (so the same network gets the same design)
@@ -72,6 +103,33 @@ class RoadDesignParams:
     #: wall-clock backstop per stage (a limit that depends on the machine's load; reported)
     time_limit_s: float = 600.0
     anchor_rad: float = 0.0
+
+    @property
+    def zone_extent_m(self) -> tuple[float, float]:
+        """``(entry, exit)``: the conflict zone's extent before and past the conflict point
+        along a path [m] (:func:`infrastructure.roads.yield_rule.zone_extent_m`)."""
+        return zone_extent_m(self.vehicle_width_m, self.vehicle_length_m)
+
+    @property
+    def zone_occupancy_m(self) -> float:
+        """``2 h + L``: the length of path over which a vehicle occupies a conflict zone [m]."""
+        entry, leave = self.zone_extent_m
+        return entry + leave
+
+    @property
+    def nominal_gap_s(self) -> float:
+        """The gap every pair served by phase keeps in continuous time [s]: ``g`` plus a
+        sampling step, so that the monitor reads at least ``g``; without ``target_gap_s`` the
+        scenario's own, ``(lambda / 2 - (2 h + L)) / v_d`` (two flows half a wave apart)."""
+        if self.target_gap_s is not None:
+            return self.target_gap_s + self.sample_s
+        return (self.wavelength_m / 2.0 - self.zone_occupancy_m) / self.speed_mps
+
+    @property
+    def gap_s(self) -> float:
+        """``g``, the least gap the monitor reads of two vehicles on their slots [s]:
+        ``target_gap_s``, or :attr:`nominal_gap_s` less a sampling step."""
+        return self.nominal_gap_s - self.sample_s
 
 
 @dataclass(frozen=True)
@@ -107,23 +165,25 @@ class RoadDesign:
 
     @property
     def segment_gaps_s(self) -> np.ndarray:
-        """``(lambda_p / 2 - S) / v_p`` [s]."""
-        return (self.wavelengths_m / 2.0 - self.params.safety_distance_m) / self.speeds_mps
+        """``(lambda_p / 2 - (2 h + L)) / v_p``: two crossing flows half a wave apart [s]."""
+        occ = self.params.zone_occupancy_m
+        return (self.wavelengths_m / 2.0 - occ) / self.speeds_mps
 
     @property
     def safety_gap_s(self) -> float:
-        """The smallest gap: of every segment, and of every box's slots (``delta < pi``)."""
+        """The least gap the safety monitor reads of two vehicles on their slots: the
+        smallest of every segment's at half a wave and of every servicing row held (its pair
+        on their slots, :attr:`RowResult.gap_s`), less the monitor's sampling step; at least
+        ``params.gap_s`` less :data:`GAP_TOL_S`."""
         gaps = [float(np.min(self.segment_gaps_s))] if len(self.wavelengths_m) else []
-        for r in self.rows:
-            if r.row.kind == "servicing":
-                for seg in (r.row.seg_a, r.row.seg_b):
-                    gaps.append(
-                        slot_gap_s(
-                            r.row.slot_rad, float(self.wavelengths_m[seg]),
-                            self.params.safety_distance_m, float(self.speeds_mps[seg]),
-                        )
-                    )
-        return min(gaps, default=math.nan)
+        gaps += [r.gap_s for r in self.rows if r.row.kind == "servicing" and r.held]
+        return min(gaps, default=math.nan) - self.params.sample_s
+
+    @property
+    def rows_below_gap(self) -> int:
+        """Servicing rows whose separation reaches their slot but whose gap is below ``g``:
+        not held (their yielder is a fallback movement)."""
+        return sum(1 for r in self.rows if r.below_gap)
 
     def max_residual_rad(self, kind: str, held_only: bool = False) -> float:
         """Largest |residual| of the rows of ``kind`` [rad]."""
@@ -134,90 +194,7 @@ class RoadDesign:
         return max(vals, default=0.0)
 
 
-# ---------------------------------------------------------------------------- MILP
-@dataclass
-class _Layout:
-    n: int
-    r: int
-
-    @property
-    def kappa(self) -> int:
-        return self.n
-
-    @property
-    def turns(self) -> int:
-        return 2 * self.n
-
-    @property
-    def z(self) -> int:
-        return 2 * self.n + self.r
-
-    @property
-    def t(self) -> int:
-        return 2 * self.n + 2 * self.r
-
-    @property
-    def dev(self) -> int:
-        return self.t + 1
-
-    @property
-    def e(self) -> int:
-        return self.dev + self.n
-
-    @property
-    def size(self) -> int:
-        return self.e + self.r
-
-
-def _rows_matrix(
-    rows: list[Row], lay: _Layout, lam0: float
-) -> tuple[coo_matrix, np.ndarray, np.ndarray]:
-    k = TWO_PI / lam0
-    ri: list[int] = []
-    ci: list[int] = []
-    vi: list[float] = []
-    lo: list[float] = []
-    hi: list[float] = []
-
-    def add(terms: list[tuple[int, float]], low: float, high: float) -> None:
-        r = len(lo)
-        for col, v in terms:
-            if v != 0.0:
-                ri.append(r)
-                ci.append(col)
-                vi.append(v)
-        lo.append(low)
-        hi.append(high)
-
-    for q, row in enumerate(rows):
-        expr = [
-            (row.seg_b, 1.0), (row.seg_a, -1.0),
-            (lay.kappa + row.seg_a, k * row.dist_a_m if row.kind == "servicing" else 0.0),
-            (lay.kappa + row.seg_b, (1.0 if row.kind == "servicing" else -1.0) * k * row.dist_b_m),
-            (lay.turns + q, -TWO_PI),
-        ]
-        z, e = lay.z + q, lay.e + q
-        if row.kind == "continuity":
-            # |expr| <= tol + pi z ; |expr| <= e
-            add(expr + [(z, math.pi)], -MILP_TOL_RAD, math.inf)
-            add(expr + [(z, -math.pi)], -math.inf, MILP_TOL_RAD)
-            add(expr + [(e, 1.0)], 0.0, math.inf)
-            add(expr + [(e, -1.0)], -math.inf, 0.0)
-        else:
-            d = row.slot_rad
-            # delta - tol - delta z <= expr <= 2 pi - delta + tol + delta z ; e the shortfall
-            add(expr + [(z, d)], d - MILP_TOL_RAD, math.inf)
-            add(expr + [(z, -d)], -math.inf, TWO_PI - d + MILP_TOL_RAD)
-            add(expr + [(e, 1.0)], d, math.inf)
-            add(expr + [(e, -1.0)], -math.inf, TWO_PI - d)
-        add([(e, 1.0), (lay.t, -1.0)], -math.inf, 0.0)
-    for p in range(lay.n):
-        add([(lay.dev + p, 1.0), (lay.kappa + p, -1.0)], -1.0, math.inf)
-        add([(lay.dev + p, 1.0), (lay.kappa + p, 1.0)], 1.0, math.inf)
-    a = coo_matrix((vi, (ri, ci)), shape=(len(lo), lay.size))
-    return a, np.array(lo), np.array(hi)
-
-
+# ---------------------------------------------------------------------------- helpers
 def _kappa_bounds(
     graph: RoadGraph, band: WavelengthBand, speed_mps: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -255,144 +232,32 @@ def _residuals(
     return res, sep
 
 
-def _polish(
-    rows: list[Row], x: np.ndarray, lay: _Layout, lams: np.ndarray, held: np.ndarray,
-    anchor: float, free: np.ndarray, lam0: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Offsets (and the wavenumbers of the ``free`` segments, those off nominal) corrected by
-    minimum-norm least squares to solve the held rows that are equalities at the MILP's
-    solution (continuity; slots at their bound) with the MILP's integers held, segment 0
-    anchored. Returns (offsets, wavelengths)."""
-    n = lay.n
-    k = TWO_PI / lam0
-    kappa = lam0 / lams
-    pos = {int(p): n + j for j, p in enumerate(np.flatnonzero(free))}
-    width = n + len(pos)
-    eq_rows: list[np.ndarray] = []
-    rhs: list[float] = []
-    anchor_row = np.zeros(width)
-    anchor_row[0] = 1.0
-    eq_rows.append(anchor_row)
-    rhs.append(anchor)
-    phi = x[:n]
-    for q, r in enumerate(rows):
-        if not held[q]:
-            continue
-        turns = round(float(x[lay.turns + q]))
-        # expr = phi_b - phi_a + ca kappa_a + cb kappa_b - 2 pi n
-        if r.kind == "continuity":
-            ca, cb, target = 0.0, -k * r.dist_b_m, TWO_PI * turns
-        else:
-            ca, cb = k * r.dist_a_m, k * r.dist_b_m
-            val = (phi[r.seg_b] - phi[r.seg_a] + ca * kappa[r.seg_a] + cb * kappa[r.seg_b]
-                   - TWO_PI * turns)
-            if abs(val - r.slot_rad) <= 1e-5:
-                target = r.slot_rad + TWO_PI * turns
-            elif abs(val - (TWO_PI - r.slot_rad)) <= 1e-5:
-                target = TWO_PI - r.slot_rad + TWO_PI * turns
-            else:
-                continue
-        row = np.zeros(width)
-        row[r.seg_b] += 1.0
-        row[r.seg_a] -= 1.0
-        b = target
-        for seg, c in ((r.seg_a, ca), (r.seg_b, cb)):
-            if c == 0.0:
-                continue
-            if seg in pos:
-                row[pos[seg]] += c
-            else:
-                b -= c * kappa[seg]
-        eq_rows.append(row)
-        rhs.append(b)
-    a = np.array(eq_rows)
-    z0 = np.concatenate([phi, kappa[free]])
-    z = z0 + np.linalg.lstsq(a, np.array(rhs) - a @ z0, rcond=None)[0]
-    kap = kappa.copy()
-    kap[free] = z[n:]
-    return np.asarray(z[:n], dtype=np.float64), np.asarray(lam0 / kap, dtype=np.float64)
-
-
-def _solve(
-    rows: list[Row], n_seg: int, lam0: float, kap_lo: np.ndarray, kap_hi: np.ndarray,
-    anchor: float, node_limit: int, time_limit_s: float,
-) -> tuple[np.ndarray, str, tuple[int, ...]]:
-    from scipy.optimize import Bounds, LinearConstraint, milp
-
-    lay = _Layout(n_seg, len(rows))
-    k = TWO_PI / lam0
-    nb = np.array(
-        [
-            math.ceil((3.0 * TWO_PI + k * (abs(r.dist_a_m) + abs(r.dist_b_m)) * float(kap_hi.max()))
-                      / TWO_PI) + 1
-            for r in rows
-        ],
-        dtype=np.float64,
-    )
-    lb = np.concatenate(
-        [np.zeros(n_seg), kap_lo, -nb, np.zeros(len(rows)), [0.0], np.zeros(n_seg),
-         np.zeros(len(rows))]
-    )
-    ub = np.concatenate(
-        [np.full(n_seg, TWO_PI), kap_hi, nb, np.ones(len(rows)), [TWO_PI], np.full(n_seg, 10.0),
-         np.full(len(rows), TWO_PI)]
-    )
-    lb[0] = ub[0] = anchor
-    integ = np.zeros(lay.size)
-    integ[lay.turns : lay.turns + 2 * len(rows)] = 1  # turns and the binaries z
-    a, lo, hi = _rows_matrix(rows, lay, lam0)
-    cons = LinearConstraint(a.tocsr(), lo, hi)
-    opts = {"node_limit": node_limit, "time_limit": time_limit_s, "mip_rel_gap": 1e-9,
-            "presolve": True}
-    c1 = np.zeros(lay.size)
-    c1[lay.z : lay.z + len(rows)] = 1.0
-    c1[lay.dev : lay.dev + n_seg] = 1e-3 / max(n_seg, 1)
-    s1 = milp(c1, integrality=integ, bounds=Bounds(lb, ub), constraints=cons, options=opts)
-    if s1.x is None:
-        raise DesignOptError(f"network design MILP (rows held) failed: {s1.message}")
-    z = np.rint(s1.x[lay.z : lay.z + len(rows)])
-    lb2, ub2 = lb.copy(), ub.copy()
-    lb2[lay.z : lay.z + len(rows)] = z
-    ub2[lay.z : lay.z + len(rows)] = z
-    c2 = np.zeros(lay.size)
-    c2[lay.t] = 1.0
-    c2[lay.e : lay.e + len(rows)] = 1e-3
-    c2[lay.dev : lay.dev + n_seg] = 1e-4
-    s2 = milp(c2, integrality=integ, bounds=Bounds(lb2, ub2), constraints=cons, options=opts)
-    x = s2.x if s2.x is not None else s1.x
-    status = f"stage 1: {s1.message}; stage 2: {s2.message}"
-    # scipy's milp status 1 is HiGHS's time or iteration limit; its node limit comes back as
-    # status 4 with HiGHS status 16 ("Solution limit reached"): either is the best found,
-    # not proven optimal
-    limited = tuple(
-        k for k, s in ((1, s1), (2, s2)) if s.status == 1 or "limit reached" in s.message
-    )
-    return np.asarray(x, dtype=np.float64), status, limited
-
-
 def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
     """Design offsets and per-segment wavelengths of ``graph`` (see the module docstring).
     Raises :class:`DesignOptError` when the wavelength band is empty."""
     p = params
     lam0, v0 = p.wavelength_m, p.speed_mps
     omega = TWO_PI * v0 / lam0
-    gap = p.target_gap_s if p.target_gap_s is not None else (lam0 / 2.0 - p.safety_distance_m) / v0
-    if gap <= 0.0:
+    # gap: what every pair served by phase keeps in continuous time (g + a sampling step)
+    gap, occ = p.nominal_gap_s, p.zone_occupancy_m
+    if p.gap_s <= 0.0:
         raise DesignOptError(
-            f"safety gap (lambda/2 - S)/v_d = ({lam0:g}/2 - {p.safety_distance_m:g})/{v0:g} "
-            f"= {gap:.3f} s must be > 0"
+            f"crossing gap (lambda/2 - (2 W + L))/v_d - dt = ({lam0:g}/2 - {occ:g})/{v0:g} "
+            f"- {p.sample_s:g} = {p.gap_s:.3f} s must be > 0 (a crossing vehicle occupies "
+            f"{occ:g} m of the conflict zone, the monitor samples every {p.sample_s:g} s: give "
+            "design.target_gap_s or a longer design.wavelength_m)"
         )
     band = wavelength_band(
-        nominal_m=lam0, omega_rad_s=omega, safety_distance_m=p.safety_distance_m,
+        nominal_m=lam0, omega_rad_s=omega, safety_distance_m=occ,
         speed_limit_mps=p.speed_limit_mps, gap_s=gap * (1.0 - 1e-12), band_ratio=p.band_ratio,
     )
     kap_lo, kap_hi = _kappa_bounds(graph, band, v0)
-    rows, k_of = design_rows(graph)
+    rows, k_of = design_rows(graph, gap_separation_rad(omega, gap, occ, band.min_m))
     n_seg = len(graph.segments)
     anchor = float(wrap_2pi(p.anchor_rad))
-    lay = _Layout(n_seg, len(rows))
+    lay = Layout(n_seg, len(rows))
     if rows:
-        x, status, limited = _solve(
+        x, status, limited = solve_rows(
             rows, n_seg, lam0, kap_lo, kap_hi, anchor, p.node_limit, p.time_limit_s
         )
         held = np.rint(x[lay.z : lay.z + len(rows)]) == 0
@@ -405,11 +270,11 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
         res, sep = _residuals(rows, phi, lams)
         # free: off nominal and inside the band (a wavenumber at a bound stays there)
         free = ~near & (kappa > kap_lo + 1e-9) & (kappa < kap_hi - 1e-9)
-        phi_p, lams_p = _polish(rows, x, lay, lams, held, anchor, free, lam0)
+        phi_p, lams_p = polish(rows, x, lay, lams, held, anchor, free, lam0)
         kap_p = lam0 / lams_p
         if not np.all((kap_p >= kap_lo - 1e-12) & (kap_p <= kap_hi + 1e-12)):
             # the corrected wavenumbers left the band: offsets only
-            phi_p, lams_p = _polish(
+            phi_p, lams_p = polish(
                 rows, x, lay, lams, held, anchor, np.zeros(n_seg, dtype=bool), lam0
             )
         res_p, sep_p = _residuals(rows, phi_p, lams_p)
@@ -422,32 +287,40 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
         res, sep = np.zeros(0), np.zeros(0)
     offsets = wrap_2pi(phi)
     offsets[TWO_PI - offsets < 1e-12] = 0.0
+    # every held pair's gap as the monitor measures it: below g, it is not served by phase
+    gaps = row_gaps_s(rows, phi, lams, omega, *p.zone_extent_m)
+    below = held & (gaps < gap - GAP_TOL_S)  # nan (continuity) compares False
+    held = held & ~below
+    res = np.where(below, np.maximum(res, omega * (gap - np.nan_to_num(gaps))), res)
     results = [
         RowResult(
             r, float(res[q]),
             float(res[q]) * float(lams[r.seg_b]) / TWO_PI, float(sep[q]), bool(held[q]),
+            float(gaps[q]), bool(below[q]),
         )
         for q, r in enumerate(rows)
     ]
     fallbacks = movement_fallbacks(graph, results)
     slots: dict[str, dict[str, float | int]] = {}
+    delta_g = gap_separation_rad(omega, gap, occ, band.min_m)
     for j, k in k_of.items():
         if k < 2:
             continue
-        delta = TWO_PI / k
+        delta = max(TWO_PI / k, delta_g)
         slots[j] = {
             "k": k,
             "slot_rad": delta,
-            "gap_s": slot_gap_s(delta, lam0, p.safety_distance_m, v0),
-            # capacity at the shortest wavelength keeping the nominal gap with these slots
-            "capacity_veh_h_at_nominal_gap": slot_capacity_veh_h(
-                delta, p.safety_distance_m, v0, (lam0 / 2.0 - p.safety_distance_m) / v0
-            ),
+            # two vehicles on slots delta apart at the nominal wave, as the monitor reads it
+            "gap_s": slot_gap_s(delta, lam0, occ, v0) - p.sample_s,
+            # capacity at the shortest wavelength keeping g with k slots of 2 pi / k
+            "capacity_veh_h_at_gap": slot_capacity_veh_h(TWO_PI / k, occ, v0, gap),
         }
     demand = segment_demand(graph, p.rate_veh_h, p.turn_share)
     return RoadDesign(
         graph, p, band, offsets, np.asarray(lams, dtype=np.float64), omega, results, fallbacks,
         slots, demand, status, int(np.sum(~held)), time_limited_stages=limited,
+        notes=[f"{int(below.sum())} servicing row(s) reach their slot but keep less than "
+               f"{gap:.3f} s (g + dt) on a zone of {occ:g} m: not held"] if below.any() else [],
     )
 
 

@@ -41,7 +41,12 @@ def road_design_report(d: RoadDesign) -> dict[str, object]:
             1 for r in d.rows if r.held and abs(r.residual_rad) > d.params.tolerance_rad
         ),
         "capacity_veh_h": d.capacity_veh_h,
+        # the least gap of two vehicles served by phase as the safety monitor measures it
+        # (conflict zone 2 W + L), at least target_gap_s (its tolerance: design.GAP_TOL_S)
         "safety_gap_s": d.safety_gap_s,
+        "target_gap_s": d.params.gap_s,
+        "zone_occupancy_m": d.params.zone_occupancy_m,
+        "servicing_rows_below_gap": d.rows_below_gap,
         "max_segment_demand_veh_h": max_q,
         "demand_exceeds_capacity": [
             s["id"] for s in segs if float(s["demand_veh_h"]) > d.capacity_veh_h
@@ -124,6 +129,7 @@ def _constraint_rows(d: RoadDesign) -> list[dict[str, Any]]:
                 "slot_rad": row.slot_rad if row.kind == "servicing" else None,
                 "separation_rad": None if math.isnan(r.separation_rad) else r.separation_rad,
                 "residual_rad": r.residual_rad, "residual_m": r.residual_m, "held": r.held,
+                "gap_s": None if math.isnan(r.gap_s) else r.gap_s, "below_gap": r.below_gap,
             }
         )
     return rows

@@ -4,11 +4,13 @@ that is not served by phase (:mod:`infrastructure.roads.design` solves the rows)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from agent.coordination.phase import TWO_PI
+from agent.design.conflict_slots import pair_gap_s
 from infrastructure.roads.graph import RoadConflict, RoadGraph, RoadMovement
 
 #: Not served by phase: yields at its stop line to every conflicting movement
@@ -47,6 +49,12 @@ class RowResult:
     residual_m: float
     separation_rad: float  # servicing: circular separation in [0, pi]; continuity: nan
     held: bool
+    #: servicing: the post-encroachment time of the pair on their slots as the safety
+    #: monitor measures it (:func:`row_gaps_s`) [s]; continuity: nan
+    gap_s: float = math.nan
+    #: servicing: not held because ``gap_s`` is below the design's gap, though the
+    #: separation reaches the slot (:func:`infrastructure.roads.design.design_road_graph`)
+    below_gap: bool = False
 
 
 @dataclass(frozen=True)
@@ -80,9 +88,13 @@ def _max_clique(nodes: list[int], edges: set[frozenset[int]]) -> int:
     return best
 
 
-def design_rows(graph: RoadGraph) -> tuple[list[Row], dict[str, int]]:
+def design_rows(
+    graph: RoadGraph, min_slot_rad: float = 0.0
+) -> tuple[list[Row], dict[str, int]]:
     """Continuity of every phased movement and a slot row for every conflicting pair of phased
-    movements; with ``k`` per junction (the largest mutually conflicting set)."""
+    movements, each asking for ``max(2 pi / k, min_slot_rad)`` (``k`` per junction: the
+    largest mutually conflicting set; ``min_slot_rad``: the separation that keeps the design's
+    gap, :func:`gap_separation_rad`); with ``k`` per junction."""
     segs = graph.segments
     rows: list[Row] = []
     for m in graph.movements:
@@ -103,13 +115,45 @@ def design_rows(graph: RoadGraph) -> tuple[list[Row], dict[str, int]]:
         k_of[j] = _max_clique(nodes, {frozenset((c.move_a, c.move_b)) for c in cs}) if cs else 0
     for c in phased_conf:
         ma, mb = graph.movements[c.move_a], graph.movements[c.move_b]
-        delta = TWO_PI / k_of[c.junction]
+        delta = max(TWO_PI / k_of[c.junction], min_slot_rad)
         # psi_b - psi_a = phi_b - phi_a + 2 pi (kappa_b d_b - kappa_a d_a) / lambda_0
         rows.append(
             Row("servicing", c.junction, ma.from_segment, mb.from_segment, -c.dist_a_m,
                 c.dist_b_m, delta, ma.index, mb.index, c)
         )
     return rows, k_of
+
+
+# ---------------------------------------------------------------------------- gaps
+def gap_separation_rad(
+    omega_rad_s: float, gap_s: float, occupancy_m: float, shortest_wavelength_m: float
+) -> float:
+    """The service-phase separation [rad] that keeps ``gap_s`` between two crossing
+    vehicles on waves no shorter than ``shortest_wavelength_m``: ``omega G + 2 pi (2 h + L) /
+    lambda_min`` (a zone occupied over ``occupancy_m = 2 h + L`` of the path takes ``(2 h +
+    L) / v_p`` at ``v_p = omega lambda_p / 2 pi``, longest on the shortest wave; at most pi)."""
+    return min(math.pi, omega_rad_s * gap_s + TWO_PI * occupancy_m / shortest_wavelength_m)
+
+
+def row_gaps_s(
+    rows: list[Row], phi: np.ndarray, lams: np.ndarray, omega_rad_s: float, entry_m: float,
+    exit_m: float,
+) -> np.ndarray:
+    """Per row the post-encroachment time [s] of two vehicles on their slots
+    (:func:`agent.design.conflict_slots.pair_gap_s`: both orders, each approach at its wave
+    speed ``omega lambda_p / 2 pi``) at a zone occupied from the front ``entry_m`` before the
+    conflict point until it is ``exit_m`` past it (the safety monitor's, :func:`infrastructure.
+    roads.yield_rule.zone_extent_m`); nan for continuity rows."""
+    out = np.full(len(rows), math.nan)
+    for q, r in enumerate(rows):
+        if r.kind != "servicing":
+            continue
+        la, lb = float(lams[r.seg_a]), float(lams[r.seg_b])
+        psi_a = float(phi[r.seg_a]) - TWO_PI * r.dist_a_m / la  # dist_a_m = -d_a
+        psi_b = float(phi[r.seg_b]) + TWO_PI * r.dist_b_m / lb
+        out[q] = pair_gap_s(psi_b - psi_a, omega_rad_s, omega_rad_s * la / TWO_PI,
+                            omega_rad_s * lb / TWO_PI, entry_m, exit_m)
+    return out
 
 
 # ---------------------------------------------------------------------------- demand
@@ -199,11 +243,17 @@ def movement_fallbacks(graph: RoadGraph, results: list[RowResult]) -> list[Fallb
             ya = row.conflict.yielder
             y = mv[ya] if ya >= 0 else mv[row.movement_b]
             other = mv[row.movement] if y.index == row.movement_b else mv[row.movement_b]
+            why = (
+                f"slot separation {r.separation_rad:.6f} rad >= {row.slot_rad:.6f} rad, but "
+                f"its gap {r.gap_s:.3f} s as the monitor measures it is below the design's "
+                f"gap (shortfall {r.residual_rad:.6f} rad)" if r.below_gap else
+                f"slot separation {r.separation_rad:.6f} rad < {row.slot_rad:.6f} rad "
+                f"(shortfall {r.residual_m:.4f} m)"
+            )
             out.append(
                 Fallback(
                     y.junction, movement_name(graph, y), y.direction, FALLBACK_UNPHASED,
-                    f"slot separation {r.separation_rad:.6f} rad < {row.slot_rad:.6f} rad "
-                    f"(shortfall {r.residual_m:.4f} m) with {movement_name(graph, other)}: "
+                    f"{why} with {movement_name(graph, other)}: "
                     f"yields at its stop line on {graph.segments[y.from_segment].id} to every "
                     "conflicting movement (infrastructure.roads.yield_rule)",
                 )

@@ -89,6 +89,18 @@ def zone_half_m(width_m: float) -> float:
     return width_m
 
 
+def zone_extent_m(width_m: float, length_m: float) -> tuple[float, float]:
+    """``(entry, exit)`` [m]: a vehicle of length ``length_m`` occupies a conflict zone from
+    its front ``entry = h`` before the conflict point until its front is ``exit = h + L``
+    past it (its rear ``h`` past it), ``h`` = :func:`zone_half_m`; ``2 h + L`` of its path in
+    all. The safety monitor's zone on a road network
+    (:class:`simulator_bridge.evaluation.net_safety.NetSafetyMonitor`), of every conflict
+    kind; the design's gaps are measured on it (:func:`infrastructure.roads.rows.row_gaps_s`).
+    """
+    half = zone_half_m(width_m)
+    return half, half + length_m
+
+
 def road_zones(graph: RoadGraph, p: YieldParams) -> dict[int, list[Zone]]:
     """Every movement's conflict zones (both sides of every conflict of the graph)."""
     out: dict[int, list[Zone]] = {}
@@ -340,5 +352,6 @@ class FallbackYield:
 __all__ = [
     "Approach", "Candidate", "FallbackYield", "PLAN_STEPS", "YieldParams", "YieldReport", "Zone",
     "crossing_jerk", "crossing_jerk_1", "crossing_plan", "crossing_step", "road_zones",
+    "zone_extent_m",
     "zone_half_m",
 ]

@@ -353,11 +353,11 @@ class NetKuramotoControl:
             vid, sg, s = int(obs.ids[k]), int(obs.seg[k]), float(obs.s_m[k])
             m = int(obs.move[k])
             in_box = m >= 0 and s < -seg_len[sg]
+            if m >= 0 and off_slot.get(vid) == m:  # crossed (in or past that box, also while
+                off_slot.pop(vid)  # released: ``continue`` below), not off slot at later boxes
             if in_box and gate.crossing(vid, m, s + seg_len[sg] + box[m]):
                 cross[k] = True
                 continue
-            if in_box and off_slot.get(vid) == m:
-                off_slot.pop(vid)  # crossed
             mn = self._next_move(obs, k)
             if mn < 0 or (mn not in self.fallback and off_slot.get(vid) != mn):
                 continue

@@ -41,6 +41,7 @@ pytestmark = pytest.mark.sumo
 PAPER = RoadDesignParams(
     wavelength_m=20.0, speed_mps=10.0, safety_distance_m=6.0, speed_limit_mps=13.89,
     band_ratio=0.25, tolerance_rad=1e-9, rate_veh_h=750.0, turn_share=0.2,
+    vehicle_length_m=4.0, vehicle_width_m=1.8, sample_s=0.1,
 )
 LANE_WIDTH_M = 3.2  # netconvert's default lane width
 
