@@ -61,6 +61,7 @@ from infrastructure.roads.rows import (
     Fallback,
     Row,
     RowResult,
+    demote_below_gap,
     design_rows,
     gap_separation_rad,
     movement_fallbacks,
@@ -289,9 +290,7 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
     offsets[TWO_PI - offsets < 1e-12] = 0.0
     # every held pair's gap as the monitor measures it: below g, it is not served by phase
     gaps = row_gaps_s(rows, phi, lams, omega, *p.zone_extent_m)
-    below = held & (gaps < gap - GAP_TOL_S)  # nan (continuity) compares False
-    held = held & ~below
-    res = np.where(below, np.maximum(res, omega * (gap - np.nan_to_num(gaps))), res)
+    held, below, res = demote_below_gap(held, res, gaps, gap - GAP_TOL_S, omega)
     results = [
         RowResult(
             r, float(res[q]),

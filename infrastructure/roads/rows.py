@@ -156,6 +156,18 @@ def row_gaps_s(
     return out
 
 
+def demote_below_gap(
+    held: np.ndarray, residual_rad: np.ndarray, gaps_s: np.ndarray, min_gap_s: float,
+    omega_rad_s: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(held, below, residual)``: the held rows whose gap ``gaps_s`` (:func:`row_gaps_s`;
+    nan for continuity rows, never below) is under ``min_gap_s`` are ``below`` and no longer
+    held, their residual at least the phase they lack, ``omega (min_gap - gap)``."""
+    below = held & (np.nan_to_num(gaps_s, nan=math.inf) < min_gap_s)
+    short = omega_rad_s * (min_gap_s - np.nan_to_num(gaps_s, nan=min_gap_s))
+    return held & ~below, below, np.where(below, np.maximum(residual_rad, short), residual_rad)
+
+
 # ---------------------------------------------------------------------------- demand
 def segment_demand(graph: RoadGraph, rate_veh_h: float, turn_share: float) -> np.ndarray:
     """Expected flow of every segment [veh/h]: ``rate_veh_h`` into every entry; at a box the

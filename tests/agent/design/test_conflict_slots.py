@@ -75,3 +75,39 @@ def test_gap_and_capacity_cost_of_more_slots() -> None:
     assert slot_gap_s(math.pi / 2, 20.0, 6.0, 10.0) == pytest.approx(-0.1)
     assert slot_capacity_veh_h(math.pi, 6.0, 10.0, 1.0) == pytest.approx(1125.0)
     assert slot_capacity_veh_h(math.pi / 2, 6.0, 10.0, 1.0) == pytest.approx(562.5)
+
+
+def test_pair_gap_of_the_rand_seed77_pair_is_0_31_s() -> None:
+    """Issue 22, session 10: two phased flows held 2 pi / 3 apart on 32 m waves at 10 m/s
+    (omega = 2 pi 10 / 32 rad/s), a car of L = 4 m, W = 1.8 m in a zone from 1.8 m before
+    the point until its front is 5.8 m past it: (32 / 3 - 7.6) / 10 = 0.3067 s, where
+    ``slot_gap_s`` with S = 6 m said (32 / 3 - 6) / 10 = 0.467 s."""
+    from agent.design.conflict_slots import crossing_gap_s, pair_gap_s
+
+    omega = 2.0 * math.pi * 10.0 / 32.0
+    sep = 2.0 * math.pi / 3.0
+    assert crossing_gap_s(sep, omega, 10.0, 10.0, 1.8, 5.8) == pytest.approx(
+        (32.0 / 3.0 - 7.6) / 10.0, abs=1e-12)
+    assert pair_gap_s(sep, omega, 10.0, 10.0, 1.8, 5.8) == pytest.approx(0.30667, abs=1e-5)
+    # the other way round the turn (b 4 pi / 3 ahead): the same pair
+    assert pair_gap_s(-sep, omega, 10.0, 10.0, 1.8, 5.8) == pytest.approx(0.30667, abs=1e-5)
+    assert slot_gap_s(sep, 32.0, 6.0, 10.0) == pytest.approx(0.46667, abs=1e-5)
+    # equal speeds: slot_gap_s with S = 2 W + L
+    assert pair_gap_s(math.pi, omega, 10.0, 10.0, 1.8, 5.8) == pytest.approx(
+        slot_gap_s(math.pi, 32.0, 7.6, 10.0), abs=1e-12)
+
+
+def test_pair_gap_with_unequal_speeds_takes_the_worse_order() -> None:
+    """a at 8 m/s, b at 12 m/s, b's slot 2.0 rad after a's at omega = 2 rad/s (1.0 s), a's
+    4.283 rad after b's (2.142 s); zone 1 m before to 5 m past the point: a then b 1.0 - 5/8
+    - 1/12 = 0.2917 s, b then a 2.1416 - 5/12 - 1/8 = 1.6 s."""
+    from agent.design.conflict_slots import pair_gap_s
+
+    got = pair_gap_s(2.0, 2.0, 8.0, 12.0, 1.0, 5.0)
+    assert got == pytest.approx(1.0 - 5.0 / 8.0 - 1.0 / 12.0, abs=1e-12)
+    got_b = pair_gap_s(2.0 + 2.0 * math.pi, 2.0, 8.0, 12.0, 1.0, 5.0)  # any turn
+    assert got_b == pytest.approx(got, abs=1e-12)
+    lag = 2.0 * math.pi - 2.0
+    assert pair_gap_s(-lag, 2.0, 8.0, 12.0, 1.0, 5.0) == pytest.approx(got, abs=1e-12)
+    assert pair_gap_s(-2.0, 2.0, 8.0, 12.0, 1.0, 5.0) == pytest.approx(
+        1.0 - 5.0 / 12.0 - 1.0 / 8.0, abs=1e-12)

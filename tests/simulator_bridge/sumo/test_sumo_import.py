@@ -169,10 +169,12 @@ def test_bad_files(tmp_path: Path) -> None:
 
 
 # ---------------------------------------------------------------------------- k = 3
-def test_three_mutually_conflicting_flows_get_slots_of_two_pi_over_three() -> None:
+def test_three_mutually_conflicting_flows_are_not_put_two_pi_over_three_apart() -> None:
     """One box, three entries each straight on into its own exit, all three paths through
-    one conflict point 4 m past the stop lines: three service phases on the circle, so slots
-    exactly 2 pi / 3 apart (no continuity cycle), gap (lambda/3 - S)/v_d."""
+    one conflict point 4 m past the stop lines. Slots 2 pi / 3 apart on the paper's 20 m
+    would put two cars 20 / 3 = 6.67 m apart at a zone each occupies over 2 W + L = 7.6 m
+    (they would overlap): every pair needs pi (the gap (10 - 7.6) / 10 - dt = 0.14 s), so
+    two rows hold and the third's yielder is a fallback movement."""
     segs = [RoadSegment(k, f"in{k}", f"in{k}_0", 50.0, 13.89, "entry", f"n{k}", "J")
             for k in range(3)]
     segs += [RoadSegment(3 + k, f"out{k}", f"out{k}_0", 50.0, 13.89, "exit", "J", f"m{k}")
@@ -182,11 +184,11 @@ def test_three_mutually_conflicting_flows_get_slots_of_two_pi_over_three() -> No
             for a in range(3) for b in range(a + 1, 3)]
     g = RoadGraph("hand", "single", tuple(segs), tuple(moves), tuple(conf), ("J",))
     d = design_road_graph(g, PAPER)
-    assert d.slots["J"]["k"] == 3
-    seps = [r.separation_rad for r in d.rows if r.row.kind == "servicing"]
-    assert seps == pytest.approx([TWO_PI / 3] * 3, abs=1e-6)
-    assert d.violated_rows == 0 and d.fallbacks == []
-    assert d.safety_gap_s == pytest.approx((20.0 / 3 - 6.0) / 10.0, abs=1e-6)
+    assert d.slots["J"]["k"] == 3 and d.slots["J"]["slot_rad"] == pytest.approx(math.pi)
+    seps = sorted(r.separation_rad for r in d.rows if r.row.kind == "servicing")
+    assert seps == pytest.approx([0.0, math.pi, math.pi], abs=1e-6)
+    assert d.violated_rows == 1 and len(d.fallbacks) == 1
+    assert d.safety_gap_s == pytest.approx((20.0 / 2 - 7.6) / 10.0 - 0.1, abs=1e-6)
 
 
 # ---------------------------------------------------------------------------- paper grid
@@ -212,7 +214,10 @@ def test_exported_paper_grid_gives_back_the_paper_design(tmp_path: Path) -> None
     assert sum(m.phased for m in g.movements) == 18
     assert len(d.fallbacks) == 9 and all(f.direction == "r" for f in d.fallbacks)
     assert d.capacity_veh_h == pytest.approx(ref.capacity_veh_h)
-    assert d.safety_gap_s == pytest.approx(ref.safety_gap_s)
+    # the grid's gap counts S = 6 m of zone; the road network's monitor 2 W + L = 7.6 m (a
+    # zone +- W about the point, any crossing angle) and samples every dt = 0.1 s
+    assert ref.safety_gap_s == pytest.approx((10.0 - 6.0) / 10.0)
+    assert d.safety_gap_s == pytest.approx((10.0 - 7.6) / 10.0 - 0.1)
 
 
 # ---------------------------------------------------------------------------- examples

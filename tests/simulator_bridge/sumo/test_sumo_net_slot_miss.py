@@ -81,6 +81,8 @@ def _drive(tmp_path: Path, push_at_m: float) -> tuple[NetKuramotoControl, dict[s
                 if m >= 0 and obs.s_m[k] < -plant.length_m[sg]:
                     in_box.append((obs.t_s, m, float(obs.s_m[k])))
                     seen.setdefault("released_at_entry", B in ctl.gate.report.wait_s)
+                if m >= 0 and B in ctl.off_slot:  # in or past its box, still off its slot
+                    seen.setdefault("off_slot_after_entry", []).append(obs.t_s)
             plant.apply(jerk_mps3=cmd.jerk_mps3)
         seen["box"] = {m.index: m.junction for m in d.graph.movements}
     return ctl, seen, in_box
@@ -98,6 +100,20 @@ def test_a_vehicle_pushed_back_a_wave_before_its_box_yields_there(tmp_path: Path
     assert in_box, "b never crossed"
     assert seen["released_at_entry"], "b entered the box without the yield rule's release"
     assert B in ctl.gate.report.wait_s
+
+
+def test_a_released_off_slot_vehicle_is_off_its_slot_no_longer_once_in_its_box(
+        tmp_path: Path) -> None:
+    """Off its slot and released (as above), b is driven through the box by the crossing
+    profile; from its first step in the box it is no longer off its slot (its entry is for
+    the box it has crossed). Before the fix the entry was cleared only in a step in which
+    b was in the box and *not* crossing (a ``continue`` skipped it), so it stayed while b
+    crossed and, once b's crossing ended past the box, for the rest of its trip: at later
+    boxes it was taken off its slot (by its worst-case bounds) for nothing."""
+    ctl, seen, in_box = _drive(tmp_path, -17.0)
+    assert B in seen["off_slot"] and in_box and seen["released_at_entry"]
+    assert "off_slot_after_entry" not in seen, (
+        f"b still off its slot in or past its box at {seen['off_slot_after_entry'][:3]} s")
 
 
 def test_a_vehicle_pushed_back_too_late_to_stop_is_yielded_to(tmp_path: Path) -> None:
