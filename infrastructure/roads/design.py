@@ -233,6 +233,39 @@ def _residuals(
     return res, sep
 
 
+def _check_gap(p: RoadDesignParams) -> None:
+    """DesignOptError unless the gap the monitor reads, ``p.gap_s``, is positive."""
+    if p.gap_s <= 0.0:
+        raise DesignOptError(
+            f"crossing gap (lambda/2 - (2 W + L))/v_d - dt = ({p.wavelength_m:g}/2 - "
+            f"{p.zone_occupancy_m:g})/{p.speed_mps:g} - {p.sample_s:g} = {p.gap_s:.3f} s must "
+            f"be > 0 (a crossing vehicle occupies {p.zone_occupancy_m:g} m of the conflict "
+            f"zone, the monitor samples every {p.sample_s:g} s: give design.target_gap_s or a "
+            "longer design.wavelength_m)"
+        )
+
+
+def _slots(k_of: dict[str, int], p: RoadDesignParams, delta_g: float
+           ) -> dict[str, dict[str, float | int]]:
+    """Per junction with ``k >= 2`` mutually conflicting phased movements: ``k``, the slot
+    each pair asks for (``max(2 pi / k, delta_g)``), the gap of two vehicles on slots that far
+    apart at the nominal wave as the monitor reads it, and the capacity at the shortest
+    wavelength keeping ``g + dt`` with ``k`` slots of ``2 pi / k``."""
+    occ, v0 = p.zone_occupancy_m, p.speed_mps
+    out: dict[str, dict[str, float | int]] = {}
+    for j, k in k_of.items():
+        if k < 2:
+            continue
+        delta = max(TWO_PI / k, delta_g)
+        out[j] = {
+            "k": k,
+            "slot_rad": delta,
+            "gap_s": slot_gap_s(delta, p.wavelength_m, occ, v0) - p.sample_s,
+            "capacity_veh_h_at_gap": slot_capacity_veh_h(TWO_PI / k, occ, v0, p.nominal_gap_s),
+        }
+    return out
+
+
 def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
     """Design offsets and per-segment wavelengths of ``graph`` (see the module docstring).
     Raises :class:`DesignOptError` when the wavelength band is empty."""
@@ -241,13 +274,7 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
     omega = TWO_PI * v0 / lam0
     # gap: what every pair served by phase keeps in continuous time (g + a sampling step)
     gap, occ = p.nominal_gap_s, p.zone_occupancy_m
-    if p.gap_s <= 0.0:
-        raise DesignOptError(
-            f"crossing gap (lambda/2 - (2 W + L))/v_d - dt = ({lam0:g}/2 - {occ:g})/{v0:g} "
-            f"- {p.sample_s:g} = {p.gap_s:.3f} s must be > 0 (a crossing vehicle occupies "
-            f"{occ:g} m of the conflict zone, the monitor samples every {p.sample_s:g} s: give "
-            "design.target_gap_s or a longer design.wavelength_m)"
-        )
+    _check_gap(p)
     band = wavelength_band(
         nominal_m=lam0, omega_rad_s=omega, safety_distance_m=occ,
         speed_limit_mps=p.speed_limit_mps, gap_s=gap * (1.0 - 1e-12), band_ratio=p.band_ratio,
@@ -300,20 +327,7 @@ def design_road_graph(graph: RoadGraph, params: RoadDesignParams) -> RoadDesign:
         for q, r in enumerate(rows)
     ]
     fallbacks = movement_fallbacks(graph, results)
-    slots: dict[str, dict[str, float | int]] = {}
-    delta_g = gap_separation_rad(omega, gap, occ, band.min_m)
-    for j, k in k_of.items():
-        if k < 2:
-            continue
-        delta = max(TWO_PI / k, delta_g)
-        slots[j] = {
-            "k": k,
-            "slot_rad": delta,
-            # two vehicles on slots delta apart at the nominal wave, as the monitor reads it
-            "gap_s": slot_gap_s(delta, lam0, occ, v0) - p.sample_s,
-            # capacity at the shortest wavelength keeping g with k slots of 2 pi / k
-            "capacity_veh_h_at_gap": slot_capacity_veh_h(TWO_PI / k, occ, v0, gap),
-        }
+    slots = _slots(k_of, p, gap_separation_rad(omega, gap, occ, band.min_m))
     demand = segment_demand(graph, p.rate_veh_h, p.turn_share)
     return RoadDesign(
         graph, p, band, offsets, np.asarray(lams, dtype=np.float64), omega, results, fallbacks,
