@@ -186,10 +186,17 @@ def test_design_net_multi_lane_refused(tmp_path, capsys: pytest.CaptureFixture[s
 def test_design_net_with_a_target_gap_takes_the_shortest_wave_with_it(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    """paper-safe (G = 1 s, v_d = 10 m/s, S = 6 m) on a SUMO net: lambda_0 = 2 (S + G v_d)."""
+    """paper-safe (G = 1 s, v_d = 10 m/s, a 4.0 x 1.8 m car, dt = 0.1 s) on a SUMO net: a
+    crossing car occupies 2 W + L = 7.6 m of a conflict zone (the monitor's, not S = 6 m)
+    and the monitor samples every dt, so lambda_0 = 2 (2 W + L + (G + dt) v_d) = 37.2 m; the
+    report states the gap as the monitor reads it, G."""
     assert main(["design", "--net", str(NETS / "two-way-grid.net.xml"), "--scenario",
                  "paper-safe", "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
-    assert rep["wavelength_m"] == 32.0 and rep["safety_gap_s"] >= 1.0 - 1e-9
-    assert rep["capacity_veh_h"] == pytest.approx(3600 * 10.0 / 32.0)
+    assert rep["wavelength_m"] == pytest.approx(2.0 * (7.6 + 1.1 * 10.0))
+    assert rep["zone_occupancy_m"] == pytest.approx(7.6) and rep["target_gap_s"] == 1.0
+    assert rep["safety_gap_s"] == pytest.approx(1.0, abs=1e-6)
+    held = [r for r in rep["residuals"] if r["kind"] == "servicing" and r["held"]]
+    assert held and min(r["gap_s"] for r in held) >= 1.1 - 1e-6  # g + dt in continuous time
+    assert rep["capacity_veh_h"] == pytest.approx(3600 * 10.0 / 37.2)
     assert rep["held_rows_above_tolerance"] == 0
