@@ -120,8 +120,10 @@ def _print_design_values(dsg: RoadDesign) -> None:
     )
     print(f"capacity q             {dsg.capacity_veh_h:.0f} veh/h per segment")
     p = dsg.params
-    print(f"safety gap g           {dsg.safety_gap_s:.3f} s (as the monitor measures it: "
-          f"zone {p.zone_occupancy_m:g} m = 2 W + L; design gap {p.gap_s:.3f} s)")
+    print(f"safety gap g           {dsg.safety_gap_s:.3f} s as the monitor reads it (target "
+          f"{p.gap_s:.3f} s: pairs served by phase {p.nominal_gap_s:.3f} s apart in continuous "
+          f"time at a zone of 2 W + L = {p.zone_occupancy_m:g} m, sampled every "
+          f"{p.sample_s:g} s)")
     if dsg.rows_below_gap:
         print(f"rows below the gap     {dsg.rows_below_gap} (not held: their yielders are "
               "fallback movements)")

@@ -199,4 +199,8 @@ def test_design_net_with_a_target_gap_takes_the_shortest_wave_with_it(
     held = [r for r in rep["residuals"] if r["kind"] == "servicing" and r["held"]]
     assert held and min(r["gap_s"] for r in held) >= 1.1 - 1e-6  # g + dt in continuous time
     assert rep["capacity_veh_h"] == pytest.approx(3600 * 10.0 / 37.2)
+    assert main(["design", "--net", str(NETS / "two-way-grid.net.xml"), "--scenario",
+                 "paper-safe"]) == 0
+    assert ("safety gap g           1.000 s as the monitor reads it (target 1.000 s: pairs "
+            "served by phase 1.100 s apart") in capsys.readouterr().out
     assert rep["held_rows_above_tolerance"] == 0
