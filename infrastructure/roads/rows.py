@@ -49,8 +49,9 @@ class RowResult:
     residual_m: float
     separation_rad: float  # servicing: circular separation in [0, pi]; continuity: nan
     held: bool
-    #: servicing: the post-encroachment time of the pair on their slots as the safety
-    #: monitor measures it (:func:`row_gaps_s`) [s]; continuity: nan
+    #: servicing: the post-encroachment time of the pair on their slots at the safety
+    #: monitor's zone, in continuous time (:func:`row_gaps_s`; the monitor, sampling every
+    #: step, may read a step less) [s]; continuity: nan
     gap_s: float = math.nan
     #: servicing: not held because ``gap_s`` is below the design's gap, though the
     #: separation reaches the slot (:func:`infrastructure.roads.design.design_road_graph`)
@@ -257,8 +258,8 @@ def movement_fallbacks(graph: RoadGraph, results: list[RowResult]) -> list[Fallb
             other = mv[row.movement] if y.index == row.movement_b else mv[row.movement_b]
             why = (
                 f"slot separation {r.separation_rad:.6f} rad >= {row.slot_rad:.6f} rad, but "
-                f"its gap {r.gap_s:.3f} s as the monitor measures it is below the design's "
-                f"gap (shortfall {r.residual_rad:.6f} rad)" if r.below_gap else
+                f"its gap {r.gap_s:.3f} s at the monitor's conflict zone is below the "
+                f"design's g + dt (shortfall {r.residual_rad:.6f} rad)" if r.below_gap else
                 f"slot separation {r.separation_rad:.6f} rad < {row.slot_rad:.6f} rad "
                 f"(shortfall {r.residual_m:.4f} m)"
             )

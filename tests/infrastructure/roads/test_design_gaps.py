@@ -131,3 +131,20 @@ def test_paper_safe_on_a_road_network_designs_for_g_as_measured() -> None:
     assert p.wavelength_m == pytest.approx(2.0 * (7.6 + 1.1 * 10.0))
     assert (p.vehicle_length_m, p.vehicle_width_m, p.sample_s) == (4.0, 1.8, 0.1)
     assert p.gap_s == pytest.approx(1.0)
+
+
+def test_a_row_below_the_gap_makes_its_yielder_a_fallback_movement_with_the_reason() -> None:
+    """A slot row that reaches its slot but not the gap (``below_gap``, the post-solve check)
+    is listed like a violated one: the yielder of its conflict (movement 1 here, SUMO's
+    response) yields at its stop line, the reason naming the gap."""
+    from infrastructure.roads.rows import RowResult, design_rows, movement_fallbacks
+
+    g = _three_flows()
+    rows, _ = design_rows(g, math.pi)
+    results = [RowResult(r, 0.0, 0.0, math.pi, True, 1.1) for r in rows]
+    q = next(i for i, r in enumerate(rows) if (r.movement, r.movement_b) == (0, 1))
+    results[q] = RowResult(rows[q], 0.5, 0.1, math.pi, False, 0.307, True)
+    fb = movement_fallbacks(g, results)
+    assert [f.movement for f in fb] == ["in1->out1"] and fb[0].fallback == "yield"
+    assert "its gap 0.307 s at the monitor's conflict zone is below the design's g + dt" in \
+        fb[0].reason
