@@ -181,6 +181,19 @@ class RoadDesign:
         return min(gaps, default=math.nan) - self.params.sample_s
 
     @property
+    def booking_gap_s(self) -> float:
+        """The gap that the crossings booked by time rather than by phase keep (the yield
+        rule's, the fallback slots', AIM's on the network) [s]: the larger of
+        :attr:`safety_gap_s` and the scenario's own gap, its ``target_gap_s`` or, without one,
+        the paper's ``(lambda / 2 - S) / v_d`` (0.4 s for the paper's lambda = 20 m). A zone
+        occupancy longer than ``S`` shrinks the gap of the pairs served by phase; it must not
+        shrink the margin of the booked ones with it."""
+        p = self.params
+        own = (p.target_gap_s if p.target_gap_s is not None
+               else (p.wavelength_m / 2.0 - p.safety_distance_m) / p.speed_mps)
+        return max(self.safety_gap_s, own)
+
+    @property
     def rows_below_gap(self) -> int:
         """Servicing rows whose separation reaches their slot but whose gap is below ``g``:
         not held (their yielder is a fallback movement)."""

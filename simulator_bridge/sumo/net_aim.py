@@ -112,7 +112,7 @@ class NetAimControl:
                                     emergency_jerk_mps3=p.emergency_jerk_mps3,
                                     hold_margin_m=p.hold_margin_m)
         veh = scenario.vehicle
-        self.zones = ZoneMap(g, AimParams(gap_s=d.safety_gap_s, length_m=veh.length_m,
+        self.zones = ZoneMap(g, AimParams(gap_s=d.booking_gap_s, length_m=veh.length_m,
                                           width_m=veh.width_m))
         self.manager = ReservationManager(self.zones)
         self.seg_len, self.box = plant.length_m, plant.box_m

@@ -77,7 +77,7 @@ class NetKuramotoControl:
         self.fallback = {m.index for m in g.movements} - served_movements(d)
         v_cross = d.params.speed_mps
         self.yp = yp = YieldParams(
-            dt_s=self.dt, gap_s=d.safety_gap_s,
+            dt_s=self.dt, gap_s=d.booking_gap_s,
             v_max_mps=max(tp.v_max_mps, scenario.speed_limit_mps),
             a_max_mps2=max(tp.a_max_mps2, SumoExportConfig().accel_mps2),
             v_cross_mps=v_cross, a_cross_mps2=tp.a_max_mps2, jerk_mps3=tp.jerk_max_mps3,

@@ -112,6 +112,15 @@ def test_without_a_target_the_paper_wave_states_its_measured_gap() -> None:
     d = design_road_graph(_three_flows(), paper)
     assert d.violated_rows == 1
     assert d.safety_gap_s == pytest.approx(0.14, abs=1e-6)
+    # the crossings booked by time (yield rule, fallback slots, AIM) keep the paper's own
+    # (lambda / 2 - S) / v_d = 0.4 s: the longer zone does not shrink their margin
+    assert d.booking_gap_s == pytest.approx(0.4)
+
+
+def test_the_booked_crossings_keep_the_target_gap() -> None:
+    d = design_road_graph(_three_flows(), SAFE)
+    assert d.booking_gap_s == pytest.approx(max(d.safety_gap_s, 1.0))
+    assert d.booking_gap_s >= 1.0 - GAP_TOL_S
 
 
 def test_a_wave_too_short_for_g_as_measured_is_refused() -> None:
