@@ -5,7 +5,8 @@ The fixtures that use them live in ``tests/conftest.py``. Helpers: :func:`free_p
 :class:`LineWatcher`,
 :func:`spawn_module`, :func:`spawn_python`, :func:`assert_python_ok`, :func:`stop_process`,
 :class:`RouterProc`, :func:`pid_alive`, :func:`capture_up_children`, :func:`client_nodes`,
-:func:`follow_steps`, :func:`assert_same_trajectories`, :func:`FakeObs`.
+:func:`follow_steps`, :func:`assert_same_trajectories`, :func:`FakeObs`,
+:func:`three_flows_graph`.
 """
 
 from __future__ import annotations
@@ -392,3 +393,19 @@ def point_queue_scenario(tmp_path: Path, base: Any | None = None) -> str:
     path = tmp_path / "point-queue.json"
     path.write_text(scenario_json(sc), encoding="utf-8")
     return str(path)
+
+
+def three_flows_graph() -> Any:
+    """A hand-built road graph (:class:`infrastructure.roads.graph.RoadGraph`): one box ``J``,
+    three 50 m entries each straight on into its own exit, all three paths through one
+    conflict point 4 m past the stop lines (every pair conflicts: ``k = 3``)."""
+    from infrastructure.roads.graph import RoadConflict, RoadGraph, RoadMovement, RoadSegment
+
+    segs = [RoadSegment(k, f"in{k}", f"in{k}_0", 50.0, 13.89, "entry", f"n{k}", "J")
+            for k in range(3)]
+    segs += [RoadSegment(3 + k, f"out{k}", f"out{k}_0", 50.0, 13.89, "exit", "J", f"m{k}")
+             for k in range(3)]
+    moves = [RoadMovement(k, "J", k, k, 3 + k, "s", 0.0, 12.0, True) for k in range(3)]
+    conf = [RoadConflict("J", a, b, 4.0, 4.0, "crossing", b)
+            for a in range(3) for b in range(a + 1, 3)]
+    return RoadGraph("hand", "single", tuple(segs), tuple(moves), tuple(conf), ("J",))

@@ -14,11 +14,12 @@ from agent.coordination.phase import TWO_PI
 from agent.design.milp import DesignOptError
 from agent.scenario.model import load_scenario
 from infrastructure.roads.design import GAP_TOL_S, RoadDesignParams, design_road_graph
-from infrastructure.roads.graph import RoadConflict, RoadGraph, RoadMovement, RoadSegment
+from infrastructure.roads.graph import RoadGraph
 from infrastructure.roads.report import road_design_report
 from infrastructure.roads.rows import Row, demote_below_gap, row_gaps_s
 from infrastructure.roads.yield_rule import zone_extent_m
 from kv2x.cli_design_net import net_design_params
+from tests.helpers import three_flows_graph
 
 #: paper-safe on a road network: g = 1 s at v_d = 10 m/s, a 4.0 x 1.8 m car, dt = 0.1 s:
 #: lambda = 2 (2 W + L + (g + dt) v_d) = 2 (7.6 + 11) = 37.2 m
@@ -71,16 +72,7 @@ def test_a_row_half_a_wave_apart_keeps_g_plus_dt_and_stays_held() -> None:
 
 
 def _three_flows() -> RoadGraph:
-    """One box, three entries straight on into their own exits, all three paths through one
-    conflict point 4 m past the stop lines."""
-    segs = [RoadSegment(k, f"in{k}", f"in{k}_0", 50.0, 13.89, "entry", f"n{k}", "J")
-            for k in range(3)]
-    segs += [RoadSegment(3 + k, f"out{k}", f"out{k}_0", 50.0, 13.89, "exit", "J", f"m{k}")
-             for k in range(3)]
-    moves = [RoadMovement(k, "J", k, k, 3 + k, "s", 0.0, 12.0, True) for k in range(3)]
-    conf = [RoadConflict("J", a, b, 4.0, 4.0, "crossing", b)
-            for a in range(3) for b in range(a + 1, 3)]
-    return RoadGraph("hand", "single", tuple(segs), tuple(moves), tuple(conf), ("J",))
+    return three_flows_graph()
 
 
 def test_three_mutually_conflicting_flows_cannot_all_keep_one_second() -> None:

@@ -22,11 +22,7 @@ from agent.design.network_design import design
 from agent.scenario.model import load_scenario
 from infrastructure.roads.design import RoadDesignParams, design_road_graph
 from infrastructure.roads.graph import (
-    RoadConflict,
-    RoadGraph,
     RoadGraphError,
-    RoadMovement,
-    RoadSegment,
     meeting_point,
     road_graph,
 )
@@ -35,6 +31,7 @@ from simulator_bridge.sumo.example_nets import EXAMPLES, build_example, example_
 from simulator_bridge.sumo.export import export_scenario
 from simulator_bridge.sumo.net_import import SumoImportError, read_sumo_net
 from simulator_bridge.sumo.tools import sumo_binary
+from tests.helpers import three_flows_graph
 
 pytestmark = pytest.mark.sumo
 
@@ -175,14 +172,7 @@ def test_three_mutually_conflicting_flows_are_not_put_two_pi_over_three_apart() 
     would put two cars 20 / 3 = 6.67 m apart at a zone each occupies over 2 W + L = 7.6 m
     (they would overlap): every pair needs pi (the gap (10 - 7.6) / 10 - dt = 0.14 s), so
     two rows hold and the third's yielder is a fallback movement."""
-    segs = [RoadSegment(k, f"in{k}", f"in{k}_0", 50.0, 13.89, "entry", f"n{k}", "J")
-            for k in range(3)]
-    segs += [RoadSegment(3 + k, f"out{k}", f"out{k}_0", 50.0, 13.89, "exit", "J", f"m{k}")
-             for k in range(3)]
-    moves = [RoadMovement(k, "J", k, k, 3 + k, "s", 0.0, 12.0, True) for k in range(3)]
-    conf = [RoadConflict("J", a, b, 4.0, 4.0, "crossing", b)
-            for a in range(3) for b in range(a + 1, 3)]
-    g = RoadGraph("hand", "single", tuple(segs), tuple(moves), tuple(conf), ("J",))
+    g = three_flows_graph()
     d = design_road_graph(g, PAPER)
     assert d.slots["J"]["k"] == 3 and d.slots["J"]["slot_rad"] == pytest.approx(math.pi)
     seps = sorted(r.separation_rad for r in d.rows if r.row.kind == "servicing")
