@@ -225,7 +225,11 @@ def _key_plan(model: type) -> tuple[KeyKind, KeyBinding, tuple[str, ...], tuple[
 
 
 def encode(msg: Message) -> bytes:
-    """Compact JSON bytes of ``msg`` (UTF-8, no whitespace)."""
+    """Compact JSON bytes of ``msg`` (UTF-8, no whitespace); for the message constructed last
+    on this thread, the bytes its construction check encoded (one encoding per message)."""
+    last = STATE.encoded
+    if last is not None and last[0] is msg:
+        return last[1]
     return encoder().encode(msg)
 
 

@@ -13,7 +13,14 @@ from agent.wire.struct_base import check_constructed
 from agent.wire.struct_ids import id_fields
 from agent.wire.struct_state import STATE
 from agent.wire.struct_units import BAD_ID_CHAR, Epoch, Id, Seq, StampNs
-from agent.wire.units import SCHEMA_VERSION, TWO_PI, InvalidIdError, id_problem, wrap_phase
+from agent.wire.units import (
+    MAX_ABS_PHASE_RAD,
+    SCHEMA_VERSION,
+    TWO_PI,
+    InvalidIdError,
+    id_problem,
+    wrap_phase,
+)
 
 
 def new_epoch() -> int:
@@ -28,8 +35,7 @@ class MessageHeader(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_
     Every message is a frozen, keyword-only msgspec Struct that refuses unknown fields; its
     field types carry the bounds (:mod:`agent.wire.struct_units`). Construction checks what a
     receiver's decode checks (:mod:`agent.wire.struct_base`; :class:`wire.InvalidMessageError`),
-    wraps
-    the fields named in ``PHASE_FIELDS`` to [0, 2pi) and runs :meth:`_consistent` (the checks
+    wraps the fields named in ``PHASE_FIELDS`` to [0, 2pi) and runs :meth:`_consistent` (the checks
     across fields), which decode runs too.
     """
 
@@ -48,13 +54,25 @@ class MessageHeader(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_
     """Sender's clock when the message was made [ns since the Unix epoch]."""
 
     def __post_init__(self) -> None:
-        """Check (on construction only), wrap phases, check consistency (always)."""
+        """Check (on construction only), wrap phases, check consistency (always).
+
+        On construction the finite ``float`` phases are wrapped before the check, so that the
+        check's encoding is the message's: :func:`wire.encode` of this message then returns it
+        (``STATE.encoded``) instead of encoding again, unless the check adopted a value or a
+        phase was wrapped after it."""
+        payload = None
         if not STATE.decoding:
-            check_constructed(self)
+            for name in self.PHASE_FIELDS:
+                value = getattr(self, name)
+                if (value.__class__ is float and not 0.0 < value < TWO_PI
+                        and abs(value) <= MAX_ABS_PHASE_RAD):  # else refused by the check
+                    msgspec.structs.force_setattr(self, name, wrap_phase(value))
+            payload = check_constructed(self)
         for name in self.PHASE_FIELDS:
             value = getattr(self, name)
             if value is not None and not 0.0 < value < TWO_PI:  # (-0.0 folds to 0.0)
                 msgspec.structs.force_setattr(self, name, wrap_phase(value))
+                payload = None
         get_ids, id_tuples = _id_getter(type(self))
         text = "".join(filter(None, get_ids(self)))
         for name in id_tuples:
@@ -62,6 +80,8 @@ class MessageHeader(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_
         if BAD_ID_CHAR.search(text) is not None:
             _refuse_id(self, *id_fields(type(self)))
         self._consistent()
+        if payload is not None:
+            STATE.encoded = (self, payload)
 
     def _consistent(self) -> None:
         """Checks across fields; raise ValueError naming them (override in a message)."""

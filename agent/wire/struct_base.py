@@ -8,7 +8,8 @@ microsecond), raising :class:`wire.InvalidMessageError` (a ``ValueError``) that 
 the value and the limit, and then adopts the decoded values (lists become tuples, strings enum
 members, numpy scalars Python numbers), as the pydantic models did. While the codec decodes,
 :func:`decoding` is true on that thread and the construction check is skipped (the decoder
-has just checked the same things).
+has just checked the same things). The encoding checked is kept for :func:`wire.encode` of the
+same message (``STATE.encoded``: the message encodes once).
 """
 
 from __future__ import annotations
@@ -23,10 +24,11 @@ from agent.wire.struct_errors import error_of
 from agent.wire.struct_state import STATE
 
 
-def check_constructed(msg: Any) -> None:
+def check_constructed(msg: Any) -> bytes | None:
     # ``msg``: a :class:`agent.wire.header.MessageHeader` (not imported: it imports this module)
     """Raise :class:`wire.InvalidMessageError` unless ``msg`` would pass a receiver's decode;
-    else give its fields the decoded (canonical) values."""
+    else give its fields the decoded (canonical) values. Returns the encoding checked if it is
+    the message's (no value adopted), else None."""
     cls = type(msg)
     try:
         payload = encoder().encode(msg)
@@ -42,8 +44,11 @@ def check_constructed(msg: Any) -> None:
         raise InvalidMessageError(err.reason, err.detail) from None
     finally:
         STATE.decoding = False
+    exact = True
     for name in cls.__struct_fields__:
         mine: Any = getattr(msg, name)
         theirs: Any = getattr(copy, name)
         if mine.__class__ is not theirs.__class__:
             msgspec.structs.force_setattr(msg, name, theirs)
+            exact = False
+    return payload if exact else None

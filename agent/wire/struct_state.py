@@ -6,11 +6,15 @@ from __future__ import annotations
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 
 class _State(threading.local):
     decoding = False
     """True while this thread decodes (construction checks off)."""
+    encoded: tuple[Any, bytes] | None = None
+    """The message last constructed on this thread and its encoding (the construction check's
+    bytes), which :func:`wire.encode` returns for that message instead of encoding it again."""
 
 
 STATE = _State()
