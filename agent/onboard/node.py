@@ -7,8 +7,8 @@
 
 The control step itself (no zenoh) is :class:`agent.onboard.control.AgentRun`, with its parts in
 :mod:`agent.onboard.peers` (peer store, selection, barrier), :mod:`agent.onboard.aggregate`
-(roadside
-aggregation) and :mod:`agent.onboard.metrics`; this module is the loop over Zenoh and the CLI.
+(roadside aggregation) and :mod:`agent.onboard.metrics`; this module is the loop over Zenoh and
+the CLI. Zenoh's threads: ``zenoh_runtime`` (:mod:`agent.runtime.zenoh_runtime`).
 
 Scenario: ``--scenario`` (default ``paper``) gives the network, design and controller; before
 its first step (once the plant's token is seen, at the latest on the first state) the agent
@@ -38,15 +38,13 @@ Per plant step ``k`` the agent
    (``--topology all|radius:R|knn:K|corridor``), in the plant's vehicle order, applies the
    spacing reset (eq. resetting) against every peer ahead on its segment, and runs
    :meth:`agent.controller.kuramoto.KuramotoController.step` for its vehicle (a batch of one, plus
-   the
-   leader as a second row seeded with the leader's broadcast phase and plan, and the leader's
+   the leader as a second row seeded with the leader's broadcast phase and plan, and the leader's
    acceleration from the state, so that the tracker predicts the leader as the in-process
    controller does),
 5. publishes its :class:`~wire.CmdMsg` for the step.
 
 ``--topology aggregate`` (roadside aggregation, :mod:`infrastructure.roadside.aggregator`): the
-agent
-subscribes to ``aggregate/*`` (one message per intersection and step, whatever the number of
+agent subscribes to ``aggregate/*`` (one message per intersection and step, whatever the number of
 vehicles) and to the phase keys of the intersections around it (:meth:`AgentRun.
 local_intersections`: the vehicles ahead in its lane and its leader, for the spacing reset and
 the leader's plan) instead of ``phase/**``. The barrier of step ``k`` waits for every
@@ -100,6 +98,7 @@ from agent.runtime.node_main import run_node
 from agent.runtime.process import Absence, Subcommand
 from agent.runtime.session import session_config, zenoh_config_loads
 from agent.runtime.settings_errors import SettingError
+from agent.runtime.zenoh_runtime import use_zenoh_runtime
 
 if TYPE_CHECKING:
     from agent.runtime.process_config import AgentConfig
@@ -139,6 +138,7 @@ def run_agent(
         impairment = LinkImpairment(
             fixed_latency_ns=round(cfg.latency_ms * 1e6), loss_prob=cfg.loss, seed=cfg.seed
         )
+    use_zenoh_runtime(cfg.zenoh_runtime, os.environ)  # zenoh reads it at the first session
     with ZenohNode(session_config(cfg.connect, cfg.zenoh_config)) as node:
         links = _AgentLinks(cfg, agent, node, impairment)
         exit_reason = _AgentLoop(cfg, stop, scenario, agent, node, links).run()

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Final, Literal
 import msgspec
 
 from agent.runtime.endpoints import validate_endpoint
+from agent.runtime.zenoh_runtime import AGENT_ZENOH_RUNTIME, check_zenoh_runtime
 from agent.scenario.json_object import decode_json_object
 
 __all__ = ["AgentDerived", "AgentSettings", "SettingsError", "agent_settings",
@@ -103,6 +104,7 @@ class AgentSettings(msgspec.Struct, AgentDerived, frozen=True, forbid_unknown_fi
     fault: Literal["none", "frozen_phase", "phase_plus_pi"] = "none"
     fault_vehicles: tuple[_Id, ...] = ()
     fault_start_s: Annotated[float, msgspec.Meta(ge=0.0, le=1.0e6)] = 0.0
+    zenoh_runtime: str = AGENT_ZENOH_RUNTIME
 
     def __post_init__(self) -> None:
         """The checks a field type cannot state: finite numbers, endpoints, and a router to
@@ -127,6 +129,10 @@ class AgentSettings(msgspec.Struct, AgentDerived, frozen=True, forbid_unknown_fi
                 validate_endpoint(endpoint)
             except ValueError as exc:
                 raise SettingsError("connect", str(exc)) from None
+        try:
+            check_zenoh_runtime(self.zenoh_runtime)
+        except ValueError as exc:
+            raise SettingsError("zenoh_runtime", str(exc)) from None
 
 
 _DECODING = threading.local()

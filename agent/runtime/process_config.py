@@ -77,6 +77,7 @@ from agent.runtime.config_resolve import (
     resolve_or_exit,
 )
 from agent.runtime.endpoints import validate_endpoint
+from agent.runtime.zenoh_runtime import AGENT_ZENOH_RUNTIME, check_zenoh_runtime
 
 __all__ = [
     "DEFAULT_LISTEN", "ENV_PREFIX", "FILE_FIELD", "MODELS", "AgentConfig", "AggregatorConfig",
@@ -230,6 +231,13 @@ class AgentConfig(ProcessConfig, AgentDerived):
     agent given a fault)."""
     fault_start_s: float = Field(0.0, ge=0.0, le=1.0e6, allow_inf_nan=False)
     """TEST/FAULT INJECTION: simulation time the lie starts [s]."""
+    zenoh_runtime: Annotated[str, AfterValidator(check_zenoh_runtime),
+                             Cli(metavar="RON")] = AGENT_ZENOH_RUNTIME
+    """Zenoh's runtime threads in the agent process (zenoh's ZENOH_RUNTIME variable, RON; see
+    agent.runtime.zenoh_runtime): by default one worker and one blocking thread for every
+    runtime; set before the session opens unless ZENOH_RUNTIME is in the environment already
+    (zenoh's own variable wins, also in kv2x up's agents); empty: zenoh's defaults (six
+    workers)."""
 
 
 class PlantConfig(ProcessConfig):
