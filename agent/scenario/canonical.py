@@ -7,11 +7,19 @@ decoding of a resolved scenario into the twin (what an onboard agent process run
 
 from __future__ import annotations
 
-import hashlib
 import json
 from typing import TYPE_CHECKING, Any, cast
 
 import msgspec
+
+try:  # hashlib's own SHA-256, without OpenSSL: hashlib maps libcrypto (about 4 MB resident in
+    # every agent process); the same digest (tests/agent/scenario)
+    from _sha256 import sha256 as _sha256  # Python 3.11
+except ImportError:  # pragma: no cover - the module's name in Python 3.12+, else hashlib's
+    try:
+        from _sha2 import sha256 as _sha256
+    except ImportError:
+        from hashlib import sha256 as _sha256
 
 if TYPE_CHECKING:
     from agent.scenario import lean
@@ -43,7 +51,7 @@ def scenario_json(scenario: Scenario) -> str:
 def scenario_sha256(scenario: Scenario) -> str:
     """Content hash of ``scenario``: hex sha256 of :func:`scenario_json` (what the plant
     publishes on the design key and every process compares before its first step)."""
-    return hashlib.sha256(scenario_json(scenario).encode("utf-8")).hexdigest()
+    return _sha256(scenario_json(scenario).encode("utf-8")).hexdigest()
 
 
 def scenario_tracker_params(scenario: Scenario) -> TrackerParams:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import operator
-import secrets
+import os
 from collections.abc import Callable
 from typing import Any, ClassVar, Literal
 
@@ -25,8 +25,10 @@ from agent.wire.units import (
 
 def new_epoch() -> int:
     """A fresh sender epoch: a random 62-bit session id, drawn once per process start (so a
-    restarted sender opens new streams; see :class:`wire.ReceiveFilter`)."""
-    return secrets.randbits(62)
+    restarted sender opens new streams; see :class:`wire.ReceiveFilter`). From ``os.urandom``,
+    as ``secrets.randbits`` draws it, without importing ``secrets`` (its ``hmac`` maps
+    OpenSSL's libcrypto: about 4 MB resident in every agent process)."""
+    return int.from_bytes(os.urandom(8), "big") >> 2
 
 
 class MessageHeader(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):

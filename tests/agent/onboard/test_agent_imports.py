@@ -94,3 +94,35 @@ def test_pydantic_check_fails_when_pydantic_is_imported() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode != 0 and "imported pydantic" in out.stderr
+
+
+def test_agent_process_maps_no_openssl() -> None:
+    """Neither the agent's imports, its step, its design check's scenario hash nor its epoch
+    load hashlib, secrets or OpenSSL's libcrypto (about 4 MB resident per agent); the hash is
+    hashlib's sha256 of the canonical scenario all the same."""
+    import hashlib
+
+    from agent.scenario.model import PAPER, scenario_json
+
+    code = (
+        "import sys\n"
+        "import agent.onboard.resolved, agent.onboard.node\n"
+        "from agent import wire\n"
+        "from agent.onboard.control import AgentRun\n"
+        "from agent.onboard.resolved import decode_payload\n"
+        "from agent.scenario.canonical import scenario_sha256\n"
+        "cfg, scenario = decode_payload(sys.stdin.read())\n"
+        "run = AgentRun(cfg, scenario)\n"
+        "epoch = wire.new_epoch()\n"
+        "assert 0 <= epoch < 2**62 and epoch != wire.new_epoch()\n"
+        "with open('/proc/self/maps') as f:\n"
+        "    crypto = 'libcrypto' in f.read()\n"
+        "print(scenario_sha256(scenario), crypto,\n"
+        "      sorted({'hashlib', '_hashlib', 'secrets', 'hmac'} & set(sys.modules)))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], input=_payload(), capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    digest, crypto, loaded = out.stdout.split(maxsplit=2)
+    assert digest == hashlib.sha256(scenario_json(PAPER).encode("utf-8")).hexdigest()
+    assert (crypto, loaded.strip()) == ("False", "[]")
