@@ -3,7 +3,10 @@ zenoh callback and drained by the caller's loop, with an optional seeded
 :class:`LinkImpairment` (latency, jitter, loss).
 
 The callback only stores bytes and the arrival time under a lock; parsing, filtering and
-control run in the caller's loop thread (CONVENTIONS.md, Zenoh).
+control run in the caller's loop thread (CONVENTIONS.md, Zenoh). zenoh's receiving thread runs
+it itself (``indirect=False``), not a Python thread of the subscriber's own fed through a
+channel (zenoh-python's default): one thread wake-up less per sample, and no unbounded
+channel filling up while the loop thread holds the GIL.
 """
 
 from __future__ import annotations
@@ -122,10 +125,14 @@ class PeerPhaseInbox:
             self._subscriber = self._declare(session, key_expr)
 
     def _declare(self, session: zenoh.Session, key_expr: str) -> zenoh.Subscriber[Any]:
+        # indirect=False: zenoh's receiving thread runs the callback itself (under the GIL);
+        # by default zenoh-python hands every sample to a Python thread of the subscriber's
+        # own through a channel, one thread wake-up more per sample
+        callback = zenoh.handlers.Callback(self._on_sample, indirect=False)
         if self.remote_only:
-            return session.declare_subscriber(key_expr, self._on_sample,
+            return session.declare_subscriber(key_expr, callback,
                                               allowed_origin=zenoh.Locality.REMOTE)
-        return session.declare_subscriber(key_expr, self._on_sample)
+        return session.declare_subscriber(key_expr, callback)
 
     # -- zenoh thread ------------------------------------------------------------------------
     def _on_sample(self, sample: _SampleLike) -> None:
