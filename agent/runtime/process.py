@@ -42,7 +42,10 @@ def stop_on_signals() -> Iterator[threading.Event]:
     stop = threading.Event()
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
-        stop.set()
+        # set from a thread of its own: the handler runs in the main thread between two
+        # bytecodes, possibly while that thread holds the event's own lock (inside
+        # ``stop.wait()``), where a direct ``stop.set()`` would wait for it forever
+        threading.Thread(target=stop.set, name="stop-on-signal", daemon=True).start()
 
     previous: dict[signal.Signals, Any] = {}
     if threading.current_thread() is threading.main_thread():

@@ -87,3 +87,25 @@ def test_python_m_entry_exit_codes(module: str, code: int) -> None:
         timeout=120,
     )
     assert done.returncode == code, done.stderr
+
+
+def test_a_signal_while_the_stop_event_is_locked_still_stops() -> None:
+    """SIGTERM handled while the main thread holds the stop event's lock (as it does for a
+    moment inside ``stop.wait()``): the handler must not wait for that lock (a direct
+    ``stop.set()`` there deadlocks: the process then ignores the signal until SIGKILL). Run in
+    a child with a timeout, so that a deadlock fails the test instead of hanging it."""
+    script = (
+        "import signal\n"
+        "from agent.runtime.process import stop_on_signals\n"
+        "with stop_on_signals() as stop:\n"
+        "    with stop._cond:\n"
+        "        signal.raise_signal(signal.SIGTERM)\n"
+        "    assert stop.wait(10.0)\n"
+        "print('stopped')\n"
+    )
+    try:
+        done = subprocess.run([sys.executable, "-c", script], cwd=REPO, capture_output=True,
+                              text=True, timeout=30)
+    except subprocess.TimeoutExpired:
+        pytest.fail("the signal handler deadlocked on the stop event's lock")
+    assert done.returncode == 0 and done.stdout.strip() == "stopped", done.stderr
