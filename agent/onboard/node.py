@@ -107,23 +107,23 @@ if TYPE_CHECKING:
     from agent.runtime.zenoh_presence import PresenceTracker
     from agent.scenario.model import Scenario
 
-__all__ = [
-    "AgentRun", "PeerSelection", "build_parser", "main", "options", "register", "run_agent",
-]
+__all__ = ["AgentRun", "PeerSelection", "build_parser", "main", "options", "register",
+           "run_agent"]
 
 LOG = logging.getLogger("kv2x.agent")
 
 
-def run_agent(
-    cfg: AgentSettings | AgentConfig, stop: threading.Event, scenario: Scenario | None = None
-) -> dict[str, Any]:
+def run_agent(cfg: AgentSettings | AgentConfig, stop: threading.Event,
+              scenario: Scenario | None = None, *, own_process: bool = False) -> dict[str, Any]:
     """Run the agent until its vehicle leaves, the plant disappears or ``stop`` is set.
 
     ``cfg``: the validated settings (an ``AgentConfig`` is converted to its msgspec twin
     :class:`~agent.runtime.agent_settings.AgentSettings`, which the loop runs on).
     ``scenario`` defaults to ``cfg.scenario`` loaded; before its first step the agent checks
     that the plant's design has its hash (:class:`agent.runtime.design_check.DesignMismatch`
-    otherwise, raised before any command is sent)."""
+    otherwise, raised before any command is sent). ``own_process`` (the entry points): the
+    process is the agent's own, so ``cfg.zenoh_runtime`` goes into its environment (zenoh reads
+    it at the first session; an in-process caller's later children must not inherit it)."""
     from agent.runtime.zenoh_inbox import LinkImpairment
     from agent.runtime.zenoh_io import ZenohNode
 
@@ -135,10 +135,10 @@ def run_agent(
     agent = AgentRun(cfg, scenario)
     impairment = None
     if cfg.latency_ms > 0 or cfg.loss > 0:
-        impairment = LinkImpairment(
-            fixed_latency_ns=round(cfg.latency_ms * 1e6), loss_prob=cfg.loss, seed=cfg.seed
-        )
-    use_zenoh_runtime(cfg.zenoh_runtime, os.environ)  # zenoh reads it at the first session
+        impairment = LinkImpairment(fixed_latency_ns=round(cfg.latency_ms * 1e6),
+                                    loss_prob=cfg.loss, seed=cfg.seed)
+    if own_process:
+        use_zenoh_runtime(cfg.zenoh_runtime, os.environ)
     with ZenohNode(session_config(cfg.connect, cfg.zenoh_config)) as node:
         links = _AgentLinks(cfg, agent, node, impairment)
         exit_reason = _AgentLoop(cfg, stop, scenario, agent, node, links).run()
@@ -480,14 +480,14 @@ def options(args: argparse.Namespace | None, env: Mapping[str, str]) -> AgentCon
     :mod:`agent.runtime.process_config`); ConfigError naming a bad one."""
     from agent.runtime.process_config import AgentConfig, load_config
 
-    return load_config(
-        AgentConfig, cli=args, env=env, checks=(check_topology, scenario_loads, zenoh_config_loads)
-    )
+    return load_config(AgentConfig, cli=args, env=env,
+                       checks=(check_topology, scenario_loads, zenoh_config_loads))
 
 
 def _run(args: argparse.Namespace) -> int:
     return run_node(
-        "agent", "agent", lambda: options(args, os.environ), run_agent,
+        "agent", "agent", lambda: options(args, os.environ),
+        lambda cfg, stop: run_agent(cfg, stop, own_process=True),
         report_path=lambda cfg: cfg.report,
     )
 

@@ -94,7 +94,7 @@ def _body(scenario: lean.Scenario) -> Any:
     def body(cfg: AgentSettings, stop: threading.Event) -> dict[str, Any]:
         # the twin has the model's fields, types and rules (generated, tested): the maths
         # reads only those
-        return run_agent(cfg, stop, cast("Scenario", scenario))
+        return run_agent(cfg, stop, cast("Scenario", scenario), own_process=True)
 
     return body
 

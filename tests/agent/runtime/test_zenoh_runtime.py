@@ -122,3 +122,32 @@ def test_the_agents_value_leaves_zenoh_one_runtime(port: int) -> None:
     assert {"rx", "tx", "net", "app"} <= default
     lean = _thread_names(AGENT_ZENOH_RUNTIME, free_port())
     assert "app" in lean and not lean & {"rx", "tx", "net", "acc"}
+
+
+@pytest.mark.parametrize("own_process", [False, True])
+def test_only_the_agents_own_process_takes_the_value(
+    own_process: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``run_agent`` called in-process (a test, a tool) leaves ``os.environ`` alone, so that
+    the children its caller starts later do not inherit the agents' lean value (a router given
+    it stalls); the agent's entry points (``own_process=True``) set it before the session."""
+    import threading
+
+    import agent.runtime.zenoh_io as zio
+    from agent.onboard.node import run_agent
+
+    class Stop(Exception):
+        pass
+
+    def no_session(*args: object, **kwargs: object) -> None:
+        raise Stop
+
+    # set, then deleted: the undo removes whatever the run puts there (a bare delenv of an
+    # absent variable records nothing, and the value would leak into this worker's children)
+    monkeypatch.setenv(ZENOH_RUNTIME_ENV, "()")
+    monkeypatch.delenv(ZENOH_RUNTIME_ENV)
+    monkeypatch.setattr(zio, "ZenohNode", no_session)
+    cfg = AgentConfig(vehicle="1", connect=("tcp/127.0.0.1:7447",))
+    with pytest.raises(Stop):
+        run_agent(cfg, threading.Event(), own_process=own_process)
+    assert os.environ.get(ZENOH_RUNTIME_ENV) == (AGENT_ZENOH_RUNTIME if own_process else None)
