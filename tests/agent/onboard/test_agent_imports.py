@@ -52,6 +52,24 @@ def _payload(scenario: str = "paper", **settings: object) -> str:
     return encode_payload(cfg.model_dump(mode="json"), scenario_json(load_scenario(scenario)))
 
 
+#: the probes' common start: an agent built from the payload on stdin, as the process builds it
+_AGENT_RUN = (
+    "from agent import wire\n"
+    "from agent.onboard.control import AgentRun\n"
+    "from agent.onboard.resolved import decode_payload\n"
+    "cfg, scenario = decode_payload(sys.stdin.read())\n"
+    "run = AgentRun(cfg, scenario)\n"
+)
+
+
+def _probe(code: str) -> str:
+    """Run ``code`` in a fresh interpreter with the payload on stdin; its stdout."""
+    out = subprocess.run([sys.executable, "-c", code], input=_payload(), capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
 def test_agent_process_imports_no_pydantic_and_steps_without_it() -> None:
     """The agent process ``kv2x up`` starts (``python -m agent.onboard.resolved PAYLOAD``) and the
     ``kv2x agent`` module import no pydantic (about 14 MB resident per agent: issue 24's 60 MB);
@@ -61,11 +79,7 @@ def test_agent_process_imports_no_pydantic_and_steps_without_it() -> None:
         "import sys\n"
         "import agent.onboard.resolved, agent.onboard.node\n"
         "assert 'pydantic' not in sys.modules, 'imported pydantic'\n"
-        "from agent import wire\n"
-        "from agent.onboard.control import AgentRun\n"
-        "from agent.onboard.resolved import decode_payload\n"
-        "cfg, scenario = decode_payload(sys.stdin.read())\n"
-        "run = AgentRun(cfg, scenario)\n"
+        + _AGENT_RUN +
         "st = wire.StateMsg(sender_id='plant0', epoch=1, seq=0, stamp_ns=1, vehicle_id='0',\n"
         "    step=0, t_s=0.0, segment_id=run.dsg.network.segments[0].id, s_m=-150.0,\n"
         "    speed_mps=10.0, accel_mps2=0.0, leader_id='1', leader_gap_m=6.0,\n"
@@ -75,10 +89,7 @@ def test_agent_process_imports_no_pydantic_and_steps_without_it() -> None:
         "print(type(scenario).__module__, cmd.jerk_mps3, 'pydantic' in sys.modules,\n"
         "      'pydantic_core' in sys.modules)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], input=_payload(), capture_output=True,
-                         text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    module, jerk, pyd, pyd_core = out.stdout.split()
+    module, jerk, pyd, pyd_core = _probe(code).split()
     assert module == "agent.scenario.lean"  # the step ran on the msgspec twin
     assert (pyd, pyd_core) == ("False", "False")
     from agent.scenario.model import PAPER
@@ -107,12 +118,8 @@ def test_agent_process_maps_no_openssl() -> None:
     code = (
         "import sys\n"
         "import agent.onboard.resolved, agent.onboard.node\n"
-        "from agent import wire\n"
-        "from agent.onboard.control import AgentRun\n"
-        "from agent.onboard.resolved import decode_payload\n"
         "from agent.scenario.canonical import scenario_sha256\n"
-        "cfg, scenario = decode_payload(sys.stdin.read())\n"
-        "run = AgentRun(cfg, scenario)\n"
+        + _AGENT_RUN +
         "epoch = wire.new_epoch()\n"
         "assert 0 <= epoch < 2**62 and epoch != wire.new_epoch()\n"
         "with open('/proc/self/maps') as f:\n"
@@ -120,9 +127,6 @@ def test_agent_process_maps_no_openssl() -> None:
         "print(scenario_sha256(scenario), crypto,\n"
         "      sorted({'hashlib', '_hashlib', 'secrets', 'hmac'} & set(sys.modules)))\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], input=_payload(), capture_output=True,
-                         text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    digest, crypto, loaded = out.stdout.split(maxsplit=2)
+    digest, crypto, loaded = _probe(code).split(maxsplit=2)
     assert digest == hashlib.sha256(scenario_json(PAPER).encode("utf-8")).hexdigest()
     assert (crypto, loaded.strip()) == ("False", "[]")
