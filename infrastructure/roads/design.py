@@ -53,6 +53,7 @@ import numpy as np
 from agent.coordination.phase import TWO_PI, wrap_2pi, wrap_pi
 from agent.design.conflict_slots import slot_capacity_veh_h, slot_gap_s
 from agent.design.milp import DesignOptError, WavelengthBand, wavelength_band
+from agent.design.operating_point import safety_gap_s as half_wave_gap_s
 from infrastructure.roads.graph import RoadGraph
 from infrastructure.roads.road_milp import Layout, polish, solve_rows
 from infrastructure.roads.rows import (
@@ -124,7 +125,7 @@ class RoadDesignParams:
         scenario's own, ``(lambda / 2 - (2 h + L)) / v_d`` (two flows half a wave apart)."""
         if self.target_gap_s is not None:
             return self.target_gap_s + self.sample_s
-        return (self.wavelength_m / 2.0 - self.zone_occupancy_m) / self.speed_mps
+        return half_wave_gap_s(self.wavelength_m, self.zone_occupancy_m, self.speed_mps)
 
     @property
     def gap_s(self) -> float:
@@ -190,7 +191,7 @@ class RoadDesign:
         shrink the margin of the booked ones with it."""
         p = self.params
         own = (p.target_gap_s if p.target_gap_s is not None
-               else (p.wavelength_m / 2.0 - p.safety_distance_m) / p.speed_mps)
+               else half_wave_gap_s(p.wavelength_m, p.safety_distance_m, p.speed_mps))
         return max(self.safety_gap_s, own)
 
     @property
