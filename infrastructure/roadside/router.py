@@ -44,10 +44,15 @@ from agent.runtime.zenoh_config import make_config
 from infrastructure.security.acl_log import ACL_LOG_FILTER, AclDenialLog
 
 __all__ = [
-    "DEFAULT_LISTEN", "build_parser", "listen_endpoints", "main", "run_router", "security_of",
+    "CLOSE_TIMEOUT_S", "DEFAULT_LISTEN", "build_parser", "close_within", "listen_endpoints",
+    "main", "run_router", "security_of",
 ]
 
 LOG = logging.getLogger("kv2x.router")
+
+CLOSE_TIMEOUT_S = 5.0
+"""How long the router waits for zenoh to close its session on stop before it gives up and
+exits anyway (:func:`close_within`)."""
 
 
 def build_parser(prog: str = "kv2x router") -> argparse.ArgumentParser:
@@ -144,6 +149,29 @@ def write_report(path: Path, trace: AclTrace | None) -> None:
     path.write_text(json.dumps(rep, indent=1), encoding="utf-8")
 
 
+def close_within(session: Any, timeout_s: float = CLOSE_TIMEOUT_S) -> bool:
+    """Close ``session`` on a thread of its own and wait at most ``timeout_s``; False (logged)
+    if it has not finished by then. A router that is told to stop must stop: a close that
+    hangs in zenoh (seen once in CI: a router child still running 15 s after SIGTERM) is left
+    behind on a daemon thread, and the entry point ends the process with ``os._exit``."""
+    done = threading.Event()
+
+    def _close() -> None:
+        try:
+            session.close()
+        except Exception:  # a failing close is logged, the router still stops
+            LOG.exception("router: closing the session failed")
+        finally:
+            done.set()
+
+    threading.Thread(target=_close, name="router-close", daemon=True).start()
+    if done.wait(timeout_s):
+        return True
+    LOG.warning("router: the session did not close within %.1f s; exiting without it",
+                timeout_s)
+    return False
+
+
 def run_router(
     conf: zenoh.Config,
     stop: threading.Event,
@@ -164,7 +192,7 @@ def run_router(
         stop.wait()
         LOG.info("router stopping")
     finally:
-        session.close()
+        close_within(session)
     return 0
 
 
