@@ -177,7 +177,8 @@ def wavelength_band(
     denom = 0.5 - gap_s * omega_rad_s / TWO_PI
     lam_gap = safety_distance_m / denom if denom > 0 else math.inf
     if lam_gap > lo:
-        lo, lo_why = lam_gap, f"gap (lambda_p/2 - S)/v_p >= {gap_s:g} s"
+        lo, lo_why = lam_gap, (f"gap (lambda_p/2 - S)/v_p >= {gap_s:g} s with S = "
+                           f"{safety_distance_m:g} m of the box occupied")
     if lo > hi * (1.0 + 1e-12):
         raise DesignOptError(
             f"no admissible wavelength: {lo_why} needs lambda_p >= {lo:.6g} m but {hi_why} "

@@ -139,7 +139,7 @@ def test_fixed_offsets_refusal_points_to_the_optimiser() -> None:
 
 
 def test_empty_band_names_the_bound() -> None:
-    with pytest.raises(DesignOptError, match=r"gap \(lambda_p/2 - S\)/v_p >= 0.9 s"):
+    with pytest.raises(DesignOptError, match=r"gap \(lambda_p/2 - S\)/v_p >= 0.9 s with S = 6 m "):
         wavelength_band(
             nominal_m=20.0, omega_rad_s=math.pi, safety_distance_m=6.0,
             speed_limit_mps=13.89, gap_s=0.9, band_ratio=0.25,

@@ -119,8 +119,8 @@ def test_a_wave_too_short_for_g_as_measured_is_refused() -> None:
     """The old nominal wave of paper-safe on a road network, 2 (S + g v_d) = 32 m: keeping g
     + dt = 1.1 s with 7.6 m of zone needs lambda_p >= 7.6 / (1/2 - 1.1 omega / 2 pi) = 48.6 m,
     above the band's 40 m: refused, naming the bound."""
-    with pytest.raises(DesignOptError, match=r"gap \(lambda_p/2 - S\)/v_p >= 1.1 s needs "
-                                             r"lambda_p >= 48\.6"):
+    with pytest.raises(DesignOptError, match=r"gap \(lambda_p/2 - S\)/v_p >= 1.1 s with S = "
+                                             r"7.6 m of the box occupied needs lambda_p >= 48\.6"):
         design_road_graph(_three_flows(), dataclasses.replace(SAFE, wavelength_m=32.0))
     with pytest.raises(DesignOptError, match=r"crossing gap .* = -0\.110 s must be > 0"):
         design_road_graph(_three_flows(),
