@@ -11,12 +11,13 @@ import pytest
 
 from agent.controller.factory import tracker_params
 from agent.design.network_design import design
+from agent.safety import wave_clock
 from agent.safety.wave_clock import slot_arrival_tolerance_s
 from agent.safety.wave_slot_box import BOX_HOLD_TAIL_M, hold_through_box, in_box_mask
 from agent.scenario.model import PRESETS
 from agent.tracker.batch import BatchTracker
-from agent.tracker.dynamics import triple_integrator_step
 from simulator_bridge.runs.kuramoto_episode import wave_slot_design
+from tests.agent.tracker.closed_loop import drive_to_line
 
 ATOL_S = 1e-9
 
@@ -58,54 +59,55 @@ def test_in_box_mask_and_hold() -> None:
 def _drive_link(k_crests: int, hold: bool) -> tuple[float, float, float, float]:
     """A vehicle at its stop line at ``(v_d, a = 0)`` crossing a 10 m box onto a 200 m link of
     paper-safe's grid, granted the crest ``k_crests`` after its nominal one at the next stop
-    line; the real tracker of ``kuramoto-slots`` every 0.1 s (constant jerk in between, as the
-    plant). Returns (arrival error [s], arrival speed [m/s], least speed in the box and its
-    tail [m/s], v_d)."""
+    line; the real tracker of ``kuramoto-slots`` every 0.1 s with the true time to go, as the
+    controller drives it (:func:`tests.agent.tracker.closed_loop.drive_to_line`: constant
+    jerk in between, as the plant). Returns (arrival error [s], arrival speed [m/s], least
+    speed in the box and its tail [m/s], v_d)."""
     sc = PRESETS["paper-safe"]
     half = wave_slot_design(sc, design(sc))
     v_d, period = float(half.speed_mps), float(half.wavelength_m) / float(half.speed_mps)
     tp = tracker_params(sc)
-    tracker = BatchTracker(tp)
-    dt = tp.dt_s
     seg_len, move_len = np.array([200.0]), np.array([10.0])
-    x = np.array([[-210.0, v_d, 0.0]])
     t_arrive = 210.0 / v_d + k_crests * period
-    t, v_box = 0.0, math.inf
-    while True:
-        t_go = t_arrive - t
-        res = tracker.step([0], x, [max(t_go, tp.min_time_to_go_s)], v_d)
-        jerk = res.jerk_mps3
+    v_box = [math.inf]
+
+    def box_hold(x: np.ndarray, jerk: np.ndarray) -> np.ndarray:
         box = in_box_mask(x[:, 0], np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64),
                           seg_len, move_len)
         if box[0]:
-            v_box = min(v_box, float(x[0, 1]))
-        if hold:
-            jerk = hold_through_box(jerk, x[:, 2], box, dt, tp.jerk_max_mps3)
-        nxt = triple_integrator_step(x, jerk, dt)
-        if nxt[0, 0] >= 0.0:  # crossed the stop line in this step: the constant-jerk root
-            s0, v0, a0, j = float(x[0, 0]), float(x[0, 1]), float(x[0, 2]), float(jerk[0])
-            lo, hi = 0.0, dt
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                if s0 + v0 * mid + a0 * mid**2 / 2 + j * mid**3 / 6 < 0.0:
-                    lo = mid
-                else:
-                    hi = mid
-            return t + hi - t_arrive, v0 + a0 * hi + j * hi**2 / 2, v_box, v_d
-        x, t = nxt, t + dt
+            v_box[0] = min(v_box[0], float(x[0, 1]))
+        return hold_through_box(jerk, x[:, 2], box, tp.dt_s, tp.jerk_max_mps3) if hold else jerk
+
+    run = drive_to_line(BatchTracker(tp), np.array([-210.0, v_d, 0.0]), t_arrive, v_d,
+                        shape=box_hold)
+    return run.t_cross_s - t_arrive, run.v_cross_mps, v_box[0], v_d
 
 
+#: A link wait's tracked arrival: within this of v_d [m/s] (tests/agent/tracker/test_tracker.py,
+#: WAIT_SPEED_TOL_MPS).
+WAIT_SPEED_TOL_MPS = 0.01
+
+
+@pytest.mark.parametrize("margin", [None, 0.005, 0.0125, 0.03])
 @pytest.mark.parametrize("k_crests", [1, 2, 3])
-def test_link_wait_arrives_inside_its_slot(k_crests: int) -> None:
+def test_link_wait_arrives_inside_its_slot(
+    k_crests: int, margin: float | None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """At the scenario's clock (None) and at the speed margins 0.005-0.03 of
+    ``GAP_DESIGN_SPEED_MARGIN`` (tolerance 2.5 / 6.3 / 15.5 ms per vehicle)."""
+    if margin is not None:
+        monkeypatch.setattr(wave_clock, "GAP_DESIGN_SPEED_MARGIN", margin)
     sc = PRESETS["paper-safe"]
     half = wave_slot_design(sc, design(sc))
     tol = slot_arrival_tolerance_s(float(half.wavelength_m), sc.design.safety_distance_m,
                                    float(half.speed_mps), float(sc.design.target_gap_s or 0))
     err, v_end, v_box, v_d = _drive_link(k_crests, hold=True)
+    if margin is not None:
+        assert v_d == pytest.approx((1.0 - margin) * 32.0 / 3.0, abs=1e-9)
     s_m = sc.design.safety_distance_m
     # off its instant at the line, and its zone exit later still by the slower crossing
     assert abs(err) + s_m / min(v_end, v_d) - s_m / v_d <= tol, (err, v_end, tol)
-    assert abs(v_end - v_d) <= 0.1
+    assert abs(v_end - v_d) <= WAIT_SPEED_TOL_MPS
     assert v_box >= v_d - 1e-9  # crossed its box at the design speed
     # without the hold the same wait brakes in the box (the cause of the sub-g PET)
     _err, _v, v_box_free, _ = _drive_link(k_crests, hold=False)

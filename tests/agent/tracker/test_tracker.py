@@ -27,6 +27,7 @@ from agent.tracker.plan import (
     time_grid,
 )
 from agent.tracker.qp_problem import QpStructure, inverse_gramian
+from tests.agent.tracker.closed_loop import drive_to_line
 
 # Named tolerances.
 BC_ATOL = 1e-9  # boundary conditions of the analytic solution
@@ -286,37 +287,11 @@ def _closed_loop(
     lead_state0: np.ndarray | None = None,
     extra_s: float = 5.0,
 ) -> tuple[float, float, np.ndarray, np.ndarray, list[int], np.ndarray]:
-    """Run one vehicle until it crosses s = 0 (or ``T + extra_s``); return crossing time and
-    speed (NaN if it did not cross), state log, jerk log, paths and the realised gap log."""
-    p = bt.params
-    x = x0[None, :].astype(float)
-    lead = None if lead_state0 is None else lead_state0[None, :].astype(float)
-    xs, us, paths, gaps = [x[0].copy()], [], [], []
-    t = 0.0
-    for _ in range(int((t_go0 + extra_s) / p.dt_s)):
-        pred = None if lead is None else predict_leader_constant_accel(lead, p)
-        res = bt.step([0], x, [t_go0 - t], V_D, pred)
-        u = res.jerk_mps3
-        paths.append(int(res.path[0]))
-        x_new = triple_integrator_step(x, u, p.dt_s)
-        us.append(float(u[0]))
-        if lead is not None:
-            lead = triple_integrator_step(lead, np.zeros(1), p.dt_s)
-            gaps.append(float(lead[0, 0] - x_new[0, 0]))
-        xs.append(x_new[0].copy())
-        if x[0, 0] <= 0.0 < x_new[0, 0]:
-            # Crossing inside the step: solve the cubic for the crossing instant.
-            s0, v0, a0, j = x[0, 0], x[0, 1], x[0, 2], u[0]
-            roots = np.roots([j / 6, a0 / 2, v0, s0])
-            real = roots[np.isreal(roots)].real
-            tau = float(real[(real >= -1e-12) & (real <= p.dt_s + 1e-12)].min())
-            bt.forget(0)
-            return (t + tau, v0 + a0 * tau + j * tau**2 / 2, np.array(xs), np.array(us), paths,
-                    np.array(gaps) if gaps else np.array([np.inf]))
-        x = x_new
-        t += p.dt_s
-    return (np.nan, np.nan, np.array(xs), np.array(us), paths,
-            np.array(gaps) if gaps else np.array([np.inf]))
+    """Run one vehicle until it crosses s = 0 (or ``T + extra_s``; the controller's loop,
+    :func:`tests.agent.tracker.closed_loop.drive_to_line`); return crossing time and speed
+    (NaN if it did not cross), state log, jerk log, paths and the realised gap log."""
+    run = drive_to_line(bt, x0, t_go0, V_D, lead_state0, extra_s)
+    return run.t_cross_s, run.v_cross_mps, run.states, run.jerk, run.paths, run.gaps_m
 
 
 def _assert_bounds(p: TrackerParams, xs: np.ndarray, us: np.ndarray) -> None:
@@ -344,6 +319,44 @@ def test_receding_horizon_arrives_on_time(x0: np.ndarray, t_go0: float) -> None:
     _assert_bounds(P, xs, us)
     if x0[0] == -110.0:
         assert paths.count(TrackerPath.QP) > 40
+
+
+#: A wait's arrival: within this of its slot [s] and of v_d [m/s] (the half-wave clock of
+#: paper-safe at a 0.005 speed margin leaves 2.5 ms per vehicle; 0.01 m/s short costs 0.53 ms
+#: of zone crossing, S = 6 m at 10.6 m/s).
+WAIT_ARRIVAL_TOL_S = 5e-4
+WAIT_SPEED_TOL_MPS = 0.01
+
+
+@pytest.mark.parametrize(
+    ("wait_m", "v_least", "a_peak"), [(16.0, 8.5, 0.2309), (32.0, 7.0, 0.4619)]
+)
+def test_wait_from_cruise_is_the_closed_form_quintic(
+    wait_m: float, v_least: float, a_peak: float
+) -> None:
+    """A vehicle cruising at v_d = 10 m/s told to reach its line ``d`` metres later than
+    cruise would (s0 = -(v_d T - d), T = 20 s): the minimum-jerk plan is
+    ``s = s0 + v_d t - d (10 tau^3 - 15 tau^4 + 6 tau^5)``, ``tau = t/T``, so its least speed
+    is ``v_d - 1.875 d/T`` at ``T/2`` (8.5 / 7.0 m/s), its acceleration peaks at
+    ``+-(sqrt(3)/18) 60 d/T^2`` (0.231 / 0.462 m/s^2) and its first jerk is ``-60 d/T^3``
+    (-0.12 / -0.24 m/s^3). Replanned every 0.1 s with the true time to go (the fallback law
+    under ``min_time_to_go_s``), the closed loop follows it and reaches its line at its time
+    and at v_d (a loop that held T at ``min_time_to_go_s`` crossed at 9.94 m/s for d = 16 m)."""
+    t_go0 = 20.0
+    bt = BatchTracker(P)
+    run = drive_to_line(bt, np.array([-(V_D * t_go0 - wait_m), V_D, 0.0]), t_go0, V_D)
+    assert abs(run.t_cross_s - t_go0) <= WAIT_ARRIVAL_TOL_S
+    assert abs(run.v_cross_mps - V_D) <= WAIT_SPEED_TOL_MPS
+    v, a = run.states[:, 1], run.states[:, 2]
+    assert v.min() == pytest.approx(v_least, abs=1e-3)
+    assert int(np.argmin(v)) * P.dt_s == pytest.approx(t_go0 / 2)
+    assert max(a.max(), -a.min()) == pytest.approx(a_peak, abs=5e-3)
+    assert run.jerk[0] == pytest.approx(-60.0 * wait_m / t_go0**3, abs=1e-9)
+    # the quintic every tick, then the fallback law on the last ticks (T < 0.3 s: 2 or 3)
+    n_fb = run.paths.count(int(TrackerPath.FALLBACK))
+    assert n_fb in (2, 3)
+    assert run.paths == [int(TrackerPath.ANALYTIC)] * (len(run.paths) - n_fb) + [
+        int(TrackerPath.FALLBACK)] * n_fb
 
 
 @settings(
