@@ -42,14 +42,14 @@ LANE_TIME_GAP_S = 1.0
 WAVE_SLOT_SPEED_MARGIN = 0.03
 #: The margin for a scenario that asks the design for a gap (``design.target_gap_s``, as
 #: paper-safe), apart from the paper preset's so that either can change without the other.
-#: Measured on calibration seeds 1000003-1000010 of paper-safe with three link waves and a
-#: 1 m/s^2 reach (docs/results/wave_slots.md, "The 5 s target at a smaller margin"): least PET
-#: 1.008 / 1.014 / 1.016 s at 0.005 / 0.01 / 0.0125, but a link wait's tracked arrival fits
-#: its slot (:func:`slot_arrival_tolerance_s`, tests/agent/safety/test_wave_slot_box.py) only
-#: from 0.0125 on (2.6 / 5.1 / 6.3 ms against the tracker's 5.7 / 5.7 / 4.6 ms); 0.0125 there
-#: gives 5.11 s of entry delay and 11.92 g (0.6005x the evaluation baseline's 19.85 g), which
-#: misses both targets: so the shipped margin, as the paper preset's.
-GAP_DESIGN_SPEED_MARGIN = 0.03
+#: Calibration seeds 1000003-1000010 of paper-safe with three link waves and a 1 m/s^2 reach
+#: (docs/results/wave_slots.md, "Session 12 (u17)"): entry delay 4.90 / 4.98 / 5.11 s, fuel
+#: 11.82 / 11.88 / 11.94 g, least PET 1.008 / 1.011 / 1.014 s at 0.005 / 0.0075 / 0.01; a link
+#: wait's tracked arrival fits its slot (:func:`slot_arrival_tolerance_s`, 2.5 ms at 0.005;
+#: tests/agent/safety/test_wave_slot_box.py) with the tracker driven as the controller drives
+#: it (0.04 ms, 5 mm/s; the 5.8 ms once measured came from a test loop that held the time to
+#: go at ``min_time_to_go_s``). Development seeds 0-9: see the results file.
+GAP_DESIGN_SPEED_MARGIN = 0.005
 
 
 def scenario_speed_margin(scenario: Scenario) -> float:

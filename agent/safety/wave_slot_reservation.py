@@ -99,12 +99,11 @@ MAX_LINK_WAVES = 0
 #: Link waves and reach acceleration of a scenario that asks the design for a gap
 #: (``design.target_gap_s``, as paper-safe), with :data:`~agent.safety.wave_clock.
 #: GAP_DESIGN_SPEED_MARGIN`. Calibration seeds 1000003-1000010 of paper-safe (entry delay /
-#: fuel / least PET; docs/results/wave_slots.md): shipped 7.69 s / 11.10 g / 1.031 s; margin
-#: 0.0125, 3 waves, 1 m/s^2: 5.11 / 11.92 / 1.016; 1.5 m/s^2: 4.81 / 12.09 / 1.015; margin
-#: 0.005 (its link waits do not fit their slots), 3 waves, 1 m/s^2: 4.90 / 11.82 / 1.008. No
-#: safe setting meets both the 5 s and the 0.6x fuel target: the shipped ones.
-GAP_DESIGN_LINK_WAVES = 0
-GAP_DESIGN_REACH_ACCEL_MPS2 = 0.75
+#: fuel / least PET; docs/results/wave_slots.md, "Session 12 (u17)"): 0 waves, 0.75 m/s^2,
+#: margin 0.03 (the old defaults) 7.69 s / 11.10 g / 1.031 s; margin 0.005: 3 waves, 1 m/s^2
+#: 4.90 / 11.82 / 1.008 (shipped); 2 waves 5.05 / 11.76; 3 waves, 0.75 m/s^2 5.29 / 11.76.
+GAP_DESIGN_LINK_WAVES = 3
+GAP_DESIGN_REACH_ACCEL_MPS2 = 1.0
 #: How the admission search weighs a crest waited on a link against a crest of entry shift:
 #: None, the lexicographically earliest sequence (earliest entry crest, then the earliest at
 #: each next box: any link wait that saves an entry crest is taken); a number ``c``, the
