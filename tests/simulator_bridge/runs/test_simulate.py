@@ -119,8 +119,10 @@ def test_over_capacity_refuses_kuramoto_and_queues_slots_at_the_entry() -> None:
     """1,000 veh/h per entry at paper-safe's gap (1,240 veh/h on the busiest segment against a
     wave capacity of 1,152): the design is marked over capacity; the paper's method is refused
     by name (it had a conflict there), kuramoto-slots runs on its own clock and its entry
-    admission holds the excess back: a longer entry wait than at 300 veh/h, no vehicle lost,
-    nothing unsafe."""
+    admission holds the excess back: vehicles held at the gate (none at 300 veh/h), a longer
+    entry queue and entry wait than at 300 veh/h, no vehicle lost, nothing unsafe. (With link
+    waits, on by default for a design gap, part of the excess waits on the links instead:
+    entry delay 3.00 against 2.41 s, 2 vehicles held; without them 4.26 against 3.03 s, 15.)"""
     def short(rate: float) -> Any:
         return scenario_from_mapping({
             "design": {"target_gap_s": 1.0}, "demand": {"rate_veh_h": rate, "duration_s": 90},
@@ -137,7 +139,9 @@ def test_over_capacity_refuses_kuramoto_and_queues_slots_at_the_entry() -> None:
         assert (summ["collisions"], summ["conflicts"], summ["headway_violations"]) == (0, 0, 0), \
             rate
         assert summ["vehicles_counted"] >= 30 and summ["counted_unfinished"] == 0, rate
-    assert got[1000]["entry_delay_s_mean"] > got[300]["entry_delay_s_mean"] + 1.0
+    assert got[1000]["entry_link"]["held_vehicles"] > 0 == got[300]["entry_link"]["held_vehicles"]
+    assert got[1000]["max_entry_queue"] > got[300]["max_entry_queue"]
+    assert got[1000]["entry_delay_s_mean"] > got[300]["entry_delay_s_mean"]
     with pytest.raises(ValueError, match="controller"):
         run(PAPER, "magic")
 
