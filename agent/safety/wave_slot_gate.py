@@ -121,9 +121,11 @@ class GrantGate:
         self._stale = np.zeros(n, dtype=bool)
         approach = (next_seg >= 0) & (s < 0.0)
         if not approach.any():
+            self._held = {}
             return hold
-        up = np.array([self._move_of.get((int(a_), int(b_)), -1)
-                       for a_, b_ in zip(seg.tolist(), next_seg.tolist(), strict=True)])
+        up = np.full(n, -1, dtype=np.int64)
+        for j in np.flatnonzero(approach).tolist():
+            up[j] = self._move_of.get((int(seg[j]), int(next_seg[j])), -1)
         d_stop = stop_distance_m(v, a, p.emergency_decel_mps2, p.emergency_jerk_mps3)
         ids_l, seg_l = ids.tolist(), seg.tolist()
         was_held = np.array([self._held.get(i) == sg for i, sg in zip(ids_l, seg_l,
@@ -135,6 +137,7 @@ class GrantGate:
                                                                             strict=True)])
         gate = can_stop & ~committed
         if not gate.any():
+            self._held = {}
             return hold
         # each row's progress past its box's stop line and its box movement
         mv = np.where(approach, up, move)
@@ -182,8 +185,10 @@ class GrantGate:
         return hold
 
 
-def grant_times(wave: object, ids: IntArray, seg: IntArray, t_s: float) -> tuple[FloatArray, IntArray]:
-    """Each row's granted crest's instant [s] at its segment's stop line (NaN without one) and
+def grant_times(
+    wave: object, ids: IntArray, seg: IntArray, t_s: float, rows: BoolArray | None = None
+) -> tuple[FloatArray, IntArray]:
+    """Each row's (of ``rows``, default all) granted crest's instant [s] at its segment's stop line (NaN without one) and
     its slow crossing's extra instants, from a :class:`~agent.safety.wave_slot_reservation.
     WaveSlotReservation` ``wave``."""
     n = ids.size
@@ -194,7 +199,9 @@ def grant_times(wave: object, ids: IntArray, seg: IntArray, t_s: float) -> tuple
         return out, extra
     om = float(wave.omega_rad_s)  # type: ignore[attr-defined]
     off = wave.offsets_rad  # type: ignore[attr-defined]
-    for j, (vid, sg) in enumerate(zip(ids.tolist(), seg.tolist(), strict=True)):
+    idx = range(n) if rows is None else np.flatnonzero(rows).tolist()
+    for j in idx:
+        vid, sg = int(ids[j]), int(seg[j])
         k = wave.slot_of(vid, sg)  # type: ignore[attr-defined]
         if k is None:
             continue

@@ -267,8 +267,9 @@ def _gate_step(
     """The grant gate's holds of one step (:class:`~agent.safety.wave_slot_gate.GrantGate`);
     a held vehicle whose granted instant has passed is re-granted from what it can reach (it
     can still stop: :func:`regrant_missed`) and takes its new crest."""
-    t_g, extra = grant_times(wave, obs.ids, obs.seg, obs.t_s)
-    v_d = np.array([wave.design_speed_mps(int(sg)) for sg in obs.seg.tolist()])
+    t_g, extra = grant_times(wave, obs.ids, obs.seg, obs.t_s,
+                             rows=(obs.next_seg >= 0) & (obs.s_m < 0.0))
+    v_d = wave.omega_rad_s * np.asarray(wave.wavelengths_m, dtype=float)[obs.seg] / (2 * math.pi)
     period = 2.0 * math.pi / wave.omega_rad_s
     hold = gate.step(obs.t_s, obs.ids, obs.seg, obs.move, obs.next_seg, state, obs.leader,
                      obs.leader_s_m, t_g, extra, v_d, period)
