@@ -119,7 +119,8 @@ class GrantGate:
         s, v, a = state[:, 0], state[:, 1], state[:, 2]
         hold = np.zeros(n, dtype=bool)
         self._stale = np.zeros(n, dtype=bool)
-        approach = (next_seg >= 0) & (s < 0.0)
+        seg_len = net.length_m[seg]
+        approach = (next_seg >= 0) & (s < 0.0) & (s >= -seg_len)  # on the segment, not its box
         if not approach.any():
             self._held = {}
             return hold
@@ -141,17 +142,16 @@ class GrantGate:
             return hold
         # each row's progress past its box's stop line and its box movement
         mv = np.where(approach, up, move)
-        prog = np.where(approach, s, s + net.length_m[seg]
+        prog = np.where(approach, s, s + seg_len
                         + np.where(move >= 0, net.move_length_m[np.maximum(move, 0)], 0.0))
-        in_box = ~approach & (move >= 0) & (prog < net.move_length_m[np.maximum(move, 0)]
-                                            + p.length_m)
+        in_box = (move >= 0) & (s < -seg_len)  # front in the box before the segment
         m_ok = mv >= 0
         mvc = np.maximum(mv, 0)
         z_in = self._conf[mvc] - 0.5 * p.width_m
         z_out = self._conf[mvc] + 0.5 * p.width_m + p.length_m
         t_in = t_s + travel_time_s(z_in - prog, v, p.reach_accel_mps2, v_d)
         t_out = t_s + travel_time_s(z_out - prog, v, p.reach_accel_mps2, v_d)
-        t_out = np.where(v < 0.05, math.inf, t_out)
+        t_out = np.where(in_box & (v < 0.05), math.inf, t_out)  # a standing foe stays
         # grant: inside the instant's window
         o = (p.width_m + p.length_m) / v_d
         tau = np.maximum(0.0, 0.5 * (period_s - o - p.gap_s))
