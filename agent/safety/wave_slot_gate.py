@@ -19,7 +19,8 @@ line** (the supervisor's virtual obstacle, enforced by its car-following rule) u
   crossing's extra instants): two vehicles each inside their own instant's window keep
   ``P - o - 2 tau = g``;
 * **exit room**: its leader's stop point (the least position the leader can ever reach, less
-  the headway) lies beyond the box plus a body length: it can never be stopped inside the box;
+  the headway) lies a body length beyond the conflict zone: it can never be stopped inside
+  the zone;
 * **foes**: it keeps PET >= ``g`` (either order) to every crossing straight vehicle of the same
   box that is *committed* (past its own stopping point) or inside the conflict zone, judged on
   the same predicted intervals, a foe inside or crawling predicted to stay until it leaves.
@@ -58,7 +59,9 @@ class GrantGateParams:
     reach_accel_mps2: float
 
 
-def travel_time_s(x_m: FloatArray, v_mps: FloatArray, accel: float, v_cap: FloatArray) -> FloatArray:
+def travel_time_s(
+    x_m: FloatArray, v_mps: FloatArray, accel: float, v_cap: FloatArray
+) -> FloatArray:
     """Time [s] to cover ``x_m`` (>= 0) from ``v_mps`` speeding up at ``accel`` to ``v_cap``
     (no faster once at or above it: a faster vehicle keeps its speed)."""
     x = np.maximum(np.asarray(x_m, dtype=np.float64), 0.0)
@@ -158,24 +161,12 @@ class GrantGate:
         nom_in = grant_time_s + z_in / v_d
         nom_out = grant_time_s + z_out / v_d + extra * period_s
         on_grant = np.isfinite(grant_time_s) & (t_in >= nom_in - tau) & (t_out <= nom_out + tau)
-        # exit room: the leader's stop point beyond the box plus a body
-        room = np.ones(n, dtype=bool)
-        has = leader >= 0
-        if has.any():
-            lr = leader[has]
-            d_l = stop_distance_m(v[lr], a[lr], p.emergency_decel_mps2, p.emergency_jerk_mps3)
-            stop_pt = leader_s_m[has] + d_l - p.headway_m
-            room[has] = stop_pt >= net.move_length_m[mvc[has]] + p.length_m
+        room = self._exit_room(state, leader, leader_s_m, mvc)
         ok = on_grant & room
         # foes: committed or inside, crossing straight movements of the same box
         foe = m_ok & self._straight[mvc] & ((approach & committed) | (in_box & (prog < z_out)))
         if foe.any():
-            for j in np.flatnonzero(gate & ok & self._straight[mvc]).tolist():
-                same = foe & (self._inter[mvc] == self._inter[mvc[j]]) \
-                    & (self._axis[mvc] != self._axis[mvc[j]])
-                if same.any():
-                    clear = (t_in[j] >= t_out[same] + p.gap_s) | (t_out[j] + p.gap_s <= t_in[same])
-                    ok[j] = bool(clear.all())
+            self._clear_of_foes(ok, gate & ok & self._straight[mvc], foe, mvc, t_in, t_out)
         hold = gate & ~ok
         self._held = {i: sg for i, sg, h in zip(ids_l, seg_l, hold.tolist(), strict=True) if h}
         if hold.any():
@@ -184,13 +175,44 @@ class GrantGate:
             self._stale = hold & ~(grant_time_s > t_s)
         return hold
 
+    def _exit_room(
+        self, state: FloatArray, leader: IntArray, leader_s_m: FloatArray, mvc: IntArray
+    ) -> BoolArray:
+        """Rows whose leader's stop point (less the headway) lets their rear leave the
+        conflict zone (straight movements; a right turn has none)."""
+        p = self.p
+        room = np.ones(state.shape[0], dtype=bool)
+        has = leader >= 0
+        if has.any():
+            lr = leader[has]
+            d_l = stop_distance_m(state[lr, 1], state[lr, 2], p.emergency_decel_mps2,
+                                  p.emergency_jerk_mps3)
+            stop_pt = leader_s_m[has] + d_l - p.headway_m
+            need = self._conf[mvc[has]] + 0.5 * p.width_m + p.length_m  # rear past the zone
+            room[has] = ~self._straight[mvc[has]] | (stop_pt >= need)
+        return room
+
+    def _clear_of_foes(
+        self, ok: BoolArray, rows: BoolArray, foe: BoolArray, mvc: IntArray, t_in: FloatArray,
+        t_out: FloatArray,
+    ) -> None:
+        """Clear ``ok`` (in place) of the ``rows`` within ``g`` (either order) of a ``foe`` of
+        a crossing axis at the same box."""
+        for j in np.flatnonzero(rows).tolist():
+            same = foe & (self._inter[mvc] == self._inter[mvc[j]]) \
+                & (self._axis[mvc] != self._axis[mvc[j]])
+            if same.any():
+                g = self.p.gap_s
+                clear = (t_in[j] >= t_out[same] + g) | (t_out[j] + g <= t_in[same])
+                ok[j] = bool(clear.all())
+
 
 def grant_times(
     wave: object, ids: IntArray, seg: IntArray, t_s: float, rows: BoolArray | None = None
 ) -> tuple[FloatArray, IntArray]:
-    """Each row's (of ``rows``, default all) granted crest's instant [s] at its segment's stop line (NaN without one) and
-    its slow crossing's extra instants, from a :class:`~agent.safety.wave_slot_reservation.
-    WaveSlotReservation` ``wave``."""
+    """Each row's (of ``rows``, default all) granted crest's instant [s] at its segment's stop
+    line (NaN without one) and its slow crossing's extra instants, from a
+    :class:`~agent.safety.wave_slot_reservation.WaveSlotReservation` ``wave``."""
     n = ids.size
     out = np.full(n, np.nan)
     extra = np.zeros(n, dtype=np.int64)

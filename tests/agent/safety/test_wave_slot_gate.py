@@ -79,12 +79,13 @@ def test_stale_grant_of_a_held_vehicle_is_flagged() -> None:
 
 def test_no_room_after_the_box_is_held() -> None:
     # vehicle 503 of seed 1000003 stopped inside box 7 behind its queue: a leader standing
-    # 6 m past the box's far side leaves no body length after the headway
-    rows = [(1, 9, -1, 10, -30.0, V_D, 0.0, 1, M_A.length_m + 6.0 + 2.0),
+    # with its stop point (less the 6 m headway) 2 m past the line leaves its rear in the zone
+    z_out = 5.0 + 0.9 + 4.0
+    rows = [(1, 9, -1, 10, -30.0, V_D, 0.0, 1, 6.0 + 2.0),
             (9, 10, 21, 11, M_A.length_m + 8.0 - 90.0 - M_A.length_m, 0.0, 0.0, -1, math.inf)]
     held = _gate_step(GrantGate(NET, P), 0.0, rows, [30.0 / V_D, math.nan])
     assert held[0]
-    rows[0] = (1, 9, -1, 10, -30.0, V_D, 0.0, 1, M_A.length_m + 6.0 + 4.5)
+    rows[0] = (1, 9, -1, 10, -30.0, V_D, 0.0, 1, 6.0 + z_out + 0.1)
     assert not _gate_step(GrantGate(NET, P), 0.0, rows, [30.0 / V_D, math.nan])[0]
 
 
