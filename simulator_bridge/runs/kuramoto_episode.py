@@ -195,10 +195,8 @@ def kuramoto_control(
     ``entry_phase_lag(id)``
     (an entry link's :meth:`~simulator_bridge.plant.entry_link.EntryLinks.take_phase_lag`): the
     phase
-    [rad] by which a just admitted vehicle's crest lies behind its position. ``gate``
-    (``kuramoto-slots`` with a supervisor, :mod:`agent.safety.wave_slot_gate`): the rows it
-    holds are held at their stop line by the supervisor, and a held row whose granted instant
-    has passed is re-granted."""
+    [rad] by which a just admitted vehicle's crest lies behind its position. ``gate``: the
+    grant gate's holds (:func:`_gate_step`), enforced by the supervisor."""
 
     def control(obs: Observation, step: int) -> Command:
         if not obs.ids.size:
