@@ -18,9 +18,10 @@ line** (the supervisor's virtual obstacle, enforced by its car-following rule) u
   tolerance ``tau = (P - o - g)/2`` on each side (``extra`` more periods at the end for a slow
   crossing's extra instants): two vehicles each inside their own instant's window keep
   ``P - o - 2 tau = g``;
-* **exit room**: its leader's stop point (the least position the leader can ever reach, less
-  the headway) lies a body length beyond the conflict zone: it can never be stopped inside
-  the zone;
+* **exit room**: its leader's *comfortable* stop point (the supervisor's comfort profile,
+  less the headway) lies a body length beyond the conflict zone: a queue forming ahead of it
+  cannot stop it inside the zone (a leader's emergency stop still can, on the shipped
+  one-crest spacing; then the foe rule holds the foes that can still stop);
 * **foes**: it keeps PET >= ``g`` (either order) to every crossing straight vehicle of the same
   box that is *committed* (past its own stopping point) or inside the conflict zone, judged on
   the same predicted intervals, a foe inside or crawling predicted to stay until it leaves.
@@ -54,6 +55,8 @@ class GrantGateParams:
     gap_s: float
     emergency_decel_mps2: float
     emergency_jerk_mps3: float
+    comfort_decel_mps2: float
+    comfort_jerk_mps3: float
     hold_margin_m: float
     headway_m: float
     reach_accel_mps2: float
@@ -168,6 +171,8 @@ class GrantGate:
         if foe.any():
             self._clear_of_foes(ok, gate & ok & self._straight[mvc], foe, mvc, t_in, t_out)
         hold = gate & ~ok
+        #: why each row of the last step was held: (off its grant, no exit room, a foe)
+        self.why = (~on_grant, ~room, on_grant & room & ~ok)
         self._held = {i: sg for i, sg, h in zip(ids_l, seg_l, hold.tolist(), strict=True) if h}
         if hold.any():
             self.held_steps += int(hold.sum())
@@ -178,15 +183,15 @@ class GrantGate:
     def _exit_room(
         self, state: FloatArray, leader: IntArray, leader_s_m: FloatArray, mvc: IntArray
     ) -> BoolArray:
-        """Rows whose leader's stop point (less the headway) lets their rear leave the
-        conflict zone (straight movements; a right turn has none)."""
+        """Rows whose leader's comfortable stop point (less the headway) lets their rear leave
+        the conflict zone (straight movements; a right turn has none)."""
         p = self.p
         room = np.ones(state.shape[0], dtype=bool)
         has = leader >= 0
         if has.any():
             lr = leader[has]
-            d_l = stop_distance_m(state[lr, 1], state[lr, 2], p.emergency_decel_mps2,
-                                  p.emergency_jerk_mps3)
+            d_l = stop_distance_m(state[lr, 1], state[lr, 2], p.comfort_decel_mps2,
+                                  p.comfort_jerk_mps3)
             stop_pt = leader_s_m[has] + d_l - p.headway_m
             need = self._conf[mvc[has]] + 0.5 * p.width_m + p.length_m  # rear past the zone
             room[has] = ~self._straight[mvc[has]] | (stop_pt >= need)
@@ -250,7 +255,9 @@ def supervised_gate(
     return GrantGate(net, GrantGateParams(
         length_m=float(length_m), width_m=float(width_m), gap_s=float(sp.gap_s),
         emergency_decel_mps2=float(sp.emergency_decel_mps2),
-        emergency_jerk_mps3=float(sp.emergency_jerk_mps3), hold_margin_m=float(sp.hold_margin_m),
+        emergency_jerk_mps3=float(sp.emergency_jerk_mps3),
+        comfort_decel_mps2=float(sp.comfort_decel_mps2),
+        comfort_jerk_mps3=float(sp.comfort_jerk_mps3), hold_margin_m=float(sp.hold_margin_m),
         headway_m=float(sp.headway_m + sp.headway_margin_m),
         reach_accel_mps2=0.5 * float(a_max_mps2),
     ))

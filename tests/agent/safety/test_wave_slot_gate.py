@@ -22,7 +22,8 @@ NET = DSG.network
 V_D = DSG.omega_rad_s * float(DSG.wavelengths_m[0]) / (2 * math.pi)
 PERIOD = 2 * math.pi / DSG.omega_rad_s
 P = GrantGateParams(length_m=4.0, width_m=1.8, gap_s=0.9, emergency_decel_mps2=6.0,
-                    emergency_jerk_mps3=10.0, hold_margin_m=0.5, headway_m=6.0,
+                    emergency_jerk_mps3=10.0, comfort_decel_mps2=3.0, comfort_jerk_mps3=3.0,
+                    hold_margin_m=0.5, headway_m=6.0,
                     reach_accel_mps2=1.0)
 # intersection 7: straight movement 21 (seg 9 -> 10), crossing straight 22 (seg 16 -> 17)
 M_A, M_B = NET.movements[21], NET.movements[22]
