@@ -24,7 +24,11 @@ line** (the supervisor's virtual obstacle, enforced by its car-following rule) u
   one-crest spacing; then the foe rule holds the foes that can still stop);
 * **foes**: it keeps PET >= ``g`` (either order) to every crossing straight vehicle of the same
   box that is *committed* (past its own stopping point) or inside the conflict zone, judged on
-  the same predicted intervals, a foe inside or crawling predicted to stay until it leaves.
+  the same predicted intervals, a foe inside or crawling predicted to stay until it leaves;
+* **merges**: its pass through the box's exit (front at the far side until its rear is a
+  headway past it) does not overlap that of a committed or in-box vehicle merging into the
+  same exit from the other approach (a right turn and a straight: neither is the other's
+  leader before the merge, so the car-following rule cannot separate them).
 
 A vehicle past its stopping point is committed: it is never held (holding it would stop it in
 the box) and it keeps its instant; the gate holds its foes instead. What it cannot
@@ -88,6 +92,8 @@ class GrantGate:
         self._axis = np.array([int(net.segments[m.from_segment].axis) for m in net.movements])
         self._conf = np.array([m.to_conflict_m if m.kind == MovementKind.STRAIGHT else 0.0
                                for m in net.movements])
+        self._to = np.array([m.to_segment for m in net.movements], dtype=np.int64)
+        self._from = np.array([m.from_segment for m in net.movements], dtype=np.int64)
         #: vehicle -> the segment on whose stop line it is committed (past its stopping point)
         self.committed: dict[int, int] = {}
         #: vehicle-steps held and distinct vehicles held (the summary's counters)
@@ -170,9 +176,13 @@ class GrantGate:
         foe = m_ok & self._straight[mvc] & ((approach & committed) | (in_box & (prog < z_out)))
         if foe.any():
             self._clear_of_foes(ok, gate & ok & self._straight[mvc], foe, mvc, t_in, t_out)
+        merge = self._merge_clear(gate & ok, approach, committed, in_box, mvc, m_ok, prog, v,
+                                  v_d, t_s)
+        foe_hit = on_grant & room & ~ok
+        ok &= merge
         hold = gate & ~ok
         #: why each row of the last step was held: (off its grant, no exit room, a foe)
-        self.why = (~on_grant, ~room, on_grant & room & ~ok)
+        self.why = (~on_grant, ~room, foe_hit, on_grant & room & ~merge)
         self._held = {i: sg for i, sg, h in zip(ids_l, seg_l, hold.tolist(), strict=True) if h}
         if hold.any():
             self.held_steps += int(hold.sum())
@@ -196,6 +206,33 @@ class GrantGate:
             need = self._conf[mvc[has]] + 0.5 * p.width_m + p.length_m  # rear past the zone
             room[has] = ~self._straight[mvc[has]] | (stop_pt >= need)
         return room
+
+    def _merge_clear(
+        self, rows: BoolArray, approach: BoolArray, committed: BoolArray, in_box: BoolArray,
+        mvc: IntArray, m_ok: BoolArray, prog: FloatArray, v: FloatArray, v_d: FloatArray,
+        t_s: float,
+    ) -> BoolArray:
+        """False for the ``rows`` whose pass through their box's exit (front at its far side
+        to rear a headway past it) overlaps that of a committed or in-box vehicle of another
+        approach into the same exit segment (a right turn and a straight merging: neither
+        sees the other as its leader before the merge)."""
+        p, net = self.p, self.net
+        out = np.ones(rows.shape[0], dtype=bool)
+        other = m_ok & ((approach & committed) | in_box)
+        if not (rows.any() and other.any()):
+            return out
+        ml = net.move_length_m[mvc]
+        m_in = t_s + travel_time_s(ml - prog, v, p.reach_accel_mps2, v_d)
+        m_out = t_s + travel_time_s(ml + p.length_m + p.headway_m - prog, v,
+                                    p.reach_accel_mps2, v_d)
+        m_out = np.where(in_box & (v < 0.05), math.inf, m_out)
+        other &= prog < ml + p.length_m + p.headway_m
+        for j in np.flatnonzero(rows).tolist():
+            same = other & (self._to[mvc] == self._to[mvc[j]]) \
+                & (self._from[mvc] != self._from[mvc[j]])
+            if same.any():
+                out[j] = bool(((m_in[j] >= m_out[same]) | (m_out[j] <= m_in[same])).all())
+        return out
 
     def _clear_of_foes(
         self, ok: BoolArray, rows: BoolArray, foe: BoolArray, mvc: IntArray, t_in: FloatArray,

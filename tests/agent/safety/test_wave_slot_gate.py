@@ -127,3 +127,20 @@ def test_travel_time_hand_computed(v: float) -> None:
         expect = ((-v + math.sqrt(v * v + 2 * a * x)) / a if x <= d_acc
                   else (cap - v) / a + (x - d_acc) / cap)
         assert t == pytest.approx(expect)
+
+
+def test_a_straight_vehicle_waits_for_a_right_turn_merging_into_its_exit() -> None:
+    # vehicles 465 and 655 of seed 1000003 (box 3, exit segment 7): 465 turns right from its
+    # line (movement 11, seg 13 -> 7) at 1-4 m/s; 655 goes straight (movement 9, seg 6 -> 7)
+    # at speed on its grant. Neither is the other's leader before the merge: the gate holds 655
+    right, straight = NET.movements[11], NET.movements[9]
+    assert (right.from_segment, right.to_segment) == (13, 7) and right.kind.name == "RIGHT"
+    assert (straight.from_segment, straight.to_segment) == (6, 7)
+    turner_s = 2.0 - 90.0 - right.length_m  # 2 m into its box, in seg 7's frame
+    rows = [(655, 6, -1, 7, -30.0, V_D, 0.0, -1, math.inf),
+            (465, 7, 11, 8, turner_s, 1.0, 0.0, -1, math.inf)]
+    held = _gate_step(GrantGate(NET, P), 0.0, rows, [30.0 / V_D, math.nan])
+    assert held[0] and not held[1]
+    # once the turner is a headway and a body past the box's exit, the straight one may go
+    rows[1] = (465, 7, 11, 8, 4.0 + 6.0 + 0.5 - 90.0, 1.0, 0.0, -1, math.inf)
+    assert not _gate_step(GrantGate(NET, P), 0.0, rows, [30.0 / V_D, math.nan])[0]
