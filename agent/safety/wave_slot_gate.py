@@ -24,7 +24,8 @@ line** (the supervisor's virtual obstacle, enforced by its car-following rule) u
   one-crest spacing; then the foe rule holds the foes that can still stop);
 * **foes**: it keeps PET >= ``g`` (either order) to every crossing straight vehicle of the same
   box that is *committed* (past its own stopping point) or inside the conflict zone, judged on
-  the same predicted intervals, a foe inside or crawling predicted to stay until it leaves;
+  the same predicted intervals (entries at the earliest: speeding up at the tracker's limit), a
+  foe inside or crawling predicted to stay until it leaves;
 * **merges**: its pass through the box's exit (front at the far side until its rear is a
   headway past it) does not overlap that of a committed or in-box vehicle merging into the
   same exit from the other approach (a right turn and a straight: neither is the other's
@@ -64,6 +65,9 @@ class GrantGateParams:
     hold_margin_m: float
     headway_m: float
     reach_accel_mps2: float
+    #: the tracker's acceleration limit: the earliest a vehicle slower than ``v_d`` can be
+    #: somewhere (the foe and merge rules; the grant window reads ``reach_accel_mps2``)
+    max_accel_mps2: float
 
 
 def travel_time_s(
@@ -143,7 +147,8 @@ class GrantGate:
         ids_l, seg_l = ids.tolist(), seg.tolist()
         was_held = np.array([self._held.get(i) == sg for i, sg in zip(ids_l, seg_l,
                                                                       strict=True)])
-        can_stop = approach & (up >= 0) & ((s + d_stop < -p.hold_margin_m) | was_held)
+        can_stop = approach & (up >= 0) & ((s + d_stop < -p.hold_margin_m) | was_held
+                                           | (v < 0.05))  # standing before its line
         for j in np.flatnonzero(approach & ~can_stop).tolist():
             self.committed[ids_l[j]] = seg_l[j]
         committed = np.array([self.committed.get(i) == sg for i, sg in zip(ids_l, seg_l,
@@ -164,6 +169,7 @@ class GrantGate:
         t_in = t_s + travel_time_s(z_in - prog, v, p.reach_accel_mps2, v_d)
         t_out = t_s + travel_time_s(z_out - prog, v, p.reach_accel_mps2, v_d)
         t_out = np.where(in_box & (v < 0.05), math.inf, t_out)  # a standing foe stays
+        t_early = t_s + travel_time_s(z_in - prog, v, p.max_accel_mps2, v_d)
         # grant: inside the instant's window
         o = (p.width_m + p.length_m) / v_d
         tau = np.maximum(0.0, 0.5 * (period_s - o - p.gap_s))
@@ -175,7 +181,7 @@ class GrantGate:
         # foes: committed or inside, crossing straight movements of the same box
         foe = m_ok & self._straight[mvc] & ((approach & committed) | (in_box & (prog < z_out)))
         if foe.any():
-            self._clear_of_foes(ok, gate & ok & self._straight[mvc], foe, mvc, t_in, t_out)
+            self._clear_of_foes(ok, gate & ok & self._straight[mvc], foe, mvc, t_early, t_out)
         merge = self._merge_clear(gate & ok, approach, committed, in_box, mvc, m_ok, prog, v,
                                   v_d, t_s)
         foe_hit = on_grant & room & ~ok
@@ -222,7 +228,7 @@ class GrantGate:
         if not (rows.any() and other.any()):
             return out
         ml = net.move_length_m[mvc]
-        m_in = t_s + travel_time_s(ml - prog, v, p.reach_accel_mps2, v_d)
+        m_in = t_s + travel_time_s(ml - prog, v, p.max_accel_mps2, v_d)
         m_out = t_s + travel_time_s(ml + p.length_m + p.headway_m - prog, v,
                                     p.reach_accel_mps2, v_d)
         m_out = np.where(in_box & (v < 0.05), math.inf, m_out)
@@ -239,7 +245,7 @@ class GrantGate:
         t_out: FloatArray,
     ) -> None:
         """Clear ``ok`` (in place) of the ``rows`` within ``g`` (either order) of a ``foe`` of
-        a crossing axis at the same box."""
+        a crossing axis at the same box (``t_in``: the earliest zone entries)."""
         for j in np.flatnonzero(rows).tolist():
             same = foe & (self._inter[mvc] == self._inter[mvc[j]]) \
                 & (self._axis[mvc] != self._axis[mvc[j]])
@@ -296,5 +302,5 @@ def supervised_gate(
         comfort_decel_mps2=float(sp.comfort_decel_mps2),
         comfort_jerk_mps3=float(sp.comfort_jerk_mps3), hold_margin_m=float(sp.hold_margin_m),
         headway_m=float(sp.headway_m + sp.headway_margin_m),
-        reach_accel_mps2=0.5 * float(a_max_mps2),
+        reach_accel_mps2=0.5 * float(a_max_mps2), max_accel_mps2=float(a_max_mps2),
     ))

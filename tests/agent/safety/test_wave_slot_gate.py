@@ -24,7 +24,7 @@ PERIOD = 2 * math.pi / DSG.omega_rad_s
 P = GrantGateParams(length_m=4.0, width_m=1.8, gap_s=0.9, emergency_decel_mps2=6.0,
                     emergency_jerk_mps3=10.0, comfort_decel_mps2=3.0, comfort_jerk_mps3=3.0,
                     hold_margin_m=0.5, headway_m=6.0,
-                    reach_accel_mps2=1.0)
+                    reach_accel_mps2=1.0, max_accel_mps2=2.0)
 # intersection 7: straight movement 21 (seg 9 -> 10), crossing straight 22 (seg 16 -> 17)
 M_A, M_B = NET.movements[21], NET.movements[22]
 
@@ -144,3 +144,19 @@ def test_a_straight_vehicle_waits_for_a_right_turn_merging_into_its_exit() -> No
     # once the turner is a headway and a body past the box's exit, the straight one may go
     rows[1] = (465, 7, 11, 8, 4.0 + 6.0 + 0.5 - 90.0, 1.0, 0.0, -1, math.inf)
     assert not _gate_step(GrantGate(NET, P), 0.0, rows, [30.0 / V_D, math.nan])[0]
+
+
+def test_a_standing_vehicle_after_a_committed_foe_is_judged_at_full_acceleration() -> None:
+    # vehicles 491 and 564 of seed 1000003 (box 2): 491 stands 0.5 m before its line on a
+    # slow crossing's grant; its foe 564 is committed, 15.5 m before its line at 13.49 m/s,
+    # out of the zone 1.88 s later. At half the tracker's acceleration 491 would enter 3.0 s
+    # later (PET 1.15 s); at its 2 m/s^2 it enters after 2.15 s: PET 0.27 s < g: held
+    rows = [(491, 9, -1, 10, -0.5, 0.0, 0.0, -1, math.inf),
+            (564, 16, -1, 17, -15.46, 13.49, 0.0, -1, math.inf)]
+    gate = GrantGate(NET, P)
+    start = float(travel_time_s(np.array([0.5 + 4.1]), np.array([0.0]), 1.0,
+                                np.array([V_D]))[0])
+    grant = [start - 4.1 / V_D, -5.0]
+    held = _gate_step(gate, 0.0, rows, grant, extra=[4, 0])
+    assert gate.committed == {564: 16}
+    assert held[0] and not held[1]
