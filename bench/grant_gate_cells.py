@@ -6,8 +6,9 @@ per cell).
 Run: ``nice -n 10 .venv/bin/python bench/grant_gate_cells.py [--seed 1000003]`` (calibration
 seeds 1000003-1000010 only). Each cell is a ``bench/decompose_wave_slots.py`` run in its own
 process (its settings are module constants it patches), and the line printed per cell holds
-its unsafe events, re-grants, entry delay [s], delay [s/km], least PET [s] and unfinished
-vehicles.
+its unsafe events, re-grants, time lost before the first box (``lost``, the "entry delay" of
+the session-11 table) and the summary's entry delay [s], delay [s/km], least PET [s],
+unfinished vehicles and fuel [g].
 """
 
 from __future__ import annotations
@@ -23,8 +24,8 @@ CELLS = (
     ["--headroom", "0.05", "--link-speed", "10.666666666666668"],
     ["--headroom", "0.1", "--link-speed", "10.666666666666668"],
 )
-KEYS = ("unsafe", "regrants", "entry_delay_s_mean", "delay_s_per_km", "pet_min", "unfinished",
-        "fuel_neutral")
+KEYS = ("unsafe", "regrants", "lost", "entry_delay_s_mean", "delay_s_per_km", "pet_min",
+        "unfinished", "fuel_neutral")
 
 
 def run_cell(seed: int, args: list[str]) -> dict[str, float]:
