@@ -100,9 +100,9 @@ class GrantGate:
         self._from = np.array([m.from_segment for m in net.movements], dtype=np.int64)
         #: vehicle -> the segment on whose stop line it is committed (past its stopping point)
         self.committed: dict[int, int] = {}
-        #: vehicle-steps held and distinct vehicles held (the summary's counters)
-        self.held_steps = 0
-        self.held_vehicles: set[int] = set()
+        #: why each row of the last :meth:`step` was held: off its grant, no exit room, a
+        #: crossing foe, a merging one (diagnosis: docs/results/wave_slots.md, session 12)
+        self.why: tuple[BoolArray, ...] = ()
         self._stale = np.zeros(0, dtype=bool)
         #: vehicle -> the segment on whose stop line it was held last step: it stays held
         #: until approved (braking on the hold's profile it sits on the stopping boundary)
@@ -112,10 +112,6 @@ class GrantGate:
         """Drop a vehicle that left the network."""
         self.committed.pop(int(vehicle_id), None)
         self._held.pop(int(vehicle_id), None)
-
-    def report(self) -> dict[str, int]:
-        """The counters of the summary's ``slot_reservation`` block."""
-        return {"gate_held_steps": self.held_steps, "gate_held_vehicles": len(self.held_vehicles)}
 
     @property
     def stale(self) -> BoolArray:
@@ -187,12 +183,9 @@ class GrantGate:
         foe_hit = on_grant & room & ~ok
         ok &= merge
         hold = gate & ~ok
-        #: why each row of the last step was held: (off its grant, no exit room, a foe)
         self.why = (~on_grant, ~room, foe_hit, on_grant & room & ~merge)
         self._held = {i: sg for i, sg, h in zip(ids_l, seg_l, hold.tolist(), strict=True) if h}
         if hold.any():
-            self.held_steps += int(hold.sum())
-            self.held_vehicles.update(ids[hold].tolist())
             self._stale = hold & ~(grant_time_s > t_s)
         return hold
 

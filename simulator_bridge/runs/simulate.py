@@ -236,8 +236,6 @@ def _drive_kuramoto_slots(
 
     extra = ctx.run_kuramoto(ctrl, kur, sup, also=forget)
     extra["slot_reservation"] = wave.report()
-    if gate is not None:
-        extra["grant_gate"] = gate.report()
     return extra
 
 

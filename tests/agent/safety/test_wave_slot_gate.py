@@ -96,8 +96,10 @@ def test_a_foe_in_the_zone_holds_a_vehicle_on_its_grant() -> None:
     foe_s = 5.0 - 90.0 - M_B.length_m  # front at the conflict point, on seg 17's frame
     rows = [(1, 9, -1, 10, -30.0, V_D, 0.0, -1, math.inf),
             (7, 17, 22, 18, foe_s, 0.5, 0.0, -1, math.inf)]
-    held = _gate_step(GrantGate(NET, P), 0.0, rows, [30.0 / V_D, math.nan])
+    gate = GrantGate(NET, P)
+    held = _gate_step(gate, 0.0, rows, [30.0 / V_D, math.nan])
     assert held[0] and not held[1]
+    assert [bool(w[0]) for w in gate.why] == [False, False, True, False]  # a crossing foe
     # the same foe at the design speed leaves the zone in time: no hold
     rows[1] = (7, 17, 22, 18, foe_s, V_D, 0.0, -1, math.inf)
     assert not _gate_step(GrantGate(NET, P), 0.0, rows, [30.0 / V_D, math.nan])[0]
@@ -139,8 +141,10 @@ def test_a_straight_vehicle_waits_for_a_right_turn_merging_into_its_exit() -> No
     turner_s = 2.0 - 90.0 - right.length_m  # 2 m into its box, in seg 7's frame
     rows = [(655, 6, -1, 7, -30.0, V_D, 0.0, -1, math.inf),
             (465, 7, 11, 8, turner_s, 1.0, 0.0, -1, math.inf)]
-    held = _gate_step(GrantGate(NET, P), 0.0, rows, [30.0 / V_D, math.nan])
+    gate = GrantGate(NET, P)
+    held = _gate_step(gate, 0.0, rows, [30.0 / V_D, math.nan])
     assert held[0] and not held[1]
+    assert [bool(w[0]) for w in gate.why] == [False, False, False, True]  # a merging one
     # once the turner is a headway and a body past the box's exit, the straight one may go
     rows[1] = (465, 7, 11, 8, 4.0 + 6.0 + 0.5 - 90.0, 1.0, 0.0, -1, math.inf)
     assert not _gate_step(GrantGate(NET, P), 0.0, rows, [30.0 / V_D, math.nan])[0]
