@@ -24,8 +24,8 @@ line** (the supervisor's virtual obstacle, enforced by its car-following rule) u
   one-crest spacing; then the foe rule holds the foes that can still stop);
 * **foes**: it keeps PET >= ``g`` (either order) to every crossing straight vehicle of the same
   box that is *committed* (past its own stopping point) or inside the conflict zone, judged on
-  the same predicted intervals (entries at the earliest: speeding up at the tracker's limit), a
-  foe inside or crawling predicted to stay until it leaves;
+  the same predicted intervals (entries at the earliest: speeding up at the tracker's limit;
+  exits at the latest: at the speed it has now), a foe standing inside predicted to stay;
 * **merges**: its pass through the box's exit (front at the far side until its rear is a
   headway past it) does not overlap that of a committed or in-box vehicle merging into the
   same exit from the other approach (a right turn and a straight: neither is the other's
@@ -166,6 +166,9 @@ class GrantGate:
         t_out = t_s + travel_time_s(z_out - prog, v, p.reach_accel_mps2, v_d)
         t_out = np.where(in_box & (v < 0.05), math.inf, t_out)  # a standing foe stays
         t_early = t_s + travel_time_s(z_in - prog, v, p.max_accel_mps2, v_d)
+        # the latest a foe leaves: at its speed now (inside, standing: never)
+        t_late = t_s + np.maximum(z_out - prog, 0.0) / np.maximum(v, 0.05)
+        t_late = np.where(in_box & (v < 0.05), math.inf, np.maximum(t_late, t_out))
         # grant: inside the instant's window
         o = (p.width_m + p.length_m) / v_d
         tau = np.maximum(0.0, 0.5 * (period_s - o - p.gap_s))
@@ -177,7 +180,7 @@ class GrantGate:
         # foes: committed or inside, crossing straight movements of the same box
         foe = m_ok & self._straight[mvc] & ((approach & committed) | (in_box & (prog < z_out)))
         if foe.any():
-            self._clear_of_foes(ok, gate & ok & self._straight[mvc], foe, mvc, t_early, t_out)
+            self._clear_of_foes(ok, gate & ok & self._straight[mvc], foe, mvc, t_early, t_late)
         merge = self._merge_clear(gate & ok, approach, committed, in_box, mvc, m_ok, prog, v,
                                   v_d, t_s)
         foe_hit = on_grant & room & ~ok
@@ -222,8 +225,7 @@ class GrantGate:
             return out
         ml = net.move_length_m[mvc]
         m_in = t_s + travel_time_s(ml - prog, v, p.max_accel_mps2, v_d)
-        m_out = t_s + travel_time_s(ml + p.length_m + p.headway_m - prog, v,
-                                    p.reach_accel_mps2, v_d)
+        m_out = t_s + np.maximum(ml + p.length_m + p.headway_m - prog, 0.0) / np.maximum(v, 0.05)
         m_out = np.where(in_box & (v < 0.05), math.inf, m_out)
         other &= prog < ml + p.length_m + p.headway_m
         for j in np.flatnonzero(rows).tolist():
@@ -238,7 +240,8 @@ class GrantGate:
         t_out: FloatArray,
     ) -> None:
         """Clear ``ok`` (in place) of the ``rows`` within ``g`` (either order) of a ``foe`` of
-        a crossing axis at the same box (``t_in``: the earliest zone entries)."""
+        a crossing axis at the same box (``t_in``: the earliest zone entries, ``t_out`` the
+        latest exits)."""
         for j in np.flatnonzero(rows).tolist():
             same = foe & (self._inter[mvc] == self._inter[mvc[j]]) \
                 & (self._axis[mvc] != self._axis[mvc[j]])
