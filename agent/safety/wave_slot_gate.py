@@ -49,6 +49,10 @@ from agent.coordination.phase import TWO_PI
 from agent.design.network import MovementKind, Network
 from agent.safety.safe_following import stop_distance_m
 
+#: A leader slower than this share of the design speed is judged on its emergency stop point
+#: in the exit-room rule (a queue forming ahead), a faster one on its comfortable one
+SLOW_LEADER_RATIO = 0.8
+
 
 @dataclass(frozen=True)
 class GrantGateParams:
@@ -175,7 +179,7 @@ class GrantGate:
         nom_in = grant_time_s + z_in / v_d
         nom_out = grant_time_s + z_out / v_d + extra * period_s
         on_grant = np.isfinite(grant_time_s) & (t_in >= nom_in - tau) & (t_out <= nom_out + tau)
-        room = self._exit_room(state, leader, leader_s_m, mvc)
+        room = self._exit_room(state, leader, leader_s_m, mvc, v_d)
         ok = on_grant & room
         # foes: committed or inside, crossing straight movements of the same box
         foe = m_ok & self._straight[mvc] & ((approach & committed) | (in_box & (prog < z_out)))
@@ -193,7 +197,8 @@ class GrantGate:
         return hold
 
     def _exit_room(
-        self, state: FloatArray, leader: IntArray, leader_s_m: FloatArray, mvc: IntArray
+        self, state: FloatArray, leader: IntArray, leader_s_m: FloatArray, mvc: IntArray,
+        v_d: FloatArray,
     ) -> BoolArray:
         """Rows whose leader's comfortable stop point (less the headway) lets their rear leave
         the conflict zone (straight movements; a right turn has none)."""
@@ -204,6 +209,11 @@ class GrantGate:
             lr = leader[has]
             d_l = stop_distance_m(state[lr, 1], state[lr, 2], p.comfort_decel_mps2,
                                   p.comfort_jerk_mps3)
+            # a leader well under the design speed (a queue forming) may stop harder
+            slow = state[lr, 1] < SLOW_LEADER_RATIO * v_d[has]
+            if slow.any():
+                d_l[slow] = stop_distance_m(state[lr, 1][slow], state[lr, 2][slow],
+                                            p.emergency_decel_mps2, p.emergency_jerk_mps3)
             stop_pt = leader_s_m[has] + d_l - p.headway_m
             need = self._conf[mvc[has]] + 0.5 * p.width_m + p.length_m  # rear past the zone
             room[has] = ~self._straight[mvc[has]] | (stop_pt >= need)
@@ -277,7 +287,8 @@ def grant_times(
     return out, extra
 
 
-__all__ = ["GrantGate", "GrantGateParams", "grant_times", "supervised_gate", "travel_time_s"]
+__all__ = ["SLOW_LEADER_RATIO", "GrantGate", "GrantGateParams", "grant_times", "supervised_gate",
+           "travel_time_s"]
 
 
 def supervised_gate(

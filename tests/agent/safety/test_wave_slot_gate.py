@@ -164,3 +164,18 @@ def test_a_standing_vehicle_after_a_committed_foe_is_judged_at_full_acceleration
     held = _gate_step(gate, 0.0, rows, grant, extra=[4, 0])
     assert gate.committed == {564: 16}
     assert held[0] and not held[1]
+
+
+def test_exit_room_of_a_slow_leader_is_judged_on_its_emergency_stop() -> None:
+    # vehicle 71 of the link-wait cell (box 0) was stopped in its box by a queue's leader
+    # braking harder than comfortably. Zone exit 9.9 m past the line, headway 6 m: a leader at
+    # 3 m/s stops in 2.875 m comfortably but 1.56 m in an emergency; 13.7 m ahead it leaves
+    # room only in the first case: held (a leader under 0.8 v_d is judged on its emergency stop)
+    def held(lead_s: float, lead_v: float) -> bool:
+        rows = [(1, 9, -1, 10, -30.0, V_D, 0.0, 1, lead_s),
+                (9, 10, 21, 11, lead_s - 100.0, lead_v, 0.0, -1, math.inf)]
+        return bool(_gate_step(GrantGate(NET, P), 0.0, rows, [30.0 / V_D, math.nan])[0])
+
+    assert held(13.7, 3.0) and not held(14.5, 3.0)
+    # a leader at 9 m/s (over 0.8 v_d) is judged on its comfortable stop: 17.9 m, not 9.4 m
+    assert not held(0.0, 9.0) and held(-2.5, 9.0)
