@@ -200,8 +200,9 @@ class GrantGate:
         self, state: FloatArray, leader: IntArray, leader_s_m: FloatArray, mvc: IntArray,
         v_d: FloatArray,
     ) -> BoolArray:
-        """Rows whose leader's comfortable stop point (less the headway) lets their rear leave
-        the conflict zone (straight movements; a right turn has none)."""
+        """Rows whose leader's stop point (less the headway; comfortable, or an emergency for a
+        slow leader) lets their rear leave the conflict zone (a straight) or the box (a right
+        turn, which merges: stopped inside it, it blocks the box and the queue behind it)."""
         p = self.p
         room = np.ones(state.shape[0], dtype=bool)
         has = leader >= 0
@@ -215,8 +216,10 @@ class GrantGate:
                 d_l[slow] = stop_distance_m(state[lr, 1][slow], state[lr, 2][slow],
                                             p.emergency_decel_mps2, p.emergency_jerk_mps3)
             stop_pt = leader_s_m[has] + d_l - p.headway_m
-            need = self._conf[mvc[has]] + 0.5 * p.width_m + p.length_m  # rear past the zone
-            room[has] = ~self._straight[mvc[has]] | (stop_pt >= need)
+            m = mvc[has]  # rear past the zone (a straight), or the box (a right turn)
+            need = np.where(self._straight[m], self._conf[m] + 0.5 * p.width_m,
+                            self.net.move_length_m[m]) + p.length_m
+            room[has] = stop_pt >= need
         return room
 
     def _merge_clear(

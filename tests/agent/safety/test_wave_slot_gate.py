@@ -179,3 +179,20 @@ def test_exit_room_of_a_slow_leader_is_judged_on_its_emergency_stop() -> None:
     assert held(13.7, 3.0) and not held(14.5, 3.0)
     # a leader at 9 m/s (over 0.8 v_d) is judged on its comfortable stop: 17.9 m, not 9.4 m
     assert not held(0.0, 9.0) and held(-2.5, 9.0)
+
+
+def test_a_right_turn_needs_room_after_the_whole_box() -> None:
+    # vehicle 73 of the link-wait cell turned right into a standing queue and braked at
+    # 6 m/s^2 behind it, the vehicles behind it in the box too: a right turn (movement 23,
+    # seg 16 -> 10, 7.85 m) needs its leader's stop point, less the 6 m headway, a body
+    # length past the box
+    turn = NET.movements[23]
+    assert (turn.from_segment, turn.to_segment, turn.kind.name) == (16, 10, "RIGHT")
+
+    def held(lead_s: float) -> bool:
+        rows = [(1, 16, -1, 10, -30.0, V_D, 0.0, 1, lead_s),
+                (9, 10, 21, 11, lead_s - turn.length_m - 90.0, 0.0, 0.0, -1, math.inf)]
+        return bool(_gate_step(GrantGate(NET, P), 0.0, rows, [30.0 / V_D, math.nan])[0])
+
+    need = turn.length_m + 4.0 + 6.0
+    assert held(need - 0.5) and not held(need + 0.5)
