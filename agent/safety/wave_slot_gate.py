@@ -52,6 +52,8 @@ from agent.safety.safe_following import stop_distance_m
 #: A leader slower than this share of the design speed is judged on its emergency stop point
 #: in the exit-room rule (a queue forming ahead), a faster one on its comfortable one
 SLOW_LEADER_RATIO = 0.8
+#: How many vehicles down a queue the exit-room rule follows the stop points
+QUEUE_DEPTH = 4
 
 
 @dataclass(frozen=True)
@@ -200,26 +202,34 @@ class GrantGate:
         self, state: FloatArray, leader: IntArray, leader_s_m: FloatArray, mvc: IntArray,
         v_d: FloatArray,
     ) -> BoolArray:
-        """Rows whose leader's stop point (less the headway; comfortable, or an emergency for a
-        slow leader) lets their rear leave the conflict zone (a straight) or the box (a right
-        turn, which merges: stopped inside it, it blocks the box and the queue behind it)."""
+        """Rows whose leader's stop point (less the headway) lets their rear leave the conflict
+        zone (a straight) or the box (a right turn, which merges: stopped inside it, it blocks
+        the box and the queue behind it). A vehicle's stop point is its comfortable one (an
+        emergency one under :data:`SLOW_LEADER_RATIO` ``v_d``), and no further than its own
+        leader's less the headway, down a queue of up to :data:`QUEUE_DEPTH` vehicles (a fast
+        leader behind a standing queue brakes harder than comfortably)."""
         p = self.p
         room = np.ones(state.shape[0], dtype=bool)
         has = leader >= 0
-        if has.any():
-            lr = leader[has]
-            d_l = stop_distance_m(state[lr, 1], state[lr, 2], p.comfort_decel_mps2,
-                                  p.comfort_jerk_mps3)
-            # a leader well under the design speed (a queue forming) may stop harder
-            slow = state[lr, 1] < SLOW_LEADER_RATIO * v_d[has]
-            if slow.any():
-                d_l[slow] = stop_distance_m(state[lr, 1][slow], state[lr, 2][slow],
-                                            p.emergency_decel_mps2, p.emergency_jerk_mps3)
-            stop_pt = leader_s_m[has] + d_l - p.headway_m
-            m = mvc[has]  # rear past the zone (a straight), or the box (a right turn)
-            need = np.where(self._straight[m], self._conf[m] + 0.5 * p.width_m,
-                            self.net.move_length_m[m]) + p.length_m
-            room[has] = stop_pt >= need
+        if not has.any():
+            return room
+        v, a, s = state[:, 1], state[:, 2], state[:, 0]
+        reach = s + stop_distance_m(v, a, p.comfort_decel_mps2, p.comfort_jerk_mps3)
+        slow = v < SLOW_LEADER_RATIO * v_d
+        if slow.any():
+            reach[slow] = s[slow] + stop_distance_m(v[slow], a[slow], p.emergency_decel_mps2,
+                                                    p.emergency_jerk_mps3)
+        lr = leader[has]
+        shift = leader_s_m[has] - s[lr]  # the leader's frame into the follower's
+        for _ in range(QUEUE_DEPTH):
+            capped = reach.copy()
+            capped[has] = np.minimum(reach[has], reach[lr] + shift - p.headway_m)
+            reach = capped
+        stop_pt = reach[lr] + shift - p.headway_m
+        m = mvc[has]  # rear past the zone (a straight), or the box (a right turn)
+        need = np.where(self._straight[m], self._conf[m] + 0.5 * p.width_m,
+                        self.net.move_length_m[m]) + p.length_m
+        room[has] = stop_pt >= need
         return room
 
     def _merge_clear(
@@ -290,8 +300,8 @@ def grant_times(
     return out, extra
 
 
-__all__ = ["SLOW_LEADER_RATIO", "GrantGate", "GrantGateParams", "grant_times", "supervised_gate",
-           "travel_time_s"]
+__all__ = ["QUEUE_DEPTH", "SLOW_LEADER_RATIO", "GrantGate", "GrantGateParams", "grant_times",
+           "supervised_gate", "travel_time_s"]
 
 
 def supervised_gate(

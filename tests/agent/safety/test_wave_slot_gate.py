@@ -196,3 +196,15 @@ def test_a_right_turn_needs_room_after_the_whole_box() -> None:
 
     need = turn.length_m + 4.0 + 6.0
     assert held(need - 0.5) and not held(need + 0.5)
+
+
+def test_a_fast_leader_before_a_standing_queue_leaves_no_room() -> None:
+    # vehicle 65 of the link-wait cell: fast (so judged comfortable: 22.9 m to stop) but 6 m
+    # behind a standing vehicle, so it cannot move; its follower must not enter its box
+    def held(queue: bool) -> bool:
+        rows = [(1, 9, -1, 10, -30.0, V_D, 0.0, 1, 14.0),
+                (9, 10, 21, 11, 14.0 - 100.0, V_D, 0.0, 2 if queue else -1, 20.0 - 100.0),
+                (8, 10, 21, 11, 20.0 - 100.0, 0.0, 0.0, -1, math.inf)]
+        return bool(_gate_step(GrantGate(NET, P), 0.0, rows, [30.0 / V_D, math.nan, math.nan])[0])
+
+    assert held(True) and not held(False)
