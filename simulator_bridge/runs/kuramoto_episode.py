@@ -17,7 +17,6 @@ from agent.safety.slot_reservation import SlotReservation
 from agent.safety.supervisor import FleetStep, Supervisor
 from agent.safety.wave_clock import slot_clock
 from agent.safety.wave_slot_box import hold_through_box
-from agent.safety.wave_slot_gate import GrantGate, grant_times
 from agent.safety.wave_slot_reservation import WaveSlotReservation
 from agent.scenario.model import Scenario
 from infrastructure.slots.wave_assembly import (  # noqa: F401 (re-exported: one implementation)
@@ -184,7 +183,6 @@ def kuramoto_control(
     meter: EntryMeter | None = None,
     reservation: SlotReservation | None = None,
     entry_phase_lag: Callable[[int], float] | None = None,
-    gate: GrantGate | None = None,
 ) -> Control:
     """The episode callback of the batched Kuramoto controller driving every observed vehicle
     (jerk commands, the order parameter and the tracker paths of the step; slot misses into
@@ -195,8 +193,7 @@ def kuramoto_control(
     ``entry_phase_lag(id)``
     (an entry link's :meth:`~simulator_bridge.plant.entry_link.EntryLinks.take_phase_lag`): the
     phase
-    [rad] by which a just admitted vehicle's crest lies behind its position. ``gate``: the
-    grant gate's holds (:func:`_gate_step`), enforced by the supervisor."""
+    [rad] by which a just admitted vehicle's crest lies behind its position."""
 
     def control(obs: Observation, step: int) -> Command:
         if not obs.ids.size:
@@ -231,9 +228,6 @@ def kuramoto_control(
         if isinstance(reservation, WaveSlotReservation) and reservation.holds_box:
             jerk = hold_through_box(jerk, obs.a_mps2, reservation.box_hold_mask(
                 obs.s_m, obs.seg, obs.move), kur.params.dt_s, kur.tracker_params.jerk_max_mps3)
-        gate_hold = None
-        if gate is not None and isinstance(reservation, WaveSlotReservation):
-            gate_hold = _gate_step(gate, reservation, kur, obs, state)
         if supervisor is not None:
             # only box admission reads the plans (FleetStep.plans); none built without it
             plan_of = kur.plan_of
@@ -243,9 +237,7 @@ def kuramoto_control(
                 obs.t_s, kur.params.dt_s, obs.ids, obs.seg, obs.move, obs.next_seg, state,
                 obs.leader, obs.leader_s_m, plans,
             )
-            jerk, held = supervisor.step(fleet, jerk, hold=gate_hold)
-            if gate_hold is not None:  # the gate's holds are re-granted, not deferred
-                held = held & ~gate_hold
+            jerk, held = supervisor.step(fleet, jerk)
             for j in np.flatnonzero(held).tolist():
                 kur.defer(int(obs.ids[j]), int(obs.seg[j]))
         r, psi = order_parameter(out.theta_rad)
@@ -256,32 +248,3 @@ def kuramoto_control(
         return Command(jerk_mps3=jerk, r=float(r), path=out.path)
 
     return control
-
-
-def _gate_step(
-    gate: GrantGate, wave: WaveSlotReservation, kur: KuramotoController, obs: Observation,
-    state: NDArray[np.float64],
-) -> NDArray[np.bool_]:
-    """The grant gate's holds of one step (:class:`~agent.safety.wave_slot_gate.GrantGate`);
-    a held vehicle whose granted instant has passed is re-granted from what it can reach (it
-    can still stop: :func:`regrant_missed`) and takes its new crest."""
-    t_g, extra = grant_times(wave, obs.ids, obs.seg, obs.t_s,
-                             rows=(obs.next_seg >= 0) & (obs.s_m < 0.0))
-    v_d = wave.omega_rad_s * np.asarray(wave.wavelengths_m, dtype=float)[obs.seg] / (2 * math.pi)
-    period = 2.0 * math.pi / wave.omega_rad_s
-    hold = gate.step(obs.t_s, obs.ids, obs.seg, obs.move, obs.next_seg, state, obs.leader,
-                     obs.leader_s_m, t_g, extra, v_d, period)
-    stale = gate.stale
-    if stale.any():
-        moved: list[int] = []
-        for j in np.flatnonzero(stale).tolist():
-            moved.extend(regrant_missed(wave, kur.tracker_params, obs, j))
-        seg_of = dict(zip(obs.ids.tolist(), obs.seg.tolist(), strict=True))
-        t_next = obs.t_s + kur.params.dt_s
-        for vid in dict.fromkeys(moved):
-            seg = seg_of.get(vid)
-            theta = None if seg is None else wave.phase(vid, seg, t_next)
-            if theta is not None:
-                kur.set_phase(vid, theta)
-                kur.release_hold(vid)
-    return hold

@@ -23,7 +23,6 @@ from agent.controller.factory import grid_controller
 from agent.controller.kuramoto import KuramotoController
 from agent.design.network_design import Design, design
 from agent.safety.supervisor import Supervisor
-from agent.safety.wave_slot_gate import supervised_gate
 from agent.safety.wave_slot_reservation import WaveSlotReservation
 from agent.scenario.model import Scenario
 from simulator_bridge.evaluation.episode import (
@@ -222,19 +221,10 @@ def _drive_kuramoto_slots(
     )
     if wave.admit_rule != "crest":  # ask for a link head before it brakes for the gate
         widen_entry_zone(ctx.plant.entry_link, ctx.scenario.sim.dt_s)
-    veh = ctx.scenario.vehicle
-    gate = supervised_gate(ctx.dsg_run.network, sup, veh.length_m, veh.width_m,
-                           kur.tracker_params.a_max_mps2)
-    ctrl = ctx.counted(kuramoto_control(kur, ctx.slots, sup, None, wave, ctx.lag(), gate))
+    ctrl = ctx.counted(kuramoto_control(kur, ctx.slots, sup, None, wave, ctx.lag()))
     if wave_tap is not None:
         ctrl = wave_tap(wave, ctrl)
-
-    def forget(vid: int) -> None:
-        wave.forget(vid)
-        if gate is not None:
-            gate.forget(vid)
-
-    extra = ctx.run_kuramoto(ctrl, kur, sup, also=forget)
+    extra = ctx.run_kuramoto(ctrl, kur, sup, also=wave.forget)
     extra["slot_reservation"] = wave.report()
     return extra
 
