@@ -249,11 +249,14 @@ class _AgentLinks:
         import zenoh
 
         if self.cfg.barrier_timeout_s > 0:
+            # not express: the router may put the phases of a step that wait for one agent's
+            # link into one batch, and that agent's zenoh thread then wakes once for them
+            # (a message on an idle link still leaves at once; issue 24)
             return self.node.publisher(
                 key,
                 congestion_control=zenoh.CongestionControl.BLOCK,
                 priority=zenoh.Priority.REAL_TIME,
-                express=True,
+                express=False,
             )
         return self.node.phase_publisher(key)
 
@@ -275,6 +278,13 @@ class _AgentLinks:
         for inter in sorted(self.local - want):
             phase_box.unsubscribe(wire.phase_subscription(net, inter))
         self.local = want
+
+    def absorb(self) -> None:
+        """Take what zenoh delivered into the inboxes' bounded stores (an idle agent drains
+        none of them: :meth:`agent.runtime.zenoh_inbox.PeerPhaseInbox.absorb`)."""
+        for box in (self.phase_box, self.report_box, self.proxy_box, self.grant_box):
+            if box is not None:
+                box.absorb()
 
     def inbox_counts(self) -> dict[str, Any]:
         """The subscriptions and the inboxes' counters, for the report."""
@@ -337,6 +347,7 @@ class _AgentLoop:
     def _idle(self) -> bool:
         """No state within ``idle_timeout_s``: watch the router, check the design once the
         plant's token is up; True when the plant is gone (after ``plant_grace_s``)."""
+        self.links.absorb()
         if not self._router_ok():
             return False
         plant = self.links.plant

@@ -1,16 +1,22 @@
-"""Receive side of the Zenoh adapter: :class:`PeerPhaseInbox`, a bounded store filled by a
-zenoh callback and drained by the caller's loop, with an optional seeded
+"""Receive side of the Zenoh adapter: :class:`PeerPhaseInbox`, a bounded store filled from
+zenoh's receiving thread and drained by the caller's loop, with an optional seeded
 :class:`LinkImpairment` (latency, jitter, loss).
 
-The callback only stores bytes and the arrival time under a lock; parsing, filtering and
-control run in the caller's loop thread (CONVENTIONS.md, Zenoh). zenoh's receiving thread runs
-it itself (``indirect=False``), not a Python thread of the subscriber's own fed through a
-channel (zenoh-python's default): one thread wake-up less per sample, and no unbounded
-channel filling up while the loop thread holds the GIL.
+Zenoh's receiving thread runs no Python code per sample (issue 24): its callback
+(``indirect=False``) is the C method ``queue.SimpleQueue.put`` of the inbox's queue, so a
+sample costs it one GIL hand-over and no Python frame. The caller's thread moves the queued
+samples into the bounded per-key store (:meth:`PeerPhaseInbox.absorb`, run by every drain,
+wait and count) and does everything else there: key and payload copies, bounds, counters.
+Waits block on the queue (``SimpleQueue.get`` with a timeout, the GIL released), so a wait
+wakes once per burst of samples, not once per sample. With an impairment the callback is a
+Python function that stamps each sample's arrival on receipt (its latency counts from
+there). Parsing, filtering and control run in the caller's loop thread (CONVENTIONS.md,
+Zenoh).
 """
 
 from __future__ import annotations
 
+import queue
 import random
 import threading
 import time
@@ -67,16 +73,22 @@ class _SampleLike(Protocol):
 
 
 class PeerPhaseInbox:
-    """Latest-value store per key, filled by a zenoh callback, emptied by :meth:`drain`.
+    """Latest-value store per key, filled from a zenoh subscriber, emptied by :meth:`drain`.
 
-    The callback only copies the payload bytes and the arrival time under a lock; it never
-    parses, publishes or blocks. Bounded: at most ``max_keys`` keys (new keys beyond are counted
-    as ``overflow`` and dropped) and, with an impairment, ``max_pending_per_key`` samples in
-    flight per key (oldest superseded first).
+    Zenoh's thread only queues each sample (``SimpleQueue.put``, no Python frame); the thread
+    that drains, waits or reads :attr:`counts` moves the queued samples into the store
+    (:meth:`absorb`), copying key and payload, stamping the arrival and applying the bounds.
+    Bounded: at most ``max_keys`` keys (new keys beyond are counted as ``overflow`` and
+    dropped) and ``max_pending_per_key`` samples per key with ``keep_all`` or an impairment
+    (else one; the oldest superseded first). The queue holds what arrived since the last
+    absorb; a loop that does not drain for a while calls :meth:`absorb` to keep the bound.
+    One thread waits on an inbox at a time (a second waiter may sleep through an arrival the
+    first took).
 
     ``clock_ns`` is the inbox clock (default ``time.time_ns``, the clock of ``stamp_ns``); tests
     may inject another. Counters in :attr:`counts`: ``received``, ``lost`` (injected),
-    ``superseded`` (replaced before being drained), ``overflow``, ``callback_errors``.
+    ``superseded`` (replaced before being drained), ``overflow``, ``callback_errors`` (a
+    sample whose key or payload could not be copied).
     """
 
     def __init__(
@@ -110,13 +122,13 @@ class PeerPhaseInbox:
         self.remote_only = remote_only
         self._max_pending = max_pending_per_key if (impairment or keep_all) else 1
         self._lock = threading.Lock()
-        self._arrived = threading.Condition(self._lock)
+        self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        """What zenoh's thread (or :meth:`offer`) delivered, not yet absorbed: zenoh
+        ``Sample`` objects, or ``(key, payload, arrival_ns)`` tuples."""
         self._pending: dict[str, deque[InboxItem]] = {}
         self._stored = 0
         """Items in :attr:`_pending` (released or in flight)."""
-        self._wake_at = 1
-        """Stored items at which an arrival wakes the waiter (:meth:`wait_for_count`)."""
-        self.counts: dict[str, int] = dict.fromkeys(
+        self._counts: dict[str, int] = dict.fromkeys(
             ("received", "lost", "superseded", "overflow", "callback_errors"), 0
         )
         self._subscriber: zenoh.Subscriber[Any] | None = None
@@ -125,10 +137,12 @@ class PeerPhaseInbox:
             self._subscriber = self._declare(session, key_expr)
 
     def _declare(self, session: zenoh.Session, key_expr: str) -> zenoh.Subscriber[Any]:
-        # indirect=False: zenoh's receiving thread runs the callback itself (under the GIL);
-        # by default zenoh-python hands every sample to a Python thread of the subscriber's
-        # own through a channel, one thread wake-up more per sample
-        callback = zenoh.handlers.Callback(self._on_sample, indirect=False)
+        # indirect=False: zenoh's receiving thread calls the handler itself (by default
+        # zenoh-python hands every sample to a Python thread of the subscriber's own through a
+        # channel). The handler is SimpleQueue.put (C code: no Python frame on zenoh's
+        # thread), or with an impairment the Python stamp of the arrival
+        handler = self._queue.put if self._impairment is None else self._on_sample
+        callback = zenoh.handlers.Callback(handler, indirect=False)
         if self.remote_only:
             return session.declare_subscriber(key_expr, callback,
                                               allowed_origin=zenoh.Locality.REMOTE)
@@ -136,44 +150,77 @@ class PeerPhaseInbox:
 
     # -- zenoh thread ------------------------------------------------------------------------
     def _on_sample(self, sample: _SampleLike) -> None:
+        """With an impairment: queue the sample with its arrival time (its latency counts
+        from its receipt, not from the next absorb)."""
         try:
-            self.offer(str(sample.key_expr), sample.payload.to_bytes())
+            self._queue.put((str(sample.key_expr), sample.payload.to_bytes(), self._clock_ns()))
         except Exception:  # never let an exception escape into zenoh's thread
             with self._lock:
-                self.counts["callback_errors"] += 1
+                self._counts["callback_errors"] += 1
 
     def offer(self, key_expr: str, payload: bytes) -> None:
-        """Store one received payload (what the callback does; usable without zenoh)."""
-        arrival = self._clock_ns()
-        with self._lock:
-            self.counts["received"] += 1
-            imp = self._impairment
-            release = arrival
-            if imp is not None:
-                if imp.loss_prob > 0.0 and self._rng.random() < imp.loss_prob:
-                    self.counts["lost"] += 1
-                    self._arrived.notify_all()
-                    return
-                release += imp.fixed_latency_ns
-                if imp.jitter_ns:
-                    release += self._rng.randint(0, imp.jitter_ns)
-            queue = self._pending.get(key_expr)
-            if queue is None:
-                if len(self._pending) >= self._max_keys:
-                    self.counts["overflow"] += 1
-                    self._arrived.notify_all()
-                    return
-                queue = self._pending[key_expr] = deque()
-            if len(queue) >= self._max_pending:
-                queue.popleft()
-                self._stored -= 1
-                self.counts["superseded"] += 1
-            queue.append(InboxItem(key_expr, payload, arrival, release))
-            self._stored += 1
-            if self._stored >= self._wake_at:  # else the waiter wants more: let it sleep
-                self._arrived.notify_all()
+        """Deliver one received payload, arrived now (what zenoh's thread does; usable
+        without zenoh, from any thread: a waiter wakes)."""
+        self._queue.put((key_expr, payload, self._clock_ns()))
 
-    # -- control-loop thread -----------------------------------------------------------------
+    # -- any thread (the loop's) -------------------------------------------------------------
+    def absorb(self) -> None:
+        """Move what was delivered since the last call into the bounded store (every drain,
+        wait, :meth:`pending` and :attr:`counts` does it first)."""
+        with self._lock:
+            self._absorb()
+
+    def _absorb(self) -> None:
+        q = self._queue
+        while not q.empty():  # the lock is held: no other taker
+            self._take(q.get_nowait())
+
+    def _take(self, item: Any) -> None:
+        """Store one delivered item (lock held)."""
+        if item.__class__ is tuple:
+            key_expr, payload, arrival = item
+        else:  # a zenoh Sample: copied here, not on zenoh's thread
+            try:
+                key_expr, payload = str(item.key_expr), item.payload.to_bytes()
+            except Exception:  # a sample that cannot be copied is counted, never raised
+                self._counts["callback_errors"] += 1
+                return
+            arrival = self._clock_ns()
+        self._store(key_expr, payload, arrival)
+
+    def _store(self, key_expr: str, payload: bytes, arrival: int) -> None:
+        counts = self._counts
+        counts["received"] += 1
+        imp = self._impairment
+        release = arrival
+        if imp is not None:
+            if imp.loss_prob > 0.0 and self._rng.random() < imp.loss_prob:
+                counts["lost"] += 1
+                return
+            release += imp.fixed_latency_ns
+            if imp.jitter_ns:
+                release += self._rng.randint(0, imp.jitter_ns)
+        queue_ = self._pending.get(key_expr)
+        if queue_ is None:
+            if len(self._pending) >= self._max_keys:
+                counts["overflow"] += 1
+                return
+            queue_ = self._pending[key_expr] = deque()
+        if len(queue_) >= self._max_pending:
+            queue_.popleft()
+            self._stored -= 1
+            counts["superseded"] += 1
+        queue_.append(InboxItem(key_expr, payload, arrival, release))
+        self._stored += 1
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """The counters (after :meth:`absorb`): ``received``, ``lost``, ``superseded``,
+        ``overflow``, ``callback_errors``."""
+        with self._lock:
+            self._absorb()
+            return self._counts
+
     def drain(self, now_ns: int | None = None) -> list[InboxItem]:
         """Pop, per key, the latest payload released by ``now_ns`` (default: the inbox clock);
         with ``keep_all`` every released payload, in release order.
@@ -184,18 +231,19 @@ class PeerPhaseInbox:
         """
         if self._impairment is None and now_ns is None:
             return self._drain_all()
-        now = self._clock_ns() if now_ns is None else now_ns
-        out: list[InboxItem] = []
         with self._lock:
+            self._absorb()
+            now = self._clock_ns() if now_ns is None else now_ns
+            out: list[InboxItem] = []
             for key in list(self._pending):
-                queue = self._pending[key]
-                released = [item for item in queue if item.release_ns <= now]
+                queue_ = self._pending[key]
+                released = [item for item in queue_ if item.release_ns <= now]
                 if not released:
                     continue
-                if len(released) == len(queue):
+                if len(released) == len(queue_):
                     del self._pending[key]
                 else:
-                    self._pending[key] = deque(i for i in queue if i.release_ns > now)
+                    self._pending[key] = deque(i for i in queue_ if i.release_ns > now)
                 self._stored -= len(released)
                 if self.keep_all:  # every one, in release order (ties: arrival order)
                     order = sorted(enumerate(released), key=lambda ie: (ie[1].release_ns, ie[0]))
@@ -203,62 +251,76 @@ class PeerPhaseInbox:
                     continue
                 # last released wins; ties go to the later arrival (queue order)
                 latest = max(enumerate(released), key=lambda ie: (ie[1].release_ns, ie[0]))[1]
-                self.counts["superseded"] += len(released) - 1
+                self._counts["superseded"] += len(released) - 1
                 out.append(latest)
         return out
 
     def _drain_all(self) -> list[InboxItem]:
         """:meth:`drain` without an impairment: every stored item was released when it was
-        stored (release = arrival), so all of them go, per key in the order the callback
-        stored them (its arrival order; with ``keep_all`` every one, else the one a key
+        stored (release = arrival), so all of them go, per key in the order they were
+        stored (their arrival order; with ``keep_all`` every one, else the one a key
         holds, the others superseded on arrival), without the time comparisons and sorts of
         the delayed path (the control loop drains after each wake)."""
         with self._lock:
+            self._absorb()
             pending = self._pending
             if not pending:
                 return []
             self._pending = {}
             self._stored = 0
         if not self.keep_all:  # one item per key (max_pending 1)
-            return [queue[-1] for queue in pending.values()]
+            return [queue_[-1] for queue_ in pending.values()]
         out: list[InboxItem] = []
-        for queue in pending.values():
-            out.extend(queue)
+        for queue_ in pending.values():
+            out.extend(queue_)
         return out
 
     def pending(self) -> int:
         """Number of stored items not drained yet (released or in flight)."""
         with self._lock:
-            return sum(len(q) for q in self._pending.values())
+            self._absorb()
+            return self._stored
+
+    def _wait(self, ready: Callable[[], bool], timeout_s: float) -> bool:
+        """Absorb until ``ready()`` (checked with the lock held); False after ``timeout_s``.
+        Blocks on the queue (GIL released), so one wake takes a whole burst."""
+        end = time.monotonic() + timeout_s
+        with self._lock:
+            self._absorb()
+            if ready():
+                return True
+        q = self._queue
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                return False
+            try:
+                item = q.get(timeout=left)
+            except queue.Empty:
+                return False
+            with self._lock:
+                self._take(item)
+                self._absorb()
+                if ready():
+                    return True
 
     def wait_for_arrival(self, timeout_s: float) -> bool:
         """Block until something is stored (or was and is not drained yet); False on timeout.
 
-        For event-driven loops and tests; not for the callback.
-        """
-        with self._arrived:
-            return self._arrived.wait_for(lambda: bool(self._pending), timeout=timeout_s)
+        For event-driven loops and tests."""
+        return self._wait(lambda: bool(self._pending), timeout_s)
 
     def wait_for_count(self, count: int, timeout_s: float) -> bool:
         """Block until at least ``count`` items are stored (not drained yet); False on timeout.
 
-        Arrivals before the ``count``-th do not wake the waiter, so a loop that knows how many
-        messages it still needs (a lower bound: the lockstep barrier's missing peers) wakes
-        once for them, not once per message. ``count <= 1`` is :meth:`wait_for_arrival`."""
-        with self._arrived:
-            self._wake_at = max(1, int(count))
-            try:
-                return self._arrived.wait_for(lambda: self._stored >= self._wake_at,
-                                              timeout=timeout_s)
-            finally:
-                self._wake_at = 1
+        For a loop that knows how many messages it still needs (a lower bound: the lockstep
+        barrier's missing peers). ``count <= 1`` is :meth:`wait_for_arrival`."""
+        want = max(1, int(count))
+        return self._wait(lambda: self._stored >= want, timeout_s)
 
     def wait_received(self, count: int, timeout_s: float) -> bool:
         """Block until ``counts["received"] >= count`` (lost ones included); False on timeout."""
-        with self._arrived:
-            return self._arrived.wait_for(
-                lambda: self.counts["received"] >= count, timeout=timeout_s
-            )
+        return self._wait(lambda: self._counts["received"] >= count, timeout_s)
 
     def subscribe(self, session: zenoh.Session, key_expr: str) -> None:
         """Feed one more key expression into this inbox (one callback subscriber per key

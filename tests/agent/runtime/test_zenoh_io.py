@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import zenoh
 
 from agent import wire
 from agent.runtime.endpoints import validate_endpoint
@@ -218,6 +219,74 @@ def test_inbox_callback_errors_are_counted() -> None:
     box = PeerPhaseInbox(None, "k/**")
     box._on_sample(object())  # type: ignore[arg-type]
     assert box.counts["callback_errors"] == 1
+
+
+class _FakeSample:
+    """What zenoh hands its callback: a key expression and a payload with ``to_bytes``."""
+
+    def __init__(self, key: str, payload: bytes) -> None:
+        self.key_expr = key
+        self.payload = self
+        self._bytes = payload
+
+    def to_bytes(self) -> bytes:
+        return self._bytes
+
+
+class _FakeSession:
+    """Records the handlers an inbox declares (no zenoh session)."""
+
+    def __init__(self) -> None:
+        self.handlers: list[Any] = []
+
+    def declare_subscriber(self, key_expr: str, handler: Any, **kwargs: Any) -> Any:
+        self.handlers.append(handler)
+        return self
+
+
+def test_inbox_zenoh_thread_runs_no_python_per_sample() -> None:
+    """Without an impairment the subscriber's callback is the queue's C ``put`` run on
+    zenoh's thread itself (no Python frame per sample); the samples are copied, bounded and
+    counted when the loop absorbs them, as the Python callback did."""
+    import queue
+
+    session = _FakeSession()
+    box = PeerPhaseInbox(session, "k/**", keep_all=True, max_pending_per_key=2)  # type: ignore[arg-type]
+    (handler,) = session.handlers
+    assert isinstance(handler, zenoh.handlers.Callback) and handler.indirect is False
+    put = handler.callback
+    assert put == box._queue.put and isinstance(put, type(queue.SimpleQueue().put))
+    for k in range(3):
+        put(_FakeSample("k/a", bytes([k])))
+    put(_FakeSample("k/b", b"b"))
+    put(object())  # no key or payload: counted, never raised
+    assert box.pending() == 3  # k/a bounded to its last two, k/b
+    assert box.counts == {"received": 4, "lost": 0, "superseded": 1, "overflow": 0,
+                          "callback_errors": 1}
+    assert [(i.key_expr, i.payload) for i in box.drain()] == [
+        ("k/a", b"\x01"), ("k/a", b"\x02"), ("k/b", b"b")]
+    impaired = PeerPhaseInbox(session, "k/**",  # type: ignore[arg-type]
+                              impairment=LinkImpairment(fixed_latency_ns=5))
+    assert session.handlers[-1].callback == impaired._on_sample  # stamps arrival on receipt
+
+
+def test_inbox_wait_wakes_on_a_delivery_from_another_thread() -> None:
+    """A waiter blocks on the queue: a sample put by another thread (zenoh's) wakes it, a
+    count it does not reach yet lets it sleep on to its timeout."""
+    box = PeerPhaseInbox(None, "k/**", keep_all=True)
+    t0 = time.monotonic()
+    assert not box.wait_for_count(1, 0.05)
+    assert time.monotonic() - t0 >= 0.05
+    timer = threading.Timer(0.05, lambda: [box.offer("k/a", b"1"), box.offer("k/b", b"2")])
+    timer.start()
+    try:
+        assert box.wait_for_count(2, TIMEOUT_S)
+    finally:
+        timer.cancel()
+    assert box.pending() == 2
+    assert not box.wait_for_count(3, 0.05)  # two stored, a third never comes
+    assert box.wait_for_arrival(0.0) and box.wait_received(2, 0.0)
+    assert len(box.drain()) == 2 and not box.wait_for_arrival(0.0)
 
 
 def test_presence_tracker_offline() -> None:
