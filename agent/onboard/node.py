@@ -67,8 +67,8 @@ than a step counts too; zenoh retries every 0.25-1 s and re-declares subscribers
 logs and counts both; it exits on a vanished plant token only after ``plant_grace_s`` with the
 router connected.
 
-Zenoh callbacks only enqueue (:class:`agent.runtime.zenoh_inbox.PeerPhaseInbox`); this loop owns its
-thread. The agent exits when its vehicle leaves the network, when the plant's liveliness token
+Zenoh's thread only queues samples (:class:`agent.runtime.zenoh_inbox.PeerPhaseInbox`); this loop
+owns its thread and takes them into the inboxes (also while idle, :meth:`_AgentLinks.absorb`). The agent exits when its vehicle leaves the network, when the plant's liveliness token
 disappears, or on SIGINT/SIGTERM, and writes a JSON report of its message counters.
 
 Determinism: with the barrier every agent computes step ``k`` from exactly the phases, plans and

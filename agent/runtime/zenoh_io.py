@@ -8,8 +8,10 @@ router link's events (:mod:`agent.runtime.zenoh_link`). Together with
 :mod:`agent.runtime.session` they are the only runtime modules that import zenoh. Rules they follow
 (CONVENTIONS.md, Zenoh):
 
-* Callbacks only store bytes under a lock (:class:`PeerPhaseInbox`) or update a set
-  (:class:`PresenceTracker`); parsing, filtering and control run in the caller's loop thread.
+* An inbox's callback is a queue's C ``put`` (:class:`PeerPhaseInbox`: no Python frame on
+  zenoh's thread per sample; the loop copies, bounds and counts), a presence callback updates
+  a set (:class:`PresenceTracker`); parsing, filtering and control run in the caller's loop
+  thread.
 * Phase publishers drop under congestion, are express and REAL_TIME
   (:func:`declare_phase_publisher`).
 * Everything declared is undeclared before the session closes (:class:`ZenohNode`).

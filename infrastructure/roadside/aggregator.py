@@ -362,12 +362,14 @@ def run_aggregator(opts: AggregatorConfig, stop: threading.Event) -> dict[str, A
         # the roadside's misbehaviour reports (keep_all: a forged report must not hide one)
         report_box = node.inbox(wire.misbehaviour_subscription(net), keep_all=True)
         plant = node.presence(wire.alive_subscription(net, "plant"))
+        # not express: a step's aggregates (one per intersection) may leave in one batch,
+        # so each agent's zenoh thread wakes once for them (as the agents' phases; issue 24)
         pubs = {
             i: node.publisher(
                 wire.aggregate_key(net, i),
                 congestion_control=zenoh.CongestionControl.BLOCK,
                 priority=zenoh.Priority.REAL_TIME,
-                express=True,
+                express=False,
             )
             for i in ids
         }
