@@ -44,39 +44,37 @@ Per plant step ``k`` the agent
 5. publishes its :class:`~wire.CmdMsg` for the step.
 
 ``--topology aggregate`` (roadside aggregation, :mod:`infrastructure.roadside.aggregator`): the
-agent subscribes to ``aggregate/*`` (one message per intersection and step, whatever the number of
-vehicles) and to the phase keys of the intersections around it (:meth:`AgentRun.
-local_intersections`: the vehicles ahead in its lane and its leader, for the spacing reset and
+agent subscribes to ``aggregate/*`` (one message per intersection and step, whatever the number
+of vehicles) and to the phase keys of the intersections around it (``AgentRun.
+local_intersections``: the vehicles ahead in its lane and its leader, for the spacing reset and
 the leader's plan) instead of ``phase/**``. The barrier of step ``k`` waits for every
-intersection's aggregate of ``k``, as many phases at the own intersection as its aggregate
-counts and the leader's phase; the mean field is the sum over all intersections, own phase
-included, which is the paper's all-to-all mean field (tested against the in-process run). A
-step without every aggregate runs with the coupling off (open loop, ``aggregate_misses``).
+intersection's aggregate of ``k``, as many phases at the own intersection as its aggregate counts
+and the leader's phase; the mean field, the sum over all intersections (own phase included), is
+the paper's all-to-all one (tested against the in-process run); without every aggregate the
+step runs open loop (``aggregate_misses``).
 
 ``--controller kuramoto-slots`` (the half-wave clock of :mod:`agent.safety.wave_slot_reservation`):
 the agent also subscribes to its slot grants (``slot_grant/<roadside_id>/<vehicle>``, from the
 plant node's scheduler); before each step it takes the grant its state names
 (``StateMsg.grant_id``, waiting at most ``--barrier-ms`` for it) and rides the granted crest;
 after a slot miss it publishes a re-grant request (``slot_request``) before its command; without
-a grant for its segment it holds its vehicle before the stop line (:mod:`agent.onboard.
-crest_grants`).
+a grant for its segment it holds its vehicle before the stop line
+(:mod:`agent.onboard.crest_grants`).
 
-Router loss: without a router no state arrives, so the lockstep waits; the agent takes loss
-and reconnection as zenoh's transport events (``ZenohNode.router_link``: an outage shorter
-than a step counts too; zenoh retries every 0.25-1 s and re-declares subscribers and tokens),
-logs and counts both; it exits on a vanished plant token only after ``plant_grace_s`` with the
-router connected.
+Router loss: without a router no state arrives, so the lockstep waits; the agent takes loss and
+reconnection as zenoh's transport events (``ZenohNode.router_link``: an outage shorter than a
+step counts too; zenoh retries every 0.25-1 s and re-declares subscribers and tokens), logs and
+counts both; it exits on a vanished plant token only after ``plant_grace_s`` with the router up.
 
 Zenoh's thread only queues samples (:class:`agent.runtime.zenoh_inbox.PeerPhaseInbox`); this loop
-owns its thread and takes them into the inboxes (also while idle, :meth:`_AgentLinks.absorb`). The agent exits when its vehicle leaves the network, when the plant's liveliness token
-disappears, or on SIGINT/SIGTERM, and writes a JSON report of its message counters.
+owns its thread and absorbs them, idle too. The agent exits when its vehicle leaves the network,
+when the plant's token disappears, or on SIGINT/SIGTERM, and writes a JSON report of its counters.
 
 Determinism: with the barrier every agent computes step ``k`` from exactly the phases, plans and
 states the in-process simulator uses for that step, so ``kv2x up`` reproduces
 :func:`simulator_bridge.runs.simulate.run` on the same demand (tests/agent/onboard/test_node.py
-states the
-tolerance). Without the barrier (``--barrier-ms 0``) or with injected loss, peers' phases may be
-a step old (``peer_phase_age_steps``) and runs differ.
+states the tolerance). Without the barrier (``--barrier-ms 0``) or with injected loss, peers'
+phases may be a step old (``peer_phase_age_steps``) and runs differ.
 """
 
 from __future__ import annotations
@@ -171,8 +169,7 @@ class _AgentLinks:
         phase_clock: dict[str, Any] = {}
         if impairment is not None and cfg.barrier_timeout_s <= 0:
             phase_clock["clock_ns"] = lambda: self.sim_now_ns
-        # keep_all (as for phases below): a state forged on the own key must not replace the
-        # plant's genuine state before the receive filter has screened both
+        # keep_all (as for phases below): a forged state must not replace the genuine one unseen
         self.state_box = node.inbox(wire.state_key(net, vid), keep_all=True)
         # the roadside's misbehaviour reports (keep_all: a forged report must not hide one)
         self.report_box = node.inbox(wire.misbehaviour_subscription(net), keep_all=True)
@@ -249,9 +246,7 @@ class _AgentLinks:
         import zenoh
 
         if self.cfg.barrier_timeout_s > 0:
-            # not express: the router may put the phases of a step that wait for one agent's
-            # link into one batch, and that agent's zenoh thread then wakes once for them
-            # (a message on an idle link still leaves at once; issue 24)
+            # not express: the router may batch a step's phases to one agent (one wake; issue 24)
             return self.node.publisher(
                 key,
                 congestion_control=zenoh.CongestionControl.BLOCK,
@@ -278,13 +273,6 @@ class _AgentLinks:
         for inter in sorted(self.local - want):
             phase_box.unsubscribe(wire.phase_subscription(net, inter))
         self.local = want
-
-    def absorb(self) -> None:
-        """Take what zenoh delivered into the inboxes' bounded stores (an idle agent drains
-        none of them: :meth:`agent.runtime.zenoh_inbox.PeerPhaseInbox.absorb`)."""
-        for box in (self.phase_box, self.report_box, self.proxy_box, self.grant_box):
-            if box is not None:
-                box.absorb()
 
     def inbox_counts(self) -> dict[str, Any]:
         """The subscriptions and the inboxes' counters, for the report."""
@@ -347,13 +335,14 @@ class _AgentLoop:
     def _idle(self) -> bool:
         """No state within ``idle_timeout_s``: watch the router, check the design once the
         plant's token is up; True when the plant is gone (after ``plant_grace_s``)."""
-        self.links.absorb()
+        ln = self.links  # an idle agent drains no inbox: absorb, to keep their bound
+        for box in filter(None, (ln.phase_box, ln.report_box, ln.proxy_box, ln.grant_box)):
+            box.absorb()
         if not self._router_ok():
             return False
-        plant = self.links.plant
+        plant = ln.plant
         if not self.checked and plant.alive_ids("plant"):
-            # the plant serves its design before its token: check it while the plant
-            # waits for the other agents, not in step 0's deadline
+            # the plant serves its design before its token: check it now, not in step 0
             self._check_design()
         return self.plant_presence.update(bool(plant.alive_ids("plant")))
 
