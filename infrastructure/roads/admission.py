@@ -110,12 +110,15 @@ class EntryAdmission:
         self.admitted: set[int] = set()
         #: admitted vehicle -> the segments of its route it has not reached yet
         self._towards: dict[int, tuple[int, ...]] = {}
+        #: admitted vehicles standing on a segment now (:meth:`reached`): counted there only
+        self._standing: set[int] = set()
         self._t_s: float | None = None
         self.report = AdmissionReport()
 
     def forget(self, vehicle_id: int) -> None:
         """A vehicle left the network."""
         self._towards.pop(vehicle_id, None)
+        self._standing.discard(vehicle_id)
 
     def step(self, t_s: float, occupancy: IntArray | Sequence[int],
              waiting: Sequence[tuple[int, int, Sequence[int]]],
@@ -132,8 +135,9 @@ class EntryAdmission:
         self._t_s = t_s
         load = np.asarray(occupancy, dtype=np.float64).copy()
         ahead = self.p.lookahead
-        for towards in self._towards.values():
-            if towards:
+        standing = self._standing
+        for vid, towards in self._towards.items():
+            if towards and vid not in standing:
                 load[list(towards[:ahead])] += 1.0
         rep = self.report
         out: set[int] = set()
@@ -166,12 +170,18 @@ class EntryAdmission:
             1 for vid, _, _ in waiting if vid not in self.admitted))
         return out
 
-    def reached(self, vehicle_id: int, segment: int) -> None:
+    def reached(self, vehicle_id: int, segment: int, standing: bool = False) -> None:
         """An admitted vehicle is on ``segment``: it no longer counts towards it (nor towards
-        the segments of its route before it)."""
+        the segments of its route before it). ``standing`` (it stands now): until it moves
+        again it counts only on ``segment`` (the occupancy), not towards the segments ahead
+        (module docstring, *room*)."""
         route = self._towards.get(vehicle_id)
         if route and segment in route:
             self._towards[vehicle_id] = route[route.index(segment) + 1:]
+        if standing:
+            self._standing.add(vehicle_id)
+        else:
+            self._standing.discard(vehicle_id)
 
 
 __all__ = ["AdmissionParams", "AdmissionReport", "EntryAdmission"]

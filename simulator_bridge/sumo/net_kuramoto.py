@@ -33,9 +33,8 @@ from simulator_bridge.evaluation.metrics import STOP_SPEED_MPS
 from simulator_bridge.plant.grid import Observation
 from simulator_bridge.runs.simulate import SlotTally
 from simulator_bridge.sumo.config import SumoExportConfig
-from simulator_bridge.sumo.lane_graph import lane_edge
 from simulator_bridge.sumo.net_fallback_slots import NetFallbackSlots, latest_accel_mps2
-from simulator_bridge.sumo.net_passages import Passages
+from simulator_bridge.sumo.net_passages import Passages, siblings
 from simulator_bridge.sumo.net_plant import NetSumoPlant, served_movements
 
 __all__ = ["CANDIDATE_RANGE_M", "STARVE_S", "YIELD_HORIZON_S", "NetKuramotoControl",
@@ -126,7 +125,7 @@ class NetKuramotoControl:
         self._entering: dict[int, int] = {}  # entry -> vehicle added, not yet inserted
         #: movement -> every lane connection between the same two edges: the movements a
         #: vehicle SUMO drives may take instead (it changes lanes by SUMO's rules)
-        self.siblings = _siblings(d, plant.lane_level)
+        self.siblings = siblings(d, plant.lane_level)
         self.passages = Passages(plant, sup, self.siblings, self._recent_m, self.horizon_m,
                                  YIELD_HORIZON_S, yp.v_max_mps, d.params.speed_mps)
         #: movement -> the movements in conflict with it (the foe matrix)
@@ -192,6 +191,12 @@ class NetKuramotoControl:
         if free.any() or self._starved:
             self._yield_to_others(obs, mine, free)
         hold, cross = self._yield_at_boxes(obs, mine)
+        # yielding (held ahead) with its wave passed (time to go <= 0): the tracker's fallback
+        # law would keep it standing (a queue that never closes up); it creeps on by the
+        # crossing profile, the car-following rule and its hold position bound it
+        creep = np.isfinite(hold) & ~cross & (np.asarray(out.time_to_go_s) <= 0.0)
+        if creep.any():
+            jerk[creep] = crossing_jerk(obs.v_mps[creep], obs.a_mps2[creep], self.yp)
         if not mine.all():
             self.plant.ignored_by_others(obs.ids[np.isfinite(hold)].tolist())
         if cross.any():
@@ -296,9 +301,9 @@ class NetKuramotoControl:
         (:meth:`NetSumoPlant.insert`). SUMO's drivers are added at their arrival. On a plant
         that is not gated every vehicle is already in SUMO: none is held."""
         adm, plant, dem = self.admission, self.plant, self.plant.demand
-        for vid, sg in zip(obs.ids.tolist(), obs.seg.tolist(), strict=True):
-            if vid in adm.admitted:
-                adm.reached(vid, sg)
+        for vid, sg, v in zip(obs.ids.tolist(), obs.seg.tolist(), obs.v_mps.tolist(), strict=True):
+            if vid in adm.admitted:  # standing: counted only where it stands (a queue)
+                adm.reached(vid, sg, v < STOP_SPEED_MPS)
             else:
                 adm.admitted.add(vid)  # in SUMO without the gate (a plant not gated)
         if not plant.gated:
@@ -462,18 +467,6 @@ class NetKuramotoControl:
         behind a held one on its lane (not in the box) cannot reach that box before it and
         counts as held there too."""
         return self.passages.approaches(obs, hold, self.queue, moves)
-
-
-def _siblings(d: RoadDesign, lane_level: bool) -> dict[int, tuple[int, ...]]:
-    """Movement -> every lane connection between the same two edges (of the lanes' edges on a
-    lane-level graph)."""
-    g = d.graph
-    edge = [lane_edge(sg.lane_id)[0] if lane_level else sg.id for sg in g.segments]
-    by_edges: dict[tuple[str, str], list[int]] = {}
-    for m in g.movements:
-        by_edges.setdefault((edge[m.from_segment], edge[m.to_segment]), []).append(m.index)
-    return {m.index: tuple(by_edges[(edge[m.from_segment], edge[m.to_segment])])
-            for m in g.movements}
 
 
 def car_following(

@@ -14,8 +14,10 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from agent.safety.safe_following import SupervisorParams
+from infrastructure.roads.design import RoadDesign
 from infrastructure.roads.yield_rule import Approach
 from simulator_bridge.plant.grid import Observation
+from simulator_bridge.sumo.lane_graph import lane_edge
 from simulator_bridge.sumo.net_fallback_slots import latest_accel_mps2
 from simulator_bridge.sumo.net_plant import NetSumoPlant
 
@@ -120,4 +122,17 @@ class Passages:
         return res
 
 
-__all__ = ["Passages"]
+
+def siblings(d: RoadDesign, lane_level: bool) -> dict[int, tuple[int, ...]]:
+    """Movement -> every lane connection between the same two edges (of the lanes' edges on a
+    lane-level graph)."""
+    g = d.graph
+    edge = [lane_edge(sg.lane_id)[0] if lane_level else sg.id for sg in g.segments]
+    by_edges: dict[tuple[str, str], list[int]] = {}
+    for m in g.movements:
+        by_edges.setdefault((edge[m.from_segment], edge[m.to_segment]), []).append(m.index)
+    return {m.index: tuple(by_edges[(edge[m.from_segment], edge[m.to_segment])])
+            for m in g.movements}
+
+
+__all__ = ["Passages", "siblings"]
