@@ -62,3 +62,25 @@ def test_the_ones_behind_a_refused_vehicle_on_its_entry_wait_others_may_go() -> 
 def test_bad_limits_are_refused_by_name(kw: dict[str, float]) -> None:
     with pytest.raises(ValueError, match=next(iter(kw))):
         AdmissionParams(**kw)  # type: ignore[arg-type]
+
+
+def test_a_standing_vehicle_counts_only_on_the_segment_it_stands_on() -> None:
+    # room 5 per segment (as above); vehicle 7 admitted on the route 0, 1, 2
+    a = _adm(burst=10.0)
+    assert a.step(0.0, [0, 0, 0], [(7, 0, (0, 1, 2))]) == {7}
+    a.reached(7, 0)  # on 0, moving: it still counts towards 1 and 2 (lookahead 2)
+    # 4 on segment 2, plus 7 on its way there: 5, full
+    assert a.step(1.0, [1, 4, 4], [(8, 9, (2,))]) == set()
+    assert a.report.refused_room == 1
+    a.reached(7, 0, standing=True)  # 7 stands on 0 (a queue there): counted on 0 only
+    assert a.step(2.0, [1, 4, 4], [(8, 9, (2,))]) == {8}  # 4 on segment 2 < 5
+    assert a.step(2.1, [1, 4, 4], [(9, 9, (1,))]) == {9}  # 4 on segment 1 (8 is bound for 2)
+    a.reached(7, 0)  # 7 moves again: towards 1 and 2 again, 4 + 7 + 9 = 6 on segment 1
+    assert a.step(2.2, [1, 4, 4], [(10, 9, (1,))]) == set()
+    assert a.report.refused_room == 2
+    a.reached(7, 0, standing=True)
+    a.forget(7)  # left the network: neither standing nor counted; 4 + 9 = 5 still full
+    assert a.step(2.3, [1, 4, 4], [(10, 9, (1,))]) == set()
+    a.reached(9, 1)  # 9 on segment 1 now, counted by the occupancy: 5 there, still full
+    assert a.step(2.4, [1, 5, 4], [(10, 9, (1,))]) == set()
+    assert a.step(2.5, [1, 4, 4], [(10, 9, (1,))]) == {10}  # one left segment 1
