@@ -138,6 +138,21 @@ def crossing_jerk(v_mps: FloatArray, a_mps2: FloatArray, p: YieldParams) -> Floa
     return np.asarray(np.clip((a_tgt - a) / p.dt_s, -p.jerk_mps3, p.jerk_mps3), dtype=np.float64)
 
 
+def approach_jerk(v_mps: FloatArray, a_mps2: FloatArray, free_m: FloatArray, p: YieldParams,
+                  decel_mps2: float) -> FloatArray:
+    """Jerk [m/s^3] of a held vehicle closing up on its obstacle ``free_m`` ahead of its front
+    (its hold position, or its leader less the headway, taken as standing): the acceleration
+    (at most ``a_cross``, at least ``-decel``) towards the speed from which it stops there at
+    ``decel_mps2`` (at most ``v_cross``), reached at 1 /s, the jerk limited. The car-following
+    rule still bounds it (this only starts it from a stand, gently)."""
+    v = np.asarray(v_mps, dtype=np.float64)
+    free = np.clip(np.asarray(free_m, dtype=np.float64), 0.0, None)
+    v_tgt = np.minimum(p.v_cross_mps, np.sqrt(2.0 * decel_mps2 * free))
+    a_tgt = np.clip(v_tgt - v, -decel_mps2, p.a_cross_mps2)
+    return np.asarray(np.clip((a_tgt - np.asarray(a_mps2, dtype=np.float64)) / p.dt_s,
+                              -p.jerk_mps3, p.jerk_mps3), dtype=np.float64)
+
+
 def crossing_jerk_1(v_mps: float, a_mps2: float, p: YieldParams) -> float:
     """:func:`crossing_jerk` of one vehicle in plain floats (the same operations in the same
     order, so the same value to the bit; :func:`crossing_plan` calls it every step of a plan,
@@ -351,7 +366,8 @@ class FallbackYield:
 
 __all__ = [
     "Approach", "Candidate", "FallbackYield", "PLAN_STEPS", "YieldParams", "YieldReport", "Zone",
-    "crossing_jerk", "crossing_jerk_1", "crossing_plan", "crossing_step", "road_zones",
+    "approach_jerk", "crossing_jerk", "crossing_jerk_1", "crossing_plan", "crossing_step",
+    "road_zones",
     "zone_extent_m",
     "zone_half_m",
 ]

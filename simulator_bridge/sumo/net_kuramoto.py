@@ -26,6 +26,7 @@ from infrastructure.roads.yield_rule import (
     Candidate,
     FallbackYield,
     YieldParams,
+    approach_jerk,
     crossing_jerk,
 )
 from simulator_bridge.evaluation.episode import Command
@@ -192,11 +193,14 @@ class NetKuramotoControl:
             self._yield_to_others(obs, mine, free)
         hold, cross = self._yield_at_boxes(obs, mine)
         # yielding (held ahead) with its wave passed (time to go <= 0): the tracker's fallback
-        # law would keep it standing (a queue that never closes up); it creeps on by the
-        # crossing profile, the car-following rule and its hold position bound it
+        # law never starts from a stand behind a leader (a queue that never closes up); it
+        # closes up on its hold or leader (``approach_jerk``), the car-following rule bounds it
         creep = np.isfinite(hold) & ~cross & (np.asarray(out.time_to_go_s) <= 0.0)
         if creep.any():
-            jerk[creep] = crossing_jerk(obs.v_mps[creep], obs.a_mps2[creep], self.yp)
+            free = np.where(obs.leader >= 0, obs.leader_s_m - self.sup.headway_m
+                            - self.sup.headway_margin_m, np.inf)
+            jerk[creep] = approach_jerk(obs.v_mps[creep], obs.a_mps2[creep], (np.minimum(
+                free, hold) - obs.s_m)[creep], self.yp, self.sup.comfort_decel_mps2)
         if not mine.all():
             self.plant.ignored_by_others(obs.ids[np.isfinite(hold)].tolist())
         if cross.any():
