@@ -15,9 +15,14 @@ that the caller names:
   states, whichever entries it comes from.
 * **room**: ``p`` is not congested: fewer than ``fill_share`` of its standing storage
   (``length / headway``) are on it or admitted towards it and not yet there (an admitted
-  vehicle counts towards the next ``lookahead`` segments of its route). A queue behind a
+  vehicle counts towards the next ``lookahead`` segments of its route, but while it stands
+  only on the segment it stands on: a queue is congestion where it stands, not on the
+  segments beyond its box, which it does not reach before it moves). A queue behind a
   box that cannot take more (a fallback movement, a jam downstream) stops the admission of
-  the vehicles routed over it before it reaches back over the boxes upstream.
+  the vehicles routed over it before it reaches back over the boxes upstream. (Session 12:
+  counted on the two segments ahead as well, a queue of 5 standing on a 119 m segment of
+  ``rand-seed11`` made the 119 m segment beyond its box read 9-11 of its room of 9 with 1-3
+  vehicles on it, and every route over either was refused.)
 
 Vehicles are considered in the order they arrived; one refused waits, the ones behind it on
 its entry wait too (they cannot pass it), another entry's may go.
