@@ -197,10 +197,10 @@ class NetKuramotoControl:
         # closes up on its hold or leader (``approach_jerk``), the car-following rule bounds it
         creep = np.isfinite(hold) & ~cross & (np.asarray(out.time_to_go_s) <= 0.0)
         if creep.any():
-            free = np.where(obs.leader >= 0, obs.leader_s_m - self.sup.headway_m
-                            - self.sup.headway_margin_m, np.inf)
+            behind_m = np.where(obs.leader >= 0, obs.leader_s_m - self.sup.headway_m
+                                - self.sup.headway_margin_m, np.inf)
             jerk[creep] = approach_jerk(obs.v_mps[creep], obs.a_mps2[creep], (np.minimum(
-                free, hold) - obs.s_m)[creep], self.yp, self.sup.comfort_decel_mps2)
+                behind_m, hold) - obs.s_m)[creep], self.yp, self.sup.comfort_decel_mps2)
         if not mine.all():
             self.plant.ignored_by_others(obs.ids[np.isfinite(hold)].tolist())
         if cross.any():
