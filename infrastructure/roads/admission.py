@@ -15,9 +15,14 @@ that the caller names:
   states, whichever entries it comes from.
 * **room**: ``p`` is not congested: fewer than ``fill_share`` of its standing storage
   (``length / headway``) are on it or admitted towards it and not yet there (an admitted
-  vehicle counts towards the next ``lookahead`` segments of its route). A queue behind a
+  vehicle counts towards the next ``lookahead`` segments of its route, but while it stands
+  only on the segment it stands on: a queue is congestion where it stands, not on the
+  segments beyond its box, which it does not reach before it moves). A queue behind a
   box that cannot take more (a fallback movement, a jam downstream) stops the admission of
-  the vehicles routed over it before it reaches back over the boxes upstream.
+  the vehicles routed over it before it reaches back over the boxes upstream. (Session 12:
+  counted on the two segments ahead as well, a queue of 5 standing on a 119 m segment of
+  ``rand-seed11`` made the 119 m segment beyond its box read 9-11 of its room of 9 with 1-3
+  vehicles on it, and every route over either was refused.)
 
 Vehicles are considered in the order they arrived; one refused waits, the ones behind it on
 its entry wait too (they cannot pass it), another entry's may go.
@@ -110,12 +115,15 @@ class EntryAdmission:
         self.admitted: set[int] = set()
         #: admitted vehicle -> the segments of its route it has not reached yet
         self._towards: dict[int, tuple[int, ...]] = {}
+        #: admitted vehicles standing on a segment now (:meth:`reached`): counted there only
+        self._standing: set[int] = set()
         self._t_s: float | None = None
         self.report = AdmissionReport()
 
     def forget(self, vehicle_id: int) -> None:
         """A vehicle left the network."""
         self._towards.pop(vehicle_id, None)
+        self._standing.discard(vehicle_id)
 
     def step(self, t_s: float, occupancy: IntArray | Sequence[int],
              waiting: Sequence[tuple[int, int, Sequence[int]]],
@@ -132,8 +140,9 @@ class EntryAdmission:
         self._t_s = t_s
         load = np.asarray(occupancy, dtype=np.float64).copy()
         ahead = self.p.lookahead
-        for towards in self._towards.values():
-            if towards:
+        standing = self._standing
+        for vid, towards in self._towards.items():
+            if towards and vid not in standing:
                 load[list(towards[:ahead])] += 1.0
         rep = self.report
         out: set[int] = set()
@@ -166,12 +175,18 @@ class EntryAdmission:
             1 for vid, _, _ in waiting if vid not in self.admitted))
         return out
 
-    def reached(self, vehicle_id: int, segment: int) -> None:
+    def reached(self, vehicle_id: int, segment: int, standing: bool = False) -> None:
         """An admitted vehicle is on ``segment``: it no longer counts towards it (nor towards
-        the segments of its route before it)."""
+        the segments of its route before it). ``standing`` (it stands now): until it moves
+        again it counts only on ``segment`` (the occupancy), not towards the segments ahead
+        (module docstring, *room*)."""
         route = self._towards.get(vehicle_id)
         if route and segment in route:
             self._towards[vehicle_id] = route[route.index(segment) + 1:]
+        if standing:
+            self._standing.add(vehicle_id)
+        else:
+            self._standing.discard(vehicle_id)
 
 
 __all__ = ["AdmissionParams", "AdmissionReport", "EntryAdmission"]
