@@ -162,7 +162,7 @@ class GrantSpatTap:
             return  # into or out of the failsafe (no clock yet, or a refused message)
         if t_s < prev[1] - 1e-6:
             self.display["early_end"] += 1
-            what = f"{prev[0]} ended at {t_s:.2f} s before its minEndTime {prev[1]:.2f} s"
+            what = f"{prev[0]} ended at {t_s:.4f} s before its minEndTime {prev[1]:.4f} s"
         if _NEXT.get(prev[0], state) != state:
             self.display["bad_transition"] += 1
             what = f"{prev[0]} -> {state} at {t_s:.2f} s"

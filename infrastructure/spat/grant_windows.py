@@ -48,7 +48,10 @@ A grant is held until it is released or revoked, so the current window's end is 
 * red: ``likelyTime = maxEndTime`` = the green onset of the next granted window (unknown when
   none is granted); ``minEndTime`` = the green onset of the earliest instant, after the last
   window and not held by another group, whose window has not begun yet (no earlier than now):
-  the earliest a grant made later could turn it green.
+  the earliest a grant made later could turn it green, less ``red_min_end_slack_s``: the
+  windows follow the box clock (the fleet's mean phase), which moves by a few ms a step as
+  vehicles enter and leave, so a green may begin a little before the onset computed a tick
+  earlier; the red's lower bound allows for it (``add`` keeps it no earlier than now).
 """
 
 from __future__ import annotations
@@ -91,6 +94,12 @@ class GrantTiming(_Frozen):
     safety_distance_m: float = Field(gt=0.0, allow_inf_nan=False, description="S [m]")
     amber_s: float = Field(gt=0.0, allow_inf_nan=False, description="Amber duration [s]")
     min_green_s: float = Field(ge=0.0, allow_inf_nan=False, description="Minimum green [s]")
+    red_min_end_slack_s: float = Field(
+        default=0.0, ge=0.0, le=1.0, allow_inf_nan=False,
+        description="A red's minEndTime is announced this much before the earliest green "
+        "onset computed now: the windows follow the box clock, which moves between two "
+        "messages [s]",
+    )
     horizon_s: float = Field(
         default=60.0, gt=0.0, le=1800.0, allow_inf_nan=False,
         description="Announced events reach at most this far ahead when granted [s]",
@@ -313,10 +322,10 @@ def grant_events(
         while True:
             n = _earliest_free(held, group, n0, stop)
             if n is None:
-                return likely
+                return likely - timing.red_min_end_slack_s
             start, _end = window_bounds(spec, timing, clock, group, n, n)
             if start >= now_s:
-                return min(start, likely)
+                return min(start, likely) - timing.red_min_end_slack_s
             n0 = n + 1
 
     prev_end, prev_last = -inf, None

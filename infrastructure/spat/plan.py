@@ -28,6 +28,11 @@ class SpatNodeConfig(BaseModel):
 
     amber_s: float = Field(default=0.1, gt=0.0, le=10.0, description="Amber duration [s]")
     min_green_s: float = Field(default=0.1, ge=0.0, le=60.0, description="Minimum green [s]")
+    red_min_end_slack_s: float = Field(
+        default=0.1, ge=0.0, le=1.0,
+        description="Grant-derived SPaT: a red's minEndTime is announced this much before the "
+        "green onset computed now (the box clock moves by a few ms a step; one 10 Hz tick) [s]",
+    )
     locked_coherence: float = Field(
         default=0.99, gt=0.0, le=1.0, description="r at/above which end times are exact"
     )

@@ -129,6 +129,7 @@ def grant_timing(
         safety_distance_m=scenario.design.safety_distance_m,
         amber_s=cfg.amber_s,
         min_green_s=cfg.min_green_s,
+        red_min_end_slack_s=cfg.red_min_end_slack_s,
         horizon_s=horizon_s,
     )
 

@@ -108,6 +108,29 @@ def test_a_green_only_inside_the_reserved_slots() -> None:
     assert ev[1].end_max_s == math.inf
 
 
+def test_a_reds_min_end_allows_for_the_clock_moving() -> None:
+    """With ``red_min_end_slack_s`` a red's minEndTime is announced that much before the green
+    onset computed now (its likely and latest end unchanged), so a green that begins a few ms
+    earlier because the box clock moved keeps the red's promise; never before now."""
+    slack = TIMING.model_copy(update={"red_min_end_slack_s": 0.1})
+    held = {5: 1, 7: 1}
+    for timing, lower in ((TIMING, 0.0), (slack, 0.1)):
+        ev = grant_events(SPEC, timing, held, CLOCK, 1, grant_windows(SPEC, timing, held,
+                                                                      CLOCK)[1], 9.0)
+        red_between = ev[3]
+        assert red_between.end_min_s == pytest.approx(13.3 - lower, abs=ATOL_S)
+        assert red_between.end_s == red_between.end_max_s == pytest.approx(13.3, abs=ATOL_S)
+        (idle,) = grant_schedule(SPEC, timing, {5: 1, 6: 1}, CLOCK, 9.0)[2]
+        assert idle.end_min_s == pytest.approx(14.0 - H - lower, abs=ATOL_S)
+    # a red about to end: its lower bound is now, never in the past
+    ev = grant_events(SPEC, slack, {5: 1}, CLOCK, 1, grant_windows(SPEC, slack, {5: 1},
+                                                                    CLOCK)[1], 10.0 - H - 0.05)
+    assert ev[0].state == RED and ev[0].end_min_s == pytest.approx(10.0 - H - 0.05)
+    with pytest.raises(ValueError, match="red_min_end_slack_s"):
+        GrantTiming(slot_period_s=2.0, speed_mps=10.0, safety_distance_m=6.0, amber_s=0.1,
+                    min_green_s=0.1, red_min_end_slack_s=2.0)
+
+
 @pytest.mark.parametrize(
     ("t", "s1", "s2"),
     [(9.2, RED, RED), (9.3, GREEN, RED), (10.65, AMBER, RED), (11.0, RED, RED),
