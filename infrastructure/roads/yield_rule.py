@@ -135,6 +135,11 @@ def crossing_jerk(v_mps: FloatArray, a_mps2: FloatArray, p: YieldParams) -> Floa
                                   0.0, p.a_cross_mps2), dtype=np.float64)
 
     a_tgt = np.where(room > 0.0, level(room), -level(-room))
+    return _jerk_towards(a_tgt, a, p)
+
+
+def _jerk_towards(a_tgt: FloatArray, a: FloatArray, p: YieldParams) -> FloatArray:
+    """Jerk [m/s^3] that takes the acceleration ``a`` to ``a_tgt`` in one step, limited."""
     return np.asarray(np.clip((a_tgt - a) / p.dt_s, -p.jerk_mps3, p.jerk_mps3), dtype=np.float64)
 
 
@@ -149,8 +154,7 @@ def approach_jerk(v_mps: FloatArray, a_mps2: FloatArray, free_m: FloatArray, p: 
     free = np.clip(np.asarray(free_m, dtype=np.float64), 0.0, None)
     v_tgt = np.minimum(p.v_cross_mps, np.sqrt(2.0 * decel_mps2 * free))
     a_tgt = np.clip(v_tgt - v, -decel_mps2, p.a_cross_mps2)
-    return np.asarray(np.clip((a_tgt - np.asarray(a_mps2, dtype=np.float64)) / p.dt_s,
-                              -p.jerk_mps3, p.jerk_mps3), dtype=np.float64)
+    return _jerk_towards(a_tgt, np.asarray(a_mps2, dtype=np.float64), p)
 
 
 def crossing_jerk_1(v_mps: float, a_mps2: float, p: YieldParams) -> float:
