@@ -1,14 +1,20 @@
 """Benchmark the SUMO bridge against the bundled simulation on one scenario.
 
 Run: ``.venv/bin/python bench/bench_sumo.py [--controller baseline|kuramoto|both]
-[--duration S] [--out DIR] [--no-bridge]``. For each controller it times the bundled in-process run
-(:func:`simulator_bridge.runs.simulate.run`) and the SUMO run (:func:`simulator_bridge.sumo.run.
-run_sumo`: export + netconvert + libsumo loop with our observation, fuel and safety monitors),
-and prints wall time, vehicle-steps per second, delay, fuel and safety counts side by side.
+[--duration S] [--out DIR] [--no-bridge] [--repeat N]``. For each controller it times the
+bundled in-process run (:func:`simulator_bridge.runs.simulate.run`) and the SUMO run
+(:func:`simulator_bridge.sumo.run.run_sumo`: export + netconvert + libsumo loop with our
+observation, fuel and safety monitors), and prints wall time, vehicle-steps per second, delay,
+fuel and safety counts side by side.
 Also times plain SUMO (``sumo -c``, no Python in the loop) on the same scenario as the floor, and
 prints the ratios measured in this run: bundled Kuramoto / plain SUMO (issue 20: target <= 2.5,
 stretch 1.5) and bundled baseline / plain SUMO (issue 12: target <= 1.0), in wall time and in CPU
 time (user + system of the run: the host is shared, CPU time is the steadier of the two).
+The two sides of these ratios are timed interleaved, ``--repeat`` times (each repeat: plain
+SUMO, then each bundled controller), and the ratio printed is the median of the per-repeat
+ratios with their min and max (plain SUMO alone varied 1.7-3.0 s of CPU across runs on the
+shared host, so one pair of runs said little); the first repeat, which carries this process's
+imports and compiled-kernel loads, is also printed on its own, and every repeat's CPU times.
 It also prints each bridge run's ratio (``sumo <controller>``, CPU of this process, the first
 bridge run's imports included) to plain SUMO on the bridge's own export (no entry links),
 without and with the SSM device that every bridge run carries
@@ -30,9 +36,11 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import subprocess
 import tempfile
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from agent.scenario.model import PAPER, Scenario
@@ -78,6 +86,69 @@ def plain_sumo(
     return time.perf_counter() - t0, ru.ru_utime + ru.ru_stime
 
 
+@dataclass
+class Timings:
+    """CPU and wall times [s] of the interleaved repeats: per side (``plain`` or a controller),
+    one entry per repeat."""
+
+    cpu: dict[str, list[float]] = field(default_factory=dict)
+    wall: dict[str, list[float]] = field(default_factory=dict)
+
+    def add(self, side: str, wall_s: float, cpu_s: float) -> None:
+        """Record one run of ``side``."""
+        self.wall.setdefault(side, []).append(wall_s)
+        self.cpu.setdefault(side, []).append(cpu_s)
+
+    def ratios(self, side: str, kind: str = "cpu") -> list[float]:
+        """Per repeat, ``side``'s time over plain SUMO's of the same repeat."""
+        times = self.cpu if kind == "cpu" else self.wall
+        return [t / max(p, 1e-9) for t, p in zip(times[side], times["plain"], strict=True)]
+
+
+def interleaved(
+    scenario: Scenario, controllers: list[str], out: Path, link_m: float, repeat: int
+) -> tuple[Timings, dict[str, dict[str, object]]]:
+    """``repeat`` rounds of plain SUMO (entry links of ``link_m``) then each bundled controller;
+    their times, and each controller's summary of the first round."""
+    timings = Timings()
+    rows: dict[str, dict[str, object]] = {}
+    for r in range(repeat):
+        timings.add("plain", *plain_sumo(scenario, out / "plain", link_m))
+        for c in controllers:
+            w0, c0 = time.perf_counter(), time.process_time()
+            result = run(scenario, c, record=False)
+            timings.add(c, time.perf_counter() - w0, time.process_time() - c0)
+            if r == 0:
+                rows[f"bundled {c}"] = summarize(result)
+    return timings, rows
+
+
+def _spread(values: list[float]) -> str:
+    """``median (min .., max ..)`` of ``values``."""
+    return f"{statistics.median(values):.2f} (min {min(values):.2f}, max {max(values):.2f})"
+
+
+def print_ratios(timings: Timings, controllers: list[str]) -> None:
+    """Per controller: the median, min and max over the repeats of bundled / plain SUMO CPU (and
+    wall), the first repeat on its own, and the verdict on the median CPU ratio."""
+    targets = {"kuramoto": (2.5, 1.5), "baseline": (1.0, None)}
+    n = len(timings.cpu["plain"])
+    print("plain 'sumo -c' CPU per repeat [s]: "
+          + ", ".join(f"{t:.2f}" for t in timings.cpu["plain"]))
+    for c in controllers:
+        cpu_r, wall_r = timings.ratios(c), timings.ratios(c, "wall")
+        goal, stretch = targets[c]
+        verdict = "met" if statistics.median(cpu_r) <= goal else "MISSED"
+        extra = f", stretch {stretch}" if stretch is not None else ""
+        print(f"bundled {c} CPU per repeat [s]: " + ", ".join(f"{t:.2f}" for t in timings.cpu[c]))
+        print(
+            f"ratio bundled {c} / plain SUMO over {n} interleaved repeats: CPU median "
+            f"{_spread(cpu_r)}, wall median {_spread(wall_r)}; repeat 1 (imports and compiled "
+            f"kernels loaded) CPU {cpu_r[0]:.2f} (target <= {goal}{extra}: {verdict} on the "
+            f"median CPU)"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--controller", choices=["baseline", "kuramoto", "both"], default="baseline")
@@ -86,7 +157,11 @@ def main() -> None:
     ap.add_argument(
         "--no-bridge", action="store_true", help="skip the libsumo bridge runs (ratios only)"
     )
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="interleaved repeats of plain SUMO and the bundled runs (default 3)")
     args = ap.parse_args()
+    if args.repeat < 1:
+        ap.error(f"--repeat {args.repeat}: at least 1")
     scenario = PAPER
     if args.duration is not None:
         scenario = scenario.model_copy(
@@ -94,18 +169,13 @@ def main() -> None:
         )
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="bench_sumo_"))
     controllers = ["baseline", "kuramoto"] if args.controller == "both" else [args.controller]
-    rows: dict[str, dict[str, object]] = {}
-    cpu: dict[str, float] = {}
-    for c in controllers:
-        c0 = time.process_time()
-        rows[f"bundled {c}"] = summarize(run(scenario, c, record=False))
-        cpu[c] = time.process_time() - c0
-        if not args.no_bridge:
-            c0 = time.process_time()
-            rows[f"sumo {c}"] = summarize_sumo(run_sumo(scenario, c, out / c))
-            cpu[f"sumo {c}"] = time.process_time() - c0
     link_m = scenario.demand.entry_link_length_m
-    plain_s, plain_cpu_s = plain_sumo(scenario, out / "plain", link_m)
+    timings, rows = interleaved(scenario, controllers, out, link_m, args.repeat)
+    cpu: dict[str, float] = {}
+    for c in controllers if not args.no_bridge else []:
+        c0 = time.process_time()
+        rows[f"sumo {c}"] = summarize_sumo(run_sumo(scenario, c, out / c))
+        cpu[f"sumo {c}"] = time.process_time() - c0
     bare_s, bare_cpu_s = plain_sumo(scenario, out / "plain_no_link", 0.0)
     ssm_s, ssm_cpu_s = (0.0, 0.0) if args.no_bridge else plain_sumo(
         scenario, out / "plain_no_link_ssm", 0.0, ssm=True)
@@ -114,24 +184,15 @@ def main() -> None:
     for k in KEYS:
         print(f"{k:<22}" + "".join(f"{str(rows[n].get(k)):>18}" for n in names))
     print(
-        f"plain 'sumo -c' (no Python loop, entry links of {link_m:g} m): wall {plain_s:.2f} s, "
-        f"CPU {plain_cpu_s:.2f} s; without them (the floor before the links): wall "
-        f"{bare_s:.2f} s, CPU {bare_cpu_s:.2f} s; files in {out}"
+        f"plain 'sumo -c' (no Python loop, entry links of {link_m:g} m): wall median "
+        f"{statistics.median(timings.wall['plain']):.2f} s, CPU median "
+        f"{statistics.median(timings.cpu['plain']):.2f} s; without them (the floor before the "
+        f"links): wall {bare_s:.2f} s, CPU {bare_cpu_s:.2f} s; files in {out}"
     )
     if not args.no_bridge:
         print(f"plain 'sumo -c' without entry links, with the bridge's SSM device: wall "
               f"{ssm_s:.2f} s, CPU {ssm_cpu_s:.2f} s")
-    targets = {"kuramoto": (2.5, 1.5), "baseline": (1.0, None)}
-    for c in controllers:
-        wall = float(rows[f"bundled {c}"]["wall_s"])  # type: ignore[arg-type]
-        goal, stretch = targets[c]
-        r_wall, r_cpu = wall / plain_s, cpu[c] / max(plain_cpu_s, 1e-9)
-        verdict = "met" if r_cpu <= goal else "MISSED"
-        extra = f", stretch {stretch}" if stretch is not None else ""
-        print(
-            f"ratio bundled {c} / plain SUMO: wall {r_wall:.2f}, CPU {r_cpu:.2f} "
-            f"(target <= {goal}{extra}: {verdict} on CPU)"
-        )
+    print_ratios(timings, controllers)
     for c in controllers if not args.no_bridge else []:
         wall = float(rows[f"sumo {c}"]["wall_s"])  # type: ignore[arg-type]
         c_cpu = cpu[f"sumo {c}"]
