@@ -141,11 +141,12 @@ def print_ratios(timings: Timings, controllers: list[str]) -> None:
         verdict = "met" if statistics.median(cpu_r) <= goal else "MISSED"
         extra = f", stretch {stretch}" if stretch is not None else ""
         print(f"bundled {c} CPU per repeat [s]: " + ", ".join(f"{t:.2f}" for t in timings.cpu[c]))
+        warm = f", repeats 2-{n} CPU median {_spread(cpu_r[1:])}" if n > 1 else ""
         print(
             f"ratio bundled {c} / plain SUMO over {n} interleaved repeats: CPU median "
             f"{_spread(cpu_r)}, wall median {_spread(wall_r)}; repeat 1 (imports and compiled "
-            f"kernels loaded) CPU {cpu_r[0]:.2f} (target <= {goal}{extra}: {verdict} on the "
-            f"median CPU)"
+            f"kernels loaded) CPU {cpu_r[0]:.2f}{warm} (target <= {goal}{extra}: {verdict} on "
+            f"the median CPU of all {n})"
         )
 
 
