@@ -1,14 +1,27 @@
 """Hand-built inputs shared by the tests (``from tests.hand_built import ...``): a one-box road
-graph with two crossing movements (:func:`crossing_box_graph`) and the few fields of a plant
-observation that the roadside checks read (:class:`ObservationStub`)."""
+graph with two crossing movements (:func:`crossing_box_graph`), the yield rule's limits of the
+tests that step it (:func:`yield_params`) and the few fields of a plant observation that the
+roadside checks read (:class:`ObservationStub`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from infrastructure.roads.graph import RoadConflict, RoadGraph, RoadMovement, RoadSegment
+from infrastructure.roads.yield_rule import YieldParams
+
+YIELD_PARAMS = YieldParams(dt_s=0.1, gap_s=0.5, v_max_mps=15.0, a_max_mps2=2.0, v_cross_mps=10.0,
+                           a_cross_mps2=2.0, jerk_mps3=3.0, length_m=4.5, width_m=1.8,
+                           headway_m=6.0)
+"""The yield rule's limits of the hand-built tests: a 4.5 m car, 0.5 s gap, crossing at
+10 m/s with 2 m/s^2 and 3 m/s^3, 15 m/s at most."""
+
+
+def yield_params(**changes: float) -> YieldParams:
+    """:data:`YIELD_PARAMS` with the fields named in ``changes`` replaced (e.g. ``gap_s=0.4``)."""
+    return replace(YIELD_PARAMS, **changes)
 
 
 def crossing_box_graph(free_right_turn: bool = False) -> RoadGraph:

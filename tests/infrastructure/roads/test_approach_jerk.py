@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from infrastructure.roads.yield_rule import YieldParams, approach_jerk
+from infrastructure.roads.yield_rule import approach_jerk
+from tests.hand_built import yield_params
 
-P = YieldParams(dt_s=0.1, gap_s=1.0, v_max_mps=15.0, a_max_mps2=2.6, v_cross_mps=10.0,
-                a_cross_mps2=2.0, jerk_mps3=3.0, length_m=4.0, width_m=1.8, headway_m=6.0)
+P = yield_params(gap_s=1.0, a_max_mps2=2.6, length_m=4.0)
 DECEL = 3.0
 
 

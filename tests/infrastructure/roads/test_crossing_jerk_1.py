@@ -10,15 +10,14 @@ import numpy as np
 from infrastructure.roads.fallback_slots import plant_plans
 from infrastructure.roads.yield_rule import (
     PLAN_STEPS,
-    YieldParams,
     crossing_jerk,
     crossing_jerk_1,
     crossing_plan,
     crossing_step,
 )
+from tests.hand_built import yield_params
 
-P = YieldParams(dt_s=0.1, gap_s=0.4, v_max_mps=15.0, a_max_mps2=2.6, v_cross_mps=10.0,
-                a_cross_mps2=2.0, jerk_mps3=3.0, length_m=4.0, width_m=1.8, headway_m=6.0)
+P = yield_params(gap_s=0.4, a_max_mps2=2.6, length_m=4.0)
 
 
 def test_scalar_jerk_is_the_array_jerk_to_the_bit() -> None:

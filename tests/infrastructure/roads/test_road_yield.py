@@ -13,15 +13,13 @@ from infrastructure.roads.yield_rule import (
     Approach,
     Candidate,
     FallbackYield,
-    YieldParams,
     crossing_jerk,
     crossing_plan,
     road_zones,
 )
-from tests.hand_built import crossing_box_graph
+from tests.hand_built import YIELD_PARAMS, crossing_box_graph
 
-P = YieldParams(dt_s=0.1, gap_s=0.5, v_max_mps=15.0, a_max_mps2=2.0, v_cross_mps=10.0,
-                a_cross_mps2=2.0, jerk_mps3=3.0, length_m=4.5, width_m=1.8, headway_m=6.0)
+P = YIELD_PARAMS
 
 
 def test_crossing_profile_levels_off_at_v_cross_within_the_limits() -> None:

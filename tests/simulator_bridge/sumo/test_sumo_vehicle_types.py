@@ -16,12 +16,12 @@ from infrastructure.roads.yield_rule import (
     Approach,
     Candidate,
     FallbackYield,
-    YieldParams,
     crossing_plan,
 )
 from simulator_bridge.evaluation.net_safety import NetSafetyMonitor, VehicleGeometry
 from simulator_bridge.plant.grid import Observation
 from simulator_bridge.sumo.net_kuramoto import latest_accel_mps2
+from tests.hand_built import yield_params
 
 CAR_M, LORRY_M, WIDTH_M, HEADWAY_M = 4.0, 15.0, 1.8, 6.0  # the design: S = 6 m front to front
 
@@ -133,9 +133,7 @@ def test_a_lorry_occupies_a_conflict_zone_for_its_own_length() -> None:
 
 
 # the yield rule as NetKuramotoControl sets it up: the zone's length is the longest vehicle's
-P = YieldParams(dt_s=0.1, gap_s=0.5, v_max_mps=15.0, a_max_mps2=2.0, v_cross_mps=10.0,
-                a_cross_mps2=2.0, jerk_mps3=3.0, length_m=LORRY_M, width_m=WIDTH_M,
-                headway_m=HEADWAY_M)
+P = yield_params(length_m=LORRY_M, width_m=WIDTH_M, headway_m=HEADWAY_M)
 LORRY_DECEL = 4.5  # RiLSA's LKW
 
 
