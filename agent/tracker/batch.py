@@ -31,7 +31,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from enum import IntEnum
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -98,8 +98,7 @@ class TrackerBatchResult:
     terminal_error: FloatArray
 
 
-@dataclass(frozen=True)
-class _AnalyticPlans:
+class _AnalyticPlans(NamedTuple):
     """The analytic plans of the valid vehicles (rows ``good_idx`` of the batch)."""
 
     states: FloatArray
@@ -111,9 +110,9 @@ class _AnalyticPlans:
     all_good: bool
 
 
-@dataclass(frozen=True)
-class _StepOutput:
-    """The step's per-vehicle outputs (row order of the inputs), written path by path."""
+class _StepOutput(NamedTuple):
+    """The step's per-vehicle outputs (row order of the inputs), written path by path (the
+    arrays in place)."""
 
     jerk: FloatArray
     path: IntArray
@@ -210,10 +209,14 @@ class BatchTracker:
             np.isfinite(x).all() and np.isfinite(t_go).all()
             and t_go.min() >= p.min_time_to_go_s and x[:, 0].max() <= 0.0
         )
-        code = np.zeros(n, dtype=np.int64) if all_valid else classify_inputs(x, t_go, p)
-        good = code == 0
-        all_good = bool(good.all())
-        gi = slice(None) if all_good else np.flatnonzero(good)
+        if all_valid:
+            code = np.zeros(n, dtype=np.int64)
+            all_good, good_idx, fb_mask = True, np.arange(n), np.zeros(n, dtype=bool)
+        else:
+            code = classify_inputs(x, t_go, p)
+            good = code == 0
+            all_good, good_idx, fb_mask = bool(good.all()), np.flatnonzero(good), ~good
+        gi = slice(None) if all_good else good_idx
         lg = None if inp.lead is None else inp.lead[gi]
         st_g, u_g, ok = self._analytic(x[gi], t_go[gi], inp.v_d, lg, n)
         jerk = np.zeros(n)
@@ -227,13 +230,13 @@ class BatchTracker:
         out = _StepOutput(
             jerk=jerk,
             path=np.zeros(n, dtype=np.int64),  # TrackerPath.ANALYTIC
-            status=code.copy(),
+            status=code,
             solve_time=np.zeros(n),
             term_err=np.zeros((n, 3)),
             traj=traj,
-            fb_mask=~good,
+            fb_mask=fb_mask,
         )
-        return out, _AnalyticPlans(st_g, u_g, ok, np.flatnonzero(good), all_good)
+        return out, _AnalyticPlans(st_g, u_g, ok, good_idx, all_good)
 
     def _solve_qp_each(self, inp: StepInput, plans: _AnalyticPlans, out: _StepOutput) -> None:
         """The OSQP vehicles whose analytic plan is not admissible, one :meth:`_solve_qp` each

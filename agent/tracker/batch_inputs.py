@@ -5,9 +5,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from enum import IntEnum
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -101,9 +100,9 @@ def _check_v_d(v_d_mps: float, params: TrackerParams) -> None:
         )
 
 
-@dataclass(frozen=True)
-class StepInput:
-    """One :meth:`BatchTracker.step` call's inputs, checked and as arrays."""
+class StepInput(NamedTuple):
+    """One :meth:`BatchTracker.step` call's inputs, checked and as arrays (a tuple: built once
+    per step, cheaper than a frozen dataclass)."""
 
     ids: IntArray
     x: FloatArray
@@ -112,10 +111,8 @@ class StepInput:
     v_d: float
     lead: FloatArray | None
     """Leader positions (N, H), None if none is finite."""
-
-    @property
-    def n(self) -> int:
-        return int(self.x.shape[0])
+    n: int
+    """Number of vehicles (rows)."""
 
 
 def step_input(
@@ -130,7 +127,7 @@ def step_input(
     n = x.shape[0]
     if ids.shape != (n,):
         raise ValueError(f"vehicle_ids must have shape ({n},), got {ids.shape}")
-    if len(set(ids.tolist())) != n:
+    if n > 1 and len(set(ids.tolist())) != n:
         raise ValueError("vehicle_ids must be unique within a batch")
     _check_v_d(float(v_d_mps), p)
     lead: FloatArray | None = None
@@ -138,6 +135,6 @@ def step_input(
         lead = np.asarray(leader_s_m, dtype=np.float64)
         if lead.shape != (n, h):
             raise ValueError(f"leader_s_m must have shape ({n}, {h}), got {lead.shape}")
-        if not np.any(np.isfinite(lead)):
+        if not np.isfinite(lead).any():
             lead = None
-    return StepInput(ids, x, t_go, float(v_d_mps), lead)
+    return StepInput(ids, x, t_go, float(v_d_mps), lead, n)

@@ -26,6 +26,7 @@ if TYPE_CHECKING:
 _MIN_JERK_INV = np.array(
     [[3.0, -24.0, 60.0], [-24.0, 168.0, -360.0], [30.0, -180.0, 360.0]], dtype=np.float64
 )
+_MIN_JERK_INV_T = _MIN_JERK_INV.T
 
 
 
@@ -150,15 +151,17 @@ def solve_min_jerk(state: FloatArray, time_to_go_s: FloatArray, v_d_mps: float) 
     d_a = -a0
     d_v = v_d_mps - (v0 + a0 * t)
     d_s = -(s0 + v0 * t + 0.5 * a0 * t * t)
-    rhs = np.stack([d_a / t, d_v / t**2, d_s / t**3], axis=1)
-    sol = rhs @ _MIN_JERK_INV.T  # (alpha, beta T, gamma T^2)
+    t2 = t**2
+    rhs = np.empty((state.shape[0], 3))  # np.stack's columns, without its cost for a few rows
+    np.divide(d_a, t, out=rhs[:, 0])
+    np.divide(d_v, t2, out=rhs[:, 1])
+    np.divide(d_s, t**3, out=rhs[:, 2])
+    sol = rhs @ _MIN_JERK_INV_T  # (alpha, beta T, gamma T^2)
     coeffs = np.empty((state.shape[0], 6))
-    coeffs[:, 0] = -2.0 * sol[:, 2] / t**2  # c1 = -2 gamma
-    coeffs[:, 1] = sol[:, 1] / t  # c2 = beta
-    coeffs[:, 2] = -sol[:, 0]  # c3 = -alpha
-    coeffs[:, 3] = a0
-    coeffs[:, 4] = v0
-    coeffs[:, 5] = s0
+    np.divide(-2.0 * sol[:, 2], t2, out=coeffs[:, 0])  # c1 = -2 gamma
+    np.divide(sol[:, 1], t, out=coeffs[:, 1])  # c2 = beta
+    np.negative(sol[:, 0], out=coeffs[:, 2])  # c3 = -alpha
+    coeffs[:, 3:] = state[:, ::-1]  # c4, c5, c6 = a0, v0, s0
     return MinJerkPlan(coeffs=coeffs, time_to_go_s=np.asarray(t, dtype=np.float64), v_d_mps=v_d_mps)
 
 
@@ -192,21 +195,27 @@ def check_plan_constraints(
     ``margin_*`` parameters, as in the QP.
     """
     p = params
-    v_lo = min(p.v_min_mps + p.margin_v_mps, v_d_mps)
-    v_hi = max(p.v_max_mps - p.margin_v_mps, v_d_mps)
-    lo = states[:, :, 1:].min(axis=1)  # (N, 2): speed, acceleration (one reduction for both)
-    hi = states[:, :, 1:].max(axis=1)
-    ok = (lo[:, 0] >= v_lo) & (hi[:, 0] <= v_hi)
-    ok &= (lo[:, 1] >= p.a_min_mps2 + p.margin_a_mps2)
-    ok &= (hi[:, 1] <= p.a_max_mps2 - p.margin_a_mps2)
-    ok &= (jerk.min(axis=1) >= p.jerk_min_mps3) & (jerk.max(axis=1) <= p.jerk_max_mps3)
+    # the bounds of (speed, acceleration, jerk) below and above: one comparison per side for
+    # the three (a batch is one or two vehicles onboard: each numpy call counts)
+    lo_bound = np.array((min(p.v_min_mps + p.margin_v_mps, v_d_mps),
+                         p.a_min_mps2 + p.margin_a_mps2, p.jerk_min_mps3))
+    hi_bound = np.array((max(p.v_max_mps - p.margin_v_mps, v_d_mps),
+                         p.a_max_mps2 - p.margin_a_mps2, p.jerk_max_mps3))
+    n = states.shape[0]
+    lo = np.empty((n, 3))
+    hi = np.empty((n, 3))
+    np.minimum.reduce(states[:, :, 1:], axis=1, out=lo[:, :2])  # speed, acceleration
+    np.maximum.reduce(states[:, :, 1:], axis=1, out=hi[:, :2])
+    np.minimum.reduce(jerk, axis=1, out=lo[:, 2])
+    np.maximum.reduce(jerk, axis=1, out=hi[:, 2])
+    ok = np.logical_and.reduce((lo >= lo_bound) & (hi <= hi_bound), axis=1)
     if leader_s_m is not None:
-        gap = leader_s_m - states[:, :, 0]
+        # a comparison with NaN (no leader) is False and raises no floating-point warning
+        short = (leader_s_m - states[:, :, 0]) < p.headway_m + p.margin_headway_m
         if not p.check_headway_after_arrival:
             t_state, _ = time_grid(p)
-            gap = np.where(t_state[None, :] <= time_to_go_s[:, None] + 1e-9, gap, np.inf)
-        with np.errstate(invalid="ignore"):
-            ok &= ~np.any(gap < p.headway_m + p.margin_headway_m, axis=1)
+            short &= t_state[None, :] <= time_to_go_s[:, None] + 1e-9
+        ok &= ~np.logical_or.reduce(short, axis=1)
     return ok
 
 
