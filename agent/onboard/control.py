@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from agent import wire
 from agent.controller import factory
 from agent.coordination import phase as ph
-from agent.coordination.communication import ALL_TO_ALL, local_order_parameter
+from agent.coordination.communication import ALL_TO_ALL, mean_field
 from agent.design.network_design import design
 from agent.onboard.agent_report import agent_report
 from agent.onboard.aggregate import AggregateView
@@ -391,7 +391,7 @@ class AgentRun:
                 batch.ids, batch.segments, batch.rows,
                 np.zeros(batch.n, dtype=bool),  # phase selected in begin_step
                 batch.leader, batch.leader_s_m, batch.same_segment,
-                mean_field=(np.full(batch.n, r), np.full(batch.n, psi)), tracked=1,
+                mean_field=(r, psi), tracked=1,  # one field for all rows (as all-to-all)
             )  # the ghost row's command is not applied: no fallback roll-out for it
         finally:
             if batch.n > 1:
@@ -432,9 +432,9 @@ class AgentRun:
                 return 0.0, theta0
             self.peers_used_sum += self.agg.vehicles(st.step) - 1
             return agg
-        r_a, psi_a = local_order_parameter(np.asarray(phases), ALL_TO_ALL)
         self.peers_used_sum += len(phases) - 1
-        return float(r_a[0]), float(psi_a[0])
+        r, psi = mean_field(np.asarray(phases), ALL_TO_ALL)
+        return float(r), float(psi)
 
     def _spacing_reset(
         self, st: wire.StateMsg, theta0: float, psi: float, same_seg: list[tuple[float, float]]
