@@ -285,7 +285,51 @@ def _apply_reset(
         order = np.argsort(grp * w + (s_max - s))
     else:  # non-finite positions: the exact two-key sort
         order = np.lexsort((-s, grp))
-    return _reset_numpy(theta, ref, grp, k, order, epsilon_rad)
+    reset = _reset_numpy if theta.size > RESET_PYTHON_MAX_N else _reset_python
+    return reset(theta, ref, grp, k, order, epsilon_rad)
+
+
+#: Largest batch whose reset cascade :func:`_apply_reset` runs as a Python loop
+#: (:func:`_reset_python`): the onboard agent's few rows (its own and its leader's, or the
+#: vehicles on its segment), where each of the numpy form's dozen array calls costs more than
+#: the loop; larger batches (the simulator's fleet) run :func:`_reset_numpy`. Both give the same
+#: phases and indices (tests/agent/coordination/test_phase_reset_forms.py).
+RESET_PYTHON_MAX_N = 8
+
+
+def _reset_python(
+    theta: FloatArray,
+    ref: FloatArray,
+    grp: IntArray,
+    k: IntArray,
+    order: IntArray,
+    epsilon_rad: float,
+) -> IntArray:
+    """:func:`_reset_numpy` as one pass over the sorted vehicles (a few rows): within each
+    group, front to back, the running minimum of ``k_m + rank_m`` bounds ``k_i + rank_i``."""
+    order_l = order.tolist()
+    grp_l = grp.tolist()
+    k_l = k.tolist()
+    moved: list[int] = []
+    allowed_l: list[int] = []
+    group = None
+    rank = run_min = 0
+    for i in order_l:
+        if grp_l[i] != group:  # the group's front vehicle
+            group, rank, run_min = grp_l[i], 0, k_l[i]
+        else:
+            rank += 1
+            run_min = min(run_min, k_l[i] + rank)
+        allowed = run_min - rank
+        if allowed < k_l[i]:
+            moved.append(i)
+            allowed_l.append(allowed)
+    idx = np.array(moved, dtype=np.int64)
+    if moved:
+        ref_idx = ref if ref.ndim == 0 else ref[idx]
+        theta[idx] = (ref_idx + TWO_PI * (np.array(allowed_l, dtype=np.int64) + 1)
+                      - math.pi - epsilon_rad)
+    return idx
 
 
 def _reset_numpy(
