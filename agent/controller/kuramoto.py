@@ -228,7 +228,7 @@ class KuramotoController:
         entered) is predicted at constant acceleration, clipped to the speed bounds.
         """
         has = leader >= 0
-        rows = np.flatnonzero(has)
+        rows = has.nonzero()[0]
         if not rows.size:
             return None
         h = self._plan.h

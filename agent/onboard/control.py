@@ -445,8 +445,8 @@ class AgentRun:
             return theta0
         th_all = np.asarray([theta0] + [t for t, _ in same_seg])
         s_all = np.asarray([st.s_m] + [s for _, s in same_seg])
-        th_r, reset = ph.spacing_reset(
-            th_all, np.full(th_all.size, psi), np.zeros(th_all.size, dtype=np.int64), s_all,
+        th_r, reset = ph.spacing_reset(  # one mean phase for all (as in _control)
+            th_all, psi, np.zeros(th_all.size, dtype=np.int64), s_all,
             self.ctrl.params.reset_epsilon_rad,
         )
         if bool(reset[0]):

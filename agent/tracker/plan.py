@@ -119,7 +119,7 @@ def sample_plan(
     y = plan.coeffs @ basis
     states = y[:, : 3 * h].reshape(n, h, 3)
     jerk = y[:, 3 * h :]
-    short = np.flatnonzero(plan.time_to_go_s < t_state_s[-1])
+    short = (plan.time_to_go_s < t_state_s[-1]).nonzero()[0]  # flatnonzero without wrappers
     if short.size:
         tt = plan.time_to_go_s[short, None]
         after = t_state_s[None, :] > tt
