@@ -262,14 +262,15 @@ class KuramotoController:
         leader_s_m: FloatArray,
         leader_same_segment: NDArray[np.bool_],
         topology: Topology = ALL_TO_ALL,
-        mean_field: tuple[FloatArray, FloatArray] | None = None,
+        mean_field: tuple[float | FloatArray, float | FloatArray] | None = None,
         tracked: int | None = None,
     ) -> ControlOutput:
         """Run steps 1-8 for every vehicle of the batch.
 
         ``state`` is (N, 3) ``(s_m, v_mps, a_mps2)``; ``leader`` indexes rows of the batch (-1:
         none) and ``leader_s_m`` is the leader's position in the follower's frame.
-        ``mean_field`` (r, Psi per vehicle) replaces the batch's own order parameter when given.
+        ``mean_field`` (r, Psi: one pair for every row, or per-vehicle arrays) replaces the
+        batch's own order parameter when given.
         ``tracked`` (default N): the rows after the first ``tracked`` are context whose command
         nobody applies (the onboard agent's leader ghost row): the tracker does not roll the
         fallback law out for them (:meth:`agent.tracker.batch.BatchTracker.step` ``context``:
@@ -326,7 +327,7 @@ class KuramotoController:
         s: FloatArray,
         off: FloatArray,
         topology: Topology,
-        mean_field: tuple[FloatArray, FloatArray] | None,
+        mean_field: tuple[float | FloatArray, float | FloatArray] | None,
     ) -> tuple[float | FloatArray, float | FloatArray, ph.CoordinationStep]:
         """Steps 2-4 and 7: the order parameter (the batch's own, all-to-all or by
         ``topology``, or ``mean_field`` when given), the spacing reset, the arrival time and
