@@ -174,8 +174,10 @@ def _write_capacity(rows: list[dict[str, object]], out: Path, name: str, seeds: 
         cap_s = "below the reference" if cap is None else (
             f">= {cap:g}" if blk["capacity_lower_bound"] else f"{cap:g}")
         print(f"capacity {c:<9} {cap_s} veh/h per entry")
-    print(f"Kuramoto below the best human baseline where it is undersaturated: "
-          f"{report['kuramoto_below_best_human']}; safety totals {report['safety_totals']}")
+    below = {c: v["below_at_every_checked_level"]
+             for c, v in report["versus_best_human"]["controllers"].items()}
+    print(f"below the best human baseline where it is undersaturated: {below}; "
+          f"safety totals {report['safety_totals']}")
     print(f"capacity {out / 'sweep_capacity.json'}, {out / 'sweep_capacity.md'}, figure {fig}")
 
 

@@ -84,10 +84,11 @@ def capacity_markdown(report: Mapping[str, Any], title: str) -> str:
                      f"| {_num(e['best_human_delay_s_per_km'])} "
                      f"| {'yes' if e['best_human_undersaturated'] else 'no'} | "
                      + " | ".join(cells) + " |")
-    verdict = report.get("kuramoto_below_best_human")
-    lines += ["", "Kuramoto below the best human baseline at every level where that baseline "
-              "is undersaturated: "
-              + {True: "**yes**", False: "**no**", None: "not checked (no such level)"}[verdict]
+    words = {True: "**yes**", False: "**no**", None: "not checked (no such level)"}
+    verdicts = ", ".join(f"{c} {words[v['below_at_every_checked_level']]}"
+                         for c, v in vs["controllers"].items()) or "-"
+    lines += ["", "Below the best human baseline at every level where that baseline is "
+              f"undersaturated: {verdicts}"
               + f" (levels checked: {', '.join(f'{r:g}' for r in vs['levels_checked']) or '-'}).",
               f"Safety totals over every run: {report['safety_totals']}.", ""]
     return "\n".join(lines)

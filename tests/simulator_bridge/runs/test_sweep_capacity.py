@@ -130,7 +130,9 @@ def test_kuramoto_against_the_best_human_baseline_where_it_is_undersaturated() -
     assert vs["controllers"]["aim"]["below_at_every_checked_level"] is True
     assert "baseline" not in vs["controllers"] and "actuated" not in vs["controllers"]
     md = capacity_markdown(rep, "hand-made")
-    assert "| kuramoto | 750 | 2 |" in md and "**no**" in md and "| 1000 | actuated |" in md
+    assert "| kuramoto | 750 | 2 |" in md and "| 1000 | actuated |" in md
+    # the verdict names every controller that is not a human baseline (kuramoto-slots too)
+    assert "undersaturated: kuramoto **no**, aim **yes** (levels checked: 250, 500, 750)" in md
 
 
 def test_a_controller_absent_at_a_checked_level_fails_there() -> None:
