@@ -110,7 +110,7 @@ class GridPlant:
         idx = self._active_idx
         net, d = self.net, self.demand
         m = idx.size
-        order = np.lexsort((self.x[idx, 0], self.seg[idx]))  # by segment, then back to front
+        order = np.empty(m, dtype=np.int64)  # the kernel sorts: by segment, then back to front
         ints = np.empty((6, m), dtype=np.int64)
         floats = np.empty((5, m))
         flags = np.empty((5, m), dtype=np.bool_)

@@ -172,6 +172,42 @@ def _front_leaders(  # noqa: PLR0913
             merging[r] = move[c] != mv and merge_m[mv] > 0
 
 
+@_jit_inline
+def _sort_rows(seg: IntArray, s: FloatArray, order: IntArray, start: IntArray) -> None:
+    """``order`` = ``np.lexsort((s, seg))``: the rows by segment, then by position (back to
+    front; NaN last; ties in row order), as a counting sort by segment (``start``: one slot
+    per segment, scratch) and a stable insertion sort of each segment's rows, which are few
+    (a compiled ``np.argsort`` costs seconds of compile; ``np.lexsort`` by the caller ~8 us a
+    step at 60 vehicles, this ~1 us)."""
+    m = seg.size
+    for k in range(start.size):
+        start[k] = 0
+    for r in range(m):
+        start[seg[r]] += 1
+    acc = 0
+    for k in range(start.size):
+        c = start[k]
+        start[k] = acc
+        acc += c
+    for r in range(m):
+        order[start[seg[r]]] = r
+        start[seg[r]] += 1
+    lo = 0
+    while lo < m:
+        hi = lo + 1
+        while hi < m and seg[order[hi]] == seg[order[lo]]:
+            hi += 1
+        for a in range(lo + 1, hi):
+            key = order[a]
+            ks = s[key]
+            b = a - 1
+            while b >= lo and (s[order[b]] > ks or (np.isnan(s[order[b]]) and not np.isnan(ks))):
+                order[b + 1] = order[b]
+                b -= 1
+            order[b + 1] = key
+        lo = hi
+
+
 @_jit
 def observe_state(  # noqa: PLR0913
     order: IntArray,
@@ -195,10 +231,9 @@ def observe_state(  # noqa: PLR0913
     (the rows are the observation's fields): ints ``(ids, seg, move, leader, next_seg,
     nxt_on_incl)``, floats ``(s, v, a, leader_s, prog)``, flags ``(entered, same_seg,
     merging, in_box, on_lane)`` (the last row of each is scratch), each of ``idx.size``
-    columns; ``scratch``: ``(2, n_segments)``. ``order`` sorts the rows as
-    ``np.lexsort((s, seg))`` (by segment, then back to front), computed by the caller: a sort
-    compiled here costs seconds of compile. As :func:`simulator_bridge.plant.reference.
-    observe_numpy`, bit for bit."""
+    columns; ``scratch``: ``(2, n_segments)``; ``order`` (``idx.size``) receives the rows
+    sorted as ``np.lexsort((s, seg))`` (:func:`_sort_rows`). As
+    :func:`simulator_bridge.plant.reference.observe_numpy`, bit for bit."""
     for r in range(idx.size):
         i = idx[r]
         ints[0, r] = i
@@ -209,6 +244,7 @@ def observe_state(  # noqa: PLR0913
         floats[2, r] = x_all[i, 2]
         flags[0, r] = entered_all[i]
     seg, move, s = ints[1], ints[2], floats[0]
+    _sort_rows(seg, s, order, scratch[0])
     _lanes(seg, s, move, length_m, move_length_m, merge_m, flags[3], floats[4], flags[4])
     _same_segment_leaders(order, seg, s, move, flags[3], floats[4], flags[4], merge_m, ints[5],
                           ints[3], floats[3], flags[1], flags[2])

@@ -130,3 +130,24 @@ def test_importing_the_bridge_imports_no_numba() -> None:
         "import simulator_bridge.runs.simulate, simulator_bridge.baselines.drivers\n"
         "assert 'numba' not in sys.modules, 'numba imported'\n"
     )
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.tuples(st.integers(0, 5), st.sampled_from([-3.0, -1.5, -0.0, 0.0, float("nan"),
+                                                            -7.25, 2.0])),
+             max_size=40),
+    st.integers(0, 2**32 - 1),
+)
+def test_the_observation_sort_is_lexsort(rows: list[tuple[int, float]], seed: int) -> None:
+    """The kernel's row order (by segment, then position: ties, signed zeros and NaN as
+    ``np.lexsort``), on rows of few distinct values so that ties are common."""
+    from simulator_bridge.plant.kernels import _sort_rows
+
+    rng = np.random.default_rng(seed)
+    seg = np.array([r[0] for r in rows], dtype=np.int64)
+    s = np.array([r[1] for r in rows], dtype=np.float64) + np.where(
+        rng.random(len(rows)) < 0.3, rng.random(len(rows)), 0.0)
+    order = np.full(len(rows), -1, dtype=np.int64)
+    _sort_rows(seg, s, order, np.empty(6, dtype=np.int64))
+    np.testing.assert_array_equal(order, np.lexsort((s, seg)))
