@@ -125,6 +125,15 @@ class SlotReservation:
         self.move_length_m = np.asarray(move_length_m, dtype=np.float64)
         self.omega_rad_s = float(omega_rad_s)
         self.dt_s = float(dt_s)
+        #: Per segment, as floats for :meth:`entry_slot`'s scalar arithmetic (asked at every
+        #: entry head, every step): the offset [rad] and the phase of a crest at the segment's
+        #: start, ``phi - 2 pi L / lambda`` [rad] (the same operations elementwise: the same
+        #: bits); half a step of the mean phase [rad].
+        self._phi = self.offsets_rad.tolist()
+        self._phase_at_start = (
+            self.offsets_rad - TWO_PI * self.segment_length_m / self.wavelengths_m
+        ).tolist()
+        self._half_step_rad = 0.5 * self.omega_rad_s * self.dt_s
         self._psi: float | None = None  # unwrapped
         self._t_psi = 0.0
         self.taken: set[tuple[int, int]] = set()
@@ -156,11 +165,10 @@ class SlotReservation:
         psi = self.psi_at(t_s)
         if psi is None:
             return None
-        phi = float(self.offsets_rad[entry_seg])
-        theta = phi - TWO_PI * float(self.segment_length_m[entry_seg]) / float(
-            self.wavelengths_m[entry_seg])
+        phi = self._phi[entry_seg]
+        theta = self._phase_at_start[entry_seg]
         x = wrap_pi_scalar(psi - theta)
-        half = 0.5 * self.omega_rad_s * self.dt_s
+        half = self._half_step_rad
         if not (-half <= x < half):
             return None
         psi_i = theta + x  # the projection nearest to its phase
@@ -176,9 +184,7 @@ class SlotReservation:
         mean."""
         entry = int(route[0])
         if self._psi is None:
-            phi = float(self.offsets_rad[entry])
-            self._psi = phi - TWO_PI * float(self.segment_length_m[entry]) / float(
-                self.wavelengths_m[entry])
+            self._psi = self._phase_at_start[entry]
             self._t_psi = float(t_s)
         k = self.entry_slot(entry, t_s)
         if k is None:

@@ -104,7 +104,7 @@ class Supervisor:
         gs = self._with_merge_projection(fleet, state, gs, held)
         if gs is not None and gs.merge_follower.size:
             self._bound_by_merge_leaders(gs, state, dt_s, obstacle, limit)
-        if held.any():
+        if np.count_nonzero(held):
             obstacle[held] = np.minimum(obstacle[held], -p.hold_margin_m)
         if kernel is not None:  # filter_jerk's compiled form without its argument checks
             jerk, changed = kernel.filter_jerk_rows(
@@ -113,7 +113,7 @@ class Supervisor:
             )
         else:
             jerk, changed = filter_jerk(state, jerk_mps3, obstacle, dt_s, p, position_limit_m=limit)
-        self.gate.report.interventions += int(changed.sum())
+        self.gate.report.interventions += int(np.count_nonzero(changed))
         return jerk, held
 
     def _least_next(

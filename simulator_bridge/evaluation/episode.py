@@ -31,7 +31,7 @@ import numpy as np
 from agent.arrays import FloatArray, IntArray
 from agent.design.network_design import Design
 from agent.tracker.batch import TrackerPath
-from simulator_bridge.evaluation.safety import SafetyMonitor
+from simulator_bridge.evaluation.safety import SafetyMonitor, same_ids
 from simulator_bridge.plant import compiled as _compiled
 from simulator_bridge.plant.fuel import (
     FuelModel,
@@ -139,7 +139,7 @@ class EnergyLosses:
         if not obs.ids.size:
             return
         new = np.isnan(self.entry_speed_mps[obs.ids])
-        if new.any():
+        if np.count_nonzero(new):
             self.entry_speed_mps[obs.ids[new]] = obs.v_mps[new]
         self.exit_speed_mps[obs.ids] = obs.v_mps
         self.last_seg[obs.ids] = obs.seg
@@ -262,7 +262,7 @@ class Episode:
             plant.apply(jerk_mps3=cmd.jerk_mps3, accel_mps2=cmd.accel_mps2)
             if forget is not None:
                 ids_now = plant.observe().ids
-                if not np.array_equal(ids_now, ids_prev):  # else no vehicle left
+                if not same_ids(ids_now, ids_prev):  # else no vehicle left
                     ids_prev = ids_now
                     now = set(ids_now.tolist())
                     for vid in active_prev - now:

@@ -43,6 +43,13 @@ from simulator_bridge.plant.grid import Observation
 PET_METHOD = "interpolated"
 
 
+def same_ids(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two id arrays are equal: ``np.array_equal``'s answer for arrays of one shape and
+    dtype (another dtype counts as different), compared as bytes (~0.4 us against ~4 us; the
+    episode and this monitor ask it every step)."""
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
 @dataclass
 class SafetyReport:
     """Counts and extremes of a run's safety monitors."""
@@ -168,7 +175,7 @@ class SafetyMonitor:
             self._count_conflicts(obs, rows, obs.move[rows])
         if n_occ or self._occ:
             occ_ids = obs.ids[occ]
-            if not np.array_equal(occ_ids, self._occ_ids):  # else no zone entered or left
+            if not same_ids(occ_ids, self._occ_ids):  # else no zone entered or left
                 self._occ_ids = occ_ids
                 self._track_occupancy(obs, occ)
 

@@ -215,9 +215,13 @@ class EntryLinks:
             q = spill + on_queue
             self._queue_now[e] = q
             total += q
-            rep.spillback_max_veh = max(rep.spillback_max_veh, spill)
-            rep.queue_max_veh = max(rep.queue_max_veh, q)
-            rep.link_vehicles_max = max(rep.link_vehicles_max, len(self._on[e]))
+            n_on = len(self._on[e])  # the maxima as comparisons (builtin max: ~0.2 us a call)
+            if spill > rep.spillback_max_veh:
+                rep.spillback_max_veh = spill
+            if q > rep.queue_max_veh:
+                rep.queue_max_veh = q
+            if n_on > rep.link_vehicles_max:
+                rep.link_vehicles_max = n_on
         plant.queue_samples.append((t, total))
 
     def queue_lengths(self) -> dict[int, int]:

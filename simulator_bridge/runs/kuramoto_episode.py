@@ -141,8 +141,9 @@ class SlotTally:
 
     def add(self, ids: NDArray[np.int64], miss: NDArray[np.bool_] | None) -> None:
         """Count the vehicles ``ids[miss]`` of one step."""
-        if miss is not None and miss.any():
-            self.misses += int(miss.sum())
+        n_miss = 0 if miss is None else np.count_nonzero(miss)
+        if n_miss:
+            self.misses += int(n_miss)
             self.vehicles.update(ids[miss].tolist())
 
 
@@ -198,7 +199,8 @@ def kuramoto_control(
     def control(obs: Observation, step: int) -> Command:
         if not obs.ids.size:
             return Command(jerk_mps3=np.zeros(0))
-        state = np.column_stack([obs.s_m, obs.v_mps, obs.a_mps2])
+        state = np.empty((obs.ids.size, 3))  # (s, v, a) per row, as np.column_stack
+        state[:, 0], state[:, 1], state[:, 2] = obs.s_m, obs.v_mps, obs.a_mps2
         out = kur.step(
             obs.ids,
             obs.seg,
@@ -208,14 +210,15 @@ def kuramoto_control(
             obs.leader_s_m,
             obs.leader_same_segment,
         )
-        if reservation is not None and obs.entered.any():
-            for j in np.flatnonzero(obs.entered).tolist():
+        entered = np.flatnonzero(obs.entered).tolist() if np.count_nonzero(obs.entered) else []
+        if reservation is not None:
+            for j in entered:
                 d = reservation.take_deferral(int(obs.ids[j]))
                 if d:
                     vid = int(obs.ids[j])
                     kur.set_phase(vid, float(out.theta_rad[j]) - 2.0 * math.pi * d)
-        if entry_phase_lag is not None and obs.entered.any():
-            for j in np.flatnonzero(obs.entered).tolist():
+        if entry_phase_lag is not None:
+            for j in entered:
                 lag = entry_phase_lag(int(obs.ids[j]))
                 if lag:
                     vid = int(obs.ids[j])
@@ -238,7 +241,7 @@ def kuramoto_control(
                 obs.leader, obs.leader_s_m, plans,
             )
             jerk, held = supervisor.step(fleet, jerk)
-            for j in np.flatnonzero(held).tolist():
+            for j in np.flatnonzero(held).tolist() if np.count_nonzero(held) else []:
                 kur.defer(int(obs.ids[j]), int(obs.seg[j]))
         r, psi = order_parameter(out.theta_rad)
         if meter is not None:  # the phases after the update are those of the next step
