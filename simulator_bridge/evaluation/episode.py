@@ -23,9 +23,9 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
+import msgspec
 import numpy as np
 
 from agent.arrays import FloatArray, IntArray
@@ -182,13 +182,14 @@ def grid_entry_wait_s(plant: GridPlant, arrival_s: FloatArray) -> FloatArray:
     return np.clip(np.where(arrival_s <= plant.t_s, wait, 0.0), 0.0, None)
 
 
-@dataclass(frozen=True)
-class Command:
+class Command(msgspec.Struct, frozen=True):
     """A controller's answer to one observation (rows in observation order).
 
     ``jerk_mps3`` or ``accel_mps2`` (neither: the plant's own drivers), ``r`` the order
     parameter of the step's phases (None: not known this step) and ``path`` the
-    :class:`~agent.tracker.batch.TrackerPath` of each commanded vehicle (None: not counted)."""
+    :class:`~agent.tracker.batch.TrackerPath` of each commanded vehicle (None: not counted).
+    A frozen msgspec ``Struct`` (one per step; cheaper to build than a frozen dataclass, as
+    :class:`~simulator_bridge.plant.protocol.Observation`)."""
 
     jerk_mps3: FloatArray | None = None
     accel_mps2: FloatArray | None = None

@@ -3,18 +3,21 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Protocol
 
+import msgspec
 import numpy as np
 from numpy.typing import NDArray
 
 from agent.arrays import FloatArray, IntArray
 
 
-@dataclass(frozen=True)
-class Observation:
-    """What a controller sees of the active vehicles at one step (arrays of equal length)."""
+class Observation(msgspec.Struct, frozen=True):
+    """What a controller sees of the active vehicles at one step (arrays of equal length).
+
+    A frozen msgspec ``Struct``, not a frozen dataclass: every plant builds one per step, and
+    its 13 fields cost a frozen dataclass ~3.5 us (``object.__setattr__`` per field) against
+    ~0.2 us; nothing encodes it."""
 
     t_s: float
     ids: IntArray  # vehicle ids (entry order)

@@ -6,8 +6,7 @@ random amber decisions already latched."""
 
 from __future__ import annotations
 
-import dataclasses
-
+import msgspec
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -105,7 +104,7 @@ def test_baseline_step_kernel_equals_the_reference(seed: int, n: int, k: int) ->
     obs = loaded(state, compiled=True).observe()
     # Evaluate at a plant time with random offsets: every state occurs, amber often.
     t = k * 0.1
-    obs = dataclasses.replace(obs, t_s=t)
+    obs = msgspec.structs.replace(obs, t_s=t)
     lights = plan_with(rng.random(N_INTER) * 60.0)
     ctrls = [controller(lights, c) for c in (False, True)]
     # Random latched amber decisions: this intersection or another, seen last step or earlier.
@@ -130,7 +129,7 @@ def test_baseline_step_kernel_near_the_lines_in_the_clearance(seed: int, n: int,
     state["x"][:, 1] = rng.random(n) * rng.choice([2.0, 15.0], n)
     obs = loaded(state, compiled=True).observe()
     t = k * 0.1
-    obs = dataclasses.replace(obs, t_s=t)
+    obs = msgspec.structs.replace(obs, t_s=t)
     base = plan_with(np.zeros(N_INTER))
     p = base.plan
     start_v = p.green_h_s[0] + p.amber_s + p.all_red_s
@@ -161,7 +160,7 @@ def test_latch_arrays_grow_to_the_vehicle_ids() -> None:
         c.compiled = compiled
         ctrls.append(c)
     for k in range(250, 300):  # through an amber
-        o = dataclasses.replace(obs, t_s=k * 0.1)
+        o = msgspec.structs.replace(obs, t_s=k * 0.1)
         np.testing.assert_array_equal(ctrls[1].step(o), ctrls[0].step(o))
     assert ctrls[1]._latch_inter.size == ctrls[0]._latch_inter.size == obs.ids.max() + 1
     np.testing.assert_array_equal(ctrls[1]._latch_inter, ctrls[0]._latch_inter)
