@@ -174,33 +174,25 @@ def _front_leaders(  # noqa: PLR0913
 
 @_jit_inline
 def _sort_rows(seg: IntArray, s: FloatArray, order: IntArray, start: IntArray) -> None:
-    """``order`` = ``np.lexsort((s, seg))``: the rows by segment, then by position (back to
-    front; NaN last; ties in row order), as a counting sort by segment (``start``: one slot
-    per segment, scratch) and a stable insertion sort of each segment's rows, which are few
-    (a compiled ``np.argsort`` costs seconds of compile; ``np.lexsort`` by the caller ~8 us a
-    step at 60 vehicles, this ~1 us)."""
+    """``order`` = ``np.lexsort((s, seg))`` (NaN last, ties in row order): a counting sort by
+    segment (``start``: scratch), then a stable insertion sort of each segment's few rows (~1 us
+    at 60 vehicles, ``np.lexsort`` ~8 us; a compiled ``np.argsort`` costs seconds of compile)."""
     m = seg.size
-    for k in range(start.size):
-        start[k] = 0
+    start[:] = 0
     for r in range(m):
         start[seg[r]] += 1
-    acc = 0
+    acc = 0  # exclusive prefix sum: each segment's first slot
     for k in range(start.size):
-        c = start[k]
-        start[k] = acc
-        acc += c
+        start[k], acc = acc, acc + start[k]
     for r in range(m):
         order[start[seg[r]]] = r
         start[seg[r]] += 1
-    lo = 0
+    lo = hi = 0
     while lo < m:
-        hi = lo + 1
         while hi < m and seg[order[hi]] == seg[order[lo]]:
             hi += 1
         for a in range(lo + 1, hi):
-            key = order[a]
-            ks = s[key]
-            b = a - 1
+            key, ks, b = order[a], s[order[a]], a - 1
             while b >= lo and (s[order[b]] > ks or (np.isnan(s[order[b]]) and not np.isnan(ks))):
                 order[b + 1] = order[b]
                 b -= 1
@@ -231,9 +223,8 @@ def observe_state(  # noqa: PLR0913
     (the rows are the observation's fields): ints ``(ids, seg, move, leader, next_seg,
     nxt_on_incl)``, floats ``(s, v, a, leader_s, prog)``, flags ``(entered, same_seg,
     merging, in_box, on_lane)`` (the last row of each is scratch), each of ``idx.size``
-    columns; ``scratch``: ``(2, n_segments)``; ``order`` (``idx.size``) receives the rows
-    sorted as ``np.lexsort((s, seg))`` (:func:`_sort_rows`). As
-    :func:`simulator_bridge.plant.reference.observe_numpy`, bit for bit."""
+    columns; ``scratch``: ``(2, n_segments)``; ``order``: the rows sorted (:func:`_sort_rows`).
+    As :func:`simulator_bridge.plant.reference.observe_numpy`, bit for bit."""
     for r in range(idx.size):
         i = idx[r]
         ints[0, r] = i
