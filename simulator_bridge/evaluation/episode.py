@@ -23,15 +23,15 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
+import msgspec
 import numpy as np
 
 from agent.arrays import FloatArray, IntArray
 from agent.design.network_design import Design
 from agent.tracker.batch import TrackerPath
-from simulator_bridge.evaluation.safety import SafetyMonitor
+from simulator_bridge.evaluation.safety import SafetyMonitor, same_ids
 from simulator_bridge.plant import compiled as _compiled
 from simulator_bridge.plant.fuel import (
     FuelModel,
@@ -139,7 +139,7 @@ class EnergyLosses:
         if not obs.ids.size:
             return
         new = np.isnan(self.entry_speed_mps[obs.ids])
-        if new.any():
+        if np.count_nonzero(new):
             self.entry_speed_mps[obs.ids[new]] = obs.v_mps[new]
         self.exit_speed_mps[obs.ids] = obs.v_mps
         self.last_seg[obs.ids] = obs.seg
@@ -182,13 +182,14 @@ def grid_entry_wait_s(plant: GridPlant, arrival_s: FloatArray) -> FloatArray:
     return np.clip(np.where(arrival_s <= plant.t_s, wait, 0.0), 0.0, None)
 
 
-@dataclass(frozen=True)
-class Command:
+class Command(msgspec.Struct, frozen=True):
     """A controller's answer to one observation (rows in observation order).
 
     ``jerk_mps3`` or ``accel_mps2`` (neither: the plant's own drivers), ``r`` the order
     parameter of the step's phases (None: not known this step) and ``path`` the
-    :class:`~agent.tracker.batch.TrackerPath` of each commanded vehicle (None: not counted)."""
+    :class:`~agent.tracker.batch.TrackerPath` of each commanded vehicle (None: not counted).
+    A frozen msgspec ``Struct`` (one per step; cheaper to build than a frozen dataclass, as
+    :class:`~simulator_bridge.plant.protocol.Observation`)."""
 
     jerk_mps3: FloatArray | None = None
     accel_mps2: FloatArray | None = None
@@ -262,7 +263,7 @@ class Episode:
             plant.apply(jerk_mps3=cmd.jerk_mps3, accel_mps2=cmd.accel_mps2)
             if forget is not None:
                 ids_now = plant.observe().ids
-                if not np.array_equal(ids_now, ids_prev):  # else no vehicle left
+                if not same_ids(ids_now, ids_prev):  # else no vehicle left
                     ids_prev = ids_now
                     now = set(ids_now.tolist())
                     for vid in active_prev - now:
