@@ -24,9 +24,12 @@ def fallback_jerk(
 ) -> FloatArray:
     """Explicit, conservative jerk (N,) for vehicles the optimiser cannot serve.
 
-    Desired acceleration: track ``v_d`` (gain ``fallback_gain_v_per_s``), but brake (down to
-    ``a_min``) when the predicted gap to the leader falls short of ``headway + v * time_gap``;
-    never decelerate below ``v_min``. The jerk then tracks that acceleration (gain
+    Desired acceleration: track ``v_d`` (gain ``fallback_gain_v_per_s``), but behind a leader
+    at most the least of a constant-time-gap term (towards ``headway + v * time_gap``), the
+    braking that stops within the gap while closing on the leader, and a Gipps-style safe-speed
+    bound (:func:`_safe_accel`); ``a_min`` once the predicted gap is under the headway; never
+    decelerate below ``v_min``. Behind a leader that the gap allows it accelerates (from a stand
+    too). The jerk then tracks that acceleration (gain
     ``fallback_gain_a_per_s``), saturated so that the next acceleration stays in bounds and the
     jerk in its bounds. Non-finite states get zero jerk (hold the current acceleration). It does
     not plan, so it cannot guarantee the headway if the situation is already unrecoverable.
@@ -57,16 +60,40 @@ def _fallback_law(
     if s_l1 is not None and v_l is not None:
         gap = s_l1 - (s + v * p.dt_s) - p.headway_m
         a_gap = 0.5 * (gap - v * p.fallback_time_gap_s) + (v_l - v)
-        # Braking needed to stop within the remaining gap, relative to the leader speed.
-        closing = np.maximum(v - v_l, 0.0)
-        a_stop = -(closing**2) / (2.0 * np.maximum(gap, 1e-3))
-        a_gap = np.minimum(a_gap, a_stop)
+        a_gap = np.minimum(a_gap, _safe_accel(s_l1 - s - p.headway_m, v, a, v_l, p))
         a_gap = np.where(gap <= 0.0, p.a_min_mps2, a_gap)
         a_des = np.where(np.isfinite(a_gap), np.minimum(a_des, a_gap), a_des)
     a_des = np.minimum(np.maximum(a_des, p.a_min_mps2), p.a_max_mps2)  # np.clip, cheaper
     a_des = np.maximum(a_des, -p.fallback_gain_v_per_s * 4.0 * (v - p.v_min_mps))
     u = p.fallback_gain_a_per_s * (a_des - a)
     return guard_jerk(u, a, p)
+
+
+def _safe_accel(
+    room: FloatArray, v: FloatArray, a: FloatArray, v_l: FloatArray, p: TrackerParams
+) -> FloatArray:
+    """Gipps-style bound on the desired acceleration: towards the safe speed from which the
+    vehicle, braking at ``a_min`` after a reaction time, stops at least a headway behind the
+    point where its leader stops braking at ``a_min`` from its next position.
+
+    ``room``: the leader's next position less the vehicle's position and the headway [m]. The
+    reaction time ``tau = dt + (max(a, 0) - a_min) / |jerk_min| + 1 / (2 k_a)`` is one step, the
+    time the jerk bound takes to bring the acceleration to ``a_min`` and the lag of the
+    acceleration tracking (gain ``k_a = fallback_gain_a_per_s``) on the way in. Safe speed
+    ``v_safe = -b tau + sqrt((b tau)^2 + v_l^2 + 2 b room)`` (``b = -a_min``; no real root:
+    ``-b tau``, i.e. brake), the solution of ``v tau + v^2 / (2 b) = room + v_l^2 / (2 b)``;
+    bound ``(v_safe - v) / tau``. In steady following (``a = 0``, ``v = v_l``) it asks for
+    ``room >= v tau``, 1.35 s of headway with the defaults, a little more than the time-gap
+    term's 1.1 s. It is no plan either: from a state it would not have let arise (at a few
+    m/s^2 half a metre behind a stopped leader; the no-reversing floor softens braking below
+    1.5 m/s) it may still end inside the headway.
+    """
+    b = -p.a_min_mps2
+    tau = p.dt_s + (np.maximum(a, 0.0) - p.a_min_mps2) / -p.jerk_min_mps3
+    tau = tau + 0.5 / p.fallback_gain_a_per_s
+    bt = b * tau
+    v_safe = np.sqrt(np.maximum(bt * bt + v_l * v_l + 2.0 * b * room, 0.0)) - bt
+    return (v_safe - v) / tau
 
 
 def guard_jerk(u: FloatArray, a: FloatArray, p: TrackerParams) -> FloatArray:

@@ -57,9 +57,12 @@ def _law(
     if has_leader:
         gap = s_l1 - (s + v * dt) - headway
         a_gap = 0.5 * (gap - v * gap_t) + (v_l - v)
-        closing = _nmax(v - v_l, 0.0)
-        a_stop = -(closing**2) / (2.0 * _nmax(gap, 1e-3))
-        a_gap = _nmin(a_gap, a_stop)
+        # _safe_accel: the Gipps-style safe-speed bound
+        b = -a_min
+        tau = dt + (_nmax(a, 0.0) - a_min) / -j_min + 0.5 / g_a
+        bt = b * tau
+        v_safe = math.sqrt(_nmax(bt * bt + v_l * v_l + 2.0 * b * (s_l1 - s - headway), 0.0)) - bt
+        a_gap = _nmin(a_gap, (v_safe - v) / tau)
         if gap <= 0.0:
             a_gap = a_min
         if math.isfinite(a_gap):
