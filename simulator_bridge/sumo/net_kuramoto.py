@@ -192,9 +192,10 @@ class NetKuramotoControl:
         if free.any() or self._starved:
             self._yield_to_others(obs, mine, free)
         hold, cross = self._yield_at_boxes(obs, mine)
-        # yielding (held ahead) with its wave passed (time to go <= 0): the tracker's fallback
-        # law never starts from a stand behind a leader (a queue that never closes up); it
-        # closes up on its hold or leader (``approach_jerk``), the car-following rule bounds it
+        # yielding (held ahead) with its wave passed (time to go <= 0): the tracker (its
+        # fallback law) sees the leader but not the hold, so it would run at v_d into the
+        # hold and the car-following rule's emergency brake; it closes up on its hold or
+        # leader at the comfortable deceleration (``approach_jerk``), the rule bounds it
         creep = np.isfinite(hold) & ~cross & (np.asarray(out.time_to_go_s) <= 0.0)
         if creep.any():
             behind_m = np.where(obs.leader >= 0, obs.leader_s_m - self.sup.headway_m
