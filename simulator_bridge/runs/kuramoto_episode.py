@@ -210,7 +210,7 @@ def kuramoto_control(
             obs.leader_s_m,
             obs.leader_same_segment,
         )
-        entered = np.flatnonzero(obs.entered).tolist() if np.count_nonzero(obs.entered) else []
+        entered = obs.entered.nonzero()[0].tolist()  # the rows that entered this step
         if reservation is not None:
             for j in entered:
                 d = reservation.take_deferral(int(obs.ids[j]))
@@ -241,7 +241,7 @@ def kuramoto_control(
                 obs.leader, obs.leader_s_m, plans,
             )
             jerk, held = supervisor.step(fleet, jerk)
-            for j in np.flatnonzero(held).tolist() if np.count_nonzero(held) else []:
+            for j in held.nonzero()[0].tolist():
                 kur.defer(int(obs.ids[j]), int(obs.seg[j]))
         r, psi = order_parameter(out.theta_rad)
         if meter is not None:  # the phases after the update are those of the next step
