@@ -172,7 +172,8 @@ def short() -> Scenario:
         "demand": {"rate_veh_h": 600, "duration_s": 60, "seed": 4, "entry_link_length_m": 400},
         "sim": {"drain_s": 150},
         "metrics": {"first_vehicle": 1, "last_vehicle": 40},
-        "baseline": {"offset_sweeps": 1},
+        # a small signal-plan search: this test is about the entry link, not the tuning
+        "baseline": {"offset_sweeps": 0, "calibration_seed_count": 1, "search_cycle_step_s": 40},
         "supervisor": {"slot_reservation": True},
     })
 
