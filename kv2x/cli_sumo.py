@@ -188,9 +188,9 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from kv2x.cli_sumocfg import run_sumocfg, sumocfg_flag_problem
+    from kv2x.cli_sumocfg import given_demand, run_sumocfg, sumocfg_flag_problem
 
-    if args.sumocfg is not None:  # before the grid path's imports (scipy: about 1 s)
+    if args.sumocfg is not None or given_demand(args):  # before the grid path's imports
         return run_sumocfg(args, _home(args))
     from agent.design.network_design import DesignError
     from kv2x.cli_sumo_flags import unapplied_flags

@@ -2,6 +2,12 @@
 a SUMO scenario as given (its network, routes, trips or flows, vehicle types and additional
 files; :mod:`simulator_bridge.sumo.sumocfg`).
 
+``kv2x sumo run --net NET --routes R[,R...] [--additional A[,A...]] [--begin S] --end S`` (or
+``--additional`` alone when its files carry the demand, flows for example) is the same run on
+those files: the configuration is written as ``OUT/given.sumocfg`` and read back as a
+``--sumocfg`` is, so the demand is the files' (their departures, routes and vehicle types), not
+one generated from ``--rate-veh-h``.
+
 ``baseline`` runs the signal baselines (:mod:`simulator_bridge.sumo.scenario_baselines`: the
 scenario's own programs unless they are for a human player, SUMO's actuated control, programs
 retimed by SUMO's ``tlsCycleAdaptation.py`` and ``tlsCoordinator.py``) and names the best;
@@ -30,34 +36,66 @@ SUMOCFG_CONTROLLERS: dict[str, tuple[str, ...]] = {
 #: Flags (argparse dests) that apply with --sumocfg; any other flag set is refused.
 SUMOCFG_FLAGS = frozenset({"sumocfg", "begin", "end", "out", "sumo_home", "controller",
                            "fallback_slots"})
+#: Flags that apply with --net and given demand files (--routes/--additional).
+GIVEN_FLAGS = SUMOCFG_FLAGS - {"sumocfg"} | {"net", "routes", "additional"}
+#: The configuration written for a --net run on given demand files (under --out).
+GIVEN_CONFIG = "given.sumocfg"
 
 
 def add_sumocfg_args(p: argparse.ArgumentParser) -> None:
-    """``--sumocfg``, ``--begin`` and ``--end`` on ``kv2x sumo run``."""
+    """``--sumocfg``, ``--routes``, ``--additional``, ``--begin`` and ``--end`` on
+    ``kv2x sumo run``."""
     p.add_argument("--sumocfg", default=None, metavar="FILE",
                    help="run a SUMO scenario as given (controller baseline, kuramoto, both, all)")
+    p.add_argument("--routes", default=None, metavar="FILE[,FILE]",
+                   help="with --net: route, trip or flow files to run as given (instead of "
+                   "--rate-veh-h); the run is then the --sumocfg run of these files")
+    p.add_argument("--additional", default=None, metavar="FILE[,FILE]",
+                   help="with --net: additional files (vehicle types, flows, stops, signal "
+                   "programs), loaded as in --sumocfg")
     p.add_argument("--begin", type=float, default=None,
-                   help="with --sumocfg: start [s] (default: the config's)")
+                   help="with --sumocfg or --routes/--additional: start [s] (default: the "
+                   "config's, else 0)")
     p.add_argument("--end", type=float, default=None,
-                   help="with --sumocfg: end [s] (default: the config's)")
+                   help="with --sumocfg: end [s] (default: the config's); with "
+                   "--routes/--additional: required")
+
+
+def given_demand(args: argparse.Namespace) -> bool:
+    """Whether ``args`` asks for a ``--net`` run on given demand files."""
+    return getattr(args, "routes", None) is not None or \
+        getattr(args, "additional", None) is not None
 
 
 def sumocfg_flag_problem(args: argparse.Namespace, defaults: dict[str, object]) -> str | None:
-    """The problem in words when a flag is set that ``--sumocfg`` does not apply, or
-    ``--begin``/``--end`` without ``--sumocfg``; else None."""
-    if args.sumocfg is None:
+    """The problem in words when a flag is set that ``--sumocfg`` (or ``--net`` with given
+    demand files) does not apply, or ``--begin``/``--end``/``--routes``/``--additional``
+    where they do not apply; else None."""
+    given = given_demand(args)
+    if args.sumocfg is None and not given:
         bad = [f for f, d in (("--begin", "begin"), ("--end", "end"))
                if getattr(args, d, None) is not None]
-        return f"{', '.join(bad)}: applies only with --sumocfg; remove it" if bad else None
+        return (f"{', '.join(bad)}: applies only with --sumocfg or with --net and "
+                "--routes/--additional; remove it") if bad else None
+    if args.sumocfg is not None and given:
+        return ("--routes/--additional: not applied with --sumocfg (the config names its "
+                "files); remove them, or list them in the config")
+    if given and getattr(args, "net", None) is None:
+        return "--routes/--additional: apply only with --net FILE.net.xml (the network)"
+    if given and getattr(args, "end", None) is None:
+        return ("--net with --routes/--additional: pass --end S (the end of the run; the "
+                "demand files give none)")
+    allowed, mode = (GIVEN_FLAGS, "with --routes/--additional") if given else (
+        SUMOCFG_FLAGS, "with --sumocfg")
     bad = sorted(
         "--" + dest.replace("_", "-") for dest, default in defaults.items()
-        if dest not in SUMOCFG_FLAGS and hasattr(args, dest) and getattr(args, dest) != default
+        if dest not in allowed and hasattr(args, dest) and getattr(args, dest) != default
     )
     if bad:
-        return f"{', '.join(bad)}: not applied with --sumocfg (the scenario is run as given); " \
+        return f"{', '.join(bad)}: not applied {mode} (the scenario is run as given); " \
                "remove " + ("it" if len(bad) == 1 else "them")
     if args.controller not in SUMOCFG_CONTROLLERS:
-        return (f"--controller {args.controller} with --sumocfg: expected one of "
+        return (f"--controller {args.controller} {mode}: expected one of "
                 f"{', '.join(SUMOCFG_CONTROLLERS)} (actuated is one of the baselines)")
     return None
 
@@ -79,13 +117,14 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
     problem = sumocfg_flag_problem(args, args.run_flag_defaults)
     if problem is not None:
         return fail(problem)
-    try:
-        sc = read_sumocfg(args.sumocfg, args.begin, args.end)
-    except SumocfgError as err:
-        return fail(str(err))
     out = out_dir_or_none("sumo run", args.out)
     if out is None:
         return 2
+    try:
+        sc = _given_scenario(args, out) if args.sumocfg is None else read_sumocfg(
+            args.sumocfg, args.begin, args.end)
+    except SumocfgError as err:
+        return fail(str(err))
     parts = SUMOCFG_CONTROLLERS[args.controller]
     runs: dict[str, dict[str, object]] = {}
     not_run: dict[str, str] = {}
@@ -114,12 +153,42 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
     best = best_of(runs)
     summary = _summary(args.controller, sc, programs, runs, not_run, blockers, kuramoto_info,
                        best)
+    if args.sumocfg is None:
+        summary["command"] = "sumo run --net --routes/--additional"
+        summary["given_files"] = {"net": args.net, "routes": args.routes,
+                                  "additional": args.additional}
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     write_sumocfg_report(summary, out)
     _print_runs(runs, not_run, best, out)
     if parts == ("kuramoto",) and "kuramoto" in not_run:
         return fail("--controller kuramoto: " + not_run["kuramoto"], 3)
     return 0
+
+
+def _given_scenario(args: argparse.Namespace, out: Path) -> SumoScenario:
+    """The scenario of ``--net NET --routes R --additional A``: each file checked (the flag and
+    the file named when one is missing), the configuration written as ``OUT/given.sumocfg`` and
+    read back as a ``--sumocfg`` (its demand counted in the window, refused when empty)."""
+    from simulator_bridge.sumo.sumocfg import SumocfgError, read_sumocfg, split_files, write_sumocfg
+
+    files: dict[str, list[Path]] = {}
+    for flag, value in (("--net", args.net), ("--routes", args.routes),
+                        ("--additional", args.additional)):
+        items = split_files(value) if value is not None else []
+        if value is not None and not items:
+            raise SumocfgError(f"{flag} {value!r}: names no file")
+        for item in items:
+            if not Path(item).expanduser().is_file():
+                raise SumocfgError(f"{flag} {item}: no such file")
+        files[flag] = [Path(i).expanduser() for i in items]
+    if len(files["--net"]) != 1:
+        raise SumocfgError(f"--net {args.net!r}: names {len(files['--net'])} files, expected one")
+    label = "--net " + str(args.net) + "".join(
+        f" {flag} {v}" for flag, v in (("--routes", args.routes), ("--additional", args.additional))
+        if v is not None)
+    cfg = write_sumocfg(out / GIVEN_CONFIG, files["--net"][0], files["--routes"],
+                        files["--additional"], args.begin, args.end)
+    return read_sumocfg(cfg, args.begin, args.end, label=label)
 
 
 def _summary(
@@ -206,4 +275,5 @@ def _reduction(runs: dict[str, dict[str, object]], best: str | None) -> dict[str
     return out
 
 
-__all__ = ["SUMOCFG_CONTROLLERS", "add_sumocfg_args", "run_sumocfg", "sumocfg_flag_problem"]
+__all__ = ["SUMOCFG_CONTROLLERS", "add_sumocfg_args", "given_demand", "run_sumocfg",
+           "sumocfg_flag_problem"]

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import re
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict
@@ -112,21 +113,24 @@ def split_files(value: str) -> list[str]:
     return [v for v in re.split(r"[,\s]+", value.strip()) if v]
 
 
-def _time(name: str, value: str, path: Path) -> float:
+def _time(name: str, value: str, who: str) -> float:
     try:
         return parse_time(value)
     except ValueError:
-        raise SumocfgError(f"--sumocfg {path}: option {name}={value!r} is not a time") from None
+        raise SumocfgError(f"{who}: option {name}={value!r} is not a time") from None
 
 
 def read_sumocfg(
-    path: str | Path, begin_s: float | None = None, end_s: float | None = None
+    path: str | Path, begin_s: float | None = None, end_s: float | None = None,
+    *, label: str | None = None,
 ) -> SumoScenario:
     """Read ``path`` (see the module docstring); ``begin_s``/``end_s`` override the config's.
-    Raises :class:`SumocfgError` for a scenario that cannot run as given."""
+    Raises :class:`SumocfgError` for a scenario that cannot run as given; its message starts
+    with ``label`` (default ``--sumocfg PATH``: what the user typed)."""
     cfg = Path(path).expanduser().resolve()
     if not cfg.is_file():
         raise SumocfgError(f"--sumocfg {path}: no such file")
+    who = label or f"--sumocfg {cfg}"
     form, raw = _raw_options(cfg)
     base = cfg.parent
     files: dict[str, list[Path]] = {k: [] for k in FILE_OPTIONS}
@@ -146,35 +150,35 @@ def read_sumocfg(
             continue
         kept.append((name, val))
     if not files["net-file"]:
-        raise SumocfgError(f"--sumocfg {cfg}: names no network (no net-file option)")
+        raise SumocfgError(f"{who}: names no network (no net-file option)")
     if len(files["net-file"]) > 1:
-        raise SumocfgError(f"--sumocfg {cfg}: net-file names {len(files['net-file'])} files")
+        raise SumocfgError(f"{who}: net-file names {len(files['net-file'])} files")
     for name in FILE_OPTIONS:
         for p in files[name]:
             if not p.is_file():
-                raise SumocfgError(f"--sumocfg {cfg}: {name} {p}: no such file")
+                raise SumocfgError(f"{who}: {name} {p}: no such file")
     b = begin_s if begin_s is not None else (
-        _time("begin", values["begin"], cfg) if "begin" in values else 0.0)
+        _time("begin", values["begin"], who) if "begin" in values else 0.0)
     if end_s is not None:
         e = end_s
     elif "end" in values:
-        e = _time("end", values["end"], cfg)
+        e = _time("end", values["end"], who)
     else:
-        raise SumocfgError(f"--sumocfg {cfg}: no end time in the config: pass --end S")
+        raise SumocfgError(f"{who}: no end time in the config: pass --end S")
     if not e > b:
-        raise SumocfgError(f"--sumocfg {cfg}: end {e:g} s must be after begin {b:g} s")
-    step = _time("step-length", values["step-length"], cfg) if "step-length" in values else 1.0
+        raise SumocfgError(f"{who}: end {e:g} s must be after begin {b:g} s")
+    step = _time("step-length", values["step-length"], who) if "step-length" in values else 1.0
     if not step > 0:
-        raise SumocfgError(f"--sumocfg {cfg}: step-length {step:g} s must be > 0")
+        raise SumocfgError(f"{who}: step-length {step:g} s must be > 0")
     demand = tuple(files["route-files"]) + tuple(files["additional-files"])
     try:
         n_veh = demand_in_window(demand, b, e)
     except ValueError as err:
-        raise SumocfgError(f"--sumocfg {cfg}: {err}") from None
+        raise SumocfgError(f"{who}: {err}") from None
     if n_veh <= 0:
         names = ", ".join(p.name for p in demand) or "none"
         raise SumocfgError(
-            f"--sumocfg {cfg}: its demand (route and additional files: {names}) produces no "
+            f"{who}: its demand (route and additional files: {names}) produces no "
             f"vehicle in [{b:g}, {e:g}) s"
         )
     return SumoScenario(
@@ -186,5 +190,32 @@ def read_sumocfg(
     )
 
 
+def write_sumocfg(
+    path: Path, net: Path, routes: Sequence[Path], additional: Sequence[Path],
+    begin_s: float | None, end_s: float | None,
+) -> Path:
+    """Write a modern ``<configuration>`` at ``path`` naming the given files (absolute paths)
+    and the run window: the scenario of ``kv2x sumo run --net NET --routes R --additional A``,
+    which then runs as ``--sumocfg`` does (and opens in ``sumo-gui -c``)."""
+    root = ET.Element("configuration")
+    inp = ET.SubElement(root, "input")
+    ET.SubElement(inp, "net-file", value=str(net.resolve()))
+    if routes:
+        ET.SubElement(inp, "route-files", value=",".join(str(p.resolve()) for p in routes))
+    if additional:
+        ET.SubElement(inp, "additional-files",
+                      value=",".join(str(p.resolve()) for p in additional))
+    if begin_s is not None or end_s is not None:
+        tm = ET.SubElement(root, "time")
+        if begin_s is not None:
+            ET.SubElement(tm, "begin", value=repr(float(begin_s)))
+        if end_s is not None:
+            ET.SubElement(tm, "end", value=repr(float(end_s)))
+    ET.indent(root)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)
+    return path
+
+
 __all__ = ["SumoScenario", "SumocfgError", "open_xml", "parse_time", "read_sumocfg",
-           "split_files"]
+           "split_files", "write_sumocfg"]
