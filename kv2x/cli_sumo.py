@@ -58,8 +58,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                  "mixed"],
         default="baseline",
         help="both: baseline + kuramoto; all: baseline, actuated, kuramoto, kuramoto-slots, aim "
-        "(with --net: baseline, kuramoto, aim); aim: FCFS reservation of the boxes (Dresner & "
-        "Stone); kuramoto-slots: the half-wave slot scheduler (grid only)",
+        "(with --net or --sumocfg: baseline, kuramoto, aim); aim: FCFS reservation of the boxes "
+        "(Dresner & Stone; no mixed traffic); kuramoto-slots: the half-wave slot scheduler "
+        "(grid only)",
     )
     r.add_argument(
         "--penetration",

@@ -1,6 +1,6 @@
-"""``kv2x sumo run --sumocfg FILE [--begin S] [--end S] --controller baseline|kuramoto|both|all``:
-a SUMO scenario as given (its network, routes, trips or flows, vehicle types and additional
-files; :mod:`simulator_bridge.sumo.sumocfg`).
+"""``kv2x sumo run --sumocfg FILE [--begin S] [--end S] --controller C``
+(``baseline|kuramoto|aim|both|all``): a SUMO scenario as given (its network, routes, trips or
+flows, vehicle types and additional files; :mod:`simulator_bridge.sumo.sumocfg`).
 
 ``kv2x sumo run --net NET --routes R[,R...] [--additional A[,A...]] [--begin S] --end S`` (or
 ``--additional`` alone when its files carry the demand, flows for example) is the same run on
@@ -13,7 +13,8 @@ scenario's own programs unless they are for a human player, SUMO's actuated cont
 retimed by SUMO's ``tlsCycleAdaptation.py`` and ``tlsCoordinator.py``) and names the best;
 ``kuramoto`` the method where it can drive the scenario as given
 (:mod:`simulator_bridge.sumo.scenario_kuramoto`; where it cannot, the summary and report say
-why); ``both`` and ``all`` run both. Writes ``OUT/summary.json``, ``OUT/report.md`` and
+why); ``aim`` the reservation competitor on the same vehicles; ``both`` runs the baselines
+and ``kuramoto``, ``all`` all three. Writes ``OUT/summary.json``, ``OUT/report.md`` and
 each run's SUMO files under ``OUT/<controller>/``.
 """
 
@@ -30,9 +31,11 @@ if TYPE_CHECKING:
 
 #: --controller -> the parts run.
 SUMOCFG_CONTROLLERS: dict[str, tuple[str, ...]] = {
-    "baseline": ("baseline",), "kuramoto": ("kuramoto",),
-    "both": ("baseline", "kuramoto"), "all": ("baseline", "kuramoto"),
+    "baseline": ("baseline",), "kuramoto": ("kuramoto",), "aim": ("aim",),
+    "both": ("baseline", "kuramoto"), "all": ("baseline", "kuramoto", "aim"),
 }
+#: The parts that drive the scenario's vehicles themselves (not SUMO's drivers).
+METHODS = ("kuramoto", "aim")
 #: Flags (argparse dests) that apply with --sumocfg; any other flag set is refused.
 SUMOCFG_FLAGS = frozenset({"sumocfg", "begin", "end", "out", "sumo_home", "controller",
                            "fallback_slots"})
@@ -46,7 +49,8 @@ def add_sumocfg_args(p: argparse.ArgumentParser) -> None:
     """``--sumocfg``, ``--routes``, ``--additional``, ``--begin`` and ``--end`` on
     ``kv2x sumo run``."""
     p.add_argument("--sumocfg", default=None, metavar="FILE",
-                   help="run a SUMO scenario as given (controller baseline, kuramoto, both, all)")
+                   help="run a SUMO scenario as given (controller baseline, kuramoto, aim, both, "
+                   "all)")
     p.add_argument("--routes", default=None, metavar="FILE[,FILE]",
                    help="with --net: route, trip or flow files to run as given (instead of "
                    "--rate-veh-h); the run is then the --sumocfg run of these files")
@@ -138,18 +142,23 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
         return fail(str(err))
     blockers: dict[str, str] = {}
     kuramoto_info: dict[str, object] = {}
-    if "kuramoto" in parts:
+    expanded = "baseline" in parts  # the actuated run expanded the demand into OUT/actuated
+    for method in (m for m in METHODS if m in parts):
         from kv2x.cli_sumocfg_kuramoto import run_kuramoto
 
         try:
-            k_run, blockers, kuramoto_info = run_kuramoto(
-                sc, out, home, fallback_slots=getattr(args, "fallback_slots", None))
+            m_run, m_blockers, m_info = run_kuramoto(
+                sc, out, home, controller=method, expanded=expanded,
+                fallback_slots=getattr(args, "fallback_slots", None))
         except SumoError as err:
             return fail(str(err))
-        if k_run is None:
-            not_run["kuramoto"] = "not run: " + "; ".join(blockers.values())
+        expanded = expanded or bool(m_info)  # (info is filled once the demand is expanded)
+        blockers = blockers or m_blockers
+        kuramoto_info = kuramoto_info or m_info
+        if m_run is None:
+            not_run[method] = "not run: " + "; ".join(m_blockers.values())
         else:
-            runs["kuramoto"] = k_run
+            runs[method] = m_run
     best = best_of(runs)
     summary = _summary(args.controller, sc, programs, runs, not_run, blockers, kuramoto_info,
                        best)
@@ -160,8 +169,8 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     write_sumocfg_report(summary, out)
     _print_runs(runs, not_run, best, out)
-    if parts == ("kuramoto",) and "kuramoto" in not_run:
-        return fail("--controller kuramoto: " + not_run["kuramoto"], 3)
+    if len(parts) == 1 and parts[0] in not_run:
+        return fail(f"--controller {parts[0]}: " + not_run[parts[0]], 3)
     return 0
 
 
@@ -231,6 +240,9 @@ def _summary(
             "vehicle of its own type), inserted at the design speed; delay on the same "
             "boundary against the speed limits (SUMO's timeLoss uses each driver's desired "
             "speed).",
+            "aim (where it runs): FCFS reservation of the conflict zones of the same designed "
+            "lane-level graph (Dresner & Stone style, buffers keeping the design's gap g), on "
+            "the same vehicles and boundary as kuramoto; SUMO's drivers in mixed traffic.",
         ],
     }
     return summary

@@ -1,6 +1,8 @@
-"""``kv2x sumo run --sumocfg FILE --controller kuramoto|both|all``: the method on a SUMO
-scenario's own vehicles, where the ``--net`` path can drive them
-(:mod:`simulator_bridge.sumo.scenario_kuramoto`).
+"""``kv2x sumo run --sumocfg FILE --controller kuramoto|aim|both|all``: the method (or the
+reservation competitor ``aim``) on a SUMO scenario's own vehicles, where the ``--net`` path can
+drive them (:mod:`simulator_bridge.sumo.scenario_kuramoto`). ``aim`` drives the same vehicles
+on the same designed lane-level graph (its conflict zones come from it), so where the design
+refuses the network ``aim`` does not run either, for the same reasons.
 
 Steps: the network's blockers (multi-lane roads); SUMO's expansion of the demand (the actuated
 baseline's run: planned departures and routes of every vehicle,
@@ -27,6 +29,8 @@ if TYPE_CHECKING:
     from infrastructure.roads.design import RoadDesign
     from simulator_bridge.sumo.scenario_demand import ScenarioVehicle
 
+#: The blocker of ``aim`` on a scenario with vehicles it cannot drive (buses, lorries, ...).
+MIXED = "mixed_traffic"
 #: Keys of the --net run's summary carried into the kuramoto run's block.
 NET_KEYS = ("sumo_fuel_g_mean", "fuel_g_mean", "collisions", "monitor_collisions",
             "headway_violations", "conflicts", "teleports", "pet_s_min", "slot_misses",
@@ -35,10 +39,15 @@ NET_KEYS = ("sumo_fuel_g_mean", "fuel_g_mean", "collisions", "monitor_collisions
 
 def run_kuramoto(
     sc: SumoScenario, out: Path, home: str | None, fallback_slots: bool | None = None,
+    controller: str = "kuramoto", *, expanded: bool = False,
 ) -> tuple[dict[str, object] | None, dict[str, str], dict[str, object]]:
-    """The kuramoto run's block (None if it cannot run), the blockers (cause -> why) and
-    what was checked; ``fallback_slots`` (None: :data:`~simulator_bridge.sumo.net_run.
-    FALLBACK_SLOTS_DEFAULT`) as ``kv2x sumo run --fallback-slots``."""
+    """The ``controller`` run's block (``kuramoto`` or ``aim``; None if it cannot run), the
+    blockers (cause -> why) and what was checked; ``fallback_slots`` (``kuramoto`` only; None:
+    :data:`~simulator_bridge.sumo.net_run.FALLBACK_SLOTS_DEFAULT`) as ``kv2x sumo run
+    --fallback-slots``. ``expanded``: this invocation has run the actuated baseline into
+    ``OUT/actuated`` (its vehicles are reused), else SUMO expands the demand there first."""
+    if controller not in ("kuramoto", "aim"):
+        raise ValueError(f"controller {controller!r}: expected kuramoto or aim")
     import numpy as np
 
     from simulator_bridge.sumo.net_run import FALLBACK_SLOTS_DEFAULT, run_net
@@ -62,10 +71,11 @@ def run_kuramoto(
     if blockers:
         return None, blockers, info
     act = out / "actuated"
-    if not (act / "vehroutes.xml").is_file():
-        expand_demand(sc, act, home)
+    if not (expanded and (act / "vehroutes.xml").is_file()):
+        expand_demand(sc, act, home)  # never an earlier run's files left in OUT
     vehicles, never = scenario_vehicles(act / "tripinfo.xml", act / "vehroutes.xml")
-    vtype_file = out / "kuramoto" / "vtypes.add.xml"
+    own = out / controller
+    vtype_file = own / "vtypes.add.xml"
     classes = scenario_vtypes(sc, vtype_file)
     types = sorted({v.type_id for v in vehicles})
     info.update({"vehicles": len(vehicles), "never_inserted_in_actuated": never,
@@ -87,19 +97,25 @@ def run_kuramoto(
         return None, blockers, info
     by_id = {v.id: v for v in vehicles}
     held = [by_id[i] for i in ids]
-    res, net_summary = run_net(
-        d, scenario, sc.net_file, controller="kuramoto", rate_veh_h=scenario.demand.rate_veh_h,
-        out_dir=out / "kuramoto", sumo_home=home, demand=dem,
-        type_ids=[v.type_id for v in held], vtype_file=vtype_file,
-        ssm_file=out / "kuramoto" / "ssm.xml",
-        controlled=np.array([classes.get(v.type_id, "passenger") == "passenger"
-                             for v in held], dtype=bool),
-        route_stops=[v.stops for v in held],
-        fallback_slots=FALLBACK_SLOTS_DEFAULT if fallback_slots is None else fallback_slots,
-    )
+    from simulator_bridge.sumo.net_aim import AimMixedTraffic
+
+    try:
+        res, net_summary = run_net(
+            d, scenario, sc.net_file, controller=controller,
+            rate_veh_h=scenario.demand.rate_veh_h, out_dir=own, sumo_home=home, demand=dem,
+            type_ids=[v.type_id for v in held], vtype_file=vtype_file,
+            ssm_file=own / "ssm.xml",
+            controlled=np.array([classes.get(v.type_id, "passenger") == "passenger"
+                                 for v in held], dtype=bool),
+            route_stops=[v.stops for v in held],
+            fallback_slots=FALLBACK_SLOTS_DEFAULT if fallback_slots is None else fallback_slots,
+        )
+    except AimMixedTraffic as err:  # found once SUMO has given the vehicle types' lengths
+        blockers[MIXED] = str(err)
+        return None, blockers, info
     run: dict[str, object] = {**boundary_delays(res, d, sc.end_s, unrouted)}
     run.update({k: net_summary.get(k) for k in NET_KEYS})
-    run["sumo_ssm"] = read_ssm(out / "kuramoto" / "ssm.xml")
+    run["sumo_ssm"] = read_ssm(own / "ssm.xml")
     run["design_speed_mps"] = d.params.speed_mps
     run["plant"] = "sumo"
     info["design"] = _design_info(d)
@@ -177,4 +193,4 @@ def _not_driven(vehicles: list[ScenarioVehicle], classes: dict[str, str]) -> dic
     return dict(sorted(out.items()))
 
 
-__all__ = ["NET_KEYS", "run_kuramoto"]
+__all__ = ["MIXED", "NET_KEYS", "run_kuramoto"]

@@ -32,8 +32,10 @@ that reserve their passage through every junction from an AIM-style intersection
   (:class:`simulator_bridge.evaluation.net_safety.NetSafetyMonitor`, SUMO's collisions, the SSM
   device) as for every controller. A movement without a foe has no zone to reserve: its request
   is granted without a table check (counted per movement, ``no_foe_grants``), the room and
-  leader checks still apply. Every vehicle is driven (a vehicle type longer than the design's
-  safety distance is refused with an error: ``aim`` has no mixed traffic).
+  leader checks still apply. Every vehicle is driven (``aim`` has no mixed traffic: a demand
+  with vehicles SUMO would drive is refused, :class:`AimMixedTraffic`); a vehicle
+  type longer than the scenario's car books its zones with the demand's longest length, and
+  its leaders' positions come shifted by their extra length (:class:`NetSumoPlant`).
 """
 
 from __future__ import annotations
@@ -63,7 +65,7 @@ from simulator_bridge.sumo.aim_zones import ZoneMap
 from simulator_bridge.sumo.net_kuramoto import car_following
 from simulator_bridge.sumo.net_plant import NetSumoPlant
 
-__all__ = ["NetAimControl", "NetPlan", "euler_rollout"]
+__all__ = ["AimMixedTraffic", "NetAimControl", "NetPlan", "euler_rollout"]
 
 
 class NetPlan:
@@ -95,14 +97,21 @@ def euler_rollout(p: AimDriverParams, s0: float, v0: float, a0: float, clear_m: 
     return roll_until_clear(step, s0, v0, a0, clear_m, int(math.ceil(p.horizon_s / dt)))
 
 
+class AimMixedTraffic(ValueError):
+    """``aim`` asked to run beside vehicles that SUMO drives (it reserves for every vehicle)."""
+
+
 class NetAimControl:
     """The AIM drivers and their manager on a road design (module docstring); the instance is
     the episode callback."""
 
     def __init__(self, d: RoadDesign, scenario: Scenario, plant: NetSumoPlant) -> None:
-        if float(plant.extra_length_m.max(initial=0.0)) > 0.0:
-            raise ValueError("controller 'aim' on --net drives every vehicle: vehicle types "
-                             "longer than the scenario's car are not supported")
+        if plant.controlled is not None and not bool(np.all(plant.controlled)):
+            theirs = int(np.count_nonzero(~plant.controlled))
+            raise AimMixedTraffic(
+                f"aim drives every vehicle and has no mixed traffic: {theirs} of "
+                f"{plant.controlled.size} vehicles would be SUMO's drivers (another class, or "
+                "longer than the design's safety distance)")
         self.d, self.plant = d, plant
         g = d.graph
         base = aim_driver_params(scenario)
@@ -112,8 +121,12 @@ class NetAimControl:
                                     emergency_jerk_mps3=p.emergency_jerk_mps3,
                                     hold_margin_m=p.hold_margin_m)
         veh = scenario.vehicle
-        self.zones = ZoneMap(g, AimParams(gap_s=d.booking_gap_s, length_m=veh.length_m,
-                                          width_m=veh.width_m))
+        # every reservation is as long as the longest vehicle's of the demand (the leaders'
+        # positions come shifted by their extra length from the plant)
+        self.zones = ZoneMap(g, AimParams(
+            gap_s=d.booking_gap_s,
+            length_m=veh.length_m + float(plant.extra_length_m.max(initial=0.0)),
+            width_m=veh.width_m))
         self.manager = ReservationManager(self.zones)
         self.seg_len, self.box = plant.length_m, plant.box_m
         self.move_of = {(m.from_segment, m.to_segment): m.index for m in g.movements}

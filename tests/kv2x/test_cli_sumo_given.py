@@ -60,9 +60,10 @@ def test_flags_that_do_not_apply_are_refused(
     assert "pass --end S" in _err([*net, "--out", out], capsys)
     err = _err([*net, "--end", "60", "--rate-veh-h", "300", "--out", out], capsys)
     assert "--rate-veh-h: not applied with --routes/--additional" in err
-    assert "--lanes: not applied" in _err([*net, "--end", "60", "--lanes", "rightmost"], capsys)
-    err = _err([*net, "--end", "60", "--controller", "aim"], capsys)
-    assert "--controller aim with --routes/--additional: expected one of" in err
+    err = _err([*net, "--end", "60", "--lanes", "rightmost", "--out", out], capsys)
+    assert "--lanes: not applied" in err
+    err = _err([*net, "--end", "60", "--controller", "kuramoto-slots", "--out", out], capsys)
+    assert "--controller kuramoto-slots with --routes/--additional: expected one of" in err
     err = _err(["--sumocfg", "x.sumocfg", "--routes", str(rou)], capsys)
     assert "not applied with --sumocfg" in err
     assert "--begin: applies only with" in _err(["--begin", "5"], capsys)

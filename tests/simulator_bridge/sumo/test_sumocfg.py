@@ -216,7 +216,7 @@ def test_kuramoto_drives_the_corridor_scenarios_own_vehicles(
 ) -> None:
     cfg = _wheel_cross().parent / "corridor.sumocfg"  # single-lane roads, one vehicle type
     out = tmp_path / "out"
-    code = main(["sumo", "run", "--sumocfg", str(cfg), "--end", "90", "--controller", "both",
+    code = main(["sumo", "run", "--sumocfg", str(cfg), "--end", "90", "--controller", "all",
                  "--out", str(out)])
     assert code == 0, capsys.readouterr().err
     s = json.loads((out / "summary.json").read_text())
@@ -230,6 +230,28 @@ def test_kuramoto_drives_the_corridor_scenarios_own_vehicles(
     assert k["delay_s_mean"] is not None and k["delay_s_mean"] >= 0
     assert set(s["reduction_vs_best"]) >= {"delay_s_mean", "delay_s_per_km_mean"}
     assert s["best_baseline"] in ("actuated", "retimed")  # the method is never a baseline
+    # aim on the same vehicles (the corridor's cars are longer than the design car: they book
+    # their zones at their own length), on the same boundary, just as safe
+    a = s["runs"]["aim"]
+    assert a["vehicles_counted"] == act["vehicles_counted"]
+    for key in ("collisions", "monitor_collisions", "headway_violations", "conflicts",
+                "teleports"):
+        assert a[key] == 0, key
+    assert a["pet_s_min"] is None or a["pet_s_min"] >= 0.4  # the paper design's g
+    assert a["delay_s_mean"] is not None and a["delay_s_mean"] >= 0
+
+
+@pytest.mark.sumo
+def test_aim_beside_vehicles_sumo_drives_is_refused_with_the_count(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # game/cross has buses and trucks (SUMO's drivers in mixed traffic): aim has none
+    code = main(["sumo", "run", "--sumocfg", str(_wheel_cross()), "--end", "60", "--controller",
+                 "aim", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 3, err
+    assert "--controller aim: not run: aim drives every vehicle and has no mixed traffic" in err
+    assert "of 24 vehicles would be SUMO's drivers" in err
 
 
 def test_boundary_delays_closed_form() -> None:
