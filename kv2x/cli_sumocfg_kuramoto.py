@@ -33,7 +33,8 @@ if TYPE_CHECKING:
 MIXED = "mixed_traffic"
 #: Keys of the --net run's summary carried into the kuramoto run's block.
 NET_KEYS = ("sumo_fuel_g_mean", "fuel_g_mean", "collisions", "monitor_collisions",
-            "headway_violations", "conflicts", "teleports", "pet_s_min", "slot_misses",
+            "headway_violations", "conflicts", "teleports", "pet_s_min", "pet_s_min_by_kind",
+            "slot_misses",
             "fallback", "vehicles_not_driven", "wall_s")
 
 

@@ -173,6 +173,12 @@ class NetSafetyMonitor(SafetyMonitor):
         pet = post_encroachment_times(self._iv)
         self.report.pet_s = pet
         self.report.min_conflict_gap_s = min(pet, default=math.inf)
+        kinds = {c.kind for c in self.graph.conflicts}
+        self.report.pet_s_min_by_kind = {
+            kind: min(post_encroachment_times(
+                [iv for iv in self._iv if self.graph.conflicts[iv[0]].kind == kind]),
+                default=math.inf)
+            for kind in sorted(kinds)}
         return self.report
 
 

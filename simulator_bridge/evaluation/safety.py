@@ -68,6 +68,10 @@ class SafetyReport:
     conflicts_sampled: int = 0
     #: Zone visits first seen inside (no sample before the entry; timed from that sample).
     zone_entries_unbracketed: int = 0
+    #: On a road network: the least PET [s] per conflict kind (``crossing``: paths that cross,
+    #: which the design gap ``g`` bounds; ``merging``: into one exit lane, where the PET is the
+    #: following time gap at the merge point); empty on the grid (every conflict crosses).
+    pet_s_min_by_kind: dict[str, float] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, object]:
         """JSON-ready summary (infinities as null)."""
@@ -91,6 +95,8 @@ class SafetyReport:
             "conflicts_sampled": self.conflicts_sampled,
             "pet_s_min_sampled": fin(min(self.pet_s_sampled, default=math.inf)),
             "zone_entries_unbracketed": self.zone_entries_unbracketed,
+            **({"pet_s_min_by_kind": {k: fin(v) for k, v in sorted(
+                self.pet_s_min_by_kind.items())}} if self.pet_s_min_by_kind else {}),
             "first_events": self.events[:20],
         }
 

@@ -200,3 +200,34 @@ def test_the_yield_rule_sees_sumos_drivers_braking_at_their_decel(tmp_path: Path
     assert theirs and ours
     assert all(o.a_mps2 == min(a_now[1], -decel) for o in theirs)
     assert all(o.a_mps2 == a_now[0] for o in ours)
+
+
+def _at(t_s: float, rows: list[tuple[int, int, int, float]]) -> Observation:
+    """Vehicles (id, segment, movement, s) in the box's exit lanes at ``t_s``, no leaders."""
+    n = len(rows)
+    col = list(zip(*rows, strict=True)) if rows else [(), (), (), ()]
+    return Observation(
+        t_s=t_s, ids=np.array(col[0], dtype=np.int64), seg=np.array(col[1], dtype=np.int64),
+        move=np.array(col[2], dtype=np.int64), s_m=np.array(col[3], dtype=float),
+        v_mps=np.zeros(n), a_mps2=np.zeros(n), entered=np.zeros(n, dtype=bool),
+        leader=np.full(n, -1), leader_s_m=np.full(n, math.inf),
+        leader_same_segment=np.zeros(n, dtype=bool), next_seg=np.full(n, -1),
+        leader_merging=np.zeros(n, dtype=bool),
+    )
+
+
+@pytest.mark.parametrize("kind", ["crossing", "merging"])
+def test_the_least_pet_is_reported_per_conflict_kind(kind: str) -> None:
+    # car 0 (movement 0) in the conflict zone at 1 s (5 m or 8 m into the box: s = -100 - 10
+    # + d on its exit lane), gone at 2 s; car 2 (movement 1) in it at 2.5 s: PET 0.5 s
+    g = _graph(kind)
+    d = g.conflicts[0].dist_a_m
+    out_b = 3 if kind == "crossing" else 2
+    mon = NetSafetyMonitor(g, CAR_M, WIDTH_M, HEADWAY_M)
+    for obs in (_at(1.0, [(0, 2, 0, -110.0 + d)]), _at(2.0, [(0, 2, 0, -60.0)]),
+                _at(2.5, [(2, out_b, 1, -110.0 + d)]), _at(3.5, [(2, out_b, 1, -60.0)])):
+        mon.check(obs)
+    rep = mon.finish(4.0)
+    assert rep.pet_s == [0.5]
+    assert rep.pet_s_min_by_kind == {kind: 0.5}
+    assert rep.as_dict()["pet_s_min_by_kind"] == {kind: 0.5}
