@@ -234,11 +234,11 @@ def _summary(
             "SUMO's own detectors); retimed: tlsCycleAdaptation.py on the routes SUMO gave "
             "the vehicles in the actuated run, offsets by tlsCoordinator.py.",
             "kuramoto (where it runs): kv2x design --net on the lane-level graph (every car "
-            "lane a wave train, the conflicts from SUMO's foe matrix; the paper scenario's "
-            "design values) and net_run.run_net on the scenario's own vehicles (planned "
-            "departures and routes from the actuated run, lanes fixed before every box, each "
-            "vehicle of its own type), inserted at the design speed; delay on the same "
-            "boundary against the speed limits (SUMO's timeLoss uses each driver's desired "
+            "lane a wave train, the conflicts from SUMO's foe matrix; the paper-safe "
+            "scenario's design values, g = 1 s) and net_run.run_net on the scenario's own "
+            "vehicles (planned departures and routes from the actuated run, lanes fixed "
+            "before every box, each vehicle of its own type), inserted at the design speed; "
+            "delay on the same boundary against the speed limits (SUMO's timeLoss uses each driver's desired "
             "speed).",
             "aim (where it runs): FCFS reservation of the conflict zones of the same designed "
             "lane-level graph (Dresner & Stone style, buffers keeping the design's gap g), on "

@@ -7,14 +7,15 @@ refuses the network ``aim`` does not run either, for the same reasons.
 Steps: the network's blockers (multi-lane roads); SUMO's expansion of the demand (the actuated
 baseline's run: planned departures and routes of every vehicle,
 :func:`simulator_bridge.sumo.scenario_demand.scenario_vehicles`); one vehicle type; the design
-of ``kv2x design --net`` (:func:`kv2x.cli_design_net.net_design`, the paper scenario's design
-values; a network with lanes whose speed limit is below the slowest wave those values can run
-is refused with every such lane counted:
-:func:`~simulator_bridge.sumo.scenario_kuramoto.speed_blocker`); every route on the designed
-graph; then :func:`simulator_bridge.sumo.net_run.run_net` with that demand over
+of ``kv2x design --net`` (:func:`kv2x.cli_design_net.net_design`, the design values of
+:data:`DESIGN_SCENARIO`, ``paper-safe``: g = 1 s, so that no crossing pair keeps less; the
+paper's lambda = 20 m leaves a phased pair 0.14 s on a SUMO junction's zones; a network with
+lanes whose speed limit is below the slowest wave those values can run is refused with every
+such lane counted: :func:`~simulator_bridge.sumo.scenario_kuramoto.speed_blocker`); every route
+on the designed graph; then :func:`simulator_bridge.sumo.net_run.run_net` with that demand over
 ``[begin, end)`` (no drain, as the baselines), measured on the baselines' boundary
-(:func:`~simulator_bridge.sumo.scenario_kuramoto.boundary_delays`). Any failed step
-is a reason in ``not_run``, and no number is given.
+(:func:`~simulator_bridge.sumo.scenario_kuramoto.boundary_delays`). Any failed step is a reason
+in ``not_run``, and no number is given.
 """
 
 from __future__ import annotations
@@ -29,6 +30,9 @@ if TYPE_CHECKING:
     from infrastructure.roads.design import RoadDesign
     from simulator_bridge.sumo.scenario_demand import ScenarioVehicle
 
+#: The scenario whose design values (g, lambda, v_d) the method and ``aim`` run a SUMO
+#: scenario with: the safe preset (g = 1 s), never an opt-in.
+DESIGN_SCENARIO = "paper-safe"
 #: The blocker of ``aim`` on a scenario with vehicles it cannot drive (buses, lorries, ...).
 MIXED = "mixed_traffic"
 #: Keys of the --net run's summary carried into the kuramoto run's block.
@@ -83,7 +87,7 @@ def run_kuramoto(
                  "vehicle_types": types})
     info["not_driven_by_class"] = _not_driven(vehicles, classes)
     unrouted = undeparted_waits(act / "tripinfo.xml") if never else ()
-    scenario = _paper_scenario(sc)
+    scenario = _design_scenario(sc)
     d = _design(sc, scenario, vehicles, blockers)
     if d is None:
         return None, blockers, info
@@ -165,11 +169,12 @@ def _design(
         return None
 
 
-def _paper_scenario(sc: SumoScenario) -> Scenario:
-    """The paper scenario's design values over ``sc``'s window (no drain, as the baselines)."""
+def _design_scenario(sc: SumoScenario) -> Scenario:
+    """:data:`DESIGN_SCENARIO`'s design values over ``sc``'s window (no drain, as the
+    baselines)."""
     from agent.scenario.model import load_scenario
 
-    scenario = load_scenario("paper")
+    scenario = load_scenario(DESIGN_SCENARIO)
     return scenario.model_copy(update={
         "demand": scenario.demand.model_copy(update={"duration_s": sc.end_s - sc.begin_s}),
         "sim": scenario.sim.model_copy(update={"drain_s": 0.0}),
@@ -194,4 +199,4 @@ def _not_driven(vehicles: list[ScenarioVehicle], classes: dict[str, str]) -> dic
     return dict(sorted(out.items()))
 
 
-__all__ = ["MIXED", "NET_KEYS", "run_kuramoto"]
+__all__ = ["DESIGN_SCENARIO", "MIXED", "NET_KEYS", "run_kuramoto"]

@@ -237,7 +237,9 @@ def test_kuramoto_drives_the_corridor_scenarios_own_vehicles(
     for key in ("collisions", "monitor_collisions", "headway_violations", "conflicts",
                 "teleports"):
         assert a[key] == 0, key
-    assert a["pet_s_min"] is None or a["pet_s_min"] >= 0.4  # the paper design's g
+    assert a["pet_s_min"] is None or a["pet_s_min"] >= 1.0  # the design's g (paper-safe)
+    k_pet = s["runs"]["kuramoto"]["pet_s_min_by_kind"]["crossing"]
+    assert k_pet is None or k_pet >= 1.0
     assert a["delay_s_mean"] is not None and a["delay_s_mean"] >= 0
 
 
