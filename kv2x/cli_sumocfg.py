@@ -238,8 +238,8 @@ def _summary(
             "scenario's design values, g = 1 s) and net_run.run_net on the scenario's own "
             "vehicles (planned departures and routes from the actuated run, lanes fixed "
             "before every box, each vehicle of its own type), inserted at the design speed; "
-            "delay on the same boundary against the speed limits (SUMO's timeLoss uses each driver's desired "
-            "speed).",
+            "delay on the same boundary against the speed limits (SUMO's timeLoss uses each "
+            "driver's desired speed).",
             "aim (where it runs): FCFS reservation of the conflict zones of the same designed "
             "lane-level graph (Dresner & Stone style, buffers keeping the design's gap g), on "
             "the same vehicles and boundary as kuramoto; SUMO's drivers in mixed traffic.",
