@@ -28,6 +28,7 @@ from simulator_bridge.sumo.sumocfg import SumoScenario
 if TYPE_CHECKING:
     from agent.scenario.model import Scenario
     from infrastructure.roads.design import RoadDesign
+    from simulator_bridge.plant.demand import Demand
     from simulator_bridge.sumo.scenario_demand import ScenarioVehicle
 
 #: The scenario whose design values (g, lambda, v_d) the method and ``aim`` run a SUMO
@@ -53,9 +54,6 @@ def run_kuramoto(
     ``OUT/actuated`` (its vehicles are reused), else SUMO expands the demand there first."""
     if controller not in ("kuramoto", "aim"):
         raise ValueError(f"controller {controller!r}: expected kuramoto or aim")
-    import numpy as np
-
-    from simulator_bridge.sumo.net_run import FALLBACK_SLOTS_DEFAULT, run_net
     from simulator_bridge.sumo.scenario_baselines import expand_demand
     from simulator_bridge.sumo.scenario_demand import (
         scenario_demand,
@@ -65,11 +63,9 @@ def run_kuramoto(
     from simulator_bridge.sumo.scenario_kuramoto import (
         DESIGN,
         ROUTES,
-        boundary_delays,
         kuramoto_blockers,
         scenario_vtypes,
     )
-    from simulator_bridge.sumo.ssm import read_ssm
 
     blockers = kuramoto_blockers(sc)
     info: dict[str, object] = {}
@@ -101,14 +97,34 @@ def run_kuramoto(
         blockers[DESIGN] = "the --net path starts SUMO at 0 s: --begin must be 0"
         return None, blockers, info
     by_id = {v.id: v for v in vehicles}
-    held = [by_id[i] for i in ids]
+    run = _drive(sc, d, scenario, dem, [by_id[i] for i in ids], classes, own, home, controller,
+                 fallback_slots, unrouted, blockers)
+    info["design"] = _design_info(d)
+    return run, blockers, info
+
+
+def _drive(
+    sc: SumoScenario, d: RoadDesign, scenario: Scenario, dem: Demand,
+    held: list[ScenarioVehicle], classes: dict[str, str], own: Path, home: str | None,
+    controller: str, fallback_slots: bool | None, unrouted: tuple[float, ...],
+    blockers: dict[str, str],
+) -> dict[str, object] | None:
+    """``controller`` on the scenario's vehicles ``held`` (the demand ``dem`` on the design
+    ``d``): the run's block, or None with the reason in ``blockers`` (``aim`` beside vehicles
+    that SUMO drives)."""
+    import numpy as np
+
     from simulator_bridge.sumo.net_aim import AimMixedTraffic
+    from simulator_bridge.sumo.net_run import FALLBACK_SLOTS_DEFAULT, run_net
+    from simulator_bridge.sumo.scenario_kuramoto import boundary_delays
+    from simulator_bridge.sumo.ssm import read_ssm
 
     try:
         res, net_summary = run_net(
             d, scenario, sc.net_file, controller=controller,
-            rate_veh_h=scenario.demand.rate_veh_h, out_dir=own, sumo_home=home, demand=dem,
-            type_ids=[v.type_id for v in held], vtype_file=vtype_file,
+            rate_veh_h=scenario.demand.rate_veh_h, out_dir=own, sumo_home=home,
+            demand=dem,
+            type_ids=[v.type_id for v in held], vtype_file=own / "vtypes.add.xml",
             ssm_file=own / "ssm.xml",
             controlled=np.array([classes.get(v.type_id, "passenger") == "passenger"
                                  for v in held], dtype=bool),
@@ -117,14 +133,13 @@ def run_kuramoto(
         )
     except AimMixedTraffic as err:  # found once SUMO has given the vehicle types' lengths
         blockers[MIXED] = str(err)
-        return None, blockers, info
+        return None
     run: dict[str, object] = {**boundary_delays(res, d, sc.end_s, unrouted)}
     run.update({k: net_summary.get(k) for k in NET_KEYS})
     run["sumo_ssm"] = read_ssm(own / "ssm.xml")
     run["design_speed_mps"] = d.params.speed_mps
     run["plant"] = "sumo"
-    info["design"] = _design_info(d)
-    return run, blockers, info
+    return run
 
 
 def _design(
