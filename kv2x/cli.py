@@ -35,7 +35,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
     try:
         # with --json, stdout carries the document only: a solver's log goes to stderr
         with stdout_to_stderr() if args.json else contextlib.nullcontext():
-            scenario = load_scenario(args.scenario)
+            scenario = load_scenario(args.scenario or "paper")
             if args.target_gap_s is not None:
                 scenario = with_target_gap(scenario, args.target_gap_s, args.capacity_margin)
             dsg = design(scenario)
@@ -149,7 +149,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("design", help="design and validate a network (offsets, capacity, gap)")
     p.add_argument(
-        "--scenario", default="paper", help="'paper', 'paper-safe' or a .toml/.json scenario file"
+        "--scenario", default=None,
+        help="'paper', 'paper-safe' or a .toml/.json scenario file (default: paper on the grid, "
+        "paper-safe with --net)",
     )
     p.add_argument("--json", action="store_true", help="print the design as JSON")
     p.add_argument(

@@ -3,7 +3,9 @@
 The network comes from :mod:`simulator_bridge.sumo.net_import` (sumolib), its model from
 :func:`infrastructure.roads.graph.road_graph`, the design from
 :func:`infrastructure.roads.design.design_road_graph`;
-the scenario (``--scenario``, default ``paper``) gives the nominal ``lambda`` and ``v_d`` (with
+the scenario (``--scenario``, default :data:`NET_SCENARIO`, ``paper-safe``: g = 1 s; the paper's
+lambda = 20 m leaves a phased pair about 0.14 s on a SUMO junction's zones, so a network is
+designed safe unless asked otherwise) gives the nominal ``lambda`` and ``v_d`` (with
 ``design.target_gap_s = G``: ``lambda = 2 (2 W + L + (G + dt) v_d)``, the shortest wave with
 gap ``G`` as the safety monitor reads it: a crossing car occupies ``2 W + L`` of a conflict
 zone, and the monitor samples every step ``dt``), the vehicle's size, the safety distance,
@@ -24,6 +26,11 @@ if TYPE_CHECKING:
     from infrastructure.roads.design import RoadDesign, RoadDesignParams
 
 
+#: The scenario whose design values a SUMO network is designed and run with when no
+#: ``--scenario`` is given (``kv2x design --net``, ``kv2x sumo run --net``).
+NET_SCENARIO = "paper-safe"
+
+
 def design_net(args: argparse.Namespace) -> int:
     """Run the design of ``args.net``; one-line error and exit 2 on bad input."""
     from agent.design.milp import DesignOptError
@@ -42,7 +49,7 @@ def design_net(args: argparse.Namespace) -> int:
         )
         return 2
     try:
-        scenario = load_scenario(args.scenario)
+        scenario = load_scenario(args.scenario or NET_SCENARIO)
         # with --json, stdout carries the document only: the solver's log goes to stderr
         if args.json:
             with stdout_to_stderr():

@@ -35,7 +35,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         q.add_argument(
             "--scenario",
             default=None,
-            help="'paper' or a .toml/.json file (default: paper; mixed: the lambda = 100 m file)",
+            help="'paper', 'paper-safe' or a .toml/.json file (default: paper; with --net: "
+            "paper-safe; mixed: the lambda = 100 m file)",
         )
         q.add_argument("--seed", type=int, default=None, help="demand seed (overrides scenario)")
         q.add_argument("--out", default="out/sumo", help="output directory")
@@ -114,7 +115,10 @@ def _load(args: argparse.Namespace, cmd: str) -> tuple[object, object] | None:
         from simulator_bridge.sumo.mixed_config import MIXED_SCENARIO_FILE
 
         name = str(MIXED_SCENARIO_FILE)
-    name = "paper" if name is None else name
+    if name is None:  # a SUMO network is designed safe unless asked otherwise
+        from kv2x.cli_design_net import NET_SCENARIO
+
+        name = NET_SCENARIO if getattr(args, "net", None) is not None else "paper"
     scenario = scenario_or_none(f"sumo {cmd}", name)
     if scenario is None:
         return None
