@@ -154,14 +154,30 @@ class NetSafetyMonitor(SafetyMonitor):
                        lr: NDArray[np.int64]) -> NDArray[np.float64]:
         """Per follower row: the merge point in its frame where its leader, come by another
         movement merging into its path, joins that path (``-inf``: no such leader). Past the
-        merge point the two frames agree, so a rear beyond it is unaffected by the floor."""
+        merge point the two frames agree, so a rear beyond it is unaffected by the floor.
+
+        Three cases: the follower before its stop line and the leader on the next segment
+        (the merge point along the follower's next movement); both inside the box on two
+        movements into the same exit lane (counted on that exit segment: the merge point in
+        the exit's frame, ``-(exit length + box) + distance``); and a follower whose lane has
+        no connection to its next segment (it must change lanes first, as SUMO's drivers do):
+        the leader is not on its path at all, so the pair is no following pair (``inf``; the
+        lane change itself is SUMO's to check, its collisions are counted apart)."""
         out = np.full(rows.size, -math.inf)
         for i, (k, j) in enumerate(zip(rows.tolist(), lr.tolist(), strict=True)):
             ml, sl = int(obs.move[j]), int(obs.seg[j])
-            if obs.leader_same_segment[k] or ml < 0:
+            if ml < 0:
+                continue
+            if obs.leader_same_segment[k]:
+                mk = int(obs.move[k])
+                if mk >= 0 and mk != ml and (mk, ml) in self._merge_at:
+                    out[i] = (self._merge_at[(mk, ml)] - self._seg_len[int(obs.seg[k])]
+                              - self._box[mk])
                 continue
             mf = self._move_of.get((int(obs.seg[k]), sl), -1)
-            if mf >= 0 and mf != ml:
+            if mf < 0:
+                out[i] = math.inf
+            elif mf != ml:
                 out[i] = self._merge_at.get((mf, ml), -math.inf)
         return out
 

@@ -231,3 +231,47 @@ def test_the_least_pet_is_reported_per_conflict_kind(kind: str) -> None:
     assert rep.pet_s == [0.5]
     assert rep.pet_s_min_by_kind == {kind: 0.5}
     assert rep.as_dict()["pet_s_min_by_kind"] == {kind: 0.5}
+
+
+def _pair(follower: tuple[int, int, int, float, int], leader: tuple[int, int, int, float],
+          lead_s_m: float, same_segment: bool) -> Observation:
+    """A follower (id, segment, movement, s, next segment) and its leader (id, segment,
+    movement, s) with the leader's position in the follower's frame as the plant reports it
+    (``lead_s_m``, its shift for a long vehicle already taken off)."""
+    fid, fseg, fmove, fs, fnext = follower
+    lid, lseg, lmove, ls = leader
+    return Observation(
+        t_s=1.0, ids=np.array([fid, lid]), seg=np.array([fseg, lseg]),
+        move=np.array([fmove, lmove]), s_m=np.array([fs, ls]), v_mps=np.zeros(2),
+        a_mps2=np.zeros(2), entered=np.zeros(2, dtype=bool), leader=np.array([1, -1]),
+        leader_s_m=np.array([lead_s_m, math.inf]),
+        leader_same_segment=np.array([same_segment, False]), next_seg=np.array([fnext, -1]),
+        leader_merging=np.zeros(2, dtype=bool),
+    )
+
+
+def _gaps(obs: Observation) -> tuple[int, int]:
+    mon = NetSafetyMonitor(_graph("merging"), CAR_M, WIDTH_M, HEADWAY_M,
+                           geometry=VehicleGeometry(LENGTH, GAP, SHIFT))
+    mon.check(obs)
+    return mon.report.collisions, mon.report.headway_violations
+
+
+def test_in_the_box_a_lorry_past_the_merge_point_is_on_the_path_only_from_it() -> None:
+    # both in the box (counted on the exit e2: s = -100 - 10 + progress): car 3 stands 3 m into
+    # movement 1 (s = -107), lorry 4 of movement 0 has its front 14.5 m in (s = -95.5, reported
+    # 11 m nearer: -106.5), 6.5 m past the merge point at 8 m; its rear, 0.5 m in, is still on
+    # movement 0's own path. On car 3's path the lorry starts at the merge point: gap 5 m
+    assert _gaps(_pair((3, 2, 1, -107.0, -1), (4, 2, 0, -95.5), -106.5, True)) == (0, 0)
+    # car 3 past the merge point (10 m in, s = -100) inside the lorry's body (front 20 m in,
+    # rear 5 m): a collision, the floor hides none
+    assert _gaps(_pair((3, 2, 1, -100.0, -1), (4, 2, 0, -90.0), -101.0, True)) == (1, 1)
+
+
+def test_a_vehicle_that_must_change_lanes_first_has_no_leader_before_its_stop_line() -> None:
+    # lorry 4 (SUMO's) stands 4 m before e0's stop line; its route goes on to e3, to which e0
+    # has no lane connection (it must change lanes first, as in RiLSA 1). The plant gives it
+    # car 2 on e3 as its leader, 1 m before the lorry's stop line in the lorry's frame; car 2
+    # is not on the lorry's path (no pair), also with the lorry standing at its stop line
+    assert _gaps(_pair((4, 0, -1, -4.0, 3), (2, 3, 1, -99.0), -1.0, False)) == (0, 0)
+    assert _gaps(_pair((4, 0, -1, -0.001, 3), (2, 3, 1, -99.0), -1.0, False)) == (0, 0)
