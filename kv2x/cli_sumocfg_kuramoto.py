@@ -117,8 +117,10 @@ def _drive(
     from simulator_bridge.sumo.net_aim import AimMixedTraffic
     from simulator_bridge.sumo.net_run import FALLBACK_SLOTS_DEFAULT, run_net
     from simulator_bridge.sumo.scenario_kuramoto import boundary_delays
+    from simulator_bridge.sumo.scenario_run import edge_data_file, junction_delays
     from simulator_bridge.sumo.ssm import read_ssm
 
+    edge_add, edge_data = edge_data_file(own, sc)  # the baselines' delay per junction too
     try:
         res, net_summary = run_net(
             d, scenario, sc.net_file, controller=controller,
@@ -130,6 +132,7 @@ def _drive(
                                  for v in held], dtype=bool),
             route_stops=[v.stops for v in held],
             fallback_slots=FALLBACK_SLOTS_DEFAULT if fallback_slots is None else fallback_slots,
+            additional=(edge_add,),
         )
     except AimMixedTraffic as err:  # found once SUMO has given the vehicle types' lengths
         blockers[MIXED] = str(err)
@@ -137,6 +140,7 @@ def _drive(
     run: dict[str, object] = {**boundary_delays(res, d, sc.end_s, unrouted)}
     run.update({k: net_summary.get(k) for k in NET_KEYS})
     run["sumo_ssm"] = read_ssm(own / "ssm.xml")
+    run["junction_delay_s"] = junction_delays(edge_data, sc.net_file)
     run["design_speed_mps"] = d.params.speed_mps
     run["plant"] = "sumo"
     return run

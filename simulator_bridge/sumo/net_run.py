@@ -93,11 +93,13 @@ NET_VTYPE = "kv2x_net_car"
 
 def _start(d: RoadDesign, scenario: Scenario, net_file: Path, controller: str, out_dir: Path,
            t_end: float, home: str | None, vtype_file: Path | None = None,
-           ssm_file: Path | None = None) -> tuple[Any, Path]:
+           ssm_file: Path | None = None,
+           additional: tuple[Path, ...] = ()) -> tuple[Any, Path]:
     mod = load_backend("libsumo")
     out_dir.mkdir(parents=True, exist_ok=True)
     tripinfo = out_dir / f"tripinfo_net_{controller}.xml"
-    extra = ["-a", str(vtype_file)] if vtype_file is not None else []
+    adds = ([vtype_file] if vtype_file is not None else []) + list(additional)
+    extra = ["-a", ",".join(str(a) for a in adds)] if adds else []
     if ssm_file is not None:
         extra += ssm_options(ssm_file)
     mod.start([
@@ -134,6 +136,7 @@ def run_net(
     out_dir: Path, sumo_home: str | None = None, demand: Demand | None = None,
     type_ids: list[str] | None = None, vtype_file: Path | None = None,
     ssm_file: Path | None = None, controlled: np.ndarray | None = None,
+    additional: tuple[Path, ...] = (),
     route_stops: list[tuple[tuple[tuple[str, str], ...], ...]] | None = None,
     fallback_slots: bool = FALLBACK_SLOTS_DEFAULT,
 ) -> tuple[RunResult, dict[str, object]]:
@@ -148,7 +151,8 @@ def run_net(
     (:func:`_driven`); the others are SUMO's drivers in mixed traffic (:func:`_take_over`).
     ``route_stops``: per demand vehicle, its stops (SUMO's vehroute attributes).
     ``fallback_slots`` (``kuramoto``): held vehicles take half-wave slots instead of the yield
-    rule alone (default :data:`FALLBACK_SLOTS_DEFAULT`)."""
+    rule alone (default :data:`FALLBACK_SLOTS_DEFAULT`). ``additional``: more additional files
+    for SUMO (a ``--sumocfg`` run's edge-data output, for the delay per junction)."""
     if controller not in ("kuramoto", "baseline", "aim"):
         raise ValueError(f"controller {controller!r}: expected kuramoto, baseline or aim")
     t0 = time.perf_counter()
@@ -161,7 +165,7 @@ def run_net(
     scenario = scenario.model_copy(update={"metrics": scenario.metrics.model_copy(
         update={"first_vehicle": 1, "last_vehicle": max(dem.n, 1)})})
     mod, tripinfo = _start(d, scenario, net_file, controller, out_dir, t_end, sumo_home,
-                           vtype_file, ssm_file)
+                           vtype_file, ssm_file, additional)
     try:
         plant = NetSumoPlant(
             mod, d, dem, dt, d.params.speed_mps, NET_VTYPE, type_ids=type_ids,

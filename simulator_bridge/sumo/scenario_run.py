@@ -55,7 +55,9 @@ def redirect_outputs(sc: SumoScenario, run_dir: Path) -> list[Path]:
     return out
 
 
-def _edge_data_file(run_dir: Path, sc: SumoScenario) -> tuple[Path, Path]:
+def edge_data_file(run_dir: Path, sc: SumoScenario) -> tuple[Path, Path]:
+    """An additional file asking SUMO for edge data over ``sc``'s window (written under
+    ``run_dir/inputs``) and the data file it will write: the delay per junction."""
     add = run_dir / "inputs" / "kv2x_edgedata.add.xml"
     data = run_dir / "edgedata.xml"
     root = ET.Element("additional")
@@ -108,7 +110,7 @@ def run_scenario(
     loaded for a signal is the one SUMO runs); the metrics of :func:`read_metrics`."""
     run_dir = run_dir.resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
-    edge_add, edge_data = _edge_data_file(run_dir, sc)
+    edge_add, edge_data = edge_data_file(run_dir, sc)
     adds = [*redirect_outputs(sc, run_dir), *programs, edge_add]
     cmd = sumo_command(sc, adds, run_dir, home=home, vehroutes=vehroutes)
     t0 = time.perf_counter()
@@ -234,5 +236,5 @@ def junction_delays(edge_data: Path, net_file: Path) -> dict[str, float]:
     return {k: round(v, 1) for k, v in sorted(out.items())}
 
 
-__all__ = ["OUTPUT_ATTRIBUTES", "junction_delays", "read_metrics", "redirect_outputs",
-           "run_scenario", "sumo_command"]
+__all__ = ["OUTPUT_ATTRIBUTES", "edge_data_file", "junction_delays", "read_metrics",
+           "redirect_outputs", "run_scenario", "sumo_command"]

@@ -232,8 +232,13 @@ def test_kuramoto_drives_the_corridor_scenarios_own_vehicles(
     assert s["best_baseline"] in ("actuated", "retimed")  # the method is never a baseline
     # aim on the same vehicles (the corridor's cars are longer than the design car: they book
     # their zones at their own length), on the same boundary, just as safe
+    # the delay per signalised junction for every controller, the same junctions
+    assert set(k["junction_delay_s"]) == set(act["junction_delay_s"]) == {
+        "gneJ10", "gneJ11", "gneJ12"}
+    assert all(v >= 0 for v in k["junction_delay_s"].values())
     a = s["runs"]["aim"]
     assert a["vehicles_counted"] == act["vehicles_counted"]
+    assert set(a["junction_delay_s"]) == set(act["junction_delay_s"])
     for key in ("collisions", "monitor_collisions", "headway_violations", "conflicts",
                 "teleports"):
         assert a[key] == 0, key
