@@ -9,6 +9,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from agent.safety.safe_following import SupervisorParams
 from infrastructure.roads.graph import RoadConflict, RoadGraph, RoadMovement, RoadSegment
 from infrastructure.roads.yield_rule import YieldParams
 
@@ -17,6 +18,11 @@ YIELD_PARAMS = YieldParams(dt_s=0.1, gap_s=0.5, v_max_mps=15.0, a_max_mps2=2.0, 
                            headway_m=6.0)
 """The yield rule's limits of the hand-built tests: a 4.5 m car, 0.5 s gap, crossing at
 10 m/s with 2 m/s^2 and 3 m/s^3, 15 m/s at most."""
+
+
+FOLLOW = SupervisorParams(headway_m=6.0)
+"""The car-following rule of the hand-built tests (its emergency limits, 6 m headway): what the
+yield rule's room on the exit is checked against."""
 
 
 def yield_params(**changes: float) -> YieldParams:

@@ -11,7 +11,10 @@ traffic under this rule:
   obstacle for the car-following rule;
 * it is *released* when its crossing, driven by :func:`crossing_jerk` (towards ``v_cross`` at
   ``a_cross``, jerk-limited) from its current state, keeps ``gap_s`` in time to every occupancy
-  window of every conflicting movement, and the vehicle ahead on its exit leaves room for it;
+  window of every conflicting movement, and the vehicle ahead on its exit leaves room for it
+  (the car-following rule would not slow the crossing before it has left its zones, whatever
+  that vehicle does within its braking limits: :func:`infrastructure.roads.exit_room.
+  exit_room`);
   the windows are bounds: another vehicle enters a zone no earlier than accelerating at
   ``a_max`` from its speed now up to ``v_max``
   (:func:`agent.safety.noncooperative.occupancy_bounds`), and leaves it no later than under its
@@ -45,6 +48,8 @@ import numpy as np
 from agent.arrays import FloatArray
 from agent.safety.box_gate import occupancy_interval
 from agent.safety.noncooperative import NonCooperating, occupancy_bounds
+from agent.safety.safe_following import SupervisorParams
+from infrastructure.roads.exit_room import exit_room
 from infrastructure.roads.foe_exit import latest_exit_s, left_at_least_s
 from infrastructure.roads.graph import RoadGraph
 
@@ -223,7 +228,9 @@ class Approach:
 @dataclass(frozen=True)
 class Candidate:
     """A held fallback vehicle: its movement, box progress [m], speed, acceleration, and the
-    position of the vehicle ahead on its path in box progress (``inf``: none) [m]."""
+    position of the vehicle ahead on its path in box progress (``inf``: none) [m], its speed
+    [m/s] and acceleration [m/s^2]; ``leader_bounded``: that vehicle brakes no harder than
+    the car-following rule's emergency limits (one of ours; else it is taken as standing)."""
 
     vehicle_id: int
     move: int
@@ -232,26 +239,48 @@ class Candidate:
     a_mps2: float
     leader_prog_m: float
     leader_v_mps: float
+    leader_a_mps2: float = 0.0
+    leader_bounded: bool = False
 
 
 @dataclass
 class YieldReport:
-    """Vehicles that used a fallback movement and how long they were held."""
+    """The holds of the yield rule: a vehicle held before a movement (a fallback one, or a
+    phased one off its slot) from the first step it is a candidate there to its release.
+
+    ``held_since_s``: vehicle -> the start of its current hold (dropped at the release);
+    ``wait_s``: (vehicle, movement) -> the wait of that hold [s]; ``moves``: (vehicle,
+    movement) -> movement, every hold begun. (Until issue 22 the wait counted from a
+    vehicle's first hold anywhere to its last release: a vehicle held at two boxes was
+    reported as waiting through the drive between them.)"""
 
     held_since_s: dict[int, float] = field(default_factory=dict)
-    wait_s: dict[int, float] = field(default_factory=dict)
-    moves: dict[int, int] = field(default_factory=dict)
+    wait_s: dict[tuple[int, int], float] = field(default_factory=dict)
+    moves: dict[tuple[int, int], int] = field(default_factory=dict)
+
+    def hold(self, vehicle_id: int, move: int, t_s: float) -> float:
+        """Vehicle ``vehicle_id`` is a candidate before ``move`` at ``t_s``: the start of its
+        hold [s] (begun now if it had none)."""
+        self.moves.setdefault((vehicle_id, move), move)
+        return self.held_since_s.setdefault(vehicle_id, t_s)
+
+    def release(self, vehicle_id: int, move: int, t_s: float) -> None:
+        """Its hold before ``move`` ends at ``t_s`` (its wait recorded, the hold dropped)."""
+        t0 = self.held_since_s.pop(vehicle_id, t_s)
+        self.moves.setdefault((vehicle_id, move), move)
+        self.wait_s[(vehicle_id, move)] = t_s - t0
 
     def as_dict(self, fallback_moves: set[int]) -> dict[str, object]:
-        """JSON-ready: the vehicles held before a fallback movement (``fallback_*``) and the
-        phased vehicles that yielded off their slot (``off_slot_*``): how many, how many were
-        released, mean and largest wait [s] (hold to release); per fallback movement the
-        vehicles."""
+        """JSON-ready: the holds before a fallback movement (``fallback_*``) and those of the
+        phased vehicles that yielded off their slot (``off_slot_*``): how many vehicles, how
+        many holds, how many released, mean and largest wait [s] (hold to release, per hold);
+        per fallback movement the holds."""
         out: dict[str, object] = {}
         for key, on in (("fallback", True), ("off_slot", False)):
-            vids = [v for v, m in self.moves.items() if (m in fallback_moves) == on]
-            waits = [self.wait_s[v] for v in vids if v in self.wait_s]
-            out[f"{key}_vehicles"] = len(vids)
+            holds = [h for h, m in self.moves.items() if (m in fallback_moves) == on]
+            waits = [self.wait_s[h] for h in holds if h in self.wait_s]
+            out[f"{key}_vehicles"] = len({v for v, _ in holds})
+            out[f"{key}_holds"] = len(holds)
             out[f"{key}_released"] = len(waits)
             out[f"{key}_wait_s_mean"] = round(float(np.mean(waits)), 3) if waits else None
             out[f"{key}_wait_s_max"] = round(float(np.max(waits)), 3) if waits else None
@@ -267,13 +296,14 @@ class FallbackYield:
     """The yield rule (module docstring) for the fallback movements of ``graph``."""
 
     def __init__(self, graph: RoadGraph, fallback_moves: set[int], p: YieldParams,
-                 stop_distance_m: float) -> None:
-        """``stop_distance_m``: the car-following rule's stopping distance at ``v_cross``."""
+                 follow: SupervisorParams) -> None:
+        """``follow``: the car-following rule's limits (its emergency brake, the headway it
+        keeps), for the room on the exit (:meth:`room`)."""
         self.graph = graph
         self.fallback = set(fallback_moves)
         self.p = p
         self.zones = road_zones(graph, p)
-        self.stop_distance_m = stop_distance_m
+        self.follow = follow
         self.released: dict[int, int] = {}  # vehicle -> movement it crosses
         #: Phased vehicles that yield as fallback vehicles (off their slot): vehicle -> the
         #: movement at whose stop line (kept by the caller).
@@ -314,22 +344,24 @@ class FallbackYield:
         rep = self.report
         out: set[int] = set()
         moving = [o for o in others if not o.held]
-        for c in sorted(candidates, key=lambda c: (rep.held_since_s.setdefault(
-                c.vehicle_id, t_s), c.vehicle_id)):
-            rep.moves.setdefault(c.vehicle_id, c.move)
+        for c in sorted(candidates, key=lambda c: (rep.hold(c.vehicle_id, c.move, t_s),
+                                                   c.vehicle_id)):
             if self._free(c, moving):
                 self.released[c.vehicle_id] = c.move
-                rep.wait_s[c.vehicle_id] = t_s - rep.held_since_s[c.vehicle_id]
+                rep.release(c.vehicle_id, c.move, t_s)
                 out.add(c.vehicle_id)
                 moving.append(Approach(c.vehicle_id, c.move, c.prog_m, c.v_mps, c.a_mps2))
         return out
 
     def room(self, c: Candidate) -> bool:
-        """Room on the exit: the vehicle ahead far enough that the car-following rule does not
-        slow the crossing down (a standing leader included)."""
+        """Room on the exit: the car-following rule does not slow the crossing down before
+        its front is past the movement's last zone, whatever the vehicle ahead does within
+        its braking limits (:func:`infrastructure.roads.exit_room.exit_room`)."""
         p = self.p
-        return c.leader_prog_m >= (self._clear[c.move] + self.stop_distance_m + p.headway_m
-                                   + p.length_m)
+        return exit_room(
+            (c.prog_m, c.v_mps, c.a_mps2), lambda s, v, a: crossing_step(s, v, a, p),
+            self._clear[c.move], (c.leader_prog_m, c.leader_v_mps, c.leader_a_mps2),
+            c.leader_bounded, self.follow, p.dt_s)
 
     def _free(self, c: Candidate, moving: list[Approach]) -> bool:
         p = self.p

@@ -153,7 +153,7 @@ class NetFallbackSlots:
             one = False
             for c in cs:
                 vid = c.vehicle_id
-                rep.moves.setdefault(vid, c.move)
+                rep.hold(vid, c.move, t_s)
                 b = book.book.get(vid)
                 if b is not None and b.move != c.move:
                     book.revoke(vid)
@@ -187,7 +187,7 @@ class NetFallbackSlots:
                 one = True
                 started.add(vid)
                 gate.released[vid] = c.move
-                rep.wait_s[vid] = t_s - rep.held_since_s.setdefault(vid, t_s)
+                rep.release(vid, c.move, t_s)
         return started
 
 

@@ -86,9 +86,7 @@ class NetKuramotoControl:
             width_m=scenario.vehicle.width_m,
             headway_m=d.params.safety_distance_m, hold_margin_m=sup.hold_margin_m,
         )
-        d_stop = float(stop_distance_m(np.array([v_cross]), np.array([0.0]),
-                                       sup.emergency_decel_mps2, sup.emergency_jerk_mps3)[0])
-        self.gate = FallbackYield(g, self.fallback, yp, d_stop)
+        self.gate = FallbackYield(g, self.fallback, yp, sup)
         self.fb_slots = NetFallbackSlots(d, self.gate, yp) if fallback_slots else None
         self._t_go = np.zeros(0)  # the controller's time to go of this step's rows [s]
         self._caches()
@@ -380,14 +378,17 @@ class NetKuramotoControl:
                 cands.append((k, Candidate(
                     vid, mn, s, float(obs.v_mps[k]), float(obs.a_mps2[k]),
                     float(obs.leader_s_m[k]), float(obs.v_mps[lead]) if lead >= 0 else 0.0,
+                    float(obs.a_mps2[lead]) if lead >= 0 else 0.0,
+                    # ours brake no harder than the car-following rule's emergency limits
+                    lead >= 0 and self.plant.is_controlled(int(obs.ids[lead])),
                 )))
         if cands:
             # at most one release per junction and step, the longest held first: a vehicle
             # queued behind a held one counts as held there (:meth:`_others`), which is true
             # only while that one stays held
-            since = gate.report.held_since_s  # every candidate's wait counts from now on
-            for _, c in cands:
-                since.setdefault(c.vehicle_id, obs.t_s)
+            # every candidate's wait at this stop line counts from now on
+            since = {c.vehicle_id: gate.report.hold(c.vehicle_id, c.move, obs.t_s)
+                     for _, c in cands}
             by_junction: dict[str, list[Candidate]] = {}
             for _, c in sorted(cands, key=lambda kc: (since[kc[1].vehicle_id],
                                                       kc[1].vehicle_id)):

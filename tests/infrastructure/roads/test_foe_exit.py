@@ -19,7 +19,7 @@ from infrastructure.roads.foe_exit import (
     left_at_least_s,
 )
 from infrastructure.roads.yield_rule import Approach, Candidate, FallbackYield, crossing_plan
-from tests.hand_built import crossing_box_graph
+from tests.hand_built import FOLLOW, crossing_box_graph
 from tests.infrastructure.roads.test_road_yield import P
 
 ATOL_S = 1e-6
@@ -68,7 +68,7 @@ def test_left_at_least_is_the_distance_at_v_max() -> None:
 
 
 def _gate() -> FallbackYield:
-    return FallbackYield(crossing_box_graph(), {0}, P, stop_distance_m=10.0)
+    return FallbackYield(crossing_box_graph(), {0}, P, follow=FOLLOW)
 
 
 def test_a_foe_that_may_stop_in_the_zone_is_never_crossed_behind() -> None:
@@ -98,7 +98,7 @@ def test_a_foe_just_out_of_the_zone_still_keeps_the_gap() -> None:
     before its stop line at 6 m/s enters the zone 1.0 s from now: with g = 1 s (margin
     1.1 s) it waits. The old rule dropped the foe and released it."""
     p = dataclasses.replace(P, gap_s=1.0)
-    gate = FallbackYield(crossing_box_graph(), {0}, p, stop_distance_m=10.0)
+    gate = FallbackYield(crossing_box_graph(), {0}, p, follow=FOLLOW)
     z = gate.zones[0][0]
     plan = crossing_plan(-3.0, 6.0, 0.0, p, gate.clear_m(0))
     a0, _ = occupancy_interval(plan, -3.0, z.enter_m, z.leave_m, p.dt_s)

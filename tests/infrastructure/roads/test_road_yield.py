@@ -17,7 +17,7 @@ from infrastructure.roads.yield_rule import (
     crossing_plan,
     road_zones,
 )
-from tests.hand_built import YIELD_PARAMS, crossing_box_graph
+from tests.hand_built import FOLLOW, YIELD_PARAMS, crossing_box_graph
 
 P = YIELD_PARAMS
 
@@ -39,7 +39,7 @@ def test_zones_are_the_conflict_point_plus_minus_w_over_l_plus_2w() -> None:
 
 
 def _decide(foe_prog_m: float) -> tuple[bool, float, float]:
-    gate = FallbackYield(crossing_box_graph(), {0}, P, stop_distance_m=10.0)
+    gate = FallbackYield(crossing_box_graph(), {0}, P, follow=FOLLOW)
     own = Candidate(7, 0, -0.5, 0.0, 0.0, math.inf, 0.0)
     foe = Approach(8, 1, foe_prog_m, 10.0, 0.0)
     released = gate.step(0.0, [own], [foe])
@@ -60,7 +60,7 @@ def test_released_only_when_it_clears_before_the_earliest_foe_arrival() -> None:
 
 
 def test_room_on_the_exit_and_a_released_vehicle_blocks_the_next() -> None:
-    gate = FallbackYield(crossing_box_graph(), {0, 1}, P, stop_distance_m=10.0)
+    gate = FallbackYield(crossing_box_graph(), {0, 1}, P, follow=FOLLOW)
     near = Candidate(7, 0, -0.5, 0.0, 0.0, 15.0, 0.0)  # leader 15 m ahead: no room
     assert gate.step(0.0, [near], []) == set()
     a = Candidate(7, 0, -0.5, 0.0, 0.0, math.inf, 0.0)
@@ -68,4 +68,4 @@ def test_room_on_the_exit_and_a_released_vehicle_blocks_the_next() -> None:
     # both wait at crossing movements: the one held longer goes, the other yields to it
     assert gate.step(1.0, [a, b], []) == {7}
     assert gate.report.as_dict({0, 1})["fallback_released"] == 1
-    assert gate.report.wait_s[7] == 1.0
+    assert gate.report.wait_s[(7, 0)] == 1.0

@@ -80,7 +80,8 @@ def _drive(tmp_path: Path, push_at_m: float) -> tuple[NetKuramotoControl, dict[s
                 sg, m = int(obs.seg[k]), int(obs.move[k])
                 if m >= 0 and obs.s_m[k] < -plant.length_m[sg]:
                     in_box.append((obs.t_s, m, float(obs.s_m[k])))
-                    seen.setdefault("released_at_entry", B in ctl.gate.report.wait_s)
+                    seen.setdefault("released_at_entry",
+                                    any(v == B for v, _ in ctl.gate.report.wait_s))
                 if m >= 0 and B in ctl.off_slot:  # in or past its box, still off its slot
                     seen.setdefault("off_slot_after_entry", []).append(obs.t_s)
             plant.apply(jerk_mps3=cmd.jerk_mps3)
@@ -99,7 +100,7 @@ def test_a_vehicle_pushed_back_a_wave_before_its_box_yields_there(tmp_path: Path
     assert B in seen["off_slot"], f"b not off its slot after the push-back at {seen['state']}"
     assert in_box, "b never crossed"
     assert seen["released_at_entry"], "b entered the box without the yield rule's release"
-    assert B in ctl.gate.report.wait_s
+    assert any(v == B for v, _ in ctl.gate.report.wait_s)
 
 
 def test_a_released_off_slot_vehicle_is_off_its_slot_no_longer_once_in_its_box(

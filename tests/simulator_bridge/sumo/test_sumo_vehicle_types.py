@@ -21,7 +21,7 @@ from infrastructure.roads.yield_rule import (
 from simulator_bridge.evaluation.net_safety import NetSafetyMonitor, VehicleGeometry
 from simulator_bridge.plant.grid import Observation
 from simulator_bridge.sumo.net_kuramoto import latest_accel_mps2
-from tests.hand_built import yield_params
+from tests.hand_built import FOLLOW, yield_params
 
 CAR_M, LORRY_M, WIDTH_M, HEADWAY_M = 4.0, 15.0, 1.8, 6.0  # the design: S = 6 m front to front
 
@@ -138,7 +138,7 @@ LORRY_DECEL = 4.5  # RiLSA's LKW
 
 
 def _released(lorry_a_mps2: float, brake: tuple[float, float] = (math.inf, math.inf)) -> bool:
-    gate = FallbackYield(_graph("crossing"), {0}, P, stop_distance_m=10.0)
+    gate = FallbackYield(_graph("crossing"), {0}, P, follow=FOLLOW)
     own = Candidate(7, 0, -0.5, 0.0, 0.0, math.inf, 0.0)
     lorry = Approach(8, 1, 3.0, 14.0, lorry_a_mps2, False, *brake)
     return 7 in gate.step(0.0, [own], [lorry])
@@ -149,7 +149,7 @@ def test_a_sumo_driver_may_brake_so_ours_is_not_released_behind_it() -> None:
     # 14 m/s, 3 m into its box, leaves the zone when its rear passes 5 + 1.8 + 15 = 21.8 m:
     # holding its speed after 18.8 / 14 = 1.34 s; braking at 4.5 m/s^2 (it cannot stop in
     # 14^2 / 9 = 21.8 > 18.8 m) after t with 18.8 = 14 t - 2.25 t^2: 1.96 s
-    gate = FallbackYield(_graph("crossing"), {0}, P, stop_distance_m=10.0)
+    gate = FallbackYield(_graph("crossing"), {0}, P, follow=FOLLOW)
     z = gate.zones[0][0]
     assert (z.foe_enter_m, z.foe_leave_m) == (5.0 - WIDTH_M, 5.0 + WIDTH_M + LORRY_M)
     plan = crossing_plan(-0.5, 0.0, 0.0, P, gate.clear_m(0))
