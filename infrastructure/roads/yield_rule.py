@@ -314,6 +314,17 @@ class FallbackYield:
                          default=m.length_m + p.length_m)
             for m in graph.movements
         }
+        #: movement -> box progress past which its rear has left every conflict zone as the
+        #: safety monitor and the design's gaps take them (``zone_extent_m``), without the
+        #: merge zones' run-out beyond the merge point (that keeps a foe merging in behind
+        #: from closing up; once both are in one lane the car-following rule keeps them apart)
+        past = zone_extent_m(p.width_m, p.length_m)[1]  # front past the point, rear out
+        ends: dict[int, list[float]] = {}
+        for c in graph.conflicts:
+            ends.setdefault(c.move_a, []).append(c.dist_a_m + past)
+            ends.setdefault(c.move_b, []).append(c.dist_b_m + past)
+        self._room_clear = {m.index: max(ends.get(m.index, [m.length_m + p.length_m]))
+                            for m in graph.movements}
 
     def hold_position_m(self, move: int) -> float:
         """Where a held vehicle's front must stop, in box progress [m]."""
@@ -323,6 +334,12 @@ class FallbackYield:
     def clear_m(self, move: int) -> float:
         """Box progress [m] past which a released vehicle's front has left every zone."""
         return self._clear[move]
+
+    def room_clear_m(self, move: int) -> float:
+        """Box progress [m] past which a crossing's rear has left every conflict zone of
+        ``move`` as the safety monitor takes them (:func:`zone_extent_m`; a merge zone without
+        its run-out, :func:`road_zones`); with none, the box and a car length."""
+        return self._room_clear[move]
 
     def crossing(self, vehicle_id: int, move: int, prog_m: float) -> bool:
         """True while a released vehicle is still driven by the crossing profile (forgets it
@@ -355,12 +372,13 @@ class FallbackYield:
 
     def room(self, c: Candidate) -> bool:
         """Room on the exit: the car-following rule does not slow the crossing down before
-        its front is past the movement's last zone, whatever the vehicle ahead does within
-        its braking limits (:func:`infrastructure.roads.exit_room.exit_room`)."""
+        its rear has left the movement's conflict zones (:meth:`room_clear_m`), whatever the
+        vehicle ahead does within its braking limits (:func:`infrastructure.roads.exit_room.
+        exit_room`)."""
         p = self.p
         return exit_room(
             (c.prog_m, c.v_mps, c.a_mps2), lambda s, v, a: crossing_step(s, v, a, p),
-            self._clear[c.move], (c.leader_prog_m, c.leader_v_mps, c.leader_a_mps2),
+            self._room_clear[c.move], (c.leader_prog_m, c.leader_v_mps, c.leader_a_mps2),
             c.leader_bounded, self.follow, p.dt_s)
 
     def _free(self, c: Candidate, moving: list[Approach]) -> bool:

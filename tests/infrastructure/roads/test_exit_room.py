@@ -11,6 +11,7 @@ import pytest
 
 from agent.safety.safe_following import filter_jerk, step_state, stop_distance_m
 from infrastructure.roads.exit_room import ROOM_MARGIN_M, exit_room
+from infrastructure.roads.graph import RoadConflict, RoadGraph, RoadMovement, RoadSegment
 from infrastructure.roads.yield_rule import (
     Approach,
     Candidate,
@@ -131,3 +132,30 @@ def test_a_hold_counts_from_its_own_stop_line_not_from_the_first() -> None:
     rep = gate.report.as_dict({0, 1})
     assert (rep["fallback_vehicles"], rep["fallback_holds"], rep["fallback_wait_s_max"]) == (
         1, 2, 1.0)
+
+
+def _merge_graph() -> RoadGraph:
+    """Entries e0, e1 into one box, both onto exit e2, merging 8 m past their stop lines."""
+    segs = tuple(RoadSegment(i, f"e{i}", f"e{i}_0", 100.0, 13.89,
+                             "entry" if i < 2 else "exit", "a", "b") for i in range(3))
+    moves = (RoadMovement(0, "J", 0, 0, 2, "s", 0.0, 10.0, True),
+             RoadMovement(1, "J", 1, 1, 2, "r", -90.0, 10.0, False))
+    return RoadGraph("hand", "single", segs, moves,
+                     (RoadConflict("J", 0, 1, 8.0, 8.0, "merging", 1),), ("J",))
+
+
+def test_room_behind_a_merge_counts_to_the_merge_zone_not_its_run_out() -> None:
+    """The merge zone of the yield rule runs out S + v_cross^2 / 2 a_cross past the zone
+    (8 + 1.8 + 4.5 + 6 + 25 = 45.3 m: a foe merging in behind need not brake for the crossing
+    still accelerating); the monitor's zone and the design's gap end at 8 + 1.8 + 4.5 =
+    14.3 m, and past the merge point the car-following rule keeps both apart. The room is
+    counted to 14.3 m: a leader 40 m out at 10 m/s leaves room (the old rule wanted it
+    45.3 + 10 + 6 + 4.5 = 65.8 m out, whatever its speed)."""
+    gate = FallbackYield(_merge_graph(), {0, 1}, P, follow=FOLLOW)
+    assert gate.clear_m(0) == pytest.approx(45.3)
+    assert gate.room_clear_m(0) == pytest.approx(14.3)
+    assert gate.room(Candidate(7, 0, -0.5, 0.0, 0.0, 40.0, 10.0, 0.0, True))
+    assert not gate.room(Candidate(7, 0, -0.5, 0.0, 0.0, 20.0, 0.0, 0.0, True))
+    # a crossing zone ends where the monitor's does: the room counts to the same point
+    cross = _gate()
+    assert cross.room_clear_m(0) == pytest.approx(cross.clear_m(0))
