@@ -136,9 +136,8 @@ def run_net(
     out_dir: Path, sumo_home: str | None = None, demand: Demand | None = None,
     type_ids: list[str] | None = None, vtype_file: Path | None = None,
     ssm_file: Path | None = None, controlled: np.ndarray | None = None,
-    additional: tuple[Path, ...] = (),
     route_stops: list[tuple[tuple[tuple[str, str], ...], ...]] | None = None,
-    fallback_slots: bool = FALLBACK_SLOTS_DEFAULT,
+    fallback_slots: bool = FALLBACK_SLOTS_DEFAULT, additional: tuple[Path, ...] = (),
 ) -> tuple[RunResult, dict[str, object]]:
     """Run ``scenario``'s demand (its seed, duration, drain and turn share; ``rate_veh_h`` per
     entry), or the given ``demand`` (a SUMO scenario's own vehicles, of the vehicle types
@@ -151,8 +150,7 @@ def run_net(
     (:func:`_driven`); the others are SUMO's drivers in mixed traffic (:func:`_take_over`).
     ``route_stops``: per demand vehicle, its stops (SUMO's vehroute attributes).
     ``fallback_slots`` (``kuramoto``): held vehicles take half-wave slots instead of the yield
-    rule alone (default :data:`FALLBACK_SLOTS_DEFAULT`). ``additional``: more additional files
-    for SUMO (a ``--sumocfg`` run's edge-data output, for the delay per junction)."""
+    rule alone (default :data:`FALLBACK_SLOTS_DEFAULT`). ``additional``: more files for SUMO."""
     if controller not in ("kuramoto", "baseline", "aim"):
         raise ValueError(f"controller {controller!r}: expected kuramoto, baseline or aim")
     t0 = time.perf_counter()
