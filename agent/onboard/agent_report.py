@@ -21,6 +21,7 @@ def agent_report(self: Any) -> dict[str, Any]:
         "spacing_resets": self.resets,
         "supervisor": None if self.supervisor is None else self.supervisor.report.as_dict(),
         "proxy": self.px.report(),
+        "plant_driven": self.driven.report(),
         "tracker_paths": dict(self.paths),
         "control_s": round(self.control_s, 4),
         "barrier_waits": self.loop.barrier_waits,

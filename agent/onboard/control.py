@@ -34,6 +34,7 @@ from agent.onboard.crest_grants import CrestGrants, box_hold_for
 from agent.onboard.fault_beacon import lying_beacon
 from agent.onboard.metrics import LoopCounters, Samples
 from agent.onboard.peers import PeerSelection, PeerStore, next_intersection_id, peer_phase
+from agent.onboard.plant_driven import PlantDriven
 from agent.onboard.proxies import ProxyView
 from agent.runtime.agent_settings import AgentSettings, agent_settings
 from agent.safety.supervisor import FleetStep, Supervisor, scenario_supervisor_params
@@ -109,18 +110,15 @@ class AgentRun:
         self.aggregate = self.selection.kind == "aggregate"
         self.agg = AggregateView(self.dsg, cfg.aggregator_id)  # --topology aggregate
         self.epoch = wire.new_epoch()  # this process's session id, on every message it sends
-        self.phase_seq = 0
-        self.cmd_seq = 0
-        self.steps = 0
-        self.step_errors = 0
-        self.resets = 0
+        self.phase_seq = self.cmd_seq = self.steps = self.step_errors = self.resets = 0
         self.paths: dict[str, int] = {p.value: 0 for p in wire.TrackerPath}
         self.last_jerk = 0.0
         self.theta_next: float | None = None
         """The own phase after the last step's update (sent with the command)."""
         self.last_step = -1
-        self.left = False
-        self.control_s = 0.0
+        self.left, self.control_s = False, 0.0
+        self.driven = PlantDriven(self.vid)
+        """Whether the plant drives the vehicle (its orphan: out of the states' barrier)."""
         self.omega_rad_s = self.ctrl.params.omega_rad_s
         sup = scenario_supervisor_params(scenario, self.dsg)
         #: The supervisor's car-following rule for this vehicle (box admission and the merge
@@ -300,7 +298,7 @@ class AgentRun:
             self.ctrl.set_phase(SELF, crest)
             self.ctrl.release_hold(SELF)
         theta0 = self.ctrl.phase_of(SELF)
-        if st.entered_segment or math.isnan(theta0):
+        if self.driven.resync(st.active_ids) or st.entered_segment or math.isnan(theta0):
             lam = float(dsg.wavelengths_m[seg])  # lambda_p (== wavelength_m unless design.optimise)
             theta0 = float(ph.position_to_phase(np.array([st.s_m]), off, lam)[0])
         self._theta0 = theta0

@@ -197,11 +197,19 @@ class VehicleFallback:
         self.per_vehicle: dict[str, int] = {}
         self.granted = np.zeros(len(vids))
         """The last jerk each vehicle's agent sent (its granted plan)."""
+        self._void: set[int] = set()
+        """Vehicles without a granted plan to hold: rejoined, no command applied since."""
         self._braking_on: dict[int, int] = {}
         """Vehicle -> the segment whose stop line it brakes for (until a command comes)."""
         self.counts = {"steps": 0, "held_plan_steps": 0, "braking_steps": 0,
-                       "committed_steps": 0, "bounded_steps": 0, "orphan_bounded_steps": 0,
-                       "max_misses_in_row": 0}
+                       "committed_steps": 0, "bounded_steps": 0, "orphan_steps": 0,
+                       "orphan_bounded_steps": 0, "max_misses_in_row": 0}
+
+    def void_plan(self, ids: list[int]) -> None:
+        """Vehicles given back to their agent (:meth:`Orphans.mark
+        <simulator_bridge.plant_process.orphans.Orphans.mark>`): their last command is no plan
+        any more, so until a new one is applied a missed step goes to the law's braking."""
+        self._void.update(ids)
 
     def drop(self, got: dict[str, Any], need: Mapping[str, int],
              counters: dict[str, Any]) -> dict[str, Any]:
@@ -218,29 +226,36 @@ class VehicleFallback:
     def drive(
         self, obs: Observation, need: Mapping[str, int], got: Mapping[str, Any],
         orphaned: Mapping[int, int], jerk: np.ndarray, misses_in_row: np.ndarray,
+        slow: frozenset[int] = frozenset(),
     ) -> None:
         """Replace ``jerk`` (indexed by vehicle; the commands of ``got`` already in it) of the
-        vehicles of ``need`` without a command by the law's, and bound every orphan's by the
-        car-following law."""
+        vehicles of ``need`` without a command by the law's, and bound every orphan's (of
+        ``orphaned``: the plant drives them) by the car-following law. ``slow``: the vehicles
+        of ``need`` orphaned for missed deadlines (never in ``got``: their commands are not
+        applied), counted as ``orphan_steps`` too."""
         row_of = {int(i): r for r, i in enumerate(obs.ids.tolist())}
         for v in got:
             self.granted[need[v]] = jerk[need[v]]
             self._braking_on.pop(need[v], None)
+            self._void.discard(need[v])
         miss = sorted(i for v, i in need.items() if v not in got and i in row_of)
         if miss:
             ids = np.asarray(miss, dtype=np.int64)
             rows = np.asarray([row_of[i] for i in miss], dtype=np.int64)
             m = np.asarray(misses_in_row[ids], dtype=np.int64)
+            void = np.asarray([i in self._void or i in slow for i in miss])
+            m_law = np.where(void, np.maximum(m, self.law.policy.plan_valid_steps + 1), m)
             segs = obs.seg[rows]
             latched = np.asarray([self._braking_on.get(i) == int(sg)
                                   for i, sg in zip(miss, segs.tolist(), strict=True)])
-            u, how = self.law.jerk(obs, rows, self.granted[ids], m, latched)
+            u, how = self.law.jerk(obs, rows, self.granted[ids], m_law, latched)
             jerk[ids] = u
             for i, sg, b in zip(miss, segs.tolist(), how["braking"].tolist(), strict=True):
                 if b:
                     self._braking_on[i] = int(sg)
             c = self.counts
             c["steps"] += len(miss)
+            c["orphan_steps"] += sum(1 for i in miss if i in slow)
             c["held_plan_steps"] += int(how["held"].sum())
             c["braking_steps"] += int(how["braking"].sum())
             c["committed_steps"] += int(how["committed"].sum())
@@ -258,7 +273,8 @@ class VehicleFallback:
             self.counts["orphan_bounded_steps"] += int(changed.sum())
 
     def report(self) -> dict[str, Any]:
-        """The summary's ``fallback`` block."""
+        """The summary's ``fallback`` block (``steps``: every vehicle step the law drove, of
+        which ``orphan_steps`` of vehicles orphaned for missed deadlines)."""
         return {
             **self.counts,
             "vehicles": len(self.per_vehicle),

@@ -2,8 +2,8 @@
 
 * :class:`StateOutbox`: the :class:`~wire.StateMsg` of every active vehicle of a step and the
   goodbyes of the vehicles that left (pure: observation in, messages out),
-* :class:`Orphans`: vehicles whose agent is gone (:class:`OrphanPolicy`): detection, the
-  plant's fallback driver (:func:`orphan_jerk`) and towing,
+* :class:`~simulator_bridge.plant_process.orphans.Orphans` (its own module, re-exported here):
+  vehicles whose agent is gone or too slow, their rejoining, the plant's driver and towing,
 * :class:`ProxyOutbox`: the roadside's :class:`~wire.ProxyMsg` of every orphan (what the other
   agents plan around: a non-cooperating vehicle),
 * :class:`CommandGate`: the wait for one step's :class:`~wire.CmdMsg` (deadline, counters),
@@ -14,90 +14,23 @@ The Zenoh session and the episode loop stay with the node; nothing here opens a 
 
 from __future__ import annotations
 
-import logging
 import threading
 import time
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
 from agent import wire
 from agent.design.network import Network
-from agent.scenario.controllers import EMERGENCY_DECEL_MPS2, EMERGENCY_JERK_MPS3
 from agent.wire.units import MAX_ABS_PHASE_RAD
-from simulator_bridge.plant.grid import GridPlant, Observation
-
-LOG = logging.getLogger("kv2x.plant")
-
-
-@dataclass(frozen=True)
-class OrphanPolicy:
-    """What the plant does with a vehicle whose agent is gone (liveliness token withdrawn, or
-    ``after_misses`` missed deadlines in a row): the vehicle is *orphaned*, until its agent is
-    alive again (a liveliness orphan whose agent was restarted, :meth:`Orphans.rejoin`).
-
-    1. For ``hold_steps`` steps its last command is held (the agent may only be slow).
-    2. Then the plant drives it: jerk-limited (``jerk_mps3``) braking at ``brake_mps2`` to a stop
-       before its next stop line; a vehicle that cannot stop before the line any more (or is in
-       the intersection box, or on an exit segment) holds its speed (accel -> 0). On top, the
-       leader rule: never less deceleration than needed to match the leader's speed before the
-       gap closes to the headway, up to ``max_brake_mps2``.
-    3. A vehicle stopped for ``tow_after_s`` is towed: removed from the network (not counted as
-       finished), so the vehicles queued behind it can go on.
-
-    ``cruise`` (fault injection, ``kv2x plant --orphan-driver cruise``): step 2 never brakes
-    for a stop line; the vehicle keeps its speed through every box (the leader rule still
-    applies), the worst non-cooperating vehicle the others must yield to.
-
-    Orphans leave the barrier list (``StateMsg.active_ids``) at once, so the other agents drop
-    them from their mean field in the same step.
-    """
-
-    hold_steps: int = 3
-    after_misses: int = 10
-    brake_mps2: float = 2.0
-    max_brake_mps2: float = EMERGENCY_DECEL_MPS2
-    jerk_mps3: float = EMERGENCY_JERK_MPS3
-    tow_after_s: float = 1.0
-    cruise: bool = False
+from simulator_bridge.plant.grid import Observation
+from simulator_bridge.plant_process.orphans import OrphanPolicy, Orphans, orphan_jerk
 
 
 def clip(x: float, lim: float, lo: float | None = None) -> float:
     """``x`` clipped to ``[lo, lim]`` (``lo`` defaults to ``-lim``): the wire's field bounds."""
     return float(min(max(x, -lim if lo is None else lo), lim))
-
-
-def orphan_jerk(
-    obs: Observation,
-    row: int,
-    net: Network,
-    veh_length_m: float,
-    headway_m: float,
-    dt_s: float,
-    pol: OrphanPolicy,
-) -> float:
-    """Jerk of the plant's fallback driver for an orphaned vehicle (see :class:`OrphanPolicy`)."""
-    seg = int(obs.seg[row])
-    s, v, a = float(obs.s_m[row]), float(obs.v_mps[row]), float(obs.a_mps2[row])
-    length = float(net.length_m[seg])
-    in_box = s < -length and int(obs.move[row]) >= 0
-    d_stop = v * v / (2.0 * pol.brake_mps2)
-    exit_seg = net.segments[seg].downstream < 0
-    committed = pol.cruise or in_box or exit_seg or s + d_stop > -1.0
-    target = 0.0 if committed else -pol.brake_mps2
-    if not committed and v <= 0.0:
-        target = 0.0
-    lead = int(obs.leader[row])
-    if lead >= 0:
-        room = float(obs.leader_s_m[row]) - s - veh_length_m - headway_m
-        v_l = float(obs.v_mps[lead])
-        if v > v_l:
-            need = -(v * v - v_l * v_l) / (2.0 * max(room, 0.25))
-            target = min(target, need)
-    target = max(target, -pol.max_brake_mps2)
-    return float(np.clip((target - a) / dt_s, -pol.jerk_mps3, pol.jerk_mps3))
 
 
 class StateOutbox:
@@ -275,88 +208,6 @@ class ProxyOutbox:
             "vehicles": len(self.steps),
             "steps_per_vehicle": dict(sorted(self.steps.items())),
         }
-
-
-@dataclass(eq=False, repr=False)
-class Orphans:
-    """The orphaned vehicles of a run (see :class:`OrphanPolicy`) and what happened to them."""
-
-    pol: OrphanPolicy
-    vids: list[str]
-    net: Network
-    veh_length_m: float
-    headway_m: float
-    dt_s: float
-    step_of: dict[int, int] = field(default_factory=dict, init=False)
-    """Vehicle -> the step it was orphaned at."""
-    report: dict[str, dict[str, Any]] = field(default_factory=dict, init=False)
-    misses_in_row: np.ndarray = field(init=False)
-    _stopped_since: dict[int, float] = field(default_factory=dict, init=False)
-
-    def __post_init__(self) -> None:
-        self.misses_in_row = np.zeros(len(self.vids), dtype=np.int64)
-
-    def mark(self, obs: Observation, alive: frozenset[str], step: int) -> None:
-        """Orphan the observed vehicles whose agent is not alive or missed too many deadlines;
-        give a vehicle orphaned for its liveliness back to its agent once the agent is alive
-        again (a restarted agent; :meth:`rejoin`)."""
-        for i in obs.ids.tolist():
-            vid = self.vids[i]
-            if i in self.step_of:
-                if self.report[vid]["reason"] == "liveliness" and vid in alive:
-                    self.rejoin(i, step)
-                continue
-            why = None
-            if vid not in alive:
-                why = "liveliness"
-            elif self.misses_in_row[i] >= self.pol.after_misses:
-                why = "missed_deadlines"
-            if why is not None:
-                self.step_of[i] = step
-                rep = self.report.setdefault(vid, {"orphanings": 0, "rejoined_steps": []})
-                rep.update(orphaned_step=step, orphaned_t_s=obs.t_s, reason=why, towed_step=None)
-                rep["orphanings"] += 1
-                LOG.warning("plant: vehicle %s orphaned at step %d (%s)", vid, step, why)
-
-    def rejoin(self, i: int, step: int) -> None:
-        """Vehicle ``i``'s agent is back: it is in the barrier again from ``step`` on and the
-        plant stops driving it (its agent starts from the vehicle's state of that step)."""
-        del self.step_of[i]
-        self.misses_in_row[i] = 0
-        self._stopped_since.pop(i, None)
-        self.report[self.vids[i]]["rejoined_steps"].append(step)
-        LOG.warning("plant: vehicle %s rejoined at step %d (its agent is back)", self.vids[i],
-                    step)
-
-    def count_misses(self, need: Mapping[str, int], got: Mapping[str, object]) -> None:
-        """Missed deadlines in a row per vehicle (reset by an answer)."""
-        for v, i in need.items():
-            self.misses_in_row[i] = 0 if v in got else self.misses_in_row[i] + 1
-
-    def drive(self, obs: Observation, step: int, jerk: np.ndarray) -> None:
-        """Set the fallback jerk (in ``jerk``, indexed by vehicle) of orphans past the hold."""
-        for row in range(obs.ids.size):
-            i = int(obs.ids[row])
-            if i in self.step_of and step - self.step_of[i] >= self.pol.hold_steps:
-                jerk[i] = orphan_jerk(
-                    obs, row, self.net, self.veh_length_m, self.headway_m, self.dt_s, self.pol
-                )
-
-    def tow(self, plant: GridPlant, step: int) -> None:
-        """Remove the orphans that stood still for ``tow_after_s`` (after step ``step``)."""
-        after = plant.observe()
-        for row in range(after.ids.size):
-            i = int(after.ids[row])
-            if i not in self.step_of:
-                continue
-            if after.v_mps[row] > 1e-3:
-                self._stopped_since.pop(i, None)
-                continue
-            since = self._stopped_since.setdefault(i, plant.t_s)
-            if plant.t_s - since >= self.pol.tow_after_s - 1e-9:
-                plant.remove(i)
-                self.report[self.vids[i]]["towed_step"] = step + 1
-                LOG.warning("plant: orphaned vehicle %s towed at step %d", self.vids[i], step + 1)
 
 
 class _Inbox(Protocol):

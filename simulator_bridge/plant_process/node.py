@@ -22,11 +22,11 @@ state publisher has a subscriber, then per step ``k``:
 1. publishes a :class:`~wire.StateMsg` for every active vehicle on ``state/<vehicle>``
    (and a last one with ``left_network=True`` for vehicles that left in step ``k-1``),
 2. waits (on a condition, no sleeps) until it holds every active vehicle's
-   :class:`~wire.CmdMsg` with ``step == k`` or the deadline passes (vehicles whose agent's
-   liveliness token is gone are not waited for); a missing command is a *missed deadline* and
-   the vehicle's own fallback law drives it (its last command while still valid, then braking
-   towards its next stop line unless committed to the box, always within the car-following
-   law: :mod:`~simulator_bridge.plant_process.fallback`; counted in the summary's
+   :class:`~wire.CmdMsg` with ``step == k`` or the deadline passes (orphans are not waited
+   for: :class:`~simulator_bridge.plant_process.orphans.OrphanPolicy`); a missing command is a
+   *missed deadline* and the vehicle's own fallback law drives it (its last command while
+   valid, then braking towards its next stop line unless committed to the box, within the
+   car-following law: :mod:`~simulator_bridge.plant_process.fallback`; the summary's
    ``fallback``). With ``--clock realtime`` step ``k`` starts at
    ``k / rate`` on the wall clock (``--rate-hz``, default ``1 / dt``) and the wait ends at the
    start of the next step at the latest (``--deadline-ms`` still caps it): the plant never waits
@@ -95,10 +95,8 @@ from simulator_bridge.runs.kuramoto_episode import counting_stops
 from simulator_bridge.runs.result import RunResult
 from simulator_bridge.runs.simulate import summarize
 
-__all__ = [
-    "OrphanPolicy", "build_parser", "check_misbehaviour", "check_rate", "main", "options",
-    "register", "run_plant", "small_scenario",
-]
+__all__ = ["OrphanPolicy", "build_parser", "check_misbehaviour", "check_rate", "main", "options",
+           "register", "run_plant", "small_scenario"]
 
 LOG = logging.getLogger("kv2x.plant")
 
@@ -134,6 +132,7 @@ class _Lockstep:
         self.counters: dict[str, Any] = {
             "missed_deadlines": 0, "late_cmds": 0, "foreign_cmds": 0, "steps_with_miss": 0,
             "cmds_expected": 0, "overruns": 0, "router_losses": 0, "outage_s": 0.0,
+            "orphan_answers": 0,
         }
         self.cmd_box = node.inbox(f"kv2x/{opts.network}/cmd/*", keep_all=True)
         self.gate = CommandGate(self.cmd_box, self.counters)
@@ -260,10 +259,10 @@ class _Lockstep:
         """Publish the step's states, collect the agents' commands, drive the orphans."""
         vids, orphans = self.vids, self.orphans
         now_ns = round(obs.t_s * 1e9)
-        # orphans: agents whose liveliness token is gone (or that stopped answering)
+        # orphans: agents gone or not answering, back once they answer (orphans.OrphanPolicy)
         alive = self.agents.alive_ids("agent")
         self.alive_prev = alive
-        orphans.mark(obs, alive, step)
+        self.fallback.void_plan(orphans.mark(obs, alive, step))
         barrier = tuple(vids[i] for i in obs.ids.tolist() if i not in orphans.step_of)
         # 1. states (and goodbyes for vehicles that left in the last step), encoded first
         # and then put back to back, so no agent can answer before every state is out
@@ -274,36 +273,37 @@ class _Lockstep:
             for vid, proxy in self.proxy_out.proxies(obs, step, orphans.step_of, reasons):
                 self.proxy_pubs[vids[vid]].publish(proxy)
         gone = self.active_prev - set(obs.ids.tolist())
+        silent = orphans.silent  # no agent: no state (a slow orphan's agent still gets them)
         outbox = self.outbox.goodbyes(gone, step, obs.t_s)
-        outbox += self.outbox.states(obs, step, barrier, orphans.step_of)
+        outbox += self.outbox.states(obs, step, barrier, silent)
         payloads = [(self.pubs[vids[vid]], wire.encode(msg)) for vid, msg in outbox]
         for pub, payload in payloads:
             pub.put(payload)
-        # 2. commands for this step; an agent whose liveliness token is gone cannot answer:
-        # do not wait for it
+        # 2. commands for this step: waited for from the barrier's live agents, taken (not
+        # applied, not waited for) from the slow orphans' agents
         need = {vids[int(i)]: int(i) for i in obs.ids if int(i) not in orphans.step_of}
+        slow = frozenset(int(i) for i in obs.ids if orphans.slow(int(i)))
+        expect = {**need, **{vids[i]: i for i in sorted(slow)}}
         waitable = {v for v in need if v in alive}
         timeout = self.clock.cmd_timeout_s(step, self.opts.deadline_ms / 1000.0)
-        got = self.gate.collect(step, need, waitable, now_ns, timeout, self.stop)
-        got = self.fallback.drop(got, need, self.counters)  # fault injection (share 0: none)
-        orphans.count_misses(need, got)
+        got = self.gate.collect(step, expect, waitable, now_ns, timeout, self.stop)
+        got = self.fallback.drop(got, expect, self.counters)  # fault injection (0: none)
+        orphans.count_misses(expect, got)
+        self.counters["orphan_answers"] += len(orphans.answered)
+        got = {v: msg for v, msg in got.items() if v in need}
         for v, msg in got.items():
             self.last_jerk[need[v]] = msg.jerk_mps3
             self.paths[msg.tracker.value] += 1
         if self.link is not None:
             self._tick_manager(obs, step, got, need)
-        elif self.reservation is not None:
-            # the mean phase after this step's update, in the plant's order (as in-process)
-            nxt = [got[v].phase_next_rad for v in need if v in got]
-            ph = [x for x in nxt if x is not None]
-            if ph:
-                _, psi = order_parameter(np.asarray(ph))
-                self.reservation.observe(obs.t_s + self.plant.dt_s, float(psi))
-        # the plant's fallback driver for orphans (after holding their last command), then the
-        # vehicles' fallback law for every missing command, the car-following bound on orphans
+        elif self.reservation is not None and (ph := [  # after this step's update, in order
+                x for x in (got[v].phase_next_rad for v in need if v in got) if x is not None]):
+            psi = float(order_parameter(np.asarray(ph))[1])  # as in-process
+            self.reservation.observe(obs.t_s + self.plant.dt_s, psi)
+        # the plant's driver for agentless orphans (bounded by the car-following law), the
+        # vehicles' fallback law for every missing command (slow orphans' included)
         orphans.drive(obs, step, self.last_jerk)
-        self.fallback.drive(obs, need, got, orphans.step_of, self.last_jerk,
-                            orphans.misses_in_row)
+        self.fallback.drive(obs, expect, got, silent, self.last_jerk, orphans.misses_in_row, slow)
         # coherence over this step's phases (the barrier's), in the plant's order
         claims: list[wire.PhaseMsg] = []
         for item in self.phase_box.drain():
