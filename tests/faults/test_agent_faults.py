@@ -229,8 +229,10 @@ def test_commands_dropped_at_random_never_cost_a_collision(tmp_path: Path) -> No
     fb, lock = s["fallback"], s["lockstep"]
     assert fb["dropped_cmds"] == lock["dropped_cmds"] > 0
     assert 0.25 < fb["dropped_cmds"] / lock["cmds_expected"] < 0.45  # the fault was really on
-    # every missing command of a non-orphan was driven by the law, and only those
-    assert fb["steps"] == lock["missed_deadlines"] > 0
+    # every missing command was driven by the law, and only those (plus the steps of a slow
+    # orphan whose command came in time: not applied, it rejoins the step after)
+    assert fb["steps"] == lock["missed_deadlines"] + lock["orphan_answers"]
+    assert lock["missed_deadlines"] > 0
     assert fb["steps"] == sum(fb["per_vehicle"].values())
     assert fb["braking_steps"] + fb["committed_steps"] > 0  # plans expired, the law drove on
     assert fb["max_misses_in_row"] > fb["plan_valid_steps"]
@@ -241,8 +243,9 @@ def test_agents_starved_by_a_fast_realtime_clock_never_collide(tmp_path: Path) -
     """The plant steps on the wall clock at 100 Hz (10x real time, a 10 ms period) while each
     agent needs milliseconds of CPU per step on two shared cores, and a seeded fifth of the
     commands that do arrive is dropped as well (so deadlines are missed however fast this
-    machine is): commands come late or never and vehicles are orphaned. The fallback law and
-    the bounded orphan driver keep every vehicle apart and out of conflicting boxes."""
+    machine is): commands come late or never and vehicles are orphaned. The fallback law
+    keeps every vehicle apart and out of conflicting boxes, and no orphan is towed (its agent
+    is alive: it is held until the agent answers in time)."""
     from kv2x.up import run_up
 
     res = run_up(
@@ -254,6 +257,91 @@ def test_agents_starved_by_a_fast_realtime_clock_never_collide(tmp_path: Path) -
     s = res.summary
     assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
     lock, fb = s["lockstep"], s["fallback"]
-    assert lock["missed_deadlines"] > 0 and fb["steps"] == lock["missed_deadlines"]
+    assert lock["missed_deadlines"] > 0
+    assert fb["steps"] == lock["missed_deadlines"] + lock["orphan_answers"]
     assert fb["vehicles"] >= 1
+    # every agent lived: a vehicle orphaned for its missed deadlines is held, never towed
+    assert all(o["reason"] == "missed_deadlines" and o["towed_step"] is None
+               for o in s["orphans"].values()), s["orphans"]
+    assert [p for p in res.pids if pid_alive(p)] == []
+
+
+def _stop_until_orphaned(net: str, vid: str, pids: dict[str, int], seen: dict[str, Any],
+                         endpoint: str, outside_steps: int) -> None:
+    """SIGSTOP vehicle ``vid``'s agent once its vehicle drives on its entry segment well
+    before the stop line; SIGCONT once the plant has sent it ``outside_steps`` states outside
+    the barrier list (orphaned for its missed deadlines: it still gets its states)."""
+    from agent.runtime.zenoh_io import ZenohNode, make_config
+
+    pid = pids[f"agent-{vid}"]
+    with ZenohNode(make_config("client", connect=[endpoint])) as node:
+        states = node.inbox(wire.state_key(net, vid))
+        outside = 0
+        try:
+            while outside < outside_steps:
+                # none for 10 s: the agent lost its token (a stopped process's link is closed
+                # once the router's queue to it stays full), so the plant sent no more states
+                wait_s = 10.0 if "stopped" in seen else 60.0
+                assert states.wait_for_arrival(wait_s), f"no state for {vid} ({seen})"
+                for item in states.drain():
+                    msg = wire.decode(item.key_expr, item.payload)
+                    if not isinstance(msg, wire.StateMsg) or msg.active_ids is None:
+                        continue
+                    if "stopped" not in seen and msg.speed_mps > 5.0 and msg.s_m < -60.0:
+                        os.kill(pid, signal.SIGSTOP)
+                        seen["stopped"] = msg.step
+                    elif "stopped" in seen and vid not in msg.active_ids:
+                        outside += 1
+                        seen.setdefault("outside_from", msg.step)
+        finally:
+            if "stopped" in seen:
+                os.kill(pid, signal.SIGCONT)
+                seen["continued_after"] = outside
+
+
+OUTSIDE = 8
+"""States the stopped agent is sent outside the barrier before it runs again."""
+
+
+def test_an_agent_that_stops_answering_gets_its_vehicle_back_when_it_answers_again(
+    tmp_path: Path,
+) -> None:
+    """Issue 24: one agent stops (SIGSTOP) while its vehicle drives towards its first box and
+    misses 10 deadlines (100 ms each) in a row: the plant orphans the vehicle
+    (``missed_deadlines``), the vehicles' fallback law brakes it (not towed: its agent is
+    alive), and its agent still gets the states, outside the barrier. After 8 such states the
+    agent runs again (SIGCONT; stopped much longer, its link would be closed and its token
+    gone), answers in time, and the vehicle rejoins the barrier and finishes its route with
+    the others: no collision, conflict or headway violation. (Before: the orphan got no more
+    states, was towed once it stood and never finished.)"""
+    from kv2x.up import run_up
+
+    net = NET + "slow"
+    pids: dict[str, int] = {}
+    seen: dict[str, Any] = {}
+    res = run_up(
+        N_AGENTS, tmp_path / "run", network=net, timeout_s=RUN_TIMEOUT_S, trajectories=False,
+        deadline_ms=100.0, on_children=pids.update, scenario=point_queue_scenario(tmp_path),
+        on_started=lambda ep: _stop_until_orphaned(net, VICTIM, pids, seen, ep, OUTSIDE),
+    )
+    s = res.summary
+    assert s["complete"] is True and seen["continued_after"] == OUTSIDE, seen
+    assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
+    assert s["vehicles_finished"] == N_AGENTS
+    orphan = s["orphans"][VICTIM]
+    assert orphan["reason"] == "missed_deadlines" and orphan["towed_step"] is None
+    if orphan["orphanings"] == 1:  # (a loaded machine may orphan it once more later)
+        assert seen["stopped"] < orphan["orphaned_step"] == seen["outside_from"]
+    back = orphan["rejoined_steps"]
+    assert back and back[0] >= seen["outside_from"] + OUTSIDE
+    lock, fb = s["lockstep"], s["fallback"]
+    assert lock["orphan_answers"] >= 1
+    assert fb["orphan_steps"] >= OUTSIDE and fb["per_vehicle"][VICTIM] >= 10 + OUTSIDE
+    assert fb["steps"] == lock["missed_deadlines"] + lock["orphan_answers"]
+    # announced as non-cooperating for every step it was out of the barrier
+    assert s["proxy"]["steps_per_vehicle"][VICTIM] >= OUTSIDE
+    rep = s["agents"][VICTIM]
+    assert rep["exit_reason"] == "left_network" and rep["step_errors"] == 0
+    assert rep["plant_driven"]["rejoins"] >= 1 and rep["plant_driven"]["steps"] >= 1
+    assert s["up"]["agent_restarts"] == {}
     assert [p for p in res.pids if pid_alive(p)] == []
