@@ -58,3 +58,42 @@ def test_barrier_counts_down_as_the_peers_phases_come_in() -> None:
         assert run.barrier_wanted(st) == 1 - n
         assert run.barrier_complete(st) == (n == 1)
         assert run.barrier_complete(st) == (not run.barrier_missing(st))
+
+
+def test_a_plant_driven_vehicle_takes_its_phase_from_its_position() -> None:
+    """Out of its states' barrier list (the plant's orphan: the plant drives the vehicle) the
+    agent still runs its steps, but its phase is the vehicle's position's (as on entering a
+    segment), so its beacons stay true to the vehicle; on the first state back in the barrier
+    once more, and from then on the controller's again."""
+    import numpy as np
+
+    from agent.coordination.phase import position_to_phase
+
+    run = AgentRun(CFG, PAPER)
+    seg = run.dsg.network.segments[0]
+    off, lam = float(run.dsg.offsets_rad[0]), float(run.dsg.wavelengths_m[0])
+
+    def step(k: int, s_m: float, inside: bool) -> tuple[float, float]:
+        st = wire.StateMsg(
+            sender_id="plant0", epoch=1, seq=k, stamp_ns=round(k * 1e8), vehicle_id="0",
+            step=k, t_s=k * 0.1, segment_id=seg.id, s_m=s_m, speed_mps=0.0 if k > 5 else 10.0,
+            accel_mps2=0.0, entered_network=k == 0, entered_segment=k == 0,
+            active_ids=("0", "1") if inside else ("1",),
+        )
+        phase, _cmd = run.on_state(st)
+        assert phase is not None
+        return phase.phase_rad, float(position_to_phase(np.array([s_m]), off, lam)[0]) % (
+            2 * np.pi)
+
+    for k in range(6):
+        step(k, -150.0 + k, True)
+    theta, at_s = step(6, -140.0, True)  # the controller's phase, not the position's
+    assert abs(theta - at_s) > 0.05
+    for k in (7, 8, 9):  # plant-driven, standing
+        theta, at_s = step(k, -140.0, False)
+        assert theta == at_s
+    theta, at_s = step(10, -140.0, True)  # back: once more from the position
+    assert theta == at_s
+    theta, at_s = step(11, -140.0, True)  # the controller's again (it moved on at omega)
+    assert abs(theta - at_s) > 0.05
+    assert run.report()["plant_driven"] == {"steps": 3, "rejoins": 1}
