@@ -280,6 +280,11 @@ def bench(
         "fallback_vehicles": (s.get("fallback") or {}).get("vehicles"),
         "fallback_orphan_bounded": (s.get("fallback") or {}).get("orphan_bounded_steps"),
         "orphaned": len(s.get("orphans") or {}),
+        # orphans given back to their agent (slow agents answering again, restarted ones), towed
+        "rejoins": sum(len(o["rejoined_steps"]) for o in (s.get("orphans") or {}).values()),
+        "towed": sum(o["towed_step"] is not None for o in (s.get("orphans") or {}).values()),
+        "fallback_orphan_steps": (s.get("fallback") or {}).get("orphan_steps"),
+        "headway_violations": s.get("headway_violations"),
         # the agents' own CPU accounting (agent.onboard.metrics.LoopCounters): process CPU per
         # step from the first step on (all threads), of which the loop's thread; CPU at start
         "agent_cpu_ms_per_step": agents_median("cpu_ms_per_step"),

@@ -136,8 +136,7 @@ class AgentRun:
         """How old (in steps of simulation time) the peer phases used in mean fields were."""
         self.peer_last_step: dict[str, int] = {}
         """Last step at which each peer's phase entered this agent's mean field."""
-        self.r_sum = 0.0
-        self.peers_used_sum = 0
+        self.r_sum, self.peers_used_sum = 0.0, 0
         self.latency_ns = Samples()
         """Phase publish (sender wall clock) to this control loop taking it [ns]."""
         self.loop = LoopCounters()
@@ -298,7 +297,10 @@ class AgentRun:
             self.ctrl.set_phase(SELF, crest)
             self.ctrl.release_hold(SELF)
         theta0 = self.ctrl.phase_of(SELF)
-        if self.driven.resync(st.active_ids) or st.entered_segment or math.isnan(theta0):
+        if self.driven.resync(st.active_ids):  # the plant drove it: off its slot (it yields)
+            theta0 = math.nan
+            self.px.mark_disrupted(st.segment_id)
+        if st.entered_segment or math.isnan(theta0):
             lam = float(dsg.wavelengths_m[seg])  # lambda_p (== wavelength_m unless design.optimise)
             theta0 = float(ph.position_to_phase(np.array([st.s_m]), off, lam)[0])
         self._theta0 = theta0

@@ -6,7 +6,10 @@ While the plant drives the vehicle (its fallback law), the agent keeps running i
 sending commands (that is how the plant sees it answer again), and takes its phase from the
 vehicle's position each step, as on entering a segment, so that its beacons stay true to the
 vehicle and it rejoins from the vehicle's current state: on the first state back in the
-barrier the phase is taken from the position once more.
+barrier the phase is taken from the position once more. Braked by the plant, the vehicle is off
+its slot on that segment, so it yields to every crossing peer at the segment's box
+(:meth:`agent.onboard.proxies.ProxyView.mark_disrupted`), as one held up by a proxied vehicle
+does.
 """
 
 from __future__ import annotations

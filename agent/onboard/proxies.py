@@ -99,10 +99,16 @@ class ProxyView:
         vehicle (its leader, or standing below ``slow_mps`` while one is announced)."""
         if proxies and (st.leader_id in {pm.vehicle_id for pm in proxies}
                         or st.speed_mps < slow_mps):
-            if self.disrupted_seg != st.segment_id:
-                self.disrupted_segments += 1
-            self.disrupted_seg = st.segment_id
+            self.mark_disrupted(st.segment_id)
         return self.disrupted_seg == st.segment_id
+
+    def mark_disrupted(self, segment_id: str) -> None:
+        """The own vehicle is off its slot on ``segment_id`` (held up by a proxied vehicle, or
+        driven by the plant as its orphan): at that segment's box it yields to every crossing
+        peer (:meth:`must_yield`)."""
+        if self.disrupted_seg != segment_id:
+            self.disrupted_segments += 1
+        self.disrupted_seg = segment_id
 
     def must_yield(
         self, st: wire.StateMsg, seg: int, proxies: list[wire.ProxyMsg], disrupted: bool,

@@ -18,7 +18,7 @@ Which vehicles (:meth:`AgentRequests.update`, before every step, on the plant's 
   admitted at once), and every active vehicle never seen with its agent.
 
 A vehicle's agent is waited for once: after it was seen alive, its agent's later exit is the
-plant's orphan logic's business (:class:`~simulator_bridge.plant_process.lockstep.Orphans`),
+plant's orphan logic's business (:class:`~simulator_bridge.plant_process.orphans.Orphans`),
 and a restarted agent rejoins as before. The wait is for processes, not for time: the lockstep
 stays deterministic and the run equals the one with every agent started first (and the
 in-process run). A needed agent that is not up within ``startup_timeout_s`` ends the run with

@@ -17,7 +17,11 @@ command lost on the way, or dropped on purpose with ``drop_command_share``) is d
    (:func:`agent.safety.safe_following.filter_jerk`): the vehicle keeps the stopping
    invariant ``s + D(v, a) <= X`` towards its leader's stop point ``X`` (and, in 2., towards
    the stop line), braking at the emergency profile at most. The same bound is laid over the
-   orphan driver's jerk (:class:`~simulator_bridge.plant_process.lockstep.Orphans`).
+   orphan driver's jerk (:class:`~simulator_bridge.plant_process.orphans.Orphans`).
+
+A vehicle orphaned for missed deadlines (its agent alive but slow) is driven by this law every
+step until it rejoins (``orphan_steps``), with no plan held; nor is a rejoined vehicle's last
+command before its orphaning held (:meth:`VehicleFallback.void_plan`).
 
 Why this keeps vehicles apart: the invariant holds for every vehicle before the step (the
 agents' supervisors keep it, and so does this law), no vehicle brakes harder than the

@@ -34,7 +34,7 @@ pytestmark = [pytest.mark.network, pytest.mark.slow]
 
 
 def test_killed_agent_never_restarted_gets_a_roadside_proxy(tmp_path: Path) -> None:
-    """Policy (simulator_bridge.plant_process.lockstep.OrphanPolicy): the victim's liveliness token
+    """Policy (simulator_bridge.plant_process.orphans.OrphanPolicy): the victim's liveliness token
     goes,
     the plant removes it from the barrier list at once (so every peer drops it from its mean
     field in that step), holds its last command for 3 steps, then brakes it to a stop before its

@@ -64,7 +64,8 @@ def test_a_plant_driven_vehicle_takes_its_phase_from_its_position() -> None:
     """Out of its states' barrier list (the plant's orphan: the plant drives the vehicle) the
     agent still runs its steps, but its phase is the vehicle's position's (as on entering a
     segment), so its beacons stay true to the vehicle; on the first state back in the barrier
-    once more, and from then on the controller's again."""
+    once more, and from then on the controller's again. Off its slot, it yields to every
+    crossing peer at that segment's box."""
     import numpy as np
 
     from agent.coordination.phase import position_to_phase
@@ -97,3 +98,5 @@ def test_a_plant_driven_vehicle_takes_its_phase_from_its_position() -> None:
     theta, at_s = step(11, -140.0, True)  # the controller's again (it moved on at omega)
     assert abs(theta - at_s) > 0.05
     assert run.report()["plant_driven"] == {"steps": 3, "rejoins": 1}
+    # braked by the plant, it is off its slot on the segment: it yields at the segment's box
+    assert run.px.disrupted_seg == seg.id and run.report()["proxy"]["disrupted_segments"] == 1
