@@ -92,12 +92,15 @@ def test_up_realtime_too_fast_reports_missed_deadlines(tmp_path: Path) -> None:
     )
     s = res.summary
     lock = s["lockstep"]
-    # agents that miss 10 deadlines in a row are orphaned (the plant drives and tows their
-    # vehicles), which can end the run before max_steps
+    # agents that miss 10 deadlines in a row are orphaned: the fallback law holds their
+    # vehicles (never towed, their agents are alive) until they answer in time
     assert 0 < s["steps"] <= steps
     assert lock["missed_deadlines"] > 0 and s["missed_deadline_fraction"] > 0.1
     assert lock["steps_with_miss"] > 0
     assert any(o["reason"] == "missed_deadlines" for o in s["orphans"].values())
+    assert all(o["towed_step"] is None for o in s["orphans"].values()
+               if o["reason"] == "missed_deadlines")
+    assert s["collisions"] == 0 and s["conflicts"] == 0
     # the plant did not wait for the commands (deadline 500 ms would take >= 100 s)
     assert lock["loop_wall_s"] < 0.5 * steps * 0.5 and time.monotonic() - t0 < 120.0
     assert [p for p in res.pids if pid_alive(p)] == []
