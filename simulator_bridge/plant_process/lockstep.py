@@ -93,7 +93,7 @@ class StateOutbox:
     def states(
         self, obs: Observation, step: int, barrier: tuple[str, ...], skip: Mapping[int, int]
     ) -> list[tuple[int, wire.StateMsg]]:
-        """The state of every observed vehicle not in ``skip`` (the orphans), in row order."""
+        """The state of every observed vehicle not in ``skip`` (agentless orphans), in row order."""
         n = obs.ids.size
         xy = self.net.xy(obs.seg, obs.s_m, obs.move) if n else np.zeros((0, 2))
         now_ns = round(obs.t_s * 1e9)
