@@ -269,6 +269,26 @@ class CommandGate:
         return got
 
 
+    def take_late(self, step: int, slow: Mapping[str, int], now_ns: int) -> set[int]:
+        """Before the states of ``step + 1`` go out: the vehicles of ``slow`` (orphans listened
+        to; vehicle id -> index) whose command of ``step`` is in now, after the collection of
+        ``step`` ended but within its period (in time for the rejoin rule, a missed deadline in
+        the counts: the step was applied without it; ``orphan_late_answers``). Every other
+        command drained is late (``late_cmds``), as the next collection would count it."""
+        out: set[int] = set()
+        for item in self.inbox.drain():
+            msg = self.filter.accept(item.key_expr, item.payload, now_ns)
+            if not isinstance(msg, wire.CmdMsg):
+                continue
+            if msg.vehicle_id in slow and msg.step == step:
+                out.add(slow[msg.vehicle_id])
+            else:
+                self.counters["late_cmds"] += 1
+        self.counters["orphan_late_answers"] = self.counters.get("orphan_late_answers", 0) + len(
+            out)
+        return out
+
+
 class StepClock:
     """Wall-clock start of the steps: ``rate_hz`` > 0 paces them (0: as fast as answered);
     ``realtime`` counts a step that starts more than half a period late as an overrun."""

@@ -132,7 +132,7 @@ class _Lockstep:
         self.counters: dict[str, Any] = {
             "missed_deadlines": 0, "late_cmds": 0, "foreign_cmds": 0, "steps_with_miss": 0,
             "cmds_expected": 0, "overruns": 0, "router_losses": 0, "outage_s": 0.0,
-            "orphan_answers": 0,
+            "orphan_late_answers": 0,
         }
         self.cmd_box = node.inbox(f"kv2x/{opts.network}/cmd/*", keep_all=True)
         self.gate = CommandGate(self.cmd_box, self.counters)
@@ -260,8 +260,9 @@ class _Lockstep:
         vids, orphans = self.vids, self.orphans
         now_ns = round(obs.t_s * 1e9)
         # orphans: agents gone or not answering, back once they answer (orphans.OrphanPolicy)
-        alive = self.agents.alive_ids("agent")
-        self.alive_prev = alive
+        alive = self.alive_prev = self.agents.alive_ids("agent")
+        orphans.answered |= self.gate.take_late(  # the slow orphans' answers in by now
+            step - 1, {vids[i]: i for i in orphans.step_of if orphans.slow(i)}, now_ns)
         self.fallback.void_plan(orphans.mark(obs, alive, step))
         barrier = tuple(vids[i] for i in obs.ids.tolist() if i not in orphans.step_of)
         # 1. states (and goodbyes for vehicles that left in the last step), encoded first
@@ -273,23 +274,24 @@ class _Lockstep:
             for vid, proxy in self.proxy_out.proxies(obs, step, orphans.step_of, reasons):
                 self.proxy_pubs[vids[vid]].publish(proxy)
         gone = self.active_prev - set(obs.ids.tolist())
-        silent = orphans.silent  # no agent: no state (a slow orphan's agent still gets them)
+        slow = frozenset(i for i in obs.ids.tolist() if orphans.slow(i))
+        probed = {vids[i]: i for i in sorted(slow) if orphans.probed(i, step)}
+        silent = orphans.silent  # no agent; a slow orphan's agent gets the probes' states
+        skip = {i: k for i, k in orphans.step_of.items() if vids[i] not in probed}
         outbox = self.outbox.goodbyes(gone, step, obs.t_s)
-        outbox += self.outbox.states(obs, step, barrier, silent)
+        outbox += self.outbox.states(obs, step, barrier, skip)
         payloads = [(self.pubs[vids[vid]], wire.encode(msg)) for vid, msg in outbox]
         for pub, payload in payloads:
             pub.put(payload)
-        # 2. commands for this step: waited for from the barrier's live agents, taken (not
-        # applied, not waited for) from the slow orphans' agents
+        # 2. commands for this step: waited for from the barrier's live agents (from the probed
+        # slow orphans' if none), taken (not applied) from the probed slow orphans' agents
         need = {vids[int(i)]: int(i) for i in obs.ids if int(i) not in orphans.step_of}
-        slow = frozenset(int(i) for i in obs.ids if orphans.slow(int(i)))
-        expect = {**need, **{vids[i]: i for i in sorted(slow)}}
-        waitable = {v for v in need if v in alive}
+        expect = {**need, **probed}
+        waitable = {v for v in need if v in alive} or set(probed)
         timeout = self.clock.cmd_timeout_s(step, self.opts.deadline_ms / 1000.0)
         got = self.gate.collect(step, expect, waitable, now_ns, timeout, self.stop)
         got = self.fallback.drop(got, expect, self.counters)  # fault injection (0: none)
         orphans.count_misses(expect, got)
-        self.counters["orphan_answers"] += len(orphans.answered)
         got = {v: msg for v, msg in got.items() if v in need}
         for v, msg in got.items():
             self.last_jerk[need[v]] = msg.jerk_mps3
@@ -303,7 +305,8 @@ class _Lockstep:
         # the plant's driver for agentless orphans (bounded by the car-following law), the
         # vehicles' fallback law for every missing command (slow orphans' included)
         orphans.drive(obs, step, self.last_jerk)
-        self.fallback.drive(obs, expect, got, silent, self.last_jerk, orphans.misses_in_row, slow)
+        self.fallback.drive(obs, {**need, **{vids[i]: i for i in slow}}, got, silent,
+                            self.last_jerk, orphans.misses_in_row, slow)
         # coherence over this step's phases (the barrier's), in the plant's order
         claims: list[wire.PhaseMsg] = []
         for item in self.phase_box.drain():
@@ -346,10 +349,9 @@ class _Lockstep:
         sw = np.asarray(self.step_wall_ms) if self.step_wall_ms else np.zeros(1)
         return {
             **lock,
-            "deadline_s": self.opts.deadline_ms / 1000.0,
-            "pace_hz": self.opts.pace_hz,
-            "clock": self.opts.clock,
-            "rate_hz": self.clock.rate_hz,
+            "deadline_s": self.opts.deadline_ms / 1000.0, "pace_hz": self.opts.pace_hz,
+            "clock": self.opts.clock, "rate_hz": self.clock.rate_hz,
+            "orphan_probes": self.orphans.probes, "orphan_answers": self.orphans.answers,
             "missed_deadline_fraction": round(
                 lock["missed_deadlines"] / lock["cmds_expected"], 6
             ) if lock["cmds_expected"] else 0.0,
@@ -362,10 +364,8 @@ class _Lockstep:
             "states_sent": self.outbox.seq,
             "cmd_rx": self.gate.filter.summary(),
             "phase_rx": self.phase_filter.summary(),
-            "rx_drops_by_stream": {
-                "cmd": self.gate.filter.stream_drops(),
-                "phase": self.phase_filter.stream_drops(),
-            },
+            "rx_drops_by_stream": {"cmd": self.gate.filter.stream_drops(),
+                                   "phase": self.phase_filter.stream_drops()},
             "cmd_inbox": cmd_inbox,
             "stopped_early": self.stop.is_set(),
         }

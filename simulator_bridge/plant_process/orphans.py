@@ -27,15 +27,17 @@ class OrphanPolicy:
     the same step) and announced by its proxy, until its agent answers again
     (:meth:`Orphans.mark`).
 
-    A ``missed_deadlines`` orphan's agent is alive: it keeps receiving its vehicle's states
-    (outside the barrier, so nobody waits for its phase) and its commands are collected, not
-    waited for and not applied. The vehicles' own fallback law drives it (braking to a stop
-    before its next stop line unless committed to the box, within the car-following law:
-    :mod:`~simulator_bridge.plant_process.fallback`, counted as fallback steps); it is never
-    towed. It rejoins the barrier at step ``k + 1`` when the plant holds its agent's command
-    for step ``k`` at the end of step ``k``'s collection (the test of a met deadline), and its
-    agent goes on from the vehicle's state of ``k + 1``. If its agent's token goes, it becomes
-    a ``liveliness`` orphan.
+    A ``missed_deadlines`` orphan's agent is alive: every ``probe_every`` steps from its
+    orphaning on (a *probe*) it is sent its vehicle's state (outside the barrier, so nobody
+    waits for its phase) and its command is collected, not applied, and waited for only when
+    no barrier agent is left to wait for. The vehicles' own fallback law drives it every step
+    (braking to a stop before its next stop line unless committed to the box, within the
+    car-following law: :mod:`~simulator_bridge.plant_process.fallback`, counted as fallback
+    steps); it is never towed. It rejoins the barrier at step ``k + 1`` when the plant holds
+    its agent's command for the probe ``k`` before it starts step ``k + 1`` (a met deadline:
+    with ``--clock realtime``, within the step's period), and its agent goes on from the
+    vehicle's state of ``k + 1``. If its agent's token goes, it becomes a ``liveliness``
+    orphan.
 
     A ``liveliness`` orphan (no agent) gets no states; it rejoins once its agent's token is
     back (a restarted agent), and meanwhile the plant drives it:
@@ -61,6 +63,14 @@ class OrphanPolicy:
     jerk_mps3: float = EMERGENCY_JERK_MPS3
     tow_after_s: float = 1.0
     cruise: bool = False
+    probe_every: int = 5
+    """A ``missed_deadlines`` orphan's agent is sent its vehicle's state (and asked for a
+    command) every this many steps from its orphaning on, not every step: overload sheds the
+    slow agents' steps until one answers in time (1: every step)."""
+
+    def __post_init__(self) -> None:
+        if self.probe_every < 1:
+            raise ValueError(f"OrphanPolicy.probe_every={self.probe_every} must be >= 1")
 
 
 def orphan_jerk(
@@ -110,6 +120,9 @@ class Orphans:
     misses_in_row: np.ndarray = field(init=False)
     answered: set[int] = field(default_factory=set, init=False)
     """``missed_deadlines`` orphans whose agent's command of the last step was in time."""
+    probes: int = field(default=0, init=False)
+    """Commands expected from slow orphans' agents (probes), and those in the collection."""
+    answers: int = field(default=0, init=False)
     _stopped_since: dict[int, float] = field(default_factory=dict, init=False)
 
     def __post_init__(self) -> None:
@@ -118,6 +131,10 @@ class Orphans:
     def slow(self, i: int) -> bool:
         """Whether ``i`` is a ``missed_deadlines`` orphan (its agent alive, listened to)."""
         return i in self.step_of and self.report[self.vids[i]]["reason"] == "missed_deadlines"
+
+    def probed(self, i: int, step: int) -> bool:
+        """Whether slow orphan ``i``'s agent is sent its state of ``step`` (a probe)."""
+        return self.slow(i) and (step - self.step_of[i]) % self.pol.probe_every == 0
 
     @property
     def silent(self) -> dict[int, int]:
@@ -170,12 +187,14 @@ class Orphans:
         goes to :attr:`answered`)."""
         self.answered = set()
         for v, i in need.items():
+            self.probes += i in self.step_of
             if v not in got:
                 self.misses_in_row[i] += 1
             elif i in self.step_of:
                 self.answered.add(i)
             else:
                 self.misses_in_row[i] = 0
+        self.answers += len(self.answered)
 
     def drive(self, obs: Observation, step: int, jerk: np.ndarray) -> None:
         """Set the fallback jerk (in ``jerk``, indexed by vehicle) of the ``liveliness``

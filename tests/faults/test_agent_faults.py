@@ -229,9 +229,10 @@ def test_commands_dropped_at_random_never_cost_a_collision(tmp_path: Path) -> No
     fb, lock = s["fallback"], s["lockstep"]
     assert fb["dropped_cmds"] == lock["dropped_cmds"] > 0
     assert 0.25 < fb["dropped_cmds"] / lock["cmds_expected"] < 0.45  # the fault was really on
-    # every missing command was driven by the law, and only those (plus the steps of a slow
-    # orphan whose command came in time: not applied, it rejoins the step after)
-    assert fb["steps"] == lock["missed_deadlines"] + lock["orphan_answers"]
+    # the law drove every missing command of a vehicle in the barrier, and only those, plus
+    # every step of a vehicle orphaned for its missed deadlines (probe answered or not)
+    assert fb["steps"] - fb["orphan_steps"] == (  # the barrier's missing commands
+        lock["missed_deadlines"] - lock["orphan_probes"] + lock["orphan_answers"])
     assert lock["missed_deadlines"] > 0
     assert fb["steps"] == sum(fb["per_vehicle"].values())
     assert fb["braking_steps"] + fb["committed_steps"] > 0  # plans expired, the law drove on
@@ -258,7 +259,8 @@ def test_agents_starved_by_a_fast_realtime_clock_never_collide(tmp_path: Path) -
     assert s["collisions"] == 0 and s["conflicts"] == 0 and s["headway_violations"] == 0
     lock, fb = s["lockstep"], s["fallback"]
     assert lock["missed_deadlines"] > 0
-    assert fb["steps"] == lock["missed_deadlines"] + lock["orphan_answers"]
+    assert fb["steps"] - fb["orphan_steps"] == (  # the barrier's missing commands
+        lock["missed_deadlines"] - lock["orphan_probes"] + lock["orphan_answers"])
     assert fb["vehicles"] >= 1
     # every agent lived: a vehicle orphaned for its missed deadlines is held, never towed
     assert all(o["reason"] == "missed_deadlines" and o["towed_step"] is None
@@ -299,8 +301,9 @@ def _stop_until_orphaned(net: str, vid: str, pids: dict[str, int], seen: dict[st
                 seen["continued_after"] = outside
 
 
-OUTSIDE = 8
-"""States the stopped agent is sent outside the barrier before it runs again."""
+OUTSIDE = 3
+"""States (probes, one every ``OrphanPolicy.probe_every`` steps) the stopped agent is sent
+outside the barrier before it runs again."""
 
 
 def test_an_agent_that_stops_answering_gets_its_vehicle_back_when_it_answers_again(
@@ -309,12 +312,14 @@ def test_an_agent_that_stops_answering_gets_its_vehicle_back_when_it_answers_aga
     """Issue 24: one agent stops (SIGSTOP) while its vehicle drives towards its first box and
     misses 10 deadlines (100 ms each) in a row: the plant orphans the vehicle
     (``missed_deadlines``), the vehicles' fallback law brakes it (not towed: its agent is
-    alive), and its agent still gets the states, outside the barrier. After 8 such states the
+    alive), and its agent still gets a state every 5 steps, outside the barrier. After 3 such
+    states the
     agent runs again (SIGCONT; stopped much longer, its link would be closed and its token
     gone), answers in time, and the vehicle rejoins the barrier and finishes its route with
     the others: no collision, conflict or headway violation. (Before: the orphan got no more
     states, was towed once it stood and never finished.)"""
     from kv2x.up import run_up
+    from simulator_bridge.plant_process.orphans import OrphanPolicy
 
     net = NET + "slow"
     pids: dict[str, int] = {}
@@ -332,14 +337,16 @@ def test_an_agent_that_stops_answering_gets_its_vehicle_back_when_it_answers_aga
     assert orphan["reason"] == "missed_deadlines" and orphan["towed_step"] is None
     if orphan["orphanings"] == 1:  # (a loaded machine may orphan it once more later)
         assert seen["stopped"] < orphan["orphaned_step"] == seen["outside_from"]
+    held = (OUTSIDE - 1) * OrphanPolicy().probe_every + 1  # orphan steps before SIGCONT
     back = orphan["rejoined_steps"]
-    assert back and back[0] >= seen["outside_from"] + OUTSIDE
+    assert back and back[0] >= seen["outside_from"] + held
     lock, fb = s["lockstep"], s["fallback"]
     assert lock["orphan_answers"] >= 1
-    assert fb["orphan_steps"] >= OUTSIDE and fb["per_vehicle"][VICTIM] >= 10 + OUTSIDE
-    assert fb["steps"] == lock["missed_deadlines"] + lock["orphan_answers"]
+    assert fb["orphan_steps"] >= held and fb["per_vehicle"][VICTIM] >= 10 + held
+    assert fb["steps"] - fb["orphan_steps"] == (  # the barrier's missing commands
+        lock["missed_deadlines"] - lock["orphan_probes"] + lock["orphan_answers"])
     # announced as non-cooperating for every step it was out of the barrier
-    assert s["proxy"]["steps_per_vehicle"][VICTIM] >= OUTSIDE
+    assert s["proxy"]["steps_per_vehicle"][VICTIM] >= held
     rep = s["agents"][VICTIM]
     assert rep["exit_reason"] == "left_network" and rep["step_errors"] == 0
     assert rep["plant_driven"]["rejoins"] >= 1 and rep["plant_driven"]["steps"] >= 1

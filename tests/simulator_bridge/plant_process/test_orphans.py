@@ -64,17 +64,17 @@ def _step(orph: Orphans, obs: Observation, step: int, answer: set[str],
     slow orphans'), those of ``answer`` in time; the rejoined vehicles and the expected."""
     back = orph.mark(obs, alive, step)
     expect = {v: i for i, v in enumerate(VIDS)
-              if i not in orph.step_of or orph.slow(i)}
+              if i not in orph.step_of or orph.probed(i, step)}
     orph.count_misses(expect, {v: object() for v in answer if v in expect})
     return back, expect
 
 
 def test_a_slow_agents_vehicle_is_held_not_towed_and_rejoins_when_the_agent_answers() -> None:
-    """Vehicle 0's agent misses 10 deadlines: orphaned (``missed_deadlines``) at step 10, its
-    commands still expected (the agent keeps getting states). Standing for 5 s (five times the
-    tow time) it is not towed; its agent's command of step 60 is in time, so it rejoins at step
-    61 with its miss count cleared. (Before: only liveliness orphans rejoined and every
-    standing orphan was towed.)"""
+    """Vehicle 0's agent misses 10 deadlines: orphaned (``missed_deadlines``) at step 10; every
+    ``probe_every`` (5) steps from then on its agent is sent its state and its command is
+    expected. Standing for 5 s (five times the tow time) it is not towed; its agent's command
+    of step 60 (a probe) is in time, so it rejoins at step 61 with its miss count cleared.
+    (Before: only liveliness orphans rejoined and every standing orphan was towed.)"""
     orph = Orphans(POL, VIDS, NET, 4.5, 6.0, DT)
     obs = _obs([-3.0, -15.0], [0.0, 0.0])
     plant = _Plant(obs)
@@ -84,7 +84,8 @@ def test_a_slow_agents_vehicle_is_held_not_towed_and_rejoins_when_the_agent_answ
     for k in range(10, 60):
         back, expect = _step(orph, obs, k, {"1"})
         assert orph.step_of == {0: 10} and orph.slow(0) and orph.silent == {}
-        assert set(expect) == {"0", "1"}  # the slow orphan's command is still listened for
+        probe = (k - 10) % POL.probe_every == 0  # its command is listened for on a probe
+        assert set(expect) == ({"0", "1"} if probe else {"1"})
         plant.t_s = k * DT
         orph.tow(plant, k)  # type: ignore[arg-type]
     assert plant.removed == [] and orph.report["0"]["towed_step"] is None
@@ -105,17 +106,18 @@ def test_a_slow_orphan_whose_agent_dies_is_agentless_and_towed() -> None:
     orph = Orphans(POL, VIDS, NET, 4.5, 6.0, DT)
     obs = _obs([-3.0, -15.0], [0.0, 0.0])
     plant = _Plant(obs)
-    for k in range(11):
+    for k in range(15):
         _step(orph, obs, k, {"1"})
     assert orph.slow(0)
-    _step(orph, obs, 11, {"0", "1"})  # an answer ...
-    back, expect = _step(orph, obs, 12, {"1"}, alive=frozenset({"1"}))  # ... then the token goes
+    _step(orph, obs, 15, {"0", "1"})  # an answer to the probe of step 15 ...
+    assert orph.answered == {0}
+    back, expect = _step(orph, obs, 16, {"1"}, alive=frozenset({"1"}))  # ... then the token goes
     assert back == [] and orph.report["0"]["reason"] == "liveliness"
     assert not orph.slow(0) and orph.silent == {0: 10} and set(expect) == {"1"}
-    for k in range(12, 30):
+    for k in range(16, 30):
         plant.t_s = k * DT
         orph.tow(plant, k)  # type: ignore[arg-type]
-    assert plant.removed == [0] and orph.report["0"]["towed_step"] == 23
+    assert plant.removed == [0] and orph.report["0"]["towed_step"] == 27
 
 
 def test_the_law_drives_a_slow_orphan_and_a_rejoined_vehicle_holds_no_stale_plan() -> None:
@@ -142,3 +144,41 @@ def test_the_law_drives_a_slow_orphan_and_a_rejoined_vehicle_holds_no_stale_plan
     fb.drive(obs, need, cmd, {}, jerk, np.zeros(1, np.int64))  # a command applied: a plan
     fb.drive(obs, need, {}, {}, jerk, np.array([1]))
     assert jerk[0] == 2.0 and fb.counts["held_plan_steps"] == 1
+
+
+def test_a_slow_orphans_command_in_before_the_next_step_counts_as_an_answer() -> None:
+    """:meth:`CommandGate.take_late`, before the states of step 6: a slow orphan's command of
+    step 5 that came after step 5's collection is an answer (in time for the rejoin rule);
+    one of step 4, and another vehicle's of step 5, are late commands."""
+    from agent import wire
+    from simulator_bridge.plant_process.lockstep import CommandGate
+
+    def cmd(vid: str, step: int, seq: int) -> Any:
+        msg = wire.CmdMsg(sender_id=vid, epoch=1, seq=seq, stamp_ns=step * 100_000_000,
+                          vehicle_id=vid, step=step, jerk_mps3=0.0,
+                          tracker=wire.TrackerPath.QUINTIC)
+        return type("Item", (), {"key_expr": wire.key_for("n", msg),
+                                 "payload": wire.encode(msg)})()
+
+    class Inbox:
+        items = [cmd("0", 4, 0), cmd("0", 5, 1), cmd("1", 5, 0)]
+
+        def wait_for_arrival(self, timeout_s: float) -> bool:
+            return bool(self.items)
+
+        def drain(self) -> list[Any]:
+            out, self.items = self.items, []
+            return out
+
+    counters: dict[str, Any] = {"late_cmds": 0}
+    gate = CommandGate(Inbox(), counters)
+    assert gate.take_late(5, {"0": 0}, 500_000_000) == {0}
+    assert counters == {"late_cmds": 2, "orphan_late_answers": 1}
+    assert gate.take_late(5, {"0": 0}, 500_000_000) == set()  # drained
+
+
+def test_probe_every_must_be_positive() -> None:
+    import pytest
+
+    with pytest.raises(ValueError, match="probe_every=0 must be >= 1"):
+        OrphanPolicy(probe_every=0)
