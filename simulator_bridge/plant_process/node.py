@@ -22,11 +22,11 @@ state publisher has a subscriber, then per step ``k``:
 1. publishes a :class:`~wire.StateMsg` for every active vehicle on ``state/<vehicle>``
    (and a last one with ``left_network=True`` for vehicles that left in step ``k-1``),
 2. waits (on a condition, no sleeps) until it holds every active vehicle's
-   :class:`~wire.CmdMsg` with ``step == k`` or the deadline passes (vehicles whose agent's
-   liveliness token is gone are not waited for); a missing command is a *missed deadline* and
-   the vehicle's own fallback law drives it (its last command while still valid, then braking
-   towards its next stop line unless committed to the box, always within the car-following
-   law: :mod:`~simulator_bridge.plant_process.fallback`; counted in the summary's
+   :class:`~wire.CmdMsg` with ``step == k`` or the deadline passes (orphans are not waited
+   for: :class:`~simulator_bridge.plant_process.orphans.OrphanPolicy`); a missing command is a
+   *missed deadline* and the vehicle's own fallback law drives it (its last command while
+   valid, then braking towards its next stop line unless committed to the box, within the
+   car-following law: :mod:`~simulator_bridge.plant_process.fallback`; the summary's
    ``fallback``). With ``--clock realtime`` step ``k`` starts at
    ``k / rate`` on the wall clock (``--rate-hz``, default ``1 / dt``) and the wait ends at the
    start of the next step at the latest (``--deadline-ms`` still caps it): the plant never waits
@@ -95,10 +95,8 @@ from simulator_bridge.runs.kuramoto_episode import counting_stops
 from simulator_bridge.runs.result import RunResult
 from simulator_bridge.runs.simulate import summarize
 
-__all__ = [
-    "OrphanPolicy", "build_parser", "check_misbehaviour", "check_rate", "main", "options",
-    "register", "run_plant", "small_scenario",
-]
+__all__ = ["OrphanPolicy", "build_parser", "check_misbehaviour", "check_rate", "main", "options",
+           "register", "run_plant", "small_scenario"]
 
 LOG = logging.getLogger("kv2x.plant")
 
@@ -134,6 +132,7 @@ class _Lockstep:
         self.counters: dict[str, Any] = {
             "missed_deadlines": 0, "late_cmds": 0, "foreign_cmds": 0, "steps_with_miss": 0,
             "cmds_expected": 0, "overruns": 0, "router_losses": 0, "outage_s": 0.0,
+            "orphan_late_answers": 0,
         }
         self.cmd_box = node.inbox(f"kv2x/{opts.network}/cmd/*", keep_all=True)
         self.gate = CommandGate(self.cmd_box, self.counters)
@@ -260,10 +259,11 @@ class _Lockstep:
         """Publish the step's states, collect the agents' commands, drive the orphans."""
         vids, orphans = self.vids, self.orphans
         now_ns = round(obs.t_s * 1e9)
-        # orphans: agents whose liveliness token is gone (or that stopped answering)
-        alive = self.agents.alive_ids("agent")
-        self.alive_prev = alive
-        orphans.mark(obs, alive, step)
+        # orphans: agents gone or not answering, back once they answer (orphans.OrphanPolicy)
+        alive = self.alive_prev = self.agents.alive_ids("agent")
+        orphans.answered |= self.gate.take_late(  # the slow orphans' answers in by now
+            step - 1, {vids[i]: i for i in orphans.step_of if orphans.slow(i)}, now_ns)
+        self.fallback.void_plan(orphans.mark(obs, alive, step))
         barrier = tuple(vids[i] for i in obs.ids.tolist() if i not in orphans.step_of)
         # 1. states (and goodbyes for vehicles that left in the last step), encoded first
         # and then put back to back, so no agent can answer before every state is out
@@ -274,36 +274,39 @@ class _Lockstep:
             for vid, proxy in self.proxy_out.proxies(obs, step, orphans.step_of, reasons):
                 self.proxy_pubs[vids[vid]].publish(proxy)
         gone = self.active_prev - set(obs.ids.tolist())
+        slow = frozenset(i for i in obs.ids.tolist() if orphans.slow(i))
+        probed = {vids[i]: i for i in sorted(slow) if orphans.probed(i, step)}
+        silent = orphans.silent  # no agent; a slow orphan's agent gets the probes' states
+        skip = {i: k for i, k in orphans.step_of.items() if vids[i] not in probed}
         outbox = self.outbox.goodbyes(gone, step, obs.t_s)
-        outbox += self.outbox.states(obs, step, barrier, orphans.step_of)
+        outbox += self.outbox.states(obs, step, barrier, skip)
         payloads = [(self.pubs[vids[vid]], wire.encode(msg)) for vid, msg in outbox]
         for pub, payload in payloads:
             pub.put(payload)
-        # 2. commands for this step; an agent whose liveliness token is gone cannot answer:
-        # do not wait for it
+        # 2. commands for this step: waited for from the barrier's live agents (from the probed
+        # slow orphans' if none), taken (not applied) from the probed slow orphans' agents
         need = {vids[int(i)]: int(i) for i in obs.ids if int(i) not in orphans.step_of}
-        waitable = {v for v in need if v in alive}
+        expect = {**need, **probed}
+        waitable = {v for v in need if v in alive} or set(probed)
         timeout = self.clock.cmd_timeout_s(step, self.opts.deadline_ms / 1000.0)
-        got = self.gate.collect(step, need, waitable, now_ns, timeout, self.stop)
-        got = self.fallback.drop(got, need, self.counters)  # fault injection (share 0: none)
-        orphans.count_misses(need, got)
+        got = self.gate.collect(step, expect, waitable, now_ns, timeout, self.stop)
+        got = self.fallback.drop(got, expect, self.counters)  # fault injection (0: none)
+        orphans.count_misses(expect, got)
+        got = {v: msg for v, msg in got.items() if v in need}
         for v, msg in got.items():
             self.last_jerk[need[v]] = msg.jerk_mps3
             self.paths[msg.tracker.value] += 1
         if self.link is not None:
             self._tick_manager(obs, step, got, need)
-        elif self.reservation is not None:
-            # the mean phase after this step's update, in the plant's order (as in-process)
-            nxt = [got[v].phase_next_rad for v in need if v in got]
-            ph = [x for x in nxt if x is not None]
-            if ph:
-                _, psi = order_parameter(np.asarray(ph))
-                self.reservation.observe(obs.t_s + self.plant.dt_s, float(psi))
-        # the plant's fallback driver for orphans (after holding their last command), then the
-        # vehicles' fallback law for every missing command, the car-following bound on orphans
+        elif self.reservation is not None and (ph := [  # after this step's update, in order
+                x for x in (got[v].phase_next_rad for v in need if v in got) if x is not None]):
+            psi = float(order_parameter(np.asarray(ph))[1])  # as in-process
+            self.reservation.observe(obs.t_s + self.plant.dt_s, psi)
+        # the plant's driver for agentless orphans (bounded by the car-following law), the
+        # vehicles' fallback law for every missing command (slow orphans' included)
         orphans.drive(obs, step, self.last_jerk)
-        self.fallback.drive(obs, need, got, orphans.step_of, self.last_jerk,
-                            orphans.misses_in_row)
+        self.fallback.drive(obs, {**need, **{vids[i]: i for i in slow}}, got, silent,
+                            self.last_jerk, orphans.misses_in_row, slow)
         # coherence over this step's phases (the barrier's), in the plant's order
         claims: list[wire.PhaseMsg] = []
         for item in self.phase_box.drain():
@@ -346,10 +349,9 @@ class _Lockstep:
         sw = np.asarray(self.step_wall_ms) if self.step_wall_ms else np.zeros(1)
         return {
             **lock,
-            "deadline_s": self.opts.deadline_ms / 1000.0,
-            "pace_hz": self.opts.pace_hz,
-            "clock": self.opts.clock,
-            "rate_hz": self.clock.rate_hz,
+            "deadline_s": self.opts.deadline_ms / 1000.0, "pace_hz": self.opts.pace_hz,
+            "clock": self.opts.clock, "rate_hz": self.clock.rate_hz,
+            "orphan_probes": self.orphans.probes, "orphan_answers": self.orphans.answers,
             "missed_deadline_fraction": round(
                 lock["missed_deadlines"] / lock["cmds_expected"], 6
             ) if lock["cmds_expected"] else 0.0,
@@ -362,10 +364,8 @@ class _Lockstep:
             "states_sent": self.outbox.seq,
             "cmd_rx": self.gate.filter.summary(),
             "phase_rx": self.phase_filter.summary(),
-            "rx_drops_by_stream": {
-                "cmd": self.gate.filter.stream_drops(),
-                "phase": self.phase_filter.stream_drops(),
-            },
+            "rx_drops_by_stream": {"cmd": self.gate.filter.stream_drops(),
+                                   "phase": self.phase_filter.stream_drops()},
             "cmd_inbox": cmd_inbox,
             "stopped_early": self.stop.is_set(),
         }
