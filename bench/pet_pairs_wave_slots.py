@@ -1,7 +1,8 @@
 """Which crossing pairs give ``kuramoto-slots`` its least PET (issue 22): one run, its pairs.
 
 Run: ``.venv/bin/python bench/pet_pairs_wave_slots.py --seed 1000003 [--scenario paper-safe]
-[--link-waves E] [--hold-box 0|1] [--hold-follow 0|1] [--space-entries 0|1] [--below T] [--top N]``
+[--demand VEH_H] [--link-waves E] [--hold-box 0|1] [--hold-follow 0|1] [--space-entries 0|1]
+[--below T] [--top N]``
 (calibration seeds, or development seeds 0-99 for checks; evaluation seeds refused). For every
 consecutive crossing pair of a conflict zone (the plant's own interpolated zone intervals, those of
 its PET) whose PET is under ``T`` (default the design's gap ``g`` + 0.035 s) it prints both
@@ -9,8 +10,10 @@ vehicles, A leaving the zone and B entering it, each with: the hop ``h`` of its 
 this is and its box instant ``n``; ``e_in`` / ``e_out``, its zone entry / exit against its granted
 instant crossed at the design speed ``v_d`` ([s], positive: late); ``vz``, its mean speed through
 the zone [m/s]; ``wait``, the crests it was granted after the nominal one on the link into this
-box, and ``wnext`` on the link after it; ``rg``, whether it was ever re-granted. The granted
-instant is timed on the scheduler's own mean phase, logged every step.
+box, and ``wnext`` on the link after it; ``rg``, whether it was ever re-granted; ``t_k``, the
+granted instant's time [s]. The granted instant is timed on the scheduler's own mean phase,
+logged every step; each pair's line gives the clock's period between the two instants
+against the ideal ``(lambda/2)/v_d``.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from agent.scenario.model import PRESETS
 from agent.scenario.seed_sets import CALIBRATION
 from simulator_bridge.evaluation.episode import Command, Control
 from simulator_bridge.plant.protocol import Observation
+from simulator_bridge.runs.kuramoto_episode import wave_slot_design
 
 #: --space-entries (None: the shipped rule)
 SPACE: bool | None = None
@@ -119,7 +123,7 @@ def pairs(scenario: Any, link_waves: int | None, hold_box: bool | None,
             "e_out": round(t_out - (t_k + (c + veh.width_m / 2 + veh.length_m) / v_d), 3),
             "vz": round((veh.length_m + veh.width_m) / max(t_out - t_in, 1e-9), 2),
             "wait": waits[h - 1] if h >= 1 else 0, "wnext": waits[h] if h < len(waits) else -1,
-            "rg": vid in regranted,
+            "rg": vid in regranted, "t_k": round(t_k, 4),
         }
 
     by: dict[int, list[tuple[float, float, int, int]]] = {}
@@ -149,6 +153,8 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenario", choices=sorted(PRESETS), default="paper-safe")
     p.add_argument("--seed", type=int, default=1000003)
+    p.add_argument("--demand", type=float, default=None,
+                   help="demand per entry [veh/h] (default: the scenario's)")
     p.add_argument("--link-waves", type=int, default=None)
     p.add_argument("--hold-box", type=int, choices=[0, 1], default=None)
     p.add_argument("--hold-follow", type=int, choices=[0, 1], default=None,
@@ -161,7 +167,10 @@ def main() -> None:
     if not (args.seed in CALIBRATION or 0 <= args.seed <= 99):
         p.error(f"--seed {args.seed}: not a calibration (1000 and up) or development (0-99) seed")
     base = PRESETS[args.scenario]
-    sc = base.model_copy(update={"demand": base.demand.model_copy(update={"seed": args.seed})})
+    dem: dict[str, Any] = {"seed": args.seed}
+    if args.demand is not None:
+        dem["rate_veh_h"] = args.demand
+    sc = base.model_copy(update={"demand": base.demand.model_copy(update=dem)})
     g = float(simulate.design(sc).safety_gap_s)  # the design's gap
     below = args.below if args.below is not None else g + 0.035
     hold = None if args.hold_box is None else bool(args.hold_box)
@@ -169,10 +178,15 @@ def main() -> None:
     SPACE = None if args.space_entries is None else bool(args.space_entries)
     follow = None if args.hold_follow is None else bool(args.hold_follow)
     rows, n = pairs(sc, args.link_waves, hold, below, follow)
+    half = wave_slot_design(sc, simulate.design(sc))
+    period = half.wavelength_m / half.speed_mps  # (lambda/2) / v_d of the half-wave clock
     print(f"{args.scenario} seed {args.seed}: {n} crossing pairs, {len(rows)} under {below:.3f} s"
           + (f", least {rows[0][0]:.3f} s" if rows else ""))
     for pet, inter, a, b in rows[: args.top]:
-        print(f"PET {pet:.3f} box {inter}\n  A {a}\n  B {b}")
+        # the clock's interval between the two instants against the ideal one
+        dt_clock = (b["t_k"] - a["t_k"]) / max(b["n"] - a["n"], 1) if b["n"] > a["n"] else 0.0
+        print(f"PET {pet:.3f} box {inter} clock period {dt_clock:.4f} s (ideal {period:.4f})"
+              f"\n  A {a}\n  B {b}")
     if not rows and math.isfinite(below):
         print("none")
 

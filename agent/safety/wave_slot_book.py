@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from agent.safety.wave_clock import box_instant
+from agent.safety.wave_link_spacing import LinkSpacing
 
 #: Whether two vehicles entering one segment from its box must cross into it ``lane_sep``
 #: box instants apart, as they do without link waits (a lane's slots ``lane_sep`` apart are
@@ -61,6 +62,9 @@ class WaveSlotBook:
                        else np.asarray(upstream, dtype=np.int64) >= 0)
         #: :data:`SPACE_ENTRIES`
         self.space_entries = SPACE_ENTRIES
+        #: the lane spacing along a segment entered from a box (:mod:`agent.safety.
+        #: wave_link_spacing`; None: at the stop lines only). Set by the scheduler.
+        self.link_spacing: LinkSpacing | None = None
         #: segment -> (vehicle, hop) -> (order key, slot)
         self._lane: dict[int, dict[tuple[int, int], tuple[float, int]]] = {}
         #: (box, instant) -> (vehicle, hop)
@@ -132,6 +136,8 @@ class WaveSlotBook:
                 return False
             if spaced and abs(order - q_u) < sep:  # entering too close behind or ahead
                 return False
+        if not self._spaced_along(vehicle_id, segment, order, slot):
+            return False
         b = int(self._downstream[segment])
         if b >= 0:
             at = self.instant(segment, slot)
@@ -139,6 +145,31 @@ class WaveSlotBook:
                 holder = self._box.get((b, at + i))
                 if holder is not None and holder[0] != vehicle_id:
                     return False
+        return True
+
+    def _spaced_along(self, vehicle_id: int, segment: int, order: float, slot: int) -> bool:
+        """Whether ``slot`` on ``segment``, entered at box instant ``order``, keeps the lane's
+        spacing all along the segment to every other vehicle granted it (:attr:`link_spacing`:
+        both on their minimum-jerk plans between their entry and exit instants); True on an
+        entry segment (its order key is no instant) or with no :attr:`link_spacing`."""
+        spacing = self.link_spacing
+        if spacing is None or self._inner is None or not bool(self._inner[segment]):
+            return True
+        x = float(self.instant(segment, slot))
+        if x <= order:
+            return True  # never granted (an exit before the entry); the search goes on
+        mine = (float(order), x)
+        for (u, _h), (q_u, k_u) in self._lane.get(segment, {}).items():
+            if u == vehicle_id or q_u == order:
+                continue
+            other = (float(q_u), float(self.instant(segment, k_u)))
+            if other[1] <= other[0]:
+                continue
+            lead, follow = (other, mine) if q_u < order else (mine, other)
+            if follow[0] > lead[1] or lead[0] > follow[1]:
+                continue  # never on the segment together
+            if not spacing.ok(segment, lead, follow):
+                return False
         return True
 
     # ------------------------------------------------------------------ search

@@ -71,6 +71,7 @@ from agent.design.network import Network
 from agent.safety.entry_reach import reach_time_s
 from agent.safety.slot_reservation import SlotReservation, route_slots
 from agent.safety.wave_clock import scenario_lane_sep
+from agent.safety.wave_link_spacing import LinkSpacing
 from agent.safety.wave_slot_book import WaveSlotBook
 from agent.safety.wave_slot_box import BOX_HOLD_TAIL_M, BoxHold, hold_tail_m, in_box_mask
 from agent.scenario.canonical import scenario_tracker_params
@@ -231,6 +232,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
         admit_lead: int | None = None,
         admit_reach_mps: float | None = None,
         admit_reach_accel_mps2: float | None = None,
+        link_spacing: LinkSpacing | None = None,
     ) -> None:
         super().__init__(
             offsets_rad, wavelength_m, network.length_m, network.move_length_m, omega_rad_s,
@@ -238,6 +240,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
         )
         self._init_book(network.downstream, lane_sep, max_link_waves, max_checks,
                         upstream=network.upstream)
+        self.link_spacing = link_spacing
         if link_wave_cost is not None and not (math.isfinite(link_wave_cost)
                                                and link_wave_cost >= 0.0):
             raise ValueError(f"link_wave_cost must be finite and >= 0 or None, "

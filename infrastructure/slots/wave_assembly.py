@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 from agent.coordination.phase import TWO_PI
 from agent.design.network_design import Design
 from agent.safety.wave_clock import scenario_lane_sep, slow_crossing_extra, speed_up_distance_m
+from agent.safety.wave_link_spacing import scenario_link_spacing
 from agent.safety.wave_slot_reservation import (
     WaveSlotReservation,
     scenario_link_waves,
@@ -48,12 +49,14 @@ def wave_slot_reservation(scenario: Scenario, dsg_half: Design) -> WaveSlotReser
     """The half-wave slot scheduler of ``scenario`` on its half-wave design ``dsg_half``: one
     vehicle per :func:`~agent.safety.wave_clock.scenario_lane_sep` crests on a lane, the
     scenario's link waves and reach acceleration (a scenario with a design gap has its own:
-    :func:`~agent.safety.wave_slot_reservation.scenario_link_waves`)."""
+    :func:`~agent.safety.wave_slot_reservation.scenario_link_waves`) and the lane spacing kept
+    all along a link (:func:`~agent.safety.wave_link_spacing.scenario_link_spacing`)."""
     return WaveSlotReservation(
         dsg_half.network, dsg_half.offsets_rad, dsg_half.wavelengths_m, dsg_half.omega_rad_s,
         scenario.sim.dt_s, lane_sep=scenario_lane_sep(scenario, dsg_half),
         max_link_waves=scenario_link_waves(scenario),
         admit_reach_accel_mps2=scenario_reach_accel_mps2(scenario),
+        link_spacing=scenario_link_spacing(scenario, dsg_half),
     )
 
 
