@@ -36,24 +36,28 @@ def _book(scenario: object) -> WaveSlotReservation:
 
 def test_entries_into_one_link_keep_lane_sep_instants() -> None:
     """Hand-computed: the paper preset's lane separation is 2 crests (lambda/2 = 10 m, a 1 s
-    bumper gap at 9.7 m/s needs 4 + 9.7 = 13.7 m, so 20 m). A vehicle holds slot 30 of an inner
-    segment, entered at box instant 10. A second one entering at instant 11 (one crest later,
-    from the crossing approach) with slot 33 (a link wait: 3 >= 2 after the first's) keeps the
-    slot rule but would cross into the link 10 m behind it: refused; at instant 12 granted. An
-    entry segment (order keys are admission counts) is not spaced."""
+    bumper gap at 9.7 m/s needs 4 + 9.7 = 13.7 m, so 20 m). A vehicle holds slot 20 of an inner
+    segment, entered at box instant 10 (the 100 m hop's nominal 10 crests). A second one
+    entering at instant 11 (one crest later, from the crossing approach) with slot 23 (a link
+    wait: 3 >= 2 after the first's) keeps the slot rule but would cross into the link 10 m
+    behind it: refused; at instant 12 granted. The lane spacing along the link
+    (agent/safety/wave_link_spacing.py) refuses the first too: 10 m is under 13.7 m from the
+    start. An entry segment (order keys are admission counts) is not spaced."""
     wave = _book(PAPER)
     assert wave.lane_sep == 2
     net = design(PAPER).network
     inner = next(s.index for s in net.segments if s.upstream >= 0 and s.downstream >= 0)
     entry = net.entries[0]
-    wave._take(1, [inner], [30], 0, 10.0)
-    assert wave.space_entries
-    assert not wave.ok(2, inner, 11.0, 33)
-    assert wave.ok(2, inner, 12.0, 33)
-    assert not wave.ok(2, inner, 11.0, 31)  # the slot rule alone: 31 < 30 + 2
+    wave._take(1, [inner], [20], 0, 10.0)
+    assert wave.space_entries and wave.link_spacing is not None
+    assert not wave.ok(2, inner, 11.0, 23)
+    assert wave.ok(2, inner, 12.0, 23)
+    assert not wave.ok(2, inner, 11.0, 21)  # the slot rule alone: 21 < 20 + 2
     wave.space_entries = False
-    assert wave.ok(2, inner, 11.0, 33)  # what link waits allowed before
-    wave.space_entries = True
+    assert not wave.ok(2, inner, 11.0, 23)  # the spacing along the link alone
+    spacing, wave.link_spacing = wave.link_spacing, None
+    assert wave.ok(2, inner, 11.0, 23)  # what link waits allowed before
+    wave.space_entries, wave.link_spacing = True, spacing
     wave._take(3, [entry], [30], 0, 10.0)
     assert wave.ok(4, entry, 11.0, 33)
 
