@@ -29,7 +29,9 @@ clock). It is granted the earliest shift ``d = d0 .. max_defer_waves`` of that s
   (``d0``: a single lane cannot be overtaken);
 * **entry spacing** (:data:`~agent.safety.wave_slot_book.SPACE_ENTRIES`): on a segment that
   starts at a box it enters ``lane_sep`` box instants or more from every other vehicle there
-  (with link waves the slot rule alone let a vehicle in one instant behind another).
+  (with link waves the slot rule alone let a vehicle in one instant behind another);
+* **spacing along it** (:mod:`agent.safety.wave_link_spacing`): on their minimum-jerk plans two
+  vehicles of a segment keep the lane's need at every speed, not at ``v_d`` only (link waits).
 
 Granted with ``d > 0`` the vehicle enters now and falls ``d`` crests back on its entry segment
 (the tracker slows it); :meth:`take_entry_phase` gives the controller the phase of the granted
@@ -491,8 +493,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
 
 __all__ = [
     "ADMIT_LEAD_CRESTS", "ADMIT_REACH_ACCEL_MPS2", "ADMIT_REACH_SPEED_MPS", "ADMIT_RULE",
-    "HOLD_FOR_FOLLOWER", "HOLD_THROUGH_BOX",
-    "LINK_WAVE_COST", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
+    "HOLD_FOR_FOLLOWER", "HOLD_THROUGH_BOX", "LINK_WAVE_COST", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
     "GAP_DESIGN_LINK_WAVES", "GAP_DESIGN_REACH_ACCEL_MPS2", "WaveSlotReservation", "holds_box",
     "box_hold_for", "scenario_link_waves", "scenario_reach_accel_mps2",
 ]
