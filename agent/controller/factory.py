@@ -8,6 +8,7 @@ rule of :func:`agent.safety.supervisor.scenario_supervisor_params`.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -16,6 +17,7 @@ import numpy as np
 from agent.controller.kuramoto import CoordinationParams, KuramotoController
 from agent.design.network_design import Design, DesignError, design
 from agent.safety.supervisor import Supervisor, scenario_supervisor
+from agent.safety.wave_clock import slot_arrival_tolerance_s
 from agent.scenario.canonical import scenario_tracker_params
 
 if TYPE_CHECKING:
@@ -112,7 +114,23 @@ def grid_kuramoto(scenario: Scenario, dsg: Design, method: str) -> KuramotoContr
         raise ValueError(f"method must be one of {GRID_METHODS}, got {method!r}")
     if method == "kuramoto":
         refuse_over_capacity(dsg)
-    return kuramoto_controller(scenario, grid_coordination(scenario, dsg), dsg.offsets_rad)
+    coord = grid_coordination(scenario, dsg)
+    if method == "kuramoto-slots" and scenario.design.target_gap_s is not None:
+        coord = dataclasses.replace(coord, slot_tolerance_s=slots_slot_tolerance_s(dsg))
+    return kuramoto_controller(scenario, coord, dsg.offsets_rad)
+
+
+def slots_slot_tolerance_s(dsg_half: Design) -> float:
+    """The slot check's time tolerance [s] of ``kuramoto-slots`` on its half-wave clock
+    ``dsg_half`` for a scenario with a design gap: the scheduler's own arrival budget
+    (:func:`~agent.safety.wave_clock.slot_arrival_tolerance_s`, 2.5 ms on paper-safe), not
+    one control step. With a step (0.1 s: a plan 1 m off its line passed) a head admitted
+    onto a crest it could not reach ran its entry at the top speed on the relaxed plan,
+    crossed 35 ms late and the crossing vehicle on the next instant kept 0.980 s
+    (development seed 33, 1,000 veh/h per entry, after the lane spacing along links); flagged,
+    it is re-granted from the crest it can reach (issue 22, docs/results/over_capacity.md)."""
+    return slot_arrival_tolerance_s(dsg_half.wavelength_m, dsg_half.safety_distance_m,
+                                    dsg_half.speed_mps, dsg_half.safety_gap_s)
 
 
 def grid_controller(
@@ -127,5 +145,5 @@ __all__ = [
     "GRID_METHODS", "coupling_rad_s", "grid_controller", "grid_coordination", "grid_kuramoto",
     "kuramoto_controller",
     "kuramoto_refusal",
-    "refuse_over_capacity", "road_coordination", "tracker_params",
+    "refuse_over_capacity", "road_coordination", "slots_slot_tolerance_s", "tracker_params",
 ]

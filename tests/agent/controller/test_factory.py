@@ -110,3 +110,35 @@ def test_the_onboard_agent_refuses_the_papers_method_over_capacity() -> None:
     sc = over_capacity()
     with pytest.raises(DesignError, match="kuramoto is refused over capacity"):
         AgentRun(AgentConfig(vehicle="0", connect=("tcp/127.0.0.1:7447",)), sc)
+
+
+def test_the_slot_check_of_kuramoto_slots_is_the_schedulers_arrival_budget() -> None:
+    """paper-safe's half-wave clock (margin 0.005): crest gap (16.667 - 6) / 10.613 = 1.0051 s,
+    so each vehicle of a crossing pair may be 2.5 ms off its instant
+    (:func:`~agent.safety.wave_clock.slot_arrival_tolerance_s`). A relaxed plan 0.2 m short of
+    its line at its slot (19 ms at v_d; seed 33's entry head was 35 ms late) is a miss under
+    that budget, re-granted while it can still stop; under one control step (0.1 s, 1.06 m,
+    the tolerance before) it passed. The paper preset keeps its step."""
+    import numpy as np
+
+    from agent.controller.kuramoto import slot_off_mask
+    from agent.scenario.model import PAPER_SAFE
+    from agent.tracker.batch import TrackerPath
+    from simulator_bridge.runs.kuramoto_episode import wave_slot_design
+
+    half = wave_slot_design(PAPER_SAFE, design(PAPER_SAFE))
+    kur = factory.grid_kuramoto(PAPER_SAFE, half, "kuramoto-slots")
+    spare = (half.wavelength_m - 6.0) / half.speed_mps - 1.0
+    assert kur.params.slot_tolerance_s == pytest.approx(spare / 2) == pytest.approx(0.0025, 1e-2)
+    err = np.array([[-0.2, 0.0, 0.0]])
+    path = np.array([int(TrackerPath.RELAXED)])
+
+    def off(tol: float) -> bool:
+        return bool(slot_off_mask(np.array([2.0]), path, err, speed_mps=half.speed_mps,
+                                  horizon_s=5.0, tolerance_s=tol, tolerance_mps=0.5)[0])
+
+    assert off(kur.params.slot_tolerance_s) and not off(PAPER_SAFE.sim.dt_s)
+    paper = factory.grid_kuramoto(PAPER, wave_slot_design(PAPER, design(PAPER)), "kuramoto-slots")
+    assert paper.params.slot_tolerance_s == PAPER.sim.dt_s
+    assert factory.grid_kuramoto(PAPER_SAFE, design(PAPER_SAFE), "kuramoto").params \
+        .slot_tolerance_s == PAPER_SAFE.sim.dt_s
