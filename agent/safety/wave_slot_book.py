@@ -65,6 +65,9 @@ class WaveSlotBook:
         #: the lane spacing along a segment entered from a box (:mod:`agent.safety.
         #: wave_link_spacing`; None: at the stop lines only). Set by the scheduler.
         self.link_spacing: LinkSpacing | None = None
+        #: the segment a re-grant moves its vehicles on (they have entered it: their plans
+        #: from the entry are past, so :meth:`_spaced_along` does not hold them to those)
+        self.moving_segment: int | None = None
         #: segment -> (vehicle, hop) -> (order key, slot)
         self._lane: dict[int, dict[tuple[int, int], tuple[float, int]]] = {}
         #: (box, instant) -> (vehicle, hop)
@@ -151,9 +154,11 @@ class WaveSlotBook:
         """Whether ``slot`` on ``segment``, entered at box instant ``order``, keeps the lane's
         spacing all along the segment to every other vehicle granted it (:attr:`link_spacing`:
         both on their minimum-jerk plans between their entry and exit instants); True on an
-        entry segment (its order key is no instant) or with no :attr:`link_spacing`."""
+        entry segment (its order key is no instant), on :attr:`moving_segment` or with no
+        :attr:`link_spacing`."""
         spacing = self.link_spacing
-        if spacing is None or self._inner is None or not bool(self._inner[segment]):
+        if spacing is None or self._inner is None or not bool(self._inner[segment]) \
+                or segment == self.moving_segment:
             return True
         x = float(self.instant(segment, slot))
         if x <= order:

@@ -434,7 +434,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
                 todo.append((u, h, q, lane[(u, h)][1], self._extra.get((u, h), 0)))
         for u, h, _q, _k, _x in todo:
             self._release_from(u, h)
-        out = []
+        out, self.moving_segment = [], segment  # already on it: no plan from its entry
         for u, h, q, lo, x in todo:
             segs, incs = self._segs[u], self._incs[u]
             slots = self._search(u, segs, incs, h, lo, lo + 400, q, extra0=x)
@@ -444,7 +444,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
                 raise RuntimeError(f"no slots for vehicle {u} on segment {segment} from {lo}")
             self._take(u, segs, slots, h, q, x)
             out.append(u)
-        self.regrants += 1
+        self.regrants, self.moving_segment = self.regrants + 1, None
         self.regranted_vehicles.add(vid)
         if extra:
             self.slow_crossings += 1
