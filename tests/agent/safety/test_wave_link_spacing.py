@@ -154,3 +154,21 @@ def test_random_streams_keep_the_spacing_along_every_link() -> None:
                 if follow[0] <= lead[1]:
                     assert _least_margin(sp, seg, lead, follow) >= -NEED_ATOL_M, (seg, lead,
                                                                                    follow)
+
+
+def test_a_regrant_on_the_segment_is_not_held_to_plans_from_its_entry() -> None:
+    """Vehicles 0 and 1 as above (12 -> 21 and 14 -> 22 on link 1), both on the link. Vehicle
+    0 misses its crest and can reach none before 40: it and vehicle 1 behind it are re-granted
+    on link 1. From their entries (12 and 14, past) no plan keeps the spacing once vehicle 0's
+    exit is that late (it would have stood still near its entry), so the rule does not apply
+    on the segment they are on (it still does on the hops after it)."""
+    g = _gate(_spacing())
+    for k in (18, 19, 20):
+        g._box[(1, k)] = (-1, 0)
+    assert g.admit(0, H0, H0_MOVES, 0.0) and g.admit(1, H0, H0_MOVES, 0.0)
+    for vid in (0, 1):
+        g.enter(vid, 0)
+        g.enter(vid, 1)
+    assert g.regrant(0, 1, earliest=40) == [0, 1]
+    assert g.grants[0][1] == (1, 40) and g.grants[1][1] == (1, 41)
+    assert g.moving_segment is None
