@@ -29,7 +29,9 @@ clock). It is granted the earliest shift ``d = d0 .. max_defer_waves`` of that s
   (``d0``: a single lane cannot be overtaken);
 * **entry spacing** (:data:`~agent.safety.wave_slot_book.SPACE_ENTRIES`): on a segment that
   starts at a box it enters ``lane_sep`` box instants or more from every other vehicle there
-  (with link waves the slot rule alone let a vehicle in one instant behind another).
+  (with link waves the slot rule alone let a vehicle in one instant behind another);
+* **spacing along it** (:mod:`agent.safety.wave_link_spacing`): on their minimum-jerk plans two
+  vehicles of a segment keep the lane's need at every speed, not at ``v_d`` only (link waits).
 
 Granted with ``d > 0`` the vehicle enters now and falls ``d`` crests back on its entry segment
 (the tracker slows it); :meth:`take_entry_phase` gives the controller the phase of the granted
@@ -71,6 +73,7 @@ from agent.design.network import Network
 from agent.safety.entry_reach import reach_time_s
 from agent.safety.slot_reservation import SlotReservation, route_slots
 from agent.safety.wave_clock import scenario_lane_sep
+from agent.safety.wave_link_spacing import LinkSpacing
 from agent.safety.wave_slot_book import WaveSlotBook
 from agent.safety.wave_slot_box import BOX_HOLD_TAIL_M, BoxHold, hold_tail_m, in_box_mask
 from agent.scenario.canonical import scenario_tracker_params
@@ -231,6 +234,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
         admit_lead: int | None = None,
         admit_reach_mps: float | None = None,
         admit_reach_accel_mps2: float | None = None,
+        link_spacing: LinkSpacing | None = None,
     ) -> None:
         super().__init__(
             offsets_rad, wavelength_m, network.length_m, network.move_length_m, omega_rad_s,
@@ -238,6 +242,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
         )
         self._init_book(network.downstream, lane_sep, max_link_waves, max_checks,
                         upstream=network.upstream)
+        self.link_spacing = link_spacing
         if link_wave_cost is not None and not (math.isfinite(link_wave_cost)
                                                and link_wave_cost >= 0.0):
             raise ValueError(f"link_wave_cost must be finite and >= 0 or None, "
@@ -429,7 +434,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
                 todo.append((u, h, q, lane[(u, h)][1], self._extra.get((u, h), 0)))
         for u, h, _q, _k, _x in todo:
             self._release_from(u, h)
-        out = []
+        out, self.moving_segment = [], segment  # already on it: no plan from its entry
         for u, h, q, lo, x in todo:
             segs, incs = self._segs[u], self._incs[u]
             slots = self._search(u, segs, incs, h, lo, lo + 400, q, extra0=x)
@@ -439,7 +444,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
                 raise RuntimeError(f"no slots for vehicle {u} on segment {segment} from {lo}")
             self._take(u, segs, slots, h, q, x)
             out.append(u)
-        self.regrants += 1
+        self.regrants, self.moving_segment = self.regrants + 1, None
         self.regranted_vehicles.add(vid)
         if extra:
             self.slow_crossings += 1
@@ -488,8 +493,7 @@ class WaveSlotReservation(WaveSlotBook, SlotReservation):
 
 __all__ = [
     "ADMIT_LEAD_CRESTS", "ADMIT_REACH_ACCEL_MPS2", "ADMIT_REACH_SPEED_MPS", "ADMIT_RULE",
-    "HOLD_FOR_FOLLOWER", "HOLD_THROUGH_BOX",
-    "LINK_WAVE_COST", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
+    "HOLD_FOR_FOLLOWER", "HOLD_THROUGH_BOX", "LINK_WAVE_COST", "MAX_DEFER_WAVES", "MAX_LINK_WAVES",
     "GAP_DESIGN_LINK_WAVES", "GAP_DESIGN_REACH_ACCEL_MPS2", "WaveSlotReservation", "holds_box",
     "box_hold_for", "scenario_link_waves", "scenario_reach_accel_mps2",
 ]
