@@ -166,14 +166,16 @@ def crossing_jerk_1(v_mps: float, a_mps2: float, p: YieldParams) -> float:
     """:func:`crossing_jerk` of one vehicle in plain floats (the same operations in the same
     order, so the same value to the bit; :func:`crossing_plan` calls it every step of a plan,
     where one-element arrays cost ~30x the arithmetic)."""
-    lag = p.jerk_mps3 * p.dt_s
-
-    def level(dv: float) -> float:
-        return min(max(math.sqrt(2.0 * p.jerk_mps3 * max(dv, 0.0)) - lag, 0.0), p.a_cross_mps2)
-
+    jerk, dt, a_cross = p.jerk_mps3, p.dt_s, p.a_cross_mps2
+    lag = jerk * dt
     room = p.v_cross_mps - v_mps
-    a_tgt = level(room) if room > 0.0 else -level(-room)
-    return min(max((a_tgt - a_mps2) / p.dt_s, -p.jerk_mps3), p.jerk_mps3)
+    # the acceleration level reachable for a speed change |room| (the same expression for
+    # both signs, written out: this runs ~36 times per room check)
+    if room > 0.0:
+        a_tgt = min(max(math.sqrt(2.0 * jerk * room) - lag, 0.0), a_cross)
+    else:
+        a_tgt = -min(max(math.sqrt(2.0 * jerk * max(-room, 0.0)) - lag, 0.0), a_cross)
+    return min(max((a_tgt - a_mps2) / dt, -jerk), jerk)
 
 
 def crossing_step(s_m: float, v_mps: float, a_mps2: float, p: YieldParams
