@@ -121,12 +121,17 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
     problem = sumocfg_flag_problem(args, args.run_flag_defaults)
     if problem is not None:
         return fail(problem)
+    # a --sumocfg is read before OUT is made (a refused one leaves nothing behind); given
+    # files are checked, then their configuration is written into OUT and read back
+    try:
+        sc = read_sumocfg(args.sumocfg, args.begin, args.end) if args.sumocfg else None
+    except SumocfgError as err:
+        return fail(str(err))
     out = out_dir_or_none("sumo run", args.out)
     if out is None:
         return 2
     try:
-        sc = _given_scenario(args, out) if args.sumocfg is None else read_sumocfg(
-            args.sumocfg, args.begin, args.end)
+        sc = sc if sc is not None else _given_scenario(args, out)
     except SumocfgError as err:
         return fail(str(err))
     parts = SUMOCFG_CONTROLLERS[args.controller]

@@ -206,8 +206,11 @@ def test_flags_it_does_not_apply_are_refused(
     assert "--controller mixed with --sumocfg" in capsys.readouterr().err
     assert main(["sumo", "run", "--end", "60"]) == 2
     assert "--end: applies only with --sumocfg" in capsys.readouterr().err
-    assert main(["sumo", "run", "--sumocfg", str(tmp_path / "no.sumocfg")]) == 2
+    out = tmp_path / "o"
+    assert main(["sumo", "run", "--sumocfg", str(tmp_path / "no.sumocfg"), "--out",
+                 str(out)]) == 2
     assert "no such file" in capsys.readouterr().err
+    assert not out.exists()  # a refused scenario leaves nothing behind
 
 
 @pytest.mark.sumo
