@@ -158,8 +158,9 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
         except SumoError as err:
             return fail(str(err))
         expanded = expanded or bool(m_info)  # (info is filled once the demand is expanded)
-        blockers = blockers or m_blockers
-        kuramoto_info = kuramoto_info or m_info
+        if method == "kuramoto":  # the summary's blockers are the method's own
+            blockers = m_blockers
+        kuramoto_info = kuramoto_info or m_info  # (the same vehicles and design for both)
         if m_run is None:
             not_run[method] = "not run: " + "; ".join(m_blockers.values())
         else:
@@ -247,7 +248,8 @@ def _summary(
             "driver's desired speed).",
             "aim (where it runs): FCFS reservation of the conflict zones of the same designed "
             "lane-level graph (Dresner & Stone style, buffers keeping the design's gap g), on "
-            "the same vehicles and boundary as kuramoto; SUMO's drivers in mixed traffic.",
+            "the same vehicles and boundary as kuramoto; no mixed traffic (a scenario with "
+            "vehicles SUMO would drive is not run, with the count).",
         ],
     }
     return summary
