@@ -91,9 +91,17 @@ from agent.runtime.zenoh_config import make_config
 port = sys.argv[2]
 router = zenoh.open(make_config("router", listen=[f"tcp/127.0.0.1:{port}"]))
 client = zenoh.open(make_config("client", connect=[f"tcp/127.0.0.1:{port}"]))
-got = []
-sub = client.declare_subscriber("t/**", lambda s: got.append(1))
+import threading
+got = threading.Event()
+sub = client.declare_subscriber("t/**", lambda s: got.set())
 pub = router.declare_publisher("t/x")
+# the link's receiving task (its rx thread) runs once samples flow: put until one arrived
+for _ in range(400):
+    pub.put(b"x")
+    if got.wait(0.05):
+        break
+else:
+    sys.exit("no sample reached the client in 20 s")
 for _ in range(50):
     pub.put(b"x")
 names = set()
