@@ -342,10 +342,14 @@ def test_an_agent_that_stops_answering_gets_its_vehicle_back_when_it_answers_aga
     assert back and back[0] >= seen["outside_from"] + held
     lock, fb = s["lockstep"], s["fallback"]
     assert fb["orphan_steps"] >= held and fb["per_vehicle"][VICTIM] >= 10 + held
-    # (the probe-answer counts, lock["orphan_answers"] >= 1 and the barrier's accounting
-    # identity, are not asserted: in CI they read 0 answers on a rejoined, once-orphaned
-    # vehicle in 2 of 4 runs, cause not found; open in the closing note of session 14)
     assert lock["orphan_probes"] >= 1
+    if orphan["orphanings"] == 1:
+        # it came back by answering a probe: in time (``orphan_answers``) or, on a loaded
+        # machine, after the probe's deadline but before the next step's states went out
+        # (``orphan_late_answers``, a missed deadline in the counts; seen twice in CI)
+        assert lock["orphan_answers"] + lock["orphan_late_answers"] >= 1, lock
+        assert fb["steps"] - fb["orphan_steps"] == (  # the barrier's missing commands
+            lock["missed_deadlines"] - lock["orphan_probes"] + lock["orphan_answers"]), lock
     # announced as non-cooperating for every step it was out of the barrier
     assert s["proxy"]["steps_per_vehicle"][VICTIM] >= held
     rep = s["agents"][VICTIM]
