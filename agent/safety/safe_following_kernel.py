@@ -34,7 +34,7 @@ def _min(x: float, y: float) -> float:
     return -_max(-x, -y)
 
 
-_stop_distance = jit(stop_distance_one_m)
+stop_distance_kernel = jit(stop_distance_one_m)
 """The compiled :func:`agent.safety.stop_distance.stop_distance_one_m`."""
 
 
@@ -54,7 +54,7 @@ def leader_bounds(
         if lr < 0:
             continue
         vl, al, sl = state[lr, 1], state[lr, 2], leader_s_m[i]
-        obstacle[i] = sl + _stop_distance(vl, al, decel, jerk) - s_hw
+        obstacle[i] = sl + stop_distance_kernel(vl, al, decel, jerk) - s_hw
         s1 = sl + vl * dt + 0.5 * al * dt * dt + (-jerk) * dt3 / 6.0
         limit[i] = _max(s1, sl) - s_hw
     return obstacle, limit
@@ -68,7 +68,7 @@ def _margin(
     s1 = s + v * dt + 0.5 * a * dt * dt + u * dt3 / 6.0
     v1 = _max(v + a * dt + 0.5 * u * dt * dt, 0.0)
     a1 = a + u * dt
-    return _min(x - (s1 + _stop_distance(v1, a1, decel, jerk)), lim - s1)
+    return _min(x - (s1 + stop_distance_kernel(v1, a1, decel, jerk)), lim - s1)
 
 
 @jit
@@ -103,4 +103,4 @@ def filter_jerk_rows(
     return u, changed
 
 
-__all__ = ["filter_jerk_rows", "leader_bounds"]
+__all__ = ["filter_jerk_rows", "leader_bounds", "stop_distance_kernel"]

@@ -3,17 +3,17 @@ manager of a design, a reserved plan and the minimum-jerk arrival's first jerk."
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from agent.arrays import FloatArray
 from agent.design.network_design import Design
-from agent.safety.stop_distance import stop_distance_one_m
 from agent.scenario.model import Scenario, scenario_tracker_params
+from simulator_bridge.competitors.aim_law_kernel import bounded_k, free_rollout_k, speed_law_k
 from simulator_bridge.competitors.aim_manager import AimParams, ReservationManager, TileMap
 
 #: ``(x0, x1, x2) = A^-1 (da, dv / T, ds / T^2)`` with ``u(t) = x0/T + x1 t/T^2 + x2 t^2/T^3``:
@@ -54,6 +54,24 @@ class AimDriverParams(BaseModel):
     box_min_speed_mps: float = Field(
         default=3.0, ge=0, description="A plan may not slow down in the box below this [m/s]"
     )
+
+    @cached_property
+    def bounds(self) -> tuple[float, float, float, float, float, float]:
+        """The bounded jerk's settings, in :mod:`~simulator_bridge.competitors.aim_law_kernel`'s
+        order."""
+        return (self.dt_s, self.a_min_mps2, self.a_max_mps2, self.v_max_mps,
+                self.jerk_min_mps3, self.jerk_max_mps3)
+
+    @cached_property
+    def law(self) -> tuple[float, float, float]:
+        """The speed law's gains and braking, in the kernels' order."""
+        return (self.speed_gain_per_s, self.accel_gain_per_s, self.comfort_decel_mps2)
+
+    @cached_property
+    def brake(self) -> tuple[float, float, float, float, float]:
+        """The free roll-out's braking settings, in the kernels' order."""
+        return (self.comfort_decel_mps2 / self.comfort_jerk_mps3, self.emergency_decel_mps2,
+                self.emergency_jerk_mps3, self.cruise_speed_mps, self.dt_s**3 / 6.0)
 
 
 #: The driver's fields that are the tracker's bounds of the same names.
@@ -123,19 +141,12 @@ def min_jerk_u0(s: float, v: float, a: float, t_go: float, v_f: float, a_f: floa
 def bounded_f(p: AimDriverParams, v: float, a: float, u: float) -> float:
     """Jerk ``u`` clipped so that the next acceleration and speed stay inside the bounds of
     ``p`` (speed >= 0, <= ``v_max``), one vehicle in float arithmetic."""
-    dt = p.dt_s
-    u = min(max(u, (p.a_min_mps2 - a) / dt), (p.a_max_mps2 - a) / dt)
-    if v + a * dt + 0.5 * u * dt * dt > p.v_max_mps:
-        u = 2.0 * (p.v_max_mps - v - a * dt) / (dt * dt)
-    u = max(u, -2.0 * (v + a * dt) / (dt * dt))
-    return min(max(u, p.jerk_min_mps3), p.jerk_max_mps3)
+    return float(bounded_k(p.bounds, v, a, u))
 
 
 def speed_law_f(p: AimDriverParams, v: float, a: float, v_ref: float) -> float:
     """The jerk-limited speed law towards ``v_ref`` (one vehicle, float)."""
-    a_ref = min(max(p.speed_gain_per_s * (v_ref - v), -p.comfort_decel_mps2), p.a_max_mps2)
-    u = min(max(p.accel_gain_per_s * (a_ref - a), p.jerk_min_mps3), p.jerk_max_mps3)
-    return bounded_f(p, v, a, u)
+    return float(speed_law_k(p.bounds, p.law, v, a, v_ref))
 
 
 def free_v_ref(p: AimDriverParams, s: FloatArray, v: FloatArray, x_stop: FloatArray) -> FloatArray:
@@ -182,29 +193,7 @@ def free_rollout(
     ``min(x_stop, x_hard[k])`` [m] (its line; per step its leader's stop point less the
     headway, or its held stop line), and where that would take its emergency stop point past
     ``x_hard`` it brakes with the emergency profile, as the supervisor would make it."""
-    dt = p.dt_s
-    lag_s = p.comfort_decel_mps2 / p.comfort_jerk_mps3
-    e_dec, e_jk = p.emergency_decel_mps2, p.emergency_jerk_mps3
-    out = np.empty((3, n))
-    for k in range(n):
-        out[0, k], out[1, k], out[2, k] = s, v, a
-        hard = math.inf if x_hard is None else float(x_hard[min(k + 1, n - 1)])
-        x_law = min(x_stop, math.inf if x_hard is None else float(x_hard[k]))
-        room = max(x_law - s - v * lag_s, 0.0) if math.isfinite(x_law) else 1e9
-        v_ref = min(p.cruise_speed_mps, math.sqrt(2.0 * p.comfort_decel_mps2 * room))
-        for emergency in (False, True):
-            u = speed_law_f(p, v, a, v_ref)
-            if emergency:
-                u = max(-e_jk, min((-e_dec - a) / dt, u))
-                u = max(u, -2.0 * (v + a * dt) / (dt * dt))
-            s_n = s + v * dt + a * (dt * dt / 2.0) + u * (dt**3 / 6.0)
-            v_n = v + a * dt + u * (dt * dt / 2.0)
-            a_n = a + u * dt
-            if v_n < 0.0:  # the plant's stop clamp
-                v_n, a_n = 0.0, max(a_n, 0.0)
-            if not math.isfinite(hard) or s_n + stop_distance_one_m(
-                v_n, a_n, e_dec, e_jk
-            ) <= hard + 1e-9:
-                break
-        s, v, a = s_n, v_n, a_n
+    hard = np.empty(0) if x_hard is None else np.ascontiguousarray(x_hard, dtype=np.float64)
+    out = free_rollout_k(p.bounds, p.law, p.brake, float(s), float(v), float(a),
+                         float(x_stop), int(n), hard, x_hard is not None)
     return out[0], out[1], out[2]

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from agent.safety.safe_following import stop_distance_m
-from agent.safety.safe_following_kernel import _stop_distance
+from agent.safety.safe_following_kernel import stop_distance_kernel
 from agent.safety.stop_distance import stop_distance_one_m
 
 RNG = np.random.default_rng(7)
@@ -51,6 +51,6 @@ def test_equals_the_numpy_form_within_rounding() -> None:
 
 def test_the_kernel_compiles_it_to_the_same_bits() -> None:
     for decel, jerk in LIMITS:
-        got = _scalar(_stop_distance, decel, jerk)
+        got = _scalar(stop_distance_kernel, decel, jerk)
         want = _scalar(stop_distance_one_m, decel, jerk)
         assert got.tobytes() == want.tobytes()
