@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import ast
+import functools
 import os
 import re
 from collections.abc import Iterable, Iterator
@@ -45,8 +46,25 @@ def package_files() -> Iterator[Path]:
         yield from sorted((REPO / top).rglob("*.py"))
 
 
-def all_modules() -> set[str]:
-    return {module_name(p) for p in package_files()}
+@functools.cache
+def _all_modules() -> frozenset[str]:
+    return frozenset(module_name(p) for p in package_files())
+
+
+def all_modules() -> frozenset[str]:
+    """The package modules (scanned once per process: the checks' probes live in ``tests/``)."""
+    return _all_modules()
+
+
+@functools.cache
+def _tree(path: Path, mtime_ns: int, size: int) -> ast.Module:
+    return ast.parse(path.read_text(encoding="utf-8"), str(path))
+
+
+def syntax_tree(path: Path) -> ast.Module:
+    """``path`` parsed, once per process and file version (its modification time and size)."""
+    st = path.stat()
+    return _tree(path, st.st_mtime_ns, st.st_size)
 
 
 def imported_names(path: Path) -> set[tuple[str, int]]:
@@ -54,7 +72,7 @@ def imported_names(path: Path) -> set[tuple[str, int]]:
     import y`` both ``X`` and ``X.y`` (the latter kept only where it is a module)."""
     out: set[tuple[str, int]] = set()
     mods = all_modules()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+    for node in ast.walk(syntax_tree(path)):
         if isinstance(node, ast.Import):
             for a in node.names:
                 if a.name.split(".")[0] in LAYER:
@@ -222,8 +240,7 @@ def long_functions(paths: Iterable[Path]) -> list[str]:
     (``end_lineno - lineno + 1``), as ``path:line name: N lines``."""
     out = []
     for path in paths:
-        tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
-        for node in ast.walk(tree):
+        for node in ast.walk(syntax_tree(path)):
             if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
                 assert node.end_lineno is not None
                 n = node.end_lineno - node.lineno + 1
