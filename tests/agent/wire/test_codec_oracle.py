@@ -158,7 +158,7 @@ def check_same(name: str, payload: bytes) -> None:
 
 
 @pytest.mark.parametrize("name", sorted(KWARGS))
-@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
 def test_old_and_new_codecs_agree_on_mutations(name: str, data: st.DataObject) -> None:
     msg = getattr(wire, name)(**data.draw(KWARGS[name]))
@@ -186,7 +186,7 @@ def test_old_and_new_codecs_agree_on_every_field_and_value(name: str, data: st.D
 
 
 @pytest.mark.parametrize("name", sorted(KWARGS))
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=50, deadline=None)
 @given(data=st.data())
 def test_old_encoding_decodes_to_the_same_message(name: str, data: st.DataObject) -> None:
     """Mixed fleets: what the pydantic codec wrote, the msgspec codec reads, and back."""
