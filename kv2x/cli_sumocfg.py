@@ -147,17 +147,19 @@ def run_sumocfg(args: argparse.Namespace, home: str | None) -> int:
         return fail(str(err))
     blockers: dict[str, str] = {}
     kuramoto_info: dict[str, object] = {}
-    expanded = "baseline" in parts  # the actuated run expanded the demand into OUT/actuated
+    prepared = None  # the vehicles and the design: made once, handed to every method
     for method in (m for m in METHODS if m in parts):
-        from kv2x.cli_sumocfg_kuramoto import run_kuramoto
+        from kv2x.cli_sumocfg_kuramoto import prepare_methods, run_kuramoto
 
         try:
+            if prepared is None:  # (a baseline run has expanded the demand into OUT/actuated)
+                prepared = prepare_methods(sc, out, home, out / method,
+                                           expanded="baseline" in parts)
             m_run, m_blockers, m_info = run_kuramoto(
-                sc, out, home, controller=method, expanded=expanded,
+                sc, out, home, controller=method, prepared=prepared,
                 fallback_slots=getattr(args, "fallback_slots", None))
         except SumoError as err:
             return fail(str(err))
-        expanded = expanded or bool(m_info)  # (info is filled once the demand is expanded)
         if method == "kuramoto":  # the summary's blockers are the method's own
             blockers = m_blockers
         kuramoto_info = kuramoto_info or m_info  # (the same vehicles and design for both)

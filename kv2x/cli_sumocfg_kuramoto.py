@@ -15,11 +15,15 @@ such lane counted: :func:`~simulator_bridge.sumo.scenario_kuramoto.speed_blocker
 on the designed graph; then :func:`simulator_bridge.sumo.net_run.run_net` with that demand over
 ``[begin, end)`` (no drain, as the baselines), measured on the baselines' boundary
 (:func:`~simulator_bridge.sumo.scenario_kuramoto.boundary_delays`). Any failed step is a reason
-in ``not_run``, and no number is given.
+in ``not_run``, and no number is given. Every step before the drive is shared by the two
+methods: :func:`prepare_methods` makes it once per invocation (the design is solved once) and
+each :func:`run_kuramoto` is handed it.
 """
 
 from __future__ import annotations
 
+import shutil
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -41,19 +45,73 @@ NET_KEYS = ("sumo_fuel_g_mean", "fuel_g_mean", "collisions", "monitor_collisions
             "headway_violations", "conflicts", "teleports", "pet_s_min", "pet_s_min_by_kind",
             "slot_misses",
             "fallback", "vehicles_not_driven", "wall_s")
+#: The scenario's vehicle types for SUMO, in each method's directory.
+VTYPES = "vtypes.add.xml"
+
+
+@dataclass(frozen=True)
+class MethodInputs:
+    """What ``kuramoto`` and ``aim`` share in one invocation (:func:`prepare_methods`): made
+    once and handed to each run, so the design (a MILP) is solved once. ``design`` is None
+    when a step failed (the reasons in ``blockers``); the runs copy ``blockers`` and ``info``
+    before adding to them."""
+
+    blockers: dict[str, str]
+    """Cause -> why the methods cannot run (empty: they can)."""
+    info: dict[str, object]
+    """What was checked (vehicles, their types and classes)."""
+    vtype_file: Path | None = None
+    """The scenario's vehicle types and stopping places for SUMO (None: not written)."""
+    classes: dict[str, str] = field(default_factory=dict)
+    """Vehicle type id -> vClass."""
+    scenario: Scenario | None = None
+    """:data:`DESIGN_SCENARIO` over the scenario's window."""
+    design: RoadDesign | None = None
+    """The lane-level design (None: refused, or not reached)."""
+    demand: Demand | None = None
+    """The scenario's vehicles on the designed graph."""
+    held: tuple[ScenarioVehicle, ...] = ()
+    """Per demand vehicle, the scenario's vehicle it is."""
+    unrouted: tuple[float, ...] = ()
+    """The waits of the vehicles never inserted in the actuated run [s]."""
 
 
 def run_kuramoto(
     sc: SumoScenario, out: Path, home: str | None, fallback_slots: bool | None = None,
     controller: str = "kuramoto", *, expanded: bool = False,
+    prepared: MethodInputs | None = None,
 ) -> tuple[dict[str, object] | None, dict[str, str], dict[str, object]]:
     """The ``controller`` run's block (``kuramoto`` or ``aim``; None if it cannot run), the
     blockers (cause -> why) and what was checked; ``fallback_slots`` (``kuramoto`` only; None:
     :data:`~simulator_bridge.sumo.net_run.FALLBACK_SLOTS_DEFAULT`) as ``kv2x sumo run
-    --fallback-slots``. ``expanded``: this invocation has run the actuated baseline into
-    ``OUT/actuated`` (its vehicles are reused), else SUMO expands the demand there first."""
+    --fallback-slots``. ``prepared``: this invocation's :func:`prepare_methods` (None: made
+    here, with ``expanded`` as there)."""
     if controller not in ("kuramoto", "aim"):
         raise ValueError(f"controller {controller!r}: expected kuramoto or aim")
+    own = out / controller
+    prep = prepared if prepared is not None else prepare_methods(
+        sc, out, home, own, expanded=expanded)
+    blockers, info = dict(prep.blockers), dict(prep.info)
+    if prep.vtype_file is not None and prep.vtype_file != own / VTYPES:
+        own.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(prep.vtype_file, own / VTYPES)
+    d, scenario, dem = prep.design, prep.scenario, prep.demand
+    if blockers or d is None or scenario is None or dem is None:
+        return None, blockers, info
+    run = _drive(sc, d, scenario, dem, list(prep.held), prep.classes, own, home, controller,
+                 fallback_slots, prep.unrouted, blockers)
+    info["design"] = _design_info(d)
+    return run, blockers, info
+
+
+def prepare_methods(
+    sc: SumoScenario, out: Path, home: str | None, own: Path, *, expanded: bool = False,
+) -> MethodInputs:
+    """The methods' shared inputs: the network's blockers (multi-lane roads), the scenario's
+    vehicles from SUMO's expansion of the demand in ``OUT/actuated`` (``expanded``: this
+    invocation has run the actuated baseline there, its vehicles are reused; else SUMO expands
+    the demand there first), their types copied into ``own`` (the first method's directory),
+    the design and the demand on it."""
     from simulator_bridge.sumo.scenario_baselines import expand_demand
     from simulator_bridge.sumo.scenario_demand import (
         scenario_demand,
@@ -70,13 +128,12 @@ def run_kuramoto(
     blockers = kuramoto_blockers(sc)
     info: dict[str, object] = {}
     if blockers:
-        return None, blockers, info
+        return MethodInputs(blockers, info)
     act = out / "actuated"
     if not (expanded and (act / "vehroutes.xml").is_file()):
         expand_demand(sc, act, home)  # never an earlier run's files left in OUT
     vehicles, never = scenario_vehicles(act / "tripinfo.xml", act / "vehroutes.xml")
-    own = out / controller
-    vtype_file = own / "vtypes.add.xml"
+    vtype_file = own / VTYPES
     classes = scenario_vtypes(sc, vtype_file)
     types = sorted({v.type_id for v in vehicles})
     info.update({"vehicles": len(vehicles), "never_inserted_in_actuated": never,
@@ -86,21 +143,19 @@ def run_kuramoto(
     scenario = _design_scenario(sc)
     d = _design(sc, scenario, vehicles, blockers)
     if d is None:
-        return None, blockers, info
+        return MethodInputs(blockers, info, vtype_file, classes)
     dem, ids, bad = scenario_demand(d, vehicles, sc.begin_s)
     if bad:
         blockers[ROUTES] = (f"{len(bad)} of {len(vehicles)} routes leave the designed graph "
                             f"({'; '.join(bad[:3])})")
     if blockers:
-        return None, blockers, info
+        return MethodInputs(blockers, info, vtype_file, classes)
     if sc.begin_s != 0.0:
         blockers[DESIGN] = "the --net path starts SUMO at 0 s: --begin must be 0"
-        return None, blockers, info
+        return MethodInputs(blockers, info, vtype_file, classes)
     by_id = {v.id: v for v in vehicles}
-    run = _drive(sc, d, scenario, dem, [by_id[i] for i in ids], classes, own, home, controller,
-                 fallback_slots, unrouted, blockers)
-    info["design"] = _design_info(d)
-    return run, blockers, info
+    return MethodInputs(blockers, info, vtype_file, classes, scenario, d, dem,
+                        tuple(by_id[i] for i in ids), unrouted)
 
 
 def _drive(
@@ -126,7 +181,7 @@ def _drive(
             d, scenario, sc.net_file, controller=controller,
             rate_veh_h=scenario.demand.rate_veh_h, out_dir=own, sumo_home=home,
             demand=dem,
-            type_ids=[v.type_id for v in held], vtype_file=own / "vtypes.add.xml",
+            type_ids=[v.type_id for v in held], vtype_file=own / VTYPES,
             ssm_file=own / "ssm.xml",
             controlled=np.array([classes.get(v.type_id, "passenger") == "passenger"
                                  for v in held], dtype=bool),
@@ -218,4 +273,5 @@ def _not_driven(vehicles: list[ScenarioVehicle], classes: dict[str, str]) -> dic
     return dict(sorted(out.items()))
 
 
-__all__ = ["DESIGN_SCENARIO", "MIXED", "NET_KEYS", "run_kuramoto"]
+__all__ = ["DESIGN_SCENARIO", "MIXED", "NET_KEYS", "VTYPES", "MethodInputs", "prepare_methods",
+           "run_kuramoto"]
