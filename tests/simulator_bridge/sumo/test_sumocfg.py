@@ -215,13 +215,38 @@ def test_flags_it_does_not_apply_are_refused(
 
 @pytest.mark.sumo
 def test_kuramoto_drives_the_corridor_scenarios_own_vehicles(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    """``--controller all`` on the corridor: both methods drive the scenario's own vehicles
+    safely; SUMO expands the demand once (the actuated baseline's run), the vehicles are read
+    and the lane-level design solved once, and both methods drive on it."""
+    import infrastructure.roads.design as design
+    import simulator_bridge.sumo.scenario_baselines as baselines
+    import simulator_bridge.sumo.scenario_demand as demand
+
+    calls: dict[str, int] = {}
+
+    def counted(module: object, name: str) -> None:
+        real = getattr(module, name)
+
+        def wrapper(*args: object, **kwargs: object) -> object:
+            calls[name] = calls.get(name, 0) + 1
+            return real(*args, **kwargs)
+
+        monkeypatch.setattr(module, name, wrapper)
+
+    counted(design, "design_road_graph")
+    counted(baselines, "expand_demand")
+    counted(demand, "scenario_vehicles")
     cfg = _wheel_cross().parent / "corridor.sumocfg"  # single-lane roads, one vehicle type
     out = tmp_path / "out"
     code = main(["sumo", "run", "--sumocfg", str(cfg), "--end", "90", "--controller", "all",
                  "--out", str(out)])
     assert code == 0, capsys.readouterr().err
+    assert calls == {"design_road_graph": 1, "expand_demand": 1, "scenario_vehicles": 1}
+    for method in ("kuramoto", "aim"):  # each run's SUMO loads the vehicle types from its own
+        assert (out / method / "vtypes.add.xml").read_bytes() == \
+            (out / "kuramoto" / "vtypes.add.xml").read_bytes()
     s = json.loads((out / "summary.json").read_text())
     k, act = s["runs"]["kuramoto"], s["runs"]["actuated"]
     # the same vehicles: every one SUMO inserted (or tried to) in the actuated run
@@ -318,42 +343,3 @@ def test_an_option_the_measurement_sets_is_not_given_twice(tmp_path: Path) -> No
     names = [c for c in cmd if c.startswith("--")]
     assert len(names) == len(set(names)), names
     assert cmd[cmd.index("--collision.action") + 1] == "warn" and "--seed" in cmd
-
-
-@pytest.mark.sumo
-def test_all_makes_the_methods_shared_inputs_once(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """``--controller all``: SUMO expands the demand once (the actuated baseline's run), the
-    vehicles are read and the lane-level design solved once, and both methods drive on it."""
-    import infrastructure.roads.design as design
-    import simulator_bridge.sumo.scenario_baselines as baselines
-    import simulator_bridge.sumo.scenario_demand as demand
-
-    calls: dict[str, int] = {}
-
-    def counted(module: object, name: str) -> None:
-        real = getattr(module, name)
-
-        def wrapper(*args: object, **kwargs: object) -> object:
-            calls[name] = calls.get(name, 0) + 1
-            return real(*args, **kwargs)
-
-        monkeypatch.setattr(module, name, wrapper)
-
-    counted(design, "design_road_graph")
-    counted(baselines, "expand_demand")
-    counted(demand, "scenario_vehicles")
-    out = tmp_path / "out"
-    code = main(["sumo", "run", "--sumocfg", str(_wheel_cross().parent / "corridor.sumocfg"),
-                 "--end", "20", "--controller", "all", "--out", str(out)])
-    assert code == 0, capsys.readouterr().err
-    assert calls == {"design_road_graph": 1, "expand_demand": 1, "scenario_vehicles": 1}
-    s = json.loads((out / "summary.json").read_text())
-    assert {"actuated", "kuramoto", "aim"} <= set(s["runs"]), s["not_run"]
-    n = s["runs"]["actuated"]["vehicles_counted"]
-    assert n > 0 and s["runs"]["kuramoto"]["vehicles_counted"] == n
-    assert s["runs"]["aim"]["vehicles_counted"] == n
-    for method in ("kuramoto", "aim"):  # each run's SUMO loads the vehicle types from its own
-        assert (out / method / "vtypes.add.xml").read_bytes() == \
-            (out / "kuramoto" / "vtypes.add.xml").read_bytes()
