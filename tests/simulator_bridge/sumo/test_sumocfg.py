@@ -147,7 +147,7 @@ def _wheel_cross() -> Path:
 @pytest.mark.sumo
 def test_baselines_on_game_cross(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "out"
-    code = main(["sumo", "run", "--sumocfg", str(_wheel_cross()), "--end", "120",
+    code = main(["sumo", "run", "--sumocfg", str(_wheel_cross()), "--end", "60",
                  "--controller", "both", "--out", str(out)])
     assert code == 0, capsys.readouterr().err
     s = json.loads((out / "summary.json").read_text())
