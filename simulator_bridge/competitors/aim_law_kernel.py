@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from agent.arrays import FloatArray
 from agent.jit import jit
 from agent.safety.safe_following_kernel import stop_distance_kernel
@@ -60,16 +58,17 @@ def speed_law_k(lim: tuple[float, float, float, float, float, float],
 def free_rollout_k(
     lim: tuple[float, float, float, float, float, float], law: tuple[float, float, float],
     brake: tuple[float, float, float, float, float], s: float, v: float, a: float,
-    x_stop: float, n: int, x_hard: FloatArray, has_hard: bool,
-) -> FloatArray:
-    """``n`` states (3, n) of the law of a vehicle without a plan
-    (:func:`simulator_bridge.competitors.aim_plans.free_rollout`); ``brake`` is ``lag_s,
+    x_stop: float, x_hard: FloatArray, has_hard: bool, out: FloatArray,
+) -> None:
+    """``n`` states of the law of a vehicle without a plan into ``out`` (3, n)
+    (:func:`simulator_bridge.competitors.aim_plans.free_rollout`; the caller allocates: an
+    array made inside a kernel costs compile time); ``brake`` is ``lag_s,
     emergency_decel_mps2, emergency_jerk_mps3, cruise_speed_mps, dt**3 / 6``; ``x_hard`` is
     read only where ``has_hard``."""
     dt = lim[0]
     lag_s, e_dec, e_jk, cruise, dt3_6 = brake
     comfort = law[2]
-    out = np.empty((3, n))
+    n = out.shape[1]
     for k in range(n):
         out[0, k] = s
         out[1, k] = v
@@ -94,7 +93,6 @@ def free_rollout_k(
             ) <= hard + 1e-9:
                 break
         s, v, a = s_n, v_n, a_n
-    return out
 
 
 __all__ = ["bounded_k", "free_rollout_k", "py_max", "py_min", "speed_law_k"]

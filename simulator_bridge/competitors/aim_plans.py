@@ -194,6 +194,7 @@ def free_rollout(
     headway, or its held stop line), and where that would take its emergency stop point past
     ``x_hard`` it brakes with the emergency profile, as the supervisor would make it."""
     hard = np.empty(0) if x_hard is None else np.ascontiguousarray(x_hard, dtype=np.float64)
-    out = free_rollout_k(p.bounds, p.law, p.brake, float(s), float(v), float(a),
-                         float(x_stop), int(n), hard, x_hard is not None)
+    out = np.empty((3, n))
+    free_rollout_k(p.bounds, p.law, p.brake, float(s), float(v), float(a), float(x_stop), hard,
+                   x_hard is not None, out)
     return out[0], out[1], out[2]

@@ -36,7 +36,8 @@ for _ in range(60):
     n = int(rng.integers(2, 120))
     has = bool(rng.random() < 0.6)
     hard = np.cumsum(rng.uniform(0, 1.5, n)) + rng.uniform(-40, 20) if has else np.empty(0)
-    roll = free_rollout_k(lim, law, brake, s, v, a, x_stop, n, hard, has)
+    roll = np.empty((3, n))
+    free_rollout_k(lim, law, brake, s, v, a, x_stop, hard, has, roll)
     out.append([bounded_k(lim, v, a, u).hex(), speed_law_k(lim, law, v, a, u / 2).hex(),
                 [x.hex() for x in roll.ravel().tolist()]])
 print(json.dumps(out))
