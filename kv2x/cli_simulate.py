@@ -45,7 +45,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--plan-cache",
         default=None,
-        help="directory of cached baseline signal plans (default ~/.cache/kv2x/signal_plans)",
+        help="directory of cached baseline signal plans (default $KV2X_PLAN_CACHE_DIR, else "
+             "~/.cache/kv2x/signal_plans)",
     )
     p.add_argument("--seed", type=int, default=None, help="demand seed (overrides the scenario)")
     p.add_argument(

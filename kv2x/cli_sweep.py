@@ -67,7 +67,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--plan-cache",
         default=None,
         help="directory of cached baseline signal plans, one per demand level (default "
-        "~/.cache/kv2x/signal_plans)",
+        "$KV2X_PLAN_CACHE_DIR, else ~/.cache/kv2x/signal_plans)",
     )
     p.add_argument("--out", default="out/sweep", help="output directory (resumes if it exists)")
     p.set_defaults(func=_cmd_sweep)

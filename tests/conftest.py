@@ -2,13 +2,24 @@
 free loopback port, stopped after the test), ``module_router`` (the same, once per module),
 ``port`` (a free port). Helpers are in :mod:`tests.helpers`.
 
+The signal plans the tests' scenarios tune (``tests/data/signal_plans``, written by a run of the
+suite on an empty cache; each file is named by its :func:`plan_key`, which covers the tuner's
+``PLAN_VERSION``, so a plan of an older tuner is never read) are copied into a per-run cache
+that ``$KV2X_PLAN_CACHE_DIR`` names (unless the user set it): a fresh machine does not tune them
+again (about 7 minutes of CPU), and the suite never writes into the user's cache. The tuning
+itself is tested on empty caches of its own (``tests/simulator_bridge/baselines``).
+
 Hypothesis runs without its per-example deadline (200 ms by default): the tests check what a
 function returns, never how fast (speed lives in ``bench/``), and on a loaded two-core host
 one example of a property test can take longer than that without anything being wrong."""
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 from hypothesis import settings
@@ -17,6 +28,33 @@ from tests.helpers import RouterProc, free_port
 
 settings.register_profile("kv2x", deadline=None)
 settings.load_profile("kv2x")
+
+#: ``simulator_bridge.runs.tune_baseline.PLAN_CACHE_ENV`` (tested equal; not imported here, so
+#: that collecting the tests imports no simulator)
+PLAN_CACHE_ENV = "KV2X_PLAN_CACHE_DIR"
+TEST_PLANS = Path(__file__).parent / "data" / "signal_plans"
+_OWN_PLAN_CACHE: list[Path] = []
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """A per-run signal plan cache holding :data:`TEST_PLANS` (module note); made by the first
+    process (pytest-xdist's workers inherit the variable and share it)."""
+    if os.environ.get(PLAN_CACHE_ENV):
+        return
+    cache = Path(tempfile.mkdtemp(prefix="kv2x-test-plans-"))
+    for plan in sorted(TEST_PLANS.glob("*.json")):
+        shutil.copy2(plan, cache / plan.name)
+    os.environ[PLAN_CACHE_ENV] = str(cache)
+    _OWN_PLAN_CACHE.append(cache)
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """Remove the cache :func:`pytest_configure` made (in the process that made it)."""
+    while _OWN_PLAN_CACHE:
+        cache = _OWN_PLAN_CACHE.pop()
+        shutil.rmtree(cache, ignore_errors=True)
+        if os.environ.get(PLAN_CACHE_ENV) == str(cache):
+            del os.environ[PLAN_CACHE_ENV]
 
 
 @pytest.fixture

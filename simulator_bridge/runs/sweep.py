@@ -220,7 +220,7 @@ def run_sweep(
     level, :func:`level_plans`, sent with the task); this process writes each row as soon as its
     task finishes, so an interrupted sweep resumes from them. ``plan_progress`` hears the
     plan tuning's steps; ``plan_cache_dir``: where plans are cached (default
-    ``~/.cache/kv2x/signal_plans``)."""
+    :func:`~simulator_bridge.runs.tune_baseline.default_plan_cache_dir`)."""
     from simulator_bridge.runs.executors import open_executor
 
     todo = pending(all_tasks, out_dir)

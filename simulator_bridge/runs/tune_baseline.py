@@ -17,7 +17,8 @@
 The plan depends on the scenario only through :func:`plan_key` (a content hash of the fields
 that shape the plan, not of the evaluation seed), so one tuning serves every evaluation seed.
 :func:`baseline_signal_plan` returns the cached plan of that hash: first from
-``plan_cache_dir`` (default ``~/.cache/kv2x/signal_plans``), then from the plans shipped with
+``plan_cache_dir`` (default :func:`default_plan_cache_dir`: ``$KV2X_PLAN_CACHE_DIR``, else
+``~/.cache/kv2x/signal_plans``), then from the plans shipped with
 the package (:data:`BUNDLED_PLAN_DIR`, e.g. the paper preset's), else it tunes and writes the
 cache. ``baseline.plan = "paper"`` gives the paper's plan instead (no tuning).
 """
@@ -27,6 +28,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -40,10 +43,12 @@ from simulator_bridge.baselines.signalised import horizontal_wave_offsets
 
 __all__ = [
     "BUNDLED_PLAN_DIR",
+    "PLAN_CACHE_ENV",
     "CalibrationSeedError",
     "baseline_signal_plan",
     "calibration_scenario",
     "check_calibration_seed",
+    "default_plan_cache_dir",
     "calibration_seeds",
     "check_evaluation_seed",
     "delay_vs_speed_limit_s_per_km",
@@ -199,6 +204,32 @@ def tune_signal_plan(
     )
 
 
+#: The environment variable naming the signal plan cache (over ``~/.cache/kv2x/signal_plans``).
+PLAN_CACHE_ENV = "KV2X_PLAN_CACHE_DIR"
+
+
+def default_plan_cache_dir() -> Path:
+    """Where tuned plans are cached when no ``plan_cache_dir`` is given: the directory named by
+    ``$KV2X_PLAN_CACHE_DIR`` (a shared or per-job cache), else ``~/.cache/kv2x/signal_plans``."""
+    env = os.environ.get(PLAN_CACHE_ENV, "")
+    return Path(env) if env else Path.home() / ".cache/kv2x/signal_plans"
+
+
+def _write(path: Path, plan: SignalPlan) -> None:
+    """Write ``plan`` to ``path`` atomically (a temporary file in the same directory, then
+    renamed): two processes tuning the same plan at once never leave a half-written file for a
+    third to read."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(plan.model_dump_json(indent=2) + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
 def _read(path: Path) -> SignalPlan | None:
     if not path.is_file():
         return None
@@ -226,7 +257,7 @@ def baseline_signal_plan(
     key = plan_key(scenario)
     if key in _MEMO:
         return _MEMO[key]
-    cache = Path(plan_cache_dir) if plan_cache_dir else Path.home() / ".cache/kv2x/signal_plans"
+    cache = Path(plan_cache_dir) if plan_cache_dir else default_plan_cache_dir()
     plan = _read(cache / f"{key}.json") or _read(BUNDLED_PLAN_DIR / f"{key}.json")
     if plan is None and not tune:
         net = design(scenario).network
@@ -238,7 +269,6 @@ def baseline_signal_plan(
             raise ValueError(f"no cached plan {key} for this scenario and no run_baseline to tune "
                              "one (simulator_bridge.runs.simulate.scenario_baseline_plan tunes)")
         plan = tune_signal_plan(scenario, run_baseline, progress)
-        cache.mkdir(parents=True, exist_ok=True)
-        (cache / f"{key}.json").write_text(plan.model_dump_json(indent=2) + "\n", "utf-8")
+        _write(cache / f"{key}.json", plan)
     _MEMO[key] = plan
     return plan
