@@ -329,16 +329,23 @@ START_ORDER = ("aim", "kuramoto", "kuramoto-slots", "actuated", "baseline")
 
 def run_parallel(
     cells: Sequence[tuple[object, str, bool, str | None]], jobs: int,
-    *, then: Callable[[], None] | None = None,
+    *, then: Callable[[], None] | None = None, warm: bool = True,
 ) -> list[Any]:
     """Run ``(scenario, controller, record, plan_cache)`` cells in up to ``jobs`` processes,
     started in :data:`START_ORDER` (stable; other controllers last), results in input order
     (each run is independent and deterministic given its seed). ``then`` (picklable, no
-    result) runs in the first worker left without a cell, before the pool closes."""
+    result) runs in the first worker left without a cell, before the pool closes. ``warm``:
+    first compile here the kernels of the runs that start together
+    (:mod:`simulator_bridge.runs.warm`), so the workers do not each compile them."""
     from concurrent.futures import ProcessPoolExecutor
+
+    from simulator_bridge.runs.warm import runs_to_warm, warm_kernels
 
     rank = {c: k for k, c in enumerate(START_ORDER)}
     order = sorted(range(len(cells)), key=lambda i: rank.get(cells[i][1], len(rank)))
+    for k in runs_to_warm([cells[i][1] for i in order], jobs) if warm else []:
+        sc, c, record, _cache = cells[order[k]]
+        warm_kernels(sc, c, record=record)  # type: ignore[arg-type]
     with ProcessPoolExecutor(max_workers=min(jobs, len(cells))) as pool:
         runs = pool.map(_run_cell, [cells[i] for i in order])
         after = pool.submit(then) if then is not None else None  # queued behind every cell
@@ -395,8 +402,8 @@ def _seed_spread(
             update={"demand": scenario.demand.model_copy(update={"seed": seeds[k]})}  # type: ignore[attr-defined]
         )
         cells += [(sc, c, hbefa, None) for c in controllers]
-    if jobs > 1:
-        results = run_parallel(cells, jobs)
+    if jobs > 1:  # this process has the base seed's kernels: its runs ran here or were warmed
+        results = run_parallel(cells, jobs, warm=False)
     else:
         results = [run(sc, c, record=rec) for sc, c, rec, _cache in cells]
     it = iter(results)

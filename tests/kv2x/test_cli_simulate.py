@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import atexit
 import gc
+import os
 import subprocess
 import sys
+import textwrap
+from collections import Counter
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
@@ -78,3 +81,43 @@ def test_kuramoto_over_capacity_is_refused_before_any_run(tmp_path: Path) -> Non
     assert "1240 veh/h" in proc.stderr and "1152 veh/h" in proc.stderr
     assert "kuramoto-slots" in proc.stderr and "Traceback" not in proc.stderr
     assert not (out / "summary.json").exists()
+
+
+POOL_PROBE = textwrap.dedent(
+    """
+    import sys
+    from agent.scenario.model import PAPER
+    from kv2x.cli_simulate import run_parallel
+
+    sc = PAPER.model_copy(update={
+        "demand": PAPER.demand.model_copy(update={"duration_s": 20.0}),
+        "sim": PAPER.sim.model_copy(update={"drain_s": 0.0}),
+    })
+    cells = [(sc, c, False, sys.argv[1]) for c in ("aim", "actuated")]
+    for res in run_parallel(cells, 2):
+        print("RUN", res.controller, res.safety.collisions, res.safety.conflicts)
+    """
+)
+
+
+def test_first_parallel_run_compiles_each_kernel_once(tmp_path: Path) -> None:
+    """On an empty numba cache, two runs started together (``aim`` and ``actuated``: the
+    plant's and the monitors' kernels in common) save every kernel once: warmed in this process
+    before the pool starts, the workers inherit them (without the warm-up 5 of 21 kernels were
+    compiled and saved by both workers)."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba-cache"), NUMBA_DEBUG_CACHE="1")
+    proc = subprocess.run(
+        [sys.executable, "-c", POOL_PROBE, str(tmp_path / "plans")], capture_output=True,
+        text=True, env=env, timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr
+    saved = Counter(
+        line.split("data saved to ")[1] for line in proc.stdout.splitlines()
+        if line.startswith("[cache] data saved to ")
+    )
+    assert any("plant_" in f and "link_step" in f for f in saved), sorted(saved)  # compiled here
+    assert any("baselines_" in f for f in saved), sorted(saved)  # actuated's, in its worker
+    twice = sorted(f for f, n in saved.items() if n > 1)
+    assert not twice, f"saved by more than one process: {twice}"
+    runs = [line.split() for line in proc.stdout.splitlines() if line.startswith("RUN ")]
+    assert runs == [["RUN", "aim", "0", "0"], ["RUN", "actuated", "0", "0"]]

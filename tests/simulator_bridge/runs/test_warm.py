@@ -1,0 +1,38 @@
+"""Which runs a pool warms first, and the short copy of a scenario it warms them on
+(simulator_bridge/runs/warm.py)."""
+
+from __future__ import annotations
+
+import pytest
+
+from agent.scenario.model import PAPER
+from simulator_bridge.runs.warm import WARM_DEMAND_S, runs_to_warm, warm_scenario
+
+
+@pytest.mark.parametrize(
+    ("started", "jobs", "warmed"),
+    [
+        (["aim", "kuramoto", "kuramoto-slots", "actuated", "baseline"], 2, [0]),
+        (["aim", "kuramoto", "kuramoto-slots", "actuated", "baseline"], 3, [0, 1]),
+        (["aim", "aim", "kuramoto", "kuramoto"], 3, [0]),  # one per controller
+        (["aim", "kuramoto"], 8, [0]),  # the last of the runs started together: not warmed
+        (["kuramoto"], 2, []),
+        ([], 2, []),
+        (["aim", "kuramoto"], 1, []),
+    ],
+)
+def test_runs_to_warm_are_the_first_jobs_minus_one(
+    started: list[str], jobs: int, warmed: list[int]
+) -> None:
+    assert runs_to_warm(started, jobs) == warmed
+
+
+def test_warm_scenario_shortens_only_the_demand_and_the_drain() -> None:
+    short = warm_scenario(PAPER)
+    assert short.demand.duration_s == WARM_DEMAND_S and short.sim.drain_s == 0.0
+    assert short.demand.model_copy(update={"duration_s": PAPER.demand.duration_s}) == PAPER.demand
+    assert short.sim.model_copy(update={"drain_s": PAPER.sim.drain_s}) == PAPER.sim
+    rest = set(type(PAPER).model_fields) - {"demand", "sim"}
+    assert all(getattr(short, k) == getattr(PAPER, k) for k in rest)
+    brief = PAPER.model_copy(update={"demand": PAPER.demand.model_copy(update={"duration_s": 2.0})})
+    assert warm_scenario(brief).demand.duration_s == 2.0  # never longer than the scenario's
