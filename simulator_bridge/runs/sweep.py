@@ -26,6 +26,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -236,12 +237,30 @@ def run_sweep(
              plans.get((t.scenario, t.rate_veh_h)) if t.controller == "baseline" else None)
             for t in todo
         ]
+        if executor == "local" and address is None:
+            _warm_first(calls, jobs or os.cpu_count() or 1)
         with open_executor(executor, jobs=jobs, address=address) as run_all:
             for (t, *_), row in run_all(compute_row, calls):
                 write_row(t, row, out_dir)
                 if progress is not None:
                     progress(1)
     return load_rows(all_tasks, out_dir)
+
+
+def _warm_first(calls: Sequence[tuple[Task, Scenario, SignalPlan | None]], jobs: int) -> None:
+    """Compile here the kernels of the runs the local pool starts together
+    (:mod:`simulator_bridge.runs.warm`: its forked workers inherit them); a run whose design or
+    plan fails is not warmed (its task records why)."""
+    from agent.design.network_design import DesignError
+    from simulator_bridge.baselines.signal_plan import WebsterError
+    from simulator_bridge.runs.warm import runs_to_warm, warm_kernels
+
+    for k in runs_to_warm([t.controller for t, _sc, _plan in calls], jobs):
+        task, sc, _plan = calls[k]
+        try:
+            warm_kernels(sc, task.controller, record=False)
+        except (DesignError, WebsterError):
+            continue
 
 
 def level_plans(

@@ -36,3 +36,27 @@ def test_warm_scenario_shortens_only_the_demand_and_the_drain() -> None:
     assert all(getattr(short, k) == getattr(PAPER, k) for k in rest)
     brief = PAPER.model_copy(update={"demand": PAPER.demand.model_copy(update={"duration_s": 2.0})})
     assert warm_scenario(brief).demand.duration_s == 2.0  # never longer than the scenario's
+
+
+def test_a_local_sweep_warms_its_first_runs_and_skips_a_refused_design(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The sweep's local pool warms the runs it starts together (all but the last); a run whose
+    design is refused is not warmed (its task records why) and does not stop the others."""
+    from agent.design.network_design import DesignError
+    from simulator_bridge.runs import sweep, warm
+
+    seen: list[tuple[str, float]] = []
+
+    def fake_warm(sc: object, controller: str, *, record: bool) -> None:
+        seen.append((controller, sc.demand.rate_veh_h))  # type: ignore[attr-defined]
+        if controller == "kuramoto":
+            raise DesignError("refused")
+
+    monkeypatch.setattr(warm, "warm_kernels", fake_warm)
+    busy = PAPER.model_copy(update={"demand": PAPER.demand.model_copy(update={"rate_veh_h": 900})})
+    calls = [(sweep.Task("paper", r, 1, c), sc, None)
+             for r, sc, c in [(900, busy, "kuramoto"), (750, PAPER, "aim"), (750, PAPER, "aim"),
+                              (750, PAPER, "baseline")]]
+    sweep._warm_first(calls, 4)
+    assert seen == [("kuramoto", 900), ("aim", 750)]  # one per controller, the last not
