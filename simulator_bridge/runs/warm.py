@@ -3,9 +3,11 @@
 A run compiles the numba kernels it calls on their first call and caches them on disk
 (:mod:`agent.jit`). On a first run (nothing cached) the workers of a pool that start runs
 together each compile the kernels their runs share (the plant's, the monitors', the
-supervisor's) at the same time and each save them: on the README's main job (2 workers, ``aim``
-and ``kuramoto`` starting together) 11 kernels were compiled and saved twice, the first run's CPU
-1.27x the second's (``kv2x simulate --out out``, 83.7 s against 66.0 s).
+supervisor's) at the same time and each save them: on the README's main job (``kv2x simulate
+--out out``, 2 workers, ``aim`` and ``kuramoto`` starting together) 8-13 of its 28 kernels were
+compiled and saved twice (2026-12-25, a loaded 2-core host; ~6-7 s of CPU by
+``bench/bench_kernels.py``'s compile seconds). Warmed, each is compiled once: a 2-job first run of
+``aim`` and ``kuramoto`` on 20 s of demand took 12.7-17.8 s of CPU against 18.4-23.7 s.
 
 :func:`warm_kernels` therefore runs a short copy of each of the first runs (:func:`warm_scenario`:
 the same scenario but a few seconds of demand, no drain) in this process before the pool starts.

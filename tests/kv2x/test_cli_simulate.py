@@ -103,7 +103,7 @@ POOL_PROBE = textwrap.dedent(
 def test_first_parallel_run_compiles_each_kernel_once(tmp_path: Path) -> None:
     """On an empty numba cache, two runs started together (``aim`` and ``actuated``: the
     plant's and the monitors' kernels in common) save every kernel once: warmed in this process
-    before the pool starts, the workers inherit them (without the warm-up 5 of 21 kernels were
+    before the pool starts, the workers inherit them (without the warm-up 4-5 of 21 kernels were
     compiled and saved by both workers)."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba-cache"), NUMBA_DEBUG_CACHE="1")
     proc = subprocess.run(
