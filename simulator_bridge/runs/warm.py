@@ -20,6 +20,7 @@ argument types; its results are discarded and change nothing of the runs that fo
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 from agent.jit import AVAILABLE
@@ -64,7 +65,8 @@ def warm_kernels(scenario: Scenario, controller: str, *, record: bool) -> None:
     """Run :func:`warm_scenario` of ``scenario`` under ``controller`` here (its result
     discarded), compiling or loading the kernels that run calls; nothing where numba is not
     installed (the runs use numpy). ``baseline`` runs Webster's plan of the short copy with
-    zero offsets (its kernels are those of any plan; no plan is tuned or cached)."""
+    zero offsets (its kernels are those of any plan; no plan is tuned or cached). numpy's
+    runtime warnings of the discarded run are not shown."""
     if not AVAILABLE:  # pragma: no cover - exercised only where numba is absent
         return
     from simulator_bridge.runs.simulate import run
@@ -72,4 +74,6 @@ def warm_kernels(scenario: Scenario, controller: str, *, record: bool) -> None:
 
     short = warm_scenario(scenario)
     plan = baseline_signal_plan(short, tune=False) if controller == "baseline" else None
-    run(short, controller, record=record, plan=plan)
+    with warnings.catch_warnings():  # numpy's on the short copy's few vehicles (a mean of none)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        run(short, controller, record=record, plan=plan)

@@ -60,3 +60,16 @@ def test_a_local_sweep_warms_its_first_runs_and_skips_a_refused_design(
                               (750, PAPER, "baseline")]]
     sweep._warm_first(calls, 4)
     assert seen == [("kuramoto", 900), ("aim", 750)]  # one per controller, the last not
+
+
+def test_warming_actuated_shows_none_of_the_short_runs_numpy_warnings() -> None:
+    """The short copy's few vehicles give ``actuated`` a mean of no cycles (numpy's "Mean of
+    empty slice"); the warm-up's result is discarded and so are its warnings."""
+    import warnings
+
+    from simulator_bridge.runs.warm import warm_kernels
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        warm_kernels(PAPER, "actuated", record=False)
+    assert not [w for w in caught if issubclass(w.category, RuntimeWarning)]
