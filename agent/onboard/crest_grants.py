@@ -30,7 +30,6 @@ one it is on (late) is dropped and counted.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -95,21 +94,6 @@ class CrestGrants:
             self.newest_id = max(self.newest_id, msg.grant_id)
             if self._pending is None or msg.grant_id > self._pending.grant_id:
                 self._pending = msg
-
-    def take_from(self, box: Any, st: wire.StateMsg, now_ns: int, timeout_s: float,
-                  stop: Any) -> None:
-        """Take the grants drained from ``box`` (the grant inbox), waiting at most
-        ``timeout_s`` (or until ``stop`` is set) for the one ``st`` names (sent before it, on
-        another subscription); without it the vehicle is held."""
-        end = time.monotonic() + timeout_s
-        while True:
-            items = box.drain()
-            if items:
-                self.take([(i.key_expr, i.payload) for i in items], now_ns)
-            left = end - time.monotonic()
-            if not self.waiting_for(st) or left <= 0 or stop.is_set():
-                return
-            box.wait_for_arrival(left)
 
     def waiting_for(self, st: wire.StateMsg) -> bool:
         """The state names a newer grant (``st.grant_id``, sent before it) than any received."""

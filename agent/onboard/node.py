@@ -43,9 +43,6 @@ Per plant step ``k`` the agent
    controller does),
 5. publishes its :class:`~wire.CmdMsg` for the step.
 
-Out of the barrier list (the plant's orphan, sent a state only on a probe) the agent skips
-steps 3-4's phases: it stops receiving them until a probe (:mod:`agent.onboard.listening`).
-
 ``--topology aggregate`` (roadside aggregation, :mod:`infrastructure.roadside.aggregator`): the
 agent subscribes to ``aggregate/*`` (one message per intersection and step, whatever the number
 of vehicles) and to the phase keys of the intersections around it (``AgentRun.
@@ -91,8 +88,7 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 from agent import wire
-from agent.onboard.control import STATE_TTL_NS, AgentRun
-from agent.onboard.listening import PhaseListening
+from agent.onboard.control import AgentRun
 from agent.onboard.peers import EXIT_ID, PeerSelection
 from agent.runtime.agent_settings import AgentSettings, agent_settings
 from agent.runtime.design_check import check_design, fetch_design, scenario_loads
@@ -209,10 +205,6 @@ class _AgentLinks:
                 wire.phase_subscription(net), impairment=impairment, keep_all=True,
                 remote_only=True, **phase_clock,
             )
-        # the own proxies too (agent.onboard.listening: the plant still drives the vehicle)
-        self.state_box.subscribe(node.session, wire.proxy_key(net, vid))
-        self.listening = PhaseListening(vid, wire.proxy_key(net, vid), self.phase_box,
-                                        STATE_TTL_NS)
         self.plant = node.presence(wire.alive_subscription(net, "plant"))
         self.grant_box: Any = None
         self.request_pub: Any = None
@@ -287,7 +279,6 @@ class _AgentLinks:
         return {
             "phase_subscriptions": sorted(self.local) if self.agent.aggregate else ["**"],
             "phase_inbox": dict(self.phase_box.counts),
-            "phase_listening": self.listening.report(),
             "state_inbox": dict(self.state_box.counts),
             "report_inbox": dict(self.report_box.counts),
             "proxy_inbox": dict(self.proxy_box.counts),
@@ -324,10 +315,9 @@ class _AgentLoop:
                 continue
             self._router_ok()
             st: wire.StateMsg | None = None
-            for item in self.links.listening.split(state_box.drain()):
+            for item in state_box.drain():
                 st = agent.take_state(item.key_expr, item.payload, time.monotonic_ns()) or st
             if st is None:
-                self.links.listening.settle()
                 continue
             if not self.checked:  # the plant is up (it sent a state): its design must be ours
                 self._check_design()
@@ -405,14 +395,11 @@ class _AgentLoop:
         if agent.aggregate:
             links.follow(st.segment_id)
             self._watch_aggregator()
-        if links.grant_box is not None and agent.crests is not None:  # kuramoto-slots
-            agent.crests.take_from(links.grant_box, st, now_ns, self.cfg.barrier_timeout_s,
-                                   self.stop)
-        listen = links.listening.on_state(st)  # not while the plant drives the vehicle
+        if links.grant_box is not None:
+            self._take_grants(st, now_ns)
         links.publish_phase(agent.begin_step(st))
-        if listen:
-            self._take_phases(now_ns)
-        if listen and self.cfg.barrier_timeout_s > 0 and st.active_ids is not None:
+        self._take_phases(now_ns)
+        if self.cfg.barrier_timeout_s > 0 and st.active_ids is not None:
             self._barrier(st, now_ns)
         reports = links.report_box.drain()
         if reports:
@@ -427,7 +414,22 @@ class _AgentLoop:
             links.request_pub.publish(agent.slot_request)  # before the command: in by then
             agent.slot_request = None
         links.cmd_pub.publish(cmd)
-        links.listening.settle()  # after the command: pause if the plant still drives it
+
+    def _take_grants(self, st: wire.StateMsg, now_ns: int) -> None:
+        """``kuramoto-slots``: take the grants in, waiting (at most ``barrier_timeout_s``) for
+        the one the state names (sent before it, on another subscription); without it the
+        agent holds its vehicle (:mod:`agent.onboard.crest_grants`)."""
+        crests, box = self.agent.crests, self.links.grant_box
+        assert crests is not None and box is not None
+        end = time.monotonic() + self.cfg.barrier_timeout_s
+        while True:
+            items = box.drain()
+            if items:
+                crests.take([(i.key_expr, i.payload) for i in items], now_ns)
+            left = end - time.monotonic()
+            if not crests.waiting_for(st) or left <= 0 or self.stop.is_set():
+                return
+            box.wait_for_arrival(left)
 
     def _take_phases(self, now_ns: int) -> None:
         drained = self.links.phase_box.drain()

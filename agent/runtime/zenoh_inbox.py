@@ -83,8 +83,7 @@ class PeerPhaseInbox:
     (else one; the oldest superseded first). The queue holds what arrived since the last
     absorb; a loop that does not drain for a while calls :meth:`absorb` to keep the bound.
     One thread waits on an inbox at a time (a second waiter may sleep through an arrival the
-    first took). :meth:`pause` undeclares its subscribers (nothing arrives, nothing is
-    copied) until :meth:`resume` declares them again.
+    first took).
 
     ``clock_ns`` is the inbox clock (default ``time.time_ns``, the clock of ``stamp_ns``); tests
     may inject another. Counters in :attr:`counts`: ``received``, ``lost`` (injected),
@@ -132,17 +131,8 @@ class PeerPhaseInbox:
         self._counts: dict[str, int] = dict.fromkeys(
             ("received", "lost", "superseded", "overflow", "callback_errors"), 0
         )
-        self._session = session
-        """The session subscribed on (declares again on :meth:`resume`; None: none yet)."""
-        self._has_main = session is not None
         self._subscriber: zenoh.Subscriber[Any] | None = None
-        self._extra: dict[str, zenoh.Subscriber[Any] | None] = {}
-        """Key expressions added by :meth:`subscribe`, with their subscriber (None while
-        paused)."""
-        self.paused = False
-        """Whether the subscribers are undeclared (:meth:`pause`)."""
-        self.pauses = self.resumes = self.paused_drops = 0
-        """Pauses, resumes, and the items dropped uncopied and undecoded by pauses."""
+        self._extra: dict[str, zenoh.Subscriber[Any]] = {}
         if session is not None:
             self._subscriber = self._declare(session, key_expr)
 
@@ -334,14 +324,11 @@ class PeerPhaseInbox:
 
     def subscribe(self, session: zenoh.Session, key_expr: str) -> None:
         """Feed one more key expression into this inbox (one callback subscriber per key
-        expression; a key expression already subscribed is left alone; while paused it is
-        declared on :meth:`resume`). Control-loop thread only; undeclared by
-        :meth:`unsubscribe` or :meth:`close`."""
+        expression; a key expression already subscribed is left alone). Control-loop thread
+        only; undeclared by :meth:`unsubscribe` or :meth:`close`."""
         if key_expr in self._extra:
             return
-        if self._session is None:
-            self._session = session
-        self._extra[key_expr] = None if self.paused else self._declare(session, key_expr)
+        self._extra[key_expr] = self._declare(session, key_expr)
 
     def unsubscribe(self, key_expr: str) -> None:
         """Undeclare a subscriber added by :meth:`subscribe` (no-op if absent); items already
@@ -349,53 +336,6 @@ class PeerPhaseInbox:
         sub = self._extra.pop(key_expr, None)
         if sub is not None:
             sub.undeclare()
-
-    def pause(self) -> None:
-        """Stop receiving: undeclare every subscriber (the router no longer sends this
-        session the samples, the cheapest drop there is) and drop what was queued (uncopied)
-        or stored (:attr:`paused_drops`). The key
-        expressions stay for :meth:`resume`; :meth:`subscribe` and :meth:`unsubscribe` go on
-        working on them. Control-loop thread only; idempotent."""
-        if self.paused:
-            return
-        self.paused = True
-        self.pauses += 1
-        sub, self._subscriber = self._subscriber, None
-        if sub is not None:
-            sub.undeclare()
-        for key, extra in self._extra.items():
-            if extra is not None:
-                extra.undeclare()
-                self._extra[key] = None
-        self._discard()
-
-    def resume(self) -> None:
-        """Receive again after :meth:`pause`: declare the subscribers anew, with the same
-        options (a sample published before zenoh's router has the declaration is not
-        received). Idempotent."""
-        if not self.paused:
-            return
-        self.paused = False
-        self.resumes += 1
-        self._discard()  # what a subscriber delivered while being undeclared
-        session = self._session
-        if session is None:
-            return
-        if self._has_main:
-            self._subscriber = self._declare(session, self.key_expr)
-        for key in self._extra:
-            self._extra[key] = self._declare(session, key)
-
-    def _discard(self) -> None:
-        """Drop the queued and stored items, uncopied (counted in :attr:`paused_drops`)."""
-        q = self._queue
-        with self._lock:
-            while not q.empty():
-                q.get_nowait()
-                self.paused_drops += 1
-            self.paused_drops += self._stored
-            self._pending.clear()
-            self._stored = 0
 
     @property
     def subscriptions(self) -> frozenset[str]:
@@ -409,4 +349,3 @@ class PeerPhaseInbox:
             sub.undeclare()
         for key in list(self._extra):
             self.unsubscribe(key)
-        self._session = None
