@@ -23,6 +23,7 @@ each :func:`run_kuramoto` is handed it.
 from __future__ import annotations
 
 import shutil
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -141,7 +142,11 @@ def prepare_methods(
     info["not_driven_by_class"] = _not_driven(vehicles, classes)
     unrouted = undeparted_waits(act / "tripinfo.xml") if never else ()
     scenario = _design_scenario(sc)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     d = _design(sc, scenario, vehicles, blockers)
+    # made once for both methods; their runs' own wall_s leave it out
+    info.update({"design_wall_s": round(time.perf_counter() - wall0, 3),
+                 "design_cpu_s": round(time.process_time() - cpu0, 3)})
     if d is None:
         return MethodInputs(blockers, info, vtype_file, classes)
     dem, ids, bad = scenario_demand(d, vehicles, sc.begin_s)

@@ -251,6 +251,8 @@ def test_kuramoto_drives_the_corridor_scenarios_own_vehicles(
     k, act = s["runs"]["kuramoto"], s["runs"]["actuated"]
     # the same vehicles: every one SUMO inserted (or tried to) in the actuated run
     assert k["vehicles_counted"] == act["vehicles_counted"] == s["kuramoto_checks"]["vehicles"]
+    checks = s["kuramoto_checks"]  # the design's time, made once for both methods
+    assert 0 < checks["design_wall_s"] and 0 < checks["design_cpu_s"]
     assert k["vehicles_counted"] > 10
     for key in ("collisions", "monitor_collisions", "headway_violations", "conflicts",
                 "teleports"):
