@@ -47,13 +47,9 @@ def package_files() -> Iterator[Path]:
 
 
 @functools.cache
-def _all_modules() -> frozenset[str]:
-    return frozenset(module_name(p) for p in package_files())
-
-
 def all_modules() -> frozenset[str]:
     """The package modules (scanned once per process: the checks' probes live in ``tests/``)."""
-    return _all_modules()
+    return frozenset(module_name(p) for p in package_files())
 
 
 @functools.cache

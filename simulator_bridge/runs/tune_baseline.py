@@ -215,11 +215,23 @@ def default_plan_cache_dir() -> Path:
     return Path(env) if env else Path.home() / ".cache/kv2x/signal_plans"
 
 
+def _writable_cache(cache: Path, given: bool) -> None:
+    """Make ``cache`` or refuse it by name, before any tuning (so no tuned plan is lost)."""
+    where = ("plan_cache_dir (--plan-cache)" if given
+             else f"${PLAN_CACHE_ENV}" if os.environ.get(PLAN_CACHE_ENV) else "the plan cache")
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ValueError(f"{where}={str(cache)!r}: must be a writable directory ({err})") from err
+    if not os.access(cache, os.W_OK | os.X_OK):
+        raise ValueError(f"{where}={str(cache)!r}: must be a writable directory (no write "
+                         "permission)")
+
+
 def _write(path: Path, plan: SignalPlan) -> None:
     """Write ``plan`` to ``path`` atomically (a temporary file in the same directory, then
     renamed): two processes tuning the same plan at once never leave a half-written file for a
     third to read."""
-    path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
@@ -268,6 +280,7 @@ def baseline_signal_plan(
         if run_baseline is None:
             raise ValueError(f"no cached plan {key} for this scenario and no run_baseline to tune "
                              "one (simulator_bridge.runs.simulate.scenario_baseline_plan tunes)")
+        _writable_cache(cache, plan_cache_dir is not None and str(plan_cache_dir) != "")
         plan = tune_signal_plan(scenario, run_baseline, progress)
         _write(cache / f"{key}.json", plan)
     _MEMO[key] = plan

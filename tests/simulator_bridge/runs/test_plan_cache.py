@@ -65,3 +65,20 @@ def test_a_cached_plan_is_read_and_a_tuned_one_written_whole(
     monkeypatch.setattr(tune_baseline, "tune_signal_plan", lambda *a, **k: pytest.fail("tuned"))
     assert baseline_signal_plan(sc, cache) == plan  # read, not tuned
     assert json.loads(shipped.read_text("utf-8"))["cycle_s"] == plan.cycle_s
+
+
+def test_a_cache_that_is_a_file_is_refused_by_name_before_tuning(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    from agent.scenario.model import scenario_from_mapping
+
+    sc = scenario_from_mapping({"demand": {"rate_veh_h": 300, "duration_s": 40, "seed": 2}})
+    monkeypatch.setattr(tune_baseline, "_MEMO", {})
+    monkeypatch.setattr(tune_baseline, "tune_signal_plan", lambda *a, **k: pytest.fail("tuned"))
+    blocker = tmp_path / "plans"
+    blocker.write_text("not a directory")
+    monkeypatch.setenv(PLAN_CACHE_ENV, str(blocker))
+    with pytest.raises(ValueError, match=r"\$KV2X_PLAN_CACHE_DIR='.*plans': must be a writable"):
+        baseline_signal_plan(sc, run_baseline=lambda *a, **k: None)  # type: ignore
+    with pytest.raises(ValueError, match=r"plan_cache_dir \(--plan-cache\)='.*plans': must be"):
+        baseline_signal_plan(sc, blocker, run_baseline=lambda *a, **k: None)  # type: ignore
