@@ -103,7 +103,6 @@ def test_the_manager_answers_as_the_desk_and_survives_hostile_questions() -> Non
             link.wait_ready(WAIT_S)
             assert req_pub.wait_matching(WAIT_S) and cmd_pub.wait_matching(WAIT_S)
             # hostile questions first: junk, an unknown field, a foreign plant's tick
-            tick_key = wire.wave_link_key(NET, wire.KeyKind.WAVE_TICK, PLANT, PLANT)
             link.tick_pub.put(b'{"schema_version":2,"bad":1}')
             good = link._header("tick", 0.0)
             raw = wire.encode(wire.WaveTickMsg(**good, step=0, t_s=0.0, t_next_s=0.1))
@@ -137,6 +136,11 @@ def test_the_manager_answers_as_the_desk_and_survives_hostile_questions() -> Non
                                         vehicle_id="0", step=2, jerk_mps3=0.0,
                                         tracker=wire.TrackerPath.QP))
             assert cmds.wait_for_arrival(WAIT_S)  # the plant has the command: tick
+            # a replayed question (the seq of the tick just answered) is dropped; the plant's
+            # next one is still answered (sent on the ticks' publisher, so the manager takes it
+            # before the next tick: it was counted after the run's stop before, a flaky count)
+            replay = wire.WaveTickMsg(**{**good, "seq": 1}, step=1, t_s=0.1, t_next_s=0.2)
+            link.tick_pub.put(wire.encode(replay))
             obs2 = _Obs(0.2, [0], [entry], [False])
             link.tick(obs2, 2, 0.3, 0.8)  # type: ignore[arg-type]
             key = wire.slot_key(NET, wire.KeyKind.SLOT_REQUEST, PLANT, "0")
@@ -151,10 +155,6 @@ def test_the_manager_answers_as_the_desk_and_survives_hostile_questions() -> Non
             assert again[0].slots == want2[0][1].slots
             assert again[0].slots[0] > got[0].slots[0]  # a later crest
             assert link.last_grant == {0: again[0].grant_id}
-            # a replayed question (the seq of the tick just answered) is dropped; the plant's
-            # next one is still answered
-            replay = wire.WaveTickMsg(**{**good, "seq": 1}, step=1, t_s=0.1, t_next_s=0.2)
-            node.session.put(tick_key, wire.encode(replay))
             assert link.admit(1, dem.routes[1], dem.route_moves[1], 0.3) == \
                 twin.admit(1, dem.routes[1], dem.route_moves[1], 0.3)
             assert link.counters["ack_timeouts"] == 0 and link.counters["admit_timeouts"] == 0
