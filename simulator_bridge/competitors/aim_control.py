@@ -56,17 +56,16 @@ from agent.safety.safe_following import stop_distance_m
 from agent.safety.stop_distance import stop_distance_one_m
 from agent.safety.supervisor import FleetStep, Supervisor, scenario_supervisor_params
 from agent.scenario.model import Scenario
+from simulator_bridge.competitors.aim_law_kernel import plan_rollout_k
 from simulator_bridge.competitors.aim_manager import ReservationManager
 from simulator_bridge.competitors.aim_plans import (
     AimDriverParams,
     Plan,
     aim_driver_params,
     aim_manager,
-    bounded_f,
     free_v_ref,
     min_jerk_u0,
-    roll_until_clear,
-    speed_law_f,
+    rollout_taken,
 )
 from simulator_bridge.competitors.aim_predict import Forecast
 from simulator_bridge.evaluation.episode import Command, Control
@@ -150,30 +149,10 @@ class AimController:
         [s] at ``v_f`` with ``a_f``) then the speed law; jerk (K,), s, v, a (K + 1,). None if it
         would crawl in the box or takes longer than the horizon."""
         p = self.p
-        dt = p.dt_s
-        v_c = p.cruise_speed_mps
-
-        def step(k: int, s: float, v: float, a: float) -> tuple[float, float, float, float] | None:
-            if target is not None and s < 0.0:
-                t_go, v_f, a_f = target
-                t_left = t_go - k * dt
-                if t_left > 1.5 * dt:
-                    u0 = min_jerk_u0(s, v, a, t_left, v_f, a_f)
-                else:
-                    u0 = p.accel_gain_per_s * (a_f - a)
-                u = bounded_f(p, v, a, u0)
-            else:
-                u = speed_law_f(p, v, a, v_c)
-            s_n = s + v * dt + a * (dt * dt / 2.0) + u * (dt**3 / 6.0)
-            v_n = v + a * dt + u * (dt * dt / 2.0)
-            a_n = a + u * dt
-            if v_n < -1e-9 or (s_n >= 0.0 and v_n < p.box_min_speed_mps and a_n < 0.0):
-                return None  # no rolling back, no slowing to a crawl in the box
-            if v_n < 0.0:  # the plant's stop clamp (GridPlant.apply): speed 0, accel >= 0
-                v_n, a_n = 0.0, max(a_n, 0.0)
-            return u, s_n, v_n, a_n  # the plant's state exactly, so replaying the jerk stays on it
-
-        return roll_until_clear(step, s0, v0, a0, clear_m, int(math.ceil(p.horizon_s / dt)))
+        out = np.empty((4, p.rollout_steps + 1))
+        k = plan_rollout_k(p.bounds, p.law, p.roll, float(s0), float(v0), float(a0),
+                           float(clear_m), target or (0.0, 0.0, 0.0), target is not None, out)
+        return rollout_taken(out, k)
 
     def _room_downstream(self, obs: Observation, seg: int, move: int) -> bool:
         """The downstream link can take one more vehicle stopping behind those bound there;

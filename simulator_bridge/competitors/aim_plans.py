@@ -3,7 +3,7 @@ manager of a design, a reserved plan and the minimum-jerk arrival's first jerk."
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -13,13 +13,18 @@ from pydantic import BaseModel, ConfigDict, Field
 from agent.arrays import FloatArray
 from agent.design.network_design import Design
 from agent.scenario.model import Scenario, scenario_tracker_params
-from simulator_bridge.competitors.aim_law_kernel import bounded_k, free_rollout_k, speed_law_k
+from simulator_bridge.competitors.aim_law_kernel import (
+    bounded_k,
+    free_rollout_k,
+    min_jerk_u0_k,
+    speed_law_k,
+)
 from simulator_bridge.competitors.aim_manager import AimParams, ReservationManager, TileMap
 
 #: ``(x0, x1, x2) = A^-1 (da, dv / T, ds / T^2)`` with ``u(t) = x0/T + x1 t/T^2 + x2 t^2/T^3``:
 #: the minimum-jerk plan's jerk as a quadratic in t for fixed initial and final states.
 _MIN_JERK_A = np.array([[1.0, 1 / 2, 1 / 3], [1 / 2, 1 / 6, 1 / 12], [1 / 6, 1 / 24, 1 / 60]])
-_MIN_JERK_ROW0 = np.linalg.inv(_MIN_JERK_A)[0]
+MIN_JERK_ROW0: tuple[float, float, float] = tuple(np.linalg.inv(_MIN_JERK_A)[0].tolist())
 
 
 class AimDriverParams(BaseModel):
@@ -72,6 +77,18 @@ class AimDriverParams(BaseModel):
         """The free roll-out's braking settings, in the kernels' order."""
         return (self.comfort_decel_mps2 / self.comfort_jerk_mps3, self.emergency_decel_mps2,
                 self.emergency_jerk_mps3, self.cruise_speed_mps, self.dt_s**3 / 6.0)
+
+    @cached_property
+    def roll(self) -> tuple[float, float, float, float, float, float]:
+        """A request's roll-out settings (cruise and least box speed, ``dt**3 / 6``, the
+        minimum-jerk plan's first row), in the kernels' order."""
+        return (self.cruise_speed_mps, self.box_min_speed_mps, self.dt_s**3 / 6.0,
+                *MIN_JERK_ROW0)
+
+    @cached_property
+    def rollout_steps(self) -> int:
+        """Steps of the longest roll-out (the horizon)."""
+        return int(math.ceil(self.horizon_s / self.dt_s))
 
 
 #: The driver's fields that are the tracker's bounds of the same names.
@@ -131,11 +148,7 @@ class Plan:
 def min_jerk_u0(s: float, v: float, a: float, t_go: float, v_f: float, a_f: float) -> float:
     """Initial jerk of the minimum-jerk plan from ``(s, v, a)`` to ``(0, v_f, a_f)`` in
     ``t_go`` [s] (the closed form of :func:`agent.tracker.plan.solve_min_jerk`)."""
-    d_a = a_f - a
-    d_v = v_f - v - a * t_go
-    d_s = -s - v * t_go - 0.5 * a * t_go * t_go
-    r = _MIN_JERK_ROW0
-    return float(r[0] * d_a + r[1] * d_v / t_go + r[2] * d_s / t_go**2) / t_go
+    return float(min_jerk_u0_k(MIN_JERK_ROW0, s, v, a, t_go, v_f, a_f))
 
 
 def bounded_f(p: AimDriverParams, v: float, a: float, u: float) -> float:
@@ -158,30 +171,13 @@ def free_v_ref(p: AimDriverParams, s: FloatArray, v: FloatArray, x_stop: FloatAr
     return np.minimum(p.cruise_speed_mps, np.sqrt(2.0 * p.comfort_decel_mps2 * room))
 
 
-#: One step of a rollout: from the step index and the state ``(s, v, a)`` the jerk and the
-#: next state ``(u, s, v, a)``, or None where the rollout fails there.
-RolloutStep = Callable[[int, float, float, float], tuple[float, float, float, float] | None]
-
-
-def roll_until_clear(
-    step: RolloutStep, s0: float, v0: float, a0: float, clear_m: float, n_max: int
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None:
-    """Steps ``step`` from ``(s0, v0, a0)`` until the front reaches ``clear_m`` [m]: jerk (K,),
-    s, v, a (K + 1,). None if ``step`` fails or ``n_max`` steps do not reach ``clear_m``."""
-    js, ss, vs, as_ = [], [s0], [v0], [a0]
-    s, v, a = s0, v0, a0
-    for k in range(n_max):
-        nxt = step(k, s, v, a)
-        if nxt is None:
-            return None
-        u, s, v, a = nxt
-        js.append(u)
-        ss.append(s)
-        vs.append(v)
-        as_.append(a)
-        if s >= clear_m:
-            return np.array(js), np.array(ss), np.array(vs), np.array(as_)
-    return None
+def rollout_taken(out: FloatArray, k: int) -> tuple[FloatArray, FloatArray, FloatArray,
+                                                     FloatArray] | None:
+    """A roll-out kernel's result (``out`` (4, n + 1), K steps; -1: none) as jerk (K,) and
+    s, v, a (K + 1,) of their own, or None."""
+    if k < 0:
+        return None
+    return out[0, :k].copy(), out[1, :k + 1].copy(), out[2, :k + 1].copy(), out[3, :k + 1].copy()
 
 
 def free_rollout(

@@ -49,14 +49,14 @@ from agent.safety.safe_following import SupervisorParams
 from agent.safety.stop_distance import stop_distance_one_m
 from agent.scenario.model import Scenario
 from infrastructure.roads.design import RoadDesign
+from simulator_bridge.competitors.aim_law_kernel import euler_rollout_k
 from simulator_bridge.competitors.aim_manager import AimParams, ReservationManager
 from simulator_bridge.competitors.aim_plans import (
     AimDriverParams,
     aim_driver_params,
     free_rollout,
     free_v_ref,
-    roll_until_clear,
-    speed_law_f,
+    rollout_taken,
 )
 from simulator_bridge.competitors.aim_predict import Motion, invariant_ok
 from simulator_bridge.evaluation.episode import Command
@@ -84,17 +84,10 @@ def euler_rollout(p: AimDriverParams, s0: float, v0: float, a0: float, clear_m: 
     update (:meth:`simulator_bridge.sumo.plant.SumoStepper.apply`: ``v' = v + a dt + u dt^2/2``,
     ``a' = a + u dt``, then SUMO's Euler step ``s' = s + v' dt``), until the front reaches
     ``clear_m``; jerk (K,), s, v, a (K + 1,). None beyond the horizon."""
-    dt = p.dt_s
-
-    def step(_k: int, s: float, v: float, a: float) -> tuple[float, float, float, float]:
-        u = speed_law_f(p, v, a, p.cruise_speed_mps)
-        v_n = v + a * dt + 0.5 * u * dt * dt
-        a_n = a + u * dt
-        if v_n < 0.0:
-            v_n, a_n = 0.0, max(a_n, 0.0)
-        return u, s + v_n * dt, v_n, a_n
-
-    return roll_until_clear(step, s0, v0, a0, clear_m, int(math.ceil(p.horizon_s / dt)))
+    out = np.empty((4, p.rollout_steps + 1))
+    k = euler_rollout_k(p.bounds, p.law, p.cruise_speed_mps, float(s0), float(v0), float(a0),
+                        float(clear_m), out)
+    return rollout_taken(out, k)
 
 
 class AimMixedTraffic(ValueError):

@@ -23,7 +23,9 @@ from simulator_bridge.competitors.aim_plans import (
 _CASES = """
 import json
 import numpy as np
-from simulator_bridge.competitors.aim_law_kernel import bounded_k, free_rollout_k, speed_law_k
+from simulator_bridge.competitors.aim_law_kernel import (
+    bounded_k, euler_rollout_k, free_rollout_k, plan_rollout_k, speed_law_k)
+from simulator_bridge.competitors.aim_plans import MIN_JERK_ROW0
 lim = (0.1, -6.0, 3.0, 13.89, -8.0, 8.0)  # dt, a_min, a_max, v_max, jerk_min, jerk_max
 law = (1.0, 3.0, 2.5)  # speed gain, accel gain, comfort decel
 brake = (2.5 / 2.0, 6.0, 10.0, 13.89, 0.1**3 / 6.0)  # lag, emergency decel/jerk, cruise, dt3/6
@@ -38,8 +40,16 @@ for _ in range(60):
     hard = np.cumsum(rng.uniform(0, 1.5, n)) + rng.uniform(-40, 20) if has else np.empty(0)
     roll = np.empty((3, n))
     free_rollout_k(lim, law, brake, s, v, a, x_stop, hard, has, roll)
+    plan = np.zeros((4, n + 1))
+    target = (float(rng.uniform(0.5, 12.0)), float(rng.uniform(0, 14)), float(rng.uniform(-1, 1)))
+    k_plan = plan_rollout_k(lim, law, (13.89, 3.0, 0.1**3 / 6.0, *MIN_JERK_ROW0), s, v, a,
+                            float(rng.uniform(0, 20)), target, has, plan)
+    euler = np.zeros((4, n + 1))
+    k_euler = euler_rollout_k(lim, law, 13.89, s, v, a, float(rng.uniform(0, 20)), euler)
     out.append([bounded_k(lim, v, a, u).hex(), speed_law_k(lim, law, v, a, u / 2).hex(),
-                [x.hex() for x in roll.ravel().tolist()]])
+                [x.hex() for x in roll.ravel().tolist()],
+                k_plan, [x.hex() for x in plan.ravel().tolist()],
+                k_euler, [x.hex() for x in euler.ravel().tolist()]])
 print(json.dumps(out))
 """
 
@@ -55,6 +65,9 @@ def _cases(disable_jit: bool) -> list[object]:
 def test_compiled_laws_give_the_bits_of_the_python_form() -> None:
     compiled, plain = _cases(False), _cases(True)
     assert len(compiled) == 60
+    # the request roll-outs both reached their clearing point and failed among the cases
+    assert {c[3] > 0 for c in compiled} == {True, False}  # type: ignore[index]
+    assert any(c[5] > 0 for c in compiled)  # type: ignore[index]
     for i, (c, q) in enumerate(zip(compiled, plain, strict=True)):
         assert c == q, f"case {i}"
 
