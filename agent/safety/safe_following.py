@@ -88,7 +88,23 @@ def stop_distance_m(v: FloatArray, a: FloatArray, decel: float, jerk: float) -> 
     Closed form: phase 1 lasts ``t1 = (a + decel) / jerk`` (0 if ``a <= -decel``); if the speed
     reaches 0 within it, at ``t* = (a + sqrt(a^2 + 2 jerk v)) / jerk``, the distance is
     ``v t* + a t*^2 / 2 - jerk t*^3 / 6``; else it adds ``v1^2 / (2 decel)`` to phase 1's.
+    A fleet (:func:`agent.jit.compiled_for`, one-dimensional ``v`` and ``a`` of one size) runs
+    the compiled scalar form (:func:`agent.safety.safe_following_kernel.stop_distance_rows`,
+    equal within rounding: numpy's ``t**3`` and ``math.pow`` may differ in the last bit), one
+    vehicle numpy (no numba import).
     """
+    v = np.asarray(v, dtype=np.float64)
+    a = np.asarray(a, dtype=np.float64)
+    if v.ndim == 1 and v.shape == a.shape and compiled_for(v.size):
+        from agent.safety.safe_following_kernel import stop_distance_rows
+
+        return stop_distance_rows(np.ascontiguousarray(v), np.ascontiguousarray(a), decel, jerk)
+    return stop_distance_numpy(v, a, decel, jerk)
+
+
+def stop_distance_numpy(v: FloatArray, a: FloatArray, decel: float, jerk: float) -> FloatArray:
+    """:func:`stop_distance_m` as numpy array operations (one vehicle; any shapes that
+    broadcast)."""
     v = np.maximum(np.asarray(v, dtype=np.float64), 0.0)
     a = np.asarray(a, dtype=np.float64)
     a0 = np.maximum(a, -decel)

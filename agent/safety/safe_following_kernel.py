@@ -39,6 +39,16 @@ stop_distance_kernel = jit(stop_distance_one_m)
 
 
 @jit
+def stop_distance_rows(v: FloatArray, a: FloatArray, decel: float, jerk: float) -> FloatArray:
+    """:func:`stop_distance_kernel` of every row (one-dimensional ``v`` and ``a`` of one size):
+    the compiled form of :func:`agent.safety.safe_following.stop_distance_m` for a fleet."""
+    out = np.empty(v.size)
+    for i in range(v.size):
+        out[i] = stop_distance_kernel(v[i], a[i], decel, jerk)
+    return out
+
+
+@jit
 def leader_bounds(
     state: FloatArray, leader: IntArray, leader_s_m: FloatArray, decel: float, jerk: float,
     s_hw: float, dt: float, dt3: float,
@@ -103,4 +113,4 @@ def filter_jerk_rows(
     return u, changed
 
 
-__all__ = ["filter_jerk_rows", "leader_bounds", "stop_distance_kernel"]
+__all__ = ["filter_jerk_rows", "leader_bounds", "stop_distance_kernel", "stop_distance_rows"]

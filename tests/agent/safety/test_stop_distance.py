@@ -1,6 +1,8 @@
 """The scalar stop distance (agent/safety/stop_distance.py) against the closed form, against the
-numpy form :func:`agent.safety.safe_following.stop_distance_m` it stands for, and, to the bit,
-against its compiled form in the car-following kernel (the AIM competitor calls the scalar one)."""
+numpy form :func:`agent.safety.safe_following.stop_distance_numpy` it stands for, and, to the bit,
+against its compiled form in the car-following kernel (the AIM competitor calls the scalar one);
+:func:`agent.safety.safe_following.stop_distance_m` runs the compiled rows for a fleet, numpy for
+one vehicle."""
 
 from __future__ import annotations
 
@@ -10,8 +12,8 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from agent.safety.safe_following import stop_distance_m
-from agent.safety.safe_following_kernel import stop_distance_kernel
+from agent.safety.safe_following import stop_distance_m, stop_distance_numpy
+from agent.safety.safe_following_kernel import stop_distance_kernel, stop_distance_rows
 from agent.safety.stop_distance import stop_distance_one_m
 
 RNG = np.random.default_rng(7)
@@ -44,7 +46,7 @@ def _scalar(fn: StopDistance, decel: float, jerk: float) -> np.ndarray:
 def test_equals_the_numpy_form_within_rounding() -> None:
     for decel, jerk in LIMITS:
         with np.errstate(invalid="ignore"):
-            want = stop_distance_m(V, A, decel, jerk)
+            want = stop_distance_numpy(V, A, decel, jerk)
         np.testing.assert_allclose(_scalar(stop_distance_one_m, decel, jerk), want, rtol=1e-12,
                                    atol=0.0, equal_nan=True)
 
@@ -54,3 +56,20 @@ def test_the_kernel_compiles_it_to_the_same_bits() -> None:
         got = _scalar(stop_distance_kernel, decel, jerk)
         want = _scalar(stop_distance_one_m, decel, jerk)
         assert got.tobytes() == want.tobytes()
+
+
+def test_a_fleet_runs_the_compiled_rows_and_one_vehicle_numpy() -> None:
+    for decel, jerk in LIMITS:
+        want = _scalar(stop_distance_one_m, decel, jerk)
+        assert stop_distance_rows(V, A, decel, jerk).tobytes() == want.tobytes()
+        assert stop_distance_m(V, A, decel, jerk).tobytes() == want.tobytes()  # 405 rows
+        with np.errstate(invalid="ignore"):
+            for i in (0, 7, 400, 403):  # one vehicle (and two): numpy, to the bit
+                for rows in (slice(i, i + 1), slice(i, i + 2)):
+                    assert (stop_distance_m(V[rows], A[rows], decel, jerk).tobytes()
+                            == stop_distance_numpy(V[rows], A[rows], decel, jerk).tobytes())
+    # shapes the rows do not take (a scalar, a 2-d batch) stay on numpy, broadcasting
+    assert float(stop_distance_m(np.float64(10.0), np.float64(0.0), 6.0, 10.0)) == pytest.approx(
+        5.64 + 8.2**2 / 12.0, rel=1e-12)
+    grid = stop_distance_m(np.full((2, 3), 10.0), np.zeros((2, 3)), 6.0, 10.0)
+    assert grid.shape == (2, 3)
