@@ -232,8 +232,8 @@ class RouterProc:
     def stop(self) -> int:
         if self.proc.poll() is None:
             self.proc.terminate()
-        try:
-            return self.proc.wait(timeout=10.0)
+        try:  # its exit closes the session and writes the report: slow on a loaded host
+            return self.proc.wait(timeout=30.0)
         except subprocess.TimeoutExpired:
             self.proc.kill()
             return self.proc.wait(timeout=10.0)
