@@ -31,8 +31,10 @@ unfinished one at the free speed, less arrival less the route at the delay refer
   - ``car_following``: it stands or is braked for a leader that is not held;
   - ``crossing``: released, crossing the box by the yield rule's profile (accelerating from
     its hold);
-  - ``tracking``: the rest, the tracker's own profile (slowing for a later wave, catching up
-    or accelerating back to ``v_p``; negative while faster than ``v_p``);
+  - ``tracking_accel``: the rest while it accelerates (back to ``v_p`` after a stop, a
+    crossing or a slower segment, by the tracker's profile);
+  - ``tracking``: the rest, the tracker's own profile (slowing for a later wave, catching up;
+    negative while faster than ``v_p``);
 * ``completion``: an unfinished vehicle's rest of the route completed at the free speed
   beyond the remaining length at ``v_free`` (its acceleration from its speed at the end);
 * ``unaccounted``: delay less the terms (steps before the first observation, the route
@@ -60,7 +62,7 @@ TERMS = ("entry_flow", "entry_room", "entry_order", "entry_insert",
          "hold_fallback_room", "hold_fallback_foe", "hold_fallback_approach",
          "hold_offslot_room", "hold_offslot_foe", "hold_offslot_approach",
          "queue_fallback", "queue_offslot", "car_following", "crossing", "cruise_vd",
-         "tracking", "completion", "unaccounted")
+         "tracking_accel", "tracking", "completion", "unaccounted")
 
 
 class _Watch:
@@ -255,6 +257,8 @@ def _account(ctl: Any, watch: _Watch, obs: Any, v_free: float) -> None:
             term = queue_term(k) if has[k] else "tracking"
         elif watch.cross[k]:
             term = "crossing"
+        elif obs.a_mps2[k] > 0.05:
+            term = "tracking_accel"
         else:
             term = "tracking"
         loss[term][vid] += deficit[k]
