@@ -320,8 +320,9 @@ def _run_cell(cell: tuple[object, str, bool, str | None]) -> object:
     return run(sc, c, record=record, plan_cache_dir=cache)  # type: ignore[arg-type]
 
 
-#: The order in which the pool starts the runs, longest first: ``aim`` (about 3x the CPU of
-#: ``kuramoto`` on the paper scenario), then the Kuramoto runs, then the signal baselines. Longest
+#: The order in which the pool starts the runs, longest first: ``aim`` (about 1.2-1.4x the wall
+#: time of ``kuramoto`` on the paper scenario with warm kernels: 11.1-13.4 s against 7.9-9.8 s,
+#: main c09cc8b), then the Kuramoto runs, then the signal baselines. Longest
 #: first keeps the last run from finishing alone; and the first two runs need different kernels
 #: (``aim`` no tracker kernels, ``kuramoto`` the tracker's), so on a first run (nothing cached)
 #: the two workers compile the same kernels at the same time only for the plant and monitors.
