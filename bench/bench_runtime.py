@@ -53,7 +53,10 @@ processes on 127.0.0.1 (``kv2x up``), the plant paced at
 * the agents' own CPU accounting (``cpu_ms_per_step`` of their reports, median over the
   agents): process CPU per step from the first step on (``agent_cpu_ms_per_step``, all
   threads), the loop thread's share (``agent_loop_cpu_ms_per_step``; the rest is Zenoh's
-  threads) and the CPU spent before the first step (``agent_cpu_start_s``),
+  threads) and the CPU spent before the first step (``agent_cpu_start_s``); and the
+  middle agent's CPU per thread over the measured steps, from ``/proc/<pid>/task``
+  (``agent_threads_ms_per_step``: ``main``, the control loop; ``app-N``, zenoh's tokio
+  workers; ``python``, the other threads), in ms per plant step,
 * CPU [% of one core] and RSS (VmRSS at the last sample, VmHWM peak) per agent process, the
   agents' median RssAnon (their own memory) and RssFile (the code and library pages they
   mapped, shared between processes that map the same files: ``rss_file_mb_median``), and
@@ -195,7 +198,7 @@ def bench(
     print (the missed deadlines and active share of the measured steps), and what the floor
     needs (the active schedule, the message sizes, the intersections)."""
     realtime = clock == "realtime"
-    sampler = ProcSampler()
+    sampler = ProcSampler(threads_of=f"agent-{n_agents // 2}")
     net = f"bench{n_agents}"
     warm_s = warmup_steps / max(pace_hz, 1e-9)
     spy = None if profile is None else AgentProfile(
@@ -291,6 +294,12 @@ def bench(
         "agent_loop_cpu_ms_per_step": agents_median("loop_thread_cpu_ms_per_step"),
         "agent_cpu_start_s": agents_median("cpu_start_s"),
         **proc,
+        # the middle agent's CPU per thread over the measured steps [ms per plant step]:
+        # ``main`` (the control loop), ``app-N`` (zenoh's tokio workers), ``python`` (the
+        # others: zenoh-python's handler threads, BLAS)
+        "agent_threads_ms_per_step": ",".join(
+            f"{name}:{pct * 10.0 / max(pace_hz, 1e-9):.3f}"
+            for name, pct in sampler.thread_cpu_pct().items()) or None,
     }
     # the floor replays each agent's active steps: the plant sent it a state per step from its
     # entry on (until it left or was orphaned), the last one of step ``last_step`` (an agent

@@ -37,6 +37,28 @@ def _proc_sample(pid: int) -> tuple[float, int, int, int, int] | None:
             mem.get("RssFile", 0))
 
 
+def _thread_samples(pid: int) -> dict[int, tuple[str, float]]:
+    """CPU seconds (user+system) and name of each live thread of ``pid`` (``/proc/PID/task``);
+    empty if the process is gone. The process's own tid is named ``main``; zenoh's tokio
+    workers are ``app-N`` (the agent's ``ZENOH_RUNTIME``); other Python-created threads and
+    native ones (zenoh-python's handler threads, numpy's BLAS) are all ``python``."""
+    out: dict[int, tuple[str, float]] = {}
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return out
+    for tid in tids:
+        try:
+            stat = Path(f"/proc/{pid}/task/{tid}/stat").read_text()
+        except OSError:
+            continue
+        head, _, tail = stat.rpartition(")")
+        fields = tail.split()
+        name = "main" if int(tid) == pid else head.partition("(")[2]
+        out[int(tid)] = (name, (int(fields[11]) + int(fields[12])) / TICKS)
+    return out
+
+
 def role_of(name: str) -> str:
     """A child's role from its name: ``agent-3`` -> agent, ``router-b`` -> router."""
     return name.split("-", 1)[0]
@@ -46,8 +68,13 @@ class ProcSampler:
     """Samples /proc for a set of named pids every ``period_s`` in a thread (first and last
     kept): CPU [% of one core] and memory per process, summarised per role."""
 
-    def __init__(self, period_s: float = 0.5) -> None:
+    def __init__(self, period_s: float = 0.5, threads_of: str | None = None) -> None:
         self.period_s = period_s
+        self.threads_of = threads_of
+        """The name of one process whose threads are sampled apart (e.g. ``agent-5``)."""
+        self._threads_pid: int | None = None
+        self.threads_first: tuple[float, dict[int, tuple[str, float]]] | None = None
+        self.threads_last: tuple[float, dict[int, tuple[str, float]]] | None = None
         self.stop = threading.Event()
         self.first: dict[int, tuple[float, float]] = {}
         self.last: dict[int, tuple[float, float, int, int, int, int]] = {}
@@ -58,6 +85,7 @@ class ProcSampler:
 
     def start(self, pids_by_name: dict[str, int]) -> None:
         self._pids = {pid: role_of(name) for name, pid in pids_by_name.items()}
+        self._threads_pid = pids_by_name.get(self.threads_of or "")
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
 
@@ -75,6 +103,7 @@ class ProcSampler:
             now = time.monotonic()
             if self.reset_at is not None and now >= self.reset_at:
                 self.first.clear()
+                self.threads_first = None
                 self.reset_at = None
             for pid in list(self._pids):
                 got = _proc_sample(pid)
@@ -85,7 +114,29 @@ class ProcSampler:
                     continue
                 self.first.setdefault(pid, (now, cpu_s))
                 self.last[pid] = (now, cpu_s, rss, hwm, anon, file)
+                if pid == self._threads_pid:
+                    threads = _thread_samples(pid)
+                    if threads:
+                        if self.threads_first is None:
+                            self.threads_first = (now, threads)
+                        self.threads_last = (now, threads)
             self.stop.wait(self.period_s)
+
+    def thread_cpu_pct(self) -> dict[str, float]:
+        """The sampled process's CPU [% of one core] per thread name over the measured time
+        (threads of one name summed; a thread started after the first sample counts from
+        zero), and ``total``."""
+        if self.threads_first is None or self.threads_last is None:
+            return {}
+        (t0, first), (t1, last) = self.threads_first, self.threads_last
+        if t1 <= t0:
+            return {}
+        out: dict[str, float] = {}
+        for tid, (name, cpu_s) in last.items():
+            base = first.get(tid, (name, 0.0))[1]
+            out[name] = out.get(name, 0.0) + 100.0 * (cpu_s - base) / (t1 - t0)
+        out["total"] = sum(out.values())
+        return {k: round(v, 3) for k, v in sorted(out.items())}
 
     def finish(self) -> dict[str, float]:
         """Agents: CPU median and max over the agent processes, VmRSS median, VmHWM max, the
