@@ -40,7 +40,9 @@ KEYS = (
     "active_share", "import_cpu_s", "import_rss_mb", "agent_cpu_ms_per_step",
     "agent_loop_cpu_ms_per_step",
     "agent_cpu_start_s", "cpu_pct_median", "hwm_mb_max", "rss_mb_median", "missed_fraction",
-    "plant_step_p99_ms", "collisions", "conflicts", "fallback_steps", "orphaned",
+    "plant_step_p50_ms", "plant_step_p99_ms", "phase_lat_p50_ms", "router_cpu_pct",
+    "loop_p50_ms", "msgs_rx_per_agent_per_plant_step", "collisions", "conflicts",
+    "fallback_steps", "orphaned", "agent_threads_ms_per_step",
 )
 """The figures compared (``import_*`` from the ``agent-import`` line, the rest ``kv2x``)."""
 
