@@ -137,7 +137,7 @@ def run_agent(cfg: AgentSettings | AgentConfig, stop: threading.Event,
                                     loss_prob=cfg.loss, seed=cfg.seed)
     if own_process:
         use_zenoh_runtime(cfg.zenoh_runtime, os.environ)
-    with ZenohNode(session_config(cfg.connect, cfg.zenoh_config)) as node:
+    with ZenohNode(session_config(cfg.connect, cfg.zenoh_config, cfg.zenoh_batch_bytes)) as node:
         links = _AgentLinks(cfg, agent, node, impairment)
         exit_reason = _AgentLoop(cfg, stop, scenario, agent, node, links).run()
         inbox_counts = links.inbox_counts()

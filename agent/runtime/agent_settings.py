@@ -30,7 +30,13 @@ from typing import TYPE_CHECKING, Annotated, Any, Final, Literal
 import msgspec
 
 from agent.runtime.endpoints import validate_endpoint
-from agent.runtime.zenoh_runtime import AGENT_ZENOH_RUNTIME, check_zenoh_runtime
+from agent.runtime.zenoh_runtime import (
+    AGENT_BATCH_BYTES,
+    AGENT_ZENOH_RUNTIME,
+    MAX_BATCH_BYTES,
+    MIN_BATCH_BYTES,
+    check_zenoh_runtime,
+)
 from agent.scenario.json_object import decode_json_object
 
 __all__ = ["AgentDerived", "AgentSettings", "SettingsError", "agent_settings",
@@ -105,6 +111,8 @@ class AgentSettings(msgspec.Struct, AgentDerived, frozen=True, forbid_unknown_fi
     fault_vehicles: tuple[_Id, ...] = ()
     fault_start_s: Annotated[float, msgspec.Meta(ge=0.0, le=1.0e6)] = 0.0
     zenoh_runtime: str = AGENT_ZENOH_RUNTIME
+    zenoh_batch_bytes: Annotated[int, msgspec.Meta(ge=MIN_BATCH_BYTES, le=MAX_BATCH_BYTES)] = (
+        AGENT_BATCH_BYTES)
 
     def __post_init__(self) -> None:
         """The checks a field type cannot state: finite numbers, endpoints, and a router to

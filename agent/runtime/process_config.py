@@ -77,7 +77,13 @@ from agent.runtime.config_resolve import (
     resolve_or_exit,
 )
 from agent.runtime.endpoints import validate_endpoint
-from agent.runtime.zenoh_runtime import AGENT_ZENOH_RUNTIME, check_zenoh_runtime
+from agent.runtime.zenoh_runtime import (
+    AGENT_BATCH_BYTES,
+    AGENT_ZENOH_RUNTIME,
+    MAX_BATCH_BYTES,
+    MIN_BATCH_BYTES,
+    check_zenoh_runtime,
+)
 
 __all__ = [
     "DEFAULT_LISTEN", "ENV_PREFIX", "FILE_FIELD", "MODELS", "AgentConfig", "AggregatorConfig",
@@ -238,6 +244,12 @@ class AgentConfig(ProcessConfig, AgentDerived):
     runtime; set before the session opens unless ZENOH_RUNTIME is in the environment already
     (zenoh's own variable wins, also in kv2x up's agents); empty: zenoh's defaults (six
     workers)."""
+    zenoh_batch_bytes: int = Field(AGENT_BATCH_BYTES, ge=MIN_BATCH_BYTES, le=MAX_BATCH_BYTES)
+    """The agent session's largest batch and its receive buffers [bytes] (zenoh's
+    transport/link/tx/batch_size and rx/buffer_size; a link uses the smaller end's batch): a
+    received sample holds its batch's whole buffer until the loop copies it out, and an idle
+    agent copies them out once per idle_timeout_s, so zenoh's 65535 made every held sample
+    cost 64 KB of memory; the agent's messages are under 2 KB (larger ones are fragmented)."""
 
 
 class PlantConfig(ProcessConfig):

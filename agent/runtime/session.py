@@ -34,17 +34,21 @@ def load_zenoh_config(path: str | os.PathLike[str] | None, flag: str = "--zenoh-
 
 
 def session_config(
-    connect: Sequence[str], zenoh_config: str | os.PathLike[str] | None = None
+    connect: Sequence[str], zenoh_config: str | os.PathLike[str] | None = None,
+    batch_bytes: int | None = None,
 ) -> Any:
     """The client session config of a kv2x process (agent, plant, SPaT).
 
     Without ``zenoh_config``: :func:`agent.runtime.zenoh_config.make_config` with ``connect``. With
     it: the file is the base (TLS certificates, ACL identity, ...), ``connect`` (if not empty)
     replaces its connect endpoints, the mode is ``client`` and multicast/gossip scouting are off.
+    ``batch_bytes``: the session's batch and receive-buffer size (``make_config``; None:
+    zenoh's, or the file's).
     """
     from agent.runtime.zenoh_config import make_config
 
-    return make_config("client", connect=list(connect), base=load_zenoh_config(zenoh_config))
+    return make_config("client", connect=list(connect), base=load_zenoh_config(zenoh_config),
+                       batch_bytes=batch_bytes)
 
 
 

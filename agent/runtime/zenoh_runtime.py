@@ -11,7 +11,9 @@ An onboard agent has one session with one link (to its router) and little traffi
 :data:`AGENT_ZENOH_RUNTIME` hands every runtime over to ``app`` with one worker thread and
 one blocking thread. :func:`check_zenoh_runtime` refuses what zenoh would panic on (so that
 the error names the setting) and :func:`use_zenoh_runtime` puts the value into the process's
-environment unless ``ZENOH_RUNTIME`` is already there (the user's own wins).
+environment unless ``ZENOH_RUNTIME`` is already there (the user's own wins). The agent's
+batch size (:data:`AGENT_BATCH_BYTES`, the ``zenoh_batch_bytes`` setting) is declared here too,
+with the other zenoh knobs of the agent process that its settings name without importing zenoh.
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ from collections.abc import MutableMapping
 from typing import Final
 
 __all__ = [
-    "AGENT_ZENOH_RUNTIME", "RUNTIMES", "ZENOH_RUNTIME_ENV", "check_zenoh_runtime",
+    "AGENT_BATCH_BYTES", "AGENT_ZENOH_RUNTIME", "MAX_BATCH_BYTES", "MIN_BATCH_BYTES", "RUNTIMES",
+    "ZENOH_RUNTIME_ENV", "check_zenoh_runtime",
     "use_zenoh_runtime",
 ]
 
@@ -38,6 +41,15 @@ AGENT_ZENOH_RUNTIME: Final = (
 """The agent's default: one runtime (``app``) with one worker and one blocking thread, the
 others handed over to it (zenoh's default starts six workers: 2 for ``rx``, 1 for each
 other runtime)."""
+
+MIN_BATCH_BYTES: Final = 2048
+"""The smallest zenoh batch a kv2x session is given [bytes] (a state naming 50 active vehicles
+is about 1 KB; a larger message is fragmented)."""
+MAX_BATCH_BYTES: Final = 65535
+"""zenoh's largest (and default) batch size [bytes]."""
+AGENT_BATCH_BYTES: Final = 8192
+"""The agent session's batch and receive-buffer size (the agent setting ``zenoh_batch_bytes``;
+:func:`agent.runtime.zenoh_config.make_config`)."""
 
 _ENTRY = re.compile(r"\s*(\w+)\s*:\s*\(([^()]*)\)\s*(?:,|$)")
 _PARAM = re.compile(r"\s*(\w+)\s*:\s*(\w+)\s*(?:,|$)")

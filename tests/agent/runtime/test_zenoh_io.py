@@ -24,6 +24,7 @@ from agent.runtime.zenoh_config import make_config
 from agent.runtime.zenoh_inbox import LinkImpairment, PeerPhaseInbox
 from agent.runtime.zenoh_io import ZenohNode
 from agent.runtime.zenoh_presence import PresenceTracker
+from agent.runtime.zenoh_runtime import MAX_BATCH_BYTES, MIN_BATCH_BYTES
 from infrastructure.roadside import router
 from tests.helpers import (
     TIMEOUT_S,
@@ -72,6 +73,17 @@ def test_make_config_loopback_no_scouting() -> None:
     assert conf.get_json("scouting/multicast/enabled") == "false"
     assert conf.get_json("scouting/gossip/enabled") == "false"
     assert conf.get_json("transport/link/tx/lease") == "2000"
+
+
+def test_make_config_batch_bytes_sets_the_batch_and_the_receive_buffers() -> None:
+    conf = make_config("client", connect=["tcp/127.0.0.1:7447"], batch_bytes=8192)
+    assert conf.get_json("transport/link/tx/batch_size") == "8192"
+    assert conf.get_json("transport/link/rx/buffer_size") == "8192"
+    default = make_config("client", connect=["tcp/127.0.0.1:7447"])
+    assert default.get_json("transport/link/tx/batch_size") == "65535"  # zenoh's own
+    for bad in (MIN_BATCH_BYTES - 1, MAX_BATCH_BYTES + 1):
+        with pytest.raises(ValueError, match="batch_bytes"):
+            make_config("client", connect=[], batch_bytes=bad)
 
 
 @pytest.mark.parametrize(
@@ -317,6 +329,29 @@ def test_phase_message_arrives_and_decodes(make_client: Callable[[], ZenohNode])
     assert item.key_expr == "kv2x/net/phase/I11/v1"
     rx = wire.ReceiveFilter(max_age_ns=MAX_AGE_NS)
     assert rx.accept(item.key_expr, item.payload, time.time_ns()) == msg
+
+
+@pytest.mark.network
+def test_small_batch_client_takes_small_and_fragmented_messages(
+    router_proc: RouterProc, make_client: Callable[[], ZenohNode],
+) -> None:
+    """An agent-sized session (2 KB batches: :data:`MIN_BATCH_BYTES`) on a router and a
+    publisher with zenoh's 64 KB batches: a burst of small messages and one larger than its
+    batch (fragmented by the router) arrive whole, in order, both ways."""
+    with ZenohNode(make_config("client", connect=[router_proc.endpoint],
+                               batch_bytes=MIN_BATCH_BYTES)) as small:
+        big_node = make_client()
+        for rx_node, tx_node in ((small, big_node), (big_node, small)):
+            inbox = rx_node.inbox("kv2x/net/blob/*", keep_all=True)
+            pub = tx_node.publisher(
+                "kv2x/net/blob/a", congestion_control=zenoh.CongestionControl.BLOCK)
+            assert pub.wait_matching(TIMEOUT_S)
+            sent = [bytes([k]) * 700 for k in range(20)] + [bytes(range(256)) * 40]
+            for payload in sent:  # 20 x 700 B in a burst, then 10 KB
+                pub.put(payload)
+            assert inbox.wait_for_count(len(sent), TIMEOUT_S)
+            assert [i.payload for i in inbox.drain()] == sent
+            inbox.close()
 
 
 @pytest.mark.network
