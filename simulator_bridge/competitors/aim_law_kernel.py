@@ -110,6 +110,16 @@ def min_jerk_u0_k(row0: tuple[float, float, float], s: float, v: float, a: float
 
 
 @jit
+def _record(out: FloatArray, k: int, u: float, s: float, v: float, a: float) -> None:
+    """Step ``k`` of a roll-out into ``out`` (4, n + 1): its jerk ``u`` and the state
+    ``(s, v, a)`` it leads to."""
+    out[0, k] = u
+    out[1, k + 1] = s
+    out[2, k + 1] = v
+    out[3, k + 1] = a
+
+
+@jit
 def plan_rollout_k(  # noqa: PLR0913
     lim: tuple[float, float, float, float, float, float], law: tuple[float, float, float],
     roll: tuple[float, float, float, float, float, float], s: float, v: float, a: float,
@@ -147,10 +157,7 @@ def plan_rollout_k(  # noqa: PLR0913
         if v_n < 0.0:  # the plant's stop clamp (GridPlant.apply): speed 0, accel >= 0
             v_n, a_n = 0.0, py_max(a_n, 0.0)
         s, v, a = s_n, v_n, a_n
-        out[0, k] = u
-        out[1, k + 1] = s
-        out[2, k + 1] = v
-        out[3, k + 1] = a
+        _record(out, k, u, s, v, a)
         if s >= clear_m:
             return k + 1
     return -1
@@ -176,10 +183,7 @@ def euler_rollout_k(
         if v_n < 0.0:
             v_n, a_n = 0.0, py_max(a_n, 0.0)
         s, v, a = s + v_n * dt, v_n, a_n
-        out[0, k] = u
-        out[1, k + 1] = s
-        out[2, k + 1] = v
-        out[3, k + 1] = a
+        _record(out, k, u, s, v, a)
         if s >= clear_m:
             return k + 1
     return -1
